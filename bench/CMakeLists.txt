@@ -1,0 +1,2 @@
+add_subdirectory(algorithms)
+add_subdirectory(plant)

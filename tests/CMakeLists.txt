@@ -1,0 +1,11 @@
+# Unit tests (CMocka, CTest label "unit") run on any host; tests labelled "vcan" need a CAN bus and run
+# inside scripts/vcan-sandbox; tests labelled "sandbox" boot the sandbox themselves. scripts/test runs all three.
+add_subdirectory(unit/protocol)
+add_subdirectory(unit/algorithms)
+add_subdirectory(unit/controller)
+add_subdirectory(unit/plant_model)
+add_subdirectory(unit/plant)
+add_subdirectory(integration/sandbox)
+add_subdirectory(integration/protocol)
+add_subdirectory(integration/plant)
+add_subdirectory(integration/controller)
