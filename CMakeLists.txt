@@ -51,6 +51,7 @@ find_program(TANK_VENV_PYTHON python3 REQUIRED HINTS "${TANK_VENV}/bin" NO_DEFAU
 find_library(MATH_LIB m REQUIRED)
 
 enable_testing()
+add_subdirectory(common)
 add_subdirectory(protocol)
 add_subdirectory(controller)
 add_subdirectory(plant_emulator)

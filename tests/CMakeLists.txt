@@ -1,5 +1,6 @@
 # Unit tests (CMocka, CTest label "unit") run on any host; tests labelled "vcan" need a CAN bus and run
 # inside scripts/vcan-sandbox; tests labelled "sandbox" boot the sandbox themselves. scripts/test runs all three.
+add_subdirectory(unit/common)
 add_subdirectory(unit/protocol)
 add_subdirectory(unit/algorithms)
 add_subdirectory(unit/controller)
