@@ -1,1 +1,7 @@
-# Filled in by the module's owner.
+# tank_plant_model: the coupled-tank ODE (nonlinear and the paper's linear model) on SUNDIALS CVODE.
+add_library(tank_plant_model STATIC tank_model.c)
+target_include_directories(tank_plant_model PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
+target_link_libraries(tank_plant_model
+  PUBLIC SUNDIALS::cvode SUNDIALS::nvecserial SUNDIALS::sunmatrixdense SUNDIALS::sunlinsoldense
+         SUNDIALS::sunnonlinsolfixedpoint ${MATH_LIB})
+tank_strict(tank_plant_model)
