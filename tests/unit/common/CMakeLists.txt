@@ -1,1 +1,7 @@
-# Filled in by the module's owner.
+foreach(name tank_config tank_clock)
+  add_executable(test_${name} test_${name}.c)
+  target_link_libraries(test_${name} PRIVATE tank_common PkgConfig::CMOCKA)
+  tank_strict(test_${name})
+  add_test(NAME common.${name} COMMAND test_${name})
+  set_tests_properties(common.${name} PROPERTIES LABELS unit)
+endforeach()

@@ -1,0 +1,106 @@
+#include "tank_clock.h"
+
+#include <errno.h>
+#include <fcntl.h>
+#include <sys/timerfd.h>
+#include <time.h>
+#include <unistd.h>
+
+static struct timespec us_to_timespec(uint64_t t_us)
+{
+    struct timespec ts;
+    ts.tv_sec = (time_t)(t_us / 1000000u);
+    ts.tv_nsec = (long)((t_us % 1000000u) * 1000u);
+    return ts;
+}
+
+uint64_t tank_clock_monotonic_now_us(void *user)
+{
+    (void)user;
+    struct timespec ts;
+    /* CLOCK_MONOTONIC cannot fail with a valid pointer and clock id (POSIX: EINVAL/EFAULT only). */
+    (void)clock_gettime(CLOCK_MONOTONIC, &ts);
+    return (uint64_t)ts.tv_sec * 1000000u + (uint64_t)ts.tv_nsec / 1000u;
+}
+
+tank_clock_t tank_clock_monotonic(void)
+{
+    tank_clock_t clock = {.now_us = tank_clock_monotonic_now_us, .user = NULL};
+    return clock;
+}
+
+bool tank_clock_pacer_init(tank_clock_pacer_t *self, uint64_t period_us, uint64_t start_us)
+{
+    if (period_us == 0) {
+        return false;
+    }
+    self->period_us = period_us;
+    self->next_us = start_us + period_us;
+    self->ticks = 0;
+    self->overruns = 0;
+    self->missed_periods = 0;
+    self->max_late_us = 0;
+    return true;
+}
+
+bool tank_clock_pacer_tick(tank_clock_pacer_t *self, uint64_t now_us, tank_clock_tick_t *tick)
+{
+    if (now_us < self->next_us) {
+        return false;
+    }
+    const uint64_t late = now_us - self->next_us;
+    const uint64_t missed = late / self->period_us;
+    tick->deadline_us = self->next_us;
+    tick->late_us = late;
+    tick->missed = missed;
+    self->next_us += (missed + 1u) * self->period_us;
+    self->ticks++;
+    if (missed > 0) {
+        self->overruns++;
+        self->missed_periods += missed;
+    }
+    if (late > self->max_late_us) {
+        self->max_late_us = late;
+    }
+    return true;
+}
+
+int tank_clock_sleep_until_us(uint64_t deadline_us)
+{
+    const struct timespec ts = us_to_timespec(deadline_us);
+    /* clock_nanosleep returns the error number itself, it does not set errno. */
+    return clock_nanosleep(CLOCK_MONOTONIC, TIMER_ABSTIME, &ts, NULL);
+}
+
+int tank_clock_timerfd_open(void)
+{
+    const int fd = timerfd_create(CLOCK_MONOTONIC, TFD_NONBLOCK | TFD_CLOEXEC);
+    return fd < 0 ? -errno : fd;
+}
+
+int tank_clock_timerfd_arm(int fd, uint64_t deadline_us)
+{
+    struct itimerspec its = {0};
+    its.it_value = us_to_timespec(deadline_us);
+    if (its.it_value.tv_sec == 0 && its.it_value.tv_nsec == 0) {
+        /* An all-zero it_value disarms the timer; time 0 is in the past, so fire as soon as possible. */
+        its.it_value.tv_nsec = 1;
+    }
+    if (timerfd_settime(fd, TFD_TIMER_ABSTIME, &its, NULL) != 0) {
+        return -errno;
+    }
+    return 0;
+}
+
+int64_t tank_clock_timerfd_ack(int fd)
+{
+    uint64_t expirations = 0;
+    const ssize_t n = read(fd, &expirations, sizeof expirations);
+    if (n < 0) {
+        return errno == EAGAIN ? 0 : -(int64_t)errno;
+    }
+    if (n != (ssize_t)sizeof expirations) {
+        return -EIO;
+    }
+    return (int64_t)expirations;
+}

@@ -1,0 +1,188 @@
+/*
+ * tank_config: table-driven configuration (INI files via inih, --set overrides, timed events files).
+ *
+ * A process describes each of its keys once, in a static const table of tank_config_key_t: section, key,
+ * type, allowed range or names, unit, default (as text, parsed exactly like a file value), whether the key
+ * may change at run time, help text, and where the value lives in the process's own config struct
+ * (offsetof/sizeof, see TANK_CONFIG_FIELD). Everything else is derived from the table: defaults,
+ * validation, error messages, the Markdown key reference (--help-config, docs/config-*.md) and the
+ * validation of events files. No process writes its own INI or events parsing.
+ *
+ * Storage per type (the field's size is checked against it by tank_config_defaults):
+ *   TANK_CONFIG_DOUBLE -> double      range [min, max]; -HUGE_VAL / HUGE_VAL mean unbounded
+ *   TANK_CONFIG_INT    -> int64_t     range [min, max] (decimal integers only)
+ *   TANK_CONFIG_BOOL   -> bool        true|false|1|0|yes|no|on|off (case-insensitive)
+ *   TANK_CONFIG_ENUM   -> int         index into names (a NULL-terminated list; exact, case-sensitive)
+ *   TANK_CONFIG_STRING -> char[size]  at most size - 1 characters
+ *
+ * Error messages (tank_config_error_t.msg) always name the place, the key, the value, the problem and
+ * what is allowed:
+ *   FILE:LINE: [section] key = 'value': <problem>; allowed: <range or names>
+ * Problems: unknown section, unknown key in [section], not a number, not an integer, out of range,
+ * unknown name, not a boolean, too long, not a run-time key (events), and for whole lines: syntax error,
+ * line too long, cannot open.
+ *
+ * No global mutable state, no allocation: the caller owns the config struct, the error buffer and the
+ * storage of the events array. inih reads the file on the stack.
+ */
+#ifndef TANK_CONFIG_H
+#define TANK_CONFIG_H
+
+#include <stdbool.h>
+#include <stddef.h>
+#include <stdint.h>
+#include <stdio.h>
+
+typedef enum {
+    TANK_CONFIG_DOUBLE = 0,
+    TANK_CONFIG_INT = 1,
+    TANK_CONFIG_BOOL = 2,
+    TANK_CONFIG_ENUM = 3,
+    TANK_CONFIG_STRING = 4,
+} tank_config_type_t;
+
+typedef enum {
+    TANK_CONFIG_OK = 0,
+    TANK_CONFIG_ERR_OPEN,            /* file cannot be opened (message has strerror) */
+    TANK_CONFIG_ERR_SYNTAX,          /* a line that is neither [section], key = value nor a comment */
+    TANK_CONFIG_ERR_LINE_TOO_LONG,   /* a line longer than TANK_CONFIG_LINE_MAX - 2 characters */
+    TANK_CONFIG_ERR_UNKNOWN_SECTION, /* section not in the table */
+    TANK_CONFIG_ERR_UNKNOWN_KEY,     /* key not in the table for that section */
+    TANK_CONFIG_ERR_BAD_VALUE,       /* not a number / integer / boolean / known name, or a string too long */
+    TANK_CONFIG_ERR_RANGE,           /* a number outside [min, max] */
+    TANK_CONFIG_ERR_NOT_RUNTIME,     /* events file or run-time change of a key that is start-time only */
+    TANK_CONFIG_ERR_EVENT_SYNTAX,    /* events line is not 'T_S SECTION.KEY VALUE', or bad time */
+    TANK_CONFIG_ERR_EVENT_ORDER,     /* event time before the previous event's */
+    TANK_CONFIG_ERR_EVENTS_FULL,     /* more events than the storage holds */
+    TANK_CONFIG_ERR_SCHEMA,          /* the key table itself is wrong (a programming error) */
+} tank_config_status_t;
+
+typedef struct {
+    const char *section; /* e.g. "setpoint" */
+    const char *key;     /* e.g. "h2" */
+    tank_config_type_t type;
+    double min;               /* DOUBLE/INT: inclusive lower bound (-HUGE_VAL: none) */
+    double max;               /* DOUBLE/INT: inclusive upper bound (HUGE_VAL: none) */
+    const char *const *names; /* ENUM: NULL-terminated allowed names; the value stored is the index */
+    const char *unit;         /* physical unit for docs and messages ("cm", "s", "cm^3/s"), "" if none */
+    const char *default_text; /* default value, written as in a file */
+    bool runtime;             /* may be changed while running (events files, commands) */
+    const char *help;         /* one line for the key reference */
+    size_t offset;            /* where the value lives in the process's config struct */
+    size_t size;              /* size of that field (STRING: the buffer size, including the NUL) */
+} tank_config_key_t;
+
+/* .offset and .size of a field of a config struct, for a tank_config_key_t initialiser. */
+#define TANK_CONFIG_FIELD(type, member) .offset = offsetof(type, member), .size = sizeof(((type *)0)->member)
+
+typedef struct {
+    const char *program;           /* e.g. "tank-controller"; used in the Markdown title */
+    const char *intro;             /* paragraph under the title of the Markdown reference ("" for none) */
+    const tank_config_key_t *keys; /* grouped by section, in the order the reference lists them */
+    size_t n_keys;
+} tank_config_schema_t;
+
+#define TANK_CONFIG_ERROR_MAX 640
+typedef struct {
+    char msg[TANK_CONFIG_ERROR_MAX]; /* "" after success */
+} tank_config_error_t;
+
+/* Longest accepted line (config and events files), including newline and NUL. */
+#define TANK_CONFIG_LINE_MAX 200
+/* Longest value text kept in an event (STRING events must fit). */
+#define TANK_CONFIG_VALUE_MAX 64
+
+/* Checks the table (types, sizes, names, ranges) and stores every default into cfg. An error here is a
+ * bug in the table (TANK_CONFIG_ERR_SCHEMA or the value error of the default). */
+tank_config_status_t tank_config_defaults(const tank_config_schema_t *schema, void *cfg,
+                                          tank_config_error_t *err);
+
+/* Loads an INI file over the values already in cfg (call tank_config_defaults first). Stops reporting at
+ * the first error; on error cfg may hold some of the file's earlier values (the process must not start). */
+tank_config_status_t tank_config_load_file(const tank_config_schema_t *schema, void *cfg, const char *path,
+                                           tank_config_error_t *err);
+
+/* Same for INI text in memory; name stands for the file name in messages. */
+tank_config_status_t tank_config_load_string(const tank_config_schema_t *schema, void *cfg, const char *name,
+                                             const char *text, tank_config_error_t *err);
+
+/* One "section.key=value" assignment (the argument of --set). Errors read
+ * "--set section.key=value: [section] key = 'value': <problem>; allowed: ...". */
+tank_config_status_t tank_config_set(const tank_config_schema_t *schema, void *cfg, const char *assignment,
+                                     tank_config_error_t *err);
+
+/* One value for a known section/key, validated like a file value; origin prefixes the message (e.g.
+ * "--setpoint"). */
+tank_config_status_t tank_config_set_key(const tank_config_schema_t *schema, void *cfg, const char *origin,
+                                         const char *section, const char *key, const char *value,
+                                         tank_config_error_t *err);
+
+/* The table entry for section/key, or NULL. */
+const tank_config_key_t *tank_config_find(const tank_config_schema_t *schema, const char *section,
+                                          const char *key);
+
+/* True if key is section/key (for dispatching on events). */
+bool tank_config_key_is(const tank_config_key_t *key, const char *section, const char *key_name);
+
+/* The value of key in cfg as text (as it would be written in a file) into buf. Returns buf. */
+const char *tank_config_format_value(const tank_config_key_t *key, const void *cfg, char *buf, size_t size);
+
+/* "0.5 .. 20 cm", "pid, fuzzy", ... : what tank_config accepts for key. Returns buf. */
+const char *tank_config_format_allowed(const tank_config_key_t *key, char *buf, size_t size);
+
+/* The Markdown key reference (title, intro, one table per section). Returns 0 or -1 on a write error. */
+int tank_config_print_markdown(const tank_config_schema_t *schema, FILE *out);
+
+/* The values in cfg as an INI file that loads back to the same values. Returns 0 or -1 on a write error. */
+int tank_config_print_values(const tank_config_schema_t *schema, const void *cfg, FILE *out);
+
+/* ---- Events files: "T_S SECTION.KEY VALUE" lines, '#' comments, non-decreasing T ---- */
+
+typedef union {
+    double d;
+    int64_t i;
+    bool b;
+    int e;
+} tank_config_value_t;
+
+typedef struct {
+    uint64_t t_us;                    /* when the event takes effect (T_S rounded to us) */
+    const tank_config_key_t *key;     /* points into the schema's table; always a run-time key */
+    tank_config_value_t value;        /* validated value (STRING: see text) */
+    char text[TANK_CONFIG_VALUE_MAX]; /* the value as written */
+    unsigned line;                    /* line in the events file, for logs */
+} tank_config_event_t;
+
+typedef struct {
+    tank_config_event_t *items; /* caller's storage */
+    size_t capacity;
+    size_t count; /* events loaded */
+    size_t next;  /* first event not yet handed out by tank_config_events_due */
+} tank_config_events_t;
+
+/* Uses storage[0..capacity) for the events; no events loaded. */
+void tank_config_events_init(tank_config_events_t *self, tank_config_event_t *storage, size_t capacity);
+
+/* Appends the events of a file / of text (name for messages), validated against schema. On error the
+ * events already appended stay (the process must not start). */
+tank_config_status_t tank_config_events_load_file(tank_config_events_t *self,
+                                                  const tank_config_schema_t *schema, const char *path,
+                                                  tank_config_error_t *err);
+tank_config_status_t tank_config_events_load_string(tank_config_events_t *self,
+                                                    const tank_config_schema_t *schema, const char *name,
+                                                    const char *text, tank_config_error_t *err);
+
+/* The next event whose time has come (t_us <= now_us), advancing past it, or NULL if none is due. Call it
+ * in a loop at the start of each period: events with equal times come out in file order. */
+const tank_config_event_t *tank_config_events_due(tank_config_events_t *self, uint64_t now_us);
+
+/* Events not handed out yet. */
+static inline size_t tank_config_events_pending(const tank_config_events_t *self)
+{
+    return self->count - self->next;
+}
+
+/* Stores the event's value into cfg (a struct laid out like the schema's). */
+void tank_config_event_apply(const tank_config_event_t *event, void *cfg);
+
+#endif

@@ -1,0 +1,88 @@
+/* CMocka tests of tank_clock: deadline pacing arithmetic, the monotonic clock, absolute sleeps and the
+ * timerfd helpers. */
+#include "tank_clock.h"
+
+#include "../test_util.h"
+
+#include <unistd.h>
+
+static void test_pacer_init_rejects_zero_period(void **state)
+{
+    (void)state;
+    tank_clock_pacer_t p = {.period_us = 77};
+    assert_false(tank_clock_pacer_init(&p, 0, 5));
+    assert_int_equal(p.period_us, 77);
+    assert_true(tank_clock_pacer_init(&p, 10000, 5));
+    assert_int_equal(tank_clock_pacer_next_us(&p), 10005);
+}
+
+static void test_pacer_on_time_and_late(void **state)
+{
+    (void)state;
+    tank_clock_pacer_t p;
+    assert_true(tank_clock_pacer_init(&p, 10000, 1000000));
+    tank_clock_tick_t t;
+    assert_false(tank_clock_pacer_tick(&p, 1009999, &t));
+    assert_true(tank_clock_pacer_tick(&p, 1010000, &t));
+    assert_int_equal(t.deadline_us, 1010000);
+    assert_int_equal(t.late_us, 0);
+    assert_int_equal(t.missed, 0);
+    /* 300 us late: jitter measured, the next deadline stays on the grid (no drift). */
+    assert_true(tank_clock_pacer_tick(&p, 1020300, &t));
+    assert_int_equal(t.late_us, 300);
+    assert_int_equal(tank_clock_pacer_next_us(&p), 1030000);
+    assert_int_equal(p.overruns, 0);
+    assert_int_equal(p.max_late_us, 300);
+    /* 2.5 periods late: one overrun, two deadlines skipped, next deadline in the future on the grid. */
+    assert_true(tank_clock_pacer_tick(&p, 1055000, &t));
+    assert_int_equal(t.deadline_us, 1030000);
+    assert_int_equal(t.missed, 2);
+    assert_int_equal(p.overruns, 1);
+    assert_int_equal(p.missed_periods, 2);
+    assert_int_equal(tank_clock_pacer_next_us(&p), 1060000);
+    assert_int_equal(p.ticks, 3);
+    assert_false(tank_clock_pacer_tick(&p, 1059999, &t));
+}
+
+static void test_monotonic_and_sleep(void **state)
+{
+    (void)state;
+    const tank_clock_t clock = tank_clock_monotonic();
+    const uint64_t t0 = tank_clock_now_us(&clock);
+    assert_int_equal(tank_clock_sleep_until_us(t0 + 2000), 0);
+    const uint64_t t1 = tank_clock_now_us(&clock);
+    assert_true(t1 >= t0 + 2000);
+    /* A deadline in the past returns at once. */
+    assert_int_equal(tank_clock_sleep_until_us(t0), 0);
+}
+
+static void test_timerfd(void **state)
+{
+    (void)state;
+    const int fd = tank_clock_timerfd_open();
+    assert_true(fd >= 0);
+    assert_int_equal(tank_clock_timerfd_ack(fd), 0);
+    const uint64_t now = tank_clock_monotonic_now_us(NULL);
+    assert_int_equal(tank_clock_timerfd_arm(fd, now + 1000), 0);
+    assert_int_equal(tank_clock_sleep_until_us(now + 3000), 0);
+    assert_int_equal(tank_clock_timerfd_ack(fd), 1);
+    assert_int_equal(tank_clock_timerfd_ack(fd), 0);
+    /* A past deadline (even time 0) fires at once instead of disarming the timer. */
+    assert_int_equal(tank_clock_timerfd_arm(fd, 0), 0);
+    assert_int_equal(tank_clock_sleep_until_us(tank_clock_monotonic_now_us(NULL) + 1000), 0);
+    assert_int_equal(tank_clock_timerfd_ack(fd), 1);
+    assert_int_equal(close(fd), 0);
+    assert_true(tank_clock_timerfd_arm(fd, now) < 0);
+    assert_true(tank_clock_timerfd_ack(fd) < 0);
+}
+
+int main(void)
+{
+    const struct CMUnitTest tests[] = {
+        cmocka_unit_test(test_pacer_init_rejects_zero_period),
+        cmocka_unit_test(test_pacer_on_time_and_late),
+        cmocka_unit_test(test_monotonic_and_sleep),
+        cmocka_unit_test(test_timerfd),
+    };
+    return cmocka_run_group_tests(tests, NULL, NULL);
+}

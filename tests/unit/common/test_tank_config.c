@@ -1,0 +1,498 @@
+/* CMocka tests of tank_config: defaults, INI files, every kind of error with its exact message, --set,
+ * the Markdown reference and events files. */
+#include "tank_config.h"
+
+#include "../test_util.h"
+
+#include <math.h>
+#include <stdbool.h>
+#include <stdlib.h>
+#include <string.h>
+#include <unistd.h>
+
+typedef struct {
+    double h2_cm;
+    double kp;
+    int64_t count;
+    bool reset;
+    int algorithm;
+    char iface[16];
+} test_cfg_t;
+
+static const char *const algorithm_names[] = {"pid", "fuzzy", NULL};
+
+static const tank_config_key_t test_keys[] = {
+    {.section = "setpoint",
+     .key = "h2",
+     .type = TANK_CONFIG_DOUBLE,
+     .min = 0.5,
+     .max = 20.0,
+     .unit = "cm",
+     .default_text = "9",
+     .runtime = true,
+     .help = "H2 setpoint",
+     TANK_CONFIG_FIELD(test_cfg_t, h2_cm)},
+    {.section = "pid",
+     .key = "kp",
+     .type = TANK_CONFIG_DOUBLE,
+     .min = 0.0,
+     .max = HUGE_VAL,
+     .unit = "cm^3/s per cm",
+     .default_text = "83.5",
+     .help = "proportional | gain",
+     TANK_CONFIG_FIELD(test_cfg_t, kp)},
+    {.section = "pid",
+     .key = "count",
+     .type = TANK_CONFIG_INT,
+     .min = 1,
+     .max = 100,
+     .unit = "",
+     .default_text = "3",
+     .help = "a count",
+     TANK_CONFIG_FIELD(test_cfg_t, count)},
+    {.section = "supervisor",
+     .key = "reset",
+     .type = TANK_CONFIG_BOOL,
+     .unit = "",
+     .default_text = "false",
+     .runtime = true,
+     .help = "leave SAFE",
+     TANK_CONFIG_FIELD(test_cfg_t, reset)},
+    {.section = "control",
+     .key = "algorithm",
+     .type = TANK_CONFIG_ENUM,
+     .names = algorithm_names,
+     .unit = "",
+     .default_text = "pid",
+     .runtime = true,
+     .help = "algorithm",
+     TANK_CONFIG_FIELD(test_cfg_t, algorithm)},
+    {.section = "bus",
+     .key = "iface",
+     .type = TANK_CONFIG_STRING,
+     .unit = "",
+     .default_text = "vcan0",
+     .help = "CAN interface",
+     TANK_CONFIG_FIELD(test_cfg_t, iface)},
+};
+
+static const tank_config_schema_t schema = {
+    .program = "test-prog",
+    .intro = "Test keys.",
+    .keys = test_keys,
+    .n_keys = sizeof test_keys / sizeof test_keys[0],
+};
+
+static test_cfg_t defaults(void)
+{
+    test_cfg_t cfg;
+    memset(&cfg, 0xA5, sizeof cfg);
+    tank_config_error_t err;
+    assert_int_equal(tank_config_defaults(&schema, &cfg, &err), TANK_CONFIG_OK);
+    assert_string_equal(err.msg, "");
+    return cfg;
+}
+
+static void test_defaults(void **state)
+{
+    (void)state;
+    const test_cfg_t cfg = defaults();
+    assert_double_near(cfg.h2_cm, 9.0, 0.0);
+    assert_double_near(cfg.kp, 83.5, 0.0);
+    assert_int_equal(cfg.count, 3);
+    assert_false(cfg.reset);
+    assert_int_equal(cfg.algorithm, 0);
+    assert_string_equal(cfg.iface, "vcan0");
+}
+
+static void test_good_file(void **state)
+{
+    (void)state;
+    test_cfg_t cfg = defaults();
+    tank_config_error_t err;
+    const char *text = "# comment\n"
+                       "; another\n"
+                       "[setpoint]\n"
+                       "h2 = 10.5 ; inline comment\n"
+                       "\n"
+                       "[pid]\n"
+                       "kp=1e2\n"
+                       "count = 100\n"
+                       "[supervisor]\n"
+                       "reset = YES\n"
+                       "[control]\n"
+                       "algorithm = fuzzy\n"
+                       "[bus]\n"
+                       "iface = can1\n";
+    assert_int_equal(tank_config_load_string(&schema, &cfg, "t.ini", text, &err), TANK_CONFIG_OK);
+    assert_string_equal(err.msg, "");
+    assert_double_near(cfg.h2_cm, 10.5, 0.0);
+    assert_double_near(cfg.kp, 100.0, 0.0);
+    assert_int_equal(cfg.count, 100);
+    assert_true(cfg.reset);
+    assert_int_equal(cfg.algorithm, 1);
+    assert_string_equal(cfg.iface, "can1");
+}
+
+static void test_file_on_disk_and_missing(void **state)
+{
+    (void)state;
+    char path[] = "/tmp/test_tank_config_XXXXXX";
+    const int fd = mkstemp(path);
+    assert_true(fd >= 0);
+    const char text[] = "[setpoint]\nh2 = 4\n[pid]\ncount = 0\n";
+    assert_int_equal(write(fd, text, sizeof text - 1), (ssize_t)(sizeof text - 1));
+    assert_int_equal(close(fd), 0);
+    test_cfg_t cfg = defaults();
+    tank_config_error_t err;
+    assert_int_equal(tank_config_load_file(&schema, &cfg, path, &err), TANK_CONFIG_ERR_RANGE);
+    char expected[256];
+    (void)snprintf(expected, sizeof expected,
+                   "%s:4: [pid] count = '0': out of range; allowed: integers 1 .. 100", path);
+    assert_string_equal(err.msg, expected);
+    assert_double_near(cfg.h2_cm, 4.0, 0.0);
+    assert_int_equal(unlink(path), 0);
+    assert_int_equal(tank_config_load_file(&schema, &cfg, path, &err), TANK_CONFIG_ERR_OPEN);
+    (void)snprintf(expected, sizeof expected, "%s: cannot open: No such file or directory", path);
+    assert_string_equal(err.msg, expected);
+}
+
+typedef struct {
+    const char *text;
+    tank_config_status_t status;
+    const char *msg;
+} error_case_t;
+
+static void test_file_errors(void **state)
+{
+    (void)state;
+    static const error_case_t cases[] = {
+        {"[setpoint]\nh2 = 30\n", TANK_CONFIG_ERR_RANGE,
+         "c.ini:2: [setpoint] h2 = '30': out of range; allowed: 0.5 .. 20 cm"},
+        {"[setpoint]\nh2 = 0.49\n", TANK_CONFIG_ERR_RANGE,
+         "c.ini:2: [setpoint] h2 = '0.49': out of range; allowed: 0.5 .. 20 cm"},
+        {"[setpoint]\n\nh2 = ten\n", TANK_CONFIG_ERR_BAD_VALUE,
+         "c.ini:3: [setpoint] h2 = 'ten': not a number; allowed: 0.5 .. 20 cm"},
+        {"[setpoint]\nh2 = 10cm\n", TANK_CONFIG_ERR_BAD_VALUE,
+         "c.ini:2: [setpoint] h2 = '10cm': not a number; allowed: 0.5 .. 20 cm"},
+        {"[setpoint]\nh2 =\n", TANK_CONFIG_ERR_BAD_VALUE,
+         "c.ini:2: [setpoint] h2 = '': not a number; allowed: 0.5 .. 20 cm"},
+        {"[setpoint]\nh2 = nan\n", TANK_CONFIG_ERR_BAD_VALUE,
+         "c.ini:2: [setpoint] h2 = 'nan': not a number; allowed: 0.5 .. 20 cm"},
+        {"[pid]\nkp = -1\n", TANK_CONFIG_ERR_RANGE,
+         "c.ini:2: [pid] kp = '-1': out of range; allowed: >= 0 cm^3/s per cm"},
+        {"[pid]\ncount = 2.5\n", TANK_CONFIG_ERR_BAD_VALUE,
+         "c.ini:2: [pid] count = '2.5': not an integer; allowed: integers 1 .. 100"},
+        {"[pid]\ncount = 99999999999999999999\n", TANK_CONFIG_ERR_RANGE,
+         "c.ini:2: [pid] count = '99999999999999999999': out of range; allowed: integers 1 .. 100"},
+        {"[supervisor]\nreset = maybe\n", TANK_CONFIG_ERR_BAD_VALUE,
+         "c.ini:2: [supervisor] reset = 'maybe': not a boolean; allowed: true, false, 1, 0, yes, no, on, "
+         "off"},
+        {"[control]\nalgorithm = PID\n", TANK_CONFIG_ERR_BAD_VALUE,
+         "c.ini:2: [control] algorithm = 'PID': unknown name; allowed: pid, fuzzy"},
+        {"[bus]\niface = 0123456789abcdef\n", TANK_CONFIG_ERR_BAD_VALUE,
+         "c.ini:2: [bus] iface = '0123456789abcdef': too long (16 characters); allowed: at most 15 "
+         "characters"},
+        {"[setpont]\nh2 = 10\n", TANK_CONFIG_ERR_UNKNOWN_SECTION,
+         "c.ini:2: [setpont] h2 = '10': unknown section; allowed: [setpoint], [pid], [supervisor], "
+         "[control], "
+         "[bus]"},
+        {"h2 = 10\n", TANK_CONFIG_ERR_UNKNOWN_SECTION,
+         "c.ini:1: h2 = '10': key outside any section; allowed: [setpoint], [pid], [supervisor], [control], "
+         "[bus]"},
+        {"[pid]\nki = 10\n", TANK_CONFIG_ERR_UNKNOWN_KEY,
+         "c.ini:2: [pid] ki = '10': unknown key in [pid]; allowed: kp, count"},
+        {"[pid]\nkp 10\n", TANK_CONFIG_ERR_SYNTAX,
+         "c.ini:2: syntax error; allowed: '[section]', 'key = value', '; comment' or '# comment'"},
+        {"[pid\nkp = 10\n", TANK_CONFIG_ERR_SYNTAX,
+         "c.ini:1: syntax error; allowed: '[section]', 'key = value', '; comment' or '# comment'"},
+        /* The first problem in the file is reported, whichever kind it is. */
+        {"[pid]\nki = 1\nkp 10\n", TANK_CONFIG_ERR_UNKNOWN_KEY,
+         "c.ini:2: [pid] ki = '1': unknown key in [pid]; allowed: kp, count"},
+        {"[pid]\nkp 10\nki = 1\n", TANK_CONFIG_ERR_SYNTAX,
+         "c.ini:2: syntax error; allowed: '[section]', 'key = value', '; comment' or '# comment'"},
+    };
+    for (size_t i = 0; i < sizeof cases / sizeof cases[0]; i++) {
+        test_cfg_t cfg = defaults();
+        tank_config_error_t err;
+        const tank_config_status_t st = tank_config_load_string(&schema, &cfg, "c.ini", cases[i].text, &err);
+        if (st != cases[i].status || strcmp(err.msg, cases[i].msg) != 0) {
+            fail_msg("case %zu: status %d (want %d), message\n  '%s'\nwant\n  '%s'", i, (int)st,
+                     (int)cases[i].status, err.msg, cases[i].msg);
+        }
+    }
+}
+
+static void test_long_line(void **state)
+{
+    (void)state;
+    char text[600];
+    (void)snprintf(text, sizeof text, "[bus]\n# %0300d\niface = x\n", 7);
+    test_cfg_t cfg = defaults();
+    tank_config_error_t err;
+    assert_int_equal(tank_config_load_string(&schema, &cfg, "l.ini", text, &err),
+                     TANK_CONFIG_ERR_LINE_TOO_LONG);
+    assert_string_equal(err.msg, "l.ini:2: line too long; allowed: at most 197 characters");
+}
+
+static void test_value_error_before_long_line_wins(void **state)
+{
+    (void)state;
+    /* The first problem in the file is reported: a value error on line 5 comes before the long line 6. */
+    char text[600];
+    (void)snprintf(text, sizeof text, "[setpoint]\nh2 = 1\n\n\nh2 = 99\n# %0300d\n", 7);
+    test_cfg_t cfg = defaults();
+    tank_config_error_t err;
+    assert_int_equal(tank_config_load_string(&schema, &cfg, "n.ini", text, &err), TANK_CONFIG_ERR_RANGE);
+    assert_string_equal(err.msg, "n.ini:5: [setpoint] h2 = '99': out of range; allowed: 0.5 .. 20 cm");
+    assert_double_near(cfg.h2_cm, 1.0, 0.0);
+}
+
+static void test_set_overrides(void **state)
+{
+    (void)state;
+    test_cfg_t cfg = defaults();
+    tank_config_error_t err;
+    assert_int_equal(tank_config_load_string(&schema, &cfg, "s.ini", "[setpoint]\nh2 = 5\n", &err),
+                     TANK_CONFIG_OK);
+    assert_int_equal(tank_config_set(&schema, &cfg, "setpoint.h2=12.25", &err), TANK_CONFIG_OK);
+    assert_double_near(cfg.h2_cm, 12.25, 0.0);
+    assert_int_equal(tank_config_set(&schema, &cfg, "control.algorithm=fuzzy", &err), TANK_CONFIG_OK);
+    assert_int_equal(cfg.algorithm, 1);
+
+    assert_int_equal(tank_config_set(&schema, &cfg, "setpoint.h2=25", &err), TANK_CONFIG_ERR_RANGE);
+    assert_string_equal(err.msg,
+                        "--set setpoint.h2=25: [setpoint] h2 = '25': out of range; allowed: 0.5 .. 20 cm");
+    assert_double_near(cfg.h2_cm, 12.25, 0.0);
+    assert_int_equal(tank_config_set(&schema, &cfg, "setpoint.h3=1", &err), TANK_CONFIG_ERR_UNKNOWN_KEY);
+    assert_string_equal(err.msg,
+                        "--set setpoint.h3=1: [setpoint] h3 = '1': unknown key in [setpoint]; allowed: h2");
+    assert_int_equal(tank_config_set(&schema, &cfg, "h2=1", &err), TANK_CONFIG_ERR_SYNTAX);
+    assert_string_equal(err.msg, "--set h2=1: expected SECTION.KEY=VALUE (e.g. setpoint.h2=10)");
+    assert_int_equal(tank_config_set(&schema, &cfg, "setpoint.h2", &err), TANK_CONFIG_ERR_SYNTAX);
+    assert_int_equal(tank_config_set(&schema, &cfg, ".h2=1", &err), TANK_CONFIG_ERR_SYNTAX);
+
+    assert_int_equal(tank_config_set_key(&schema, &cfg, "--setpoint", "setpoint", "h2", "0", &err),
+                     TANK_CONFIG_ERR_RANGE);
+    assert_string_equal(err.msg, "--setpoint: [setpoint] h2 = '0': out of range; allowed: 0.5 .. 20 cm");
+}
+
+static void test_find_format_and_print_values_round_trip(void **state)
+{
+    (void)state;
+    test_cfg_t cfg = defaults();
+    tank_config_error_t err;
+    assert_int_equal(tank_config_set(&schema, &cfg, "setpoint.h2=0.1e1", &err), TANK_CONFIG_OK);
+    assert_int_equal(tank_config_set(&schema, &cfg, "supervisor.reset=on", &err), TANK_CONFIG_OK);
+    const tank_config_key_t *k = tank_config_find(&schema, "setpoint", "h2");
+    assert_non_null(k);
+    assert_true(tank_config_key_is(k, "setpoint", "h2"));
+    assert_false(tank_config_key_is(k, "setpoint", "h1"));
+    assert_null(tank_config_find(&schema, "setpoint", "kp"));
+    char buf[64];
+    assert_string_equal(tank_config_format_value(k, &cfg, buf, sizeof buf), "1");
+    assert_string_equal(
+        tank_config_format_allowed(tank_config_find(&schema, "supervisor", "reset"), buf, sizeof buf),
+        "true, false, 1, 0, yes, no, on, off");
+
+    char text[1024];
+    FILE *mem = fmemopen(text, sizeof text, "w");
+    assert_non_null(mem);
+    assert_int_equal(tank_config_print_values(&schema, &cfg, mem), 0);
+    assert_int_equal(fclose(mem), 0);
+    assert_string_equal(text,
+                        "[setpoint]\nh2 = 1\n\n[pid]\nkp = 83.5\ncount = 3\n\n[supervisor]\nreset = true\n\n"
+                        "[control]\nalgorithm = pid\n\n[bus]\niface = vcan0\n");
+    test_cfg_t back = defaults();
+    assert_int_equal(tank_config_load_string(&schema, &back, "dump", text, &err), TANK_CONFIG_OK);
+    assert_memory_equal(&back, &cfg, offsetof(test_cfg_t, iface));
+    assert_string_equal(back.iface, cfg.iface);
+}
+
+static void test_markdown(void **state)
+{
+    (void)state;
+    char text[2048];
+    FILE *mem = fmemopen(text, sizeof text, "w");
+    assert_non_null(mem);
+    assert_int_equal(tank_config_print_markdown(&schema, mem), 0);
+    assert_int_equal(fclose(mem), 0);
+    const char *expected =
+        "# test-prog configuration keys\n\n"
+        "Test keys.\n\n"
+        "## [setpoint]\n\n"
+        "| Key | Type | Default | Allowed | Unit | Run-time | Description |\n"
+        "|---|---|---|---|---|---|---|\n"
+        "| `h2` | double | `9` | 0.5 .. 20 | cm | yes | H2 setpoint |\n"
+        "\n## [pid]\n\n"
+        "| Key | Type | Default | Allowed | Unit | Run-time | Description |\n"
+        "|---|---|---|---|---|---|---|\n"
+        "| `kp` | double | `83.5` | >= 0 | cm^3/s per cm | no | proportional \\| gain |\n"
+        "| `count` | int | `3` | integers 1 .. 100 |  | no | a count |\n"
+        "\n## [supervisor]\n\n"
+        "| Key | Type | Default | Allowed | Unit | Run-time | Description |\n"
+        "|---|---|---|---|---|---|---|\n"
+        "| `reset` | bool | `false` | true, false, 1, 0, yes, no, on, off |  | yes | leave SAFE |\n"
+        "\n## [control]\n\n"
+        "| Key | Type | Default | Allowed | Unit | Run-time | Description |\n"
+        "|---|---|---|---|---|---|---|\n"
+        "| `algorithm` | enum | `pid` | pid, fuzzy |  | yes | algorithm |\n"
+        "\n## [bus]\n\n"
+        "| Key | Type | Default | Allowed | Unit | Run-time | Description |\n"
+        "|---|---|---|---|---|---|---|\n"
+        "| `iface` | string | `vcan0` | at most 15 characters |  | no | CAN interface |\n";
+    assert_string_equal(text, expected);
+}
+
+static void test_schema_errors(void **state)
+{
+    (void)state;
+    test_cfg_t cfg;
+    tank_config_error_t err;
+    tank_config_key_t bad[1] = {test_keys[0]};
+    tank_config_schema_t s = {.program = "p", .intro = "", .keys = bad, .n_keys = 1};
+    bad[0].size = sizeof(int);
+    assert_int_equal(tank_config_defaults(&s, &cfg, &err), TANK_CONFIG_ERR_SCHEMA);
+    assert_string_equal(err.msg, "key table: [setpoint] h2 (double): field size does not match the type");
+    bad[0] = test_keys[0];
+    bad[0].default_text = "50";
+    assert_int_equal(tank_config_defaults(&s, &cfg, &err), TANK_CONFIG_ERR_RANGE);
+    assert_string_equal(err.msg, "default: [setpoint] h2 = '50': out of range; allowed: 0.5 .. 20 cm");
+    bad[0] = test_keys[4];
+    bad[0].names = NULL;
+    assert_int_equal(tank_config_defaults(&s, &cfg, &err), TANK_CONFIG_ERR_SCHEMA);
+    assert_string_equal(err.msg, "key table: [control] algorithm (enum): enum without names");
+    bad[0] = test_keys[0];
+    bad[0].min = 30.0;
+    assert_int_equal(tank_config_defaults(&s, &cfg, &err), TANK_CONFIG_ERR_SCHEMA);
+    assert_string_equal(err.msg, "key table: [setpoint] h2 (double): min > max");
+}
+
+/* ---- events ---- */
+
+static void test_events_good(void **state)
+{
+    (void)state;
+    tank_config_event_t storage[8];
+    tank_config_events_t ev;
+    tank_config_events_init(&ev, storage, 8);
+    tank_config_error_t err;
+    const char *text = "# scenario\n"
+                       "\n"
+                       "0      setpoint.h2 9   # start\n"
+                       "10.0   setpoint.h2 10\n"
+                       "10.0   control.algorithm fuzzy\n"
+                       "  25.5 supervisor.reset 1#no space before the comment\n";
+    assert_int_equal(tank_config_events_load_string(&ev, &schema, "e.txt", text, &err), TANK_CONFIG_OK);
+    assert_string_equal(err.msg, "");
+    assert_int_equal(ev.count, 4);
+    assert_int_equal(tank_config_events_pending(&ev), 4);
+    assert_int_equal(storage[1].t_us, 10000000u);
+    assert_int_equal(storage[1].line, 4);
+    assert_string_equal(storage[2].text, "fuzzy");
+
+    test_cfg_t cfg = defaults();
+    const tank_config_event_t *e = tank_config_events_due(&ev, 0);
+    assert_non_null(e);
+    assert_true(tank_config_key_is(e->key, "setpoint", "h2"));
+    tank_config_event_apply(e, &cfg);
+    assert_double_near(cfg.h2_cm, 9.0, 0.0);
+    assert_null(tank_config_events_due(&ev, 9999999u));
+    /* Both events at 10 s come out at the first period starting at or after 10 s, in file order. */
+    e = tank_config_events_due(&ev, 10000000u);
+    assert_non_null(e);
+    tank_config_event_apply(e, &cfg);
+    e = tank_config_events_due(&ev, 10000000u);
+    assert_non_null(e);
+    assert_true(tank_config_key_is(e->key, "control", "algorithm"));
+    tank_config_event_apply(e, &cfg);
+    assert_null(tank_config_events_due(&ev, 10000000u));
+    assert_double_near(cfg.h2_cm, 10.0, 0.0);
+    assert_int_equal(cfg.algorithm, 1);
+    e = tank_config_events_due(&ev, 30000000u);
+    assert_non_null(e);
+    tank_config_event_apply(e, &cfg);
+    assert_true(cfg.reset);
+    assert_null(tank_config_events_due(&ev, 99000000u));
+    assert_int_equal(tank_config_events_pending(&ev), 0);
+}
+
+static void test_events_errors(void **state)
+{
+    (void)state;
+    static const error_case_t cases[] = {
+        {"1 setpoint.h2\n", TANK_CONFIG_ERR_EVENT_SYNTAX,
+         "ev:1: expected 'T_S SECTION.KEY VALUE' (e.g. '10.0 setpoint.h2 10'); allowed: three fields and a "
+         "'#' "
+         "comment"},
+        {"1 setpoint.h2 5 6\n", TANK_CONFIG_ERR_EVENT_SYNTAX,
+         "ev:1: expected 'T_S SECTION.KEY VALUE' (e.g. '10.0 setpoint.h2 10'); allowed: three fields and a "
+         "'#' "
+         "comment"},
+        {"#\nsoon setpoint.h2 5\n", TANK_CONFIG_ERR_EVENT_SYNTAX,
+         "ev:2: time 'soon': not a time; allowed: seconds 0 .. 1e9"},
+        {"-1 setpoint.h2 5\n", TANK_CONFIG_ERR_EVENT_SYNTAX,
+         "ev:1: time '-1': not a time; allowed: seconds 0 .. 1e9"},
+        {"5 setpoint.h2 5\n4.5 setpoint.h2 6\n", TANK_CONFIG_ERR_EVENT_ORDER,
+         "ev:2: time 4.5 s is before the previous event's 5 s; allowed: non-decreasing times"},
+        {"1 h2 5\n", TANK_CONFIG_ERR_EVENT_SYNTAX, "ev:1: key 'h2': expected SECTION.KEY (e.g. setpoint.h2)"},
+        {"1 setpoint.h3 5\n", TANK_CONFIG_ERR_UNKNOWN_KEY,
+         "ev:1: [setpoint] h3 = '5': unknown key in [setpoint]; allowed: h2"},
+        {"1 plant.h2 5\n", TANK_CONFIG_ERR_UNKNOWN_SECTION,
+         "ev:1: [plant] h2 = '5': unknown section; allowed: [setpoint], [pid], [supervisor], [control], "
+         "[bus]"},
+        {"1 pid.kp 5\n", TANK_CONFIG_ERR_NOT_RUNTIME,
+         "ev:1: [pid] kp = '5': not a run-time key; allowed: setpoint.h2, supervisor.reset, "
+         "control.algorithm"},
+        {"1 setpoint.h2 21\n", TANK_CONFIG_ERR_RANGE,
+         "ev:1: [setpoint] h2 = '21': out of range; allowed: 0.5 .. 20 cm"},
+        {"1 control.algorithm lqr\n", TANK_CONFIG_ERR_BAD_VALUE,
+         "ev:1: [control] algorithm = 'lqr': unknown name; allowed: pid, fuzzy"},
+        {"0 setpoint.h2 1\n0 setpoint.h2 2\n0 setpoint.h2 3\n0 setpoint.h2 4\n", TANK_CONFIG_ERR_EVENTS_FULL,
+         "ev:4: too many events; allowed: at most 3"},
+    };
+    for (size_t i = 0; i < sizeof cases / sizeof cases[0]; i++) {
+        tank_config_event_t storage[3];
+        tank_config_events_t ev;
+        tank_config_events_init(&ev, storage, 3);
+        tank_config_error_t err;
+        const tank_config_status_t st =
+            tank_config_events_load_string(&ev, &schema, "ev", cases[i].text, &err);
+        if (st != cases[i].status || strcmp(err.msg, cases[i].msg) != 0) {
+            fail_msg("case %zu: status %d (want %d), message\n  '%s'\nwant\n  '%s'", i, (int)st,
+                     (int)cases[i].status, err.msg, cases[i].msg);
+        }
+    }
+}
+
+static void test_events_file_missing(void **state)
+{
+    (void)state;
+    tank_config_event_t storage[2];
+    tank_config_events_t ev;
+    tank_config_events_init(&ev, storage, 2);
+    tank_config_error_t err;
+    assert_int_equal(tank_config_events_load_file(&ev, &schema, "/nonexistent/ev.txt", &err),
+                     TANK_CONFIG_ERR_OPEN);
+    assert_string_equal(err.msg, "/nonexistent/ev.txt: cannot open: No such file or directory");
+}
+
+int main(void)
+{
+    const struct CMUnitTest tests[] = {
+        cmocka_unit_test(test_defaults),
+        cmocka_unit_test(test_good_file),
+        cmocka_unit_test(test_file_on_disk_and_missing),
+        cmocka_unit_test(test_file_errors),
+        cmocka_unit_test(test_long_line),
+        cmocka_unit_test(test_value_error_before_long_line_wins),
+        cmocka_unit_test(test_set_overrides),
+        cmocka_unit_test(test_find_format_and_print_values_round_trip),
+        cmocka_unit_test(test_markdown),
+        cmocka_unit_test(test_schema_errors),
+        cmocka_unit_test(test_events_good),
+        cmocka_unit_test(test_events_errors),
+        cmocka_unit_test(test_events_file_missing),
+    };
+    return cmocka_run_group_tests(tests, NULL, NULL);
+}
