@@ -1,0 +1,50 @@
+/*
+ * fis: loads the MATLAB Fuzzy Logic Toolbox .fis text format (Mamdani subset) into a fuzzy_config_t.
+ *
+ * Accepted:
+ *   [System]  Name='..'  Type='mamdani'  Version=..(ignored)  NumInputs=n  NumOutputs=n  NumRules=n
+ *             AndMethod='min'|'prod'  OrMethod='max'|'probor'  ImpMethod='min'|'prod'
+ *             AggMethod='max'|'sum'|'probor'  DefuzzMethod='centroid'|'bisector'|'mom'|'som'|'lom'
+ *   [InputN] / [OutputN]  Name='..'  Range=[min max]  NumMFs=n
+ *             MFk='name':'trimf',[a b c]  |  'trapmf',[a b c d]  |  'gaussmf',[sigma c]
+ *   [Rules]   one rule a line: "i1 i2 ... , o1 o2 ... (weight) : connective" with MF indices (0 = not used,
+ *             negative = NOT), weight in [0, 1], connective 1 = AND, 2 = OR.
+ * [System] comes first; blank lines and lines starting with '%' or '#' are skipped; keys and method names
+ * are case-sensitive as MATLAB writes them. The defuzzification resolution is not part of the format: it
+ * is set to FUZZY_DEFAULT_RESOLUTION (101, as MATLAB) and the caller may change cfg->resolution.
+ *
+ * Every malformation is an error naming the line (1-based; 0 for whole-file problems such as a missing
+ * section, reported with the line of the section it concerns when there is one) and what was expected.
+ * The parser allocates nothing; lines longer than FIS_MAX_LINE bytes are an error.
+ */
+#ifndef TANK_FIS_H
+#define TANK_FIS_H
+
+#include <stdio.h>
+
+#include "fuzzy.h"
+
+#define FIS_MAX_LINE 1024
+
+typedef enum {
+    FIS_OK = 0,
+    FIS_ERR_NULL,  /* NULL argument */
+    FIS_ERR_IO,    /* the file cannot be opened or read */
+    FIS_ERR_PARSE, /* malformed or unsupported content; see fis_error_t */
+} fis_status_t;
+
+typedef struct {
+    int line;          /* 1-based line of the problem, 0 if it concerns the whole file */
+    char message[256]; /* what was found and what was expected */
+} fis_error_t;
+
+/* Parses the NUL-terminated text. On error *cfg is unspecified and *err describes the problem. */
+fis_status_t fis_parse_string(const char *text, fuzzy_config_t *cfg, fis_error_t *err);
+
+/* Parses everything readable from stream. */
+fis_status_t fis_parse_stream(FILE *stream, fuzzy_config_t *cfg, fis_error_t *err);
+
+/* Opens, parses and closes path; an unopenable file gives FIS_ERR_IO with the strerror text. */
+fis_status_t fis_load_file(const char *path, fuzzy_config_t *cfg, fis_error_t *err);
+
+#endif

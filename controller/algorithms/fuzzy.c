@@ -1,0 +1,424 @@
+#include "fuzzy.h"
+
+#include <math.h>
+#include <stdbool.h>
+#include <stdio.h>
+#include <stdlib.h>
+
+size_t fuzzy_mf_num_params(fuzzy_mf_kind_t kind)
+{
+    switch (kind) {
+    case FUZZY_MF_TRIANGLE:
+        return 3;
+    case FUZZY_MF_TRAPEZOID:
+        return 4;
+    case FUZZY_MF_GAUSSIAN:
+        return 2;
+    }
+    return 0;
+}
+
+double fuzzy_mf_eval(const fuzzy_mf_t *mf, double x)
+{
+    const double *p = mf->params;
+    switch (mf->kind) {
+    case FUZZY_MF_TRIANGLE:
+        /* x < b implies a < b (x >= a), x > b implies c > b: no division by zero for shoulders a == b. */
+        if (x < p[0] || x > p[2]) {
+            return 0.0;
+        }
+        if (x < p[1]) {
+            return (x - p[0]) / (p[1] - p[0]);
+        }
+        if (x > p[1]) {
+            return (p[2] - x) / (p[2] - p[1]);
+        }
+        return 1.0;
+    case FUZZY_MF_TRAPEZOID:
+        if (x < p[0] || x > p[3]) {
+            return 0.0;
+        }
+        if (x < p[1]) {
+            return (x - p[0]) / (p[1] - p[0]);
+        }
+        if (x > p[2]) {
+            return (p[3] - x) / (p[3] - p[2]);
+        }
+        return 1.0;
+    case FUZZY_MF_GAUSSIAN: {
+        const double z = (x - p[1]) / p[0];
+        return exp(-0.5 * z * z);
+    }
+    }
+    return 0.0;
+}
+
+const char *fuzzy_strerror(fuzzy_status_t status)
+{
+    switch (status) {
+    case FUZZY_OK:
+        return "ok";
+    case FUZZY_ERR_NULL:
+        return "NULL pointer argument";
+    case FUZZY_ERR_COUNT:
+        return "number of inputs/outputs/rules/MFs outside 1..capacity";
+    case FUZZY_ERR_METHOD:
+        return "unknown AND/OR/implication/aggregation/defuzzification method";
+    case FUZZY_ERR_RESOLUTION:
+        return "defuzzification resolution out of range";
+    case FUZZY_ERR_RANGE:
+        return "variable range must be finite with min < max";
+    case FUZZY_ERR_MF:
+        return "membership function kind unknown or parameters not finite / not ordered";
+    case FUZZY_ERR_RULE:
+        return "rule refers to a missing MF, has no antecedent, or has a bad weight/connective";
+    case FUZZY_ERR_INPUT:
+        return "wrong number of inputs or an input is not finite";
+    }
+    return "unknown fuzzy status";
+}
+
+static fuzzy_status_t fail(fuzzy_error_t *err, fuzzy_status_t st, int var, int is_out, int mf, int rule,
+                           const char *msg)
+{
+    if (err != NULL) {
+        err->status = st;
+        err->variable = var;
+        err->is_output = is_out;
+        err->mf = mf;
+        err->rule = rule;
+        snprintf(err->message, sizeof err->message, "%s", msg);
+    }
+    return st;
+}
+
+static bool mf_params_ok(const fuzzy_mf_t *mf)
+{
+    const size_t n = fuzzy_mf_num_params(mf->kind);
+    if (n == 0) {
+        return false;
+    }
+    for (size_t i = 0; i < n; i++) {
+        if (!isfinite(mf->params[i])) {
+            return false;
+        }
+    }
+    if (mf->kind == FUZZY_MF_GAUSSIAN) {
+        return mf->params[0] > 0.0;
+    }
+    for (size_t i = 1; i < n; i++) {
+        if (mf->params[i] < mf->params[i - 1]) {
+            return false;
+        }
+    }
+    return true;
+}
+
+static fuzzy_status_t check_variable(const fuzzy_variable_t *v, int idx, int is_out, fuzzy_error_t *err)
+{
+    char msg[160];
+    const char *what = is_out ? "output" : "input";
+    if (!isfinite(v->min) || !isfinite(v->max) || !(v->min < v->max)) {
+        snprintf(msg, sizeof msg, "%s %d: range [%g %g] must be finite with min < max", what, idx + 1, v->min,
+                 v->max);
+        return fail(err, FUZZY_ERR_RANGE, idx, is_out, -1, -1, msg);
+    }
+    if (v->num_mfs < 1 || v->num_mfs > FUZZY_MAX_MFS) {
+        snprintf(msg, sizeof msg, "%s %d: %zu MFs, allowed 1..%d", what, idx + 1, v->num_mfs, FUZZY_MAX_MFS);
+        return fail(err, FUZZY_ERR_COUNT, idx, is_out, -1, -1, msg);
+    }
+    for (size_t m = 0; m < v->num_mfs; m++) {
+        if (!mf_params_ok(&v->mfs[m])) {
+            snprintf(msg, sizeof msg,
+                     "%s %d MF %zu: bad parameters (trimf a<=b<=c, trapmf a<=b<=c<=d, gaussmf sigma>0, all "
+                     "finite)",
+                     what, idx + 1, m + 1);
+            return fail(err, FUZZY_ERR_MF, idx, is_out, (int)m, -1, msg);
+        }
+    }
+    return FUZZY_OK;
+}
+
+fuzzy_status_t fuzzy_validate(const fuzzy_config_t *cfg, fuzzy_error_t *err)
+{
+    char msg[160];
+    if (cfg == NULL) {
+        return fail(err, FUZZY_ERR_NULL, -1, 0, -1, -1, "NULL configuration");
+    }
+    if (cfg->num_inputs < 1 || cfg->num_inputs > FUZZY_MAX_INPUTS || cfg->num_outputs < 1 ||
+        cfg->num_outputs > FUZZY_MAX_OUTPUTS || cfg->num_rules < 1 || cfg->num_rules > FUZZY_MAX_RULES) {
+        snprintf(msg, sizeof msg, "%zu inputs, %zu outputs, %zu rules; allowed 1..%d, 1..%d, 1..%d",
+                 cfg->num_inputs, cfg->num_outputs, cfg->num_rules, FUZZY_MAX_INPUTS, FUZZY_MAX_OUTPUTS,
+                 FUZZY_MAX_RULES);
+        return fail(err, FUZZY_ERR_COUNT, -1, 0, -1, -1, msg);
+    }
+    if ((cfg->and_method != FUZZY_AND_MIN && cfg->and_method != FUZZY_AND_PROD) ||
+        (cfg->or_method != FUZZY_OR_MAX && cfg->or_method != FUZZY_OR_PROBOR) ||
+        (cfg->imp_method != FUZZY_IMP_MIN && cfg->imp_method != FUZZY_IMP_PROD) ||
+        (cfg->agg_method != FUZZY_AGG_MAX && cfg->agg_method != FUZZY_AGG_SUM &&
+         cfg->agg_method != FUZZY_AGG_PROBOR) ||
+        (unsigned)cfg->defuzz_method > (unsigned)FUZZY_DEFUZZ_LOM) {
+        return fail(err, FUZZY_ERR_METHOD, -1, 0, -1, -1, "unknown AND/OR/imp/agg/defuzz method");
+    }
+    if (cfg->resolution < FUZZY_MIN_RESOLUTION || cfg->resolution > FUZZY_MAX_RESOLUTION) {
+        snprintf(msg, sizeof msg, "resolution %zu, allowed %d..%d", cfg->resolution, FUZZY_MIN_RESOLUTION,
+                 FUZZY_MAX_RESOLUTION);
+        return fail(err, FUZZY_ERR_RESOLUTION, -1, 0, -1, -1, msg);
+    }
+    for (size_t i = 0; i < cfg->num_inputs; i++) {
+        const fuzzy_status_t st = check_variable(&cfg->inputs[i], (int)i, 0, err);
+        if (st != FUZZY_OK) {
+            return st;
+        }
+    }
+    for (size_t o = 0; o < cfg->num_outputs; o++) {
+        const fuzzy_status_t st = check_variable(&cfg->outputs[o], (int)o, 1, err);
+        if (st != FUZZY_OK) {
+            return st;
+        }
+    }
+    for (size_t r = 0; r < cfg->num_rules; r++) {
+        const fuzzy_rule_t *rule = &cfg->rules[r];
+        size_t used = 0;
+        for (size_t i = 0; i < cfg->num_inputs; i++) {
+            const int k = rule->antecedent[i];
+            if (k == 0) {
+                continue;
+            }
+            used++;
+            if (abs(k) > (int)cfg->inputs[i].num_mfs) {
+                snprintf(msg, sizeof msg, "rule %zu: input %zu uses MF %d, allowed -%zu..%zu", r + 1, i + 1, k,
+                         cfg->inputs[i].num_mfs, cfg->inputs[i].num_mfs);
+                return fail(err, FUZZY_ERR_RULE, (int)i, 0, -1, (int)r, msg);
+            }
+        }
+        if (used == 0) {
+            snprintf(msg, sizeof msg, "rule %zu: no antecedent (all input indices are 0)", r + 1);
+            return fail(err, FUZZY_ERR_RULE, -1, 0, -1, (int)r, msg);
+        }
+        for (size_t o = 0; o < cfg->num_outputs; o++) {
+            const int k = rule->consequent[o];
+            if (abs(k) > (int)cfg->outputs[o].num_mfs) {
+                snprintf(msg, sizeof msg, "rule %zu: output %zu uses MF %d, allowed -%zu..%zu", r + 1, o + 1, k,
+                         cfg->outputs[o].num_mfs, cfg->outputs[o].num_mfs);
+                return fail(err, FUZZY_ERR_RULE, (int)o, 1, -1, (int)r, msg);
+            }
+        }
+        if (!isfinite(rule->weight) || rule->weight < 0.0 || rule->weight > 1.0) {
+            snprintf(msg, sizeof msg, "rule %zu: weight %g, allowed [0, 1]", r + 1, rule->weight);
+            return fail(err, FUZZY_ERR_RULE, -1, 0, -1, (int)r, msg);
+        }
+        if (rule->connective != FUZZY_CONN_AND && rule->connective != FUZZY_CONN_OR) {
+            snprintf(msg, sizeof msg, "rule %zu: connective must be AND (1) or OR (2)", r + 1);
+            return fail(err, FUZZY_ERR_RULE, -1, 0, -1, (int)r, msg);
+        }
+    }
+    if (err != NULL) {
+        *err = (fuzzy_error_t){.status = FUZZY_OK, .variable = -1, .mf = -1, .rule = -1};
+    }
+    return FUZZY_OK;
+}
+
+fuzzy_status_t fuzzy_init(fuzzy_t *self, const fuzzy_config_t *cfg, fuzzy_error_t *err)
+{
+    if (self == NULL) {
+        return fail(err, FUZZY_ERR_NULL, -1, 0, -1, -1, "NULL engine");
+    }
+    const fuzzy_status_t st = fuzzy_validate(cfg, err);
+    if (st != FUZZY_OK) {
+        return st;
+    }
+    self->cfg = *cfg;
+    self->stats = (fuzzy_stats_t){0};
+    return FUZZY_OK;
+}
+
+static double degree(const fuzzy_variable_t *v, int k, double x)
+{
+    const double mu = fuzzy_mf_eval(&v->mfs[abs(k) - 1], x);
+    return k > 0 ? mu : 1.0 - mu;
+}
+
+static double implication(fuzzy_imp_t imp, double strength, double mu)
+{
+    return imp == FUZZY_IMP_MIN ? fmin(strength, mu) : strength * mu;
+}
+
+static double aggregate(fuzzy_agg_t agg, double acc, double v)
+{
+    switch (agg) {
+    case FUZZY_AGG_MAX:
+        return fmax(acc, v);
+    case FUZZY_AGG_SUM:
+        return acc + v;
+    case FUZZY_AGG_PROBOR:
+        return acc + v - acc * v;
+    }
+    return acc;
+}
+
+/* Aggregated output set of output o at x. With max aggregation, rules sharing a consequent MF collapse
+ * into one activation (max of strengths), exact because min and prod implications are monotone in the
+ * strength; the other aggregations sum over the rules one by one. */
+static double aggregated_mu(const fuzzy_config_t *cfg, size_t o, double x, const double *strength,
+                            const double *act_pos, const double *act_neg)
+{
+    const fuzzy_variable_t *v = &cfg->outputs[o];
+    double acc = 0.0;
+    if (cfg->agg_method == FUZZY_AGG_MAX) {
+        for (size_t m = 0; m < v->num_mfs; m++) {
+            if (act_pos[m] > 0.0) {
+                acc = fmax(acc, implication(cfg->imp_method, act_pos[m], fuzzy_mf_eval(&v->mfs[m], x)));
+            }
+            if (act_neg[m] > 0.0) {
+                acc = fmax(acc, implication(cfg->imp_method, act_neg[m], 1.0 - fuzzy_mf_eval(&v->mfs[m], x)));
+            }
+        }
+        return acc;
+    }
+    for (size_t r = 0; r < cfg->num_rules; r++) {
+        const int k = cfg->rules[r].consequent[o];
+        if (k != 0 && strength[r] > 0.0) {
+            acc = aggregate(cfg->agg_method, acc, implication(cfg->imp_method, strength[r], degree(v, k, x)));
+        }
+    }
+    return acc;
+}
+
+static double defuzzify(const fuzzy_config_t *cfg, size_t o, const double *strength, const double *act_pos,
+                        const double *act_neg, int *empty)
+{
+    const fuzzy_variable_t *v = &cfg->outputs[o];
+    const size_t n = cfg->resolution;
+    const double dx = (v->max - v->min) / (double)(n - 1);
+    double sum_mu = 0.0;
+    double sum_xmu = 0.0;
+    double mu_max = 0.0;
+    for (size_t j = 0; j < n; j++) {
+        const double x = v->min + (double)j * dx;
+        const double mu = aggregated_mu(cfg, o, x, strength, act_pos, act_neg);
+        sum_mu += mu;
+        sum_xmu += x * mu;
+        mu_max = fmax(mu_max, mu);
+    }
+    if (!(sum_mu > 0.0)) {
+        *empty = 1;
+        return 0.5 * (v->min + v->max);
+    }
+    *empty = 0;
+    switch (cfg->defuzz_method) {
+    case FUZZY_DEFUZZ_CENTROID:
+        return sum_xmu / sum_mu;
+    case FUZZY_DEFUZZ_BISECTOR: {
+        double run = 0.0;
+        for (size_t j = 0; j < n; j++) {
+            const double x = v->min + (double)j * dx;
+            run += aggregated_mu(cfg, o, x, strength, act_pos, act_neg);
+            if (run >= 0.5 * sum_mu) {
+                return x;
+            }
+        }
+        return v->max;
+    }
+    case FUZZY_DEFUZZ_MOM:
+    case FUZZY_DEFUZZ_SOM:
+    case FUZZY_DEFUZZ_LOM: {
+        double first = v->max;
+        double last = v->min;
+        double sum_x = 0.0;
+        size_t count = 0;
+        for (size_t j = 0; j < n; j++) {
+            const double x = v->min + (double)j * dx;
+            if (aggregated_mu(cfg, o, x, strength, act_pos, act_neg) >= mu_max) {
+                first = fmin(first, x);
+                last = fmax(last, x);
+                sum_x += x;
+                count++;
+            }
+        }
+        if (cfg->defuzz_method == FUZZY_DEFUZZ_SOM) {
+            return first;
+        }
+        if (cfg->defuzz_method == FUZZY_DEFUZZ_LOM) {
+            return last;
+        }
+        return sum_x / (double)count;
+    }
+    }
+    return sum_xmu / sum_mu;
+}
+
+fuzzy_status_t fuzzy_evaluate(fuzzy_t *self, const double *inputs, size_t n_inputs, fuzzy_result_t *result)
+{
+    if (self == NULL || inputs == NULL || result == NULL) {
+        return FUZZY_ERR_NULL;
+    }
+    const fuzzy_config_t *cfg = &self->cfg;
+    if (n_inputs != cfg->num_inputs) {
+        self->stats.bad_inputs++;
+        return FUZZY_ERR_INPUT;
+    }
+    for (size_t i = 0; i < n_inputs; i++) {
+        if (!isfinite(inputs[i])) {
+            self->stats.bad_inputs++;
+            return FUZZY_ERR_INPUT;
+        }
+    }
+    *result = (fuzzy_result_t){0};
+    double x[FUZZY_MAX_INPUTS];
+    for (size_t i = 0; i < n_inputs; i++) {
+        const fuzzy_variable_t *v = &cfg->inputs[i];
+        x[i] = inputs[i];
+        if (x[i] < v->min || x[i] > v->max) {
+            x[i] = fmin(fmax(x[i], v->min), v->max);
+            result->clamped_mask |= 1u << i;
+        }
+    }
+
+    double strength[FUZZY_MAX_RULES];
+    for (size_t r = 0; r < cfg->num_rules; r++) {
+        const fuzzy_rule_t *rule = &cfg->rules[r];
+        const bool is_and = rule->connective == FUZZY_CONN_AND;
+        double s = is_and ? 1.0 : 0.0;
+        for (size_t i = 0; i < n_inputs; i++) {
+            const int k = rule->antecedent[i];
+            if (k == 0) {
+                continue;
+            }
+            const double mu = degree(&cfg->inputs[i], k, x[i]);
+            if (is_and) {
+                s = cfg->and_method == FUZZY_AND_MIN ? fmin(s, mu) : s * mu;
+            } else {
+                s = cfg->or_method == FUZZY_OR_MAX ? fmax(s, mu) : s + mu - s * mu;
+            }
+        }
+        strength[r] = rule->weight * s;
+    }
+
+    for (size_t o = 0; o < cfg->num_outputs; o++) {
+        double act_pos[FUZZY_MAX_MFS] = {0};
+        double act_neg[FUZZY_MAX_MFS] = {0};
+        for (size_t r = 0; r < cfg->num_rules; r++) {
+            const int k = cfg->rules[r].consequent[o];
+            if (k > 0) {
+                act_pos[k - 1] = fmax(act_pos[k - 1], strength[r]);
+            } else if (k < 0) {
+                act_neg[-k - 1] = fmax(act_neg[-k - 1], strength[r]);
+            }
+        }
+        int empty = 0;
+        result->outputs[o] = defuzzify(cfg, o, strength, act_pos, act_neg, &empty);
+        if (empty) {
+            result->no_rule_mask |= 1u << o;
+        }
+    }
+
+    self->stats.evaluations++;
+    if (result->clamped_mask != 0) {
+        self->stats.inputs_clamped++;
+    }
+    if (result->no_rule_mask != 0) {
+        self->stats.no_rule_active++;
+    }
+    return FUZZY_OK;
+}

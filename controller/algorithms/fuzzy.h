@@ -1,0 +1,159 @@
+/*
+ * fuzzy: a general Mamdani fuzzy inference engine with fixed capacity (no allocation, no I/O, no globals).
+ *
+ * Semantics follow MATLAB's Fuzzy Logic Toolbox for the subset it implements, so a .fis file (see fis.h)
+ * gives the same numbers here as in MATLAB:
+ *   - membership functions: trimf [a b c], trapmf [a b c d], gaussmf [sigma c] (MATLAB parameter order);
+ *   - rule antecedent k > 0 uses MF k of that input, k < 0 uses NOT MF |k| (1 - mu), 0 = input not used;
+ *     consequent k > 0 / k < 0 / 0 likewise (NOT = complement of the output set; 0 = rule does not touch
+ *     that output); per-rule weight in [0, 1] multiplies the firing strength; AND or OR per rule;
+ *   - AND = min | prod, OR = max | probor (a + b - ab), implication = min | prod,
+ *     aggregation = max | sum | probor;
+ *   - defuzzification on `resolution` equally spaced points x_j = min + j (max - min)/(resolution - 1),
+ *     j = 0..resolution-1 (MATLAB's 101 by default): centroid = sum(x mu)/sum(mu); bisector = first x_j at
+ *     which the running sum of mu reaches half the total; MOM/SOM/LOM = mean/smallest/largest x_j where mu
+ *     is maximal. Precision: this is the numerical quadrature MATLAB uses; against the exact integral
+ *     centroid the difference shrinks as O(((max - min)/(resolution - 1))^2) for piecewise-linear sets
+ *     (tests/unit/algorithms/test_fuzzy.c measures it against a 10^6-point integration).
+ *
+ * Inputs outside [min, max] of their variable are clamped to the range (MATLAB does the same); the result
+ * says which inputs were clamped and fuzzy_stats_t counts it. If, for an output, no rule fires (the
+ * aggregated set is zero at every sample point), that output is the mid-range (min + max)/2 (MATLAB's
+ * choice), its bit is set in fuzzy_result_t.no_rule_mask and stats.no_rule_active is incremented.
+ */
+#ifndef TANK_FUZZY_H
+#define TANK_FUZZY_H
+
+#include <stddef.h>
+#include <stdint.h>
+
+#define FUZZY_MAX_INPUTS 8
+#define FUZZY_MAX_OUTPUTS 8
+#define FUZZY_MAX_MFS 16
+#define FUZZY_MAX_RULES 256
+#define FUZZY_NAME_SIZE 32 /* bytes including the terminating NUL */
+#define FUZZY_DEFAULT_RESOLUTION 101
+#define FUZZY_MIN_RESOLUTION 3
+#define FUZZY_MAX_RESOLUTION 1000001
+
+typedef enum {
+    FUZZY_MF_TRIANGLE = 0,  /* params a <= b <= c */
+    FUZZY_MF_TRAPEZOID = 1, /* params a <= b <= c <= d */
+    FUZZY_MF_GAUSSIAN = 2,  /* params sigma > 0, c */
+} fuzzy_mf_kind_t;
+
+typedef enum { FUZZY_AND_MIN = 0, FUZZY_AND_PROD = 1 } fuzzy_and_t;
+typedef enum { FUZZY_OR_MAX = 0, FUZZY_OR_PROBOR = 1 } fuzzy_or_t;
+typedef enum { FUZZY_IMP_MIN = 0, FUZZY_IMP_PROD = 1 } fuzzy_imp_t;
+typedef enum { FUZZY_AGG_MAX = 0, FUZZY_AGG_SUM = 1, FUZZY_AGG_PROBOR = 2 } fuzzy_agg_t;
+typedef enum {
+    FUZZY_DEFUZZ_CENTROID = 0,
+    FUZZY_DEFUZZ_BISECTOR = 1,
+    FUZZY_DEFUZZ_MOM = 2,
+    FUZZY_DEFUZZ_SOM = 3,
+    FUZZY_DEFUZZ_LOM = 4,
+} fuzzy_defuzz_t;
+typedef enum { FUZZY_CONN_AND = 0, FUZZY_CONN_OR = 1 } fuzzy_connective_t;
+
+typedef struct {
+    char name[FUZZY_NAME_SIZE];
+    fuzzy_mf_kind_t kind;
+    double params[4]; /* in the variable's unit; unused entries ignored */
+} fuzzy_mf_t;
+
+typedef struct {
+    char name[FUZZY_NAME_SIZE];
+    double min; /* range of the universe of discourse, min < max */
+    double max;
+    size_t num_mfs; /* 1..FUZZY_MAX_MFS */
+    fuzzy_mf_t mfs[FUZZY_MAX_MFS];
+} fuzzy_variable_t;
+
+typedef struct {
+    int antecedent[FUZZY_MAX_INPUTS]; /* per input: 1-based MF index, negative = NOT, 0 = unused */
+    int consequent[FUZZY_MAX_OUTPUTS]; /* per output: 1-based MF index, negative = NOT, 0 = unused */
+    double weight;                     /* [0, 1] */
+    fuzzy_connective_t connective;
+} fuzzy_rule_t;
+
+typedef struct {
+    char name[FUZZY_NAME_SIZE];
+    fuzzy_and_t and_method;
+    fuzzy_or_t or_method;
+    fuzzy_imp_t imp_method;
+    fuzzy_agg_t agg_method;
+    fuzzy_defuzz_t defuzz_method;
+    size_t resolution; /* defuzzification sample points, FUZZY_MIN_RESOLUTION..FUZZY_MAX_RESOLUTION */
+    size_t num_inputs;  /* 1..FUZZY_MAX_INPUTS */
+    size_t num_outputs; /* 1..FUZZY_MAX_OUTPUTS */
+    size_t num_rules;   /* 1..FUZZY_MAX_RULES */
+    fuzzy_variable_t inputs[FUZZY_MAX_INPUTS];
+    fuzzy_variable_t outputs[FUZZY_MAX_OUTPUTS];
+    fuzzy_rule_t rules[FUZZY_MAX_RULES];
+} fuzzy_config_t;
+
+typedef enum {
+    FUZZY_OK = 0,
+    FUZZY_ERR_NULL,       /* NULL pointer */
+    FUZZY_ERR_COUNT,      /* num_inputs/num_outputs/num_rules/num_mfs outside 1..capacity */
+    FUZZY_ERR_METHOD,     /* and/or/imp/agg/defuzz method not one of the enums */
+    FUZZY_ERR_RESOLUTION, /* resolution outside FUZZY_MIN_RESOLUTION..FUZZY_MAX_RESOLUTION */
+    FUZZY_ERR_RANGE,      /* a variable's min >= max or not finite */
+    FUZZY_ERR_MF,         /* an MF kind is unknown or its parameters are not finite / not ordered */
+    FUZZY_ERR_RULE,       /* a rule index outside -num_mfs..num_mfs, no antecedent, bad weight or connective */
+    FUZZY_ERR_INPUT,      /* fuzzy_evaluate: wrong number of inputs or a non-finite input */
+} fuzzy_status_t;
+
+/* Which item a validation error is about (indices 0-based; -1 when not applicable) and a message. */
+typedef struct {
+    fuzzy_status_t status;
+    int variable; /* input index, or output index when is_output */
+    int is_output;
+    int mf;
+    int rule;
+    char message[160];
+} fuzzy_error_t;
+
+typedef struct {
+    uint64_t evaluations;
+    uint64_t no_rule_active; /* evaluations in which at least one output had no rule firing */
+    uint64_t inputs_clamped; /* evaluations in which at least one input was outside its range */
+    uint64_t bad_inputs;     /* fuzzy_evaluate calls refused with FUZZY_ERR_INPUT */
+} fuzzy_stats_t;
+
+typedef struct {
+    double outputs[FUZZY_MAX_OUTPUTS]; /* crisp outputs in FIS output order */
+    uint32_t no_rule_mask;             /* bit o: output o had no rule firing and is the mid-range */
+    uint32_t clamped_mask;             /* bit i: input i was outside its range and was clamped */
+} fuzzy_result_t;
+
+typedef struct {
+    fuzzy_config_t cfg; /* validated copy */
+    fuzzy_stats_t stats;
+} fuzzy_t;
+
+/* Checks cfg; on error fills *err (if not NULL) with the offending item and a message. */
+fuzzy_status_t fuzzy_validate(const fuzzy_config_t *cfg, fuzzy_error_t *err);
+
+/* Validates and copies cfg into self (about 30 kB; the caller owns the storage). err may be NULL. */
+fuzzy_status_t fuzzy_init(fuzzy_t *self, const fuzzy_config_t *cfg, fuzzy_error_t *err);
+
+/* Evaluates the system for n_inputs (must equal num_inputs) crisp inputs. Allocates nothing; cost about
+ * num_rules * num_inputs + num_outputs * resolution * (active output MFs) membership evaluations. */
+fuzzy_status_t fuzzy_evaluate(fuzzy_t *self, const double *inputs, size_t n_inputs, fuzzy_result_t *result);
+
+/* Membership degree of x in mf, in [0, 1]. */
+double fuzzy_mf_eval(const fuzzy_mf_t *mf, double x);
+
+/* Number of parameters an MF kind takes (3, 4, 2), 0 for an unknown kind. */
+size_t fuzzy_mf_num_params(fuzzy_mf_kind_t kind);
+
+/* Static messages / names. Never NULL. */
+const char *fuzzy_strerror(fuzzy_status_t status);
+
+static inline const fuzzy_stats_t *fuzzy_stats(const fuzzy_t *self)
+{
+    return &self->stats;
+}
+
+#endif

@@ -1,0 +1,201 @@
+#include "fuzzy_pid.h"
+
+#include <math.h>
+#include <stddef.h>
+
+void fuzzy_pid_default_config(fuzzy_pid_config_t *cfg)
+{
+    if (cfg == NULL) {
+        return;
+    }
+    pid_default_config(&cfg->pid);
+    cfg->pid.deriv = PID_DERIV_ON_MEASUREMENT;
+    cfg->pid.b = 0.3;
+    cfg->pid.c = 0.0;
+    cfg->pid.antiwindup = PID_AW_CLAMPING;
+    cfg->fis = NULL;
+    cfg->ge = 1.0;
+    cfg->gce = 1.0;
+    cfg->ce_filter_tf_s = 0.5;
+    cfg->ki_min = 1.0;
+    cfg->retune = PID_RETUNE_BUMPLESS;
+}
+
+const char *fuzzy_pid_strerror(fuzzy_pid_status_t status)
+{
+    switch (status) {
+    case FUZZY_PID_OK:
+        return "ok";
+    case FUZZY_PID_ERR_NULL:
+        return "NULL argument (is the fuzzy system loaded?)";
+    case FUZZY_PID_ERR_PID:
+        return "invalid PID configuration (see pid_strerror)";
+    case FUZZY_PID_ERR_FIS:
+        return "invalid fuzzy system (see the fuzzy error message)";
+    case FUZZY_PID_ERR_SHAPE:
+        return "the fuzzy system must have 2 inputs (E cm, CE cm/s) and 3 outputs (Kp, Ki, Kd)";
+    case FUZZY_PID_ERR_GAINS:
+        return "the Kp, Ki and Kd output ranges must not include negative gains";
+    case FUZZY_PID_ERR_SCALING:
+        return "ge and gce: input scaling gains must be finite and > 0";
+    case FUZZY_PID_ERR_CE_FILTER:
+        return "ce_filter_tf_s: CE filter time constant must be finite and >= 0 s";
+    case FUZZY_PID_ERR_KI_MIN:
+        return "ki_min: the Ki floor must be finite and > 0 (integral action is never switched off)";
+    case FUZZY_PID_ERR_INPUT:
+        return "setpoint or measurement is not finite; output held";
+    }
+    return "unknown fuzzy_pid status";
+}
+
+static fuzzy_pid_status_t fail(fuzzy_pid_error_t *err, fuzzy_pid_status_t st)
+{
+    if (err != NULL) {
+        err->status = st;
+    }
+    return st;
+}
+
+fuzzy_pid_status_t fuzzy_pid_init(fuzzy_pid_t *self, const fuzzy_pid_config_t *cfg, fuzzy_pid_error_t *err)
+{
+    if (err != NULL) {
+        *err = (fuzzy_pid_error_t){.status = FUZZY_PID_OK, .pid_status = PID_OK};
+    }
+    if (self == NULL || cfg == NULL || cfg->fis == NULL) {
+        return fail(err, FUZZY_PID_ERR_NULL);
+    }
+    if (!isfinite(cfg->ge) || cfg->ge <= 0.0 || !isfinite(cfg->gce) || cfg->gce <= 0.0) {
+        return fail(err, FUZZY_PID_ERR_SCALING);
+    }
+    if (!isfinite(cfg->ce_filter_tf_s) || cfg->ce_filter_tf_s < 0.0) {
+        return fail(err, FUZZY_PID_ERR_CE_FILTER);
+    }
+    if (!isfinite(cfg->ki_min) || cfg->ki_min <= 0.0) {
+        return fail(err, FUZZY_PID_ERR_KI_MIN);
+    }
+    if (cfg->retune != PID_RETUNE_KEEP_INTEGRAL && cfg->retune != PID_RETUNE_BUMPLESS) {
+        return fail(err, FUZZY_PID_ERR_PID);
+    }
+    fuzzy_error_t ferr;
+    if (fuzzy_validate(cfg->fis, &ferr) != FUZZY_OK) {
+        if (err != NULL) {
+            err->fuzzy_error = ferr;
+        }
+        return fail(err, FUZZY_PID_ERR_FIS);
+    }
+    if (cfg->fis->num_inputs != 2 || cfg->fis->num_outputs != 3) {
+        return fail(err, FUZZY_PID_ERR_SHAPE);
+    }
+    for (size_t o = 0; o < 3; o++) {
+        if (cfg->fis->outputs[o].min < 0.0) {
+            return fail(err, FUZZY_PID_ERR_GAINS);
+        }
+    }
+    const pid_status_t pst = pid_init(&self->pid, &cfg->pid);
+    if (pst != PID_OK) {
+        if (err != NULL) {
+            err->pid_status = pst;
+        }
+        return fail(err, FUZZY_PID_ERR_PID);
+    }
+    if (fuzzy_init(&self->fis, cfg->fis, &ferr) != FUZZY_OK) {
+        if (err != NULL) {
+            err->fuzzy_error = ferr;
+        }
+        return fail(err, FUZZY_PID_ERR_FIS);
+    }
+    self->ge = cfg->ge;
+    self->gce = cfg->gce;
+    self->ce_tf_s = cfg->ce_filter_tf_s;
+    self->ki_min = cfg->ki_min;
+    self->retune = cfg->retune;
+    self->ce = 0.0;
+    self->y_prev = 0.0;
+    self->have_y = false;
+    self->last = (fuzzy_pid_info_t){0};
+    self->stats = (fuzzy_pid_stats_t){0};
+    return FUZZY_PID_OK;
+}
+
+fuzzy_pid_status_t fuzzy_pid_update(fuzzy_pid_t *self, double r_cm, double y_cm, double *u,
+                                    fuzzy_pid_info_t *info)
+{
+    if (self == NULL || u == NULL) {
+        return FUZZY_PID_ERR_NULL;
+    }
+    if (!isfinite(r_cm) || !isfinite(y_cm)) {
+        *u = self->last.terms.output;
+        return FUZZY_PID_ERR_INPUT;
+    }
+    const double h = self->pid.cfg.dt_s;
+    const double y_prev = self->have_y ? self->y_prev : y_cm;
+    const double tf = self->ce_tf_s;
+    const double ce = tf / (tf + h) * self->ce - (y_cm - y_prev) / (tf + h);
+    const double e = r_cm - y_cm;
+
+    const double x[2] = {self->ge * e, self->gce * ce};
+    fuzzy_result_t fr;
+    if (fuzzy_evaluate(&self->fis, x, 2, &fr) != FUZZY_OK) {
+        *u = self->last.terms.output;
+        return FUZZY_PID_ERR_INPUT;
+    }
+    pid_gains_t g = {.kp = fr.outputs[0], .ki = fr.outputs[1], .kd = fr.outputs[2]};
+    if (g.ki < self->ki_min) {
+        g.ki = self->ki_min;
+        self->stats.ki_floor_hits++;
+    }
+    /* The output ranges are checked >= 0 at init and the centroid lies inside them, so the gains are valid. */
+    if (pid_set_gains(&self->pid, &g, self->retune) != PID_OK) {
+        *u = self->last.terms.output;
+        return FUZZY_PID_ERR_INPUT;
+    }
+    double out = 0.0;
+    if (pid_update(&self->pid, r_cm, y_cm, &out) != PID_OK) {
+        *u = self->last.terms.output;
+        return FUZZY_PID_ERR_INPUT;
+    }
+    self->ce = ce;
+    self->y_prev = y_cm;
+    self->have_y = true;
+    self->stats.updates++;
+    if (fr.clamped_mask != 0) {
+        self->stats.inputs_clamped++;
+    }
+    if (fr.no_rule_mask != 0) {
+        self->stats.no_rule_active++;
+    }
+    self->last = (fuzzy_pid_info_t){
+        .e_cm = e, .ce_cm_s = ce, .gains = g, .fuzzy = fr, .terms = pid_last_terms(&self->pid)};
+    if (info != NULL) {
+        *info = self->last;
+    }
+    *u = out;
+    return FUZZY_PID_OK;
+}
+
+fuzzy_pid_status_t fuzzy_pid_reset(fuzzy_pid_t *self, double r_cm, double y_cm, double u_cm3s)
+{
+    if (self == NULL) {
+        return FUZZY_PID_ERR_NULL;
+    }
+    if (pid_reset(&self->pid, r_cm, y_cm, u_cm3s) != PID_OK) {
+        return FUZZY_PID_ERR_INPUT;
+    }
+    self->ce = 0.0;
+    self->y_prev = y_cm;
+    self->have_y = true;
+    self->last.terms = pid_last_terms(&self->pid);
+    return FUZZY_PID_OK;
+}
+
+fuzzy_pid_status_t fuzzy_pid_track(fuzzy_pid_t *self, double u_applied)
+{
+    if (self == NULL) {
+        return FUZZY_PID_ERR_NULL;
+    }
+    if (pid_track(&self->pid, u_applied) != PID_OK) {
+        return FUZZY_PID_ERR_INPUT;
+    }
+    self->last.terms = pid_last_terms(&self->pid);
+    return FUZZY_PID_OK;
+}

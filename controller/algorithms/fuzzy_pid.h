@@ -1,0 +1,106 @@
+/*
+ * fuzzy_pid: the paper's fuzzy self-tuning PID. A Mamdani system with inputs E (cm) and CE (cm/s) and
+ * outputs Kp, Ki, Kd (parallel-form gains, units as in pid.h) schedules the gains of a pid_controller_t every sample.
+ *
+ *   E  = r - y                                    (cm)
+ *   CE = d(r - y)/dt excluding setpoint jumps = -dy/dt, low-pass filtered with ce_filter_tf_s:
+ *        ce(k) = Tf/(Tf + h) ce(k-1) - (y(k) - y(k-1))/(Tf + h)     (backward difference, cm/s)
+ *   [Kp Ki Kd] = FIS(ge*E, gce*CE);  Ki := max(Ki, ki_min)  (integral action never switched off)
+ *   pid_set_gains(..., retune) then pid_update(r, y)
+ *
+ * CE uses the measurement only, so a setpoint step does not throw CE to a rim of its universe for one
+ * sample. The default shipped system is controller/fis/fuzzy_pid.fis (docs/fuzzy_pid.md explains the
+ * universes, the output ranges and the PID structure around it).
+ * Pure: no allocation, no I/O; about 30 kB per instance (the fuzzy engine's tables), owned by the caller.
+ */
+#ifndef TANK_FUZZY_PID_H
+#define TANK_FUZZY_PID_H
+
+#include <stdbool.h>
+#include <stdint.h>
+
+#include "fuzzy.h"
+#include "pid.h"
+
+typedef enum {
+    FUZZY_PID_OK = 0,
+    FUZZY_PID_ERR_NULL,      /* NULL argument */
+    FUZZY_PID_ERR_PID,       /* the PID config is invalid: see pid_status in fuzzy_pid_error_t */
+    FUZZY_PID_ERR_FIS,       /* the fuzzy system is invalid: see fuzzy_error in fuzzy_pid_error_t */
+    FUZZY_PID_ERR_SHAPE,     /* the FIS does not have 2 inputs (E, CE) and 3 outputs (Kp, Ki, Kd) */
+    FUZZY_PID_ERR_GAINS,     /* an output range admits negative gains (min < 0) */
+    FUZZY_PID_ERR_SCALING,   /* ge or gce not finite or <= 0 */
+    FUZZY_PID_ERR_CE_FILTER, /* ce_filter_tf_s not finite or < 0 */
+    FUZZY_PID_ERR_KI_MIN,    /* ki_min not finite or <= 0 */
+    FUZZY_PID_ERR_INPUT,     /* fuzzy_pid_update: setpoint or measurement not finite (output held) */
+} fuzzy_pid_status_t;
+
+typedef struct {
+    fuzzy_pid_status_t status;
+    pid_status_t pid_status;
+    fuzzy_error_t fuzzy_error;
+} fuzzy_pid_error_t;
+
+typedef struct {
+    pid_config_t pid;          /* structure, limits, anti-windup; its gains are only the start values */
+    const fuzzy_config_t *fis; /* copied by init; inputs E, CE; outputs Kp, Ki, Kd in that order */
+    double ge;                 /* fuzzy input E = ge * (r - y); > 0, dimensionless (1 = FIS in cm) */
+    double gce;                /* fuzzy input CE = gce * ce; > 0 (1 = FIS in cm/s) */
+    double ce_filter_tf_s;     /* CE low-pass time constant, >= 0 s */
+    double ki_min;             /* floor of the scheduled Ki, > 0 cm^3/s per (cm s) */
+    pid_retune_t retune;       /* how the scheduled gains enter the PID every sample */
+} fuzzy_pid_config_t;
+
+typedef struct {
+    double e_cm;
+    double ce_cm_s;
+    pid_gains_t gains; /* scheduled this sample (after the Ki floor) */
+    fuzzy_result_t fuzzy;
+    pid_terms_t terms;
+} fuzzy_pid_info_t;
+
+typedef struct {
+    uint64_t updates;
+    uint64_t ki_floor_hits;  /* samples in which the FIS asked for Ki < ki_min */
+    uint64_t inputs_clamped; /* samples with E or CE outside the FIS universes */
+    uint64_t no_rule_active; /* samples in which no rule fired (gains held at mid-range) */
+} fuzzy_pid_stats_t;
+
+typedef struct {
+    pid_controller_t pid;
+    fuzzy_t fis;
+    double ge;
+    double gce;
+    double ce_tf_s;
+    double ki_min;
+    pid_retune_t retune;
+    double ce;     /* filtered CE, cm/s */
+    double y_prev; /* cm */
+    bool have_y;
+    fuzzy_pid_info_t last;
+    fuzzy_pid_stats_t stats;
+} fuzzy_pid_t;
+
+/* Defaults around the shipped .fis: pid_default_config() structure with derivative on measurement,
+ * b = 0.3, c = 0, clamping anti-windup, ge = gce = 1, CE filter 0.5 s, ki_min = 1, bumpless retune.
+ * cfg->fis is set to NULL: the caller loads the .fis and points at it. */
+void fuzzy_pid_default_config(fuzzy_pid_config_t *cfg);
+
+/* Validates and initialises. err may be NULL. self is ~60 kB: allocate it statically or on the heap at
+ * start-up. */
+fuzzy_pid_status_t fuzzy_pid_init(fuzzy_pid_t *self, const fuzzy_pid_config_t *cfg, fuzzy_pid_error_t *err);
+
+/* One sample (r_cm, y_cm in cm) -> *u in cm^3/s. info may be NULL. On FUZZY_PID_ERR_INPUT nothing changes
+ * and *u is the last output. */
+fuzzy_pid_status_t fuzzy_pid_update(fuzzy_pid_t *self, double r_cm, double y_cm, double *u,
+                                    fuzzy_pid_info_t *info);
+
+/* Bumpless start / switch-over at an operating point: see pid_reset(); the CE filter restarts at 0. */
+fuzzy_pid_status_t fuzzy_pid_reset(fuzzy_pid_t *self, double r_cm, double y_cm, double u_cm3s);
+
+/* Output applied by someone else (supervisor, other algorithm): see pid_track(). */
+fuzzy_pid_status_t fuzzy_pid_track(fuzzy_pid_t *self, double u_applied);
+
+const char *fuzzy_pid_strerror(fuzzy_pid_status_t status);
+
+#endif
