@@ -1,1 +1,12 @@
 add_subdirectory(model)
+
+# The emulated rig nodes and the runner that ties them to the model, the bus and the clock.
+add_library(tank_plant STATIC
+  level_sensor.c
+  pump_node.c
+  plant_nmt.c
+  plant_csv.c
+)
+target_include_directories(tank_plant PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
+target_link_libraries(tank_plant PUBLIC ${MATH_LIB})
+tank_strict(tank_plant)

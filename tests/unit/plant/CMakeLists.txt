@@ -1,1 +1,14 @@
-# Filled in by the module's owner.
+# CMocka tests of the plant emulator's libraries (label "unit").
+function(tank_plant_unit_test name)
+  add_executable(${name} ${name}.c)
+  target_include_directories(${name} PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/..)
+  target_link_libraries(${name} PRIVATE tank_plant PkgConfig::CMOCKA ${MATH_LIB})
+  tank_strict(${name})
+  add_test(NAME ${name} COMMAND ${name})
+  set_tests_properties(${name} PROPERTIES LABELS unit)
+endfunction()
+
+tank_plant_unit_test(test_level_sensor)
+tank_plant_unit_test(test_pump_node)
+tank_plant_unit_test(test_plant_nmt)
+tank_plant_unit_test(test_plant_csv)

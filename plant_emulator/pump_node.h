@@ -1,0 +1,108 @@
+/*
+ * pump_node: the emulated pump drive (CAN node PUMP): command handling, drive watchdog, injected faults
+ * and the content of its PUMP_FB frame.
+ *
+ * The drive follows the last VALID command (a PUMP_CMD frame whose E2E check said OK; the caller filters,
+ * invalid frames never reach pump_node_command). Its output is the flow command Qc (cm^3/s) for the
+ * actuator eq. (25) of the plant model, whose state is the flow actually delivered.
+ *
+ *     Qc = clamp(flow_cm3s, 0, qmax_cm3s)   if enabled and the watchdog has not tripped
+ *        = 0                                 otherwise
+ *
+ * Watchdog (a real drive's command timeout): armed by the first valid command; when no valid command has
+ * arrived for watchdog_s, it trips: Qc = 0 and the status says WATCHDOG. It clears at the next valid
+ * command (the drive follows commands again). Time is the plant's (us), so lockstep runs are exact.
+ *
+ * Injected faults (pump_node_set_fault):
+ *   STUCK  the drive keeps delivering the flow it had when the fault started (Qc = that flow), whatever is
+ *          commanded and even after a watchdog trip; it reports what the flow meter measures.
+ *   DEAD   the motor delivers nothing (Qc = 0) while the status keeps reporting running/enabled as if it
+ *          followed the command.
+ * Whether the drive's self-diagnosis announces a fault (fault bit, heartbeat fault flag, EMCY) is the
+ * caller's choice (pump.fault_reported); this module only keeps the fault.
+ *
+ * Pure: no allocation, no I/O, no global state. The caller owns every pump_node_t.
+ */
+#ifndef TANK_PUMP_NODE_H
+#define TANK_PUMP_NODE_H
+
+#include <stdbool.h>
+#include <stdint.h>
+
+typedef enum {
+    PUMP_NODE_FAULT_NONE = 0,
+    PUMP_NODE_FAULT_STUCK = 1,
+    PUMP_NODE_FAULT_DEAD = 2,
+} pump_node_fault_t;
+
+typedef enum {
+    PUMP_NODE_OK = 0,
+    PUMP_NODE_ERR_WATCHDOG, /* watchdog_s not in [0.001, 60] s */
+    PUMP_NODE_ERR_QMAX,     /* qmax_cm3s not in (0, 1e6] cm^3/s */
+    PUMP_NODE_ERR_COMMAND,  /* flow not finite (command ignored) */
+    PUMP_NODE_ERR_FAULT,    /* unknown fault code or non-finite flow */
+} pump_node_status_t;
+
+/* What pump_node_update observed this step. */
+typedef enum {
+    PUMP_NODE_EVENT_NONE = 0,
+    PUMP_NODE_EVENT_WATCHDOG_TRIP = 1,  /* valid commands stopped: Qc forced to 0 */
+    PUMP_NODE_EVENT_WATCHDOG_CLEAR = 2, /* a valid command arrived after a trip */
+} pump_node_event_t;
+
+typedef struct {
+    double watchdog_s; /* command timeout, [0.001, 60] s */
+    double qmax_cm3s;  /* drive limit, (0, 1e6] cm^3/s */
+} pump_node_config_t;
+
+/* Content of the PUMP_FB frame apart from the SYNC echo. */
+typedef struct {
+    double flow_cm3s;        /* flow actually delivered (flow meter) */
+    bool enabled;            /* drive enabled by the last valid command and not tripped */
+    bool running;            /* motor running (enabled with a flow command > 0; DEAD still says so) */
+    bool watchdog_tripped;   /* the watchdog has tripped and no valid command came since */
+    pump_node_fault_t fault; /* injected fault in force */
+} pump_node_feedback_t;
+
+typedef struct {
+    pump_node_config_t cfg;
+    uint64_t watchdog_us;
+    bool have_command; /* the watchdog is armed */
+    uint64_t last_command_us;
+    double cmd_flow_cm3s; /* last valid command, clamped */
+    bool cmd_enable;
+    uint8_t cmd_mode;
+    bool tripped;
+    bool clear_pending; /* a command after a trip: report WATCHDOG_CLEAR at the next update */
+    pump_node_fault_t fault;
+    double stuck_flow_cm3s;
+    uint64_t valid_commands; /* cumulative */
+    uint64_t watchdog_trips; /* cumulative */
+} pump_node_t;
+
+pump_node_status_t pump_node_init(pump_node_t *self, const pump_node_config_t *cfg);
+
+/* A valid PUMP_CMD received at plant time now_us: flow (cm^3/s, clamped to [0, qmax]), enable and the
+ * mode signal (kept for the feedback; the drive has one flow-control mode). A non-finite flow returns
+ * PUMP_NODE_ERR_COMMAND and does not count as a command (the watchdog keeps running). */
+pump_node_status_t pump_node_command(pump_node_t *self, uint64_t now_us, double flow_cm3s, bool enable,
+                                     uint8_t mode);
+
+/* Runs the watchdog at plant time now_us (call once per plant step, before the model advances). */
+pump_node_event_t pump_node_update(pump_node_t *self, uint64_t now_us);
+
+/* Starts or ends a fault. actual_flow_cm3s is the flow being delivered now (what STUCK holds). */
+pump_node_status_t pump_node_set_fault(pump_node_t *self, pump_node_fault_t fault, double actual_flow_cm3s);
+
+/* The flow command for the actuator model now (cm^3/s). */
+double pump_node_qc(const pump_node_t *self);
+
+/* Fills the feedback for the flow actually delivered (cm^3/s, from the model). */
+void pump_node_feedback(const pump_node_t *self, double actual_flow_cm3s, pump_node_feedback_t *out);
+
+/* "none", "stuck", "dead"; NULL for an unknown code. */
+const char *pump_node_fault_name(pump_node_fault_t fault);
+
+const char *pump_node_strerror(pump_node_status_t status);
+
+#endif

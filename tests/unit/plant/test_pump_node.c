@@ -1,0 +1,129 @@
+/* Command following, drive watchdog, feedback and injected faults of pump_node. */
+#include "test_util.h"
+
+#include "pump_node.h"
+
+#define MS 1000u
+
+static void init_default(pump_node_t *p)
+{
+    const pump_node_config_t cfg = {.watchdog_s = 0.5, .qmax_cm3s = 300.0};
+    assert_int_equal(pump_node_init(p, &cfg), PUMP_NODE_OK);
+}
+
+static void test_config_errors(void **state)
+{
+    (void)state;
+    pump_node_t p;
+    pump_node_config_t cfg = {.watchdog_s = 0.0, .qmax_cm3s = 300.0};
+    assert_int_equal(pump_node_init(&p, &cfg), PUMP_NODE_ERR_WATCHDOG);
+    cfg.watchdog_s = 0.5;
+    cfg.qmax_cm3s = -1.0;
+    assert_int_equal(pump_node_init(&p, &cfg), PUMP_NODE_ERR_QMAX);
+    assert_string_equal(pump_node_strerror(PUMP_NODE_ERR_WATCHDOG), "watchdog time must be in [0.001, 60] s");
+}
+
+static void test_follows_valid_commands(void **state)
+{
+    (void)state;
+    pump_node_t p;
+    init_default(&p);
+    /* Nothing commanded yet: no flow, not enabled, and the watchdog is not armed. */
+    assert_int_equal(pump_node_update(&p, 5000 * MS), PUMP_NODE_EVENT_NONE);
+    assert_double_near(pump_node_qc(&p), 0.0, 0.0);
+    assert_int_equal(pump_node_command(&p, 0, 95.64, true, 0), PUMP_NODE_OK);
+    assert_double_near(pump_node_qc(&p), 95.64, 0.0);
+    assert_int_equal(pump_node_command(&p, 10 * MS, 400.0, true, 0), PUMP_NODE_OK);
+    assert_double_near(pump_node_qc(&p), 300.0, 0.0);
+    assert_int_equal(pump_node_command(&p, 20 * MS, -5.0, true, 0), PUMP_NODE_OK);
+    assert_double_near(pump_node_qc(&p), 0.0, 0.0);
+    assert_int_equal(pump_node_command(&p, 30 * MS, 50.0, false, 0), PUMP_NODE_OK);
+    assert_double_near(pump_node_qc(&p), 0.0, 0.0);
+    assert_int_equal(pump_node_command(&p, 40 * MS, NAN, true, 0), PUMP_NODE_ERR_COMMAND);
+    assert_double_near(pump_node_qc(&p), 0.0, 0.0);
+    assert_int_equal(p.valid_commands, 4);
+}
+
+static void test_watchdog_trip_and_recovery(void **state)
+{
+    (void)state;
+    pump_node_t p;
+    init_default(&p);
+    assert_int_equal(pump_node_command(&p, 100 * MS, 80.0, true, 0), PUMP_NODE_OK);
+    assert_int_equal(pump_node_update(&p, 599 * MS), PUMP_NODE_EVENT_NONE);
+    assert_double_near(pump_node_qc(&p), 80.0, 0.0);
+    assert_int_equal(pump_node_update(&p, 600 * MS), PUMP_NODE_EVENT_WATCHDOG_TRIP);
+    assert_double_near(pump_node_qc(&p), 0.0, 0.0);
+    pump_node_feedback_t fb;
+    pump_node_feedback(&p, 40.0, &fb);
+    assert_true(fb.watchdog_tripped);
+    assert_false(fb.enabled);
+    assert_false(fb.running);
+    assert_double_near(fb.flow_cm3s, 40.0, 0.0);
+    /* A trip is reported once. */
+    assert_int_equal(pump_node_update(&p, 700 * MS), PUMP_NODE_EVENT_NONE);
+    assert_int_equal(p.watchdog_trips, 1);
+    /* The next valid command clears it. */
+    assert_int_equal(pump_node_command(&p, 710 * MS, 60.0, true, 0), PUMP_NODE_OK);
+    assert_double_near(pump_node_qc(&p), 60.0, 0.0);
+    assert_int_equal(pump_node_update(&p, 710 * MS), PUMP_NODE_EVENT_WATCHDOG_CLEAR);
+    pump_node_feedback(&p, 60.0, &fb);
+    assert_false(fb.watchdog_tripped);
+    assert_true(fb.enabled);
+    assert_true(fb.running);
+    /* Commands arriving in time keep it quiet. */
+    for (unsigned k = 1; k <= 100; ++k) {
+        assert_int_equal(pump_node_command(&p, (710 + 400 * k) * MS, 60.0, true, 0), PUMP_NODE_OK);
+        assert_int_equal(pump_node_update(&p, (710 + 400 * k + 399) * MS), PUMP_NODE_EVENT_NONE);
+    }
+}
+
+static void test_fault_stuck(void **state)
+{
+    (void)state;
+    pump_node_t p;
+    init_default(&p);
+    assert_int_equal(pump_node_command(&p, 0, 120.0, true, 0), PUMP_NODE_OK);
+    assert_int_equal(pump_node_set_fault(&p, PUMP_NODE_FAULT_STUCK, 110.0), PUMP_NODE_OK);
+    assert_int_equal(pump_node_command(&p, 10 * MS, 10.0, true, 0), PUMP_NODE_OK);
+    assert_double_near(pump_node_qc(&p), 110.0, 0.0);
+    /* Even the watchdog does not stop a stuck drive. */
+    assert_int_equal(pump_node_update(&p, 1000 * MS), PUMP_NODE_EVENT_WATCHDOG_TRIP);
+    assert_double_near(pump_node_qc(&p), 110.0, 0.0);
+    pump_node_feedback_t fb;
+    pump_node_feedback(&p, 110.0, &fb);
+    assert_true(fb.running);
+    assert_int_equal(fb.fault, PUMP_NODE_FAULT_STUCK);
+    assert_int_equal(pump_node_set_fault(&p, PUMP_NODE_FAULT_NONE, 110.0), PUMP_NODE_OK);
+    assert_int_equal(pump_node_command(&p, 1010 * MS, 10.0, true, 0), PUMP_NODE_OK);
+    assert_double_near(pump_node_qc(&p), 10.0, 0.0);
+    assert_int_equal(pump_node_set_fault(&p, (pump_node_fault_t)7, 0.0), PUMP_NODE_ERR_FAULT);
+}
+
+static void test_fault_dead(void **state)
+{
+    (void)state;
+    pump_node_t p;
+    init_default(&p);
+    assert_int_equal(pump_node_command(&p, 0, 120.0, true, 0), PUMP_NODE_OK);
+    assert_int_equal(pump_node_set_fault(&p, PUMP_NODE_FAULT_DEAD, 120.0), PUMP_NODE_OK);
+    assert_double_near(pump_node_qc(&p), 0.0, 0.0);
+    pump_node_feedback_t fb;
+    pump_node_feedback(&p, 0.0, &fb);
+    assert_true(fb.running);
+    assert_true(fb.enabled);
+    assert_double_near(fb.flow_cm3s, 0.0, 0.0);
+    assert_string_equal(pump_node_fault_name(PUMP_NODE_FAULT_DEAD), "dead");
+}
+
+int main(void)
+{
+    const struct CMUnitTest tests[] = {
+        cmocka_unit_test(test_config_errors),
+        cmocka_unit_test(test_follows_valid_commands),
+        cmocka_unit_test(test_watchdog_trip_and_recovery),
+        cmocka_unit_test(test_fault_stuck),
+        cmocka_unit_test(test_fault_dead),
+    };
+    return cmocka_run_group_tests(tests, NULL, NULL);
+}
