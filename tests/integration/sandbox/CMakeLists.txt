@@ -1,1 +1,19 @@
-# Filled in by the module's owner.
+# Tests of scripts/vcan-sandbox.
+#   label "sandbox": run on the host and boot the sandbox themselves (ctest -L sandbox);
+#   label "vcan": run inside it like every bus test (scripts/vcan-sandbox -- ctest -L vcan).
+set(TANK_SANDBOX ${CMAKE_SOURCE_DIR}/scripts/vcan-sandbox)
+set(SANDBOX_SELFTEST ${CMAKE_CURRENT_SOURCE_DIR}/sandbox_selftest.py)
+
+# Each case boots the guest once (~2 s); the first one to run may also fetch and test the kernel (~30 s).
+foreach(case false exit7 signal timeout output streaming cwd_env stdin_closed mode_line bad_usage boot_failure)
+  add_test(NAME sandbox_${case}
+           COMMAND ${Python3_EXECUTABLE} ${SANDBOX_SELFTEST} ${TANK_SANDBOX} ${case}
+           WORKING_DIRECTORY ${CMAKE_CURRENT_BINARY_DIR})
+  set_tests_properties(sandbox_${case} PROPERTIES LABELS sandbox TIMEOUT 300)
+endforeach()
+
+add_test(NAME sandbox_vcan_candump COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/vcan_candump.sh
+         WORKING_DIRECTORY ${CMAKE_SOURCE_DIR})
+add_test(NAME sandbox_vcan_lcm COMMAND ${TANK_VENV_PYTHON} ${CMAKE_CURRENT_SOURCE_DIR}/vcan_lcm.py
+         WORKING_DIRECTORY ${CMAKE_SOURCE_DIR})
+set_tests_properties(sandbox_vcan_candump sandbox_vcan_lcm PROPERTIES LABELS vcan TIMEOUT 60)

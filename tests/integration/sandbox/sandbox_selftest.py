@@ -1,0 +1,161 @@
+#!/usr/bin/env python3
+"""Host-side checks of scripts/vcan-sandbox (CTest label "sandbox"): each case boots the sandbox itself.
+
+Usage: sandbox_selftest.py SANDBOX CASE, with SANDBOX the path of scripts/vcan-sandbox and CASE one of the
+names in CASES. Exits 0 when the case passes, 1 with the reason on stderr when it fails.
+"""
+
+import argparse
+import os
+import subprocess
+import sys
+import time
+from collections.abc import Callable, Sequence
+
+# Exit statuses documented in scripts/vcan-sandbox --help.
+EXIT_TIMEOUT = 124
+EXIT_SANDBOX = 125
+# Upper bound for one sandbox run that should finish at once (boot ~2 s, plus a first-time kernel fetch), s.
+RUN_LIMIT_S = 240.0
+
+
+class CaseFailed(Exception):
+    """A check of the case did not hold."""
+
+
+def run(sandbox: str, args: Sequence[str], env: dict[str, str] | None = None,
+        close_stdin: bool = False) -> subprocess.CompletedProcess[str]:
+    """Runs the sandbox with ARGS and returns its status and output."""
+    preexec: Callable[[], None] | None = (lambda: os.close(0)) if close_stdin else None
+    return subprocess.run([sandbox, *args], capture_output=True, text=True, env=env, timeout=RUN_LIMIT_S,
+                          stdin=None if close_stdin else subprocess.DEVNULL, preexec_fn=preexec, check=False)
+
+
+def expect(condition: bool, what: str, result: subprocess.CompletedProcess[str] | None = None) -> None:
+    if condition:
+        return
+    detail = ""
+    if result is not None:
+        detail = f"\nexit status {result.returncode}\nstdout: {result.stdout!r}\nstderr: {result.stderr!r}"
+    raise CaseFailed(what + detail)
+
+
+def case_false(sandbox: str) -> None:
+    result = run(sandbox, ["--quiet", "--", "false"])
+    expect(result.returncode == 1, "'false' must give exit status 1", result)
+
+
+def case_exit7(sandbox: str) -> None:
+    result = run(sandbox, ["--quiet", "--", "sh", "-c", "exit 7"])
+    expect(result.returncode == 7, "'sh -c \"exit 7\"' must give exit status 7", result)
+
+
+def case_signal(sandbox: str) -> None:
+    result = run(sandbox, ["--quiet", "--", "sh", "-c", "kill -KILL $$"])
+    expect(result.returncode == 128 + 9, "a CMD killed by SIGKILL must give exit status 137", result)
+
+
+def case_timeout(sandbox: str) -> None:
+    start = time.monotonic()
+    result = run(sandbox, ["--quiet", "--timeout", "5", "--", "sleep", "1000"])
+    elapsed_s = time.monotonic() - start
+    expect(result.returncode == EXIT_TIMEOUT, "a hanging CMD must be stopped with exit status 124", result)
+    expect("vcan-sandbox: CMD timed out after 5 s" in result.stderr, "the timeout message is missing", result)
+    expect(elapsed_s < 5 + 15, f"stopping took {elapsed_s:.1f} s, expected about 5 s", result)
+
+
+def case_output(sandbox: str) -> None:
+    script = "echo to-stdout; echo to-stderr >&2; printf 'no newline'"
+    result = run(sandbox, ["--quiet", "--", "sh", "-c", script])
+    expect(result.returncode == 0, "the CMD must succeed", result)
+    # Exact match: no kernel console line may leak into CMD's stdout.
+    expect(result.stdout == "to-stdout\nno newline", "stdout must be CMD's stdout, exactly", result)
+    expect(result.stderr == "to-stderr\n", "stderr must be CMD's stderr, exactly", result)
+
+
+def case_streaming(sandbox: str) -> None:
+    """The first line must reach the host while CMD still runs, not only once the guest has stopped."""
+    proc = subprocess.Popen([sandbox, "--quiet", "--", "sh", "-c", "echo first; sleep 4; echo second"],
+                            stdout=subprocess.PIPE, stdin=subprocess.DEVNULL, text=True)
+    assert proc.stdout is not None
+    first = proc.stdout.readline()
+    first_at = time.monotonic()
+    rest = proc.stdout.read()
+    end_at = time.monotonic()
+    status = proc.wait(timeout=RUN_LIMIT_S)
+    expect(status == 0, f"the CMD must succeed, got exit status {status}")
+    expect(first == "first\n" and rest == "second\n", f"unexpected output {first!r} {rest!r}")
+    expect(end_at - first_at >= 3.0, f"'first' arrived only {end_at - first_at:.1f} s before the end: not streamed")
+
+
+def case_cwd_env(sandbox: str) -> None:
+    probe = "spaces and 'quotes' \"double\" $dollar\nnewline"
+    env = dict(os.environ, TANK_SANDBOX_PROBE=probe)
+    script = 'printf "%s\\0" "$PWD" "$TANK_SANDBOX_PROBE" "$TANK_IN_SANDBOX" "$1"'
+    result = run(sandbox, ["--quiet", "--", "sh", "-c", script, "sh", "arg with space"], env=env)
+    expect(result.returncode == 0, "the CMD must succeed", result)
+    fields = result.stdout.split("\0")
+    expected = [os.getcwd(), probe, "1", "arg with space", ""]
+    expect(fields == expected, f"expected cwd, TANK_SANDBOX_PROBE, TANK_IN_SANDBOX, $1 = {expected!r}", result)
+
+
+def case_stdin_closed(sandbox: str) -> None:
+    result = run(sandbox, ["--quiet", "--", "true"], close_stdin=True)
+    expect(result.returncode == 0, "the sandbox must work when its stdin is closed (as in CI)", result)
+
+
+def case_mode_line(sandbox: str) -> None:
+    result = run(sandbox, ["--", "true"])
+    expect(result.returncode == 0, "the CMD must succeed", result)
+    lines = [line for line in result.stderr.splitlines() if line.startswith("vcan-sandbox: mode ")]
+    expect(len(lines) == 1, "exactly one 'vcan-sandbox: mode ...' line is expected on stderr", result)
+
+
+def case_bad_usage(sandbox: str) -> None:
+    for args, needle in ((["--timeout", "soon", "--", "true"], "--timeout 'soon'"),
+                         (["--mode", "vm", "--", "true"], "--mode 'vm'"),
+                         (["--"], "no CMD given")):
+        result = run(sandbox, args)
+        expect(result.returncode == EXIT_SANDBOX, f"{args} must give exit status 125", result)
+        expect(needle in result.stderr, f"{args}: the error must name the problem ({needle!r})", result)
+
+
+def case_boot_failure(sandbox: str) -> None:
+    """A kernel that never reaches init gives status 125 and the reason, whatever CMD would have done."""
+    env = dict(os.environ, TANK_UML_KERNEL="/bin/false", TANK_UML_MODULES="/")
+    result = run(sandbox, ["--mode", "uml", "--", "true"], env=env)
+    expect(result.returncode == EXIT_SANDBOX, "a kernel that cannot boot must give exit status 125", result)
+    expect("did not reach its init" in result.stderr, "the boot failure must be reported", result)
+
+
+CASES: dict[str, Callable[[str], None]] = {
+    "false": case_false,
+    "exit7": case_exit7,
+    "signal": case_signal,
+    "timeout": case_timeout,
+    "output": case_output,
+    "streaming": case_streaming,
+    "cwd_env": case_cwd_env,
+    "stdin_closed": case_stdin_closed,
+    "mode_line": case_mode_line,
+    "bad_usage": case_bad_usage,
+    "boot_failure": case_boot_failure,
+}
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("sandbox", help="path of scripts/vcan-sandbox")
+    parser.add_argument("case", choices=sorted(CASES), help="which check to run")
+    args = parser.parse_args()
+    try:
+        CASES[args.case](args.sandbox)
+    except CaseFailed as failure:
+        print(f"FAILED {args.case}: {failure}", file=sys.stderr)
+        return 1
+    print(f"passed {args.case}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
