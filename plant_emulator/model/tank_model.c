@@ -349,6 +349,7 @@ tank_model_status_t tank_model_config_check(const tank_model_config_t *cfg, char
         return TANK_MODEL_ERR_CONFIG;
     }
     const tank_model_linear_config_t *l = &cfg->linear;
+    const bool linear = cfg->kind == TANK_MODEL_LINEAR_PAPER;
     const range_check_t checks[] = {
         {"area1_cm2", cfg->area1_cm2, 0.0, 1e6, true},
         {"area2_cm2", cfg->area2_cm2, 0.0, 1e6, true},
@@ -365,6 +366,9 @@ tank_model_status_t tank_model_config_check(const tank_model_config_t *cfg, char
         {"qp_init_cm3s", cfg->qp_init_cm3s, 0.0, cfg->qmax_cm3s, false},
         {"rtol", cfg->rtol, 1e-12, 1e-2, false},
         {"atol_cm", cfg->atol_cm, 1e-14, 1.0, false},
+    };
+    /* The linear plant's parameters are only checked when that plant is selected. */
+    const range_check_t linear_checks[] = {
         {"linear.h1op_cm", l->h1op_cm, 0.0, cfg->rim1_cm, false},
         {"linear.h2op_cm", l->h2op_cm, 0.0, cfg->rim2_cm, false},
         {"linear.qop_cm3s", l->qop_cm3s, 0.0, cfg->qmax_cm3s, false},
@@ -376,8 +380,10 @@ tank_model_status_t tank_model_config_check(const tank_model_config_t *cfg, char
         {"linear.k1_s_cm2", l->k1_s_cm2, 0.0, 1e3, false},
         {"linear.k12", l->k12, 0.0, 1e3, false},
     };
-    for (size_t i = 0; i < sizeof checks / sizeof checks[0]; i++) {
-        const range_check_t *c = &checks[i];
+    const size_t n_common = sizeof checks / sizeof checks[0];
+    const size_t n_all = n_common + (linear ? sizeof linear_checks / sizeof linear_checks[0] : 0);
+    for (size_t i = 0; i < n_all; i++) {
+        const range_check_t *c = i < n_common ? &checks[i] : &linear_checks[i - n_common];
         const bool low_ok = c->lo_open ? c->value > c->lo : c->value >= c->lo;
         if (!isfinite(c->value) || !low_ok || c->value > c->hi) {
             put_msg(msg, msg_len, "%s = %g: allowed %s%g, %g]", c->name, c->value, c->lo_open ? "(" : "[",
@@ -447,18 +453,43 @@ static void clamp_level_into(tank_model_t *self, int tank, double lo, double hi,
     y[IH1 + tank] = c;
 }
 
-/* Brings each tank's mode in line with the state and inputs; returns true if any changed. */
-static bool settle_modes(tank_model_t *self, bool count)
+/* Switches tank i to mode next: counts the event and, when a held mode ends or starts, puts the level
+ * exactly on its bound (a root leaves it there only to within the tolerance), booking the difference
+ * where that water went (spilled over the rim, or drawn by the disturbance). */
+static void switch_mode(tank_model_t *self, int i, int next, bool count)
+{
+    const double rim = i == 0 ? self->cfg.rim1_cm : self->cfg.rim2_cm;
+    if (next == MODE_RIM || self->mode[i] == MODE_RIM) {
+        clamp_level_into(self, i, rim, rim, IVS1 + i, 1.0);
+    } else {
+        clamp_level_into(self, i, 0.0, 0.0, IVQ1 + i, -1.0);
+    }
+    if (count) {
+        if (next == MODE_RIM) {
+            self->stats.overflow_events[i]++;
+        } else if (next == MODE_EMPTY) {
+            self->stats.dry_events[i]++;
+        } else {
+            self->stats.mode_leave_events++;
+        }
+        self->last_event_t_s = self->t_s;
+    }
+    self->mode[i] = next;
+    self->need_reinit = true;
+}
+
+/* After an input or coefficient jump (or at a start) a tank may be on a bound with a net flow that
+ * no root saw change sign: bring each mode in line with the state and the new inputs. */
+static void settle_modes(tank_model_t *self, bool count)
 {
     if (self->cfg.kind != TANK_MODEL_NONLINEAR) {
-        return false;
+        return;
     }
-    bool changed = false;
     const double rim[2] = {self->cfg.rim1_cm, self->cfg.rim2_cm};
     for (int pass = 0; pass < 3; pass++) {
         bool any = false;
         for (int i = 0; i < 2; i++) {
-            double *y = yv(self);
+            const double *y = yv(self);
             const flows_t f = flows(self, y[IH1], y[IH2], y[IQP]);
             const double net = i == 0 ? f.net1 : f.net2;
             int next = self->mode[i];
@@ -466,34 +497,32 @@ static bool settle_modes(tank_model_t *self, bool count)
                 next = MODE_RIM;
             } else if (self->mode[i] == MODE_NORMAL && y[IH1 + i] <= 0.0 && net < 0.0) {
                 next = MODE_EMPTY;
-            } else if (self->mode[i] == MODE_RIM && net < 0.0) {
+            } else if ((self->mode[i] == MODE_RIM && net < 0.0) ||
+                       (self->mode[i] == MODE_EMPTY && net > 0.0)) {
                 next = MODE_NORMAL;
-                clamp_level_into(self, i, 0.0, rim[i], IVS1 + i, 1.0);
-            } else if (self->mode[i] == MODE_EMPTY && net > 0.0) {
-                next = MODE_NORMAL;
-                clamp_level_into(self, i, 0.0, rim[i], IVQ1 + i, -1.0);
             }
             if (next != self->mode[i]) {
-                if (count) {
-                    if (next == MODE_RIM) {
-                        self->stats.overflow_events[i]++;
-                    } else if (next == MODE_EMPTY) {
-                        self->stats.dry_events[i]++;
-                    } else {
-                        self->stats.mode_leave_events++;
-                    }
-                    self->last_event_t_s = self->t_s;
-                }
-                self->mode[i] = next;
+                switch_mode(self, i, next, count);
                 any = true;
             }
         }
-        changed = changed || any;
         if (!any) {
             break;
         }
     }
-    return changed;
+}
+
+/* Only the crossing direction that means an event is reported: NORMAL H - rim rising (overflow) and
+ * H falling (dry-out); RIM net inflow falling (leave the rim); EMPTY net inflow rising (refill). */
+static tank_model_status_t set_root_directions(tank_model_t *self)
+{
+    int dir[N_ROOTS];
+    for (int i = 0; i < 2; i++) {
+        dir[2 * i] = self->mode[i] == MODE_RIM ? -1 : 1;
+        dir[2 * i + 1] = -1;
+    }
+    const int flag = CVodeSetRootDirection(self->cvode_mem, dir);
+    return flag == CV_SUCCESS ? TANK_MODEL_OK : cv_fail(self, "CVodeSetRootDirection", flag);
 }
 
 static tank_model_status_t reinit(tank_model_t *self)
@@ -505,6 +534,12 @@ static tank_model_status_t reinit(tank_model_t *self)
     const int flag = CVodeReInit(self->cvode_mem, self->t_s, (N_Vector)self->y);
     if (flag != CV_SUCCESS) {
         return cv_fail(self, "CVodeReInit", flag);
+    }
+    if (self->cfg.kind == TANK_MODEL_NONLINEAR) {
+        st = set_root_directions(self);
+        if (st != TANK_MODEL_OK) {
+            return st;
+        }
     }
     self->stats.reinits++;
     self->need_reinit = false;
@@ -533,7 +568,7 @@ static void load_initial_state(tank_model_t *self, double h1, double h2, double 
     self->last_event_t_s = -1.0;
     self->faulted = false;
     self->need_reinit = true;
-    (void)settle_modes(self, false);
+    settle_modes(self, false);
 }
 
 /* ---- life cycle -------------------------------------------------------------------------------- */
@@ -789,6 +824,8 @@ static tank_model_status_t fault(tank_model_t *self, tank_model_status_t st)
     return st;
 }
 
+/* The root directions (set_root_directions) make every reported root a real event for its mode. The
+ * switch does not look at the sign of the net inflow: at a leave root it is zero to within round-off. */
 static tank_model_status_t handle_roots(tank_model_t *self)
 {
     int found[N_ROOTS] = {0};
@@ -796,23 +833,16 @@ static tank_model_status_t handle_roots(tank_model_t *self)
     if (flag != CV_SUCCESS) {
         return cv_fail(self, "CVodeGetRootInfo", flag);
     }
-    const double rim[2] = {self->cfg.rim1_cm, self->cfg.rim2_cm};
     for (int i = 0; i < 2; i++) {
-        if (self->mode[i] != MODE_NORMAL) {
-            continue; /* a leave root: settle_modes decides on the sign of the net inflow */
-        }
-        /* The root puts the level on its bound only to within the tolerance; put it exactly there so the
-         * held mode starts on the bound, booking the difference where that water went (spilled or drawn). */
-        const flows_t f = flows(self, yv(self)[IH1], yv(self)[IH2], yv(self)[IQP]);
-        const double net = i == 0 ? f.net1 : f.net2;
-        if (found[2 * i] != 0 && net > 0.0) {
-            clamp_level_into(self, i, rim[i], rim[i], IVS1 + i, 1.0);
-        }
-        if (found[2 * i + 1] != 0 && net < 0.0) {
-            clamp_level_into(self, i, 0.0, 0.0, IVQ1 + i, -1.0);
+        if (self->mode[i] == MODE_NORMAL && found[2 * i] > 0) {
+            switch_mode(self, i, MODE_RIM, true);
+        } else if (self->mode[i] == MODE_NORMAL && found[2 * i + 1] < 0) {
+            switch_mode(self, i, MODE_EMPTY, true);
+        } else if ((self->mode[i] == MODE_RIM && found[2 * i] < 0) ||
+                   (self->mode[i] == MODE_EMPTY && found[2 * i] > 0)) {
+            switch_mode(self, i, MODE_NORMAL, true);
         }
     }
-    (void)settle_modes(self, true);
     self->need_reinit = true;
     return TANK_MODEL_OK;
 }
@@ -835,7 +865,7 @@ tank_model_status_t tank_model_advance(tank_model_t *self, double dt_s)
     /* Closer than this to t_end counts as there: CVODE cannot take a step of round-off size. */
     const double t_eps = 1e-12 * fmax(1.0, fabs(t_end));
     if (self->need_reinit) {
-        (void)settle_modes(self, true);
+        settle_modes(self, true);
     }
     int events = 0;
     while (t_end - self->t_s > t_eps) {
