@@ -252,9 +252,10 @@ static void run_balance(tank_model_integrator_t integrator)
         advance_ok(&m, 0.1);
         const tank_model_state_t s = state_of(&m);
         assert_true(s.h1_cm >= 0.0 && s.h1_cm <= 30.0 && s.h2_cm >= 0.0 && s.h2_cm <= 30.0);
-        /* Water spilled never comes back: a missed "leave the rim" root would show as a falling spill. */
-        assert_true(s.vol_spilled1_cm3 >= spilled_before[0] - 1e-9);
-        assert_true(s.vol_spilled2_cm3 >= spilled_before[1] - 1e-9);
+        /* Water spilled never comes back: a missed "leave the rim" root would show as a falling spill of
+         * cm^3; booking a root's tolerance-sized overshoot moves at most ~1e-7 cm^3. */
+        assert_true(s.vol_spilled1_cm3 >= spilled_before[0] - 1e-6);
+        assert_true(s.vol_spilled2_cm3 >= spilled_before[1] - 1e-6);
         spilled_before[0] = s.vol_spilled1_cm3;
         spilled_before[1] = s.vol_spilled2_cm3;
     }
