@@ -9,6 +9,7 @@ import argparse
 import os
 import subprocess
 import sys
+import tempfile
 import time
 from collections.abc import Callable, Sequence
 
@@ -128,6 +129,31 @@ def case_boot_failure(sandbox: str) -> None:
     expect("did not reach its init" in result.stderr, "the boot failure must be reported", result)
 
 
+def case_nested(sandbox: str) -> None:
+    """Inside the sandbox vcan0 exists, so a sandbox started there runs its CMD natively, with no second boot."""
+    result = run(sandbox, ["--quiet", "--", sandbox, "--", "sh", "-c", "exit 5"])
+    expect(result.returncode == 5, "the inner CMD's status must come through both sandboxes", result)
+    expect("vcan-sandbox: mode native" in result.stderr, "the inner sandbox must choose native mode", result)
+
+
+def case_native(sandbox: str) -> None:
+    """Native mode, on a host without vcan: a stand-in 'ip' on PATH reports vcan0 as up."""
+    with tempfile.TemporaryDirectory() as fake_bin:
+        fake_ip = os.path.join(fake_bin, "ip")
+        with open(fake_ip, "w", encoding="utf-8") as script:
+            script.write('#!/bin/sh\n[ "$*" = "-o link show dev vcan0" ] || exit 1\n'
+                         'echo "9: vcan0: <NOARP,UP,LOWER_UP> mtu 72 qdisc noqueue state UNKNOWN"\n')
+        os.chmod(fake_ip, 0o755)
+        env = dict(os.environ, PATH=fake_bin + os.pathsep + os.environ.get("PATH", ""))
+        result = run(sandbox, ["--mode", "native", "--", "sh", "-c", 'echo "$TANK_IN_SANDBOX"; exit 3'], env=env)
+        expect(result.returncode == 3, "native mode must return CMD's status", result)
+        expect(result.stdout == "1\n", "native mode must set TANK_IN_SANDBOX=1", result)
+        expect("vcan-sandbox: mode native (vcan0 exists and is up)" in result.stderr, "mode line missing", result)
+        result = run(sandbox, ["--mode", "native", "--timeout", "1", "--", "sleep", "100"], env=env)
+        expect(result.returncode == EXIT_TIMEOUT, "native mode must stop a hanging CMD with status 124", result)
+        expect("vcan-sandbox: CMD timed out after 1 s" in result.stderr, "the timeout message is missing", result)
+
+
 CASES: dict[str, Callable[[str], None]] = {
     "false": case_false,
     "exit7": case_exit7,
@@ -140,6 +166,8 @@ CASES: dict[str, Callable[[str], None]] = {
     "mode_line": case_mode_line,
     "bad_usage": case_bad_usage,
     "boot_failure": case_boot_failure,
+    "nested": case_nested,
+    "native": case_native,
 }
 
 
