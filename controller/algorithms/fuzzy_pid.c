@@ -10,7 +10,11 @@ void fuzzy_pid_default_config(fuzzy_pid_config_t *cfg)
     }
     pid_default_config(&cfg->pid);
     cfg->pid.deriv = PID_DERIV_ON_MEASUREMENT;
-    cfg->pid.b = 0.3;
+    cfg->pid.b = 0.6;
+    /* With b < 1 the integral carries Kp (1 - b) r on top of the pump flow (e.g. 0.4 * 300 * 14 cm), so its
+     * limits must be wider than the output's; windup is handled by the clamping anti-windup instead. */
+    cfg->pid.integral_min = -FUZZY_PID_INTEGRAL_LIMIT;
+    cfg->pid.integral_max = FUZZY_PID_INTEGRAL_LIMIT;
     cfg->pid.c = 0.0;
     cfg->pid.antiwindup = PID_AW_CLAMPING;
     cfg->fis = NULL;

@@ -24,6 +24,7 @@ void tank_sim_init(tank_sim_t *self, tank_sim_kind_t kind, double h2_cm)
                          .k2 = 14.3,
                          .k3 = 20.0,
                          .tc_s = 1.0,
+                         .qmin = 0.0,
                          .qmax = 300.0,
                          .rim_cm = 30.0,
                          .h2_0 = h2_cm,
@@ -61,7 +62,7 @@ static void deriv(const tank_sim_t *s, const double *x, double qc, double *dx)
 
 void tank_sim_step(tank_sim_t *self, double qc, double dt_s)
 {
-    qc = fmin(fmax(qc, 0.0), self->qmax);
+    qc = fmin(fmax(qc, self->qmin), self->qmax);
     const int n = (int)lround(dt_s / self->substep_s);
     const double h = dt_s / (double)(n > 0 ? n : 1);
     for (int i = 0; i < (n > 0 ? n : 1); i++) {

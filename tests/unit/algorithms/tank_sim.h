@@ -5,7 +5,7 @@
  * Nonlinear (corrected paper eq. (6)-(7), see /work/shared/paper/NOTES.md), levels in cm, flows in cm^3/s:
  *   A1 dH1/dt = Qp - a1 sqrt(H1) - Q12 + Qd1
  *   A2 dH2/dt = Q12 - a2 sqrt(H2) + Qd2,       Q12 = a3 sign(H1 - H2) sqrt(|H1 - H2|)
- *   Tc dQp/dt + Qp = Qc,                        Qc limited to 0..qmax
+ *   Tc dQp/dt + Qp = Qc,                        Qc limited to qmin..qmax
  * Levels are kept in [0, rim] (an empty tank cannot go negative; above the rim it overflows).
  * Linear (paper eq. (26) + actuator eq. (25)) in perturbation variables around the operating point:
  *   46.159 h2'' + 13.645 h2' + 0.65295 h2 = 0.045 (q + qd),  q = Qp - Q0,  H2 = H2_0 + h2,
@@ -24,7 +24,7 @@ typedef struct {
     double a1_cm2, a2_cm2;      /* tank areas A1, A2 */
     double k1, k2, k3;          /* outlet coefficients a1, a2, a3, cm^(3/2)/s */
     double tc_s;                /* pump lag */
-    double qmax;                /* pump limit */
+    double qmin, qmax;          /* pump command limits (the paper's 0..300; tests widen them to remove saturation) */
     double rim_cm;              /* tank height */
     double qd1, qd2;            /* disturbance flows (nonlinear) */
     double qd_lin;              /* input disturbance (linear) */
