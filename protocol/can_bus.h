@@ -1,0 +1,128 @@
+/*
+ * SocketCAN (CAN_RAW) access for one node: a non-blocking socket bound to one interface, kernel filters for
+ * exactly the IDs the node consumes, error frames as events, kernel receive timestamps and the kernel's drop
+ * count (SO_RXQ_OVFL). Classic CAN only (CAN_MTU frames).
+ *
+ * The host kernel of the development machine has no CAN: run anything that opens a bus inside
+ * scripts/vcan-sandbox. can_bus_open says so when AF_CAN is missing.
+ *
+ * Ownership: the caller owns can_bus_t; can_bus_open fills it, can_bus_close releases the socket. No
+ * allocation.
+ */
+#ifndef TANK_CAN_BUS_H
+#define TANK_CAN_BUS_H
+
+#include <linux/can.h>
+#include <net/if.h>
+#include <stdbool.h>
+#include <stddef.h>
+#include <stdint.h>
+
+/* Retry budget of can_bus_send when the kernel's TX queue is full (ENOBUFS/EAGAIN): up to
+ * CAN_BUS_SEND_RETRIES waits of at most CAN_BUS_SEND_WAIT_MS each (3 ms in all), then the frame is dropped
+ * and counted: a control loop must not stall on a congested bus. */
+#define CAN_BUS_SEND_RETRIES 3
+#define CAN_BUS_SEND_WAIT_MS 1
+
+typedef enum {
+    CAN_BUS_OK = 0,
+    CAN_BUS_TIMEOUT, /* recv: nothing arrived within timeout_ms */
+    CAN_BUS_EVENT,   /* recv: an error frame arrived (see can_bus_event_from_frame) */
+    CAN_BUS_DROPPED, /* send: TX queue stayed full through the retry budget; frame counted and dropped */
+    CAN_BUS_ERR_ARG, /* NULL argument, empty/too long interface name, too many IDs, bad frame */
+    CAN_BUS_ERR_NO_AF_CAN,  /* kernel without SocketCAN (EAFNOSUPPORT): use scripts/vcan-sandbox */
+    CAN_BUS_ERR_NO_IFACE,   /* no interface of that name */
+    CAN_BUS_ERR_IFACE_DOWN, /* interface exists but is not up */
+    CAN_BUS_ERR_NOT_CAN,    /* interface exists but is not a CAN interface */
+    CAN_BUS_ERR_SYSCALL,    /* another system call failed (err->sys_errno, message names it) */
+    CAN_BUS_ERR_IO          /* read/write failed or moved other than CAN_MTU bytes (ENETDOWN, ...) */
+} can_bus_status_t;
+
+/* Filled by can_bus_open on failure: a message naming the interface, the problem and what to do. */
+typedef struct {
+    can_bus_status_t status;
+    int sys_errno; /* errno of the failed call, 0 if none */
+    char message[256];
+} can_bus_error_t;
+
+/* Kinds of bus trouble carried by error frames (bit set in can_bus_event_t.flags). */
+#define CAN_BUS_EV_BUS_OFF 0x01u            /* controller went bus-off: it no longer sends or receives */
+#define CAN_BUS_EV_ERROR_PASSIVE 0x02u      /* TX or RX error counter above 127 */
+#define CAN_BUS_EV_ERROR_WARNING 0x04u      /* TX or RX error counter above 95 */
+#define CAN_BUS_EV_CONTROLLER_PROBLEM 0x08u /* other controller problem (RX/TX overflow, ...) */
+#define CAN_BUS_EV_TX_TIMEOUT 0x10u         /* the driver gave up sending a frame */
+#define CAN_BUS_EV_NO_ACK 0x20u             /* nobody acknowledged: no other node on the bus */
+#define CAN_BUS_EV_PROTOCOL 0x40u           /* protocol violation (bit, stuff, form errors) */
+#define CAN_BUS_EV_RESTARTED 0x80u          /* controller restarted after bus-off */
+#define CAN_BUS_EV_BUS_ERROR 0x100u         /* bus error (usually with PROTOCOL or NO_ACK) */
+
+typedef struct {
+    uint32_t flags;    /* CAN_BUS_EV_* */
+    uint8_t tx_errors; /* error counters when the driver reports them (data[6], data[7]), else 0 */
+    uint8_t rx_errors;
+} can_bus_event_t;
+
+/* Counters; they only grow. */
+typedef struct {
+    uint64_t rx_frames;     /* data frames received */
+    uint64_t tx_frames;     /* frames written */
+    uint64_t tx_retries;    /* waits because the TX queue was full */
+    uint64_t tx_drops;      /* frames given up after the retry budget */
+    uint64_t error_frames;  /* error frames received */
+    uint64_t bus_off;       /* error frames with CAN_BUS_EV_BUS_OFF */
+    uint64_t error_passive; /* error frames with CAN_BUS_EV_ERROR_PASSIVE */
+    uint64_t controller_problems;
+    uint64_t tx_timeouts;
+    uint64_t rx_overflow; /* frames the kernel dropped for this socket (SO_RXQ_OVFL, cumulative) */
+} can_bus_stats_t;
+
+typedef struct {
+    int fd; /* -1 when closed */
+    int ifindex;
+    char ifname[IFNAMSIZ];
+    can_bus_stats_t stats;
+} can_bus_t;
+
+/* Opens ifname (e.g. "vcan0", "can0") for CAN_RAW with:
+ * - a kernel filter for exactly rx_ids[0..n_rx_ids-1] (standard 11-bit IDs); rx_ids NULL (n_rx_ids 0):
+ *   receive every frame (a monitor); rx_ids non-NULL with n_rx_ids 0: receive no data frames (send only);
+ *   at most 64 IDs;
+ * - error frames for bus-off, controller problems, TX timeouts, protocol and ACK errors, restarts;
+ * - own frames not looped back to this socket (other sockets on the host still see them);
+ * - nanosecond kernel receive timestamps and the drop counter; non-blocking.
+ * On failure returns the status, fills err (may be NULL) and leaves self closed (fd -1). */
+can_bus_status_t can_bus_open(can_bus_t *self, const char *ifname, const canid_t *rx_ids, size_t n_rx_ids,
+                              can_bus_error_t *err);
+
+/* Sends one classic CAN frame without blocking. When the TX queue is full, waits (poll POLLOUT, at most
+ * CAN_BUS_SEND_WAIT_MS) and retries up to CAN_BUS_SEND_RETRIES times, then returns CAN_BUS_DROPPED
+ * (stats.tx_drops). CAN_BUS_ERR_IO for another write failure (errno kept) or a short write. EINTR-safe. */
+can_bus_status_t can_bus_send(can_bus_t *self, const struct can_frame *frame);
+
+/* Waits up to timeout_ms (0: just check, -1: forever) for one frame. CAN_BUS_OK: a data frame in *frame and
+ * its kernel receive time (CLOCK_REALTIME, us since the epoch; 0 if the kernel gave none) in *kernel_ts_us
+ * (may be NULL). CAN_BUS_EVENT: *frame is an error frame (decode with can_bus_event_from_frame; counters are
+ * already updated). CAN_BUS_TIMEOUT: nothing arrived. CAN_BUS_ERR_IO: the read failed or was not CAN_MTU
+ * bytes (e.g. the interface went down). EINTR restarts the wait (with the full timeout). */
+can_bus_status_t can_bus_recv(can_bus_t *self, struct can_frame *frame, uint64_t *kernel_ts_us,
+                              int timeout_ms);
+
+/* Decodes an error frame (can_id with CAN_ERR_FLAG) into event flags. Returns false for a non-error frame. */
+bool can_bus_event_from_frame(const struct can_frame *frame, can_bus_event_t *event);
+
+/* Comma-separated names of the set flags ("bus-off,error-passive"), written into buf (always terminated). */
+void can_bus_event_describe(const can_bus_event_t *event, char *buf, size_t cap);
+
+/* The socket, for a process's own poll/epoll loop (POLLIN: call can_bus_recv with timeout 0). -1 if closed.
+ */
+int can_bus_fd(const can_bus_t *self);
+
+const can_bus_stats_t *can_bus_stats(const can_bus_t *self);
+
+/* Readable name of a status. Never NULL. */
+const char *can_bus_strerror(can_bus_status_t status);
+
+/* Closes the socket; safe to call on a closed bus. */
+void can_bus_close(can_bus_t *self);
+
+#endif

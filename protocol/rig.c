@@ -1,0 +1,720 @@
+#include "rig.h"
+
+#include <string.h>
+
+#include "tank_rig.h"
+
+/* The enums of rig.h mirror the DBC's value tables; these fail the build when the DBC changes under them. */
+_Static_assert(RIG_NMT_BOOT == TANK_RIG_HEARTBEAT_PUMP_STATE_BOOT_CHOICE, "DBC NMT state");
+_Static_assert(RIG_NMT_STOPPED == TANK_RIG_HEARTBEAT_PUMP_STATE_STOPPED_CHOICE, "DBC NMT state");
+_Static_assert(RIG_NMT_OPERATIONAL == TANK_RIG_HEARTBEAT_PUMP_STATE_OPERATIONAL_CHOICE, "DBC NMT state");
+_Static_assert(RIG_NMT_PRE_OPERATIONAL == TANK_RIG_HEARTBEAT_PUMP_STATE_PRE_OPERATIONAL_CHOICE,
+               "DBC NMT state");
+_Static_assert(RIG_PUMP_MODE_AUTO == TANK_RIG_PUMP_CMD_MODE_AUTO_CHOICE, "DBC pump mode");
+_Static_assert(RIG_PUMP_MODE_SAFE == TANK_RIG_PUMP_CMD_MODE_SAFE_CHOICE, "DBC pump mode");
+_Static_assert(RIG_PUMP_STOPPED == TANK_RIG_PUMP_FB_STATE_STOPPED_CHOICE, "DBC pump state");
+_Static_assert(RIG_PUMP_RUNNING == TANK_RIG_PUMP_FB_STATE_RUNNING_CHOICE, "DBC pump state");
+_Static_assert(RIG_PUMP_FAULT == TANK_RIG_PUMP_FB_STATE_FAULT_CHOICE, "DBC pump state");
+_Static_assert(RIG_CTRL_INIT == TANK_RIG_CTRL_STATUS_STATE_INIT_CHOICE, "DBC controller state");
+_Static_assert(RIG_CTRL_WAIT_FOR_NODES == TANK_RIG_CTRL_STATUS_STATE_WAIT_FOR_NODES_CHOICE,
+               "DBC controller state");
+_Static_assert(RIG_CTRL_RUN == TANK_RIG_CTRL_STATUS_STATE_RUN_CHOICE, "DBC controller state");
+_Static_assert(RIG_CTRL_SAFE == TANK_RIG_CTRL_STATUS_STATE_SAFE_CHOICE, "DBC controller state");
+_Static_assert(RIG_ALGO_PID == TANK_RIG_CTRL_STATUS_ALGORITHM_PID_CHOICE, "DBC algorithm");
+_Static_assert(RIG_ALGO_FUZZY_PID == TANK_RIG_CTRL_STATUS_ALGORITHM_FUZZY_PID_CHOICE, "DBC algorithm");
+_Static_assert(RIG_SEVERITY_CRITICAL == TANK_RIG_EMCY_PUMP_SEVERITY_CRITICAL_CHOICE, "DBC severity");
+_Static_assert(RIG_EMCY_SENSOR == TANK_RIG_EMCY_PUMP_ERROR_CODE_SENSOR_CHOICE, "DBC EMCY code");
+_Static_assert(RIG_EMCY_E2E_FAILURE == TANK_RIG_EMCY_PUMP_ERROR_CODE_E2_E_FAILURE_CHOICE, "DBC EMCY code");
+_Static_assert(RIG_EMCY_COMMAND_TIMEOUT == TANK_RIG_EMCY_PUMP_ERROR_CODE_COMMAND_TIMEOUT_CHOICE,
+               "DBC EMCY code");
+_Static_assert(RIG_EMCY_HEARTBEAT_TIMEOUT == TANK_RIG_EMCY_PUMP_ERROR_CODE_HEARTBEAT_TIMEOUT_CHOICE,
+               "DBC EMCY code");
+_Static_assert(RIG_EMCY_LEVEL_HIGH_HIGH == TANK_RIG_EMCY_PUMP_ERROR_CODE_LEVEL_HIGH_HIGH_CHOICE,
+               "DBC EMCY code");
+_Static_assert(RIG_EMCY_DRY_RUN == TANK_RIG_EMCY_PUMP_ERROR_CODE_DRY_RUN_CHOICE, "DBC EMCY code");
+_Static_assert(TANK_RIG_EMCY_CONTROLLER_FRAME_ID == 0x080u + RIG_NODE_CONTROLLER, "EMCY = 0x080 + node");
+_Static_assert(TANK_RIG_EMCY_HMI_FRAME_ID == 0x080u + RIG_NODE_HMI, "EMCY = 0x080 + node");
+_Static_assert(TANK_RIG_HEARTBEAT_CONTROLLER_FRAME_ID == 0x700u + RIG_NODE_CONTROLLER, "HB = 0x700 + node");
+_Static_assert(TANK_RIG_HEARTBEAT_HMI_FRAME_ID == 0x700u + RIG_NODE_HMI, "HB = 0x700 + node");
+
+#define FRAME(M, kind, node, e2e, cycle)                                                                     \
+    {                                                                                                        \
+        TANK_RIG_##M##_FRAME_ID, TANK_RIG_##M##_NAME, kind, node, TANK_RIG_##M##_LENGTH, e2e, cycle          \
+    }
+
+/* Ordered by ID; the E2E flags follow the DBC's E2EProfile attribute (tests/python/protocol checks that). */
+static const rig_frame_info_t FRAMES[RIG_NUM_FRAMES] = {
+    FRAME(SYNC, RIG_MSG_SYNC, RIG_NODE_CONTROLLER, false, TANK_RIG_SYNC_CYCLE_TIME_MS),
+    FRAME(EMCY_CONTROLLER, RIG_MSG_EMCY, RIG_NODE_CONTROLLER, true, 0u),
+    FRAME(EMCY_PUMP, RIG_MSG_EMCY, RIG_NODE_PUMP, true, 0u),
+    FRAME(EMCY_LEVEL1, RIG_MSG_EMCY, RIG_NODE_LEVEL1, true, 0u),
+    FRAME(EMCY_LEVEL2, RIG_MSG_EMCY, RIG_NODE_LEVEL2, true, 0u),
+    FRAME(EMCY_HMI, RIG_MSG_EMCY, RIG_NODE_HMI, true, 0u),
+    FRAME(PUMP_CMD, RIG_MSG_PUMP_CMD, RIG_NODE_CONTROLLER, true, TANK_RIG_PUMP_CMD_CYCLE_TIME_MS),
+    FRAME(LEVEL1, RIG_MSG_LEVEL, RIG_NODE_LEVEL1, true, TANK_RIG_LEVEL1_CYCLE_TIME_MS),
+    FRAME(LEVEL2, RIG_MSG_LEVEL, RIG_NODE_LEVEL2, true, TANK_RIG_LEVEL2_CYCLE_TIME_MS),
+    FRAME(PUMP_FB, RIG_MSG_PUMP_FB, RIG_NODE_PUMP, true, TANK_RIG_PUMP_FB_CYCLE_TIME_MS),
+    FRAME(SETPOINT_CMD, RIG_MSG_SETPOINT, RIG_NODE_HMI, true, 0u),
+    FRAME(CTRL_STATUS, RIG_MSG_CTRL_STATUS, RIG_NODE_CONTROLLER, false, TANK_RIG_CTRL_STATUS_CYCLE_TIME_MS),
+    FRAME(HEARTBEAT_CONTROLLER, RIG_MSG_HEARTBEAT, RIG_NODE_CONTROLLER, false,
+          TANK_RIG_HEARTBEAT_CONTROLLER_CYCLE_TIME_MS),
+    FRAME(HEARTBEAT_PUMP, RIG_MSG_HEARTBEAT, RIG_NODE_PUMP, false, TANK_RIG_HEARTBEAT_PUMP_CYCLE_TIME_MS),
+    FRAME(HEARTBEAT_LEVEL1, RIG_MSG_HEARTBEAT, RIG_NODE_LEVEL1, false,
+          TANK_RIG_HEARTBEAT_LEVEL1_CYCLE_TIME_MS),
+    FRAME(HEARTBEAT_LEVEL2, RIG_MSG_HEARTBEAT, RIG_NODE_LEVEL2, false,
+          TANK_RIG_HEARTBEAT_LEVEL2_CYCLE_TIME_MS),
+    FRAME(HEARTBEAT_HMI, RIG_MSG_HEARTBEAT, RIG_NODE_HMI, false, TANK_RIG_HEARTBEAT_HMI_CYCLE_TIME_MS),
+};
+
+const char *rig_strerror(rig_status_t status)
+{
+    switch (status) {
+    case RIG_OK:
+        return "ok";
+    case RIG_ERR_NULL:
+        return "a required argument is NULL";
+    case RIG_ERR_UNKNOWN_ID:
+        return "CAN ID not in tank_rig.dbc (or an extended, remote or error frame)";
+    case RIG_ERR_NOT_SUBSCRIBED:
+        return "frame of tank_rig.dbc that this receiver is not configured for";
+    case RIG_ERR_DLC:
+        return "DLC differs from the frame's length in tank_rig.dbc";
+    case RIG_ERR_CRC:
+        return "E2E CRC mismatch (corrupted frame or wrong data ID)";
+    case RIG_ERR_RANGE:
+        return "signal value outside its range or value table in tank_rig.dbc";
+    case RIG_ERR_KIND:
+        return "no frame in tank_rig.dbc for this message kind and sender node";
+    case RIG_ERR_CONFIG:
+        return "receiver configuration: stream ID not in tank_rig.dbc, duplicate, or too many streams";
+    case RIG_STATUS_COUNT:
+        break;
+    }
+    return "unknown rig status";
+}
+
+size_t rig_frame_count(void)
+{
+    return RIG_NUM_FRAMES;
+}
+
+const rig_frame_info_t *rig_frame_at(size_t index)
+{
+    return index < RIG_NUM_FRAMES ? &FRAMES[index] : NULL;
+}
+
+static int frame_index(canid_t id)
+{
+    for (size_t i = 0; i < RIG_NUM_FRAMES; ++i) {
+        if (FRAMES[i].id == id) {
+            return (int)i;
+        }
+    }
+    return -1;
+}
+
+const rig_frame_info_t *rig_frame_info(canid_t id)
+{
+    const int i = frame_index(id);
+    return i < 0 ? NULL : &FRAMES[i];
+}
+
+canid_t rig_can_id(rig_msg_kind_t kind, rig_node_t node)
+{
+    for (size_t i = 0; i < RIG_NUM_FRAMES; ++i) {
+        if (FRAMES[i].kind == kind && FRAMES[i].node == node) {
+            return FRAMES[i].id;
+        }
+    }
+    return 0u;
+}
+
+const char *rig_node_name(rig_node_t node)
+{
+    switch (node) {
+    case RIG_NODE_CONTROLLER:
+        return "CONTROLLER";
+    case RIG_NODE_PUMP:
+        return "PUMP";
+    case RIG_NODE_LEVEL1:
+        return "LEVEL1";
+    case RIG_NODE_LEVEL2:
+        return "LEVEL2";
+    case RIG_NODE_HMI:
+        return "HMI";
+    case RIG_NODE_NONE:
+        break;
+    }
+    return "?";
+}
+
+/* ---- encode ---- */
+
+/* Physical value -> raw, refusing what cantools' encoder would wrap (NaN fails the range check too). */
+#define ENC_PHYS(M, S, NAME, dst, value)                                                                     \
+    do {                                                                                                     \
+        if (!tank_rig_##M##_##S##_is_in_phys_range(value)) {                                                 \
+            *bad = NAME;                                                                                     \
+            return RIG_ERR_RANGE;                                                                            \
+        }                                                                                                    \
+        (dst) = tank_rig_##M##_##S##_encode(value);                                                          \
+    } while (0)
+
+/* Integer/enum value -> raw; checked against the raw DBC range before the narrowing cast. */
+#define ENC_INT(M, S, NAME, dst, value, type)                                                                \
+    do {                                                                                                     \
+        const long long enc_v_ = (long long)(value);                                                         \
+        if (enc_v_ < 0 || (unsigned long long)enc_v_ > (unsigned long long)(type) ~(type)0 ||                \
+            !tank_rig_##M##_##S##_is_in_range((type)enc_v_)) {                                               \
+            *bad = NAME;                                                                                     \
+            return RIG_ERR_RANGE;                                                                            \
+        }                                                                                                    \
+        (dst) = (type)enc_v_;                                                                                \
+    } while (0)
+
+#define PACK(M, U, data, src)                                                                                \
+    (tank_rig_##M##_pack((data), (src), 8u) == (int)TANK_RIG_##U##_LENGTH ? RIG_OK : RIG_ERR_DLC)
+
+static bool nmt_state_valid(long long state)
+{
+    return state == RIG_NMT_BOOT || state == RIG_NMT_STOPPED || state == RIG_NMT_OPERATIONAL ||
+           state == RIG_NMT_PRE_OPERATIONAL;
+}
+
+#define DEFINE_EMCY_CODEC(M, U)                                                                              \
+    static rig_status_t pack_##M(const rig_msg_t *msg, uint8_t *data, const char **bad)                      \
+    {                                                                                                        \
+        struct tank_rig_##M##_t s;                                                                           \
+        memset(&s, 0, sizeof s);                                                                             \
+        ENC_INT(M, severity, TANK_RIG_##U##_SEVERITY_NAME, s.severity, msg->emcy.severity, uint8_t);         \
+        ENC_INT(M, node, TANK_RIG_##U##_NODE_NAME, s.node, msg->node, uint8_t);                              \
+        ENC_INT(M, error_code, TANK_RIG_##U##_ERROR_CODE_NAME, s.error_code, msg->emcy.code, uint16_t);      \
+        if (msg->emcy.info > RIG_EMCY_INFO_MAX) {                                                            \
+            *bad = TANK_RIG_##U##_INFO_NAME;                                                                 \
+            return RIG_ERR_RANGE;                                                                            \
+        }                                                                                                    \
+        s.info = msg->emcy.info;                                                                             \
+        return PACK(M, U, data, &s);                                                                         \
+    }                                                                                                        \
+    static rig_status_t unpack_##M(const uint8_t *data, rig_msg_t *out)                                      \
+    {                                                                                                        \
+        struct tank_rig_##M##_t s;                                                                           \
+        if (tank_rig_##M##_unpack(&s, data, TANK_RIG_##U##_LENGTH) != 0) {                                   \
+            return RIG_ERR_DLC;                                                                              \
+        }                                                                                                    \
+        if (!tank_rig_##M##_counter_is_in_range(s.counter)) {                                                \
+            out->bad_signal = TANK_RIG_##U##_COUNTER_NAME;                                                   \
+            return RIG_ERR_RANGE;                                                                            \
+        }                                                                                                    \
+        if (!tank_rig_##M##_severity_is_in_range(s.severity)) {                                              \
+            out->bad_signal = TANK_RIG_##U##_SEVERITY_NAME;                                                  \
+            return RIG_ERR_RANGE;                                                                            \
+        }                                                                                                    \
+        if (s.node != (uint8_t)out->node) {                                                                  \
+            out->bad_signal = TANK_RIG_##U##_NODE_NAME;                                                      \
+            return RIG_ERR_RANGE;                                                                            \
+        }                                                                                                    \
+        out->emcy.severity = (rig_severity_t)s.severity;                                                     \
+        out->emcy.code = s.error_code;                                                                       \
+        out->emcy.info = s.info;                                                                             \
+        return RIG_OK;                                                                                       \
+    }
+
+#define DEFINE_HEARTBEAT_CODEC(M, U)                                                                         \
+    static rig_status_t pack_##M(const rig_msg_t *msg, uint8_t *data, const char **bad)                      \
+    {                                                                                                        \
+        struct tank_rig_##M##_t s;                                                                           \
+        memset(&s, 0, sizeof s);                                                                             \
+        if (!nmt_state_valid((long long)msg->heartbeat.state)) {                                             \
+            *bad = TANK_RIG_##U##_STATE_NAME;                                                                \
+            return RIG_ERR_RANGE;                                                                            \
+        }                                                                                                    \
+        s.state = (uint8_t)msg->heartbeat.state;                                                             \
+        s.fault = msg->heartbeat.fault ? 1u : 0u;                                                            \
+        return PACK(M, U, data, &s);                                                                         \
+    }                                                                                                        \
+    static rig_status_t unpack_##M(const uint8_t *data, rig_msg_t *out)                                      \
+    {                                                                                                        \
+        struct tank_rig_##M##_t s;                                                                           \
+        if (tank_rig_##M##_unpack(&s, data, TANK_RIG_##U##_LENGTH) != 0) {                                   \
+            return RIG_ERR_DLC;                                                                              \
+        }                                                                                                    \
+        if (!nmt_state_valid(s.state)) {                                                                     \
+            out->bad_signal = TANK_RIG_##U##_STATE_NAME;                                                     \
+            return RIG_ERR_RANGE;                                                                            \
+        }                                                                                                    \
+        out->heartbeat.state = (rig_nmt_state_t)s.state;                                                     \
+        out->heartbeat.fault = s.fault != 0u;                                                                \
+        return RIG_OK;                                                                                       \
+    }
+
+#define DEFINE_LEVEL_CODEC(M, U)                                                                             \
+    static rig_status_t pack_##M(const rig_msg_t *msg, uint8_t *data, const char **bad)                      \
+    {                                                                                                        \
+        struct tank_rig_##M##_t s;                                                                           \
+        memset(&s, 0, sizeof s);                                                                             \
+        if ((msg->level.status & (uint8_t)~RIG_LEVEL_STATUS_MASK) != 0u) {                                   \
+            *bad = TANK_RIG_##U##_SENSOR_FAULT_NAME;                                                         \
+            return RIG_ERR_RANGE;                                                                            \
+        }                                                                                                    \
+        ENC_PHYS(M, level, TANK_RIG_##U##_LEVEL_NAME, s.level, msg->level.level_cm);                         \
+        s.under_range = (msg->level.status & RIG_LEVEL_UNDER_RANGE) != 0u;                                   \
+        s.over_range = (msg->level.status & RIG_LEVEL_OVER_RANGE) != 0u;                                     \
+        s.sensor_fault = (msg->level.status & RIG_LEVEL_SENSOR_FAULT) != 0u;                                 \
+        s.not_ready = (msg->level.status & RIG_LEVEL_NOT_READY) != 0u;                                       \
+        return PACK(M, U, data, &s);                                                                         \
+    }                                                                                                        \
+    static rig_status_t unpack_##M(const uint8_t *data, rig_msg_t *out)                                      \
+    {                                                                                                        \
+        struct tank_rig_##M##_t s;                                                                           \
+        if (tank_rig_##M##_unpack(&s, data, TANK_RIG_##U##_LENGTH) != 0) {                                   \
+            return RIG_ERR_DLC;                                                                              \
+        }                                                                                                    \
+        if (!tank_rig_##M##_counter_is_in_range(s.counter)) {                                                \
+            out->bad_signal = TANK_RIG_##U##_COUNTER_NAME;                                                   \
+            return RIG_ERR_RANGE;                                                                            \
+        }                                                                                                    \
+        if (!tank_rig_##M##_level_is_in_range(s.level)) {                                                    \
+            out->bad_signal = TANK_RIG_##U##_LEVEL_NAME;                                                     \
+            return RIG_ERR_RANGE;                                                                            \
+        }                                                                                                    \
+        out->level.level_cm = tank_rig_##M##_level_decode(s.level);                                          \
+        out->level.status = (uint8_t)((s.under_range ? RIG_LEVEL_UNDER_RANGE : 0u) |                         \
+                                      (s.over_range ? RIG_LEVEL_OVER_RANGE : 0u) |                           \
+                                      (s.sensor_fault ? RIG_LEVEL_SENSOR_FAULT : 0u) |                       \
+                                      (s.not_ready ? RIG_LEVEL_NOT_READY : 0u));                             \
+        return RIG_OK;                                                                                       \
+    }
+
+DEFINE_EMCY_CODEC(emcy_controller, EMCY_CONTROLLER)
+DEFINE_EMCY_CODEC(emcy_pump, EMCY_PUMP)
+DEFINE_EMCY_CODEC(emcy_level1, EMCY_LEVEL1)
+DEFINE_EMCY_CODEC(emcy_level2, EMCY_LEVEL2)
+DEFINE_EMCY_CODEC(emcy_hmi, EMCY_HMI)
+DEFINE_HEARTBEAT_CODEC(heartbeat_controller, HEARTBEAT_CONTROLLER)
+DEFINE_HEARTBEAT_CODEC(heartbeat_pump, HEARTBEAT_PUMP)
+DEFINE_HEARTBEAT_CODEC(heartbeat_level1, HEARTBEAT_LEVEL1)
+DEFINE_HEARTBEAT_CODEC(heartbeat_level2, HEARTBEAT_LEVEL2)
+DEFINE_HEARTBEAT_CODEC(heartbeat_hmi, HEARTBEAT_HMI)
+DEFINE_LEVEL_CODEC(level1, LEVEL1)
+DEFINE_LEVEL_CODEC(level2, LEVEL2)
+
+static rig_status_t pack_sync(const rig_msg_t *msg, uint8_t *data, const char **bad)
+{
+    struct tank_rig_sync_t s;
+    memset(&s, 0, sizeof s);
+    ENC_INT(sync, counter, TANK_RIG_SYNC_COUNTER_NAME, s.counter, msg->sync.counter, uint8_t);
+    return PACK(sync, SYNC, data, &s);
+}
+
+static rig_status_t unpack_sync(const uint8_t *data, rig_msg_t *out)
+{
+    struct tank_rig_sync_t s;
+    if (tank_rig_sync_unpack(&s, data, TANK_RIG_SYNC_LENGTH) != 0) {
+        return RIG_ERR_DLC;
+    }
+    out->sync.counter = s.counter;
+    return RIG_OK;
+}
+
+static rig_status_t pack_pump_cmd(const rig_msg_t *msg, uint8_t *data, const char **bad)
+{
+    struct tank_rig_pump_cmd_t s;
+    memset(&s, 0, sizeof s);
+    ENC_PHYS(pump_cmd, flow_cmd, TANK_RIG_PUMP_CMD_FLOW_CMD_NAME, s.flow_cmd, msg->pump_cmd.flow_cm3s);
+    ENC_INT(pump_cmd, mode, TANK_RIG_PUMP_CMD_MODE_NAME, s.mode, msg->pump_cmd.mode, uint8_t);
+    s.enable = msg->pump_cmd.enable ? 1u : 0u;
+    return PACK(pump_cmd, PUMP_CMD, data, &s);
+}
+
+static rig_status_t unpack_pump_cmd(const uint8_t *data, rig_msg_t *out)
+{
+    struct tank_rig_pump_cmd_t s;
+    if (tank_rig_pump_cmd_unpack(&s, data, TANK_RIG_PUMP_CMD_LENGTH) != 0) {
+        return RIG_ERR_DLC;
+    }
+    if (!tank_rig_pump_cmd_counter_is_in_range(s.counter)) {
+        out->bad_signal = TANK_RIG_PUMP_CMD_COUNTER_NAME;
+        return RIG_ERR_RANGE;
+    }
+    if (!tank_rig_pump_cmd_mode_is_in_range(s.mode)) {
+        out->bad_signal = TANK_RIG_PUMP_CMD_MODE_NAME;
+        return RIG_ERR_RANGE;
+    }
+    if (!tank_rig_pump_cmd_flow_cmd_is_in_range(s.flow_cmd)) {
+        out->bad_signal = TANK_RIG_PUMP_CMD_FLOW_CMD_NAME;
+        return RIG_ERR_RANGE;
+    }
+    out->pump_cmd.flow_cm3s = tank_rig_pump_cmd_flow_cmd_decode(s.flow_cmd);
+    out->pump_cmd.enable = s.enable != 0u;
+    out->pump_cmd.mode = (rig_pump_mode_t)s.mode;
+    return RIG_OK;
+}
+
+static rig_status_t pack_pump_fb(const rig_msg_t *msg, uint8_t *data, const char **bad)
+{
+    struct tank_rig_pump_fb_t s;
+    memset(&s, 0, sizeof s);
+    ENC_PHYS(pump_fb, flow_act, TANK_RIG_PUMP_FB_FLOW_ACT_NAME, s.flow_act, msg->pump_fb.flow_cm3s);
+    ENC_INT(pump_fb, state, TANK_RIG_PUMP_FB_STATE_NAME, s.state, msg->pump_fb.status, uint8_t);
+    if ((msg->pump_fb.faults & (uint8_t)~RIG_PUMP_FAULT_MASK) != 0u) {
+        *bad = TANK_RIG_PUMP_FB_FAULT_WATCHDOG_NAME;
+        return RIG_ERR_RANGE;
+    }
+    s.fault_watchdog = (msg->pump_fb.faults & RIG_PUMP_FAULT_WATCHDOG) != 0u;
+    s.fault_over_current = (msg->pump_fb.faults & RIG_PUMP_FAULT_OVER_CURRENT) != 0u;
+    s.fault_over_temp = (msg->pump_fb.faults & RIG_PUMP_FAULT_OVER_TEMP) != 0u;
+    s.fault_dry_run = (msg->pump_fb.faults & RIG_PUMP_FAULT_DRY_RUN) != 0u;
+    s.sync_echo = msg->pump_fb.sync_echo;
+    return PACK(pump_fb, PUMP_FB, data, &s);
+}
+
+static rig_status_t unpack_pump_fb(const uint8_t *data, rig_msg_t *out)
+{
+    struct tank_rig_pump_fb_t s;
+    if (tank_rig_pump_fb_unpack(&s, data, TANK_RIG_PUMP_FB_LENGTH) != 0) {
+        return RIG_ERR_DLC;
+    }
+    if (!tank_rig_pump_fb_counter_is_in_range(s.counter)) {
+        out->bad_signal = TANK_RIG_PUMP_FB_COUNTER_NAME;
+        return RIG_ERR_RANGE;
+    }
+    if (!tank_rig_pump_fb_state_is_in_range(s.state)) {
+        out->bad_signal = TANK_RIG_PUMP_FB_STATE_NAME;
+        return RIG_ERR_RANGE;
+    }
+    if (!tank_rig_pump_fb_flow_act_is_in_range(s.flow_act)) {
+        out->bad_signal = TANK_RIG_PUMP_FB_FLOW_ACT_NAME;
+        return RIG_ERR_RANGE;
+    }
+    out->pump_fb.flow_cm3s = tank_rig_pump_fb_flow_act_decode(s.flow_act);
+    out->pump_fb.status = (rig_pump_state_t)s.state;
+    out->pump_fb.faults = (uint8_t)((s.fault_watchdog ? RIG_PUMP_FAULT_WATCHDOG : 0u) |
+                                    (s.fault_over_current ? RIG_PUMP_FAULT_OVER_CURRENT : 0u) |
+                                    (s.fault_over_temp ? RIG_PUMP_FAULT_OVER_TEMP : 0u) |
+                                    (s.fault_dry_run ? RIG_PUMP_FAULT_DRY_RUN : 0u));
+    out->pump_fb.sync_echo = s.sync_echo;
+    return RIG_OK;
+}
+
+static rig_status_t pack_setpoint_cmd(const rig_msg_t *msg, uint8_t *data, const char **bad)
+{
+    struct tank_rig_setpoint_cmd_t s;
+    memset(&s, 0, sizeof s);
+    ENC_PHYS(setpoint_cmd, h2_setpoint, TANK_RIG_SETPOINT_CMD_H2_SETPOINT_NAME, s.h2_setpoint,
+             msg->setpoint.h2_cm);
+    return PACK(setpoint_cmd, SETPOINT_CMD, data, &s);
+}
+
+static rig_status_t unpack_setpoint_cmd(const uint8_t *data, rig_msg_t *out)
+{
+    struct tank_rig_setpoint_cmd_t s;
+    if (tank_rig_setpoint_cmd_unpack(&s, data, TANK_RIG_SETPOINT_CMD_LENGTH) != 0) {
+        return RIG_ERR_DLC;
+    }
+    if (!tank_rig_setpoint_cmd_counter_is_in_range(s.counter)) {
+        out->bad_signal = TANK_RIG_SETPOINT_CMD_COUNTER_NAME;
+        return RIG_ERR_RANGE;
+    }
+    if (!tank_rig_setpoint_cmd_h2_setpoint_is_in_range(s.h2_setpoint)) {
+        out->bad_signal = TANK_RIG_SETPOINT_CMD_H2_SETPOINT_NAME;
+        return RIG_ERR_RANGE;
+    }
+    out->setpoint.h2_cm = tank_rig_setpoint_cmd_h2_setpoint_decode(s.h2_setpoint);
+    return RIG_OK;
+}
+
+static rig_status_t pack_ctrl_status(const rig_msg_t *msg, uint8_t *data, const char **bad)
+{
+    struct tank_rig_ctrl_status_t s;
+    memset(&s, 0, sizeof s);
+    ENC_INT(ctrl_status, state, TANK_RIG_CTRL_STATUS_STATE_NAME, s.state, msg->ctrl_status.state, uint8_t);
+    ENC_INT(ctrl_status, algorithm, TANK_RIG_CTRL_STATUS_ALGORITHM_NAME, s.algorithm,
+            msg->ctrl_status.algorithm, uint8_t);
+    ENC_PHYS(ctrl_status, h2_setpoint, TANK_RIG_CTRL_STATUS_H2_SETPOINT_NAME, s.h2_setpoint,
+             msg->ctrl_status.h2_setpoint_cm);
+    s.faults = msg->ctrl_status.faults;
+    return PACK(ctrl_status, CTRL_STATUS, data, &s);
+}
+
+static rig_status_t unpack_ctrl_status(const uint8_t *data, rig_msg_t *out)
+{
+    struct tank_rig_ctrl_status_t s;
+    if (tank_rig_ctrl_status_unpack(&s, data, TANK_RIG_CTRL_STATUS_LENGTH) != 0) {
+        return RIG_ERR_DLC;
+    }
+    if (!tank_rig_ctrl_status_state_is_in_range(s.state)) {
+        out->bad_signal = TANK_RIG_CTRL_STATUS_STATE_NAME;
+        return RIG_ERR_RANGE;
+    }
+    if (!tank_rig_ctrl_status_algorithm_is_in_range(s.algorithm)) {
+        out->bad_signal = TANK_RIG_CTRL_STATUS_ALGORITHM_NAME;
+        return RIG_ERR_RANGE;
+    }
+    if (!tank_rig_ctrl_status_h2_setpoint_is_in_range(s.h2_setpoint)) {
+        out->bad_signal = TANK_RIG_CTRL_STATUS_H2_SETPOINT_NAME;
+        return RIG_ERR_RANGE;
+    }
+    out->ctrl_status.state = (rig_ctrl_state_t)s.state;
+    out->ctrl_status.algorithm = (rig_algorithm_t)s.algorithm;
+    out->ctrl_status.h2_setpoint_cm = tank_rig_ctrl_status_h2_setpoint_decode(s.h2_setpoint);
+    out->ctrl_status.faults = s.faults;
+    return RIG_OK;
+}
+
+typedef rig_status_t (*pack_fn)(const rig_msg_t *msg, uint8_t *data, const char **bad);
+typedef rig_status_t (*unpack_fn)(const uint8_t *data, rig_msg_t *out);
+
+/* Same order as FRAMES. */
+static const pack_fn PACKERS[RIG_NUM_FRAMES] = {
+    pack_sync,
+    pack_emcy_controller,
+    pack_emcy_pump,
+    pack_emcy_level1,
+    pack_emcy_level2,
+    pack_emcy_hmi,
+    pack_pump_cmd,
+    pack_level1,
+    pack_level2,
+    pack_pump_fb,
+    pack_setpoint_cmd,
+    pack_ctrl_status,
+    pack_heartbeat_controller,
+    pack_heartbeat_pump,
+    pack_heartbeat_level1,
+    pack_heartbeat_level2,
+    pack_heartbeat_hmi,
+};
+static const unpack_fn UNPACKERS[RIG_NUM_FRAMES] = {
+    unpack_sync,
+    unpack_emcy_controller,
+    unpack_emcy_pump,
+    unpack_emcy_level1,
+    unpack_emcy_level2,
+    unpack_emcy_hmi,
+    unpack_pump_cmd,
+    unpack_level1,
+    unpack_level2,
+    unpack_pump_fb,
+    unpack_setpoint_cmd,
+    unpack_ctrl_status,
+    unpack_heartbeat_controller,
+    unpack_heartbeat_pump,
+    unpack_heartbeat_level1,
+    unpack_heartbeat_level2,
+    unpack_heartbeat_hmi,
+};
+
+void rig_tx_init(rig_tx_state_t *tx)
+{
+    memset(tx, 0, sizeof *tx);
+    for (size_t i = 0; i < RIG_NUM_FRAMES; ++i) {
+        e2e_tx_init(&tx->e2e[i]);
+    }
+}
+
+rig_status_t rig_encode(const rig_msg_t *msg, rig_tx_state_t *tx, struct can_frame *out)
+{
+    if (msg == NULL || tx == NULL || out == NULL) {
+        return RIG_ERR_NULL;
+    }
+    tx->bad_signal = NULL;
+    const int idx = frame_index(rig_can_id(msg->kind, msg->node));
+    if (idx < 0) {
+        return RIG_ERR_KIND;
+    }
+    const rig_frame_info_t *info = &FRAMES[idx];
+    uint8_t data[8] = {0};
+    const char *bad = NULL;
+    const rig_status_t st = PACKERS[idx](msg, data, &bad);
+    if (st != RIG_OK) {
+        tx->bad_signal = bad;
+        return st;
+    }
+    if (info->e2e && !e2e_protect(&tx->e2e[idx], (uint16_t)info->id, data, info->dlc)) {
+        return RIG_ERR_DLC;
+    }
+    memset(out, 0, sizeof *out);
+    out->can_id = info->id;
+    out->can_dlc = info->dlc;
+    memcpy(out->data, data, sizeof data);
+    tx->stats[idx].frames++;
+    tx->stats[idx].bytes += info->dlc;
+    return RIG_OK;
+}
+
+void rig_tx_record_drop(rig_tx_state_t *tx, canid_t id)
+{
+    const int idx = frame_index(id);
+    if (idx >= 0) {
+        tx->stats[idx].drops++;
+    }
+}
+
+const rig_stream_stats_t *rig_tx_stats(const rig_tx_state_t *tx, canid_t id)
+{
+    const int idx = frame_index(id);
+    return idx < 0 ? NULL : &tx->stats[idx];
+}
+
+/* ---- decode ---- */
+
+static int lookup(const struct can_frame *in)
+{
+    if ((in->can_id & (CAN_EFF_FLAG | CAN_RTR_FLAG | CAN_ERR_FLAG)) != 0u) {
+        return -1;
+    }
+    return frame_index(in->can_id);
+}
+
+rig_status_t rig_decode(const struct can_frame *in, rig_msg_t *out)
+{
+    if (in == NULL || out == NULL) {
+        return RIG_ERR_NULL;
+    }
+    memset(out, 0, sizeof *out);
+    const int idx = lookup(in);
+    if (idx < 0) {
+        return RIG_ERR_UNKNOWN_ID;
+    }
+    const rig_frame_info_t *info = &FRAMES[idx];
+    out->kind = info->kind;
+    out->node = info->node;
+    if (in->can_dlc != info->dlc) {
+        return RIG_ERR_DLC;
+    }
+    if (info->e2e) {
+        out->e2e_counter = (uint8_t)(in->data[1] & 0x0Fu);
+        if (in->data[0] != e2e_payload_crc((uint16_t)info->id, in->data, info->dlc)) {
+            return RIG_ERR_CRC;
+        }
+    }
+    /* The generated unpackers read a full 8 bytes; bytes past the DLC are zero, never the caller's garbage.
+     */
+    uint8_t data[8] = {0};
+    memcpy(data, in->data, info->dlc);
+    return UNPACKERS[idx](data, out);
+}
+
+/* ---- receiver ---- */
+
+rig_status_t rig_rx_init(rig_rx_t *rx, const rig_rx_config_t *cfg)
+{
+    if (rx == NULL || cfg == NULL || (cfg->streams == NULL && cfg->n_streams > 0u)) {
+        return RIG_ERR_NULL;
+    }
+    if (cfg->n_streams == 0u || cfg->n_streams > RIG_RX_MAX_STREAMS) {
+        return RIG_ERR_CONFIG;
+    }
+    memset(rx, 0, sizeof *rx);
+    for (size_t i = 0; i < cfg->n_streams; ++i) {
+        const rig_rx_stream_config_t *sc = &cfg->streams[i];
+        const rig_frame_info_t *info = rig_frame_info(sc->id);
+        if (info == NULL) {
+            return RIG_ERR_CONFIG;
+        }
+        for (size_t j = 0; j < i; ++j) {
+            if (rx->streams[j].info == info) {
+                return RIG_ERR_CONFIG;
+            }
+        }
+        const e2e_checker_config_t ecfg = {
+            .data_id = (uint16_t)info->id,
+            .timeout_us = sc->timeout_us,
+            .max_delta = sc->max_delta == 0u ? 1u : sc->max_delta,
+        };
+        if (!e2e_checker_init(&rx->streams[i].checker, &ecfg)) {
+            return RIG_ERR_CONFIG;
+        }
+        rx->streams[i].info = info;
+    }
+    rx->n_streams = cfg->n_streams;
+    return RIG_OK;
+}
+
+static rig_rx_stream_t *find_stream(rig_rx_t *rx, canid_t id)
+{
+    for (size_t i = 0; i < rx->n_streams; ++i) {
+        if (rx->streams[i].info->id == id) {
+            return &rx->streams[i];
+        }
+    }
+    return NULL;
+}
+
+rig_status_t rig_rx_process(rig_rx_t *rx, const struct can_frame *frame, uint64_t now_us, rig_msg_t *out,
+                            e2e_verdict_t *verdict)
+{
+    e2e_verdict_t v = E2E_NONE;
+    if (verdict != NULL) {
+        *verdict = E2E_NONE;
+    }
+    if (rx == NULL || frame == NULL || out == NULL) {
+        return RIG_ERR_NULL;
+    }
+    memset(out, 0, sizeof *out);
+    const int idx = lookup(frame);
+    if (idx < 0) {
+        rx->unknown_frames++;
+        return RIG_ERR_UNKNOWN_ID;
+    }
+    rig_rx_stream_t *stream = find_stream(rx, FRAMES[idx].id);
+    if (stream == NULL) {
+        rx->unsubscribed_frames++;
+        out->kind = FRAMES[idx].kind;
+        out->node = FRAMES[idx].node;
+        return RIG_ERR_NOT_SUBSCRIBED;
+    }
+    const rig_frame_info_t *info = stream->info;
+    stream->stats.frames++;
+    const uint8_t dlc = frame->can_dlc <= CAN_MAX_DLEN ? frame->can_dlc : CAN_MAX_DLEN;
+    stream->stats.bytes += dlc;
+    if (frame->can_dlc == info->dlc) {
+        if (info->e2e) {
+            e2e_result_t res;
+            v = e2e_check(&stream->checker, frame->data, info->dlc, now_us, &res);
+            stream->stats.e2e[v]++;
+            stream->stats.lost_frames += res.lost_frames;
+        } else {
+            e2e_checker_refresh(&stream->checker, now_us);
+        }
+    }
+    const rig_status_t st = rig_decode(frame, out);
+    if (st != RIG_OK) {
+        stream->stats.drops++;
+        if (st == RIG_ERR_DLC || st == RIG_ERR_RANGE) {
+            stream->stats.decode_errors++;
+        }
+    }
+    if (verdict != NULL) {
+        *verdict = v;
+    }
+    return st;
+}
+
+size_t rig_rx_poll_timeouts(rig_rx_t *rx, uint64_t now_us, canid_t *timed_out, size_t cap)
+{
+    size_t n = 0;
+    for (size_t i = 0; i < rx->n_streams; ++i) {
+        rig_rx_stream_t *s = &rx->streams[i];
+        const uint64_t before = e2e_checker_counters(&s->checker)->verdicts[E2E_TIMEOUT];
+        if (e2e_poll_timeout(&s->checker, now_us) == E2E_TIMEOUT) {
+            if (timed_out != NULL && n < cap) {
+                timed_out[n] = s->info->id;
+            }
+            ++n;
+        }
+        s->stats.e2e[E2E_TIMEOUT] += e2e_checker_counters(&s->checker)->verdicts[E2E_TIMEOUT] - before;
+    }
+    return n;
+}
+
+const rig_stream_stats_t *rig_rx_stats(const rig_rx_t *rx, canid_t id)
+{
+    for (size_t i = 0; i < rx->n_streams; ++i) {
+        if (rx->streams[i].info->id == id) {
+            return &rx->streams[i].stats;
+        }
+    }
+    return NULL;
+}

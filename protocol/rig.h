@@ -1,0 +1,301 @@
+/*
+ * Typed CAN frames of the tank rig in physical units, on top of the C that cantools generates from
+ * protocol/tank_rig.dbc (tank_rig.h in the build tree) plus E2E (e2e.h).
+ *
+ * - rig_encode(): range-checks every signal against the DBC (cantools' encoders would wrap an out-of-range
+ *   value), packs, and protects E2E frames with the sender's alive counter.
+ * - rig_decode(): stateless; rejects an unknown ID, a wrong DLC, a bad CRC, a raw value outside the DBC range
+ *   (or not in its value table), each with its own status. Never reads beyond can_dlc or 8 bytes.
+ * - rig_rx_t: decode + a per-stream E2E checker + statistics, for a node's receive path.
+ *
+ * Nothing here allocates or keeps global mutable state: the caller owns every struct.
+ */
+#ifndef TANK_PROTOCOL_RIG_H
+#define TANK_PROTOCOL_RIG_H
+
+#include <linux/can.h>
+#include <stdbool.h>
+#include <stddef.h>
+#include <stdint.h>
+
+#include "e2e.h"
+
+/* Physical ranges of the DBC (unit test checks them against the generated range checks). */
+#define RIG_PUMP_FLOW_MAX_CM3S 300.0 /* PUMP_CMD.FlowCmd and PUMP_FB.FlowAct: 0..300 cm^3/s, 0.01 */
+#define RIG_LEVEL_MAX_CM 50.0        /* LEVELx.Level: 0..50 cm, 0.001 cm (sensor span) */
+#define RIG_SETPOINT_MAX_CM 30.0     /* SETPOINT_CMD.H2Setpoint, CTRL_STATUS.H2Setpoint: 0..30 cm, 0.01 */
+#define RIG_EMCY_INFO_MAX 0xFFFFFFu  /* EMCY_x.Info is 24 bits */
+
+/* Number of frames in the DBC (SYNC, 5 EMCY, PUMP_CMD, 2 LEVEL, PUMP_FB, SETPOINT_CMD, CTRL_STATUS, 5 HB). */
+#define RIG_NUM_FRAMES 17u
+
+typedef enum {
+    RIG_OK = 0,
+    RIG_ERR_NULL,           /* a required pointer argument was NULL */
+    RIG_ERR_UNKNOWN_ID,     /* CAN ID not in tank_rig.dbc, or an extended/remote/error frame */
+    RIG_ERR_NOT_SUBSCRIBED, /* rig_rx: a DBC frame this receiver was not configured for */
+    RIG_ERR_DLC,            /* DLC differs from the DBC length of the frame */
+    RIG_ERR_CRC,            /* E2E CRC mismatch */
+    RIG_ERR_RANGE,          /* a signal outside its DBC range or value table (msg->bad_signal names it) */
+    RIG_ERR_KIND,           /* encode: no frame for this kind/node combination */
+    RIG_ERR_CONFIG,         /* rig_rx_init: unknown/duplicate stream ID, too many streams, bad max_delta */
+    RIG_STATUS_COUNT
+} rig_status_t;
+
+typedef enum {
+    RIG_NODE_NONE = 0,
+    RIG_NODE_CONTROLLER = 1,
+    RIG_NODE_PUMP = 2,
+    RIG_NODE_LEVEL1 = 3,
+    RIG_NODE_LEVEL2 = 4,
+    RIG_NODE_HMI = 5
+} rig_node_t;
+
+typedef enum {
+    RIG_MSG_NONE = 0,
+    RIG_MSG_SYNC,        /* node: CONTROLLER */
+    RIG_MSG_EMCY,        /* node: the sender, any */
+    RIG_MSG_PUMP_CMD,    /* node: CONTROLLER */
+    RIG_MSG_LEVEL,       /* node: LEVEL1 or LEVEL2 */
+    RIG_MSG_PUMP_FB,     /* node: PUMP */
+    RIG_MSG_SETPOINT,    /* node: HMI */
+    RIG_MSG_CTRL_STATUS, /* node: CONTROLLER */
+    RIG_MSG_HEARTBEAT    /* node: the sender, any */
+} rig_msg_kind_t;
+
+/* SYNC: starts control period `counter` (wraps 255 -> 0). */
+typedef struct {
+    uint8_t counter;
+} rig_sync_t;
+
+/* LEVELx status bits. */
+#define RIG_LEVEL_UNDER_RANGE 0x01u  /* below the span; level_cm clamped to 0 */
+#define RIG_LEVEL_OVER_RANGE 0x02u   /* above the span; level_cm clamped to RIG_LEVEL_MAX_CM */
+#define RIG_LEVEL_SENSOR_FAULT 0x04u /* self-diagnosis failed; do not use level_cm */
+#define RIG_LEVEL_NOT_READY 0x08u    /* starting up; do not use level_cm */
+#define RIG_LEVEL_STATUS_MASK 0x0Fu
+
+typedef struct {
+    double level_cm; /* 0..50 cm, resolution 0.001 cm */
+    uint8_t status;  /* RIG_LEVEL_* bits */
+} rig_level_t;
+
+typedef enum {
+    RIG_PUMP_MODE_AUTO = 0, /* follow flow_cm3s */
+    RIG_PUMP_MODE_SAFE = 1  /* controller in SAFE: drive ramps to 0 and ignores flow_cm3s */
+} rig_pump_mode_t;
+
+typedef struct {
+    double flow_cm3s; /* 0..300 cm^3/s, resolution 0.01 */
+    bool enable;      /* false: drive off */
+    rig_pump_mode_t mode;
+} rig_pump_cmd_t;
+
+typedef enum { RIG_PUMP_STOPPED = 0, RIG_PUMP_RUNNING = 1, RIG_PUMP_FAULT = 2 } rig_pump_state_t;
+
+/* PUMP_FB fault bits. */
+#define RIG_PUMP_FAULT_WATCHDOG 0x01u /* no valid PUMP_CMD within the drive's watchdog time */
+#define RIG_PUMP_FAULT_OVER_CURRENT 0x02u
+#define RIG_PUMP_FAULT_OVER_TEMP 0x04u
+#define RIG_PUMP_FAULT_DRY_RUN 0x08u
+#define RIG_PUMP_FAULT_MASK 0x0Fu
+
+typedef struct {
+    double flow_cm3s; /* actual flow, 0..300 cm^3/s */
+    rig_pump_state_t status;
+    uint8_t faults;    /* RIG_PUMP_FAULT_* bits */
+    uint8_t sync_echo; /* counter of the SYNC this frame answers */
+} rig_pump_fb_t;
+
+typedef enum {
+    RIG_NMT_BOOT = 0,
+    RIG_NMT_STOPPED = 4,
+    RIG_NMT_OPERATIONAL = 5,
+    RIG_NMT_PRE_OPERATIONAL = 127
+} rig_nmt_state_t;
+
+/* HEARTBEAT_<node>; the node is rig_msg_t.node. */
+typedef struct {
+    rig_nmt_state_t state;
+    bool fault; /* the node has an active fault (see its EMCY) */
+} rig_heartbeat_t;
+
+typedef enum {
+    RIG_SEVERITY_INFO = 0,
+    RIG_SEVERITY_WARNING = 1,
+    RIG_SEVERITY_ERROR = 2,
+    RIG_SEVERITY_CRITICAL = 3
+} rig_severity_t;
+
+/* EMCY error codes (the DBC's value table; any 16-bit code decodes, these are the ones we send). */
+typedef enum {
+    RIG_EMCY_NO_ERROR = 0x0000, /* error reset: all errors of the node are gone */
+    RIG_EMCY_GENERIC = 0x1000,
+    RIG_EMCY_OVER_CURRENT = 0x2310,
+    RIG_EMCY_OVER_TEMPERATURE = 0x4210,
+    RIG_EMCY_HARDWARE = 0x5000,
+    RIG_EMCY_SOFTWARE = 0x6000,
+    RIG_EMCY_SENSOR = 0x7300,
+    RIG_EMCY_CAN_OVERRUN = 0x8110,
+    RIG_EMCY_CAN_ERROR_PASSIVE = 0x8120,
+    RIG_EMCY_HEARTBEAT_TIMEOUT = 0x8130, /* info: node number whose heartbeat is missing */
+    RIG_EMCY_CAN_BUS_OFF_RECOVERED = 0x8140,
+    RIG_EMCY_E2E_FAILURE = 0x8200,     /* info: CAN ID of the failing stream */
+    RIG_EMCY_COMMAND_TIMEOUT = 0x8250, /* info: CAN ID of the command stream that timed out */
+    RIG_EMCY_LEVEL_HIGH_HIGH = 0xFF01,
+    RIG_EMCY_DRY_RUN = 0xFF02
+} rig_emcy_code_t;
+
+/* EMCY_<node>; the node is rig_msg_t.node (the frame's Node signal is written from it and checked on decode).
+ */
+typedef struct {
+    uint16_t code; /* rig_emcy_code_t or another CANopen-style code */
+    rig_severity_t severity;
+    uint32_t info; /* 0..0xFFFFFF, meaning depends on code */
+} rig_emcy_t;
+
+typedef struct {
+    double h2_cm; /* requested H2 level, 0..30 cm, resolution 0.01 */
+} rig_setpoint_t;
+
+typedef enum {
+    RIG_CTRL_INIT = 0,
+    RIG_CTRL_WAIT_FOR_NODES = 1,
+    RIG_CTRL_RUN = 2,
+    RIG_CTRL_SAFE = 3
+} rig_ctrl_state_t;
+
+typedef enum { RIG_ALGO_PID = 0, RIG_ALGO_FUZZY_PID = 1 } rig_algorithm_t;
+
+typedef struct {
+    rig_ctrl_state_t state;
+    rig_algorithm_t algorithm;
+    double h2_setpoint_cm; /* setpoint in use, 0..30 cm */
+    uint32_t faults;       /* CTRL_FAULT_* bits (docs/controller.md) */
+} rig_ctrl_status_t;
+
+typedef struct {
+    rig_msg_kind_t kind;
+    rig_node_t node; /* sender */
+    uint8_t
+        e2e_counter; /* decode: the received alive counter of an E2E frame (0 otherwise); ignored by encode */
+    /* decode with RIG_ERR_RANGE: DBC name of the offending signal; NULL otherwise. Static storage. */
+    const char *bad_signal;
+    union {
+        rig_sync_t sync;
+        rig_emcy_t emcy;
+        rig_pump_cmd_t pump_cmd;
+        rig_level_t level;
+        rig_pump_fb_t pump_fb;
+        rig_setpoint_t setpoint;
+        rig_ctrl_status_t ctrl_status;
+        rig_heartbeat_t heartbeat;
+    };
+} rig_msg_t;
+
+/* One frame of the DBC, as compiled into the library. */
+typedef struct {
+    canid_t id;
+    const char *name; /* DBC message name, e.g. "LEVEL1" */
+    rig_msg_kind_t kind;
+    rig_node_t node; /* sender */
+    uint8_t dlc;
+    bool e2e;          /* E2E Profile 11 protected (data ID = id) */
+    uint32_t cycle_ms; /* DBC GenMsgCycleTime, 0 for event frames */
+} rig_frame_info_t;
+
+/* Per-stream statistics; they only grow. */
+typedef struct {
+    uint64_t frames; /* rx: frames with this ID; tx: frames encoded */
+    uint64_t bytes;  /* payload bytes (sum of DLCs) */
+    uint64_t drops;  /* rx: frames rejected (any status but RIG_OK); tx: rig_tx_record_drop() calls */
+    uint64_t e2e[E2E_VERDICT_COUNT]; /* rx: verdicts (TIMEOUT counts episodes) */
+    uint64_t lost_frames;            /* rx: frames missed according to the alive counter */
+    uint64_t decode_errors;          /* rx: wrong DLC or out-of-range signal */
+} rig_stream_stats_t;
+
+/* Sender state: one alive counter and statistics per frame of the DBC. */
+typedef struct {
+    e2e_tx_t e2e[RIG_NUM_FRAMES];
+    rig_stream_stats_t stats[RIG_NUM_FRAMES];
+    /* after rig_encode returned RIG_ERR_RANGE: DBC name of the offending signal. Static storage. */
+    const char *bad_signal;
+} rig_tx_state_t;
+
+/* Readable one-line message for a status ("CAN ID not in tank_rig.dbc", ...). Never NULL. */
+const char *rig_strerror(rig_status_t status);
+
+/* Frame table access. rig_frame_info() returns NULL for an ID that is not in the DBC. */
+size_t rig_frame_count(void);
+const rig_frame_info_t *rig_frame_at(size_t index);
+const rig_frame_info_t *rig_frame_info(canid_t id);
+/* CAN ID of the frame (kind, node) or 0 if there is none (e.g. LEVEL from PUMP). */
+canid_t rig_can_id(rig_msg_kind_t kind, rig_node_t node);
+/* "CONTROLLER", "PUMP", ... or "?" */
+const char *rig_node_name(rig_node_t node);
+
+void rig_tx_init(rig_tx_state_t *tx);
+
+/* Encodes msg (kind and node select the frame) into out (can_id, can_dlc, data; unused bytes zero).
+ * Checks every signal first: RIG_ERR_RANGE (tx->bad_signal names it; out untouched, counter not advanced)
+ * for a value outside the DBC range or NaN. RIG_ERR_KIND when there is no such frame.
+ * E2E frames get CRC and the next alive counter of that stream in tx. */
+rig_status_t rig_encode(const rig_msg_t *msg, rig_tx_state_t *tx, struct can_frame *out);
+
+/* Counts a frame of stream `id` that the bus layer dropped (can_bus_send returned CAN_BUS_DROPPED). */
+void rig_tx_record_drop(rig_tx_state_t *tx, canid_t id);
+
+/* Statistics of one sent stream, NULL for an ID not in the DBC. */
+const rig_stream_stats_t *rig_tx_stats(const rig_tx_state_t *tx, canid_t id);
+
+/* Decodes one frame. On RIG_OK out holds everything. On RIG_ERR_DLC/CRC/RANGE out->kind and out->node
+ * identify the frame (and out->bad_signal the signal for RANGE); the payload fields are unspecified. */
+rig_status_t rig_decode(const struct can_frame *in, rig_msg_t *out);
+
+/* ---- receiver ---- */
+
+#define RIG_RX_MAX_STREAMS RIG_NUM_FRAMES
+
+typedef struct {
+    canid_t id;          /* a frame of the DBC */
+    uint64_t timeout_us; /* no new data for longer than this: TIMEOUT (0: no supervision) */
+    uint8_t max_delta;   /* E2E frames: largest OK counter step, 1..14 (0 means 1) */
+} rig_rx_stream_config_t;
+
+typedef struct {
+    const rig_rx_stream_config_t *streams; /* copied by rig_rx_init; need not outlive it */
+    size_t n_streams;                      /* 1..RIG_RX_MAX_STREAMS */
+} rig_rx_config_t;
+
+typedef struct {
+    const rig_frame_info_t *info;
+    e2e_checker_t checker;
+    rig_stream_stats_t stats;
+} rig_rx_stream_t;
+
+typedef struct {
+    rig_rx_stream_t streams[RIG_RX_MAX_STREAMS];
+    size_t n_streams;
+    uint64_t unknown_frames;      /* frames with an ID not in the DBC */
+    uint64_t unsubscribed_frames; /* DBC frames this receiver is not configured for */
+} rig_rx_t;
+
+/* RIG_ERR_CONFIG for an ID not in the DBC, a duplicate ID, n_streams 0 or above RIG_RX_MAX_STREAMS. */
+rig_status_t rig_rx_init(rig_rx_t *rx, const rig_rx_config_t *cfg);
+
+/* Processes one received frame at time now_us: DLC check, E2E check of protected frames (the checker sees
+ * every frame with the right DLC, so CRC errors and counter jumps are counted even if signals are bad), then
+ * decode. Returns the decode status; *verdict (may be NULL) gets the E2E verdict (E2E_NONE for unprotected
+ * frames and frames rejected before the check). Use the data when status is RIG_OK and the verdict is
+ * E2E_NONE (unprotected), E2E_INITIAL or E2E_OK. */
+rig_status_t rig_rx_process(rig_rx_t *rx, const struct can_frame *frame, uint64_t now_us, rig_msg_t *out,
+                            e2e_verdict_t *verdict);
+
+/* Timeout supervision of every stream at now_us. Returns how many streams are timed out and writes up to
+ * cap of their IDs into timed_out (may be NULL if cap is 0). */
+size_t rig_rx_poll_timeouts(rig_rx_t *rx, uint64_t now_us, canid_t *timed_out, size_t cap);
+
+/* Statistics of one received stream, NULL if the receiver does not have it. */
+const rig_stream_stats_t *rig_rx_stats(const rig_rx_t *rx, canid_t id);
+
+#endif
