@@ -1,0 +1,252 @@
+"""The ``scripts/hil`` command line: run, compare, analyze, live, check (docs/experiments.md)."""
+from __future__ import annotations
+
+import argparse
+import datetime as _dt
+import os
+import signal
+import subprocess
+import sys
+from pathlib import Path
+
+from . import lcmtypes
+from .scenario import ALGORITHMS, PLANT_MODELS, TIME_MODES, ScenarioError, load, shipped
+
+REPO = lcmtypes.REPO
+SANDBOX = REPO / "scripts" / "vcan-sandbox"
+SANDBOX_TIMEOUT_S = 3600
+
+
+def _timestamp() -> str:
+    return _dt.datetime.now().strftime("%Y%m%d-%H%M%S")
+
+
+def _positive(text: str) -> float:
+    try:
+        x = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"'{text}' is not a number") from None
+    if not x > 0:
+        raise argparse.ArgumentTypeError(f"must be > 0 (got {text})")
+    return x
+
+
+def _add_run_options(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--build-dir", type=Path, default=None,
+                   help="build tree with bin/tank-plant, bin/tank-controller and lcmtypes/python "
+                        "(default: $TANK_BUILD_DIR or build/)")
+    p.add_argument("--model", choices=PLANT_MODELS, default=None,
+                   help="plant model, overriding the scenario's plant.model")
+    p.add_argument("--time", choices=TIME_MODES, default=None, dest="time_mode",
+                   help="time mode, overriding the scenario's time.mode")
+    p.add_argument("--duration", type=_positive, default=None,
+                   help="run length in controller time, s, overriding the scenario's duration_s")
+    p.add_argument("--iface", default="vcan0", help="CAN interface both processes use (default: vcan0)")
+    p.add_argument("--lcm-url", default=None,
+                   help="LCM URL for the run (default: a private udpm port, so parallel runs do not mix)")
+    p.add_argument("--stall-timeout", type=_positive, default=20.0,
+                   help="abort when the controller's telemetry makes no progress for this many wall seconds "
+                        "(default: 20)")
+    p.add_argument("--grace", type=_positive, default=3.0,
+                   help="seconds a process gets to exit after SIGTERM before SIGKILL (default: 3)")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar on stderr")
+    p.add_argument("--stop-file", type=Path, default=None,
+                   help="stop cleanly (as on Ctrl-C) as soon as this file exists; hil uses it to stop a run "
+                        "inside the sandbox, and scripts may use it too")
+    p.add_argument("--no-sandbox", action="store_true",
+                   help="never re-run inside scripts/vcan-sandbox, even when the interface is missing")
+
+
+def parser() -> argparse.ArgumentParser:
+    ap = argparse.ArgumentParser(
+        prog="scripts/hil",
+        description="Hardware-in-the-loop experiments on the coupled-tank rig: run scenarios over CAN, record LCM "
+                    "and the bus, compute step/disturbance metrics, compare PID and fuzzy PID with the paper.",
+    )
+    sub = ap.add_subparsers(dest="cmd", required=True, metavar="COMMAND")
+
+    p = sub.add_parser("run", help="run one scenario with one controller and analyse it",
+                       description="Runs tank-plant and tank-controller on the CAN bus (inside scripts/vcan-sandbox "
+                                   "when the interface is missing), records LCM and the bus, and writes "
+                                   "telemetry.csv, metrics.json, plots and report.md.")
+    p.add_argument("scenario", metavar="SCENARIO", help="name in scenarios/ (e.g. paper_step) or a TOML file path")
+    p.add_argument("--controller", choices=ALGORITHMS, default=None,
+                   help="controller algorithm (default: the scenario's controller.algorithm)")
+    p.add_argument("--out", type=Path, default=None,
+                   help="output folder (default: results/<scenario>-<controller>-<timestamp>/)")
+    _add_run_options(p)
+
+    p = sub.add_parser("compare", help="run PID and fuzzy PID on the same scenario(s), compare with the paper",
+                       description="Runs each scenario with both controllers and writes compare.md, compare.json "
+                                   "and overlay plots (the paper's Fig. 9/10), printing a Table III beside the "
+                                   "paper's figures.")
+    p.add_argument("scenarios", nargs="+", metavar="SCENARIO", help="one or more scenario names or TOML paths")
+    p.add_argument("--out", type=Path, default=None,
+                   help="output folder (default: results/compare-<scenario>-<timestamp>/)")
+    _add_run_options(p)
+
+    p = sub.add_parser("analyze", help="metrics and plots from a recorded .lcmlog (HIL or the real rig)",
+                       description="Computes the same telemetry.csv, metrics.json, plots and report.md from an "
+                                   "LCM log. Without plant truth (the real rig) the truth columns stay empty.")
+    p.add_argument("log", type=Path, metavar="LOG", help="an LCM event log (.lcmlog)")
+    p.add_argument("--out", type=Path, default=None, help="output folder (default: LOG's folder/analysis-<name>/)")
+    p.add_argument("--scenario", default=None,
+                   help="the scenario the log was recorded with: gives disturbance times and metric settings")
+    p.add_argument("--build-dir", type=Path, default=None, help="build tree with lcmtypes/python (optional)")
+
+    p = sub.add_parser("live", help="live view of levels, setpoint, pump flow and state from LCM",
+                       description="A matplotlib window when DISPLAY is set, else (or with --tui) a terminal "
+                                   "dashboard.")
+    p.add_argument("--lcm-url", default=None, help="LCM URL to listen on (default: LCM's default)")
+    p.add_argument("--tui", action="store_true", help="terminal dashboard even when a display is available")
+    p.add_argument("--seconds", type=_positive, default=None, help="stop after this many seconds (default: never)")
+
+    p = sub.add_parser("check", help="validate scenario files and show what they translate into",
+                       description="Parses scenario files (default: all in scenarios/) and prints the events "
+                                   "files and command-line overrides each gives.")
+    p.add_argument("scenarios", nargs="*", metavar="SCENARIO", help="names or paths (default: all shipped)")
+    p.add_argument("--quiet", action="store_true", help="only report errors")
+    return ap
+
+
+def _needs_sandbox(args: argparse.Namespace) -> bool:
+    return (not args.no_sandbox and os.environ.get("TANK_IN_SANDBOX") != "1"
+            and not Path("/sys/class/net", args.iface).exists())
+
+
+def _reexec_in_sandbox(argv: list[str], out: Path) -> int:
+    """Runs this same command inside scripts/vcan-sandbox; Ctrl-C asks the inner run to stop via a stop file."""
+    out.mkdir(parents=True, exist_ok=True)
+    stop_file = out / ".stop"
+    stop_file.unlink(missing_ok=True)
+    inner = [str(REPO / "scripts" / "hil")] + argv + ["--out", str(out.resolve()), "--stop-file", str(stop_file)]
+    cmd = [str(SANDBOX), "--timeout", str(SANDBOX_TIMEOUT_S), "--", *inner]
+    print("hil: no vcan0 on this host: running everything (processes, recorder, bus) inside scripts/vcan-sandbox",
+          file=sys.stderr)
+    # A session of its own: the terminal's Ctrl-C reaches only us, and we stop the inner run cleanly.
+    proc = subprocess.Popen(cmd, start_new_session=True)
+    stopping = False
+    while True:
+        try:
+            rc = proc.wait()
+            break
+        except KeyboardInterrupt:
+            if not stopping:
+                print("hil: stopping the run inside the sandbox (Ctrl-C again to kill it)", file=sys.stderr)
+                stop_file.touch()
+                stopping = True
+            else:
+                proc.send_signal(signal.SIGTERM)
+    stop_file.unlink(missing_ok=True)
+    return rc
+
+
+def _strip_out(argv: list[str]) -> list[str]:
+    out: list[str] = []
+    skip = False
+    for i, a in enumerate(argv):
+        if skip:
+            skip = False
+            continue
+        if a in ("--out", "--stop-file"):
+            skip = True
+            continue
+        if a.startswith("--out=") or a.startswith("--stop-file="):
+            continue
+        out.append(a)
+    return out
+
+
+def main(argv: list[str] | None = None) -> int:
+    argv = list(sys.argv[1:] if argv is None else argv)
+    args = parser().parse_args(argv)
+    try:
+        if args.cmd == "check":
+            return _check(args)
+        if args.cmd == "live":
+            from . import live
+
+            return live.run(args.lcm_url, args.tui, args.seconds)
+        if args.cmd == "analyze":
+            return _analyze(args)
+        return _run_or_compare(args, argv)
+    except ScenarioError as exc:
+        print(f"hil: {exc}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("hil: interrupted", file=sys.stderr)
+        return 130
+
+
+def _run_or_compare(args: argparse.Namespace, argv: list[str]) -> int:
+    from . import runner
+
+    names = [args.scenario] if args.cmd == "run" else args.scenarios
+    scenarios = [load(n).with_overrides(algorithm=getattr(args, "controller", None), model=args.model,
+                                        time_mode=args.time_mode, duration_s=args.duration) for n in names]
+    first = scenarios[0]
+    if args.out is not None:
+        out = args.out
+    elif args.cmd == "run":
+        out = REPO / "results" / f"{first.name}-{first.algorithm}-{_timestamp()}"
+    else:
+        out = REPO / "results" / f"compare-{'+'.join(s.name for s in scenarios)}-{_timestamp()}"
+    if _needs_sandbox(args):
+        return _reexec_in_sandbox(_strip_out(argv), out)
+    build = (args.build_dir or lcmtypes.default_build_dir()).resolve()
+    opts = runner.RunOptions(scenario=first, out_dir=out, build_dir=build, iface=args.iface, lcm_url=args.lcm_url,
+                             stall_timeout_s=args.stall_timeout, grace_s=args.grace, progress=not args.no_progress,
+                             stop_file=args.stop_file)
+    try:
+        if args.cmd == "run":
+            rc = runner.run(opts)
+            print(f"hil: results in {out}" + ("" if rc == 0 else f" (exit status {rc})"), file=sys.stderr)
+            return rc
+        from . import compare
+
+        return compare.compare(scenarios, out, opts)
+    except runner.RunError as exc:
+        print(f"hil: {exc}", file=sys.stderr)
+        return 2
+
+
+def _analyze(args: argparse.Namespace) -> int:
+    from . import report, telemetry
+
+    if not args.log.is_file():
+        print(f"hil: {args.log}: no such file", file=sys.stderr)
+        return 2
+    scenario = load(args.scenario) if args.scenario else None
+    out = args.out or args.log.resolve().parent / f"analysis-{args.log.stem}"
+    try:
+        tel = telemetry.read_log(args.log, args.build_dir)
+    except (ValueError, OSError) as exc:
+        print(f"hil: {args.log}: {exc}", file=sys.stderr)
+        return 1
+    title = f"Analysis of {args.log.name}"
+    result = report.write_outputs(tel, scenario, out, {"log": str(args.log), "files": {}}, title)
+    print(f"hil: {len(result['steps'])} step(s), {len(result['disturbances'])} disturbance(s); results in {out}",
+          file=sys.stderr)
+    return 0
+
+
+def _check(args: argparse.Namespace) -> int:
+    paths = args.scenarios or [str(p) for p in shipped()]
+    bad = 0
+    for name in paths:
+        try:
+            s = load(name)
+        except ScenarioError as exc:
+            print(f"hil: {exc}", file=sys.stderr)
+            bad += 1
+            continue
+        if args.quiet:
+            continue
+        print(f"{s.path}: ok: {s.name}, {s.duration_s:g} s, {s.time_mode}, {s.model} plant, {s.algorithm}, "
+              f"{len(s.timeline)} event(s)")
+        for process in ("plant", "controller"):
+            if s.events_for(process):
+                print("  " + s.events_file_text(process).replace("\n", "\n  ").rstrip())
+        for e in s.events_for("runner"):
+            print(f"  runner at {e.t:g} s: {e.key} {e.value}")
+    return 1 if bad else 0

@@ -1,0 +1,225 @@
+"""``hil compare``: PID and fuzzy PID on the same scenario, beside the paper's Table III and Fig. 9/10.
+
+The sentences under the table are generated from the numbers; where the paper's own figures cannot be reproduced
+from its stated model, they cite the recomputed figures of /work/shared/paper/NOTES.md.
+"""
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+from typing import Any
+
+from . import plots, report, runner
+from .scenario import Scenario
+from .telemetry import read_csv
+
+ALGORITHMS = ("pid", "fuzzy")
+LABEL = {"pid": "PID", "fuzzy": "fuzzy PID"}
+# The paper's Table III (results): overshoot %, rise time s, settling time s, steady-state error.
+PAPER = {
+    "pid": {"overshoot_pct": 28.0, "rise_time_s": 3.72, "settling_time_s": 24.9, "steady_state_error": 0.0},
+    "fuzzy": {"overshoot_pct": 0.0, "rise_time_s": 9.95, "settling_time_s": 16.0, "steady_state_error": 0.0},
+}
+# NOTES.md: the paper's PID (Kp 83.5, Ki 14.5, Kd 120, parallel) on its eq. (26), unit step.
+NOTES_PID = {
+    "no_lag": {"overshoot_pct": 35.1, "rise_time_s": 5.0, "settling_time_s": 45.2},
+    "lag": {"overshoot_pct": 51.5, "rise_time_s": 4.6, "settling_time_s": 69.0},
+}
+METRICS = (
+    ("overshoot_pct", "Overshoot", "%", 1),
+    ("rise_time_s", "Rise time (10-90 %)", "s", 2),
+    ("settling_time_s", "Settling time (2 %)", "s", 1),
+    ("steady_state_error", "S-S error", "cm", 4),
+)
+SSE_ZERO_CM = 0.01
+
+
+def _fmt(x: float | None, digits: int) -> str:
+    return "-" if x is None or not math.isfinite(x) else f"{x:.{digits}f}"
+
+
+def _close(ours: float, paper: float, rel: float = 0.15, abs_tol: float = 0.5) -> bool:
+    return abs(ours - paper) <= max(rel * abs(paper), abs_tol)
+
+
+def sentence(alg: str, key: str, ours: float | None, model: str) -> str:
+    """One sentence on the difference between our figure and the paper's, for alg and metric key."""
+    paper = PAPER[alg][key]
+    name = dict((k, n) for k, n, _, _ in METRICS)[key].lower()
+    who = LABEL[alg]
+    if ours is None:
+        if key == "settling_time_s":
+            return (f"{who}: did not settle within the 2 % band before the next event, the paper says {paper:g} s; "
+                    "lengthen the step's window (the scenario's timeline) to measure it.")
+        return f"{who}: {name} not measured in this run (paper: {paper:g})."
+    if key == "steady_state_error":
+        if abs(ours) < SSE_ZERO_CM:
+            return (f"{who}: steady-state error {ours:+.4f} cm, i.e. zero within the {SSE_ZERO_CM} cm sensor-level "
+                    "tolerance, as the paper reports (integral action).")
+        return (f"{who}: steady-state error {ours:+.4f} cm where the paper reports 0: the step's window ended "
+                "before the integral action removed it, or the level is limited (saturation, interlock).")
+    unit = "%" if key == "overshoot_pct" else "s"
+    rel = "close to" if _close(ours, paper) else ("above" if ours > paper else "below")
+    s = f"{who}: {name} {ours:.2f} {unit}, {rel} the paper's {paper:g} {unit}."
+    if alg == "pid":
+        ref = NOTES_PID["lag" if model == "linear" else "no_lag"]
+        lag = NOTES_PID["lag"]
+        nolag = NOTES_PID["no_lag"]
+        s += (f" NOTES.md recomputes the paper's own PID gains on its eq. (26): {nolag[key]:g} {unit} without the "
+              f"actuator lag and {lag[key]:g} {unit} with the Tc = 1 s actuator of eq. (25), so the paper's "
+              f"{paper:g} {unit} does not follow from its stated model and gains")
+        if model == "linear" and not rel == "close to":
+            near = "close to" if _close(ours, ref[key]) else "also different from"
+            s += f"; ours on the linear eq. (26)+(25) plant is {near} the recomputed {ref[key]:g} {unit}"
+        s += ("; the step size and the 0..300 cm^3/s pump limit change it further (NOTES.md: a 5 cm step with the "
+              "flow limited gives 28.9 % overshoot, 6.2 s rise, 47 s settling).")
+    else:
+        s += (" The paper gives no universes of discourse, scaling gains or output ranges for its fuzzy PID "
+              "(NOTES.md), so ours (docs/controller.md) is a design of our own with the paper's 25 rules; only the "
+              "qualitative claim (no overshoot, slower rise than PID) can be checked.")
+        if key == "overshoot_pct":
+            s += " Our fuzzy PID " + ("keeps" if ours <= 1.0 else "does not keep") + " overshoot within 1 %."
+    return s
+
+
+def _first_step(m: dict[str, Any]) -> dict[str, Any] | None:
+    for s in m.get("steps", []):
+        if "error" not in s:
+            return s
+    return None
+
+
+def table_rows(metrics: dict[str, dict[str, Any]]) -> list[dict[str, Any]]:
+    rows = []
+    for alg in ALGORITHMS:
+        step = _first_step(metrics[alg]) if alg in metrics else None
+        row: dict[str, Any] = {"controller": alg}
+        for key, _, _, _ in METRICS:
+            row[f"{key}_paper"] = PAPER[alg][key]
+            row[f"{key}_ours"] = None if step is None else step.get(key)
+        row["step"] = None if step is None else f"{step['setpoint_from']:g} -> {step['setpoint_to']:g} cm"
+        rows.append(row)
+    return rows
+
+
+def disturbance_sentences(metrics: dict[str, dict[str, Any]]) -> list[str]:
+    out = []
+    for alg in ALGORITHMS:
+        for d in metrics.get(alg, {}).get("disturbances", []):
+            if "error" in d:
+                continue
+            paper = "returned to the setpoint" if alg == "pid" else "did not return to the setpoint"
+            ours = (f"recovered within +-{d['recovery_band_cm']:g} cm after {d['recovery_time_s']:.2f} s"
+                    if d["recovered"] else f"did not get back within +-{d['recovery_band_cm']:g} cm")
+            agree = (d["recovered"] == (alg == "pid"))
+            why = "" if agree or alg == "pid" else (
+                " Unlike the paper's, our fuzzy PID keeps an integral term (the fuzzy system schedules Kp, Ki, Kd), "
+                "so a constant load is rejected; the paper's Fig. 10 behaviour is what a scheme without integral "
+                "action shows.")
+            out.append(f"{LABEL[alg]}, {d['change']} at {d['t_start']:g} s: peak deviation "
+                       f"{d['peak_deviation_cm']:+.3f} cm, {ours}; the paper's {LABEL[alg]} {paper} (Fig. 10)"
+                       f"{' - same' if agree else ' - different'}.{why}")
+    return out
+
+
+def compare_text(name: str, scenario: Scenario, metrics: dict[str, dict[str, Any]], png: str) -> list[str]:
+    L = [f"## {name}", "", f"{scenario.description}", "", f"Plant model: {scenario.model}; time: {scenario.time_mode}.", ""]
+    rows = table_rows(metrics)
+    if any(r["step"] for r in rows):
+        L += ["Table III of the paper beside ours (first setpoint step of the run: "
+              + ", ".join(f"{LABEL[r['controller']]} {r['step']}" for r in rows if r["step"]) + "):", ""]
+        L += ["| Controller | " + " | ".join(f"{n} paper | ours" for _, n, _, _ in METRICS) + " |",
+              "|---|" + "---|---|" * len(METRICS)]
+        for r in rows:
+            cells = []
+            for key, _, unit, digits in METRICS:
+                paper = r[f"{key}_paper"]
+                cells.append(f"{paper:g} {unit}")
+                ours = r[f"{key}_ours"]
+                cells.append("not settled" if ours is None and key == "settling_time_s" and r["step"]
+                             else f"{_fmt(ours, digits)} {unit}")
+            L.append(f"| {LABEL[r['controller']]} | " + " | ".join(cells) + " |")
+        L.append("")
+        for r in rows:
+            if not r["step"]:
+                continue
+            for key, _, _, _ in METRICS:
+                L.append("- " + sentence(r["controller"], key, r[f"{key}_ours"], scenario.model))
+        L.append("")
+    dist = disturbance_sentences(metrics)
+    if dist:
+        L += ["Load disturbances:", ""] + [f"- {x}" for x in dist] + [""]
+        L += ["| Controller | change | t, s | peak deviation, cm | recovery time, s |", "|---|---|---|---|---|"]
+        for alg in ALGORITHMS:
+            for d in metrics.get(alg, {}).get("disturbances", []):
+                if "error" in d:
+                    continue
+                rec = _fmt(d["recovery_time_s"], 2) if d["recovered"] else "not recovered"
+                L.append(f"| {LABEL[alg]} | {d['change']} | {d['t_start']:g} | {d['peak_deviation_cm']:+.3f} | {rec} |")
+        L.append("")
+    L += [f"![PID vs fuzzy PID, {name}]({png})", ""]
+    for alg in ALGORITHMS:
+        L.append(f"- {LABEL[alg]} run: [{name}/{alg}/report.md]({name}/{alg}/report.md)")
+    L.append("")
+    return L
+
+
+def print_table(name: str, metrics: dict[str, dict[str, Any]]) -> None:
+    rows = table_rows(metrics)
+    if not any(r["step"] for r in rows):
+        return
+    print(f"\n{name}: first step, paper (Table III) | ours")
+    print(f"{'controller':<11}" + "".join(f"{n:>28}" for _, n, _, _ in METRICS))
+    for r in rows:
+        cells = []
+        for key, _, unit, digits in METRICS:
+            cells.append(f"{r[f'{key}_paper']:g} | {_fmt(r[f'{key}_ours'], digits)} {unit}")
+        print(f"{LABEL[r['controller']]:<11}" + "".join(f"{c:>28}" for c in cells))
+
+
+def compare(scenarios: list[Scenario], out: Path, base: runner.RunOptions) -> int:
+    """Runs each scenario with both controllers into out/<scenario>/<algorithm>/ and writes compare.md/.json."""
+    out.mkdir(parents=True, exist_ok=True)
+    doc = ["# PID vs fuzzy PID", "",
+           "Each scenario run with both controllers (scripts/hil compare); the paper's figures are its Table III "
+           "(results) and Fig. 9/10. Metric definitions: docs/metrics.md; conditions: docs/experiments.md.", ""]
+    summary: dict[str, Any] = {}
+    status = runner.EXIT_OK
+    for sc in scenarios:
+        metrics: dict[str, dict[str, Any]] = {}
+        cols = {}
+        for alg in ALGORITHMS:
+            s = sc.with_overrides(algorithm=alg)
+            run_dir = out / sc.name / alg
+            opts = runner.RunOptions(scenario=s, out_dir=run_dir, build_dir=base.build_dir, iface=base.iface,
+                                     lcm_url=base.lcm_url, stall_timeout_s=base.stall_timeout_s,
+                                     grace_s=base.grace_s, progress=base.progress, stop_file=base.stop_file)
+            rc = runner.run(opts)
+            if rc == runner.EXIT_INTERRUPTED:
+                return rc
+            if rc != runner.EXIT_OK:
+                status = runner.EXIT_FAILED
+            mpath = run_dir / "metrics.json"
+            if mpath.exists():
+                metrics[alg] = json.loads(mpath.read_text())
+                cols[alg] = read_csv(run_dir / "telemetry.csv")
+        if len(cols) < 2:
+            doc += [f"## {sc.name}", "", "Not compared: a run produced no telemetry (see its folder).", ""]
+            summary[sc.name] = {"error": "a run produced no telemetry"}
+            continue
+        png = f"{sc.name}_compare.png"
+        plots.compare_overlay(cols, f"{sc.name}: PID (blue dotted) vs fuzzy PID (red), {sc.model} plant", out / png)
+        doc += compare_text(sc.name, sc, metrics, png)
+        summary[sc.name] = {
+            "model": sc.model,
+            "table": table_rows(metrics),
+            "steps": {alg: metrics[alg]["steps"] for alg in metrics},
+            "disturbances": {alg: metrics[alg]["disturbances"] for alg in metrics},
+            "plot": png,
+        }
+        print_table(sc.name, metrics)
+    (out / "compare.md").write_text("\n".join(doc))
+    report.write_json(out / "compare.json", {"paper": PAPER, "notes_pid_recomputed": NOTES_PID, "scenarios": summary})
+    print(f"\nhil: comparison in {out / 'compare.md'}")
+    return status

@@ -1,0 +1,375 @@
+"""``hil run``: one experiment on a CAN bus with tank-plant and tank-controller, recorded and analysed.
+
+Order of events: the recorder (LCM, every channel, into run.lcmlog) and candump (bus.log) start first, then the
+plant, then the controller. The runner follows the controller's telemetry (TANK_CONTROLLER_STATUS) to show
+progress, to do the scenario's runner actions at their controller time (kill the plant, HMI commands over LCM)
+and to notice a stall. The controller ends the run itself after --duration controller time; the plant is stopped
+after it (SIGTERM, then SIGKILL after a grace period), then candump. Whatever happens (Ctrl-C, SIGTERM, a stop
+file, a process that dies, a stall), every process is stopped, and what was recorded is kept and analysed.
+"""
+from __future__ import annotations
+
+import os
+import random
+import shlex
+import shutil
+import signal
+import subprocess
+import sys
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, IO
+
+import lcm
+
+from . import lcmtypes, report, telemetry
+from .lcmtypes import CH_CMD, CH_STATUS, STATE_NAMES
+from .scenario import Event, Scenario
+
+EXIT_OK = 0
+EXIT_FAILED = 1
+EXIT_USAGE = 2
+EXIT_INTERRUPTED = 130
+LOG_TAIL_LINES = 15
+
+
+class RunError(RuntimeError):
+    """The run cannot start (missing executable, no bus); the message says what to do."""
+
+
+@dataclass
+class RunOptions:
+    scenario: Scenario
+    out_dir: Path
+    build_dir: Path
+    iface: str = "vcan0"
+    lcm_url: str | None = None
+    stall_timeout_s: float = 20.0
+    grace_s: float = 3.0
+    progress: bool = True
+    stop_file: Path | None = None
+
+
+@dataclass
+class Proc:
+    name: str
+    command: list[str]
+    log_path: Path
+    popen: subprocess.Popen[bytes]
+    log_file: IO[bytes]
+    expected_exit: bool = False
+    exit_status: int | None = None
+
+    def poll(self) -> int | None:
+        if self.exit_status is None:
+            self.exit_status = self.popen.poll()
+        return self.exit_status
+
+    def tail(self, lines: int = LOG_TAIL_LINES) -> str:
+        self.log_file.flush()
+        try:
+            text = self.log_path.read_text(errors="replace").splitlines()
+        except OSError:
+            return "(no log)"
+        return "\n".join("  | " + x for x in text[-lines:]) or "  | (empty log)"
+
+    def describe_exit(self) -> str:
+        rc = self.poll()
+        if rc is None:
+            return "running"
+        if rc < 0:
+            try:
+                return f"killed by {signal.Signals(-rc).name}"
+            except ValueError:
+                return f"killed by signal {-rc}"
+        return f"exit status {rc}"
+
+    def stop(self, grace_s: float, sig: int = signal.SIGTERM) -> None:
+        """SIGTERM (or sig), wait up to grace_s, then SIGKILL. Only this process is signalled."""
+        if self.poll() is None:
+            self.expected_exit = True
+            try:
+                self.popen.send_signal(sig)
+                self.exit_status = self.popen.wait(timeout=grace_s)
+            except subprocess.TimeoutExpired:
+                self.popen.kill()
+                self.exit_status = self.popen.wait()
+        self.log_file.close()
+
+
+def executables(build_dir: Path) -> tuple[Path, Path]:
+    plant = build_dir / "bin" / "tank-plant"
+    ctrl = build_dir / "bin" / "tank-controller"
+    missing = [str(p) for p in (plant, ctrl) if not os.access(p, os.X_OK)]
+    if missing:
+        raise RunError(
+            f"missing executable(s) {', '.join(missing)}: build them with scripts/setup, or "
+            f"cmake -S {lcmtypes.REPO} -B {build_dir} -G Ninja && cmake --build {build_dir} (or pass --build-dir)"
+        )
+    return plant, ctrl
+
+
+def private_lcm_url() -> str:
+    """A multicast port of its own, so parallel runs (and tests) do not see each other's messages."""
+    return f"udpm://239.255.76.67:{random.randint(20000, 60000)}?ttl=0"
+
+
+def _time_args(s: Scenario) -> list[str]:
+    args = ["--time", s.time_mode, "--period", repr(s.period_s)]
+    if s.time_mode == "scaled":
+        args += ["--scale", repr(s.scale)]
+    return args
+
+
+def plant_command(exe: Path, s: Scenario, iface: str, url: str, events: Path | None) -> list[str]:
+    cmd = [str(exe), "run", "--iface", iface, "--lcm-url", url] + _time_args(s)
+    cmd += ["--duration", "0", "--model", s.model, "--h1", repr(s.h1_init_cm), "--h2", repr(s.h2_init_cm)]
+    if s.seed is not None:
+        cmd += ["--seed", str(s.seed)]
+    if events is not None:
+        cmd += ["--events", str(events)]
+    for key, value in s.plant_set.items():
+        cmd += ["--set", f"{key}={value}"]
+    return cmd
+
+
+def controller_command(exe: Path, s: Scenario, iface: str, url: str, events: Path | None) -> list[str]:
+    cmd = [str(exe), "run", "--iface", iface, "--lcm-url", url] + _time_args(s)
+    cmd += ["--duration", repr(s.duration_s), "--algorithm", s.algorithm, "--setpoint", repr(s.setpoint_cm)]
+    if events is not None:
+        cmd += ["--events", str(events)]
+    for key, value in s.controller_set.items():
+        cmd += ["--set", f"{key}={value}"]
+    return cmd
+
+
+@dataclass
+class _Recorder:
+    """Writes every LCM message into an event log and keeps the controller's latest status."""
+
+    lc: lcm.LCM
+    log: lcm.EventLog
+    types: Any
+    last_status: Any = None
+    messages: int = 0
+    status_count: int = 0
+    subscription: Any = field(default=None)
+
+    def handler(self, channel: str, data: bytes) -> None:
+        self.log.write_event(int(time.time() * 1e6), channel, data)
+        self.messages += 1
+        if channel == CH_STATUS:
+            try:
+                self.last_status = self.types.controller_status_t.decode(data)
+                self.status_count += 1
+            except ValueError:
+                pass
+
+
+class _Stop:
+    """SIGINT/SIGTERM set a flag that the run loop polls; a second one makes the stop immediate."""
+
+    def __init__(self) -> None:
+        self.requested = 0
+        self.signal_name = ""
+        self.old: dict[int, Any] = {}
+
+    def __enter__(self) -> "_Stop":
+        for sig in (signal.SIGINT, signal.SIGTERM):
+            self.old[sig] = signal.signal(sig, self._on_signal)
+        return self
+
+    def _on_signal(self, signum: int, frame: Any) -> None:
+        self.requested += 1
+        self.signal_name = signal.Signals(signum).name
+
+    def __exit__(self, *exc: Any) -> None:
+        for sig, handler in self.old.items():
+            signal.signal(sig, handler)
+
+
+def _start(name: str, cmd: list[str], out_dir: Path) -> Proc:
+    log_path = out_dir / f"{name.replace('tank-', '')}.log"
+    log_file = log_path.open("wb")
+    log_file.write(("$ " + shlex.join(cmd) + "\n").encode())
+    log_file.flush()
+    try:
+        popen = subprocess.Popen(cmd, stdout=log_file, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL,
+                                 start_new_session=True)
+    except OSError as exc:
+        log_file.close()
+        raise RunError(f"cannot start {name} ({cmd[0]}): {exc.strerror}") from exc
+    return Proc(name, cmd, log_path, popen, log_file)
+
+
+def _progress_bar(opts: RunOptions) -> Any:
+    if not opts.progress:
+        return None
+    from tqdm import tqdm
+
+    s = opts.scenario
+    return tqdm(total=round(s.duration_s, 2), desc=f"{s.name} {s.algorithm}", unit="s", file=sys.stderr,
+                mininterval=0.5, bar_format="{desc}: {percentage:3.0f}%|{bar}| {n:.1f}/{total:.1f} s "
+                "controller time [{elapsed}<{remaining}] {postfix}")
+
+
+def _send_command(rec: _Recorder, e: Event) -> None:
+    msg = rec.types.controller_command_t()
+    msg.utime = int(time.time() * 1e6)
+    if e.key == "command_setpoint":
+        msg.command = rec.types.controller_command_t.SET_SETPOINT
+        msg.setpoint_cm = float(e.value)
+    else:
+        msg.command = rec.types.controller_command_t.RESET
+    rec.lc.publish(CH_CMD, msg.encode())
+
+
+def run(opts: RunOptions) -> int:
+    """Runs the scenario; returns the exit status of ``hil run`` (0, 1 failed, 130 interrupted)."""
+    s = opts.scenario
+    plant_exe, ctrl_exe = executables(opts.build_dir)
+    if not Path("/sys/class/net", opts.iface).exists():
+        raise RunError(f"no CAN interface {opts.iface} here: run through scripts/vcan-sandbox (hil does that itself "
+                       f"when started outside it)")
+    out = opts.out_dir
+    out.mkdir(parents=True, exist_ok=True)
+    types = lcmtypes.load_types(opts.build_dir)
+    url = opts.lcm_url or private_lcm_url()
+    files: dict[str, bool] = {}
+    events_paths: dict[str, Path | None] = {}
+    for process in ("plant", "controller"):
+        path = out / f"{process}.events"
+        path.write_text(s.events_file_text(process))
+        files[path.name] = True
+        events_paths[process] = path if s.events_for(process) else None
+
+    lc = lcm.LCM(url)
+    rec = _Recorder(lc, lcm.EventLog(str(out / report.LOG_NAME), "w", overwrite=True), types)
+    rec.subscription = lc.subscribe(".*", rec.handler)
+    files[report.LOG_NAME] = True
+    problems: list[str] = []
+    notes: list[str] = []
+    procs: list[Proc] = []
+    candump: Proc | None = None
+    interrupted = False
+    killed_plant_at: float | None = None
+    wall_start = time.monotonic()
+    bar = None
+    with _Stop() as stop:
+        try:
+            if shutil.which("candump"):
+                candump_log = (out / report.BUS_LOG_NAME).open("wb")
+                cd = subprocess.Popen(["candump", "-L", opts.iface], stdout=candump_log, stderr=subprocess.DEVNULL,
+                                      stdin=subprocess.DEVNULL, start_new_session=True)
+                candump = Proc("candump", ["candump", "-L", opts.iface], out / report.BUS_LOG_NAME, cd, candump_log)
+                files[report.BUS_LOG_NAME] = True
+            else:
+                notes.append("candump not found (Debian package can-utils): no bus.log recorded")
+            plant = _start("tank-plant", plant_command(plant_exe, s, opts.iface, url, events_paths["plant"]), out)
+            procs.append(plant)
+            files["plant.log"] = True
+            # Give the plant its socket before the controller's first SYNC; a plant that fails at once is caught here.
+            t_wait = time.monotonic() + 0.3
+            while time.monotonic() < t_wait and plant.poll() is None:
+                lc.handle_timeout(20)
+            ctrl = None
+            if plant.poll() is None:
+                ctrl = _start("tank-controller",
+                              controller_command(ctrl_exe, s, opts.iface, url, events_paths["controller"]), out)
+                procs.append(ctrl)
+                files["controller.log"] = True
+            else:
+                problems.append(f"tank-plant stopped at start-up ({plant.describe_exit()}); its log:\n{plant.tail()}")
+            pending = [e for e in s.timeline if e.process == "runner"]
+            bar = _progress_bar(opts)
+            last_utime = -1
+            last_progress = time.monotonic()
+            shown = 0.0
+            while ctrl is not None:
+                if stop.requested or (opts.stop_file is not None and opts.stop_file.exists()):
+                    interrupted = True
+                    why = stop.signal_name or f"stop file {opts.stop_file}"
+                    problems.append(f"interrupted ({why}) at controller time {max(last_utime, 0) / 1e6:.2f} s: "
+                                    "stopped both processes, kept what was recorded")
+                    break
+                lc.handle_timeout(50)
+                now = time.monotonic()
+                st = rec.last_status
+                if st is not None and st.utime > last_utime:
+                    last_utime = st.utime
+                    last_progress = now
+                t_ctrl = max(last_utime, 0) / 1e6
+                if bar is not None and t_ctrl - shown >= 0.1:
+                    bar.update(round(min(t_ctrl, s.duration_s) - shown, 2))
+                    shown = min(t_ctrl, s.duration_s)
+                    bar.set_postfix_str(f"{STATE_NAMES.get(st.state, st.state) if st else '-'} "
+                                        f"H2 {st.h2_cm if st else float('nan'):.3f} cm", refresh=False)
+                while pending and st is not None and pending[0].t <= t_ctrl:
+                    e = pending.pop(0)
+                    if e.key == "kill_plant":
+                        if plant.poll() is None:
+                            plant.expected_exit = True
+                            plant.popen.send_signal(signal.SIGKILL)
+                            killed_plant_at = t_ctrl
+                    else:
+                        _send_command(rec, e)
+                if ctrl.poll() is not None:
+                    if ctrl.exit_status != 0:
+                        problems.append(f"tank-controller stopped with {ctrl.describe_exit()}; its log ends with:\n"
+                                        f"{ctrl.tail()}")
+                    break
+                if plant.poll() is not None and not plant.expected_exit:
+                    problems.append(f"tank-plant stopped unexpectedly at controller time {t_ctrl:.2f} s "
+                                    f"({plant.describe_exit()}); its log ends with:\n{plant.tail()}")
+                    break
+                if now - last_progress > opts.stall_timeout_s:
+                    what = (f"last controller time {t_ctrl:.2f} s" if last_utime >= 0
+                            else f"no {CH_STATUS} message received at all on {url}")
+                    problems.append(f"no telemetry progress for {opts.stall_timeout_s:g} s of wall time ({what}); "
+                                    f"aborted. tank-controller log ends with:\n{ctrl.tail()}")
+                    break
+            # Let the last messages in flight arrive before the log is closed.
+            t_drain = time.monotonic() + 0.3
+            while time.monotonic() < t_drain:
+                lc.handle_timeout(20)
+        finally:
+            if bar is not None:
+                bar.close()
+            grace = 0.2 if stop.requested > 1 else opts.grace_s
+            for p in reversed(procs):  # controller first, then plant
+                p.stop(grace)
+            if candump is not None:
+                candump.stop(grace)
+            lc.unsubscribe(rec.subscription)
+            rec.log.close()
+    if killed_plant_at is not None:
+        notes.append(f"tank-plant killed with SIGKILL by the scenario at controller time {killed_plant_at:.2f} s")
+    run_info: dict[str, Any] = {
+        "controller": s.algorithm,
+        "model": s.model,
+        "time_mode": s.time_mode,
+        "lcm_url": url,
+        "iface": opts.iface,
+        "wall_time_s": round(time.monotonic() - wall_start, 2),
+        "interrupted": interrupted,
+        "plant_killed_at_s": killed_plant_at,
+        "problems": problems,
+        "notes": notes,
+        "processes": [{"name": p.name, "exit": p.describe_exit(), "command": shlex.join(p.command)} for p in procs],
+        "files": files,
+        "messages_recorded": rec.messages,
+    }
+    ok = not interrupted and not problems
+    for p in notes + problems:
+        print(f"hil: {p}", file=sys.stderr)
+    if rec.status_count == 0:
+        print(f"hil: no controller telemetry was recorded; nothing to analyse (logs in {out})", file=sys.stderr)
+        report.write_json(out / "run.json", run_info)
+        return EXIT_INTERRUPTED if interrupted else EXIT_FAILED
+    tel = telemetry.read_log(out / report.LOG_NAME, opts.build_dir)
+    title = f"{s.name}: {'PID' if s.algorithm == 'pid' else 'fuzzy PID'}, {s.model} plant"
+    report.write_outputs(tel, s, out, run_info, title)
+    if interrupted:
+        return EXIT_INTERRUPTED
+    return EXIT_OK if ok else EXIT_FAILED

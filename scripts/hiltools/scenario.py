@@ -1,0 +1,422 @@
+"""Experiment scenarios: TOML files in scenarios/ (format: docs/experiments.md), validated field by field.
+
+A scenario is translated into what the two processes take (docs/contracts.md section 4): command-line options,
+``--set SECTION.KEY=VALUE`` overrides and one events file per process (``T_S KEY VALUE`` lines), plus the
+actions only the runner can do (kill the plant, send an HMI command over LCM) at a controller time.
+Every problem is reported as ``FILE: FIELD: PROBLEM``, e.g. ``scenarios/x.toml: timeline[2].t: must be a number
+>= 0``.
+"""
+from __future__ import annotations
+
+import math
+import re
+import tomllib
+from dataclasses import dataclass, field, replace
+from pathlib import Path
+from typing import Any
+
+REPO = Path(__file__).resolve().parents[2]
+SCENARIO_DIR = REPO / "scenarios"
+
+TIME_MODES = ("lockstep", "realtime", "scaled")
+PLANT_MODELS = ("nonlinear", "linear")
+ALGORITHMS = ("pid", "fuzzy")
+SENSOR_FAULTS = ("none", "stuck", "dropout", "spike", "drift", "bad_crc", "wrong_counter")
+PUMP_FAULTS = ("none", "stuck", "dead")
+RIM_CM = 30.0
+QMAX_CM3S = 300.0
+_SET_KEY = re.compile(r"^[a-z][a-z0-9_]*\.[a-z][a-z0-9_.]*$")
+
+
+class ScenarioError(ValueError):
+    """A scenario file that cannot be used; the message names the file and the field."""
+
+
+@dataclass(frozen=True)
+class Event:
+    """One timed change; t in controller (= plant) time, s."""
+
+    t: float
+    process: str  # "plant", "controller" or "runner"
+    key: str  # events-file key, or a runner action: kill_plant, command_setpoint, command_reset
+    value: str  # as written into the events file
+    kind: str  # setpoint, disturbance, fault, algorithm, reset, action
+    source: str  # the scenario field it came from, for messages
+
+
+@dataclass(frozen=True)
+class MetricsConfig:
+    settling_threshold: float = 0.02
+    rise_time_limits: tuple[float, float] = (0.1, 0.9)
+    recovery_band_cm: float = 0.05
+    final_window_s: float = 2.0
+
+
+@dataclass(frozen=True)
+class Scenario:
+    name: str
+    path: Path
+    description: str
+    duration_s: float
+    time_mode: str
+    scale: float
+    period_s: float
+    model: str
+    h1_init_cm: float
+    h2_init_cm: float
+    seed: int | None
+    plant_set: dict[str, str]
+    algorithm: str
+    setpoint_cm: float
+    controller_set: dict[str, str]
+    metrics: MetricsConfig
+    timeline: tuple[Event, ...]
+    notes: tuple[str, ...] = field(default=())
+
+    def with_overrides(
+        self,
+        algorithm: str | None = None,
+        model: str | None = None,
+        time_mode: str | None = None,
+        duration_s: float | None = None,
+    ) -> "Scenario":
+        """A copy with command-line overrides applied (each checked like the file's field)."""
+        out = self
+        if algorithm is not None:
+            _check_choice("--controller", algorithm, ALGORITHMS)
+            out = replace(out, algorithm=algorithm)
+        if model is not None:
+            _check_choice("--model", model, PLANT_MODELS)
+            out = replace(out, model=model)
+        if time_mode is not None:
+            _check_choice("--time", time_mode, TIME_MODES)
+            out = replace(out, time_mode=time_mode)
+        if duration_s is not None:
+            if not (math.isfinite(duration_s) and duration_s > 0):
+                raise ScenarioError(f"--duration: must be a number > 0 (got {duration_s})")
+            out = replace(out, duration_s=duration_s)
+        return out
+
+    def events_for(self, process: str) -> list[Event]:
+        return [e for e in self.timeline if e.process == process]
+
+    def events_file_text(self, process: str) -> str:
+        """The events file of 'plant' or 'controller' (docs/contracts.md section 4)."""
+        lines = [f"# {process} events of scenario {self.name} ({self.path})"]
+        for e in self.events_for(process):
+            lines.append(f"{_fmt(e.t)} {e.key} {e.value}")
+        return "\n".join(lines) + "\n"
+
+    def disturbance_times(self) -> list[float]:
+        return sorted({e.t for e in self.timeline if e.kind == "disturbance"})
+
+    def fault_times(self) -> list[float]:
+        return sorted({e.t for e in self.timeline if e.kind in ("fault", "action")})
+
+
+def _fmt(x: float) -> str:
+    return repr(float(x)) if not float(x).is_integer() else f"{float(x):.1f}"
+
+
+def _check_choice(where: str, value: str, allowed: tuple[str, ...]) -> None:
+    if value not in allowed:
+        raise ScenarioError(f"{where}: '{value}' is not allowed; allowed: {', '.join(allowed)}")
+
+
+class _Reader:
+    """Typed access to a TOML table with errors that name FILE: FIELD."""
+
+    def __init__(self, path: Path, table: dict[str, Any], prefix: str) -> None:
+        self.path = path
+        self.table = table
+        self.prefix = prefix
+        self.used: set[str] = set()
+
+    def where(self, key: str) -> str:
+        return f"{self.prefix}{key}"
+
+    def fail(self, key: str, problem: str) -> ScenarioError:
+        return ScenarioError(f"{self.path}: {self.where(key)}: {problem}")
+
+    def _get(self, key: str, required: bool) -> Any:
+        self.used.add(key)
+        if key not in self.table:
+            if required:
+                raise self.fail(key, "missing (required)")
+            return None
+        return self.table[key]
+
+    def number(
+        self,
+        key: str,
+        default: float | None = None,
+        lo: float | None = None,
+        hi: float | None = None,
+        lo_open: bool = False,
+        required: bool = False,
+    ) -> float:
+        v = self._get(key, required and default is None)
+        if v is None:
+            assert default is not None
+            return default
+        bound = _bound_text(lo, hi, lo_open)
+        if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(float(v)):
+            raise self.fail(key, f"must be a number{bound} (got {v!r})")
+        x = float(v)
+        if (lo is not None and (x < lo or (lo_open and x == lo))) or (hi is not None and x > hi):
+            raise self.fail(key, f"must be a number{bound} (got {v!r})")
+        return x
+
+    def integer(self, key: str, lo: int = 0) -> int | None:
+        v = self._get(key, False)
+        if v is None:
+            return None
+        if isinstance(v, bool) or not isinstance(v, int) or v < lo:
+            raise self.fail(key, f"must be an integer >= {lo} (got {v!r})")
+        return v
+
+    def string(self, key: str, default: str | None = None, choices: tuple[str, ...] | None = None) -> str:
+        v = self._get(key, default is None)
+        if v is None:
+            assert default is not None
+            return default
+        if not isinstance(v, str):
+            raise self.fail(key, f"must be a string (got {v!r})")
+        if choices is not None and v not in choices:
+            raise self.fail(key, f"'{v}' is not allowed; allowed: {', '.join(choices)}")
+        return v
+
+    def boolean(self, key: str) -> bool | None:
+        v = self._get(key, False)
+        if v is None:
+            return None
+        if not isinstance(v, bool):
+            raise self.fail(key, f"must be true or false (got {v!r})")
+        return v
+
+    def table_of(self, key: str) -> dict[str, Any]:
+        v = self._get(key, False)
+        if v is None:
+            return {}
+        if not isinstance(v, dict):
+            raise self.fail(key, f"must be a table (got {v!r})")
+        return v
+
+    def finish(self, allowed_extra: tuple[str, ...] = ()) -> None:
+        for key in self.table:
+            if key not in self.used and key not in allowed_extra:
+                allowed = ", ".join(sorted(self.used | set(allowed_extra)))
+                raise self.fail(key, f"unknown field; allowed here: {allowed}")
+
+
+def _bound_text(lo: float | None, hi: float | None, lo_open: bool) -> str:
+    if lo is not None and hi is not None:
+        return f" in {'(' if lo_open else '['}{lo:g}, {hi:g}]"
+    if lo is not None:
+        return f" {'>' if lo_open else '>='} {lo:g}"
+    if hi is not None:
+        return f" <= {hi:g}"
+    return ""
+
+
+def _set_table(path: Path, where: str, table: dict[str, Any]) -> dict[str, str]:
+    out: dict[str, str] = {}
+    for key, value in table.items():
+        name = f"{where}.\"{key}\""
+        if not _SET_KEY.match(key):
+            raise ScenarioError(f"{path}: {name}: key must be SECTION.KEY in lower case, e.g. \"model.tc\"")
+        if isinstance(value, bool):
+            out[key] = "true" if value else "false"
+        elif isinstance(value, (int, float)):
+            if not math.isfinite(float(value)):
+                raise ScenarioError(f"{path}: {name}: must be a finite number, a string or a boolean")
+            out[key] = repr(value)
+        elif isinstance(value, str) and value and not any(c.isspace() for c in value):
+            out[key] = value
+        else:
+            raise ScenarioError(f"{path}: {name}: must be a number, a boolean or a string without spaces")
+    return out
+
+
+# Timeline fields: name -> (process, key, kind, value type).
+_PLANT_NUMBERS = {
+    "qd1": ("disturbance.qd1", -QMAX_CM3S, QMAX_CM3S),
+    "qd2": ("disturbance.qd2", -QMAX_CM3S, QMAX_CM3S),
+    "a1": ("model.a1", 0.0, 100.0),
+    "a2": ("model.a2", 0.0, 100.0),
+    "a3": ("model.a3", 0.0, 100.0),
+}
+_PLANT_FAULTS = {
+    "level1_fault": ("level1.fault", SENSOR_FAULTS),
+    "level2_fault": ("level2.fault", SENSOR_FAULTS),
+    "pump_fault": ("pump.fault", PUMP_FAULTS),
+}
+_PLANT_MAGNITUDES = {
+    "level1_fault_magnitude": "level1.fault_magnitude",
+    "level2_fault_magnitude": "level2.fault_magnitude",
+}
+_ACTIONS = ("setpoint_cm", "algorithm", "reset", "kill_plant", "command_setpoint_cm", "command_reset")
+TIMELINE_FIELDS = (
+    ("t", "note")
+    + tuple(_PLANT_NUMBERS)
+    + tuple(_PLANT_FAULTS)
+    + tuple(_PLANT_MAGNITUDES)
+    + _ACTIONS
+)
+
+
+def _timeline_entry(path: Path, index: int, entry: Any, duration_s: float) -> tuple[list[Event], str | None]:
+    prefix = f"timeline[{index}]."
+    if not isinstance(entry, dict):
+        raise ScenarioError(f"{path}: timeline[{index}]: must be a table ([[timeline]] with t = ... and an action)")
+    r = _Reader(path, entry, prefix)
+    t = r.number("t", lo=0.0, required=True)
+    if t > duration_s:
+        raise r.fail("t", f"{t:g} s is after the end of the run (duration_s = {duration_s:g})")
+    note = r._get("note", False)
+    if note is not None and not isinstance(note, str):
+        raise r.fail("note", f"must be a string (got {note!r})")
+    events: list[Event] = []
+
+    def add(process: str, key: str, value: str, kind: str, source: str) -> None:
+        events.append(Event(t, process, key, value, kind, prefix + source))
+
+    for name, (key, lo, hi) in _PLANT_NUMBERS.items():
+        if name in entry:
+            add("plant", key, repr(r.number(name, lo=lo, hi=hi)), "disturbance", name)
+    for name, (key, choices) in _PLANT_FAULTS.items():
+        if name in entry:
+            add("plant", key, r.string(name, choices=choices), "fault", name)
+    for name, key in _PLANT_MAGNITUDES.items():
+        if name in entry:
+            add("plant", key, repr(r.number(name, lo=-1000.0, hi=1000.0)), "fault", name)
+    if "setpoint_cm" in entry:
+        add("controller", "setpoint.h2", repr(r.number("setpoint_cm", lo=0.0, hi=RIM_CM)), "setpoint", "setpoint_cm")
+    if "algorithm" in entry:
+        add("controller", "control.algorithm", r.string("algorithm", choices=ALGORITHMS), "algorithm", "algorithm")
+    if r.boolean("reset"):
+        add("controller", "supervisor.reset", "1", "reset", "reset")
+    if r.boolean("kill_plant"):
+        add("runner", "kill_plant", "SIGKILL", "action", "kill_plant")
+    if "command_setpoint_cm" in entry:
+        # Sent over LCM as an HMI would; deliberately not range-limited here: rejecting it is the controller's job.
+        value = r.number("command_setpoint_cm", lo=-1000.0, hi=1000.0)
+        add("runner", "command_setpoint", repr(value), "action", "command_setpoint_cm")
+    if r.boolean("command_reset"):
+        add("runner", "command_reset", "1", "action", "command_reset")
+    r.finish(allowed_extra=TIMELINE_FIELDS)
+    if not events:
+        raise ScenarioError(
+            f"{path}: timeline[{index}]: no action; give one of: {', '.join(TIMELINE_FIELDS[2:])}"
+        )
+    return events, note
+
+
+def resolve(name_or_path: str) -> Path:
+    """A scenario name from scenarios/ (with or without .toml) or a path to a TOML file."""
+    p = Path(name_or_path)
+    if p.suffix == ".toml" and p.exists():
+        return p
+    candidate = SCENARIO_DIR / (name_or_path if name_or_path.endswith(".toml") else name_or_path + ".toml")
+    if candidate.exists():
+        return candidate
+    if p.exists():
+        return p
+    known = ", ".join(sorted(x.stem for x in SCENARIO_DIR.glob("*.toml")))
+    raise ScenarioError(f"{name_or_path}: no such scenario file, nor a name in {SCENARIO_DIR} (known: {known})")
+
+
+def load(name_or_path: str) -> Scenario:
+    path = resolve(name_or_path)
+    try:
+        with path.open("rb") as f:
+            data = tomllib.load(f)
+    except tomllib.TOMLDecodeError as exc:
+        raise ScenarioError(f"{path}: not valid TOML: {exc}") from exc
+    except OSError as exc:
+        raise ScenarioError(f"{path}: cannot read: {exc.strerror}") from exc
+    return parse(data, path)
+
+
+def parse(data: dict[str, Any], path: Path) -> Scenario:
+    top = _Reader(path, data, "")
+    name = top.string("name", default=path.stem)
+    description = top.string("description", default="")
+    duration = top.number("duration_s", lo=0.0, lo_open=True, required=True)
+
+    time = _Reader(path, top.table_of("time"), "time.")
+    time_mode = time.string("mode", default="lockstep", choices=TIME_MODES)
+    scale = time.number("scale", default=1.0, lo=0.0, lo_open=True, hi=1000.0)
+    period = time.number("period_s", default=0.01, lo=0.001, hi=1.0)
+    time.finish()
+
+    plant = _Reader(path, top.table_of("plant"), "plant.")
+    model = plant.string("model", default="nonlinear", choices=PLANT_MODELS)
+    h1 = plant.number("h1_init_cm", default=13.60, lo=0.0, hi=RIM_CM)
+    h2 = plant.number("h2_init_cm", default=9.0, lo=0.0, hi=RIM_CM)
+    seed = plant.integer("seed")
+    plant_set = _set_table(path, "plant.set", plant.table_of("set"))
+    plant.finish()
+
+    ctrl = _Reader(path, top.table_of("controller"), "controller.")
+    algorithm = ctrl.string("algorithm", default="pid", choices=ALGORITHMS)
+    setpoint = ctrl.number("setpoint_cm", default=9.0, lo=0.0, hi=RIM_CM)
+    ctrl_set = _set_table(path, "controller.set", ctrl.table_of("set"))
+    ctrl.finish()
+
+    m = _Reader(path, top.table_of("metrics"), "metrics.")
+    settling = m.number("settling_threshold", default=0.02, lo=0.0, lo_open=True, hi=0.5)
+    band = m.number("recovery_band_cm", default=0.05, lo=0.0, lo_open=True, hi=RIM_CM)
+    final_window = m.number("final_window_s", default=2.0, lo=0.0, lo_open=True, hi=3600.0)
+    limits_raw = m._get("rise_time_limits", False)
+    limits = (0.1, 0.9)
+    if limits_raw is not None:
+        ok = (
+            isinstance(limits_raw, list)
+            and len(limits_raw) == 2
+            and all(isinstance(x, (int, float)) and not isinstance(x, bool) for x in limits_raw)
+            and 0.0 <= limits_raw[0] < limits_raw[1] <= 1.0
+        )
+        if not ok:
+            raise m.fail("rise_time_limits", f"must be [low, high] with 0 <= low < high <= 1 (got {limits_raw!r})")
+        limits = (float(limits_raw[0]), float(limits_raw[1]))
+    m.finish()
+
+    raw_timeline = top._get("timeline", False) or []
+    if not isinstance(raw_timeline, list):
+        raise ScenarioError(f"{path}: timeline: must be an array of tables ([[timeline]] entries)")
+    events: list[Event] = []
+    notes: list[str] = []
+    for i, entry in enumerate(raw_timeline):
+        evs, note = _timeline_entry(path, i, entry, duration)
+        events.extend(evs)
+        if note:
+            notes.append(f"t = {evs[0].t:g} s: {note}")
+    top.finish()
+    # Stable sort: entries at the same time keep their file order, as the events files require.
+    events.sort(key=lambda e: e.t)
+    return Scenario(
+        name=name,
+        path=path,
+        description=description,
+        duration_s=duration,
+        time_mode=time_mode,
+        scale=scale,
+        period_s=period,
+        model=model,
+        h1_init_cm=h1,
+        h2_init_cm=h2,
+        seed=seed,
+        plant_set=plant_set,
+        algorithm=algorithm,
+        setpoint_cm=setpoint,
+        controller_set=ctrl_set,
+        metrics=MetricsConfig(settling, limits, band, final_window),
+        timeline=tuple(events),
+        notes=tuple(notes),
+    )
+
+
+def shipped() -> list[Path]:
+    """Every scenario file in scenarios/."""
+    return sorted(SCENARIO_DIR.glob("*.toml"))

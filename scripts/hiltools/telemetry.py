@@ -1,0 +1,228 @@
+"""Telemetry tables from an LCM log: one row per controller period, joined with the plant's truth where present.
+
+Columns and units: docs/experiments.md ("telemetry.csv"). A log from the real rig has no TANK_PLANT_TRUTH; the
+truth columns are then NaN and everything else works the same.
+"""
+from __future__ import annotations
+
+import csv
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import lcm
+import numpy as np
+
+from . import lcmtypes
+from .lcmtypes import CH_BUS, CH_STATUS, CH_TRUTH, STATE_NAMES
+
+# (csv column, controller_status_t field)
+STATUS_COLUMNS = (
+    ("cycle", "cycle"),
+    ("setpoint", "setpoint_cm"),
+    ("h1", "h1_cm"),
+    ("h2", "h2_cm"),
+    ("error", "error_cm"),
+    ("q_cmd", "q_cmd_cm3s"),
+    ("q_pump_fb", "q_pump_fb_cm3s"),
+    ("kp", "kp"),
+    ("ki", "ki"),
+    ("kd", "kd"),
+    ("p_term", "p_term"),
+    ("i_term", "i_term"),
+    ("d_term", "d_term"),
+    ("state", "state"),
+    ("algorithm", "algorithm"),
+    ("pump_enable", "pump_enable"),
+    ("fault_bits", "fault_bits"),
+    ("safe_cause", "safe_cause"),
+    ("fuzzy_no_rule_count", "fuzzy_no_rule_count"),
+    ("period_jitter_us", "period_jitter_us"),
+    ("compute_time_us", "compute_time_us"),
+    ("overruns", "overruns"),
+)
+# (csv column, plant_truth_t field)
+TRUTH_COLUMNS = (
+    ("true_h1", "h1_cm"),
+    ("true_h2", "h2_cm"),
+    ("true_q_pump", "q_pump_cm3s"),
+    ("true_q_cmd", "q_cmd_cm3s"),
+    ("q12", "q12_cm3s"),
+    ("qd1", "qd1_cm3s"),
+    ("qd2", "qd2_cm3s"),
+    ("a1", "a1"),
+    ("a2", "a2"),
+    ("a3", "a3"),
+    ("spilled1", "spilled1_cm3"),
+    ("spilled2", "spilled2_cm3"),
+    ("overflow1", "overflow1"),
+    ("overflow2", "overflow2"),
+    ("sensor1_fault", "sensor1_fault"),
+    ("sensor2_fault", "sensor2_fault"),
+    ("pump_watchdog_tripped", "pump_watchdog_tripped"),
+)
+INT_COLUMNS = {
+    "cycle",
+    "state",
+    "algorithm",
+    "pump_enable",
+    "fault_bits",
+    "safe_cause",
+    "fuzzy_no_rule_count",
+    "overruns",
+    "overflow1",
+    "overflow2",
+    "sensor1_fault",
+    "sensor2_fault",
+    "pump_watchdog_tripped",
+}
+CSV_COLUMNS = ("t",) + tuple(c for c, _ in STATUS_COLUMNS) + ("state_name",) + tuple(c for c, _ in TRUTH_COLUMNS)
+
+
+@dataclass
+class Telemetry:
+    """Columns as NumPy float arrays of equal length (NaN where unknown), plus what else the log held."""
+
+    columns: dict[str, np.ndarray]
+    has_truth: bool
+    join: str  # how truth was matched to controller periods: "utime", "receive" or "none"
+    counts: dict[str, int] = field(default_factory=dict)
+    decode_errors: int = 0
+    bus_stats: dict[str, Any] = field(default_factory=dict)  # last bus_stats_t per node
+    truth_t: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    truth_max_h1: float = float("nan")
+    truth_max_h2: float = float("nan")
+
+    def __len__(self) -> int:
+        return int(self.columns["t"].size)
+
+    def __getitem__(self, name: str) -> np.ndarray:
+        return self.columns[name]
+
+
+def read_log(path: Path, build_dir: Path | None = None) -> Telemetry:
+    """Decodes an .lcmlog (LCM's own log format) into a Telemetry table."""
+    types = lcmtypes.load_types(build_dir)
+    status: list[tuple[int, Any]] = []
+    truth: list[tuple[int, Any]] = []
+    counts: dict[str, int] = {}
+    bus: dict[str, Any] = {}
+    errors = 0
+    log = lcm.EventLog(str(path), "r")
+    try:
+        for ev in log:
+            counts[ev.channel] = counts.get(ev.channel, 0) + 1
+            try:
+                if ev.channel == CH_STATUS:
+                    status.append((ev.timestamp, types.controller_status_t.decode(ev.data)))
+                elif ev.channel == CH_TRUTH:
+                    truth.append((ev.timestamp, types.plant_truth_t.decode(ev.data)))
+                elif ev.channel == CH_BUS:
+                    msg = types.bus_stats_t.decode(ev.data)
+                    bus[msg.node] = msg
+            except ValueError:
+                errors += 1  # wrong fingerprint or truncated: another type version on that channel
+    finally:
+        log.close()
+    return build(status, truth, counts=counts, decode_errors=errors, bus_stats=bus)
+
+
+def _choose_join(status: list[tuple[int, Any]], truth: list[tuple[int, Any]]) -> str:
+    """'utime' when the plant's and the controller's clocks agree (lockstep, or started together), else 'receive'."""
+    if not truth:
+        return "none"
+    s_recv = np.array([r for r, _ in status], dtype=float)
+    s_ut = np.array([m.utime for _, m in status], dtype=float)
+    t_recv = np.array([r for r, _ in truth], dtype=float)
+    t_ut = np.array([m.utime for _, m in truth], dtype=float)
+    idx = np.clip(np.searchsorted(t_recv, s_recv), 0, t_recv.size - 1)
+    offset = np.median(t_ut[idx] - s_ut)
+    period = np.median(np.diff(s_ut)) if s_ut.size > 1 else 10000.0
+    return "utime" if abs(offset) <= 1.5 * period else "receive"
+
+
+def build(
+    status: list[tuple[int, Any]],
+    truth: list[tuple[int, Any]],
+    counts: dict[str, int] | None = None,
+    decode_errors: int = 0,
+    bus_stats: dict[str, Any] | None = None,
+) -> Telemetry:
+    """Table from (receive time us, message) pairs of controller_status_t and plant_truth_t."""
+    if not status:
+        raise ValueError(f"the log holds no {CH_STATUS} messages: nothing to analyse")
+    status = sorted(status, key=lambda x: x[1].utime)
+    # A controller period can appear twice if a log was concatenated; keep the last.
+    dedup: dict[int, tuple[int, Any]] = {}
+    for item in status:
+        dedup[item[1].utime] = item
+    status = [dedup[k] for k in sorted(dedup)]
+    n = len(status)
+    cols: dict[str, np.ndarray] = {"t": np.array([m.utime for _, m in status], dtype=float) / 1e6}
+    for col, fld in STATUS_COLUMNS:
+        cols[col] = np.array([float(getattr(m, fld)) for _, m in status], dtype=float)
+    join = _choose_join(status, truth)
+    for col, _ in TRUTH_COLUMNS:
+        cols[col] = np.full(n, np.nan)
+    truth_t = np.zeros(0)
+    max_h1 = max_h2 = float("nan")
+    if truth:
+        truth = sorted(truth, key=lambda x: (x[0] if join == "receive" else x[1].utime))
+        key_truth = np.array([(r if join == "receive" else m.utime) for r, m in truth], dtype=float)
+        key_status = np.array([(r if join == "receive" else m.utime) for r, m in status], dtype=float)
+        period_us = float(np.median(np.diff(cols["t"]))) * 1e6 if n > 1 else 10000.0
+        # The truth of the plant sample at or just before the period; none once the plant has stopped.
+        idx = np.searchsorted(key_truth, key_status, side="right") - 1
+        fresh = (idx >= 0) & (key_status - key_truth[np.clip(idx, 0, None)] <= 2.5 * period_us + 20000.0)
+        for col, fld in TRUTH_COLUMNS:
+            values = np.array([float(getattr(m, fld)) for _, m in truth], dtype=float)
+            out = np.full(n, np.nan)
+            out[fresh] = values[idx[fresh]]
+            cols[col] = out
+        truth_t = np.array([m.utime for _, m in truth], dtype=float) / 1e6
+        max_h1 = float(max(m.h1_cm for _, m in truth))
+        max_h2 = float(max(m.h2_cm for _, m in truth))
+    return Telemetry(
+        columns=cols,
+        has_truth=bool(truth),
+        join=join,
+        counts=dict(counts or {}),
+        decode_errors=decode_errors,
+        bus_stats=dict(bus_stats or {}),
+        truth_t=truth_t,
+        truth_max_h1=max_h1,
+        truth_max_h2=max_h2,
+    )
+
+
+def _cell(col: str, value: float) -> str:
+    if not math.isfinite(value):
+        return "nan"
+    if col in INT_COLUMNS:
+        return str(int(value))
+    return repr(float(value))
+
+
+def write_csv(tel: Telemetry, path: Path) -> None:
+    """telemetry.csv: header row of CSV_COLUMNS, one row per controller period, 'nan' where unknown."""
+    n = len(tel)
+    with path.open("w", newline="") as f:
+        w = csv.writer(f)
+        w.writerow(CSV_COLUMNS)
+        state = tel["state"]
+        for i in range(n):
+            row = []
+            for col in CSV_COLUMNS:
+                if col == "state_name":
+                    row.append(STATE_NAMES.get(int(state[i]), f"UNKNOWN_{int(state[i])}"))
+                else:
+                    row.append(_cell(col, float(tel[col][i])))
+            w.writerow(row)
+
+
+def read_csv(path: Path) -> dict[str, np.ndarray]:
+    """The numeric columns of a telemetry.csv (state_name is dropped)."""
+    with path.open(newline="") as f:
+        rows = list(csv.DictReader(f))
+    return {c: np.array([float(r[c]) for r in rows], dtype=float) for c in CSV_COLUMNS if c != "state_name"}
