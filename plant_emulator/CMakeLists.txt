@@ -6,7 +6,9 @@ add_library(tank_plant STATIC
   pump_node.c
   plant_nmt.c
   plant_csv.c
+  plant_config.c
+  plant_runner.c
 )
 target_include_directories(tank_plant PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
-target_link_libraries(tank_plant PUBLIC ${MATH_LIB})
+target_link_libraries(tank_plant PUBLIC tank_plant_model tank_common tank_protocol ${MATH_LIB})
 tank_strict(tank_plant)

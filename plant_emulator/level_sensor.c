@@ -222,10 +222,10 @@ void level_sensor_step(level_sensor_t *self, uint64_t now_us, double true_level_
     }
     if (y < cfg->range_min_cm) {
         y = cfg->range_min_cm;
-        out->out_of_range = true;
+        out->under_range = true;
     } else if (y > cfg->range_max_cm) {
         y = cfg->range_max_cm;
-        out->out_of_range = true;
+        out->over_range = true;
     }
     out->send = true;
     out->level_cm = y;

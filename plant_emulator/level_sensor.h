@@ -9,7 +9,7 @@
  *     y     = gain * x + offset_cm + n,   n ~ N(0, noise_std_cm^2)   (seeded PRNG inside the struct)
  *     y    += fault contribution                       (drift, spike; stuck replaces y, see below)
  *     y     = quant_cm * round(y / quant_cm)           (when quant_cm > 0)
- *     y     = clamp(y, range_min_cm, range_max_cm)     (out_of_range set when it had to clamp)
+ *     y     = clamp(y, range_min_cm, range_max_cm)     (under_range / over_range set when it had to clamp)
  *
  * Scheduling: a sample is due at plant time k * round(1e6 / rate_hz) us (k = 0, 1, ...). It is taken at the
  * first plant step whose time is >= the due time, so a rate that does not divide the plant rate jitters by
@@ -89,7 +89,8 @@ typedef struct {
 typedef struct {
     bool send;                      /* true: a LEVEL frame is due now */
     double level_cm;                /* reading (meaningful when send) */
-    bool out_of_range;              /* the reading was clamped to the measuring range */
+    bool under_range;               /* the reading was clamped up to range_min_cm */
+    bool over_range;                /* the reading was clamped down to range_max_cm */
     bool corrupt_crc;               /* the node must corrupt the frame's CRC after encoding */
     level_sensor_counter_t counter; /* what the node does to the alive counter */
 } level_sensor_sample_t;

@@ -21,7 +21,7 @@ pump_node_status_t pump_node_init(pump_node_t *self, const pump_node_config_t *c
 pump_node_status_t pump_node_command(pump_node_t *self, uint64_t now_us, double flow_cm3s, bool enable,
                                      uint8_t mode)
 {
-    if (!isfinite(flow_cm3s)) {
+    if (!isfinite(flow_cm3s) || mode > PUMP_NODE_MODE_SAFE) {
         return PUMP_NODE_ERR_COMMAND;
     }
     self->cmd_flow_cm3s = fmin(fmax(flow_cm3s, 0.0), self->cfg.qmax_cm3s);
@@ -75,7 +75,7 @@ pump_node_status_t pump_node_set_fault(pump_node_t *self, pump_node_fault_t faul
 
 static bool pump_node_following(const pump_node_t *self)
 {
-    return self->cmd_enable && !self->tripped;
+    return self->cmd_enable && self->cmd_mode == PUMP_NODE_MODE_AUTO && !self->tripped;
 }
 
 double pump_node_qc(const pump_node_t *self)
@@ -132,7 +132,7 @@ const char *pump_node_strerror(pump_node_status_t status)
     case PUMP_NODE_ERR_QMAX:
         return "pump flow limit must be in (0, 1e6] cm^3/s";
     case PUMP_NODE_ERR_COMMAND:
-        return "commanded flow is not a finite number";
+        return "commanded flow is not a finite number or the mode is not AUTO (0) or SAFE (1)";
     case PUMP_NODE_ERR_FAULT:
         return "unknown pump fault or non-finite flow";
     }

@@ -6,8 +6,9 @@
  * invalid frames never reach pump_node_command). Its output is the flow command Qc (cm^3/s) for the
  * actuator eq. (25) of the plant model, whose state is the flow actually delivered.
  *
- *     Qc = clamp(flow_cm3s, 0, qmax_cm3s)   if enabled and the watchdog has not tripped
- *        = 0                                 otherwise
+ *     Qc = clamp(flow_cm3s, 0, qmax_cm3s)   if enabled, in mode AUTO and the watchdog has not tripped
+ *        = 0                                 otherwise (mode SAFE: the controller's safe state; the drive
+ *                                            ramps to 0 through the actuator lag and ignores the flow)
  *
  * Watchdog (a real drive's command timeout): armed by the first valid command; when no valid command has
  * arrived for watchdog_s, it trips: Qc = 0 and the status says WATCHDOG. It clears at the next valid
@@ -39,7 +40,7 @@ typedef enum {
     PUMP_NODE_OK = 0,
     PUMP_NODE_ERR_WATCHDOG, /* watchdog_s not in [0.001, 60] s */
     PUMP_NODE_ERR_QMAX,     /* qmax_cm3s not in (0, 1e6] cm^3/s */
-    PUMP_NODE_ERR_COMMAND,  /* flow not finite (command ignored) */
+    PUMP_NODE_ERR_COMMAND,  /* flow not finite or unknown mode (command ignored) */
     PUMP_NODE_ERR_FAULT,    /* unknown fault code or non-finite flow */
 } pump_node_status_t;
 
@@ -82,9 +83,13 @@ typedef struct {
 
 pump_node_status_t pump_node_init(pump_node_t *self, const pump_node_config_t *cfg);
 
-/* A valid PUMP_CMD received at plant time now_us: flow (cm^3/s, clamped to [0, qmax]), enable and the
- * mode signal (kept for the feedback; the drive has one flow-control mode). A non-finite flow returns
- * PUMP_NODE_ERR_COMMAND and does not count as a command (the watchdog keeps running). */
+/* Values of PUMP_CMD.Mode. */
+#define PUMP_NODE_MODE_AUTO 0u
+#define PUMP_NODE_MODE_SAFE 1u
+
+/* A valid PUMP_CMD received at plant time now_us: flow (cm^3/s, clamped to [0, qmax]), enable and mode
+ * (PUMP_NODE_MODE_*). A non-finite flow or an unknown mode returns PUMP_NODE_ERR_COMMAND and does not count
+ * as a command (the watchdog keeps running). */
 pump_node_status_t pump_node_command(pump_node_t *self, uint64_t now_us, double flow_cm3s, bool enable,
                                      uint8_t mode);
 

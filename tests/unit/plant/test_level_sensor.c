@@ -143,7 +143,7 @@ static void test_offset_and_gain(void **state)
         level_sensor_sample_t s;
         level_sensor_step(&sensor_a, (uint64_t)k * STEP_US, h, &s);
         assert_double_near(s.level_cm, 1.02 * h + 0.3, 1e-12);
-        assert_false(s.out_of_range);
+        assert_false(s.under_range || s.over_range);
     }
 }
 
@@ -157,13 +157,15 @@ static void test_range_clamp(void **state)
     level_sensor_sample_t s;
     level_sensor_step(&sensor_a, 0, 0.5, &s);
     assert_double_near(s.level_cm, 0.0, 0.0);
-    assert_true(s.out_of_range);
+    assert_true(s.under_range);
+    assert_false(s.over_range);
     level_sensor_step(&sensor_a, STEP_US, 35.0, &s);
     assert_double_near(s.level_cm, 30.0, 0.0);
-    assert_true(s.out_of_range);
+    assert_false(s.under_range);
+    assert_true(s.over_range);
     level_sensor_step(&sensor_a, 2 * STEP_US, 11.0, &s);
     assert_double_near(s.level_cm, 10.0, 1e-12);
-    assert_false(s.out_of_range);
+    assert_false(s.under_range || s.over_range);
 }
 
 static void test_delay_exact(void **state)

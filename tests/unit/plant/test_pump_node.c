@@ -41,7 +41,18 @@ static void test_follows_valid_commands(void **state)
     assert_double_near(pump_node_qc(&p), 0.0, 0.0);
     assert_int_equal(pump_node_command(&p, 40 * MS, NAN, true, 0), PUMP_NODE_ERR_COMMAND);
     assert_double_near(pump_node_qc(&p), 0.0, 0.0);
+    assert_int_equal(pump_node_command(&p, 50 * MS, 70.0, true, 2), PUMP_NODE_ERR_COMMAND);
+    assert_double_near(pump_node_qc(&p), 0.0, 0.0);
     assert_int_equal(p.valid_commands, 4);
+    /* SAFE: enabled but the flow command is ignored. */
+    assert_int_equal(pump_node_command(&p, 60 * MS, 70.0, true, PUMP_NODE_MODE_SAFE), PUMP_NODE_OK);
+    assert_double_near(pump_node_qc(&p), 0.0, 0.0);
+    pump_node_feedback_t fb;
+    pump_node_feedback(&p, 3.0, &fb);
+    assert_false(fb.enabled);
+    assert_false(fb.running);
+    assert_int_equal(pump_node_command(&p, 70 * MS, 70.0, true, PUMP_NODE_MODE_AUTO), PUMP_NODE_OK);
+    assert_double_near(pump_node_qc(&p), 70.0, 0.0);
 }
 
 static void test_watchdog_trip_and_recovery(void **state)

@@ -1,0 +1,343 @@
+#include "plant_config.h"
+
+#include <math.h>
+#include <stdio.h>
+#include <string.h>
+
+static const char *const plant_config_model_names[] = {"nonlinear", "linear", NULL};
+static const char *const plant_config_integrator_names[] = {"bdf", "adams", NULL};
+static const char *const plant_config_sensor_fault_names[] = {"none",  "stuck",   "dropout",       "spike",
+                                                              "drift", "bad_crc", "wrong_counter", NULL};
+static const char *const plant_config_pump_fault_names[] = {"none", "stuck", "dead", NULL};
+static const char *const plant_config_time_names[] = {"realtime", "scaled", "lockstep", NULL};
+
+#define PC_DOUBLE(sec, k, member, lo, hi, u, def, rt, text)                                                  \
+    {                                                                                                        \
+        .section = sec, .key = k, .type = TANK_CONFIG_DOUBLE, .min = lo, .max = hi, .unit = u,               \
+        .default_text = def, .runtime = rt, .help = text, TANK_CONFIG_FIELD(plant_config_t, member)          \
+    }
+#define PC_ENUM(sec, k, member, list, def, rt, text)                                                         \
+    {                                                                                                        \
+        .section = sec, .key = k, .type = TANK_CONFIG_ENUM, .names = list, .unit = "", .default_text = def,  \
+        .runtime = rt, .help = text, TANK_CONFIG_FIELD(plant_config_t, member)                               \
+    }
+#define PC_BOOL(sec, k, member, def, text)                                                                   \
+    {                                                                                                        \
+        .section = sec, .key = k, .type = TANK_CONFIG_BOOL, .unit = "", .default_text = def, .help = text,   \
+        TANK_CONFIG_FIELD(plant_config_t, member)                                                            \
+    }
+
+/* One sensor's keys; the two sensors differ only in the section and the member. */
+#define PC_SENSOR(sec, m)                                                                                    \
+    PC_DOUBLE(sec, "rate", m.rate_hz, 0.01, 1000.0, "Hz", "100", false,                                      \
+              "sample rate; at most the plant sample rate 1/time.period"),                                   \
+        PC_DOUBLE(sec, "noise_std", m.noise_std_cm, 0.0, 10.0, "cm", "0.02", false,                          \
+                  "standard deviation of the Gaussian measurement noise (seeded by run.seed)"),              \
+        PC_DOUBLE(sec, "quant", m.quant_cm, 0.0, 10.0, "cm", "0.01", false,                                  \
+                  "quantisation step of the reading (0: only the frame's 0.001 cm)"),                        \
+        PC_DOUBLE(sec, "offset", m.offset_cm, -50.0, 50.0, "cm", "0", false,                                 \
+                  "offset error added to the reading"),                                                      \
+        PC_DOUBLE(sec, "gain", m.gain, 0.1, 10.0, "", "1", false,                                            \
+                  "gain error factor: reading = gain * level + offset"),                                     \
+        PC_DOUBLE(sec, "delay", m.delay_s, 0.0, 60.0, "s", "0", false,                                       \
+                  "transport delay (at most 8190 sample periods)"),                                          \
+        PC_DOUBLE(sec, "range_min", m.range_min_cm, 0.0, 50.0, "cm", "0", false,                             \
+                  "lower end of the measuring span; below it the reading is clamped and UnderRange set"),    \
+        PC_DOUBLE(sec, "range_max", m.range_max_cm, 0.0, 50.0, "cm", "50", false,                            \
+                  "upper end of the measuring span; above it the reading is clamped and OverRange set"),     \
+        PC_DOUBLE(sec, "spike_probability", m.spike_probability, 0.0, 1.0, "", "0.05", false,                \
+                  "per-sample probability of a spike while fault = spike (the first sample always spikes)"), \
+        PC_ENUM(sec, "fault", m.fault, plant_config_sensor_fault_names, "none", true,                        \
+                "injected fault (docs/plant.md)"),                                                           \
+        PC_DOUBLE(sec, "fault_magnitude", m.fault_magnitude, -50.0, 50.0, "cm or cm/s", "1", true,           \
+                  "spike height (cm) or drift rate (cm/s)"),                                                 \
+        PC_BOOL(                                                                                             \
+            sec, "fault_reported", m.fault_reported, "false",                                                \
+            "true: the sensor's self-diagnosis announces an injected fault (SensorFault, heartbeat fault "   \
+            "flag, EMCY); false: the fault is silent and the controller must detect it")
+
+static const tank_config_key_t plant_config_keys[] = {
+    PC_ENUM(
+        "model", "type", model.type, plant_config_model_names, "nonlinear", false,
+        "nonlinear: eq. (6)/(7) corrected + actuator eq. (25); linear: the paper's eq. (26) + (19) + (25)"),
+    PC_ENUM("model", "integrator", model.integrator, plant_config_integrator_names, "bdf", false,
+            "CVODE method: bdf (Newton, dense, analytic Jacobian) or adams (fixed-point)"),
+    PC_DOUBLE("model", "area1", model.area1_cm2, 1.0, 10000.0, "cm^2", "32", false,
+              "cross section A1 of tank 1"),
+    PC_DOUBLE("model", "area2", model.area2_cm2, 1.0, 10000.0, "cm^2", "32", false,
+              "cross section A2 of tank 2"),
+    PC_DOUBLE("model", "a1", model.a1, 0.0, 1000.0, "cm^(3/2)/s", "14.3", true,
+              "outlet coefficient of tank 1"),
+    PC_DOUBLE("model", "a2", model.a2, 0.0, 1000.0, "cm^(3/2)/s", "14.3", true,
+              "outlet coefficient of tank 2"),
+    PC_DOUBLE("model", "a3", model.a3, 0.0, 1000.0, "cm^(3/2)/s", "20", true,
+              "coefficient of the connection tank 1 -> tank 2"),
+    PC_DOUBLE("model", "tc", model.tc_s, 0.001, 100.0, "s", "1", false,
+              "pump drive time constant Tc, eq. (25)"),
+    PC_DOUBLE("model", "qmax", model.qmax_cm3s, 1.0, 300.0, "cm^3/s", "300", false,
+              "pump flow limit (the PUMP_FB range ends at 300)"),
+    PC_DOUBLE("model", "rim1", model.rim1_cm, 1.0, 50.0, "cm", "30", false,
+              "height of tank 1 (it spills above)"),
+    PC_DOUBLE("model", "rim2", model.rim2_cm, 1.0, 50.0, "cm", "30", false,
+              "height of tank 2 (it spills above)"),
+    PC_DOUBLE("model", "h_eps", model.h_eps_cm, 1e-9, 0.1, "cm", "0.001", false,
+              "regularisation head of the square roots near 0"),
+    PC_DOUBLE("model", "h1_init", model.h1_init_cm, 0.0, 50.0, "cm", "0", false,
+              "initial level of tank 1 (at most model.rim1)"),
+    PC_DOUBLE("model", "h2_init", model.h2_init_cm, 0.0, 50.0, "cm", "0", false,
+              "initial level of tank 2 (at most model.rim2)"),
+    PC_DOUBLE("model", "qp_init", model.qp_init_cm3s, 0.0, 300.0, "cm^3/s", "0", false,
+              "initial pump flow (state of eq. (25); at most model.qmax)"),
+    PC_DOUBLE("model", "rtol", model.rtol, 1e-12, 1e-2, "", "1e-8", false, "CVODE relative tolerance"),
+    PC_DOUBLE("model", "atol", model.atol_cm, 1e-14, 1.0, "cm", "1e-10", false,
+              "CVODE absolute tolerance on levels"),
+    {.section = "model",
+     .key = "max_steps",
+     .type = TANK_CONFIG_INT,
+     .min = 1.0,
+     .max = 10000000.0,
+     .unit = "",
+     .default_text = "100000",
+     .help = "CVODE steps allowed in one sample period (more: the run stops with a solver failure)",
+     TANK_CONFIG_FIELD(plant_config_t, model.max_steps)},
+
+    PC_DOUBLE("linear", "h1op", linear.h1op_cm, 0.0, 50.0, "cm", "13.6", false,
+              "operating point H1 of the linear model"),
+    PC_DOUBLE("linear", "h2op", linear.h2op_cm, 0.0, 50.0, "cm", "9", false, "operating point H2"),
+    PC_DOUBLE("linear", "qop", linear.qop_cm3s, 0.0, 300.0, "cm^3/s", "95.64", false,
+              "operating point pump flow"),
+    PC_DOUBLE("linear", "num", linear.num, 1e-9, 1e3, "cm/(cm^3/s)", "0.045", false, "numerator of eq. (26)"),
+    PC_DOUBLE("linear", "den2", linear.den2_s2, 0.0, 1e6, "s^2", "46.159", false,
+              "s^2 coefficient of eq. (26)"),
+    PC_DOUBLE("linear", "den1", linear.den1_s, 1e-9, 1e6, "s", "13.645", false, "s coefficient of eq. (26)"),
+    PC_DOUBLE("linear", "den0", linear.den0, 1e-9, 1e6, "", "0.65295", false, "constant of eq. (26)"),
+    PC_DOUBLE("linear", "tau1", linear.tau1_s, 1e-6, 1e6, "s", "7.445", false, "tau1 of eq. (19)"),
+    PC_DOUBLE("linear", "k1", linear.k1, 0.0, 1e3, "cm/(cm^3/s)", "0.23267", false, "K1 of eq. (19)"),
+    PC_DOUBLE("linear", "k12", linear.k12, 0.0, 1e3, "", "0.6453", false, "K12 of eq. (19)"),
+
+    PC_DOUBLE("pump", "watchdog", pump.watchdog_s, 0.001, 60.0, "s", "0.5", false,
+              "drive watchdog: flow command 0 when no valid PUMP_CMD arrived for this long"),
+    PC_ENUM("pump", "fault", pump.fault, plant_config_pump_fault_names, "none", true,
+            "injected fault: stuck holds the flow, dead gives 0 flow while reporting running"),
+    PC_BOOL("pump", "fault_reported", pump.fault_reported, "false",
+            "true: the drive announces an injected fault (State FAULT, heartbeat fault flag, EMCY)"),
+
+    PC_SENSOR("level1", level1),
+    PC_SENSOR("level2", level2),
+
+    PC_DOUBLE("nodes", "heartbeat", nodes.heartbeat_s, 0.001, 60.0, "s", "0.1", false,
+              "heartbeat period of PUMP, LEVEL1, LEVEL2"),
+    PC_DOUBLE(
+        "nodes", "preop", nodes.preop_s, 0.0, 60.0, "s", "0.05", false,
+        "time the nodes stay PRE_OPERATIONAL after boot (sensors say NotReady, the drive ignores commands)"),
+
+    PC_DOUBLE("disturbance", "qd1", disturbance.qd1_cm3s, -300.0, 300.0, "cm^3/s", "0", true,
+              "disturbance flow into tank 1 (negative: out)"),
+    PC_DOUBLE("disturbance", "qd2", disturbance.qd2_cm3s, -300.0, 300.0, "cm^3/s", "0", true,
+              "disturbance flow into tank 2 (negative: out)"),
+
+    PC_ENUM("time", "mode", time.mode, plant_config_time_names, "realtime", false,
+            "realtime: paced by the clock; scaled: time.scale times faster; lockstep: one period per SYNC"),
+    PC_DOUBLE("time", "period", time.period_s, 0.0005, 1.0, "s", "0.01", false, "plant sample period"),
+    PC_DOUBLE("time", "scale", time.scale, 0.01, 1000.0, "", "10", false,
+              "speed-up factor of the scaled mode"),
+    PC_DOUBLE("time", "duration", time.duration_s, 0.0, 1e7, "s", "0", false,
+              "plant time after which the process exits (0: run until a signal)"),
+
+    {.section = "run",
+     .key = "seed",
+     .type = TANK_CONFIG_INT,
+     .min = 0.0,
+     .max = 9007199254740991.0,
+     .unit = "",
+     .default_text = "1",
+     .help = "seed of the sensors' noise and spike generators (same seed: same run)",
+     TANK_CONFIG_FIELD(plant_config_t, run.seed)},
+
+    {.section = "lcm",
+     .key = "url",
+     .type = TANK_CONFIG_STRING,
+     .unit = "",
+     .default_text = "udpm://239.255.76.67:7667?ttl=0",
+     .help = "LCM provider URL (TANK_PLANT_TRUTH, TANK_BUS_STATS)",
+     TANK_CONFIG_FIELD(plant_config_t, lcm.url)},
+    PC_DOUBLE("lcm", "stats_period", lcm.stats_period_s, 0.01, 3600.0, "s", "1", false,
+              "plant time between TANK_BUS_STATS messages"),
+
+    {.section = "can",
+     .key = "iface",
+     .type = TANK_CONFIG_STRING,
+     .unit = "",
+     .default_text = "vcan0",
+     .help = "SocketCAN interface",
+     TANK_CONFIG_FIELD(plant_config_t, can.iface)},
+};
+
+static const tank_config_schema_t plant_config_schema_value = {
+    .program = "tank-plant",
+    .intro =
+        "Generated by `tank-plant --help-config` from plant_emulator/plant_config.c; do not edit. Every key "
+        "can be set in the INI file given with `--config FILE` or with `--set SECTION.KEY=VALUE`; keys "
+        "marked "
+        "run-time can also change in an events file (`--events FILE`, docs/plant.md). Command-line "
+        "shortcuts: "
+        "`--iface` = can.iface, `--lcm-url` = lcm.url, `--time` = time.mode, `--scale` = time.scale, "
+        "`--period` = time.period, `--duration` = time.duration, `--model` = model.type, `--seed` = "
+        "run.seed, "
+        "`--h1` = model.h1_init, `--h2` = model.h2_init.",
+    .keys = plant_config_keys,
+    .n_keys = sizeof(plant_config_keys) / sizeof(plant_config_keys[0]),
+};
+
+const tank_config_schema_t *plant_config_schema(void)
+{
+    return &plant_config_schema_value;
+}
+
+bool plant_config_defaults(plant_config_t *cfg, tank_config_error_t *err)
+{
+    memset(cfg, 0, sizeof(*cfg));
+    return tank_config_defaults(&plant_config_schema_value, cfg, err) == TANK_CONFIG_OK;
+}
+
+const plant_sensor_keys_t *plant_config_sensor_keys(const plant_config_t *cfg, unsigned index)
+{
+    return index == 0 ? &cfg->level1 : &cfg->level2;
+}
+
+static bool plant_config_check_sensor(const plant_config_t *cfg, unsigned index, tank_config_error_t *err)
+{
+    const plant_sensor_keys_t *s = plant_config_sensor_keys(cfg, index);
+    const unsigned n = index + 1u;
+    const double plant_rate_hz = 1.0 / cfg->time.period_s;
+    if (s->rate_hz * cfg->time.period_s > 1.0 + 1e-9) {
+        snprintf(
+            err->msg, sizeof(err->msg),
+            "configuration: [level%u] rate = '%g': faster than the plant sample rate; allowed: 0.01 .. %g Hz "
+            "(1/time.period)",
+            n, s->rate_hz, plant_rate_hz);
+        return false;
+    }
+    if (!(s->range_min_cm < s->range_max_cm)) {
+        snprintf(err->msg, sizeof(err->msg),
+                 "configuration: [level%u] range_min = '%g': not below range_max = %g; allowed: range_min < "
+                 "range_max",
+                 n, s->range_min_cm, s->range_max_cm);
+        return false;
+    }
+    const double max_delay_s = (double)(LEVEL_SENSOR_HISTORY_LEN - 2u) * cfg->time.period_s;
+    if (s->delay_s > max_delay_s) {
+        snprintf(
+            err->msg, sizeof(err->msg),
+            "configuration: [level%u] delay = '%g': longer than the sensor's history; allowed: 0 .. %g s "
+            "(8190 * time.period)",
+            n, s->delay_s, max_delay_s);
+        return false;
+    }
+    return true;
+}
+
+bool plant_config_check(const plant_config_t *cfg, tank_config_error_t *err)
+{
+    err->msg[0] = '\0';
+    for (unsigned i = 0; i < 2u; ++i) {
+        if (!plant_config_check_sensor(cfg, i, err)) {
+            return false;
+        }
+    }
+    if (cfg->model.h1_init_cm > cfg->model.rim1_cm) {
+        snprintf(err->msg, sizeof(err->msg),
+                 "configuration: [model] h1_init = '%g': above the rim; allowed: 0 .. %g cm (model.rim1)",
+                 cfg->model.h1_init_cm, cfg->model.rim1_cm);
+        return false;
+    }
+    if (cfg->model.h2_init_cm > cfg->model.rim2_cm) {
+        snprintf(err->msg, sizeof(err->msg),
+                 "configuration: [model] h2_init = '%g': above the rim; allowed: 0 .. %g cm (model.rim2)",
+                 cfg->model.h2_init_cm, cfg->model.rim2_cm);
+        return false;
+    }
+    if (cfg->model.qp_init_cm3s > cfg->model.qmax_cm3s) {
+        snprintf(err->msg, sizeof(err->msg),
+                 "configuration: [model] qp_init = '%g': above the pump limit; allowed: 0 .. %g cm^3/s "
+                 "(model.qmax)",
+                 cfg->model.qp_init_cm3s, cfg->model.qmax_cm3s);
+        return false;
+    }
+    tank_model_config_t model;
+    plant_config_model(cfg, &model);
+    char msg[TANK_CONFIG_ERROR_MAX / 2];
+    if (tank_model_config_check(&model, msg, sizeof(msg)) != TANK_MODEL_OK) {
+        snprintf(err->msg, sizeof(err->msg), "configuration: model: %s", msg);
+        return false;
+    }
+    return true;
+}
+
+void plant_config_model(const plant_config_t *cfg, tank_model_config_t *out)
+{
+    tank_model_default_config(out);
+    out->kind = cfg->model.type == 1 ? TANK_MODEL_LINEAR_PAPER : TANK_MODEL_NONLINEAR;
+    out->integrator = cfg->model.integrator == 1 ? TANK_MODEL_ADAMS_FIXED_POINT : TANK_MODEL_BDF_NEWTON_DENSE;
+    out->area1_cm2 = cfg->model.area1_cm2;
+    out->area2_cm2 = cfg->model.area2_cm2;
+    out->a1 = cfg->model.a1;
+    out->a2 = cfg->model.a2;
+    out->a3 = cfg->model.a3;
+    out->tc_s = cfg->model.tc_s;
+    out->qmax_cm3s = cfg->model.qmax_cm3s;
+    out->rim1_cm = cfg->model.rim1_cm;
+    out->rim2_cm = cfg->model.rim2_cm;
+    out->h_eps_cm = cfg->model.h_eps_cm;
+    out->h1_init_cm = cfg->model.h1_init_cm;
+    out->h2_init_cm = cfg->model.h2_init_cm;
+    out->qp_init_cm3s = cfg->model.qp_init_cm3s;
+    out->rtol = cfg->model.rtol;
+    out->atol_cm = cfg->model.atol_cm;
+    out->max_steps_per_advance = (long)cfg->model.max_steps;
+    out->linear.h1op_cm = cfg->linear.h1op_cm;
+    out->linear.h2op_cm = cfg->linear.h2op_cm;
+    out->linear.qop_cm3s = cfg->linear.qop_cm3s;
+    out->linear.num_cm_s_cm3 = cfg->linear.num;
+    out->linear.den2_s2 = cfg->linear.den2_s2;
+    out->linear.den1_s = cfg->linear.den1_s;
+    out->linear.den0 = cfg->linear.den0;
+    out->linear.tau1_s = cfg->linear.tau1_s;
+    out->linear.k1_s_cm2 = cfg->linear.k1;
+    out->linear.k12 = cfg->linear.k12;
+}
+
+void plant_config_sensor(const plant_config_t *cfg, unsigned index, level_sensor_config_t *out)
+{
+    const plant_sensor_keys_t *s = plant_config_sensor_keys(cfg, index);
+    memset(out, 0, sizeof(*out));
+    out->step_s = cfg->time.period_s;
+    out->rate_hz = s->rate_hz;
+    out->noise_std_cm = s->noise_std_cm;
+    out->quant_cm = s->quant_cm;
+    out->offset_cm = s->offset_cm;
+    out->gain = s->gain;
+    out->delay_s = s->delay_s;
+    out->range_min_cm = s->range_min_cm;
+    out->range_max_cm = s->range_max_cm;
+    out->spike_probability = s->spike_probability;
+    /* level_sensor spreads the seed with splitmix64, so neighbouring seeds give independent streams. */
+    out->seed = (uint64_t)cfg->run.seed * 2u + index;
+}
+
+void plant_config_pump(const plant_config_t *cfg, pump_node_config_t *out)
+{
+    out->watchdog_s = cfg->pump.watchdog_s;
+    out->qmax_cm3s = cfg->model.qmax_cm3s;
+}
+
+void plant_config_nmt(const plant_config_t *cfg, plant_nmt_config_t *out)
+{
+    out->heartbeat_s = cfg->nodes.heartbeat_s;
+    out->preop_s = cfg->nodes.preop_s;
+}
+
+uint64_t plant_config_period_us(const plant_config_t *cfg)
+{
+    return (uint64_t)llround(cfg->time.period_s * 1e6);
+}

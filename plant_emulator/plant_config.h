@@ -1,0 +1,124 @@
+/*
+ * plant_config: every configuration key of tank-plant (one tank_config table), the cross-key checks the
+ * table cannot express, and the translation into the configurations of the libraries it feeds
+ * (tank_model, level_sensor, pump_node, plant_nmt).
+ *
+ * docs/config-plant.md is generated from this table (`tank-plant --help-config`); a CTest test fails when
+ * the committed file is stale.
+ */
+#ifndef TANK_PLANT_CONFIG_H
+#define TANK_PLANT_CONFIG_H
+
+#include <stdbool.h>
+#include <stddef.h>
+#include <stdint.h>
+
+#include "level_sensor.h"
+#include "plant_nmt.h"
+#include "pump_node.h"
+#include "tank_config.h"
+#include "tank_model.h"
+
+/* Values of time.mode. */
+typedef enum {
+    PLANT_TIME_REALTIME = 0,
+    PLANT_TIME_SCALED = 1,
+    PLANT_TIME_LOCKSTEP = 2,
+} plant_time_mode_t;
+
+/* One level sensor's keys ([level1], [level2]). */
+typedef struct {
+    double rate_hz;
+    double noise_std_cm;
+    double quant_cm;
+    double offset_cm;
+    double gain;
+    double delay_s;
+    double range_min_cm;
+    double range_max_cm;
+    double spike_probability;
+    int fault;              /* level_sensor_fault_t */
+    double fault_magnitude; /* cm (spike) or cm/s (drift) */
+    bool fault_reported;    /* self-diagnosis announces the fault (SensorFault bit, heartbeat, EMCY) */
+} plant_sensor_keys_t;
+
+typedef struct {
+    struct {
+        int type;       /* tank_model_kind_t */
+        int integrator; /* tank_model_integrator_t */
+        double area1_cm2, area2_cm2;
+        double a1, a2, a3; /* cm^(3/2)/s (the paper's unit; cm^(5/2)/s dimensionally) */
+        double tc_s;
+        double qmax_cm3s;
+        double rim1_cm, rim2_cm;
+        double h_eps_cm;
+        double h1_init_cm, h2_init_cm;
+        double qp_init_cm3s;
+        double rtol;
+        double atol_cm;
+        int64_t max_steps;
+    } model;
+    struct {
+        double h1op_cm, h2op_cm, qop_cm3s;
+        double num, den2_s2, den1_s, den0;
+        double tau1_s, k1, k12;
+    } linear;
+    struct {
+        double watchdog_s;
+        int fault; /* pump_node_fault_t */
+        bool fault_reported;
+    } pump;
+    plant_sensor_keys_t level1;
+    plant_sensor_keys_t level2;
+    struct {
+        double heartbeat_s;
+        double preop_s;
+    } nodes;
+    struct {
+        double qd1_cm3s, qd2_cm3s;
+    } disturbance;
+    struct {
+        int mode; /* plant_time_mode_t */
+        double period_s;
+        double scale;
+        double duration_s;
+    } time;
+    struct {
+        int64_t seed;
+    } run;
+    struct {
+        char url[256];
+        double stats_period_s;
+    } lcm;
+    struct {
+        char iface[16];
+    } can;
+} plant_config_t;
+
+/* The key table of tank-plant. */
+const tank_config_schema_t *plant_config_schema(void);
+
+/* Stores every default. Returns false only for a bug in the table (err says what). */
+bool plant_config_defaults(plant_config_t *cfg, tank_config_error_t *err);
+
+/* Checks what single keys cannot: sensor rates against the sample period, measuring ranges, initial
+ * levels against the rims, delays against the history, and the model as tank_model_config_check sees
+ * it. The message names the key(s), the value and what is allowed. Returns false on a problem. */
+bool plant_config_check(const plant_config_t *cfg, tank_config_error_t *err);
+
+/* The model configuration the keys describe. */
+void plant_config_model(const plant_config_t *cfg, tank_model_config_t *out);
+
+/* Sensor index 0 (LEVEL1) or 1 (LEVEL2). The seed is derived from run.seed and the index. */
+void plant_config_sensor(const plant_config_t *cfg, unsigned index, level_sensor_config_t *out);
+
+const plant_sensor_keys_t *plant_config_sensor_keys(const plant_config_t *cfg, unsigned index);
+
+void plant_config_pump(const plant_config_t *cfg, pump_node_config_t *out);
+
+void plant_config_nmt(const plant_config_t *cfg, plant_nmt_config_t *out);
+
+/* Sample period in us (time.period rounded). */
+uint64_t plant_config_period_us(const plant_config_t *cfg);
+
+#endif

@@ -1,0 +1,611 @@
+#include "plant_runner.h"
+
+#include <math.h>
+#include <stdio.h>
+#include <string.h>
+
+static const rig_node_t plant_runner_rig_node[PLANT_NODE_COUNT] = {RIG_NODE_PUMP, RIG_NODE_LEVEL1,
+                                                                   RIG_NODE_LEVEL2};
+
+/* The frames of TANK_BUS_STATS: the two streams received, then the nine sent. */
+static const canid_t plant_runner_stats_ids[PLANT_RUNNER_STATS_STREAMS] = {
+    0x080, 0x100, 0x082, 0x083, 0x084, 0x110, 0x111, 0x120, 0x702, 0x703, 0x704};
+
+static double plant_runner_clamp(double x, double lo, double hi)
+{
+    return fmin(fmax(x, lo), hi);
+}
+
+static plant_runner_status_t plant_runner_stop(plant_runner_t *self, plant_runner_status_t status)
+{
+    self->stopped = true;
+    self->stop_status = status;
+    return status;
+}
+
+static int plant_runner_frame_index(canid_t id)
+{
+    for (size_t i = 0; i < rig_frame_count(); ++i) {
+        if (rig_frame_at(i)->id == id) {
+            return (int)i;
+        }
+    }
+    return -1;
+}
+
+/* Encodes and sends one message. counter/corrupt_crc carry a sensor's communication fault. */
+static plant_runner_status_t plant_runner_send(plant_runner_t *self, const rig_msg_t *msg,
+                                               level_sensor_counter_t counter, bool corrupt_crc)
+{
+    const canid_t id = rig_can_id(msg->kind, msg->node);
+    const int idx = plant_runner_frame_index(id);
+    if (idx >= 0 && counter != LEVEL_SENSOR_COUNTER_NORMAL) {
+        /* rig_encode sends the stream's next counter and advances it: stepping it first repeats or skips. */
+        const unsigned modulo = E2E_COUNTER_MAX + 1u;
+        const unsigned shift =
+            counter == LEVEL_SENSOR_COUNTER_REPEAT ? modulo - 1u : LEVEL_SENSOR_COUNTER_JUMP - 1u;
+        e2e_tx_t *e2e = &self->tx.e2e[idx];
+        e2e->counter = (uint8_t)((e2e->counter + shift) % modulo);
+    }
+    struct can_frame frame;
+    const rig_status_t st = rig_encode(msg, &self->tx, &frame);
+    if (st != RIG_OK) {
+        snprintf(self->error, sizeof(self->error), "cannot encode %s: %s%s%s", rig_node_name(msg->node),
+                 rig_strerror(st), self->tx.bad_signal != NULL ? ": signal " : "",
+                 self->tx.bad_signal != NULL ? self->tx.bad_signal : "");
+        return plant_runner_stop(self, PLANT_RUNNER_ERR_BUS);
+    }
+    if (corrupt_crc) {
+        frame.data[0] ^= 0xA5u;
+    }
+    switch (self->bus.send(self->bus.user, &frame)) {
+    case PLANT_BUS_SENT:
+        ++self->stats.frames_sent;
+        return PLANT_RUNNER_OK;
+    case PLANT_BUS_DROPPED:
+        ++self->stats.frames_dropped;
+        rig_tx_record_drop(&self->tx, frame.can_id);
+        return PLANT_RUNNER_OK;
+    case PLANT_BUS_FAILED:
+        break;
+    }
+    snprintf(self->error, sizeof(self->error), "CAN bus failed while sending frame 0x%03X",
+             (unsigned)frame.can_id);
+    return plant_runner_stop(self, PLANT_RUNNER_ERR_BUS);
+}
+
+static plant_runner_status_t plant_runner_send_emcy(plant_runner_t *self, unsigned node, uint16_t code,
+                                                    rig_severity_t severity, uint32_t info)
+{
+    rig_msg_t msg;
+    memset(&msg, 0, sizeof(msg));
+    msg.kind = RIG_MSG_EMCY;
+    msg.node = plant_runner_rig_node[node];
+    msg.emcy.code = code;
+    msg.emcy.severity = severity;
+    msg.emcy.info = info & RIG_EMCY_INFO_MAX;
+    return plant_runner_send(self, &msg, LEVEL_SENSOR_COUNTER_NORMAL, false);
+}
+
+static bool plant_runner_sensor_silent(const plant_runner_t *self, unsigned sensor)
+{
+    return level_sensor_fault(&self->sensors[sensor]) == LEVEL_SENSOR_FAULT_DROPOUT;
+}
+
+static bool plant_runner_node_silent(const plant_runner_t *self, unsigned node)
+{
+    return node != PLANT_NODE_PUMP && plant_runner_sensor_silent(self, node - 1u);
+}
+
+/* The fault a node's self-diagnosis announces now: EMCY code (0 none) and info. */
+static uint16_t plant_runner_node_fault(const plant_runner_t *self, unsigned node, uint32_t *info)
+{
+    *info = 0;
+    if (node == PLANT_NODE_PUMP) {
+        if (self->pump.tripped) {
+            *info = 0x100; /* the command stream that timed out */
+            return RIG_EMCY_COMMAND_TIMEOUT;
+        }
+        if (self->cfg.pump.fault_reported && self->pump.fault != PUMP_NODE_FAULT_NONE) {
+            *info = (uint32_t)self->pump.fault;
+            return RIG_EMCY_HARDWARE;
+        }
+        return RIG_EMCY_NO_ERROR;
+    }
+    const plant_sensor_keys_t *keys = plant_config_sensor_keys(&self->cfg, node - 1u);
+    const level_sensor_fault_t fault = level_sensor_fault(&self->sensors[node - 1u]);
+    if (keys->fault_reported && fault != LEVEL_SENSOR_FAULT_NONE && fault != LEVEL_SENSOR_FAULT_DROPOUT) {
+        *info = (uint32_t)fault;
+        return RIG_EMCY_SENSOR;
+    }
+    return RIG_EMCY_NO_ERROR;
+}
+
+static plant_runner_status_t plant_runner_model_failed(plant_runner_t *self, tank_model_status_t st,
+                                                       const char *what)
+{
+    snprintf(self->error, sizeof(self->error), "plant model failed at t = %.6f s (%s): %s: %s",
+             (double)self->t_us * 1e-6, what, tank_model_strerror(st), tank_model_last_error(&self->model));
+    /* Tell the bus before stopping; a bus error now would hide the model's, so its status is not used. */
+    (void)plant_runner_send_emcy(self, PLANT_NODE_PUMP, RIG_EMCY_SOFTWARE, RIG_SEVERITY_CRITICAL,
+                                 (uint32_t)st);
+    if (self->telemetry.truth != NULL) {
+        tankhil_plant_truth_t truth;
+        plant_runner_truth(self, &truth);
+        self->telemetry.truth(self->telemetry.user, &truth);
+    }
+    return plant_runner_stop(self, PLANT_RUNNER_ERR_MODEL);
+}
+
+/* Brings the libraries in line with the run-time keys of cfg after events changed them. */
+static plant_runner_status_t plant_runner_sync_runtime(plant_runner_t *self)
+{
+    const double a[3] = {self->cfg.model.a1, self->cfg.model.a2, self->cfg.model.a3};
+    if (memcmp(a, self->model_a, sizeof(a)) != 0) {
+        const tank_model_status_t st = tank_model_set_coefficients(&self->model, a[0], a[1], a[2]);
+        if (st != TANK_MODEL_OK) {
+            return plant_runner_model_failed(self, st, "new outlet coefficients");
+        }
+        memcpy(self->model_a, a, sizeof(a));
+    }
+    for (unsigned i = 0; i < 2u; ++i) {
+        const plant_sensor_keys_t *keys = plant_config_sensor_keys(&self->cfg, i);
+        /* Both values come validated from the key table, so these calls cannot fail. */
+        (void)level_sensor_set_fault_magnitude(&self->sensors[i], keys->fault_magnitude);
+        (void)level_sensor_set_fault(&self->sensors[i], (level_sensor_fault_t)keys->fault, self->t_us);
+    }
+    (void)pump_node_set_fault(&self->pump, (pump_node_fault_t)self->cfg.pump.fault, self->state.qp_cm3s);
+    return PLANT_RUNNER_OK;
+}
+
+static void plant_runner_fill_stream(tankhil_bus_stream_t *out, const rig_stream_stats_t *s, bool rx)
+{
+    out->rx = rx;
+    if (s == NULL) {
+        return;
+    }
+    out->frames = (int64_t)s->frames;
+    out->bytes = (int64_t)s->bytes;
+    out->drops = (int64_t)s->drops;
+    out->e2e_ok = (int64_t)(s->e2e[E2E_OK] + s->e2e[E2E_INITIAL]);
+    out->e2e_repeated = (int64_t)s->e2e[E2E_REPEATED];
+    out->e2e_wrong_sequence = (int64_t)s->e2e[E2E_WRONG_SEQUENCE];
+    out->e2e_lost_frames = (int64_t)s->lost_frames;
+    out->e2e_crc_error = (int64_t)s->e2e[E2E_CRC_ERROR];
+    out->e2e_timeout = (int64_t)s->e2e[E2E_TIMEOUT];
+    out->decode_errors = (int64_t)s->decode_errors;
+}
+
+static void plant_runner_publish_stats(plant_runner_t *self)
+{
+    if (self->telemetry.bus_stats == NULL) {
+        return;
+    }
+    plant_bus_counters_t counters;
+    memset(&counters, 0, sizeof(counters));
+    if (self->bus.counters != NULL) {
+        self->bus.counters(self->bus.user, &counters);
+    }
+    for (unsigned i = 0; i < PLANT_RUNNER_STATS_STREAMS; ++i) {
+        const bool rx = i < 2u;
+        const canid_t id = plant_runner_stats_ids[i];
+        plant_runner_fill_stream(&self->stream_msgs[i],
+                                 rx ? rig_rx_stats(&self->rx, id) : rig_tx_stats(&self->tx, id), rx);
+    }
+    tankhil_bus_stats_t msg;
+    memset(&msg, 0, sizeof(msg));
+    msg.utime = (int64_t)self->t_us;
+    msg.node = self->node_name;
+    msg.iface = self->cfg.can.iface;
+    msg.error_frames = (int64_t)counters.error_frames;
+    msg.bus_off = (int64_t)counters.bus_off;
+    msg.error_passive = (int64_t)counters.error_passive;
+    msg.rx_overflow = (int64_t)counters.rx_overflow;
+    msg.num_streams = (int32_t)PLANT_RUNNER_STATS_STREAMS;
+    msg.streams = self->stream_msgs;
+    self->telemetry.bus_stats(self->telemetry.user, &msg);
+}
+
+/* EMCY for every node whose announced fault changed, then the heartbeats due. */
+static plant_runner_status_t plant_runner_nodes(plant_runner_t *self)
+{
+    for (unsigned node = 0; node < PLANT_NODE_COUNT; ++node) {
+        const bool silent = plant_runner_node_silent(self, node);
+        uint32_t info = 0;
+        const uint16_t code = plant_runner_node_fault(self, node, &info);
+        if (!silent && code != self->fault_code[node]) {
+            const plant_runner_status_t st = plant_runner_send_emcy(
+                self, node, code, code == 0 ? RIG_SEVERITY_INFO : RIG_SEVERITY_ERROR, info);
+            if (st != PLANT_RUNNER_OK) {
+                return st;
+            }
+            self->fault_code[node] = code;
+            self->fault_announced[node] = code != 0;
+        }
+        plant_nmt_state_t state;
+        if (plant_nmt_heartbeat_due(&self->nmt[node], self->t_us, silent, &state)) {
+            rig_msg_t msg;
+            memset(&msg, 0, sizeof(msg));
+            msg.kind = RIG_MSG_HEARTBEAT;
+            msg.node = plant_runner_rig_node[node];
+            msg.heartbeat.state = (rig_nmt_state_t)state;
+            msg.heartbeat.fault = self->fault_announced[node];
+            const plant_runner_status_t st =
+                plant_runner_send(self, &msg, LEVEL_SENSOR_COUNTER_NORMAL, false);
+            if (st != PLANT_RUNNER_OK) {
+                return st;
+            }
+        }
+    }
+    return PLANT_RUNNER_OK;
+}
+
+static plant_runner_status_t plant_runner_sensors(plant_runner_t *self)
+{
+    const double levels[2] = {self->state.h1_cm, self->state.h2_cm};
+    for (unsigned i = 0; i < 2u; ++i) {
+        level_sensor_sample_t sample;
+        level_sensor_step(&self->sensors[i], self->t_us, levels[i], &sample);
+        if (!sample.send) {
+            continue;
+        }
+        rig_msg_t msg;
+        memset(&msg, 0, sizeof(msg));
+        msg.kind = RIG_MSG_LEVEL;
+        msg.node = plant_runner_rig_node[PLANT_NODE_LEVEL1 + i];
+        msg.level.level_cm = plant_runner_clamp(sample.level_cm, 0.0, RIG_LEVEL_MAX_CM);
+        uint8_t status = 0;
+        status |= sample.under_range ? RIG_LEVEL_UNDER_RANGE : 0u;
+        status |= sample.over_range ? RIG_LEVEL_OVER_RANGE : 0u;
+        status |= self->fault_code[PLANT_NODE_LEVEL1 + i] != 0 ? RIG_LEVEL_SENSOR_FAULT : 0u;
+        if (plant_nmt_state(&self->nmt[PLANT_NODE_LEVEL1 + i], self->t_us) != PLANT_NMT_OPERATIONAL) {
+            status |= RIG_LEVEL_NOT_READY;
+        }
+        msg.level.status = status;
+        const plant_runner_status_t st = plant_runner_send(self, &msg, sample.counter, sample.corrupt_crc);
+        if (st != PLANT_RUNNER_OK) {
+            return st;
+        }
+    }
+    return PLANT_RUNNER_OK;
+}
+
+/* Everything that happens at the current instant t_us (see the header). */
+static plant_runner_status_t plant_runner_instant(plant_runner_t *self)
+{
+    if (self->events != NULL) {
+        bool any = false;
+        const tank_config_event_t *ev;
+        while ((ev = tank_config_events_due(self->events, self->t_us)) != NULL) {
+            tank_config_event_apply(ev, &self->cfg);
+            ++self->stats.events_applied;
+            any = true;
+        }
+        if (any) {
+            const plant_runner_status_t st = plant_runner_sync_runtime(self);
+            if (st != PLANT_RUNNER_OK) {
+                return st;
+            }
+        }
+    }
+    (void)pump_node_update(&self->pump, self->t_us);
+    plant_runner_status_t st = plant_runner_nodes(self);
+    if (st != PLANT_RUNNER_OK) {
+        return st;
+    }
+    st = plant_runner_sensors(self);
+    if (st != PLANT_RUNNER_OK) {
+        return st;
+    }
+    if (self->telemetry.truth != NULL) {
+        tankhil_plant_truth_t truth;
+        plant_runner_truth(self, &truth);
+        self->telemetry.truth(self->telemetry.user, &truth);
+    }
+    if (self->t_us >= self->next_stats_us) {
+        plant_runner_publish_stats(self);
+        self->next_stats_us += (uint64_t)llround(self->cfg.lcm.stats_period_s * 1e6);
+    }
+    return PLANT_RUNNER_OK;
+}
+
+static plant_runner_status_t plant_runner_advance(plant_runner_t *self)
+{
+    const double qc = pump_node_qc(&self->pump);
+    const double qd1 = self->cfg.disturbance.qd1_cm3s;
+    const double qd2 = self->cfg.disturbance.qd2_cm3s;
+    if (qc != self->model_qc || qd1 != self->model_qd1 || qd2 != self->model_qd2) {
+        const tank_model_status_t st = tank_model_set_inputs(&self->model, qc, qd1, qd2);
+        if (st != TANK_MODEL_OK) {
+            return plant_runner_model_failed(self, st, "new inputs");
+        }
+        self->model_qc = qc;
+        self->model_qd1 = qd1;
+        self->model_qd2 = qd2;
+    }
+    tank_model_status_t st = tank_model_advance(&self->model, (double)self->period_us * 1e-6);
+    if (st == TANK_MODEL_OK) {
+        st = tank_model_state(&self->model, &self->state);
+    }
+    if (st != TANK_MODEL_OK) {
+        (void)tank_model_state(&self->model, &self->state);
+        return plant_runner_model_failed(self, st, "advance");
+    }
+    ++self->n;
+    self->t_us = self->n * self->period_us;
+    return PLANT_RUNNER_OK;
+}
+
+plant_runner_status_t plant_runner_step(plant_runner_t *self)
+{
+    if (self->stopped) {
+        return self->stop_status;
+    }
+    if (!self->started) {
+        snprintf(self->error, sizeof(self->error), "plant_runner_step before plant_runner_start");
+        return PLANT_RUNNER_ERR_STATE;
+    }
+    const plant_runner_status_t st = plant_runner_advance(self);
+    if (st != PLANT_RUNNER_OK) {
+        return st;
+    }
+    return plant_runner_instant(self);
+}
+
+static plant_runner_status_t plant_runner_config_error(plant_runner_t *self, const char *what,
+                                                       const char *msg)
+{
+    snprintf(self->error, sizeof(self->error), "%s: %s", what, msg);
+    return PLANT_RUNNER_ERR_CONFIG;
+}
+
+plant_runner_status_t plant_runner_init(plant_runner_t *self, const plant_runner_config_t *cfg)
+{
+    memset(self, 0, sizeof(*self));
+    self->cfg = *cfg->config;
+    self->bus = cfg->bus;
+    self->telemetry = cfg->telemetry;
+    self->clock = cfg->clock;
+    self->events = cfg->events;
+    self->period_us = plant_config_period_us(&self->cfg);
+    snprintf(self->node_name, sizeof(self->node_name), "PLANT");
+    if (self->bus.send == NULL) {
+        return plant_runner_config_error(self, "bus", "no send function");
+    }
+    if (self->cfg.time.mode != PLANT_TIME_LOCKSTEP && self->clock.now_us == NULL) {
+        return plant_runner_config_error(self, "time.mode", "realtime and scaled need a clock");
+    }
+    tank_config_error_t cerr;
+    if (!plant_config_check(&self->cfg, &cerr)) {
+        return plant_runner_config_error(self, "configuration", cerr.msg);
+    }
+    tank_model_config_t model_cfg;
+    plant_config_model(&self->cfg, &model_cfg);
+    if (tank_model_init(&self->model, &model_cfg) != TANK_MODEL_OK) {
+        return plant_runner_config_error(self, "model", tank_model_last_error(&self->model));
+    }
+    if (tank_model_state(&self->model, &self->state) != TANK_MODEL_OK) {
+        return plant_runner_config_error(self, "model", tank_model_last_error(&self->model));
+    }
+    self->model_qc = model_cfg.qp_init_cm3s;
+    self->model_a[0] = model_cfg.a1;
+    self->model_a[1] = model_cfg.a2;
+    self->model_a[2] = model_cfg.a3;
+    for (unsigned i = 0; i < 2u; ++i) {
+        level_sensor_config_t scfg;
+        plant_config_sensor(&self->cfg, i, &scfg);
+        const level_sensor_status_t st = level_sensor_init(&self->sensors[i], &scfg);
+        if (st != LEVEL_SENSOR_OK) {
+            return plant_runner_config_error(self, i == 0 ? "level1" : "level2", level_sensor_strerror(st));
+        }
+    }
+    pump_node_config_t pcfg;
+    plant_config_pump(&self->cfg, &pcfg);
+    const pump_node_status_t pst = pump_node_init(&self->pump, &pcfg);
+    if (pst != PUMP_NODE_OK) {
+        return plant_runner_config_error(self, "pump", pump_node_strerror(pst));
+    }
+    plant_nmt_config_t ncfg;
+    plant_config_nmt(&self->cfg, &ncfg);
+    for (unsigned i = 0; i < PLANT_NODE_COUNT; ++i) {
+        const plant_nmt_status_t nst = plant_nmt_init(&self->nmt[i], &ncfg);
+        if (nst != PLANT_NMT_OK) {
+            return plant_runner_config_error(self, "nodes", plant_nmt_strerror(nst));
+        }
+    }
+    rig_tx_init(&self->tx);
+    const rig_rx_stream_config_t streams[] = {
+        {.id = 0x080, .timeout_us = 0, .max_delta = 1},
+        {.id = 0x100, .timeout_us = self->pump.watchdog_us, .max_delta = PLANT_RUNNER_CMD_MAX_DELTA},
+    };
+    const rig_rx_config_t rx_cfg = {.streams = streams, .n_streams = 2};
+    const rig_status_t rst = rig_rx_init(&self->rx, &rx_cfg);
+    if (rst != RIG_OK) {
+        return plant_runner_config_error(self, "receiver", rig_strerror(rst));
+    }
+    for (unsigned i = 0; i < PLANT_RUNNER_STATS_STREAMS; ++i) {
+        const rig_frame_info_t *info = rig_frame_info(plant_runner_stats_ids[i]);
+        snprintf(self->stream_names[i], sizeof(self->stream_names[i]), "%s", info != NULL ? info->name : "?");
+        self->stream_msgs[i].name = self->stream_names[i];
+        self->stream_msgs[i].can_id = (int32_t)plant_runner_stats_ids[i];
+    }
+    return PLANT_RUNNER_OK;
+}
+
+void plant_runner_destroy(plant_runner_t *self)
+{
+    tank_model_destroy(&self->model);
+}
+
+plant_runner_status_t plant_runner_start(plant_runner_t *self)
+{
+    if (self->started) {
+        snprintf(self->error, sizeof(self->error), "plant_runner_start called twice");
+        return PLANT_RUNNER_ERR_STATE;
+    }
+    self->started = true;
+    plant_runner_status_t st = plant_runner_sync_runtime(self);
+    if (st != PLANT_RUNNER_OK) {
+        return st;
+    }
+    if (self->cfg.time.mode != PLANT_TIME_LOCKSTEP) {
+        const double scale = self->cfg.time.mode == PLANT_TIME_SCALED ? self->cfg.time.scale : 1.0;
+        const double wall_period_us = fmax(1.0, round((double)self->period_us / scale));
+        if (!tank_clock_pacer_init(&self->pacer, (uint64_t)wall_period_us, tank_clock_now_us(&self->clock))) {
+            snprintf(self->error, sizeof(self->error), "time.period: pacing period is 0 us");
+            return PLANT_RUNNER_ERR_CONFIG;
+        }
+    }
+    st = plant_runner_instant(self);
+    return st;
+}
+
+static plant_runner_status_t plant_runner_pump_fb(plant_runner_t *self)
+{
+    pump_node_feedback_t fb;
+    pump_node_feedback(&self->pump, self->state.qp_cm3s, &fb);
+    rig_msg_t msg;
+    memset(&msg, 0, sizeof(msg));
+    msg.kind = RIG_MSG_PUMP_FB;
+    msg.node = RIG_NODE_PUMP;
+    msg.pump_fb.flow_cm3s = plant_runner_clamp(fb.flow_cm3s, 0.0, RIG_PUMP_FLOW_MAX_CM3S);
+    if (self->fault_code[PLANT_NODE_PUMP] != 0) {
+        msg.pump_fb.status = RIG_PUMP_FAULT;
+    } else {
+        msg.pump_fb.status = fb.running ? RIG_PUMP_RUNNING : RIG_PUMP_STOPPED;
+    }
+    msg.pump_fb.faults = fb.watchdog_tripped ? RIG_PUMP_FAULT_WATCHDOG : 0u;
+    msg.pump_fb.sync_echo = self->last_sync;
+    return plant_runner_send(self, &msg, LEVEL_SENSOR_COUNTER_NORMAL, false);
+}
+
+plant_runner_status_t plant_runner_on_frame(plant_runner_t *self, const struct can_frame *frame)
+{
+    if (self->stopped) {
+        return self->stop_status;
+    }
+    if (!self->started) {
+        snprintf(self->error, sizeof(self->error), "frame received before plant_runner_start");
+        return PLANT_RUNNER_ERR_STATE;
+    }
+    rig_msg_t msg;
+    e2e_verdict_t verdict = E2E_NONE;
+    const rig_status_t st = rig_rx_process(&self->rx, frame, self->t_us, &msg, &verdict);
+    const bool is_cmd = (frame->can_id & CAN_EFF_MASK) == 0x100u;
+    if (st != RIG_OK) {
+        if (is_cmd) {
+            ++self->stats.commands_invalid;
+        } else {
+            ++self->stats.rx_rejected;
+        }
+        return PLANT_RUNNER_OK;
+    }
+    if (msg.kind == RIG_MSG_SYNC) {
+        ++self->stats.syncs;
+        self->last_sync = msg.sync.counter;
+        self->have_sync = true;
+        if (self->cfg.time.mode == PLANT_TIME_LOCKSTEP) {
+            const plant_runner_status_t rst = plant_runner_step(self);
+            if (rst != PLANT_RUNNER_OK) {
+                return rst;
+            }
+        }
+        return plant_runner_pump_fb(self);
+    }
+    if (msg.kind == RIG_MSG_PUMP_CMD) {
+        const bool fresh = verdict == E2E_INITIAL || verdict == E2E_OK;
+        const bool operational =
+            plant_nmt_state(&self->nmt[PLANT_NODE_PUMP], self->t_us) == PLANT_NMT_OPERATIONAL;
+        if (fresh && operational &&
+            pump_node_command(&self->pump, self->t_us, msg.pump_cmd.flow_cm3s, msg.pump_cmd.enable,
+                              (uint8_t)msg.pump_cmd.mode) == PUMP_NODE_OK) {
+            ++self->stats.commands_valid;
+        } else {
+            ++self->stats.commands_invalid;
+        }
+    }
+    return PLANT_RUNNER_OK;
+}
+
+plant_runner_status_t plant_runner_poll(plant_runner_t *self)
+{
+    if (self->stopped) {
+        return self->stop_status;
+    }
+    if (!self->started || self->cfg.time.mode == PLANT_TIME_LOCKSTEP) {
+        snprintf(self->error, sizeof(self->error), "plant_runner_poll is for started realtime/scaled runs");
+        return PLANT_RUNNER_ERR_STATE;
+    }
+    tank_clock_tick_t tick;
+    while (!plant_runner_done(self) &&
+           tank_clock_pacer_tick(&self->pacer, tank_clock_now_us(&self->clock), &tick)) {
+        for (uint64_t k = 0; k <= tick.missed && !plant_runner_done(self); ++k) {
+            const plant_runner_status_t st = plant_runner_step(self);
+            if (st != PLANT_RUNNER_OK) {
+                return st;
+            }
+        }
+    }
+    self->stats.overruns = self->pacer.overruns;
+    return PLANT_RUNNER_OK;
+}
+
+uint64_t plant_runner_next_deadline_us(const plant_runner_t *self)
+{
+    return tank_clock_pacer_next_us(&self->pacer);
+}
+
+bool plant_runner_done(const plant_runner_t *self)
+{
+    const double duration_us = self->cfg.time.duration_s * 1e6;
+    return self->cfg.time.duration_s > 0.0 && (double)self->t_us >= duration_us - 0.5;
+}
+
+uint64_t plant_runner_time_us(const plant_runner_t *self)
+{
+    return self->t_us;
+}
+
+const char *plant_runner_error(const plant_runner_t *self)
+{
+    return self->error;
+}
+
+void plant_runner_truth(const plant_runner_t *self, tankhil_plant_truth_t *out)
+{
+    memset(out, 0, sizeof(*out));
+    const tank_model_state_t *s = &self->state;
+    out->utime = (int64_t)self->t_us;
+    out->sample = (int64_t)self->n;
+    out->h1_cm = s->h1_cm;
+    out->h2_cm = s->h2_cm;
+    out->q_pump_cm3s = s->qp_cm3s;
+    out->q_cmd_cm3s = pump_node_qc(&self->pump);
+    out->q12_cm3s = s->q12_cm3s;
+    out->qd1_cm3s = self->cfg.disturbance.qd1_cm3s;
+    out->qd2_cm3s = self->cfg.disturbance.qd2_cm3s;
+    out->a1 = self->cfg.model.a1;
+    out->a2 = self->cfg.model.a2;
+    out->a3 = self->cfg.model.a3;
+    out->spilled1_cm3 = s->vol_spilled1_cm3;
+    out->spilled2_cm3 = s->vol_spilled2_cm3;
+    out->overflow1 = s->overflow1;
+    out->overflow2 = s->overflow2;
+    out->dry1 = s->dry1;
+    out->dry2 = s->dry2;
+    out->pump_watchdog_tripped = self->pump.tripped;
+    out->model = (int8_t)self->cfg.model.type;
+    out->sensor1_fault = (int8_t)level_sensor_fault(&self->sensors[0]);
+    out->sensor2_fault = (int8_t)level_sensor_fault(&self->sensors[1]);
+    tank_model_stats_t st;
+    if (tank_model_stats(&self->model, &st) == TANK_MODEL_OK) {
+        out->cvode_steps = (int64_t)st.steps;
+        out->cvode_rhs_evals = (int64_t)st.rhs_evals;
+        out->cvode_jac_evals = (int64_t)st.jac_evals;
+        out->cvode_err_test_fails = (int64_t)st.err_test_fails;
+        out->cvode_nonlin_conv_fails = (int64_t)st.nonlin_conv_fails;
+        out->cvode_root_events = (int64_t)(st.overflow_events[0] + st.overflow_events[1] + st.dry_events[0] +
+                                           st.dry_events[1] + st.mode_leave_events);
+    }
+    out->overruns = (int64_t)self->pacer.overruns;
+}

@@ -1,0 +1,196 @@
+/*
+ * plant_runner: the emulated rig. Ties the tank model, the pump drive, the two level sensors and their NMT
+ * state machines to the bus, the clock and the telemetry, in one of three time modes.
+ *
+ * Plant time t_n = n * time.period (us, exact integers). What happens at an instant t_n, in this order:
+ *   1. events due at t_n are applied (tank_config events: the first period whose start is >= T);
+ *   2. the pump drive's watchdog runs (EMCY on a trip or its clearing);
+ *   3. EMCY frames of nodes whose announced fault state changed, then the heartbeats due at t_n;
+ *   4. each sensor samples the true levels at t_n; the LEVEL frames that are due go out (LEVEL1, LEVEL2);
+ *   5. TANK_PLANT_TRUTH is published for t_n;
+ * then the model integrates t_n -> t_n+1 with the drive's flow command Qc and the disturbances in force.
+ * plant_runner_start() handles instant 0 (boot-up heartbeats, first samples).
+ *
+ * Time modes:
+ *   lockstep  each SYNC(k) advances exactly one period and runs the instant t_n+1, then PUMP_FB with
+ *             SyncEcho = k goes out last. No clock is read: two runs with the same configuration, seed,
+ *             events and received frames give byte-identical frames and telemetry.
+ *   realtime  plant_runner_poll() advances one period per deadline of a tank_clock pacer on the wall clock;
+ *   scaled    the same with deadlines time.scale times closer. A late tick counts an overrun and runs the
+ *             missed periods back to back, so plant time stays locked to the (scaled) wall clock.
+ *             SYNC is answered at once with PUMP_FB for the current instant.
+ * PUMP_CMD frames are checked with rig_rx (E2E: INITIAL or OK with a good decode counts; CRC errors,
+ * repeats and counter jumps do not) and reach the drive only while it is OPERATIONAL. Frames are
+ * timestamped with plant time, so E2E timeouts are in plant time too.
+ *
+ * A CVODE failure stops the runner: EMCY_PUMP (SOFTWARE, CRITICAL, info = tank_model status) goes out, the
+ * truth of the instant reached is published and every later call returns PLANT_RUNNER_ERR_MODEL;
+ * plant_runner_error() says what happened (main exits 1).
+ *
+ * Memory: the runner embeds the model and both sensors' delay lines (about 140 KiB): allocate it once
+ * (static or heap) before the loop. tank_model_init is the only allocation; nothing allocates afterwards.
+ * No global state. Not thread safe.
+ */
+#ifndef TANK_PLANT_RUNNER_H
+#define TANK_PLANT_RUNNER_H
+
+#include <linux/can.h>
+#include <stdbool.h>
+#include <stddef.h>
+#include <stdint.h>
+
+#include "level_sensor.h"
+#include "plant_config.h"
+#include "plant_nmt.h"
+#include "pump_node.h"
+#include "rig.h"
+#include "tank_clock.h"
+#include "tank_config.h"
+#include "tank_model.h"
+#include "tankhil_bus_stats_t.h"
+#include "tankhil_plant_truth_t.h"
+
+/* Largest E2E counter step of PUMP_CMD that still counts as a valid command (one lost frame tolerated). */
+#define PLANT_RUNNER_CMD_MAX_DELTA 2u
+/* Streams in TANK_BUS_STATS: 2 received (SYNC, PUMP_CMD) and 9 sent. */
+#define PLANT_RUNNER_STATS_STREAMS 11u
+
+/* Result of sending one frame through plant_bus_t.send. */
+typedef enum {
+    PLANT_BUS_SENT = 0,
+    PLANT_BUS_DROPPED = 1, /* the bus gave up (full TX queue): counted, the run goes on */
+    PLANT_BUS_FAILED = 2,  /* the bus is gone: the runner stops with PLANT_RUNNER_ERR_BUS */
+} plant_bus_result_t;
+
+/* Counters of the bus itself, for TANK_BUS_STATS. */
+typedef struct {
+    uint64_t error_frames;
+    uint64_t bus_off;
+    uint64_t error_passive;
+    uint64_t rx_overflow;
+} plant_bus_counters_t;
+
+/* The bus as the runner sees it. main.c wraps can_bus; tests pass a fake that records frames. */
+typedef struct {
+    plant_bus_result_t (*send)(void *user, const struct can_frame *frame);
+    void (*counters)(void *user, plant_bus_counters_t *out); /* may be NULL: all zero */
+    void *user;
+} plant_bus_t;
+
+/* Telemetry sinks; called synchronously, the messages are valid only during the call. Either may be NULL. */
+typedef struct {
+    void (*truth)(void *user, const tankhil_plant_truth_t *msg);
+    void (*bus_stats)(void *user, const tankhil_bus_stats_t *msg);
+    void *user;
+} plant_telemetry_t;
+
+typedef enum {
+    PLANT_RUNNER_OK = 0,
+    PLANT_RUNNER_ERR_CONFIG, /* a configuration the libraries refuse (message says which) */
+    PLANT_RUNNER_ERR_MODEL,  /* the model failed (CVODE): the runner has stopped */
+    PLANT_RUNNER_ERR_BUS,    /* the bus failed to send: the runner has stopped */
+    PLANT_RUNNER_ERR_STATE,  /* call not valid in this time mode or before plant_runner_start */
+} plant_runner_status_t;
+
+typedef struct {
+    const plant_config_t *config; /* copied by init (run-time keys then change in the copy) */
+    plant_bus_t bus;
+    plant_telemetry_t telemetry;
+    tank_clock_t clock;           /* wall clock for realtime/scaled; unused in lockstep (may be all NULL) */
+    tank_config_events_t *events; /* run-time events (may be NULL); the runner advances it */
+} plant_runner_config_t;
+
+/* Node indices of the runner's three nodes. */
+typedef enum {
+    PLANT_NODE_PUMP = 0,
+    PLANT_NODE_LEVEL1 = 1,
+    PLANT_NODE_LEVEL2 = 2,
+    PLANT_NODE_COUNT = 3
+} plant_node_index_t;
+
+/* Counters that only grow (beyond those of the libraries). */
+typedef struct {
+    uint64_t syncs;            /* SYNC frames received */
+    uint64_t commands_valid;   /* PUMP_CMD frames passed to the drive */
+    uint64_t commands_invalid; /* PUMP_CMD frames rejected (decode, E2E, not operational) */
+    uint64_t frames_sent;
+    uint64_t frames_dropped;
+    uint64_t events_applied;
+    uint64_t overruns;    /* realtime/scaled: ticks at least one period late */
+    uint64_t rx_rejected; /* frames rig_rx refused (unknown, unsubscribed, bad DLC, ...) */
+} plant_runner_stats_t;
+
+typedef struct {
+    plant_config_t cfg;
+    plant_bus_t bus;
+    plant_telemetry_t telemetry;
+    tank_clock_t clock;
+    tank_config_events_t *events;
+    uint64_t period_us;
+    uint64_t n; /* current instant: plant time n * period_us */
+    uint64_t t_us;
+    bool started;
+    bool stopped; /* model or bus failure */
+    plant_runner_status_t stop_status;
+    tank_model_t model;
+    tank_model_state_t state; /* at t_us */
+    level_sensor_t sensors[2];
+    pump_node_t pump;
+    plant_nmt_t nmt[PLANT_NODE_COUNT];
+    bool fault_announced[PLANT_NODE_COUNT]; /* last fault state sent by EMCY (and in heartbeats) */
+    uint16_t fault_code[PLANT_NODE_COUNT];  /* EMCY code of the announced fault */
+    rig_tx_state_t tx;
+    rig_rx_t rx;
+    uint8_t last_sync;
+    bool have_sync;
+    /* Inputs and coefficients last given to the model, to call it only on change. */
+    double model_qc, model_qd1, model_qd2;
+    double model_a[3];
+    tank_clock_pacer_t pacer;
+    uint64_t next_stats_us;
+    plant_runner_stats_t stats;
+    tankhil_bus_stream_t stream_msgs[PLANT_RUNNER_STATS_STREAMS];
+    char stream_names[PLANT_RUNNER_STATS_STREAMS][24];
+    char node_name[8];
+    char error[TANK_CONFIG_ERROR_MAX + 128];
+} plant_runner_t;
+
+/* Initialises the model, the nodes and the receiver from cfg->config. On PLANT_RUNNER_ERR_CONFIG the
+ * message (plant_runner_error) names the problem; plant_runner_destroy is still safe to call. */
+plant_runner_status_t plant_runner_init(plant_runner_t *self, const plant_runner_config_t *cfg);
+
+/* Frees the model's memory. Safe on a failed or destroyed runner. */
+void plant_runner_destroy(plant_runner_t *self);
+
+/* Runs instant 0 (boot-up heartbeats, first samples, first truth). In realtime/scaled the pacer starts at
+ * the clock's current time. */
+plant_runner_status_t plant_runner_start(plant_runner_t *self);
+
+/* Processes one received frame (SYNC, PUMP_CMD; anything else is counted and ignored). In lockstep a SYNC
+ * advances the plant one period. */
+plant_runner_status_t plant_runner_on_frame(plant_runner_t *self, const struct can_frame *frame);
+
+/* Realtime/scaled: runs every period whose deadline has passed. Returns PLANT_RUNNER_ERR_STATE in lockstep.
+ */
+plant_runner_status_t plant_runner_poll(plant_runner_t *self);
+
+/* Realtime/scaled: the wall-clock time (us, the clock's base) of the next deadline. */
+uint64_t plant_runner_next_deadline_us(const plant_runner_t *self);
+
+/* Advances one period and runs the next instant, exactly as a lockstep SYNC does but without PUMP_FB.
+ * For tests and for `simulate`-style drivers; the time modes use it internally. */
+plant_runner_status_t plant_runner_step(plant_runner_t *self);
+
+/* True once plant time has reached time.duration (> 0). */
+bool plant_runner_done(const plant_runner_t *self);
+
+/* Plant time of the current instant, us. */
+uint64_t plant_runner_time_us(const plant_runner_t *self);
+
+/* Message of the last error ("" if none). */
+const char *plant_runner_error(const plant_runner_t *self);
+
+/* Fills the truth message of the current instant (what plant_runner publishes). */
+void plant_runner_truth(const plant_runner_t *self, tankhil_plant_truth_t *out);
+
+#endif

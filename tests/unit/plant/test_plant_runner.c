@@ -1,0 +1,517 @@
+/* plant_runner driven in-process with a fake bus and a fake clock: lockstep handshake and determinism,
+ * commands and the drive watchdog, events, sensor communication faults, pacing, model failure. */
+#include "test_util.h"
+
+#include <stdlib.h>
+#include <string.h>
+
+#include "plant_runner.h"
+
+#define MAX_FRAMES 40000u
+#define MAX_TRUTH 4000u
+#define TRUTH_BYTES 512u
+
+typedef struct {
+    struct can_frame frames[MAX_FRAMES];
+    size_t n_frames;
+    unsigned char truth[MAX_TRUTH][TRUTH_BYTES];
+    int truth_len[MAX_TRUTH];
+    tankhil_plant_truth_t last_truth;
+    size_t n_truth;
+    size_t n_stats;
+    plant_bus_result_t result; /* what send answers */
+    uint64_t now_us;           /* fake clock */
+} fake_t;
+
+static plant_bus_result_t fake_send(void *user, const struct can_frame *frame)
+{
+    fake_t *f = user;
+    if (f->result == PLANT_BUS_SENT) {
+        assert_true(f->n_frames < MAX_FRAMES);
+        f->frames[f->n_frames++] = *frame;
+    }
+    return f->result;
+}
+
+static void fake_truth(void *user, const tankhil_plant_truth_t *msg)
+{
+    fake_t *f = user;
+    assert_true(f->n_truth < MAX_TRUTH);
+    const int len = tankhil_plant_truth_t_encode(f->truth[f->n_truth], 0, TRUTH_BYTES, msg);
+    assert_true(len > 0);
+    f->truth_len[f->n_truth] = len;
+    f->last_truth = *msg;
+    ++f->n_truth;
+}
+
+static void fake_stats(void *user, const tankhil_bus_stats_t *msg)
+{
+    fake_t *f = user;
+    assert_int_equal(msg->num_streams, PLANT_RUNNER_STATS_STREAMS);
+    assert_string_equal(msg->node, "PLANT");
+    assert_string_equal(msg->streams[1].name, "PUMP_CMD");
+    ++f->n_stats;
+}
+
+static uint64_t fake_now(void *user)
+{
+    return ((fake_t *)user)->now_us;
+}
+
+/* Large: static storage instead of the test's stack. */
+static fake_t fake_a;
+static fake_t fake_b;
+static plant_runner_t runner_a;
+static plant_runner_t runner_b;
+static tank_config_event_t event_storage[16];
+
+static void base_config(plant_config_t *cfg, plant_time_mode_t mode)
+{
+    tank_config_error_t err;
+    assert_true(plant_config_defaults(cfg, &err));
+    cfg->time.mode = (int)mode;
+    cfg->model.h1_init_cm = 13.6;
+    cfg->model.h2_init_cm = 9.0;
+    cfg->level1.noise_std_cm = 0.0;
+    cfg->level2.noise_std_cm = 0.0;
+    cfg->level1.quant_cm = 0.0;
+    cfg->level2.quant_cm = 0.0;
+}
+
+static void start(plant_runner_t *r, fake_t *f, const plant_config_t *cfg, tank_config_events_t *events)
+{
+    memset(f, 0, sizeof(*f));
+    const plant_runner_config_t rc = {
+        .config = cfg,
+        .bus = {.send = fake_send, .counters = NULL, .user = f},
+        .telemetry = {.truth = fake_truth, .bus_stats = fake_stats, .user = f},
+        .clock = {.now_us = fake_now, .user = f},
+        .events = events,
+    };
+    assert_int_equal(plant_runner_init(r, &rc), PLANT_RUNNER_OK);
+    assert_int_equal(plant_runner_start(r), PLANT_RUNNER_OK);
+}
+
+static struct can_frame sync_frame(uint8_t n)
+{
+    struct can_frame fr;
+    memset(&fr, 0, sizeof(fr));
+    fr.can_id = 0x080;
+    fr.can_dlc = 1;
+    fr.data[0] = n;
+    return fr;
+}
+
+static struct can_frame cmd_frame(rig_tx_state_t *tx, double flow, bool enable)
+{
+    rig_msg_t m;
+    memset(&m, 0, sizeof(m));
+    m.kind = RIG_MSG_PUMP_CMD;
+    m.node = RIG_NODE_CONTROLLER;
+    m.pump_cmd.flow_cm3s = flow;
+    m.pump_cmd.enable = enable;
+    m.pump_cmd.mode = RIG_PUMP_MODE_AUTO;
+    struct can_frame fr;
+    assert_int_equal(rig_encode(&m, tx, &fr), RIG_OK);
+    return fr;
+}
+
+static rig_msg_t decode(const struct can_frame *fr)
+{
+    rig_msg_t m;
+    assert_int_equal(rig_decode(fr, &m), RIG_OK);
+    return m;
+}
+
+static void test_lockstep_handshake(void **state)
+{
+    (void)state;
+    plant_config_t cfg;
+    base_config(&cfg, PLANT_TIME_LOCKSTEP);
+    start(&runner_a, &fake_a, &cfg, NULL);
+    /* Instant 0: boot-up heartbeats of the three nodes, then the first samples (not ready yet). */
+    assert_int_equal(fake_a.n_frames, 5);
+    const canid_t boot_ids[5] = {0x702, 0x703, 0x704, 0x110, 0x111};
+    for (unsigned i = 0; i < 5; ++i) {
+        assert_int_equal(fake_a.frames[i].can_id, boot_ids[i]);
+        const rig_msg_t m = decode(&fake_a.frames[i]);
+        if (i < 3) {
+            assert_int_equal(m.heartbeat.state, RIG_NMT_BOOT);
+            assert_false(m.heartbeat.fault);
+        } else {
+            assert_true(m.level.status & RIG_LEVEL_NOT_READY);
+        }
+    }
+    assert_int_equal(fake_a.n_truth, 1);
+    assert_int_equal(plant_runner_time_us(&runner_a), 0);
+
+    /* Each SYNC: exactly one period, then LEVEL1, LEVEL2 and PUMP_FB with the echo, in that order. */
+    for (unsigned k = 0; k < 30; ++k) {
+        const size_t before = fake_a.n_frames;
+        const struct can_frame s = sync_frame((uint8_t)(250 + k));
+        assert_int_equal(plant_runner_on_frame(&runner_a, &s), PLANT_RUNNER_OK);
+        assert_int_equal(plant_runner_time_us(&runner_a), (k + 1) * 10000u);
+        assert_int_equal(fake_a.n_truth, k + 2);
+        assert_int_equal(fake_a.last_truth.utime, (int64_t)(k + 1) * 10000);
+        assert_int_equal(fake_a.last_truth.sample, k + 1);
+        const size_t n = fake_a.n_frames - before;
+        const struct can_frame *fr = &fake_a.frames[before];
+        size_t i = 0;
+        if ((k + 1) % 10 == 0) { /* heartbeats every 100 ms, before the process data */
+            assert_int_equal(n, 6);
+            for (unsigned h = 0; h < 3; ++h) {
+                const rig_msg_t hb = decode(&fr[i++]);
+                assert_int_equal(hb.kind, RIG_MSG_HEARTBEAT);
+                assert_int_equal(hb.heartbeat.state, RIG_NMT_OPERATIONAL);
+            }
+        } else {
+            assert_int_equal(n, 3);
+        }
+        assert_int_equal(fr[i].can_id, 0x110);
+        const rig_msg_t l1 = decode(&fr[i]);
+        assert_int_equal(fr[i + 1].can_id, 0x111);
+        assert_int_equal(fr[i + 2].can_id, 0x120);
+        const rig_msg_t fb = decode(&fr[i + 2]);
+        assert_int_equal(fb.pump_fb.sync_echo, (uint8_t)(250 + k));
+        assert_int_equal(fb.pump_fb.status, RIG_PUMP_STOPPED);
+        /* Ready once the 50 ms pre-operational time is over. */
+        assert_int_equal((l1.level.status & RIG_LEVEL_NOT_READY) != 0, (k + 1) * 10000u < 50000u);
+        assert_double_near(l1.level.level_cm, fake_a.last_truth.h1_cm, 0.0005);
+    }
+    plant_runner_destroy(&runner_a);
+}
+
+/* A scripted lockstep session: commands with a step, noise, faults by events. */
+static void scripted_run(plant_runner_t *r, fake_t *f, unsigned periods)
+{
+    plant_config_t cfg;
+    base_config(&cfg, PLANT_TIME_LOCKSTEP);
+    cfg.level1.noise_std_cm = 0.05;
+    cfg.level2.noise_std_cm = 0.05;
+    cfg.level2.rate_hz = 50.0;
+    cfg.run.seed = 7;
+    static tank_config_events_t events;
+    tank_config_events_init(&events, event_storage, 16);
+    tank_config_error_t err;
+    assert_int_equal(tank_config_events_load_string(&events, plant_config_schema(), "ev",
+                                                    "0.5 disturbance.qd2 -20\n1.0 level1.fault spike\n"
+                                                    "1.0 level1.fault_magnitude 3\n1.5 model.a2 18\n",
+                                                    &err),
+                     TANK_CONFIG_OK);
+    start(r, f, &cfg, &events);
+    rig_tx_state_t ctrl;
+    rig_tx_init(&ctrl);
+    for (unsigned k = 0; k < periods; ++k) {
+        const struct can_frame c = cmd_frame(&ctrl, k < 100 ? 95.64 : 120.0, true);
+        assert_int_equal(plant_runner_on_frame(r, &c), PLANT_RUNNER_OK);
+        const struct can_frame s = sync_frame((uint8_t)k);
+        assert_int_equal(plant_runner_on_frame(r, &s), PLANT_RUNNER_OK);
+    }
+}
+
+static void test_lockstep_determinism(void **state)
+{
+    (void)state;
+    scripted_run(&runner_a, &fake_a, 300);
+    scripted_run(&runner_b, &fake_b, 300);
+    assert_int_equal(fake_a.n_frames, fake_b.n_frames);
+    assert_memory_equal(fake_a.frames, fake_b.frames, fake_a.n_frames * sizeof(struct can_frame));
+    assert_int_equal(fake_a.n_truth, 301);
+    assert_int_equal(fake_a.n_truth, fake_b.n_truth);
+    for (size_t i = 0; i < fake_a.n_truth; ++i) {
+        assert_int_equal(fake_a.truth_len[i], fake_b.truth_len[i]);
+        assert_memory_equal(fake_a.truth[i], fake_b.truth[i], (size_t)fake_a.truth_len[i]);
+    }
+    /* The pump followed the commands, the noise is there, and stats went out every second. */
+    assert_double_near(fake_a.last_truth.q_cmd_cm3s, 120.0, 0.0);
+    assert_true(fake_a.last_truth.q_pump_cm3s > 100.0);
+    assert_int_equal(fake_a.n_stats, 4);                  /* t = 0, 1, 2, 3 s */
+    assert_int_equal(runner_a.stats.commands_valid, 295); /* not the 5 while pre-operational */
+    plant_runner_destroy(&runner_a);
+    plant_runner_destroy(&runner_b);
+}
+
+static void test_events_at_exact_time(void **state)
+{
+    (void)state;
+    scripted_run(&runner_a, &fake_a, 200);
+    /* truth[n] is instant n * 10 ms: qd2 changes at 0.5 s, a2 at 1.5 s, the spike fault at 1.0 s. */
+    tankhil_plant_truth_t t;
+    assert_true(tankhil_plant_truth_t_decode(fake_a.truth[49], 0, fake_a.truth_len[49], &t) > 0);
+    assert_double_near(t.qd2_cm3s, 0.0, 0.0);
+    assert_true(tankhil_plant_truth_t_decode(fake_a.truth[50], 0, fake_a.truth_len[50], &t) > 0);
+    assert_double_near(t.qd2_cm3s, -20.0, 0.0);
+    assert_true(tankhil_plant_truth_t_decode(fake_a.truth[99], 0, fake_a.truth_len[99], &t) > 0);
+    assert_int_equal(t.sensor1_fault, LEVEL_SENSOR_FAULT_NONE);
+    assert_true(tankhil_plant_truth_t_decode(fake_a.truth[100], 0, fake_a.truth_len[100], &t) > 0);
+    assert_int_equal(t.sensor1_fault, LEVEL_SENSOR_FAULT_SPIKE);
+    assert_double_near(t.a2, 14.3, 0.0);
+    assert_true(tankhil_plant_truth_t_decode(fake_a.truth[150], 0, fake_a.truth_len[150], &t) > 0);
+    assert_double_near(t.a2, 18.0, 0.0);
+    assert_int_equal(runner_a.stats.events_applied, 4);
+    plant_runner_destroy(&runner_a);
+}
+
+static void test_watchdog_and_invalid_commands(void **state)
+{
+    (void)state;
+    plant_config_t cfg;
+    base_config(&cfg, PLANT_TIME_LOCKSTEP);
+    start(&runner_a, &fake_a, &cfg, NULL);
+    rig_tx_state_t ctrl;
+    rig_tx_init(&ctrl);
+    /* Commands during pre-operational (first 50 ms) are not followed. */
+    for (unsigned k = 0; k < 5; ++k) {
+        const struct can_frame c = cmd_frame(&ctrl, 100.0, true);
+        assert_int_equal(plant_runner_on_frame(&runner_a, &c), PLANT_RUNNER_OK);
+        const struct can_frame s = sync_frame((uint8_t)k);
+        assert_int_equal(plant_runner_on_frame(&runner_a, &s), PLANT_RUNNER_OK);
+    }
+    assert_int_equal(runner_a.stats.commands_valid, 0);
+    assert_double_near(fake_a.last_truth.q_cmd_cm3s, 0.0, 0.0);
+    for (unsigned k = 5; k < 20; ++k) {
+        const struct can_frame c = cmd_frame(&ctrl, 100.0, true);
+        assert_int_equal(plant_runner_on_frame(&runner_a, &c), PLANT_RUNNER_OK);
+        const struct can_frame s = sync_frame((uint8_t)k);
+        assert_int_equal(plant_runner_on_frame(&runner_a, &s), PLANT_RUNNER_OK);
+    }
+    assert_int_equal(runner_a.stats.commands_valid, 15);
+    assert_double_near(fake_a.last_truth.q_cmd_cm3s, 100.0, 0.0);
+    /* A corrupted CRC and a repeated counter are not valid commands. */
+    struct can_frame bad = cmd_frame(&ctrl, 10.0, true);
+    bad.data[0] ^= 0xFFu;
+    assert_int_equal(plant_runner_on_frame(&runner_a, &bad), PLANT_RUNNER_OK);
+    struct can_frame good = cmd_frame(&ctrl, 50.0, true);
+    assert_int_equal(plant_runner_on_frame(&runner_a, &good), PLANT_RUNNER_OK);
+    assert_int_equal(plant_runner_on_frame(&runner_a, &good), PLANT_RUNNER_OK);
+    assert_int_equal(runner_a.stats.commands_valid, 16);
+    assert_int_equal(runner_a.stats.commands_invalid, 5 + 2);
+    /* Commands stop at t = 0.2 s: the drive's 0.5 s watchdog trips at 0.7 s. */
+    size_t emcy_at = 0;
+    unsigned trip_period = 0;
+    for (unsigned k = 20; k < 80; ++k) {
+        const size_t before = fake_a.n_frames;
+        const struct can_frame s = sync_frame((uint8_t)k);
+        assert_int_equal(plant_runner_on_frame(&runner_a, &s), PLANT_RUNNER_OK);
+        for (size_t i = before; i < fake_a.n_frames; ++i) {
+            if (fake_a.frames[i].can_id == 0x082 && emcy_at == 0) {
+                emcy_at = i;
+                trip_period = k + 1;
+                const rig_msg_t e = decode(&fake_a.frames[i]);
+                assert_int_equal(e.emcy.code, RIG_EMCY_COMMAND_TIMEOUT);
+                assert_int_equal(e.emcy.severity, RIG_SEVERITY_ERROR);
+                assert_true(fake_a.last_truth.pump_watchdog_tripped);
+                assert_double_near(fake_a.last_truth.q_cmd_cm3s, 0.0, 0.0);
+            }
+        }
+    }
+    assert_int_equal(trip_period, 70);
+    const rig_msg_t fb = decode(&fake_a.frames[fake_a.n_frames - 1]);
+    assert_int_equal(fb.pump_fb.status, RIG_PUMP_FAULT);
+    assert_int_equal(fb.pump_fb.faults, RIG_PUMP_FAULT_WATCHDOG);
+    assert_true(fake_a.last_truth.q_pump_cm3s < 60.0);
+    /* Recovery: the next valid command clears the trip, an EMCY error reset goes out. */
+    const struct can_frame c = cmd_frame(&ctrl, 80.0, true);
+    assert_int_equal(plant_runner_on_frame(&runner_a, &c), PLANT_RUNNER_OK);
+    const size_t before = fake_a.n_frames;
+    const struct can_frame s = sync_frame(80);
+    assert_int_equal(plant_runner_on_frame(&runner_a, &s), PLANT_RUNNER_OK);
+    assert_int_equal(fake_a.frames[before].can_id, 0x082);
+    assert_int_equal(decode(&fake_a.frames[before]).emcy.code, RIG_EMCY_NO_ERROR);
+    const rig_msg_t fb2 = decode(&fake_a.frames[fake_a.n_frames - 1]);
+    assert_int_equal(fb2.pump_fb.status, RIG_PUMP_RUNNING);
+    assert_int_equal(fb2.pump_fb.faults, 0);
+    assert_false(fake_a.last_truth.pump_watchdog_tripped);
+    plant_runner_destroy(&runner_a);
+}
+
+static void test_sensor_communication_faults(void **state)
+{
+    (void)state;
+    plant_config_t cfg;
+    base_config(&cfg, PLANT_TIME_LOCKSTEP);
+    cfg.level1.fault = LEVEL_SENSOR_FAULT_BAD_CRC;
+    cfg.level2.fault = LEVEL_SENSOR_FAULT_WRONG_COUNTER;
+    cfg.level2.fault_reported = true;
+    start(&runner_a, &fake_a, &cfg, NULL);
+    unsigned crc_errors = 0;
+    int last_counter = -1;
+    unsigned repeats = 0;
+    unsigned jumps = 0;
+    unsigned level2_emcy = 0;
+    for (unsigned k = 0; k < 10; ++k) {
+        const struct can_frame s = sync_frame((uint8_t)k);
+        assert_int_equal(plant_runner_on_frame(&runner_a, &s), PLANT_RUNNER_OK);
+    }
+    for (size_t i = 0; i < fake_a.n_frames; ++i) {
+        const struct can_frame *fr = &fake_a.frames[i];
+        rig_msg_t m;
+        if (fr->can_id == 0x110) {
+            crc_errors += rig_decode(fr, &m) == RIG_ERR_CRC;
+        } else if (fr->can_id == 0x111) {
+            m = decode(fr);
+            const int counter = fr->data[1] & 0x0F;
+            if (last_counter >= 0) {
+                repeats += counter == last_counter;
+                jumps += counter == (last_counter + (int)LEVEL_SENSOR_COUNTER_JUMP) % 15;
+            }
+            last_counter = counter;
+            assert_true(m.level.status & RIG_LEVEL_SENSOR_FAULT);
+        } else if (fr->can_id == 0x084) {
+            m = decode(fr);
+            assert_int_equal(m.emcy.code, RIG_EMCY_SENSOR);
+            assert_int_equal(m.emcy.info, LEVEL_SENSOR_FAULT_WRONG_COUNTER);
+            ++level2_emcy;
+        }
+    }
+    assert_int_equal(crc_errors, 11);
+    assert_int_equal(repeats + jumps, 10);
+    assert_in_range(repeats, 5, 6);
+    assert_int_equal(level2_emcy, 1);
+    plant_runner_destroy(&runner_a);
+}
+
+static void test_dropout_silences_node(void **state)
+{
+    (void)state;
+    plant_config_t cfg;
+    base_config(&cfg, PLANT_TIME_LOCKSTEP);
+    cfg.level1.fault = LEVEL_SENSOR_FAULT_DROPOUT;
+    start(&runner_a, &fake_a, &cfg, NULL);
+    for (unsigned k = 0; k < 50; ++k) {
+        const struct can_frame s = sync_frame((uint8_t)k);
+        assert_int_equal(plant_runner_on_frame(&runner_a, &s), PLANT_RUNNER_OK);
+    }
+    unsigned level2 = 0;
+    unsigned hb_pump = 0;
+    for (size_t i = 0; i < fake_a.n_frames; ++i) {
+        assert_int_not_equal(fake_a.frames[i].can_id, 0x110);
+        assert_int_not_equal(fake_a.frames[i].can_id, 0x703);
+        level2 += fake_a.frames[i].can_id == 0x111;
+        hb_pump += fake_a.frames[i].can_id == 0x702;
+    }
+    assert_int_equal(level2, 51);
+    assert_int_equal(hb_pump, 6);
+    plant_runner_destroy(&runner_a);
+}
+
+static void test_realtime_pacing_with_fake_clock(void **state)
+{
+    (void)state;
+    plant_config_t cfg;
+    base_config(&cfg, PLANT_TIME_SCALED);
+    cfg.time.scale = 4.0; /* 10 ms of plant time every 2.5 ms of wall time */
+    memset(&fake_a, 0, sizeof(fake_a));
+    fake_a.now_us = 1000000;
+    const plant_runner_config_t rc = {
+        .config = &cfg,
+        .bus = {.send = fake_send, .user = &fake_a},
+        .telemetry = {.truth = fake_truth, .user = &fake_a},
+        .clock = {.now_us = fake_now, .user = &fake_a},
+    };
+    assert_int_equal(plant_runner_init(&runner_a, &rc), PLANT_RUNNER_OK);
+    assert_int_equal(plant_runner_start(&runner_a), PLANT_RUNNER_OK);
+    assert_int_equal(plant_runner_next_deadline_us(&runner_a), 1002500);
+    fake_a.now_us = 1002499;
+    assert_int_equal(plant_runner_poll(&runner_a), PLANT_RUNNER_OK);
+    assert_int_equal(plant_runner_time_us(&runner_a), 0);
+    fake_a.now_us = 1002500;
+    assert_int_equal(plant_runner_poll(&runner_a), PLANT_RUNNER_OK);
+    assert_int_equal(plant_runner_time_us(&runner_a), 10000);
+    assert_int_equal(fake_a.last_truth.overruns, 0);
+    /* A stall of 3 periods: one overrun, and plant time catches up with the wall clock. */
+    fake_a.now_us = 1002500 + 3 * 2500 + 100;
+    assert_int_equal(plant_runner_poll(&runner_a), PLANT_RUNNER_OK);
+    assert_int_equal(plant_runner_time_us(&runner_a), 40000);
+    assert_int_equal(fake_a.last_truth.overruns, 1);
+    assert_int_equal(runner_a.stats.overruns, 1);
+    /* A SYNC is answered at once and does not advance time. */
+    const struct can_frame s = sync_frame(9);
+    const size_t before = fake_a.n_frames;
+    assert_int_equal(plant_runner_on_frame(&runner_a, &s), PLANT_RUNNER_OK);
+    assert_int_equal(fake_a.n_frames, before + 1);
+    assert_int_equal(decode(&fake_a.frames[before]).pump_fb.sync_echo, 9);
+    assert_int_equal(plant_runner_time_us(&runner_a), 40000);
+    plant_runner_destroy(&runner_a);
+
+    cfg.time.mode = PLANT_TIME_LOCKSTEP;
+    start(&runner_a, &fake_a, &cfg, NULL);
+    assert_int_equal(plant_runner_poll(&runner_a), PLANT_RUNNER_ERR_STATE);
+    plant_runner_destroy(&runner_a);
+}
+
+static void test_duration(void **state)
+{
+    (void)state;
+    plant_config_t cfg;
+    base_config(&cfg, PLANT_TIME_LOCKSTEP);
+    cfg.time.duration_s = 0.05;
+    start(&runner_a, &fake_a, &cfg, NULL);
+    for (unsigned k = 0; k < 5; ++k) {
+        assert_false(plant_runner_done(&runner_a));
+        assert_int_equal(plant_runner_step(&runner_a), PLANT_RUNNER_OK);
+    }
+    assert_true(plant_runner_done(&runner_a));
+    plant_runner_destroy(&runner_a);
+}
+
+static void test_model_failure_stops(void **state)
+{
+    (void)state;
+    plant_config_t cfg;
+    base_config(&cfg, PLANT_TIME_LOCKSTEP);
+    cfg.model.max_steps = 1;
+    start(&runner_a, &fake_a, &cfg, NULL);
+    const size_t before = fake_a.n_frames;
+    const size_t truths = fake_a.n_truth;
+    const struct can_frame s = sync_frame(0);
+    assert_int_equal(plant_runner_on_frame(&runner_a, &s), PLANT_RUNNER_ERR_MODEL);
+    assert_int_equal(fake_a.n_frames, before + 1);
+    const rig_msg_t e = decode(&fake_a.frames[before]);
+    assert_int_equal(e.kind, RIG_MSG_EMCY);
+    assert_int_equal(e.node, RIG_NODE_PUMP);
+    assert_int_equal(e.emcy.code, RIG_EMCY_SOFTWARE);
+    assert_int_equal(e.emcy.severity, RIG_SEVERITY_CRITICAL);
+    assert_int_equal(e.emcy.info, TANK_MODEL_ERR_SOLVER);
+    assert_int_equal(fake_a.n_truth, truths + 1);
+    assert_non_null(strstr(plant_runner_error(&runner_a), "plant model failed at t = 0.000000 s (advance)"));
+    assert_non_null(strstr(plant_runner_error(&runner_a), "CV_TOO_MUCH_WORK"));
+    /* Stopped for good. */
+    assert_int_equal(plant_runner_on_frame(&runner_a, &s), PLANT_RUNNER_ERR_MODEL);
+    assert_int_equal(plant_runner_step(&runner_a), PLANT_RUNNER_ERR_MODEL);
+    plant_runner_destroy(&runner_a);
+}
+
+static void test_bus_failure_and_drops(void **state)
+{
+    (void)state;
+    plant_config_t cfg;
+    base_config(&cfg, PLANT_TIME_LOCKSTEP);
+    start(&runner_a, &fake_a, &cfg, NULL);
+    fake_a.result = PLANT_BUS_DROPPED;
+    const struct can_frame s = sync_frame(0);
+    assert_int_equal(plant_runner_on_frame(&runner_a, &s), PLANT_RUNNER_OK);
+    assert_int_equal(runner_a.stats.frames_dropped, 3);
+    assert_int_equal(rig_tx_stats(&runner_a.tx, 0x120)->drops, 1);
+    fake_a.result = PLANT_BUS_FAILED;
+    assert_int_equal(plant_runner_on_frame(&runner_a, &s), PLANT_RUNNER_ERR_BUS);
+    assert_string_equal(plant_runner_error(&runner_a), "CAN bus failed while sending frame 0x110");
+    plant_runner_destroy(&runner_a);
+}
+
+int main(void)
+{
+    const struct CMUnitTest tests[] = {
+        cmocka_unit_test(test_lockstep_handshake),
+        cmocka_unit_test(test_lockstep_determinism),
+        cmocka_unit_test(test_events_at_exact_time),
+        cmocka_unit_test(test_watchdog_and_invalid_commands),
+        cmocka_unit_test(test_sensor_communication_faults),
+        cmocka_unit_test(test_dropout_silences_node),
+        cmocka_unit_test(test_realtime_pacing_with_fake_clock),
+        cmocka_unit_test(test_duration),
+        cmocka_unit_test(test_model_failure_stops),
+        cmocka_unit_test(test_bus_failure_and_drops),
+    };
+    return cmocka_run_group_tests(tests, NULL, NULL);
+}
