@@ -285,7 +285,7 @@ void tank_model_default_config(tank_model_config_t *cfg)
 {
     memset(cfg, 0, sizeof *cfg);
     cfg->kind = TANK_MODEL_NONLINEAR;
-    cfg->integrator = TANK_MODEL_BDF_NEWTON_DENSE;
+    cfg->integrator = TANK_MODEL_ADAMS_FIXED_POINT;
     cfg->area1_cm2 = 32.0;
     cfg->area2_cm2 = 32.0;
     cfg->a1 = 14.3;
@@ -299,8 +299,8 @@ void tank_model_default_config(tank_model_config_t *cfg)
     cfg->h1_init_cm = 0.0;
     cfg->h2_init_cm = 0.0;
     cfg->qp_init_cm3s = 0.0;
-    cfg->rtol = 1e-6;
-    cfg->atol_cm = 1e-8;
+    cfg->rtol = 1e-8;
+    cfg->atol_cm = 1e-10;
     cfg->max_steps_per_advance = 100000;
     cfg->max_events_per_advance = 1000;
     cfg->linear.h1op_cm = 13.60;

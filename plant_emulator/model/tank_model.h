@@ -58,10 +58,12 @@ typedef enum {
 } tank_model_kind_t;
 
 typedef enum {
-    /* Variable order BDF, Newton iteration, dense direct linear solver, analytic Jacobian (default:
-     * fewer steps and RHS evaluations on the benchmark, see docs/plant_model.md). */
+    /* Variable order BDF, Newton iteration, dense direct linear solver, analytic Jacobian. For stiff
+     * configurations (a pump time constant or tank areas orders of magnitude smaller than the paper's). */
     TANK_MODEL_BDF_NEWTON_DENSE = 0,
-    /* Variable order Adams-Moulton with fixed-point (functional) iteration: no Jacobian, no matrix. */
+    /* Variable order Adams-Moulton with fixed-point (functional) iteration: no Jacobian, no matrix.
+     * The default: on the benchmark 1.3-2.5x less wall time and a smaller error than BDF at the same
+     * tolerances (docs/plant_model.md has the figures). */
     TANK_MODEL_ADAMS_FIXED_POINT = 1
 } tank_model_integrator_t;
 
@@ -92,8 +94,8 @@ typedef struct {
     double h_eps_cm;         /* regularisation head of r(x), 0 < h_eps <= 0.1; default 1e-3 */
     double h1_init_cm, h2_init_cm; /* initial levels in [0, rim]; default 0 */
     double qp_init_cm3s;           /* initial pump flow in [0, Qmax]; default 0 */
-    double rtol;                   /* CVODE relative tolerance, 1e-12..1e-2; default 1e-6 */
-    double atol_cm; /* absolute tolerance on levels, 1e-14..1; default 1e-8 (flows, volumes scaled) */
+    double rtol;                   /* CVODE relative tolerance, 1e-12..1e-2; default 1e-8 */
+    double atol_cm; /* absolute tolerance on levels, 1e-14..1; default 1e-10 (flows, volumes scaled) */
     long max_steps_per_advance;        /* CVODE mxstep for one tank_model_advance, >= 1; default 100000 */
     int max_events_per_advance;        /* mode switches allowed in one advance, >= 1; default 1000 */
     tank_model_linear_config_t linear; /* used when kind == TANK_MODEL_LINEAR_PAPER */
@@ -160,7 +162,8 @@ typedef struct tank_model {
     char error[200];
 } tank_model_t;
 
-/* Fills cfg with the paper's Table I, a 30 cm tank height, h_eps = 1e-3 cm, BDF, rtol 1e-6, atol 1e-8 cm. */
+/* Fills cfg with the paper's Table I, a 30 cm tank height, h_eps = 1e-3 cm, Adams, rtol 1e-8, atol 1e-10 cm
+ * (with a command change every 10 ms sample: level error < 1e-4 cm over an hour, docs/plant_model.md). */
 void tank_model_default_config(tank_model_config_t *cfg);
 
 /* Checks every field; on error writes "field = value: allowed range" to msg (may be NULL) and returns

@@ -492,7 +492,11 @@ static void test_runtime_coefficient_change(void **state)
     /* Outlet 2 closed (the paper's load disturbance taken to its limit): tank 2 fills to tank 1's level
      * and all of Qp leaves through outlet 1: H1 = H2 = (Qp / a1)^2. */
     assert_int_equal(tank_model_set_coefficients(&m, 14.3, 0.0, 20.0), TANK_MODEL_OK);
-    advance_ok(&m, 1500.0);
+    /* 1 s advances: with equal levels the interconnection sits in the regularised zone, which is stiff
+     * (about -60 1/s), so the default Adams integrator takes small steps there. */
+    for (int k = 0; k < 1500; k++) {
+        advance_ok(&m, 1.0);
+    }
     s = state_of(&m);
     const double h_closed = (60.0 / 14.3) * (60.0 / 14.3);
     assert_double_near(s.h1_cm, h_closed, 1e-4);
@@ -503,7 +507,9 @@ static void test_runtime_coefficient_change(void **state)
     assert_true(after.reinits > before.reinits);
     /* Reopened: back to the first steady state. */
     assert_int_equal(tank_model_set_coefficients(&m, 14.3, 14.3, 20.0), TANK_MODEL_OK);
-    advance_ok(&m, 900.0);
+    for (int k = 0; k < 900; k++) {
+        advance_ok(&m, 1.0);
+    }
     s = state_of(&m);
     assert_double_near(s.h2_cm, h2, 1e-5);
     assert_double_near(s.h1_cm, h1, 1e-5);
