@@ -8,7 +8,12 @@ add_library(tank_plant STATIC
   plant_csv.c
   plant_config.c
   plant_runner.c
+  plant_simulate.c
 )
 target_include_directories(tank_plant PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(tank_plant PUBLIC tank_plant_model tank_common tank_protocol ${MATH_LIB})
 tank_strict(tank_plant)
+
+add_executable(tank-plant main.c)
+target_link_libraries(tank-plant PRIVATE tank_plant)
+tank_strict(tank-plant)

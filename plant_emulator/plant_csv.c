@@ -168,7 +168,7 @@ plant_csv_status_t plant_csv_write_header(FILE *out)
 plant_csv_status_t plant_csv_write_state(FILE *out, const plant_csv_state_t *s)
 {
     const int n =
-        fprintf(out, "%.17g,%.17g,%.17g,%.17g,%.17g,%.17g,%.17g,%.17g,%.17g,%.17g,%d,%d,%d,%d\n", s->t_s,
+        fprintf(out, "%.12g,%.17g,%.17g,%.17g,%.17g,%.17g,%.17g,%.17g,%.17g,%.17g,%d,%d,%d,%d\n", s->t_s,
                 s->h1_cm, s->h2_cm, s->q_pump_cm3s, s->q12_cm3s, s->spilled1_cm3, s->spilled2_cm3,
                 s->q_cmd_cm3s, s->qd1_cm3s, s->qd2_cm3s, s->overflow1, s->overflow2, s->dry1, s->dry2);
     return n < 0 ? PLANT_CSV_ERR_IO : PLANT_CSV_OK;

@@ -65,7 +65,8 @@ typedef struct {
 /* Writes the STATES.csv header line. Returns PLANT_CSV_OK or PLANT_CSV_ERR_IO. */
 plant_csv_status_t plant_csv_write_header(FILE *out);
 
-/* Writes one row; numbers with 17 significant digits so a reader gets the doubles back exactly. */
+/* Writes one row: t with 12 significant digits (us resolution), the rest with 17 so a reader gets the doubles
+ * back exactly. */
 plant_csv_status_t plant_csv_write_state(FILE *out, const plant_csv_state_t *state);
 
 #endif

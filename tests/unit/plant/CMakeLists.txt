@@ -13,3 +13,9 @@ tank_plant_unit_test(test_pump_node)
 tank_plant_unit_test(test_plant_nmt)
 tank_plant_unit_test(test_plant_csv)
 tank_plant_unit_test(test_plant_runner)
+
+# `tank-plant simulate` against scipy's solve_ivp, and its CSV errors (pytest in the project venv).
+add_test(NAME test_plant_simulate_scipy
+         COMMAND ${TANK_VENV_PYTHON} -m pytest -q -p no:cacheprovider ${CMAKE_CURRENT_SOURCE_DIR}/test_simulate_scipy.py)
+set_tests_properties(test_plant_simulate_scipy PROPERTIES LABELS unit
+                     ENVIRONMENT "TANK_PLANT_BIN=$<TARGET_FILE:tank-plant>")

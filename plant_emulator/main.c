@@ -1,0 +1,512 @@
+/*
+ * tank-plant: the emulated rig (pump drive, two level sensors, the water between them) on a CAN bus, or
+ * the model alone (`simulate`). Wiring only: options -> plant_config, SocketCAN -> plant_runner, LCM,
+ * one poll loop, clean shutdown on SIGINT/SIGTERM. Exit status: 0 done or stopped by a signal, 1 runtime
+ * fault (CVODE failure, bus gone, cannot open bus/LCM), 2 bad usage or configuration.
+ */
+#include <errno.h>
+#include <getopt.h>
+#include <lcm/lcm.h>
+#include <poll.h>
+#include <signal.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+#include <unistd.h>
+
+#include "can_bus.h"
+#include "plant_config.h"
+#include "plant_runner.h"
+#include "plant_simulate.h"
+#include "tank_clock.h"
+#include "tank_config.h"
+
+#define PLANT_EXIT_OK 0
+#define PLANT_EXIT_RUNTIME 1
+#define PLANT_EXIT_USAGE 2
+#define PLANT_MAX_OVERRIDES 128
+#define PLANT_MAX_EVENTS 4096
+
+static volatile sig_atomic_t plant_stop_requested;
+
+static void plant_on_signal(int signo)
+{
+    (void)signo;
+    plant_stop_requested = 1;
+}
+
+static const char plant_usage[] =
+    "Usage: tank-plant [run] [OPTIONS]\n"
+    "       tank-plant simulate --input CMDS.csv --output STATES.csv [--h1 CM] [--h2 CM] [--config FILE]\n"
+    "                           [--set SECTION.KEY=VALUE]...\n"
+    "\n"
+    "Emulates the coupled-tank rig on a CAN bus: the pump drive (PUMP_CMD -> PUMP_FB, watchdog), the level\n"
+    "sensors LEVEL1/LEVEL2 (noise, quantisation, offset, gain, delay, faults) and the water (CVODE).\n"
+    "`simulate` runs the model alone on a command file (header t,q_cmd) and writes one row per sample "
+    "period.\n"
+    "\n"
+    "Options (run):\n"
+    "  --config FILE        INI configuration (keys: tank-plant --help-config, docs/config-plant.md)\n"
+    "  --set SECTION.KEY=V  override one key (repeatable; applied after --config, in order)\n"
+    "  --iface NAME         CAN interface (can.iface, default vcan0)\n"
+    "  --lcm-url URL        LCM URL (lcm.url, default udpm://239.255.76.67:7667?ttl=0)\n"
+    "  --time MODE          realtime | scaled | lockstep (time.mode)\n"
+    "  --scale K            speed-up of the scaled mode (time.scale)\n"
+    "  --period S           plant sample period in s (time.period)\n"
+    "  --duration S         plant time after which to exit, 0 = until a signal (time.duration)\n"
+    "  --events FILE        timed run-time changes: lines 'T_S SECTION.KEY VALUE' (docs/plant.md)\n"
+    "  --model TYPE         nonlinear | linear (model.type)\n"
+    "  --seed N             seed of the sensors' noise (run.seed)\n"
+    "  --h1 CM, --h2 CM     initial levels (model.h1_init, model.h2_init)\n"
+    "  --print-config       print the effective configuration as INI and exit\n"
+    "  --help-config        print the key reference (Markdown) and exit\n"
+    "  --help               this text\n"
+    "Options (simulate): --input FILE, --output FILE ('-' = stdout), --h1, --h2, --config, --set, --model,\n"
+    "  --period (the CSV formats are described in docs/plant.md).\n"
+    "\n"
+    "Exit status: 0 finished or stopped by SIGINT/SIGTERM, 1 runtime fault, 2 bad usage or configuration.\n";
+
+typedef struct {
+    const char *origin;  /* option name for messages */
+    const char *section; /* NULL: assignment is "section.key=value" (--set) */
+    const char *key;
+    const char *value;
+} plant_override_t;
+
+typedef struct {
+    bool simulate;
+    const char *config_path;
+    const char *events_path;
+    const char *input_path;
+    const char *output_path;
+    bool print_config;
+    plant_override_t overrides[PLANT_MAX_OVERRIDES];
+    size_t n_overrides;
+} plant_args_t;
+
+enum {
+    OPT_CONFIG = 256,
+    OPT_SET,
+    OPT_IFACE,
+    OPT_LCM_URL,
+    OPT_TIME,
+    OPT_SCALE,
+    OPT_PERIOD,
+    OPT_DURATION,
+    OPT_EVENTS,
+    OPT_MODEL,
+    OPT_SEED,
+    OPT_H1,
+    OPT_H2,
+    OPT_INPUT,
+    OPT_OUTPUT,
+    OPT_PRINT_CONFIG,
+    OPT_HELP_CONFIG,
+    OPT_HELP,
+};
+
+static const struct option plant_options[] = {
+    {"config", required_argument, NULL, OPT_CONFIG},
+    {"set", required_argument, NULL, OPT_SET},
+    {"iface", required_argument, NULL, OPT_IFACE},
+    {"lcm-url", required_argument, NULL, OPT_LCM_URL},
+    {"time", required_argument, NULL, OPT_TIME},
+    {"scale", required_argument, NULL, OPT_SCALE},
+    {"period", required_argument, NULL, OPT_PERIOD},
+    {"duration", required_argument, NULL, OPT_DURATION},
+    {"events", required_argument, NULL, OPT_EVENTS},
+    {"model", required_argument, NULL, OPT_MODEL},
+    {"seed", required_argument, NULL, OPT_SEED},
+    {"h1", required_argument, NULL, OPT_H1},
+    {"h2", required_argument, NULL, OPT_H2},
+    {"input", required_argument, NULL, OPT_INPUT},
+    {"output", required_argument, NULL, OPT_OUTPUT},
+    {"print-config", no_argument, NULL, OPT_PRINT_CONFIG},
+    {"help-config", no_argument, NULL, OPT_HELP_CONFIG},
+    {"help", no_argument, NULL, OPT_HELP},
+    {NULL, 0, NULL, 0},
+};
+
+/* Options that are shortcuts for one key. */
+static bool plant_shortcut(int opt, const char **origin, const char **section, const char **key)
+{
+    static const struct {
+        int opt;
+        const char *origin, *section, *key;
+    } map[] = {
+        {OPT_IFACE, "--iface", "can", "iface"},     {OPT_LCM_URL, "--lcm-url", "lcm", "url"},
+        {OPT_TIME, "--time", "time", "mode"},       {OPT_SCALE, "--scale", "time", "scale"},
+        {OPT_PERIOD, "--period", "time", "period"}, {OPT_DURATION, "--duration", "time", "duration"},
+        {OPT_MODEL, "--model", "model", "type"},    {OPT_SEED, "--seed", "run", "seed"},
+        {OPT_H1, "--h1", "model", "h1_init"},       {OPT_H2, "--h2", "model", "h2_init"},
+    };
+    for (size_t i = 0; i < sizeof(map) / sizeof(map[0]); ++i) {
+        if (map[i].opt == opt) {
+            *origin = map[i].origin;
+            *section = map[i].section;
+            *key = map[i].key;
+            return true;
+        }
+    }
+    return false;
+}
+
+/* Returns -1 to go on, else the exit status. */
+static int plant_parse_args(int argc, char **argv, plant_args_t *args)
+{
+    memset(args, 0, sizeof(*args));
+    int first = 1;
+    if (argc > 1 && strcmp(argv[1], "simulate") == 0) {
+        args->simulate = true;
+        first = 2;
+    } else if (argc > 1 && strcmp(argv[1], "run") == 0) {
+        first = 2;
+    }
+    /* getopt_long starts at optind; the subcommand word is skipped by pointing past it. */
+    optind = first;
+    opterr = 0;
+    int opt;
+    while ((opt = getopt_long(argc, argv, ":", plant_options, NULL)) != -1) {
+        const char *origin = NULL;
+        const char *section = NULL;
+        const char *key = NULL;
+        switch (opt) {
+        case OPT_CONFIG:
+            args->config_path = optarg;
+            break;
+        case OPT_EVENTS:
+            args->events_path = optarg;
+            break;
+        case OPT_INPUT:
+            args->input_path = optarg;
+            break;
+        case OPT_OUTPUT:
+            args->output_path = optarg;
+            break;
+        case OPT_PRINT_CONFIG:
+            args->print_config = true;
+            break;
+        case OPT_HELP:
+            fputs(plant_usage, stdout);
+            return PLANT_EXIT_OK;
+        case OPT_HELP_CONFIG:
+            return tank_config_print_markdown(plant_config_schema(), stdout) == 0 ? PLANT_EXIT_OK
+                                                                                  : PLANT_EXIT_RUNTIME;
+        case ':':
+            fprintf(stderr, "tank-plant: option '%s' needs a value; see tank-plant --help\n",
+                    argv[optind - 1]);
+            return PLANT_EXIT_USAGE;
+        case '?':
+            fprintf(stderr, "tank-plant: unknown option '%s'; see tank-plant --help\n", argv[optind - 1]);
+            return PLANT_EXIT_USAGE;
+        default:
+            if (args->n_overrides == PLANT_MAX_OVERRIDES) {
+                fprintf(stderr, "tank-plant: more than %d overrides\n", PLANT_MAX_OVERRIDES);
+                return PLANT_EXIT_USAGE;
+            }
+            if (opt == OPT_SET) {
+                args->overrides[args->n_overrides++] = (plant_override_t){"--set", NULL, NULL, optarg};
+            } else if (plant_shortcut(opt, &origin, &section, &key)) {
+                args->overrides[args->n_overrides++] = (plant_override_t){origin, section, key, optarg};
+            }
+            break;
+        }
+    }
+    if (optind < argc) {
+        fprintf(stderr, "tank-plant: unexpected argument '%s'; see tank-plant --help\n", argv[optind]);
+        return PLANT_EXIT_USAGE;
+    }
+    if (args->simulate && (args->input_path == NULL || args->output_path == NULL)) {
+        fprintf(stderr, "tank-plant simulate: --input CMDS.csv and --output STATES.csv are required\n");
+        return PLANT_EXIT_USAGE;
+    }
+    if (!args->simulate && (args->input_path != NULL || args->output_path != NULL)) {
+        fprintf(stderr, "tank-plant: --input/--output belong to 'tank-plant simulate'\n");
+        return PLANT_EXIT_USAGE;
+    }
+    return -1;
+}
+
+/* Defaults, then the file, then the overrides in command-line order, then the cross-key checks. */
+static bool plant_load_config(const plant_args_t *args, plant_config_t *cfg)
+{
+    const tank_config_schema_t *schema = plant_config_schema();
+    tank_config_error_t err;
+    if (!plant_config_defaults(cfg, &err)) {
+        fprintf(stderr, "tank-plant: internal key table error: %s\n", err.msg);
+        return false;
+    }
+    if (args->config_path != NULL &&
+        tank_config_load_file(schema, cfg, args->config_path, &err) != TANK_CONFIG_OK) {
+        fprintf(stderr, "tank-plant: %s\n", err.msg);
+        return false;
+    }
+    for (size_t i = 0; i < args->n_overrides; ++i) {
+        const plant_override_t *o = &args->overrides[i];
+        const tank_config_status_t st =
+            o->section == NULL
+                ? tank_config_set(schema, cfg, o->value, &err)
+                : tank_config_set_key(schema, cfg, o->origin, o->section, o->key, o->value, &err);
+        if (st != TANK_CONFIG_OK) {
+            fprintf(stderr, "tank-plant: %s\n", err.msg);
+            return false;
+        }
+    }
+    if (!plant_config_check(cfg, &err)) {
+        fprintf(stderr, "tank-plant: %s\n", err.msg);
+        return false;
+    }
+    return true;
+}
+
+static int plant_simulate_main(const plant_args_t *args, const plant_config_t *cfg)
+{
+    FILE *in = fopen(args->input_path, "r");
+    if (in == NULL) {
+        fprintf(stderr, "tank-plant simulate: cannot open input '%s': %s\n", args->input_path,
+                strerror(errno));
+        return PLANT_EXIT_USAGE;
+    }
+    const bool to_stdout = strcmp(args->output_path, "-") == 0;
+    FILE *out = to_stdout ? stdout : fopen(args->output_path, "w");
+    if (out == NULL) {
+        fprintf(stderr, "tank-plant simulate: cannot create output '%s': %s\n", args->output_path,
+                strerror(errno));
+        fclose(in);
+        return PLANT_EXIT_USAGE;
+    }
+    char msg[512];
+    const plant_simulate_status_t st = plant_simulate_run(cfg, in, args->input_path, out, msg, sizeof(msg));
+    fclose(in);
+    const bool closed = to_stdout || fclose(out) == 0;
+    if (st != PLANT_SIMULATE_OK) {
+        fprintf(stderr, "tank-plant simulate: %s\n", msg);
+        return st == PLANT_SIMULATE_ERR_INPUT || st == PLANT_SIMULATE_ERR_CONFIG ? PLANT_EXIT_USAGE
+                                                                                 : PLANT_EXIT_RUNTIME;
+    }
+    if (!closed) {
+        fprintf(stderr, "tank-plant simulate: cannot write output '%s': %s\n", args->output_path,
+                strerror(errno));
+        return PLANT_EXIT_RUNTIME;
+    }
+    return PLANT_EXIT_OK;
+}
+
+typedef struct {
+    can_bus_t bus;
+    lcm_t *lcm;
+} plant_io_t;
+
+static plant_bus_result_t plant_io_send(void *user, const struct can_frame *frame)
+{
+    plant_io_t *io = user;
+    switch (can_bus_send(&io->bus, frame)) {
+    case CAN_BUS_OK:
+        return PLANT_BUS_SENT;
+    case CAN_BUS_DROPPED:
+        return PLANT_BUS_DROPPED;
+    case CAN_BUS_TIMEOUT:
+    case CAN_BUS_EVENT:
+    case CAN_BUS_ERR_ARG:
+    case CAN_BUS_ERR_NO_AF_CAN:
+    case CAN_BUS_ERR_NO_IFACE:
+    case CAN_BUS_ERR_IFACE_DOWN:
+    case CAN_BUS_ERR_NOT_CAN:
+    case CAN_BUS_ERR_SYSCALL:
+    case CAN_BUS_ERR_IO:
+        break;
+    }
+    return PLANT_BUS_FAILED;
+}
+
+static void plant_io_counters(void *user, plant_bus_counters_t *out)
+{
+    const can_bus_stats_t *s = can_bus_stats(&((plant_io_t *)user)->bus);
+    out->error_frames = s->error_frames;
+    out->bus_off = s->bus_off;
+    out->error_passive = s->error_passive;
+    out->rx_overflow = s->rx_overflow;
+}
+
+static void plant_io_truth(void *user, const tankhil_plant_truth_t *msg)
+{
+    /* A lost UDP datagram is not worth stopping the plant for; LCM counts nothing, so neither do we. */
+    (void)tankhil_plant_truth_t_publish(((plant_io_t *)user)->lcm, "TANK_PLANT_TRUTH", msg);
+}
+
+static void plant_io_bus_stats(void *user, const tankhil_bus_stats_t *msg)
+{
+    (void)tankhil_bus_stats_t_publish(((plant_io_t *)user)->lcm, "TANK_BUS_STATS", msg);
+}
+
+/* Receives every queued frame. Returns false when the bus failed (message printed). */
+static bool plant_drain_bus(plant_io_t *io, plant_runner_t *runner, plant_runner_status_t *st)
+{
+    for (;;) {
+        struct can_frame frame;
+        const can_bus_status_t rs = can_bus_recv(&io->bus, &frame, NULL, 0);
+        if (rs == CAN_BUS_TIMEOUT) {
+            return true;
+        }
+        if (rs == CAN_BUS_EVENT) {
+            continue; /* counted by can_bus, published in TANK_BUS_STATS */
+        }
+        if (rs != CAN_BUS_OK) {
+            fprintf(stderr, "tank-plant: receiving on %s failed: %s\n", io->bus.ifname, can_bus_strerror(rs));
+            return false;
+        }
+        *st = plant_runner_on_frame(runner, &frame);
+        if (*st != PLANT_RUNNER_OK || plant_runner_done(runner)) {
+            return true;
+        }
+    }
+}
+
+static int plant_loop(plant_io_t *io, plant_runner_t *runner, bool lockstep)
+{
+    int timer_fd = -1;
+    if (!lockstep) {
+        timer_fd = tank_clock_timerfd_open();
+        if (timer_fd < 0) {
+            fprintf(stderr, "tank-plant: timerfd_create failed: %s\n", strerror(-timer_fd));
+            return PLANT_EXIT_RUNTIME;
+        }
+    }
+    int exit_code = PLANT_EXIT_OK;
+    plant_runner_status_t st = PLANT_RUNNER_OK;
+    while (!plant_stop_requested && st == PLANT_RUNNER_OK && !plant_runner_done(runner)) {
+        if (timer_fd >= 0) {
+            const int rc = tank_clock_timerfd_arm(timer_fd, plant_runner_next_deadline_us(runner));
+            if (rc < 0) {
+                fprintf(stderr, "tank-plant: timerfd_settime failed: %s\n", strerror(-rc));
+                exit_code = PLANT_EXIT_RUNTIME;
+                break;
+            }
+        }
+        struct pollfd fds[2] = {{.fd = can_bus_fd(&io->bus), .events = POLLIN},
+                                {.fd = timer_fd, .events = POLLIN}};
+        /* The timeout only bounds how long a signal that arrives just before poll waits to be seen. */
+        const int n = poll(fds, timer_fd >= 0 ? 2u : 1u, 200);
+        if (n < 0) {
+            if (errno == EINTR) {
+                continue;
+            }
+            fprintf(stderr, "tank-plant: poll failed: %s\n", strerror(errno));
+            exit_code = PLANT_EXIT_RUNTIME;
+            break;
+        }
+        if (fds[0].revents & (POLLERR | POLLHUP | POLLNVAL)) {
+            fprintf(stderr, "tank-plant: CAN socket on %s reported an error (interface gone?)\n",
+                    io->bus.ifname);
+            exit_code = PLANT_EXIT_RUNTIME;
+            break;
+        }
+        if ((fds[0].revents & POLLIN) && !plant_drain_bus(io, runner, &st)) {
+            exit_code = PLANT_EXIT_RUNTIME;
+            break;
+        }
+        if (st == PLANT_RUNNER_OK && timer_fd >= 0 && (fds[1].revents & POLLIN)) {
+            const int64_t acked = tank_clock_timerfd_ack(timer_fd);
+            if (acked < 0) {
+                fprintf(stderr, "tank-plant: reading the timerfd failed: %s\n", strerror((int)-acked));
+                exit_code = PLANT_EXIT_RUNTIME;
+                break;
+            }
+            st = plant_runner_poll(runner);
+        }
+    }
+    if (st != PLANT_RUNNER_OK) {
+        fprintf(stderr, "tank-plant: %s\n", plant_runner_error(runner));
+        exit_code = PLANT_EXIT_RUNTIME;
+    }
+    if (timer_fd >= 0) {
+        close(timer_fd);
+    }
+    return exit_code;
+}
+
+static int plant_run_main(const plant_args_t *args, const plant_config_t *cfg)
+{
+    tank_config_event_t *event_storage = calloc(PLANT_MAX_EVENTS, sizeof(*event_storage));
+    if (event_storage == NULL) {
+        fprintf(stderr, "tank-plant: out of memory\n");
+        return PLANT_EXIT_RUNTIME;
+    }
+    tank_config_events_t events;
+    tank_config_events_init(&events, event_storage, PLANT_MAX_EVENTS);
+    tank_config_error_t err;
+    if (args->events_path != NULL &&
+        tank_config_events_load_file(&events, plant_config_schema(), args->events_path, &err) !=
+            TANK_CONFIG_OK) {
+        fprintf(stderr, "tank-plant: %s\n", err.msg);
+        free(event_storage);
+        return PLANT_EXIT_USAGE;
+    }
+    plant_io_t io;
+    memset(&io, 0, sizeof(io));
+    int exit_code = PLANT_EXIT_RUNTIME;
+    plant_runner_t *runner = calloc(1, sizeof(*runner));
+    io.lcm = lcm_create(cfg->lcm.url);
+    const canid_t rx_ids[] = {0x080, 0x100};
+    can_bus_error_t bus_err;
+    if (runner == NULL) {
+        fprintf(stderr, "tank-plant: out of memory\n");
+    } else if (io.lcm == NULL) {
+        fprintf(stderr, "tank-plant: cannot open LCM with URL '%s' (lcm.url)\n", cfg->lcm.url);
+    } else if (can_bus_open(&io.bus, cfg->can.iface, rx_ids, 2, &bus_err) != CAN_BUS_OK) {
+        fprintf(stderr, "tank-plant: %s\n", bus_err.message);
+    } else {
+        const plant_runner_config_t rc = {
+            .config = cfg,
+            .bus = {.send = plant_io_send, .counters = plant_io_counters, .user = &io},
+            .telemetry = {.truth = plant_io_truth, .bus_stats = plant_io_bus_stats, .user = &io},
+            .clock = tank_clock_monotonic(),
+            .events = &events,
+        };
+        if (plant_runner_init(runner, &rc) != PLANT_RUNNER_OK) {
+            fprintf(stderr, "tank-plant: %s\n", plant_runner_error(runner));
+            exit_code = PLANT_EXIT_USAGE;
+        } else if (plant_runner_start(runner) != PLANT_RUNNER_OK) {
+            fprintf(stderr, "tank-plant: %s\n", plant_runner_error(runner));
+        } else {
+            exit_code = plant_loop(&io, runner, cfg->time.mode == PLANT_TIME_LOCKSTEP);
+        }
+        plant_runner_destroy(runner);
+        can_bus_close(&io.bus);
+    }
+    if (io.lcm != NULL) {
+        lcm_destroy(io.lcm);
+    }
+    free(runner);
+    free(event_storage);
+    return exit_code;
+}
+
+int main(int argc, char **argv)
+{
+    plant_args_t args;
+    const int parsed = plant_parse_args(argc, argv, &args);
+    if (parsed >= 0) {
+        return parsed;
+    }
+    plant_config_t cfg;
+    if (!plant_load_config(&args, &cfg)) {
+        return PLANT_EXIT_USAGE;
+    }
+    if (args.print_config) {
+        return tank_config_print_values(plant_config_schema(), &cfg, stdout) == 0 ? PLANT_EXIT_OK
+                                                                                  : PLANT_EXIT_RUNTIME;
+    }
+    if (args.simulate) {
+        return plant_simulate_main(&args, &cfg);
+    }
+    struct sigaction sa;
+    memset(&sa, 0, sizeof(sa));
+    sa.sa_handler = plant_on_signal;
+    sigemptyset(&sa.sa_mask);
+    if (sigaction(SIGINT, &sa, NULL) != 0 || sigaction(SIGTERM, &sa, NULL) != 0) {
+        fprintf(stderr, "tank-plant: sigaction failed: %s\n", strerror(errno));
+        return PLANT_EXIT_RUNTIME;
+    }
+    return plant_run_main(&args, &cfg);
+}

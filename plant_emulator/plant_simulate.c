@@ -1,0 +1,201 @@
+#include "plant_simulate.h"
+
+#include <math.h>
+#include <stdlib.h>
+#include <string.h>
+
+#include "plant_csv.h"
+#include "tank_model.h"
+
+typedef struct {
+    double t_s;
+    double q_cm3s;
+} plant_simulate_row_t;
+
+typedef struct {
+    plant_simulate_row_t *rows;
+    size_t n;
+    size_t cap;
+} plant_simulate_rows_t;
+
+static bool plant_simulate_push(plant_simulate_rows_t *rows, double t_s, double q_cm3s)
+{
+    if (rows->n == rows->cap) {
+        const size_t cap = rows->cap == 0 ? 256 : rows->cap * 2;
+        plant_simulate_row_t *grown = realloc(rows->rows, cap * sizeof(*grown));
+        if (grown == NULL) {
+            return false;
+        }
+        rows->rows = grown;
+        rows->cap = cap;
+    }
+    rows->rows[rows->n].t_s = t_s;
+    rows->rows[rows->n].q_cm3s = q_cm3s;
+    ++rows->n;
+    return true;
+}
+
+static plant_simulate_status_t plant_simulate_read(FILE *in, const char *in_name, plant_simulate_rows_t *rows,
+                                                   char *msg, size_t msg_size)
+{
+    plant_csv_reader_t reader;
+    plant_csv_error_t err;
+    plant_csv_status_t st = plant_csv_reader_init(&reader, in, in_name, &err);
+    while (st == PLANT_CSV_OK) {
+        double t = 0.0;
+        double q = 0.0;
+        st = plant_csv_next(&reader, &t, &q, &err);
+        if (st == PLANT_CSV_OK && !plant_simulate_push(rows, t, q)) {
+            snprintf(msg, msg_size, "%s: out of memory after %zu rows", in_name, rows->n);
+            return PLANT_SIMULATE_ERR_IO;
+        }
+    }
+    if (st != PLANT_CSV_END) {
+        snprintf(msg, msg_size, "%s", err.msg);
+        return st == PLANT_CSV_ERR_IO ? PLANT_SIMULATE_ERR_IO : PLANT_SIMULATE_ERR_INPUT;
+    }
+    return PLANT_SIMULATE_OK;
+}
+
+typedef struct {
+    tank_model_t model;
+    const plant_config_t *cfg;
+    double t_s; /* time the model has reached */
+    char *msg;
+    size_t msg_size;
+} plant_simulate_t;
+
+static plant_simulate_status_t plant_simulate_failed(plant_simulate_t *sim, tank_model_status_t st,
+                                                     const char *what)
+{
+    snprintf(sim->msg, sim->msg_size, "plant model failed at t = %.6f s (%s): %s: %s", sim->t_s, what,
+             tank_model_strerror(st), tank_model_last_error(&sim->model));
+    return PLANT_SIMULATE_ERR_MODEL;
+}
+
+static plant_simulate_status_t plant_simulate_command(plant_simulate_t *sim, double q_cm3s)
+{
+    const tank_model_status_t st = tank_model_set_inputs(&sim->model, q_cm3s, sim->cfg->disturbance.qd1_cm3s,
+                                                         sim->cfg->disturbance.qd2_cm3s);
+    return st == TANK_MODEL_OK ? PLANT_SIMULATE_OK : plant_simulate_failed(sim, st, "new command");
+}
+
+static plant_simulate_status_t plant_simulate_advance_to(plant_simulate_t *sim, double t_s)
+{
+    /* Command times that coincide with the model's time to round-off need no step. */
+    if (t_s - sim->t_s > 1e-12) {
+        const tank_model_status_t st = tank_model_advance(&sim->model, t_s - sim->t_s);
+        if (st != TANK_MODEL_OK) {
+            return plant_simulate_failed(sim, st, "advance");
+        }
+    }
+    sim->t_s = t_s;
+    return PLANT_SIMULATE_OK;
+}
+
+static plant_simulate_status_t plant_simulate_write(plant_simulate_t *sim, FILE *out, double t_s)
+{
+    tank_model_state_t s;
+    const tank_model_status_t st = tank_model_state(&sim->model, &s);
+    if (st != TANK_MODEL_OK) {
+        return plant_simulate_failed(sim, st, "state");
+    }
+    const plant_csv_state_t row = {
+        .t_s = t_s,
+        .h1_cm = s.h1_cm,
+        .h2_cm = s.h2_cm,
+        .q_pump_cm3s = s.qp_cm3s,
+        .q12_cm3s = s.q12_cm3s,
+        .spilled1_cm3 = s.vol_spilled1_cm3,
+        .spilled2_cm3 = s.vol_spilled2_cm3,
+        .q_cmd_cm3s = s.qc_cm3s,
+        .qd1_cm3s = sim->cfg->disturbance.qd1_cm3s,
+        .qd2_cm3s = sim->cfg->disturbance.qd2_cm3s,
+        .overflow1 = s.overflow1,
+        .overflow2 = s.overflow2,
+        .dry1 = s.dry1,
+        .dry2 = s.dry2,
+    };
+    if (plant_csv_write_state(out, &row) != PLANT_CSV_OK) {
+        snprintf(sim->msg, sim->msg_size, "cannot write the output at t = %.6f s", t_s);
+        return PLANT_SIMULATE_ERR_IO;
+    }
+    return PLANT_SIMULATE_OK;
+}
+
+static plant_simulate_status_t plant_simulate_loop(plant_simulate_t *sim, const plant_simulate_rows_t *rows,
+                                                   FILE *out)
+{
+    const uint64_t period_us = plant_config_period_us(sim->cfg);
+    const double t_end = rows->rows[rows->n - 1].t_s;
+    const uint64_t n_samples = (uint64_t)floor(t_end * 1e6 / (double)period_us + 1e-9);
+    size_t next = 1; /* first row not applied yet */
+    plant_simulate_status_t st = plant_simulate_command(sim, rows->rows[0].q_cm3s);
+    if (plant_csv_write_header(out) != PLANT_CSV_OK) {
+        snprintf(sim->msg, sim->msg_size, "cannot write the output header");
+        return PLANT_SIMULATE_ERR_IO;
+    }
+    for (uint64_t k = 0; st == PLANT_SIMULATE_OK; ++k) {
+        const double t_k = (double)(k * period_us) / 1e6;
+        while (st == PLANT_SIMULATE_OK && next < rows->n && rows->rows[next].t_s <= t_k + 1e-12) {
+            st = plant_simulate_command(sim, rows->rows[next++].q_cm3s);
+        }
+        if (st == PLANT_SIMULATE_OK) {
+            st = plant_simulate_write(sim, out, t_k);
+        }
+        if (k == n_samples) {
+            break;
+        }
+        const double t_next = (double)((k + 1) * period_us) / 1e6;
+        /* Commands that change between two sample instants take effect at their own time. */
+        while (st == PLANT_SIMULATE_OK && next < rows->n && rows->rows[next].t_s < t_next - 1e-12) {
+            st = plant_simulate_advance_to(sim, rows->rows[next].t_s);
+            if (st == PLANT_SIMULATE_OK) {
+                st = plant_simulate_command(sim, rows->rows[next++].q_cm3s);
+            }
+        }
+        if (st == PLANT_SIMULATE_OK) {
+            st = plant_simulate_advance_to(sim, t_next);
+        }
+    }
+    return st;
+}
+
+plant_simulate_status_t plant_simulate_run(const plant_config_t *cfg, FILE *in, const char *in_name,
+                                           FILE *out, char *msg, size_t msg_size)
+{
+    msg[0] = '\0';
+    plant_simulate_rows_t rows = {NULL, 0, 0};
+    plant_simulate_status_t st = plant_simulate_read(in, in_name, &rows, msg, msg_size);
+    if (st != PLANT_SIMULATE_OK) {
+        free(rows.rows);
+        return st;
+    }
+    static const plant_simulate_t zero;
+    plant_simulate_t *sim = malloc(sizeof(*sim));
+    if (sim == NULL) {
+        free(rows.rows);
+        snprintf(msg, msg_size, "out of memory");
+        return PLANT_SIMULATE_ERR_IO;
+    }
+    *sim = zero;
+    sim->cfg = cfg;
+    sim->msg = msg;
+    sim->msg_size = msg_size;
+    tank_model_config_t model_cfg;
+    plant_config_model(cfg, &model_cfg);
+    if (tank_model_init(&sim->model, &model_cfg) != TANK_MODEL_OK) {
+        snprintf(msg, msg_size, "model: %s", tank_model_last_error(&sim->model));
+        st = PLANT_SIMULATE_ERR_CONFIG;
+    } else {
+        st = plant_simulate_loop(sim, &rows, out);
+    }
+    if (st == PLANT_SIMULATE_OK && fflush(out) != 0) {
+        snprintf(msg, msg_size, "cannot write the output");
+        st = PLANT_SIMULATE_ERR_IO;
+    }
+    tank_model_destroy(&sim->model);
+    free(sim);
+    free(rows.rows);
+    return st;
+}

@@ -1,0 +1,34 @@
+/*
+ * plant_simulate: `tank-plant simulate`, the model without CAN. Reads a command file (plant_csv), runs the
+ * configured model (nonlinear or linear, disturbances and outlet coefficients from the configuration)
+ * and writes one STATES.csv row per sample period.
+ *
+ * Each command holds from its row's time until the next row's (the model is integrated exactly to a
+ * command change even between sample instants); the last row's time ends the run. Rows are written at
+ * t = k * time.period for k = 0 .. floor(t_end / time.period). q_cmd is the command in force from that
+ * instant on, after the model's clamp to [0, model.qmax].
+ *
+ * Allocates the command rows (not a control loop); frees everything before returning.
+ */
+#ifndef TANK_PLANT_SIMULATE_H
+#define TANK_PLANT_SIMULATE_H
+
+#include <stddef.h>
+#include <stdio.h>
+
+#include "plant_config.h"
+
+typedef enum {
+    PLANT_SIMULATE_OK = 0,
+    PLANT_SIMULATE_ERR_INPUT,  /* malformed command file (message has FILE:LINE) */
+    PLANT_SIMULATE_ERR_CONFIG, /* the model refused the configuration */
+    PLANT_SIMULATE_ERR_MODEL,  /* CVODE failed (message has the time and the CVODE flag) */
+    PLANT_SIMULATE_ERR_IO,     /* writing the output failed, or out of memory */
+} plant_simulate_status_t;
+
+/* Runs the simulation; on error msg (msg_size bytes) says what went wrong. in_name names the input in
+ * messages. */
+plant_simulate_status_t plant_simulate_run(const plant_config_t *cfg, FILE *in, const char *in_name,
+                                           FILE *out, char *msg, size_t msg_size);
+
+#endif

@@ -1,0 +1,183 @@
+"""`tank-plant simulate` against scipy's solve_ivp on the same ODE and input, and its CSV error handling.
+
+Run by CTest (label unit) with the venv's python; TANK_PLANT_BIN points at the executable.
+The reference ODE is written here from the equations in plant_emulator/model/tank_model.h (paper eq. (6)/(7)
+with the corrected sign of the interconnecting flow, eq. (25) for the drive, eq. (26)+(19) for the linear
+model), independently of the C code.
+"""
+from __future__ import annotations
+
+import csv
+import math
+import os
+import subprocess
+from pathlib import Path
+
+import numpy as np
+import pytest
+from scipy.integrate import solve_ivp
+
+BIN = Path(os.environ.get("TANK_PLANT_BIN", "build/bin/tank-plant"))
+A1 = A2 = 32.0
+TC = 1.0
+QMAX = 300.0
+H_EPS = 1e-3
+
+
+def rsqrt(x: float, h: float = H_EPS) -> float:
+    """sign(x)*sqrt(|x|), replaced by a cubic below |x| < h (the model's regularisation, same formula)."""
+    ax = abs(x)
+    if ax >= h:
+        return math.copysign(math.sqrt(ax), x)
+    return x * (3.0 * h - ax) / (2.0 * h * math.sqrt(h))
+
+
+def nonlinear_rhs(qc: float, a: tuple[float, float, float], qd: tuple[float, float]):
+    def f(_t: float, y: np.ndarray) -> list[float]:
+        h1, h2, qp = y
+        q12 = a[2] * rsqrt(h1 - h2)
+        return [
+            (qp - a[0] * rsqrt(h1) - q12 + qd[0]) / A1,
+            (q12 - a[1] * rsqrt(h2) + qd[1]) / A2,
+            (min(max(qc, 0.0), QMAX) - qp) / TC,
+        ]
+
+    return f
+
+
+def linear_rhs(qc: float):
+    """h2(s)/q(s) = 0.045/(46.159 s^2 + 13.645 s + 0.65295), tau1 dh1/dt = -h1 + k1 q + k12 h2, q = Qp - qop."""
+    num, den2, den1, den0 = 0.045, 46.159, 13.645, 0.65295
+    tau1, k1, k12, qop = 7.445, 0.23267, 0.6453, 95.64
+
+    def f(_t: float, y: np.ndarray) -> list[float]:
+        h1, h2, dh2, qp = y
+        q = qp - qop
+        return [
+            (-h1 + k1 * q + k12 * h2) / tau1,
+            dh2,
+            (num * q - den1 * dh2 - den0 * h2) / den2,
+            (min(max(qc, 0.0), QMAX) - qp) / TC,
+        ]
+
+    return f
+
+
+def reference(rows: list[tuple[float, float]], y0: list[float], rhs,
+              period: float = 0.01) -> tuple[np.ndarray, np.ndarray]:
+    """Piecewise integration: each command holds from its row's time to the next row's; states at k*period."""
+    n = int(math.floor(rows[-1][0] / period + 1e-9))
+    t_out = np.arange(n + 1) * period
+    y = np.array(y0, dtype=float)
+    out = [y.copy()]
+    t = 0.0
+    k = 1
+    for i in range(len(rows) - 1):
+        q, t_stop = rows[i][1], rows[i + 1][0]
+        if t_stop <= t:
+            continue
+        inside: list[float] = []
+        while k <= n and t_out[k] <= t_stop + 1e-12:
+            inside.append(min(float(t_out[k]), t_stop))
+            k += 1
+        t_eval = inside if inside and abs(inside[-1] - t_stop) <= 1e-12 else inside + [t_stop]
+        sol = solve_ivp(rhs(q), (t, t_stop), y, method="Radau", rtol=1e-11, atol=1e-12, t_eval=t_eval)
+        assert sol.success, sol.message
+        out.extend(sol.y[:, j].copy() for j in range(len(inside)))
+        y = sol.y[:, -1].copy()
+        t = t_stop
+    return t_out, np.array(out)
+
+
+def run_simulate(tmp_path: Path, text: str, *args: str) -> subprocess.CompletedProcess[str]:
+    cmds = tmp_path / "cmds.csv"
+    cmds.write_text(text)
+    return subprocess.run([str(BIN), "simulate", "--input", str(cmds), "--output", str(tmp_path / "states.csv"), *args],
+                          capture_output=True, text=True, timeout=60)
+
+
+def read_states(tmp_path: Path) -> dict[str, np.ndarray]:
+    with open(tmp_path / "states.csv", newline="") as f:
+        reader = csv.reader(f)
+        header = next(reader)
+        data = np.array([[float(v) for v in row] for row in reader])
+    assert header[:4] == ["t", "h1", "h2", "q_pump"]
+    return {name: data[:, i] for i, name in enumerate(header)}
+
+
+def rows_of(text: str) -> list[tuple[float, float]]:
+    lines = text.strip().splitlines()[1:]
+    return [(float(a), float(b)) for a, b in (line.split(",") for line in lines)]
+
+
+STEPS = "t,q_cmd\n0,95.64\n2.005,150\n5,40\n6.5,40\n8.333,0\n10,0\n"
+
+
+@pytest.mark.parametrize("h1,h2,qp,text", [
+    (13.6, 9.0, 95.64, STEPS),                       # around the operating point, commands between samples
+    (0.0, 10.0, 0.0, "t,q_cmd\n0,50\n3,120\n6,0\n"),  # reverse flow tank 2 -> tank 1, tank 1 from empty
+])
+def test_nonlinear_matches_solve_ivp(tmp_path: Path, h1: float, h2: float, qp: float, text: str) -> None:
+    r = run_simulate(tmp_path, text, "--h1", str(h1), "--h2", str(h2), "--set", f"model.qp_init={qp}")
+    assert r.returncode == 0, r.stderr
+    s = read_states(tmp_path)
+    t_ref, y_ref = reference(rows_of(text), [h1, h2, qp], lambda q: nonlinear_rhs(q, (14.3, 14.3, 20.0), (0.0, 0.0)))
+    assert len(s["t"]) == len(t_ref)
+    np.testing.assert_allclose(s["t"], t_ref, atol=1e-9)
+    assert np.max(np.abs(s["h1"] - y_ref[:, 0])) < 1e-5
+    assert np.max(np.abs(s["h2"] - y_ref[:, 1])) < 1e-5
+    assert np.max(np.abs(s["q_pump"] - y_ref[:, 2])) < 1e-5
+    # Q12 = a3*sqrt(H1 - H2) is steep where the heads cross (slope a3/(2 sqrt(dH))): compare it away from there.
+    dh = y_ref[:, 0] - y_ref[:, 1]
+    q12 = np.array([20.0 * rsqrt(d) for d in dh])
+    away = np.abs(dh) > 0.1
+    assert np.max(np.abs(s["q12"][away] - q12[away])) < 1e-4
+
+
+def test_disturbance_and_coefficients(tmp_path: Path) -> None:
+    text = "t,q_cmd\n0,95.64\n4,95.64\n"
+    r = run_simulate(tmp_path, text, "--h1", "13.6", "--h2", "9", "--set", "model.qp_init=95.64",
+                     "--set", "disturbance.qd2=-20", "--set", "model.a2=18")
+    assert r.returncode == 0, r.stderr
+    s = read_states(tmp_path)
+    t_ref, y_ref = reference(rows_of(text), [13.6, 9.0, 95.64],
+                             lambda q: nonlinear_rhs(q, (14.3, 18.0, 20.0), (0.0, -20.0)))
+    assert np.max(np.abs(s["h2"] - y_ref[:, 1])) < 1e-5
+    assert np.all(s["qd2"] == -20.0)
+
+
+def test_linear_matches_solve_ivp(tmp_path: Path) -> None:
+    text = "t,q_cmd\n0,95.64\n1,120\n150,120\n"
+    r = run_simulate(tmp_path, text, "--h1", "13.6", "--h2", "9", "--set", "model.qp_init=95.64", "--set",
+                     "model.type=linear")
+    assert r.returncode == 0, r.stderr
+    s = read_states(tmp_path)
+    t_ref, y_ref = reference(rows_of(text), [0.0, 0.0, 0.0, 95.64], linear_rhs)
+    assert np.max(np.abs(s["h1"] - (13.6 + y_ref[:, 0]))) < 1e-5
+    assert np.max(np.abs(s["h2"] - (9.0 + y_ref[:, 1]))) < 1e-5
+    # The unit step of eq. (26) settles at K = 0.045/0.65295 cm per cm^3/s.
+    assert s["h2"][-1] - 9.0 == pytest.approx(24.36 * 0.045 / 0.65295, rel=0.02)
+
+
+@pytest.mark.parametrize("text,line_msg", [
+    ("time,flow\n0,1\n", "cmds.csv:1: bad header; expected the first line to be 't,q_cmd'"),
+    ("t,q_cmd\n0,1\n1,abc\n", "cmds.csv:3: not a number; expected two comma-separated numbers 't,q_cmd'"),
+    ("t,q_cmd\n0,1\n2,1\n1,1\n", "cmds.csv:4: t = 1 s is before the previous row's 2 s; t must not decrease"),
+    ("t,q_cmd\n0,-5\n", "cmds.csv:2: q_cmd = -5 cm^3/s: expected a finite flow >= 0 cm^3/s"),
+    ("t,q_cmd\n0,1\n1,nan\n", "cmds.csv:3: q_cmd = nan cm^3/s: expected a finite flow >= 0 cm^3/s"),
+    ("t,q_cmd\n", "cmds.csv:1: no command rows after the header"),
+])
+def test_malformed_csv(tmp_path: Path, text: str, line_msg: str) -> None:
+    r = run_simulate(tmp_path, text)
+    assert r.returncode == 2
+    assert line_msg in r.stderr
+    assert r.stderr.startswith("tank-plant simulate: ")
+
+
+def test_missing_arguments_and_bad_config(tmp_path: Path) -> None:
+    r = subprocess.run([str(BIN), "simulate", "--input", "x.csv"], capture_output=True, text=True)
+    assert r.returncode == 2
+    assert "--input CMDS.csv and --output STATES.csv are required" in r.stderr
+    r = run_simulate(tmp_path, STEPS, "--h1", "31")
+    assert r.returncode == 2
+    assert "[model] h1_init = '31': above the rim; allowed: 0 .. 30 cm (model.rim1)" in r.stderr
