@@ -13,9 +13,17 @@ tank_plant_unit_test(test_pump_node)
 tank_plant_unit_test(test_plant_nmt)
 tank_plant_unit_test(test_plant_csv)
 tank_plant_unit_test(test_plant_runner)
+tank_plant_unit_test(test_plant_config)
 
 # `tank-plant simulate` against scipy's solve_ivp, and its CSV errors (pytest in the project venv).
 add_test(NAME test_plant_simulate_scipy
          COMMAND ${TANK_VENV_PYTHON} -m pytest -q -p no:cacheprovider ${CMAKE_CURRENT_SOURCE_DIR}/test_simulate_scipy.py)
 set_tests_properties(test_plant_simulate_scipy PROPERTIES LABELS unit
                      ENVIRONMENT "TANK_PLANT_BIN=$<TARGET_FILE:tank-plant>")
+
+# docs/config-plant.md is generated from the key table; this fails when the committed copy is stale.
+add_test(NAME test_plant_config_doc
+         COMMAND ${CMAKE_COMMAND} -DPLANT_BIN=$<TARGET_FILE:tank-plant>
+                 -DPLANT_DOC=${CMAKE_CURRENT_SOURCE_DIR}/../../../docs/config-plant.md
+                 -P ${CMAKE_CURRENT_SOURCE_DIR}/check_config_doc.cmake)
+set_tests_properties(test_plant_config_doc PROPERTIES LABELS unit)
