@@ -15,6 +15,7 @@ from .lcmtypes import STATE_NAMES, STATE_SAFE  # noqa: E402
 RIM_CM = 30.0
 HH_CM = 28.0
 # The paper's Fig. 9/10: PID blue dotted, fuzzy PID red solid.
+_YLABEL = {"h2": "H2 (sensor)", "true_h2": "H2 (plant truth)"}
 STYLE = {"pid": {"color": "tab:blue", "linestyle": ":"}, "fuzzy": {"color": "tab:red", "linestyle": "-"}}
 
 
@@ -72,7 +73,9 @@ def overview(cols: dict[str, np.ndarray], title: str, path: Path) -> None:
     plt.close(fig)
 
 
-def step_zoom(cols: dict[str, np.ndarray], step: dict[str, Any], threshold: float, title: str, path: Path) -> None:
+def step_zoom(
+    cols: dict[str, np.ndarray], step: dict[str, Any], threshold: float, title: str, path: Path, ycol: str = "h2"
+) -> None:
     """One step: H2, setpoint, the settling band, rise and settling marks."""
     t = cols["t"]
     t0 = step["t_step"]
@@ -80,7 +83,7 @@ def step_zoom(cols: dict[str, np.ndarray], step: dict[str, Any], threshold: floa
     sel = (t >= t0 - 0.1 * (t1 - t0)) & (t <= t1)
     fig, ax = plt.subplots(figsize=(9, 4.5))
     ax.plot(t[sel] - t0, cols["setpoint"][sel], "k--", lw=1, label="setpoint")
-    ax.plot(t[sel] - t0, cols["h2"][sel], color="tab:blue", lw=1.2, label="H2")
+    ax.plot(t[sel] - t0, cols[ycol][sel], color="tab:blue", lw=1.2, label=_YLABEL[ycol])
     if "yfinal" in step and "yinit" in step:
         yf, yi = step["yfinal"], step["yinit"]
         band = threshold * abs(yf - yi)
@@ -100,7 +103,9 @@ def step_zoom(cols: dict[str, np.ndarray], step: dict[str, Any], threshold: floa
     plt.close(fig)
 
 
-def disturbance_zoom(cols: dict[str, np.ndarray], dist: dict[str, Any], title: str, path: Path) -> None:
+def disturbance_zoom(
+    cols: dict[str, np.ndarray], dist: dict[str, Any], title: str, path: Path, ycol: str = "h2"
+) -> None:
     t = cols["t"]
     t0 = dist["t_start"]
     t1 = dist["t_end"]
@@ -108,7 +113,7 @@ def disturbance_zoom(cols: dict[str, np.ndarray], dist: dict[str, Any], title: s
     fig, axes = plt.subplots(2, 1, figsize=(9, 6), sharex=True)
     ax = axes[0]
     ax.plot(t[sel] - t0, cols["setpoint"][sel], "k--", lw=1, label="setpoint")
-    ax.plot(t[sel] - t0, cols["h2"][sel], color="tab:blue", lw=1.2, label="H2")
+    ax.plot(t[sel] - t0, cols[ycol][sel], color="tab:blue", lw=1.2, label=_YLABEL[ycol])
     if "reference_cm" in dist:
         b = dist["recovery_band_cm"]
         ax.axhspan(dist["reference_cm"] - b, dist["reference_cm"] + b, color="tab:green", alpha=0.15,

@@ -100,14 +100,15 @@ def write_outputs(
     plots.overview(cols, title, out_dir / "overview.png")
     pngs.append(("Levels, pump flow, gains and state", "overview.png"))
     thr = result["definitions"]["settling_threshold"]
+    ycol = "true_h2" if result["signal"] == "truth" else "h2"
     for k, s in enumerate(result["steps"], 1):
         name = f"step_{k}.png"
         plots.step_zoom(cols, s, thr, f"{title}: step {k} ({s['setpoint_from']:g} -> {s['setpoint_to']:g} cm)",
-                        out_dir / name)
+                        out_dir / name, ycol)
         pngs.append((f"Step {k}", name))
     for k, d in enumerate(result["disturbances"], 1):
         name = f"disturbance_{k}.png"
-        plots.disturbance_zoom(cols, d, f"{title}: {d['change']} at {d['t_start']:g} s", out_dir / name)
+        plots.disturbance_zoom(cols, d, f"{title}: {d['change']} at {d['t_start']:g} s", out_dir / name, ycol)
         pngs.append((f"Disturbance {k}", name))
     result["plots"] = [p for _, p in pngs]
     write_json(out_dir / "metrics.json", result)
@@ -148,7 +149,7 @@ def report_text(
         "## Assumptions",
         "",
         f"- Metrics signal: {result['signal_description']}; plant truth "
-        + ("joined by " + result["log"]["truth_join"] + " time." if result["levels"]["has_truth"]
+        + ("matched to controller periods by " + {"utime": "the processes' own time stamps (utime)", "receive": "receive time"}.get(result["log"]["truth_join"], "?") + "." if result["levels"]["has_truth"]
            else "not in the log (e.g. the real rig): truth columns are empty."),
         f"- Step metrics as MATLAB stepinfo with yinit = mean H2 over the {d['final_window_s']:g} s before the step, "
         f"yfinal = mean H2 over the last {d['final_window_s']:g} s of the step's window; settling band "

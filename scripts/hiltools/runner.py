@@ -189,6 +189,17 @@ class _Stop:
             signal.signal(sig, handler)
 
 
+def _handle(lc: lcm.LCM, timeout_ms: int, stop: _Stop | None = None) -> None:
+    """lc.handle_timeout that survives a signal arriving during the wait (LCM reports EINTR as OSError)."""
+    try:
+        lc.handle_timeout(timeout_ms)
+    except OSError:
+        # The C call returns before Python has run the signal handler; it runs at the next instruction.
+        time.sleep(0)
+        if stop is None or not stop.requested:
+            raise
+
+
 def _start(name: str, cmd: list[str], out_dir: Path) -> Proc:
     log_path = out_dir / f"{name.replace('tank-', '')}.log"
     log_file = log_path.open("wb")
@@ -272,7 +283,7 @@ def run(opts: RunOptions) -> int:
             # Give the plant its socket before the controller's first SYNC; a plant that fails at once is caught here.
             t_wait = time.monotonic() + 0.3
             while time.monotonic() < t_wait and plant.poll() is None:
-                lc.handle_timeout(20)
+                _handle(lc, 20, stop)
             ctrl = None
             if plant.poll() is None:
                 ctrl = _start("tank-controller",
@@ -293,7 +304,7 @@ def run(opts: RunOptions) -> int:
                     problems.append(f"interrupted ({why}) at controller time {max(last_utime, 0) / 1e6:.2f} s: "
                                     "stopped both processes, kept what was recorded")
                     break
-                lc.handle_timeout(50)
+                _handle(lc, 50, stop)
                 now = time.monotonic()
                 st = rec.last_status
                 if st is not None and st.utime > last_utime:
@@ -332,7 +343,7 @@ def run(opts: RunOptions) -> int:
             # Let the last messages in flight arrive before the log is closed.
             t_drain = time.monotonic() + 0.3
             while time.monotonic() < t_drain:
-                lc.handle_timeout(20)
+                _handle(lc, 20, stop)
         finally:
             if bar is not None:
                 bar.close()
