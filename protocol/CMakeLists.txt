@@ -58,10 +58,14 @@ target_include_directories(tank_lcmtypes SYSTEM PUBLIC ${TANK_LCM_C_DIR})
 # the build RPATH of every executable that links it, so nothing needs LD_LIBRARY_PATH.
 target_link_libraries(tank_lcmtypes PUBLIC lcm)
 
-add_library(tank_protocol STATIC e2e.c rig.c can_bus.c rig_telemetry.c)
+add_library(tank_protocol STATIC e2e.c rig.c can_bus.c rig_telemetry.c rig_text.c candump_log.c)
 target_include_directories(tank_protocol PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(tank_protocol PUBLIC tank_rig_gen tank_lcmtypes)
 tank_strict(tank_protocol)
+
+add_executable(tank-bus tank_bus_main.c)
+target_link_libraries(tank-bus PRIVATE tank_protocol)
+tank_strict(tank-bus)
 
 
 # libFuzzer needs clang; scripts/fuzz configures a clang build directory of its own.

@@ -89,7 +89,9 @@ static e2e_verdict_t judge(e2e_checker_t *self, const uint8_t *payload, size_t l
         return E2E_WRONG_SEQUENCE;
     }
     /* After a timeout the gap is unknown (it may be a multiple of 15), so start over. */
-    if (!self->synced || self->timed_out) {
+    const bool gap = self->cfg.event_driven && self->cfg.timeout_us > 0u && self->armed &&
+                     now_us > self->last_new_us && now_us - self->last_new_us > self->cfg.timeout_us;
+    if (!self->synced || self->timed_out || gap) {
         self->synced = true;
         self->last_counter = res->counter;
         note_new_data(self, now_us);
@@ -127,7 +129,7 @@ void e2e_checker_refresh(e2e_checker_t *self, uint64_t now_us)
 
 e2e_verdict_t e2e_poll_timeout(e2e_checker_t *self, uint64_t now_us)
 {
-    if (self->cfg.timeout_us == 0u) {
+    if (self->cfg.timeout_us == 0u || self->cfg.event_driven) {
         return E2E_OK;
     }
     if (!self->armed) {

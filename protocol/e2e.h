@@ -52,6 +52,10 @@ typedef struct {
     uint16_t data_id;    /* the stream's data ID; this project uses the CAN ID */
     uint64_t timeout_us; /* max age of the newest data before TIMEOUT; 0 disables the timeout */
     uint8_t max_delta;   /* largest counter step still OK, 1..14; 1 = any lost frame is WRONG_SEQUENCE */
+    /* Event-driven stream (SETPOINT_CMD, EMCY): silence is normal, so never TIMEOUT; instead a frame arriving
+     * more than timeout_us after the previous new data is INITIAL (the counter relation is unknown). This
+     * lets separate sender processes (tank-bus send-setpoint) each start at counter 0. */
+    bool event_driven;
 } e2e_checker_config_t;
 
 /* Verdict counters of one checker; they only grow. */
@@ -98,7 +102,8 @@ bool e2e_protect(e2e_tx_t *self, uint16_t data_id, uint8_t *payload, size_t len)
 bool e2e_checker_init(e2e_checker_t *self, const e2e_checker_config_t *cfg);
 
 /* Checks one received payload at time now_us and updates the reference counter, the timeout reference and
- * the verdict counters. result may be NULL. A frame arriving while timed out re-synchronises (INITIAL). */
+ * the verdict counters. result may be NULL. A frame arriving while timed out (or, on an event-driven stream,
+ * more than timeout_us after the previous new data) re-synchronises: INITIAL. */
 e2e_verdict_t e2e_check(e2e_checker_t *self, const uint8_t *payload, size_t len, uint64_t now_us,
                         e2e_result_t *result);
 
@@ -107,7 +112,8 @@ void e2e_checker_refresh(e2e_checker_t *self, uint64_t now_us);
 
 /* Timeout supervision: returns E2E_TIMEOUT while no new data arrived for more than timeout_us, else E2E_OK.
  * The first call (or first frame) arms the reference time, so a stream that never sends times out
- * timeout_us after supervision began. Counts one TIMEOUT per episode. Always E2E_OK if timeout_us is 0. */
+ * timeout_us after supervision began. Counts one TIMEOUT per episode. Always E2E_OK if timeout_us is 0 or
+ * the stream is event-driven. */
 e2e_verdict_t e2e_poll_timeout(e2e_checker_t *self, uint64_t now_us);
 
 /* The checker's verdict counters (lifetime of the checker). */

@@ -543,6 +543,16 @@ rig_status_t rig_encode(const rig_msg_t *msg, rig_tx_state_t *tx, struct can_fra
     return RIG_OK;
 }
 
+bool rig_tx_set_counter(rig_tx_state_t *tx, canid_t id, uint8_t counter)
+{
+    const int idx = frame_index(id);
+    if (idx < 0 || !FRAMES[idx].e2e || counter > E2E_COUNTER_MAX) {
+        return false;
+    }
+    tx->e2e[idx].counter = counter;
+    return true;
+}
+
 void rig_tx_record_drop(rig_tx_state_t *tx, canid_t id)
 {
     const int idx = frame_index(id);
@@ -622,6 +632,7 @@ rig_status_t rig_rx_init(rig_rx_t *rx, const rig_rx_config_t *cfg)
             .data_id = (uint16_t)info->id,
             .timeout_us = sc->timeout_us,
             .max_delta = sc->max_delta == 0u ? 1u : sc->max_delta,
+            .event_driven = sc->event_driven,
         };
         if (!e2e_checker_init(&rx->streams[i].checker, &ecfg)) {
             return RIG_ERR_CONFIG;

@@ -242,6 +242,10 @@ void rig_tx_init(rig_tx_state_t *tx);
  * E2E frames get CRC and the next alive counter of that stream in tx. */
 rig_status_t rig_encode(const rig_msg_t *msg, rig_tx_state_t *tx, struct can_frame *out);
 
+/* Sets the next alive counter (0..14) of E2E stream id; false for another ID or counter. For a tool that
+ * starts a fresh sender process and must not repeat the previous process's counter. */
+bool rig_tx_set_counter(rig_tx_state_t *tx, canid_t id, uint8_t counter);
+
 /* Counts a frame of stream `id` that the bus layer dropped (can_bus_send returned CAN_BUS_DROPPED). */
 void rig_tx_record_drop(rig_tx_state_t *tx, canid_t id);
 
@@ -260,6 +264,7 @@ typedef struct {
     canid_t id;          /* a frame of the DBC */
     uint64_t timeout_us; /* no new data for longer than this: TIMEOUT (0: no supervision) */
     uint8_t max_delta;   /* E2E frames: largest OK counter step, 1..14 (0 means 1) */
+    bool event_driven;   /* see e2e_checker_config_t: no TIMEOUT; a gap > timeout_us re-synchronises */
 } rig_rx_stream_config_t;
 
 typedef struct {

@@ -246,6 +246,26 @@ static void test_timeout_disabled_and_clock_step_back(void **state)
     assert_int_equal(e2e_poll_timeout(&d, 5000000u + TIMEOUT_US + 1u), E2E_TIMEOUT);
 }
 
+static void test_event_driven_stream_resyncs_after_gap(void **state)
+{
+    (void)state;
+    e2e_checker_t c;
+    const e2e_checker_config_t cfg = {
+        .data_id = DATA_ID, .timeout_us = TIMEOUT_US, .max_delta = 1, .event_driven = true};
+    assert_true(e2e_checker_init(&c, &cfg));
+    uint8_t p[8];
+    frame_with_counter(p, 0);
+    assert_int_equal(e2e_check(&c, p, 8, 0, NULL), E2E_INITIAL);
+    /* Within the gap a second sender process starting at 0 again is a repetition ... */
+    assert_int_equal(e2e_check(&c, p, 8, TIMEOUT_US, NULL), E2E_REPEATED);
+    /* ... later it is a new command. Silence never reports TIMEOUT. */
+    assert_int_equal(e2e_poll_timeout(&c, 10u * TIMEOUT_US), E2E_OK);
+    assert_int_equal(e2e_check(&c, p, 8, 10u * TIMEOUT_US, NULL), E2E_INITIAL);
+    frame_with_counter(p, 1);
+    assert_int_equal(e2e_check(&c, p, 8, 10u * TIMEOUT_US + 1u, NULL), E2E_OK);
+    assert_int_equal(e2e_checker_counters(&c)->verdicts[E2E_TIMEOUT], 0);
+}
+
 static void test_verdict_names(void **state)
 {
     (void)state;
@@ -273,6 +293,7 @@ int main(void)
         cmocka_unit_test(test_counter_15_is_wrong_sequence),
         cmocka_unit_test(test_timeout_with_fake_clock),
         cmocka_unit_test(test_timeout_disabled_and_clock_step_back),
+        cmocka_unit_test(test_event_driven_stream_resyncs_after_gap),
         cmocka_unit_test(test_verdict_names),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);

@@ -1,0 +1,763 @@
+/* tank-bus: look at and talk to the rig's CAN bus with the same generated code and E2E checker the nodes use.
+ *
+ *   tank-bus decode --iface vcan0 | --log FILE    one line per frame: time, ID, name, signals, E2E verdict
+ *   tank-bus send-setpoint --iface vcan0 H2_CM    an E2E-protected SETPOINT_CMD
+ *   tank-bus encode FRAME [KEY=VALUE ...]         a frame in cansend syntax (ID#DATA)
+ *   tank-bus frames                               the frame table compiled in from tank_rig.dbc
+ */
+#include <errno.h>
+#include <getopt.h>
+#include <math.h>
+#include <signal.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+#include <strings.h>
+#include <time.h>
+
+#include "can_bus.h"
+#include "candump_log.h"
+#include "rig.h"
+#include "rig_text.h"
+
+#define EXIT_RUNTIME 1
+#define EXIT_USAGE 2
+/* A cyclic stream counts as timed out after this many missed cycles (the controller uses its own limits). */
+#define DECODE_TIMEOUT_CYCLES 3u
+/* Event streams (SETPOINT_CMD, EMCY): a new sender after this much silence starts a new sequence. */
+#define DECODE_EVENT_GAP_US 500000u
+#define RECV_SLICE_MS 100
+
+static volatile sig_atomic_t stop_requested = 0;
+
+static void on_signal(int sig)
+{
+    (void)sig;
+    stop_requested = 1;
+}
+
+static void usage(FILE *out)
+{
+    fprintf(
+        out,
+        "Usage:\n"
+        "  tank-bus decode (--iface NAME | --log FILE) [--count N] [--duration S] [--quiet-timeouts]\n"
+        "  tank-bus send-setpoint --iface NAME [--counter N] H2_CM\n"
+        "  tank-bus encode FRAME [--repeat N] [KEY=VALUE ...]\n"
+        "  tank-bus frames\n"
+        "  tank-bus COMMAND --help\n"
+        "\n"
+        "Decodes and sends the frames of protocol/tank_rig.dbc with the same generated code and E2E\n"
+        "checker as tank-controller and tank-plant. Run bus commands inside scripts/vcan-sandbox when the\n"
+        "host kernel has no SocketCAN.\n");
+}
+
+static void usage_decode(FILE *out)
+{
+    fprintf(
+        out,
+        "Usage: tank-bus decode (--iface NAME | --log FILE) [options]\n"
+        "\n"
+        "Prints one line per frame: kernel (or log) timestamp in s, CAN ID, DBC name, E2E alive counter,\n"
+        "signals in physical units and the E2E verdict of that stream:\n"
+        "  INITIAL first frame of a stream, OK, REPEATED duplicate counter, WRONG_SEQUENCE frames lost,\n"
+        "  CRC_ERROR corrupted or wrong data ID, TIMEOUT no new data for %u cycle times.\n"
+        "Unknown IDs and malformed frames (wrong DLC, value out of DBC range) are shown with their raw\n"
+        "bytes and the reason; they never stop the tool. Error frames (bus-off, error passive, ...) are\n"
+        "shown as ERROR-FRAME lines. A summary per stream goes to stderr at the end.\n"
+        "\n"
+        "Options:\n"
+        "  --iface NAME      live SocketCAN interface (vcan0, can0); Ctrl-C stops\n"
+        "  --log FILE        a `candump -l` log file ('-' for stdin); E2E timeouts use the log's time\n"
+        "  --count N         stop after N frames\n"
+        "  --duration S      stop after S seconds (live only)\n"
+        "  --quiet-timeouts  do not print TIMEOUT lines\n"
+        "  --help            this text\n",
+        DECODE_TIMEOUT_CYCLES);
+}
+
+static void usage_send_setpoint(FILE *out)
+{
+    fprintf(out,
+            "Usage: tank-bus send-setpoint --iface NAME [--counter N] H2_CM\n"
+            "\n"
+            "Sends one SETPOINT_CMD (0x150, E2E protected) asking the controller for level H2_CM in tank 2.\n"
+            "H2_CM must lie in 0..%.0f cm (the DBC range; the controller may clamp it to its own limits).\n"
+            "\n"
+            "Options:\n"
+            "  --iface NAME  SocketCAN interface (vcan0, can0)\n"
+            "  --counter N   E2E alive counter 0..14 (default 0; the controller starts a new sequence after\n"
+            "                0.5 s without setpoints, so separate invocations need no counter)\n"
+            "  --help        this text\n",
+            RIG_SETPOINT_MAX_CM);
+}
+
+static void usage_encode(FILE *out)
+{
+    fprintf(out,
+            "Usage: tank-bus encode FRAME [--repeat N] [KEY=VALUE ...]\n"
+            "\n"
+            "Prints the frame as ID#DATA (cansend syntax), E2E protected where the DBC says so; --repeat N\n"
+            "prints N frames with advancing alive counters. Values are physical (cm, cm^3/s); unset keys\n"
+            "are 0. FRAME and its keys:\n"
+            "  SYNC                 counter\n"
+            "  EMCY_<node>          code severity(0..3) info\n"
+            "  PUMP_CMD             flow(cm^3/s) enable(0/1) mode(0 AUTO, 1 SAFE)\n"
+            "  LEVEL1, LEVEL2       level(cm) status(bits: 1 under, 2 over, 4 fault, 8 not ready)\n"
+            "  PUMP_FB              flow(cm^3/s) state(0..2) faults(bits) sync_echo\n"
+            "  SETPOINT_CMD         h2(cm)\n"
+            "  CTRL_STATUS          state(0..3) algorithm(0 PID, 1 FUZZY_PID) h2_setpoint(cm) faults\n"
+            "  HEARTBEAT_<node>     state(0, 4, 5, 127) fault(0/1)\n"
+            "<node>: CONTROLLER, PUMP, LEVEL1, LEVEL2, HMI.\n");
+}
+
+static bool parse_number(const char *text, double *out)
+{
+    errno = 0;
+    char *end = NULL;
+    const double v = strtod(text, &end);
+    if (errno != 0 || end == text || *end != '\0' || !isfinite(v)) {
+        return false;
+    }
+    *out = v;
+    return true;
+}
+
+static bool parse_uint(const char *text, unsigned long max, unsigned long *out)
+{
+    errno = 0;
+    char *end = NULL;
+    if (text[0] == '-' || text[0] == '\0') {
+        return false;
+    }
+    const unsigned long v = strtoul(text, &end, 0);
+    if (errno != 0 || *end != '\0' || v > max) {
+        return false;
+    }
+    *out = v;
+    return true;
+}
+
+static uint64_t monotonic_us(void)
+{
+    struct timespec ts;
+    if (clock_gettime(CLOCK_MONOTONIC, &ts) != 0) {
+        return 0u;
+    }
+    return (uint64_t)ts.tv_sec * 1000000u + (uint64_t)ts.tv_nsec / 1000u;
+}
+
+static void install_signals(void)
+{
+    struct sigaction sa;
+    memset(&sa, 0, sizeof sa);
+    sa.sa_handler = on_signal;
+    (void)sigemptyset(&sa.sa_mask);
+    (void)sigaction(SIGINT, &sa, NULL);
+    (void)sigaction(SIGTERM, &sa, NULL);
+}
+
+/* ---- decode ---- */
+
+typedef struct {
+    rig_rx_t rx;
+    bool reported_timeout[RIG_RX_MAX_STREAMS];
+    bool quiet_timeouts;
+    uint64_t frames;
+} decoder_t;
+
+static bool decoder_init(decoder_t *d)
+{
+    memset(d, 0, sizeof *d);
+    rig_rx_stream_config_t streams[RIG_RX_MAX_STREAMS];
+    for (size_t i = 0; i < rig_frame_count(); ++i) {
+        const rig_frame_info_t *info = rig_frame_at(i);
+        const bool event = info->cycle_ms == 0u;
+        streams[i] = (rig_rx_stream_config_t){
+            .id = info->id,
+            .timeout_us =
+                event ? DECODE_EVENT_GAP_US : (uint64_t)info->cycle_ms * 1000u * DECODE_TIMEOUT_CYCLES,
+            .max_delta = 1,
+            .event_driven = event,
+        };
+    }
+    const rig_rx_config_t cfg = {.streams = streams, .n_streams = rig_frame_count()};
+    const rig_status_t st = rig_rx_init(&d->rx, &cfg);
+    if (st != RIG_OK) {
+        fprintf(stderr, "tank-bus: receiver set-up failed: %s\n", rig_strerror(st));
+        return false;
+    }
+    return true;
+}
+
+static void decoder_frame(decoder_t *d, const struct can_frame *f, uint64_t ts_us, uint64_t now_us)
+{
+    rig_msg_t msg;
+    e2e_verdict_t verdict = E2E_NONE;
+    const rig_status_t st = rig_rx_process(&d->rx, f, now_us, &msg, &verdict);
+    char line[RIG_TEXT_LINE_MAX];
+    (void)rig_text_frame_line(line, sizeof line, ts_us, f, st, &msg, verdict);
+    printf("%s\n", line);
+    d->frames++;
+}
+
+/* Only streams seen at least once are supervised: a monitor does not know which nodes are on the bus. */
+static void decoder_poll(decoder_t *d, uint64_t now_us, uint64_t ts_us)
+{
+    (void)rig_rx_poll_timeouts(&d->rx, now_us, NULL, 0);
+    for (size_t i = 0; i < d->rx.n_streams; ++i) {
+        const rig_rx_stream_t *s = &d->rx.streams[i];
+        if (!s->checker.timed_out) {
+            d->reported_timeout[i] = false;
+            continue;
+        }
+        if (s->stats.frames == 0u || d->reported_timeout[i]) {
+            continue;
+        }
+        d->reported_timeout[i] = true;
+        if (!d->quiet_timeouts) {
+            printf("%llu.%06llu 0x%03X %-20s no new data for more than %llu ms  E2E=TIMEOUT\n",
+                   (unsigned long long)(ts_us / 1000000u), (unsigned long long)(ts_us % 1000000u),
+                   (unsigned)s->info->id, s->info->name,
+                   (unsigned long long)(s->checker.cfg.timeout_us / 1000u));
+        }
+    }
+}
+
+static void decoder_summary(const decoder_t *d)
+{
+    fprintf(stderr, "tank-bus: %llu frames; unknown IDs: %llu\n", (unsigned long long)d->frames,
+            (unsigned long long)d->rx.unknown_frames);
+    fprintf(stderr, "%-5s %-20s %8s %7s %7s %8s %8s %9s %6s %7s %7s\n", "ID", "frame", "frames", "bad", "ok",
+            "repeat", "wrongseq", "lost", "crc", "timeout", "decode");
+    for (size_t i = 0; i < d->rx.n_streams; ++i) {
+        const rig_rx_stream_t *s = &d->rx.streams[i];
+        if (s->stats.frames == 0u) {
+            continue;
+        }
+        const rig_stream_stats_t *st = &s->stats;
+        fprintf(stderr, "0x%03X %-20s %8llu %7llu %7llu %8llu %8llu %9llu %6llu %7llu %7llu\n",
+                (unsigned)s->info->id, s->info->name, (unsigned long long)st->frames,
+                (unsigned long long)st->drops, (unsigned long long)(st->e2e[E2E_OK] + st->e2e[E2E_INITIAL]),
+                (unsigned long long)st->e2e[E2E_REPEATED], (unsigned long long)st->e2e[E2E_WRONG_SEQUENCE],
+                (unsigned long long)st->lost_frames, (unsigned long long)st->e2e[E2E_CRC_ERROR],
+                (unsigned long long)st->e2e[E2E_TIMEOUT], (unsigned long long)st->decode_errors);
+    }
+}
+
+static int decode_log(decoder_t *d, const char *path, unsigned long count)
+{
+    FILE *in = strcmp(path, "-") == 0 ? stdin : fopen(path, "r");
+    if (in == NULL) {
+        fprintf(stderr, "tank-bus: cannot open log '%s': %s\n", path, strerror(errno));
+        return EXIT_RUNTIME;
+    }
+    char line[512];
+    unsigned long lineno = 0;
+    int rc = 0;
+    while (!stop_requested && (count == 0u || d->frames < count) && fgets(line, sizeof line, in) != NULL) {
+        ++lineno;
+        candump_log_entry_t e;
+        const char *why = NULL;
+        switch (candump_log_parse(line, &e, &why)) {
+        case CANDUMP_LOG_OK:
+            decoder_poll(d, e.ts_us, e.ts_us);
+            if ((e.frame.can_id & CAN_ERR_FLAG) != 0u) {
+                can_bus_event_t ev;
+                char text[128];
+                (void)can_bus_event_from_frame(&e.frame, &ev);
+                can_bus_event_describe(&ev, text, sizeof text);
+                printf("%llu.%06llu ERROR-FRAME %s\n", (unsigned long long)(e.ts_us / 1000000u),
+                       (unsigned long long)(e.ts_us % 1000000u), text);
+            } else {
+                decoder_frame(d, &e.frame, e.ts_us, e.ts_us);
+            }
+            break;
+        case CANDUMP_LOG_SKIP:
+            break;
+        case CANDUMP_LOG_CAN_FD:
+            printf("%s:%lu: CAN FD frame skipped (the rig uses classic CAN)\n", path, lineno);
+            break;
+        case CANDUMP_LOG_BAD:
+            printf("%s:%lu: not a candump -l line (%s)\n", path, lineno, why != NULL ? why : "?");
+            break;
+        }
+    }
+    if (ferror(in)) {
+        fprintf(stderr, "tank-bus: reading '%s' failed\n", path);
+        rc = EXIT_RUNTIME;
+    }
+    if (in != stdin) {
+        (void)fclose(in);
+    }
+    return rc;
+}
+
+static int decode_live(decoder_t *d, const char *iface, unsigned long count, double duration_s)
+{
+    can_bus_t bus;
+    can_bus_error_t err;
+    if (can_bus_open(&bus, iface, NULL, 0, &err) != CAN_BUS_OK) {
+        fprintf(stderr, "tank-bus: %s\n", err.message);
+        return EXIT_RUNTIME;
+    }
+    const uint64_t start_us = monotonic_us();
+    const uint64_t limit_us = duration_s > 0.0 ? (uint64_t)(duration_s * 1e6) : 0u;
+    int rc = 0;
+    setvbuf(stdout, NULL, _IOLBF, 0);
+    while (!stop_requested && (count == 0u || d->frames < count)) {
+        const uint64_t now_us = monotonic_us();
+        if (limit_us > 0u && now_us - start_us >= limit_us) {
+            break;
+        }
+        struct can_frame f;
+        uint64_t ts_us = 0;
+        const can_bus_status_t st = can_bus_recv(&bus, &f, &ts_us, RECV_SLICE_MS);
+        if (st == CAN_BUS_OK) {
+            decoder_frame(d, &f, ts_us, monotonic_us());
+        } else if (st == CAN_BUS_EVENT) {
+            can_bus_event_t ev;
+            char text[128];
+            (void)can_bus_event_from_frame(&f, &ev);
+            can_bus_event_describe(&ev, text, sizeof text);
+            printf("%llu.%06llu ERROR-FRAME %s (tx errors %u, rx errors %u)\n",
+                   (unsigned long long)(ts_us / 1000000u), (unsigned long long)(ts_us % 1000000u), text,
+                   (unsigned)ev.tx_errors, (unsigned)ev.rx_errors);
+        } else if (st != CAN_BUS_TIMEOUT) {
+            fprintf(stderr, "tank-bus: receiving on '%s' failed: %s (%s)\n", iface, can_bus_strerror(st),
+                    strerror(errno));
+            rc = EXIT_RUNTIME;
+            break;
+        }
+        struct timespec rt;
+        const uint64_t wall_us = clock_gettime(CLOCK_REALTIME, &rt) == 0
+                                     ? (uint64_t)rt.tv_sec * 1000000u + (uint64_t)rt.tv_nsec / 1000u
+                                     : 0u;
+        decoder_poll(d, monotonic_us(), wall_us);
+    }
+    if (can_bus_stats(&bus)->rx_overflow > 0u) {
+        fprintf(stderr, "tank-bus: the kernel dropped %llu frames (receive queue overflow)\n",
+                (unsigned long long)can_bus_stats(&bus)->rx_overflow);
+    }
+    can_bus_close(&bus);
+    return rc;
+}
+
+static int cmd_decode(int argc, char **argv)
+{
+    static const struct option opts[] = {
+        {"iface", required_argument, NULL, 'i'},
+        {"log", required_argument, NULL, 'l'},
+        {"count", required_argument, NULL, 'c'},
+        {"duration", required_argument, NULL, 'd'},
+        {"quiet-timeouts", no_argument, NULL, 'q'},
+        {"help", no_argument, NULL, 'h'},
+        {NULL, 0, NULL, 0},
+    };
+    const char *iface = NULL;
+    const char *log = NULL;
+    unsigned long count = 0;
+    double duration_s = 0.0;
+    bool quiet = false;
+    int c;
+    while ((c = getopt_long(argc, argv, "", opts, NULL)) != -1) {
+        switch (c) {
+        case 'i':
+            iface = optarg;
+            break;
+        case 'l':
+            log = optarg;
+            break;
+        case 'c':
+            if (!parse_uint(optarg, 1000000000ul, &count)) {
+                fprintf(stderr, "tank-bus decode: --count '%s': expected a whole number >= 0\n", optarg);
+                return EXIT_USAGE;
+            }
+            break;
+        case 'd':
+            if (!parse_number(optarg, &duration_s) || duration_s <= 0.0) {
+                fprintf(stderr, "tank-bus decode: --duration '%s': expected seconds > 0\n", optarg);
+                return EXIT_USAGE;
+            }
+            break;
+        case 'q':
+            quiet = true;
+            break;
+        case 'h':
+            usage_decode(stdout);
+            return 0;
+        default:
+            usage_decode(stderr);
+            return EXIT_USAGE;
+        }
+    }
+    if ((iface == NULL) == (log == NULL) || optind != argc) {
+        fprintf(stderr, "tank-bus decode: give exactly one of --iface NAME or --log FILE\n");
+        usage_decode(stderr);
+        return EXIT_USAGE;
+    }
+    static decoder_t d;
+    if (!decoder_init(&d)) {
+        return EXIT_RUNTIME;
+    }
+    d.quiet_timeouts = quiet;
+    install_signals();
+    const int rc = log != NULL ? decode_log(&d, log, count) : decode_live(&d, iface, count, duration_s);
+    (void)fflush(stdout);
+    decoder_summary(&d);
+    return rc;
+}
+
+/* ---- encode / send ---- */
+
+static bool frame_by_name(const char *name, rig_msg_t *msg)
+{
+    for (size_t i = 0; i < rig_frame_count(); ++i) {
+        const rig_frame_info_t *info = rig_frame_at(i);
+        if (strcasecmp(info->name, name) == 0) {
+            memset(msg, 0, sizeof *msg);
+            msg->kind = info->kind;
+            msg->node = info->node;
+            return true;
+        }
+    }
+    return false;
+}
+
+/* Sets one KEY=VALUE of msg; storage limits are checked here, DBC ranges by rig_encode. */
+static bool set_field(rig_msg_t *msg, const char *key, const char *value)
+{
+    double v;
+    unsigned long u = 0;
+    const bool is_num = parse_number(value, &v);
+    const bool is_uint = parse_uint(value, 0xFFFFFFFFul, &u);
+#define WANT_UINT(max)                                                                                       \
+    do {                                                                                                     \
+        if (!is_uint || u > (max)) {                                                                         \
+            fprintf(stderr, "tank-bus encode: %s=%s: expected a whole number 0..%lu\n", key, value,          \
+                    (unsigned long)(max));                                                                   \
+            return false;                                                                                    \
+        }                                                                                                    \
+    } while (0)
+#define WANT_NUM()                                                                                           \
+    do {                                                                                                     \
+        if (!is_num) {                                                                                       \
+            fprintf(stderr, "tank-bus encode: %s=%s: expected a number\n", key, value);                      \
+            return false;                                                                                    \
+        }                                                                                                    \
+    } while (0)
+    switch (msg->kind) {
+    case RIG_MSG_SYNC:
+        if (strcmp(key, "counter") == 0) {
+            WANT_UINT(255u);
+            msg->sync.counter = (uint8_t)u;
+            return true;
+        }
+        break;
+    case RIG_MSG_EMCY:
+        if (strcmp(key, "code") == 0) {
+            WANT_UINT(0xFFFFu);
+            msg->emcy.code = (uint16_t)u;
+            return true;
+        }
+        if (strcmp(key, "severity") == 0) {
+            WANT_UINT(255u);
+            msg->emcy.severity = (rig_severity_t)u;
+            return true;
+        }
+        if (strcmp(key, "info") == 0) {
+            WANT_UINT(0xFFFFFFFFul);
+            msg->emcy.info = (uint32_t)u;
+            return true;
+        }
+        break;
+    case RIG_MSG_PUMP_CMD:
+        if (strcmp(key, "flow") == 0) {
+            WANT_NUM();
+            msg->pump_cmd.flow_cm3s = v;
+            return true;
+        }
+        if (strcmp(key, "enable") == 0) {
+            WANT_UINT(1u);
+            msg->pump_cmd.enable = u != 0u;
+            return true;
+        }
+        if (strcmp(key, "mode") == 0) {
+            WANT_UINT(255u);
+            msg->pump_cmd.mode = (rig_pump_mode_t)u;
+            return true;
+        }
+        break;
+    case RIG_MSG_LEVEL:
+        if (strcmp(key, "level") == 0) {
+            WANT_NUM();
+            msg->level.level_cm = v;
+            return true;
+        }
+        if (strcmp(key, "status") == 0) {
+            WANT_UINT(255u);
+            msg->level.status = (uint8_t)u;
+            return true;
+        }
+        break;
+    case RIG_MSG_PUMP_FB:
+        if (strcmp(key, "flow") == 0) {
+            WANT_NUM();
+            msg->pump_fb.flow_cm3s = v;
+            return true;
+        }
+        if (strcmp(key, "state") == 0) {
+            WANT_UINT(255u);
+            msg->pump_fb.status = (rig_pump_state_t)u;
+            return true;
+        }
+        if (strcmp(key, "faults") == 0) {
+            WANT_UINT(255u);
+            msg->pump_fb.faults = (uint8_t)u;
+            return true;
+        }
+        if (strcmp(key, "sync_echo") == 0) {
+            WANT_UINT(255u);
+            msg->pump_fb.sync_echo = (uint8_t)u;
+            return true;
+        }
+        break;
+    case RIG_MSG_SETPOINT:
+        if (strcmp(key, "h2") == 0) {
+            WANT_NUM();
+            msg->setpoint.h2_cm = v;
+            return true;
+        }
+        break;
+    case RIG_MSG_CTRL_STATUS:
+        if (strcmp(key, "state") == 0) {
+            WANT_UINT(255u);
+            msg->ctrl_status.state = (rig_ctrl_state_t)u;
+            return true;
+        }
+        if (strcmp(key, "algorithm") == 0) {
+            WANT_UINT(255u);
+            msg->ctrl_status.algorithm = (rig_algorithm_t)u;
+            return true;
+        }
+        if (strcmp(key, "h2_setpoint") == 0) {
+            WANT_NUM();
+            msg->ctrl_status.h2_setpoint_cm = v;
+            return true;
+        }
+        if (strcmp(key, "faults") == 0) {
+            WANT_UINT(0xFFFFFFFFul);
+            msg->ctrl_status.faults = (uint32_t)u;
+            return true;
+        }
+        break;
+    case RIG_MSG_HEARTBEAT:
+        if (strcmp(key, "state") == 0) {
+            WANT_UINT(255u);
+            msg->heartbeat.state = (rig_nmt_state_t)u;
+            return true;
+        }
+        if (strcmp(key, "fault") == 0) {
+            WANT_UINT(1u);
+            msg->heartbeat.fault = u != 0u;
+            return true;
+        }
+        break;
+    case RIG_MSG_NONE:
+        break;
+    }
+#undef WANT_UINT
+#undef WANT_NUM
+    fprintf(stderr, "tank-bus encode: no key '%s' in %s (see tank-bus encode --help)\n", key,
+            rig_frame_info(rig_can_id(msg->kind, msg->node))->name);
+    return false;
+}
+
+static void print_cansend(const struct can_frame *f)
+{
+    printf("%03X#", (unsigned)f->can_id);
+    for (unsigned i = 0; i < f->can_dlc; ++i) {
+        printf("%02X", (unsigned)f->data[i]);
+    }
+    printf("\n");
+}
+
+static void report_encode_error(const char *tool, rig_status_t st, const rig_tx_state_t *tx,
+                                const char *frame)
+{
+    if (st == RIG_ERR_RANGE) {
+        fprintf(stderr, "%s: %s.%s: %s (see tank-bus encode --help or docs/protocol.md)\n", tool, frame,
+                tx->bad_signal != NULL ? tx->bad_signal : "?", rig_strerror(st));
+    } else {
+        fprintf(stderr, "%s: %s: %s\n", tool, frame, rig_strerror(st));
+    }
+}
+
+static int cmd_encode(int argc, char **argv)
+{
+    unsigned long repeat = 1;
+    if (argc < 2 || strcmp(argv[1], "--help") == 0) {
+        usage_encode(argc < 2 ? stderr : stdout);
+        return argc < 2 ? EXIT_USAGE : 0;
+    }
+    rig_msg_t msg;
+    if (!frame_by_name(argv[1], &msg)) {
+        fprintf(stderr, "tank-bus encode: unknown frame '%s' (tank-bus frames lists them)\n", argv[1]);
+        return EXIT_USAGE;
+    }
+    for (int i = 2; i < argc; ++i) {
+        if (strcmp(argv[i], "--repeat") == 0 && i + 1 < argc) {
+            if (!parse_uint(argv[i + 1], 1000u, &repeat) || repeat == 0u) {
+                fprintf(stderr, "tank-bus encode: --repeat '%s': expected 1..1000\n", argv[i + 1]);
+                return EXIT_USAGE;
+            }
+            ++i;
+            continue;
+        }
+        char key[32];
+        const char *eq = strchr(argv[i], '=');
+        if (eq == NULL || eq == argv[i] || (size_t)(eq - argv[i]) >= sizeof key) {
+            fprintf(stderr, "tank-bus encode: '%s': expected KEY=VALUE\n", argv[i]);
+            return EXIT_USAGE;
+        }
+        memcpy(key, argv[i], (size_t)(eq - argv[i]));
+        key[eq - argv[i]] = '\0';
+        if (!set_field(&msg, key, eq + 1)) {
+            return EXIT_USAGE;
+        }
+    }
+    static rig_tx_state_t tx;
+    rig_tx_init(&tx);
+    for (unsigned long n = 0; n < repeat; ++n) {
+        struct can_frame f;
+        const rig_status_t st = rig_encode(&msg, &tx, &f);
+        if (st != RIG_OK) {
+            report_encode_error("tank-bus encode", st, &tx, argv[1]);
+            return EXIT_USAGE;
+        }
+        print_cansend(&f);
+    }
+    return 0;
+}
+
+static int cmd_send_setpoint(int argc, char **argv)
+{
+    static const struct option opts[] = {
+        {"iface", required_argument, NULL, 'i'},
+        {"counter", required_argument, NULL, 'c'},
+        {"help", no_argument, NULL, 'h'},
+        {NULL, 0, NULL, 0},
+    };
+    const char *iface = NULL;
+    unsigned long counter = 0;
+    int c;
+    while ((c = getopt_long(argc, argv, "", opts, NULL)) != -1) {
+        switch (c) {
+        case 'i':
+            iface = optarg;
+            break;
+        case 'c':
+            if (!parse_uint(optarg, E2E_COUNTER_MAX, &counter)) {
+                fprintf(stderr, "tank-bus send-setpoint: --counter '%s': allowed 0..%u\n", optarg,
+                        E2E_COUNTER_MAX);
+                return EXIT_USAGE;
+            }
+            break;
+        case 'h':
+            usage_send_setpoint(stdout);
+            return 0;
+        default:
+            usage_send_setpoint(stderr);
+            return EXIT_USAGE;
+        }
+    }
+    if (iface == NULL || optind + 1 != argc) {
+        fprintf(stderr, "tank-bus send-setpoint: need --iface NAME and one setpoint H2_CM\n");
+        usage_send_setpoint(stderr);
+        return EXIT_USAGE;
+    }
+    double h2_cm;
+    if (!parse_number(argv[optind], &h2_cm)) {
+        fprintf(stderr, "tank-bus send-setpoint: '%s' is not a number (setpoint in cm, 0..%.0f)\n",
+                argv[optind], RIG_SETPOINT_MAX_CM);
+        return EXIT_USAGE;
+    }
+    const rig_msg_t msg = {.kind = RIG_MSG_SETPOINT, .node = RIG_NODE_HMI, .setpoint = {.h2_cm = h2_cm}};
+    static rig_tx_state_t tx;
+    rig_tx_init(&tx);
+    if (!rig_tx_set_counter(&tx, rig_can_id(RIG_MSG_SETPOINT, RIG_NODE_HMI), (uint8_t)counter)) {
+        return EXIT_USAGE;
+    }
+    struct can_frame f;
+    const rig_status_t st = rig_encode(&msg, &tx, &f);
+    if (st == RIG_ERR_RANGE) {
+        fprintf(stderr,
+                "tank-bus send-setpoint: setpoint %g cm is outside 0..%.0f cm (SETPOINT_CMD.H2Setpoint in "
+                "protocol/tank_rig.dbc); nothing sent\n",
+                h2_cm, RIG_SETPOINT_MAX_CM);
+        return EXIT_USAGE;
+    }
+    if (st != RIG_OK) {
+        report_encode_error("tank-bus send-setpoint", st, &tx, "SETPOINT_CMD");
+        return EXIT_RUNTIME;
+    }
+    can_bus_t bus;
+    can_bus_error_t err;
+    static const canid_t none[1] = {0};
+    if (can_bus_open(&bus, iface, none, 0, &err) != CAN_BUS_OK) {
+        fprintf(stderr, "tank-bus send-setpoint: %s\n", err.message);
+        return EXIT_RUNTIME;
+    }
+    const can_bus_status_t sst = can_bus_send(&bus, &f);
+    can_bus_close(&bus);
+    if (sst != CAN_BUS_OK) {
+        fprintf(stderr, "tank-bus send-setpoint: sending on '%s' failed: %s\n", iface, can_bus_strerror(sst));
+        return EXIT_RUNTIME;
+    }
+    rig_msg_t sent;
+    if (rig_decode(&f, &sent) != RIG_OK) {
+        return EXIT_RUNTIME;
+    }
+    printf("sent SETPOINT_CMD h2=%.2f cm (E2E counter %lu) on %s: ", sent.setpoint.h2_cm, counter, iface);
+    print_cansend(&f);
+    return 0;
+}
+
+static int cmd_frames(void)
+{
+    printf("%-5s %-20s %-10s %3s %-4s %s\n", "ID", "name", "sender", "DLC", "E2E", "cycle_ms");
+    for (size_t i = 0; i < rig_frame_count(); ++i) {
+        const rig_frame_info_t *info = rig_frame_at(i);
+        printf("0x%03X %-20s %-10s %3u %-4s %u\n", (unsigned)info->id, info->name, rig_node_name(info->node),
+               (unsigned)info->dlc, info->e2e ? "yes" : "no", (unsigned)info->cycle_ms);
+    }
+    return 0;
+}
+
+int main(int argc, char **argv)
+{
+    if (argc < 2) {
+        usage(stderr);
+        return EXIT_USAGE;
+    }
+    const char *cmd = argv[1];
+    if (strcmp(cmd, "--help") == 0 || strcmp(cmd, "-h") == 0 || strcmp(cmd, "help") == 0) {
+        usage(stdout);
+        return 0;
+    }
+    if (strcmp(cmd, "decode") == 0) {
+        return cmd_decode(argc - 1, argv + 1);
+    }
+    if (strcmp(cmd, "send-setpoint") == 0) {
+        return cmd_send_setpoint(argc - 1, argv + 1);
+    }
+    if (strcmp(cmd, "encode") == 0) {
+        return cmd_encode(argc - 1, argv + 1);
+    }
+    if (strcmp(cmd, "frames") == 0) {
+        return cmd_frames();
+    }
+    fprintf(stderr, "tank-bus: unknown command '%s'\n", cmd);
+    usage(stderr);
+    return EXIT_USAGE;
+}
