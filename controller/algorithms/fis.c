@@ -306,8 +306,9 @@ static fis_status_t mf_key(parser_t *p, const char *key, const char *value)
     fuzzy_mf_t *mf = &p->var->mfs[k - 1];
     const char *s = value;
     if (!parse_quoted(&s, mf->name, sizeof mf->name)) {
-        return perr(p, p->line, "%s=%s: expected 'name':'type',[params] with a quoted name of 1..%d characters",
-                    key, value, FUZZY_NAME_SIZE - 1);
+        return perr(p, p->line,
+                    "%s=%s: expected 'name':'type',[params] with a quoted name of 1..%d characters", key,
+                    value, FUZZY_NAME_SIZE - 1);
     }
     s = skip_ws(s);
     char type[16];
@@ -317,8 +318,8 @@ static fis_status_t mf_key(parser_t *p, const char *key, const char *value)
     static const char *const types[] = {"trimf", "trapmf", "gaussmf"};
     int t = 0;
     if (!lookup(type, types, 3, &t)) {
-        return perr(p, p->line, "%s: MF type '%s' not supported; expected 'trimf', 'trapmf' or 'gaussmf'", key,
-                    type);
+        return perr(p, p->line, "%s: MF type '%s' not supported; expected 'trimf', 'trapmf' or 'gaussmf'",
+                    key, type);
     }
     mf->kind = (fuzzy_mf_kind_t)t;
     s = skip_ws(s);
@@ -413,7 +414,8 @@ static fis_status_t rule_line(parser_t *p, const char *line)
         }
         long v = 0;
         if (!parse_int_token(&s, &v)) {
-            return perr(p, p->line, "rule '%s': expected %zu input MF indices then ','", line, cfg->num_inputs);
+            return perr(p, p->line, "rule '%s': expected %zu input MF indices then ','", line,
+                        cfg->num_inputs);
         }
         if (n_ant >= cfg->num_inputs) {
             return perr(p, p->line, "rule '%s': more than NumInputs=%zu input indices before ','", line,
@@ -481,7 +483,8 @@ static fis_status_t rule_line(parser_t *p, const char *line)
         any = any || rule->antecedent[i] != 0;
     }
     if (!any) {
-        return perr(p, p->line, "rule '%s': every input index is 0; a rule needs at least one antecedent", line);
+        return perr(p, p->line, "rule '%s': every input index is 0; a rule needs at least one antecedent",
+                    line);
     }
     rule->weight = w;
     rule->connective = conn == 1 ? FUZZY_CONN_AND : FUZZY_CONN_OR;
@@ -501,10 +504,10 @@ static fis_status_t check_system_done(parser_t *p)
 }
 
 static fis_status_t check_variable_done(parser_t *p, const var_info_t *info, const fuzzy_variable_t *v,
-                                        const char *what, size_t idx)
+                                        const char *what, size_t idx, int missing_line)
 {
     if (!info->seen) {
-        return perr(p, 0, "[%s%zu] is missing", what, idx + 1);
+        return perr(p, missing_line, "[%s%zu] is missing (it must come before [Rules])", what, idx + 1);
     }
     if (!info->have_name || !info->have_range || !info->have_num_mfs) {
         return perr(p, info->header_line, "[%s%zu] needs Name, Range and NumMFs", what, idx + 1);
@@ -513,6 +516,25 @@ static fis_status_t check_variable_done(parser_t *p, const var_info_t *info, con
         if (!(info->mf_defined & (1u << k))) {
             return perr(p, info->header_line, "[%s%zu] has NumMFs=%zu but MF%zu is missing", what, idx + 1,
                         v->num_mfs, k + 1);
+        }
+    }
+    return FIS_OK;
+}
+
+static fis_status_t check_all_variables(parser_t *p, int missing_line)
+{
+    for (size_t i = 0; i < p->cfg->num_inputs; i++) {
+        const fis_status_t st =
+            check_variable_done(p, &p->inputs[i], &p->cfg->inputs[i], "Input", i, missing_line);
+        if (st != FIS_OK) {
+            return st;
+        }
+    }
+    for (size_t o = 0; o < p->cfg->num_outputs; o++) {
+        const fis_status_t st =
+            check_variable_done(p, &p->outputs[o], &p->cfg->outputs[o], "Output", o, missing_line);
+        if (st != FIS_OK) {
+            return st;
         }
     }
     return FIS_OK;
@@ -560,13 +582,15 @@ static fis_status_t section_header(parser_t *p, const char *line)
         }
         p->sec = SEC_RULES;
         p->rules_line = p->line;
-        return FIS_OK;
+        /* Rules refer to MF counts: every variable must be complete by now. */
+        return check_all_variables(p, p->line);
     }
     const bool is_in = strncmp(name, "Input", 5) == 0;
     const bool is_out = strncmp(name, "Output", 6) == 0;
     long idx = 0;
     if ((!is_in && !is_out) || !parse_long(name + (is_in ? 5 : 6), &idx)) {
-        return perr(p, p->line, "unknown section [%s]; expected [System], [InputN], [OutputN] or [Rules]", name);
+        return perr(p, p->line, "unknown section [%s]; expected [System], [InputN], [OutputN] or [Rules]",
+                    name);
     }
     const size_t n = is_in ? p->cfg->num_inputs : p->cfg->num_outputs;
     if (idx < 1 || (size_t)idx > n) {
@@ -646,23 +670,16 @@ static fis_status_t parse(line_src_t *src, fuzzy_config_t *cfg, fis_error_t *err
     if (st != FIS_OK) {
         return st;
     }
-    for (size_t i = 0; i < cfg->num_inputs; i++) {
-        st = check_variable_done(&p, &p.inputs[i], &cfg->inputs[i], "Input", i);
-        if (st != FIS_OK) {
-            return st;
-        }
-    }
-    for (size_t o = 0; o < cfg->num_outputs; o++) {
-        st = check_variable_done(&p, &p.outputs[o], &cfg->outputs[o], "Output", o);
-        if (st != FIS_OK) {
-            return st;
-        }
+    st = check_all_variables(&p, 0);
+    if (st != FIS_OK) {
+        return st;
     }
     if (p.rules_line == 0) {
         return perr(&p, 0, "no [Rules] section");
     }
     if (p.rules_read != p.declared_rules) {
-        return perr(&p, p.rules_line, "[Rules] has %zu rules but NumRules=%zu", p.rules_read, p.declared_rules);
+        return perr(&p, p.rules_line, "[Rules] has %zu rules but NumRules=%zu", p.rules_read,
+                    p.declared_rules);
     }
     cfg->num_rules = p.rules_read;
     fuzzy_error_t ferr;

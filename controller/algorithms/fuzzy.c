@@ -187,8 +187,8 @@ fuzzy_status_t fuzzy_validate(const fuzzy_config_t *cfg, fuzzy_error_t *err)
             }
             used++;
             if (abs(k) > (int)cfg->inputs[i].num_mfs) {
-                snprintf(msg, sizeof msg, "rule %zu: input %zu uses MF %d, allowed -%zu..%zu", r + 1, i + 1, k,
-                         cfg->inputs[i].num_mfs, cfg->inputs[i].num_mfs);
+                snprintf(msg, sizeof msg, "rule %zu: input %zu uses MF %d, allowed -%zu..%zu", r + 1, i + 1,
+                         k, cfg->inputs[i].num_mfs, cfg->inputs[i].num_mfs);
                 return fail(err, FUZZY_ERR_RULE, (int)i, 0, -1, (int)r, msg);
             }
         }
@@ -199,8 +199,8 @@ fuzzy_status_t fuzzy_validate(const fuzzy_config_t *cfg, fuzzy_error_t *err)
         for (size_t o = 0; o < cfg->num_outputs; o++) {
             const int k = rule->consequent[o];
             if (abs(k) > (int)cfg->outputs[o].num_mfs) {
-                snprintf(msg, sizeof msg, "rule %zu: output %zu uses MF %d, allowed -%zu..%zu", r + 1, o + 1, k,
-                         cfg->outputs[o].num_mfs, cfg->outputs[o].num_mfs);
+                snprintf(msg, sizeof msg, "rule %zu: output %zu uses MF %d, allowed -%zu..%zu", r + 1, o + 1,
+                         k, cfg->outputs[o].num_mfs, cfg->outputs[o].num_mfs);
                 return fail(err, FUZZY_ERR_RULE, (int)o, 1, -1, (int)r, msg);
             }
         }

@@ -70,7 +70,7 @@ typedef struct {
 } fuzzy_variable_t;
 
 typedef struct {
-    int antecedent[FUZZY_MAX_INPUTS]; /* per input: 1-based MF index, negative = NOT, 0 = unused */
+    int antecedent[FUZZY_MAX_INPUTS];  /* per input: 1-based MF index, negative = NOT, 0 = unused */
     int consequent[FUZZY_MAX_OUTPUTS]; /* per output: 1-based MF index, negative = NOT, 0 = unused */
     double weight;                     /* [0, 1] */
     fuzzy_connective_t connective;
@@ -83,7 +83,7 @@ typedef struct {
     fuzzy_imp_t imp_method;
     fuzzy_agg_t agg_method;
     fuzzy_defuzz_t defuzz_method;
-    size_t resolution; /* defuzzification sample points, FUZZY_MIN_RESOLUTION..FUZZY_MAX_RESOLUTION */
+    size_t resolution;  /* defuzzification sample points, FUZZY_MIN_RESOLUTION..FUZZY_MAX_RESOLUTION */
     size_t num_inputs;  /* 1..FUZZY_MAX_INPUTS */
     size_t num_outputs; /* 1..FUZZY_MAX_OUTPUTS */
     size_t num_rules;   /* 1..FUZZY_MAX_RULES */
@@ -100,8 +100,8 @@ typedef enum {
     FUZZY_ERR_RESOLUTION, /* resolution outside FUZZY_MIN_RESOLUTION..FUZZY_MAX_RESOLUTION */
     FUZZY_ERR_RANGE,      /* a variable's min >= max or not finite */
     FUZZY_ERR_MF,         /* an MF kind is unknown or its parameters are not finite / not ordered */
-    FUZZY_ERR_RULE,       /* a rule index outside -num_mfs..num_mfs, no antecedent, bad weight or connective */
-    FUZZY_ERR_INPUT,      /* fuzzy_evaluate: wrong number of inputs or a non-finite input */
+    FUZZY_ERR_RULE,  /* a rule index outside -num_mfs..num_mfs, no antecedent, bad weight or connective */
+    FUZZY_ERR_INPUT, /* fuzzy_evaluate: wrong number of inputs or a non-finite input */
 } fuzzy_status_t;
 
 /* Which item a validation error is about (indices 0-based; -1 when not applicable) and a message. */

@@ -161,8 +161,8 @@ int fuzzy_eval_main(int argc, char **argv, FILE *in, FILE *out, FILE *err)
         }
         for (size_t i = 0; i < cfg.num_inputs; i++) {
             if (res.clamped_mask & (1u << i)) {
-                fprintf(err, "line %ld: warning: input %zu (%s) = %g outside [%g %g], clamped\n", lineno, i + 1,
-                        cfg.inputs[i].name, x[i], cfg.inputs[i].min, cfg.inputs[i].max);
+                fprintf(err, "line %ld: warning: input %zu (%s) = %g outside [%g %g], clamped\n", lineno,
+                        i + 1, cfg.inputs[i].name, x[i], cfg.inputs[i].min, cfg.inputs[i].max);
             }
         }
         for (size_t o = 0; o < cfg.num_outputs; o++) {

@@ -148,7 +148,8 @@ fuzzy_pid_status_t fuzzy_pid_update(fuzzy_pid_t *self, double r_cm, double y_cm,
         g.ki = self->ki_min;
         self->stats.ki_floor_hits++;
     }
-    /* The output ranges are checked >= 0 at init and the centroid lies inside them, so the gains are valid. */
+    /* The output ranges are checked >= 0 at init and the centroid lies inside them, so the gains are valid.
+     */
     if (pid_set_gains(&self->pid, &g, self->retune) != PID_OK) {
         *u = self->last.terms.output;
         return FUZZY_PID_ERR_INPUT;

@@ -1,6 +1,7 @@
 /*
  * fuzzy_pid: the paper's fuzzy self-tuning PID. A Mamdani system with inputs E (cm) and CE (cm/s) and
- * outputs Kp, Ki, Kd (parallel-form gains, units as in pid.h) schedules the gains of a pid_controller_t every sample.
+ * outputs Kp, Ki, Kd (parallel-form gains, units as in pid.h) schedules the gains of a pid_controller_t every
+ * sample.
  *
  *   E  = r - y                                    (cm)
  *   CE = d(r - y)/dt excluding setpoint jumps = -dy/dt, low-pass filtered with ce_filter_tf_s:

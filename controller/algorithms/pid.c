@@ -272,11 +272,14 @@ pid_status_t pid_update(pid_controller_t *self, double r_cm, double y_cm, double
         v = p + integral + d;
     } else {
         const double inc = g->ki * h * e;
-        integral = self->integral + inc;
+        integral = clampd(self->integral + inc, self->int_min, self->int_max);
         v = p + integral + d;
         out = limit_output(self, v);
         if (self->cfg.antiwindup == PID_AW_CLAMPING && out != v && inc * (v - out) > 0.0) {
-            integral = self->integral;
+            /* Cut the increment at the limit u is held at, never undoing earlier integration: dropping
+             * it whole would freeze a rate-limited output whose limit moves with u. */
+            integral = inc > 0.0 ? fmax(self->integral, out - p - d) : fmin(self->integral, out - p - d);
+            integral = clampd(integral, self->int_min, self->int_max);
             v = p + integral + d;
             out = limit_output(self, v);
         }
@@ -289,8 +292,8 @@ pid_status_t pid_update(pid_controller_t *self, double r_cm, double y_cm, double
     self->integral = integral;
     self->u_prev = out;
     self->have_u = true;
-    self->last = (pid_terms_t){
-        .p = p, .i = integral, .d = d, .unlimited = v, .output = out, .saturated = out != v};
+    self->last =
+        (pid_terms_t){.p = p, .i = integral, .d = d, .unlimited = v, .output = out, .saturated = out != v};
     *u = out;
     return PID_OK;
 }

@@ -18,9 +18,11 @@
  *     it is stable for every Tf >= 0 and Tf = 0 gives the plain difference quotient. On the first update
  *     after init/reset w(k-1) := w(k), so there is no derivative kick at start.
  *   - anti-windup by back-calculation: after u(k) is known, I(k) += (h/Tt) * (u(k) - v(k)) (takes effect
- *     from the next sample); or by clamping (conditional integration): the Ki*h*e(k) increment is dropped
- *     when it would push v(k) further beyond the limit u(k) is held at (output or rate limit);
- *   - the integral state I is then clamped to [integral_min, integral_max] (cm^3/s).
+ *     from the next sample); or by clamping (conditional integration): when the Ki*h*e(k) increment
+ *     would push v(k) beyond the limit u(k) is held at (output or rate limit), it is cut so that v(k)
+ *     ends on that limit (I never moves back because of this; earlier integration is kept);
+ *   - the integral state I is kept in [integral_min, integral_max] (cm^3/s) at every change, before v(k)
+ *     is formed.
  *
  * The integral state is stored as the integrator's OUTPUT contribution in cm^3/s, not as a sum of errors:
  * changing Ki at run time therefore never jumps the output. pid_set_gains() can also shift I so that
@@ -32,7 +34,8 @@
 
 #include <stdbool.h>
 
-/* Table II of the paper (Z-N tuning): Kp = 83.5 cm^3/s per cm, Ki = 14.5 cm^3/s per cm s, Kd = 120 cm^3/s per cm/s. */
+/* Table II of the paper (Z-N tuning): Kp = 83.5 cm^3/s per cm, Ki = 14.5 cm^3/s per cm s, Kd = 120 cm^3/s per
+ * cm/s. */
 #define PID_DEFAULT_KP 83.5
 #define PID_DEFAULT_KI 14.5
 #define PID_DEFAULT_KD 120.0
@@ -69,27 +72,27 @@ typedef enum {
 
 typedef enum {
     PID_OK = 0,
-    PID_ERR_NULL,        /* a NULL pointer was passed */
-    PID_ERR_FORM,        /* form is not a pid_form_t */
-    PID_ERR_KP,          /* kp not finite or < 0 */
-    PID_ERR_KI,          /* ki not finite or < 0 */
-    PID_ERR_KD,          /* kd not finite or < 0 */
-    PID_ERR_TI,          /* ideal form: ti_s not finite or <= 0 */
-    PID_ERR_TD,          /* ideal form: td_s not finite or < 0 */
-    PID_ERR_DT,          /* dt_s not in (0, 10] s */
-    PID_ERR_FILTER,      /* filter_tf_s < 0 or filter_n < 0 or not finite */
-    PID_ERR_B,           /* setpoint weight b not in [0, 1] */
-    PID_ERR_C,           /* setpoint weight c not in [0, 1] */
-    PID_ERR_DERIV_MODE,  /* deriv is not a pid_deriv_t */
-    PID_ERR_AW_MODE,     /* antiwindup is not a pid_antiwindup_t */
-    PID_ERR_TT,          /* back-calculation: tt_s not finite or < dt_s */
-    PID_ERR_OUT_LIMITS,  /* out_min >= out_max or not finite */
-    PID_ERR_RATE,        /* rate_limit_per_s < 0 or not finite */
-    PID_ERR_INT_LIMITS,  /* integral_min >= integral_max or not finite */
-    PID_ERR_INPUT,       /* pid_update: setpoint or measurement not finite (output held) */
-    PID_ERR_VALUE,       /* pid_set_manual_output / pid_track / pid_reset: value not finite */
-    PID_ERR_MODE,        /* mode is not a pid_mode_t */
-    PID_ERR_RETUNE,      /* retune is not a pid_retune_t */
+    PID_ERR_NULL,       /* a NULL pointer was passed */
+    PID_ERR_FORM,       /* form is not a pid_form_t */
+    PID_ERR_KP,         /* kp not finite or < 0 */
+    PID_ERR_KI,         /* ki not finite or < 0 */
+    PID_ERR_KD,         /* kd not finite or < 0 */
+    PID_ERR_TI,         /* ideal form: ti_s not finite or <= 0 */
+    PID_ERR_TD,         /* ideal form: td_s not finite or < 0 */
+    PID_ERR_DT,         /* dt_s not in (0, 10] s */
+    PID_ERR_FILTER,     /* filter_tf_s < 0 or filter_n < 0 or not finite */
+    PID_ERR_B,          /* setpoint weight b not in [0, 1] */
+    PID_ERR_C,          /* setpoint weight c not in [0, 1] */
+    PID_ERR_DERIV_MODE, /* deriv is not a pid_deriv_t */
+    PID_ERR_AW_MODE,    /* antiwindup is not a pid_antiwindup_t */
+    PID_ERR_TT,         /* back-calculation: tt_s not finite or < dt_s */
+    PID_ERR_OUT_LIMITS, /* out_min >= out_max or not finite */
+    PID_ERR_RATE,       /* rate_limit_per_s < 0 or not finite */
+    PID_ERR_INT_LIMITS, /* integral_min >= integral_max or not finite */
+    PID_ERR_INPUT,      /* pid_update: setpoint or measurement not finite (output held) */
+    PID_ERR_VALUE,      /* pid_set_manual_output / pid_track / pid_reset: value not finite */
+    PID_ERR_MODE,       /* mode is not a pid_mode_t */
+    PID_ERR_RETUNE,     /* retune is not a pid_retune_t */
 } pid_status_t;
 
 typedef struct {
@@ -127,7 +130,7 @@ typedef struct {
 /* The terms of the last update, for telemetry and tests (cm^3/s). */
 typedef struct {
     double p;
-    double i;         /* integral state after the update (including anti-windup correction) */
+    double i; /* integral state after the update (including anti-windup correction) */
     double d;
     double unlimited; /* v = P + I + D before limits */
     double output;    /* u after output and rate limits */

@@ -97,7 +97,7 @@ double tank_sim_h2(const tank_sim_t *self)
 
 double tank_sim_h1(const tank_sim_t *self)
 {
-    return self->kind == TANK_SIM_NONLINEAR ? self->x[0] : NAN;
+    return self->kind == TANK_SIM_NONLINEAR ? self->x[0] : (double)NAN;
 }
 
 tank_sim_step_metrics_t tank_sim_step_metrics(const double *y, size_t n, double dt_s, double y0, double r)

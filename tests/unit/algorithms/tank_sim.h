@@ -21,16 +21,16 @@ typedef enum { TANK_SIM_NONLINEAR, TANK_SIM_LINEAR } tank_sim_kind_t;
 
 typedef struct {
     tank_sim_kind_t kind;
-    double a1_cm2, a2_cm2;      /* tank areas A1, A2 */
-    double k1, k2, k3;          /* outlet coefficients a1, a2, a3, cm^(3/2)/s */
-    double tc_s;                /* pump lag */
-    double qmin, qmax;          /* pump command limits (the paper's 0..300; tests widen them to remove saturation) */
-    double rim_cm;              /* tank height */
-    double qd1, qd2;            /* disturbance flows (nonlinear) */
-    double qd_lin;              /* input disturbance (linear) */
-    double h2_0, q0;            /* linear operating point */
-    double substep_s;           /* RK4 step */
-    double x[3];                /* nonlinear: H1, H2, Qp; linear: h2, h2', Qp */
+    double a1_cm2, a2_cm2; /* tank areas A1, A2 */
+    double k1, k2, k3;     /* outlet coefficients a1, a2, a3, cm^(3/2)/s */
+    double tc_s;           /* pump lag */
+    double qmin, qmax; /* pump command limits (the paper's 0..300; tests widen them to remove saturation) */
+    double rim_cm;     /* tank height */
+    double qd1, qd2;   /* disturbance flows (nonlinear) */
+    double qd_lin;     /* input disturbance (linear) */
+    double h2_0, q0;   /* linear operating point */
+    double substep_s;  /* RK4 step */
+    double x[3];       /* nonlinear: H1, H2, Qp; linear: h2, h2', Qp */
 } tank_sim_t;
 
 /* Paper's rig at the equilibrium H2 = h2_cm (H1 = h2 (1 + (a2/a3)^2), Qp = a1 sqrt(H1) + a2 sqrt(H2)). */
