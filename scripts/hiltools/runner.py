@@ -127,6 +127,8 @@ def plant_command(exe: Path, s: Scenario, iface: str, url: str, events: Path | N
     cmd += ["--duration", "0", "--model", s.model, "--h1", repr(s.h1_init_cm), "--h2", repr(s.h2_init_cm)]
     if s.seed is not None:
         cmd += ["--seed", str(s.seed)]
+    if s.qp_init_cm3s is not None:
+        cmd += ["--set", f"model.qp_init={s.qp_init_cm3s!r}"]
     if events is not None:
         cmd += ["--events", str(events)]
     for key, value in s.plant_set.items():

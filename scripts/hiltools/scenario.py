@@ -64,6 +64,7 @@ class Scenario:
     model: str
     h1_init_cm: float
     h2_init_cm: float
+    qp_init_cm3s: float | None
     seed: int | None
     plant_set: dict[str, str]
     algorithm: str
@@ -354,6 +355,7 @@ def parse(data: dict[str, Any], path: Path) -> Scenario:
     model = plant.string("model", default="nonlinear", choices=PLANT_MODELS)
     h1 = plant.number("h1_init_cm", default=13.60, lo=0.0, hi=RIM_CM)
     h2 = plant.number("h2_init_cm", default=9.0, lo=0.0, hi=RIM_CM)
+    qp = plant.number("qp_init_cm3s", default=-1.0, lo=0.0, hi=QMAX_CM3S) if "qp_init_cm3s" in plant.table else None
     seed = plant.integer("seed")
     plant_set = _set_table(path, "plant.set", plant.table_of("set"))
     plant.finish()
@@ -406,6 +408,7 @@ def parse(data: dict[str, Any], path: Path) -> Scenario:
         model=model,
         h1_init_cm=h1,
         h2_init_cm=h2,
+        qp_init_cm3s=qp,
         seed=seed,
         plant_set=plant_set,
         algorithm=algorithm,
