@@ -163,7 +163,7 @@ static tank_config_status_t parse_value(const tank_config_key_t *key, const char
         return TANK_CONFIG_ERR_BAD_VALUE;
     case TANK_CONFIG_STRING: {
         const size_t len = strlen(text);
-        if (len + 1 > key->size || len + 1 > TANK_CONFIG_VALUE_MAX) {
+        if (len + 1 > key->size) {
             (void)snprintf(problem, problem_size, "too long (%zu characters)", len);
             return TANK_CONFIG_ERR_BAD_VALUE;
         }
@@ -610,7 +610,9 @@ int tank_config_print_markdown(const tank_config_schema_t *schema, FILE *out)
                 unit_at[-1] = '\0';
             }
         }
-        if (fprintf(out, "| `%s` | %s | `%s` | ", key->key, type_name(key->type), key->default_text) < 0 ||
+        const bool empty = key->default_text[0] == '\0';
+        if (fprintf(out, "| `%s` | %s | %s%s%s | ", key->key, type_name(key->type), empty ? "" : "`",
+                    empty ? "(empty)" : key->default_text, empty ? "" : "`") < 0 ||
             print_cell(out, allowed) != 0 || fputs(" | ", out) < 0 ||
             print_cell(out, key->unit != NULL ? key->unit : "") != 0 ||
             fprintf(out, " | %s | ", key->runtime ? "yes" : "no") < 0 || print_cell(out, key->help) != 0 ||
@@ -744,6 +746,11 @@ static tank_config_status_t parse_event_line(tank_config_events_t *self, const t
     if (self->count >= self->capacity) {
         set_error(err, "%s: too many events; allowed: at most %zu", where, self->capacity);
         return TANK_CONFIG_ERR_EVENTS_FULL;
+    }
+    if (strlen(value) >= TANK_CONFIG_VALUE_MAX) {
+        set_error(err, "%s: [%s] %s = '%.*s...': too long; allowed: at most %d characters in an events file",
+                  where, key->section, key->key, NAME_SHOWN_MAX, value, TANK_CONFIG_VALUE_MAX - 1);
+        return TANK_CONFIG_ERR_BAD_VALUE;
     }
     tank_config_event_t *ev = &self->items[self->count];
     char problem[96];

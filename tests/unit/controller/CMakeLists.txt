@@ -1,1 +1,22 @@
-# Filled in by the module's owner.
+foreach(name supervisor controller)
+  add_executable(test_${name} test_${name}.c)
+  target_link_libraries(test_${name} PRIVATE tank_controller PkgConfig::CMOCKA)
+  tank_strict(test_${name})
+  add_test(NAME controller.${name} COMMAND test_${name})
+  set_tests_properties(controller.${name} PROPERTIES LABELS unit)
+endforeach()
+get_filename_component(TANK_REPO_DIR ${CMAKE_CURRENT_SOURCE_DIR}/../../.. ABSOLUTE)
+target_compile_definitions(test_controller PRIVATE TEST_FIS_PATH="${TANK_REPO_DIR}/controller/fis/fuzzy_pid.fis")
+
+# docs/config-controller.md is generated from the key table: fail when the committed file is stale
+# (regenerate with: build/bin/tank-controller --help-config > docs/config-controller.md).
+add_test(NAME controller.config_doc
+         COMMAND ${CMAKE_COMMAND} -DEXE=$<TARGET_FILE:tank-controller> -DDOC=${TANK_REPO_DIR}/docs/config-controller.md
+                 -DOUT=${CMAKE_CURRENT_BINARY_DIR}/config-controller.generated.md -P
+                 ${CMAKE_CURRENT_SOURCE_DIR}/check_config_doc.cmake)
+set_tests_properties(controller.config_doc PROPERTIES LABELS unit)
+
+# The command line without a bus: usage errors and the help texts (exit status 0 or 2, contracts.md).
+add_test(NAME controller.cli COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/test_cli.sh $<TARGET_FILE:tank-controller>
+                                     ${TANK_REPO_DIR}/controller/fis/fuzzy_pid.fis)
+set_tests_properties(controller.cli PROPERTIES LABELS unit)

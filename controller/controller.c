@@ -1,0 +1,360 @@
+#include "controller.h"
+
+#include <math.h>
+#include <stdio.h>
+#include <string.h>
+
+static bool fail(char *why, size_t why_size, const char *prefix, const char *detail)
+{
+    (void)snprintf(why, why_size, "%s%s", prefix, detail);
+    return false;
+}
+
+static supervisor_config_t supervisor_config(const controller_config_t *cfg)
+{
+    const controller_supervisor_config_t *s = &cfg->supervisor;
+    supervisor_config_t sc = {
+        .level_timeout_us = (uint64_t)llround(s->level_timeout_s * 1e6),
+        .pump_fb_timeout_us = (uint64_t)llround(cfg->pump.fb_timeout_s * 1e6),
+        .heartbeat_timeout_us = (uint64_t)llround(s->heartbeat_timeout_s * 1e6),
+        .e2e_error_limit = (uint32_t)s->e2e_error_limit,
+        .high_high_cm = s->high_high_cm,
+        .hh_hysteresis_cm = s->hh_hysteresis_cm,
+        .hh_trip_us = (uint64_t)llround(s->hh_trip_s * 1e6),
+        .low_low1_cm = s->low_low1_cm,
+        .fb_tolerance_cm3s = cfg->pump.fb_tolerance_cm3s,
+        .fb_time_us = (uint64_t)llround(cfg->pump.fb_time_s * 1e6),
+        .pump_lag_s = cfg->pump.lag_s,
+        .period_s = cfg->time.period_s,
+    };
+    return sc;
+}
+
+static pid_config_t pid_config(const controller_config_t *cfg)
+{
+    pid_config_t pc;
+    pid_default_config(&pc);
+    pc.form = PID_FORM_PARALLEL;
+    pc.kp = cfg->pid.kp;
+    pc.ki = cfg->pid.ki;
+    pc.kd = cfg->pid.kd;
+    pc.dt_s = cfg->time.period_s;
+    pc.filter_tf_s = 0.0;
+    pc.filter_n = cfg->pid.filter_n;
+    pc.b = cfg->pid.b;
+    pc.c = cfg->pid.c;
+    pc.deriv = (pid_deriv_t)cfg->pid.deriv;
+    pc.antiwindup = (pid_antiwindup_t)cfg->pid.antiwindup;
+    pc.tt_s = cfg->pid.tt_s;
+    pc.out_min = 0.0;
+    pc.out_max = cfg->pump.q_max_cm3s;
+    pc.integral_min = 0.0;
+    pc.integral_max = 0.0;
+    return pc;
+}
+
+bool controller_init(controller_t *self, const controller_config_t *cfg, const fuzzy_config_t *fis,
+                     const controller_bus_t *bus, char *why, size_t why_size)
+{
+    tank_config_error_t err;
+    if (!controller_config_check(cfg, &err)) {
+        return fail(why, why_size, "", err.msg);
+    }
+    if (bus == NULL || bus->send_pump_cmd == NULL || bus->send_sync == NULL || bus->send_status == NULL ||
+        bus->send_emcy == NULL || bus->send_heartbeat == NULL) {
+        return fail(why, why_size, "",
+                    "controller bus interface incomplete (every send function is required)");
+    }
+    if (fis == NULL) {
+        return fail(why, why_size, "", "no fuzzy system loaded (fuzzy.fis)");
+    }
+    memset(self, 0, sizeof *self);
+    self->cfg = *cfg;
+    self->bus = *bus;
+    const supervisor_config_t sc = supervisor_config(cfg);
+    if (supervisor_init(&self->sup, &sc) != SUPERVISOR_OK) {
+        return fail(why, why_size, "", "supervisor configuration rejected (timeouts, levels, tolerances)");
+    }
+    const pid_config_t pc = pid_config(cfg);
+    const pid_status_t ps = pid_init(&self->pid, &pc);
+    if (ps != PID_OK) {
+        return fail(why, why_size, "[pid]: ", pid_strerror(ps));
+    }
+    fuzzy_pid_config_t fc;
+    fuzzy_pid_default_config(&fc);
+    fc.pid.dt_s = cfg->time.period_s;
+    fc.pid.out_min = 0.0;
+    fc.pid.out_max = cfg->pump.q_max_cm3s;
+    fc.fis = fis;
+    fc.ge = cfg->fuzzy.ge;
+    fc.gce = cfg->fuzzy.gce;
+    fc.ce_filter_tf_s = cfg->fuzzy.ce_filter_s;
+    fc.ki_min = cfg->fuzzy.ki_min;
+    fuzzy_pid_error_t fe;
+    const fuzzy_pid_status_t fs = fuzzy_pid_init(&self->fuzzy, &fc, &fe);
+    if (fs != FUZZY_PID_OK) {
+        return fail(why, why_size, "[fuzzy]: ", fuzzy_pid_strerror(fs));
+    }
+    self->algorithm = (controller_algorithm_t)cfg->control.algorithm;
+    self->setpoint_cm = cfg->setpoint.h2_cm;
+    self->telemetry.h1_cm = NAN;
+    self->telemetry.h2_cm = NAN;
+    self->telemetry.q_pump_fb_cm3s = NAN;
+    return true;
+}
+
+void controller_on_heartbeat(controller_t *self, supervisor_node_t node, uint8_t nmt_state, bool fault,
+                             uint64_t now_us)
+{
+    supervisor_on_heartbeat(&self->sup, node, nmt_state, fault, now_us);
+}
+
+void controller_on_level(controller_t *self, int tank, double level_cm, uint8_t flags, e2e_verdict_t verdict,
+                         uint64_t now_us)
+{
+    (void)supervisor_on_level(&self->sup, tank, level_cm, flags, verdict, now_us);
+}
+
+void controller_on_pump_fb(controller_t *self, double flow_cm3s, uint8_t state, uint8_t faults,
+                           uint8_t sync_echo, e2e_verdict_t verdict, uint64_t now_us)
+{
+    if (supervisor_on_pump_fb(&self->sup, flow_cm3s, state, faults, verdict, now_us)) {
+        self->sync_echo = sync_echo;
+        self->have_echo = true;
+    }
+}
+
+void controller_on_bad_frame(controller_t *self, supervisor_stream_t stream)
+{
+    supervisor_on_bad_frame(&self->sup, stream);
+}
+
+bool controller_request_setpoint(controller_t *self, double h2_cm, char *why, size_t why_size)
+{
+    char reason[384];
+    if (!controller_setpoint_check(&self->cfg, h2_cm, reason, sizeof reason)) {
+        self->setpoint_rejected = true;
+        self->stats.setpoints_rejected++;
+        (void)snprintf(why, why_size, "setpoint rejected, keeping %.4g cm: %s", self->setpoint_cm, reason);
+        return false;
+    }
+    (void)snprintf(why, why_size, "setpoint %.4g cm -> %.4g cm", self->setpoint_cm, h2_cm);
+    self->setpoint_cm = h2_cm;
+    self->setpoint_rejected = false;
+    self->stats.setpoints_accepted++;
+    return true;
+}
+
+bool controller_on_setpoint_frame(controller_t *self, double h2_cm, e2e_verdict_t verdict, char *why,
+                                  size_t why_size)
+{
+    if (verdict != E2E_INITIAL && verdict != E2E_OK && verdict != E2E_WRONG_SEQUENCE) {
+        (void)snprintf(why, why_size, "SETPOINT_CMD dropped: E2E %s", e2e_verdict_name(verdict));
+        return false;
+    }
+    return controller_request_setpoint(self, h2_cm, why, why_size);
+}
+
+static const char *algorithm_name(controller_algorithm_t a)
+{
+    return a == CONTROLLER_ALGORITHM_FUZZY ? "fuzzy" : "pid";
+}
+
+/* Starts algorithm a so that its next update with (r, y) outputs u (bumpless start/switch). */
+static bool algorithm_reset(controller_t *self, controller_algorithm_t a, double r, double y, double u)
+{
+    if (a == CONTROLLER_ALGORITHM_FUZZY) {
+        return fuzzy_pid_reset(&self->fuzzy, r, y, u) == FUZZY_PID_OK;
+    }
+    return pid_reset(&self->pid, r, y, u) == PID_OK;
+}
+
+bool controller_request_algorithm(controller_t *self, int algorithm, char *why, size_t why_size)
+{
+    if (algorithm != CONTROLLER_ALGORITHM_PID && algorithm != CONTROLLER_ALGORITHM_FUZZY) {
+        (void)snprintf(why, why_size, "unknown algorithm %d; allowed: 0 (pid), 1 (fuzzy)", algorithm);
+        return false;
+    }
+    const controller_algorithm_t next = (controller_algorithm_t)algorithm;
+    if (next == self->algorithm) {
+        (void)snprintf(why, why_size, "algorithm %s already active", algorithm_name(next));
+        return true;
+    }
+    if (supervisor_state(&self->sup) == SUPERVISOR_RUN) {
+        const double y = supervisor_level_cm(&self->sup, 2);
+        if (!algorithm_reset(self, next, self->setpoint_cm, y, self->u_applied)) {
+            supervisor_trip(&self->sup, CTRL_FAULT_ALGORITHM);
+            (void)snprintf(why, why_size,
+                           "algorithm %s could not start at the current output: ALGORITHM fault",
+                           algorithm_name(next));
+            return false;
+        }
+    }
+    (void)snprintf(why, why_size, "algorithm %s -> %s (bumpless, from %.4g cm^3/s)",
+                   algorithm_name(self->algorithm), algorithm_name(next), self->u_applied);
+    self->algorithm = next;
+    self->stats.algorithm_switches++;
+    return true;
+}
+
+bool controller_request_reset(controller_t *self, uint64_t now_us, char *why, size_t why_size)
+{
+    return supervisor_request_reset(&self->sup, now_us, why, why_size);
+}
+
+bool controller_apply_event(controller_t *self, const tank_config_event_t *event, uint64_t now_us, char *why,
+                            size_t why_size)
+{
+    if (tank_config_key_is(event->key, "setpoint", "h2")) {
+        return controller_request_setpoint(self, event->value.d, why, why_size);
+    }
+    if (tank_config_key_is(event->key, "control", "algorithm")) {
+        return controller_request_algorithm(self, event->value.e, why, why_size);
+    }
+    if (tank_config_key_is(event->key, "supervisor", "reset")) {
+        if (!event->value.b) {
+            (void)snprintf(why, why_size, "supervisor.reset 0: nothing to do");
+            return true;
+        }
+        return controller_request_reset(self, now_us, why, why_size);
+    }
+    (void)snprintf(why, why_size, "[%s] %s is not a controller run-time key", event->key->section,
+                   event->key->key);
+    return false;
+}
+
+void controller_note_lockstep_timeout(controller_t *self)
+{
+    self->stats.lockstep_timeouts++;
+    supervisor_warn(&self->sup, CTRL_FAULT_LOCKSTEP_TIMEOUT);
+}
+
+static void sent(controller_t *self, int rc)
+{
+    if (rc != 0) {
+        self->tx_error = true;
+        self->stats.tx_errors++;
+    }
+}
+
+/* Output of the active algorithm for (r, y); false on an algorithm error. */
+static bool algorithm_update(controller_t *self, double r, double y, double *u)
+{
+    controller_telemetry_t *t = &self->telemetry;
+    if (self->algorithm == CONTROLLER_ALGORITHM_FUZZY) {
+        fuzzy_pid_info_t info;
+        if (fuzzy_pid_update(&self->fuzzy, r, y, u, &info) != FUZZY_PID_OK) {
+            return false;
+        }
+        t->gains = info.gains;
+        t->terms = info.terms;
+        return true;
+    }
+    if (pid_update(&self->pid, r, y, u) != PID_OK) {
+        return false;
+    }
+    t->gains = pid_get_gains(&self->pid);
+    t->terms = pid_last_terms(&self->pid);
+    return true;
+}
+
+static void algorithm_track(controller_t *self, double u)
+{
+    /* Tracking a finite value in range cannot fail. */
+    if (self->algorithm == CONTROLLER_ALGORITHM_FUZZY) {
+        (void)fuzzy_pid_track(&self->fuzzy, u);
+    } else {
+        (void)pid_track(&self->pid, u);
+    }
+}
+
+void controller_step(controller_t *self, uint64_t now_us)
+{
+    if (self->setpoint_rejected) {
+        supervisor_warn(&self->sup, CTRL_FAULT_SETPOINT_REJECTED);
+    }
+    if (self->tx_error) {
+        supervisor_warn(&self->sup, CTRL_FAULT_TX_ERROR);
+        self->tx_error = false;
+    }
+    supervisor_output_t out;
+    supervisor_step(&self->sup, now_us, &out);
+    const double r = self->setpoint_cm;
+    const double y = supervisor_level_cm(&self->sup, 2);
+    if (out.entered_run) {
+        const double u0 =
+            self->cfg.control.start == CONTROLLER_START_STEADY
+                ? fmin(controller_config_steady_flow_cm3s(&self->cfg.rig, y), self->cfg.pump.q_max_cm3s)
+                : 0.0;
+        if (!algorithm_reset(self, self->algorithm, r, y, u0)) {
+            supervisor_trip(&self->sup, CTRL_FAULT_ALGORITHM);
+        }
+    }
+    double u = 0.0;
+    bool enable = false;
+    if (out.pump_allowed) {
+        if (algorithm_update(self, r, y, &u)) {
+            enable = true;
+        } else {
+            /* Shown at once; the supervisor goes to SAFE at the next step. */
+            supervisor_trip(&self->sup, CTRL_FAULT_ALGORITHM);
+            out.fault_bits |= CTRL_FAULT_ALGORITHM;
+            u = 0.0;
+        }
+    } else if (out.state == SUPERVISOR_RUN) {
+        /* High-high interlock: pump off, the algorithm follows the applied 0 (no windup). */
+        algorithm_track(self, 0.0);
+    }
+    self->u_applied = u;
+    supervisor_commanded(&self->sup, u);
+    const bool safe_mode = out.state == SUPERVISOR_SAFE;
+    sent(self, self->bus.send_pump_cmd(self->bus.user, u, enable, safe_mode));
+    if (out.emcy.pending) {
+        sent(self, self->bus.send_emcy(self->bus.user, out.emcy.code, out.emcy.severity, out.emcy.info));
+    }
+    sent(self, self->bus.send_status(self->bus.user, (uint8_t)out.state, (uint8_t)self->algorithm, r,
+                                     out.fault_bits));
+    if (now_us >= self->next_heartbeat_us) {
+        sent(self, self->bus.send_heartbeat(self->bus.user, CONTROLLER_NMT_OPERATIONAL, safe_mode));
+        while (self->next_heartbeat_us <= now_us) {
+            self->next_heartbeat_us += CONTROLLER_HEARTBEAT_US;
+        }
+    }
+    const uint8_t counter = (uint8_t)(self->cycle & 0xFFu);
+    self->have_sync = true;
+    self->sync_sent = counter;
+    sent(self, self->bus.send_sync(self->bus.user, counter));
+
+    controller_telemetry_t *t = &self->telemetry;
+    t->t_us = now_us;
+    t->cycle = self->cycle;
+    t->setpoint_cm = r;
+    t->h1_cm = supervisor_level_cm(&self->sup, 1);
+    t->h2_cm = y;
+    t->error_cm = r - y;
+    t->q_cmd_cm3s = u;
+    t->q_pump_fb_cm3s = self->sup.pump_fb_cm3s;
+    if (!enable) {
+        t->gains = self->algorithm == CONTROLLER_ALGORITHM_FUZZY ? self->fuzzy.last.gains
+                                                                 : pid_get_gains(&self->pid);
+        memset(&t->terms, 0, sizeof t->terms);
+    }
+    t->state = out.state;
+    t->algorithm = self->algorithm;
+    t->pump_enable = enable;
+    t->fault_bits = out.fault_bits;
+    t->safe_cause = out.safe_cause;
+    t->fuzzy_no_rule = self->fuzzy.stats.no_rule_active;
+    self->cycle++;
+}
+
+int controller_shutdown(controller_t *self)
+{
+    self->u_applied = 0.0;
+    return self->bus.send_pump_cmd(self->bus.user, 0.0, false, true);
+}
+
+bool controller_lockstep_done(const controller_t *self)
+{
+    return self->have_sync && self->have_echo && self->sync_echo == self->sync_sent;
+}

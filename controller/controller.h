@@ -1,0 +1,160 @@
+/*
+ * controller: one control period of tank-controller, independent of sockets and clocks.
+ *
+ * It owns the supervisor, both algorithms (PID and fuzzy PID, from controller/algorithms) and the
+ * setpoint. main.c feeds it decoded frames (controller_on_*), commands (controller_request_*, events) and
+ * calls controller_step() once per period with the controller time; the frames it sends go out through
+ * a controller_bus_t, so tests drive it with a fake bus and fake time.
+ *
+ * Each step: supervisor step -> algorithm (only when the supervisor allows the pump) -> PUMP_CMD ->
+ * EMCY (on a transition to/from SAFE) -> CTRL_STATUS -> HEARTBEAT (every 100 ms) -> SYNC(cycle mod 256).
+ * The SYNC ends the period: in lockstep the plant advances one period on it with the PUMP_CMD just sent,
+ * and its PUMP_FB echoing this counter completes the period (controller_lockstep_done()).
+ *
+ * Outputs by state:  INIT/WAIT_FOR_NODES: flow 0, enable off, mode AUTO;  RUN: the algorithm's flow,
+ * enable on (flow 0, enable off while the high-high interlock holds);  SAFE: flow 0, enable off, mode SAFE.
+ *
+ * Bumpless: entering RUN starts the active algorithm at the steady-state flow of the measured H2
+ * (control.start = steady) or 0; switching algorithms in RUN starts the new one at the output applied
+ * last period (its reset API), so the command is continuous. While the interlock holds the pump off, the
+ * algorithm tracks the applied 0 so its integral does not wind up.
+ *
+ * No allocation; a controller_t is ~130 kB (two fuzzy engines' tables): allocate it at start-up.
+ */
+#ifndef TANK_CONTROLLER_H
+#define TANK_CONTROLLER_H
+
+#include <stdbool.h>
+#include <stddef.h>
+#include <stdint.h>
+
+#include "controller_config.h"
+#include "e2e.h"
+#include "fuzzy_pid.h"
+#include "pid.h"
+#include "supervisor.h"
+#include "tank_config.h"
+
+/* Frames the controller sends, in physical units. Each returns 0 on success or a negative errno; a
+ * failure is counted and shown as CTRL_FAULT_TX_ERROR in the next period (the caller decides whether the
+ * bus is gone for good). */
+typedef struct {
+    int (*send_pump_cmd)(void *user, double flow_cm3s, bool enable, bool safe_mode);
+    int (*send_sync)(void *user, uint8_t counter);
+    int (*send_status)(void *user, uint8_t state, uint8_t algorithm, double setpoint_cm, uint32_t faults);
+    int (*send_emcy)(void *user, uint16_t code, uint8_t severity, uint32_t info);
+    int (*send_heartbeat)(void *user, uint8_t nmt_state, bool fault);
+    void *user;
+} controller_bus_t;
+
+/* Controller heartbeat period (contracts.md: 100 ms) and its NMT state while running. */
+#define CONTROLLER_HEARTBEAT_US 100000u
+#define CONTROLLER_NMT_OPERATIONAL 5u
+
+/* What the last step did (telemetry: controller_status_t without the timing fields). */
+typedef struct {
+    uint64_t t_us;  /* controller time of the step */
+    uint64_t cycle; /* period counter; SYNC counter = cycle mod 256 */
+    double setpoint_cm;
+    double h1_cm; /* last valid levels (NaN before the first) */
+    double h2_cm;
+    double error_cm; /* setpoint - h2 */
+    double q_cmd_cm3s;
+    double q_pump_fb_cm3s;
+    pid_gains_t gains; /* in use this period */
+    pid_terms_t terms; /* of the active algorithm's last update */
+    supervisor_state_t state;
+    controller_algorithm_t algorithm;
+    bool pump_enable;
+    uint32_t fault_bits;
+    uint32_t safe_cause;
+    uint64_t fuzzy_no_rule; /* cumulative */
+} controller_telemetry_t;
+
+typedef struct {
+    uint64_t setpoints_accepted;
+    uint64_t setpoints_rejected;
+    uint64_t algorithm_switches;
+    uint64_t tx_errors;
+    uint64_t lockstep_timeouts;
+} controller_stats_t;
+
+typedef struct {
+    controller_config_t cfg;
+    controller_bus_t bus;
+    supervisor_t sup;
+    pid_controller_t pid;
+    fuzzy_pid_t fuzzy;
+    controller_algorithm_t algorithm;
+    double setpoint_cm;
+    bool setpoint_rejected; /* CTRL_FAULT_SETPOINT_REJECTED until the next accepted setpoint */
+    bool tx_error;          /* a send failed this period */
+    double u_applied;       /* flow sent last period, cm^3/s (0 when the pump was off) */
+    uint64_t cycle;
+    uint8_t sync_sent;
+    bool have_sync;
+    uint8_t sync_echo;
+    bool have_echo;
+    uint64_t next_heartbeat_us;
+    controller_telemetry_t telemetry;
+    controller_stats_t stats;
+} controller_t;
+
+/* Validates cfg (controller_config_check, algorithm configs) and initialises in INIT. fis is the loaded
+ * fuzzy system (copied; the caller may free it afterwards). bus functions must all be set. On false,
+ * why names the problem. */
+bool controller_init(controller_t *self, const controller_config_t *cfg, const fuzzy_config_t *fis,
+                     const controller_bus_t *bus, char *why, size_t why_size);
+
+/* ---- received frames (now_us: controller time of reception) ---- */
+void controller_on_heartbeat(controller_t *self, supervisor_node_t node, uint8_t nmt_state, bool fault,
+                             uint64_t now_us);
+void controller_on_level(controller_t *self, int tank, double level_cm, uint8_t flags, e2e_verdict_t verdict,
+                         uint64_t now_us);
+void controller_on_pump_fb(controller_t *self, double flow_cm3s, uint8_t state, uint8_t faults,
+                           uint8_t sync_echo, e2e_verdict_t verdict, uint64_t now_us);
+void controller_on_bad_frame(controller_t *self, supervisor_stream_t stream);
+
+/* SETPOINT_CMD: used when the verdict is INITIAL, OK or WRONG_SEQUENCE (an on-demand stream: the newest
+ * value counts), then validated like controller_request_setpoint. Returns true when accepted; why says
+ * what happened (accepted, rejected and why, or the E2E verdict that dropped it). */
+bool controller_on_setpoint_frame(controller_t *self, double h2_cm, e2e_verdict_t verdict, char *why,
+                                  size_t why_size);
+
+/* ---- commands (CLI, LCM TANK_CONTROLLER_CMD, events) ---- */
+
+/* New setpoint: accepted if controller_setpoint_check passes, else the old setpoint stays, the rejection
+ * is counted and CTRL_FAULT_SETPOINT_REJECTED is shown until the next accepted one. */
+bool controller_request_setpoint(controller_t *self, double h2_cm, char *why, size_t why_size);
+
+/* Switches the algorithm (bumpless in RUN). False only for a value that is not a controller_algorithm_t. */
+bool controller_request_algorithm(controller_t *self, int algorithm, char *why, size_t why_size);
+
+/* Leave SAFE: see supervisor_request_reset. */
+bool controller_request_reset(controller_t *self, uint64_t now_us, char *why, size_t why_size);
+
+/* An event from an events file (setpoint.h2, control.algorithm, supervisor.reset). Returns the request's
+ * result; other run-time keys are not controller keys (false, why says so). */
+bool controller_apply_event(controller_t *self, const tank_config_event_t *event, uint64_t now_us, char *why,
+                            size_t why_size);
+
+/* Lockstep: the period advanced without PUMP_FB (shown as CTRL_FAULT_LOCKSTEP_TIMEOUT next step). */
+void controller_note_lockstep_timeout(controller_t *self);
+
+/* ---- the period ---- */
+
+/* One control period at controller time now_us (see the file comment). */
+void controller_step(controller_t *self, uint64_t now_us);
+
+/* Shutdown: sends PUMP_CMD flow 0, enable off, mode SAFE (no SYNC). Returns the bus result. */
+int controller_shutdown(controller_t *self);
+
+/* Lockstep: true once PUMP_FB echoed the SYNC of the last step. */
+bool controller_lockstep_done(const controller_t *self);
+
+static inline const controller_telemetry_t *controller_telemetry(const controller_t *self)
+{
+    return &self->telemetry;
+}
+
+#endif

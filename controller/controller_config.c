@@ -1,0 +1,544 @@
+#include "controller_config.h"
+
+#include <math.h>
+#include <stdio.h>
+
+#ifndef TANK_DEFAULT_FIS
+#define TANK_DEFAULT_FIS "controller/fis/fuzzy_pid.fis"
+#endif
+
+static const char *const time_modes[] = {"realtime", "scaled", "lockstep", NULL};
+static const char *const algorithms[] = {"pid", "fuzzy", NULL};
+static const char *const starts[] = {"steady", "zero", NULL};
+static const char *const derivs[] = {"on_error", "on_measurement", NULL};
+static const char *const antiwindups[] = {"back_calculation", "clamping", "none", NULL};
+
+#define F(member) TANK_CONFIG_FIELD(controller_config_t, member)
+#define INF HUGE_VAL
+
+static const tank_config_key_t keys[] = {
+    /* [time] */
+    {.section = "time",
+     .key = "mode",
+     .type = TANK_CONFIG_ENUM,
+     .names = time_modes,
+     .unit = "",
+     .default_text = "realtime",
+     .help =
+         "realtime: own clock paces the periods; scaled: time.scale times faster; lockstep: next period when "
+         "the plant answered the SYNC (--time)",
+     F(time.mode)},
+    {.section = "time",
+     .key = "period",
+     .type = TANK_CONFIG_DOUBLE,
+     .min = 0.001,
+     .max = 1.0,
+     .unit = "s",
+     .default_text = "0.01",
+     .help = "control period in controller time; SYNC, PUMP_CMD and telemetry every period (--period)",
+     F(time.period_s)},
+    {.section = "time",
+     .key = "scale",
+     .type = TANK_CONFIG_DOUBLE,
+     .min = 0.01,
+     .max = 1000.0,
+     .unit = "",
+     .default_text = "1",
+     .help = "scaled mode: controller time per wall-clock time (--scale)",
+     F(time.scale)},
+    {.section = "time",
+     .key = "lockstep_timeout",
+     .type = TANK_CONFIG_DOUBLE,
+     .min = 0.001,
+     .max = 60.0,
+     .unit = "s",
+     .default_text = "0.2",
+     .help = "lockstep: wall-clock wait for PUMP_FB before the period advances without data",
+     F(time.lockstep_timeout_s)},
+    {.section = "time",
+     .key = "duration",
+     .type = TANK_CONFIG_DOUBLE,
+     .min = 0.0,
+     .max = 1e7,
+     .unit = "s",
+     .default_text = "0",
+     .help = "run time in controller time; 0 = until SIGINT/SIGTERM (--duration)",
+     F(time.duration_s)},
+    /* [io] */
+    {.section = "io",
+     .key = "iface",
+     .type = TANK_CONFIG_STRING,
+     .unit = "",
+     .default_text = "vcan0",
+     .help = "SocketCAN interface (--iface)",
+     F(io.iface)},
+    {.section = "io",
+     .key = "lcm_url",
+     .type = TANK_CONFIG_STRING,
+     .unit = "",
+     .default_text = "",
+     .help = "LCM URL; empty = LCM's default udpm://239.255.76.67:7667?ttl=0 (--lcm-url)",
+     F(io.lcm_url)},
+    /* [setpoint] */
+    {.section = "setpoint",
+     .key = "h2",
+     .type = TANK_CONFIG_DOUBLE,
+     .min = 0.0,
+     .max = 30.0,
+     .unit = "cm",
+     .default_text = "9",
+     .runtime = true,
+     .help =
+         "tank-2 level setpoint; must also pass setpoint.min/max and the steady-state checks (--setpoint)",
+     F(setpoint.h2_cm)},
+    {.section = "setpoint",
+     .key = "min",
+     .type = TANK_CONFIG_DOUBLE,
+     .min = 0.0,
+     .max = 30.0,
+     .unit = "cm",
+     .default_text = "0.5",
+     .help = "lowest setpoint accepted (config, CAN SETPOINT_CMD, LCM, events)",
+     F(setpoint.min_cm)},
+    {.section = "setpoint",
+     .key = "max",
+     .type = TANK_CONFIG_DOUBLE,
+     .min = 0.0,
+     .max = 30.0,
+     .unit = "cm",
+     .default_text = "20",
+     .help = "highest setpoint accepted",
+     F(setpoint.max_cm)},
+    {.section = "setpoint",
+     .key = "h1_max",
+     .type = TANK_CONFIG_DOUBLE,
+     .min = 0.0,
+     .max = 30.0,
+     .unit = "cm",
+     .default_text = "26",
+     .help = "highest steady tank-1 level H1 = H2 (1 + (a2/a3)^2) a setpoint may need; below "
+             "supervisor.high_high - hh_hysteresis",
+     F(setpoint.h1_max_cm)},
+    /* [control] */
+    {.section = "control",
+     .key = "algorithm",
+     .type = TANK_CONFIG_ENUM,
+     .names = algorithms,
+     .unit = "",
+     .default_text = "pid",
+     .runtime = true,
+     .help =
+         "pid: fixed-gain PID; fuzzy: fuzzy self-tuning PID; switching at run time is bumpless (--algorithm)",
+     F(control.algorithm)},
+    {.section = "control",
+     .key = "start",
+     .type = TANK_CONFIG_ENUM,
+     .names = starts,
+     .unit = "",
+     .default_text = "steady",
+     .help =
+         "output on entering RUN: steady = steady-state pump flow of the measured H2 (rig.a1..a3), zero = 0",
+     F(control.start)},
+    /* [pid] */
+    {.section = "pid",
+     .key = "kp",
+     .type = TANK_CONFIG_DOUBLE,
+     .min = 0.0,
+     .max = 1e6,
+     .unit = "cm^3/s per cm",
+     .default_text = "83.5",
+     .help = "proportional gain (paper Table II)",
+     F(pid.kp)},
+    {.section = "pid",
+     .key = "ki",
+     .type = TANK_CONFIG_DOUBLE,
+     .min = 0.0,
+     .max = 1e6,
+     .unit = "cm^3/s per cm s",
+     .default_text = "14.5",
+     .help = "integral gain (paper Table II)",
+     F(pid.ki)},
+    {.section = "pid",
+     .key = "kd",
+     .type = TANK_CONFIG_DOUBLE,
+     .min = 0.0,
+     .max = 1e6,
+     .unit = "cm^3/s per cm/s",
+     .default_text = "120",
+     .help = "derivative gain (paper Table II)",
+     F(pid.kd)},
+    {.section = "pid",
+     .key = "filter_n",
+     .type = TANK_CONFIG_DOUBLE,
+     .min = 0.0,
+     .max = 1000.0,
+     .unit = "",
+     .default_text = "10",
+     .help = "derivative filter Tf = (Kd/Kp)/N; 0 = unfiltered",
+     F(pid.filter_n)},
+    {.section = "pid",
+     .key = "b",
+     .type = TANK_CONFIG_DOUBLE,
+     .min = 0.0,
+     .max = 1.0,
+     .unit = "",
+     .default_text = "1",
+     .help = "setpoint weight in the P term",
+     F(pid.b)},
+    {.section = "pid",
+     .key = "c",
+     .type = TANK_CONFIG_DOUBLE,
+     .min = 0.0,
+     .max = 1.0,
+     .unit = "",
+     .default_text = "1",
+     .help = "setpoint weight in the D term (deriv = on_error)",
+     F(pid.c)},
+    {.section = "pid",
+     .key = "deriv",
+     .type = TANK_CONFIG_ENUM,
+     .names = derivs,
+     .unit = "",
+     .default_text = "on_error",
+     .help = "derivative of the (weighted) error or of the measurement only",
+     F(pid.deriv)},
+    {.section = "pid",
+     .key = "antiwindup",
+     .type = TANK_CONFIG_ENUM,
+     .names = antiwindups,
+     .unit = "",
+     .default_text = "back_calculation",
+     .help = "integrator anti-windup at the pump limits",
+     F(pid.antiwindup)},
+    {.section = "pid",
+     .key = "tt",
+     .type = TANK_CONFIG_DOUBLE,
+     .min = 0.0,
+     .max = 1000.0,
+     .unit = "s",
+     .default_text = "0",
+     .help = "back-calculation tracking time; 0 = sqrt(Ti Td)",
+     F(pid.tt_s)},
+    /* [fuzzy] */
+    {.section = "fuzzy",
+     .key = "fis",
+     .type = TANK_CONFIG_STRING,
+     .unit = "",
+     .default_text = TANK_DEFAULT_FIS,
+     .help = "Mamdani .fis file scheduling Kp, Ki, Kd from E, CE; a relative path is tried from the working "
+             "directory, then from the source tree (--fis)",
+     F(fuzzy.fis)},
+    {.section = "fuzzy",
+     .key = "ge",
+     .type = TANK_CONFIG_DOUBLE,
+     .min = 1e-6,
+     .max = 1e6,
+     .unit = "",
+     .default_text = "1",
+     .help = "scaling of E (cm) into the FIS input",
+     F(fuzzy.ge)},
+    {.section = "fuzzy",
+     .key = "gce",
+     .type = TANK_CONFIG_DOUBLE,
+     .min = 1e-6,
+     .max = 1e6,
+     .unit = "",
+     .default_text = "1",
+     .help = "scaling of CE (cm/s) into the FIS input",
+     F(fuzzy.gce)},
+    {.section = "fuzzy",
+     .key = "ce_filter",
+     .type = TANK_CONFIG_DOUBLE,
+     .min = 0.0,
+     .max = 100.0,
+     .unit = "s",
+     .default_text = "0.5",
+     .help = "low-pass time constant of CE",
+     F(fuzzy.ce_filter_s)},
+    {.section = "fuzzy",
+     .key = "ki_min",
+     .type = TANK_CONFIG_DOUBLE,
+     .min = 1e-6,
+     .max = 1e6,
+     .unit = "cm^3/s per cm s",
+     .default_text = "1",
+     .help = "floor of the scheduled Ki (integral never off)",
+     F(fuzzy.ki_min)},
+    /* [pump] */
+    {.section = "pump",
+     .key = "q_max",
+     .type = TANK_CONFIG_DOUBLE,
+     .min = 1.0,
+     .max = 300.0,
+     .unit = "cm^3/s",
+     .default_text = "300",
+     .help = "pump limit; the algorithms' output range is 0 .. q_max (paper Table I)",
+     F(pump.q_max_cm3s)},
+    {.section = "pump",
+     .key = "lag",
+     .type = TANK_CONFIG_DOUBLE,
+     .min = 0.0,
+     .max = 100.0,
+     .unit = "s",
+     .default_text = "1",
+     .help =
+         "pump time constant Tc (paper eq. (25)); the feedback is compared with the command through this lag",
+     F(pump.lag_s)},
+    {.section = "pump",
+     .key = "fb_tolerance",
+     .type = TANK_CONFIG_DOUBLE,
+     .min = 0.01,
+     .max = 300.0,
+     .unit = "cm^3/s",
+     .default_text = "10",
+     .help = "allowed |feedback - lagged command|",
+     F(pump.fb_tolerance_cm3s)},
+    {.section = "pump",
+     .key = "fb_time",
+     .type = TANK_CONFIG_DOUBLE,
+     .min = 0.0,
+     .max = 100.0,
+     .unit = "s",
+     .default_text = "1",
+     .help = "a disagreement lasting longer is the PUMP_FEEDBACK fault",
+     F(pump.fb_time_s)},
+    {.section = "pump",
+     .key = "fb_timeout",
+     .type = TANK_CONFIG_DOUBLE,
+     .min = 0.001,
+     .max = 60.0,
+     .unit = "s",
+     .default_text = "0.1",
+     .help = "no valid PUMP_FB for this long is the PUMP_FB_TIMEOUT fault",
+     F(pump.fb_timeout_s)},
+    /* [rig] */
+    {.section = "rig",
+     .key = "a1",
+     .type = TANK_CONFIG_DOUBLE,
+     .min = 0.0,
+     .max = 1000.0,
+     .unit = "cm^(3/2)/s",
+     .default_text = "14.3",
+     .help = "tank-1 outlet coefficient (paper Table I), for the steady-state checks",
+     F(rig.a1)},
+    {.section = "rig",
+     .key = "a2",
+     .type = TANK_CONFIG_DOUBLE,
+     .min = 0.0,
+     .max = 1000.0,
+     .unit = "cm^(3/2)/s",
+     .default_text = "14.3",
+     .help = "tank-2 outlet coefficient (paper Table I)",
+     F(rig.a2)},
+    {.section = "rig",
+     .key = "a3",
+     .type = TANK_CONFIG_DOUBLE,
+     .min = 0.001,
+     .max = 1000.0,
+     .unit = "cm^(3/2)/s",
+     .default_text = "20",
+     .help = "coefficient of the tank 1 -> tank 2 connection (paper Table I)",
+     F(rig.a3)},
+    /* [supervisor] */
+    {.section = "supervisor",
+     .key = "level_timeout",
+     .type = TANK_CONFIG_DOUBLE,
+     .min = 0.001,
+     .max = 60.0,
+     .unit = "s",
+     .default_text = "0.1",
+     .help = "no valid LEVEL1/LEVEL2 frame for this long: LEVELn_TIMEOUT",
+     F(supervisor.level_timeout_s)},
+    {.section = "supervisor",
+     .key = "heartbeat_timeout",
+     .type = TANK_CONFIG_DOUBLE,
+     .min = 0.001,
+     .max = 60.0,
+     .unit = "s",
+     .default_text = "0.35",
+     .help = "no heartbeat of PUMP/LEVEL1/LEVEL2 for this long (3.5 heartbeat periods): HB_<node>",
+     F(supervisor.heartbeat_timeout_s)},
+    {.section = "supervisor",
+     .key = "e2e_error_limit",
+     .type = TANK_CONFIG_INT,
+     .min = 1,
+     .max = 1000,
+     .unit = "",
+     .default_text = "3",
+     .help = "consecutive E2E errors (CRC, sequence, repeated) on one stream: E2E_<stream>",
+     F(supervisor.e2e_error_limit)},
+    {.section = "supervisor",
+     .key = "high_high",
+     .type = TANK_CONFIG_DOUBLE,
+     .min = 1.0,
+     .max = 30.0,
+     .unit = "cm",
+     .default_text = "28",
+     .help = "high-high level of either tank (rim 30 cm): pump forced off",
+     F(supervisor.high_high_cm)},
+    {.section = "supervisor",
+     .key = "hh_hysteresis",
+     .type = TANK_CONFIG_DOUBLE,
+     .min = 0.0,
+     .max = 10.0,
+     .unit = "cm",
+     .default_text = "1",
+     .help = "the interlock releases when both levels are below high_high - this",
+     F(supervisor.hh_hysteresis_cm)},
+    {.section = "supervisor",
+     .key = "hh_trip",
+     .type = TANK_CONFIG_DOUBLE,
+     .min = 0.0,
+     .max = 3600.0,
+     .unit = "s",
+     .default_text = "10",
+     .help = "interlock active longer than this: SAFE (HIGH_HIGH_PERSIST)",
+     F(supervisor.hh_trip_s)},
+    {.section = "supervisor",
+     .key = "low_low1",
+     .type = TANK_CONFIG_DOUBLE,
+     .min = 0.0,
+     .max = 30.0,
+     .unit = "cm",
+     .default_text = "1",
+     .help = "tank-1 low level: warning LOW_LOW1 only (the pump draws from a sump)",
+     F(supervisor.low_low1_cm)},
+    {.section = "supervisor",
+     .key = "reset",
+     .type = TANK_CONFIG_BOOL,
+     .unit = "",
+     .default_text = "false",
+     .runtime = true,
+     .help = "events file: '1' asks to leave SAFE (refused while a fault persists)",
+     F(supervisor.reset)},
+};
+
+static const tank_config_schema_t schema = {
+    .program = "tank-controller",
+    .intro =
+        "Generated by `tank-controller --help-config` from the key table in controller/controller_config.c; "
+        "do not edit (the CTest test `controller.config_doc` fails when it is stale).\n\n"
+        "Config files are INI (`[section]`, `key = value`, `;` or `#` comments), given with `--config FILE`; "
+        "`--set section.key=value` overrides one key after the file. Keys marked run-time may also change "
+        "in an events file (`--events FILE`, lines `T_S section.key value`). Cross-key checks: "
+        "`setpoint.min < setpoint.max`, `setpoint.h1_max < supervisor.high_high - supervisor.hh_hysteresis`, "
+        "the setpoint feasible at start, timeouts of at least one period.",
+    .keys = keys,
+    .n_keys = sizeof keys / sizeof keys[0],
+};
+
+const tank_config_schema_t *controller_config_schema(void)
+{
+    return &schema;
+}
+
+bool controller_config_defaults(controller_config_t *cfg, tank_config_error_t *err)
+{
+    return tank_config_defaults(&schema, cfg, err) == TANK_CONFIG_OK;
+}
+
+double controller_config_steady_h1_cm(const controller_rig_config_t *rig, double h2_cm)
+{
+    const double ratio = rig->a2 / rig->a3;
+    return h2_cm * (1.0 + ratio * ratio);
+}
+
+double controller_config_steady_flow_cm3s(const controller_rig_config_t *rig, double h2_cm)
+{
+    const double h1 = controller_config_steady_h1_cm(rig, h2_cm);
+    return rig->a1 * sqrt(h1 > 0.0 ? h1 : 0.0) + rig->a2 * sqrt(h2_cm > 0.0 ? h2_cm : 0.0);
+}
+
+/* Highest H2 whose steady flow stays within q_max (flow grows monotonically with H2): bisection. */
+static double highest_h2_for_flow(const controller_config_t *cfg)
+{
+    double lo = 0.0;
+    double hi = 30.0;
+    for (int i = 0; i < 60; i++) {
+        const double mid = 0.5 * (lo + hi);
+        if (controller_config_steady_flow_cm3s(&cfg->rig, mid) <= cfg->pump.q_max_cm3s) {
+            lo = mid;
+        } else {
+            hi = mid;
+        }
+    }
+    return lo;
+}
+
+bool controller_setpoint_check(const controller_config_t *cfg, double h2_cm, char *why, size_t why_size)
+{
+    if (!isfinite(h2_cm)) {
+        (void)snprintf(why, why_size, "setpoint is not a number; allowed: %.4g .. %.4g cm",
+                       cfg->setpoint.min_cm, cfg->setpoint.max_cm);
+        return false;
+    }
+    if (h2_cm < cfg->setpoint.min_cm || h2_cm > cfg->setpoint.max_cm) {
+        (void)snprintf(why, why_size,
+                       "setpoint %.4g cm is outside the limits setpoint.min .. setpoint.max; allowed: "
+                       "%.4g .. %.4g cm",
+                       h2_cm, cfg->setpoint.min_cm, cfg->setpoint.max_cm);
+        return false;
+    }
+    const double h1 = controller_config_steady_h1_cm(&cfg->rig, h2_cm);
+    if (h1 > cfg->setpoint.h1_max_cm) {
+        const double factor = controller_config_steady_h1_cm(&cfg->rig, 1.0);
+        (void)snprintf(why, why_size,
+                       "setpoint %.4g cm needs a steady tank-1 level H1 = H2 (1 + (a2/a3)^2) = %.4g cm above "
+                       "setpoint.h1_max = %.4g cm; allowed: H2 <= %.4g cm",
+                       h2_cm, h1, cfg->setpoint.h1_max_cm, cfg->setpoint.h1_max_cm / factor);
+        return false;
+    }
+    const double q = controller_config_steady_flow_cm3s(&cfg->rig, h2_cm);
+    if (q > cfg->pump.q_max_cm3s) {
+        (void)snprintf(
+            why, why_size,
+            "setpoint %.4g cm needs a steady pump flow a1 sqrt(H1) + a2 sqrt(H2) = %.4g cm^3/s above "
+            "pump.q_max = %.4g cm^3/s; allowed: H2 <= %.4g cm",
+            h2_cm, q, cfg->pump.q_max_cm3s, highest_h2_for_flow(cfg));
+        return false;
+    }
+    return true;
+}
+
+bool controller_config_check(const controller_config_t *cfg, tank_config_error_t *err)
+{
+    const double period = cfg->time.period_s;
+    const double hh_release = cfg->supervisor.high_high_cm - cfg->supervisor.hh_hysteresis_cm;
+    if (!(cfg->setpoint.min_cm < cfg->setpoint.max_cm)) {
+        (void)snprintf(err->msg, sizeof err->msg,
+                       "setpoint.min = %.4g cm must be below setpoint.max = %.4g cm", cfg->setpoint.min_cm,
+                       cfg->setpoint.max_cm);
+        return false;
+    }
+    if (!(cfg->setpoint.h1_max_cm < hh_release)) {
+        (void)snprintf(
+            err->msg, sizeof err->msg,
+            "setpoint.h1_max = %.4g cm must be below supervisor.high_high - supervisor.hh_hysteresis = "
+            "%.4g cm, or a reachable setpoint would run into the high-high interlock",
+            cfg->setpoint.h1_max_cm, hh_release);
+        return false;
+    }
+    const struct {
+        const char *name;
+        double value;
+    } timeouts[] = {
+        {"supervisor.level_timeout", cfg->supervisor.level_timeout_s},
+        {"supervisor.heartbeat_timeout", cfg->supervisor.heartbeat_timeout_s},
+        {"pump.fb_timeout", cfg->pump.fb_timeout_s},
+    };
+    for (size_t i = 0; i < sizeof timeouts / sizeof timeouts[0]; i++) {
+        if (timeouts[i].value < period) {
+            (void)snprintf(err->msg, sizeof err->msg,
+                           "%s = %.4g s is shorter than time.period = %.4g s; allowed: "
+                           ">= one period",
+                           timeouts[i].name, timeouts[i].value, period);
+            return false;
+        }
+    }
+    char why[TANK_CONFIG_ERROR_MAX - 32];
+    if (!controller_setpoint_check(cfg, cfg->setpoint.h2_cm, why, sizeof why)) {
+        (void)snprintf(err->msg, sizeof err->msg, "setpoint.h2: %s", why);
+        return false;
+    }
+    return true;
+}

@@ -1,0 +1,137 @@
+/*
+ * controller_config: every setting of tank-controller, described once in a tank_config key table.
+ *
+ * The table (controller_config_schema()) is the single source of the defaults, the validation of the
+ * config file, of --set and of events files, of `tank-controller --help-config` and of the generated
+ * docs/config-controller.md. Checks that involve several keys (e.g. setpoint.min < setpoint.max, the
+ * setpoint's steady state below the high-high level) are in controller_config_check().
+ */
+#ifndef TANK_CONTROLLER_CONFIG_H
+#define TANK_CONTROLLER_CONFIG_H
+
+#include <stdbool.h>
+#include <stddef.h>
+#include <stdint.h>
+
+#include "tank_config.h"
+
+typedef enum {
+    CONTROLLER_TIME_REALTIME = 0, /* the controller's own clock paces the periods */
+    CONTROLLER_TIME_SCALED = 1,   /* like realtime, k = time.scale times faster */
+    CONTROLLER_TIME_LOCKSTEP = 2, /* next period as soon as the plant answered the previous SYNC */
+} controller_time_mode_t;
+
+typedef enum {
+    CONTROLLER_ALGORITHM_PID = 0,   /* values match controller_status_t.algorithm and CTRL_STATUS */
+    CONTROLLER_ALGORITHM_FUZZY = 1, /* fuzzy self-tuning PID */
+} controller_algorithm_t;
+
+typedef enum {
+    CONTROLLER_START_STEADY = 0, /* integrator starts at the steady-state pump flow of the measured H2 */
+    CONTROLLER_START_ZERO = 1,   /* integrator starts at 0 */
+} controller_start_t;
+
+typedef struct {
+    int mode;                  /* controller_time_mode_t */
+    double period_s;           /* control period (controller time) */
+    double scale;              /* scaled mode: controller time runs scale times faster than the wall clock */
+    double lockstep_timeout_s; /* wall-clock time to wait for PUMP_FB before advancing without data */
+    double duration_s;         /* 0 = until SIGINT/SIGTERM */
+} controller_time_config_t;
+
+typedef struct {
+    double h2_cm;     /* setpoint of the tank-2 level */
+    double min_cm;    /* lowest setpoint accepted */
+    double max_cm;    /* highest setpoint accepted */
+    double h1_max_cm; /* highest steady-state tank-1 level a setpoint may need */
+} controller_setpoint_config_t;
+
+typedef struct {
+    int algorithm; /* controller_algorithm_t */
+    int start;     /* controller_start_t */
+} controller_control_config_t;
+
+typedef struct {
+    double kp;       /* cm^3/s per cm */
+    double ki;       /* cm^3/s per (cm s) */
+    double kd;       /* cm^3/s per (cm/s) */
+    double filter_n; /* derivative filter Tf = Td / N; 0 = no filter */
+    double b;        /* setpoint weight in P */
+    double c;        /* setpoint weight in D */
+    int deriv;       /* pid_deriv_t (the key's names are in the same order) */
+    int antiwindup;  /* pid_antiwindup_t (same order) */
+    double tt_s;     /* back-calculation tracking time; 0 = automatic */
+} controller_pid_config_t;
+
+typedef struct {
+    char fis[256];      /* .fis file of the fuzzy gain scheduler */
+    double ge;          /* E scaling */
+    double gce;         /* CE scaling */
+    double ce_filter_s; /* CE low-pass time constant */
+    double ki_min;      /* floor of the scheduled Ki, cm^3/s per (cm s) */
+} controller_fuzzy_config_t;
+
+typedef struct {
+    double q_max_cm3s;        /* drive limit: controller output range is 0 .. q_max */
+    double lag_s;             /* pump actuator time constant Tc (paper eq. (25)) */
+    double fb_tolerance_cm3s; /* |feedback - lagged command| allowed */
+    double fb_time_s;         /* how long the disagreement may last before it is a fault */
+    double fb_timeout_s;      /* no valid PUMP_FB for this long: fault */
+} controller_pump_config_t;
+
+typedef struct {
+    double a1; /* outlet coefficient of tank 1, cm^(3/2)/s */
+    double a2; /* outlet coefficient of tank 2 */
+    double a3; /* coefficient of the connection tank 1 -> tank 2 */
+} controller_rig_config_t;
+
+typedef struct {
+    double level_timeout_s;     /* no valid level frame for this long: fault */
+    double heartbeat_timeout_s; /* no heartbeat of a node for this long: fault */
+    int64_t e2e_error_limit;    /* consecutive E2E errors on one stream that are a fault */
+    double high_high_cm;        /* high-high level of either tank: pump off */
+    double hh_hysteresis_cm;    /* the interlock releases below high_high - hysteresis */
+    double hh_trip_s;           /* interlock active this long: SAFE */
+    double low_low1_cm;         /* tank-1 low level warning */
+    bool reset;                 /* run-time trigger: leave SAFE (events file) */
+} controller_supervisor_config_t;
+
+typedef struct {
+    char iface[16];    /* CAN interface (at most IFNAMSIZ - 1 characters) */
+    char lcm_url[160]; /* "" = LCM's default */
+} controller_io_config_t;
+
+typedef struct {
+    controller_time_config_t time;
+    controller_io_config_t io;
+    controller_setpoint_config_t setpoint;
+    controller_control_config_t control;
+    controller_pid_config_t pid;
+    controller_fuzzy_config_t fuzzy;
+    controller_pump_config_t pump;
+    controller_rig_config_t rig;
+    controller_supervisor_config_t supervisor;
+} controller_config_t;
+
+/* The key table of tank-controller (static, never NULL). */
+const tank_config_schema_t *controller_config_schema(void);
+
+/* Fills cfg with the table's defaults. Returns false only if the table itself is broken (err says how). */
+bool controller_config_defaults(controller_config_t *cfg, tank_config_error_t *err);
+
+/* Cross-key checks after loading: setpoint.min < setpoint.max, h1_max below high_high, the setpoint
+ * feasible (see controller_setpoint_check), timeouts of at least one period. Returns false with a
+ * message naming the keys and the limit. */
+bool controller_config_check(const controller_config_t *cfg, tank_config_error_t *err);
+
+/* Steady state of the rig for a tank-2 level h2_cm (corrected model, NOTES.md, eq. (2)/(7)):
+ * a2 sqrt(H2) = a3 sqrt(H1 - H2)  =>  H1 = H2 (1 + (a2/a3)^2);  Qp = a1 sqrt(H1) + a2 sqrt(H2). */
+double controller_config_steady_h1_cm(const controller_rig_config_t *rig, double h2_cm);
+double controller_config_steady_flow_cm3s(const controller_rig_config_t *rig, double h2_cm);
+
+/* Whether a setpoint can be accepted: within [min, max], its steady H1 <= h1_max and its steady flow
+ * <= q_max. On false, why gets a message naming the violated limit, the key and the highest/lowest value
+ * that would be accepted. */
+bool controller_setpoint_check(const controller_config_t *cfg, double h2_cm, char *why, size_t why_size);
+
+#endif

@@ -1,0 +1,372 @@
+#include "supervisor.h"
+
+#include <math.h>
+#include <stdio.h>
+#include <string.h>
+
+static const char *const fault_names[32] = {
+    "LEVEL1_TIMEOUT", "LEVEL2_TIMEOUT",    "PUMP_FB_TIMEOUT",   "E2E_LEVEL1",
+    "E2E_LEVEL2",     "E2E_PUMP_FB",       "HB_PUMP",           "HB_LEVEL1",
+    "HB_LEVEL2",      "PUMP_FEEDBACK",     "PUMP_FAULT",        "SENSOR1_FAULT",
+    "SENSOR2_FAULT",  "HIGH_HIGH_PERSIST", "ALGORITHM",         NULL,
+    "HIGH_HIGH",      "LOW_LOW1",          "SETPOINT_REJECTED", "NODE_FLAG",
+    "E2E_ERRORS",     "LOCKSTEP_TIMEOUT",  "TX_ERROR",
+};
+
+static bool positive(double x)
+{
+    return isfinite(x) && x > 0.0;
+}
+
+supervisor_status_t supervisor_init(supervisor_t *self, const supervisor_config_t *cfg)
+{
+    if (cfg->level_timeout_us == 0 || cfg->pump_fb_timeout_us == 0 || cfg->heartbeat_timeout_us == 0 ||
+        cfg->e2e_error_limit == 0 || !positive(cfg->high_high_cm) || !isfinite(cfg->hh_hysteresis_cm) ||
+        cfg->hh_hysteresis_cm < 0.0 || cfg->hh_hysteresis_cm >= cfg->high_high_cm ||
+        !isfinite(cfg->low_low1_cm) || cfg->low_low1_cm < 0.0 || !positive(cfg->fb_tolerance_cm3s) ||
+        !isfinite(cfg->pump_lag_s) || cfg->pump_lag_s < 0.0 || !positive(cfg->period_s)) {
+        return SUPERVISOR_ERR_CONFIG;
+    }
+    memset(self, 0, sizeof *self);
+    self->cfg = *cfg;
+    self->state = SUPERVISOR_INIT;
+    self->level_cm[0] = NAN;
+    self->level_cm[1] = NAN;
+    self->pump_fb_cm3s = NAN;
+    return SUPERVISOR_OK;
+}
+
+void supervisor_on_heartbeat(supervisor_t *self, supervisor_node_t node, uint8_t nmt_state, bool fault_flag,
+                             uint64_t now_us)
+{
+    if ((unsigned)node >= SUPERVISOR_NODE_COUNT) {
+        return;
+    }
+    supervisor_node_state_t *n = &self->nodes[node];
+    n->seen = true;
+    n->last_us = now_us;
+    n->nmt_state = nmt_state;
+    n->fault_flag = fault_flag;
+}
+
+/* Applies the verdict rules to one stream; returns true if the data may be used. */
+static bool stream_verdict(supervisor_t *self, supervisor_stream_t stream, e2e_verdict_t verdict)
+{
+    supervisor_stream_state_t *s = &self->streams[stream];
+    switch (verdict) {
+    case E2E_INITIAL:
+    case E2E_OK:
+        s->consecutive_errors = 0;
+        return true;
+    case E2E_REPEATED:
+    case E2E_WRONG_SEQUENCE:
+    case E2E_CRC_ERROR:
+        s->consecutive_errors++;
+        s->error_this_period = true;
+        self->stats.e2e_errors[stream]++;
+        return false;
+    case E2E_NONE:
+    case E2E_TIMEOUT:
+    case E2E_VERDICT_COUNT:
+        return false;
+    }
+    return false;
+}
+
+void supervisor_on_bad_frame(supervisor_t *self, supervisor_stream_t stream)
+{
+    if ((unsigned)stream < SUPERVISOR_STREAM_COUNT) {
+        (void)stream_verdict(self, stream, E2E_CRC_ERROR);
+    }
+}
+
+bool supervisor_on_level(supervisor_t *self, int tank, double level_cm, uint8_t flags, e2e_verdict_t verdict,
+                         uint64_t now_us)
+{
+    if (tank != 1 && tank != 2) {
+        return false;
+    }
+    const supervisor_stream_t stream = tank == 1 ? SUPERVISOR_STREAM_LEVEL1 : SUPERVISOR_STREAM_LEVEL2;
+    if (!stream_verdict(self, stream, verdict)) {
+        return false;
+    }
+    self->level_flags[tank - 1] = flags;
+    if ((flags & (SUPERVISOR_LEVEL_SENSOR_FAULT | SUPERVISOR_LEVEL_NOT_READY)) != 0 || !isfinite(level_cm)) {
+        return false;
+    }
+    self->level_cm[tank - 1] = level_cm;
+    self->streams[stream].have_valid = true;
+    self->streams[stream].last_valid_us = now_us;
+    return true;
+}
+
+bool supervisor_on_pump_fb(supervisor_t *self, double flow_cm3s, uint8_t state, uint8_t faults,
+                           e2e_verdict_t verdict, uint64_t now_us)
+{
+    if (!stream_verdict(self, SUPERVISOR_STREAM_PUMP_FB, verdict) || !isfinite(flow_cm3s)) {
+        return false;
+    }
+    supervisor_stream_state_t *s = &self->streams[SUPERVISOR_STREAM_PUMP_FB];
+    s->have_valid = true;
+    s->last_valid_us = now_us;
+    self->pump_fb_cm3s = flow_cm3s;
+    self->pump_state = state;
+    self->pump_faults = faults;
+    if (!self->have_lagged) {
+        /* The drive may already deliver flow when supervision starts: follow it from there. */
+        self->q_lagged_cm3s = flow_cm3s;
+        self->have_lagged = true;
+    }
+    if (fabs(flow_cm3s - self->q_lagged_cm3s) > self->cfg.fb_tolerance_cm3s) {
+        if (!self->mismatch) {
+            self->mismatch = true;
+            self->mismatch_since_us = now_us;
+        }
+    } else {
+        self->mismatch = false;
+    }
+    return true;
+}
+
+void supervisor_commanded(supervisor_t *self, double q_cmd_cm3s)
+{
+    if (!self->have_lagged || !isfinite(q_cmd_cm3s)) {
+        return;
+    }
+    /* Backward Euler of Tc dq/dt = q_cmd - q (the pump model, eq. (25)): stable for every period. */
+    const double h = self->cfg.period_s;
+    self->q_lagged_cm3s += h / (self->cfg.pump_lag_s + h) * (q_cmd_cm3s - self->q_lagged_cm3s);
+}
+
+void supervisor_trip(supervisor_t *self, uint32_t fault_bit)
+{
+    self->forced |= fault_bit & CTRL_FAULT_TRIP_MASK;
+}
+
+void supervisor_warn(supervisor_t *self, uint32_t warning_bits)
+{
+    self->warnings |= warning_bits & ~CTRL_FAULT_TRIP_MASK;
+}
+
+static bool expired(bool have, uint64_t last_us, uint64_t timeout_us, uint64_t now_us)
+{
+    return !have || (now_us > last_us && now_us - last_us > timeout_us);
+}
+
+uint32_t supervisor_conditions(const supervisor_t *self, uint64_t now_us)
+{
+    const supervisor_config_t *c = &self->cfg;
+    static const uint32_t timeout_bits[SUPERVISOR_STREAM_COUNT] = {
+        CTRL_FAULT_LEVEL1_TIMEOUT, CTRL_FAULT_LEVEL2_TIMEOUT, CTRL_FAULT_PUMP_FB_TIMEOUT};
+    static const uint32_t e2e_bits[SUPERVISOR_STREAM_COUNT] = {CTRL_FAULT_E2E_LEVEL1, CTRL_FAULT_E2E_LEVEL2,
+                                                               CTRL_FAULT_E2E_PUMP_FB};
+    static const uint32_t hb_bits[SUPERVISOR_NODE_COUNT] = {CTRL_FAULT_HB_PUMP, CTRL_FAULT_HB_LEVEL1,
+                                                            CTRL_FAULT_HB_LEVEL2};
+    uint32_t bits = self->forced;
+    for (int i = 0; i < SUPERVISOR_STREAM_COUNT; i++) {
+        const supervisor_stream_state_t *s = &self->streams[i];
+        const uint64_t timeout = i == SUPERVISOR_STREAM_PUMP_FB ? c->pump_fb_timeout_us : c->level_timeout_us;
+        if (expired(s->have_valid, s->last_valid_us, timeout, now_us)) {
+            bits |= timeout_bits[i];
+        }
+        if (s->consecutive_errors >= c->e2e_error_limit) {
+            bits |= e2e_bits[i];
+        }
+    }
+    for (int i = 0; i < SUPERVISOR_NODE_COUNT; i++) {
+        const supervisor_node_state_t *n = &self->nodes[i];
+        if (expired(n->seen, n->last_us, c->heartbeat_timeout_us, now_us) ||
+            n->nmt_state != SUPERVISOR_NMT_OPERATIONAL) {
+            bits |= hb_bits[i];
+        } else if (n->fault_flag) {
+            bits |= CTRL_FAULT_NODE_FLAG;
+        }
+    }
+    if ((self->level_flags[0] & SUPERVISOR_LEVEL_SENSOR_FAULT) != 0) {
+        bits |= CTRL_FAULT_SENSOR1_FAULT;
+    }
+    if ((self->level_flags[1] & SUPERVISOR_LEVEL_SENSOR_FAULT) != 0) {
+        bits |= CTRL_FAULT_SENSOR2_FAULT;
+    }
+    if (self->streams[SUPERVISOR_STREAM_PUMP_FB].have_valid &&
+        (self->pump_faults != 0 || self->pump_state == SUPERVISOR_PUMP_STATE_FAULT)) {
+        bits |= CTRL_FAULT_PUMP_FAULT;
+    }
+    if (self->mismatch && now_us >= self->mismatch_since_us &&
+        now_us - self->mismatch_since_us >= c->fb_time_us) {
+        bits |= CTRL_FAULT_PUMP_FEEDBACK;
+    }
+    if (self->interlock) {
+        bits |= CTRL_FAULT_HIGH_HIGH;
+        if (now_us >= self->interlock_since_us && now_us - self->interlock_since_us >= c->hh_trip_us) {
+            bits |= CTRL_FAULT_HIGH_HIGH_PERSIST;
+        }
+    }
+    if (isfinite(self->level_cm[0]) && self->level_cm[0] < c->low_low1_cm) {
+        bits |= CTRL_FAULT_LOW_LOW1;
+    }
+    return bits;
+}
+
+static bool level_high(const supervisor_t *self, int i, double limit_cm)
+{
+    return (isfinite(self->level_cm[i]) && self->level_cm[i] >= limit_cm) ||
+           (self->level_flags[i] & SUPERVISOR_LEVEL_OVER_RANGE) != 0;
+}
+
+static void update_interlock(supervisor_t *self, uint64_t now_us)
+{
+    const double hh = self->cfg.high_high_cm;
+    const double release = hh - self->cfg.hh_hysteresis_cm;
+    if (!self->interlock) {
+        if (level_high(self, 0, hh) || level_high(self, 1, hh)) {
+            self->interlock = true;
+            self->interlock_since_us = now_us;
+        }
+    } else if (!level_high(self, 0, release) && !level_high(self, 1, release)) {
+        self->interlock = false;
+    }
+}
+
+static uint16_t emcy_code(uint32_t cause)
+{
+    if ((cause & (CTRL_FAULT_HB_PUMP | CTRL_FAULT_HB_LEVEL1 | CTRL_FAULT_HB_LEVEL2)) != 0) {
+        return SUPERVISOR_EMCY_HEARTBEAT_TIMEOUT;
+    }
+    if ((cause & (CTRL_FAULT_PUMP_FEEDBACK | CTRL_FAULT_PUMP_FAULT)) != 0) {
+        return SUPERVISOR_EMCY_HARDWARE;
+    }
+    if ((cause & (CTRL_FAULT_SENSOR1_FAULT | CTRL_FAULT_SENSOR2_FAULT)) != 0) {
+        return SUPERVISOR_EMCY_SENSOR;
+    }
+    if ((cause & CTRL_FAULT_HIGH_HIGH_PERSIST) != 0) {
+        return SUPERVISOR_EMCY_LEVEL_HIGH_HIGH;
+    }
+    if ((cause & CTRL_FAULT_ALGORITHM) != 0) {
+        return SUPERVISOR_EMCY_SOFTWARE;
+    }
+    /* Timeouts and E2E errors of the level and feedback streams. */
+    return SUPERVISOR_EMCY_E2E_FAILURE;
+}
+
+void supervisor_step(supervisor_t *self, uint64_t now_us, supervisor_output_t *out)
+{
+    self->stats.steps++;
+    update_interlock(self, now_us);
+    uint32_t bits = supervisor_conditions(self, now_us) | self->warnings;
+    for (int i = 0; i < SUPERVISOR_STREAM_COUNT; i++) {
+        if (self->streams[i].error_this_period) {
+            bits |= CTRL_FAULT_E2E_ERRORS;
+            self->streams[i].error_this_period = false;
+        }
+    }
+    self->warnings = 0;
+    const uint32_t trips = bits & CTRL_FAULT_TRIP_MASK;
+    out->entered_run = false;
+    out->entered_safe = false;
+    switch (self->state) {
+    case SUPERVISOR_INIT:
+        self->state = SUPERVISOR_WAIT_FOR_NODES;
+        break;
+    case SUPERVISOR_WAIT_FOR_NODES:
+        if (trips == 0) {
+            self->state = SUPERVISOR_RUN;
+            out->entered_run = true;
+        }
+        break;
+    case SUPERVISOR_RUN:
+        if (trips != 0) {
+            self->state = SUPERVISOR_SAFE;
+            self->safe_cause = trips & (~trips + 1u); /* lowest set bit */
+            self->stats.safe_entries++;
+            out->entered_safe = true;
+            self->emcy.pending = true;
+            self->emcy.code = emcy_code(self->safe_cause);
+            self->emcy.severity = SUPERVISOR_EMCY_SEVERITY_CRITICAL;
+            self->emcy.info = self->safe_cause;
+        }
+        break;
+    case SUPERVISOR_SAFE:
+        break;
+    }
+    out->state = self->state;
+    out->interlock = self->interlock;
+    out->pump_allowed = self->state == SUPERVISOR_RUN && !self->interlock;
+    out->safe_cause = self->state == SUPERVISOR_SAFE ? self->safe_cause : 0;
+    out->fault_bits = bits | out->safe_cause;
+    out->emcy = self->emcy;
+    self->emcy.pending = false;
+}
+
+const char *supervisor_fault_names(uint32_t bits, char *buf, size_t size)
+{
+    if (size == 0) {
+        return buf;
+    }
+    buf[0] = '\0';
+    size_t used = 0;
+    for (unsigned i = 0; i < 32; i++) {
+        if ((bits & (1u << i)) == 0) {
+            continue;
+        }
+        const char *name = fault_names[i] != NULL ? fault_names[i] : "UNKNOWN";
+        const int n = snprintf(buf + used, size - used, "%s%s", used > 0 ? ", " : "", name);
+        if (n < 0 || (size_t)n >= size - used) {
+            break;
+        }
+        used += (size_t)n;
+    }
+    return buf;
+}
+
+const char *supervisor_state_name(supervisor_state_t state)
+{
+    switch (state) {
+    case SUPERVISOR_INIT:
+        return "INIT";
+    case SUPERVISOR_WAIT_FOR_NODES:
+        return "WAIT_FOR_NODES";
+    case SUPERVISOR_RUN:
+        return "RUN";
+    case SUPERVISOR_SAFE:
+        return "SAFE";
+    }
+    return "INVALID";
+}
+
+bool supervisor_request_reset(supervisor_t *self, uint64_t now_us, char *why, size_t why_size)
+{
+    char names[256];
+    if (self->state != SUPERVISOR_SAFE) {
+        (void)snprintf(why, why_size, "reset ignored: the controller is in %s, not SAFE",
+                       supervisor_state_name(self->state));
+        self->stats.resets_refused++;
+        return false;
+    }
+    /* Forced trips (algorithm errors) are events, not conditions: a reset clears them. */
+    const uint32_t persisting = (supervisor_conditions(self, now_us) & ~self->forced) & CTRL_FAULT_TRIP_MASK;
+    if (persisting != 0) {
+        char cause[64];
+        (void)snprintf(why, why_size, "reset refused: faults persist: %s (SAFE cause: %s)",
+                       supervisor_fault_names(persisting, names, sizeof names),
+                       supervisor_fault_names(self->safe_cause, cause, sizeof cause));
+        self->stats.resets_refused++;
+        return false;
+    }
+    (void)snprintf(why, why_size, "reset accepted: SAFE (cause %s) -> WAIT_FOR_NODES",
+                   supervisor_fault_names(self->safe_cause, names, sizeof names));
+    self->state = SUPERVISOR_WAIT_FOR_NODES;
+    self->safe_cause = 0;
+    self->forced = 0;
+    self->emcy.pending = true;
+    self->emcy.code = SUPERVISOR_EMCY_NO_ERROR;
+    self->emcy.severity = SUPERVISOR_EMCY_SEVERITY_INFO;
+    self->emcy.info = 0;
+    self->stats.resets_accepted++;
+    return true;
+}
+
+double supervisor_level_cm(const supervisor_t *self, int tank)
+{
+    return tank == 1 || tank == 2 ? self->level_cm[tank - 1] : (double)NAN;
+}

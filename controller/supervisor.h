@@ -1,0 +1,247 @@
+/*
+ * supervisor: the controller's state machine, watchdogs and interlocks (docs/controller.md has the
+ * diagram and the table of every transition).
+ *
+ *   INIT --first step--> WAIT_FOR_NODES --no trip condition--> RUN --any trip condition--> SAFE
+ *                              ^                                                          |
+ *                              +----------- supervisor_request_reset(), accepted ---------+
+ *
+ * WAIT_FOR_NODES -> RUN needs every trip condition clear, which means: heartbeats of PUMP, LEVEL1 and
+ * LEVEL2 within heartbeat_timeout and OPERATIONAL, a valid (E2E OK/INITIAL, usable status) frame of
+ * LEVEL1, LEVEL2 and PUMP_FB within their timeouts, no sensor or pump fault, pump feedback agreeing with
+ * the lagged command. In RUN, any trip condition sends the supervisor to SAFE and its bit becomes
+ * safe_cause (the lowest bit if several appear in the same period). SAFE is left only by an explicit
+ * reset, refused while any trip condition is still present; it leads to WAIT_FOR_NODES, which returns to
+ * RUN at the next step if everything is healthy.
+ *
+ * Watchdogs run in controller time (now_us from the caller: simulated time in lockstep/scaled), so they
+ * trip in lockstep exactly as in real time.
+ *
+ * Pure: no allocation, no I/O; the caller owns the supervisor_t and feeds it decoded frames.
+ */
+#ifndef TANK_SUPERVISOR_H
+#define TANK_SUPERVISOR_H
+
+#include <stdbool.h>
+#include <stddef.h>
+#include <stdint.h>
+
+#include "e2e.h"
+
+typedef enum {
+    SUPERVISOR_INIT = 0, /* values match controller_status_t.state and the CTRL_STATUS State signal */
+    SUPERVISOR_WAIT_FOR_NODES = 1,
+    SUPERVISOR_RUN = 2,
+    SUPERVISOR_SAFE = 3,
+} supervisor_state_t;
+
+/* CTRL_FAULT_* bits (controller_status_t.fault_bits, CTRL_STATUS Faults): the names of contracts.md. The
+ * trip conditions (CTRL_FAULT_TRIP_MASK) send RUN to SAFE; the others are warnings. */
+#define CTRL_FAULT_LEVEL1_TIMEOUT (1u << 0)     /* no valid LEVEL1 frame within level_timeout */
+#define CTRL_FAULT_LEVEL2_TIMEOUT (1u << 1)     /* no valid LEVEL2 frame within level_timeout */
+#define CTRL_FAULT_PUMP_FB_TIMEOUT (1u << 2)    /* no valid PUMP_FB frame within fb_timeout */
+#define CTRL_FAULT_E2E_LEVEL1 (1u << 3)         /* e2e_error_limit consecutive E2E errors on LEVEL1 */
+#define CTRL_FAULT_E2E_LEVEL2 (1u << 4)         /* ... on LEVEL2 */
+#define CTRL_FAULT_E2E_PUMP_FB (1u << 5)        /* ... on PUMP_FB */
+#define CTRL_FAULT_HB_PUMP (1u << 6)            /* PUMP heartbeat missing/late or not OPERATIONAL */
+#define CTRL_FAULT_HB_LEVEL1 (1u << 7)          /* LEVEL1 heartbeat ... */
+#define CTRL_FAULT_HB_LEVEL2 (1u << 8)          /* LEVEL2 heartbeat ... */
+#define CTRL_FAULT_PUMP_FEEDBACK (1u << 9)      /* |flow feedback - lagged command| > tolerance for fb_time */
+#define CTRL_FAULT_PUMP_FAULT (1u << 10)        /* PUMP_FB fault bits set or drive state FAULT */
+#define CTRL_FAULT_SENSOR1_FAULT (1u << 11)     /* LEVEL1 SensorFault bit */
+#define CTRL_FAULT_SENSOR2_FAULT (1u << 12)     /* LEVEL2 SensorFault bit */
+#define CTRL_FAULT_HIGH_HIGH_PERSIST (1u << 13) /* high-high interlock active longer than hh_trip */
+#define CTRL_FAULT_ALGORITHM (1u << 14)         /* the control algorithm reported an error */
+#define CTRL_FAULT_HIGH_HIGH (1u << 16)         /* warning: high-high interlock active, pump forced off */
+#define CTRL_FAULT_LOW_LOW1 (1u << 17)          /* warning: tank-1 level below low_low1 */
+#define CTRL_FAULT_SETPOINT_REJECTED (1u << 18) /* warning: the last setpoint request was rejected */
+#define CTRL_FAULT_NODE_FLAG (1u << 19)         /* warning: a node's heartbeat carries its fault flag */
+#define CTRL_FAULT_E2E_ERRORS (1u << 20)        /* warning: an E2E error this period (below the limit) */
+#define CTRL_FAULT_LOCKSTEP_TIMEOUT (1u << 21)  /* warning: lockstep period advanced without PUMP_FB */
+#define CTRL_FAULT_TX_ERROR (1u << 22)          /* warning: a frame could not be sent this period */
+#define CTRL_FAULT_TRIP_MASK 0x7FFFu
+
+typedef enum {
+    SUPERVISOR_STREAM_LEVEL1 = 0,
+    SUPERVISOR_STREAM_LEVEL2 = 1,
+    SUPERVISOR_STREAM_PUMP_FB = 2,
+    SUPERVISOR_STREAM_COUNT
+} supervisor_stream_t;
+
+typedef enum {
+    SUPERVISOR_NODE_PUMP = 0,
+    SUPERVISOR_NODE_LEVEL1 = 1,
+    SUPERVISOR_NODE_LEVEL2 = 2,
+    SUPERVISOR_NODE_COUNT
+} supervisor_node_t;
+
+/* Status bits of a level frame (the DBC's LEVELn signals). */
+#define SUPERVISOR_LEVEL_UNDER_RANGE (1u << 0)  /* level clamped to 0: usable */
+#define SUPERVISOR_LEVEL_OVER_RANGE (1u << 1)   /* level clamped to the span: usable, counts as high-high */
+#define SUPERVISOR_LEVEL_SENSOR_FAULT (1u << 2) /* must not be used: SENSORn_FAULT */
+#define SUPERVISOR_LEVEL_NOT_READY (1u << 3)    /* must not be used (start-up): no refresh of the timeout */
+
+/* PUMP_FB fault bits (the DBC's Fault* signals) and drive states. */
+#define SUPERVISOR_PUMP_FAULT_WATCHDOG (1u << 0)
+#define SUPERVISOR_PUMP_FAULT_OVER_CURRENT (1u << 1)
+#define SUPERVISOR_PUMP_FAULT_OVER_TEMP (1u << 2)
+#define SUPERVISOR_PUMP_FAULT_DRY_RUN (1u << 3)
+#define SUPERVISOR_PUMP_STATE_FAULT 2u
+
+/* CANopen NMT state OPERATIONAL (HEARTBEAT State signal). */
+#define SUPERVISOR_NMT_OPERATIONAL 5u
+
+/* EMCY error codes (the DBC's ErrorCode value table). */
+#define SUPERVISOR_EMCY_NO_ERROR 0x0000u
+#define SUPERVISOR_EMCY_GENERIC 0x1000u
+#define SUPERVISOR_EMCY_HARDWARE 0x5000u
+#define SUPERVISOR_EMCY_SOFTWARE 0x6000u
+#define SUPERVISOR_EMCY_SENSOR 0x7300u
+#define SUPERVISOR_EMCY_HEARTBEAT_TIMEOUT 0x8130u
+#define SUPERVISOR_EMCY_E2E_FAILURE 0x8200u
+#define SUPERVISOR_EMCY_LEVEL_HIGH_HIGH 0xFF01u
+#define SUPERVISOR_EMCY_SEVERITY_INFO 0u
+#define SUPERVISOR_EMCY_SEVERITY_CRITICAL 3u
+
+typedef struct {
+    uint64_t level_timeout_us;     /* > 0 */
+    uint64_t pump_fb_timeout_us;   /* > 0 */
+    uint64_t heartbeat_timeout_us; /* > 0 */
+    uint32_t e2e_error_limit;      /* >= 1 */
+    double high_high_cm;           /* > 0 */
+    double hh_hysteresis_cm;       /* >= 0, < high_high_cm */
+    uint64_t hh_trip_us;           /* interlock duration that trips; 0 = at once */
+    double low_low1_cm;            /* >= 0 */
+    double fb_tolerance_cm3s;      /* > 0 */
+    uint64_t fb_time_us;           /* disagreement duration that trips */
+    double pump_lag_s;             /* >= 0; 0 = compare with the command itself */
+    double period_s;               /* > 0, step period for the lag filter */
+} supervisor_config_t;
+
+typedef enum {
+    SUPERVISOR_OK = 0,
+    SUPERVISOR_ERR_CONFIG, /* a timeout is 0, e2e_error_limit 0, a level or tolerance not positive/finite,
+                              hysteresis >= high_high, or period/lag not finite */
+} supervisor_status_t;
+
+/* An EMCY the caller must send (one per transition to SAFE, and an error reset on leaving it). */
+typedef struct {
+    bool pending;
+    uint16_t code;    /* SUPERVISOR_EMCY_* */
+    uint8_t severity; /* SUPERVISOR_EMCY_SEVERITY_* */
+    uint32_t info;    /* the CTRL_FAULT_* bit of the cause */
+} supervisor_emcy_t;
+
+typedef struct {
+    supervisor_state_t state;
+    bool pump_allowed;   /* RUN and no high-high interlock: the algorithm may drive the pump */
+    bool interlock;      /* high-high interlock active (pump forced off) */
+    bool entered_run;    /* this step moved to RUN: initialise the algorithm bumplessly */
+    bool entered_safe;   /* this step moved to SAFE */
+    uint32_t fault_bits; /* conditions present now, plus safe_cause while in SAFE */
+    uint32_t safe_cause; /* one CTRL_FAULT_* bit, 0 if not in SAFE */
+    supervisor_emcy_t emcy;
+} supervisor_output_t;
+
+typedef struct {
+    uint64_t last_valid_us;
+    bool have_valid;
+    uint32_t consecutive_errors;
+    bool error_this_period;
+} supervisor_stream_state_t;
+
+typedef struct {
+    uint64_t last_us;
+    bool seen;
+    uint8_t nmt_state;
+    bool fault_flag;
+} supervisor_node_state_t;
+
+typedef struct {
+    uint64_t steps;
+    uint64_t safe_entries;
+    uint64_t resets_accepted;
+    uint64_t resets_refused;
+    uint64_t e2e_errors[SUPERVISOR_STREAM_COUNT];
+} supervisor_stats_t;
+
+typedef struct {
+    supervisor_config_t cfg;
+    supervisor_state_t state;
+    uint32_t safe_cause;
+    uint32_t warnings; /* one-period warnings set by the caller (supervisor_warn) */
+    supervisor_stream_state_t streams[SUPERVISOR_STREAM_COUNT];
+    supervisor_node_state_t nodes[SUPERVISOR_NODE_COUNT];
+    double level_cm[2];
+    uint8_t level_flags[2];
+    double pump_fb_cm3s;
+    uint8_t pump_state;
+    uint8_t pump_faults;
+    double q_lagged_cm3s; /* command through the pump lag */
+    bool have_lagged;
+    bool mismatch;
+    uint64_t mismatch_since_us;
+    bool interlock;
+    uint64_t interlock_since_us;
+    uint32_t forced; /* trip bits forced by supervisor_trip until the next reset */
+    supervisor_emcy_t emcy;
+    supervisor_stats_t stats;
+} supervisor_t;
+
+/* Validates cfg and starts in INIT with no data. self untouched on error. */
+supervisor_status_t supervisor_init(supervisor_t *self, const supervisor_config_t *cfg);
+
+/* A heartbeat of a node at controller time now_us. */
+void supervisor_on_heartbeat(supervisor_t *self, supervisor_node_t node, uint8_t nmt_state, bool fault_flag,
+                             uint64_t now_us);
+
+/* A level frame (tank 1: LEVEL1, tank 2: LEVEL2) with the receiver's E2E verdict. INITIAL and OK with a
+ * usable status (not SENSOR_FAULT, not NOT_READY) refresh the stream's timeout and update the level;
+ * REPEATED, WRONG_SEQUENCE and CRC_ERROR count as consecutive E2E errors (NONE and TIMEOUT are ignored).
+ * Returns true when level_cm was taken as the new valid level. */
+bool supervisor_on_level(supervisor_t *self, int tank, double level_cm, uint8_t flags, e2e_verdict_t verdict,
+                         uint64_t now_us);
+
+/* A PUMP_FB frame (state 0 stopped, 1 running, 2 fault; faults SUPERVISOR_PUMP_FAULT_*). Same verdict
+ * rules as levels. Returns true when it was taken. */
+bool supervisor_on_pump_fb(supervisor_t *self, double flow_cm3s, uint8_t state, uint8_t faults,
+                           e2e_verdict_t verdict, uint64_t now_us);
+
+/* A frame of a supervised stream that could not be decoded (wrong DLC, bad signal): an E2E error. */
+void supervisor_on_bad_frame(supervisor_t *self, supervisor_stream_t stream);
+
+/* Forces a trip condition (e.g. CTRL_FAULT_ALGORITHM); it stays until a reset is accepted. */
+void supervisor_trip(supervisor_t *self, uint32_t fault_bit);
+
+/* A warning bit shown in the next step's fault_bits only (e.g. CTRL_FAULT_LOCKSTEP_TIMEOUT). */
+void supervisor_warn(supervisor_t *self, uint32_t warning_bits);
+
+/* One period at now_us: evaluates watchdogs and interlocks, makes the transitions, fills *out. */
+void supervisor_step(supervisor_t *self, uint64_t now_us, supervisor_output_t *out);
+
+/* The pump command really sent this period (0 whenever the pump is off), for the feedback check. */
+void supervisor_commanded(supervisor_t *self, double q_cmd_cm3s);
+
+/* Leave SAFE. Accepted (true) only in SAFE with no trip condition present at now_us: the supervisor goes
+ * to WAIT_FOR_NODES and an EMCY error reset is queued. Refused otherwise; why names the reason (not in
+ * SAFE, or the faults that persist). */
+bool supervisor_request_reset(supervisor_t *self, uint64_t now_us, char *why, size_t why_size);
+
+/* The trip and warning conditions present at now_us (without state, cause or one-period warnings). */
+uint32_t supervisor_conditions(const supervisor_t *self, uint64_t now_us);
+
+/* Writes the names of the bits (e.g. "LEVEL1_TIMEOUT, HB_PUMP") into buf. Returns buf. */
+const char *supervisor_fault_names(uint32_t bits, char *buf, size_t size);
+
+/* "INIT", "WAIT_FOR_NODES", "RUN", "SAFE". */
+const char *supervisor_state_name(supervisor_state_t state);
+
+static inline supervisor_state_t supervisor_state(const supervisor_t *self)
+{
+    return self->state;
+}
+
+/* Last valid level of tank 1 or 2 in cm (NaN before the first). */
+double supervisor_level_cm(const supervisor_t *self, int tank);
+
+#endif

@@ -1,0 +1,50 @@
+#!/bin/sh
+# The command line of tank-controller without a CAN bus: help texts, and every kind of bad usage or
+# configuration exits with status 2 and a message naming the problem (contracts.md section 4).
+set -u
+EXE=$1
+FIS=$2
+TMP=$(mktemp -d)
+trap 'rm -rf "$TMP"' EXIT
+fail=0
+
+# expect STATUS PATTERN ARGS...: runs EXE ARGS, checks the exit status and that stderr+stdout match PATTERN.
+expect() {
+    want=$1
+    pattern=$2
+    shift 2
+    "$EXE" "$@" >"$TMP/out" 2>&1
+    got=$?
+    if [ "$got" -ne "$want" ] || ! grep -q -- "$pattern" "$TMP/out"; then
+        echo "FAIL: $EXE $* -> status $got (want $want), output:"
+        cat "$TMP/out"
+        echo "(wanted pattern: $pattern)"
+        fail=1
+    fi
+}
+
+expect 0 "Usage: tank-controller" --help
+expect 0 "| \`h2\` | double | \`9\` |" --help-config
+expect 0 "^h2 = 14$" --print-config --setpoint 14
+expect 2 "unexpected argument 'bogus'" bogus
+expect 2 "Try 'tank-controller --help'" --no-such-option
+expect 2 "^tank-controller: --setpoint: \[setpoint\] h2 = '45': out of range; allowed: 0 .. 30 cm" --setpoint 45
+expect 2 "setpoint.h2: setpoint 18 cm needs a steady tank-1 level" --setpoint 18
+expect 2 "--set pid.kq=1: \[pid\] kq = '1': unknown key in \[pid\]" --set pid.kq=1
+expect 2 "--time: \[time\] mode = 'fast': unknown name; allowed: realtime, scaled, lockstep" --time fast
+printf '[setpoint]\nh2 = 9\n[pid]\nkp = many\n' >"$TMP/bad.ini"
+expect 2 "$TMP/bad.ini:4: \[pid\] kp = 'many': not a number; allowed: 0 .. 1000000 cm^3/s per cm" --config "$TMP/bad.ini"
+printf '[contrl]\nalgorithm = pid\n' >"$TMP/sect.ini"
+expect 2 "$TMP/sect.ini:2: \[contrl\] algorithm = 'pid': unknown section" --config "$TMP/sect.ini"
+expect 2 "$TMP/none.ini: cannot open: No such file or directory" --config "$TMP/none.ini"
+printf '1 setpoint.h2 10\n0.5 setpoint.h2 11\n' >"$TMP/order.ev"
+expect 2 "$TMP/order.ev:2: time 0.5 s is before the previous event's 1 s" --events "$TMP/order.ev"
+printf '1 time.period 0.02\n' >"$TMP/rt.ev"
+expect 2 "$TMP/rt.ev:1: \[time\] period = '0.02': not a run-time key" --events "$TMP/rt.ev"
+expect 2 "fuzzy.fis = '$TMP/none.fis': line 0:" --fis "$TMP/none.fis"
+# A CAN interface that does not exist (or no AF_CAN on this kernel): the protocol layer's message, status 2.
+expect 2 "nosuchcan0\|no SocketCAN" --iface nosuchcan0 --fis "$FIS"
+# fuzzy-eval dispatches to the algorithms' tool.
+printf '0 0\n' | "$EXE" fuzzy-eval --fis "$FIS" >"$TMP/eval" 2>&1 || { echo "FAIL: fuzzy-eval"; cat "$TMP/eval"; fail=1; }
+[ "$(wc -w <"$TMP/eval")" -eq 3 ] || { echo "FAIL: fuzzy-eval should print 3 outputs"; cat "$TMP/eval"; fail=1; }
+exit $fail

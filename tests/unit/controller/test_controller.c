@@ -1,0 +1,612 @@
+/* CMocka tests of the control period: outputs per state on a fake bus, SAFE outputs, setpoint rejection
+ * (limits and feasibility), bumpless algorithm switching in a closed loop with a small plant model, events,
+ * lockstep completion and the configuration's cross-key checks. */
+#include "controller.h"
+#include "fis.h"
+
+#include "../test_util.h"
+
+#include <stdlib.h>
+#include <string.h>
+
+#ifndef TEST_FIS_PATH
+#error "TEST_FIS_PATH must name controller/fis/fuzzy_pid.fis"
+#endif
+
+#define PERIOD_US 10000u
+
+typedef struct {
+    int pump_cmds;
+    double flow;
+    bool enable;
+    bool safe_mode;
+    int syncs;
+    uint8_t sync_counter;
+    int statuses;
+    uint8_t state;
+    uint8_t algorithm;
+    double setpoint;
+    uint32_t faults;
+    int emcys;
+    uint16_t emcy_code;
+    uint32_t emcy_info;
+    int heartbeats;
+    int fail_sends; /* next sends to fail */
+    char order[16]; /* first letters of the frames of the last step */
+    size_t n_order;
+} fake_bus_t;
+
+static void record(fake_bus_t *b, char c)
+{
+    if (b->n_order + 1 < sizeof b->order) {
+        b->order[b->n_order++] = c;
+        b->order[b->n_order] = '\0';
+    }
+}
+
+static int result(fake_bus_t *b)
+{
+    if (b->fail_sends > 0) {
+        b->fail_sends--;
+        return -105;
+    }
+    return 0;
+}
+
+static int fake_pump_cmd(void *user, double flow, bool enable, bool safe_mode)
+{
+    fake_bus_t *b = user;
+    b->pump_cmds++;
+    b->flow = flow;
+    b->enable = enable;
+    b->safe_mode = safe_mode;
+    record(b, 'P');
+    return result(b);
+}
+
+static int fake_sync(void *user, uint8_t counter)
+{
+    fake_bus_t *b = user;
+    b->syncs++;
+    b->sync_counter = counter;
+    record(b, 'S');
+    return result(b);
+}
+
+static int fake_status(void *user, uint8_t state, uint8_t algorithm, double setpoint, uint32_t faults)
+{
+    fake_bus_t *b = user;
+    b->statuses++;
+    b->state = state;
+    b->algorithm = algorithm;
+    b->setpoint = setpoint;
+    b->faults = faults;
+    record(b, 'C');
+    return result(b);
+}
+
+static int fake_emcy(void *user, uint16_t code, uint8_t severity, uint32_t info)
+{
+    fake_bus_t *b = user;
+    (void)severity;
+    b->emcys++;
+    b->emcy_code = code;
+    b->emcy_info = info;
+    record(b, 'E');
+    return result(b);
+}
+
+static int fake_heartbeat(void *user, uint8_t nmt, bool fault)
+{
+    fake_bus_t *b = user;
+    (void)fault;
+    assert_int_equal(nmt, CONTROLLER_NMT_OPERATIONAL);
+    b->heartbeats++;
+    record(b, 'H');
+    return result(b);
+}
+
+/* The corrected nonlinear rig (NOTES.md) with the pump lag, integrated with small Euler steps. */
+typedef struct {
+    double h1, h2, q;
+} plant_t;
+
+static void plant_advance(plant_t *p, double u, double dt)
+{
+    const double a1 = 14.3, a2 = 14.3, a3 = 20.0, area = 32.0, tc = 1.0;
+    const int n = 10;
+    const double h = dt / n;
+    for (int i = 0; i < n; i++) {
+        const double d = p->h1 - p->h2;
+        const double q12 = a3 * (d >= 0.0 ? sqrt(d) : -sqrt(-d));
+        p->q += h / tc * (u - p->q);
+        p->h1 += h / area * (p->q - a1 * sqrt(fmax(p->h1, 0.0)) - q12);
+        p->h2 += h / area * (q12 - a2 * sqrt(fmax(p->h2, 0.0)));
+    }
+}
+
+typedef struct {
+    controller_config_t cfg;
+    fuzzy_config_t fis;
+    controller_t ctrl;
+    fake_bus_t bus;
+    plant_t plant;
+    uint64_t now_us;
+    bool nodes_up;
+    bool levels_on;
+    double fb_override; /* >= 0: the pump reports this instead of its flow */
+} fixture_t;
+
+static fixture_t *fixture_new(void)
+{
+    fixture_t *f = calloc(1, sizeof *f);
+    assert_non_null(f);
+    tank_config_error_t err;
+    assert_true(controller_config_defaults(&f->cfg, &err));
+    fis_error_t fe;
+    assert_int_equal(fis_load_file(TEST_FIS_PATH, &f->fis, &fe), FIS_OK);
+    f->plant = (plant_t){.h1 = 13.5996, .h2 = 9.0, .q = 95.64};
+    f->nodes_up = true;
+    f->levels_on = true;
+    f->fb_override = -1.0;
+    return f;
+}
+
+static void fixture_start(fixture_t *f)
+{
+    const controller_bus_t bus = {.send_pump_cmd = fake_pump_cmd,
+                                  .send_sync = fake_sync,
+                                  .send_status = fake_status,
+                                  .send_emcy = fake_emcy,
+                                  .send_heartbeat = fake_heartbeat,
+                                  .user = &f->bus};
+    char why[256];
+    if (!controller_init(&f->ctrl, &f->cfg, &f->fis, &bus, why, sizeof why)) {
+        fail_msg("controller_init: %s", why);
+    }
+}
+
+static int setup(void **state)
+{
+    fixture_t *f = fixture_new();
+    fixture_start(f);
+    *state = f;
+    return 0;
+}
+
+static int teardown(void **state)
+{
+    free(*state);
+    return 0;
+}
+
+/* One period in lockstep fashion: step (sends SYNC n), the plant advances with the command just sent and
+ * answers with heartbeats (every 100 ms), levels and PUMP_FB echoing n. */
+static void period(fixture_t *f)
+{
+    f->bus.n_order = 0;
+    controller_step(&f->ctrl, f->now_us);
+    const double u = f->bus.enable ? f->bus.flow : 0.0;
+    plant_advance(&f->plant, u, 0.01);
+    f->now_us += PERIOD_US;
+    if (f->nodes_up && f->now_us % 100000u == 0) {
+        controller_on_heartbeat(&f->ctrl, SUPERVISOR_NODE_PUMP, 5, false, f->now_us);
+        controller_on_heartbeat(&f->ctrl, SUPERVISOR_NODE_LEVEL1, 5, false, f->now_us);
+        controller_on_heartbeat(&f->ctrl, SUPERVISOR_NODE_LEVEL2, 5, false, f->now_us);
+    }
+    if (f->nodes_up && f->levels_on) {
+        controller_on_level(&f->ctrl, 1, f->plant.h1, 0, E2E_OK, f->now_us);
+        controller_on_level(&f->ctrl, 2, f->plant.h2, 0, E2E_OK, f->now_us);
+    }
+    if (f->nodes_up) {
+        const double fb = f->fb_override >= 0.0 ? f->fb_override : f->plant.q;
+        controller_on_pump_fb(&f->ctrl, fb, 1, 0, f->bus.sync_counter, E2E_OK, f->now_us);
+    }
+}
+
+static void periods(fixture_t *f, int n)
+{
+    for (int i = 0; i < n; i++) {
+        period(f);
+    }
+}
+
+static void heartbeat_now(fixture_t *f)
+{
+    controller_on_heartbeat(&f->ctrl, SUPERVISOR_NODE_PUMP, 5, false, f->now_us);
+    controller_on_heartbeat(&f->ctrl, SUPERVISOR_NODE_LEVEL1, 5, false, f->now_us);
+    controller_on_heartbeat(&f->ctrl, SUPERVISOR_NODE_LEVEL2, 5, false, f->now_us);
+}
+
+static void test_wait_outputs_and_frame_order(void **state)
+{
+    fixture_t *f = *state;
+    f->nodes_up = false;
+    period(f);
+    assert_string_equal(f->bus.order, "PCHS");
+    assert_int_equal(f->bus.state, SUPERVISOR_WAIT_FOR_NODES);
+    assert_double_near(f->bus.flow, 0.0, 0.0);
+    assert_false(f->bus.enable);
+    assert_false(f->bus.safe_mode);
+    periods(f, 199);
+    assert_int_equal(f->bus.state, SUPERVISOR_WAIT_FOR_NODES);
+    assert_int_equal(f->bus.syncs, 200);
+    assert_int_equal(f->bus.sync_counter, 199);
+    assert_int_equal(f->bus.pump_cmds, 200);
+    assert_int_equal(f->bus.heartbeats, 20); /* every 100 ms */
+    assert_int_equal(f->bus.emcys, 0);
+    periods(f, 100);
+    assert_int_equal(f->bus.sync_counter, (299 & 0xFF)); /* wraps like CANopen SYNC */
+    assert_true(isnan(controller_telemetry(&f->ctrl)->h2_cm));
+}
+
+static void test_run_starts_bumpless_at_steady_flow(void **state)
+{
+    fixture_t *f = *state;
+    heartbeat_now(f);
+    period(f); /* INIT -> WAIT */
+    period(f); /* WAIT -> RUN */
+    assert_int_equal(f->bus.state, SUPERVISOR_RUN);
+    assert_true(f->bus.enable);
+    assert_false(f->bus.safe_mode);
+    /* At the operating point (H2 = 9 cm, setpoint 9 cm) the first output is the steady flow 95.64 cm^3/s. */
+    assert_double_near(f->bus.flow, 95.64, 0.05);
+    periods(f, 3000);
+    assert_int_equal(f->bus.state, SUPERVISOR_RUN);
+    assert_double_near(f->plant.h2, 9.0, 0.01);
+    const controller_telemetry_t *t = controller_telemetry(&f->ctrl);
+    assert_double_near(t->gains.kp, 83.5, 1e-9);
+    assert_double_near(t->q_cmd_cm3s, f->bus.flow, 0.0);
+    assert_true(t->pump_enable);
+    assert_double_near(t->h1_cm, 13.6, 0.01);
+}
+
+static void test_levels_stop_gives_safe_outputs(void **state)
+{
+    fixture_t *f = *state;
+    heartbeat_now(f);
+    periods(f, 100);
+    assert_int_equal(f->bus.state, SUPERVISOR_RUN);
+    f->levels_on = false;
+    int n = 0;
+    while (f->bus.state == SUPERVISOR_RUN && n < 100) {
+        period(f);
+        n++;
+    }
+    /* Last level at the start of the loop (t0); SAFE in the period more than level_timeout (100 ms) later,
+     * the 12th step (t0 + 110 ms). */
+    assert_int_equal(n, 12);
+    assert_int_equal(f->bus.state, SUPERVISOR_SAFE);
+    assert_string_equal(f->bus.order, "PECS");
+    assert_double_near(f->bus.flow, 0.0, 0.0);
+    assert_false(f->bus.enable);
+    assert_true(f->bus.safe_mode);
+    assert_int_equal(f->bus.emcys, 1);
+    assert_int_equal(f->bus.emcy_code, SUPERVISOR_EMCY_E2E_FAILURE);
+    assert_int_equal(f->bus.emcy_info, CTRL_FAULT_LEVEL1_TIMEOUT);
+    assert_true((f->bus.faults & CTRL_FAULT_LEVEL1_TIMEOUT) != 0);
+    const controller_telemetry_t *t = controller_telemetry(&f->ctrl);
+    assert_int_equal(t->safe_cause, CTRL_FAULT_LEVEL1_TIMEOUT);
+    assert_false(t->pump_enable);
+    periods(f, 50);
+    assert_int_equal(f->bus.emcys, 1);
+    assert_true(f->bus.safe_mode);
+}
+
+static void test_reset_via_event_and_command(void **state)
+{
+    fixture_t *f = *state;
+    char why[256];
+    heartbeat_now(f);
+    periods(f, 50);
+    f->levels_on = false;
+    periods(f, 20);
+    assert_int_equal(f->bus.state, SUPERVISOR_SAFE);
+    assert_false(controller_request_reset(&f->ctrl, f->now_us, why, sizeof why));
+    assert_string_equal(why, "reset refused: faults persist: LEVEL1_TIMEOUT, LEVEL2_TIMEOUT (SAFE cause: "
+                             "LEVEL1_TIMEOUT)");
+    f->levels_on = true;
+    periods(f, 2);
+    assert_int_equal(f->bus.state, SUPERVISOR_SAFE);
+    /* supervisor.reset through an events file. */
+    tank_config_event_t storage[2];
+    tank_config_events_t ev;
+    tank_config_events_init(&ev, storage, 2);
+    tank_config_error_t err;
+    assert_int_equal(
+        tank_config_events_load_string(&ev, controller_config_schema(), "ev", "0 supervisor.reset 1\n", &err),
+        TANK_CONFIG_OK);
+    const tank_config_event_t *e = tank_config_events_due(&ev, f->now_us);
+    assert_non_null(e);
+    assert_true(controller_apply_event(&f->ctrl, e, f->now_us, why, sizeof why));
+    period(f);
+    assert_int_equal(f->bus.state, SUPERVISOR_RUN);
+    assert_int_equal(f->bus.emcys, 2);
+    assert_int_equal(f->bus.emcy_code, SUPERVISOR_EMCY_NO_ERROR);
+    /* The restart is bumpless from the steady flow of the measured H2, not from 0. */
+    assert_true(f->bus.enable);
+    assert_true(f->bus.flow > 50.0);
+}
+
+static void test_setpoint_limits_and_feasibility(void **state)
+{
+    fixture_t *f = *state;
+    char why[512];
+    heartbeat_now(f);
+    periods(f, 10);
+    assert_false(controller_request_setpoint(&f->ctrl, 25.0, why, sizeof why));
+    assert_string_equal(
+        why, "setpoint rejected, keeping 9 cm: setpoint 25 cm is outside the limits setpoint.min .. "
+             "setpoint.max; allowed: 0.5 .. 20 cm");
+    assert_false(controller_request_setpoint(&f->ctrl, 0.2, why, sizeof why));
+    /* 18 cm needs H1 = 18 * (1 + (14.3/20)^2) = 27.2 cm > h1_max = 26 cm. */
+    assert_false(controller_request_setpoint(&f->ctrl, 18.0, why, sizeof why));
+    assert_string_equal(
+        why, "setpoint rejected, keeping 9 cm: setpoint 18 cm needs a steady tank-1 level H1 = H2 (1 "
+             "+ (a2/a3)^2) = 27.2 cm above setpoint.h1_max = 26 cm; allowed: H2 <= 17.2 cm");
+    assert_false(controller_request_setpoint(&f->ctrl, NAN, why, sizeof why));
+    period(f);
+    assert_double_near(f->bus.setpoint, 9.0, 0.0);
+    assert_true((f->bus.faults & CTRL_FAULT_SETPOINT_REJECTED) != 0);
+    assert_int_equal(f->bus.state, SUPERVISOR_RUN);
+    assert_true(controller_request_setpoint(&f->ctrl, 14.0, why, sizeof why));
+    assert_string_equal(why, "setpoint 9 cm -> 14 cm");
+    period(f);
+    assert_double_near(f->bus.setpoint, 14.0, 0.0);
+    assert_int_equal(f->bus.faults & CTRL_FAULT_SETPOINT_REJECTED, 0);
+    assert_int_equal(f->ctrl.stats.setpoints_rejected, 4);
+    assert_int_equal(f->ctrl.stats.setpoints_accepted, 1);
+}
+
+static void test_setpoint_beyond_pump_capacity(void **state)
+{
+    fixture_t *f = *state;
+    char why[512];
+    f->cfg.pump.q_max_cm3s = 100.0;
+    /* H2 = 10 cm needs 14.3 sqrt(15.11) + 14.3 sqrt(10) = 100.8 cm^3/s. */
+    assert_false(controller_setpoint_check(&f->cfg, 10.0, why, sizeof why));
+    assert_string_equal(
+        why, "setpoint 10 cm needs a steady pump flow a1 sqrt(H1) + a2 sqrt(H2) = 100.8 cm^3/s above "
+             "pump.q_max = 100 cm^3/s; allowed: H2 <= 9.84 cm");
+    assert_true(controller_setpoint_check(&f->cfg, 9.8, why, sizeof why));
+}
+
+static void test_setpoint_frame_verdicts(void **state)
+{
+    fixture_t *f = *state;
+    char why[512];
+    assert_false(controller_on_setpoint_frame(&f->ctrl, 10.0, E2E_CRC_ERROR, why, sizeof why));
+    assert_string_equal(why, "SETPOINT_CMD dropped: E2E CRC_ERROR");
+    assert_false(controller_on_setpoint_frame(&f->ctrl, 10.0, E2E_REPEATED, why, sizeof why));
+    assert_true(controller_on_setpoint_frame(&f->ctrl, 10.0, E2E_WRONG_SEQUENCE, why, sizeof why));
+    assert_true(controller_on_setpoint_frame(&f->ctrl, 11.0, E2E_OK, why, sizeof why));
+    assert_false(controller_on_setpoint_frame(&f->ctrl, 30.0, E2E_OK, why, sizeof why));
+    period(f);
+    assert_double_near(f->bus.setpoint, 11.0, 0.0);
+}
+
+/* Switching PID -> fuzzy -> PID in the middle of a transient: the command is continuous. */
+static void test_algorithm_switch_is_bumpless(void **state)
+{
+    fixture_t *f = *state;
+    char why[512];
+    heartbeat_now(f);
+    periods(f, 10);
+    assert_true(controller_request_setpoint(&f->ctrl, 12.0, why, sizeof why));
+    periods(f, 800); /* 8 s into the step response: the output is moving */
+    double prev = f->bus.flow;
+    period(f);
+    const double slope = fabs(f->bus.flow - prev);
+    prev = f->bus.flow;
+    assert_true(controller_request_algorithm(&f->ctrl, CONTROLLER_ALGORITHM_FUZZY, why, sizeof why));
+    period(f);
+    assert_int_equal(f->bus.algorithm, CONTROLLER_ALGORITHM_FUZZY);
+    /* The jump at the switch is no larger than the ordinary change per period plus a small margin. */
+    assert_true(fabs(f->bus.flow - prev) <= slope + 2.0);
+    periods(f, 500);
+    prev = f->bus.flow;
+    period(f);
+    const double slope2 = fabs(f->bus.flow - prev);
+    prev = f->bus.flow;
+    assert_true(controller_request_algorithm(&f->ctrl, CONTROLLER_ALGORITHM_PID, why, sizeof why));
+    period(f);
+    assert_int_equal(f->bus.algorithm, CONTROLLER_ALGORITHM_PID);
+    assert_true(fabs(f->bus.flow - prev) <= slope2 + 2.0);
+    assert_int_equal(f->ctrl.stats.algorithm_switches, 2);
+    assert_false(controller_request_algorithm(&f->ctrl, 7, why, sizeof why));
+    assert_string_equal(why, "unknown algorithm 7; allowed: 0 (pid), 1 (fuzzy)");
+    /* Both settle at the setpoint. */
+    periods(f, 6000);
+    assert_double_near(f->plant.h2, 12.0, 0.05);
+}
+
+static void test_fuzzy_from_start_reaches_setpoint(void **state)
+{
+    fixture_t *f = fixture_new();
+    f->cfg.control.algorithm = CONTROLLER_ALGORITHM_FUZZY;
+    f->cfg.setpoint.h2_cm = 10.0;
+    fixture_start(f);
+    *state = f;
+    heartbeat_now(f);
+    periods(f, 15000);
+    assert_int_equal(f->bus.state, SUPERVISOR_RUN);
+    assert_int_equal(f->bus.algorithm, CONTROLLER_ALGORITHM_FUZZY);
+    assert_double_near(f->plant.h2, 10.0, 0.05);
+    const controller_telemetry_t *t = controller_telemetry(&f->ctrl);
+    assert_true(t->gains.kp > 0.0);
+}
+
+static void test_high_high_interlock_forces_pump_off(void **state)
+{
+    fixture_t *f = *state;
+    heartbeat_now(f);
+    periods(f, 10);
+    assert_true(f->bus.enable);
+    /* A level sensor says tank 1 is at 28.5 cm: the next period's command is off whatever the PID wants. */
+    f->levels_on = false;
+    controller_on_level(&f->ctrl, 1, 28.5, 0, E2E_OK, f->now_us);
+    controller_on_level(&f->ctrl, 2, 9.0, 0, E2E_OK, f->now_us);
+    f->bus.n_order = 0;
+    controller_step(&f->ctrl, f->now_us);
+    assert_int_equal(f->bus.state, SUPERVISOR_RUN);
+    assert_false(f->bus.enable);
+    assert_double_near(f->bus.flow, 0.0, 0.0);
+    assert_true((f->bus.faults & CTRL_FAULT_HIGH_HIGH) != 0);
+    f->levels_on = true;
+    periods(f, 200);
+    assert_true(f->bus.enable);
+    assert_int_equal(f->bus.faults & CTRL_FAULT_HIGH_HIGH, 0);
+}
+
+static void test_dead_pump_goes_safe(void **state)
+{
+    fixture_t *f = *state;
+    heartbeat_now(f);
+    periods(f, 10);
+    f->fb_override = 0.0;
+    periods(f, 300);
+    assert_int_equal(f->bus.state, SUPERVISOR_SAFE);
+    assert_int_equal(controller_telemetry(&f->ctrl)->safe_cause, CTRL_FAULT_PUMP_FEEDBACK);
+}
+
+static void test_events_drive_setpoint_and_algorithm(void **state)
+{
+    fixture_t *f = *state;
+    tank_config_event_t storage[4];
+    tank_config_events_t ev;
+    tank_config_events_init(&ev, storage, 4);
+    tank_config_error_t err;
+    const char *text = "0.5 setpoint.h2 10\n1.0 control.algorithm fuzzy\n1.5 setpoint.h2 19\n";
+    assert_int_equal(tank_config_events_load_string(&ev, controller_config_schema(), "s.ev", text, &err),
+                     TANK_CONFIG_OK);
+    heartbeat_now(f);
+    char why[512];
+    int applied = 0;
+    int accepted = 0;
+    for (int k = 0; k < 200; k++) {
+        const tank_config_event_t *e;
+        while ((e = tank_config_events_due(&ev, f->now_us)) != NULL) {
+            applied++;
+            accepted += controller_apply_event(&f->ctrl, e, f->now_us, why, sizeof why) ? 1 : 0;
+            if (f->now_us == 500000u) {
+                assert_string_equal(why, "setpoint 9 cm -> 10 cm");
+            }
+        }
+        period(f);
+    }
+    assert_int_equal(applied, 3);
+    assert_int_equal(accepted, 2); /* 19 cm is infeasible with h1_max = 26 cm */
+    assert_double_near(f->bus.setpoint, 10.0, 0.0);
+    assert_int_equal(f->bus.algorithm, CONTROLLER_ALGORITHM_FUZZY);
+    /* The events file is validated against the same table: a start-time key is refused. */
+    tank_config_events_init(&ev, storage, 4);
+    assert_int_equal(
+        tank_config_events_load_string(&ev, controller_config_schema(), "s.ev", "1 pid.kp 50\n", &err),
+        TANK_CONFIG_ERR_NOT_RUNTIME);
+    assert_string_equal(err.msg, "s.ev:1: [pid] kp = '50': not a run-time key; allowed: setpoint.h2, "
+                                 "control.algorithm, supervisor.reset");
+}
+
+static void test_lockstep_done_and_shutdown(void **state)
+{
+    fixture_t *f = *state;
+    assert_false(controller_lockstep_done(&f->ctrl));
+    controller_step(&f->ctrl, 0);
+    assert_false(controller_lockstep_done(&f->ctrl));
+    controller_on_pump_fb(&f->ctrl, 0.0, 0, 0, 0, E2E_CRC_ERROR, 10000);
+    assert_false(controller_lockstep_done(&f->ctrl));
+    controller_on_pump_fb(&f->ctrl, 0.0, 0, 0, 0, E2E_OK, 10000);
+    assert_true(controller_lockstep_done(&f->ctrl));
+    controller_step(&f->ctrl, 10000);
+    assert_false(controller_lockstep_done(&f->ctrl));
+    controller_note_lockstep_timeout(&f->ctrl);
+    controller_step(&f->ctrl, 20000);
+    assert_true((f->bus.faults & CTRL_FAULT_LOCKSTEP_TIMEOUT) != 0);
+    assert_int_equal(controller_shutdown(&f->ctrl), 0);
+    assert_double_near(f->bus.flow, 0.0, 0.0);
+    assert_false(f->bus.enable);
+    assert_true(f->bus.safe_mode);
+}
+
+static void test_tx_errors_are_counted_and_shown(void **state)
+{
+    fixture_t *f = *state;
+    f->bus.fail_sends = 1;
+    controller_step(&f->ctrl, 0);
+    assert_int_equal(f->ctrl.stats.tx_errors, 1);
+    controller_step(&f->ctrl, 10000);
+    assert_true((f->bus.faults & CTRL_FAULT_TX_ERROR) != 0);
+    controller_step(&f->ctrl, 20000);
+    assert_int_equal(f->bus.faults & CTRL_FAULT_TX_ERROR, 0);
+}
+
+static void test_config_cross_checks(void **state)
+{
+    (void)state;
+    controller_config_t c;
+    tank_config_error_t err;
+    assert_true(controller_config_defaults(&c, &err));
+    assert_true(controller_config_check(&c, &err));
+    assert_double_near(controller_config_steady_h1_cm(&c.rig, 9.0), 13.60, 0.002);
+    assert_double_near(controller_config_steady_flow_cm3s(&c.rig, 9.0), 95.64, 0.01);
+    controller_config_t bad = c;
+    bad.setpoint.min_cm = 20.0;
+    assert_false(controller_config_check(&bad, &err));
+    assert_string_equal(err.msg, "setpoint.min = 20 cm must be below setpoint.max = 20 cm");
+    bad = c;
+    bad.setpoint.h1_max_cm = 27.5;
+    assert_false(controller_config_check(&bad, &err));
+    assert_string_equal(err.msg,
+                        "setpoint.h1_max = 27.5 cm must be below supervisor.high_high - "
+                        "supervisor.hh_hysteresis = 27 cm, or a reachable setpoint would run into the "
+                        "high-high interlock");
+    bad = c;
+    bad.time.period_s = 0.2;
+    assert_false(controller_config_check(&bad, &err));
+    assert_string_equal(err.msg,
+                        "supervisor.level_timeout = 0.1 s is shorter than time.period = 0.2 s; allowed: >= "
+                        "one period");
+    bad = c;
+    bad.setpoint.h2_cm = 18.0;
+    assert_false(controller_config_check(&bad, &err));
+    assert_true(strncmp(err.msg, "setpoint.h2: setpoint 18 cm needs a steady tank-1 level", 55) == 0);
+    /* controller_init refuses the same configuration. */
+    fixture_t *f = fixture_new();
+    f->cfg = bad;
+    const controller_bus_t bus = {.send_pump_cmd = fake_pump_cmd,
+                                  .send_sync = fake_sync,
+                                  .send_status = fake_status,
+                                  .send_emcy = fake_emcy,
+                                  .send_heartbeat = fake_heartbeat,
+                                  .user = &f->bus};
+    char why[512];
+    assert_false(controller_init(&f->ctrl, &f->cfg, &f->fis, &bus, why, sizeof why));
+    assert_string_equal(why, err.msg);
+    const controller_bus_t incomplete = {.send_pump_cmd = fake_pump_cmd, .user = &f->bus};
+    assert_false(controller_init(&f->ctrl, &c, &f->fis, &incomplete, why, sizeof why));
+    assert_false(controller_init(&f->ctrl, &c, NULL, &bus, why, sizeof why));
+    assert_string_equal(why, "no fuzzy system loaded (fuzzy.fis)");
+    free(f);
+}
+
+int main(void)
+{
+    const struct CMUnitTest tests[] = {
+        cmocka_unit_test_setup_teardown(test_wait_outputs_and_frame_order, setup, teardown),
+        cmocka_unit_test_setup_teardown(test_run_starts_bumpless_at_steady_flow, setup, teardown),
+        cmocka_unit_test_setup_teardown(test_levels_stop_gives_safe_outputs, setup, teardown),
+        cmocka_unit_test_setup_teardown(test_reset_via_event_and_command, setup, teardown),
+        cmocka_unit_test_setup_teardown(test_setpoint_limits_and_feasibility, setup, teardown),
+        cmocka_unit_test_setup_teardown(test_setpoint_beyond_pump_capacity, setup, teardown),
+        cmocka_unit_test_setup_teardown(test_setpoint_frame_verdicts, setup, teardown),
+        cmocka_unit_test_setup_teardown(test_algorithm_switch_is_bumpless, setup, teardown),
+        cmocka_unit_test_teardown(test_fuzzy_from_start_reaches_setpoint, teardown),
+        cmocka_unit_test_setup_teardown(test_high_high_interlock_forces_pump_off, setup, teardown),
+        cmocka_unit_test_setup_teardown(test_dead_pump_goes_safe, setup, teardown),
+        cmocka_unit_test_setup_teardown(test_events_drive_setpoint_and_algorithm, setup, teardown),
+        cmocka_unit_test_setup_teardown(test_lockstep_done_and_shutdown, setup, teardown),
+        cmocka_unit_test_setup_teardown(test_tx_errors_are_counted_and_shown, setup, teardown),
+        cmocka_unit_test(test_config_cross_checks),
+    };
+    return cmocka_run_group_tests(tests, NULL, NULL);
+}

@@ -1,0 +1,484 @@
+/* CMocka tests of the supervisor: every transition, each watchdog, the high-high interlock and resets,
+ * driven with explicit controller times (the fake clock) and decoded frames. */
+#include "supervisor.h"
+
+#include "../test_util.h"
+
+#include <string.h>
+
+#define PERIOD_US 10000u
+
+static supervisor_config_t config(void)
+{
+    supervisor_config_t c = {
+        .level_timeout_us = 100000u,
+        .pump_fb_timeout_us = 100000u,
+        .heartbeat_timeout_us = 350000u,
+        .e2e_error_limit = 3,
+        .high_high_cm = 28.0,
+        .hh_hysteresis_cm = 1.0,
+        .hh_trip_us = 2000000u,
+        .low_low1_cm = 1.0,
+        .fb_tolerance_cm3s = 10.0,
+        .fb_time_us = 1000000u,
+        .pump_lag_s = 1.0,
+        .period_s = 0.01,
+    };
+    return c;
+}
+
+typedef struct {
+    supervisor_t sup;
+    uint64_t now_us;
+    double h1_cm;
+    double h2_cm;
+    double pump_flow_cm3s; /* what the fake pump reports */
+    bool send_level1;
+    bool send_level2;
+    bool send_pump_fb;
+    bool send_hb[SUPERVISOR_NODE_COUNT];
+    uint8_t nmt[SUPERVISOR_NODE_COUNT];
+    uint8_t level_flags[2];
+    uint8_t pump_faults;
+    supervisor_output_t out;
+} rig_t;
+
+static int setup(void **state)
+{
+    static rig_t rig;
+    memset(&rig, 0, sizeof rig);
+    const supervisor_config_t c = config();
+    assert_int_equal(supervisor_init(&rig.sup, &c), SUPERVISOR_OK);
+    rig.h1_cm = 13.6;
+    rig.h2_cm = 9.0;
+    rig.send_level1 = rig.send_level2 = rig.send_pump_fb = true;
+    for (int i = 0; i < SUPERVISOR_NODE_COUNT; i++) {
+        rig.send_hb[i] = true;
+        rig.nmt[i] = SUPERVISOR_NMT_OPERATIONAL;
+    }
+    *state = &rig;
+    return 0;
+}
+
+/* One period: the frames the fake nodes send (heartbeats every 100 ms), then the supervisor step, then
+ * the command (the fake pump follows its lag exactly as the supervisor's filter, unless told otherwise). */
+static void period(rig_t *r, double q_cmd)
+{
+    if (r->now_us % 100000u == 0) {
+        for (int i = 0; i < SUPERVISOR_NODE_COUNT; i++) {
+            if (r->send_hb[i]) {
+                supervisor_on_heartbeat(&r->sup, (supervisor_node_t)i, r->nmt[i], false, r->now_us);
+            }
+        }
+    }
+    if (r->send_level1) {
+        (void)supervisor_on_level(&r->sup, 1, r->h1_cm, r->level_flags[0], E2E_OK, r->now_us);
+    }
+    if (r->send_level2) {
+        (void)supervisor_on_level(&r->sup, 2, r->h2_cm, r->level_flags[1], E2E_OK, r->now_us);
+    }
+    if (r->send_pump_fb) {
+        (void)supervisor_on_pump_fb(&r->sup, r->pump_flow_cm3s, 1, r->pump_faults, E2E_OK, r->now_us);
+    }
+    supervisor_step(&r->sup, r->now_us, &r->out);
+    supervisor_commanded(&r->sup, q_cmd);
+    r->now_us += PERIOD_US;
+}
+
+static void periods(rig_t *r, int n, double q_cmd)
+{
+    for (int i = 0; i < n; i++) {
+        period(r, q_cmd);
+    }
+}
+
+static void to_run(rig_t *r)
+{
+    period(r, 0.0);
+    assert_int_equal(r->out.state, SUPERVISOR_WAIT_FOR_NODES);
+    period(r, 0.0);
+    assert_int_equal(r->out.state, SUPERVISOR_RUN);
+    assert_true(r->out.entered_run);
+    assert_true(r->out.pump_allowed);
+}
+
+static void test_init_rejects_bad_config(void **state)
+{
+    (void)state;
+    supervisor_t s;
+    supervisor_config_t c = config();
+    c.level_timeout_us = 0;
+    assert_int_equal(supervisor_init(&s, &c), SUPERVISOR_ERR_CONFIG);
+    c = config();
+    c.e2e_error_limit = 0;
+    assert_int_equal(supervisor_init(&s, &c), SUPERVISOR_ERR_CONFIG);
+    c = config();
+    c.hh_hysteresis_cm = 28.0;
+    assert_int_equal(supervisor_init(&s, &c), SUPERVISOR_ERR_CONFIG);
+    c = config();
+    c.pump_lag_s = -1.0;
+    assert_int_equal(supervisor_init(&s, &c), SUPERVISOR_ERR_CONFIG);
+}
+
+static void test_stays_waiting_without_nodes(void **state)
+{
+    rig_t *r = *state;
+    r->send_level1 = r->send_level2 = r->send_pump_fb = false;
+    for (int i = 0; i < SUPERVISOR_NODE_COUNT; i++) {
+        r->send_hb[i] = false;
+    }
+    assert_int_equal(supervisor_state(&r->sup), SUPERVISOR_INIT);
+    period(r, 0.0);
+    assert_int_equal(r->out.state, SUPERVISOR_WAIT_FOR_NODES);
+    periods(r, 500, 0.0);
+    assert_int_equal(r->out.state, SUPERVISOR_WAIT_FOR_NODES);
+    assert_false(r->out.pump_allowed);
+    const uint32_t expect = CTRL_FAULT_LEVEL1_TIMEOUT | CTRL_FAULT_LEVEL2_TIMEOUT |
+                            CTRL_FAULT_PUMP_FB_TIMEOUT | CTRL_FAULT_HB_PUMP | CTRL_FAULT_HB_LEVEL1 |
+                            CTRL_FAULT_HB_LEVEL2;
+    assert_int_equal(r->out.fault_bits, expect);
+    assert_int_equal(r->out.safe_cause, 0);
+}
+
+static void test_wait_needs_every_node_and_stream(void **state)
+{
+    rig_t *r = *state;
+    r->send_pump_fb = false;
+    periods(r, 50, 0.0);
+    assert_int_equal(r->out.state, SUPERVISOR_WAIT_FOR_NODES);
+    assert_int_equal(r->out.fault_bits, CTRL_FAULT_PUMP_FB_TIMEOUT);
+    r->send_pump_fb = true;
+    r->nmt[SUPERVISOR_NODE_LEVEL2] = 127; /* pre-operational */
+    periods(r, 50, 0.0);
+    assert_int_equal(r->out.state, SUPERVISOR_WAIT_FOR_NODES);
+    assert_int_equal(r->out.fault_bits, CTRL_FAULT_HB_LEVEL2);
+    r->nmt[SUPERVISOR_NODE_LEVEL2] = SUPERVISOR_NMT_OPERATIONAL;
+    /* The next heartbeat (on the 100 ms grid) is operational: RUN in that period. */
+    while (r->now_us % 100000u != 0) {
+        period(r, 0.0);
+    }
+    period(r, 0.0);
+    assert_int_equal(r->out.state, SUPERVISOR_RUN);
+    assert_true(r->out.entered_run);
+    period(r, 0.0);
+    assert_false(r->out.entered_run);
+}
+
+static void test_not_ready_sensor_blocks_run(void **state)
+{
+    rig_t *r = *state;
+    r->level_flags[1] = SUPERVISOR_LEVEL_NOT_READY;
+    periods(r, 50, 0.0);
+    assert_int_equal(r->out.state, SUPERVISOR_WAIT_FOR_NODES);
+    assert_int_equal(r->out.fault_bits, CTRL_FAULT_LEVEL2_TIMEOUT);
+    r->level_flags[1] = 0;
+    period(r, 0.0);
+    assert_int_equal(r->out.state, SUPERVISOR_RUN);
+}
+
+static void test_level_timeout_trips_at_the_timeout(void **state)
+{
+    rig_t *r = *state;
+    to_run(r);
+    const uint64_t last_us = r->now_us;
+    period(r, 0.0);
+    r->send_level2 = false;
+    /* Last valid level at last_us; the fault appears when more than 100 ms have passed. */
+    while (r->now_us <= last_us + 100000u) {
+        period(r, 0.0);
+        assert_int_equal(r->out.state, SUPERVISOR_RUN);
+    }
+    period(r, 0.0);
+    assert_int_equal(r->out.state, SUPERVISOR_SAFE);
+    assert_true(r->out.entered_safe);
+    assert_false(r->out.pump_allowed);
+    assert_int_equal(r->out.safe_cause, CTRL_FAULT_LEVEL2_TIMEOUT);
+    assert_true((r->out.fault_bits & CTRL_FAULT_LEVEL2_TIMEOUT) != 0);
+    assert_true(r->out.emcy.pending);
+    assert_int_equal(r->out.emcy.code, SUPERVISOR_EMCY_E2E_FAILURE);
+    assert_int_equal(r->out.emcy.severity, SUPERVISOR_EMCY_SEVERITY_CRITICAL);
+    assert_int_equal(r->out.emcy.info, CTRL_FAULT_LEVEL2_TIMEOUT);
+    /* The EMCY is sent once; SAFE is kept even when the data comes back. */
+    r->send_level2 = true;
+    periods(r, 100, 0.0);
+    assert_int_equal(r->out.state, SUPERVISOR_SAFE);
+    assert_false(r->out.emcy.pending);
+    assert_int_equal(r->out.safe_cause, CTRL_FAULT_LEVEL2_TIMEOUT);
+    assert_int_equal(r->out.fault_bits, CTRL_FAULT_LEVEL2_TIMEOUT);
+}
+
+static void test_pump_fb_timeout_trips(void **state)
+{
+    rig_t *r = *state;
+    to_run(r);
+    r->send_pump_fb = false;
+    periods(r, 12, 0.0);
+    assert_int_equal(r->out.state, SUPERVISOR_SAFE);
+    assert_int_equal(r->out.safe_cause, CTRL_FAULT_PUMP_FB_TIMEOUT);
+}
+
+static void test_consecutive_e2e_errors_trip(void **state)
+{
+    rig_t *r = *state;
+    to_run(r);
+    r->send_level1 = false;
+    /* Two errors, then a good frame: only the warning. */
+    assert_false(supervisor_on_level(&r->sup, 1, 13.6, 0, E2E_CRC_ERROR, r->now_us));
+    assert_false(supervisor_on_level(&r->sup, 1, 13.6, 0, E2E_WRONG_SEQUENCE, r->now_us));
+    period(r, 0.0);
+    assert_int_equal(r->out.state, SUPERVISOR_RUN);
+    assert_int_equal(r->out.fault_bits, CTRL_FAULT_E2E_ERRORS);
+    assert_true(supervisor_on_level(&r->sup, 1, 13.6, 0, E2E_OK, r->now_us));
+    assert_false(supervisor_on_level(&r->sup, 1, 13.6, 0, E2E_REPEATED, r->now_us));
+    supervisor_on_bad_frame(&r->sup, SUPERVISOR_STREAM_LEVEL1);
+    period(r, 0.0);
+    assert_int_equal(r->out.state, SUPERVISOR_RUN);
+    /* A third consecutive one trips. */
+    assert_false(supervisor_on_level(&r->sup, 1, 13.6, 0, E2E_CRC_ERROR, r->now_us));
+    period(r, 0.0);
+    assert_int_equal(r->out.state, SUPERVISOR_SAFE);
+    assert_int_equal(r->out.safe_cause, CTRL_FAULT_E2E_LEVEL1);
+    assert_int_equal(r->out.emcy.code, SUPERVISOR_EMCY_E2E_FAILURE);
+    assert_int_equal(r->sup.stats.e2e_errors[SUPERVISOR_STREAM_LEVEL1], 5);
+}
+
+static void test_heartbeat_loss_trips(void **state)
+{
+    rig_t *r = *state;
+    to_run(r);
+    r->send_hb[SUPERVISOR_NODE_PUMP] = false;
+    int n = 0;
+    while (r->out.state == SUPERVISOR_RUN && n < 100) {
+        period(r, 0.0);
+        n++;
+    }
+    assert_int_equal(r->out.state, SUPERVISOR_SAFE);
+    assert_int_equal(r->out.safe_cause, CTRL_FAULT_HB_PUMP);
+    assert_int_equal(r->out.emcy.code, SUPERVISOR_EMCY_HEARTBEAT_TIMEOUT);
+    /* Last heartbeat at 0 ms (to_run's first period); > 350 ms later: the period at 360 ms. */
+    assert_int_equal(r->now_us - PERIOD_US, 360000u);
+}
+
+static void test_node_leaving_operational_trips(void **state)
+{
+    rig_t *r = *state;
+    to_run(r);
+    supervisor_on_heartbeat(&r->sup, SUPERVISOR_NODE_LEVEL1, 4, false, r->now_us); /* STOPPED */
+    period(r, 0.0);
+    assert_int_equal(r->out.state, SUPERVISOR_SAFE);
+    assert_int_equal(r->out.safe_cause, CTRL_FAULT_HB_LEVEL1);
+}
+
+/* The fake pump follows Tc dq/dt = u - q exactly (backward Euler, as the real drive within its
+ * quantisation): no fault even for a large step, because the supervisor compares through the same lag. */
+static void test_pump_following_its_lag_is_no_fault(void **state)
+{
+    rig_t *r = *state;
+    to_run(r);
+    double q = 0.0;
+    for (int k = 0; k < 600; k++) {
+        const double u = k < 300 ? 200.0 : 20.0;
+        r->pump_flow_cm3s = q;
+        period(r, u);
+        q += 0.01 / (1.0 + 0.01) * (u - q);
+        assert_int_equal(r->out.state, SUPERVISOR_RUN);
+    }
+    assert_int_equal(r->out.fault_bits & CTRL_FAULT_PUMP_FEEDBACK, 0);
+}
+
+static void test_dead_pump_is_a_feedback_fault(void **state)
+{
+    rig_t *r = *state;
+    to_run(r);
+    r->pump_flow_cm3s = 0.0; /* DEAD: delivers nothing */
+    int n = 0;
+    while (r->out.state == SUPERVISOR_RUN && n < 1000) {
+        period(r, 100.0);
+        n++;
+    }
+    assert_int_equal(r->out.state, SUPERVISOR_SAFE);
+    assert_int_equal(r->out.safe_cause, CTRL_FAULT_PUMP_FEEDBACK);
+    assert_int_equal(r->out.emcy.code, SUPERVISOR_EMCY_HARDWARE);
+    /* The lagged command passes 10 cm^3/s after ~0.11 s; then fb_time = 1 s. */
+    assert_true(n >= 110 && n <= 115);
+}
+
+static void test_pump_fault_bits_trip(void **state)
+{
+    rig_t *r = *state;
+    to_run(r);
+    r->pump_faults = SUPERVISOR_PUMP_FAULT_OVER_TEMP;
+    period(r, 0.0);
+    assert_int_equal(r->out.state, SUPERVISOR_SAFE);
+    assert_int_equal(r->out.safe_cause, CTRL_FAULT_PUMP_FAULT);
+}
+
+static void test_sensor_fault_trips(void **state)
+{
+    rig_t *r = *state;
+    to_run(r);
+    r->level_flags[0] = SUPERVISOR_LEVEL_SENSOR_FAULT;
+    period(r, 0.0);
+    assert_int_equal(r->out.state, SUPERVISOR_SAFE);
+    assert_int_equal(r->out.safe_cause, CTRL_FAULT_SENSOR1_FAULT);
+    assert_int_equal(r->out.emcy.code, SUPERVISOR_EMCY_SENSOR);
+}
+
+static void test_high_high_interlock_with_hysteresis(void **state)
+{
+    rig_t *r = *state;
+    to_run(r);
+    r->h1_cm = 28.0;
+    period(r, 0.0);
+    assert_int_equal(r->out.state, SUPERVISOR_RUN);
+    assert_true(r->out.interlock);
+    assert_false(r->out.pump_allowed);
+    assert_int_equal(r->out.fault_bits, CTRL_FAULT_HIGH_HIGH);
+    r->h1_cm = 27.1; /* below HH but not below HH - hysteresis: still held */
+    periods(r, 10, 0.0);
+    assert_true(r->out.interlock);
+    r->h1_cm = 26.9;
+    period(r, 0.0);
+    assert_false(r->out.interlock);
+    assert_true(r->out.pump_allowed);
+    assert_int_equal(r->out.fault_bits, 0);
+    /* Tank 2 over-range counts as high-high too. */
+    r->level_flags[1] = SUPERVISOR_LEVEL_OVER_RANGE;
+    period(r, 0.0);
+    assert_true(r->out.interlock);
+    r->level_flags[1] = 0;
+    period(r, 0.0);
+    assert_false(r->out.interlock);
+}
+
+static void test_high_high_persisting_goes_safe(void **state)
+{
+    rig_t *r = *state;
+    to_run(r);
+    r->h2_cm = 29.0;
+    period(r, 0.0);
+    const uint64_t since = r->now_us - PERIOD_US;
+    while (r->out.state == SUPERVISOR_RUN) {
+        period(r, 0.0);
+    }
+    assert_int_equal(r->now_us - PERIOD_US - since, 2000000u);
+    assert_int_equal(r->out.safe_cause, CTRL_FAULT_HIGH_HIGH_PERSIST);
+    assert_int_equal(r->out.emcy.code, SUPERVISOR_EMCY_LEVEL_HIGH_HIGH);
+    assert_true((r->out.fault_bits & CTRL_FAULT_HIGH_HIGH) != 0);
+}
+
+static void test_low_low1_is_a_warning(void **state)
+{
+    rig_t *r = *state;
+    to_run(r);
+    r->h1_cm = 0.5;
+    periods(r, 100, 0.0);
+    assert_int_equal(r->out.state, SUPERVISOR_RUN);
+    assert_true(r->out.pump_allowed);
+    assert_int_equal(r->out.fault_bits, CTRL_FAULT_LOW_LOW1);
+}
+
+static void test_reset_refused_while_cause_persists_then_accepted(void **state)
+{
+    rig_t *r = *state;
+    char why[256];
+    to_run(r);
+    assert_false(supervisor_request_reset(&r->sup, r->now_us, why, sizeof why));
+    assert_string_equal(why, "reset ignored: the controller is in RUN, not SAFE");
+    r->send_level2 = false;
+    r->send_hb[SUPERVISOR_NODE_LEVEL2] = false;
+    periods(r, 40, 0.0);
+    assert_int_equal(r->out.state, SUPERVISOR_SAFE);
+    periods(r, 40, 0.0);
+    assert_false(supervisor_request_reset(&r->sup, r->now_us, why, sizeof why));
+    assert_string_equal(
+        why, "reset refused: faults persist: LEVEL2_TIMEOUT, HB_LEVEL2 (SAFE cause: LEVEL2_TIMEOUT)");
+    period(r, 0.0);
+    assert_int_equal(r->out.state, SUPERVISOR_SAFE);
+    /* The sensor comes back: the reset is accepted, queues an EMCY error reset and leads to WAIT, then RUN.
+     */
+    r->send_level2 = true;
+    r->send_hb[SUPERVISOR_NODE_LEVEL2] = true;
+    while (r->now_us % 100000u != 0) {
+        period(r, 0.0);
+    }
+    period(r, 0.0);
+    assert_int_equal(r->out.state, SUPERVISOR_SAFE); /* never by itself */
+    assert_true(supervisor_request_reset(&r->sup, r->now_us, why, sizeof why));
+    assert_string_equal(why, "reset accepted: SAFE (cause LEVEL2_TIMEOUT) -> WAIT_FOR_NODES");
+    assert_int_equal(supervisor_state(&r->sup), SUPERVISOR_WAIT_FOR_NODES);
+    period(r, 0.0);
+    assert_int_equal(r->out.state, SUPERVISOR_RUN);
+    assert_true(r->out.entered_run);
+    assert_true(r->out.emcy.pending);
+    assert_int_equal(r->out.emcy.code, SUPERVISOR_EMCY_NO_ERROR);
+    assert_int_equal(r->out.safe_cause, 0);
+    assert_int_equal(r->sup.stats.resets_refused, 2);
+    assert_int_equal(r->sup.stats.resets_accepted, 1);
+}
+
+static void test_forced_trip_is_cleared_by_reset(void **state)
+{
+    rig_t *r = *state;
+    char why[256];
+    to_run(r);
+    supervisor_trip(&r->sup, CTRL_FAULT_ALGORITHM);
+    period(r, 0.0);
+    assert_int_equal(r->out.state, SUPERVISOR_SAFE);
+    assert_int_equal(r->out.safe_cause, CTRL_FAULT_ALGORITHM);
+    assert_int_equal(r->out.emcy.code, SUPERVISOR_EMCY_SOFTWARE);
+    assert_true(supervisor_request_reset(&r->sup, r->now_us, why, sizeof why));
+    period(r, 0.0);
+    assert_int_equal(r->out.state, SUPERVISOR_RUN);
+}
+
+static void test_lowest_bit_is_the_cause(void **state)
+{
+    rig_t *r = *state;
+    to_run(r);
+    r->pump_faults = SUPERVISOR_PUMP_FAULT_WATCHDOG;
+    r->level_flags[1] = SUPERVISOR_LEVEL_SENSOR_FAULT;
+    period(r, 0.0);
+    assert_int_equal(r->out.state, SUPERVISOR_SAFE);
+    assert_int_equal(r->out.safe_cause, CTRL_FAULT_PUMP_FAULT);
+    assert_int_equal(r->out.fault_bits, CTRL_FAULT_PUMP_FAULT | CTRL_FAULT_SENSOR2_FAULT);
+}
+
+static void test_names(void **state)
+{
+    (void)state;
+    char buf[128];
+    assert_string_equal(supervisor_fault_names(CTRL_FAULT_HB_PUMP | CTRL_FAULT_TX_ERROR, buf, sizeof buf),
+                        "HB_PUMP, TX_ERROR");
+    assert_string_equal(supervisor_fault_names(0, buf, sizeof buf), "");
+    assert_string_equal(supervisor_fault_names(1u << 31, buf, sizeof buf), "UNKNOWN");
+    assert_string_equal(supervisor_state_name(SUPERVISOR_WAIT_FOR_NODES), "WAIT_FOR_NODES");
+    assert_string_equal(supervisor_state_name((supervisor_state_t)9), "INVALID");
+}
+
+int main(void)
+{
+    const struct CMUnitTest tests[] = {
+        cmocka_unit_test(test_init_rejects_bad_config),
+        cmocka_unit_test_setup(test_stays_waiting_without_nodes, setup),
+        cmocka_unit_test_setup(test_wait_needs_every_node_and_stream, setup),
+        cmocka_unit_test_setup(test_not_ready_sensor_blocks_run, setup),
+        cmocka_unit_test_setup(test_level_timeout_trips_at_the_timeout, setup),
+        cmocka_unit_test_setup(test_pump_fb_timeout_trips, setup),
+        cmocka_unit_test_setup(test_consecutive_e2e_errors_trip, setup),
+        cmocka_unit_test_setup(test_heartbeat_loss_trips, setup),
+        cmocka_unit_test_setup(test_node_leaving_operational_trips, setup),
+        cmocka_unit_test_setup(test_pump_following_its_lag_is_no_fault, setup),
+        cmocka_unit_test_setup(test_dead_pump_is_a_feedback_fault, setup),
+        cmocka_unit_test_setup(test_pump_fault_bits_trip, setup),
+        cmocka_unit_test_setup(test_sensor_fault_trips, setup),
+        cmocka_unit_test_setup(test_high_high_interlock_with_hysteresis, setup),
+        cmocka_unit_test_setup(test_high_high_persisting_goes_safe, setup),
+        cmocka_unit_test_setup(test_low_low1_is_a_warning, setup),
+        cmocka_unit_test_setup(test_reset_refused_while_cause_persists_then_accepted, setup),
+        cmocka_unit_test_setup(test_forced_trip_is_cleared_by_reset, setup),
+        cmocka_unit_test_setup(test_lowest_bit_is_the_cause, setup),
+        cmocka_unit_test(test_names),
+    };
+    return cmocka_run_group_tests(tests, NULL, NULL);
+}
