@@ -13,6 +13,12 @@ foreach(case false exit7 signal timeout output streaming cwd_env stdin_closed mo
   set_tests_properties(sandbox_${case} PROPERTIES LABELS sandbox TIMEOUT 300)
 endforeach()
 
+# Downloads Debian sid's user-mode-linux (~50 MB) into an empty cache twice at once: the one test of the cache
+# lock and the apt path, which normal runs only take on a machine's first use.
+add_test(NAME sandbox_fetch COMMAND ${Python3_EXECUTABLE} ${SANDBOX_SELFTEST} ${TANK_SANDBOX} fetch
+         WORKING_DIRECTORY ${CMAKE_CURRENT_BINARY_DIR})
+set_tests_properties(sandbox_fetch PROPERTIES LABELS sandbox TIMEOUT 600)
+
 add_test(NAME sandbox_vcan_candump COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/vcan_candump.sh
          WORKING_DIRECTORY ${CMAKE_SOURCE_DIR})
 add_test(NAME sandbox_vcan_lcm COMMAND ${TANK_VENV_PYTHON} ${CMAKE_CURRENT_SOURCE_DIR}/vcan_lcm.py

@@ -154,6 +154,34 @@ def case_native(sandbox: str) -> None:
         expect("vcan-sandbox: CMD timed out after 1 s" in result.stderr, "the timeout message is missing", result)
 
 
+def case_fetch(sandbox: str) -> None:
+    """Two first runs at once on an empty cache: one downloads and tests the kernel, the other waits for it and
+    uses it; a later run boots from the cache without network access (checked where a network namespace can be
+    made). Needs the Debian mirror of the system's apt sources; only sid is fetched, to keep it short."""
+    with tempfile.TemporaryDirectory() as cache:
+        env = dict(os.environ, TANK_UML_CACHE=cache, TANK_UML_SUITES=os.environ.get("TANK_UML_SUITES", "sid"))
+        args = [sandbox, "--mode", "uml", "--", "sh", "-c", "ip -o link show dev vcan0"]
+        runs = [subprocess.Popen(args, env=env, stdin=subprocess.DEVNULL, stdout=subprocess.PIPE,
+                                 stderr=subprocess.PIPE, text=True) for _ in range(2)]
+        outputs = [run.communicate(timeout=RUN_LIMIT_S) for run in runs]
+        for run, (stdout, stderr) in zip(runs, outputs):
+            expect(run.returncode == 0 and "vcan0" in stdout,
+                   f"a first run must succeed: status {run.returncode}\nstdout: {stdout!r}\nstderr: {stderr!r}")
+        waited = sum("waiting for another vcan-sandbox" in stderr for _, stderr in outputs)
+        fetched = sum("fetching Debian's user-mode-linux" in stderr for _, stderr in outputs)
+        expect(fetched == 1, f"exactly one run must fetch the kernel, {fetched} did: {outputs!r}")
+        expect(waited <= 1, f"at most one run may wait for the other: {outputs!r}")
+        with open(os.path.join(cache, "current"), encoding="utf-8") as current:
+            entry = os.path.join(cache, "kernels", current.read().strip())
+        expect(os.access(os.path.join(entry, "linux"), os.X_OK), f"the cache must hold the kernel in {entry}")
+        expect(not [name for name in os.listdir(cache) if name.startswith("tmp.")], "temporary folders are left")
+        offline = subprocess.run(["unshare", "--net", "true"], capture_output=True, check=False).returncode == 0
+        command = ["unshare", "--net", *args] if offline else args
+        result = subprocess.run(command, env=env, capture_output=True, text=True, timeout=RUN_LIMIT_S, check=False)
+        expect(result.returncode == 0, "a run from the filled cache must succeed (without network)", result)
+        expect("fetching" not in result.stderr, "a run from the filled cache must not fetch", result)
+
+
 CASES: dict[str, Callable[[str], None]] = {
     "false": case_false,
     "exit7": case_exit7,
@@ -168,6 +196,7 @@ CASES: dict[str, Callable[[str], None]] = {
     "boot_failure": case_boot_failure,
     "nested": case_nested,
     "native": case_native,
+    "fetch": case_fetch,
 }
 
 
