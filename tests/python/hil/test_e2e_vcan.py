@@ -1,0 +1,114 @@
+"""End-to-end experiments over vcan0 with the real tank-plant and tank-controller (run inside scripts/vcan-sandbox:
+scripts/test does). The bands are documented in docs/experiments.md ("Acceptance bands")."""
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pytest
+
+from hiltools.telemetry import read_csv
+
+REPO = Path(__file__).resolve().parents[3]
+PERIOD_S = 0.01
+RIM_CM = 30.0
+SSE_MAX_CM = 0.01
+FUZZY_OVERSHOOT_MAX_PCT = 1.0
+# The paper's PID gains on the unit step: NOTES.md recomputes 35.1 % (no lag) and 51.5 % (Tc = 1 s lag) on
+# eq. (26); the nonlinear plant, the derivative filter and the pump limit move it within this band.
+PID_OVERSHOOT_BAND_PCT = (20.0, 65.0)
+DISTURBANCE_RECOVERY_MAX_S = 60.0
+# The slowest controller watchdog (heartbeats, supervisor.heartbeat_timeout) plus two periods.
+WATCHDOG_MAX_S = 0.35 + 2 * PERIOD_S
+_cache: dict[tuple[str, str], tuple[dict[str, Any], dict[str, np.ndarray]]] = {}
+
+pytestmark = pytest.mark.vcan
+
+
+def run(scenario: str, controller: str, tmp_root: Path, build_dir: Path) -> tuple[dict[str, Any], dict[str, np.ndarray]]:
+    """Runs the scenario once per session and controller; returns metrics.json and the telemetry columns."""
+    key = (scenario, controller)
+    if key not in _cache:
+        for exe in ("tank-plant", "tank-controller"):
+            if not os.access(build_dir / "bin" / exe, os.X_OK):
+                pytest.fail(f"{build_dir}/bin/{exe} is missing: build first (scripts/setup)")
+        out = tmp_root / f"{scenario}-{controller}"
+        r = subprocess.run([str(REPO / "scripts" / "hil"), "run", scenario, "--controller", controller, "--out",
+                            str(out), "--build-dir", str(build_dir), "--no-progress"], capture_output=True,
+                           text=True, timeout=1200)
+        assert r.returncode == 0, f"hil run {scenario} --controller {controller} failed:\n{r.stderr[-4000:]}"
+        _cache[key] = (json.loads((out / "metrics.json").read_text()), read_csv(out / "telemetry.csv"))
+    return _cache[key]
+
+
+@pytest.fixture(scope="module")
+def tmp_root(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    return tmp_path_factory.mktemp("e2e")
+
+
+@pytest.mark.parametrize("controller", ["pid", "fuzzy"])
+@pytest.mark.parametrize("scenario", ["paper_step", "paper_step_linear"])
+def test_paper_step_reaches_the_setpoint(scenario: str, controller: str, tmp_root: Path, build_dir: Path) -> None:
+    m, cols = run(scenario, controller, tmp_root, build_dir)
+    (step,) = m["steps"]
+    assert (step["setpoint_from"], step["setpoint_to"]) == (9.0, 10.0)
+    assert abs(step["steady_state_error"]) < SSE_MAX_CM
+    assert step["settled"], f"not settled within the window: {step}"
+    assert m["states"]["final_state"] == "RUN"
+    if controller == "fuzzy":
+        assert step["overshoot_pct"] <= FUZZY_OVERSHOOT_MAX_PCT
+    else:
+        lo, hi = PID_OVERSHOOT_BAND_PCT
+        assert lo <= step["overshoot_pct"] <= hi
+    assert set(cols["algorithm"]) == {0.0 if controller == "pid" else 1.0}
+
+
+@pytest.mark.parametrize("controller", ["pid", "fuzzy"])
+def test_paper_disturbance_is_rejected(controller: str, tmp_root: Path, build_dir: Path) -> None:
+    m, _ = run("paper_disturbance", controller, tmp_root, build_dir)
+    applied, removed = m["disturbances"]
+    assert applied["change"] == "disturbance.qd2 = -20.0"
+    assert applied["peak_deviation_cm"] < 0  # drawing water from tank 2 lowers it
+    assert removed["peak_deviation_cm"] > 0
+    for d in (applied, removed):
+        assert d["recovered"], d
+        assert d["recovery_time_s"] <= DISTURBANCE_RECOVERY_MAX_S
+
+
+def test_plant_loss_puts_the_controller_in_safe_with_the_pump_off(tmp_root: Path, build_dir: Path) -> None:
+    m, cols = run("plant_loss", "pid", tmp_root, build_dir)
+    t_kill = m["run"]["plant_killed_at_s"]
+    assert t_kill == pytest.approx(10.0, abs=0.05)
+    t_safe = m["states"]["first_safe_t"]
+    assert t_safe is not None and t_kill < t_safe <= t_kill + WATCHDOG_MAX_S
+    after = cols["t"] >= t_safe
+    assert np.all(cols["q_cmd"][after] == 0.0)
+    assert np.all(cols["pump_enable"][after] == 0.0)
+    assert np.all(cols["state"][after] == 3.0)
+    assert m["states"]["safe_cause"] != 0
+
+
+@pytest.mark.parametrize("scenario", ["sensor_fault", "sensor_fault_crc"])
+def test_sensor_fault_is_detected(scenario: str, tmp_root: Path, build_dir: Path) -> None:
+    m, cols = run(scenario, "pid", tmp_root, build_dir)
+    before = cols["t"] < 10.0
+    assert np.all(cols["state"][before & (cols["t"] > 5.0)] == 2.0)  # running normally until the fault
+    t_safe = m["states"]["first_safe_t"]
+    assert t_safe is not None and 10.0 < t_safe <= 10.0 + WATCHDOG_MAX_S
+    assert m["states"]["fault_bits_seen"] != 0
+    assert np.all(cols["q_cmd"][cols["t"] >= t_safe] == 0.0)
+
+
+def test_overflow_attempt_never_lets_a_level_over_the_rim(tmp_root: Path, build_dir: Path) -> None:
+    m, cols = run("overflow_attempt", "pid", tmp_root, build_dir)
+    lv = m["levels"]
+    assert lv["max_true_h1_cm"] < RIM_CM and lv["max_true_h2_cm"] < RIM_CM
+    assert lv["spilled1_cm3"] == 0.0 and lv["spilled2_cm3"] == 0.0
+    assert np.nanmax(cols["true_h1"]) < RIM_CM
+    # The infeasible HMI request (25 cm) is rejected: the setpoint in use stays at 17 cm.
+    assert np.nanmax(cols["setpoint"]) == pytest.approx(17.0)
+    assert np.all(cols["setpoint"][cols["t"] >= 61.0] == 17.0)
