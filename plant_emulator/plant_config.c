@@ -52,7 +52,7 @@ static const char *const plant_config_time_names[] = {"realtime", "scaled", "loc
         PC_DOUBLE(sec, "fault_magnitude", m.fault_magnitude, -50.0, 50.0, "cm or cm/s", "1", true,           \
                   "spike height (cm) or drift rate (cm/s)"),                                                 \
         PC_BOOL(                                                                                             \
-            sec, "fault_reported", m.fault_reported, "false",                                                \
+            sec, "fault_reported", m.fault_reported, "true",                                                 \
             "true: the sensor's self-diagnosis announces an injected fault (SensorFault, heartbeat fault "   \
             "flag, EMCY); false: the fault is silent and the controller must detect it")
 
@@ -120,7 +120,9 @@ static const tank_config_key_t plant_config_keys[] = {
     PC_ENUM("pump", "fault", pump.fault, plant_config_pump_fault_names, "none", true,
             "injected fault: stuck holds the flow, dead gives 0 flow while reporting running"),
     PC_BOOL("pump", "fault_reported", pump.fault_reported, "false",
-            "true: the drive announces an injected fault (State FAULT, heartbeat fault flag, EMCY)"),
+            "true: the drive announces an injected fault (State FAULT, heartbeat fault flag, EMCY); false "
+            "(stuck and "
+            "dead as docs/contracts.md defines them): it goes on reporting as if it had no fault"),
 
     PC_SENSOR("level1", level1),
     PC_SENSOR("level2", level2),
