@@ -5,6 +5,17 @@
 #include <stdio.h>
 #include <stdlib.h>
 
+/* Inputs are validated finite, so plain comparisons replace fmin/fmax (libm calls in the inner loops). */
+static inline double dmin(double a, double b)
+{
+    return a < b ? a : b;
+}
+
+static inline double dmax(double a, double b)
+{
+    return a > b ? a : b;
+}
+
 size_t fuzzy_mf_num_params(fuzzy_mf_kind_t kind)
 {
     switch (kind) {
@@ -239,54 +250,76 @@ static double degree(const fuzzy_variable_t *v, int k, double x)
     return k > 0 ? mu : 1.0 - mu;
 }
 
-static double implication(fuzzy_imp_t imp, double strength, double mu)
-{
-    return imp == FUZZY_IMP_MIN ? fmin(strength, mu) : strength * mu;
-}
+/* One fired output set: implication of `strength` with MF mf (or its complement). */
+typedef struct {
+    const fuzzy_mf_t *mf;
+    double strength;
+    int negated;
+} fired_t;
 
-static double aggregate(fuzzy_agg_t agg, double acc, double v)
-{
-    switch (agg) {
-    case FUZZY_AGG_MAX:
-        return fmax(acc, v);
-    case FUZZY_AGG_SUM:
-        return acc + v;
-    case FUZZY_AGG_PROBOR:
-        return acc + v - acc * v;
-    }
-    return acc;
-}
-
-/* Aggregated output set of output o at x. With max aggregation, rules sharing a consequent MF collapse
- * into one activation (max of strengths), exact because min and prod implications are monotone in the
- * strength; the other aggregations sum over the rules one by one. */
-static double aggregated_mu(const fuzzy_config_t *cfg, size_t o, double x, const double *strength,
-                            const double *act_pos, const double *act_neg)
+/* With max aggregation, rules sharing a consequent collapse into one fired set with the largest strength:
+ * exact, because min and prod implications are monotone in the strength. The other aggregations keep one
+ * fired set per rule, in rule order. Returns the number of fired sets. */
+static size_t fired_sets(const fuzzy_config_t *cfg, size_t o, const double *strength, fired_t *out)
 {
     const fuzzy_variable_t *v = &cfg->outputs[o];
-    double acc = 0.0;
+    size_t n = 0;
     if (cfg->agg_method == FUZZY_AGG_MAX) {
-        for (size_t m = 0; m < v->num_mfs; m++) {
-            if (act_pos[m] > 0.0) {
-                acc = fmax(acc, implication(cfg->imp_method, act_pos[m], fuzzy_mf_eval(&v->mfs[m], x)));
-            }
-            if (act_neg[m] > 0.0) {
-                acc = fmax(acc, implication(cfg->imp_method, act_neg[m], 1.0 - fuzzy_mf_eval(&v->mfs[m], x)));
+        double pos[FUZZY_MAX_MFS] = {0};
+        double neg[FUZZY_MAX_MFS] = {0};
+        for (size_t r = 0; r < cfg->num_rules; r++) {
+            const int k = cfg->rules[r].consequent[o];
+            if (k > 0) {
+                pos[k - 1] = dmax(pos[k - 1], strength[r]);
+            } else if (k < 0) {
+                neg[-k - 1] = dmax(neg[-k - 1], strength[r]);
             }
         }
-        return acc;
+        for (size_t m = 0; m < v->num_mfs; m++) {
+            if (pos[m] > 0.0) {
+                out[n++] = (fired_t){.mf = &v->mfs[m], .strength = pos[m], .negated = 0};
+            }
+            if (neg[m] > 0.0) {
+                out[n++] = (fired_t){.mf = &v->mfs[m], .strength = neg[m], .negated = 1};
+            }
+        }
+        return n;
     }
     for (size_t r = 0; r < cfg->num_rules; r++) {
         const int k = cfg->rules[r].consequent[o];
         if (k != 0 && strength[r] > 0.0) {
-            acc = aggregate(cfg->agg_method, acc, implication(cfg->imp_method, strength[r], degree(v, k, x)));
+            out[n++] = (fired_t){.mf = &v->mfs[abs(k) - 1], .strength = strength[r], .negated = k < 0};
+        }
+    }
+    return n;
+}
+
+static double aggregated_mu(const fuzzy_config_t *cfg, const fired_t *fired, size_t n_fired, double x)
+{
+    double acc = 0.0;
+    for (size_t i = 0; i < n_fired; i++) {
+        double mu = fuzzy_mf_eval(fired[i].mf, x);
+        if (fired[i].negated) {
+            mu = 1.0 - mu;
+        }
+        const double imp =
+            cfg->imp_method == FUZZY_IMP_MIN ? dmin(fired[i].strength, mu) : fired[i].strength * mu;
+        switch (cfg->agg_method) {
+        case FUZZY_AGG_MAX:
+            acc = dmax(acc, imp);
+            break;
+        case FUZZY_AGG_SUM:
+            acc += imp;
+            break;
+        case FUZZY_AGG_PROBOR:
+            acc = acc + imp - acc * imp;
+            break;
         }
     }
     return acc;
 }
 
-static double defuzzify(const fuzzy_config_t *cfg, size_t o, const double *strength, const double *act_pos,
-                        const double *act_neg, int *empty)
+static double defuzzify(const fuzzy_config_t *cfg, size_t o, const fired_t *fired, size_t n_fired, int *empty)
 {
     const fuzzy_variable_t *v = &cfg->outputs[o];
     const size_t n = cfg->resolution;
@@ -296,10 +329,10 @@ static double defuzzify(const fuzzy_config_t *cfg, size_t o, const double *stren
     double mu_max = 0.0;
     for (size_t j = 0; j < n; j++) {
         const double x = v->min + (double)j * dx;
-        const double mu = aggregated_mu(cfg, o, x, strength, act_pos, act_neg);
+        const double mu = aggregated_mu(cfg, fired, n_fired, x);
         sum_mu += mu;
         sum_xmu += x * mu;
-        mu_max = fmax(mu_max, mu);
+        mu_max = dmax(mu_max, mu);
     }
     if (!(sum_mu > 0.0)) {
         *empty = 1;
@@ -313,7 +346,7 @@ static double defuzzify(const fuzzy_config_t *cfg, size_t o, const double *stren
         double run = 0.0;
         for (size_t j = 0; j < n; j++) {
             const double x = v->min + (double)j * dx;
-            run += aggregated_mu(cfg, o, x, strength, act_pos, act_neg);
+            run += aggregated_mu(cfg, fired, n_fired, x);
             if (run >= 0.5 * sum_mu) {
                 return x;
             }
@@ -329,9 +362,9 @@ static double defuzzify(const fuzzy_config_t *cfg, size_t o, const double *stren
         size_t count = 0;
         for (size_t j = 0; j < n; j++) {
             const double x = v->min + (double)j * dx;
-            if (aggregated_mu(cfg, o, x, strength, act_pos, act_neg) >= mu_max) {
-                first = fmin(first, x);
-                last = fmax(last, x);
+            if (aggregated_mu(cfg, fired, n_fired, x) >= mu_max) {
+                first = dmin(first, x);
+                last = dmax(last, x);
                 sum_x += x;
                 count++;
             }
@@ -370,7 +403,7 @@ fuzzy_status_t fuzzy_evaluate(fuzzy_t *self, const double *inputs, size_t n_inpu
         const fuzzy_variable_t *v = &cfg->inputs[i];
         x[i] = inputs[i];
         if (x[i] < v->min || x[i] > v->max) {
-            x[i] = fmin(fmax(x[i], v->min), v->max);
+            x[i] = dmin(dmax(x[i], v->min), v->max);
             result->clamped_mask |= 1u << i;
         }
     }
@@ -387,27 +420,19 @@ fuzzy_status_t fuzzy_evaluate(fuzzy_t *self, const double *inputs, size_t n_inpu
             }
             const double mu = degree(&cfg->inputs[i], k, x[i]);
             if (is_and) {
-                s = cfg->and_method == FUZZY_AND_MIN ? fmin(s, mu) : s * mu;
+                s = cfg->and_method == FUZZY_AND_MIN ? dmin(s, mu) : s * mu;
             } else {
-                s = cfg->or_method == FUZZY_OR_MAX ? fmax(s, mu) : s + mu - s * mu;
+                s = cfg->or_method == FUZZY_OR_MAX ? dmax(s, mu) : s + mu - s * mu;
             }
         }
         strength[r] = rule->weight * s;
     }
 
     for (size_t o = 0; o < cfg->num_outputs; o++) {
-        double act_pos[FUZZY_MAX_MFS] = {0};
-        double act_neg[FUZZY_MAX_MFS] = {0};
-        for (size_t r = 0; r < cfg->num_rules; r++) {
-            const int k = cfg->rules[r].consequent[o];
-            if (k > 0) {
-                act_pos[k - 1] = fmax(act_pos[k - 1], strength[r]);
-            } else if (k < 0) {
-                act_neg[-k - 1] = fmax(act_neg[-k - 1], strength[r]);
-            }
-        }
+        fired_t fired[FUZZY_MAX_RULES];
+        const size_t n_fired = fired_sets(cfg, o, strength, fired);
         int empty = 0;
-        result->outputs[o] = defuzzify(cfg, o, strength, act_pos, act_neg, &empty);
+        result->outputs[o] = defuzzify(cfg, o, fired, n_fired, &empty);
         if (empty) {
             result->no_rule_mask |= 1u << o;
         }

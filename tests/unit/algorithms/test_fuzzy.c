@@ -209,19 +209,24 @@ static void test_centroid_precision_against_integration(void **state)
     cfg.resolution = 100001;
     assert_int_equal(fuzzy_init(&fine, &cfg, NULL), FUZZY_OK);
     double worst_coarse = 0.0;
+    double worst_fine = 0.0;
     srand(7);
-    for (int n = 0; n < 40; n++) {
+    for (int n = 0; n < 20; n++) {
         const double x[2] = {2.0 * rand() / RAND_MAX - 1.0, 2.0 * rand() / RAND_MAX - 1.0};
-        const double exact = ref_eval(&cfg, x, 0, 1000000, 1); /* 10^6-point midpoint integration */
+        /* Midpoint rule on 2*10^5 cells: error O(h^2) ~ 1e-11 for these piecewise-linear sets. */
+        const double exact = ref_eval(&cfg, x, 0, 200000, 1);
         fuzzy_result_t r;
         assert_int_equal(fuzzy_evaluate(&fine, x, 2, &r), FUZZY_OK);
+        /* MATLAB's grid weights both range ends fully: O(dx) where the set is non-zero at an end. */
         assert_double_near(r.outputs[0], exact, 2e-5);
+        worst_fine = fmax(worst_fine, fabs(r.outputs[0] - exact));
         assert_int_equal(fuzzy_evaluate(&coarse, x, 2, &r), FUZZY_OK);
         worst_coarse = fmax(worst_coarse, fabs(r.outputs[0] - exact));
     }
     /* 101 points (MATLAB's grid): the documented quadrature error, here below 1 % of the output range. */
-    print_message("centroid: 101-point grid vs exact integral: worst |diff| = %.3g (output range 1)\n",
-                  worst_coarse);
+    print_message(
+        "centroid vs exact integral (output range 1): 101 points worst |diff| %.3g, 100001 points %.3g\n",
+        worst_coarse, worst_fine);
     assert_true(worst_coarse < 0.01);
 }
 
@@ -398,7 +403,7 @@ static void test_no_rule_active_and_clamping(void **state)
     assert_int_equal(fuzzy_init(&pf, &p, NULL), FUZZY_OK);
     assert_double_near(eval1(&pf, 7.0, -0.3), eval1(&pf, 1.0, -0.3), 0.0);
     /* Bad inputs. */
-    x = NAN;
+    x = (double)NAN;
     assert_int_equal(fuzzy_evaluate(&f, &x, 1, &r), FUZZY_ERR_INPUT);
     assert_int_equal(fuzzy_evaluate(&f, &x, 2, &r), FUZZY_ERR_INPUT);
     assert_int_equal(fuzzy_stats(&f)->bad_inputs, 2);

@@ -28,7 +28,7 @@ static pid_config_t bare(double kp, double ki, double kd, double dt)
 
 static double step(pid_controller_t *p, double r, double y)
 {
-    double u = NAN;
+    double u = (double)NAN;
     assert_int_equal(pid_update(p, r, y, &u), PID_OK);
     return u;
 }
@@ -66,10 +66,10 @@ static void test_validation_names_field(void **state)
     b.kp = -1.0;
     expect_error(b, PID_ERR_KP, "kp");
     b = c;
-    b.ki = NAN;
+    b.ki = (double)NAN;
     expect_error(b, PID_ERR_KI, "ki");
     b = c;
-    b.kd = INFINITY;
+    b.kd = (double)INFINITY;
     expect_error(b, PID_ERR_KD, "kd");
     b = c;
     b.form = PID_FORM_IDEAL;
@@ -371,7 +371,7 @@ static void test_bumpless_manual_auto(void **state)
     /* Same inputs: only the new integral increment Ki*h*e = 0.05 separates auto from the manual value. */
     assert_double_near(step(&p, 10.0, 9.5), 50.05, 1e-9);
     assert_int_equal(pid_set_mode(&p, (pid_mode_t)3), PID_ERR_MODE);
-    assert_int_equal(pid_set_manual_output(&p, NAN), PID_ERR_VALUE);
+    assert_int_equal(pid_set_manual_output(&p, (double)NAN), PID_ERR_VALUE);
 }
 
 static void test_track_external_output(void **state)
@@ -385,7 +385,7 @@ static void test_track_external_output(void **state)
     }
     assert_int_equal(pid_track(&p, 42.0), PID_OK); /* e.g. a supervisor held the pump at 42 */
     assert_double_near(step(&p, 10.0, 9.0), 42.1, 1e-9);
-    assert_int_equal(pid_track(&p, NAN), PID_ERR_VALUE);
+    assert_int_equal(pid_track(&p, (double)NAN), PID_ERR_VALUE);
 }
 
 static void test_gain_change_keeps_integral(void **state)
@@ -435,10 +435,10 @@ static void test_reset_and_bad_inputs(void **state)
     assert_int_equal(pid_reset(&p, 9.0, 8.5, 120.0), PID_OK);
     assert_double_near(step(&p, 9.0, 8.5), 120.0, 1e-9);
     double u = 0.0;
-    assert_int_equal(pid_update(&p, NAN, 9.0, &u), PID_ERR_INPUT);
+    assert_int_equal(pid_update(&p, (double)NAN, 9.0, &u), PID_ERR_INPUT);
     assert_double_near(u, 120.0, 1e-9);
-    assert_int_equal(pid_update(&p, 9.0, INFINITY, &u), PID_ERR_INPUT);
-    assert_int_equal(pid_reset(&p, 9.0, 9.0, NAN), PID_ERR_VALUE);
+    assert_int_equal(pid_update(&p, 9.0, (double)INFINITY, &u), PID_ERR_INPUT);
+    assert_int_equal(pid_reset(&p, 9.0, 9.0, (double)NAN), PID_ERR_VALUE);
     assert_int_equal(pid_update(NULL, 9.0, 9.0, &u), PID_ERR_NULL);
 }
 
