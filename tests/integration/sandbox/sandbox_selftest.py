@@ -65,6 +65,21 @@ def case_timeout(sandbox: str) -> None:
     expect(elapsed_s < 5 + 15, f"stopping took {elapsed_s:.1f} s, expected about 5 s", result)
 
 
+def case_timeout_sigterm(sandbox: str) -> None:
+    """At the timeout CMD gets SIGTERM first, so a process can shut down cleanly (and say so)."""
+    script = 'trap "echo got-sigterm; exit 3" TERM; sleep 1000 & wait'
+    result = run(sandbox, ["--quiet", "--timeout", "5", "--", "sh", "-c", script])
+    expect(result.returncode == EXIT_TIMEOUT, "a CMD stopped at the timeout must give exit status 124", result)
+    expect(result.stdout == "got-sigterm\n", "CMD must receive SIGTERM at the timeout", result)
+
+
+def case_own_124(sandbox: str) -> None:
+    """A CMD that exits 124 by itself is not reported as timed out."""
+    result = run(sandbox, ["--quiet", "--", "sh", "-c", "exit 124"])
+    expect(result.returncode == EXIT_TIMEOUT, "CMD's own status 124 must come through", result)
+    expect("timed out" not in result.stderr, "CMD's own status 124 is no timeout", result)
+
+
 def case_output(sandbox: str) -> None:
     script = "echo to-stdout; echo to-stderr >&2; printf 'no newline'"
     result = run(sandbox, ["--quiet", "--", "sh", "-c", script])
@@ -187,6 +202,8 @@ CASES: dict[str, Callable[[str], None]] = {
     "exit7": case_exit7,
     "signal": case_signal,
     "timeout": case_timeout,
+    "timeout_sigterm": case_timeout_sigterm,
+    "own_124": case_own_124,
     "output": case_output,
     "streaming": case_streaming,
     "cwd_env": case_cwd_env,
