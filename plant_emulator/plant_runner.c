@@ -288,7 +288,10 @@ static plant_runner_status_t plant_runner_instant(plant_runner_t *self)
             }
         }
     }
+    /* The trip and its clearing reach the bus through the announced fault state (EMCY, heartbeat, PUMP_FB). */
     (void)pump_node_update(&self->pump, self->t_us);
+    /* Timeout supervision only feeds the E2E statistics; the drive has its own watchdog. */
+    (void)rig_rx_poll_timeouts(&self->rx, self->t_us, NULL, 0);
     plant_runner_status_t st = plant_runner_nodes(self);
     if (st != PLANT_RUNNER_OK) {
         return st;
@@ -503,7 +506,6 @@ plant_runner_status_t plant_runner_on_frame(plant_runner_t *self, const struct c
     if (msg.kind == RIG_MSG_SYNC) {
         ++self->stats.syncs;
         self->last_sync = msg.sync.counter;
-        self->have_sync = true;
         if (self->cfg.time.mode == PLANT_TIME_LOCKSTEP) {
             const plant_runner_status_t rst = plant_runner_step(self);
             if (rst != PLANT_RUNNER_OK) {

@@ -142,7 +142,6 @@ typedef struct {
     rig_tx_state_t tx;
     rig_rx_t rx;
     uint8_t last_sync;
-    bool have_sync;
     /* Inputs and coefficients last given to the model, to call it only on change. */
     double model_qc, model_qd1, model_qd2;
     double model_a[3];

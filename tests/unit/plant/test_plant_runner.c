@@ -306,6 +306,11 @@ static void test_watchdog_and_invalid_commands(void **state)
         }
     }
     assert_int_equal(trip_period, 70);
+    /* The receive statistics saw the bad frames and the silence. */
+    const rig_stream_stats_t *cmd_stats = rig_rx_stats(&runner_a.rx, 0x100);
+    assert_int_equal(cmd_stats->e2e[E2E_CRC_ERROR], 1);
+    assert_int_equal(cmd_stats->e2e[E2E_REPEATED], 1);
+    assert_int_equal(cmd_stats->e2e[E2E_TIMEOUT], 1);
     const rig_msg_t fb = decode(&fake_a.frames[fake_a.n_frames - 1]);
     assert_int_equal(fb.pump_fb.status, RIG_PUMP_FAULT);
     assert_int_equal(fb.pump_fb.faults, RIG_PUMP_FAULT_WATCHDOG);
