@@ -70,3 +70,7 @@ tank_strict(tank-bus)
 
 # libFuzzer needs clang; scripts/fuzz configures a clang build directory of its own.
 
+# libFuzzer needs clang; scripts/fuzz configures a clang build directory of its own.
+if(CMAKE_C_COMPILER_ID MATCHES "Clang")
+  add_subdirectory(fuzz)
+endif()
