@@ -197,6 +197,30 @@ def case_fetch(sandbox: str) -> None:
         expect("fetching" not in result.stderr, "a run from the filled cache must not fetch", result)
 
 
+def cached_kernel(sandbox: str) -> str:
+    """Returns the cached UML kernel's executable, booting the sandbox once first to fill the cache."""
+    result = run(sandbox, ["--quiet", "--mode", "uml", "--", "true"])
+    expect(result.returncode == 0, "the sandbox must boot in UML mode", result)
+    cache = os.environ.get("TANK_UML_CACHE") or os.path.join(
+        os.environ.get("XDG_CACHE_HOME") or os.path.expanduser("~/.cache"), "tankhil", "uml")
+    with open(os.path.join(cache, "current"), encoding="utf-8") as current:
+        return os.path.join(cache, "kernels", current.read().strip(), "linux")
+
+
+def case_setup_failure(sandbox: str) -> None:
+    """A CAN module the guest kernel rejects: status 125 and insmod's own words, CMD not started."""
+    with tempfile.TemporaryDirectory() as modules:
+        os.makedirs(os.path.join(modules, "kernel", "net", "can"))
+        with open(os.path.join(modules, "kernel", "net", "can", "can.ko"), "w", encoding="utf-8") as module:
+            module.write("not an ELF module\n")
+        env = dict(os.environ, TANK_UML_KERNEL=cached_kernel(sandbox), TANK_UML_MODULES=modules)
+        result = run(sandbox, ["--mode", "uml", "--", "echo", "CMD ran"], env=env)
+    expect(result.returncode == EXIT_SANDBOX, "a failed vcan0 setup must give exit status 125", result)
+    expect("setting up vcan0 inside the guest failed" in result.stderr and "Invalid module format" in result.stderr,
+           "the setup failure and insmod's reason must be reported", result)
+    expect("CMD ran" not in result.stdout, "CMD must not run without vcan0", result)
+
+
 CASES: dict[str, Callable[[str], None]] = {
     "false": case_false,
     "exit7": case_exit7,
@@ -211,6 +235,7 @@ CASES: dict[str, Callable[[str], None]] = {
     "mode_line": case_mode_line,
     "bad_usage": case_bad_usage,
     "boot_failure": case_boot_failure,
+    "setup_failure": case_setup_failure,
     "nested": case_nested,
     "native": case_native,
     "fetch": case_fetch,
