@@ -5,6 +5,8 @@ Usage: sandbox_selftest.py SANDBOX CASE, with SANDBOX the path of scripts/vcan-s
 names in CASES. Exits 0 when the case passes, 1 with the reason on stderr when it fails.
 """
 
+from __future__ import annotations
+
 import argparse
 import os
 import subprocess
