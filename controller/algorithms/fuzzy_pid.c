@@ -183,7 +183,19 @@ fuzzy_pid_status_t fuzzy_pid_reset(fuzzy_pid_t *self, double r_cm, double y_cm, 
     if (self == NULL) {
         return FUZZY_PID_ERR_NULL;
     }
-    if (pid_reset(&self->pid, r_cm, y_cm, u_cm3s) != PID_OK) {
+    if (!isfinite(r_cm) || !isfinite(y_cm) || !isfinite(u_cm3s)) {
+        return FUZZY_PID_ERR_INPUT;
+    }
+    /* Start from the gains the next update will schedule for the same r, y (CE = 0), so that update
+     * returns u_cm3s exactly. */
+    const double x[2] = {self->ge * (r_cm - y_cm), 0.0};
+    fuzzy_result_t fr;
+    if (fuzzy_evaluate(&self->fis, x, 2, &fr) != FUZZY_OK) {
+        return FUZZY_PID_ERR_INPUT;
+    }
+    const pid_gains_t g = {.kp = fr.outputs[0], .ki = fmax(fr.outputs[1], self->ki_min), .kd = fr.outputs[2]};
+    if (pid_set_gains(&self->pid, &g, PID_RETUNE_KEEP_INTEGRAL) != PID_OK ||
+        pid_reset(&self->pid, r_cm, y_cm, u_cm3s) != PID_OK) {
         return FUZZY_PID_ERR_INPUT;
     }
     self->ce = 0.0;
