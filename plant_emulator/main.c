@@ -2,7 +2,8 @@
  * tank-plant: the emulated rig (pump drive, two level sensors, the water between them) on a CAN bus, or
  * the model alone (`simulate`). Wiring only: options -> plant_config, SocketCAN -> plant_runner, LCM,
  * one poll loop, clean shutdown on SIGINT/SIGTERM. Exit status: 0 done or stopped by a signal, 1 runtime
- * fault (CVODE failure, bus gone, cannot open bus/LCM), 2 bad usage or configuration.
+ * fault (CVODE failure, bus gone, LCM unusable), 2 bad usage, configuration, events file or a CAN interface
+ * that cannot be opened.
  */
 #include <errno.h>
 #include <getopt.h>
@@ -64,7 +65,8 @@ static const char plant_usage[] =
     "Options (simulate): --input FILE, --output FILE ('-' = stdout), --h1, --h2, --config, --set, --model,\n"
     "  --period (the CSV formats are described in docs/plant.md).\n"
     "\n"
-    "Exit status: 0 finished or stopped by SIGINT/SIGTERM, 1 runtime fault, 2 bad usage or configuration.\n";
+    "Exit status: 0 finished or stopped by SIGINT/SIGTERM, 1 runtime fault (CVODE failure, bus gone, LCM),\n"
+    "2 bad usage, configuration or events file, or a CAN interface that cannot be opened.\n";
 
 typedef struct {
     const char *origin;  /* option name for messages */
@@ -454,7 +456,10 @@ static int plant_run_main(const plant_args_t *args, const plant_config_t *cfg)
     } else if (io.lcm == NULL) {
         fprintf(stderr, "tank-plant: cannot open LCM with URL '%s' (lcm.url)\n", cfg->lcm.url);
     } else if (can_bus_open(&io.bus, cfg->can.iface, rx_ids, 2, &bus_err) != CAN_BUS_OK) {
+        /* A missing or down interface is a wrong --iface (or a host without CAN): bad usage, like
+         * tank-controller. */
         fprintf(stderr, "tank-plant: %s\n", bus_err.message);
+        exit_code = PLANT_EXIT_USAGE;
     } else {
         const plant_runner_config_t rc = {
             .config = cfg,

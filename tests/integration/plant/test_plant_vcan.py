@@ -215,9 +215,9 @@ def test_bad_config_exits_2_and_names_the_key() -> None:
     assert "[pump] watchdog = '0': out of range; allowed: 0.001 .. 60 s" in r.stderr
 
 
-def test_missing_interface_is_a_runtime_error() -> None:
+def test_missing_interface_is_bad_usage() -> None:
     r = subprocess.run([BIN, "--iface", "vcan9", "--time", "lockstep"], capture_output=True, text=True, timeout=10)
-    assert r.returncode == 1
+    assert r.returncode == 2
     assert "vcan9" in r.stderr
 
 
