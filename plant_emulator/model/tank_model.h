@@ -18,13 +18,19 @@
  * eq. (19) for h1 = H1 - H1op, and the actuator eq. (25), around a configurable operating point.
  *
  * Usage (one plant instance per tank_model_t; not thread safe; no global state):
- *   tank_model_config_t cfg; tank_model_default_config(&cfg);   ... edit cfg ...
- *   tank_model_t m; if (tank_model_init(&m, &cfg) != TANK_MODEL_OK) report tank_model_last_error(&m);
- *   every sample: tank_model_set_inputs(&m, qc, qd1, qd2); tank_model_advance(&m, 0.01); tank_model_state(&m,
- * &st); tank_model_destroy(&m); tank_model_init is the only call that allocates (SUNDIALS context, vectors,
- * matrix, solver memory); tank_model_destroy frees all of it. Every other call is allocation free and safe in
- * the control loop. The tank_model_t must not move in memory between init and destroy (CVODE keeps a pointer
- * to it).
+ *   tank_model_config_t cfg;
+ *   tank_model_default_config(&cfg);                  then edit cfg
+ *   tank_model_t m;
+ *   if (tank_model_init(&m, &cfg) != TANK_MODEL_OK)   report tank_model_last_error(&m)
+ *   every sample:
+ *     tank_model_set_inputs(&m, qc, qd1, qd2);
+ *     tank_model_advance(&m, 0.01);
+ *     tank_model_state(&m, &st);
+ *   tank_model_destroy(&m);
+ * tank_model_init is the only call that allocates (SUNDIALS context, vectors, matrix, solver memory);
+ * tank_model_destroy frees all of it. Every other call is allocation free and safe in the control loop
+ * (only a CVODE failure path allocates: CVodeGetReturnFlagName returns a malloc'd name, freed at once).
+ * The tank_model_t must not move in memory between init and destroy (CVODE keeps a pointer to it).
  */
 #ifndef TANK_MODEL_H
 #define TANK_MODEL_H
@@ -98,7 +104,7 @@ typedef struct {
     double atol_cm; /* absolute tolerance on levels, 1e-14..1; default 1e-10 (flows, volumes scaled) */
     long max_steps_per_advance;        /* CVODE mxstep for one tank_model_advance, >= 1; default 100000 */
     int max_events_per_advance;        /* mode switches allowed in one advance, >= 1; default 1000 */
-    tank_model_linear_config_t linear; /* used when kind == TANK_MODEL_LINEAR_PAPER */
+    tank_model_linear_config_t linear; /* used (and checked) only when kind == TANK_MODEL_LINEAR_PAPER */
 } tank_model_config_t;
 
 /* Snapshot of the plant at time t_s. Levels are clamped to [0, rim] for the nonlinear plant (the raw
