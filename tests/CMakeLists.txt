@@ -1,3 +1,5 @@
+# Test programs stay out of build/bin, which holds only what a user runs.
+set(CMAKE_RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/tests/bin)
 # Unit tests (CMocka, CTest label "unit") run on any host; tests labelled "vcan" need a CAN bus and run
 # inside scripts/vcan-sandbox; tests labelled "sandbox" boot the sandbox themselves. scripts/test runs all three.
 add_subdirectory(unit/common)
