@@ -162,6 +162,7 @@ static void install_signals(void)
 typedef struct {
     rig_rx_t rx;
     bool reported_timeout[RIG_RX_MAX_STREAMS];
+    uint64_t timeouts[RIG_RX_MAX_STREAMS]; /* episodes after the stream's first frame */
     bool quiet_timeouts;
     uint64_t frames;
 } decoder_t;
@@ -215,6 +216,7 @@ static void decoder_poll(decoder_t *d, uint64_t now_us, uint64_t ts_us)
             continue;
         }
         d->reported_timeout[i] = true;
+        d->timeouts[i]++;
         if (!d->quiet_timeouts) {
             printf("%llu.%06llu 0x%03X %-20s no new data for more than %llu ms  E2E=TIMEOUT\n",
                    (unsigned long long)(ts_us / 1000000u), (unsigned long long)(ts_us % 1000000u),
@@ -241,7 +243,7 @@ static void decoder_summary(const decoder_t *d)
                 (unsigned long long)st->drops, (unsigned long long)(st->e2e[E2E_OK] + st->e2e[E2E_INITIAL]),
                 (unsigned long long)st->e2e[E2E_REPEATED], (unsigned long long)st->e2e[E2E_WRONG_SEQUENCE],
                 (unsigned long long)st->lost_frames, (unsigned long long)st->e2e[E2E_CRC_ERROR],
-                (unsigned long long)st->e2e[E2E_TIMEOUT], (unsigned long long)st->decode_errors);
+                (unsigned long long)d->timeouts[i], (unsigned long long)st->decode_errors);
     }
 }
 
