@@ -91,6 +91,24 @@ def case_output(sandbox: str) -> None:
     expect(result.stderr == "to-stderr\n", "stderr must be CMD's stderr, exactly", result)
 
 
+def case_dev_stdout(sandbox: str) -> None:
+    """Writing to /dev/stdout and /dev/stderr (a reopen, as tee and many scripts do) loses nothing."""
+    script = "echo one; echo two >/dev/stdout; echo three; echo err-one >&2; echo err-two >/dev/stderr"
+    result = run(sandbox, ["--quiet", "--", "sh", "-c", script])
+    expect(result.returncode == 0, "the CMD must succeed", result)
+    expect(result.stdout == "one\ntwo\nthree\n", "every line written to stdout must arrive, in order", result)
+    expect(result.stderr == "err-one\nerr-two\n", "every line written to stderr must arrive, in order", result)
+
+
+def case_daemon(sandbox: str) -> None:
+    """A process that left CMD's process group and keeps its stdout open does not hold the sandbox up."""
+    start = time.monotonic()
+    result = run(sandbox, ["--quiet", "--", "sh", "-c", "setsid sleep 1000 & echo started"])
+    elapsed_s = time.monotonic() - start
+    expect(result.returncode == 0 and result.stdout == "started\n", "the CMD must succeed", result)
+    expect(elapsed_s < 30.0, f"the sandbox took {elapsed_s:.1f} s to end after CMD", result)
+
+
 def case_streaming(sandbox: str) -> None:
     """The first line must reach the host while CMD still runs, not only once the guest has stopped."""
     proc = subprocess.Popen([sandbox, "--quiet", "--", "sh", "-c", "echo first; sleep 4; echo second"],
@@ -232,6 +250,8 @@ CASES: dict[str, Callable[[str], None]] = {
     "own_124": case_own_124,
     "output": case_output,
     "streaming": case_streaming,
+    "dev_stdout": case_dev_stdout,
+    "daemon": case_daemon,
     "cwd_env": case_cwd_env,
     "stdin_closed": case_stdin_closed,
     "mode_line": case_mode_line,
