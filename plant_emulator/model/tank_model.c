@@ -647,6 +647,24 @@ static void fill_abstol(tank_model_t *self)
     }
 }
 
+/* CVODE's linear solver interface allocates its saved Jacobian at the first CVode call. One throwaway
+ * step here moves that allocation to start-up; the state, time and counters are then put back. */
+static int warm_up(tank_model_t *self)
+{
+    double saved[N_NONLINEAR];
+    double *y = yv(self);
+    memcpy(saved, y, sizeof(double) * (size_t)self->n_state);
+    sunrealtype t_ret = 0.0;
+    int flag = CVode(self->cvode_mem, 1e-6, (N_Vector)self->y, &t_ret, CV_ONE_STEP);
+    if (flag < 0) {
+        return flag;
+    }
+    memcpy(y, saved, sizeof(double) * (size_t)self->n_state);
+    flag = CVodeReInit(self->cvode_mem, 0.0, (N_Vector)self->y);
+    memset(&self->stats, 0, sizeof self->stats);
+    return flag;
+}
+
 tank_model_status_t tank_model_init(tank_model_t *self, const tank_model_config_t *cfg)
 {
     memset(self, 0, sizeof *self);
@@ -743,6 +761,10 @@ tank_model_status_t tank_model_init(tank_model_t *self, const tank_model_config_
         if (flag != CV_SUCCESS) {
             return init_fail(self, "CVodeSetNoInactiveRootWarn", flag);
         }
+    }
+    flag = warm_up(self);
+    if (flag != CV_SUCCESS) {
+        return init_fail(self, "CVode (start-up step)", flag);
     }
     self->initialised = true;
     self->error[0] = '\0';

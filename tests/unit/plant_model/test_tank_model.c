@@ -8,10 +8,41 @@
 
 #include <math.h>
 #include <stdio.h>
+#include <stdlib.h>
 #include <string.h>
 
 #include "tank_model.h"
 #include "test_util.h"
+
+/* Counting allocator (interposes malloc for the whole process, SUNDIALS included) so a test can check
+ * that nothing allocates after tank_model_init. AddressSanitizer brings its own malloc: skipped there. */
+#if defined(__SANITIZE_ADDRESS__)
+#define TEST_COUNTS_ALLOCATIONS 0
+#else
+#define TEST_COUNTS_ALLOCATIONS 1
+extern void *__libc_malloc(size_t n);
+extern void *__libc_calloc(size_t n, size_t size);
+extern void *__libc_realloc(void *p, size_t n);
+static volatile long alloc_count;
+
+void *malloc(size_t n)
+{
+    alloc_count++;
+    return __libc_malloc(n);
+}
+
+void *calloc(size_t n, size_t size)
+{
+    alloc_count++;
+    return __libc_calloc(n, size);
+}
+
+void *realloc(void *p, size_t n)
+{
+    alloc_count++;
+    return __libc_realloc(p, n);
+}
+#endif
 
 static tank_model_config_t base_config(void)
 {
@@ -799,6 +830,51 @@ static void test_starting_full_and_sample_boundaries_exact(void **state)
     tank_model_destroy(&m);
 }
 
+static void test_no_allocation_after_init(void **state)
+{
+    (void)state;
+    if (!TEST_COUNTS_ALLOCATIONS) {
+        skip();
+    }
+#if TEST_COUNTS_ALLOCATIONS
+    for (int variant = 0; variant < 4; variant++) {
+        tank_model_config_t cfg = base_config();
+        cfg.integrator = variant % 2 == 0 ? TANK_MODEL_BDF_NEWTON_DENSE : TANK_MODEL_ADAMS_FIXED_POINT;
+        cfg.kind = variant < 2 ? TANK_MODEL_NONLINEAR : TANK_MODEL_LINEAR_PAPER;
+        cfg.h1_init_cm = 10.0;
+        cfg.h2_init_cm = 5.0;
+        tank_model_t m;
+        init_ok(&m, &cfg);
+        const long before = alloc_count;
+        /* 200 s at 10 ms: command changes every sample, overflow, a drain that empties tank 2,
+         * coefficient changes, state and stats reads: the control loop's whole use of the API. */
+        for (int k = 0; k < 20000; k++) {
+            const bool filling = k < 6000; /* 60 s at full pump: tank 1 overflows */
+            const double qc = (filling ? 300.0 : 0.0) + 1e-3 * (double)(k % 2);
+            const double qd2 = filling ? 0.0 : -60.0; /* then a drain empties tank 2 */
+            const tank_model_status_t st = tank_model_set_inputs(&m, qc, 0.0, qd2);
+            const tank_model_status_t sc =
+                tank_model_set_coefficients(&m, 14.3, (k / 7000) % 2 ? 5.0 : 14.3, 20.0);
+            const tank_model_status_t sa = tank_model_advance(&m, 0.01);
+            tank_model_state_t s;
+            tank_model_stats_t stats;
+            if (st != TANK_MODEL_OK || sc != TANK_MODEL_OK || sa != TANK_MODEL_OK ||
+                tank_model_state(&m, &s) != TANK_MODEL_OK || tank_model_stats(&m, &stats) != TANK_MODEL_OK) {
+                fail_msg("variant %d sample %d: %s", variant, k, tank_model_last_error(&m));
+            }
+        }
+        const long after = alloc_count;
+        tank_model_stats_t stats;
+        assert_int_equal(tank_model_stats(&m, &stats), TANK_MODEL_OK);
+        if (variant < 2) {
+            assert_true(stats.overflow_events[0] > 0 && stats.dry_events[1] > 0);
+        }
+        assert_int_equal(after - before, 0);
+        tank_model_destroy(&m);
+    }
+#endif
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
@@ -821,6 +897,7 @@ int main(void)
         cmocka_unit_test(test_event_chatter_limit),
         cmocka_unit_test(test_strerror_names_every_status),
         cmocka_unit_test(test_starting_full_and_sample_boundaries_exact),
+        cmocka_unit_test(test_no_allocation_after_init),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
 }
