@@ -1,0 +1,384 @@
+"""tank-controller on a real SocketCAN bus (CTest label "vcan"; run inside scripts/vcan-sandbox).
+
+A python-can thread plays the rig nodes: on every SYNC it answers with LEVEL1, LEVEL2 and PUMP_FB (E2E
+protected, SyncEcho = the SYNC counter, a pump that follows the command through a 1 s lag) and sends the
+three heartbeats every 10th SYNC; each part can be switched off. A second socket records what the
+controller sends. Environment: TANK_CONTROLLER_BIN, TANK_BUILD_DIR (generated LCM Python types), TANK_DBC.
+"""
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+import threading
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Iterator
+
+import can
+import cantools
+import lcm
+import pytest
+
+BIN = os.environ.get("TANK_CONTROLLER_BIN", "build/bin/tank-controller")
+BUILD = Path(os.environ.get("TANK_BUILD_DIR", "build"))
+DBC = os.environ.get("TANK_DBC", str(Path(__file__).resolve().parents[3] / "protocol" / "tank_rig.dbc"))
+sys.path.insert(0, str(BUILD / "lcmtypes" / "python"))
+from tankhil import controller_command_t, controller_status_t  # noqa: E402  (generated at build time)
+
+IFACE = "vcan0"
+# A port of its own so that other LCM users (and other tests) cannot cross-talk.
+LCM_URL = "udpm://239.255.76.67:7753?ttl=0"
+DB = cantools.database.load_file(DBC)
+ID = {m.name: m.frame_id for m in DB.messages}
+STATE = {"INIT": 0, "WAIT_FOR_NODES": 1, "RUN": 2, "SAFE": 3}
+CTRL_FAULT_LEVEL1_TIMEOUT = 1 << 0
+CTRL_FAULT_SETPOINT_REJECTED = 1 << 18
+EMCY_E2E_FAILURE = 0x8200
+EMCY_NO_ERROR = 0
+
+
+def decode(frame_id: int, data: bytes) -> dict:
+    """Signals as raw numbers (value tables would turn states into names)."""
+    return DB.decode_message(frame_id, data, decode_choices=False)
+
+
+def crc8_j1850(data: bytes) -> int:
+    crc = 0xFF
+    for byte in data:
+        crc ^= byte
+        for _ in range(8):
+            crc = ((crc << 1) ^ 0x1D) & 0xFF if crc & 0x80 else (crc << 1) & 0xFF
+    return crc ^ 0xFF
+
+
+def e2e_ok(frame_id: int, data: bytes) -> bool:
+    return data[0] == crc8_j1850(bytes([frame_id & 0xFF, frame_id >> 8]) + bytes(data[1:]))
+
+
+class Sender:
+    """Encodes DBC frames with the E2E CRC and a per-stream alive counter."""
+
+    def __init__(self, bus: can.BusABC) -> None:
+        self.bus = bus
+        self.counters: dict[str, int] = {}
+
+    def send(self, name: str, signals: dict[str, float]) -> None:
+        msg = DB.get_message_by_name(name)
+        if "CRC" in [s.name for s in msg.signals]:
+            counter = self.counters.get(name, 0)
+            self.counters[name] = (counter + 1) % 15
+            data = bytearray(DB.encode_message(name, {"CRC": 0, "Counter": counter, **signals}))
+            data[0] = crc8_j1850(bytes([msg.frame_id & 0xFF, msg.frame_id >> 8]) + bytes(data[1:]))
+        else:
+            data = bytearray(DB.encode_message(name, signals))
+        self.bus.send(can.Message(arbitration_id=msg.frame_id, data=bytes(data), is_extended_id=False))
+
+
+class FakeRig(threading.Thread):
+    """PUMP, LEVEL1 and LEVEL2 answering SYNC; flags switch parts off while running."""
+
+    def __init__(self, heartbeats: bool = True, levels: bool = True, h1_cm: float = 13.6, h2_cm: float = 9.0) -> None:
+        super().__init__(daemon=True)
+        self.bus = can.Bus(interface="socketcan", channel=IFACE)
+        self.sender = Sender(self.bus)
+        self.heartbeats = heartbeats
+        self.levels = levels
+        self.h1_cm = h1_cm
+        self.h2_cm = h2_cm
+        self.flow_cm3s = 0.0
+        self.command_cm3s = 0.0
+        self.syncs = 0
+        self.last_level_s = 0.0
+        self.stop_event = threading.Event()
+
+    def run(self) -> None:
+        while not self.stop_event.is_set():
+            msg = self.bus.recv(timeout=0.05)
+            if msg is None:
+                continue
+            if msg.arbitration_id == ID["PUMP_CMD"] and e2e_ok(msg.arbitration_id, msg.data):
+                s = decode(msg.arbitration_id, msg.data)
+                self.command_cm3s = s["FlowCmd"] if s["Enable"] and s["Mode"] == 0 else 0.0
+            elif msg.arbitration_id == ID["SYNC"]:
+                self.answer(msg.data[0])
+
+    def answer(self, n: int) -> None:
+        # The drive's actuator, eq. (25) with Tc = 1 s, advanced one 10 ms period (backward Euler).
+        self.flow_cm3s += 0.01 / 1.01 * (self.command_cm3s - self.flow_cm3s)
+        if self.heartbeats and self.syncs % 10 == 0:
+            for node in ("PUMP", "LEVEL1", "LEVEL2"):
+                self.sender.send(f"HEARTBEAT_{node}", {"State": 5, "Fault": 0})
+        if self.levels:
+            for name, level in (("LEVEL1", self.h1_cm), ("LEVEL2", self.h2_cm)):
+                self.sender.send(name, {"UnderRange": 0, "OverRange": 0, "SensorFault": 0, "NotReady": 0,
+                                        "Level": level})
+            self.last_level_s = time.monotonic()
+        self.sender.send("PUMP_FB", {"State": 1, "FlowAct": round(self.flow_cm3s, 2), "FaultWatchdog": 0,
+                                     "FaultOverCurrent": 0, "FaultOverTemp": 0, "FaultDryRun": 0, "SyncEcho": n})
+        self.syncs += 1
+
+    def stop(self) -> None:
+        self.stop_event.set()
+        self.join(timeout=2.0)
+        self.bus.shutdown()
+
+
+@dataclass
+class Frame:
+    t: float
+    name: str
+    data: bytes
+    signals: dict = field(default_factory=dict)
+
+
+class Recorder(threading.Thread):
+    """Every frame the controller sends, with its arrival time."""
+
+    def __init__(self) -> None:
+        super().__init__(daemon=True)
+        self.bus = can.Bus(interface="socketcan", channel=IFACE, can_filters=[
+            {"can_id": ID[n], "can_mask": 0x7FF} for n in ("SYNC", "PUMP_CMD", "CTRL_STATUS", "EMCY_CONTROLLER",
+                                                          "HEARTBEAT_CONTROLLER")])
+        self.frames: list[Frame] = []
+        self.lock = threading.Lock()
+        self.stop_event = threading.Event()
+
+    def run(self) -> None:
+        while not self.stop_event.is_set():
+            msg = self.bus.recv(timeout=0.05)
+            if msg is None:
+                continue
+            name = DB.get_message_by_frame_id(msg.arbitration_id).name
+            if name in ("PUMP_CMD", "EMCY_CONTROLLER"):
+                assert e2e_ok(msg.arbitration_id, msg.data), f"bad E2E CRC in {name}: {msg.data.hex()}"
+            with self.lock:
+                self.frames.append(Frame(time.monotonic(), name, bytes(msg.data), decode(msg.arbitration_id,
+                                                                                         msg.data)))
+
+    def of(self, name: str) -> list[Frame]:
+        with self.lock:
+            return [f for f in self.frames if f.name == name]
+
+    def wait_for(self, name: str, pred, timeout_s: float) -> Frame:
+        """The first frame received from now on for which pred(signals) holds."""
+        start = time.monotonic()
+        deadline = start + timeout_s
+        while time.monotonic() < deadline:
+            for f in self.of(name):
+                if f.t >= start and pred(f.signals):
+                    return f
+            time.sleep(0.01)
+        last = self.of(name)[-3:]
+        raise AssertionError(f"no {name} frame matching within {timeout_s} s; last: {[f.signals for f in last]}")
+
+    def settle(self, quiet_s: float = 0.3, timeout_s: float = 5.0) -> None:
+        """Waits until no frame arrived for quiet_s (the recorder has caught up after the sender stopped)."""
+        deadline = time.monotonic() + timeout_s
+        while time.monotonic() < deadline:
+            with self.lock:
+                last = self.frames[-1].t if self.frames else 0.0
+            if time.monotonic() - last >= quiet_s:
+                return
+            time.sleep(0.05)
+
+    def stop(self) -> None:
+        self.stop_event.set()
+        self.join(timeout=2.0)
+        self.bus.shutdown()
+
+
+@pytest.fixture()
+def recorder() -> Iterator[Recorder]:
+    r = Recorder()
+    r.start()
+    yield r
+    r.stop()
+
+
+@pytest.fixture()
+def rig() -> Iterator[FakeRig]:
+    r = FakeRig()
+    r.start()
+    yield r
+    r.stop()
+
+
+# The fake rig is a Python thread, inside User-Mode Linux on a shared machine: its answers can be tens of ms
+# late. Tests that are not about a watchdog give the watchdogs room; the SAFE test uses its own timeout.
+RELAXED = ["--set", "supervisor.level_timeout=1", "--set", "pump.fb_timeout=1", "--set",
+           "supervisor.heartbeat_timeout=2", "--set", "pump.fb_time=5"]
+
+
+def start_controller(*args: str) -> subprocess.Popen[str]:
+    return subprocess.Popen([BIN, "--iface", IFACE, "--lcm-url", LCM_URL, *args], stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True)
+
+
+def stop_controller(proc: subprocess.Popen[str]) -> str:
+    proc.send_signal(signal.SIGTERM)
+    _, err = proc.communicate(timeout=10)
+    assert proc.returncode == 0, err
+    return err
+
+
+def send_command(command: int, setpoint_cm: float = 0.0, algorithm: int = 0) -> None:
+    msg = controller_command_t()
+    msg.utime = 0
+    msg.command = command
+    msg.setpoint_cm = setpoint_cm
+    msg.algorithm = algorithm
+    lcm.LCM(LCM_URL).publish("TANK_CONTROLLER_CMD", msg.encode())
+
+
+def test_without_heartbeats_it_waits_with_the_pump_off(recorder: Recorder) -> None:
+    rig = FakeRig(heartbeats=False)
+    rig.start()
+    try:
+        proc = start_controller("--duration", "1.0")
+        _, err = proc.communicate(timeout=20)
+    finally:
+        rig.stop()
+    assert proc.returncode == 0, err
+    recorder.settle()
+    statuses = recorder.of("CTRL_STATUS")
+    assert len(statuses) >= 50, err
+    assert {f.signals["State"] for f in statuses} == {STATE["WAIT_FOR_NODES"]}
+    cmds = recorder.of("PUMP_CMD")
+    assert cmds and all(f.signals["Enable"] == 0 and f.signals["FlowCmd"] == 0 for f in cmds)
+    # The alive counter of PUMP_CMD runs 0..14 without gaps.
+    counters = [f.signals["Counter"] for f in cmds]
+    assert all((b - a) % 15 == 1 for a, b in zip(counters, counters[1:])), counters
+    # One SYNC per 10 ms period, counters consecutive modulo 256.
+    syncs = [f.data[0] for f in recorder.of("SYNC")]
+    # Fewer under load: a period that starts a whole period late is an overrun and its deadlines are skipped.
+    assert 50 <= len(syncs) <= 102, (len(syncs), err)
+    assert all((b - a) % 256 == 1 for a, b in zip(syncs, syncs[1:]))
+    assert "WAIT_FOR_NODES" in err or "INIT -> WAIT_FOR_NODES" in err
+
+
+def test_runs_then_goes_safe_when_levels_stop_and_resets_by_command(recorder: Recorder, rig: FakeRig) -> None:
+    proc = start_controller(*RELAXED, "--set", "supervisor.level_timeout=0.3")
+    try:
+        recorder.wait_for("CTRL_STATUS", lambda s: s["State"] == STATE["RUN"], 5.0)
+        time.sleep(0.5)
+        cmd = recorder.of("PUMP_CMD")[-1].signals
+        # Levels at the operating point (H2 = 9 cm = setpoint): the bumpless start holds the steady flow.
+        assert cmd["Enable"] == 1 and cmd["Mode"] == 0
+        assert abs(cmd["FlowCmd"] - 95.64) < 2.0, cmd
+
+        rig.levels = False
+        safe = recorder.wait_for("CTRL_STATUS", lambda s: s["State"] == STATE["SAFE"], 2.0)
+        latency = safe.t - rig.last_level_s
+        # level_timeout = 0.3 s in controller time; allow for scheduling inside the sandbox.
+        assert 0.28 <= latency <= 0.6, latency
+        assert safe.signals["Faults"] & CTRL_FAULT_LEVEL1_TIMEOUT
+        time.sleep(0.1)
+        emcys = [f.signals for f in recorder.of("EMCY_CONTROLLER") if f.t >= safe.t - 0.1]
+        assert len(emcys) == 1, emcys
+        emcy = emcys[0]
+        assert emcy["ErrorCode"] == EMCY_E2E_FAILURE and emcy["Info"] == CTRL_FAULT_LEVEL1_TIMEOUT, emcy
+        assert emcy["Severity"] == 3 and emcy["Node"] == 1
+        time.sleep(0.1)
+        after = [f.signals for f in recorder.of("PUMP_CMD") if f.t > safe.t + 0.02]
+        assert after and all(s["Enable"] == 0 and s["FlowCmd"] == 0 and s["Mode"] == 1 for s in after)
+
+        # A reset while the levels are still missing is refused; SAFE never ends by itself.
+        send_command(controller_command_t.RESET)
+        time.sleep(0.5)
+        assert recorder.of("CTRL_STATUS")[-1].signals["State"] == STATE["SAFE"]
+        rig.levels = True
+        time.sleep(0.5)
+        assert recorder.of("CTRL_STATUS")[-1].signals["State"] == STATE["SAFE"]
+        t_reset = time.monotonic()
+        send_command(controller_command_t.RESET)
+        recorder.wait_for("CTRL_STATUS", lambda s: s["State"] == STATE["RUN"], 2.0)
+        time.sleep(0.1)
+    finally:
+        err = stop_controller(proc)
+    reset_emcy = [f.signals for f in recorder.of("EMCY_CONTROLLER") if f.t > t_reset]
+    assert reset_emcy and reset_emcy[0]["ErrorCode"] == EMCY_NO_ERROR, (reset_emcy, err)
+    assert "reset refused: faults persist: LEVEL1_TIMEOUT, LEVEL2_TIMEOUT" in err, err
+    assert "reset accepted" in err, err
+    # Clean shutdown: the last command switches the pump off.
+    recorder.settle()
+    last = recorder.of("PUMP_CMD")[-1].signals
+    assert last["Enable"] == 0 and last["FlowCmd"] == 0, last
+
+
+def test_setpoint_and_algorithm_commands_over_lcm_and_can(recorder: Recorder, rig: FakeRig) -> None:
+    statuses: list[controller_status_t] = []
+    lc = lcm.LCM(LCM_URL)
+    lc.subscribe("TANK_CONTROLLER_STATUS", lambda ch, data: statuses.append(controller_status_t.decode(data)))
+    proc = start_controller(*RELAXED)
+    try:
+        recorder.wait_for("CTRL_STATUS", lambda s: s["State"] == STATE["RUN"], 5.0)
+        send_command(controller_command_t.SET_SETPOINT, setpoint_cm=10.0)
+        recorder.wait_for("CTRL_STATUS", lambda s: abs(s["H2Setpoint"] - 10.0) < 1e-6, 2.0)
+        # Outside setpoint.max: rejected, the old setpoint stays, the warning bit is shown.
+        send_command(controller_command_t.SET_SETPOINT, setpoint_cm=25.0)
+        rejected = recorder.wait_for("CTRL_STATUS", lambda s: s["Faults"] & CTRL_FAULT_SETPOINT_REJECTED, 2.0)
+        assert abs(rejected.signals["H2Setpoint"] - 10.0) < 1e-6
+        send_command(controller_command_t.SET_ALGORITHM, algorithm=1)
+        recorder.wait_for("CTRL_STATUS", lambda s: s["Algorithm"] == 1, 2.0)
+        # SETPOINT_CMD on CAN (E2E protected, from the HMI node).
+        Sender(rig.bus).send("SETPOINT_CMD", {"H2Setpoint": 11.0})
+        ok = recorder.wait_for("CTRL_STATUS", lambda s: abs(s["H2Setpoint"] - 11.0) < 1e-6, 2.0)
+        assert not ok.signals["Faults"] & CTRL_FAULT_SETPOINT_REJECTED
+        # The LCM status stream says the same (read until it caught up with the commands).
+        deadline = time.monotonic() + 5.0
+        while time.monotonic() < deadline and not (statuses and statuses[-1].algorithm == 1
+                                                   and abs(statuses[-1].setpoint_cm - 11.0) < 1e-9):
+            lc.handle_timeout(100)
+    finally:
+        err = stop_controller(proc)
+    assert len(statuses) >= 5, err
+    cycles = [s.cycle for s in statuses]
+    assert all(b > a for a, b in zip(cycles, cycles[1:]))
+    assert statuses[-1].state == STATE["RUN"] and statuses[-1].algorithm == 1
+    assert abs(statuses[-1].setpoint_cm - 11.0) < 1e-9
+    assert statuses[-1].pump_enable and statuses[-1].kp > 0.0
+    assert "setpoint rejected, keeping 10 cm: setpoint 25 cm is outside the limits" in err, err
+
+
+def test_lockstep_runs_exact_periods_and_events(recorder: Recorder, rig: FakeRig, tmp_path: Path) -> None:
+    events = tmp_path / "scenario.ev"
+    events.write_text("# lockstep scenario\n0.5 setpoint.h2 10\n")
+    # A lockstep timeout far above the fake rig's worst answer time: every period is answered.
+    proc = start_controller(*RELAXED, "--time", "lockstep", "--duration", "1.0", "--events", str(events), "--set",
+                            "time.lockstep_timeout=5")
+    _, err = proc.communicate(timeout=60)
+    assert proc.returncode == 0, err
+    recorder.settle()
+    syncs = [f.data[0] for f in recorder.of("SYNC")]
+    assert syncs == list(range(100)), syncs
+    statuses = [f.signals for f in recorder.of("CTRL_STATUS")]
+    assert len(statuses) == 100
+    # The event takes effect in the first period starting at or after 0.5 s: period 50.
+    assert [s["H2Setpoint"] for s in statuses[49:51]] == [9.0, 10.0]
+    assert statuses[-1]["State"] == STATE["RUN"]
+    assert "lockstep timeouts 0" in err, err
+    last = recorder.of("PUMP_CMD")[-1].signals
+    assert last["Enable"] == 0 and last["Mode"] == 1
+
+
+def test_lockstep_without_plant_advances_on_the_wall_clock_timeout(recorder: Recorder) -> None:
+    start = time.monotonic()
+    proc = start_controller("--time", "lockstep", "--duration", "0.2", "--time", "lockstep",
+                            "--set", "time.lockstep_timeout=0.02")
+    _, err = proc.communicate(timeout=30)
+    elapsed = time.monotonic() - start
+    assert proc.returncode == 0, err
+    recorder.settle()
+    assert len(recorder.of("SYNC")) == 20
+    assert "lockstep timeouts 20" in err, err
+    assert elapsed >= 0.4
+
+
+def test_missing_interface_is_a_clear_error() -> None:
+    proc = subprocess.run([BIN, "--iface", "nosuchcan0", "--lcm-url", LCM_URL], capture_output=True, text=True,
+                          timeout=20)
+    assert proc.returncode == 2
+    assert "nosuchcan0" in proc.stderr and "does not exist" in proc.stderr, proc.stderr
