@@ -297,6 +297,7 @@ static int plant_simulate_main(const plant_args_t *args, const plant_config_t *c
 typedef struct {
     can_bus_t bus;
     lcm_t *lcm;
+    uint64_t lcm_failures; /* publishes LCM refused (e.g. ENOBUFS on a burst); reported at exit */
 } plant_io_t;
 
 static plant_bus_result_t plant_io_send(void *user, const struct can_frame *frame)
@@ -330,15 +331,21 @@ static void plant_io_counters(void *user, plant_bus_counters_t *out)
     out->rx_overflow = s->rx_overflow;
 }
 
+/* Telemetry is best effort: a refused datagram is counted, not worth stopping the plant for. */
 static void plant_io_truth(void *user, const tankhil_plant_truth_t *msg)
 {
-    /* A lost UDP datagram is not worth stopping the plant for; LCM counts nothing, so neither do we. */
-    (void)tankhil_plant_truth_t_publish(((plant_io_t *)user)->lcm, "TANK_PLANT_TRUTH", msg);
+    plant_io_t *io = user;
+    if (tankhil_plant_truth_t_publish(io->lcm, "TANK_PLANT_TRUTH", msg) != 0) {
+        ++io->lcm_failures;
+    }
 }
 
 static void plant_io_bus_stats(void *user, const tankhil_bus_stats_t *msg)
 {
-    (void)tankhil_bus_stats_t_publish(((plant_io_t *)user)->lcm, "TANK_BUS_STATS", msg);
+    plant_io_t *io = user;
+    if (tankhil_bus_stats_t_publish(io->lcm, "TANK_BUS_STATS", msg) != 0) {
+        ++io->lcm_failures;
+    }
 }
 
 /* Receives every queued frame. Returns false when the bus failed (message printed). */
@@ -478,6 +485,10 @@ static int plant_run_main(const plant_args_t *args, const plant_config_t *cfg)
         }
         plant_runner_destroy(runner);
         can_bus_close(&io.bus);
+    }
+    if (io.lcm_failures > 0) {
+        fprintf(stderr, "tank-plant: %llu LCM messages could not be published\n",
+                (unsigned long long)io.lcm_failures);
     }
     if (io.lcm != NULL) {
         lcm_destroy(io.lcm);
