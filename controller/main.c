@@ -593,6 +593,102 @@ static int run(app_t *app, const controller_config_t *cfg, tank_config_events_t 
 
 static const canid_t rx_ids[] = {0x110, 0x111, 0x120, 0x150, 0x082, 0x083, 0x084, 0x085, 0x702, 0x703, 0x704};
 
+/* Everything after the command line: events, .fis, controller, bus, LCM, then the loop. Memory is the
+ * caller's (freed there on every path); the bus and LCM are closed here. */
+static int start(const controller_config_t *cfg, const char *events_path, bool rt, app_t *app,
+                 controller_t *ctrl, fuzzy_config_t *fis, tank_config_event_t *event_storage)
+{
+    const tank_config_schema_t *schema = controller_config_schema();
+    tank_config_error_t err;
+    struct sigaction sa; /* before the bus opens: a signal always finds the pump-off path */
+    memset(&sa, 0, sizeof sa);
+    sa.sa_handler = on_signal;
+    (void)sigemptyset(&sa.sa_mask);
+    if (sigaction(SIGINT, &sa, NULL) != 0 || sigaction(SIGTERM, &sa, NULL) != 0) {
+        fprintf(stderr, PROG ": sigaction failed: %s\n", strerror(errno));
+        return 1;
+    }
+    tank_config_events_t events;
+    tank_config_events_init(&events, event_storage, MAX_EVENTS);
+    if (events_path != NULL &&
+        tank_config_events_load_file(&events, schema, events_path, &err) != TANK_CONFIG_OK) {
+        fprintf(stderr, PROG ": %s\n", err.msg);
+        return 2;
+    }
+    char fis_buf[512];
+    const char *fis_path = resolve_fis(cfg->fuzzy.fis, fis_buf, sizeof fis_buf);
+    fis_error_t fis_err;
+    if (fis_load_file(fis_path, fis, &fis_err) != FIS_OK) {
+        fprintf(stderr, PROG ": fuzzy.fis = '%s': line %d: %s\n", fis_path, fis_err.line, fis_err.message);
+        return 2;
+    }
+    const controller_bus_t bus = {
+        .send_pump_cmd = bus_pump_cmd,
+        .send_sync = bus_sync,
+        .send_status = bus_status,
+        .send_emcy = bus_emcy,
+        .send_heartbeat = bus_heartbeat,
+        .user = app,
+    };
+    char why[512];
+    if (!controller_init(ctrl, cfg, fis, &bus, why, sizeof why)) {
+        fprintf(stderr, PROG ": %s\n", why);
+        return 2;
+    }
+    app->ctrl = ctrl;
+
+    static const rig_rx_stream_config_t streams[] = {
+        {.id = 0x110, .max_delta = 2},
+        {.id = 0x111, .max_delta = 2},
+        {.id = 0x120, .max_delta = 2},
+        {.id = 0x150, .max_delta = 14},
+        {.id = 0x082, .max_delta = 14},
+        {.id = 0x083, .max_delta = 14},
+        {.id = 0x084, .max_delta = 14},
+        {.id = 0x085, .max_delta = 14},
+        {.id = 0x702},
+        {.id = 0x703},
+        {.id = 0x704},
+    };
+    const rig_rx_config_t rx_cfg = {.streams = streams, .n_streams = sizeof streams / sizeof streams[0]};
+    if (rig_rx_init(&app->rx, &rx_cfg) != RIG_OK) {
+        fprintf(stderr, PROG ": internal error: receiver configuration rejected\n");
+        return 2;
+    }
+    rig_tx_init(&app->tx);
+    can_bus_error_t bus_err;
+    if (can_bus_open(&app->bus, cfg->io.iface, rx_ids, sizeof rx_ids / sizeof rx_ids[0], &bus_err) !=
+        CAN_BUS_OK) {
+        fprintf(stderr, PROG ": %s\n", bus_err.message);
+        return 2;
+    }
+    app->lcm = lcm_create(cfg->io.lcm_url[0] != '\0' ? cfg->io.lcm_url : NULL);
+    if (app->lcm == NULL) {
+        fprintf(stderr, PROG ": cannot create LCM with io.lcm_url = '%s' (bad URL or no network)\n",
+                cfg->io.lcm_url);
+        can_bus_close(&app->bus);
+        return 2;
+    }
+    if (tankhil_controller_command_t_subscribe(app->lcm, COMMAND_CHANNEL, on_command, app) == NULL) {
+        fprintf(stderr, PROG ": cannot subscribe to " COMMAND_CHANNEL "\n");
+        lcm_destroy(app->lcm);
+        can_bus_close(&app->bus);
+        return 1;
+    }
+    if (rt) {
+        set_rt();
+    }
+    static const char *const mode_names[] = {"realtime", "scaled", "lockstep"};
+    fprintf(stderr, PROG ": %s on %s, period %.4g s, algorithm %s, setpoint %.4g cm, %zu events\n",
+            mode_names[cfg->time.mode], cfg->io.iface, cfg->time.period_s,
+            cfg->control.algorithm == CONTROLLER_ALGORITHM_FUZZY ? "fuzzy" : "pid", cfg->setpoint.h2_cm,
+            events.count);
+    const int rc = run(app, cfg, &events);
+    lcm_destroy(app->lcm);
+    can_bus_close(&app->bus);
+    return rc;
+}
+
 int main(int argc, char **argv)
 {
     if (argc > 1 && strcmp(argv[1], "fuzzy-eval") == 0) {
@@ -742,99 +838,15 @@ int main(int argc, char **argv)
     fuzzy_config_t *fis = calloc(1, sizeof *fis);
     app_t *app = calloc(1, sizeof *app);
     controller_t *ctrl = calloc(1, sizeof *ctrl);
+    int rc = 1;
     if (event_storage == NULL || fis == NULL || app == NULL || ctrl == NULL) {
         fprintf(stderr, PROG ": out of memory at start-up\n");
-        return 1;
+    } else {
+        rc = start(&cfg, events_path, rt, app, ctrl, fis, event_storage);
     }
-    tank_config_events_t events;
-    tank_config_events_init(&events, event_storage, MAX_EVENTS);
-    if (events_path != NULL &&
-        tank_config_events_load_file(&events, schema, events_path, &err) != TANK_CONFIG_OK) {
-        fprintf(stderr, PROG ": %s\n", err.msg);
-        return 2;
-    }
-    char fis_buf[512];
-    const char *fis_path = resolve_fis(cfg.fuzzy.fis, fis_buf, sizeof fis_buf);
-    fis_error_t fis_err;
-    if (fis_load_file(fis_path, fis, &fis_err) != FIS_OK) {
-        fprintf(stderr, PROG ": fuzzy.fis = '%s': line %d: %s\n", fis_path, fis_err.line, fis_err.message);
-        return 2;
-    }
-    const controller_bus_t bus = {
-        .send_pump_cmd = bus_pump_cmd,
-        .send_sync = bus_sync,
-        .send_status = bus_status,
-        .send_emcy = bus_emcy,
-        .send_heartbeat = bus_heartbeat,
-        .user = app,
-    };
-    char why[512];
-    if (!controller_init(ctrl, &cfg, fis, &bus, why, sizeof why)) {
-        fprintf(stderr, PROG ": %s\n", why);
-        return 2;
-    }
-    free(fis);
-    app->ctrl = ctrl;
-
-    static const rig_rx_stream_config_t streams[] = {
-        {.id = 0x110, .max_delta = 2},
-        {.id = 0x111, .max_delta = 2},
-        {.id = 0x120, .max_delta = 2},
-        {.id = 0x150, .max_delta = 14},
-        {.id = 0x082, .max_delta = 14},
-        {.id = 0x083, .max_delta = 14},
-        {.id = 0x084, .max_delta = 14},
-        {.id = 0x085, .max_delta = 14},
-        {.id = 0x702},
-        {.id = 0x703},
-        {.id = 0x704},
-    };
-    const rig_rx_config_t rx_cfg = {.streams = streams, .n_streams = sizeof streams / sizeof streams[0]};
-    if (rig_rx_init(&app->rx, &rx_cfg) != RIG_OK) {
-        fprintf(stderr, PROG ": internal error: receiver configuration rejected\n");
-        return 2;
-    }
-    rig_tx_init(&app->tx);
-    can_bus_error_t bus_err;
-    if (can_bus_open(&app->bus, cfg.io.iface, rx_ids, sizeof rx_ids / sizeof rx_ids[0], &bus_err) !=
-        CAN_BUS_OK) {
-        fprintf(stderr, PROG ": %s\n", bus_err.message);
-        return 2;
-    }
-    app->lcm = lcm_create(cfg.io.lcm_url[0] != '\0' ? cfg.io.lcm_url : NULL);
-    if (app->lcm == NULL) {
-        fprintf(stderr, PROG ": cannot create LCM with io.lcm_url = '%s' (bad URL or no network)\n",
-                cfg.io.lcm_url);
-        can_bus_close(&app->bus);
-        return 2;
-    }
-    if (tankhil_controller_command_t_subscribe(app->lcm, COMMAND_CHANNEL, on_command, app) == NULL) {
-        fprintf(stderr, PROG ": cannot subscribe to " COMMAND_CHANNEL "\n");
-        lcm_destroy(app->lcm);
-        can_bus_close(&app->bus);
-        return 1;
-    }
-    struct sigaction sa;
-    memset(&sa, 0, sizeof sa);
-    sa.sa_handler = on_signal;
-    (void)sigemptyset(&sa.sa_mask);
-    if (sigaction(SIGINT, &sa, NULL) != 0 || sigaction(SIGTERM, &sa, NULL) != 0) {
-        fprintf(stderr, PROG ": sigaction failed: %s\n", strerror(errno));
-        return 1;
-    }
-    if (rt) {
-        set_rt();
-    }
-    static const char *const mode_names[] = {"realtime", "scaled", "lockstep"};
-    fprintf(stderr, PROG ": %s on %s, period %.4g s, algorithm %s, setpoint %.4g cm, %zu events\n",
-            mode_names[cfg.time.mode], cfg.io.iface, cfg.time.period_s,
-            cfg.control.algorithm == CONTROLLER_ALGORITHM_FUZZY ? "fuzzy" : "pid", cfg.setpoint.h2_cm,
-            events.count);
-    const int rc = run(app, &cfg, &events);
-    lcm_destroy(app->lcm);
-    can_bus_close(&app->bus);
     free(ctrl);
     free(app);
+    free(fis);
     free(event_storage);
     return rc;
 }
