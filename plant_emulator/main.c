@@ -294,10 +294,16 @@ static int plant_simulate_main(const plant_args_t *args, const plant_config_t *c
     return PLANT_EXIT_OK;
 }
 
+/* Encoded LCM messages: plant_truth_t is about 250 bytes, bus_stats_t with 11 streams about 1.5 KiB. */
+#define PLANT_LCM_BUFFER 8192
+
 typedef struct {
     can_bus_t bus;
     lcm_t *lcm;
-    uint64_t lcm_failures; /* publishes LCM refused (e.g. ENOBUFS on a burst); reported at exit */
+    uint64_t lcm_failures; /* messages LCM refused (e.g. ENOBUFS on a burst) or too big; reported at exit */
+    /* The generated *_publish functions malloc a buffer per message; encoding here keeps the loop
+     * allocation free. */
+    uint8_t lcm_buffer[PLANT_LCM_BUFFER];
 } plant_io_t;
 
 static plant_bus_result_t plant_io_send(void *user, const struct can_frame *frame)
@@ -332,20 +338,25 @@ static void plant_io_counters(void *user, plant_bus_counters_t *out)
 }
 
 /* Telemetry is best effort: a refused datagram is counted, not worth stopping the plant for. */
+static void plant_io_publish(plant_io_t *io, const char *channel, int encoded_len)
+{
+    if (encoded_len <= 0 || lcm_publish(io->lcm, channel, io->lcm_buffer, (unsigned int)encoded_len) != 0) {
+        ++io->lcm_failures;
+    }
+}
+
 static void plant_io_truth(void *user, const tankhil_plant_truth_t *msg)
 {
     plant_io_t *io = user;
-    if (tankhil_plant_truth_t_publish(io->lcm, "TANK_PLANT_TRUTH", msg) != 0) {
-        ++io->lcm_failures;
-    }
+    plant_io_publish(io, "TANK_PLANT_TRUTH",
+                     tankhil_plant_truth_t_encode(io->lcm_buffer, 0, PLANT_LCM_BUFFER, msg));
 }
 
 static void plant_io_bus_stats(void *user, const tankhil_bus_stats_t *msg)
 {
     plant_io_t *io = user;
-    if (tankhil_bus_stats_t_publish(io->lcm, "TANK_BUS_STATS", msg) != 0) {
-        ++io->lcm_failures;
-    }
+    plant_io_publish(io, "TANK_BUS_STATS",
+                     tankhil_bus_stats_t_encode(io->lcm_buffer, 0, PLANT_LCM_BUFFER, msg));
 }
 
 /* Receives every queued frame. Returns false when the bus failed (message printed). */
