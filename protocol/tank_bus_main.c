@@ -41,7 +41,7 @@ static void usage(FILE *out)
     fprintf(
         out,
         "Usage:\n"
-        "  tank-bus decode (--iface NAME | --log FILE) [--count N] [--duration S] [--quiet-timeouts]\n"
+        "  tank-bus decode (--iface NAME | --log FILE) [--count N] [--duration S] [--timeout-ms MS]\n"
         "  tank-bus send-setpoint --iface NAME [--counter N] H2_CM\n"
         "  tank-bus encode FRAME [--repeat N] [KEY=VALUE ...]\n"
         "  tank-bus frames\n"
@@ -71,9 +71,11 @@ static void usage_decode(FILE *out)
         "  --log FILE        a `candump -l` log file ('-' for stdin); E2E timeouts use the log's time\n"
         "  --count N         stop after N frames\n"
         "  --duration S      stop after S seconds (live only)\n"
+        "  --timeout-ms MS   TIMEOUT after MS ms without new data on a cyclic stream (default: %u cycle\n"
+        "                    times of the DBC; raise it for sensors slower than the DBC cycle)\n"
         "  --quiet-timeouts  do not print TIMEOUT lines\n"
         "  --help            this text\n",
-        DECODE_TIMEOUT_CYCLES);
+        DECODE_TIMEOUT_CYCLES, DECODE_TIMEOUT_CYCLES);
 }
 
 static void usage_send_setpoint(FILE *out)
@@ -167,7 +169,8 @@ typedef struct {
     uint64_t frames;
 } decoder_t;
 
-static bool decoder_init(decoder_t *d)
+/* timeout_us 0: DECODE_TIMEOUT_CYCLES cycle times of each cyclic stream. */
+static bool decoder_init(decoder_t *d, uint64_t timeout_us)
 {
     memset(d, 0, sizeof *d);
     rig_rx_stream_config_t streams[RIG_RX_MAX_STREAMS];
@@ -176,8 +179,9 @@ static bool decoder_init(decoder_t *d)
         const bool event = info->cycle_ms == 0u;
         streams[i] = (rig_rx_stream_config_t){
             .id = info->id,
-            .timeout_us =
-                event ? DECODE_EVENT_GAP_US : (uint64_t)info->cycle_ms * 1000u * DECODE_TIMEOUT_CYCLES,
+            .timeout_us = event             ? DECODE_EVENT_GAP_US
+                          : timeout_us > 0u ? timeout_us
+                                            : (uint64_t)info->cycle_ms * 1000u * DECODE_TIMEOUT_CYCLES,
             .max_delta = 1,
             .event_driven = event,
         };
@@ -348,19 +352,17 @@ static int decode_live(decoder_t *d, const char *iface, unsigned long count, dou
 static int cmd_decode(int argc, char **argv)
 {
     static const struct option opts[] = {
-        {"iface", required_argument, NULL, 'i'},
-        {"log", required_argument, NULL, 'l'},
-        {"count", required_argument, NULL, 'c'},
-        {"duration", required_argument, NULL, 'd'},
-        {"quiet-timeouts", no_argument, NULL, 'q'},
-        {"help", no_argument, NULL, 'h'},
-        {NULL, 0, NULL, 0},
+        {"iface", required_argument, NULL, 'i'},    {"log", required_argument, NULL, 'l'},
+        {"count", required_argument, NULL, 'c'},    {"duration", required_argument, NULL, 'd'},
+        {"quiet-timeouts", no_argument, NULL, 'q'}, {"timeout-ms", required_argument, NULL, 't'},
+        {"help", no_argument, NULL, 'h'},           {NULL, 0, NULL, 0},
     };
     const char *iface = NULL;
     const char *log = NULL;
     unsigned long count = 0;
     double duration_s = 0.0;
     bool quiet = false;
+    unsigned long timeout_ms = 0;
     int c;
     while ((c = getopt_long(argc, argv, "", opts, NULL)) != -1) {
         switch (c) {
@@ -385,6 +387,12 @@ static int cmd_decode(int argc, char **argv)
         case 'q':
             quiet = true;
             break;
+        case 't':
+            if (!parse_uint(optarg, 3600000ul, &timeout_ms) || timeout_ms == 0u) {
+                fprintf(stderr, "tank-bus decode: --timeout-ms '%s': expected 1..3600000\n", optarg);
+                return EXIT_USAGE;
+            }
+            break;
         case 'h':
             usage_decode(stdout);
             return 0;
@@ -399,7 +407,7 @@ static int cmd_decode(int argc, char **argv)
         return EXIT_USAGE;
     }
     static decoder_t d;
-    if (!decoder_init(&d)) {
+    if (!decoder_init(&d, (uint64_t)timeout_ms * 1000u)) {
         return EXIT_RUNTIME;
     }
     d.quiet_timeouts = quiet;

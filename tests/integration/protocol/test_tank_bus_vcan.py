@@ -34,7 +34,8 @@ def test_live_decode_shows_e2e_verdicts() -> None:
     levels = _encode("LEVEL2", "level=9.5", "--repeat", "4")
     bad_id, bad_data = levels[3].split("#")
     corrupted = f"{bad_id}#{int(bad_data[:2], 16) ^ 0x5A:02X}{bad_data[2:]}"
-    decoder = subprocess.Popen([str(TANK_BUS), "decode", "--iface", IFACE, "--count", "6", "--duration", "10"],
+    decoder = subprocess.Popen([str(TANK_BUS), "decode", "--iface", IFACE, "--count", "6", "--duration", "10",
+                                "--timeout-ms", "5000"],
                                stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     time.sleep(0.5)
     _cansend(levels[0])  # INITIAL
