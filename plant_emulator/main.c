@@ -39,7 +39,7 @@ static void plant_on_signal(int signo)
 static const char plant_usage[] =
     "Usage: tank-plant [run] [OPTIONS]\n"
     "       tank-plant simulate --input CMDS.csv --output STATES.csv [--h1 CM] [--h2 CM] [--config FILE]\n"
-    "                           [--set SECTION.KEY=VALUE]...\n"
+    "                           [--set SECTION.KEY=VALUE]... [--events FILE]\n"
     "\n"
     "Emulates the coupled-tank rig on a CAN bus: the pump drive (PUMP_CMD -> PUMP_FB, watchdog), the level\n"
     "sensors LEVEL1/LEVEL2 (noise, quantisation, offset, gain, delay, faults) and the water (CVODE).\n"
@@ -63,7 +63,7 @@ static const char plant_usage[] =
     "  --help-config        print the key reference (Markdown) and exit\n"
     "  --help               this text\n"
     "Options (simulate): --input FILE, --output FILE ('-' = stdout), --h1, --h2, --config, --set, --model,\n"
-    "  --period (the CSV formats are described in docs/plant.md).\n"
+    "  --period, --events (model keys only); the CSV formats are described in docs/plant.md.\n"
     "\n"
     "Exit status: 0 finished or stopped by SIGINT/SIGTERM, 1 runtime fault (CVODE failure, bus gone, LCM),\n"
     "2 bad usage, configuration or events file, or a CAN interface that cannot be opened.\n";
@@ -261,7 +261,26 @@ static bool plant_load_config(const plant_args_t *args, plant_config_t *cfg)
     return true;
 }
 
-static int plant_simulate_main(const plant_args_t *args, const plant_config_t *cfg)
+/* Loads --events (if given) into freshly allocated storage. Returns false after printing the error. */
+static bool plant_load_events(const char *path, tank_config_events_t *events, tank_config_event_t **storage)
+{
+    *storage = calloc(PLANT_MAX_EVENTS, sizeof(**storage));
+    if (*storage == NULL) {
+        fprintf(stderr, "tank-plant: out of memory\n");
+        return false;
+    }
+    tank_config_events_init(events, *storage, PLANT_MAX_EVENTS);
+    tank_config_error_t err;
+    if (path != NULL &&
+        tank_config_events_load_file(events, plant_config_schema(), path, &err) != TANK_CONFIG_OK) {
+        fprintf(stderr, "tank-plant: %s\n", err.msg);
+        return false;
+    }
+    return true;
+}
+
+static int plant_simulate_file(const plant_args_t *args, const plant_config_t *cfg,
+                               tank_config_events_t *events)
 {
     FILE *in = fopen(args->input_path, "r");
     if (in == NULL) {
@@ -278,7 +297,8 @@ static int plant_simulate_main(const plant_args_t *args, const plant_config_t *c
         return PLANT_EXIT_USAGE;
     }
     char msg[512];
-    const plant_simulate_status_t st = plant_simulate_run(cfg, in, args->input_path, out, msg, sizeof(msg));
+    const plant_simulate_status_t st =
+        plant_simulate_run(cfg, events, in, args->input_path, out, msg, sizeof(msg));
     fclose(in);
     const bool closed = to_stdout || fclose(out) == 0;
     if (st != PLANT_SIMULATE_OK) {
@@ -292,6 +312,17 @@ static int plant_simulate_main(const plant_args_t *args, const plant_config_t *c
         return PLANT_EXIT_RUNTIME;
     }
     return PLANT_EXIT_OK;
+}
+
+static int plant_simulate_main(const plant_args_t *args, const plant_config_t *cfg)
+{
+    tank_config_events_t events;
+    tank_config_event_t *storage = NULL;
+    const int rc = plant_load_events(args->events_path, &events, &storage)
+                       ? plant_simulate_file(args, cfg, &events)
+                       : PLANT_EXIT_USAGE;
+    free(storage);
+    return rc;
 }
 
 /* Encoded LCM messages: plant_truth_t is about 250 bytes, bus_stats_t with 11 streams about 1.5 KiB. */
@@ -447,18 +478,9 @@ static int plant_loop(plant_io_t *io, plant_runner_t *runner, bool lockstep)
 
 static int plant_run_main(const plant_args_t *args, const plant_config_t *cfg)
 {
-    tank_config_event_t *event_storage = calloc(PLANT_MAX_EVENTS, sizeof(*event_storage));
-    if (event_storage == NULL) {
-        fprintf(stderr, "tank-plant: out of memory\n");
-        return PLANT_EXIT_RUNTIME;
-    }
     tank_config_events_t events;
-    tank_config_events_init(&events, event_storage, PLANT_MAX_EVENTS);
-    tank_config_error_t err;
-    if (args->events_path != NULL &&
-        tank_config_events_load_file(&events, plant_config_schema(), args->events_path, &err) !=
-            TANK_CONFIG_OK) {
-        fprintf(stderr, "tank-plant: %s\n", err.msg);
+    tank_config_event_t *event_storage = NULL;
+    if (!plant_load_events(args->events_path, &events, &event_storage)) {
         free(event_storage);
         return PLANT_EXIT_USAGE;
     }

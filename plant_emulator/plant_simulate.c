@@ -59,8 +59,10 @@ static plant_simulate_status_t plant_simulate_read(FILE *in, const char *in_name
 
 typedef struct {
     tank_model_t model;
-    const plant_config_t *cfg;
-    double t_s; /* time the model has reached */
+    plant_config_t cfg; /* run-time keys change here when events are applied */
+    tank_config_events_t *events;
+    double q_cmd_cm3s; /* command in force */
+    double t_s;        /* time the model has reached */
     char *msg;
     size_t msg_size;
 } plant_simulate_t;
@@ -75,9 +77,33 @@ static plant_simulate_status_t plant_simulate_failed(plant_simulate_t *sim, tank
 
 static plant_simulate_status_t plant_simulate_command(plant_simulate_t *sim, double q_cm3s)
 {
-    const tank_model_status_t st = tank_model_set_inputs(&sim->model, q_cm3s, sim->cfg->disturbance.qd1_cm3s,
-                                                         sim->cfg->disturbance.qd2_cm3s);
+    sim->q_cmd_cm3s = q_cm3s;
+    const tank_model_status_t st = tank_model_set_inputs(&sim->model, q_cm3s, sim->cfg.disturbance.qd1_cm3s,
+                                                         sim->cfg.disturbance.qd2_cm3s);
     return st == TANK_MODEL_OK ? PLANT_SIMULATE_OK : plant_simulate_failed(sim, st, "new command");
+}
+
+/* Applies the events due at t_us to the configuration, then hands the model its new inputs. */
+static plant_simulate_status_t plant_simulate_events(plant_simulate_t *sim, uint64_t t_us)
+{
+    if (sim->events == NULL) {
+        return PLANT_SIMULATE_OK;
+    }
+    bool any = false;
+    const tank_config_event_t *ev;
+    while ((ev = tank_config_events_due(sim->events, t_us)) != NULL) {
+        tank_config_event_apply(ev, &sim->cfg);
+        any = true;
+    }
+    if (!any) {
+        return PLANT_SIMULATE_OK;
+    }
+    const tank_model_status_t st =
+        tank_model_set_coefficients(&sim->model, sim->cfg.model.a1, sim->cfg.model.a2, sim->cfg.model.a3);
+    if (st != TANK_MODEL_OK) {
+        return plant_simulate_failed(sim, st, "event");
+    }
+    return plant_simulate_command(sim, sim->q_cmd_cm3s);
 }
 
 static plant_simulate_status_t plant_simulate_advance_to(plant_simulate_t *sim, double t_s)
@@ -109,8 +135,8 @@ static plant_simulate_status_t plant_simulate_write(plant_simulate_t *sim, FILE 
         .spilled1_cm3 = s.vol_spilled1_cm3,
         .spilled2_cm3 = s.vol_spilled2_cm3,
         .q_cmd_cm3s = s.qc_cm3s,
-        .qd1_cm3s = sim->cfg->disturbance.qd1_cm3s,
-        .qd2_cm3s = sim->cfg->disturbance.qd2_cm3s,
+        .qd1_cm3s = sim->cfg.disturbance.qd1_cm3s,
+        .qd2_cm3s = sim->cfg.disturbance.qd2_cm3s,
         .overflow1 = s.overflow1,
         .overflow2 = s.overflow2,
         .dry1 = s.dry1,
@@ -126,7 +152,7 @@ static plant_simulate_status_t plant_simulate_write(plant_simulate_t *sim, FILE 
 static plant_simulate_status_t plant_simulate_loop(plant_simulate_t *sim, const plant_simulate_rows_t *rows,
                                                    FILE *out)
 {
-    const uint64_t period_us = plant_config_period_us(sim->cfg);
+    const uint64_t period_us = plant_config_period_us(&sim->cfg);
     const double t_end = rows->rows[rows->n - 1].t_s;
     const uint64_t n_samples = (uint64_t)floor(t_end * 1e6 / (double)period_us + 1e-9);
     size_t next = 1; /* first row not applied yet */
@@ -139,6 +165,9 @@ static plant_simulate_status_t plant_simulate_loop(plant_simulate_t *sim, const 
         const double t_k = (double)(k * period_us) / 1e6;
         while (st == PLANT_SIMULATE_OK && next < rows->n && rows->rows[next].t_s <= t_k + 1e-12) {
             st = plant_simulate_command(sim, rows->rows[next++].q_cm3s);
+        }
+        if (st == PLANT_SIMULATE_OK) {
+            st = plant_simulate_events(sim, k * period_us);
         }
         if (st == PLANT_SIMULATE_OK) {
             st = plant_simulate_write(sim, out, t_k);
@@ -161,8 +190,8 @@ static plant_simulate_status_t plant_simulate_loop(plant_simulate_t *sim, const 
     return st;
 }
 
-plant_simulate_status_t plant_simulate_run(const plant_config_t *cfg, FILE *in, const char *in_name,
-                                           FILE *out, char *msg, size_t msg_size)
+plant_simulate_status_t plant_simulate_run(const plant_config_t *cfg, tank_config_events_t *events, FILE *in,
+                                           const char *in_name, FILE *out, char *msg, size_t msg_size)
 {
     msg[0] = '\0';
     plant_simulate_rows_t rows = {NULL, 0, 0};
@@ -179,11 +208,12 @@ plant_simulate_status_t plant_simulate_run(const plant_config_t *cfg, FILE *in, 
         return PLANT_SIMULATE_ERR_IO;
     }
     *sim = zero;
-    sim->cfg = cfg;
+    sim->cfg = *cfg;
+    sim->events = events;
     sim->msg = msg;
     sim->msg_size = msg_size;
     tank_model_config_t model_cfg;
-    plant_config_model(cfg, &model_cfg);
+    plant_config_model(&sim->cfg, &model_cfg);
     if (tank_model_init(&sim->model, &model_cfg) != TANK_MODEL_OK) {
         snprintf(msg, msg_size, "model: %s", tank_model_last_error(&sim->model));
         st = PLANT_SIMULATE_ERR_CONFIG;

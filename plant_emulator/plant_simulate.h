@@ -8,6 +8,10 @@
  * t = k * time.period for k = 0 .. floor(t_end / time.period). q_cmd is the command in force from that
  * instant on, after the model's clamp to [0, model.qmax].
  *
+ * Events (optional, as for `tank-plant run`): an event at T takes effect at the first sample instant >= T.
+ * Only the model's keys act here (disturbance.qd1/qd2, model.a1/a2/a3); sensor and pump faults have no
+ * node to act on and are ignored.
+ *
  * Allocates the command rows (not a control loop); frees everything before returning.
  */
 #ifndef TANK_PLANT_SIMULATE_H
@@ -17,6 +21,7 @@
 #include <stdio.h>
 
 #include "plant_config.h"
+#include "tank_config.h"
 
 typedef enum {
     PLANT_SIMULATE_OK = 0,
@@ -27,8 +32,8 @@ typedef enum {
 } plant_simulate_status_t;
 
 /* Runs the simulation; on error msg (msg_size bytes) says what went wrong. in_name names the input in
- * messages. */
-plant_simulate_status_t plant_simulate_run(const plant_config_t *cfg, FILE *in, const char *in_name,
-                                           FILE *out, char *msg, size_t msg_size);
+ * messages. events may be NULL; it is advanced. */
+plant_simulate_status_t plant_simulate_run(const plant_config_t *cfg, tank_config_events_t *events, FILE *in,
+                                           const char *in_name, FILE *out, char *msg, size_t msg_size);
 
 #endif

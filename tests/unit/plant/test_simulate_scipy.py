@@ -63,30 +63,34 @@ def linear_rhs(qc: float):
     return f
 
 
-def reference(rows: list[tuple[float, float]], y0: list[float], rhs,
-              period: float = 0.01) -> tuple[np.ndarray, np.ndarray]:
-    """Piecewise integration: each command holds from its row's time to the next row's; states at k*period."""
-    n = int(math.floor(rows[-1][0] / period + 1e-9))
+def reference_pieces(pieces: list[tuple[float, float, object]], y0: list[float],
+                     period: float = 0.01) -> tuple[np.ndarray, np.ndarray]:
+    """Integrates piece by piece ((t_start, t_stop, rhs) in order); states at k*period up to the last t_stop."""
+    n = int(math.floor(pieces[-1][1] / period + 1e-9))
     t_out = np.arange(n + 1) * period
     y = np.array(y0, dtype=float)
     out = [y.copy()]
-    t = 0.0
     k = 1
-    for i in range(len(rows) - 1):
-        q, t_stop = rows[i][1], rows[i + 1][0]
-        if t_stop <= t:
+    for t_start, t_stop, f in pieces:
+        if t_stop <= t_start:
             continue
         inside: list[float] = []
         while k <= n and t_out[k] <= t_stop + 1e-12:
             inside.append(min(float(t_out[k]), t_stop))
             k += 1
         t_eval = inside if inside and abs(inside[-1] - t_stop) <= 1e-12 else inside + [t_stop]
-        sol = solve_ivp(rhs(q), (t, t_stop), y, method="Radau", rtol=1e-11, atol=1e-12, t_eval=t_eval)
+        sol = solve_ivp(f, (t_start, t_stop), y, method="Radau", rtol=1e-11, atol=1e-12, t_eval=t_eval)
         assert sol.success, sol.message
         out.extend(sol.y[:, j].copy() for j in range(len(inside)))
         y = sol.y[:, -1].copy()
-        t = t_stop
     return t_out, np.array(out)
+
+
+def reference(rows: list[tuple[float, float]], y0: list[float], rhs,
+              period: float = 0.01) -> tuple[np.ndarray, np.ndarray]:
+    """Each command holds from its row's time to the next row's."""
+    pieces = [(rows[i][0], rows[i + 1][0], rhs(rows[i][1])) for i in range(len(rows) - 1)]
+    return reference_pieces(pieces, y0, period)
 
 
 def run_simulate(tmp_path: Path, text: str, *args: str) -> subprocess.CompletedProcess[str]:
@@ -144,6 +148,26 @@ def test_disturbance_and_coefficients(tmp_path: Path) -> None:
                              lambda q: nonlinear_rhs(q, (14.3, 18.0, 20.0), (0.0, -20.0)))
     assert np.max(np.abs(s["h2"] - y_ref[:, 1])) < 1e-5
     assert np.all(s["qd2"] == -20.0)
+
+
+def test_events_take_effect_at_their_instant(tmp_path: Path) -> None:
+    """--events with simulate: a load disturbance at 1 s and a new outlet coefficient at 2.005 s (applied at
+    the first sample instant at or after it, 2.01 s, as in `tank-plant run`)."""
+    events = tmp_path / "ev.txt"
+    events.write_text("1 disturbance.qd2 -20\n2.005 model.a2 18\n3 level1.fault stuck\n")
+    text = "t,q_cmd\n0,95.64\n4,95.64\n"
+    r = run_simulate(tmp_path, text, "--h1", "13.6", "--h2", "9", "--set", "model.qp_init=95.64",
+                     "--events", str(events))
+    assert r.returncode == 0, r.stderr
+    s = read_states(tmp_path)
+    a = (14.3, 14.3, 20.0)
+    b = (14.3, 18.0, 20.0)
+    _, y_ref = reference_pieces([(0.0, 1.0, nonlinear_rhs(95.64, a, (0.0, 0.0))),
+                                 (1.0, 2.01, nonlinear_rhs(95.64, a, (0.0, -20.0))),
+                                 (2.01, 4.0, nonlinear_rhs(95.64, b, (0.0, -20.0)))], [13.6, 9.0, 95.64])
+    assert np.max(np.abs(s["h1"] - y_ref[:, 0])) < 1e-5
+    assert np.max(np.abs(s["h2"] - y_ref[:, 1])) < 1e-5
+    assert s["qd2"][99] == 0.0 and s["qd2"][100] == -20.0
 
 
 def test_linear_matches_solve_ivp(tmp_path: Path) -> None:
