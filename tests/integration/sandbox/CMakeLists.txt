@@ -4,7 +4,7 @@
 set(TANK_SANDBOX ${CMAKE_SOURCE_DIR}/scripts/vcan-sandbox)
 set(SANDBOX_SELFTEST ${CMAKE_CURRENT_SOURCE_DIR}/sandbox_selftest.py)
 
-# Each case boots the guest once (~2 s); the first one to run may also fetch and test the kernel (~30 s).
+# Each case boots the guest once (~1 s); the first one to run may also fetch and test the kernel (~30 s).
 foreach(case false exit7 signal timeout timeout_sigterm own_124 output streaming dev_stdout daemon cwd_env
              stdin_closed mode_line bad_usage boot_failure setup_failure nested native)
   add_test(NAME sandbox_${case}

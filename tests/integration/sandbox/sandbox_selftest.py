@@ -18,7 +18,7 @@ from collections.abc import Callable, Sequence
 # Exit statuses documented in scripts/vcan-sandbox --help.
 EXIT_TIMEOUT = 124
 EXIT_SANDBOX = 125
-# Upper bound for one sandbox run that should finish at once (boot ~2 s, plus a first-time kernel fetch), s.
+# Upper bound for one sandbox run that should finish at once (boot ~1 s, plus a first-time kernel fetch), s.
 RUN_LIMIT_S = 240.0
 
 
