@@ -330,6 +330,129 @@ static void test_watchdog_and_invalid_commands(void **state)
     plant_runner_destroy(&runner_a);
 }
 
+/* Runs `periods` lockstep periods commanding `flow`; returns the last PUMP_FB. */
+static rig_msg_t run_commanded(rig_tx_state_t *ctrl, unsigned first, unsigned periods, double flow)
+{
+    rig_msg_t fb;
+    memset(&fb, 0, sizeof(fb));
+    for (unsigned k = first; k < first + periods; ++k) {
+        const struct can_frame c = cmd_frame(ctrl, flow, true);
+        assert_int_equal(plant_runner_on_frame(&runner_a, &c), PLANT_RUNNER_OK);
+        const struct can_frame s = sync_frame((uint8_t)k);
+        assert_int_equal(plant_runner_on_frame(&runner_a, &s), PLANT_RUNNER_OK);
+        fb = decode(&fake_a.frames[fake_a.n_frames - 1]);
+        assert_int_equal(fb.kind, RIG_MSG_PUMP_FB);
+    }
+    return fb;
+}
+
+static void test_pump_faults_by_events(void **state)
+{
+    (void)state;
+    plant_config_t cfg;
+    base_config(&cfg, PLANT_TIME_LOCKSTEP);
+    static tank_config_events_t events;
+    tank_config_events_init(&events, event_storage, 16);
+    tank_config_error_t err;
+    assert_int_equal(tank_config_events_load_string(&events, plant_config_schema(), "ev",
+                                                    "3 pump.fault dead\n6 pump.fault stuck\n", &err),
+                     TANK_CONFIG_OK);
+    start(&runner_a, &fake_a, &cfg, &events);
+    rig_tx_state_t ctrl;
+    rig_tx_init(&ctrl);
+    rig_msg_t fb = run_commanded(&ctrl, 0, 300, 100.0);
+    assert_double_near(fb.pump_fb.flow_cm3s, 100.0 * (1.0 - exp(-2.95)), 0.3);
+    assert_int_equal(fb.pump_fb.status, RIG_PUMP_RUNNING);
+    /* Dead from 3 s: the flow decays with Tc = 1 s while the drive still says RUNNING, and no EMCY. */
+    fb = run_commanded(&ctrl, 300, 299, 100.0); /* up to t = 5.99 s */
+    assert_int_equal(fb.pump_fb.status, RIG_PUMP_RUNNING);
+    assert_true(fb.pump_fb.flow_cm3s < 100.0 * exp(-2.9) + 0.5);
+    assert_double_near(fake_a.last_truth.q_cmd_cm3s, 0.0, 0.0);
+    for (size_t i = 0; i < fake_a.n_frames; ++i) {
+        assert_int_not_equal(fake_a.frames[i].can_id, 0x082);
+    }
+    /* Stuck from 6 s: it holds the flow it had then, whatever is commanded. */
+    fb = run_commanded(&ctrl, 599, 1, 250.0); /* the instant t = 6 s: the fault starts */
+    const double held = fake_a.last_truth.q_pump_cm3s;
+    assert_double_near(fake_a.last_truth.q_cmd_cm3s, held, 0.0);
+    fb = run_commanded(&ctrl, 600, 100, 250.0);
+    assert_double_near(fake_a.last_truth.q_cmd_cm3s, held, 1e-3);
+    assert_double_near(fake_a.last_truth.q_pump_cm3s, held, 0.01);
+    plant_runner_destroy(&runner_a);
+
+    /* Announced: State FAULT, EMCY HARDWARE with the fault code, heartbeat fault flag. */
+    cfg.pump.fault_reported = true;
+    cfg.pump.fault = PUMP_NODE_FAULT_DEAD;
+    start(&runner_a, &fake_a, &cfg, NULL);
+    rig_tx_init(&ctrl);
+    fb = run_commanded(&ctrl, 0, 20, 100.0);
+    assert_int_equal(fb.pump_fb.status, RIG_PUMP_FAULT);
+    bool emcy = false;
+    bool hb_fault = false;
+    for (size_t i = 0; i < fake_a.n_frames; ++i) {
+        const rig_msg_t m = decode(&fake_a.frames[i]);
+        if (m.kind == RIG_MSG_EMCY) {
+            assert_int_equal(m.emcy.code, RIG_EMCY_HARDWARE);
+            assert_int_equal(m.emcy.info, PUMP_NODE_FAULT_DEAD);
+            emcy = true;
+        }
+        if (m.kind == RIG_MSG_HEARTBEAT && m.node == RIG_NODE_PUMP) {
+            hb_fault = m.heartbeat.fault;
+        }
+    }
+    assert_true(emcy && hb_fault);
+    plant_runner_destroy(&runner_a);
+}
+
+static void test_sensor_faults_on_the_wire(void **state)
+{
+    (void)state;
+    plant_config_t cfg;
+    base_config(&cfg, PLANT_TIME_LOCKSTEP);
+    cfg.level1.fault_reported = false; /* silent */
+    static tank_config_events_t events;
+    tank_config_events_init(&events, event_storage, 16);
+    tank_config_error_t err;
+    assert_int_equal(tank_config_events_load_string(&events, plant_config_schema(), "ev",
+                                                    "0.2 level1.fault stuck\n0.2 level2.fault drift\n"
+                                                    "0.2 level2.fault_magnitude 2\n0.4 level2.fault none\n",
+                                                    &err),
+                     TANK_CONFIG_OK);
+    start(&runner_a, &fake_a, &cfg, &events);
+    double stuck_value = NAN;
+    unsigned emcy2 = 0;
+    for (unsigned k = 0; k < 60; ++k) {
+        const size_t before = fake_a.n_frames;
+        const struct can_frame s = sync_frame((uint8_t)k);
+        assert_int_equal(plant_runner_on_frame(&runner_a, &s), PLANT_RUNNER_OK);
+        const double t = (k + 1) * 0.01;
+        for (size_t i = before; i < fake_a.n_frames; ++i) {
+            const rig_msg_t m = decode(&fake_a.frames[i]);
+            if (m.kind == RIG_MSG_LEVEL && m.node == RIG_NODE_LEVEL1) {
+                if (t >= 0.2 - 1e-9) {
+                    if (!isfinite(stuck_value)) {
+                        stuck_value = m.level.level_cm;
+                    }
+                    assert_double_near(m.level.level_cm, stuck_value, 0.0);
+                }
+                assert_false(m.level.status & RIG_LEVEL_SENSOR_FAULT); /* silent */
+            } else if (m.kind == RIG_MSG_LEVEL && m.node == RIG_NODE_LEVEL2) {
+                const bool drifting = t >= 0.2 - 1e-9 && t < 0.4 - 1e-9;
+                const double drift = drifting ? 2.0 * (t - 0.2) : 0.0;
+                assert_double_near(m.level.level_cm, fake_a.last_truth.h2_cm + drift, 0.001);
+                assert_int_equal((m.level.status & RIG_LEVEL_SENSOR_FAULT) != 0, drifting);
+            } else if (m.kind == RIG_MSG_EMCY) {
+                assert_int_equal(m.node, RIG_NODE_LEVEL2);
+                assert_int_equal(m.emcy.code, emcy2 == 0 ? RIG_EMCY_SENSOR : RIG_EMCY_NO_ERROR);
+                ++emcy2;
+            }
+        }
+    }
+    assert_int_equal(emcy2, 2);
+    assert_true(isfinite(stuck_value) != 0);
+    plant_runner_destroy(&runner_a);
+}
+
 static void test_sensor_communication_faults(void **state)
 {
     (void)state;
@@ -511,6 +634,8 @@ int main(void)
         cmocka_unit_test(test_lockstep_determinism),
         cmocka_unit_test(test_events_at_exact_time),
         cmocka_unit_test(test_watchdog_and_invalid_commands),
+        cmocka_unit_test(test_pump_faults_by_events),
+        cmocka_unit_test(test_sensor_faults_on_the_wire),
         cmocka_unit_test(test_sensor_communication_faults),
         cmocka_unit_test(test_dropout_silences_node),
         cmocka_unit_test(test_realtime_pacing_with_fake_clock),
