@@ -288,7 +288,8 @@ static plant_runner_status_t plant_runner_instant(plant_runner_t *self)
             }
         }
     }
-    /* The trip and its clearing reach the bus through the announced fault state (EMCY, heartbeat, PUMP_FB). */
+    /* The trip and its clearing reach the bus through the announced fault state (EMCY, heartbeat, PUMP_FB).
+     */
     (void)pump_node_update(&self->pump, self->t_us);
     /* Timeout supervision only feeds the E2E statistics; the drive has its own watchdog. */
     (void)rig_rx_poll_timeouts(&self->rx, self->t_us, NULL, 0);

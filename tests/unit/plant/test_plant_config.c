@@ -47,7 +47,8 @@ static void test_file_values(void **state)
     assert_true(plant_config_defaults(&cfg, &err));
     const char *text = "[model]\ntype = linear\nh2_init = 9\n[level2]\nfault = drift\nfault_magnitude = 0.1\n"
                        "[time]\nmode = lockstep\nperiod = 0.005\n[run]\nseed = 42\n";
-    assert_int_equal(tank_config_load_string(plant_config_schema(), &cfg, "plant.ini", text, &err), TANK_CONFIG_OK);
+    assert_int_equal(tank_config_load_string(plant_config_schema(), &cfg, "plant.ini", text, &err),
+                     TANK_CONFIG_OK);
     assert_true(plant_config_check(&cfg, &err)); /* rate 100 Hz <= 200 Hz */
     assert_int_equal(cfg.model.type, TANK_MODEL_LINEAR_PAPER);
     assert_int_equal(cfg.level2.fault, LEVEL_SENSOR_FAULT_DRIFT);
@@ -67,32 +68,37 @@ static void expect_load_error(const char *text, tank_config_status_t status, con
 static void test_malformed_files(void **state)
 {
     (void)state;
-    expect_load_error("[pumpp]\nx = 1\n", TANK_CONFIG_ERR_UNKNOWN_SECTION,
-                      "plant.ini:2: [pumpp] x = '1': unknown section; allowed: [model], [linear], [pump], [level1], "
-                      "[level2], [nodes], [disturbance], [time], [run], [lcm], [can]");
-    expect_load_error("[level1]\nratee = 5\n", TANK_CONFIG_ERR_UNKNOWN_KEY,
-                      "plant.ini:2: [level1] ratee = '5': unknown key in [level1]; allowed: rate, noise_std, quant, "
-                      "offset, gain, delay, range_min, range_max, spike_probability, fault, fault_magnitude, "
-                      "fault_reported");
+    expect_load_error(
+        "[pumpp]\nx = 1\n", TANK_CONFIG_ERR_UNKNOWN_SECTION,
+        "plant.ini:2: [pumpp] x = '1': unknown section; allowed: [model], [linear], [pump], [level1], "
+        "[level2], [nodes], [disturbance], [time], [run], [lcm], [can]");
+    expect_load_error(
+        "[level1]\nratee = 5\n", TANK_CONFIG_ERR_UNKNOWN_KEY,
+        "plant.ini:2: [level1] ratee = '5': unknown key in [level1]; allowed: rate, noise_std, quant, "
+        "offset, gain, delay, range_min, range_max, spike_probability, fault, fault_magnitude, "
+        "fault_reported");
     expect_load_error("[level2]\nnoise_std = -1\n", TANK_CONFIG_ERR_RANGE,
                       "plant.ini:2: [level2] noise_std = '-1': out of range; allowed: 0 .. 10 cm");
-    expect_load_error("[level1]\nfault = broken\n", TANK_CONFIG_ERR_BAD_VALUE,
-                      "plant.ini:2: [level1] fault = 'broken': unknown name; allowed: none, stuck, dropout, spike, "
-                      "drift, bad_crc, wrong_counter");
+    expect_load_error(
+        "[level1]\nfault = broken\n", TANK_CONFIG_ERR_BAD_VALUE,
+        "plant.ini:2: [level1] fault = 'broken': unknown name; allowed: none, stuck, dropout, spike, "
+        "drift, bad_crc, wrong_counter");
     expect_load_error("[model]\na1 = abc\n", TANK_CONFIG_ERR_BAD_VALUE,
                       "plant.ini:2: [model] a1 = 'abc': not a number; allowed: 0 .. 1000 cm^(3/2)/s");
     expect_load_error("[time]\nmode = fast\n", TANK_CONFIG_ERR_BAD_VALUE,
                       "plant.ini:2: [time] mode = 'fast': unknown name; allowed: realtime, scaled, lockstep");
-    expect_load_error("[pump]\nfault_reported = maybe\n", TANK_CONFIG_ERR_BAD_VALUE,
-                      "plant.ini:2: [pump] fault_reported = 'maybe': not a boolean; allowed: true, false, 1, 0, "
-                      "yes, no, on, off");
+    expect_load_error(
+        "[pump]\nfault_reported = maybe\n", TANK_CONFIG_ERR_BAD_VALUE,
+        "plant.ini:2: [pump] fault_reported = 'maybe': not a boolean; allowed: true, false, 1, 0, "
+        "yes, no, on, off");
 }
 
 static void expect_check_error(const char *text, const char *msg)
 {
     tank_config_error_t err;
     assert_true(plant_config_defaults(&cfg, &err));
-    assert_int_equal(tank_config_load_string(plant_config_schema(), &cfg, "plant.ini", text, &err), TANK_CONFIG_OK);
+    assert_int_equal(tank_config_load_string(plant_config_schema(), &cfg, "plant.ini", text, &err),
+                     TANK_CONFIG_OK);
     assert_false(plant_config_check(&cfg, &err));
     assert_string_equal(err.msg, msg);
 }
@@ -100,20 +106,25 @@ static void expect_check_error(const char *text, const char *msg)
 static void test_cross_key_errors(void **state)
 {
     (void)state;
-    expect_check_error("[time]\nperiod = 0.02\n[level1]\nrate = 60\n",
-                       "configuration: [level1] rate = '60': faster than the plant sample rate; allowed: 0.01 .. 50 "
-                       "Hz (1/time.period)");
-    expect_check_error("[level2]\nrange_min = 20\nrange_max = 10\n",
-                       "configuration: [level2] range_min = '20': not below range_max = 10; allowed: range_min < "
-                       "range_max");
-    expect_check_error("[model]\nh2_init = 29\nrim2 = 25\n",
-                       "configuration: [model] h2_init = '29': above the rim; allowed: 0 .. 25 cm (model.rim2)");
-    expect_check_error("[model]\nqp_init = 200\nqmax = 150\n",
-                       "configuration: [model] qp_init = '200': above the pump limit; allowed: 0 .. 150 cm^3/s "
-                       "(model.qmax)");
-    expect_check_error("[level1]\ndelay = 60\n[time]\nperiod = 0.001\n",
-                       "configuration: [level1] delay = '60': longer than the sensor's history; allowed: 0 .. 8.19 s "
-                       "(8190 * time.period)");
+    expect_check_error(
+        "[time]\nperiod = 0.02\n[level1]\nrate = 60\n",
+        "configuration: [level1] rate = '60': faster than the plant sample rate; allowed: 0.01 .. 50 "
+        "Hz (1/time.period)");
+    expect_check_error(
+        "[level2]\nrange_min = 20\nrange_max = 10\n",
+        "configuration: [level2] range_min = '20': not below range_max = 10; allowed: range_min < "
+        "range_max");
+    expect_check_error(
+        "[model]\nh2_init = 29\nrim2 = 25\n",
+        "configuration: [model] h2_init = '29': above the rim; allowed: 0 .. 25 cm (model.rim2)");
+    expect_check_error(
+        "[model]\nqp_init = 200\nqmax = 150\n",
+        "configuration: [model] qp_init = '200': above the pump limit; allowed: 0 .. 150 cm^3/s "
+        "(model.qmax)");
+    expect_check_error(
+        "[level1]\ndelay = 60\n[time]\nperiod = 0.001\n",
+        "configuration: [level1] delay = '60': longer than the sensor's history; allowed: 0 .. 8.19 s "
+        "(8190 * time.period)");
 }
 
 static void expect_events_error(const char *text, tank_config_status_t status, const char *msg)
@@ -122,7 +133,8 @@ static void expect_events_error(const char *text, tank_config_status_t status, c
     tank_config_events_t events;
     tank_config_events_init(&events, storage, 8);
     tank_config_error_t err;
-    assert_int_equal(tank_config_events_load_string(&events, plant_config_schema(), "ev.txt", text, &err), status);
+    assert_int_equal(tank_config_events_load_string(&events, plant_config_schema(), "ev.txt", text, &err),
+                     status);
     assert_string_equal(err.msg, msg);
 }
 
@@ -139,14 +151,16 @@ static void test_events(void **state)
                                                     &err),
                      TANK_CONFIG_OK);
     assert_int_equal(events.count, 4);
-    expect_events_error("0.5 model.tc 2\n", TANK_CONFIG_ERR_NOT_RUNTIME,
-                        "ev.txt:1: [model] tc = '2': not a run-time key; allowed: model.a1, model.a2, model.a3, "
-                        "pump.fault, level1.fault, level1.fault_magnitude, level2.fault, level2.fault_magnitude, "
-                        "disturbance.qd1, disturbance.qd2");
+    expect_events_error(
+        "0.5 model.tc 2\n", TANK_CONFIG_ERR_NOT_RUNTIME,
+        "ev.txt:1: [model] tc = '2': not a run-time key; allowed: model.a1, model.a2, model.a3, "
+        "pump.fault, level1.fault, level1.fault_magnitude, level2.fault, level2.fault_magnitude, "
+        "disturbance.qd1, disturbance.qd2");
     expect_events_error("1 pump.fault melted\n", TANK_CONFIG_ERR_BAD_VALUE,
                         "ev.txt:1: [pump] fault = 'melted': unknown name; allowed: none, stuck, dead");
-    expect_events_error("2 level1.fault stuck\n1 level1.fault none\n", TANK_CONFIG_ERR_EVENT_ORDER,
-                        "ev.txt:2: time 1 s is before the previous event's 2 s; allowed: non-decreasing times");
+    expect_events_error(
+        "2 level1.fault stuck\n1 level1.fault none\n", TANK_CONFIG_ERR_EVENT_ORDER,
+        "ev.txt:2: time 1 s is before the previous event's 2 s; allowed: non-decreasing times");
 }
 
 static void test_markdown_reference(void **state)
@@ -165,9 +179,12 @@ static void test_markdown_reference(void **state)
 int main(void)
 {
     const struct CMUnitTest tests[] = {
-        cmocka_unit_test(test_defaults_and_translation), cmocka_unit_test(test_file_values),
-        cmocka_unit_test(test_malformed_files),          cmocka_unit_test(test_cross_key_errors),
-        cmocka_unit_test(test_events),                   cmocka_unit_test(test_markdown_reference),
+        cmocka_unit_test(test_defaults_and_translation),
+        cmocka_unit_test(test_file_values),
+        cmocka_unit_test(test_malformed_files),
+        cmocka_unit_test(test_cross_key_errors),
+        cmocka_unit_test(test_events),
+        cmocka_unit_test(test_markdown_reference),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
 }
