@@ -11,6 +11,8 @@
 #include <stdlib.h>
 #include <string.h>
 
+#include <sundials/sundials_context.h>
+
 #include "tank_model.h"
 #include "test_util.h"
 
@@ -24,23 +26,27 @@ extern void *__libc_malloc(size_t n);
 extern void *__libc_calloc(size_t n, size_t size);
 extern void *__libc_realloc(void *p, size_t n);
 static volatile long alloc_count;
+static volatile long alloc_fail_at = -1; /* the allocation with this count returns NULL */
+
+static bool alloc_should_fail(void)
+{
+    alloc_count++;
+    return alloc_count == alloc_fail_at;
+}
 
 void *malloc(size_t n)
 {
-    alloc_count++;
-    return __libc_malloc(n);
+    return alloc_should_fail() ? NULL : __libc_malloc(n);
 }
 
 void *calloc(size_t n, size_t size)
 {
-    alloc_count++;
-    return __libc_calloc(n, size);
+    return alloc_should_fail() ? NULL : __libc_calloc(n, size);
 }
 
 void *realloc(void *p, size_t n)
 {
-    alloc_count++;
-    return __libc_realloc(p, n);
+    return alloc_should_fail() ? NULL : __libc_realloc(p, n);
 }
 #endif
 
@@ -875,6 +881,55 @@ static void test_no_allocation_after_init(void **state)
 #endif
 }
 
+/* Allocation failures at init: each allocation of the SUNDIALS constructors that report failure by
+ * returning NULL (N_VNew_Serial for y and abstol, CVodeCreate) is failed in turn; init must return
+ * ERR_ALLOC naming the constructor, free what it had, and the instance must stay unusable. SUNDIALS
+ * 6.4.1 itself dereferences NULL when an allocation inside SUNContext_Create (SUNLogger_Create) or
+ * CVodeInit (N_VClone) fails, so the injection starts after the context and stops at CVodeCreate. */
+static void test_init_allocation_failures(void **state)
+{
+    (void)state;
+    if (!TEST_COUNTS_ALLOCATIONS) {
+        skip();
+    }
+#if TEST_COUNTS_ALLOCATIONS
+    SUNContext ctx = NULL;
+    const long before_ctx = alloc_count;
+#if SUNDIALS_VERSION_MAJOR >= 7
+    assert_int_equal(SUNContext_Create(SUN_COMM_NULL, &ctx), 0);
+#else
+    assert_int_equal(SUNContext_Create(NULL, &ctx), 0);
+#endif
+    const long ctx_allocs = alloc_count - before_ctx;
+    assert_int_equal(SUNContext_Free(&ctx), 0);
+    const char *expected[] = {"N_VNew_Serial(y)", "N_VNew_Serial(abstol)", "CVodeCreate"};
+    unsigned seen = 0;
+    tank_model_config_t cfg = base_config();
+    for (long n = ctx_allocs + 1; n < ctx_allocs + 100; n++) {
+        tank_model_t m;
+        alloc_fail_at = alloc_count + n;
+        const tank_model_status_t st = tank_model_init(&m, &cfg);
+        alloc_fail_at = -1;
+        const char *msg = tank_model_last_error(&m);
+        assert_int_equal(st, TANK_MODEL_ERR_ALLOC);
+        assert_non_null(strstr(msg, "out of memory"));
+        for (unsigned e = 0; e < 3; e++) {
+            seen |= strstr(msg, expected[e]) != NULL ? 1u << e : 0u;
+        }
+        assert_int_equal(tank_model_advance(&m, 0.1), TANK_MODEL_ERR_NOT_INIT);
+        tank_model_destroy(&m);
+        if (strstr(msg, "CVodeCreate") != NULL) {
+            break;
+        }
+    }
+    assert_int_equal(seen, 7u);
+    tank_model_t m;
+    init_ok(&m, &cfg); /* and without injected failures all is well */
+    advance_ok(&m, 0.1);
+    tank_model_destroy(&m);
+#endif
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
@@ -898,6 +953,7 @@ int main(void)
         cmocka_unit_test(test_strerror_names_every_status),
         cmocka_unit_test(test_starting_full_and_sample_boundaries_exact),
         cmocka_unit_test(test_no_allocation_after_init),
+        cmocka_unit_test(test_init_allocation_failures),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
 }
