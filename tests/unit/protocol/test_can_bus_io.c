@@ -1,0 +1,309 @@
+/* can_bus_send / can_bus_recv against mocked system calls (-Wl,--wrap=write,poll,recvmsg): the ENOBUFS retry
+ * budget and the counted drop, EINTR, short reads and writes, kernel timestamps and the drop counter from the
+ * control messages, error frames. No CAN bus needed. */
+#include "test_util.h"
+
+#include <errno.h>
+#include <linux/can/error.h>
+#include <poll.h>
+#include <string.h>
+#include <sys/socket.h>
+#include <sys/uio.h>
+
+#include "can_bus.h"
+
+#define FAKE_FD 42
+
+ssize_t __wrap_write(int fd, const void *buf, size_t count);
+int __wrap_poll(struct pollfd *fds, nfds_t nfds, int timeout);
+ssize_t __wrap_recvmsg(int fd, struct msghdr *msg, int flags);
+
+/* write: returns mock() and sets errno to the next mock() when negative. */
+ssize_t __wrap_write(int fd, const void *buf, size_t count)
+{
+    assert_int_equal(fd, FAKE_FD);
+    assert_non_null(buf);
+    assert_int_equal(count, CAN_MTU);
+    const int rv = mock_type(int);
+    if (rv < 0) {
+        errno = mock_type(int);
+    }
+    return rv;
+}
+
+/* poll: checks what is waited for (mock: expected nfds, events) and returns mock() with revents mock(). */
+int __wrap_poll(struct pollfd *fds, nfds_t nfds, int timeout)
+{
+    assert_true(timeout >= -1);
+    check_expected(nfds);
+    const int rv = mock_type(int);
+    const int revents = mock_type(int);
+    if (nfds > 0u) {
+        check_expected(fds->events);
+        fds->revents = (short)revents;
+    }
+    if (rv < 0) {
+        errno = EINTR;
+    }
+    return rv;
+}
+
+typedef struct {
+    ssize_t rv;
+    struct can_frame frame;
+    bool with_ts;
+    struct timespec ts;
+    bool with_ovfl;
+    uint32_t ovfl;
+} fake_rx_t;
+
+ssize_t __wrap_recvmsg(int fd, struct msghdr *msg, int flags)
+{
+    assert_int_equal(fd, FAKE_FD);
+    (void)flags;
+    const fake_rx_t *rx = mock_ptr_type(const fake_rx_t *);
+    if (rx->rv <= 0) {
+        errno = EIO;
+        return -1;
+    }
+    memcpy(msg->msg_iov[0].iov_base, &rx->frame, sizeof rx->frame);
+    size_t used = 0;
+    struct cmsghdr *c = CMSG_FIRSTHDR(msg);
+    if (rx->with_ts) {
+        c->cmsg_level = SOL_SOCKET;
+        c->cmsg_type = SCM_TIMESTAMPNS;
+        c->cmsg_len = CMSG_LEN(sizeof rx->ts);
+        memcpy(CMSG_DATA(c), &rx->ts, sizeof rx->ts);
+        used += CMSG_SPACE(sizeof rx->ts);
+        c = CMSG_NXTHDR(msg, c); /* msg_controllen is still the buffer's size here */
+        assert_non_null(c);
+    }
+    if (rx->with_ovfl) {
+        c->cmsg_level = SOL_SOCKET;
+        c->cmsg_type = SO_RXQ_OVFL;
+        c->cmsg_len = CMSG_LEN(sizeof rx->ovfl);
+        memcpy(CMSG_DATA(c), &rx->ovfl, sizeof rx->ovfl);
+        used += CMSG_SPACE(sizeof rx->ovfl);
+    }
+    msg->msg_controllen = used;
+    return rx->rv;
+}
+
+static can_bus_t fake_bus(void)
+{
+    can_bus_t bus;
+    memset(&bus, 0, sizeof bus);
+    bus.fd = FAKE_FD;
+    memcpy(bus.ifname, "fake0", 6);
+    return bus;
+}
+
+static const struct can_frame FRAME = {.can_id = 0x100, .can_dlc = 8, .data = {1, 2, 3, 4, 5, 6, 7, 8}};
+
+static void write_returns(int rv, int err)
+{
+    will_return(__wrap_write, rv);
+    if (rv < 0) {
+        will_return(__wrap_write, err);
+    }
+}
+
+static void expect_sleep_poll(void)
+{
+    expect_value(__wrap_poll, nfds, 0);
+    will_return(__wrap_poll, 0);
+    will_return(__wrap_poll, 0);
+}
+
+static void test_send_first_try(void **state)
+{
+    (void)state;
+    can_bus_t bus = fake_bus();
+    write_returns((int)CAN_MTU, 0);
+    assert_int_equal(can_bus_send(&bus, &FRAME), CAN_BUS_OK);
+    assert_int_equal(bus.stats.tx_frames, 1);
+    assert_int_equal(bus.stats.tx_retries, 0);
+}
+
+static void test_send_retries_on_enobufs_then_succeeds(void **state)
+{
+    (void)state;
+    can_bus_t bus = fake_bus();
+    write_returns(-1, ENOBUFS);
+    expect_sleep_poll();
+    write_returns(-1, ENOBUFS);
+    expect_sleep_poll();
+    write_returns((int)CAN_MTU, 0);
+    assert_int_equal(can_bus_send(&bus, &FRAME), CAN_BUS_OK);
+    assert_int_equal(bus.stats.tx_retries, 2);
+    assert_int_equal(bus.stats.tx_drops, 0);
+}
+
+static void test_send_drops_after_budget(void **state)
+{
+    (void)state;
+    can_bus_t bus = fake_bus();
+    for (int i = 0; i < CAN_BUS_SEND_RETRIES; ++i) {
+        write_returns(-1, ENOBUFS);
+        expect_sleep_poll();
+    }
+    write_returns(-1, ENOBUFS);
+    assert_int_equal(can_bus_send(&bus, &FRAME), CAN_BUS_DROPPED);
+    assert_int_equal(bus.stats.tx_drops, 1);
+    assert_int_equal(bus.stats.tx_retries, CAN_BUS_SEND_RETRIES);
+    assert_int_equal(bus.stats.tx_frames, 0);
+}
+
+static void test_send_eagain_waits_for_pollout(void **state)
+{
+    (void)state;
+    can_bus_t bus = fake_bus();
+    write_returns(-1, EAGAIN);
+    expect_value(__wrap_poll, nfds, 1);
+    expect_value(__wrap_poll, fds->events, POLLOUT);
+    will_return(__wrap_poll, 1);
+    will_return(__wrap_poll, POLLOUT);
+    write_returns((int)CAN_MTU, 0);
+    assert_int_equal(can_bus_send(&bus, &FRAME), CAN_BUS_OK);
+    assert_int_equal(bus.stats.tx_retries, 1);
+}
+
+static void test_send_eintr_short_and_other_errors(void **state)
+{
+    (void)state;
+    can_bus_t bus = fake_bus();
+    write_returns(-1, EINTR);
+    write_returns((int)CAN_MTU, 0);
+    assert_int_equal(can_bus_send(&bus, &FRAME), CAN_BUS_OK);
+    assert_int_equal(bus.stats.tx_retries, 0);
+    write_returns(8, 0);
+    assert_int_equal(can_bus_send(&bus, &FRAME), CAN_BUS_ERR_IO);
+    write_returns(-1, ENETDOWN);
+    assert_int_equal(can_bus_send(&bus, &FRAME), CAN_BUS_ERR_IO);
+    const struct can_frame too_long = {.can_id = 0x100, .can_dlc = 9};
+    assert_int_equal(can_bus_send(&bus, &too_long), CAN_BUS_ERR_ARG);
+    assert_int_equal(bus.stats.tx_frames, 1);
+}
+
+static void expect_readable(void)
+{
+    expect_value(__wrap_poll, nfds, 1);
+    expect_value(__wrap_poll, fds->events, POLLIN);
+    will_return(__wrap_poll, 1);
+    will_return(__wrap_poll, POLLIN);
+}
+
+static void test_recv_timestamp_and_drop_count(void **state)
+{
+    (void)state;
+    can_bus_t bus = fake_bus();
+    static fake_rx_t rx;
+    rx = (fake_rx_t){.rv = (ssize_t)CAN_MTU,
+                     .frame = FRAME,
+                     .with_ts = true,
+                     .ts = {.tv_sec = 1734148800, .tv_nsec = 123456789},
+                     .with_ovfl = true,
+                     .ovfl = 7};
+    expect_readable();
+    will_return(__wrap_recvmsg, &rx);
+    struct can_frame f;
+    uint64_t ts_us = 0;
+    assert_int_equal(can_bus_recv(&bus, &f, &ts_us, 100), CAN_BUS_OK);
+    assert_int_equal(f.can_id, 0x100);
+    assert_int_equal(f.data[7], 8);
+    assert_int_equal(ts_us, 1734148800123456u);
+    assert_int_equal(bus.stats.rx_overflow, 7);
+    assert_int_equal(bus.stats.rx_frames, 1);
+}
+
+static void test_recv_without_timestamp(void **state)
+{
+    (void)state;
+    can_bus_t bus = fake_bus();
+    static fake_rx_t rx;
+    rx = (fake_rx_t){.rv = (ssize_t)CAN_MTU, .frame = FRAME};
+    expect_readable();
+    will_return(__wrap_recvmsg, &rx);
+    struct can_frame f;
+    uint64_t ts_us = 99;
+    assert_int_equal(can_bus_recv(&bus, &f, &ts_us, 100), CAN_BUS_OK);
+    assert_int_equal(ts_us, 0);
+}
+
+static void test_recv_short_read_and_error(void **state)
+{
+    (void)state;
+    can_bus_t bus = fake_bus();
+    static fake_rx_t short_rx;
+    short_rx = (fake_rx_t){.rv = 8, .frame = FRAME};
+    expect_readable();
+    will_return(__wrap_recvmsg, &short_rx);
+    struct can_frame f;
+    assert_int_equal(can_bus_recv(&bus, &f, NULL, 100), CAN_BUS_ERR_IO);
+    static fake_rx_t failing;
+    failing = (fake_rx_t){.rv = -1};
+    expect_readable();
+    will_return(__wrap_recvmsg, &failing);
+    assert_int_equal(can_bus_recv(&bus, &f, NULL, 100), CAN_BUS_ERR_IO);
+    assert_int_equal(bus.stats.rx_frames, 0);
+}
+
+static void test_recv_error_frame_is_event(void **state)
+{
+    (void)state;
+    can_bus_t bus = fake_bus();
+    static fake_rx_t rx;
+    rx = (fake_rx_t){.rv = (ssize_t)CAN_MTU,
+                     .frame = {.can_id = CAN_ERR_FLAG | CAN_ERR_BUSOFF | CAN_ERR_CRTL,
+                               .can_dlc = CAN_ERR_DLC,
+                               .data = {0, CAN_ERR_CRTL_TX_PASSIVE}}};
+    expect_readable();
+    will_return(__wrap_recvmsg, &rx);
+    struct can_frame f;
+    assert_int_equal(can_bus_recv(&bus, &f, NULL, 100), CAN_BUS_EVENT);
+    assert_int_equal(bus.stats.error_frames, 1);
+    assert_int_equal(bus.stats.bus_off, 1);
+    assert_int_equal(bus.stats.error_passive, 1);
+    assert_int_equal(bus.stats.rx_frames, 0);
+    can_bus_event_t ev;
+    assert_true(can_bus_event_from_frame(&f, &ev));
+    assert_int_equal(ev.flags, CAN_BUS_EV_BUS_OFF | CAN_BUS_EV_ERROR_PASSIVE);
+}
+
+static void test_recv_eintr_timeout_and_hangup(void **state)
+{
+    (void)state;
+    can_bus_t bus = fake_bus();
+    struct can_frame f;
+    expect_value(__wrap_poll, nfds, 1);
+    expect_value(__wrap_poll, fds->events, POLLIN);
+    will_return(__wrap_poll, -1); /* EINTR: waits again */
+    will_return(__wrap_poll, 0);
+    expect_value(__wrap_poll, nfds, 1);
+    expect_value(__wrap_poll, fds->events, POLLIN);
+    will_return(__wrap_poll, 0);
+    will_return(__wrap_poll, 0);
+    assert_int_equal(can_bus_recv(&bus, &f, NULL, 5), CAN_BUS_TIMEOUT);
+    expect_value(__wrap_poll, nfds, 1);
+    expect_value(__wrap_poll, fds->events, POLLIN);
+    will_return(__wrap_poll, 1);
+    will_return(__wrap_poll, POLLERR);
+    assert_int_equal(can_bus_recv(&bus, &f, NULL, 5), CAN_BUS_ERR_IO);
+}
+
+int main(void)
+{
+    const struct CMUnitTest tests[] = {
+        cmocka_unit_test(test_send_first_try),
+        cmocka_unit_test(test_send_retries_on_enobufs_then_succeeds),
+        cmocka_unit_test(test_send_drops_after_budget),
+        cmocka_unit_test(test_send_eagain_waits_for_pollout),
+        cmocka_unit_test(test_send_eintr_short_and_other_errors),
+        cmocka_unit_test(test_recv_timestamp_and_drop_count),
+        cmocka_unit_test(test_recv_without_timestamp),
+        cmocka_unit_test(test_recv_short_read_and_error),
+        cmocka_unit_test(test_recv_error_frame_is_event),
+        cmocka_unit_test(test_recv_eintr_timeout_and_hangup),
+    };
+    return cmocka_run_group_tests(tests, NULL, NULL);
+}
