@@ -149,6 +149,11 @@ e2e_verdict_t e2e_poll_timeout(e2e_checker_t *self, uint64_t now_us)
     return E2E_TIMEOUT;
 }
 
+bool e2e_checker_timed_out(const e2e_checker_t *self)
+{
+    return self->timed_out;
+}
+
 const e2e_counters_t *e2e_checker_counters(const e2e_checker_t *self)
 {
     return &self->counters;

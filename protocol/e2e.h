@@ -116,6 +116,9 @@ void e2e_checker_refresh(e2e_checker_t *self, uint64_t now_us);
  * the stream is event-driven. */
 e2e_verdict_t e2e_poll_timeout(e2e_checker_t *self, uint64_t now_us);
 
+/* True while the stream is in a timeout episode (set by e2e_poll_timeout, cleared by new data). */
+bool e2e_checker_timed_out(const e2e_checker_t *self);
+
 /* The checker's verdict counters (lifetime of the checker). */
 const e2e_counters_t *e2e_checker_counters(const e2e_checker_t *self);
 

@@ -164,7 +164,8 @@ static void install_signals(void)
 typedef struct {
     rig_rx_t rx;
     bool reported_timeout[RIG_RX_MAX_STREAMS];
-    uint64_t timeouts[RIG_RX_MAX_STREAMS]; /* episodes after the stream's first frame */
+    uint64_t timeouts[RIG_RX_MAX_STREAMS];   /* episodes after the stream's first frame */
+    uint64_t timeout_us[RIG_RX_MAX_STREAMS]; /* as configured */
     bool quiet_timeouts;
     uint64_t frames;
 } decoder_t;
@@ -185,6 +186,9 @@ static bool decoder_init(decoder_t *d, uint64_t timeout_us)
             .max_delta = 1,
             .event_driven = event,
         };
+    }
+    for (size_t i = 0; i < rig_frame_count(); ++i) {
+        d->timeout_us[i] = streams[i].timeout_us;
     }
     const rig_rx_config_t cfg = {.streams = streams, .n_streams = rig_frame_count()};
     const rig_status_t st = rig_rx_init(&d->rx, &cfg);
@@ -212,7 +216,7 @@ static void decoder_poll(decoder_t *d, uint64_t now_us, uint64_t ts_us)
     (void)rig_rx_poll_timeouts(&d->rx, now_us, NULL, 0);
     for (size_t i = 0; i < d->rx.n_streams; ++i) {
         const rig_rx_stream_t *s = &d->rx.streams[i];
-        if (!s->checker.timed_out) {
+        if (!e2e_checker_timed_out(&s->checker)) {
             d->reported_timeout[i] = false;
             continue;
         }
@@ -224,8 +228,7 @@ static void decoder_poll(decoder_t *d, uint64_t now_us, uint64_t ts_us)
         if (!d->quiet_timeouts) {
             printf("%llu.%06llu 0x%03X %-20s no new data for more than %llu ms  E2E=TIMEOUT\n",
                    (unsigned long long)(ts_us / 1000000u), (unsigned long long)(ts_us % 1000000u),
-                   (unsigned)s->info->id, s->info->name,
-                   (unsigned long long)(s->checker.cfg.timeout_us / 1000u));
+                   (unsigned)s->info->id, s->info->name, (unsigned long long)(d->timeout_us[i] / 1000u));
         }
     }
 }

@@ -217,10 +217,12 @@ static void test_timeout_with_fake_clock(void **state)
     now_us += 1u;
     assert_int_equal(e2e_poll_timeout(&c, now_us), E2E_TIMEOUT);
     assert_int_equal(e2e_poll_timeout(&c, now_us + 10u), E2E_TIMEOUT);
+    assert_true(e2e_checker_timed_out(&c));
     assert_int_equal(e2e_checker_counters(&c)->verdicts[E2E_TIMEOUT], 1); /* one episode */
 
     frame_with_counter(p, 9);
     assert_int_equal(e2e_check(&c, p, 8, now_us, NULL), E2E_INITIAL);
+    assert_false(e2e_checker_timed_out(&c));
     assert_int_equal(e2e_poll_timeout(&c, now_us + TIMEOUT_US), E2E_OK);
     /* A repeated frame is not new data: it does not refresh the timeout. */
     assert_int_equal(e2e_check(&c, p, 8, now_us + TIMEOUT_US, NULL), E2E_REPEATED);
