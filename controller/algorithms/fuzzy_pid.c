@@ -10,9 +10,10 @@ void fuzzy_pid_default_config(fuzzy_pid_config_t *cfg)
     }
     pid_default_config(&cfg->pid);
     cfg->pid.deriv = PID_DERIV_ON_MEASUREMENT;
-    cfg->pid.b = 0.6;
-    /* With b < 1 the integral carries Kp (1 - b) r on top of the pump flow (e.g. 0.4 * 300 * 14 cm), so its
-     * limits must be wider than the output's; windup is handled by the clamping anti-windup instead. */
+    cfg->pid.b = 0.85;
+    /* With b < 1 the integral carries Kp (1 - b) r on top of the pump flow (0.15 * 200 * 20 cm = 600
+     * cm^3/s at most with the shipped FIS), so its limits must be wider than the output's; windup is
+     * handled by the clamping anti-windup instead. */
     cfg->pid.integral_min = -FUZZY_PID_INTEGRAL_LIMIT;
     cfg->pid.integral_max = FUZZY_PID_INTEGRAL_LIMIT;
     cfg->pid.c = 0.0;
@@ -22,7 +23,7 @@ void fuzzy_pid_default_config(fuzzy_pid_config_t *cfg)
     cfg->gce = 1.0;
     cfg->ce_filter_tf_s = 0.5;
     cfg->ki_min = 1.0;
-    cfg->retune = PID_RETUNE_BUMPLESS;
+    cfg->retune = PID_RETUNE_ERROR_POSITIONAL;
 }
 
 const char *fuzzy_pid_strerror(fuzzy_pid_status_t status)
@@ -77,7 +78,8 @@ fuzzy_pid_status_t fuzzy_pid_init(fuzzy_pid_t *self, const fuzzy_pid_config_t *c
     if (!isfinite(cfg->ki_min) || cfg->ki_min <= 0.0) {
         return fail(err, FUZZY_PID_ERR_KI_MIN);
     }
-    if (cfg->retune != PID_RETUNE_KEEP_INTEGRAL && cfg->retune != PID_RETUNE_BUMPLESS) {
+    if (cfg->retune != PID_RETUNE_KEEP_INTEGRAL && cfg->retune != PID_RETUNE_BUMPLESS &&
+        cfg->retune != PID_RETUNE_ERROR_POSITIONAL) {
         return fail(err, FUZZY_PID_ERR_PID);
     }
     fuzzy_error_t ferr;

@@ -85,10 +85,11 @@ typedef struct {
 /* |integral| limit of the default config, cm^3/s (see fuzzy_pid_default_config). */
 #define FUZZY_PID_INTEGRAL_LIMIT 10000.0
 
-/* Defaults around the shipped .fis: pid_default_config() structure with derivative on measurement,
- * b = 0.6, c = 0, clamping anti-windup, integral limits +-FUZZY_PID_INTEGRAL_LIMIT (the integral holds
- * Kp (1 - b) r besides the pump flow), ge = gce = 1, CE filter 0.5 s, ki_min = 1, bumpless retune (the
- * scheduled gains act like the incremental form: no output jump when Kp, Ki or Kd change).
+/* Defaults around the shipped .fis (docs/fuzzy_pid.md explains each): pid_default_config() structure with
+ * derivative on measurement, b = 0.85, c = 0, clamping anti-windup, integral limits
+ * +-FUZZY_PID_INTEGRAL_LIMIT (the integral holds Kp (1 - b) r besides the pump flow), ge = gce = 1,
+ * CE filter 0.5 s, ki_min = 1, PID_RETUNE_ERROR_POSITIONAL (scheduled Kp, Kd act on the error at once,
+ * a new Ki only on future increments, the setpoint-weight offset never jumps).
  * cfg->fis is set to NULL: the caller loads the .fis and points at it. */
 void fuzzy_pid_default_config(fuzzy_pid_config_t *cfg);
 

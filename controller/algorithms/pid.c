@@ -78,7 +78,7 @@ const char *pid_strerror(pid_status_t status)
     case PID_ERR_MODE:
         return "mode: must be PID_MODE_AUTO or PID_MODE_MANUAL";
     case PID_ERR_RETUNE:
-        return "retune: must be PID_RETUNE_KEEP_INTEGRAL or PID_RETUNE_BUMPLESS";
+        return "retune: must be PID_RETUNE_KEEP_INTEGRAL, PID_RETUNE_BUMPLESS or PID_RETUNE_ERROR_POSITIONAL";
     }
     return "unknown pid status";
 }
@@ -260,6 +260,7 @@ pid_status_t pid_update(pid_controller_t *self, double r_cm, double y_cm, double
     self->have_w = true;
 
     self->p_sig = self->cfg.b * r_cm - y_cm;
+    self->r_last = r_cm;
     const double p = g->kp * self->p_sig;
     const double d = g->kd * self->d_filt;
     double integral;
@@ -303,7 +304,8 @@ pid_status_t pid_set_gains(pid_controller_t *self, const pid_gains_t *gains, pid
     if (self == NULL || gains == NULL) {
         return PID_ERR_NULL;
     }
-    if (retune != PID_RETUNE_KEEP_INTEGRAL && retune != PID_RETUNE_BUMPLESS) {
+    if (retune != PID_RETUNE_KEEP_INTEGRAL && retune != PID_RETUNE_BUMPLESS &&
+        retune != PID_RETUNE_ERROR_POSITIONAL) {
         return PID_ERR_RETUNE;
     }
     const pid_status_t st = check_gains(gains);
@@ -318,6 +320,12 @@ pid_status_t pid_set_gains(pid_controller_t *self, const pid_gains_t *gains, pid
         self->integral = clampd(self->integral + shift, self->int_min, self->int_max);
         self->last.p = p_new;
         self->last.d = d_new;
+        self->last.i = self->integral;
+    } else if (retune == PID_RETUNE_ERROR_POSITIONAL && self->have_w) {
+        const double offset = (self->cfg.b - 1.0) * self->r_last;
+        self->integral =
+            clampd(self->integral + (self->gains.kp - gains->kp) * offset, self->int_min, self->int_max);
+        self->last.p += (gains->kp - self->gains.kp) * offset;
         self->last.i = self->integral;
     }
     self->gains = *gains;
@@ -382,6 +390,7 @@ pid_status_t pid_reset(pid_controller_t *self, double r_cm, double y_cm, double 
         return PID_ERR_VALUE;
     }
     self->p_sig = self->cfg.b * r_cm - y_cm;
+    self->r_last = r_cm;
     const double p = self->gains.kp * self->p_sig;
     /* The next update adds Ki*h*e; subtract it so that update returns u_cm3s exactly. */
     const double inc = self->gains.ki * self->cfg.dt_s * (r_cm - y_cm);

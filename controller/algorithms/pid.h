@@ -27,7 +27,8 @@
  * The integral state is stored as the integrator's OUTPUT contribution in cm^3/s, not as a sum of errors:
  * changing Ki at run time therefore never jumps the output. pid_set_gains() can also shift I so that
  * P + I + D is unchanged at the moment of a Kp/Kd change (PID_RETUNE_BUMPLESS), which makes a controller
- * whose gains are scheduled every period behave like the incremental (velocity) form.
+ * whose gains are scheduled every period behave like the incremental (velocity) form, or shift only the
+ * setpoint-weight offset Kp (b - 1) r (PID_RETUNE_ERROR_POSITIONAL).
  */
 #ifndef TANK_PID_H
 #define TANK_PID_H
@@ -66,8 +67,12 @@ typedef enum {
 } pid_mode_t;
 
 typedef enum {
-    PID_RETUNE_KEEP_INTEGRAL = 0, /* I kept; P and D follow the new Kp/Kd at once */
-    PID_RETUNE_BUMPLESS = 1,      /* I shifted so that P + I + D is unchanged at the change */
+    PID_RETUNE_KEEP_INTEGRAL = 0, /* I kept; P and D follow the new Kp/Kd at once (positional) */
+    PID_RETUNE_BUMPLESS = 1,      /* I shifted so that P + I + D is unchanged at the change (incremental) */
+    /* I absorbs only the setpoint-weight offset of P: P = Kp e + Kp (b - 1) r, and the change of
+     * Kp (b - 1) r is moved into I, so P acts positionally on the error (as with b = 1) while the
+     * offset, which does not vanish at e = 0 when b < 1, never jumps. Equals KEEP_INTEGRAL for b = 1. */
+    PID_RETUNE_ERROR_POSITIONAL = 2,
 } pid_retune_t;
 
 typedef enum {
@@ -149,6 +154,7 @@ typedef struct {
     double integral; /* cm^3/s */
     double d_filt;   /* filtered derivative of w, cm/s */
     double p_sig;    /* b*r - y of the last update, cm */
+    double r_last;   /* setpoint of the last update, cm */
     double w_prev;   /* cm */
     double u_prev;   /* cm^3/s, last applied output (rate limit reference) */
     bool have_w;     /* w_prev valid */

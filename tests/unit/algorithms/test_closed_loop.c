@@ -64,10 +64,11 @@ static double ctrl_step(loop_t *l, double r, double y)
 
 typedef enum { DIST_NONE, DIST_QD2, DIST_A2, DIST_LINEAR_INPUT } dist_t;
 
-/* Runs RUN_S seconds; setpoint r from t = 0 (steps) or 9 cm with a disturbance at DIST_AT_S. */
-static void simulate(loop_t *l, tank_sim_t *plant, double r, dist_t dist)
+/* Runs RUN_S seconds from the plant's equilibrium h0; setpoint r from t = 0 (steps) or h0 with a
+ * disturbance at DIST_AT_S. */
+static void simulate(loop_t *l, tank_sim_t *plant, double h0, double r, dist_t dist)
 {
-    ctrl_start(l, 9.0, 9.0, plant->q0);
+    ctrl_start(l, h0, h0, plant->q0);
     l->h1_max = plant->kind == TANK_SIM_NONLINEAR ? 0.0 : (double)NAN;
     l->h2_max = 0.0;
     for (size_t k = 0; k < N_SAMPLES; k++) {
@@ -101,26 +102,33 @@ static const char *name(const loop_t *l)
     return l->kind == CTRL_PID ? "PID (Table II)" : "fuzzy PID";
 }
 
-static tank_sim_step_metrics_t run_step(loop_t *l, tank_sim_kind_t kind, double r)
+static tank_sim_step_metrics_t run_step_from(loop_t *l, tank_sim_kind_t kind, double h0, double r,
+                                             double tc_s)
 {
     tank_sim_t plant;
-    tank_sim_init(&plant, kind, 9.0);
-    simulate(l, &plant, r, DIST_NONE);
-    const tank_sim_step_metrics_t m = tank_sim_step_metrics(l->y, N_SAMPLES, DT_S, 9.0, r);
-    print_message("%-15s %-9s step 9 -> %2.0f cm: overshoot %6.2f %%  rise(10-90) %6.2f s  settling(2 %%) "
-                  "%6.2f s  final error %+.5f cm  max H1 %.2f cm\n",
-                  name(l), kind == TANK_SIM_NONLINEAR ? "nonlinear" : "linear", r, m.overshoot_pct, m.rise_s,
-                  m.settling_s, m.final_error_cm, l->h1_max);
+    tank_sim_init(&plant, kind, h0);
+    plant.tc_s = tc_s;
+    simulate(l, &plant, h0, r, DIST_NONE);
+    const tank_sim_step_metrics_t m = tank_sim_step_metrics(l->y, N_SAMPLES, DT_S, h0, r);
+    print_message("%-15s %-9s step %2.0f -> %2.0f cm Tc %.1f s: overshoot %6.2f %%  rise(10-90) %6.2f s  "
+                  "settling(2 %%) %6.2f s  final error %+.5f cm  max H1 %.2f cm\n",
+                  name(l), kind == TANK_SIM_NONLINEAR ? "nonlinear" : "linear", h0, r, tc_s, m.overshoot_pct,
+                  m.rise_s, m.settling_s, m.final_error_cm, l->h1_max);
     assert_true(fabs(m.final_error_cm) < SS_TOL_CM);
     assert_true(l->h2_max < 30.0);
     return m;
+}
+
+static tank_sim_step_metrics_t run_step(loop_t *l, tank_sim_kind_t kind, double r)
+{
+    return run_step_from(l, kind, 9.0, r, 1.0);
 }
 
 static void run_disturbance(loop_t *l, tank_sim_kind_t kind, dist_t dist)
 {
     tank_sim_t plant;
     tank_sim_init(&plant, kind, 9.0);
-    simulate(l, &plant, 9.0, dist);
+    simulate(l, &plant, 9.0, 9.0, dist);
     const size_t kd = (size_t)(DIST_AT_S / DT_S);
     const tank_sim_dist_metrics_t m = tank_sim_dist_metrics(l->y, N_SAMPLES, kd, DT_S, 9.0, BAND_CM);
     const char *what = dist == DIST_QD2  ? "Qd2 = -20 cm^3/s"
@@ -196,7 +204,7 @@ static void test_pid_unsaturated_linear_matches_notes(void **state)
     tank_sim_init(&plant, TANK_SIM_LINEAR, 9.0);
     plant.qmin = -1e9;
     plant.qmax = 1e9;
-    simulate(l, &plant, 10.0, DIST_NONE);
+    simulate(l, &plant, 9.0, 10.0, DIST_NONE);
     const tank_sim_step_metrics_t m = tank_sim_step_metrics(l->y, N_SAMPLES, DT_S, 9.0, 10.0);
     print_message("PID (Table II)  linear, unsaturated, unfiltered D: overshoot %.2f %% rise %.2f s settling "
                   "%.2f s (NOTES.md: 51.5 %%, 4.6 s, 69 s)\n",
@@ -224,6 +232,31 @@ static void test_fuzzy_steps_no_overshoot(void **state)
     assert_true(pid_get_gains(&l->fz.pid).ki >= l->fz_cfg.ki_min);
 }
 
+/* Beyond the reference conditions: other operating points and a faster / slower pump (Tc 0.5 s and 2 s).
+ * Rising steps stay within 1 %; falling 1 cm steps undershoot by a few hundredths of a cm (the paper's
+ * table lowers the gains above the setpoint: docs/fuzzy_pid.md) and are only printed. */
+static void test_fuzzy_robustness(void **state)
+{
+    loop_t *l = fuzzy_loop(state);
+    const struct {
+        tank_sim_kind_t kind;
+        double h0, r, tc;
+    } up[] = {
+        {TANK_SIM_NONLINEAR, 9.0, 10.0, 0.5},  {TANK_SIM_NONLINEAR, 9.0, 10.0, 2.0},
+        {TANK_SIM_NONLINEAR, 9.0, 14.0, 2.0},  {TANK_SIM_LINEAR, 9.0, 10.0, 2.0},
+        {TANK_SIM_NONLINEAR, 5.0, 6.0, 1.0},   {TANK_SIM_NONLINEAR, 5.0, 9.0, 1.0},
+        {TANK_SIM_NONLINEAR, 15.0, 16.0, 2.0}, {TANK_SIM_NONLINEAR, 15.0, 18.0, 1.0},
+    };
+    for (size_t i = 0; i < sizeof up / sizeof up[0]; i++) {
+        const tank_sim_step_metrics_t m = run_step_from(l, up[i].kind, up[i].h0, up[i].r, up[i].tc);
+        assert_true(m.overshoot_pct <= 1.0);
+    }
+    const double down[][2] = {{9.0, 8.0}, {14.0, 9.0}, {15.0, 14.0}};
+    for (size_t i = 0; i < 3; i++) {
+        (void)run_step_from(l, TANK_SIM_NONLINEAR, down[i][0], down[i][1], 1.0);
+    }
+}
+
 static void test_fuzzy_disturbances_return_to_setpoint(void **state)
 {
     loop_t *l = fuzzy_loop(state);
@@ -239,6 +272,7 @@ int main(void)
         cmocka_unit_test(test_pid_disturbances),
         cmocka_unit_test(test_pid_unsaturated_linear_matches_notes),
         cmocka_unit_test(test_fuzzy_steps_no_overshoot),
+        cmocka_unit_test(test_fuzzy_robustness),
         cmocka_unit_test(test_fuzzy_disturbances_return_to_setpoint),
     };
     return cmocka_run_group_tests(tests, setup, NULL);

@@ -89,7 +89,7 @@ static void test_good_and_bad_lines(void **state)
     assert_non_null(strstr(r.err, "line 3: 'abc' is not a number"));
     assert_non_null(strstr(r.err, "line 4: expected 2 numbers (one per FIS input), got 3"));
     assert_non_null(strstr(r.err, "line 8: value 1 is not a finite number"));
-    assert_non_null(strstr(r.err, "line 9: warning: input 1 (E) = 5 outside [-1 1], clamped"));
+    assert_non_null(strstr(r.err, "line 9: warning: input 1 (E) = 5 outside [-0.5 0.5], clamped"));
     assert_null(strstr(r.err, "line 1:"));
     run_free(&r);
 

@@ -158,6 +158,7 @@ static void test_bumpless_retune_is_incremental_form(void **state)
 {
     (void)state;
     fuzzy_pid_config_t c = default_cfg();
+    c.retune = PID_RETUNE_BUMPLESS;
     c.pid.out_min = -1e6;
     c.pid.out_max = 1e6;
     static fuzzy_pid_t f;
@@ -187,6 +188,32 @@ static void test_bumpless_retune_is_incremental_form(void **state)
         d_prev = f.pid.d_filt;
     }
     assert_true(max_gain_change > 0.1); /* the schedule really moved */
+}
+
+static void test_error_positional_retune_default(void **state)
+{
+    (void)state;
+    fuzzy_pid_config_t c = default_cfg();
+    assert_int_equal(c.retune, PID_RETUNE_ERROR_POSITIONAL);
+    c.pid.out_min = -1e6;
+    c.pid.out_max = 1e6;
+    static fuzzy_pid_t f;
+    assert_int_equal(fuzzy_pid_init(&f, &c, NULL), FUZZY_PID_OK);
+    assert_int_equal(fuzzy_pid_reset(&f, 10.0, traj(0), 95.64), FUZZY_PID_OK);
+    /* u = Kp(k) e(k) + J(k) + Kd(k) d(k), where J = I + Kp (b - 1) r collects what does not scale with the
+     * current gains: J(k) = J(k-1) + Ki(k) h e(k). So gain changes act on the error like a positional PID and
+     * the b < 1 offset never jumps. */
+    const double b = c.pid.b;
+    double j_prev = f.pid.integral + pid_get_gains(&f.pid).kp * (b - 1.0) * 10.0;
+    for (int k = 0; k < 1000; k++) {
+        double u = 0.0;
+        fuzzy_pid_info_t info;
+        assert_int_equal(fuzzy_pid_update(&f, 10.0, traj(k), &u, &info), FUZZY_PID_OK);
+        const pid_gains_t g = info.gains;
+        const double j = j_prev + g.ki * 0.01 * info.e_cm;
+        assert_double_near(u, g.kp * info.e_cm + j + g.kd * f.pid.d_filt, 1e-8);
+        j_prev = j;
+    }
 }
 
 static void test_positional_retune(void **state)
@@ -226,8 +253,9 @@ static void test_reset_track_and_bad_input(void **state)
     assert_int_equal(fuzzy_pid_track(&f, 50.0), FUZZY_PID_OK);
     fuzzy_pid_info_t info;
     assert_int_equal(fuzzy_pid_update(&f, 9.5, 9.0, &u, &info), FUZZY_PID_OK);
-    /* From 50: + Kp b dr (0.6 * 0.5) + Ki h e, derivative on measurement sees no change. */
-    assert_double_near(u, 50.0 + info.gains.kp * 0.6 * 0.5 + info.gains.ki * 0.01 * 0.5, 1e-9);
+    /* From 50: + Kp b dr (b = 0.85, dr = 0.5) + Ki h e; the setpoint-weight offset moved into the integral
+     * when Kp changed, and the derivative on measurement sees no change. */
+    assert_double_near(u, 50.0 + info.gains.kp * 0.85 * 0.5 + info.gains.ki * 0.01 * 0.5, 1e-9);
     const double held = u;
     assert_int_equal(fuzzy_pid_update(&f, (double)NAN, 9.0, &u, NULL), FUZZY_PID_ERR_INPUT);
     assert_double_near(u, held, 0.0);
@@ -239,9 +267,13 @@ static void test_reset_track_and_bad_input(void **state)
 int main(void)
 {
     const struct CMUnitTest tests[] = {
-        cmocka_unit_test(test_validation),        cmocka_unit_test(test_schedule_is_fis_output_and_ce_filter),
-        cmocka_unit_test(test_ki_floor),          cmocka_unit_test(test_bumpless_retune_is_incremental_form),
-        cmocka_unit_test(test_positional_retune), cmocka_unit_test(test_reset_track_and_bad_input),
+        cmocka_unit_test(test_validation),
+        cmocka_unit_test(test_schedule_is_fis_output_and_ce_filter),
+        cmocka_unit_test(test_ki_floor),
+        cmocka_unit_test(test_bumpless_retune_is_incremental_form),
+        cmocka_unit_test(test_error_positional_retune_default),
+        cmocka_unit_test(test_positional_retune),
+        cmocka_unit_test(test_reset_track_and_bad_input),
     };
     return cmocka_run_group_tests(tests, setup, NULL);
 }

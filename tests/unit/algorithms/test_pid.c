@@ -418,6 +418,41 @@ static void test_gain_change_keeps_integral(void **state)
     assert_int_equal(pid_set_gains(&p, &g, (pid_retune_t)9), PID_ERR_RETUNE);
 }
 
+static void test_gain_change_error_positional(void **state)
+{
+    (void)state;
+    pid_config_t c = bare(2.0, 1.0, 0.0, 0.1);
+    c.b = 0.5;
+    pid_controller_t p;
+    pid_controller_t q;
+    assert_int_equal(pid_init(&p, &c), PID_OK);
+    assert_int_equal(pid_reset(&p, 10.0, 10.0, 95.0), PID_OK);
+    const double u0 = step(&p, 10.0, 10.0); /* e = 0: P = 2 (5 - 10) = -10, I = 105 */
+    assert_double_near(u0, 95.0, 1e-12);
+    q = p;
+    const pid_gains_t g = {.kp = 4.0, .ki = 1.0, .kd = 0.0};
+    /* Positional retune at e = 0 would jump by dKp (b - 1) r = 2 * (-5) = -10 cm^3/s. */
+    assert_int_equal(pid_set_gains(&q, &g, PID_RETUNE_KEEP_INTEGRAL), PID_OK);
+    assert_double_near(step(&q, 10.0, 10.0), 85.0, 1e-12);
+    /* ERROR_POSITIONAL moves the offset into I: no jump at e = 0 ... */
+    q = p;
+    assert_int_equal(pid_set_gains(&q, &g, PID_RETUNE_ERROR_POSITIONAL), PID_OK);
+    assert_double_near(step(&q, 10.0, 10.0), 95.0, 1e-12);
+    /* ... and the new Kp acts on the error positionally: e = 1 adds Kp e + Ki h e = 4 + 0.1. */
+    q = p;
+    assert_int_equal(pid_set_gains(&q, &g, PID_RETUNE_ERROR_POSITIONAL), PID_OK);
+    assert_double_near(step(&q, 10.0, 9.0), 95.0 + 4.0 + 0.1, 1e-12);
+    /* With b = 1 it is the positional retune. */
+    c.b = 1.0;
+    assert_int_equal(pid_init(&p, &c), PID_OK);
+    assert_int_equal(pid_reset(&p, 10.0, 9.0, 50.0), PID_OK);
+    (void)step(&p, 10.0, 9.0);
+    q = p;
+    assert_int_equal(pid_set_gains(&p, &g, PID_RETUNE_ERROR_POSITIONAL), PID_OK);
+    assert_int_equal(pid_set_gains(&q, &g, PID_RETUNE_KEEP_INTEGRAL), PID_OK);
+    assert_double_near(step(&p, 10.0, 9.2), step(&q, 10.0, 9.2), 1e-12);
+}
+
 static void test_reset_and_bad_inputs(void **state)
 {
     (void)state;
@@ -462,6 +497,7 @@ int main(void)
         cmocka_unit_test(test_bumpless_manual_auto),
         cmocka_unit_test(test_track_external_output),
         cmocka_unit_test(test_gain_change_keeps_integral),
+        cmocka_unit_test(test_gain_change_error_positional),
         cmocka_unit_test(test_reset_and_bad_inputs),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
