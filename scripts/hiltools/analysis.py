@@ -14,7 +14,9 @@ from typing import Any
 import numpy as np
 
 from . import metrics as mx
-from .lcmtypes import STATE_NAMES, STATE_SAFE
+from .lcmtypes import STATE_NAMES, STATE_SAFE, describe_faults
+
+STATE_RUN = 2
 from .scenario import MetricsConfig, Scenario
 from .telemetry import Telemetry
 
@@ -245,21 +247,41 @@ def state_summary(tel: Telemetry) -> dict[str, Any]:
             last = s
     safe = np.nonzero(st == STATE_SAFE)[0]
     first_safe = float(t[safe[0]]) if safe.size else None
-    bits = 0
-    for b in tel["fault_bits"]:
-        if math.isfinite(b):
-            bits |= int(b)
+    run_idx = np.nonzero(st == STATE_RUN)[0]
+    first_run = int(run_idx[0]) if run_idx.size else t.size
+    bits = startup = 0
+    first_seen: dict[int, float] = {}
+    for i, b in enumerate(tel["fault_bits"]):
+        if not math.isfinite(b):
+            continue
+        bits |= int(b)
+        if i < first_run:
+            startup |= int(b)
+            continue
+        for k in range(32):
+            if int(b) & (1 << k) and (1 << k) not in first_seen:
+                first_seen[1 << k] = float(t[i])
+    operation = 0
+    for bit in first_seen:
+        operation |= bit
     cause = int(tel["safe_cause"][-1]) if t.size else 0
     q_after = None
     if safe.size:
         q = tel["q_cmd"][safe[0] :]
         q_after = float(np.nanmax(np.abs(q))) if q.size else None
+    cyc = tel["cycle"][np.isfinite(tel["cycle"])]
+    missing = int(np.sum(np.clip(np.diff(cyc) - 1, 0, None))) if cyc.size > 1 else 0
     return {
         "transitions": transitions,
         "final_state": STATE_NAMES.get(int(st[-1]), str(int(st[-1]))),
         "first_safe_t": first_safe,
         "safe_cause": cause,
         "fault_bits_seen": bits,
+        "fault_bits_startup": startup,
+        "fault_bits_in_operation": operation,
+        "fault_first_seen": [{"t": tt, "bit": bit, "name": describe_faults(bit)} for bit, tt in
+                             sorted(first_seen.items(), key=lambda x: x[1])],
+        "missing_periods": missing,
         "max_abs_q_cmd_in_safe_cm3s": q_after,
         "overruns": int(np.nanmax(tel["overruns"])) if t.size else 0,
         "fuzzy_no_rule_count": int(np.nanmax(tel["fuzzy_no_rule_count"])) if t.size else 0,

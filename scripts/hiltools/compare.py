@@ -50,37 +50,51 @@ def sentence(alg: str, key: str, ours: float | None, model: str) -> str:
     who = LABEL[alg]
     if ours is None:
         if key == "settling_time_s":
-            return (f"{who}: did not settle within the 2 % band before the next event, the paper says {paper:g} s; "
-                    "lengthen the step's window (the scenario's timeline) to measure it.")
+            return (f"{who}: did not settle within the 2 % band before the next event (paper: {paper:g} s); a longer "
+                    "window in the scenario's timeline would measure it.")
         return f"{who}: {name} not measured in this run (paper: {paper:g})."
     if key == "steady_state_error":
         if abs(ours) < SSE_ZERO_CM:
-            return (f"{who}: steady-state error {ours:+.4f} cm, i.e. zero within the {SSE_ZERO_CM} cm sensor-level "
-                    "tolerance, as the paper reports (integral action).")
-        return (f"{who}: steady-state error {ours:+.4f} cm where the paper reports 0: the step's window ended "
-                "before the integral action removed it, or the level is limited (saturation, interlock).")
+            return (f"{who}: steady-state error {ours:+.4f} cm, zero within {SSE_ZERO_CM} cm, as in the paper "
+                    "(integral action).")
+        return (f"{who}: steady-state error {ours:+.4f} cm where the paper reports 0: the step's window ended before "
+                "the integral action removed it, or the level is held by a limit (pump saturation, interlock).")
     unit = "%" if key == "overshoot_pct" else "s"
     rel = "close to" if _close(ours, paper) else ("above" if ours > paper else "below")
-    s = f"{who}: {name} {ours:.2f} {unit}, {rel} the paper's {paper:g} {unit}."
+    s = f"{who}: {name} {ours:.2f} {unit}, {rel} the paper's {paper:g} {unit}"
     if alg == "pid":
-        ref = NOTES_PID["lag" if model == "linear" else "no_lag"]
-        lag = NOTES_PID["lag"]
-        nolag = NOTES_PID["no_lag"]
-        s += (f" NOTES.md recomputes the paper's own PID gains on its eq. (26): {nolag[key]:g} {unit} without the "
-              f"actuator lag and {lag[key]:g} {unit} with the Tc = 1 s actuator of eq. (25), so the paper's "
-              f"{paper:g} {unit} does not follow from its stated model and gains")
-        if model == "linear" and not rel == "close to":
-            near = "close to" if _close(ours, ref[key]) else "also different from"
-            s += f"; ours on the linear eq. (26)+(25) plant is {near} the recomputed {ref[key]:g} {unit}"
-        s += ("; the step size and the 0..300 cm^3/s pump limit change it further (NOTES.md: a 5 cm step with the "
-              "flow limited gives 28.9 % overshoot, 6.2 s rise, 47 s settling).")
-    else:
-        s += (" The paper gives no universes of discourse, scaling gains or output ranges for its fuzzy PID "
-              "(NOTES.md), so ours (docs/controller.md) is a design of our own with the paper's 25 rules; only the "
-              "qualitative claim (no overshoot, slower rise than PID) can be checked.")
-        if key == "overshoot_pct":
-            s += " Our fuzzy PID " + ("keeps" if ours <= 1.0 else "does not keep") + " overshoot within 1 %."
-    return s
+        lag, nolag = NOTES_PID["lag"][key], NOTES_PID["no_lag"][key]
+        s += (f"; NOTES.md recomputes {nolag:g} {unit} (eq. (26) alone) and {lag:g} {unit} (with the Tc = 1 s lag of "
+              "eq. (25)) for the paper's own gains")
+        if model == "linear":
+            s += f", and ours on that linear plant with the lag is {'close to' if _close(ours, lag) else 'off'} {lag:g}"
+    return s + "."
+
+
+def pid_note(model: str) -> str:
+    return ("The paper's PID figures do not follow from its stated plant and gains (NOTES.md); the step size and the "
+            "0..300 cm^3/s pump limit change them (a 5 cm step with the flow limited gives 28.9 %, 6.2 s, 47 s), and "
+            "so do our derivative filter (pid.filter_n) and anti-windup"
+            + (", and on the nonlinear plant its operating point: H1 = 13.60 cm at H2 = 9 cm, not the H1 = 22 cm "
+               "behind eq. (26)'s coefficients, so the loop gain differs from eq. (26)'s." if model == "nonlinear"
+               else "."))
+
+
+def fuzzy_note(rows: list[dict[str, Any]]) -> str:
+    by = {r["controller"]: r for r in rows}
+    claims = []
+    os_ = by["fuzzy"]["overshoot_pct_ours"]
+    if os_ is not None:
+        claims.append(f"no overshoot ({'yes' if os_ <= 1.0 else 'no'}: {os_:.2f} %)")
+    rf, rp = by["fuzzy"]["rise_time_s_ours"], by["pid"]["rise_time_s_ours"]
+    if rf is not None and rp is not None:
+        claims.append(f"a slower rise than the PID ({'yes' if rf > rp else 'no'}: {rf:.2f} s vs {rp:.2f} s)")
+    sf, sp = by["fuzzy"]["settling_time_s_ours"], by["pid"]["settling_time_s_ours"]
+    if sf is not None and sp is not None:
+        claims.append(f"a shorter settling time than the PID ({'yes' if sf < sp else 'no'}: {sf:.1f} s vs {sp:.1f} s)")
+    return ("The paper gives no universes of discourse, scaling gains or output ranges for its fuzzy PID (NOTES.md); "
+            "ours (docs/controller.md) is our own design around the paper's 25 rules, so only its qualitative claims "
+            "can be checked: " + "; ".join(claims) + ".")
 
 
 def _first_step(m: dict[str, Any]) -> dict[str, Any] | None:
@@ -103,7 +117,14 @@ def table_rows(metrics: dict[str, dict[str, Any]]) -> list[dict[str, Any]]:
     return rows
 
 
-def disturbance_sentences(metrics: dict[str, dict[str, Any]]) -> list[str]:
+def _min_ki(cols: dict[str, Any] | None, t0: float, t1: float) -> float | None:
+    if cols is None:
+        return None
+    sel = (cols["t"] >= t0) & (cols["t"] < t1)
+    return float(cols["ki"][sel].min()) if sel.any() else None
+
+
+def disturbance_sentences(metrics: dict[str, dict[str, Any]], cols: dict[str, Any] | None = None) -> list[str]:
     out = []
     for alg in ALGORITHMS:
         for d in metrics.get(alg, {}).get("disturbances", []):
@@ -112,18 +133,22 @@ def disturbance_sentences(metrics: dict[str, dict[str, Any]]) -> list[str]:
             paper = "returned to the setpoint" if alg == "pid" else "did not return to the setpoint"
             ours = (f"recovered within +-{d['recovery_band_cm']:g} cm after {d['recovery_time_s']:.2f} s"
                     if d["recovered"] else f"did not get back within +-{d['recovery_band_cm']:g} cm")
-            agree = (d["recovered"] == (alg == "pid"))
-            why = "" if agree or alg == "pid" else (
-                " Unlike the paper's, our fuzzy PID keeps an integral term (the fuzzy system schedules Kp, Ki, Kd), "
-                "so a constant load is rejected; the paper's Fig. 10 behaviour is what a scheme without integral "
-                "action shows.")
+            agree = d["recovered"] == (alg == "pid")
+            why = ""
+            ki = _min_ki((cols or {}).get(alg), d["t_start"], d["t_end"])
+            if alg == "fuzzy" and d["recovered"] and ki is not None and ki > 0:
+                why = (f" Our fuzzy PID kept Ki >= {ki:.3g} throughout (the scheduled Ki has a floor, fuzzy.ki_min in "
+                       "docs/config-controller.md), so its integral term removes a constant load; a fuzzy PID whose "
+                       "integral action vanishes near zero error keeps an offset, as the paper's Fig. 10 shows.")
             out.append(f"{LABEL[alg]}, {d['change']} at {d['t_start']:g} s: peak deviation "
                        f"{d['peak_deviation_cm']:+.3f} cm, {ours}; the paper's {LABEL[alg]} {paper} (Fig. 10)"
-                       f"{' - same' if agree else ' - different'}.{why}")
+                       f"{': same' if agree else ': different'}.{why}")
     return out
 
 
-def compare_text(name: str, scenario: Scenario, metrics: dict[str, dict[str, Any]], png: str) -> list[str]:
+def compare_text(
+    name: str, scenario: Scenario, metrics: dict[str, dict[str, Any]], png: str, cols: dict[str, Any] | None = None
+) -> list[str]:
     L = [f"## {name}", "", f"{scenario.description}", "", f"Plant model: {scenario.model}; time: {scenario.time_mode}.", ""]
     rows = table_rows(metrics)
     if any(r["step"] for r in rows):
@@ -147,7 +172,9 @@ def compare_text(name: str, scenario: Scenario, metrics: dict[str, dict[str, Any
             for key, _, _, _ in METRICS:
                 L.append("- " + sentence(r["controller"], key, r[f"{key}_ours"], scenario.model))
         L.append("")
-    dist = disturbance_sentences(metrics)
+        if all(r["step"] for r in rows):
+            L += [pid_note(scenario.model), "", fuzzy_note(rows), ""]
+    dist = disturbance_sentences(metrics, cols)
     if dist:
         L += ["Load disturbances:", ""] + [f"- {x}" for x in dist] + [""]
         L += ["| Controller | change | t, s | peak deviation, cm | recovery time, s |", "|---|---|---|---|---|"]
@@ -210,7 +237,7 @@ def compare(scenarios: list[Scenario], out: Path, base: runner.RunOptions) -> in
             continue
         png = f"{sc.name}_compare.png"
         plots.compare_overlay(cols, f"{sc.name}: PID (blue dotted) vs fuzzy PID (red), {sc.model} plant", out / png)
-        doc += compare_text(sc.name, sc, metrics, png)
+        doc += compare_text(sc.name, sc, metrics, png, cols)
         summary[sc.name] = {
             "model": sc.model,
             "table": table_rows(metrics),

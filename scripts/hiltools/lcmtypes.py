@@ -6,9 +6,11 @@ into a cache folder, so ``hil analyze`` works with only the venv.
 """
 from __future__ import annotations
 
+import functools
 import hashlib
 import importlib
 import os
+import re
 import shutil
 import subprocess
 import sys
@@ -27,6 +29,25 @@ CH_CMD = "TANK_CONTROLLER_CMD"
 STATE_NAMES = {0: "INIT", 1: "WAIT_FOR_NODES", 2: "RUN", 3: "SAFE"}
 ALGORITHM_NAMES = {0: "pid", 1: "fuzzy"}
 STATE_SAFE = 3
+SUPERVISOR_HEADER = REPO / "controller" / "supervisor.h"
+
+
+@functools.cache
+def fault_names() -> dict[int, str]:
+    """CTRL_FAULT_* bit -> name, read from controller/supervisor.h (the single source); {} without the sources."""
+    try:
+        text = SUPERVISOR_HEADER.read_text()
+    except OSError:
+        return {}
+    return {1 << int(m.group(2)): m.group(1)
+            for m in re.finditer(r"#define\s+CTRL_FAULT_(\w+)\s+\(1u\s*<<\s*(\d+)\)", text)}
+
+
+def describe_faults(bits: int) -> str:
+    """'0x6 (LEVEL2_TIMEOUT, PUMP_FB_TIMEOUT)'; just the hex when the names are unknown."""
+    names = fault_names()
+    parts = [names.get(1 << i, f"bit{i}") for i in range(32) if bits & (1 << i)]
+    return f"0x{bits:x}" + (f" ({', '.join(parts)})" if parts and names else "")
 
 
 def default_build_dir() -> Path:

@@ -8,6 +8,7 @@ from typing import Any
 
 from . import analysis, plots
 from .scenario import Scenario
+from .lcmtypes import describe_faults
 from .telemetry import Telemetry, write_csv
 
 LOG_NAME = "run.lcmlog"
@@ -169,10 +170,14 @@ def report_text(
     lv = result["levels"]
     L += ["", "## States and faults", ""]
     L.append("- transitions: " + ", ".join(f"{x['state']} at {x['t']:.2f} s" for x in st["transitions"]))
-    L.append(f"- final state {st['final_state']}; fault bits seen 0x{st['fault_bits_seen']:x}; "
-             f"SAFE cause 0x{st['safe_cause']:x}"
+    L.append(f"- final state {st['final_state']}; SAFE cause {describe_faults(st['safe_cause'])}"
              + (f"; first SAFE at {st['first_safe_t']:.2f} s, largest |Qp_cmd| from then on "
                 f"{_f(st['max_abs_q_cmd_in_safe_cm3s'], 2, ' cm^3/s')}" if st["first_safe_t"] is not None else ""))
+    L.append(f"- fault bits before the first RUN (nodes starting): {describe_faults(st['fault_bits_startup'])}")
+    for f in st["fault_first_seen"]:
+        L.append(f"- from {f['t']:.2f} s: {f['name']}")
+    if st["missing_periods"]:
+        L.append(f"- {st['missing_periods']} controller periods are missing from the log (LCM messages lost)")
     L.append(f"- deadline overruns {st['overruns']}; periods where no fuzzy rule fired {st['fuzzy_no_rule_count']}")
     L.append(f"- highest levels: H1 {_f(lv['max_h1_cm'], 3, ' cm')}, H2 {_f(lv['max_h2_cm'], 3, ' cm')} (sensors); "
              f"H1 {_f(lv['max_true_h1_cm'], 3, ' cm')}, H2 {_f(lv['max_true_h2_cm'], 3, ' cm')} (truth); spilled "

@@ -110,9 +110,14 @@ def executables(build_dir: Path) -> tuple[Path, Path]:
     return plant, ctrl
 
 
+# Receive buffer asked for (bytes; the kernel caps it at net.core.rmem_max). The default (about 200 kB) holds
+# well under a second of lockstep telemetry; a recorder that is descheduled for longer would lose messages.
+RECV_BUF_BYTES = 4 * 1024 * 1024
+
+
 def private_lcm_url() -> str:
     """A multicast port of its own, so parallel runs (and tests) do not see each other's messages."""
-    return f"udpm://239.255.76.67:{random.randint(20000, 60000)}?ttl=0"
+    return f"udpm://239.255.76.67:{random.randint(20000, 60000)}?ttl=0&recv_buf_size={RECV_BUF_BYTES}"
 
 
 def _time_args(s: Scenario) -> list[str]:
@@ -191,10 +196,22 @@ class _Stop:
             signal.signal(sig, handler)
 
 
+# Messages handled per wake-up before the loop's checks run again: the checks cost system calls, which are slow
+# in the User-Mode Linux sandbox, and a recorder doing them after every message falls behind lockstep telemetry.
+BATCH_MESSAGES = 2000
+# Messages LCM may queue for the recorder while it is busy (about 50 s of lockstep telemetry).
+QUEUE_CAPACITY = 100000
+
+
 def _handle(lc: lcm.LCM, timeout_ms: int, stop: _Stop | None = None) -> None:
-    """lc.handle_timeout that survives a signal arriving during the wait (LCM reports EINTR as OSError)."""
+    """Waits up to timeout_ms for a message, then handles everything already queued (up to BATCH_MESSAGES).
+
+    Survives a signal arriving during the wait (LCM reports EINTR as OSError)."""
     try:
-        lc.handle_timeout(timeout_ms)
+        if lc.handle_timeout(timeout_ms) > 0:
+            for _ in range(BATCH_MESSAGES):
+                if lc.handle_timeout(0) <= 0:
+                    break
     except OSError:
         # The C call returns before Python has run the signal handler; it runs at the next instruction.
         time.sleep(0)
@@ -260,6 +277,8 @@ def run(opts: RunOptions) -> int:
     lc = lcm.LCM(url)
     rec = _Recorder(lc, lcm.EventLog(str(out / report.LOG_NAME), "w", overwrite=True), types)
     rec.subscription = lc.subscribe(".*", rec.handler)
+    # LCM drops messages beyond a subscription's queue capacity (default 30) when the handler falls behind.
+    rec.subscription.set_queue_capacity(QUEUE_CAPACITY)
     files[report.LOG_NAME] = True
     problems: list[str] = []
     notes: list[str] = []
@@ -382,7 +401,11 @@ def run(opts: RunOptions) -> int:
         return EXIT_INTERRUPTED if interrupted else EXIT_FAILED
     tel = telemetry.read_log(out / report.LOG_NAME, opts.build_dir)
     title = f"{s.name}: {'PID' if s.algorithm == 'pid' else 'fuzzy PID'}, {s.model} plant"
-    report.write_outputs(tel, s, out, run_info, title)
+    result = report.write_outputs(tel, s, out, run_info, title)
+    missing = result["states"]["missing_periods"]
+    if missing:
+        print(f"hil: {missing} controller periods are missing from {report.LOG_NAME} (LCM messages lost)",
+              file=sys.stderr)
     if interrupted:
         return EXIT_INTERRUPTED
     return EXIT_OK if ok else EXIT_FAILED
