@@ -309,7 +309,9 @@ static const tank_config_key_t keys[] = {
      .max = 60.0,
      .unit = "s",
      .default_text = "0.1",
-     .help = "no valid PUMP_FB for this long is the PUMP_FB_TIMEOUT fault",
+     .help =
+         "more than fb_timeout/period periods without a valid PUMP_FB is PUMP_FB_TIMEOUT (counted in SYNC "
+         "periods: the drive answers every SYNC)",
      F(pump.fb_timeout_s)},
     /* [rig] */
     {.section = "rig",

@@ -79,6 +79,11 @@ typedef struct {
     lcm_t *lcm;
     controller_t *ctrl;
     uint64_t now_us; /* controller time given to received frames and commands */
+    /* realtime/scaled: frames are stamped with the controller time at which poll() returned them, so data
+     * that queued up while the process was stalled counts as fresh (it is), not as old as the stall. */
+    bool stamp_wall;
+    uint64_t start_wall_us;
+    double scale;
     rig_telemetry_t telemetry;
     unsigned char lcm_buf[LCM_BUF_SIZE];
 } app_t;
@@ -452,6 +457,10 @@ static bool poll_once(app_t *app, int timer_fd, int timeout_ms, bool *timer_fire
     };
     *timer_fired = false;
     const int n = poll(fds, timer_fd >= 0 ? 3 : 2, timeout_ms);
+    if (app->stamp_wall) {
+        app->now_us =
+            (uint64_t)llround((double)(tank_clock_monotonic_now_us(NULL) - app->start_wall_us) * app->scale);
+    }
     if (n < 0) {
         if (errno == EINTR) {
             return true;
@@ -489,6 +498,9 @@ static int run(app_t *app, const controller_config_t *cfg, tank_config_events_t 
     if (!tank_clock_pacer_init(&pacer, wall_period_us > 0 ? wall_period_us : 1u, start_wall)) {
         return 2;
     }
+    app->stamp_wall = !lockstep;
+    app->start_wall_us = start_wall;
+    app->scale = scale;
     if (!lockstep) {
         timer_fd = tank_clock_timerfd_open();
         if (timer_fd < 0) {
@@ -552,7 +564,6 @@ static int run(app_t *app, const controller_config_t *cfg, tank_config_events_t 
                     rc = 1;
                     break;
                 }
-                app->now_us = (uint64_t)llround((double)(tank_clock_now_us(&wall) - start_wall) * scale);
                 if (!poll_once(app, timer_fd, -1, &fired)) {
                     rc = 1;
                     break;
@@ -588,6 +599,24 @@ static int run(app_t *app, const controller_config_t *cfg, tank_config_events_t 
             (unsigned long long)pacer.overruns, (unsigned long long)pacer.max_late_us,
             (unsigned long long)c->stats.setpoints_accepted, (unsigned long long)c->stats.setpoints_rejected,
             (unsigned long long)c->stats.tx_errors, (unsigned long long)c->stats.lockstep_timeouts);
+    static const struct {
+        canid_t id;
+        const char *name;
+    } supervised[] = {{0x110, "LEVEL1"}, {0x111, "LEVEL2"}, {0x120, "PUMP_FB"}};
+    for (size_t i = 0; i < sizeof supervised / sizeof supervised[0]; i++) {
+        const rig_stream_stats_t *st = rig_rx_stats(&app->rx, supervised[i].id);
+        if (st != NULL) {
+            fprintf(
+                stderr,
+                PROG
+                ": %s received %llu: E2E initial %llu ok %llu repeated %llu wrong-sequence %llu crc %llu, "
+                "lost %llu, decode errors %llu\n",
+                supervised[i].name, (unsigned long long)st->frames, (unsigned long long)st->e2e[E2E_INITIAL],
+                (unsigned long long)st->e2e[E2E_OK], (unsigned long long)st->e2e[E2E_REPEATED],
+                (unsigned long long)st->e2e[E2E_WRONG_SEQUENCE], (unsigned long long)st->e2e[E2E_CRC_ERROR],
+                (unsigned long long)st->lost_frames, (unsigned long long)st->decode_errors);
+        }
+    }
     return rc;
 }
 

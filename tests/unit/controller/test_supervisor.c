@@ -12,7 +12,7 @@ static supervisor_config_t config(void)
 {
     supervisor_config_t c = {
         .level_timeout_us = 100000u,
-        .pump_fb_timeout_us = 100000u,
+        .pump_fb_max_periods = 10,
         .heartbeat_timeout_us = 350000u,
         .e2e_error_limit = 3,
         .high_high_cm = 28.0,
@@ -213,6 +213,28 @@ static void test_pump_fb_timeout_trips(void **state)
     to_run(r);
     r->send_pump_fb = false;
     periods(r, 12, 0.0);
+    assert_int_equal(r->out.state, SUPERVISOR_SAFE);
+    assert_int_equal(r->out.safe_cause, CTRL_FAULT_PUMP_FB_TIMEOUT);
+}
+
+/* The controller itself stalls for 300 ms (no steps, so no SYNC to answer): the frames that arrive when it
+ * runs again are fresh and the pump is not blamed for the SYNCs that were never sent. */
+static void test_stalled_controller_does_not_blame_the_pump(void **state)
+{
+    rig_t *r = *state;
+    to_run(r);
+    r->now_us += 300000u;
+    supervisor_on_heartbeat(&r->sup, SUPERVISOR_NODE_PUMP, 5, false, r->now_us);
+    supervisor_on_heartbeat(&r->sup, SUPERVISOR_NODE_LEVEL1, 5, false, r->now_us);
+    supervisor_on_heartbeat(&r->sup, SUPERVISOR_NODE_LEVEL2, 5, false, r->now_us);
+    period(r, 0.0);
+    assert_int_equal(r->out.state, SUPERVISOR_RUN);
+    assert_int_equal(r->out.fault_bits, 0);
+    /* Ten periods without an answer are tolerated, the eleventh is PUMP_FB_TIMEOUT. */
+    r->send_pump_fb = false;
+    periods(r, 10, 0.0);
+    assert_int_equal(r->out.state, SUPERVISOR_RUN);
+    period(r, 0.0);
     assert_int_equal(r->out.state, SUPERVISOR_SAFE);
     assert_int_equal(r->out.safe_cause, CTRL_FAULT_PUMP_FB_TIMEOUT);
 }
@@ -465,6 +487,7 @@ int main(void)
         cmocka_unit_test_setup(test_not_ready_sensor_blocks_run, setup),
         cmocka_unit_test_setup(test_level_timeout_trips_at_the_timeout, setup),
         cmocka_unit_test_setup(test_pump_fb_timeout_trips, setup),
+        cmocka_unit_test_setup(test_stalled_controller_does_not_blame_the_pump, setup),
         cmocka_unit_test_setup(test_consecutive_e2e_errors_trip, setup),
         cmocka_unit_test_setup(test_heartbeat_loss_trips, setup),
         cmocka_unit_test_setup(test_node_leaving_operational_trips, setup),
