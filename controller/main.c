@@ -698,7 +698,9 @@ static int start(const controller_config_t *cfg, const char *events_path, bool r
         can_bus_close(&app->bus);
         return 2;
     }
-    if (tankhil_controller_command_t_subscribe(app->lcm, COMMAND_CHANNEL, on_command, app) == NULL) {
+    tankhil_controller_command_t_subscription_t *sub =
+        tankhil_controller_command_t_subscribe(app->lcm, COMMAND_CHANNEL, on_command, app);
+    if (sub == NULL) {
         fprintf(stderr, PROG ": cannot subscribe to " COMMAND_CHANNEL "\n");
         lcm_destroy(app->lcm);
         can_bus_close(&app->bus);
@@ -713,6 +715,9 @@ static int start(const controller_config_t *cfg, const char *events_path, bool r
             cfg->control.algorithm == CONTROLLER_ALGORITHM_FUZZY ? "fuzzy" : "pid", cfg->setpoint.h2_cm,
             events.count);
     const int rc = run(app, cfg, &events);
+    if (tankhil_controller_command_t_unsubscribe(app->lcm, sub) != 0) {
+        fprintf(stderr, PROG ": warning: LCM unsubscribe failed\n");
+    }
     lcm_destroy(app->lcm);
     can_bus_close(&app->bus);
     return rc;
