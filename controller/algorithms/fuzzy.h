@@ -12,9 +12,11 @@
  *   - defuzzification on `resolution` equally spaced points x_j = min + j (max - min)/(resolution - 1),
  *     j = 0..resolution-1 (MATLAB's 101 by default): centroid = sum(x mu)/sum(mu); bisector = first x_j at
  *     which the running sum of mu reaches half the total; MOM/SOM/LOM = mean/smallest/largest x_j where mu
- *     is maximal. Precision: this is the numerical quadrature MATLAB uses; against the exact integral
- *     centroid the difference shrinks as O(((max - min)/(resolution - 1))^2) for piecewise-linear sets
- *     (tests/unit/algorithms/test_fuzzy.c measures it against a 10^6-point integration).
+ *     is maximal. Precision: this is the numerical quadrature MATLAB uses. Against the exact integral
+ *     centroid the difference falls as 1/(resolution - 1) when the aggregated set is non-zero at a range
+ *     end (both ends get full weight) and as 1/(resolution - 1)^2 otherwise; on the paper's rule base with
+ *     an output range of 1 it is at most 0.0047 at 101 points and 4.7e-6 at 100001 points
+ *     (tests/unit/algorithms/test_fuzzy.c measures it against a fine midpoint integration).
  *
  * Inputs outside [min, max] of their variable are clamped to the range (MATLAB does the same); the result
  * says which inputs were clamped and fuzzy_stats_t counts it. If, for an output, no rule fires (the
