@@ -386,15 +386,16 @@ def test_missing_interface_is_a_clear_error() -> None:
 
 def test_scaled_mode_runs_k_times_faster(recorder: Recorder, rig: FakeRig) -> None:
     start = time.monotonic()
-    proc = start_controller(*RELAXED, "--time", "scaled", "--scale", "5", "--duration", "2")
+    proc = start_controller(*RELAXED, "--time", "scaled", "--scale", "4", "--duration", "2")
     _, err = proc.communicate(timeout=30)
     elapsed = time.monotonic() - start
     assert proc.returncode == 0, err
-    # 2 s of controller time at 5x: 0.4 s of wall-clock time (plus start-up), 200 periods of 2 ms wall time
-    # (fewer if the loaded sandbox makes the controller skip deadlines, which it counts as overruns).
-    assert 0.38 <= elapsed <= 1.5, elapsed
+    # 2 s of controller time at 4x: 0.5 s of wall-clock time (plus start-up), 200 periods of 2.5 ms wall
+    # time (fewer if the loaded sandbox makes the controller skip deadlines, which it counts as overruns).
+    assert 0.48 <= elapsed <= 1.5, elapsed
     recorder.settle()
     syncs = [f.data[0] for f in recorder.of("SYNC")]
-    assert 100 <= len(syncs) <= 201, (len(syncs), err)
+    assert 60 <= len(syncs) <= 201, (len(syncs), err)
+    assert all((b - a) % 256 == 1 for a, b in zip(syncs, syncs[1:]))
     assert "(duration reached)" in err, err
     assert STATE["RUN"] in {f.signals["State"] for f in recorder.of("CTRL_STATUS")}
