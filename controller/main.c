@@ -416,7 +416,8 @@ static void publish_bus_stats(app_t *app)
 static void log_changes(const controller_t *ctrl, supervisor_state_t *last_state, uint32_t *last_trips)
 {
     const controller_telemetry_t *t = controller_telemetry(ctrl);
-    const uint32_t trips = t->fault_bits & CTRL_FAULT_TRIP_MASK;
+    /* The conditions present now (in SAFE, fault_bits also keeps the cause after it went away). */
+    const uint32_t trips = supervisor_conditions(&ctrl->sup, t->t_us) & CTRL_FAULT_TRIP_MASK;
     char names[256];
     if (t->state != *last_state) {
         fprintf(stderr, PROG ": t=%.3f s: %s -> %s", (double)t->t_us * 1e-6,

@@ -15,7 +15,7 @@ import threading
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Iterator
+from typing import Callable, Iterator
 
 import can
 import cantools
@@ -162,7 +162,7 @@ class Recorder(threading.Thread):
         with self.lock:
             return [f for f in self.frames if f.name == name]
 
-    def wait_for(self, name: str, pred, timeout_s: float) -> Frame:
+    def wait_for(self, name: str, pred: Callable[[dict], bool], timeout_s: float) -> Frame:
         """The first frame received from now on for which pred(signals) holds."""
         start = time.monotonic()
         deadline = start + timeout_s
