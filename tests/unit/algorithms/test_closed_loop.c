@@ -36,6 +36,8 @@ typedef struct {
     double y[N_SAMPLES];
     double h1_max; /* cm; NAN on the linear plant */
     double h2_max;
+    double noise_cm; /* measurement noise amplitude (uniform +-), then 0.001 cm quantisation; 0 = exact */
+    uint64_t rng;    /* LCG state of the noise */
 } loop_t;
 
 static fuzzy_config_t g_fis; /* loaded once by the group setup; read-only afterwards */
@@ -89,11 +91,17 @@ static void simulate(loop_t *l, tank_sim_t *plant, double h0, double r, dist_t d
         }
         const double y = tank_sim_h2(plant);
         l->y[k] = y;
+        double y_meas = y;
+        if (l->noise_cm > 0.0) {
+            l->rng = l->rng * 6364136223846793005u + 1442695040888963407u;
+            const double unit = (double)(l->rng >> 11) / 9007199254740992.0 - 0.5;
+            y_meas = round((y + 2.0 * l->noise_cm * unit) * 1000.0) / 1000.0; /* sensor LSB 0.001 cm */
+        }
         l->h2_max = fmax(l->h2_max, y);
         if (plant->kind == TANK_SIM_NONLINEAR) {
             l->h1_max = fmax(l->h1_max, tank_sim_h1(plant));
         }
-        tank_sim_step(plant, ctrl_step(l, r, y), DT_S);
+        tank_sim_step(plant, ctrl_step(l, r, y_meas), DT_S);
     }
 }
 
@@ -110,10 +118,11 @@ static tank_sim_step_metrics_t run_step_from(loop_t *l, tank_sim_kind_t kind, do
     plant.tc_s = tc_s;
     simulate(l, &plant, h0, r, DIST_NONE);
     const tank_sim_step_metrics_t m = tank_sim_step_metrics(l->y, N_SAMPLES, DT_S, h0, r);
-    print_message("%-15s %-9s step %2.0f -> %2.0f cm Tc %.1f s: overshoot %6.2f %%  rise(10-90) %6.2f s  "
+    print_message("%-15s %-9s step %2.0f -> %2.0f cm Tc %.1f s%s: overshoot %6.2f %%  rise(10-90) %6.2f s  "
                   "settling(2 %%) %6.2f s  final error %+.5f cm  max H1 %.2f cm\n",
-                  name(l), kind == TANK_SIM_NONLINEAR ? "nonlinear" : "linear", h0, r, tc_s, m.overshoot_pct,
-                  m.rise_s, m.settling_s, m.final_error_cm, l->h1_max);
+                  name(l), kind == TANK_SIM_NONLINEAR ? "nonlinear" : "linear", h0, r, tc_s,
+                  l->noise_cm > 0.0 ? " noisy y" : "", m.overshoot_pct, m.rise_s, m.settling_s,
+                  m.final_error_cm, l->h1_max);
     assert_true(fabs(m.final_error_cm) < SS_TOL_CM);
     assert_true(l->h2_max < 30.0);
     return m;
@@ -251,6 +260,12 @@ static void test_fuzzy_robustness(void **state)
         const tank_sim_step_metrics_t m = run_step_from(l, up[i].kind, up[i].h0, up[i].r, up[i].tc);
         assert_true(m.overshoot_pct <= 1.0);
     }
+    /* Sensor noise +-0.005 cm and 0.001 cm quantisation on the measurement (metrics on the true level). */
+    l->noise_cm = 0.005;
+    l->rng = 1;
+    assert_true(run_step_from(l, TANK_SIM_NONLINEAR, 9.0, 10.0, 1.0).overshoot_pct <= 1.0);
+    assert_true(run_step_from(l, TANK_SIM_LINEAR, 9.0, 10.0, 1.0).overshoot_pct <= 1.0);
+    l->noise_cm = 0.0;
     const double down[][2] = {{9.0, 8.0}, {14.0, 9.0}, {15.0, 14.0}};
     for (size_t i = 0; i < 3; i++) {
         (void)run_step_from(l, TANK_SIM_NONLINEAR, down[i][0], down[i][1], 1.0);
