@@ -47,7 +47,7 @@ typedef struct {
         int type;       /* tank_model_kind_t */
         int integrator; /* tank_model_integrator_t */
         double area1_cm2, area2_cm2;
-        double a1, a2, a3; /* cm^(3/2)/s (the paper's unit; cm^(5/2)/s dimensionally) */
+        double a1, a2, a3; /* cm^(5/2)/s (Table I prints cm^(3/2)/s, but a*sqrt(H) is a flow) */
         double tc_s;
         double qmax_cm3s;
         double rim1_cm, rim2_cm;

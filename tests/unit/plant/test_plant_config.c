@@ -84,7 +84,7 @@ static void test_malformed_files(void **state)
         "plant.ini:2: [level1] fault = 'broken': unknown name; allowed: none, stuck, dropout, spike, "
         "drift, bad_crc, wrong_counter");
     expect_load_error("[model]\na1 = abc\n", TANK_CONFIG_ERR_BAD_VALUE,
-                      "plant.ini:2: [model] a1 = 'abc': not a number; allowed: 0 .. 1000 cm^(3/2)/s");
+                      "plant.ini:2: [model] a1 = 'abc': not a number; allowed: 0 .. 1000 cm^(5/2)/s");
     expect_load_error("[time]\nmode = fast\n", TANK_CONFIG_ERR_BAD_VALUE,
                       "plant.ini:2: [time] mode = 'fast': unknown name; allowed: realtime, scaled, lockstep");
     expect_load_error(
