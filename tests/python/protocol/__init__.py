@@ -1,0 +1,1 @@
+"""Tests of protocol/: the DBC, the C codec against cantools, generated tables and LCM types."""
