@@ -49,7 +49,10 @@ static void usage(FILE *out)
         "\n"
         "Decodes and sends the frames of protocol/tank_rig.dbc with the same generated code and E2E\n"
         "checker as tank-controller and tank-plant. Run bus commands inside scripts/vcan-sandbox when the\n"
-        "host kernel has no SocketCAN.\n");
+        "host kernel has no SocketCAN.\n"
+        "\n"
+        "Exit status: 0 done; 1 a runtime failure (bus error while running, unreadable log); 2 bad usage,\n"
+        "a value outside its DBC range, or an interface that cannot be opened.\n");
 }
 
 static void usage_decode(FILE *out)
@@ -308,7 +311,7 @@ static int decode_live(decoder_t *d, const char *iface, unsigned long count, dou
     can_bus_error_t err;
     if (can_bus_open(&bus, iface, NULL, 0, &err) != CAN_BUS_OK) {
         fprintf(stderr, "tank-bus: %s\n", err.message);
-        return EXIT_RUNTIME;
+        return EXIT_USAGE; /* as tank-controller and tank-plant: an unusable --iface is a usage error */
     }
     const uint64_t start_us = monotonic_us();
     const uint64_t limit_us = duration_s > 0.0 ? (uint64_t)(duration_s * 1e6) : 0u;
@@ -719,7 +722,7 @@ static int cmd_send_setpoint(int argc, char **argv)
     static const canid_t none[1] = {0};
     if (can_bus_open(&bus, iface, none, 0, &err) != CAN_BUS_OK) {
         fprintf(stderr, "tank-bus send-setpoint: %s\n", err.message);
-        return EXIT_RUNTIME;
+        return EXIT_USAGE;
     }
     const can_bus_status_t sst = can_bus_send(&bus, &f);
     can_bus_close(&bus);

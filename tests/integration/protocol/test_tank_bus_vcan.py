@@ -68,7 +68,7 @@ def test_send_setpoint_rejects_out_of_range() -> None:
 def test_send_setpoint_unknown_interface() -> None:
     res = subprocess.run([str(TANK_BUS), "send-setpoint", "--iface", "nosuchcan0", "10"], capture_output=True,
                          text=True)
-    assert res.returncode == 1
+    assert res.returncode == 2
     assert "'nosuchcan0' does not exist" in res.stderr
 
 
