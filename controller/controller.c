@@ -56,7 +56,7 @@ static pid_config_t pid_config(const controller_config_t *cfg)
 bool controller_init(controller_t *self, const controller_config_t *cfg, const fuzzy_config_t *fis,
                      const controller_bus_t *bus, char *why, size_t why_size)
 {
-    tank_config_error_t err;
+    tank_config_error_t err = {{0}};
     if (!controller_config_check(cfg, &err)) {
         return fail(why, why_size, "", err.msg);
     }

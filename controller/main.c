@@ -201,7 +201,7 @@ static int bus_heartbeat(void *user, uint8_t nmt_state, bool fault)
 static bool apply_overrides(const tank_config_schema_t *schema, controller_config_t *cfg, override_t *ov,
                             size_t n)
 {
-    tank_config_error_t err;
+    tank_config_error_t err = {{0}};
     for (size_t i = 0; i < n; i++) {
         const tank_config_status_t st =
             ov[i].section == NULL
@@ -629,7 +629,7 @@ static int start(const controller_config_t *cfg, const char *events_path, bool r
                  controller_t *ctrl, fuzzy_config_t *fis, tank_config_event_t *event_storage)
 {
     const tank_config_schema_t *schema = controller_config_schema();
-    tank_config_error_t err;
+    tank_config_error_t err = {{0}};
     struct sigaction sa; /* before the bus opens: a signal always finds the pump-off path */
     memset(&sa, 0, sizeof sa);
     sa.sa_handler = on_signal;
@@ -850,7 +850,7 @@ int main(int argc, char **argv)
     }
 
     static controller_config_t cfg;
-    tank_config_error_t err;
+    tank_config_error_t err = {{0}};
     if (!controller_config_defaults(&cfg, &err)) {
         fprintf(stderr, PROG ": internal error: %s\n", err.msg);
         return 2;

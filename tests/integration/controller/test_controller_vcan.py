@@ -399,3 +399,15 @@ def test_scaled_mode_runs_k_times_faster(recorder: Recorder, rig: FakeRig) -> No
     assert all((b - a) % 256 == 1 for a, b in zip(syncs, syncs[1:]))
     assert "(duration reached)" in err, err
     assert STATE["RUN"] in {f.signals["State"] for f in recorder.of("CTRL_STATUS")}
+
+
+def test_rt_option_never_fails(recorder: Recorder, rig: FakeRig) -> None:
+    # With the privilege (root in the sandbox) SCHED_FIFO and mlockall apply silently; without it the
+    # controller prints a warning and runs anyway. Either way it runs and exits 0.
+    proc = start_controller(*RELAXED, "--rt", "--duration", "0.3")
+    _, err = proc.communicate(timeout=20)
+    assert proc.returncode == 0, err
+    for line in err.splitlines():
+        if "--rt" in line:
+            assert line.startswith("tank-controller: warning: --rt:"), line
+    assert "(duration reached)" in err, err
