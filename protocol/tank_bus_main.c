@@ -771,6 +771,14 @@ int main(int argc, char **argv)
         return cmd_encode(argc - 1, argv + 1);
     }
     if (strcmp(cmd, "frames") == 0) {
+        if (argc > 2) {
+            const bool help = strcmp(argv[2], "--help") == 0;
+            fprintf(
+                help ? stdout : stderr,
+                "Usage: tank-bus frames\n\nLists the frames of protocol/tank_rig.dbc as compiled into the C "
+                "library: ID, name,\nsender, DLC, E2E protection, cycle time in ms (0: sent on events).\n");
+            return help ? 0 : EXIT_USAGE;
+        }
         return cmd_frames();
     }
     fprintf(stderr, "tank-bus: unknown command '%s'\n", cmd);
