@@ -67,7 +67,7 @@ def sentence(alg: str, key: str, ours: float | None, model: str) -> str:
         s += (f"; NOTES.md recomputes {nolag:g} {unit} (eq. (26) alone) and {lag:g} {unit} (with the Tc = 1 s lag of "
               "eq. (25)) for the paper's own gains")
         if model == "linear":
-            s += f", and ours on that linear plant with the lag is {'close to' if _close(ours, lag) else 'off'} {lag:g}"
+            s += f", and ours on that linear plant with the lag is {'close to' if _close(ours, lag) else 'not close to'} {lag:g} {unit}"
     return s + "."
 
 

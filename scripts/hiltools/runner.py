@@ -19,7 +19,7 @@ import sys
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, IO
+from typing import IO, Any, Callable
 
 import lcm
 
@@ -162,6 +162,8 @@ class _Recorder:
     messages: int = 0
     status_count: int = 0
     subscription: Any = field(default=None)
+    # Called with each decoded controller status, so timed actions happen at the first period that reaches them.
+    on_status: Callable[[Any], None] | None = None
 
     def handler(self, channel: str, data: bytes) -> None:
         self.log.write_event(int(time.time() * 1e6), channel, data)
@@ -169,9 +171,11 @@ class _Recorder:
         if channel == CH_STATUS:
             try:
                 self.last_status = self.types.controller_status_t.decode(data)
-                self.status_count += 1
             except ValueError:
-                pass
+                return
+            self.status_count += 1
+            if self.on_status is not None:
+                self.on_status(self.last_status)
 
 
 class _Stop:
@@ -314,6 +318,20 @@ def run(opts: RunOptions) -> int:
             else:
                 problems.append(f"tank-plant stopped at start-up ({plant.describe_exit()}); its log:\n{plant.tail()}")
             pending = [e for e in s.timeline if e.process == "runner"]
+
+            def act(st: Any) -> None:
+                nonlocal killed_plant_at
+                while pending and pending[0].t <= st.utime / 1e6 + 1e-9:
+                    e = pending.pop(0)
+                    if e.key == "kill_plant":
+                        if plant.poll() is None:
+                            plant.expected_exit = True
+                            plant.popen.send_signal(signal.SIGKILL)
+                            killed_plant_at = st.utime / 1e6
+                    else:
+                        _send_command(rec, e)
+
+            rec.on_status = act
             bar = _progress_bar(opts)
             last_utime = -1
             last_progress = time.monotonic()
@@ -337,15 +355,6 @@ def run(opts: RunOptions) -> int:
                     shown = min(t_ctrl, s.duration_s)
                     bar.set_postfix_str(f"{STATE_NAMES.get(st.state, st.state) if st else '-'} "
                                         f"H2 {st.h2_cm if st else float('nan'):.3f} cm", refresh=False)
-                while pending and st is not None and pending[0].t <= t_ctrl:
-                    e = pending.pop(0)
-                    if e.key == "kill_plant":
-                        if plant.poll() is None:
-                            plant.expected_exit = True
-                            plant.popen.send_signal(signal.SIGKILL)
-                            killed_plant_at = t_ctrl
-                    else:
-                        _send_command(rec, e)
                 if ctrl.poll() is not None:
                     if ctrl.exit_status != 0:
                         problems.append(f"tank-controller stopped with {ctrl.describe_exit()}; its log ends with:\n"
