@@ -411,3 +411,18 @@ def test_rt_option_never_fails(recorder: Recorder, rig: FakeRig) -> None:
         if "--rt" in line:
             assert line.startswith("tank-controller: warning: --rt:"), line
     assert "(duration reached)" in err, err
+
+
+def test_bus_going_down_is_a_runtime_fault() -> None:
+    proc = start_controller(*RELAXED)
+    try:
+        time.sleep(0.5)
+        subprocess.run(["ip", "link", "set", IFACE, "down"], check=True)
+        _, err = proc.communicate(timeout=10)
+    finally:
+        subprocess.run(["ip", "link", "set", IFACE, "up"], check=True)
+        if proc.poll() is None:
+            proc.kill()
+    assert proc.returncode == 1, err
+    assert "CAN socket on vcan0 failed" in err or "CAN send on vcan0 failed" in err, err
+    assert "(fault)" in err, err
