@@ -667,7 +667,22 @@ static int cmd_send_setpoint(int argc, char **argv)
     const char *iface = NULL;
     unsigned long counter = 0;
     int c;
-    while ((c = getopt_long(argc, argv, "", opts, NULL)) != -1) {
+    /* A negative setpoint ("-1") would look like an option to getopt; take it out first so that the user gets
+     * the range error, not "unrecognized option". */
+    const char *negative = NULL;
+    char *args[64];
+    int nargs = 0;
+    for (int i = 0; i < argc && nargs < (int)(sizeof args / sizeof args[0]); ++i) {
+        double v;
+        const bool option_value =
+            i > 0 && (strcmp(argv[i - 1], "--counter") == 0 || strcmp(argv[i - 1], "--iface") == 0);
+        if (i > 0 && !option_value && argv[i][0] == '-' && negative == NULL && parse_number(argv[i], &v)) {
+            negative = argv[i];
+        } else {
+            args[nargs++] = argv[i];
+        }
+    }
+    while ((c = getopt_long(nargs, args, "", opts, NULL)) != -1) {
         switch (c) {
         case 'i':
             iface = optarg;
@@ -687,15 +702,16 @@ static int cmd_send_setpoint(int argc, char **argv)
             return EXIT_USAGE;
         }
     }
-    if (iface == NULL || optind + 1 != argc) {
+    const char *value = negative != NULL ? negative : (optind < nargs ? args[optind] : NULL);
+    if (iface == NULL || value == NULL || optind + (negative != NULL ? 0 : 1) != nargs) {
         fprintf(stderr, "tank-bus send-setpoint: need --iface NAME and one setpoint H2_CM\n");
         usage_send_setpoint(stderr);
         return EXIT_USAGE;
     }
     double h2_cm;
-    if (!parse_number(argv[optind], &h2_cm)) {
-        fprintf(stderr, "tank-bus send-setpoint: '%s' is not a number (setpoint in cm, 0..%.0f)\n",
-                argv[optind], RIG_SETPOINT_MAX_CM);
+    if (!parse_number(value, &h2_cm)) {
+        fprintf(stderr, "tank-bus send-setpoint: '%s' is not a number (setpoint in cm, 0..%.0f)\n", value,
+                RIG_SETPOINT_MAX_CM);
         return EXIT_USAGE;
     }
     const rig_msg_t msg = {.kind = RIG_MSG_SETPOINT, .node = RIG_NODE_HMI, .setpoint = {.h2_cm = h2_cm}};
