@@ -88,9 +88,13 @@ static e2e_verdict_t judge(e2e_checker_t *self, const uint8_t *payload, size_t l
         /* Profile 11 never sends 15: a sender bug, not a position in the sequence; keep the old reference. */
         return E2E_WRONG_SEQUENCE;
     }
-    /* After a timeout the gap is unknown (it may be a multiple of 15), so start over. */
-    const bool gap = self->cfg.event_driven && self->cfg.timeout_us > 0u && self->armed &&
-                     now_us > self->last_new_us && now_us - self->last_new_us > self->cfg.timeout_us;
+    /* After a timeout the gap is unknown (it may be a multiple of 15), so start over. The gap is judged here
+     * too, not only in e2e_poll_timeout, so the verdict does not depend on how often the caller polls. */
+    const bool gap = self->cfg.timeout_us > 0u && self->armed && now_us > self->last_new_us &&
+                     now_us - self->last_new_us > self->cfg.timeout_us;
+    if (gap && !self->timed_out && !self->cfg.event_driven) {
+        self->counters.verdicts[E2E_TIMEOUT]++; /* an episode nobody polled during */
+    }
     if (!self->synced || self->timed_out || gap) {
         self->synced = true;
         self->last_counter = res->counter;

@@ -102,8 +102,9 @@ bool e2e_protect(e2e_tx_t *self, uint16_t data_id, uint8_t *payload, size_t len)
 bool e2e_checker_init(e2e_checker_t *self, const e2e_checker_config_t *cfg);
 
 /* Checks one received payload at time now_us and updates the reference counter, the timeout reference and
- * the verdict counters. result may be NULL. A frame arriving while timed out (or, on an event-driven stream,
- * more than timeout_us after the previous new data) re-synchronises: INITIAL. */
+ * the verdict counters. result may be NULL. A frame arriving while timed out, or more than timeout_us after
+ * the previous new data, re-synchronises: INITIAL (on a cyclic stream that gap counts as a TIMEOUT episode
+ * even if e2e_poll_timeout was not called during it). */
 e2e_verdict_t e2e_check(e2e_checker_t *self, const uint8_t *payload, size_t len, uint64_t now_us,
                         e2e_result_t *result);
 

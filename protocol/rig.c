@@ -686,6 +686,8 @@ rig_status_t rig_rx_process(rig_rx_t *rx, const struct can_frame *frame, uint64_
             v = e2e_check(&stream->checker, frame->data, info->dlc, now_us, &res);
             stream->stats.e2e[v]++;
             stream->stats.lost_frames += res.lost_frames;
+            /* A gap judged by e2e_check counts as a TIMEOUT episode too. */
+            stream->stats.e2e[E2E_TIMEOUT] = e2e_checker_counters(&stream->checker)->verdicts[E2E_TIMEOUT];
         } else {
             e2e_checker_refresh(&stream->checker, now_us);
         }
@@ -708,14 +710,13 @@ size_t rig_rx_poll_timeouts(rig_rx_t *rx, uint64_t now_us, canid_t *timed_out, s
     size_t n = 0;
     for (size_t i = 0; i < rx->n_streams; ++i) {
         rig_rx_stream_t *s = &rx->streams[i];
-        const uint64_t before = e2e_checker_counters(&s->checker)->verdicts[E2E_TIMEOUT];
         if (e2e_poll_timeout(&s->checker, now_us) == E2E_TIMEOUT) {
             if (timed_out != NULL && n < cap) {
                 timed_out[n] = s->info->id;
             }
             ++n;
         }
-        s->stats.e2e[E2E_TIMEOUT] += e2e_checker_counters(&s->checker)->verdicts[E2E_TIMEOUT] - before;
+        s->stats.e2e[E2E_TIMEOUT] = e2e_checker_counters(&s->checker)->verdicts[E2E_TIMEOUT];
     }
     return n;
 }

@@ -233,6 +233,21 @@ static void test_timeout_with_fake_clock(void **state)
     assert_int_equal(e2e_check(&c, p, 8, now_us + TIMEOUT_US + 2u, NULL), E2E_INITIAL);
 }
 
+static void test_gap_without_poll_resyncs_and_counts(void **state)
+{
+    (void)state;
+    e2e_checker_t c = make_checker(1);
+    uint8_t p[8];
+    frame_with_counter(p, 3);
+    assert_int_equal(e2e_check(&c, p, 8, 0, NULL), E2E_INITIAL);
+    /* 16 frames later the counter looks like a step of 1; only the time shows the gap. */
+    frame_with_counter(p, 4);
+    assert_int_equal(e2e_check(&c, p, 8, TIMEOUT_US + 1u, NULL), E2E_INITIAL);
+    assert_int_equal(e2e_checker_counters(&c)->verdicts[E2E_TIMEOUT], 1);
+    frame_with_counter(p, 5);
+    assert_int_equal(e2e_check(&c, p, 8, TIMEOUT_US + 2u, NULL), E2E_OK);
+}
+
 static void test_timeout_disabled_and_clock_step_back(void **state)
 {
     (void)state;
@@ -294,6 +309,7 @@ int main(void)
         cmocka_unit_test(test_short_payload_is_crc_error),
         cmocka_unit_test(test_counter_15_is_wrong_sequence),
         cmocka_unit_test(test_timeout_with_fake_clock),
+        cmocka_unit_test(test_gap_without_poll_resyncs_and_counts),
         cmocka_unit_test(test_timeout_disabled_and_clock_step_back),
         cmocka_unit_test(test_event_driven_stream_resyncs_after_gap),
         cmocka_unit_test(test_verdict_names),

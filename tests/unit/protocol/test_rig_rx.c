@@ -176,6 +176,14 @@ static void test_timeouts_with_fake_clock(void **state)
     assert_int_equal(rig_rx_poll_timeouts(&fx->rx, now_us, NULL, 0), 2);
     assert_int_equal(rig_rx_stats(&fx->rx, 0x111)->e2e[E2E_TIMEOUT], 1);
     assert_int_equal(rig_rx_stats(&fx->rx, 0x702)->e2e[E2E_TIMEOUT], 1);
+    /* A level frame after a long silence that nobody polled: INITIAL, and one more timeout episode. */
+    struct can_frame late = level_frame(fx, RIG_NODE_LEVEL2, 9.0);
+    assert_int_equal(rig_rx_process(&fx->rx, &late, now_us, &out, &v), RIG_OK);
+    assert_int_equal(v, E2E_INITIAL);
+    late = level_frame(fx, RIG_NODE_LEVEL2, 9.0);
+    assert_int_equal(rig_rx_process(&fx->rx, &late, now_us + 10u * LEVEL_TIMEOUT_US, &out, &v), RIG_OK);
+    assert_int_equal(v, E2E_INITIAL);
+    assert_int_equal(rig_rx_stats(&fx->rx, 0x111)->e2e[E2E_TIMEOUT], 2);
     /* PUMP_FB has no timeout configured. */
     assert_int_equal(rig_rx_stats(&fx->rx, 0x120)->e2e[E2E_TIMEOUT], 0);
 }
