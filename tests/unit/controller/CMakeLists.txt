@@ -20,3 +20,9 @@ set_tests_properties(controller.config_doc PROPERTIES LABELS unit)
 add_test(NAME controller.cli COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/test_cli.sh $<TARGET_FILE:tank-controller>
                                      ${TANK_REPO_DIR}/controller/fis/fuzzy_pid.fis)
 set_tests_properties(controller.cli PROPERTIES LABELS unit)
+
+# CTRL_FAULT_* bits: supervisor.h, the docs table and the scripts' parser agree.
+add_test(NAME controller.fault_bits
+         COMMAND ${TANK_VENV_PYTHON} ${CMAKE_CURRENT_SOURCE_DIR}/check_fault_bits.py
+                 ${TANK_REPO_DIR}/controller/supervisor.h ${TANK_REPO_DIR}/docs/controller.md)
+set_tests_properties(controller.fault_bits PROPERTIES LABELS unit)
