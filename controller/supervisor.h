@@ -37,10 +37,9 @@ typedef enum {
 
 /* CTRL_FAULT_* bits (controller_status_t.fault_bits, CTRL_STATUS Faults): the names of contracts.md. The
  * trip conditions (CTRL_FAULT_TRIP_MASK) send RUN to SAFE; the others are warnings. */
-#define CTRL_FAULT_LEVEL1_TIMEOUT (1u << 0)  /* no valid LEVEL1 frame within level_timeout */
-#define CTRL_FAULT_LEVEL2_TIMEOUT (1u << 1)  /* no valid LEVEL2 frame within level_timeout */
-#define CTRL_FAULT_PUMP_FB_TIMEOUT (1u << 2) /* > pump_fb_max_periods periods without valid PUMP_FB */
-* /
+#define CTRL_FAULT_LEVEL1_TIMEOUT (1u << 0)     /* no valid LEVEL1 frame within level_timeout */
+#define CTRL_FAULT_LEVEL2_TIMEOUT (1u << 1)     /* no valid LEVEL2 frame within level_timeout */
+#define CTRL_FAULT_PUMP_FB_TIMEOUT (1u << 2)    /* > pump_fb_max_periods periods without valid PUMP_FB */
 #define CTRL_FAULT_E2E_LEVEL1 (1u << 3)         /* e2e_error_limit consecutive E2E errors on LEVEL1 */
 #define CTRL_FAULT_E2E_LEVEL2 (1u << 4)         /* ... on LEVEL2 */
 #define CTRL_FAULT_E2E_PUMP_FB (1u << 5)        /* ... on PUMP_FB */
@@ -62,12 +61,12 @@ typedef enum {
 #define CTRL_FAULT_TX_ERROR (1u << 22)          /* warning: a frame could not be sent this period */
 #define CTRL_FAULT_TRIP_MASK 0x7FFFu
 
-    typedef enum {
-        SUPERVISOR_STREAM_LEVEL1 = 0,
-        SUPERVISOR_STREAM_LEVEL2 = 1,
-        SUPERVISOR_STREAM_PUMP_FB = 2,
-        SUPERVISOR_STREAM_COUNT
-    } supervisor_stream_t;
+typedef enum {
+    SUPERVISOR_STREAM_LEVEL1 = 0,
+    SUPERVISOR_STREAM_LEVEL2 = 1,
+    SUPERVISOR_STREAM_PUMP_FB = 2,
+    SUPERVISOR_STREAM_COUNT
+} supervisor_stream_t;
 
 typedef enum {
     SUPERVISOR_NODE_PUMP = 0,
