@@ -248,12 +248,19 @@ static void decoder_summary(const decoder_t *d)
             continue;
         }
         const rig_stream_stats_t *st = &s->stats;
-        fprintf(stderr, "0x%03X %-20s %8llu %7llu %7llu %8llu %8llu %9llu %6llu %7llu %7llu\n",
-                (unsigned)s->info->id, s->info->name, (unsigned long long)st->frames,
-                (unsigned long long)st->drops, (unsigned long long)(st->e2e[E2E_OK] + st->e2e[E2E_INITIAL]),
-                (unsigned long long)st->e2e[E2E_REPEATED], (unsigned long long)st->e2e[E2E_WRONG_SEQUENCE],
-                (unsigned long long)st->lost_frames, (unsigned long long)st->e2e[E2E_CRC_ERROR],
-                (unsigned long long)d->timeouts[i], (unsigned long long)st->decode_errors);
+        fprintf(stderr, "0x%03X %-20s %8llu %7llu ", (unsigned)s->info->id, s->info->name,
+                (unsigned long long)st->frames, (unsigned long long)st->drops);
+        if (s->info->e2e) {
+            fprintf(stderr, "%7llu %8llu %8llu %9llu %6llu ",
+                    (unsigned long long)(st->e2e[E2E_OK] + st->e2e[E2E_INITIAL]),
+                    (unsigned long long)st->e2e[E2E_REPEATED],
+                    (unsigned long long)st->e2e[E2E_WRONG_SEQUENCE], (unsigned long long)st->lost_frames,
+                    (unsigned long long)st->e2e[E2E_CRC_ERROR]);
+        } else {
+            fprintf(stderr, "%7s %8s %8s %9s %6s ", "-", "-", "-", "-", "-"); /* no E2E on this frame */
+        }
+        fprintf(stderr, "%7llu %7llu\n", (unsigned long long)d->timeouts[i],
+                (unsigned long long)st->decode_errors);
     }
 }
 
