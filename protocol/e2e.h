@@ -26,7 +26,8 @@
 typedef enum {
     /* Not E2E-checked (a stream without protection, or a frame rejected before the check). */
     E2E_NONE = 0,
-    /* First valid frame after init or after a timeout: the counter becomes the reference; data usable. */
+    /* First valid frame after init, after a timeout or after a gap longer than the timeout: the counter
+     * becomes the reference; data usable. */
     E2E_INITIAL,
     /* Counter advanced by 1..max_delta with a good CRC; data usable. result.lost_frames = delta - 1. */
     E2E_OK,
@@ -52,8 +53,8 @@ typedef struct {
     uint16_t data_id;    /* the stream's data ID; this project uses the CAN ID */
     uint64_t timeout_us; /* max age of the newest data before TIMEOUT; 0 disables the timeout */
     uint8_t max_delta;   /* largest counter step still OK, 1..14; 1 = any lost frame is WRONG_SEQUENCE */
-    /* Event-driven stream (SETPOINT_CMD, EMCY): silence is normal, so never TIMEOUT; instead a frame arriving
-     * more than timeout_us after the previous new data is INITIAL (the counter relation is unknown). This
+    /* Event-driven stream (SETPOINT_CMD, EMCY): silence is normal, so never TIMEOUT (neither polled nor
+     * counted); a frame arriving more than timeout_us after the previous new data is still INITIAL. This
      * lets separate sender processes (tank-bus send-setpoint) each start at counter 0. */
     bool event_driven;
 } e2e_checker_config_t;
