@@ -964,7 +964,9 @@ tank_model_status_t tank_model_state(const tank_model_t *self, tank_model_state_
     const double rim[2] = {c->rim1_cm, c->rim2_cm};
     const double h1 = fmin(fmax(y[IH1], 0.0), rim[0]);
     const double h2 = fmin(fmax(y[IH2], 0.0), rim[1]);
-    const flows_t f = flows(self, h1, h2, y[IQP]);
+    /* The flows of the raw state, not of the clamped levels: telemetry reports exactly what the RHS
+     * integrates (and what the volume accounts accumulate). */
+    const flows_t f = flows(self, y[IH1], y[IH2], y[IQP]);
     out->h1_cm = h1;
     out->h2_cm = h2;
     out->qp_cm3s = y[IQP];

@@ -108,7 +108,10 @@ typedef struct {
 } tank_model_config_t;
 
 /* Snapshot of the plant at time t_s. Levels are clamped to [0, rim] for the nonlinear plant (the raw
- * CVODE state may sit within the tolerance outside). Volumes are cumulative since init/reset, cm^3. */
+ * CVODE state may sit within the tolerance outside). Flows (q12, q1_out, q2_out) are those the RHS
+ * integrates at the raw state, with the regularised r() (so q12 = a3*r(H1 - H2) exactly, also where
+ * |H1 - H2| < h_eps); for the linear plant they are the linearised flows at the operating point, for
+ * telemetry only (eq. 26 has no such state). Volumes are cumulative since init/reset, cm^3. */
 typedef struct {
     double t_s;
     double h1_cm, h2_cm;
@@ -116,7 +119,10 @@ typedef struct {
     double qc_cm3s;                  /* command after clamping to [0, Qmax] */
     double q12_cm3s;                 /* flow tank 1 -> tank 2 (negative: reverse flow) */
     double q1_out_cm3s, q2_out_cm3s; /* outlet flows a1*r(H1), a2*r(H2) */
-    bool dry1, dry2; /* tank held empty (a negative disturbance is drawing all inflow) or H < h_eps */
+    /* Dry: the level is below h_eps (where r() is regularised and the outflow a*r(H) < a*sqrt(h_eps)
+     * tends to 0 with H; without a negative disturbance a draining tank only approaches 0, it never gets
+     * there in finite time), or the tank is held empty because a negative disturbance draws all inflow. */
+    bool dry1, dry2;
     bool overflow1, overflow2; /* tank held at its rim and spilling */
     bool qc_clamped;           /* last command was outside [0, Qmax] */
     double vol_pumped_cm3;

@@ -510,6 +510,77 @@ static void test_reverse_flow(void **state)
     tank_model_destroy(&m);
 }
 
+/* The documented regularised r() of tank_model.h, written again here so the test does not trust the model's.
+ */
+static double doc_r(double x, double h)
+{
+    const double ax = fabs(x);
+    return ax >= h ? copysign(sqrt(ax), x) : x * (3.0 * h - ax) / (2.0 * h * sqrt(h));
+}
+
+/* Telemetry must report the flows the model integrates: q12 = a3*r(H1 - H2) with the regularised r (not
+ * the unregularised square root) and the same q1_out, q2_out that tank_model_rhs balances. Checked near
+ * equal levels (inside the regularisation zone), with a tank below h_eps, and with tank 1 at its rim. */
+static void check_flows_match_rhs(const tank_model_t *m, const tank_model_config_t *cfg, double qd1,
+                                  double qd2)
+{
+    const tank_model_state_t s = state_of(m);
+    const double he = cfg->h_eps_cm;
+    assert_double_near(s.q12_cm3s, cfg->a3 * doc_r(s.h1_cm - s.h2_cm, he), 1e-9);
+    assert_double_near(s.q1_out_cm3s, cfg->a1 * doc_r(s.h1_cm, he), 1e-9);
+    assert_double_near(s.q2_out_cm3s, cfg->a2 * doc_r(s.h2_cm, he), 1e-9);
+    const double x[3] = {s.h1_cm, s.h2_cm, s.qp_cm3s};
+    double f[3];
+    assert_int_equal(tank_model_rhs(m, x, f), TANK_MODEL_OK);
+    assert_double_near(cfg->area1_cm2 * f[0], s.qp_cm3s - s.q1_out_cm3s - s.q12_cm3s + qd1, 1e-9);
+    assert_double_near(cfg->area2_cm2 * f[1], s.q12_cm3s - s.q2_out_cm3s + qd2, 1e-9);
+}
+
+static void test_reported_flows_are_integrated(void **state)
+{
+    (void)state;
+    /* Equal levels: both outlets closed, no pump, the heads meet to within the zone. */
+    tank_model_config_t cfg = base_config();
+    cfg.a1 = 0.0;
+    cfg.a2 = 0.0;
+    cfg.h1_init_cm = 10.0005;
+    cfg.h2_init_cm = 10.0;
+    tank_model_t m;
+    init_ok(&m, &cfg);
+    for (int k = 0; k < 20; k++) {
+        advance_ok(&m, 0.01);
+        const tank_model_state_t s = state_of(&m);
+        assert_true(fabs(s.h1_cm - s.h2_cm) < cfg.h_eps_cm);
+        /* Inside the zone the regularised flow is clearly not the square root's (which would be ~0.45). */
+        assert_true(fabs(s.q12_cm3s) < fabs(cfg.a3 * copysign(sqrt(fabs(s.h1_cm - s.h2_cm)), 1.0)));
+        check_flows_match_rhs(&m, &cfg, 0.0, 0.0);
+    }
+    tank_model_destroy(&m);
+
+    /* A tank below h_eps (draining through its outlet only) reports the regularised outflow and dry. */
+    cfg = base_config();
+    cfg.h1_init_cm = 0.0005;
+    init_ok(&m, &cfg);
+    advance_ok(&m, 0.01);
+    check_flows_match_rhs(&m, &cfg, 0.0, 0.0);
+    assert_true(state_of(&m).dry1);
+    tank_model_destroy(&m);
+
+    /* Tank 1 held at its rim while spilling, with disturbances in force. */
+    cfg = base_config();
+    cfg.h1_init_cm = 29.9;
+    cfg.h2_init_cm = 5.0;
+    cfg.qp_init_cm3s = 300.0;
+    init_ok(&m, &cfg);
+    assert_int_equal(tank_model_set_inputs(&m, 300.0, 5.0, -3.0), TANK_MODEL_OK);
+    for (int k = 0; k < 100 && !state_of(&m).overflow1; k++) {
+        advance_ok(&m, 0.01);
+    }
+    assert_true(state_of(&m).overflow1);
+    check_flows_match_rhs(&m, &cfg, 5.0, -3.0);
+    tank_model_destroy(&m);
+}
+
 static void test_runtime_coefficient_change(void **state)
 {
     (void)state;
@@ -943,6 +1014,7 @@ int main(void)
         cmocka_unit_test(test_rk4_agreement_adams),
         cmocka_unit_test(test_overflow_and_dry_event_times),
         cmocka_unit_test(test_reverse_flow),
+        cmocka_unit_test(test_reported_flows_are_integrated),
         cmocka_unit_test(test_runtime_coefficient_change),
         cmocka_unit_test(test_linear_step_response),
         cmocka_unit_test(test_linear_adams_matches_bdf),
