@@ -39,7 +39,7 @@ static void plant_on_signal(int signo)
 static const char plant_usage[] =
     "Usage: tank-plant [run] [OPTIONS]\n"
     "       tank-plant simulate --input CMDS.csv --output STATES.csv [--h1 CM] [--h2 CM] [--config FILE]\n"
-    "                           [--set SECTION.KEY=VALUE]... [--events FILE]\n"
+    "                           [--set SECTION.KEY=VALUE]... [--events FILE] [--stats]\n"
     "\n"
     "Emulates the coupled-tank rig on a CAN bus: the pump drive (PUMP_CMD -> PUMP_FB, watchdog), the level\n"
     "sensors LEVEL1/LEVEL2 (noise, quantisation, offset, gain, delay, faults) and the water (CVODE).\n"
@@ -64,6 +64,8 @@ static const char plant_usage[] =
     "  --help               this text\n"
     "Options (simulate): --input FILE, --output FILE ('-' = stdout), --h1, --h2, --config, --set, --model,\n"
     "  --period, --events (model keys only); the CSV formats are described in docs/plant.md.\n"
+    "  --stats              at the end print the CVODE statistics (steps, RHS/Jacobian evaluations,\n"
+    "                       failures, restarts, events) as one line 'cvode key=value ...' on stderr\n"
     "\n"
     "Exit status: 0 finished or stopped by SIGINT/SIGTERM, 1 runtime fault (CVODE failure, bus gone, LCM),\n"
     "2 bad usage, configuration or events file, or a CAN interface that cannot be opened.\n";
@@ -82,6 +84,7 @@ typedef struct {
     const char *input_path;
     const char *output_path;
     bool print_config;
+    bool print_stats; /* simulate --stats */
     plant_override_t overrides[PLANT_MAX_OVERRIDES];
     size_t n_overrides;
 } plant_args_t;
@@ -103,30 +106,22 @@ enum {
     OPT_INPUT,
     OPT_OUTPUT,
     OPT_PRINT_CONFIG,
+    OPT_STATS,
     OPT_HELP_CONFIG,
     OPT_HELP,
 };
 
 static const struct option plant_options[] = {
-    {"config", required_argument, NULL, OPT_CONFIG},
-    {"set", required_argument, NULL, OPT_SET},
-    {"iface", required_argument, NULL, OPT_IFACE},
-    {"lcm-url", required_argument, NULL, OPT_LCM_URL},
-    {"time", required_argument, NULL, OPT_TIME},
-    {"scale", required_argument, NULL, OPT_SCALE},
-    {"period", required_argument, NULL, OPT_PERIOD},
-    {"duration", required_argument, NULL, OPT_DURATION},
-    {"events", required_argument, NULL, OPT_EVENTS},
-    {"model", required_argument, NULL, OPT_MODEL},
-    {"seed", required_argument, NULL, OPT_SEED},
-    {"h1", required_argument, NULL, OPT_H1},
-    {"h2", required_argument, NULL, OPT_H2},
-    {"input", required_argument, NULL, OPT_INPUT},
-    {"output", required_argument, NULL, OPT_OUTPUT},
-    {"print-config", no_argument, NULL, OPT_PRINT_CONFIG},
-    {"help-config", no_argument, NULL, OPT_HELP_CONFIG},
-    {"help", no_argument, NULL, OPT_HELP},
-    {NULL, 0, NULL, 0},
+    {"config", required_argument, NULL, OPT_CONFIG}, {"set", required_argument, NULL, OPT_SET},
+    {"iface", required_argument, NULL, OPT_IFACE},   {"lcm-url", required_argument, NULL, OPT_LCM_URL},
+    {"time", required_argument, NULL, OPT_TIME},     {"scale", required_argument, NULL, OPT_SCALE},
+    {"period", required_argument, NULL, OPT_PERIOD}, {"duration", required_argument, NULL, OPT_DURATION},
+    {"events", required_argument, NULL, OPT_EVENTS}, {"model", required_argument, NULL, OPT_MODEL},
+    {"seed", required_argument, NULL, OPT_SEED},     {"h1", required_argument, NULL, OPT_H1},
+    {"h2", required_argument, NULL, OPT_H2},         {"input", required_argument, NULL, OPT_INPUT},
+    {"output", required_argument, NULL, OPT_OUTPUT}, {"print-config", no_argument, NULL, OPT_PRINT_CONFIG},
+    {"stats", no_argument, NULL, OPT_STATS},         {"help-config", no_argument, NULL, OPT_HELP_CONFIG},
+    {"help", no_argument, NULL, OPT_HELP},           {NULL, 0, NULL, 0},
 };
 
 /* Options that are shortcuts for one key. */
@@ -188,6 +183,9 @@ static int plant_parse_args(int argc, char **argv, plant_args_t *args)
         case OPT_PRINT_CONFIG:
             args->print_config = true;
             break;
+        case OPT_STATS:
+            args->print_stats = true;
+            break;
         case OPT_HELP:
             fputs(plant_usage, stdout);
             return PLANT_EXIT_OK;
@@ -222,8 +220,8 @@ static int plant_parse_args(int argc, char **argv, plant_args_t *args)
         fprintf(stderr, "tank-plant simulate: --input CMDS.csv and --output STATES.csv are required\n");
         return PLANT_EXIT_USAGE;
     }
-    if (!args->simulate && (args->input_path != NULL || args->output_path != NULL)) {
-        fprintf(stderr, "tank-plant: --input/--output belong to 'tank-plant simulate'\n");
+    if (!args->simulate && (args->input_path != NULL || args->output_path != NULL || args->print_stats)) {
+        fprintf(stderr, "tank-plant: --input/--output/--stats belong to 'tank-plant simulate'\n");
         return PLANT_EXIT_USAGE;
     }
     return -1;
@@ -279,6 +277,22 @@ static bool plant_load_events(const char *path, tank_config_events_t *events, ta
     return true;
 }
 
+/* One line that scripts (bench/plant/run_bench.py) parse: "cvode key=value ...". */
+static void plant_print_stats(const tank_model_stats_t *s)
+{
+    fprintf(stderr,
+            "cvode advances=%llu steps=%llu rhs_evals=%llu jac_evals=%llu err_test_fails=%llu "
+            "nonlin_iters=%llu nonlin_conv_fails=%llu root_fn_evals=%llu reinits=%llu overflow_events=%llu "
+            "dry_events=%llu mode_leave_events=%llu\n",
+            (unsigned long long)s->advances, (unsigned long long)s->steps, (unsigned long long)s->rhs_evals,
+            (unsigned long long)s->jac_evals, (unsigned long long)s->err_test_fails,
+            (unsigned long long)s->nonlin_iters, (unsigned long long)s->nonlin_conv_fails,
+            (unsigned long long)s->root_fn_evals, (unsigned long long)s->reinits,
+            (unsigned long long)(s->overflow_events[0] + s->overflow_events[1]),
+            (unsigned long long)(s->dry_events[0] + s->dry_events[1]),
+            (unsigned long long)s->mode_leave_events);
+}
+
 static int plant_simulate_file(const plant_args_t *args, const plant_config_t *cfg,
                                tank_config_events_t *events)
 {
@@ -293,13 +307,17 @@ static int plant_simulate_file(const plant_args_t *args, const plant_config_t *c
     if (out == NULL) {
         fprintf(stderr, "tank-plant simulate: cannot create output '%s': %s\n", args->output_path,
                 strerror(errno));
-        fclose(in);
+        (void)fclose(in); /* read only: nothing to lose if it fails */
         return PLANT_EXIT_USAGE;
     }
     char msg[512];
+    tank_model_stats_t stats;
     const plant_simulate_status_t st =
-        plant_simulate_run(cfg, events, in, args->input_path, out, msg, sizeof(msg));
-    fclose(in);
+        plant_simulate_run(cfg, events, in, args->input_path, out, &stats, msg, sizeof(msg));
+    (void)fclose(in); /* read only: nothing to lose if it fails */
+    if (args->print_stats) {
+        plant_print_stats(&stats);
+    }
     const bool closed = to_stdout || fclose(out) == 0;
     if (st != PLANT_SIMULATE_OK) {
         fprintf(stderr, "tank-plant simulate: %s\n", msg);

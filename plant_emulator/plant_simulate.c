@@ -191,9 +191,13 @@ static plant_simulate_status_t plant_simulate_loop(plant_simulate_t *sim, const 
 }
 
 plant_simulate_status_t plant_simulate_run(const plant_config_t *cfg, tank_config_events_t *events, FILE *in,
-                                           const char *in_name, FILE *out, char *msg, size_t msg_size)
+                                           const char *in_name, FILE *out, tank_model_stats_t *stats,
+                                           char *msg, size_t msg_size)
 {
     msg[0] = '\0';
+    if (stats != NULL) {
+        memset(stats, 0, sizeof(*stats));
+    }
     plant_simulate_rows_t rows = {NULL, 0, 0};
     plant_simulate_status_t st = plant_simulate_read(in, in_name, &rows, msg, msg_size);
     if (st != PLANT_SIMULATE_OK) {
@@ -219,6 +223,9 @@ plant_simulate_status_t plant_simulate_run(const plant_config_t *cfg, tank_confi
         st = PLANT_SIMULATE_ERR_CONFIG;
     } else {
         st = plant_simulate_loop(sim, &rows, out);
+        if (stats != NULL && tank_model_stats(&sim->model, stats) != TANK_MODEL_OK) {
+            memset(stats, 0, sizeof(*stats));
+        }
     }
     if (st == PLANT_SIMULATE_OK && fflush(out) != 0) {
         snprintf(msg, msg_size, "cannot write the output");

@@ -22,6 +22,7 @@
 
 #include "plant_config.h"
 #include "tank_config.h"
+#include "tank_model.h"
 
 typedef enum {
     PLANT_SIMULATE_OK = 0,
@@ -32,8 +33,10 @@ typedef enum {
 } plant_simulate_status_t;
 
 /* Runs the simulation; on error msg (msg_size bytes) says what went wrong. in_name names the input in
- * messages. events may be NULL; it is advanced. */
+ * messages. events may be NULL; it is advanced. stats (may be NULL) receives the model's CVODE counters
+ * at the end of the run (also after a model failure; all zero if the model never started). */
 plant_simulate_status_t plant_simulate_run(const plant_config_t *cfg, tank_config_events_t *events, FILE *in,
-                                           const char *in_name, FILE *out, char *msg, size_t msg_size);
+                                           const char *in_name, FILE *out, tank_model_stats_t *stats,
+                                           char *msg, size_t msg_size);
 
 #endif

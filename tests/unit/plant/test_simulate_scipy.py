@@ -205,3 +205,31 @@ def test_missing_arguments_and_bad_config(tmp_path: Path) -> None:
     r = run_simulate(tmp_path, STEPS, "--h1", "31")
     assert r.returncode == 2
     assert "[model] h1_init = '31': above the rim; allowed: 0 .. 30 cm (model.rim1)" in r.stderr
+
+
+def test_reported_q12_is_the_integrated_flow(tmp_path: Path) -> None:
+    """STATES.csv q12 is a3*r(H1 - H2) of the reported levels at every row, also where the heads cross
+    (where an independent trajectory differs by its level error times the steep slope)."""
+    text = "t,q_cmd\n0,50\n3,120\n6,0\n"
+    r = run_simulate(tmp_path, text, "--h1", "0", "--h2", "10")
+    assert r.returncode == 0, r.stderr
+    s = read_states(tmp_path)
+    dh = s["h1"] - s["h2"]
+    assert np.min(np.abs(dh)) < 0.05  # the heads do cross in this run
+    q12 = np.array([20.0 * rsqrt(d) for d in dh])
+    assert np.max(np.abs(s["q12"] - q12)) < 1e-9
+
+
+def test_stats_line(tmp_path: Path) -> None:
+    """--stats prints the CVODE counters of the run on stderr, one 'cvode key=value' line."""
+    r = run_simulate(tmp_path, "t,q_cmd\n0,300\n1,0\n2,0\n", "--h1", "29.5", "--set", "model.qp_init=300", "--stats")
+    assert r.returncode == 0, r.stderr
+    line = next(ln for ln in r.stderr.splitlines() if ln.startswith("cvode "))
+    stats = {k: int(v) for k, v in (kv.split("=", 1) for kv in line.split()[1:])}
+    assert stats["advances"] == 200  # one per 10 ms sample period
+    assert stats["steps"] >= stats["advances"]
+    assert stats["rhs_evals"] > stats["steps"]
+    assert stats["overflow_events"] == 1 and stats["mode_leave_events"] == 1
+    assert stats["reinits"] >= 3  # the command steps and the two mode switches
+    bad = subprocess.run([str(BIN), "--stats"], capture_output=True, text=True, timeout=10)
+    assert bad.returncode == 2 and "belong to 'tank-plant simulate'" in bad.stderr
