@@ -7,4 +7,4 @@ tank_strict(bench-plant-model)
 add_test(NAME plant_model_bench_script
          COMMAND ${TANK_VENV_PYTHON} -m pytest -q -p no:cacheprovider ${CMAKE_CURRENT_SOURCE_DIR}/test_run_bench.py)
 set_tests_properties(plant_model_bench_script PROPERTIES LABELS "unit" TIMEOUT 300
-                     ENVIRONMENT "BENCH_PLANT_MODEL=$<TARGET_FILE:bench-plant-model>")
+                     ENVIRONMENT "BENCH_PLANT_MODEL=$<TARGET_FILE:bench-plant-model>;TANK_PLANT_BIN=$<TARGET_FILE:tank-plant>")

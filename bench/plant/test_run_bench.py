@@ -60,5 +60,42 @@ def test_scipy_model_matches_c_reference(tmp_path: Path) -> None:
 def test_help_documents_every_option() -> None:
     out = subprocess.run([sys.executable, str(Path(run_bench.__file__)), "--help"], check=True,
                          capture_output=True, text=True).stdout
-    for opt in ("--bench", "--hours", "--rtol", "--atol-cm", "--seed", "--repeat", "--methods", "--workdir"):
+    for opt in ("--build-dir", "--bench", "--tank-plant", "--period", "--hours", "--rtol", "--atol-cm", "--seed",
+                "--repeat", "--methods", "--workdir"):
         assert opt in out
+
+
+def test_build_dir_from_environment(monkeypatch: pytest.MonkeyPatch) -> None:
+    here = Path(run_bench.__file__).resolve()
+    monkeypatch.delenv("TANK_BUILD_DIR", raising=False)
+    assert run_bench.build_dir_default(here) == here.parents[2] / "build"
+    monkeypatch.setenv("TANK_BUILD_DIR", "/some/build-x")
+    assert run_bench.build_dir_default(here) == Path("/some/build-x")
+
+
+def test_cmds_file_is_the_staircase(tmp_path: Path) -> None:
+    path = tmp_path / "c.csv"
+    n = run_bench.write_cmds(path, 0.01, 5.0, 42)  # 36 s: 7 steps and the end row
+    lines = path.read_text().splitlines()
+    assert lines[0] == "t,q_cmd" and n == len(lines) - 1 == 8
+    stairs = run_bench.staircase(42, 7)
+    for k, line in enumerate(lines[1:8]):
+        t, q = (float(v) for v in line.split(","))
+        assert t == pytest.approx(5.0 * k) and q == stairs[k]
+    assert float(lines[-1].split(",")[0]) == pytest.approx(36.0)
+    n_d = run_bench.write_cmds(path, 0.01, 5.0, 42, dither_period_s=0.01)
+    assert n_d == 3601
+
+
+@pytest.mark.skipif("TANK_PLANT_BIN" not in os.environ, reason="TANK_PLANT_BIN not set")
+def test_offline_path_matches_scipy(tmp_path: Path) -> None:
+    """The simulate run the benchmark times: its stats line parses and its levels agree with the scipy model."""
+    hours = 0.05
+    cmds = tmp_path / "c.csv"
+    run_bench.write_cmds(cmds, hours, 5.0, 42)
+    sim = run_bench.run_simulate(Path(os.environ["TANK_PLANT_BIN"]), cmds, tmp_path / "s.csv", "adams", 1e-10,
+                                 1e-12, 0.01, 1, "t")
+    assert sim.stats["advances"] == 18000 and sim.stats["steps"] >= 18000
+    assert sim.stats["overflow_events"] > 0
+    res = run_bench.run_scipy("LSODA", 1e-10, 1e-12, hours, 5.0, 42)
+    assert run_bench.max_diff(sim.h1, sim.h2, res.h1, res.h2) < 1e-5
