@@ -124,11 +124,13 @@ static uint16_t plant_runner_node_fault(const plant_runner_t *self, unsigned nod
 static plant_runner_status_t plant_runner_model_failed(plant_runner_t *self, tank_model_status_t st,
                                                        const char *what)
 {
-    snprintf(self->error, sizeof(self->error), "plant model failed at t = %.6f s (%s): %s: %s",
-             (double)self->t_us * 1e-6, what, tank_model_strerror(st), tank_model_last_error(&self->model));
-    /* Tell the bus before stopping; a bus error now would hide the model's, so its status is not used. */
+    self->model_status = st;
+    /* Tell the bus before stopping. The model's failure is what stops the plant, so a bus error now is
+     * not reported: the message below is written after the send, which would overwrite it. */
     (void)plant_runner_send_emcy(self, PLANT_NODE_PUMP, RIG_EMCY_SOFTWARE, RIG_SEVERITY_CRITICAL,
                                  (uint32_t)st);
+    snprintf(self->error, sizeof(self->error), "plant model failed at t = %.6f s (%s): %s: %s",
+             (double)self->t_us * 1e-6, what, tank_model_strerror(st), tank_model_last_error(&self->model));
     if (self->telemetry.truth != NULL) {
         tankhil_plant_truth_t truth;
         plant_runner_truth(self, &truth);

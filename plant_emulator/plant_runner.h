@@ -132,6 +132,7 @@ typedef struct {
     bool started;
     bool stopped; /* model or bus failure */
     plant_runner_status_t stop_status;
+    tank_model_status_t model_status; /* TANK_MODEL_OK, or the status of the failure that stopped the run */
     tank_model_t model;
     tank_model_state_t state; /* at t_us */
     level_sensor_t sensors[2];

@@ -610,6 +610,23 @@ static void test_model_failure_stops(void **state)
     plant_runner_destroy(&runner_a);
 }
 
+/* A bus that fails while the model's EMCY goes out must not hide the model failure (the reason to stop). */
+static void test_model_failure_with_bus_gone(void **state)
+{
+    (void)state;
+    plant_config_t cfg;
+    base_config(&cfg, PLANT_TIME_LOCKSTEP);
+    cfg.model.max_steps = 1;
+    start(&runner_a, &fake_a, &cfg, NULL);
+    fake_a.result = PLANT_BUS_FAILED;
+    assert_int_equal(plant_runner_step(&runner_a), PLANT_RUNNER_ERR_MODEL);
+    assert_int_equal(runner_a.model_status, TANK_MODEL_ERR_SOLVER);
+    assert_non_null(strstr(plant_runner_error(&runner_a), "plant model failed at t = 0.000000 s (advance)"));
+    assert_non_null(strstr(plant_runner_error(&runner_a), "CV_TOO_MUCH_WORK"));
+    fake_a.result = PLANT_BUS_SENT;
+    plant_runner_destroy(&runner_a);
+}
+
 static void test_bus_failure_and_drops(void **state)
 {
     (void)state;
@@ -641,6 +658,7 @@ int main(void)
         cmocka_unit_test(test_realtime_pacing_with_fake_clock),
         cmocka_unit_test(test_duration),
         cmocka_unit_test(test_model_failure_stops),
+        cmocka_unit_test(test_model_failure_with_bus_gone),
         cmocka_unit_test(test_bus_failure_and_drops),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
