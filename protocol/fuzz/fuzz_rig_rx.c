@@ -4,9 +4,9 @@
  *
  * Input: repeated records of 1 + sizeof(struct can_frame) bytes: a control byte (time step in ms, CRC fix-up
  * flag) and the raw frame (any can_id flags, any can_dlc 0..255, any data). Besides "no crash, no sanitizer
- * report" it checks that a frame that decodes re-encodes to a frame that decodes to the same message. The same bytes also fill a typed
- * message (arbitrary doubles, NaN and infinities included, arbitrary enum values) for rig_encode: what it
- * accepts must decode.
+ * report" it checks that a frame that decodes re-encodes to a frame that decodes to the same message. The
+ * same bytes also fill a typed message (arbitrary doubles, NaN and infinities included, arbitrary enum
+ * values) for rig_encode: what it accepts must decode.
  */
 #include <stddef.h>
 #include <stdint.h>

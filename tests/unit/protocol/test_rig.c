@@ -122,7 +122,7 @@ static void test_pump_cmd_edges(void **state)
     expect_encode_range(&m, "FlowCmd");
     m.pump_cmd.flow_cm3s = -0.01;
     expect_encode_range(&m, "FlowCmd");
-    m.pump_cmd.flow_cm3s = NAN;
+    m.pump_cmd.flow_cm3s = nan("");
     expect_encode_range(&m, "FlowCmd");
     m.pump_cmd.flow_cm3s = 10.0;
     m.pump_cmd.mode = (rig_pump_mode_t)2;

@@ -168,7 +168,7 @@ static void test_timeouts_with_fake_clock(void **state)
     const size_t n = rig_rx_poll_timeouts(&fx->rx, now_us, ids, 4);
     assert_int_equal(n, 3);
     const rig_msg_t hb = {
-        .kind = RIG_MSG_HEARTBEAT, .node = RIG_NODE_PUMP, .heartbeat = {RIG_NMT_OPERATIONAL}};
+        .kind = RIG_MSG_HEARTBEAT, .node = RIG_NODE_PUMP, .heartbeat = {.state = RIG_NMT_OPERATIONAL}};
     struct can_frame hf;
     assert_int_equal(rig_encode(&hb, &fx->tx, &hf), RIG_OK);
     assert_int_equal(rig_rx_process(&fx->rx, &hf, now_us, &out, &v), RIG_OK);
