@@ -263,3 +263,40 @@ def test_scaled_mode_paces_and_stops_at_duration(bus: can.BusABC) -> None:
     assert len(echoes) > 3 and echoes == sorted(echoes)
     # 10 Hz over 2 s of plant time: 21 samples (t = 0 may come before our socket reads).
     assert 20 <= level_frames <= 21
+
+
+def test_sigint_in_realtime_is_a_clean_exit_0(bus: can.BusABC) -> None:
+    """SIGINT (like SIGTERM in the other tests) stops a realtime run at once, exit status 0."""
+    import signal
+    proc = subprocess.Popen([BIN, "--iface", IFACE, "--lcm-url", LCM_URL, "--time", "realtime"],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    deadline = time.monotonic() + 10.0
+    seen = False
+    while time.monotonic() < deadline and not seen:
+        msg = bus.recv(timeout=0.5)
+        seen = msg is not None and msg.arbitration_id == ID["LEVEL1"]
+        assert proc.poll() is None, proc.stderr.read() if proc.stderr else ""
+    assert seen, "no LEVEL1 frame from a realtime plant within 10 s"
+    t0 = time.monotonic()
+    proc.send_signal(signal.SIGINT)
+    _, err = proc.communicate(timeout=10)
+    assert proc.returncode == 0, err
+    assert time.monotonic() - t0 < 2.0
+
+
+def test_solver_failure_sends_emcy_and_exits_1(bus: can.BusABC) -> None:
+    """A CVODE failure (too little work allowed per period) is published as EMCY_PUMP SOFTWARE/CRITICAL with
+    the tank_model status, and the process exits 1 naming the CVODE flag."""
+    proc = start_plant(bus, "--h1", "13.6", "--h2", "9", "--set", "model.max_steps=1")
+    bus.send(can.Message(arbitration_id=ID["SYNC"], data=bytes([0]), is_extended_id=False))
+    emcy = None
+    deadline = time.monotonic() + 5.0
+    while time.monotonic() < deadline and emcy is None:
+        msg = bus.recv(timeout=0.5)
+        if msg is not None and msg.arbitration_id == ID["EMCY_PUMP"]:
+            emcy = decode(msg.arbitration_id, msg.data)
+    _, err = proc.communicate(timeout=10)
+    assert emcy is not None, err
+    assert emcy["ErrorCode"] == 0x6000 and emcy["Severity"] == 3 and emcy["Info"] == 4  # TANK_MODEL_ERR_SOLVER
+    assert proc.returncode == 1, err
+    assert "plant model failed" in err and "CV_TOO_MUCH_WORK" in err
