@@ -107,7 +107,7 @@ static const tank_config_key_t plant_config_keys[] = {
     PC_DOUBLE("linear", "qop", linear.qop_cm3s, 0.0, 300.0, "cm^3/s", "95.64", false,
               "operating point pump flow"),
     PC_DOUBLE("linear", "num", linear.num, 1e-9, 1e3, "cm/(cm^3/s)", "0.045", false, "numerator of eq. (26)"),
-    PC_DOUBLE("linear", "den2", linear.den2_s2, 0.0, 1e6, "s^2", "46.159", false,
+    PC_DOUBLE("linear", "den2", linear.den2_s2, 1e-9, 1e6, "s^2", "46.159", false,
               "s^2 coefficient of eq. (26)"),
     PC_DOUBLE("linear", "den1", linear.den1_s, 1e-9, 1e6, "s", "13.645", false, "s coefficient of eq. (26)"),
     PC_DOUBLE("linear", "den0", linear.den0, 1e-9, 1e6, "", "0.65295", false, "constant of eq. (26)"),
@@ -247,24 +247,33 @@ bool plant_config_check(const plant_config_t *cfg, tank_config_error_t *err)
             return false;
         }
     }
-    if (cfg->model.h1_init_cm > cfg->model.rim1_cm) {
-        snprintf(err->msg, sizeof(err->msg),
-                 "configuration: [model] h1_init = '%g': above the rim; allowed: 0 .. %g cm (model.rim1)",
-                 cfg->model.h1_init_cm, cfg->model.rim1_cm);
-        return false;
-    }
-    if (cfg->model.h2_init_cm > cfg->model.rim2_cm) {
-        snprintf(err->msg, sizeof(err->msg),
-                 "configuration: [model] h2_init = '%g': above the rim; allowed: 0 .. %g cm (model.rim2)",
-                 cfg->model.h2_init_cm, cfg->model.rim2_cm);
-        return false;
-    }
-    if (cfg->model.qp_init_cm3s > cfg->model.qmax_cm3s) {
-        snprintf(err->msg, sizeof(err->msg),
-                 "configuration: [model] qp_init = '%g': above the pump limit; allowed: 0 .. %g cm^3/s "
-                 "(model.qmax)",
-                 cfg->model.qp_init_cm3s, cfg->model.qmax_cm3s);
-        return false;
+    /* Keys whose upper end is another key's value (the key table can only hold constants). */
+    const bool linear = cfg->model.type == 1;
+    const struct {
+        bool applies;
+        const char *key, *problem, *unit, *limit_key;
+        double value, limit;
+    } bounded[] = {
+        {true, "[model] h1_init", "above the rim", "cm", "model.rim1", cfg->model.h1_init_cm,
+         cfg->model.rim1_cm},
+        {true, "[model] h2_init", "above the rim", "cm", "model.rim2", cfg->model.h2_init_cm,
+         cfg->model.rim2_cm},
+        {true, "[model] qp_init", "above the pump limit", "cm^3/s", "model.qmax", cfg->model.qp_init_cm3s,
+         cfg->model.qmax_cm3s},
+        {linear, "[linear] h1op", "above the rim", "cm", "model.rim1", cfg->linear.h1op_cm,
+         cfg->model.rim1_cm},
+        {linear, "[linear] h2op", "above the rim", "cm", "model.rim2", cfg->linear.h2op_cm,
+         cfg->model.rim2_cm},
+        {linear, "[linear] qop", "above the pump limit", "cm^3/s", "model.qmax", cfg->linear.qop_cm3s,
+         cfg->model.qmax_cm3s},
+    };
+    for (size_t i = 0; i < sizeof(bounded) / sizeof(bounded[0]); ++i) {
+        if (bounded[i].applies && bounded[i].value > bounded[i].limit) {
+            snprintf(err->msg, sizeof(err->msg), "configuration: %s = '%g': %s; allowed: 0 .. %g %s (%s)",
+                     bounded[i].key, bounded[i].value, bounded[i].problem, bounded[i].limit, bounded[i].unit,
+                     bounded[i].limit_key);
+            return false;
+        }
     }
     tank_model_config_t model;
     plant_config_model(cfg, &model);

@@ -122,6 +122,15 @@ static void test_cross_key_errors(void **state)
         "configuration: [model] qp_init = '200': above the pump limit; allowed: 0 .. 150 cm^3/s "
         "(model.qmax)");
     expect_check_error(
+        "[model]\ntype = linear\nrim1 = 12\n",
+        "configuration: [linear] h1op = '13.6': above the rim; allowed: 0 .. 12 cm (model.rim1)");
+    expect_check_error("[model]\ntype = linear\nqmax = 90\n",
+                       "configuration: [linear] qop = '95.64': above the pump limit; allowed: 0 .. 90 cm^3/s "
+                       "(model.qmax)");
+    expect_check_error(
+        "[model]\ntype = linear\n[linear]\nh2op = 40\n",
+        "configuration: [linear] h2op = '40': above the rim; allowed: 0 .. 30 cm (model.rim2)");
+    expect_check_error(
         "[level1]\ndelay = 60\n[time]\nperiod = 0.001\n",
         "configuration: [level1] delay = '60': longer than the sensor's history; allowed: 0 .. 8.19 s "
         "(8190 * time.period)");
