@@ -7,6 +7,39 @@
 
 #include "plant_runner.h"
 
+/* Counting allocator: after plant_runner_start nothing may allocate (docs: no allocation in the loop).
+ * AddressSanitizer brings its own malloc: not counted there. */
+#if defined(__SANITIZE_ADDRESS__)
+#define TEST_COUNTS_ALLOCATIONS 0
+static long alloc_count;
+#else
+#define TEST_COUNTS_ALLOCATIONS 1
+extern void *__libc_malloc(size_t n);
+extern void *__libc_calloc(size_t n, size_t size);
+extern void *__libc_realloc(void *p, size_t n);
+static volatile long alloc_count;
+
+void *malloc(size_t n)
+{
+    ++alloc_count;
+    return __libc_malloc(n);
+}
+
+void *calloc(size_t n, size_t size)
+{
+    ++alloc_count;
+    return __libc_calloc(n, size);
+}
+
+void *realloc(void *p, size_t n)
+{
+    ++alloc_count;
+    return __libc_realloc(p, n);
+}
+#endif
+/* Allocations between the end of plant_runner_start and the end of the last scripted_run loop. */
+static long allocs_in_loop;
+
 #define MAX_FRAMES 40000u
 #define MAX_TRUTH 4000u
 #define TRUTH_BYTES 512u
@@ -201,12 +234,30 @@ static void scripted_run(plant_runner_t *r, fake_t *f, unsigned periods)
     start(r, f, &cfg, &events);
     rig_tx_state_t ctrl;
     rig_tx_init(&ctrl);
+    const long allocs_before = alloc_count;
     for (unsigned k = 0; k < periods; ++k) {
         const struct can_frame c = cmd_frame(&ctrl, k < 100 ? 95.64 : 120.0, true);
         assert_int_equal(plant_runner_on_frame(r, &c), PLANT_RUNNER_OK);
         const struct can_frame s = sync_frame((uint8_t)k);
         assert_int_equal(plant_runner_on_frame(r, &s), PLANT_RUNNER_OK);
     }
+    allocs_in_loop = alloc_count - allocs_before;
+}
+
+/* Commands, SYNC, events (disturbance, sensor fault, outlet coefficient: CVODE restarts), sensor frames,
+ * heartbeats, EMCY, truth and bus statistics: none of it allocates once the runner has started. */
+static void test_no_allocation_after_start(void **state)
+{
+    (void)state;
+    if (!TEST_COUNTS_ALLOCATIONS) {
+        skip();
+    }
+    const long before = alloc_count;
+    scripted_run(&runner_a, &fake_a, 300);
+    assert_true(alloc_count > before); /* the counter sees the library: tank_model_init allocates */
+    assert_true(runner_a.stats.events_applied == 4 && fake_a.n_stats == 4);
+    assert_int_equal(allocs_in_loop, 0);
+    plant_runner_destroy(&runner_a);
 }
 
 static void test_lockstep_determinism(void **state)
@@ -649,6 +700,7 @@ int main(void)
     const struct CMUnitTest tests[] = {
         cmocka_unit_test(test_lockstep_handshake),
         cmocka_unit_test(test_lockstep_determinism),
+        cmocka_unit_test(test_no_allocation_after_start),
         cmocka_unit_test(test_events_at_exact_time),
         cmocka_unit_test(test_watchdog_and_invalid_commands),
         cmocka_unit_test(test_pump_faults_by_events),
