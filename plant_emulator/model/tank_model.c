@@ -1055,7 +1055,9 @@ static void array_set(void *m, int row, int col, double v)
     }
 }
 
-tank_model_status_t tank_model_rhs(const tank_model_t *self, const double x[3], double dxdt[3])
+/* A copy of the nonlinear instance with both tanks in NORMAL mode: the analysis helpers see the plain
+ * equations, whatever mode the running plant is in. */
+static tank_model_status_t normal_mode_copy(const tank_model_t *self, tank_model_t *normal)
 {
     if (self == NULL || !self->initialised) {
         return TANK_MODEL_ERR_NOT_INIT;
@@ -1063,9 +1065,19 @@ tank_model_status_t tank_model_rhs(const tank_model_t *self, const double x[3], 
     if (self->cfg.kind != TANK_MODEL_NONLINEAR) {
         return TANK_MODEL_ERR_KIND;
     }
-    tank_model_t normal = *self;
-    normal.mode[0] = MODE_NORMAL;
-    normal.mode[1] = MODE_NORMAL;
+    *normal = *self;
+    normal->mode[0] = MODE_NORMAL;
+    normal->mode[1] = MODE_NORMAL;
+    return TANK_MODEL_OK;
+}
+
+tank_model_status_t tank_model_rhs(const tank_model_t *self, const double x[3], double dxdt[3])
+{
+    tank_model_t normal;
+    const tank_model_status_t st = normal_mode_copy(self, &normal);
+    if (st != TANK_MODEL_OK) {
+        return st;
+    }
     double y[N_NONLINEAR] = {x[0], x[1], x[2]};
     double dy[N_NONLINEAR] = {0};
     nonlinear_rhs(&normal, y, dy);
@@ -1077,15 +1089,11 @@ tank_model_status_t tank_model_rhs(const tank_model_t *self, const double x[3], 
 
 tank_model_status_t tank_model_jacobian(const tank_model_t *self, const double x[3], double jac[3][3])
 {
-    if (self == NULL || !self->initialised) {
-        return TANK_MODEL_ERR_NOT_INIT;
+    tank_model_t normal;
+    const tank_model_status_t st = normal_mode_copy(self, &normal);
+    if (st != TANK_MODEL_OK) {
+        return st;
     }
-    if (self->cfg.kind != TANK_MODEL_NONLINEAR) {
-        return TANK_MODEL_ERR_KIND;
-    }
-    tank_model_t normal = *self;
-    normal.mode[0] = MODE_NORMAL;
-    normal.mode[1] = MODE_NORMAL;
     const double y[N_NONLINEAR] = {x[0], x[1], x[2]};
     memset(jac, 0, sizeof(double) * 9);
     nonlinear_jac(&normal, y, array_set, jac);
