@@ -150,13 +150,27 @@ static plant_runner_status_t plant_runner_sync_runtime(plant_runner_t *self)
         }
         memcpy(self->model_a, a, sizeof(a));
     }
+    /* The values come validated from the key table; a refusal here is a bug between table and library. */
     for (unsigned i = 0; i < 2u; ++i) {
         const plant_sensor_keys_t *keys = plant_config_sensor_keys(&self->cfg, i);
-        /* Both values come validated from the key table, so these calls cannot fail. */
-        (void)level_sensor_set_fault_magnitude(&self->sensors[i], keys->fault_magnitude);
-        (void)level_sensor_set_fault(&self->sensors[i], (level_sensor_fault_t)keys->fault, self->t_us);
+        level_sensor_status_t lst =
+            level_sensor_set_fault_magnitude(&self->sensors[i], keys->fault_magnitude);
+        if (lst == LEVEL_SENSOR_OK) {
+            lst = level_sensor_set_fault(&self->sensors[i], (level_sensor_fault_t)keys->fault, self->t_us);
+        }
+        if (lst != LEVEL_SENSOR_OK) {
+            snprintf(self->error, sizeof(self->error), "level%u: fault %d, magnitude %g refused: %s", i + 1u,
+                     keys->fault, keys->fault_magnitude, level_sensor_strerror(lst));
+            return plant_runner_stop(self, PLANT_RUNNER_ERR_CONFIG);
+        }
     }
-    (void)pump_node_set_fault(&self->pump, (pump_node_fault_t)self->cfg.pump.fault, self->state.qp_cm3s);
+    const pump_node_status_t pst =
+        pump_node_set_fault(&self->pump, (pump_node_fault_t)self->cfg.pump.fault, self->state.qp_cm3s);
+    if (pst != PUMP_NODE_OK) {
+        snprintf(self->error, sizeof(self->error), "pump: fault %d refused: %s", self->cfg.pump.fault,
+                 pump_node_strerror(pst));
+        return plant_runner_stop(self, PLANT_RUNNER_ERR_CONFIG);
+    }
     return PLANT_RUNNER_OK;
 }
 

@@ -678,6 +678,34 @@ static void test_model_failure_with_bus_gone(void **state)
     plant_runner_destroy(&runner_a);
 }
 
+/* A fault code the libraries refuse (only possible by bypassing the key table) stops the start with a
+ * message instead of being ignored. */
+static void test_refused_fault_codes_stop(void **state)
+{
+    (void)state;
+    plant_config_t cfg;
+    base_config(&cfg, PLANT_TIME_LOCKSTEP);
+    cfg.pump.fault = 9;
+    memset(&fake_a, 0, sizeof(fake_a));
+    const plant_runner_config_t rc = {
+        .config = &cfg,
+        .bus = {.send = fake_send, .user = &fake_a},
+        .telemetry = {.truth = fake_truth, .user = &fake_a},
+    };
+    assert_int_equal(plant_runner_init(&runner_a, &rc), PLANT_RUNNER_OK);
+    assert_int_equal(plant_runner_start(&runner_a), PLANT_RUNNER_ERR_CONFIG);
+    assert_string_equal(plant_runner_error(&runner_a),
+                        "pump: fault 9 refused: unknown pump fault or non-finite flow");
+    assert_int_equal(plant_runner_step(&runner_a), PLANT_RUNNER_ERR_CONFIG);
+    plant_runner_destroy(&runner_a);
+    base_config(&cfg, PLANT_TIME_LOCKSTEP);
+    cfg.level2.fault = 12;
+    assert_int_equal(plant_runner_init(&runner_a, &rc), PLANT_RUNNER_OK);
+    assert_int_equal(plant_runner_start(&runner_a), PLANT_RUNNER_ERR_CONFIG);
+    assert_non_null(strstr(plant_runner_error(&runner_a), "level2: fault 12, magnitude 1 refused"));
+    plant_runner_destroy(&runner_a);
+}
+
 static void test_bus_failure_and_drops(void **state)
 {
     (void)state;
@@ -711,6 +739,7 @@ int main(void)
         cmocka_unit_test(test_duration),
         cmocka_unit_test(test_model_failure_stops),
         cmocka_unit_test(test_model_failure_with_bus_gone),
+        cmocka_unit_test(test_refused_fault_codes_stop),
         cmocka_unit_test(test_bus_failure_and_drops),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
