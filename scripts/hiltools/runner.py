@@ -205,6 +205,8 @@ class _Stop:
 BATCH_MESSAGES = 2000
 # Messages LCM may queue for the recorder while it is busy (about 50 s of lockstep telemetry).
 QUEUE_CAPACITY = 100000
+DRAIN_QUIET_S = 0.3
+DRAIN_MAX_S = 10.0
 
 
 def _handle(lc: lcm.LCM, timeout_ms: int, stop: _Stop | None = None) -> None:
@@ -370,10 +372,17 @@ def run(opts: RunOptions) -> int:
                     problems.append(f"no telemetry progress for {opts.stall_timeout_s:g} s of wall time ({what}); "
                                     f"aborted. tank-controller log ends with:\n{ctrl.tail()}")
                     break
-            # Let the last messages in flight arrive before the log is closed.
-            t_drain = time.monotonic() + 0.3
-            while time.monotonic() < t_drain:
+            # Let the last messages in flight (and those queued behind a busy recorder) in before the log is
+            # closed: until nothing arrived for DRAIN_QUIET_S, at most DRAIN_MAX_S.
+            t_drain = time.monotonic() + DRAIN_MAX_S
+            seen = rec.messages
+            quiet_since = time.monotonic()
+            finished = ctrl is not None and ctrl.poll() is not None
+            while finished and time.monotonic() < t_drain and time.monotonic() - quiet_since < DRAIN_QUIET_S:
                 _handle(lc, 20, stop)
+                if rec.messages != seen:
+                    seen = rec.messages
+                    quiet_since = time.monotonic()
         finally:
             if bar is not None:
                 bar.close()

@@ -18,6 +18,8 @@ PERIOD_S = 0.01
 RIM_CM = 30.0
 SSE_MAX_CM = 0.01
 FUZZY_OVERSHOOT_MAX_PCT = 1.0
+# On the paper's linear model the fuzzy PID overshoots a little more (measured 1.6 %, docs/experiments.md).
+FUZZY_OVERSHOOT_LINEAR_MAX_PCT = 3.0
 # The paper's PID gains on the unit step: NOTES.md recomputes 35.1 % (no lag) and 51.5 % (Tc = 1 s lag) on
 # eq. (26); the nonlinear plant, the derivative filter and the pump limit move it within this band.
 PID_OVERSHOOT_BAND_PCT = (20.0, 65.0)
@@ -36,7 +38,7 @@ def run(scenario: str, controller: str, tmp_root: Path, build_dir: Path) -> tupl
         for exe in ("tank-plant", "tank-controller"):
             if not os.access(build_dir / "bin" / exe, os.X_OK):
                 pytest.fail(f"{build_dir}/bin/{exe} is missing: build first (scripts/setup)")
-        out = tmp_root / f"{scenario}-{controller}"
+        out = tmp_root / f"{Path(scenario).stem}-{controller}"
         r = subprocess.run([str(REPO / "scripts" / "hil"), "run", scenario, "--controller", controller, "--out",
                             str(out), "--build-dir", str(build_dir), "--no-progress"], capture_output=True,
                            text=True, timeout=1200)
@@ -47,6 +49,11 @@ def run(scenario: str, controller: str, tmp_root: Path, build_dir: Path) -> tupl
 
 @pytest.fixture(scope="module")
 def tmp_root(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """Where the runs go: $TANK_E2E_OUT to keep them for a look (reports, plots), else a pytest temp folder."""
+    keep = os.environ.get("TANK_E2E_OUT")
+    if keep:
+        Path(keep).mkdir(parents=True, exist_ok=True)
+        return Path(keep)
     return tmp_path_factory.mktemp("e2e")
 
 
@@ -60,7 +67,8 @@ def test_paper_step_reaches_the_setpoint(scenario: str, controller: str, tmp_roo
     assert step["settled"], f"not settled within the window: {step}"
     assert m["states"]["final_state"] == "RUN"
     if controller == "fuzzy":
-        assert step["overshoot_pct"] <= FUZZY_OVERSHOOT_MAX_PCT
+        limit = FUZZY_OVERSHOOT_LINEAR_MAX_PCT if scenario.endswith("_linear") else FUZZY_OVERSHOOT_MAX_PCT
+        assert step["overshoot_pct"] <= limit
     else:
         lo, hi = PID_OVERSHOOT_BAND_PCT
         assert lo <= step["overshoot_pct"] <= hi
@@ -109,6 +117,23 @@ def test_overflow_attempt_never_lets_a_level_over_the_rim(tmp_root: Path, build_
     assert lv["max_true_h1_cm"] < RIM_CM and lv["max_true_h2_cm"] < RIM_CM
     assert lv["spilled1_cm3"] == 0.0 and lv["spilled2_cm3"] == 0.0
     assert np.nanmax(cols["true_h1"]) < RIM_CM
-    # The infeasible HMI request (25 cm) is rejected: the setpoint in use stays at 17 cm.
+    seen = {f["name"].split("(")[-1].rstrip(")"): f["t"] for f in m["states"]["fault_first_seen"]}
+    assert "HIGH_HIGH" in seen  # the interlock did act
+    # The infeasible HMI requests (25 cm, 19 cm) are rejected: the setpoint in use stays at 17 cm.
+    assert seen["SETPOINT_REJECTED"] == pytest.approx(60.0, abs=0.1)
     assert np.nanmax(cols["setpoint"]) == pytest.approx(17.0)
-    assert np.all(cols["setpoint"][cols["t"] >= 61.0] == 17.0)
+    assert np.all(cols["setpoint"][cols["t"] >= 5.0] == 17.0)
+
+
+def test_overflow_attempt_overflows_without_the_interlock(tmp_root: Path, build_dir: Path, tmp_path: Path) -> None:
+    # The same attempt with the high-high level moved to the rim: tank 1 spills, so the scenario is a real one.
+    text = (REPO / "scenarios" / "overflow_attempt.toml").read_text()
+    second = text.index("[[timeline]]", text.index("[[timeline]]") + 1)
+    text = text[:second].replace('name = "overflow_attempt"', 'name = "overflow_no_interlock"').replace(
+        "duration_s = 110.0", "duration_s = 40.0").replace(
+        "[controller]", '[controller]\nset = { "supervisor.high_high" = 30.0, "supervisor.hh_hysteresis" = 0.5 }')
+    path = tmp_path / "overflow_no_interlock.toml"
+    path.write_text(text)
+    m, _ = run(str(path), "pid", tmp_root, build_dir)
+    assert m["levels"]["max_true_h1_cm"] == pytest.approx(RIM_CM)
+    assert m["levels"]["spilled1_cm3"] > 1.0

@@ -63,3 +63,14 @@ def test_sparkline() -> None:
     assert live.sparkline([0.0, 1.0, 2.0]) == " ▄█"
     assert live.sparkline([]) == ""
     assert len(live.sparkline([float(i) for i in range(500)], width=50)) == 50
+
+
+def test_window_mode_builds_its_figure_headless() -> None:
+    # With DISPLAY set hil live opens a matplotlib window; under the Agg backend show() returns at once, which
+    # runs the whole set-up (figure, animation) without a display.
+    url = f"udpm://239.255.76.67:{random.randint(20000, 60000)}?ttl=0"
+    env = dict(os.environ, DISPLAY=":99", MPLBACKEND="Agg")
+    r = subprocess.run([str(REPO / "scripts" / "hil"), "live", "--lcm-url", url, "--seconds", "1"],
+                       capture_output=True, text=True, env=env, timeout=60)
+    assert r.returncode in (0, 1), r.stderr
+    assert "Traceback" not in r.stderr
