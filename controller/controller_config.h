@@ -80,9 +80,11 @@ typedef struct {
 } controller_pump_config_t;
 
 typedef struct {
-    double a1; /* outlet coefficient of tank 1, cm^(3/2)/s */
-    double a2; /* outlet coefficient of tank 2 */
-    double a3; /* coefficient of the connection tank 1 -> tank 2 */
+    /* Outlet coefficients, cm^(5/2)/s: a sqrt(H) with H in cm is a flow in cm^3/s (the paper's Table I
+     * prints cm^(3/2)/s, which does not give a flow). */
+    double a1; /* outlet of tank 1, cm^(5/2)/s */
+    double a2; /* outlet of tank 2, cm^(5/2)/s */
+    double a3; /* connection tank 1 -> tank 2, cm^(5/2)/s */
 } controller_rig_config_t;
 
 typedef struct {
