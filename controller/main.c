@@ -44,6 +44,9 @@
 #define BUS_STATS_CHANNEL "TANK_BUS_STATS"
 #define BUS_STATS_PERIOD_US 1000000u
 #define LCM_BUF_SIZE 8192
+/* Silence after which a frame of an on-demand stream (SETPOINT_CMD, EMCY) starts a new E2E
+ * sequence, in controller time (docs/protocol.md). */
+#define EVENT_STREAM_GAP_US 500000u
 
 /* The level and pump status bits of rig.h and supervisor.h are the same DBC bits. */
 _Static_assert(RIG_LEVEL_UNDER_RANGE == SUPERVISOR_LEVEL_UNDER_RANGE &&
@@ -671,11 +674,14 @@ static int start(const controller_config_t *cfg, const char *events_path, bool r
         {.id = 0x110, .max_delta = 2},
         {.id = 0x111, .max_delta = 2},
         {.id = 0x120, .max_delta = 2},
-        {.id = 0x150, .max_delta = 14},
-        {.id = 0x082, .max_delta = 14},
-        {.id = 0x083, .max_delta = 14},
-        {.id = 0x084, .max_delta = 14},
-        {.id = 0x085, .max_delta = 14},
+        /* On-demand streams: each `tank-bus send-*` is a new sender starting at counter 0, so after
+         * EVENT_STREAM_GAP_US of silence a frame starts a new sequence (INITIAL) instead of being REPEATED.
+         */
+        {.id = 0x150, .timeout_us = EVENT_STREAM_GAP_US, .max_delta = 14, .event_driven = true},
+        {.id = 0x082, .timeout_us = EVENT_STREAM_GAP_US, .max_delta = 14, .event_driven = true},
+        {.id = 0x083, .timeout_us = EVENT_STREAM_GAP_US, .max_delta = 14, .event_driven = true},
+        {.id = 0x084, .timeout_us = EVENT_STREAM_GAP_US, .max_delta = 14, .event_driven = true},
+        {.id = 0x085, .timeout_us = EVENT_STREAM_GAP_US, .max_delta = 14, .event_driven = true},
         {.id = 0x702},
         {.id = 0x703},
         {.id = 0x704},

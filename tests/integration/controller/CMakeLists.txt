@@ -5,4 +5,4 @@ add_test(NAME controller_vcan
          COMMAND ${TANK_VENV_PYTHON} -m pytest -q -p no:cacheprovider
                  ${CMAKE_CURRENT_SOURCE_DIR}/test_controller_vcan.py)
 set_tests_properties(controller_vcan PROPERTIES LABELS vcan TIMEOUT 300
-                     ENVIRONMENT "TANK_CONTROLLER_BIN=$<TARGET_FILE:tank-controller>;TANK_BUILD_DIR=${CMAKE_BINARY_DIR};TANK_DBC=${TANK_REPO_DIR}/protocol/tank_rig.dbc")
+                     ENVIRONMENT "TANK_CONTROLLER_BIN=$<TARGET_FILE:tank-controller>;TANK_BUS_BIN=$<TARGET_FILE:tank-bus>;TANK_BUILD_DIR=${CMAKE_BINARY_DIR};TANK_DBC=${TANK_REPO_DIR}/protocol/tank_rig.dbc")

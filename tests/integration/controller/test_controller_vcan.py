@@ -3,7 +3,8 @@
 A python-can thread plays the rig nodes: on every SYNC it answers with LEVEL1, LEVEL2 and PUMP_FB (E2E
 protected, SyncEcho = the SYNC counter, a pump that follows the command through a 1 s lag) and sends the
 three heartbeats every 10th SYNC; each part can be switched off. A second socket records what the
-controller sends. Environment: TANK_CONTROLLER_BIN, TANK_BUILD_DIR (generated LCM Python types), TANK_DBC.
+controller sends. Environment: TANK_CONTROLLER_BIN, TANK_BUS_BIN, TANK_BUILD_DIR (generated LCM Python
+types), TANK_DBC.
 """
 from __future__ import annotations
 
@@ -23,6 +24,7 @@ import lcm
 import pytest
 
 BIN = os.environ.get("TANK_CONTROLLER_BIN", "build/bin/tank-controller")
+TANK_BUS = os.environ.get("TANK_BUS_BIN", "build/bin/tank-bus")
 BUILD = Path(os.environ.get("TANK_BUILD_DIR", "build"))
 DBC = os.environ.get("TANK_DBC", str(Path(__file__).resolve().parents[3] / "protocol" / "tank_rig.dbc"))
 sys.path.insert(0, str(BUILD / "lcmtypes" / "python"))
@@ -306,6 +308,36 @@ def test_runs_then_goes_safe_when_levels_stop_and_resets_by_command(recorder: Re
     recorder.settle()
     last = recorder.of("PUMP_CMD")[-1].signals
     assert last["Enable"] == 0 and last["FlowCmd"] == 0, last
+
+
+def tank_bus(*args: str) -> str:
+    """Runs one `tank-bus` command (a new sender process, E2E counter from 0 unless --counter)."""
+    res = subprocess.run([TANK_BUS, *args, "--iface", IFACE], capture_output=True, text=True, timeout=10)
+    assert res.returncode == 0, res
+    return res.stdout
+
+
+# The controller starts a new E2E sequence on an on-demand stream after 0.5 s of silence.
+EVENT_GAP_S = 0.5
+
+
+def test_two_send_setpoints_in_a_row_both_take_effect(recorder: Recorder, rig: FakeRig) -> None:
+    proc = start_controller(*RELAXED)
+    try:
+        recorder.wait_for("CTRL_STATUS", lambda s: s["State"] == STATE["RUN"], 5.0)
+        tank_bus("send-setpoint", "10")
+        first = recorder.wait_for("CTRL_STATUS", lambda s: abs(s["H2Setpoint"] - 10.0) < 1e-6, 2.0)
+        time.sleep(max(0.0, EVENT_GAP_S + 0.1 - (time.monotonic() - first.t)))
+        tank_bus("send-setpoint", "11")  # a second process, counter 0 as well
+        recorder.wait_for("CTRL_STATUS", lambda s: abs(s["H2Setpoint"] - 11.0) < 1e-6, 2.0)
+        tank_bus("send-setpoint", "12", "--counter", "1")  # at once: another counter
+        recorder.wait_for("CTRL_STATUS", lambda s: abs(s["H2Setpoint"] - 12.0) < 1e-6, 2.0)
+    finally:
+        err = stop_controller(proc)
+    assert "CAN SETPOINT_CMD: setpoint 9 cm -> 10 cm" in err, err
+    assert "CAN SETPOINT_CMD: setpoint 10 cm -> 11 cm" in err, err
+    assert "CAN SETPOINT_CMD: setpoint 11 cm -> 12 cm" in err, err
+    assert "REPEATED" not in err, err
 
 
 def test_setpoint_and_algorithm_commands_over_lcm_and_can(recorder: Recorder, rig: FakeRig) -> None:
