@@ -61,7 +61,7 @@ def test_runner_actions() -> None:
     assert (kill.t, kill.key) == (10.0, "kill_plant")
     assert s.controller_set == {"time.lockstep_timeout": "0.05"}
     o = sc.load("overflow_attempt")
-    assert [(e.key, e.value) for e in o.events_for("runner")] == [("command_setpoint", "25.0")]
+    assert [(e.key, e.value) for e in o.events_for("runner")] == [("command_setpoint", "25.0"), ("command_setpoint", "19.0")]
 
 
 def test_overrides() -> None:
