@@ -616,6 +616,7 @@ void plant_runner_truth(const plant_runner_t *self, tankhil_plant_truth_t *out)
     out->model = (int8_t)self->cfg.model.type;
     out->sensor1_fault = (int8_t)level_sensor_fault(&self->sensors[0]);
     out->sensor2_fault = (int8_t)level_sensor_fault(&self->sensors[1]);
+    out->model_status = (int8_t)self->model_status;
     tank_model_stats_t st;
     if (tank_model_stats(&self->model, &st) == TANK_MODEL_OK) {
         out->cvode_steps = (int64_t)st.steps;

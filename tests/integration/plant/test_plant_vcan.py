@@ -286,7 +286,11 @@ def test_sigint_in_realtime_is_a_clean_exit_0(bus: can.BusABC) -> None:
 
 def test_solver_failure_sends_emcy_and_exits_1(bus: can.BusABC) -> None:
     """A CVODE failure (too little work allowed per period) is published as EMCY_PUMP SOFTWARE/CRITICAL with
-    the tank_model status, and the process exits 1 naming the CVODE flag."""
+    the tank_model status, the truth of the instant reached carries model_status, and the process exits 1
+    naming the CVODE flag."""
+    lc = lcm.LCM(LCM_URL)
+    truth: list[bytes] = []
+    lc.subscribe("TANK_PLANT_TRUTH", lambda _c, data: truth.append(data))
     proc = start_plant(bus, "--h1", "13.6", "--h2", "9", "--set", "model.max_steps=1")
     bus.send(can.Message(arbitration_id=ID["SYNC"], data=bytes([0]), is_extended_id=False))
     emcy = None
@@ -300,3 +304,7 @@ def test_solver_failure_sends_emcy_and_exits_1(bus: can.BusABC) -> None:
     assert emcy["ErrorCode"] == 0x6000 and emcy["Severity"] == 3 and emcy["Info"] == 4  # TANK_MODEL_ERR_SOLVER
     assert proc.returncode == 1, err
     assert "plant model failed" in err and "CV_TOO_MUCH_WORK" in err
+    while select.select([lc.fileno()], [], [], 0.5)[0]:
+        lc.handle()
+    statuses = [plant_truth_t.decode(d).model_status for d in truth]
+    assert statuses and statuses[-1] == 4 and all(st == 0 for st in statuses[:-1]), statuses

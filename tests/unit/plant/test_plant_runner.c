@@ -643,6 +643,7 @@ static void test_model_failure_stops(void **state)
     start(&runner_a, &fake_a, &cfg, NULL);
     const size_t before = fake_a.n_frames;
     const size_t truths = fake_a.n_truth;
+    assert_int_equal(fake_a.last_truth.model_status, TANK_MODEL_OK);
     const struct can_frame s = sync_frame(0);
     assert_int_equal(plant_runner_on_frame(&runner_a, &s), PLANT_RUNNER_ERR_MODEL);
     assert_int_equal(fake_a.n_frames, before + 1);
@@ -653,6 +654,7 @@ static void test_model_failure_stops(void **state)
     assert_int_equal(e.emcy.severity, RIG_SEVERITY_CRITICAL);
     assert_int_equal(e.emcy.info, TANK_MODEL_ERR_SOLVER);
     assert_int_equal(fake_a.n_truth, truths + 1);
+    assert_int_equal(fake_a.last_truth.model_status, TANK_MODEL_ERR_SOLVER);
     assert_non_null(strstr(plant_runner_error(&runner_a), "plant model failed at t = 0.000000 s (advance)"));
     assert_non_null(strstr(plant_runner_error(&runner_a), "CV_TOO_MUCH_WORK"));
     /* Stopped for good. */
