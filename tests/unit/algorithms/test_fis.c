@@ -106,11 +106,12 @@ static void test_shipped_fuzzy_pid_file(void **state)
     assert_string_equal(c.outputs[1].name, "Ki");
     assert_string_equal(c.outputs[2].name, "Kd");
     assert_int_equal(c.defuzz_method, FUZZY_DEFUZZ_CENTROID);
-    /* Kp and Kd follow the paper's Table III: output index = clamp(iE + iCE) on -2..2. */
+    /* Kp and Kd: the paper's Table III (output index = clamp(iE + iCE) on -2..2) for E >= 0; the rows
+     * E < 0 mirror E > 0 (index = clamp(-iE - iCE)), so a falling step is braked like a rising one. */
     for (size_t r = 0; r < 25; r++) {
         const int ie = c.rules[r].antecedent[0] - 3;
         const int ice = c.rules[r].antecedent[1] - 3;
-        int k = ie + ice;
+        int k = ie >= 0 ? ie + ice : -ie - ice;
         k = k < -2 ? -2 : (k > 2 ? 2 : k);
         assert_int_equal(c.rules[r].consequent[0], k + 3);
         assert_int_equal(c.rules[r].consequent[2], k + 3);
