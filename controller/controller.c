@@ -145,16 +145,6 @@ bool controller_request_setpoint(controller_t *self, double h2_cm, char *why, si
     return true;
 }
 
-bool controller_on_setpoint_frame(controller_t *self, double h2_cm, e2e_verdict_t verdict, char *why,
-                                  size_t why_size)
-{
-    if (verdict != E2E_INITIAL && verdict != E2E_OK && verdict != E2E_WRONG_SEQUENCE) {
-        (void)snprintf(why, why_size, "SETPOINT_CMD dropped: E2E %s", e2e_verdict_name(verdict));
-        return false;
-    }
-    return controller_request_setpoint(self, h2_cm, why, why_size);
-}
-
 static const char *algorithm_name(controller_algorithm_t a)
 {
     return a == CONTROLLER_ALGORITHM_FUZZY ? "fuzzy" : "pid";
@@ -202,21 +192,50 @@ bool controller_request_reset(controller_t *self, uint64_t now_us, char *why, si
     return supervisor_request_reset(&self->sup, now_us, why, why_size);
 }
 
+bool controller_command(controller_t *self, const controller_command_t *cmd, uint64_t now_us, char *why,
+                        size_t why_size)
+{
+    switch (cmd->kind) {
+    case CONTROLLER_CMD_SETPOINT:
+        return controller_request_setpoint(self, cmd->setpoint_cm, why, why_size);
+    case CONTROLLER_CMD_RESET:
+        return controller_request_reset(self, now_us, why, why_size);
+    case CONTROLLER_CMD_ALGORITHM:
+        return controller_request_algorithm(self, cmd->algorithm, why, why_size);
+    }
+    (void)snprintf(why, why_size, "unknown command kind %d", (int)cmd->kind);
+    return false;
+}
+
+bool controller_on_command_frame(controller_t *self, const controller_command_t *cmd, e2e_verdict_t verdict,
+                                 uint64_t now_us, char *why, size_t why_size)
+{
+    if (verdict != E2E_INITIAL && verdict != E2E_OK && verdict != E2E_WRONG_SEQUENCE) {
+        (void)snprintf(why, why_size, "dropped: E2E %s", e2e_verdict_name(verdict));
+        return false;
+    }
+    return controller_command(self, cmd, now_us, why, why_size);
+}
+
 bool controller_apply_event(controller_t *self, const tank_config_event_t *event, uint64_t now_us, char *why,
                             size_t why_size)
 {
+    controller_command_t cmd = {.kind = CONTROLLER_CMD_SETPOINT};
     if (tank_config_key_is(event->key, "setpoint", "h2")) {
-        return controller_request_setpoint(self, event->value.d, why, why_size);
+        cmd.setpoint_cm = event->value.d;
+        return controller_command(self, &cmd, now_us, why, why_size);
     }
     if (tank_config_key_is(event->key, "control", "algorithm")) {
-        return controller_request_algorithm(self, event->value.e, why, why_size);
+        cmd = (controller_command_t){.kind = CONTROLLER_CMD_ALGORITHM, .algorithm = event->value.e};
+        return controller_command(self, &cmd, now_us, why, why_size);
     }
     if (tank_config_key_is(event->key, "supervisor", "reset")) {
         if (!event->value.b) {
             (void)snprintf(why, why_size, "supervisor.reset 0: nothing to do");
             return true;
         }
-        return controller_request_reset(self, now_us, why, why_size);
+        cmd.kind = CONTROLLER_CMD_RESET;
+        return controller_command(self, &cmd, now_us, why, why_size);
     }
     (void)snprintf(why, why_size, "[%s] %s is not a controller run-time key", event->key->section,
                    event->key->key);

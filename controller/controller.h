@@ -115,13 +115,33 @@ void controller_on_pump_fb(controller_t *self, double flow_cm3s, uint8_t state, 
                            uint8_t sync_echo, e2e_verdict_t verdict, uint64_t now_us);
 void controller_on_bad_frame(controller_t *self, supervisor_stream_t stream);
 
-/* SETPOINT_CMD: used when the verdict is INITIAL, OK or WRONG_SEQUENCE (an on-demand stream: the newest
- * value counts), then validated like controller_request_setpoint. Returns true when accepted; why says
- * what happened (accepted, rejected and why, or the E2E verdict that dropped it). */
-bool controller_on_setpoint_frame(controller_t *self, double h2_cm, e2e_verdict_t verdict, char *why,
-                                  size_t why_size);
+/* ---- commands ---- */
 
-/* ---- commands (CLI, LCM TANK_CONTROLLER_CMD, events) ---- */
+/* An operator command, whatever its source: LCM TANK_CONTROLLER_CMD, CAN SETPOINT_CMD / CTRL_CMD, or an
+ * events file. Every source goes through controller_command(), so they behave the same. */
+typedef enum {
+    CONTROLLER_CMD_SETPOINT,  /* controller_request_setpoint(setpoint_cm) */
+    CONTROLLER_CMD_RESET,     /* controller_request_reset() */
+    CONTROLLER_CMD_ALGORITHM, /* controller_request_algorithm(algorithm) */
+} controller_command_kind_t;
+
+typedef struct {
+    controller_command_kind_t kind;
+    double setpoint_cm; /* CONTROLLER_CMD_SETPOINT: requested H2, cm */
+    int algorithm;      /* CONTROLLER_CMD_ALGORITHM: a controller_algorithm_t value (others are refused) */
+} controller_command_t;
+
+/* Carries out cmd at controller time now_us with the request function of its kind. Returns that function's
+ * result; why says what happened (accepted, or refused and why). False for an unknown kind. */
+bool controller_command(controller_t *self, const controller_command_t *cmd, uint64_t now_us, char *why,
+                        size_t why_size);
+
+/* A command that arrived in an E2E-protected CAN frame (SETPOINT_CMD, CTRL_CMD): carried out by
+ * controller_command() when the verdict is INITIAL, OK or WRONG_SEQUENCE (on-demand streams: the newest
+ * command counts, lost ones do not matter); REPEATED (a duplicate), CRC_ERROR and the others drop it
+ * (false, why names the verdict). */
+bool controller_on_command_frame(controller_t *self, const controller_command_t *cmd, e2e_verdict_t verdict,
+                                 uint64_t now_us, char *why, size_t why_size);
 
 /* New setpoint: accepted if controller_setpoint_check passes, else the old setpoint stays, the rejection
  * is counted and CTRL_FAULT_SETPOINT_REJECTED is shown until the next accepted one. */
@@ -133,8 +153,9 @@ bool controller_request_algorithm(controller_t *self, int algorithm, char *why, 
 /* Leave SAFE: see supervisor_request_reset. */
 bool controller_request_reset(controller_t *self, uint64_t now_us, char *why, size_t why_size);
 
-/* An event from an events file (setpoint.h2, control.algorithm, supervisor.reset). Returns the request's
- * result; other run-time keys are not controller keys (false, why says so). */
+/* An event from an events file (setpoint.h2, control.algorithm, supervisor.reset), carried out by
+ * controller_command(). Returns the request's result; other run-time keys are not controller keys (false,
+ * why says so). */
 bool controller_apply_event(controller_t *self, const tank_config_event_t *event, uint64_t now_us, char *why,
                             size_t why_size);
 

@@ -44,7 +44,7 @@
 #define BUS_STATS_CHANNEL "TANK_BUS_STATS"
 #define BUS_STATS_PERIOD_US 1000000u
 #define LCM_BUF_SIZE 8192
-/* Silence after which a frame of an on-demand stream (SETPOINT_CMD, EMCY) starts a new E2E
+/* Silence after which a frame of an on-demand stream (SETPOINT_CMD, CTRL_CMD, EMCY) starts a new E2E
  * sequence, in controller time (docs/protocol.md). */
 #define EVENT_STREAM_GAP_US 500000u
 
@@ -54,6 +54,9 @@ _Static_assert(RIG_LEVEL_UNDER_RANGE == SUPERVISOR_LEVEL_UNDER_RANGE &&
                    RIG_LEVEL_SENSOR_FAULT == SUPERVISOR_LEVEL_SENSOR_FAULT &&
                    RIG_LEVEL_NOT_READY == SUPERVISOR_LEVEL_NOT_READY,
                "level status bits");
+_Static_assert(RIG_ALGO_PID == (int)CONTROLLER_ALGORITHM_PID &&
+                   RIG_ALGO_FUZZY_PID == (int)CONTROLLER_ALGORITHM_FUZZY,
+               "CTRL_CMD.Algorithm and CTRL_STATUS.Algorithm are controller_algorithm_t values");
 _Static_assert(RIG_PUMP_FAULT_WATCHDOG == SUPERVISOR_PUMP_FAULT_WATCHDOG &&
                    RIG_PUMP_FAULT_DRY_RUN == SUPERVISOR_PUMP_FAULT_DRY_RUN &&
                    RIG_PUMP_FAULT == SUPERVISOR_PUMP_STATE_FAULT,
@@ -297,9 +300,19 @@ static void handle_frame(app_t *app, const struct can_frame *frame)
         break;
     }
     case RIG_MSG_SETPOINT:
-        (void)controller_on_setpoint_frame(app->ctrl, msg.setpoint.h2_cm, verdict, why, sizeof why);
-        fprintf(stderr, PROG ": t=%.3f s: CAN SETPOINT_CMD: %s\n", (double)app->now_us * 1e-6, why);
+    case RIG_MSG_CTRL_CMD: {
+        controller_command_t cmd = {.kind = CONTROLLER_CMD_SETPOINT, .setpoint_cm = msg.setpoint.h2_cm};
+        if (msg.kind == RIG_MSG_CTRL_CMD) {
+            cmd = (controller_command_t){.kind = msg.ctrl_cmd.command == RIG_CTRL_CMD_RESET
+                                                     ? CONTROLLER_CMD_RESET
+                                                     : CONTROLLER_CMD_ALGORITHM,
+                                         .algorithm = (int)msg.ctrl_cmd.algorithm};
+        }
+        (void)controller_on_command_frame(app->ctrl, &cmd, verdict, app->now_us, why, sizeof why);
+        fprintf(stderr, PROG ": t=%.3f s: CAN %s: %s\n", (double)app->now_us * 1e-6,
+                rig_frame_info(frame->can_id)->name, why);
         break;
+    }
     case RIG_MSG_EMCY:
         if (verdict == E2E_INITIAL || verdict == E2E_OK) {
             fprintf(stderr, PROG ": t=%.3f s: EMCY from %s: code 0x%04X severity %d info 0x%06X\n",
@@ -348,15 +361,18 @@ static void on_command(const lcm_recv_buf_t *rbuf, const char *channel,
     (void)channel;
     app_t *app = user;
     char why[512];
+    controller_command_t cmd = {.kind = CONTROLLER_CMD_SETPOINT, .setpoint_cm = msg->setpoint_cm};
     switch (msg->command) {
     case TANKHIL_CONTROLLER_COMMAND_T_SET_SETPOINT:
-        (void)controller_request_setpoint(app->ctrl, msg->setpoint_cm, why, sizeof why);
+        (void)controller_command(app->ctrl, &cmd, app->now_us, why, sizeof why);
         break;
     case TANKHIL_CONTROLLER_COMMAND_T_RESET:
-        (void)controller_request_reset(app->ctrl, app->now_us, why, sizeof why);
+        cmd.kind = CONTROLLER_CMD_RESET;
+        (void)controller_command(app->ctrl, &cmd, app->now_us, why, sizeof why);
         break;
     case TANKHIL_CONTROLLER_COMMAND_T_SET_ALGORITHM:
-        (void)controller_request_algorithm(app->ctrl, msg->algorithm, why, sizeof why);
+        cmd = (controller_command_t){.kind = CONTROLLER_CMD_ALGORITHM, .algorithm = msg->algorithm};
+        (void)controller_command(app->ctrl, &cmd, app->now_us, why, sizeof why);
         break;
     default:
         (void)snprintf(why, sizeof why,
@@ -624,7 +640,8 @@ static int run(app_t *app, const controller_config_t *cfg, tank_config_events_t 
     return rc;
 }
 
-static const canid_t rx_ids[] = {0x110, 0x111, 0x120, 0x150, 0x082, 0x083, 0x084, 0x085, 0x702, 0x703, 0x704};
+static const canid_t rx_ids[] = {0x110, 0x111, 0x120, 0x150, 0x151, 0x082,
+                                 0x083, 0x084, 0x085, 0x702, 0x703, 0x704};
 
 /* Everything after the command line: events, .fis, controller, bus, LCM, then the loop. Memory is the
  * caller's (freed there on every path); the bus and LCM are closed here. */
@@ -678,6 +695,7 @@ static int start(const controller_config_t *cfg, const char *events_path, bool r
          * EVENT_STREAM_GAP_US of silence a frame starts a new sequence (INITIAL) instead of being REPEATED.
          */
         {.id = 0x150, .timeout_us = EVENT_STREAM_GAP_US, .max_delta = 14, .event_driven = true},
+        {.id = 0x151, .timeout_us = EVENT_STREAM_GAP_US, .max_delta = 14, .event_driven = true},
         {.id = 0x082, .timeout_us = EVENT_STREAM_GAP_US, .max_delta = 14, .event_driven = true},
         {.id = 0x083, .timeout_us = EVENT_STREAM_GAP_US, .max_delta = 14, .event_driven = true},
         {.id = 0x084, .timeout_us = EVENT_STREAM_GAP_US, .max_delta = 14, .event_driven = true},

@@ -22,6 +22,11 @@ _Static_assert(RIG_CTRL_RUN == TANK_RIG_CTRL_STATUS_STATE_RUN_CHOICE, "DBC contr
 _Static_assert(RIG_CTRL_SAFE == TANK_RIG_CTRL_STATUS_STATE_SAFE_CHOICE, "DBC controller state");
 _Static_assert(RIG_ALGO_PID == TANK_RIG_CTRL_STATUS_ALGORITHM_PID_CHOICE, "DBC algorithm");
 _Static_assert(RIG_ALGO_FUZZY_PID == TANK_RIG_CTRL_STATUS_ALGORITHM_FUZZY_PID_CHOICE, "DBC algorithm");
+_Static_assert(RIG_CTRL_CMD_RESET == TANK_RIG_CTRL_CMD_COMMAND_RESET_CHOICE, "DBC controller command");
+_Static_assert(RIG_CTRL_CMD_SET_ALGORITHM == TANK_RIG_CTRL_CMD_COMMAND_SET_ALGORITHM_CHOICE,
+               "DBC controller command");
+_Static_assert(RIG_ALGO_PID == TANK_RIG_CTRL_CMD_ALGORITHM_PID_CHOICE, "DBC algorithm");
+_Static_assert(RIG_ALGO_FUZZY_PID == TANK_RIG_CTRL_CMD_ALGORITHM_FUZZY_PID_CHOICE, "DBC algorithm");
 _Static_assert(RIG_SEVERITY_CRITICAL == TANK_RIG_EMCY_PUMP_SEVERITY_CRITICAL_CHOICE, "DBC severity");
 _Static_assert(RIG_EMCY_SENSOR == TANK_RIG_EMCY_PUMP_ERROR_CODE_SENSOR_CHOICE, "DBC EMCY code");
 _Static_assert(RIG_EMCY_E2E_FAILURE == TANK_RIG_EMCY_PUMP_ERROR_CODE_E2_E_FAILURE_CHOICE, "DBC EMCY code");
@@ -55,6 +60,7 @@ static const rig_frame_info_t FRAMES[RIG_NUM_FRAMES] = {
     FRAME(LEVEL2, RIG_MSG_LEVEL, RIG_NODE_LEVEL2, true, TANK_RIG_LEVEL2_CYCLE_TIME_MS),
     FRAME(PUMP_FB, RIG_MSG_PUMP_FB, RIG_NODE_PUMP, true, TANK_RIG_PUMP_FB_CYCLE_TIME_MS),
     FRAME(SETPOINT_CMD, RIG_MSG_SETPOINT, RIG_NODE_HMI, true, 0u),
+    FRAME(CTRL_CMD, RIG_MSG_CTRL_CMD, RIG_NODE_HMI, true, 0u),
     FRAME(CTRL_STATUS, RIG_MSG_CTRL_STATUS, RIG_NODE_CONTROLLER, false, TANK_RIG_CTRL_STATUS_CYCLE_TIME_MS),
     FRAME(HEARTBEAT_CONTROLLER, RIG_MSG_HEARTBEAT, RIG_NODE_CONTROLLER, false,
           TANK_RIG_HEARTBEAT_CONTROLLER_CYCLE_TIME_MS),
@@ -424,6 +430,39 @@ static rig_status_t unpack_setpoint_cmd(const uint8_t *data, rig_msg_t *out)
     return RIG_OK;
 }
 
+static rig_status_t pack_ctrl_cmd(const rig_msg_t *msg, uint8_t *data, const char **bad)
+{
+    struct tank_rig_ctrl_cmd_t s;
+    memset(&s, 0, sizeof s);
+    ENC_INT(ctrl_cmd, command, TANK_RIG_CTRL_CMD_COMMAND_NAME, s.command, msg->ctrl_cmd.command, uint8_t);
+    ENC_INT(ctrl_cmd, algorithm, TANK_RIG_CTRL_CMD_ALGORITHM_NAME, s.algorithm, msg->ctrl_cmd.algorithm,
+            uint8_t);
+    return PACK(ctrl_cmd, CTRL_CMD, data, &s);
+}
+
+static rig_status_t unpack_ctrl_cmd(const uint8_t *data, rig_msg_t *out)
+{
+    struct tank_rig_ctrl_cmd_t s;
+    if (tank_rig_ctrl_cmd_unpack(&s, data, TANK_RIG_CTRL_CMD_LENGTH) != 0) {
+        return RIG_ERR_DLC;
+    }
+    if (!tank_rig_ctrl_cmd_counter_is_in_range(s.counter)) {
+        out->bad_signal = TANK_RIG_CTRL_CMD_COUNTER_NAME;
+        return RIG_ERR_RANGE;
+    }
+    if (!tank_rig_ctrl_cmd_command_is_in_range(s.command)) {
+        out->bad_signal = TANK_RIG_CTRL_CMD_COMMAND_NAME;
+        return RIG_ERR_RANGE;
+    }
+    if (!tank_rig_ctrl_cmd_algorithm_is_in_range(s.algorithm)) {
+        out->bad_signal = TANK_RIG_CTRL_CMD_ALGORITHM_NAME;
+        return RIG_ERR_RANGE;
+    }
+    out->ctrl_cmd.command = (rig_ctrl_command_t)s.command;
+    out->ctrl_cmd.algorithm = (rig_algorithm_t)s.algorithm;
+    return RIG_OK;
+}
+
 static rig_status_t pack_ctrl_status(const rig_msg_t *msg, uint8_t *data, const char **bad)
 {
     struct tank_rig_ctrl_status_t s;
@@ -478,6 +517,7 @@ static const pack_fn PACKERS[RIG_NUM_FRAMES] = {
     pack_level2,
     pack_pump_fb,
     pack_setpoint_cmd,
+    pack_ctrl_cmd,
     pack_ctrl_status,
     pack_heartbeat_controller,
     pack_heartbeat_pump,
@@ -497,6 +537,7 @@ static const unpack_fn UNPACKERS[RIG_NUM_FRAMES] = {
     unpack_level2,
     unpack_pump_fb,
     unpack_setpoint_cmd,
+    unpack_ctrl_cmd,
     unpack_ctrl_status,
     unpack_heartbeat_controller,
     unpack_heartbeat_pump,

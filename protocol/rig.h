@@ -26,8 +26,9 @@
 #define RIG_SETPOINT_MAX_CM 30.0     /* SETPOINT_CMD.H2Setpoint, CTRL_STATUS.H2Setpoint: 0..30 cm, 0.01 */
 #define RIG_EMCY_INFO_MAX 0xFFFFFFu  /* EMCY_x.Info is 24 bits */
 
-/* Number of frames in the DBC (SYNC, 5 EMCY, PUMP_CMD, 2 LEVEL, PUMP_FB, SETPOINT_CMD, CTRL_STATUS, 5 HB). */
-#define RIG_NUM_FRAMES 17u
+/* Number of frames in the DBC (SYNC, 5 EMCY, PUMP_CMD, 2 LEVEL, PUMP_FB, SETPOINT_CMD, CTRL_CMD,
+ * CTRL_STATUS, 5 HB). */
+#define RIG_NUM_FRAMES 18u
 
 typedef enum {
     RIG_OK = 0,
@@ -59,6 +60,7 @@ typedef enum {
     RIG_MSG_LEVEL,       /* node: LEVEL1 or LEVEL2 */
     RIG_MSG_PUMP_FB,     /* node: PUMP */
     RIG_MSG_SETPOINT,    /* node: HMI */
+    RIG_MSG_CTRL_CMD,    /* node: HMI */
     RIG_MSG_CTRL_STATUS, /* node: CONTROLLER */
     RIG_MSG_HEARTBEAT    /* node: the sender, any */
 } rig_msg_kind_t;
@@ -167,6 +169,19 @@ typedef enum {
 
 typedef enum { RIG_ALGO_PID = 0, RIG_ALGO_FUZZY_PID = 1 } rig_algorithm_t;
 
+/* CTRL_CMD.Command (the DBC's value table). */
+typedef enum {
+    RIG_CTRL_CMD_RESET = 1,        /* leave SAFE if no trip condition persists */
+    RIG_CTRL_CMD_SET_ALGORITHM = 2 /* switch to rig_ctrl_cmd_t.algorithm (bumpless in RUN) */
+} rig_ctrl_command_t;
+
+/* CTRL_CMD: an operator command to the controller (HMI -> CONTROLLER, E2E, on demand). */
+typedef struct {
+    rig_ctrl_command_t command;
+    rig_algorithm_t
+        algorithm; /* SET_ALGORITHM: the algorithm to use; RESET: ignored, encode sends it as is */
+} rig_ctrl_cmd_t;
+
 typedef struct {
     rig_ctrl_state_t state;
     rig_algorithm_t algorithm;
@@ -188,6 +203,7 @@ typedef struct {
         rig_level_t level;
         rig_pump_fb_t pump_fb;
         rig_setpoint_t setpoint;
+        rig_ctrl_cmd_t ctrl_cmd;
         rig_ctrl_status_t ctrl_status;
         rig_heartbeat_t heartbeat;
     };

@@ -190,6 +190,14 @@ size_t rig_text_signals(const rig_msg_t *msg, char *buf, size_t cap)
     case RIG_MSG_SETPOINT:
         append(buf, cap, &used, "h2=%.2f cm", msg->setpoint.h2_cm);
         break;
+    case RIG_MSG_CTRL_CMD:
+        if (msg->ctrl_cmd.command == RIG_CTRL_CMD_RESET) {
+            append(buf, cap, &used, "command=RESET");
+        } else {
+            append(buf, cap, &used, "command=SET_ALGORITHM algorithm=%s",
+                   algorithm_name(msg->ctrl_cmd.algorithm));
+        }
+        break;
     case RIG_MSG_CTRL_STATUS:
         append(buf, cap, &used, "state=%s algorithm=%s h2_setpoint=%.2f cm faults=0x%08X",
                ctrl_state_name(msg->ctrl_status.state), algorithm_name(msg->ctrl_status.algorithm),

@@ -2,6 +2,8 @@
  *
  *   tank-bus decode --iface vcan0 | --log FILE    one line per frame: time, ID, name, signals, E2E verdict
  *   tank-bus send-setpoint --iface vcan0 H2_CM    an E2E-protected SETPOINT_CMD
+ *   tank-bus send-reset --iface vcan0             CTRL_CMD RESET (leave SAFE)
+ *   tank-bus send-algorithm --iface vcan0 pid|fuzzy   CTRL_CMD SET_ALGORITHM
  *   tank-bus encode FRAME [KEY=VALUE ...]         a frame in cansend syntax (ID#DATA)
  *   tank-bus frames                               the frame table compiled in from tank_rig.dbc
  */
@@ -43,6 +45,8 @@ static void usage(FILE *out)
         "Usage:\n"
         "  tank-bus decode (--iface NAME | --log FILE) [--count N] [--duration S] [--timeout-ms MS]\n"
         "  tank-bus send-setpoint --iface NAME [--counter N] H2_CM\n"
+        "  tank-bus send-reset --iface NAME [--counter N]\n"
+        "  tank-bus send-algorithm --iface NAME [--counter N] pid|fuzzy\n"
         "  tank-bus encode FRAME [--repeat N] [KEY=VALUE ...]\n"
         "  tank-bus frames\n"
         "  tank-bus COMMAND --help\n"
@@ -81,20 +85,47 @@ static void usage_decode(FILE *out)
         DECODE_TIMEOUT_CYCLES, DECODE_TIMEOUT_CYCLES);
 }
 
+/* The --iface/--counter/--help lines shared by every send command. */
+#define SEND_OPTIONS_HELP                                                                                    \
+    "Options:\n"                                                                                             \
+    "  --iface NAME  SocketCAN interface (vcan0, can0)\n"                                                    \
+    "  --counter N   E2E alive counter 0..14 (default 0). Each invocation is a new sender starting at\n"     \
+    "                counter 0; the controller treats a frame that comes more than 0.5 s after the\n"        \
+    "                previous one of the same frame as a new sequence, so invocations at least 0.5 s\n"      \
+    "                apart need no --counter. Faster than that, give each one a different N (1, 2, ...):\n"  \
+    "                the same counter again within 0.5 s is dropped as E2E REPEATED (a duplicate).\n"        \
+    "  --help        this text\n"
+
 static void usage_send_setpoint(FILE *out)
 {
     fprintf(out,
             "Usage: tank-bus send-setpoint --iface NAME [--counter N] H2_CM\n"
             "\n"
             "Sends one SETPOINT_CMD (0x150, E2E protected) asking the controller for level H2_CM in tank 2.\n"
-            "H2_CM must lie in 0..%.0f cm (the DBC range; the controller may clamp it to its own limits).\n"
-            "\n"
-            "Options:\n"
-            "  --iface NAME  SocketCAN interface (vcan0, can0)\n"
-            "  --counter N   E2E alive counter 0..14 (default 0; the controller starts a new sequence after\n"
-            "                0.5 s without setpoints, so separate invocations need no counter)\n"
-            "  --help        this text\n",
+            "H2_CM must lie in 0..%.0f cm (the DBC range; the controller checks its own limits and\n"
+            "feasibility and keeps the old setpoint if it refuses).\n"
+            "\n" SEND_OPTIONS_HELP,
             RIG_SETPOINT_MAX_CM);
+}
+
+static void usage_send_reset(FILE *out)
+{
+    fprintf(out,
+            "Usage: tank-bus send-reset --iface NAME [--counter N]\n"
+            "\n"
+            "Sends one CTRL_CMD (0x151, E2E protected) with Command = RESET: the controller leaves SAFE\n"
+            "if no trip condition persists (then WAIT_FOR_NODES -> RUN), and refuses (stays in SAFE,\n"
+            "says why on its stderr) while one does. This is the command-line reset.\n"
+            "\n" SEND_OPTIONS_HELP);
+}
+
+static void usage_send_algorithm(FILE *out)
+{
+    fprintf(out, "Usage: tank-bus send-algorithm --iface NAME [--counter N] pid|fuzzy\n"
+                 "\n"
+                 "Sends one CTRL_CMD (0x151, E2E protected) with Command = SET_ALGORITHM: the controller\n"
+                 "switches to PID (pid) or the fuzzy PID (fuzzy), bumplessly while in RUN.\n"
+                 "\n" SEND_OPTIONS_HELP);
 }
 
 static void usage_encode(FILE *out)
@@ -111,6 +142,7 @@ static void usage_encode(FILE *out)
             "  LEVEL1, LEVEL2       level(cm) status(bits: 1 under, 2 over, 4 fault, 8 not ready)\n"
             "  PUMP_FB              flow(cm^3/s) state(0..2) faults(bits) sync_echo\n"
             "  SETPOINT_CMD         h2(cm)\n"
+            "  CTRL_CMD             command(1 RESET, 2 SET_ALGORITHM) algorithm(0 PID, 1 FUZZY_PID)\n"
             "  CTRL_STATUS          state(0..3) algorithm(0 PID, 1 FUZZY_PID) h2_setpoint(cm) faults\n"
             "  HEARTBEAT_<node>     state(0, 4, 5, 127) fault(0/1)\n"
             "<node>: CONTROLLER, PUMP, LEVEL1, LEVEL2, HMI.\n");
@@ -552,6 +584,18 @@ static bool set_field(rig_msg_t *msg, const char *key, const char *value)
             return true;
         }
         break;
+    case RIG_MSG_CTRL_CMD:
+        if (strcmp(key, "command") == 0) {
+            WANT_UINT(255u);
+            msg->ctrl_cmd.command = (rig_ctrl_command_t)u;
+            return true;
+        }
+        if (strcmp(key, "algorithm") == 0) {
+            WANT_UINT(255u);
+            msg->ctrl_cmd.algorithm = (rig_algorithm_t)u;
+            return true;
+        }
+        break;
     case RIG_MSG_CTRL_STATUS:
         if (strcmp(key, "state") == 0) {
             WANT_UINT(255u);
@@ -663,7 +707,24 @@ static int cmd_encode(int argc, char **argv)
     return 0;
 }
 
-static int cmd_send_setpoint(int argc, char **argv)
+/* Builds the message of a send command from its positional value (NULL when it takes none). Returns -1
+ * when msg is ready, else the exit status (after a message on stderr). */
+typedef int (*send_build_fn)(const char *tool, const char *value, rig_msg_t *msg);
+
+/* What distinguishes the send commands; the option parsing and the sending are shared. */
+typedef struct {
+    const char *command;        /* "send-setpoint" */
+    const char *tool;           /* "tank-bus send-setpoint", for messages */
+    void (*usage)(FILE *out);   /* the command's --help */
+    bool takes_value;           /* one positional argument (setpoint, algorithm name) */
+    bool value_may_be_negative; /* a "-1" is the value (and gets the range error), not an option */
+    const char *need;           /* what the command needs, for the usage error */
+    send_build_fn build;
+} send_spec_t;
+
+/* Parses --iface, --counter, --help and the positional value. Returns -1 to go on, else the exit status. */
+static int parse_send_args(const send_spec_t *spec, int argc, char **argv, const char **iface,
+                           unsigned long *counter, const char **value)
 {
     static const struct option opts[] = {
         {"iface", required_argument, NULL, 'i'},
@@ -671,9 +732,9 @@ static int cmd_send_setpoint(int argc, char **argv)
         {"help", no_argument, NULL, 'h'},
         {NULL, 0, NULL, 0},
     };
-    const char *iface = NULL;
-    unsigned long counter = 0;
-    int c;
+    *iface = NULL;
+    *counter = 0;
+    *value = NULL;
     /* A negative setpoint ("-1") would look like an option to getopt; take it out first so that the user gets
      * the range error, not "unrecognized option". */
     const char *negative = NULL;
@@ -683,83 +744,156 @@ static int cmd_send_setpoint(int argc, char **argv)
         double v;
         const bool option_value =
             i > 0 && (strcmp(argv[i - 1], "--counter") == 0 || strcmp(argv[i - 1], "--iface") == 0);
-        if (i > 0 && !option_value && argv[i][0] == '-' && negative == NULL && parse_number(argv[i], &v)) {
+        if (spec->value_may_be_negative && i > 0 && !option_value && argv[i][0] == '-' && negative == NULL &&
+            parse_number(argv[i], &v)) {
             negative = argv[i];
         } else {
             args[nargs++] = argv[i];
         }
     }
+    int c;
+    optind = 1;
     while ((c = getopt_long(nargs, args, "", opts, NULL)) != -1) {
         switch (c) {
         case 'i':
-            iface = optarg;
+            *iface = optarg;
             break;
         case 'c':
-            if (!parse_uint(optarg, E2E_COUNTER_MAX, &counter)) {
-                fprintf(stderr, "tank-bus send-setpoint: --counter '%s': allowed 0..%u\n", optarg,
-                        E2E_COUNTER_MAX);
+            if (!parse_uint(optarg, E2E_COUNTER_MAX, counter)) {
+                fprintf(stderr, "%s: --counter '%s': allowed 0..%u\n", spec->tool, optarg, E2E_COUNTER_MAX);
                 return EXIT_USAGE;
             }
             break;
         case 'h':
-            usage_send_setpoint(stdout);
+            spec->usage(stdout);
             return 0;
         default:
-            usage_send_setpoint(stderr);
+            spec->usage(stderr);
             return EXIT_USAGE;
         }
     }
-    const char *value = negative != NULL ? negative : (optind < nargs ? args[optind] : NULL);
-    if (iface == NULL || value == NULL || optind + (negative != NULL ? 0 : 1) != nargs) {
-        fprintf(stderr, "tank-bus send-setpoint: need --iface NAME and one setpoint H2_CM\n");
-        usage_send_setpoint(stderr);
+    const int positional = nargs - optind + (negative != NULL ? 1 : 0);
+    *value = negative != NULL ? negative : (optind < nargs ? args[optind] : NULL);
+    if (*iface == NULL || positional != (spec->takes_value ? 1 : 0)) {
+        fprintf(stderr, "%s: need %s\n", spec->tool, spec->need);
+        spec->usage(stderr);
         return EXIT_USAGE;
     }
-    double h2_cm;
-    if (!parse_number(value, &h2_cm)) {
-        fprintf(stderr, "tank-bus send-setpoint: '%s' is not a number (setpoint in cm, 0..%.0f)\n", value,
-                RIG_SETPOINT_MAX_CM);
-        return EXIT_USAGE;
-    }
-    const rig_msg_t msg = {.kind = RIG_MSG_SETPOINT, .node = RIG_NODE_HMI, .setpoint = {.h2_cm = h2_cm}};
+    return -1;
+}
+
+/* Encodes msg with alive counter `counter` and sends it once on iface (a send-only socket). */
+static int send_frame(const send_spec_t *spec, const char *iface, unsigned long counter, const rig_msg_t *msg)
+{
     static rig_tx_state_t tx;
     rig_tx_init(&tx);
-    if (!rig_tx_set_counter(&tx, rig_can_id(RIG_MSG_SETPOINT, RIG_NODE_HMI), (uint8_t)counter)) {
-        return EXIT_USAGE;
+    const rig_frame_info_t *info = rig_frame_info(rig_can_id(msg->kind, msg->node));
+    if (info == NULL || !rig_tx_set_counter(&tx, info->id, (uint8_t)counter)) {
+        fprintf(stderr, "%s: internal error: no E2E frame for this command\n", spec->tool);
+        return EXIT_RUNTIME;
     }
     struct can_frame f;
-    const rig_status_t st = rig_encode(&msg, &tx, &f);
-    if (st == RIG_ERR_RANGE) {
-        fprintf(stderr,
-                "tank-bus send-setpoint: setpoint %g cm is outside 0..%.0f cm (SETPOINT_CMD.H2Setpoint in "
-                "protocol/tank_rig.dbc); nothing sent\n",
-                h2_cm, RIG_SETPOINT_MAX_CM);
-        return EXIT_USAGE;
-    }
+    const rig_status_t st = rig_encode(msg, &tx, &f);
     if (st != RIG_OK) {
-        report_encode_error("tank-bus send-setpoint", st, &tx, "SETPOINT_CMD");
-        return EXIT_RUNTIME;
+        report_encode_error(spec->tool, st, &tx, info->name);
+        return st == RIG_ERR_RANGE ? EXIT_USAGE : EXIT_RUNTIME;
     }
     can_bus_t bus;
     can_bus_error_t err;
     static const canid_t none[1] = {0};
     if (can_bus_open(&bus, iface, none, 0, &err) != CAN_BUS_OK) {
-        fprintf(stderr, "tank-bus send-setpoint: %s\n", err.message);
+        fprintf(stderr, "%s: %s\n", spec->tool, err.message);
         return EXIT_USAGE;
     }
     const can_bus_status_t sst = can_bus_send(&bus, &f);
     can_bus_close(&bus);
     if (sst != CAN_BUS_OK) {
-        fprintf(stderr, "tank-bus send-setpoint: sending on '%s' failed: %s\n", iface, can_bus_strerror(sst));
+        fprintf(stderr, "%s: sending on '%s' failed: %s\n", spec->tool, iface, can_bus_strerror(sst));
         return EXIT_RUNTIME;
     }
     rig_msg_t sent;
+    char signals[160];
     if (rig_decode(&f, &sent) != RIG_OK) {
+        fprintf(stderr, "%s: internal error: the frame sent does not decode\n", spec->tool);
         return EXIT_RUNTIME;
     }
-    printf("sent SETPOINT_CMD h2=%.2f cm (E2E counter %lu) on %s: ", sent.setpoint.h2_cm, counter, iface);
+    (void)rig_text_signals(&sent, signals, sizeof signals);
+    printf("sent %s %s (E2E counter %lu) on %s: ", info->name, signals, counter, iface);
     print_cansend(&f);
     return 0;
+}
+
+static int build_setpoint(const char *tool, const char *value, rig_msg_t *msg)
+{
+    double h2_cm;
+    if (!parse_number(value, &h2_cm)) {
+        fprintf(stderr, "%s: '%s' is not a number (setpoint in cm, 0..%.0f)\n", tool, value,
+                RIG_SETPOINT_MAX_CM);
+        return EXIT_USAGE;
+    }
+    if (!(h2_cm >= 0.0 && h2_cm <= RIG_SETPOINT_MAX_CM)) {
+        fprintf(
+            stderr,
+            "%s: setpoint %g cm is outside 0..%.0f cm (SETPOINT_CMD.H2Setpoint in protocol/tank_rig.dbc); "
+            "nothing sent\n",
+            tool, h2_cm, RIG_SETPOINT_MAX_CM);
+        return EXIT_USAGE;
+    }
+    *msg = (rig_msg_t){.kind = RIG_MSG_SETPOINT, .node = RIG_NODE_HMI, .setpoint = {.h2_cm = h2_cm}};
+    return -1;
+}
+
+static int build_reset(const char *tool, const char *value, rig_msg_t *msg)
+{
+    (void)tool;
+    (void)value;
+    *msg = (rig_msg_t){.kind = RIG_MSG_CTRL_CMD,
+                       .node = RIG_NODE_HMI,
+                       .ctrl_cmd = {.command = RIG_CTRL_CMD_RESET, .algorithm = RIG_ALGO_PID}};
+    return -1;
+}
+
+static int build_algorithm(const char *tool, const char *value, rig_msg_t *msg)
+{
+    rig_algorithm_t algorithm;
+    if (strcasecmp(value, "pid") == 0) {
+        algorithm = RIG_ALGO_PID;
+    } else if (strcasecmp(value, "fuzzy") == 0 || strcasecmp(value, "fuzzy_pid") == 0) {
+        algorithm = RIG_ALGO_FUZZY_PID;
+    } else {
+        fprintf(stderr, "%s: unknown algorithm '%s'; allowed: pid, fuzzy\n", tool, value);
+        return EXIT_USAGE;
+    }
+    *msg = (rig_msg_t){.kind = RIG_MSG_CTRL_CMD,
+                       .node = RIG_NODE_HMI,
+                       .ctrl_cmd = {.command = RIG_CTRL_CMD_SET_ALGORITHM, .algorithm = algorithm}};
+    return -1;
+}
+
+static const send_spec_t SEND_COMMANDS[] = {
+    {"send-setpoint", "tank-bus send-setpoint", usage_send_setpoint, true, true,
+     "--iface NAME and one setpoint H2_CM", build_setpoint},
+    {"send-reset", "tank-bus send-reset", usage_send_reset, false, false,
+     "--iface NAME and no other argument", build_reset},
+    {"send-algorithm", "tank-bus send-algorithm", usage_send_algorithm, true, false,
+     "--iface NAME and one algorithm (pid or fuzzy)", build_algorithm},
+};
+
+static int cmd_send(const send_spec_t *spec, int argc, char **argv)
+{
+    const char *iface;
+    const char *value;
+    unsigned long counter;
+    int rc = parse_send_args(spec, argc, argv, &iface, &counter, &value);
+    if (rc >= 0) {
+        return rc;
+    }
+    rig_msg_t msg;
+    rc = spec->build(spec->tool, value, &msg);
+    if (rc >= 0) {
+        return rc;
+    }
+    return send_frame(spec, iface, counter, &msg);
 }
 
 static int cmd_frames(void)
@@ -787,8 +921,10 @@ int main(int argc, char **argv)
     if (strcmp(cmd, "decode") == 0) {
         return cmd_decode(argc - 1, argv + 1);
     }
-    if (strcmp(cmd, "send-setpoint") == 0) {
-        return cmd_send_setpoint(argc - 1, argv + 1);
+    for (size_t i = 0; i < sizeof SEND_COMMANDS / sizeof SEND_COMMANDS[0]; ++i) {
+        if (strcmp(cmd, SEND_COMMANDS[i].command) == 0) {
+            return cmd_send(&SEND_COMMANDS[i], argc - 1, argv + 1);
+        }
     }
     if (strcmp(cmd, "encode") == 0) {
         return cmd_encode(argc - 1, argv + 1);

@@ -87,6 +87,10 @@ static void fuzz_encode(const uint8_t *rec, rig_tx_state_t *tx)
     case RIG_MSG_SETPOINT:
         m.setpoint.h2_cm = x;
         break;
+    case RIG_MSG_CTRL_CMD:
+        m.ctrl_cmd =
+            (rig_ctrl_cmd_t){.command = (rig_ctrl_command_t)e, .algorithm = (rig_algorithm_t)(int8_t)rec[2]};
+        break;
     case RIG_MSG_CTRL_STATUS:
         m.ctrl_status = (rig_ctrl_status_t){.state = (rig_ctrl_state_t)e,
                                             .algorithm = (rig_algorithm_t)(int8_t)rec[2],

@@ -321,6 +321,44 @@ def tank_bus(*args: str) -> str:
 EVENT_GAP_S = 0.5
 
 
+def test_reset_over_can_with_tank_bus(recorder: Recorder, rig: FakeRig) -> None:
+    proc = start_controller(*RELAXED, "--set", "supervisor.level_timeout=0.3")
+    try:
+        recorder.wait_for("CTRL_STATUS", lambda s: s["State"] == STATE["RUN"], 5.0)
+        rig.levels = False
+        recorder.wait_for("CTRL_STATUS", lambda s: s["State"] == STATE["SAFE"], 2.0)
+        # CTRL_CMD RESET while the levels are still missing: refused, SAFE stays.
+        out = tank_bus("send-reset")
+        assert out.startswith("sent CTRL_CMD command=RESET (E2E counter 0) on vcan0: 151#"), out
+        time.sleep(0.3)
+        assert recorder.of("CTRL_STATUS")[-1].signals["State"] == STATE["SAFE"]
+        rig.levels = True
+        time.sleep(EVENT_GAP_S + 0.3)
+        assert recorder.of("CTRL_STATUS")[-1].signals["State"] == STATE["SAFE"]  # never by itself
+        t_reset = time.monotonic()
+        tank_bus("send-reset")  # a new process, counter 0 again: accepted after the gap
+        run = recorder.wait_for("CTRL_STATUS", lambda s: s["State"] == STATE["RUN"], 2.0)
+        assert run.t - t_reset < 1.5
+        # Within the gap a second sender needs another counter; the same one again is a duplicate.
+        tank_bus("send-algorithm", "fuzzy", "--counter", "1")
+        recorder.wait_for("CTRL_STATUS", lambda s: s["Algorithm"] == 1, 2.0)
+        tank_bus("send-algorithm", "pid", "--counter", "1")
+        time.sleep(0.3)
+        assert recorder.of("CTRL_STATUS")[-1].signals["Algorithm"] == 1
+        time.sleep(EVENT_GAP_S)
+        tank_bus("send-algorithm", "pid")
+        recorder.wait_for("CTRL_STATUS", lambda s: s["Algorithm"] == 0, 2.0)
+    finally:
+        err = stop_controller(proc)
+    reset_emcy = [f.signals for f in recorder.of("EMCY_CONTROLLER") if f.t > t_reset]
+    assert reset_emcy and reset_emcy[0]["ErrorCode"] == EMCY_NO_ERROR, (reset_emcy, err)
+    assert "CAN CTRL_CMD: reset refused: faults persist: LEVEL1_TIMEOUT, LEVEL2_TIMEOUT" in err, err
+    assert "CAN CTRL_CMD: reset accepted" in err, err
+    assert "CAN CTRL_CMD: algorithm pid -> fuzzy (bumpless" in err, err
+    assert "CAN CTRL_CMD: dropped: E2E REPEATED" in err, err
+    assert "CAN CTRL_CMD: algorithm fuzzy -> pid (bumpless" in err, err
+
+
 def test_two_send_setpoints_in_a_row_both_take_effect(recorder: Recorder, rig: FakeRig) -> None:
     proc = start_controller(*RELAXED)
     try:

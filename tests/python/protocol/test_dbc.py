@@ -60,7 +60,7 @@ def test_node_numbered_ids(db: Database) -> None:
 
 def test_priority_order(db: Database) -> None:
     """Lower ID wins arbitration: SYNC/EMCY < PUMP_CMD < levels < PUMP_FB < setpoint < status < heartbeats."""
-    order = ["SYNC", "EMCY_HMI", "PUMP_CMD", "LEVEL1", "LEVEL2", "PUMP_FB", "SETPOINT_CMD", "CTRL_STATUS",
+    order = ["SYNC", "EMCY_HMI", "PUMP_CMD", "LEVEL1", "LEVEL2", "PUMP_FB", "SETPOINT_CMD", "CTRL_CMD", "CTRL_STATUS",
              "HEARTBEAT_CONTROLLER"]
     ids = [db.get_message_by_name(n).frame_id for n in order]
     assert ids == sorted(ids)

@@ -12,6 +12,7 @@ def _run(tank_bus: Path, *args: str, stdin: str | None = None) -> subprocess.Com
 
 
 @pytest.mark.parametrize("args", [["--help"], ["decode", "--help"], ["send-setpoint", "--help"],
+                                  ["send-reset", "--help"], ["send-algorithm", "--help"],
                                   ["encode", "--help"], ["frames", "--help"]])
 def test_help(tank_bus: Path, args: list[str]) -> None:
     res = _run(tank_bus, *args)
@@ -33,6 +34,11 @@ def test_help(tank_bus: Path, args: list[str]) -> None:
     (["send-setpoint", "--iface", "vcan0", "--counter", "-1", "10"], "--counter '-1': allowed 0..14"),
     (["send-setpoint", "-2.5", "--iface", "vcan0"], "setpoint -2.5 cm is outside 0..30 cm"),
     (["send-setpoint", "10"], "need --iface NAME"),
+    (["send-reset"], "tank-bus send-reset: need --iface NAME"),
+    (["send-reset", "--iface", "vcan0", "now"], "tank-bus send-reset: need --iface NAME"),
+    (["send-reset", "--iface", "vcan0", "--counter", "15"], "tank-bus send-reset: --counter '15': allowed 0..14"),
+    (["send-algorithm", "--iface", "vcan0"], "need --iface NAME and one algorithm (pid or fuzzy)"),
+    (["send-algorithm", "--iface", "vcan0", "lqr"], "unknown algorithm 'lqr'; allowed: pid, fuzzy"),
     (["encode", "LEVEL3"], "unknown frame 'LEVEL3'"),
     (["encode", "LEVEL1", "depth=3"], "no key 'depth' in LEVEL1"),
     (["encode", "LEVEL1", "level"], "expected KEY=VALUE"),

@@ -371,18 +371,64 @@ static void test_setpoint_beyond_pump_capacity(void **state)
     assert_true(controller_setpoint_check(&f->cfg, 9.8, why, sizeof why));
 }
 
+static bool setpoint_frame(fixture_t *f, double h2_cm, e2e_verdict_t verdict, char *why, size_t why_size)
+{
+    const controller_command_t cmd = {.kind = CONTROLLER_CMD_SETPOINT, .setpoint_cm = h2_cm};
+    return controller_on_command_frame(&f->ctrl, &cmd, verdict, f->now_us, why, why_size);
+}
+
 static void test_setpoint_frame_verdicts(void **state)
 {
     fixture_t *f = *state;
     char why[512];
-    assert_false(controller_on_setpoint_frame(&f->ctrl, 10.0, E2E_CRC_ERROR, why, sizeof why));
-    assert_string_equal(why, "SETPOINT_CMD dropped: E2E CRC_ERROR");
-    assert_false(controller_on_setpoint_frame(&f->ctrl, 10.0, E2E_REPEATED, why, sizeof why));
-    assert_true(controller_on_setpoint_frame(&f->ctrl, 10.0, E2E_WRONG_SEQUENCE, why, sizeof why));
-    assert_true(controller_on_setpoint_frame(&f->ctrl, 11.0, E2E_OK, why, sizeof why));
-    assert_false(controller_on_setpoint_frame(&f->ctrl, 30.0, E2E_OK, why, sizeof why));
+    assert_false(setpoint_frame(f, 10.0, E2E_CRC_ERROR, why, sizeof why));
+    assert_string_equal(why, "dropped: E2E CRC_ERROR");
+    assert_false(setpoint_frame(f, 10.0, E2E_REPEATED, why, sizeof why));
+    assert_string_equal(why, "dropped: E2E REPEATED");
+    assert_false(setpoint_frame(f, 10.0, E2E_NONE, why, sizeof why));
+    assert_int_equal(f->ctrl.stats.setpoints_accepted, 0);
+    assert_true(setpoint_frame(f, 10.0, E2E_WRONG_SEQUENCE, why, sizeof why));
+    assert_true(setpoint_frame(f, 11.0, E2E_OK, why, sizeof why));
+    assert_false(setpoint_frame(f, 30.0, E2E_OK, why, sizeof why));
     period(f);
     assert_double_near(f->bus.setpoint, 11.0, 0.0);
+}
+
+/* CTRL_CMD over CAN takes the same path as the LCM command: reset refused while the cause persists,
+ * accepted once it is gone; a duplicate (REPEATED) does nothing; SET_ALGORITHM switches. */
+static void test_ctrl_cmd_frame_reset_and_algorithm(void **state)
+{
+    fixture_t *f = *state;
+    char why[512];
+    const controller_command_t reset = {.kind = CONTROLLER_CMD_RESET};
+    heartbeat_now(f);
+    periods(f, 50);
+    assert_int_equal(f->bus.state, SUPERVISOR_RUN);
+    f->levels_on = false;
+    periods(f, 20);
+    assert_int_equal(f->bus.state, SUPERVISOR_SAFE);
+    assert_false(controller_on_command_frame(&f->ctrl, &reset, E2E_INITIAL, f->now_us, why, sizeof why));
+    assert_non_null(strstr(why, "reset refused: faults persist: LEVEL1_TIMEOUT"));
+    f->levels_on = true;
+    periods(f, 2);
+    assert_int_equal(f->bus.state, SUPERVISOR_SAFE); /* never by itself */
+    assert_false(controller_on_command_frame(&f->ctrl, &reset, E2E_REPEATED, f->now_us, why, sizeof why));
+    assert_string_equal(why, "dropped: E2E REPEATED");
+    periods(f, 2);
+    assert_int_equal(f->bus.state, SUPERVISOR_SAFE);
+    assert_true(controller_on_command_frame(&f->ctrl, &reset, E2E_OK, f->now_us, why, sizeof why));
+    period(f);
+    assert_int_equal(f->bus.state, SUPERVISOR_RUN);
+    assert_int_equal(f->bus.emcy_code, SUPERVISOR_EMCY_NO_ERROR);
+    const controller_command_t fuzzy = {.kind = CONTROLLER_CMD_ALGORITHM,
+                                        .algorithm = CONTROLLER_ALGORITHM_FUZZY};
+    assert_true(controller_on_command_frame(&f->ctrl, &fuzzy, E2E_INITIAL, f->now_us, why, sizeof why));
+    period(f);
+    assert_int_equal(f->bus.algorithm, CONTROLLER_ALGORITHM_FUZZY);
+    const controller_command_t bad = {.kind = CONTROLLER_CMD_ALGORITHM, .algorithm = 5};
+    assert_false(controller_on_command_frame(&f->ctrl, &bad, E2E_OK, f->now_us, why, sizeof why));
+    assert_string_equal(why, "unknown algorithm 5; allowed: 0 (pid), 1 (fuzzy)");
+    assert_int_equal(f->ctrl.stats.algorithm_switches, 1);
 }
 
 /* Switching PID -> fuzzy -> PID in the middle of a transient: the command is continuous. */
@@ -598,6 +644,7 @@ int main(void)
         cmocka_unit_test_setup_teardown(test_reset_via_event_and_command, setup, teardown),
         cmocka_unit_test_setup_teardown(test_setpoint_limits_and_feasibility, setup, teardown),
         cmocka_unit_test_setup_teardown(test_setpoint_beyond_pump_capacity, setup, teardown),
+        cmocka_unit_test_setup_teardown(test_ctrl_cmd_frame_reset_and_algorithm, setup, teardown),
         cmocka_unit_test_setup_teardown(test_setpoint_frame_verdicts, setup, teardown),
         cmocka_unit_test_setup_teardown(test_algorithm_switch_is_bumpless, setup, teardown),
         cmocka_unit_test_teardown(test_fuzzy_from_start_reaches_setpoint, teardown),

@@ -75,6 +75,8 @@ static void test_frame_table(void **state)
     assert_int_equal(rig_can_id(RIG_MSG_LEVEL, RIG_NODE_LEVEL2), 0x111);
     assert_int_equal(rig_can_id(RIG_MSG_PUMP_FB, RIG_NODE_PUMP), 0x120);
     assert_int_equal(rig_can_id(RIG_MSG_SETPOINT, RIG_NODE_HMI), 0x150);
+    assert_int_equal(rig_can_id(RIG_MSG_CTRL_CMD, RIG_NODE_HMI), 0x151);
+    assert_int_equal(rig_can_id(RIG_MSG_CTRL_CMD, RIG_NODE_CONTROLLER), 0);
     assert_int_equal(rig_can_id(RIG_MSG_CTRL_STATUS, RIG_NODE_CONTROLLER), 0x180);
     assert_int_equal(rig_can_id(RIG_MSG_HEARTBEAT, RIG_NODE_HMI), 0x705);
     assert_int_equal(rig_can_id(RIG_MSG_LEVEL, RIG_NODE_PUMP), 0);
@@ -83,6 +85,10 @@ static void test_frame_table(void **state)
     assert_true(rig_frame_info(0x120)->e2e);
     assert_false(rig_frame_info(0x080)->e2e);
     assert_int_equal(rig_frame_info(0x150)->dlc, 4);
+    assert_string_equal(rig_frame_info(0x151)->name, "CTRL_CMD");
+    assert_int_equal(rig_frame_info(0x151)->dlc, 4);
+    assert_true(rig_frame_info(0x151)->e2e);
+    assert_int_equal(rig_frame_info(0x151)->cycle_ms, 0);
     assert_null(rig_frame_at(RIG_NUM_FRAMES));
 }
 
@@ -234,6 +240,67 @@ static void test_setpoint_edges(void **state)
     f.data[3] = 0x0B;
     fix_crc(&f);
     expect_decode_range(&f, "H2Setpoint");
+}
+
+static void test_ctrl_cmd_edges(void **state)
+{
+    (void)state;
+    rig_msg_t m = {.kind = RIG_MSG_CTRL_CMD,
+                   .node = RIG_NODE_HMI,
+                   .ctrl_cmd = {.command = RIG_CTRL_CMD_RESET, .algorithm = RIG_ALGO_PID}};
+    rig_msg_t out = round_trip(&m);
+    assert_int_equal(out.ctrl_cmd.command, RIG_CTRL_CMD_RESET);
+    assert_int_equal(out.ctrl_cmd.algorithm, RIG_ALGO_PID);
+    m.ctrl_cmd = (rig_ctrl_cmd_t){.command = RIG_CTRL_CMD_SET_ALGORITHM, .algorithm = RIG_ALGO_FUZZY_PID};
+    out = round_trip(&m);
+    assert_int_equal(out.ctrl_cmd.command, RIG_CTRL_CMD_SET_ALGORITHM);
+    assert_int_equal(out.ctrl_cmd.algorithm, RIG_ALGO_FUZZY_PID);
+    /* The exact bytes: Command in byte 2, Algorithm in byte 3, E2E over data ID 0x151. */
+    const struct can_frame g = encode_ok(&m);
+    assert_int_equal(g.can_id, 0x151);
+    assert_int_equal(g.can_dlc, 4);
+    assert_int_equal(g.data[2], 2);
+    assert_int_equal(g.data[3], 1);
+    assert_int_equal(g.data[0], e2e_payload_crc(0x151, g.data, 4));
+
+    m.ctrl_cmd.command = (rig_ctrl_command_t)0;
+    expect_encode_range(&m, "Command");
+    m.ctrl_cmd.command = (rig_ctrl_command_t)3;
+    expect_encode_range(&m, "Command");
+    m.ctrl_cmd.command = (rig_ctrl_command_t)-1;
+    expect_encode_range(&m, "Command");
+    m.ctrl_cmd.command = RIG_CTRL_CMD_RESET;
+    m.ctrl_cmd.algorithm = (rig_algorithm_t)2;
+    expect_encode_range(&m, "Algorithm");
+
+    m.ctrl_cmd.algorithm = RIG_ALGO_PID;
+    struct can_frame f = encode_ok(&m);
+    f.data[2] = 0;
+    fix_crc(&f);
+    expect_decode_range(&f, "Command");
+    f.data[2] = 3;
+    fix_crc(&f);
+    expect_decode_range(&f, "Command");
+    f = encode_ok(&m);
+    f.data[3] = 2;
+    fix_crc(&f);
+    expect_decode_range(&f, "Algorithm");
+    f = encode_ok(&m);
+    f.data[1] = (uint8_t)((f.data[1] & 0xF0u) | 0x0Fu);
+    fix_crc(&f);
+    expect_decode_range(&f, "Counter");
+    /* Wrong DLC, and a command on the setpoint's ID fails the CRC (the data ID differs). */
+    f = encode_ok(&m);
+    rig_msg_t o;
+    f.can_dlc = 5;
+    assert_int_equal(rig_decode(&f, &o), RIG_ERR_DLC);
+    assert_int_equal(o.kind, RIG_MSG_CTRL_CMD);
+    f.can_dlc = 4;
+    f.can_id = 0x150;
+    assert_int_equal(rig_decode(&f, &o), RIG_ERR_CRC);
+    f.data[3] ^= 1u;
+    f.can_id = 0x151;
+    assert_int_equal(rig_decode(&f, &o), RIG_ERR_CRC);
 }
 
 static void test_ctrl_status_edges(void **state)
@@ -421,6 +488,7 @@ int main(void)
         cmocka_unit_test_setup(test_level_edges, setup),
         cmocka_unit_test_setup(test_pump_fb_edges, setup),
         cmocka_unit_test_setup(test_setpoint_edges, setup),
+        cmocka_unit_test_setup(test_ctrl_cmd_edges, setup),
         cmocka_unit_test_setup(test_ctrl_status_edges, setup),
         cmocka_unit_test_setup(test_heartbeat_every_node_and_state, setup),
         cmocka_unit_test_setup(test_emcy_every_node, setup),
