@@ -312,8 +312,8 @@ static int plant_simulate_file(const plant_args_t *args, const plant_config_t *c
     }
     char msg[512];
     tank_model_stats_t stats;
-    const plant_simulate_status_t st =
-        plant_simulate_run(cfg, events, in, args->input_path, out, &stats, msg, sizeof(msg));
+    const plant_simulate_status_t st = plant_simulate_run(cfg, events, in, args->input_path, out, &stats,
+                                                          &plant_stop_requested, msg, sizeof(msg));
     (void)fclose(in); /* read only: nothing to lose if it fails */
     if (args->print_stats) {
         plant_print_stats(&stats);
@@ -321,8 +321,10 @@ static int plant_simulate_file(const plant_args_t *args, const plant_config_t *c
     const bool closed = to_stdout || fclose(out) == 0;
     if (st != PLANT_SIMULATE_OK) {
         fprintf(stderr, "tank-plant simulate: %s\n", msg);
-        return st == PLANT_SIMULATE_ERR_INPUT || st == PLANT_SIMULATE_ERR_CONFIG ? PLANT_EXIT_USAGE
-                                                                                 : PLANT_EXIT_RUNTIME;
+        if (st != PLANT_SIMULATE_STOPPED) {
+            return st == PLANT_SIMULATE_ERR_INPUT || st == PLANT_SIMULATE_ERR_CONFIG ? PLANT_EXIT_USAGE
+                                                                                     : PLANT_EXIT_RUNTIME;
+        }
     }
     if (!closed) {
         fprintf(stderr, "tank-plant simulate: cannot write output '%s': %s\n", args->output_path,
@@ -564,9 +566,6 @@ int main(int argc, char **argv)
         return tank_config_print_values(plant_config_schema(), &cfg, stdout) == 0 ? PLANT_EXIT_OK
                                                                                   : PLANT_EXIT_RUNTIME;
     }
-    if (args.simulate) {
-        return plant_simulate_main(&args, &cfg);
-    }
     struct sigaction sa;
     memset(&sa, 0, sizeof(sa));
     sa.sa_handler = plant_on_signal;
@@ -575,5 +574,5 @@ int main(int argc, char **argv)
         fprintf(stderr, "tank-plant: sigaction failed: %s\n", strerror(errno));
         return PLANT_EXIT_RUNTIME;
     }
-    return plant_run_main(&args, &cfg);
+    return args.simulate ? plant_simulate_main(&args, &cfg) : plant_run_main(&args, &cfg);
 }

@@ -61,6 +61,7 @@ typedef struct {
     tank_model_t model;
     plant_config_t cfg; /* run-time keys change here when events are applied */
     tank_config_events_t *events;
+    const volatile sig_atomic_t *stop;
     double q_cmd_cm3s; /* command in force */
     double t_s;        /* time the model has reached */
     char *msg;
@@ -175,6 +176,12 @@ static plant_simulate_status_t plant_simulate_loop(plant_simulate_t *sim, const 
         if (k == n_samples) {
             break;
         }
+        if (st == PLANT_SIMULATE_OK && sim->stop != NULL && *sim->stop != 0) {
+            snprintf(sim->msg, sim->msg_size, "stopped by a signal at t = %.6f s (rows up to it written)",
+                     t_k);
+            st = PLANT_SIMULATE_STOPPED;
+            break;
+        }
         const double t_next = (double)((k + 1) * period_us) / 1e6;
         /* Commands that change between two sample instants take effect at their own time. */
         while (st == PLANT_SIMULATE_OK && next < rows->n && rows->rows[next].t_s < t_next - 1e-12) {
@@ -192,7 +199,7 @@ static plant_simulate_status_t plant_simulate_loop(plant_simulate_t *sim, const 
 
 plant_simulate_status_t plant_simulate_run(const plant_config_t *cfg, tank_config_events_t *events, FILE *in,
                                            const char *in_name, FILE *out, tank_model_stats_t *stats,
-                                           char *msg, size_t msg_size)
+                                           const volatile sig_atomic_t *stop, char *msg, size_t msg_size)
 {
     msg[0] = '\0';
     if (stats != NULL) {
@@ -214,6 +221,7 @@ plant_simulate_status_t plant_simulate_run(const plant_config_t *cfg, tank_confi
     *sim = zero;
     sim->cfg = *cfg;
     sim->events = events;
+    sim->stop = stop;
     sim->msg = msg;
     sim->msg_size = msg_size;
     tank_model_config_t model_cfg;
@@ -227,7 +235,7 @@ plant_simulate_status_t plant_simulate_run(const plant_config_t *cfg, tank_confi
             memset(stats, 0, sizeof(*stats));
         }
     }
-    if (st == PLANT_SIMULATE_OK && fflush(out) != 0) {
+    if ((st == PLANT_SIMULATE_OK || st == PLANT_SIMULATE_STOPPED) && fflush(out) != 0) {
         snprintf(msg, msg_size, "cannot write the output");
         st = PLANT_SIMULATE_ERR_IO;
     }

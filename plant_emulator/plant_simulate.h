@@ -17,6 +17,7 @@
 #ifndef TANK_PLANT_SIMULATE_H
 #define TANK_PLANT_SIMULATE_H
 
+#include <signal.h>
 #include <stddef.h>
 #include <stdio.h>
 
@@ -30,13 +31,16 @@ typedef enum {
     PLANT_SIMULATE_ERR_CONFIG, /* the model refused the configuration */
     PLANT_SIMULATE_ERR_MODEL,  /* CVODE failed (message has the time and the CVODE flag) */
     PLANT_SIMULATE_ERR_IO,     /* writing the output failed, or out of memory */
+    PLANT_SIMULATE_STOPPED,    /* *stop became non-zero: the rows up to the last sample are written */
 } plant_simulate_status_t;
 
 /* Runs the simulation; on error msg (msg_size bytes) says what went wrong. in_name names the input in
  * messages. events may be NULL; it is advanced. stats (may be NULL) receives the model's CVODE counters
- * at the end of the run (also after a model failure; all zero if the model never started). */
+ * at the end of the run (also after a model failure; all zero if the model never started). stop (may be
+ * NULL; a signal handler's flag) is read once per sample period: non-zero ends the run with
+ * PLANT_SIMULATE_STOPPED after the last complete row, the output flushed. */
 plant_simulate_status_t plant_simulate_run(const plant_config_t *cfg, tank_config_events_t *events, FILE *in,
                                            const char *in_name, FILE *out, tank_model_stats_t *stats,
-                                           char *msg, size_t msg_size);
+                                           const volatile sig_atomic_t *stop, char *msg, size_t msg_size);
 
 #endif

@@ -10,7 +10,9 @@ from __future__ import annotations
 import csv
 import math
 import os
+import signal
 import subprocess
+import time
 from pathlib import Path
 
 import numpy as np
@@ -233,3 +235,25 @@ def test_stats_line(tmp_path: Path) -> None:
     assert stats["reinits"] >= 3  # the command steps and the two mode switches
     bad = subprocess.run([str(BIN), "--stats"], capture_output=True, text=True, timeout=10)
     assert bad.returncode == 2 and "belong to 'tank-plant simulate'" in bad.stderr
+
+
+@pytest.mark.parametrize("signo", [signal.SIGINT, signal.SIGTERM])
+def test_signal_stops_cleanly(tmp_path: Path, signo: int) -> None:
+    """SIGINT/SIGTERM during a long run: exit 0, STATES.csv complete up to the sample where it stopped."""
+    cmds = tmp_path / "cmds.csv"
+    cmds.write_text("t,q_cmd\n0,120\n36000,120\n")  # 10 h of plant time: several seconds of work
+    out = tmp_path / "states.csv"
+    proc = subprocess.Popen([str(BIN), "simulate", "--input", str(cmds), "--output", str(out)],
+                            stderr=subprocess.PIPE, text=True)
+    time.sleep(0.5)
+    proc.send_signal(signo)
+    _, err = proc.communicate(timeout=30)
+    assert proc.returncode == 0, err
+    assert "stopped by a signal at t = " in err
+    text = out.read_text()
+    assert text.endswith("\n")
+    lines = text.splitlines()
+    assert lines[0].startswith("t,h1,h2,q_pump") and 1 < len(lines) < 3_600_002
+    t = [float(line.split(",")[0]) for line in lines[1:]]
+    assert t == pytest.approx([0.01 * k for k in range(len(t))], abs=1e-9)
+    assert all(len(line.split(",")) == 14 for line in lines[1:])
