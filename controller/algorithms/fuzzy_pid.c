@@ -10,6 +10,7 @@ void fuzzy_pid_default_config(fuzzy_pid_config_t *cfg)
     }
     pid_default_config(&cfg->pid);
     cfg->pid.deriv = PID_DERIV_ON_MEASUREMENT;
+    cfg->pid.filter_tf_s = FUZZY_PID_DERIV_FILTER_S;
     cfg->pid.b = 0.85;
     /* With b < 1 the integral carries Kp (1 - b) r on top of the pump flow (0.15 * 200 * 20 cm = 600
      * cm^3/s at most with the shipped FIS), so its limits must be wider than the output's; windup is
@@ -116,7 +117,7 @@ fuzzy_pid_status_t fuzzy_pid_init(fuzzy_pid_t *self, const fuzzy_pid_config_t *c
     self->ki_min = cfg->ki_min;
     self->retune = cfg->retune;
     self->ce = 0.0;
-    self->y_prev = 0.0;
+    self->y_f = 0.0;
     self->have_y = false;
     self->last = (fuzzy_pid_info_t){0};
     self->stats = (fuzzy_pid_stats_t){0};
@@ -134,9 +135,10 @@ fuzzy_pid_status_t fuzzy_pid_update(fuzzy_pid_t *self, double r_cm, double y_cm,
         return FUZZY_PID_ERR_INPUT;
     }
     const double h = self->pid.cfg.dt_s;
-    const double y_prev = self->have_y ? self->y_prev : y_cm;
     const double tf = self->ce_tf_s;
-    const double ce = tf / (tf + h) * self->ce - (y_cm - y_prev) / (tf + h);
+    const double y_prev = self->have_y ? self->y_f : y_cm;
+    const double y_f = self->have_y ? (tf * self->y_f + h * y_cm) / (tf + h) : y_cm;
+    const double ce = tf / (tf + h) * self->ce - (y_f - y_prev) / (tf + h);
     const double e = r_cm - y_cm;
 
     const double x[2] = {self->ge * e, self->gce * ce};
@@ -162,7 +164,7 @@ fuzzy_pid_status_t fuzzy_pid_update(fuzzy_pid_t *self, double r_cm, double y_cm,
         return FUZZY_PID_ERR_INPUT;
     }
     self->ce = ce;
-    self->y_prev = y_cm;
+    self->y_f = y_f;
     self->have_y = true;
     self->stats.updates++;
     if (fr.clamped_mask != 0) {
@@ -201,7 +203,7 @@ fuzzy_pid_status_t fuzzy_pid_reset(fuzzy_pid_t *self, double r_cm, double y_cm, 
         return FUZZY_PID_ERR_INPUT;
     }
     self->ce = 0.0;
-    self->y_prev = y_cm;
+    self->y_f = y_cm;
     self->have_y = true;
     self->last.terms = pid_last_terms(&self->pid);
     return FUZZY_PID_OK;

@@ -4,8 +4,11 @@
  * sample.
  *
  *   E  = r - y                                    (cm)
- *   CE = d(r - y)/dt excluding setpoint jumps = -dy/dt, low-pass filtered with ce_filter_tf_s:
- *        ce(k) = Tf/(Tf + h) ce(k-1) - (y(k) - y(k-1))/(Tf + h)     (backward difference, cm/s)
+ *   CE = d(r - y)/dt excluding setpoint jumps = -dy/dt through a second-order low-pass, Tf = ce_filter_tf_s:
+ *        yf(k) = (Tf yf(k-1) + h y(k))/(Tf + h)                      (level, cm)
+ *        ce(k) = Tf/(Tf + h) ce(k-1) - (yf(k) - yf(k-1))/(Tf + h)    (backward difference, cm/s)
+ *   i.e. CE = -s/(Tf s + 1)^2 y: sensor noise of sigma cm at period h reaches CE as about
+ *   sigma sqrt(h/(4 Tf^3)) cm/s (a first-order filter would leave sigma/Tf; docs/fuzzy_pid.md).
  *   [Kp Ki Kd] = FIS(ge*E, gce*CE);  Ki := max(Ki, ki_min)  (integral action never switched off)
  *   pid_set_gains(..., retune) then pid_update(r, y)
  *
@@ -47,7 +50,7 @@ typedef struct {
     const fuzzy_config_t *fis; /* copied by init; inputs E, CE; outputs Kp, Ki, Kd in that order */
     double ge;                 /* fuzzy input E = ge * (r - y); > 0, dimensionless (1 = FIS in cm) */
     double gce;                /* fuzzy input CE = gce * ce; > 0 (1 = FIS in cm/s) */
-    double ce_filter_tf_s;     /* CE low-pass time constant, >= 0 s */
+    double ce_filter_tf_s;     /* time constant of each of the two CE low-pass stages, >= 0 s */
     double ki_min;             /* floor of the scheduled Ki, > 0 cm^3/s per (cm s) */
     pid_retune_t retune;       /* how the scheduled gains enter the PID every sample */
 } fuzzy_pid_config_t;
@@ -75,18 +78,23 @@ typedef struct {
     double ce_tf_s;
     double ki_min;
     pid_retune_t retune;
-    double ce;     /* filtered CE, cm/s */
-    double y_prev; /* cm */
+    double ce;  /* filtered CE, cm/s */
+    double y_f; /* level after the first CE filter stage, cm */
     bool have_y;
     fuzzy_pid_info_t last;
     fuzzy_pid_stats_t stats;
 } fuzzy_pid_t;
 
+/* Derivative filter time constant of the default config, s: fixed rather than Kd/(Kp N), which the
+ * scheduled gains would move between 0.30 and 0.35 s. */
+#define FUZZY_PID_DERIV_FILTER_S 0.2
+
 /* |integral| limit of the default config, cm^3/s (see fuzzy_pid_default_config). */
 #define FUZZY_PID_INTEGRAL_LIMIT 10000.0
 
 /* Defaults around the shipped .fis (docs/fuzzy_pid.md explains each): pid_default_config() structure with
- * derivative on measurement, b = 0.85, c = 0, clamping anti-windup, integral limits
+ * derivative on measurement with a fixed filter Tf = FUZZY_PID_DERIV_FILTER_S, b = 0.85, c = 0, clamping
+ * anti-windup, integral limits
  * +-FUZZY_PID_INTEGRAL_LIMIT (the integral holds Kp (1 - b) r besides the pump flow), ge = gce = 1,
  * CE filter 0.5 s, ki_min = 1, PID_RETUNE_ERROR_POSITIONAL (scheduled Kp, Kd act on the error at once,
  * a new Ki only on future increments, the setpoint-weight offset never jumps).

@@ -5,7 +5,7 @@
 #define LIN_A2 46.159
 #define LIN_A1 13.645
 #define LIN_A0 0.65295
-#define LIN_B0 0.045
+#define LIN_B0_PAPER 0.045
 
 double tank_sim_equilibrium_flow(double h2_cm)
 {
@@ -29,6 +29,7 @@ void tank_sim_init(tank_sim_t *self, tank_sim_kind_t kind, double h2_cm)
                          .rim_cm = 30.0,
                          .h2_0 = h2_cm,
                          .q0 = tank_sim_equilibrium_flow(h2_cm),
+                         .lin_num = LIN_B0_PAPER,
                          .substep_s = 0.001};
     if (kind == TANK_SIM_NONLINEAR) {
         self->x[0] = h2_cm * (1.0 + r * r);
@@ -56,7 +57,7 @@ static void deriv(const tank_sim_t *s, const double *x, double qc, double *dx)
         dx[1] = (q12 - s->k2 * sqrt(h2) + s->qd2) / s->a2_cm2;
     } else {
         dx[0] = x[1];
-        dx[1] = (LIN_B0 * (x[2] - s->q0 + s->qd_lin) - LIN_A1 * x[1] - LIN_A0 * x[0]) / LIN_A2;
+        dx[1] = (s->lin_num * (x[2] - s->q0 + s->qd_lin) - LIN_A1 * x[1] - LIN_A0 * x[0]) / LIN_A2;
     }
 }
 

@@ -8,8 +8,10 @@
  *   Tc dQp/dt + Qp = Qc,                        Qc limited to qmin..qmax
  * Levels are kept in [0, rim] (an empty tank cannot go negative; above the rim it overflows).
  * Linear (paper eq. (26) + actuator eq. (25)) in perturbation variables around the operating point:
- *   46.159 h2'' + 13.645 h2' + 0.65295 h2 = 0.045 (q + qd),  q = Qp - Q0,  H2 = H2_0 + h2,
- * where qd (cm^3/s) is an input-side load disturbance for the linear plant.
+ *   46.159 h2'' + 13.645 h2' + 0.65295 h2 = num (q + qd),  q = Qp - Q0,  H2 = H2_0 + h2,
+ * where qd (cm^3/s) is an input-side load disturbance for the linear plant and num is the paper's 0.045
+ * (K1 K2) by default; K1 K21 = 0.1251 is the numerator the coupling really gives (the plant emulator's
+ * linear.num key; its steady-state gain 0.1916 cm per cm^3/s matches the nonlinear rig's 0.19 at 9 cm).
  */
 #ifndef TANK_SIM_H
 #define TANK_SIM_H
@@ -29,6 +31,7 @@ typedef struct {
     double qd1, qd2;   /* disturbance flows (nonlinear) */
     double qd_lin;     /* input disturbance (linear) */
     double h2_0, q0;   /* linear operating point */
+    double lin_num;    /* numerator of eq. (26), cm per cm^3/s (s^0 coefficient) */
     double substep_s;  /* RK4 step */
     double x[3];       /* nonlinear: H1, H2, Qp; linear: h2, h2', Qp */
 } tank_sim_t;

@@ -3,7 +3,10 @@
  * experiments, with the test fake plants of tank_sim.c (RK4, 1 ms steps, controller period 10 ms).
  * Start: equilibrium H2 = 9 cm (H1 = 13.60 cm, Qp = 95.64 cm^3/s), both controllers started bumplessly
  * at that pump flow. Requirements checked:
- *   fuzzy PID: overshoot <= 1 % on the 9 -> 10 and 9 -> 14 cm steps (nonlinear and linear plant);
+ *   fuzzy PID: overshoot <= 1 % on rising and falling 1 cm and 5 cm steps (nonlinear and linear plant,
+ *   the latter with the paper's numerator 0.045 and with K1 K21 = 0.1251), also with the plant emulator's
+ *   default level sensor (Gaussian noise 0.02 cm, quantisation 0.01 cm, frame LSB 0.001 cm) and with a
+ *   sensor transport delay;
  *   both: |e| < 0.01 cm at the end of each step run (200 s), return within 0.05 cm after each load
  *   disturbance in less than RECOVERY_LIMIT_S and |e| < 0.01 cm at the end, no overflow (H < 30 cm).
  * The measured figures are printed for the report.
@@ -27,6 +30,53 @@
 
 typedef enum { CTRL_PID, CTRL_FUZZY } ctrl_kind_t;
 
+/* The plant emulator's level sensor (plant_emulator/level_sensor.h) at the controller's sample rate:
+ * y = q round((h(t - delay) + n)/q), n ~ N(0, noise_std^2), then the LEVEL frame's 0.001 cm LSB. Its
+ * defaults (plant_config.c) are noise_std = 0.02 cm, q = 0.01 cm, delay 0, rate 100 Hz. */
+#define SENSOR_MAX_DELAY 64
+typedef struct {
+    bool on; /* false: the controller sees the exact level */
+    double noise_std_cm;
+    double quant_cm;
+    size_t delay_samples; /* < SENSOR_MAX_DELAY */
+    double past[SENSOR_MAX_DELAY];
+    uint64_t rng; /* xorshift64 state, != 0 */
+} sensor_t;
+
+static double sensor_uniform(sensor_t *s)
+{
+    s->rng ^= s->rng << 13;
+    s->rng ^= s->rng >> 7;
+    s->rng ^= s->rng << 17;
+    return (double)(s->rng >> 11) * 0x1.0p-53;
+}
+
+static double sensor_read(sensor_t *s, size_t k, double h_cm)
+{
+    if (!s->on) {
+        return h_cm;
+    }
+    s->past[k % SENSOR_MAX_DELAY] = h_cm;
+    const double x = s->past[(k >= s->delay_samples ? k - s->delay_samples : 0) % SENSOR_MAX_DELAY];
+    const double u1 = 1.0 - sensor_uniform(s);
+    const double u2 = sensor_uniform(s);
+    double y = x + s->noise_std_cm * sqrt(-2.0 * log(u1)) * cos(6.283185307179586 * u2);
+    if (s->quant_cm > 0.0) {
+        y = s->quant_cm * round(y / s->quant_cm);
+    }
+    return round(y * 1000.0) / 1000.0;
+}
+
+/* The plant emulator's default sensor, with a transport delay of delay_s. */
+static sensor_t sensor_default(double delay_s)
+{
+    return (sensor_t){.on = true,
+                      .noise_std_cm = 0.02,
+                      .quant_cm = 0.01,
+                      .delay_samples = (size_t)lround(delay_s / 0.01),
+                      .rng = 0x9E3779B97F4A7C15u};
+}
+
 typedef struct {
     ctrl_kind_t kind;
     pid_config_t pid_cfg;
@@ -36,8 +86,8 @@ typedef struct {
     double y[N_SAMPLES];
     double h1_max; /* cm; NAN on the linear plant */
     double h2_max;
-    double noise_cm; /* measurement noise amplitude (uniform +-), then 0.001 cm quantisation; 0 = exact */
-    uint64_t rng;    /* LCG state of the noise */
+    double lin_num; /* numerator of the linear plant, cm per cm^3/s; 0: tank_sim's (the paper's 0.045) */
+    sensor_t sensor;
 } loop_t;
 
 static fuzzy_config_t g_fis; /* loaded once by the group setup; read-only afterwards */
@@ -91,12 +141,7 @@ static void simulate(loop_t *l, tank_sim_t *plant, double h0, double r, dist_t d
         }
         const double y = tank_sim_h2(plant);
         l->y[k] = y;
-        double y_meas = y;
-        if (l->noise_cm > 0.0) {
-            l->rng = l->rng * 6364136223846793005u + 1442695040888963407u;
-            const double unit = (double)(l->rng >> 11) / 9007199254740992.0 - 0.5;
-            y_meas = round((y + 2.0 * l->noise_cm * unit) * 1000.0) / 1000.0; /* sensor LSB 0.001 cm */
-        }
+        const double y_meas = sensor_read(&l->sensor, k, y);
         l->h2_max = fmax(l->h2_max, y);
         if (plant->kind == TANK_SIM_NONLINEAR) {
             l->h1_max = fmax(l->h1_max, tank_sim_h1(plant));
@@ -116,13 +161,21 @@ static tank_sim_step_metrics_t run_step_from(loop_t *l, tank_sim_kind_t kind, do
     tank_sim_t plant;
     tank_sim_init(&plant, kind, h0);
     plant.tc_s = tc_s;
+    if (l->lin_num > 0.0) {
+        plant.lin_num = l->lin_num;
+    }
     simulate(l, &plant, h0, r, DIST_NONE);
     const tank_sim_step_metrics_t m = tank_sim_step_metrics(l->y, N_SAMPLES, DT_S, h0, r);
-    print_message("%-15s %-9s step %2.0f -> %2.0f cm Tc %.1f s%s: overshoot %6.2f %%  rise(10-90) %6.2f s  "
-                  "settling(2 %%) %6.2f s  final error %+.5f cm  max H1 %.2f cm\n",
-                  name(l), kind == TANK_SIM_NONLINEAR ? "nonlinear" : "linear", h0, r, tc_s,
-                  l->noise_cm > 0.0 ? " noisy y" : "", m.overshoot_pct, m.rise_s, m.settling_s,
-                  m.final_error_cm, l->h1_max);
+    char sens[48] = "";
+    if (l->sensor.on) {
+        (void)snprintf(sens, sizeof sens, " sensor %.2f/%.2f cm d %.2f s", l->sensor.noise_std_cm,
+                       l->sensor.quant_cm, (double)l->sensor.delay_samples * DT_S);
+    }
+    print_message("%-15s %-9s num %.4f step %2.0f -> %2.0f cm Tc %.1f s%s: overshoot %6.2f %%  rise(10-90) "
+                  "%6.2f s  settling(2 %%) %6.2f s  final error %+.5f cm  max H1 %.2f cm\n",
+                  name(l), kind == TANK_SIM_NONLINEAR ? "nonlinear" : "linear",
+                  kind == TANK_SIM_LINEAR ? plant.lin_num : 0.0, h0, r, tc_s, sens, m.overshoot_pct, m.rise_s,
+                  m.settling_s, m.final_error_cm, l->h1_max);
     assert_true(fabs(m.final_error_cm) < SS_TOL_CM);
     assert_true(l->h2_max < 30.0);
     return m;
@@ -222,14 +275,20 @@ static void test_pid_unsaturated_linear_matches_notes(void **state)
     assert_double_near(m.rise_s, 4.6, 0.2);
 }
 
+/* Rising and falling 1 cm and 5 cm steps between 9 and 14 cm (the reference operating point and the
+ * paper's 9 -> 10 and 9 -> 14 cm steps, and the way back). */
+static const double fuzzy_steps[][2] = {{9.0, 10.0}, {9.0, 14.0}, {10.0, 9.0}, {14.0, 9.0}};
+
 static void test_fuzzy_steps_no_overshoot(void **state)
 {
     loop_t *l = fuzzy_loop(state);
-    const tank_sim_kind_t kinds[] = {TANK_SIM_NONLINEAR, TANK_SIM_LINEAR};
-    const double r[] = {10.0, 14.0};
-    for (size_t i = 0; i < 2; i++) {
-        for (size_t j = 0; j < 2; j++) {
-            const tank_sim_step_metrics_t m = run_step(l, kinds[i], r[j]);
+    const tank_sim_kind_t kinds[] = {TANK_SIM_NONLINEAR, TANK_SIM_LINEAR, TANK_SIM_LINEAR};
+    const double nums[] = {0.0, 0.0, 0.1251};
+    for (size_t i = 0; i < 3; i++) {
+        l->lin_num = nums[i];
+        for (size_t j = 0; j < sizeof fuzzy_steps / sizeof fuzzy_steps[0]; j++) {
+            const tank_sim_step_metrics_t m =
+                run_step_from(l, kinds[i], fuzzy_steps[j][0], fuzzy_steps[j][1], 1.0);
             assert_true(m.overshoot_pct <= 1.0);
             assert_true(m.rise_s > 0.0);
             /* Tank 1 never reaches its 30 cm rim (the PID with Table II gains does on the 5 cm step). */
@@ -241,34 +300,47 @@ static void test_fuzzy_steps_no_overshoot(void **state)
     assert_true(pid_get_gains(&l->fz.pid).ki >= l->fz_cfg.ki_min);
 }
 
-/* Beyond the reference conditions: other operating points and a faster / slower pump (Tc 0.5 s and 2 s).
- * Rising steps stay within 1 %; falling 1 cm steps undershoot by a few hundredths of a cm (the paper's
- * table lowers the gains above the setpoint: docs/fuzzy_pid.md) and are only printed. */
+/* The end-to-end conditions: the plant emulator's default level sensor (noise, quantisation), also with a
+ * 0.1 s transport delay, on both plants and both linear numerators; overshoot on the true level. */
+static void test_fuzzy_sensor_model(void **state)
+{
+    loop_t *l = fuzzy_loop(state);
+    const tank_sim_kind_t kinds[] = {TANK_SIM_NONLINEAR, TANK_SIM_LINEAR, TANK_SIM_LINEAR};
+    const double nums[] = {0.0, 0.0, 0.1251};
+    const double delays[] = {0.0, 0.1};
+    for (size_t d = 0; d < 2; d++) {
+        for (size_t i = 0; i < 3; i++) {
+            l->lin_num = nums[i];
+            for (size_t j = 0; j < sizeof fuzzy_steps / sizeof fuzzy_steps[0]; j++) {
+                l->sensor = sensor_default(delays[d]);
+                const tank_sim_step_metrics_t m =
+                    run_step_from(l, kinds[i], fuzzy_steps[j][0], fuzzy_steps[j][1], 1.0);
+                assert_true(m.overshoot_pct <= 1.0);
+            }
+        }
+    }
+}
+
+/* Beyond the reference conditions: other operating points and a faster / slower pump (Tc 0.5 s and 2 s). */
 static void test_fuzzy_robustness(void **state)
 {
     loop_t *l = fuzzy_loop(state);
     const struct {
         tank_sim_kind_t kind;
         double h0, r, tc;
-    } up[] = {
+    } cases[] = {
         {TANK_SIM_NONLINEAR, 9.0, 10.0, 0.5},  {TANK_SIM_NONLINEAR, 9.0, 10.0, 2.0},
         {TANK_SIM_NONLINEAR, 9.0, 14.0, 2.0},  {TANK_SIM_LINEAR, 9.0, 10.0, 2.0},
         {TANK_SIM_NONLINEAR, 5.0, 6.0, 1.0},   {TANK_SIM_NONLINEAR, 5.0, 9.0, 1.0},
         {TANK_SIM_NONLINEAR, 15.0, 16.0, 2.0}, {TANK_SIM_NONLINEAR, 15.0, 18.0, 1.0},
+        {TANK_SIM_NONLINEAR, 9.0, 8.0, 1.0},   {TANK_SIM_NONLINEAR, 15.0, 14.0, 1.0},
+        {TANK_SIM_NONLINEAR, 10.0, 9.0, 0.5},  {TANK_SIM_NONLINEAR, 10.0, 9.0, 2.0},
+        {TANK_SIM_LINEAR, 10.0, 9.0, 2.0},     {TANK_SIM_NONLINEAR, 9.0, 5.0, 1.0},
     };
-    for (size_t i = 0; i < sizeof up / sizeof up[0]; i++) {
-        const tank_sim_step_metrics_t m = run_step_from(l, up[i].kind, up[i].h0, up[i].r, up[i].tc);
+    for (size_t i = 0; i < sizeof cases / sizeof cases[0]; i++) {
+        const tank_sim_step_metrics_t m =
+            run_step_from(l, cases[i].kind, cases[i].h0, cases[i].r, cases[i].tc);
         assert_true(m.overshoot_pct <= 1.0);
-    }
-    /* Sensor noise +-0.005 cm and 0.001 cm quantisation on the measurement (metrics on the true level). */
-    l->noise_cm = 0.005;
-    l->rng = 1;
-    assert_true(run_step_from(l, TANK_SIM_NONLINEAR, 9.0, 10.0, 1.0).overshoot_pct <= 1.0);
-    assert_true(run_step_from(l, TANK_SIM_LINEAR, 9.0, 10.0, 1.0).overshoot_pct <= 1.0);
-    l->noise_cm = 0.0;
-    const double down[][2] = {{9.0, 8.0}, {14.0, 9.0}, {15.0, 14.0}};
-    for (size_t i = 0; i < 3; i++) {
-        (void)run_step_from(l, TANK_SIM_NONLINEAR, down[i][0], down[i][1], 1.0);
     }
 }
 
@@ -287,6 +359,7 @@ int main(void)
         cmocka_unit_test(test_pid_disturbances),
         cmocka_unit_test(test_pid_unsaturated_linear_matches_notes),
         cmocka_unit_test(test_fuzzy_steps_no_overshoot),
+        cmocka_unit_test(test_fuzzy_sensor_model),
         cmocka_unit_test(test_fuzzy_robustness),
         cmocka_unit_test(test_fuzzy_disturbances_return_to_setpoint),
     };

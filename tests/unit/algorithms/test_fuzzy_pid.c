@@ -91,12 +91,17 @@ static void test_schedule_is_fis_output_and_ce_filter(void **state)
     assert_int_equal(fuzzy_pid_update(&f, 10.0, 9.6, &u, &info), FUZZY_PID_OK);
     assert_double_near(info.e_cm, 0.4, 1e-12);
     assert_double_near(info.ce_cm_s, 0.0, 0.0); /* first sample: no history */
-    /* y rises 1 mm: ce = 0.5/0.51 * 0 - 0.001/0.51 (backward difference, Tf = 0.5 s, h = 10 ms). */
+    /* y rises 1 mm, then 1 mm more. Two backward-Euler stages, Tf = 0.5 s, h = 10 ms: the level stage
+     * yf = (0.5 yf + 0.01 y)/0.51 moves 0.01/0.51 of each step, the difference stage
+     * ce = 0.5/0.51 ce - dyf/0.51 takes that. */
     assert_int_equal(fuzzy_pid_update(&f, 10.0, 9.601, &u, &info), FUZZY_PID_OK);
-    const double ce1 = -0.001 / 0.51;
+    const double yf1 = (0.5 * 9.6 + 0.01 * 9.601) / 0.51;
+    const double ce1 = -(yf1 - 9.6) / 0.51;
+    assert_double_near(ce1, -0.001 * 0.01 / (0.51 * 0.51), 1e-12); /* 9.6 - yf1 cancels digits */
     assert_double_near(info.ce_cm_s, ce1, 1e-12);
     assert_int_equal(fuzzy_pid_update(&f, 10.0, 9.602, &u, &info), FUZZY_PID_OK);
-    const double ce2 = 0.5 / 0.51 * ce1 - 0.001 / 0.51;
+    const double yf2 = (0.5 * yf1 + 0.01 * 9.602) / 0.51;
+    const double ce2 = 0.5 / 0.51 * ce1 - (yf2 - yf1) / 0.51;
     assert_double_near(info.ce_cm_s, ce2, 1e-12);
     const double x[2] = {10.0 - 9.602, ce2};
     fuzzy_result_t r;
