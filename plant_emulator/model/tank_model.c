@@ -891,9 +891,8 @@ tank_model_status_t tank_model_advance(tank_model_t *self, double dt_s)
     }
     int events = 0;
     while (t_end - self->t_s > t_eps) {
-        tank_model_status_t st = TANK_MODEL_OK;
         if (self->need_reinit) {
-            st = reinit(self);
+            const tank_model_status_t st = reinit(self);
             if (st != TANK_MODEL_OK) {
                 return fault(self, st);
             }
@@ -915,7 +914,7 @@ tank_model_status_t tank_model_advance(tank_model_t *self, double dt_s)
                           self->cfg.max_events_per_advance, self->t_s);
                 return fault(self, TANK_MODEL_ERR_EVENTS);
             }
-            st = handle_roots(self);
+            const tank_model_status_t st = handle_roots(self);
             if (st != TANK_MODEL_OK) {
                 return fault(self, st);
             }
@@ -1049,8 +1048,8 @@ const char *tank_model_strerror(tank_model_status_t status)
 
 static void array_set(void *m, int row, int col, double v)
 {
-    double(*jac)[3] = m;
     if (row < 3 && col < 3) {
+        double(*jac)[3] = m;
         jac[row][col] = v;
     }
 }
