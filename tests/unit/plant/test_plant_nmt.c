@@ -18,7 +18,7 @@ static void test_boot_sequence(void **state)
     assert_int_equal(plant_nmt_state(&n, 10 * MS), PLANT_NMT_PRE_OPERATIONAL);
     unsigned beats = 0;
     for (unsigned k = 1; k < 100; ++k) {
-        const uint64_t t = k * 10 * MS;
+        const uint64_t t = (uint64_t)k * 10u * MS;
         if (plant_nmt_heartbeat_due(&n, t, false, &s)) {
             ++beats;
             assert_int_equal(t % (100 * MS), 0);

@@ -424,9 +424,11 @@ static void test_pump_faults_by_events(void **state)
     }
     /* Stuck from 6 s: it holds the flow it had then, whatever is commanded. */
     fb = run_commanded(&ctrl, 599, 1, 250.0); /* the instant t = 6 s: the fault starts */
+    assert_int_equal(fb.pump_fb.status, RIG_PUMP_RUNNING);
     const double held = fake_a.last_truth.q_pump_cm3s;
     assert_double_near(fake_a.last_truth.q_cmd_cm3s, held, 0.0);
     fb = run_commanded(&ctrl, 600, 100, 250.0);
+    assert_double_near(fb.pump_fb.flow_cm3s, held, 0.01); /* the flow meter reports the stuck flow */
     assert_double_near(fake_a.last_truth.q_cmd_cm3s, held, 1e-3);
     assert_double_near(fake_a.last_truth.q_pump_cm3s, held, 0.01);
     plant_runner_destroy(&runner_a);
