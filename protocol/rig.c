@@ -178,6 +178,15 @@ const char *rig_node_name(rig_node_t node)
         (dst) = (type)enc_v_;                                                                                \
     } while (0)
 
+/* Decode: a raw value outside its DBC range or value table is RIG_ERR_RANGE naming the signal. */
+#define DEC_CHECK(ok, NAME)                                                                                  \
+    do {                                                                                                     \
+        if (!(ok)) {                                                                                         \
+            out->bad_signal = (NAME);                                                                        \
+            return RIG_ERR_RANGE;                                                                            \
+        }                                                                                                    \
+    } while (0)
+
 #define PACK(M, U, data, src)                                                                                \
     (tank_rig_##M##_pack((data), (src), 8u) == (int)TANK_RIG_##U##_LENGTH ? RIG_OK : RIG_ERR_DLC)
 
@@ -208,18 +217,9 @@ static bool nmt_state_valid(long long state)
         if (tank_rig_##M##_unpack(&s, data, TANK_RIG_##U##_LENGTH) != 0) {                                   \
             return RIG_ERR_DLC;                                                                              \
         }                                                                                                    \
-        if (!tank_rig_##M##_counter_is_in_range(s.counter)) {                                                \
-            out->bad_signal = TANK_RIG_##U##_COUNTER_NAME;                                                   \
-            return RIG_ERR_RANGE;                                                                            \
-        }                                                                                                    \
-        if (!tank_rig_##M##_severity_is_in_range(s.severity)) {                                              \
-            out->bad_signal = TANK_RIG_##U##_SEVERITY_NAME;                                                  \
-            return RIG_ERR_RANGE;                                                                            \
-        }                                                                                                    \
-        if (s.node != (uint8_t)out->node) {                                                                  \
-            out->bad_signal = TANK_RIG_##U##_NODE_NAME;                                                      \
-            return RIG_ERR_RANGE;                                                                            \
-        }                                                                                                    \
+        DEC_CHECK(tank_rig_##M##_counter_is_in_range(s.counter), TANK_RIG_##U##_COUNTER_NAME);               \
+        DEC_CHECK(tank_rig_##M##_severity_is_in_range(s.severity), TANK_RIG_##U##_SEVERITY_NAME);            \
+        DEC_CHECK(s.node == (uint8_t)out->node, TANK_RIG_##U##_NODE_NAME);                                   \
         out->emcy.severity = (rig_severity_t)s.severity;                                                     \
         out->emcy.code = s.error_code;                                                                       \
         out->emcy.info = s.info;                                                                             \
@@ -245,10 +245,7 @@ static bool nmt_state_valid(long long state)
         if (tank_rig_##M##_unpack(&s, data, TANK_RIG_##U##_LENGTH) != 0) {                                   \
             return RIG_ERR_DLC;                                                                              \
         }                                                                                                    \
-        if (!nmt_state_valid(s.state)) {                                                                     \
-            out->bad_signal = TANK_RIG_##U##_STATE_NAME;                                                     \
-            return RIG_ERR_RANGE;                                                                            \
-        }                                                                                                    \
+        DEC_CHECK(nmt_state_valid(s.state), TANK_RIG_##U##_STATE_NAME);                                      \
         out->heartbeat.state = (rig_nmt_state_t)s.state;                                                     \
         out->heartbeat.fault = s.fault != 0u;                                                                \
         return RIG_OK;                                                                                       \
@@ -276,14 +273,8 @@ static bool nmt_state_valid(long long state)
         if (tank_rig_##M##_unpack(&s, data, TANK_RIG_##U##_LENGTH) != 0) {                                   \
             return RIG_ERR_DLC;                                                                              \
         }                                                                                                    \
-        if (!tank_rig_##M##_counter_is_in_range(s.counter)) {                                                \
-            out->bad_signal = TANK_RIG_##U##_COUNTER_NAME;                                                   \
-            return RIG_ERR_RANGE;                                                                            \
-        }                                                                                                    \
-        if (!tank_rig_##M##_level_is_in_range(s.level)) {                                                    \
-            out->bad_signal = TANK_RIG_##U##_LEVEL_NAME;                                                     \
-            return RIG_ERR_RANGE;                                                                            \
-        }                                                                                                    \
+        DEC_CHECK(tank_rig_##M##_counter_is_in_range(s.counter), TANK_RIG_##U##_COUNTER_NAME);               \
+        DEC_CHECK(tank_rig_##M##_level_is_in_range(s.level), TANK_RIG_##U##_LEVEL_NAME);                     \
         out->level.level_cm = tank_rig_##M##_level_decode(s.level);                                          \
         out->level.status = (uint8_t)((s.under_range ? RIG_LEVEL_UNDER_RANGE : 0u) |                         \
                                       (s.over_range ? RIG_LEVEL_OVER_RANGE : 0u) |                           \
@@ -339,18 +330,9 @@ static rig_status_t unpack_pump_cmd(const uint8_t *data, rig_msg_t *out)
     if (tank_rig_pump_cmd_unpack(&s, data, TANK_RIG_PUMP_CMD_LENGTH) != 0) {
         return RIG_ERR_DLC;
     }
-    if (!tank_rig_pump_cmd_counter_is_in_range(s.counter)) {
-        out->bad_signal = TANK_RIG_PUMP_CMD_COUNTER_NAME;
-        return RIG_ERR_RANGE;
-    }
-    if (!tank_rig_pump_cmd_mode_is_in_range(s.mode)) {
-        out->bad_signal = TANK_RIG_PUMP_CMD_MODE_NAME;
-        return RIG_ERR_RANGE;
-    }
-    if (!tank_rig_pump_cmd_flow_cmd_is_in_range(s.flow_cmd)) {
-        out->bad_signal = TANK_RIG_PUMP_CMD_FLOW_CMD_NAME;
-        return RIG_ERR_RANGE;
-    }
+    DEC_CHECK(tank_rig_pump_cmd_counter_is_in_range(s.counter), TANK_RIG_PUMP_CMD_COUNTER_NAME);
+    DEC_CHECK(tank_rig_pump_cmd_mode_is_in_range(s.mode), TANK_RIG_PUMP_CMD_MODE_NAME);
+    DEC_CHECK(tank_rig_pump_cmd_flow_cmd_is_in_range(s.flow_cmd), TANK_RIG_PUMP_CMD_FLOW_CMD_NAME);
     out->pump_cmd.flow_cm3s = tank_rig_pump_cmd_flow_cmd_decode(s.flow_cmd);
     out->pump_cmd.enable = s.enable != 0u;
     out->pump_cmd.mode = (rig_pump_mode_t)s.mode;
@@ -381,18 +363,9 @@ static rig_status_t unpack_pump_fb(const uint8_t *data, rig_msg_t *out)
     if (tank_rig_pump_fb_unpack(&s, data, TANK_RIG_PUMP_FB_LENGTH) != 0) {
         return RIG_ERR_DLC;
     }
-    if (!tank_rig_pump_fb_counter_is_in_range(s.counter)) {
-        out->bad_signal = TANK_RIG_PUMP_FB_COUNTER_NAME;
-        return RIG_ERR_RANGE;
-    }
-    if (!tank_rig_pump_fb_state_is_in_range(s.state)) {
-        out->bad_signal = TANK_RIG_PUMP_FB_STATE_NAME;
-        return RIG_ERR_RANGE;
-    }
-    if (!tank_rig_pump_fb_flow_act_is_in_range(s.flow_act)) {
-        out->bad_signal = TANK_RIG_PUMP_FB_FLOW_ACT_NAME;
-        return RIG_ERR_RANGE;
-    }
+    DEC_CHECK(tank_rig_pump_fb_counter_is_in_range(s.counter), TANK_RIG_PUMP_FB_COUNTER_NAME);
+    DEC_CHECK(tank_rig_pump_fb_state_is_in_range(s.state), TANK_RIG_PUMP_FB_STATE_NAME);
+    DEC_CHECK(tank_rig_pump_fb_flow_act_is_in_range(s.flow_act), TANK_RIG_PUMP_FB_FLOW_ACT_NAME);
     out->pump_fb.flow_cm3s = tank_rig_pump_fb_flow_act_decode(s.flow_act);
     out->pump_fb.status = (rig_pump_state_t)s.state;
     out->pump_fb.faults = (uint8_t)((s.fault_watchdog ? RIG_PUMP_FAULT_WATCHDOG : 0u) |
@@ -418,14 +391,9 @@ static rig_status_t unpack_setpoint_cmd(const uint8_t *data, rig_msg_t *out)
     if (tank_rig_setpoint_cmd_unpack(&s, data, TANK_RIG_SETPOINT_CMD_LENGTH) != 0) {
         return RIG_ERR_DLC;
     }
-    if (!tank_rig_setpoint_cmd_counter_is_in_range(s.counter)) {
-        out->bad_signal = TANK_RIG_SETPOINT_CMD_COUNTER_NAME;
-        return RIG_ERR_RANGE;
-    }
-    if (!tank_rig_setpoint_cmd_h2_setpoint_is_in_range(s.h2_setpoint)) {
-        out->bad_signal = TANK_RIG_SETPOINT_CMD_H2_SETPOINT_NAME;
-        return RIG_ERR_RANGE;
-    }
+    DEC_CHECK(tank_rig_setpoint_cmd_counter_is_in_range(s.counter), TANK_RIG_SETPOINT_CMD_COUNTER_NAME);
+    DEC_CHECK(tank_rig_setpoint_cmd_h2_setpoint_is_in_range(s.h2_setpoint),
+              TANK_RIG_SETPOINT_CMD_H2_SETPOINT_NAME);
     out->setpoint.h2_cm = tank_rig_setpoint_cmd_h2_setpoint_decode(s.h2_setpoint);
     return RIG_OK;
 }
@@ -446,18 +414,9 @@ static rig_status_t unpack_ctrl_cmd(const uint8_t *data, rig_msg_t *out)
     if (tank_rig_ctrl_cmd_unpack(&s, data, TANK_RIG_CTRL_CMD_LENGTH) != 0) {
         return RIG_ERR_DLC;
     }
-    if (!tank_rig_ctrl_cmd_counter_is_in_range(s.counter)) {
-        out->bad_signal = TANK_RIG_CTRL_CMD_COUNTER_NAME;
-        return RIG_ERR_RANGE;
-    }
-    if (!tank_rig_ctrl_cmd_command_is_in_range(s.command)) {
-        out->bad_signal = TANK_RIG_CTRL_CMD_COMMAND_NAME;
-        return RIG_ERR_RANGE;
-    }
-    if (!tank_rig_ctrl_cmd_algorithm_is_in_range(s.algorithm)) {
-        out->bad_signal = TANK_RIG_CTRL_CMD_ALGORITHM_NAME;
-        return RIG_ERR_RANGE;
-    }
+    DEC_CHECK(tank_rig_ctrl_cmd_counter_is_in_range(s.counter), TANK_RIG_CTRL_CMD_COUNTER_NAME);
+    DEC_CHECK(tank_rig_ctrl_cmd_command_is_in_range(s.command), TANK_RIG_CTRL_CMD_COMMAND_NAME);
+    DEC_CHECK(tank_rig_ctrl_cmd_algorithm_is_in_range(s.algorithm), TANK_RIG_CTRL_CMD_ALGORITHM_NAME);
     out->ctrl_cmd.command = (rig_ctrl_command_t)s.command;
     out->ctrl_cmd.algorithm = (rig_algorithm_t)s.algorithm;
     return RIG_OK;
@@ -482,18 +441,10 @@ static rig_status_t unpack_ctrl_status(const uint8_t *data, rig_msg_t *out)
     if (tank_rig_ctrl_status_unpack(&s, data, TANK_RIG_CTRL_STATUS_LENGTH) != 0) {
         return RIG_ERR_DLC;
     }
-    if (!tank_rig_ctrl_status_state_is_in_range(s.state)) {
-        out->bad_signal = TANK_RIG_CTRL_STATUS_STATE_NAME;
-        return RIG_ERR_RANGE;
-    }
-    if (!tank_rig_ctrl_status_algorithm_is_in_range(s.algorithm)) {
-        out->bad_signal = TANK_RIG_CTRL_STATUS_ALGORITHM_NAME;
-        return RIG_ERR_RANGE;
-    }
-    if (!tank_rig_ctrl_status_h2_setpoint_is_in_range(s.h2_setpoint)) {
-        out->bad_signal = TANK_RIG_CTRL_STATUS_H2_SETPOINT_NAME;
-        return RIG_ERR_RANGE;
-    }
+    DEC_CHECK(tank_rig_ctrl_status_state_is_in_range(s.state), TANK_RIG_CTRL_STATUS_STATE_NAME);
+    DEC_CHECK(tank_rig_ctrl_status_algorithm_is_in_range(s.algorithm), TANK_RIG_CTRL_STATUS_ALGORITHM_NAME);
+    DEC_CHECK(tank_rig_ctrl_status_h2_setpoint_is_in_range(s.h2_setpoint),
+              TANK_RIG_CTRL_STATUS_H2_SETPOINT_NAME);
     out->ctrl_status.state = (rig_ctrl_state_t)s.state;
     out->ctrl_status.algorithm = (rig_algorithm_t)s.algorithm;
     out->ctrl_status.h2_setpoint_cm = tank_rig_ctrl_status_h2_setpoint_decode(s.h2_setpoint);
