@@ -128,6 +128,10 @@ static void usage(FILE *out)
         "LCM: publishes " STATUS_CHANNEL " every period and " BUS_STATS_CHANNEL
         " about every second; listens on " COMMAND_CHANNEL "\n"
         "(SET_SETPOINT, RESET, SET_ALGORITHM).\n"
+        "CAN: takes SETPOINT_CMD (0x150) and CTRL_CMD (0x151: RESET, SET_ALGORITHM) from the HMI node; from "
+        "the\n"
+        "command line: tank-bus send-setpoint CM | send-reset | send-algorithm pid|fuzzy --iface NAME.\n"
+        "SAFE is left only by such a reset (CAN, LCM or an events file), never by itself.\n"
         "Exit status: 0 after SIGINT/SIGTERM or --duration, 1 runtime fault (bus gone, LCM failure), 2 bad\n"
         "usage, configuration, events or .fis file, or a CAN interface that cannot be opened.\n");
 }
@@ -271,6 +275,11 @@ static void handle_frame(app_t *app, const struct can_frame *frame)
     if (st != RIG_OK) {
         if (supervised) {
             controller_on_bad_frame(app->ctrl, stream);
+        } else if (msg.kind == RIG_MSG_SETPOINT || msg.kind == RIG_MSG_CTRL_CMD) {
+            /* An operator's command that is not carried out must say why. */
+            fprintf(stderr, PROG ": t=%.3f s: CAN %s rejected: %s%s%s%s\n", (double)app->now_us * 1e-6,
+                    rig_frame_info(frame->can_id)->name, rig_strerror(st), msg.bad_signal != NULL ? " (" : "",
+                    msg.bad_signal != NULL ? msg.bad_signal : "", msg.bad_signal != NULL ? ")" : "");
         }
         return;
     }
@@ -416,8 +425,9 @@ static void publish_status(app_t *app, int64_t wall_us, double jitter_us, double
     };
     /* Encoded into our own buffer: the generated _publish() would malloc on every call. */
     const int n = tankhil_controller_status_t_encode(app->lcm_buf, 0, LCM_BUF_SIZE, &s);
-    if (n > 0 && lcm_publish(app->lcm, STATUS_CHANNEL, app->lcm_buf, (unsigned)n) != 0) {
-        fprintf(stderr, PROG ": warning: LCM publish on " STATUS_CHANNEL " failed\n");
+    if (n <= 0 || lcm_publish(app->lcm, STATUS_CHANNEL, app->lcm_buf, (unsigned)n) != 0) {
+        fprintf(stderr, PROG ": warning: LCM publish on " STATUS_CHANNEL " failed%s\n",
+                n <= 0 ? " (encoding into the fixed buffer failed)" : "");
     }
 }
 
@@ -426,8 +436,9 @@ static void publish_bus_stats(app_t *app)
     rig_telemetry_fill(&app->telemetry, (int64_t)app->now_us, "CONTROLLER", app->bus.ifname,
                        can_bus_stats(&app->bus), &app->rx, &app->tx);
     const int n = tankhil_bus_stats_t_encode(app->lcm_buf, 0, LCM_BUF_SIZE, &app->telemetry.msg);
-    if (n > 0 && lcm_publish(app->lcm, BUS_STATS_CHANNEL, app->lcm_buf, (unsigned)n) != 0) {
-        fprintf(stderr, PROG ": warning: LCM publish on " BUS_STATS_CHANNEL " failed\n");
+    if (n <= 0 || lcm_publish(app->lcm, BUS_STATS_CHANNEL, app->lcm_buf, (unsigned)n) != 0) {
+        fprintf(stderr, PROG ": warning: LCM publish on " BUS_STATS_CHANNEL " failed%s\n",
+                n <= 0 ? " (encoding into the fixed buffer failed)" : "");
     }
 }
 
@@ -516,6 +527,8 @@ static int run(app_t *app, const controller_config_t *cfg, tank_config_events_t 
     int timer_fd = -1;
     const uint64_t start_wall = tank_clock_now_us(&wall);
     if (!tank_clock_pacer_init(&pacer, wall_period_us > 0 ? wall_period_us : 1u, start_wall)) {
+        fprintf(stderr, PROG ": internal error: pacer rejected the wall-clock period of %llu us\n",
+                (unsigned long long)wall_period_us);
         return 2;
     }
     app->stamp_wall = !lockstep;

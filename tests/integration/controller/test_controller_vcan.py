@@ -397,6 +397,12 @@ def test_setpoint_and_algorithm_commands_over_lcm_and_can(recorder: Recorder, ri
         Sender(rig.bus).send("SETPOINT_CMD", {"H2Setpoint": 11.0})
         ok = recorder.wait_for("CTRL_STATUS", lambda s: abs(s["H2Setpoint"] - 11.0) < 1e-6, 2.0)
         assert not ok.signals["Faults"] & CTRL_FAULT_SETPOINT_REJECTED
+        # A corrupted SETPOINT_CMD (bad CRC) is not carried out, and the controller says why.
+        bad = bytearray(DB.encode_message("SETPOINT_CMD", {"CRC": 0, "Counter": 5, "H2Setpoint": 12.0}))
+        bad[0] = crc8_j1850(bytes([0x50, 0x01]) + bytes(bad[1:])) ^ 0xFF
+        rig.bus.send(can.Message(arbitration_id=ID["SETPOINT_CMD"], data=bytes(bad), is_extended_id=False))
+        time.sleep(0.3)
+        assert abs(recorder.of("CTRL_STATUS")[-1].signals["H2Setpoint"] - 11.0) < 1e-6
         # The LCM status stream says the same (read until it caught up with the commands).
         deadline = time.monotonic() + 5.0
         while time.monotonic() < deadline and not (statuses and statuses[-1].algorithm == 1
@@ -411,6 +417,7 @@ def test_setpoint_and_algorithm_commands_over_lcm_and_can(recorder: Recorder, ri
     assert abs(statuses[-1].setpoint_cm - 11.0) < 1e-9
     assert statuses[-1].pump_enable and statuses[-1].kp > 0.0
     assert "setpoint rejected, keeping 10 cm: setpoint 25 cm is outside the limits" in err, err
+    assert "CAN SETPOINT_CMD rejected: E2E CRC mismatch" in err, err
 
 
 def test_lockstep_runs_exact_periods_and_events(recorder: Recorder, rig: FakeRig, tmp_path: Path) -> None:
