@@ -307,4 +307,6 @@ def level_summary(tel: Telemetry) -> dict[str, Any]:
         "spilled1_cm3": last_("spilled1"),
         "spilled2_cm3": last_("spilled2"),
         "has_truth": tel.has_truth,
+        # Plant time of its last truth message: when a killed plant really stopped.
+        "last_truth_t": float(tel.truth_t[-1]) if tel.truth_t.size else None,
     }

@@ -14,6 +14,7 @@ import random
 import shlex
 import shutil
 import signal
+import struct
 import subprocess
 import sys
 import time
@@ -153,29 +154,46 @@ def controller_command(exe: Path, s: Scenario, iface: str, url: str, events: Pat
 
 @dataclass
 class _Recorder:
-    """Writes every LCM message into an event log and keeps the controller's latest status."""
+    """Writes every LCM message into an event log and keeps the controller's latest status.
+
+    The handler does as little as it can (the log write, and the controller time read straight from the
+    encoded status): in the UML sandbox a recorder that decodes every message falls behind lockstep telemetry.
+    """
 
     lc: lcm.LCM
     log: lcm.EventLog
     types: Any
-    last_status: Any = None
     messages: int = 0
     status_count: int = 0
+    last_utime: int = -1
     subscription: Any = field(default=None)
-    # Called with each decoded controller status, so timed actions happen at the first period that reaches them.
-    on_status: Callable[[Any], None] | None = None
+    # Called with each status's controller time (us), so timed actions happen at the first period reaching them.
+    on_status: Callable[[int], None] | None = None
+    _last_data: bytes = b""
+    _decoded: Any = None
+    _fingerprint: bytes = b""
+
+    def __post_init__(self) -> None:
+        self._fingerprint = self.types.controller_status_t._get_packed_fingerprint()
 
     def handler(self, channel: str, data: bytes) -> None:
         self.log.write_event(int(time.time() * 1e6), channel, data)
         self.messages += 1
-        if channel == CH_STATUS:
-            try:
-                self.last_status = self.types.controller_status_t.decode(data)
-            except ValueError:
-                return
+        if channel == CH_STATUS and data[:8] == self._fingerprint:
+            # controller_status_t starts with int64 utime after the 8-byte fingerprint (LCM: big-endian).
+            self.last_utime = struct.unpack_from(">q", data, 8)[0]
+            self._last_data = data
+            self._decoded = None
             self.status_count += 1
             if self.on_status is not None:
-                self.on_status(self.last_status)
+                self.on_status(self.last_utime)
+
+    @property
+    def last_status(self) -> Any:
+        """The latest controller_status_t, decoded on demand (None before the first)."""
+        if self._decoded is None and self._last_data:
+            self._decoded = self.types.controller_status_t.decode(self._last_data)
+        return self._decoded
 
 
 class _Stop:
@@ -321,15 +339,15 @@ def run(opts: RunOptions) -> int:
                 problems.append(f"tank-plant stopped at start-up ({plant.describe_exit()}); its log:\n{plant.tail()}")
             pending = [e for e in s.timeline if e.process == "runner"]
 
-            def act(st: Any) -> None:
+            def act(utime: int) -> None:
                 nonlocal killed_plant_at
-                while pending and pending[0].t <= st.utime / 1e6 + 1e-9:
+                while pending and pending[0].t <= utime / 1e6 + 1e-9:
                     e = pending.pop(0)
                     if e.key == "kill_plant":
                         if plant.poll() is None:
                             plant.expected_exit = True
                             plant.popen.send_signal(signal.SIGKILL)
-                            killed_plant_at = st.utime / 1e6
+                            killed_plant_at = utime / 1e6
                     else:
                         _send_command(rec, e)
 
@@ -347,12 +365,12 @@ def run(opts: RunOptions) -> int:
                     break
                 _handle(lc, 50, stop)
                 now = time.monotonic()
-                st = rec.last_status
-                if st is not None and st.utime > last_utime:
-                    last_utime = st.utime
+                if rec.last_utime > last_utime:
+                    last_utime = rec.last_utime
                     last_progress = now
                 t_ctrl = max(last_utime, 0) / 1e6
                 if bar is not None and t_ctrl - shown >= 0.1:
+                    st = rec.last_status
                     bar.update(round(min(t_ctrl, s.duration_s) - shown, 2))
                     shown = min(t_ctrl, s.duration_s)
                     bar.set_postfix_str(f"{STATE_NAMES.get(st.state, st.state) if st else '-'} "

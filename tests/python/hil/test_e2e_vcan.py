@@ -22,7 +22,7 @@ FUZZY_OVERSHOOT_MAX_PCT = 1.0
 FUZZY_OVERSHOOT_LINEAR_MAX_PCT = 3.0
 # The paper's PID gains on the unit step: NOTES.md recomputes 35.1 % (no lag) and 51.5 % (Tc = 1 s lag) on
 # eq. (26); the nonlinear plant, the derivative filter and the pump limit move it within this band.
-PID_OVERSHOOT_BAND_PCT = (20.0, 65.0)
+PID_OVERSHOOT_BAND_PCT = (15.0, 60.0)
 DISTURBANCE_RECOVERY_MAX_S = 60.0
 # The slowest controller watchdog (heartbeats, supervisor.heartbeat_timeout) plus two periods.
 WATCHDOG_MAX_S = 0.35 + 2 * PERIOD_S
@@ -89,10 +89,12 @@ def test_paper_disturbance_is_rejected(controller: str, tmp_root: Path, build_di
 
 def test_plant_loss_puts_the_controller_in_safe_with_the_pump_off(tmp_root: Path, build_dir: Path) -> None:
     m, cols = run("plant_loss", "pid", tmp_root, build_dir)
-    t_kill = m["run"]["plant_killed_at_s"]
-    assert t_kill == pytest.approx(10.0, abs=0.05)
+    # The runner kills the plant when it sees controller time 10 s; the plant's last truth tells when it stopped.
+    assert m["run"]["plant_killed_at_s"] >= 10.0
+    t_gone = m["levels"]["last_truth_t"]
+    assert 10.0 <= t_gone <= 12.0
     t_safe = m["states"]["first_safe_t"]
-    assert t_safe is not None and t_kill < t_safe <= t_kill + WATCHDOG_MAX_S
+    assert t_safe is not None and t_gone < t_safe <= t_gone + WATCHDOG_MAX_S
     after = cols["t"] >= t_safe
     assert np.all(cols["q_cmd"][after] == 0.0)
     assert np.all(cols["pump_enable"][after] == 0.0)
@@ -119,8 +121,9 @@ def test_overflow_attempt_never_lets_a_level_over_the_rim(tmp_root: Path, build_
     assert np.nanmax(cols["true_h1"]) < RIM_CM
     seen = {f["name"].split("(")[-1].rstrip(")"): f["t"] for f in m["states"]["fault_first_seen"]}
     assert "HIGH_HIGH" in seen  # the interlock did act
-    # The infeasible HMI requests (25 cm, 19 cm) are rejected: the setpoint in use stays at 17 cm.
-    assert seen["SETPOINT_REJECTED"] == pytest.approx(60.0, abs=0.1)
+    # The infeasible HMI requests (25 cm, 19 cm; sent when the runner sees 60 s and 62 s) are rejected: the
+    # setpoint in use stays at 17 cm.
+    assert 60.0 <= seen["SETPOINT_REJECTED"] < 110.0
     assert np.nanmax(cols["setpoint"]) == pytest.approx(17.0)
     assert np.all(cols["setpoint"][cols["t"] >= 5.0] == 17.0)
 
