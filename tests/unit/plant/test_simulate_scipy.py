@@ -245,7 +245,11 @@ def test_signal_stops_cleanly(tmp_path: Path, signo: int) -> None:
     out = tmp_path / "states.csv"
     proc = subprocess.Popen([str(BIN), "simulate", "--input", str(cmds), "--output", str(out)],
                             stderr=subprocess.PIPE, text=True)
-    time.sleep(0.5)
+    # Signal only once it is integrating (handlers installed, rows being written), even on a loaded machine.
+    deadline = time.monotonic() + 20.0
+    while time.monotonic() < deadline and not (out.exists() and out.stat().st_size > 100_000):
+        assert proc.poll() is None
+        time.sleep(0.02)
     proc.send_signal(signo)
     _, err = proc.communicate(timeout=30)
     assert proc.returncode == 0, err
