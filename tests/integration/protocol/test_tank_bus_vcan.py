@@ -1,5 +1,6 @@
 """tank-bus on vcan0 (CTest label "vcan"; run inside scripts/vcan-sandbox): live decode shows the E2E verdict of
-each frame, send-setpoint puts a protected frame on the bus and refuses bad input with a clear message."""
+each frame, send-setpoint, send-reset and send-algorithm put protected frames on the bus, bad input is refused
+with a clear message."""
 from __future__ import annotations
 
 import os
@@ -57,6 +58,31 @@ def test_live_decode_shows_e2e_verdicts() -> None:
     stamp = float(lines[0].split()[0])
     assert abs(now - stamp) < 30, f"kernel timestamp {stamp} far from now {now}"
     assert "0x111 LEVEL2" in err  # per-stream summary on stderr
+
+
+def test_send_reset_and_algorithm_put_ctrl_cmd_frames_on_the_bus() -> None:
+    decoder = subprocess.Popen([str(TANK_BUS), "decode", "--iface", IFACE, "--count", "3", "--duration", "10"],
+                               stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    time.sleep(0.5)
+    sent_at = []
+    for args in (["send-reset"], ["send-algorithm", "fuzzy", "--counter", "1"], ["send-algorithm", "pid",
+                                                                                "--counter", "1"]):
+        res = subprocess.run([str(TANK_BUS), *args, "--iface", IFACE], check=True, capture_output=True, text=True)
+        sent_at.append(time.monotonic())
+        assert res.stdout.startswith("sent CTRL_CMD command="), res.stdout
+    out, err = decoder.communicate(timeout=15)
+    assert decoder.returncode == 0, err
+    lines = out.splitlines()
+    assert len(lines) == 3, out
+    assert "0x151 CTRL_CMD" in lines[0] and "cnt=0" in lines[0] and "command=RESET" in lines[0], out
+    # The decoder starts a new sequence after 0.5 s of silence (as the controller does): within it a new
+    # sender's counter 1 follows 0 (OK), and reusing counter 1 is a duplicate (REPEATED).
+    def expected(gap_s: float, within: str) -> str:
+        return within if gap_s < 0.45 else "INITIAL"
+    assert "command=SET_ALGORITHM algorithm=FUZZY_PID" in lines[1], out
+    assert lines[1].endswith("E2E=" + expected(sent_at[1] - sent_at[0], "OK")), (out, sent_at)
+    assert "algorithm=PID" in lines[2], out
+    assert lines[2].endswith("E2E=" + expected(sent_at[2] - sent_at[1], "REPEATED")), (out, sent_at)
 
 
 def test_send_setpoint_rejects_out_of_range() -> None:
