@@ -65,13 +65,6 @@ bool tank_clock_pacer_tick(tank_clock_pacer_t *self, uint64_t now_us, tank_clock
     return true;
 }
 
-int tank_clock_sleep_until_us(uint64_t deadline_us)
-{
-    const struct timespec ts = us_to_timespec(deadline_us);
-    /* clock_nanosleep returns the error number itself, it does not set errno. */
-    return clock_nanosleep(CLOCK_MONOTONIC, TIMER_ABSTIME, &ts, NULL);
-}
-
 int tank_clock_timerfd_open(void)
 {
     const int fd = timerfd_create(CLOCK_MONOTONIC, TFD_NONBLOCK | TFD_CLOEXEC);

@@ -8,8 +8,8 @@
  *
  * Pacing: a period is kept by absolute deadlines (deadline k = start + k * period), never by sleeping
  * "period" after the work, so the work time and the wake-up latency do not accumulate as drift. The
- * pacer is pure arithmetic (testable); tank_clock_sleep_until_us() and the timerfd helpers are the two
- * ways a process waits for a deadline (blocking sleep, or a file descriptor in its poll loop).
+ * pacer is pure arithmetic (testable); a process waits for its deadlines with the timerfd helpers, a file
+ * descriptor in the same poll loop as its CAN and LCM sockets.
  */
 #ifndef TANK_CLOCK_H
 #define TANK_CLOCK_H
@@ -62,11 +62,6 @@ static inline uint64_t tank_clock_pacer_next_us(const tank_clock_pacer_t *self)
 {
     return self->next_us;
 }
-
-/* Sleeps on CLOCK_MONOTONIC until the absolute time deadline_us (clock_nanosleep, TIMER_ABSTIME).
- * Returns 0 when the deadline was reached (also if it was already past), EINTR if a signal interrupted
- * the sleep (the caller checks its stop flag and calls again), or another errno value. */
-int tank_clock_sleep_until_us(uint64_t deadline_us);
 
 /* A non-blocking, close-on-exec CLOCK_MONOTONIC timerfd for a poll loop. Returns the fd, or -errno. */
 int tank_clock_timerfd_open(void);

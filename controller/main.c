@@ -601,8 +601,11 @@ static int run(app_t *app, const controller_config_t *cfg, tank_config_events_t 
                     rc = 1;
                     break;
                 }
-                if (fired) {
-                    (void)tank_clock_timerfd_ack(timer_fd);
+                const int64_t acked = fired ? tank_clock_timerfd_ack(timer_fd) : 0;
+                if (acked < 0) {
+                    fprintf(stderr, PROG ": reading the period timer failed: %s\n", strerror((int)-acked));
+                    rc = 1;
+                    break;
                 }
                 ticked = tank_clock_pacer_tick(&pacer, tank_clock_now_us(&wall), &tick);
             }

@@ -4,6 +4,7 @@
 
 #include "../test_util.h"
 
+#include <time.h>
 #include <unistd.h>
 
 static void test_pacer_init_rejects_zero_period(void **state)
@@ -44,16 +45,23 @@ static void test_pacer_on_time_and_late(void **state)
     assert_false(tank_clock_pacer_tick(&p, 1059999, &t));
 }
 
-static void test_monotonic_and_sleep(void **state)
+/* The test's own wait (the library has none: processes wait on a timerfd in their poll loop). */
+static int sleep_until_us(uint64_t deadline_us)
+{
+    const struct timespec ts = {.tv_sec = (time_t)(deadline_us / 1000000u),
+                                .tv_nsec = (long)((deadline_us % 1000000u) * 1000u)};
+    return clock_nanosleep(CLOCK_MONOTONIC, TIMER_ABSTIME, &ts, NULL);
+}
+
+static void test_monotonic(void **state)
 {
     (void)state;
     const tank_clock_t clock = tank_clock_monotonic();
     const uint64_t t0 = tank_clock_now_us(&clock);
-    assert_int_equal(tank_clock_sleep_until_us(t0 + 2000), 0);
+    assert_int_equal(sleep_until_us(t0 + 2000), 0);
     const uint64_t t1 = tank_clock_now_us(&clock);
     assert_true(t1 >= t0 + 2000);
-    /* A deadline in the past returns at once. */
-    assert_int_equal(tank_clock_sleep_until_us(t0), 0);
+    assert_true(tank_clock_monotonic_now_us(NULL) >= t1);
 }
 
 static void test_timerfd(void **state)
@@ -64,12 +72,12 @@ static void test_timerfd(void **state)
     assert_int_equal(tank_clock_timerfd_ack(fd), 0);
     const uint64_t now = tank_clock_monotonic_now_us(NULL);
     assert_int_equal(tank_clock_timerfd_arm(fd, now + 1000), 0);
-    assert_int_equal(tank_clock_sleep_until_us(now + 3000), 0);
+    assert_int_equal(sleep_until_us(now + 3000), 0);
     assert_int_equal(tank_clock_timerfd_ack(fd), 1);
     assert_int_equal(tank_clock_timerfd_ack(fd), 0);
     /* A past deadline (even time 0) fires at once instead of disarming the timer. */
     assert_int_equal(tank_clock_timerfd_arm(fd, 0), 0);
-    assert_int_equal(tank_clock_sleep_until_us(tank_clock_monotonic_now_us(NULL) + 1000), 0);
+    assert_int_equal(sleep_until_us(tank_clock_monotonic_now_us(NULL) + 1000), 0);
     assert_int_equal(tank_clock_timerfd_ack(fd), 1);
     assert_int_equal(close(fd), 0);
     assert_true(tank_clock_timerfd_arm(fd, now) < 0);
@@ -81,7 +89,7 @@ int main(void)
     const struct CMUnitTest tests[] = {
         cmocka_unit_test(test_pacer_init_rejects_zero_period),
         cmocka_unit_test(test_pacer_on_time_and_late),
-        cmocka_unit_test(test_monotonic_and_sleep),
+        cmocka_unit_test(test_monotonic),
         cmocka_unit_test(test_timerfd),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
