@@ -46,12 +46,14 @@ def test_key_values_ignores_other_lines() -> None:
 
 
 def test_skfuzzy_path_matches_rule_table_at_rest() -> None:
-    # E = CE = 0 fires only (Z, Z): Kp = M, Ki = B (cut at the range end), Kd = M.
+    # E = CE = 0 fires only (Z, Z): Kp = M and Kd = M (the range midpoints), Ki = B cut at the range end,
+    # whose centroid is a quarter range (the triangle's half width) / 3 below the end.
     fis = run_bench.parse_fis(FIS)
     _, y = run_bench.skfuzzy(fis, np.array([[0.0, 0.0]]), 1001)
-    assert y[0, 0] == pytest.approx(120.0, abs=1e-9)
-    assert y[0, 2] == pytest.approx(375.0, abs=1e-9)
-    assert y[0, 1] == pytest.approx(14.0, abs=0.01)
+    kp, ki, kd = fis.outputs
+    assert y[0, 0] == pytest.approx((kp.lo + kp.hi) / 2, abs=1e-9)
+    assert y[0, 2] == pytest.approx((kd.lo + kd.hi) / 2, abs=1e-9)
+    assert y[0, 1] == pytest.approx(ki.hi - (ki.hi - ki.lo) / 12, abs=0.01)
 
 
 @pytest.mark.skipif(bench_bin() is None, reason="bench_algorithms not built (set TANK_BUILD_DIR)")

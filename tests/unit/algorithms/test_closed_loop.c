@@ -6,7 +6,7 @@
  *   fuzzy PID: overshoot <= 1 % on rising and falling 1 cm and 5 cm steps (nonlinear and linear plant,
  *   the latter with the paper's numerator 0.045 and with K1 K21 = 0.1251), also with the plant emulator's
  *   default level sensor (Gaussian noise 0.02 cm, quantisation 0.01 cm, frame LSB 0.001 cm) and with a
- *   sensor transport delay;
+ *   sensor transport delay (0.1 s noisy, 0.3 s exact);
  *   both: |e| < 0.01 cm at the end of each step run (200 s), return within 0.05 cm after each load
  *   disturbance in less than RECOVERY_LIMIT_S and |e| < 0.01 cm at the end, no overflow (H < 30 cm).
  * The measured figures are printed for the report.
@@ -342,6 +342,12 @@ static void test_fuzzy_robustness(void **state)
             run_step_from(l, cases[i].kind, cases[i].h0, cases[i].r, cases[i].tc);
         assert_true(m.overshoot_pct <= 1.0);
     }
+    /* Delay margin: a 0.3 s transport delay of an exact sensor. The nonlinear rig's loop has about 2.8 times
+     * the gain of eq. (26) and is the one a delay destabilises (with Kp, Ki, Kd ranges 1/0.7 times the
+     * shipped ones it cycles from 0.3 s on: docs/fuzzy_pid.md). */
+    l->sensor = (sensor_t){.on = true, .delay_samples = 30, .rng = 1};
+    assert_true(run_step_from(l, TANK_SIM_NONLINEAR, 9.0, 10.0, 1.0).overshoot_pct <= 1.0);
+    assert_true(run_step_from(l, TANK_SIM_NONLINEAR, 10.0, 9.0, 1.0).overshoot_pct <= 1.0);
 }
 
 static void test_fuzzy_disturbances_return_to_setpoint(void **state)
