@@ -371,23 +371,25 @@ static void on_command(const lcm_recv_buf_t *rbuf, const char *channel,
     app_t *app = user;
     char why[512];
     controller_command_t cmd = {.kind = CONTROLLER_CMD_SETPOINT, .setpoint_cm = msg->setpoint_cm};
+    bool known = true;
     switch (msg->command) {
     case TANKHIL_CONTROLLER_COMMAND_T_SET_SETPOINT:
-        (void)controller_command(app->ctrl, &cmd, app->now_us, why, sizeof why);
         break;
     case TANKHIL_CONTROLLER_COMMAND_T_RESET:
         cmd.kind = CONTROLLER_CMD_RESET;
-        (void)controller_command(app->ctrl, &cmd, app->now_us, why, sizeof why);
         break;
     case TANKHIL_CONTROLLER_COMMAND_T_SET_ALGORITHM:
         cmd = (controller_command_t){.kind = CONTROLLER_CMD_ALGORITHM, .algorithm = msg->algorithm};
-        (void)controller_command(app->ctrl, &cmd, app->now_us, why, sizeof why);
         break;
     default:
+        known = false;
         (void)snprintf(why, sizeof why,
                        "unknown command %d ignored; allowed: 1 SET_SETPOINT, 2 RESET, 3 SET_ALGORITHM",
                        (int)msg->command);
         break;
+    }
+    if (known) {
+        (void)controller_command(app->ctrl, &cmd, app->now_us, why, sizeof why);
     }
     fprintf(stderr, PROG ": t=%.3f s: LCM command: %s\n", (double)app->now_us * 1e-6, why);
 }

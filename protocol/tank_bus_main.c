@@ -190,8 +190,11 @@ static void install_signals(void)
     memset(&sa, 0, sizeof sa);
     sa.sa_handler = on_signal;
     (void)sigemptyset(&sa.sa_mask);
-    (void)sigaction(SIGINT, &sa, NULL);
-    (void)sigaction(SIGTERM, &sa, NULL);
+    if (sigaction(SIGINT, &sa, NULL) != 0 || sigaction(SIGTERM, &sa, NULL) != 0) {
+        fprintf(stderr,
+                "tank-bus: warning: cannot catch SIGINT/SIGTERM (%s); Ctrl-C ends without the summary\n",
+                strerror(errno));
+    }
 }
 
 /* ---- decode ---- */
