@@ -54,6 +54,25 @@ _Static_assert(RIG_LEVEL_UNDER_RANGE == SUPERVISOR_LEVEL_UNDER_RANGE &&
                    RIG_LEVEL_SENSOR_FAULT == SUPERVISOR_LEVEL_SENSOR_FAULT &&
                    RIG_LEVEL_NOT_READY == SUPERVISOR_LEVEL_NOT_READY,
                "level status bits");
+/* The supervisor's EMCY codes, NMT state and states are the DBC's value tables (it does not depend on the
+ * protocol library, so the link is checked here, where both meet). */
+_Static_assert(RIG_EMCY_NO_ERROR == SUPERVISOR_EMCY_NO_ERROR && RIG_EMCY_GENERIC == SUPERVISOR_EMCY_GENERIC &&
+                   RIG_EMCY_HARDWARE == SUPERVISOR_EMCY_HARDWARE &&
+                   RIG_EMCY_SOFTWARE == SUPERVISOR_EMCY_SOFTWARE &&
+                   RIG_EMCY_SENSOR == SUPERVISOR_EMCY_SENSOR &&
+                   RIG_EMCY_HEARTBEAT_TIMEOUT == SUPERVISOR_EMCY_HEARTBEAT_TIMEOUT &&
+                   RIG_EMCY_E2E_FAILURE == SUPERVISOR_EMCY_E2E_FAILURE &&
+                   RIG_EMCY_LEVEL_HIGH_HIGH == SUPERVISOR_EMCY_LEVEL_HIGH_HIGH &&
+                   RIG_SEVERITY_INFO == SUPERVISOR_EMCY_SEVERITY_INFO &&
+                   RIG_SEVERITY_CRITICAL == SUPERVISOR_EMCY_SEVERITY_CRITICAL,
+               "EMCY codes and severities");
+_Static_assert(RIG_NMT_OPERATIONAL == SUPERVISOR_NMT_OPERATIONAL &&
+                   RIG_NMT_OPERATIONAL == CONTROLLER_NMT_OPERATIONAL,
+               "NMT OPERATIONAL");
+_Static_assert(RIG_CTRL_INIT == (int)SUPERVISOR_INIT &&
+                   RIG_CTRL_WAIT_FOR_NODES == (int)SUPERVISOR_WAIT_FOR_NODES &&
+                   RIG_CTRL_RUN == (int)SUPERVISOR_RUN && RIG_CTRL_SAFE == (int)SUPERVISOR_SAFE,
+               "CTRL_STATUS.State is supervisor_state_t");
 _Static_assert(RIG_ALGO_PID == (int)CONTROLLER_ALGORITHM_PID &&
                    RIG_ALGO_FUZZY_PID == (int)CONTROLLER_ALGORITHM_FUZZY,
                "CTRL_CMD.Algorithm and CTRL_STATUS.Algorithm are controller_algorithm_t values");
