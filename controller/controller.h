@@ -106,13 +106,22 @@ typedef struct {
 bool controller_init(controller_t *self, const controller_config_t *cfg, const fuzzy_config_t *fis,
                      const controller_bus_t *bus, char *why, size_t why_size);
 
-/* ---- received frames (now_us: controller time of reception) ---- */
+/* ---- received frames (now_us: controller time of reception, us) ----
+ * Each hands the decoded frame and its E2E verdict to the supervisor (supervisor.h has the verdict rules);
+ * none fails: a frame that cannot be used is counted as an E2E error or ignored. */
+
+/* HEARTBEAT of PUMP, LEVEL1 or LEVEL2: NMT state (5 = OPERATIONAL) and the node's fault flag. */
 void controller_on_heartbeat(controller_t *self, supervisor_node_t node, uint8_t nmt_state, bool fault,
                              uint64_t now_us);
+/* LEVEL1 (tank 1) or LEVEL2 (tank 2): level in cm (0..50), flags SUPERVISOR_LEVEL_* (= RIG_LEVEL_*). */
 void controller_on_level(controller_t *self, int tank, double level_cm, uint8_t flags, e2e_verdict_t verdict,
                          uint64_t now_us);
+/* PUMP_FB: delivered flow in cm^3/s, drive state (0 stopped, 1 running, 2 fault), faults
+ * SUPERVISOR_PUMP_FAULT_*, and the SYNC counter it answers (lockstep completion, controller_lockstep_done).
+ */
 void controller_on_pump_fb(controller_t *self, double flow_cm3s, uint8_t state, uint8_t faults,
                            uint8_t sync_echo, e2e_verdict_t verdict, uint64_t now_us);
+/* A frame of a supervised stream that did not decode (wrong DLC, bad CRC, signal out of range). */
 void controller_on_bad_frame(controller_t *self, supervisor_stream_t stream);
 
 /* ---- commands ---- */
