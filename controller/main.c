@@ -677,9 +677,6 @@ static int run(app_t *app, const controller_config_t *cfg, tank_config_events_t 
     return rc;
 }
 
-static const canid_t rx_ids[] = {0x110, 0x111, 0x120, 0x150, 0x151, 0x082,
-                                 0x083, 0x084, 0x085, 0x702, 0x703, 0x704};
-
 /* Everything after the command line: events, .fis, controller, bus, LCM, then the loop. Memory is the
  * caller's (freed there on every path); the bus and LCM are closed here. */
 static int start(const controller_config_t *cfg, const char *events_path, bool rt, app_t *app,
@@ -748,8 +745,12 @@ static int start(const controller_config_t *cfg, const char *events_path, bool r
     }
     rig_tx_init(&app->tx);
     can_bus_error_t bus_err;
-    if (can_bus_open(&app->bus, cfg->io.iface, rx_ids, sizeof rx_ids / sizeof rx_ids[0], &bus_err) !=
-        CAN_BUS_OK) {
+    /* The socket's filter passes exactly the streams the receiver supervises. */
+    canid_t rx_ids[sizeof streams / sizeof streams[0]];
+    for (size_t i = 0; i < rx_cfg.n_streams; i++) {
+        rx_ids[i] = streams[i].id;
+    }
+    if (can_bus_open(&app->bus, cfg->io.iface, rx_ids, rx_cfg.n_streams, &bus_err) != CAN_BUS_OK) {
         fprintf(stderr, PROG ": %s\n", bus_err.message);
         return 2;
     }
