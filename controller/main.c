@@ -928,6 +928,11 @@ int main(int argc, char **argv)
         fprintf(stderr, PROG ": %s\n", err.msg);
         return 2;
     }
+    if (cfg.time.mode != CONTROLLER_TIME_SCALED && fabs(cfg.time.scale - 1.0) > 1e-12) {
+        fprintf(stderr,
+                PROG ": warning: time.scale = %g has no effect unless time.mode = scaled (--time scaled)\n",
+                cfg.time.scale);
+    }
     if (print_config) {
         return tank_config_print_values(schema, &cfg, stdout) == 0 ? 0 : 1;
     }
