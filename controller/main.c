@@ -302,7 +302,6 @@ static void handle_frame(app_t *app, const struct can_frame *frame)
         }
         return;
     }
-    char why[512];
     switch (msg.kind) {
     case RIG_MSG_LEVEL:
         controller_on_level(app->ctrl, msg.node == RIG_NODE_LEVEL1 ? 1 : 2, msg.level.level_cm,
@@ -329,6 +328,7 @@ static void handle_frame(app_t *app, const struct can_frame *frame)
     }
     case RIG_MSG_SETPOINT:
     case RIG_MSG_CTRL_CMD: {
+        char why[512];
         controller_command_t cmd = {.kind = CONTROLLER_CMD_SETPOINT, .setpoint_cm = msg.setpoint.h2_cm};
         if (msg.kind == RIG_MSG_CTRL_CMD) {
             cmd = (controller_command_t){.kind = msg.ctrl_cmd.command == RIG_CTRL_CMD_RESET
@@ -369,8 +369,8 @@ static bool drain_bus(app_t *app)
             handle_frame(app, &frame);
         } else if (st == CAN_BUS_EVENT) {
             can_bus_event_t ev;
-            char text[128];
             if (can_bus_event_from_frame(&frame, &ev)) {
+                char text[128];
                 can_bus_event_describe(&ev, text, sizeof text);
                 fprintf(stderr, PROG ": CAN error on %s: %s\n", app->bus.ifname, text);
             }
