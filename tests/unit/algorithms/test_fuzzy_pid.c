@@ -124,6 +124,42 @@ static void test_schedule_is_fis_output_and_ce_filter(void **state)
     assert_int_equal(f.stats.updates, 2);
 }
 
+/* Sensor noise (the plant emulator's default, Gaussian sigma = 0.02 cm at h = 10 ms) at a constant level:
+ * the second-order CE filter leaves a standard deviation of about sigma sqrt(h/(4 Tf^3)) = 0.0028 cm/s
+ * (a first-order one would leave sigma/Tf = 0.04 cm/s, nearly one CE membership spacing). */
+static void test_ce_filter_rejects_sensor_noise(void **state)
+{
+    (void)state;
+    static fuzzy_pid_t f;
+    const fuzzy_pid_config_t c = default_cfg();
+    assert_int_equal(fuzzy_pid_init(&f, &c, NULL), FUZZY_PID_OK);
+    assert_int_equal(fuzzy_pid_reset(&f, 9.0, 9.0, 95.64), FUZZY_PID_OK);
+    uint64_t rng = 0x9E3779B97F4A7C15u;
+    double sum2 = 0.0;
+    size_t n = 0;
+    for (size_t k = 0; k < 60000; k++) {
+        double uni[2];
+        for (size_t j = 0; j < 2; j++) {
+            rng ^= rng << 13;
+            rng ^= rng >> 7;
+            rng ^= rng << 17;
+            uni[j] = (double)(rng >> 11) * 0x1.0p-53;
+        }
+        const double noise = 0.02 * sqrt(-2.0 * log(1.0 - uni[0])) * cos(6.283185307179586 * uni[1]);
+        double u = 0.0;
+        fuzzy_pid_info_t info;
+        assert_int_equal(fuzzy_pid_update(&f, 9.0, 9.0 + noise, &u, &info), FUZZY_PID_OK);
+        if (k >= 1000) { /* past the filter's start-up */
+            sum2 += info.ce_cm_s * info.ce_cm_s;
+            n++;
+        }
+    }
+    const double std = sqrt(sum2 / (double)n);
+    const double predicted = 0.02 * sqrt(0.01 / (4.0 * 0.5 * 0.5 * 0.5));
+    print_message("CE noise: std %.5f cm/s (predicted %.5f)\n", std, predicted);
+    assert_true(std > 0.8 * predicted && std < 1.2 * predicted);
+}
+
 static void test_ki_floor(void **state)
 {
     (void)state;
@@ -274,6 +310,7 @@ int main(void)
     const struct CMUnitTest tests[] = {
         cmocka_unit_test(test_validation),
         cmocka_unit_test(test_schedule_is_fis_output_and_ce_filter),
+        cmocka_unit_test(test_ce_filter_rejects_sensor_noise),
         cmocka_unit_test(test_ki_floor),
         cmocka_unit_test(test_bumpless_retune_is_incremental_form),
         cmocka_unit_test(test_error_positional_retune_default),
