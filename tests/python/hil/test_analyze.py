@@ -72,8 +72,8 @@ def test_analysis_of_known_responses(log_with_truth: Path) -> None:
 
 def test_scenario_gives_disturbance_times(log_with_truth: Path) -> None:
     tel = telemetry.read_log(log_with_truth)
-    m = analysis.analyse(tel, load("paper_disturbance"))  # its qd2 events are at 10 s and 50 s
-    assert [d["t_start"] for d in m["disturbances"]] == [10.0, 50.0]
+    m = analysis.analyse(tel, load("paper_disturbance"))  # its qd2 events are at 10 s and 70 s
+    assert [d["t_start"] for d in m["disturbances"]] == [10.0, 70.0]
     assert m["steps"][0]["t_end"] == pytest.approx(10.0, abs=0.02)  # the step at 5 s lasts to the next event
 
 

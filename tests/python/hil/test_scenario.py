@@ -49,9 +49,9 @@ def test_the_required_scenarios_are_shipped() -> None:
 def test_load_by_name_and_translation() -> None:
     s = sc.load("paper_disturbance")
     plant = s.events_file_text("plant").splitlines()
-    assert plant[1:] == ["10.0 disturbance.qd2 -20.0", "50.0 disturbance.qd2 0.0"]
+    assert plant[1:] == ["10.0 disturbance.qd2 -20.0", "70.0 disturbance.qd2 0.0"]
     assert s.events_for("controller") == []
-    assert s.disturbance_times() == [10.0, 50.0]
+    assert s.disturbance_times() == [10.0, 70.0]
     assert s.plant_set["level2.noise_std"] == "0.0"
 
 
