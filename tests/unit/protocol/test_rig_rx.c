@@ -188,6 +188,49 @@ static void test_timeouts_with_fake_clock(void **state)
     assert_int_equal(rig_rx_stats(&fx->rx, 0x120)->e2e[E2E_TIMEOUT], 0);
 }
 
+/* One-shot senders (each `tank-bus send-reset` is a new process, counter 0) on an event-driven command
+ * stream configured as the controller does: accepted after 0.5 s of silence, a reused counter within it is
+ * a duplicate, another counter is OK. Never a TIMEOUT. */
+static void test_one_shot_senders_on_an_event_stream(void **state)
+{
+    (void)state;
+    const rig_rx_stream_config_t streams[] = {
+        {.id = 0x151, .timeout_us = 500000u, .max_delta = 14, .event_driven = true}};
+    rig_rx_t rx;
+    assert_int_equal(rig_rx_init(&rx, &(rig_rx_config_t){.streams = streams, .n_streams = 1}), RIG_OK);
+    const rig_msg_t reset = {
+        .kind = RIG_MSG_CTRL_CMD, .node = RIG_NODE_HMI, .ctrl_cmd = {RIG_CTRL_CMD_RESET}};
+    const struct {
+        uint64_t t_us;
+        uint8_t counter;
+        e2e_verdict_t verdict;
+    } sends[] = {
+        {1000000u, 0, E2E_INITIAL},  /* first sender */
+        {1300000u, 0, E2E_REPEATED}, /* second sender within 0.5 s, same counter: a duplicate */
+        {1400000u, 1, E2E_OK},       /* third sender within 0.5 s with --counter 1 */
+        {1900001u, 0, E2E_INITIAL},  /* fourth sender after more than 0.5 s: new sequence */
+        {9000000u, 0, E2E_INITIAL},  /* long silence is normal on an event stream */
+    };
+    for (size_t i = 0; i < sizeof sends / sizeof sends[0]; ++i) {
+        rig_tx_state_t tx;
+        rig_tx_init(&tx);
+        assert_true(rig_tx_set_counter(&tx, 0x151, sends[i].counter));
+        struct can_frame f;
+        assert_int_equal(rig_encode(&reset, &tx, &f), RIG_OK);
+        rig_msg_t out;
+        e2e_verdict_t v;
+        assert_int_equal(rig_rx_process(&rx, &f, sends[i].t_us, &out, &v), RIG_OK);
+        assert_int_equal(v, sends[i].verdict);
+        assert_int_equal(out.ctrl_cmd.command, RIG_CTRL_CMD_RESET);
+        assert_int_equal(rig_rx_poll_timeouts(&rx, sends[i].t_us + 5000000u, NULL, 0), 0);
+    }
+    const rig_stream_stats_t *st = rig_rx_stats(&rx, 0x151);
+    assert_int_equal(st->e2e[E2E_INITIAL], 3);
+    assert_int_equal(st->e2e[E2E_REPEATED], 1);
+    assert_int_equal(st->e2e[E2E_OK], 1);
+    assert_int_equal(st->e2e[E2E_TIMEOUT], 0);
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
@@ -196,6 +239,7 @@ int main(void)
         cmocka_unit_test_setup(test_max_delta_per_stream, setup),
         cmocka_unit_test_setup(test_decode_errors_are_counted, setup),
         cmocka_unit_test_setup(test_timeouts_with_fake_clock, setup),
+        cmocka_unit_test(test_one_shot_senders_on_an_event_stream),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
 }
