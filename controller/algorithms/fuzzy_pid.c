@@ -12,9 +12,9 @@ void fuzzy_pid_default_config(fuzzy_pid_config_t *cfg)
     cfg->pid.deriv = PID_DERIV_ON_MEASUREMENT;
     cfg->pid.filter_tf_s = FUZZY_PID_DERIV_FILTER_S;
     cfg->pid.b = 0.85;
-    /* With b < 1 the integral carries Kp (1 - b) r on top of the pump flow (0.15 * 200 * 20 cm = 600
-     * cm^3/s at most with the shipped FIS), so its limits must be wider than the output's; windup is
-     * handled by the clamping anti-windup instead. */
+    /* With b < 1 the integral carries Kp (1 - b) r on top of the pump flow (0.15 * 140 * 30 cm = 630
+     * cm^3/s at most with the shipped FIS and the 30 cm setpoint limit), so its limits must be wider than
+     * the output's; windup is handled by the clamping anti-windup instead. */
     cfg->pid.integral_min = -FUZZY_PID_INTEGRAL_LIMIT;
     cfg->pid.integral_max = FUZZY_PID_INTEGRAL_LIMIT;
     cfg->pid.c = 0.0;
