@@ -201,6 +201,8 @@ def analyse(
             recovered=di.recovered,
             recovery_band_cm=di.recovery_band_cm,
             iae=di.iae,
+            # A change the level never left the band for (e.g. one the plant model ignores) shows no response.
+            effect=abs(di.peak_deviation_cm) > di.recovery_band_cm,
         )
         disturbances.append(entry)
 

@@ -76,6 +76,8 @@ def disturbances_table(dists: list[dict[str, Any]]) -> list[str]:
             if d["recovered"]
             else f"not recovered (+-{d['recovery_band_cm']:g} cm)"
         )
+        if not d.get("effect", True):
+            rec = f"no measurable effect (never outside +-{d['recovery_band_cm']:g} cm)"
         lines.append(
             f"| {_f(d['t_start'])} | {d['change']} | {_f(d['peak_deviation_cm'], 3, ' cm')} "
             f"| +{_f(d['peak_time_s'], 2, ' s')} | {rec} | {_f(d['iae'], 3)} |"

@@ -50,3 +50,12 @@ def test_disturbance_sentences_compare_with_fig_10() -> None:
     metrics["fuzzy"]["disturbances"] = [dist(False)]
     _, fuzzy = compare.disturbance_sentences(metrics, cols)
     assert "did not get back within +-0.05 cm" in fuzzy and ": same" in fuzzy
+
+
+def test_a_disturbance_without_effect_is_called_so() -> None:
+    d = dist(True)
+    d.update(peak_deviation_cm=0.014, recovery_time_s=0.0, effect=False)
+    metrics = {"pid": {"steps": [], "disturbances": [d]}, "fuzzy": {"steps": [], "disturbances": []}}
+    (text,) = compare.disturbance_sentences(metrics, None, "linear")
+    assert "no measurable effect on H2 (peak +0.014 cm, inside the +-0.05 cm band)" in text
+    assert "has only the pump input" in text

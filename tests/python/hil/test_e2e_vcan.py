@@ -83,6 +83,7 @@ def test_paper_disturbance_is_rejected(controller: str, tmp_root: Path, build_di
     assert applied["peak_deviation_cm"] < 0  # drawing water from tank 2 lowers it
     assert removed["peak_deviation_cm"] > 0
     for d in (applied, removed):
+        assert d["effect"], d
         assert d["recovered"], d
         assert d["recovery_time_s"] <= DISTURBANCE_RECOVERY_MAX_S
 
