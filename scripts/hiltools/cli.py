@@ -126,17 +126,24 @@ def _reexec_in_sandbox(argv: list[str], out: Path) -> int:
     # A session of its own: the terminal's Ctrl-C reaches only us, and we stop the inner run cleanly.
     proc = subprocess.Popen(cmd, start_new_session=True)
     stopping = False
+
+    def on_term(signum: int, frame: object) -> None:
+        raise KeyboardInterrupt
+
+    old_term = signal.signal(signal.SIGTERM, on_term)
     while True:
         try:
             rc = proc.wait()
             break
         except KeyboardInterrupt:
             if not stopping:
-                print("hil: stopping the run inside the sandbox (Ctrl-C again to kill it)", file=sys.stderr)
+                print("hil: stopping the run inside the sandbox (once more to stop the sandbox at once)",
+                      file=sys.stderr)
                 stop_file.touch()
                 stopping = True
             else:
                 proc.send_signal(signal.SIGTERM)
+    signal.signal(signal.SIGTERM, old_term)
     stop_file.unlink(missing_ok=True)
     return rc
 
