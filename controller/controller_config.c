@@ -253,7 +253,7 @@ static const tank_config_key_t keys[] = {
      .max = 100.0,
      .unit = "s",
      .default_text = "0.5",
-     .help = "low-pass time constant of CE",
+     .help = "time constant of each of the two low-pass stages that filter CE (docs/fuzzy_pid.md)",
      F(fuzzy.ce_filter_s)},
     {.section = "fuzzy",
      .key = "ki_min",
