@@ -12,8 +12,11 @@
  * g = 1 (inactive). Every mode switch ends the CVODE step sequence and restarts with CVodeReInit,
  * because the RHS is discontinuous there.
  *
- * Linear state vector (5): Qp, z, dz/dt, h1, pumped volume, with h2 = num*z and
- * den2 z'' + den1 z' + den0 z = Qp - qop  (eq. 26),  tau1 h1' = -h1 + k1 (Qp - qop) + k12 h2  (eq. 19).
+ * Linear state vector (9): Qp, z, dz/dt, w, dw/dt, h1, then pumped, disturbance1, disturbance2 volumes:
+ *   den(z) = Qp - qop + qd1                    eq. (26): qd1 enters tank 1 like the pump flow
+ *   den(w) = qd2, h2 = num z + k2 (tau1 w' + w)  eq. (19)/(20) solved for h2/q2 over the paper's den
+ *   tau1 h1' = -h1 + k1 (Qp - qop + qd1) + k12 h2   eq. (19) with the total h2
+ * where den(x) = den2 x'' + den1 x' + den0 x.
  */
 #include "tank_model.h"
 
@@ -31,7 +34,19 @@
 #include <sunnonlinsol/sunnonlinsol_fixedpoint.h>
 
 enum { IH1 = 0, IH2, IQP, IVP, IVD1, IVD2, IVS1, IVS2, IVQ1, IVQ2, N_NONLINEAR };
-enum { LQP = 0, LZ, LZD, LH1, LVP, N_LINEAR };
+enum {
+    LQP = TANK_MODEL_LX_QP,
+    LZ = TANK_MODEL_LX_Z,
+    LZD = TANK_MODEL_LX_ZD,
+    LW = TANK_MODEL_LX_W,
+    LWD = TANK_MODEL_LX_WD,
+    LH1 = TANK_MODEL_LX_H1,
+    LVP = TANK_MODEL_LX_COUNT,
+    LVQ1,
+    LVQ2,
+    N_LINEAR
+};
+enum { N_STATE_MAX = (int)N_NONLINEAR > (int)N_LINEAR ? (int)N_NONLINEAR : (int)N_LINEAR };
 enum { MODE_NORMAL = 0, MODE_RIM = 1, MODE_EMPTY = 2 };
 enum { N_ROOTS = 4 };
 /* Harvested CVODE counters, see harvest_counters(). */
@@ -171,18 +186,28 @@ static void nonlinear_jac(const tank_model_t *self, const double *y, jac_set_fn 
     }
 }
 
-/* ---- linear plant (eq. 26, 19, 25) ------------------------------------------------------------- */
+/* ---- linear plant (eq. 26, 19, 20, 25) --------------------------------------------------------- */
+
+/* h2 = H2 - H2op: the pump/qd1 part num*z plus the qd2 part K2 (tau1 w' + w). */
+static double linear_h2(const tank_model_linear_config_t *l, const double *y)
+{
+    return l->num_cm_s_cm3 * y[LZ] + l->k2_s_cm2 * (l->tau1_s * y[LWD] + y[LW]);
+}
 
 static void linear_rhs(const tank_model_t *self, const double *y, double *dy)
 {
     const tank_model_linear_config_t *l = &self->cfg.linear;
-    const double q = y[LQP] - l->qop_cm3s;
-    const double h2 = l->num_cm_s_cm3 * y[LZ];
+    /* Tank 1's inflow deviation: qd1 is water poured into tank 1, indistinguishable from pump flow. */
+    const double q1 = y[LQP] - l->qop_cm3s + self->qd[0];
     dy[LQP] = (self->qc - y[LQP]) / self->cfg.tc_s;
     dy[LZ] = y[LZD];
-    dy[LZD] = (q - l->den1_s * y[LZD] - l->den0 * y[LZ]) / l->den2_s2;
-    dy[LH1] = (-y[LH1] + l->k1_s_cm2 * q + l->k12 * h2) / l->tau1_s;
+    dy[LZD] = (q1 - l->den1_s * y[LZD] - l->den0 * y[LZ]) / l->den2_s2;
+    dy[LW] = y[LWD];
+    dy[LWD] = (self->qd[1] - l->den1_s * y[LWD] - l->den0 * y[LW]) / l->den2_s2;
+    dy[LH1] = (-y[LH1] + l->k1_s_cm2 * q1 + l->k12 * linear_h2(l, y)) / l->tau1_s;
     dy[LVP] = y[LQP];
+    dy[LVQ1] = self->qd[0];
+    dy[LVQ2] = self->qd[1];
 }
 
 static void linear_jac(const tank_model_t *self, jac_set_fn set, void *m)
@@ -193,8 +218,13 @@ static void linear_jac(const tank_model_t *self, jac_set_fn set, void *m)
     set(m, LZD, LQP, 1.0 / l->den2_s2);
     set(m, LZD, LZ, -l->den0 / l->den2_s2);
     set(m, LZD, LZD, -l->den1_s / l->den2_s2);
+    set(m, LW, LWD, 1.0);
+    set(m, LWD, LW, -l->den0 / l->den2_s2);
+    set(m, LWD, LWD, -l->den1_s / l->den2_s2);
     set(m, LH1, LQP, l->k1_s_cm2 / l->tau1_s);
     set(m, LH1, LZ, l->k12 * l->num_cm_s_cm3 / l->tau1_s);
+    set(m, LH1, LW, l->k12 * l->k2_s_cm2 / l->tau1_s);
+    set(m, LH1, LWD, l->k12 * l->k2_s_cm2);
     set(m, LH1, LH1, -1.0 / l->tau1_s);
     set(m, LVP, LQP, 1.0);
 }
@@ -313,6 +343,7 @@ void tank_model_default_config(tank_model_config_t *cfg)
     cfg->linear.tau1_s = 7.445;
     cfg->linear.k1_s_cm2 = 0.23267;
     cfg->linear.k12 = 0.6453;
+    cfg->linear.k2_s_cm2 = 0.1939;
 }
 
 typedef struct {
@@ -379,6 +410,7 @@ tank_model_status_t tank_model_config_check(const tank_model_config_t *cfg, char
         {"linear.tau1_s", l->tau1_s, 0.0, 1e6, true},
         {"linear.k1_s_cm2", l->k1_s_cm2, 0.0, 1e3, false},
         {"linear.k12", l->k12, 0.0, 1e3, false},
+        {"linear.k2_s_cm2", l->k2_s_cm2, 0.0, 1e3, false},
     };
     const size_t n_common = sizeof checks / sizeof checks[0];
     const size_t n_all = n_common + (linear ? sizeof linear_checks / sizeof linear_checks[0] : 0);
@@ -555,6 +587,8 @@ static void load_initial_state(tank_model_t *self, double h1, double h2, double 
     if (self->cfg.kind == TANK_MODEL_LINEAR_PAPER) {
         const tank_model_linear_config_t *l = &self->cfg.linear;
         y[LQP] = qp;
+        /* The whole level offset goes to the pump part: a reset is a steady state without disturbance
+         * (the qd2 states w, dw/dt start at 0), from which a held qd1/qd2 then moves the levels. */
         y[LZ] = (h2 - l->h2op_cm) / l->num_cm_s_cm3;
         y[LH1] = h1 - l->h1op_cm;
     } else {
@@ -635,8 +669,15 @@ static void fill_abstol(tank_model_t *self)
         tol[LQP] = c->atol_cm * amax;
         tol[LZ] = c->atol_cm / c->linear.num_cm_s_cm3;
         tol[LZD] = c->atol_cm / c->linear.num_cm_s_cm3;
+        /* w, dw/dt are flows (cm^3/s) seen through K2 (1 + tau1) in h2; with K2 = 0 they are not seen at
+         * all and get a flow's tolerance. */
+        const double w_gain = fmax(c->linear.k2_s_cm2 * (1.0 + c->linear.tau1_s), 1.0 / amax);
+        tol[LW] = c->atol_cm / w_gain;
+        tol[LWD] = c->atol_cm / w_gain;
         tol[LH1] = c->atol_cm;
         tol[LVP] = c->atol_cm * amax;
+        tol[LVQ1] = c->atol_cm * amax;
+        tol[LVQ2] = c->atol_cm * amax;
         return;
     }
     tol[IH1] = c->atol_cm;
@@ -651,7 +692,7 @@ static void fill_abstol(tank_model_t *self)
  * step here moves that allocation to start-up; the state, time and counters are then put back. */
 static int warm_up(tank_model_t *self)
 {
-    double saved[N_NONLINEAR];
+    double saved[N_STATE_MAX];
     double *y = yv(self);
     memcpy(saved, y, sizeof(double) * (size_t)self->n_state);
     sunrealtype t_ret = 0.0;
@@ -941,7 +982,7 @@ tank_model_status_t tank_model_state(const tank_model_t *self, tank_model_state_
     if (c->kind == TANK_MODEL_LINEAR_PAPER) {
         const tank_model_linear_config_t *l = &c->linear;
         const double h1 = y[LH1];
-        const double h2 = l->num_cm_s_cm3 * y[LZ];
+        const double h2 = linear_h2(l, y);
         const double d1 = l->h1op_cm - l->h2op_cm;
         const double slope12 = d1 > 0.0 ? self->a[2] / (2.0 * sqrt(d1)) : 0.0;
         out->h1_cm = l->h1op_cm + h1;
@@ -956,6 +997,8 @@ tank_model_status_t tank_model_state(const tank_model_t *self, tank_model_state_
         out->overflow1 = out->h1_cm > c->rim1_cm;
         out->overflow2 = out->h2_cm > c->rim2_cm;
         out->vol_pumped_cm3 = y[LVP];
+        out->vol_disturbance1_cm3 = y[LVQ1];
+        out->vol_disturbance2_cm3 = y[LVQ2];
         out->vol_stored_change_cm3 =
             c->area1_cm2 * (out->h1_cm - self->h_start[0]) + c->area2_cm2 * (out->h2_cm - self->h_start[1]);
         return TANK_MODEL_OK;
@@ -1037,7 +1080,7 @@ const char *tank_model_strerror(tank_model_status_t status)
     case TANK_MODEL_ERR_NOT_INIT:
         return "TANK_MODEL_ERR_NOT_INIT: model not initialised";
     case TANK_MODEL_ERR_KIND:
-        return "TANK_MODEL_ERR_KIND: only available for the nonlinear plant";
+        return "TANK_MODEL_ERR_KIND: not available for this plant kind (nonlinear/linear)";
     case TANK_MODEL_ERR_UNREACHABLE:
         return "TANK_MODEL_ERR_UNREACHABLE: steady state not reachable";
     }
@@ -1096,6 +1139,49 @@ tank_model_status_t tank_model_jacobian(const tank_model_t *self, const double x
     const double y[N_NONLINEAR] = {x[0], x[1], x[2]};
     memset(jac, 0, sizeof(double) * 9);
     nonlinear_jac(&normal, y, array_set, jac);
+    return TANK_MODEL_OK;
+}
+
+static tank_model_status_t linear_instance(const tank_model_t *self)
+{
+    if (self == NULL || !self->initialised) {
+        return TANK_MODEL_ERR_NOT_INIT;
+    }
+    return self->cfg.kind == TANK_MODEL_LINEAR_PAPER ? TANK_MODEL_OK : TANK_MODEL_ERR_KIND;
+}
+
+tank_model_status_t tank_model_linear_rhs(const tank_model_t *self, const double x[TANK_MODEL_LX_COUNT],
+                                          double dxdt[TANK_MODEL_LX_COUNT])
+{
+    const tank_model_status_t st = linear_instance(self);
+    if (st != TANK_MODEL_OK) {
+        return st;
+    }
+    double y[N_LINEAR] = {0};
+    double dy[N_LINEAR] = {0};
+    memcpy(y, x, sizeof(double) * TANK_MODEL_LX_COUNT);
+    linear_rhs(self, y, dy);
+    memcpy(dxdt, dy, sizeof(double) * TANK_MODEL_LX_COUNT);
+    return TANK_MODEL_OK;
+}
+
+static void linear_array_set(void *m, int row, int col, double v)
+{
+    if (row < TANK_MODEL_LX_COUNT && col < TANK_MODEL_LX_COUNT) {
+        double(*jac)[TANK_MODEL_LX_COUNT] = m;
+        jac[row][col] = v;
+    }
+}
+
+tank_model_status_t tank_model_linear_jacobian(const tank_model_t *self,
+                                               double jac[TANK_MODEL_LX_COUNT][TANK_MODEL_LX_COUNT])
+{
+    const tank_model_status_t st = linear_instance(self);
+    if (st != TANK_MODEL_OK) {
+        return st;
+    }
+    memset(jac, 0, sizeof(double) * TANK_MODEL_LX_COUNT * TANK_MODEL_LX_COUNT);
+    linear_jac(self, linear_array_set, jac);
     return TANK_MODEL_OK;
 }
 

@@ -15,7 +15,9 @@
  * BDF and Adams preserve). docs/plant_model.md derives all of this and gives the measured figures.
  *
  * Linear plant (TANK_MODEL_LINEAR_PAPER): the paper's transfer function eq. (26) for h2 = H2 - H2op,
- * eq. (19) for h1 = H1 - H1op, and the actuator eq. (25), around a configurable operating point.
+ * eq. (19) for h1 = H1 - H1op, and the actuator eq. (25), around a configurable operating point. The
+ * disturbance flows enter as in eq. (19)/(20): qd1 adds to the pump flow into tank 1, qd2 reaches h2
+ * through G2(s) = K2 (tau1 s + 1) / (den2 s^2 + den1 s + den0) (docs/plant_model.md section 6).
  *
  * Usage (one plant instance per tank_model_t; not thread safe; no global state):
  *   tank_model_config_t cfg;
@@ -54,7 +56,7 @@ typedef enum {
     TANK_MODEL_ERR_EVENTS,      /* more than max_events_per_advance mode switches in one advance (chatter) */
     TANK_MODEL_ERR_FAULTED,     /* an earlier ERR_SOLVER/ERR_EVENTS: call tank_model_reset() first */
     TANK_MODEL_ERR_NOT_INIT,    /* instance not initialised (or init failed) */
-    TANK_MODEL_ERR_KIND,        /* the call only exists for the nonlinear plant */
+    TANK_MODEL_ERR_KIND,        /* the call only exists for the other plant kind (nonlinear/linear) */
     TANK_MODEL_ERR_UNREACHABLE, /* steady state: level needs more than Qmax, overflows, or a3 = 0 */
 } tank_model_status_t;
 
@@ -73,8 +75,10 @@ typedef enum {
     TANK_MODEL_ADAMS_FIXED_POINT = 1
 } tank_model_integrator_t;
 
-/* Paper eq. (26) + (19) parameters. h2(s)/q(s) = num / (den2 s^2 + den1 s + den0), q = Qp - qop;
- * tau1 dh1/dt = -h1 + k1*q + k12*h2. Absolute levels reported are H1op + h1, H2op + h2. */
+/* Paper eq. (26) + (19) + (20) parameters, den(s) = den2 s^2 + den1 s + den0, q = Qp - qop:
+ *   h2(s) = num / den(s) * (q(s) + qd1(s)) + k2 (tau1 s + 1) / den(s) * qd2(s)
+ *   tau1 dh1/dt = -h1 + k1*(q + qd1) + k12*h2
+ * Absolute levels reported are H1op + h1, H2op + h2. */
 typedef struct {
     double h1op_cm;      /* default 13.60 (steady state of the corrected model at H2 = 9 cm) */
     double h2op_cm;      /* default 9.0 */
@@ -86,6 +90,7 @@ typedef struct {
     double tau1_s;       /* default 7.445 */
     double k1_s_cm2;     /* default 0.23267 (cm per cm^3/s) */
     double k12;          /* default 0.6453 (dimensionless) */
+    double k2_s_cm2;     /* default 0.1939 (cm per cm^3/s, K2 of eq. 20), in [0, 1e3]: gain of qd2 */
 } tank_model_linear_config_t;
 
 /* Every parameter with unit and allowed range; tank_model_default_config() fills the paper's Table I. */
@@ -111,7 +116,8 @@ typedef struct {
  * CVODE state may sit within the tolerance outside). Flows (q12, q1_out, q2_out) are those the RHS
  * integrates at the raw state, with the regularised r() (so q12 = a3*r(H1 - H2) exactly, also where
  * |H1 - H2| < h_eps); for the linear plant they are the linearised flows at the operating point, for
- * telemetry only (eq. 26 has no such state). Volumes are cumulative since init/reset, cm^3. */
+ * telemetry only (eq. 26 has no such state). Volumes are cumulative since init/reset, cm^3; the linear
+ * plant reports pumped and disturbance volumes (it has no drain, spill or volume balance). */
 typedef struct {
     double t_s;
     double h1_cm, h2_cm;
@@ -229,6 +235,29 @@ tank_model_status_t tank_model_rhs(const tank_model_t *self, const double x[3], 
 
 /* Nonlinear plant only: the analytic Jacobian d(dx/dt)/dx of tank_model_rhs, row-major jac[i][j]. */
 tank_model_status_t tank_model_jacobian(const tank_model_t *self, const double x[3], double jac[3][3]);
+
+/* Dynamic states of the linear plant, the order of the vectors of tank_model_linear_rhs/_jacobian:
+ * pump flow Qp (cm^3/s); z, dz/dt of den(z) = Qp - qop + qd1 (h2 part num*z); w, dw/dt of
+ * den(w) = qd2 (h2 part k2*(tau1 dw/dt + w)); h1 = H1 - H1op (cm). h2 = num*z + k2*(tau1 dw/dt + w). */
+enum {
+    TANK_MODEL_LX_QP = 0,
+    TANK_MODEL_LX_Z,
+    TANK_MODEL_LX_ZD,
+    TANK_MODEL_LX_W,
+    TANK_MODEL_LX_WD,
+    TANK_MODEL_LX_H1,
+    TANK_MODEL_LX_COUNT
+};
+
+/* Linear plant only (else ERR_KIND): dx/dt of the linear states with the current inputs, what CVODE
+ * integrates. Exposed for Jacobian checks and scripts; no side effects. */
+tank_model_status_t tank_model_linear_rhs(const tank_model_t *self, const double x[TANK_MODEL_LX_COUNT],
+                                          double dxdt[TANK_MODEL_LX_COUNT]);
+
+/* Linear plant only (else ERR_KIND): the constant Jacobian d(dx/dt)/dx of tank_model_linear_rhs,
+ * row-major jac[i][j]. */
+tank_model_status_t tank_model_linear_jacobian(const tank_model_t *self,
+                                               double jac[TANK_MODEL_LX_COUNT][TANK_MODEL_LX_COUNT]);
 
 /* Steady state for tank 2 level h2_cm with no disturbance flows: tank 1 level and the pump flow.
  * Nonlinear: a2*sqrt(H2) = a3*sqrt(H1 - H2) gives H1 = H2*(1 + (a2/a3)^2), and

@@ -253,6 +253,40 @@ static void test_analytic_jacobian_matches_fd(void **state)
             }
         }
     }
+    double ljac[TANK_MODEL_LX_COUNT][TANK_MODEL_LX_COUNT];
+    double lx[TANK_MODEL_LX_COUNT] = {0};
+    assert_int_equal(tank_model_linear_jacobian(&m, ljac), TANK_MODEL_ERR_KIND);
+    assert_int_equal(tank_model_linear_rhs(&m, lx, ljac[0]), TANK_MODEL_ERR_KIND);
+    tank_model_destroy(&m);
+    assert_int_equal(tank_model_linear_jacobian(&m, ljac), TANK_MODEL_ERR_NOT_INIT);
+
+    /* Linear plant: its constant Jacobian against central differences of tank_model_linear_rhs, with
+     * every input non-zero so that the qd1/qd2 paths are exercised. */
+    cfg.kind = TANK_MODEL_LINEAR_PAPER;
+    init_ok(&m, &cfg);
+    assert_int_equal(tank_model_set_inputs(&m, 120.0, -5.0, 3.0), TANK_MODEL_OK);
+    assert_int_equal(tank_model_linear_jacobian(&m, ljac), TANK_MODEL_OK);
+    const double lpoint[TANK_MODEL_LX_COUNT] = {80.0, 2.0, -0.3, -7.0, 0.4, 1.5};
+    double max_err = 0.0;
+    for (int j = 0; j < TANK_MODEL_LX_COUNT; j++) {
+        const double d = 1e-4;
+        double xp[TANK_MODEL_LX_COUNT];
+        double xm[TANK_MODEL_LX_COUNT];
+        memcpy(xp, lpoint, sizeof xp);
+        memcpy(xm, lpoint, sizeof xm);
+        xp[j] += d;
+        xm[j] -= d;
+        double fp[TANK_MODEL_LX_COUNT];
+        double fm[TANK_MODEL_LX_COUNT];
+        assert_int_equal(tank_model_linear_rhs(&m, xp, fp), TANK_MODEL_OK);
+        assert_int_equal(tank_model_linear_rhs(&m, xm, fm), TANK_MODEL_OK);
+        for (int i = 0; i < TANK_MODEL_LX_COUNT; i++) {
+            const double fd = (fp[i] - fm[i]) / (2.0 * d);
+            assert_double_near(ljac[i][j], fd, 1e-8 * fmax(1.0, fabs(fd)));
+            max_err = fmax(max_err, fabs(ljac[i][j] - fd));
+        }
+    }
+    printf("linear Jacobian vs central differences: max |error| = %.3g\n", max_err);
     tank_model_destroy(&m);
 }
 
@@ -675,6 +709,130 @@ static void test_linear_step_response(void **state)
     tank_model_destroy(&m);
 }
 
+/* Linear plant at its operating point: the instance with the pump flow already stepped (qp_init) and
+ * the one with the same step as qd1 must move identically: qd1 enters tank 1 like the pump flow. */
+static void test_linear_qd1_acts_like_pump_flow(void **state)
+{
+    (void)state;
+    const double dq = 10.0;
+    tank_model_config_t cfg = base_config();
+    cfg.kind = TANK_MODEL_LINEAR_PAPER;
+    cfg.rtol = 1e-10;
+    cfg.atol_cm = 1e-12;
+    cfg.h1_init_cm = cfg.linear.h1op_cm;
+    cfg.h2_init_cm = cfg.linear.h2op_cm;
+    cfg.qp_init_cm3s = cfg.linear.qop_cm3s + dq;
+    tank_model_t pump;
+    init_ok(&pump, &cfg);
+    cfg.qp_init_cm3s = cfg.linear.qop_cm3s;
+    tank_model_t dist;
+    init_ok(&dist, &cfg);
+    assert_int_equal(tank_model_set_inputs(&dist, cfg.linear.qop_cm3s, dq, 0.0), TANK_MODEL_OK);
+    double max_dh = 0.0;
+    for (int k = 1; k <= 400; k++) {
+        advance_ok(&pump, 0.5);
+        advance_ok(&dist, 0.5);
+        const tank_model_state_t sp = state_of(&pump);
+        const tank_model_state_t sd = state_of(&dist);
+        assert_double_near(sd.h2_cm, sp.h2_cm, 1e-7);
+        assert_double_near(sd.h1_cm, sp.h1_cm, 1e-7);
+        max_dh = fmax(max_dh, fmax(fabs(sd.h2_cm - sp.h2_cm), fabs(sd.h1_cm - sp.h1_cm)));
+        assert_double_near(sd.vol_disturbance1_cm3, dq * 0.5 * (double)k, 1e-6);
+        assert_double_near(sd.vol_disturbance2_cm3, 0.0, 0.0);
+    }
+    /* The step really moved the level (0.69 cm at the paper's DC gain 0.045/0.65295). */
+    advance_ok(&dist, 400.0);
+    const double h2_ss = dq * cfg.linear.num_cm_s_cm3 / cfg.linear.den0;
+    assert_double_near(state_of(&dist).h2_cm, cfg.linear.h2op_cm + h2_ss, 1e-6);
+    printf("linear qd1 vs pump step: max |dh| = %.3g cm over 200 s, h2 offset %.9f cm\n", max_dh,
+           state_of(&dist).h2_cm - cfg.linear.h2op_cm);
+    tank_model_destroy(&pump);
+    tank_model_destroy(&dist);
+}
+
+/* h2 part of a qd2 step D through G2(s) = K2 (tau1 s + 1) / den(s): w = D * step response of 1/den(s),
+ * by partial fractions over den's two real poles; h2 = K2 (tau1 w' + w). */
+static double linear_qd2_step_h2(const tank_model_linear_config_t *l, double d, double t)
+{
+    const double disc = sqrt(l->den1_s * l->den1_s - 4.0 * l->den2_s2 * l->den0);
+    const double p[2] = {(-l->den1_s + disc) / (2.0 * l->den2_s2), (-l->den1_s - disc) / (2.0 * l->den2_s2)};
+    double w = d / l->den0;
+    double wd = 0.0;
+    for (int i = 0; i < 2; i++) {
+        const double r = d / (l->den2_s2 * (p[i] - p[1 - i])) * exp(p[i] * t);
+        w += r / p[i];
+        wd += r;
+    }
+    return l->k2_s_cm2 * (l->tau1_s * wd + w);
+}
+
+/* Linear plant, qd2 step: h2 against the analytic response, its DC offset K2 qd2 / den0, h1 against an
+ * RK4 of eq. (19) driven by the analytic h2 (dt = 1 ms), and a reset that clears the qd2 states. */
+static void test_linear_qd2_step(void **state)
+{
+    (void)state;
+    const double d = -20.0;
+    tank_model_config_t cfg = base_config();
+    cfg.kind = TANK_MODEL_LINEAR_PAPER;
+    cfg.rtol = 1e-10;
+    cfg.atol_cm = 1e-12;
+    cfg.h1_init_cm = cfg.linear.h1op_cm;
+    cfg.h2_init_cm = cfg.linear.h2op_cm;
+    cfg.qp_init_cm3s = cfg.linear.qop_cm3s;
+    const tank_model_linear_config_t l = cfg.linear;
+    tank_model_t m;
+    init_ok(&m, &cfg);
+    assert_int_equal(tank_model_set_inputs(&m, l.qop_cm3s, 0.0, d), TANK_MODEL_OK);
+    double h1_ref = 0.0;
+    double t = 0.0;
+    const double dt = 1e-3;
+    double max_e2 = 0.0;
+    double max_e1 = 0.0;
+    for (int k = 1; k <= 400; k++) {
+        advance_ok(&m, 0.5);
+        for (int n = 0; n < 500; n++) {
+            const double k1 = (-h1_ref + l.k12 * linear_qd2_step_h2(&l, d, t)) / l.tau1_s;
+            const double hm = linear_qd2_step_h2(&l, d, t + 0.5 * dt);
+            const double k2 = (-(h1_ref + 0.5 * dt * k1) + l.k12 * hm) / l.tau1_s;
+            const double k3 = (-(h1_ref + 0.5 * dt * k2) + l.k12 * hm) / l.tau1_s;
+            const double k4 = (-(h1_ref + dt * k3) + l.k12 * linear_qd2_step_h2(&l, d, t + dt)) / l.tau1_s;
+            h1_ref += dt / 6.0 * (k1 + 2.0 * k2 + 2.0 * k3 + k4);
+            t += dt;
+        }
+        const tank_model_state_t s = state_of(&m);
+        const double h2 = linear_qd2_step_h2(&l, d, 0.5 * (double)k);
+        assert_double_near(s.h2_cm, l.h2op_cm + h2, 1e-7);
+        assert_double_near(s.h1_cm, l.h1op_cm + h1_ref, 1e-7);
+        max_e2 = fmax(max_e2, fabs(s.h2_cm - l.h2op_cm - h2));
+        max_e1 = fmax(max_e1, fabs(s.h1_cm - l.h1op_cm - h1_ref));
+        assert_double_near(s.vol_disturbance2_cm3, d * 0.5 * (double)k, 1e-6);
+    }
+    advance_ok(&m, 800.0);
+    tank_model_state_t s = state_of(&m);
+    const double h2_dc = l.k2_s_cm2 * d / l.den0;
+    assert_double_near(s.h2_cm - l.h2op_cm, h2_dc, 1e-6);
+    assert_double_near(s.h1_cm - l.h1op_cm, l.k12 * h2_dc, 1e-6);
+    printf("linear qd2 = %g step: h2 offset %.9f cm (K2 qd2/den0 = %.9f, diff %.3g), max transient error h2 "
+           "%.3g "
+           "h1 %.3g cm\n",
+           d, s.h2_cm - l.h2op_cm, h2_dc, s.h2_cm - l.h2op_cm - h2_dc, max_e2, max_e1);
+    /* A reset is a disturbance-free steady state: the held qd2 then starts the same response again. */
+    assert_int_equal(tank_model_reset(&m, l.h1op_cm, l.h2op_cm, l.qop_cm3s), TANK_MODEL_OK);
+    s = state_of(&m);
+    assert_double_near(s.h2_cm, l.h2op_cm, 1e-12);
+    assert_double_near(s.vol_disturbance2_cm3, 0.0, 0.0);
+    advance_ok(&m, 5.0);
+    assert_double_near(state_of(&m).h2_cm, l.h2op_cm + linear_qd2_step_h2(&l, d, 5.0), 1e-7);
+    /* K2 = 0 cuts qd2 off the levels. */
+    tank_model_destroy(&m);
+    cfg.linear.k2_s_cm2 = 0.0;
+    init_ok(&m, &cfg);
+    assert_int_equal(tank_model_set_inputs(&m, l.qop_cm3s, 0.0, d), TANK_MODEL_OK);
+    advance_ok(&m, 100.0);
+    assert_double_near(state_of(&m).h2_cm, l.h2op_cm, 1e-9);
+    tank_model_destroy(&m);
+}
+
 static void test_linear_adams_matches_bdf(void **state)
 {
     (void)state;
@@ -684,13 +842,16 @@ static void test_linear_adams_matches_bdf(void **state)
     cfg.h2_init_cm = 5.0;
     tank_model_t a;
     tank_model_t b;
+    cfg.integrator = TANK_MODEL_BDF_NEWTON_DENSE; /* uses the analytic linear Jacobian */
     init_ok(&a, &cfg);
     cfg.integrator = TANK_MODEL_ADAMS_FIXED_POINT;
     init_ok(&b, &cfg);
     for (int k = 0; k < 100; k++) {
         const double qc = 50.0 + (double)(k % 7) * 20.0;
-        assert_int_equal(tank_model_set_inputs(&a, qc, 0.0, 0.0), TANK_MODEL_OK);
-        assert_int_equal(tank_model_set_inputs(&b, qc, 0.0, 0.0), TANK_MODEL_OK);
+        const double qd1 = (double)(k % 5) * 4.0 - 8.0;
+        const double qd2 = (double)(k % 3) * -10.0;
+        assert_int_equal(tank_model_set_inputs(&a, qc, qd1, qd2), TANK_MODEL_OK);
+        assert_int_equal(tank_model_set_inputs(&b, qc, qd1, qd2), TANK_MODEL_OK);
         advance_ok(&a, 1.0);
         advance_ok(&b, 1.0);
         assert_double_near(state_of(&a).h2_cm, state_of(&b).h2_cm, 1e-4);
@@ -739,6 +900,7 @@ BAD(den0, c->kind = TANK_MODEL_LINEAR_PAPER; c->linear.den0 = NAN)
 BAD(tau1, c->kind = TANK_MODEL_LINEAR_PAPER; c->linear.tau1_s = 0.0)
 BAD(k1, c->kind = TANK_MODEL_LINEAR_PAPER; c->linear.k1_s_cm2 = -0.1)
 BAD(k12, c->kind = TANK_MODEL_LINEAR_PAPER; c->linear.k12 = NAN)
+BAD(k2, c->kind = TANK_MODEL_LINEAR_PAPER; c->linear.k2_s_cm2 = -0.1)
 
 static void test_bad_config_each_named(void **state)
 {
@@ -773,6 +935,7 @@ static void test_bad_config_each_named(void **state)
         {"linear.tau1_s", bad_tau1},
         {"linear.k1_s_cm2", bad_k1},
         {"linear.k12", bad_k12},
+        {"linear.k2_s_cm2", bad_k2},
     };
     for (size_t i = 0; i < sizeof cases / sizeof cases[0]; i++) {
         tank_model_config_t cfg = base_config();
@@ -1017,6 +1180,8 @@ int main(void)
         cmocka_unit_test(test_reported_flows_are_integrated),
         cmocka_unit_test(test_runtime_coefficient_change),
         cmocka_unit_test(test_linear_step_response),
+        cmocka_unit_test(test_linear_qd1_acts_like_pump_flow),
+        cmocka_unit_test(test_linear_qd2_step),
         cmocka_unit_test(test_linear_adams_matches_bdf),
         cmocka_unit_test(test_bad_config_each_named),
         cmocka_unit_test(test_bad_inputs),
