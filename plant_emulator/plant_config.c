@@ -114,6 +114,8 @@ static const tank_config_key_t plant_config_keys[] = {
     PC_DOUBLE("linear", "tau1", linear.tau1_s, 1e-6, 1e6, "s", "7.445", false, "tau1 of eq. (19)"),
     PC_DOUBLE("linear", "k1", linear.k1, 0.0, 1e3, "cm/(cm^3/s)", "0.23267", false, "K1 of eq. (19)"),
     PC_DOUBLE("linear", "k12", linear.k12, 0.0, 1e3, "", "0.6453", false, "K12 of eq. (19)"),
+    PC_DOUBLE("linear", "k2", linear.k2, 0.0, 1e3, "cm/(cm^3/s)", "0.1939", false,
+              "K2 of eq. (20): gain of the disturbance qd2 into tank 2"),
 
     PC_DOUBLE("pump", "watchdog", pump.watchdog_s, 0.001, 60.0, "s", "0.5", false,
               "drive watchdog: flow command 0 when no valid PUMP_CMD arrived for this long"),
@@ -316,6 +318,7 @@ void plant_config_model(const plant_config_t *cfg, tank_model_config_t *out)
     out->linear.tau1_s = cfg->linear.tau1_s;
     out->linear.k1_s_cm2 = cfg->linear.k1;
     out->linear.k12 = cfg->linear.k12;
+    out->linear.k2_s_cm2 = cfg->linear.k2;
 }
 
 void plant_config_sensor(const plant_config_t *cfg, unsigned index, level_sensor_config_t *out)

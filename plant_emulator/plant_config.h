@@ -61,7 +61,7 @@ typedef struct {
     struct {
         double h1op_cm, h2op_cm, qop_cm3s;
         double num, den2_s2, den1_s, den0;
-        double tau1_s, k1, k12;
+        double tau1_s, k1, k12, k2;
     } linear;
     struct {
         double watchdog_s;
