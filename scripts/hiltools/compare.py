@@ -124,9 +124,7 @@ def _min_ki(cols: dict[str, Any] | None, t0: float, t1: float) -> float | None:
     return float(cols["ki"][sel].min()) if sel.any() else None
 
 
-def disturbance_sentences(
-    metrics: dict[str, dict[str, Any]], cols: dict[str, Any] | None = None, model: str = "nonlinear"
-) -> list[str]:
+def disturbance_sentences(metrics: dict[str, dict[str, Any]], cols: dict[str, Any] | None = None) -> list[str]:
     out = []
     for alg in ALGORITHMS:
         for d in metrics.get(alg, {}).get("disturbances", []):
@@ -136,9 +134,8 @@ def disturbance_sentences(
             if not d.get("effect", True):
                 out.append(f"{LABEL[alg]}, {d['change']} at {d['t_start']:g} s: no measurable effect on H2 (peak "
                            f"{d['peak_deviation_cm']:+.3f} cm, inside the +-{d['recovery_band_cm']:g} cm band), so "
-                           "nothing to compare with Fig. 10" + (
-                               "; the paper's linear model (docs/plant_model.md section 6) has only the pump input"
-                               if model == "linear" else "") + ".")
+                           "nothing to compare with Fig. 10: check that the plant model applies this change "
+                           "(docs/plant_model.md).")
                 continue
             ours = (f"recovered within +-{d['recovery_band_cm']:g} cm after {d['recovery_time_s']:.2f} s"
                     if d["recovered"] else f"did not get back within +-{d['recovery_band_cm']:g} cm")
@@ -183,7 +180,7 @@ def compare_text(
         L.append("")
         if all(r["step"] for r in rows):
             L += [pid_note(scenario.model), "", fuzzy_note(rows), ""]
-    dist = disturbance_sentences(metrics, cols, scenario.model)
+    dist = disturbance_sentences(metrics, cols)
     if dist:
         L += ["Load disturbances:", ""] + [f"- {x}" for x in dist] + [""]
         L += ["| Controller | change | t, s | peak deviation, cm | recovery time, s |", "|---|---|---|---|---|"]

@@ -56,6 +56,6 @@ def test_a_disturbance_without_effect_is_called_so() -> None:
     d = dist(True)
     d.update(peak_deviation_cm=0.014, recovery_time_s=0.0, effect=False)
     metrics = {"pid": {"steps": [], "disturbances": [d]}, "fuzzy": {"steps": [], "disturbances": []}}
-    (text,) = compare.disturbance_sentences(metrics, None, "linear")
+    (text,) = compare.disturbance_sentences(metrics, None)
     assert "no measurable effect on H2 (peak +0.014 cm, inside the +-0.05 cm band)" in text
-    assert "has only the pump input" in text
+    assert "check that the plant model applies this change" in text
