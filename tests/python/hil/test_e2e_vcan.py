@@ -18,8 +18,6 @@ PERIOD_S = 0.01
 RIM_CM = 30.0
 SSE_MAX_CM = 0.01
 FUZZY_OVERSHOOT_MAX_PCT = 1.0
-# On the paper's linear model the fuzzy PID overshoots a little more (measured 1.6 %, docs/experiments.md).
-FUZZY_OVERSHOOT_LINEAR_MAX_PCT = 3.0
 # The paper's PID gains on the unit step: NOTES.md recomputes 35.1 % (no lag) and 51.5 % (Tc = 1 s lag) on
 # eq. (26); the nonlinear plant, the derivative filter and the pump limit move it within this band.
 PID_OVERSHOOT_BAND_PCT = (15.0, 60.0)
@@ -67,8 +65,7 @@ def test_paper_step_reaches_the_setpoint(scenario: str, controller: str, tmp_roo
     assert step["settled"], f"not settled within the window: {step}"
     assert m["states"]["final_state"] == "RUN"
     if controller == "fuzzy":
-        limit = FUZZY_OVERSHOOT_LINEAR_MAX_PCT if scenario.endswith("_linear") else FUZZY_OVERSHOOT_MAX_PCT
-        assert step["overshoot_pct"] <= limit
+        assert step["overshoot_pct"] <= FUZZY_OVERSHOOT_MAX_PCT
     else:
         lo, hi = PID_OVERSHOOT_BAND_PCT
         assert lo <= step["overshoot_pct"] <= hi
