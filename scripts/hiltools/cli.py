@@ -8,9 +8,13 @@ import signal
 import subprocess
 import sys
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from . import lcmtypes
-from .scenario import ALGORITHMS, PLANT_MODELS, TIME_MODES, ScenarioError, load, shipped
+from .scenario import ALGORITHMS, PLANT_MODELS, TIME_MODES, Scenario, ScenarioError, load, shipped
+
+if TYPE_CHECKING:
+    from . import compare, runner
 
 REPO = lcmtypes.REPO
 SANDBOX = REPO / "scripts" / "vcan-sandbox"
@@ -29,6 +33,16 @@ def _positive(text: str) -> float:
     if not x > 0:
         raise argparse.ArgumentTypeError(f"must be > 0 (got {text})")
     return x
+
+
+def _jobs(text: str) -> int:
+    try:
+        n = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"'{text}' is not a whole number") from None
+    if not 1 <= n <= 64:
+        raise argparse.ArgumentTypeError(f"must be 1 to 64 (got {text})")
+    return n
 
 
 def _add_run_options(p: argparse.ArgumentParser) -> None:
@@ -83,6 +97,10 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument("scenarios", nargs="+", metavar="SCENARIO", help="one or more scenario names or TOML paths")
     p.add_argument("--out", type=Path, default=None,
                    help="output folder (default: results/compare-<scenario>-<timestamp>/)")
+    p.add_argument("--jobs", "-j", type=_jobs, default=None,
+                   help="runs at once, each in a scripts/vcan-sandbox of its own (default: the number of CPUs, "
+                        "at most 4); where the host has the CAN interface itself, runs go one at a time, since "
+                        "concurrent runs would hear each other on it")
     _add_run_options(p)
 
     p = sub.add_parser("analyze", help="metrics and plots from a recorded .lcmlog (HIL or the real rig)",
@@ -198,12 +216,22 @@ def _run_or_compare(args: argparse.Namespace, argv: list[str]) -> int:
         out = REPO / "results" / f"{first.name}-{first.algorithm}-{_timestamp()}"
     else:
         out = REPO / "results" / f"compare-{'+'.join(s.name for s in scenarios)}-{_timestamp()}"
-    if _needs_sandbox(args):
-        return _reexec_in_sandbox(_strip_out(argv), out)
+    jobs = 1
+    if args.cmd == "compare":
+        from . import compare
+
+        jobs = min(args.jobs or compare.default_jobs(), 2 * len(scenarios))
     build = (args.build_dir or lcmtypes.default_build_dir()).resolve()
     opts = runner.RunOptions(scenario=first, out_dir=out, build_dir=build, iface=args.iface, lcm_url=args.lcm_url,
                              stall_timeout_s=args.stall_timeout, grace_s=args.grace, progress=not args.no_progress,
                              stop_file=args.stop_file)
+    if _needs_sandbox(args):
+        if jobs > 1:
+            return _compare_in_sandboxes(args, scenarios, out, jobs, opts)
+        return _reexec_in_sandbox(_strip_out(argv), out)
+    if jobs > 1 and os.environ.get("TANK_IN_SANDBOX") != "1":
+        print(f"hil: {args.iface} is on this host: runs one at a time (concurrent runs would hear each other "
+              f"on {args.iface})", file=sys.stderr)
     try:
         if args.cmd == "run":
             rc = runner.run(opts)
@@ -215,6 +243,39 @@ def _run_or_compare(args: argparse.Namespace, argv: list[str]) -> int:
     except runner.RunError as exc:
         print(f"hil: {exc}", file=sys.stderr)
         return 2
+
+
+def run_command(job: compare.Job, args: argparse.Namespace) -> list[str]:
+    """The ``hil run`` of one comparison run, with the comparison's options (it finds its sandbox itself)."""
+    s = job.scenario
+    cmd = [str(REPO / "scripts" / "hil"), "run", str(s.path), "--controller", s.algorithm, "--model", s.model,
+           "--time", s.time_mode, "--duration", repr(s.duration_s), "--out", str(job.run_dir.resolve()),
+           "--iface", args.iface, "--stall-timeout", repr(args.stall_timeout), "--grace", repr(args.grace),
+           "--no-progress"]
+    if args.build_dir is not None:
+        cmd += ["--build-dir", str(args.build_dir.resolve())]
+    if args.lcm_url is not None:
+        cmd += ["--lcm-url", args.lcm_url]
+    return cmd
+
+
+def _compare_in_sandboxes(args: argparse.Namespace, scenarios: list[Scenario], out: Path, jobs: int,
+                          base: runner.RunOptions) -> int:
+    """hil compare with up to jobs runs at once, each a ``hil run`` in a sandbox of its own (own vcan0, own
+    network: they cannot hear each other); the host aggregates their folders into compare.md."""
+    from . import compare
+
+    print(f"hil: no {args.iface} on this host: {2 * len(scenarios)} runs, up to {jobs} at once, each inside a "
+          f"scripts/vcan-sandbox of its own (own bus and network)", file=sys.stderr)
+
+    def start(job: compare.Job) -> subprocess.Popen[bytes]:
+        job.run_dir.mkdir(parents=True, exist_ok=True)
+        with (job.run_dir / compare.RUN_LOG_NAME).open("wb") as log:
+            # A session of its own: Ctrl-C reaches only us, and run_parallel passes it on once per press.
+            return subprocess.Popen(run_command(job, args), stdout=log, stderr=subprocess.STDOUT,
+                                    stdin=subprocess.DEVNULL, start_new_session=True)
+
+    return compare.compare(scenarios, out, base, jobs=jobs, start=start)
 
 
 def _analyze(args: argparse.Namespace) -> int:

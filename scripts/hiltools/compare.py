@@ -7,8 +7,14 @@ from __future__ import annotations
 
 import json
 import math
+import os
+import signal
+import subprocess
+import sys
+import time
+from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import Any, Callable
 
 from . import plots, report, runner
 from .scenario import Scenario
@@ -211,28 +217,143 @@ def print_table(name: str, metrics: dict[str, dict[str, Any]]) -> None:
         print(f"{LABEL[r['controller']]:<11}" + "".join(f"{c:>28}" for c in cells))
 
 
-def compare(scenarios: list[Scenario], out: Path, base: runner.RunOptions) -> int:
-    """Runs each scenario with both controllers into out/<scenario>/<algorithm>/ and writes compare.md/.json."""
+@dataclass
+class Job:
+    """One run of a comparison: a scenario (its algorithm set) into its own folder."""
+
+    scenario: Scenario
+    run_dir: Path
+
+    @property
+    def label(self) -> str:
+        return f"{self.scenario.name} {self.scenario.algorithm}"
+
+
+def jobs_for(scenarios: list[Scenario], out: Path) -> list[Job]:
+    return [Job(sc.with_overrides(algorithm=alg), out / sc.name / alg) for sc in scenarios for alg in ALGORITHMS]
+
+
+def default_jobs() -> int:
+    """The CPUs this process may use, at most 4 (each concurrent run is one sandbox with one CPU)."""
+    try:
+        cpus = len(os.sched_getaffinity(0))
+    except (AttributeError, OSError):
+        cpus = os.cpu_count() or 1
+    return max(1, min(cpus, 4))
+
+
+def run_serial(jobs: list[Job], base: runner.RunOptions) -> dict[str, int]:
+    """Runs the jobs one after another in this process (natively, or inside one sandbox); label -> exit status.
+
+    Stops at the first interrupted run (its data is kept and analysed by runner.run)."""
+    status: dict[str, int] = {}
+    for job in jobs:
+        opts = runner.RunOptions(scenario=job.scenario, out_dir=job.run_dir, build_dir=base.build_dir,
+                                 iface=base.iface, lcm_url=base.lcm_url, stall_timeout_s=base.stall_timeout_s,
+                                 grace_s=base.grace_s, progress=base.progress, stop_file=base.stop_file)
+        status[job.label] = runner.run(opts)
+        if status[job.label] == runner.EXIT_INTERRUPTED:
+            break
+    return status
+
+
+POLL_S = 0.2
+
+
+def run_parallel(jobs: list[Job], n: int, start: Callable[[Job], subprocess.Popen[bytes]],
+                 stop_file: Path | None = None) -> dict[str, int]:
+    """Runs up to n jobs at once, each a process from start(job) (a ``hil run`` in a sandbox of its own).
+
+    The longest runs start first, so the last ones to finish are short. One line on stderr per finished run.
+    SIGINT/SIGTERM (or stop_file appearing) start no further run and pass SIGINT to the running ones, which
+    stop, keep and analyse what they recorded; a second signal is passed on too (their sandboxes stop at once).
+    Returns label -> exit status for the runs that were started."""
+    pending = sorted(jobs, key=lambda j: -j.scenario.duration_s)
+    running: list[tuple[Job, subprocess.Popen[bytes], float]] = []
+    status: dict[str, int] = {}
+    signals = 0
+    forwarded = 0
+    total = len(jobs)
+    t0 = time.monotonic()
+
+    def on_signal(signum: int, frame: Any) -> None:
+        nonlocal signals
+        signals += 1
+
+    old = {sig: signal.signal(sig, on_signal) for sig in (signal.SIGINT, signal.SIGTERM)}
+    try:
+        while pending or running:
+            stopping = signals > 0 or (stop_file is not None and stop_file.exists())
+            if stopping:
+                pending.clear()
+                if forwarded < max(signals, 1):
+                    forwarded += 1
+                    for _, proc, _ in running:
+                        if proc.poll() is None:
+                            proc.send_signal(signal.SIGINT)
+            while pending and len(running) < n:
+                job = pending.pop(0)
+                running.append((job, start(job), time.monotonic()))
+            time.sleep(POLL_S)
+            for item in list(running):
+                job, proc, started = item
+                rc = proc.poll()
+                if rc is None:
+                    continue
+                running.remove(item)
+                status[job.label] = rc
+                what = {runner.EXIT_OK: "ok", runner.EXIT_INTERRUPTED: "interrupted"}.get(rc, f"exit status {rc}")
+                print(f"hil: [{len(status)}/{total}] {job.label}: {what}, {time.monotonic() - started:.1f} s "
+                      f"(total {time.monotonic() - t0:.1f} s); {job.run_dir}", file=sys.stderr, flush=True)
+                if rc not in (runner.EXIT_OK, runner.EXIT_INTERRUPTED):
+                    log = job.run_dir / RUN_LOG_NAME
+                    tail = log.read_text(errors="replace").splitlines()[-runner.LOG_TAIL_LINES:] if log.exists() else []
+                    print("\n".join("  | " + x for x in tail), file=sys.stderr, flush=True)
+    finally:
+        for sig, handler in old.items():
+            signal.signal(sig, handler)
+    return status
+
+
+# The output of each concurrent ``hil run`` (its own lines would interleave on the terminal).
+RUN_LOG_NAME = "hil.log"
+
+
+def _summarise(status: dict[str, int]) -> int:
+    if any(rc == runner.EXIT_INTERRUPTED for rc in status.values()):
+        return runner.EXIT_INTERRUPTED
+    if any(rc != runner.EXIT_OK for rc in status.values()):
+        return runner.EXIT_FAILED
+    return runner.EXIT_OK
+
+
+def compare(scenarios: list[Scenario], out: Path, base: runner.RunOptions, jobs: int = 1,
+            start: Callable[[Job], subprocess.Popen[bytes]] | None = None) -> int:
+    """Runs each scenario with both controllers into out/<scenario>/<algorithm>/ and writes compare.md/.json.
+
+    Without start, the runs go one after another in this process; with it, up to jobs at once, each the process
+    start(job) returns (run_parallel). An interrupted comparison writes no compare.md (the runs' folders stay)."""
     out.mkdir(parents=True, exist_ok=True)
+    todo = jobs_for(scenarios, out)
+    status = run_serial(todo, base) if start is None else run_parallel(todo, jobs, start, base.stop_file)
+    rc = _summarise(status)
+    if rc == runner.EXIT_INTERRUPTED:
+        return rc
+    aggregate(scenarios, out)
+    return rc
+
+
+def aggregate(scenarios: list[Scenario], out: Path) -> None:
+    """compare.md, compare.json and the overlay plots from the run folders out/<scenario>/<algorithm>/."""
     doc = ["# PID vs fuzzy PID", "",
            "Each scenario run with both controllers (scripts/hil compare); the paper's figures are its Table III "
            "(results) and Fig. 9/10. Metric definitions: docs/metrics.md; conditions: docs/experiments.md.", ""]
     summary: dict[str, Any] = {}
-    status = runner.EXIT_OK
     for sc in scenarios:
         metrics: dict[str, dict[str, Any]] = {}
         cols = {}
         for alg in ALGORITHMS:
-            s = sc.with_overrides(algorithm=alg)
             run_dir = out / sc.name / alg
-            opts = runner.RunOptions(scenario=s, out_dir=run_dir, build_dir=base.build_dir, iface=base.iface,
-                                     lcm_url=base.lcm_url, stall_timeout_s=base.stall_timeout_s,
-                                     grace_s=base.grace_s, progress=base.progress, stop_file=base.stop_file)
-            rc = runner.run(opts)
-            if rc == runner.EXIT_INTERRUPTED:
-                return rc
-            if rc != runner.EXIT_OK:
-                status = runner.EXIT_FAILED
             mpath = run_dir / "metrics.json"
             if mpath.exists():
                 metrics[alg] = json.loads(mpath.read_text())
@@ -255,4 +376,3 @@ def compare(scenarios: list[Scenario], out: Path, base: runner.RunOptions) -> in
     (out / "compare.md").write_text("\n".join(doc))
     report.write_json(out / "compare.json", {"paper": PAPER, "notes_pid_recomputed": NOTES_PID, "scenarios": summary})
     print(f"\nhil: comparison in {out / 'compare.md'}")
-    return status
