@@ -87,10 +87,11 @@ def test_paper_disturbance_is_rejected(controller: str, tmp_root: Path, build_di
 
 def test_plant_loss_puts_the_controller_in_safe_with_the_pump_off(tmp_root: Path, build_dir: Path) -> None:
     m, cols = run("plant_loss", "pid", tmp_root, build_dir)
-    # The runner kills the plant when it sees controller time 10 s; the plant's last truth tells when it stopped.
+    # The runner kills the plant when it sees controller time 10 s (its recorder may lag the controller); the
+    # plant's last truth tells when it really stopped, and the run lasts to 20 s to leave room for SAFE.
     assert m["run"]["plant_killed_at_s"] >= 10.0
     t_gone = m["levels"]["last_truth_t"]
-    assert 10.0 <= t_gone <= 12.0
+    assert 10.0 <= t_gone <= 20.0 - 2 * WATCHDOG_MAX_S
     t_safe = m["states"]["first_safe_t"]
     assert t_safe is not None and t_gone < t_safe <= t_gone + WATCHDOG_MAX_S
     after = cols["t"] >= t_safe
