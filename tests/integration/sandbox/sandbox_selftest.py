@@ -69,7 +69,9 @@ def case_timeout(sandbox: str) -> None:
 
 def case_timeout_sigterm(sandbox: str) -> None:
     """At the timeout CMD gets SIGTERM first, so a process can shut down cleanly (and say so)."""
-    script = 'trap "echo got-sigterm; exit 3" TERM; sleep 1000 & wait'
+    # GNU timeout signals CMD and then its whole process group, so sh may see SIGTERM twice: the trap ignores
+    # the second one, or a race would decide whether the line is printed once or twice.
+    script = "trap \"trap '' TERM; echo got-sigterm; exit 3\" TERM; sleep 1000 & wait"
     result = run(sandbox, ["--quiet", "--timeout", "5", "--", "sh", "-c", script])
     expect(result.returncode == EXIT_TIMEOUT, "a CMD stopped at the timeout must give exit status 124", result)
     expect(result.stdout == "got-sigterm\n", "CMD must receive SIGTERM at the timeout", result)

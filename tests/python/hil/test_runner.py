@@ -158,7 +158,7 @@ def test_commands_follow_the_contract(tmp_path: Path) -> None:
                  ["--duration", "0"], ["--seed", "6"], ["--iface", "vcan0"], ["--lcm-url", "udpm://x"]):
         assert " ".join(pair) in " ".join(p)
     c = runner.controller_command(Path("/b/tank-controller"), s, "vcan0", "udpm://x", None)
-    for pair in (["--duration", "11.5"], ["--algorithm", "pid"], ["--setpoint", "9.0"],
-                 ["--set", "time.lockstep_timeout=0.05"], ["--period", "0.01"]):
+    for pair in (["--duration", "20.0"], ["--algorithm", "pid"], ["--setpoint", "9.0"],
+                 ["--set", "time.lockstep_timeout=0.03"], ["--period", "0.01"]):
         assert " ".join(pair) in " ".join(c)
     assert "--events" not in c

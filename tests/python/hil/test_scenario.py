@@ -59,7 +59,7 @@ def test_runner_actions() -> None:
     s = sc.load("plant_loss")
     (kill,) = s.events_for("runner")
     assert (kill.t, kill.key) == (10.0, "kill_plant")
-    assert s.controller_set == {"time.lockstep_timeout": "0.05"}
+    assert s.controller_set == {"time.lockstep_timeout": "0.03"}
     o = sc.load("overflow_attempt")
     assert [(e.key, e.value) for e in o.events_for("runner")] == [("command_setpoint", "25.0"), ("command_setpoint", "19.0")]
 
