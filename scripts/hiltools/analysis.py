@@ -13,10 +13,9 @@ from typing import Any
 
 import numpy as np
 
+from . import dbc
 from . import metrics as mx
-from .lcmtypes import STATE_NAMES, STATE_SAFE, describe_faults
-
-STATE_RUN = 2
+from .lcmtypes import describe_faults
 from .scenario import MetricsConfig, Scenario
 from .telemetry import Telemetry
 
@@ -232,7 +231,7 @@ def _algorithm_name(tel: Telemetry) -> str | None:
     alg = tel["algorithm"]
     if alg.size == 0:
         return None
-    names = {0: "pid", 1: "fuzzy"}
+    names = dbc.algorithm_names()
     vals = sorted({names.get(int(a), str(int(a))) for a in alg if math.isfinite(a)})
     return "+".join(vals)
 
@@ -240,16 +239,17 @@ def _algorithm_name(tel: Telemetry) -> str | None:
 def state_summary(tel: Telemetry) -> dict[str, Any]:
     t = tel["t"]
     st = tel["state"]
+    names = dbc.state_names()
     transitions = []
     last = None
     for i in range(t.size):
         s = int(st[i])
         if s != last:
-            transitions.append({"t": float(t[i]), "state": STATE_NAMES.get(s, str(s))})
+            transitions.append({"t": float(t[i]), "state": names.get(s, str(s))})
             last = s
-    safe = np.nonzero(st == STATE_SAFE)[0]
+    safe = np.nonzero(st == dbc.state_value("SAFE"))[0]
     first_safe = float(t[safe[0]]) if safe.size else None
-    run_idx = np.nonzero(st == STATE_RUN)[0]
+    run_idx = np.nonzero(st == dbc.state_value("RUN"))[0]
     first_run = int(run_idx[0]) if run_idx.size else t.size
     bits = startup = 0
     first_seen: dict[int, float] = {}
@@ -275,7 +275,7 @@ def state_summary(tel: Telemetry) -> dict[str, Any]:
     missing = int(np.sum(np.clip(np.diff(cyc) - 1, 0, None))) if cyc.size > 1 else 0
     return {
         "transitions": transitions,
-        "final_state": STATE_NAMES.get(int(st[-1]), str(int(st[-1]))),
+        "final_state": names.get(int(st[-1]), str(int(st[-1]))),
         "first_safe_t": first_safe,
         "safe_cause": cause,
         "fault_bits_seen": bits,

@@ -1,7 +1,7 @@
 """``hil compare``: PID and fuzzy PID on the same scenario, beside the paper's Table III and Fig. 9/10.
 
 The sentences under the table are generated from the numbers; where the paper's own figures cannot be reproduced
-from its stated model, they cite the recomputed figures of /work/shared/paper/NOTES.md.
+from its stated model, they cite the figures recomputed in the paper notes (docs/paper.md).
 """
 from __future__ import annotations
 
@@ -17,10 +17,9 @@ from pathlib import Path
 from typing import Any, Callable
 
 from . import plots, report, runner
-from .scenario import Scenario
+from .scenario import ALGORITHMS, Scenario
 from .telemetry import read_csv
 
-ALGORITHMS = ("pid", "fuzzy")
 LABEL = {"pid": "PID", "fuzzy": "fuzzy PID"}
 # The paper's Table III (results): overshoot %, rise time s, settling time s, steady-state error.
 PAPER = {

@@ -15,8 +15,8 @@ from typing import Any, TextIO
 
 import lcm
 
-from . import lcmtypes
-from .lcmtypes import ALGORITHM_NAMES, CH_STATUS, CH_TRUTH, STATE_NAMES
+from . import dbc, lcmtypes
+from .lcmtypes import CH_STATUS, CH_TRUTH
 
 SPARK = " ▁▂▃▄▅▆▇█"
 HISTORY_S = 60.0
@@ -57,7 +57,8 @@ def dashboard_lines(state: LiveState, url: str) -> list[str]:
         return [f"hil live: waiting for {CH_STATUS} on {url} ..."]
     lines = [
         f"tank-hil live  {url}   controller time {s.utime / 1e6:9.2f} s   cycle {s.cycle}",
-        f"state {STATE_NAMES.get(s.state, s.state):<15} algorithm {ALGORITHM_NAMES.get(s.algorithm, s.algorithm):<6}"
+        f"state {dbc.state_names().get(s.state, s.state):<15} "
+        f"algorithm {dbc.algorithm_names().get(s.algorithm, s.algorithm):<6}"
         f" pump {'enabled' if s.pump_enable else 'disabled'}   faults 0x{s.fault_bits:x}  SAFE cause 0x{s.safe_cause:x}",
         f"setpoint H2 {s.setpoint_cm:8.3f} cm   H2 {s.h2_cm:8.3f} cm   H1 {s.h1_cm:8.3f} cm   error {s.error_cm:+8.3f} cm",
         f"pump Qp cmd {s.q_cmd_cm3s:8.2f} cm^3/s   feedback {s.q_pump_fb_cm3s:8.2f} cm^3/s",
@@ -160,7 +161,8 @@ def run_window(url: str, seconds: float | None) -> int:
                 a.relim()
                 a.autoscale_view()
             s = state.status
-            ax_l.set_title(f"{STATE_NAMES.get(s.state, s.state)}, {ALGORITHM_NAMES.get(s.algorithm, s.algorithm)}, "
+            ax_l.set_title(f"{dbc.state_names().get(s.state, s.state)}, "
+                           f"{dbc.algorithm_names().get(s.algorithm, s.algorithm)}, "
                            f"t = {s.utime / 1e6:.1f} s")
         return (l_sp, l_h2, l_h1, l_q)
 

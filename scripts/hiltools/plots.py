@@ -10,17 +10,18 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
-from .lcmtypes import STATE_NAMES, STATE_SAFE  # noqa: E402
+from . import config_doc, dbc  # noqa: E402
 
-RIM_CM = 30.0
-HH_CM = 28.0
+# The lines on the level plot: the plant's tank heights and the controller's high-high interlock level (defaults).
+RIM_CM = sorted({config_doc.default_number("plant", "model.rim1"), config_doc.default_number("plant", "model.rim2")})
+HH_CM = config_doc.default_number("controller", "supervisor.high_high")
 # The paper's Fig. 9/10: PID blue dotted, fuzzy PID red solid.
 _YLABEL = {"h2": "H2 (sensor)", "true_h2": "H2 (plant truth)"}
 STYLE = {"pid": {"color": "tab:blue", "linestyle": ":"}, "fuzzy": {"color": "tab:red", "linestyle": "-"}}
 
 
 def _shade_safe(ax: Any, t: np.ndarray, state: np.ndarray) -> None:
-    safe = state == STATE_SAFE
+    safe = state == dbc.state_value("SAFE")
     if not np.any(safe):
         return
     edges = np.diff(np.concatenate([[0], safe.astype(int), [0]]))
@@ -41,8 +42,9 @@ def overview(cols: dict[str, np.ndarray], title: str, path: Path) -> None:
     if np.any(np.isfinite(cols["true_h1"])):
         ax.plot(t, cols["true_h1"], color="tab:green", lw=0.8, ls=":", label="H1 (plant truth)")
         ax.plot(t, cols["true_h2"], color="tab:blue", lw=0.8, ls=":", label="H2 (plant truth)")
-    ax.axhline(HH_CM, color="tab:orange", lw=0.8, ls="-.", label="high-high 28 cm")
-    ax.axhline(RIM_CM, color="tab:red", lw=0.8, label="rim 30 cm")
+    ax.axhline(HH_CM, color="tab:orange", lw=0.8, ls="-.", label=f"high-high {HH_CM:g} cm")
+    for rim in RIM_CM:
+        ax.axhline(rim, color="tab:red", lw=0.8, label=f"rim {rim:g} cm")
     _shade_safe(ax, t, cols["state"])
     ax.set_ylabel("level, cm")
     ax.legend(loc="best", fontsize=7, ncol=2)
@@ -63,8 +65,9 @@ def overview(cols: dict[str, np.ndarray], title: str, path: Path) -> None:
     ax.legend(loc="best", fontsize=7)
     ax = axes[3]
     ax.step(t, cols["state"], where="post", color="k", lw=1)
-    ax.set_yticks(sorted(STATE_NAMES), [STATE_NAMES[k] for k in sorted(STATE_NAMES)], fontsize=7)
-    ax.set_ylim(-0.5, 3.5)
+    names = dbc.state_names()
+    ax.set_yticks(sorted(names), [names[k] for k in sorted(names)], fontsize=7)
+    ax.set_ylim(min(names) - 0.5, max(names) + 0.5)
     ax.set_xlabel("controller time, s")
     for a in axes:
         a.grid(True, alpha=0.3)

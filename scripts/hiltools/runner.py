@@ -24,8 +24,8 @@ from typing import IO, Any, Callable
 
 import lcm
 
-from . import lcmtypes, report, telemetry
-from .lcmtypes import CH_CMD, CH_STATUS, STATE_NAMES
+from . import dbc, lcmtypes, report, telemetry
+from .lcmtypes import CH_CMD, CH_STATUS
 from .scenario import Event, Scenario
 
 EXIT_OK = 0
@@ -373,7 +373,7 @@ def run(opts: RunOptions) -> int:
                     st = rec.last_status
                     bar.update(round(min(t_ctrl, s.duration_s) - shown, 2))
                     shown = min(t_ctrl, s.duration_s)
-                    bar.set_postfix_str(f"{STATE_NAMES.get(st.state, st.state) if st else '-'} "
+                    bar.set_postfix_str(f"{dbc.state_names().get(st.state, st.state) if st else '-'} "
                                         f"H2 {st.h2_cm if st else float('nan'):.3f} cm", refresh=False)
                 if ctrl.poll() is not None:
                     if ctrl.exit_status != 0:

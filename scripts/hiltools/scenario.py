@@ -15,16 +15,22 @@ from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
+from . import config_doc
+
 REPO = Path(__file__).resolve().parents[2]
 SCENARIO_DIR = REPO / "scenarios"
 
-TIME_MODES = ("lockstep", "realtime", "scaled")
-PLANT_MODELS = ("nonlinear", "linear")
-ALGORITHMS = ("pid", "fuzzy")
-SENSOR_FAULTS = ("none", "stuck", "dropout", "spike", "drift", "bad_crc", "wrong_counter")
-PUMP_FAULTS = ("none", "stuck", "dead")
-RIM_CM = 30.0
-QMAX_CM3S = 300.0
+# Choices and limits are the processes' own (their key tables, hiltools.config_doc); a scenario's default time
+# mode, lockstep, comes first.
+TIME_MODES = ("lockstep",) + tuple(m for m in config_doc.choices("controller", "time.mode") if m != "lockstep")
+PLANT_MODELS = config_doc.choices("plant", "model.type")
+ALGORITHMS = config_doc.choices("controller", "control.algorithm")
+SENSOR_FAULTS = config_doc.choices("plant", "level1.fault")
+PUMP_FAULTS = config_doc.choices("plant", "pump.fault")
+# Tank heights (cm): levels, setpoints and bands of a scenario stay below them.
+RIM1_CM = config_doc.default_number("plant", "model.rim1")
+RIM2_CM = config_doc.default_number("plant", "model.rim2")
+QMAX_CM3S = config_doc.default_number("plant", "model.qmax")
 _SET_KEY = re.compile(r"^[a-z][a-z0-9_]*\.[a-z][a-z0-9_.]*$")
 
 
@@ -292,7 +298,7 @@ def _timeline_entry(path: Path, index: int, entry: Any, duration_s: float) -> tu
         if name in entry:
             add("plant", key, repr(r.number(name, lo=-1000.0, hi=1000.0)), "fault", name)
     if "setpoint_cm" in entry:
-        add("controller", "setpoint.h2", repr(r.number("setpoint_cm", lo=0.0, hi=RIM_CM)), "setpoint", "setpoint_cm")
+        add("controller", "setpoint.h2", repr(r.number("setpoint_cm", lo=0.0, hi=RIM2_CM)), "setpoint", "setpoint_cm")
     if "algorithm" in entry:
         add("controller", "control.algorithm", r.string("algorithm", choices=ALGORITHMS), "algorithm", "algorithm")
     if r.boolean("reset"):
@@ -353,8 +359,8 @@ def parse(data: dict[str, Any], path: Path) -> Scenario:
 
     plant = _Reader(path, top.table_of("plant"), "plant.")
     model = plant.string("model", default="nonlinear", choices=PLANT_MODELS)
-    h1 = plant.number("h1_init_cm", default=13.60, lo=0.0, hi=RIM_CM)
-    h2 = plant.number("h2_init_cm", default=9.0, lo=0.0, hi=RIM_CM)
+    h1 = plant.number("h1_init_cm", default=13.60, lo=0.0, hi=RIM1_CM)
+    h2 = plant.number("h2_init_cm", default=9.0, lo=0.0, hi=RIM2_CM)
     qp = plant.number("qp_init_cm3s", default=-1.0, lo=0.0, hi=QMAX_CM3S) if "qp_init_cm3s" in plant.table else None
     seed = plant.integer("seed")
     plant_set = _set_table(path, "plant.set", plant.table_of("set"))
@@ -362,13 +368,13 @@ def parse(data: dict[str, Any], path: Path) -> Scenario:
 
     ctrl = _Reader(path, top.table_of("controller"), "controller.")
     algorithm = ctrl.string("algorithm", default="pid", choices=ALGORITHMS)
-    setpoint = ctrl.number("setpoint_cm", default=9.0, lo=0.0, hi=RIM_CM)
+    setpoint = ctrl.number("setpoint_cm", default=9.0, lo=0.0, hi=RIM2_CM)
     ctrl_set = _set_table(path, "controller.set", ctrl.table_of("set"))
     ctrl.finish()
 
     m = _Reader(path, top.table_of("metrics"), "metrics.")
     settling = m.number("settling_threshold", default=0.02, lo=0.0, lo_open=True, hi=0.5)
-    band = m.number("recovery_band_cm", default=0.05, lo=0.0, lo_open=True, hi=RIM_CM)
+    band = m.number("recovery_band_cm", default=0.05, lo=0.0, lo_open=True, hi=RIM2_CM)
     final_window = m.number("final_window_s", default=2.0, lo=0.0, lo_open=True, hi=3600.0)
     limits_raw = m._get("rise_time_limits", False)
     limits = (0.1, 0.9)

@@ -6,6 +6,7 @@ truth columns are then NaN and everything else works the same.
 from __future__ import annotations
 
 import csv
+import functools
 import math
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -14,70 +15,66 @@ from typing import Any
 import lcm
 import numpy as np
 
-from . import lcmtypes
-from .lcmtypes import CH_BUS, CH_STATUS, CH_TRUTH, STATE_NAMES
+from . import dbc, lcmtypes
+from .lcmtypes import CH_BUS, CH_STATUS, CH_TRUTH
 
-# (csv column, controller_status_t field)
-STATUS_COLUMNS = (
-    ("cycle", "cycle"),
-    ("setpoint", "setpoint_cm"),
-    ("h1", "h1_cm"),
-    ("h2", "h2_cm"),
-    ("error", "error_cm"),
-    ("q_cmd", "q_cmd_cm3s"),
-    ("q_pump_fb", "q_pump_fb_cm3s"),
-    ("kp", "kp"),
-    ("ki", "ki"),
-    ("kd", "kd"),
-    ("p_term", "p_term"),
-    ("i_term", "i_term"),
-    ("d_term", "d_term"),
-    ("state", "state"),
-    ("algorithm", "algorithm"),
-    ("pump_enable", "pump_enable"),
-    ("fault_bits", "fault_bits"),
-    ("safe_cause", "safe_cause"),
-    ("fuzzy_no_rule_count", "fuzzy_no_rule_count"),
-    ("period_jitter_us", "period_jitter_us"),
-    ("compute_time_us", "compute_time_us"),
-    ("overruns", "overruns"),
-)
-# (csv column, plant_truth_t field)
-TRUTH_COLUMNS = (
-    ("true_h1", "h1_cm"),
-    ("true_h2", "h2_cm"),
-    ("true_q_pump", "q_pump_cm3s"),
-    ("true_q_cmd", "q_cmd_cm3s"),
-    ("q12", "q12_cm3s"),
-    ("qd1", "qd1_cm3s"),
-    ("qd2", "qd2_cm3s"),
-    ("a1", "a1"),
-    ("a2", "a2"),
-    ("a3", "a3"),
-    ("spilled1", "spilled1_cm3"),
-    ("spilled2", "spilled2_cm3"),
-    ("overflow1", "overflow1"),
-    ("overflow2", "overflow2"),
-    ("sensor1_fault", "sensor1_fault"),
-    ("sensor2_fault", "sensor2_fault"),
-    ("pump_watchdog_tripped", "pump_watchdog_tripped"),
-)
-INT_COLUMNS = {
-    "cycle",
-    "state",
-    "algorithm",
-    "pump_enable",
-    "fault_bits",
-    "safe_cause",
-    "fuzzy_no_rule_count",
-    "overruns",
-    "overflow1",
-    "overflow2",
-    "sensor1_fault",
-    "sensor2_fault",
-    "pump_watchdog_tripped",
-}
-CSV_COLUMNS = ("t",) + tuple(c for c, _ in STATUS_COLUMNS) + ("state_name",) + tuple(c for c, _ in TRUTH_COLUMNS)
+# How the LCM types' fields become telemetry.csv columns. Every controller_status_t field, in the type's order,
+# except: controller time utime becomes t (s, the first column); the wall clock is left out (not reproducible).
+STATUS_LEFT_OUT = ("utime", "wall_utime")
+# The plant_truth_t fields recorded, in the csv's order: levels and flows, the disturbances and coefficients in
+# force, spills, the watchdog and the injected faults; its sample counter, solver statistics, pacing and model
+# codes are left out.
+TRUTH_RECORDED = ("h1_cm", "h2_cm", "q_pump_cm3s", "q_cmd_cm3s", "q12_cm3s", "qd1_cm3s", "qd2_cm3s", "a1", "a2", "a3",
+                  "spilled1_cm3", "spilled2_cm3", "overflow1", "overflow2", "sensor1_fault", "sensor2_fault",
+                  "pump_watchdog_tripped")
+# Truth of what the controller also reports (received or commanded) is told apart by the prefix true_.
+TRUTH_PREFIXED = ("h1_cm", "h2_cm", "q_pump_cm3s", "q_cmd_cm3s")
+# Units leave the column names (docs/experiments.md gives them); the timing columns keep theirs.
+UNIT_SUFFIXES = ("_cm3s", "_cm3", "_cm")
+# Derived: the state's name (DBC value table) after the controller's columns.
+STATE_NAME = "state_name"
+_INT_TYPES = ("int8_t", "int16_t", "int32_t", "int64_t", "boolean", "byte")
+
+
+def _column_name(fld: str) -> str:
+    for suffix in UNIT_SUFFIXES:
+        if fld.endswith(suffix):
+            return fld.removesuffix(suffix)
+    return fld
+
+
+@dataclass(frozen=True)
+class Columns:
+    """The telemetry.csv layout, derived from controller_status_t and plant_truth_t."""
+
+    status: tuple[tuple[str, str], ...]  # (csv column, controller_status_t field)
+    truth: tuple[tuple[str, str], ...]  # (csv column, plant_truth_t field)
+    integers: frozenset[str]  # columns written as integers (integer and boolean fields)
+
+    @property
+    def csv(self) -> tuple[str, ...]:
+        return ("t",) + tuple(c for c, _ in self.status) + (STATE_NAME,) + tuple(c for c, _ in self.truth)
+
+
+def _fields(lcm_type: Any) -> list[tuple[str, str]]:
+    return list(zip(lcm_type.__slots__, lcm_type.__typenames__, strict=True))
+
+
+@functools.cache
+def columns() -> Columns:
+    """The layout, from the LCM types already loaded (read_log loads them from its build tree) or found now."""
+    types = lcmtypes.load_types()
+    status = [(f, t) for f, t in _fields(types.controller_status_t) if f not in STATUS_LEFT_OUT]
+    truth_fields = dict(_fields(types.plant_truth_t))
+    missing = [f for f in TRUTH_RECORDED if f not in truth_fields]
+    if missing:
+        raise RuntimeError(f"plant_truth_t has no field(s) {', '.join(missing)} (protocol/lcm/plant_truth_t.lcm)")
+    truth = [(f, truth_fields[f]) for f in TRUTH_RECORDED]
+    status_cols = tuple((_column_name(f), f) for f, _ in status)
+    truth_cols = tuple((("true_" if f in TRUTH_PREFIXED else "") + _column_name(f), f) for f, _ in truth)
+    integers = frozenset(c for (c, _), (_, t) in zip(status_cols + truth_cols, status + truth, strict=True)
+                         if t in _INT_TYPES)
+    return Columns(status_cols, truth_cols, integers)
 
 
 @dataclass
@@ -159,11 +156,12 @@ def build(
         dedup[item[1].utime] = item
     status = [dedup[k] for k in sorted(dedup)]
     n = len(status)
+    layout = columns()
     cols: dict[str, np.ndarray] = {"t": np.array([m.utime for _, m in status], dtype=float) / 1e6}
-    for col, fld in STATUS_COLUMNS:
+    for col, fld in layout.status:
         cols[col] = np.array([float(getattr(m, fld)) for _, m in status], dtype=float)
     join = _choose_join(status, truth)
-    for col, _ in TRUTH_COLUMNS:
+    for col, _ in layout.truth:
         cols[col] = np.full(n, np.nan)
     truth_t = np.zeros(0)
     max_h1 = max_h2 = float("nan")
@@ -175,7 +173,7 @@ def build(
         # The truth of the plant sample at or just before the period; none once the plant has stopped.
         idx = np.searchsorted(key_truth, key_status, side="right") - 1
         fresh = (idx >= 0) & (key_status - key_truth[np.clip(idx, 0, None)] <= 2.5 * period_us + 20000.0)
-        for col, fld in TRUTH_COLUMNS:
+        for col, fld in layout.truth:
             values = np.array([float(getattr(m, fld)) for _, m in truth], dtype=float)
             out = np.full(n, np.nan)
             out[fresh] = values[idx[fresh]]
@@ -196,33 +194,38 @@ def build(
     )
 
 
-def _cell(col: str, value: float) -> str:
+def _cell(integer: bool, value: float) -> str:
     if not math.isfinite(value):
         return "nan"
-    if col in INT_COLUMNS:
+    if integer:
         return str(int(value))
     return repr(float(value))
 
 
 def write_csv(tel: Telemetry, path: Path) -> None:
-    """telemetry.csv: header row of CSV_COLUMNS, one row per controller period, 'nan' where unknown."""
+    """telemetry.csv: header row of columns().csv, one row per controller period, 'nan' where unknown."""
     n = len(tel)
+    layout = columns()
+    names = dbc.state_names()
+    cells = [(col, col in layout.integers) for col in layout.csv]
     with path.open("w", newline="") as f:
         w = csv.writer(f)
-        w.writerow(CSV_COLUMNS)
+        w.writerow(layout.csv)
         state = tel["state"]
         for i in range(n):
             row = []
-            for col in CSV_COLUMNS:
-                if col == "state_name":
-                    row.append(STATE_NAMES.get(int(state[i]), f"UNKNOWN_{int(state[i])}"))
+            for col, integer in cells:
+                if col == STATE_NAME:
+                    row.append(names.get(int(state[i]), f"UNKNOWN_{int(state[i])}"))
                 else:
-                    row.append(_cell(col, float(tel[col][i])))
+                    row.append(_cell(integer, float(tel[col][i])))
             w.writerow(row)
 
 
 def read_csv(path: Path) -> dict[str, np.ndarray]:
-    """The numeric columns of a telemetry.csv (state_name is dropped)."""
+    """The numeric columns of a telemetry.csv, in the file's order (state_name is dropped)."""
     with path.open(newline="") as f:
-        rows = list(csv.DictReader(f))
-    return {c: np.array([float(r[c]) for r in rows], dtype=float) for c in CSV_COLUMNS if c != "state_name"}
+        reader = csv.DictReader(f)
+        rows = list(reader)
+        header = list(reader.fieldnames or [])
+    return {c: np.array([float(r[c]) for r in rows], dtype=float) for c in header if c != STATE_NAME}
