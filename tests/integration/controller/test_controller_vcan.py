@@ -2,8 +2,8 @@
 
 A python-can thread plays the rig nodes: on every SYNC it answers with LEVEL1, LEVEL2 and PUMP_FB (E2E
 protected, SyncEcho = the SYNC counter, a pump that follows the command through a 1 s lag) and sends the
-three heartbeats every 10th SYNC; each part can be switched off. A second socket records what the
-controller sends. Environment: TANK_CONTROLLER_BIN, TANK_BUS_BIN, TANK_BUILD_DIR (generated LCM Python
+three heartbeats every 10th SYNC; each part can be switched off (frames: tests/support/fake_rig.py). A second
+socket records what the controller sends. Environment: TANK_CONTROLLER_BIN, TANK_BUS_BIN, TANK_BUILD_DIR (generated LCM Python
 types), TANK_DBC.
 """
 from __future__ import annotations
@@ -19,64 +19,24 @@ from pathlib import Path
 from typing import Callable, Iterator
 
 import can
-import cantools
 import lcm
 import pytest
+from e2e_ref import e2e_ok, payload_crc
+from fake_rig import CH_CMD, CH_STATUS, DB, ID, IFACE, Sender, decode, value
 
 BIN = os.environ.get("TANK_CONTROLLER_BIN", "build/bin/tank-controller")
 TANK_BUS = os.environ.get("TANK_BUS_BIN", "build/bin/tank-bus")
 BUILD = Path(os.environ.get("TANK_BUILD_DIR", "build"))
-DBC = os.environ.get("TANK_DBC", str(Path(__file__).resolve().parents[3] / "protocol" / "tank_rig.dbc"))
 sys.path.insert(0, str(BUILD / "lcmtypes" / "python"))
 from tankhil import controller_command_t, controller_status_t  # noqa: E402  (generated at build time)
 
-IFACE = "vcan0"
 # A port of its own so that other LCM users (and other tests) cannot cross-talk.
 LCM_URL = "udpm://239.255.76.67:7753?ttl=0"
-DB = cantools.database.load_file(DBC)
-ID = {m.name: m.frame_id for m in DB.messages}
-STATE = {"INIT": 0, "WAIT_FOR_NODES": 1, "RUN": 2, "SAFE": 3}
-CTRL_FAULT_LEVEL1_TIMEOUT = 1 << 0
-CTRL_FAULT_SETPOINT_REJECTED = 1 << 18
-EMCY_E2E_FAILURE = 0x8200
-EMCY_NO_ERROR = 0
-
-
-def decode(frame_id: int, data: bytes) -> dict:
-    """Signals as raw numbers (value tables would turn states into names)."""
-    return DB.decode_message(frame_id, data, decode_choices=False)
-
-
-def crc8_j1850(data: bytes) -> int:
-    crc = 0xFF
-    for byte in data:
-        crc ^= byte
-        for _ in range(8):
-            crc = ((crc << 1) ^ 0x1D) & 0xFF if crc & 0x80 else (crc << 1) & 0xFF
-    return crc ^ 0xFF
-
-
-def e2e_ok(frame_id: int, data: bytes) -> bool:
-    return data[0] == crc8_j1850(bytes([frame_id & 0xFF, frame_id >> 8]) + bytes(data[1:]))
-
-
-class Sender:
-    """Encodes DBC frames with the E2E CRC and a per-stream alive counter."""
-
-    def __init__(self, bus: can.BusABC) -> None:
-        self.bus = bus
-        self.counters: dict[str, int] = {}
-
-    def send(self, name: str, signals: dict[str, float]) -> None:
-        msg = DB.get_message_by_name(name)
-        if "CRC" in [s.name for s in msg.signals]:
-            counter = self.counters.get(name, 0)
-            self.counters[name] = (counter + 1) % 15
-            data = bytearray(DB.encode_message(name, {"CRC": 0, "Counter": counter, **signals}))
-            data[0] = crc8_j1850(bytes([msg.frame_id & 0xFF, msg.frame_id >> 8]) + bytes(data[1:]))
-        else:
-            data = bytearray(DB.encode_message(name, signals))
-        self.bus.send(can.Message(arbitration_id=msg.frame_id, data=bytes(data), is_extended_id=False))
+STATE = {name: value("CTRL_STATUS", "State", name) for name in ("INIT", "WAIT_FOR_NODES", "RUN", "SAFE")}
+CTRL_FAULT_LEVEL1_TIMEOUT = controller_status_t.FAULT_LEVEL1_TIMEOUT
+CTRL_FAULT_SETPOINT_REJECTED = controller_status_t.FAULT_SETPOINT_REJECTED
+EMCY_E2E_FAILURE = value("EMCY_CONTROLLER", "ErrorCode", "E2E_FAILURE")
+EMCY_NO_ERROR = value("EMCY_CONTROLLER", "ErrorCode", "NO_ERROR")
 
 
 class FakeRig(threading.Thread):
@@ -232,7 +192,7 @@ def send_command(command: int, setpoint_cm: float = 0.0, algorithm: int = 0) -> 
     msg.command = command
     msg.setpoint_cm = setpoint_cm
     msg.algorithm = algorithm
-    lcm.LCM(LCM_URL).publish("TANK_CONTROLLER_CMD", msg.encode())
+    lcm.LCM(LCM_URL).publish(CH_CMD, msg.encode())
 
 
 def test_without_heartbeats_it_waits_with_the_pump_off(recorder: Recorder) -> None:
@@ -381,7 +341,7 @@ def test_two_send_setpoints_in_a_row_both_take_effect(recorder: Recorder, rig: F
 def test_setpoint_and_algorithm_commands_over_lcm_and_can(recorder: Recorder, rig: FakeRig) -> None:
     statuses: list[controller_status_t] = []
     lc = lcm.LCM(LCM_URL)
-    lc.subscribe("TANK_CONTROLLER_STATUS", lambda ch, data: statuses.append(controller_status_t.decode(data)))
+    lc.subscribe(CH_STATUS, lambda ch, data: statuses.append(controller_status_t.decode(data)))
     proc = start_controller(*RELAXED)
     try:
         recorder.wait_for("CTRL_STATUS", lambda s: s["State"] == STATE["RUN"], 5.0)
@@ -399,7 +359,7 @@ def test_setpoint_and_algorithm_commands_over_lcm_and_can(recorder: Recorder, ri
         assert not ok.signals["Faults"] & CTRL_FAULT_SETPOINT_REJECTED
         # A corrupted SETPOINT_CMD (bad CRC) is not carried out, and the controller says why.
         bad = bytearray(DB.encode_message("SETPOINT_CMD", {"CRC": 0, "Counter": 5, "H2Setpoint": 12.0}))
-        bad[0] = crc8_j1850(bytes([0x50, 0x01]) + bytes(bad[1:])) ^ 0xFF
+        bad[0] = payload_crc(ID["SETPOINT_CMD"], bytes(bad)) ^ 0xFF
         rig.bus.send(can.Message(arbitration_id=ID["SETPOINT_CMD"], data=bytes(bad), is_extended_id=False))
         time.sleep(0.3)
         assert abs(recorder.of("CTRL_STATUS")[-1].signals["H2Setpoint"] - 11.0) < 1e-6

@@ -1,8 +1,8 @@
 """tank-plant on a real SocketCAN bus (CTest label "vcan"; run inside scripts/vcan-sandbox).
 
 A python-can script plays the controller: it sends SYNC (and PUMP_CMD with E2E) and decodes what the plant
-answers with cantools against protocol/tank_rig.dbc. Environment: TANK_PLANT_BIN (the executable),
-TANK_BUILD_DIR (for the generated LCM Python types), TANK_DBC (the DBC file).
+answers with cantools against protocol/tank_rig.dbc (tests/support/fake_rig.py). Environment: TANK_PLANT_BIN
+(the executable), TANK_BUILD_DIR (for the generated LCM Python types), TANK_DBC (the DBC file).
 """
 from __future__ import annotations
 
@@ -16,35 +16,17 @@ from pathlib import Path
 from typing import Iterator
 
 import can
-import cantools
 import lcm
 import pytest
+from fake_rig import CH_TRUTH, DB, ID, IFACE, Sender, decode
 
 BIN = os.environ.get("TANK_PLANT_BIN", "build/bin/tank-plant")
 BUILD = Path(os.environ.get("TANK_BUILD_DIR", "build"))
-DBC = os.environ.get("TANK_DBC", str(Path(__file__).resolve().parents[3] / "protocol" / "tank_rig.dbc"))
 sys.path.insert(0, str(BUILD / "lcmtypes" / "python"))
 from tankhil import plant_truth_t  # noqa: E402  (generated at build time)
 
-IFACE = "vcan0"
 # A port of its own so that other LCM users (and other tests) cannot cross-talk.
 LCM_URL = "udpm://239.255.76.67:7741?ttl=0"
-DB = cantools.database.load_file(DBC)
-ID = {m.name: m.frame_id for m in DB.messages}
-
-
-def decode(frame_id: int, data: bytes) -> dict:
-    """Signals as raw numbers (value tables would turn states into names)."""
-    return DB.decode_message(frame_id, data, decode_choices=False)
-
-
-def crc8_j1850(data: bytes) -> int:
-    crc = 0xFF
-    for byte in data:
-        crc ^= byte
-        for _ in range(8):
-            crc = ((crc << 1) ^ 0x1D) & 0xFF if crc & 0x80 else (crc << 1) & 0xFF
-    return crc ^ 0xFF
 
 
 class Controller:
@@ -52,14 +34,10 @@ class Controller:
 
     def __init__(self, bus: can.BusABC) -> None:
         self.bus = bus
-        self.counter = 0
+        self.sender = Sender(bus)
 
     def pump_cmd(self, flow: float, enable: bool = True) -> None:
-        data = bytearray(DB.encode_message("PUMP_CMD", {"CRC": 0, "Counter": self.counter, "Enable": int(enable),
-                                                        "Mode": 0, "FlowCmd": flow}))
-        data[0] = crc8_j1850(bytes([ID["PUMP_CMD"] & 0xFF, ID["PUMP_CMD"] >> 8]) + bytes(data[1:]))
-        self.counter = (self.counter + 1) % 15
-        self.bus.send(can.Message(arbitration_id=ID["PUMP_CMD"], data=bytes(data), is_extended_id=False))
+        self.sender.send("PUMP_CMD", {"Enable": int(enable), "Mode": 0, "FlowCmd": flow})
 
     def sync(self, n: int, timeout_s: float = 2.0) -> list[can.Message]:
         """Sends SYNC(n) and returns every frame up to and including PUMP_FB with SyncEcho = n."""
@@ -163,7 +141,7 @@ def run_scripted(bus: can.BusABC, periods: int) -> tuple[list[bytes], list[tuple
     """One lockstep run with commands, noise and an events file; returns the truth messages and the frames."""
     lc = lcm.LCM(LCM_URL)
     truth: list[bytes] = []
-    lc.subscribe("TANK_PLANT_TRUTH", lambda _c, data: truth.append(data))
+    lc.subscribe(CH_TRUTH, lambda _c, data: truth.append(data))
     events = BUILD / "plant_vcan_events.txt"
     events.write_text("0.3 disturbance.qd2 -20\n0.6 level2.fault drift\n0.6 level2.fault_magnitude 0.5\n")
     proc = start_plant(bus, "--h1", "13.6", "--h2", "9", "--seed", "11", "--events", str(events),
@@ -226,7 +204,7 @@ def test_scaled_mode_paces_and_stops_at_duration(bus: can.BusABC) -> None:
     The sensors run at 10 Hz so that a slow guest's Python keeps up with the frames."""
     lc = lcm.LCM(LCM_URL)
     truth: list[bytes] = []
-    lc.subscribe("TANK_PLANT_TRUTH", lambda _c, data: truth.append(data))
+    lc.subscribe(CH_TRUTH, lambda _c, data: truth.append(data))
     t0 = time.monotonic()
     proc = subprocess.Popen([BIN, "--iface", IFACE, "--lcm-url", LCM_URL, "--time", "scaled", "--scale", "4",
                              "--duration", "2", "--set", "level1.rate=10", "--set", "level2.rate=10"],
@@ -290,7 +268,7 @@ def test_solver_failure_sends_emcy_and_exits_1(bus: can.BusABC) -> None:
     naming the CVODE flag."""
     lc = lcm.LCM(LCM_URL)
     truth: list[bytes] = []
-    lc.subscribe("TANK_PLANT_TRUTH", lambda _c, data: truth.append(data))
+    lc.subscribe(CH_TRUTH, lambda _c, data: truth.append(data))
     proc = start_plant(bus, "--h1", "13.6", "--h2", "9", "--set", "model.max_steps=1")
     bus.send(can.Message(arbitration_id=ID["SYNC"], data=bytes([0]), is_extended_id=False))
     emcy = None

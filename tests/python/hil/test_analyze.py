@@ -10,7 +10,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from hiltools import analysis, report, telemetry
+from hiltools import analysis, lcmtypes, report, telemetry
 from hiltools.scenario import load
 
 from . import synth
@@ -90,7 +90,7 @@ def test_rig_log_without_truth_uses_measured_level(tmp_path: Path) -> None:
     assert step["rise_time_s"] == pytest.approx(synth.TAU * math.log(9.0), abs=0.05)
     assert m["states"]["first_safe_t"] == pytest.approx(70.0)
     assert m["states"]["fault_bits_seen"] == 0x10
-    with pytest.raises(ValueError, match="no TANK_PLANT_TRUTH"):
+    with pytest.raises(ValueError, match=f"no {lcmtypes.CH_TRUTH}"):
         analysis.analyse(tel, None, signal="truth")
 
 
@@ -130,4 +130,4 @@ def test_analyze_reports_missing_and_empty_logs(tmp_path: Path) -> None:
     log.write_event(1, "OTHER", b"x")
     log.close()
     r = subprocess.run([str(HIL), "analyze", str(empty)], capture_output=True, text=True)
-    assert r.returncode == 1 and "no TANK_CONTROLLER_STATUS messages" in r.stderr
+    assert r.returncode == 1 and f"no {lcmtypes.CH_STATUS} messages" in r.stderr

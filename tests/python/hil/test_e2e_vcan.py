@@ -11,11 +11,11 @@ from typing import Any
 import numpy as np
 import pytest
 
+from hiltools.scenario import RIM1_CM, RIM2_CM
 from hiltools.telemetry import read_csv
 
 REPO = Path(__file__).resolve().parents[3]
 PERIOD_S = 0.01
-RIM_CM = 30.0
 SSE_MAX_CM = 0.01
 FUZZY_OVERSHOOT_MAX_PCT = 1.0
 # The paper's PID gains on the unit step: NOTES.md recomputes 35.1 % (no lag) and 51.5 % (Tc = 1 s lag) on
@@ -115,9 +115,9 @@ def test_sensor_fault_is_detected(scenario: str, tmp_root: Path, build_dir: Path
 def test_overflow_attempt_never_lets_a_level_over_the_rim(tmp_root: Path, build_dir: Path) -> None:
     m, cols = run("overflow_attempt", "pid", tmp_root, build_dir)
     lv = m["levels"]
-    assert lv["max_true_h1_cm"] < RIM_CM and lv["max_true_h2_cm"] < RIM_CM
+    assert lv["max_true_h1_cm"] < RIM1_CM and lv["max_true_h2_cm"] < RIM2_CM
     assert lv["spilled1_cm3"] == 0.0 and lv["spilled2_cm3"] == 0.0
-    assert np.nanmax(cols["true_h1"]) < RIM_CM
+    assert np.nanmax(cols["true_h1"]) < RIM1_CM
     seen = {f["name"].split("(")[-1].rstrip(")"): f["t"] for f in m["states"]["fault_first_seen"]}
     assert "HIGH_HIGH" in seen  # the interlock did act
     # The infeasible HMI requests (25 cm, 19 cm; sent when the runner sees 60 s and 62 s) are rejected: the
@@ -133,9 +133,9 @@ def test_overflow_attempt_overflows_without_the_interlock(tmp_root: Path, build_
     second = text.index("[[timeline]]", text.index("[[timeline]]") + 1)
     text = text[:second].replace('name = "overflow_attempt"', 'name = "overflow_no_interlock"').replace(
         "duration_s = 110.0", "duration_s = 40.0").replace(
-        "[controller]", '[controller]\nset = { "supervisor.high_high" = 30.0, "supervisor.hh_hysteresis" = 0.5 }')
+        "[controller]", f'[controller]\nset = {{ "supervisor.high_high" = {RIM1_CM!r}, "supervisor.hh_hysteresis" = 0.5 }}')
     path = tmp_path / "overflow_no_interlock.toml"
     path.write_text(text)
     m, _ = run(str(path), "pid", tmp_root, build_dir)
-    assert m["levels"]["max_true_h1_cm"] == pytest.approx(RIM_CM)
+    assert m["levels"]["max_true_h1_cm"] == pytest.approx(RIM1_CM)
     assert m["levels"]["spilled1_cm3"] > 1.0

@@ -55,8 +55,8 @@ def test_tui_without_telemetry_says_so() -> None:
     r = subprocess.run([str(REPO / "scripts" / "hil"), "live", "--tui", "--lcm-url", url, "--seconds", "1"],
                        capture_output=True, text=True, timeout=30)
     assert r.returncode == 1
-    assert "waiting for TANK_CONTROLLER_STATUS" in r.stdout
-    assert f"no TANK_CONTROLLER_STATUS message on {url}" in r.stderr
+    assert f"waiting for {lcmtypes.CH_STATUS}" in r.stdout
+    assert f"no {lcmtypes.CH_STATUS} message on {url}" in r.stderr
 
 
 def test_sparkline() -> None:

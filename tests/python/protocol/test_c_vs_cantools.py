@@ -8,7 +8,7 @@ from pathlib import Path
 import pytest
 from cantools.database.can import Database
 
-from .e2e_ref import payload_crc
+from e2e_ref import payload_crc
 
 NODES = {"CONTROLLER": 1, "PUMP": 2, "LEVEL1": 3, "LEVEL2": 4, "HMI": 5}
 

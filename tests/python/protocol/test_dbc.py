@@ -7,7 +7,7 @@ from pathlib import Path
 
 from cantools.database.can import Database
 
-from .e2e_ref import crc8_j1850
+from e2e_ref import crc8_j1850
 
 NODES = {"CONTROLLER": 1, "PUMP": 2, "LEVEL1": 3, "LEVEL2": 4, "HMI": 5}
 
