@@ -5,14 +5,16 @@ from its stated model, they cite the figures recomputed in the paper notes (docs
 """
 from __future__ import annotations
 
+import concurrent.futures
 import json
 import math
 import os
 import signal
 import subprocess
 import sys
+import threading
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Callable
 
@@ -259,6 +261,43 @@ def run_serial(jobs: list[Job], base: runner.RunOptions) -> dict[str, int]:
 POLL_S = 0.2
 
 
+@dataclass
+class _Slots:
+    """The runs of run_parallel: the jobs still to start (longest first) and the processes running.
+
+    One lock orders the starts (so they go in the jobs' order whichever worker thread is free first) against the
+    stop, so that no run starts after the stop has been passed on."""
+
+    pending: list[Job]
+    start: Callable[[Job], subprocess.Popen[bytes]]
+    lock: threading.Lock = field(default_factory=threading.Lock)
+    running: list[subprocess.Popen[bytes]] = field(default_factory=list)
+    stopping: bool = False
+
+    def run_next(self) -> tuple[Job, int, float, float] | None:
+        """In a worker thread: starts the next job and waits for it; (job, exit status, start, end) in monotonic
+        seconds, or None when the comparison stopped before it started."""
+        with self.lock:
+            if self.stopping or not self.pending:
+                return None
+            job = self.pending.pop(0)
+            started = time.monotonic()
+            proc = self.start(job)
+            self.running.append(proc)
+        rc = proc.wait()
+        with self.lock:
+            self.running.remove(proc)
+        return job, rc, started, time.monotonic()
+
+    def stop(self) -> None:
+        """Starts no further run and passes SIGINT to the running ones (again on each call)."""
+        with self.lock:
+            self.stopping = True
+            for proc in self.running:
+                if proc.poll() is None:
+                    proc.send_signal(signal.SIGINT)
+
+
 def run_parallel(jobs: list[Job], n: int, start: Callable[[Job], subprocess.Popen[bytes]],
                  stop_file: Path | None = None) -> dict[str, int]:
     """Runs up to n jobs at once, each a process from start(job) (a ``hil run`` in a sandbox of its own).
@@ -267,8 +306,7 @@ def run_parallel(jobs: list[Job], n: int, start: Callable[[Job], subprocess.Pope
     SIGINT/SIGTERM (or stop_file appearing) start no further run and pass SIGINT to the running ones, which
     stop, keep and analyse what they recorded; a second signal is passed on too (their sandboxes stop at once).
     Returns label -> exit status for the runs that were started."""
-    pending = sorted(jobs, key=lambda j: -j.scenario.duration_s)
-    running: list[tuple[Job, subprocess.Popen[bytes], float]] = []
+    slots = _Slots(sorted(jobs, key=lambda j: -j.scenario.duration_s), start)
     status: dict[str, int] = {}
     signals = 0
     forwarded = 0
@@ -280,35 +318,33 @@ def run_parallel(jobs: list[Job], n: int, start: Callable[[Job], subprocess.Pope
         signals += 1
 
     old = {sig: signal.signal(sig, on_signal) for sig in (signal.SIGINT, signal.SIGTERM)}
+    # Threads: each worker only starts a process and waits for it. The main thread keeps the signals (Python runs
+    # handlers there) and the stop file, so it waits for the runs with a timeout.
+    pool = concurrent.futures.ThreadPoolExecutor(max_workers=max(1, n), thread_name_prefix="hil-run")
     try:
-        while pending or running:
-            stopping = signals > 0 or (stop_file is not None and stop_file.exists())
-            if stopping:
-                pending.clear()
-                if forwarded < max(signals, 1):
-                    forwarded += 1
-                    for _, proc, _ in running:
-                        if proc.poll() is None:
-                            proc.send_signal(signal.SIGINT)
-            while pending and len(running) < n:
-                job = pending.pop(0)
-                running.append((job, start(job), time.monotonic()))
-            time.sleep(POLL_S)
-            for item in list(running):
-                job, proc, started = item
-                rc = proc.poll()
-                if rc is None:
-                    continue
-                running.remove(item)
+        waiting = {pool.submit(slots.run_next) for _ in jobs}
+        while waiting:
+            done, waiting = concurrent.futures.wait(waiting, timeout=POLL_S,
+                                                    return_when=concurrent.futures.FIRST_COMPLETED)
+            # start(job) failing (e.g. no sandbox) ends the comparison; runs that ended together: in their order.
+            results = sorted((r for r in (f.result() for f in done) if r is not None), key=lambda r: r[3])
+            for job, rc, started, ended in results:
                 status[job.label] = rc
                 what = {runner.EXIT_OK: "ok", runner.EXIT_INTERRUPTED: "interrupted"}.get(rc, f"exit status {rc}")
-                print(f"hil: [{len(status)}/{total}] {job.label}: {what}, {time.monotonic() - started:.1f} s "
+                print(f"hil: [{len(status)}/{total}] {job.label}: {what}, {ended - started:.1f} s "
                       f"(total {time.monotonic() - t0:.1f} s); {job.run_dir}", file=sys.stderr, flush=True)
                 if rc not in (runner.EXIT_OK, runner.EXIT_INTERRUPTED):
                     log = job.run_dir / RUN_LOG_NAME
                     tail = log.read_text(errors="replace").splitlines()[-runner.LOG_TAIL_LINES:] if log.exists() else []
                     print("\n".join("  | " + x for x in tail), file=sys.stderr, flush=True)
+            if (signals > 0 or (stop_file is not None and stop_file.exists())) and forwarded < max(signals, 1):
+                forwarded += 1
+                slots.stop()
+    except BaseException:
+        slots.stop()  # whatever ends the comparison early ends its runs too
+        raise
     finally:
+        pool.shutdown(wait=True, cancel_futures=True)
         for sig, handler in old.items():
             signal.signal(sig, handler)
     return status

@@ -1,6 +1,8 @@
-"""CTRL_FAULT_* bits: controller/supervisor.h is the single source. scripts/hiltools reads the names from the
-header with the regular expression below, and docs/controller.md lists them in a table; this check fails
-when a define stops matching (e.g. a formatter wrapped it) or a name, bit or kind in the docs differs."""
+"""Fault bits: controller_status_t's FAULT_* constants (protocol/lcm/controller_status_t.lcm) are the single source,
+read by C through lcm-gen's header and by hiltools through lcm-gen's Python class. This check fails when
+docs/controller.md's table (bit, name, trip or warning) differs from them, or when a CTRL_FAULT_* define left in
+controller/supervisor.h gives a bit of its own that differs (one that refers to the generated constant passes)."""
+
 from __future__ import annotations
 
 import argparse
@@ -8,26 +10,42 @@ import re
 import sys
 from pathlib import Path
 
-# The same expression as scripts/hiltools/lcmtypes.py fault_names().
-DEFINE = re.compile(r"#define\s+CTRL_FAULT_(\w+)\s+\(1u\s*<<\s*(\d+)\)")
+from hiltools import lcmtypes
+
 ROW = re.compile(r"^\| (\d+) \| ([A-Z0-9_]+) \| (trip|warning) \|", re.M)
+DEFINE = re.compile(r"^#define\s+CTRL_FAULT_(\w+)\s+(.*?)\s*(?:/\*.*)?$", re.M)
+SHIFT = re.compile(r"^\(1u\s*<<\s*(\d+)\)$")
 
 
 def main(header: Path, doc: Path) -> int:
-    text = header.read_text()
-    defines = {int(m.group(2)): m.group(1) for m in DEFINE.finditer(text)}
-    declared = set(re.findall(r"#define\s+CTRL_FAULT_(\w+)", text)) - {"TRIP_MASK"}
+    names = lcmtypes.fault_names()  # bit value -> name
+    if not names:
+        print("no controller_status_t FAULT_* constants: the LCM types could not be loaded (build first)")
+        return 1
+    trip = lcmtypes.trip_mask()
+    by_name = {n: bit for bit, n in names.items()}
     problems = []
-    if set(defines.values()) != declared:
-        problems.append(f"defines not on one line (the scripts cannot read them): {sorted(declared - set(defines.values()))}")
     rows = {int(m.group(1)): (m.group(2), m.group(3)) for m in ROW.finditer(doc.read_text())}
-    for bit, name in sorted(defines.items()):
-        if bit not in rows or rows[bit][0] != name:
-            problems.append(f"bit {bit} {name}: docs table says {rows.get(bit)}")
-        elif (rows[bit][1] == "trip") != (bit < 15):
-            problems.append(f"bit {bit} {name}: trip bits are 0..14 (CTRL_FAULT_TRIP_MASK), docs say {rows[bit][1]}")
-    for bit in sorted(set(rows) - set(defines)):
-        problems.append(f"docs list bit {bit} {rows[bit][0]}, supervisor.h has no such define")
+    for bit, name in sorted(names.items()):
+        k = bit.bit_length() - 1
+        if k not in rows or rows[k][0] != name:
+            problems.append(f"bit {k} {name}: the docs table says {rows.get(k)}")
+        elif (rows[k][1] == "trip") != bool(bit & trip):
+            problems.append(f"bit {k} {name}: FAULT_TRIP_MASK says {'trip' if bit & trip else 'warning'}, "
+                            f"the docs say {rows[k][1]}")
+    for k in sorted(set(rows) - {b.bit_length() - 1 for b in names}):
+        problems.append(f"the docs list bit {k} {rows[k][0]}, controller_status_t has no such constant")
+    for m in DEFINE.finditer(header.read_text()):
+        name, value = m.group(1), m.group(2)
+        if name == "TRIP_MASK" or f"FAULT_{name}" in value:
+            continue
+        shift = SHIFT.match(value)
+        if name not in by_name:
+            problems.append(f"{header.name}: CTRL_FAULT_{name} has no controller_status_t constant")
+        elif shift is None:
+            problems.append(f"{header.name}: CTRL_FAULT_{name} = {value}: neither (1u << N) nor the generated constant")
+        elif 1 << int(shift.group(1)) != by_name[name]:
+            problems.append(f"{header.name}: CTRL_FAULT_{name} = {value}, controller_status_t says {by_name[name]:#x}")
     for p in problems:
         print(p)
     return 1 if problems else 0
