@@ -64,8 +64,14 @@ def parse_fis(path: Path) -> Fis:
             m = re.match(r"([-\d\s]+),([-\d\s]+)\(([\d.]+)\)\s*:\s*(\d)", line)
             if m is None:
                 raise ValueError(f"{path}: cannot read rule '{line}'")
-            rules.append(([int(v) for v in m.group(1).split()], [int(v) for v in m.group(2).split()],
-                          float(m.group(3)), int(m.group(4))))
+            rules.append(
+                (
+                    [int(v) for v in m.group(1).split()],
+                    [int(v) for v in m.group(2).split()],
+                    float(m.group(3)),
+                    int(m.group(4)),
+                )
+            )
             continue
         if current is None or "=" not in line:
             continue
@@ -78,7 +84,11 @@ def parse_fis(path: Path) -> Fis:
             m = re.match(r"'([^']+)'\s*:\s*'([^']+)'\s*,\s*\[([^\]]*)\]", value)
             if m is None:
                 raise ValueError(f"{path}: cannot read MF '{line}'")
-            current.mfs[int(key[2:])] = (m.group(1), m.group(2), [float(v) for v in m.group(3).replace(",", " ").split()])
+            current.mfs[int(key[2:])] = (
+                m.group(1),
+                m.group(2),
+                [float(v) for v in m.group(3).replace(",", " ").split()],
+            )
     return Fis(inputs, outputs, rules)
 
 
@@ -116,17 +126,36 @@ def run(cmd: list[str]) -> str:
     return proc.stdout
 
 
-def ours(bench: Path, fis_path: Path, tmp: Path, x: np.ndarray, resolution: int, repeat: int) -> tuple[float, np.ndarray]:
+def ours(
+    bench: Path, fis_path: Path, tmp: Path, x: np.ndarray, resolution: int, repeat: int
+) -> tuple[float, np.ndarray]:
     inp = tmp / "ours_in.txt"
     out = tmp / "ours_out.txt"
     write_vectors(inp, x)
-    kv = key_values(run([str(bench), "eval", "--fis", str(fis_path), "--inputs", str(inp), "--repeat", str(repeat),
-                         "--resolution", str(resolution), "--outputs", str(out)]))
+    kv = key_values(
+        run(
+            [
+                str(bench),
+                "eval",
+                "--fis",
+                str(fis_path),
+                "--inputs",
+                str(inp),
+                "--repeat",
+                str(repeat),
+                "--resolution",
+                str(resolution),
+                "--outputs",
+                str(out),
+            ]
+        )
+    )
     return kv["fuzzy_eval_ns"], np.loadtxt(out, ndmin=2)
 
 
-def fuzzylite(exe: str, fis_path: Path, tmp: Path, x: np.ndarray, resolution: int, runs: int,
-              names: list[str]) -> tuple[float, np.ndarray]:
+def fuzzylite(
+    exe: str, fis_path: Path, tmp: Path, x: np.ndarray, resolution: int, runs: int, names: list[str]
+) -> tuple[float, np.ndarray]:
     fll = tmp / "engine.fll"
     run([exe, "-i", str(fis_path), "-if", "fis", "-o", str(fll), "-of", "fll", "-decimals", "12"])
     text = re.sub(r"defuzzifier: Centroid \d+", f"defuzzifier: Centroid {resolution}", fll.read_text())
@@ -135,7 +164,7 @@ def fuzzylite(exe: str, fis_path: Path, tmp: Path, x: np.ndarray, resolution: in
     write_vectors(fld_in, x, names)
     fld_out = tmp / "fl_out.fld"
     run([exe, "-i", str(fll), "-if", "fll", "-o", str(fld_out), "-of", "fld", "-d", str(fld_in), "-decimals", "12"])
-    y = np.loadtxt(fld_out, skiprows=1, ndmin=2)[:, len(names):]
+    y = np.loadtxt(fld_out, skiprows=1, ndmin=2)[:, len(names) :]
     bench_out = run([exe, "benchmark", str(fll), str(fld_in), str(runs)])
     lines = [ln for ln in bench_out.splitlines() if "\t" in ln]
     # Without expected outputs in the FLD, the error columns of the header are missing from the values row:
@@ -166,23 +195,25 @@ def skfuzzy(fis: Fis, x: np.ndarray, points: int) -> tuple[float, np.ndarray]:
         raise ValueError(f"MF type {kind} not handled by this script")
 
     in_u = [np.linspace(v.lo, v.hi, points) for v in fis.inputs]
-    in_mf = [{k: mf(u, kind, p) for k, (_, kind, p) in v.mfs.items()} for v, u in zip(fis.inputs, in_u)]
+    in_mf = [{k: mf(u, kind, p) for k, (_, kind, p) in v.mfs.items()} for v, u in zip(fis.inputs, in_u, strict=True)]
     out_u = [np.linspace(v.lo, v.hi, points) for v in fis.outputs]
-    out_mf = [{k: mf(u, kind, p) for k, (_, kind, p) in v.mfs.items()} for v, u in zip(fis.outputs, out_u)]
-    for ant_idx, con_idx, weight, conn in fis.rules:
+    out_mf = [{k: mf(u, kind, p) for k, (_, kind, p) in v.mfs.items()} for v, u in zip(fis.outputs, out_u, strict=True)]
+    for ant_idx, con_idx, _weight, conn in fis.rules:
         if conn != 1 or min(ant_idx) <= 0 or min(con_idx) <= 0:
             raise ValueError("this script maps only AND rules with positive indices to skfuzzy")
     y = np.zeros((len(x), len(fis.outputs)))
     t0 = time.perf_counter_ns()
     for i, row in enumerate(x):
-        degrees = [{k: fuzz.interp_membership(u, m, float(v)) for k, m in mfs.items()}
-                   for u, mfs, v in zip(in_u, in_mf, row)]
+        degrees = [
+            {k: fuzz.interp_membership(u, m, float(v)) for k, m in mfs.items()}
+            for u, mfs, v in zip(in_u, in_mf, row, strict=True)
+        ]
         agg = [np.zeros_like(u) for u in out_u]
         for ant_idx, con_idx, weight, _ in fis.rules:
-            strength = weight * min(d[k] for d, k in zip(degrees, ant_idx))
+            strength = weight * min(d[k] for d, k in zip(degrees, ant_idx, strict=True))
             for o, k in enumerate(con_idx):
                 agg[o] = np.fmax(agg[o], np.fmin(strength, out_mf[o][k]))
-        y[i] = [fuzz.defuzz(u, a, "centroid") for u, a in zip(out_u, agg)]
+        y[i] = [fuzz.defuzz(u, a, "centroid") for u, a in zip(out_u, agg, strict=True)]
     ns = (time.perf_counter_ns() - t0) / len(x)
     return ns, y
 
@@ -205,8 +236,12 @@ def main() -> int:
     ap.add_argument("--fuzzylite", default="fuzzylite", help="fuzzylite CLI executable")
     ap.add_argument("--hires-grid", type=int, default=11, help="grid points per input for the high-resolution check")
     ap.add_argument("--hires", type=int, default=100001, help="defuzzification points for the high-resolution check")
-    ap.add_argument("--skfuzzy-hires", type=int, default=10001,
-                    help="universe points for skfuzzy in the high-resolution check (it is slow)")
+    ap.add_argument(
+        "--skfuzzy-hires",
+        type=int,
+        default=10001,
+        help="universe points for skfuzzy in the high-resolution check (it is slow)",
+    )
     ap.add_argument("--no-skfuzzy", action="store_true", help="leave scikit-fuzzy out")
     args = ap.parse_args()
 
@@ -221,9 +256,11 @@ def main() -> int:
         steps = key_values(run([str(args.bench_bin), "steps", "--fis", str(args.fis)]))
         print("== controller step (in-process, C, -O2)")
         print(f"  PID (Table II gains)        {steps['pid_step_ns']:9.1f} ns/step")
-        print(f"  fuzzy PID (25 rules, 3 out) {steps['fuzzy_pid_step_ns']:9.1f} ns/step "
-              f"({steps['fuzzy_pid_over_pid']:.0f} x PID; budget at 10 ms: "
-              f"{100.0 * steps['fuzzy_pid_step_ns'] / 1e7:.3f} %)")
+        print(
+            f"  fuzzy PID (25 rules, 3 out) {steps['fuzzy_pid_step_ns']:9.1f} ns/step "
+            f"({steps['fuzzy_pid_over_pid']:.0f} x PID; budget at 10 ms: "
+            f"{100.0 * steps['fuzzy_pid_step_ns'] / 1e7:.3f} %)"
+        )
 
         x = grid(fis, args.grid)
         print(f"\n== {args.fis.name} on a {args.grid}x{args.grid} grid ({len(x)} vectors), default resolutions")

@@ -20,6 +20,7 @@ are per-sample (stop time at every sample, as the emulator runs it), so the comp
 The level difference is taken at every whole second against the C tight-tolerance reference
 (BDF, rtol 1e-11).
 """
+
 from __future__ import annotations
 
 import argparse
@@ -100,9 +101,9 @@ def run_scipy(method: str, rtol: float, atol: float, hours: float, segment_s: fl
 
     def rhs(_t: float, yy: np.ndarray) -> np.ndarray:
         n1, n2 = nets(yy)
-        return np.array([0.0 if modes[0] == RIM_MODE else n1 / A1,
-                         0.0 if modes[1] == RIM_MODE else n2 / A2,
-                         (qc - yy[2]) / TC])
+        return np.array(
+            [0.0 if modes[0] == RIM_MODE else n1 / A1, 0.0 if modes[1] == RIM_MODE else n2 / A2, (qc - yy[2]) / TC]
+        )
 
     def jac(_t: float, yy: np.ndarray) -> np.ndarray:
         h1, h2, _ = yy
@@ -121,12 +122,16 @@ def run_scipy(method: str, rtol: float, atol: float, hours: float, segment_s: fl
         evs = []
         for i in range(2):
             if modes[i] == NORMAL:
+
                 def ev(_t: float, yy: np.ndarray, i: int = i) -> float:
                     return yy[i] - RIM[i]
+
                 ev.direction = 1.0
             else:
+
                 def ev(_t: float, yy: np.ndarray, i: int = i) -> float:
                     return nets(yy)[i]
+
                 ev.direction = -1.0
             ev.terminal = True
             evs.append(ev)
@@ -150,16 +155,24 @@ def run_scipy(method: str, rtol: float, atol: float, hours: float, segment_s: fl
         while t_seg_end - t > 1e-12:
             whole = np.arange(math.floor(t) + 1, math.floor(t_seg_end) + 1, dtype=float)
             t_eval = np.append(whole[whole < t_seg_end], t_seg_end)
-            sol = solve_ivp(rhs, (t, t_seg_end), y, method=method, rtol=rtol, atol=atol_v,
-                            t_eval=t_eval, events=make_events(),
-                            jac=jac if method in ("BDF", "LSODA", "Radau") else None)
+            sol = solve_ivp(
+                rhs,
+                (t, t_seg_end),
+                y,
+                method=method,
+                rtol=rtol,
+                atol=atol_v,
+                t_eval=t_eval,
+                events=make_events(),
+                jac=jac if method in ("BDF", "LSODA", "Radau") else None,
+            )
             if sol.status < 0:
                 raise RuntimeError(f"solve_ivp {method} failed at t={t}: {sol.message}")
             nfev += sol.nfev
             njev += sol.njev
             ts = np.asarray(sol.t, dtype=float)
             ys = np.asarray(sol.y, dtype=float).reshape(3, ts.size)
-            for tt, h1, h2 in zip(ts, ys[0], ys[1]):
+            for tt, h1, h2 in zip(ts, ys[0], ys[1], strict=True):
                 j = int(round(tt))
                 if abs(tt - j) < 1e-9 and 0 <= j <= n_out:
                     h1_out[j], h2_out[j] = min(max(h1, 0.0), RIM[0]), min(max(h2, 0.0), RIM[1])
@@ -217,12 +230,35 @@ class SimulateResult:
     h2: np.ndarray
 
 
-def run_simulate(tank_plant: Path, cmds: Path, states: Path, integrator: str, rtol: float, atol: float,
-                 period_s: float, repeat: int, label: str) -> SimulateResult:
+def run_simulate(
+    tank_plant: Path,
+    cmds: Path,
+    states: Path,
+    integrator: str,
+    rtol: float,
+    atol: float,
+    period_s: float,
+    repeat: int,
+    label: str,
+) -> SimulateResult:
     """Times `tank-plant simulate` (the whole process: start-up, CSV in, integration, CSV out)."""
-    cmd = [str(tank_plant), "simulate", "--input", str(cmds), "--output", str(states), "--stats",
-           "--period", repr(period_s), "--set", f"model.integrator={integrator}",
-           "--set", f"model.rtol={rtol!r}", "--set", f"model.atol={atol!r}"]
+    cmd = [
+        str(tank_plant),
+        "simulate",
+        "--input",
+        str(cmds),
+        "--output",
+        str(states),
+        "--stats",
+        "--period",
+        repr(period_s),
+        "--set",
+        f"model.integrator={integrator}",
+        "--set",
+        f"model.rtol={rtol!r}",
+        "--set",
+        f"model.atol={atol!r}",
+    ]
     best = math.inf
     stderr = ""
     for _ in range(max(1, repeat)):
@@ -279,33 +315,51 @@ def parse_c_line(line: str) -> dict[str, str]:
 def main() -> int:
     here = Path(__file__).resolve()
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--build-dir", type=Path, default=build_dir_default(here),
-                    help="CMake build directory holding bin/tank-plant and bin/bench-plant-model "
-                         "(default: $TANK_BUILD_DIR, else build/ of the repository)")
-    ap.add_argument("--bench", type=Path, default=None,
-                    help="path of the bench-plant-model executable (default: BUILD_DIR/bin/bench-plant-model)")
-    ap.add_argument("--tank-plant", type=Path, default=None,
-                    help="path of the tank-plant executable (default: BUILD_DIR/bin/tank-plant)")
-    ap.add_argument("--period", type=float, default=0.01,
-                    help="sample period of the offline path, s (default 0.01)")
+    ap.add_argument(
+        "--build-dir",
+        type=Path,
+        default=build_dir_default(here),
+        help="CMake build directory holding bin/tank-plant and bin/bench-plant-model "
+        "(default: $TANK_BUILD_DIR, else build/ of the repository)",
+    )
+    ap.add_argument(
+        "--bench",
+        type=Path,
+        default=None,
+        help="path of the bench-plant-model executable (default: BUILD_DIR/bin/bench-plant-model)",
+    )
+    ap.add_argument(
+        "--tank-plant",
+        type=Path,
+        default=None,
+        help="path of the tank-plant executable (default: BUILD_DIR/bin/tank-plant)",
+    )
+    ap.add_argument("--period", type=float, default=0.01, help="sample period of the offline path, s (default 0.01)")
     ap.add_argument("--hours", type=float, default=1.0, help="plant time to simulate, hours (default 1)")
     ap.add_argument("--rtol", type=float, default=1e-8, help="relative tolerance for C and scipy (default 1e-8)")
-    ap.add_argument("--atol-cm", type=float, default=1e-10,
-                    help="absolute level tolerance, cm, for C and scipy (default 1e-10)")
+    ap.add_argument(
+        "--atol-cm", type=float, default=1e-10, help="absolute level tolerance, cm, for C and scipy (default 1e-10)"
+    )
     ap.add_argument("--seed", type=int, default=42, help="staircase LCG seed (default 42)")
-    ap.add_argument("--repeat", type=int, default=3,
-                    help="runs per C configuration, the fastest wall time is reported (default 3)")
-    ap.add_argument("--methods", default="LSODA,BDF",
-                    help="comma-separated solve_ivp methods to run (default LSODA,BDF)")
-    ap.add_argument("--workdir", type=Path, default=Path("/tmp"),
-                    help="where the C bench writes its trajectory CSVs (default /tmp)")
+    ap.add_argument(
+        "--repeat", type=int, default=3, help="runs per C configuration, the fastest wall time is reported (default 3)"
+    )
+    ap.add_argument(
+        "--methods", default="LSODA,BDF", help="comma-separated solve_ivp methods to run (default LSODA,BDF)"
+    )
+    ap.add_argument(
+        "--workdir", type=Path, default=Path("/tmp"), help="where the C bench writes its trajectory CSVs (default /tmp)"
+    )
     args = ap.parse_args()
     bench = args.bench or args.build_dir / "bin" / "bench-plant-model"
     tank_plant = args.tank_plant or args.build_dir / "bin" / "tank-plant"
     for exe, target in ((bench, "bench-plant-model"), (tank_plant, "tank-plant")):
         if not exe.exists():
-            print(f"run_bench.py: {exe} not found; build the target {target} first "
-                  f"(cmake --build {args.build_dir} --target {target}) or give --build-dir", file=sys.stderr)
+            print(
+                f"run_bench.py: {exe} not found; build the target {target} first "
+                f"(cmake --build {args.build_dir} --target {target}) or give --build-dir",
+                file=sys.stderr,
+            )
             return 2
     methods = [m.strip() for m in args.methods.split(",") if m.strip()]
     scipy_runs = [run_scipy(m, args.rtol, args.atol_cm, args.hours, 5.0, args.seed) for m in methods]
@@ -316,16 +370,44 @@ def main() -> int:
     states = args.workdir / "bench_plant_states.csv"
     n_rows = write_cmds(cmds, args.hours, 5.0, args.seed)
     n_rows_dither = write_cmds(cmds_dither, args.hours, 5.0, args.seed, dither_period_s=args.period)
-    sims = [run_simulate(tank_plant, cmds, states, integ, args.rtol, args.atol_cm, args.period, args.repeat,
-                         f"simulate {integ} (staircase)") for integ in ("adams", "bdf")]
-    sims += [run_simulate(tank_plant, cmds_dither, states, integ, args.rtol, args.atol_cm, args.period,
-                          args.repeat, f"simulate {integ} (every-sample)") for integ in ("adams", "bdf")]
+    sims = [
+        run_simulate(
+            tank_plant,
+            cmds,
+            states,
+            integ,
+            args.rtol,
+            args.atol_cm,
+            args.period,
+            args.repeat,
+            f"simulate {integ} (staircase)",
+        )
+        for integ in ("adams", "bdf")
+    ]
+    sims += [
+        run_simulate(
+            tank_plant,
+            cmds_dither,
+            states,
+            integ,
+            args.rtol,
+            args.atol_cm,
+            args.period,
+            args.repeat,
+            f"simulate {integ} (every-sample)",
+        )
+        for integ in ("adams", "bdf")
+    ]
     plant_s = args.hours * 3600.0
-    print(f"Offline path: tank-plant simulate, {args.hours:g} h plant time at {args.period * 1e3:g} ms "
-          f"({int(round(plant_s / args.period))} samples), rtol {args.rtol:g}, atol {args.atol_cm:g} cm; "
-          f"CMDS.csv {n_rows} rows (staircase every 5 s) / {n_rows_dither} rows (every sample)")
-    hdr = (f"{'run':<36}{'wall s':>8}{'RTF':>7}{'steps':>9}{'RHS':>9}{'Jac':>8}{'ETF':>8}{'NCF':>5}"
-           f"{'reinit':>8}{'events':>7}{'max |dH| cm':>13}")
+    print(
+        f"Offline path: tank-plant simulate, {args.hours:g} h plant time at {args.period * 1e3:g} ms "
+        f"({int(round(plant_s / args.period))} samples), rtol {args.rtol:g}, atol {args.atol_cm:g} cm; "
+        f"CMDS.csv {n_rows} rows (staircase every 5 s) / {n_rows_dither} rows (every sample)"
+    )
+    hdr = (
+        f"{'run':<36}{'wall s':>8}{'RTF':>7}{'steps':>9}{'RHS':>9}{'Jac':>8}{'ETF':>8}{'NCF':>5}"
+        f"{'reinit':>8}{'events':>7}{'max |dH| cm':>13}"
+    )
     for r in scipy_runs:
         hdr += f"{'scipy ' + r.method + '/C':>14}"
     print(hdr)
@@ -334,54 +416,83 @@ def main() -> int:
         st = sim.stats
         events = st["overflow_events"] + st["dry_events"] + st["mode_leave_events"]
         diff = max_diff(sim.h1, sim.h2, scipy_runs[0].h1, scipy_runs[0].h2) if scipy_runs else float("nan")
-        line = (f"{sim.label:<36}{sim.wall_s:>8.3f}{plant_s / sim.wall_s:>7.0f}{st['steps']:>9}"
-                f"{st['rhs_evals']:>9}{st['jac_evals']:>8}{st['err_test_fails']:>8}{st['nonlin_conv_fails']:>5}"
-                f"{st['reinits']:>8}{events:>7}{diff:>13.2e}")
+        line = (
+            f"{sim.label:<36}{sim.wall_s:>8.3f}{plant_s / sim.wall_s:>7.0f}{st['steps']:>9}"
+            f"{st['rhs_evals']:>9}{st['jac_evals']:>8}{st['err_test_fails']:>8}{st['nonlin_conv_fails']:>5}"
+            f"{st['reinits']:>8}{events:>7}{diff:>13.2e}"
+        )
         for r in scipy_runs:
             line += f"{r.wall_s / sim.wall_s:>13.2f}x"
         print(line)
     for r in scipy_runs:
-        print(f"{'scipy solve_ivp ' + r.method + ' (per segment)':<36}{r.wall_s:>8.3f}{plant_s / r.wall_s:>7.0f}"
-              f"{'-':>9}{r.nfev:>9}{r.njev:>8}{'-':>8}{'-':>5}{'-':>8}{r.events:>7}")
+        print(
+            f"{'scipy solve_ivp ' + r.method + ' (per segment)':<36}{r.wall_s:>8.3f}{plant_s / r.wall_s:>7.0f}"
+            f"{'-':>9}{r.nfev:>9}{r.njev:>8}{'-':>8}{'-':>5}{'-':>8}{r.events:>7}"
+        )
     print("wall s: whole process (start-up, CSV in, 360,000 STATES.csv rows out), fastest of --repeat runs.")
     print("RTF: plant time / wall time. ETF/NCF: CVODE error test / nonlinear convergence failures; reinit:")
     print("CVodeReInit calls (command steps, events); events: overflow + dry-out + leave events found by roots.")
-    print(f"max |dH|: largest level difference at whole seconds from scipy {methods[0] if methods else '-'} "
-          "(every-sample: mostly the 1e-3 cm^3/s dither, which scipy's input does not have).")
+    print(
+        f"max |dH|: largest level difference at whole seconds from scipy {methods[0] if methods else '-'} "
+        "(every-sample: mostly the 1e-3 cm^3/s dither, which scipy's input does not have)."
+    )
     print("scipy X/C: scipy's wall time / this run's (> 1: C faster). The C runs stop at every 10 ms sample")
     print("(CVodeSetStopTime, as the emulator must) and write every sample; scipy integrates each 5 s segment")
     print("in one call with output at whole seconds, so the ratio favours scipy.")
     print()
     prefix = args.workdir / "bench_plant_model"
-    cmd = [str(bench), "--hours", str(args.hours), "--rtol", str(args.rtol), "--atol-cm", str(args.atol_cm),
-           "--seed", str(args.seed), "--repeat", str(args.repeat), "--csv", str(prefix)]
+    cmd = [
+        str(bench),
+        "--hours",
+        str(args.hours),
+        "--rtol",
+        str(args.rtol),
+        "--atol-cm",
+        str(args.atol_cm),
+        "--seed",
+        str(args.seed),
+        "--repeat",
+        str(args.repeat),
+        "--csv",
+        str(prefix),
+    ]
     out = subprocess.run(cmd, check=True, capture_output=True, text=True).stdout
     c_runs = [parse_c_line(line) for line in out.splitlines() if line.startswith("integrator=")]
     ref_h1, ref_h2 = read_csv(Path(f"{prefix}_reference.csv"))
     n = ref_h1.size
 
-    print(f"Model API: bench-plant-model, {args.hours:g} h plant time, 10 ms samples, staircase 0..300 cm^3/s every 5 s, "
-          f"rtol {args.rtol:g}, atol {args.atol_cm:g} cm")
-    hdr = (f"{'solver':<34}{'wall s':>9}{'RTF':>9}{'steps':>9}{'RHS':>10}{'Jac':>8}{'events':>8}"
-           f"{'max |dH| cm':>13}{'wall/C-1s':>11}")
+    print(
+        f"Model API: bench-plant-model, {args.hours:g} h plant time, 10 ms samples, staircase 0..300 cm^3/s every 5 s, "
+        f"rtol {args.rtol:g}, atol {args.atol_cm:g} cm"
+    )
+    hdr = (
+        f"{'solver':<34}{'wall s':>9}{'RTF':>9}{'steps':>9}{'RHS':>10}{'Jac':>8}{'events':>8}"
+        f"{'max |dH| cm':>13}{'wall/C-1s':>11}"
+    )
     print(hdr)
     print("-" * len(hdr))
     # Same output grid (whole seconds) and the same restarts (at the 5 s steps) as the scipy calls.
-    adams_wall = next((float(r["wall_s"]) for r in c_runs
-                       if r["integrator"] == "adams" and r["scenario"] == "1s-samples"), float("nan"))
+    adams_wall = next(
+        (float(r["wall_s"]) for r in c_runs if r["integrator"] == "adams" and r["scenario"] == "1s-samples"),
+        float("nan"),
+    )
     for r in c_runs:
         label = f"C CVODE {r['integrator']} ({r['scenario']})"
         wall = float(r["wall_s"])
-        print(f"{label:<34}{wall:>9.3f}{float(r['rtf']):>9.0f}{int(r['steps']):>9}{int(r['rhs']):>10}"
-              f"{int(r['jac']):>8}{int(r['overflows']) + int(r['leaves']):>8}{float(r['max_err_cm']):>13.2e}"
-              f"{wall / adams_wall:>10.2f}x")
+        print(
+            f"{label:<34}{wall:>9.3f}{float(r['rtf']):>9.0f}{int(r['steps']):>9}{int(r['rhs']):>10}"
+            f"{int(r['jac']):>8}{int(r['overflows']) + int(r['leaves']):>8}{float(r['max_err_cm']):>13.2e}"
+            f"{wall / adams_wall:>10.2f}x"
+        )
     for res in scipy_runs:
         method = res.method
         m = min(n, res.h1.size)
         diff = max(np.max(np.abs(res.h1[:m] - ref_h1[:m])), np.max(np.abs(res.h2[:m] - ref_h2[:m])))
         label = f"scipy solve_ivp {method} (per segment)"
-        print(f"{label:<34}{res.wall_s:>9.3f}{args.hours * 3600.0 / res.wall_s:>9.0f}{'-':>9}{res.nfev:>10}"
-              f"{res.njev:>8}{res.events:>8}{diff:>13.2e}{res.wall_s / adams_wall:>10.2f}x")
+        print(
+            f"{label:<34}{res.wall_s:>9.3f}{args.hours * 3600.0 / res.wall_s:>9.0f}{'-':>9}{res.nfev:>10}"
+            f"{res.njev:>8}{res.events:>8}{diff:>13.2e}{res.wall_s / adams_wall:>10.2f}x"
+        )
     print("max |dH|: largest level difference at whole seconds from the C reference (BDF, rtol 1e-11) of the")
     print("same input. C: stop time at every sample; staircase and 1s-samples restart CVODE at the 5 s steps,")
     print("every-sample changes the command (1e-3 cm^3/s dither) each 10 ms sample, a restart per sample, as")

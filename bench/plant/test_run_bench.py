@@ -3,6 +3,7 @@
 Run by CTest (test plant_model_bench_script, label unit) with BENCH_PLANT_MODEL pointing at the
 bench-plant-model executable; without it the C comparison is skipped.
 """
+
 from __future__ import annotations
 
 import csv
@@ -40,8 +41,21 @@ def test_staircase_is_deterministic_and_in_range() -> None:
 def test_scipy_model_matches_c_reference(tmp_path: Path) -> None:
     prefix = tmp_path / "b"
     hours = 0.05  # 180 s: several command steps and overflows of tank 1
-    subprocess.run([os.environ["BENCH_PLANT_MODEL"], "--hours", str(hours), "--repeat", "1",
-                    "--integrator", "adams", "--csv", str(prefix)], check=True, capture_output=True)
+    subprocess.run(
+        [
+            os.environ["BENCH_PLANT_MODEL"],
+            "--hours",
+            str(hours),
+            "--repeat",
+            "1",
+            "--integrator",
+            "adams",
+            "--csv",
+            str(prefix),
+        ],
+        check=True,
+        capture_output=True,
+    )
     with open(f"{prefix}_reference.csv") as f:
         rows = list(csv.DictReader(f))
     # The C staircase is the same LCG: every 5 s row carries the command of the segment that starts there.
@@ -58,10 +72,22 @@ def test_scipy_model_matches_c_reference(tmp_path: Path) -> None:
 
 
 def test_help_documents_every_option() -> None:
-    out = subprocess.run([sys.executable, str(Path(run_bench.__file__)), "--help"], check=True,
-                         capture_output=True, text=True).stdout
-    for opt in ("--build-dir", "--bench", "--tank-plant", "--period", "--hours", "--rtol", "--atol-cm", "--seed",
-                "--repeat", "--methods", "--workdir"):
+    out = subprocess.run(
+        [sys.executable, str(Path(run_bench.__file__)), "--help"], check=True, capture_output=True, text=True
+    ).stdout
+    for opt in (
+        "--build-dir",
+        "--bench",
+        "--tank-plant",
+        "--period",
+        "--hours",
+        "--rtol",
+        "--atol-cm",
+        "--seed",
+        "--repeat",
+        "--methods",
+        "--workdir",
+    ):
         assert opt in out
 
 
@@ -93,8 +119,9 @@ def test_offline_path_matches_scipy(tmp_path: Path) -> None:
     hours = 0.05
     cmds = tmp_path / "c.csv"
     run_bench.write_cmds(cmds, hours, 5.0, 42)
-    sim = run_bench.run_simulate(Path(os.environ["TANK_PLANT_BIN"]), cmds, tmp_path / "s.csv", "adams", 1e-10,
-                                 1e-12, 0.01, 1, "t")
+    sim = run_bench.run_simulate(
+        Path(os.environ["TANK_PLANT_BIN"]), cmds, tmp_path / "s.csv", "adams", 1e-10, 1e-12, 0.01, 1, "t"
+    )
     assert sim.stats["advances"] == 18000 and sim.stats["steps"] >= 18000
     assert sim.stats["overflow_events"] > 0
     res = run_bench.run_scipy("LSODA", 1e-10, 1e-12, hours, 5.0, 42)

@@ -5,6 +5,7 @@ The README and docs/protocol.md carry the table between the lines ``<!-- frame-t
 ``<!-- frame-table:end -->``; ``--update FILE`` replaces only that region, so the table never drifts from the
 DBC (tests/python/protocol/test_dbc_table.py fails when it does).
 """
+
 from __future__ import annotations
 
 import argparse

@@ -1,4 +1,5 @@
 """python -m hiltools (what scripts/hil runs)."""
+
 import sys
 
 from hiltools.cli import main

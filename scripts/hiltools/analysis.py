@@ -5,6 +5,7 @@ analysed the same way. Disturbance times come from the scenario's timeline, else
 truth (qd1, qd2, a1, a2, a3); a rig log without either has none. Each step or disturbance is measured up to the
 next step, disturbance, fault or runner action, or the end of the log. Definitions: docs/metrics.md.
 """
+
 from __future__ import annotations
 
 import math
@@ -281,8 +282,10 @@ def state_summary(tel: Telemetry) -> dict[str, Any]:
         "fault_bits_seen": bits,
         "fault_bits_startup": startup,
         "fault_bits_in_operation": operation,
-        "fault_first_seen": [{"t": tt, "bit": bit, "name": describe_faults(bit)} for bit, tt in
-                             sorted(first_seen.items(), key=lambda x: x[1])],
+        "fault_first_seen": [
+            {"t": tt, "bit": bit, "name": describe_faults(bit)}
+            for bit, tt in sorted(first_seen.items(), key=lambda x: x[1])
+        ],
         "missing_periods": missing,
         "max_abs_q_cmd_in_safe_cm3s": q_after,
         "overruns": int(np.nanmax(tel["overruns"])) if t.size else 0,

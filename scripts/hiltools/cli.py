@@ -1,4 +1,5 @@
 """The ``scripts/hil`` command line: run, compare, analyze, live, check (docs/experiments.md)."""
+
 from __future__ import annotations
 
 import argparse
@@ -46,90 +47,152 @@ def _jobs(text: str) -> int:
 
 
 def _add_run_options(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--build-dir", type=Path, default=None,
-                   help="build tree with bin/tank-plant, bin/tank-controller and lcmtypes/python "
-                        "(default: $TANK_BUILD_DIR or build/)")
-    p.add_argument("--model", choices=PLANT_MODELS, default=None,
-                   help="plant model, overriding the scenario's plant.model")
-    p.add_argument("--time", choices=TIME_MODES, default=None, dest="time_mode",
-                   help="time mode, overriding the scenario's time.mode")
-    p.add_argument("--duration", type=_positive, default=None,
-                   help="run length in controller time, s, overriding the scenario's duration_s")
+    p.add_argument(
+        "--build-dir",
+        type=Path,
+        default=None,
+        help="build tree with bin/tank-plant, bin/tank-controller and lcmtypes/python "
+        "(default: $TANK_BUILD_DIR or build/)",
+    )
+    p.add_argument(
+        "--model", choices=PLANT_MODELS, default=None, help="plant model, overriding the scenario's plant.model"
+    )
+    p.add_argument(
+        "--time",
+        choices=TIME_MODES,
+        default=None,
+        dest="time_mode",
+        help="time mode, overriding the scenario's time.mode",
+    )
+    p.add_argument(
+        "--duration",
+        type=_positive,
+        default=None,
+        help="run length in controller time, s, overriding the scenario's duration_s",
+    )
     p.add_argument("--iface", default="vcan0", help="CAN interface both processes use (default: vcan0)")
-    p.add_argument("--lcm-url", default=None,
-                   help="LCM URL for the run (default: a private udpm port, so parallel runs do not mix)")
-    p.add_argument("--stall-timeout", type=_positive, default=20.0,
-                   help="abort when the controller's telemetry makes no progress for this many wall seconds "
-                        "(default: 20)")
-    p.add_argument("--grace", type=_positive, default=3.0,
-                   help="seconds a process gets to exit after SIGTERM before SIGKILL (default: 3)")
+    p.add_argument(
+        "--lcm-url",
+        default=None,
+        help="LCM URL for the run (default: a private udpm port, so parallel runs do not mix)",
+    )
+    p.add_argument(
+        "--stall-timeout",
+        type=_positive,
+        default=20.0,
+        help="abort when the controller's telemetry makes no progress for this many wall seconds (default: 20)",
+    )
+    p.add_argument(
+        "--grace",
+        type=_positive,
+        default=3.0,
+        help="seconds a process gets to exit after SIGTERM before SIGKILL (default: 3)",
+    )
     p.add_argument("--no-progress", action="store_true", help="no progress bar on stderr")
-    p.add_argument("--stop-file", type=Path, default=None,
-                   help="stop cleanly (as on Ctrl-C) as soon as this file exists; hil uses it to stop a run "
-                        "inside the sandbox, and scripts may use it too")
-    p.add_argument("--no-sandbox", action="store_true",
-                   help="never re-run inside scripts/vcan-sandbox, even when the interface is missing")
+    p.add_argument(
+        "--stop-file",
+        type=Path,
+        default=None,
+        help="stop cleanly (as on Ctrl-C) as soon as this file exists; hil uses it to stop a run "
+        "inside the sandbox, and scripts may use it too",
+    )
+    p.add_argument(
+        "--no-sandbox",
+        action="store_true",
+        help="never re-run inside scripts/vcan-sandbox, even when the interface is missing",
+    )
 
 
 def parser() -> argparse.ArgumentParser:
     ap = argparse.ArgumentParser(
         prog="scripts/hil",
         description="Hardware-in-the-loop experiments on the coupled-tank rig: run scenarios over CAN, record LCM "
-                    "and the bus, compute step/disturbance metrics, compare PID and fuzzy PID with the paper.",
+        "and the bus, compute step/disturbance metrics, compare PID and fuzzy PID with the paper.",
     )
     sub = ap.add_subparsers(dest="cmd", required=True, metavar="COMMAND")
 
-    p = sub.add_parser("run", help="run one scenario with one controller and analyse it",
-                       description="Runs tank-plant and tank-controller on the CAN bus (inside scripts/vcan-sandbox "
-                                   "when the interface is missing), records LCM and the bus, and writes "
-                                   "telemetry.csv, metrics.json, plots and report.md.")
+    p = sub.add_parser(
+        "run",
+        help="run one scenario with one controller and analyse it",
+        description="Runs tank-plant and tank-controller on the CAN bus (inside scripts/vcan-sandbox "
+        "when the interface is missing), records LCM and the bus, and writes "
+        "telemetry.csv, metrics.json, plots and report.md.",
+    )
     p.add_argument("scenario", metavar="SCENARIO", help="name in scenarios/ (e.g. paper_step) or a TOML file path")
-    p.add_argument("--controller", choices=ALGORITHMS, default=None,
-                   help="controller algorithm (default: the scenario's controller.algorithm)")
-    p.add_argument("--out", type=Path, default=None,
-                   help="output folder (default: results/<scenario>-<controller>-<timestamp>/)")
+    p.add_argument(
+        "--controller",
+        choices=ALGORITHMS,
+        default=None,
+        help="controller algorithm (default: the scenario's controller.algorithm)",
+    )
+    p.add_argument(
+        "--out", type=Path, default=None, help="output folder (default: results/<scenario>-<controller>-<timestamp>/)"
+    )
     _add_run_options(p)
 
-    p = sub.add_parser("compare", help="run PID and fuzzy PID on the same scenario(s), compare with the paper",
-                       description="Runs each scenario with both controllers and writes compare.md, compare.json "
-                                   "and overlay plots (the paper's Fig. 9/10), printing a Table III beside the "
-                                   "paper's figures.")
+    p = sub.add_parser(
+        "compare",
+        help="run PID and fuzzy PID on the same scenario(s), compare with the paper",
+        description="Runs each scenario with both controllers and writes compare.md, compare.json "
+        "and overlay plots (the paper's Fig. 9/10), printing a Table III beside the "
+        "paper's figures.",
+    )
     p.add_argument("scenarios", nargs="+", metavar="SCENARIO", help="one or more scenario names or TOML paths")
-    p.add_argument("--out", type=Path, default=None,
-                   help="output folder (default: results/compare-<scenario>-<timestamp>/)")
-    p.add_argument("--jobs", "-j", type=_jobs, default=None,
-                   help="runs at once, each in a scripts/vcan-sandbox of its own (default: the number of CPUs, "
-                        "at most 4); where the host has the CAN interface itself, runs go one at a time, since "
-                        "concurrent runs would hear each other on it")
+    p.add_argument(
+        "--out", type=Path, default=None, help="output folder (default: results/compare-<scenario>-<timestamp>/)"
+    )
+    p.add_argument(
+        "--jobs",
+        "-j",
+        type=_jobs,
+        default=None,
+        help="runs at once, each in a scripts/vcan-sandbox of its own (default: the number of CPUs, "
+        "at most 4); where the host has the CAN interface itself, runs go one at a time, since "
+        "concurrent runs would hear each other on it",
+    )
     _add_run_options(p)
 
-    p = sub.add_parser("analyze", help="metrics and plots from a recorded .lcmlog (HIL or the real rig)",
-                       description="Computes the same telemetry.csv, metrics.json, plots and report.md from an "
-                                   "LCM log. Without plant truth (the real rig) the truth columns stay empty.")
+    p = sub.add_parser(
+        "analyze",
+        help="metrics and plots from a recorded .lcmlog (HIL or the real rig)",
+        description="Computes the same telemetry.csv, metrics.json, plots and report.md from an "
+        "LCM log. Without plant truth (the real rig) the truth columns stay empty.",
+    )
     p.add_argument("log", type=Path, metavar="LOG", help="an LCM event log (.lcmlog)")
     p.add_argument("--out", type=Path, default=None, help="output folder (default: LOG's folder/analysis-<name>/)")
-    p.add_argument("--scenario", default=None,
-                   help="the scenario the log was recorded with: gives disturbance times and metric settings")
+    p.add_argument(
+        "--scenario",
+        default=None,
+        help="the scenario the log was recorded with: gives disturbance times and metric settings",
+    )
     p.add_argument("--build-dir", type=Path, default=None, help="build tree with lcmtypes/python (optional)")
 
-    p = sub.add_parser("live", help="live view of levels, setpoint, pump flow and state from LCM",
-                       description="A matplotlib window when DISPLAY is set, else (or with --tui) a terminal "
-                                   "dashboard.")
+    p = sub.add_parser(
+        "live",
+        help="live view of levels, setpoint, pump flow and state from LCM",
+        description="A matplotlib window when DISPLAY is set, else (or with --tui) a terminal dashboard.",
+    )
     p.add_argument("--lcm-url", default=None, help="LCM URL to listen on (default: LCM's default)")
     p.add_argument("--tui", action="store_true", help="terminal dashboard even when a display is available")
     p.add_argument("--seconds", type=_positive, default=None, help="stop after this many seconds (default: never)")
 
-    p = sub.add_parser("check", help="validate scenario files and show what they translate into",
-                       description="Parses scenario files (default: all in scenarios/) and prints the events "
-                                   "files and command-line overrides each gives.")
+    p = sub.add_parser(
+        "check",
+        help="validate scenario files and show what they translate into",
+        description="Parses scenario files (default: all in scenarios/) and prints the events "
+        "files and command-line overrides each gives.",
+    )
     p.add_argument("scenarios", nargs="*", metavar="SCENARIO", help="names or paths (default: all shipped)")
     p.add_argument("--quiet", action="store_true", help="only report errors")
     return ap
 
 
 def _needs_sandbox(args: argparse.Namespace) -> bool:
-    return (not args.no_sandbox and os.environ.get("TANK_IN_SANDBOX") != "1"
-            and not Path("/sys/class/net", args.iface).exists())
+    return (
+        not args.no_sandbox
+        and os.environ.get("TANK_IN_SANDBOX") != "1"
+        and not Path("/sys/class/net", args.iface).exists()
+    )
 
 
 def _reexec_in_sandbox(argv: list[str], out: Path) -> int:
@@ -139,8 +202,10 @@ def _reexec_in_sandbox(argv: list[str], out: Path) -> int:
     stop_file.unlink(missing_ok=True)
     inner = [str(REPO / "scripts" / "hil")] + argv + ["--out", str(out.resolve()), "--stop-file", str(stop_file)]
     cmd = [str(SANDBOX), "--timeout", str(SANDBOX_TIMEOUT_S), "--", *inner]
-    print("hil: no vcan0 on this host: running everything (processes, recorder, bus) inside scripts/vcan-sandbox",
-          file=sys.stderr)
+    print(
+        "hil: no vcan0 on this host: running everything (processes, recorder, bus) inside scripts/vcan-sandbox",
+        file=sys.stderr,
+    )
     # A session of its own: the terminal's Ctrl-C reaches only us, and we stop the inner run cleanly.
     proc = subprocess.Popen(cmd, start_new_session=True)
     stopping = False
@@ -155,8 +220,9 @@ def _reexec_in_sandbox(argv: list[str], out: Path) -> int:
             break
         except KeyboardInterrupt:
             if not stopping:
-                print("hil: stopping the run inside the sandbox (once more to stop the sandbox at once)",
-                      file=sys.stderr)
+                print(
+                    "hil: stopping the run inside the sandbox (once more to stop the sandbox at once)", file=sys.stderr
+                )
                 stop_file.touch()
                 stopping = True
             else:
@@ -169,7 +235,7 @@ def _reexec_in_sandbox(argv: list[str], out: Path) -> int:
 def _strip_out(argv: list[str]) -> list[str]:
     out: list[str] = []
     skip = False
-    for i, a in enumerate(argv):
+    for a in argv:
         if skip:
             skip = False
             continue
@@ -207,8 +273,15 @@ def _run_or_compare(args: argparse.Namespace, argv: list[str]) -> int:
     from . import runner
 
     names = [args.scenario] if args.cmd == "run" else args.scenarios
-    scenarios = [load(n).with_overrides(algorithm=getattr(args, "controller", None), model=args.model,
-                                        time_mode=args.time_mode, duration_s=args.duration) for n in names]
+    scenarios = [
+        load(n).with_overrides(
+            algorithm=getattr(args, "controller", None),
+            model=args.model,
+            time_mode=args.time_mode,
+            duration_s=args.duration,
+        )
+        for n in names
+    ]
     first = scenarios[0]
     if args.out is not None:
         out = args.out
@@ -222,16 +295,27 @@ def _run_or_compare(args: argparse.Namespace, argv: list[str]) -> int:
 
         jobs = min(args.jobs or compare.default_jobs(), 2 * len(scenarios))
     build = (args.build_dir or lcmtypes.default_build_dir()).resolve()
-    opts = runner.RunOptions(scenario=first, out_dir=out, build_dir=build, iface=args.iface, lcm_url=args.lcm_url,
-                             stall_timeout_s=args.stall_timeout, grace_s=args.grace, progress=not args.no_progress,
-                             stop_file=args.stop_file)
+    opts = runner.RunOptions(
+        scenario=first,
+        out_dir=out,
+        build_dir=build,
+        iface=args.iface,
+        lcm_url=args.lcm_url,
+        stall_timeout_s=args.stall_timeout,
+        grace_s=args.grace,
+        progress=not args.no_progress,
+        stop_file=args.stop_file,
+    )
     if _needs_sandbox(args):
         if jobs > 1:
             return _compare_in_sandboxes(args, scenarios, out, jobs, opts)
         return _reexec_in_sandbox(_strip_out(argv), out)
     if jobs > 1 and os.environ.get("TANK_IN_SANDBOX") != "1":
-        print(f"hil: {args.iface} is on this host: runs one at a time (concurrent runs would hear each other "
-              f"on {args.iface})", file=sys.stderr)
+        print(
+            f"hil: {args.iface} is on this host: runs one at a time (concurrent runs would hear each other "
+            f"on {args.iface})",
+            file=sys.stderr,
+        )
     try:
         if args.cmd == "run":
             rc = runner.run(opts)
@@ -248,10 +332,28 @@ def _run_or_compare(args: argparse.Namespace, argv: list[str]) -> int:
 def run_command(job: compare.Job, args: argparse.Namespace) -> list[str]:
     """The ``hil run`` of one comparison run, with the comparison's options (it finds its sandbox itself)."""
     s = job.scenario
-    cmd = [str(REPO / "scripts" / "hil"), "run", str(s.path), "--controller", s.algorithm, "--model", s.model,
-           "--time", s.time_mode, "--duration", repr(s.duration_s), "--out", str(job.run_dir.resolve()),
-           "--iface", args.iface, "--stall-timeout", repr(args.stall_timeout), "--grace", repr(args.grace),
-           "--no-progress"]
+    cmd = [
+        str(REPO / "scripts" / "hil"),
+        "run",
+        str(s.path),
+        "--controller",
+        s.algorithm,
+        "--model",
+        s.model,
+        "--time",
+        s.time_mode,
+        "--duration",
+        repr(s.duration_s),
+        "--out",
+        str(job.run_dir.resolve()),
+        "--iface",
+        args.iface,
+        "--stall-timeout",
+        repr(args.stall_timeout),
+        "--grace",
+        repr(args.grace),
+        "--no-progress",
+    ]
     if args.build_dir is not None:
         cmd += ["--build-dir", str(args.build_dir.resolve())]
     if args.lcm_url is not None:
@@ -259,21 +361,30 @@ def run_command(job: compare.Job, args: argparse.Namespace) -> list[str]:
     return cmd
 
 
-def _compare_in_sandboxes(args: argparse.Namespace, scenarios: list[Scenario], out: Path, jobs: int,
-                          base: runner.RunOptions) -> int:
+def _compare_in_sandboxes(
+    args: argparse.Namespace, scenarios: list[Scenario], out: Path, jobs: int, base: runner.RunOptions
+) -> int:
     """hil compare with up to jobs runs at once, each a ``hil run`` in a sandbox of its own (own vcan0, own
     network: they cannot hear each other); the host aggregates their folders into compare.md."""
     from . import compare
 
-    print(f"hil: no {args.iface} on this host: {2 * len(scenarios)} runs, up to {jobs} at once, each inside a "
-          f"scripts/vcan-sandbox of its own (own bus and network)", file=sys.stderr)
+    print(
+        f"hil: no {args.iface} on this host: {2 * len(scenarios)} runs, up to {jobs} at once, each inside a "
+        f"scripts/vcan-sandbox of its own (own bus and network)",
+        file=sys.stderr,
+    )
 
     def start(job: compare.Job) -> subprocess.Popen[bytes]:
         job.run_dir.mkdir(parents=True, exist_ok=True)
         with (job.run_dir / compare.RUN_LOG_NAME).open("wb") as log:
             # A session of its own: Ctrl-C reaches only us, and run_parallel passes it on once per press.
-            return subprocess.Popen(run_command(job, args), stdout=log, stderr=subprocess.STDOUT,
-                                    stdin=subprocess.DEVNULL, start_new_session=True)
+            return subprocess.Popen(
+                run_command(job, args),
+                stdout=log,
+                stderr=subprocess.STDOUT,
+                stdin=subprocess.DEVNULL,
+                start_new_session=True,
+            )
 
     return compare.compare(scenarios, out, base, jobs=jobs, start=start)
 
@@ -293,8 +404,10 @@ def _analyze(args: argparse.Namespace) -> int:
         return 1
     title = f"Analysis of {args.log.name}"
     result = report.write_outputs(tel, scenario, out, {"log": str(args.log), "files": {}}, title)
-    print(f"hil: {len(result['steps'])} step(s), {len(result['disturbances'])} disturbance(s); results in {out}",
-          file=sys.stderr)
+    print(
+        f"hil: {len(result['steps'])} step(s), {len(result['disturbances'])} disturbance(s); results in {out}",
+        file=sys.stderr,
+    )
     return 0
 
 
@@ -310,8 +423,10 @@ def _check(args: argparse.Namespace) -> int:
             continue
         if args.quiet:
             continue
-        print(f"{s.path}: ok: {s.name}, {s.duration_s:g} s, {s.time_mode}, {s.model} plant, {s.algorithm}, "
-              f"{len(s.timeline)} event(s)")
+        print(
+            f"{s.path}: ok: {s.name}, {s.duration_s:g} s, {s.time_mode}, {s.model} plant, {s.algorithm}, "
+            f"{len(s.timeline)} event(s)"
+        )
         for process in ("plant", "controller"):
             if s.events_for(process):
                 print("  " + s.events_file_text(process).replace("\n", "\n  ").rstrip())

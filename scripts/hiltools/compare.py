@@ -3,6 +3,7 @@
 The sentences under the table are generated from the numbers; where the paper's own figures cannot be reproduced
 from its stated model, they cite the figures recomputed in the paper notes (docs/paper.md).
 """
+
 from __future__ import annotations
 
 import concurrent.futures
@@ -14,9 +15,10 @@ import subprocess
 import sys
 import threading
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Callable
+from typing import Any
 
 from . import plots, report, runner
 from .scenario import ALGORITHMS, Scenario
@@ -57,34 +59,48 @@ def sentence(alg: str, key: str, ours: float | None, model: str) -> str:
     who = LABEL[alg]
     if ours is None:
         if key == "settling_time_s":
-            return (f"{who}: did not settle within the 2 % band before the next event (paper: {paper:g} s); a longer "
-                    "window in the scenario's timeline would measure it.")
+            return (
+                f"{who}: did not settle within the 2 % band before the next event (paper: {paper:g} s); a longer "
+                "window in the scenario's timeline would measure it."
+            )
         return f"{who}: {name} not measured in this run (paper: {paper:g})."
     if key == "steady_state_error":
         if abs(ours) < SSE_ZERO_CM:
-            return (f"{who}: steady-state error {ours:+.4f} cm, zero within {SSE_ZERO_CM} cm, as in the paper "
-                    "(integral action).")
-        return (f"{who}: steady-state error {ours:+.4f} cm where the paper reports 0: the step's window ended before "
-                "the integral action removed it, or the level is held by a limit (pump saturation, interlock).")
+            return (
+                f"{who}: steady-state error {ours:+.4f} cm, zero within {SSE_ZERO_CM} cm, as in the paper "
+                "(integral action)."
+            )
+        return (
+            f"{who}: steady-state error {ours:+.4f} cm where the paper reports 0: the step's window ended before "
+            "the integral action removed it, or the level is held by a limit (pump saturation, interlock)."
+        )
     unit = "%" if key == "overshoot_pct" else "s"
     rel = "close to" if _close(ours, paper) else ("above" if ours > paper else "below")
     s = f"{who}: {name} {ours:.2f} {unit}, {rel} the paper's {paper:g} {unit}"
     if alg == "pid":
         lag, nolag = NOTES_PID["lag"][key], NOTES_PID["no_lag"][key]
-        s += (f"; NOTES.md recomputes {nolag:g} {unit} (eq. (26) alone) and {lag:g} {unit} (with the Tc = 1 s lag of "
-              "eq. (25)) for the paper's own gains")
+        s += (
+            f"; NOTES.md recomputes {nolag:g} {unit} (eq. (26) alone) and {lag:g} {unit} (with the Tc = 1 s lag of "
+            "eq. (25)) for the paper's own gains"
+        )
         if model == "linear":
-            s += f", and ours on that linear plant with the lag is {'close to' if _close(ours, lag) else 'not close to'} {lag:g} {unit}"
+            close = "close to" if _close(ours, lag) else "not close to"
+            s += f", and ours on that linear plant with the lag is {close} {lag:g} {unit}"
     return s + "."
 
 
 def pid_note(model: str) -> str:
-    return ("The paper's PID figures do not follow from its stated plant and gains (NOTES.md); the step size and the "
-            "0..300 cm^3/s pump limit change them (a 5 cm step with the flow limited gives 28.9 %, 6.2 s, 47 s), and "
-            "so do our derivative filter (pid.filter_n) and anti-windup"
-            + (", and on the nonlinear plant its operating point: H1 = 13.60 cm at H2 = 9 cm, not the H1 = 22 cm "
-               "behind eq. (26)'s coefficients, so the loop gain differs from eq. (26)'s." if model == "nonlinear"
-               else "."))
+    return (
+        "The paper's PID figures do not follow from its stated plant and gains (NOTES.md); the step size and the "
+        "0..300 cm^3/s pump limit change them (a 5 cm step with the flow limited gives 28.9 %, 6.2 s, 47 s), and "
+        "so do our derivative filter (pid.filter_n) and anti-windup"
+        + (
+            ", and on the nonlinear plant its operating point: H1 = 13.60 cm at H2 = 9 cm, not the H1 = 22 cm "
+            "behind eq. (26)'s coefficients, so the loop gain differs from eq. (26)'s."
+            if model == "nonlinear"
+            else "."
+        )
+    )
 
 
 def fuzzy_note(rows: list[dict[str, Any]]) -> str:
@@ -99,13 +115,16 @@ def fuzzy_note(rows: list[dict[str, Any]]) -> str:
     sf, sp = by["fuzzy"]["settling_time_s_ours"], by["pid"]["settling_time_s_ours"]
     if sf is not None and sp is not None:
         claims.append(f"a shorter settling time than the PID ({'yes' if sf < sp else 'no'}: {sf:.1f} s vs {sp:.1f} s)")
-    return ("The paper gives no universes of discourse, scaling gains or output ranges for its fuzzy PID (NOTES.md); "
-            "ours (docs/controller.md) is our own design around the paper's 25 rules, so only its qualitative claims "
-            "can be checked: " + "; ".join(claims) + ".")
+    return (
+        "The paper gives no universes of discourse, scaling gains or output ranges for its fuzzy PID (NOTES.md); "
+        "ours (docs/controller.md) is our own design around the paper's 25 rules, so only its qualitative claims "
+        "can be checked: " + "; ".join(claims) + "."
+    )
 
 
 def _first_step(m: dict[str, Any]) -> dict[str, Any] | None:
-    for s in m.get("steps", []):
+    steps: list[dict[str, Any]] = m.get("steps", [])
+    for s in steps:
         if "error" not in s:
             return s
     return None
@@ -139,44 +158,69 @@ def disturbance_sentences(metrics: dict[str, dict[str, Any]], cols: dict[str, An
                 continue
             paper = "returned to the setpoint" if alg == "pid" else "did not return to the setpoint"
             if not d.get("effect", True):
-                out.append(f"{LABEL[alg]}, {d['change']} at {d['t_start']:g} s: no measurable effect on H2 (peak "
-                           f"{d['peak_deviation_cm']:+.3f} cm, inside the +-{d['recovery_band_cm']:g} cm band), so "
-                           "nothing to compare with Fig. 10: check that the plant model applies this change "
-                           "(docs/plant_model.md).")
+                out.append(
+                    f"{LABEL[alg]}, {d['change']} at {d['t_start']:g} s: no measurable effect on H2 (peak "
+                    f"{d['peak_deviation_cm']:+.3f} cm, inside the +-{d['recovery_band_cm']:g} cm band), so "
+                    "nothing to compare with Fig. 10: check that the plant model applies this change "
+                    "(docs/plant_model.md)."
+                )
                 continue
-            ours = (f"recovered within +-{d['recovery_band_cm']:g} cm after {d['recovery_time_s']:.2f} s"
-                    if d["recovered"] else f"did not get back within +-{d['recovery_band_cm']:g} cm")
+            ours = (
+                f"recovered within +-{d['recovery_band_cm']:g} cm after {d['recovery_time_s']:.2f} s"
+                if d["recovered"]
+                else f"did not get back within +-{d['recovery_band_cm']:g} cm"
+            )
             agree = d["recovered"] == (alg == "pid")
             why = ""
             ki = _min_ki((cols or {}).get(alg), d["t_start"], d["t_end"])
             if alg == "fuzzy" and d["recovered"] and ki is not None and ki > 0:
-                why = (f" Our fuzzy PID kept Ki >= {ki:.3g} throughout (the scheduled Ki has a floor, fuzzy.ki_min in "
-                       "docs/config-controller.md), so its integral term removes a constant load; a fuzzy PID whose "
-                       "integral action vanishes near zero error keeps an offset, as the paper's Fig. 10 shows.")
-            out.append(f"{LABEL[alg]}, {d['change']} at {d['t_start']:g} s: peak deviation "
-                       f"{d['peak_deviation_cm']:+.3f} cm, {ours}; the paper's {LABEL[alg]} {paper} (Fig. 10)"
-                       f"{': same' if agree else ': different'}.{why}")
+                why = (
+                    f" Our fuzzy PID kept Ki >= {ki:.3g} throughout (the scheduled Ki has a floor, fuzzy.ki_min in "
+                    "docs/config-controller.md), so its integral term removes a constant load; a fuzzy PID whose "
+                    "integral action vanishes near zero error keeps an offset, as the paper's Fig. 10 shows."
+                )
+            out.append(
+                f"{LABEL[alg]}, {d['change']} at {d['t_start']:g} s: peak deviation "
+                f"{d['peak_deviation_cm']:+.3f} cm, {ours}; the paper's {LABEL[alg]} {paper} (Fig. 10)"
+                f"{': same' if agree else ': different'}.{why}"
+            )
     return out
 
 
 def compare_text(
     name: str, scenario: Scenario, metrics: dict[str, dict[str, Any]], png: str, cols: dict[str, Any] | None = None
 ) -> list[str]:
-    L = [f"## {name}", "", f"{scenario.description}", "", f"Plant model: {scenario.model}; time: {scenario.time_mode}.", ""]
+    L = [
+        f"## {name}",
+        "",
+        f"{scenario.description}",
+        "",
+        f"Plant model: {scenario.model}; time: {scenario.time_mode}.",
+        "",
+    ]
     rows = table_rows(metrics)
     if any(r["step"] for r in rows):
-        L += ["Table III of the paper beside ours (first setpoint step of the run: "
-              + ", ".join(f"{LABEL[r['controller']]} {r['step']}" for r in rows if r["step"]) + "):", ""]
-        L += ["| Controller | " + " | ".join(f"{n} paper | ours" for _, n, _, _ in METRICS) + " |",
-              "|---|" + "---|---|" * len(METRICS)]
+        L += [
+            "Table III of the paper beside ours (first setpoint step of the run: "
+            + ", ".join(f"{LABEL[r['controller']]} {r['step']}" for r in rows if r["step"])
+            + "):",
+            "",
+        ]
+        L += [
+            "| Controller | " + " | ".join(f"{n} paper | ours" for _, n, _, _ in METRICS) + " |",
+            "|---|" + "---|---|" * len(METRICS),
+        ]
         for r in rows:
             cells = []
             for key, _, unit, digits in METRICS:
                 paper = r[f"{key}_paper"]
                 cells.append(f"{paper:g} {unit}")
                 ours = r[f"{key}_ours"]
-                cells.append("not settled" if ours is None and key == "settling_time_s" and r["step"]
-                             else f"{_fmt(ours, digits)} {unit}")
+                cells.append(
+                    "not settled"
+                    if ours is None and key == "settling_time_s" and r["step"]
+                    else f"{_fmt(ours, digits)} {unit}"
+                )
             L.append(f"| {LABEL[r['controller']]} | " + " | ".join(cells) + " |")
         L.append("")
         for r in rows:
@@ -249,9 +293,17 @@ def run_serial(jobs: list[Job], base: runner.RunOptions) -> dict[str, int]:
     Stops at the first interrupted run (its data is kept and analysed by runner.run)."""
     status: dict[str, int] = {}
     for job in jobs:
-        opts = runner.RunOptions(scenario=job.scenario, out_dir=job.run_dir, build_dir=base.build_dir,
-                                 iface=base.iface, lcm_url=base.lcm_url, stall_timeout_s=base.stall_timeout_s,
-                                 grace_s=base.grace_s, progress=base.progress, stop_file=base.stop_file)
+        opts = runner.RunOptions(
+            scenario=job.scenario,
+            out_dir=job.run_dir,
+            build_dir=base.build_dir,
+            iface=base.iface,
+            lcm_url=base.lcm_url,
+            stall_timeout_s=base.stall_timeout_s,
+            grace_s=base.grace_s,
+            progress=base.progress,
+            stop_file=base.stop_file,
+        )
         status[job.label] = runner.run(opts)
         if status[job.label] == runner.EXIT_INTERRUPTED:
             break
@@ -298,8 +350,9 @@ class _Slots:
                     proc.send_signal(signal.SIGINT)
 
 
-def run_parallel(jobs: list[Job], n: int, start: Callable[[Job], subprocess.Popen[bytes]],
-                 stop_file: Path | None = None) -> dict[str, int]:
+def run_parallel(
+    jobs: list[Job], n: int, start: Callable[[Job], subprocess.Popen[bytes]], stop_file: Path | None = None
+) -> dict[str, int]:
     """Runs up to n jobs at once, each a process from start(job) (a ``hil run`` in a sandbox of its own).
 
     The longest runs start first, so the last ones to finish are short. One line on stderr per finished run.
@@ -324,18 +377,25 @@ def run_parallel(jobs: list[Job], n: int, start: Callable[[Job], subprocess.Pope
     try:
         waiting = {pool.submit(slots.run_next) for _ in jobs}
         while waiting:
-            done, waiting = concurrent.futures.wait(waiting, timeout=POLL_S,
-                                                    return_when=concurrent.futures.FIRST_COMPLETED)
+            done, waiting = concurrent.futures.wait(
+                waiting, timeout=POLL_S, return_when=concurrent.futures.FIRST_COMPLETED
+            )
             # start(job) failing (e.g. no sandbox) ends the comparison; runs that ended together: in their order.
             results = sorted((r for r in (f.result() for f in done) if r is not None), key=lambda r: r[3])
             for job, rc, started, ended in results:
                 status[job.label] = rc
                 what = {runner.EXIT_OK: "ok", runner.EXIT_INTERRUPTED: "interrupted"}.get(rc, f"exit status {rc}")
-                print(f"hil: [{len(status)}/{total}] {job.label}: {what}, {ended - started:.1f} s "
-                      f"(total {time.monotonic() - t0:.1f} s); {job.run_dir}", file=sys.stderr, flush=True)
+                print(
+                    f"hil: [{len(status)}/{total}] {job.label}: {what}, {ended - started:.1f} s "
+                    f"(total {time.monotonic() - t0:.1f} s); {job.run_dir}",
+                    file=sys.stderr,
+                    flush=True,
+                )
                 if rc not in (runner.EXIT_OK, runner.EXIT_INTERRUPTED):
                     log = job.run_dir / RUN_LOG_NAME
-                    tail = log.read_text(errors="replace").splitlines()[-runner.LOG_TAIL_LINES:] if log.exists() else []
+                    tail = (
+                        log.read_text(errors="replace").splitlines()[-runner.LOG_TAIL_LINES :] if log.exists() else []
+                    )
                     print("\n".join("  | " + x for x in tail), file=sys.stderr, flush=True)
             if (signals > 0 or (stop_file is not None and stop_file.exists())) and forwarded < max(signals, 1):
                 forwarded += 1
@@ -362,8 +422,13 @@ def _summarise(status: dict[str, int]) -> int:
     return runner.EXIT_OK
 
 
-def compare(scenarios: list[Scenario], out: Path, base: runner.RunOptions, jobs: int = 1,
-            start: Callable[[Job], subprocess.Popen[bytes]] | None = None) -> int:
+def compare(
+    scenarios: list[Scenario],
+    out: Path,
+    base: runner.RunOptions,
+    jobs: int = 1,
+    start: Callable[[Job], subprocess.Popen[bytes]] | None = None,
+) -> int:
     """Runs each scenario with both controllers into out/<scenario>/<algorithm>/ and writes compare.md/.json.
 
     Without start, the runs go one after another in this process; with it, up to jobs at once, each the process
@@ -380,9 +445,13 @@ def compare(scenarios: list[Scenario], out: Path, base: runner.RunOptions, jobs:
 
 def aggregate(scenarios: list[Scenario], out: Path) -> None:
     """compare.md, compare.json and the overlay plots from the run folders out/<scenario>/<algorithm>/."""
-    doc = ["# PID vs fuzzy PID", "",
-           "Each scenario run with both controllers (scripts/hil compare); the paper's figures are its Table III "
-           "(results) and Fig. 9/10. Metric definitions: docs/metrics.md; conditions: docs/experiments.md.", ""]
+    doc = [
+        "# PID vs fuzzy PID",
+        "",
+        "Each scenario run with both controllers (scripts/hil compare); the paper's figures are its Table III "
+        "(results) and Fig. 9/10. Metric definitions: docs/metrics.md; conditions: docs/experiments.md.",
+        "",
+    ]
     summary: dict[str, Any] = {}
     for sc in scenarios:
         metrics: dict[str, dict[str, Any]] = {}

@@ -56,6 +56,8 @@ def algorithm_names() -> dict[int, str]:
     values = sorted(value_table("CTRL_STATUS", "Algorithm"))
     names = config_doc.choices("controller", "control.algorithm")
     if len(values) != len(names):
-        raise LookupError(f"{DBC_PATH}: CTRL_STATUS.Algorithm has {len(values)} values, the controller's "
-                          f"control.algorithm {len(names)} ({', '.join(names)})")
+        raise LookupError(
+            f"{DBC_PATH}: CTRL_STATUS.Algorithm has {len(values)} values, the controller's "
+            f"control.algorithm {len(names)} ({', '.join(names)})"
+        )
     return dict(zip(values, names, strict=True))

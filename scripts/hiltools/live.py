@@ -3,6 +3,7 @@
 A matplotlib window where there is a display (DISPLAY set and not --tui), otherwise a terminal dashboard redrawn
 in place with ANSI escapes (plain line output when stdout is not a terminal, e.g. in a test or a pipe).
 """
+
 from __future__ import annotations
 
 import collections
@@ -29,7 +30,10 @@ class LiveState:
     status: Any = None
     truth: Any = None
     received: int = 0
-    history: collections.deque = field(default_factory=lambda: collections.deque(maxlen=6000))
+    # (t s, h2 cm, setpoint cm, q_cmd cm^3/s, h1 cm)
+    history: collections.deque[tuple[float, float, float, float, float]] = field(
+        default_factory=lambda: collections.deque(maxlen=6000)
+    )
 
     def on_status(self, msg: Any) -> None:
         self.status = msg
@@ -59,15 +63,20 @@ def dashboard_lines(state: LiveState, url: str) -> list[str]:
         f"tank-hil live  {url}   controller time {s.utime / 1e6:9.2f} s   cycle {s.cycle}",
         f"state {dbc.state_names().get(s.state, s.state):<15} "
         f"algorithm {dbc.algorithm_names().get(s.algorithm, s.algorithm):<6}"
-        f" pump {'enabled' if s.pump_enable else 'disabled'}   faults 0x{s.fault_bits:x}  SAFE cause 0x{s.safe_cause:x}",
-        f"setpoint H2 {s.setpoint_cm:8.3f} cm   H2 {s.h2_cm:8.3f} cm   H1 {s.h1_cm:8.3f} cm   error {s.error_cm:+8.3f} cm",
+        f" pump {'enabled' if s.pump_enable else 'disabled'}   faults 0x{s.fault_bits:x}"
+        f"  SAFE cause 0x{s.safe_cause:x}",
+        f"setpoint H2 {s.setpoint_cm:8.3f} cm   H2 {s.h2_cm:8.3f} cm   H1 {s.h1_cm:8.3f} cm"
+        f"   error {s.error_cm:+8.3f} cm",
         f"pump Qp cmd {s.q_cmd_cm3s:8.2f} cm^3/s   feedback {s.q_pump_fb_cm3s:8.2f} cm^3/s",
-        f"gains Kp {s.kp:8.3f}  Ki {s.ki:8.3f}  Kd {s.kd:8.3f}   terms P {s.p_term:8.2f}  I {s.i_term:8.2f}  D {s.d_term:8.2f}",
+        f"gains Kp {s.kp:8.3f}  Ki {s.ki:8.3f}  Kd {s.kd:8.3f}"
+        f"   terms P {s.p_term:8.2f}  I {s.i_term:8.2f}  D {s.d_term:8.2f}",
     ]
     if state.truth is not None:
         tr = state.truth
-        lines.append(f"plant truth H1 {tr.h1_cm:8.3f} cm  H2 {tr.h2_cm:8.3f} cm  Qp {tr.q_pump_cm3s:8.2f}  "
-                     f"Qd1 {tr.qd1_cm3s:+7.2f}  Qd2 {tr.qd2_cm3s:+7.2f}  spilled {tr.spilled1_cm3 + tr.spilled2_cm3:.1f} cm^3")
+        lines.append(
+            f"plant truth H1 {tr.h1_cm:8.3f} cm  H2 {tr.h2_cm:8.3f} cm  Qp {tr.q_pump_cm3s:8.2f}  "
+            f"Qd1 {tr.qd1_cm3s:+7.2f}  Qd2 {tr.qd2_cm3s:+7.2f}  spilled {tr.spilled1_cm3 + tr.spilled2_cm3:.1f} cm^3"
+        )
     t_now = s.utime / 1e6
     recent = [h for h in state.history if h[0] >= t_now - HISTORY_S]
     lines.append(f"H2, last {HISTORY_S:g} s: [{sparkline([h[1] for h in recent])}]")
@@ -117,8 +126,10 @@ def run_tui(url: str, seconds: float | None, out: TextIO = sys.stdout, refresh_s
     except KeyboardInterrupt:
         pass
     if state.received == 0:
-        print(f"hil live: no {CH_STATUS} message on {url} (is tank-controller running with --lcm-url {url}?)",
-              file=sys.stderr)
+        print(
+            f"hil live: no {CH_STATUS} message on {url} (is tank-controller running with --lcm-url {url}?)",
+            file=sys.stderr,
+        )
         return 1
     return 0
 
@@ -161,9 +172,11 @@ def run_window(url: str, seconds: float | None) -> int:
                 a.relim()
                 a.autoscale_view()
             s = state.status
-            ax_l.set_title(f"{dbc.state_names().get(s.state, s.state)}, "
-                           f"{dbc.algorithm_names().get(s.algorithm, s.algorithm)}, "
-                           f"t = {s.utime / 1e6:.1f} s")
+            ax_l.set_title(
+                f"{dbc.state_names().get(s.state, s.state)}, "
+                f"{dbc.algorithm_names().get(s.algorithm, s.algorithm)}, "
+                f"t = {s.utime / 1e6:.1f} s"
+            )
         return (l_sp, l_h2, l_h1, l_q)
 
     anim = FuncAnimation(fig, update, interval=200, cache_frame_data=False)

@@ -8,6 +8,7 @@ linearly interpolated between samples, and negative steps are handled by normali
 
 All functions take plain NumPy arrays: ``t`` in s (strictly increasing), levels in cm, flows in cm^3/s.
 """
+
 from __future__ import annotations
 
 import math
@@ -169,9 +170,7 @@ def integral_metrics(t: np.ndarray, r: np.ndarray, y: np.ndarray, u: np.ndarray,
     )
 
 
-def disturbance_info(
-    t: np.ndarray, y: np.ndarray, reference: float, band: float = RECOVERY_BAND_CM
-) -> DisturbanceInfo:
+def disturbance_info(t: np.ndarray, y: np.ndarray, reference: float, band: float = RECOVERY_BAND_CM) -> DisturbanceInfo:
     """Peak deviation and recovery time of y from reference after a load change at t[0].
 
     Recovery time: from t[0] until |y - reference| <= band for the rest of the window (0 when it never left).

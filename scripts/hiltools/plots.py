@@ -1,4 +1,5 @@
 """PNG plots (matplotlib, Agg backend: no display needed)."""
+
 from __future__ import annotations
 
 from pathlib import Path
@@ -27,7 +28,7 @@ def _shade_safe(ax: Any, t: np.ndarray, state: np.ndarray) -> None:
     edges = np.diff(np.concatenate([[0], safe.astype(int), [0]]))
     starts = np.nonzero(edges == 1)[0]
     ends = np.nonzero(edges == -1)[0] - 1
-    for k, (a, b) in enumerate(zip(starts, ends)):
+    for k, (a, b) in enumerate(zip(starts, ends, strict=True)):
         ax.axvspan(t[a], t[b], color="tab:orange", alpha=0.15, label="SAFE" if k == 0 else None)
 
 
@@ -119,11 +120,20 @@ def disturbance_zoom(
     ax.plot(t[sel] - t0, cols[ycol][sel], color="tab:blue", lw=1.2, label=_YLABEL[ycol])
     if "reference_cm" in dist:
         b = dist["recovery_band_cm"]
-        ax.axhspan(dist["reference_cm"] - b, dist["reference_cm"] + b, color="tab:green", alpha=0.15,
-                   label=f"recovery band +-{b:g} cm")
+        ax.axhspan(
+            dist["reference_cm"] - b,
+            dist["reference_cm"] + b,
+            color="tab:green",
+            alpha=0.15,
+            label=f"recovery band +-{b:g} cm",
+        )
         if dist.get("recovery_time_s") is not None:
-            ax.axvline(dist["recovery_time_s"], color="tab:green", lw=0.8,
-                       label=f"recovered after {dist['recovery_time_s']:.2f} s")
+            ax.axvline(
+                dist["recovery_time_s"],
+                color="tab:green",
+                lw=0.8,
+                label=f"recovered after {dist['recovery_time_s']:.2f} s",
+            )
     ax.set_ylabel("level, cm")
     ax.set_title(title)
     ax.legend(loc="best", fontsize=8)
@@ -149,8 +159,14 @@ def compare_overlay(runs: dict[str, dict[str, np.ndarray]], title: str, path: Pa
         axes[0].plot(cols["t"], cols["h2"], lw=1.4, label=f"H2, {label}", **style)
         axes[1].plot(cols["t"], cols["q_cmd"], lw=1.1, label=f"Qp commanded, {label}", **style)
         for gain, color in (("kp", "tab:blue"), ("ki", "tab:green"), ("kd", "tab:purple")):
-            axes[2].plot(cols["t"], cols[gain], lw=1.0, color=color, linestyle=style.get("linestyle", "-"),
-                         label=f"{gain.capitalize()}, {label}")
+            axes[2].plot(
+                cols["t"],
+                cols[gain],
+                lw=1.0,
+                color=color,
+                linestyle=style.get("linestyle", "-"),
+                label=f"{gain.capitalize()}, {label}",
+            )
     axes[0].set_ylabel("H2, cm")
     axes[0].set_title(title)
     axes[1].set_ylabel("flow, cm^3/s")

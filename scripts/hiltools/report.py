@@ -1,4 +1,5 @@
 """Everything a run or an analysis writes into its output folder: telemetry.csv, metrics.json, plots, report.md."""
+
 from __future__ import annotations
 
 import json
@@ -7,8 +8,8 @@ from pathlib import Path
 from typing import Any
 
 from . import analysis, plots
-from .scenario import Scenario
 from .lcmtypes import describe_faults
+from .scenario import Scenario
 from .telemetry import Telemetry, write_csv
 
 LOG_NAME = "run.lcmlog"
@@ -50,8 +51,10 @@ def steps_table(steps: list[dict[str, Any]]) -> list[str]:
     ]
     for s in steps:
         if "error" in s:
-            lines.append(f"| {_f(s['t_step'])} | {s['setpoint_from']:g} -> {s['setpoint_to']:g} | "
-                         f"not measured: {s['error']} | | | | | | | |")
+            lines.append(
+                f"| {_f(s['t_step'])} | {s['setpoint_from']:g} -> {s['setpoint_to']:g} | "
+                f"not measured: {s['error']} | | | | | | | |"
+            )
             continue
         settling = _f(s["settling_time_s"], 2, " s") if s["settled"] else "not settled"
         lines.append(
@@ -106,8 +109,9 @@ def write_outputs(
     ycol = "true_h2" if result["signal"] == "truth" else "h2"
     for k, s in enumerate(result["steps"], 1):
         name = f"step_{k}.png"
-        plots.step_zoom(cols, s, thr, f"{title}: step {k} ({s['setpoint_from']:g} -> {s['setpoint_to']:g} cm)",
-                        out_dir / name, ycol)
+        plots.step_zoom(
+            cols, s, thr, f"{title}: step {k} ({s['setpoint_from']:g} -> {s['setpoint_to']:g} cm)", out_dir / name, ycol
+        )
         pngs.append((f"Step {k}", name))
     for k, d in enumerate(result["disturbances"], 1):
         name = f"disturbance_{k}.png"
@@ -152,8 +156,15 @@ def report_text(
         "## Assumptions",
         "",
         f"- Metrics signal: {result['signal_description']}; plant truth "
-        + ("matched to controller periods by " + {"utime": "the processes' own time stamps (utime)", "receive": "receive time"}.get(result["log"]["truth_join"], "?") + "." if result["levels"]["has_truth"]
-           else "not in the log (e.g. the real rig): truth columns are empty."),
+        + (
+            "matched to controller periods by "
+            + {"utime": "the processes' own time stamps (utime)", "receive": "receive time"}.get(
+                result["log"]["truth_join"], "?"
+            )
+            + "."
+            if result["levels"]["has_truth"]
+            else "not in the log (e.g. the real rig): truth columns are empty."
+        ),
         f"- Step metrics as MATLAB stepinfo with yinit = mean H2 over the {d['final_window_s']:g} s before the step, "
         f"yfinal = mean H2 over the last {d['final_window_s']:g} s of the step's window; settling band "
         f"{d['settling_threshold']:.0%} of |yfinal - yinit|, rise time "
@@ -172,18 +183,26 @@ def report_text(
     lv = result["levels"]
     L += ["", "## States and faults", ""]
     L.append("- transitions: " + ", ".join(f"{x['state']} at {x['t']:.2f} s" for x in st["transitions"]))
-    L.append(f"- final state {st['final_state']}; SAFE cause {describe_faults(st['safe_cause'])}"
-             + (f"; first SAFE at {st['first_safe_t']:.2f} s, largest |Qp_cmd| from then on "
-                f"{_f(st['max_abs_q_cmd_in_safe_cm3s'], 2, ' cm^3/s')}" if st["first_safe_t"] is not None else ""))
+    L.append(
+        f"- final state {st['final_state']}; SAFE cause {describe_faults(st['safe_cause'])}"
+        + (
+            f"; first SAFE at {st['first_safe_t']:.2f} s, largest |Qp_cmd| from then on "
+            f"{_f(st['max_abs_q_cmd_in_safe_cm3s'], 2, ' cm^3/s')}"
+            if st["first_safe_t"] is not None
+            else ""
+        )
+    )
     L.append(f"- fault bits before the first RUN (nodes starting): {describe_faults(st['fault_bits_startup'])}")
     for f in st["fault_first_seen"]:
         L.append(f"- from {f['t']:.2f} s: {f['name']}")
     if st["missing_periods"]:
         L.append(f"- {st['missing_periods']} controller periods are missing from the log (LCM messages lost)")
     L.append(f"- deadline overruns {st['overruns']}; periods where no fuzzy rule fired {st['fuzzy_no_rule_count']}")
-    L.append(f"- highest levels: H1 {_f(lv['max_h1_cm'], 3, ' cm')}, H2 {_f(lv['max_h2_cm'], 3, ' cm')} (sensors); "
-             f"H1 {_f(lv['max_true_h1_cm'], 3, ' cm')}, H2 {_f(lv['max_true_h2_cm'], 3, ' cm')} (truth); spilled "
-             f"{_f(lv['spilled1_cm3'], 1, ' cm^3')} / {_f(lv['spilled2_cm3'], 1, ' cm^3')}")
+    L.append(
+        f"- highest levels: H1 {_f(lv['max_h1_cm'], 3, ' cm')}, H2 {_f(lv['max_h2_cm'], 3, ' cm')} (sensors); "
+        f"H1 {_f(lv['max_true_h1_cm'], 3, ' cm')}, H2 {_f(lv['max_true_h2_cm'], 3, ' cm')} (truth); spilled "
+        f"{_f(lv['spilled1_cm3'], 1, ' cm^3')} / {_f(lv['spilled2_cm3'], 1, ' cm^3')}"
+    )
     if run_info.get("problems") or run_info.get("notes"):
         L += ["", "## Problems and notes", ""]
         L += [f"- problem: {p}" for p in run_info.get("problems", [])]
@@ -194,7 +213,8 @@ def report_text(
             L.append(f"| {p['name']} | {p['exit']} | `{p['command']}` |")
     L += ["", "## Plots", ""] + [f"![{cap}]({name})" for cap, name in pngs]
     files = ["telemetry.csv", "metrics.json"] + [
-        x for x in (LOG_NAME, BUS_LOG_NAME, "plant.events", "controller.events", "plant.log", "controller.log")
+        x
+        for x in (LOG_NAME, BUS_LOG_NAME, "plant.events", "controller.events", "plant.log", "controller.log")
         if run_info.get("files", {}).get(x)
     ]
     L += ["", "## Files", ""] + [f"- [{x}]({x})" for x in files]

@@ -7,6 +7,7 @@ and to notice a stall. The controller ends the run itself after --duration contr
 after it (SIGTERM, then SIGKILL after a grace period), then candump. Whatever happens (Ctrl-C, SIGTERM, a stop
 file, a process that dies, a stall), every process is stopped, and what was recorded is kept and analysed.
 """
+
 from __future__ import annotations
 
 import os
@@ -18,9 +19,10 @@ import struct
 import subprocess
 import sys
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import IO, Any, Callable
+from typing import IO, Any
 
 import lcm
 
@@ -204,7 +206,7 @@ class _Stop:
         self.signal_name = ""
         self.old: dict[int, Any] = {}
 
-    def __enter__(self) -> "_Stop":
+    def __enter__(self) -> _Stop:
         for sig in (signal.SIGINT, signal.SIGTERM):
             self.old[sig] = signal.signal(sig, self._on_signal)
         return self
@@ -249,8 +251,9 @@ def _start(name: str, cmd: list[str], out_dir: Path) -> Proc:
     log_file.write(("$ " + shlex.join(cmd) + "\n").encode())
     log_file.flush()
     try:
-        popen = subprocess.Popen(cmd, stdout=log_file, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL,
-                                 start_new_session=True)
+        popen = subprocess.Popen(
+            cmd, stdout=log_file, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL, start_new_session=True
+        )
     except OSError as exc:
         log_file.close()
         raise RunError(f"cannot start {name} ({cmd[0]}): {exc.strerror}") from exc
@@ -263,9 +266,15 @@ def _progress_bar(opts: RunOptions) -> Any:
     from tqdm import tqdm
 
     s = opts.scenario
-    return tqdm(total=round(s.duration_s, 2), desc=f"{s.name} {s.algorithm}", unit="s", file=sys.stderr,
-                mininterval=0.5, bar_format="{desc}: {percentage:3.0f}%|{bar}| {n:.1f}/{total:.1f} s "
-                "controller time [{elapsed}<{remaining}] {postfix}")
+    return tqdm(
+        total=round(s.duration_s, 2),
+        desc=f"{s.name} {s.algorithm}",
+        unit="s",
+        file=sys.stderr,
+        mininterval=0.5,
+        bar_format="{desc}: {percentage:3.0f}%|{bar}| {n:.1f}/{total:.1f} s "
+        "controller time [{elapsed}<{remaining}] {postfix}",
+    )
 
 
 def _send_command(rec: _Recorder, e: Event) -> None:
@@ -284,8 +293,10 @@ def run(opts: RunOptions) -> int:
     s = opts.scenario
     plant_exe, ctrl_exe = executables(opts.build_dir)
     if not Path("/sys/class/net", opts.iface).exists():
-        raise RunError(f"no CAN interface {opts.iface} here: run through scripts/vcan-sandbox (hil does that itself "
-                       f"when started outside it)")
+        raise RunError(
+            f"no CAN interface {opts.iface} here: run through scripts/vcan-sandbox (hil does that itself "
+            f"when started outside it)"
+        )
     out = opts.out_dir
     out.mkdir(parents=True, exist_ok=True)
     types = lcmtypes.load_types(opts.build_dir)
@@ -316,8 +327,13 @@ def run(opts: RunOptions) -> int:
         try:
             if shutil.which("candump"):
                 candump_log = (out / report.BUS_LOG_NAME).open("wb")
-                cd = subprocess.Popen(["candump", "-L", opts.iface], stdout=candump_log, stderr=subprocess.DEVNULL,
-                                      stdin=subprocess.DEVNULL, start_new_session=True)
+                cd = subprocess.Popen(
+                    ["candump", "-L", opts.iface],
+                    stdout=candump_log,
+                    stderr=subprocess.DEVNULL,
+                    stdin=subprocess.DEVNULL,
+                    start_new_session=True,
+                )
                 candump = Proc("candump", ["candump", "-L", opts.iface], out / report.BUS_LOG_NAME, cd, candump_log)
                 files[report.BUS_LOG_NAME] = True
             else:
@@ -331,8 +347,9 @@ def run(opts: RunOptions) -> int:
                 _handle(lc, 20, stop)
             ctrl = None
             if plant.poll() is None:
-                ctrl = _start("tank-controller",
-                              controller_command(ctrl_exe, s, opts.iface, url, events_paths["controller"]), out)
+                ctrl = _start(
+                    "tank-controller", controller_command(ctrl_exe, s, opts.iface, url, events_paths["controller"]), out
+                )
                 procs.append(ctrl)
                 files["controller.log"] = True
             else:
@@ -360,8 +377,10 @@ def run(opts: RunOptions) -> int:
                 if stop.requested or (opts.stop_file is not None and opts.stop_file.exists()):
                     interrupted = True
                     why = stop.signal_name or f"stop file {opts.stop_file}"
-                    problems.append(f"interrupted ({why}) at controller time {max(last_utime, 0) / 1e6:.2f} s: "
-                                    "stopped both processes, kept what was recorded")
+                    problems.append(
+                        f"interrupted ({why}) at controller time {max(last_utime, 0) / 1e6:.2f} s: "
+                        "stopped both processes, kept what was recorded"
+                    )
                     break
                 _handle(lc, 50, stop)
                 now = time.monotonic()
@@ -373,22 +392,33 @@ def run(opts: RunOptions) -> int:
                     st = rec.last_status
                     bar.update(round(min(t_ctrl, s.duration_s) - shown, 2))
                     shown = min(t_ctrl, s.duration_s)
-                    bar.set_postfix_str(f"{dbc.state_names().get(st.state, st.state) if st else '-'} "
-                                        f"H2 {st.h2_cm if st else float('nan'):.3f} cm", refresh=False)
+                    bar.set_postfix_str(
+                        f"{dbc.state_names().get(st.state, st.state) if st else '-'} "
+                        f"H2 {st.h2_cm if st else float('nan'):.3f} cm",
+                        refresh=False,
+                    )
                 if ctrl.poll() is not None:
                     if ctrl.exit_status != 0:
-                        problems.append(f"tank-controller stopped with {ctrl.describe_exit()}; its log ends with:\n"
-                                        f"{ctrl.tail()}")
+                        problems.append(
+                            f"tank-controller stopped with {ctrl.describe_exit()}; its log ends with:\n{ctrl.tail()}"
+                        )
                     break
                 if plant.poll() is not None and not plant.expected_exit:
-                    problems.append(f"tank-plant stopped unexpectedly at controller time {t_ctrl:.2f} s "
-                                    f"({plant.describe_exit()}); its log ends with:\n{plant.tail()}")
+                    problems.append(
+                        f"tank-plant stopped unexpectedly at controller time {t_ctrl:.2f} s "
+                        f"({plant.describe_exit()}); its log ends with:\n{plant.tail()}"
+                    )
                     break
                 if now - last_progress > opts.stall_timeout_s:
-                    what = (f"last controller time {t_ctrl:.2f} s" if last_utime >= 0
-                            else f"no {CH_STATUS} message received at all on {url}")
-                    problems.append(f"no telemetry progress for {opts.stall_timeout_s:g} s of wall time ({what}); "
-                                    f"aborted. tank-controller log ends with:\n{ctrl.tail()}")
+                    what = (
+                        f"last controller time {t_ctrl:.2f} s"
+                        if last_utime >= 0
+                        else f"no {CH_STATUS} message received at all on {url}"
+                    )
+                    problems.append(
+                        f"no telemetry progress for {opts.stall_timeout_s:g} s of wall time ({what}); "
+                        f"aborted. tank-controller log ends with:\n{ctrl.tail()}"
+                    )
                     break
             # Let the last messages in flight (and those queued behind a busy recorder) in before the log is
             # closed: until nothing arrived for DRAIN_QUIET_S, at most DRAIN_MAX_S.
@@ -429,8 +459,8 @@ def run(opts: RunOptions) -> int:
         "messages_recorded": rec.messages,
     }
     ok = not interrupted and not problems
-    for p in notes + problems:
-        print(f"hil: {p}", file=sys.stderr)
+    for line in notes + problems:
+        print(f"hil: {line}", file=sys.stderr)
     if rec.status_count == 0:
         print(f"hil: no controller telemetry was recorded; nothing to analyse (logs in {out})", file=sys.stderr)
         report.write_json(out / "run.json", run_info)
@@ -440,8 +470,9 @@ def run(opts: RunOptions) -> int:
     result = report.write_outputs(tel, s, out, run_info, title)
     missing = result["states"]["missing_periods"]
     if missing:
-        print(f"hil: {missing} controller periods are missing from {report.LOG_NAME} (LCM messages lost)",
-              file=sys.stderr)
+        print(
+            f"hil: {missing} controller periods are missing from {report.LOG_NAME} (LCM messages lost)", file=sys.stderr
+        )
     if interrupted:
         return EXIT_INTERRUPTED
     return EXIT_OK if ok else EXIT_FAILED

@@ -6,6 +6,7 @@ actions only the runner can do (kill the plant, send an HMI command over LCM) at
 Every problem is reported as ``FILE: FIELD: PROBLEM``, e.g. ``scenarios/x.toml: timeline[2].t: must be a number
 >= 0``.
 """
+
 from __future__ import annotations
 
 import math
@@ -86,7 +87,7 @@ class Scenario:
         model: str | None = None,
         time_mode: str | None = None,
         duration_s: float | None = None,
-    ) -> "Scenario":
+    ) -> Scenario:
         """A copy with command-line overrides applied (each checked like the file's field)."""
         out = self
         if algorithm is not None:
@@ -229,9 +230,9 @@ def _bound_text(lo: float | None, hi: float | None, lo_open: bool) -> str:
 def _set_table(path: Path, where: str, table: dict[str, Any]) -> dict[str, str]:
     out: dict[str, str] = {}
     for key, value in table.items():
-        name = f"{where}.\"{key}\""
+        name = f'{where}."{key}"'
         if not _SET_KEY.match(key):
-            raise ScenarioError(f"{path}: {name}: key must be SECTION.KEY in lower case, e.g. \"model.tc\"")
+            raise ScenarioError(f'{path}: {name}: key must be SECTION.KEY in lower case, e.g. "model.tc"')
         if isinstance(value, bool):
             out[key] = "true" if value else "false"
         elif isinstance(value, (int, float)):
@@ -263,13 +264,7 @@ _PLANT_MAGNITUDES = {
     "level2_fault_magnitude": "level2.fault_magnitude",
 }
 _ACTIONS = ("setpoint_cm", "algorithm", "reset", "kill_plant", "command_setpoint_cm", "command_reset")
-TIMELINE_FIELDS = (
-    ("t", "note")
-    + tuple(_PLANT_NUMBERS)
-    + tuple(_PLANT_FAULTS)
-    + tuple(_PLANT_MAGNITUDES)
-    + _ACTIONS
-)
+TIMELINE_FIELDS = ("t", "note") + tuple(_PLANT_NUMBERS) + tuple(_PLANT_FAULTS) + tuple(_PLANT_MAGNITUDES) + _ACTIONS
 
 
 def _timeline_entry(path: Path, index: int, entry: Any, duration_s: float) -> tuple[list[Event], str | None]:
@@ -313,9 +308,7 @@ def _timeline_entry(path: Path, index: int, entry: Any, duration_s: float) -> tu
         add("runner", "command_reset", "1", "action", "command_reset")
     r.finish(allowed_extra=TIMELINE_FIELDS)
     if not events:
-        raise ScenarioError(
-            f"{path}: timeline[{index}]: no action; give one of: {', '.join(TIMELINE_FIELDS[2:])}"
-        )
+        raise ScenarioError(f"{path}: timeline[{index}]: no action; give one of: {', '.join(TIMELINE_FIELDS[2:])}")
     return events, note
 
 

@@ -3,6 +3,7 @@
 Columns and units: docs/experiments.md ("telemetry.csv"). A log from the real rig has no TANK_PLANT_TRUTH; the
 truth columns are then NaN and everything else works the same.
 """
+
 from __future__ import annotations
 
 import csv
@@ -24,9 +25,25 @@ STATUS_LEFT_OUT = ("utime", "wall_utime")
 # The plant_truth_t fields recorded, in the csv's order: levels and flows, the disturbances and coefficients in
 # force, spills, the watchdog and the injected faults; its sample counter, solver statistics, pacing and model
 # codes are left out.
-TRUTH_RECORDED = ("h1_cm", "h2_cm", "q_pump_cm3s", "q_cmd_cm3s", "q12_cm3s", "qd1_cm3s", "qd2_cm3s", "a1", "a2", "a3",
-                  "spilled1_cm3", "spilled2_cm3", "overflow1", "overflow2", "sensor1_fault", "sensor2_fault",
-                  "pump_watchdog_tripped")
+TRUTH_RECORDED = (
+    "h1_cm",
+    "h2_cm",
+    "q_pump_cm3s",
+    "q_cmd_cm3s",
+    "q12_cm3s",
+    "qd1_cm3s",
+    "qd2_cm3s",
+    "a1",
+    "a2",
+    "a3",
+    "spilled1_cm3",
+    "spilled2_cm3",
+    "overflow1",
+    "overflow2",
+    "sensor1_fault",
+    "sensor2_fault",
+    "pump_watchdog_tripped",
+)
 # Truth of what the controller also reports (received or commanded) is told apart by the prefix true_.
 TRUTH_PREFIXED = ("h1_cm", "h2_cm", "q_pump_cm3s", "q_cmd_cm3s")
 # Units leave the column names (docs/experiments.md gives them); the timing columns keep theirs.
@@ -72,8 +89,9 @@ def columns() -> Columns:
     truth = [(f, truth_fields[f]) for f in TRUTH_RECORDED]
     status_cols = tuple((_column_name(f), f) for f, _ in status)
     truth_cols = tuple((("true_" if f in TRUTH_PREFIXED else "") + _column_name(f), f) for f, _ in truth)
-    integers = frozenset(c for (c, _), (_, t) in zip(status_cols + truth_cols, status + truth, strict=True)
-                         if t in _INT_TYPES)
+    integers = frozenset(
+        c for (c, _), (_, t) in zip(status_cols + truth_cols, status + truth, strict=True) if t in _INT_TYPES
+    )
     return Columns(status_cols, truth_cols, integers)
 
 
@@ -166,7 +184,7 @@ def build(
     truth_t = np.zeros(0)
     max_h1 = max_h2 = float("nan")
     if truth:
-        truth = sorted(truth, key=lambda x: (x[0] if join == "receive" else x[1].utime))
+        truth = sorted(truth, key=lambda x: x[0] if join == "receive" else x[1].utime)
         key_truth = np.array([(r if join == "receive" else m.utime) for r, m in truth], dtype=float)
         key_status = np.array([(r if join == "receive" else m.utime) for r, m in status], dtype=float)
         period_us = float(np.median(np.diff(cols["t"]))) * 1e6 if n > 1 else 10000.0

@@ -1,4 +1,5 @@
 """Shared pytest set-up: the generated LCM Python types and the build tree are found through TANK_BUILD_DIR."""
+
 from __future__ import annotations
 
 import os

@@ -20,15 +20,15 @@ def crc8_j1850(data: bytes, crc: int = INIT) -> int:
     return crc
 
 
-def payload_crc(data_id: int, payload: bytes) -> int:
+def payload_crc(data_id: int, payload: bytes | bytearray) -> int:
     """The byte 0 a frame with this data ID and payload (byte 0 ignored) must carry."""
     return crc8_j1850(bytes([data_id & 0xFF, data_id >> 8]) + bytes(payload[1:])) ^ XOR_OUT
 
 
-def protect(data_id: int, payload: bytes) -> bytes:
+def protect(data_id: int, payload: bytes | bytearray) -> bytes:
     """payload with its CRC written into byte 0."""
     return bytes([payload_crc(data_id, payload)]) + bytes(payload[1:])
 
 
-def e2e_ok(data_id: int, data: bytes) -> bool:
+def e2e_ok(data_id: int, data: bytes | bytearray) -> bool:
     return data[0] == payload_crc(data_id, data)

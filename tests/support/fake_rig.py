@@ -29,15 +29,17 @@ CH_CMD = lcmtypes.CH_CMD
 CH_TRUTH = lcmtypes.CH_TRUTH
 
 
-def decode(frame_id: int, data: bytes) -> dict[str, Any]:
+def decode(frame_id: int, data: bytes | bytearray) -> dict[str, Any]:
     """Signals as raw numbers (value tables would turn states into names)."""
-    return dict(DB.decode_message(frame_id, data, decode_choices=False))
+    signals = DB.decode_message(frame_id, bytes(data), decode_choices=False)
+    assert isinstance(signals, dict)
+    return signals
 
 
 def value(message: str, signal: str, name: str) -> int:
     """A raw value by its name in the DBC's value table, e.g. value('CTRL_STATUS', 'State', 'SAFE') == 3."""
-    choices = DB.get_message_by_name(message).get_signal_by_name(signal).choices or {}
-    for raw, n in choices.items():
+    choices = DB.get_message_by_name(message).get_signal_by_name(signal).choices
+    for raw, n in (choices or {}).items():
         if str(n) == name:
             return int(raw)
     raise KeyError(f"{message}.{signal} has no value '{name}'")

@@ -3,9 +3,10 @@
 A python-can thread plays the rig nodes: on every SYNC it answers with LEVEL1, LEVEL2 and PUMP_FB (E2E
 protected, SyncEcho = the SYNC counter, a pump that follows the command through a 1 s lag) and sends the
 three heartbeats every 10th SYNC; each part can be switched off (frames: tests/support/fake_rig.py). A second
-socket records what the controller sends. Environment: TANK_CONTROLLER_BIN, TANK_BUS_BIN, TANK_BUILD_DIR (generated LCM Python
-types), TANK_DBC.
+socket records what the controller sends. Environment: TANK_CONTROLLER_BIN, TANK_BUS_BIN, TANK_BUILD_DIR
+(generated LCM Python types), TANK_DBC.
 """
+
 from __future__ import annotations
 
 import os
@@ -14,9 +15,10 @@ import subprocess
 import sys
 import threading
 import time
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
+from itertools import pairwise
 from pathlib import Path
-from typing import Callable, Iterator
 
 import can
 import lcm
@@ -75,11 +77,22 @@ class FakeRig(threading.Thread):
                 self.sender.send(f"HEARTBEAT_{node}", {"State": 5, "Fault": 0})
         if self.levels:
             for name, level in (("LEVEL1", self.h1_cm), ("LEVEL2", self.h2_cm)):
-                self.sender.send(name, {"UnderRange": 0, "OverRange": 0, "SensorFault": 0, "NotReady": 0,
-                                        "Level": level})
+                self.sender.send(
+                    name, {"UnderRange": 0, "OverRange": 0, "SensorFault": 0, "NotReady": 0, "Level": level}
+                )
             self.last_level_s = time.monotonic()
-        self.sender.send("PUMP_FB", {"State": 1, "FlowAct": round(self.flow_cm3s, 2), "FaultWatchdog": 0,
-                                     "FaultOverCurrent": 0, "FaultOverTemp": 0, "FaultDryRun": 0, "SyncEcho": n})
+        self.sender.send(
+            "PUMP_FB",
+            {
+                "State": 1,
+                "FlowAct": round(self.flow_cm3s, 2),
+                "FaultWatchdog": 0,
+                "FaultOverCurrent": 0,
+                "FaultOverTemp": 0,
+                "FaultDryRun": 0,
+                "SyncEcho": n,
+            },
+        )
         self.syncs += 1
 
     def stop(self) -> None:
@@ -101,9 +114,14 @@ class Recorder(threading.Thread):
 
     def __init__(self) -> None:
         super().__init__(daemon=True)
-        self.bus = can.Bus(interface="socketcan", channel=IFACE, can_filters=[
-            {"can_id": ID[n], "can_mask": 0x7FF} for n in ("SYNC", "PUMP_CMD", "CTRL_STATUS", "EMCY_CONTROLLER",
-                                                          "HEARTBEAT_CONTROLLER")])
+        self.bus = can.Bus(
+            interface="socketcan",
+            channel=IFACE,
+            can_filters=[
+                {"can_id": ID[n], "can_mask": 0x7FF}
+                for n in ("SYNC", "PUMP_CMD", "CTRL_STATUS", "EMCY_CONTROLLER", "HEARTBEAT_CONTROLLER")
+            ],
+        )
         self.frames: list[Frame] = []
         self.lock = threading.Lock()
         self.stop_event = threading.Event()
@@ -117,8 +135,7 @@ class Recorder(threading.Thread):
             if name in ("PUMP_CMD", "EMCY_CONTROLLER"):
                 assert e2e_ok(msg.arbitration_id, msg.data), f"bad E2E CRC in {name}: {msg.data.hex()}"
             with self.lock:
-                self.frames.append(Frame(time.monotonic(), name, bytes(msg.data), decode(msg.arbitration_id,
-                                                                                         msg.data)))
+                self.frames.append(Frame(time.monotonic(), name, bytes(msg.data), decode(msg.arbitration_id, msg.data)))
 
     def of(self, name: str) -> list[Frame]:
         with self.lock:
@@ -170,13 +187,22 @@ def rig() -> Iterator[FakeRig]:
 
 # The fake rig is a Python thread, inside User-Mode Linux on a shared machine: its answers can be tens of ms
 # late. Tests that are not about a watchdog give the watchdogs room; the SAFE test uses its own timeout.
-RELAXED = ["--set", "supervisor.level_timeout=1", "--set", "pump.fb_timeout=1", "--set",
-           "supervisor.heartbeat_timeout=2", "--set", "pump.fb_time=5"]
+RELAXED = [
+    "--set",
+    "supervisor.level_timeout=1",
+    "--set",
+    "pump.fb_timeout=1",
+    "--set",
+    "supervisor.heartbeat_timeout=2",
+    "--set",
+    "pump.fb_time=5",
+]
 
 
 def start_controller(*args: str) -> subprocess.Popen[str]:
-    return subprocess.Popen([BIN, "--iface", IFACE, "--lcm-url", LCM_URL, *args], stdout=subprocess.PIPE,
-                            stderr=subprocess.PIPE, text=True)
+    return subprocess.Popen(
+        [BIN, "--iface", IFACE, "--lcm-url", LCM_URL, *args], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True
+    )
 
 
 def stop_controller(proc: subprocess.Popen[str]) -> str:
@@ -212,12 +238,12 @@ def test_without_heartbeats_it_waits_with_the_pump_off(recorder: Recorder) -> No
     assert cmds and all(f.signals["Enable"] == 0 and f.signals["FlowCmd"] == 0 for f in cmds)
     # The alive counter of PUMP_CMD runs 0..14 without gaps.
     counters = [f.signals["Counter"] for f in cmds]
-    assert all((b - a) % 15 == 1 for a, b in zip(counters, counters[1:])), counters
+    assert all((b - a) % 15 == 1 for a, b in pairwise(counters)), counters
     # One SYNC per 10 ms period, counters consecutive modulo 256.
     syncs = [f.data[0] for f in recorder.of("SYNC")]
     # Fewer under load: a period that starts a whole period late is an overrun and its deadlines are skipped.
     assert 50 <= len(syncs) <= 102, (len(syncs), err)
-    assert all((b - a) % 256 == 1 for a, b in zip(syncs, syncs[1:]))
+    assert all((b - a) % 256 == 1 for a, b in pairwise(syncs))
     assert "WAIT_FOR_NODES" in err or "INIT -> WAIT_FOR_NODES" in err
 
 
@@ -365,14 +391,15 @@ def test_setpoint_and_algorithm_commands_over_lcm_and_can(recorder: Recorder, ri
         assert abs(recorder.of("CTRL_STATUS")[-1].signals["H2Setpoint"] - 11.0) < 1e-6
         # The LCM status stream says the same (read until it caught up with the commands).
         deadline = time.monotonic() + 5.0
-        while time.monotonic() < deadline and not (statuses and statuses[-1].algorithm == 1
-                                                   and abs(statuses[-1].setpoint_cm - 11.0) < 1e-9):
+        while time.monotonic() < deadline and not (
+            statuses and statuses[-1].algorithm == 1 and abs(statuses[-1].setpoint_cm - 11.0) < 1e-9
+        ):
             lc.handle_timeout(100)
     finally:
         err = stop_controller(proc)
     assert len(statuses) >= 5, err
     cycles = [s.cycle for s in statuses]
-    assert all(b > a for a, b in zip(cycles, cycles[1:]))
+    assert all(b > a for a, b in pairwise(cycles))
     assert statuses[-1].state == STATE["RUN"] and statuses[-1].algorithm == 1
     assert abs(statuses[-1].setpoint_cm - 11.0) < 1e-9
     assert statuses[-1].pump_enable and statuses[-1].kp > 0.0
@@ -384,8 +411,9 @@ def test_lockstep_runs_exact_periods_and_events(recorder: Recorder, rig: FakeRig
     events = tmp_path / "scenario.ev"
     events.write_text("# lockstep scenario\n0.5 setpoint.h2 10\n")
     # A lockstep timeout far above the fake rig's worst answer time: every period is answered.
-    proc = start_controller(*RELAXED, "--time", "lockstep", "--duration", "1.0", "--events", str(events), "--set",
-                            "time.lockstep_timeout=5")
+    proc = start_controller(
+        *RELAXED, "--time", "lockstep", "--duration", "1.0", "--events", str(events), "--set", "time.lockstep_timeout=5"
+    )
     _, err = proc.communicate(timeout=60)
     assert proc.returncode == 0, err
     recorder.settle()
@@ -403,8 +431,9 @@ def test_lockstep_runs_exact_periods_and_events(recorder: Recorder, rig: FakeRig
 
 def test_lockstep_without_plant_advances_on_the_wall_clock_timeout(recorder: Recorder) -> None:
     start = time.monotonic()
-    proc = start_controller("--time", "lockstep", "--duration", "0.2", "--time", "lockstep",
-                            "--set", "time.lockstep_timeout=0.02")
+    proc = start_controller(
+        "--time", "lockstep", "--duration", "0.2", "--time", "lockstep", "--set", "time.lockstep_timeout=0.02"
+    )
     _, err = proc.communicate(timeout=30)
     elapsed = time.monotonic() - start
     assert proc.returncode == 0, err
@@ -415,8 +444,9 @@ def test_lockstep_without_plant_advances_on_the_wall_clock_timeout(recorder: Rec
 
 
 def test_missing_interface_is_a_clear_error() -> None:
-    proc = subprocess.run([BIN, "--iface", "nosuchcan0", "--lcm-url", LCM_URL], capture_output=True, text=True,
-                          timeout=20)
+    proc = subprocess.run(
+        [BIN, "--iface", "nosuchcan0", "--lcm-url", LCM_URL], capture_output=True, text=True, timeout=20
+    )
     assert proc.returncode == 2
     assert "nosuchcan0" in proc.stderr and "does not exist" in proc.stderr, proc.stderr
 
@@ -433,7 +463,7 @@ def test_scaled_mode_runs_k_times_faster(recorder: Recorder, rig: FakeRig) -> No
     recorder.settle()
     syncs = [f.data[0] for f in recorder.of("SYNC")]
     assert 60 <= len(syncs) <= 201, (len(syncs), err)
-    assert all((b - a) % 256 == 1 for a, b in zip(syncs, syncs[1:]))
+    assert all((b - a) % 256 == 1 for a, b in pairwise(syncs))
     assert "(duration reached)" in err, err
     assert STATE["RUN"] in {f.signals["State"] for f in recorder.of("CTRL_STATUS")}
 

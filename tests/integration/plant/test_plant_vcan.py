@@ -4,6 +4,7 @@ A python-can script plays the controller: it sends SYNC (and PUMP_CMD with E2E) 
 answers with cantools against protocol/tank_rig.dbc (tests/support/fake_rig.py). Environment: TANK_PLANT_BIN
 (the executable), TANK_BUILD_DIR (for the generated LCM Python types), TANK_DBC (the DBC file).
 """
+
 from __future__ import annotations
 
 import math
@@ -12,8 +13,8 @@ import select
 import subprocess
 import sys
 import time
+from collections.abc import Iterator
 from pathlib import Path
-from typing import Iterator
 
 import can
 import lcm
@@ -55,8 +56,12 @@ class Controller:
 
 
 def start_plant(bus: can.BusABC, *args: str) -> subprocess.Popen[str]:
-    proc = subprocess.Popen([BIN, "--iface", IFACE, "--lcm-url", LCM_URL, "--time", "lockstep", *args],
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    proc = subprocess.Popen(
+        [BIN, "--iface", IFACE, "--lcm-url", LCM_URL, "--time", "lockstep", *args],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
     deadline = time.monotonic() + 10.0
     while time.monotonic() < deadline:
         msg = bus.recv(timeout=0.5)
@@ -144,8 +149,21 @@ def run_scripted(bus: can.BusABC, periods: int) -> tuple[list[bytes], list[tuple
     lc.subscribe(CH_TRUTH, lambda _c, data: truth.append(data))
     events = BUILD / "plant_vcan_events.txt"
     events.write_text("0.3 disturbance.qd2 -20\n0.6 level2.fault drift\n0.6 level2.fault_magnitude 0.5\n")
-    proc = start_plant(bus, "--h1", "13.6", "--h2", "9", "--seed", "11", "--events", str(events),
-                       "--set", "level1.noise_std=0.05", "--set", "level2.rate=50")
+    proc = start_plant(
+        bus,
+        "--h1",
+        "13.6",
+        "--h2",
+        "9",
+        "--seed",
+        "11",
+        "--events",
+        str(events),
+        "--set",
+        "level1.noise_std=0.05",
+        "--set",
+        "level2.rate=50",
+    )
     ctl = Controller(bus)
     frames: list[tuple[int, bytes]] = []
     try:
@@ -169,8 +187,8 @@ def test_two_lockstep_runs_are_bit_identical(bus: can.BusABC) -> None:
     truth_b, frames_b = run_scripted(bus, periods)
     decoded_a = [plant_truth_t.decode(d) for d in truth_a]
     decoded_b = [plant_truth_t.decode(d) for d in truth_b]
-    by_sample_a = {t.sample: raw for t, raw in zip(decoded_a, truth_a)}
-    by_sample_b = {t.sample: raw for t, raw in zip(decoded_b, truth_b)}
+    by_sample_a = {t.sample: raw for t, raw in zip(decoded_a, truth_a, strict=True)}
+    by_sample_b = {t.sample: raw for t, raw in zip(decoded_b, truth_b, strict=True)}
     common = sorted(set(by_sample_a) & set(by_sample_b))
     # LCM is UDP: tolerate a lost datagram, but every sample both runs delivered must be identical.
     assert periods in common and len(common) >= 0.9 * periods
@@ -206,9 +224,28 @@ def test_scaled_mode_paces_and_stops_at_duration(bus: can.BusABC) -> None:
     truth: list[bytes] = []
     lc.subscribe(CH_TRUTH, lambda _c, data: truth.append(data))
     t0 = time.monotonic()
-    proc = subprocess.Popen([BIN, "--iface", IFACE, "--lcm-url", LCM_URL, "--time", "scaled", "--scale", "4",
-                             "--duration", "2", "--set", "level1.rate=10", "--set", "level2.rate=10"],
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    proc = subprocess.Popen(
+        [
+            BIN,
+            "--iface",
+            IFACE,
+            "--lcm-url",
+            LCM_URL,
+            "--time",
+            "scaled",
+            "--scale",
+            "4",
+            "--duration",
+            "2",
+            "--set",
+            "level1.rate=10",
+            "--set",
+            "level2.rate=10",
+        ],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
     echoes = []
     level_frames = 0
     n = 0
@@ -246,8 +283,13 @@ def test_scaled_mode_paces_and_stops_at_duration(bus: can.BusABC) -> None:
 def test_sigint_in_realtime_is_a_clean_exit_0(bus: can.BusABC) -> None:
     """SIGINT (like SIGTERM in the other tests) stops a realtime run at once, exit status 0."""
     import signal
-    proc = subprocess.Popen([BIN, "--iface", IFACE, "--lcm-url", LCM_URL, "--time", "realtime"],
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+
+    proc = subprocess.Popen(
+        [BIN, "--iface", IFACE, "--lcm-url", LCM_URL, "--time", "realtime"],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
     deadline = time.monotonic() + 10.0
     seen = False
     while time.monotonic() < deadline and not seen:

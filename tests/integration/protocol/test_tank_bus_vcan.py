@@ -1,6 +1,7 @@
 """tank-bus on vcan0 (CTest label "vcan"; run inside scripts/vcan-sandbox): live decode shows the E2E verdict of
 each frame, send-setpoint, send-reset and send-algorithm put protected frames on the bus, bad input is refused
 with a clear message."""
+
 from __future__ import annotations
 
 import os
@@ -35,9 +36,12 @@ def test_live_decode_shows_e2e_verdicts() -> None:
     levels = _encode("LEVEL2", "level=9.5", "--repeat", "4")
     bad_id, bad_data = levels[3].split("#")
     corrupted = f"{bad_id}#{int(bad_data[:2], 16) ^ 0x5A:02X}{bad_data[2:]}"
-    decoder = subprocess.Popen([str(TANK_BUS), "decode", "--iface", IFACE, "--count", "6", "--duration", "10",
-                                "--timeout-ms", "5000"],
-                               stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    decoder = subprocess.Popen(
+        [str(TANK_BUS), "decode", "--iface", IFACE, "--count", "6", "--duration", "10", "--timeout-ms", "5000"],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
     time.sleep(0.5)
     _cansend(levels[0])  # INITIAL
     _cansend(levels[1])  # OK
@@ -61,12 +65,19 @@ def test_live_decode_shows_e2e_verdicts() -> None:
 
 
 def test_send_reset_and_algorithm_put_ctrl_cmd_frames_on_the_bus() -> None:
-    decoder = subprocess.Popen([str(TANK_BUS), "decode", "--iface", IFACE, "--count", "3", "--duration", "10"],
-                               stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    decoder = subprocess.Popen(
+        [str(TANK_BUS), "decode", "--iface", IFACE, "--count", "3", "--duration", "10"],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
     time.sleep(0.5)
     sent_at = []
-    for args in (["send-reset"], ["send-algorithm", "fuzzy", "--counter", "1"], ["send-algorithm", "pid",
-                                                                                "--counter", "1"]):
+    for args in (
+        ["send-reset"],
+        ["send-algorithm", "fuzzy", "--counter", "1"],
+        ["send-algorithm", "pid", "--counter", "1"],
+    ):
         res = subprocess.run([str(TANK_BUS), *args, "--iface", IFACE], check=True, capture_output=True, text=True)
         sent_at.append(time.monotonic())
         assert res.stdout.startswith("sent CTRL_CMD command="), res.stdout
@@ -75,10 +86,12 @@ def test_send_reset_and_algorithm_put_ctrl_cmd_frames_on_the_bus() -> None:
     lines = out.splitlines()
     assert len(lines) == 3, out
     assert "0x151 CTRL_CMD" in lines[0] and "cnt=0" in lines[0] and "command=RESET" in lines[0], out
+
     # The decoder starts a new sequence after 0.5 s of silence (as the controller does): within it a new
     # sender's counter 1 follows 0 (OK), and reusing counter 1 is a duplicate (REPEATED).
     def expected(gap_s: float, within: str) -> str:
         return within if gap_s < 0.45 else "INITIAL"
+
     assert "command=SET_ALGORITHM algorithm=FUZZY_PID" in lines[1], out
     assert lines[1].endswith("E2E=" + expected(sent_at[1] - sent_at[0], "OK")), (out, sent_at)
     assert "algorithm=PID" in lines[2], out
@@ -92,15 +105,17 @@ def test_send_setpoint_rejects_out_of_range() -> None:
 
 
 def test_send_setpoint_unknown_interface() -> None:
-    res = subprocess.run([str(TANK_BUS), "send-setpoint", "--iface", "nosuchcan0", "10"], capture_output=True,
-                         text=True)
+    res = subprocess.run(
+        [str(TANK_BUS), "send-setpoint", "--iface", "nosuchcan0", "10"], capture_output=True, text=True
+    )
     assert res.returncode == 2
     assert "'nosuchcan0' does not exist" in res.stderr
 
 
 def test_candump_log_of_live_traffic_decodes() -> None:
-    log = subprocess.Popen(["candump", "-l", "-s", "0", IFACE], cwd=str(BUILD), stdout=subprocess.PIPE,
-                           stderr=subprocess.PIPE)
+    log = subprocess.Popen(
+        ["candump", "-l", "-s", "0", IFACE], cwd=str(BUILD), stdout=subprocess.PIPE, stderr=subprocess.PIPE
+    )
     time.sleep(0.3)
     for frame in _encode("PUMP_FB", "flow=95.64", "state=1", "sync_echo=3", "--repeat", "2"):
         _cansend(frame)
@@ -109,8 +124,7 @@ def test_candump_log_of_live_traffic_decodes() -> None:
     log.wait(timeout=5)
     logs = sorted(BUILD.glob("candump-*.log"), key=lambda p: p.stat().st_mtime)
     assert logs, "candump -l wrote no log"
-    res = subprocess.run([str(TANK_BUS), "decode", "--log", str(logs[-1])], capture_output=True, text=True,
-                         check=True)
+    res = subprocess.run([str(TANK_BUS), "decode", "--log", str(logs[-1])], capture_output=True, text=True, check=True)
     logs[-1].unlink()
     lines = res.stdout.splitlines()
     assert [line.rsplit("E2E=", 1)[1] for line in lines] == ["INITIAL", "OK"]

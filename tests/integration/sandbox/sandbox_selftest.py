@@ -26,12 +26,21 @@ class CaseFailed(Exception):
     """A check of the case did not hold."""
 
 
-def run(sandbox: str, args: Sequence[str], env: dict[str, str] | None = None,
-        close_stdin: bool = False) -> subprocess.CompletedProcess[str]:
+def run(
+    sandbox: str, args: Sequence[str], env: dict[str, str] | None = None, close_stdin: bool = False
+) -> subprocess.CompletedProcess[str]:
     """Runs the sandbox with ARGS and returns its status and output."""
     preexec: Callable[[], None] | None = (lambda: os.close(0)) if close_stdin else None
-    return subprocess.run([sandbox, *args], capture_output=True, text=True, env=env, timeout=RUN_LIMIT_S,
-                          stdin=None if close_stdin else subprocess.DEVNULL, preexec_fn=preexec, check=False)
+    return subprocess.run(
+        [sandbox, *args],
+        capture_output=True,
+        text=True,
+        env=env,
+        timeout=RUN_LIMIT_S,
+        stdin=None if close_stdin else subprocess.DEVNULL,
+        preexec_fn=preexec,
+        check=False,
+    )
 
 
 def expect(condition: bool, what: str, result: subprocess.CompletedProcess[str] | None = None) -> None:
@@ -113,8 +122,12 @@ def case_daemon(sandbox: str) -> None:
 
 def case_streaming(sandbox: str) -> None:
     """The first line must reach the host while CMD still runs, not only once the guest has stopped."""
-    proc = subprocess.Popen([sandbox, "--quiet", "--", "sh", "-c", "echo first; sleep 4; echo second"],
-                            stdout=subprocess.PIPE, stdin=subprocess.DEVNULL, text=True)
+    proc = subprocess.Popen(
+        [sandbox, "--quiet", "--", "sh", "-c", "echo first; sleep 4; echo second"],
+        stdout=subprocess.PIPE,
+        stdin=subprocess.DEVNULL,
+        text=True,
+    )
     assert proc.stdout is not None
     first = proc.stdout.readline()
     first_at = time.monotonic()
@@ -150,9 +163,11 @@ def case_mode_line(sandbox: str) -> None:
 
 
 def case_bad_usage(sandbox: str) -> None:
-    for args, needle in ((["--timeout", "soon", "--", "true"], "--timeout 'soon'"),
-                         (["--mode", "vm", "--", "true"], "--mode 'vm'"),
-                         (["--"], "no CMD given")):
+    for args, needle in (
+        (["--timeout", "soon", "--", "true"], "--timeout 'soon'"),
+        (["--mode", "vm", "--", "true"], "--mode 'vm'"),
+        (["--"], "no CMD given"),
+    ):
         result = run(sandbox, args)
         expect(result.returncode == EXIT_SANDBOX, f"{args} must give exit status 125", result)
         expect(needle in result.stderr, f"{args}: the error must name the problem ({needle!r})", result)
@@ -178,8 +193,10 @@ def case_native(sandbox: str) -> None:
     with tempfile.TemporaryDirectory() as fake_bin:
         fake_ip = os.path.join(fake_bin, "ip")
         with open(fake_ip, "w", encoding="utf-8") as script:
-            script.write('#!/bin/sh\n[ "$*" = "-o link show dev vcan0" ] || exit 1\n'
-                         'echo "9: vcan0: <NOARP,UP,LOWER_UP> mtu 72 qdisc noqueue state UNKNOWN"\n')
+            script.write(
+                '#!/bin/sh\n[ "$*" = "-o link show dev vcan0" ] || exit 1\n'
+                'echo "9: vcan0: <NOARP,UP,LOWER_UP> mtu 72 qdisc noqueue state UNKNOWN"\n'
+            )
         os.chmod(fake_ip, 0o755)
         env = dict(os.environ, PATH=fake_bin + os.pathsep + os.environ.get("PATH", ""))
         result = run(sandbox, ["--mode", "native", "--", "sh", "-c", 'echo "$TANK_IN_SANDBOX"; exit 3'], env=env)
@@ -198,12 +215,18 @@ def case_fetch(sandbox: str) -> None:
     with tempfile.TemporaryDirectory() as cache:
         env = dict(os.environ, TANK_UML_CACHE=cache, TANK_UML_SUITES=os.environ.get("TANK_UML_SUITES", "sid"))
         args = [sandbox, "--mode", "uml", "--", "sh", "-c", "ip -o link show dev vcan0"]
-        runs = [subprocess.Popen(args, env=env, stdin=subprocess.DEVNULL, stdout=subprocess.PIPE,
-                                 stderr=subprocess.PIPE, text=True) for _ in range(2)]
+        runs = [
+            subprocess.Popen(
+                args, env=env, stdin=subprocess.DEVNULL, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True
+            )
+            for _ in range(2)
+        ]
         outputs = [run.communicate(timeout=RUN_LIMIT_S) for run in runs]
-        for run, (stdout, stderr) in zip(runs, outputs):
-            expect(run.returncode == 0 and "vcan0" in stdout,
-                   f"a first run must succeed: status {run.returncode}\nstdout: {stdout!r}\nstderr: {stderr!r}")
+        for run, (stdout, stderr) in zip(runs, outputs, strict=True):
+            expect(
+                run.returncode == 0 and "vcan0" in stdout,
+                f"a first run must succeed: status {run.returncode}\nstdout: {stdout!r}\nstderr: {stderr!r}",
+            )
         waited = sum("waiting for another vcan-sandbox" in stderr for _, stderr in outputs)
         fetched = sum("fetching Debian's user-mode-linux" in stderr for _, stderr in outputs)
         expect(fetched == 1, f"exactly one run must fetch the kernel, {fetched} did: {outputs!r}")
@@ -224,7 +247,8 @@ def cached_kernel(sandbox: str) -> str:
     result = run(sandbox, ["--quiet", "--mode", "uml", "--", "true"])
     expect(result.returncode == 0, "the sandbox must boot in UML mode", result)
     cache = os.environ.get("TANK_UML_CACHE") or os.path.join(
-        os.environ.get("XDG_CACHE_HOME") or os.path.expanduser("~/.cache"), "tankhil", "uml")
+        os.environ.get("XDG_CACHE_HOME") or os.path.expanduser("~/.cache"), "tankhil", "uml"
+    )
     with open(os.path.join(cache, "current"), encoding="utf-8") as current:
         return os.path.join(cache, "kernels", current.read().strip(), "linux")
 
@@ -238,8 +262,11 @@ def case_setup_failure(sandbox: str) -> None:
         env = dict(os.environ, TANK_UML_KERNEL=cached_kernel(sandbox), TANK_UML_MODULES=modules)
         result = run(sandbox, ["--mode", "uml", "--", "echo", "CMD ran"], env=env)
     expect(result.returncode == EXIT_SANDBOX, "a failed vcan0 setup must give exit status 125", result)
-    expect("setting up vcan0 inside the guest failed" in result.stderr and "Invalid module format" in result.stderr,
-           "the setup failure and insmod's reason must be reported", result)
+    expect(
+        "setting up vcan0 inside the guest failed" in result.stderr and "Invalid module format" in result.stderr,
+        "the setup failure and insmod's reason must be reported",
+        result,
+    )
     expect("CMD ran" not in result.stdout, "CMD must not run without vcan0", result)
 
 

@@ -1,4 +1,5 @@
 """Synthetic LCM logs with known step and disturbance responses, written with lcm.EventLog."""
+
 from __future__ import annotations
 
 import math

@@ -1,4 +1,5 @@
 """Telemetry tables, CSV and metrics.json writing, and `hil analyze` on synthetic .lcmlog files."""
+
 from __future__ import annotations
 
 import csv
@@ -41,8 +42,23 @@ def test_csv_round_trip(log_with_truth: Path, tmp_path: Path) -> None:
     telemetry.write_csv(tel, out)
     with out.open() as f:
         header = next(csv.reader(f))
-    for col in ("t", "setpoint", "h1", "h2", "q_cmd", "q_pump_fb", "kp", "ki", "kd", "state", "state_name",
-                "true_h1", "true_h2", "spilled1", "spilled2"):
+    for col in (
+        "t",
+        "setpoint",
+        "h1",
+        "h2",
+        "q_cmd",
+        "q_pump_fb",
+        "kp",
+        "ki",
+        "kd",
+        "state",
+        "state_name",
+        "true_h1",
+        "true_h2",
+        "spilled1",
+        "spilled2",
+    ):
         assert col in header
     back = telemetry.read_csv(out)
     assert np.array_equal(back["h2"], tel["h2"])  # repr() floats: exact
@@ -102,8 +118,17 @@ def test_write_outputs(log_with_truth: Path, tmp_path: Path) -> None:
         assert (out / name).stat().st_size > 0, name
     saved = json.loads((out / "metrics.json").read_text())
     assert saved["steps"][0]["rise_time_s"] == pytest.approx(result["steps"][0]["rise_time_s"])
-    for key in ("t_step", "overshoot_pct", "rise_time_s", "settling_time_s", "steady_state_error", "iae", "ise",
-                "itae", "control_effort_cm3"):
+    for key in (
+        "t_step",
+        "overshoot_pct",
+        "rise_time_s",
+        "settling_time_s",
+        "steady_state_error",
+        "iae",
+        "ise",
+        "itae",
+        "control_effort_cm3",
+    ):
         assert key in saved["steps"][0]
     for key in ("t_start", "peak_deviation_cm", "recovery_time_s"):
         assert key in saved["disturbances"][0]

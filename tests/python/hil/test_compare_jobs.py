@@ -1,6 +1,7 @@
 """`hil compare --jobs`: concurrent runs (each a `hil run` process), with the stand-in nodes of test_runner.py on
 the loopback interface, so it runs on the host. Scheduling, aggregation and Ctrl-C are checked here; that each
 run gets a sandbox of its own is cli._compare_in_sandboxes (the vcan e2e tests run the real thing)."""
+
 from __future__ import annotations
 
 import json
@@ -16,7 +17,7 @@ import pytest
 from hiltools import compare, runner
 from hiltools.scenario import load
 
-from .test_runner import REPO, fake_build  # noqa: F401 (a fixture)
+from .conftest import REPO
 
 SCEN = """
 name = "{name}"
@@ -46,16 +47,36 @@ def starter(build: Path, log: list[tuple[str, float]]):
         log.append((job.label, time.time()))
         job.run_dir.mkdir(parents=True, exist_ok=True)
         with (job.run_dir / compare.RUN_LOG_NAME).open("wb") as f:
-            return subprocess.Popen([str(REPO / "scripts" / "hil"), "run", str(job.scenario.path), "--controller",
-                                     job.scenario.algorithm, "--iface", "lo", "--no-sandbox", "--no-progress",
-                                     "--build-dir", str(build), "--out", str(job.run_dir), "--grace", "1"],
-                                    stdout=f, stderr=subprocess.STDOUT, env=env, start_new_session=True)
+            return subprocess.Popen(
+                [
+                    str(REPO / "scripts" / "hil"),
+                    "run",
+                    str(job.scenario.path),
+                    "--controller",
+                    job.scenario.algorithm,
+                    "--iface",
+                    "lo",
+                    "--no-sandbox",
+                    "--no-progress",
+                    "--build-dir",
+                    str(build),
+                    "--out",
+                    str(job.run_dir),
+                    "--grace",
+                    "1",
+                ],
+                stdout=f,
+                stderr=subprocess.STDOUT,
+                env=env,
+                start_new_session=True,
+            )
 
     return start
 
 
-def test_jobs_run_concurrently_longest_first_and_aggregate(tmp_path: Path, fake_build: Path,
-                                                           capsys: pytest.CaptureFixture[str]) -> None:
+def test_jobs_run_concurrently_longest_first_and_aggregate(
+    tmp_path: Path, fake_build: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
     scs = [load(str(p)) for p in scenarios(tmp_path, {"short": 3.0, "long": 6.0})]
     out = tmp_path / "cmp"
     started: list[tuple[str, float]] = []
@@ -98,12 +119,14 @@ sys.exit(compare.compare(scs, out, base, jobs=2, start=starter(build, [])))
 """
 
 
-def test_sigint_stops_the_running_jobs_keeps_their_data_and_starts_no_more(tmp_path: Path,
-                                                                           fake_build: Path) -> None:
+def test_sigint_stops_the_running_jobs_keeps_their_data_and_starts_no_more(tmp_path: Path, fake_build: Path) -> None:
     paths = scenarios(tmp_path, {"a": 60.0, "b": 60.0})
     out = tmp_path / "cmp"
-    p = subprocess.Popen([sys.executable, "-c", DRIVER, str(REPO / "scripts"), str(REPO),
-                          str(out), str(fake_build), *map(str, paths)], stderr=subprocess.PIPE, text=True)
+    p = subprocess.Popen(
+        [sys.executable, "-c", DRIVER, str(REPO / "scripts"), str(REPO), str(out), str(fake_build), *map(str, paths)],
+        stderr=subprocess.PIPE,
+        text=True,
+    )
     deadline = time.monotonic() + 30
     while time.monotonic() < deadline and len(list(out.glob("*/*/run.lcmlog"))) < 2:
         time.sleep(0.2)
@@ -123,10 +146,26 @@ def test_sigint_stops_the_running_jobs_keeps_their_data_and_starts_no_more(tmp_p
 
 def test_native_interface_runs_one_at_a_time(tmp_path: Path, fake_build: Path) -> None:
     paths = scenarios(tmp_path, {"one": 2.0})
-    r = subprocess.run([str(REPO / "scripts" / "hil"), "compare", str(paths[0]), "--iface", "lo", "--jobs", "2",
-                        "--no-progress", "--build-dir", str(fake_build), "--out", str(tmp_path / "cmp")],
-                       capture_output=True, text=True, timeout=120,
-                       env=dict(os.environ, PYTHONPATH=str(REPO / "scripts")))
+    r = subprocess.run(
+        [
+            str(REPO / "scripts" / "hil"),
+            "compare",
+            str(paths[0]),
+            "--iface",
+            "lo",
+            "--jobs",
+            "2",
+            "--no-progress",
+            "--build-dir",
+            str(fake_build),
+            "--out",
+            str(tmp_path / "cmp"),
+        ],
+        capture_output=True,
+        text=True,
+        timeout=120,
+        env=dict(os.environ, PYTHONPATH=str(REPO / "scripts")),
+    )
     assert r.returncode == 0, r.stderr
     assert "lo is on this host: runs one at a time" in r.stderr
     assert (tmp_path / "cmp" / "compare.md").exists()
@@ -143,14 +182,33 @@ def test_default_jobs_is_the_cpu_count_capped_at_4() -> None:
 def test_each_concurrent_run_is_a_hil_run_with_the_comparisons_options(tmp_path: Path) -> None:
     from hiltools import cli
 
-    args = cli.parser().parse_args(["compare", "paper_step", "--duration", "20", "--model", "linear",
-                                    "--stall-timeout", "5", "--build-dir", str(tmp_path)])
+    args = cli.parser().parse_args(
+        [
+            "compare",
+            "paper_step",
+            "--duration",
+            "20",
+            "--model",
+            "linear",
+            "--stall-timeout",
+            "5",
+            "--build-dir",
+            str(tmp_path),
+        ]
+    )
     sc = load("paper_step").with_overrides(algorithm="fuzzy", model="linear", duration_s=20.0)
     cmd = cli.run_command(compare.Job(sc, tmp_path / "o" / "paper_step" / "fuzzy"), args)
     assert cmd[:3] == [str(REPO / "scripts" / "hil"), "run", str(sc.path)]
     text = " ".join(cmd)
-    for pair in ("--controller fuzzy", "--model linear", "--duration 20.0", "--time lockstep",
-                 f"--out {tmp_path}/o/paper_step/fuzzy", "--stall-timeout 5.0", f"--build-dir {tmp_path}",
-                 "--iface vcan0"):
+    for pair in (
+        "--controller fuzzy",
+        "--model linear",
+        "--duration 20.0",
+        "--time lockstep",
+        f"--out {tmp_path}/o/paper_step/fuzzy",
+        "--stall-timeout 5.0",
+        f"--build-dir {tmp_path}",
+        "--iface vcan0",
+    ):
         assert pair in text
     assert "--no-progress" in cmd and "--lcm-url" not in cmd

@@ -1,5 +1,6 @@
 """End-to-end experiments over vcan0 with the real tank-plant and tank-controller (run inside scripts/vcan-sandbox:
 scripts/test does). The bands are documented in docs/experiments.md ("Acceptance bands")."""
+
 from __future__ import annotations
 
 import json
@@ -29,7 +30,9 @@ _cache: dict[tuple[str, str], tuple[dict[str, Any], dict[str, np.ndarray]]] = {}
 pytestmark = pytest.mark.vcan
 
 
-def run(scenario: str, controller: str, tmp_root: Path, build_dir: Path) -> tuple[dict[str, Any], dict[str, np.ndarray]]:
+def run(
+    scenario: str, controller: str, tmp_root: Path, build_dir: Path
+) -> tuple[dict[str, Any], dict[str, np.ndarray]]:
     """Runs the scenario once per session and controller; returns metrics.json and the telemetry columns."""
     key = (scenario, controller)
     if key not in _cache:
@@ -37,9 +40,23 @@ def run(scenario: str, controller: str, tmp_root: Path, build_dir: Path) -> tupl
             if not os.access(build_dir / "bin" / exe, os.X_OK):
                 pytest.fail(f"{build_dir}/bin/{exe} is missing: build first (scripts/setup)")
         out = tmp_root / f"{Path(scenario).stem}-{controller}"
-        r = subprocess.run([str(REPO / "scripts" / "hil"), "run", scenario, "--controller", controller, "--out",
-                            str(out), "--build-dir", str(build_dir), "--no-progress"], capture_output=True,
-                           text=True, timeout=1200)
+        r = subprocess.run(
+            [
+                str(REPO / "scripts" / "hil"),
+                "run",
+                scenario,
+                "--controller",
+                controller,
+                "--out",
+                str(out),
+                "--build-dir",
+                str(build_dir),
+                "--no-progress",
+            ],
+            capture_output=True,
+            text=True,
+            timeout=1200,
+        )
         assert r.returncode == 0, f"hil run {scenario} --controller {controller} failed:\n{r.stderr[-4000:]}"
         _cache[key] = (json.loads((out / "metrics.json").read_text()), read_csv(out / "telemetry.csv"))
     return _cache[key]
@@ -131,9 +148,15 @@ def test_overflow_attempt_overflows_without_the_interlock(tmp_root: Path, build_
     # The same attempt with the high-high level moved to the rim: tank 1 spills, so the scenario is a real one.
     text = (REPO / "scenarios" / "overflow_attempt.toml").read_text()
     second = text.index("[[timeline]]", text.index("[[timeline]]") + 1)
-    text = text[:second].replace('name = "overflow_attempt"', 'name = "overflow_no_interlock"').replace(
-        "duration_s = 110.0", "duration_s = 40.0").replace(
-        "[controller]", f'[controller]\nset = {{ "supervisor.high_high" = {RIM1_CM!r}, "supervisor.hh_hysteresis" = 0.5 }}')
+    text = (
+        text[:second]
+        .replace('name = "overflow_attempt"', 'name = "overflow_no_interlock"')
+        .replace("duration_s = 110.0", "duration_s = 40.0")
+        .replace(
+            "[controller]",
+            f'[controller]\nset = {{ "supervisor.high_high" = {RIM1_CM!r}, "supervisor.hh_hysteresis" = 0.5 }}',
+        )
+    )
     path = tmp_path / "overflow_no_interlock.toml"
     path.write_text(text)
     m, _ = run(str(path), "pid", tmp_root, build_dir)

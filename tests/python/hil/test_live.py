@@ -1,4 +1,5 @@
 """`hil live` terminal dashboard fed with synthetic controller telemetry over LCM."""
+
 from __future__ import annotations
 
 import os
@@ -40,8 +41,13 @@ def test_tui_shows_levels_state_and_flow() -> None:
     th = threading.Thread(target=publisher, args=(url, 3.0), daemon=True)
     th.start()
     env = dict(os.environ, DISPLAY="")
-    r = subprocess.run([str(REPO / "scripts" / "hil"), "live", "--lcm-url", url, "--seconds", "2"],
-                       capture_output=True, text=True, env=env, timeout=30)
+    r = subprocess.run(
+        [str(REPO / "scripts" / "hil"), "live", "--lcm-url", url, "--seconds", "2"],
+        capture_output=True,
+        text=True,
+        env=env,
+        timeout=30,
+    )
     th.join()
     assert r.returncode == 0, r.stderr
     assert "state RUN" in r.stdout and "algorithm fuzzy" in r.stdout
@@ -52,8 +58,12 @@ def test_tui_shows_levels_state_and_flow() -> None:
 
 def test_tui_without_telemetry_says_so() -> None:
     url = f"udpm://239.255.76.67:{random.randint(20000, 60000)}?ttl=0"
-    r = subprocess.run([str(REPO / "scripts" / "hil"), "live", "--tui", "--lcm-url", url, "--seconds", "1"],
-                       capture_output=True, text=True, timeout=30)
+    r = subprocess.run(
+        [str(REPO / "scripts" / "hil"), "live", "--tui", "--lcm-url", url, "--seconds", "1"],
+        capture_output=True,
+        text=True,
+        timeout=30,
+    )
     assert r.returncode == 1
     assert f"waiting for {lcmtypes.CH_STATUS}" in r.stdout
     assert f"no {lcmtypes.CH_STATUS} message on {url}" in r.stderr
@@ -70,7 +80,12 @@ def test_window_mode_builds_its_figure_headless() -> None:
     # runs the whole set-up (figure, animation) without a display.
     url = f"udpm://239.255.76.67:{random.randint(20000, 60000)}?ttl=0"
     env = dict(os.environ, DISPLAY=":99", MPLBACKEND="Agg")
-    r = subprocess.run([str(REPO / "scripts" / "hil"), "live", "--lcm-url", url, "--seconds", "1"],
-                       capture_output=True, text=True, env=env, timeout=60)
+    r = subprocess.run(
+        [str(REPO / "scripts" / "hil"), "live", "--lcm-url", url, "--seconds", "1"],
+        capture_output=True,
+        text=True,
+        env=env,
+        timeout=60,
+    )
     assert r.returncode in (0, 1), r.stderr
     assert "Traceback" not in r.stderr

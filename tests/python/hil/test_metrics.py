@@ -1,4 +1,5 @@
 """Each metric of scripts/hiltools/metrics.py on synthetic traces with known answers."""
+
 from __future__ import annotations
 
 import math

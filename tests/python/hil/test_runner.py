@@ -1,12 +1,12 @@
 """`hil run` orchestration with stand-in executables (tests/python/hil/fakes/fake_node.py) on the loopback
 interface: no CAN bus needed, so it runs on the host. The real executables are tested in test_e2e_vcan.py."""
+
 from __future__ import annotations
 
 import json
 import os
 import signal
 import subprocess
-import sys
 import time
 from pathlib import Path
 
@@ -15,8 +15,8 @@ import pytest
 from hiltools import runner
 from hiltools.scenario import load
 
-REPO = Path(__file__).resolve().parents[3]
-FAKE = Path(__file__).resolve().parent / "fakes" / "fake_node.py"
+from .conftest import REPO
+
 SCEN = """
 name = "fake"
 description = "runner test"
@@ -36,34 +36,55 @@ command_setpoint_cm = 11.0
 """
 
 
-@pytest.fixture()
-def fake_build(tmp_path: Path) -> Path:
-    bin_dir = tmp_path / "build" / "bin"
-    bin_dir.mkdir(parents=True)
-    for name, role in (("tank-plant", "plant"), ("tank-controller", "controller")):
-        exe = bin_dir / name
-        exe.write_text(f"#!/bin/sh\nexec {sys.executable} {FAKE} {role} \"$@\"\n")
-        exe.chmod(0o755)
-    return tmp_path / "build"
-
-
-def hil_run(tmp_path: Path, build: Path, duration: float = 4.0, extra: str = "", env: dict | None = None,
-            args: tuple[str, ...] = ()) -> tuple[subprocess.CompletedProcess, Path]:
+def hil_run(
+    tmp_path: Path,
+    build: Path,
+    duration: float = 4.0,
+    extra: str = "",
+    env: dict | None = None,
+    args: tuple[str, ...] = (),
+) -> tuple[subprocess.CompletedProcess, Path]:
     scen = tmp_path / "fake.toml"
     scen.write_text(SCEN.format(duration=duration, extra=extra))
     out = tmp_path / "out"
     full_env = dict(os.environ, PYTHONPATH=str(REPO / "scripts"), **(env or {}))
-    r = subprocess.run([str(REPO / "scripts" / "hil"), "run", str(scen), "--iface", "lo", "--build-dir", str(build),
-                        "--out", str(out), "--grace", "1", *args], capture_output=True, text=True, env=full_env,
-                       timeout=120)
+    r = subprocess.run(
+        [
+            str(REPO / "scripts" / "hil"),
+            "run",
+            str(scen),
+            "--iface",
+            "lo",
+            "--build-dir",
+            str(build),
+            "--out",
+            str(out),
+            "--grace",
+            "1",
+            *args,
+        ],
+        capture_output=True,
+        text=True,
+        env=full_env,
+        timeout=120,
+    )
     return r, out
 
 
 def test_run_records_drives_and_analyses(tmp_path: Path, fake_build: Path) -> None:
     r, out = hil_run(tmp_path, fake_build)
     assert r.returncode == 0, r.stderr
-    for name in ("run.lcmlog", "telemetry.csv", "metrics.json", "report.md", "overview.png", "plant.log",
-                 "controller.log", "plant.events", "controller.events"):
+    for name in (
+        "run.lcmlog",
+        "telemetry.csv",
+        "metrics.json",
+        "report.md",
+        "overview.png",
+        "plant.log",
+        "controller.log",
+        "plant.events",
+        "controller.events",
+    ):
         assert (out / name).exists(), name
     assert "1.0 setpoint.h2 12.0" in (out / "controller.events").read_text()
     m = json.loads((out / "metrics.json").read_text())
@@ -98,8 +119,9 @@ def test_plant_that_dies_is_reported_with_status_and_log(tmp_path: Path, fake_bu
 
 def test_stall_is_aborted_with_a_clear_message(tmp_path: Path, fake_build: Path) -> None:
     t0 = time.monotonic()
-    r, out = hil_run(tmp_path, fake_build, duration=30.0, env={"FAKE_CONTROLLER_HANG_AT": "1.0"},
-                     args=("--stall-timeout", "2"))
+    r, out = hil_run(
+        tmp_path, fake_build, duration=30.0, env={"FAKE_CONTROLLER_HANG_AT": "1.0"}, args=("--stall-timeout", "2")
+    )
     assert r.returncode == 1
     assert "no telemetry progress for 2 s of wall time (last controller time 0.99 s)" in r.stderr
     assert time.monotonic() - t0 < 30
@@ -111,9 +133,25 @@ def test_stop_file_stops_cleanly_and_keeps_the_data(tmp_path: Path, fake_build: 
     scen.write_text(SCEN.format(duration=60.0, extra=""))
     out = tmp_path / "out"
     stop = tmp_path / "stop"
-    p = subprocess.Popen([str(REPO / "scripts" / "hil"), "run", str(scen), "--iface", "lo", "--build-dir",
-                          str(fake_build), "--out", str(out), "--stop-file", str(stop), "--no-progress"],
-                         stderr=subprocess.PIPE, text=True, env=dict(os.environ, PYTHONPATH=str(REPO / "scripts")))
+    p = subprocess.Popen(
+        [
+            str(REPO / "scripts" / "hil"),
+            "run",
+            str(scen),
+            "--iface",
+            "lo",
+            "--build-dir",
+            str(fake_build),
+            "--out",
+            str(out),
+            "--stop-file",
+            str(stop),
+            "--no-progress",
+        ],
+        stderr=subprocess.PIPE,
+        text=True,
+        env=dict(os.environ, PYTHONPATH=str(REPO / "scripts")),
+    )
     time.sleep(4.0)
     stop.touch()
     _, err = p.communicate(timeout=60)
@@ -128,9 +166,23 @@ def test_sigint_stops_both_processes_and_keeps_the_data(tmp_path: Path, fake_bui
     scen = tmp_path / "fake.toml"
     scen.write_text(SCEN.format(duration=60.0, extra=""))
     out = tmp_path / "out"
-    p = subprocess.Popen([str(REPO / "scripts" / "hil"), "run", str(scen), "--iface", "lo", "--build-dir",
-                          str(fake_build), "--out", str(out), "--no-progress"], stderr=subprocess.PIPE, text=True,
-                         env=dict(os.environ, PYTHONPATH=str(REPO / "scripts")))
+    p = subprocess.Popen(
+        [
+            str(REPO / "scripts" / "hil"),
+            "run",
+            str(scen),
+            "--iface",
+            "lo",
+            "--build-dir",
+            str(fake_build),
+            "--out",
+            str(out),
+            "--no-progress",
+        ],
+        stderr=subprocess.PIPE,
+        text=True,
+        env=dict(os.environ, PYTHONPATH=str(REPO / "scripts")),
+    )
     time.sleep(4.0)
     p.send_signal(signal.SIGINT)
     _, err = p.communicate(timeout=60)
@@ -145,8 +197,11 @@ def test_missing_executables_are_named(tmp_path: Path) -> None:
     opts = runner.RunOptions(scenario=load("paper_step"), out_dir=tmp_path / "o", build_dir=tmp_path / "nowhere")
     with pytest.raises(runner.RunError, match="missing executable.*tank-plant.*scripts/setup"):
         runner.run(opts)
-    r = subprocess.run([str(REPO / "scripts" / "hil"), "run", "paper_step", "--iface", "lo", "--build-dir",
-                        str(tmp_path / "nowhere")], capture_output=True, text=True)
+    r = subprocess.run(
+        [str(REPO / "scripts" / "hil"), "run", "paper_step", "--iface", "lo", "--build-dir", str(tmp_path / "nowhere")],
+        capture_output=True,
+        text=True,
+    )
     assert r.returncode == 2 and "missing executable" in r.stderr
 
 
@@ -154,11 +209,24 @@ def test_commands_follow_the_contract(tmp_path: Path) -> None:
     s = load("plant_loss")
     p = runner.plant_command(Path("/b/tank-plant"), s, "vcan0", "udpm://x", tmp_path / "p.events")
     assert p[:2] == ["/b/tank-plant", "run"]
-    for pair in (["--time", "lockstep"], ["--model", "nonlinear"], ["--h1", "13.6"], ["--h2", "9.0"],
-                 ["--duration", "0"], ["--seed", "6"], ["--iface", "vcan0"], ["--lcm-url", "udpm://x"]):
+    for pair in (
+        ["--time", "lockstep"],
+        ["--model", "nonlinear"],
+        ["--h1", "13.6"],
+        ["--h2", "9.0"],
+        ["--duration", "0"],
+        ["--seed", "6"],
+        ["--iface", "vcan0"],
+        ["--lcm-url", "udpm://x"],
+    ):
         assert " ".join(pair) in " ".join(p)
     c = runner.controller_command(Path("/b/tank-controller"), s, "vcan0", "udpm://x", None)
-    for pair in (["--duration", "20.0"], ["--algorithm", "pid"], ["--setpoint", "9.0"],
-                 ["--set", "time.lockstep_timeout=0.03"], ["--period", "0.01"]):
+    for pair in (
+        ["--duration", "20.0"],
+        ["--algorithm", "pid"],
+        ["--setpoint", "9.0"],
+        ["--set", "time.lockstep_timeout=0.03"],
+        ["--period", "0.01"],
+    ):
         assert " ".join(pair) in " ".join(c)
     assert "--events" not in c

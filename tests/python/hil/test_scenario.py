@@ -1,4 +1,5 @@
 """The scenario parser: every shipped file, and each kind of error naming the file and the field."""
+
 from __future__ import annotations
 
 import subprocess
@@ -42,8 +43,15 @@ def test_shipped_scenarios_parse(path: Path) -> None:
 
 def test_the_required_scenarios_are_shipped() -> None:
     names = {p.stem for p in sc.shipped()}
-    assert {"paper_step", "paper_step_linear", "paper_disturbance", "setpoint_sequence", "sensor_fault",
-            "plant_loss", "overflow_attempt"} <= names
+    assert {
+        "paper_step",
+        "paper_step_linear",
+        "paper_disturbance",
+        "setpoint_sequence",
+        "sensor_fault",
+        "plant_loss",
+        "overflow_attempt",
+    } <= names
 
 
 def test_load_by_name_and_translation() -> None:
@@ -61,7 +69,10 @@ def test_runner_actions() -> None:
     assert (kill.t, kill.key) == (10.0, "kill_plant")
     assert s.controller_set == {"time.lockstep_timeout": "0.03"}
     o = sc.load("overflow_attempt")
-    assert [(e.key, e.value) for e in o.events_for("runner")] == [("command_setpoint", "25.0"), ("command_setpoint", "19.0")]
+    assert [(e.key, e.value) for e in o.events_for("runner")] == [
+        ("command_setpoint", "25.0"),
+        ("command_setpoint", "19.0"),
+    ]
 
 
 def test_overrides() -> None:
@@ -72,37 +83,62 @@ def test_overrides() -> None:
 
 
 def test_timeline_is_sorted_stably(tmp_path: Path) -> None:
-    p = write(tmp_path, GOOD + "[[timeline]]\nt = 20\nqd1 = 5\n[[timeline]]\nt = 10\nsetpoint_cm = 10\n"
-                                "[[timeline]]\nt = 20\nqd1 = 0\n")
+    p = write(
+        tmp_path,
+        GOOD + "[[timeline]]\nt = 20\nqd1 = 5\n[[timeline]]\nt = 10\nsetpoint_cm = 10\n[[timeline]]\nt = 20\nqd1 = 0\n",
+    )
     s = sc.load(str(p))
     assert [(e.t, e.key, e.value) for e in s.timeline] == [
-        (10.0, "setpoint.h2", "10.0"), (20.0, "disturbance.qd1", "5.0"), (20.0, "disturbance.qd1", "0.0")]
+        (10.0, "setpoint.h2", "10.0"),
+        (20.0, "disturbance.qd1", "5.0"),
+        (20.0, "disturbance.qd1", "0.0"),
+    ]
 
 
 BAD = [
     ("duration_s = -1", GOOD.replace("duration_s = 30.0", "duration_s = -1"), "duration_s: must be a number > 0"),
     ("no duration", GOOD.replace("duration_s = 30.0", ""), "duration_s: missing (required)"),
-    ("bad mode", GOOD.replace('mode = "lockstep"', 'mode = "fast"'),
-     "time.mode: 'fast' is not allowed; allowed: lockstep, realtime, scaled"),
-    ("bad model", GOOD.replace('model = "nonlinear"', 'model = "quadratic"'), "plant.model: 'quadratic' is not allowed"),
-    ("bad algorithm", GOOD.replace('algorithm = "pid"', 'algorithm = 3'), "controller.algorithm: must be a string"),
-    ("setpoint over rim", GOOD.replace("setpoint_cm = 9.0", "setpoint_cm = 31"),
-     "controller.setpoint_cm: must be a number in [0, 30]"),
+    (
+        "bad mode",
+        GOOD.replace('mode = "lockstep"', 'mode = "fast"'),
+        "time.mode: 'fast' is not allowed; allowed: lockstep, realtime, scaled",
+    ),
+    (
+        "bad model",
+        GOOD.replace('model = "nonlinear"', 'model = "quadratic"'),
+        "plant.model: 'quadratic' is not allowed",
+    ),
+    ("bad algorithm", GOOD.replace('algorithm = "pid"', "algorithm = 3"), "controller.algorithm: must be a string"),
+    (
+        "setpoint over rim",
+        GOOD.replace("setpoint_cm = 9.0", "setpoint_cm = 31"),
+        "controller.setpoint_cm: must be a number in [0, 30]",
+    ),
     ("unknown top field", GOOD + "colour = 1\n", "colour: unknown field"),
     ("unknown plant field", GOOD.replace("[plant]", "[plant]\nvolume = 3"), "plant.volume: unknown field"),
     ("time t negative", GOOD + "[[timeline]]\nt = -1\nsetpoint_cm = 10\n", "timeline[0].t: must be a number >= 0"),
-    ("time t string", GOOD + "[[timeline]]\nt = 1\nsetpoint_cm = 10\n[[timeline]]\nt = 2\nqd1 = 1\n"
-                             "[[timeline]]\nt = \"x\"\nqd1 = 1\n", "timeline[2].t: must be a number >= 0"),
+    (
+        "time t string",
+        GOOD + '[[timeline]]\nt = 1\nsetpoint_cm = 10\n[[timeline]]\nt = 2\nqd1 = 1\n[[timeline]]\nt = "x"\nqd1 = 1\n',
+        "timeline[2].t: must be a number >= 0",
+    ),
     ("t after end", GOOD + "[[timeline]]\nt = 40\nsetpoint_cm = 10\n", "timeline[0].t: 40 s is after the end"),
     ("no action", GOOD + "[[timeline]]\nt = 4\n", "timeline[0]: no action"),
     ("unknown action", GOOD + "[[timeline]]\nt = 4\nexplode = true\n", "timeline[0].explode: unknown field"),
-    ("bad fault", GOOD + "[[timeline]]\nt = 4\nlevel2_fault = \"melted\"\n",
-     "timeline[0].level2_fault: 'melted' is not allowed; allowed: none, stuck, dropout"),
+    (
+        "bad fault",
+        GOOD + '[[timeline]]\nt = 4\nlevel2_fault = "melted"\n',
+        "timeline[0].level2_fault: 'melted' is not allowed; allowed: none, stuck, dropout",
+    ),
     ("qd out of range", GOOD + "[[timeline]]\nt = 4\nqd2 = -400\n", "timeline[0].qd2: must be a number in [-300, 300]"),
     ("bool as number", GOOD + "[[timeline]]\nt = 4\nqd2 = true\n", "timeline[0].qd2: must be a number"),
     ("kill not bool", GOOD + "[[timeline]]\nt = 4\nkill_plant = 1\n", "timeline[0].kill_plant: must be true or false"),
-    ("set key", GOOD.replace("[plant]", "[plant]\nset = { \"Model TC\" = 1 }"), "plant.set.\"Model TC\": key must be"),
-    ("rise limits", GOOD + "[metrics]\nrise_time_limits = [0.9, 0.1]\n", "metrics.rise_time_limits: must be [low, high]"),
+    ("set key", GOOD.replace("[plant]", '[plant]\nset = { "Model TC" = 1 }'), 'plant.set."Model TC": key must be'),
+    (
+        "rise limits",
+        GOOD + "[metrics]\nrise_time_limits = [0.9, 0.1]\n",
+        "metrics.rise_time_limits: must be [low, high]",
+    ),
     ("timeline not array", GOOD.replace('name = "t"', 'name = "t"\ntimeline = 3'), "timeline: must be an array"),
     ("toml syntax", GOOD + "[[timeline]\n", "not valid TOML"),
 ]
@@ -134,8 +170,12 @@ def test_check_command(tmp_path: Path) -> None:
 
 
 def test_run_reports_a_bad_scenario_with_exit_status_2(tmp_path: Path) -> None:
-    bad = write(tmp_path, GOOD.replace('mode = "lockstep"', 'mode = 1'))
-    r = subprocess.run([sys.executable, "-m", "hiltools", "run", str(bad), "--no-sandbox"], capture_output=True,
-                       text=True, env={"PYTHONPATH": str(REPO / "scripts"), "PATH": "/usr/bin:/bin"})
+    bad = write(tmp_path, GOOD.replace('mode = "lockstep"', "mode = 1"))
+    r = subprocess.run(
+        [sys.executable, "-m", "hiltools", "run", str(bad), "--no-sandbox"],
+        capture_output=True,
+        text=True,
+        env={"PYTHONPATH": str(REPO / "scripts"), "PATH": "/usr/bin:/bin"},
+    )
     assert r.returncode == 2
     assert "time.mode: must be a string" in r.stderr

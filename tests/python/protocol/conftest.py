@@ -1,4 +1,5 @@
 """Fixtures of the protocol tests: the DBC loaded with cantools and the built tank-bus tool."""
+
 from __future__ import annotations
 
 from pathlib import Path

@@ -1,5 +1,6 @@
 """Frames produced by the C layer (via tank-bus encode) decode with cantools to the same physical values, and
 frames encoded by cantools decode in C (tank-bus decode --log) with the expected values and E2E verdicts."""
+
 from __future__ import annotations
 
 import subprocess
@@ -7,7 +8,6 @@ from pathlib import Path
 
 import pytest
 from cantools.database.can import Database
-
 from e2e_ref import payload_crc
 
 NODES = {"CONTROLLER": 1, "PUMP": 2, "LEVEL1": 3, "LEVEL2": 4, "HMI": 5}
@@ -24,29 +24,58 @@ CASES: list[tuple[str, dict[str, str], dict[str, float]]] = [
     ("LEVEL1", {"level": "50", "status": "2"}, {"Level": 50.0, "OverRange": 1, "UnderRange": 0}),
     ("LEVEL2", {"level": "13.601", "status": "5"}, {"Level": 13.601, "UnderRange": 1, "SensorFault": 1}),
     ("LEVEL2", {"level": "0.001", "status": "8"}, {"Level": 0.001, "NotReady": 1}),
-    ("PUMP_FB", {"flow": "300", "state": "2", "faults": "15", "sync_echo": "255"},
-     {"FlowAct": 300.0, "State": 2, "FaultWatchdog": 1, "FaultOverCurrent": 1, "FaultOverTemp": 1,
-      "FaultDryRun": 1, "SyncEcho": 255}),
-    ("PUMP_FB", {"flow": "95.6", "state": "1", "faults": "8", "sync_echo": "17"},
-     {"FlowAct": 95.6, "State": 1, "FaultWatchdog": 0, "FaultDryRun": 1, "SyncEcho": 17}),
+    (
+        "PUMP_FB",
+        {"flow": "300", "state": "2", "faults": "15", "sync_echo": "255"},
+        {
+            "FlowAct": 300.0,
+            "State": 2,
+            "FaultWatchdog": 1,
+            "FaultOverCurrent": 1,
+            "FaultOverTemp": 1,
+            "FaultDryRun": 1,
+            "SyncEcho": 255,
+        },
+    ),
+    (
+        "PUMP_FB",
+        {"flow": "95.6", "state": "1", "faults": "8", "sync_echo": "17"},
+        {"FlowAct": 95.6, "State": 1, "FaultWatchdog": 0, "FaultDryRun": 1, "SyncEcho": 17},
+    ),
     ("SETPOINT_CMD", {"h2": "0"}, {"H2Setpoint": 0.0}),
     ("SETPOINT_CMD", {"h2": "30"}, {"H2Setpoint": 30.0}),
     ("SETPOINT_CMD", {"h2": "9.99"}, {"H2Setpoint": 9.99}),
     ("CTRL_CMD", {"command": "1"}, {"Command": 1, "Algorithm": 0}),
     ("CTRL_CMD", {"command": "2", "algorithm": "1"}, {"Command": 2, "Algorithm": 1}),
     ("CTRL_CMD", {"command": "2", "algorithm": "0"}, {"Command": 2, "Algorithm": 0}),
-    ("CTRL_STATUS", {"state": "3", "algorithm": "1", "h2_setpoint": "14", "faults": "4294967295"},
-     {"State": 3, "Algorithm": 1, "H2Setpoint": 14.0, "Faults": 4294967295}),
-    ("CTRL_STATUS", {"state": "0", "algorithm": "0", "h2_setpoint": "0", "faults": "0"},
-     {"State": 0, "Algorithm": 0, "H2Setpoint": 0.0, "Faults": 0}),
+    (
+        "CTRL_STATUS",
+        {"state": "3", "algorithm": "1", "h2_setpoint": "14", "faults": "4294967295"},
+        {"State": 3, "Algorithm": 1, "H2Setpoint": 14.0, "Faults": 4294967295},
+    ),
+    (
+        "CTRL_STATUS",
+        {"state": "0", "algorithm": "0", "h2_setpoint": "0", "faults": "0"},
+        {"State": 0, "Algorithm": 0, "H2Setpoint": 0.0, "Faults": 0},
+    ),
 ]
 for _name, _num in NODES.items():
     CASES.append((f"HEARTBEAT_{_name}", {"state": "127", "fault": "1"}, {"State": 127, "Fault": 1}))
     CASES.append((f"HEARTBEAT_{_name}", {"state": "5", "fault": "0"}, {"State": 5, "Fault": 0}))
-    CASES.append((f"EMCY_{_name}", {"code": "33360", "severity": "3", "info": "16777215"},
-                  {"ErrorCode": 33360, "Severity": 3, "Info": 16777215, "Node": _num}))
-    CASES.append((f"EMCY_{_name}", {"code": "0", "severity": "0", "info": "0"},
-                  {"ErrorCode": 0, "Severity": 0, "Info": 0, "Node": _num}))
+    CASES.append(
+        (
+            f"EMCY_{_name}",
+            {"code": "33360", "severity": "3", "info": "16777215"},
+            {"ErrorCode": 33360, "Severity": 3, "Info": 16777215, "Node": _num},
+        )
+    )
+    CASES.append(
+        (
+            f"EMCY_{_name}",
+            {"code": "0", "severity": "0", "info": "0"},
+            {"ErrorCode": 0, "Severity": 0, "Info": 0, "Node": _num},
+        )
+    )
 
 
 def _encode(tank_bus: Path, frame: str, keys: dict[str, str], repeat: int = 1) -> list[tuple[int, bytes]]:
@@ -64,8 +93,9 @@ def _is_e2e(db: Database, frame_id: int) -> bool:
 
 
 @pytest.mark.parametrize("frame,keys,expected", CASES, ids=[f"{c[0]}-{i}" for i, c in enumerate(CASES)])
-def test_c_encoding_decodes_in_cantools(db: Database, tank_bus: Path, frame: str, keys: dict[str, str],
-                                        expected: dict[str, float]) -> None:
+def test_c_encoding_decodes_in_cantools(
+    db: Database, tank_bus: Path, frame: str, keys: dict[str, str], expected: dict[str, float]
+) -> None:
     ((frame_id, data),) = _encode(tank_bus, frame, keys)
     message = db.get_message_by_name(frame)
     assert frame_id == message.frame_id
@@ -85,17 +115,20 @@ def test_alive_counter_sequence_and_crc(db: Database, tank_bus: Path) -> None:
     assert all(d[0] == payload_crc(i, d) for i, d in frames)
 
 
-@pytest.mark.parametrize("frame,key,value,signal", [
-    ("PUMP_CMD", "flow", "300.01", "FlowCmd"),
-    ("PUMP_CMD", "flow", "-0.01", "FlowCmd"),
-    ("LEVEL1", "level", "50.001", "Level"),
-    ("SETPOINT_CMD", "h2", "30.01", "H2Setpoint"),
-    ("CTRL_CMD", "command", "0", "Command"),
-    ("CTRL_CMD", "command", "3", "Command"),
-    ("PUMP_FB", "state", "3", "State"),
-    ("HEARTBEAT_PUMP", "state", "1", "State"),
-    ("EMCY_PUMP", "info", "16777216", "Info"),
-])
+@pytest.mark.parametrize(
+    "frame,key,value,signal",
+    [
+        ("PUMP_CMD", "flow", "300.01", "FlowCmd"),
+        ("PUMP_CMD", "flow", "-0.01", "FlowCmd"),
+        ("LEVEL1", "level", "50.001", "Level"),
+        ("SETPOINT_CMD", "h2", "30.01", "H2Setpoint"),
+        ("CTRL_CMD", "command", "0", "Command"),
+        ("CTRL_CMD", "command", "3", "Command"),
+        ("PUMP_FB", "state", "3", "State"),
+        ("HEARTBEAT_PUMP", "state", "1", "State"),
+        ("EMCY_PUMP", "info", "16777216", "Info"),
+    ],
+)
 def test_c_refuses_out_of_range(tank_bus: Path, frame: str, key: str, value: str, signal: str) -> None:
     res = subprocess.run([str(tank_bus), "encode", frame, f"{key}={value}"], capture_output=True, text=True)
     assert res.returncode == 2
@@ -120,8 +153,8 @@ def test_cantools_frames_decode_in_c(db: Database, tank_bus: Path, tmp_path: Pat
     frames = [
         _cantools_frame(db, "LEVEL2", {"Level": 13.601}, 0),
         _cantools_frame(db, "LEVEL2", {"Level": 13.602}, 1),
-        _cantools_frame(db, "LEVEL2", {"Level": 13.603}, 1),           # repeated counter
-        _cantools_frame(db, "LEVEL2", {"Level": 13.604}, 4),           # 2, 3 lost
+        _cantools_frame(db, "LEVEL2", {"Level": 13.603}, 1),  # repeated counter
+        _cantools_frame(db, "LEVEL2", {"Level": 13.604}, 4),  # 2, 3 lost
         _cantools_frame(db, "PUMP_FB", {"FlowAct": 95.64, "State": 1, "SyncEcho": 9}, 0),
         _cantools_frame(db, "SYNC", {"Counter": 10}, 0),
     ]

@@ -1,4 +1,5 @@
 """The DBC itself: loads strictly, dumps, follows the E2E layout, and agrees with the table compiled into C."""
+
 from __future__ import annotations
 
 import subprocess
@@ -6,7 +7,6 @@ import sys
 from pathlib import Path
 
 from cantools.database.can import Database
-
 from e2e_ref import crc8_j1850
 
 NODES = {"CONTROLLER": 1, "PUMP": 2, "LEVEL1": 3, "LEVEL2": 4, "HMI": 5}
@@ -60,8 +60,18 @@ def test_node_numbered_ids(db: Database) -> None:
 
 def test_priority_order(db: Database) -> None:
     """Lower ID wins arbitration: SYNC/EMCY < PUMP_CMD < levels < PUMP_FB < setpoint < status < heartbeats."""
-    order = ["SYNC", "EMCY_HMI", "PUMP_CMD", "LEVEL1", "LEVEL2", "PUMP_FB", "SETPOINT_CMD", "CTRL_CMD", "CTRL_STATUS",
-             "HEARTBEAT_CONTROLLER"]
+    order = [
+        "SYNC",
+        "EMCY_HMI",
+        "PUMP_CMD",
+        "LEVEL1",
+        "LEVEL2",
+        "PUMP_FB",
+        "SETPOINT_CMD",
+        "CTRL_CMD",
+        "CTRL_STATUS",
+        "HEARTBEAT_CONTROLLER",
+    ]
     ids = [db.get_message_by_name(n).frame_id for n in order]
     assert ids == sorted(ids)
 

@@ -1,4 +1,5 @@
 """The frame tables in README.md and docs/protocol.md are generated from the DBC, never typed by hand."""
+
 from __future__ import annotations
 
 import importlib.util

@@ -1,4 +1,5 @@
 """The LCM types generated at build time import from build/lcmtypes/python and round-trip."""
+
 from __future__ import annotations
 
 import importlib
@@ -40,8 +41,21 @@ def test_bus_stats_round_trip(build_dir: Path) -> None:
 def test_contract_fields_exist(build_dir: Path) -> None:
     """Field names the processes and scripts rely on (docs/contracts.md section 3)."""
     status = _module(build_dir, "controller_status_t").controller_status_t()
-    for field in ("utime", "cycle", "setpoint_cm", "h1_cm", "h2_cm", "q_cmd_cm3s", "kp", "ki", "kd", "state",
-                  "algorithm", "fault_bits", "safe_cause"):
+    for field in (
+        "utime",
+        "cycle",
+        "setpoint_cm",
+        "h1_cm",
+        "h2_cm",
+        "q_cmd_cm3s",
+        "kp",
+        "ki",
+        "kd",
+        "state",
+        "algorithm",
+        "fault_bits",
+        "safe_cause",
+    ):
         assert hasattr(status, field), field
     truth = _module(build_dir, "plant_truth_t").plant_truth_t()
     for field in ("utime", "sample", "h1_cm", "h2_cm", "q_pump_cm3s", "a1", "a2", "a3", "cvode_steps"):

@@ -31,8 +31,9 @@ def main(header: Path, doc: Path) -> int:
         if k not in rows or rows[k][0] != name:
             problems.append(f"bit {k} {name}: the docs table says {rows.get(k)}")
         elif (rows[k][1] == "trip") != bool(bit & trip):
-            problems.append(f"bit {k} {name}: FAULT_TRIP_MASK says {'trip' if bit & trip else 'warning'}, "
-                            f"the docs say {rows[k][1]}")
+            problems.append(
+                f"bit {k} {name}: FAULT_TRIP_MASK says {'trip' if bit & trip else 'warning'}, the docs say {rows[k][1]}"
+            )
     for k in sorted(set(rows) - {b.bit_length() - 1 for b in names}):
         problems.append(f"the docs list bit {k} {rows[k][0]}, controller_status_t has no such constant")
     for m in DEFINE.finditer(header.read_text()):

@@ -5,6 +5,7 @@ The reference ODE is written here from the equations in plant_emulator/model/tan
 with the corrected sign of the interconnecting flow, eq. (25) for the drive, eq. (26)+(19) for the linear
 model), independently of the C code.
 """
+
 from __future__ import annotations
 
 import csv
@@ -65,8 +66,9 @@ def linear_rhs(qc: float):
     return f
 
 
-def reference_pieces(pieces: list[tuple[float, float, object]], y0: list[float],
-                     period: float = 0.01) -> tuple[np.ndarray, np.ndarray]:
+def reference_pieces(
+    pieces: list[tuple[float, float, object]], y0: list[float], period: float = 0.01
+) -> tuple[np.ndarray, np.ndarray]:
     """Integrates piece by piece ((t_start, t_stop, rhs) in order); states at k*period up to the last t_stop."""
     n = int(math.floor(pieces[-1][1] / period + 1e-9))
     t_out = np.arange(n + 1) * period
@@ -88,8 +90,9 @@ def reference_pieces(pieces: list[tuple[float, float, object]], y0: list[float],
     return t_out, np.array(out)
 
 
-def reference(rows: list[tuple[float, float]], y0: list[float], rhs,
-              period: float = 0.01) -> tuple[np.ndarray, np.ndarray]:
+def reference(
+    rows: list[tuple[float, float]], y0: list[float], rhs, period: float = 0.01
+) -> tuple[np.ndarray, np.ndarray]:
     """Each command holds from its row's time to the next row's."""
     pieces = [(rows[i][0], rows[i + 1][0], rhs(rows[i][1])) for i in range(len(rows) - 1)]
     return reference_pieces(pieces, y0, period)
@@ -98,8 +101,12 @@ def reference(rows: list[tuple[float, float]], y0: list[float], rhs,
 def run_simulate(tmp_path: Path, text: str, *args: str) -> subprocess.CompletedProcess[str]:
     cmds = tmp_path / "cmds.csv"
     cmds.write_text(text)
-    return subprocess.run([str(BIN), "simulate", "--input", str(cmds), "--output", str(tmp_path / "states.csv"), *args],
-                          capture_output=True, text=True, timeout=60)
+    return subprocess.run(
+        [str(BIN), "simulate", "--input", str(cmds), "--output", str(tmp_path / "states.csv"), *args],
+        capture_output=True,
+        text=True,
+        timeout=60,
+    )
 
 
 def read_states(tmp_path: Path) -> dict[str, np.ndarray]:
@@ -119,10 +126,13 @@ def rows_of(text: str) -> list[tuple[float, float]]:
 STEPS = "t,q_cmd\n0,95.64\n2.005,150\n5,40\n6.5,40\n8.333,0\n10,0\n"
 
 
-@pytest.mark.parametrize("h1,h2,qp,text", [
-    (13.6, 9.0, 95.64, STEPS),                       # around the operating point, commands between samples
-    (0.0, 10.0, 0.0, "t,q_cmd\n0,50\n3,120\n6,0\n"),  # reverse flow tank 2 -> tank 1, tank 1 from empty
-])
+@pytest.mark.parametrize(
+    "h1,h2,qp,text",
+    [
+        (13.6, 9.0, 95.64, STEPS),  # around the operating point, commands between samples
+        (0.0, 10.0, 0.0, "t,q_cmd\n0,50\n3,120\n6,0\n"),  # reverse flow tank 2 -> tank 1, tank 1 from empty
+    ],
+)
 def test_nonlinear_matches_solve_ivp(tmp_path: Path, h1: float, h2: float, qp: float, text: str) -> None:
     r = run_simulate(tmp_path, text, "--h1", str(h1), "--h2", str(h2), "--set", f"model.qp_init={qp}")
     assert r.returncode == 0, r.stderr
@@ -142,12 +152,25 @@ def test_nonlinear_matches_solve_ivp(tmp_path: Path, h1: float, h2: float, qp: f
 
 def test_disturbance_and_coefficients(tmp_path: Path) -> None:
     text = "t,q_cmd\n0,95.64\n4,95.64\n"
-    r = run_simulate(tmp_path, text, "--h1", "13.6", "--h2", "9", "--set", "model.qp_init=95.64",
-                     "--set", "disturbance.qd2=-20", "--set", "model.a2=18")
+    r = run_simulate(
+        tmp_path,
+        text,
+        "--h1",
+        "13.6",
+        "--h2",
+        "9",
+        "--set",
+        "model.qp_init=95.64",
+        "--set",
+        "disturbance.qd2=-20",
+        "--set",
+        "model.a2=18",
+    )
     assert r.returncode == 0, r.stderr
     s = read_states(tmp_path)
-    t_ref, y_ref = reference(rows_of(text), [13.6, 9.0, 95.64],
-                             lambda q: nonlinear_rhs(q, (14.3, 18.0, 20.0), (0.0, -20.0)))
+    t_ref, y_ref = reference(
+        rows_of(text), [13.6, 9.0, 95.64], lambda q: nonlinear_rhs(q, (14.3, 18.0, 20.0), (0.0, -20.0))
+    )
     assert np.max(np.abs(s["h2"] - y_ref[:, 1])) < 1e-5
     assert np.all(s["qd2"] == -20.0)
 
@@ -158,15 +181,21 @@ def test_events_take_effect_at_their_instant(tmp_path: Path) -> None:
     events = tmp_path / "ev.txt"
     events.write_text("1 disturbance.qd2 -20\n2.005 model.a2 18\n3 level1.fault stuck\n")
     text = "t,q_cmd\n0,95.64\n4,95.64\n"
-    r = run_simulate(tmp_path, text, "--h1", "13.6", "--h2", "9", "--set", "model.qp_init=95.64",
-                     "--events", str(events))
+    r = run_simulate(
+        tmp_path, text, "--h1", "13.6", "--h2", "9", "--set", "model.qp_init=95.64", "--events", str(events)
+    )
     assert r.returncode == 0, r.stderr
     s = read_states(tmp_path)
     a = (14.3, 14.3, 20.0)
     b = (14.3, 18.0, 20.0)
-    _, y_ref = reference_pieces([(0.0, 1.0, nonlinear_rhs(95.64, a, (0.0, 0.0))),
-                                 (1.0, 2.01, nonlinear_rhs(95.64, a, (0.0, -20.0))),
-                                 (2.01, 4.0, nonlinear_rhs(95.64, b, (0.0, -20.0)))], [13.6, 9.0, 95.64])
+    _, y_ref = reference_pieces(
+        [
+            (0.0, 1.0, nonlinear_rhs(95.64, a, (0.0, 0.0))),
+            (1.0, 2.01, nonlinear_rhs(95.64, a, (0.0, -20.0))),
+            (2.01, 4.0, nonlinear_rhs(95.64, b, (0.0, -20.0))),
+        ],
+        [13.6, 9.0, 95.64],
+    )
     assert np.max(np.abs(s["h1"] - y_ref[:, 0])) < 1e-5
     assert np.max(np.abs(s["h2"] - y_ref[:, 1])) < 1e-5
     assert s["qd2"][99] == 0.0 and s["qd2"][100] == -20.0
@@ -174,8 +203,9 @@ def test_events_take_effect_at_their_instant(tmp_path: Path) -> None:
 
 def test_linear_matches_solve_ivp(tmp_path: Path) -> None:
     text = "t,q_cmd\n0,95.64\n1,120\n150,120\n"
-    r = run_simulate(tmp_path, text, "--h1", "13.6", "--h2", "9", "--set", "model.qp_init=95.64", "--set",
-                     "model.type=linear")
+    r = run_simulate(
+        tmp_path, text, "--h1", "13.6", "--h2", "9", "--set", "model.qp_init=95.64", "--set", "model.type=linear"
+    )
     assert r.returncode == 0, r.stderr
     s = read_states(tmp_path)
     t_ref, y_ref = reference(rows_of(text), [0.0, 0.0, 0.0, 95.64], linear_rhs)
@@ -185,14 +215,17 @@ def test_linear_matches_solve_ivp(tmp_path: Path) -> None:
     assert s["h2"][-1] - 9.0 == pytest.approx(24.36 * 0.045 / 0.65295, rel=0.02)
 
 
-@pytest.mark.parametrize("text,line_msg", [
-    ("time,flow\n0,1\n", "cmds.csv:1: bad header; expected the first line to be 't,q_cmd'"),
-    ("t,q_cmd\n0,1\n1,abc\n", "cmds.csv:3: not a number; expected two comma-separated numbers 't,q_cmd'"),
-    ("t,q_cmd\n0,1\n2,1\n1,1\n", "cmds.csv:4: t = 1 s is before the previous row's 2 s; t must not decrease"),
-    ("t,q_cmd\n0,-5\n", "cmds.csv:2: q_cmd = -5 cm^3/s: expected a finite flow >= 0 cm^3/s"),
-    ("t,q_cmd\n0,1\n1,nan\n", "cmds.csv:3: q_cmd = nan cm^3/s: expected a finite flow >= 0 cm^3/s"),
-    ("t,q_cmd\n", "cmds.csv:1: no command rows after the header"),
-])
+@pytest.mark.parametrize(
+    "text,line_msg",
+    [
+        ("time,flow\n0,1\n", "cmds.csv:1: bad header; expected the first line to be 't,q_cmd'"),
+        ("t,q_cmd\n0,1\n1,abc\n", "cmds.csv:3: not a number; expected two comma-separated numbers 't,q_cmd'"),
+        ("t,q_cmd\n0,1\n2,1\n1,1\n", "cmds.csv:4: t = 1 s is before the previous row's 2 s; t must not decrease"),
+        ("t,q_cmd\n0,-5\n", "cmds.csv:2: q_cmd = -5 cm^3/s: expected a finite flow >= 0 cm^3/s"),
+        ("t,q_cmd\n0,1\n1,nan\n", "cmds.csv:3: q_cmd = nan cm^3/s: expected a finite flow >= 0 cm^3/s"),
+        ("t,q_cmd\n", "cmds.csv:1: no command rows after the header"),
+    ],
+)
 def test_malformed_csv(tmp_path: Path, text: str, line_msg: str) -> None:
     r = run_simulate(tmp_path, text)
     assert r.returncode == 2
@@ -243,8 +276,9 @@ def test_signal_stops_cleanly(tmp_path: Path, signo: int) -> None:
     cmds = tmp_path / "cmds.csv"
     cmds.write_text("t,q_cmd\n0,120\n36000,120\n")  # 10 h of plant time: several seconds of work
     out = tmp_path / "states.csv"
-    proc = subprocess.Popen([str(BIN), "simulate", "--input", str(cmds), "--output", str(out)],
-                            stderr=subprocess.PIPE, text=True)
+    proc = subprocess.Popen(
+        [str(BIN), "simulate", "--input", str(cmds), "--output", str(out)], stderr=subprocess.PIPE, text=True
+    )
     # Signal only once it is integrating (handlers installed, rows being written), even on a loaded machine.
     deadline = time.monotonic() + 20.0
     while time.monotonic() < deadline and not (out.exists() and out.stat().st_size > 100_000):

@@ -4,9 +4,10 @@ Invoked as `fake_node.py plant|controller ARGS...` with the options of docs/cont
 controller runs a first-order level model in lockstep-like fast time (one period per millisecond of wall time),
 takes setpoints from its events file and from TANK_CONTROLLER_CMD (rejecting > 20 cm, as the real one's
 setpoint.max), and goes SAFE with the pump off when the fake plant's truth stops for 0.1 s controller time.
-Environment: FAKE_PLANT_EXIT_AFTER=S makes the plant exit with status 3 after S s of wall time; FAKE_CONTROLLER_HANG_AT=T
-makes the controller stop publishing (but keep running) at controller time T.
+Environment: FAKE_PLANT_EXIT_AFTER=S makes the plant exit with status 3 after S s of wall time;
+FAKE_CONTROLLER_HANG_AT=T makes the controller stop publishing (but keep running) at controller time T.
 """
+
 from __future__ import annotations
 
 import argparse
@@ -31,8 +32,21 @@ def on_term(signum: int, frame: object) -> None:
 def options(argv: list[str]) -> argparse.Namespace:
     ap = argparse.ArgumentParser()
     ap.add_argument("run")
-    for opt in ("--iface", "--lcm-url", "--time", "--period", "--scale", "--duration", "--model", "--h1", "--h2",
-                "--seed", "--events", "--algorithm", "--setpoint"):
+    for opt in (
+        "--iface",
+        "--lcm-url",
+        "--time",
+        "--period",
+        "--scale",
+        "--duration",
+        "--model",
+        "--h1",
+        "--h2",
+        "--seed",
+        "--events",
+        "--algorithm",
+        "--setpoint",
+    ):
         ap.add_argument(opt)
     ap.add_argument("--set", action="append", default=[])
     return ap.parse_args(argv)
