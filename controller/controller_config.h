@@ -126,7 +126,7 @@ bool controller_config_defaults(controller_config_t *cfg, tank_config_error_t *e
  * message naming the keys and the limit. */
 bool controller_config_check(const controller_config_t *cfg, tank_config_error_t *err);
 
-/* Steady state of the rig for a tank-2 level h2_cm (corrected model, NOTES.md, eq. (2)/(7)):
+/* Steady state of the rig for a tank-2 level h2_cm (corrected model, docs/paper.md, eq. (2)/(7)):
  * a2 sqrt(H2) = a3 sqrt(H1 - H2)  =>  H1 = H2 (1 + (a2/a3)^2);  Qp = a1 sqrt(H1) + a2 sqrt(H2). */
 double controller_config_steady_h1_cm(const controller_rig_config_t *rig, double h2_cm);
 double controller_config_steady_flow_cm3s(const controller_rig_config_t *rig, double h2_cm);

@@ -2,7 +2,7 @@
  * tank_model: the coupled two-tank plant integrated with SUNDIALS CVODE.
  *
  * Nonlinear plant (TANK_MODEL_NONLINEAR), paper eq. (6)/(7) with the sign of the interconnecting flow
- * corrected (see /work/shared/paper/NOTES.md) and the pump drive of eq. (25) as a third state:
+ * corrected (see docs/paper.md) and the pump drive of eq. (25) as a third state:
  *
  *   A1 dH1/dt = Qp - a1*r(H1) - Q12 + Qd1          Q12 = a3*r(H1 - H2)   (reverses when H2 > H1)
  *   A2 dH2/dt = Q12 - a2*r(H2) + Qd2               r(x) = sign(x)*sqrt(|x|), regularised for |x| < h_eps

@@ -1,7 +1,7 @@
 """``hil compare``: PID and fuzzy PID on the same scenario, beside the paper's Table III and Fig. 9/10.
 
 The sentences under the table are generated from the numbers; where the paper's own figures cannot be reproduced
-from its stated model, they cite the recomputed figures of /work/shared/paper/NOTES.md.
+from its stated model, they cite the recomputed figures of docs/paper.md (section 7).
 """
 from __future__ import annotations
 
@@ -27,7 +27,7 @@ PAPER = {
     "pid": {"overshoot_pct": 28.0, "rise_time_s": 3.72, "settling_time_s": 24.9, "steady_state_error": 0.0},
     "fuzzy": {"overshoot_pct": 0.0, "rise_time_s": 9.95, "settling_time_s": 16.0, "steady_state_error": 0.0},
 }
-# NOTES.md: the paper's PID (Kp 83.5, Ki 14.5, Kd 120, parallel) on its eq. (26), unit step.
+# docs/paper.md section 7: the paper's PID (Kp 83.5, Ki 14.5, Kd 120, parallel) on its eq. (26), unit step.
 NOTES_PID = {
     "no_lag": {"overshoot_pct": 35.1, "rise_time_s": 5.0, "settling_time_s": 45.2},
     "lag": {"overshoot_pct": 51.5, "rise_time_s": 4.6, "settling_time_s": 69.0},

@@ -18,7 +18,7 @@ PERIOD_S = 0.01
 RIM_CM = 30.0
 SSE_MAX_CM = 0.01
 FUZZY_OVERSHOOT_MAX_PCT = 1.0
-# The paper's PID gains on the unit step: NOTES.md recomputes 35.1 % (no lag) and 51.5 % (Tc = 1 s lag) on
+# The paper's PID gains on the unit step: docs/paper.md gives 35.1 % (no lag) and 51.5 % (Tc = 1 s lag) on
 # eq. (26); the nonlinear plant, the derivative filter and the pump limit move it within this band.
 PID_OVERSHOOT_BAND_PCT = (15.0, 60.0)
 DISTURBANCE_RECOVERY_MAX_S = 60.0

@@ -2,7 +2,7 @@
  * tank_sim: a test fake of the coupled-tank rig for the closed-loop tests (not a product model: the plant
  * emulator has its own CVODE model). Fixed-step RK4 with a zero-order hold on the pump command.
  *
- * Nonlinear (corrected paper eq. (6)-(7), see /work/shared/paper/NOTES.md), levels in cm, flows in cm^3/s:
+ * Nonlinear (corrected paper eq. (6)-(7), see docs/paper.md), levels in cm, flows in cm^3/s:
  *   A1 dH1/dt = Qp - a1 sqrt(H1) - Q12 + Qd1
  *   A2 dH2/dt = Q12 - a2 sqrt(H2) + Qd2,       Q12 = a3 sign(H1 - H2) sqrt(|H1 - H2|)
  *   Tc dQp/dt + Qp = Qc,                        Qc limited to qmin..qmax

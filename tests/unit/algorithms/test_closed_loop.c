@@ -252,7 +252,7 @@ static void test_pid_disturbances(void **state)
     run_disturbance(l, TANK_SIM_LINEAR, DIST_LINEAR_INPUT);
 }
 
-/* NOTES.md cross-check: eq. (26) + actuator lag, unit step, no saturation anywhere, unfiltered derivative on
+/* docs/paper.md check: eq. (26) + actuator lag, unit step, no saturation anywhere, unfiltered derivative on
  * the error: the continuous-time loop overshoots 51.5 %. */
 static void test_pid_unsaturated_linear_matches_notes(void **state)
 {

@@ -106,7 +106,7 @@ static int fake_heartbeat(void *user, uint8_t nmt, bool fault)
     return result(b);
 }
 
-/* The corrected nonlinear rig (NOTES.md) with the pump lag, integrated with small Euler steps. */
+/* The corrected nonlinear rig (docs/paper.md) with the pump lag, integrated with small Euler steps. */
 typedef struct {
     double h1, h2, q;
 } plant_t;

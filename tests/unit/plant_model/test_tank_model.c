@@ -120,7 +120,7 @@ static void test_steady_state_helper(void **state)
     double h1 = 0.0;
     double qp = 0.0;
     assert_int_equal(tank_model_steady_state(&cfg, 9.0, &h1, &qp), TANK_MODEL_OK);
-    /* NOTES.md: H1 = 13.60 cm, Qp = 95.64 cm^3/s = a1 sqrt(13.6) + a2 sqrt(9) = 52.74 + 42.90. */
+    /* docs/paper.md: H1 = 13.60 cm, Qp = 95.64 cm^3/s = a1 sqrt(13.6) + a2 sqrt(9) = 52.74 + 42.90. */
     assert_double_near(h1, 9.0 * (1.0 + (14.3 / 20.0) * (14.3 / 20.0)), 1e-12);
     assert_double_near(h1, 13.60, 0.005);
     assert_double_near(qp, 95.64, 0.005);
