@@ -15,7 +15,7 @@ import pytest
 
 _SHARED = "shared"
 # What a clone lacks: the sibling folder beside the repository, its paper and notes, and the build machine's
-# absolute work tree. "/work/" counts only as the start of a path, not inside a URL or a longer path.
+# absolute work tree, which counts only as the start of a path, not inside a URL or a longer path.
 FORBIDDEN = [
     (re.compile(re.escape(".." + "/" + _SHARED)), "a folder outside the repository"),
     (re.compile(re.escape(_SHARED + "/" + "paper")), "the paper's folder outside the repository"),
