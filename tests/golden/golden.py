@@ -98,10 +98,11 @@ def compare(name: str, want: dict[str, object], got: dict[str, object]) -> list[
     want_blocks = want["blocks"]
     got_blocks = got["blocks"]
     assert isinstance(want_blocks, list) and isinstance(got_blocks, list)
-    for k, (a, b) in enumerate(zip(want_blocks, got_blocks)):
+    for k, (a, b) in enumerate(zip(want_blocks, got_blocks, strict=False)):
         if a != b:
-            problems.append(f"{name}: first difference in rows {k * BLOCK_ROWS + 1}-{(k + 1) * BLOCK_ROWS} "
-                            "(row 1 = cycle 0)")
+            problems.append(
+                f"{name}: first difference in rows {k * BLOCK_ROWS + 1}-{(k + 1) * BLOCK_ROWS} (row 1 = cycle 0)"
+            )
             break
     return problems or [f"{name}: the file differs"]
 

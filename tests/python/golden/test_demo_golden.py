@@ -19,11 +19,16 @@ golden = importlib.util.module_from_spec(_spec)
 _spec.loader.exec_module(golden)
 
 
-def test_demo_runs_match_the_golden_telemetry(tmp_path: Path, build_dir: Path,
-                                              capsys: pytest.CaptureFixture[str]) -> None:
+def test_demo_runs_match_the_golden_telemetry(
+    tmp_path: Path, build_dir: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
     out = tmp_path / "demo"
-    r = subprocess.run([str(REPO / "scripts" / "hil"), "compare", *golden.SCENARIOS, "--out", str(out),
-                        "--build-dir", str(build_dir)], capture_output=True, text=True, timeout=1500)
+    r = subprocess.run(
+        [str(REPO / "scripts" / "hil"), "compare", *golden.SCENARIOS, "--out", str(out), "--build-dir", str(build_dir)],
+        capture_output=True,
+        text=True,
+        timeout=1500,
+    )
     assert r.returncode == 0, f"hil compare failed:\n{r.stderr[-4000:]}"
     rc = golden.check(out, golden.DEFAULT_MANIFEST)
     assert rc == 0, capsys.readouterr().out
