@@ -75,11 +75,23 @@ typedef struct {
 /* .offset and .size of a field of a config struct, for a tank_config_key_t initialiser. */
 #define TANK_CONFIG_FIELD(type, member) .offset = offsetof(type, member), .size = sizeof(((type *)0)->member)
 
+/* A key's former name, still accepted in config files and --set: each use writes one deprecation warning
+ * to stderr ("PROGRAM: WHERE: warning: [io] iface is deprecated; use [can] iface") and sets the key of the
+ * new name. */
+typedef struct {
+    const char *old_section;
+    const char *old_key;
+    const char *section; /* the name now: a key of the table */
+    const char *key;
+} tank_config_alias_t;
+
 typedef struct {
     const char *program;           /* e.g. "tank-controller"; used in the Markdown title */
     const char *intro;             /* paragraph under the title of the Markdown reference ("" for none) */
     const tank_config_key_t *keys; /* grouped by section, in the order the reference lists them */
     size_t n_keys;
+    const tank_config_alias_t *aliases; /* deprecated names (may be NULL) */
+    size_t n_aliases;
 } tank_config_schema_t;
 
 #define TANK_CONFIG_ERROR_MAX 640

@@ -64,21 +64,21 @@ static const tank_config_key_t keys[] = {
      .default_text = "0",
      .help = "run time in controller time; 0 = until SIGINT/SIGTERM (--duration)",
      F(time.duration_s)},
-    /* [io] */
-    {.section = "io",
+    /* [can], [lcm]: the names tank-plant uses (the old [io] names are deprecated aliases) */
+    {.section = "can",
      .key = "iface",
      .type = TANK_CONFIG_STRING,
      .unit = "",
      .default_text = "vcan0",
      .help = "SocketCAN interface (--iface)",
-     F(io.iface)},
-    {.section = "io",
-     .key = "lcm_url",
+     F(can.iface)},
+    {.section = "lcm",
+     .key = "url",
      .type = TANK_CONFIG_STRING,
      .unit = "",
      .default_text = "",
      .help = "LCM URL; empty = LCM's default udpm://239.255.76.67:7667?ttl=0 (--lcm-url)",
-     F(io.lcm_url)},
+     F(lcm.url)},
     /* [setpoint] */
     {.section = "setpoint",
      .key = "h2",
@@ -415,6 +415,12 @@ static const tank_config_key_t keys[] = {
      F(supervisor.reset)},
 };
 
+/* The names of tank-controller before both processes used [can] iface and [lcm] url. */
+static const tank_config_alias_t aliases[] = {
+    {.old_section = "io", .old_key = "iface", .section = "can", .key = "iface"},
+    {.old_section = "io", .old_key = "lcm_url", .section = "lcm", .key = "url"},
+};
+
 static const tank_config_schema_t schema = {
     .program = "tank-controller",
     .intro =
@@ -424,9 +430,12 @@ static const tank_config_schema_t schema = {
         "`--set section.key=value` overrides one key after the file. Keys marked run-time may also change "
         "in an events file (`--events FILE`, lines `T_S section.key value`). Cross-key checks: "
         "`setpoint.min < setpoint.max`, `setpoint.h1_max < supervisor.high_high - supervisor.hh_hysteresis`, "
-        "the setpoint feasible at start, timeouts of at least one period.",
+        "the setpoint feasible at start, timeouts of at least one period. The former names `io.iface` and "
+        "`io.lcm_url` still work, with a deprecation warning: use `can.iface` and `lcm.url`.",
     .keys = keys,
     .n_keys = sizeof keys / sizeof keys[0],
+    .aliases = aliases,
+    .n_aliases = sizeof aliases / sizeof aliases[0],
 };
 
 const tank_config_schema_t *controller_config_schema(void)

@@ -99,13 +99,17 @@ typedef struct {
 } controller_supervisor_config_t;
 
 typedef struct {
-    char iface[16];    /* CAN interface (at most IFNAMSIZ - 1 characters) */
-    char lcm_url[160]; /* "" = LCM's default */
-} controller_io_config_t;
+    char iface[16]; /* CAN interface (at most IFNAMSIZ - 1 characters) */
+} controller_can_config_t;
+
+typedef struct {
+    char url[160]; /* "" = LCM's default */
+} controller_lcm_config_t;
 
 typedef struct {
     controller_time_config_t time;
-    controller_io_config_t io;
+    controller_can_config_t can;
+    controller_lcm_config_t lcm;
     controller_setpoint_config_t setpoint;
     controller_control_config_t control;
     controller_pid_config_t pid;

@@ -1,0 +1,535 @@
+#include "controller_node.h"
+
+#include <errno.h>
+#include <math.h>
+#include <stdarg.h>
+#include <stdio.h>
+#include <string.h>
+
+#include "tank_rig.h"
+
+/* The level and pump status bits of rig.h and supervisor.h are the same DBC bits. */
+_Static_assert(RIG_LEVEL_UNDER_RANGE == SUPERVISOR_LEVEL_UNDER_RANGE &&
+                   RIG_LEVEL_OVER_RANGE == SUPERVISOR_LEVEL_OVER_RANGE &&
+                   RIG_LEVEL_SENSOR_FAULT == SUPERVISOR_LEVEL_SENSOR_FAULT &&
+                   RIG_LEVEL_NOT_READY == SUPERVISOR_LEVEL_NOT_READY,
+               "level status bits");
+/* The supervisor's EMCY codes, NMT state and states are the DBC's value tables (it does not depend on the
+ * protocol library, so the link is checked here, where both meet). */
+_Static_assert(RIG_EMCY_NO_ERROR == SUPERVISOR_EMCY_NO_ERROR && RIG_EMCY_GENERIC == SUPERVISOR_EMCY_GENERIC &&
+                   RIG_EMCY_HARDWARE == SUPERVISOR_EMCY_HARDWARE &&
+                   RIG_EMCY_SOFTWARE == SUPERVISOR_EMCY_SOFTWARE &&
+                   RIG_EMCY_SENSOR == SUPERVISOR_EMCY_SENSOR &&
+                   RIG_EMCY_HEARTBEAT_TIMEOUT == SUPERVISOR_EMCY_HEARTBEAT_TIMEOUT &&
+                   RIG_EMCY_E2E_FAILURE == SUPERVISOR_EMCY_E2E_FAILURE &&
+                   RIG_EMCY_LEVEL_HIGH_HIGH == SUPERVISOR_EMCY_LEVEL_HIGH_HIGH &&
+                   RIG_SEVERITY_INFO == SUPERVISOR_EMCY_SEVERITY_INFO &&
+                   RIG_SEVERITY_CRITICAL == SUPERVISOR_EMCY_SEVERITY_CRITICAL,
+               "EMCY codes and severities");
+_Static_assert(RIG_NMT_OPERATIONAL == SUPERVISOR_NMT_OPERATIONAL &&
+                   RIG_NMT_OPERATIONAL == CONTROLLER_NMT_OPERATIONAL,
+               "NMT OPERATIONAL");
+_Static_assert(RIG_CTRL_INIT == (int)SUPERVISOR_INIT &&
+                   RIG_CTRL_WAIT_FOR_NODES == (int)SUPERVISOR_WAIT_FOR_NODES &&
+                   RIG_CTRL_RUN == (int)SUPERVISOR_RUN && RIG_CTRL_SAFE == (int)SUPERVISOR_SAFE,
+               "CTRL_STATUS.State is supervisor_state_t");
+_Static_assert(RIG_ALGO_PID == (int)CONTROLLER_ALGORITHM_PID &&
+                   RIG_ALGO_FUZZY_PID == (int)CONTROLLER_ALGORITHM_FUZZY,
+               "CTRL_CMD.Algorithm and CTRL_STATUS.Algorithm are controller_algorithm_t values");
+_Static_assert(RIG_PUMP_FAULT_WATCHDOG == SUPERVISOR_PUMP_FAULT_WATCHDOG &&
+                   RIG_PUMP_FAULT_DRY_RUN == SUPERVISOR_PUMP_FAULT_DRY_RUN &&
+                   RIG_PUMP_FAULT == SUPERVISOR_PUMP_STATE_FAULT,
+               "pump status bits");
+_Static_assert((int)CONTROLLER_TIME_REALTIME == (int)TANK_TIMEBASE_REALTIME &&
+                   (int)CONTROLLER_TIME_SCALED == (int)TANK_TIMEBASE_SCALED &&
+                   (int)CONTROLLER_TIME_LOCKSTEP == (int)TANK_TIMEBASE_LOCKSTEP,
+               "time.mode values are tank_timebase_mode_t");
+
+/* Cyclic streams: one lost frame is tolerated (counter step 2). */
+#define CONTROLLER_NODE_CYCLIC_MAX_DELTA 2u
+/* On-demand streams: any forward step is a newer command. */
+#define CONTROLLER_NODE_EVENT_MAX_DELTA 14u
+
+#define CYCLIC(frame_id) {.id = (frame_id), .max_delta = CONTROLLER_NODE_CYCLIC_MAX_DELTA}
+#define ON_DEMAND(frame_id)                                                                                      \
+    {                                                                                                        \
+        .id = (frame_id), .timeout_us = CONTROLLER_NODE_EVENT_GAP_US, .max_delta = CONTROLLER_NODE_EVENT_MAX_DELTA, \
+        .event_driven = true                                                                                 \
+    }
+
+static const rig_rx_stream_config_t controller_node_streams[CONTROLLER_NODE_RX_STREAMS] = {
+    CYCLIC(TANK_RIG_LEVEL1_FRAME_ID),
+    CYCLIC(TANK_RIG_LEVEL2_FRAME_ID),
+    CYCLIC(TANK_RIG_PUMP_FB_FRAME_ID),
+    ON_DEMAND(TANK_RIG_SETPOINT_CMD_FRAME_ID),
+    ON_DEMAND(TANK_RIG_CTRL_CMD_FRAME_ID),
+    ON_DEMAND(TANK_RIG_EMCY_PUMP_FRAME_ID),
+    ON_DEMAND(TANK_RIG_EMCY_LEVEL1_FRAME_ID),
+    ON_DEMAND(TANK_RIG_EMCY_LEVEL2_FRAME_ID),
+    ON_DEMAND(TANK_RIG_EMCY_HMI_FRAME_ID),
+    {.id = TANK_RIG_HEARTBEAT_PUMP_FRAME_ID},
+    {.id = TANK_RIG_HEARTBEAT_LEVEL1_FRAME_ID},
+    {.id = TANK_RIG_HEARTBEAT_LEVEL2_FRAME_ID},
+};
+
+static void controller_node_log(controller_node_t *self, const char *fmt, ...) __attribute__((format(printf, 2, 3)));
+
+static void controller_node_log(controller_node_t *self, const char *fmt, ...)
+{
+    if (self->telemetry.log == NULL) {
+        return;
+    }
+    char line[CONTROLLER_NODE_LOG_MAX];
+    va_list ap;
+    va_start(ap, fmt);
+    (void)vsnprintf(line, sizeof line, fmt, ap);
+    va_end(ap);
+    self->telemetry.log(self->telemetry.user, line);
+}
+
+/* ---- the controller's bus: rig_encode + controller_node_bus_t ---- */
+
+static int controller_node_send(controller_node_t *self, const rig_msg_t *msg)
+{
+    struct can_frame frame;
+    const rig_status_t st = rig_encode(msg, &self->tx, &frame);
+    if (st != RIG_OK) {
+        controller_node_log(self, "cannot encode %s frame: %s (%s)", rig_node_name(msg->node), rig_strerror(st),
+                            self->tx.bad_signal != NULL ? self->tx.bad_signal : "-");
+        return -EINVAL;
+    }
+    switch (self->bus.send(self->bus.user, &frame)) {
+    case CONTROLLER_NODE_BUS_SENT:
+        return 0;
+    case CONTROLLER_NODE_BUS_DROPPED:
+        rig_tx_record_drop(&self->tx, frame.can_id);
+        return -ENOBUFS;
+    case CONTROLLER_NODE_BUS_FAILED:
+        break;
+    }
+    self->bus_failed = true;
+    return -EIO;
+}
+
+static int controller_node_pump_cmd(void *user, double flow_cm3s, bool enable, bool safe_mode)
+{
+    rig_msg_t m = {.kind = RIG_MSG_PUMP_CMD, .node = RIG_NODE_CONTROLLER};
+    m.pump_cmd.flow_cm3s = flow_cm3s;
+    m.pump_cmd.enable = enable;
+    m.pump_cmd.mode = safe_mode ? RIG_PUMP_MODE_SAFE : RIG_PUMP_MODE_AUTO;
+    return controller_node_send(user, &m);
+}
+
+static int controller_node_sync(void *user, uint8_t counter)
+{
+    rig_msg_t m = {.kind = RIG_MSG_SYNC, .node = RIG_NODE_CONTROLLER};
+    m.sync.counter = counter;
+    return controller_node_send(user, &m);
+}
+
+static int controller_node_ctrl_status(void *user, uint8_t state, uint8_t algorithm, double setpoint_cm,
+                                       uint32_t faults)
+{
+    rig_msg_t m = {.kind = RIG_MSG_CTRL_STATUS, .node = RIG_NODE_CONTROLLER};
+    m.ctrl_status.state = (rig_ctrl_state_t)state;
+    m.ctrl_status.algorithm = (rig_algorithm_t)algorithm;
+    m.ctrl_status.h2_setpoint_cm = setpoint_cm;
+    m.ctrl_status.faults = faults;
+    return controller_node_send(user, &m);
+}
+
+static int controller_node_emcy(void *user, uint16_t code, uint8_t severity, uint32_t info)
+{
+    rig_msg_t m = {.kind = RIG_MSG_EMCY, .node = RIG_NODE_CONTROLLER};
+    m.emcy.code = code;
+    m.emcy.severity = (rig_severity_t)severity;
+    m.emcy.info = info & RIG_EMCY_INFO_MAX;
+    return controller_node_send(user, &m);
+}
+
+static int controller_node_heartbeat(void *user, uint8_t nmt_state, bool fault)
+{
+    rig_msg_t m = {.kind = RIG_MSG_HEARTBEAT, .node = RIG_NODE_CONTROLLER};
+    m.heartbeat.state = (rig_nmt_state_t)nmt_state;
+    m.heartbeat.fault = fault;
+    return controller_node_send(user, &m);
+}
+
+/* ---- set-up ---- */
+
+size_t controller_node_rx_ids(canid_t *ids, size_t cap)
+{
+    for (size_t i = 0; i < CONTROLLER_NODE_RX_STREAMS && i < cap; i++) {
+        ids[i] = controller_node_streams[i].id;
+    }
+    return CONTROLLER_NODE_RX_STREAMS;
+}
+
+bool controller_node_init(controller_node_t *self, const controller_node_config_t *cfg, char *why,
+                          size_t why_size)
+{
+    memset(self, 0, sizeof *self);
+    if (cfg->bus.send == NULL || cfg->clock.now_us == NULL) {
+        (void)snprintf(why, why_size, "controller_node: the bus needs a send function and the node a clock");
+        return false;
+    }
+    self->bus = cfg->bus;
+    self->telemetry = cfg->telemetry;
+    self->clock = cfg->clock;
+    self->events = cfg->events;
+    (void)snprintf(self->iface, sizeof self->iface, "%s", cfg->iface != NULL ? cfg->iface : "");
+    const controller_bus_t bus = {
+        .send_pump_cmd = controller_node_pump_cmd,
+        .send_sync = controller_node_sync,
+        .send_status = controller_node_ctrl_status,
+        .send_emcy = controller_node_emcy,
+        .send_heartbeat = controller_node_heartbeat,
+        .user = self,
+    };
+    if (!controller_init(&self->ctrl, cfg->config, cfg->fis, &bus, why, why_size)) {
+        return false;
+    }
+    const controller_time_config_t *time = &cfg->config->time;
+    const tank_timebase_status_t tst =
+        tank_timebase_init(&self->timebase, (tank_timebase_mode_t)time->mode,
+                           (uint64_t)llround(time->period_s * 1e6), time->scale, cfg->clock);
+    if (tst != TANK_TIMEBASE_OK) {
+        (void)snprintf(why, why_size, "%s", tank_timebase_strerror(tst));
+        return false;
+    }
+    self->duration_us = (uint64_t)llround(time->duration_s * 1e6);
+    self->lockstep_timeout_us = (uint64_t)llround(time->lockstep_timeout_s * 1e6);
+    const rig_rx_config_t rx_cfg = {.streams = controller_node_streams, .n_streams = CONTROLLER_NODE_RX_STREAMS};
+    if (rig_rx_init(&self->rx, &rx_cfg) != RIG_OK) {
+        (void)snprintf(why, why_size, "internal error: receiver configuration rejected");
+        return false;
+    }
+    rig_tx_init(&self->tx);
+    self->last_state = SUPERVISOR_INIT;
+    return true;
+}
+
+void controller_node_start(controller_node_t *self)
+{
+    tank_timebase_start(&self->timebase);
+}
+
+bool controller_node_done(const controller_node_t *self)
+{
+    return self->duration_us > 0 && self->t_us >= self->duration_us;
+}
+
+/* ---- receive path ---- */
+
+static supervisor_stream_t controller_node_stream_of(canid_t id, bool *supervised)
+{
+    *supervised = true;
+    switch (id) {
+    case TANK_RIG_LEVEL1_FRAME_ID:
+        return SUPERVISOR_STREAM_LEVEL1;
+    case TANK_RIG_LEVEL2_FRAME_ID:
+        return SUPERVISOR_STREAM_LEVEL2;
+    case TANK_RIG_PUMP_FB_FRAME_ID:
+        return SUPERVISOR_STREAM_PUMP_FB;
+    default:
+        *supervised = false;
+        return SUPERVISOR_STREAM_COUNT;
+    }
+}
+
+static double controller_node_seconds(uint64_t t_us)
+{
+    return (double)t_us * 1e-6;
+}
+
+void controller_node_on_frame(controller_node_t *self, const struct can_frame *frame)
+{
+    rig_msg_t msg;
+    e2e_verdict_t verdict = E2E_NONE;
+    const rig_status_t st = rig_rx_process(&self->rx, frame, self->now_us, &msg, &verdict);
+    bool supervised = false;
+    const supervisor_stream_t stream = controller_node_stream_of(frame->can_id, &supervised);
+    const double t_s = controller_node_seconds(self->now_us);
+    if (st != RIG_OK) {
+        if (supervised) {
+            controller_on_bad_frame(&self->ctrl, stream);
+        } else if (msg.kind == RIG_MSG_SETPOINT || msg.kind == RIG_MSG_CTRL_CMD) {
+            /* An operator's command that is not carried out must say why. */
+            controller_node_log(self, "t=%.3f s: CAN %s rejected: %s%s%s%s", t_s,
+                                rig_frame_info(frame->can_id)->name, rig_strerror(st),
+                                msg.bad_signal != NULL ? " (" : "", msg.bad_signal != NULL ? msg.bad_signal : "",
+                                msg.bad_signal != NULL ? ")" : "");
+        }
+        return;
+    }
+    switch (msg.kind) {
+    case RIG_MSG_LEVEL:
+        controller_on_level(&self->ctrl, msg.node == RIG_NODE_LEVEL1 ? 1 : 2, msg.level.level_cm,
+                            msg.level.status, verdict, self->now_us);
+        break;
+    case RIG_MSG_PUMP_FB:
+        controller_on_pump_fb(&self->ctrl, msg.pump_fb.flow_cm3s, (uint8_t)msg.pump_fb.status,
+                              msg.pump_fb.faults, msg.pump_fb.sync_echo, verdict, self->now_us);
+        break;
+    case RIG_MSG_HEARTBEAT: {
+        supervisor_node_t node = SUPERVISOR_NODE_COUNT;
+        if (msg.node == RIG_NODE_PUMP) {
+            node = SUPERVISOR_NODE_PUMP;
+        } else if (msg.node == RIG_NODE_LEVEL1) {
+            node = SUPERVISOR_NODE_LEVEL1;
+        } else if (msg.node == RIG_NODE_LEVEL2) {
+            node = SUPERVISOR_NODE_LEVEL2;
+        }
+        if (node != SUPERVISOR_NODE_COUNT) {
+            controller_on_heartbeat(&self->ctrl, node, (uint8_t)msg.heartbeat.state, msg.heartbeat.fault,
+                                    self->now_us);
+        }
+        break;
+    }
+    case RIG_MSG_SETPOINT:
+    case RIG_MSG_CTRL_CMD: {
+        char why[512];
+        controller_command_t cmd = {.kind = CONTROLLER_CMD_SETPOINT, .setpoint_cm = msg.setpoint.h2_cm};
+        if (msg.kind == RIG_MSG_CTRL_CMD) {
+            cmd = (controller_command_t){.kind = msg.ctrl_cmd.command == RIG_CTRL_CMD_RESET
+                                                     ? CONTROLLER_CMD_RESET
+                                                     : CONTROLLER_CMD_ALGORITHM,
+                                         .algorithm = (int)msg.ctrl_cmd.algorithm};
+        }
+        (void)controller_on_command_frame(&self->ctrl, &cmd, verdict, self->now_us, why, sizeof why);
+        controller_node_log(self, "t=%.3f s: CAN %s: %s", t_s, rig_frame_info(frame->can_id)->name, why);
+        break;
+    }
+    case RIG_MSG_EMCY:
+        if (verdict == E2E_INITIAL || verdict == E2E_OK) {
+            controller_node_log(self, "t=%.3f s: EMCY from %s: code 0x%04X severity %d info 0x%06X", t_s,
+                                rig_node_name(msg.node), (unsigned)msg.emcy.code, (int)msg.emcy.severity,
+                                (unsigned)msg.emcy.info);
+        }
+        break;
+    case RIG_MSG_NONE:
+    case RIG_MSG_SYNC:
+    case RIG_MSG_PUMP_CMD:
+    case RIG_MSG_CTRL_STATUS:
+        break;
+    }
+}
+
+void controller_node_lcm_command(controller_node_t *self, const tankhil_controller_command_t *msg)
+{
+    char why[512];
+    controller_command_t cmd = {.kind = CONTROLLER_CMD_SETPOINT, .setpoint_cm = msg->setpoint_cm};
+    bool known = true;
+    switch (msg->command) {
+    case TANKHIL_CONTROLLER_COMMAND_T_SET_SETPOINT:
+        break;
+    case TANKHIL_CONTROLLER_COMMAND_T_RESET:
+        cmd.kind = CONTROLLER_CMD_RESET;
+        break;
+    case TANKHIL_CONTROLLER_COMMAND_T_SET_ALGORITHM:
+        cmd = (controller_command_t){.kind = CONTROLLER_CMD_ALGORITHM, .algorithm = msg->algorithm};
+        break;
+    default:
+        known = false;
+        (void)snprintf(why, sizeof why,
+                       "unknown command %d ignored; allowed: 1 SET_SETPOINT, 2 RESET, 3 SET_ALGORITHM",
+                       (int)msg->command);
+        break;
+    }
+    if (known) {
+        (void)controller_command(&self->ctrl, &cmd, self->now_us, why, sizeof why);
+    }
+    controller_node_log(self, "t=%.3f s: LCM command: %s", controller_node_seconds(self->now_us), why);
+}
+
+/* ---- the period ---- */
+
+static void controller_node_apply_events(controller_node_t *self, uint64_t t_us)
+{
+    if (self->events == NULL) {
+        return;
+    }
+    const tank_config_event_t *ev;
+    while ((ev = tank_config_events_due(self->events, t_us)) != NULL) {
+        char why[512];
+        (void)controller_apply_event(&self->ctrl, ev, t_us, why, sizeof why);
+        controller_node_log(self, "t=%.3f s: event line %u (%s.%s %s): %s", controller_node_seconds(t_us),
+                            ev->line, ev->key->section, ev->key->key, ev->text, why);
+    }
+}
+
+static void controller_node_publish_status(controller_node_t *self, int64_t wall_us, double compute_us)
+{
+    if (self->telemetry.status == NULL) {
+        return;
+    }
+    const controller_telemetry_t *t = controller_telemetry(&self->ctrl);
+    const tankhil_controller_status_t s = {
+        .utime = (int64_t)t->t_us,
+        .cycle = (int64_t)t->cycle,
+        .wall_utime = wall_us,
+        .setpoint_cm = t->setpoint_cm,
+        .h1_cm = t->h1_cm,
+        .h2_cm = t->h2_cm,
+        .error_cm = t->error_cm,
+        .q_cmd_cm3s = t->q_cmd_cm3s,
+        .q_pump_fb_cm3s = t->q_pump_fb_cm3s,
+        .kp = t->gains.kp,
+        .ki = t->gains.ki,
+        .kd = t->gains.kd,
+        .p_term = t->terms.p,
+        .i_term = t->terms.i,
+        .d_term = t->terms.d,
+        .state = (int8_t)t->state,
+        .algorithm = (int8_t)t->algorithm,
+        .pump_enable = t->pump_enable,
+        .fault_bits = (int32_t)t->fault_bits,
+        .safe_cause = (int32_t)t->safe_cause,
+        .fuzzy_no_rule_count = (int32_t)t->fuzzy_no_rule,
+        .period_jitter_us = self->jitter_us,
+        .compute_time_us = compute_us,
+        .overruns = (int64_t)tank_timebase_overruns(&self->timebase),
+    };
+    self->telemetry.status(self->telemetry.user, &s);
+}
+
+static void controller_node_publish_bus_stats(controller_node_t *self)
+{
+    if (self->telemetry.bus_stats == NULL) {
+        return;
+    }
+    const can_bus_stats_t *counters = NULL;
+    if (self->bus.counters != NULL) {
+        self->bus.counters(self->bus.user, &self->bus_counters);
+        counters = &self->bus_counters;
+    }
+    rig_telemetry_fill(&self->bus_telemetry, (int64_t)self->now_us, "CONTROLLER", self->iface, counters,
+                       &self->rx, &self->tx);
+    self->telemetry.bus_stats(self->telemetry.user, &self->bus_telemetry.msg);
+}
+
+/* Logs state changes and changes of the trip conditions, once each. */
+static void controller_node_log_changes(controller_node_t *self)
+{
+    const controller_telemetry_t *t = controller_telemetry(&self->ctrl);
+    /* The conditions present now (in SAFE, fault_bits also keeps the cause after it went away). */
+    const uint32_t trips = supervisor_conditions(&self->ctrl.sup, t->t_us) & CTRL_FAULT_TRIP_MASK;
+    const double t_s = controller_node_seconds(t->t_us);
+    char names[256];
+    if (t->state != self->last_state) {
+        if (t->state == SUPERVISOR_SAFE) {
+            controller_node_log(self, "t=%.3f s: %s -> %s (cause %s; pump off, EMCY sent)", t_s,
+                                supervisor_state_name(self->last_state), supervisor_state_name(t->state),
+                                supervisor_fault_names(t->safe_cause, names, sizeof names));
+        } else {
+            controller_node_log(self, "t=%.3f s: %s -> %s", t_s, supervisor_state_name(self->last_state),
+                                supervisor_state_name(t->state));
+        }
+        self->last_state = t->state;
+    }
+    if (trips != self->last_trips) {
+        controller_node_log(self, "t=%.3f s: faults now: %s", t_s,
+                            trips != 0 ? supervisor_fault_names(trips, names, sizeof names) : "none");
+        self->last_trips = trips;
+    }
+}
+
+controller_node_status_t controller_node_period(controller_node_t *self)
+{
+    const uint64_t t_us = self->t_us;
+    self->now_us = t_us;
+    controller_node_apply_events(self, t_us);
+    const uint64_t w0 = tank_clock_now_us(&self->clock);
+    controller_step(&self->ctrl, t_us);
+    const uint64_t w1 = tank_clock_now_us(&self->clock);
+    controller_node_publish_status(self, (int64_t)w0, (double)(w1 - w0));
+    if (t_us >= self->next_stats_us) {
+        controller_node_publish_bus_stats(self);
+        self->next_stats_us += CONTROLLER_NODE_BUS_STATS_PERIOD_US;
+    }
+    controller_node_log_changes(self);
+    if (self->bus_failed) {
+        return CONTROLLER_NODE_ERR_BUS;
+    }
+    const uint64_t lockstep_next_us = tank_timebase_advance(&self->timebase);
+    self->woke = false;
+    if (self->timebase.mode == TANK_TIMEBASE_LOCKSTEP) {
+        /* Frames answering this SYNC describe the plant at the end of the period. */
+        self->now_us = lockstep_next_us;
+        self->t_us = lockstep_next_us;
+        self->lockstep_deadline_us = w1 + self->lockstep_timeout_us;
+    }
+    return CONTROLLER_NODE_OK;
+}
+
+void controller_node_wait(controller_node_t *self, controller_node_wait_t *out)
+{
+    memset(out, 0, sizeof *out);
+    if (self->timebase.mode == TANK_TIMEBASE_LOCKSTEP) {
+        if (controller_lockstep_done(&self->ctrl)) {
+            out->ready = true;
+            return;
+        }
+        const uint64_t now = tank_clock_now_us(&self->clock);
+        if (now >= self->lockstep_deadline_us) {
+            controller_note_lockstep_timeout(&self->ctrl);
+            out->ready = true;
+            return;
+        }
+        out->timeout_ms = (int)((self->lockstep_deadline_us - now + 999u) / 1000u);
+        return;
+    }
+    /* A tick is taken only after the process woke, so frames that arrived during an overrunning period are
+     * read before the next one starts. */
+    tank_timebase_tick_t tick;
+    if (self->woke && tank_timebase_tick(&self->timebase, &tick)) {
+        self->jitter_us = (double)tick.late_us;
+        self->t_us = tick.time_us;
+        out->ready = true;
+        return;
+    }
+    out->timer = true;
+    out->deadline_us = tank_timebase_next_deadline_us(&self->timebase);
+}
+
+void controller_node_woke(controller_node_t *self)
+{
+    if (self->timebase.mode == TANK_TIMEBASE_LOCKSTEP) {
+        return;
+    }
+    self->woke = true;
+    self->now_us = tank_timebase_now_us(&self->timebase);
+}
+
+void controller_node_shutdown(controller_node_t *self, const char *reason)
+{
+    if (controller_shutdown(&self->ctrl) != 0) {
+        controller_node_log(self, "warning: the final PUMP_CMD (flow 0, enable off) could not be sent");
+    }
+    const controller_stats_t *s = &self->ctrl.stats;
+    controller_node_log(self,
+                        "stopped at t=%.3f s after %llu periods (%s); overruns %llu, worst lateness %llu us, "
+                        "setpoints accepted %llu rejected %llu, tx errors %llu, lockstep timeouts %llu",
+                        controller_node_seconds(self->t_us),
+                        (unsigned long long)tank_timebase_periods(&self->timebase), reason,
+                        (unsigned long long)tank_timebase_overruns(&self->timebase),
+                        (unsigned long long)tank_timebase_max_late_us(&self->timebase),
+                        (unsigned long long)s->setpoints_accepted, (unsigned long long)s->setpoints_rejected,
+                        (unsigned long long)s->tx_errors, (unsigned long long)s->lockstep_timeouts);
+    static const canid_t supervised[] = {TANK_RIG_LEVEL1_FRAME_ID, TANK_RIG_LEVEL2_FRAME_ID,
+                                         TANK_RIG_PUMP_FB_FRAME_ID};
+    for (size_t i = 0; i < sizeof supervised / sizeof supervised[0]; i++) {
+        const rig_stream_stats_t *st = rig_rx_stats(&self->rx, supervised[i]);
+        if (st != NULL) {
+            controller_node_log(
+                self,
+                "%s received %llu: E2E initial %llu ok %llu repeated %llu wrong-sequence %llu crc %llu, lost %llu, "
+                "decode errors %llu",
+                rig_frame_info(supervised[i])->name, (unsigned long long)st->frames,
+                (unsigned long long)st->e2e[E2E_INITIAL], (unsigned long long)st->e2e[E2E_OK],
+                (unsigned long long)st->e2e[E2E_REPEATED], (unsigned long long)st->e2e[E2E_WRONG_SEQUENCE],
+                (unsigned long long)st->e2e[E2E_CRC_ERROR], (unsigned long long)st->lost_frames,
+                (unsigned long long)st->decode_errors);
+        }
+    }
+}
