@@ -9,7 +9,6 @@
 #include <getopt.h>
 #include <lcm/lcm.h>
 #include <poll.h>
-#include <signal.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
@@ -19,22 +18,18 @@
 #include "plant_config.h"
 #include "plant_runner.h"
 #include "plant_simulate.h"
+#include "tank_cli.h"
 #include "tank_clock.h"
 #include "tank_config.h"
+#include "tank_rig.h"
 
 #define PLANT_EXIT_OK 0
 #define PLANT_EXIT_RUNTIME 1
 #define PLANT_EXIT_USAGE 2
-#define PLANT_MAX_OVERRIDES 128
 #define PLANT_MAX_EVENTS 4096
-
-static volatile sig_atomic_t plant_stop_requested;
-
-static void plant_on_signal(int signo)
-{
-    (void)signo;
-    plant_stop_requested = 1;
-}
+/* LCM channels (docs/contracts.md). */
+#define PLANT_TRUTH_CHANNEL "TANK_PLANT_TRUTH"
+#define PLANT_BUS_STATS_CHANNEL "TANK_BUS_STATS"
 
 static const char plant_usage[] =
     "Usage: tank-plant [run] [OPTIONS]\n"
@@ -71,22 +66,13 @@ static const char plant_usage[] =
     "2 bad usage, configuration or events file, or a CAN interface that cannot be opened.\n";
 
 typedef struct {
-    const char *origin;  /* option name for messages */
-    const char *section; /* NULL: assignment is "section.key=value" (--set) */
-    const char *key;
-    const char *value;
-} plant_override_t;
-
-typedef struct {
     bool simulate;
-    const char *config_path;
+    tank_cli_t cli; /* --config, --set and the shortcuts */
     const char *events_path;
     const char *input_path;
     const char *output_path;
     bool print_config;
     bool print_stats; /* simulate --stats */
-    plant_override_t overrides[PLANT_MAX_OVERRIDES];
-    size_t n_overrides;
 } plant_args_t;
 
 enum {
@@ -125,33 +111,19 @@ static const struct option plant_options[] = {
 };
 
 /* Options that are shortcuts for one key. */
-static bool plant_shortcut(int opt, const char **origin, const char **section, const char **key)
-{
-    static const struct {
-        int opt;
-        const char *origin, *section, *key;
-    } map[] = {
-        {OPT_IFACE, "--iface", "can", "iface"},     {OPT_LCM_URL, "--lcm-url", "lcm", "url"},
-        {OPT_TIME, "--time", "time", "mode"},       {OPT_SCALE, "--scale", "time", "scale"},
-        {OPT_PERIOD, "--period", "time", "period"}, {OPT_DURATION, "--duration", "time", "duration"},
-        {OPT_MODEL, "--model", "model", "type"},    {OPT_SEED, "--seed", "run", "seed"},
-        {OPT_H1, "--h1", "model", "h1_init"},       {OPT_H2, "--h2", "model", "h2_init"},
-    };
-    for (size_t i = 0; i < sizeof(map) / sizeof(map[0]); ++i) {
-        if (map[i].opt == opt) {
-            *origin = map[i].origin;
-            *section = map[i].section;
-            *key = map[i].key;
-            return true;
-        }
-    }
-    return false;
-}
+static const tank_cli_shortcut_t plant_shortcuts[] = {
+    {OPT_IFACE, "--iface", "can", "iface"},     {OPT_LCM_URL, "--lcm-url", "lcm", "url"},
+    {OPT_TIME, "--time", "time", "mode"},       {OPT_SCALE, "--scale", "time", "scale"},
+    {OPT_PERIOD, "--period", "time", "period"}, {OPT_DURATION, "--duration", "time", "duration"},
+    {OPT_MODEL, "--model", "model", "type"},    {OPT_SEED, "--seed", "run", "seed"},
+    {OPT_H1, "--h1", "model", "h1_init"},       {OPT_H2, "--h2", "model", "h2_init"},
+};
 
 /* Returns -1 to go on, else the exit status. */
 static int plant_parse_args(int argc, char **argv, plant_args_t *args)
 {
     memset(args, 0, sizeof(*args));
+    tank_cli_init(&args->cli);
     int first = 1;
     if (argc > 1 && strcmp(argv[1], "simulate") == 0) {
         args->simulate = true;
@@ -164,12 +136,11 @@ static int plant_parse_args(int argc, char **argv, plant_args_t *args)
     opterr = 0;
     int opt;
     while ((opt = getopt_long(argc, argv, ":", plant_options, NULL)) != -1) {
-        const char *origin = NULL;
-        const char *section = NULL;
-        const char *key = NULL;
+        tank_config_error_t err;
+        bool full = false;
         switch (opt) {
         case OPT_CONFIG:
-            args->config_path = optarg;
+            args->cli.config_path = optarg;
             break;
         case OPT_EVENTS:
             args->events_path = optarg;
@@ -199,17 +170,17 @@ static int plant_parse_args(int argc, char **argv, plant_args_t *args)
         case '?':
             fprintf(stderr, "tank-plant: unknown option '%s'; see tank-plant --help\n", argv[optind - 1]);
             return PLANT_EXIT_USAGE;
-        default:
-            if (args->n_overrides == PLANT_MAX_OVERRIDES) {
-                fprintf(stderr, "tank-plant: more than %d overrides\n", PLANT_MAX_OVERRIDES);
-                return PLANT_EXIT_USAGE;
-            }
-            if (opt == OPT_SET) {
-                args->overrides[args->n_overrides++] = (plant_override_t){"--set", NULL, NULL, optarg};
-            } else if (plant_shortcut(opt, &origin, &section, &key)) {
-                args->overrides[args->n_overrides++] = (plant_override_t){origin, section, key, optarg};
-            }
+        case OPT_SET:
+            full = !tank_cli_add_set(&args->cli, optarg, &err);
             break;
+        default:
+            (void)tank_cli_add_shortcut(&args->cli, plant_shortcuts, sizeof(plant_shortcuts) / sizeof(plant_shortcuts[0]),
+                                        opt, optarg, &full, &err);
+            break;
+        }
+        if (full) {
+            fprintf(stderr, "tank-plant: %s\n", err.msg);
+            return PLANT_EXIT_USAGE;
         }
     }
     if (optind < argc) {
@@ -236,23 +207,7 @@ static bool plant_load_config(const plant_args_t *args, plant_config_t *cfg)
         fprintf(stderr, "tank-plant: internal key table error: %s\n", err.msg);
         return false;
     }
-    if (args->config_path != NULL &&
-        tank_config_load_file(schema, cfg, args->config_path, &err) != TANK_CONFIG_OK) {
-        fprintf(stderr, "tank-plant: %s\n", err.msg);
-        return false;
-    }
-    for (size_t i = 0; i < args->n_overrides; ++i) {
-        const plant_override_t *o = &args->overrides[i];
-        const tank_config_status_t st =
-            o->section == NULL
-                ? tank_config_set(schema, cfg, o->value, &err)
-                : tank_config_set_key(schema, cfg, o->origin, o->section, o->key, o->value, &err);
-        if (st != TANK_CONFIG_OK) {
-            fprintf(stderr, "tank-plant: %s\n", err.msg);
-            return false;
-        }
-    }
-    if (!plant_config_check(cfg, &err)) {
+    if (tank_cli_configure(&args->cli, schema, cfg, &err) != TANK_CONFIG_OK || !plant_config_check(cfg, &err)) {
         fprintf(stderr, "tank-plant: %s\n", err.msg);
         return false;
     }
@@ -313,7 +268,7 @@ static int plant_simulate_file(const plant_args_t *args, const plant_config_t *c
     char msg[512];
     tank_model_stats_t stats;
     const plant_simulate_status_t st = plant_simulate_run(cfg, events, in, args->input_path, out, &stats,
-                                                          &plant_stop_requested, msg, sizeof(msg));
+                                                          tank_cli_stop_flag(), msg, sizeof(msg));
     (void)fclose(in); /* read only: nothing to lose if it fails */
     if (args->print_stats) {
         plant_print_stats(&stats);
@@ -399,14 +354,14 @@ static void plant_io_publish(plant_io_t *io, const char *channel, int encoded_le
 static void plant_io_truth(void *user, const tankhil_plant_truth_t *msg)
 {
     plant_io_t *io = user;
-    plant_io_publish(io, "TANK_PLANT_TRUTH",
+    plant_io_publish(io, PLANT_TRUTH_CHANNEL,
                      tankhil_plant_truth_t_encode(io->lcm_buffer, 0, PLANT_LCM_BUFFER, msg));
 }
 
 static void plant_io_bus_stats(void *user, const tankhil_bus_stats_t *msg)
 {
     plant_io_t *io = user;
-    plant_io_publish(io, "TANK_BUS_STATS",
+    plant_io_publish(io, PLANT_BUS_STATS_CHANNEL,
                      tankhil_bus_stats_t_encode(io->lcm_buffer, 0, PLANT_LCM_BUFFER, msg));
 }
 
@@ -445,7 +400,7 @@ static int plant_loop(plant_io_t *io, plant_runner_t *runner, bool lockstep)
     }
     int exit_code = PLANT_EXIT_OK;
     plant_runner_status_t st = PLANT_RUNNER_OK;
-    while (!plant_stop_requested && st == PLANT_RUNNER_OK && !plant_runner_done(runner)) {
+    while (!tank_cli_stop_requested() && st == PLANT_RUNNER_OK && !plant_runner_done(runner)) {
         if (timer_fd >= 0) {
             const int rc = tank_clock_timerfd_arm(timer_fd, plant_runner_next_deadline_us(runner));
             if (rc < 0) {
@@ -509,13 +464,13 @@ static int plant_run_main(const plant_args_t *args, const plant_config_t *cfg)
     int exit_code = PLANT_EXIT_RUNTIME;
     plant_runner_t *runner = calloc(1, sizeof(*runner));
     io.lcm = lcm_create(cfg->lcm.url);
-    const canid_t rx_ids[] = {0x080, 0x100};
+    const canid_t rx_ids[] = {TANK_RIG_SYNC_FRAME_ID, TANK_RIG_PUMP_CMD_FRAME_ID};
     can_bus_error_t bus_err;
     if (runner == NULL) {
         fprintf(stderr, "tank-plant: out of memory\n");
     } else if (io.lcm == NULL) {
         fprintf(stderr, "tank-plant: cannot open LCM with URL '%s' (lcm.url)\n", cfg->lcm.url);
-    } else if (can_bus_open(&io.bus, cfg->can.iface, rx_ids, 2, &bus_err) != CAN_BUS_OK) {
+    } else if (can_bus_open(&io.bus, cfg->can.iface, rx_ids, sizeof(rx_ids) / sizeof(rx_ids[0]), &bus_err) != CAN_BUS_OK) {
         /* A missing or down interface is a wrong --iface (or a host without CAN): bad usage, like
          * tank-controller. */
         fprintf(stderr, "tank-plant: %s\n", bus_err.message);
@@ -566,12 +521,9 @@ int main(int argc, char **argv)
         return tank_config_print_values(plant_config_schema(), &cfg, stdout) == 0 ? PLANT_EXIT_OK
                                                                                   : PLANT_EXIT_RUNTIME;
     }
-    struct sigaction sa;
-    memset(&sa, 0, sizeof(sa));
-    sa.sa_handler = plant_on_signal;
-    sigemptyset(&sa.sa_mask);
-    if (sigaction(SIGINT, &sa, NULL) != 0 || sigaction(SIGTERM, &sa, NULL) != 0) {
-        fprintf(stderr, "tank-plant: sigaction failed: %s\n", strerror(errno));
+    const int sig = tank_cli_catch_stop_signals();
+    if (sig != 0) {
+        fprintf(stderr, "tank-plant: sigaction failed: %s\n", strerror(-sig));
         return PLANT_EXIT_RUNTIME;
     }
     return args.simulate ? plant_simulate_main(&args, &cfg) : plant_run_main(&args, &cfg);

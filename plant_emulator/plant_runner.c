@@ -343,7 +343,7 @@ static plant_runner_status_t plant_runner_advance(plant_runner_t *self)
         self->model_qd1 = qd1;
         self->model_qd2 = qd2;
     }
-    tank_model_status_t st = tank_model_advance(&self->model, (double)self->period_us * 1e-6);
+    tank_model_status_t st = tank_model_advance(&self->model, (double)self->timebase.period_us * 1e-6);
     if (st == TANK_MODEL_OK) {
         st = tank_model_state(&self->model, &self->state);
     }
@@ -351,8 +351,7 @@ static plant_runner_status_t plant_runner_advance(plant_runner_t *self)
         (void)tank_model_state(&self->model, &self->state);
         return plant_runner_model_failed(self, st, "advance");
     }
-    ++self->n;
-    self->t_us = self->n * self->period_us;
+    self->t_us = tank_timebase_advance(&self->timebase);
     return PLANT_RUNNER_OK;
 }
 
@@ -387,7 +386,6 @@ plant_runner_status_t plant_runner_init(plant_runner_t *self, const plant_runner
     self->telemetry = cfg->telemetry;
     self->clock = cfg->clock;
     self->events = cfg->events;
-    self->period_us = plant_config_period_us(&self->cfg);
     snprintf(self->node_name, sizeof(self->node_name), "PLANT");
     if (self->bus.send == NULL) {
         return plant_runner_config_error(self, "bus", "no send function");
@@ -398,6 +396,12 @@ plant_runner_status_t plant_runner_init(plant_runner_t *self, const plant_runner
     tank_config_error_t cerr;
     if (!plant_config_check(&self->cfg, &cerr)) {
         return plant_runner_config_error(self, "configuration", cerr.msg);
+    }
+    const tank_timebase_status_t tst =
+        tank_timebase_init(&self->timebase, (tank_timebase_mode_t)self->cfg.time.mode,
+                           plant_config_period_us(&self->cfg), self->cfg.time.scale, self->clock);
+    if (tst != TANK_TIMEBASE_OK) {
+        return plant_runner_config_error(self, "time", tank_timebase_strerror(tst));
     }
     tank_model_config_t model_cfg;
     plant_config_model(&self->cfg, &model_cfg);
@@ -468,14 +472,7 @@ plant_runner_status_t plant_runner_start(plant_runner_t *self)
     if (st != PLANT_RUNNER_OK) {
         return st;
     }
-    if (self->cfg.time.mode != PLANT_TIME_LOCKSTEP) {
-        const double scale = self->cfg.time.mode == PLANT_TIME_SCALED ? self->cfg.time.scale : 1.0;
-        const double wall_period_us = fmax(1.0, round((double)self->period_us / scale));
-        if (!tank_clock_pacer_init(&self->pacer, (uint64_t)wall_period_us, tank_clock_now_us(&self->clock))) {
-            snprintf(self->error, sizeof(self->error), "time.period: pacing period is 0 us");
-            return PLANT_RUNNER_ERR_CONFIG;
-        }
-    }
+    tank_timebase_start(&self->timebase);
     st = plant_runner_instant(self);
     return st;
 }
@@ -555,9 +552,9 @@ plant_runner_status_t plant_runner_poll(plant_runner_t *self)
         snprintf(self->error, sizeof(self->error), "plant_runner_poll is for started realtime/scaled runs");
         return PLANT_RUNNER_ERR_STATE;
     }
-    tank_clock_tick_t tick;
-    while (!plant_runner_done(self) &&
-           tank_clock_pacer_tick(&self->pacer, tank_clock_now_us(&self->clock), &tick)) {
+    /* Missed periods run back to back: plant time stays n * period, locked to the (scaled) wall clock. */
+    tank_timebase_tick_t tick;
+    while (!plant_runner_done(self) && tank_timebase_tick(&self->timebase, &tick)) {
         for (uint64_t k = 0; k <= tick.missed && !plant_runner_done(self); ++k) {
             const plant_runner_status_t st = plant_runner_step(self);
             if (st != PLANT_RUNNER_OK) {
@@ -565,13 +562,13 @@ plant_runner_status_t plant_runner_poll(plant_runner_t *self)
             }
         }
     }
-    self->stats.overruns = self->pacer.overruns;
+    self->stats.overruns = tank_timebase_overruns(&self->timebase);
     return PLANT_RUNNER_OK;
 }
 
 uint64_t plant_runner_next_deadline_us(const plant_runner_t *self)
 {
-    return tank_clock_pacer_next_us(&self->pacer);
+    return tank_timebase_next_deadline_us(&self->timebase);
 }
 
 bool plant_runner_done(const plant_runner_t *self)
@@ -595,7 +592,7 @@ void plant_runner_truth(const plant_runner_t *self, tankhil_plant_truth_t *out)
     memset(out, 0, sizeof(*out));
     const tank_model_state_t *s = &self->state;
     out->utime = (int64_t)self->t_us;
-    out->sample = (int64_t)self->n;
+    out->sample = (int64_t)tank_timebase_periods(&self->timebase);
     out->h1_cm = s->h1_cm;
     out->h2_cm = s->h2_cm;
     out->q_pump_cm3s = s->qp_cm3s;
@@ -627,5 +624,5 @@ void plant_runner_truth(const plant_runner_t *self, tankhil_plant_truth_t *out)
         out->cvode_root_events = (int64_t)(st.overflow_events[0] + st.overflow_events[1] + st.dry_events[0] +
                                            st.dry_events[1] + st.mode_leave_events);
     }
-    out->overruns = (int64_t)self->pacer.overruns;
+    out->overruns = (int64_t)tank_timebase_overruns(&self->timebase);
 }

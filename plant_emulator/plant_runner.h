@@ -47,6 +47,7 @@
 #include "tank_clock.h"
 #include "tank_config.h"
 #include "tank_model.h"
+#include "tank_timebase.h"
 #include "tankhil_bus_stats_t.h"
 #include "tankhil_plant_truth_t.h"
 
@@ -126,8 +127,7 @@ typedef struct {
     plant_telemetry_t telemetry;
     tank_clock_t clock;
     tank_config_events_t *events;
-    uint64_t period_us;
-    uint64_t n; /* current instant: plant time n * period_us */
+    tank_timebase_t timebase; /* current instant n = tank_timebase_periods: plant time n * period */
     uint64_t t_us;
     bool started;
     bool stopped; /* model or bus failure */
@@ -146,7 +146,6 @@ typedef struct {
     /* Inputs and coefficients last given to the model, to call it only on change. */
     double model_qc, model_qd1, model_qd2;
     double model_a[3];
-    tank_clock_pacer_t pacer;
     uint64_t next_stats_us;
     plant_runner_stats_t stats;
     tankhil_bus_stream_t stream_msgs[PLANT_RUNNER_STATS_STREAMS];
