@@ -6,7 +6,9 @@ foreach(name supervisor controller controller_node)
   set_tests_properties(controller.${name} PROPERTIES LABELS unit)
 endforeach()
 get_filename_component(TANK_REPO_DIR ${CMAKE_CURRENT_SOURCE_DIR}/../../.. ABSOLUTE)
-target_compile_definitions(test_controller PRIVATE TEST_FIS_PATH="${TANK_REPO_DIR}/controller/fis/fuzzy_pid.fis")
+foreach(name controller controller_node)
+  target_compile_definitions(test_${name} PRIVATE TEST_FIS_PATH="${TANK_REPO_DIR}/controller/fis/fuzzy_pid.fis")
+endforeach()
 
 # docs/config-controller.md is generated from the key table: fail when the committed file is stale
 # (regenerate with: build/bin/tank-controller --help-config > docs/config-controller.md).

@@ -26,6 +26,18 @@ expect() {
 expect 0 "Usage: tank-controller" --help
 expect 0 "| \`h2\` | double | \`9\` |" --help-config
 expect 0 "^h2 = 14$" --print-config --setpoint 14
+# The CAN and LCM keys carry the plant's names; the former [io] names still work and warn, naming the new key.
+expect 0 "^iface = vcan7$" --print-config --set io.iface=vcan7
+expect 0 "^tank-controller: --set io.iface=vcan7: warning: \[io\] iface is deprecated; use \[can\] iface$" --print-config --set io.iface=vcan7
+printf '[io]\nlcm_url = udpm://239.255.76.67:7700\n' >"$TMP/old.ini"
+expect 0 "^url = udpm://239.255.76.67:7700$" --print-config --config "$TMP/old.ini"
+expect 0 "$TMP/old.ini:2: warning: \[io\] lcm_url is deprecated; use \[lcm\] url" --print-config --config "$TMP/old.ini"
+expect 0 "^iface = vcan8$" --print-config --iface vcan8
+expect 0 "^url = udpm://239.255.76.67:7701$" --print-config --set lcm.url=udpm://239.255.76.67:7701
+if "$EXE" --print-config --set can.iface=vcan9 --lcm-url udpm://239.255.76.67:7702 2>&1 | grep -q deprecated; then
+    echo "FAIL: the new key names must not warn"
+    fail=1
+fi
 expect 2 "unexpected argument 'bogus'" bogus
 expect 2 "Try 'tank-controller --help'" --no-such-option
 expect 2 "^tank-controller: --setpoint: \[setpoint\] h2 = '45': out of range; allowed: 0 .. 30 cm" --setpoint 45

@@ -1,1 +1,832 @@
-int main(void){return 0;}
+/* controller_node driven in-process with a fake bus, a fake clock and fake telemetry; every frame comes from
+ * rig_encode (the real protocol library), as the plant or the HMI would send it. Covers: the frames of a
+ * period and their order, every received frame ID, every E2E verdict and the supervisor's answer, commands
+ * (CAN, LCM, events), the three time modes (lockstep handshake and timeout, realtime and scaled pacing,
+ * overruns), bus failures, shutdown, and no allocation after init. */
+#include "../test_util.h"
+
+#include <stdlib.h>
+#include <string.h>
+
+#include "controller_node.h"
+#include "fis.h"
+
+/* Counting allocator: after controller_node_init nothing may allocate. ASan brings its own malloc. */
+#if defined(__SANITIZE_ADDRESS__)
+#define TEST_COUNTS_ALLOCATIONS 0
+static long alloc_count;
+#else
+#define TEST_COUNTS_ALLOCATIONS 1
+extern void *__libc_malloc(size_t n);
+extern void *__libc_calloc(size_t n, size_t size);
+static volatile long alloc_count;
+
+void *malloc(size_t n)
+{
+    ++alloc_count;
+    return __libc_malloc(n);
+}
+
+void *calloc(size_t n, size_t size)
+{
+    ++alloc_count;
+    return __libc_calloc(n, size);
+}
+#endif
+
+#define MAX_SENT 8192u
+#define LOG_SIZE 65536u
+#define PERIOD_US 10000u
+
+typedef struct {
+    controller_config_t cfg;
+    fuzzy_config_t fis;
+    controller_node_t node;
+    struct can_frame sent[MAX_SENT];
+    size_t n_sent;
+    controller_node_bus_result_t result; /* what the fake bus answers */
+    uint64_t clock_us;                   /* fake wall clock */
+    uint64_t clock_step_us;              /* added after every read (compute time) */
+    tankhil_controller_status_t status;  /* last TANK_CONTROLLER_STATUS */
+    size_t n_status;
+    size_t n_bus_stats;
+    int64_t bus_stats_utime;
+    char log[LOG_SIZE]; /* every log line, '\n'-terminated */
+    size_t log_len;
+    rig_tx_state_t peer; /* the other nodes' senders */
+    tank_config_events_t events;
+    tank_config_event_t event_storage[8];
+} fx_t;
+
+static controller_node_bus_result_t fake_send(void *user, const struct can_frame *frame)
+{
+    fx_t *f = user;
+    if (f->result == CONTROLLER_NODE_BUS_SENT && f->n_sent < MAX_SENT) {
+        f->sent[f->n_sent++] = *frame;
+    }
+    return f->result;
+}
+
+static void fake_counters(void *user, can_bus_stats_t *out)
+{
+    (void)user;
+    memset(out, 0, sizeof *out);
+    out->error_frames = 7;
+}
+
+static uint64_t fake_now(void *user)
+{
+    fx_t *f = user;
+    const uint64_t t = f->clock_us;
+    f->clock_us += f->clock_step_us;
+    return t;
+}
+
+static void fake_status(void *user, const tankhil_controller_status_t *msg)
+{
+    fx_t *f = user;
+    f->status = *msg;
+    f->n_status++;
+}
+
+static void fake_bus_stats(void *user, const tankhil_bus_stats_t *msg)
+{
+    fx_t *f = user;
+    f->n_bus_stats++;
+    f->bus_stats_utime = msg->utime;
+    assert_string_equal(msg->node, "CONTROLLER");
+    assert_string_equal(msg->iface, "vcanT");
+    assert_int_equal(msg->error_frames, 7);
+}
+
+static void fake_log(void *user, const char *line)
+{
+    fx_t *f = user;
+    const int n = snprintf(f->log + f->log_len, LOG_SIZE - f->log_len, "%s\n", line);
+    assert_true(n > 0 && (size_t)n < LOG_SIZE - f->log_len);
+    f->log_len += (size_t)n;
+}
+
+static fx_t *fx_new(controller_time_mode_t mode)
+{
+    fx_t *f = calloc(1, sizeof *f);
+    assert_non_null(f);
+    tank_config_error_t err;
+    assert_true(controller_config_defaults(&f->cfg, &err));
+    f->cfg.time.mode = (int)mode;
+    fis_error_t fe;
+    assert_int_equal(fis_load_file(TEST_FIS_PATH, &f->fis, &fe), FIS_OK);
+    tank_config_events_init(&f->events, f->event_storage, 8);
+    rig_tx_init(&f->peer);
+    f->clock_us = 1000000;
+    return f;
+}
+
+static void fx_init(fx_t *f)
+{
+    const controller_node_config_t cfg = {
+        .config = &f->cfg,
+        .fis = &f->fis,
+        .bus = {.send = fake_send, .counters = fake_counters, .user = f},
+        .telemetry = {.status = fake_status, .bus_stats = fake_bus_stats, .log = fake_log, .user = f},
+        .clock = {.now_us = fake_now, .user = f},
+        .events = &f->events,
+        .iface = "vcanT",
+    };
+    char why[512];
+    if (!controller_node_init(&f->node, &cfg, why, sizeof why)) {
+        fail_msg("controller_node_init: %s", why);
+    }
+    controller_node_start(&f->node);
+}
+
+static int teardown(void **state)
+{
+    free(*state);
+    return 0;
+}
+
+/* ---- the peers: frames as the plant and the HMI send them ---- */
+
+static struct can_frame encode(fx_t *f, const rig_msg_t *msg)
+{
+    struct can_frame frame;
+    assert_int_equal(rig_encode(msg, &f->peer, &frame), RIG_OK);
+    return frame;
+}
+
+static void deliver(fx_t *f, const rig_msg_t *msg)
+{
+    const struct can_frame frame = encode(f, msg);
+    controller_node_on_frame(&f->node, &frame);
+}
+
+static void send_level(fx_t *f, rig_node_t node, double level_cm)
+{
+    rig_msg_t m = {.kind = RIG_MSG_LEVEL, .node = node};
+    m.level.level_cm = level_cm;
+    deliver(f, &m);
+}
+
+static void send_pump_fb(fx_t *f, double flow, uint8_t echo)
+{
+    rig_msg_t m = {.kind = RIG_MSG_PUMP_FB, .node = RIG_NODE_PUMP};
+    m.pump_fb.flow_cm3s = flow;
+    m.pump_fb.status = RIG_PUMP_RUNNING;
+    m.pump_fb.sync_echo = echo;
+    deliver(f, &m);
+}
+
+static void send_heartbeat(fx_t *f, rig_node_t node)
+{
+    rig_msg_t m = {.kind = RIG_MSG_HEARTBEAT, .node = node};
+    m.heartbeat.state = RIG_NMT_OPERATIONAL;
+    deliver(f, &m);
+}
+
+static void send_heartbeats(fx_t *f)
+{
+    send_heartbeat(f, RIG_NODE_PUMP);
+    send_heartbeat(f, RIG_NODE_LEVEL1);
+    send_heartbeat(f, RIG_NODE_LEVEL2);
+}
+
+static rig_msg_t setpoint_msg(double h2_cm)
+{
+    rig_msg_t m = {.kind = RIG_MSG_SETPOINT, .node = RIG_NODE_HMI};
+    m.setpoint.h2_cm = h2_cm;
+    return m;
+}
+
+static uint32_t faults(const fx_t *f)
+{
+    return (uint32_t)f->status.fault_bits;
+}
+
+static uint32_t safe_cause(const fx_t *f)
+{
+    return (uint32_t)f->status.safe_cause;
+}
+
+/* The last frame sent with this ID, decoded; false if none. */
+static bool last_sent(const fx_t *f, canid_t id, rig_msg_t *out)
+{
+    for (size_t i = f->n_sent; i-- > 0;) {
+        if (f->sent[i].can_id == id) {
+            assert_int_equal(rig_decode(&f->sent[i], out), RIG_OK);
+            return true;
+        }
+    }
+    return false;
+}
+
+static uint8_t last_sync(const fx_t *f)
+{
+    rig_msg_t m;
+    assert_true(last_sent(f, rig_can_id(RIG_MSG_SYNC, RIG_NODE_CONTROLLER), &m));
+    return m.sync.counter;
+}
+
+static const rig_stream_stats_t *rx_stats(const fx_t *f, rig_msg_kind_t kind, rig_node_t node)
+{
+    const rig_stream_stats_t *st = rig_rx_stats(&f->node.rx, rig_can_id(kind, node));
+    assert_non_null(st);
+    return st;
+}
+
+/* One lockstep period with a healthy plant at a steady 9 cm: the plant answers the SYNC with levels,
+ * heartbeats every 100 ms and PUMP_FB echoing it; the handshake completes. */
+static void lockstep_period(fx_t *f)
+{
+    assert_int_equal(controller_node_period(&f->node), CONTROLLER_NODE_OK);
+    controller_node_wait_t w;
+    controller_node_wait(&f->node, &w);
+    assert_false(w.ready);
+    if (controller_node_time_us(&f->node) % 100000u == 0) {
+        send_heartbeats(f);
+    }
+    send_level(f, RIG_NODE_LEVEL1, 13.6);
+    send_level(f, RIG_NODE_LEVEL2, 9.0);
+    send_pump_fb(f, f->node.ctrl.telemetry.q_cmd_cm3s, last_sync(f));
+    controller_node_wait(&f->node, &w);
+    assert_true(w.ready);
+}
+
+static void run_to_run(fx_t *f)
+{
+    send_heartbeats(f);
+    for (int i = 0; i < 50 && f->status.state != SUPERVISOR_RUN; i++) {
+        lockstep_period(f);
+    }
+    assert_int_equal(f->status.state, SUPERVISOR_RUN);
+}
+
+/* ---- tests ---- */
+
+static void test_rx_ids_are_the_subscribed_frames(void **state)
+{
+    (void)state;
+    canid_t ids[CONTROLLER_NODE_RX_STREAMS];
+    assert_int_equal(controller_node_rx_ids(ids, CONTROLLER_NODE_RX_STREAMS), CONTROLLER_NODE_RX_STREAMS);
+    const canid_t want[] = {
+        rig_can_id(RIG_MSG_LEVEL, RIG_NODE_LEVEL1),      rig_can_id(RIG_MSG_LEVEL, RIG_NODE_LEVEL2),
+        rig_can_id(RIG_MSG_PUMP_FB, RIG_NODE_PUMP),      rig_can_id(RIG_MSG_SETPOINT, RIG_NODE_HMI),
+        rig_can_id(RIG_MSG_CTRL_CMD, RIG_NODE_HMI),      rig_can_id(RIG_MSG_EMCY, RIG_NODE_PUMP),
+        rig_can_id(RIG_MSG_EMCY, RIG_NODE_LEVEL1),       rig_can_id(RIG_MSG_EMCY, RIG_NODE_LEVEL2),
+        rig_can_id(RIG_MSG_EMCY, RIG_NODE_HMI),          rig_can_id(RIG_MSG_HEARTBEAT, RIG_NODE_PUMP),
+        rig_can_id(RIG_MSG_HEARTBEAT, RIG_NODE_LEVEL1),  rig_can_id(RIG_MSG_HEARTBEAT, RIG_NODE_LEVEL2),
+    };
+    for (size_t i = 0; i < CONTROLLER_NODE_RX_STREAMS; i++) {
+        assert_int_equal(ids[i], want[i]);
+    }
+    canid_t few[2];
+    assert_int_equal(controller_node_rx_ids(few, 2), CONTROLLER_NODE_RX_STREAMS);
+    assert_int_equal(few[1], want[1]);
+}
+
+static void test_period_frames_order_and_telemetry(void **state)
+{
+    fx_t *f = fx_new(CONTROLLER_TIME_LOCKSTEP);
+    *state = f;
+    f->clock_step_us = 3;
+    fx_init(f);
+    assert_int_equal(controller_node_period(&f->node), CONTROLLER_NODE_OK);
+    /* PUMP_CMD, CTRL_STATUS, HEARTBEAT, SYNC: in that order, and nothing else. */
+    assert_int_equal(f->n_sent, 4);
+    assert_int_equal(f->sent[0].can_id, rig_can_id(RIG_MSG_PUMP_CMD, RIG_NODE_CONTROLLER));
+    assert_int_equal(f->sent[1].can_id, rig_can_id(RIG_MSG_CTRL_STATUS, RIG_NODE_CONTROLLER));
+    assert_int_equal(f->sent[2].can_id, rig_can_id(RIG_MSG_HEARTBEAT, RIG_NODE_CONTROLLER));
+    assert_int_equal(f->sent[3].can_id, rig_can_id(RIG_MSG_SYNC, RIG_NODE_CONTROLLER));
+    rig_msg_t m;
+    assert_true(last_sent(f, rig_can_id(RIG_MSG_PUMP_CMD, RIG_NODE_CONTROLLER), &m));
+    assert_false(m.pump_cmd.enable);
+    assert_int_equal(f->n_status, 1);
+    assert_int_equal(f->status.utime, 0);
+    assert_int_equal(f->status.state, SUPERVISOR_WAIT_FOR_NODES);
+    assert_int_equal(f->status.wall_utime, 1000000);
+    assert_double_near(f->status.compute_time_us, 3.0, 0.0);
+    assert_int_equal(f->n_bus_stats, 1);
+    assert_non_null(strstr(f->log, "t=0.000 s: INIT -> WAIT_FOR_NODES\n"));
+    assert_non_null(strstr(f->log, "faults now: "));
+}
+
+static void test_lockstep_handshake(void **state)
+{
+    fx_t *f = fx_new(CONTROLLER_TIME_LOCKSTEP);
+    *state = f;
+    fx_init(f);
+    assert_int_equal(controller_node_period(&f->node), CONTROLLER_NODE_OK);
+    /* Frames answering SYNC 0 carry the time of period 1. */
+    assert_int_equal(controller_node_time_us(&f->node), PERIOD_US);
+    controller_node_wait_t w;
+    controller_node_wait(&f->node, &w);
+    assert_false(w.ready);
+    assert_false(w.timer);
+    assert_int_equal(w.timeout_ms, 200); /* time.lockstep_timeout = 0.2 s of wall clock */
+    f->clock_us += 150500;
+    controller_node_wait(&f->node, &w);
+    assert_int_equal(w.timeout_ms, 50); /* 49.5 ms rounded up */
+    /* An echo of another SYNC does not complete the period. */
+    send_pump_fb(f, 0.0, 7);
+    controller_node_wait(&f->node, &w);
+    assert_false(w.ready);
+    send_pump_fb(f, 0.0, 0);
+    controller_node_wait(&f->node, &w);
+    assert_true(w.ready);
+    assert_int_equal(f->node.ctrl.stats.lockstep_timeouts, 0);
+    /* Lockstep time is n * period exactly, whatever the wall clock did. */
+    for (int i = 0; i < 299; i++) {
+        lockstep_period(f);
+    }
+    assert_int_equal(f->status.utime, 299 * PERIOD_US);
+    assert_int_equal(f->status.cycle, 299);
+    assert_int_equal(last_sync(f), 299 & 0xFF);
+    assert_int_equal(f->node.ctrl.stats.lockstep_timeouts, 0);
+    assert_int_equal(f->status.overruns, 0);
+    /* TANK_BUS_STATS about once a second of controller time: at 0, 1 and 2 s. */
+    assert_int_equal(f->n_bus_stats, 3);
+    assert_int_equal(f->bus_stats_utime, 2000000);
+}
+
+static void test_lockstep_timeout(void **state)
+{
+    fx_t *f = fx_new(CONTROLLER_TIME_LOCKSTEP);
+    *state = f;
+    fx_init(f);
+    assert_int_equal(controller_node_period(&f->node), CONTROLLER_NODE_OK);
+    controller_node_wait_t w;
+    f->clock_us += 199999;
+    controller_node_wait(&f->node, &w);
+    assert_false(w.ready);
+    assert_int_equal(w.timeout_ms, 1);
+    f->clock_us += 1;
+    controller_node_wait(&f->node, &w);
+    assert_true(w.ready);
+    assert_int_equal(f->node.ctrl.stats.lockstep_timeouts, 1);
+    assert_int_equal(controller_node_period(&f->node), CONTROLLER_NODE_OK);
+    assert_int_equal(f->status.utime, PERIOD_US);
+    assert_true((faults(f) & CTRL_FAULT_LOCKSTEP_TIMEOUT) != 0);
+}
+
+static void test_heartbeats_levels_pump_fb_bring_run(void **state)
+{
+    fx_t *f = fx_new(CONTROLLER_TIME_LOCKSTEP);
+    *state = f;
+    fx_init(f);
+    /* Without the LEVEL2 node's heartbeat the supervisor waits. */
+    send_heartbeat(f, RIG_NODE_PUMP);
+    send_heartbeat(f, RIG_NODE_LEVEL1);
+    for (int i = 0; i < 5; i++) {
+        assert_int_equal(controller_node_period(&f->node), CONTROLLER_NODE_OK);
+        send_level(f, RIG_NODE_LEVEL1, 13.6);
+        send_level(f, RIG_NODE_LEVEL2, 9.0);
+        send_pump_fb(f, 0.0, last_sync(f));
+    }
+    assert_int_equal(f->status.state, SUPERVISOR_WAIT_FOR_NODES);
+    assert_true((faults(f) & CTRL_FAULT_HB_LEVEL2) != 0);
+    assert_false((faults(f) & CTRL_FAULT_HB_PUMP) != 0);
+    /* Every subscribed stream of the plant: heartbeats, LEVEL1, LEVEL2, PUMP_FB. */
+    run_to_run(f);
+    assert_double_near(f->status.h1_cm, 13.6, 0.01);
+    assert_double_near(f->status.h2_cm, 9.0, 0.01);
+    rig_msg_t m;
+    assert_true(last_sent(f, rig_can_id(RIG_MSG_PUMP_CMD, RIG_NODE_CONTROLLER), &m));
+    assert_true(m.pump_cmd.enable);
+    assert_true(m.pump_cmd.flow_cm3s > 50.0);
+    assert_non_null(strstr(f->log, "WAIT_FOR_NODES -> RUN"));
+    assert_int_equal(rx_stats(f, RIG_MSG_HEARTBEAT, RIG_NODE_LEVEL2)->frames, rx_stats(f, RIG_MSG_HEARTBEAT, RIG_NODE_PUMP)->frames - 1);
+}
+
+/* Every E2E verdict on a supervised stream (LEVEL2) and what the supervisor does with it. */
+static void test_e2e_verdicts_on_levels(void **state)
+{
+    fx_t *f = fx_new(CONTROLLER_TIME_LOCKSTEP);
+    *state = f;
+    fx_init(f);
+    run_to_run(f);
+    const canid_t id = rig_can_id(RIG_MSG_LEVEL, RIG_NODE_LEVEL2);
+    const rig_stream_stats_t *st = rx_stats(f, RIG_MSG_LEVEL, RIG_NODE_LEVEL2);
+    assert_int_equal(st->e2e[E2E_INITIAL], 1);
+    assert_true(st->e2e[E2E_OK] > 0);
+    const uint64_t ok = st->e2e[E2E_OK];
+
+    assert_int_equal(controller_node_period(&f->node), CONTROLLER_NODE_OK);
+    send_level(f, RIG_NODE_LEVEL2, 9.2); /* OK: taken */
+    assert_int_equal(st->e2e[E2E_OK], ok + 1);
+    assert_int_equal(controller_node_period(&f->node), CONTROLLER_NODE_OK);
+    assert_double_near(f->status.h2_cm, 9.2, 0.01);
+    assert_false((faults(f) & CTRL_FAULT_E2E_ERRORS) != 0);
+
+    /* REPEATED: the same counter again; the level is not used, an E2E error is shown. */
+    size_t idx = 0;
+    while (rig_frame_at(idx)->id != id) {
+        idx++;
+    }
+    const uint8_t next = f->peer.e2e[idx].counter; /* the counter the peer sends next */
+    assert_true(rig_tx_set_counter(&f->peer, id, (uint8_t)((next + E2E_COUNTER_MAX) % (E2E_COUNTER_MAX + 1u))));
+    send_level(f, RIG_NODE_LEVEL2, 12.0);
+    assert_int_equal(st->e2e[E2E_REPEATED], 1);
+    assert_int_equal(controller_node_period(&f->node), CONTROLLER_NODE_OK);
+    assert_double_near(f->status.h2_cm, 9.2, 0.01);
+    assert_true((faults(f) & CTRL_FAULT_E2E_ERRORS) != 0);
+
+    /* WRONG_SEQUENCE: a jump beyond the allowed step of 2; a stale sample, not used. */
+    assert_true(rig_tx_set_counter(&f->peer, id, (uint8_t)((next + 5u) % (E2E_COUNTER_MAX + 1u))));
+    send_level(f, RIG_NODE_LEVEL2, 12.5);
+    assert_int_equal(st->e2e[E2E_WRONG_SEQUENCE], 1);
+    assert_int_equal(controller_node_period(&f->node), CONTROLLER_NODE_OK);
+    assert_double_near(f->status.h2_cm, 9.2, 0.01);
+    assert_int_equal(f->status.state, SUPERVISOR_RUN);
+
+    /* CRC_ERROR: a corrupted payload; nothing used. */
+    rig_msg_t m = {.kind = RIG_MSG_LEVEL, .node = RIG_NODE_LEVEL2};
+    m.level.level_cm = 13.0;
+    struct can_frame bad = encode(f, &m);
+    bad.data[2] ^= 0x40u;
+    controller_node_on_frame(&f->node, &bad);
+    assert_int_equal(st->e2e[E2E_CRC_ERROR], 1);
+    assert_int_equal(controller_node_period(&f->node), CONTROLLER_NODE_OK);
+    assert_double_near(f->status.h2_cm, 9.2, 0.01);
+    /* REPEATED, WRONG_SEQUENCE, CRC_ERROR: three errors in a row, the limit, are a trip: SAFE. */
+    assert_int_equal(f->status.state, SUPERVISOR_SAFE);
+    assert_true((safe_cause(f) & CTRL_FAULT_E2E_LEVEL2) != 0);
+    assert_non_null(strstr(f->log, "RUN -> SAFE (cause E2E_LEVEL2"));
+    assert_true(last_sent(f, rig_can_id(RIG_MSG_EMCY, RIG_NODE_CONTROLLER), &m));
+    assert_int_equal(m.emcy.code, RIG_EMCY_E2E_FAILURE);
+}
+
+/* TIMEOUT: no valid LEVEL1 for longer than supervisor.level_timeout (0.1 s) is a trip. */
+static void test_level_timeout(void **state)
+{
+    fx_t *f = fx_new(CONTROLLER_TIME_LOCKSTEP);
+    *state = f;
+    fx_init(f);
+    run_to_run(f);
+    for (int i = 0; i < 12 && f->status.state == SUPERVISOR_RUN; i++) {
+        assert_int_equal(controller_node_period(&f->node), CONTROLLER_NODE_OK);
+        send_level(f, RIG_NODE_LEVEL2, 9.0);
+        send_pump_fb(f, f->node.ctrl.telemetry.q_cmd_cm3s, last_sync(f));
+    }
+    assert_int_equal(f->status.state, SUPERVISOR_SAFE);
+    assert_true((safe_cause(f) & CTRL_FAULT_LEVEL1_TIMEOUT) != 0);
+}
+
+static void test_bad_frames(void **state)
+{
+    fx_t *f = fx_new(CONTROLLER_TIME_LOCKSTEP);
+    *state = f;
+    fx_init(f);
+    assert_int_equal(controller_node_period(&f->node), CONTROLLER_NODE_OK);
+    /* A PUMP_FB with the wrong DLC: a decode error of a supervised stream. */
+    rig_msg_t m = {.kind = RIG_MSG_PUMP_FB, .node = RIG_NODE_PUMP};
+    struct can_frame fr = encode(f, &m);
+    fr.can_dlc = 2;
+    controller_node_on_frame(&f->node, &fr);
+    assert_int_equal(rx_stats(f, RIG_MSG_PUMP_FB, RIG_NODE_PUMP)->decode_errors, 1);
+    assert_int_equal(controller_node_period(&f->node), CONTROLLER_NODE_OK);
+    assert_true((faults(f) & CTRL_FAULT_E2E_ERRORS) != 0);
+    /* A SETPOINT_CMD that does not decode is logged as rejected. */
+    m = setpoint_msg(10.0);
+    fr = encode(f, &m);
+    fr.can_dlc = 1;
+    controller_node_on_frame(&f->node, &fr);
+    assert_non_null(strstr(f->log, "CAN SETPOINT_CMD rejected: "));
+    /* A frame the controller does not subscribe to (a PUMP_CMD) changes nothing. */
+    m = (rig_msg_t){.kind = RIG_MSG_PUMP_CMD, .node = RIG_NODE_CONTROLLER};
+    fr = encode(f, &m);
+    controller_node_on_frame(&f->node, &fr);
+    assert_int_equal(f->node.rx.unsubscribed_frames, 1);
+}
+
+/* SETPOINT_CMD through every verdict: INITIAL, OK, WRONG_SEQUENCE carried out; REPEATED, CRC_ERROR not. */
+static void test_setpoint_frames(void **state)
+{
+    fx_t *f = fx_new(CONTROLLER_TIME_LOCKSTEP);
+    *state = f;
+    fx_init(f);
+    assert_int_equal(controller_node_period(&f->node), CONTROLLER_NODE_OK);
+    const canid_t id = rig_can_id(RIG_MSG_SETPOINT, RIG_NODE_HMI);
+    const rig_stream_stats_t *st = rx_stats(f, RIG_MSG_SETPOINT, RIG_NODE_HMI);
+    rig_msg_t m = setpoint_msg(10.0);
+    deliver(f, &m); /* INITIAL */
+    assert_int_equal(st->e2e[E2E_INITIAL], 1);
+    assert_int_equal(f->node.ctrl.stats.setpoints_accepted, 1);
+    assert_double_near(f->node.ctrl.setpoint_cm, 10.0, 1e-9);
+    assert_non_null(strstr(f->log, "t=0.010 s: CAN SETPOINT_CMD: "));
+    m = setpoint_msg(11.0);
+    deliver(f, &m); /* OK */
+    assert_int_equal(st->e2e[E2E_OK], 1);
+    assert_double_near(f->node.ctrl.setpoint_cm, 11.0, 1e-9);
+    /* REPEATED: dropped. */
+    assert_true(rig_tx_set_counter(&f->peer, id, 1));
+    m = setpoint_msg(12.0);
+    deliver(f, &m);
+    assert_int_equal(st->e2e[E2E_REPEATED], 1);
+    assert_double_near(f->node.ctrl.setpoint_cm, 11.0, 1e-9);
+    /* WRONG_SEQUENCE (counter 15 is never valid in sequence): the newest command still counts. */
+    assert_true(rig_tx_set_counter(&f->peer, id, 14));
+    m = setpoint_msg(12.5);
+    deliver(f, &m);
+    const uint64_t ws = st->e2e[E2E_WRONG_SEQUENCE] + st->e2e[E2E_OK];
+    assert_true(ws >= 2);
+    assert_double_near(f->node.ctrl.setpoint_cm, 12.5, 1e-9);
+    /* CRC_ERROR: dropped. */
+    m = setpoint_msg(13.0);
+    struct can_frame bad = encode(f, &m);
+    bad.data[3] ^= 0x01u;
+    controller_node_on_frame(&f->node, &bad);
+    assert_int_equal(st->e2e[E2E_CRC_ERROR], 1);
+    assert_double_near(f->node.ctrl.setpoint_cm, 12.5, 1e-9);
+    /* Out of the setpoint range: refused, the old one stays, the refusal counted and shown. */
+    m = setpoint_msg(25.0);
+    deliver(f, &m);
+    assert_int_equal(f->node.ctrl.stats.setpoints_rejected, 1);
+    assert_double_near(f->node.ctrl.setpoint_cm, 12.5, 1e-9);
+    assert_int_equal(controller_node_period(&f->node), CONTROLLER_NODE_OK);
+    assert_true((faults(f) & CTRL_FAULT_SETPOINT_REJECTED) != 0);
+    assert_double_near(f->status.setpoint_cm, 12.5, 1e-9);
+}
+
+/* An on-demand stream re-synchronises after 0.5 s of silence: a new sender starting at counter 0 is
+ * INITIAL, not REPEATED (each `tank-bus send-*` is such a sender). */
+static void test_on_demand_gap_resynchronises(void **state)
+{
+    fx_t *f = fx_new(CONTROLLER_TIME_LOCKSTEP);
+    *state = f;
+    fx_init(f);
+    const canid_t id = rig_can_id(RIG_MSG_SETPOINT, RIG_NODE_HMI);
+    const rig_stream_stats_t *st = rx_stats(f, RIG_MSG_SETPOINT, RIG_NODE_HMI);
+    rig_msg_t m = setpoint_msg(10.0);
+    deliver(f, &m);
+    for (int i = 0; i < 10; i++) {
+        lockstep_period(f);
+    }
+    assert_true(rig_tx_set_counter(&f->peer, id, 0));
+    m = setpoint_msg(10.5);
+    deliver(f, &m); /* 0.1 s later: a duplicate */
+    assert_int_equal(st->e2e[E2E_REPEATED], 1);
+    for (int i = 0; i < 50; i++) {
+        lockstep_period(f);
+    }
+    assert_true(rig_tx_set_counter(&f->peer, id, 0));
+    deliver(f, &m); /* 0.6 s of silence: a new sequence */
+    assert_int_equal(st->e2e[E2E_INITIAL], 2);
+    assert_double_near(f->node.ctrl.setpoint_cm, 10.5, 1e-9);
+}
+
+static void test_ctrl_cmd_frames(void **state)
+{
+    fx_t *f = fx_new(CONTROLLER_TIME_LOCKSTEP);
+    *state = f;
+    fx_init(f);
+    run_to_run(f);
+    rig_msg_t m = {.kind = RIG_MSG_CTRL_CMD, .node = RIG_NODE_HMI};
+    m.ctrl_cmd.command = RIG_CTRL_CMD_SET_ALGORITHM;
+    m.ctrl_cmd.algorithm = RIG_ALGO_FUZZY_PID;
+    deliver(f, &m);
+    assert_int_equal(f->node.ctrl.algorithm, CONTROLLER_ALGORITHM_FUZZY);
+    assert_non_null(strstr(f->log, "CAN CTRL_CMD: "));
+    lockstep_period(f);
+    assert_int_equal(f->status.algorithm, CONTROLLER_ALGORITHM_FUZZY);
+    /* RESET outside SAFE is refused (and says so); in SAFE with the cause gone it leads back to RUN. */
+    m.ctrl_cmd.command = RIG_CTRL_CMD_RESET;
+    m.ctrl_cmd.algorithm = RIG_ALGO_PID;
+    const size_t before = f->log_len;
+    deliver(f, &m);
+    assert_non_null(strstr(f->log + before, "CAN CTRL_CMD: "));
+    assert_int_equal(f->node.ctrl.algorithm, CONTROLLER_ALGORITHM_FUZZY);
+    /* Drive it to SAFE: no LEVEL1 for 0.2 s. */
+    for (int i = 0; i < 20; i++) {
+        assert_int_equal(controller_node_period(&f->node), CONTROLLER_NODE_OK);
+        send_level(f, RIG_NODE_LEVEL2, 9.0);
+        send_pump_fb(f, 0.0, last_sync(f));
+    }
+    assert_int_equal(f->status.state, SUPERVISOR_SAFE);
+    lockstep_period(f);
+    lockstep_period(f);
+    deliver(f, &m);
+    for (int i = 0; i < 3; i++) {
+        lockstep_period(f);
+    }
+    assert_int_equal(f->status.state, SUPERVISOR_RUN);
+}
+
+static void test_emcy_of_each_node_is_logged(void **state)
+{
+    fx_t *f = fx_new(CONTROLLER_TIME_LOCKSTEP);
+    *state = f;
+    fx_init(f);
+    const rig_node_t nodes[] = {RIG_NODE_PUMP, RIG_NODE_LEVEL1, RIG_NODE_LEVEL2, RIG_NODE_HMI};
+    const char *const names[] = {"PUMP", "LEVEL1", "LEVEL2", "HMI"};
+    for (size_t i = 0; i < 4; i++) {
+        rig_msg_t m = {.kind = RIG_MSG_EMCY, .node = nodes[i]};
+        m.emcy.code = RIG_EMCY_SENSOR;
+        m.emcy.severity = RIG_SEVERITY_CRITICAL;
+        m.emcy.info = 0x12u;
+        deliver(f, &m);
+        char want[96];
+        (void)snprintf(want, sizeof want, "t=0.000 s: EMCY from %s: code 0x%04X severity %d info 0x000012",
+                       names[i], (unsigned)RIG_EMCY_SENSOR, (int)RIG_SEVERITY_CRITICAL);
+        assert_non_null(strstr(f->log, want));
+        assert_int_equal(rx_stats(f, RIG_MSG_EMCY, nodes[i])->e2e[E2E_INITIAL], 1);
+    }
+    /* A repeated EMCY is not logged again. */
+    assert_true(rig_tx_set_counter(&f->peer, rig_can_id(RIG_MSG_EMCY, RIG_NODE_PUMP), 0));
+    rig_msg_t m = {.kind = RIG_MSG_EMCY, .node = RIG_NODE_PUMP};
+    const size_t before = f->log_len;
+    deliver(f, &m);
+    assert_int_equal(f->log_len, before);
+    assert_int_equal(rx_stats(f, RIG_MSG_EMCY, RIG_NODE_PUMP)->e2e[E2E_REPEATED], 1);
+}
+
+static void test_lcm_commands_and_events(void **state)
+{
+    fx_t *f = fx_new(CONTROLLER_TIME_LOCKSTEP);
+    *state = f;
+    tank_config_error_t err;
+    assert_int_equal(tank_config_events_load_string(&f->events, controller_config_schema(), "ev",
+                                                    "0.02 setpoint.h2 11\n0.02 control.algorithm fuzzy\n", &err),
+                     TANK_CONFIG_OK);
+    fx_init(f);
+    tankhil_controller_command_t cmd = {.command = TANKHIL_CONTROLLER_COMMAND_T_SET_SETPOINT, .setpoint_cm = 10.0};
+    controller_node_lcm_command(&f->node, &cmd);
+    assert_double_near(f->node.ctrl.setpoint_cm, 10.0, 1e-9);
+    assert_non_null(strstr(f->log, "t=0.000 s: LCM command: "));
+    cmd = (tankhil_controller_command_t){.command = 42};
+    controller_node_lcm_command(&f->node, &cmd);
+    assert_non_null(strstr(f->log, "LCM command: unknown command 42 ignored; allowed: 1 SET_SETPOINT"));
+    lockstep_period(f);
+    lockstep_period(f);
+    assert_double_near(f->status.setpoint_cm, 10.0, 1e-9);
+    lockstep_period(f); /* t = 0.02 s: both events, in file order */
+    assert_double_near(f->status.setpoint_cm, 11.0, 1e-9);
+    assert_int_equal(f->status.algorithm, CONTROLLER_ALGORITHM_FUZZY);
+    assert_non_null(strstr(f->log, "t=0.020 s: event line 1 (setpoint.h2 11): "));
+    assert_non_null(strstr(f->log, "t=0.020 s: event line 2 (control.algorithm fuzzy): "));
+    cmd = (tankhil_controller_command_t){.command = TANKHIL_CONTROLLER_COMMAND_T_SET_ALGORITHM,
+                                         .algorithm = CONTROLLER_ALGORITHM_PID};
+    controller_node_lcm_command(&f->node, &cmd);
+    assert_int_equal(f->node.ctrl.algorithm, CONTROLLER_ALGORITHM_PID);
+}
+
+static void test_realtime_pacing(void **state)
+{
+    fx_t *f = fx_new(CONTROLLER_TIME_REALTIME);
+    *state = f;
+    fx_init(f); /* start: wall 1 000 000 */
+    assert_int_equal(controller_node_period(&f->node), CONTROLLER_NODE_OK);
+    controller_node_wait_t w;
+    /* Before the process waited, no tick is taken even if the deadline passed. */
+    f->clock_us = 1010000;
+    controller_node_wait(&f->node, &w);
+    assert_false(w.ready);
+    assert_true(w.timer);
+    assert_int_equal(w.deadline_us, 1010000);
+    f->clock_us = 1004000;
+    controller_node_woke(&f->node);
+    /* Frames are stamped with the controller time of the wake. */
+    assert_int_equal(controller_node_time_us(&f->node), 4000);
+    controller_node_wait(&f->node, &w);
+    assert_false(w.ready);
+    f->clock_us = 1010300;
+    controller_node_woke(&f->node);
+    controller_node_wait(&f->node, &w);
+    assert_true(w.ready);
+    assert_int_equal(controller_node_period(&f->node), CONTROLLER_NODE_OK);
+    assert_int_equal(f->status.utime, 10000);
+    assert_double_near(f->status.period_jitter_us, 300.0, 0.0);
+    assert_int_equal(f->status.overruns, 0);
+    /* 2.5 periods late: an overrun; the missed periods are skipped, time is the last deadline reached. */
+    f->clock_us = 1045000;
+    controller_node_woke(&f->node);
+    controller_node_wait(&f->node, &w);
+    assert_true(w.ready);
+    assert_int_equal(controller_node_period(&f->node), CONTROLLER_NODE_OK);
+    assert_int_equal(f->status.utime, 40000);
+    assert_int_equal(f->status.cycle, 2);
+    assert_int_equal(f->status.overruns, 1);
+    assert_double_near(f->status.period_jitter_us, 25000.0, 0.0);
+    controller_node_wait(&f->node, &w);
+    assert_int_equal(w.deadline_us, 1050000);
+    /* Shutdown: the final PUMP_CMD (off, SAFE) and the summary. */
+    f->n_sent = 0;
+    controller_node_shutdown(&f->node, "signal");
+    assert_int_equal(f->n_sent, 1);
+    rig_msg_t m;
+    assert_true(last_sent(f, rig_can_id(RIG_MSG_PUMP_CMD, RIG_NODE_CONTROLLER), &m));
+    assert_false(m.pump_cmd.enable);
+    assert_int_equal(m.pump_cmd.mode, RIG_PUMP_MODE_SAFE);
+    assert_non_null(strstr(f->log, "stopped at t=0.040 s after 3 periods (signal); overruns 1, worst lateness 25000 us"));
+    assert_non_null(strstr(f->log, "\nLEVEL1 received 0: E2E initial 0"));
+    assert_non_null(strstr(f->log, "\nPUMP_FB received 0: "));
+}
+
+static void test_scaled_pacing(void **state)
+{
+    fx_t *f = fx_new(CONTROLLER_TIME_SCALED);
+    *state = f;
+    f->cfg.time.scale = 4.0;
+    f->cfg.time.duration_s = 0.03;
+    fx_init(f);
+    uint64_t deadlines[3];
+    for (int i = 0; i < 3; i++) {
+        assert_false(controller_node_done(&f->node));
+        assert_int_equal(controller_node_period(&f->node), CONTROLLER_NODE_OK);
+        controller_node_wait_t w;
+        controller_node_wait(&f->node, &w);
+        assert_true(w.timer);
+        deadlines[i] = w.deadline_us;
+        f->clock_us = w.deadline_us;
+        controller_node_woke(&f->node);
+        controller_node_wait(&f->node, &w);
+        assert_true(w.ready);
+    }
+    /* 10 ms of controller time every 2.5 ms of wall clock. */
+    assert_int_equal(deadlines[0], 1002500);
+    assert_int_equal(deadlines[1], 1005000);
+    assert_int_equal(deadlines[2], 1007500);
+    assert_int_equal(f->status.utime, 20000);
+    assert_true(controller_node_done(&f->node)); /* time.duration 0.03 s reached */
+}
+
+static void test_bus_drop_and_failure(void **state)
+{
+    fx_t *f = fx_new(CONTROLLER_TIME_LOCKSTEP);
+    *state = f;
+    fx_init(f);
+    f->result = CONTROLLER_NODE_BUS_DROPPED;
+    assert_int_equal(controller_node_period(&f->node), CONTROLLER_NODE_OK);
+    assert_int_equal(f->node.ctrl.stats.tx_errors, 4);
+    const rig_stream_stats_t *tx = rig_tx_stats(&f->node.tx, rig_can_id(RIG_MSG_SYNC, RIG_NODE_CONTROLLER));
+    assert_int_equal(tx->drops, 1);
+    f->result = CONTROLLER_NODE_BUS_SENT;
+    f->clock_us += 300000; /* no echo of the dropped SYNC: lockstep timeout */
+    controller_node_wait_t w;
+    controller_node_wait(&f->node, &w);
+    assert_true(w.ready);
+    assert_int_equal(controller_node_period(&f->node), CONTROLLER_NODE_OK);
+    assert_true((faults(f) & CTRL_FAULT_TX_ERROR) != 0);
+    f->result = CONTROLLER_NODE_BUS_FAILED;
+    assert_int_equal(controller_node_period(&f->node), CONTROLLER_NODE_ERR_BUS);
+    assert_int_equal(f->status.cycle, 2);
+    controller_node_shutdown(&f->node, "fault");
+    assert_non_null(strstr(f->log, "warning: the final PUMP_CMD (flow 0, enable off) could not be sent"));
+    assert_non_null(strstr(f->log, "after 2 periods (fault)"));
+}
+
+static void test_no_allocation_after_init(void **state)
+{
+    fx_t *f = fx_new(CONTROLLER_TIME_LOCKSTEP);
+    *state = f;
+    fx_init(f);
+    const long before = alloc_count;
+    run_to_run(f);
+    for (int i = 0; i < 200; i++) {
+        lockstep_period(f);
+    }
+    rig_msg_t m = setpoint_msg(10.0);
+    deliver(f, &m);
+    controller_node_shutdown(&f->node, "duration reached");
+    if (TEST_COUNTS_ALLOCATIONS) {
+        assert_int_equal(alloc_count, before);
+    }
+}
+
+static void test_init_errors(void **state)
+{
+    fx_t *f = fx_new(CONTROLLER_TIME_LOCKSTEP);
+    *state = f;
+    controller_node_config_t cfg = {.config = &f->cfg, .fis = &f->fis, .clock = {.now_us = fake_now, .user = f}};
+    char why[256];
+    assert_false(controller_node_init(&f->node, &cfg, why, sizeof why));
+    assert_non_null(strstr(why, "send function"));
+    cfg.bus.send = fake_send;
+    f->cfg.setpoint.h2_cm = 29.0;
+    assert_false(controller_node_init(&f->node, &cfg, why, sizeof why));
+    assert_non_null(strstr(why, "setpoint"));
+}
+
+int main(void)
+{
+    const struct CMUnitTest tests[] = {
+        cmocka_unit_test(test_rx_ids_are_the_subscribed_frames),
+        cmocka_unit_test_teardown(test_period_frames_order_and_telemetry, teardown),
+        cmocka_unit_test_teardown(test_lockstep_handshake, teardown),
+        cmocka_unit_test_teardown(test_lockstep_timeout, teardown),
+        cmocka_unit_test_teardown(test_heartbeats_levels_pump_fb_bring_run, teardown),
+        cmocka_unit_test_teardown(test_e2e_verdicts_on_levels, teardown),
+        cmocka_unit_test_teardown(test_level_timeout, teardown),
+        cmocka_unit_test_teardown(test_bad_frames, teardown),
+        cmocka_unit_test_teardown(test_setpoint_frames, teardown),
+        cmocka_unit_test_teardown(test_on_demand_gap_resynchronises, teardown),
+        cmocka_unit_test_teardown(test_ctrl_cmd_frames, teardown),
+        cmocka_unit_test_teardown(test_emcy_of_each_node_is_logged, teardown),
+        cmocka_unit_test_teardown(test_lcm_commands_and_events, teardown),
+        cmocka_unit_test_teardown(test_realtime_pacing, teardown),
+        cmocka_unit_test_teardown(test_scaled_pacing, teardown),
+        cmocka_unit_test_teardown(test_bus_drop_and_failure, teardown),
+        cmocka_unit_test_teardown(test_no_allocation_after_init, teardown),
+        cmocka_unit_test_teardown(test_init_errors, teardown),
+    };
+    return cmocka_run_group_tests(tests, NULL, NULL);
+}
