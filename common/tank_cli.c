@@ -60,8 +60,9 @@ tank_config_status_t tank_cli_configure(const tank_cli_t *self, const tank_confi
     for (size_t i = 0; i < self->n_overrides; i++) {
         const tank_cli_override_t *o = &self->overrides[i];
         const tank_config_status_t st =
-            o->section == NULL ? tank_config_set(schema, cfg, o->value, err)
-                               : tank_config_set_key(schema, cfg, o->origin, o->section, o->key, o->value, err);
+            o->section == NULL
+                ? tank_config_set(schema, cfg, o->value, err)
+                : tank_config_set_key(schema, cfg, o->origin, o->section, o->key, o->value, err);
         if (st != TANK_CONFIG_OK) {
             return st;
         }

@@ -3,8 +3,8 @@
 #include <math.h>
 #include <string.h>
 
-tank_timebase_status_t tank_timebase_init(tank_timebase_t *self, tank_timebase_mode_t mode, uint64_t period_us,
-                                          double scale, tank_clock_t clock)
+tank_timebase_status_t tank_timebase_init(tank_timebase_t *self, tank_timebase_mode_t mode,
+                                          uint64_t period_us, double scale, tank_clock_t clock)
 {
     memset(self, 0, sizeof *self);
     if (mode != TANK_TIMEBASE_REALTIME && mode != TANK_TIMEBASE_SCALED && mode != TANK_TIMEBASE_LOCKSTEP) {

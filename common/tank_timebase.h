@@ -62,8 +62,8 @@ typedef struct {
 
 /* Sets up the time base (nothing is read from the clock yet). scale is used only in scaled mode; clock may
  * be all NULL in lockstep. On an error the time base is unusable and the status names the bad argument. */
-tank_timebase_status_t tank_timebase_init(tank_timebase_t *self, tank_timebase_mode_t mode, uint64_t period_us,
-                                          double scale, tank_clock_t clock);
+tank_timebase_status_t tank_timebase_init(tank_timebase_t *self, tank_timebase_mode_t mode,
+                                          uint64_t period_us, double scale, tank_clock_t clock);
 
 /* A readable message for a status ("time.period is 0 us", ...). Never NULL. */
 const char *tank_timebase_strerror(tank_timebase_status_t status);

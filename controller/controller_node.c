@@ -50,29 +50,27 @@ _Static_assert((int)CONTROLLER_TIME_REALTIME == (int)TANK_TIMEBASE_REALTIME &&
 /* On-demand streams: any forward step is a newer command. */
 #define CONTROLLER_NODE_EVENT_MAX_DELTA 14u
 
-#define CYCLIC(frame_id) {.id = (frame_id), .max_delta = CONTROLLER_NODE_CYCLIC_MAX_DELTA}
-#define ON_DEMAND(frame_id)                                                                                      \
+#define CYCLIC(frame_id)                                                                                     \
     {                                                                                                        \
-        .id = (frame_id), .timeout_us = CONTROLLER_NODE_EVENT_GAP_US, .max_delta = CONTROLLER_NODE_EVENT_MAX_DELTA, \
-        .event_driven = true                                                                                 \
+        .id = (frame_id), .max_delta = CONTROLLER_NODE_CYCLIC_MAX_DELTA                                      \
+    }
+#define ON_DEMAND(frame_id)                                                                                  \
+    {                                                                                                        \
+        .id = (frame_id), .timeout_us = CONTROLLER_NODE_EVENT_GAP_US,                                        \
+        .max_delta = CONTROLLER_NODE_EVENT_MAX_DELTA, .event_driven = true                                   \
     }
 
 static const rig_rx_stream_config_t controller_node_streams[CONTROLLER_NODE_RX_STREAMS] = {
-    CYCLIC(TANK_RIG_LEVEL1_FRAME_ID),
-    CYCLIC(TANK_RIG_LEVEL2_FRAME_ID),
-    CYCLIC(TANK_RIG_PUMP_FB_FRAME_ID),
-    ON_DEMAND(TANK_RIG_SETPOINT_CMD_FRAME_ID),
-    ON_DEMAND(TANK_RIG_CTRL_CMD_FRAME_ID),
-    ON_DEMAND(TANK_RIG_EMCY_PUMP_FRAME_ID),
-    ON_DEMAND(TANK_RIG_EMCY_LEVEL1_FRAME_ID),
-    ON_DEMAND(TANK_RIG_EMCY_LEVEL2_FRAME_ID),
-    ON_DEMAND(TANK_RIG_EMCY_HMI_FRAME_ID),
-    {.id = TANK_RIG_HEARTBEAT_PUMP_FRAME_ID},
-    {.id = TANK_RIG_HEARTBEAT_LEVEL1_FRAME_ID},
-    {.id = TANK_RIG_HEARTBEAT_LEVEL2_FRAME_ID},
+    CYCLIC(TANK_RIG_LEVEL1_FRAME_ID),           CYCLIC(TANK_RIG_LEVEL2_FRAME_ID),
+    CYCLIC(TANK_RIG_PUMP_FB_FRAME_ID),          ON_DEMAND(TANK_RIG_SETPOINT_CMD_FRAME_ID),
+    ON_DEMAND(TANK_RIG_CTRL_CMD_FRAME_ID),      ON_DEMAND(TANK_RIG_EMCY_PUMP_FRAME_ID),
+    ON_DEMAND(TANK_RIG_EMCY_LEVEL1_FRAME_ID),   ON_DEMAND(TANK_RIG_EMCY_LEVEL2_FRAME_ID),
+    ON_DEMAND(TANK_RIG_EMCY_HMI_FRAME_ID),      {.id = TANK_RIG_HEARTBEAT_PUMP_FRAME_ID},
+    {.id = TANK_RIG_HEARTBEAT_LEVEL1_FRAME_ID}, {.id = TANK_RIG_HEARTBEAT_LEVEL2_FRAME_ID},
 };
 
-static void controller_node_log(controller_node_t *self, const char *fmt, ...) __attribute__((format(printf, 2, 3)));
+static void controller_node_log(controller_node_t *self, const char *fmt, ...)
+    __attribute__((format(printf, 2, 3)));
 
 static void controller_node_log(controller_node_t *self, const char *fmt, ...)
 {
@@ -94,8 +92,8 @@ static int controller_node_send(controller_node_t *self, const rig_msg_t *msg)
     struct can_frame frame;
     const rig_status_t st = rig_encode(msg, &self->tx, &frame);
     if (st != RIG_OK) {
-        controller_node_log(self, "cannot encode %s frame: %s (%s)", rig_node_name(msg->node), rig_strerror(st),
-                            self->tx.bad_signal != NULL ? self->tx.bad_signal : "-");
+        controller_node_log(self, "cannot encode %s frame: %s (%s)", rig_node_name(msg->node),
+                            rig_strerror(st), self->tx.bad_signal != NULL ? self->tx.bad_signal : "-");
         return -EINVAL;
     }
     switch (self->bus.send(self->bus.user, &frame)) {
@@ -199,7 +197,8 @@ bool controller_node_init(controller_node_t *self, const controller_node_config_
     }
     self->duration_us = (uint64_t)llround(time->duration_s * 1e6);
     self->lockstep_timeout_us = (uint64_t)llround(time->lockstep_timeout_s * 1e6);
-    const rig_rx_config_t rx_cfg = {.streams = controller_node_streams, .n_streams = CONTROLLER_NODE_RX_STREAMS};
+    const rig_rx_config_t rx_cfg = {.streams = controller_node_streams,
+                                    .n_streams = CONTROLLER_NODE_RX_STREAMS};
     if (rig_rx_init(&self->rx, &rx_cfg) != RIG_OK) {
         (void)snprintf(why, why_size, "internal error: receiver configuration rejected");
         return false;
@@ -255,10 +254,10 @@ void controller_node_on_frame(controller_node_t *self, const struct can_frame *f
             controller_on_bad_frame(&self->ctrl, stream);
         } else if (msg.kind == RIG_MSG_SETPOINT || msg.kind == RIG_MSG_CTRL_CMD) {
             /* An operator's command that is not carried out must say why. */
-            controller_node_log(self, "t=%.3f s: CAN %s rejected: %s%s%s%s", t_s,
-                                rig_frame_info(frame->can_id)->name, rig_strerror(st),
-                                msg.bad_signal != NULL ? " (" : "", msg.bad_signal != NULL ? msg.bad_signal : "",
-                                msg.bad_signal != NULL ? ")" : "");
+            controller_node_log(
+                self, "t=%.3f s: CAN %s rejected: %s%s%s%s", t_s, rig_frame_info(frame->can_id)->name,
+                rig_strerror(st), msg.bad_signal != NULL ? " (" : "",
+                msg.bad_signal != NULL ? msg.bad_signal : "", msg.bad_signal != NULL ? ")" : "");
         }
         return;
     }
@@ -521,15 +520,16 @@ void controller_node_shutdown(controller_node_t *self, const char *reason)
     for (size_t i = 0; i < sizeof supervised / sizeof supervised[0]; i++) {
         const rig_stream_stats_t *st = rig_rx_stats(&self->rx, supervised[i]);
         if (st != NULL) {
-            controller_node_log(
-                self,
-                "%s received %llu: E2E initial %llu ok %llu repeated %llu wrong-sequence %llu crc %llu, lost %llu, "
-                "decode errors %llu",
-                rig_frame_info(supervised[i])->name, (unsigned long long)st->frames,
-                (unsigned long long)st->e2e[E2E_INITIAL], (unsigned long long)st->e2e[E2E_OK],
-                (unsigned long long)st->e2e[E2E_REPEATED], (unsigned long long)st->e2e[E2E_WRONG_SEQUENCE],
-                (unsigned long long)st->e2e[E2E_CRC_ERROR], (unsigned long long)st->lost_frames,
-                (unsigned long long)st->decode_errors);
+            controller_node_log(self,
+                                "%s received %llu: E2E initial %llu ok %llu repeated %llu wrong-sequence "
+                                "%llu crc %llu, lost %llu, "
+                                "decode errors %llu",
+                                rig_frame_info(supervised[i])->name, (unsigned long long)st->frames,
+                                (unsigned long long)st->e2e[E2E_INITIAL], (unsigned long long)st->e2e[E2E_OK],
+                                (unsigned long long)st->e2e[E2E_REPEATED],
+                                (unsigned long long)st->e2e[E2E_WRONG_SEQUENCE],
+                                (unsigned long long)st->e2e[E2E_CRC_ERROR],
+                                (unsigned long long)st->lost_frames, (unsigned long long)st->decode_errors);
         }
     }
 }

@@ -77,8 +77,8 @@ typedef struct {
 
 /* Where messages go; called synchronously, the message is valid only during the call. Any may be NULL. */
 typedef struct {
-    void (*status)(void *user, const tankhil_controller_status_t *msg);   /* every period */
-    void (*bus_stats)(void *user, const tankhil_bus_stats_t *msg);        /* about every second */
+    void (*status)(void *user, const tankhil_controller_status_t *msg); /* every period */
+    void (*bus_stats)(void *user, const tankhil_bus_stats_t *msg);      /* about every second */
     void (*log)(void *user, const char *line); /* one line, no program name, no newline */
     void *user;
 } controller_node_telemetry_t;

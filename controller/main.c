@@ -343,7 +343,8 @@ static int start(const controller_config_t *cfg, const char *events_path, bool r
     }
     app->lcm = lcm_create(cfg->lcm.url[0] != '\0' ? cfg->lcm.url : NULL);
     if (app->lcm == NULL) {
-        fprintf(stderr, PROG ": cannot create LCM with lcm.url = '%s' (bad URL or no network)\n", cfg->lcm.url);
+        fprintf(stderr, PROG ": cannot create LCM with lcm.url = '%s' (bad URL or no network)\n",
+                cfg->lcm.url);
         can_bus_close(&app->bus);
         return 2;
     }
@@ -412,10 +413,14 @@ static const struct option options[] = {
 
 /* Options that are shortcuts for one key. */
 static const tank_cli_shortcut_t shortcuts[] = {
-    {OPT_IFACE, "--iface", "can", "iface"},         {OPT_LCM, "--lcm-url", "lcm", "url"},
-    {OPT_TIME, "--time", "time", "mode"},           {OPT_SCALE, "--scale", "time", "scale"},
-    {OPT_PERIOD, "--period", "time", "period"},     {OPT_DURATION, "--duration", "time", "duration"},
-    {OPT_ALGORITHM, "--algorithm", "control", "algorithm"}, {OPT_FIS, "--fis", "fuzzy", "fis"},
+    {OPT_IFACE, "--iface", "can", "iface"},
+    {OPT_LCM, "--lcm-url", "lcm", "url"},
+    {OPT_TIME, "--time", "time", "mode"},
+    {OPT_SCALE, "--scale", "time", "scale"},
+    {OPT_PERIOD, "--period", "time", "period"},
+    {OPT_DURATION, "--duration", "time", "duration"},
+    {OPT_ALGORITHM, "--algorithm", "control", "algorithm"},
+    {OPT_FIS, "--fis", "fuzzy", "fis"},
     {OPT_SETPOINT, "--setpoint", "setpoint", "h2"},
 };
 
@@ -461,8 +466,8 @@ int main(int argc, char **argv)
             full = !tank_cli_add_set(&cli, optarg, &err);
             break;
         default:
-            if (!tank_cli_add_shortcut(&cli, shortcuts, sizeof shortcuts / sizeof shortcuts[0], opt, optarg, &full,
-                                       &err)) {
+            if (!tank_cli_add_shortcut(&cli, shortcuts, sizeof shortcuts / sizeof shortcuts[0], opt, optarg,
+                                       &full, &err)) {
                 fprintf(stderr, "Try '" PROG " --help'.\n");
                 return 2;
             }

@@ -174,8 +174,9 @@ static int plant_parse_args(int argc, char **argv, plant_args_t *args)
             full = !tank_cli_add_set(&args->cli, optarg, &err);
             break;
         default:
-            (void)tank_cli_add_shortcut(&args->cli, plant_shortcuts, sizeof(plant_shortcuts) / sizeof(plant_shortcuts[0]),
-                                        opt, optarg, &full, &err);
+            (void)tank_cli_add_shortcut(&args->cli, plant_shortcuts,
+                                        sizeof(plant_shortcuts) / sizeof(plant_shortcuts[0]), opt, optarg,
+                                        &full, &err);
             break;
         }
         if (full) {
@@ -207,7 +208,8 @@ static bool plant_load_config(const plant_args_t *args, plant_config_t *cfg)
         fprintf(stderr, "tank-plant: internal key table error: %s\n", err.msg);
         return false;
     }
-    if (tank_cli_configure(&args->cli, schema, cfg, &err) != TANK_CONFIG_OK || !plant_config_check(cfg, &err)) {
+    if (tank_cli_configure(&args->cli, schema, cfg, &err) != TANK_CONFIG_OK ||
+        !plant_config_check(cfg, &err)) {
         fprintf(stderr, "tank-plant: %s\n", err.msg);
         return false;
     }
@@ -470,7 +472,8 @@ static int plant_run_main(const plant_args_t *args, const plant_config_t *cfg)
         fprintf(stderr, "tank-plant: out of memory\n");
     } else if (io.lcm == NULL) {
         fprintf(stderr, "tank-plant: cannot open LCM with URL '%s' (lcm.url)\n", cfg->lcm.url);
-    } else if (can_bus_open(&io.bus, cfg->can.iface, rx_ids, sizeof(rx_ids) / sizeof(rx_ids[0]), &bus_err) != CAN_BUS_OK) {
+    } else if (can_bus_open(&io.bus, cfg->can.iface, rx_ids, sizeof(rx_ids) / sizeof(rx_ids[0]), &bus_err) !=
+               CAN_BUS_OK) {
         /* A missing or down interface is a wrong --iface (or a host without CAN): bad usage, like
          * tank-controller. */
         fprintf(stderr, "tank-plant: %s\n", bus_err.message);

@@ -14,10 +14,24 @@ typedef struct {
 } cfg_t;
 
 static const tank_config_key_t keys[] = {
-    {.section = "s", .key = "a", .type = TANK_CONFIG_DOUBLE, .min = 0, .max = 100, .unit = "", .default_text = "1",
-     .help = "a", TANK_CONFIG_FIELD(cfg_t, a)},
-    {.section = "s", .key = "b", .type = TANK_CONFIG_DOUBLE, .min = 0, .max = 100, .unit = "", .default_text = "2",
-     .help = "b", TANK_CONFIG_FIELD(cfg_t, b)},
+    {.section = "s",
+     .key = "a",
+     .type = TANK_CONFIG_DOUBLE,
+     .min = 0,
+     .max = 100,
+     .unit = "",
+     .default_text = "1",
+     .help = "a",
+     TANK_CONFIG_FIELD(cfg_t, a)},
+    {.section = "s",
+     .key = "b",
+     .type = TANK_CONFIG_DOUBLE,
+     .min = 0,
+     .max = 100,
+     .unit = "",
+     .default_text = "2",
+     .help = "b",
+     TANK_CONFIG_FIELD(cfg_t, b)},
 };
 static const tank_config_schema_t schema = {.program = "t", .intro = "", .keys = keys, .n_keys = 2};
 

@@ -36,7 +36,8 @@ static void test_rejects_bad_arguments(void **state)
                      TANK_TIMEBASE_ERR_SCALE);
     assert_int_equal(tank_timebase_init(&tb, TANK_TIMEBASE_SCALED, 10000, NAN, clock_of(&c)),
                      TANK_TIMEBASE_ERR_SCALE);
-    assert_int_equal(tank_timebase_init(&tb, TANK_TIMEBASE_REALTIME, 10000, 1.0, none), TANK_TIMEBASE_ERR_CLOCK);
+    assert_int_equal(tank_timebase_init(&tb, TANK_TIMEBASE_REALTIME, 10000, 1.0, none),
+                     TANK_TIMEBASE_ERR_CLOCK);
     assert_string_equal(tank_timebase_strerror(TANK_TIMEBASE_ERR_CLOCK), "realtime and scaled need a clock");
     /* The scale of a mode that is not scaled is ignored, whatever it is. */
     assert_int_equal(tank_timebase_init(&tb, TANK_TIMEBASE_REALTIME, 10000, -3.0, clock_of(&c)),
@@ -70,7 +71,8 @@ static void test_realtime_pacing(void **state)
     (void)state;
     fake_clock_t c = {.now_us = 5000000};
     tank_timebase_t tb;
-    assert_int_equal(tank_timebase_init(&tb, TANK_TIMEBASE_REALTIME, 10000, 1.0, clock_of(&c)), TANK_TIMEBASE_OK);
+    assert_int_equal(tank_timebase_init(&tb, TANK_TIMEBASE_REALTIME, 10000, 1.0, clock_of(&c)),
+                     TANK_TIMEBASE_OK);
     assert_int_equal(c.reads, 0);
     tank_timebase_start(&tb);
     assert_int_equal(c.reads, 1);
@@ -102,7 +104,8 @@ static void test_scaled_pacing(void **state)
     fake_clock_t c = {.now_us = 1000};
     tank_timebase_t tb;
     /* 10 ms of process time at scale 4: a deadline every 2.5 ms of wall clock. */
-    assert_int_equal(tank_timebase_init(&tb, TANK_TIMEBASE_SCALED, 10000, 4.0, clock_of(&c)), TANK_TIMEBASE_OK);
+    assert_int_equal(tank_timebase_init(&tb, TANK_TIMEBASE_SCALED, 10000, 4.0, clock_of(&c)),
+                     TANK_TIMEBASE_OK);
     assert_int_equal(tb.wall_period_us, 2500);
     tank_timebase_start(&tb);
     tank_timebase_tick_t tick;
@@ -115,12 +118,15 @@ static void test_scaled_pacing(void **state)
     assert_int_equal(tick.late_us, 1);
     assert_int_equal(tick.time_us, 20000);
     /* A wall period that would round to 0 paces at 1 us; 1 ms at scale 1000 is exactly 1 us. */
-    assert_int_equal(tank_timebase_init(&tb, TANK_TIMEBASE_SCALED, 1000, 1000.0, clock_of(&c)), TANK_TIMEBASE_OK);
+    assert_int_equal(tank_timebase_init(&tb, TANK_TIMEBASE_SCALED, 1000, 1000.0, clock_of(&c)),
+                     TANK_TIMEBASE_OK);
     assert_int_equal(tb.wall_period_us, 1);
-    assert_int_equal(tank_timebase_init(&tb, TANK_TIMEBASE_SCALED, 1, 1000.0, clock_of(&c)), TANK_TIMEBASE_OK);
+    assert_int_equal(tank_timebase_init(&tb, TANK_TIMEBASE_SCALED, 1, 1000.0, clock_of(&c)),
+                     TANK_TIMEBASE_OK);
     assert_int_equal(tb.wall_period_us, 1);
     /* Rounding to the nearest us: 10000 / 3 = 3333.33 -> 3333. */
-    assert_int_equal(tank_timebase_init(&tb, TANK_TIMEBASE_SCALED, 10000, 3.0, clock_of(&c)), TANK_TIMEBASE_OK);
+    assert_int_equal(tank_timebase_init(&tb, TANK_TIMEBASE_SCALED, 10000, 3.0, clock_of(&c)),
+                     TANK_TIMEBASE_OK);
     assert_int_equal(tb.wall_period_us, 3333);
 }
 

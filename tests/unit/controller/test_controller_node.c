@@ -269,12 +269,12 @@ static void test_rx_ids_are_the_subscribed_frames(void **state)
     canid_t ids[CONTROLLER_NODE_RX_STREAMS];
     assert_int_equal(controller_node_rx_ids(ids, CONTROLLER_NODE_RX_STREAMS), CONTROLLER_NODE_RX_STREAMS);
     const canid_t want[] = {
-        rig_can_id(RIG_MSG_LEVEL, RIG_NODE_LEVEL1),      rig_can_id(RIG_MSG_LEVEL, RIG_NODE_LEVEL2),
-        rig_can_id(RIG_MSG_PUMP_FB, RIG_NODE_PUMP),      rig_can_id(RIG_MSG_SETPOINT, RIG_NODE_HMI),
-        rig_can_id(RIG_MSG_CTRL_CMD, RIG_NODE_HMI),      rig_can_id(RIG_MSG_EMCY, RIG_NODE_PUMP),
-        rig_can_id(RIG_MSG_EMCY, RIG_NODE_LEVEL1),       rig_can_id(RIG_MSG_EMCY, RIG_NODE_LEVEL2),
-        rig_can_id(RIG_MSG_EMCY, RIG_NODE_HMI),          rig_can_id(RIG_MSG_HEARTBEAT, RIG_NODE_PUMP),
-        rig_can_id(RIG_MSG_HEARTBEAT, RIG_NODE_LEVEL1),  rig_can_id(RIG_MSG_HEARTBEAT, RIG_NODE_LEVEL2),
+        rig_can_id(RIG_MSG_LEVEL, RIG_NODE_LEVEL1),     rig_can_id(RIG_MSG_LEVEL, RIG_NODE_LEVEL2),
+        rig_can_id(RIG_MSG_PUMP_FB, RIG_NODE_PUMP),     rig_can_id(RIG_MSG_SETPOINT, RIG_NODE_HMI),
+        rig_can_id(RIG_MSG_CTRL_CMD, RIG_NODE_HMI),     rig_can_id(RIG_MSG_EMCY, RIG_NODE_PUMP),
+        rig_can_id(RIG_MSG_EMCY, RIG_NODE_LEVEL1),      rig_can_id(RIG_MSG_EMCY, RIG_NODE_LEVEL2),
+        rig_can_id(RIG_MSG_EMCY, RIG_NODE_HMI),         rig_can_id(RIG_MSG_HEARTBEAT, RIG_NODE_PUMP),
+        rig_can_id(RIG_MSG_HEARTBEAT, RIG_NODE_LEVEL1), rig_can_id(RIG_MSG_HEARTBEAT, RIG_NODE_LEVEL2),
     };
     for (size_t i = 0; i < CONTROLLER_NODE_RX_STREAMS; i++) {
         assert_int_equal(ids[i], want[i]);
@@ -394,7 +394,8 @@ static void test_heartbeats_levels_pump_fb_bring_run(void **state)
     assert_true(m.pump_cmd.enable);
     assert_true(m.pump_cmd.flow_cm3s > 50.0);
     assert_non_null(strstr(f->log, "WAIT_FOR_NODES -> RUN"));
-    assert_int_equal(rx_stats(f, RIG_MSG_HEARTBEAT, RIG_NODE_LEVEL2)->frames, rx_stats(f, RIG_MSG_HEARTBEAT, RIG_NODE_PUMP)->frames - 1);
+    assert_int_equal(rx_stats(f, RIG_MSG_HEARTBEAT, RIG_NODE_LEVEL2)->frames,
+                     rx_stats(f, RIG_MSG_HEARTBEAT, RIG_NODE_PUMP)->frames - 1);
 }
 
 /* Every E2E verdict on a supervised stream (LEVEL2) and what the supervisor does with it. */
@@ -423,7 +424,8 @@ static void test_e2e_verdicts_on_levels(void **state)
         idx++;
     }
     const uint8_t next = f->peer.e2e[idx].counter; /* the counter the peer sends next */
-    assert_true(rig_tx_set_counter(&f->peer, id, (uint8_t)((next + E2E_COUNTER_MAX) % (E2E_COUNTER_MAX + 1u))));
+    assert_true(
+        rig_tx_set_counter(&f->peer, id, (uint8_t)((next + E2E_COUNTER_MAX) % (E2E_COUNTER_MAX + 1u))));
     send_level(f, RIG_NODE_LEVEL2, 12.0);
     assert_int_equal(st->e2e[E2E_REPEATED], 1);
     assert_int_equal(controller_node_period(&f->node), CONTROLLER_NODE_OK);
@@ -645,10 +647,12 @@ static void test_lcm_commands_and_events(void **state)
     *state = f;
     tank_config_error_t err;
     assert_int_equal(tank_config_events_load_string(&f->events, controller_config_schema(), "ev",
-                                                    "0.02 setpoint.h2 11\n0.02 control.algorithm fuzzy\n", &err),
+                                                    "0.02 setpoint.h2 11\n0.02 control.algorithm fuzzy\n",
+                                                    &err),
                      TANK_CONFIG_OK);
     fx_init(f);
-    tankhil_controller_command_t cmd = {.command = TANKHIL_CONTROLLER_COMMAND_T_SET_SETPOINT, .setpoint_cm = 10.0};
+    tankhil_controller_command_t cmd = {.command = TANKHIL_CONTROLLER_COMMAND_T_SET_SETPOINT,
+                                        .setpoint_cm = 10.0};
     controller_node_lcm_command(&f->node, &cmd);
     assert_double_near(f->node.ctrl.setpoint_cm, 10.0, 1e-9);
     assert_non_null(strstr(f->log, "t=0.000 s: LCM command: "));
@@ -716,7 +720,8 @@ static void test_realtime_pacing(void **state)
     assert_true(last_sent(f, rig_can_id(RIG_MSG_PUMP_CMD, RIG_NODE_CONTROLLER), &m));
     assert_false(m.pump_cmd.enable);
     assert_int_equal(m.pump_cmd.mode, RIG_PUMP_MODE_SAFE);
-    assert_non_null(strstr(f->log, "stopped at t=0.040 s after 3 periods (signal); overruns 1, worst lateness 25000 us"));
+    assert_non_null(
+        strstr(f->log, "stopped at t=0.040 s after 3 periods (signal); overruns 1, worst lateness 25000 us"));
     assert_non_null(strstr(f->log, "\nLEVEL1 received 0: E2E initial 0"));
     assert_non_null(strstr(f->log, "\nPUMP_FB received 0: "));
 }
@@ -796,7 +801,8 @@ static void test_init_errors(void **state)
 {
     fx_t *f = fx_new(CONTROLLER_TIME_LOCKSTEP);
     *state = f;
-    controller_node_config_t cfg = {.config = &f->cfg, .fis = &f->fis, .clock = {.now_us = fake_now, .user = f}};
+    controller_node_config_t cfg = {
+        .config = &f->cfg, .fis = &f->fis, .clock = {.now_us = fake_now, .user = f}};
     char why[256];
     assert_false(controller_node_init(&f->node, &cfg, why, sizeof why));
     assert_non_null(strstr(why, "send function"));
