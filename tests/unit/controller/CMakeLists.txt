@@ -13,7 +13,7 @@ target_compile_definitions(test_controller PRIVATE TEST_FIS_PATH="${TANK_REPO_DI
 add_test(NAME controller.config_doc
          COMMAND ${CMAKE_COMMAND} -DEXE=$<TARGET_FILE:tank-controller> -DDOC=${TANK_REPO_DIR}/docs/config-controller.md
                  -DOUT=${CMAKE_CURRENT_BINARY_DIR}/config-controller.generated.md -P
-                 ${CMAKE_CURRENT_SOURCE_DIR}/check_config_doc.cmake)
+                 ${PROJECT_SOURCE_DIR}/cmake/check_config_doc.cmake)
 set_tests_properties(controller.config_doc PROPERTIES LABELS unit)
 
 # The command line without a bus: usage errors and the help texts (exit status 0 or 2, contracts.md).

@@ -23,7 +23,7 @@ set_tests_properties(test_plant_simulate_scipy PROPERTIES LABELS unit
 
 # docs/config-plant.md is generated from the key table; this fails when the committed copy is stale.
 add_test(NAME test_plant_config_doc
-         COMMAND ${CMAKE_COMMAND} -DPLANT_BIN=$<TARGET_FILE:tank-plant>
-                 -DPLANT_DOC=${CMAKE_CURRENT_SOURCE_DIR}/../../../docs/config-plant.md
-                 -P ${CMAKE_CURRENT_SOURCE_DIR}/check_config_doc.cmake)
+         COMMAND ${CMAKE_COMMAND} -DEXE=$<TARGET_FILE:tank-plant> -DDOC=${PROJECT_SOURCE_DIR}/docs/config-plant.md
+                 -DOUT=${CMAKE_CURRENT_BINARY_DIR}/config-plant.generated.md -P
+                 ${PROJECT_SOURCE_DIR}/cmake/check_config_doc.cmake)
 set_tests_properties(test_plant_config_doc PROPERTIES LABELS unit)
