@@ -396,6 +396,53 @@ static bool parse_int_token(const char **s, long *out)
     return true;
 }
 
+/* One side of a rule: the input indices before ',' or the output indices before '(weight)'. */
+typedef struct {
+    const char *what;      /* "input" or "output", as in messages */
+    const char *count_key; /* the [System] key that gives how many: "NumInputs" or "NumOutputs" */
+    char end;              /* the character that closes the list */
+    const char *then;      /* what the messages say follows the list */
+    const char *more_tail; /* end of the "more than" message */
+} rule_side_t;
+
+static const rule_side_t rule_inputs = {"input", "NumInputs", ',', "','", " before ','"};
+static const rule_side_t rule_outputs = {"output", "NumOutputs", '(', "'(weight)'", ""};
+
+/* Reads the MF indices of one side from *s (one per variable of vars, each in -num_mfs..num_mfs, 0 = not
+ * used) into out, and advances *s past the closing character. */
+static fis_status_t rule_indices(parser_t *p, const char *line, const char **s, const rule_side_t *side,
+                                 const fuzzy_variable_t *vars, size_t n_vars, int *out)
+{
+    size_t n = 0;
+    for (;;) {
+        *s = skip_ws(*s);
+        if (**s == side->end) {
+            (*s)++;
+            break;
+        }
+        long v = 0;
+        if (!parse_int_token(s, &v)) {
+            return perr(p, p->line, "rule '%s': expected %zu %s MF indices then %s", line, n_vars, side->what,
+                        side->then);
+        }
+        if (n >= n_vars) {
+            return perr(p, p->line, "rule '%s': more than %s=%zu %s indices%s", line, side->count_key, n_vars,
+                        side->what, side->more_tail);
+        }
+        const long lim = (long)vars[n].num_mfs;
+        if (v < -lim || v > lim) {
+            return perr(p, p->line, "rule '%s': %s %zu index %ld, allowed -%ld..%ld (0 = not used)", line,
+                        side->what, n + 1, v, lim, lim);
+        }
+        out[n++] = (int)v;
+    }
+    if (n != n_vars) {
+        return perr(p, p->line, "rule '%s': %zu %s indices, expected %s=%zu", line, n, side->what,
+                    side->count_key, n_vars);
+    }
+    return FIS_OK;
+}
+
 static fis_status_t rule_line(parser_t *p, const char *line)
 {
     fuzzy_config_t *cfg = p->cfg;
@@ -405,59 +452,12 @@ static fis_status_t rule_line(parser_t *p, const char *line)
     fuzzy_rule_t *rule = &cfg->rules[p->rules_read];
     *rule = (fuzzy_rule_t){0};
     const char *s = line;
-    size_t n_ant = 0;
-    for (;;) {
-        s = skip_ws(s);
-        if (*s == ',') {
-            s++;
-            break;
-        }
-        long v = 0;
-        if (!parse_int_token(&s, &v)) {
-            return perr(p, p->line, "rule '%s': expected %zu input MF indices then ','", line,
-                        cfg->num_inputs);
-        }
-        if (n_ant >= cfg->num_inputs) {
-            return perr(p, p->line, "rule '%s': more than NumInputs=%zu input indices before ','", line,
-                        cfg->num_inputs);
-        }
-        const long lim = (long)cfg->inputs[n_ant].num_mfs;
-        if (v < -lim || v > lim) {
-            return perr(p, p->line, "rule '%s': input %zu index %ld, allowed -%ld..%ld (0 = not used)", line,
-                        n_ant + 1, v, lim, lim);
-        }
-        rule->antecedent[n_ant++] = (int)v;
+    fis_status_t st = rule_indices(p, line, &s, &rule_inputs, cfg->inputs, cfg->num_inputs, rule->antecedent);
+    if (st == FIS_OK) {
+        st = rule_indices(p, line, &s, &rule_outputs, cfg->outputs, cfg->num_outputs, rule->consequent);
     }
-    if (n_ant != cfg->num_inputs) {
-        return perr(p, p->line, "rule '%s': %zu input indices, expected NumInputs=%zu", line, n_ant,
-                    cfg->num_inputs);
-    }
-    size_t n_con = 0;
-    for (;;) {
-        s = skip_ws(s);
-        if (*s == '(') {
-            s++;
-            break;
-        }
-        long v = 0;
-        if (!parse_int_token(&s, &v)) {
-            return perr(p, p->line, "rule '%s': expected %zu output MF indices then '(weight)'", line,
-                        cfg->num_outputs);
-        }
-        if (n_con >= cfg->num_outputs) {
-            return perr(p, p->line, "rule '%s': more than NumOutputs=%zu output indices", line,
-                        cfg->num_outputs);
-        }
-        const long lim = (long)cfg->outputs[n_con].num_mfs;
-        if (v < -lim || v > lim) {
-            return perr(p, p->line, "rule '%s': output %zu index %ld, allowed -%ld..%ld (0 = not used)", line,
-                        n_con + 1, v, lim, lim);
-        }
-        rule->consequent[n_con++] = (int)v;
-    }
-    if (n_con != cfg->num_outputs) {
-        return perr(p, p->line, "rule '%s': %zu output indices, expected NumOutputs=%zu", line, n_con,
-                    cfg->num_outputs);
+    if (st != FIS_OK) {
+        return st;
     }
     char *end = NULL;
     errno = 0;
