@@ -5,8 +5,9 @@
  * type, allowed range or names, unit, default (as text, parsed exactly like a file value), whether the key
  * may change at run time, help text, and where the value lives in the process's own config struct
  * (offsetof/sizeof, see TANK_CONFIG_FIELD). Everything else is derived from the table: defaults,
- * validation, error messages, the Markdown key reference (--help-config, docs/config-*.md) and the
- * validation of events files. No process writes its own INI or events parsing.
+ * validation, error messages, the Markdown key reference (--help-config, docs/config-*.md:
+ * tank_config_print.h) and the validation of events files (tank_config_events.h). No process writes its own
+ * INI or events parsing.
  *
  * Storage per type (the field's size is checked against it by tank_config_defaults):
  *   TANK_CONFIG_DOUBLE -> double      range [min, max]; -HUGE_VAL / HUGE_VAL mean unbounded
@@ -89,8 +90,6 @@ typedef struct {
 
 /* Longest accepted line (config and events files), including newline and NUL. */
 #define TANK_CONFIG_LINE_MAX 200
-/* Longest value text kept in an event (STRING events must fit). */
-#define TANK_CONFIG_VALUE_MAX 64
 
 /* Checks the table (types, sizes, names, ranges) and stores every default into cfg. An error here is a
  * bug in the table (TANK_CONFIG_ERR_SCHEMA or the value error of the default). */
@@ -130,59 +129,12 @@ const char *tank_config_format_value(const tank_config_key_t *key, const void *c
 /* "0.5 .. 20 cm", "pid, fuzzy", ... : what tank_config accepts for key. Returns buf. */
 const char *tank_config_format_allowed(const tank_config_key_t *key, char *buf, size_t size);
 
-/* The Markdown key reference (title, intro, one table per section). Returns 0 or -1 on a write error. */
-int tank_config_print_markdown(const tank_config_schema_t *schema, FILE *out);
-
-/* The values in cfg as an INI file that loads back to the same values. Returns 0 or -1 on a write error. */
-int tank_config_print_values(const tank_config_schema_t *schema, const void *cfg, FILE *out);
-
-/* ---- Events files: "T_S SECTION.KEY VALUE" lines, '#' comments, non-decreasing T ---- */
-
+/* A validated value of a key (the member of its type; STRING values are kept as text by the caller). */
 typedef union {
     double d;
     int64_t i;
     bool b;
     int e;
 } tank_config_value_t;
-
-typedef struct {
-    uint64_t t_us;                    /* when the event takes effect (T_S rounded to us) */
-    const tank_config_key_t *key;     /* points into the schema's table; always a run-time key */
-    tank_config_value_t value;        /* validated value (STRING: see text) */
-    char text[TANK_CONFIG_VALUE_MAX]; /* the value as written */
-    unsigned line;                    /* line in the events file, for logs */
-} tank_config_event_t;
-
-typedef struct {
-    tank_config_event_t *items; /* caller's storage */
-    size_t capacity;
-    size_t count; /* events loaded */
-    size_t next;  /* first event not yet handed out by tank_config_events_due */
-} tank_config_events_t;
-
-/* Uses storage[0..capacity) for the events; no events loaded. */
-void tank_config_events_init(tank_config_events_t *self, tank_config_event_t *storage, size_t capacity);
-
-/* Appends the events of a file / of text (name for messages), validated against schema. On error the
- * events already appended stay (the process must not start). */
-tank_config_status_t tank_config_events_load_file(tank_config_events_t *self,
-                                                  const tank_config_schema_t *schema, const char *path,
-                                                  tank_config_error_t *err);
-tank_config_status_t tank_config_events_load_string(tank_config_events_t *self,
-                                                    const tank_config_schema_t *schema, const char *name,
-                                                    const char *text, tank_config_error_t *err);
-
-/* The next event whose time has come (t_us <= now_us), advancing past it, or NULL if none is due. Call it
- * in a loop at the start of each period: events with equal times come out in file order. */
-const tank_config_event_t *tank_config_events_due(tank_config_events_t *self, uint64_t now_us);
-
-/* Events not handed out yet. */
-static inline size_t tank_config_events_pending(const tank_config_events_t *self)
-{
-    return self->count - self->next;
-}
-
-/* Stores the event's value into cfg (a struct laid out like the schema's). */
-void tank_config_event_apply(const tank_config_event_t *event, void *cfg);
 
 #endif

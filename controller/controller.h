@@ -34,6 +34,7 @@
 #include "pid.h"
 #include "supervisor.h"
 #include "tank_config.h"
+#include "tank_config_events.h"
 
 /* Frames the controller sends, in physical units. Each returns 0 on success or a negative errno; a
  * failure is counted and shown as CTRL_FAULT_TX_ERROR in the next period (the caller decides whether the

@@ -29,6 +29,8 @@
 #include "rig_telemetry.h"
 #include "tank_clock.h"
 #include "tank_config.h"
+#include "tank_config_events.h"
+#include "tank_config_print.h"
 #include "tankhil_controller_command_t.h"
 #include "tankhil_controller_status_t.h"
 

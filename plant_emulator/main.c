@@ -21,6 +21,8 @@
 #include "plant_simulate.h"
 #include "tank_clock.h"
 #include "tank_config.h"
+#include "tank_config_events.h"
+#include "tank_config_print.h"
 
 #define PLANT_EXIT_OK 0
 #define PLANT_EXIT_RUNTIME 1

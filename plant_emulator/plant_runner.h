@@ -46,6 +46,7 @@
 #include "rig.h"
 #include "tank_clock.h"
 #include "tank_config.h"
+#include "tank_config_events.h"
 #include "tank_model.h"
 #include "tankhil_bus_stats_t.h"
 #include "tankhil_plant_truth_t.h"

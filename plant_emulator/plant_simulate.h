@@ -23,6 +23,7 @@
 
 #include "plant_config.h"
 #include "tank_config.h"
+#include "tank_config_events.h"
 #include "tank_model.h"
 
 typedef enum {

@@ -9,12 +9,9 @@
 #include <stdlib.h>
 #include <string.h>
 
-typedef enum { SEC_NONE, SEC_SYSTEM, SEC_INPUT, SEC_OUTPUT, SEC_RULES } section_t;
+#include "tank_lines.h"
 
-typedef struct {
-    FILE *stream;
-    const char *text;
-} line_src_t;
+typedef enum { SEC_NONE, SEC_SYSTEM, SEC_INPUT, SEC_OUTPUT, SEC_RULES } section_t;
 
 /* Per-variable bookkeeping so that missing keys and MFs are reported with the section's line. */
 typedef struct {
@@ -57,39 +54,6 @@ static fis_status_t perr(parser_t *p, int line, const char *fmt, ...)
         va_end(ap);
     }
     return FIS_ERR_PARSE;
-}
-
-/* Returns 1 with a line in buf, 0 at the end, -1 if the line does not fit (the rest is skipped). */
-static int next_line(line_src_t *src, char *buf, size_t size)
-{
-    size_t n = 0;
-    bool overflow = false;
-    int ch;
-    bool got = false;
-    for (;;) {
-        if (src->stream != NULL) {
-            ch = fgetc(src->stream);
-        } else {
-            ch = *src->text != '\0' ? (unsigned char)*src->text++ : EOF;
-        }
-        if (ch == EOF) {
-            break;
-        }
-        got = true;
-        if (ch == '\n') {
-            break;
-        }
-        if (n + 1 < size) {
-            buf[n++] = (char)ch;
-        } else {
-            overflow = true;
-        }
-    }
-    buf[n] = '\0';
-    if (!got) {
-        return 0;
-    }
-    return overflow ? -1 : 1;
 }
 
 static char *trim(char *s)
@@ -630,7 +594,7 @@ static fis_status_t content_line(parser_t *p, char *line)
     return p->sec == SEC_SYSTEM ? system_key(p, key, value) : variable_key(p, key, value);
 }
 
-static fis_status_t parse(line_src_t *src, fuzzy_config_t *cfg, fis_error_t *err)
+static fis_status_t parse(tank_lines_t *src, fuzzy_config_t *cfg, fis_error_t *err)
 {
     if (cfg == NULL) {
         return FIS_ERR_NULL;
@@ -642,13 +606,9 @@ static fis_status_t parse(line_src_t *src, fuzzy_config_t *cfg, fis_error_t *err
     p.cfg = cfg;
     p.err = err;
     char buf[FIS_MAX_LINE + 1];
-    for (;;) {
-        const int got = next_line(src, buf, sizeof buf);
-        if (got == 0) {
-            break;
-        }
-        p.line++;
-        if (got < 0) {
+    while (tank_lines_read(src, buf, (int)sizeof buf) != NULL) {
+        p.line = (int)src->line;
+        if (src->long_line != 0) {
             return perr(&p, p.line, "line longer than %d characters", FIS_MAX_LINE);
         }
         char *line = trim(buf);
@@ -660,7 +620,7 @@ static fis_status_t parse(line_src_t *src, fuzzy_config_t *cfg, fis_error_t *err
             return st;
         }
     }
-    if (src->stream != NULL && ferror(src->stream)) {
+    if (tank_lines_failed(src)) {
         return perr(&p, p.line, "read error");
     }
     if (p.system_line == 0) {
@@ -698,7 +658,8 @@ fis_status_t fis_parse_string(const char *text, fuzzy_config_t *cfg, fis_error_t
     if (text == NULL) {
         return FIS_ERR_NULL;
     }
-    line_src_t src = {.stream = NULL, .text = text};
+    tank_lines_t src;
+    tank_lines_init_text(&src, text);
     return parse(&src, cfg, err);
 }
 
@@ -707,7 +668,8 @@ fis_status_t fis_parse_stream(FILE *stream, fuzzy_config_t *cfg, fis_error_t *er
     if (stream == NULL) {
         return FIS_ERR_NULL;
     }
-    line_src_t src = {.stream = stream, .text = NULL};
+    tank_lines_t src;
+    tank_lines_init_stream(&src, stream);
     return parse(&src, cfg, err);
 }
 

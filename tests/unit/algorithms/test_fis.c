@@ -231,6 +231,23 @@ static void test_minimal_good_and_long_line(void **state)
     assert_int_equal(fis_parse_string(text, &c, &err), FIS_ERR_PARSE);
     assert_int_equal(err.line, 2);
     assert_non_null(strstr(err.message, "longer than"));
+    /* The limit exactly: a comment line of FIS_MAX_LINE characters loads, one more character does not
+     * (from text and from a stream alike, and the line numbers after a long line stay right). */
+    static const char rest[] = SYS IN1 OUT1 RULES;
+    static char edge[FIS_MAX_LINE + 2 + sizeof rest];
+    for (size_t extra = 0; extra < 2; extra++) {
+        const size_t n = FIS_MAX_LINE + extra;
+        memset(edge, '%', n);
+        edge[n] = '\n';
+        memcpy(edge + n + 1, rest, sizeof rest);
+        const fis_status_t want = extra == 0 ? FIS_OK : FIS_ERR_PARSE;
+        assert_int_equal(fis_parse_string(edge, &c, &err), want);
+        FILE *f = fmemopen(edge, strlen(edge), "r");
+        assert_non_null(f);
+        assert_int_equal(fis_parse_stream(f, &c, &err), want);
+        assert_int_equal(fclose(f), 0);
+        assert_int_equal(err.line, extra == 0 ? 0 : 1);
+    }
 }
 
 static void test_io_errors(void **state)

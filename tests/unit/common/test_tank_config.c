@@ -1,6 +1,8 @@
 /* CMocka tests of tank_config: defaults, INI files, every kind of error with its exact message, --set,
  * the Markdown reference and events files. */
 #include "tank_config.h"
+#include "tank_config_events.h"
+#include "tank_config_print.h"
 
 #include "../test_util.h"
 

@@ -5,6 +5,8 @@
 #include <string.h>
 
 #include "plant_config.h"
+#include "tank_config_events.h"
+#include "tank_config_print.h"
 
 static plant_config_t cfg;
 

@@ -1,0 +1,201 @@
+#include "tank_config_events.h"
+
+#include <ctype.h>
+#include <errno.h>
+#include <math.h>
+#include <stdlib.h>
+#include <string.h>
+
+#include "tank_config_internal.h"
+#include "tank_lines.h"
+
+void tank_config_events_init(tank_config_events_t *self, tank_config_event_t *storage, size_t capacity)
+{
+    self->items = storage;
+    self->capacity = capacity;
+    self->count = 0;
+    self->next = 0;
+}
+
+/* Next whitespace-separated token of *p, NUL-terminating it in place; NULL at end or at a '#'. */
+static char *next_token(char **p)
+{
+    char *s = *p;
+    while (*s != '\0' && isspace((unsigned char)*s)) {
+        s++;
+    }
+    if (*s == '\0' || *s == '#') {
+        *p = s;
+        return NULL;
+    }
+    char *tok = s;
+    while (*s != '\0' && !isspace((unsigned char)*s) && *s != '#') {
+        s++;
+    }
+    if (*s == '#') {
+        /* "10 a.b 1#comment": the comment starts right after the token */
+        *s = '\0';
+        *p = s;
+        return tok;
+    }
+    if (*s != '\0') {
+        *s++ = '\0';
+    }
+    *p = s;
+    return tok;
+}
+
+static void runtime_keys(const tank_config_schema_t *schema, char *buf, size_t size)
+{
+    buf[0] = '\0';
+    for (size_t i = 0; i < schema->n_keys; i++) {
+        if (schema->keys[i].runtime) {
+            tank_config_append(buf, size, "%s%s.%s", buf[0] != '\0' ? ", " : "", schema->keys[i].section,
+                               schema->keys[i].key);
+        }
+    }
+}
+
+static tank_config_status_t parse_event_line(tank_config_events_t *self, const tank_config_schema_t *schema,
+                                             const char *name, unsigned line_no, char *line,
+                                             tank_config_error_t *err)
+{
+    char where[TANK_CONFIG_ERROR_MAX / 4];
+    (void)snprintf(where, sizeof where, "%s:%u", name, line_no);
+    char *p = line;
+    char *t_text = next_token(&p);
+    if (t_text == NULL) {
+        return TANK_CONFIG_OK; /* blank or comment line */
+    }
+    char *key_text = next_token(&p);
+    char *value = key_text != NULL ? next_token(&p) : NULL;
+    char *extra = value != NULL ? next_token(&p) : NULL;
+    if (value == NULL || extra != NULL) {
+        tank_config_set_error(
+            err,
+            "%s: expected 'T_S SECTION.KEY VALUE' (e.g. '10.0 setpoint.h2 10'); allowed: three fields "
+            "and a '#' comment",
+            where);
+        return TANK_CONFIG_ERR_EVENT_SYNTAX;
+    }
+    char *end = NULL;
+    const double t_s = strtod(t_text, &end);
+    if (*end != '\0' || !isfinite(t_s) || t_s < 0.0 || t_s > 1e9) {
+        tank_config_set_error(err, "%s: time '%.*s': not a time; allowed: seconds 0 .. 1e9", where,
+                              TANK_CONFIG_NAME_SHOWN_MAX, t_text);
+        return TANK_CONFIG_ERR_EVENT_SYNTAX;
+    }
+    const uint64_t t_us = (uint64_t)llround(t_s * 1e6);
+    if (self->count > 0 && t_us < self->items[self->count - 1].t_us) {
+        tank_config_set_error(
+            err, "%s: time %.*s s is before the previous event's %.6g s; allowed: non-decreasing times",
+            where, TANK_CONFIG_NAME_SHOWN_MAX, t_text, (double)self->items[self->count - 1].t_us * 1e-6);
+        return TANK_CONFIG_ERR_EVENT_ORDER;
+    }
+    char section[TANK_CONFIG_NAME_SHOWN_MAX];
+    char key_name[TANK_CONFIG_NAME_SHOWN_MAX];
+    if (!tank_config_split_dotted(key_text, strlen(key_text), section, key_name, sizeof section)) {
+        tank_config_set_error(err, "%s: key '%.*s': expected SECTION.KEY (e.g. setpoint.h2)", where,
+                              TANK_CONFIG_NAME_SHOWN_MAX, key_text);
+        return TANK_CONFIG_ERR_EVENT_SYNTAX;
+    }
+    const tank_config_key_t *key = NULL;
+    tank_config_status_t st = tank_config_lookup(schema, where, section, key_name, value, &key, err);
+    if (st != TANK_CONFIG_OK) {
+        return st;
+    }
+    if (!key->runtime) {
+        char allowed[TANK_CONFIG_ERROR_MAX / 2];
+        runtime_keys(schema, allowed, sizeof allowed);
+        tank_config_set_error(err, "%s: [%s] %s = '%.*s': not a run-time key; allowed: %s", where,
+                              key->section, key->key, TANK_CONFIG_NAME_SHOWN_MAX, value, allowed);
+        return TANK_CONFIG_ERR_NOT_RUNTIME;
+    }
+    if (self->count >= self->capacity) {
+        tank_config_set_error(err, "%s: too many events; allowed: at most %zu", where, self->capacity);
+        return TANK_CONFIG_ERR_EVENTS_FULL;
+    }
+    if (strlen(value) >= TANK_CONFIG_VALUE_MAX) {
+        tank_config_set_error(
+            err, "%s: [%s] %s = '%.*s...': too long; allowed: at most %d characters in an events file", where,
+            key->section, key->key, TANK_CONFIG_NAME_SHOWN_MAX, value, TANK_CONFIG_VALUE_MAX - 1);
+        return TANK_CONFIG_ERR_BAD_VALUE;
+    }
+    tank_config_event_t *ev = &self->items[self->count];
+    char problem[96];
+    st = tank_config_parse_value(key, value, &ev->value, problem, sizeof problem);
+    if (st != TANK_CONFIG_OK) {
+        char allowed[TANK_CONFIG_ERROR_MAX / 2];
+        tank_config_set_error(err, "%s: [%s] %s = '%.*s': %s; allowed: %s", where, key->section, key->key,
+                              TANK_CONFIG_NAME_SHOWN_MAX, value, problem,
+                              tank_config_format_allowed(key, allowed, sizeof allowed));
+        return st;
+    }
+    ev->t_us = t_us;
+    ev->key = key;
+    ev->line = line_no;
+    (void)snprintf(ev->text, sizeof ev->text, "%s", value);
+    self->count++;
+    return TANK_CONFIG_OK;
+}
+
+static tank_config_status_t load_events(tank_config_events_t *self, const tank_config_schema_t *schema,
+                                        const char *name, tank_lines_t *src, tank_config_error_t *err)
+{
+    err->msg[0] = '\0';
+    char line[TANK_CONFIG_LINE_MAX];
+    while (tank_lines_read(src, line, (int)sizeof line) != NULL) {
+        if (src->long_line != 0) {
+            tank_config_set_error(err, "%s:%u: line too long; allowed: at most %d characters", name,
+                                  src->long_line, TANK_CONFIG_LINE_MAX - 3);
+            return TANK_CONFIG_ERR_LINE_TOO_LONG;
+        }
+        const tank_config_status_t st = parse_event_line(self, schema, name, src->line, line, err);
+        if (st != TANK_CONFIG_OK) {
+            return st;
+        }
+    }
+    if (tank_lines_failed(src)) {
+        tank_config_set_error(err, "%s: read error", name);
+        return TANK_CONFIG_ERR_OPEN;
+    }
+    return TANK_CONFIG_OK;
+}
+
+tank_config_status_t tank_config_events_load_file(tank_config_events_t *self,
+                                                  const tank_config_schema_t *schema, const char *path,
+                                                  tank_config_error_t *err)
+{
+    FILE *f = fopen(path, "r");
+    if (f == NULL) {
+        tank_config_set_error(err, "%s: cannot open: %s", path, strerror(errno));
+        return TANK_CONFIG_ERR_OPEN;
+    }
+    tank_lines_t src;
+    tank_lines_init_stream(&src, f);
+    const tank_config_status_t st = load_events(self, schema, path, &src, err);
+    (void)fclose(f); /* read-only: a close error cannot lose data */
+    return st;
+}
+
+tank_config_status_t tank_config_events_load_string(tank_config_events_t *self,
+                                                    const tank_config_schema_t *schema, const char *name,
+                                                    const char *text, tank_config_error_t *err)
+{
+    tank_lines_t src;
+    tank_lines_init_text(&src, text);
+    return load_events(self, schema, name, &src, err);
+}
+
+const tank_config_event_t *tank_config_events_due(tank_config_events_t *self, uint64_t now_us)
+{
+    if (self->next >= self->count || self->items[self->next].t_us > now_us) {
+        return NULL;
+    }
+    return &self->items[self->next++];
+}
+
+void tank_config_event_apply(const tank_config_event_t *event, void *cfg)
+{
+    tank_config_store_value(event->key, cfg, &event->value, event->text);
+}
