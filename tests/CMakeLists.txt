@@ -2,6 +2,7 @@
 set(CMAKE_RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/tests/bin)
 # Unit tests (CMocka, CTest label "unit") run on any host; tests labelled "vcan" need a CAN bus and run
 # inside scripts/vcan-sandbox; tests labelled "sandbox" boot the sandbox themselves. scripts/test runs all three.
+add_subdirectory(support)
 add_subdirectory(unit/common)
 add_subdirectory(unit/protocol)
 add_subdirectory(unit/algorithms)

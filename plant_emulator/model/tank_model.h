@@ -2,7 +2,7 @@
  * tank_model: the coupled two-tank plant integrated with SUNDIALS CVODE.
  *
  * Nonlinear plant (TANK_MODEL_NONLINEAR), paper eq. (6)/(7) with the sign of the interconnecting flow
- * corrected (see /work/shared/paper/NOTES.md) and the pump drive of eq. (25) as a third state:
+ * corrected (docs/plant_model.md) and the pump drive of eq. (25) as a third state:
  *
  *   A1 dH1/dt = Qp - a1*r(H1) - Q12 + Qd1          Q12 = a3*r(H1 - H2)   (reverses when H2 > H1)
  *   A2 dH2/dt = Q12 - a2*r(H2) + Qd2               r(x) = sign(x)*sqrt(|x|), regularised for |x| < h_eps
@@ -18,6 +18,11 @@
  * eq. (19) for h1 = H1 - H1op, and the actuator eq. (25), around a configurable operating point. The
  * disturbance flows enter as in eq. (19)/(20): qd1 adds to the pump flow into tank 1, qd2 reaches h2
  * through G2(s) = K2 (tau1 s + 1) / (den2 s^2 + den1 s + den0) (docs/plant_model.md section 6).
+ *
+ * The library: this header is its whole public API. Inside, tank_model.c is the CVODE driver (set-up,
+ * teardown, integration, restarts), tank_nonlinear.c the equations of the rig and tank_linear.c the
+ * state-space realisation of the paper's transfer functions; tank_nonlinear.h and tank_linear.h are
+ * internal (the state layouts for tests and analysis, tests/support/tank_analysis.h).
  *
  * Usage (one plant instance per tank_model_t; not thread safe; no global state):
  *   tank_model_config_t cfg;
@@ -157,7 +162,7 @@ typedef struct {
     uint64_t input_rejects;      /* set_inputs/set_coefficients/advance calls refused with ERR_INPUT */
 } tank_model_stats_t;
 
-/* Instance. Fields are private to tank_model.c (visible so the caller can own the storage). */
+/* Instance. Fields are private to the model library (visible so the caller can own the storage). */
 typedef struct tank_model {
     tank_model_config_t cfg;
     bool initialised, faulted, need_reinit;
@@ -227,46 +232,6 @@ const char *tank_model_last_error(const tank_model_t *self);
 
 /* Static name of a status, e.g. "TANK_MODEL_ERR_CONFIG: bad configuration value". */
 const char *tank_model_strerror(tank_model_status_t status);
-
-/* Nonlinear plant only: dx/dt of x = {H1 cm, H2 cm, Qp cm^3/s} with the current inputs and coefficients,
- * away from the rim and empty modes (the equations in the header comment, regularised r). Exposed for
- * linearisation checks and scripts; no side effects. */
-tank_model_status_t tank_model_rhs(const tank_model_t *self, const double x[3], double dxdt[3]);
-
-/* Nonlinear plant only: the analytic Jacobian d(dx/dt)/dx of tank_model_rhs, row-major jac[i][j]. */
-tank_model_status_t tank_model_jacobian(const tank_model_t *self, const double x[3], double jac[3][3]);
-
-/* Dynamic states of the linear plant, the order of the vectors of tank_model_linear_rhs/_jacobian:
- * pump flow Qp (cm^3/s); z, dz/dt of den(z) = Qp - qop + qd1 (h2 part num*z); w, dw/dt of
- * den(w) = qd2 (h2 part k2*(tau1 dw/dt + w)); h1 = H1 - H1op (cm). h2 = num*z + k2*(tau1 dw/dt + w). */
-enum {
-    TANK_MODEL_LX_QP = 0,
-    TANK_MODEL_LX_Z,
-    TANK_MODEL_LX_ZD,
-    TANK_MODEL_LX_W,
-    TANK_MODEL_LX_WD,
-    TANK_MODEL_LX_H1,
-    TANK_MODEL_LX_COUNT
-};
-
-/* Linear plant only (else ERR_KIND): dx/dt of the linear states with the current inputs, what CVODE
- * integrates. Exposed for Jacobian checks and scripts; no side effects. */
-tank_model_status_t tank_model_linear_rhs(const tank_model_t *self, const double x[TANK_MODEL_LX_COUNT],
-                                          double dxdt[TANK_MODEL_LX_COUNT]);
-
-/* Linear plant only (else ERR_KIND): the constant Jacobian d(dx/dt)/dx of tank_model_linear_rhs,
- * row-major jac[i][j]. */
-tank_model_status_t tank_model_linear_jacobian(const tank_model_t *self,
-                                               double jac[TANK_MODEL_LX_COUNT][TANK_MODEL_LX_COUNT]);
-
-/* Steady state for tank 2 level h2_cm with no disturbance flows: tank 1 level and the pump flow.
- * Nonlinear: a2*sqrt(H2) = a3*sqrt(H1 - H2) gives H1 = H2*(1 + (a2/a3)^2), and
- * Qp = a1*sqrt(H1) + a3*sqrt(H1 - H2) = a1*sqrt(H1) + a2*sqrt(H2) (all of it leaves through outlets 1 and 2).
- * Linear: Qp = qop + den0/num*(H2 - H2op), H1 = H1op + k1*(Qp - qop) + k12*(H2 - H2op).
- * ERR_UNREACHABLE if a3 = 0 with h2 > 0, Qp > Qmax or H1 > rim1; ERR_CONFIG for a bad cfg or h2 outside
- * [0, rim2]. */
-tank_model_status_t tank_model_steady_state(const tank_model_config_t *cfg, double h2_cm, double *h1_cm,
-                                            double *qp_cm3s);
 
 #ifdef __cplusplus
 }

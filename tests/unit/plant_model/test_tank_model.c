@@ -13,6 +13,7 @@
 
 #include <sundials/sundials_context.h>
 
+#include "tank_analysis.h"
 #include "tank_model.h"
 #include "test_util.h"
 
@@ -119,7 +120,7 @@ static void test_steady_state_helper(void **state)
     tank_model_config_t cfg = base_config();
     double h1 = 0.0;
     double qp = 0.0;
-    assert_int_equal(tank_model_steady_state(&cfg, 9.0, &h1, &qp), TANK_MODEL_OK);
+    assert_int_equal(tank_analysis_steady_state(&cfg, 9.0, &h1, &qp), TANK_MODEL_OK);
     /* NOTES.md: H1 = 13.60 cm, Qp = 95.64 cm^3/s = a1 sqrt(13.6) + a2 sqrt(9) = 52.74 + 42.90. */
     assert_double_near(h1, 9.0 * (1.0 + (14.3 / 20.0) * (14.3 / 20.0)), 1e-12);
     assert_double_near(h1, 13.60, 0.005);
@@ -132,28 +133,28 @@ static void test_steady_state_helper(void **state)
     assert_double_near(h2b, 9.0, 1e-9);
 
     cfg.kind = TANK_MODEL_LINEAR_PAPER;
-    assert_int_equal(tank_model_steady_state(&cfg, 9.0, &h1, &qp), TANK_MODEL_OK);
+    assert_int_equal(tank_analysis_steady_state(&cfg, 9.0, &h1, &qp), TANK_MODEL_OK);
     assert_double_near(h1, 13.60, 1e-12);
     assert_double_near(qp, 95.64, 1e-12);
-    assert_int_equal(tank_model_steady_state(&cfg, 10.0, &h1, &qp), TANK_MODEL_OK);
+    assert_int_equal(tank_analysis_steady_state(&cfg, 10.0, &h1, &qp), TANK_MODEL_OK);
     assert_double_near(qp, 95.64 + 0.65295 / 0.045, 1e-9);
     assert_double_near(h1, 13.60 + 0.23267 * 0.65295 / 0.045 + 0.6453, 1e-9);
 
     cfg = base_config();
-    assert_int_equal(tank_model_steady_state(&cfg, 25.0, &h1, &qp),
+    assert_int_equal(tank_analysis_steady_state(&cfg, 25.0, &h1, &qp),
                      TANK_MODEL_ERR_UNREACHABLE); /* H1 > rim */
     cfg.qmax_cm3s = 90.0;
-    assert_int_equal(tank_model_steady_state(&cfg, 9.0, &h1, &qp),
+    assert_int_equal(tank_analysis_steady_state(&cfg, 9.0, &h1, &qp),
                      TANK_MODEL_ERR_UNREACHABLE); /* Qp > Qmax */
     cfg = base_config();
     cfg.a3 = 0.0;
-    assert_int_equal(tank_model_steady_state(&cfg, 9.0, &h1, &qp), TANK_MODEL_ERR_UNREACHABLE);
+    assert_int_equal(tank_analysis_steady_state(&cfg, 9.0, &h1, &qp), TANK_MODEL_ERR_UNREACHABLE);
     cfg = base_config();
-    assert_int_equal(tank_model_steady_state(&cfg, -1.0, &h1, &qp), TANK_MODEL_ERR_CONFIG);
-    assert_int_equal(tank_model_steady_state(&cfg, 9.0, NULL, &qp), TANK_MODEL_ERR_CONFIG);
+    assert_int_equal(tank_analysis_steady_state(&cfg, -1.0, &h1, &qp), TANK_MODEL_ERR_CONFIG);
+    assert_int_equal(tank_analysis_steady_state(&cfg, 9.0, NULL, &qp), TANK_MODEL_ERR_CONFIG);
 }
 
-/* Central finite differences of tank_model_rhs at (H1, H2), giving the paper's eq. (21)-(23) constants. */
+/* Central finite differences of tank_analysis_rhs at (H1, H2), giving the paper's eq. (21)-(23) constants. */
 typedef struct {
     double tau1, tau2, k1, k2, k12, k21;
 } paper_constants_t;
@@ -169,8 +170,8 @@ static paper_constants_t linearise_by_fd(tank_model_t *m, double h1, double h2)
         xm[j] -= d;
         double fp[3];
         double fm[3];
-        assert_int_equal(tank_model_rhs(m, xp, fp), TANK_MODEL_OK);
-        assert_int_equal(tank_model_rhs(m, xm, fm), TANK_MODEL_OK);
+        assert_int_equal(tank_analysis_rhs(m, xp, fp), TANK_MODEL_OK);
+        assert_int_equal(tank_analysis_rhs(m, xm, fm), TANK_MODEL_OK);
         jac[0][j] = (fp[0] - fm[0]) / (2.0 * d);
         jac[1][j] = (fp[1] - fm[1]) / (2.0 * d);
     }
@@ -178,9 +179,9 @@ static paper_constants_t linearise_by_fd(tank_model_t *m, double h1, double h2)
     double base[3];
     double plus[3];
     const double x[3] = {h1, h2, 0.0};
-    assert_int_equal(tank_model_rhs(m, x, base), TANK_MODEL_OK);
+    assert_int_equal(tank_analysis_rhs(m, x, base), TANK_MODEL_OK);
     assert_int_equal(tank_model_set_inputs(m, 0.0, 0.0, 1.0), TANK_MODEL_OK);
-    assert_int_equal(tank_model_rhs(m, x, plus), TANK_MODEL_OK);
+    assert_int_equal(tank_analysis_rhs(m, x, plus), TANK_MODEL_OK);
     assert_int_equal(tank_model_set_inputs(m, 0.0, 0.0, 0.0), TANK_MODEL_OK);
     const double dq2 = plus[1] - base[1];
     paper_constants_t p;
@@ -236,7 +237,7 @@ static void test_analytic_jacobian_matches_fd(void **state)
         {22.0, 9.0, 80.0}, {5.0, 12.0, 10.0}, {4e-4, 2e-4, 0.0}, {3.0, 3.0 + 5e-4, 1.0}};
     for (size_t k = 0; k < sizeof points / sizeof points[0]; k++) {
         double jac[3][3];
-        assert_int_equal(tank_model_jacobian(&m, points[k], jac), TANK_MODEL_OK);
+        assert_int_equal(tank_analysis_jacobian(&m, points[k], jac), TANK_MODEL_OK);
         for (int j = 0; j < 3; j++) {
             const double d = 1e-8;
             double xp[3] = {points[k][0], points[k][1], points[k][2]};
@@ -245,42 +246,42 @@ static void test_analytic_jacobian_matches_fd(void **state)
             xm[j] -= d;
             double fp[3];
             double fm[3];
-            assert_int_equal(tank_model_rhs(&m, xp, fp), TANK_MODEL_OK);
-            assert_int_equal(tank_model_rhs(&m, xm, fm), TANK_MODEL_OK);
+            assert_int_equal(tank_analysis_rhs(&m, xp, fp), TANK_MODEL_OK);
+            assert_int_equal(tank_analysis_rhs(&m, xm, fm), TANK_MODEL_OK);
             for (int i = 0; i < 3; i++) {
                 const double fd = (fp[i] - fm[i]) / (2.0 * d);
                 assert_double_near(jac[i][j], fd, 1e-5 * fmax(1.0, fabs(fd)));
             }
         }
     }
-    double ljac[TANK_MODEL_LX_COUNT][TANK_MODEL_LX_COUNT];
-    double lx[TANK_MODEL_LX_COUNT] = {0};
-    assert_int_equal(tank_model_linear_jacobian(&m, ljac), TANK_MODEL_ERR_KIND);
-    assert_int_equal(tank_model_linear_rhs(&m, lx, ljac[0]), TANK_MODEL_ERR_KIND);
+    double ljac[TANK_LINEAR_N_DYNAMIC][TANK_LINEAR_N_DYNAMIC];
+    double lx[TANK_LINEAR_N_DYNAMIC] = {0};
+    assert_int_equal(tank_analysis_linear_jacobian(&m, ljac), TANK_MODEL_ERR_KIND);
+    assert_int_equal(tank_analysis_linear_rhs(&m, lx, ljac[0]), TANK_MODEL_ERR_KIND);
     tank_model_destroy(&m);
-    assert_int_equal(tank_model_linear_jacobian(&m, ljac), TANK_MODEL_ERR_NOT_INIT);
+    assert_int_equal(tank_analysis_linear_jacobian(&m, ljac), TANK_MODEL_ERR_NOT_INIT);
 
-    /* Linear plant: its constant Jacobian against central differences of tank_model_linear_rhs, with
+    /* Linear plant: its constant Jacobian against central differences of tank_analysis_linear_rhs, with
      * every input non-zero so that the qd1/qd2 paths are exercised. */
     cfg.kind = TANK_MODEL_LINEAR_PAPER;
     init_ok(&m, &cfg);
     assert_int_equal(tank_model_set_inputs(&m, 120.0, -5.0, 3.0), TANK_MODEL_OK);
-    assert_int_equal(tank_model_linear_jacobian(&m, ljac), TANK_MODEL_OK);
-    const double lpoint[TANK_MODEL_LX_COUNT] = {80.0, 2.0, -0.3, -7.0, 0.4, 1.5};
+    assert_int_equal(tank_analysis_linear_jacobian(&m, ljac), TANK_MODEL_OK);
+    const double lpoint[TANK_LINEAR_N_DYNAMIC] = {80.0, 2.0, -0.3, -7.0, 0.4, 1.5};
     double max_err = 0.0;
-    for (int j = 0; j < TANK_MODEL_LX_COUNT; j++) {
+    for (int j = 0; j < TANK_LINEAR_N_DYNAMIC; j++) {
         const double d = 1e-4;
-        double xp[TANK_MODEL_LX_COUNT];
-        double xm[TANK_MODEL_LX_COUNT];
+        double xp[TANK_LINEAR_N_DYNAMIC];
+        double xm[TANK_LINEAR_N_DYNAMIC];
         memcpy(xp, lpoint, sizeof xp);
         memcpy(xm, lpoint, sizeof xm);
         xp[j] += d;
         xm[j] -= d;
-        double fp[TANK_MODEL_LX_COUNT];
-        double fm[TANK_MODEL_LX_COUNT];
-        assert_int_equal(tank_model_linear_rhs(&m, xp, fp), TANK_MODEL_OK);
-        assert_int_equal(tank_model_linear_rhs(&m, xm, fm), TANK_MODEL_OK);
-        for (int i = 0; i < TANK_MODEL_LX_COUNT; i++) {
+        double fp[TANK_LINEAR_N_DYNAMIC];
+        double fm[TANK_LINEAR_N_DYNAMIC];
+        assert_int_equal(tank_analysis_linear_rhs(&m, xp, fp), TANK_MODEL_OK);
+        assert_int_equal(tank_analysis_linear_rhs(&m, xm, fm), TANK_MODEL_OK);
+        for (int i = 0; i < TANK_LINEAR_N_DYNAMIC; i++) {
             const double fd = (fp[i] - fm[i]) / (2.0 * d);
             assert_double_near(ljac[i][j], fd, 1e-8 * fmax(1.0, fabs(fd)));
             max_err = fmax(max_err, fabs(ljac[i][j] - fd));
@@ -553,7 +554,7 @@ static double doc_r(double x, double h)
 }
 
 /* Telemetry must report the flows the model integrates: q12 = a3*r(H1 - H2) with the regularised r (not
- * the unregularised square root) and the same q1_out, q2_out that tank_model_rhs balances. Checked near
+ * the unregularised square root) and the same q1_out, q2_out that tank_analysis_rhs balances. Checked near
  * equal levels (inside the regularisation zone), with a tank below h_eps, and with tank 1 at its rim. */
 static void check_flows_match_rhs(const tank_model_t *m, const tank_model_config_t *cfg, double qd1,
                                   double qd2)
@@ -565,7 +566,7 @@ static void check_flows_match_rhs(const tank_model_t *m, const tank_model_config
     assert_double_near(s.q2_out_cm3s, cfg->a2 * doc_r(s.h2_cm, he), 1e-9);
     const double x[3] = {s.h1_cm, s.h2_cm, s.qp_cm3s};
     double f[3];
-    assert_int_equal(tank_model_rhs(m, x, f), TANK_MODEL_OK);
+    assert_int_equal(tank_analysis_rhs(m, x, f), TANK_MODEL_OK);
     assert_double_near(cfg->area1_cm2 * f[0], s.qp_cm3s - s.q1_out_cm3s - s.q12_cm3s + qd1, 1e-9);
     assert_double_near(cfg->area2_cm2 * f[1], s.q12_cm3s - s.q2_out_cm3s + qd2, 1e-9);
 }
@@ -704,8 +705,8 @@ static void test_linear_step_response(void **state)
     assert_true(s.vol_pumped_cm3 > (l.qop_cm3s + dq) * 499.0);
     double jac[3][3];
     const double x[3] = {1.0, 1.0, 1.0};
-    assert_int_equal(tank_model_jacobian(&m, x, jac), TANK_MODEL_ERR_KIND);
-    assert_int_equal(tank_model_rhs(&m, x, jac[0]), TANK_MODEL_ERR_KIND);
+    assert_int_equal(tank_analysis_jacobian(&m, x, jac), TANK_MODEL_ERR_KIND);
+    assert_int_equal(tank_analysis_rhs(&m, x, jac[0]), TANK_MODEL_ERR_KIND);
     tank_model_destroy(&m);
 }
 

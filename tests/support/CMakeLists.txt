@@ -1,0 +1,6 @@
+# Test support: tank_analysis (the model's equations, Jacobians and steady states for the tests), on the
+# model library's internal headers. Not part of any process.
+add_library(tank_analysis STATIC tank_analysis.c)
+target_include_directories(tank_analysis PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
+target_link_libraries(tank_analysis PUBLIC tank_plant_model ${MATH_LIB})
+tank_strict(tank_analysis)
