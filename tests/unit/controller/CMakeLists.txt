@@ -7,6 +7,8 @@ foreach(name supervisor controller)
 endforeach()
 get_filename_component(TANK_REPO_DIR ${CMAKE_CURRENT_SOURCE_DIR}/../../.. ABSOLUTE)
 target_compile_definitions(test_controller PRIVATE TEST_FIS_PATH="${TANK_REPO_DIR}/controller/fis/fuzzy_pid.fis")
+# The closed-loop tests run the controller against the plant emulator's model.
+target_link_libraries(test_controller PRIVATE tank_plant_model)
 
 # docs/config-controller.md is generated from the key table: fail when the committed file is stale
 # (regenerate with: build/bin/tank-controller --help-config > docs/config-controller.md).

@@ -1,8 +1,10 @@
 /* CMocka tests of the control period: outputs per state on a fake bus, SAFE outputs, setpoint rejection
- * (limits and feasibility), bumpless algorithm switching in a closed loop with a small plant model, events,
+ * (limits and feasibility), bumpless algorithm switching in a closed loop with the plant emulator's
+ * nonlinear model (plant_emulator/model, as tank-plant runs it), events,
  * lockstep completion and the configuration's cross-key checks. */
 #include "controller.h"
 #include "fis.h"
+#include "tank_model.h"
 
 #include "../test_util.h"
 
@@ -106,23 +108,33 @@ static int fake_heartbeat(void *user, uint8_t nmt, bool fault)
     return result(b);
 }
 
-/* The corrected nonlinear rig (NOTES.md) with the pump lag, integrated with small Euler steps. */
+/* The rig: tank-plant's nonlinear model with its defaults (the corrected eq. (6)/(7), the pump lag of eq.
+ * (25), CVODE), started at the steady state H2 = 9 cm, and its state after the last advance. */
 typedef struct {
-    double h1, h2, q;
+    tank_model_t model;
+    tank_model_state_t st;
 } plant_t;
+
+static void plant_start(plant_t *p)
+{
+    tank_model_config_t cfg;
+    tank_model_default_config(&cfg);
+    cfg.h1_init_cm = 13.5996;
+    cfg.h2_init_cm = 9.0;
+    cfg.qp_init_cm3s = 95.64;
+    if (tank_model_init(&p->model, &cfg) != TANK_MODEL_OK) {
+        fail_msg("tank_model_init: %s", tank_model_last_error(&p->model));
+    }
+    assert_int_equal(tank_model_state(&p->model, &p->st), TANK_MODEL_OK);
+}
 
 static void plant_advance(plant_t *p, double u, double dt)
 {
-    const double a1 = 14.3, a2 = 14.3, a3 = 20.0, area = 32.0, tc = 1.0;
-    const int n = 10;
-    const double h = dt / n;
-    for (int i = 0; i < n; i++) {
-        const double d = p->h1 - p->h2;
-        const double q12 = a3 * (d >= 0.0 ? sqrt(d) : -sqrt(-d));
-        p->q += h / tc * (u - p->q);
-        p->h1 += h / area * (p->q - a1 * sqrt(fmax(p->h1, 0.0)) - q12);
-        p->h2 += h / area * (q12 - a2 * sqrt(fmax(p->h2, 0.0)));
+    assert_int_equal(tank_model_set_inputs(&p->model, u, 0.0, 0.0), TANK_MODEL_OK);
+    if (tank_model_advance(&p->model, dt) != TANK_MODEL_OK) {
+        fail_msg("tank_model_advance: %s", tank_model_last_error(&p->model));
     }
+    assert_int_equal(tank_model_state(&p->model, &p->st), TANK_MODEL_OK);
 }
 
 typedef struct {
@@ -145,7 +157,7 @@ static fixture_t *fixture_new(void)
     assert_true(controller_config_defaults(&f->cfg, &err));
     fis_error_t fe;
     assert_int_equal(fis_load_file(TEST_FIS_PATH, &f->fis, &fe), FIS_OK);
-    f->plant = (plant_t){.h1 = 13.5996, .h2 = 9.0, .q = 95.64};
+    plant_start(&f->plant);
     f->nodes_up = true;
     f->levels_on = true;
     f->fb_override = -1.0;
@@ -174,9 +186,15 @@ static int setup(void **state)
     return 0;
 }
 
+static void fixture_free(fixture_t *f)
+{
+    tank_model_destroy(&f->plant.model);
+    free(f);
+}
+
 static int teardown(void **state)
 {
-    free(*state);
+    fixture_free(*state);
     return 0;
 }
 
@@ -195,11 +213,11 @@ static void period(fixture_t *f)
         controller_on_heartbeat(&f->ctrl, SUPERVISOR_NODE_LEVEL2, 5, false, f->now_us);
     }
     if (f->nodes_up && f->levels_on) {
-        controller_on_level(&f->ctrl, 1, f->plant.h1, 0, E2E_OK, f->now_us);
-        controller_on_level(&f->ctrl, 2, f->plant.h2, 0, E2E_OK, f->now_us);
+        controller_on_level(&f->ctrl, 1, f->plant.st.h1_cm, 0, E2E_OK, f->now_us);
+        controller_on_level(&f->ctrl, 2, f->plant.st.h2_cm, 0, E2E_OK, f->now_us);
     }
     if (f->nodes_up) {
-        const double fb = f->fb_override >= 0.0 ? f->fb_override : f->plant.q;
+        const double fb = f->fb_override >= 0.0 ? f->fb_override : f->plant.st.qp_cm3s;
         controller_on_pump_fb(&f->ctrl, fb, 1, 0, f->bus.sync_counter, E2E_OK, f->now_us);
     }
 }
@@ -253,7 +271,7 @@ static void test_run_starts_bumpless_at_steady_flow(void **state)
     assert_double_near(f->bus.flow, 95.64, 0.05);
     periods(f, 3000);
     assert_int_equal(f->bus.state, SUPERVISOR_RUN);
-    assert_double_near(f->plant.h2, 9.0, 0.01);
+    assert_double_near(f->plant.st.h2_cm, 9.0, 0.01);
     const controller_telemetry_t *t = controller_telemetry(&f->ctrl);
     assert_double_near(t->gains.kp, 83.5, 1e-9);
     assert_double_near(t->q_cmd_cm3s, f->bus.flow, 0.0);
@@ -463,7 +481,7 @@ static void test_algorithm_switch_is_bumpless(void **state)
     assert_string_equal(why, "unknown algorithm 7; allowed: 0 (pid), 1 (fuzzy)");
     /* Both settle at the setpoint. */
     periods(f, 6000);
-    assert_double_near(f->plant.h2, 12.0, 0.05);
+    assert_double_near(f->plant.st.h2_cm, 12.0, 0.05);
 }
 
 static void test_fuzzy_from_start_reaches_setpoint(void **state)
@@ -477,7 +495,7 @@ static void test_fuzzy_from_start_reaches_setpoint(void **state)
     periods(f, 15000);
     assert_int_equal(f->bus.state, SUPERVISOR_RUN);
     assert_int_equal(f->bus.algorithm, CONTROLLER_ALGORITHM_FUZZY);
-    assert_double_near(f->plant.h2, 10.0, 0.05);
+    assert_double_near(f->plant.st.h2_cm, 10.0, 0.05);
     const controller_telemetry_t *t = controller_telemetry(&f->ctrl);
     assert_true(t->gains.kp > 0.0);
 }
@@ -632,7 +650,7 @@ static void test_config_cross_checks(void **state)
     assert_false(controller_init(&f->ctrl, &c, &f->fis, &incomplete, why, sizeof why));
     assert_false(controller_init(&f->ctrl, &c, NULL, &bus, why, sizeof why));
     assert_string_equal(why, "no fuzzy system loaded (fuzzy.fis)");
-    free(f);
+    fixture_free(f);
 }
 
 int main(void)
