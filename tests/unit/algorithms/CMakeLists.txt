@@ -1,5 +1,5 @@
-# CMocka unit tests of controller/algorithms (label "unit"). The closed-loop test integrates a fake plant
-# (tank_sim.c, RK4) inside the test process.
+# CMocka unit tests of controller/algorithms (label "unit"). The closed-loop test runs the controllers
+# against the plant emulator's model (tank_plant_model) inside the test process.
 set(TANK_ALG_FIS_DIR "${CMAKE_CURRENT_SOURCE_DIR}/../../../controller/fis")
 function(tank_algorithms_test name)
   add_executable(${name} ${ARGN})
@@ -16,4 +16,5 @@ tank_algorithms_test(test_alg_fuzzy test_fuzzy.c)
 tank_algorithms_test(test_alg_fis test_fis.c)
 tank_algorithms_test(test_alg_fuzzy_eval test_fuzzy_eval.c)
 tank_algorithms_test(test_alg_fuzzy_pid test_fuzzy_pid.c)
-tank_algorithms_test(test_alg_closed_loop test_closed_loop.c tank_sim.c)
+tank_algorithms_test(test_alg_closed_loop test_closed_loop.c loop_metrics.c)
+target_link_libraries(test_alg_closed_loop PRIVATE tank_plant_model tank_analysis)

@@ -1,8 +1,11 @@
 /*
  * Closed loop: PID (paper's Table II gains) and fuzzy PID (shipped fuzzy_pid.fis) on the reference
- * experiments, with the test fake plants of tank_sim.c (RK4, 1 ms steps, controller period 10 ms).
- * Start: equilibrium H2 = 9 cm (H1 = 13.60 cm, Qp = 95.64 cm^3/s), both controllers started bumplessly
- * at that pump flow. Requirements checked:
+ * experiments, with the plant emulator's model (plant_emulator/model: CVODE, the configuration tank-plant
+ * runs with, controller period 10 ms = one tank_model_advance). Both kinds: the nonlinear rig, and the
+ * paper's linear plant (eq. (26) + (19) + (25)) linearised at the start level (operating point = the
+ * rig's steady state there, as the old hand-written plant had it). Start: the steady state, e.g.
+ * H2 = 9 cm (H1 = 13.60 cm, Qp = 95.64 cm^3/s), both controllers started bumplessly at that pump flow.
+ * Requirements checked:
  *   fuzzy PID: overshoot <= 1 % on rising and falling 1 cm and 5 cm steps (nonlinear and linear plant,
  *   the latter with the paper's numerator 0.045 and with K1 K21 = 0.1251), also with the plant emulator's
  *   default level sensor (Gaussian noise 0.02 cm, quantisation 0.01 cm, frame LSB 0.001 cm) and with a
@@ -18,7 +21,9 @@
 #include "fis.h"
 #include "fuzzy_pid.h"
 #include "pid.h"
-#include "tank_sim.h"
+#include "loop_metrics.h"
+#include "tank_analysis.h"
+#include "tank_model.h"
 
 #define DT_S 0.01
 #define RUN_S 200.0
@@ -86,7 +91,8 @@ typedef struct {
     double y[N_SAMPLES];
     double h1_max; /* cm; NAN on the linear plant */
     double h2_max;
-    double lin_num; /* numerator of the linear plant, cm per cm^3/s; 0: tank_sim's (the paper's 0.045) */
+    double lin_num; /* numerator of the linear plant, cm per cm^3/s; 0: the model's default (the paper's
+                       0.045) */
     sensor_t sensor;
 } loop_t;
 
@@ -114,14 +120,82 @@ static double ctrl_step(loop_t *l, double r, double y)
     return u;
 }
 
+typedef enum { PLANT_NONLINEAR, PLANT_LINEAR } plant_kind_t;
+
+/* The plant: a tank_model of either kind and the steady pump flow it starts at. */
+typedef struct {
+    plant_kind_t kind;
+    tank_model_t model;
+    double q0;       /* cm^3/s */
+    double qd1, qd2; /* disturbance flows in force, cm^3/s */
+} plant_t;
+
+/* Into cfg: the model's defaults with the pump time constant tc_s, starting at the rig's steady state
+ * H2 = h2_cm; the linear plant around that point with numerator num (0: the default 0.045). A caller may
+ * edit cfg before plant_init. */
+static void plant_config(plant_kind_t kind, double h2_cm, double tc_s, double num, tank_model_config_t *cfg)
+{
+    tank_model_default_config(cfg);
+    cfg->tc_s = tc_s;
+    double h1 = 0.0;
+    double q0 = 0.0;
+    assert_int_equal(tank_analysis_steady_state(cfg, h2_cm, &h1, &q0), TANK_MODEL_OK);
+    if (kind == PLANT_LINEAR) {
+        cfg->kind = TANK_MODEL_LINEAR_PAPER;
+        cfg->linear.h1op_cm = h1;
+        cfg->linear.h2op_cm = h2_cm;
+        cfg->linear.qop_cm3s = q0;
+        if (num > 0.0) {
+            cfg->linear.num_cm_s_cm3 = num;
+        }
+    }
+    cfg->h1_init_cm = h1;
+    cfg->h2_init_cm = h2_cm;
+    cfg->qp_init_cm3s = q0;
+}
+
+static void plant_init(plant_t *p, plant_kind_t kind, const tank_model_config_t *cfg)
+{
+    p->kind = kind;
+    p->q0 = cfg->qp_init_cm3s;
+    p->qd1 = 0.0;
+    p->qd2 = 0.0;
+    if (tank_model_init(&p->model, cfg) != TANK_MODEL_OK) {
+        fail_msg("tank_model_init: %s", tank_model_last_error(&p->model));
+    }
+}
+
+static void plant_start(plant_t *p, plant_kind_t kind, double h2_cm, double tc_s, double num)
+{
+    tank_model_config_t cfg;
+    plant_config(kind, h2_cm, tc_s, num, &cfg);
+    plant_init(p, kind, &cfg);
+}
+
+/* One controller period with the pump command qc held. */
+static void plant_step(plant_t *p, double qc, double dt_s)
+{
+    assert_int_equal(tank_model_set_inputs(&p->model, qc, p->qd1, p->qd2), TANK_MODEL_OK);
+    if (tank_model_advance(&p->model, dt_s) != TANK_MODEL_OK) {
+        fail_msg("tank_model_advance: %s", tank_model_last_error(&p->model));
+    }
+}
+
+static tank_model_state_t plant_state(const plant_t *p)
+{
+    tank_model_state_t st;
+    assert_int_equal(tank_model_state(&p->model, &st), TANK_MODEL_OK);
+    return st;
+}
+
 typedef enum { DIST_NONE, DIST_QD2, DIST_A2, DIST_LINEAR_INPUT } dist_t;
 
 /* Runs RUN_S seconds from the plant's equilibrium h0; setpoint r from t = 0 (steps) or h0 with a
  * disturbance at DIST_AT_S. */
-static void simulate(loop_t *l, tank_sim_t *plant, double h0, double r, dist_t dist)
+static void simulate(loop_t *l, plant_t *plant, double h0, double r, dist_t dist)
 {
     ctrl_start(l, h0, h0, plant->q0);
-    l->h1_max = plant->kind == TANK_SIM_NONLINEAR ? 0.0 : (double)NAN;
+    l->h1_max = plant->kind == PLANT_NONLINEAR ? 0.0 : (double)NAN;
     l->h2_max = 0.0;
     for (size_t k = 0; k < N_SAMPLES; k++) {
         if (k == (size_t)(DIST_AT_S / DT_S)) {
@@ -131,23 +205,25 @@ static void simulate(loop_t *l, tank_sim_t *plant, double h0, double r, dist_t d
             case DIST_QD2:
                 plant->qd2 = -20.0; /* a drain opened on tank 2, cm^3/s */
                 break;
-            case DIST_A2:
-                plant->k2 = 18.0; /* outlet of tank 2 widened, cm^(3/2)/s */
+            case DIST_A2: /* outlet of tank 2 widened, cm^(5/2)/s */
+                assert_int_equal(tank_model_set_coefficients(&plant->model, 14.3, 18.0, 20.0), TANK_MODEL_OK);
                 break;
-            case DIST_LINEAR_INPUT:
-                plant->qd_lin = -20.0;
+            case DIST_LINEAR_INPUT: /* -20 cm^3/s at the pump: eq. (26)'s input, qd1 of the linear plant */
+                plant->qd1 = -20.0;
                 break;
             }
         }
-        const double y = tank_sim_h2(plant);
+        const tank_model_state_t st = plant_state(plant);
+        const double y = st.h2_cm;
         l->y[k] = y;
         const double y_meas = sensor_read(&l->sensor, k, y);
         l->h2_max = fmax(l->h2_max, y);
-        if (plant->kind == TANK_SIM_NONLINEAR) {
-            l->h1_max = fmax(l->h1_max, tank_sim_h1(plant));
+        if (plant->kind == PLANT_NONLINEAR) {
+            l->h1_max = fmax(l->h1_max, st.h1_cm);
         }
-        tank_sim_step(plant, ctrl_step(l, r, y_meas), DT_S);
+        plant_step(plant, ctrl_step(l, r, y_meas), DT_S);
     }
+    tank_model_destroy(&plant->model);
 }
 
 static const char *name(const loop_t *l)
@@ -155,17 +231,13 @@ static const char *name(const loop_t *l)
     return l->kind == CTRL_PID ? "PID (Table II)" : "fuzzy PID";
 }
 
-static tank_sim_step_metrics_t run_step_from(loop_t *l, tank_sim_kind_t kind, double h0, double r,
-                                             double tc_s)
+static loop_metrics_step_t run_step_from(loop_t *l, plant_kind_t kind, double h0, double r, double tc_s)
 {
-    tank_sim_t plant;
-    tank_sim_init(&plant, kind, h0);
-    plant.tc_s = tc_s;
-    if (l->lin_num > 0.0) {
-        plant.lin_num = l->lin_num;
-    }
+    plant_t plant;
+    plant_start(&plant, kind, h0, tc_s, l->lin_num);
+    const double num = plant.model.cfg.linear.num_cm_s_cm3;
     simulate(l, &plant, h0, r, DIST_NONE);
-    const tank_sim_step_metrics_t m = tank_sim_step_metrics(l->y, N_SAMPLES, DT_S, h0, r);
+    const loop_metrics_step_t m = loop_metrics_step(l->y, N_SAMPLES, DT_S, h0, r);
     char sens[48] = "";
     if (l->sensor.on) {
         (void)snprintf(sens, sizeof sens, " sensor %.2f/%.2f cm d %.2f s", l->sensor.noise_std_cm,
@@ -173,32 +245,31 @@ static tank_sim_step_metrics_t run_step_from(loop_t *l, tank_sim_kind_t kind, do
     }
     print_message("%-15s %-9s num %.4f step %2.0f -> %2.0f cm Tc %.1f s%s: overshoot %6.2f %%  rise(10-90) "
                   "%6.2f s  settling(2 %%) %6.2f s  final error %+.5f cm  max H1 %.2f cm\n",
-                  name(l), kind == TANK_SIM_NONLINEAR ? "nonlinear" : "linear",
-                  kind == TANK_SIM_LINEAR ? plant.lin_num : 0.0, h0, r, tc_s, sens, m.overshoot_pct, m.rise_s,
-                  m.settling_s, m.final_error_cm, l->h1_max);
+                  name(l), kind == PLANT_NONLINEAR ? "nonlinear" : "linear", kind == PLANT_LINEAR ? num : 0.0,
+                  h0, r, tc_s, sens, m.overshoot_pct, m.rise_s, m.settling_s, m.final_error_cm, l->h1_max);
     assert_true(fabs(m.final_error_cm) < SS_TOL_CM);
     assert_true(l->h2_max < 30.0);
     return m;
 }
 
-static tank_sim_step_metrics_t run_step(loop_t *l, tank_sim_kind_t kind, double r)
+static loop_metrics_step_t run_step(loop_t *l, plant_kind_t kind, double r)
 {
     return run_step_from(l, kind, 9.0, r, 1.0);
 }
 
-static void run_disturbance(loop_t *l, tank_sim_kind_t kind, dist_t dist)
+static void run_disturbance(loop_t *l, plant_kind_t kind, dist_t dist)
 {
-    tank_sim_t plant;
-    tank_sim_init(&plant, kind, 9.0);
+    plant_t plant;
+    plant_start(&plant, kind, 9.0, 1.0, 0.0);
     simulate(l, &plant, 9.0, 9.0, dist);
     const size_t kd = (size_t)(DIST_AT_S / DT_S);
-    const tank_sim_dist_metrics_t m = tank_sim_dist_metrics(l->y, N_SAMPLES, kd, DT_S, 9.0, BAND_CM);
+    const loop_metrics_dist_t m = loop_metrics_dist(l->y, N_SAMPLES, kd, DT_S, 9.0, BAND_CM);
     const char *what = dist == DIST_QD2  ? "Qd2 = -20 cm^3/s"
                        : dist == DIST_A2 ? "a2 14.3 -> 18"
                                          : "q_d = -20 (lin)";
     print_message("%-15s %-9s %-16s: max deviation %.3f cm  back within %.2f cm after %6.2f s  final error "
                   "%+.5f cm\n",
-                  name(l), kind == TANK_SIM_NONLINEAR ? "nonlinear" : "linear", what, m.max_dev_cm, BAND_CM,
+                  name(l), kind == PLANT_NONLINEAR ? "nonlinear" : "linear", what, m.max_dev_cm, BAND_CM,
                   m.recovery_s, m.final_error_cm);
     assert_true(m.recovery_s >= 0.0 && m.recovery_s < RECOVERY_LIMIT_S);
     assert_true(fabs(m.final_error_cm) < SS_TOL_CM);
@@ -238,22 +309,24 @@ static loop_t *fuzzy_loop(void **state)
 static void test_pid_steps(void **state)
 {
     loop_t *l = pid_loop(state);
-    (void)run_step(l, TANK_SIM_NONLINEAR, 10.0);
-    (void)run_step(l, TANK_SIM_NONLINEAR, 14.0);
-    (void)run_step(l, TANK_SIM_LINEAR, 10.0);
-    (void)run_step(l, TANK_SIM_LINEAR, 14.0);
+    (void)run_step(l, PLANT_NONLINEAR, 10.0);
+    (void)run_step(l, PLANT_NONLINEAR, 14.0);
+    (void)run_step(l, PLANT_LINEAR, 10.0);
+    (void)run_step(l, PLANT_LINEAR, 14.0);
 }
 
 static void test_pid_disturbances(void **state)
 {
     loop_t *l = pid_loop(state);
-    run_disturbance(l, TANK_SIM_NONLINEAR, DIST_QD2);
-    run_disturbance(l, TANK_SIM_NONLINEAR, DIST_A2);
-    run_disturbance(l, TANK_SIM_LINEAR, DIST_LINEAR_INPUT);
+    run_disturbance(l, PLANT_NONLINEAR, DIST_QD2);
+    run_disturbance(l, PLANT_NONLINEAR, DIST_A2);
+    run_disturbance(l, PLANT_LINEAR, DIST_LINEAR_INPUT);
 }
 
-/* NOTES.md cross-check: eq. (26) + actuator lag, unit step, no saturation anywhere, unfiltered derivative on
- * the error: the continuous-time loop overshoots 51.5 %. */
+/* The paper notes' cross-check (docs/fuzzy_pid.md): eq. (26) + actuator lag, unit step, no saturation
+ * anywhere, unfiltered derivative on the error: the continuous-time loop overshoots 51.5 %. The model's pump
+ * cannot deliver a negative flow, so the linear plant's operating point moves to qop = 1e6 cm^3/s with
+ * Qmax = 1e7 (its dynamics do not depend on qop) and the tolerance to 1e-12 for the large absolute flow. */
 static void test_pid_unsaturated_linear_matches_notes(void **state)
 {
     loop_t *l = pid_loop(state);
@@ -262,14 +335,18 @@ static void test_pid_unsaturated_linear_matches_notes(void **state)
     l->pid_cfg.out_max = 1e9;
     l->pid_cfg.integral_min = -1e9;
     l->pid_cfg.integral_max = 1e9;
-    tank_sim_t plant;
-    tank_sim_init(&plant, TANK_SIM_LINEAR, 9.0);
-    plant.qmin = -1e9;
-    plant.qmax = 1e9;
+    tank_model_config_t cfg;
+    plant_config(PLANT_LINEAR, 9.0, 1.0, 0.0, &cfg);
+    cfg.qmax_cm3s = 1e7;
+    cfg.linear.qop_cm3s = 1e6;
+    cfg.qp_init_cm3s = 1e6;
+    cfg.rtol = 1e-12;
+    plant_t plant;
+    plant_init(&plant, PLANT_LINEAR, &cfg);
     simulate(l, &plant, 9.0, 10.0, DIST_NONE);
-    const tank_sim_step_metrics_t m = tank_sim_step_metrics(l->y, N_SAMPLES, DT_S, 9.0, 10.0);
+    const loop_metrics_step_t m = loop_metrics_step(l->y, N_SAMPLES, DT_S, 9.0, 10.0);
     print_message("PID (Table II)  linear, unsaturated, unfiltered D: overshoot %.2f %% rise %.2f s settling "
-                  "%.2f s (NOTES.md: 51.5 %%, 4.6 s, 69 s)\n",
+                  "%.2f s (paper notes: 51.5 %%, 4.6 s, 69 s)\n",
                   m.overshoot_pct, m.rise_s, m.settling_s);
     assert_double_near(m.overshoot_pct, 51.5, 1.0);
     assert_double_near(m.rise_s, 4.6, 0.2);
@@ -282,17 +359,17 @@ static const double fuzzy_steps[][2] = {{9.0, 10.0}, {9.0, 14.0}, {10.0, 9.0}, {
 static void test_fuzzy_steps_no_overshoot(void **state)
 {
     loop_t *l = fuzzy_loop(state);
-    const tank_sim_kind_t kinds[] = {TANK_SIM_NONLINEAR, TANK_SIM_LINEAR, TANK_SIM_LINEAR};
+    const plant_kind_t kinds[] = {PLANT_NONLINEAR, PLANT_LINEAR, PLANT_LINEAR};
     const double nums[] = {0.0, 0.0, 0.1251};
     for (size_t i = 0; i < 3; i++) {
         l->lin_num = nums[i];
         for (size_t j = 0; j < sizeof fuzzy_steps / sizeof fuzzy_steps[0]; j++) {
-            const tank_sim_step_metrics_t m =
+            const loop_metrics_step_t m =
                 run_step_from(l, kinds[i], fuzzy_steps[j][0], fuzzy_steps[j][1], 1.0);
             assert_true(m.overshoot_pct <= 1.0);
             assert_true(m.rise_s > 0.0);
             /* Tank 1 never reaches its 30 cm rim (the PID with Table II gains does on the 5 cm step). */
-            assert_true(kinds[i] == TANK_SIM_LINEAR || l->h1_max < 30.0);
+            assert_true(kinds[i] == PLANT_LINEAR || l->h1_max < 30.0);
         }
     }
     /* Integral action stays alive: the FIS's Ki range starts above zero and the floor was never needed. */
@@ -305,7 +382,7 @@ static void test_fuzzy_steps_no_overshoot(void **state)
 static void test_fuzzy_sensor_model(void **state)
 {
     loop_t *l = fuzzy_loop(state);
-    const tank_sim_kind_t kinds[] = {TANK_SIM_NONLINEAR, TANK_SIM_LINEAR, TANK_SIM_LINEAR};
+    const plant_kind_t kinds[] = {PLANT_NONLINEAR, PLANT_LINEAR, PLANT_LINEAR};
     const double nums[] = {0.0, 0.0, 0.1251};
     const double delays[] = {0.0, 0.1};
     for (size_t d = 0; d < 2; d++) {
@@ -313,7 +390,7 @@ static void test_fuzzy_sensor_model(void **state)
             l->lin_num = nums[i];
             for (size_t j = 0; j < sizeof fuzzy_steps / sizeof fuzzy_steps[0]; j++) {
                 l->sensor = sensor_default(delays[d]);
-                const tank_sim_step_metrics_t m =
+                const loop_metrics_step_t m =
                     run_step_from(l, kinds[i], fuzzy_steps[j][0], fuzzy_steps[j][1], 1.0);
                 assert_true(m.overshoot_pct <= 1.0);
             }
@@ -326,36 +403,35 @@ static void test_fuzzy_robustness(void **state)
 {
     loop_t *l = fuzzy_loop(state);
     const struct {
-        tank_sim_kind_t kind;
+        plant_kind_t kind;
         double h0, r, tc;
     } cases[] = {
-        {TANK_SIM_NONLINEAR, 9.0, 10.0, 0.5},  {TANK_SIM_NONLINEAR, 9.0, 10.0, 2.0},
-        {TANK_SIM_NONLINEAR, 9.0, 14.0, 2.0},  {TANK_SIM_LINEAR, 9.0, 10.0, 2.0},
-        {TANK_SIM_NONLINEAR, 5.0, 6.0, 1.0},   {TANK_SIM_NONLINEAR, 5.0, 9.0, 1.0},
-        {TANK_SIM_NONLINEAR, 15.0, 16.0, 2.0}, {TANK_SIM_NONLINEAR, 15.0, 18.0, 1.0},
-        {TANK_SIM_NONLINEAR, 9.0, 8.0, 1.0},   {TANK_SIM_NONLINEAR, 15.0, 14.0, 1.0},
-        {TANK_SIM_NONLINEAR, 10.0, 9.0, 0.5},  {TANK_SIM_NONLINEAR, 10.0, 9.0, 2.0},
-        {TANK_SIM_LINEAR, 10.0, 9.0, 2.0},     {TANK_SIM_NONLINEAR, 9.0, 5.0, 1.0},
+        {PLANT_NONLINEAR, 9.0, 10.0, 0.5},  {PLANT_NONLINEAR, 9.0, 10.0, 2.0},
+        {PLANT_NONLINEAR, 9.0, 14.0, 2.0},  {PLANT_LINEAR, 9.0, 10.0, 2.0},
+        {PLANT_NONLINEAR, 5.0, 6.0, 1.0},   {PLANT_NONLINEAR, 5.0, 9.0, 1.0},
+        {PLANT_NONLINEAR, 15.0, 16.0, 2.0}, {PLANT_NONLINEAR, 15.0, 18.0, 1.0},
+        {PLANT_NONLINEAR, 9.0, 8.0, 1.0},   {PLANT_NONLINEAR, 15.0, 14.0, 1.0},
+        {PLANT_NONLINEAR, 10.0, 9.0, 0.5},  {PLANT_NONLINEAR, 10.0, 9.0, 2.0},
+        {PLANT_LINEAR, 10.0, 9.0, 2.0},     {PLANT_NONLINEAR, 9.0, 5.0, 1.0},
     };
     for (size_t i = 0; i < sizeof cases / sizeof cases[0]; i++) {
-        const tank_sim_step_metrics_t m =
-            run_step_from(l, cases[i].kind, cases[i].h0, cases[i].r, cases[i].tc);
+        const loop_metrics_step_t m = run_step_from(l, cases[i].kind, cases[i].h0, cases[i].r, cases[i].tc);
         assert_true(m.overshoot_pct <= 1.0);
     }
     /* Delay margin: a 0.3 s transport delay of an exact sensor. The nonlinear rig's loop has about 2.8 times
      * the gain of eq. (26) and is the one a delay destabilises (with Kp, Ki, Kd ranges 1/0.7 times the
      * shipped ones it cycles from 0.3 s on: docs/fuzzy_pid.md). */
     l->sensor = (sensor_t){.on = true, .delay_samples = 30, .rng = 1};
-    assert_true(run_step_from(l, TANK_SIM_NONLINEAR, 9.0, 10.0, 1.0).overshoot_pct <= 1.0);
-    assert_true(run_step_from(l, TANK_SIM_NONLINEAR, 10.0, 9.0, 1.0).overshoot_pct <= 1.0);
+    assert_true(run_step_from(l, PLANT_NONLINEAR, 9.0, 10.0, 1.0).overshoot_pct <= 1.0);
+    assert_true(run_step_from(l, PLANT_NONLINEAR, 10.0, 9.0, 1.0).overshoot_pct <= 1.0);
 }
 
 static void test_fuzzy_disturbances_return_to_setpoint(void **state)
 {
     loop_t *l = fuzzy_loop(state);
-    run_disturbance(l, TANK_SIM_NONLINEAR, DIST_QD2);
-    run_disturbance(l, TANK_SIM_NONLINEAR, DIST_A2);
-    run_disturbance(l, TANK_SIM_LINEAR, DIST_LINEAR_INPUT);
+    run_disturbance(l, PLANT_NONLINEAR, DIST_QD2);
+    run_disturbance(l, PLANT_NONLINEAR, DIST_A2);
+    run_disturbance(l, PLANT_LINEAR, DIST_LINEAR_INPUT);
 }
 
 int main(void)
