@@ -105,8 +105,8 @@ const char *tank_config_format_allowed(const tank_config_key_t *key, char *buf, 
 }
 
 /* Parses text for key into *out (and checks it), or fills problem with "<problem>". */
-tank_config_status_t tank_config_parse_value(const tank_config_key_t *key, const char *text,
-                                             tank_config_value_t *out, char *problem, size_t problem_size)
+static tank_config_status_t parse_value(const tank_config_key_t *key, const char *text,
+                                        tank_config_value_t *out, char *problem, size_t problem_size)
 {
     switch (key->type) {
     case TANK_CONFIG_DOUBLE: {
@@ -188,7 +188,7 @@ void tank_config_store_value(const tank_config_key_t *key, void *cfg, const tank
         memcpy(field, &value->e, sizeof value->e);
         break;
     case TANK_CONFIG_STRING: {
-        /* Length checked by tank_config_parse_value against key->size. */
+        /* Length checked by parse_value against key->size. */
         const size_t len = strlen(text);
         memcpy(field, text, len + 1);
         break;
@@ -196,18 +196,28 @@ void tank_config_store_value(const tank_config_key_t *key, void *cfg, const tank
     }
 }
 
-/* Validates and stores one value; on error the message starts with where (e.g. "file.ini:3"). */
-static tank_config_status_t apply_value(const tank_config_key_t *key, void *cfg, const char *where,
-                                        const char *value, tank_config_error_t *err)
+tank_config_status_t tank_config_parse_where(const tank_config_key_t *key, const char *where,
+                                             const char *value, tank_config_value_t *out,
+                                             tank_config_error_t *err)
 {
-    tank_config_value_t v;
     char problem[96];
-    const tank_config_status_t st = tank_config_parse_value(key, value, &v, problem, sizeof problem);
+    const tank_config_status_t st = parse_value(key, value, out, problem, sizeof problem);
     if (st != TANK_CONFIG_OK) {
         char allowed[TANK_CONFIG_ERROR_MAX / 2];
         tank_config_set_error(err, "%s: [%s] %s = '%.*s': %s; allowed: %s", where, key->section, key->key,
                               TANK_CONFIG_NAME_SHOWN_MAX, value, problem,
                               tank_config_format_allowed(key, allowed, sizeof allowed));
+    }
+    return st;
+}
+
+/* Validates and stores one value; on error the message starts with where (e.g. "file.ini:3"). */
+static tank_config_status_t apply_value(const tank_config_key_t *key, void *cfg, const char *where,
+                                        const char *value, tank_config_error_t *err)
+{
+    tank_config_value_t v;
+    const tank_config_status_t st = tank_config_parse_where(key, where, value, &v, err);
+    if (st != TANK_CONFIG_OK) {
         return st;
     }
     tank_config_store_value(key, cfg, &v, value);
@@ -406,7 +416,7 @@ static tank_config_status_t load_source(const tank_config_schema_t *schema, void
     return st;
 }
 
-tank_config_status_t tank_config_load_file(const tank_config_schema_t *schema, void *cfg, const char *path,
+tank_config_status_t tank_config_load_path(const char *path, tank_config_lines_fn load, void *target,
                                            tank_config_error_t *err)
 {
     FILE *f = fopen(path, "r");
@@ -416,12 +426,31 @@ tank_config_status_t tank_config_load_file(const tank_config_schema_t *schema, v
     }
     tank_lines_t src;
     tank_lines_init_stream(&src, f);
-    const tank_config_status_t st = load_source(schema, cfg, path, &src, err);
+    const tank_config_status_t st = load(target, path, &src, err);
     if (fclose(f) != 0 && st == TANK_CONFIG_OK) {
         tank_config_set_error(err, "%s: cannot close: %s", path, strerror(errno));
         return TANK_CONFIG_ERR_OPEN;
     }
     return st;
+}
+
+typedef struct {
+    const tank_config_schema_t *schema;
+    void *cfg;
+} ini_target_t;
+
+static tank_config_status_t load_ini_lines(void *target, const char *name, tank_lines_t *src,
+                                           tank_config_error_t *err)
+{
+    const ini_target_t *t = target;
+    return load_source(t->schema, t->cfg, name, src, err);
+}
+
+tank_config_status_t tank_config_load_file(const tank_config_schema_t *schema, void *cfg, const char *path,
+                                           tank_config_error_t *err)
+{
+    ini_target_t target = {.schema = schema, .cfg = cfg};
+    return tank_config_load_path(path, load_ini_lines, &target, err);
 }
 
 tank_config_status_t tank_config_load_string(const tank_config_schema_t *schema, void *cfg, const char *name,

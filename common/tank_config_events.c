@@ -122,13 +122,8 @@ static tank_config_status_t parse_event_line(tank_config_events_t *self, const t
         return TANK_CONFIG_ERR_BAD_VALUE;
     }
     tank_config_event_t *ev = &self->items[self->count];
-    char problem[96];
-    st = tank_config_parse_value(key, value, &ev->value, problem, sizeof problem);
+    st = tank_config_parse_where(key, where, value, &ev->value, err);
     if (st != TANK_CONFIG_OK) {
-        char allowed[TANK_CONFIG_ERROR_MAX / 2];
-        tank_config_set_error(err, "%s: [%s] %s = '%.*s': %s; allowed: %s", where, key->section, key->key,
-                              TANK_CONFIG_NAME_SHOWN_MAX, value, problem,
-                              tank_config_format_allowed(key, allowed, sizeof allowed));
         return st;
     }
     ev->t_us = t_us;
@@ -162,20 +157,24 @@ static tank_config_status_t load_events(tank_config_events_t *self, const tank_c
     return TANK_CONFIG_OK;
 }
 
+typedef struct {
+    tank_config_events_t *events;
+    const tank_config_schema_t *schema;
+} events_target_t;
+
+static tank_config_status_t load_event_lines(void *target, const char *name, tank_lines_t *src,
+                                             tank_config_error_t *err)
+{
+    const events_target_t *t = target;
+    return load_events(t->events, t->schema, name, src, err);
+}
+
 tank_config_status_t tank_config_events_load_file(tank_config_events_t *self,
                                                   const tank_config_schema_t *schema, const char *path,
                                                   tank_config_error_t *err)
 {
-    FILE *f = fopen(path, "r");
-    if (f == NULL) {
-        tank_config_set_error(err, "%s: cannot open: %s", path, strerror(errno));
-        return TANK_CONFIG_ERR_OPEN;
-    }
-    tank_lines_t src;
-    tank_lines_init_stream(&src, f);
-    const tank_config_status_t st = load_events(self, schema, path, &src, err);
-    (void)fclose(f); /* read-only: a close error cannot lose data */
-    return st;
+    events_target_t target = {.events = self, .schema = schema};
+    return tank_config_load_path(path, load_event_lines, &target, err);
 }
 
 tank_config_status_t tank_config_events_load_string(tank_config_events_t *self,

@@ -9,6 +9,7 @@
 #include <stddef.h>
 
 #include "tank_config.h"
+#include "tank_lines.h"
 
 /* A section/key name as written by the user is copied into messages up to this length. */
 #define TANK_CONFIG_NAME_SHOWN_MAX 64
@@ -23,11 +24,13 @@ void tank_config_append(char *buf, size_t size, const char *fmt, ...) __attribut
 /* "double", "int", "bool", "enum" or "string". */
 const char *tank_config_type_name(tank_config_type_t type);
 
-/* Parses text for key into *out (and checks it), or fills problem with "<problem>". */
-tank_config_status_t tank_config_parse_value(const tank_config_key_t *key, const char *text,
-                                             tank_config_value_t *out, char *problem, size_t problem_size);
+/* Parses value for key into *out (and checks it); on error the message "WHERE: [section] key = 'value':
+ * <problem>; allowed: <range or names>" in err. */
+tank_config_status_t tank_config_parse_where(const tank_config_key_t *key, const char *where,
+                                             const char *value, tank_config_value_t *out,
+                                             tank_config_error_t *err);
 
-/* Stores a parsed value (STRING: text, whose length tank_config_parse_value checked) into cfg's field. */
+/* Stores a parsed value (STRING: text, whose length tank_config_parse_where checked) into cfg's field. */
 void tank_config_store_value(const tank_config_key_t *key, void *cfg, const tank_config_value_t *value,
                              const char *text);
 
@@ -36,6 +39,16 @@ void tank_config_store_value(const tank_config_key_t *key, void *cfg, const tank
 tank_config_status_t tank_config_lookup(const tank_config_schema_t *schema, const char *where,
                                         const char *section, const char *key, const char *value,
                                         const tank_config_key_t **found, tank_config_error_t *err);
+
+/* Reads the lines of src (name stands for the source in messages) into the loader's own target. */
+typedef tank_config_status_t (*tank_config_lines_fn)(void *target, const char *name, tank_lines_t *src,
+                                                     tank_config_error_t *err);
+
+/* Runs load on the lines of the file at path (named path in messages): "PATH: cannot open: <strerror>"
+ * (TANK_CONFIG_ERR_OPEN) when it cannot be opened, "PATH: cannot close: <strerror>" when closing fails
+ * after a successful load; otherwise load's status. */
+tank_config_status_t tank_config_load_path(const char *path, tank_config_lines_fn load, void *target,
+                                           tank_config_error_t *err);
 
 /* Splits "section.key" into the two buffers of size bytes each. False if there is no dot, a part is empty or
  * a part is too long. */
