@@ -28,6 +28,8 @@
 #include "tank_cli.h"
 #include "tank_clock.h"
 #include "tank_config.h"
+#include "tank_config_events.h"
+#include "tank_config_print.h"
 
 #ifndef TANK_SOURCE_DIR
 #define TANK_SOURCE_DIR "."

@@ -22,6 +22,8 @@
 #include "tank_clock.h"
 #include "tank_config.h"
 #include "tank_rig.h"
+#include "tank_config_events.h"
+#include "tank_config_print.h"
 
 #define PLANT_EXIT_OK 0
 #define PLANT_EXIT_RUNTIME 1

@@ -9,13 +9,15 @@ get_filename_component(TANK_REPO_DIR ${CMAKE_CURRENT_SOURCE_DIR}/../../.. ABSOLU
 foreach(name controller controller_node)
   target_compile_definitions(test_${name} PRIVATE TEST_FIS_PATH="${TANK_REPO_DIR}/controller/fis/fuzzy_pid.fis")
 endforeach()
+# The closed-loop tests run the controller against the plant emulator's model.
+target_link_libraries(test_controller PRIVATE tank_plant_model)
 
 # docs/config-controller.md is generated from the key table: fail when the committed file is stale
 # (regenerate with: build/bin/tank-controller --help-config > docs/config-controller.md).
 add_test(NAME controller.config_doc
          COMMAND ${CMAKE_COMMAND} -DEXE=$<TARGET_FILE:tank-controller> -DDOC=${TANK_REPO_DIR}/docs/config-controller.md
                  -DOUT=${CMAKE_CURRENT_BINARY_DIR}/config-controller.generated.md -P
-                 ${CMAKE_CURRENT_SOURCE_DIR}/check_config_doc.cmake)
+                 ${PROJECT_SOURCE_DIR}/cmake/check_config_doc.cmake)
 set_tests_properties(controller.config_doc PROPERTIES LABELS unit)
 
 # The command line without a bus: usage errors and the help texts (exit status 0 or 2, contracts.md).
