@@ -4,44 +4,6 @@
 
 #include "tank_rig.h"
 
-/* The enums of rig.h mirror the DBC's value tables; these fail the build when the DBC changes under them. */
-_Static_assert(RIG_NMT_BOOT == TANK_RIG_HEARTBEAT_PUMP_STATE_BOOT_CHOICE, "DBC NMT state");
-_Static_assert(RIG_NMT_STOPPED == TANK_RIG_HEARTBEAT_PUMP_STATE_STOPPED_CHOICE, "DBC NMT state");
-_Static_assert(RIG_NMT_OPERATIONAL == TANK_RIG_HEARTBEAT_PUMP_STATE_OPERATIONAL_CHOICE, "DBC NMT state");
-_Static_assert(RIG_NMT_PRE_OPERATIONAL == TANK_RIG_HEARTBEAT_PUMP_STATE_PRE_OPERATIONAL_CHOICE,
-               "DBC NMT state");
-_Static_assert(RIG_PUMP_MODE_AUTO == TANK_RIG_PUMP_CMD_MODE_AUTO_CHOICE, "DBC pump mode");
-_Static_assert(RIG_PUMP_MODE_SAFE == TANK_RIG_PUMP_CMD_MODE_SAFE_CHOICE, "DBC pump mode");
-_Static_assert(RIG_PUMP_STOPPED == TANK_RIG_PUMP_FB_STATE_STOPPED_CHOICE, "DBC pump state");
-_Static_assert(RIG_PUMP_RUNNING == TANK_RIG_PUMP_FB_STATE_RUNNING_CHOICE, "DBC pump state");
-_Static_assert(RIG_PUMP_FAULT == TANK_RIG_PUMP_FB_STATE_FAULT_CHOICE, "DBC pump state");
-_Static_assert(RIG_CTRL_INIT == TANK_RIG_CTRL_STATUS_STATE_INIT_CHOICE, "DBC controller state");
-_Static_assert(RIG_CTRL_WAIT_FOR_NODES == TANK_RIG_CTRL_STATUS_STATE_WAIT_FOR_NODES_CHOICE,
-               "DBC controller state");
-_Static_assert(RIG_CTRL_RUN == TANK_RIG_CTRL_STATUS_STATE_RUN_CHOICE, "DBC controller state");
-_Static_assert(RIG_CTRL_SAFE == TANK_RIG_CTRL_STATUS_STATE_SAFE_CHOICE, "DBC controller state");
-_Static_assert(RIG_ALGO_PID == TANK_RIG_CTRL_STATUS_ALGORITHM_PID_CHOICE, "DBC algorithm");
-_Static_assert(RIG_ALGO_FUZZY_PID == TANK_RIG_CTRL_STATUS_ALGORITHM_FUZZY_PID_CHOICE, "DBC algorithm");
-_Static_assert(RIG_CTRL_CMD_RESET == TANK_RIG_CTRL_CMD_COMMAND_RESET_CHOICE, "DBC controller command");
-_Static_assert(RIG_CTRL_CMD_SET_ALGORITHM == TANK_RIG_CTRL_CMD_COMMAND_SET_ALGORITHM_CHOICE,
-               "DBC controller command");
-_Static_assert(RIG_ALGO_PID == TANK_RIG_CTRL_CMD_ALGORITHM_PID_CHOICE, "DBC algorithm");
-_Static_assert(RIG_ALGO_FUZZY_PID == TANK_RIG_CTRL_CMD_ALGORITHM_FUZZY_PID_CHOICE, "DBC algorithm");
-_Static_assert(RIG_SEVERITY_CRITICAL == TANK_RIG_EMCY_PUMP_SEVERITY_CRITICAL_CHOICE, "DBC severity");
-_Static_assert(RIG_EMCY_SENSOR == TANK_RIG_EMCY_PUMP_ERROR_CODE_SENSOR_CHOICE, "DBC EMCY code");
-_Static_assert(RIG_EMCY_E2E_FAILURE == TANK_RIG_EMCY_PUMP_ERROR_CODE_E2_E_FAILURE_CHOICE, "DBC EMCY code");
-_Static_assert(RIG_EMCY_COMMAND_TIMEOUT == TANK_RIG_EMCY_PUMP_ERROR_CODE_COMMAND_TIMEOUT_CHOICE,
-               "DBC EMCY code");
-_Static_assert(RIG_EMCY_HEARTBEAT_TIMEOUT == TANK_RIG_EMCY_PUMP_ERROR_CODE_HEARTBEAT_TIMEOUT_CHOICE,
-               "DBC EMCY code");
-_Static_assert(RIG_EMCY_LEVEL_HIGH_HIGH == TANK_RIG_EMCY_PUMP_ERROR_CODE_LEVEL_HIGH_HIGH_CHOICE,
-               "DBC EMCY code");
-_Static_assert(RIG_EMCY_DRY_RUN == TANK_RIG_EMCY_PUMP_ERROR_CODE_DRY_RUN_CHOICE, "DBC EMCY code");
-_Static_assert(TANK_RIG_EMCY_CONTROLLER_FRAME_ID == 0x080u + RIG_NODE_CONTROLLER, "EMCY = 0x080 + node");
-_Static_assert(TANK_RIG_EMCY_HMI_FRAME_ID == 0x080u + RIG_NODE_HMI, "EMCY = 0x080 + node");
-_Static_assert(TANK_RIG_HEARTBEAT_CONTROLLER_FRAME_ID == 0x700u + RIG_NODE_CONTROLLER, "HB = 0x700 + node");
-_Static_assert(TANK_RIG_HEARTBEAT_HMI_FRAME_ID == 0x700u + RIG_NODE_HMI, "HB = 0x700 + node");
-
 #define FRAME(M, kind, node, e2e, cycle)                                                                     \
     {                                                                                                        \
         TANK_RIG_##M##_FRAME_ID, TANK_RIG_##M##_NAME, kind, node, TANK_RIG_##M##_LENGTH, e2e, cycle          \

@@ -8,6 +8,9 @@
  *   (or not in its value table), each with its own status. Never reads beyond can_dlc or 8 bytes.
  * - rig_rx_t: decode + a per-stream E2E checker + statistics, for a node's receive path.
  *
+ * The enums below are the DBC's value tables: each constant is the cantools choice macro of its signal, so
+ * a value is written only in tank_rig.dbc.
+ *
  * Nothing here allocates or keeps global mutable state: the caller owns every struct.
  */
 #ifndef TANK_PROTOCOL_RIG_H
@@ -19,6 +22,7 @@
 #include <stdint.h>
 
 #include "e2e.h"
+#include "tank_rig.h"
 
 /* Physical ranges of the DBC (unit test checks them against the generated range checks). */
 #define RIG_PUMP_FLOW_MAX_CM3S 300.0 /* PUMP_CMD.FlowCmd and PUMP_FB.FlowAct: 0..300 cm^3/s, 0.01 */
@@ -43,13 +47,14 @@ typedef enum {
     RIG_STATUS_COUNT
 } rig_status_t;
 
+/* The DBC's NodeId table (EMCY Node signal); HEARTBEAT_<node> is 0x700 + node. */
 typedef enum {
-    RIG_NODE_NONE = 0,
-    RIG_NODE_CONTROLLER = 1,
-    RIG_NODE_PUMP = 2,
-    RIG_NODE_LEVEL1 = 3,
-    RIG_NODE_LEVEL2 = 4,
-    RIG_NODE_HMI = 5
+    RIG_NODE_NONE = 0, /* not a node: no frame */
+    RIG_NODE_CONTROLLER = TANK_RIG_EMCY_CONTROLLER_NODE_CONTROLLER_CHOICE,
+    RIG_NODE_PUMP = TANK_RIG_EMCY_CONTROLLER_NODE_PUMP_CHOICE,
+    RIG_NODE_LEVEL1 = TANK_RIG_EMCY_CONTROLLER_NODE_LEVEL1_CHOICE,
+    RIG_NODE_LEVEL2 = TANK_RIG_EMCY_CONTROLLER_NODE_LEVEL2_CHOICE,
+    RIG_NODE_HMI = TANK_RIG_EMCY_CONTROLLER_NODE_HMI_CHOICE
 } rig_node_t;
 
 typedef enum {
@@ -83,8 +88,8 @@ typedef struct {
 } rig_level_t;
 
 typedef enum {
-    RIG_PUMP_MODE_AUTO = 0, /* follow flow_cm3s */
-    RIG_PUMP_MODE_SAFE = 1  /* controller in SAFE: drive ramps to 0 and ignores flow_cm3s */
+    RIG_PUMP_MODE_AUTO = TANK_RIG_PUMP_CMD_MODE_AUTO_CHOICE, /* follow flow_cm3s */
+    RIG_PUMP_MODE_SAFE = TANK_RIG_PUMP_CMD_MODE_SAFE_CHOICE  /* controller in SAFE: drive ramps to 0, ignores flow */
 } rig_pump_mode_t;
 
 typedef struct {
@@ -93,7 +98,11 @@ typedef struct {
     rig_pump_mode_t mode;
 } rig_pump_cmd_t;
 
-typedef enum { RIG_PUMP_STOPPED = 0, RIG_PUMP_RUNNING = 1, RIG_PUMP_FAULT = 2 } rig_pump_state_t;
+typedef enum {
+    RIG_PUMP_STOPPED = TANK_RIG_PUMP_FB_STATE_STOPPED_CHOICE,
+    RIG_PUMP_RUNNING = TANK_RIG_PUMP_FB_STATE_RUNNING_CHOICE,
+    RIG_PUMP_FAULT = TANK_RIG_PUMP_FB_STATE_FAULT_CHOICE
+} rig_pump_state_t;
 
 /* PUMP_FB fault bits. */
 #define RIG_PUMP_FAULT_WATCHDOG 0x01u /* no valid PUMP_CMD within the drive's watchdog time */
@@ -109,11 +118,12 @@ typedef struct {
     uint8_t sync_echo; /* counter of the SYNC this frame answers */
 } rig_pump_fb_t;
 
+/* The DBC's NmtState table (the State signal of every HEARTBEAT_<node>). */
 typedef enum {
-    RIG_NMT_BOOT = 0,
-    RIG_NMT_STOPPED = 4,
-    RIG_NMT_OPERATIONAL = 5,
-    RIG_NMT_PRE_OPERATIONAL = 127
+    RIG_NMT_BOOT = TANK_RIG_HEARTBEAT_PUMP_STATE_BOOT_CHOICE,
+    RIG_NMT_STOPPED = TANK_RIG_HEARTBEAT_PUMP_STATE_STOPPED_CHOICE,
+    RIG_NMT_OPERATIONAL = TANK_RIG_HEARTBEAT_PUMP_STATE_OPERATIONAL_CHOICE,
+    RIG_NMT_PRE_OPERATIONAL = TANK_RIG_HEARTBEAT_PUMP_STATE_PRE_OPERATIONAL_CHOICE
 } rig_nmt_state_t;
 
 /* HEARTBEAT_<node>; the node is rig_msg_t.node. */
@@ -123,29 +133,29 @@ typedef struct {
 } rig_heartbeat_t;
 
 typedef enum {
-    RIG_SEVERITY_INFO = 0,
-    RIG_SEVERITY_WARNING = 1,
-    RIG_SEVERITY_ERROR = 2,
-    RIG_SEVERITY_CRITICAL = 3
+    RIG_SEVERITY_INFO = TANK_RIG_EMCY_CONTROLLER_SEVERITY_INFO_CHOICE,
+    RIG_SEVERITY_WARNING = TANK_RIG_EMCY_CONTROLLER_SEVERITY_WARNING_CHOICE,
+    RIG_SEVERITY_ERROR = TANK_RIG_EMCY_CONTROLLER_SEVERITY_ERROR_CHOICE,
+    RIG_SEVERITY_CRITICAL = TANK_RIG_EMCY_CONTROLLER_SEVERITY_CRITICAL_CHOICE
 } rig_severity_t;
 
 /* EMCY error codes (the DBC's value table; any 16-bit code decodes, these are the ones we send). */
 typedef enum {
-    RIG_EMCY_NO_ERROR = 0x0000, /* error reset: all errors of the node are gone */
-    RIG_EMCY_GENERIC = 0x1000,
-    RIG_EMCY_OVER_CURRENT = 0x2310,
-    RIG_EMCY_OVER_TEMPERATURE = 0x4210,
-    RIG_EMCY_HARDWARE = 0x5000,
-    RIG_EMCY_SOFTWARE = 0x6000,
-    RIG_EMCY_SENSOR = 0x7300,
-    RIG_EMCY_CAN_OVERRUN = 0x8110,
-    RIG_EMCY_CAN_ERROR_PASSIVE = 0x8120,
-    RIG_EMCY_HEARTBEAT_TIMEOUT = 0x8130, /* info: node number whose heartbeat is missing */
-    RIG_EMCY_CAN_BUS_OFF_RECOVERED = 0x8140,
-    RIG_EMCY_E2E_FAILURE = 0x8200,     /* info: CAN ID of the failing stream */
-    RIG_EMCY_COMMAND_TIMEOUT = 0x8250, /* info: CAN ID of the command stream that timed out */
-    RIG_EMCY_LEVEL_HIGH_HIGH = 0xFF01,
-    RIG_EMCY_DRY_RUN = 0xFF02
+    RIG_EMCY_NO_ERROR = TANK_RIG_EMCY_CONTROLLER_ERROR_CODE_NO_ERROR_CHOICE, /* error reset: all errors of the node are gone */
+    RIG_EMCY_GENERIC = TANK_RIG_EMCY_CONTROLLER_ERROR_CODE_GENERIC_CHOICE,
+    RIG_EMCY_OVER_CURRENT = TANK_RIG_EMCY_CONTROLLER_ERROR_CODE_OVER_CURRENT_CHOICE,
+    RIG_EMCY_OVER_TEMPERATURE = TANK_RIG_EMCY_CONTROLLER_ERROR_CODE_OVER_TEMPERATURE_CHOICE,
+    RIG_EMCY_HARDWARE = TANK_RIG_EMCY_CONTROLLER_ERROR_CODE_HARDWARE_CHOICE,
+    RIG_EMCY_SOFTWARE = TANK_RIG_EMCY_CONTROLLER_ERROR_CODE_SOFTWARE_CHOICE,
+    RIG_EMCY_SENSOR = TANK_RIG_EMCY_CONTROLLER_ERROR_CODE_SENSOR_CHOICE,
+    RIG_EMCY_CAN_OVERRUN = TANK_RIG_EMCY_CONTROLLER_ERROR_CODE_CAN_OVERRUN_CHOICE,
+    RIG_EMCY_CAN_ERROR_PASSIVE = TANK_RIG_EMCY_CONTROLLER_ERROR_CODE_CAN_ERROR_PASSIVE_CHOICE,
+    RIG_EMCY_HEARTBEAT_TIMEOUT = TANK_RIG_EMCY_CONTROLLER_ERROR_CODE_HEARTBEAT_TIMEOUT_CHOICE, /* info: node number whose heartbeat is missing */
+    RIG_EMCY_CAN_BUS_OFF_RECOVERED = TANK_RIG_EMCY_CONTROLLER_ERROR_CODE_CAN_BUS_OFF_RECOVERED_CHOICE,
+    RIG_EMCY_E2E_FAILURE = TANK_RIG_EMCY_CONTROLLER_ERROR_CODE_E2_E_FAILURE_CHOICE,     /* info: CAN ID of the failing stream */
+    RIG_EMCY_COMMAND_TIMEOUT = TANK_RIG_EMCY_CONTROLLER_ERROR_CODE_COMMAND_TIMEOUT_CHOICE, /* info: CAN ID of the command stream that timed out */
+    RIG_EMCY_LEVEL_HIGH_HIGH = TANK_RIG_EMCY_CONTROLLER_ERROR_CODE_LEVEL_HIGH_HIGH_CHOICE,
+    RIG_EMCY_DRY_RUN = TANK_RIG_EMCY_CONTROLLER_ERROR_CODE_DRY_RUN_CHOICE
 } rig_emcy_code_t;
 
 /* EMCY_<node>; the node is rig_msg_t.node (the frame's Node signal is written from it and checked on decode).
@@ -161,18 +171,23 @@ typedef struct {
 } rig_setpoint_t;
 
 typedef enum {
-    RIG_CTRL_INIT = 0,
-    RIG_CTRL_WAIT_FOR_NODES = 1,
-    RIG_CTRL_RUN = 2,
-    RIG_CTRL_SAFE = 3
+    RIG_CTRL_INIT = TANK_RIG_CTRL_STATUS_STATE_INIT_CHOICE,
+    RIG_CTRL_WAIT_FOR_NODES = TANK_RIG_CTRL_STATUS_STATE_WAIT_FOR_NODES_CHOICE,
+    RIG_CTRL_RUN = TANK_RIG_CTRL_STATUS_STATE_RUN_CHOICE,
+    RIG_CTRL_SAFE = TANK_RIG_CTRL_STATUS_STATE_SAFE_CHOICE
 } rig_ctrl_state_t;
 
-typedef enum { RIG_ALGO_PID = 0, RIG_ALGO_FUZZY_PID = 1 } rig_algorithm_t;
+/* CTRL_STATUS.Algorithm; CTRL_CMD.Algorithm has the same table (tests/python/protocol checks that). */
+typedef enum {
+    RIG_ALGO_PID = TANK_RIG_CTRL_STATUS_ALGORITHM_PID_CHOICE,
+    RIG_ALGO_FUZZY_PID = TANK_RIG_CTRL_STATUS_ALGORITHM_FUZZY_PID_CHOICE
+} rig_algorithm_t;
 
 /* CTRL_CMD.Command (the DBC's value table). */
 typedef enum {
-    RIG_CTRL_CMD_RESET = 1,        /* leave SAFE if no trip condition persists */
-    RIG_CTRL_CMD_SET_ALGORITHM = 2 /* switch to rig_ctrl_cmd_t.algorithm (bumpless in RUN) */
+    RIG_CTRL_CMD_RESET = TANK_RIG_CTRL_CMD_COMMAND_RESET_CHOICE, /* leave SAFE if no trip condition persists */
+    /* switch to rig_ctrl_cmd_t.algorithm (bumpless in RUN) */
+    RIG_CTRL_CMD_SET_ALGORITHM = TANK_RIG_CTRL_CMD_COMMAND_SET_ALGORITHM_CHOICE
 } rig_ctrl_command_t;
 
 /* CTRL_CMD: an operator command to the controller (HMI -> CONTROLLER, E2E, on demand). */
