@@ -27,39 +27,68 @@
 #include <stdint.h>
 
 #include "e2e.h"
+#include "rig.h"
+#include "tankhil_controller_status_t.h"
 
+/* The CTRL_STATUS State table of the DBC (controller_status_t.state carries the same values). */
 typedef enum {
-    SUPERVISOR_INIT = 0, /* values match controller_status_t.state and the CTRL_STATUS State signal */
-    SUPERVISOR_WAIT_FOR_NODES = 1,
-    SUPERVISOR_RUN = 2,
-    SUPERVISOR_SAFE = 3,
+    SUPERVISOR_INIT = RIG_CTRL_INIT,
+    SUPERVISOR_WAIT_FOR_NODES = RIG_CTRL_WAIT_FOR_NODES,
+    SUPERVISOR_RUN = RIG_CTRL_RUN,
+    SUPERVISOR_SAFE = RIG_CTRL_SAFE,
 } supervisor_state_t;
 
-/* CTRL_FAULT_* bits (controller_status_t.fault_bits, CTRL_STATUS Faults): the names of contracts.md. The
- * trip conditions (CTRL_FAULT_TRIP_MASK) send RUN to SAFE; the others are warnings. */
-#define CTRL_FAULT_LEVEL1_TIMEOUT (1u << 0)     /* no valid LEVEL1 frame within level_timeout */
-#define CTRL_FAULT_LEVEL2_TIMEOUT (1u << 1)     /* no valid LEVEL2 frame within level_timeout */
-#define CTRL_FAULT_PUMP_FB_TIMEOUT (1u << 2)    /* > pump_fb_max_periods periods without valid PUMP_FB */
-#define CTRL_FAULT_E2E_LEVEL1 (1u << 3)         /* e2e_error_limit consecutive E2E errors on LEVEL1 */
-#define CTRL_FAULT_E2E_LEVEL2 (1u << 4)         /* ... on LEVEL2 */
-#define CTRL_FAULT_E2E_PUMP_FB (1u << 5)        /* ... on PUMP_FB */
-#define CTRL_FAULT_HB_PUMP (1u << 6)            /* PUMP heartbeat missing/late or not OPERATIONAL */
-#define CTRL_FAULT_HB_LEVEL1 (1u << 7)          /* LEVEL1 heartbeat ... */
-#define CTRL_FAULT_HB_LEVEL2 (1u << 8)          /* LEVEL2 heartbeat ... */
-#define CTRL_FAULT_PUMP_FEEDBACK (1u << 9)      /* |flow feedback - lagged command| > tolerance for fb_time */
-#define CTRL_FAULT_PUMP_FAULT (1u << 10)        /* PUMP_FB fault bits set or drive state FAULT */
-#define CTRL_FAULT_SENSOR1_FAULT (1u << 11)     /* LEVEL1 SensorFault bit */
-#define CTRL_FAULT_SENSOR2_FAULT (1u << 12)     /* LEVEL2 SensorFault bit */
-#define CTRL_FAULT_HIGH_HIGH_PERSIST (1u << 13) /* high-high interlock active longer than hh_trip */
-#define CTRL_FAULT_ALGORITHM (1u << 14)         /* the control algorithm reported an error */
-#define CTRL_FAULT_HIGH_HIGH (1u << 16)         /* warning: high-high interlock active, pump forced off */
-#define CTRL_FAULT_LOW_LOW1 (1u << 17)          /* warning: tank-1 level below low_low1 */
-#define CTRL_FAULT_SETPOINT_REJECTED (1u << 18) /* warning: the last setpoint request was rejected */
-#define CTRL_FAULT_NODE_FLAG (1u << 19)         /* warning: a node's heartbeat carries its fault flag */
-#define CTRL_FAULT_E2E_ERRORS (1u << 20)        /* warning: an E2E error this period (below the limit) */
-#define CTRL_FAULT_LOCKSTEP_TIMEOUT (1u << 21)  /* warning: lockstep period advanced without PUMP_FB */
-#define CTRL_FAULT_TX_ERROR (1u << 22)          /* warning: a frame could not be sent this period */
-#define CTRL_FAULT_TRIP_MASK 0x7FFFu
+/* CTRL_FAULT_* bits (controller_status_t.fault_bits and safe_cause, CTRL_STATUS Faults): the names of
+ * contracts.md. Each bit is defined once, as an LCM constant of protocol/lcm/controller_status_t.lcm, which
+ * Python reads too; here it only becomes unsigned. */
+#define CTRL_FAULT_BIT_(name) ((uint32_t)TANKHIL_CONTROLLER_STATUS_T_FAULT_##name)
+/* Trip conditions: any of them sends RUN to SAFE. */
+/* no valid LEVEL1 frame within level_timeout */
+#define CTRL_FAULT_LEVEL1_TIMEOUT CTRL_FAULT_BIT_(LEVEL1_TIMEOUT)
+/* no valid LEVEL2 frame within level_timeout */
+#define CTRL_FAULT_LEVEL2_TIMEOUT CTRL_FAULT_BIT_(LEVEL2_TIMEOUT)
+/* > pump_fb_max_periods periods without valid PUMP_FB */
+#define CTRL_FAULT_PUMP_FB_TIMEOUT CTRL_FAULT_BIT_(PUMP_FB_TIMEOUT)
+/* e2e_error_limit consecutive E2E errors on LEVEL1 */
+#define CTRL_FAULT_E2E_LEVEL1 CTRL_FAULT_BIT_(E2E_LEVEL1)
+/* e2e_error_limit consecutive E2E errors on LEVEL2 */
+#define CTRL_FAULT_E2E_LEVEL2 CTRL_FAULT_BIT_(E2E_LEVEL2)
+/* e2e_error_limit consecutive E2E errors on PUMP_FB */
+#define CTRL_FAULT_E2E_PUMP_FB CTRL_FAULT_BIT_(E2E_PUMP_FB)
+/* PUMP heartbeat missing/late or not OPERATIONAL */
+#define CTRL_FAULT_HB_PUMP CTRL_FAULT_BIT_(HB_PUMP)
+/* LEVEL1 heartbeat missing/late or not OPERATIONAL */
+#define CTRL_FAULT_HB_LEVEL1 CTRL_FAULT_BIT_(HB_LEVEL1)
+/* LEVEL2 heartbeat missing/late or not OPERATIONAL */
+#define CTRL_FAULT_HB_LEVEL2 CTRL_FAULT_BIT_(HB_LEVEL2)
+/* |flow feedback - lagged command| > tolerance for fb_time */
+#define CTRL_FAULT_PUMP_FEEDBACK CTRL_FAULT_BIT_(PUMP_FEEDBACK)
+/* PUMP_FB fault bits set or drive state FAULT */
+#define CTRL_FAULT_PUMP_FAULT CTRL_FAULT_BIT_(PUMP_FAULT)
+/* LEVEL1 SensorFault bit */
+#define CTRL_FAULT_SENSOR1_FAULT CTRL_FAULT_BIT_(SENSOR1_FAULT)
+/* LEVEL2 SensorFault bit */
+#define CTRL_FAULT_SENSOR2_FAULT CTRL_FAULT_BIT_(SENSOR2_FAULT)
+/* high-high interlock active longer than hh_trip */
+#define CTRL_FAULT_HIGH_HIGH_PERSIST CTRL_FAULT_BIT_(HIGH_HIGH_PERSIST)
+/* the control algorithm reported an error */
+#define CTRL_FAULT_ALGORITHM CTRL_FAULT_BIT_(ALGORITHM)
+/* Warnings: shown in fault_bits, never a trip. */
+/* high-high interlock active, pump forced off */
+#define CTRL_FAULT_HIGH_HIGH CTRL_FAULT_BIT_(HIGH_HIGH)
+/* tank-1 level below low_low1 */
+#define CTRL_FAULT_LOW_LOW1 CTRL_FAULT_BIT_(LOW_LOW1)
+/* the last setpoint request was rejected */
+#define CTRL_FAULT_SETPOINT_REJECTED CTRL_FAULT_BIT_(SETPOINT_REJECTED)
+/* a node's heartbeat carries its fault flag */
+#define CTRL_FAULT_NODE_FLAG CTRL_FAULT_BIT_(NODE_FLAG)
+/* an E2E error this period (below the limit) */
+#define CTRL_FAULT_E2E_ERRORS CTRL_FAULT_BIT_(E2E_ERRORS)
+/* lockstep period advanced without PUMP_FB */
+#define CTRL_FAULT_LOCKSTEP_TIMEOUT CTRL_FAULT_BIT_(LOCKSTEP_TIMEOUT)
+/* a frame could not be sent this period */
+#define CTRL_FAULT_TX_ERROR CTRL_FAULT_BIT_(TX_ERROR)
+#define CTRL_FAULT_TRIP_MASK CTRL_FAULT_BIT_(TRIP_MASK)
 
 typedef enum {
     SUPERVISOR_STREAM_LEVEL1 = 0,
@@ -75,33 +104,33 @@ typedef enum {
     SUPERVISOR_NODE_COUNT
 } supervisor_node_t;
 
-/* Status bits of a level frame (the DBC's LEVELn signals). */
-#define SUPERVISOR_LEVEL_UNDER_RANGE (1u << 0)  /* level clamped to 0: usable */
-#define SUPERVISOR_LEVEL_OVER_RANGE (1u << 1)   /* level clamped to the span: usable, counts as high-high */
-#define SUPERVISOR_LEVEL_SENSOR_FAULT (1u << 2) /* must not be used: SENSORn_FAULT */
-#define SUPERVISOR_LEVEL_NOT_READY (1u << 3)    /* must not be used (start-up): no refresh of the timeout */
+/* Status bits of a level frame, as rig_decode gives them (rig_level_t.status). */
+#define SUPERVISOR_LEVEL_UNDER_RANGE RIG_LEVEL_UNDER_RANGE   /* level clamped to 0: usable */
+#define SUPERVISOR_LEVEL_OVER_RANGE RIG_LEVEL_OVER_RANGE     /* clamped to the span: usable, is high-high */
+#define SUPERVISOR_LEVEL_SENSOR_FAULT RIG_LEVEL_SENSOR_FAULT /* must not be used: SENSORn_FAULT */
+#define SUPERVISOR_LEVEL_NOT_READY RIG_LEVEL_NOT_READY       /* must not be used (start-up): no refresh */
 
-/* PUMP_FB fault bits (the DBC's Fault* signals) and drive states. */
-#define SUPERVISOR_PUMP_FAULT_WATCHDOG (1u << 0)
-#define SUPERVISOR_PUMP_FAULT_OVER_CURRENT (1u << 1)
-#define SUPERVISOR_PUMP_FAULT_OVER_TEMP (1u << 2)
-#define SUPERVISOR_PUMP_FAULT_DRY_RUN (1u << 3)
-#define SUPERVISOR_PUMP_STATE_FAULT 2u
+/* PUMP_FB fault bits (rig_pump_fb_t.faults) and the DBC's drive state FAULT. */
+#define SUPERVISOR_PUMP_FAULT_WATCHDOG RIG_PUMP_FAULT_WATCHDOG
+#define SUPERVISOR_PUMP_FAULT_OVER_CURRENT RIG_PUMP_FAULT_OVER_CURRENT
+#define SUPERVISOR_PUMP_FAULT_OVER_TEMP RIG_PUMP_FAULT_OVER_TEMP
+#define SUPERVISOR_PUMP_FAULT_DRY_RUN RIG_PUMP_FAULT_DRY_RUN
+#define SUPERVISOR_PUMP_STATE_FAULT TANK_RIG_PUMP_FB_STATE_FAULT_CHOICE
 
-/* CANopen NMT state OPERATIONAL (HEARTBEAT State signal). */
-#define SUPERVISOR_NMT_OPERATIONAL 5u
+/* CANopen NMT state OPERATIONAL (the DBC's NmtState table, HEARTBEAT State signal). */
+#define SUPERVISOR_NMT_OPERATIONAL TANK_RIG_HEARTBEAT_PUMP_STATE_OPERATIONAL_CHOICE
 
-/* EMCY error codes (the DBC's ErrorCode value table). */
-#define SUPERVISOR_EMCY_NO_ERROR 0x0000u
-#define SUPERVISOR_EMCY_GENERIC 0x1000u
-#define SUPERVISOR_EMCY_HARDWARE 0x5000u
-#define SUPERVISOR_EMCY_SOFTWARE 0x6000u
-#define SUPERVISOR_EMCY_SENSOR 0x7300u
-#define SUPERVISOR_EMCY_HEARTBEAT_TIMEOUT 0x8130u
-#define SUPERVISOR_EMCY_E2E_FAILURE 0x8200u
-#define SUPERVISOR_EMCY_LEVEL_HIGH_HIGH 0xFF01u
-#define SUPERVISOR_EMCY_SEVERITY_INFO 0u
-#define SUPERVISOR_EMCY_SEVERITY_CRITICAL 3u
+/* EMCY error codes and severities (the DBC's ErrorCode and Severity value tables). */
+#define SUPERVISOR_EMCY_NO_ERROR TANK_RIG_EMCY_CONTROLLER_ERROR_CODE_NO_ERROR_CHOICE
+#define SUPERVISOR_EMCY_GENERIC TANK_RIG_EMCY_CONTROLLER_ERROR_CODE_GENERIC_CHOICE
+#define SUPERVISOR_EMCY_HARDWARE TANK_RIG_EMCY_CONTROLLER_ERROR_CODE_HARDWARE_CHOICE
+#define SUPERVISOR_EMCY_SOFTWARE TANK_RIG_EMCY_CONTROLLER_ERROR_CODE_SOFTWARE_CHOICE
+#define SUPERVISOR_EMCY_SENSOR TANK_RIG_EMCY_CONTROLLER_ERROR_CODE_SENSOR_CHOICE
+#define SUPERVISOR_EMCY_HEARTBEAT_TIMEOUT TANK_RIG_EMCY_CONTROLLER_ERROR_CODE_HEARTBEAT_TIMEOUT_CHOICE
+#define SUPERVISOR_EMCY_E2E_FAILURE TANK_RIG_EMCY_CONTROLLER_ERROR_CODE_E2_E_FAILURE_CHOICE
+#define SUPERVISOR_EMCY_LEVEL_HIGH_HIGH TANK_RIG_EMCY_CONTROLLER_ERROR_CODE_LEVEL_HIGH_HIGH_CHOICE
+#define SUPERVISOR_EMCY_SEVERITY_INFO TANK_RIG_EMCY_CONTROLLER_SEVERITY_INFO_CHOICE
+#define SUPERVISOR_EMCY_SEVERITY_CRITICAL TANK_RIG_EMCY_CONTROLLER_SEVERITY_CRITICAL_CHOICE
 
 typedef struct {
     uint64_t level_timeout_us; /* > 0 */

@@ -4,6 +4,8 @@
 #include <stdio.h>
 #include <string.h>
 
+#include "tank_channels.h"
+
 static const char *const plant_config_model_names[] = {"nonlinear", "linear", NULL};
 static const char *const plant_config_integrator_names[] = {"bdf", "adams", NULL};
 static const char *const plant_config_sensor_fault_names[] = {"none",  "stuck",   "dropout",       "spike",
@@ -163,10 +165,10 @@ static const tank_config_key_t plant_config_keys[] = {
      .type = TANK_CONFIG_STRING,
      .unit = "",
      .default_text = "udpm://239.255.76.67:7667?ttl=0",
-     .help = "LCM provider URL (TANK_PLANT_TRUTH, TANK_BUS_STATS)",
+     .help = "LCM provider URL (" TANK_CHANNEL_PLANT_TRUTH ", " TANK_CHANNEL_BUS_STATS ")",
      TANK_CONFIG_FIELD(plant_config_t, lcm.url)},
     PC_DOUBLE("lcm", "stats_period", lcm.stats_period_s, 0.01, 3600.0, "s", "1", false,
-              "plant time between TANK_BUS_STATS messages"),
+              "plant time between " TANK_CHANNEL_BUS_STATS " messages"),
 
     {.section = "can",
      .key = "iface",

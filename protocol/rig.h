@@ -89,7 +89,8 @@ typedef struct {
 
 typedef enum {
     RIG_PUMP_MODE_AUTO = TANK_RIG_PUMP_CMD_MODE_AUTO_CHOICE, /* follow flow_cm3s */
-    RIG_PUMP_MODE_SAFE = TANK_RIG_PUMP_CMD_MODE_SAFE_CHOICE  /* controller in SAFE: drive ramps to 0, ignores flow */
+    /* controller in SAFE: drive ramps to 0, ignores flow */
+    RIG_PUMP_MODE_SAFE = TANK_RIG_PUMP_CMD_MODE_SAFE_CHOICE
 } rig_pump_mode_t;
 
 typedef struct {
@@ -141,7 +142,8 @@ typedef enum {
 
 /* EMCY error codes (the DBC's value table; any 16-bit code decodes, these are the ones we send). */
 typedef enum {
-    RIG_EMCY_NO_ERROR = TANK_RIG_EMCY_CONTROLLER_ERROR_CODE_NO_ERROR_CHOICE, /* error reset: all errors of the node are gone */
+    /* error reset: all errors of the node are gone */
+    RIG_EMCY_NO_ERROR = TANK_RIG_EMCY_CONTROLLER_ERROR_CODE_NO_ERROR_CHOICE,
     RIG_EMCY_GENERIC = TANK_RIG_EMCY_CONTROLLER_ERROR_CODE_GENERIC_CHOICE,
     RIG_EMCY_OVER_CURRENT = TANK_RIG_EMCY_CONTROLLER_ERROR_CODE_OVER_CURRENT_CHOICE,
     RIG_EMCY_OVER_TEMPERATURE = TANK_RIG_EMCY_CONTROLLER_ERROR_CODE_OVER_TEMPERATURE_CHOICE,
@@ -150,10 +152,13 @@ typedef enum {
     RIG_EMCY_SENSOR = TANK_RIG_EMCY_CONTROLLER_ERROR_CODE_SENSOR_CHOICE,
     RIG_EMCY_CAN_OVERRUN = TANK_RIG_EMCY_CONTROLLER_ERROR_CODE_CAN_OVERRUN_CHOICE,
     RIG_EMCY_CAN_ERROR_PASSIVE = TANK_RIG_EMCY_CONTROLLER_ERROR_CODE_CAN_ERROR_PASSIVE_CHOICE,
-    RIG_EMCY_HEARTBEAT_TIMEOUT = TANK_RIG_EMCY_CONTROLLER_ERROR_CODE_HEARTBEAT_TIMEOUT_CHOICE, /* info: node number whose heartbeat is missing */
+    /* info: node number whose heartbeat is missing */
+    RIG_EMCY_HEARTBEAT_TIMEOUT = TANK_RIG_EMCY_CONTROLLER_ERROR_CODE_HEARTBEAT_TIMEOUT_CHOICE,
     RIG_EMCY_CAN_BUS_OFF_RECOVERED = TANK_RIG_EMCY_CONTROLLER_ERROR_CODE_CAN_BUS_OFF_RECOVERED_CHOICE,
-    RIG_EMCY_E2E_FAILURE = TANK_RIG_EMCY_CONTROLLER_ERROR_CODE_E2_E_FAILURE_CHOICE,     /* info: CAN ID of the failing stream */
-    RIG_EMCY_COMMAND_TIMEOUT = TANK_RIG_EMCY_CONTROLLER_ERROR_CODE_COMMAND_TIMEOUT_CHOICE, /* info: CAN ID of the command stream that timed out */
+    /* info: CAN ID of the failing stream */
+    RIG_EMCY_E2E_FAILURE = TANK_RIG_EMCY_CONTROLLER_ERROR_CODE_E2_E_FAILURE_CHOICE,
+    /* info: CAN ID of the command stream that timed out */
+    RIG_EMCY_COMMAND_TIMEOUT = TANK_RIG_EMCY_CONTROLLER_ERROR_CODE_COMMAND_TIMEOUT_CHOICE,
     RIG_EMCY_LEVEL_HIGH_HIGH = TANK_RIG_EMCY_CONTROLLER_ERROR_CODE_LEVEL_HIGH_HIGH_CHOICE,
     RIG_EMCY_DRY_RUN = TANK_RIG_EMCY_CONTROLLER_ERROR_CODE_DRY_RUN_CHOICE
 } rig_emcy_code_t;
@@ -185,7 +190,8 @@ typedef enum {
 
 /* CTRL_CMD.Command (the DBC's value table). */
 typedef enum {
-    RIG_CTRL_CMD_RESET = TANK_RIG_CTRL_CMD_COMMAND_RESET_CHOICE, /* leave SAFE if no trip condition persists */
+    /* leave SAFE if no trip condition persists */
+    RIG_CTRL_CMD_RESET = TANK_RIG_CTRL_CMD_COMMAND_RESET_CHOICE,
     /* switch to rig_ctrl_cmd_t.algorithm (bumpless in RUN) */
     RIG_CTRL_CMD_SET_ALGORITHM = TANK_RIG_CTRL_CMD_COMMAND_SET_ALGORITHM_CHOICE
 } rig_ctrl_command_t;
