@@ -49,7 +49,7 @@ typedef struct {
 
 /* Controller heartbeat period (contracts.md: 100 ms) and its NMT state while running. */
 #define CONTROLLER_HEARTBEAT_US 100000u
-#define CONTROLLER_NMT_OPERATIONAL 5u
+#define CONTROLLER_NMT_OPERATIONAL SUPERVISOR_NMT_OPERATIONAL
 
 /* What the last step did (telemetry: controller_status_t without the timing fields). */
 typedef struct {

@@ -13,6 +13,7 @@
 #include <stddef.h>
 #include <stdint.h>
 
+#include "rig.h"
 #include "tank_config.h"
 
 typedef enum {
@@ -22,8 +23,9 @@ typedef enum {
 } controller_time_mode_t;
 
 typedef enum {
-    CONTROLLER_ALGORITHM_PID = 0,   /* values match controller_status_t.algorithm and CTRL_STATUS */
-    CONTROLLER_ALGORITHM_FUZZY = 1, /* fuzzy self-tuning PID */
+    /* the DBC's CTRL_STATUS Algorithm table (controller_status_t.algorithm carries the same values) */
+    CONTROLLER_ALGORITHM_PID = RIG_ALGO_PID,
+    CONTROLLER_ALGORITHM_FUZZY = RIG_ALGO_FUZZY_PID, /* fuzzy self-tuning PID */
 } controller_algorithm_t;
 
 typedef enum {

@@ -4,14 +4,32 @@
 #include <stdio.h>
 #include <string.h>
 
-static const char *const fault_names[32] = {
-    "LEVEL1_TIMEOUT", "LEVEL2_TIMEOUT",    "PUMP_FB_TIMEOUT",   "E2E_LEVEL1",
-    "E2E_LEVEL2",     "E2E_PUMP_FB",       "HB_PUMP",           "HB_LEVEL1",
-    "HB_LEVEL2",      "PUMP_FEEDBACK",     "PUMP_FAULT",        "SENSOR1_FAULT",
-    "SENSOR2_FAULT",  "HIGH_HIGH_PERSIST", "ALGORITHM",         NULL,
-    "HIGH_HIGH",      "LOW_LOW1",          "SETPOINT_REJECTED", "NODE_FLAG",
-    "E2E_ERRORS",     "LOCKSTEP_TIMEOUT",  "TX_ERROR",
+/* The name of every CTRL_FAULT_* bit (its name in controller_status_t.lcm without FAULT_). */
+#define FAULT_NAME(name) {CTRL_FAULT_##name, #name}
+static const struct {
+    uint32_t bit;
+    const char *name;
+} fault_names[] = {
+    FAULT_NAME(LEVEL1_TIMEOUT),    FAULT_NAME(LEVEL2_TIMEOUT),    FAULT_NAME(PUMP_FB_TIMEOUT),
+    FAULT_NAME(E2E_LEVEL1),        FAULT_NAME(E2E_LEVEL2),        FAULT_NAME(E2E_PUMP_FB),
+    FAULT_NAME(HB_PUMP),           FAULT_NAME(HB_LEVEL1),         FAULT_NAME(HB_LEVEL2),
+    FAULT_NAME(PUMP_FEEDBACK),     FAULT_NAME(PUMP_FAULT),        FAULT_NAME(SENSOR1_FAULT),
+    FAULT_NAME(SENSOR2_FAULT),     FAULT_NAME(HIGH_HIGH_PERSIST), FAULT_NAME(ALGORITHM),
+    FAULT_NAME(HIGH_HIGH),         FAULT_NAME(LOW_LOW1),          FAULT_NAME(SETPOINT_REJECTED),
+    FAULT_NAME(NODE_FLAG),         FAULT_NAME(E2E_ERRORS),        FAULT_NAME(LOCKSTEP_TIMEOUT),
+    FAULT_NAME(TX_ERROR),
 };
+#undef FAULT_NAME
+
+static const char *fault_name(uint32_t bit)
+{
+    for (size_t i = 0; i < sizeof fault_names / sizeof fault_names[0]; ++i) {
+        if (fault_names[i].bit == bit) {
+            return fault_names[i].name;
+        }
+    }
+    return "UNKNOWN";
+}
 
 static bool positive(double x)
 {
@@ -316,7 +334,7 @@ const char *supervisor_fault_names(uint32_t bits, char *buf, size_t size)
         if ((bits & (1u << i)) == 0) {
             continue;
         }
-        const char *name = fault_names[i] != NULL ? fault_names[i] : "UNKNOWN";
+        const char *name = fault_name(1u << i);
         const int n = snprintf(buf + used, size - used, "%s%s", used > 0 ? ", " : "", name);
         if (n < 0 || (size_t)n >= size - used) {
             break;

@@ -21,8 +21,10 @@ add_test(NAME controller.cli COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/test_cli.sh $<T
                                      ${TANK_REPO_DIR}/controller/fis/fuzzy_pid.fis)
 set_tests_properties(controller.cli PROPERTIES LABELS unit)
 
-# CTRL_FAULT_* bits: supervisor.h, the docs table and the scripts' parser agree.
-add_test(NAME controller.fault_bits
-         COMMAND ${TANK_VENV_PYTHON} ${CMAKE_CURRENT_SOURCE_DIR}/check_fault_bits.py
-                 ${TANK_REPO_DIR}/controller/supervisor.h ${TANK_REPO_DIR}/docs/controller.md)
+# CTRL_FAULT_* bits as compiled from the LCM constants (the .lcm file and the docs table:
+# tests/python/protocol/test_generated_sources.py).
+add_executable(test_fault_bits test_fault_bits.c)
+target_link_libraries(test_fault_bits PRIVATE tank_controller PkgConfig::CMOCKA)
+tank_strict(test_fault_bits)
+add_test(NAME controller.fault_bits COMMAND test_fault_bits)
 set_tests_properties(controller.fault_bits PROPERTIES LABELS unit)
