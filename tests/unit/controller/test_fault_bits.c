@@ -1,6 +1,7 @@
 /* CTRL_FAULT_* bits as the controller compiles them from the LCM constants of controller_status_t.lcm: one
  * distinct bit each, CTRL_FAULT_TRIP_MASK exactly the trips, and supervisor_fault_names() naming every bit
- * by its LCM name. tests/python/protocol/test_generated_sources.py checks the .lcm file and the docs table. */
+ * by its LCM name. tests/python/protocol/test_generated_sources.py checks the .lcm file and the docs
+ * table. */
 #include "supervisor.h"
 
 #include "../test_util.h"
@@ -62,8 +63,8 @@ static void test_every_bit_has_its_lcm_name(void **state)
     }
     /* A bit without a constant is reported, not dropped. */
     assert_string_equal(supervisor_fault_names(1u << 15, buf, sizeof buf), "UNKNOWN");
-    assert_string_equal(supervisor_fault_names(CTRL_FAULT_LEVEL1_TIMEOUT | CTRL_FAULT_HB_PUMP, buf, sizeof buf),
-                        "LEVEL1_TIMEOUT, HB_PUMP");
+    const uint32_t two = CTRL_FAULT_LEVEL1_TIMEOUT | CTRL_FAULT_HB_PUMP;
+    assert_string_equal(supervisor_fault_names(two, buf, sizeof buf), "LEVEL1_TIMEOUT, HB_PUMP");
 }
 
 /* The supervisor's states and the codes it sends are the DBC's value tables, as rig_encode checks them. */
