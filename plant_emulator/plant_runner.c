@@ -9,7 +9,18 @@ static const rig_node_t plant_runner_rig_node[PLANT_NODE_COUNT] = {RIG_NODE_PUMP
 
 /* The frames of TANK_BUS_STATS: the two streams received, then the nine sent. */
 static const canid_t plant_runner_stats_ids[PLANT_RUNNER_STATS_STREAMS] = {
-    0x080, 0x100, 0x082, 0x083, 0x084, 0x110, 0x111, 0x120, 0x702, 0x703, 0x704};
+    TANK_RIG_SYNC_FRAME_ID,
+    TANK_RIG_PUMP_CMD_FRAME_ID,
+    TANK_RIG_EMCY_PUMP_FRAME_ID,
+    TANK_RIG_EMCY_LEVEL1_FRAME_ID,
+    TANK_RIG_EMCY_LEVEL2_FRAME_ID,
+    TANK_RIG_LEVEL1_FRAME_ID,
+    TANK_RIG_LEVEL2_FRAME_ID,
+    TANK_RIG_PUMP_FB_FRAME_ID,
+    TANK_RIG_HEARTBEAT_PUMP_FRAME_ID,
+    TANK_RIG_HEARTBEAT_LEVEL1_FRAME_ID,
+    TANK_RIG_HEARTBEAT_LEVEL2_FRAME_ID,
+};
 
 static double plant_runner_clamp(double x, double lo, double hi)
 {
@@ -103,7 +114,7 @@ static uint16_t plant_runner_node_fault(const plant_runner_t *self, unsigned nod
     *info = 0;
     if (node == PLANT_NODE_PUMP) {
         if (self->pump.tripped) {
-            *info = 0x100; /* the command stream that timed out */
+            *info = TANK_RIG_PUMP_CMD_FRAME_ID; /* the command stream that timed out */
             return RIG_EMCY_COMMAND_TIMEOUT;
         }
         if (self->cfg.pump.fault_reported && self->pump.fault != PUMP_NODE_FAULT_NONE) {
@@ -435,8 +446,10 @@ plant_runner_status_t plant_runner_init(plant_runner_t *self, const plant_runner
     }
     rig_tx_init(&self->tx);
     const rig_rx_stream_config_t streams[] = {
-        {.id = 0x080, .timeout_us = 0, .max_delta = 1},
-        {.id = 0x100, .timeout_us = self->pump.watchdog_us, .max_delta = PLANT_RUNNER_CMD_MAX_DELTA},
+        {.id = TANK_RIG_SYNC_FRAME_ID, .timeout_us = 0, .max_delta = 1},
+        {.id = TANK_RIG_PUMP_CMD_FRAME_ID,
+         .timeout_us = self->pump.watchdog_us,
+         .max_delta = PLANT_RUNNER_CMD_MAX_DELTA},
     };
     const rig_rx_config_t rx_cfg = {.streams = streams, .n_streams = 2};
     const rig_status_t rst = rig_rx_init(&self->rx, &rx_cfg);
@@ -511,7 +524,7 @@ plant_runner_status_t plant_runner_on_frame(plant_runner_t *self, const struct c
     rig_msg_t msg;
     e2e_verdict_t verdict = E2E_NONE;
     const rig_status_t st = rig_rx_process(&self->rx, frame, self->t_us, &msg, &verdict);
-    const bool is_cmd = (frame->can_id & CAN_EFF_MASK) == 0x100u;
+    const bool is_cmd = (frame->can_id & CAN_EFF_MASK) == TANK_RIG_PUMP_CMD_FRAME_ID;
     if (st != RIG_OK) {
         if (is_cmd) {
             ++self->stats.commands_invalid;
