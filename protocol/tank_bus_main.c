@@ -8,6 +8,7 @@
  *   tank-bus frames                               the frame table compiled in from tank_rig.dbc
  */
 #include <errno.h>
+#include <stddef.h>
 #include <getopt.h>
 #include <math.h>
 #include <signal.h>
@@ -101,11 +102,12 @@ static void usage_send_setpoint(FILE *out)
     fprintf(out,
             "Usage: tank-bus send-setpoint --iface NAME [--counter N] H2_CM\n"
             "\n"
-            "Sends one SETPOINT_CMD (0x150, E2E protected) asking the controller for level H2_CM in tank 2.\n"
+            "Sends one SETPOINT_CMD (0x%03X, E2E protected) asking the controller for level H2_CM in tank "
+            "2.\n"
             "H2_CM must lie in 0..%.0f cm (the DBC range; the controller checks its own limits and\n"
             "feasibility and keeps the old setpoint if it refuses).\n"
             "\n" SEND_OPTIONS_HELP,
-            RIG_SETPOINT_MAX_CM);
+            (unsigned)TANK_RIG_SETPOINT_CMD_FRAME_ID, RIG_SETPOINT_MAX_CM);
 }
 
 static void usage_send_reset(FILE *out)
@@ -113,19 +115,22 @@ static void usage_send_reset(FILE *out)
     fprintf(out,
             "Usage: tank-bus send-reset --iface NAME [--counter N]\n"
             "\n"
-            "Sends one CTRL_CMD (0x151, E2E protected) with Command = RESET: the controller leaves SAFE\n"
+            "Sends one CTRL_CMD (0x%03X, E2E protected) with Command = RESET: the controller leaves SAFE\n"
             "if no trip condition persists (then WAIT_FOR_NODES -> RUN), and refuses (stays in SAFE,\n"
             "says why on its stderr) while one does. This is the command-line reset.\n"
-            "\n" SEND_OPTIONS_HELP);
+            "\n" SEND_OPTIONS_HELP,
+            (unsigned)TANK_RIG_CTRL_CMD_FRAME_ID);
 }
 
 static void usage_send_algorithm(FILE *out)
 {
-    fprintf(out, "Usage: tank-bus send-algorithm --iface NAME [--counter N] pid|fuzzy\n"
-                 "\n"
-                 "Sends one CTRL_CMD (0x151, E2E protected) with Command = SET_ALGORITHM: the controller\n"
-                 "switches to PID (pid) or the fuzzy PID (fuzzy), bumplessly while in RUN.\n"
-                 "\n" SEND_OPTIONS_HELP);
+    fprintf(out,
+            "Usage: tank-bus send-algorithm --iface NAME [--counter N] pid|fuzzy\n"
+            "\n"
+            "Sends one CTRL_CMD (0x%03X, E2E protected) with Command = SET_ALGORITHM: the controller\n"
+            "switches to PID (pid) or the fuzzy PID (fuzzy), bumplessly while in RUN.\n"
+            "\n" SEND_OPTIONS_HELP,
+            (unsigned)TANK_RIG_CTRL_CMD_FRAME_ID);
 }
 
 static void usage_encode(FILE *out)
@@ -482,165 +487,114 @@ static bool frame_by_name(const char *name, rig_msg_t *msg)
     return false;
 }
 
-/* Sets one KEY=VALUE of msg; storage limits are checked here, DBC ranges by rig_encode. */
+/* One KEY=VALUE of `tank-bus encode`: the field of rig_msg_t it sets. Storage limits are checked here, DBC
+ * ranges by rig_encode. */
+typedef enum {
+    KEY_NUMBER, /* a double, any finite number */
+    KEY_WHOLE,  /* an unsigned integer or enum of `size` bytes, 0..max */
+    KEY_FLAG,   /* a bool, 0 or 1 */
+} key_type_t;
+
+typedef struct {
+    rig_msg_kind_t kind;
+    const char *key;
+    key_type_t type;
+    unsigned long max; /* KEY_WHOLE, KEY_FLAG: largest value accepted */
+    size_t offset;     /* of the field in rig_msg_t */
+    size_t size;       /* of the field */
+} key_row_t;
+
+#define KEY_FIELD(member) offsetof(rig_msg_t, member), sizeof(((rig_msg_t *)NULL)->member)
+#define KEY_NUM(kind, key, member) {kind, key, KEY_NUMBER, 0u, KEY_FIELD(member)}
+#define KEY_UINT(kind, key, max, member) {kind, key, KEY_WHOLE, max, KEY_FIELD(member)}
+#define KEY_BOOL(kind, key, member) {kind, key, KEY_FLAG, 1u, KEY_FIELD(member)}
+
+static const key_row_t ENCODE_KEYS[] = {
+    KEY_UINT(RIG_MSG_SYNC, "counter", 255u, sync.counter),
+    KEY_UINT(RIG_MSG_EMCY, "code", 0xFFFFu, emcy.code),
+    KEY_UINT(RIG_MSG_EMCY, "severity", 255u, emcy.severity),
+    KEY_UINT(RIG_MSG_EMCY, "info", 0xFFFFFFFFul, emcy.info),
+    KEY_NUM(RIG_MSG_PUMP_CMD, "flow", pump_cmd.flow_cm3s),
+    KEY_BOOL(RIG_MSG_PUMP_CMD, "enable", pump_cmd.enable),
+    KEY_UINT(RIG_MSG_PUMP_CMD, "mode", 255u, pump_cmd.mode),
+    KEY_NUM(RIG_MSG_LEVEL, "level", level.level_cm),
+    KEY_UINT(RIG_MSG_LEVEL, "status", 255u, level.status),
+    KEY_NUM(RIG_MSG_PUMP_FB, "flow", pump_fb.flow_cm3s),
+    KEY_UINT(RIG_MSG_PUMP_FB, "state", 255u, pump_fb.status),
+    KEY_UINT(RIG_MSG_PUMP_FB, "faults", 255u, pump_fb.faults),
+    KEY_UINT(RIG_MSG_PUMP_FB, "sync_echo", 255u, pump_fb.sync_echo),
+    KEY_NUM(RIG_MSG_SETPOINT, "h2", setpoint.h2_cm),
+    KEY_UINT(RIG_MSG_CTRL_CMD, "command", 255u, ctrl_cmd.command),
+    KEY_UINT(RIG_MSG_CTRL_CMD, "algorithm", 255u, ctrl_cmd.algorithm),
+    KEY_UINT(RIG_MSG_CTRL_STATUS, "state", 255u, ctrl_status.state),
+    KEY_UINT(RIG_MSG_CTRL_STATUS, "algorithm", 255u, ctrl_status.algorithm),
+    KEY_NUM(RIG_MSG_CTRL_STATUS, "h2_setpoint", ctrl_status.h2_setpoint_cm),
+    KEY_UINT(RIG_MSG_CTRL_STATUS, "faults", 0xFFFFFFFFul, ctrl_status.faults),
+    KEY_UINT(RIG_MSG_HEARTBEAT, "state", 255u, heartbeat.state),
+    KEY_BOOL(RIG_MSG_HEARTBEAT, "fault", heartbeat.fault),
+};
+
+/* The enums of rig_msg_t are stored as the unsigned integer of their size (all their values are >= 0). */
+_Static_assert(sizeof(rig_pump_mode_t) == sizeof(uint32_t) && sizeof(rig_nmt_state_t) == sizeof(uint32_t),
+               "enum fields are 32-bit");
+
+/* Writes the whole number u into a field of `size` bytes. */
+static bool store_whole(void *field, size_t size, unsigned long u)
+{
+    if (size == sizeof(uint8_t)) {
+        const uint8_t v = (uint8_t)u;
+        memcpy(field, &v, sizeof v);
+    } else if (size == sizeof(uint16_t)) {
+        const uint16_t v = (uint16_t)u;
+        memcpy(field, &v, sizeof v);
+    } else if (size == sizeof(uint32_t)) {
+        const uint32_t v = (uint32_t)u;
+        memcpy(field, &v, sizeof v);
+    } else {
+        return false;
+    }
+    return true;
+}
+
+/* Sets one KEY=VALUE of msg. */
 static bool set_field(rig_msg_t *msg, const char *key, const char *value)
 {
-    double v;
-    unsigned long u = 0;
-    const bool is_num = parse_number(value, &v);
-    const bool is_uint = parse_uint(value, 0xFFFFFFFFul, &u);
-#define WANT_UINT(max)                                                                                       \
-    do {                                                                                                     \
-        if (!is_uint || u > (max)) {                                                                         \
-            fprintf(stderr, "tank-bus encode: %s=%s: expected a whole number 0..%lu\n", key, value,          \
-                    (unsigned long)(max));                                                                   \
-            return false;                                                                                    \
-        }                                                                                                    \
-    } while (0)
-#define WANT_NUM()                                                                                           \
-    do {                                                                                                     \
-        if (!is_num) {                                                                                       \
-            fprintf(stderr, "tank-bus encode: %s=%s: expected a number\n", key, value);                      \
-            return false;                                                                                    \
-        }                                                                                                    \
-    } while (0)
-    switch (msg->kind) {
-    case RIG_MSG_SYNC:
-        if (strcmp(key, "counter") == 0) {
-            WANT_UINT(255u);
-            msg->sync.counter = (uint8_t)u;
-            return true;
+    const key_row_t *row = NULL;
+    for (size_t i = 0; i < sizeof ENCODE_KEYS / sizeof ENCODE_KEYS[0] && row == NULL; ++i) {
+        if (ENCODE_KEYS[i].kind == msg->kind && strcmp(ENCODE_KEYS[i].key, key) == 0) {
+            row = &ENCODE_KEYS[i];
         }
-        break;
-    case RIG_MSG_EMCY:
-        if (strcmp(key, "code") == 0) {
-            WANT_UINT(0xFFFFu);
-            msg->emcy.code = (uint16_t)u;
-            return true;
-        }
-        if (strcmp(key, "severity") == 0) {
-            WANT_UINT(255u);
-            msg->emcy.severity = (rig_severity_t)u;
-            return true;
-        }
-        if (strcmp(key, "info") == 0) {
-            WANT_UINT(0xFFFFFFFFul);
-            msg->emcy.info = (uint32_t)u;
-            return true;
-        }
-        break;
-    case RIG_MSG_PUMP_CMD:
-        if (strcmp(key, "flow") == 0) {
-            WANT_NUM();
-            msg->pump_cmd.flow_cm3s = v;
-            return true;
-        }
-        if (strcmp(key, "enable") == 0) {
-            WANT_UINT(1u);
-            msg->pump_cmd.enable = u != 0u;
-            return true;
-        }
-        if (strcmp(key, "mode") == 0) {
-            WANT_UINT(255u);
-            msg->pump_cmd.mode = (rig_pump_mode_t)u;
-            return true;
-        }
-        break;
-    case RIG_MSG_LEVEL:
-        if (strcmp(key, "level") == 0) {
-            WANT_NUM();
-            msg->level.level_cm = v;
-            return true;
-        }
-        if (strcmp(key, "status") == 0) {
-            WANT_UINT(255u);
-            msg->level.status = (uint8_t)u;
-            return true;
-        }
-        break;
-    case RIG_MSG_PUMP_FB:
-        if (strcmp(key, "flow") == 0) {
-            WANT_NUM();
-            msg->pump_fb.flow_cm3s = v;
-            return true;
-        }
-        if (strcmp(key, "state") == 0) {
-            WANT_UINT(255u);
-            msg->pump_fb.status = (rig_pump_state_t)u;
-            return true;
-        }
-        if (strcmp(key, "faults") == 0) {
-            WANT_UINT(255u);
-            msg->pump_fb.faults = (uint8_t)u;
-            return true;
-        }
-        if (strcmp(key, "sync_echo") == 0) {
-            WANT_UINT(255u);
-            msg->pump_fb.sync_echo = (uint8_t)u;
-            return true;
-        }
-        break;
-    case RIG_MSG_SETPOINT:
-        if (strcmp(key, "h2") == 0) {
-            WANT_NUM();
-            msg->setpoint.h2_cm = v;
-            return true;
-        }
-        break;
-    case RIG_MSG_CTRL_CMD:
-        if (strcmp(key, "command") == 0) {
-            WANT_UINT(255u);
-            msg->ctrl_cmd.command = (rig_ctrl_command_t)u;
-            return true;
-        }
-        if (strcmp(key, "algorithm") == 0) {
-            WANT_UINT(255u);
-            msg->ctrl_cmd.algorithm = (rig_algorithm_t)u;
-            return true;
-        }
-        break;
-    case RIG_MSG_CTRL_STATUS:
-        if (strcmp(key, "state") == 0) {
-            WANT_UINT(255u);
-            msg->ctrl_status.state = (rig_ctrl_state_t)u;
-            return true;
-        }
-        if (strcmp(key, "algorithm") == 0) {
-            WANT_UINT(255u);
-            msg->ctrl_status.algorithm = (rig_algorithm_t)u;
-            return true;
-        }
-        if (strcmp(key, "h2_setpoint") == 0) {
-            WANT_NUM();
-            msg->ctrl_status.h2_setpoint_cm = v;
-            return true;
-        }
-        if (strcmp(key, "faults") == 0) {
-            WANT_UINT(0xFFFFFFFFul);
-            msg->ctrl_status.faults = (uint32_t)u;
-            return true;
-        }
-        break;
-    case RIG_MSG_HEARTBEAT:
-        if (strcmp(key, "state") == 0) {
-            WANT_UINT(255u);
-            msg->heartbeat.state = (rig_nmt_state_t)u;
-            return true;
-        }
-        if (strcmp(key, "fault") == 0) {
-            WANT_UINT(1u);
-            msg->heartbeat.fault = u != 0u;
-            return true;
-        }
-        break;
-    case RIG_MSG_NONE:
-        break;
     }
-#undef WANT_UINT
-#undef WANT_NUM
-    fprintf(stderr, "tank-bus encode: no key '%s' in %s (see tank-bus encode --help)\n", key,
-            rig_frame_info(rig_can_id(msg->kind, msg->node))->name);
-    return false;
+    if (row == NULL) {
+        fprintf(stderr, "tank-bus encode: no key '%s' in %s (see tank-bus encode --help)\n", key,
+                rig_frame_info(rig_can_id(msg->kind, msg->node))->name);
+        return false;
+    }
+    unsigned char *field = (unsigned char *)msg + row->offset;
+    if (row->type == KEY_NUMBER) {
+        double v;
+        if (!parse_number(value, &v)) {
+            fprintf(stderr, "tank-bus encode: %s=%s: expected a number\n", key, value);
+            return false;
+        }
+        memcpy(field, &v, sizeof v);
+        return true;
+    }
+    unsigned long u = 0;
+    if (!parse_uint(value, 0xFFFFFFFFul, &u) || u > row->max) {
+        fprintf(stderr, "tank-bus encode: %s=%s: expected a whole number 0..%lu\n", key, value, row->max);
+        return false;
+    }
+    if (row->type == KEY_FLAG) {
+        const bool flag = u != 0u;
+        memcpy(field, &flag, sizeof flag);
+        return true;
+    }
+    if (!store_whole(field, row->size, u)) {
+        fprintf(stderr, "tank-bus encode: internal error: key '%s' is %zu bytes wide\n", key, row->size);
+        return false;
+    }
+    return true;
 }
 
 static void print_cansend(const struct can_frame *f)
