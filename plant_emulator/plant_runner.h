@@ -44,6 +44,7 @@
 #include "plant_nmt.h"
 #include "pump_node.h"
 #include "rig.h"
+#include "rig_rx.h"
 #include "tank_clock.h"
 #include "tank_config.h"
 #include "tank_model.h"

@@ -92,7 +92,7 @@ string(APPEND tank_channels_h "\n#endif\n")
 set(TANK_CHANNELS_DIR ${CMAKE_BINARY_DIR}/protocol/channels)
 file(CONFIGURE OUTPUT ${TANK_CHANNELS_DIR}/tank_channels.h CONTENT "${tank_channels_h}" @ONLY)
 
-add_library(tank_protocol STATIC e2e.c rig.c can_bus.c rig_telemetry.c rig_text.c candump_log.c)
+add_library(tank_protocol STATIC e2e.c rig.c rig_rx.c can_bus.c rig_telemetry.c rig_text.c candump_log.c)
 target_include_directories(tank_protocol PUBLIC ${CMAKE_CURRENT_SOURCE_DIR} ${TANK_CHANNELS_DIR})
 target_link_libraries(tank_protocol PUBLIC tank_rig_gen tank_lcmtypes)
 tank_strict(tank_protocol)

@@ -4,36 +4,6 @@
 
 #include "tank_rig.h"
 
-#define FRAME(M, kind, node, e2e, cycle)                                                                     \
-    {                                                                                                        \
-        TANK_RIG_##M##_FRAME_ID, TANK_RIG_##M##_NAME, kind, node, TANK_RIG_##M##_LENGTH, e2e, cycle          \
-    }
-
-/* Ordered by ID; the E2E flags follow the DBC's E2EProfile attribute (tests/python/protocol checks that). */
-static const rig_frame_info_t FRAMES[RIG_NUM_FRAMES] = {
-    FRAME(SYNC, RIG_MSG_SYNC, RIG_NODE_CONTROLLER, false, TANK_RIG_SYNC_CYCLE_TIME_MS),
-    FRAME(EMCY_CONTROLLER, RIG_MSG_EMCY, RIG_NODE_CONTROLLER, true, 0u),
-    FRAME(EMCY_PUMP, RIG_MSG_EMCY, RIG_NODE_PUMP, true, 0u),
-    FRAME(EMCY_LEVEL1, RIG_MSG_EMCY, RIG_NODE_LEVEL1, true, 0u),
-    FRAME(EMCY_LEVEL2, RIG_MSG_EMCY, RIG_NODE_LEVEL2, true, 0u),
-    FRAME(EMCY_HMI, RIG_MSG_EMCY, RIG_NODE_HMI, true, 0u),
-    FRAME(PUMP_CMD, RIG_MSG_PUMP_CMD, RIG_NODE_CONTROLLER, true, TANK_RIG_PUMP_CMD_CYCLE_TIME_MS),
-    FRAME(LEVEL1, RIG_MSG_LEVEL, RIG_NODE_LEVEL1, true, TANK_RIG_LEVEL1_CYCLE_TIME_MS),
-    FRAME(LEVEL2, RIG_MSG_LEVEL, RIG_NODE_LEVEL2, true, TANK_RIG_LEVEL2_CYCLE_TIME_MS),
-    FRAME(PUMP_FB, RIG_MSG_PUMP_FB, RIG_NODE_PUMP, true, TANK_RIG_PUMP_FB_CYCLE_TIME_MS),
-    FRAME(SETPOINT_CMD, RIG_MSG_SETPOINT, RIG_NODE_HMI, true, 0u),
-    FRAME(CTRL_CMD, RIG_MSG_CTRL_CMD, RIG_NODE_HMI, true, 0u),
-    FRAME(CTRL_STATUS, RIG_MSG_CTRL_STATUS, RIG_NODE_CONTROLLER, false, TANK_RIG_CTRL_STATUS_CYCLE_TIME_MS),
-    FRAME(HEARTBEAT_CONTROLLER, RIG_MSG_HEARTBEAT, RIG_NODE_CONTROLLER, false,
-          TANK_RIG_HEARTBEAT_CONTROLLER_CYCLE_TIME_MS),
-    FRAME(HEARTBEAT_PUMP, RIG_MSG_HEARTBEAT, RIG_NODE_PUMP, false, TANK_RIG_HEARTBEAT_PUMP_CYCLE_TIME_MS),
-    FRAME(HEARTBEAT_LEVEL1, RIG_MSG_HEARTBEAT, RIG_NODE_LEVEL1, false,
-          TANK_RIG_HEARTBEAT_LEVEL1_CYCLE_TIME_MS),
-    FRAME(HEARTBEAT_LEVEL2, RIG_MSG_HEARTBEAT, RIG_NODE_LEVEL2, false,
-          TANK_RIG_HEARTBEAT_LEVEL2_CYCLE_TIME_MS),
-    FRAME(HEARTBEAT_HMI, RIG_MSG_HEARTBEAT, RIG_NODE_HMI, false, TANK_RIG_HEARTBEAT_HMI_CYCLE_TIME_MS),
-};
-
 const char *rig_strerror(rig_status_t status)
 {
     switch (status) {
@@ -59,42 +29,6 @@ const char *rig_strerror(rig_status_t status)
         break;
     }
     return "unknown rig status";
-}
-
-size_t rig_frame_count(void)
-{
-    return RIG_NUM_FRAMES;
-}
-
-const rig_frame_info_t *rig_frame_at(size_t index)
-{
-    return index < RIG_NUM_FRAMES ? &FRAMES[index] : NULL;
-}
-
-static int frame_index(canid_t id)
-{
-    for (size_t i = 0; i < RIG_NUM_FRAMES; ++i) {
-        if (FRAMES[i].id == id) {
-            return (int)i;
-        }
-    }
-    return -1;
-}
-
-const rig_frame_info_t *rig_frame_info(canid_t id)
-{
-    const int i = frame_index(id);
-    return i < 0 ? NULL : &FRAMES[i];
-}
-
-canid_t rig_can_id(rig_msg_kind_t kind, rig_node_t node)
-{
-    for (size_t i = 0; i < RIG_NUM_FRAMES; ++i) {
-        if (FRAMES[i].kind == kind && FRAMES[i].node == node) {
-            return FRAMES[i].id;
-        }
-    }
-    return 0u;
 }
 
 const char *rig_node_name(rig_node_t node)
@@ -417,47 +351,82 @@ static rig_status_t unpack_ctrl_status(const uint8_t *data, rig_msg_t *out)
 typedef rig_status_t (*pack_fn)(const rig_msg_t *msg, uint8_t *data, const char **bad);
 typedef rig_status_t (*unpack_fn)(const uint8_t *data, rig_msg_t *out);
 
-/* Same order as FRAMES. */
-static const pack_fn PACKERS[RIG_NUM_FRAMES] = {
-    pack_sync,
-    pack_emcy_controller,
-    pack_emcy_pump,
-    pack_emcy_level1,
-    pack_emcy_level2,
-    pack_emcy_hmi,
-    pack_pump_cmd,
-    pack_level1,
-    pack_level2,
-    pack_pump_fb,
-    pack_setpoint_cmd,
-    pack_ctrl_cmd,
-    pack_ctrl_status,
-    pack_heartbeat_controller,
-    pack_heartbeat_pump,
-    pack_heartbeat_level1,
-    pack_heartbeat_level2,
-    pack_heartbeat_hmi,
+/* One frame of the DBC: what rig_frame_info() shows, and its codec. */
+typedef struct {
+    rig_frame_info_t info;
+    pack_fn pack;     /* msg -> payload (E2E bytes left 0); RIG_ERR_RANGE sets *bad */
+    unpack_fn unpack; /* payload of DLC bytes, zero-padded to 8 -> msg payload */
+} frame_row_t;
+
+#define FRAME(M, m, kind, node, e2e, cycle)                                                                  \
+    {                                                                                                        \
+        {TANK_RIG_##M##_FRAME_ID, TANK_RIG_##M##_NAME, kind, node, TANK_RIG_##M##_LENGTH, e2e, cycle},       \
+            pack_##m, unpack_##m                                                                             \
+    }
+
+/* Ordered by ID; the E2E flags follow the DBC's E2EProfile attribute (tests/python/protocol checks that). */
+static const frame_row_t FRAMES[RIG_NUM_FRAMES] = {
+    FRAME(SYNC, sync, RIG_MSG_SYNC, RIG_NODE_CONTROLLER, false, TANK_RIG_SYNC_CYCLE_TIME_MS),
+    FRAME(EMCY_CONTROLLER, emcy_controller, RIG_MSG_EMCY, RIG_NODE_CONTROLLER, true, 0u),
+    FRAME(EMCY_PUMP, emcy_pump, RIG_MSG_EMCY, RIG_NODE_PUMP, true, 0u),
+    FRAME(EMCY_LEVEL1, emcy_level1, RIG_MSG_EMCY, RIG_NODE_LEVEL1, true, 0u),
+    FRAME(EMCY_LEVEL2, emcy_level2, RIG_MSG_EMCY, RIG_NODE_LEVEL2, true, 0u),
+    FRAME(EMCY_HMI, emcy_hmi, RIG_MSG_EMCY, RIG_NODE_HMI, true, 0u),
+    FRAME(PUMP_CMD, pump_cmd, RIG_MSG_PUMP_CMD, RIG_NODE_CONTROLLER, true, TANK_RIG_PUMP_CMD_CYCLE_TIME_MS),
+    FRAME(LEVEL1, level1, RIG_MSG_LEVEL, RIG_NODE_LEVEL1, true, TANK_RIG_LEVEL1_CYCLE_TIME_MS),
+    FRAME(LEVEL2, level2, RIG_MSG_LEVEL, RIG_NODE_LEVEL2, true, TANK_RIG_LEVEL2_CYCLE_TIME_MS),
+    FRAME(PUMP_FB, pump_fb, RIG_MSG_PUMP_FB, RIG_NODE_PUMP, true, TANK_RIG_PUMP_FB_CYCLE_TIME_MS),
+    FRAME(SETPOINT_CMD, setpoint_cmd, RIG_MSG_SETPOINT, RIG_NODE_HMI, true, 0u),
+    FRAME(CTRL_CMD, ctrl_cmd, RIG_MSG_CTRL_CMD, RIG_NODE_HMI, true, 0u),
+    FRAME(CTRL_STATUS, ctrl_status, RIG_MSG_CTRL_STATUS, RIG_NODE_CONTROLLER, false,
+          TANK_RIG_CTRL_STATUS_CYCLE_TIME_MS),
+    FRAME(HEARTBEAT_CONTROLLER, heartbeat_controller, RIG_MSG_HEARTBEAT, RIG_NODE_CONTROLLER, false,
+          TANK_RIG_HEARTBEAT_CONTROLLER_CYCLE_TIME_MS),
+    FRAME(HEARTBEAT_PUMP, heartbeat_pump, RIG_MSG_HEARTBEAT, RIG_NODE_PUMP, false,
+          TANK_RIG_HEARTBEAT_PUMP_CYCLE_TIME_MS),
+    FRAME(HEARTBEAT_LEVEL1, heartbeat_level1, RIG_MSG_HEARTBEAT, RIG_NODE_LEVEL1, false,
+          TANK_RIG_HEARTBEAT_LEVEL1_CYCLE_TIME_MS),
+    FRAME(HEARTBEAT_LEVEL2, heartbeat_level2, RIG_MSG_HEARTBEAT, RIG_NODE_LEVEL2, false,
+          TANK_RIG_HEARTBEAT_LEVEL2_CYCLE_TIME_MS),
+    FRAME(HEARTBEAT_HMI, heartbeat_hmi, RIG_MSG_HEARTBEAT, RIG_NODE_HMI, false,
+          TANK_RIG_HEARTBEAT_HMI_CYCLE_TIME_MS),
 };
-static const unpack_fn UNPACKERS[RIG_NUM_FRAMES] = {
-    unpack_sync,
-    unpack_emcy_controller,
-    unpack_emcy_pump,
-    unpack_emcy_level1,
-    unpack_emcy_level2,
-    unpack_emcy_hmi,
-    unpack_pump_cmd,
-    unpack_level1,
-    unpack_level2,
-    unpack_pump_fb,
-    unpack_setpoint_cmd,
-    unpack_ctrl_cmd,
-    unpack_ctrl_status,
-    unpack_heartbeat_controller,
-    unpack_heartbeat_pump,
-    unpack_heartbeat_level1,
-    unpack_heartbeat_level2,
-    unpack_heartbeat_hmi,
-};
+
+size_t rig_frame_count(void)
+{
+    return RIG_NUM_FRAMES;
+}
+
+const rig_frame_info_t *rig_frame_at(size_t index)
+{
+    return index < RIG_NUM_FRAMES ? &FRAMES[index].info : NULL;
+}
+
+static int frame_index(canid_t id)
+{
+    for (size_t i = 0; i < RIG_NUM_FRAMES; ++i) {
+        if (FRAMES[i].info.id == id) {
+            return (int)i;
+        }
+    }
+    return -1;
+}
+
+const rig_frame_info_t *rig_frame_info(canid_t id)
+{
+    const int i = frame_index(id);
+    return i < 0 ? NULL : &FRAMES[i].info;
+}
+
+canid_t rig_can_id(rig_msg_kind_t kind, rig_node_t node)
+{
+    for (size_t i = 0; i < RIG_NUM_FRAMES; ++i) {
+        if (FRAMES[i].info.kind == kind && FRAMES[i].info.node == node) {
+            return FRAMES[i].info.id;
+        }
+    }
+    return 0u;
+}
 
 void rig_tx_init(rig_tx_state_t *tx)
 {
@@ -477,10 +446,10 @@ rig_status_t rig_encode(const rig_msg_t *msg, rig_tx_state_t *tx, struct can_fra
     if (idx < 0) {
         return RIG_ERR_KIND;
     }
-    const rig_frame_info_t *info = &FRAMES[idx];
+    const rig_frame_info_t *info = &FRAMES[idx].info;
     uint8_t data[8] = {0};
     const char *bad = NULL;
-    const rig_status_t st = PACKERS[idx](msg, data, &bad);
+    const rig_status_t st = FRAMES[idx].pack(msg, data, &bad);
     if (st != RIG_OK) {
         tx->bad_signal = bad;
         return st;
@@ -500,7 +469,7 @@ rig_status_t rig_encode(const rig_msg_t *msg, rig_tx_state_t *tx, struct can_fra
 bool rig_tx_set_counter(rig_tx_state_t *tx, canid_t id, uint8_t counter)
 {
     const int idx = frame_index(id);
-    if (idx < 0 || !FRAMES[idx].e2e || counter > E2E_COUNTER_MAX) {
+    if (idx < 0 || !FRAMES[idx].info.e2e || counter > E2E_COUNTER_MAX) {
         return false;
     }
     tx->e2e[idx].counter = counter;
@@ -531,6 +500,12 @@ static int lookup(const struct can_frame *in)
     return frame_index(in->can_id);
 }
 
+const rig_frame_info_t *rig_frame_of(const struct can_frame *frame)
+{
+    const int idx = lookup(frame);
+    return idx < 0 ? NULL : &FRAMES[idx].info;
+}
+
 rig_status_t rig_decode(const struct can_frame *in, rig_msg_t *out)
 {
     if (in == NULL || out == NULL) {
@@ -541,7 +516,7 @@ rig_status_t rig_decode(const struct can_frame *in, rig_msg_t *out)
     if (idx < 0) {
         return RIG_ERR_UNKNOWN_ID;
     }
-    const rig_frame_info_t *info = &FRAMES[idx];
+    const rig_frame_info_t *info = &FRAMES[idx].info;
     out->kind = info->kind;
     out->node = info->node;
     if (in->can_dlc != info->dlc) {
@@ -557,130 +532,5 @@ rig_status_t rig_decode(const struct can_frame *in, rig_msg_t *out)
      */
     uint8_t data[8] = {0};
     memcpy(data, in->data, info->dlc);
-    return UNPACKERS[idx](data, out);
-}
-
-/* ---- receiver ---- */
-
-rig_status_t rig_rx_init(rig_rx_t *rx, const rig_rx_config_t *cfg)
-{
-    if (rx == NULL || cfg == NULL || (cfg->streams == NULL && cfg->n_streams > 0u)) {
-        return RIG_ERR_NULL;
-    }
-    if (cfg->n_streams == 0u || cfg->n_streams > RIG_RX_MAX_STREAMS) {
-        return RIG_ERR_CONFIG;
-    }
-    memset(rx, 0, sizeof *rx);
-    for (size_t i = 0; i < cfg->n_streams; ++i) {
-        const rig_rx_stream_config_t *sc = &cfg->streams[i];
-        const rig_frame_info_t *info = rig_frame_info(sc->id);
-        if (info == NULL) {
-            return RIG_ERR_CONFIG;
-        }
-        for (size_t j = 0; j < i; ++j) {
-            if (rx->streams[j].info == info) {
-                return RIG_ERR_CONFIG;
-            }
-        }
-        const e2e_checker_config_t ecfg = {
-            .data_id = (uint16_t)info->id,
-            .timeout_us = sc->timeout_us,
-            .max_delta = sc->max_delta == 0u ? 1u : sc->max_delta,
-            .event_driven = sc->event_driven,
-        };
-        if (!e2e_checker_init(&rx->streams[i].checker, &ecfg)) {
-            return RIG_ERR_CONFIG;
-        }
-        rx->streams[i].info = info;
-    }
-    rx->n_streams = cfg->n_streams;
-    return RIG_OK;
-}
-
-static rig_rx_stream_t *find_stream(rig_rx_t *rx, canid_t id)
-{
-    for (size_t i = 0; i < rx->n_streams; ++i) {
-        if (rx->streams[i].info->id == id) {
-            return &rx->streams[i];
-        }
-    }
-    return NULL;
-}
-
-rig_status_t rig_rx_process(rig_rx_t *rx, const struct can_frame *frame, uint64_t now_us, rig_msg_t *out,
-                            e2e_verdict_t *verdict)
-{
-    e2e_verdict_t v = E2E_NONE;
-    if (verdict != NULL) {
-        *verdict = E2E_NONE;
-    }
-    if (rx == NULL || frame == NULL || out == NULL) {
-        return RIG_ERR_NULL;
-    }
-    memset(out, 0, sizeof *out);
-    const int idx = lookup(frame);
-    if (idx < 0) {
-        rx->unknown_frames++;
-        return RIG_ERR_UNKNOWN_ID;
-    }
-    rig_rx_stream_t *stream = find_stream(rx, FRAMES[idx].id);
-    if (stream == NULL) {
-        rx->unsubscribed_frames++;
-        out->kind = FRAMES[idx].kind;
-        out->node = FRAMES[idx].node;
-        return RIG_ERR_NOT_SUBSCRIBED;
-    }
-    const rig_frame_info_t *info = stream->info;
-    stream->stats.frames++;
-    const uint8_t dlc = frame->can_dlc <= CAN_MAX_DLEN ? frame->can_dlc : CAN_MAX_DLEN;
-    stream->stats.bytes += dlc;
-    if (frame->can_dlc == info->dlc) {
-        if (info->e2e) {
-            e2e_result_t res;
-            v = e2e_check(&stream->checker, frame->data, info->dlc, now_us, &res);
-            stream->stats.e2e[v]++;
-            stream->stats.lost_frames += res.lost_frames;
-            /* A gap judged by e2e_check counts as a TIMEOUT episode too. */
-            stream->stats.e2e[E2E_TIMEOUT] = e2e_checker_counters(&stream->checker)->verdicts[E2E_TIMEOUT];
-        } else {
-            e2e_checker_refresh(&stream->checker, now_us);
-        }
-    }
-    const rig_status_t st = rig_decode(frame, out);
-    if (st != RIG_OK) {
-        stream->stats.drops++;
-        if (st == RIG_ERR_DLC || st == RIG_ERR_RANGE) {
-            stream->stats.decode_errors++;
-        }
-    }
-    if (verdict != NULL) {
-        *verdict = v;
-    }
-    return st;
-}
-
-size_t rig_rx_poll_timeouts(rig_rx_t *rx, uint64_t now_us, canid_t *timed_out, size_t cap)
-{
-    size_t n = 0;
-    for (size_t i = 0; i < rx->n_streams; ++i) {
-        rig_rx_stream_t *s = &rx->streams[i];
-        if (e2e_poll_timeout(&s->checker, now_us) == E2E_TIMEOUT) {
-            if (timed_out != NULL && n < cap) {
-                timed_out[n] = s->info->id;
-            }
-            ++n;
-        }
-        s->stats.e2e[E2E_TIMEOUT] = e2e_checker_counters(&s->checker)->verdicts[E2E_TIMEOUT];
-    }
-    return n;
-}
-
-const rig_stream_stats_t *rig_rx_stats(const rig_rx_t *rx, canid_t id)
-{
-    for (size_t i = 0; i < rx->n_streams; ++i) {
-        if (rx->streams[i].info->id == id) {
-            return &rx->streams[i].stats;
-        }
-    }
-    return NULL;
+    return FRAMES[idx].unpack(data, out);
 }

@@ -6,7 +6,7 @@
  *   value), packs, and protects E2E frames with the sender's alive counter.
  * - rig_decode(): stateless; rejects an unknown ID, a wrong DLC, a bad CRC, a raw value outside the DBC range
  *   (or not in its value table), each with its own status. Never reads beyond can_dlc or 8 bytes.
- * - rig_rx_t: decode + a per-stream E2E checker + statistics, for a node's receive path.
+ * - the receive path of a node (decode + a per-stream E2E checker + statistics) is rig_rx.h.
  *
  * The enums below are the DBC's value tables: each constant is the cantools choice macro of its signal, so
  * a value is written only in tank_rig.dbc.
@@ -266,6 +266,9 @@ const char *rig_strerror(rig_status_t status);
 size_t rig_frame_count(void);
 const rig_frame_info_t *rig_frame_at(size_t index);
 const rig_frame_info_t *rig_frame_info(canid_t id);
+/* The frame of the DBC a received frame is; NULL for an unknown ID and for an extended, remote or error
+ * frame. */
+const rig_frame_info_t *rig_frame_of(const struct can_frame *frame);
 /* CAN ID of the frame (kind, node) or 0 if there is none (e.g. LEVEL from PUMP). */
 canid_t rig_can_id(rig_msg_kind_t kind, rig_node_t node);
 /* "CONTROLLER", "PUMP", ... or "?" */
@@ -292,52 +295,5 @@ const rig_stream_stats_t *rig_tx_stats(const rig_tx_state_t *tx, canid_t id);
 /* Decodes one frame. On RIG_OK out holds everything. On RIG_ERR_DLC/CRC/RANGE out->kind and out->node
  * identify the frame (and out->bad_signal the signal for RANGE); the payload fields are unspecified. */
 rig_status_t rig_decode(const struct can_frame *in, rig_msg_t *out);
-
-/* ---- receiver ---- */
-
-#define RIG_RX_MAX_STREAMS RIG_NUM_FRAMES
-
-typedef struct {
-    canid_t id;          /* a frame of the DBC */
-    uint64_t timeout_us; /* no new data for longer than this: TIMEOUT (0: no supervision) */
-    uint8_t max_delta;   /* E2E frames: largest OK counter step, 1..14 (0 means 1) */
-    bool event_driven;   /* see e2e_checker_config_t: no TIMEOUT; a gap > timeout_us re-synchronises */
-} rig_rx_stream_config_t;
-
-typedef struct {
-    const rig_rx_stream_config_t *streams; /* copied by rig_rx_init; need not outlive it */
-    size_t n_streams;                      /* 1..RIG_RX_MAX_STREAMS */
-} rig_rx_config_t;
-
-typedef struct {
-    const rig_frame_info_t *info;
-    e2e_checker_t checker;
-    rig_stream_stats_t stats;
-} rig_rx_stream_t;
-
-typedef struct {
-    rig_rx_stream_t streams[RIG_RX_MAX_STREAMS];
-    size_t n_streams;
-    uint64_t unknown_frames;      /* frames with an ID not in the DBC */
-    uint64_t unsubscribed_frames; /* DBC frames this receiver is not configured for */
-} rig_rx_t;
-
-/* RIG_ERR_CONFIG for an ID not in the DBC, a duplicate ID, n_streams 0 or above RIG_RX_MAX_STREAMS. */
-rig_status_t rig_rx_init(rig_rx_t *rx, const rig_rx_config_t *cfg);
-
-/* Processes one received frame at time now_us: DLC check, E2E check of protected frames (the checker sees
- * every frame with the right DLC, so CRC errors and counter jumps are counted even if signals are bad), then
- * decode. Returns the decode status; *verdict (may be NULL) gets the E2E verdict (E2E_NONE for unprotected
- * frames and frames rejected before the check). Use the data when status is RIG_OK and the verdict is
- * E2E_NONE (unprotected), E2E_INITIAL or E2E_OK. */
-rig_status_t rig_rx_process(rig_rx_t *rx, const struct can_frame *frame, uint64_t now_us, rig_msg_t *out,
-                            e2e_verdict_t *verdict);
-
-/* Timeout supervision of every stream at now_us. Returns how many streams are timed out and writes up to
- * cap of their IDs into timed_out (may be NULL if cap is 0). */
-size_t rig_rx_poll_timeouts(rig_rx_t *rx, uint64_t now_us, canid_t *timed_out, size_t cap);
-
-/* Statistics of one received stream, NULL if the receiver does not have it. */
-const rig_stream_stats_t *rig_rx_stats(const rig_rx_t *rx, canid_t id);
 
 #endif

@@ -12,6 +12,7 @@
 
 #include "can_bus.h"
 #include "rig.h"
+#include "rig_rx.h"
 #include "tankhil_bus_stats_t.h"
 
 /* Every DBC frame once as received and once as sent. */

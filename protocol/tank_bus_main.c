@@ -21,6 +21,7 @@
 #include "can_bus.h"
 #include "candump_log.h"
 #include "rig.h"
+#include "rig_rx.h"
 #include "rig_text.h"
 
 #define EXIT_RUNTIME 1

@@ -14,6 +14,7 @@
 #include <string.h>
 
 #include "rig.h"
+#include "rig_rx.h"
 #include "rig_text.h"
 
 int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size);

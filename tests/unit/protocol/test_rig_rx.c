@@ -4,6 +4,7 @@
 #include <string.h>
 
 #include "rig.h"
+#include "rig_rx.h"
 
 #define LEVEL_TIMEOUT_US 50000u
 #define HB_TIMEOUT_US 300000u
