@@ -359,7 +359,7 @@ tank_config_status_t tank_config_defaults(const tank_config_schema_t *schema, vo
     for (size_t i = 0; i < schema->n_aliases; i++) {
         const tank_config_alias_t *a = &schema->aliases[i];
         if (tank_config_find(schema, a->section, a->key) == NULL) {
-            set_error(err, "key table: alias [%s] %s names [%s] %s, which is not a key", a->old_section,
+            tank_config_set_error(err, "key table: alias [%s] %s names [%s] %s, which is not a key", a->old_section,
                       a->old_key, a->section, a->key);
             return TANK_CONFIG_ERR_SCHEMA;
         }
