@@ -264,8 +264,8 @@ tank_config_status_t tank_config_lookup(const tank_config_schema_t *schema, cons
         if (strcmp(a->old_section, section) == 0 && strcmp(a->old_key, key) == 0) {
             *found = tank_config_find(schema, a->section, a->key);
             if (*found != NULL) {
-                fprintf(stderr, "%s: %s: warning: [%s] %s is deprecated; use [%s] %s\n", schema->program, where,
-                        section, key, a->section, a->key);
+                fprintf(stderr, "%s: %s: warning: [%s] %s is deprecated; use [%s] %s\n", schema->program,
+                        where, section, key, a->section, a->key);
                 return TANK_CONFIG_OK;
             }
         }
@@ -359,8 +359,8 @@ tank_config_status_t tank_config_defaults(const tank_config_schema_t *schema, vo
     for (size_t i = 0; i < schema->n_aliases; i++) {
         const tank_config_alias_t *a = &schema->aliases[i];
         if (tank_config_find(schema, a->section, a->key) == NULL) {
-            tank_config_set_error(err, "key table: alias [%s] %s names [%s] %s, which is not a key", a->old_section,
-                      a->old_key, a->section, a->key);
+            tank_config_set_error(err, "key table: alias [%s] %s names [%s] %s, which is not a key",
+                                  a->old_section, a->old_key, a->section, a->key);
             return TANK_CONFIG_ERR_SCHEMA;
         }
     }

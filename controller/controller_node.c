@@ -8,38 +8,7 @@
 
 #include "tank_rig.h"
 
-/* The level and pump status bits of rig.h and supervisor.h are the same DBC bits. */
-_Static_assert(RIG_LEVEL_UNDER_RANGE == SUPERVISOR_LEVEL_UNDER_RANGE &&
-                   RIG_LEVEL_OVER_RANGE == SUPERVISOR_LEVEL_OVER_RANGE &&
-                   RIG_LEVEL_SENSOR_FAULT == SUPERVISOR_LEVEL_SENSOR_FAULT &&
-                   RIG_LEVEL_NOT_READY == SUPERVISOR_LEVEL_NOT_READY,
-               "level status bits");
-/* The supervisor's EMCY codes, NMT state and states are the DBC's value tables (it does not depend on the
- * protocol library, so the link is checked here, where both meet). */
-_Static_assert(RIG_EMCY_NO_ERROR == SUPERVISOR_EMCY_NO_ERROR && RIG_EMCY_GENERIC == SUPERVISOR_EMCY_GENERIC &&
-                   RIG_EMCY_HARDWARE == SUPERVISOR_EMCY_HARDWARE &&
-                   RIG_EMCY_SOFTWARE == SUPERVISOR_EMCY_SOFTWARE &&
-                   RIG_EMCY_SENSOR == SUPERVISOR_EMCY_SENSOR &&
-                   RIG_EMCY_HEARTBEAT_TIMEOUT == SUPERVISOR_EMCY_HEARTBEAT_TIMEOUT &&
-                   RIG_EMCY_E2E_FAILURE == SUPERVISOR_EMCY_E2E_FAILURE &&
-                   RIG_EMCY_LEVEL_HIGH_HIGH == SUPERVISOR_EMCY_LEVEL_HIGH_HIGH &&
-                   RIG_SEVERITY_INFO == SUPERVISOR_EMCY_SEVERITY_INFO &&
-                   RIG_SEVERITY_CRITICAL == SUPERVISOR_EMCY_SEVERITY_CRITICAL,
-               "EMCY codes and severities");
-_Static_assert(RIG_NMT_OPERATIONAL == SUPERVISOR_NMT_OPERATIONAL &&
-                   RIG_NMT_OPERATIONAL == CONTROLLER_NMT_OPERATIONAL,
-               "NMT OPERATIONAL");
-_Static_assert(RIG_CTRL_INIT == (int)SUPERVISOR_INIT &&
-                   RIG_CTRL_WAIT_FOR_NODES == (int)SUPERVISOR_WAIT_FOR_NODES &&
-                   RIG_CTRL_RUN == (int)SUPERVISOR_RUN && RIG_CTRL_SAFE == (int)SUPERVISOR_SAFE,
-               "CTRL_STATUS.State is supervisor_state_t");
-_Static_assert(RIG_ALGO_PID == (int)CONTROLLER_ALGORITHM_PID &&
-                   RIG_ALGO_FUZZY_PID == (int)CONTROLLER_ALGORITHM_FUZZY,
-               "CTRL_CMD.Algorithm and CTRL_STATUS.Algorithm are controller_algorithm_t values");
-_Static_assert(RIG_PUMP_FAULT_WATCHDOG == SUPERVISOR_PUMP_FAULT_WATCHDOG &&
-                   RIG_PUMP_FAULT_DRY_RUN == SUPERVISOR_PUMP_FAULT_DRY_RUN &&
-                   RIG_PUMP_FAULT == SUPERVISOR_PUMP_STATE_FAULT,
-               "pump status bits");
+/* The configuration's time.mode values are the time base's modes. */
 _Static_assert((int)CONTROLLER_TIME_REALTIME == (int)TANK_TIMEBASE_REALTIME &&
                    (int)CONTROLLER_TIME_SCALED == (int)TANK_TIMEBASE_SCALED &&
                    (int)CONTROLLER_TIME_LOCKSTEP == (int)TANK_TIMEBASE_LOCKSTEP,

@@ -25,6 +25,7 @@
 #include "controller_node.h"
 #include "fis.h"
 #include "fuzzy_eval.h"
+#include "tank_channels.h"
 #include "tank_cli.h"
 #include "tank_clock.h"
 #include "tank_config.h"
@@ -38,9 +39,6 @@
 #define PROG "tank-controller"
 #define MAX_EVENTS 4096
 /* LCM channels (docs/contracts.md). */
-#define STATUS_CHANNEL "TANK_CONTROLLER_STATUS"
-#define COMMAND_CHANNEL "TANK_CONTROLLER_CMD"
-#define BUS_STATS_CHANNEL "TANK_BUS_STATS"
 #define LCM_BUF_SIZE 8192
 
 typedef struct {
@@ -83,8 +81,8 @@ static void usage(FILE *out)
         "  --help-config        print the documented key table (Markdown) and exit\n"
         "  --help               this text\n"
         "\n"
-        "LCM: publishes " STATUS_CHANNEL " every period and " BUS_STATS_CHANNEL
-        " about every second; listens on " COMMAND_CHANNEL "\n"
+        "LCM: publishes " TANK_CHANNEL_CONTROLLER_STATUS " every period and " TANK_CHANNEL_BUS_STATS
+        " about every second; listens on " TANK_CHANNEL_CONTROLLER_CMD "\n"
         "(SET_SETPOINT, RESET, SET_ALGORITHM).\n"
         "CAN: takes SETPOINT_CMD and CTRL_CMD (RESET, SET_ALGORITHM) from the HMI node; from the\n"
         "command line: tank-bus send-setpoint CM | send-reset | send-algorithm pid|fuzzy --iface NAME.\n"
@@ -129,13 +127,14 @@ static void io_publish(app_t *app, const char *channel, int n)
 static void io_status(void *user, const tankhil_controller_status_t *msg)
 {
     app_t *app = user;
-    io_publish(app, STATUS_CHANNEL, tankhil_controller_status_t_encode(app->lcm_buf, 0, LCM_BUF_SIZE, msg));
+    io_publish(app, TANK_CHANNEL_CONTROLLER_STATUS,
+               tankhil_controller_status_t_encode(app->lcm_buf, 0, LCM_BUF_SIZE, msg));
 }
 
 static void io_bus_stats(void *user, const tankhil_bus_stats_t *msg)
 {
     app_t *app = user;
-    io_publish(app, BUS_STATS_CHANNEL, tankhil_bus_stats_t_encode(app->lcm_buf, 0, LCM_BUF_SIZE, msg));
+    io_publish(app, TANK_CHANNEL_BUS_STATS, tankhil_bus_stats_t_encode(app->lcm_buf, 0, LCM_BUF_SIZE, msg));
 }
 
 static void io_log(void *user, const char *line)
@@ -351,9 +350,9 @@ static int start(const controller_config_t *cfg, const char *events_path, bool r
         return 2;
     }
     tankhil_controller_command_t_subscription_t *sub =
-        tankhil_controller_command_t_subscribe(app->lcm, COMMAND_CHANNEL, on_command, app);
+        tankhil_controller_command_t_subscribe(app->lcm, TANK_CHANNEL_CONTROLLER_CMD, on_command, app);
     if (sub == NULL) {
-        fprintf(stderr, PROG ": cannot subscribe to " COMMAND_CHANNEL "\n");
+        fprintf(stderr, PROG ": cannot subscribe to " TANK_CHANNEL_CONTROLLER_CMD "\n");
         lcm_destroy(app->lcm);
         can_bus_close(&app->bus);
         return 1;

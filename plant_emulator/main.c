@@ -18,6 +18,7 @@
 #include "plant_config.h"
 #include "plant_runner.h"
 #include "plant_simulate.h"
+#include "tank_channels.h"
 #include "tank_cli.h"
 #include "tank_clock.h"
 #include "tank_config.h"
@@ -30,8 +31,6 @@
 #define PLANT_EXIT_USAGE 2
 #define PLANT_MAX_EVENTS 4096
 /* LCM channels (docs/contracts.md). */
-#define PLANT_TRUTH_CHANNEL "TANK_PLANT_TRUTH"
-#define PLANT_BUS_STATS_CHANNEL "TANK_BUS_STATS"
 
 static const char plant_usage[] =
     "Usage: tank-plant [run] [OPTIONS]\n"
@@ -358,14 +357,14 @@ static void plant_io_publish(plant_io_t *io, const char *channel, int encoded_le
 static void plant_io_truth(void *user, const tankhil_plant_truth_t *msg)
 {
     plant_io_t *io = user;
-    plant_io_publish(io, PLANT_TRUTH_CHANNEL,
+    plant_io_publish(io, TANK_CHANNEL_PLANT_TRUTH,
                      tankhil_plant_truth_t_encode(io->lcm_buffer, 0, PLANT_LCM_BUFFER, msg));
 }
 
 static void plant_io_bus_stats(void *user, const tankhil_bus_stats_t *msg)
 {
     plant_io_t *io = user;
-    plant_io_publish(io, PLANT_BUS_STATS_CHANNEL,
+    plant_io_publish(io, TANK_CHANNEL_BUS_STATS,
                      tankhil_bus_stats_t_encode(io->lcm_buffer, 0, PLANT_LCM_BUFFER, msg));
 }
 
