@@ -8,6 +8,15 @@ endforeach()
 get_filename_component(TANK_REPO_DIR ${CMAKE_CURRENT_SOURCE_DIR}/../../.. ABSOLUTE)
 target_compile_definitions(test_controller PRIVATE TEST_FIS_PATH="${TANK_REPO_DIR}/controller/fis/fuzzy_pid.fis")
 
+# Setpoint weight b < 1: the real controller_t against the real nonlinear plant (tank_model, CVODE).
+add_executable(test_pid_setpoint_weight test_pid_setpoint_weight.c)
+target_link_libraries(test_pid_setpoint_weight PRIVATE tank_controller tank_plant_model PkgConfig::CMOCKA)
+target_compile_definitions(test_pid_setpoint_weight
+                           PRIVATE TEST_FIS_PATH="${TANK_REPO_DIR}/controller/fis/fuzzy_pid.fis")
+tank_strict(test_pid_setpoint_weight)
+add_test(NAME controller.pid_setpoint_weight COMMAND test_pid_setpoint_weight)
+set_tests_properties(controller.pid_setpoint_weight PROPERTIES LABELS unit TIMEOUT 300)
+
 # docs/config-controller.md is generated from the key table: fail when the committed file is stale
 # (regenerate with: build/bin/tank-controller --help-config > docs/config-controller.md).
 add_test(NAME controller.config_doc
