@@ -112,6 +112,21 @@ static pid_status_t check_gains(const pid_gains_t *g)
     return PID_OK;
 }
 
+/* Automatic back-calculation tracking time: sqrt(Ti Td), Ti without D, 1 s without I, at least one
+ * sample. */
+static double auto_tt(const pid_gains_t *g, double dt_s)
+{
+    double tt;
+    if (g->ki > 0.0 && g->kp > 0.0) {
+        const double ti = g->kp / g->ki;
+        const double td = g->kd / g->kp;
+        tt = td > 0.0 ? sqrt(ti * td) : ti;
+    } else {
+        tt = 1.0;
+    }
+    return fmax(tt, dt_s);
+}
+
 static double filter_tf(const pid_config_t *cfg, const pid_gains_t *g)
 {
     if (cfg->filter_tf_s > 0.0) {
@@ -176,14 +191,7 @@ pid_status_t pid_init(pid_controller_t *self, const pid_config_t *cfg)
         return PID_ERR_TT;
     }
     if (tt == 0.0) {
-        if (g.ki > 0.0 && g.kp > 0.0) {
-            const double ti = g.kp / g.ki;
-            const double td = g.kd / g.kp;
-            tt = td > 0.0 ? sqrt(ti * td) : ti;
-        } else {
-            tt = 1.0;
-        }
-        tt = fmax(tt, cfg->dt_s);
+        tt = auto_tt(&g, cfg->dt_s);
     }
     if (!isfinite(cfg->out_min) || !isfinite(cfg->out_max) || !(cfg->out_min < cfg->out_max)) {
         return PID_ERR_OUT_LIMITS;
@@ -196,7 +204,8 @@ pid_status_t pid_init(pid_controller_t *self, const pid_config_t *cfg)
     if (!isfinite(imin) || !isfinite(imax)) {
         return PID_ERR_INT_LIMITS;
     }
-    if (imin == 0.0 && imax == 0.0) {
+    const bool derived = imin == 0.0 && imax == 0.0;
+    if (derived) {
         imin = cfg->out_min;
         imax = cfg->out_max;
     } else if (!(imin < imax)) {
@@ -214,6 +223,8 @@ pid_status_t pid_init(pid_controller_t *self, const pid_config_t *cfg)
     self->tt_s = tt;
     self->int_min = imin;
     self->int_max = imax;
+    /* b = 1 keeps the fixed window (and the exact arithmetic) it always had. */
+    self->int_carry = derived && cfg->b < 1.0;
     self->mode = PID_MODE_AUTO;
     self->integral = fmin(fmax(0.0, imin), imax);
     return PID_OK;
@@ -222,6 +233,32 @@ pid_status_t pid_init(pid_controller_t *self, const pid_config_t *cfg)
 static double clampd(double x, double lo, double hi)
 {
     return x < lo ? lo : (x > hi ? hi : x);
+}
+
+/* x limited to the integral window for setpoint r_cm and gains g: [int_min, int_max], shifted by the
+ * weighted setpoint term Kp (1 - b) r when the limits derive from the output limits and b < 1 (at rest P is
+ * -Kp (1 - b) r, so the integral holding the output u is u + Kp (1 - b) r). */
+static double integral_clamp(const pid_controller_t *self, const pid_gains_t *g, double r_cm, double x)
+{
+    if (!self->int_carry) {
+        return clampd(x, self->int_min, self->int_max);
+    }
+    const double carry = g->kp * (1.0 - self->cfg.b) * r_cm;
+    return clampd(x, self->int_min + carry, self->int_max + carry);
+}
+
+/* Like integral_clamp for a change of the integral that started at from: when a setpoint step or a gain
+ * change has moved the (shifted) window past the integral, it stays where it is and may only move back
+ * towards the window, never further out. Clamping it into the new window at once would inject the
+ * weighted-off part of the setpoint step into the output, which is what b < 1 is there to avoid. */
+static double integral_clamp_from(const pid_controller_t *self, const pid_gains_t *g, double r_cm, double x,
+                                  double from)
+{
+    if (!self->int_carry) {
+        return clampd(x, self->int_min, self->int_max);
+    }
+    const double carry = g->kp * (1.0 - self->cfg.b) * r_cm;
+    return clampd(x, fmin(self->int_min + carry, from), fmax(self->int_max + carry, from));
 }
 
 static double limit_output(const pid_controller_t *self, double v)
@@ -269,25 +306,26 @@ pid_status_t pid_update(pid_controller_t *self, double r_cm, double y_cm, double
 
     if (self->mode == PID_MODE_MANUAL) {
         out = limit_output(self, self->manual_u);
-        integral = clampd(out - p - d, self->int_min, self->int_max);
+        integral = integral_clamp(self, g, r_cm, out - p - d);
         v = p + integral + d;
     } else {
         const double inc = g->ki * h * e;
-        integral = clampd(self->integral + inc, self->int_min, self->int_max);
+        const double from = self->integral;
+        integral = integral_clamp_from(self, g, r_cm, from + inc, from);
         v = p + integral + d;
         out = limit_output(self, v);
         if (self->cfg.antiwindup == PID_AW_CLAMPING && out != v && inc * (v - out) > 0.0) {
             /* Cut the increment at the limit u is held at, never undoing earlier integration: dropping
              * it whole would freeze a rate-limited output whose limit moves with u. */
-            integral = inc > 0.0 ? fmax(self->integral, out - p - d) : fmin(self->integral, out - p - d);
-            integral = clampd(integral, self->int_min, self->int_max);
+            integral = inc > 0.0 ? fmax(from, out - p - d) : fmin(from, out - p - d);
+            integral = integral_clamp_from(self, g, r_cm, integral, from);
             v = p + integral + d;
             out = limit_output(self, v);
         }
         if (self->cfg.antiwindup == PID_AW_BACK_CALCULATION) {
             integral += h / self->tt_s * (out - v);
         }
-        integral = clampd(integral, self->int_min, self->int_max);
+        integral = integral_clamp_from(self, g, r_cm, integral, from);
     }
 
     self->integral = integral;
@@ -312,19 +350,24 @@ pid_status_t pid_set_gains(pid_controller_t *self, const pid_gains_t *gains, pid
     if (st != PID_OK) {
         return st;
     }
+    /* With a shifted window, the integral that keeps the offset Kp (b - 1) r of P unchanged is the
+     * reference the window may be relaxed to (see integral_clamp_from): the retune moves the window with
+     * Kp, and that move alone must not clamp anything. */
+    const double offset = (self->cfg.b - 1.0) * self->r_last;
     if (retune == PID_RETUNE_BUMPLESS && self->have_w) {
         /* P and D of the last sample recomputed with the new gains; the integral absorbs the difference. */
         const double p_new = gains->kp * self->p_sig;
         const double d_new = gains->kd * self->d_filt;
         const double shift = (self->last.p + self->last.d) - (p_new + d_new);
-        self->integral = clampd(self->integral + shift, self->int_min, self->int_max);
+        const double from =
+            self->int_carry ? self->integral + (self->gains.kp - gains->kp) * offset : self->integral;
+        self->integral = integral_clamp_from(self, gains, self->r_last, self->integral + shift, from);
         self->last.p = p_new;
         self->last.d = d_new;
         self->last.i = self->integral;
     } else if (retune == PID_RETUNE_ERROR_POSITIONAL && self->have_w) {
-        const double offset = (self->cfg.b - 1.0) * self->r_last;
-        self->integral =
-            clampd(self->integral + (self->gains.kp - gains->kp) * offset, self->int_min, self->int_max);
+        const double kept = self->integral + (self->gains.kp - gains->kp) * offset;
+        self->integral = integral_clamp_from(self, gains, self->r_last, kept, kept);
         self->last.p += (gains->kp - self->gains.kp) * offset;
         self->last.i = self->integral;
     }
@@ -333,6 +376,9 @@ pid_status_t pid_set_gains(pid_controller_t *self, const pid_gains_t *gains, pid
     self->cfg.ki = gains->ki;
     self->cfg.kd = gains->kd;
     self->tf_s = filter_tf(&self->cfg, gains);
+    if (self->cfg.tt_s == 0.0) {
+        self->tt_s = auto_tt(gains, self->cfg.dt_s);
+    }
     return PID_OK;
 }
 
@@ -371,7 +417,7 @@ pid_status_t pid_track(pid_controller_t *self, double u_applied)
     if (!isfinite(u_applied)) {
         return PID_ERR_VALUE;
     }
-    self->integral = clampd(u_applied - self->last.p - self->last.d, self->int_min, self->int_max);
+    self->integral = integral_clamp(self, &self->gains, self->r_last, u_applied - self->last.p - self->last.d);
     self->u_prev = u_applied;
     self->have_u = true;
     self->last.i = self->integral;
@@ -394,7 +440,7 @@ pid_status_t pid_reset(pid_controller_t *self, double r_cm, double y_cm, double 
     const double p = self->gains.kp * self->p_sig;
     /* The next update adds Ki*h*e; subtract it so that update returns u_cm3s exactly. */
     const double inc = self->gains.ki * self->cfg.dt_s * (r_cm - y_cm);
-    self->integral = clampd(u_cm3s - p - inc, self->int_min, self->int_max);
+    self->integral = integral_clamp(self, &self->gains, r_cm, u_cm3s - p - inc);
     self->d_filt = 0.0;
     self->w_prev = deriv_signal(self, r_cm, y_cm);
     self->have_w = true;

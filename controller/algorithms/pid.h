@@ -21,8 +21,14 @@
  *     from the next sample); or by clamping (conditional integration): when the Ki*h*e(k) increment
  *     would push v(k) beyond the limit u(k) is held at (output or rate limit), it is cut so that v(k)
  *     ends on that limit (I never moves back because of this; earlier integration is kept);
- *   - the integral state I is kept in [integral_min, integral_max] (cm^3/s) at every change, before v(k)
- *     is formed.
+ *   - the integral state I is kept in its window at every change, before v(k) is formed: with explicit
+ *     integral limits (or b = 1) the window is [integral_min, integral_max] (cm^3/s); with the limits
+ *     derived from the output limits and b < 1 it is
+ *         [out_min + Kp (1 - b) r, out_max + Kp (1 - b) r],
+ *     because at rest P = -Kp (1 - b) r and the integral holding the output u is u + Kp (1 - b) r. When a
+ *     setpoint step or a gain change moves that window past I, I is not pulled into it (that would put
+ *     the weighted-off part of the step into the output): it stays and may only move back towards the
+ *     window, never further out. pid_track, pid_reset and manual mode clamp into the window.
  *
  * The integral state is stored as the integrator's OUTPUT contribution in cm^3/s, not as a sum of errors:
  * changing Ki at run time therefore never jumps the output. pid_set_gains() can also shift I so that
@@ -117,12 +123,15 @@ typedef struct {
     pid_deriv_t deriv;
     pid_antiwindup_t antiwindup;
     /* Back-calculation tracking time, >= dt_s; 0 selects max(dt, sqrt(Ti*Td)) (Ti if Td = 0, 1 s if
-     * Ki = 0) from the gains given to pid_init; it is not recomputed by pid_set_gains. */
+     * Ki = 0 or Kp = 0), computed at pid_init and again from the new gains at every pid_set_gains. A
+     * value > 0 is kept whatever the gains. */
     double tt_s;
     double out_min;          /* cm^3/s */
     double out_max;          /* cm^3/s, > out_min */
     double rate_limit_per_s; /* cm^3/s per s; 0 = no rate limit */
-    double integral_min;     /* cm^3/s; integral_min == integral_max == 0 selects the output limits */
+    /* cm^3/s; integral_min == integral_max == 0 derives the window from the output limits (shifted by
+     * Kp (1 - b) r when b < 1, see the file comment); explicit limits are used as given. */
+    double integral_min;
     double integral_max;
 } pid_config_t;
 
@@ -146,9 +155,10 @@ typedef struct {
     pid_config_t cfg; /* validated copy, parallel form */
     pid_gains_t gains;
     double tf_s;
-    double tt_s;
+    double tt_s; /* in use: cfg.tt_s, or the automatic one for the current gains */
     double int_min;
     double int_max;
+    bool int_carry; /* window shifted by Kp (1 - b) r (derived limits, b < 1) */
     pid_mode_t mode;
     double manual_u;
     double integral; /* cm^3/s */
@@ -164,7 +174,7 @@ typedef struct {
 
 /* Fills cfg with the defaults: parallel form with Table II gains, dt 10 ms, filter N = 10, b = c = 1,
  * derivative on error, back-calculation with Tt = sqrt(Ti*Td), output 0..300 cm^3/s, no rate limit,
- * integral limits = output limits. */
+ * integral window derived from the output limits. */
 void pid_default_config(pid_config_t *cfg);
 
 /* Validates cfg (first bad field is reported) and initialises self: auto mode, integral 0, output 0.
@@ -181,7 +191,8 @@ pid_gains_t pid_gains_from_ideal(double kp, double ti_s, double td_s);
  * *u is the last output. Cost: a few dozen flops. */
 pid_status_t pid_update(pid_controller_t *self, double r_cm, double y_cm, double *u);
 
-/* Changes the gains (validated like pid_init; on error nothing changes). See pid_retune_t. */
+/* Changes the gains (validated like pid_init; on error nothing changes). See pid_retune_t. The automatic
+ * tracking time (tt_s = 0) and the derivative filter Tf = Td/N follow the new gains. */
 pid_status_t pid_set_gains(pid_controller_t *self, const pid_gains_t *gains, pid_retune_t retune);
 
 /* Auto <-> manual. Going to manual holds the last output as manual value; going back to auto is bumpless

@@ -7,6 +7,11 @@
 
 #define TOL 1e-12
 
+/* test_unweighted_paths_bit_identical: recorded before the b < 1 integral window fix. */
+#define PID_B1_HASH 0x297a3cb3715d1708u
+#define PID_B1_CLAMPING_HASH 0x5a849d2eab4d626fu
+#define FUZZY_LIKE_HASH 0xf6fcf0a04b0e53c9u
+
 /* A bare controller: only what a test switches on acts; wide limits unless the test sets them. */
 static pid_config_t bare(double kp, double ki, double kd, double dt)
 {
@@ -453,6 +458,266 @@ static void test_gain_change_error_positional(void **state)
     assert_double_near(step(&p, 10.0, 9.2), step(&q, 10.0, 9.2), 1e-12);
 }
 
+/* A controller like the plain PID of tank-controller: Kp 2, Ki 1, no D, h = 0.1 s, output 0..100, the
+ * integral window derived from the output limits (integral_min = integral_max = 0). */
+static pid_config_t weighted(double b)
+{
+    pid_config_t c = bare(2.0, 1.0, 0.0, 0.1);
+    c.out_min = 0.0;
+    c.out_max = 100.0;
+    c.integral_min = 0.0;
+    c.integral_max = 0.0;
+    c.b = b;
+    return c;
+}
+
+static void test_setpoint_weight_integral_window(void **state)
+{
+    (void)state;
+    pid_controller_t p;
+    /* At rest at r = y = 10 with b = 0.5: P = 2 (5 - 10) = -10, so holding u = 95 needs I = 105, beyond
+     * the output range: the window is [0 + Kp (1 - b) r, 100 + Kp (1 - b) r] = [10, 110]. */
+    pid_config_t c = weighted(0.5);
+    assert_int_equal(pid_init(&p, &c), PID_OK);
+    assert_int_equal(pid_reset(&p, 10.0, 10.0, 95.0), PID_OK);
+    assert_double_near(step(&p, 10.0, 10.0), 95.0, 1e-12);
+    assert_double_near(pid_last_terms(&p).i, 105.0, 1e-12);
+    /* Windup bound: e = 10 held with the output saturated integrates I up to 110 and no further. */
+    for (int k = 0; k < 300; k++) {
+        assert_double_near(step(&p, 10.0, 0.0), 100.0, 0.0);
+    }
+    assert_double_near(pid_last_terms(&p).i, 110.0, 1e-12);
+    /* b = 1: the window is the output range, exactly as before the shift existed. */
+    c.b = 1.0;
+    assert_int_equal(pid_init(&p, &c), PID_OK);
+    for (int k = 0; k < 300; k++) {
+        (void)step(&p, 10.0, 0.0);
+    }
+    assert_double_near(pid_last_terms(&p).i, 100.0, 0.0);
+    /* pid_track clamps into the shifted window: with b = 0.5 at r = 10 the lowest integral is 10. */
+    c.b = 0.5;
+    assert_int_equal(pid_init(&p, &c), PID_OK);
+    (void)step(&p, 10.0, 10.0);
+    assert_int_equal(pid_track(&p, -50.0), PID_OK);
+    assert_double_near(pid_last_terms(&p).i, 10.0, 1e-12);
+}
+
+static void test_setpoint_step_moves_window_not_integral(void **state)
+{
+    (void)state;
+    pid_controller_t p;
+    /* b = 0: P = -Kp y, the setpoint enters through the integral only. At rest at 10 cm with u = 50:
+     * I = 50 + 2 * 10 = 70 in the window [20, 120]. */
+    pid_config_t c = weighted(0.0);
+    assert_int_equal(pid_init(&p, &c), PID_OK);
+    assert_int_equal(pid_reset(&p, 10.0, 10.0, 50.0), PID_OK);
+    assert_double_near(step(&p, 10.0, 10.0), 50.0, 1e-12);
+    /* Step to 40 cm: the window moves to [80, 180], past I. I is not pulled up to 80 (that would kick the
+     * output by 10, which b = 0 exists to avoid): it integrates on from 70, u = -20 + 70 + 3 = 53. */
+    assert_double_near(step(&p, 40.0, 10.0), 53.0, 1e-12);
+    assert_double_near(pid_last_terms(&p).i, 73.0, 1e-12);
+    /* Below its window I must not go further down (the output it encodes at zero error, I - 80, is
+     * already below out_min): e = -10 would take it to 72; it stays at 73. */
+    assert_double_near(step(&p, 40.0, 50.0), 0.0, 0.0);
+    assert_double_near(pid_last_terms(&p).i, 73.0, 1e-12);
+    /* Back towards the window it moves freely: e = 20 adds 2. */
+    assert_double_near(step(&p, 40.0, 20.0), 35.0, 1e-12);
+    assert_double_near(pid_last_terms(&p).i, 75.0, 1e-12);
+    /* Falling step at rest (b = 0.5, 40 -> 10 cm): the window drops from [40, 140] to [10, 110]; I = 120
+     * (u = 100 at 40 cm) stays above it and only comes down. */
+    c = weighted(0.5);
+    assert_int_equal(pid_init(&p, &c), PID_OK);
+    assert_int_equal(pid_reset(&p, 40.0, 40.0, 100.0), PID_OK);
+    assert_double_near(step(&p, 40.0, 40.0), 100.0, 1e-12);
+    assert_double_near(pid_last_terms(&p).i, 140.0, 1e-12);
+    /* P = 2 (5 - 40) = -70, I = 140 - 3 = 137 (not clamped to 110): u = 67. */
+    assert_double_near(step(&p, 10.0, 40.0), 67.0, 1e-12);
+    assert_double_near(pid_last_terms(&p).i, 137.0, 1e-12);
+}
+
+static void test_explicit_integral_limits_are_not_shifted(void **state)
+{
+    (void)state;
+    pid_config_t c = weighted(0.5);
+    c.integral_min = -50.0;
+    c.integral_max = 50.0;
+    pid_controller_t p;
+    assert_int_equal(pid_init(&p, &c), PID_OK);
+    for (int k = 0; k < 1000; k++) {
+        (void)step(&p, 10.0, 0.0);
+    }
+    assert_double_near(pid_last_terms(&p).i, 50.0, 0.0);
+}
+
+/* Table II gains, b = 0.5, the pump range 0..300 cm^3/s, at rest at 12 cm with 110 cm^3/s: the integral is
+ * 110 + 83.5 * 0.5 * 12 = 611, beyond the output range. */
+static void at_rest_b_half(pid_controller_t *p)
+{
+    pid_config_t c;
+    pid_default_config(&c);
+    c.b = 0.5;
+    c.kd = 0.0;
+    assert_int_equal(pid_init(p, &c), PID_OK);
+    assert_int_equal(pid_reset(p, 12.0, 12.0, 110.0), PID_OK);
+    assert_double_near(step(p, 12.0, 12.0), 110.0, 1e-9);
+}
+
+static void test_gain_change_bumpless_with_setpoint_weight(void **state)
+{
+    (void)state;
+    pid_controller_t p;
+    const double kps[] = {20.0, 40.0, 140.0, 300.0};
+    for (size_t k = 0; k < sizeof kps / sizeof kps[0]; k++) {
+        const pid_gains_t g = {.kp = kps[k], .ki = 14.5, .kd = 0.0};
+        /* ERROR_POSITIONAL and BUMPLESS at rest: the output does not move, whatever Kp does to the window
+         * (Kp = 300 needs I = 110 + 900 = 1010). */
+        at_rest_b_half(&p);
+        assert_int_equal(pid_set_gains(&p, &g, PID_RETUNE_ERROR_POSITIONAL), PID_OK);
+        assert_double_near(step(&p, 12.0, 12.0), 110.0, 1e-9);
+        assert_double_near(pid_last_terms(&p).i, 110.0 + kps[k] * 0.5 * 12.0, 1e-9);
+        at_rest_b_half(&p);
+        assert_int_equal(pid_set_gains(&p, &g, PID_RETUNE_BUMPLESS), PID_OK);
+        assert_double_near(step(&p, 12.0, 12.0), 110.0, 1e-9);
+        /* KEEP_INTEGRAL is positional: P's offset jumps by dKp (b - 1) r (limited to the output range). */
+        at_rest_b_half(&p);
+        assert_int_equal(pid_set_gains(&p, &g, PID_RETUNE_KEEP_INTEGRAL), PID_OK);
+        assert_double_near(step(&p, 12.0, 12.0), fmin(fmax(110.0 - (kps[k] - 83.5) * 6.0, 0.0), 300.0), 1e-9);
+    }
+    /* Off rest (e = 0.5): BUMPLESS keeps P + I + D, so the next output moves by the increment Ki h e only. */
+    at_rest_b_half(&p);
+    const double u0 = step(&p, 12.0, 11.5);
+    const pid_gains_t g = {.kp = 200.0, .ki = 14.5, .kd = 0.0};
+    assert_int_equal(pid_set_gains(&p, &g, PID_RETUNE_BUMPLESS), PID_OK);
+    assert_double_near(step(&p, 12.0, 11.5), u0 + 14.5 * 0.01 * 0.5, 1e-9);
+    /* And the loop goes on integrating in the window of the new gains: rest at 12 cm again settles at
+     * I = u + 200 * 0.5 * 12 for whatever u it holds. */
+    for (int k = 0; k < 10; k++) {
+        (void)step(&p, 12.0, 12.0);
+    }
+    const pid_terms_t t = pid_last_terms(&p);
+    assert_double_near(t.output, t.i - 200.0 * 0.5 * 12.0, 1e-9);
+}
+
+/* Back-calculation tracking time in use, from one saturated sample (I(k) = I(k-1) + Ki h e + (h/Tt)(u - v),
+ * v = P + I(k-1) + Ki h e + D). */
+static double measured_tt(pid_controller_t *p, double ki, double h, double r, double y)
+{
+    const double i_prev = pid_last_terms(p).i;
+    (void)step(p, r, y);
+    const pid_terms_t t = pid_last_terms(p);
+    assert_true(t.saturated);
+    return h * (t.output - t.unlimited) / (t.i - i_prev - ki * h * (r - y));
+}
+
+static void test_tracking_time_follows_gains(void **state)
+{
+    (void)state;
+    pid_config_t c = bare(1.0, 1.0, 0.0, 0.1);
+    c.out_min = -5.0;
+    c.out_max = 5.0;
+    c.antiwindup = PID_AW_BACK_CALCULATION;
+    c.tt_s = 0.0;
+    pid_controller_t p;
+    assert_int_equal(pid_init(&p, &c), PID_OK);
+    (void)step(&p, 10.0, 0.0);
+    /* Automatic Tt = Ti = Kp/Ki = 1 s without D. */
+    assert_double_near(measured_tt(&p, 1.0, 0.1, 10.0, 0.0), 1.0, 1e-9);
+    /* Kp 4, Kd 16: Ti = 4 s, Td = 4 s, Tt = sqrt(Ti Td) = 4 s from the next sample on, whatever the mode. */
+    const pid_retune_t modes[] = {PID_RETUNE_KEEP_INTEGRAL, PID_RETUNE_BUMPLESS, PID_RETUNE_ERROR_POSITIONAL};
+    for (size_t k = 0; k < 3; k++) {
+        pid_gains_t g = {.kp = 4.0, .ki = 1.0, .kd = 16.0};
+        assert_int_equal(pid_set_gains(&p, &g, modes[k]), PID_OK);
+        assert_double_near(measured_tt(&p, 1.0, 0.1, 10.0, 0.0), 4.0, 1e-9);
+        /* Ki = 0: 1 s; then back to Kp 1, Ki 1 without D: 1 s. */
+        g = (pid_gains_t){.kp = 9.0, .ki = 1.0, .kd = 0.0};
+        assert_int_equal(pid_set_gains(&p, &g, modes[k]), PID_OK);
+        assert_double_near(measured_tt(&p, 1.0, 0.1, 10.0, 0.0), 9.0, 1e-9);
+        g = (pid_gains_t){.kp = 1.0, .ki = 1.0, .kd = 0.0};
+        assert_int_equal(pid_set_gains(&p, &g, modes[k]), PID_OK);
+        assert_double_near(measured_tt(&p, 1.0, 0.1, 10.0, 0.0), 1.0, 1e-9);
+    }
+    /* A configured Tt is kept whatever the gains. */
+    c.tt_s = 2.5;
+    assert_int_equal(pid_init(&p, &c), PID_OK);
+    (void)step(&p, 10.0, 0.0);
+    const pid_gains_t g = {.kp = 4.0, .ki = 1.0, .kd = 16.0};
+    assert_int_equal(pid_set_gains(&p, &g, PID_RETUNE_KEEP_INTEGRAL), PID_OK);
+    assert_double_near(measured_tt(&p, 1.0, 0.1, 10.0, 0.0), 2.5, 1e-9);
+}
+
+/* FNV-1a over the bit patterns of every output and integral of a scripted run. */
+static uint64_t fnv_bits(uint64_t h, double x)
+{
+    uint64_t bits;
+    memcpy(&bits, &x, sizeof bits);
+    for (int k = 0; k < 8; k++) {
+        h ^= (bits >> (8 * k)) & 0xFFu;
+        h *= 0x100000001b3u;
+    }
+    return h;
+}
+
+/* Steps 9 -> 12 -> 5 -> 15 -> 9 cm on a first-order lag (gain 0.05 cm per cm^3/s, 20 s), saturating both
+ * ways, with tracking, a reset and a manual phase; gain changes every sample when scheduled. */
+static uint64_t scripted_run_hash(const pid_config_t *c, bool scheduled, pid_retune_t retune)
+{
+    pid_controller_t p;
+    assert_int_equal(pid_init(&p, c), PID_OK);
+    assert_int_equal(pid_reset(&p, 9.0, 9.0, 95.64), PID_OK);
+    uint64_t h = 0xcbf29ce484222325u;
+    double y = 9.0;
+    const double rs[] = {9.0, 12.0, 5.0, 15.0, 9.0};
+    for (int k = 0; k < 10000; k++) {
+        const double r = rs[k / 2000];
+        if (scheduled) {
+            const double e = r - y;
+            const pid_gains_t g = {.kp = 60.0 + 20.0 * tanh(e), .ki = 10.0 + 4.0 * fabs(tanh(e)), .kd = 100.0};
+            assert_int_equal(pid_set_gains(&p, &g, retune), PID_OK);
+        }
+        if (k == 3000) {
+            assert_int_equal(pid_track(&p, 0.0), PID_OK);
+        }
+        if (k == 5000) {
+            assert_int_equal(pid_set_mode(&p, PID_MODE_MANUAL), PID_OK);
+        }
+        if (k == 5200) {
+            assert_int_equal(pid_set_mode(&p, PID_MODE_AUTO), PID_OK);
+        }
+        const double u = step(&p, r, y);
+        y += c->dt_s / 20.0 * (0.05 * u + 9.0 - 0.05 * 95.64 - y);
+        h = fnv_bits(fnv_bits(h, u), pid_last_terms(&p).i);
+    }
+    return h;
+}
+
+/* b = 1 (the demo's PID) and the fuzzy PID's structure (b = 0.85 with explicit integral limits, gains
+ * scheduled every sample) must compute bit for bit what they did before the shifted integral window and
+ * the automatic Tt on gain changes existed: the golden telemetry of the demo depends on it. The hashes were
+ * recorded with the code before that change. */
+static void test_unweighted_paths_bit_identical(void **state)
+{
+    (void)state;
+    pid_config_t c;
+    pid_default_config(&c);
+    const uint64_t pid_b1 = scripted_run_hash(&c, false, PID_RETUNE_KEEP_INTEGRAL);
+    c.antiwindup = PID_AW_CLAMPING;
+    const uint64_t pid_b1_clamping = scripted_run_hash(&c, false, PID_RETUNE_KEEP_INTEGRAL);
+    pid_default_config(&c);
+    c.deriv = PID_DERIV_ON_MEASUREMENT;
+    c.filter_tf_s = 0.2;
+    c.b = 0.85;
+    c.c = 0.0;
+    c.integral_min = -1e4;
+    c.integral_max = 1e4;
+    c.antiwindup = PID_AW_CLAMPING;
+    const uint64_t fuzzy_like = scripted_run_hash(&c, true, PID_RETUNE_ERROR_POSITIONAL);
+    print_message("hashes: 0x%016llx 0x%016llx 0x%016llx\n", (unsigned long long)pid_b1,
+                  (unsigned long long)pid_b1_clamping, (unsigned long long)fuzzy_like);
+    assert_true(pid_b1 == PID_B1_HASH);
+    assert_true(pid_b1_clamping == PID_B1_CLAMPING_HASH);
+    assert_true(fuzzy_like == FUZZY_LIKE_HASH);
+}
+
 static void test_reset_and_bad_inputs(void **state)
 {
     (void)state;
@@ -499,6 +764,12 @@ int main(void)
         cmocka_unit_test(test_gain_change_keeps_integral),
         cmocka_unit_test(test_gain_change_error_positional),
         cmocka_unit_test(test_reset_and_bad_inputs),
+        cmocka_unit_test(test_setpoint_weight_integral_window),
+        cmocka_unit_test(test_setpoint_step_moves_window_not_integral),
+        cmocka_unit_test(test_explicit_integral_limits_are_not_shifted),
+        cmocka_unit_test(test_gain_change_bumpless_with_setpoint_weight),
+        cmocka_unit_test(test_tracking_time_follows_gains),
+        cmocka_unit_test(test_unweighted_paths_bit_identical),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
 }

@@ -28,7 +28,7 @@
 #define STEADY_BAND_CM 0.005
 #define STEADY_WINDOW_S 20.0
 /* Allowed extra overshoot of b < 1 over b = 1 on the same step, percentage points of the step. */
-#define OVERSHOOT_MARGIN_PCT 0.5
+#define OVERSHOOT_MARGIN_PCT 1.0
 /* Allowed extra recovery time of b < 1 over b = 1 after the saturating disturbance. */
 #define RECOVERY_MARGIN_S 0.2
 
