@@ -417,7 +417,8 @@ pid_status_t pid_track(pid_controller_t *self, double u_applied)
     if (!isfinite(u_applied)) {
         return PID_ERR_VALUE;
     }
-    self->integral = integral_clamp(self, &self->gains, self->r_last, u_applied - self->last.p - self->last.d);
+    self->integral =
+        integral_clamp(self, &self->gains, self->r_last, u_applied - self->last.p - self->last.d);
     self->u_prev = u_applied;
     self->have_u = true;
     self->last.i = self->integral;

@@ -671,7 +671,8 @@ static uint64_t scripted_run_hash(const pid_config_t *c, bool scheduled, pid_ret
         const double r = rs[k / 2000];
         if (scheduled) {
             const double e = r - y;
-            const pid_gains_t g = {.kp = 60.0 + 20.0 * tanh(e), .ki = 10.0 + 4.0 * fabs(tanh(e)), .kd = 100.0};
+            const pid_gains_t g = {
+                .kp = 60.0 + 20.0 * tanh(e), .ki = 10.0 + 4.0 * fabs(tanh(e)), .kd = 100.0};
             assert_int_equal(pid_set_gains(&p, &g, retune), PID_OK);
         }
         if (k == 3000) {

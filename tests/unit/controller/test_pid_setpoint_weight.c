@@ -270,20 +270,20 @@ static void check_b(double b)
 {
     fill_reference();
     for (size_t k = 0; k < N_STEPS; k++) {
-        const step_result_t r =
-            b == 1.0 ? reference[k] : run_step(b, steps[k].from, steps[k].to, STEP_RUN_S);
+        const step_result_t r = b == 1.0 ? reference[k] : run_step(b, steps[k].from, steps[k].to, STEP_RUN_S);
         print_message("b = %.2f, %4.1f -> %4.1f cm: steady-state error %.2e cm, overshoot %.2f %% (b = 1: "
                       "%.2f %%), settling 2 %% %.1f s, pump saturated %.1f s\n",
                       b, steps[k].from, steps[k].to, r.sse_cm, r.overshoot_pct, reference[k].overshoot_pct,
                       r.settle_s, r.q_sat_s);
         assert_false(r.left_run);
         if (!(r.sse_cm <= STEADY_BAND_CM)) {
-            fail_msg("b = %.2f, %.1f -> %.1f cm: H2 is %.3g cm off the setpoint after %.0f s (band %.3g cm)", b,
-                     steps[k].from, steps[k].to, r.sse_cm, STEP_RUN_S, STEADY_BAND_CM);
+            fail_msg("b = %.2f, %.1f -> %.1f cm: H2 is %.3g cm off the setpoint after %.0f s (band %.3g cm)",
+                     b, steps[k].from, steps[k].to, r.sse_cm, STEP_RUN_S, STEADY_BAND_CM);
         }
         if (!(r.overshoot_pct <= reference[k].overshoot_pct + OVERSHOOT_MARGIN_PCT)) {
-            fail_msg("b = %.2f, %.1f -> %.1f cm: overshoot %.2f %% > b = 1's %.2f %% + %.1f", b, steps[k].from,
-                     steps[k].to, r.overshoot_pct, reference[k].overshoot_pct, OVERSHOOT_MARGIN_PCT);
+            fail_msg("b = %.2f, %.1f -> %.1f cm: overshoot %.2f %% > b = 1's %.2f %% + %.1f", b,
+                     steps[k].from, steps[k].to, r.overshoot_pct, reference[k].overshoot_pct,
+                     OVERSHOOT_MARGIN_PCT);
         }
     }
 }
@@ -361,8 +361,8 @@ static void test_recovery_from_saturation(void **state)
     const double bs[] = {0.0, 0.5, 0.85};
     for (size_t k = 0; k < sizeof bs / sizeof bs[0]; k++) {
         const recovery_t r = run_saturating_disturbance(bs[k]);
-        print_message("b = %.2f: pump at 0 for %.1f s, recovery %.2f s, undershoot %.3f cm\n", bs[k], r.q_zero_s,
-                      r.recovery_s, r.undershoot_cm);
+        print_message("b = %.2f: pump at 0 for %.1f s, recovery %.2f s, undershoot %.3f cm\n", bs[k],
+                      r.q_zero_s, r.recovery_s, r.undershoot_cm);
         if (!(r.recovery_s <= ref.recovery_s + RECOVERY_MARGIN_S)) {
             fail_msg("b = %.2f: recovery %.2f s, b = 1 takes %.2f s (margin %.1f s)", bs[k], r.recovery_s,
                      ref.recovery_s, RECOVERY_MARGIN_S);
@@ -374,8 +374,10 @@ static void test_recovery_from_saturation(void **state)
 int main(void)
 {
     const struct CMUnitTest tests[] = {
-        cmocka_unit_test(test_b_1_reference),     cmocka_unit_test(test_b_0_85),
-        cmocka_unit_test(test_b_0_5),             cmocka_unit_test(test_b_0),
+        cmocka_unit_test(test_b_1_reference),
+        cmocka_unit_test(test_b_0_85),
+        cmocka_unit_test(test_b_0_5),
+        cmocka_unit_test(test_b_0),
         cmocka_unit_test(test_recovery_from_saturation),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
