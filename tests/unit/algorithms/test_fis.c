@@ -178,6 +178,21 @@ static const bad_case_t BAD[] = {
     {"rule output out of range", SYS IN1 OUT1 "[Rules]\n1, -3 (1) : 1\n", 23, "output 1 index -3"},
     {"rule without comma", SYS IN1 OUT1 "[Rules]\n1 1 (1) : 1\n", 23, "more than NumInputs"},
     {"rule missing weight", SYS IN1 OUT1 "[Rules]\n1, 1 : 1\n", 23, "output MF indices"},
+    /* Both sides of a rule are read by one function: each message, word for word, for each side. */
+    {"rule input not a number", SYS IN1 OUT1 "[Rules]\nx, 1 (1) : 1\n", 23,
+     "rule 'x, 1 (1) : 1': expected 1 input MF indices then ','"},
+    {"rule output not a number", SYS IN1 OUT1 "[Rules]\n1, x (1) : 1\n", 23,
+     "rule '1, x (1) : 1': expected 1 output MF indices then '(weight)'"},
+    {"rule too many outputs", SYS IN1 OUT1 "[Rules]\n1, 1 1 (1) : 1\n", 23,
+     "rule '1, 1 1 (1) : 1': more than NumOutputs=1 output indices"},
+    {"rule too many inputs", SYS IN1 OUT1 "[Rules]\n1 1, 1 (1) : 1\n", 23,
+     "rule '1 1, 1 (1) : 1': more than NumInputs=1 input indices before ','"},
+    {"rule no inputs", SYS IN1 OUT1 "[Rules]\n, 1 (1) : 1\n", 23,
+     "rule ', 1 (1) : 1': 0 input indices, expected NumInputs=1"},
+    {"rule no outputs", SYS IN1 OUT1 "[Rules]\n1, (1) : 1\n", 23,
+     "rule '1, (1) : 1': 0 output indices, expected NumOutputs=1"},
+    {"rule input index message", SYS IN1 OUT1 "[Rules]\n-2, 1 (1) : 1\n", 23,
+     "rule '-2, 1 (1) : 1': input 1 index -2, allowed -1..1 (0 = not used)"},
     {"rule bad weight", SYS IN1 OUT1 "[Rules]\n1, 1 (2) : 1\n", 23, "weight in [0, 1]"},
     {"rule no close paren", SYS IN1 OUT1 "[Rules]\n1, 1 (1 : 1\n", 23, "')'"},
     {"rule no connective", SYS IN1 OUT1 "[Rules]\n1, 1 (1)\n", 23, "': 1' (AND)"},
@@ -216,6 +231,23 @@ static void test_minimal_good_and_long_line(void **state)
     assert_int_equal(fis_parse_string(text, &c, &err), FIS_ERR_PARSE);
     assert_int_equal(err.line, 2);
     assert_non_null(strstr(err.message, "longer than"));
+    /* The limit exactly: a comment line of FIS_MAX_LINE characters loads, one more character does not
+     * (from text and from a stream alike, and the line numbers after a long line stay right). */
+    static const char rest[] = SYS IN1 OUT1 RULES;
+    static char edge[FIS_MAX_LINE + 2 + sizeof rest];
+    for (size_t extra = 0; extra < 2; extra++) {
+        const size_t n = FIS_MAX_LINE + extra;
+        memset(edge, '%', n);
+        edge[n] = '\n';
+        memcpy(edge + n + 1, rest, sizeof rest);
+        const fis_status_t want = extra == 0 ? FIS_OK : FIS_ERR_PARSE;
+        assert_int_equal(fis_parse_string(edge, &c, &err), want);
+        FILE *f = fmemopen(edge, strlen(edge), "r");
+        assert_non_null(f);
+        assert_int_equal(fis_parse_stream(f, &c, &err), want);
+        assert_int_equal(fclose(f), 0);
+        assert_int_equal(err.line, extra == 0 ? 0 : 1);
+    }
 }
 
 static void test_io_errors(void **state)

@@ -1,4 +1,4 @@
-foreach(name supervisor controller)
+foreach(name supervisor controller controller_node)
   add_executable(test_${name} test_${name}.c)
   target_link_libraries(test_${name} PRIVATE tank_controller PkgConfig::CMOCKA)
   tank_strict(test_${name})
@@ -6,7 +6,11 @@ foreach(name supervisor controller)
   set_tests_properties(controller.${name} PROPERTIES LABELS unit)
 endforeach()
 get_filename_component(TANK_REPO_DIR ${CMAKE_CURRENT_SOURCE_DIR}/../../.. ABSOLUTE)
-target_compile_definitions(test_controller PRIVATE TEST_FIS_PATH="${TANK_REPO_DIR}/controller/fis/fuzzy_pid.fis")
+foreach(name controller controller_node)
+  target_compile_definitions(test_${name} PRIVATE TEST_FIS_PATH="${TANK_REPO_DIR}/controller/fis/fuzzy_pid.fis")
+endforeach()
+# The closed-loop tests run the controller against the plant emulator's model.
+target_link_libraries(test_controller PRIVATE tank_plant_model)
 
 # Setpoint weight b < 1: the real controller_t against the real nonlinear plant (tank_model, CVODE).
 add_executable(test_pid_setpoint_weight test_pid_setpoint_weight.c)
@@ -22,7 +26,7 @@ set_tests_properties(controller.pid_setpoint_weight PROPERTIES LABELS unit TIMEO
 add_test(NAME controller.config_doc
          COMMAND ${CMAKE_COMMAND} -DEXE=$<TARGET_FILE:tank-controller> -DDOC=${TANK_REPO_DIR}/docs/config-controller.md
                  -DOUT=${CMAKE_CURRENT_BINARY_DIR}/config-controller.generated.md -P
-                 ${CMAKE_CURRENT_SOURCE_DIR}/check_config_doc.cmake)
+                 ${PROJECT_SOURCE_DIR}/cmake/check_config_doc.cmake)
 set_tests_properties(controller.config_doc PROPERTIES LABELS unit)
 
 # The command line without a bus: usage errors and the help texts (exit status 0 or 2, contracts.md).
