@@ -14,7 +14,8 @@ target_link_libraries(test_controller PRIVATE tank_plant_model)
 
 # Setpoint weight b < 1: the real controller_t against the real nonlinear plant (tank_model, CVODE).
 add_executable(test_pid_setpoint_weight test_pid_setpoint_weight.c)
-target_link_libraries(test_pid_setpoint_weight PRIVATE tank_controller tank_plant_model PkgConfig::CMOCKA)
+target_link_libraries(test_pid_setpoint_weight PRIVATE tank_controller tank_plant_model tank_analysis
+                                                       PkgConfig::CMOCKA)
 target_compile_definitions(test_pid_setpoint_weight
                            PRIVATE TEST_FIS_PATH="${TANK_REPO_DIR}/controller/fis/fuzzy_pid.fis")
 tank_strict(test_pid_setpoint_weight)

@@ -9,6 +9,7 @@
  * b = 1, and b < 1 never overshoots more than b = 1. */
 #include "controller.h"
 #include "fis.h"
+#include "tank_analysis.h"
 #include "tank_model.h"
 
 #include "../test_util.h"
@@ -121,7 +122,7 @@ static loop_t *loop_new(double b, double h2_cm)
     tank_model_default_config(&pc);
     double h1 = 0.0;
     double qp = 0.0;
-    assert_int_equal(tank_model_steady_state(&pc, h2_cm, &h1, &qp), TANK_MODEL_OK);
+    assert_int_equal(tank_analysis_steady_state(&pc, h2_cm, &h1, &qp), TANK_MODEL_OK);
     pc.h1_init_cm = h1;
     pc.h2_init_cm = h2_cm;
     pc.qp_init_cm3s = qp;
