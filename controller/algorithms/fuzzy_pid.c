@@ -15,6 +15,7 @@ void fuzzy_pid_default_config(fuzzy_pid_config_t *cfg)
     /* With b < 1 the integral carries Kp (1 - b) r on top of the pump flow (0.15 * 140 * 30 cm = 630
      * cm^3/s at most with the shipped FIS and the 30 cm setpoint limit), so its limits must be wider than
      * the output's; windup is handled by the clamping anti-windup instead. */
+    cfg->pid.integral_auto = false;
     cfg->pid.integral_min = -FUZZY_PID_INTEGRAL_LIMIT;
     cfg->pid.integral_max = FUZZY_PID_INTEGRAL_LIMIT;
     cfg->pid.c = 0.0;

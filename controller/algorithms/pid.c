@@ -22,10 +22,12 @@ void pid_default_config(pid_config_t *cfg)
         .c = 1.0,
         .deriv = PID_DERIV_ON_ERROR,
         .antiwindup = PID_AW_BACK_CALCULATION,
+        .tt_auto = true,
         .tt_s = 0.0,
         .out_min = PID_DEFAULT_OUT_MIN,
         .out_max = PID_DEFAULT_OUT_MAX,
         .rate_limit_per_s = 0.0,
+        .integral_auto = true,
         .integral_min = 0.0,
         .integral_max = 0.0,
     };
@@ -187,11 +189,10 @@ pid_status_t pid_init(pid_controller_t *self, const pid_config_t *cfg)
         return PID_ERR_AW_MODE;
     }
     double tt = cfg->tt_s;
-    if (!isfinite(tt) || tt < 0.0 || (tt > 0.0 && tt < cfg->dt_s)) {
-        return PID_ERR_TT;
-    }
-    if (tt == 0.0) {
+    if (cfg->tt_auto) {
         tt = auto_tt(&g, cfg->dt_s);
+    } else if (!isfinite(tt) || tt < cfg->dt_s) {
+        return PID_ERR_TT;
     }
     if (!isfinite(cfg->out_min) || !isfinite(cfg->out_max) || !(cfg->out_min < cfg->out_max)) {
         return PID_ERR_OUT_LIMITS;
@@ -201,14 +202,11 @@ pid_status_t pid_init(pid_controller_t *self, const pid_config_t *cfg)
     }
     double imin = cfg->integral_min;
     double imax = cfg->integral_max;
-    if (!isfinite(imin) || !isfinite(imax)) {
-        return PID_ERR_INT_LIMITS;
-    }
-    const bool derived = imin == 0.0 && imax == 0.0;
+    const bool derived = cfg->integral_auto;
     if (derived) {
         imin = cfg->out_min;
         imax = cfg->out_max;
-    } else if (!(imin < imax)) {
+    } else if (!isfinite(imin) || !isfinite(imax) || !(imin < imax)) {
         return PID_ERR_INT_LIMITS;
     }
 
@@ -261,13 +259,20 @@ static double integral_clamp_from(const pid_controller_t *self, const pid_gains_
     return clampd(x, fmin(self->int_min + carry, from), fmax(self->int_max + carry, from));
 }
 
-static double limit_output(const pid_controller_t *self, double v)
+/* The output limits, then the rate limit. *limited tells whether either acted (u differs from v; a NaN v
+ * counts as limited, as it can never be the output). */
+static double limit_output(const pid_controller_t *self, double v, bool *limited)
 {
     double u = clampd(v, self->cfg.out_min, self->cfg.out_max);
+    bool cut = isnan(v) || v < self->cfg.out_min || v > self->cfg.out_max;
     if (self->cfg.rate_limit_per_s > 0.0 && self->have_u) {
         const double du = self->cfg.rate_limit_per_s * self->cfg.dt_s;
-        u = clampd(u, self->u_prev - du, self->u_prev + du);
+        const double lo = self->u_prev - du;
+        const double hi = self->u_prev + du;
+        cut = cut || u < lo || u > hi;
+        u = clampd(u, lo, hi);
     }
+    *limited = cut;
     return u;
 }
 
@@ -303,9 +308,10 @@ pid_status_t pid_update(pid_controller_t *self, double r_cm, double y_cm, double
     double integral;
     double v;
     double out;
+    bool limited;
 
     if (self->mode == PID_MODE_MANUAL) {
-        out = limit_output(self, self->manual_u);
+        out = limit_output(self, self->manual_u, &limited);
         integral = integral_clamp(self, g, r_cm, out - p - d);
         v = p + integral + d;
     } else {
@@ -313,14 +319,14 @@ pid_status_t pid_update(pid_controller_t *self, double r_cm, double y_cm, double
         const double from = self->integral;
         integral = integral_clamp_from(self, g, r_cm, from + inc, from);
         v = p + integral + d;
-        out = limit_output(self, v);
-        if (self->cfg.antiwindup == PID_AW_CLAMPING && out != v && inc * (v - out) > 0.0) {
+        out = limit_output(self, v, &limited);
+        if (self->cfg.antiwindup == PID_AW_CLAMPING && limited && inc * (v - out) > 0.0) {
             /* Cut the increment at the limit u is held at, never undoing earlier integration: dropping
              * it whole would freeze a rate-limited output whose limit moves with u. */
             integral = inc > 0.0 ? fmax(from, out - p - d) : fmin(from, out - p - d);
             integral = integral_clamp_from(self, g, r_cm, integral, from);
             v = p + integral + d;
-            out = limit_output(self, v);
+            out = limit_output(self, v, &limited);
         }
         if (self->cfg.antiwindup == PID_AW_BACK_CALCULATION) {
             integral += h / self->tt_s * (out - v);
@@ -332,7 +338,7 @@ pid_status_t pid_update(pid_controller_t *self, double r_cm, double y_cm, double
     self->u_prev = out;
     self->have_u = true;
     self->last =
-        (pid_terms_t){.p = p, .i = integral, .d = d, .unlimited = v, .output = out, .saturated = out != v};
+        (pid_terms_t){.p = p, .i = integral, .d = d, .unlimited = v, .output = out, .saturated = limited};
     *u = out;
     return PID_OK;
 }
@@ -376,7 +382,7 @@ pid_status_t pid_set_gains(pid_controller_t *self, const pid_gains_t *gains, pid
     self->cfg.ki = gains->ki;
     self->cfg.kd = gains->kd;
     self->tf_s = filter_tf(&self->cfg, gains);
-    if (self->cfg.tt_s == 0.0) {
+    if (self->cfg.tt_auto) {
         self->tt_s = auto_tt(gains, self->cfg.dt_s);
     }
     return PID_OK;

@@ -96,10 +96,10 @@ typedef enum {
     PID_ERR_C,          /* setpoint weight c not in [0, 1] */
     PID_ERR_DERIV_MODE, /* deriv is not a pid_deriv_t */
     PID_ERR_AW_MODE,    /* antiwindup is not a pid_antiwindup_t */
-    PID_ERR_TT,         /* back-calculation: tt_s not finite or < dt_s */
+    PID_ERR_TT,         /* tt_auto false and tt_s not finite or < dt_s */
     PID_ERR_OUT_LIMITS, /* out_min >= out_max or not finite */
     PID_ERR_RATE,       /* rate_limit_per_s < 0 or not finite */
-    PID_ERR_INT_LIMITS, /* integral_min >= integral_max or not finite */
+    PID_ERR_INT_LIMITS, /* integral_auto false and integral_min >= integral_max or not finite */
     PID_ERR_INPUT,      /* pid_update: setpoint or measurement not finite (output held) */
     PID_ERR_VALUE,      /* pid_set_manual_output / pid_track / pid_reset: value not finite */
     PID_ERR_MODE,       /* mode is not a pid_mode_t */
@@ -122,15 +122,18 @@ typedef struct {
     double c; /* setpoint weight in D (PID_DERIV_ON_ERROR only), [0, 1] */
     pid_deriv_t deriv;
     pid_antiwindup_t antiwindup;
-    /* Back-calculation tracking time, >= dt_s; 0 selects max(dt, sqrt(Ti*Td)) (Ti if Td = 0, 1 s if
-     * Ki = 0 or Kp = 0), computed at pid_init and again from the new gains at every pid_set_gains. A
-     * value > 0 is kept whatever the gains. */
+    /* Back-calculation tracking time. tt_auto: max(dt, sqrt(Ti*Td)) (Ti if Td = 0, 1 s if Ki = 0 or
+     * Kp = 0), computed at pid_init and again from the new gains at every pid_set_gains (tt_s unused).
+     * Otherwise tt_s (s, >= dt_s) is kept whatever the gains. */
+    bool tt_auto;
     double tt_s;
     double out_min;          /* cm^3/s */
     double out_max;          /* cm^3/s, > out_min */
     double rate_limit_per_s; /* cm^3/s per s; 0 = no rate limit */
-    /* cm^3/s; integral_min == integral_max == 0 derives the window from the output limits (shifted by
-     * Kp (1 - b) r when b < 1, see the file comment); explicit limits are used as given. */
+    /* integral_auto: the window derives from the output limits (shifted by Kp (1 - b) r when b < 1, see
+     * the file comment) and integral_min/max are unused. Otherwise [integral_min, integral_max] (cm^3/s,
+     * finite, min < max) is used as given. */
+    bool integral_auto;
     double integral_min;
     double integral_max;
 } pid_config_t;
@@ -192,7 +195,7 @@ pid_gains_t pid_gains_from_ideal(double kp, double ti_s, double td_s);
 pid_status_t pid_update(pid_controller_t *self, double r_cm, double y_cm, double *u);
 
 /* Changes the gains (validated like pid_init; on error nothing changes). See pid_retune_t. The automatic
- * tracking time (tt_s = 0) and the derivative filter Tf = Td/N follow the new gains. */
+ * tracking time (tt_auto) and the derivative filter Tf = Td/N follow the new gains. */
 pid_status_t pid_set_gains(pid_controller_t *self, const pid_gains_t *gains, pid_retune_t retune);
 
 /* Auto <-> manual. Going to manual holds the last output as manual value; going back to auto is bumpless

@@ -333,6 +333,7 @@ static void test_pid_unsaturated_linear_matches_notes(void **state)
     l->pid_cfg.filter_n = 0.0;
     l->pid_cfg.out_min = -1e9;
     l->pid_cfg.out_max = 1e9;
+    l->pid_cfg.integral_auto = false;
     l->pid_cfg.integral_min = -1e9;
     l->pid_cfg.integral_max = 1e9;
     tank_model_config_t cfg;

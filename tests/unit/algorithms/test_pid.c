@@ -26,6 +26,7 @@ static pid_config_t bare(double kp, double ki, double kd, double dt)
     c.antiwindup = PID_AW_NONE;
     c.out_min = -1e6;
     c.out_max = 1e6;
+    c.integral_auto = false;
     c.integral_min = -1e6;
     c.integral_max = 1e6;
     return c;
@@ -106,6 +107,7 @@ static void test_validation_names_field(void **state)
     b.antiwindup = (pid_antiwindup_t)9;
     expect_error(b, PID_ERR_AW_MODE, "antiwindup");
     b = c;
+    b.tt_auto = false;
     b.tt_s = 0.001; /* < dt */
     expect_error(b, PID_ERR_TT, "tt_s");
     b = c;
@@ -115,6 +117,7 @@ static void test_validation_names_field(void **state)
     b.rate_limit_per_s = -1.0;
     expect_error(b, PID_ERR_RATE, "rate_limit");
     b = c;
+    b.integral_auto = false;
     b.integral_min = 5.0;
     b.integral_max = 1.0;
     expect_error(b, PID_ERR_INT_LIMITS, "integral_min");
@@ -156,6 +159,7 @@ static int samples_stuck_after_reversal(pid_antiwindup_t aw, double *integral_at
     c.out_min = -5.0;
     c.out_max = 5.0;
     c.antiwindup = aw;
+    c.tt_auto = false;
     c.tt_s = 1.0;
     pid_controller_t p;
     assert_int_equal(pid_init(&p, &c), PID_OK);
@@ -195,6 +199,7 @@ static void test_back_calculation_antiwindup(void **state)
     c.out_min = -5.0;
     c.out_max = 5.0;
     c.antiwindup = PID_AW_BACK_CALCULATION;
+    c.tt_auto = false;
     c.tt_s = 1.0;
     pid_controller_t p;
     assert_int_equal(pid_init(&p, &c), PID_OK);
@@ -224,6 +229,7 @@ static void test_integral_limits(void **state)
 {
     (void)state;
     pid_config_t c = bare(0.0, 1.0, 0.0, 0.1);
+    c.integral_auto = false;
     c.integral_min = -0.25;
     c.integral_max = 0.25;
     pid_controller_t p;
@@ -459,14 +465,13 @@ static void test_gain_change_error_positional(void **state)
 }
 
 /* A controller like the plain PID of tank-controller: Kp 2, Ki 1, no D, h = 0.1 s, output 0..100, the
- * integral window derived from the output limits (integral_min = integral_max = 0). */
+ * integral window derived from the output limits (integral_auto). */
 static pid_config_t weighted(double b)
 {
     pid_config_t c = bare(2.0, 1.0, 0.0, 0.1);
     c.out_min = 0.0;
     c.out_max = 100.0;
-    c.integral_min = 0.0;
-    c.integral_max = 0.0;
+    c.integral_auto = true;
     c.b = b;
     return c;
 }
@@ -539,6 +544,7 @@ static void test_explicit_integral_limits_are_not_shifted(void **state)
 {
     (void)state;
     pid_config_t c = weighted(0.5);
+    c.integral_auto = false;
     c.integral_min = -50.0;
     c.integral_max = 50.0;
     pid_controller_t p;
@@ -616,6 +622,7 @@ static void test_tracking_time_follows_gains(void **state)
     c.out_min = -5.0;
     c.out_max = 5.0;
     c.antiwindup = PID_AW_BACK_CALCULATION;
+    c.tt_auto = true;
     c.tt_s = 0.0;
     pid_controller_t p;
     assert_int_equal(pid_init(&p, &c), PID_OK);
@@ -637,6 +644,7 @@ static void test_tracking_time_follows_gains(void **state)
         assert_double_near(measured_tt(&p, 1.0, 0.1, 10.0, 0.0), 1.0, 1e-9);
     }
     /* A configured Tt is kept whatever the gains. */
+    c.tt_auto = false;
     c.tt_s = 2.5;
     assert_int_equal(pid_init(&p, &c), PID_OK);
     (void)step(&p, 10.0, 0.0);
@@ -708,6 +716,7 @@ static void test_unweighted_paths_bit_identical(void **state)
     c.filter_tf_s = 0.2;
     c.b = 0.85;
     c.c = 0.0;
+    c.integral_auto = false;
     c.integral_min = -1e4;
     c.integral_max = 1e4;
     c.antiwindup = PID_AW_CLAMPING;
@@ -730,6 +739,7 @@ static void test_reset_and_bad_inputs(void **state)
     assert_double_near(step(&p, 9.0, 9.0), 95.64, 1e-12);
     c.b = 0.5;
     assert_int_equal(pid_init(&p, &c), PID_OK);
+    c.integral_auto = false;
     c.integral_min = -5000.0;
     c.integral_max = 5000.0;
     assert_int_equal(pid_init(&p, &c), PID_OK);

@@ -267,11 +267,13 @@ static void fill_reference(void)
 
 /* Every step for one b: zero steady-state error, the supervisor stays in RUN, and no more overshoot than
  * b = 1 (setpoint weighting exists to reduce it; a wound-up integral would add to it). */
-static void check_b(double b)
+/* is_reference: b is 1, whose runs fill_reference() has made already. */
+static void check_b(double b, bool is_reference)
 {
     fill_reference();
     for (size_t k = 0; k < N_STEPS; k++) {
-        const step_result_t r = b == 1.0 ? reference[k] : run_step(b, steps[k].from, steps[k].to, STEP_RUN_S);
+        const step_result_t r =
+            is_reference ? reference[k] : run_step(b, steps[k].from, steps[k].to, STEP_RUN_S);
         print_message("b = %.2f, %4.1f -> %4.1f cm: steady-state error %.2e cm, overshoot %.2f %% (b = 1: "
                       "%.2f %%), settling 2 %% %.1f s, pump saturated %.1f s\n",
                       b, steps[k].from, steps[k].to, r.sse_cm, r.overshoot_pct, reference[k].overshoot_pct,
@@ -292,25 +294,25 @@ static void check_b(double b)
 static void test_b_1_reference(void **state)
 {
     (void)state;
-    check_b(1.0);
+    check_b(1.0, true);
 }
 
 static void test_b_0_85(void **state)
 {
     (void)state;
-    check_b(0.85);
+    check_b(0.85, false);
 }
 
 static void test_b_0_5(void **state)
 {
     (void)state;
-    check_b(0.5);
+    check_b(0.5, false);
 }
 
 static void test_b_0(void **state)
 {
     (void)state;
-    check_b(0.0);
+    check_b(0.0, false);
 }
 
 typedef struct {
