@@ -34,6 +34,7 @@
 #include "pid.h"
 #include "supervisor.h"
 #include "tank_config.h"
+#include "tank_config_events.h"
 
 /* Frames the controller sends, in physical units. Each returns 0 on success or a negative errno; a
  * failure is counted and shown as CTRL_FAULT_TX_ERROR in the next period (the caller decides whether the
@@ -49,7 +50,7 @@ typedef struct {
 
 /* Controller heartbeat period (contracts.md: 100 ms) and its NMT state while running. */
 #define CONTROLLER_HEARTBEAT_US 100000u
-#define CONTROLLER_NMT_OPERATIONAL 5u
+#define CONTROLLER_NMT_OPERATIONAL SUPERVISOR_NMT_OPERATIONAL
 
 /* What the last step did (telemetry: controller_status_t without the timing fields). */
 typedef struct {

@@ -9,12 +9,9 @@
 #include <stdlib.h>
 #include <string.h>
 
-typedef enum { SEC_NONE, SEC_SYSTEM, SEC_INPUT, SEC_OUTPUT, SEC_RULES } section_t;
+#include "tank_lines.h"
 
-typedef struct {
-    FILE *stream;
-    const char *text;
-} line_src_t;
+typedef enum { SEC_NONE, SEC_SYSTEM, SEC_INPUT, SEC_OUTPUT, SEC_RULES } section_t;
 
 /* Per-variable bookkeeping so that missing keys and MFs are reported with the section's line. */
 typedef struct {
@@ -57,39 +54,6 @@ static fis_status_t perr(parser_t *p, int line, const char *fmt, ...)
         va_end(ap);
     }
     return FIS_ERR_PARSE;
-}
-
-/* Returns 1 with a line in buf, 0 at the end, -1 if the line does not fit (the rest is skipped). */
-static int next_line(line_src_t *src, char *buf, size_t size)
-{
-    size_t n = 0;
-    bool overflow = false;
-    int ch;
-    bool got = false;
-    for (;;) {
-        if (src->stream != NULL) {
-            ch = fgetc(src->stream);
-        } else {
-            ch = *src->text != '\0' ? (unsigned char)*src->text++ : EOF;
-        }
-        if (ch == EOF) {
-            break;
-        }
-        got = true;
-        if (ch == '\n') {
-            break;
-        }
-        if (n + 1 < size) {
-            buf[n++] = (char)ch;
-        } else {
-            overflow = true;
-        }
-    }
-    buf[n] = '\0';
-    if (!got) {
-        return 0;
-    }
-    return overflow ? -1 : 1;
 }
 
 static char *trim(char *s)
@@ -396,6 +360,53 @@ static bool parse_int_token(const char **s, long *out)
     return true;
 }
 
+/* One side of a rule: the input indices before ',' or the output indices before '(weight)'. */
+typedef struct {
+    const char *what;      /* "input" or "output", as in messages */
+    const char *count_key; /* the [System] key that gives how many: "NumInputs" or "NumOutputs" */
+    char end;              /* the character that closes the list */
+    const char *then;      /* what the messages say follows the list */
+    const char *more_tail; /* end of the "more than" message */
+} rule_side_t;
+
+static const rule_side_t rule_inputs = {"input", "NumInputs", ',', "','", " before ','"};
+static const rule_side_t rule_outputs = {"output", "NumOutputs", '(', "'(weight)'", ""};
+
+/* Reads the MF indices of one side from *s (one per variable of vars, each in -num_mfs..num_mfs, 0 = not
+ * used) into out, and advances *s past the closing character. */
+static fis_status_t rule_indices(parser_t *p, const char *line, const char **s, const rule_side_t *side,
+                                 const fuzzy_variable_t *vars, size_t n_vars, int *out)
+{
+    size_t n = 0;
+    for (;;) {
+        *s = skip_ws(*s);
+        if (**s == side->end) {
+            (*s)++;
+            break;
+        }
+        long v = 0;
+        if (!parse_int_token(s, &v)) {
+            return perr(p, p->line, "rule '%s': expected %zu %s MF indices then %s", line, n_vars, side->what,
+                        side->then);
+        }
+        if (n >= n_vars) {
+            return perr(p, p->line, "rule '%s': more than %s=%zu %s indices%s", line, side->count_key, n_vars,
+                        side->what, side->more_tail);
+        }
+        const long lim = (long)vars[n].num_mfs;
+        if (v < -lim || v > lim) {
+            return perr(p, p->line, "rule '%s': %s %zu index %ld, allowed -%ld..%ld (0 = not used)", line,
+                        side->what, n + 1, v, lim, lim);
+        }
+        out[n++] = (int)v;
+    }
+    if (n != n_vars) {
+        return perr(p, p->line, "rule '%s': %zu %s indices, expected %s=%zu", line, n, side->what,
+                    side->count_key, n_vars);
+    }
+    return FIS_OK;
+}
+
 static fis_status_t rule_line(parser_t *p, const char *line)
 {
     fuzzy_config_t *cfg = p->cfg;
@@ -405,59 +416,12 @@ static fis_status_t rule_line(parser_t *p, const char *line)
     fuzzy_rule_t *rule = &cfg->rules[p->rules_read];
     *rule = (fuzzy_rule_t){0};
     const char *s = line;
-    size_t n_ant = 0;
-    for (;;) {
-        s = skip_ws(s);
-        if (*s == ',') {
-            s++;
-            break;
-        }
-        long v = 0;
-        if (!parse_int_token(&s, &v)) {
-            return perr(p, p->line, "rule '%s': expected %zu input MF indices then ','", line,
-                        cfg->num_inputs);
-        }
-        if (n_ant >= cfg->num_inputs) {
-            return perr(p, p->line, "rule '%s': more than NumInputs=%zu input indices before ','", line,
-                        cfg->num_inputs);
-        }
-        const long lim = (long)cfg->inputs[n_ant].num_mfs;
-        if (v < -lim || v > lim) {
-            return perr(p, p->line, "rule '%s': input %zu index %ld, allowed -%ld..%ld (0 = not used)", line,
-                        n_ant + 1, v, lim, lim);
-        }
-        rule->antecedent[n_ant++] = (int)v;
+    fis_status_t st = rule_indices(p, line, &s, &rule_inputs, cfg->inputs, cfg->num_inputs, rule->antecedent);
+    if (st == FIS_OK) {
+        st = rule_indices(p, line, &s, &rule_outputs, cfg->outputs, cfg->num_outputs, rule->consequent);
     }
-    if (n_ant != cfg->num_inputs) {
-        return perr(p, p->line, "rule '%s': %zu input indices, expected NumInputs=%zu", line, n_ant,
-                    cfg->num_inputs);
-    }
-    size_t n_con = 0;
-    for (;;) {
-        s = skip_ws(s);
-        if (*s == '(') {
-            s++;
-            break;
-        }
-        long v = 0;
-        if (!parse_int_token(&s, &v)) {
-            return perr(p, p->line, "rule '%s': expected %zu output MF indices then '(weight)'", line,
-                        cfg->num_outputs);
-        }
-        if (n_con >= cfg->num_outputs) {
-            return perr(p, p->line, "rule '%s': more than NumOutputs=%zu output indices", line,
-                        cfg->num_outputs);
-        }
-        const long lim = (long)cfg->outputs[n_con].num_mfs;
-        if (v < -lim || v > lim) {
-            return perr(p, p->line, "rule '%s': output %zu index %ld, allowed -%ld..%ld (0 = not used)", line,
-                        n_con + 1, v, lim, lim);
-        }
-        rule->consequent[n_con++] = (int)v;
-    }
-    if (n_con != cfg->num_outputs) {
-        return perr(p, p->line, "rule '%s': %zu output indices, expected NumOutputs=%zu", line, n_con,
-                    cfg->num_outputs);
+    if (st != FIS_OK) {
+        return st;
     }
     char *end = NULL;
     errno = 0;
@@ -630,7 +594,7 @@ static fis_status_t content_line(parser_t *p, char *line)
     return p->sec == SEC_SYSTEM ? system_key(p, key, value) : variable_key(p, key, value);
 }
 
-static fis_status_t parse(line_src_t *src, fuzzy_config_t *cfg, fis_error_t *err)
+static fis_status_t parse(tank_lines_t *src, fuzzy_config_t *cfg, fis_error_t *err)
 {
     if (cfg == NULL) {
         return FIS_ERR_NULL;
@@ -642,13 +606,9 @@ static fis_status_t parse(line_src_t *src, fuzzy_config_t *cfg, fis_error_t *err
     p.cfg = cfg;
     p.err = err;
     char buf[FIS_MAX_LINE + 1];
-    for (;;) {
-        const int got = next_line(src, buf, sizeof buf);
-        if (got == 0) {
-            break;
-        }
-        p.line++;
-        if (got < 0) {
+    while (tank_lines_read(src, buf, (int)sizeof buf) != NULL) {
+        p.line = (int)src->line;
+        if (src->long_line != 0) {
             return perr(&p, p.line, "line longer than %d characters", FIS_MAX_LINE);
         }
         char *line = trim(buf);
@@ -660,7 +620,7 @@ static fis_status_t parse(line_src_t *src, fuzzy_config_t *cfg, fis_error_t *err
             return st;
         }
     }
-    if (src->stream != NULL && ferror(src->stream)) {
+    if (tank_lines_failed(src)) {
         return perr(&p, p.line, "read error");
     }
     if (p.system_line == 0) {
@@ -698,7 +658,8 @@ fis_status_t fis_parse_string(const char *text, fuzzy_config_t *cfg, fis_error_t
     if (text == NULL) {
         return FIS_ERR_NULL;
     }
-    line_src_t src = {.stream = NULL, .text = text};
+    tank_lines_t src;
+    tank_lines_init_text(&src, text);
     return parse(&src, cfg, err);
 }
 
@@ -707,7 +668,8 @@ fis_status_t fis_parse_stream(FILE *stream, fuzzy_config_t *cfg, fis_error_t *er
     if (stream == NULL) {
         return FIS_ERR_NULL;
     }
-    line_src_t src = {.stream = stream, .text = NULL};
+    tank_lines_t src;
+    tank_lines_init_stream(&src, stream);
     return parse(&src, cfg, err);
 }
 

@@ -1,4 +1,4 @@
-foreach(name supervisor controller)
+foreach(name supervisor controller controller_node)
   add_executable(test_${name} test_${name}.c)
   target_link_libraries(test_${name} PRIVATE tank_controller PkgConfig::CMOCKA)
   tank_strict(test_${name})
@@ -6,14 +6,28 @@ foreach(name supervisor controller)
   set_tests_properties(controller.${name} PROPERTIES LABELS unit)
 endforeach()
 get_filename_component(TANK_REPO_DIR ${CMAKE_CURRENT_SOURCE_DIR}/../../.. ABSOLUTE)
-target_compile_definitions(test_controller PRIVATE TEST_FIS_PATH="${TANK_REPO_DIR}/controller/fis/fuzzy_pid.fis")
+foreach(name controller controller_node)
+  target_compile_definitions(test_${name} PRIVATE TEST_FIS_PATH="${TANK_REPO_DIR}/controller/fis/fuzzy_pid.fis")
+endforeach()
+# The closed-loop tests run the controller against the plant emulator's model.
+target_link_libraries(test_controller PRIVATE tank_plant_model)
+
+# Setpoint weight b < 1: the real controller_t against the real nonlinear plant (tank_model, CVODE).
+add_executable(test_pid_setpoint_weight test_pid_setpoint_weight.c)
+target_link_libraries(test_pid_setpoint_weight PRIVATE tank_controller tank_plant_model tank_analysis
+                                                       PkgConfig::CMOCKA)
+target_compile_definitions(test_pid_setpoint_weight
+                           PRIVATE TEST_FIS_PATH="${TANK_REPO_DIR}/controller/fis/fuzzy_pid.fis")
+tank_strict(test_pid_setpoint_weight)
+add_test(NAME controller.pid_setpoint_weight COMMAND test_pid_setpoint_weight)
+set_tests_properties(controller.pid_setpoint_weight PROPERTIES LABELS unit TIMEOUT 300)
 
 # docs/config-controller.md is generated from the key table: fail when the committed file is stale
 # (regenerate with: build/bin/tank-controller --help-config > docs/config-controller.md).
 add_test(NAME controller.config_doc
          COMMAND ${CMAKE_COMMAND} -DEXE=$<TARGET_FILE:tank-controller> -DDOC=${TANK_REPO_DIR}/docs/config-controller.md
                  -DOUT=${CMAKE_CURRENT_BINARY_DIR}/config-controller.generated.md -P
-                 ${CMAKE_CURRENT_SOURCE_DIR}/check_config_doc.cmake)
+                 ${PROJECT_SOURCE_DIR}/cmake/check_config_doc.cmake)
 set_tests_properties(controller.config_doc PROPERTIES LABELS unit)
 
 # The command line without a bus: usage errors and the help texts (exit status 0 or 2, contracts.md).
@@ -21,8 +35,10 @@ add_test(NAME controller.cli COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/test_cli.sh $<T
                                      ${TANK_REPO_DIR}/controller/fis/fuzzy_pid.fis)
 set_tests_properties(controller.cli PROPERTIES LABELS unit)
 
-# CTRL_FAULT_* bits: supervisor.h, the docs table and the scripts' parser agree.
-add_test(NAME controller.fault_bits
-         COMMAND ${TANK_VENV_PYTHON} ${CMAKE_CURRENT_SOURCE_DIR}/check_fault_bits.py
-                 ${TANK_REPO_DIR}/controller/supervisor.h ${TANK_REPO_DIR}/docs/controller.md)
+# CTRL_FAULT_* bits as compiled from the LCM constants (the .lcm file and the docs table:
+# tests/python/protocol/test_generated_sources.py).
+add_executable(test_fault_bits test_fault_bits.c)
+target_link_libraries(test_fault_bits PRIVATE tank_controller PkgConfig::CMOCKA)
+tank_strict(test_fault_bits)
+add_test(NAME controller.fault_bits COMMAND test_fault_bits)
 set_tests_properties(controller.fault_bits PROPERTIES LABELS unit)
