@@ -5,6 +5,7 @@ and with the table in docs/controller.md.
 
 Each check is a function returning the problems it finds, so that the tests below can also show that it
 reports a broken input (a check that can never fail would prove nothing)."""
+
 from __future__ import annotations
 
 import importlib.util
@@ -75,8 +76,11 @@ def shared_table_problems(db: Database) -> list[str]:
     carry the same table, and the node-numbered IDs must follow the NodeId table."""
     problems = []
     groups = [
-        ("EMCY_CONTROLLER", ("Node", "Severity", "ErrorCode"),
-         [f"EMCY_{n}" for n in ("PUMP", "LEVEL1", "LEVEL2", "HMI")]),
+        (
+            "EMCY_CONTROLLER",
+            ("Node", "Severity", "ErrorCode"),
+            [f"EMCY_{n}" for n in ("PUMP", "LEVEL1", "LEVEL2", "HMI")],
+        ),
         ("HEARTBEAT_PUMP", ("State",), [f"HEARTBEAT_{n}" for n in ("CONTROLLER", "LEVEL1", "LEVEL2", "HMI")]),
         ("CTRL_STATUS", ("Algorithm",), ["CTRL_CMD"]),
     ]
@@ -217,8 +221,11 @@ def test_fault_check_reports_a_difference(lcm_faults: dict[str, int], doc_rows: 
 
 def test_lcm_gen_gives_c_and_python_the_same_constants(build_dir: Path, lcm_faults: dict[str, int]) -> None:
     header = c_defines((build_dir / "lcmtypes" / "c" / "tankhil_controller_status_t.h").read_text())
-    in_c = {k.removeprefix("TANKHIL_CONTROLLER_STATUS_T_FAULT_"): c_int(v) for k, v in header.items()
-            if k.startswith("TANKHIL_CONTROLLER_STATUS_T_FAULT_")}
+    in_c = {
+        k.removeprefix("TANKHIL_CONTROLLER_STATUS_T_FAULT_"): c_int(v)
+        for k, v in header.items()
+        if k.startswith("TANKHIL_CONTROLLER_STATUS_T_FAULT_")
+    }
     assert in_c == lcm_faults
     path = build_dir / "lcmtypes" / "python" / "tankhil" / "controller_status_t.py"
     spec = importlib.util.spec_from_file_location("tankhil_controller_status_t", path)
