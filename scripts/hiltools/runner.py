@@ -465,7 +465,8 @@ def run(opts: RunOptions) -> int:
         print(f"hil: no controller telemetry was recorded; nothing to analyse (logs in {out})", file=sys.stderr)
         report.write_json(out / "run.json", run_info)
         return EXIT_INTERRUPTED if interrupted else EXIT_FAILED
-    tel = telemetry.read_log(out / report.LOG_NAME, opts.build_dir)
+    # Lockstep: both processes stamp their messages with the same plant time, so truth joins on it exactly.
+    tel = telemetry.read_log(out / report.LOG_NAME, opts.build_dir, join="utime" if s.time_mode == "lockstep" else None)
     title = f"{s.name}: {'PID' if s.algorithm == 'pid' else 'fuzzy PID'}, {s.model} plant"
     result = report.write_outputs(tel, s, out, run_info, title)
     missing = result["states"]["missing_periods"]

@@ -116,8 +116,9 @@ class Telemetry:
         return self.columns[name]
 
 
-def read_log(path: Path, build_dir: Path | None = None) -> Telemetry:
-    """Decodes an .lcmlog (LCM's own log format) into a Telemetry table."""
+def read_log(path: Path, build_dir: Path | None = None, join: str | None = None) -> Telemetry:
+    """Decodes an .lcmlog (LCM's own log format) into a Telemetry table. join: how truth meets the controller's
+    periods ("utime" or "receive"); None guesses it from the log (see _choose_join)."""
     types = lcmtypes.load_types(build_dir)
     status: list[tuple[int, Any]] = []
     truth: list[tuple[int, Any]] = []
@@ -140,11 +141,14 @@ def read_log(path: Path, build_dir: Path | None = None) -> Telemetry:
                 errors += 1  # wrong fingerprint or truncated: another type version on that channel
     finally:
         log.close()
-    return build(status, truth, counts=counts, decode_errors=errors, bus_stats=bus)
+    return build(status, truth, counts=counts, decode_errors=errors, bus_stats=bus, join=join)
 
 
 def _choose_join(status: list[tuple[int, Any]], truth: list[tuple[int, Any]]) -> str:
-    """'utime' when the plant's and the controller's clocks agree (lockstep, or started together), else 'receive'."""
+    """'utime' when the plant's and the controller's clocks agree (lockstep, or started together), else 'receive'.
+
+    A guess from receive times, for logs of unknown origin: in a loaded sandbox a lockstep run's receive times
+    can lag by more than 1.5 periods of plant time, so a caller that knows the time mode passes join instead."""
     if not truth:
         return "none"
     s_recv = np.array([r for r, _ in status], dtype=float)
@@ -163,6 +167,7 @@ def build(
     counts: dict[str, int] | None = None,
     decode_errors: int = 0,
     bus_stats: dict[str, Any] | None = None,
+    join: str | None = None,
 ) -> Telemetry:
     """Table from (receive time us, message) pairs of controller_status_t and plant_truth_t."""
     if not status:
@@ -178,7 +183,12 @@ def build(
     cols: dict[str, np.ndarray] = {"t": np.array([m.utime for _, m in status], dtype=float) / 1e6}
     for col, fld in layout.status:
         cols[col] = np.array([float(getattr(m, fld)) for _, m in status], dtype=float)
-    join = _choose_join(status, truth)
+    if join is None:
+        join = _choose_join(status, truth)
+    elif join not in ("utime", "receive"):
+        raise ValueError(f"join = {join!r}: must be 'utime' or 'receive'")
+    if not truth:
+        join = "none"
     for col, _ in layout.truth:
         cols[col] = np.full(n, np.nan)
     truth_t = np.zeros(0)
