@@ -25,7 +25,8 @@ typedef struct {
 
 typedef struct {
     fuzzy_config_t *cfg;
-    fis_error_t *err;
+    tank_error_t *err;
+    const char *file; /* for err; NULL when parsing a string or a stream */
     int line;
     section_t sec;
     fuzzy_variable_t *var;
@@ -47,11 +48,15 @@ static fis_status_t perr(parser_t *p, int line, const char *fmt, ...) __attribut
 static fis_status_t perr(parser_t *p, int line, const char *fmt, ...)
 {
     if (p->err != NULL) {
-        p->err->line = line;
+        char message[TANK_ERROR_MESSAGE_MAX];
         va_list ap;
         va_start(ap, fmt);
-        vsnprintf(p->err->message, sizeof p->err->message, fmt, ap);
+        /* vsnprintf truncates an overlong message; an encoding error leaves it empty. */
+        if (vsnprintf(message, sizeof message, fmt, ap) < 0) {
+            message[0] = '\0';
+        }
         va_end(ap);
+        tank_error_set_at(p->err, p->file, (unsigned)line, "%s", message);
     }
     return FIS_ERR_PARSE;
 }
@@ -594,7 +599,7 @@ static fis_status_t content_line(parser_t *p, char *line)
     return p->sec == SEC_SYSTEM ? system_key(p, key, value) : variable_key(p, key, value);
 }
 
-static fis_status_t parse(tank_lines_t *src, fuzzy_config_t *cfg, fis_error_t *err)
+static fis_status_t parse(tank_lines_t *src, const char *file, fuzzy_config_t *cfg, tank_error_t *err)
 {
     if (cfg == NULL) {
         return FIS_ERR_NULL;
@@ -605,6 +610,7 @@ static fis_status_t parse(tank_lines_t *src, fuzzy_config_t *cfg, fis_error_t *e
     memset(&p, 0, sizeof p);
     p.cfg = cfg;
     p.err = err;
+    p.file = file;
     char buf[FIS_MAX_LINE + 1];
     while (tank_lines_read(src, buf, (int)sizeof buf) != NULL) {
         p.line = (int)src->line;
@@ -642,56 +648,73 @@ static fis_status_t parse(tank_lines_t *src, fuzzy_config_t *cfg, fis_error_t *e
                     p.declared_rules);
     }
     cfg->num_rules = p.rules_read;
-    fuzzy_error_t ferr;
+    tank_error_t ferr;
     if (fuzzy_validate(cfg, &ferr) != FUZZY_OK) {
         return perr(&p, 0, "%s", ferr.message);
     }
-    if (err != NULL) {
-        err->line = 0;
-        err->message[0] = '\0';
-    }
+    tank_error_clear(err);
     return FIS_OK;
 }
 
-fis_status_t fis_parse_string(const char *text, fuzzy_config_t *cfg, fis_error_t *err)
+const char *fis_strerror(fis_status_t status)
+{
+    switch (status) {
+    case FIS_OK:
+        return "ok";
+    case FIS_ERR_NULL:
+        return "NULL argument";
+    case FIS_ERR_IO:
+        return "the .fis file cannot be opened or closed";
+    case FIS_ERR_PARSE:
+        return "malformed or unsupported .fis content";
+    }
+    return "unknown fis status";
+}
+
+fis_status_t fis_parse_string(const char *text, fuzzy_config_t *cfg, tank_error_t *err)
 {
     if (text == NULL) {
         return FIS_ERR_NULL;
     }
     tank_lines_t src;
     tank_lines_init_text(&src, text);
-    return parse(&src, cfg, err);
+    return parse(&src, NULL, cfg, err);
 }
 
-fis_status_t fis_parse_stream(FILE *stream, fuzzy_config_t *cfg, fis_error_t *err)
+fis_status_t fis_parse_stream(FILE *stream, fuzzy_config_t *cfg, tank_error_t *err)
 {
     if (stream == NULL) {
         return FIS_ERR_NULL;
     }
     tank_lines_t src;
     tank_lines_init_stream(&src, stream);
-    return parse(&src, cfg, err);
+    return parse(&src, NULL, cfg, err);
 }
 
-fis_status_t fis_load_file(const char *path, fuzzy_config_t *cfg, fis_error_t *err)
+/* A failed system call on the file at path: "<what>: <strerror>", the whole file (line 0). */
+static void io_error(tank_error_t *err, const char *path, int sys_errno, const char *what)
+{
+    tank_error_set_at(err, path, 0, "%s: %s", what, strerror(sys_errno));
+    if (err != NULL) {
+        err->sys_errno = sys_errno;
+    }
+}
+
+fis_status_t fis_load_file(const char *path, fuzzy_config_t *cfg, tank_error_t *err)
 {
     if (path == NULL || cfg == NULL) {
         return FIS_ERR_NULL;
     }
     FILE *f = fopen(path, "r");
     if (f == NULL) {
-        if (err != NULL) {
-            err->line = 0;
-            snprintf(err->message, sizeof err->message, "%s: cannot open: %s", path, strerror(errno));
-        }
+        io_error(err, path, errno, "cannot open");
         return FIS_ERR_IO;
     }
-    const fis_status_t st = fis_parse_stream(f, cfg, err);
+    tank_lines_t src;
+    tank_lines_init_stream(&src, f);
+    const fis_status_t st = parse(&src, path, cfg, err);
     if (fclose(f) != 0 && st == FIS_OK) {
-        if (err != NULL) {
-            err->line = 0;
-            snprintf(err->message, sizeof err->message, "%s: close failed: %s", path, strerror(errno));
-        }
+        io_error(err, path, errno, "close failed");
         return FIS_ERR_IO;
     }
     return st;

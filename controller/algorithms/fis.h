@@ -13,8 +13,11 @@
  * are case-sensitive as MATLAB writes them. The defuzzification resolution is not part of the format: it
  * is set to FUZZY_DEFAULT_RESOLUTION (101, as MATLAB) and the caller may change cfg->resolution.
  *
- * Every malformation is an error naming the line (1-based; 0 for whole-file problems such as a missing
- * section, reported with the line of the section it concerns when there is one) and what was expected.
+ * Errors (CONTRIBUTING.md, "Errors": a parser): every function returns a fis_status_t and, when err is
+ * not NULL, fills the caller's tank_error_t: message says what was found and what was expected, line is
+ * the 1-based line of the problem (0 for whole-file problems such as a missing section, reported with the
+ * line of the section it concerns when there is one), file is the path given to fis_load_file ("" for a
+ * string or stream), sys_errno is set when the file cannot be opened or closed. On success err is cleared.
  * The parser allocates nothing; lines longer than FIS_MAX_LINE bytes are an error.
  */
 #ifndef TANK_FIS_H
@@ -23,28 +26,27 @@
 #include <stdio.h>
 
 #include "fuzzy.h"
+#include "tank_error.h"
 
 #define FIS_MAX_LINE 1024
 
 typedef enum {
     FIS_OK = 0,
-    FIS_ERR_NULL,  /* NULL argument */
-    FIS_ERR_IO,    /* the file cannot be opened or read */
-    FIS_ERR_PARSE, /* malformed or unsupported content; see fis_error_t */
+    FIS_ERR_NULL,  /* NULL text, stream, path or cfg (err gets no message) */
+    FIS_ERR_IO,    /* the file cannot be opened or closed (err: "PATH: cannot open: <strerror>", sys_errno) */
+    FIS_ERR_PARSE, /* malformed or unsupported content, or a read error (err: line and message) */
 } fis_status_t;
 
-typedef struct {
-    int line;          /* 1-based line of the problem, 0 if it concerns the whole file */
-    char message[256]; /* what was found and what was expected */
-} fis_error_t;
-
 /* Parses the NUL-terminated text. On error *cfg is unspecified and *err describes the problem. */
-fis_status_t fis_parse_string(const char *text, fuzzy_config_t *cfg, fis_error_t *err);
+fis_status_t fis_parse_string(const char *text, fuzzy_config_t *cfg, tank_error_t *err);
 
 /* Parses everything readable from stream. */
-fis_status_t fis_parse_stream(FILE *stream, fuzzy_config_t *cfg, fis_error_t *err);
+fis_status_t fis_parse_stream(FILE *stream, fuzzy_config_t *cfg, tank_error_t *err);
 
-/* Opens, parses and closes path; an unopenable file gives FIS_ERR_IO with the strerror text. */
-fis_status_t fis_load_file(const char *path, fuzzy_config_t *cfg, fis_error_t *err);
+/* Opens, parses and closes path; err->file is path for every error of the file. */
+fis_status_t fis_load_file(const char *path, fuzzy_config_t *cfg, tank_error_t *err);
+
+/* A fixed text for status. Never NULL. */
+const char *fis_strerror(fis_status_t status);
 
 #endif

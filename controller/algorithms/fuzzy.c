@@ -89,17 +89,9 @@ const char *fuzzy_strerror(fuzzy_status_t status)
     return "unknown fuzzy status";
 }
 
-static fuzzy_status_t fail(fuzzy_error_t *err, fuzzy_status_t st, int var, int is_out, int mf, int rule,
-                           const char *msg)
+static fuzzy_status_t fail(tank_error_t *err, fuzzy_status_t st, const char *msg)
 {
-    if (err != NULL) {
-        err->status = st;
-        err->variable = var;
-        err->is_output = is_out;
-        err->mf = mf;
-        err->rule = rule;
-        snprintf(err->message, sizeof err->message, "%s", msg);
-    }
+    tank_error_set(err, "%s", msg);
     return st;
 }
 
@@ -125,18 +117,18 @@ static bool mf_params_ok(const fuzzy_mf_t *mf)
     return true;
 }
 
-static fuzzy_status_t check_variable(const fuzzy_variable_t *v, int idx, int is_out, fuzzy_error_t *err)
+static fuzzy_status_t check_variable(const fuzzy_variable_t *v, int idx, int is_out, tank_error_t *err)
 {
     char msg[160];
     const char *what = is_out ? "output" : "input";
     if (!isfinite(v->min) || !isfinite(v->max) || !(v->min < v->max)) {
         snprintf(msg, sizeof msg, "%s %d: range [%g %g] must be finite with min < max", what, idx + 1, v->min,
                  v->max);
-        return fail(err, FUZZY_ERR_RANGE, idx, is_out, -1, -1, msg);
+        return fail(err, FUZZY_ERR_RANGE, msg);
     }
     if (v->num_mfs < 1 || v->num_mfs > FUZZY_MAX_MFS) {
         snprintf(msg, sizeof msg, "%s %d: %zu MFs, allowed 1..%d", what, idx + 1, v->num_mfs, FUZZY_MAX_MFS);
-        return fail(err, FUZZY_ERR_COUNT, idx, is_out, -1, -1, msg);
+        return fail(err, FUZZY_ERR_COUNT, msg);
     }
     for (size_t m = 0; m < v->num_mfs; m++) {
         if (!mf_params_ok(&v->mfs[m])) {
@@ -144,24 +136,24 @@ static fuzzy_status_t check_variable(const fuzzy_variable_t *v, int idx, int is_
                      "%s %d MF %zu: bad parameters (trimf a<=b<=c, trapmf a<=b<=c<=d, gaussmf sigma>0, all "
                      "finite)",
                      what, idx + 1, m + 1);
-            return fail(err, FUZZY_ERR_MF, idx, is_out, (int)m, -1, msg);
+            return fail(err, FUZZY_ERR_MF, msg);
         }
     }
     return FUZZY_OK;
 }
 
-fuzzy_status_t fuzzy_validate(const fuzzy_config_t *cfg, fuzzy_error_t *err)
+fuzzy_status_t fuzzy_validate(const fuzzy_config_t *cfg, tank_error_t *err)
 {
     char msg[160];
     if (cfg == NULL) {
-        return fail(err, FUZZY_ERR_NULL, -1, 0, -1, -1, "NULL configuration");
+        return fail(err, FUZZY_ERR_NULL, "NULL configuration");
     }
     if (cfg->num_inputs < 1 || cfg->num_inputs > FUZZY_MAX_INPUTS || cfg->num_outputs < 1 ||
         cfg->num_outputs > FUZZY_MAX_OUTPUTS || cfg->num_rules < 1 || cfg->num_rules > FUZZY_MAX_RULES) {
         snprintf(msg, sizeof msg, "%zu inputs, %zu outputs, %zu rules; allowed 1..%d, 1..%d, 1..%d",
                  cfg->num_inputs, cfg->num_outputs, cfg->num_rules, FUZZY_MAX_INPUTS, FUZZY_MAX_OUTPUTS,
                  FUZZY_MAX_RULES);
-        return fail(err, FUZZY_ERR_COUNT, -1, 0, -1, -1, msg);
+        return fail(err, FUZZY_ERR_COUNT, msg);
     }
     if ((cfg->and_method != FUZZY_AND_MIN && cfg->and_method != FUZZY_AND_PROD) ||
         (cfg->or_method != FUZZY_OR_MAX && cfg->or_method != FUZZY_OR_PROBOR) ||
@@ -169,12 +161,12 @@ fuzzy_status_t fuzzy_validate(const fuzzy_config_t *cfg, fuzzy_error_t *err)
         (cfg->agg_method != FUZZY_AGG_MAX && cfg->agg_method != FUZZY_AGG_SUM &&
          cfg->agg_method != FUZZY_AGG_PROBOR) ||
         (unsigned)cfg->defuzz_method > (unsigned)FUZZY_DEFUZZ_LOM) {
-        return fail(err, FUZZY_ERR_METHOD, -1, 0, -1, -1, "unknown AND/OR/imp/agg/defuzz method");
+        return fail(err, FUZZY_ERR_METHOD, "unknown AND/OR/imp/agg/defuzz method");
     }
     if (cfg->resolution < FUZZY_MIN_RESOLUTION || cfg->resolution > FUZZY_MAX_RESOLUTION) {
         snprintf(msg, sizeof msg, "resolution %zu, allowed %d..%d", cfg->resolution, FUZZY_MIN_RESOLUTION,
                  FUZZY_MAX_RESOLUTION);
-        return fail(err, FUZZY_ERR_RESOLUTION, -1, 0, -1, -1, msg);
+        return fail(err, FUZZY_ERR_RESOLUTION, msg);
     }
     for (size_t i = 0; i < cfg->num_inputs; i++) {
         const fuzzy_status_t st = check_variable(&cfg->inputs[i], (int)i, 0, err);
@@ -200,40 +192,38 @@ fuzzy_status_t fuzzy_validate(const fuzzy_config_t *cfg, fuzzy_error_t *err)
             if (abs(k) > (int)cfg->inputs[i].num_mfs) {
                 snprintf(msg, sizeof msg, "rule %zu: input %zu uses MF %d, allowed -%zu..%zu", r + 1, i + 1,
                          k, cfg->inputs[i].num_mfs, cfg->inputs[i].num_mfs);
-                return fail(err, FUZZY_ERR_RULE, (int)i, 0, -1, (int)r, msg);
+                return fail(err, FUZZY_ERR_RULE, msg);
             }
         }
         if (used == 0) {
             snprintf(msg, sizeof msg, "rule %zu: no antecedent (all input indices are 0)", r + 1);
-            return fail(err, FUZZY_ERR_RULE, -1, 0, -1, (int)r, msg);
+            return fail(err, FUZZY_ERR_RULE, msg);
         }
         for (size_t o = 0; o < cfg->num_outputs; o++) {
             const int k = rule->consequent[o];
             if (abs(k) > (int)cfg->outputs[o].num_mfs) {
                 snprintf(msg, sizeof msg, "rule %zu: output %zu uses MF %d, allowed -%zu..%zu", r + 1, o + 1,
                          k, cfg->outputs[o].num_mfs, cfg->outputs[o].num_mfs);
-                return fail(err, FUZZY_ERR_RULE, (int)o, 1, -1, (int)r, msg);
+                return fail(err, FUZZY_ERR_RULE, msg);
             }
         }
         if (!isfinite(rule->weight) || rule->weight < 0.0 || rule->weight > 1.0) {
             snprintf(msg, sizeof msg, "rule %zu: weight %g, allowed [0, 1]", r + 1, rule->weight);
-            return fail(err, FUZZY_ERR_RULE, -1, 0, -1, (int)r, msg);
+            return fail(err, FUZZY_ERR_RULE, msg);
         }
         if (rule->connective != FUZZY_CONN_AND && rule->connective != FUZZY_CONN_OR) {
             snprintf(msg, sizeof msg, "rule %zu: connective must be AND (1) or OR (2)", r + 1);
-            return fail(err, FUZZY_ERR_RULE, -1, 0, -1, (int)r, msg);
+            return fail(err, FUZZY_ERR_RULE, msg);
         }
     }
-    if (err != NULL) {
-        *err = (fuzzy_error_t){.status = FUZZY_OK, .variable = -1, .mf = -1, .rule = -1};
-    }
+    tank_error_clear(err);
     return FUZZY_OK;
 }
 
-fuzzy_status_t fuzzy_init(fuzzy_t *self, const fuzzy_config_t *cfg, fuzzy_error_t *err)
+fuzzy_status_t fuzzy_init(fuzzy_t *self, const fuzzy_config_t *cfg, tank_error_t *err)
 {
     if (self == NULL) {
-        return fail(err, FUZZY_ERR_NULL, -1, 0, -1, -1, "NULL engine");
+        return fail(err, FUZZY_ERR_NULL, "NULL engine");
     }
     const fuzzy_status_t st = fuzzy_validate(cfg, err);
     if (st != FUZZY_OK) {

@@ -29,6 +29,8 @@
 #include <stddef.h>
 #include <stdint.h>
 
+#include "tank_error.h"
+
 #define FUZZY_MAX_INPUTS 8
 #define FUZZY_MAX_OUTPUTS 8
 #define FUZZY_MAX_MFS 16
@@ -106,16 +108,6 @@ typedef enum {
     FUZZY_ERR_INPUT, /* fuzzy_evaluate: wrong number of inputs or a non-finite input */
 } fuzzy_status_t;
 
-/* Which item a validation error is about (indices 0-based; -1 when not applicable) and a message. */
-typedef struct {
-    fuzzy_status_t status;
-    int variable; /* input index, or output index when is_output */
-    int is_output;
-    int mf;
-    int rule;
-    char message[160];
-} fuzzy_error_t;
-
 typedef struct {
     uint64_t evaluations;
     uint64_t no_rule_active; /* evaluations in which at least one output had no rule firing */
@@ -134,11 +126,14 @@ typedef struct {
     fuzzy_stats_t stats;
 } fuzzy_t;
 
-/* Checks cfg; on error fills *err (if not NULL) with the offending item and a message. */
-fuzzy_status_t fuzzy_validate(const fuzzy_config_t *cfg, fuzzy_error_t *err);
+/* Checks cfg. On error fills err (if not NULL; file and line stay empty) with a message naming the
+ * offending item by its 1-based number as the .fis file counts it ("input 2 MF 3: ...", "rule 5: output 1
+ * uses MF -6, allowed -5..5") and what is allowed; on success clears it. */
+fuzzy_status_t fuzzy_validate(const fuzzy_config_t *cfg, tank_error_t *err);
 
-/* Validates and copies cfg into self (about 30 kB; the caller owns the storage). err may be NULL. */
-fuzzy_status_t fuzzy_init(fuzzy_t *self, const fuzzy_config_t *cfg, fuzzy_error_t *err);
+/* Validates and copies cfg into self (about 30 kB; the caller owns the storage). err as fuzzy_validate,
+ * may be NULL. */
+fuzzy_status_t fuzzy_init(fuzzy_t *self, const fuzzy_config_t *cfg, tank_error_t *err);
 
 /* Evaluates the system for n_inputs (must equal num_inputs) crisp inputs. Allocates nothing; cost about
  * num_rules * num_inputs + num_outputs * resolution * (active output MFs) membership evaluations. */

@@ -102,21 +102,17 @@ int fuzzy_eval_main(int argc, char **argv, FILE *in, FILE *out, FILE *err)
     }
 
     fuzzy_config_t cfg;
-    fis_error_t ferr;
-    const fis_status_t fst = fis_load_file(fis_path, &cfg, &ferr);
-    if (fst != FIS_OK) {
-        if (ferr.line > 0) {
-            fprintf(err, "%s:%d: %s\n", fis_path, ferr.line, ferr.message);
-        } else {
-            fprintf(err, "%s: %s\n", fis_path, ferr.message);
-        }
+    tank_error_t ferr;
+    char text[TANK_ERROR_FILE_MAX + TANK_ERROR_MESSAGE_MAX + 16];
+    if (fis_load_file(fis_path, &cfg, &ferr) != FIS_OK) {
+        /* A NULL argument cannot happen here (fis_path is set), so err has the file and the message. */
+        fprintf(err, "%s\n", tank_error_format(&ferr, text, sizeof text));
         return 2;
     }
     cfg.resolution = resolution;
     fuzzy_t engine;
-    fuzzy_error_t zerr;
-    if (fuzzy_init(&engine, &cfg, &zerr) != FUZZY_OK) {
-        fprintf(err, "%s: %s\n", fis_path, zerr.message);
+    if (fuzzy_init(&engine, &cfg, &ferr) != FUZZY_OK) {
+        fprintf(err, "%s: %s\n", fis_path, ferr.message);
         return 2;
     }
 

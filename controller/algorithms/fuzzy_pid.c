@@ -35,9 +35,9 @@ const char *fuzzy_pid_strerror(fuzzy_pid_status_t status)
     case FUZZY_PID_ERR_NULL:
         return "NULL argument (is the fuzzy system loaded?)";
     case FUZZY_PID_ERR_PID:
-        return "invalid PID configuration (see pid_strerror)";
+        return "invalid PID configuration or retune mode";
     case FUZZY_PID_ERR_FIS:
-        return "invalid fuzzy system (see the fuzzy error message)";
+        return "invalid fuzzy system";
     case FUZZY_PID_ERR_SHAPE:
         return "the fuzzy system must have 2 inputs (E cm, CE cm/s) and 3 outputs (Kp, Ki, Kd)";
     case FUZZY_PID_ERR_GAINS:
@@ -54,19 +54,15 @@ const char *fuzzy_pid_strerror(fuzzy_pid_status_t status)
     return "unknown fuzzy_pid status";
 }
 
-static fuzzy_pid_status_t fail(fuzzy_pid_error_t *err, fuzzy_pid_status_t st)
+static fuzzy_pid_status_t fail(tank_error_t *err, fuzzy_pid_status_t st)
 {
-    if (err != NULL) {
-        err->status = st;
-    }
+    tank_error_set(err, "%s", fuzzy_pid_strerror(st));
     return st;
 }
 
-fuzzy_pid_status_t fuzzy_pid_init(fuzzy_pid_t *self, const fuzzy_pid_config_t *cfg, fuzzy_pid_error_t *err)
+fuzzy_pid_status_t fuzzy_pid_init(fuzzy_pid_t *self, const fuzzy_pid_config_t *cfg, tank_error_t *err)
 {
-    if (err != NULL) {
-        *err = (fuzzy_pid_error_t){.status = FUZZY_PID_OK, .pid_status = PID_OK};
-    }
+    tank_error_clear(err);
     if (self == NULL || cfg == NULL || cfg->fis == NULL) {
         return fail(err, FUZZY_PID_ERR_NULL);
     }
@@ -81,14 +77,12 @@ fuzzy_pid_status_t fuzzy_pid_init(fuzzy_pid_t *self, const fuzzy_pid_config_t *c
     }
     if (cfg->retune != PID_RETUNE_KEEP_INTEGRAL && cfg->retune != PID_RETUNE_BUMPLESS &&
         cfg->retune != PID_RETUNE_ERROR_POSITIONAL) {
-        return fail(err, FUZZY_PID_ERR_PID);
+        tank_error_set(err, "retune = %d: allowed 0 (keep integral), 1 (bumpless), 2 (error positional)",
+                       (int)cfg->retune);
+        return FUZZY_PID_ERR_PID;
     }
-    fuzzy_error_t ferr;
-    if (fuzzy_validate(cfg->fis, &ferr) != FUZZY_OK) {
-        if (err != NULL) {
-            err->fuzzy_error = ferr;
-        }
-        return fail(err, FUZZY_PID_ERR_FIS);
+    if (fuzzy_validate(cfg->fis, err) != FUZZY_OK) {
+        return FUZZY_PID_ERR_FIS;
     }
     if (cfg->fis->num_inputs != 2 || cfg->fis->num_outputs != 3) {
         return fail(err, FUZZY_PID_ERR_SHAPE);
@@ -100,16 +94,11 @@ fuzzy_pid_status_t fuzzy_pid_init(fuzzy_pid_t *self, const fuzzy_pid_config_t *c
     }
     const pid_status_t pst = pid_init(&self->pid, &cfg->pid);
     if (pst != PID_OK) {
-        if (err != NULL) {
-            err->pid_status = pst;
-        }
-        return fail(err, FUZZY_PID_ERR_PID);
+        tank_error_set(err, "%s", pid_strerror(pst));
+        return FUZZY_PID_ERR_PID;
     }
-    if (fuzzy_init(&self->fis, cfg->fis, &ferr) != FUZZY_OK) {
-        if (err != NULL) {
-            err->fuzzy_error = ferr;
-        }
-        return fail(err, FUZZY_PID_ERR_FIS);
+    if (fuzzy_init(&self->fis, cfg->fis, err) != FUZZY_OK) {
+        return FUZZY_PID_ERR_FIS;
     }
     self->ge = cfg->ge;
     self->gce = cfg->gce;

@@ -25,12 +25,13 @@
 
 #include "fuzzy.h"
 #include "pid.h"
+#include "tank_error.h"
 
 typedef enum {
     FUZZY_PID_OK = 0,
     FUZZY_PID_ERR_NULL,      /* NULL argument */
-    FUZZY_PID_ERR_PID,       /* the PID config is invalid: see pid_status in fuzzy_pid_error_t */
-    FUZZY_PID_ERR_FIS,       /* the fuzzy system is invalid: see fuzzy_error in fuzzy_pid_error_t */
+    FUZZY_PID_ERR_PID,       /* the PID config or retune mode is invalid (err: pid_strerror's text) */
+    FUZZY_PID_ERR_FIS,       /* the fuzzy system is invalid (err: fuzzy_validate's message) */
     FUZZY_PID_ERR_SHAPE,     /* the FIS does not have 2 inputs (E, CE) and 3 outputs (Kp, Ki, Kd) */
     FUZZY_PID_ERR_GAINS,     /* an output range admits negative gains (min < 0) */
     FUZZY_PID_ERR_SCALING,   /* ge or gce not finite or <= 0 */
@@ -38,12 +39,6 @@ typedef enum {
     FUZZY_PID_ERR_KI_MIN,    /* ki_min not finite or <= 0 */
     FUZZY_PID_ERR_INPUT,     /* fuzzy_pid_update: setpoint or measurement not finite (output held) */
 } fuzzy_pid_status_t;
-
-typedef struct {
-    fuzzy_pid_status_t status;
-    pid_status_t pid_status;
-    fuzzy_error_t fuzzy_error;
-} fuzzy_pid_error_t;
 
 typedef struct {
     pid_config_t pid;          /* structure, limits, anti-windup; its gains are only the start values */
@@ -101,9 +96,11 @@ typedef struct {
  * cfg->fis is set to NULL: the caller loads the .fis and points at it. */
 void fuzzy_pid_default_config(fuzzy_pid_config_t *cfg);
 
-/* Validates and initialises. err may be NULL. self is ~60 kB: allocate it statically or on the heap at
- * start-up. */
-fuzzy_pid_status_t fuzzy_pid_init(fuzzy_pid_t *self, const fuzzy_pid_config_t *cfg, fuzzy_pid_error_t *err);
+/* Validates and initialises. On error err (may be NULL; file and line stay empty) gets the message of the
+ * layer that refused: fuzzy_validate's for FUZZY_PID_ERR_FIS ("rule 4: ..."), pid_strerror's for a PID
+ * configuration pid_init refuses, fuzzy_pid_strerror's otherwise; on success it is cleared. self is
+ * ~60 kB: allocate it statically or on the heap at start-up. */
+fuzzy_pid_status_t fuzzy_pid_init(fuzzy_pid_t *self, const fuzzy_pid_config_t *cfg, tank_error_t *err);
 
 /* One sample (r_cm, y_cm in cm) -> *u in cm^3/s. info may be NULL. On FUZZY_PID_ERR_INPUT nothing changes
  * and *u is the last output. */

@@ -277,9 +277,10 @@ static void run_disturbance(loop_t *l, plant_kind_t kind, dist_t dist)
 
 static int setup(void **state)
 {
-    fis_error_t err;
+    tank_error_t err;
     if (fis_load_file(TANK_FIS_DIR "/fuzzy_pid.fis", &g_fis, &err) != FIS_OK) {
-        fprintf(stderr, "fuzzy_pid.fis:%d: %s\n", err.line, err.message);
+        char text[TANK_ERROR_MESSAGE_MAX + TANK_ERROR_FILE_MAX + 16];
+        fprintf(stderr, "%s\n", tank_error_format(&err, text, sizeof text));
         return -1;
     }
     static loop_t loop;

@@ -2,7 +2,10 @@
  * name the right line and say what was expected). */
 #include "test_util.h"
 
+#include <errno.h>
+#include <stdlib.h>
 #include <string.h>
+#include <unistd.h>
 
 #include "fis.h"
 
@@ -57,7 +60,7 @@ static void test_good_file_every_feature(void **state)
 {
     (void)state;
     static fuzzy_config_t c;
-    fis_error_t err;
+    tank_error_t err;
     assert_int_equal(fis_parse_string(GOOD, &c, &err), FIS_OK);
     assert_string_equal(c.name, "demo");
     assert_int_equal(c.num_inputs, 2);
@@ -92,11 +95,12 @@ static void test_shipped_fuzzy_pid_file(void **state)
 {
     (void)state;
     static fuzzy_config_t c;
-    fis_error_t err;
+    tank_error_t err;
     const fis_status_t st = fis_load_file(TANK_FIS_DIR "/fuzzy_pid.fis", &c, &err);
     if (st != FIS_OK) {
-        fail_msg("fuzzy_pid.fis:%d: %s", err.line, err.message);
+        fail_msg("fuzzy_pid.fis:%u: %s", err.line, err.message);
     }
+    assert_string_equal(err.message, "");
     assert_int_equal(c.num_inputs, 2);
     assert_int_equal(c.num_outputs, 3);
     assert_int_equal(c.num_rules, 25);
@@ -122,7 +126,7 @@ static void test_shipped_fuzzy_pid_file(void **state)
 typedef struct {
     const char *what;
     const char *text;
-    int line;
+    unsigned line;
     const char *needle;
 } bad_case_t;
 
@@ -207,11 +211,13 @@ static void test_malformed_files(void **state)
     (void)state;
     static fuzzy_config_t c;
     for (size_t i = 0; i < sizeof BAD / sizeof BAD[0]; i++) {
-        fis_error_t err = {.line = -99};
+        tank_error_t err = {.line = 99999};
         const fis_status_t st = fis_parse_string(BAD[i].text, &c, &err);
-        if (st != FIS_ERR_PARSE || err.line != BAD[i].line || strstr(err.message, BAD[i].needle) == NULL) {
-            fail_msg("case '%s': status %d line %d message '%s'; expected line %d containing '%s'",
-                     BAD[i].what, (int)st, err.line, err.message, BAD[i].line, BAD[i].needle);
+        if (st != FIS_ERR_PARSE || err.line != BAD[i].line || strstr(err.message, BAD[i].needle) == NULL ||
+            err.file[0] != '\0') {
+            fail_msg("case '%s': status %d file '%s' line %u message '%s'; expected no file, line %u "
+                     "containing '%s'",
+                     BAD[i].what, (int)st, err.file, err.line, err.message, BAD[i].line, BAD[i].needle);
         }
     }
     print_message("%zu malformed .fis cases rejected with the expected line and message\n",
@@ -222,7 +228,7 @@ static void test_minimal_good_and_long_line(void **state)
 {
     (void)state;
     static fuzzy_config_t c;
-    fis_error_t err;
+    tank_error_t err;
     assert_int_equal(fis_parse_string(SYS IN1 OUT1 RULES, &c, &err), FIS_OK);
     char text[FIS_MAX_LINE + 64];
     memset(text, 'x', sizeof text);
@@ -254,10 +260,30 @@ static void test_io_errors(void **state)
 {
     (void)state;
     static fuzzy_config_t c;
-    fis_error_t err;
+    tank_error_t err;
     assert_int_equal(fis_load_file("/nonexistent/dir/x.fis", &c, &err), FIS_ERR_IO);
     assert_int_equal(err.line, 0);
+    assert_string_equal(err.file, "/nonexistent/dir/x.fis");
+    assert_int_equal(err.sys_errno, ENOENT);
     assert_non_null(strstr(err.message, "cannot open"));
+    char text[TANK_ERROR_FILE_MAX + TANK_ERROR_MESSAGE_MAX + 16];
+    assert_non_null(
+        strstr(tank_error_format(&err, text, sizeof text), "/nonexistent/dir/x.fis: cannot open: "));
+    /* A parse error of a file names the file and the line. */
+    char path[] = "/tmp/test_fis_XXXXXX";
+    const int fd = mkstemp(path);
+    assert_true(fd >= 0);
+    FILE *bad = fdopen(fd, "w");
+    assert_non_null(bad);
+    assert_true(fputs("[System]\nType='sugeno'\n", bad) >= 0);
+    assert_int_equal(fclose(bad), 0);
+    assert_int_equal(fis_load_file(path, &c, &err), FIS_ERR_PARSE);
+    assert_string_equal(err.file, path);
+    assert_int_equal(err.line, 2);
+    assert_int_equal(err.sys_errno, 0);
+    assert_int_equal(unlink(path), 0);
+    assert_string_equal(fis_strerror(FIS_ERR_PARSE), "malformed or unsupported .fis content");
+    assert_string_equal(fis_strerror((fis_status_t)99), "unknown fis status");
     assert_int_equal(fis_parse_string(NULL, &c, &err), FIS_ERR_NULL);
     assert_int_equal(fis_load_file(NULL, &c, &err), FIS_ERR_NULL);
     FILE *f = fmemopen((void *)(uintptr_t)GOOD, sizeof GOOD - 1, "r");

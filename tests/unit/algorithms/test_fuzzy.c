@@ -412,10 +412,9 @@ static void test_no_rule_active_and_clamping(void **state)
 
 static void expect_invalid(const fuzzy_config_t *c, fuzzy_status_t want, const char *needle)
 {
-    fuzzy_error_t err;
+    tank_error_t err;
     static fuzzy_t f;
     assert_int_equal(fuzzy_init(&f, c, &err), want);
-    assert_int_equal(err.status, want);
     if (strstr(err.message, needle) == NULL) {
         fail_msg("message '%s' lacks '%s'", err.message, needle);
     }
@@ -465,6 +464,14 @@ static void test_validation(void **state)
     c.inputs[0].num_mfs = 17;
     expect_invalid(&c, FUZZY_ERR_COUNT, "MFs");
     assert_int_equal(fuzzy_validate(NULL, NULL), FUZZY_ERR_NULL);
+    /* The message names the item as the .fis file counts it, with what is allowed. */
+    tank_error_t err;
+    c = good;
+    c.rules[0].consequent[0] = -6;
+    assert_int_equal(fuzzy_validate(&c, &err), FUZZY_ERR_RULE);
+    assert_string_equal(err.message, "rule 1: output 1 uses MF -6, allowed -5..5");
+    assert_int_equal(fuzzy_validate(&good, &err), FUZZY_OK);
+    assert_string_equal(err.message, "");
     assert_non_null(strstr(fuzzy_strerror(FUZZY_ERR_RULE), "rule"));
 }
 

@@ -59,7 +59,7 @@ static void test_good_and_bad_lines(void **state)
     (void)state;
     static fuzzy_config_t cfg;
     static fuzzy_t f;
-    fis_error_t ferr;
+    tank_error_t ferr;
     assert_int_equal(fis_load_file(FIS_PATH, &cfg, &ferr), FIS_OK);
     assert_int_equal(fuzzy_init(&f, &cfg, NULL), FUZZY_OK);
     const char *argv[] = {"fuzzy-eval", "--fis", FIS_PATH};

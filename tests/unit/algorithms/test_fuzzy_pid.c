@@ -12,9 +12,10 @@ static fuzzy_config_t g_fis;
 static int setup(void **state)
 {
     (void)state;
-    fis_error_t err;
+    tank_error_t err;
     if (fis_load_file(TANK_FIS_DIR "/fuzzy_pid.fis", &g_fis, &err) != FIS_OK) {
-        fprintf(stderr, "fuzzy_pid.fis:%d: %s\n", err.line, err.message);
+        char text[TANK_ERROR_MESSAGE_MAX + TANK_ERROR_FILE_MAX + 16];
+        fprintf(stderr, "%s\n", tank_error_format(&err, text, sizeof text));
         return -1;
     }
     return 0;
@@ -31,10 +32,10 @@ static fuzzy_pid_config_t default_cfg(void)
 static void expect_init(const fuzzy_pid_config_t *c, fuzzy_pid_status_t want)
 {
     static fuzzy_pid_t f;
-    fuzzy_pid_error_t err;
+    tank_error_t err;
     assert_int_equal(fuzzy_pid_init(&f, c, &err), want);
-    assert_int_equal(err.status, want);
-    assert_non_null(fuzzy_pid_strerror(want));
+    /* Failures the fuzzy_pid layer finds itself carry its fixed text; success leaves no message. */
+    assert_string_equal(err.message, want == FUZZY_PID_OK ? "" : fuzzy_pid_strerror(want));
 }
 
 static void test_validation(void **state)
@@ -59,9 +60,13 @@ static void test_validation(void **state)
     expect_init(&c, FUZZY_PID_ERR_KI_MIN);
     c = default_cfg();
     c.pid.dt_s = 0.0;
-    fuzzy_pid_error_t err;
+    tank_error_t err;
     assert_int_equal(fuzzy_pid_init(&f, &c, &err), FUZZY_PID_ERR_PID);
-    assert_int_equal(err.pid_status, PID_ERR_DT);
+    assert_string_equal(err.message, pid_strerror(PID_ERR_DT));
+    c = default_cfg();
+    c.retune = (pid_retune_t)3;
+    assert_int_equal(fuzzy_pid_init(&f, &c, &err), FUZZY_PID_ERR_PID);
+    assert_non_null(strstr(err.message, "retune = 3"));
 
     static fuzzy_config_t bad;
     bad = g_fis;
@@ -75,7 +80,12 @@ static void test_validation(void **state)
     bad = g_fis;
     bad.rules[3].consequent[2] = 9;
     assert_int_equal(fuzzy_pid_init(&f, &c, &err), FUZZY_PID_ERR_FIS);
-    assert_non_null(strstr(err.fuzzy_error.message, "rule 4"));
+    assert_non_null(strstr(err.message, "rule 4"));
+    /* Success clears what the last failure left. */
+    assert_int_equal(fuzzy_pid_init(&f, &(fuzzy_pid_config_t){.fis = NULL}, &err), FUZZY_PID_ERR_NULL);
+    c = default_cfg();
+    assert_int_equal(fuzzy_pid_init(&f, &c, &err), FUZZY_PID_OK);
+    assert_string_equal(err.message, "");
 }
 
 static void test_schedule_is_fis_output_and_ce_filter(void **state)
