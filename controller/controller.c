@@ -1,13 +1,61 @@
 #include "controller.h"
 
 #include <math.h>
+#include <stdarg.h>
 #include <stdio.h>
 #include <string.h>
 
-static bool fail(char *why, size_t why_size, const char *prefix, const char *detail)
+const char *controller_strerror(controller_status_t status)
 {
-    (void)snprintf(why, why_size, "%s%s", prefix, detail);
-    return false;
+    switch (status) {
+    case CONTROLLER_OK:
+        return "ok";
+    case CONTROLLER_ERR_CONFIG:
+        return "controller configuration refused";
+    case CONTROLLER_ERR_SETPOINT:
+        return "setpoint rejected";
+    case CONTROLLER_ERR_ALGORITHM:
+        return "unknown algorithm";
+    case CONTROLLER_ERR_ALGORITHM_START:
+        return "the algorithm could not start at the current output";
+    case CONTROLLER_ERR_RESET:
+        return "reset not accepted";
+    case CONTROLLER_ERR_DROPPED:
+        return "command frame dropped (E2E)";
+    case CONTROLLER_ERR_COMMAND:
+        return "not a controller command";
+    case CONTROLLER_ERR_SEND:
+        return "a frame could not be sent";
+    case CONTROLLER_ERR_BUS:
+        return "the bus is gone";
+    }
+    return "unknown controller status";
+}
+
+/* What a command did, for the log. */
+static void report(controller_report_t *done, const char *fmt, ...) __attribute__((format(printf, 2, 3)));
+
+static void report(controller_report_t *done, const char *fmt, ...)
+{
+    if (done == NULL) {
+        return;
+    }
+    va_list ap;
+    va_start(ap, fmt);
+    /* vsnprintf truncates an overlong line; an encoding error leaves it empty. */
+    if (vsnprintf(done->text, sizeof done->text, fmt, ap) < 0) {
+        done->text[0] = '\0';
+    }
+    va_end(ap);
+}
+
+/* A refused command: no report, err says why. */
+static controller_status_t refuse(controller_report_t *done, controller_status_t status)
+{
+    if (done != NULL) {
+        done->text[0] = '\0';
+    }
+    return status;
 }
 
 static supervisor_config_t supervisor_config(const controller_config_t *cfg)
@@ -53,32 +101,35 @@ static pid_config_t pid_config(const controller_config_t *cfg)
     return pc;
 }
 
-bool controller_init(controller_t *self, const controller_config_t *cfg, const fuzzy_config_t *fis,
-                     const controller_bus_t *bus, char *why, size_t why_size)
+controller_status_t controller_init(controller_t *self, const controller_config_t *cfg,
+                                    const fuzzy_config_t *fis, const controller_bus_t *bus, tank_error_t *err)
 {
-    tank_config_error_t err = {{0}};
-    if (!controller_config_check(cfg, &err)) {
-        return fail(why, why_size, "", err.msg);
+    if (controller_config_check(cfg, err) != CONTROLLER_CONFIG_OK) {
+        return CONTROLLER_ERR_CONFIG;
     }
     if (bus == NULL || bus->send_pump_cmd == NULL || bus->send_sync == NULL || bus->send_status == NULL ||
         bus->send_emcy == NULL || bus->send_heartbeat == NULL) {
-        return fail(why, why_size, "",
-                    "controller bus interface incomplete (every send function is required)");
+        tank_error_set(err, "controller bus interface incomplete (every send function is required)");
+        return CONTROLLER_ERR_CONFIG;
     }
     if (fis == NULL) {
-        return fail(why, why_size, "", "no fuzzy system loaded (fuzzy.fis)");
+        tank_error_set(err, "no fuzzy system loaded (fuzzy.fis)");
+        return CONTROLLER_ERR_CONFIG;
     }
     memset(self, 0, sizeof *self);
     self->cfg = *cfg;
     self->bus = *bus;
     const supervisor_config_t sc = supervisor_config(cfg);
-    if (supervisor_init(&self->sup, &sc) != SUPERVISOR_OK) {
-        return fail(why, why_size, "", "supervisor configuration rejected (timeouts, levels, tolerances)");
+    const supervisor_status_t ss = supervisor_init(&self->sup, &sc);
+    if (ss != SUPERVISOR_OK) {
+        tank_error_set(err, "%s", supervisor_strerror(ss));
+        return CONTROLLER_ERR_CONFIG;
     }
     const pid_config_t pc = pid_config(cfg);
     const pid_status_t ps = pid_init(&self->pid, &pc);
     if (ps != PID_OK) {
-        return fail(why, why_size, "[pid]: ", pid_strerror(ps));
+        tank_error_set(err, "[pid]: %s", pid_strerror(ps));
+        return CONTROLLER_ERR_CONFIG;
     }
     fuzzy_pid_config_t fc;
     fuzzy_pid_default_config(&fc);
@@ -90,17 +141,18 @@ bool controller_init(controller_t *self, const controller_config_t *cfg, const f
     fc.gce = cfg->fuzzy.gce;
     fc.ce_filter_tf_s = cfg->fuzzy.ce_filter_s;
     fc.ki_min = cfg->fuzzy.ki_min;
-    fuzzy_pid_error_t fe;
-    const fuzzy_pid_status_t fs = fuzzy_pid_init(&self->fuzzy, &fc, &fe);
-    if (fs != FUZZY_PID_OK) {
-        return fail(why, why_size, "[fuzzy]: ", fuzzy_pid_strerror(fs));
+    tank_error_t fe;
+    if (fuzzy_pid_init(&self->fuzzy, &fc, &fe) != FUZZY_PID_OK) {
+        tank_error_set(err, "[fuzzy]: %s", fe.message);
+        return CONTROLLER_ERR_CONFIG;
     }
     self->algorithm = (controller_algorithm_t)cfg->control.algorithm;
     self->setpoint_cm = cfg->setpoint.h2_cm;
     self->telemetry.h1_cm = NAN;
     self->telemetry.h2_cm = NAN;
     self->telemetry.q_pump_fb_cm3s = NAN;
-    return true;
+    tank_error_clear(err);
+    return CONTROLLER_OK;
 }
 
 void controller_on_heartbeat(controller_t *self, supervisor_node_t node, uint8_t nmt_state, bool fault,
@@ -129,20 +181,22 @@ void controller_on_bad_frame(controller_t *self, supervisor_stream_t stream)
     supervisor_on_bad_frame(&self->sup, stream);
 }
 
-bool controller_request_setpoint(controller_t *self, double h2_cm, char *why, size_t why_size)
+controller_status_t controller_request_setpoint(controller_t *self, double h2_cm, controller_report_t *done,
+                                                tank_error_t *err)
 {
-    char reason[384];
-    if (!controller_setpoint_check(&self->cfg, h2_cm, reason, sizeof reason)) {
+    tank_error_t reason;
+    if (controller_setpoint_check(&self->cfg, h2_cm, &reason) != CONTROLLER_CONFIG_OK) {
         self->setpoint_rejected = true;
         self->stats.setpoints_rejected++;
-        (void)snprintf(why, why_size, "setpoint rejected, keeping %.4g cm: %s", self->setpoint_cm, reason);
-        return false;
+        tank_error_set(err, "setpoint rejected, keeping %.4g cm: %s", self->setpoint_cm, reason.message);
+        return refuse(done, CONTROLLER_ERR_SETPOINT);
     }
-    (void)snprintf(why, why_size, "setpoint %.4g cm -> %.4g cm", self->setpoint_cm, h2_cm);
+    report(done, "setpoint %.4g cm -> %.4g cm", self->setpoint_cm, h2_cm);
+    tank_error_clear(err);
     self->setpoint_cm = h2_cm;
     self->setpoint_rejected = false;
     self->stats.setpoints_accepted++;
-    return true;
+    return CONTROLLER_OK;
 }
 
 static const char *algorithm_name(controller_algorithm_t a)
@@ -159,87 +213,97 @@ static bool algorithm_reset(controller_t *self, controller_algorithm_t a, double
     return pid_reset(&self->pid, r, y, u) == PID_OK;
 }
 
-bool controller_request_algorithm(controller_t *self, int algorithm, char *why, size_t why_size)
+controller_status_t controller_request_algorithm(controller_t *self, int algorithm, controller_report_t *done,
+                                                 tank_error_t *err)
 {
     if (algorithm != CONTROLLER_ALGORITHM_PID && algorithm != CONTROLLER_ALGORITHM_FUZZY) {
-        (void)snprintf(why, why_size, "unknown algorithm %d; allowed: 0 (pid), 1 (fuzzy)", algorithm);
-        return false;
+        tank_error_set(err, "unknown algorithm %d; allowed: 0 (pid), 1 (fuzzy)", algorithm);
+        return refuse(done, CONTROLLER_ERR_ALGORITHM);
     }
     const controller_algorithm_t next = (controller_algorithm_t)algorithm;
+    tank_error_clear(err);
     if (next == self->algorithm) {
-        (void)snprintf(why, why_size, "algorithm %s already active", algorithm_name(next));
-        return true;
+        report(done, "algorithm %s already active", algorithm_name(next));
+        return CONTROLLER_OK;
     }
     if (supervisor_state(&self->sup) == SUPERVISOR_RUN) {
         const double y = supervisor_level_cm(&self->sup, 2);
         if (!algorithm_reset(self, next, self->setpoint_cm, y, self->u_applied)) {
             supervisor_trip(&self->sup, CTRL_FAULT_ALGORITHM);
-            (void)snprintf(why, why_size,
-                           "algorithm %s could not start at the current output: ALGORITHM fault",
+            tank_error_set(err, "algorithm %s could not start at the current output: ALGORITHM fault",
                            algorithm_name(next));
-            return false;
+            return refuse(done, CONTROLLER_ERR_ALGORITHM_START);
         }
     }
-    (void)snprintf(why, why_size, "algorithm %s -> %s (bumpless, from %.4g cm^3/s)",
-                   algorithm_name(self->algorithm), algorithm_name(next), self->u_applied);
+    report(done, "algorithm %s -> %s (bumpless, from %.4g cm^3/s)", algorithm_name(self->algorithm),
+           algorithm_name(next), self->u_applied);
     self->algorithm = next;
     self->stats.algorithm_switches++;
-    return true;
+    return CONTROLLER_OK;
 }
 
-bool controller_request_reset(controller_t *self, uint64_t now_us, char *why, size_t why_size)
+controller_status_t controller_request_reset(controller_t *self, uint64_t now_us, controller_report_t *done,
+                                             tank_error_t *err)
 {
-    return supervisor_request_reset(&self->sup, now_us, why, why_size);
+    const uint32_t cause = self->sup.safe_cause; /* cleared by an accepted reset */
+    if (supervisor_request_reset(&self->sup, now_us, err) != SUPERVISOR_OK) {
+        return refuse(done, CONTROLLER_ERR_RESET);
+    }
+    char names[256];
+    report(done, "reset accepted: SAFE (cause %s) -> WAIT_FOR_NODES",
+           supervisor_fault_names(cause, names, sizeof names));
+    return CONTROLLER_OK;
 }
 
-bool controller_command(controller_t *self, const controller_command_t *cmd, uint64_t now_us, char *why,
-                        size_t why_size)
+controller_status_t controller_command(controller_t *self, const controller_command_t *cmd, uint64_t now_us,
+                                       controller_report_t *done, tank_error_t *err)
 {
     switch (cmd->kind) {
     case CONTROLLER_CMD_SETPOINT:
-        return controller_request_setpoint(self, cmd->setpoint_cm, why, why_size);
+        return controller_request_setpoint(self, cmd->setpoint_cm, done, err);
     case CONTROLLER_CMD_RESET:
-        return controller_request_reset(self, now_us, why, why_size);
+        return controller_request_reset(self, now_us, done, err);
     case CONTROLLER_CMD_ALGORITHM:
-        return controller_request_algorithm(self, cmd->algorithm, why, why_size);
+        return controller_request_algorithm(self, cmd->algorithm, done, err);
     }
-    (void)snprintf(why, why_size, "unknown command kind %d", (int)cmd->kind);
-    return false;
+    tank_error_set(err, "unknown command kind %d", (int)cmd->kind);
+    return refuse(done, CONTROLLER_ERR_COMMAND);
 }
 
-bool controller_on_command_frame(controller_t *self, const controller_command_t *cmd, e2e_verdict_t verdict,
-                                 uint64_t now_us, char *why, size_t why_size)
+controller_status_t controller_on_command_frame(controller_t *self, const controller_command_t *cmd,
+                                                e2e_verdict_t verdict, uint64_t now_us,
+                                                controller_report_t *done, tank_error_t *err)
 {
     if (verdict != E2E_INITIAL && verdict != E2E_OK && verdict != E2E_WRONG_SEQUENCE) {
-        (void)snprintf(why, why_size, "dropped: E2E %s", e2e_verdict_name(verdict));
-        return false;
+        tank_error_set(err, "dropped: E2E %s", e2e_verdict_name(verdict));
+        return refuse(done, CONTROLLER_ERR_DROPPED);
     }
-    return controller_command(self, cmd, now_us, why, why_size);
+    return controller_command(self, cmd, now_us, done, err);
 }
 
-bool controller_apply_event(controller_t *self, const tank_config_event_t *event, uint64_t now_us, char *why,
-                            size_t why_size)
+controller_status_t controller_apply_event(controller_t *self, const tank_config_event_t *event,
+                                           uint64_t now_us, controller_report_t *done, tank_error_t *err)
 {
     controller_command_t cmd = {.kind = CONTROLLER_CMD_SETPOINT};
     if (tank_config_key_is(event->key, "setpoint", "h2")) {
         cmd.setpoint_cm = event->value.d;
-        return controller_command(self, &cmd, now_us, why, why_size);
+        return controller_command(self, &cmd, now_us, done, err);
     }
     if (tank_config_key_is(event->key, "control", "algorithm")) {
         cmd = (controller_command_t){.kind = CONTROLLER_CMD_ALGORITHM, .algorithm = event->value.e};
-        return controller_command(self, &cmd, now_us, why, why_size);
+        return controller_command(self, &cmd, now_us, done, err);
     }
     if (tank_config_key_is(event->key, "supervisor", "reset")) {
         if (!event->value.b) {
-            (void)snprintf(why, why_size, "supervisor.reset 0: nothing to do");
-            return true;
+            report(done, "supervisor.reset 0: nothing to do");
+            tank_error_clear(err);
+            return CONTROLLER_OK;
         }
         cmd.kind = CONTROLLER_CMD_RESET;
-        return controller_command(self, &cmd, now_us, why, why_size);
+        return controller_command(self, &cmd, now_us, done, err);
     }
-    (void)snprintf(why, why_size, "[%s] %s is not a controller run-time key", event->key->section,
-                   event->key->key);
-    return false;
+    tank_error_set(err, "[%s] %s is not a controller run-time key", event->key->section, event->key->key);
+    return refuse(done, CONTROLLER_ERR_COMMAND);
 }
 
 void controller_note_lockstep_timeout(controller_t *self)
@@ -248,11 +312,15 @@ void controller_note_lockstep_timeout(controller_t *self)
     supervisor_warn(&self->sup, CTRL_FAULT_LOCKSTEP_TIMEOUT);
 }
 
-static void sent(controller_t *self, int rc)
+/* Counts a frame the bus did not take; *step becomes CONTROLLER_ERR_BUS once the bus said it is gone. */
+static void sent(controller_t *self, controller_status_t rc, controller_status_t *step)
 {
-    if (rc != 0) {
+    if (rc != CONTROLLER_OK) {
         self->tx_error = true;
         self->stats.tx_errors++;
+    }
+    if (rc == CONTROLLER_ERR_BUS) {
+        *step = CONTROLLER_ERR_BUS;
     }
 }
 
@@ -287,8 +355,9 @@ static void algorithm_track(controller_t *self, double u)
     }
 }
 
-void controller_step(controller_t *self, uint64_t now_us)
+controller_status_t controller_step(controller_t *self, uint64_t now_us)
 {
+    controller_status_t result = CONTROLLER_OK;
     if (self->setpoint_rejected) {
         supervisor_warn(&self->sup, CTRL_FAULT_SETPOINT_REJECTED);
     }
@@ -327,14 +396,17 @@ void controller_step(controller_t *self, uint64_t now_us)
     self->u_applied = u;
     supervisor_commanded(&self->sup, u);
     const bool safe_mode = out.state == SUPERVISOR_SAFE;
-    sent(self, self->bus.send_pump_cmd(self->bus.user, u, enable, safe_mode));
+    sent(self, self->bus.send_pump_cmd(self->bus.user, u, enable, safe_mode), &result);
     if (out.emcy.pending) {
-        sent(self, self->bus.send_emcy(self->bus.user, out.emcy.code, out.emcy.severity, out.emcy.info));
+        sent(self, self->bus.send_emcy(self->bus.user, out.emcy.code, out.emcy.severity, out.emcy.info),
+             &result);
     }
-    sent(self, self->bus.send_status(self->bus.user, (uint8_t)out.state, (uint8_t)self->algorithm, r,
-                                     out.fault_bits));
+    sent(self,
+         self->bus.send_status(self->bus.user, (uint8_t)out.state, (uint8_t)self->algorithm, r,
+                               out.fault_bits),
+         &result);
     if (now_us >= self->next_heartbeat_us) {
-        sent(self, self->bus.send_heartbeat(self->bus.user, CONTROLLER_NMT_OPERATIONAL, safe_mode));
+        sent(self, self->bus.send_heartbeat(self->bus.user, CONTROLLER_NMT_OPERATIONAL, safe_mode), &result);
         while (self->next_heartbeat_us <= now_us) {
             self->next_heartbeat_us += CONTROLLER_HEARTBEAT_US;
         }
@@ -342,7 +414,7 @@ void controller_step(controller_t *self, uint64_t now_us)
     const uint8_t counter = (uint8_t)(self->cycle & 0xFFu);
     self->have_sync = true;
     self->sync_sent = counter;
-    sent(self, self->bus.send_sync(self->bus.user, counter));
+    sent(self, self->bus.send_sync(self->bus.user, counter), &result);
 
     controller_telemetry_t *t = &self->telemetry;
     t->t_us = now_us;
@@ -365,9 +437,10 @@ void controller_step(controller_t *self, uint64_t now_us)
     t->safe_cause = out.safe_cause;
     t->fuzzy_no_rule = self->fuzzy.stats.no_rule_active;
     self->cycle++;
+    return result;
 }
 
-int controller_shutdown(controller_t *self)
+controller_status_t controller_shutdown(controller_t *self)
 {
     self->u_applied = 0.0;
     return self->bus.send_pump_cmd(self->bus.user, 0.0, false, true);

@@ -33,18 +33,62 @@
 #include "fuzzy_pid.h"
 #include "pid.h"
 #include "supervisor.h"
+#include "tank_error.h"
 #include "tank_config.h"
 #include "tank_config_events.h"
 
-/* Frames the controller sends, in physical units. Each returns 0 on success or a negative errno; a
- * failure is counted and shown as CTRL_FAULT_TX_ERROR in the next period (the caller decides whether the
- * bus is gone for good). */
+/* Errors (CONTRIBUTING.md, "Errors": a process). A command that is refused returns its cause and fills
+ * the caller's tank_error_t (may be NULL) with the text the operator sees, e.g. "setpoint rejected,
+ * keeping 9 cm: ..."; a command carried out returns CONTROLLER_OK and says what it did in a
+ * controller_report_t (may be NULL), e.g. "setpoint 9 cm -> 14 cm". */
+typedef enum {
+    CONTROLLER_OK = 0,
+    /* controller_init: the configuration, the bus interface or the fuzzy system is refused */
+    CONTROLLER_ERR_CONFIG,
+    /* the setpoint is refused (controller_setpoint_check); the old one stays */
+    CONTROLLER_ERR_SETPOINT,
+    /* the algorithm asked for is not a controller_algorithm_t value */
+    CONTROLLER_ERR_ALGORITHM,
+    /* the new algorithm could not start at the current output: ALGORITHM fault, SAFE next period */
+    CONTROLLER_ERR_ALGORITHM_START,
+    /* the reset is ignored (not in SAFE) or refused (a trip condition persists) */
+    CONTROLLER_ERR_RESET,
+    /* a command frame is dropped because of its E2E verdict */
+    CONTROLLER_ERR_DROPPED,
+    /* an unknown command kind, or an event key that is not the controller's */
+    CONTROLLER_ERR_COMMAND,
+    /* bus: this frame was not sent (refused by the encoder, TX queue full); the run goes on */
+    CONTROLLER_ERR_SEND,
+    /* bus: gone for good; the process should stop (exit 1) */
+    CONTROLLER_ERR_BUS,
+} controller_status_t;
+
+/* Fixed text of a status. Never NULL. */
+const char *controller_strerror(controller_status_t status);
+
+/* What a command carried out did: one log line. */
+#define CONTROLLER_REPORT_MAX 256u
 typedef struct {
-    int (*send_pump_cmd)(void *user, double flow_cm3s, bool enable, bool safe_mode);
-    int (*send_sync)(void *user, uint8_t counter);
-    int (*send_status)(void *user, uint8_t state, uint8_t algorithm, double setpoint_cm, uint32_t faults);
-    int (*send_emcy)(void *user, uint16_t code, uint8_t severity, uint32_t info);
-    int (*send_heartbeat)(void *user, uint8_t nmt_state, bool fault);
+    char text[CONTROLLER_REPORT_MAX]; /* "" when the command was refused */
+} controller_report_t;
+
+/* The log line of a command's outcome: report->text after CONTROLLER_OK, else err->message. */
+static inline const char *controller_outcome(controller_status_t status, const controller_report_t *report,
+                                             const tank_error_t *err)
+{
+    return status == CONTROLLER_OK ? report->text : err->message;
+}
+
+/* Frames the controller sends, in physical units. Each returns CONTROLLER_OK, CONTROLLER_ERR_SEND (this
+ * frame is lost: counted and shown as CTRL_FAULT_TX_ERROR in the next period) or CONTROLLER_ERR_BUS (the
+ * bus is gone: counted the same way, and controller_step reports it). */
+typedef struct {
+    controller_status_t (*send_pump_cmd)(void *user, double flow_cm3s, bool enable, bool safe_mode);
+    controller_status_t (*send_sync)(void *user, uint8_t counter);
+    controller_status_t (*send_status)(void *user, uint8_t state, uint8_t algorithm, double setpoint_cm,
+                                       uint32_t faults);
+    controller_status_t (*send_emcy)(void *user, uint16_t code, uint8_t severity, uint32_t info);
+    controller_status_t (*send_heartbeat)(void *user, uint8_t nmt_state, bool fault);
     void *user;
 } controller_bus_t;
 
@@ -102,10 +146,12 @@ typedef struct {
 } controller_t;
 
 /* Validates cfg (controller_config_check, algorithm configs) and initialises in INIT. fis is the loaded
- * fuzzy system (copied; the caller may free it afterwards). bus functions must all be set. On false,
- * why names the problem. */
-bool controller_init(controller_t *self, const controller_config_t *cfg, const fuzzy_config_t *fis,
-                     const controller_bus_t *bus, char *why, size_t why_size);
+ * fuzzy system (copied; the caller may free it afterwards). bus functions must all be set. On
+ * CONTROLLER_ERR_CONFIG err names the problem: controller_config_check's message, "[pid]: " or
+ * "[fuzzy]: " and the algorithm's, or the missing bus function or fuzzy system. */
+controller_status_t controller_init(controller_t *self, const controller_config_t *cfg,
+                                    const fuzzy_config_t *fis, const controller_bus_t *bus,
+                                    tank_error_t *err);
 
 /* ---- received frames (now_us: controller time of reception, us) ----
  * Each hands the decoded frame and its E2E verdict to the supervisor (supervisor.h has the verdict rules);
@@ -141,44 +187,54 @@ typedef struct {
     int algorithm;      /* CONTROLLER_CMD_ALGORITHM: a controller_algorithm_t value (others are refused) */
 } controller_command_t;
 
-/* Carries out cmd at controller time now_us with the request function of its kind. Returns that function's
- * result; why says what happened (accepted, or refused and why). False for an unknown kind. */
-bool controller_command(controller_t *self, const controller_command_t *cmd, uint64_t now_us, char *why,
-                        size_t why_size);
+/* Carries out cmd at controller time now_us with the request function of its kind and returns its result
+ * (done: what it did; err: why it was refused). CONTROLLER_ERR_COMMAND for an unknown kind. */
+controller_status_t controller_command(controller_t *self, const controller_command_t *cmd, uint64_t now_us,
+                                       controller_report_t *done, tank_error_t *err);
 
 /* A command that arrived in an E2E-protected CAN frame (SETPOINT_CMD, CTRL_CMD): carried out by
  * controller_command() when the verdict is INITIAL, OK or WRONG_SEQUENCE (on-demand streams: the newest
  * command counts, lost ones do not matter); REPEATED (a duplicate), CRC_ERROR and the others drop it
- * (false, why names the verdict). */
-bool controller_on_command_frame(controller_t *self, const controller_command_t *cmd, e2e_verdict_t verdict,
-                                 uint64_t now_us, char *why, size_t why_size);
+ * (CONTROLLER_ERR_DROPPED, err "dropped: E2E REPEATED"). */
+controller_status_t controller_on_command_frame(controller_t *self, const controller_command_t *cmd,
+                                                e2e_verdict_t verdict, uint64_t now_us,
+                                                controller_report_t *done, tank_error_t *err);
 
-/* New setpoint: accepted if controller_setpoint_check passes, else the old setpoint stays, the rejection
- * is counted and CTRL_FAULT_SETPOINT_REJECTED is shown until the next accepted one. */
-bool controller_request_setpoint(controller_t *self, double h2_cm, char *why, size_t why_size);
+/* New setpoint: accepted if controller_setpoint_check passes, else CONTROLLER_ERR_SETPOINT ("setpoint
+ * rejected, keeping 9 cm: <the check's message>"): the old setpoint stays, the rejection is counted and
+ * CTRL_FAULT_SETPOINT_REJECTED is shown until the next accepted one. */
+controller_status_t controller_request_setpoint(controller_t *self, double h2_cm, controller_report_t *done,
+                                                tank_error_t *err);
 
-/* Switches the algorithm (bumpless in RUN). False only for a value that is not a controller_algorithm_t. */
-bool controller_request_algorithm(controller_t *self, int algorithm, char *why, size_t why_size);
+/* Switches the algorithm (bumpless in RUN; asking for the active one is accepted and changes nothing).
+ * CONTROLLER_ERR_ALGORITHM for a value that is not a controller_algorithm_t, CONTROLLER_ERR_ALGORITHM_START
+ * when the new one cannot start at the current output (the supervisor trips: ALGORITHM fault). */
+controller_status_t controller_request_algorithm(controller_t *self, int algorithm, controller_report_t *done,
+                                                 tank_error_t *err);
 
-/* Leave SAFE: see supervisor_request_reset. */
-bool controller_request_reset(controller_t *self, uint64_t now_us, char *why, size_t why_size);
+/* Leave SAFE (supervisor_request_reset): done "reset accepted: SAFE (cause X) -> WAIT_FOR_NODES", or
+ * CONTROLLER_ERR_RESET with the supervisor's message. */
+controller_status_t controller_request_reset(controller_t *self, uint64_t now_us, controller_report_t *done,
+                                             tank_error_t *err);
 
 /* An event from an events file (setpoint.h2, control.algorithm, supervisor.reset), carried out by
- * controller_command(). Returns the request's result; other run-time keys are not controller keys (false,
- * why says so). */
-bool controller_apply_event(controller_t *self, const tank_config_event_t *event, uint64_t now_us, char *why,
-                            size_t why_size);
+ * controller_command(). Returns the request's result; other run-time keys are not controller keys
+ * (CONTROLLER_ERR_COMMAND, err says so). supervisor.reset 0 does nothing and is accepted. */
+controller_status_t controller_apply_event(controller_t *self, const tank_config_event_t *event,
+                                           uint64_t now_us, controller_report_t *done, tank_error_t *err);
 
 /* Lockstep: the period advanced without PUMP_FB (shown as CTRL_FAULT_LOCKSTEP_TIMEOUT next step). */
 void controller_note_lockstep_timeout(controller_t *self);
 
 /* ---- the period ---- */
 
-/* One control period at controller time now_us (see the file comment). */
-void controller_step(controller_t *self, uint64_t now_us);
+/* One control period at controller time now_us (see the file comment). Every frame of the period is
+ * attempted whatever the bus says; CONTROLLER_ERR_BUS when a send reported the bus gone, else
+ * CONTROLLER_OK (a lost frame is only counted and shown as CTRL_FAULT_TX_ERROR). */
+controller_status_t controller_step(controller_t *self, uint64_t now_us);
 
-/* Shutdown: sends PUMP_CMD flow 0, enable off, mode SAFE (no SYNC). Returns the bus result. */
-int controller_shutdown(controller_t *self);
+/* Shutdown: sends PUMP_CMD flow 0, enable off, mode SAFE (no SYNC). Returns the bus's result. */
+controller_status_t controller_shutdown(controller_t *self);
 
 /* Lockstep: true once PUMP_FB echoed the SYNC of the last step. */
 bool controller_lockstep_done(const controller_t *self);

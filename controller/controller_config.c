@@ -476,58 +476,82 @@ static double highest_h2_for_flow(const controller_config_t *cfg)
     return lo;
 }
 
-bool controller_setpoint_check(const controller_config_t *cfg, double h2_cm, char *why, size_t why_size)
+const char *controller_config_strerror(controller_config_status_t status)
+{
+    switch (status) {
+    case CONTROLLER_CONFIG_OK:
+        return "ok";
+    case CONTROLLER_CONFIG_ERR_LIMITS:
+        return "setpoint.min must be below setpoint.max";
+    case CONTROLLER_CONFIG_ERR_H1_MAX:
+        return "setpoint.h1_max must be below supervisor.high_high - supervisor.hh_hysteresis";
+    case CONTROLLER_CONFIG_ERR_TIMEOUT:
+        return "a timeout is shorter than time.period";
+    case CONTROLLER_CONFIG_ERR_SETPOINT_NAN:
+        return "the setpoint is not a number";
+    case CONTROLLER_CONFIG_ERR_SETPOINT_OUT:
+        return "the setpoint is outside setpoint.min .. setpoint.max";
+    case CONTROLLER_CONFIG_ERR_SETPOINT_H1:
+        return "the setpoint needs a steady tank-1 level above setpoint.h1_max";
+    case CONTROLLER_CONFIG_ERR_SETPOINT_FLOW:
+        return "the setpoint needs a steady pump flow above pump.q_max";
+    }
+    return "unknown controller_config status";
+}
+
+controller_config_status_t controller_setpoint_check(const controller_config_t *cfg, double h2_cm,
+                                                     tank_error_t *err)
 {
     if (!isfinite(h2_cm)) {
-        (void)snprintf(why, why_size, "setpoint is not a number; allowed: %.4g .. %.4g cm",
-                       cfg->setpoint.min_cm, cfg->setpoint.max_cm);
-        return false;
+        tank_error_set(err, "setpoint is not a number; allowed: %.4g .. %.4g cm", cfg->setpoint.min_cm,
+                       cfg->setpoint.max_cm);
+        return CONTROLLER_CONFIG_ERR_SETPOINT_NAN;
     }
     if (h2_cm < cfg->setpoint.min_cm || h2_cm > cfg->setpoint.max_cm) {
-        (void)snprintf(why, why_size,
+        tank_error_set(err,
                        "setpoint %.4g cm is outside the limits setpoint.min .. setpoint.max; allowed: "
                        "%.4g .. %.4g cm",
                        h2_cm, cfg->setpoint.min_cm, cfg->setpoint.max_cm);
-        return false;
+        return CONTROLLER_CONFIG_ERR_SETPOINT_OUT;
     }
     const double h1 = controller_config_steady_h1_cm(&cfg->rig, h2_cm);
     if (h1 > cfg->setpoint.h1_max_cm) {
         const double factor = controller_config_steady_h1_cm(&cfg->rig, 1.0);
-        (void)snprintf(why, why_size,
+        tank_error_set(err,
                        "setpoint %.4g cm needs a steady tank-1 level H1 = H2 (1 + (a2/a3)^2) = %.4g cm above "
                        "setpoint.h1_max = %.4g cm; allowed: H2 <= %.4g cm",
                        h2_cm, h1, cfg->setpoint.h1_max_cm, cfg->setpoint.h1_max_cm / factor);
-        return false;
+        return CONTROLLER_CONFIG_ERR_SETPOINT_H1;
     }
     const double q = controller_config_steady_flow_cm3s(&cfg->rig, h2_cm);
     if (q > cfg->pump.q_max_cm3s) {
-        (void)snprintf(
-            why, why_size,
+        tank_error_set(
+            err,
             "setpoint %.4g cm needs a steady pump flow a1 sqrt(H1) + a2 sqrt(H2) = %.4g cm^3/s above "
             "pump.q_max = %.4g cm^3/s; allowed: H2 <= %.4g cm",
             h2_cm, q, cfg->pump.q_max_cm3s, highest_h2_for_flow(cfg));
-        return false;
+        return CONTROLLER_CONFIG_ERR_SETPOINT_FLOW;
     }
-    return true;
+    tank_error_clear(err);
+    return CONTROLLER_CONFIG_OK;
 }
 
-bool controller_config_check(const controller_config_t *cfg, tank_config_error_t *err)
+controller_config_status_t controller_config_check(const controller_config_t *cfg, tank_error_t *err)
 {
     const double period = cfg->time.period_s;
     const double hh_release = cfg->supervisor.high_high_cm - cfg->supervisor.hh_hysteresis_cm;
     if (!(cfg->setpoint.min_cm < cfg->setpoint.max_cm)) {
-        (void)snprintf(err->msg, sizeof err->msg,
-                       "setpoint.min = %.4g cm must be below setpoint.max = %.4g cm", cfg->setpoint.min_cm,
-                       cfg->setpoint.max_cm);
-        return false;
+        tank_error_set(err, "setpoint.min = %.4g cm must be below setpoint.max = %.4g cm",
+                       cfg->setpoint.min_cm, cfg->setpoint.max_cm);
+        return CONTROLLER_CONFIG_ERR_LIMITS;
     }
     if (!(cfg->setpoint.h1_max_cm < hh_release)) {
-        (void)snprintf(
-            err->msg, sizeof err->msg,
+        tank_error_set(
+            err,
             "setpoint.h1_max = %.4g cm must be below supervisor.high_high - supervisor.hh_hysteresis = "
             "%.4g cm, or a reachable setpoint would run into the high-high interlock",
             cfg->setpoint.h1_max_cm, hh_release);
-        return false;
+        return CONTROLLER_CONFIG_ERR_H1_MAX;
     }
     const struct {
         const char *name;
@@ -539,17 +563,19 @@ bool controller_config_check(const controller_config_t *cfg, tank_config_error_t
     };
     for (size_t i = 0; i < sizeof timeouts / sizeof timeouts[0]; i++) {
         if (timeouts[i].value < period) {
-            (void)snprintf(err->msg, sizeof err->msg,
+            tank_error_set(err,
                            "%s = %.4g s is shorter than time.period = %.4g s; allowed: "
                            ">= one period",
                            timeouts[i].name, timeouts[i].value, period);
-            return false;
+            return CONTROLLER_CONFIG_ERR_TIMEOUT;
         }
     }
-    char why[TANK_CONFIG_ERROR_MAX - 32];
-    if (!controller_setpoint_check(cfg, cfg->setpoint.h2_cm, why, sizeof why)) {
-        (void)snprintf(err->msg, sizeof err->msg, "setpoint.h2: %s", why);
-        return false;
+    tank_error_t why;
+    const controller_config_status_t st = controller_setpoint_check(cfg, cfg->setpoint.h2_cm, &why);
+    if (st != CONTROLLER_CONFIG_OK) {
+        tank_error_set(err, "setpoint.h2: %s", why.message);
+        return st;
     }
-    return true;
+    tank_error_clear(err);
+    return CONTROLLER_CONFIG_OK;
 }

@@ -15,6 +15,7 @@
 
 #include "rig.h"
 #include "tank_config.h"
+#include "tank_error.h"
 
 typedef enum {
     CONTROLLER_TIME_REALTIME = 0, /* the controller's own clock paces the periods */
@@ -121,25 +122,41 @@ typedef struct {
     controller_supervisor_config_t supervisor;
 } controller_config_t;
 
+typedef enum {
+    CONTROLLER_CONFIG_OK = 0,
+    CONTROLLER_CONFIG_ERR_LIMITS,        /* setpoint.min is not below setpoint.max */
+    CONTROLLER_CONFIG_ERR_H1_MAX,        /* setpoint.h1_max not below high_high - hh_hysteresis */
+    CONTROLLER_CONFIG_ERR_TIMEOUT,       /* a timeout shorter than time.period */
+    CONTROLLER_CONFIG_ERR_SETPOINT_NAN,  /* the setpoint is not a number */
+    CONTROLLER_CONFIG_ERR_SETPOINT_OUT,  /* the setpoint is outside setpoint.min .. setpoint.max */
+    CONTROLLER_CONFIG_ERR_SETPOINT_H1,   /* its steady tank-1 level is above setpoint.h1_max */
+    CONTROLLER_CONFIG_ERR_SETPOINT_FLOW, /* its steady pump flow is above pump.q_max */
+} controller_config_status_t;
+
+/* Fixed text of a status. Never NULL. */
+const char *controller_config_strerror(controller_config_status_t status);
+
 /* The key table of tank-controller (static, never NULL). */
 const tank_config_schema_t *controller_config_schema(void);
 
 /* Fills cfg with the table's defaults. Returns false only if the table itself is broken (err says how). */
 bool controller_config_defaults(controller_config_t *cfg, tank_config_error_t *err);
 
-/* Cross-key checks after loading: setpoint.min < setpoint.max, h1_max below high_high, the setpoint
- * feasible (see controller_setpoint_check), timeouts of at least one period. Returns false with a
- * message naming the keys and the limit. */
-bool controller_config_check(const controller_config_t *cfg, tank_config_error_t *err);
+/* Cross-key checks after loading: setpoint.min < setpoint.max, h1_max below high_high, timeouts of at
+ * least one period, the setpoint feasible (controller_setpoint_check's status; its message prefixed with
+ * "setpoint.h2: "). On failure err (may be NULL; no file or line) names the keys and the limit. */
+controller_config_status_t controller_config_check(const controller_config_t *cfg, tank_error_t *err);
 
 /* Steady state of the rig for a tank-2 level h2_cm (corrected model, docs/paper.md, eq. (2)/(7)):
  * a2 sqrt(H2) = a3 sqrt(H1 - H2)  =>  H1 = H2 (1 + (a2/a3)^2);  Qp = a1 sqrt(H1) + a2 sqrt(H2). */
 double controller_config_steady_h1_cm(const controller_rig_config_t *rig, double h2_cm);
 double controller_config_steady_flow_cm3s(const controller_rig_config_t *rig, double h2_cm);
 
-/* Whether a setpoint can be accepted: within [min, max], its steady H1 <= h1_max and its steady flow
- * <= q_max. On false, why gets a message naming the violated limit, the key and the highest/lowest value
- * that would be accepted. */
-bool controller_setpoint_check(const controller_config_t *cfg, double h2_cm, char *why, size_t why_size);
+/* Whether a setpoint can be accepted: a number within [min, max], its steady H1 <= h1_max and its steady
+ * flow <= q_max (CONTROLLER_CONFIG_ERR_SETPOINT_* for the first limit violated). On failure err (may be
+ * NULL) gets a message naming the violated limit, the key and the highest/lowest value that would be
+ * accepted. */
+controller_config_status_t controller_setpoint_check(const controller_config_t *cfg, double h2_cm,
+                                                     tank_error_t *err);
 
 #endif

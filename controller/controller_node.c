@@ -1,6 +1,5 @@
 #include "controller_node.h"
 
-#include <errno.h>
 #include <math.h>
 #include <stdarg.h>
 #include <stdio.h>
@@ -54,31 +53,43 @@ static void controller_node_log(controller_node_t *self, const char *fmt, ...)
     self->telemetry.log(self->telemetry.user, line);
 }
 
+const char *controller_node_strerror(controller_node_status_t status)
+{
+    switch (status) {
+    case CONTROLLER_NODE_OK:
+        return "ok";
+    case CONTROLLER_NODE_ERR_BUS:
+        return "the CAN bus failed";
+    case CONTROLLER_NODE_ERR_CONFIG:
+        return "configuration refused";
+    }
+    return "unknown controller_node status";
+}
+
 /* ---- the controller's bus: rig_encode + controller_node_bus_t ---- */
 
-static int controller_node_send(controller_node_t *self, const rig_msg_t *msg)
+static controller_status_t controller_node_send(controller_node_t *self, const rig_msg_t *msg)
 {
     struct can_frame frame;
     const rig_status_t st = rig_encode(msg, &self->tx, &frame);
     if (st != RIG_OK) {
         controller_node_log(self, "cannot encode %s frame: %s (%s)", rig_node_name(msg->node),
                             rig_strerror(st), self->tx.bad_signal != NULL ? self->tx.bad_signal : "-");
-        return -EINVAL;
+        return CONTROLLER_ERR_SEND;
     }
     switch (self->bus.send(self->bus.user, &frame)) {
     case CONTROLLER_NODE_BUS_SENT:
-        return 0;
+        return CONTROLLER_OK;
     case CONTROLLER_NODE_BUS_DROPPED:
         rig_tx_record_drop(&self->tx, frame.can_id);
-        return -ENOBUFS;
+        return CONTROLLER_ERR_SEND;
     case CONTROLLER_NODE_BUS_FAILED:
         break;
     }
-    self->bus_failed = true;
-    return -EIO;
+    return CONTROLLER_ERR_BUS;
 }
 
-static int controller_node_pump_cmd(void *user, double flow_cm3s, bool enable, bool safe_mode)
+static controller_status_t controller_node_pump_cmd(void *user, double flow_cm3s, bool enable, bool safe_mode)
 {
     rig_msg_t m = {.kind = RIG_MSG_PUMP_CMD, .node = RIG_NODE_CONTROLLER};
     m.pump_cmd.flow_cm3s = flow_cm3s;
@@ -87,15 +98,15 @@ static int controller_node_pump_cmd(void *user, double flow_cm3s, bool enable, b
     return controller_node_send(user, &m);
 }
 
-static int controller_node_sync(void *user, uint8_t counter)
+static controller_status_t controller_node_sync(void *user, uint8_t counter)
 {
     rig_msg_t m = {.kind = RIG_MSG_SYNC, .node = RIG_NODE_CONTROLLER};
     m.sync.counter = counter;
     return controller_node_send(user, &m);
 }
 
-static int controller_node_ctrl_status(void *user, uint8_t state, uint8_t algorithm, double setpoint_cm,
-                                       uint32_t faults)
+static controller_status_t controller_node_ctrl_status(void *user, uint8_t state, uint8_t algorithm,
+                                                       double setpoint_cm, uint32_t faults)
 {
     rig_msg_t m = {.kind = RIG_MSG_CTRL_STATUS, .node = RIG_NODE_CONTROLLER};
     m.ctrl_status.state = (rig_ctrl_state_t)state;
@@ -105,7 +116,7 @@ static int controller_node_ctrl_status(void *user, uint8_t state, uint8_t algori
     return controller_node_send(user, &m);
 }
 
-static int controller_node_emcy(void *user, uint16_t code, uint8_t severity, uint32_t info)
+static controller_status_t controller_node_emcy(void *user, uint16_t code, uint8_t severity, uint32_t info)
 {
     rig_msg_t m = {.kind = RIG_MSG_EMCY, .node = RIG_NODE_CONTROLLER};
     m.emcy.code = code;
@@ -114,7 +125,7 @@ static int controller_node_emcy(void *user, uint16_t code, uint8_t severity, uin
     return controller_node_send(user, &m);
 }
 
-static int controller_node_heartbeat(void *user, uint8_t nmt_state, bool fault)
+static controller_status_t controller_node_heartbeat(void *user, uint8_t nmt_state, bool fault)
 {
     rig_msg_t m = {.kind = RIG_MSG_HEARTBEAT, .node = RIG_NODE_CONTROLLER};
     m.heartbeat.state = (rig_nmt_state_t)nmt_state;
@@ -132,13 +143,13 @@ size_t controller_node_rx_ids(canid_t *ids, size_t cap)
     return CONTROLLER_NODE_RX_STREAMS;
 }
 
-bool controller_node_init(controller_node_t *self, const controller_node_config_t *cfg, char *why,
-                          size_t why_size)
+controller_node_status_t controller_node_init(controller_node_t *self, const controller_node_config_t *cfg,
+                                              tank_error_t *err)
 {
     memset(self, 0, sizeof *self);
     if (cfg->bus.send == NULL || cfg->clock.now_us == NULL) {
-        (void)snprintf(why, why_size, "controller_node: the bus needs a send function and the node a clock");
-        return false;
+        tank_error_set(err, "controller_node: the bus needs a send function and the node a clock");
+        return CONTROLLER_NODE_ERR_CONFIG;
     }
     self->bus = cfg->bus;
     self->telemetry = cfg->telemetry;
@@ -153,28 +164,29 @@ bool controller_node_init(controller_node_t *self, const controller_node_config_
         .send_heartbeat = controller_node_heartbeat,
         .user = self,
     };
-    if (!controller_init(&self->ctrl, cfg->config, cfg->fis, &bus, why, why_size)) {
-        return false;
+    if (controller_init(&self->ctrl, cfg->config, cfg->fis, &bus, err) != CONTROLLER_OK) {
+        return CONTROLLER_NODE_ERR_CONFIG;
     }
     const controller_time_config_t *time = &cfg->config->time;
     const tank_timebase_status_t tst =
         tank_timebase_init(&self->timebase, (tank_timebase_mode_t)time->mode,
                            (uint64_t)llround(time->period_s * 1e6), time->scale, cfg->clock);
     if (tst != TANK_TIMEBASE_OK) {
-        (void)snprintf(why, why_size, "%s", tank_timebase_strerror(tst));
-        return false;
+        tank_error_set(err, "%s", tank_timebase_strerror(tst));
+        return CONTROLLER_NODE_ERR_CONFIG;
     }
     self->duration_us = (uint64_t)llround(time->duration_s * 1e6);
     self->lockstep_timeout_us = (uint64_t)llround(time->lockstep_timeout_s * 1e6);
     const rig_rx_config_t rx_cfg = {.streams = controller_node_streams,
                                     .n_streams = CONTROLLER_NODE_RX_STREAMS};
     if (rig_rx_init(&self->rx, &rx_cfg) != RIG_OK) {
-        (void)snprintf(why, why_size, "internal error: receiver configuration rejected");
-        return false;
+        tank_error_set(err, "internal error: receiver configuration rejected");
+        return CONTROLLER_NODE_ERR_CONFIG;
     }
     rig_tx_init(&self->tx);
     self->last_state = SUPERVISOR_INIT;
-    return true;
+    tank_error_clear(err);
+    return CONTROLLER_NODE_OK;
 }
 
 void controller_node_start(controller_node_t *self)
@@ -256,7 +268,6 @@ void controller_node_on_frame(controller_node_t *self, const struct can_frame *f
     }
     case RIG_MSG_SETPOINT:
     case RIG_MSG_CTRL_CMD: {
-        char why[512];
         controller_command_t cmd = {.kind = CONTROLLER_CMD_SETPOINT, .setpoint_cm = msg.setpoint.h2_cm};
         if (msg.kind == RIG_MSG_CTRL_CMD) {
             cmd = (controller_command_t){.kind = msg.ctrl_cmd.command == RIG_CTRL_CMD_RESET
@@ -264,8 +275,13 @@ void controller_node_on_frame(controller_node_t *self, const struct can_frame *f
                                                      : CONTROLLER_CMD_ALGORITHM,
                                          .algorithm = (int)msg.ctrl_cmd.algorithm};
         }
-        (void)controller_on_command_frame(&self->ctrl, &cmd, verdict, self->now_us, why, sizeof why);
-        controller_node_log(self, "t=%.3f s: CAN %s: %s", t_s, rig_frame_info(frame->can_id)->name, why);
+        /* Refused or not, the outcome is the log line. */
+        controller_report_t done;
+        tank_error_t err;
+        const controller_status_t cst =
+            controller_on_command_frame(&self->ctrl, &cmd, verdict, self->now_us, &done, &err);
+        controller_node_log(self, "t=%.3f s: CAN %s: %s", t_s, rig_frame_info(frame->can_id)->name,
+                            controller_outcome(cst, &done, &err));
         break;
     }
     case RIG_MSG_EMCY:
@@ -285,9 +301,7 @@ void controller_node_on_frame(controller_node_t *self, const struct can_frame *f
 
 void controller_node_lcm_command(controller_node_t *self, const tankhil_controller_command_t *msg)
 {
-    char why[512];
     controller_command_t cmd = {.kind = CONTROLLER_CMD_SETPOINT, .setpoint_cm = msg->setpoint_cm};
-    bool known = true;
     switch (msg->command) {
     case TANKHIL_CONTROLLER_COMMAND_T_SET_SETPOINT:
         break;
@@ -298,16 +312,19 @@ void controller_node_lcm_command(controller_node_t *self, const tankhil_controll
         cmd = (controller_command_t){.kind = CONTROLLER_CMD_ALGORITHM, .algorithm = msg->algorithm};
         break;
     default:
-        known = false;
-        (void)snprintf(why, sizeof why,
-                       "unknown command %d ignored; allowed: 1 SET_SETPOINT, 2 RESET, 3 SET_ALGORITHM",
-                       (int)msg->command);
-        break;
+        controller_node_log(
+            self,
+            "t=%.3f s: LCM command: unknown command %d ignored; allowed: 1 SET_SETPOINT, 2 RESET, "
+            "3 SET_ALGORITHM",
+            controller_node_seconds(self->now_us), (int)msg->command);
+        return;
     }
-    if (known) {
-        (void)controller_command(&self->ctrl, &cmd, self->now_us, why, sizeof why);
-    }
-    controller_node_log(self, "t=%.3f s: LCM command: %s", controller_node_seconds(self->now_us), why);
+    /* Refused or not, the outcome is the log line. */
+    controller_report_t done;
+    tank_error_t err;
+    const controller_status_t st = controller_command(&self->ctrl, &cmd, self->now_us, &done, &err);
+    controller_node_log(self, "t=%.3f s: LCM command: %s", controller_node_seconds(self->now_us),
+                        controller_outcome(st, &done, &err));
 }
 
 /* ---- the period ---- */
@@ -319,10 +336,13 @@ static void controller_node_apply_events(controller_node_t *self, uint64_t t_us)
     }
     const tank_config_event_t *ev;
     while ((ev = tank_config_events_due(self->events, t_us)) != NULL) {
-        char why[512];
-        (void)controller_apply_event(&self->ctrl, ev, t_us, why, sizeof why);
+        /* Refused or not, the outcome is the log line. */
+        controller_report_t done;
+        tank_error_t err;
+        const controller_status_t st = controller_apply_event(&self->ctrl, ev, t_us, &done, &err);
         controller_node_log(self, "t=%.3f s: event line %u (%s.%s %s): %s", controller_node_seconds(t_us),
-                            ev->line, ev->key->section, ev->key->key, ev->text, why);
+                            ev->line, ev->key->section, ev->key->key, ev->text,
+                            controller_outcome(st, &done, &err));
     }
 }
 
@@ -408,7 +428,7 @@ controller_node_status_t controller_node_period(controller_node_t *self)
     self->now_us = t_us;
     controller_node_apply_events(self, t_us);
     const uint64_t w0 = tank_clock_now_us(&self->clock);
-    controller_step(&self->ctrl, t_us);
+    const controller_status_t step = controller_step(&self->ctrl, t_us);
     const uint64_t w1 = tank_clock_now_us(&self->clock);
     controller_node_publish_status(self, (int64_t)w0, (double)(w1 - w0));
     if (t_us >= self->next_stats_us) {
@@ -416,7 +436,7 @@ controller_node_status_t controller_node_period(controller_node_t *self)
         self->next_stats_us += CONTROLLER_NODE_BUS_STATS_PERIOD_US;
     }
     controller_node_log_changes(self);
-    if (self->bus_failed) {
+    if (step == CONTROLLER_ERR_BUS) {
         return CONTROLLER_NODE_ERR_BUS;
     }
     const uint64_t lockstep_next_us = tank_timebase_advance(&self->timebase);
@@ -471,7 +491,7 @@ void controller_node_woke(controller_node_t *self)
 
 void controller_node_shutdown(controller_node_t *self, const char *reason)
 {
-    if (controller_shutdown(&self->ctrl) != 0) {
+    if (controller_shutdown(&self->ctrl) != CONTROLLER_OK) {
         controller_node_log(self, "warning: the final PUMP_CMD (flow 0, enable off) could not be sent");
     }
     const controller_stats_t *s = &self->ctrl.stats;

@@ -45,6 +45,7 @@
 #include "rig_telemetry.h"
 #include "tank_clock.h"
 #include "tank_config.h"
+#include "tank_error.h"
 #include "tank_timebase.h"
 #include "tankhil_bus_stats_t.h"
 #include "tankhil_controller_command_t.h"
@@ -95,8 +96,14 @@ typedef struct {
 
 typedef enum {
     CONTROLLER_NODE_OK = 0,
-    CONTROLLER_NODE_ERR_BUS, /* a send failed for good during the period: the process should stop (exit 1) */
+    /* a send failed for good during the period: the process should stop (exit 1) */
+    CONTROLLER_NODE_ERR_BUS,
+    /* controller_node_init: a configuration the node, the controller or the time base refuses (exit 2) */
+    CONTROLLER_NODE_ERR_CONFIG,
 } controller_node_status_t;
+
+/* Fixed text of a status. Never NULL. */
+const char *controller_node_strerror(controller_node_status_t status);
 
 /* What the loop waits for before the next period (controller_node_wait). */
 typedef struct {
@@ -126,15 +133,15 @@ typedef struct {
     uint64_t next_stats_us;
     double jitter_us; /* lateness of the tick that started this period (realtime/scaled) */
     bool woke;        /* realtime/scaled: the process woke since the last period (a tick may be taken) */
-    bool bus_failed;
     supervisor_state_t last_state; /* for the change log */
     uint32_t last_trips;
 } controller_node_t;
 
-/* Checks and copies the configuration, initialises the controller and the receiver. On false why names
- * the problem (a configuration the controller or the time base refuses). */
-bool controller_node_init(controller_node_t *self, const controller_node_config_t *cfg, char *why,
-                          size_t why_size);
+/* Checks and copies the configuration, initialises the controller and the receiver. On
+ * CONTROLLER_NODE_ERR_CONFIG err (may be NULL) names the problem: a missing bus function or clock, or the
+ * message of controller_init or of the time base. */
+controller_node_status_t controller_node_init(controller_node_t *self, const controller_node_config_t *cfg,
+                                              tank_error_t *err);
 
 /* The CAN IDs the node receives (the socket's filter): writes up to cap IDs and returns their number
  * (CONTROLLER_NODE_RX_STREAMS). */

@@ -314,9 +314,10 @@ static int start(const controller_config_t *cfg, const char *events_path, bool r
     }
     char fis_buf[512];
     const char *fis_path = resolve_fis(cfg->fuzzy.fis, fis_buf, sizeof fis_buf);
-    fis_error_t fis_err;
+    tank_error_t fis_err;
     if (fis_load_file(fis_path, fis, &fis_err) != FIS_OK) {
-        fprintf(stderr, PROG ": fuzzy.fis = '%s': line %d: %s\n", fis_path, fis_err.line, fis_err.message);
+        /* The key names the file; line 0 is the whole file (it cannot be opened or misses a section). */
+        fprintf(stderr, PROG ": fuzzy.fis = '%s': line %u: %s\n", fis_path, fis_err.line, fis_err.message);
         return 2;
     }
     const controller_node_config_t node_cfg = {
@@ -328,9 +329,9 @@ static int start(const controller_config_t *cfg, const char *events_path, bool r
         .events = &events,
         .iface = cfg->can.iface,
     };
-    char why[512];
-    if (!controller_node_init(node, &node_cfg, why, sizeof why)) {
-        fprintf(stderr, PROG ": %s\n", why);
+    tank_error_t node_err;
+    if (controller_node_init(node, &node_cfg, &node_err) != CONTROLLER_NODE_OK) {
+        fprintf(stderr, PROG ": %s\n", node_err.message);
         return 2;
     }
     app->node = node;
@@ -490,9 +491,13 @@ int main(int argc, char **argv)
         fprintf(stderr, PROG ": internal error: %s\n", err.msg);
         return 2;
     }
-    if (tank_cli_configure(&cli, schema, &cfg, &err) != TANK_CONFIG_OK ||
-        !controller_config_check(&cfg, &err)) {
+    if (tank_cli_configure(&cli, schema, &cfg, &err) != TANK_CONFIG_OK) {
         fprintf(stderr, PROG ": %s\n", err.msg);
+        return 2;
+    }
+    tank_error_t check_err;
+    if (controller_config_check(&cfg, &check_err) != CONTROLLER_CONFIG_OK) {
+        fprintf(stderr, PROG ": %s\n", check_err.message);
         return 2;
     }
     if (cfg.time.mode != CONTROLLER_TIME_SCALED && fabs(cfg.time.scale - 1.0) > 1e-12) {

@@ -359,27 +359,26 @@ const char *supervisor_state_name(supervisor_state_t state)
     return "INVALID";
 }
 
-bool supervisor_request_reset(supervisor_t *self, uint64_t now_us, char *why, size_t why_size)
+supervisor_status_t supervisor_request_reset(supervisor_t *self, uint64_t now_us, tank_error_t *err)
 {
     char names[256];
     if (self->state != SUPERVISOR_SAFE) {
-        (void)snprintf(why, why_size, "reset ignored: the controller is in %s, not SAFE",
+        tank_error_set(err, "reset ignored: the controller is in %s, not SAFE",
                        supervisor_state_name(self->state));
         self->stats.resets_refused++;
-        return false;
+        return SUPERVISOR_ERR_NOT_SAFE;
     }
     /* Forced trips (algorithm errors) are events, not conditions: a reset clears them. */
     const uint32_t persisting = (supervisor_conditions(self, now_us) & ~self->forced) & CTRL_FAULT_TRIP_MASK;
     if (persisting != 0) {
         char cause[64];
-        (void)snprintf(why, why_size, "reset refused: faults persist: %s (SAFE cause: %s)",
+        tank_error_set(err, "reset refused: faults persist: %s (SAFE cause: %s)",
                        supervisor_fault_names(persisting, names, sizeof names),
                        supervisor_fault_names(self->safe_cause, cause, sizeof cause));
         self->stats.resets_refused++;
-        return false;
+        return SUPERVISOR_ERR_FAULTS_PERSIST;
     }
-    (void)snprintf(why, why_size, "reset accepted: SAFE (cause %s) -> WAIT_FOR_NODES",
-                   supervisor_fault_names(self->safe_cause, names, sizeof names));
+    tank_error_clear(err);
     self->state = SUPERVISOR_WAIT_FOR_NODES;
     self->safe_cause = 0;
     self->forced = 0;
@@ -388,7 +387,22 @@ bool supervisor_request_reset(supervisor_t *self, uint64_t now_us, char *why, si
     self->emcy.severity = SUPERVISOR_EMCY_SEVERITY_INFO;
     self->emcy.info = 0;
     self->stats.resets_accepted++;
-    return true;
+    return SUPERVISOR_OK;
+}
+
+const char *supervisor_strerror(supervisor_status_t status)
+{
+    switch (status) {
+    case SUPERVISOR_OK:
+        return "ok";
+    case SUPERVISOR_ERR_CONFIG:
+        return "supervisor configuration rejected (timeouts, levels, tolerances)";
+    case SUPERVISOR_ERR_NOT_SAFE:
+        return "reset ignored: not in SAFE";
+    case SUPERVISOR_ERR_FAULTS_PERSIST:
+        return "reset refused: faults persist";
+    }
+    return "unknown supervisor status";
 }
 
 double supervisor_level_cm(const supervisor_t *self, int tank)

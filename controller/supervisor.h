@@ -28,6 +28,7 @@
 
 #include "e2e.h"
 #include "rig.h"
+#include "tank_error.h"
 #include "tankhil_controller_status_t.h"
 
 /* The CTRL_STATUS State table of the DBC (controller_status_t.state carries the same values). */
@@ -151,8 +152,13 @@ typedef struct {
 
 typedef enum {
     SUPERVISOR_OK = 0,
-    SUPERVISOR_ERR_CONFIG, /* a timeout is 0, e2e_error_limit 0, a level or tolerance not positive/finite,
-                              hysteresis >= high_high, or period/lag not finite */
+    /* a timeout is 0, e2e_error_limit 0, a level or tolerance not positive/finite, hysteresis >= high_high,
+     * or period/lag not finite */
+    SUPERVISOR_ERR_CONFIG,
+    /* supervisor_request_reset outside SAFE: nothing to leave, ignored */
+    SUPERVISOR_ERR_NOT_SAFE,
+    /* supervisor_request_reset while a trip condition is present */
+    SUPERVISOR_ERR_FAULTS_PERSIST,
 } supervisor_status_t;
 
 /* An EMCY the caller must send (one per transition to SAFE, and an error reset on leaving it). */
@@ -254,10 +260,15 @@ void supervisor_step(supervisor_t *self, uint64_t now_us, supervisor_output_t *o
 /* The pump command really sent this period (0 whenever the pump is off), for the feedback check. */
 void supervisor_commanded(supervisor_t *self, double q_cmd_cm3s);
 
-/* Leave SAFE. Accepted (true) only in SAFE with no trip condition present at now_us: the supervisor goes
- * to WAIT_FOR_NODES and an EMCY error reset is queued. Refused otherwise; why names the reason (not in
- * SAFE, or the faults that persist). */
-bool supervisor_request_reset(supervisor_t *self, uint64_t now_us, char *why, size_t why_size);
+/* Leave SAFE. Accepted (SUPERVISOR_OK) only in SAFE with no trip condition present at now_us: the
+ * supervisor goes to WAIT_FOR_NODES, the SAFE cause is cleared and an EMCY error reset is queued.
+ * Otherwise SUPERVISOR_ERR_NOT_SAFE ("reset ignored: the controller is in RUN, not SAFE") or
+ * SUPERVISOR_ERR_FAULTS_PERSIST ("reset refused: faults persist: LEVEL2_TIMEOUT (SAFE cause: ...)"), the
+ * text in err (may be NULL), and the refusal is counted. */
+supervisor_status_t supervisor_request_reset(supervisor_t *self, uint64_t now_us, tank_error_t *err);
+
+/* Fixed text of a status. Never NULL. */
+const char *supervisor_strerror(supervisor_status_t status);
 
 /* The trip and warning conditions present at now_us (without state, cause or one-period warnings). */
 uint32_t supervisor_conditions(const supervisor_t *self, uint64_t now_us);

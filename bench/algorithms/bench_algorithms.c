@@ -60,13 +60,14 @@ static long opt_long(int argc, char **argv, const char *name, long def, long lo,
 
 static void load(const char *path, fuzzy_config_t *cfg)
 {
-    fis_error_t err;
+    tank_error_t err;
     if (path == NULL) {
         fprintf(stderr, "--fis FILE is required\n");
         exit(2);
     }
     if (fis_load_file(path, cfg, &err) != FIS_OK) {
-        fprintf(stderr, "%s:%d: %s\n", path, err.line, err.message);
+        char text[TANK_ERROR_FILE_MAX + TANK_ERROR_MESSAGE_MAX + 16];
+        fprintf(stderr, "%s\n", tank_error_format(&err, text, sizeof text));
         exit(2);
     }
 }
@@ -107,10 +108,14 @@ static int run_steps(int argc, char **argv)
     fuzzy_pid_default_config(&fc);
     fc.fis = &fis;
     static fuzzy_pid_t fz;
-    fuzzy_pid_error_t ferr;
-    if (fuzzy_pid_init(&fz, &fc, &ferr) != FUZZY_PID_OK ||
-        fuzzy_pid_reset(&fz, 10.0, 9.0, 95.64) != FUZZY_PID_OK) {
-        fprintf(stderr, "fuzzy_pid init failed: %s\n", fuzzy_pid_strerror(ferr.status));
+    tank_error_t ferr;
+    if (fuzzy_pid_init(&fz, &fc, &ferr) != FUZZY_PID_OK) {
+        fprintf(stderr, "fuzzy_pid init failed: %s\n", ferr.message);
+        return 2;
+    }
+    const fuzzy_pid_status_t rst = fuzzy_pid_reset(&fz, 10.0, 9.0, 95.64);
+    if (rst != FUZZY_PID_OK) {
+        fprintf(stderr, "fuzzy_pid reset failed: %s\n", fuzzy_pid_strerror(rst));
         return 2;
     }
     const long nf = n / 10 > 1000 ? n / 10 : 1000;
@@ -138,7 +143,7 @@ static int run_eval(int argc, char **argv)
                                       FUZZY_MIN_RESOLUTION, FUZZY_MAX_RESOLUTION);
     const long repeat = opt_long(argc, argv, "--repeat", 10, 1, 1000000);
     static fuzzy_t f;
-    fuzzy_error_t ferr;
+    tank_error_t ferr;
     if (fuzzy_init(&f, &cfg, &ferr) != FUZZY_OK) {
         fprintf(stderr, "%s\n", ferr.message);
         return 2;

@@ -33,7 +33,8 @@ typedef struct {
     uint16_t emcy_code;
     uint32_t emcy_info;
     int heartbeats;
-    int fail_sends; /* next sends to fail */
+    int fail_sends;                  /* next sends to fail */
+    controller_status_t fail_status; /* what a failing send returns */
     char order[16]; /* first letters of the frames of the last step */
     size_t n_order;
 } fake_bus_t;
@@ -46,16 +47,16 @@ static void record(fake_bus_t *b, char c)
     }
 }
 
-static int result(fake_bus_t *b)
+static controller_status_t result(fake_bus_t *b)
 {
     if (b->fail_sends > 0) {
         b->fail_sends--;
-        return -105;
+        return b->fail_status;
     }
-    return 0;
+    return CONTROLLER_OK;
 }
 
-static int fake_pump_cmd(void *user, double flow, bool enable, bool safe_mode)
+static controller_status_t fake_pump_cmd(void *user, double flow, bool enable, bool safe_mode)
 {
     fake_bus_t *b = user;
     b->pump_cmds++;
@@ -66,7 +67,7 @@ static int fake_pump_cmd(void *user, double flow, bool enable, bool safe_mode)
     return result(b);
 }
 
-static int fake_sync(void *user, uint8_t counter)
+static controller_status_t fake_sync(void *user, uint8_t counter)
 {
     fake_bus_t *b = user;
     b->syncs++;
@@ -75,7 +76,8 @@ static int fake_sync(void *user, uint8_t counter)
     return result(b);
 }
 
-static int fake_status(void *user, uint8_t state, uint8_t algorithm, double setpoint, uint32_t faults)
+static controller_status_t fake_status(void *user, uint8_t state, uint8_t algorithm, double setpoint,
+                                       uint32_t faults)
 {
     fake_bus_t *b = user;
     b->statuses++;
@@ -87,7 +89,7 @@ static int fake_status(void *user, uint8_t state, uint8_t algorithm, double setp
     return result(b);
 }
 
-static int fake_emcy(void *user, uint16_t code, uint8_t severity, uint32_t info)
+static controller_status_t fake_emcy(void *user, uint16_t code, uint8_t severity, uint32_t info)
 {
     fake_bus_t *b = user;
     (void)severity;
@@ -98,7 +100,7 @@ static int fake_emcy(void *user, uint16_t code, uint8_t severity, uint32_t info)
     return result(b);
 }
 
-static int fake_heartbeat(void *user, uint8_t nmt, bool fault)
+static controller_status_t fake_heartbeat(void *user, uint8_t nmt, bool fault)
 {
     fake_bus_t *b = user;
     (void)fault;
@@ -155,8 +157,9 @@ static fixture_t *fixture_new(void)
     assert_non_null(f);
     tank_config_error_t err;
     assert_true(controller_config_defaults(&f->cfg, &err));
-    fis_error_t fe;
+    tank_error_t fe;
     assert_int_equal(fis_load_file(TEST_FIS_PATH, &f->fis, &fe), FIS_OK);
+    f->bus.fail_status = CONTROLLER_ERR_SEND;
     plant_start(&f->plant);
     f->nodes_up = true;
     f->levels_on = true;
@@ -172,9 +175,9 @@ static void fixture_start(fixture_t *f)
                                   .send_emcy = fake_emcy,
                                   .send_heartbeat = fake_heartbeat,
                                   .user = &f->bus};
-    char why[256];
-    if (!controller_init(&f->ctrl, &f->cfg, &f->fis, &bus, why, sizeof why)) {
-        fail_msg("controller_init: %s", why);
+    tank_error_t err;
+    if (controller_init(&f->ctrl, &f->cfg, &f->fis, &bus, &err) != CONTROLLER_OK) {
+        fail_msg("controller_init: %s", err.message);
     }
 }
 
@@ -314,15 +317,18 @@ static void test_levels_stop_gives_safe_outputs(void **state)
 static void test_reset_via_event_and_command(void **state)
 {
     fixture_t *f = *state;
-    char why[256];
+    controller_report_t done;
+    tank_error_t why;
     heartbeat_now(f);
     periods(f, 50);
     f->levels_on = false;
     periods(f, 20);
     assert_int_equal(f->bus.state, SUPERVISOR_SAFE);
-    assert_false(controller_request_reset(&f->ctrl, f->now_us, why, sizeof why));
-    assert_string_equal(why, "reset refused: faults persist: LEVEL1_TIMEOUT, LEVEL2_TIMEOUT (SAFE cause: "
-                             "LEVEL1_TIMEOUT)");
+    assert_int_equal(controller_request_reset(&f->ctrl, f->now_us, &done, &why), CONTROLLER_ERR_RESET);
+    assert_string_equal(done.text, "");
+    assert_string_equal(why.message,
+                        "reset refused: faults persist: LEVEL1_TIMEOUT, LEVEL2_TIMEOUT (SAFE cause: "
+                        "LEVEL1_TIMEOUT)");
     f->levels_on = true;
     periods(f, 2);
     assert_int_equal(f->bus.state, SUPERVISOR_SAFE);
@@ -336,7 +342,9 @@ static void test_reset_via_event_and_command(void **state)
         TANK_CONFIG_OK);
     const tank_config_event_t *e = tank_config_events_due(&ev, f->now_us);
     assert_non_null(e);
-    assert_true(controller_apply_event(&f->ctrl, e, f->now_us, why, sizeof why));
+    assert_int_equal(controller_apply_event(&f->ctrl, e, f->now_us, &done, &why), CONTROLLER_OK);
+    assert_string_equal(done.text, "reset accepted: SAFE (cause LEVEL1_TIMEOUT) -> WAIT_FOR_NODES");
+    assert_string_equal(why.message, "");
     period(f);
     assert_int_equal(f->bus.state, SUPERVISOR_RUN);
     assert_int_equal(f->bus.emcys, 2);
@@ -349,26 +357,30 @@ static void test_reset_via_event_and_command(void **state)
 static void test_setpoint_limits_and_feasibility(void **state)
 {
     fixture_t *f = *state;
-    char why[512];
+    controller_report_t done;
+    tank_error_t why;
     heartbeat_now(f);
     periods(f, 10);
-    assert_false(controller_request_setpoint(&f->ctrl, 25.0, why, sizeof why));
+    assert_int_equal(controller_request_setpoint(&f->ctrl, 25.0, &done, &why), CONTROLLER_ERR_SETPOINT);
     assert_string_equal(
-        why, "setpoint rejected, keeping 9 cm: setpoint 25 cm is outside the limits setpoint.min .. "
-             "setpoint.max; allowed: 0.5 .. 20 cm");
-    assert_false(controller_request_setpoint(&f->ctrl, 0.2, why, sizeof why));
+        why.message, "setpoint rejected, keeping 9 cm: setpoint 25 cm is outside the limits setpoint.min .. "
+                     "setpoint.max; allowed: 0.5 .. 20 cm");
+    assert_int_equal(controller_request_setpoint(&f->ctrl, 0.2, &done, NULL), CONTROLLER_ERR_SETPOINT);
     /* 18 cm needs H1 = 18 * (1 + (14.3/20)^2) = 27.2 cm > h1_max = 26 cm. */
-    assert_false(controller_request_setpoint(&f->ctrl, 18.0, why, sizeof why));
+    assert_int_equal(controller_request_setpoint(&f->ctrl, 18.0, &done, &why), CONTROLLER_ERR_SETPOINT);
     assert_string_equal(
-        why, "setpoint rejected, keeping 9 cm: setpoint 18 cm needs a steady tank-1 level H1 = H2 (1 "
-             "+ (a2/a3)^2) = 27.2 cm above setpoint.h1_max = 26 cm; allowed: H2 <= 17.2 cm");
-    assert_false(controller_request_setpoint(&f->ctrl, NAN, why, sizeof why));
+        why.message, "setpoint rejected, keeping 9 cm: setpoint 18 cm needs a steady tank-1 level H1 = H2 (1 "
+                     "+ (a2/a3)^2) = 27.2 cm above setpoint.h1_max = 26 cm; allowed: H2 <= 17.2 cm");
+    assert_int_equal(controller_request_setpoint(&f->ctrl, NAN, NULL, &why), CONTROLLER_ERR_SETPOINT);
+    assert_string_equal(why.message,
+                        "setpoint rejected, keeping 9 cm: setpoint is not a number; allowed: 0.5 .. 20 cm");
     period(f);
     assert_double_near(f->bus.setpoint, 9.0, 0.0);
     assert_true((f->bus.faults & CTRL_FAULT_SETPOINT_REJECTED) != 0);
     assert_int_equal(f->bus.state, SUPERVISOR_RUN);
-    assert_true(controller_request_setpoint(&f->ctrl, 14.0, why, sizeof why));
-    assert_string_equal(why, "setpoint 9 cm -> 14 cm");
+    assert_int_equal(controller_request_setpoint(&f->ctrl, 14.0, &done, &why), CONTROLLER_OK);
+    assert_string_equal(done.text, "setpoint 9 cm -> 14 cm");
+    assert_string_equal(why.message, "");
     period(f);
     assert_double_near(f->bus.setpoint, 14.0, 0.0);
     assert_int_equal(f->bus.faults & CTRL_FAULT_SETPOINT_REJECTED, 0);
@@ -379,35 +391,42 @@ static void test_setpoint_limits_and_feasibility(void **state)
 static void test_setpoint_beyond_pump_capacity(void **state)
 {
     fixture_t *f = *state;
-    char why[512];
+    tank_error_t why;
     f->cfg.pump.q_max_cm3s = 100.0;
     /* H2 = 10 cm needs 14.3 sqrt(15.11) + 14.3 sqrt(10) = 100.8 cm^3/s. */
-    assert_false(controller_setpoint_check(&f->cfg, 10.0, why, sizeof why));
+    assert_int_equal(controller_setpoint_check(&f->cfg, 10.0, &why), CONTROLLER_CONFIG_ERR_SETPOINT_FLOW);
     assert_string_equal(
-        why, "setpoint 10 cm needs a steady pump flow a1 sqrt(H1) + a2 sqrt(H2) = 100.8 cm^3/s above "
-             "pump.q_max = 100 cm^3/s; allowed: H2 <= 9.84 cm");
-    assert_true(controller_setpoint_check(&f->cfg, 9.8, why, sizeof why));
+        why.message, "setpoint 10 cm needs a steady pump flow a1 sqrt(H1) + a2 sqrt(H2) = 100.8 cm^3/s above "
+                     "pump.q_max = 100 cm^3/s; allowed: H2 <= 9.84 cm");
+    assert_int_equal(controller_setpoint_check(&f->cfg, 9.8, &why), CONTROLLER_CONFIG_OK);
+    assert_string_equal(why.message, "");
+    assert_int_equal(controller_setpoint_check(&f->cfg, NAN, NULL), CONTROLLER_CONFIG_ERR_SETPOINT_NAN);
+    assert_int_equal(controller_setpoint_check(&f->cfg, 0.1, NULL), CONTROLLER_CONFIG_ERR_SETPOINT_OUT);
+    assert_int_equal(controller_setpoint_check(&f->cfg, 18.0, NULL), CONTROLLER_CONFIG_ERR_SETPOINT_H1);
+    assert_non_null(strstr(controller_config_strerror(CONTROLLER_CONFIG_ERR_SETPOINT_FLOW), "pump.q_max"));
 }
 
-static bool setpoint_frame(fixture_t *f, double h2_cm, e2e_verdict_t verdict, char *why, size_t why_size)
+static controller_status_t setpoint_frame(fixture_t *f, double h2_cm, e2e_verdict_t verdict,
+                                          tank_error_t *why)
 {
     const controller_command_t cmd = {.kind = CONTROLLER_CMD_SETPOINT, .setpoint_cm = h2_cm};
-    return controller_on_command_frame(&f->ctrl, &cmd, verdict, f->now_us, why, why_size);
+    controller_report_t done;
+    return controller_on_command_frame(&f->ctrl, &cmd, verdict, f->now_us, &done, why);
 }
 
 static void test_setpoint_frame_verdicts(void **state)
 {
     fixture_t *f = *state;
-    char why[512];
-    assert_false(setpoint_frame(f, 10.0, E2E_CRC_ERROR, why, sizeof why));
-    assert_string_equal(why, "dropped: E2E CRC_ERROR");
-    assert_false(setpoint_frame(f, 10.0, E2E_REPEATED, why, sizeof why));
-    assert_string_equal(why, "dropped: E2E REPEATED");
-    assert_false(setpoint_frame(f, 10.0, E2E_NONE, why, sizeof why));
+    tank_error_t why;
+    assert_int_equal(setpoint_frame(f, 10.0, E2E_CRC_ERROR, &why), CONTROLLER_ERR_DROPPED);
+    assert_string_equal(why.message, "dropped: E2E CRC_ERROR");
+    assert_int_equal(setpoint_frame(f, 10.0, E2E_REPEATED, &why), CONTROLLER_ERR_DROPPED);
+    assert_string_equal(why.message, "dropped: E2E REPEATED");
+    assert_int_equal(setpoint_frame(f, 10.0, E2E_NONE, &why), CONTROLLER_ERR_DROPPED);
     assert_int_equal(f->ctrl.stats.setpoints_accepted, 0);
-    assert_true(setpoint_frame(f, 10.0, E2E_WRONG_SEQUENCE, why, sizeof why));
-    assert_true(setpoint_frame(f, 11.0, E2E_OK, why, sizeof why));
-    assert_false(setpoint_frame(f, 30.0, E2E_OK, why, sizeof why));
+    assert_int_equal(setpoint_frame(f, 10.0, E2E_WRONG_SEQUENCE, &why), CONTROLLER_OK);
+    assert_int_equal(setpoint_frame(f, 11.0, E2E_OK, &why), CONTROLLER_OK);
+    assert_int_equal(setpoint_frame(f, 30.0, E2E_OK, &why), CONTROLLER_ERR_SETPOINT);
     period(f);
     assert_double_near(f->bus.setpoint, 11.0, 0.0);
 }
@@ -417,7 +436,8 @@ static void test_setpoint_frame_verdicts(void **state)
 static void test_ctrl_cmd_frame_reset_and_algorithm(void **state)
 {
     fixture_t *f = *state;
-    char why[512];
+    controller_report_t done;
+    tank_error_t why;
     const controller_command_t reset = {.kind = CONTROLLER_CMD_RESET};
     heartbeat_now(f);
     periods(f, 50);
@@ -425,27 +445,37 @@ static void test_ctrl_cmd_frame_reset_and_algorithm(void **state)
     f->levels_on = false;
     periods(f, 20);
     assert_int_equal(f->bus.state, SUPERVISOR_SAFE);
-    assert_false(controller_on_command_frame(&f->ctrl, &reset, E2E_INITIAL, f->now_us, why, sizeof why));
-    assert_non_null(strstr(why, "reset refused: faults persist: LEVEL1_TIMEOUT"));
+    assert_int_equal(controller_on_command_frame(&f->ctrl, &reset, E2E_INITIAL, f->now_us, &done, &why),
+                     CONTROLLER_ERR_RESET);
+    assert_non_null(strstr(why.message, "reset refused: faults persist: LEVEL1_TIMEOUT"));
     f->levels_on = true;
     periods(f, 2);
     assert_int_equal(f->bus.state, SUPERVISOR_SAFE); /* never by itself */
-    assert_false(controller_on_command_frame(&f->ctrl, &reset, E2E_REPEATED, f->now_us, why, sizeof why));
-    assert_string_equal(why, "dropped: E2E REPEATED");
+    assert_int_equal(controller_on_command_frame(&f->ctrl, &reset, E2E_REPEATED, f->now_us, &done, &why),
+                     CONTROLLER_ERR_DROPPED);
+    assert_string_equal(why.message, "dropped: E2E REPEATED");
     periods(f, 2);
     assert_int_equal(f->bus.state, SUPERVISOR_SAFE);
-    assert_true(controller_on_command_frame(&f->ctrl, &reset, E2E_OK, f->now_us, why, sizeof why));
+    assert_int_equal(controller_on_command_frame(&f->ctrl, &reset, E2E_OK, f->now_us, &done, &why),
+                     CONTROLLER_OK);
+    assert_string_equal(done.text, "reset accepted: SAFE (cause LEVEL1_TIMEOUT) -> WAIT_FOR_NODES");
     period(f);
     assert_int_equal(f->bus.state, SUPERVISOR_RUN);
     assert_int_equal(f->bus.emcy_code, SUPERVISOR_EMCY_NO_ERROR);
     const controller_command_t fuzzy = {.kind = CONTROLLER_CMD_ALGORITHM,
                                         .algorithm = CONTROLLER_ALGORITHM_FUZZY};
-    assert_true(controller_on_command_frame(&f->ctrl, &fuzzy, E2E_INITIAL, f->now_us, why, sizeof why));
+    assert_int_equal(controller_on_command_frame(&f->ctrl, &fuzzy, E2E_INITIAL, f->now_us, &done, &why),
+                     CONTROLLER_OK);
     period(f);
     assert_int_equal(f->bus.algorithm, CONTROLLER_ALGORITHM_FUZZY);
     const controller_command_t bad = {.kind = CONTROLLER_CMD_ALGORITHM, .algorithm = 5};
-    assert_false(controller_on_command_frame(&f->ctrl, &bad, E2E_OK, f->now_us, why, sizeof why));
-    assert_string_equal(why, "unknown algorithm 5; allowed: 0 (pid), 1 (fuzzy)");
+    assert_int_equal(controller_on_command_frame(&f->ctrl, &bad, E2E_OK, f->now_us, &done, &why),
+                     CONTROLLER_ERR_ALGORITHM);
+    assert_string_equal(why.message, "unknown algorithm 5; allowed: 0 (pid), 1 (fuzzy)");
+    assert_string_equal(done.text, "");
+    const controller_command_t odd = {.kind = (controller_command_kind_t)9};
+    assert_int_equal(controller_command(&f->ctrl, &odd, f->now_us, &done, &why), CONTROLLER_ERR_COMMAND);
+    assert_string_equal(why.message, "unknown command kind 9");
     assert_int_equal(f->ctrl.stats.algorithm_switches, 1);
 }
 
@@ -453,16 +483,19 @@ static void test_ctrl_cmd_frame_reset_and_algorithm(void **state)
 static void test_algorithm_switch_is_bumpless(void **state)
 {
     fixture_t *f = *state;
-    char why[512];
+    controller_report_t done;
+    tank_error_t why;
     heartbeat_now(f);
     periods(f, 10);
-    assert_true(controller_request_setpoint(&f->ctrl, 12.0, why, sizeof why));
+    assert_int_equal(controller_request_setpoint(&f->ctrl, 12.0, &done, &why), CONTROLLER_OK);
     periods(f, 800); /* 8 s into the step response: the output is moving */
     double prev = f->bus.flow;
     period(f);
     const double slope = fabs(f->bus.flow - prev);
     prev = f->bus.flow;
-    assert_true(controller_request_algorithm(&f->ctrl, CONTROLLER_ALGORITHM_FUZZY, why, sizeof why));
+    assert_int_equal(controller_request_algorithm(&f->ctrl, CONTROLLER_ALGORITHM_FUZZY, &done, &why),
+                     CONTROLLER_OK);
+    assert_non_null(strstr(done.text, "algorithm pid -> fuzzy (bumpless, from "));
     period(f);
     assert_int_equal(f->bus.algorithm, CONTROLLER_ALGORITHM_FUZZY);
     /* The jump at the switch is no larger than the ordinary change per period plus a small margin. */
@@ -472,13 +505,18 @@ static void test_algorithm_switch_is_bumpless(void **state)
     period(f);
     const double slope2 = fabs(f->bus.flow - prev);
     prev = f->bus.flow;
-    assert_true(controller_request_algorithm(&f->ctrl, CONTROLLER_ALGORITHM_PID, why, sizeof why));
+    assert_int_equal(controller_request_algorithm(&f->ctrl, CONTROLLER_ALGORITHM_PID, &done, &why),
+                     CONTROLLER_OK);
     period(f);
     assert_int_equal(f->bus.algorithm, CONTROLLER_ALGORITHM_PID);
     assert_true(fabs(f->bus.flow - prev) <= slope2 + 2.0);
     assert_int_equal(f->ctrl.stats.algorithm_switches, 2);
-    assert_false(controller_request_algorithm(&f->ctrl, 7, why, sizeof why));
-    assert_string_equal(why, "unknown algorithm 7; allowed: 0 (pid), 1 (fuzzy)");
+    assert_int_equal(controller_request_algorithm(&f->ctrl, 7, &done, &why), CONTROLLER_ERR_ALGORITHM);
+    assert_string_equal(why.message, "unknown algorithm 7; allowed: 0 (pid), 1 (fuzzy)");
+    assert_int_equal(controller_request_algorithm(&f->ctrl, CONTROLLER_ALGORITHM_PID, &done, &why),
+                     CONTROLLER_OK);
+    assert_string_equal(done.text, "algorithm pid already active");
+    assert_int_equal(f->ctrl.stats.algorithm_switches, 2);
     /* Both settle at the setpoint. */
     periods(f, 6000);
     assert_double_near(f->plant.st.h2_cm, 12.0, 0.05);
@@ -544,16 +582,23 @@ static void test_events_drive_setpoint_and_algorithm(void **state)
     assert_int_equal(tank_config_events_load_string(&ev, controller_config_schema(), "s.ev", text, &err),
                      TANK_CONFIG_OK);
     heartbeat_now(f);
-    char why[512];
+    controller_report_t done;
+    tank_error_t why;
     int applied = 0;
     int accepted = 0;
     for (int k = 0; k < 200; k++) {
         const tank_config_event_t *e;
         while ((e = tank_config_events_due(&ev, f->now_us)) != NULL) {
             applied++;
-            accepted += controller_apply_event(&f->ctrl, e, f->now_us, why, sizeof why) ? 1 : 0;
+            const controller_status_t st = controller_apply_event(&f->ctrl, e, f->now_us, &done, &why);
+            accepted += st == CONTROLLER_OK ? 1 : 0;
             if (f->now_us == 500000u) {
-                assert_string_equal(why, "setpoint 9 cm -> 10 cm");
+                assert_string_equal(controller_outcome(st, &done, &why), "setpoint 9 cm -> 10 cm");
+            }
+            if (f->now_us == 1500000u) {
+                assert_int_equal(st, CONTROLLER_ERR_SETPOINT);
+                assert_non_null(
+                    strstr(controller_outcome(st, &done, &why), "setpoint rejected, keeping 10 cm"));
             }
         }
         period(f);
@@ -586,7 +631,7 @@ static void test_lockstep_done_and_shutdown(void **state)
     controller_note_lockstep_timeout(&f->ctrl);
     controller_step(&f->ctrl, 20000);
     assert_true((f->bus.faults & CTRL_FAULT_LOCKSTEP_TIMEOUT) != 0);
-    assert_int_equal(controller_shutdown(&f->ctrl), 0);
+    assert_int_equal(controller_shutdown(&f->ctrl), CONTROLLER_OK);
     assert_double_near(f->bus.flow, 0.0, 0.0);
     assert_false(f->bus.enable);
     assert_true(f->bus.safe_mode);
@@ -596,44 +641,56 @@ static void test_tx_errors_are_counted_and_shown(void **state)
 {
     fixture_t *f = *state;
     f->bus.fail_sends = 1;
-    controller_step(&f->ctrl, 0);
+    assert_int_equal(controller_step(&f->ctrl, 0), CONTROLLER_OK); /* a lost frame is not the bus gone */
     assert_int_equal(f->ctrl.stats.tx_errors, 1);
-    controller_step(&f->ctrl, 10000);
+    assert_int_equal(controller_step(&f->ctrl, 10000), CONTROLLER_OK);
     assert_true((f->bus.faults & CTRL_FAULT_TX_ERROR) != 0);
-    controller_step(&f->ctrl, 20000);
+    assert_int_equal(controller_step(&f->ctrl, 20000), CONTROLLER_OK);
     assert_int_equal(f->bus.faults & CTRL_FAULT_TX_ERROR, 0);
+    /* The bus gone: the step still attempts every frame of the period, then says so. */
+    f->bus.fail_status = CONTROLLER_ERR_BUS;
+    f->bus.fail_sends = 1;
+    f->bus.n_order = 0;
+    const int syncs = f->bus.syncs;
+    assert_int_equal(controller_step(&f->ctrl, 30000), CONTROLLER_ERR_BUS);
+    assert_int_equal(f->bus.syncs, syncs + 1);
+    assert_int_equal(f->ctrl.stats.tx_errors, 2);
+    f->bus.fail_sends = 1;
+    assert_int_equal(controller_shutdown(&f->ctrl), CONTROLLER_ERR_BUS);
 }
 
 static void test_config_cross_checks(void **state)
 {
     (void)state;
     controller_config_t c;
-    tank_config_error_t err;
-    assert_true(controller_config_defaults(&c, &err));
-    assert_true(controller_config_check(&c, &err));
+    tank_config_error_t derr;
+    assert_true(controller_config_defaults(&c, &derr));
+    tank_error_t err;
+    assert_int_equal(controller_config_check(&c, &err), CONTROLLER_CONFIG_OK);
+    assert_string_equal(err.message, "");
     assert_double_near(controller_config_steady_h1_cm(&c.rig, 9.0), 13.60, 0.002);
     assert_double_near(controller_config_steady_flow_cm3s(&c.rig, 9.0), 95.64, 0.01);
     controller_config_t bad = c;
     bad.setpoint.min_cm = 20.0;
-    assert_false(controller_config_check(&bad, &err));
-    assert_string_equal(err.msg, "setpoint.min = 20 cm must be below setpoint.max = 20 cm");
+    assert_int_equal(controller_config_check(&bad, &err), CONTROLLER_CONFIG_ERR_LIMITS);
+    assert_string_equal(err.message, "setpoint.min = 20 cm must be below setpoint.max = 20 cm");
     bad = c;
     bad.setpoint.h1_max_cm = 27.5;
-    assert_false(controller_config_check(&bad, &err));
-    assert_string_equal(err.msg,
+    assert_int_equal(controller_config_check(&bad, &err), CONTROLLER_CONFIG_ERR_H1_MAX);
+    assert_string_equal(err.message,
                         "setpoint.h1_max = 27.5 cm must be below supervisor.high_high - "
                         "supervisor.hh_hysteresis = 27 cm, or a reachable setpoint would run into the "
                         "high-high interlock");
     bad = c;
     bad.time.period_s = 0.2;
-    assert_false(controller_config_check(&bad, &err));
-    assert_string_equal(err.msg,
+    assert_int_equal(controller_config_check(&bad, &err), CONTROLLER_CONFIG_ERR_TIMEOUT);
+    assert_string_equal(err.message,
                         "supervisor.level_timeout = 0.1 s is shorter than time.period = 0.2 s; allowed: >= "
                         "one period");
     bad = c;
     bad.setpoint.h2_cm = 18.0;
-    assert_false(controller_config_check(&bad, &err));
-    assert_true(strncmp(err.msg, "setpoint.h2: setpoint 18 cm needs a steady tank-1 level", 55) == 0);
+    assert_int_equal(controller_config_check(&bad, &err), CONTROLLER_CONFIG_ERR_SETPOINT_H1);
+    assert_true(strncmp(err.message, "setpoint.h2: setpoint 18 cm needs a steady tank-1 level", 55) == 0);
     /* controller_init refuses the same configuration. */
     fixture_t *f = fixture_new();
     f->cfg = bad;
@@ -643,13 +700,22 @@ static void test_config_cross_checks(void **state)
                                   .send_emcy = fake_emcy,
                                   .send_heartbeat = fake_heartbeat,
                                   .user = &f->bus};
-    char why[512];
-    assert_false(controller_init(&f->ctrl, &f->cfg, &f->fis, &bus, why, sizeof why));
-    assert_string_equal(why, err.msg);
+    tank_error_t why;
+    assert_int_equal(controller_init(&f->ctrl, &f->cfg, &f->fis, &bus, &why), CONTROLLER_ERR_CONFIG);
+    assert_string_equal(why.message, err.message);
     const controller_bus_t incomplete = {.send_pump_cmd = fake_pump_cmd, .user = &f->bus};
-    assert_false(controller_init(&f->ctrl, &c, &f->fis, &incomplete, why, sizeof why));
-    assert_false(controller_init(&f->ctrl, &c, NULL, &bus, why, sizeof why));
-    assert_string_equal(why, "no fuzzy system loaded (fuzzy.fis)");
+    assert_int_equal(controller_init(&f->ctrl, &c, &f->fis, &incomplete, &why), CONTROLLER_ERR_CONFIG);
+    assert_non_null(strstr(why.message, "every send function is required"));
+    assert_int_equal(controller_init(&f->ctrl, &c, NULL, &bus, &why), CONTROLLER_ERR_CONFIG);
+    assert_string_equal(why.message, "no fuzzy system loaded (fuzzy.fis)");
+    /* An algorithm that refuses its configuration is named. */
+    controller_config_t neg = c;
+    neg.pid.kp = -1.0;
+    assert_int_equal(controller_init(&f->ctrl, &neg, &f->fis, &bus, &why), CONTROLLER_ERR_CONFIG);
+    assert_true(strncmp(why.message, "[pid]: ", 7) == 0);
+    assert_int_equal(controller_init(&f->ctrl, &c, &f->fis, &bus, &why), CONTROLLER_OK);
+    assert_string_equal(why.message, "");
+    assert_string_equal(controller_strerror(CONTROLLER_ERR_BUS), "the bus is gone");
     fixture_free(f);
 }
 

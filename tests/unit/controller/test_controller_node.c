@@ -114,7 +114,7 @@ static fx_t *fx_new(controller_time_mode_t mode)
     tank_config_error_t err;
     assert_true(controller_config_defaults(&f->cfg, &err));
     f->cfg.time.mode = (int)mode;
-    fis_error_t fe;
+    tank_error_t fe;
     assert_int_equal(fis_load_file(TEST_FIS_PATH, &f->fis, &fe), FIS_OK);
     tank_config_events_init(&f->events, f->event_storage, 8);
     rig_tx_init(&f->peer);
@@ -133,9 +133,9 @@ static void fx_init(fx_t *f)
         .events = &f->events,
         .iface = "vcanT",
     };
-    char why[512];
-    if (!controller_node_init(&f->node, &cfg, why, sizeof why)) {
-        fail_msg("controller_node_init: %s", why);
+    tank_error_t err;
+    if (controller_node_init(&f->node, &cfg, &err) != CONTROLLER_NODE_OK) {
+        fail_msg("controller_node_init: %s", err.message);
     }
     controller_node_start(&f->node);
 }
@@ -803,13 +803,19 @@ static void test_init_errors(void **state)
     *state = f;
     controller_node_config_t cfg = {
         .config = &f->cfg, .fis = &f->fis, .clock = {.now_us = fake_now, .user = f}};
-    char why[256];
-    assert_false(controller_node_init(&f->node, &cfg, why, sizeof why));
-    assert_non_null(strstr(why, "send function"));
+    tank_error_t err;
+    assert_int_equal(controller_node_init(&f->node, &cfg, &err), CONTROLLER_NODE_ERR_CONFIG);
+    assert_non_null(strstr(err.message, "send function"));
     cfg.bus.send = fake_send;
     f->cfg.setpoint.h2_cm = 29.0;
-    assert_false(controller_node_init(&f->node, &cfg, why, sizeof why));
-    assert_non_null(strstr(why, "setpoint"));
+    assert_int_equal(controller_node_init(&f->node, &cfg, &err), CONTROLLER_NODE_ERR_CONFIG);
+    assert_non_null(strstr(err.message, "setpoint"));
+    f->cfg.setpoint.h2_cm = 9.0;
+    f->cfg.time.scale = -1.0; /* the time base refuses it */
+    f->cfg.time.mode = (int)CONTROLLER_TIME_SCALED;
+    assert_int_equal(controller_node_init(&f->node, &cfg, &err), CONTROLLER_NODE_ERR_CONFIG);
+    assert_string_not_equal(err.message, "");
+    assert_string_equal(controller_node_strerror(CONTROLLER_NODE_ERR_CONFIG), "configuration refused");
 }
 
 int main(void)

@@ -109,6 +109,7 @@ static void test_init_rejects_bad_config(void **state)
     supervisor_config_t c = config();
     c.level_timeout_us = 0;
     assert_int_equal(supervisor_init(&s, &c), SUPERVISOR_ERR_CONFIG);
+    assert_non_null(strstr(supervisor_strerror(SUPERVISOR_ERR_CONFIG), "configuration"));
     c = config();
     c.e2e_error_limit = 0;
     assert_int_equal(supervisor_init(&s, &c), SUPERVISOR_ERR_CONFIG);
@@ -403,18 +404,18 @@ static void test_low_low1_is_a_warning(void **state)
 static void test_reset_refused_while_cause_persists_then_accepted(void **state)
 {
     rig_t *r = *state;
-    char why[256];
+    tank_error_t err;
     to_run(r);
-    assert_false(supervisor_request_reset(&r->sup, r->now_us, why, sizeof why));
-    assert_string_equal(why, "reset ignored: the controller is in RUN, not SAFE");
+    assert_int_equal(supervisor_request_reset(&r->sup, r->now_us, &err), SUPERVISOR_ERR_NOT_SAFE);
+    assert_string_equal(err.message, "reset ignored: the controller is in RUN, not SAFE");
     r->send_level2 = false;
     r->send_hb[SUPERVISOR_NODE_LEVEL2] = false;
     periods(r, 40, 0.0);
     assert_int_equal(r->out.state, SUPERVISOR_SAFE);
     periods(r, 40, 0.0);
-    assert_false(supervisor_request_reset(&r->sup, r->now_us, why, sizeof why));
+    assert_int_equal(supervisor_request_reset(&r->sup, r->now_us, &err), SUPERVISOR_ERR_FAULTS_PERSIST);
     assert_string_equal(
-        why, "reset refused: faults persist: LEVEL2_TIMEOUT, HB_LEVEL2 (SAFE cause: LEVEL2_TIMEOUT)");
+        err.message, "reset refused: faults persist: LEVEL2_TIMEOUT, HB_LEVEL2 (SAFE cause: LEVEL2_TIMEOUT)");
     period(r, 0.0);
     assert_int_equal(r->out.state, SUPERVISOR_SAFE);
     /* The sensor comes back: the reset is accepted, queues an EMCY error reset and leads to WAIT, then RUN.
@@ -426,9 +427,10 @@ static void test_reset_refused_while_cause_persists_then_accepted(void **state)
     }
     period(r, 0.0);
     assert_int_equal(r->out.state, SUPERVISOR_SAFE); /* never by itself */
-    assert_true(supervisor_request_reset(&r->sup, r->now_us, why, sizeof why));
-    assert_string_equal(why, "reset accepted: SAFE (cause LEVEL2_TIMEOUT) -> WAIT_FOR_NODES");
+    assert_int_equal(supervisor_request_reset(&r->sup, r->now_us, &err), SUPERVISOR_OK);
+    assert_string_equal(err.message, "");
     assert_int_equal(supervisor_state(&r->sup), SUPERVISOR_WAIT_FOR_NODES);
+    assert_int_equal(r->sup.safe_cause, 0);
     period(r, 0.0);
     assert_int_equal(r->out.state, SUPERVISOR_RUN);
     assert_true(r->out.entered_run);
@@ -442,14 +444,13 @@ static void test_reset_refused_while_cause_persists_then_accepted(void **state)
 static void test_forced_trip_is_cleared_by_reset(void **state)
 {
     rig_t *r = *state;
-    char why[256];
     to_run(r);
     supervisor_trip(&r->sup, CTRL_FAULT_ALGORITHM);
     period(r, 0.0);
     assert_int_equal(r->out.state, SUPERVISOR_SAFE);
     assert_int_equal(r->out.safe_cause, CTRL_FAULT_ALGORITHM);
     assert_int_equal(r->out.emcy.code, SUPERVISOR_EMCY_SOFTWARE);
-    assert_true(supervisor_request_reset(&r->sup, r->now_us, why, sizeof why));
+    assert_int_equal(supervisor_request_reset(&r->sup, r->now_us, NULL), SUPERVISOR_OK);
     period(r, 0.0);
     assert_int_equal(r->out.state, SUPERVISOR_RUN);
 }
