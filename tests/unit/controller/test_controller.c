@@ -206,7 +206,7 @@ static int teardown(void **state)
 static void period(fixture_t *f)
 {
     f->bus.n_order = 0;
-    controller_step(&f->ctrl, f->now_us);
+    assert_int_equal(controller_step(&f->ctrl, f->now_us), CONTROLLER_OK);
     const double u = f->bus.enable ? f->bus.flow : 0.0;
     plant_advance(&f->plant, u, 0.01);
     f->now_us += PERIOD_US;
@@ -549,7 +549,7 @@ static void test_high_high_interlock_forces_pump_off(void **state)
     controller_on_level(&f->ctrl, 1, 28.5, 0, E2E_OK, f->now_us);
     controller_on_level(&f->ctrl, 2, 9.0, 0, E2E_OK, f->now_us);
     f->bus.n_order = 0;
-    controller_step(&f->ctrl, f->now_us);
+    assert_int_equal(controller_step(&f->ctrl, f->now_us), CONTROLLER_OK);
     assert_int_equal(f->bus.state, SUPERVISOR_RUN);
     assert_false(f->bus.enable);
     assert_double_near(f->bus.flow, 0.0, 0.0);
@@ -620,16 +620,16 @@ static void test_lockstep_done_and_shutdown(void **state)
 {
     fixture_t *f = *state;
     assert_false(controller_lockstep_done(&f->ctrl));
-    controller_step(&f->ctrl, 0);
+    assert_int_equal(controller_step(&f->ctrl, 0), CONTROLLER_OK);
     assert_false(controller_lockstep_done(&f->ctrl));
     controller_on_pump_fb(&f->ctrl, 0.0, 0, 0, 0, E2E_CRC_ERROR, 10000);
     assert_false(controller_lockstep_done(&f->ctrl));
     controller_on_pump_fb(&f->ctrl, 0.0, 0, 0, 0, E2E_OK, 10000);
     assert_true(controller_lockstep_done(&f->ctrl));
-    controller_step(&f->ctrl, 10000);
+    assert_int_equal(controller_step(&f->ctrl, 10000), CONTROLLER_OK);
     assert_false(controller_lockstep_done(&f->ctrl));
     controller_note_lockstep_timeout(&f->ctrl);
-    controller_step(&f->ctrl, 20000);
+    assert_int_equal(controller_step(&f->ctrl, 20000), CONTROLLER_OK);
     assert_true((f->bus.faults & CTRL_FAULT_LOCKSTEP_TIMEOUT) != 0);
     assert_int_equal(controller_shutdown(&f->ctrl), CONTROLLER_OK);
     assert_double_near(f->bus.flow, 0.0, 0.0);

@@ -40,47 +40,47 @@ typedef struct {
     uint8_t state;
 } bus_record_t;
 
-static int rec_pump_cmd(void *user, double flow, bool enable, bool safe_mode)
+static controller_status_t rec_pump_cmd(void *user, double flow, bool enable, bool safe_mode)
 {
     bus_record_t *b = user;
     (void)safe_mode;
     b->flow = flow;
     b->enable = enable;
-    return 0;
+    return CONTROLLER_OK;
 }
 
-static int rec_sync(void *user, uint8_t counter)
+static controller_status_t rec_sync(void *user, uint8_t counter)
 {
     bus_record_t *b = user;
     b->sync_counter = counter;
-    return 0;
+    return CONTROLLER_OK;
 }
 
-static int rec_status(void *user, uint8_t state, uint8_t algorithm, double setpoint, uint32_t faults)
+static controller_status_t rec_status(void *user, uint8_t state, uint8_t algorithm, double setpoint, uint32_t faults)
 {
     bus_record_t *b = user;
     (void)algorithm;
     (void)setpoint;
     (void)faults;
     b->state = state;
-    return 0;
+    return CONTROLLER_OK;
 }
 
-static int rec_emcy(void *user, uint16_t code, uint8_t severity, uint32_t info)
+static controller_status_t rec_emcy(void *user, uint16_t code, uint8_t severity, uint32_t info)
 {
     (void)user;
     (void)code;
     (void)severity;
     (void)info;
-    return 0;
+    return CONTROLLER_OK;
 }
 
-static int rec_heartbeat(void *user, uint8_t nmt, bool fault)
+static controller_status_t rec_heartbeat(void *user, uint8_t nmt, bool fault)
 {
     (void)user;
     (void)nmt;
     (void)fault;
-    return 0;
+    return CONTROLLER_OK;
 }
 
 typedef struct {
@@ -115,7 +115,7 @@ static loop_t *loop_new(double b, double h2_cm)
     set_key(l, kv);
     (void)snprintf(kv, sizeof kv, "setpoint.h2=%.17g", h2_cm);
     set_key(l, kv);
-    fis_error_t fe;
+    tank_error_t fe;
     assert_int_equal(fis_load_file(TEST_FIS_PATH, &l->fis, &fe), FIS_OK);
 
     tank_model_config_t pc;
@@ -137,9 +137,9 @@ static loop_t *loop_new(double b, double h2_cm)
                                   .send_emcy = rec_emcy,
                                   .send_heartbeat = rec_heartbeat,
                                   .user = &l->bus};
-    char why[256];
-    if (!controller_init(&l->ctrl, &l->cfg, &l->fis, &bus, why, sizeof why)) {
-        fail_msg("controller_init: %s", why);
+    tank_error_t why;
+    if (controller_init(&l->ctrl, &l->cfg, &l->fis, &bus, &why) != CONTROLLER_OK) {
+        fail_msg("controller_init: %s", why.message);
     }
     return l;
 }
@@ -170,7 +170,7 @@ static void nodes_report(loop_t *l)
  * nodes answer. Returns H2 after the period. */
 static double loop_period(loop_t *l)
 {
-    controller_step(&l->ctrl, l->now_us);
+    assert_int_equal(controller_step(&l->ctrl, l->now_us), CONTROLLER_OK);
     const double u = l->bus.enable ? l->bus.flow : 0.0;
     if (tank_model_set_inputs(&l->plant, u, 0.0, l->qd2_cm3s) != TANK_MODEL_OK ||
         tank_model_advance(&l->plant, PERIOD_S) != TANK_MODEL_OK) {
@@ -212,9 +212,9 @@ static step_result_t run_step(double b, double from_cm, double to_cm, double run
     for (int i = 0; i < 1000; i++) {
         (void)loop_period(l);
     }
-    char why[256];
-    if (!controller_request_setpoint(&l->ctrl, to_cm, why, sizeof why)) {
-        fail_msg("setpoint %.3g: %s", to_cm, why);
+    tank_error_t why;
+    if (controller_request_setpoint(&l->ctrl, to_cm, NULL, &why) != CONTROLLER_OK) {
+        fail_msg("setpoint %.3g: %s", to_cm, why.message);
     }
     const double step = to_cm - from_cm;
     const double dir = step > 0.0 ? 1.0 : -1.0;
