@@ -18,6 +18,13 @@
 #include <stddef.h>
 
 #include "tank_config.h"
+#include "tank_error.h"
+
+typedef enum {
+    TANK_CLI_OK = 0,
+    TANK_CLI_ERR_TOO_MANY, /* more than TANK_CLI_MAX_OVERRIDES --set/shortcut options */
+    TANK_CLI_ERR_SIGNAL,   /* sigaction failed (err->sys_errno) */
+} tank_cli_status_t;
 
 /* Most --set and shortcut options one command line may carry. */
 #define TANK_CLI_MAX_OVERRIDES 128
@@ -46,23 +53,27 @@ typedef struct {
 /* No file, no overrides. */
 void tank_cli_init(tank_cli_t *self);
 
-/* Records one --set argument. False (message in err) when there are already TANK_CLI_MAX_OVERRIDES. */
-bool tank_cli_add_set(tank_cli_t *self, const char *assignment, tank_config_error_t *err);
+/* Records one --set argument. TANK_CLI_ERR_TOO_MANY (err names the option) when there are already
+ * TANK_CLI_MAX_OVERRIDES. */
+tank_cli_status_t tank_cli_add_set(tank_cli_t *self, const char *assignment, tank_error_t *err);
 
-/* If opt is one of table[0..n), records value for its key and returns true; false (nothing recorded, err
- * untouched) for an option that is not in the table. *full tells the caller that the option was a
- * shortcut but the override storage is full (err says so). */
-bool tank_cli_add_shortcut(tank_cli_t *self, const tank_cli_shortcut_t *table, size_t n, int opt,
-                           const char *value, bool *full, tank_config_error_t *err);
+/* *is_shortcut tells whether opt is one of table[0..n); if it is, records value for its key (the status
+ * says whether that worked, as for tank_cli_add_set); if not, records nothing and returns TANK_CLI_OK. */
+tank_cli_status_t tank_cli_add_shortcut(tank_cli_t *self, const tank_cli_shortcut_t *table, size_t n, int opt,
+                                        const char *value, bool *is_shortcut, tank_error_t *err);
 
 /* Loads the --config file (if any) over cfg, then applies the overrides in command-line order. Stops at
  * the first error, whose message (err) names the file and line or the option, the key and what is
  * allowed. */
 tank_config_status_t tank_cli_configure(const tank_cli_t *self, const tank_config_schema_t *schema, void *cfg,
-                                        tank_config_error_t *err);
+                                        tank_error_t *err);
 
-/* Installs the SIGINT/SIGTERM handler that sets the stop flag. Returns 0 or -errno of sigaction. */
-int tank_cli_catch_stop_signals(void);
+/* Installs the SIGINT/SIGTERM handler that sets the stop flag. TANK_CLI_ERR_SIGNAL (err has errno) if
+ * sigaction fails. */
+tank_cli_status_t tank_cli_catch_stop_signals(tank_error_t *err);
+
+/* Fixed text of a status. Never NULL. */
+const char *tank_cli_strerror(tank_cli_status_t status);
 
 /* The stop flag: 0 until SIGINT or SIGTERM arrives, then the signal's number. */
 const volatile sig_atomic_t *tank_cli_stop_flag(void);

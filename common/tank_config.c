@@ -17,12 +17,33 @@
 static const char *const bool_names[] = {"true", "false", "1", "0", "yes", "no", "on", "off"};
 #define N_BOOL_NAMES (sizeof bool_names / sizeof bool_names[0])
 
-void tank_config_set_error(tank_config_error_t *err, const char *fmt, ...)
+void tank_config_fail(tank_error_t *err, const tank_config_where_t *where, const char *fmt, ...)
 {
+    if (err == NULL) {
+        return;
+    }
+    char text[TANK_ERROR_MESSAGE_MAX];
     va_list ap;
     va_start(ap, fmt);
-    (void)vsnprintf(err->msg, sizeof err->msg, fmt, ap);
+    if (vsnprintf(text, sizeof text, fmt, ap) < 0) {
+        text[0] = '\0';
+    }
     va_end(ap);
+    if (where->file != NULL) {
+        tank_error_set_at(err, where->file, where->line, "%s", text);
+    } else {
+        tank_error_set(err, "%s: %s", where->origin, text);
+    }
+}
+
+const char *tank_config_where_text(const tank_config_where_t *where, char *buf, size_t size)
+{
+    if (where->file != NULL) {
+        (void)snprintf(buf, size, "%s:%u", where->file, where->line);
+    } else {
+        (void)snprintf(buf, size, "%s", where->origin);
+    }
+    return buf;
 }
 
 void tank_config_append(char *buf, size_t size, const char *fmt, ...)
@@ -196,24 +217,24 @@ void tank_config_store_value(const tank_config_key_t *key, void *cfg, const tank
     }
 }
 
-tank_config_status_t tank_config_parse_where(const tank_config_key_t *key, const char *where,
-                                             const char *value, tank_config_value_t *out,
-                                             tank_config_error_t *err)
+tank_config_status_t tank_config_parse_where(const tank_config_key_t *key, const tank_config_where_t *where,
+                                             const char *value, tank_config_value_t *out, tank_error_t *err)
 {
     char problem[96];
     const tank_config_status_t st = parse_value(key, value, out, problem, sizeof problem);
     if (st != TANK_CONFIG_OK) {
-        char allowed[TANK_CONFIG_ERROR_MAX / 2];
-        tank_config_set_error(err, "%s: [%s] %s = '%.*s': %s; allowed: %s", where, key->section, key->key,
-                              TANK_CONFIG_NAME_SHOWN_MAX, value, problem,
-                              tank_config_format_allowed(key, allowed, sizeof allowed));
+        char allowed[TANK_ERROR_MESSAGE_MAX / 2];
+        tank_config_fail(err, where, "[%s] %s = '%.*s': %s; allowed: %s", key->section, key->key,
+                         TANK_CONFIG_NAME_SHOWN_MAX, value, problem,
+                         tank_config_format_allowed(key, allowed, sizeof allowed));
     }
     return st;
 }
 
-/* Validates and stores one value; on error the message starts with where (e.g. "file.ini:3"). */
-static tank_config_status_t apply_value(const tank_config_key_t *key, void *cfg, const char *where,
-                                        const char *value, tank_config_error_t *err)
+/* Validates and stores one value; an error is placed at where. */
+static tank_config_status_t apply_value(const tank_config_key_t *key, void *cfg,
+                                        const tank_config_where_t *where, const char *value,
+                                        tank_error_t *err)
 {
     tank_config_value_t v;
     const tank_config_status_t st = tank_config_parse_where(key, where, value, &v, err);
@@ -251,9 +272,9 @@ bool tank_config_key_is(const tank_config_key_t *key, const char *section, const
 }
 
 /* The "unknown section/key" message with the list of what exists. */
-tank_config_status_t tank_config_lookup(const tank_config_schema_t *schema, const char *where,
+tank_config_status_t tank_config_lookup(const tank_config_schema_t *schema, const tank_config_where_t *where,
                                         const char *section, const char *key, const char *value,
-                                        const tank_config_key_t **found, tank_config_error_t *err)
+                                        const tank_config_key_t **found, tank_error_t *err)
 {
     *found = tank_config_find(schema, section, key);
     if (*found != NULL) {
@@ -264,13 +285,14 @@ tank_config_status_t tank_config_lookup(const tank_config_schema_t *schema, cons
         if (strcmp(a->old_section, section) == 0 && strcmp(a->old_key, key) == 0) {
             *found = tank_config_find(schema, a->section, a->key);
             if (*found != NULL) {
+                char place[TANK_ERROR_MESSAGE_MAX / 2];
                 fprintf(stderr, "%s: %s: warning: [%s] %s is deprecated; use [%s] %s\n", schema->program,
-                        where, section, key, a->section, a->key);
+                        tank_config_where_text(where, place, sizeof place), section, key, a->section, a->key);
                 return TANK_CONFIG_OK;
             }
         }
     }
-    char allowed[TANK_CONFIG_ERROR_MAX / 2] = "";
+    char allowed[TANK_ERROR_MESSAGE_MAX / 2] = "";
     if (!section_exists(schema, section)) {
         for (size_t i = 0; i < schema->n_keys; i++) {
             const char *s = schema->keys[i].section;
@@ -279,13 +301,12 @@ tank_config_status_t tank_config_lookup(const tank_config_schema_t *schema, cons
             }
         }
         if (section[0] == '\0') {
-            tank_config_set_error(err, "%s: %.*s = '%.*s': key outside any section; allowed: %s", where,
-                                  TANK_CONFIG_NAME_SHOWN_MAX, key, TANK_CONFIG_NAME_SHOWN_MAX, value,
-                                  allowed);
+            tank_config_fail(err, where, "%.*s = '%.*s': key outside any section; allowed: %s",
+                             TANK_CONFIG_NAME_SHOWN_MAX, key, TANK_CONFIG_NAME_SHOWN_MAX, value, allowed);
         } else {
-            tank_config_set_error(err, "%s: [%.*s] %.*s = '%.*s': unknown section; allowed: %s", where,
-                                  TANK_CONFIG_NAME_SHOWN_MAX, section, TANK_CONFIG_NAME_SHOWN_MAX, key,
-                                  TANK_CONFIG_NAME_SHOWN_MAX, value, allowed);
+            tank_config_fail(err, where, "[%.*s] %.*s = '%.*s': unknown section; allowed: %s",
+                             TANK_CONFIG_NAME_SHOWN_MAX, section, TANK_CONFIG_NAME_SHOWN_MAX, key,
+                             TANK_CONFIG_NAME_SHOWN_MAX, value, allowed);
         }
         return TANK_CONFIG_ERR_UNKNOWN_SECTION;
     }
@@ -295,13 +316,13 @@ tank_config_status_t tank_config_lookup(const tank_config_schema_t *schema, cons
                                schema->keys[i].key);
         }
     }
-    tank_config_set_error(err, "%s: [%.*s] %.*s = '%.*s': unknown key in [%.*s]; allowed: %s", where,
-                          TANK_CONFIG_NAME_SHOWN_MAX, section, TANK_CONFIG_NAME_SHOWN_MAX, key,
-                          TANK_CONFIG_NAME_SHOWN_MAX, value, TANK_CONFIG_NAME_SHOWN_MAX, section, allowed);
+    tank_config_fail(err, where, "[%.*s] %.*s = '%.*s': unknown key in [%.*s]; allowed: %s",
+                     TANK_CONFIG_NAME_SHOWN_MAX, section, TANK_CONFIG_NAME_SHOWN_MAX, key,
+                     TANK_CONFIG_NAME_SHOWN_MAX, value, TANK_CONFIG_NAME_SHOWN_MAX, section, allowed);
     return TANK_CONFIG_ERR_UNKNOWN_KEY;
 }
 
-static tank_config_status_t check_key_entry(const tank_config_key_t *key, tank_config_error_t *err)
+static tank_config_status_t check_key_entry(const tank_config_key_t *key, tank_error_t *err)
 {
     size_t want = 0;
     switch (key->type) {
@@ -335,22 +356,22 @@ static tank_config_status_t check_key_entry(const tank_config_key_t *key, tank_c
         problem = "min > max";
     }
     if (problem != NULL) {
-        tank_config_set_error(err, "key table: [%s] %s (%s): %s", key->section != NULL ? key->section : "?",
-                              key->key != NULL ? key->key : "?", tank_config_type_name(key->type), problem);
+        tank_error_set(err, "key table: [%s] %s (%s): %s", key->section != NULL ? key->section : "?",
+                       key->key != NULL ? key->key : "?", tank_config_type_name(key->type), problem);
         return TANK_CONFIG_ERR_SCHEMA;
     }
     return TANK_CONFIG_OK;
 }
 
-tank_config_status_t tank_config_defaults(const tank_config_schema_t *schema, void *cfg,
-                                          tank_config_error_t *err)
+tank_config_status_t tank_config_defaults(const tank_config_schema_t *schema, void *cfg, tank_error_t *err)
 {
-    err->msg[0] = '\0';
+    tank_error_clear(err);
+    const tank_config_where_t where = {.origin = "default"};
     for (size_t i = 0; i < schema->n_keys; i++) {
         const tank_config_key_t *key = &schema->keys[i];
         tank_config_status_t st = check_key_entry(key, err);
         if (st == TANK_CONFIG_OK) {
-            st = apply_value(key, cfg, "default", key->default_text, err);
+            st = apply_value(key, cfg, &where, key->default_text, err);
         }
         if (st != TANK_CONFIG_OK) {
             return st;
@@ -359,8 +380,8 @@ tank_config_status_t tank_config_defaults(const tank_config_schema_t *schema, vo
     for (size_t i = 0; i < schema->n_aliases; i++) {
         const tank_config_alias_t *a = &schema->aliases[i];
         if (tank_config_find(schema, a->section, a->key) == NULL) {
-            tank_config_set_error(err, "key table: alias [%s] %s names [%s] %s, which is not a key",
-                                  a->old_section, a->old_key, a->section, a->key);
+            tank_error_set(err, "key table: alias [%s] %s names [%s] %s, which is not a key", a->old_section,
+                           a->old_key, a->section, a->key);
             return TANK_CONFIG_ERR_SCHEMA;
         }
     }
@@ -380,7 +401,7 @@ typedef struct {
     void *cfg;
     const char *name;
     tank_lines_t *src;
-    tank_config_error_t *err;
+    tank_error_t *err;
     tank_config_status_t status; /* first handler error */
     unsigned error_line;         /* its line, 0 if none */
 } ini_ctx_t;
@@ -391,12 +412,11 @@ static int ini_handler_cb(void *user, const char *section, const char *name, con
     if (ctx->error_line != 0) {
         return 1; /* only the first error is reported */
     }
-    char where[TANK_CONFIG_ERROR_MAX / 2];
-    (void)snprintf(where, sizeof where, "%s:%u", ctx->name, ctx->src->line);
+    const tank_config_where_t where = {.file = ctx->name, .line = ctx->src->line};
     const tank_config_key_t *key = NULL;
-    tank_config_status_t st = tank_config_lookup(ctx->schema, where, section, name, value, &key, ctx->err);
+    tank_config_status_t st = tank_config_lookup(ctx->schema, &where, section, name, value, &key, ctx->err);
     if (st == TANK_CONFIG_OK) {
-        st = apply_value(key, ctx->cfg, where, value, ctx->err);
+        st = apply_value(key, ctx->cfg, &where, value, ctx->err);
     }
     if (st != TANK_CONFIG_OK) {
         ctx->status = st;
@@ -407,10 +427,10 @@ static int ini_handler_cb(void *user, const char *section, const char *name, con
 }
 
 static tank_config_status_t load_source(const tank_config_schema_t *schema, void *cfg, const char *name,
-                                        tank_lines_t *src, tank_config_error_t *err)
+                                        tank_lines_t *src, tank_error_t *err)
 {
     ini_ctx_t ctx = {.schema = schema, .cfg = cfg, .name = name, .src = src, .err = err};
-    err->msg[0] = '\0';
+    tank_error_clear(err);
     const int rc = ini_parse_stream(ini_reader_cb, src, ini_handler_cb, &ctx);
     /* Report whichever problem comes first in the file: a too-long line, a syntax error (inih's own line
      * number when our handler had no error there) or a value error. */
@@ -419,35 +439,36 @@ static tank_config_status_t load_source(const tank_config_schema_t *schema, void
     if (rc > 0 && (first == 0 || (unsigned)rc < first)) {
         first = (unsigned)rc;
         st = TANK_CONFIG_ERR_SYNTAX;
-        tank_config_set_error(
-            err, "%s:%d: syntax error; allowed: '[section]', 'key = value', '; comment' or '# comment'", name,
-            rc);
+        tank_error_set_at(err, name, first,
+                          "syntax error; allowed: '[section]', 'key = value', '; comment' or '# comment'");
     }
     if (src->long_line != 0 && (first == 0 || src->long_line <= first)) {
         st = TANK_CONFIG_ERR_LINE_TOO_LONG;
-        tank_config_set_error(err, "%s:%u: line too long; allowed: at most %d characters", name,
-                              src->long_line, TANK_CONFIG_LINE_MAX - 3);
+        tank_error_set_at(err, name, src->long_line, "line too long; allowed: at most %d characters",
+                          TANK_CONFIG_LINE_MAX - 3);
     }
     if (rc < 0 && st == TANK_CONFIG_OK) {
         st = TANK_CONFIG_ERR_OPEN;
-        tank_config_set_error(err, "%s: cannot read (inih error %d)", name, rc);
+        tank_error_set_at(err, name, 0, "cannot read (inih error %d)", rc);
     }
     return st;
 }
 
 tank_config_status_t tank_config_load_path(const char *path, tank_config_lines_fn load, void *target,
-                                           tank_config_error_t *err)
+                                           tank_error_t *err)
 {
     FILE *f = fopen(path, "r");
     if (f == NULL) {
-        tank_config_set_error(err, "%s: cannot open: %s", path, strerror(errno));
+        tank_error_set_errno(err, errno, "cannot open");
+        tank_error_locate(err, path, 0);
         return TANK_CONFIG_ERR_OPEN;
     }
     tank_lines_t src;
     tank_lines_init_stream(&src, f);
     const tank_config_status_t st = load(target, path, &src, err);
     if (fclose(f) != 0 && st == TANK_CONFIG_OK) {
-        tank_config_set_error(err, "%s: cannot close: %s", path, strerror(errno));
+        tank_error_set_errno(err, errno, "cannot close");
+        tank_error_locate(err, path, 0);
         return TANK_CONFIG_ERR_OPEN;
     }
     return st;
@@ -459,21 +480,21 @@ typedef struct {
 } ini_target_t;
 
 static tank_config_status_t load_ini_lines(void *target, const char *name, tank_lines_t *src,
-                                           tank_config_error_t *err)
+                                           tank_error_t *err)
 {
     const ini_target_t *t = target;
     return load_source(t->schema, t->cfg, name, src, err);
 }
 
 tank_config_status_t tank_config_load_file(const tank_config_schema_t *schema, void *cfg, const char *path,
-                                           tank_config_error_t *err)
+                                           tank_error_t *err)
 {
     ini_target_t target = {.schema = schema, .cfg = cfg};
     return tank_config_load_path(path, load_ini_lines, &target, err);
 }
 
 tank_config_status_t tank_config_load_string(const tank_config_schema_t *schema, void *cfg, const char *name,
-                                             const char *text, tank_config_error_t *err)
+                                             const char *text, tank_error_t *err)
 {
     tank_lines_t src;
     tank_lines_init_text(&src, text);
@@ -502,28 +523,29 @@ bool tank_config_split_dotted(const char *dotted, size_t len, char *section, cha
 
 tank_config_status_t tank_config_set_key(const tank_config_schema_t *schema, void *cfg, const char *origin,
                                          const char *section, const char *key, const char *value,
-                                         tank_config_error_t *err)
+                                         tank_error_t *err)
 {
-    err->msg[0] = '\0';
+    tank_error_clear(err);
+    const tank_config_where_t where = {.origin = origin};
     const tank_config_key_t *entry = NULL;
-    const tank_config_status_t st = tank_config_lookup(schema, origin, section, key, value, &entry, err);
+    const tank_config_status_t st = tank_config_lookup(schema, &where, section, key, value, &entry, err);
     if (st != TANK_CONFIG_OK) {
         return st;
     }
-    return apply_value(entry, cfg, origin, value, err);
+    return apply_value(entry, cfg, &where, value, err);
 }
 
 tank_config_status_t tank_config_set(const tank_config_schema_t *schema, void *cfg, const char *assignment,
-                                     tank_config_error_t *err)
+                                     tank_error_t *err)
 {
-    char origin[TANK_CONFIG_ERROR_MAX / 4];
+    char origin[TANK_ERROR_MESSAGE_MAX / 4];
     (void)snprintf(origin, sizeof origin, "--set %s", assignment);
     const char *eq = strchr(assignment, '=');
     char section[TANK_CONFIG_NAME_SHOWN_MAX];
     char key[TANK_CONFIG_NAME_SHOWN_MAX];
     if (eq == NULL ||
         !tank_config_split_dotted(assignment, (size_t)(eq - assignment), section, key, sizeof section)) {
-        tank_config_set_error(err, "%s: expected SECTION.KEY=VALUE (e.g. setpoint.h2=10)", origin);
+        tank_error_set(err, "%s: expected SECTION.KEY=VALUE (e.g. setpoint.h2=10)", origin);
         return TANK_CONFIG_ERR_SYNTAX;
     }
     return tank_config_set_key(schema, cfg, origin, section, key, eq + 1, err);

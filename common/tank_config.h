@@ -16,14 +16,16 @@
  *   TANK_CONFIG_ENUM   -> int         index into names (a NULL-terminated list; exact, case-sensitive)
  *   TANK_CONFIG_STRING -> char[size]  at most size - 1 characters
  *
- * Error messages (tank_config_error_t.msg) always name the place, the key, the value, the problem and
- * what is allowed:
+ * Errors: each call returns a tank_config_status_t and fills the caller's tank_error_t (tank_error.h; may be
+ * NULL) with the file and 1-based line (file "" for --set, shortcuts and defaults, whose origin starts the
+ * message instead) and a message that names the key, the value, the problem and what is allowed; as
+ * tank_error_format writes it:
  *   FILE:LINE: [section] key = 'value': <problem>; allowed: <range or names>
  * Problems: unknown section, unknown key in [section], not a number, not an integer, out of range,
  * unknown name, not a boolean, too long, not a run-time key (events), and for whole lines: syntax error,
  * line too long, cannot open.
  *
- * No global mutable state, no allocation: the caller owns the config struct, the error buffer and the
+ * No global mutable state, no allocation: the caller owns the config struct, the error record and the
  * storage of the events array. inih reads the file on the stack.
  */
 #ifndef TANK_CONFIG_H
@@ -33,6 +35,8 @@
 #include <stddef.h>
 #include <stdint.h>
 #include <stdio.h>
+
+#include "tank_error.h"
 
 typedef enum {
     TANK_CONFIG_DOUBLE = 0,
@@ -44,7 +48,7 @@ typedef enum {
 
 typedef enum {
     TANK_CONFIG_OK = 0,
-    TANK_CONFIG_ERR_OPEN,            /* file cannot be opened (message has strerror) */
+    TANK_CONFIG_ERR_OPEN,            /* file cannot be opened, read or closed (err->sys_errno) */
     TANK_CONFIG_ERR_SYNTAX,          /* a line that is neither [section], key = value nor a comment */
     TANK_CONFIG_ERR_LINE_TOO_LONG,   /* a line longer than TANK_CONFIG_LINE_MAX - 2 characters */
     TANK_CONFIG_ERR_UNKNOWN_SECTION, /* section not in the table */
@@ -56,6 +60,8 @@ typedef enum {
     TANK_CONFIG_ERR_EVENT_ORDER,     /* event time before the previous event's */
     TANK_CONFIG_ERR_EVENTS_FULL,     /* more events than the storage holds */
     TANK_CONFIG_ERR_SCHEMA,          /* the key table itself is wrong (a programming error) */
+    TANK_CONFIG_ERR_CONFLICT,        /* values valid one by one contradict each other (a process's cross-key
+                                      * check, e.g. level1.range_min >= level1.range_max) */
 } tank_config_status_t;
 
 typedef struct {
@@ -95,38 +101,32 @@ typedef struct {
     size_t n_aliases;
 } tank_config_schema_t;
 
-#define TANK_CONFIG_ERROR_MAX 640
-typedef struct {
-    char msg[TANK_CONFIG_ERROR_MAX]; /* "" after success */
-} tank_config_error_t;
-
 /* Longest accepted line (config and events files), including newline and NUL. */
 #define TANK_CONFIG_LINE_MAX 200
 
 /* Checks the table (types, sizes, names, ranges) and stores every default into cfg. An error here is a
  * bug in the table (TANK_CONFIG_ERR_SCHEMA or the value error of the default). */
-tank_config_status_t tank_config_defaults(const tank_config_schema_t *schema, void *cfg,
-                                          tank_config_error_t *err);
+tank_config_status_t tank_config_defaults(const tank_config_schema_t *schema, void *cfg, tank_error_t *err);
 
 /* Loads an INI file over the values already in cfg (call tank_config_defaults first). Stops reporting at
  * the first error; on error cfg may hold some of the file's earlier values (the process must not start). */
 tank_config_status_t tank_config_load_file(const tank_config_schema_t *schema, void *cfg, const char *path,
-                                           tank_config_error_t *err);
+                                           tank_error_t *err);
 
 /* Same for INI text in memory; name stands for the file name in messages. */
 tank_config_status_t tank_config_load_string(const tank_config_schema_t *schema, void *cfg, const char *name,
-                                             const char *text, tank_config_error_t *err);
+                                             const char *text, tank_error_t *err);
 
-/* One "section.key=value" assignment (the argument of --set). Errors read
+/* One "section.key=value" assignment (the argument of --set). Error messages read
  * "--set section.key=value: [section] key = 'value': <problem>; allowed: ...". */
 tank_config_status_t tank_config_set(const tank_config_schema_t *schema, void *cfg, const char *assignment,
-                                     tank_config_error_t *err);
+                                     tank_error_t *err);
 
 /* One value for a known section/key, validated like a file value; origin prefixes the message (e.g.
  * "--setpoint"). */
 tank_config_status_t tank_config_set_key(const tank_config_schema_t *schema, void *cfg, const char *origin,
                                          const char *section, const char *key, const char *value,
-                                         tank_config_error_t *err);
+                                         tank_error_t *err);
 
 /* The table entry for section/key, or NULL. */
 const tank_config_key_t *tank_config_find(const tank_config_schema_t *schema, const char *section,

@@ -58,10 +58,9 @@ static void runtime_keys(const tank_config_schema_t *schema, char *buf, size_t s
 
 static tank_config_status_t parse_event_line(tank_config_events_t *self, const tank_config_schema_t *schema,
                                              const char *name, unsigned line_no, char *line,
-                                             tank_config_error_t *err)
+                                             tank_error_t *err)
 {
-    char where[TANK_CONFIG_ERROR_MAX / 4];
-    (void)snprintf(where, sizeof where, "%s:%u", name, line_no);
+    const tank_config_where_t where = {.file = name, .line = line_no};
     char *p = line;
     char *t_text = next_token(&p);
     if (t_text == NULL) {
@@ -71,58 +70,59 @@ static tank_config_status_t parse_event_line(tank_config_events_t *self, const t
     char *value = key_text != NULL ? next_token(&p) : NULL;
     char *extra = value != NULL ? next_token(&p) : NULL;
     if (value == NULL || extra != NULL) {
-        tank_config_set_error(
-            err,
-            "%s: expected 'T_S SECTION.KEY VALUE' (e.g. '10.0 setpoint.h2 10'); allowed: three fields "
-            "and a '#' comment",
-            where);
+        tank_error_set_at(
+            err, name, line_no,
+            "expected 'T_S SECTION.KEY VALUE' (e.g. '10.0 setpoint.h2 10'); allowed: three fields "
+            "and a '#' comment");
         return TANK_CONFIG_ERR_EVENT_SYNTAX;
     }
     char *end = NULL;
     const double t_s = strtod(t_text, &end);
     if (*end != '\0' || !isfinite(t_s) || t_s < 0.0 || t_s > 1e9) {
-        tank_config_set_error(err, "%s: time '%.*s': not a time; allowed: seconds 0 .. 1e9", where,
-                              TANK_CONFIG_NAME_SHOWN_MAX, t_text);
+        tank_error_set_at(err, name, line_no, "time '%.*s': not a time; allowed: seconds 0 .. 1e9",
+                          TANK_CONFIG_NAME_SHOWN_MAX, t_text);
         return TANK_CONFIG_ERR_EVENT_SYNTAX;
     }
     const uint64_t t_us = (uint64_t)llround(t_s * 1e6);
     if (self->count > 0 && t_us < self->items[self->count - 1].t_us) {
-        tank_config_set_error(
-            err, "%s: time %.*s s is before the previous event's %.6g s; allowed: non-decreasing times",
-            where, TANK_CONFIG_NAME_SHOWN_MAX, t_text, (double)self->items[self->count - 1].t_us * 1e-6);
+        tank_error_set_at(err, name, line_no,
+                          "time %.*s s is before the previous event's %.6g s; allowed: non-decreasing times",
+                          TANK_CONFIG_NAME_SHOWN_MAX, t_text,
+                          (double)self->items[self->count - 1].t_us * 1e-6);
         return TANK_CONFIG_ERR_EVENT_ORDER;
     }
     char section[TANK_CONFIG_NAME_SHOWN_MAX];
     char key_name[TANK_CONFIG_NAME_SHOWN_MAX];
     if (!tank_config_split_dotted(key_text, strlen(key_text), section, key_name, sizeof section)) {
-        tank_config_set_error(err, "%s: key '%.*s': expected SECTION.KEY (e.g. setpoint.h2)", where,
-                              TANK_CONFIG_NAME_SHOWN_MAX, key_text);
+        tank_error_set_at(err, name, line_no, "key '%.*s': expected SECTION.KEY (e.g. setpoint.h2)",
+                          TANK_CONFIG_NAME_SHOWN_MAX, key_text);
         return TANK_CONFIG_ERR_EVENT_SYNTAX;
     }
     const tank_config_key_t *key = NULL;
-    tank_config_status_t st = tank_config_lookup(schema, where, section, key_name, value, &key, err);
+    tank_config_status_t st = tank_config_lookup(schema, &where, section, key_name, value, &key, err);
     if (st != TANK_CONFIG_OK) {
         return st;
     }
     if (!key->runtime) {
-        char allowed[TANK_CONFIG_ERROR_MAX / 2];
+        char allowed[TANK_ERROR_MESSAGE_MAX / 2];
         runtime_keys(schema, allowed, sizeof allowed);
-        tank_config_set_error(err, "%s: [%s] %s = '%.*s': not a run-time key; allowed: %s", where,
-                              key->section, key->key, TANK_CONFIG_NAME_SHOWN_MAX, value, allowed);
+        tank_error_set_at(err, name, line_no, "[%s] %s = '%.*s': not a run-time key; allowed: %s",
+                          key->section, key->key, TANK_CONFIG_NAME_SHOWN_MAX, value, allowed);
         return TANK_CONFIG_ERR_NOT_RUNTIME;
     }
     if (self->count >= self->capacity) {
-        tank_config_set_error(err, "%s: too many events; allowed: at most %zu", where, self->capacity);
+        tank_error_set_at(err, name, line_no, "too many events; allowed: at most %zu", self->capacity);
         return TANK_CONFIG_ERR_EVENTS_FULL;
     }
     if (strlen(value) >= TANK_CONFIG_VALUE_MAX) {
-        tank_config_set_error(
-            err, "%s: [%s] %s = '%.*s...': too long; allowed: at most %d characters in an events file", where,
-            key->section, key->key, TANK_CONFIG_NAME_SHOWN_MAX, value, TANK_CONFIG_VALUE_MAX - 1);
+        tank_error_set_at(err, name, line_no,
+                          "[%s] %s = '%.*s...': too long; allowed: at most %d characters in an events file",
+                          key->section, key->key, TANK_CONFIG_NAME_SHOWN_MAX, value,
+                          TANK_CONFIG_VALUE_MAX - 1);
         return TANK_CONFIG_ERR_BAD_VALUE;
     }
     tank_config_event_t *ev = &self->items[self->count];
-    st = tank_config_parse_where(key, where, value, &ev->value, err);
+    st = tank_config_parse_where(key, &where, value, &ev->value, err);
     if (st != TANK_CONFIG_OK) {
         return st;
     }
@@ -135,14 +135,14 @@ static tank_config_status_t parse_event_line(tank_config_events_t *self, const t
 }
 
 static tank_config_status_t load_events(tank_config_events_t *self, const tank_config_schema_t *schema,
-                                        const char *name, tank_lines_t *src, tank_config_error_t *err)
+                                        const char *name, tank_lines_t *src, tank_error_t *err)
 {
-    err->msg[0] = '\0';
+    tank_error_clear(err);
     char line[TANK_CONFIG_LINE_MAX];
     while (tank_lines_read(src, line, (int)sizeof line) != NULL) {
         if (src->long_line != 0) {
-            tank_config_set_error(err, "%s:%u: line too long; allowed: at most %d characters", name,
-                                  src->long_line, TANK_CONFIG_LINE_MAX - 3);
+            tank_error_set_at(err, name, src->long_line, "line too long; allowed: at most %d characters",
+                              TANK_CONFIG_LINE_MAX - 3);
             return TANK_CONFIG_ERR_LINE_TOO_LONG;
         }
         const tank_config_status_t st = parse_event_line(self, schema, name, src->line, line, err);
@@ -151,7 +151,8 @@ static tank_config_status_t load_events(tank_config_events_t *self, const tank_c
         }
     }
     if (tank_lines_failed(src)) {
-        tank_config_set_error(err, "%s: read error", name);
+        tank_error_set_errno(err, errno, "read error");
+        tank_error_locate(err, name, 0);
         return TANK_CONFIG_ERR_OPEN;
     }
     return TANK_CONFIG_OK;
@@ -163,7 +164,7 @@ typedef struct {
 } events_target_t;
 
 static tank_config_status_t load_event_lines(void *target, const char *name, tank_lines_t *src,
-                                             tank_config_error_t *err)
+                                             tank_error_t *err)
 {
     const events_target_t *t = target;
     return load_events(t->events, t->schema, name, src, err);
@@ -171,7 +172,7 @@ static tank_config_status_t load_event_lines(void *target, const char *name, tan
 
 tank_config_status_t tank_config_events_load_file(tank_config_events_t *self,
                                                   const tank_config_schema_t *schema, const char *path,
-                                                  tank_config_error_t *err)
+                                                  tank_error_t *err)
 {
     events_target_t target = {.events = self, .schema = schema};
     return tank_config_load_path(path, load_event_lines, &target, err);
@@ -179,7 +180,7 @@ tank_config_status_t tank_config_events_load_file(tank_config_events_t *self,
 
 tank_config_status_t tank_config_events_load_string(tank_config_events_t *self,
                                                     const tank_config_schema_t *schema, const char *name,
-                                                    const char *text, tank_config_error_t *err)
+                                                    const char *text, tank_error_t *err)
 {
     tank_lines_t src;
     tank_lines_init_text(&src, text);

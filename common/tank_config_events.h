@@ -1,8 +1,8 @@
 /*
  * tank_config_events: timed run-time changes, events files of "T_S SECTION.KEY VALUE" lines ('#'
  * comments, non-decreasing T), validated against a tank_config schema: only run-time keys, values checked
- * like file values, messages in tank_config's form ("FILE:LINE: [section] key = 'value': <problem>;
- * allowed: ..."; tank_config.h).
+ * like file values, errors in tank_config's form (file and line in the tank_error_t, message "[section] key =
+ * 'value': <problem>; allowed: ..."; tank_config.h).
  *
  * No global mutable state, no allocation: the caller owns the storage of the events array.
  */
@@ -39,10 +39,10 @@ void tank_config_events_init(tank_config_events_t *self, tank_config_event_t *st
  * events already appended stay (the process must not start). */
 tank_config_status_t tank_config_events_load_file(tank_config_events_t *self,
                                                   const tank_config_schema_t *schema, const char *path,
-                                                  tank_config_error_t *err);
+                                                  tank_error_t *err);
 tank_config_status_t tank_config_events_load_string(tank_config_events_t *self,
                                                     const tank_config_schema_t *schema, const char *name,
-                                                    const char *text, tank_config_error_t *err);
+                                                    const char *text, tank_error_t *err);
 
 /* The next event whose time has come (t_us <= now_us), advancing past it, or NULL if none is due. Call it
  * in a loop at the start of each period: events with equal times come out in file order. */

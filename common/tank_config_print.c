@@ -34,7 +34,7 @@ int tank_config_print_markdown(const tank_config_schema_t *schema, FILE *out)
                 return -1;
             }
         }
-        char allowed[TANK_CONFIG_ERROR_MAX / 2];
+        char allowed[TANK_ERROR_MESSAGE_MAX / 2];
         (void)tank_config_format_allowed(key, allowed, sizeof allowed);
         if (key->type == TANK_CONFIG_DOUBLE || key->type == TANK_CONFIG_INT) {
             /* The unit has its own column. */

@@ -66,6 +66,18 @@ void tank_error_set_errno(tank_error_t *err, int sys_errno, const char *fmt, ...
     (void)snprintf(err->message + used, sizeof err->message - used, ": %s", strerror(sys_errno));
 }
 
+void tank_error_locate(tank_error_t *err, const char *file, unsigned line)
+{
+    if (err == NULL) {
+        return;
+    }
+    err->file[0] = '\0';
+    if (file != NULL) {
+        (void)snprintf(err->file, sizeof err->file, "%s", file);
+    }
+    err->line = line;
+}
+
 const char *tank_error_format(const tank_error_t *err, char *buf, size_t size)
 {
     if (size == 0) {

@@ -39,6 +39,10 @@ void tank_error_set_at(tank_error_t *err, const char *file, unsigned line, const
 void tank_error_set_errno(tank_error_t *err, int sys_errno, const char *fmt, ...)
     __attribute__((format(printf, 3, 4)));
 
+/* Places a failure already set (by a call that did not know the file) at line of file (NULL = none),
+ * keeping its message and sys_errno. NULL err is ignored. */
+void tank_error_locate(tank_error_t *err, const char *file, unsigned line);
+
 /* The text a user sees: "file:line: message", "file: message" or "message". Writes at most size bytes
  * (always terminated when size > 0) and returns buf. */
 const char *tank_error_format(const tank_error_t *err, char *buf, size_t size);

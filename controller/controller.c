@@ -56,9 +56,9 @@ static pid_config_t pid_config(const controller_config_t *cfg)
 bool controller_init(controller_t *self, const controller_config_t *cfg, const fuzzy_config_t *fis,
                      const controller_bus_t *bus, char *why, size_t why_size)
 {
-    tank_config_error_t err = {{0}};
+    tank_error_t err;
     if (!controller_config_check(cfg, &err)) {
-        return fail(why, why_size, "", err.msg);
+        return fail(why, why_size, "", err.message);
     }
     if (bus == NULL || bus->send_pump_cmd == NULL || bus->send_sync == NULL || bus->send_status == NULL ||
         bus->send_emcy == NULL || bus->send_heartbeat == NULL) {

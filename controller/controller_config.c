@@ -321,7 +321,8 @@ static const tank_config_key_t keys[] = {
      .max = 1000.0,
      .unit = "cm^(5/2)/s",
      .default_text = "14.3",
-     .help = "tank-1 outlet coefficient (paper Table I, whose unit cm^(3/2)/s is a slip), for the steady-state checks",
+     .help = "tank-1 outlet coefficient (paper Table I, whose unit cm^(3/2)/s is a slip), for the "
+             "steady-state checks",
      F(rig.a1)},
     {.section = "rig",
      .key = "a2",
@@ -443,7 +444,7 @@ const tank_config_schema_t *controller_config_schema(void)
     return &schema;
 }
 
-bool controller_config_defaults(controller_config_t *cfg, tank_config_error_t *err)
+bool controller_config_defaults(controller_config_t *cfg, tank_error_t *err)
 {
     return tank_config_defaults(&schema, cfg, err) == TANK_CONFIG_OK;
 }
@@ -511,19 +512,18 @@ bool controller_setpoint_check(const controller_config_t *cfg, double h2_cm, cha
     return true;
 }
 
-bool controller_config_check(const controller_config_t *cfg, tank_config_error_t *err)
+bool controller_config_check(const controller_config_t *cfg, tank_error_t *err)
 {
     const double period = cfg->time.period_s;
     const double hh_release = cfg->supervisor.high_high_cm - cfg->supervisor.hh_hysteresis_cm;
     if (!(cfg->setpoint.min_cm < cfg->setpoint.max_cm)) {
-        (void)snprintf(err->msg, sizeof err->msg,
-                       "setpoint.min = %.4g cm must be below setpoint.max = %.4g cm", cfg->setpoint.min_cm,
-                       cfg->setpoint.max_cm);
+        tank_error_set(err, "setpoint.min = %.4g cm must be below setpoint.max = %.4g cm",
+                       cfg->setpoint.min_cm, cfg->setpoint.max_cm);
         return false;
     }
     if (!(cfg->setpoint.h1_max_cm < hh_release)) {
-        (void)snprintf(
-            err->msg, sizeof err->msg,
+        tank_error_set(
+            err,
             "setpoint.h1_max = %.4g cm must be below supervisor.high_high - supervisor.hh_hysteresis = "
             "%.4g cm, or a reachable setpoint would run into the high-high interlock",
             cfg->setpoint.h1_max_cm, hh_release);
@@ -539,16 +539,16 @@ bool controller_config_check(const controller_config_t *cfg, tank_config_error_t
     };
     for (size_t i = 0; i < sizeof timeouts / sizeof timeouts[0]; i++) {
         if (timeouts[i].value < period) {
-            (void)snprintf(err->msg, sizeof err->msg,
+            tank_error_set(err,
                            "%s = %.4g s is shorter than time.period = %.4g s; allowed: "
                            ">= one period",
                            timeouts[i].name, timeouts[i].value, period);
             return false;
         }
     }
-    char why[TANK_CONFIG_ERROR_MAX - 32];
+    char why[TANK_ERROR_MESSAGE_MAX - 32];
     if (!controller_setpoint_check(cfg, cfg->setpoint.h2_cm, why, sizeof why)) {
-        (void)snprintf(err->msg, sizeof err->msg, "setpoint.h2: %s", why);
+        tank_error_set(err, "setpoint.h2: %s", why);
         return false;
     }
     return true;

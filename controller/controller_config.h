@@ -125,12 +125,12 @@ typedef struct {
 const tank_config_schema_t *controller_config_schema(void);
 
 /* Fills cfg with the table's defaults. Returns false only if the table itself is broken (err says how). */
-bool controller_config_defaults(controller_config_t *cfg, tank_config_error_t *err);
+bool controller_config_defaults(controller_config_t *cfg, tank_error_t *err);
 
 /* Cross-key checks after loading: setpoint.min < setpoint.max, h1_max below high_high, the setpoint
  * feasible (see controller_setpoint_check), timeouts of at least one period. Returns false with a
  * message naming the keys and the limit. */
-bool controller_config_check(const controller_config_t *cfg, tank_config_error_t *err);
+bool controller_config_check(const controller_config_t *cfg, tank_error_t *err);
 
 /* Steady state of the rig for a tank-2 level h2_cm (corrected model, docs/paper.md, eq. (2)/(7)):
  * a2 sqrt(H2) = a3 sqrt(H1 - H2)  =>  H1 = H2 (1 + (a2/a3)^2);  Qp = a1 sqrt(H1) + a2 sqrt(H2). */

@@ -298,18 +298,18 @@ static int start(const controller_config_t *cfg, const char *events_path, bool r
                  controller_node_t *node, fuzzy_config_t *fis, tank_config_event_t *event_storage)
 {
     const tank_config_schema_t *schema = controller_config_schema();
-    tank_config_error_t err = {{0}};
+    tank_error_t err;
+    char err_text[TANK_ERROR_MESSAGE_MAX + TANK_ERROR_FILE_MAX + 16];
     /* Before the bus opens: a signal always finds the pump-off path. */
-    const int sig = tank_cli_catch_stop_signals();
-    if (sig != 0) {
-        fprintf(stderr, PROG ": sigaction failed: %s\n", strerror(-sig));
+    if (tank_cli_catch_stop_signals(&err) != TANK_CLI_OK) {
+        fprintf(stderr, PROG ": %s\n", tank_error_format(&err, err_text, sizeof err_text));
         return 1;
     }
     tank_config_events_t events;
     tank_config_events_init(&events, event_storage, MAX_EVENTS);
     if (events_path != NULL &&
         tank_config_events_load_file(&events, schema, events_path, &err) != TANK_CONFIG_OK) {
-        fprintf(stderr, PROG ": %s\n", err.msg);
+        fprintf(stderr, PROG ": %s\n", tank_error_format(&err, err_text, sizeof err_text));
         return 2;
     }
     char fis_buf[512];
@@ -441,10 +441,11 @@ int main(int argc, char **argv)
     bool rt = false;
     bool print_config = false;
     const tank_config_schema_t *schema = controller_config_schema();
-    tank_config_error_t err = {{0}};
+    tank_error_t err;
+    char err_text[TANK_ERROR_MESSAGE_MAX + TANK_ERROR_FILE_MAX + 16];
     int opt;
     while ((opt = getopt_long(argc, argv, "h", options, NULL)) != -1) {
-        bool full = false;
+        tank_cli_status_t added = TANK_CLI_OK;
         switch (opt) {
         case OPT_CONFIG:
             cli.config_path = optarg;
@@ -464,18 +465,21 @@ int main(int argc, char **argv)
             usage(stdout);
             return 0;
         case OPT_SET:
-            full = !tank_cli_add_set(&cli, optarg, &err);
+            added = tank_cli_add_set(&cli, optarg, &err);
             break;
-        default:
-            if (!tank_cli_add_shortcut(&cli, shortcuts, sizeof shortcuts / sizeof shortcuts[0], opt, optarg,
-                                       &full, &err)) {
+        default: {
+            bool is_shortcut = false;
+            added = tank_cli_add_shortcut(&cli, shortcuts, sizeof shortcuts / sizeof shortcuts[0], opt,
+                                          optarg, &is_shortcut, &err);
+            if (!is_shortcut) {
                 fprintf(stderr, "Try '" PROG " --help'.\n");
                 return 2;
             }
             break;
         }
-        if (full) {
-            fprintf(stderr, PROG ": %s\n", err.msg);
+        }
+        if (added != TANK_CLI_OK) {
+            fprintf(stderr, PROG ": %s\n", tank_error_format(&err, err_text, sizeof err_text));
             return 2;
         }
     }
@@ -487,12 +491,12 @@ int main(int argc, char **argv)
 
     static controller_config_t cfg;
     if (!controller_config_defaults(&cfg, &err)) {
-        fprintf(stderr, PROG ": internal error: %s\n", err.msg);
+        fprintf(stderr, PROG ": internal error: %s\n", tank_error_format(&err, err_text, sizeof err_text));
         return 2;
     }
     if (tank_cli_configure(&cli, schema, &cfg, &err) != TANK_CONFIG_OK ||
         !controller_config_check(&cfg, &err)) {
-        fprintf(stderr, PROG ": %s\n", err.msg);
+        fprintf(stderr, PROG ": %s\n", tank_error_format(&err, err_text, sizeof err_text));
         return 2;
     }
     if (cfg.time.mode != CONTROLLER_TIME_SCALED && fabs(cfg.time.scale - 1.0) > 1e-12) {

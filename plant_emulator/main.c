@@ -112,6 +112,13 @@ static const struct option plant_options[] = {
 };
 
 /* Options that are shortcuts for one key. */
+/* One line on stderr: "PREFIX: FILE:LINE: message" (tank_error_format). */
+static void plant_report(const char *prefix, const tank_error_t *err)
+{
+    char text[TANK_ERROR_MESSAGE_MAX + TANK_ERROR_FILE_MAX + 16];
+    fprintf(stderr, "%s: %s\n", prefix, tank_error_format(err, text, sizeof(text)));
+}
+
 static const tank_cli_shortcut_t plant_shortcuts[] = {
     {OPT_IFACE, "--iface", "can", "iface"},     {OPT_LCM_URL, "--lcm-url", "lcm", "url"},
     {OPT_TIME, "--time", "time", "mode"},       {OPT_SCALE, "--scale", "time", "scale"},
@@ -137,8 +144,9 @@ static int plant_parse_args(int argc, char **argv, plant_args_t *args)
     opterr = 0;
     int opt;
     while ((opt = getopt_long(argc, argv, ":", plant_options, NULL)) != -1) {
-        tank_config_error_t err;
-        bool full = false;
+        tank_error_t err;
+        tank_cli_status_t added = TANK_CLI_OK;
+        bool is_shortcut = false;
         switch (opt) {
         case OPT_CONFIG:
             args->cli.config_path = optarg;
@@ -172,16 +180,17 @@ static int plant_parse_args(int argc, char **argv, plant_args_t *args)
             fprintf(stderr, "tank-plant: unknown option '%s'; see tank-plant --help\n", argv[optind - 1]);
             return PLANT_EXIT_USAGE;
         case OPT_SET:
-            full = !tank_cli_add_set(&args->cli, optarg, &err);
+            added = tank_cli_add_set(&args->cli, optarg, &err);
             break;
         default:
-            (void)tank_cli_add_shortcut(&args->cli, plant_shortcuts,
-                                        sizeof(plant_shortcuts) / sizeof(plant_shortcuts[0]), opt, optarg,
-                                        &full, &err);
+            /* getopt_long returns only the options of plant_options: every other value is a shortcut. */
+            added = tank_cli_add_shortcut(&args->cli, plant_shortcuts,
+                                          sizeof(plant_shortcuts) / sizeof(plant_shortcuts[0]), opt, optarg,
+                                          &is_shortcut, &err);
             break;
         }
-        if (full) {
-            fprintf(stderr, "tank-plant: %s\n", err.msg);
+        if (added != TANK_CLI_OK) {
+            plant_report("tank-plant", &err);
             return PLANT_EXIT_USAGE;
         }
     }
@@ -204,14 +213,14 @@ static int plant_parse_args(int argc, char **argv, plant_args_t *args)
 static bool plant_load_config(const plant_args_t *args, plant_config_t *cfg)
 {
     const tank_config_schema_t *schema = plant_config_schema();
-    tank_config_error_t err;
-    if (!plant_config_defaults(cfg, &err)) {
-        fprintf(stderr, "tank-plant: internal key table error: %s\n", err.msg);
+    tank_error_t err;
+    if (plant_config_defaults(cfg, &err) != TANK_CONFIG_OK) {
+        plant_report("tank-plant: internal key table error", &err);
         return false;
     }
     if (tank_cli_configure(&args->cli, schema, cfg, &err) != TANK_CONFIG_OK ||
-        !plant_config_check(cfg, &err)) {
-        fprintf(stderr, "tank-plant: %s\n", err.msg);
+        plant_config_check(cfg, &err) != TANK_CONFIG_OK) {
+        plant_report("tank-plant", &err);
         return false;
     }
     return true;
@@ -226,10 +235,10 @@ static bool plant_load_events(const char *path, tank_config_events_t *events, ta
         return false;
     }
     tank_config_events_init(events, *storage, PLANT_MAX_EVENTS);
-    tank_config_error_t err;
+    tank_error_t err;
     if (path != NULL &&
         tank_config_events_load_file(events, plant_config_schema(), path, &err) != TANK_CONFIG_OK) {
-        fprintf(stderr, "tank-plant: %s\n", err.msg);
+        plant_report("tank-plant", &err);
         return false;
     }
     return true;
@@ -268,17 +277,17 @@ static int plant_simulate_file(const plant_args_t *args, const plant_config_t *c
         (void)fclose(in); /* read only: nothing to lose if it fails */
         return PLANT_EXIT_USAGE;
     }
-    char msg[512];
+    tank_error_t err;
     tank_model_stats_t stats;
-    const plant_simulate_status_t st = plant_simulate_run(cfg, events, in, args->input_path, out, &stats,
-                                                          tank_cli_stop_flag(), msg, sizeof(msg));
+    const plant_simulate_status_t st =
+        plant_simulate_run(cfg, events, in, args->input_path, out, &stats, tank_cli_stop_flag(), &err);
     (void)fclose(in); /* read only: nothing to lose if it fails */
     if (args->print_stats) {
         plant_print_stats(&stats);
     }
     const bool closed = to_stdout || fclose(out) == 0;
     if (st != PLANT_SIMULATE_OK) {
-        fprintf(stderr, "tank-plant simulate: %s\n", msg);
+        plant_report("tank-plant simulate", &err);
         if (st != PLANT_SIMULATE_STOPPED) {
             return st == PLANT_SIMULATE_ERR_INPUT || st == PLANT_SIMULATE_ERR_CONFIG ? PLANT_EXIT_USAGE
                                                                                      : PLANT_EXIT_RUNTIME;
@@ -525,9 +534,9 @@ int main(int argc, char **argv)
         return tank_config_print_values(plant_config_schema(), &cfg, stdout) == 0 ? PLANT_EXIT_OK
                                                                                   : PLANT_EXIT_RUNTIME;
     }
-    const int sig = tank_cli_catch_stop_signals();
-    if (sig != 0) {
-        fprintf(stderr, "tank-plant: sigaction failed: %s\n", strerror(-sig));
+    tank_error_t err;
+    if (tank_cli_catch_stop_signals(&err) != TANK_CLI_OK) {
+        plant_report("tank-plant", &err);
         return PLANT_EXIT_RUNTIME;
     }
     return args.simulate ? plant_simulate_main(&args, &cfg) : plant_run_main(&args, &cfg);

@@ -200,10 +200,10 @@ const tank_config_schema_t *plant_config_schema(void)
     return &plant_config_schema_value;
 }
 
-bool plant_config_defaults(plant_config_t *cfg, tank_config_error_t *err)
+tank_config_status_t plant_config_defaults(plant_config_t *cfg, tank_error_t *err)
 {
     memset(cfg, 0, sizeof(*cfg));
-    return tank_config_defaults(&plant_config_schema_value, cfg, err) == TANK_CONFIG_OK;
+    return tank_config_defaults(&plant_config_schema_value, cfg, err);
 }
 
 const plant_sensor_keys_t *plant_config_sensor_keys(const plant_config_t *cfg, unsigned index)
@@ -211,30 +211,31 @@ const plant_sensor_keys_t *plant_config_sensor_keys(const plant_config_t *cfg, u
     return index == 0 ? &cfg->level1 : &cfg->level2;
 }
 
-static bool plant_config_check_sensor(const plant_config_t *cfg, unsigned index, tank_config_error_t *err)
+static bool plant_config_check_sensor(const plant_config_t *cfg, unsigned index, tank_error_t *err)
 {
     const plant_sensor_keys_t *s = plant_config_sensor_keys(cfg, index);
     const unsigned n = index + 1u;
     const double plant_rate_hz = 1.0 / cfg->time.period_s;
     if (s->rate_hz * cfg->time.period_s > 1.0 + 1e-9) {
-        snprintf(
-            err->msg, sizeof(err->msg),
+        tank_error_set(
+            err,
             "configuration: [level%u] rate = '%g': faster than the plant sample rate; allowed: 0.01 .. %g Hz "
             "(1/time.period)",
             n, s->rate_hz, plant_rate_hz);
         return false;
     }
     if (!(s->range_min_cm < s->range_max_cm)) {
-        snprintf(err->msg, sizeof(err->msg),
-                 "configuration: [level%u] range_min = '%g': not below range_max = %g; allowed: range_min < "
-                 "range_max",
-                 n, s->range_min_cm, s->range_max_cm);
+        tank_error_set(
+            err,
+            "configuration: [level%u] range_min = '%g': not below range_max = %g; allowed: range_min < "
+            "range_max",
+            n, s->range_min_cm, s->range_max_cm);
         return false;
     }
     const double max_delay_s = (double)(LEVEL_SENSOR_HISTORY_LEN - 2u) * cfg->time.period_s;
     if (s->delay_s > max_delay_s) {
-        snprintf(
-            err->msg, sizeof(err->msg),
+        tank_error_set(
+            err,
             "configuration: [level%u] delay = '%g': longer than the sensor's history; allowed: 0 .. %g s "
             "(8190 * time.period)",
             n, s->delay_s, max_delay_s);
@@ -243,12 +244,12 @@ static bool plant_config_check_sensor(const plant_config_t *cfg, unsigned index,
     return true;
 }
 
-bool plant_config_check(const plant_config_t *cfg, tank_config_error_t *err)
+tank_config_status_t plant_config_check(const plant_config_t *cfg, tank_error_t *err)
 {
-    err->msg[0] = '\0';
+    tank_error_clear(err);
     for (unsigned i = 0; i < 2u; ++i) {
         if (!plant_config_check_sensor(cfg, i, err)) {
-            return false;
+            return TANK_CONFIG_ERR_CONFLICT;
         }
     }
     /* Keys whose upper end is another key's value (the key table can only hold constants). */
@@ -273,20 +274,20 @@ bool plant_config_check(const plant_config_t *cfg, tank_config_error_t *err)
     };
     for (size_t i = 0; i < sizeof(bounded) / sizeof(bounded[0]); ++i) {
         if (bounded[i].applies && bounded[i].value > bounded[i].limit) {
-            snprintf(err->msg, sizeof(err->msg), "configuration: %s = '%g': %s; allowed: 0 .. %g %s (%s)",
-                     bounded[i].key, bounded[i].value, bounded[i].problem, bounded[i].limit, bounded[i].unit,
-                     bounded[i].limit_key);
-            return false;
+            tank_error_set(err, "configuration: %s = '%g': %s; allowed: 0 .. %g %s (%s)", bounded[i].key,
+                           bounded[i].value, bounded[i].problem, bounded[i].limit, bounded[i].unit,
+                           bounded[i].limit_key);
+            return TANK_CONFIG_ERR_CONFLICT;
         }
     }
     tank_model_config_t model;
     plant_config_model(cfg, &model);
-    char msg[TANK_CONFIG_ERROR_MAX / 2];
-    if (tank_model_config_check(&model, msg, sizeof(msg)) != TANK_MODEL_OK) {
-        snprintf(err->msg, sizeof(err->msg), "configuration: model: %s", msg);
-        return false;
+    tank_error_t model_err;
+    if (tank_model_config_check(&model, &model_err) != TANK_MODEL_OK) {
+        tank_error_set(err, "configuration: model: %s", model_err.message);
+        return TANK_CONFIG_ERR_CONFLICT;
     }
-    return true;
+    return TANK_CONFIG_OK;
 }
 
 void plant_config_model(const plant_config_t *cfg, tank_model_config_t *out)

@@ -98,13 +98,15 @@ typedef struct {
 /* The key table of tank-plant. */
 const tank_config_schema_t *plant_config_schema(void);
 
-/* Stores every default. Returns false only for a bug in the table (err says what). */
-bool plant_config_defaults(plant_config_t *cfg, tank_config_error_t *err);
+/* Stores every default. Fails (TANK_CONFIG_ERR_SCHEMA or a value error) only for a bug in the table; err
+ * says what. */
+tank_config_status_t plant_config_defaults(plant_config_t *cfg, tank_error_t *err);
 
 /* Checks what single keys cannot: sensor rates against the sample period, measuring ranges, initial
  * levels against the rims, delays against the history, and the model as tank_model_config_check sees
- * it. The message names the key(s), the value and what is allowed. Returns false on a problem. */
-bool plant_config_check(const plant_config_t *cfg, tank_config_error_t *err);
+ * it. On a problem returns TANK_CONFIG_ERR_CONFLICT and err's message names the key(s), the value and what
+ * is allowed. */
+tank_config_status_t plant_config_check(const plant_config_t *cfg, tank_error_t *err);
 
 /* The model configuration the keys describe. */
 void plant_config_model(const plant_config_t *cfg, tank_model_config_t *out);

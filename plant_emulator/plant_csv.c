@@ -59,16 +59,16 @@ static bool plant_csv_number(char *field, double *out)
 }
 
 plant_csv_status_t plant_csv_reader_init(plant_csv_reader_t *self, FILE *in, const char *name,
-                                         plant_csv_error_t *err)
+                                         tank_error_t *err)
 {
     memset(self, 0, sizeof(*self));
     self->in = in;
     self->name = name;
-    err->msg[0] = '\0';
+    tank_error_clear(err);
     char buf[PLANT_CSV_LINE_MAX];
     const int r = plant_csv_read_line(self, buf, sizeof(buf));
     if (r == -2) {
-        snprintf(err->msg, sizeof(err->msg), "%s: read error", name);
+        tank_error_set_at(err, name, 0, "read error");
         return PLANT_CSV_ERR_IO;
     }
     if (r == 1) {
@@ -81,32 +81,31 @@ plant_csv_status_t plant_csv_reader_init(plant_csv_reader_t *self, FILE *in, con
             }
         }
     }
-    snprintf(err->msg, sizeof(err->msg), "%s:1: bad header; expected the first line to be 't,q_cmd'", name);
+    tank_error_set_at(err, name, 1, "bad header; expected the first line to be 't,q_cmd'");
     return PLANT_CSV_ERR_HEADER;
 }
 
 plant_csv_status_t plant_csv_next(plant_csv_reader_t *self, double *t_s, double *q_cmd_cm3s,
-                                  plant_csv_error_t *err)
+                                  tank_error_t *err)
 {
     char buf[PLANT_CSV_LINE_MAX];
     for (;;) {
         const int r = plant_csv_read_line(self, buf, sizeof(buf));
         if (r == -2) {
-            snprintf(err->msg, sizeof(err->msg), "%s:%u: read error", self->name, self->line + 1u);
+            tank_error_set_at(err, self->name, self->line + 1u, "read error");
             return PLANT_CSV_ERR_IO;
         }
         if (r == 0) {
             if (self->rows == 0) {
-                snprintf(err->msg, sizeof(err->msg),
-                         "%s:%u: no command rows after the header; expected 't,q_cmd' rows", self->name,
-                         self->line);
+                tank_error_set_at(err, self->name, self->line,
+                                  "no command rows after the header; expected 't,q_cmd' rows");
                 return PLANT_CSV_ERR_EMPTY;
             }
             return PLANT_CSV_END;
         }
         if (r == -1) {
-            snprintf(err->msg, sizeof(err->msg), "%s:%u: line longer than %d characters", self->name,
-                     self->line, PLANT_CSV_LINE_MAX - 2);
+            tank_error_set_at(err, self->name, self->line, "line longer than %d characters",
+                              PLANT_CSV_LINE_MAX - 2);
             return PLANT_CSV_ERR_SYNTAX;
         }
         if (*plant_csv_trim(buf) != '\0') {
@@ -117,36 +116,32 @@ plant_csv_status_t plant_csv_next(plant_csv_reader_t *self, double *t_s, double 
     double t = 0.0;
     double q = 0.0;
     if (comma == NULL || strchr(comma + 1, ',') != NULL) {
-        snprintf(err->msg, sizeof(err->msg), "%s:%u: expected two comma-separated numbers 't,q_cmd'",
-                 self->name, self->line);
+        tank_error_set_at(err, self->name, self->line, "expected two comma-separated numbers 't,q_cmd'");
         return PLANT_CSV_ERR_SYNTAX;
     }
     *comma = '\0';
     if (!plant_csv_number(buf, &t) || !plant_csv_number(comma + 1, &q)) {
-        snprintf(err->msg, sizeof(err->msg),
-                 "%s:%u: not a number; expected two comma-separated numbers 't,q_cmd'", self->name,
-                 self->line);
+        tank_error_set_at(err, self->name, self->line,
+                          "not a number; expected two comma-separated numbers 't,q_cmd'");
         return PLANT_CSV_ERR_SYNTAX;
     }
     if (!isfinite(t) || t < 0.0) {
-        snprintf(err->msg, sizeof(err->msg), "%s:%u: t = %g s: expected a finite time >= 0 s", self->name,
-                 self->line, t);
+        tank_error_set_at(err, self->name, self->line, "t = %g s: expected a finite time >= 0 s", t);
         return PLANT_CSV_ERR_TIME;
     }
-    if (self->rows == 0 && t != 0.0) {
-        snprintf(err->msg, sizeof(err->msg), "%s:%u: t = %g s: the first row must be at t = 0 s", self->name,
-                 self->line, t);
+    if (self->rows == 0 && t > 0.0) { /* t >= 0 here */
+        tank_error_set_at(err, self->name, self->line, "t = %g s: the first row must be at t = 0 s", t);
         return PLANT_CSV_ERR_TIME;
     }
     if (self->rows > 0 && t < self->last_t_s) {
-        snprintf(err->msg, sizeof(err->msg),
-                 "%s:%u: t = %g s is before the previous row's %g s; t must not decrease", self->name,
-                 self->line, t, self->last_t_s);
+        tank_error_set_at(err, self->name, self->line,
+                          "t = %g s is before the previous row's %g s; t must not decrease", t,
+                          self->last_t_s);
         return PLANT_CSV_ERR_TIME;
     }
     if (!isfinite(q) || q < 0.0) {
-        snprintf(err->msg, sizeof(err->msg), "%s:%u: q_cmd = %g cm^3/s: expected a finite flow >= 0 cm^3/s",
-                 self->name, self->line, q);
+        tank_error_set_at(err, self->name, self->line,
+                          "q_cmd = %g cm^3/s: expected a finite flow >= 0 cm^3/s", q);
         return PLANT_CSV_ERR_COMMAND;
     }
     self->last_t_s = t;

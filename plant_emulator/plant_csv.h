@@ -6,7 +6,8 @@
  * commanded pump flow in cm^3/s (finite, >= 0). Empty lines are skipped. Each command holds from its T
  * until the next row's T; the last row's T ends the run.
  *
- * Errors read "FILE:LINE: <problem>" and name what is allowed. No allocation; the caller owns the FILE.
+ * Errors: the status, and the caller's tank_error_t (may be NULL) with the file name, the 1-based line and a
+ * message that names the problem and what is allowed. No allocation; the caller owns the FILE.
  */
 #ifndef TANK_PLANT_CSV_H
 #define TANK_PLANT_CSV_H
@@ -15,7 +16,8 @@
 #include <stddef.h>
 #include <stdio.h>
 
-#define PLANT_CSV_ERROR_MAX 320
+#include "tank_error.h"
+
 #define PLANT_CSV_LINE_MAX 256
 
 typedef enum {
@@ -30,10 +32,6 @@ typedef enum {
 } plant_csv_status_t;
 
 typedef struct {
-    char msg[PLANT_CSV_ERROR_MAX];
-} plant_csv_error_t;
-
-typedef struct {
     FILE *in;
     const char *name;
     unsigned line; /* line number of the last line read */
@@ -43,12 +41,12 @@ typedef struct {
 
 /* Reads and checks the header. name is used in messages and must outlive the reader. */
 plant_csv_status_t plant_csv_reader_init(plant_csv_reader_t *self, FILE *in, const char *name,
-                                         plant_csv_error_t *err);
+                                         tank_error_t *err);
 
 /* Next row into *t_s, *q_cmd_cm3s: PLANT_CSV_OK, PLANT_CSV_END after the last row (PLANT_CSV_ERR_EMPTY
  * if there was none), or an error with the line number in err. */
 plant_csv_status_t plant_csv_next(plant_csv_reader_t *self, double *t_s, double *q_cmd_cm3s,
-                                  plant_csv_error_t *err);
+                                  tank_error_t *err);
 
 /* One output row (STATES.csv). */
 typedef struct {

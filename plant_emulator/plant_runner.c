@@ -404,9 +404,9 @@ plant_runner_status_t plant_runner_init(plant_runner_t *self, const plant_runner
     if (self->cfg.time.mode != PLANT_TIME_LOCKSTEP && self->clock.now_us == NULL) {
         return plant_runner_config_error(self, "time.mode", "realtime and scaled need a clock");
     }
-    tank_config_error_t cerr;
-    if (!plant_config_check(&self->cfg, &cerr)) {
-        return plant_runner_config_error(self, "configuration", cerr.msg);
+    tank_error_t cerr;
+    if (plant_config_check(&self->cfg, &cerr) != TANK_CONFIG_OK) {
+        return plant_runner_config_error(self, "configuration", cerr.message);
     }
     const tank_timebase_status_t tst =
         tank_timebase_init(&self->timebase, (tank_timebase_mode_t)self->cfg.time.mode,

@@ -153,7 +153,7 @@ typedef struct {
     tankhil_bus_stream_t stream_msgs[PLANT_RUNNER_STATS_STREAMS];
     char stream_names[PLANT_RUNNER_STATS_STREAMS][24];
     char node_name[8];
-    char error[TANK_CONFIG_ERROR_MAX + 128];
+    char error[TANK_ERROR_MESSAGE_MAX + 128];
 } plant_runner_t;
 
 /* Initialises the model, the nodes and the receiver from cfg->config. On PLANT_RUNNER_ERR_CONFIG the

@@ -36,22 +36,20 @@ static bool plant_simulate_push(plant_simulate_rows_t *rows, double t_s, double 
 }
 
 static plant_simulate_status_t plant_simulate_read(FILE *in, const char *in_name, plant_simulate_rows_t *rows,
-                                                   char *msg, size_t msg_size)
+                                                   tank_error_t *err)
 {
     plant_csv_reader_t reader;
-    plant_csv_error_t err;
-    plant_csv_status_t st = plant_csv_reader_init(&reader, in, in_name, &err);
+    plant_csv_status_t st = plant_csv_reader_init(&reader, in, in_name, err);
     while (st == PLANT_CSV_OK) {
         double t = 0.0;
         double q = 0.0;
-        st = plant_csv_next(&reader, &t, &q, &err);
+        st = plant_csv_next(&reader, &t, &q, err);
         if (st == PLANT_CSV_OK && !plant_simulate_push(rows, t, q)) {
-            snprintf(msg, msg_size, "%s: out of memory after %zu rows", in_name, rows->n);
+            tank_error_set_at(err, in_name, 0, "out of memory after %zu rows", rows->n);
             return PLANT_SIMULATE_ERR_IO;
         }
     }
     if (st != PLANT_CSV_END) {
-        snprintf(msg, msg_size, "%s", err.msg);
         return st == PLANT_CSV_ERR_IO ? PLANT_SIMULATE_ERR_IO : PLANT_SIMULATE_ERR_INPUT;
     }
     return PLANT_SIMULATE_OK;
@@ -64,15 +62,14 @@ typedef struct {
     const volatile sig_atomic_t *stop;
     double q_cmd_cm3s; /* command in force */
     double t_s;        /* time the model has reached */
-    char *msg;
-    size_t msg_size;
+    tank_error_t *err;
 } plant_simulate_t;
 
 static plant_simulate_status_t plant_simulate_failed(plant_simulate_t *sim, tank_model_status_t st,
                                                      const char *what)
 {
-    snprintf(sim->msg, sim->msg_size, "plant model failed at t = %.6f s (%s): %s: %s", sim->t_s, what,
-             tank_model_strerror(st), tank_model_last_error(&sim->model));
+    tank_error_set(sim->err, "plant model failed at t = %.6f s (%s): %s: %s", sim->t_s, what,
+                   tank_model_strerror(st), tank_model_last_error(&sim->model));
     return PLANT_SIMULATE_ERR_MODEL;
 }
 
@@ -144,7 +141,7 @@ static plant_simulate_status_t plant_simulate_write(plant_simulate_t *sim, FILE 
         .dry2 = s.dry2,
     };
     if (plant_csv_write_state(out, &row) != PLANT_CSV_OK) {
-        snprintf(sim->msg, sim->msg_size, "cannot write the output at t = %.6f s", t_s);
+        tank_error_set(sim->err, "cannot write the output at t = %.6f s", t_s);
         return PLANT_SIMULATE_ERR_IO;
     }
     return PLANT_SIMULATE_OK;
@@ -159,7 +156,7 @@ static plant_simulate_status_t plant_simulate_loop(plant_simulate_t *sim, const 
     size_t next = 1; /* first row not applied yet */
     plant_simulate_status_t st = plant_simulate_command(sim, rows->rows[0].q_cm3s);
     if (plant_csv_write_header(out) != PLANT_CSV_OK) {
-        snprintf(sim->msg, sim->msg_size, "cannot write the output header");
+        tank_error_set(sim->err, "cannot write the output header");
         return PLANT_SIMULATE_ERR_IO;
     }
     for (uint64_t k = 0; st == PLANT_SIMULATE_OK; ++k) {
@@ -177,8 +174,7 @@ static plant_simulate_status_t plant_simulate_loop(plant_simulate_t *sim, const 
             break;
         }
         if (st == PLANT_SIMULATE_OK && sim->stop != NULL && *sim->stop != 0) {
-            snprintf(sim->msg, sim->msg_size, "stopped by a signal at t = %.6f s (rows up to it written)",
-                     t_k);
+            tank_error_set(sim->err, "stopped by a signal at t = %.6f s (rows up to it written)", t_k);
             st = PLANT_SIMULATE_STOPPED;
             break;
         }
@@ -199,14 +195,14 @@ static plant_simulate_status_t plant_simulate_loop(plant_simulate_t *sim, const 
 
 plant_simulate_status_t plant_simulate_run(const plant_config_t *cfg, tank_config_events_t *events, FILE *in,
                                            const char *in_name, FILE *out, tank_model_stats_t *stats,
-                                           const volatile sig_atomic_t *stop, char *msg, size_t msg_size)
+                                           const volatile sig_atomic_t *stop, tank_error_t *err)
 {
-    msg[0] = '\0';
+    tank_error_clear(err);
     if (stats != NULL) {
         memset(stats, 0, sizeof(*stats));
     }
     plant_simulate_rows_t rows = {NULL, 0, 0};
-    plant_simulate_status_t st = plant_simulate_read(in, in_name, &rows, msg, msg_size);
+    plant_simulate_status_t st = plant_simulate_read(in, in_name, &rows, err);
     if (st != PLANT_SIMULATE_OK) {
         free(rows.rows);
         return st;
@@ -215,19 +211,18 @@ plant_simulate_status_t plant_simulate_run(const plant_config_t *cfg, tank_confi
     plant_simulate_t *sim = malloc(sizeof(*sim));
     if (sim == NULL) {
         free(rows.rows);
-        snprintf(msg, msg_size, "out of memory");
+        tank_error_set(err, "out of memory");
         return PLANT_SIMULATE_ERR_IO;
     }
     *sim = zero;
     sim->cfg = *cfg;
     sim->events = events;
     sim->stop = stop;
-    sim->msg = msg;
-    sim->msg_size = msg_size;
+    sim->err = err;
     tank_model_config_t model_cfg;
     plant_config_model(&sim->cfg, &model_cfg);
     if (tank_model_init(&sim->model, &model_cfg) != TANK_MODEL_OK) {
-        snprintf(msg, msg_size, "model: %s", tank_model_last_error(&sim->model));
+        tank_error_set(err, "model: %s", tank_model_last_error(&sim->model));
         st = PLANT_SIMULATE_ERR_CONFIG;
     } else {
         st = plant_simulate_loop(sim, &rows, out);
@@ -236,7 +231,7 @@ plant_simulate_status_t plant_simulate_run(const plant_config_t *cfg, tank_confi
         }
     }
     if ((st == PLANT_SIMULATE_OK || st == PLANT_SIMULATE_STOPPED) && fflush(out) != 0) {
-        snprintf(msg, msg_size, "cannot write the output");
+        tank_error_set(err, "cannot write the output");
         st = PLANT_SIMULATE_ERR_IO;
     }
     tank_model_destroy(&sim->model);

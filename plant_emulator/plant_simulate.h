@@ -24,24 +24,25 @@
 #include "plant_config.h"
 #include "tank_config.h"
 #include "tank_config_events.h"
+#include "tank_error.h"
 #include "tank_model.h"
 
 typedef enum {
     PLANT_SIMULATE_OK = 0,
-    PLANT_SIMULATE_ERR_INPUT,  /* malformed command file (message has FILE:LINE) */
+    PLANT_SIMULATE_ERR_INPUT,  /* malformed command file (err has the file and line) */
     PLANT_SIMULATE_ERR_CONFIG, /* the model refused the configuration */
     PLANT_SIMULATE_ERR_MODEL,  /* CVODE failed (message has the time and the CVODE flag) */
     PLANT_SIMULATE_ERR_IO,     /* writing the output failed, or out of memory */
     PLANT_SIMULATE_STOPPED,    /* *stop became non-zero: the rows up to the last sample are written */
 } plant_simulate_status_t;
 
-/* Runs the simulation; on error msg (msg_size bytes) says what went wrong. in_name names the input in
+/* Runs the simulation; on error err (may be NULL) says what went wrong. in_name names the input in
  * messages. events may be NULL; it is advanced. stats (may be NULL) receives the model's CVODE counters
  * at the end of the run (also after a model failure; all zero if the model never started). stop (may be
  * NULL; a signal handler's flag) is read once per sample period: non-zero ends the run with
- * PLANT_SIMULATE_STOPPED after the last complete row, the output flushed. */
+ * PLANT_SIMULATE_STOPPED after the last complete row, the output flushed (err then says at which time). */
 plant_simulate_status_t plant_simulate_run(const plant_config_t *cfg, tank_config_events_t *events, FILE *in,
                                            const char *in_name, FILE *out, tank_model_stats_t *stats,
-                                           const volatile sig_atomic_t *stop, char *msg, size_t msg_size);
+                                           const volatile sig_atomic_t *stop, tank_error_t *err);
 
 #endif

@@ -3,5 +3,5 @@ add_library(tank_plant_model STATIC tank_model.c tank_nonlinear.c tank_linear.c)
 target_include_directories(tank_plant_model PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(tank_plant_model
   PUBLIC SUNDIALS::cvode SUNDIALS::nvecserial SUNDIALS::sunmatrixdense SUNDIALS::sunlinsoldense
-         SUNDIALS::sunnonlinsolfixedpoint ${MATH_LIB})
+         SUNDIALS::sunnonlinsolfixedpoint tank_common ${MATH_LIB})
 tank_strict(tank_plant_model)

@@ -170,31 +170,18 @@ typedef struct {
     bool lo_open; /* value must be > lo instead of >= lo */
 } range_check_t;
 
-static void put_msg(char *msg, size_t len, const char *fmt, ...) __attribute__((format(printf, 3, 4)));
-
-static void put_msg(char *msg, size_t len, const char *fmt, ...)
-{
-    if (msg == NULL || len == 0) {
-        return;
-    }
-    va_list ap;
-    va_start(ap, fmt);
-    (void)vsnprintf(msg, len, fmt, ap);
-    va_end(ap);
-}
-
-tank_model_status_t tank_model_config_check(const tank_model_config_t *cfg, char *msg, size_t msg_len)
+tank_model_status_t tank_model_config_check(const tank_model_config_t *cfg, tank_error_t *err)
 {
     if (cfg == NULL) {
-        put_msg(msg, msg_len, "config is NULL");
+        tank_error_set(err, "config is NULL");
         return TANK_MODEL_ERR_CONFIG;
     }
     if (cfg->kind != TANK_MODEL_NONLINEAR && cfg->kind != TANK_MODEL_LINEAR_PAPER) {
-        put_msg(msg, msg_len, "kind = %d: allowed nonlinear (0) or linear_paper (1)", (int)cfg->kind);
+        tank_error_set(err, "kind = %d: allowed nonlinear (0) or linear_paper (1)", (int)cfg->kind);
         return TANK_MODEL_ERR_CONFIG;
     }
     if (cfg->integrator != TANK_MODEL_BDF_NEWTON_DENSE && cfg->integrator != TANK_MODEL_ADAMS_FIXED_POINT) {
-        put_msg(msg, msg_len, "integrator = %d: allowed bdf (0) or adams (1)", (int)cfg->integrator);
+        tank_error_set(err, "integrator = %d: allowed bdf (0) or adams (1)", (int)cfg->integrator);
         return TANK_MODEL_ERR_CONFIG;
     }
     const tank_model_linear_config_t *l = &cfg->linear;
@@ -236,20 +223,20 @@ tank_model_status_t tank_model_config_check(const tank_model_config_t *cfg, char
         const range_check_t *c = i < n_common ? &checks[i] : &linear_checks[i - n_common];
         const bool low_ok = c->lo_open ? c->value > c->lo : c->value >= c->lo;
         if (!isfinite(c->value) || !low_ok || c->value > c->hi) {
-            put_msg(msg, msg_len, "%s = %g: allowed %s%g, %g]", c->name, c->value, c->lo_open ? "(" : "[",
-                    c->lo, c->hi);
+            tank_error_set(err, "%s = %g: allowed %s%g, %g]", c->name, c->value, c->lo_open ? "(" : "[",
+                           c->lo, c->hi);
             return TANK_MODEL_ERR_CONFIG;
         }
     }
     if (cfg->max_steps_per_advance < 1) {
-        put_msg(msg, msg_len, "max_steps_per_advance = %ld: allowed >= 1", cfg->max_steps_per_advance);
+        tank_error_set(err, "max_steps_per_advance = %ld: allowed >= 1", cfg->max_steps_per_advance);
         return TANK_MODEL_ERR_CONFIG;
     }
     if (cfg->max_events_per_advance < 1) {
-        put_msg(msg, msg_len, "max_events_per_advance = %d: allowed >= 1", cfg->max_events_per_advance);
+        tank_error_set(err, "max_events_per_advance = %d: allowed >= 1", cfg->max_events_per_advance);
         return TANK_MODEL_ERR_CONFIG;
     }
-    put_msg(msg, msg_len, "%s", "");
+    tank_error_clear(err);
     return TANK_MODEL_OK;
 }
 
@@ -433,7 +420,9 @@ static int warm_up(tank_model_t *self)
 tank_model_status_t tank_model_init(tank_model_t *self, const tank_model_config_t *cfg)
 {
     memset(self, 0, sizeof *self);
-    if (tank_model_config_check(cfg, self->error, sizeof self->error) != TANK_MODEL_OK) {
+    tank_error_t cfg_err;
+    if (tank_model_config_check(cfg, &cfg_err) != TANK_MODEL_OK) {
+        set_error(self, "%s", cfg_err.message);
         return TANK_MODEL_ERR_CONFIG;
     }
     self->cfg = *cfg;

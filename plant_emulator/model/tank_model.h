@@ -46,6 +46,8 @@
 #include <stddef.h>
 #include <stdint.h>
 
+#include "tank_error.h"
+
 #ifdef __cplusplus
 extern "C" {
 #endif
@@ -189,9 +191,9 @@ typedef struct tank_model {
  * (with a command change every 10 ms sample: level error < 1e-4 cm over an hour, docs/plant_model.md). */
 void tank_model_default_config(tank_model_config_t *cfg);
 
-/* Checks every field; on error writes "field = value: allowed range" to msg (may be NULL) and returns
- * TANK_MODEL_ERR_CONFIG. Lets a config parser report a bad value before init. */
-tank_model_status_t tank_model_config_check(const tank_model_config_t *cfg, char *msg, size_t msg_len);
+/* Checks every field; on error returns TANK_MODEL_ERR_CONFIG with "field = value: allowed range" in err
+ * (may be NULL). Lets a config parser report a bad value before init. */
+tank_model_status_t tank_model_config_check(const tank_model_config_t *cfg, tank_error_t *err);
 
 /* Validates cfg, allocates all SUNDIALS objects and sets the initial state (inputs: Qc = qp_init,
  * Qd = 0, coefficients from cfg). On failure the instance is left uninitialised (destroy is still safe)

@@ -104,7 +104,7 @@ tank_model_status_t tank_analysis_linear_jacobian(const tank_model_t *model,
 tank_model_status_t tank_analysis_steady_state(const tank_model_config_t *cfg, double h2_cm, double *h1_cm,
                                                double *qp_cm3s)
 {
-    if (tank_model_config_check(cfg, NULL, 0) != TANK_MODEL_OK || h1_cm == NULL || qp_cm3s == NULL ||
+    if (tank_model_config_check(cfg, NULL) != TANK_MODEL_OK || h1_cm == NULL || qp_cm3s == NULL ||
         !(h2_cm >= 0.0 && h2_cm <= cfg->rim2_cm)) {
         return TANK_MODEL_ERR_CONFIG;
     }

@@ -4,6 +4,7 @@
 
 #include "../test_util.h"
 
+#include <errno.h>
 #include <stdlib.h>
 #include <string.h>
 #include <unistd.h>
@@ -52,12 +53,14 @@ static void test_order_and_errors(void **state)
     static tank_cli_t cli;
     tank_cli_init(&cli);
     cli.config_path = path;
-    tank_config_error_t err;
-    bool full = true;
-    assert_true(tank_cli_add_set(&cli, "s.a=30", &err));
-    assert_true(tank_cli_add_shortcut(&cli, shortcuts, 1, OPT_A, "40", &full, &err));
-    assert_false(full);
-    assert_false(tank_cli_add_shortcut(&cli, shortcuts, 1, OPT_OTHER, "1", &full, &err));
+    tank_error_t err;
+    bool is_shortcut = false;
+    assert_int_equal(tank_cli_add_set(&cli, "s.a=30", &err), TANK_CLI_OK);
+    assert_int_equal(tank_cli_add_shortcut(&cli, shortcuts, 1, OPT_A, "40", &is_shortcut, &err), TANK_CLI_OK);
+    assert_true(is_shortcut);
+    assert_int_equal(tank_cli_add_shortcut(&cli, shortcuts, 1, OPT_OTHER, "1", &is_shortcut, &err),
+                     TANK_CLI_OK);
+    assert_false(is_shortcut);
     assert_int_equal(cli.n_overrides, 2);
     cfg_t cfg;
     assert_int_equal(tank_config_defaults(&schema, &cfg, &err), TANK_CONFIG_OK);
@@ -66,11 +69,15 @@ static void test_order_and_errors(void **state)
     assert_true(cfg.a == 40.0);
     assert_true(cfg.b == 20.0);
 
-    assert_true(tank_cli_add_shortcut(&cli, shortcuts, 1, OPT_A, "400", &full, &err));
+    assert_int_equal(tank_cli_add_shortcut(&cli, shortcuts, 1, OPT_A, "400", &is_shortcut, &err),
+                     TANK_CLI_OK);
     assert_int_equal(tank_cli_configure(&cli, &schema, &cfg, &err), TANK_CONFIG_ERR_RANGE);
-    assert_non_null(strstr(err.msg, "--a: [s] a = '400': out of range"));
+    assert_non_null(strstr(err.message, "--a: [s] a = '400': out of range"));
+    assert_string_equal(err.file, "");
     (void)unlink(path);
     assert_int_equal(tank_cli_configure(&cli, &schema, &cfg, &err), TANK_CONFIG_ERR_OPEN);
+    assert_string_equal(err.file, path);
+    assert_int_equal(err.sys_errno, ENOENT);
 }
 
 static void test_full(void **state)
@@ -78,22 +85,25 @@ static void test_full(void **state)
     (void)state;
     static tank_cli_t cli;
     tank_cli_init(&cli);
-    tank_config_error_t err;
+    tank_error_t err;
     for (unsigned i = 0; i < TANK_CLI_MAX_OVERRIDES; i++) {
-        assert_true(tank_cli_add_set(&cli, "s.a=1", &err));
+        assert_int_equal(tank_cli_add_set(&cli, "s.a=1", &err), TANK_CLI_OK);
     }
-    assert_false(tank_cli_add_set(&cli, "s.a=2", &err));
-    assert_non_null(strstr(err.msg, "more than 128 --set/option overrides"));
-    bool full = false;
-    assert_true(tank_cli_add_shortcut(&cli, shortcuts, 1, OPT_A, "3", &full, &err));
-    assert_true(full);
+    assert_int_equal(tank_cli_add_set(&cli, "s.a=2", &err), TANK_CLI_ERR_TOO_MANY);
+    assert_non_null(strstr(err.message, "more than 128 --set/option overrides"));
+    bool is_shortcut = false;
+    assert_int_equal(tank_cli_add_shortcut(&cli, shortcuts, 1, OPT_A, "3", &is_shortcut, &err),
+                     TANK_CLI_ERR_TOO_MANY);
+    assert_true(is_shortcut);
     assert_int_equal(cli.n_overrides, TANK_CLI_MAX_OVERRIDES);
 }
 
 static void test_stop_flag(void **state)
 {
     (void)state;
-    assert_int_equal(tank_cli_catch_stop_signals(), 0);
+    tank_error_t err;
+    assert_int_equal(tank_cli_catch_stop_signals(&err), TANK_CLI_OK);
+    assert_string_equal(tank_cli_strerror(TANK_CLI_ERR_TOO_MANY), "too many --set/option overrides");
     assert_false(tank_cli_stop_requested());
     assert_int_equal(raise(SIGTERM), 0);
     assert_true(tank_cli_stop_requested());

@@ -6,11 +6,19 @@
 
 #include "../test_util.h"
 
+#include <errno.h>
 #include <math.h>
 #include <stdbool.h>
 #include <stdlib.h>
 #include <string.h>
 #include <unistd.h>
+
+/* The error as the user sees it ("file:line: message"); one buffer per call site is enough for a test. */
+static const char *err_text(const tank_error_t *err)
+{
+    static char buf[TANK_ERROR_MESSAGE_MAX + TANK_ERROR_FILE_MAX + 16];
+    return tank_error_format(err, buf, sizeof buf);
+}
 
 typedef struct {
     double h2_cm;
@@ -89,9 +97,9 @@ static test_cfg_t defaults(void)
 {
     test_cfg_t cfg;
     memset(&cfg, 0xA5, sizeof cfg);
-    tank_config_error_t err;
+    tank_error_t err;
     assert_int_equal(tank_config_defaults(&schema, &cfg, &err), TANK_CONFIG_OK);
-    assert_string_equal(err.msg, "");
+    assert_string_equal(err_text(&err), "");
     return cfg;
 }
 
@@ -111,7 +119,7 @@ static void test_good_file(void **state)
 {
     (void)state;
     test_cfg_t cfg = defaults();
-    tank_config_error_t err;
+    tank_error_t err;
     const char *text = "# comment\n"
                        "; another\n"
                        "[setpoint]\n"
@@ -127,7 +135,7 @@ static void test_good_file(void **state)
                        "[bus]\n"
                        "iface = can1\n";
     assert_int_equal(tank_config_load_string(&schema, &cfg, "t.ini", text, &err), TANK_CONFIG_OK);
-    assert_string_equal(err.msg, "");
+    assert_string_equal(err_text(&err), "");
     assert_double_near(cfg.h2_cm, 10.5, 0.0);
     assert_double_near(cfg.kp, 100.0, 0.0);
     assert_int_equal(cfg.count, 100);
@@ -146,17 +154,22 @@ static void test_file_on_disk_and_missing(void **state)
     assert_int_equal(write(fd, text, sizeof text - 1), (ssize_t)(sizeof text - 1));
     assert_int_equal(close(fd), 0);
     test_cfg_t cfg = defaults();
-    tank_config_error_t err;
+    tank_error_t err;
     assert_int_equal(tank_config_load_file(&schema, &cfg, path, &err), TANK_CONFIG_ERR_RANGE);
     char expected[256];
     (void)snprintf(expected, sizeof expected,
                    "%s:4: [pid] count = '0': out of range; allowed: integers 1 .. 100", path);
-    assert_string_equal(err.msg, expected);
+    assert_string_equal(err_text(&err), expected);
+    assert_string_equal(err.file, path);
+    assert_int_equal(err.line, 4);
+    assert_string_equal(err.message, "[pid] count = '0': out of range; allowed: integers 1 .. 100");
     assert_double_near(cfg.h2_cm, 4.0, 0.0);
     assert_int_equal(unlink(path), 0);
     assert_int_equal(tank_config_load_file(&schema, &cfg, path, &err), TANK_CONFIG_ERR_OPEN);
     (void)snprintf(expected, sizeof expected, "%s: cannot open: No such file or directory", path);
-    assert_string_equal(err.msg, expected);
+    assert_string_equal(err_text(&err), expected);
+    assert_int_equal(err.line, 0);
+    assert_int_equal(err.sys_errno, ENOENT);
 }
 
 typedef struct {
@@ -216,11 +229,12 @@ static void test_file_errors(void **state)
     };
     for (size_t i = 0; i < sizeof cases / sizeof cases[0]; i++) {
         test_cfg_t cfg = defaults();
-        tank_config_error_t err;
+        tank_error_t err;
         const tank_config_status_t st = tank_config_load_string(&schema, &cfg, "c.ini", cases[i].text, &err);
-        if (st != cases[i].status || strcmp(err.msg, cases[i].msg) != 0) {
+        if (st != cases[i].status || strcmp(err_text(&err), cases[i].msg) != 0 ||
+            strcmp(err.file, "c.ini") != 0) {
             fail_msg("case %zu: status %d (want %d), message\n  '%s'\nwant\n  '%s'", i, (int)st,
-                     (int)cases[i].status, err.msg, cases[i].msg);
+                     (int)cases[i].status, err_text(&err), cases[i].msg);
         }
     }
 }
@@ -231,10 +245,12 @@ static void test_long_line(void **state)
     char text[600];
     (void)snprintf(text, sizeof text, "[bus]\n# %0300d\niface = x\n", 7);
     test_cfg_t cfg = defaults();
-    tank_config_error_t err;
+    tank_error_t err;
     assert_int_equal(tank_config_load_string(&schema, &cfg, "l.ini", text, &err),
                      TANK_CONFIG_ERR_LINE_TOO_LONG);
-    assert_string_equal(err.msg, "l.ini:2: line too long; allowed: at most 197 characters");
+    assert_string_equal(err_text(&err), "l.ini:2: line too long; allowed: at most 197 characters");
+    assert_string_equal(err.file, "l.ini");
+    assert_int_equal(err.line, 2);
 }
 
 static void test_value_error_before_long_line_wins(void **state)
@@ -244,9 +260,9 @@ static void test_value_error_before_long_line_wins(void **state)
     char text[600];
     (void)snprintf(text, sizeof text, "[setpoint]\nh2 = 1\n\n\nh2 = 99\n# %0300d\n", 7);
     test_cfg_t cfg = defaults();
-    tank_config_error_t err;
+    tank_error_t err;
     assert_int_equal(tank_config_load_string(&schema, &cfg, "n.ini", text, &err), TANK_CONFIG_ERR_RANGE);
-    assert_string_equal(err.msg, "n.ini:5: [setpoint] h2 = '99': out of range; allowed: 0.5 .. 20 cm");
+    assert_string_equal(err_text(&err), "n.ini:5: [setpoint] h2 = '99': out of range; allowed: 0.5 .. 20 cm");
     assert_double_near(cfg.h2_cm, 1.0, 0.0);
 }
 
@@ -254,7 +270,7 @@ static void test_set_overrides(void **state)
 {
     (void)state;
     test_cfg_t cfg = defaults();
-    tank_config_error_t err;
+    tank_error_t err;
     assert_int_equal(tank_config_load_string(&schema, &cfg, "s.ini", "[setpoint]\nh2 = 5\n", &err),
                      TANK_CONFIG_OK);
     assert_int_equal(tank_config_set(&schema, &cfg, "setpoint.h2=12.25", &err), TANK_CONFIG_OK);
@@ -263,27 +279,34 @@ static void test_set_overrides(void **state)
     assert_int_equal(cfg.algorithm, 1);
 
     assert_int_equal(tank_config_set(&schema, &cfg, "setpoint.h2=25", &err), TANK_CONFIG_ERR_RANGE);
-    assert_string_equal(err.msg,
+    assert_string_equal(err_text(&err),
                         "--set setpoint.h2=25: [setpoint] h2 = '25': out of range; allowed: 0.5 .. 20 cm");
     assert_double_near(cfg.h2_cm, 12.25, 0.0);
     assert_int_equal(tank_config_set(&schema, &cfg, "setpoint.h3=1", &err), TANK_CONFIG_ERR_UNKNOWN_KEY);
-    assert_string_equal(err.msg,
+    assert_string_equal(err_text(&err),
                         "--set setpoint.h3=1: [setpoint] h3 = '1': unknown key in [setpoint]; allowed: h2");
     assert_int_equal(tank_config_set(&schema, &cfg, "h2=1", &err), TANK_CONFIG_ERR_SYNTAX);
-    assert_string_equal(err.msg, "--set h2=1: expected SECTION.KEY=VALUE (e.g. setpoint.h2=10)");
+    assert_string_equal(err_text(&err), "--set h2=1: expected SECTION.KEY=VALUE (e.g. setpoint.h2=10)");
     assert_int_equal(tank_config_set(&schema, &cfg, "setpoint.h2", &err), TANK_CONFIG_ERR_SYNTAX);
     assert_int_equal(tank_config_set(&schema, &cfg, ".h2=1", &err), TANK_CONFIG_ERR_SYNTAX);
 
     assert_int_equal(tank_config_set_key(&schema, &cfg, "--setpoint", "setpoint", "h2", "0", &err),
                      TANK_CONFIG_ERR_RANGE);
-    assert_string_equal(err.msg, "--setpoint: [setpoint] h2 = '0': out of range; allowed: 0.5 .. 20 cm");
+    assert_string_equal(err_text(&err),
+                        "--setpoint: [setpoint] h2 = '0': out of range; allowed: 0.5 .. 20 cm");
+    assert_string_equal(err.file, "");
+    assert_int_equal(err.line, 0);
+    /* A NULL error record is allowed when the caller wants only the status. */
+    assert_int_equal(tank_config_set(&schema, &cfg, "setpoint.h2=25", NULL), TANK_CONFIG_ERR_RANGE);
+    assert_int_equal(tank_config_load_string(&schema, &cfg, "x.ini", "[pid]\nki = 1\n", NULL),
+                     TANK_CONFIG_ERR_UNKNOWN_KEY);
 }
 
 static void test_find_format_and_print_values_round_trip(void **state)
 {
     (void)state;
     test_cfg_t cfg = defaults();
-    tank_config_error_t err;
+    tank_error_t err;
     assert_int_equal(tank_config_set(&schema, &cfg, "setpoint.h2=0.1e1", &err), TANK_CONFIG_OK);
     assert_int_equal(tank_config_set(&schema, &cfg, "supervisor.reset=on", &err), TANK_CONFIG_OK);
     const tank_config_key_t *k = tank_config_find(&schema, "setpoint", "h2");
@@ -350,24 +373,25 @@ static void test_schema_errors(void **state)
 {
     (void)state;
     test_cfg_t cfg;
-    tank_config_error_t err;
+    tank_error_t err;
     tank_config_key_t bad[1] = {test_keys[0]};
     tank_config_schema_t s = {.program = "p", .intro = "", .keys = bad, .n_keys = 1};
     bad[0].size = sizeof(int);
     assert_int_equal(tank_config_defaults(&s, &cfg, &err), TANK_CONFIG_ERR_SCHEMA);
-    assert_string_equal(err.msg, "key table: [setpoint] h2 (double): field size does not match the type");
+    assert_string_equal(err_text(&err),
+                        "key table: [setpoint] h2 (double): field size does not match the type");
     bad[0] = test_keys[0];
     bad[0].default_text = "50";
     assert_int_equal(tank_config_defaults(&s, &cfg, &err), TANK_CONFIG_ERR_RANGE);
-    assert_string_equal(err.msg, "default: [setpoint] h2 = '50': out of range; allowed: 0.5 .. 20 cm");
+    assert_string_equal(err_text(&err), "default: [setpoint] h2 = '50': out of range; allowed: 0.5 .. 20 cm");
     bad[0] = test_keys[4];
     bad[0].names = NULL;
     assert_int_equal(tank_config_defaults(&s, &cfg, &err), TANK_CONFIG_ERR_SCHEMA);
-    assert_string_equal(err.msg, "key table: [control] algorithm (enum): enum without names");
+    assert_string_equal(err_text(&err), "key table: [control] algorithm (enum): enum without names");
     bad[0] = test_keys[0];
     bad[0].min = 30.0;
     assert_int_equal(tank_config_defaults(&s, &cfg, &err), TANK_CONFIG_ERR_SCHEMA);
-    assert_string_equal(err.msg, "key table: [setpoint] h2 (double): min > max");
+    assert_string_equal(err_text(&err), "key table: [setpoint] h2 (double): min > max");
 }
 
 /* ---- events ---- */
@@ -378,7 +402,7 @@ static void test_events_good(void **state)
     tank_config_event_t storage[8];
     tank_config_events_t ev;
     tank_config_events_init(&ev, storage, 8);
-    tank_config_error_t err;
+    tank_error_t err;
     const char *text = "# scenario\n"
                        "\n"
                        "0      setpoint.h2 9   # start\n"
@@ -386,7 +410,7 @@ static void test_events_good(void **state)
                        "10.0   control.algorithm fuzzy\n"
                        "  25.5 supervisor.reset 1#no space before the comment\n";
     assert_int_equal(tank_config_events_load_string(&ev, &schema, "e.txt", text, &err), TANK_CONFIG_OK);
-    assert_string_equal(err.msg, "");
+    assert_string_equal(err_text(&err), "");
     assert_int_equal(ev.count, 4);
     assert_int_equal(tank_config_events_pending(&ev), 4);
     assert_int_equal(storage[1].t_us, 10000000u);
@@ -457,12 +481,13 @@ static void test_events_errors(void **state)
         tank_config_event_t storage[3];
         tank_config_events_t ev;
         tank_config_events_init(&ev, storage, 3);
-        tank_config_error_t err;
+        tank_error_t err;
         const tank_config_status_t st =
             tank_config_events_load_string(&ev, &schema, "ev", cases[i].text, &err);
-        if (st != cases[i].status || strcmp(err.msg, cases[i].msg) != 0) {
+        if (st != cases[i].status || strcmp(err_text(&err), cases[i].msg) != 0 ||
+            strcmp(err.file, "ev") != 0 || err.line == 0) {
             fail_msg("case %zu: status %d (want %d), message\n  '%s'\nwant\n  '%s'", i, (int)st,
-                     (int)cases[i].status, err.msg, cases[i].msg);
+                     (int)cases[i].status, err_text(&err), cases[i].msg);
         }
     }
 }
@@ -473,10 +498,10 @@ static void test_events_file_missing(void **state)
     tank_config_event_t storage[2];
     tank_config_events_t ev;
     tank_config_events_init(&ev, storage, 2);
-    tank_config_error_t err;
+    tank_error_t err;
     assert_int_equal(tank_config_events_load_file(&ev, &schema, "/nonexistent/ev.txt", &err),
                      TANK_CONFIG_ERR_OPEN);
-    assert_string_equal(err.msg, "/nonexistent/ev.txt: cannot open: No such file or directory");
+    assert_string_equal(err_text(&err), "/nonexistent/ev.txt: cannot open: No such file or directory");
 }
 
 int main(void)

@@ -26,7 +26,8 @@ static void test_set_at_formats_file_and_line(void **state)
     tank_error_t e;
     char buf[128];
     tank_error_set_at(&e, "cfg/controller.ini", 12, "kp = %s: not a number", "abc");
-    assert_string_equal(tank_error_format(&e, buf, sizeof buf), "cfg/controller.ini:12: kp = abc: not a number");
+    assert_string_equal(tank_error_format(&e, buf, sizeof buf),
+                        "cfg/controller.ini:12: kp = abc: not a number");
     tank_error_set_at(&e, "rules.fis", 0, "no [System] section");
     assert_string_equal(tank_error_format(&e, buf, sizeof buf), "rules.fis: no [System] section");
     tank_error_set_at(&e, NULL, 3, "stdin line");
@@ -42,6 +43,24 @@ static void test_set_errno_appends_the_system_text(void **state)
     char want[128];
     (void)snprintf(want, sizeof want, "cannot open 'x.csv': %s", strerror(ENOENT));
     assert_string_equal(e.message, want);
+}
+
+static void test_locate_keeps_message_and_errno(void **state)
+{
+    (void)state;
+    tank_error_t e;
+    tank_error_set_errno(&e, EIO, "read failed");
+    tank_error_locate(&e, "log.txt", 9);
+    assert_int_equal(e.sys_errno, EIO);
+    assert_int_equal(e.line, 9);
+    char want[128];
+    char buf[128];
+    (void)snprintf(want, sizeof want, "log.txt:9: read failed: %s", strerror(EIO));
+    assert_string_equal(tank_error_format(&e, buf, sizeof buf), want);
+    tank_error_locate(&e, NULL, 0);
+    assert_string_equal(e.file, "");
+    assert_int_equal(e.line, 0);
+    tank_error_locate(NULL, "x", 1);
 }
 
 static void test_long_texts_are_truncated_and_terminated(void **state)
@@ -78,6 +97,7 @@ int main(void)
         cmocka_unit_test(test_set_clears_file_and_line),
         cmocka_unit_test(test_set_at_formats_file_and_line),
         cmocka_unit_test(test_set_errno_appends_the_system_text),
+        cmocka_unit_test(test_locate_keeps_message_and_errno),
         cmocka_unit_test(test_long_texts_are_truncated_and_terminated),
         cmocka_unit_test(test_null_error_is_ignored),
     };

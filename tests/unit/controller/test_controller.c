@@ -153,7 +153,7 @@ static fixture_t *fixture_new(void)
 {
     fixture_t *f = calloc(1, sizeof *f);
     assert_non_null(f);
-    tank_config_error_t err;
+    tank_error_t err;
     assert_true(controller_config_defaults(&f->cfg, &err));
     fis_error_t fe;
     assert_int_equal(fis_load_file(TEST_FIS_PATH, &f->fis, &fe), FIS_OK);
@@ -330,7 +330,7 @@ static void test_reset_via_event_and_command(void **state)
     tank_config_event_t storage[2];
     tank_config_events_t ev;
     tank_config_events_init(&ev, storage, 2);
-    tank_config_error_t err;
+    tank_error_t err;
     assert_int_equal(
         tank_config_events_load_string(&ev, controller_config_schema(), "ev", "0 supervisor.reset 1\n", &err),
         TANK_CONFIG_OK);
@@ -539,7 +539,7 @@ static void test_events_drive_setpoint_and_algorithm(void **state)
     tank_config_event_t storage[4];
     tank_config_events_t ev;
     tank_config_events_init(&ev, storage, 4);
-    tank_config_error_t err;
+    tank_error_t err;
     const char *text = "0.5 setpoint.h2 10\n1.0 control.algorithm fuzzy\n1.5 setpoint.h2 19\n";
     assert_int_equal(tank_config_events_load_string(&ev, controller_config_schema(), "s.ev", text, &err),
                      TANK_CONFIG_OK);
@@ -567,8 +567,10 @@ static void test_events_drive_setpoint_and_algorithm(void **state)
     assert_int_equal(
         tank_config_events_load_string(&ev, controller_config_schema(), "s.ev", "1 pid.kp 50\n", &err),
         TANK_CONFIG_ERR_NOT_RUNTIME);
-    assert_string_equal(err.msg, "s.ev:1: [pid] kp = '50': not a run-time key; allowed: setpoint.h2, "
-                                 "control.algorithm, supervisor.reset");
+    assert_string_equal(err.file, "s.ev");
+    assert_int_equal(err.line, 1);
+    assert_string_equal(err.message, "[pid] kp = '50': not a run-time key; allowed: setpoint.h2, "
+                                     "control.algorithm, supervisor.reset");
 }
 
 static void test_lockstep_done_and_shutdown(void **state)
@@ -608,7 +610,7 @@ static void test_config_cross_checks(void **state)
 {
     (void)state;
     controller_config_t c;
-    tank_config_error_t err;
+    tank_error_t err;
     assert_true(controller_config_defaults(&c, &err));
     assert_true(controller_config_check(&c, &err));
     assert_double_near(controller_config_steady_h1_cm(&c.rig, 9.0), 13.60, 0.002);
@@ -616,24 +618,24 @@ static void test_config_cross_checks(void **state)
     controller_config_t bad = c;
     bad.setpoint.min_cm = 20.0;
     assert_false(controller_config_check(&bad, &err));
-    assert_string_equal(err.msg, "setpoint.min = 20 cm must be below setpoint.max = 20 cm");
+    assert_string_equal(err.message, "setpoint.min = 20 cm must be below setpoint.max = 20 cm");
     bad = c;
     bad.setpoint.h1_max_cm = 27.5;
     assert_false(controller_config_check(&bad, &err));
-    assert_string_equal(err.msg,
+    assert_string_equal(err.message,
                         "setpoint.h1_max = 27.5 cm must be below supervisor.high_high - "
                         "supervisor.hh_hysteresis = 27 cm, or a reachable setpoint would run into the "
                         "high-high interlock");
     bad = c;
     bad.time.period_s = 0.2;
     assert_false(controller_config_check(&bad, &err));
-    assert_string_equal(err.msg,
+    assert_string_equal(err.message,
                         "supervisor.level_timeout = 0.1 s is shorter than time.period = 0.2 s; allowed: >= "
                         "one period");
     bad = c;
     bad.setpoint.h2_cm = 18.0;
     assert_false(controller_config_check(&bad, &err));
-    assert_true(strncmp(err.msg, "setpoint.h2: setpoint 18 cm needs a steady tank-1 level", 55) == 0);
+    assert_true(strncmp(err.message, "setpoint.h2: setpoint 18 cm needs a steady tank-1 level", 55) == 0);
     /* controller_init refuses the same configuration. */
     fixture_t *f = fixture_new();
     f->cfg = bad;
@@ -645,7 +647,7 @@ static void test_config_cross_checks(void **state)
                                   .user = &f->bus};
     char why[512];
     assert_false(controller_init(&f->ctrl, &f->cfg, &f->fis, &bus, why, sizeof why));
-    assert_string_equal(why, err.msg);
+    assert_string_equal(why, err.message);
     const controller_bus_t incomplete = {.send_pump_cmd = fake_pump_cmd, .user = &f->bus};
     assert_false(controller_init(&f->ctrl, &c, &f->fis, &incomplete, why, sizeof why));
     assert_false(controller_init(&f->ctrl, &c, NULL, &bus, why, sizeof why));

@@ -111,7 +111,7 @@ static fx_t *fx_new(controller_time_mode_t mode)
 {
     fx_t *f = calloc(1, sizeof *f);
     assert_non_null(f);
-    tank_config_error_t err;
+    tank_error_t err;
     assert_true(controller_config_defaults(&f->cfg, &err));
     f->cfg.time.mode = (int)mode;
     fis_error_t fe;
@@ -645,7 +645,7 @@ static void test_lcm_commands_and_events(void **state)
 {
     fx_t *f = fx_new(CONTROLLER_TIME_LOCKSTEP);
     *state = f;
-    tank_config_error_t err;
+    tank_error_t err;
     assert_int_equal(tank_config_events_load_string(&f->events, controller_config_schema(), "ev",
                                                     "0.02 setpoint.h2 11\n0.02 control.algorithm fuzzy\n",
                                                     &err),

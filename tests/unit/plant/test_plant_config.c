@@ -5,6 +5,13 @@
 #include <string.h>
 
 #include "plant_config.h"
+
+/* The error as a user sees it ("file:line: message"). */
+static const char *err_text(const tank_error_t *err)
+{
+    static char buf[TANK_ERROR_MESSAGE_MAX + TANK_ERROR_FILE_MAX + 16];
+    return tank_error_format(err, buf, sizeof buf);
+}
 #include "tank_config_events.h"
 #include "tank_config_print.h"
 
@@ -13,10 +20,10 @@ static plant_config_t cfg;
 static void test_defaults_and_translation(void **state)
 {
     (void)state;
-    tank_config_error_t err;
-    assert_true(plant_config_defaults(&cfg, &err));
-    assert_true(plant_config_check(&cfg, &err));
-    assert_string_equal(err.msg, "");
+    tank_error_t err;
+    assert_int_equal(plant_config_defaults(&cfg, &err), TANK_CONFIG_OK);
+    assert_int_equal(plant_config_check(&cfg, &err), TANK_CONFIG_OK);
+    assert_string_equal(err.message, "");
     tank_model_config_t m;
     plant_config_model(&cfg, &m);
     assert_int_equal(m.kind, TANK_MODEL_NONLINEAR);
@@ -45,13 +52,13 @@ static void test_defaults_and_translation(void **state)
 static void test_file_values(void **state)
 {
     (void)state;
-    tank_config_error_t err;
-    assert_true(plant_config_defaults(&cfg, &err));
+    tank_error_t err;
+    assert_int_equal(plant_config_defaults(&cfg, &err), TANK_CONFIG_OK);
     const char *text = "[model]\ntype = linear\nh2_init = 9\n[level2]\nfault = drift\nfault_magnitude = 0.1\n"
                        "[time]\nmode = lockstep\nperiod = 0.005\n[run]\nseed = 42\n";
     assert_int_equal(tank_config_load_string(plant_config_schema(), &cfg, "plant.ini", text, &err),
                      TANK_CONFIG_OK);
-    assert_true(plant_config_check(&cfg, &err)); /* rate 100 Hz <= 200 Hz */
+    assert_int_equal(plant_config_check(&cfg, &err), TANK_CONFIG_OK); /* rate 100 Hz <= 200 Hz */
     assert_int_equal(cfg.model.type, TANK_MODEL_LINEAR_PAPER);
     assert_int_equal(cfg.level2.fault, LEVEL_SENSOR_FAULT_DRIFT);
     assert_int_equal(cfg.time.mode, PLANT_TIME_LOCKSTEP);
@@ -61,10 +68,10 @@ static void test_file_values(void **state)
 
 static void expect_load_error(const char *text, tank_config_status_t status, const char *msg)
 {
-    tank_config_error_t err;
-    assert_true(plant_config_defaults(&cfg, &err));
+    tank_error_t err;
+    assert_int_equal(plant_config_defaults(&cfg, &err), TANK_CONFIG_OK);
     assert_int_equal(tank_config_load_string(plant_config_schema(), &cfg, "plant.ini", text, &err), status);
-    assert_string_equal(err.msg, msg);
+    assert_string_equal(err_text(&err), msg);
 }
 
 static void test_malformed_files(void **state)
@@ -97,12 +104,12 @@ static void test_malformed_files(void **state)
 
 static void expect_check_error(const char *text, const char *msg)
 {
-    tank_config_error_t err;
-    assert_true(plant_config_defaults(&cfg, &err));
+    tank_error_t err;
+    assert_int_equal(plant_config_defaults(&cfg, &err), TANK_CONFIG_OK);
     assert_int_equal(tank_config_load_string(plant_config_schema(), &cfg, "plant.ini", text, &err),
                      TANK_CONFIG_OK);
-    assert_false(plant_config_check(&cfg, &err));
-    assert_string_equal(err.msg, msg);
+    assert_int_equal(plant_config_check(&cfg, &err), TANK_CONFIG_ERR_CONFLICT);
+    assert_string_equal(err_text(&err), msg);
 }
 
 static void test_cross_key_errors(void **state)
@@ -143,10 +150,10 @@ static void expect_events_error(const char *text, tank_config_status_t status, c
     tank_config_event_t storage[8];
     tank_config_events_t events;
     tank_config_events_init(&events, storage, 8);
-    tank_config_error_t err;
+    tank_error_t err;
     assert_int_equal(tank_config_events_load_string(&events, plant_config_schema(), "ev.txt", text, &err),
                      status);
-    assert_string_equal(err.msg, msg);
+    assert_string_equal(err_text(&err), msg);
 }
 
 static void test_events(void **state)
@@ -155,7 +162,7 @@ static void test_events(void **state)
     tank_config_event_t storage[8];
     tank_config_events_t events;
     tank_config_events_init(&events, storage, 8);
-    tank_config_error_t err;
+    tank_error_t err;
     assert_int_equal(tank_config_events_load_string(&events, plant_config_schema(), "ev.txt",
                                                     "# scenario\n10 disturbance.qd2 -20\n20 model.a2 18\n"
                                                     "30 level1.fault stuck\n30 pump.fault dead\n",

@@ -5,7 +5,7 @@
 
 #include "plant_csv.h"
 
-static plant_csv_status_t read_all(const char *text, unsigned *rows, plant_csv_error_t *err)
+static plant_csv_status_t read_all(const char *text, unsigned *rows, tank_error_t *err)
 {
     FILE *f = fmemopen((void *)(uintptr_t)text, strlen(text), "r");
     assert_non_null(f);
@@ -31,7 +31,7 @@ static void test_good_file(void **state)
     FILE *f = fmemopen((void *)(uintptr_t)text, strlen(text), "r");
     assert_non_null(f);
     plant_csv_reader_t r;
-    plant_csv_error_t err;
+    tank_error_t err;
     assert_int_equal(plant_csv_reader_init(&r, f, "cmds.csv", &err), PLANT_CSV_OK);
     const double expected[4][2] = {{0.0, 95.64}, {2.5, 120.0}, {2.5, 0.0}, {10.0, 0.0}};
     for (unsigned k = 0; k < 4; ++k) {
@@ -50,9 +50,12 @@ static void test_good_file(void **state)
 static void expect_error(const char *text, plant_csv_status_t status, const char *msg)
 {
     unsigned rows;
-    plant_csv_error_t err;
+    tank_error_t err;
     assert_int_equal(read_all(text, &rows, &err), status);
-    assert_string_equal(err.msg, msg);
+    char shown[TANK_ERROR_MESSAGE_MAX + TANK_ERROR_FILE_MAX + 16];
+    assert_string_equal(tank_error_format(&err, shown, sizeof shown), msg);
+    assert_string_equal(err.file, "cmds.csv");
+    assert_true(err.line >= 1);
 }
 
 static void test_malformed(void **state)

@@ -100,8 +100,8 @@ static tank_config_event_t event_storage[16];
 
 static void base_config(plant_config_t *cfg, plant_time_mode_t mode)
 {
-    tank_config_error_t err;
-    assert_true(plant_config_defaults(cfg, &err));
+    tank_error_t err;
+    assert_int_equal(plant_config_defaults(cfg, &err), TANK_CONFIG_OK);
     cfg->time.mode = (int)mode;
     cfg->model.h1_init_cm = 13.6;
     cfg->model.h2_init_cm = 9.0;
@@ -225,7 +225,7 @@ static void scripted_run(plant_runner_t *r, fake_t *f, unsigned periods)
     cfg.run.seed = 7;
     static tank_config_events_t events;
     tank_config_events_init(&events, event_storage, 16);
-    tank_config_error_t err;
+    tank_error_t err;
     assert_int_equal(tank_config_events_load_string(&events, plant_config_schema(), "ev",
                                                     "0.5 disturbance.qd2 -20\n1.0 level1.fault spike\n"
                                                     "1.0 level1.fault_magnitude 3\n1.5 model.a2 18\n",
@@ -404,7 +404,7 @@ static void test_pump_faults_by_events(void **state)
     base_config(&cfg, PLANT_TIME_LOCKSTEP);
     static tank_config_events_t events;
     tank_config_events_init(&events, event_storage, 16);
-    tank_config_error_t err;
+    tank_error_t err;
     assert_int_equal(tank_config_events_load_string(&events, plant_config_schema(), "ev",
                                                     "3 pump.fault dead\n6 pump.fault stuck\n", &err),
                      TANK_CONFIG_OK);
@@ -465,7 +465,7 @@ static void test_sensor_faults_on_the_wire(void **state)
     cfg.level1.fault_reported = false; /* silent */
     static tank_config_events_t events;
     tank_config_events_init(&events, event_storage, 16);
-    tank_config_error_t err;
+    tank_error_t err;
     assert_int_equal(tank_config_events_load_string(&events, plant_config_schema(), "ev",
                                                     "0.2 level1.fault stuck\n0.2 level2.fault drift\n"
                                                     "0.2 level2.fault_magnitude 2\n0.4 level2.fault none\n",

@@ -941,8 +941,9 @@ static void test_bad_config_each_named(void **state)
     for (size_t i = 0; i < sizeof cases / sizeof cases[0]; i++) {
         tank_model_config_t cfg = base_config();
         cases[i].mutate(&cfg);
-        char msg[200];
-        assert_int_equal(tank_model_config_check(&cfg, msg, sizeof msg), TANK_MODEL_ERR_CONFIG);
+        tank_error_t err;
+        assert_int_equal(tank_model_config_check(&cfg, &err), TANK_MODEL_ERR_CONFIG);
+        const char *msg = err.message;
         if (strstr(msg, cases[i].field) == NULL || strstr(msg, "allowed") == NULL) {
             fail_msg("message for %s must name it and what is allowed: %s", cases[i].field, msg);
         }
@@ -953,10 +954,10 @@ static void test_bad_config_each_named(void **state)
         assert_int_equal(tank_model_advance(&m, 0.01), TANK_MODEL_ERR_NOT_INIT);
     }
     tank_model_config_t cfg = base_config();
-    assert_int_equal(tank_model_config_check(&cfg, NULL, 0), TANK_MODEL_OK);
-    assert_int_equal(tank_model_config_check(NULL, NULL, 0), TANK_MODEL_ERR_CONFIG);
+    assert_int_equal(tank_model_config_check(&cfg, NULL), TANK_MODEL_OK);
+    assert_int_equal(tank_model_config_check(NULL, NULL), TANK_MODEL_ERR_CONFIG);
     cfg.linear.den2_s2 = 0.0; /* ignored while the nonlinear plant is selected */
-    assert_int_equal(tank_model_config_check(&cfg, NULL, 0), TANK_MODEL_OK);
+    assert_int_equal(tank_model_config_check(&cfg, NULL), TANK_MODEL_OK);
 }
 
 static void test_bad_inputs(void **state)
