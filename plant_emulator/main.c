@@ -477,7 +477,7 @@ static int plant_run_main(const plant_args_t *args, const plant_config_t *cfg)
     plant_runner_t *runner = calloc(1, sizeof(*runner));
     io.lcm = lcm_create(cfg->lcm.url);
     const canid_t rx_ids[] = {TANK_RIG_SYNC_FRAME_ID, TANK_RIG_PUMP_CMD_FRAME_ID};
-    can_bus_error_t bus_err;
+    tank_error_t bus_err;
     if (runner == NULL) {
         fprintf(stderr, "tank-plant: out of memory\n");
     } else if (io.lcm == NULL) {

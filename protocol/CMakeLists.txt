@@ -94,7 +94,7 @@ file(CONFIGURE OUTPUT ${TANK_CHANNELS_DIR}/tank_channels.h CONTENT "${tank_chann
 
 add_library(tank_protocol STATIC e2e.c rig.c rig_rx.c can_bus.c rig_telemetry.c rig_text.c candump_log.c)
 target_include_directories(tank_protocol PUBLIC ${CMAKE_CURRENT_SOURCE_DIR} ${TANK_CHANNELS_DIR})
-target_link_libraries(tank_protocol PUBLIC tank_rig_gen tank_lcmtypes)
+target_link_libraries(tank_protocol PUBLIC tank_common tank_rig_gen tank_lcmtypes)
 tank_strict(tank_protocol)
 
 add_executable(tank-bus tank_bus_main.c)

@@ -16,16 +16,20 @@
 /* CAN_RAW_FILTER takes an array; a fixed bound keeps the open path allocation-free. */
 #define CAN_BUS_MAX_FILTERS 64u
 
-__attribute__((format(printf, 4, 5))) static can_bus_status_t
-fail(can_bus_error_t *err, can_bus_status_t status, int sys_errno, const char *fmt, ...)
+__attribute__((format(printf, 4, 5))) static can_bus_status_t fail(tank_error_t *err, can_bus_status_t status,
+                                                                   int sys_errno, const char *fmt, ...)
 {
     if (err != NULL) {
-        err->status = status;
-        err->sys_errno = sys_errno;
+        /* The messages name the failed call and carry its strerror text themselves. */
+        char text[TANK_ERROR_MESSAGE_MAX];
         va_list ap;
         va_start(ap, fmt);
-        (void)vsnprintf(err->message, sizeof err->message, fmt, ap);
+        if (vsnprintf(text, sizeof text, fmt, ap) < 0) {
+            text[0] = '\0';
+        }
         va_end(ap);
+        tank_error_set(err, "%s", text);
+        err->sys_errno = sys_errno;
     }
     return status;
 }
@@ -38,7 +42,7 @@ static void close_fd(can_bus_t *self)
     self->fd = -1;
 }
 
-static can_bus_status_t check_interface(int fd, const char *ifname, can_bus_error_t *err)
+static can_bus_status_t check_interface(int fd, const char *ifname, tank_error_t *err)
 {
     struct ifreq ifr;
     memset(&ifr, 0, sizeof ifr);
@@ -77,7 +81,7 @@ static can_bus_status_t check_interface(int fd, const char *ifname, can_bus_erro
 }
 
 static can_bus_status_t set_opt(int fd, int level, int name, const void *val, socklen_t len, const char *what,
-                                const char *ifname, can_bus_error_t *err)
+                                const char *ifname, tank_error_t *err)
 {
     if (setsockopt(fd, level, name, val, len) < 0) {
         const int e = errno;
@@ -88,7 +92,7 @@ static can_bus_status_t set_opt(int fd, int level, int name, const void *val, so
 }
 
 static can_bus_status_t configure(can_bus_t *self, const char *ifname, const canid_t *rx_ids, size_t n_rx_ids,
-                                  can_bus_error_t *err)
+                                  tank_error_t *err)
 {
     const int fd = self->fd;
     can_bus_status_t st = check_interface(fd, ifname, err);
@@ -135,11 +139,9 @@ static can_bus_status_t configure(can_bus_t *self, const char *ifname, const can
 }
 
 can_bus_status_t can_bus_open(can_bus_t *self, const char *ifname, const canid_t *rx_ids, size_t n_rx_ids,
-                              can_bus_error_t *err)
+                              tank_error_t *err)
 {
-    if (err != NULL) {
-        memset(err, 0, sizeof *err);
-    }
+    tank_error_clear(err);
     if (self == NULL || ifname == NULL) {
         return fail(err, CAN_BUS_ERR_ARG, 0, "can_bus_open: NULL bus or interface name");
     }

@@ -18,6 +18,8 @@
 #include <stddef.h>
 #include <stdint.h>
 
+#include "tank_error.h"
+
 /* Retry budget of can_bus_send when the kernel's TX queue is full (ENOBUFS/EAGAIN): up to
  * CAN_BUS_SEND_RETRIES waits of at most CAN_BUS_SEND_WAIT_MS each (3 ms in all), then the frame is dropped
  * and counted: a control loop must not stall on a congested bus. */
@@ -34,16 +36,9 @@ typedef enum {
     CAN_BUS_ERR_NO_IFACE,   /* no interface of that name */
     CAN_BUS_ERR_IFACE_DOWN, /* interface exists but is not up */
     CAN_BUS_ERR_NOT_CAN,    /* interface exists but is not a CAN interface */
-    CAN_BUS_ERR_SYSCALL,    /* another system call failed (err->sys_errno, message names it) */
+    CAN_BUS_ERR_SYSCALL,    /* another system call failed (err->sys_errno, the message names it) */
     CAN_BUS_ERR_IO          /* read/write failed or moved other than CAN_MTU bytes (ENETDOWN, ...) */
 } can_bus_status_t;
-
-/* Filled by can_bus_open on failure: a message naming the interface, the problem and what to do. */
-typedef struct {
-    can_bus_status_t status;
-    int sys_errno; /* errno of the failed call, 0 if none */
-    char message[256];
-} can_bus_error_t;
 
 /* Kinds of bus trouble carried by error frames (bit set in can_bus_event_t.flags). */
 #define CAN_BUS_EV_BUS_OFF 0x01u            /* controller went bus-off: it no longer sends or receives */
@@ -90,9 +85,10 @@ typedef struct {
  * - error frames for bus-off, controller problems, TX timeouts, protocol and ACK errors, restarts;
  * - own frames not looped back to this socket (other sockets on the host still see them);
  * - nanosecond kernel receive timestamps and the drop counter; non-blocking.
- * On failure returns the status, fills err (may be NULL) and leaves self closed (fd -1). */
+ * On failure returns the status, fills err (may be NULL: a message naming the interface, the problem and
+ * what to do; sys_errno of the failed call, 0 if none) and leaves self closed (fd -1). */
 can_bus_status_t can_bus_open(can_bus_t *self, const char *ifname, const canid_t *rx_ids, size_t n_rx_ids,
-                              can_bus_error_t *err);
+                              tank_error_t *err);
 
 /* Sends one classic CAN frame without blocking. When the TX queue is full, waits (poll POLLOUT, at most
  * CAN_BUS_SEND_WAIT_MS) and retries up to CAN_BUS_SEND_RETRIES times, then returns CAN_BUS_DROPPED

@@ -18,11 +18,9 @@ static int hex_value(char c)
     return -1;
 }
 
-static candump_log_status_t bad(const char **error, const char *why)
+static candump_log_status_t bad(tank_error_t *err, const char *why)
 {
-    if (error != NULL) {
-        *error = why;
-    }
+    tank_error_set(err, "%s", why);
     return CANDUMP_LOG_BAD;
 }
 
@@ -72,10 +70,11 @@ static const char *parse_timestamp(const char *p, uint64_t *ts_us)
     return p + 1;
 }
 
-candump_log_status_t candump_log_parse(const char *line, candump_log_entry_t *out, const char **error)
+candump_log_status_t candump_log_parse(const char *line, candump_log_entry_t *out, tank_error_t *err)
 {
+    tank_error_clear(err);
     if (line == NULL || out == NULL) {
-        return bad(error, "NULL argument");
+        return bad(err, "NULL argument");
     }
     memset(out, 0, sizeof *out);
     const char *p = skip_spaces(line);
@@ -84,18 +83,18 @@ candump_log_status_t candump_log_parse(const char *line, candump_log_entry_t *ou
     }
     p = parse_timestamp(p, &out->ts_us);
     if (p == NULL) {
-        return bad(error, "timestamp: expected (SECONDS.MICROSECONDS)");
+        return bad(err, "timestamp: expected (SECONDS.MICROSECONDS)");
     }
     p = skip_spaces(p);
     size_t n = 0;
     while (*p != '\0' && *p != ' ' && *p != '\t' && *p != '\n') {
         if (n + 1u >= IFNAMSIZ) {
-            return bad(error, "interface name longer than 15 characters");
+            return bad(err, "interface name longer than 15 characters");
         }
         out->iface[n++] = *p++;
     }
     if (n == 0u) {
-        return bad(error, "missing interface name");
+        return bad(err, "missing interface name");
     }
     p = skip_spaces(p);
     canid_t id = 0;
@@ -107,11 +106,11 @@ candump_log_status_t candump_log_parse(const char *line, candump_log_entry_t *ou
         ++id_digits;
     }
     if (*p != '#') {
-        return bad(error, "frame: expected ID#DATA");
+        return bad(err, "frame: expected ID#DATA");
     }
     if (id_digits == 3u) {
         if (id > CAN_SFF_MASK) {
-            return bad(error, "standard ID above 0x7FF");
+            return bad(err, "standard ID above 0x7FF");
         }
     } else if (id_digits == 8u) {
         /* candump writes error frames as 8 digits with the error flag bit set. */
@@ -121,7 +120,7 @@ candump_log_status_t candump_log_parse(const char *line, candump_log_entry_t *ou
             id = (id & CAN_ERR_MASK) | CAN_ERR_FLAG;
         }
     } else {
-        return bad(error, "ID: expected 3 (standard) or 8 (extended) hex digits");
+        return bad(err, "ID: expected 3 (standard) or 8 (extended) hex digits");
     }
     ++p;
     if (*p == '#') {
@@ -134,12 +133,12 @@ candump_log_status_t candump_log_parse(const char *line, candump_log_entry_t *ou
         if (isdigit((unsigned char)*p)) {
             const unsigned dlc = (unsigned)(*p - '0');
             if (dlc > CAN_MAX_DLEN) {
-                return bad(error, "remote frame DLC above 8");
+                return bad(err, "remote frame DLC above 8");
             }
             out->frame.can_dlc = (uint8_t)dlc;
             ++p;
         }
-        return at_end(p) ? CANDUMP_LOG_OK : bad(error, "trailing characters after the remote frame");
+        return at_end(p) ? CANDUMP_LOG_OK : bad(err, "trailing characters after the remote frame");
     }
     size_t len = 0;
     for (;;) {
@@ -153,10 +152,10 @@ candump_log_status_t candump_log_parse(const char *line, candump_log_entry_t *ou
         }
         const int lo = hex_value(p[1]);
         if (lo < 0) {
-            return bad(error, "data: odd number of hex digits");
+            return bad(err, "data: odd number of hex digits");
         }
         if (len >= CAN_MAX_DLEN) {
-            return bad(error, "data: more than 8 bytes");
+            return bad(err, "data: more than 8 bytes");
         }
         out->frame.data[len++] = (uint8_t)((hi << 4) | lo);
         p += 2;
@@ -165,7 +164,7 @@ candump_log_status_t candump_log_parse(const char *line, candump_log_entry_t *ou
     if (*p == '_') {
         /* A raw DLC 9..15 for 8 data bytes (len8_dlc); the length stays 8. */
         if (len != CAN_MAX_DLEN || hex_value(p[1]) < 9) {
-            return bad(error, "data: a _DLC suffix needs 8 bytes and a DLC of 9..F");
+            return bad(err, "data: a _DLC suffix needs 8 bytes and a DLC of 9..F");
         }
         p += 2;
     }
@@ -175,7 +174,7 @@ candump_log_status_t candump_log_parse(const char *line, candump_log_entry_t *ou
         if ((*p == 'T' || *p == 'R') && at_end(p + 1)) {
             return CANDUMP_LOG_OK;
         }
-        return bad(error, "trailing characters after the data");
+        return bad(err, "trailing characters after the data");
     }
     return CANDUMP_LOG_OK;
 }

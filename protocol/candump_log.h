@@ -13,10 +13,12 @@
 #include <stddef.h>
 #include <stdint.h>
 
+#include "tank_error.h"
+
 typedef enum {
     CANDUMP_LOG_OK = 0,
     CANDUMP_LOG_SKIP,  /* empty line or a '#' comment */
-    CANDUMP_LOG_BAD,   /* not a candump -l line; error names what is wrong */
+    CANDUMP_LOG_BAD,   /* not a candump -l line; err names what is wrong */
     CANDUMP_LOG_CAN_FD /* a CAN FD frame; this rig uses classic CAN */
 } candump_log_status_t;
 
@@ -26,8 +28,9 @@ typedef struct {
     struct can_frame frame;
 } candump_log_entry_t;
 
-/* Parses one line (a trailing newline is allowed). On CANDUMP_LOG_BAD, error (may be NULL) gets a short
- * reason such as "data: odd number of hex digits". */
-candump_log_status_t candump_log_parse(const char *line, candump_log_entry_t *out, const char **error);
+/* Parses one line (a trailing newline is allowed). On CANDUMP_LOG_BAD, err (may be NULL) gets a short
+ * reason such as "data: odd number of hex digits"; the parser sees one line, so the caller places it
+ * (tank_error_locate with the file and line). */
+candump_log_status_t candump_log_parse(const char *line, candump_log_entry_t *out, tank_error_t *err);
 
 #endif

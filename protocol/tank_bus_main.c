@@ -318,7 +318,7 @@ static int decode_log(decoder_t *d, const char *path, unsigned long count)
     while (!stop_requested && (count == 0u || d->frames < count) && fgets(line, sizeof line, in) != NULL) {
         ++lineno;
         candump_log_entry_t e;
-        const char *why = NULL;
+        tank_error_t why;
         switch (candump_log_parse(line, &e, &why)) {
         case CANDUMP_LOG_OK:
             decoder_poll(d, e.ts_us, e.ts_us);
@@ -339,7 +339,7 @@ static int decode_log(decoder_t *d, const char *path, unsigned long count)
             printf("%s:%lu: CAN FD frame skipped (the rig uses classic CAN)\n", path, lineno);
             break;
         case CANDUMP_LOG_BAD:
-            printf("%s:%lu: not a candump -l line (%s)\n", path, lineno, why != NULL ? why : "?");
+            printf("%s:%lu: not a candump -l line (%s)\n", path, lineno, why.message);
             break;
         }
     }
@@ -356,7 +356,7 @@ static int decode_log(decoder_t *d, const char *path, unsigned long count)
 static int decode_live(decoder_t *d, const char *iface, unsigned long count, double duration_s)
 {
     can_bus_t bus;
-    can_bus_error_t err;
+    tank_error_t err;
     if (can_bus_open(&bus, iface, NULL, 0, &err) != CAN_BUS_OK) {
         fprintf(stderr, "tank-bus: %s\n", err.message);
         return EXIT_USAGE; /* as tank-controller and tank-plant: an unusable --iface is a usage error */
@@ -506,9 +506,18 @@ typedef struct {
 } key_row_t;
 
 #define KEY_FIELD(member) offsetof(rig_msg_t, member), sizeof(((rig_msg_t *)NULL)->member)
-#define KEY_NUM(kind, key, member) {kind, key, KEY_NUMBER, 0u, KEY_FIELD(member)}
-#define KEY_UINT(kind, key, max, member) {kind, key, KEY_WHOLE, max, KEY_FIELD(member)}
-#define KEY_BOOL(kind, key, member) {kind, key, KEY_FLAG, 1u, KEY_FIELD(member)}
+#define KEY_NUM(kind, key, member)                                                                           \
+    {                                                                                                        \
+        kind, key, KEY_NUMBER, 0u, KEY_FIELD(member)                                                         \
+    }
+#define KEY_UINT(kind, key, max, member)                                                                     \
+    {                                                                                                        \
+        kind, key, KEY_WHOLE, max, KEY_FIELD(member)                                                         \
+    }
+#define KEY_BOOL(kind, key, member)                                                                          \
+    {                                                                                                        \
+        kind, key, KEY_FLAG, 1u, KEY_FIELD(member)                                                           \
+    }
 
 static const key_row_t ENCODE_KEYS[] = {
     KEY_UINT(RIG_MSG_SYNC, "counter", 255u, sync.counter),
@@ -757,7 +766,7 @@ static int send_frame(const send_spec_t *spec, const char *iface, unsigned long 
         return st == RIG_ERR_RANGE ? EXIT_USAGE : EXIT_RUNTIME;
     }
     can_bus_t bus;
-    can_bus_error_t err;
+    tank_error_t err;
     static const canid_t none[1] = {0};
     if (can_bus_open(&bus, iface, none, 0, &err) != CAN_BUS_OK) {
         fprintf(stderr, "%s: %s\n", spec->tool, err.message);

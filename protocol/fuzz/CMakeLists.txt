@@ -7,8 +7,8 @@ add_executable(fuzz_rig_rx fuzz_rig_rx.c ../e2e.c ../rig.c ../rig_rx.c ../rig_te
 target_include_directories(fuzz_rig_rx PRIVATE .. ${TANK_RIG_GEN_DIR})
 target_link_libraries(fuzz_rig_rx PRIVATE ${MATH_LIB})
 
-add_executable(fuzz_candump_log fuzz_candump_log.c ../candump_log.c)
-target_include_directories(fuzz_candump_log PRIVATE ..)
+add_executable(fuzz_candump_log fuzz_candump_log.c ../candump_log.c ../../common/tank_error.c)
+target_include_directories(fuzz_candump_log PRIVATE .. ../../common)
 
 # Coverage twins: the same harness with source-based coverage, run once over the corpus by scripts/fuzz to
 # report line coverage of the protocol sources.
@@ -16,8 +16,8 @@ add_executable(fuzz_rig_rx_cov fuzz_rig_rx.c ../e2e.c ../rig.c ../rig_rx.c ../ri
                                ${TANK_RIG_GEN_DIR}/tank_rig.c)
 target_include_directories(fuzz_rig_rx_cov PRIVATE .. ${TANK_RIG_GEN_DIR})
 target_link_libraries(fuzz_rig_rx_cov PRIVATE ${MATH_LIB})
-add_executable(fuzz_candump_log_cov fuzz_candump_log.c ../candump_log.c)
-target_include_directories(fuzz_candump_log_cov PRIVATE ..)
+add_executable(fuzz_candump_log_cov fuzz_candump_log.c ../candump_log.c ../../common/tank_error.c)
+target_include_directories(fuzz_candump_log_cov PRIVATE .. ../../common)
 
 set(TANK_FUZZ_COV_FLAGS -fsanitize=fuzzer -fprofile-instr-generate -fcoverage-mapping)
 foreach(target fuzz_rig_rx fuzz_candump_log fuzz_rig_rx_cov fuzz_candump_log_cov)

@@ -15,12 +15,12 @@ int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
     memcpy(line, data, n);
     line[n] = '\0';
     candump_log_entry_t e;
-    const char *why = NULL;
+    tank_error_t why;
     const candump_log_status_t st = candump_log_parse(line, &e, &why);
     if (st == CANDUMP_LOG_OK && e.frame.can_dlc > CAN_MAX_DLEN) {
         abort();
     }
-    if (st == CANDUMP_LOG_BAD && why == NULL) {
+    if (st == CANDUMP_LOG_BAD && why.message[0] == '\0') {
         abort();
     }
     return 0;

@@ -23,7 +23,7 @@ static uint64_t realtime_us(void)
 
 static void open_ok(can_bus_t *bus, const canid_t *ids, size_t n)
 {
-    can_bus_error_t err;
+    tank_error_t err;
     const can_bus_status_t st = can_bus_open(bus, IFACE, ids, n, &err);
     if (st != CAN_BUS_OK) {
         fail_msg("can_bus_open(%s): %s", IFACE, err.message);
@@ -137,7 +137,7 @@ static void test_missing_interface_is_named(void **state)
 {
     (void)state;
     can_bus_t bus;
-    can_bus_error_t err;
+    tank_error_t err;
     assert_int_equal(can_bus_open(&bus, "nosuchcan0", NULL, 0, &err), CAN_BUS_ERR_NO_IFACE);
     assert_non_null(strstr(err.message, "'nosuchcan0' does not exist"));
     assert_int_equal(can_bus_fd(&bus), -1);
@@ -150,7 +150,7 @@ static void test_interface_down_is_named(void **state)
         skip(); /* not allowed to create interfaces here */
     }
     can_bus_t bus;
-    can_bus_error_t err;
+    tank_error_t err;
     const can_bus_status_t st = can_bus_open(&bus, "vcandown0", NULL, 0, &err);
     assert_int_equal(system("ip link del dev vcandown0"), 0);
     assert_int_equal(st, CAN_BUS_ERR_IFACE_DOWN);
@@ -161,7 +161,7 @@ static void test_not_a_can_interface(void **state)
 {
     (void)state;
     can_bus_t bus;
-    can_bus_error_t err;
+    tank_error_t err;
     const can_bus_status_t st = can_bus_open(&bus, "lo", NULL, 0, &err);
     if (st == CAN_BUS_ERR_IFACE_DOWN) {
         skip(); /* lo is down in this guest */

@@ -84,7 +84,7 @@ static void test_open_rejects_bad_arguments(void **state)
 {
     (void)state;
     can_bus_t bus;
-    can_bus_error_t err;
+    tank_error_t err;
     assert_int_equal(can_bus_open(&bus, "", NULL, 0, &err), CAN_BUS_ERR_ARG);
     assert_non_null(strstr(err.message, "1..15 characters"));
     assert_int_equal(can_bus_fd(&bus), -1);
@@ -105,7 +105,7 @@ static void test_open_explains_missing_can(void **state)
 {
     (void)state;
     can_bus_t bus;
-    can_bus_error_t err;
+    tank_error_t err;
     const can_bus_status_t st = can_bus_open(&bus, "nosuchcan7", NULL, 0, &err);
     if (st == CAN_BUS_ERR_NO_AF_CAN) {
         assert_non_null(strstr(err.message, "scripts/vcan-sandbox"));

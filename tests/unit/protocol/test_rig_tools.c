@@ -116,7 +116,7 @@ static void test_candump_parses_standard_extended_remote(void **state)
 {
     (void)state;
     candump_log_entry_t e;
-    const char *why = NULL;
+    tank_error_t why;
     assert_int_equal(candump_log_parse("(1734148800.123456) vcan0 110#5C03A00B00000000\n", &e, &why),
                      CANDUMP_LOG_OK);
     assert_int_equal(e.ts_us, 1734148800123456u);
@@ -147,7 +147,7 @@ static void test_candump_rejects_bad_lines(void **state)
 {
     (void)state;
     candump_log_entry_t e;
-    const char *why = NULL;
+    tank_error_t why;
     assert_int_equal(candump_log_parse("", &e, &why), CANDUMP_LOG_SKIP);
     assert_int_equal(candump_log_parse("# comment", &e, &why), CANDUMP_LOG_SKIP);
     assert_int_equal(candump_log_parse("(1.000000) can0 110##31122", &e, &why), CANDUMP_LOG_CAN_FD);
@@ -167,13 +167,16 @@ static void test_candump_rejects_bad_lines(void **state)
         {"(1.000000) can0 701#R9", "above 8"},
     };
     for (size_t i = 0; i < sizeof bad / sizeof bad[0]; ++i) {
-        why = NULL;
+        tank_error_set(&why, "stale");
         assert_int_equal(candump_log_parse(bad[i].line, &e, &why), CANDUMP_LOG_BAD);
-        assert_non_null(why);
-        if (strstr(why, bad[i].reason) == NULL) {
-            fail_msg("'%s': reason '%s' lacks '%s'", bad[i].line, why, bad[i].reason);
+        if (strstr(why.message, bad[i].reason) == NULL) {
+            fail_msg("'%s': reason '%s' lacks '%s'", bad[i].line, why.message, bad[i].reason);
         }
     }
+    /* A good line leaves no stale reason behind. */
+    assert_int_equal(candump_log_parse("(1.000000) can0 110#00", &e, &why), CANDUMP_LOG_OK);
+    assert_string_equal(why.message, "");
+    assert_int_equal(candump_log_parse("110#00", &e, NULL), CANDUMP_LOG_BAD);
 }
 
 static void test_telemetry_fill(void **state)
