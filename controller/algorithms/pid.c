@@ -22,10 +22,12 @@ void pid_default_config(pid_config_t *cfg)
         .c = 1.0,
         .deriv = PID_DERIV_ON_ERROR,
         .antiwindup = PID_AW_BACK_CALCULATION,
+        .tt_auto = true,
         .tt_s = 0.0,
         .out_min = PID_DEFAULT_OUT_MIN,
         .out_max = PID_DEFAULT_OUT_MAX,
         .rate_limit_per_s = 0.0,
+        .integral_auto = true,
         .integral_min = 0.0,
         .integral_max = 0.0,
     };
@@ -112,6 +114,21 @@ static pid_status_t check_gains(const pid_gains_t *g)
     return PID_OK;
 }
 
+/* Automatic back-calculation tracking time: sqrt(Ti Td), Ti without D, 1 s without I, at least one
+ * sample. */
+static double auto_tt(const pid_gains_t *g, double dt_s)
+{
+    double tt;
+    if (g->ki > 0.0 && g->kp > 0.0) {
+        const double ti = g->kp / g->ki;
+        const double td = g->kd / g->kp;
+        tt = td > 0.0 ? sqrt(ti * td) : ti;
+    } else {
+        tt = 1.0;
+    }
+    return fmax(tt, dt_s);
+}
+
 static double filter_tf(const pid_config_t *cfg, const pid_gains_t *g)
 {
     if (cfg->filter_tf_s > 0.0) {
@@ -172,18 +189,10 @@ pid_status_t pid_init(pid_controller_t *self, const pid_config_t *cfg)
         return PID_ERR_AW_MODE;
     }
     double tt = cfg->tt_s;
-    if (!isfinite(tt) || tt < 0.0 || (tt > 0.0 && tt < cfg->dt_s)) {
+    if (cfg->tt_auto) {
+        tt = auto_tt(&g, cfg->dt_s);
+    } else if (!isfinite(tt) || tt < cfg->dt_s) {
         return PID_ERR_TT;
-    }
-    if (tt == 0.0) {
-        if (g.ki > 0.0 && g.kp > 0.0) {
-            const double ti = g.kp / g.ki;
-            const double td = g.kd / g.kp;
-            tt = td > 0.0 ? sqrt(ti * td) : ti;
-        } else {
-            tt = 1.0;
-        }
-        tt = fmax(tt, cfg->dt_s);
     }
     if (!isfinite(cfg->out_min) || !isfinite(cfg->out_max) || !(cfg->out_min < cfg->out_max)) {
         return PID_ERR_OUT_LIMITS;
@@ -193,13 +202,11 @@ pid_status_t pid_init(pid_controller_t *self, const pid_config_t *cfg)
     }
     double imin = cfg->integral_min;
     double imax = cfg->integral_max;
-    if (!isfinite(imin) || !isfinite(imax)) {
-        return PID_ERR_INT_LIMITS;
-    }
-    if (imin == 0.0 && imax == 0.0) {
+    const bool derived = cfg->integral_auto;
+    if (derived) {
         imin = cfg->out_min;
         imax = cfg->out_max;
-    } else if (!(imin < imax)) {
+    } else if (!isfinite(imin) || !isfinite(imax) || !(imin < imax)) {
         return PID_ERR_INT_LIMITS;
     }
 
@@ -214,6 +221,8 @@ pid_status_t pid_init(pid_controller_t *self, const pid_config_t *cfg)
     self->tt_s = tt;
     self->int_min = imin;
     self->int_max = imax;
+    /* b = 1 keeps the fixed window (and the exact arithmetic) it always had. */
+    self->int_carry = derived && cfg->b < 1.0;
     self->mode = PID_MODE_AUTO;
     self->integral = fmin(fmax(0.0, imin), imax);
     return PID_OK;
@@ -224,13 +233,46 @@ static double clampd(double x, double lo, double hi)
     return x < lo ? lo : (x > hi ? hi : x);
 }
 
-static double limit_output(const pid_controller_t *self, double v)
+/* x limited to the integral window for setpoint r_cm and gains g: [int_min, int_max], shifted by the
+ * weighted setpoint term Kp (1 - b) r when the limits derive from the output limits and b < 1 (at rest P is
+ * -Kp (1 - b) r, so the integral holding the output u is u + Kp (1 - b) r). */
+static double integral_clamp(const pid_controller_t *self, const pid_gains_t *g, double r_cm, double x)
+{
+    if (!self->int_carry) {
+        return clampd(x, self->int_min, self->int_max);
+    }
+    const double carry = g->kp * (1.0 - self->cfg.b) * r_cm;
+    return clampd(x, self->int_min + carry, self->int_max + carry);
+}
+
+/* Like integral_clamp for a change of the integral that started at from: when a setpoint step or a gain
+ * change has moved the (shifted) window past the integral, it stays where it is and may only move back
+ * towards the window, never further out. Clamping it into the new window at once would inject the
+ * weighted-off part of the setpoint step into the output, which is what b < 1 is there to avoid. */
+static double integral_clamp_from(const pid_controller_t *self, const pid_gains_t *g, double r_cm, double x,
+                                  double from)
+{
+    if (!self->int_carry) {
+        return clampd(x, self->int_min, self->int_max);
+    }
+    const double carry = g->kp * (1.0 - self->cfg.b) * r_cm;
+    return clampd(x, fmin(self->int_min + carry, from), fmax(self->int_max + carry, from));
+}
+
+/* The output limits, then the rate limit. *limited tells whether either acted (u differs from v; a NaN v
+ * counts as limited, as it can never be the output). */
+static double limit_output(const pid_controller_t *self, double v, bool *limited)
 {
     double u = clampd(v, self->cfg.out_min, self->cfg.out_max);
+    bool cut = isnan(v) || v < self->cfg.out_min || v > self->cfg.out_max;
     if (self->cfg.rate_limit_per_s > 0.0 && self->have_u) {
         const double du = self->cfg.rate_limit_per_s * self->cfg.dt_s;
-        u = clampd(u, self->u_prev - du, self->u_prev + du);
+        const double lo = self->u_prev - du;
+        const double hi = self->u_prev + du;
+        cut = cut || u < lo || u > hi;
+        u = clampd(u, lo, hi);
     }
+    *limited = cut;
     return u;
 }
 
@@ -266,35 +308,37 @@ pid_status_t pid_update(pid_controller_t *self, double r_cm, double y_cm, double
     double integral;
     double v;
     double out;
+    bool limited;
 
     if (self->mode == PID_MODE_MANUAL) {
-        out = limit_output(self, self->manual_u);
-        integral = clampd(out - p - d, self->int_min, self->int_max);
+        out = limit_output(self, self->manual_u, &limited);
+        integral = integral_clamp(self, g, r_cm, out - p - d);
         v = p + integral + d;
     } else {
         const double inc = g->ki * h * e;
-        integral = clampd(self->integral + inc, self->int_min, self->int_max);
+        const double from = self->integral;
+        integral = integral_clamp_from(self, g, r_cm, from + inc, from);
         v = p + integral + d;
-        out = limit_output(self, v);
-        if (self->cfg.antiwindup == PID_AW_CLAMPING && out != v && inc * (v - out) > 0.0) {
+        out = limit_output(self, v, &limited);
+        if (self->cfg.antiwindup == PID_AW_CLAMPING && limited && inc * (v - out) > 0.0) {
             /* Cut the increment at the limit u is held at, never undoing earlier integration: dropping
              * it whole would freeze a rate-limited output whose limit moves with u. */
-            integral = inc > 0.0 ? fmax(self->integral, out - p - d) : fmin(self->integral, out - p - d);
-            integral = clampd(integral, self->int_min, self->int_max);
+            integral = inc > 0.0 ? fmax(from, out - p - d) : fmin(from, out - p - d);
+            integral = integral_clamp_from(self, g, r_cm, integral, from);
             v = p + integral + d;
-            out = limit_output(self, v);
+            out = limit_output(self, v, &limited);
         }
         if (self->cfg.antiwindup == PID_AW_BACK_CALCULATION) {
             integral += h / self->tt_s * (out - v);
         }
-        integral = clampd(integral, self->int_min, self->int_max);
+        integral = integral_clamp_from(self, g, r_cm, integral, from);
     }
 
     self->integral = integral;
     self->u_prev = out;
     self->have_u = true;
     self->last =
-        (pid_terms_t){.p = p, .i = integral, .d = d, .unlimited = v, .output = out, .saturated = out != v};
+        (pid_terms_t){.p = p, .i = integral, .d = d, .unlimited = v, .output = out, .saturated = limited};
     *u = out;
     return PID_OK;
 }
@@ -312,19 +356,24 @@ pid_status_t pid_set_gains(pid_controller_t *self, const pid_gains_t *gains, pid
     if (st != PID_OK) {
         return st;
     }
+    /* With a shifted window, the integral that keeps the offset Kp (b - 1) r of P unchanged is the
+     * reference the window may be relaxed to (see integral_clamp_from): the retune moves the window with
+     * Kp, and that move alone must not clamp anything. */
+    const double offset = (self->cfg.b - 1.0) * self->r_last;
     if (retune == PID_RETUNE_BUMPLESS && self->have_w) {
         /* P and D of the last sample recomputed with the new gains; the integral absorbs the difference. */
         const double p_new = gains->kp * self->p_sig;
         const double d_new = gains->kd * self->d_filt;
         const double shift = (self->last.p + self->last.d) - (p_new + d_new);
-        self->integral = clampd(self->integral + shift, self->int_min, self->int_max);
+        const double from =
+            self->int_carry ? self->integral + (self->gains.kp - gains->kp) * offset : self->integral;
+        self->integral = integral_clamp_from(self, gains, self->r_last, self->integral + shift, from);
         self->last.p = p_new;
         self->last.d = d_new;
         self->last.i = self->integral;
     } else if (retune == PID_RETUNE_ERROR_POSITIONAL && self->have_w) {
-        const double offset = (self->cfg.b - 1.0) * self->r_last;
-        self->integral =
-            clampd(self->integral + (self->gains.kp - gains->kp) * offset, self->int_min, self->int_max);
+        const double kept = self->integral + (self->gains.kp - gains->kp) * offset;
+        self->integral = integral_clamp_from(self, gains, self->r_last, kept, kept);
         self->last.p += (gains->kp - self->gains.kp) * offset;
         self->last.i = self->integral;
     }
@@ -333,6 +382,9 @@ pid_status_t pid_set_gains(pid_controller_t *self, const pid_gains_t *gains, pid
     self->cfg.ki = gains->ki;
     self->cfg.kd = gains->kd;
     self->tf_s = filter_tf(&self->cfg, gains);
+    if (self->cfg.tt_auto) {
+        self->tt_s = auto_tt(gains, self->cfg.dt_s);
+    }
     return PID_OK;
 }
 
@@ -371,7 +423,8 @@ pid_status_t pid_track(pid_controller_t *self, double u_applied)
     if (!isfinite(u_applied)) {
         return PID_ERR_VALUE;
     }
-    self->integral = clampd(u_applied - self->last.p - self->last.d, self->int_min, self->int_max);
+    self->integral =
+        integral_clamp(self, &self->gains, self->r_last, u_applied - self->last.p - self->last.d);
     self->u_prev = u_applied;
     self->have_u = true;
     self->last.i = self->integral;
@@ -394,7 +447,7 @@ pid_status_t pid_reset(pid_controller_t *self, double r_cm, double y_cm, double 
     const double p = self->gains.kp * self->p_sig;
     /* The next update adds Ki*h*e; subtract it so that update returns u_cm3s exactly. */
     const double inc = self->gains.ki * self->cfg.dt_s * (r_cm - y_cm);
-    self->integral = clampd(u_cm3s - p - inc, self->int_min, self->int_max);
+    self->integral = integral_clamp(self, &self->gains, r_cm, u_cm3s - p - inc);
     self->d_filt = 0.0;
     self->w_prev = deriv_signal(self, r_cm, y_cm);
     self->have_w = true;
