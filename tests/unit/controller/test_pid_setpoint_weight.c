@@ -96,9 +96,9 @@ typedef struct {
 
 static void set_key(loop_t *l, const char *assignment)
 {
-    tank_config_error_t err;
+    tank_error_t err;
     if (tank_config_set(controller_config_schema(), &l->cfg, assignment, &err) != TANK_CONFIG_OK) {
-        fail_msg("--set %s: %s", assignment, err.msg);
+        fail_msg("--set %s: %s", assignment, err.message);
     }
 }
 
@@ -108,7 +108,7 @@ static loop_t *loop_new(double b, double h2_cm)
 {
     loop_t *l = calloc(1, sizeof *l);
     assert_non_null(l);
-    tank_config_error_t err;
+    tank_error_t err;
     assert_true(controller_config_defaults(&l->cfg, &err));
     char kv[64];
     (void)snprintf(kv, sizeof kv, "pid.b=%.17g", b);
