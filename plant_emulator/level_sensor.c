@@ -156,7 +156,7 @@ static double level_sensor_delayed(const level_sensor_t *self)
     const double frac = self->delay_steps - whole;
     const uint32_t back = (uint32_t)whole;
     const double newer = level_sensor_history_at(self, back);
-    if (frac == 0.0) {
+    if (frac <= 0.0) { /* frac is in [0, 1): a whole number of steps needs no interpolation */
         return newer;
     }
     const double older = level_sensor_history_at(self, back + 1u);

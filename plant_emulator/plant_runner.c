@@ -340,12 +340,20 @@ static plant_runner_status_t plant_runner_instant(plant_runner_t *self)
     return PLANT_RUNNER_OK;
 }
 
+/* a != b without == on doubles (-Wfloat-equal): an exact change test is what is meant, so only a value
+ * that really differs (or a NaN) counts, exactly as != would. */
+static bool plant_runner_changed(double a, double b)
+{
+    return islessgreater(a, b) || isunordered(a, b);
+}
+
 static plant_runner_status_t plant_runner_advance(plant_runner_t *self)
 {
     const double qc = pump_node_qc(&self->pump);
     const double qd1 = self->cfg.disturbance.qd1_cm3s;
     const double qd2 = self->cfg.disturbance.qd2_cm3s;
-    if (qc != self->model_qc || qd1 != self->model_qd1 || qd2 != self->model_qd2) {
+    if (plant_runner_changed(qc, self->model_qc) || plant_runner_changed(qd1, self->model_qd1) ||
+        plant_runner_changed(qd2, self->model_qd2)) {
         const tank_model_status_t st = tank_model_set_inputs(&self->model, qc, qd1, qd2);
         if (st != TANK_MODEL_OK) {
             return plant_runner_model_failed(self, st, "new inputs");

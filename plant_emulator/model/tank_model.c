@@ -546,6 +546,13 @@ tank_model_status_t tank_model_reset(tank_model_t *self, double h1_cm, double h2
 
 /* ---- inputs and integration -------------------------------------------------------------------- */
 
+/* a != b without == on doubles (-Wfloat-equal): an exact change test is what is meant, so only a value
+ * that really differs (or a NaN) counts, exactly as != would. */
+static bool changed(double a, double b)
+{
+    return islessgreater(a, b) || isunordered(a, b);
+}
+
 tank_model_status_t tank_model_set_inputs(tank_model_t *self, double qc_cm3s, double qd1_cm3s,
                                           double qd2_cm3s)
 {
@@ -559,11 +566,11 @@ tank_model_status_t tank_model_set_inputs(tank_model_t *self, double qc_cm3s, do
         return TANK_MODEL_ERR_INPUT;
     }
     const double qc = fmin(fmax(qc_cm3s, 0.0), self->cfg.qmax_cm3s);
-    self->qc_clamped = qc != qc_cm3s;
+    self->qc_clamped = changed(qc, qc_cm3s);
     if (self->qc_clamped) {
         self->stats.qc_clamps++;
     }
-    if (qc != self->qc || qd1_cm3s != self->qd[0] || qd2_cm3s != self->qd[1]) {
+    if (changed(qc, self->qc) || changed(qd1_cm3s, self->qd[0]) || changed(qd2_cm3s, self->qd[1])) {
         self->qc = qc;
         self->qd[0] = qd1_cm3s;
         self->qd[1] = qd2_cm3s;
@@ -586,7 +593,7 @@ tank_model_status_t tank_model_set_coefficients(tank_model_t *self, double a1, d
         }
     }
     for (int i = 0; i < 3; i++) {
-        if (a[i] != self->a[i]) {
+        if (changed(a[i], self->a[i])) {
             self->a[i] = a[i];
             self->need_reinit = true;
         }

@@ -66,8 +66,8 @@ static void test_order_and_errors(void **state)
     assert_int_equal(tank_config_defaults(&schema, &cfg, &err), TANK_CONFIG_OK);
     assert_int_equal(tank_cli_configure(&cli, &schema, &cfg, &err), TANK_CONFIG_OK);
     /* The shortcut came last on the command line: it wins over --set, which wins over the file. */
-    assert_true(cfg.a == 40.0);
-    assert_true(cfg.b == 20.0);
+    assert_double_near(cfg.a, 40.0, 0.0);
+    assert_double_near(cfg.b, 20.0, 0.0);
 
     assert_int_equal(tank_cli_add_shortcut(&cli, shortcuts, 1, OPT_A, "400", &is_shortcut, &err),
                      TANK_CLI_OK);

@@ -42,7 +42,7 @@ static void test_rejects_bad_arguments(void **state)
     /* The scale of a mode that is not scaled is ignored, whatever it is. */
     assert_int_equal(tank_timebase_init(&tb, TANK_TIMEBASE_REALTIME, 10000, -3.0, clock_of(&c)),
                      TANK_TIMEBASE_OK);
-    assert_true(tb.scale == 1.0);
+    assert_double_near(tb.scale, 1.0, 0.0);
 }
 
 static void test_lockstep_is_integer_and_reads_no_clock(void **state)

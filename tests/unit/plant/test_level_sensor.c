@@ -111,7 +111,7 @@ static void test_noise_statistics_and_seed(void **state)
     assert_int_equal(level_sensor_init(&sensor_a, &cfg), LEVEL_SENSOR_OK);
     level_sensor_sample_t first_a;
     level_sensor_step(&sensor_a, 0, 10.0, &first_a);
-    assert_true(first_a.level_cm != first_b.level_cm);
+    assert_true(fabs(first_a.level_cm - first_b.level_cm) > 0.0);
 }
 
 static void test_quantisation(void **state)
@@ -288,7 +288,7 @@ static void test_fault_spike(void **state)
     const unsigned n = 20000;
     for (unsigned k = 0; k < n; ++k) {
         level_sensor_step(&sensor_a, k * STEP_US, 5.0, &s);
-        if (s.level_cm != 5.0) {
+        if (fabs(s.level_cm - 5.0) > 0.0) {
             assert_double_near(s.level_cm, 3.0, 1e-12);
             ++spikes;
         }
