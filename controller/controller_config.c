@@ -321,7 +321,8 @@ static const tank_config_key_t keys[] = {
      .max = 1000.0,
      .unit = "cm^(5/2)/s",
      .default_text = "14.3",
-     .help = "tank-1 outlet coefficient (paper Table I, whose unit cm^(3/2)/s is a slip), for the steady-state checks",
+     .help = "tank-1 outlet coefficient (paper Table I, whose unit cm^(3/2)/s is a slip), for the "
+             "steady-state checks",
      F(rig.a1)},
     {.section = "rig",
      .key = "a2",
@@ -443,9 +444,9 @@ const tank_config_schema_t *controller_config_schema(void)
     return &schema;
 }
 
-bool controller_config_defaults(controller_config_t *cfg, tank_config_error_t *err)
+tank_config_status_t controller_config_defaults(controller_config_t *cfg, tank_error_t *err)
 {
-    return tank_config_defaults(&schema, cfg, err) == TANK_CONFIG_OK;
+    return tank_config_defaults(&schema, cfg, err);
 }
 
 double controller_config_steady_h1_cm(const controller_rig_config_t *rig, double h2_cm)

@@ -139,8 +139,8 @@ const char *controller_config_strerror(controller_config_status_t status);
 /* The key table of tank-controller (static, never NULL). */
 const tank_config_schema_t *controller_config_schema(void);
 
-/* Fills cfg with the table's defaults. Returns false only if the table itself is broken (err says how). */
-bool controller_config_defaults(controller_config_t *cfg, tank_config_error_t *err);
+/* Fills cfg with the table's defaults. Anything but TANK_CONFIG_OK means the table itself is broken (err says how). */
+tank_config_status_t controller_config_defaults(controller_config_t *cfg, tank_error_t *err);
 
 /* Cross-key checks after loading: setpoint.min < setpoint.max, h1_max below high_high, timeouts of at
  * least one period, the setpoint feasible (controller_setpoint_check's status; its message prefixed with

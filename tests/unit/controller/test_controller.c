@@ -155,8 +155,8 @@ static fixture_t *fixture_new(void)
 {
     fixture_t *f = calloc(1, sizeof *f);
     assert_non_null(f);
-    tank_config_error_t err;
-    assert_true(controller_config_defaults(&f->cfg, &err));
+    tank_error_t err;
+    assert_int_equal(controller_config_defaults(&f->cfg, &err), TANK_CONFIG_OK);
     tank_error_t fe;
     assert_int_equal(fis_load_file(TEST_FIS_PATH, &f->fis, &fe), FIS_OK);
     f->bus.fail_status = CONTROLLER_ERR_SEND;
@@ -336,7 +336,7 @@ static void test_reset_via_event_and_command(void **state)
     tank_config_event_t storage[2];
     tank_config_events_t ev;
     tank_config_events_init(&ev, storage, 2);
-    tank_config_error_t err;
+    tank_error_t err;
     assert_int_equal(
         tank_config_events_load_string(&ev, controller_config_schema(), "ev", "0 supervisor.reset 1\n", &err),
         TANK_CONFIG_OK);
@@ -577,7 +577,7 @@ static void test_events_drive_setpoint_and_algorithm(void **state)
     tank_config_event_t storage[4];
     tank_config_events_t ev;
     tank_config_events_init(&ev, storage, 4);
-    tank_config_error_t err;
+    tank_error_t err;
     const char *text = "0.5 setpoint.h2 10\n1.0 control.algorithm fuzzy\n1.5 setpoint.h2 19\n";
     assert_int_equal(tank_config_events_load_string(&ev, controller_config_schema(), "s.ev", text, &err),
                      TANK_CONFIG_OK);
@@ -612,8 +612,10 @@ static void test_events_drive_setpoint_and_algorithm(void **state)
     assert_int_equal(
         tank_config_events_load_string(&ev, controller_config_schema(), "s.ev", "1 pid.kp 50\n", &err),
         TANK_CONFIG_ERR_NOT_RUNTIME);
-    assert_string_equal(err.msg, "s.ev:1: [pid] kp = '50': not a run-time key; allowed: setpoint.h2, "
-                                 "control.algorithm, supervisor.reset");
+    assert_string_equal(err.file, "s.ev");
+    assert_int_equal(err.line, 1);
+    assert_string_equal(err.message, "[pid] kp = '50': not a run-time key; allowed: setpoint.h2, "
+                                     "control.algorithm, supervisor.reset");
 }
 
 static void test_lockstep_done_and_shutdown(void **state)
@@ -663,8 +665,8 @@ static void test_config_cross_checks(void **state)
 {
     (void)state;
     controller_config_t c;
-    tank_config_error_t derr;
-    assert_true(controller_config_defaults(&c, &derr));
+    tank_error_t derr;
+    assert_int_equal(controller_config_defaults(&c, &derr), TANK_CONFIG_OK);
     tank_error_t err;
     assert_int_equal(controller_config_check(&c, &err), CONTROLLER_CONFIG_OK);
     assert_string_equal(err.message, "");
