@@ -17,9 +17,11 @@ option(TANK_STATIC_ANALYSIS "Run cppcheck on the project's sources while buildin
 set(TANK_VENV "${CMAKE_SOURCE_DIR}/.venv" CACHE PATH "Project virtualenv (lcm, cantools)")
 
 add_compile_definitions(_DEFAULT_SOURCE)
-# libcanard's strict set, less -Wsign-conversion (SocketCAN and SUNDIALS APIs mix signedness throughout).
+# libcanard's strict set (CONTRIBUTING.md, "Warnings"). GCC's -Wconversion implies -Wsign-conversion in C;
+# it is named so that clang (scripts/fuzz) checks it too.
 set(TANK_WARNINGS -Wall -Wextra -Wpedantic -Wshadow -Wundef -Wswitch-enum -Wstrict-prototypes
-    -Wmissing-prototypes -Wdouble-promotion -Wformat=2 -Wconversion -Wcast-qual -Wnull-dereference)
+    -Wmissing-prototypes -Wdouble-promotion -Wformat=2 -Wconversion -Wsign-conversion -Wfloat-equal -Wcast-qual
+    -Wnull-dereference)
 if(TANK_WERROR)
   list(APPEND TANK_WARNINGS -Werror)
 endif()
