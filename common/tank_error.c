@@ -15,7 +15,7 @@ void tank_error_clear(tank_error_t *err)
     err->message[0] = '\0';
 }
 
-static void set_message(tank_error_t *err, const char *fmt, va_list ap)
+__attribute__((format(printf, 2, 0))) static void set_message(tank_error_t *err, const char *fmt, va_list ap)
 {
     /* vsnprintf truncates and terminates; a negative result (an encoding error) leaves an empty text. */
     if (vsnprintf(err->message, sizeof err->message, fmt, ap) < 0) {
