@@ -28,6 +28,10 @@ const char *controller_strerror(controller_status_t status)
         return "a frame could not be sent";
     case CONTROLLER_ERR_BUS:
         return "the bus is gone";
+    case CONTROLLER_ERR_MODE:
+        return "mode refused";
+    case CONTROLLER_ERR_MANUAL_Q:
+        return "manual flow refused";
     }
     return "unknown controller status";
 }
@@ -148,6 +152,8 @@ controller_status_t controller_init(controller_t *self, const controller_config_
         return CONTROLLER_ERR_CONFIG;
     }
     self->algorithm = (controller_algorithm_t)cfg->control.algorithm;
+    self->mode = (controller_mode_t)cfg->control.mode;
+    self->manual_q = fmin(cfg->manual.q_cm3s, cfg->pump.q_max_cm3s);
     self->setpoint_cm = cfg->setpoint.h2_cm;
     self->telemetry.h1_cm = NAN;
     self->telemetry.h2_cm = NAN;
@@ -266,6 +272,10 @@ controller_status_t controller_command(controller_t *self, const controller_comm
         return controller_request_reset(self, now_us, done, err);
     case CONTROLLER_CMD_ALGORITHM:
         return controller_request_algorithm(self, cmd->algorithm, done, err);
+    case CONTROLLER_CMD_MODE:
+        return controller_request_mode(self, cmd->mode, done, err);
+    case CONTROLLER_CMD_MANUAL_Q:
+        return controller_request_manual_flow(self, cmd->flow_cm3s, done, err);
     }
     tank_error_set(err, "unknown command kind %d", (int)cmd->kind);
     return refuse(done, CONTROLLER_ERR_COMMAND);
@@ -294,6 +304,14 @@ controller_status_t controller_apply_event(controller_t *self, const tank_config
         cmd = (controller_command_t){.kind = CONTROLLER_CMD_ALGORITHM, .algorithm = event->value.e};
         return controller_command(self, &cmd, now_us, done, err);
     }
+    if (tank_config_key_is(event->key, "control", "mode")) {
+        cmd = (controller_command_t){.kind = CONTROLLER_CMD_MODE, .mode = event->value.e};
+        return controller_command(self, &cmd, now_us, done, err);
+    }
+    if (tank_config_key_is(event->key, "manual", "q")) {
+        cmd = (controller_command_t){.kind = CONTROLLER_CMD_MANUAL_Q, .flow_cm3s = event->value.d};
+        return controller_command(self, &cmd, now_us, done, err);
+    }
     if (tank_config_key_is(event->key, "supervisor", "reset")) {
         if (!event->value.b) {
             report(done, "supervisor.reset 0: nothing to do");
@@ -305,6 +323,194 @@ controller_status_t controller_apply_event(controller_t *self, const tank_config
     }
     tank_error_set(err, "[%s] %s is not a controller run-time key", event->key->section, event->key->key);
     return refuse(done, CONTROLLER_ERR_COMMAND);
+}
+
+/* ---- manual mode and relay autotuning (docs/autotune.md) ---- */
+
+static const char *mode_name(controller_mode_t m)
+{
+    switch (m) {
+    case CONTROLLER_MODE_AUTO:
+        return "auto";
+    case CONTROLLER_MODE_MANUAL:
+        return "manual";
+    case CONTROLLER_MODE_AUTOTUNE:
+        return "autotune";
+    }
+    return "?";
+}
+
+/* Starts a relay test around the setpoint with the bias bias_cm3s; false (err says why) if it cannot. */
+static bool tune_start(controller_t *self, double bias_cm3s, tank_error_t *err)
+{
+    const controller_autotune_config_t *a = &self->cfg.autotune;
+    relay_tune_config_t rc;
+    relay_tune_default_config(&rc);
+    rc.dt_s = self->cfg.time.period_s;
+    rc.y0_cm = self->setpoint_cm;
+    rc.bias_cm3s = bias_cm3s;
+    rc.d_cm3s = a->d_cm3s;
+    rc.hysteresis_cm = a->hysteresis_cm;
+    rc.out_min_cm3s = 0.0;
+    rc.out_max_cm3s = self->cfg.pump.q_max_cm3s;
+    rc.level_min_cm = a->level_min_cm;
+    rc.level_max_cm = a->level_max_cm;
+    rc.amplitude_max_cm = a->amplitude_max_cm;
+    rc.cycles = (int)a->cycles;
+    rc.tolerance = a->tolerance;
+    rc.timeout_s = a->timeout_s;
+    rc.adapt_bias = true;
+    rc.gain_from_bias = a->gain == CONTROLLER_AUTOTUNE_GAIN_BIAS;
+    rc.process_gain = a->process_gain;
+    rc.simc_tau_c_factor = a->tau_c_factor;
+    if (relay_tune_init(&self->tune, &rc, err) != RELAY_TUNE_OK) {
+        return false;
+    }
+    self->tune_running = true;
+    tank_error_clear(&self->tune_why);
+    return true;
+}
+
+/* A test ended (result or not): count it for the log; without a result keep why. */
+static void tune_ended(controller_t *self, const char *why)
+{
+    self->tune_running = false;
+    self->tune_ends++;
+    if (why != NULL) {
+        tank_error_set(&self->tune_why, "%s", why);
+    }
+}
+
+/* Hands over after the test: the PID with the rule's gains (after = pid and a result), else manual mode at
+ * the bias. */
+static void tune_hand_over(controller_t *self, double r, double y)
+{
+    const double bias = relay_tune_result(&self->tune)->bias_cm3s;
+    relay_tune_gains_t g;
+    if (self->cfg.autotune.after == CONTROLLER_AUTOTUNE_AFTER_PID &&
+        relay_tune_phase(&self->tune) == RELAY_TUNE_DONE &&
+        relay_tune_gains(&self->tune, (relay_tune_rule_t)self->cfg.autotune.rule, &g) == RELAY_TUNE_OK) {
+        const pid_gains_t pg = {.kp = g.kp, .ki = g.ki, .kd = g.kd};
+        if (pid_set_gains(&self->pid, &pg, PID_RETUNE_KEEP_INTEGRAL) == PID_OK &&
+            pid_reset(&self->pid, r, y, bias) == PID_OK) {
+            self->algorithm = CONTROLLER_ALGORITHM_PID;
+            self->mode = CONTROLLER_MODE_AUTO;
+            return;
+        }
+    }
+    self->manual_q = bias;
+    self->mode = CONTROLLER_MODE_MANUAL;
+}
+
+/* The supervisor took the pump (interlock, SAFE): a running test ends without a result and manual mode
+ * holds its bias once the pump is back. */
+static void tune_interrupt(controller_t *self, const char *cause)
+{
+    if (!self->tune_running) {
+        return;
+    }
+    (void)relay_tune_stop(&self->tune);
+    tune_ended(self, cause);
+    self->manual_q = relay_tune_result(&self->tune)->bias_cm3s;
+    self->mode = CONTROLLER_MODE_MANUAL;
+}
+
+/* Entering RUN at the start flow u0: a run in autotune mode starts its test there. */
+static void mode_enter_run(controller_t *self, double u0)
+{
+    if (self->mode != CONTROLLER_MODE_AUTOTUNE) {
+        return;
+    }
+    tank_error_t why;
+    if (!tune_start(self, u0, &why)) {
+        tune_ended(self, why.message);
+        self->manual_q = u0;
+        self->mode = CONTROLLER_MODE_MANUAL;
+    }
+}
+
+/* Output of manual or autotune mode; false on an error of the test (ALGORITHM fault). */
+static bool mode_update(controller_t *self, double r, double y, double *u)
+{
+    controller_telemetry_t *t = &self->telemetry;
+    t->gains = pid_get_gains(&self->pid);
+    memset(&t->terms, 0, sizeof t->terms);
+    if (self->mode == CONTROLLER_MODE_MANUAL) {
+        *u = fmin(fmax(self->manual_q, 0.0), self->cfg.pump.q_max_cm3s);
+        t->terms.output = *u;
+        t->terms.unlimited = self->manual_q;
+        return true;
+    }
+    tank_error_t why;
+    const relay_tune_status_t st = relay_tune_update(&self->tune, y, u, &why);
+    t->terms.output = *u;
+    t->terms.unlimited = *u;
+    if (st == RELAY_TUNE_ERR_INPUT || st == RELAY_TUNE_ERR_NULL) {
+        return false;
+    }
+    if (relay_tune_phase(&self->tune) != RELAY_TUNE_RUNNING) {
+        tune_ended(self, st == RELAY_TUNE_OK ? NULL : why.message);
+        tune_hand_over(self, r, y);
+    }
+    return true;
+}
+
+controller_status_t controller_request_mode(controller_t *self, int mode, controller_report_t *done,
+                                            tank_error_t *err)
+{
+    if (mode != CONTROLLER_MODE_AUTO && mode != CONTROLLER_MODE_MANUAL && mode != CONTROLLER_MODE_AUTOTUNE) {
+        tank_error_set(err, "unknown mode %d; allowed: 0 (auto), 1 (manual), 2 (autotune)", mode);
+        return refuse(done, CONTROLLER_ERR_MODE);
+    }
+    const controller_mode_t next = (controller_mode_t)mode;
+    if (next == self->mode) {
+        tank_error_clear(err);
+        report(done, "mode %s already active", mode_name(next));
+        return CONTROLLER_OK;
+    }
+    const bool run = supervisor_state(&self->sup) == SUPERVISOR_RUN;
+    const double y = supervisor_level_cm(&self->sup, 2);
+    if (next == CONTROLLER_MODE_AUTOTUNE && run) {
+        tank_error_t why;
+        if (!tune_start(self, self->u_applied, &why)) {
+            tank_error_set(err, "mode autotune refused, keeping %s: %s", mode_name(self->mode), why.message);
+            return refuse(done, CONTROLLER_ERR_MODE);
+        }
+    }
+    if (next == CONTROLLER_MODE_AUTO && run &&
+        !algorithm_reset(self, self->algorithm, self->setpoint_cm, y, self->u_applied)) {
+        supervisor_trip(&self->sup, CTRL_FAULT_ALGORITHM);
+        tank_error_set(err, "algorithm %s could not start at the current output: ALGORITHM fault",
+                       algorithm_name(self->algorithm));
+        return refuse(done, CONTROLLER_ERR_ALGORITHM_START);
+    }
+    if (self->mode == CONTROLLER_MODE_AUTOTUNE && self->tune_running) {
+        (void)relay_tune_stop(&self->tune);
+        tune_ended(self, "stopped by a mode change");
+    }
+    if (next == CONTROLLER_MODE_MANUAL && run) {
+        self->manual_q = self->u_applied;
+    }
+    tank_error_clear(err);
+    report(done, "mode %s -> %s (bumpless, from %.4g cm^3/s)", mode_name(self->mode), mode_name(next),
+           self->u_applied);
+    self->mode = next;
+    return CONTROLLER_OK;
+}
+
+controller_status_t controller_request_manual_flow(controller_t *self, double flow_cm3s,
+                                                   controller_report_t *done, tank_error_t *err)
+{
+    if (!(isfinite(flow_cm3s) && flow_cm3s >= 0.0 && flow_cm3s <= self->cfg.pump.q_max_cm3s)) {
+        tank_error_set(err, "manual flow %.4g cm^3/s refused, keeping %.4g: allowed 0 .. %.4g cm^3/s (pump.q_max)",
+                       flow_cm3s, self->manual_q, self->cfg.pump.q_max_cm3s);
+        return refuse(done, CONTROLLER_ERR_MANUAL_Q);
+    }
+    report(done, "manual flow %.4g -> %.4g cm^3/s%s", self->manual_q, flow_cm3s,
+           self->mode == CONTROLLER_MODE_MANUAL ? "" : " (kept: not in manual mode)");
+    self->manual_q = flow_cm3s;
+    tank_error_clear(err);
+    return CONTROLLER_OK;
 }
 
 void controller_note_lockstep_timeout(controller_t *self)
@@ -378,11 +584,14 @@ controller_status_t controller_step(controller_t *self, uint64_t now_us)
         if (!algorithm_reset(self, self->algorithm, r, y, u0)) {
             supervisor_trip(&self->sup, CTRL_FAULT_ALGORITHM);
         }
+        mode_enter_run(self, u0);
     }
     double u = 0.0;
     bool enable = false;
     if (out.pump_allowed) {
-        if (algorithm_update(self, r, y, &u)) {
+        const bool ok = self->mode == CONTROLLER_MODE_AUTO ? algorithm_update(self, r, y, &u)
+                                                           : mode_update(self, r, y, &u);
+        if (ok) {
             enable = true;
         } else {
             /* Shown at once; the supervisor goes to SAFE at the next step. */
@@ -393,6 +602,9 @@ controller_status_t controller_step(controller_t *self, uint64_t now_us)
     } else if (out.state == SUPERVISOR_RUN) {
         /* High-high interlock: pump off, the algorithm follows the applied 0 (no windup). */
         algorithm_track(self, 0.0);
+        tune_interrupt(self, "relay test ended by the high-high interlock (pump forced off)");
+    } else {
+        tune_interrupt(self, "relay test ended: the supervisor left RUN");
     }
     self->u_applied = u;
     supervisor_commanded(&self->sup, u);
@@ -437,6 +649,9 @@ controller_status_t controller_step(controller_t *self, uint64_t now_us)
     t->fault_bits = out.fault_bits;
     t->safe_cause = out.safe_cause;
     t->fuzzy_no_rule = self->fuzzy.stats.no_rule_active;
+    t->mode = self->mode;
+    t->tune_phase = relay_tune_phase(&self->tune);
+    t->tune_ends = self->tune_ends;
     self->cycle++;
     return result;
 }

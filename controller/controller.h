@@ -19,7 +19,15 @@
  * last period (its reset API), so the command is continuous. While the interlock holds the pump off, the
  * algorithm tracks the applied 0 so its integral does not wind up.
  *
- * No allocation; a controller_t is ~130 kB (two fuzzy engines' tables): allocate it at start-up.
+ * Modes (control.mode, docs/autotune.md): auto runs the algorithm; manual holds the flow manual.q open
+ * loop; autotune runs a relay test (relay_tune.h) around the setpoint with the bias = the flow applied
+ * when it starts (at RUN entry: the control.start flow), and when it ends hands over (autotune.after:
+ * manual at the measured bias, or the PID with the rule's gains). Switching is bumpless: to manual holds
+ * the applied flow, to auto starts the algorithm at it (its reset API), to autotune biases the relay at
+ * it. The supervisor acts as always: an interlock or SAFE during a test ends it (no result) and leaves
+ * manual mode at the bias.
+ *
+ * No allocation; a controller_t is ~200 kB (two fuzzy engines' tables): allocate it at start-up.
  */
 #ifndef TANK_CONTROLLER_H
 #define TANK_CONTROLLER_H
@@ -32,6 +40,7 @@
 #include "e2e.h"
 #include "fuzzy_pid.h"
 #include "pid.h"
+#include "relay_tune.h"
 #include "supervisor.h"
 #include "tank_error.h"
 #include "tank_config.h"
@@ -61,6 +70,10 @@ typedef enum {
     CONTROLLER_ERR_SEND,
     /* bus: gone for good; the process should stop (exit 1) */
     CONTROLLER_ERR_BUS,
+    /* the mode asked for is not a controller_mode_t, or the relay test cannot start (err says why) */
+    CONTROLLER_ERR_MODE,
+    /* the manual flow is not a number in 0 .. pump.q_max */
+    CONTROLLER_ERR_MANUAL_Q,
 } controller_status_t;
 
 /* Fixed text of a status. Never NULL. */
@@ -114,6 +127,9 @@ typedef struct {
     uint32_t fault_bits;
     uint32_t safe_cause;
     uint64_t fuzzy_no_rule; /* cumulative */
+    controller_mode_t mode;
+    relay_tune_phase_t tune_phase; /* of the last relay test (RUNNING also before the first) */
+    uint32_t tune_ends;            /* relay tests ended so far (result or not): a change means a new end */
 } controller_telemetry_t;
 
 typedef struct {
@@ -143,6 +159,13 @@ typedef struct {
     uint64_t next_heartbeat_us;
     controller_telemetry_t telemetry;
     controller_stats_t stats;
+    /* manual mode and relay autotuning */
+    controller_mode_t mode;
+    double manual_q;    /* cm^3/s */
+    relay_tune_t tune;  /* the last test */
+    bool tune_running;
+    uint32_t tune_ends;
+    tank_error_t tune_why; /* why the last test ended without a result ("" after a result) */
 } controller_t;
 
 /* Validates cfg (controller_config_check, algorithm configs) and initialises in INIT. fis is the loaded
@@ -179,12 +202,16 @@ typedef enum {
     CONTROLLER_CMD_SETPOINT,  /* controller_request_setpoint(setpoint_cm) */
     CONTROLLER_CMD_RESET,     /* controller_request_reset() */
     CONTROLLER_CMD_ALGORITHM, /* controller_request_algorithm(algorithm) */
+    CONTROLLER_CMD_MODE,      /* controller_request_mode(mode) */
+    CONTROLLER_CMD_MANUAL_Q,  /* controller_request_manual_flow(flow_cm3s) */
 } controller_command_kind_t;
 
 typedef struct {
     controller_command_kind_t kind;
     double setpoint_cm; /* CONTROLLER_CMD_SETPOINT: requested H2, cm */
     int algorithm;      /* CONTROLLER_CMD_ALGORITHM: a controller_algorithm_t value (others are refused) */
+    int mode;           /* CONTROLLER_CMD_MODE: a controller_mode_t value */
+    double flow_cm3s;   /* CONTROLLER_CMD_MANUAL_Q: manual pump flow, 0 .. pump.q_max */
 } controller_command_t;
 
 /* Carries out cmd at controller time now_us with the request function of its kind and returns its result
@@ -212,12 +239,36 @@ controller_status_t controller_request_setpoint(controller_t *self, double h2_cm
 controller_status_t controller_request_algorithm(controller_t *self, int algorithm, controller_report_t *done,
                                                  tank_error_t *err);
 
+/* Switches the mode (bumpless, see the file comment); asking for the active one changes nothing.
+ * CONTROLLER_ERR_MODE for a value that is not a controller_mode_t, or when the relay test refuses to start
+ * (err: relay_tune's message, e.g. the bias outside the pump range); the mode then stays. Leaving a
+ * running test stops it without a result. */
+controller_status_t controller_request_mode(controller_t *self, int mode, controller_report_t *done,
+                                            tank_error_t *err);
+
+/* Manual mode's flow (cm^3/s, 0 .. pump.q_max; CONTROLLER_ERR_MANUAL_Q otherwise). Takes effect at once
+ * in manual mode; in the other modes it is kept for a run that starts in manual. */
+controller_status_t controller_request_manual_flow(controller_t *self, double flow_cm3s,
+                                                   controller_report_t *done, tank_error_t *err);
+
+/* The last relay test (its phase, result and gains: relay_tune.h); why it ended without a result is in
+ * controller_autotune_why (""). */
+static inline const relay_tune_t *controller_autotune(const controller_t *self)
+{
+    return &self->tune;
+}
+
+static inline const char *controller_autotune_why(const controller_t *self)
+{
+    return self->tune_why.message;
+}
+
 /* Leave SAFE (supervisor_request_reset): done "reset accepted: SAFE (cause X) -> WAIT_FOR_NODES", or
  * CONTROLLER_ERR_RESET with the supervisor's message. */
 controller_status_t controller_request_reset(controller_t *self, uint64_t now_us, controller_report_t *done,
                                              tank_error_t *err);
 
-/* An event from an events file (setpoint.h2, control.algorithm, supervisor.reset), carried out by
+/* An event from an events file (setpoint.h2, control.algorithm, control.mode, manual.q, supervisor.reset), carried out by
  * controller_command(). Returns the request's result; other run-time keys are not controller keys
  * (CONTROLLER_ERR_COMMAND, err says so). supervisor.reset 0 does nothing and is accepted. */
 controller_status_t controller_apply_event(controller_t *self, const tank_config_event_t *event,

@@ -52,7 +52,45 @@ typedef struct {
 typedef struct {
     int algorithm; /* controller_algorithm_t */
     int start;     /* controller_start_t */
+    int mode;      /* controller_mode_t */
 } controller_control_config_t;
+
+/* ---- manual (open-loop) mode and relay autotuning (docs/autotune.md) ---- */
+typedef enum {
+    CONTROLLER_MODE_AUTO = 0,     /* closed loop with control.algorithm */
+    CONTROLLER_MODE_MANUAL = 1,   /* open loop: the pump flow manual.q */
+    CONTROLLER_MODE_AUTOTUNE = 2, /* relay test around the setpoint, then hand-over (autotune.after) */
+} controller_mode_t;
+
+typedef enum {
+    CONTROLLER_AUTOTUNE_AFTER_HOLD = 0, /* manual mode at the measured bias */
+    CONTROLLER_AUTOTUNE_AFTER_PID = 1,  /* the PID with the autotune.rule gains, bumpless from the bias */
+} controller_autotune_after_t;
+
+typedef enum {
+    CONTROLLER_AUTOTUNE_GAIN_BIAS = 0,  /* K = 2 H2 / bias (square-root outflows) */
+    CONTROLLER_AUTOTUNE_GAIN_GIVEN = 1, /* K = autotune.process_gain */
+} controller_autotune_gain_t;
+
+typedef struct {
+    double q_cm3s; /* manual mode's pump flow */
+} controller_manual_config_t;
+
+typedef struct {
+    double d_cm3s;           /* relay amplitude asked for */
+    double hysteresis_cm;    /* relay hysteresis eps */
+    double amplitude_max_cm; /* largest level excursion wanted */
+    double level_min_cm;     /* the test ends when H2 leaves [level_min, level_max] */
+    double level_max_cm;
+    int64_t cycles;      /* agreeing cycles */
+    double tolerance;    /* relative agreement */
+    double timeout_s;    /* no result by then: the test ends */
+    int rule;            /* relay_tune_rule_t (same order as the names) */
+    int after;           /* controller_autotune_after_t */
+    int gain;            /* controller_autotune_gain_t */
+    double process_gain; /* cm per cm^3/s, gain = given */
+    double tau_c_factor; /* SIMC tau_c / theta */
+} controller_autotune_config_t;
 
 typedef struct {
     double kp;       /* cm^3/s per cm */
@@ -120,6 +158,8 @@ typedef struct {
     controller_pump_config_t pump;
     controller_rig_config_t rig;
     controller_supervisor_config_t supervisor;
+    controller_manual_config_t manual;
+    controller_autotune_config_t autotune;
 } controller_config_t;
 
 typedef enum {

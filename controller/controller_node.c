@@ -311,11 +311,17 @@ void controller_node_lcm_command(controller_node_t *self, const tankhil_controll
     case TANKHIL_CONTROLLER_COMMAND_T_SET_ALGORITHM:
         cmd = (controller_command_t){.kind = CONTROLLER_CMD_ALGORITHM, .algorithm = msg->algorithm};
         break;
+    case TANKHIL_CONTROLLER_COMMAND_T_SET_MODE:
+        cmd = (controller_command_t){.kind = CONTROLLER_CMD_MODE, .mode = msg->algorithm};
+        break;
+    case TANKHIL_CONTROLLER_COMMAND_T_SET_MANUAL_FLOW:
+        cmd = (controller_command_t){.kind = CONTROLLER_CMD_MANUAL_Q, .flow_cm3s = msg->setpoint_cm};
+        break;
     default:
         controller_node_log(
             self,
             "t=%.3f s: LCM command: unknown command %d ignored; allowed: 1 SET_SETPOINT, 2 RESET, "
-            "3 SET_ALGORITHM",
+            "3 SET_ALGORITHM, 4 SET_MODE, 5 SET_MANUAL_FLOW",
             controller_node_seconds(self->now_us), (int)msg->command);
         return;
     }
@@ -422,6 +428,47 @@ static void controller_node_log_changes(controller_node_t *self)
     }
 }
 
+/* The end of a relay test, once: its result as key=value pairs (scripts/hiltools/autotune.py reads them)
+ * with the gains of every rule, or why there is none. */
+static void controller_node_log_autotune(controller_node_t *self)
+{
+    const controller_telemetry_t *t = controller_telemetry(&self->ctrl);
+    if (t->tune_ends == self->last_tune_ends) {
+        return;
+    }
+    self->last_tune_ends = t->tune_ends;
+    const double t_s = controller_node_seconds(t->t_us);
+    const relay_tune_t *tune = controller_autotune(&self->ctrl);
+    if (relay_tune_phase(tune) != RELAY_TUNE_DONE) {
+        controller_node_log(self, "t=%.3f s: autotune ended without a result: %s", t_s,
+                            controller_autotune_why(&self->ctrl));
+        return;
+    }
+    const relay_tune_result_t *r = relay_tune_result(tune);
+    char rules[256] = "";
+    size_t used = 0;
+    for (int rule = RELAY_TUNE_RULE_ZN; rule <= RELAY_TUNE_RULE_SIMC; rule++) {
+        relay_tune_gains_t g;
+        if (relay_tune_gains(tune, (relay_tune_rule_t)rule, &g) != RELAY_TUNE_OK) {
+            continue;
+        }
+        const int n = snprintf(rules + used, sizeof rules - used, " %s=%.6g,%.6g,%.6g",
+                               relay_tune_rule_name((relay_tune_rule_t)rule), g.kp, g.ki, g.kd);
+        if (n < 0 || (size_t)n >= sizeof rules - used) {
+            break;
+        }
+        used += (size_t)n;
+    }
+    controller_node_log(self,
+                        "t=%.3f s: autotune done: ku=%.6g tu_s=%.6g a_cm=%.6g peak_cm=%.6g d_cm3s=%.6g "
+                        "eps_cm=%.6g phi_deg=%.5g bias_cm3s=%.6g y0_cm=%.6g cycles=%d duration_s=%.6g "
+                        "fopdt=%d k=%.6g tau_s=%.6g theta_s=%.6g ku180=%.6g tu180_s=%.6g%s",
+                        t_s, r->ku, r->tu_s, r->amplitude_cm, r->peak_cm, r->d_cm3s, r->hysteresis_cm,
+                        r->phi_rad * 180.0 / 3.14159265358979323846, r->bias_cm3s, r->y0_cm, r->cycles_seen,
+                        r->duration_s, r->fopdt_valid ? 1 : 0, r->gain_k, r->tau_s, r->theta_s, r->ku_180,
+                        r->tu_180_s, rules);
+}
+
 controller_node_status_t controller_node_period(controller_node_t *self)
 {
     const uint64_t t_us = self->t_us;
@@ -436,6 +483,7 @@ controller_node_status_t controller_node_period(controller_node_t *self)
         self->next_stats_us += CONTROLLER_NODE_BUS_STATS_PERIOD_US;
     }
     controller_node_log_changes(self);
+    controller_node_log_autotune(self);
     if (step == CONTROLLER_ERR_BUS) {
         return CONTROLLER_NODE_ERR_BUS;
     }

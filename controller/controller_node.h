@@ -135,6 +135,7 @@ typedef struct {
     bool woke;        /* realtime/scaled: the process woke since the last period (a tick may be taken) */
     supervisor_state_t last_state; /* for the change log */
     uint32_t last_trips;
+    uint32_t last_tune_ends; /* relay tests whose end was logged */
 } controller_node_t;
 
 /* Checks and copies the configuration, initialises the controller and the receiver. On

@@ -42,3 +42,12 @@ target_link_libraries(test_fault_bits PRIVATE tank_controller PkgConfig::CMOCKA)
 tank_strict(test_fault_bits)
 add_test(NAME controller.fault_bits COMMAND test_fault_bits)
 set_tests_properties(controller.fault_bits PROPERTIES LABELS unit)
+
+# Relay autotuning and manual mode: the real controller_t against the real plant model, Ku/Tu against the
+# describing-function prediction from the linearised plant (docs/autotune.md).
+add_executable(test_autotune test_autotune.c)
+target_link_libraries(test_autotune PRIVATE tank_controller tank_plant_model tank_analysis PkgConfig::CMOCKA)
+target_compile_definitions(test_autotune PRIVATE TEST_FIS_PATH="${TANK_REPO_DIR}/controller/fis/fuzzy_pid.fis")
+tank_strict(test_autotune)
+add_test(NAME controller.autotune COMMAND test_autotune)
+set_tests_properties(controller.autotune PROPERTIES LABELS unit TIMEOUT 300)

@@ -615,7 +615,7 @@ static void test_events_drive_setpoint_and_algorithm(void **state)
     assert_string_equal(err.file, "s.ev");
     assert_int_equal(err.line, 1);
     assert_string_equal(err.message, "[pid] kp = '50': not a run-time key; allowed: setpoint.h2, "
-                                     "control.algorithm, supervisor.reset");
+                                     "control.algorithm, control.mode, supervisor.reset, manual.q");
 }
 
 static void test_lockstep_done_and_shutdown(void **state)
