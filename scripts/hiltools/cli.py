@@ -11,7 +11,7 @@ import sys
 from pathlib import Path
 from typing import TYPE_CHECKING
 
-from . import lcmtypes
+from . import autotune, lcmtypes
 from .scenario import ALGORITHMS, PLANT_MODELS, TIME_MODES, Scenario, ScenarioError, load, shipped
 
 if TYPE_CHECKING:
@@ -128,6 +128,13 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument(
         "--out", type=Path, default=None, help="output folder (default: results/<scenario>-<controller>-<timestamp>/)"
     )
+    p.add_argument(
+        "--controller-config",
+        type=Path,
+        default=None,
+        metavar="FILE",
+        help="tank-controller INI (e.g. written by hil autotune) applied over the scenario's [controller] set",
+    )
     _add_run_options(p)
 
     p = sub.add_parser(
@@ -184,6 +191,7 @@ def parser() -> argparse.ArgumentParser:
     )
     p.add_argument("scenarios", nargs="*", metavar="SCENARIO", help="names or paths (default: all shipped)")
     p.add_argument("--quiet", action="store_true", help="only report errors")
+    autotune.add_parser(sub, _add_run_options)
     return ap
 
 
@@ -260,6 +268,9 @@ def main(argv: list[str] | None = None) -> int:
             return live.run(args.lcm_url, args.tui, args.seconds)
         if args.cmd == "analyze":
             return _analyze(args)
+        if args.cmd == "autotune":
+            results = args.results or REPO / "results" / f"autotune-h2-{args.h2:g}-{_timestamp()}"
+            return autotune.main(args, argv, results)
         return _run_or_compare(args, argv)
     except ScenarioError as exc:
         print(f"hil: {exc}", file=sys.stderr)
@@ -282,6 +293,8 @@ def _run_or_compare(args: argparse.Namespace, argv: list[str]) -> int:
         )
         for n in names
     ]
+    if getattr(args, "controller_config", None) is not None:
+        scenarios = [autotune.with_controller_config(x, args.controller_config) for x in scenarios]
     first = scenarios[0]
     if args.out is not None:
         out = args.out

@@ -26,6 +26,7 @@ SCENARIO_DIR = REPO / "scenarios"
 TIME_MODES = ("lockstep",) + tuple(m for m in config_doc.choices("controller", "time.mode") if m != "lockstep")
 PLANT_MODELS = config_doc.choices("plant", "model.type")
 ALGORITHMS = config_doc.choices("controller", "control.algorithm")
+MODES = config_doc.choices("controller", "control.mode")
 SENSOR_FAULTS = config_doc.choices("plant", "level1.fault")
 PUMP_FAULTS = config_doc.choices("plant", "pump.fault")
 # Tank heights (cm): levels, setpoints and bands of a scenario stay below them.
@@ -263,7 +264,16 @@ _PLANT_MAGNITUDES = {
     "level1_fault_magnitude": "level1.fault_magnitude",
     "level2_fault_magnitude": "level2.fault_magnitude",
 }
-_ACTIONS = ("setpoint_cm", "algorithm", "reset", "kill_plant", "command_setpoint_cm", "command_reset")
+_ACTIONS = (
+    "setpoint_cm",
+    "algorithm",
+    "mode",
+    "manual_q_cm3s",
+    "reset",
+    "kill_plant",
+    "command_setpoint_cm",
+    "command_reset",
+)
 TIMELINE_FIELDS = ("t", "note") + tuple(_PLANT_NUMBERS) + tuple(_PLANT_FAULTS) + tuple(_PLANT_MAGNITUDES) + _ACTIONS
 
 
@@ -296,6 +306,11 @@ def _timeline_entry(path: Path, index: int, entry: Any, duration_s: float) -> tu
         add("controller", "setpoint.h2", repr(r.number("setpoint_cm", lo=0.0, hi=RIM2_CM)), "setpoint", "setpoint_cm")
     if "algorithm" in entry:
         add("controller", "control.algorithm", r.string("algorithm", choices=ALGORITHMS), "algorithm", "algorithm")
+    if "mode" in entry:
+        add("controller", "control.mode", r.string("mode", choices=MODES), "mode", "mode")
+    if "manual_q_cm3s" in entry:
+        q = r.number("manual_q_cm3s", lo=0.0, hi=QMAX_CM3S)
+        add("controller", "manual.q", repr(q), "manual", "manual_q_cm3s")
     if r.boolean("reset"):
         add("controller", "supervisor.reset", "1", "reset", "reset")
     if r.boolean("kill_plant"):
