@@ -502,8 +502,9 @@ static const tank_config_key_t keys[] = {
      .min = 0.001,
      .max = 0.5,
      .unit = "",
-     .default_text = "0.02",
-     .help = "relative agreement of the cycles' period and amplitude",
+     .default_text = "0.05",
+     .help = "relative agreement of the cycles' period and amplitude (sensor noise jitters each cycle by "
+             "1-3 %)",
      F(autotune.tolerance)},
     {.section = "autotune",
      .key = "timeout",
