@@ -9,6 +9,7 @@ add_library(tank_plant STATIC
   plant_config.c
   plant_runner.c
   plant_simulate.c
+  plant_linearize.c
 )
 target_include_directories(tank_plant PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(tank_plant PUBLIC tank_plant_model tank_common tank_protocol ${MATH_LIB})

@@ -16,6 +16,7 @@
 
 #include "can_bus.h"
 #include "plant_config.h"
+#include "plant_linearize.h"
 #include "plant_runner.h"
 #include "plant_simulate.h"
 #include "tank_channels.h"
@@ -36,6 +37,7 @@ static const char plant_usage[] =
     "Usage: tank-plant [run] [OPTIONS]\n"
     "       tank-plant simulate --input CMDS.csv --output STATES.csv [--h1 CM] [--h2 CM] [--config FILE]\n"
     "                           [--set SECTION.KEY=VALUE]... [--events FILE] [--stats]\n"
+    "       tank-plant linearize --h2 CM [--json] [--config FILE] [--set SECTION.KEY=VALUE]...\n"
     "\n"
     "Emulates the coupled-tank rig on a CAN bus: the pump drive (PUMP_CMD -> PUMP_FB, watchdog), the level\n"
     "sensors LEVEL1/LEVEL2 (noise, quantisation, offset, gain, delay, faults) and the water (CVODE).\n"
@@ -62,12 +64,19 @@ static const char plant_usage[] =
     "  --period, --events (model keys only); the CSV formats are described in docs/plant.md.\n"
     "  --stats              at the end print the CVODE statistics (steps, RHS/Jacobian evaluations,\n"
     "                       failures, restarts, events) as one line 'cvode key=value ...' on stderr\n"
+    "Options (linearize): the nonlinear model (model.* keys) linearised at the steady state of\n"
+    "  tank-2 level --h2 CM (H1 = H2 (1 + (a2/a3)^2), no disturbance flow): A, B, C, D, the transfer\n"
+    "  functions q_cmd -> H2, q_cmd -> H1 (with the pump lag) and qd2 -> H2, poles and gains;\n"
+    "  --json prints one JSON object instead (schema in docs/plant.md).\n"
     "\n"
     "Exit status: 0 finished or stopped by SIGINT/SIGTERM, 1 runtime fault (CVODE failure, bus gone, LCM),\n"
     "2 bad usage, configuration or events file, or a CAN interface that cannot be opened.\n";
 
 typedef struct {
     bool simulate;
+    bool linearize;
+    bool json;      /* linearize --json */
+    bool h2_given;  /* linearize needs --h2 */
     tank_cli_t cli; /* --config, --set and the shortcuts */
     const char *events_path;
     const char *input_path;
@@ -96,8 +105,11 @@ enum {
     OPT_STATS,
     OPT_HELP_CONFIG,
     OPT_HELP,
+    OPT_JSON,
 };
 
+/* Two per line; clang-format would put one per line above 20 entries. */
+/* clang-format off */
 static const struct option plant_options[] = {
     {"config", required_argument, NULL, OPT_CONFIG}, {"set", required_argument, NULL, OPT_SET},
     {"iface", required_argument, NULL, OPT_IFACE},   {"lcm-url", required_argument, NULL, OPT_LCM_URL},
@@ -108,8 +120,10 @@ static const struct option plant_options[] = {
     {"h2", required_argument, NULL, OPT_H2},         {"input", required_argument, NULL, OPT_INPUT},
     {"output", required_argument, NULL, OPT_OUTPUT}, {"print-config", no_argument, NULL, OPT_PRINT_CONFIG},
     {"stats", no_argument, NULL, OPT_STATS},         {"help-config", no_argument, NULL, OPT_HELP_CONFIG},
-    {"help", no_argument, NULL, OPT_HELP},           {NULL, 0, NULL, 0},
+    {"help", no_argument, NULL, OPT_HELP},           {"json", no_argument, NULL, OPT_JSON},
+    {NULL, 0, NULL, 0},
 };
+/* clang-format on */
 
 /* Options that are shortcuts for one key. */
 /* One line on stderr: "PREFIX: FILE:LINE: message" (tank_error_format). */
@@ -135,6 +149,9 @@ static int plant_parse_args(int argc, char **argv, plant_args_t *args)
     int first = 1;
     if (argc > 1 && strcmp(argv[1], "simulate") == 0) {
         args->simulate = true;
+        first = 2;
+    } else if (argc > 1 && strcmp(argv[1], "linearize") == 0) {
+        args->linearize = true;
         first = 2;
     } else if (argc > 1 && strcmp(argv[1], "run") == 0) {
         first = 2;
@@ -166,6 +183,9 @@ static int plant_parse_args(int argc, char **argv, plant_args_t *args)
         case OPT_STATS:
             args->print_stats = true;
             break;
+        case OPT_JSON:
+            args->json = true;
+            break;
         case OPT_HELP:
             fputs(plant_usage, stdout);
             return PLANT_EXIT_OK;
@@ -183,6 +203,7 @@ static int plant_parse_args(int argc, char **argv, plant_args_t *args)
             added = tank_cli_add_set(&args->cli, optarg, &err);
             break;
         default:
+            args->h2_given = args->h2_given || opt == OPT_H2;
             /* getopt_long returns only the options of plant_options: every other value is a shortcut. */
             added = tank_cli_add_shortcut(&args->cli, plant_shortcuts,
                                           sizeof(plant_shortcuts) / sizeof(plant_shortcuts[0]), opt, optarg,
@@ -200,6 +221,15 @@ static int plant_parse_args(int argc, char **argv, plant_args_t *args)
     }
     if (args->simulate && (args->input_path == NULL || args->output_path == NULL)) {
         fprintf(stderr, "tank-plant simulate: --input CMDS.csv and --output STATES.csv are required\n");
+        return PLANT_EXIT_USAGE;
+    }
+    if (args->linearize && !args->h2_given) {
+        fprintf(stderr,
+                "tank-plant linearize: --h2 CM (the tank-2 level of the operating point) is required\n");
+        return PLANT_EXIT_USAGE;
+    }
+    if (!args->linearize && args->json) {
+        fprintf(stderr, "tank-plant: --json belongs to 'tank-plant linearize'\n");
         return PLANT_EXIT_USAGE;
     }
     if (!args->simulate && (args->input_path != NULL || args->output_path != NULL || args->print_stats)) {
@@ -535,6 +565,17 @@ int main(int argc, char **argv)
                                                                                   : PLANT_EXIT_RUNTIME;
     }
     tank_error_t err;
+    if (args.linearize) {
+        /* --h2 is the model.h2_init shortcut: the operating point is the level the plant would start at. */
+        const plant_linearize_status_t st =
+            plant_linearize_report(&cfg, cfg.model.h2_init_cm, args.json, stdout, &err);
+        if (st != PLANT_LINEARIZE_OK) {
+            plant_report("tank-plant linearize", &err);
+        }
+        return st == PLANT_LINEARIZE_OK
+                   ? PLANT_EXIT_OK
+                   : (st == PLANT_LINEARIZE_ERR_IO ? PLANT_EXIT_RUNTIME : PLANT_EXIT_USAGE);
+    }
     if (tank_cli_catch_stop_signals(&err) != TANK_CLI_OK) {
         plant_report("tank-plant", &err);
         return PLANT_EXIT_RUNTIME;

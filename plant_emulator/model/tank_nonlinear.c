@@ -23,7 +23,7 @@ double tank_nonlinear_rsqrt(double x, double h)
     return x * (3.0 * h - ax) / (2.0 * h * sqrt(h));
 }
 
-static double rsqrt_slope(double x, double h)
+double tank_nonlinear_rsqrt_slope(double x, double h)
 {
     const double ax = fabs(x);
     if (ax >= h) {
@@ -47,9 +47,9 @@ static flows_t flows(const tank_model_t *self, double h1, double h2, double qp)
     f.q1 = self->a[0] * tank_nonlinear_rsqrt(h1, he);
     f.q2 = self->a[1] * tank_nonlinear_rsqrt(h2, he);
     f.q12 = self->a[2] * tank_nonlinear_rsqrt(h1 - h2, he);
-    f.dq1 = self->a[0] * rsqrt_slope(h1, he);
-    f.dq2 = self->a[1] * rsqrt_slope(h2, he);
-    f.dq12 = self->a[2] * rsqrt_slope(h1 - h2, he);
+    f.dq1 = self->a[0] * tank_nonlinear_rsqrt_slope(h1, he);
+    f.dq2 = self->a[1] * tank_nonlinear_rsqrt_slope(h2, he);
+    f.dq12 = self->a[2] * tank_nonlinear_rsqrt_slope(h1 - h2, he);
     f.net1 = qp - f.q1 - f.q12 + self->qd[0];
     f.net2 = f.q12 - f.q2 + self->qd[1];
     return f;

@@ -49,6 +49,10 @@ typedef void (*tank_nonlinear_jac_set_fn)(void *m, int row, int col, double v);
 /* r(x) = sign(x) sqrt(|x|), regularised for |x| < h (h > 0, cm): the outlet law of every flow. */
 double tank_nonlinear_rsqrt(double x, double h);
 
+/* dr/dx of tank_nonlinear_rsqrt (1/cm^0.5): 1/(2 sqrt|x|), and the quadratic's slope, at most
+ * 1.5/sqrt(h), for |x| < h. The Jacobian and the linearisation (tank_linearize.h) share it. */
+double tank_nonlinear_rsqrt_slope(double x, double h);
+
 /* False when a level lies so far below zero (10 h_eps) that the trial step overshot a dry-out root by far:
  * the RHS then asks CVODE to retry with a smaller step instead of integrating an unphysical state. */
 bool tank_nonlinear_admissible(const tank_model_t *self, const double *y);
