@@ -11,7 +11,7 @@ import sys
 from pathlib import Path
 from typing import TYPE_CHECKING
 
-from . import lcmtypes
+from . import design_cli, lcmtypes
 from .scenario import ALGORITHMS, PLANT_MODELS, TIME_MODES, Scenario, ScenarioError, load, shipped
 
 if TYPE_CHECKING:
@@ -184,6 +184,7 @@ def parser() -> argparse.ArgumentParser:
     )
     p.add_argument("scenarios", nargs="*", metavar="SCENARIO", help="names or paths (default: all shipped)")
     p.add_argument("--quiet", action="store_true", help="only report errors")
+    design_cli.add_parsers(sub)
     return ap
 
 
@@ -260,6 +261,8 @@ def main(argv: list[str] | None = None) -> int:
             return live.run(args.lcm_url, args.tui, args.seconds)
         if args.cmd == "analyze":
             return _analyze(args)
+        if args.cmd in design_cli.COMMANDS:
+            return design_cli.main(args)
         return _run_or_compare(args, argv)
     except ScenarioError as exc:
         print(f"hil: {exc}", file=sys.stderr)
