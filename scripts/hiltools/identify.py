@@ -26,7 +26,6 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-import scipy.linalg  # type: ignore[import-untyped]
 import scipy.optimize  # type: ignore[import-untyped]
 import scipy.signal  # type: ignore[import-untyped]
 
@@ -200,13 +199,29 @@ def _state_space(kind: str, k: float, tau1: float, tau2: float) -> tuple[np.ndar
     return a, np.array([[k / tau1], [0.0]]), np.array([[0.0, 1.0]])
 
 
+def _expm_small(m: np.ndarray) -> np.ndarray:
+    """e^M of a small matrix by scaling and squaring a degree-18 Taylor series (to round-off for these
+    well-conditioned 2x2/3x3 cases); scipy.linalg.expm costs 20x more per call, and a fit makes hundreds."""
+    norm = float(np.max(np.sum(np.abs(m), axis=1)))
+    squarings = max(0, math.ceil(math.log2(norm)) + 1) if norm > 0 else 0
+    x = m / 2.0**squarings
+    term = np.eye(m.shape[0])
+    out = term.copy()
+    for k in range(1, 19):
+        term = term @ x / k
+        out = out + term
+    for _ in range(squarings):
+        out = out @ out
+    return out
+
+
 def _gamma(a: np.ndarray, b: np.ndarray, tau: float) -> tuple[np.ndarray, np.ndarray]:
     """(e^(A tau), integral_0^tau e^(A s) ds B) from one matrix exponential of the augmented matrix."""
     n = a.shape[0]
     m = np.zeros((n + 1, n + 1))
     m[:n, :n] = a * tau
     m[:n, n:] = b * tau
-    e = scipy.linalg.expm(m)
+    e = _expm_small(m)
     return e[:n, :n], e[:n, n:]
 
 

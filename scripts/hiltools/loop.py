@@ -324,7 +324,7 @@ def fuzzy_gains(keys: dict[str, str], build_dir: Path | None = None, n: int = 41
     fis = _fis_path(keys)
     (e_lo, e_hi), (c_lo, c_hi) = _fis_ranges(fis)
     pts = [(0.0, 0.0)] + [(e, c) for e in np.linspace(e_lo, e_hi, n) for c in np.linspace(c_lo, c_hi, n)]
-    text = "".join(f"{e!r} {c!r}\n" for e, c in pts)
+    text = "".join(f"{float(e)!r} {float(c)!r}\n" for e, c in pts)
     r = subprocess.run(
         [str(exe), "fuzzy-eval", "--fis", str(fis)], input=text, capture_output=True, text=True, check=False
     )
