@@ -10,7 +10,6 @@ import argparse
 import json
 import subprocess
 import sys
-import tempfile
 from pathlib import Path
 from typing import Any
 
@@ -204,10 +203,7 @@ def _tune(args: argparse.Namespace) -> int:
         tuning.write_config(args.out, keys, header)
         print(f"hil tune: controller configuration in {args.out}", file=sys.stderr)
     elif not args.json:
-        with tempfile.TemporaryDirectory() as d:
-            p = Path(d) / "c.ini"
-            tuning.write_config(p, keys, [])
-            print(p.read_text().strip())
+        print(tuning.config_text(keys, []).strip())
     return 0
 
 

@@ -303,8 +303,8 @@ def controller_keys(t: Tuning, b: float = 1.0, c: float = 0.0, deriv: str = "on_
     }
 
 
-def write_config(path: Path, keys: dict[str, str], header: list[str]) -> None:
-    """An INI file for tank-controller --config (and hil loop --controller)."""
+def config_text(keys: dict[str, str], header: list[str]) -> str:
+    """The INI text for tank-controller --config (and hil loop --controller)."""
     sections: dict[str, list[str]] = {}
     for k, v in keys.items():
         sec, name = k.split(".", 1)
@@ -312,8 +312,13 @@ def write_config(path: Path, keys: dict[str, str], header: list[str]) -> None:
     lines = [f"; {h}" for h in header]
     for sec, rows in sections.items():
         lines += ["", f"[{sec}]", *rows]
+    return "\n".join(lines) + "\n"
+
+
+def write_config(path: Path, keys: dict[str, str], header: list[str]) -> None:
+    """config_text into path."""
     path.parent.mkdir(parents=True, exist_ok=True)
-    path.write_text("\n".join(lines) + "\n")
+    path.write_text(config_text(keys, header))
 
 
 def read_config(path: Path) -> dict[str, str]:
