@@ -19,12 +19,36 @@ golden = importlib.util.module_from_spec(_spec)
 _spec.loader.exec_module(golden)
 
 
+# A lockstep period waits time.lockstep_timeout (0.2 s) of wall clock for the plant before it advances without
+# data; a busy machine can stall the plant that long, which changes the run for reasons that are not the code's.
+# The copies the test runs wait 10 s instead: without a stall the runs are the demo's to the byte.
+PATIENT_LOCKSTEP = '\n[controller]\nset = { "time.lockstep_timeout" = 10.0 }\n'
+
+
+def patient_scenarios(folder: Path) -> list[str]:
+    paths = []
+    for name in golden.SCENARIOS:
+        text = (REPO / "scenarios" / f"{name}.toml").read_text()
+        assert "\n[controller]\n" in text and "time.lockstep_timeout" not in text, name
+        (folder / f"{name}.toml").write_text(text.replace("\n[controller]\n", PATIENT_LOCKSTEP, 1))
+        paths.append(str(folder / f"{name}.toml"))
+    return paths
+
+
 def test_demo_runs_match_the_golden_telemetry(
     tmp_path: Path, build_dir: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:
     out = tmp_path / "demo"
     r = subprocess.run(
-        [str(REPO / "scripts" / "hil"), "compare", *golden.SCENARIOS, "--out", str(out), "--build-dir", str(build_dir)],
+        [
+            str(REPO / "scripts" / "hil"),
+            "compare",
+            *patient_scenarios(tmp_path),
+            "--out",
+            str(out),
+            "--build-dir",
+            str(build_dir),
+        ],
         capture_output=True,
         text=True,
         timeout=1500,
