@@ -4,3 +4,9 @@ add_library(tank_analysis STATIC tank_analysis.c)
 target_include_directories(tank_analysis PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(tank_analysis PUBLIC tank_plant_model ${MATH_LIB})
 tank_strict(tank_analysis)
+
+# alloc_counter: counting allocators for the no-allocation-after-start-up tests. An object library, so its
+# malloc replaces the C library's in the test executable that links it.
+add_library(alloc_counter OBJECT alloc_counter.c)
+target_include_directories(alloc_counter PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
+tank_strict(alloc_counter)

@@ -6,6 +6,8 @@ foreach(name supervisor controller controller_node)
   set_tests_properties(controller.${name} PROPERTIES LABELS unit)
 endforeach()
 get_filename_component(TANK_REPO_DIR ${CMAKE_CURRENT_SOURCE_DIR}/../../.. ABSOLUTE)
+# The node's periods are proved allocation-free with counting allocators.
+target_link_libraries(test_controller_node PRIVATE alloc_counter)
 foreach(name controller controller_node)
   target_compile_definitions(test_${name} PRIVATE TEST_FIS_PATH="${TANK_REPO_DIR}/controller/fis/fuzzy_pid.fis")
 endforeach()

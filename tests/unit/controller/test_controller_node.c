@@ -12,27 +12,7 @@
 #include "fis.h"
 
 /* Counting allocator: after controller_node_init nothing may allocate. ASan brings its own malloc. */
-#if defined(__SANITIZE_ADDRESS__)
-#define TEST_COUNTS_ALLOCATIONS 0
-static long alloc_count;
-#else
-#define TEST_COUNTS_ALLOCATIONS 1
-extern void *__libc_malloc(size_t n);
-extern void *__libc_calloc(size_t n, size_t size);
-static volatile long alloc_count;
-
-void *malloc(size_t n)
-{
-    ++alloc_count;
-    return __libc_malloc(n);
-}
-
-void *calloc(size_t n, size_t size)
-{
-    ++alloc_count;
-    return __libc_calloc(n, size);
-}
-#endif
+#include "alloc_counter.h"
 
 #define MAX_SENT 8192u
 #define LOG_SIZE 65536u
@@ -784,7 +764,7 @@ static void test_no_allocation_after_init(void **state)
     fx_t *f = fx_new(CONTROLLER_TIME_LOCKSTEP);
     *state = f;
     fx_init(f);
-    const long before = alloc_count;
+    const long before = test_alloc_count();
     run_to_run(f);
     for (int i = 0; i < 200; i++) {
         lockstep_period(f);
@@ -793,7 +773,7 @@ static void test_no_allocation_after_init(void **state)
     deliver(f, &m);
     controller_node_shutdown(&f->node, "duration reached");
     if (TEST_COUNTS_ALLOCATIONS) {
-        assert_int_equal(alloc_count, before);
+        assert_int_equal(test_alloc_count(), before);
     }
 }
 

@@ -9,34 +9,7 @@
 
 /* Counting allocator: after plant_runner_start nothing may allocate (docs: no allocation in the loop).
  * AddressSanitizer brings its own malloc: not counted there. */
-#if defined(__SANITIZE_ADDRESS__)
-#define TEST_COUNTS_ALLOCATIONS 0
-static long alloc_count;
-#else
-#define TEST_COUNTS_ALLOCATIONS 1
-extern void *__libc_malloc(size_t n);
-extern void *__libc_calloc(size_t n, size_t size);
-extern void *__libc_realloc(void *p, size_t n);
-static volatile long alloc_count;
-
-void *malloc(size_t n)
-{
-    ++alloc_count;
-    return __libc_malloc(n);
-}
-
-void *calloc(size_t n, size_t size)
-{
-    ++alloc_count;
-    return __libc_calloc(n, size);
-}
-
-void *realloc(void *p, size_t n)
-{
-    ++alloc_count;
-    return __libc_realloc(p, n);
-}
-#endif
+#include "alloc_counter.h"
 /* Allocations between the end of plant_runner_start and the end of the last scripted_run loop. */
 static long allocs_in_loop;
 
@@ -234,14 +207,14 @@ static void scripted_run(plant_runner_t *r, fake_t *f, unsigned periods)
     start(r, f, &cfg, &events);
     rig_tx_state_t ctrl;
     rig_tx_init(&ctrl);
-    const long allocs_before = alloc_count;
+    const long allocs_before = test_alloc_count();
     for (unsigned k = 0; k < periods; ++k) {
         const struct can_frame c = cmd_frame(&ctrl, k < 100 ? 95.64 : 120.0, true);
         assert_int_equal(plant_runner_on_frame(r, &c), PLANT_RUNNER_OK);
         const struct can_frame s = sync_frame((uint8_t)k);
         assert_int_equal(plant_runner_on_frame(r, &s), PLANT_RUNNER_OK);
     }
-    allocs_in_loop = alloc_count - allocs_before;
+    allocs_in_loop = test_alloc_count() - allocs_before;
 }
 
 /* Commands, SYNC, events (disturbance, sensor fault, outlet coefficient: CVODE restarts), sensor frames,
@@ -252,9 +225,9 @@ static void test_no_allocation_after_start(void **state)
     if (!TEST_COUNTS_ALLOCATIONS) {
         skip();
     }
-    const long before = alloc_count;
+    const long before = test_alloc_count();
     scripted_run(&runner_a, &fake_a, 300);
-    assert_true(alloc_count > before); /* the counter sees the library: tank_model_init allocates */
+    assert_true(test_alloc_count() > before); /* the counter sees the library: tank_model_init allocates */
     assert_true(runner_a.stats.events_applied == 4 && fake_a.n_stats == 4);
     assert_int_equal(allocs_in_loop, 0);
     plant_runner_destroy(&runner_a);
