@@ -11,7 +11,7 @@ import sys
 from pathlib import Path
 from typing import TYPE_CHECKING
 
-from . import autotune, lcmtypes
+from . import autotune, design_cli, lcmtypes
 from .scenario import ALGORITHMS, PLANT_MODELS, TIME_MODES, Scenario, ScenarioError, load, shipped
 
 if TYPE_CHECKING:
@@ -191,6 +191,7 @@ def parser() -> argparse.ArgumentParser:
     )
     p.add_argument("scenarios", nargs="*", metavar="SCENARIO", help="names or paths (default: all shipped)")
     p.add_argument("--quiet", action="store_true", help="only report errors")
+    design_cli.add_parsers(sub)
     autotune.add_parser(sub, _add_run_options)
     return ap
 
@@ -268,6 +269,8 @@ def main(argv: list[str] | None = None) -> int:
             return live.run(args.lcm_url, args.tui, args.seconds)
         if args.cmd == "analyze":
             return _analyze(args)
+        if args.cmd in design_cli.COMMANDS:
+            return design_cli.main(args)
         if args.cmd == "autotune":
             results = args.results or REPO / "results" / f"autotune-h2-{args.h2:g}-{_timestamp()}"
             return autotune.main(args, argv, results)
