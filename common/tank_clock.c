@@ -29,10 +29,23 @@ tank_clock_t tank_clock_monotonic(void)
     return clock;
 }
 
-bool tank_clock_pacer_init(tank_clock_pacer_t *self, uint64_t period_us, uint64_t start_us)
+const char *tank_clock_strerror(tank_clock_status_t status)
+{
+    switch (status) {
+    case TANK_CLOCK_OK:
+        return "ok";
+    case TANK_CLOCK_ERR_PERIOD:
+        return "pacer period is 0 us; allowed: > 0";
+    case TANK_CLOCK_ERR_SYSTEM:
+        return "a timerfd system call failed";
+    }
+    return "unknown tank_clock status";
+}
+
+tank_clock_status_t tank_clock_pacer_init(tank_clock_pacer_t *self, uint64_t period_us, uint64_t start_us)
 {
     if (period_us == 0) {
-        return false;
+        return TANK_CLOCK_ERR_PERIOD;
     }
     self->period_us = period_us;
     self->next_us = start_us + period_us;
@@ -40,7 +53,7 @@ bool tank_clock_pacer_init(tank_clock_pacer_t *self, uint64_t period_us, uint64_
     self->overruns = 0;
     self->missed_periods = 0;
     self->max_late_us = 0;
-    return true;
+    return TANK_CLOCK_OK;
 }
 
 bool tank_clock_pacer_tick(tank_clock_pacer_t *self, uint64_t now_us, tank_clock_tick_t *tick)
@@ -65,13 +78,18 @@ bool tank_clock_pacer_tick(tank_clock_pacer_t *self, uint64_t now_us, tank_clock
     return true;
 }
 
-int tank_clock_timerfd_open(void)
+tank_clock_status_t tank_clock_timerfd_open(int *fd, tank_error_t *err)
 {
-    const int fd = timerfd_create(CLOCK_MONOTONIC, TFD_NONBLOCK | TFD_CLOEXEC);
-    return fd < 0 ? -errno : fd;
+    *fd = timerfd_create(CLOCK_MONOTONIC, TFD_NONBLOCK | TFD_CLOEXEC);
+    if (*fd < 0) {
+        tank_error_set_errno(err, errno, "timerfd_create failed");
+        *fd = -1;
+        return TANK_CLOCK_ERR_SYSTEM;
+    }
+    return TANK_CLOCK_OK;
 }
 
-int tank_clock_timerfd_arm(int fd, uint64_t deadline_us)
+tank_clock_status_t tank_clock_timerfd_arm(int fd, uint64_t deadline_us, tank_error_t *err)
 {
     struct itimerspec its = {0};
     its.it_value = us_to_timespec(deadline_us);
@@ -80,20 +98,29 @@ int tank_clock_timerfd_arm(int fd, uint64_t deadline_us)
         its.it_value.tv_nsec = 1;
     }
     if (timerfd_settime(fd, TFD_TIMER_ABSTIME, &its, NULL) != 0) {
-        return -errno;
+        tank_error_set_errno(err, errno, "timerfd_settime failed");
+        return TANK_CLOCK_ERR_SYSTEM;
     }
-    return 0;
+    return TANK_CLOCK_OK;
 }
 
-int64_t tank_clock_timerfd_ack(int fd)
+tank_clock_status_t tank_clock_timerfd_ack(int fd, uint64_t *expirations, tank_error_t *err)
 {
-    uint64_t expirations = 0;
-    const ssize_t n = read(fd, &expirations, sizeof expirations);
+    uint64_t count = 0;
+    *expirations = 0;
+    const ssize_t n = read(fd, &count, sizeof count);
     if (n < 0) {
-        return errno == EAGAIN ? 0 : -(int64_t)errno;
+        const int e = errno;
+        if (e == EAGAIN) {
+            return TANK_CLOCK_OK;
+        }
+        tank_error_set_errno(err, e, "reading the timerfd failed");
+        return TANK_CLOCK_ERR_SYSTEM;
     }
-    if (n != (ssize_t)sizeof expirations) {
-        return -EIO;
+    if (n != (ssize_t)sizeof count) {
+        tank_error_set_errno(err, EIO, "reading the timerfd failed");
+        return TANK_CLOCK_ERR_SYSTEM;
     }
-    return (int64_t)expirations;
+    *expirations = count;
+    return TANK_CLOCK_OK;
 }

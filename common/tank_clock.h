@@ -17,6 +17,19 @@
 #include <stdbool.h>
 #include <stdint.h>
 
+#include "tank_error.h"
+
+/* Status of the calls that can fail. The timerfd helpers also fill a caller-owned tank_error_t (may be
+ * NULL) whose message names the system call and carries its text, with err->sys_errno its errno. */
+typedef enum {
+    TANK_CLOCK_OK = 0,
+    TANK_CLOCK_ERR_PERIOD, /* pacer: a period of 0 us */
+    TANK_CLOCK_ERR_SYSTEM, /* timerfd_create, timerfd_settime or read failed (err->sys_errno) */
+} tank_clock_status_t;
+
+/* Fixed text of a status. Never NULL. */
+const char *tank_clock_strerror(tank_clock_status_t status);
+
 typedef struct {
     uint64_t (*now_us)(void *user); /* monotonic time in us; must never go backwards */
     void *user;                     /* passed to now_us; owned by whoever set up the clock */
@@ -49,8 +62,8 @@ typedef struct {
     uint64_t max_late_us;    /* worst latency seen */
 } tank_clock_pacer_t;
 
-/* First deadline = start_us + period_us. Returns false (pacer untouched) if period_us is 0. */
-bool tank_clock_pacer_init(tank_clock_pacer_t *self, uint64_t period_us, uint64_t start_us);
+/* First deadline = start_us + period_us. TANK_CLOCK_ERR_PERIOD (pacer untouched) if period_us is 0. */
+tank_clock_status_t tank_clock_pacer_init(tank_clock_pacer_t *self, uint64_t period_us, uint64_t start_us);
 
 /* If now_us has reached the next deadline: fills *tick, advances the deadline and returns true. A tick that
  * comes one or more whole periods late counts an overrun and skips the missed deadlines (the next
@@ -63,15 +76,17 @@ static inline uint64_t tank_clock_pacer_next_us(const tank_clock_pacer_t *self)
     return self->next_us;
 }
 
-/* A non-blocking, close-on-exec CLOCK_MONOTONIC timerfd for a poll loop. Returns the fd, or -errno. */
-int tank_clock_timerfd_open(void);
+/* A non-blocking, close-on-exec CLOCK_MONOTONIC timerfd for a poll loop, in *fd (the caller closes it).
+ * TANK_CLOCK_ERR_SYSTEM: *fd is -1 and err says "timerfd_create failed: <system text>". */
+tank_clock_status_t tank_clock_timerfd_open(int *fd, tank_error_t *err);
 
 /* Arms fd (one shot) for the absolute CLOCK_MONOTONIC time deadline_us; a deadline in the past fires at
- * once. Returns 0 or -errno. */
-int tank_clock_timerfd_arm(int fd, uint64_t deadline_us);
+ * once. TANK_CLOCK_ERR_SYSTEM: err says "timerfd_settime failed: <system text>". */
+tank_clock_status_t tank_clock_timerfd_arm(int fd, uint64_t deadline_us, tank_error_t *err);
 
-/* Consumes the expiration so the fd stops being readable. Returns the number of expirations (>= 1), 0 if
- * the timer had not fired (EAGAIN), or -errno. */
-int64_t tank_clock_timerfd_ack(int fd);
+/* Consumes the expiration so the fd stops being readable: *expirations is the number of expirations
+ * (>= 1), or 0 if the timer had not fired (EAGAIN). TANK_CLOCK_ERR_SYSTEM (*expirations 0): err says
+ * "reading the timerfd failed: <system text>" (sys_errno EIO for a short read). */
+tank_clock_status_t tank_clock_timerfd_ack(int fd, uint64_t *expirations, tank_error_t *err);
 
 #endif

@@ -71,10 +71,10 @@ const char *controller_node_strerror(controller_node_status_t status)
 static controller_status_t controller_node_send(controller_node_t *self, const rig_msg_t *msg)
 {
     struct can_frame frame;
-    const rig_status_t st = rig_encode(msg, &self->tx, &frame);
+    tank_error_t err;
+    const rig_status_t st = rig_encode(msg, &self->tx, &frame, &err);
     if (st != RIG_OK) {
-        controller_node_log(self, "cannot encode %s frame: %s (%s)", rig_node_name(msg->node),
-                            rig_strerror(st), self->tx.bad_signal != NULL ? self->tx.bad_signal : "-");
+        controller_node_log(self, "cannot encode %s frame: %s", rig_node_name(msg->node), err.message);
         return CONTROLLER_ERR_SEND;
     }
     switch (self->bus.send(self->bus.user, &frame)) {

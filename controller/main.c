@@ -96,7 +96,8 @@ static void usage(FILE *out)
 static controller_node_bus_result_t io_send(void *user, const struct can_frame *frame)
 {
     app_t *app = user;
-    const can_bus_status_t bs = can_bus_send(&app->bus, frame);
+    tank_error_t err;
+    const can_bus_status_t bs = can_bus_send(&app->bus, frame, &err);
     if (bs == CAN_BUS_OK) {
         return CONTROLLER_NODE_BUS_SENT;
     }
@@ -105,7 +106,7 @@ static controller_node_bus_result_t io_send(void *user, const struct can_frame *
     }
     if (!app->send_failed) {
         fprintf(stderr, PROG ": CAN send on %s failed: %s (%s)\n", app->bus.ifname, can_bus_strerror(bs),
-                strerror(errno));
+                strerror(err.sys_errno));
     }
     app->send_failed = true;
     return CONTROLLER_NODE_BUS_FAILED;
@@ -158,7 +159,8 @@ static bool drain_bus(app_t *app)
 {
     for (;;) {
         struct can_frame frame;
-        const can_bus_status_t st = can_bus_recv(&app->bus, &frame, NULL, 0);
+        tank_error_t err;
+        const can_bus_status_t st = can_bus_recv(&app->bus, &frame, NULL, 0, &err);
         if (st == CAN_BUS_TIMEOUT) {
             return true;
         }
@@ -173,7 +175,7 @@ static bool drain_bus(app_t *app)
             }
         } else {
             fprintf(stderr, PROG ": CAN receive on %s failed: %s (%s)\n", app->bus.ifname,
-                    can_bus_strerror(st), strerror(errno));
+                    can_bus_strerror(st), strerror(err.sys_errno));
             return false;
         }
     }
@@ -209,9 +211,10 @@ static bool poll_once(app_t *app, int timer_fd, int timeout_ms)
         return false;
     }
     if (timer_fd >= 0 && (fds[2].revents & POLLIN) != 0) {
-        const int64_t acked = tank_clock_timerfd_ack(timer_fd);
-        if (acked < 0) {
-            fprintf(stderr, PROG ": reading the period timer failed: %s\n", strerror((int)-acked));
+        uint64_t expirations = 0;
+        tank_error_t err;
+        if (tank_clock_timerfd_ack(timer_fd, &expirations, &err) != TANK_CLOCK_OK) {
+            fprintf(stderr, PROG ": reading the period timer failed: %s\n", strerror(err.sys_errno));
             return false;
         }
     }
@@ -222,12 +225,10 @@ static int run(app_t *app, bool lockstep)
 {
     int timer_fd = -1;
     controller_node_start(app->node);
-    if (!lockstep) {
-        timer_fd = tank_clock_timerfd_open();
-        if (timer_fd < 0) {
-            fprintf(stderr, PROG ": timerfd_create failed: %s\n", strerror(-timer_fd));
-            return 1;
-        }
+    tank_error_t clock_err;
+    if (!lockstep && tank_clock_timerfd_open(&timer_fd, &clock_err) != TANK_CLOCK_OK) {
+        fprintf(stderr, PROG ": %s\n", clock_err.message);
+        return 1;
     }
     int rc = 0;
     bool ready = true;
@@ -245,9 +246,8 @@ static int run(app_t *app, bool lockstep)
                 break;
             }
             if (w.timer) {
-                const int arm = tank_clock_timerfd_arm(timer_fd, w.deadline_us);
-                if (arm != 0) {
-                    fprintf(stderr, PROG ": timerfd_settime failed: %s\n", strerror(-arm));
+                if (tank_clock_timerfd_arm(timer_fd, w.deadline_us, &clock_err) != TANK_CLOCK_OK) {
+                    fprintf(stderr, PROG ": %s\n", clock_err.message);
                     rc = 1;
                     break;
                 }

@@ -327,7 +327,8 @@ typedef struct {
 static plant_bus_result_t plant_io_send(void *user, const struct can_frame *frame)
 {
     plant_io_t *io = user;
-    switch (can_bus_send(&io->bus, frame)) {
+    /* A failure stops the runner, whose message names the frame. */
+    switch (can_bus_send(&io->bus, frame, NULL)) {
     case CAN_BUS_OK:
         return PLANT_BUS_SENT;
     case CAN_BUS_DROPPED:
@@ -378,11 +379,12 @@ static void plant_io_bus_stats(void *user, const tankhil_bus_stats_t *msg)
 }
 
 /* Receives every queued frame. Returns false when the bus failed (message printed). */
-static bool plant_drain_bus(plant_io_t *io, plant_runner_t *runner, plant_runner_status_t *st)
+static bool plant_drain_bus(plant_io_t *io, plant_runner_t *runner, plant_runner_status_t *st,
+                            tank_error_t *run_err)
 {
     for (;;) {
         struct can_frame frame;
-        const can_bus_status_t rs = can_bus_recv(&io->bus, &frame, NULL, 0);
+        const can_bus_status_t rs = can_bus_recv(&io->bus, &frame, NULL, 0, NULL);
         if (rs == CAN_BUS_TIMEOUT) {
             return true;
         }
@@ -393,7 +395,7 @@ static bool plant_drain_bus(plant_io_t *io, plant_runner_t *runner, plant_runner
             fprintf(stderr, "tank-plant: receiving on %s failed: %s\n", io->bus.ifname, can_bus_strerror(rs));
             return false;
         }
-        *st = plant_runner_on_frame(runner, &frame);
+        *st = plant_runner_on_frame(runner, &frame, run_err);
         if (*st != PLANT_RUNNER_OK || plant_runner_done(runner)) {
             return true;
         }
@@ -403,20 +405,19 @@ static bool plant_drain_bus(plant_io_t *io, plant_runner_t *runner, plant_runner
 static int plant_loop(plant_io_t *io, plant_runner_t *runner, bool lockstep)
 {
     int timer_fd = -1;
-    if (!lockstep) {
-        timer_fd = tank_clock_timerfd_open();
-        if (timer_fd < 0) {
-            fprintf(stderr, "tank-plant: timerfd_create failed: %s\n", strerror(-timer_fd));
-            return PLANT_EXIT_RUNTIME;
-        }
+    tank_error_t clock_err;
+    if (!lockstep && tank_clock_timerfd_open(&timer_fd, &clock_err) != TANK_CLOCK_OK) {
+        fprintf(stderr, "tank-plant: %s\n", clock_err.message);
+        return PLANT_EXIT_RUNTIME;
     }
     int exit_code = PLANT_EXIT_OK;
     plant_runner_status_t st = PLANT_RUNNER_OK;
+    tank_error_t run_err;
     while (!tank_cli_stop_requested() && st == PLANT_RUNNER_OK && !plant_runner_done(runner)) {
         if (timer_fd >= 0) {
-            const int rc = tank_clock_timerfd_arm(timer_fd, plant_runner_next_deadline_us(runner));
-            if (rc < 0) {
-                fprintf(stderr, "tank-plant: timerfd_settime failed: %s\n", strerror(-rc));
+            if (tank_clock_timerfd_arm(timer_fd, plant_runner_next_deadline_us(runner), &clock_err) !=
+                TANK_CLOCK_OK) {
+                fprintf(stderr, "tank-plant: %s\n", clock_err.message);
                 exit_code = PLANT_EXIT_RUNTIME;
                 break;
             }
@@ -439,22 +440,22 @@ static int plant_loop(plant_io_t *io, plant_runner_t *runner, bool lockstep)
             exit_code = PLANT_EXIT_RUNTIME;
             break;
         }
-        if ((fds[0].revents & POLLIN) && !plant_drain_bus(io, runner, &st)) {
+        if ((fds[0].revents & POLLIN) && !plant_drain_bus(io, runner, &st, &run_err)) {
             exit_code = PLANT_EXIT_RUNTIME;
             break;
         }
         if (st == PLANT_RUNNER_OK && timer_fd >= 0 && (fds[1].revents & POLLIN)) {
-            const int64_t acked = tank_clock_timerfd_ack(timer_fd);
-            if (acked < 0) {
-                fprintf(stderr, "tank-plant: reading the timerfd failed: %s\n", strerror((int)-acked));
+            uint64_t expirations = 0;
+            if (tank_clock_timerfd_ack(timer_fd, &expirations, &clock_err) != TANK_CLOCK_OK) {
+                fprintf(stderr, "tank-plant: %s\n", clock_err.message);
                 exit_code = PLANT_EXIT_RUNTIME;
                 break;
             }
-            st = plant_runner_poll(runner);
+            st = plant_runner_poll(runner, &run_err);
         }
     }
     if (st != PLANT_RUNNER_OK) {
-        fprintf(stderr, "tank-plant: %s\n", plant_runner_error(runner));
+        fprintf(stderr, "tank-plant: %s\n", run_err.message);
         exit_code = PLANT_EXIT_RUNTIME;
     }
     if (timer_fd >= 0) {
@@ -496,11 +497,12 @@ static int plant_run_main(const plant_args_t *args, const plant_config_t *cfg)
             .clock = tank_clock_monotonic(),
             .events = &events,
         };
-        if (plant_runner_init(runner, &rc) != PLANT_RUNNER_OK) {
-            fprintf(stderr, "tank-plant: %s\n", plant_runner_error(runner));
+        tank_error_t run_err;
+        if (plant_runner_init(runner, &rc, &run_err) != PLANT_RUNNER_OK) {
+            fprintf(stderr, "tank-plant: %s\n", run_err.message);
             exit_code = PLANT_EXIT_USAGE;
-        } else if (plant_runner_start(runner) != PLANT_RUNNER_OK) {
-            fprintf(stderr, "tank-plant: %s\n", plant_runner_error(runner));
+        } else if (plant_runner_start(runner, &run_err) != PLANT_RUNNER_OK) {
+            fprintf(stderr, "tank-plant: %s\n", run_err.message);
         } else {
             exit_code = plant_loop(&io, runner, cfg->time.mode == PLANT_TIME_LOCKSTEP);
         }

@@ -46,7 +46,8 @@ static int plant_runner_frame_index(canid_t id)
 
 /* Encodes and sends one message. counter/corrupt_crc carry a sensor's communication fault. */
 static plant_runner_status_t plant_runner_send(plant_runner_t *self, const rig_msg_t *msg,
-                                               level_sensor_counter_t counter, bool corrupt_crc)
+                                               level_sensor_counter_t counter, bool corrupt_crc,
+                                               tank_error_t *err)
 {
     const canid_t id = rig_can_id(msg->kind, msg->node);
     const int idx = plant_runner_frame_index(id);
@@ -59,11 +60,10 @@ static plant_runner_status_t plant_runner_send(plant_runner_t *self, const rig_m
         e2e->counter = (uint8_t)((e2e->counter + shift) % modulo);
     }
     struct can_frame frame;
-    const rig_status_t st = rig_encode(msg, &self->tx, &frame);
+    tank_error_t rig_err;
+    const rig_status_t st = rig_encode(msg, &self->tx, &frame, &rig_err);
     if (st != RIG_OK) {
-        snprintf(self->error, sizeof(self->error), "cannot encode %s: %s%s%s", rig_node_name(msg->node),
-                 rig_strerror(st), self->tx.bad_signal != NULL ? ": signal " : "",
-                 self->tx.bad_signal != NULL ? self->tx.bad_signal : "");
+        tank_error_set(err, "cannot encode %s: %s", rig_node_name(msg->node), rig_err.message);
         return plant_runner_stop(self, PLANT_RUNNER_ERR_BUS);
     }
     if (corrupt_crc) {
@@ -80,13 +80,12 @@ static plant_runner_status_t plant_runner_send(plant_runner_t *self, const rig_m
     case PLANT_BUS_FAILED:
         break;
     }
-    snprintf(self->error, sizeof(self->error), "CAN bus failed while sending frame 0x%03X",
-             (unsigned)frame.can_id);
+    tank_error_set(err, "CAN bus failed while sending frame 0x%03X", (unsigned)frame.can_id);
     return plant_runner_stop(self, PLANT_RUNNER_ERR_BUS);
 }
 
 static plant_runner_status_t plant_runner_send_emcy(plant_runner_t *self, unsigned node, uint16_t code,
-                                                    rig_severity_t severity, uint32_t info)
+                                                    rig_severity_t severity, uint32_t info, tank_error_t *err)
 {
     rig_msg_t msg;
     memset(&msg, 0, sizeof(msg));
@@ -95,7 +94,7 @@ static plant_runner_status_t plant_runner_send_emcy(plant_runner_t *self, unsign
     msg.emcy.code = code;
     msg.emcy.severity = severity;
     msg.emcy.info = info & RIG_EMCY_INFO_MAX;
-    return plant_runner_send(self, &msg, LEVEL_SENSOR_COUNTER_NORMAL, false);
+    return plant_runner_send(self, &msg, LEVEL_SENSOR_COUNTER_NORMAL, false, err);
 }
 
 static bool plant_runner_sensor_silent(const plant_runner_t *self, unsigned sensor)
@@ -133,15 +132,16 @@ static uint16_t plant_runner_node_fault(const plant_runner_t *self, unsigned nod
 }
 
 static plant_runner_status_t plant_runner_model_failed(plant_runner_t *self, tank_model_status_t st,
-                                                       const char *what)
+                                                       const char *what, const tank_error_t *model_err,
+                                                       tank_error_t *err)
 {
     self->model_status = st;
     /* Tell the bus before stopping. The model's failure is what stops the plant, so a bus error now is
      * not reported: the message below is written after the send, which would overwrite it. */
     (void)plant_runner_send_emcy(self, PLANT_NODE_PUMP, RIG_EMCY_SOFTWARE, RIG_SEVERITY_CRITICAL,
-                                 (uint32_t)st);
-    snprintf(self->error, sizeof(self->error), "plant model failed at t = %.6f s (%s): %s: %s",
-             (double)self->t_us * 1e-6, what, tank_model_strerror(st), tank_model_last_error(&self->model));
+                                 (uint32_t)st, err);
+    tank_error_set(err, "plant model failed at t = %.6f s (%s): %s: %s", (double)self->t_us * 1e-6, what,
+                   tank_model_strerror(st), model_err->message);
     if (self->telemetry.truth != NULL) {
         tankhil_plant_truth_t truth;
         plant_runner_truth(self, &truth);
@@ -151,13 +151,15 @@ static plant_runner_status_t plant_runner_model_failed(plant_runner_t *self, tan
 }
 
 /* Brings the libraries in line with the run-time keys of cfg after events changed them. */
-static plant_runner_status_t plant_runner_sync_runtime(plant_runner_t *self)
+static plant_runner_status_t plant_runner_sync_runtime(plant_runner_t *self, tank_error_t *err)
 {
     const double a[3] = {self->cfg.model.a1, self->cfg.model.a2, self->cfg.model.a3};
     if (memcmp(a, self->model_a, sizeof(a)) != 0) {
-        const tank_model_status_t st = tank_model_set_coefficients(&self->model, a[0], a[1], a[2]);
+        tank_error_t model_err;
+        const tank_model_status_t st =
+            tank_model_set_coefficients(&self->model, a[0], a[1], a[2], &model_err);
         if (st != TANK_MODEL_OK) {
-            return plant_runner_model_failed(self, st, "new outlet coefficients");
+            return plant_runner_model_failed(self, st, "new outlet coefficients", &model_err, err);
         }
         memcpy(self->model_a, a, sizeof(a));
     }
@@ -170,16 +172,15 @@ static plant_runner_status_t plant_runner_sync_runtime(plant_runner_t *self)
             lst = level_sensor_set_fault(&self->sensors[i], (level_sensor_fault_t)keys->fault, self->t_us);
         }
         if (lst != LEVEL_SENSOR_OK) {
-            snprintf(self->error, sizeof(self->error), "level%u: fault %d, magnitude %g refused: %s", i + 1u,
-                     keys->fault, keys->fault_magnitude, level_sensor_strerror(lst));
+            tank_error_set(err, "level%u: fault %d, magnitude %g refused: %s", i + 1u, keys->fault,
+                           keys->fault_magnitude, level_sensor_strerror(lst));
             return plant_runner_stop(self, PLANT_RUNNER_ERR_CONFIG);
         }
     }
     const pump_node_status_t pst =
         pump_node_set_fault(&self->pump, (pump_node_fault_t)self->cfg.pump.fault, self->state.qp_cm3s);
     if (pst != PUMP_NODE_OK) {
-        snprintf(self->error, sizeof(self->error), "pump: fault %d refused: %s", self->cfg.pump.fault,
-                 pump_node_strerror(pst));
+        tank_error_set(err, "pump: fault %d refused: %s", self->cfg.pump.fault, pump_node_strerror(pst));
         return plant_runner_stop(self, PLANT_RUNNER_ERR_CONFIG);
     }
     return PLANT_RUNNER_OK;
@@ -234,7 +235,7 @@ static void plant_runner_publish_stats(plant_runner_t *self)
 }
 
 /* EMCY for every node whose announced fault changed, then the heartbeats due. */
-static plant_runner_status_t plant_runner_nodes(plant_runner_t *self)
+static plant_runner_status_t plant_runner_nodes(plant_runner_t *self, tank_error_t *err)
 {
     for (unsigned node = 0; node < PLANT_NODE_COUNT; ++node) {
         const bool silent = plant_runner_node_silent(self, node);
@@ -242,7 +243,7 @@ static plant_runner_status_t plant_runner_nodes(plant_runner_t *self)
         const uint16_t code = plant_runner_node_fault(self, node, &info);
         if (!silent && code != self->fault_code[node]) {
             const plant_runner_status_t st = plant_runner_send_emcy(
-                self, node, code, code == 0 ? RIG_SEVERITY_INFO : RIG_SEVERITY_ERROR, info);
+                self, node, code, code == 0 ? RIG_SEVERITY_INFO : RIG_SEVERITY_ERROR, info, err);
             if (st != PLANT_RUNNER_OK) {
                 return st;
             }
@@ -258,7 +259,7 @@ static plant_runner_status_t plant_runner_nodes(plant_runner_t *self)
             msg.heartbeat.state = (rig_nmt_state_t)state;
             msg.heartbeat.fault = self->fault_announced[node];
             const plant_runner_status_t st =
-                plant_runner_send(self, &msg, LEVEL_SENSOR_COUNTER_NORMAL, false);
+                plant_runner_send(self, &msg, LEVEL_SENSOR_COUNTER_NORMAL, false, err);
             if (st != PLANT_RUNNER_OK) {
                 return st;
             }
@@ -267,7 +268,7 @@ static plant_runner_status_t plant_runner_nodes(plant_runner_t *self)
     return PLANT_RUNNER_OK;
 }
 
-static plant_runner_status_t plant_runner_sensors(plant_runner_t *self)
+static plant_runner_status_t plant_runner_sensors(plant_runner_t *self, tank_error_t *err)
 {
     const double levels[2] = {self->state.h1_cm, self->state.h2_cm};
     for (unsigned i = 0; i < 2u; ++i) {
@@ -289,7 +290,8 @@ static plant_runner_status_t plant_runner_sensors(plant_runner_t *self)
             status |= RIG_LEVEL_NOT_READY;
         }
         msg.level.status = status;
-        const plant_runner_status_t st = plant_runner_send(self, &msg, sample.counter, sample.corrupt_crc);
+        const plant_runner_status_t st =
+            plant_runner_send(self, &msg, sample.counter, sample.corrupt_crc, err);
         if (st != PLANT_RUNNER_OK) {
             return st;
         }
@@ -298,7 +300,7 @@ static plant_runner_status_t plant_runner_sensors(plant_runner_t *self)
 }
 
 /* Everything that happens at the current instant t_us (see the header). */
-static plant_runner_status_t plant_runner_instant(plant_runner_t *self)
+static plant_runner_status_t plant_runner_instant(plant_runner_t *self, tank_error_t *err)
 {
     if (self->events != NULL) {
         bool any = false;
@@ -309,7 +311,7 @@ static plant_runner_status_t plant_runner_instant(plant_runner_t *self)
             any = true;
         }
         if (any) {
-            const plant_runner_status_t st = plant_runner_sync_runtime(self);
+            const plant_runner_status_t st = plant_runner_sync_runtime(self, err);
             if (st != PLANT_RUNNER_OK) {
                 return st;
             }
@@ -320,11 +322,11 @@ static plant_runner_status_t plant_runner_instant(plant_runner_t *self)
     (void)pump_node_update(&self->pump, self->t_us);
     /* Timeout supervision only feeds the E2E statistics; the drive has its own watchdog. */
     (void)rig_rx_poll_timeouts(&self->rx, self->t_us, NULL, 0);
-    plant_runner_status_t st = plant_runner_nodes(self);
+    plant_runner_status_t st = plant_runner_nodes(self, err);
     if (st != PLANT_RUNNER_OK) {
         return st;
     }
-    st = plant_runner_sensors(self);
+    st = plant_runner_sensors(self, err);
     if (st != PLANT_RUNNER_OK) {
         return st;
     }
@@ -347,57 +349,70 @@ static bool plant_runner_changed(double a, double b)
     return islessgreater(a, b) || isunordered(a, b);
 }
 
-static plant_runner_status_t plant_runner_advance(plant_runner_t *self)
+static plant_runner_status_t plant_runner_advance(plant_runner_t *self, tank_error_t *err)
 {
+    tank_error_t model_err;
     const double qc = pump_node_qc(&self->pump);
     const double qd1 = self->cfg.disturbance.qd1_cm3s;
     const double qd2 = self->cfg.disturbance.qd2_cm3s;
     if (plant_runner_changed(qc, self->model_qc) || plant_runner_changed(qd1, self->model_qd1) ||
         plant_runner_changed(qd2, self->model_qd2)) {
-        const tank_model_status_t st = tank_model_set_inputs(&self->model, qc, qd1, qd2);
+        const tank_model_status_t st = tank_model_set_inputs(&self->model, qc, qd1, qd2, &model_err);
         if (st != TANK_MODEL_OK) {
-            return plant_runner_model_failed(self, st, "new inputs");
+            return plant_runner_model_failed(self, st, "new inputs", &model_err, err);
         }
         self->model_qc = qc;
         self->model_qd1 = qd1;
         self->model_qd2 = qd2;
     }
-    tank_model_status_t st = tank_model_advance(&self->model, (double)self->timebase.period_us * 1e-6);
+    tank_model_status_t st =
+        tank_model_advance(&self->model, (double)self->timebase.period_us * 1e-6, &model_err);
     if (st == TANK_MODEL_OK) {
         st = tank_model_state(&self->model, &self->state);
+        if (st != TANK_MODEL_OK) {
+            tank_error_set(&model_err, "state: %s", tank_model_strerror(st));
+        }
     }
     if (st != TANK_MODEL_OK) {
         (void)tank_model_state(&self->model, &self->state);
-        return plant_runner_model_failed(self, st, "advance");
+        return plant_runner_model_failed(self, st, "advance", &model_err, err);
     }
     self->t_us = tank_timebase_advance(&self->timebase);
     return PLANT_RUNNER_OK;
 }
 
-plant_runner_status_t plant_runner_step(plant_runner_t *self)
+/* A call on a runner that a model, bus or configuration failure stopped: the same status again. */
+static plant_runner_status_t plant_runner_stopped(const plant_runner_t *self, const char *call,
+                                                  tank_error_t *err)
+{
+    tank_error_set(err, "%s: the runner has stopped after an earlier failure", call);
+    return self->stop_status;
+}
+
+plant_runner_status_t plant_runner_step(plant_runner_t *self, tank_error_t *err)
 {
     if (self->stopped) {
-        return self->stop_status;
+        return plant_runner_stopped(self, "plant_runner_step", err);
     }
     if (!self->started) {
-        snprintf(self->error, sizeof(self->error), "plant_runner_step before plant_runner_start");
+        tank_error_set(err, "plant_runner_step before plant_runner_start");
         return PLANT_RUNNER_ERR_STATE;
     }
-    const plant_runner_status_t st = plant_runner_advance(self);
+    const plant_runner_status_t st = plant_runner_advance(self, err);
     if (st != PLANT_RUNNER_OK) {
         return st;
     }
-    return plant_runner_instant(self);
+    return plant_runner_instant(self, err);
 }
 
-static plant_runner_status_t plant_runner_config_error(plant_runner_t *self, const char *what,
-                                                       const char *msg)
+static plant_runner_status_t plant_runner_config_error(tank_error_t *err, const char *what, const char *msg)
 {
-    snprintf(self->error, sizeof(self->error), "%s: %s", what, msg);
+    tank_error_set(err, "%s: %s", what, msg);
     return PLANT_RUNNER_ERR_CONFIG;
 }
 
-plant_runner_status_t plant_runner_init(plant_runner_t *self, const plant_runner_config_t *cfg)
+plant_runner_status_t plant_runner_init(plant_runner_t *self, const plant_runner_config_t *cfg,
+                                        tank_error_t *err)
 {
     memset(self, 0, sizeof(*self));
     self->cfg = *cfg->config;
@@ -407,28 +422,30 @@ plant_runner_status_t plant_runner_init(plant_runner_t *self, const plant_runner
     self->events = cfg->events;
     snprintf(self->node_name, sizeof(self->node_name), "PLANT");
     if (self->bus.send == NULL) {
-        return plant_runner_config_error(self, "bus", "no send function");
+        return plant_runner_config_error(err, "bus", "no send function");
     }
     if (self->cfg.time.mode != PLANT_TIME_LOCKSTEP && self->clock.now_us == NULL) {
-        return plant_runner_config_error(self, "time.mode", "realtime and scaled need a clock");
+        return plant_runner_config_error(err, "time.mode", "realtime and scaled need a clock");
     }
     tank_error_t cerr;
     if (plant_config_check(&self->cfg, &cerr) != TANK_CONFIG_OK) {
-        return plant_runner_config_error(self, "configuration", cerr.message);
+        return plant_runner_config_error(err, "configuration", cerr.message);
     }
     const tank_timebase_status_t tst =
         tank_timebase_init(&self->timebase, (tank_timebase_mode_t)self->cfg.time.mode,
                            plant_config_period_us(&self->cfg), self->cfg.time.scale, self->clock);
     if (tst != TANK_TIMEBASE_OK) {
-        return plant_runner_config_error(self, "time", tank_timebase_strerror(tst));
+        return plant_runner_config_error(err, "time", tank_timebase_strerror(tst));
     }
     tank_model_config_t model_cfg;
     plant_config_model(&self->cfg, &model_cfg);
-    if (tank_model_init(&self->model, &model_cfg) != TANK_MODEL_OK) {
-        return plant_runner_config_error(self, "model", tank_model_last_error(&self->model));
+    tank_error_t model_err;
+    if (tank_model_init(&self->model, &model_cfg, &model_err) != TANK_MODEL_OK) {
+        return plant_runner_config_error(err, "model", model_err.message);
     }
-    if (tank_model_state(&self->model, &self->state) != TANK_MODEL_OK) {
-        return plant_runner_config_error(self, "model", tank_model_last_error(&self->model));
+    const tank_model_status_t mst = tank_model_state(&self->model, &self->state);
+    if (mst != TANK_MODEL_OK) {
+        return plant_runner_config_error(err, "model", tank_model_strerror(mst));
     }
     self->model_qc = model_cfg.qp_init_cm3s;
     self->model_a[0] = model_cfg.a1;
@@ -439,21 +456,21 @@ plant_runner_status_t plant_runner_init(plant_runner_t *self, const plant_runner
         plant_config_sensor(&self->cfg, i, &scfg);
         const level_sensor_status_t st = level_sensor_init(&self->sensors[i], &scfg);
         if (st != LEVEL_SENSOR_OK) {
-            return plant_runner_config_error(self, i == 0 ? "level1" : "level2", level_sensor_strerror(st));
+            return plant_runner_config_error(err, i == 0 ? "level1" : "level2", level_sensor_strerror(st));
         }
     }
     pump_node_config_t pcfg;
     plant_config_pump(&self->cfg, &pcfg);
     const pump_node_status_t pst = pump_node_init(&self->pump, &pcfg);
     if (pst != PUMP_NODE_OK) {
-        return plant_runner_config_error(self, "pump", pump_node_strerror(pst));
+        return plant_runner_config_error(err, "pump", pump_node_strerror(pst));
     }
     plant_nmt_config_t ncfg;
     plant_config_nmt(&self->cfg, &ncfg);
     for (unsigned i = 0; i < PLANT_NODE_COUNT; ++i) {
         const plant_nmt_status_t nst = plant_nmt_init(&self->nmt[i], &ncfg);
         if (nst != PLANT_NMT_OK) {
-            return plant_runner_config_error(self, "nodes", plant_nmt_strerror(nst));
+            return plant_runner_config_error(err, "nodes", plant_nmt_strerror(nst));
         }
     }
     rig_tx_init(&self->tx);
@@ -466,7 +483,7 @@ plant_runner_status_t plant_runner_init(plant_runner_t *self, const plant_runner
     const rig_rx_config_t rx_cfg = {.streams = streams, .n_streams = 2};
     const rig_status_t rst = rig_rx_init(&self->rx, &rx_cfg);
     if (rst != RIG_OK) {
-        return plant_runner_config_error(self, "receiver", rig_strerror(rst));
+        return plant_runner_config_error(err, "receiver", rig_strerror(rst));
     }
     for (unsigned i = 0; i < PLANT_RUNNER_STATS_STREAMS; ++i) {
         const rig_frame_info_t *info = rig_frame_info(plant_runner_stats_ids[i]);
@@ -482,23 +499,23 @@ void plant_runner_destroy(plant_runner_t *self)
     tank_model_destroy(&self->model);
 }
 
-plant_runner_status_t plant_runner_start(plant_runner_t *self)
+plant_runner_status_t plant_runner_start(plant_runner_t *self, tank_error_t *err)
 {
     if (self->started) {
-        snprintf(self->error, sizeof(self->error), "plant_runner_start called twice");
+        tank_error_set(err, "plant_runner_start called twice");
         return PLANT_RUNNER_ERR_STATE;
     }
     self->started = true;
-    plant_runner_status_t st = plant_runner_sync_runtime(self);
+    plant_runner_status_t st = plant_runner_sync_runtime(self, err);
     if (st != PLANT_RUNNER_OK) {
         return st;
     }
     tank_timebase_start(&self->timebase);
-    st = plant_runner_instant(self);
+    st = plant_runner_instant(self, err);
     return st;
 }
 
-static plant_runner_status_t plant_runner_pump_fb(plant_runner_t *self)
+static plant_runner_status_t plant_runner_pump_fb(plant_runner_t *self, tank_error_t *err)
 {
     pump_node_feedback_t fb;
     pump_node_feedback(&self->pump, self->state.qp_cm3s, &fb);
@@ -514,16 +531,17 @@ static plant_runner_status_t plant_runner_pump_fb(plant_runner_t *self)
     }
     msg.pump_fb.faults = fb.watchdog_tripped ? RIG_PUMP_FAULT_WATCHDOG : 0u;
     msg.pump_fb.sync_echo = self->last_sync;
-    return plant_runner_send(self, &msg, LEVEL_SENSOR_COUNTER_NORMAL, false);
+    return plant_runner_send(self, &msg, LEVEL_SENSOR_COUNTER_NORMAL, false, err);
 }
 
-plant_runner_status_t plant_runner_on_frame(plant_runner_t *self, const struct can_frame *frame)
+plant_runner_status_t plant_runner_on_frame(plant_runner_t *self, const struct can_frame *frame,
+                                            tank_error_t *err)
 {
     if (self->stopped) {
-        return self->stop_status;
+        return plant_runner_stopped(self, "plant_runner_on_frame", err);
     }
     if (!self->started) {
-        snprintf(self->error, sizeof(self->error), "frame received before plant_runner_start");
+        tank_error_set(err, "frame received before plant_runner_start");
         return PLANT_RUNNER_ERR_STATE;
     }
     rig_msg_t msg;
@@ -542,12 +560,12 @@ plant_runner_status_t plant_runner_on_frame(plant_runner_t *self, const struct c
         ++self->stats.syncs;
         self->last_sync = msg.sync.counter;
         if (self->cfg.time.mode == PLANT_TIME_LOCKSTEP) {
-            const plant_runner_status_t rst = plant_runner_step(self);
+            const plant_runner_status_t rst = plant_runner_step(self, err);
             if (rst != PLANT_RUNNER_OK) {
                 return rst;
             }
         }
-        return plant_runner_pump_fb(self);
+        return plant_runner_pump_fb(self, err);
     }
     if (msg.kind == RIG_MSG_PUMP_CMD) {
         const bool fresh = verdict == E2E_INITIAL || verdict == E2E_OK;
@@ -564,20 +582,20 @@ plant_runner_status_t plant_runner_on_frame(plant_runner_t *self, const struct c
     return PLANT_RUNNER_OK;
 }
 
-plant_runner_status_t plant_runner_poll(plant_runner_t *self)
+plant_runner_status_t plant_runner_poll(plant_runner_t *self, tank_error_t *err)
 {
     if (self->stopped) {
-        return self->stop_status;
+        return plant_runner_stopped(self, "plant_runner_poll", err);
     }
     if (!self->started || self->cfg.time.mode == PLANT_TIME_LOCKSTEP) {
-        snprintf(self->error, sizeof(self->error), "plant_runner_poll is for started realtime/scaled runs");
+        tank_error_set(err, "plant_runner_poll is for started realtime/scaled runs");
         return PLANT_RUNNER_ERR_STATE;
     }
     /* Missed periods run back to back: plant time stays n * period, locked to the (scaled) wall clock. */
     tank_timebase_tick_t tick;
     while (!plant_runner_done(self) && tank_timebase_tick(&self->timebase, &tick)) {
         for (uint64_t k = 0; k <= tick.missed && !plant_runner_done(self); ++k) {
-            const plant_runner_status_t st = plant_runner_step(self);
+            const plant_runner_status_t st = plant_runner_step(self, err);
             if (st != PLANT_RUNNER_OK) {
                 return st;
             }
@@ -601,11 +619,6 @@ bool plant_runner_done(const plant_runner_t *self)
 uint64_t plant_runner_time_us(const plant_runner_t *self)
 {
     return self->t_us;
-}
-
-const char *plant_runner_error(const plant_runner_t *self)
-{
-    return self->error;
 }
 
 void plant_runner_truth(const plant_runner_t *self, tankhil_plant_truth_t *out)

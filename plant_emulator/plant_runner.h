@@ -25,7 +25,11 @@
  *
  * A CVODE failure stops the runner: EMCY_PUMP (SOFTWARE, CRITICAL, info = tank_model status) goes out, the
  * truth of the instant reached is published and every later call returns PLANT_RUNNER_ERR_MODEL;
- * plant_runner_error() says what happened (main exits 1).
+ * the err of the call that failed says what happened (main exits 1).
+ *
+ * Errors: every call that can fail returns a plant_runner_status_t and fills the caller's tank_error_t
+ * (may be NULL) on failure; the runner keeps no message. A call on a stopped runner returns the status
+ * that stopped it again, with a message saying so (the reason was in the err of the failing call).
  *
  * Memory: the runner embeds the model and both sensors' delay lines (about 140 KiB): allocate it once
  * (static or heap) before the loop. tank_model_init is the only allocation; nothing allocates afterwards.
@@ -89,7 +93,7 @@ typedef struct {
 
 typedef enum {
     PLANT_RUNNER_OK = 0,
-    PLANT_RUNNER_ERR_CONFIG, /* a configuration the libraries refuse (message says which) */
+    PLANT_RUNNER_ERR_CONFIG, /* a configuration the libraries refuse (err says which) */
     PLANT_RUNNER_ERR_MODEL,  /* the model failed (CVODE): the runner has stopped */
     PLANT_RUNNER_ERR_BUS,    /* the bus failed to send: the runner has stopped */
     PLANT_RUNNER_ERR_STATE,  /* call not valid in this time mode or before plant_runner_start */
@@ -153,43 +157,44 @@ typedef struct {
     tankhil_bus_stream_t stream_msgs[PLANT_RUNNER_STATS_STREAMS];
     char stream_names[PLANT_RUNNER_STATS_STREAMS][24];
     char node_name[8];
-    char error[TANK_ERROR_MESSAGE_MAX + 128];
 } plant_runner_t;
 
-/* Initialises the model, the nodes and the receiver from cfg->config. On PLANT_RUNNER_ERR_CONFIG the
- * message (plant_runner_error) names the problem; plant_runner_destroy is still safe to call. */
-plant_runner_status_t plant_runner_init(plant_runner_t *self, const plant_runner_config_t *cfg);
+/* Initialises the model, the nodes and the receiver from cfg->config. On PLANT_RUNNER_ERR_CONFIG err
+ * ("what: problem", e.g. "model: rtol = 1: allowed [1e-12, 0.01]") names the problem; plant_runner_destroy
+ * is still safe to call. */
+plant_runner_status_t plant_runner_init(plant_runner_t *self, const plant_runner_config_t *cfg,
+                                        tank_error_t *err);
 
 /* Frees the model's memory. Safe on a failed or destroyed runner. */
 void plant_runner_destroy(plant_runner_t *self);
 
 /* Runs instant 0 (boot-up heartbeats, first samples, first truth). In realtime/scaled the pacer starts at
- * the clock's current time. */
-plant_runner_status_t plant_runner_start(plant_runner_t *self);
+ * the clock's current time. ERR_STATE when called twice; ERR_CONFIG for a fault code the sensors or the
+ * pump refuse; ERR_BUS (err names the frame). */
+plant_runner_status_t plant_runner_start(plant_runner_t *self, tank_error_t *err);
 
 /* Processes one received frame (SYNC, PUMP_CMD; anything else is counted and ignored). In lockstep a SYNC
- * advances the plant one period. */
-plant_runner_status_t plant_runner_on_frame(plant_runner_t *self, const struct can_frame *frame);
+ * advances the plant one period. ERR_MODEL: err has the plant time, the step and the model's detail
+ * ("plant model failed at t = 1.230000 s (advance): TANK_MODEL_ERR_SOLVER: ...: CV_TOO_MUCH_WORK ..."). */
+plant_runner_status_t plant_runner_on_frame(plant_runner_t *self, const struct can_frame *frame,
+                                            tank_error_t *err);
 
 /* Realtime/scaled: runs every period whose deadline has passed. Returns PLANT_RUNNER_ERR_STATE in lockstep.
  */
-plant_runner_status_t plant_runner_poll(plant_runner_t *self);
+plant_runner_status_t plant_runner_poll(plant_runner_t *self, tank_error_t *err);
 
 /* Realtime/scaled: the wall-clock time (us, the clock's base) of the next deadline. */
 uint64_t plant_runner_next_deadline_us(const plant_runner_t *self);
 
 /* Advances one period and runs the next instant, exactly as a lockstep SYNC does but without PUMP_FB.
  * For tests and for `simulate`-style drivers; the time modes use it internally. */
-plant_runner_status_t plant_runner_step(plant_runner_t *self);
+plant_runner_status_t plant_runner_step(plant_runner_t *self, tank_error_t *err);
 
 /* True once plant time has reached time.duration (> 0). */
 bool plant_runner_done(const plant_runner_t *self);
 
 /* Plant time of the current instant, us. */
 uint64_t plant_runner_time_us(const plant_runner_t *self);
-
-/* Message of the last error ("" if none). */
-const char *plant_runner_error(const plant_runner_t *self);
 
 /* Fills the truth message of the current instant (what plant_runner publishes). */
 void plant_runner_truth(const plant_runner_t *self, tankhil_plant_truth_t *out);

@@ -66,19 +66,21 @@ typedef struct {
 } plant_simulate_t;
 
 static plant_simulate_status_t plant_simulate_failed(plant_simulate_t *sim, tank_model_status_t st,
-                                                     const char *what)
+                                                     const char *what, const char *detail)
 {
     tank_error_set(sim->err, "plant model failed at t = %.6f s (%s): %s: %s", sim->t_s, what,
-                   tank_model_strerror(st), tank_model_last_error(&sim->model));
+                   tank_model_strerror(st), detail);
     return PLANT_SIMULATE_ERR_MODEL;
 }
 
 static plant_simulate_status_t plant_simulate_command(plant_simulate_t *sim, double q_cm3s)
 {
     sim->q_cmd_cm3s = q_cm3s;
+    tank_error_t model_err;
     const tank_model_status_t st = tank_model_set_inputs(&sim->model, q_cm3s, sim->cfg.disturbance.qd1_cm3s,
-                                                         sim->cfg.disturbance.qd2_cm3s);
-    return st == TANK_MODEL_OK ? PLANT_SIMULATE_OK : plant_simulate_failed(sim, st, "new command");
+                                                         sim->cfg.disturbance.qd2_cm3s, &model_err);
+    return st == TANK_MODEL_OK ? PLANT_SIMULATE_OK
+                               : plant_simulate_failed(sim, st, "new command", model_err.message);
 }
 
 /* Applies the events due at t_us to the configuration, then hands the model its new inputs. */
@@ -96,10 +98,11 @@ static plant_simulate_status_t plant_simulate_events(plant_simulate_t *sim, uint
     if (!any) {
         return PLANT_SIMULATE_OK;
     }
-    const tank_model_status_t st =
-        tank_model_set_coefficients(&sim->model, sim->cfg.model.a1, sim->cfg.model.a2, sim->cfg.model.a3);
+    tank_error_t model_err;
+    const tank_model_status_t st = tank_model_set_coefficients(
+        &sim->model, sim->cfg.model.a1, sim->cfg.model.a2, sim->cfg.model.a3, &model_err);
     if (st != TANK_MODEL_OK) {
-        return plant_simulate_failed(sim, st, "event");
+        return plant_simulate_failed(sim, st, "event", model_err.message);
     }
     return plant_simulate_command(sim, sim->q_cmd_cm3s);
 }
@@ -108,9 +111,10 @@ static plant_simulate_status_t plant_simulate_advance_to(plant_simulate_t *sim, 
 {
     /* Command times that coincide with the model's time to round-off need no step. */
     if (t_s - sim->t_s > 1e-12) {
-        const tank_model_status_t st = tank_model_advance(&sim->model, t_s - sim->t_s);
+        tank_error_t model_err;
+        const tank_model_status_t st = tank_model_advance(&sim->model, t_s - sim->t_s, &model_err);
         if (st != TANK_MODEL_OK) {
-            return plant_simulate_failed(sim, st, "advance");
+            return plant_simulate_failed(sim, st, "advance", model_err.message);
         }
     }
     sim->t_s = t_s;
@@ -122,7 +126,8 @@ static plant_simulate_status_t plant_simulate_write(plant_simulate_t *sim, FILE 
     tank_model_state_t s;
     const tank_model_status_t st = tank_model_state(&sim->model, &s);
     if (st != TANK_MODEL_OK) {
-        return plant_simulate_failed(sim, st, "state");
+        /* Only an uninitialised model has no state, and the status says all there is. */
+        return plant_simulate_failed(sim, st, "state", "");
     }
     const plant_csv_state_t row = {
         .t_s = t_s,
@@ -221,8 +226,9 @@ plant_simulate_status_t plant_simulate_run(const plant_config_t *cfg, tank_confi
     sim->err = err;
     tank_model_config_t model_cfg;
     plant_config_model(&sim->cfg, &model_cfg);
-    if (tank_model_init(&sim->model, &model_cfg) != TANK_MODEL_OK) {
-        tank_error_set(err, "model: %s", tank_model_last_error(&sim->model));
+    tank_error_t model_err;
+    if (tank_model_init(&sim->model, &model_cfg, &model_err) != TANK_MODEL_OK) {
+        tank_error_set(err, "model: %s", model_err.message);
         st = PLANT_SIMULATE_ERR_CONFIG;
     } else {
         st = plant_simulate_loop(sim, &rows, out);

@@ -2,6 +2,7 @@
 #
 # Generated at build time, never committed:
 #   ${CMAKE_BINARY_DIR}/protocol/gen/tank_rig.{h,c}   cantools generate_c_source from tank_rig.dbc
+#   ${CMAKE_BINARY_DIR}/protocol/gen/tank_rig_allowed.h   tools/dbc_allowed.py: allowed values, for messages
 #   ${CMAKE_BINARY_DIR}/lcmtypes/c/tankhil_*.{h,c}    lcm-gen -c from lcm/*.lcm
 #   ${CMAKE_BINARY_DIR}/lcmtypes/python/tankhil/      lcm-gen -p from lcm/*.lcm
 #   ${CMAKE_BINARY_DIR}/protocol/channels/tank_channels.h   at configure time from lcm/channels.json
@@ -17,6 +18,16 @@ add_custom_command(
           -o ${TANK_RIG_GEN_DIR}
   DEPENDS ${TANK_DBC}
   COMMENT "cantools: generating C from tank_rig.dbc"
+  VERBATIM)
+
+# What rig_encode accepts per signal, as text for its error messages (the values live only in the DBC).
+add_custom_command(
+  OUTPUT ${TANK_RIG_GEN_DIR}/tank_rig_allowed.h
+  COMMAND ${CMAKE_COMMAND} -E make_directory ${TANK_RIG_GEN_DIR}
+  COMMAND ${TANK_VENV_PYTHON} ${CMAKE_CURRENT_SOURCE_DIR}/tools/dbc_allowed.py ${TANK_DBC}
+          ${TANK_RIG_GEN_DIR}/tank_rig_allowed.h
+  DEPENDS ${TANK_DBC} ${CMAKE_CURRENT_SOURCE_DIR}/tools/dbc_allowed.py
+  COMMENT "dbc_allowed.py: allowed values of every signal of tank_rig.dbc"
   VERBATIM)
 
 # Not our code: built without the strict warning set.
@@ -92,7 +103,8 @@ string(APPEND tank_channels_h "\n#endif\n")
 set(TANK_CHANNELS_DIR ${CMAKE_BINARY_DIR}/protocol/channels)
 file(CONFIGURE OUTPUT ${TANK_CHANNELS_DIR}/tank_channels.h CONTENT "${tank_channels_h}" @ONLY)
 
-add_library(tank_protocol STATIC e2e.c rig.c rig_rx.c can_bus.c rig_telemetry.c rig_text.c candump_log.c)
+add_library(tank_protocol STATIC e2e.c rig.c rig_rx.c can_bus.c rig_telemetry.c rig_text.c candump_log.c
+                              ${TANK_RIG_GEN_DIR}/tank_rig_allowed.h)
 target_include_directories(tank_protocol PUBLIC ${CMAKE_CURRENT_SOURCE_DIR} ${TANK_CHANNELS_DIR})
 target_link_libraries(tank_protocol PUBLIC tank_common tank_rig_gen tank_lcmtypes)
 tank_strict(tank_protocol)

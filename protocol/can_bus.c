@@ -187,10 +187,12 @@ can_bus_status_t can_bus_open(can_bus_t *self, const char *ifname, const canid_t
     return st;
 }
 
-can_bus_status_t can_bus_send(can_bus_t *self, const struct can_frame *frame)
+can_bus_status_t can_bus_send(can_bus_t *self, const struct can_frame *frame, tank_error_t *err)
 {
     if (self == NULL || frame == NULL || self->fd < 0 || frame->can_dlc > CAN_MAX_DLEN) {
-        return CAN_BUS_ERR_ARG;
+        return fail(err, CAN_BUS_ERR_ARG, 0, "can_bus_send: %s",
+                    frame != NULL && frame->can_dlc > CAN_MAX_DLEN ? "DLC above 8"
+                                                                   : "NULL argument or bus not open");
     }
     int retries = 0;
     for (;;) {
@@ -200,14 +202,15 @@ can_bus_status_t can_bus_send(can_bus_t *self, const struct can_frame *frame)
             return CAN_BUS_OK;
         }
         if (n >= 0) {
-            return CAN_BUS_ERR_IO;
+            return fail(err, CAN_BUS_ERR_IO, EIO, "write on %s moved %zd of %d bytes", self->ifname, n,
+                        (int)CAN_MTU);
         }
         const int e = errno;
         if (e == EINTR) {
             continue;
         }
         if (e != ENOBUFS && e != EAGAIN) {
-            return CAN_BUS_ERR_IO;
+            return fail(err, CAN_BUS_ERR_IO, e, "write on %s failed: %s", self->ifname, strerror(e));
         }
         if (retries >= CAN_BUS_SEND_RETRIES) {
             self->stats.tx_drops++;
@@ -350,10 +353,10 @@ static void read_cmsgs(can_bus_t *self, struct msghdr *msg, uint64_t *ts_us)
 }
 
 can_bus_status_t can_bus_recv(can_bus_t *self, struct can_frame *frame, uint64_t *kernel_ts_us,
-                              int timeout_ms)
+                              int timeout_ms, tank_error_t *err)
 {
     if (self == NULL || frame == NULL || self->fd < 0) {
-        return CAN_BUS_ERR_ARG;
+        return fail(err, CAN_BUS_ERR_ARG, 0, "can_bus_recv: NULL argument or bus not open");
     }
     if (kernel_ts_us != NULL) {
         *kernel_ts_us = 0u;
@@ -364,13 +367,16 @@ can_bus_status_t can_bus_recv(can_bus_t *self, struct can_frame *frame, uint64_t
         r = poll(&pfd, 1, timeout_ms);
     } while (r < 0 && errno == EINTR);
     if (r < 0) {
-        return CAN_BUS_ERR_IO;
+        const int e = errno;
+        return fail(err, CAN_BUS_ERR_IO, e, "poll on %s failed: %s", self->ifname, strerror(e));
     }
     if (r == 0) {
         return CAN_BUS_TIMEOUT;
     }
     if ((pfd.revents & POLLIN) == 0) {
-        return CAN_BUS_ERR_IO;
+        /* POLLERR/POLLHUP/POLLNVAL without data: the socket is unusable (interface gone). */
+        return fail(err, CAN_BUS_ERR_IO, ENETDOWN, "socket on %s reported poll events 0x%x", self->ifname,
+                    (unsigned)pfd.revents);
     }
     /* Room for a timestamp and the drop counter. */
     union {
@@ -389,10 +395,15 @@ can_bus_status_t can_bus_recv(can_bus_t *self, struct can_frame *frame, uint64_t
         n = recvmsg(self->fd, &msg, MSG_DONTWAIT);
     } while (n < 0 && errno == EINTR);
     if (n < 0) {
-        return (errno == EAGAIN || errno == EWOULDBLOCK) ? CAN_BUS_TIMEOUT : CAN_BUS_ERR_IO;
+        const int e = errno;
+        if (e == EAGAIN || e == EWOULDBLOCK) {
+            return CAN_BUS_TIMEOUT;
+        }
+        return fail(err, CAN_BUS_ERR_IO, e, "recvmsg on %s failed: %s", self->ifname, strerror(e));
     }
     if (n != (ssize_t)CAN_MTU) {
-        return CAN_BUS_ERR_IO;
+        return fail(err, CAN_BUS_ERR_IO, EIO, "recvmsg on %s returned %zd of %d bytes", self->ifname, n,
+                    (int)CAN_MTU);
     }
     uint64_t ts_us = 0u;
     read_cmsgs(self, &msg, &ts_us);

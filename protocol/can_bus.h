@@ -92,16 +92,22 @@ can_bus_status_t can_bus_open(can_bus_t *self, const char *ifname, const canid_t
 
 /* Sends one classic CAN frame without blocking. When the TX queue is full, waits (poll POLLOUT, at most
  * CAN_BUS_SEND_WAIT_MS) and retries up to CAN_BUS_SEND_RETRIES times, then returns CAN_BUS_DROPPED
- * (stats.tx_drops). CAN_BUS_ERR_IO for another write failure (errno kept) or a short write. EINTR-safe. */
-can_bus_status_t can_bus_send(can_bus_t *self, const struct can_frame *frame);
+ * (stats.tx_drops; not an error, err untouched). CAN_BUS_ERR_IO for another write failure or a short write,
+ * CAN_BUS_ERR_ARG for a NULL argument, a closed bus or a DLC above 8: err (caller-owned, may be NULL) names
+ * the call and the interface, with err->sys_errno the write's errno (EIO for a short write, 0 for ERR_ARG).
+ * EINTR-safe. */
+can_bus_status_t can_bus_send(can_bus_t *self, const struct can_frame *frame, tank_error_t *err);
 
 /* Waits up to timeout_ms (0: just check, -1: forever) for one frame. CAN_BUS_OK: a data frame in *frame and
  * its kernel receive time (CLOCK_REALTIME, us since the epoch; 0 if the kernel gave none) in *kernel_ts_us
  * (may be NULL). CAN_BUS_EVENT: *frame is an error frame (decode with can_bus_event_from_frame; counters are
- * already updated). CAN_BUS_TIMEOUT: nothing arrived. CAN_BUS_ERR_IO: the read failed or was not CAN_MTU
- * bytes (e.g. the interface went down). EINTR restarts the wait (with the full timeout). */
+ * already updated). CAN_BUS_TIMEOUT: nothing arrived. CAN_BUS_ERR_IO: poll or the read failed, the socket
+ * reported an error, or the read was not CAN_MTU bytes (e.g. the interface went down); CAN_BUS_ERR_ARG: a
+ * NULL argument or a closed bus. On an error err (caller-owned, may be NULL) names the call and the
+ * interface, err->sys_errno the system's errno (ENETDOWN for a socket error event, EIO for a short read).
+ * EINTR restarts the wait (with the full timeout). */
 can_bus_status_t can_bus_recv(can_bus_t *self, struct can_frame *frame, uint64_t *kernel_ts_us,
-                              int timeout_ms);
+                              int timeout_ms, tank_error_t *err);
 
 /* Decodes an error frame (can_id with CAN_ERR_FLAG) into event flags. Returns false for a non-error frame. */
 bool can_bus_event_from_frame(const struct can_frame *frame, can_bus_event_t *event);

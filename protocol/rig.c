@@ -3,6 +3,7 @@
 #include <string.h>
 
 #include "tank_rig.h"
+#include "tank_rig_allowed.h"
 
 const char *rig_strerror(rig_status_t status)
 {
@@ -52,12 +53,32 @@ const char *rig_node_name(rig_node_t node)
 
 /* ---- encode ---- */
 
+/* RIG_ERR_RANGE with "FRAME.Signal = value: ...; allowed: <from the DBC>" in err. */
+static rig_status_t range_error(tank_error_t *err, const rig_msg_t *msg, const char *signal, double value,
+                                const char *allowed)
+{
+    const rig_frame_info_t *info = rig_frame_info(rig_can_id(msg->kind, msg->node));
+    tank_error_set(err, "%s.%s = %.10g: outside its range or value table in tank_rig.dbc; allowed: %s",
+                   info != NULL ? info->name : "?", signal, value, allowed);
+    return RIG_ERR_RANGE;
+}
+
+/* RIG_ERR_RANGE for a flags byte with bits that no signal of the frame carries. */
+static rig_status_t flags_error(tank_error_t *err, const rig_msg_t *msg, const char *signal, unsigned value,
+                                unsigned mask)
+{
+    const rig_frame_info_t *info = rig_frame_info(rig_can_id(msg->kind, msg->node));
+    tank_error_set(
+        err, "%s.%s: flags 0x%02X have bits that no signal of the frame carries; allowed: bits of 0x%02X",
+        info != NULL ? info->name : "?", signal, value, mask);
+    return RIG_ERR_RANGE;
+}
+
 /* Physical value -> raw, refusing what cantools' encoder would wrap (NaN fails the range check too). */
 #define ENC_PHYS(M, S, NAME, dst, value)                                                                     \
     do {                                                                                                     \
         if (!tank_rig_##M##_##S##_is_in_phys_range(value)) {                                                 \
-            *bad = NAME;                                                                                     \
-            return RIG_ERR_RANGE;                                                                            \
+            return range_error(err, msg, NAME, (value), TANK_RIG_ALLOWED_##M##_##S);                         \
         }                                                                                                    \
         (dst) = tank_rig_##M##_##S##_encode(value);                                                          \
     } while (0)
@@ -68,8 +89,7 @@ const char *rig_node_name(rig_node_t node)
         const long long enc_v_ = (long long)(value);                                                         \
         if (enc_v_ < 0 || (unsigned long long)enc_v_ > (unsigned long long)(type) ~(type)0 ||                \
             !tank_rig_##M##_##S##_is_in_range((type)enc_v_)) {                                               \
-            *bad = NAME;                                                                                     \
-            return RIG_ERR_RANGE;                                                                            \
+            return range_error(err, msg, NAME, (double)enc_v_, TANK_RIG_ALLOWED_##M##_##S);                  \
         }                                                                                                    \
         (dst) = (type)enc_v_;                                                                                \
     } while (0)
@@ -93,7 +113,7 @@ static bool nmt_state_valid(long long state)
 }
 
 #define DEFINE_EMCY_CODEC(M, U)                                                                              \
-    static rig_status_t pack_##M(const rig_msg_t *msg, uint8_t *data, const char **bad)                      \
+    static rig_status_t pack_##M(const rig_msg_t *msg, uint8_t *data, tank_error_t *err)                     \
     {                                                                                                        \
         struct tank_rig_##M##_t s;                                                                           \
         memset(&s, 0, sizeof s);                                                                             \
@@ -101,8 +121,8 @@ static bool nmt_state_valid(long long state)
         ENC_INT(M, node, TANK_RIG_##U##_NODE_NAME, s.node, msg->node, uint8_t);                              \
         ENC_INT(M, error_code, TANK_RIG_##U##_ERROR_CODE_NAME, s.error_code, msg->emcy.code, uint16_t);      \
         if (msg->emcy.info > RIG_EMCY_INFO_MAX) {                                                            \
-            *bad = TANK_RIG_##U##_INFO_NAME;                                                                 \
-            return RIG_ERR_RANGE;                                                                            \
+            return range_error(err, msg, TANK_RIG_##U##_INFO_NAME, (double)msg->emcy.info,                   \
+                               TANK_RIG_ALLOWED_##M##_info);                                                 \
         }                                                                                                    \
         s.info = msg->emcy.info;                                                                             \
         return PACK(M, U, data, &s);                                                                         \
@@ -123,13 +143,13 @@ static bool nmt_state_valid(long long state)
     }
 
 #define DEFINE_HEARTBEAT_CODEC(M, U)                                                                         \
-    static rig_status_t pack_##M(const rig_msg_t *msg, uint8_t *data, const char **bad)                      \
+    static rig_status_t pack_##M(const rig_msg_t *msg, uint8_t *data, tank_error_t *err)                     \
     {                                                                                                        \
         struct tank_rig_##M##_t s;                                                                           \
         memset(&s, 0, sizeof s);                                                                             \
         if (!nmt_state_valid((long long)msg->heartbeat.state)) {                                             \
-            *bad = TANK_RIG_##U##_STATE_NAME;                                                                \
-            return RIG_ERR_RANGE;                                                                            \
+            return range_error(err, msg, TANK_RIG_##U##_STATE_NAME, (double)msg->heartbeat.state,            \
+                               TANK_RIG_ALLOWED_##M##_state);                                                \
         }                                                                                                    \
         s.state = (uint8_t)msg->heartbeat.state;                                                             \
         s.fault = msg->heartbeat.fault ? 1u : 0u;                                                            \
@@ -148,13 +168,13 @@ static bool nmt_state_valid(long long state)
     }
 
 #define DEFINE_LEVEL_CODEC(M, U)                                                                             \
-    static rig_status_t pack_##M(const rig_msg_t *msg, uint8_t *data, const char **bad)                      \
+    static rig_status_t pack_##M(const rig_msg_t *msg, uint8_t *data, tank_error_t *err)                     \
     {                                                                                                        \
         struct tank_rig_##M##_t s;                                                                           \
         memset(&s, 0, sizeof s);                                                                             \
         if ((msg->level.status & (uint8_t)~RIG_LEVEL_STATUS_MASK) != 0u) {                                   \
-            *bad = TANK_RIG_##U##_SENSOR_FAULT_NAME;                                                         \
-            return RIG_ERR_RANGE;                                                                            \
+            return flags_error(err, msg, TANK_RIG_##U##_SENSOR_FAULT_NAME, msg->level.status,                \
+                               RIG_LEVEL_STATUS_MASK);                                                       \
         }                                                                                                    \
         ENC_PHYS(M, level, TANK_RIG_##U##_LEVEL_NAME, s.level, msg->level.level_cm);                         \
         s.under_range = (msg->level.status & RIG_LEVEL_UNDER_RANGE) != 0u;                                   \
@@ -192,7 +212,7 @@ DEFINE_HEARTBEAT_CODEC(heartbeat_hmi, HEARTBEAT_HMI)
 DEFINE_LEVEL_CODEC(level1, LEVEL1)
 DEFINE_LEVEL_CODEC(level2, LEVEL2)
 
-static rig_status_t pack_sync(const rig_msg_t *msg, uint8_t *data, const char **bad)
+static rig_status_t pack_sync(const rig_msg_t *msg, uint8_t *data, tank_error_t *err)
 {
     struct tank_rig_sync_t s;
     memset(&s, 0, sizeof s);
@@ -210,7 +230,7 @@ static rig_status_t unpack_sync(const uint8_t *data, rig_msg_t *out)
     return RIG_OK;
 }
 
-static rig_status_t pack_pump_cmd(const rig_msg_t *msg, uint8_t *data, const char **bad)
+static rig_status_t pack_pump_cmd(const rig_msg_t *msg, uint8_t *data, tank_error_t *err)
 {
     struct tank_rig_pump_cmd_t s;
     memset(&s, 0, sizeof s);
@@ -235,15 +255,15 @@ static rig_status_t unpack_pump_cmd(const uint8_t *data, rig_msg_t *out)
     return RIG_OK;
 }
 
-static rig_status_t pack_pump_fb(const rig_msg_t *msg, uint8_t *data, const char **bad)
+static rig_status_t pack_pump_fb(const rig_msg_t *msg, uint8_t *data, tank_error_t *err)
 {
     struct tank_rig_pump_fb_t s;
     memset(&s, 0, sizeof s);
     ENC_PHYS(pump_fb, flow_act, TANK_RIG_PUMP_FB_FLOW_ACT_NAME, s.flow_act, msg->pump_fb.flow_cm3s);
     ENC_INT(pump_fb, state, TANK_RIG_PUMP_FB_STATE_NAME, s.state, msg->pump_fb.status, uint8_t);
     if ((msg->pump_fb.faults & (uint8_t)~RIG_PUMP_FAULT_MASK) != 0u) {
-        *bad = TANK_RIG_PUMP_FB_FAULT_WATCHDOG_NAME;
-        return RIG_ERR_RANGE;
+        return flags_error(err, msg, TANK_RIG_PUMP_FB_FAULT_WATCHDOG_NAME, msg->pump_fb.faults,
+                           RIG_PUMP_FAULT_MASK);
     }
     s.fault_watchdog = (msg->pump_fb.faults & RIG_PUMP_FAULT_WATCHDOG) != 0u;
     s.fault_over_current = (msg->pump_fb.faults & RIG_PUMP_FAULT_OVER_CURRENT) != 0u;
@@ -272,7 +292,7 @@ static rig_status_t unpack_pump_fb(const uint8_t *data, rig_msg_t *out)
     return RIG_OK;
 }
 
-static rig_status_t pack_setpoint_cmd(const rig_msg_t *msg, uint8_t *data, const char **bad)
+static rig_status_t pack_setpoint_cmd(const rig_msg_t *msg, uint8_t *data, tank_error_t *err)
 {
     struct tank_rig_setpoint_cmd_t s;
     memset(&s, 0, sizeof s);
@@ -294,7 +314,7 @@ static rig_status_t unpack_setpoint_cmd(const uint8_t *data, rig_msg_t *out)
     return RIG_OK;
 }
 
-static rig_status_t pack_ctrl_cmd(const rig_msg_t *msg, uint8_t *data, const char **bad)
+static rig_status_t pack_ctrl_cmd(const rig_msg_t *msg, uint8_t *data, tank_error_t *err)
 {
     struct tank_rig_ctrl_cmd_t s;
     memset(&s, 0, sizeof s);
@@ -318,7 +338,7 @@ static rig_status_t unpack_ctrl_cmd(const uint8_t *data, rig_msg_t *out)
     return RIG_OK;
 }
 
-static rig_status_t pack_ctrl_status(const rig_msg_t *msg, uint8_t *data, const char **bad)
+static rig_status_t pack_ctrl_status(const rig_msg_t *msg, uint8_t *data, tank_error_t *err)
 {
     struct tank_rig_ctrl_status_t s;
     memset(&s, 0, sizeof s);
@@ -348,13 +368,13 @@ static rig_status_t unpack_ctrl_status(const uint8_t *data, rig_msg_t *out)
     return RIG_OK;
 }
 
-typedef rig_status_t (*pack_fn)(const rig_msg_t *msg, uint8_t *data, const char **bad);
+typedef rig_status_t (*pack_fn)(const rig_msg_t *msg, uint8_t *data, tank_error_t *err);
 typedef rig_status_t (*unpack_fn)(const uint8_t *data, rig_msg_t *out);
 
 /* One frame of the DBC: what rig_frame_info() shows, and its codec. */
 typedef struct {
     rig_frame_info_t info;
-    pack_fn pack;     /* msg -> payload (E2E bytes left 0); RIG_ERR_RANGE sets *bad */
+    pack_fn pack;     /* msg -> payload (E2E bytes left 0); RIG_ERR_RANGE fills err */
     unpack_fn unpack; /* payload of DLC bytes, zero-padded to 8 -> msg payload */
 } frame_row_t;
 
@@ -436,26 +456,30 @@ void rig_tx_init(rig_tx_state_t *tx)
     }
 }
 
-rig_status_t rig_encode(const rig_msg_t *msg, rig_tx_state_t *tx, struct can_frame *out)
+rig_status_t rig_encode(const rig_msg_t *msg, rig_tx_state_t *tx, struct can_frame *out, tank_error_t *err)
 {
     if (msg == NULL || tx == NULL || out == NULL) {
+        tank_error_set(err, "%s", rig_strerror(RIG_ERR_NULL));
         return RIG_ERR_NULL;
     }
-    tx->bad_signal = NULL;
     const int idx = frame_index(rig_can_id(msg->kind, msg->node));
     if (idx < 0) {
+        tank_error_set(err, "%s (kind %d, node %s)", rig_strerror(RIG_ERR_KIND), (int)msg->kind,
+                       rig_node_name(msg->node));
         return RIG_ERR_KIND;
     }
     const rig_frame_info_t *info = &FRAMES[idx].info;
     uint8_t data[8] = {0};
-    const char *bad = NULL;
-    const rig_status_t st = FRAMES[idx].pack(msg, data, &bad);
-    if (st != RIG_OK) {
-        tx->bad_signal = bad;
-        return st;
+    rig_status_t st = FRAMES[idx].pack(msg, data, err);
+    if (st == RIG_OK && info->e2e && !e2e_protect(&tx->e2e[idx], (uint16_t)info->id, data, info->dlc)) {
+        st = RIG_ERR_DLC;
     }
-    if (info->e2e && !e2e_protect(&tx->e2e[idx], (uint16_t)info->id, data, info->dlc)) {
-        return RIG_ERR_DLC;
+    if (st == RIG_ERR_DLC) {
+        /* cantools' pack and e2e_protect refuse only a length the frame table does not match: a build bug. */
+        tank_error_set(err, "%s: %s", info->name, rig_strerror(st));
+    }
+    if (st != RIG_OK) {
+        return st;
     }
     memset(out, 0, sizeof *out);
     out->can_id = info->id;

@@ -22,6 +22,7 @@
 #include <stdint.h>
 
 #include "e2e.h"
+#include "tank_error.h"
 #include "tank_rig.h"
 
 /* Physical ranges of the DBC (unit test checks them against the generated range checks). */
@@ -41,7 +42,8 @@ typedef enum {
     RIG_ERR_NOT_SUBSCRIBED, /* rig_rx: a DBC frame this receiver was not configured for */
     RIG_ERR_DLC,            /* DLC differs from the DBC length of the frame */
     RIG_ERR_CRC,            /* E2E CRC mismatch */
-    RIG_ERR_RANGE,          /* a signal outside its DBC range or value table (msg->bad_signal names it) */
+    RIG_ERR_RANGE,          /* a signal outside its DBC range or value table (decode: msg->bad_signal names
+                             * it; encode: err names the signal, its value and what the DBC allows) */
     RIG_ERR_KIND,           /* encode: no frame for this kind/node combination */
     RIG_ERR_CONFIG,         /* rig_rx_init: unknown/duplicate stream ID, too many streams, bad max_delta */
     RIG_STATUS_COUNT
@@ -255,8 +257,6 @@ typedef struct {
 typedef struct {
     e2e_tx_t e2e[RIG_NUM_FRAMES];
     rig_stream_stats_t stats[RIG_NUM_FRAMES];
-    /* after rig_encode returned RIG_ERR_RANGE: DBC name of the offending signal. Static storage. */
-    const char *bad_signal;
 } rig_tx_state_t;
 
 /* Readable one-line message for a status ("CAN ID not in tank_rig.dbc", ...). Never NULL. */
@@ -277,10 +277,16 @@ const char *rig_node_name(rig_node_t node);
 void rig_tx_init(rig_tx_state_t *tx);
 
 /* Encodes msg (kind and node select the frame) into out (can_id, can_dlc, data; unused bytes zero).
- * Checks every signal first: RIG_ERR_RANGE (tx->bad_signal names it; out untouched, counter not advanced)
- * for a value outside the DBC range or NaN. RIG_ERR_KIND when there is no such frame.
- * E2E frames get CRC and the next alive counter of that stream in tx. */
-rig_status_t rig_encode(const rig_msg_t *msg, rig_tx_state_t *tx, struct can_frame *out);
+ * Checks every signal first: RIG_ERR_RANGE for a value outside the DBC range or value table, or NaN (out
+ * untouched, counter not advanced). RIG_ERR_KIND when there is no such frame. E2E frames get CRC and the
+ * next alive counter of that stream in tx.
+ * On failure err (caller-owned, may be NULL) says which signal and what is allowed, e.g.
+ *   "LEVEL1.Level = 55: outside its range or value table in tank_rig.dbc; allowed: 0 .. 50 cm"
+ * (the allowed text is generated from the DBC). Why an err and not an out field naming the signal, like
+ * rig_decode's msg->bad_signal: a sender's failure goes straight to a person (a log line, a tool's
+ * stderr) who needs the value and the range, while a receiver's bad_signal is data it counts and may log;
+ * and the detail then lives in the call's own record, not in the long-lived tx state. */
+rig_status_t rig_encode(const rig_msg_t *msg, rig_tx_state_t *tx, struct can_frame *out, tank_error_t *err);
 
 /* Sets the next alive counter (0..14) of E2E stream id; false for another ID or counter. For a tool that
  * starts a fresh sender process and must not repeat the previous process's counter. */

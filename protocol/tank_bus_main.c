@@ -372,7 +372,7 @@ static int decode_live(decoder_t *d, const char *iface, unsigned long count, dou
         }
         struct can_frame f;
         uint64_t ts_us = 0;
-        const can_bus_status_t st = can_bus_recv(&bus, &f, &ts_us, RECV_SLICE_MS);
+        const can_bus_status_t st = can_bus_recv(&bus, &f, &ts_us, RECV_SLICE_MS, &err);
         if (st == CAN_BUS_OK) {
             decoder_frame(d, &f, ts_us, monotonic_us());
         } else if (st == CAN_BUS_EVENT) {
@@ -385,7 +385,7 @@ static int decode_live(decoder_t *d, const char *iface, unsigned long count, dou
                    (unsigned)ev.tx_errors, (unsigned)ev.rx_errors);
         } else if (st != CAN_BUS_TIMEOUT) {
             fprintf(stderr, "tank-bus: receiving on '%s' failed: %s (%s)\n", iface, can_bus_strerror(st),
-                    strerror(errno));
+                    strerror(err.sys_errno));
             rc = EXIT_RUNTIME;
             break;
         }
@@ -616,14 +616,13 @@ static void print_cansend(const struct can_frame *f)
     printf("\n");
 }
 
-static void report_encode_error(const char *tool, rig_status_t st, const rig_tx_state_t *tx,
-                                const char *frame)
+static void report_encode_error(const char *tool, rig_status_t st, const tank_error_t *err, const char *frame)
 {
     if (st == RIG_ERR_RANGE) {
-        fprintf(stderr, "%s: %s.%s: %s (see tank-bus encode --help or docs/protocol.md)\n", tool, frame,
-                tx->bad_signal != NULL ? tx->bad_signal : "?", rig_strerror(st));
+        /* The message names FRAME.Signal, the value and what the DBC allows. */
+        fprintf(stderr, "%s: %s (see tank-bus encode --help or docs/protocol.md)\n", tool, err->message);
     } else {
-        fprintf(stderr, "%s: %s: %s\n", tool, frame, rig_strerror(st));
+        fprintf(stderr, "%s: %s: %s\n", tool, frame, err->message);
     }
 }
 
@@ -664,9 +663,10 @@ static int cmd_encode(int argc, char **argv)
     rig_tx_init(&tx);
     for (unsigned long n = 0; n < repeat; ++n) {
         struct can_frame f;
-        const rig_status_t st = rig_encode(&msg, &tx, &f);
+        tank_error_t err;
+        const rig_status_t st = rig_encode(&msg, &tx, &f, &err);
         if (st != RIG_OK) {
-            report_encode_error("tank-bus encode", st, &tx, argv[1]);
+            report_encode_error("tank-bus encode", st, &err, argv[1]);
             return EXIT_USAGE;
         }
         print_cansend(&f);
@@ -760,19 +760,19 @@ static int send_frame(const send_spec_t *spec, const char *iface, unsigned long 
         return EXIT_RUNTIME;
     }
     struct can_frame f;
-    const rig_status_t st = rig_encode(msg, &tx, &f);
+    tank_error_t err;
+    const rig_status_t st = rig_encode(msg, &tx, &f, &err);
     if (st != RIG_OK) {
-        report_encode_error(spec->tool, st, &tx, info->name);
+        report_encode_error(spec->tool, st, &err, info->name);
         return st == RIG_ERR_RANGE ? EXIT_USAGE : EXIT_RUNTIME;
     }
     can_bus_t bus;
-    tank_error_t err;
     static const canid_t none[1] = {0};
     if (can_bus_open(&bus, iface, none, 0, &err) != CAN_BUS_OK) {
         fprintf(stderr, "%s: %s\n", spec->tool, err.message);
         return EXIT_USAGE;
     }
-    const can_bus_status_t sst = can_bus_send(&bus, &f);
+    const can_bus_status_t sst = can_bus_send(&bus, &f, &err);
     can_bus_close(&bus);
     if (sst != CAN_BUS_OK) {
         fprintf(stderr, "%s: sending on '%s' failed: %s\n", spec->tool, iface, can_bus_strerror(sst));

@@ -89,9 +89,10 @@ static int simulate(const options_t *o, const scenario_t *sc, tank_model_integra
     cfg.rtol = rtol;
     cfg.atol_cm = atol;
     tank_model_t m;
-    tank_model_status_t st = tank_model_init(&m, &cfg);
+    tank_error_t err;
+    tank_model_status_t st = tank_model_init(&m, &cfg, &err);
     if (st != TANK_MODEL_OK) {
-        fprintf(stderr, "tank_model_init: %s: %s\n", tank_model_strerror(st), tank_model_last_error(&m));
+        fprintf(stderr, "tank_model_init: %s: %s\n", tank_model_strerror(st), err.message);
         return 1;
     }
     const long n = lround(o->hours * 3600.0 / sc->sample_s);
@@ -130,13 +131,13 @@ static int simulate(const options_t *o, const scenario_t *sc, tank_model_integra
         }
         const double cmd = sc->dither ? qc + 1e-3 * (double)(k % 2) : qc;
         const double a = now_s();
-        st = tank_model_set_inputs(&m, cmd, 0.0, 0.0);
+        st = tank_model_set_inputs(&m, cmd, 0.0, 0.0, &err);
         if (st == TANK_MODEL_OK) {
-            st = tank_model_advance(&m, sc->sample_s);
+            st = tank_model_advance(&m, sc->sample_s, &err);
         }
         lat[k] = now_s() - a;
         if (st != TANK_MODEL_OK) {
-            fprintf(stderr, "sample %ld: %s: %s\n", k, tank_model_strerror(st), tank_model_last_error(&m));
+            fprintf(stderr, "sample %ld: %s: %s\n", k, tank_model_strerror(st), err.message);
             rc = 1;
         }
     }

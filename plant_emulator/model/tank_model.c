@@ -32,12 +32,41 @@ enum { CB_STEPS = 0, CB_ETF, CB_NNI, CB_NCF, CB_GEV, CB_COUNT };
 
 static void set_error(tank_model_t *self, const char *fmt, ...) __attribute__((format(printf, 2, 3)));
 
+/* The detail goes to the err of the call in progress (self->call_err, NULL when the caller wants none). */
 static void set_error(tank_model_t *self, const char *fmt, ...)
 {
+    if (self->call_err == NULL) {
+        return;
+    }
+    char text[TANK_ERROR_MESSAGE_MAX];
     va_list ap;
     va_start(ap, fmt);
-    (void)vsnprintf(self->error, sizeof self->error, fmt, ap);
+    if (vsnprintf(text, sizeof text, fmt, ap) < 0) {
+        text[0] = '\0';
+    }
     va_end(ap);
+    tank_error_set(self->call_err, "%s", text);
+}
+
+/* Every public call that can fail lends its err to the instance for its duration, so that CVODE's error
+ * handler (which only gets the instance) can write there too. */
+static void begin_call(tank_model_t *self, tank_error_t *err)
+{
+    tank_error_clear(err);
+    self->call_err = err;
+}
+
+static tank_model_status_t end_call(tank_model_t *self, tank_model_status_t st)
+{
+    self->call_err = NULL;
+    return st;
+}
+
+/* NOT_INIT and FAULTED carry no more detail than their status text. */
+static tank_model_status_t refuse(tank_error_t *err, const char *call, tank_model_status_t st)
+{
+    tank_error_set(err, "%s: %s", call, tank_model_strerror(st));
+    return st;
 }
 
 static double *yv(const tank_model_t *self)
@@ -120,10 +149,14 @@ static int cv_roots(sunrealtype t, N_Vector yvec, sunrealtype *g, void *user)
     return 0;
 }
 
-/* CVODE's own messages go into the instance instead of stderr; the status code carries the flag name. */
+/* CVODE's own error messages go to the caller's err instead of stderr; the status code carries the flag
+ * name. Warnings (code >= 0) are not failures and are dropped. */
 static void cv_err_handler(int code, const char *module, const char *function, char *msg, void *user)
 {
     tank_model_t *self = user;
+    if (code >= 0) {
+        return;
+    }
     set_error(self, "%s (CVODE %s/%s): %s", flag_name(code).text, module, function, msg);
 }
 
@@ -246,7 +279,7 @@ static tank_model_status_t cv_fail(tank_model_t *self, const char *call, int fla
 {
     /* Keep CVODE's own detail if its error handler just wrote one for this flag. */
     const flag_name_t name = flag_name(flag);
-    if (strstr(self->error, name.text) == NULL) {
+    if (self->call_err == NULL || strstr(self->call_err->message, name.text) == NULL) {
         set_error(self, "%s failed: %s (%d)", call, name.text, flag);
     }
     return TANK_MODEL_ERR_SOLVER;
@@ -417,12 +450,9 @@ static int warm_up(tank_model_t *self)
     return flag;
 }
 
-tank_model_status_t tank_model_init(tank_model_t *self, const tank_model_config_t *cfg)
+static tank_model_status_t init_instance(tank_model_t *self, const tank_model_config_t *cfg)
 {
-    memset(self, 0, sizeof *self);
-    tank_error_t cfg_err;
-    if (tank_model_config_check(cfg, &cfg_err) != TANK_MODEL_OK) {
-        set_error(self, "%s", cfg_err.message);
+    if (tank_model_config_check(cfg, self->call_err) != TANK_MODEL_OK) {
         return TANK_MODEL_ERR_CONFIG;
     }
     self->cfg = *cfg;
@@ -521,26 +551,33 @@ tank_model_status_t tank_model_init(tank_model_t *self, const tank_model_config_
         return init_fail(self, "CVode (start-up step)", flag);
     }
     self->initialised = true;
-    self->error[0] = '\0';
     return TANK_MODEL_OK;
 }
 
-tank_model_status_t tank_model_reset(tank_model_t *self, double h1_cm, double h2_cm, double qp_cm3s)
+tank_model_status_t tank_model_init(tank_model_t *self, const tank_model_config_t *cfg, tank_error_t *err)
+{
+    memset(self, 0, sizeof *self);
+    begin_call(self, err);
+    return end_call(self, init_instance(self, cfg));
+}
+
+tank_model_status_t tank_model_reset(tank_model_t *self, double h1_cm, double h2_cm, double qp_cm3s,
+                                     tank_error_t *err)
 {
     if (self == NULL || !self->initialised) {
-        return TANK_MODEL_ERR_NOT_INIT;
+        return refuse(err, "reset", TANK_MODEL_ERR_NOT_INIT);
     }
     if (!(h1_cm >= 0.0 && h1_cm <= self->cfg.rim1_cm) || !(h2_cm >= 0.0 && h2_cm <= self->cfg.rim2_cm) ||
         !(qp_cm3s >= 0.0 && qp_cm3s <= self->cfg.qmax_cm3s)) {
-        set_error(self,
-                  "reset(h1 = %g, h2 = %g, qp = %g): allowed h1 in [0, %g] cm, h2 in [0, %g] cm, qp in [0, "
-                  "%g] cm^3/s",
-                  h1_cm, h2_cm, qp_cm3s, self->cfg.rim1_cm, self->cfg.rim2_cm, self->cfg.qmax_cm3s);
+        tank_error_set(
+            err,
+            "reset(h1 = %g, h2 = %g, qp = %g): allowed h1 in [0, %g] cm, h2 in [0, %g] cm, qp in [0, "
+            "%g] cm^3/s",
+            h1_cm, h2_cm, qp_cm3s, self->cfg.rim1_cm, self->cfg.rim2_cm, self->cfg.qmax_cm3s);
         self->stats.input_rejects++;
         return TANK_MODEL_ERR_INPUT;
     }
     load_initial_state(self, h1_cm, h2_cm, qp_cm3s);
-    self->error[0] = '\0';
     return TANK_MODEL_OK;
 }
 
@@ -554,14 +591,14 @@ static bool changed(double a, double b)
 }
 
 tank_model_status_t tank_model_set_inputs(tank_model_t *self, double qc_cm3s, double qd1_cm3s,
-                                          double qd2_cm3s)
+                                          double qd2_cm3s, tank_error_t *err)
 {
     if (self == NULL || !self->initialised) {
-        return TANK_MODEL_ERR_NOT_INIT;
+        return refuse(err, "set_inputs", TANK_MODEL_ERR_NOT_INIT);
     }
     if (!isfinite(qc_cm3s) || !isfinite(qd1_cm3s) || !isfinite(qd2_cm3s)) {
-        set_error(self, "set_inputs(qc = %g, qd1 = %g, qd2 = %g): every flow must be finite (cm^3/s)",
-                  qc_cm3s, qd1_cm3s, qd2_cm3s);
+        tank_error_set(err, "set_inputs(qc = %g, qd1 = %g, qd2 = %g): every flow must be finite (cm^3/s)",
+                       qc_cm3s, qd1_cm3s, qd2_cm3s);
         self->stats.input_rejects++;
         return TANK_MODEL_ERR_INPUT;
     }
@@ -579,15 +616,16 @@ tank_model_status_t tank_model_set_inputs(tank_model_t *self, double qc_cm3s, do
     return TANK_MODEL_OK;
 }
 
-tank_model_status_t tank_model_set_coefficients(tank_model_t *self, double a1, double a2, double a3)
+tank_model_status_t tank_model_set_coefficients(tank_model_t *self, double a1, double a2, double a3,
+                                                tank_error_t *err)
 {
     if (self == NULL || !self->initialised) {
-        return TANK_MODEL_ERR_NOT_INIT;
+        return refuse(err, "set_coefficients", TANK_MODEL_ERR_NOT_INIT);
     }
     const double a[3] = {a1, a2, a3};
     for (int i = 0; i < 3; i++) {
         if (!isfinite(a[i]) || a[i] < 0.0 || a[i] > 1e4) {
-            set_error(self, "set_coefficients: a%d = %g: allowed [0, 1e4] cm^(5/2)/s", i + 1, a[i]);
+            tank_error_set(err, "set_coefficients: a%d = %g: allowed [0, 1e4] cm^(5/2)/s", i + 1, a[i]);
             self->stats.input_rejects++;
             return TANK_MODEL_ERR_INPUT;
         }
@@ -620,19 +658,28 @@ static tank_model_status_t handle_roots(tank_model_t *self)
     return TANK_MODEL_OK;
 }
 
-tank_model_status_t tank_model_advance(tank_model_t *self, double dt_s)
+static tank_model_status_t integrate(tank_model_t *self, double dt_s);
+
+tank_model_status_t tank_model_advance(tank_model_t *self, double dt_s, tank_error_t *err)
 {
     if (self == NULL || !self->initialised) {
-        return TANK_MODEL_ERR_NOT_INIT;
+        return refuse(err, "advance", TANK_MODEL_ERR_NOT_INIT);
     }
     if (self->faulted) {
-        return TANK_MODEL_ERR_FAULTED;
+        return refuse(err, "advance", TANK_MODEL_ERR_FAULTED);
     }
     if (!(dt_s > 0.0 && dt_s <= 1e6)) {
-        set_error(self, "advance(dt = %g s): allowed (0, 1e6] s", dt_s);
+        tank_error_set(err, "advance(dt = %g s): allowed (0, 1e6] s", dt_s);
         self->stats.input_rejects++;
         return TANK_MODEL_ERR_INPUT;
     }
+    begin_call(self, err);
+    return end_call(self, integrate(self, dt_s));
+}
+
+/* Integrates t -> t + dt_s (dt_s checked) through every mode switch on the way. */
+static tank_model_status_t integrate(tank_model_t *self, double dt_s)
+{
     self->stats.advances++;
     const double t_end = self->t_s + dt_s;
     /* Closer than this to t_end counts as there: CVODE cannot take a step of round-off size. */
@@ -719,11 +766,6 @@ tank_model_status_t tank_model_stats(const tank_model_t *self, tank_model_stats_
     out->nonlin_conv_fails = self->cv_base[CB_NCF] + (uint64_t)v[CB_NCF];
     out->root_fn_evals = self->cv_base[CB_GEV] + (uint64_t)v[CB_GEV];
     return TANK_MODEL_OK;
-}
-
-const char *tank_model_last_error(const tank_model_t *self)
-{
-    return self == NULL ? "tank_model_t is NULL" : self->error;
 }
 
 const char *tank_model_strerror(tank_model_status_t status)

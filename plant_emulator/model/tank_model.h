@@ -28,10 +28,11 @@
  *   tank_model_config_t cfg;
  *   tank_model_default_config(&cfg);                  then edit cfg
  *   tank_model_t m;
- *   if (tank_model_init(&m, &cfg) != TANK_MODEL_OK)   report tank_model_last_error(&m)
+ *   tank_error_t err;
+ *   if (tank_model_init(&m, &cfg, &err) != TANK_MODEL_OK)   report err.message
  *   every sample:
- *     tank_model_set_inputs(&m, qc, qd1, qd2);
- *     tank_model_advance(&m, 0.01);
+ *     tank_model_set_inputs(&m, qc, qd1, qd2, &err);
+ *     tank_model_advance(&m, 0.01, &err);
  *     tank_model_state(&m, &st);
  *   tank_model_destroy(&m);
  * tank_model_init is the only call that allocates (SUNDIALS context, vectors, matrix, solver memory);
@@ -52,8 +53,9 @@
 extern "C" {
 #endif
 
-/* Status of every tank_model_ call. Messages with details (field name, allowed range, CVODE flag name)
- * are kept in the instance: tank_model_last_error(). */
+/* Status of every tank_model_ call. The calls that can fail for a reason worth a sentence (init, reset,
+ * set_inputs, set_coefficients, advance) also take a caller-owned tank_error_t *err (may be NULL) and fill
+ * it on failure: the field and its allowed range, or the CVODE flag name and CVODE's own message. */
 typedef enum {
     TANK_MODEL_OK = 0,
     TANK_MODEL_ERR_CONFIG,      /* a configuration value is out of its allowed range (message names it) */
@@ -184,7 +186,9 @@ typedef struct tank_model {
     void *cvode_mem;
     tank_model_stats_t stats;
     uint64_t cv_base[6]; /* CVODE counters harvested before each CVodeReInit */
-    char error[200];
+    /* The err of the public call in progress (CVODE's error handler, which only gets the instance, writes
+     * its detail there); NULL between calls. Borrowed, never owned. */
+    tank_error_t *call_err;
 } tank_model_t;
 
 /* Fills cfg with the paper's Table I, a 30 cm tank height, h_eps = 1e-3 cm, Adams, rtol 1e-8, atol 1e-10 cm
@@ -197,40 +201,44 @@ tank_model_status_t tank_model_config_check(const tank_model_config_t *cfg, tank
 
 /* Validates cfg, allocates all SUNDIALS objects and sets the initial state (inputs: Qc = qp_init,
  * Qd = 0, coefficients from cfg). On failure the instance is left uninitialised (destroy is still safe)
- * and tank_model_last_error() says why. */
-tank_model_status_t tank_model_init(tank_model_t *self, const tank_model_config_t *cfg);
+ * and err (may be NULL) says why: "field = value: allowed range" for ERR_CONFIG, the SUNDIALS call for
+ * ERR_ALLOC, the CVODE flag name for ERR_SOLVER. */
+tank_model_status_t tank_model_init(tank_model_t *self, const tank_model_config_t *cfg, tank_error_t *err);
 
 /* Frees everything init allocated. Safe on a zeroed, failed or already destroyed instance. */
 void tank_model_destroy(tank_model_t *self);
 
 /* Restarts at time 0 with the given levels (cm, in [0, rim]) and pump flow (cm^3/s, [0, Qmax]); clears
- * volumes and a fault; keeps stats, inputs and coefficients. No allocation. */
-tank_model_status_t tank_model_reset(tank_model_t *self, double h1_cm, double h2_cm, double qp_cm3s);
+ * volumes and a fault; keeps stats, inputs and coefficients. No allocation. ERR_INPUT (err names the
+ * allowed ranges) changes nothing. */
+tank_model_status_t tank_model_reset(tank_model_t *self, double h1_cm, double h2_cm, double qp_cm3s,
+                                     tank_error_t *err);
 
 /* Pump command qc (cm^3/s, clamped to [0, Qmax], clamping counted) and disturbance flows qd1, qd2
  * (cm^3/s, any finite value; positive into the tank). Held constant until changed (zero-order hold).
- * A non-finite value returns ERR_INPUT and changes nothing. A changed value restarts CVODE at the next
- * advance (CVodeReInit), so set inputs only when they change if you care about speed. */
+ * A non-finite value returns ERR_INPUT (err gives the three values) and changes nothing. A changed value
+ * restarts CVODE at the next advance (CVodeReInit), so set inputs only when they change if you care about
+ * speed. */
 tank_model_status_t tank_model_set_inputs(tank_model_t *self, double qc_cm3s, double qd1_cm3s,
-                                          double qd2_cm3s);
+                                          double qd2_cm3s, tank_error_t *err);
 
-/* Outlet coefficients (cm^(5/2)/s, finite, >= 0; 0 closes that outlet): the paper's load disturbance.
- * For the linear plant they only change the reported q12/outlet flows, not its dynamics. */
-tank_model_status_t tank_model_set_coefficients(tank_model_t *self, double a1, double a2, double a3);
+/* Outlet coefficients (cm^(5/2)/s, finite, in [0, 1e4]; 0 closes that outlet): the paper's load
+ * disturbance. For the linear plant they only change the reported q12/outlet flows, not its dynamics.
+ * ERR_INPUT (err names the coefficient) changes nothing. */
+tank_model_status_t tank_model_set_coefficients(tank_model_t *self, double a1, double a2, double a3,
+                                                tank_error_t *err);
 
 /* Integrates from t to exactly t + dt_s (0 < dt_s <= 1e6 s) with the inputs held, handling overflow and
  * dry-out events inside the interval. ERR_SOLVER/ERR_EVENTS fault the instance (state stays at the time
- * reached; message has the CVODE flag name); ERR_INPUT leaves it untouched. */
-tank_model_status_t tank_model_advance(tank_model_t *self, double dt_s);
+ * reached; err has the CVODE flag name and CVODE's message, or the event count); ERR_INPUT leaves it
+ * untouched. err (may be NULL) is emptied at the start of the call. */
+tank_model_status_t tank_model_advance(tank_model_t *self, double dt_s, tank_error_t *err);
 
 /* Copies the current state. Returns ERR_NOT_INIT if the instance is not initialised. */
 tank_model_status_t tank_model_state(const tank_model_t *self, tank_model_state_t *out);
 
 /* Copies the counters (CVODE counters accumulated across restarts). */
 tank_model_status_t tank_model_stats(const tank_model_t *self, tank_model_stats_t *out);
-
-/* Message for the last error of this instance ("" if none). Valid until the next call on the instance. */
-const char *tank_model_last_error(const tank_model_t *self);
 
 /* Static name of a status, e.g. "TANK_MODEL_ERR_CONFIG: bad configuration value". */
 const char *tank_model_strerror(tank_model_status_t status);

@@ -2,9 +2,9 @@
 # The library sources are compiled into each target so that libFuzzer's coverage instrumentation sees them.
 set(TANK_FUZZ_FLAGS -fsanitize=fuzzer,address,undefined -fno-sanitize-recover=all -fno-omit-frame-pointer)
 
-add_executable(fuzz_rig_rx fuzz_rig_rx.c ../e2e.c ../rig.c ../rig_rx.c ../rig_text.c
-                           ${TANK_RIG_GEN_DIR}/tank_rig.c)
-target_include_directories(fuzz_rig_rx PRIVATE .. ${TANK_RIG_GEN_DIR})
+add_executable(fuzz_rig_rx fuzz_rig_rx.c ../e2e.c ../rig.c ../rig_rx.c ../rig_text.c ../../common/tank_error.c
+                           ${TANK_RIG_GEN_DIR}/tank_rig.c ${TANK_RIG_GEN_DIR}/tank_rig_allowed.h)
+target_include_directories(fuzz_rig_rx PRIVATE .. ../../common ${TANK_RIG_GEN_DIR})
 target_link_libraries(fuzz_rig_rx PRIVATE ${MATH_LIB})
 
 add_executable(fuzz_candump_log fuzz_candump_log.c ../candump_log.c ../../common/tank_error.c)
@@ -12,9 +12,9 @@ target_include_directories(fuzz_candump_log PRIVATE .. ../../common)
 
 # Coverage twins: the same harness with source-based coverage, run once over the corpus by scripts/fuzz to
 # report line coverage of the protocol sources.
-add_executable(fuzz_rig_rx_cov fuzz_rig_rx.c ../e2e.c ../rig.c ../rig_rx.c ../rig_text.c
-                               ${TANK_RIG_GEN_DIR}/tank_rig.c)
-target_include_directories(fuzz_rig_rx_cov PRIVATE .. ${TANK_RIG_GEN_DIR})
+add_executable(fuzz_rig_rx_cov fuzz_rig_rx.c ../e2e.c ../rig.c ../rig_rx.c ../rig_text.c ../../common/tank_error.c
+                               ${TANK_RIG_GEN_DIR}/tank_rig.c ${TANK_RIG_GEN_DIR}/tank_rig_allowed.h)
+target_include_directories(fuzz_rig_rx_cov PRIVATE .. ../../common ${TANK_RIG_GEN_DIR})
 target_link_libraries(fuzz_rig_rx_cov PRIVATE ${MATH_LIB})
 add_executable(fuzz_candump_log_cov fuzz_candump_log.c ../candump_log.c ../../common/tank_error.c)
 target_include_directories(fuzz_candump_log_cov PRIVATE .. ../../common)

@@ -32,7 +32,7 @@ static void check_reencode(const rig_msg_t *msg)
         abort();
     }
     struct can_frame f;
-    if (rig_encode(msg, &tx, &f) != RIG_OK) {
+    if (rig_encode(msg, &tx, &f, NULL) != RIG_OK) {
         abort(); /* decode accepted a value that encode refuses */
     }
     rig_msg_t again;
@@ -105,7 +105,7 @@ static void fuzz_encode(const uint8_t *rec, rig_tx_state_t *tx)
         abort();
     }
     struct can_frame f;
-    const rig_status_t st = rig_encode(&m, tx, &f);
+    const rig_status_t st = rig_encode(&m, tx, &f, NULL);
     rig_msg_t back;
     if (st == RIG_OK && rig_decode(&f, &back) != RIG_OK) {
         abort(); /* encode produced a frame decode rejects */

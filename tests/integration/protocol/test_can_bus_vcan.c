@@ -34,7 +34,7 @@ static void open_ok(can_bus_t *bus, const canid_t *ids, size_t n)
 static void drain(can_bus_t *bus)
 {
     struct can_frame f;
-    while (can_bus_recv(bus, &f, NULL, 0) != CAN_BUS_TIMEOUT) {
+    while (can_bus_recv(bus, &f, NULL, 0, NULL) != CAN_BUS_TIMEOUT) {
     }
 }
 
@@ -50,8 +50,8 @@ static void test_c_frame_reaches_candump(void **state)
     rig_tx_init(&tx);
     const rig_msg_t m = {.kind = RIG_MSG_LEVEL, .node = RIG_NODE_LEVEL1, .level = {.level_cm = 13.601}};
     struct can_frame f;
-    assert_int_equal(rig_encode(&m, &tx, &f), RIG_OK);
-    assert_int_equal(can_bus_send(&bus, &f), CAN_BUS_OK);
+    assert_int_equal(rig_encode(&m, &tx, &f, NULL), RIG_OK);
+    assert_int_equal(can_bus_send(&bus, &f, NULL), CAN_BUS_OK);
     assert_int_equal(can_bus_stats(&bus)->tx_frames, 1);
     char line[256] = {0};
     assert_non_null(fgets(line, sizeof line, dump));
@@ -77,7 +77,7 @@ static void test_cansend_frame_has_kernel_timestamp(void **state)
     assert_int_equal(system("cansend " IFACE " 111#0102030405060708"), 0);
     struct can_frame f;
     uint64_t ts_us = 0;
-    assert_int_equal(can_bus_recv(&bus, &f, &ts_us, 2000), CAN_BUS_OK);
+    assert_int_equal(can_bus_recv(&bus, &f, &ts_us, 2000, NULL), CAN_BUS_OK);
     const uint64_t now_us = realtime_us();
     assert_int_equal(f.can_id, 0x111);
     assert_int_equal(f.can_dlc, 8);
@@ -103,16 +103,17 @@ static void test_filter_and_loopback(void **state)
     const struct can_frame wanted = {.can_id = 0x120, .can_dlc = 2, .data = {0xAA, 0x55}};
     const struct can_frame other = {.can_id = 0x121, .can_dlc = 1, .data = {0x01}};
     const struct can_frame extended = {.can_id = 0x120u | CAN_EFF_FLAG, .can_dlc = 1, .data = {0x02}};
-    assert_int_equal(can_bus_send(&tx, &other), CAN_BUS_OK);
-    assert_int_equal(can_bus_send(&tx, &extended), CAN_BUS_OK);
-    assert_int_equal(can_bus_send(&tx, &wanted), CAN_BUS_OK);
+    assert_int_equal(can_bus_send(&tx, &other, NULL), CAN_BUS_OK);
+    assert_int_equal(can_bus_send(&tx, &extended, NULL), CAN_BUS_OK);
+    assert_int_equal(can_bus_send(&tx, &wanted, NULL), CAN_BUS_OK);
     struct can_frame f;
-    assert_int_equal(can_bus_recv(&rx, &f, NULL, 1000), CAN_BUS_OK);
+    assert_int_equal(can_bus_recv(&rx, &f, NULL, 1000, NULL), CAN_BUS_OK);
     assert_int_equal(f.can_id, 0x120);
     assert_int_equal(f.data[1], 0x55);
-    assert_int_equal(can_bus_recv(&rx, &f, NULL, 100),
+    assert_int_equal(can_bus_recv(&rx, &f, NULL, 100, NULL),
                      CAN_BUS_TIMEOUT); /* 0x121 and the EFF frame filtered */
-    assert_int_equal(can_bus_recv(&tx, &f, NULL, 100), CAN_BUS_TIMEOUT); /* own frames not looped back */
+    assert_int_equal(can_bus_recv(&tx, &f, NULL, 100, NULL),
+                     CAN_BUS_TIMEOUT); /* own frames not looped back */
     can_bus_close(&rx);
     can_bus_close(&tx);
 }
@@ -126,9 +127,9 @@ static void test_send_only_receives_nothing(void **state)
     open_ok(&quiet, none, 0);
     open_ok(&tx, NULL, 0);
     const struct can_frame f0 = {.can_id = 0x080, .can_dlc = 1, .data = {7}};
-    assert_int_equal(can_bus_send(&tx, &f0), CAN_BUS_OK);
+    assert_int_equal(can_bus_send(&tx, &f0, NULL), CAN_BUS_OK);
     struct can_frame f;
-    assert_int_equal(can_bus_recv(&quiet, &f, NULL, 100), CAN_BUS_TIMEOUT);
+    assert_int_equal(can_bus_recv(&quiet, &f, NULL, 100, NULL), CAN_BUS_TIMEOUT);
     can_bus_close(&quiet);
     can_bus_close(&tx);
 }
@@ -182,15 +183,15 @@ static void test_rx_overflow_is_counted(void **state)
     const struct can_frame f0 = {.can_id = 0x7FE, .can_dlc = 8};
     unsigned sent = 0;
     for (unsigned i = 0; i < 20000u; ++i) {
-        const can_bus_status_t st = can_bus_send(&tx, &f0);
+        const can_bus_status_t st = can_bus_send(&tx, &f0, NULL);
         assert_true(st == CAN_BUS_OK || st == CAN_BUS_DROPPED);
         sent += st == CAN_BUS_OK ? 1u : 0u;
     }
     /* The count travels with frames queued after the drops: drain, then read one fresh frame. */
     drain(&rx);
-    assert_int_equal(can_bus_send(&tx, &f0), CAN_BUS_OK);
+    assert_int_equal(can_bus_send(&tx, &f0, NULL), CAN_BUS_OK);
     struct can_frame f;
-    assert_int_equal(can_bus_recv(&rx, &f, NULL, 1000), CAN_BUS_OK);
+    assert_int_equal(can_bus_recv(&rx, &f, NULL, 1000, NULL), CAN_BUS_OK);
     const uint64_t received = can_bus_stats(&rx)->rx_frames;
     const uint64_t dropped = can_bus_stats(&rx)->rx_overflow;
     if (dropped == 0u) {

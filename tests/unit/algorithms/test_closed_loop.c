@@ -160,8 +160,9 @@ static void plant_init(plant_t *p, plant_kind_t kind, const tank_model_config_t 
     p->q0 = cfg->qp_init_cm3s;
     p->qd1 = 0.0;
     p->qd2 = 0.0;
-    if (tank_model_init(&p->model, cfg) != TANK_MODEL_OK) {
-        fail_msg("tank_model_init: %s", tank_model_last_error(&p->model));
+    tank_error_t err;
+    if (tank_model_init(&p->model, cfg, &err) != TANK_MODEL_OK) {
+        fail_msg("tank_model_init: %s", err.message);
     }
 }
 
@@ -175,9 +176,10 @@ static void plant_start(plant_t *p, plant_kind_t kind, double h2_cm, double tc_s
 /* One controller period with the pump command qc held. */
 static void plant_step(plant_t *p, double qc, double dt_s)
 {
-    assert_int_equal(tank_model_set_inputs(&p->model, qc, p->qd1, p->qd2), TANK_MODEL_OK);
-    if (tank_model_advance(&p->model, dt_s) != TANK_MODEL_OK) {
-        fail_msg("tank_model_advance: %s", tank_model_last_error(&p->model));
+    assert_int_equal(tank_model_set_inputs(&p->model, qc, p->qd1, p->qd2, NULL), TANK_MODEL_OK);
+    tank_error_t err;
+    if (tank_model_advance(&p->model, dt_s, &err) != TANK_MODEL_OK) {
+        fail_msg("tank_model_advance: %s", err.message);
     }
 }
 
@@ -206,7 +208,8 @@ static void simulate(loop_t *l, plant_t *plant, double h0, double r, dist_t dist
                 plant->qd2 = -20.0; /* a drain opened on tank 2, cm^3/s */
                 break;
             case DIST_A2: /* outlet of tank 2 widened, cm^(5/2)/s */
-                assert_int_equal(tank_model_set_coefficients(&plant->model, 14.3, 18.0, 20.0), TANK_MODEL_OK);
+                assert_int_equal(tank_model_set_coefficients(&plant->model, 14.3, 18.0, 20.0, NULL),
+                                 TANK_MODEL_OK);
                 break;
             case DIST_LINEAR_INPUT: /* -20 cm^3/s at the pump: eq. (26)'s input, qd1 of the linear plant */
                 plant->qd1 = -20.0;

@@ -35,7 +35,7 @@ typedef struct {
     int heartbeats;
     int fail_sends;                  /* next sends to fail */
     controller_status_t fail_status; /* what a failing send returns */
-    char order[16]; /* first letters of the frames of the last step */
+    char order[16];                  /* first letters of the frames of the last step */
     size_t n_order;
 } fake_bus_t;
 
@@ -124,17 +124,19 @@ static void plant_start(plant_t *p)
     cfg.h1_init_cm = 13.5996;
     cfg.h2_init_cm = 9.0;
     cfg.qp_init_cm3s = 95.64;
-    if (tank_model_init(&p->model, &cfg) != TANK_MODEL_OK) {
-        fail_msg("tank_model_init: %s", tank_model_last_error(&p->model));
+    tank_error_t err;
+    if (tank_model_init(&p->model, &cfg, &err) != TANK_MODEL_OK) {
+        fail_msg("tank_model_init: %s", err.message);
     }
     assert_int_equal(tank_model_state(&p->model, &p->st), TANK_MODEL_OK);
 }
 
 static void plant_advance(plant_t *p, double u, double dt)
 {
-    assert_int_equal(tank_model_set_inputs(&p->model, u, 0.0, 0.0), TANK_MODEL_OK);
-    if (tank_model_advance(&p->model, dt) != TANK_MODEL_OK) {
-        fail_msg("tank_model_advance: %s", tank_model_last_error(&p->model));
+    assert_int_equal(tank_model_set_inputs(&p->model, u, 0.0, 0.0, NULL), TANK_MODEL_OK);
+    tank_error_t err;
+    if (tank_model_advance(&p->model, dt, &err) != TANK_MODEL_OK) {
+        fail_msg("tank_model_advance: %s", err.message);
     }
     assert_int_equal(tank_model_state(&p->model, &p->st), TANK_MODEL_OK);
 }

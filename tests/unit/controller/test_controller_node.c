@@ -151,7 +151,7 @@ static int teardown(void **state)
 static struct can_frame encode(fx_t *f, const rig_msg_t *msg)
 {
     struct can_frame frame;
-    assert_int_equal(rig_encode(msg, &f->peer, &frame), RIG_OK);
+    assert_int_equal(rig_encode(msg, &f->peer, &frame, NULL), RIG_OK);
     return frame;
 }
 

@@ -12,14 +12,20 @@ typedef struct {
     bool trip;
 } fault_row_t;
 
-#define TRIP(name) {CTRL_FAULT_##name, #name, true}
-#define WARN(name) {CTRL_FAULT_##name, #name, false}
+#define TRIP(name)                                                                                           \
+    {                                                                                                        \
+        CTRL_FAULT_##name, #name, true                                                                       \
+    }
+#define WARN(name)                                                                                           \
+    {                                                                                                        \
+        CTRL_FAULT_##name, #name, false                                                                      \
+    }
 static const fault_row_t FAULTS[] = {
-    TRIP(LEVEL1_TIMEOUT), TRIP(LEVEL2_TIMEOUT),    TRIP(PUMP_FB_TIMEOUT),   TRIP(E2E_LEVEL1),
-    TRIP(E2E_LEVEL2),     TRIP(E2E_PUMP_FB),       TRIP(HB_PUMP),           TRIP(HB_LEVEL1),
-    TRIP(HB_LEVEL2),      TRIP(PUMP_FEEDBACK),     TRIP(PUMP_FAULT),        TRIP(SENSOR1_FAULT),
-    TRIP(SENSOR2_FAULT),  TRIP(HIGH_HIGH_PERSIST), TRIP(ALGORITHM),         WARN(HIGH_HIGH),
-    WARN(LOW_LOW1),       WARN(SETPOINT_REJECTED), WARN(NODE_FLAG),         WARN(E2E_ERRORS),
+    TRIP(LEVEL1_TIMEOUT),   TRIP(LEVEL2_TIMEOUT),    TRIP(PUMP_FB_TIMEOUT), TRIP(E2E_LEVEL1),
+    TRIP(E2E_LEVEL2),       TRIP(E2E_PUMP_FB),       TRIP(HB_PUMP),         TRIP(HB_LEVEL1),
+    TRIP(HB_LEVEL2),        TRIP(PUMP_FEEDBACK),     TRIP(PUMP_FAULT),      TRIP(SENSOR1_FAULT),
+    TRIP(SENSOR2_FAULT),    TRIP(HIGH_HIGH_PERSIST), TRIP(ALGORITHM),       WARN(HIGH_HIGH),
+    WARN(LOW_LOW1),         WARN(SETPOINT_REJECTED), WARN(NODE_FLAG),       WARN(E2E_ERRORS),
     WARN(LOCKSTEP_TIMEOUT), WARN(TX_ERROR),
 };
 #define N_FAULTS (sizeof FAULTS / sizeof FAULTS[0])
@@ -80,7 +86,7 @@ static void test_supervisor_values_encode(void **state)
         const rig_msg_t msg = {.kind = RIG_MSG_CTRL_STATUS,
                                .node = RIG_NODE_CONTROLLER,
                                .ctrl_status = {.state = (rig_ctrl_state_t)states[i]}};
-        assert_int_equal(rig_encode(&msg, &tx, &f), RIG_OK);
+        assert_int_equal(rig_encode(&msg, &tx, &f, NULL), RIG_OK);
         rig_msg_t back;
         assert_int_equal(rig_decode(&f, &back), RIG_OK);
         assert_int_equal(back.ctrl_status.state, states[i]);
@@ -88,12 +94,12 @@ static void test_supervisor_values_encode(void **state)
     const rig_msg_t hb = {.kind = RIG_MSG_HEARTBEAT,
                           .node = RIG_NODE_CONTROLLER,
                           .heartbeat = {.state = (rig_nmt_state_t)SUPERVISOR_NMT_OPERATIONAL}};
-    assert_int_equal(rig_encode(&hb, &tx, &f), RIG_OK);
+    assert_int_equal(rig_encode(&hb, &tx, &f, NULL), RIG_OK);
     const rig_msg_t emcy = {.kind = RIG_MSG_EMCY,
                             .node = RIG_NODE_CONTROLLER,
                             .emcy = {.code = SUPERVISOR_EMCY_E2E_FAILURE,
                                      .severity = (rig_severity_t)SUPERVISOR_EMCY_SEVERITY_CRITICAL}};
-    assert_int_equal(rig_encode(&emcy, &tx, &f), RIG_OK);
+    assert_int_equal(rig_encode(&emcy, &tx, &f, NULL), RIG_OK);
 }
 
 int main(void)

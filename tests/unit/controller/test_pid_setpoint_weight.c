@@ -56,7 +56,8 @@ static controller_status_t rec_sync(void *user, uint8_t counter)
     return CONTROLLER_OK;
 }
 
-static controller_status_t rec_status(void *user, uint8_t state, uint8_t algorithm, double setpoint, uint32_t faults)
+static controller_status_t rec_status(void *user, uint8_t state, uint8_t algorithm, double setpoint,
+                                      uint32_t faults)
 {
     bus_record_t *b = user;
     (void)algorithm;
@@ -126,8 +127,8 @@ static loop_t *loop_new(double b, double h2_cm)
     pc.h1_init_cm = h1;
     pc.h2_init_cm = h2_cm;
     pc.qp_init_cm3s = qp;
-    if (tank_model_init(&l->plant, &pc) != TANK_MODEL_OK) {
-        fail_msg("tank_model_init: %s", tank_model_last_error(&l->plant));
+    if (tank_model_init(&l->plant, &pc, &err) != TANK_MODEL_OK) {
+        fail_msg("tank_model_init: %s", err.message);
     }
     l->plant_up = true;
 
@@ -172,9 +173,10 @@ static double loop_period(loop_t *l)
 {
     assert_int_equal(controller_step(&l->ctrl, l->now_us), CONTROLLER_OK);
     const double u = l->bus.enable ? l->bus.flow : 0.0;
-    if (tank_model_set_inputs(&l->plant, u, 0.0, l->qd2_cm3s) != TANK_MODEL_OK ||
-        tank_model_advance(&l->plant, PERIOD_S) != TANK_MODEL_OK) {
-        fail_msg("plant: %s", tank_model_last_error(&l->plant));
+    tank_error_t err;
+    if (tank_model_set_inputs(&l->plant, u, 0.0, l->qd2_cm3s, &err) != TANK_MODEL_OK ||
+        tank_model_advance(&l->plant, PERIOD_S, &err) != TANK_MODEL_OK) {
+        fail_msg("plant: %s", err.message);
     }
     l->now_us += PERIOD_US;
     nodes_report(l);

@@ -96,6 +96,8 @@ static fake_t fake_a;
 static fake_t fake_b;
 static plant_runner_t runner_a;
 static plant_runner_t runner_b;
+/* The caller-owned error record every runner call of these tests fills. */
+static tank_error_t run_err;
 static tank_config_event_t event_storage[16];
 
 static void base_config(plant_config_t *cfg, plant_time_mode_t mode)
@@ -121,8 +123,8 @@ static void start(plant_runner_t *r, fake_t *f, const plant_config_t *cfg, tank_
         .clock = {.now_us = fake_now, .user = f},
         .events = events,
     };
-    assert_int_equal(plant_runner_init(r, &rc), PLANT_RUNNER_OK);
-    assert_int_equal(plant_runner_start(r), PLANT_RUNNER_OK);
+    assert_int_equal(plant_runner_init(r, &rc, &run_err), PLANT_RUNNER_OK);
+    assert_int_equal(plant_runner_start(r, &run_err), PLANT_RUNNER_OK);
 }
 
 static struct can_frame sync_frame(uint8_t n)
@@ -145,7 +147,7 @@ static struct can_frame cmd_frame(rig_tx_state_t *tx, double flow, bool enable)
     m.pump_cmd.enable = enable;
     m.pump_cmd.mode = RIG_PUMP_MODE_AUTO;
     struct can_frame fr;
-    assert_int_equal(rig_encode(&m, tx, &fr), RIG_OK);
+    assert_int_equal(rig_encode(&m, tx, &fr, NULL), RIG_OK);
     return fr;
 }
 
@@ -182,7 +184,7 @@ static void test_lockstep_handshake(void **state)
     for (unsigned k = 0; k < 30; ++k) {
         const size_t before = fake_a.n_frames;
         const struct can_frame s = sync_frame((uint8_t)(250 + k));
-        assert_int_equal(plant_runner_on_frame(&runner_a, &s), PLANT_RUNNER_OK);
+        assert_int_equal(plant_runner_on_frame(&runner_a, &s, &run_err), PLANT_RUNNER_OK);
         assert_int_equal(plant_runner_time_us(&runner_a), (k + 1) * 10000u);
         assert_int_equal(fake_a.n_truth, k + 2);
         assert_int_equal(fake_a.last_truth.utime, (int64_t)(k + 1) * 10000);
@@ -237,9 +239,9 @@ static void scripted_run(plant_runner_t *r, fake_t *f, unsigned periods)
     const long allocs_before = alloc_count;
     for (unsigned k = 0; k < periods; ++k) {
         const struct can_frame c = cmd_frame(&ctrl, k < 100 ? 95.64 : 120.0, true);
-        assert_int_equal(plant_runner_on_frame(r, &c), PLANT_RUNNER_OK);
+        assert_int_equal(plant_runner_on_frame(r, &c, &run_err), PLANT_RUNNER_OK);
         const struct can_frame s = sync_frame((uint8_t)k);
-        assert_int_equal(plant_runner_on_frame(r, &s), PLANT_RUNNER_OK);
+        assert_int_equal(plant_runner_on_frame(r, &s, &run_err), PLANT_RUNNER_OK);
     }
     allocs_in_loop = alloc_count - allocs_before;
 }
@@ -314,27 +316,27 @@ static void test_watchdog_and_invalid_commands(void **state)
     /* Commands during pre-operational (first 50 ms) are not followed. */
     for (unsigned k = 0; k < 5; ++k) {
         const struct can_frame c = cmd_frame(&ctrl, 100.0, true);
-        assert_int_equal(plant_runner_on_frame(&runner_a, &c), PLANT_RUNNER_OK);
+        assert_int_equal(plant_runner_on_frame(&runner_a, &c, &run_err), PLANT_RUNNER_OK);
         const struct can_frame s = sync_frame((uint8_t)k);
-        assert_int_equal(plant_runner_on_frame(&runner_a, &s), PLANT_RUNNER_OK);
+        assert_int_equal(plant_runner_on_frame(&runner_a, &s, &run_err), PLANT_RUNNER_OK);
     }
     assert_int_equal(runner_a.stats.commands_valid, 0);
     assert_double_near(fake_a.last_truth.q_cmd_cm3s, 0.0, 0.0);
     for (unsigned k = 5; k < 20; ++k) {
         const struct can_frame c = cmd_frame(&ctrl, 100.0, true);
-        assert_int_equal(plant_runner_on_frame(&runner_a, &c), PLANT_RUNNER_OK);
+        assert_int_equal(plant_runner_on_frame(&runner_a, &c, &run_err), PLANT_RUNNER_OK);
         const struct can_frame s = sync_frame((uint8_t)k);
-        assert_int_equal(plant_runner_on_frame(&runner_a, &s), PLANT_RUNNER_OK);
+        assert_int_equal(plant_runner_on_frame(&runner_a, &s, &run_err), PLANT_RUNNER_OK);
     }
     assert_int_equal(runner_a.stats.commands_valid, 15);
     assert_double_near(fake_a.last_truth.q_cmd_cm3s, 100.0, 0.0);
     /* A corrupted CRC and a repeated counter are not valid commands. */
     struct can_frame bad = cmd_frame(&ctrl, 10.0, true);
     bad.data[0] ^= 0xFFu;
-    assert_int_equal(plant_runner_on_frame(&runner_a, &bad), PLANT_RUNNER_OK);
+    assert_int_equal(plant_runner_on_frame(&runner_a, &bad, &run_err), PLANT_RUNNER_OK);
     struct can_frame good = cmd_frame(&ctrl, 50.0, true);
-    assert_int_equal(plant_runner_on_frame(&runner_a, &good), PLANT_RUNNER_OK);
-    assert_int_equal(plant_runner_on_frame(&runner_a, &good), PLANT_RUNNER_OK);
+    assert_int_equal(plant_runner_on_frame(&runner_a, &good, &run_err), PLANT_RUNNER_OK);
+    assert_int_equal(plant_runner_on_frame(&runner_a, &good, &run_err), PLANT_RUNNER_OK);
     assert_int_equal(runner_a.stats.commands_valid, 16);
     assert_int_equal(runner_a.stats.commands_invalid, 5 + 2);
     /* Commands stop at t = 0.2 s: the drive's 0.5 s watchdog trips at 0.7 s. */
@@ -343,7 +345,7 @@ static void test_watchdog_and_invalid_commands(void **state)
     for (unsigned k = 20; k < 80; ++k) {
         const size_t before = fake_a.n_frames;
         const struct can_frame s = sync_frame((uint8_t)k);
-        assert_int_equal(plant_runner_on_frame(&runner_a, &s), PLANT_RUNNER_OK);
+        assert_int_equal(plant_runner_on_frame(&runner_a, &s, &run_err), PLANT_RUNNER_OK);
         for (size_t i = before; i < fake_a.n_frames; ++i) {
             if (fake_a.frames[i].can_id == 0x082 && emcy_at == 0) {
                 emcy_at = i;
@@ -368,10 +370,10 @@ static void test_watchdog_and_invalid_commands(void **state)
     assert_true(fake_a.last_truth.q_pump_cm3s < 60.0);
     /* Recovery: the next valid command clears the trip, an EMCY error reset goes out. */
     const struct can_frame c = cmd_frame(&ctrl, 80.0, true);
-    assert_int_equal(plant_runner_on_frame(&runner_a, &c), PLANT_RUNNER_OK);
+    assert_int_equal(plant_runner_on_frame(&runner_a, &c, &run_err), PLANT_RUNNER_OK);
     const size_t before = fake_a.n_frames;
     const struct can_frame s = sync_frame(80);
-    assert_int_equal(plant_runner_on_frame(&runner_a, &s), PLANT_RUNNER_OK);
+    assert_int_equal(plant_runner_on_frame(&runner_a, &s, &run_err), PLANT_RUNNER_OK);
     assert_int_equal(fake_a.frames[before].can_id, 0x082);
     assert_int_equal(decode(&fake_a.frames[before]).emcy.code, RIG_EMCY_NO_ERROR);
     const rig_msg_t fb2 = decode(&fake_a.frames[fake_a.n_frames - 1]);
@@ -388,9 +390,9 @@ static rig_msg_t run_commanded(rig_tx_state_t *ctrl, unsigned first, unsigned pe
     memset(&fb, 0, sizeof(fb));
     for (unsigned k = first; k < first + periods; ++k) {
         const struct can_frame c = cmd_frame(ctrl, flow, true);
-        assert_int_equal(plant_runner_on_frame(&runner_a, &c), PLANT_RUNNER_OK);
+        assert_int_equal(plant_runner_on_frame(&runner_a, &c, &run_err), PLANT_RUNNER_OK);
         const struct can_frame s = sync_frame((uint8_t)k);
-        assert_int_equal(plant_runner_on_frame(&runner_a, &s), PLANT_RUNNER_OK);
+        assert_int_equal(plant_runner_on_frame(&runner_a, &s, &run_err), PLANT_RUNNER_OK);
         fb = decode(&fake_a.frames[fake_a.n_frames - 1]);
         assert_int_equal(fb.kind, RIG_MSG_PUMP_FB);
     }
@@ -477,7 +479,7 @@ static void test_sensor_faults_on_the_wire(void **state)
     for (unsigned k = 0; k < 60; ++k) {
         const size_t before = fake_a.n_frames;
         const struct can_frame s = sync_frame((uint8_t)k);
-        assert_int_equal(plant_runner_on_frame(&runner_a, &s), PLANT_RUNNER_OK);
+        assert_int_equal(plant_runner_on_frame(&runner_a, &s, &run_err), PLANT_RUNNER_OK);
         const double t = (k + 1) * 0.01;
         for (size_t i = before; i < fake_a.n_frames; ++i) {
             const rig_msg_t m = decode(&fake_a.frames[i]);
@@ -522,7 +524,7 @@ static void test_sensor_communication_faults(void **state)
     unsigned level2_emcy = 0;
     for (unsigned k = 0; k < 10; ++k) {
         const struct can_frame s = sync_frame((uint8_t)k);
-        assert_int_equal(plant_runner_on_frame(&runner_a, &s), PLANT_RUNNER_OK);
+        assert_int_equal(plant_runner_on_frame(&runner_a, &s, &run_err), PLANT_RUNNER_OK);
     }
     for (size_t i = 0; i < fake_a.n_frames; ++i) {
         const struct can_frame *fr = &fake_a.frames[i];
@@ -561,7 +563,7 @@ static void test_dropout_silences_node(void **state)
     start(&runner_a, &fake_a, &cfg, NULL);
     for (unsigned k = 0; k < 50; ++k) {
         const struct can_frame s = sync_frame((uint8_t)k);
-        assert_int_equal(plant_runner_on_frame(&runner_a, &s), PLANT_RUNNER_OK);
+        assert_int_equal(plant_runner_on_frame(&runner_a, &s, &run_err), PLANT_RUNNER_OK);
     }
     unsigned level2 = 0;
     unsigned hb_pump = 0;
@@ -590,26 +592,26 @@ static void test_realtime_pacing_with_fake_clock(void **state)
         .telemetry = {.truth = fake_truth, .user = &fake_a},
         .clock = {.now_us = fake_now, .user = &fake_a},
     };
-    assert_int_equal(plant_runner_init(&runner_a, &rc), PLANT_RUNNER_OK);
-    assert_int_equal(plant_runner_start(&runner_a), PLANT_RUNNER_OK);
+    assert_int_equal(plant_runner_init(&runner_a, &rc, &run_err), PLANT_RUNNER_OK);
+    assert_int_equal(plant_runner_start(&runner_a, &run_err), PLANT_RUNNER_OK);
     assert_int_equal(plant_runner_next_deadline_us(&runner_a), 1002500);
     fake_a.now_us = 1002499;
-    assert_int_equal(plant_runner_poll(&runner_a), PLANT_RUNNER_OK);
+    assert_int_equal(plant_runner_poll(&runner_a, &run_err), PLANT_RUNNER_OK);
     assert_int_equal(plant_runner_time_us(&runner_a), 0);
     fake_a.now_us = 1002500;
-    assert_int_equal(plant_runner_poll(&runner_a), PLANT_RUNNER_OK);
+    assert_int_equal(plant_runner_poll(&runner_a, &run_err), PLANT_RUNNER_OK);
     assert_int_equal(plant_runner_time_us(&runner_a), 10000);
     assert_int_equal(fake_a.last_truth.overruns, 0);
     /* A stall of 3 periods: one overrun, and plant time catches up with the wall clock. */
     fake_a.now_us = 1002500 + 3 * 2500 + 100;
-    assert_int_equal(plant_runner_poll(&runner_a), PLANT_RUNNER_OK);
+    assert_int_equal(plant_runner_poll(&runner_a, &run_err), PLANT_RUNNER_OK);
     assert_int_equal(plant_runner_time_us(&runner_a), 40000);
     assert_int_equal(fake_a.last_truth.overruns, 1);
     assert_int_equal(runner_a.stats.overruns, 1);
     /* A SYNC is answered at once and does not advance time. */
     const struct can_frame s = sync_frame(9);
     const size_t before = fake_a.n_frames;
-    assert_int_equal(plant_runner_on_frame(&runner_a, &s), PLANT_RUNNER_OK);
+    assert_int_equal(plant_runner_on_frame(&runner_a, &s, &run_err), PLANT_RUNNER_OK);
     assert_int_equal(fake_a.n_frames, before + 1);
     assert_int_equal(decode(&fake_a.frames[before]).pump_fb.sync_echo, 9);
     assert_int_equal(plant_runner_time_us(&runner_a), 40000);
@@ -617,7 +619,11 @@ static void test_realtime_pacing_with_fake_clock(void **state)
 
     cfg.time.mode = PLANT_TIME_LOCKSTEP;
     start(&runner_a, &fake_a, &cfg, NULL);
-    assert_int_equal(plant_runner_poll(&runner_a), PLANT_RUNNER_ERR_STATE);
+    assert_int_equal(plant_runner_poll(&runner_a, &run_err), PLANT_RUNNER_ERR_STATE);
+    assert_string_equal(run_err.message, "plant_runner_poll is for started realtime/scaled runs");
+    assert_int_equal(plant_runner_start(&runner_a, &run_err), PLANT_RUNNER_ERR_STATE);
+    assert_string_equal(run_err.message, "plant_runner_start called twice");
+    assert_int_equal(plant_runner_start(&runner_a, NULL), PLANT_RUNNER_ERR_STATE); /* no detail wanted */
     plant_runner_destroy(&runner_a);
 }
 
@@ -630,7 +636,7 @@ static void test_duration(void **state)
     start(&runner_a, &fake_a, &cfg, NULL);
     for (unsigned k = 0; k < 5; ++k) {
         assert_false(plant_runner_done(&runner_a));
-        assert_int_equal(plant_runner_step(&runner_a), PLANT_RUNNER_OK);
+        assert_int_equal(plant_runner_step(&runner_a, &run_err), PLANT_RUNNER_OK);
     }
     assert_true(plant_runner_done(&runner_a));
     plant_runner_destroy(&runner_a);
@@ -647,7 +653,7 @@ static void test_model_failure_stops(void **state)
     const size_t truths = fake_a.n_truth;
     assert_int_equal(fake_a.last_truth.model_status, TANK_MODEL_OK);
     const struct can_frame s = sync_frame(0);
-    assert_int_equal(plant_runner_on_frame(&runner_a, &s), PLANT_RUNNER_ERR_MODEL);
+    assert_int_equal(plant_runner_on_frame(&runner_a, &s, &run_err), PLANT_RUNNER_ERR_MODEL);
     assert_int_equal(fake_a.n_frames, before + 1);
     const rig_msg_t e = decode(&fake_a.frames[before]);
     assert_int_equal(e.kind, RIG_MSG_EMCY);
@@ -657,11 +663,17 @@ static void test_model_failure_stops(void **state)
     assert_int_equal(e.emcy.info, TANK_MODEL_ERR_SOLVER);
     assert_int_equal(fake_a.n_truth, truths + 1);
     assert_int_equal(fake_a.last_truth.model_status, TANK_MODEL_ERR_SOLVER);
-    assert_non_null(strstr(plant_runner_error(&runner_a), "plant model failed at t = 0.000000 s (advance)"));
-    assert_non_null(strstr(plant_runner_error(&runner_a), "CV_TOO_MUCH_WORK"));
+    assert_non_null(strstr(run_err.message, "plant model failed at t = 0.000000 s (advance)"));
+    assert_non_null(strstr(run_err.message, "CV_TOO_MUCH_WORK"));
+    assert_string_equal(run_err.file, "");
+    assert_int_equal(run_err.sys_errno, 0);
     /* Stopped for good. */
-    assert_int_equal(plant_runner_on_frame(&runner_a, &s), PLANT_RUNNER_ERR_MODEL);
-    assert_int_equal(plant_runner_step(&runner_a), PLANT_RUNNER_ERR_MODEL);
+    assert_int_equal(plant_runner_on_frame(&runner_a, &s, &run_err), PLANT_RUNNER_ERR_MODEL);
+    assert_string_equal(run_err.message,
+                        "plant_runner_on_frame: the runner has stopped after an earlier failure");
+    assert_int_equal(plant_runner_step(&runner_a, &run_err), PLANT_RUNNER_ERR_MODEL);
+    assert_string_equal(run_err.message,
+                        "plant_runner_step: the runner has stopped after an earlier failure");
     plant_runner_destroy(&runner_a);
 }
 
@@ -674,10 +686,10 @@ static void test_model_failure_with_bus_gone(void **state)
     cfg.model.max_steps = 1;
     start(&runner_a, &fake_a, &cfg, NULL);
     fake_a.result = PLANT_BUS_FAILED;
-    assert_int_equal(plant_runner_step(&runner_a), PLANT_RUNNER_ERR_MODEL);
+    assert_int_equal(plant_runner_step(&runner_a, &run_err), PLANT_RUNNER_ERR_MODEL);
     assert_int_equal(runner_a.model_status, TANK_MODEL_ERR_SOLVER);
-    assert_non_null(strstr(plant_runner_error(&runner_a), "plant model failed at t = 0.000000 s (advance)"));
-    assert_non_null(strstr(plant_runner_error(&runner_a), "CV_TOO_MUCH_WORK"));
+    assert_non_null(strstr(run_err.message, "plant model failed at t = 0.000000 s (advance)"));
+    assert_non_null(strstr(run_err.message, "CV_TOO_MUCH_WORK"));
     fake_a.result = PLANT_BUS_SENT;
     plant_runner_destroy(&runner_a);
 }
@@ -696,17 +708,16 @@ static void test_refused_fault_codes_stop(void **state)
         .bus = {.send = fake_send, .user = &fake_a},
         .telemetry = {.truth = fake_truth, .user = &fake_a},
     };
-    assert_int_equal(plant_runner_init(&runner_a, &rc), PLANT_RUNNER_OK);
-    assert_int_equal(plant_runner_start(&runner_a), PLANT_RUNNER_ERR_CONFIG);
-    assert_string_equal(plant_runner_error(&runner_a),
-                        "pump: fault 9 refused: unknown pump fault or non-finite flow");
-    assert_int_equal(plant_runner_step(&runner_a), PLANT_RUNNER_ERR_CONFIG);
+    assert_int_equal(plant_runner_init(&runner_a, &rc, &run_err), PLANT_RUNNER_OK);
+    assert_int_equal(plant_runner_start(&runner_a, &run_err), PLANT_RUNNER_ERR_CONFIG);
+    assert_string_equal(run_err.message, "pump: fault 9 refused: unknown pump fault or non-finite flow");
+    assert_int_equal(plant_runner_step(&runner_a, &run_err), PLANT_RUNNER_ERR_CONFIG);
     plant_runner_destroy(&runner_a);
     base_config(&cfg, PLANT_TIME_LOCKSTEP);
     cfg.level2.fault = 12;
-    assert_int_equal(plant_runner_init(&runner_a, &rc), PLANT_RUNNER_OK);
-    assert_int_equal(plant_runner_start(&runner_a), PLANT_RUNNER_ERR_CONFIG);
-    assert_non_null(strstr(plant_runner_error(&runner_a), "level2: fault 12, magnitude 1 refused"));
+    assert_int_equal(plant_runner_init(&runner_a, &rc, &run_err), PLANT_RUNNER_OK);
+    assert_int_equal(plant_runner_start(&runner_a, &run_err), PLANT_RUNNER_ERR_CONFIG);
+    assert_non_null(strstr(run_err.message, "level2: fault 12, magnitude 1 refused"));
     plant_runner_destroy(&runner_a);
 }
 
@@ -718,18 +729,36 @@ static void test_bus_failure_and_drops(void **state)
     start(&runner_a, &fake_a, &cfg, NULL);
     fake_a.result = PLANT_BUS_DROPPED;
     const struct can_frame s = sync_frame(0);
-    assert_int_equal(plant_runner_on_frame(&runner_a, &s), PLANT_RUNNER_OK);
+    assert_int_equal(plant_runner_on_frame(&runner_a, &s, &run_err), PLANT_RUNNER_OK);
     assert_int_equal(runner_a.stats.frames_dropped, 3);
     assert_int_equal(rig_tx_stats(&runner_a.tx, 0x120)->drops, 1);
     fake_a.result = PLANT_BUS_FAILED;
-    assert_int_equal(plant_runner_on_frame(&runner_a, &s), PLANT_RUNNER_ERR_BUS);
-    assert_string_equal(plant_runner_error(&runner_a), "CAN bus failed while sending frame 0x110");
+    assert_int_equal(plant_runner_on_frame(&runner_a, &s, &run_err), PLANT_RUNNER_ERR_BUS);
+    assert_string_equal(run_err.message, "CAN bus failed while sending frame 0x110");
+    plant_runner_destroy(&runner_a);
+}
+
+/* init refuses what the libraries refuse, with "what: problem" in the caller's record. */
+static void test_init_errors_name_the_problem(void **state)
+{
+    (void)state;
+    plant_config_t cfg;
+    base_config(&cfg, PLANT_TIME_REALTIME);
+    plant_runner_config_t rc = {.config = &cfg};
+    assert_int_equal(plant_runner_init(&runner_a, &rc, &run_err), PLANT_RUNNER_ERR_CONFIG);
+    assert_string_equal(run_err.message, "bus: no send function");
+    plant_runner_destroy(&runner_a);
+    rc.bus.send = fake_send;
+    rc.bus.user = &fake_a;
+    assert_int_equal(plant_runner_init(&runner_a, &rc, &run_err), PLANT_RUNNER_ERR_CONFIG);
+    assert_string_equal(run_err.message, "time.mode: realtime and scaled need a clock");
     plant_runner_destroy(&runner_a);
 }
 
 int main(void)
 {
     const struct CMUnitTest tests[] = {
+        cmocka_unit_test(test_init_errors_name_the_problem),
         cmocka_unit_test(test_lockstep_handshake),
         cmocka_unit_test(test_lockstep_determinism),
         cmocka_unit_test(test_no_allocation_after_start),

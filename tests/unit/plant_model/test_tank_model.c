@@ -60,17 +60,19 @@ static tank_model_config_t base_config(void)
 
 static void init_ok(tank_model_t *m, const tank_model_config_t *cfg)
 {
-    const tank_model_status_t st = tank_model_init(m, cfg);
+    tank_error_t err;
+    const tank_model_status_t st = tank_model_init(m, cfg, &err);
     if (st != TANK_MODEL_OK) {
-        fail_msg("init: %s: %s", tank_model_strerror(st), tank_model_last_error(m));
+        fail_msg("init: %s: %s", tank_model_strerror(st), err.message);
     }
 }
 
 static void advance_ok(tank_model_t *m, double dt)
 {
-    const tank_model_status_t st = tank_model_advance(m, dt);
+    tank_error_t err;
+    const tank_model_status_t st = tank_model_advance(m, dt, &err);
     if (st != TANK_MODEL_OK) {
-        fail_msg("advance: %s: %s", tank_model_strerror(st), tank_model_last_error(m));
+        fail_msg("advance: %s: %s", tank_model_strerror(st), err.message);
     }
 }
 
@@ -101,7 +103,7 @@ static void test_steady_state_constant_pump(void **state)
         cfg.qp_init_cm3s = flows[i];
         tank_model_t m;
         init_ok(&m, &cfg);
-        assert_int_equal(tank_model_set_inputs(&m, flows[i], 0.0, 0.0), TANK_MODEL_OK);
+        assert_int_equal(tank_model_set_inputs(&m, flows[i], 0.0, 0.0, NULL), TANK_MODEL_OK);
         advance_ok(&m, 600.0);
         double h1 = 0.0;
         double h2 = 0.0;
@@ -180,9 +182,9 @@ static paper_constants_t linearise_by_fd(tank_model_t *m, double h1, double h2)
     double plus[3];
     const double x[3] = {h1, h2, 0.0};
     assert_int_equal(tank_analysis_rhs(m, x, base), TANK_MODEL_OK);
-    assert_int_equal(tank_model_set_inputs(m, 0.0, 0.0, 1.0), TANK_MODEL_OK);
+    assert_int_equal(tank_model_set_inputs(m, 0.0, 0.0, 1.0, NULL), TANK_MODEL_OK);
     assert_int_equal(tank_analysis_rhs(m, x, plus), TANK_MODEL_OK);
-    assert_int_equal(tank_model_set_inputs(m, 0.0, 0.0, 0.0), TANK_MODEL_OK);
+    assert_int_equal(tank_model_set_inputs(m, 0.0, 0.0, 0.0, NULL), TANK_MODEL_OK);
     const double dq2 = plus[1] - base[1];
     paper_constants_t p;
     p.tau1 = -1.0 / jac[0][0];
@@ -231,7 +233,7 @@ static void test_analytic_jacobian_matches_fd(void **state)
     tank_model_config_t cfg = base_config();
     tank_model_t m;
     init_ok(&m, &cfg);
-    assert_int_equal(tank_model_set_inputs(&m, 120.0, -5.0, 3.0), TANK_MODEL_OK);
+    assert_int_equal(tank_model_set_inputs(&m, 120.0, -5.0, 3.0, NULL), TANK_MODEL_OK);
     /* Points in the sqrt region, in the regularised region (|x| < h_eps) and with reverse flow. */
     const double points[][3] = {
         {22.0, 9.0, 80.0}, {5.0, 12.0, 10.0}, {4e-4, 2e-4, 0.0}, {3.0, 3.0 + 5e-4, 1.0}};
@@ -265,7 +267,7 @@ static void test_analytic_jacobian_matches_fd(void **state)
      * every input non-zero so that the qd1/qd2 paths are exercised. */
     cfg.kind = TANK_MODEL_LINEAR_PAPER;
     init_ok(&m, &cfg);
-    assert_int_equal(tank_model_set_inputs(&m, 120.0, -5.0, 3.0), TANK_MODEL_OK);
+    assert_int_equal(tank_model_set_inputs(&m, 120.0, -5.0, 3.0, NULL), TANK_MODEL_OK);
     assert_int_equal(tank_analysis_linear_jacobian(&m, ljac), TANK_MODEL_OK);
     const double lpoint[TANK_LINEAR_N_DYNAMIC] = {80.0, 2.0, -0.3, -7.0, 0.4, 1.5};
     double max_err = 0.0;
@@ -317,8 +319,9 @@ static void run_balance(tank_model_integrator_t integrator)
             const int phase = (k / 2500) % 4;
             const double qc = phase == 0 ? 300.0 : 300.0 * u;
             const double qd2 = phase == 2 ? -150.0 * u : 0.0;
-            assert_int_equal(tank_model_set_inputs(&m, qc, phase == 3 ? 20.0 * u : 0.0, qd2), TANK_MODEL_OK);
-            assert_int_equal(tank_model_set_coefficients(&m, 14.3, phase == 1 ? 5.0 : 14.3, 20.0),
+            assert_int_equal(tank_model_set_inputs(&m, qc, phase == 3 ? 20.0 * u : 0.0, qd2, NULL),
+                             TANK_MODEL_OK);
+            assert_int_equal(tank_model_set_coefficients(&m, 14.3, phase == 1 ? 5.0 : 14.3, 20.0, NULL),
                              TANK_MODEL_OK);
         }
         advance_ok(&m, 0.1);
@@ -416,7 +419,7 @@ static void run_rk4_agreement(tank_model_integrator_t integrator)
             p.qc = 90.0 + 40.0 * sin(0.05 * (double)k) + (k % 12 == 0 ? 15.0 : 0.0);
             p.qd1 = k % 40 < 20 ? 0.0 : -8.0;
             p.qd2 = k % 60 < 30 ? 0.0 : 5.0;
-            assert_int_equal(tank_model_set_inputs(&m, p.qc, p.qd1, p.qd2), TANK_MODEL_OK);
+            assert_int_equal(tank_model_set_inputs(&m, p.qc, p.qd1, p.qd2, NULL), TANK_MODEL_OK);
         }
         advance_ok(&m, 0.5);
         for (int j = 0; j < 500; j++) {
@@ -465,7 +468,7 @@ static void test_overflow_and_dry_event_times(void **state)
     cfg.atol_cm = 1e-11;
     tank_model_t m;
     init_ok(&m, &cfg);
-    assert_int_equal(tank_model_set_inputs(&m, 100.0, 0.0, 0.0), TANK_MODEL_OK);
+    assert_int_equal(tank_model_set_inputs(&m, 100.0, 0.0, 0.0, NULL), TANK_MODEL_OK);
     /* Overflow at (30 - 10) cm * 32 cm^2 / 100 cm^3/s = 6.4 s, spill 100 * (10 - 6.4) = 360 cm^3. */
     advance_ok(&m, 10.0);
     tank_model_state_t s = state_of(&m);
@@ -475,14 +478,14 @@ static void test_overflow_and_dry_event_times(void **state)
     assert_double_near(s.h1_cm, 30.0, 1e-9);
     assert_double_near(s.vol_spilled1_cm3, 360.0, 360e-6);
     /* Command off: Qp = 100 exp(-(t - 10)) still spills over the rim, 100 (1 - e^-10) cm^3 in 10 s. */
-    assert_int_equal(tank_model_set_inputs(&m, 0.0, 0.0, 0.0), TANK_MODEL_OK);
+    assert_int_equal(tank_model_set_inputs(&m, 0.0, 0.0, 0.0, NULL), TANK_MODEL_OK);
     advance_ok(&m, 10.0);
     s = state_of(&m);
     assert_true(s.overflow1);
     assert_double_near(s.vol_spilled1_cm3, 360.0 + 100.0 * (1.0 - exp(-10.0)), 1e-4);
     /* A drain of 32 cm^3/s at t = 20 s: the tank leaves the rim at once and, with
      * H1(t) = 30 - (t - 20) + 100/32 (e^-10 - e^-(t-10)), runs dry near t = 50 s (Newton on H1 = 0). */
-    assert_int_equal(tank_model_set_inputs(&m, 0.0, -32.0, 0.0), TANK_MODEL_OK);
+    assert_int_equal(tank_model_set_inputs(&m, 0.0, -32.0, 0.0, NULL), TANK_MODEL_OK);
     advance_ok(&m, 0.01);
     s = state_of(&m);
     assert_false(s.overflow1);
@@ -506,7 +509,7 @@ static void test_overflow_and_dry_event_times(void **state)
     assert_double_near(s.h1_cm, 0.0, 0.0);
     assert_double_near(s.vol_disturbance1_cm3, drawn_before, 1e-9);
     /* Pump back on at 50 cm^3/s: leaves the empty mode when Qp passes 32 cm^3/s, t = 70 + ln(50/18). */
-    assert_int_equal(tank_model_set_inputs(&m, 50.0, -32.0, 0.0), TANK_MODEL_OK);
+    assert_int_equal(tank_model_set_inputs(&m, 50.0, -32.0, 0.0, NULL), TANK_MODEL_OK);
     advance_ok(&m, 5.0);
     s = state_of(&m);
     assert_false(s.dry1);
@@ -607,7 +610,7 @@ static void test_reported_flows_are_integrated(void **state)
     cfg.h2_init_cm = 5.0;
     cfg.qp_init_cm3s = 300.0;
     init_ok(&m, &cfg);
-    assert_int_equal(tank_model_set_inputs(&m, 300.0, 5.0, -3.0), TANK_MODEL_OK);
+    assert_int_equal(tank_model_set_inputs(&m, 300.0, 5.0, -3.0, NULL), TANK_MODEL_OK);
     for (int k = 0; k < 100 && !state_of(&m).overflow1; k++) {
         advance_ok(&m, 0.01);
     }
@@ -623,7 +626,7 @@ static void test_runtime_coefficient_change(void **state)
     cfg.qp_init_cm3s = 60.0;
     tank_model_t m;
     init_ok(&m, &cfg);
-    assert_int_equal(tank_model_set_inputs(&m, 60.0, 0.0, 0.0), TANK_MODEL_OK);
+    assert_int_equal(tank_model_set_inputs(&m, 60.0, 0.0, 0.0, NULL), TANK_MODEL_OK);
     advance_ok(&m, 600.0);
     double h1 = 0.0;
     double h2 = 0.0;
@@ -634,7 +637,7 @@ static void test_runtime_coefficient_change(void **state)
     assert_int_equal(tank_model_stats(&m, &before), TANK_MODEL_OK);
     /* Outlet 2 closed (the paper's load disturbance taken to its limit): tank 2 fills to tank 1's level
      * and all of Qp leaves through outlet 1: H1 = H2 = (Qp / a1)^2. */
-    assert_int_equal(tank_model_set_coefficients(&m, 14.3, 0.0, 20.0), TANK_MODEL_OK);
+    assert_int_equal(tank_model_set_coefficients(&m, 14.3, 0.0, 20.0, NULL), TANK_MODEL_OK);
     /* 1 s advances: with equal levels the interconnection sits in the regularised zone, which is stiff
      * (about -60 1/s), so the default Adams integrator takes small steps there. */
     for (int k = 0; k < 1500; k++) {
@@ -649,7 +652,7 @@ static void test_runtime_coefficient_change(void **state)
     assert_int_equal(tank_model_stats(&m, &after), TANK_MODEL_OK);
     assert_true(after.reinits > before.reinits);
     /* Reopened: back to the first steady state. */
-    assert_int_equal(tank_model_set_coefficients(&m, 14.3, 14.3, 20.0), TANK_MODEL_OK);
+    assert_int_equal(tank_model_set_coefficients(&m, 14.3, 14.3, 20.0, NULL), TANK_MODEL_OK);
     for (int k = 0; k < 900; k++) {
         advance_ok(&m, 1.0);
     }
@@ -678,7 +681,7 @@ static void test_linear_step_response(void **state)
     const double gain = l.num_cm_s_cm3 / (l.den2_s2 * cfg.tc_s);
     tank_model_t m;
     init_ok(&m, &cfg);
-    assert_int_equal(tank_model_set_inputs(&m, l.qop_cm3s + dq, 0.0, 0.0), TANK_MODEL_OK);
+    assert_int_equal(tank_model_set_inputs(&m, l.qop_cm3s + dq, 0.0, 0.0, NULL), TANK_MODEL_OK);
     for (int k = 1; k <= 200; k++) {
         advance_ok(&m, 0.5);
         const double t = 0.5 * (double)k;
@@ -728,7 +731,7 @@ static void test_linear_qd1_acts_like_pump_flow(void **state)
     cfg.qp_init_cm3s = cfg.linear.qop_cm3s;
     tank_model_t dist;
     init_ok(&dist, &cfg);
-    assert_int_equal(tank_model_set_inputs(&dist, cfg.linear.qop_cm3s, dq, 0.0), TANK_MODEL_OK);
+    assert_int_equal(tank_model_set_inputs(&dist, cfg.linear.qop_cm3s, dq, 0.0, NULL), TANK_MODEL_OK);
     double max_dh = 0.0;
     for (int k = 1; k <= 400; k++) {
         advance_ok(&pump, 0.5);
@@ -783,7 +786,7 @@ static void test_linear_qd2_step(void **state)
     const tank_model_linear_config_t l = cfg.linear;
     tank_model_t m;
     init_ok(&m, &cfg);
-    assert_int_equal(tank_model_set_inputs(&m, l.qop_cm3s, 0.0, d), TANK_MODEL_OK);
+    assert_int_equal(tank_model_set_inputs(&m, l.qop_cm3s, 0.0, d, NULL), TANK_MODEL_OK);
     double h1_ref = 0.0;
     double t = 0.0;
     const double dt = 1e-3;
@@ -818,7 +821,7 @@ static void test_linear_qd2_step(void **state)
            "h1 %.3g cm\n",
            d, s.h2_cm - l.h2op_cm, h2_dc, s.h2_cm - l.h2op_cm - h2_dc, max_e2, max_e1);
     /* A reset is a disturbance-free steady state: the held qd2 then starts the same response again. */
-    assert_int_equal(tank_model_reset(&m, l.h1op_cm, l.h2op_cm, l.qop_cm3s), TANK_MODEL_OK);
+    assert_int_equal(tank_model_reset(&m, l.h1op_cm, l.h2op_cm, l.qop_cm3s, NULL), TANK_MODEL_OK);
     s = state_of(&m);
     assert_double_near(s.h2_cm, l.h2op_cm, 1e-12);
     assert_double_near(s.vol_disturbance2_cm3, 0.0, 0.0);
@@ -828,7 +831,7 @@ static void test_linear_qd2_step(void **state)
     tank_model_destroy(&m);
     cfg.linear.k2_s_cm2 = 0.0;
     init_ok(&m, &cfg);
-    assert_int_equal(tank_model_set_inputs(&m, l.qop_cm3s, 0.0, d), TANK_MODEL_OK);
+    assert_int_equal(tank_model_set_inputs(&m, l.qop_cm3s, 0.0, d, NULL), TANK_MODEL_OK);
     advance_ok(&m, 100.0);
     assert_double_near(state_of(&m).h2_cm, l.h2op_cm, 1e-9);
     tank_model_destroy(&m);
@@ -851,8 +854,8 @@ static void test_linear_adams_matches_bdf(void **state)
         const double qc = 50.0 + (double)(k % 7) * 20.0;
         const double qd1 = (double)(k % 5) * 4.0 - 8.0;
         const double qd2 = (double)(k % 3) * -10.0;
-        assert_int_equal(tank_model_set_inputs(&a, qc, qd1, qd2), TANK_MODEL_OK);
-        assert_int_equal(tank_model_set_inputs(&b, qc, qd1, qd2), TANK_MODEL_OK);
+        assert_int_equal(tank_model_set_inputs(&a, qc, qd1, qd2, NULL), TANK_MODEL_OK);
+        assert_int_equal(tank_model_set_inputs(&b, qc, qd1, qd2, NULL), TANK_MODEL_OK);
         advance_ok(&a, 1.0);
         advance_ok(&b, 1.0);
         assert_double_near(state_of(&a).h2_cm, state_of(&b).h2_cm, 1e-4);
@@ -948,10 +951,14 @@ static void test_bad_config_each_named(void **state)
             fail_msg("message for %s must name it and what is allowed: %s", cases[i].field, msg);
         }
         tank_model_t m;
-        assert_int_equal(tank_model_init(&m, &cfg), TANK_MODEL_ERR_CONFIG);
-        assert_non_null(strstr(tank_model_last_error(&m), cases[i].field));
+        assert_int_equal(tank_model_init(&m, &cfg, &err), TANK_MODEL_ERR_CONFIG);
+        assert_non_null(strstr(err.message, cases[i].field));
+        assert_string_equal(err.file, "");
+        assert_int_equal(err.sys_errno, 0);
+        assert_int_equal(tank_model_init(&m, &cfg, NULL), TANK_MODEL_ERR_CONFIG); /* no detail wanted */
         tank_model_destroy(&m); /* safe after a failed init */
-        assert_int_equal(tank_model_advance(&m, 0.01), TANK_MODEL_ERR_NOT_INIT);
+        assert_int_equal(tank_model_advance(&m, 0.01, &err), TANK_MODEL_ERR_NOT_INIT);
+        assert_non_null(strstr(err.message, "not initialised"));
     }
     tank_model_config_t cfg = base_config();
     assert_int_equal(tank_model_config_check(&cfg, NULL), TANK_MODEL_OK);
@@ -966,35 +973,38 @@ static void test_bad_inputs(void **state)
     tank_model_config_t cfg = base_config();
     tank_model_t m;
     init_ok(&m, &cfg);
-    assert_int_equal(tank_model_set_inputs(&m, 50.0, 0.0, 0.0), TANK_MODEL_OK);
-    assert_int_equal(tank_model_set_inputs(&m, NAN, 0.0, 0.0), TANK_MODEL_ERR_INPUT);
-    assert_non_null(strstr(tank_model_last_error(&m), "finite"));
-    assert_int_equal(tank_model_set_inputs(&m, 10.0, INFINITY, 0.0), TANK_MODEL_ERR_INPUT);
-    assert_int_equal(tank_model_set_inputs(&m, 10.0, 0.0, -NAN), TANK_MODEL_ERR_INPUT);
+    tank_error_t err;
+    assert_int_equal(tank_model_set_inputs(&m, 50.0, 0.0, 0.0, NULL), TANK_MODEL_OK);
+    assert_int_equal(tank_model_set_inputs(&m, NAN, 0.0, 0.0, &err), TANK_MODEL_ERR_INPUT);
+    assert_non_null(strstr(err.message, "finite"));
+    assert_int_equal(tank_model_set_inputs(&m, 10.0, INFINITY, 0.0, NULL), TANK_MODEL_ERR_INPUT);
+    assert_int_equal(tank_model_set_inputs(&m, 10.0, 0.0, -NAN, NULL), TANK_MODEL_ERR_INPUT);
     assert_double_near(state_of(&m).qc_cm3s, 50.0, 0.0); /* rejected calls changed nothing */
-    assert_int_equal(tank_model_set_coefficients(&m, -1.0, 14.3, 20.0), TANK_MODEL_ERR_INPUT);
-    assert_non_null(strstr(tank_model_last_error(&m), "a1"));
-    assert_int_equal(tank_model_set_coefficients(&m, 14.3, NAN, 20.0), TANK_MODEL_ERR_INPUT);
-    assert_int_equal(tank_model_set_coefficients(&m, 14.3, 14.3, INFINITY), TANK_MODEL_ERR_INPUT);
-    assert_int_equal(tank_model_advance(&m, 0.0), TANK_MODEL_ERR_INPUT);
-    assert_int_equal(tank_model_advance(&m, NAN), TANK_MODEL_ERR_INPUT);
-    assert_int_equal(tank_model_advance(&m, -1.0), TANK_MODEL_ERR_INPUT);
-    assert_non_null(strstr(tank_model_last_error(&m), "dt"));
+    assert_int_equal(tank_model_set_coefficients(&m, -1.0, 14.3, 20.0, &err), TANK_MODEL_ERR_INPUT);
+    assert_string_equal(err.message, "set_coefficients: a1 = -1: allowed [0, 1e4] cm^(5/2)/s");
+    assert_int_equal(tank_model_set_coefficients(&m, 14.3, NAN, 20.0, NULL), TANK_MODEL_ERR_INPUT);
+    assert_int_equal(tank_model_set_coefficients(&m, 14.3, 14.3, INFINITY, NULL), TANK_MODEL_ERR_INPUT);
+    assert_int_equal(tank_model_advance(&m, 0.0, NULL), TANK_MODEL_ERR_INPUT);
+    assert_int_equal(tank_model_advance(&m, NAN, NULL), TANK_MODEL_ERR_INPUT);
+    assert_int_equal(tank_model_advance(&m, -1.0, &err), TANK_MODEL_ERR_INPUT);
+    assert_string_equal(err.message, "advance(dt = -1 s): allowed (0, 1e6] s");
     /* Out-of-range commands are clamped and counted, not rejected. */
-    assert_int_equal(tank_model_set_inputs(&m, 1000.0, 0.0, 0.0), TANK_MODEL_OK);
+    assert_int_equal(tank_model_set_inputs(&m, 1000.0, 0.0, 0.0, NULL), TANK_MODEL_OK);
     assert_true(state_of(&m).qc_clamped);
     assert_double_near(state_of(&m).qc_cm3s, 300.0, 0.0);
-    assert_int_equal(tank_model_set_inputs(&m, -5.0, 0.0, 0.0), TANK_MODEL_OK);
+    assert_int_equal(tank_model_set_inputs(&m, -5.0, 0.0, 0.0, NULL), TANK_MODEL_OK);
     assert_double_near(state_of(&m).qc_cm3s, 0.0, 0.0);
-    assert_int_equal(tank_model_reset(&m, -1.0, 0.0, 0.0), TANK_MODEL_ERR_INPUT);
-    assert_int_equal(tank_model_reset(&m, 1.0, 31.0, 0.0), TANK_MODEL_ERR_INPUT);
-    assert_int_equal(tank_model_reset(&m, 1.0, 1.0, 500.0), TANK_MODEL_ERR_INPUT);
+    assert_int_equal(tank_model_reset(&m, -1.0, 0.0, 0.0, NULL), TANK_MODEL_ERR_INPUT);
+    assert_int_equal(tank_model_reset(&m, 1.0, 31.0, 0.0, &err), TANK_MODEL_ERR_INPUT);
+    assert_non_null(strstr(err.message, "reset(h1 = 1, h2 = 31, qp = 0): allowed"));
+    assert_int_equal(tank_model_reset(&m, 1.0, 1.0, 500.0, NULL), TANK_MODEL_ERR_INPUT);
     tank_model_stats_t st;
     assert_int_equal(tank_model_stats(&m, &st), TANK_MODEL_OK);
     assert_int_equal(st.input_rejects, 12);
     assert_int_equal(st.qc_clamps, 2);
     tank_model_destroy(&m);
-    assert_int_equal(tank_model_set_inputs(&m, 1.0, 0.0, 0.0), TANK_MODEL_ERR_NOT_INIT);
+    assert_int_equal(tank_model_set_inputs(&m, 1.0, 0.0, 0.0, &err), TANK_MODEL_ERR_NOT_INIT);
+    assert_non_null(strstr(err.message, "set_inputs: TANK_MODEL_ERR_NOT_INIT"));
     assert_int_equal(tank_model_state(&m, &(tank_model_state_t){0}), TANK_MODEL_ERR_NOT_INIT);
 }
 
@@ -1006,11 +1016,17 @@ static void test_solver_failure_faults_and_reset_recovers(void **state)
     cfg.h1_init_cm = 10.0;
     tank_model_t m;
     init_ok(&m, &cfg);
-    assert_int_equal(tank_model_set_inputs(&m, 200.0, 0.0, 0.0), TANK_MODEL_OK);
-    assert_int_equal(tank_model_advance(&m, 100.0), TANK_MODEL_ERR_SOLVER);
-    assert_non_null(strstr(tank_model_last_error(&m), "CV_TOO_MUCH_WORK"));
-    assert_int_equal(tank_model_advance(&m, 0.01), TANK_MODEL_ERR_FAULTED);
-    assert_int_equal(tank_model_reset(&m, 3.0, 2.0, 0.0), TANK_MODEL_OK);
+    assert_int_equal(tank_model_set_inputs(&m, 200.0, 0.0, 0.0, NULL), TANK_MODEL_OK);
+    tank_error_t err;
+    assert_int_equal(tank_model_advance(&m, 100.0, &err), TANK_MODEL_ERR_SOLVER);
+    assert_non_null(strstr(err.message, "CV_TOO_MUCH_WORK"));
+    /* CVODE's own text came through its error handler into the caller's err. */
+    assert_non_null(strstr(err.message, "(CVODE CVODE/CVode)"));
+    assert_null(m.call_err); /* the instance does not keep the caller's record beyond the call */
+    assert_int_equal(tank_model_advance(&m, 100.0, NULL), TANK_MODEL_ERR_FAULTED);
+    assert_int_equal(tank_model_advance(&m, 0.01, &err), TANK_MODEL_ERR_FAULTED);
+    assert_non_null(strstr(err.message, "advance: TANK_MODEL_ERR_FAULTED"));
+    assert_int_equal(tank_model_reset(&m, 3.0, 2.0, 0.0, NULL), TANK_MODEL_OK);
     advance_ok(&m, 0.01);
     const tank_model_state_t s = state_of(&m);
     assert_double_near(s.t_s, 0.01, 1e-15);
@@ -1031,11 +1047,12 @@ static void test_event_chatter_limit(void **state)
     cfg.max_events_per_advance = 1;
     tank_model_t m;
     init_ok(&m, &cfg);
-    assert_int_equal(tank_model_set_inputs(&m, 100.0, 0.0, 50.0), TANK_MODEL_OK);
+    assert_int_equal(tank_model_set_inputs(&m, 100.0, 0.0, 50.0, NULL), TANK_MODEL_OK);
     /* Tank 1 overflows at 6.4 s, tank 2 at 12.8 s: two events in one advance. */
-    assert_int_equal(tank_model_advance(&m, 20.0), TANK_MODEL_ERR_EVENTS);
-    assert_non_null(strstr(tank_model_last_error(&m), "max_events_per_advance"));
-    assert_int_equal(tank_model_advance(&m, 1.0), TANK_MODEL_ERR_FAULTED);
+    tank_error_t err;
+    assert_int_equal(tank_model_advance(&m, 20.0, &err), TANK_MODEL_ERR_EVENTS);
+    assert_non_null(strstr(err.message, "max_events_per_advance"));
+    assert_int_equal(tank_model_advance(&m, 1.0, NULL), TANK_MODEL_ERR_FAULTED);
     tank_model_destroy(&m);
 }
 
@@ -1059,7 +1076,7 @@ static void test_starting_full_and_sample_boundaries_exact(void **state)
     cfg.qp_init_cm3s = 300.0;
     tank_model_t m;
     init_ok(&m, &cfg);
-    assert_int_equal(tank_model_set_inputs(&m, 300.0, 0.0, 0.0), TANK_MODEL_OK);
+    assert_int_equal(tank_model_set_inputs(&m, 300.0, 0.0, 0.0, NULL), TANK_MODEL_OK);
     for (int k = 0; k < 1000; k++) {
         advance_ok(&m, 0.01);
     }
@@ -1094,15 +1111,16 @@ static void test_no_allocation_after_init(void **state)
             const bool filling = k < 6000; /* 60 s at full pump: tank 1 overflows */
             const double qc = (filling ? 300.0 : 0.0) + 1e-3 * (double)(k % 2);
             const double qd2 = filling ? 0.0 : -60.0; /* then a drain empties tank 2 */
-            const tank_model_status_t st = tank_model_set_inputs(&m, qc, 0.0, qd2);
+            tank_error_t err;
+            const tank_model_status_t st = tank_model_set_inputs(&m, qc, 0.0, qd2, &err);
             const tank_model_status_t sc =
-                tank_model_set_coefficients(&m, 14.3, (k / 7000) % 2 ? 5.0 : 14.3, 20.0);
-            const tank_model_status_t sa = tank_model_advance(&m, 0.01);
+                tank_model_set_coefficients(&m, 14.3, (k / 7000) % 2 ? 5.0 : 14.3, 20.0, &err);
+            const tank_model_status_t sa = tank_model_advance(&m, 0.01, &err);
             tank_model_state_t s;
             tank_model_stats_t stats;
             if (st != TANK_MODEL_OK || sc != TANK_MODEL_OK || sa != TANK_MODEL_OK ||
                 tank_model_state(&m, &s) != TANK_MODEL_OK || tank_model_stats(&m, &stats) != TANK_MODEL_OK) {
-                fail_msg("variant %d sample %d: %s", variant, k, tank_model_last_error(&m));
+                fail_msg("variant %d sample %d: %s", variant, k, err.message);
             }
         }
         const long after = alloc_count;
@@ -1144,15 +1162,16 @@ static void test_init_allocation_failures(void **state)
     for (long n = ctx_allocs + 1; n < ctx_allocs + 100; n++) {
         tank_model_t m;
         alloc_fail_at = alloc_count + n;
-        const tank_model_status_t st = tank_model_init(&m, &cfg);
+        tank_error_t err;
+        const tank_model_status_t st = tank_model_init(&m, &cfg, &err);
         alloc_fail_at = -1;
-        const char *msg = tank_model_last_error(&m);
+        const char *msg = err.message;
         assert_int_equal(st, TANK_MODEL_ERR_ALLOC);
         assert_non_null(strstr(msg, "out of memory"));
         for (unsigned e = 0; e < 3; e++) {
             seen |= strstr(msg, expected[e]) != NULL ? 1u << e : 0u;
         }
-        assert_int_equal(tank_model_advance(&m, 0.1), TANK_MODEL_ERR_NOT_INIT);
+        assert_int_equal(tank_model_advance(&m, 0.1, NULL), TANK_MODEL_ERR_NOT_INIT);
         tank_model_destroy(&m);
         if (strstr(msg, "CVodeCreate") != NULL) {
             break;

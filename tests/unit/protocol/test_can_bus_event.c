@@ -94,8 +94,8 @@ static void test_open_rejects_bad_arguments(void **state)
     assert_non_null(strstr(err.message, "at most 64"));
     assert_int_equal(can_bus_open(NULL, "vcan0", NULL, 0, &err), CAN_BUS_ERR_ARG);
     struct can_frame f = {.can_id = 0x100, .can_dlc = 8};
-    assert_int_equal(can_bus_send(&bus, &f), CAN_BUS_ERR_ARG);
-    assert_int_equal(can_bus_recv(&bus, &f, NULL, 0), CAN_BUS_ERR_ARG);
+    assert_int_equal(can_bus_send(&bus, &f, NULL), CAN_BUS_ERR_ARG);
+    assert_int_equal(can_bus_recv(&bus, &f, NULL, 0, NULL), CAN_BUS_ERR_ARG);
     can_bus_close(&bus);
 }
 

@@ -120,7 +120,7 @@ static void test_send_first_try(void **state)
     (void)state;
     can_bus_t bus = fake_bus();
     write_returns((int)CAN_MTU, 0);
-    assert_int_equal(can_bus_send(&bus, &FRAME), CAN_BUS_OK);
+    assert_int_equal(can_bus_send(&bus, &FRAME, NULL), CAN_BUS_OK);
     assert_int_equal(bus.stats.tx_frames, 1);
     assert_int_equal(bus.stats.tx_retries, 0);
 }
@@ -134,7 +134,7 @@ static void test_send_retries_on_enobufs_then_succeeds(void **state)
     write_returns(-1, ENOBUFS);
     expect_sleep_poll();
     write_returns((int)CAN_MTU, 0);
-    assert_int_equal(can_bus_send(&bus, &FRAME), CAN_BUS_OK);
+    assert_int_equal(can_bus_send(&bus, &FRAME, NULL), CAN_BUS_OK);
     assert_int_equal(bus.stats.tx_retries, 2);
     assert_int_equal(bus.stats.tx_drops, 0);
 }
@@ -148,7 +148,7 @@ static void test_send_drops_after_budget(void **state)
         expect_sleep_poll();
     }
     write_returns(-1, ENOBUFS);
-    assert_int_equal(can_bus_send(&bus, &FRAME), CAN_BUS_DROPPED);
+    assert_int_equal(can_bus_send(&bus, &FRAME, NULL), CAN_BUS_DROPPED);
     assert_int_equal(bus.stats.tx_drops, 1);
     assert_int_equal(bus.stats.tx_retries, CAN_BUS_SEND_RETRIES);
     assert_int_equal(bus.stats.tx_frames, 0);
@@ -164,7 +164,7 @@ static void test_send_eagain_waits_for_pollout(void **state)
     will_return(__wrap_poll, 1);
     will_return(__wrap_poll, POLLOUT);
     write_returns((int)CAN_MTU, 0);
-    assert_int_equal(can_bus_send(&bus, &FRAME), CAN_BUS_OK);
+    assert_int_equal(can_bus_send(&bus, &FRAME, NULL), CAN_BUS_OK);
     assert_int_equal(bus.stats.tx_retries, 1);
 }
 
@@ -174,14 +174,25 @@ static void test_send_eintr_short_and_other_errors(void **state)
     can_bus_t bus = fake_bus();
     write_returns(-1, EINTR);
     write_returns((int)CAN_MTU, 0);
-    assert_int_equal(can_bus_send(&bus, &FRAME), CAN_BUS_OK);
+    assert_int_equal(can_bus_send(&bus, &FRAME, NULL), CAN_BUS_OK);
     assert_int_equal(bus.stats.tx_retries, 0);
+    tank_error_t err;
     write_returns(8, 0);
-    assert_int_equal(can_bus_send(&bus, &FRAME), CAN_BUS_ERR_IO);
+    assert_int_equal(can_bus_send(&bus, &FRAME, &err), CAN_BUS_ERR_IO);
+    assert_string_equal(err.message, "write on fake0 moved 8 of 16 bytes");
+    assert_int_equal(err.sys_errno, EIO);
     write_returns(-1, ENETDOWN);
-    assert_int_equal(can_bus_send(&bus, &FRAME), CAN_BUS_ERR_IO);
+    assert_int_equal(can_bus_send(&bus, &FRAME, &err), CAN_BUS_ERR_IO);
+    assert_int_equal(err.sys_errno, ENETDOWN);
+    assert_non_null(strstr(err.message, "write on fake0 failed: "));
+    assert_non_null(strstr(err.message, strerror(ENETDOWN)));
+    assert_string_equal(err.file, "");
+    write_returns(-1, ENETDOWN);
+    assert_int_equal(can_bus_send(&bus, &FRAME, NULL), CAN_BUS_ERR_IO); /* no detail wanted */
     const struct can_frame too_long = {.can_id = 0x100, .can_dlc = 9};
-    assert_int_equal(can_bus_send(&bus, &too_long), CAN_BUS_ERR_ARG);
+    assert_int_equal(can_bus_send(&bus, &too_long, &err), CAN_BUS_ERR_ARG);
+    assert_string_equal(err.message, "can_bus_send: DLC above 8");
+    assert_int_equal(err.sys_errno, 0);
     assert_int_equal(bus.stats.tx_frames, 1);
 }
 
@@ -208,7 +219,7 @@ static void test_recv_timestamp_and_drop_count(void **state)
     will_return(__wrap_recvmsg, &rx);
     struct can_frame f;
     uint64_t ts_us = 0;
-    assert_int_equal(can_bus_recv(&bus, &f, &ts_us, 100), CAN_BUS_OK);
+    assert_int_equal(can_bus_recv(&bus, &f, &ts_us, 100, NULL), CAN_BUS_OK);
     assert_int_equal(f.can_id, 0x100);
     assert_int_equal(f.data[7], 8);
     assert_int_equal(ts_us, 1734148800123456u);
@@ -226,7 +237,7 @@ static void test_recv_without_timestamp(void **state)
     will_return(__wrap_recvmsg, &rx);
     struct can_frame f;
     uint64_t ts_us = 99;
-    assert_int_equal(can_bus_recv(&bus, &f, &ts_us, 100), CAN_BUS_OK);
+    assert_int_equal(can_bus_recv(&bus, &f, &ts_us, 100, NULL), CAN_BUS_OK);
     assert_int_equal(ts_us, 0);
 }
 
@@ -239,12 +250,17 @@ static void test_recv_short_read_and_error(void **state)
     expect_readable();
     will_return(__wrap_recvmsg, &short_rx);
     struct can_frame f;
-    assert_int_equal(can_bus_recv(&bus, &f, NULL, 100), CAN_BUS_ERR_IO);
+    tank_error_t err;
+    assert_int_equal(can_bus_recv(&bus, &f, NULL, 100, &err), CAN_BUS_ERR_IO);
+    assert_string_equal(err.message, "recvmsg on fake0 returned 8 of 16 bytes");
+    assert_int_equal(err.sys_errno, EIO);
     static fake_rx_t failing;
     failing = (fake_rx_t){.rv = -1};
     expect_readable();
     will_return(__wrap_recvmsg, &failing);
-    assert_int_equal(can_bus_recv(&bus, &f, NULL, 100), CAN_BUS_ERR_IO);
+    assert_int_equal(can_bus_recv(&bus, &f, NULL, 100, &err), CAN_BUS_ERR_IO);
+    assert_int_equal(err.sys_errno, EIO); /* the mocked recvmsg fails with EIO */
+    assert_non_null(strstr(err.message, "recvmsg on fake0 failed: "));
     assert_int_equal(bus.stats.rx_frames, 0);
 }
 
@@ -260,7 +276,7 @@ static void test_recv_error_frame_is_event(void **state)
     expect_readable();
     will_return(__wrap_recvmsg, &rx);
     struct can_frame f;
-    assert_int_equal(can_bus_recv(&bus, &f, NULL, 100), CAN_BUS_EVENT);
+    assert_int_equal(can_bus_recv(&bus, &f, NULL, 100, NULL), CAN_BUS_EVENT);
     assert_int_equal(bus.stats.error_frames, 1);
     assert_int_equal(bus.stats.bus_off, 1);
     assert_int_equal(bus.stats.error_passive, 1);
@@ -283,12 +299,15 @@ static void test_recv_eintr_timeout_and_hangup(void **state)
     expect_value(__wrap_poll, fds->events, POLLIN);
     will_return(__wrap_poll, 0);
     will_return(__wrap_poll, 0);
-    assert_int_equal(can_bus_recv(&bus, &f, NULL, 5), CAN_BUS_TIMEOUT);
+    assert_int_equal(can_bus_recv(&bus, &f, NULL, 5, NULL), CAN_BUS_TIMEOUT);
     expect_value(__wrap_poll, nfds, 1);
     expect_value(__wrap_poll, fds->events, POLLIN);
     will_return(__wrap_poll, 1);
     will_return(__wrap_poll, POLLERR);
-    assert_int_equal(can_bus_recv(&bus, &f, NULL, 5), CAN_BUS_ERR_IO);
+    tank_error_t err;
+    assert_int_equal(can_bus_recv(&bus, &f, NULL, 5, &err), CAN_BUS_ERR_IO);
+    assert_int_equal(err.sys_errno, ENETDOWN);
+    assert_string_equal(err.message, "socket on fake0 reported poll events 0x8");
 }
 
 int main(void)

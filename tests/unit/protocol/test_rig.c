@@ -2,6 +2,7 @@
  * decode errors (unknown ID, wrong DLC, bad CRC, out-of-range raw values). */
 #include "test_util.h"
 
+#include <math.h>
 #include <string.h>
 
 #include "rig.h"
@@ -18,10 +19,11 @@ static int setup(void **state)
 static struct can_frame encode_ok(const rig_msg_t *msg)
 {
     struct can_frame f;
-    const rig_status_t st = rig_encode(msg, &tx_state, &f);
+    tank_error_t err;
+    const rig_status_t st = rig_encode(msg, &tx_state, &f, &err);
     if (st != RIG_OK) {
         fail_msg("encode of kind %d node %d: %s (%s)", (int)msg->kind, (int)msg->node, rig_strerror(st),
-                 tx_state.bad_signal != NULL ? tx_state.bad_signal : "-");
+                 err.message);
     }
     return f;
 }
@@ -44,10 +46,18 @@ static void expect_encode_range(const rig_msg_t *msg, const char *signal)
 {
     struct can_frame f;
     memset(&f, 0xAB, sizeof f);
-    assert_int_equal(rig_encode(msg, &tx_state, &f), RIG_ERR_RANGE);
-    assert_non_null(tx_state.bad_signal);
-    assert_string_equal(tx_state.bad_signal, signal);
-    assert_int_equal(f.can_id, 0xABABABABu); /* untouched */
+    tank_error_t err;
+    assert_int_equal(rig_encode(msg, &tx_state, &f, &err), RIG_ERR_RANGE);
+    /* "FRAME.Signal = value: ...; allowed: ..." */
+    char named[64];
+    snprintf(named, sizeof named, ".%s", signal);
+    if (strstr(err.message, named) == NULL || strstr(err.message, "; allowed: ") == NULL) {
+        fail_msg("encode error must name %s and what is allowed: %s", signal, err.message);
+    }
+    assert_string_equal(err.file, "");
+    assert_int_equal(err.sys_errno, 0);
+    assert_int_equal(f.can_id, 0xABABABABu);                               /* untouched */
+    assert_int_equal(rig_encode(msg, &tx_state, &f, NULL), RIG_ERR_RANGE); /* no detail wanted */
 }
 
 /* Rewrites the CRC of an E2E frame after it was tampered with, so only the signal check can fail. */
@@ -421,10 +431,44 @@ static void test_encode_rejects_unknown_kind(void **state)
     (void)state;
     struct can_frame f;
     rig_msg_t m = {.kind = RIG_MSG_LEVEL, .node = RIG_NODE_PUMP};
-    assert_int_equal(rig_encode(&m, &tx_state, &f), RIG_ERR_KIND);
+    tank_error_t err;
+    assert_int_equal(rig_encode(&m, &tx_state, &f, &err), RIG_ERR_KIND);
+    assert_string_equal(err.message,
+                        "no frame in tank_rig.dbc for this message kind and sender node (kind 4, node PUMP)");
     m.kind = RIG_MSG_NONE;
-    assert_int_equal(rig_encode(&m, &tx_state, &f), RIG_ERR_KIND);
-    assert_int_equal(rig_encode(NULL, &tx_state, &f), RIG_ERR_NULL);
+    assert_int_equal(rig_encode(&m, &tx_state, &f, NULL), RIG_ERR_KIND);
+    assert_int_equal(rig_encode(NULL, &tx_state, &f, &err), RIG_ERR_NULL);
+    assert_string_equal(err.message, rig_strerror(RIG_ERR_NULL));
+}
+
+/* The allowed values in encode's messages come from the DBC (the generated tank_rig_allowed.h). */
+static void test_encode_messages_name_signal_and_range(void **state)
+{
+    (void)state;
+    struct can_frame f;
+    tank_error_t err;
+    rig_msg_t m = {.kind = RIG_MSG_LEVEL, .node = RIG_NODE_LEVEL1};
+    m.level.level_cm = 55.0;
+    assert_int_equal(rig_encode(&m, &tx_state, &f, &err), RIG_ERR_RANGE);
+    assert_string_equal(
+        err.message,
+        "LEVEL1.Level = 55: outside its range or value table in tank_rig.dbc; allowed: 0 .. 50 cm");
+    m.level.level_cm = 1.0;
+    m.level.status = 0x30;
+    assert_int_equal(rig_encode(&m, &tx_state, &f, &err), RIG_ERR_RANGE);
+    assert_string_equal(err.message, "LEVEL1.SensorFault: flags 0x30 have bits that no signal of the frame "
+                                     "carries; allowed: bits of 0x0F");
+    rig_msg_t hb = {.kind = RIG_MSG_HEARTBEAT, .node = RIG_NODE_PUMP};
+    hb.heartbeat.state = (rig_nmt_state_t)3;
+    assert_int_equal(rig_encode(&hb, &tx_state, &f, &err), RIG_ERR_RANGE);
+    assert_string_equal(err.message,
+                        "HEARTBEAT_PUMP.State = 3: outside its range or value table in tank_rig.dbc; "
+                        "allowed: 0 BOOT, 4 STOPPED, 5 OPERATIONAL, 127 PRE_OPERATIONAL");
+    rig_msg_t cmd = {.kind = RIG_MSG_PUMP_CMD, .node = RIG_NODE_CONTROLLER};
+    cmd.pump_cmd.flow_cm3s = NAN;
+    assert_int_equal(rig_encode(&cmd, &tx_state, &f, &err), RIG_ERR_RANGE);
+    assert_non_null(strstr(err.message, "PUMP_CMD.FlowCmd = nan: "));
+    assert_non_null(strstr(err.message, "allowed: 0 .. 300 cm^3/s"));
 }
 
 static void test_decode_errors(void **state)
@@ -494,6 +538,7 @@ int main(void)
         cmocka_unit_test_setup(test_emcy_every_node, setup),
         cmocka_unit_test_setup(test_e2e_counter_advances_per_stream, setup),
         cmocka_unit_test_setup(test_encode_rejects_unknown_kind, setup),
+        cmocka_unit_test_setup(test_encode_messages_name_signal_and_range, setup),
         cmocka_unit_test_setup(test_decode_errors, setup),
         cmocka_unit_test_setup(test_strerror_distinct, setup),
     };

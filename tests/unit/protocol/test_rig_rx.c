@@ -37,7 +37,7 @@ static struct can_frame level_frame(fixture_t *fx, rig_node_t node, double level
 {
     const rig_msg_t m = {.kind = RIG_MSG_LEVEL, .node = node, .level = {.level_cm = level_cm}};
     struct can_frame f;
-    assert_int_equal(rig_encode(&m, &fx->tx, &f), RIG_OK);
+    assert_int_equal(rig_encode(&m, &fx->tx, &f, NULL), RIG_OK);
     return f;
 }
 
@@ -140,7 +140,7 @@ static void test_decode_errors_are_counted(void **state)
     assert_int_equal(fx->rx.unknown_frames, 1);
     const rig_msg_t sp = {.kind = RIG_MSG_SETPOINT, .node = RIG_NODE_HMI, .setpoint = {.h2_cm = 10.0}};
     struct can_frame sf;
-    assert_int_equal(rig_encode(&sp, &fx->tx, &sf), RIG_OK);
+    assert_int_equal(rig_encode(&sp, &fx->tx, &sf, NULL), RIG_OK);
     assert_int_equal(rig_rx_process(&fx->rx, &sf, 0, &out, &v), RIG_ERR_NOT_SUBSCRIBED);
     assert_int_equal(fx->rx.unsubscribed_frames, 1);
     assert_null(rig_rx_stats(&fx->rx, 0x150));
@@ -171,7 +171,7 @@ static void test_timeouts_with_fake_clock(void **state)
     const rig_msg_t hb = {
         .kind = RIG_MSG_HEARTBEAT, .node = RIG_NODE_PUMP, .heartbeat = {.state = RIG_NMT_OPERATIONAL}};
     struct can_frame hf;
-    assert_int_equal(rig_encode(&hb, &fx->tx, &hf), RIG_OK);
+    assert_int_equal(rig_encode(&hb, &fx->tx, &hf, NULL), RIG_OK);
     assert_int_equal(rig_rx_process(&fx->rx, &hf, now_us, &out, &v), RIG_OK);
     assert_int_equal(v, E2E_NONE);
     assert_int_equal(rig_rx_poll_timeouts(&fx->rx, now_us, NULL, 0), 2);
@@ -217,7 +217,7 @@ static void test_one_shot_senders_on_an_event_stream(void **state)
         rig_tx_init(&tx);
         assert_true(rig_tx_set_counter(&tx, 0x151, sends[i].counter));
         struct can_frame f;
-        assert_int_equal(rig_encode(&reset, &tx, &f), RIG_OK);
+        assert_int_equal(rig_encode(&reset, &tx, &f, NULL), RIG_OK);
         rig_msg_t out;
         e2e_verdict_t v;
         assert_int_equal(rig_rx_process(&rx, &f, sends[i].t_us, &out, &v), RIG_OK);

@@ -12,7 +12,7 @@
 static struct can_frame encode(rig_tx_state_t *tx, const rig_msg_t *m)
 {
     struct can_frame f;
-    assert_int_equal(rig_encode(m, tx, &f), RIG_OK);
+    assert_int_equal(rig_encode(m, tx, &f, NULL), RIG_OK);
     return f;
 }
 
