@@ -24,8 +24,19 @@ static void usage(FILE *f, const char *prog)
             prog, FUZZY_MIN_RESOLUTION, FUZZY_MAX_RESOLUTION, FUZZY_DEFAULT_RESOLUTION);
 }
 
-/* Parses the numbers of one line; returns false with a message in why. */
-static bool parse_vector_line(char *line, double *v, size_t want, size_t *got, char *why, size_t why_size)
+/* Outcome of parsing one input line. */
+typedef enum {
+    VECTOR_OK = 0,
+    VECTOR_ERR_NOT_A_NUMBER, /* a token strtod does not read completely */
+    VECTOR_ERR_NOT_FINITE,   /* inf, nan or out of double range */
+    VECTOR_ERR_COUNT,        /* not one number per FIS input */
+} vector_status_t;
+
+/* Parses the numbers of input line `lineno` (1-based) into v[0..want-1] and the count found into *got. On
+ * failure err (may be NULL) holds the line number and what is wrong with it (no file: the lines come from
+ * a stream). */
+static vector_status_t parse_vector_line(char *line, unsigned lineno, double *v, size_t want, size_t *got,
+                                         tank_error_t *err)
 {
     size_t n = 0;
     char *s = line;
@@ -45,12 +56,12 @@ static bool parse_vector_line(char *line, double *v, size_t want, size_t *got, c
                 tok_end++;
             }
             *tok_end = '\0';
-            snprintf(why, why_size, "'%s' is not a number", s);
-            return false;
+            tank_error_set_at(err, NULL, lineno, "'%s' is not a number", s);
+            return VECTOR_ERR_NOT_A_NUMBER;
         }
         if (!isfinite(x) || errno == ERANGE) {
-            snprintf(why, why_size, "value %zu is not a finite number", n + 1);
-            return false;
+            tank_error_set_at(err, NULL, lineno, "value %zu is not a finite number", n + 1);
+            return VECTOR_ERR_NOT_FINITE;
         }
         if (n < want) {
             v[n] = x;
@@ -60,10 +71,10 @@ static bool parse_vector_line(char *line, double *v, size_t want, size_t *got, c
     }
     *got = n;
     if (n != want) {
-        snprintf(why, why_size, "expected %zu numbers (one per FIS input), got %zu", want, n);
-        return false;
+        tank_error_set_at(err, NULL, lineno, "expected %zu numbers (one per FIS input), got %zu", want, n);
+        return VECTOR_ERR_COUNT;
     }
-    return true;
+    return VECTOR_OK;
 }
 
 int fuzzy_eval_main(int argc, char **argv, FILE *in, FILE *out, FILE *err)
@@ -143,9 +154,9 @@ int fuzzy_eval_main(int argc, char **argv, FILE *in, FILE *out, FILE *err)
         }
         double x[FUZZY_MAX_INPUTS];
         size_t got = 0;
-        char why[160];
-        if (!parse_vector_line(s, x, cfg.num_inputs, &got, why, sizeof why)) {
-            fprintf(err, "line %ld: %s\n", lineno, why);
+        tank_error_t line_err;
+        if (parse_vector_line(s, (unsigned)lineno, x, cfg.num_inputs, &got, &line_err) != VECTOR_OK) {
+            fprintf(err, "line %u: %s\n", line_err.line, line_err.message);
             bad = true;
             continue;
         }
