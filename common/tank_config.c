@@ -93,6 +93,9 @@ const char *tank_config_format_allowed(const tank_config_key_t *key, char *buf, 
     case TANK_CONFIG_DOUBLE:
     case TANK_CONFIG_INT: {
         const char *what = key->type == TANK_CONFIG_INT ? "integers " : "";
+        if (key->type == TANK_CONFIG_DOUBLE && key->auto_word != NULL) {
+            tank_config_append(buf, size, "%s, or ", key->auto_word);
+        }
         const bool lo = isfinite(key->min);
         const bool hi = isfinite(key->max);
         if (lo && hi) {
@@ -125,18 +128,37 @@ const char *tank_config_format_allowed(const tank_config_key_t *key, char *buf, 
     return buf;
 }
 
-/* Parses text for key into *out (and checks it), or fills problem with "<problem>". */
+/* Parses text for key into *out (and checks it), or fills problem with "<problem>". *legacy_zero: a
+ * deprecated 0 was read as the key's auto_word. */
 static tank_config_status_t parse_value(const tank_config_key_t *key, const char *text,
-                                        tank_config_value_t *out, char *problem, size_t problem_size)
+                                        tank_config_value_t *out, bool *legacy_zero, char *problem,
+                                        size_t problem_size)
 {
+    out->automatic = false;
+    *legacy_zero = false;
     switch (key->type) {
     case TANK_CONFIG_DOUBLE: {
+        if (key->auto_word != NULL && strcmp(text, key->auto_word) == 0) {
+            out->d = 0.0;
+            out->automatic = true;
+            return TANK_CONFIG_OK;
+        }
         char *end = NULL;
         errno = 0;
         const double v = strtod(text, &end);
         if (text[0] == '\0' || isspace((unsigned char)text[0]) || *end != '\0' || !isfinite(v)) {
-            (void)snprintf(problem, problem_size, "not a number");
+            if (key->auto_word != NULL) {
+                (void)snprintf(problem, problem_size, "neither a number nor '%s'", key->auto_word);
+            } else {
+                (void)snprintf(problem, problem_size, "not a number");
+            }
             return TANK_CONFIG_ERR_BAD_VALUE;
+        }
+        if (key->auto_word != NULL && key->auto_legacy_zero && fpclassify(v) == FP_ZERO) {
+            out->d = 0.0;
+            out->automatic = true;
+            *legacy_zero = true;
+            return TANK_CONFIG_OK;
         }
         if (v < key->min || v > key->max || errno == ERANGE) {
             (void)snprintf(problem, problem_size, "out of range");
@@ -198,6 +220,9 @@ void tank_config_store_value(const tank_config_key_t *key, void *cfg, const tank
     switch (key->type) {
     case TANK_CONFIG_DOUBLE:
         memcpy(field, &value->d, sizeof value->d);
+        if (key->auto_word != NULL) {
+            memcpy((unsigned char *)cfg + key->auto_offset, &value->automatic, sizeof value->automatic);
+        }
         break;
     case TANK_CONFIG_INT:
         memcpy(field, &value->i, sizeof value->i);
@@ -221,7 +246,15 @@ tank_config_status_t tank_config_parse_where(const tank_config_key_t *key, const
                                              const char *value, tank_config_value_t *out, tank_error_t *err)
 {
     char problem[96];
-    const tank_config_status_t st = parse_value(key, value, out, problem, sizeof problem);
+    bool legacy_zero = false;
+    const tank_config_status_t st = parse_value(key, value, out, &legacy_zero, problem, sizeof problem);
+    if (legacy_zero) {
+        char place[TANK_ERROR_MESSAGE_MAX / 2];
+        fprintf(stderr, "%s: %s: warning: [%s] %s = %s is deprecated; use [%s] %s = %s\n",
+                where->program != NULL ? where->program : "tank_config",
+                tank_config_where_text(where, place, sizeof place), key->section, key->key, value,
+                key->section, key->key, key->auto_word);
+    }
     if (st != TANK_CONFIG_OK) {
         char allowed[TANK_ERROR_MESSAGE_MAX / 2];
         tank_config_fail(err, where, "[%s] %s = '%.*s': %s; allowed: %s", key->section, key->key,
@@ -354,6 +387,11 @@ static tank_config_status_t check_key_entry(const tank_config_key_t *key, tank_e
         problem = "enum without names";
     } else if (numeric && !(key->min <= key->max)) {
         problem = "min > max";
+    } else if (key->auto_word != NULL &&
+               (key->type != TANK_CONFIG_DOUBLE || key->auto_size != sizeof(bool))) {
+        problem = "auto_word needs a DOUBLE key and a bool flag (TANK_CONFIG_AUTO_FLAG)";
+    } else if (key->auto_legacy_zero && key->auto_word == NULL) {
+        problem = "auto_legacy_zero without auto_word";
     }
     if (problem != NULL) {
         tank_error_set(err, "key table: [%s] %s (%s): %s", key->section != NULL ? key->section : "?",
@@ -366,7 +404,7 @@ static tank_config_status_t check_key_entry(const tank_config_key_t *key, tank_e
 tank_config_status_t tank_config_defaults(const tank_config_schema_t *schema, void *cfg, tank_error_t *err)
 {
     tank_error_clear(err);
-    const tank_config_where_t where = {.origin = "default"};
+    const tank_config_where_t where = {.origin = "default", .program = schema->program};
     for (size_t i = 0; i < schema->n_keys; i++) {
         const tank_config_key_t *key = &schema->keys[i];
         tank_config_status_t st = check_key_entry(key, err);
@@ -412,7 +450,8 @@ static int ini_handler_cb(void *user, const char *section, const char *name, con
     if (ctx->error_line != 0) {
         return 1; /* only the first error is reported */
     }
-    const tank_config_where_t where = {.file = ctx->name, .line = ctx->src->line};
+    const tank_config_where_t where = {
+        .file = ctx->name, .line = ctx->src->line, .program = ctx->schema->program};
     const tank_config_key_t *key = NULL;
     tank_config_status_t st = tank_config_lookup(ctx->schema, &where, section, name, value, &key, ctx->err);
     if (st == TANK_CONFIG_OK) {
@@ -526,7 +565,7 @@ tank_config_status_t tank_config_set_key(const tank_config_schema_t *schema, voi
                                          tank_error_t *err)
 {
     tank_error_clear(err);
-    const tank_config_where_t where = {.origin = origin};
+    const tank_config_where_t where = {.origin = origin, .program = schema->program};
     const tank_config_key_t *entry = NULL;
     const tank_config_status_t st = tank_config_lookup(schema, &where, section, key, value, &entry, err);
     if (st != TANK_CONFIG_OK) {
@@ -556,9 +595,17 @@ const char *tank_config_format_value(const tank_config_key_t *key, const void *c
     const unsigned char *field = (const unsigned char *)cfg + key->offset;
     switch (key->type) {
     case TANK_CONFIG_DOUBLE: {
+        bool automatic = false;
+        if (key->auto_word != NULL) {
+            memcpy(&automatic, (const unsigned char *)cfg + key->auto_offset, sizeof automatic);
+        }
         double v;
         memcpy(&v, field, sizeof v);
-        (void)snprintf(buf, size, "%.17g", v);
+        if (automatic) {
+            (void)snprintf(buf, size, "%s", key->auto_word);
+        } else {
+            (void)snprintf(buf, size, "%.17g", v);
+        }
         break;
     }
     case TANK_CONFIG_INT: {

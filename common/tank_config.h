@@ -10,7 +10,8 @@
  * INI or events parsing.
  *
  * Storage per type (the field's size is checked against it by tank_config_defaults):
- *   TANK_CONFIG_DOUBLE -> double      range [min, max]; -HUGE_VAL / HUGE_VAL mean unbounded
+ *   TANK_CONFIG_DOUBLE -> double      range [min, max]; -HUGE_VAL / HUGE_VAL mean unbounded; optionally a
+ *                                     word instead of a number (auto_word, e.g. "auto"), kept in a bool
  *   TANK_CONFIG_INT    -> int64_t     range [min, max] (decimal integers only)
  *   TANK_CONFIG_BOOL   -> bool        true|false|1|0|yes|no|on|off (case-insensitive)
  *   TANK_CONFIG_ENUM   -> int         index into names (a NULL-terminated list; exact, case-sensitive)
@@ -77,10 +78,23 @@ typedef struct {
     const char *help;         /* one line for the key reference */
     size_t offset;            /* where the value lives in the process's config struct */
     size_t size;              /* size of that field (STRING: the buffer size, including the NUL) */
+    /* DOUBLE only, optional: a word accepted instead of a number, e.g. "auto" for a setting the process
+     * derives itself. The word sets the bool field at auto_offset (TANK_CONFIG_AUTO_FLAG) true and the double
+     * to 0 (not to be used while the flag is set); a number sets the flag false. NULL: numbers only. */
+    const char *auto_word;
+    size_t auto_offset;
+    size_t auto_size;
+    /* With auto_word: the number 0 still means the word, as it did before the word existed; each use writes
+     * a deprecation warning to stderr ("PROGRAM: WHERE: warning: [pid] tt = 0 is deprecated; use
+     * [pid] tt = auto"). Checked before the range, so min may exclude 0. */
+    bool auto_legacy_zero;
 } tank_config_key_t;
 
 /* .offset and .size of a field of a config struct, for a tank_config_key_t initialiser. */
 #define TANK_CONFIG_FIELD(type, member) .offset = offsetof(type, member), .size = sizeof(((type *)0)->member)
+/* .auto_offset and .auto_size of the bool that a DOUBLE key's auto_word sets. */
+#define TANK_CONFIG_AUTO_FLAG(type, member)                                                                  \
+    .auto_offset = offsetof(type, member), .auto_size = sizeof(((type *)0)->member)
 
 /* A key's former name, still accepted in config files and --set: each use writes one deprecation warning
  * to stderr ("PROGRAM: WHERE: warning: [io] iface is deprecated; use [can] iface") and sets the key of the
@@ -142,11 +156,14 @@ const char *tank_config_format_value(const tank_config_key_t *key, const void *c
 const char *tank_config_format_allowed(const tank_config_key_t *key, char *buf, size_t size);
 
 /* A validated value of a key (the member of its type; STRING values are kept as text by the caller). */
-typedef union {
-    double d;
-    int64_t i;
-    bool b;
-    int e;
+typedef struct {
+    union {
+        double d;
+        int64_t i;
+        bool b;
+        int e;
+    };
+    bool automatic; /* DOUBLE with auto_word: the word (or a deprecated 0) was given; d is 0 */
 } tank_config_value_t;
 
 #endif

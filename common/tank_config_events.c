@@ -60,7 +60,7 @@ static tank_config_status_t parse_event_line(tank_config_events_t *self, const t
                                              const char *name, unsigned line_no, char *line,
                                              tank_error_t *err)
 {
-    const tank_config_where_t where = {.file = name, .line = line_no};
+    const tank_config_where_t where = {.file = name, .line = line_no, .program = schema->program};
     char *p = line;
     char *t_text = next_token(&p);
     if (t_text == NULL) {

@@ -21,6 +21,7 @@ typedef struct {
     const char *file; /* file name as given, NULL when the value is not from a file */
     unsigned line;    /* 1-based line in file */
     const char *origin;
+    const char *program; /* schema->program, for warnings (NULL: "tank_config") */
 } tank_config_where_t;
 
 /* The failure at where: file and line in err, or the message prefixed by "ORIGIN: ". NULL err is ignored. */

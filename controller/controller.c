@@ -93,8 +93,7 @@ static pid_config_t pid_config(const controller_config_t *cfg)
     pc.c = cfg->pid.c;
     pc.deriv = (pid_deriv_t)cfg->pid.deriv;
     pc.antiwindup = (pid_antiwindup_t)cfg->pid.antiwindup;
-    /* pid.tt_s = 0 in the configuration selects the automatic tracking time. */
-    pc.tt_auto = !(cfg->pid.tt_s > 0.0);
+    pc.tt_auto = cfg->pid.tt_auto;
     pc.tt_s = cfg->pid.tt_s;
     pc.out_min = 0.0;
     pc.out_max = cfg->pump.q_max_cm3s;

@@ -213,12 +213,16 @@ static const tank_config_key_t keys[] = {
     {.section = "pid",
      .key = "tt",
      .type = TANK_CONFIG_DOUBLE,
-     .min = 0.0,
+     .min = 0.001,
      .max = 1000.0,
      .unit = "s",
-     .default_text = "0",
-     .help = "back-calculation tracking time; 0 = sqrt(Ti Td)",
-     F(pid.tt_s)},
+     .default_text = "auto",
+     .help = "back-calculation tracking time, at least one period; auto = max(period, sqrt(Ti Td)) for the "
+             "gains in use (0 still means auto, with a deprecation warning)",
+     F(pid.tt_s),
+     .auto_word = "auto",
+     TANK_CONFIG_AUTO_FLAG(controller_config_t, pid.tt_auto),
+     .auto_legacy_zero = true},
     /* [fuzzy] */
     {.section = "fuzzy",
      .key = "fis",
@@ -431,7 +435,8 @@ static const tank_config_schema_t schema = {
         "`--set section.key=value` overrides one key after the file. Keys marked run-time may also change "
         "in an events file (`--events FILE`, lines `T_S section.key value`). Cross-key checks: "
         "`setpoint.min < setpoint.max`, `setpoint.h1_max < supervisor.high_high - supervisor.hh_hysteresis`, "
-        "the setpoint feasible at start, timeouts of at least one period. The former names `io.iface` and "
+        "the setpoint feasible at start, timeouts and a numeric `pid.tt` of at least one period. The former "
+        "names `io.iface` and "
         "`io.lcm_url` still work, with a deprecation warning: use `can.iface` and `lcm.url`.",
     .keys = keys,
     .n_keys = sizeof keys / sizeof keys[0],
@@ -496,6 +501,8 @@ const char *controller_config_strerror(controller_config_status_t status)
         return "the setpoint needs a steady tank-1 level above setpoint.h1_max";
     case CONTROLLER_CONFIG_ERR_SETPOINT_FLOW:
         return "the setpoint needs a steady pump flow above pump.q_max";
+    case CONTROLLER_CONFIG_ERR_TT:
+        return "pid.tt is shorter than time.period";
     }
     return "unknown controller_config status";
 }
@@ -570,6 +577,13 @@ controller_config_status_t controller_config_check(const controller_config_t *cf
                            timeouts[i].name, timeouts[i].value, period);
             return CONTROLLER_CONFIG_ERR_TIMEOUT;
         }
+    }
+    /* The PID's back-calculation cannot track faster than it samples (pid_init refuses it too). */
+    if (!cfg->pid.tt_auto && cfg->pid.tt_s < period) {
+        tank_error_set(err,
+                       "pid.tt = %.4g s is shorter than time.period = %.4g s; allowed: auto or >= one period",
+                       cfg->pid.tt_s, period);
+        return CONTROLLER_CONFIG_ERR_TT;
     }
     tank_error_t why;
     const controller_config_status_t st = controller_setpoint_check(cfg, cfg->setpoint.h2_cm, &why);

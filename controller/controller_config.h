@@ -63,7 +63,8 @@ typedef struct {
     double c;        /* setpoint weight in D */
     int deriv;       /* pid_deriv_t (the key's names are in the same order) */
     int antiwindup;  /* pid_antiwindup_t (same order) */
-    double tt_s;     /* back-calculation tracking time; 0 = automatic */
+    double tt_s;     /* back-calculation tracking time (>= time.period); unused while tt_auto */
+    bool tt_auto;    /* [pid] tt = auto: the PID derives the tracking time from its gains */
 } controller_pid_config_t;
 
 typedef struct {
@@ -131,6 +132,7 @@ typedef enum {
     CONTROLLER_CONFIG_ERR_SETPOINT_OUT,  /* the setpoint is outside setpoint.min .. setpoint.max */
     CONTROLLER_CONFIG_ERR_SETPOINT_H1,   /* its steady tank-1 level is above setpoint.h1_max */
     CONTROLLER_CONFIG_ERR_SETPOINT_FLOW, /* its steady pump flow is above pump.q_max */
+    CONTROLLER_CONFIG_ERR_TT,            /* pid.tt is a number below time.period (not auto) */
 } controller_config_status_t;
 
 /* Fixed text of a status. Never NULL. */
@@ -139,7 +141,8 @@ const char *controller_config_strerror(controller_config_status_t status);
 /* The key table of tank-controller (static, never NULL). */
 const tank_config_schema_t *controller_config_schema(void);
 
-/* Fills cfg with the table's defaults. Anything but TANK_CONFIG_OK means the table itself is broken (err says how). */
+/* Fills cfg with the table's defaults. Anything but TANK_CONFIG_OK means the table itself is broken (err says
+ * how). */
 tank_config_status_t controller_config_defaults(controller_config_t *cfg, tank_error_t *err);
 
 /* Cross-key checks after loading: setpoint.min < setpoint.max, h1_max below high_high, timeouts of at

@@ -9,6 +9,7 @@
 #include <errno.h>
 #include <math.h>
 #include <stdbool.h>
+#include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
 #include <unistd.h>
@@ -504,6 +505,121 @@ static void test_events_file_missing(void **state)
     assert_string_equal(err_text(&err), "/nonexistent/ev.txt: cannot open: No such file or directory");
 }
 
+/* A DOUBLE key with a word instead of a number ("auto"), and the deprecated 0 that meant the word. */
+typedef struct {
+    double tt_s;
+    bool tt_auto;
+} auto_cfg_t;
+
+static const tank_config_key_t auto_keys[] = {
+    {.section = "pid",
+     .key = "tt",
+     .type = TANK_CONFIG_DOUBLE,
+     .min = 0.001,
+     .max = 1000.0,
+     .unit = "s",
+     .default_text = "auto",
+     .help = "tracking time",
+     TANK_CONFIG_FIELD(auto_cfg_t, tt_s),
+     .auto_word = "auto",
+     TANK_CONFIG_AUTO_FLAG(auto_cfg_t, tt_auto),
+     .auto_legacy_zero = true},
+};
+
+static const tank_config_schema_t auto_schema = {
+    .program = "auto-prog",
+    .intro = "",
+    .keys = auto_keys,
+    .n_keys = 1,
+};
+
+/* Runs tank_config_set with stderr captured into buf. */
+static tank_config_status_t set_capturing_stderr(auto_cfg_t *cfg, const char *assignment, tank_error_t *err,
+                                                 char *buf, size_t size)
+{
+    fflush(stderr);
+    FILE *tmp = tmpfile();
+    assert_non_null(tmp);
+    const int saved = dup(STDERR_FILENO);
+    assert_true(saved >= 0);
+    assert_true(dup2(fileno(tmp), STDERR_FILENO) >= 0);
+    const tank_config_status_t st = tank_config_set(&auto_schema, cfg, assignment, err);
+    fflush(stderr);
+    assert_true(dup2(saved, STDERR_FILENO) >= 0);
+    assert_int_equal(close(saved), 0);
+    rewind(tmp);
+    const size_t n = fread(buf, 1, size - 1, tmp);
+    buf[n] = '\0';
+    assert_int_equal(fclose(tmp), 0);
+    return st;
+}
+
+static void test_auto_word(void **state)
+{
+    (void)state;
+    auto_cfg_t cfg;
+    memset(&cfg, 0xA5, sizeof cfg);
+    tank_error_t err;
+    assert_int_equal(tank_config_defaults(&auto_schema, &cfg, &err), TANK_CONFIG_OK);
+    assert_true(cfg.tt_auto);
+    assert_double_near(cfg.tt_s, 0.0, 0.0);
+    char text[64];
+    assert_string_equal(tank_config_format_value(&auto_keys[0], &cfg, text, sizeof text), "auto");
+    assert_string_equal(tank_config_format_allowed(&auto_keys[0], text, sizeof text),
+                        "auto, or 0.001 .. 1000 s");
+
+    char captured[256];
+    assert_int_equal(set_capturing_stderr(&cfg, "pid.tt=2.5", &err, captured, sizeof captured),
+                     TANK_CONFIG_OK);
+    assert_false(cfg.tt_auto);
+    assert_double_near(cfg.tt_s, 2.5, 0.0);
+    assert_string_equal(captured, "");
+    assert_string_equal(tank_config_format_value(&auto_keys[0], &cfg, text, sizeof text), "2.5");
+
+    /* The old spelling of "automatic" still works, says so, and sets the flag. */
+    assert_int_equal(set_capturing_stderr(&cfg, "pid.tt=0", &err, captured, sizeof captured), TANK_CONFIG_OK);
+    assert_true(cfg.tt_auto);
+    assert_double_near(cfg.tt_s, 0.0, 0.0);
+    assert_string_equal(
+        captured, "auto-prog: --set pid.tt=0: warning: [pid] tt = 0 is deprecated; use [pid] tt = auto\n");
+    assert_int_equal(set_capturing_stderr(&cfg, "pid.tt=-0.0", &err, captured, sizeof captured),
+                     TANK_CONFIG_OK);
+    assert_true(cfg.tt_auto);
+
+    assert_int_equal(tank_config_set(&auto_schema, &cfg, "pid.tt=0.0001", &err), TANK_CONFIG_ERR_RANGE);
+    assert_string_equal(
+        err_text(&err),
+        "--set pid.tt=0.0001: [pid] tt = '0.0001': out of range; allowed: auto, or 0.001 .. 1000 s");
+    assert_int_equal(tank_config_set(&auto_schema, &cfg, "pid.tt=automatic", &err),
+                     TANK_CONFIG_ERR_BAD_VALUE);
+    assert_string_equal(err_text(&err),
+                        "--set pid.tt=automatic: [pid] tt = 'automatic': neither a number nor "
+                        "'auto'; allowed: auto, or 0.001 .. 1000 s");
+    assert_true(cfg.tt_auto); /* refused values change nothing */
+
+    /* In a file, the warning names the file and line. */
+    const char *ini = "[pid]\ntt = 3\n";
+    assert_int_equal(tank_config_load_string(&auto_schema, &cfg, "a.ini", ini, &err), TANK_CONFIG_OK);
+    assert_false(cfg.tt_auto);
+    assert_double_near(cfg.tt_s, 3.0, 0.0);
+    assert_int_equal(tank_config_load_string(&auto_schema, &cfg, "a.ini", "[pid]\ntt = auto\n", &err),
+                     TANK_CONFIG_OK);
+    assert_true(cfg.tt_auto);
+
+    /* Without the legacy flag, 0 is an ordinary number (here out of range). */
+    tank_config_key_t strict = auto_keys[0];
+    strict.auto_legacy_zero = false;
+    const tank_config_schema_t strict_schema = {.program = "p", .intro = "", .keys = &strict, .n_keys = 1};
+    assert_int_equal(tank_config_set(&strict_schema, &cfg, "pid.tt=0", &err), TANK_CONFIG_ERR_RANGE);
+
+    /* A word on a key that is not DOUBLE, or a flag that is not a bool, is a table error. */
+    tank_config_key_t bad = auto_keys[0];
+    bad.auto_size = sizeof(int);
+    const tank_config_schema_t bad_schema = {.program = "p", .intro = "", .keys = &bad, .n_keys = 1};
+    assert_int_equal(tank_config_defaults(&bad_schema, &cfg, &err), TANK_CONFIG_ERR_SCHEMA);
+    assert_non_null(strstr(err.message, "auto_word needs a DOUBLE key and a bool flag"));
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
@@ -520,6 +636,7 @@ int main(void)
         cmocka_unit_test(test_events_good),
         cmocka_unit_test(test_events_errors),
         cmocka_unit_test(test_events_file_missing),
+        cmocka_unit_test(test_auto_word),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
 }

@@ -34,6 +34,13 @@ expect 0 "^url = udpm://239.255.76.67:7700$" --print-config --config "$TMP/old.i
 expect 0 "$TMP/old.ini:2: warning: \[io\] lcm_url is deprecated; use \[lcm\] url" --print-config --config "$TMP/old.ini"
 expect 0 "^iface = vcan8$" --print-config --iface vcan8
 expect 0 "^url = udpm://239.255.76.67:7701$" --print-config --set lcm.url=udpm://239.255.76.67:7701
+# [pid] tt: auto by default, a number of seconds of at least one period, or the former 0 (warns, means auto).
+expect 0 "^tt = auto$" --print-config
+expect 0 "^tt = 2.5$" --print-config --set pid.tt=2.5
+expect 0 "^tt = auto$" --print-config --set pid.tt=0
+expect 0 "^tank-controller: --set pid.tt=0: warning: \[pid\] tt = 0 is deprecated; use \[pid\] tt = auto$" --print-config --set pid.tt=0
+expect 2 "^tank-controller: pid.tt = 0.005 s is shorter than time.period = 0.01 s; allowed: auto or >= one period$" --print-config --set pid.tt=0.005
+expect 2 "\[pid\] tt = 'soon': neither a number nor 'auto'; allowed: auto, or 0.001 .. 1000 s" --set pid.tt=soon
 if "$EXE" --print-config --set can.iface=vcan9 --lcm-url udpm://239.255.76.67:7702 2>&1 | grep -q deprecated; then
     echo "FAIL: the new key names must not warn"
     fail=1
