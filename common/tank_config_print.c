@@ -1,5 +1,6 @@
 #include "tank_config_print.h"
 
+#include <math.h>
 #include <string.h>
 
 #include "tank_config_internal.h"
@@ -54,6 +55,103 @@ int tank_config_print_markdown(const tank_config_schema_t *schema, FILE *out)
         }
     }
     return rc;
+}
+
+/* A JSON string: quotes, backslashes and control characters escaped. */
+static int print_json_string(FILE *out, const char *text)
+{
+    if (text == NULL) {
+        return fputs("null", out) < 0 ? -1 : 0;
+    }
+    if (fputc('"', out) == EOF) {
+        return -1;
+    }
+    for (const unsigned char *p = (const unsigned char *)text; *p != '\0'; p++) {
+        int rc;
+        if (*p == '"' || *p == '\\') {
+            rc = fprintf(out, "\\%c", *p);
+        } else if (*p < 0x20u) {
+            rc = fprintf(out, "\\u%04x", (unsigned)*p);
+        } else {
+            rc = fputc(*p, out) == EOF ? -1 : 1;
+        }
+        if (rc < 0) {
+            return -1;
+        }
+    }
+    return fputc('"', out) == EOF ? -1 : 0;
+}
+
+/* A bound as a JSON number, or null when unbounded (JSON has no infinity). */
+static int print_json_bound(FILE *out, const tank_config_key_t *key, double bound)
+{
+    const bool numeric = key->type == TANK_CONFIG_DOUBLE || key->type == TANK_CONFIG_INT;
+    if (!numeric || !isfinite(bound)) {
+        return fputs("null", out) < 0 ? -1 : 0;
+    }
+    return fprintf(out, "%.17g", bound) < 0 ? -1 : 0;
+}
+
+static int print_json_choices(FILE *out, const tank_config_key_t *key)
+{
+    if (key->type != TANK_CONFIG_ENUM) {
+        return fputs("null", out) < 0 ? -1 : 0;
+    }
+    if (fputc('[', out) == EOF) {
+        return -1;
+    }
+    for (size_t i = 0; key->names[i] != NULL; i++) {
+        if ((i > 0 && fputs(", ", out) < 0) || print_json_string(out, key->names[i]) != 0) {
+            return -1;
+        }
+    }
+    return fputc(']', out) == EOF ? -1 : 0;
+}
+
+int tank_config_print_json(const tank_config_schema_t *schema, FILE *out)
+{
+    if (fputs("{\"program\": ", out) < 0 || print_json_string(out, schema->program) != 0 ||
+        fputs(", \"keys\": [\n", out) < 0) {
+        return -1;
+    }
+    for (size_t i = 0; i < schema->n_keys; i++) {
+        const tank_config_key_t *key = &schema->keys[i];
+        char allowed[TANK_ERROR_MESSAGE_MAX / 2];
+        (void)tank_config_format_allowed(key, allowed, sizeof allowed);
+        if (fputs(" {\"section\": ", out) < 0 || print_json_string(out, key->section) != 0 ||
+            fputs(", \"key\": ", out) < 0 || print_json_string(out, key->key) != 0 ||
+            fputs(", \"type\": ", out) < 0 || print_json_string(out, tank_config_type_name(key->type)) != 0 ||
+            fputs(", \"unit\": ", out) < 0 ||
+            print_json_string(out, key->unit != NULL ? key->unit : "") != 0 ||
+            fputs(", \"default\": ", out) < 0 || print_json_string(out, key->default_text) != 0 ||
+            fputs(", \"min\": ", out) < 0 || print_json_bound(out, key, key->min) != 0 ||
+            fputs(", \"max\": ", out) < 0 || print_json_bound(out, key, key->max) != 0 ||
+            fputs(", \"choices\": ", out) < 0 || print_json_choices(out, key) != 0 ||
+            fputs(", \"auto_word\": ", out) < 0 ||
+            print_json_string(out, key->type == TANK_CONFIG_DOUBLE ? key->auto_word : NULL) != 0 ||
+            fputs(", \"allowed\": ", out) < 0 || print_json_string(out, allowed) != 0 ||
+            fprintf(out, ", \"runtime\": %s, \"help\": ", key->runtime ? "true" : "false") < 0 ||
+            print_json_string(out, key->help) != 0 ||
+            fputs(i + 1 < schema->n_keys ? "},\n" : "}\n", out) < 0) {
+            return -1;
+        }
+    }
+    return fputs("]}\n", out) < 0 ? -1 : 0;
+}
+
+int tank_config_print_help(const tank_config_schema_t *schema, const char *format, FILE *out)
+{
+    int rc;
+    if (format == NULL || strcmp(format, "markdown") == 0) {
+        rc = tank_config_print_markdown(schema, out);
+    } else if (strcmp(format, "json") == 0) {
+        rc = tank_config_print_json(schema, out);
+    } else {
+        fprintf(stderr, "%s: --help-config=%s: unknown format; allowed: markdown, json\n", schema->program,
+                format);
+        return 2;
+    }
+    return rc == 0 && fflush(out) == 0 ? 0 : 1;
 }
 
 int tank_config_print_values(const tank_config_schema_t *schema, const void *cfg, FILE *out)

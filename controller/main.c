@@ -78,7 +78,7 @@ static void usage(FILE *out)
         "  --rt                 SCHED_FIFO priority 50 and mlockall (a warning, not a failure, without the\n"
         "                       privilege)\n"
         "  --print-config       print the effective configuration as INI and exit\n"
-        "  --help-config        print the documented key table (Markdown) and exit\n"
+        "  --help-config[=json] print the documented key table (Markdown, or JSON for tools) and exit\n"
         "  --help               this text\n"
         "\n"
         "LCM: publishes " TANK_CHANNEL_CONTROLLER_STATUS " every period and " TANK_CHANNEL_BUS_STATS
@@ -407,7 +407,7 @@ static const struct option options[] = {
     {"fis", required_argument, NULL, OPT_FIS},
     {"setpoint", required_argument, NULL, OPT_SETPOINT},
     {"rt", no_argument, NULL, OPT_RT},
-    {"help-config", no_argument, NULL, OPT_HELP_CONFIG},
+    {"help-config", optional_argument, NULL, OPT_HELP_CONFIG},
     {"print-config", no_argument, NULL, OPT_PRINT_CONFIG},
     {"help", no_argument, NULL, 'h'},
     {NULL, 0, NULL, 0},
@@ -458,7 +458,7 @@ int main(int argc, char **argv)
             rt = true;
             break;
         case OPT_HELP_CONFIG:
-            return tank_config_print_markdown(schema, stdout) == 0 ? 0 : 1;
+            return tank_config_print_help(schema, optarg, stdout);
         case OPT_PRINT_CONFIG:
             print_config = true;
             break;

@@ -56,7 +56,7 @@ static const char plant_usage[] =
     "  --seed N             seed of the sensors' noise (run.seed)\n"
     "  --h1 CM, --h2 CM     initial levels (model.h1_init, model.h2_init)\n"
     "  --print-config       print the effective configuration as INI and exit\n"
-    "  --help-config        print the key reference (Markdown) and exit\n"
+    "  --help-config[=json] print the key reference (Markdown, or JSON for tools) and exit\n"
     "  --help               this text\n"
     "Options (simulate): --input FILE, --output FILE ('-' = stdout), --h1, --h2, --config, --set, --model,\n"
     "  --period, --events (model keys only); the CSV formats are described in docs/plant.md.\n"
@@ -99,16 +99,26 @@ enum {
 };
 
 static const struct option plant_options[] = {
-    {"config", required_argument, NULL, OPT_CONFIG}, {"set", required_argument, NULL, OPT_SET},
-    {"iface", required_argument, NULL, OPT_IFACE},   {"lcm-url", required_argument, NULL, OPT_LCM_URL},
-    {"time", required_argument, NULL, OPT_TIME},     {"scale", required_argument, NULL, OPT_SCALE},
-    {"period", required_argument, NULL, OPT_PERIOD}, {"duration", required_argument, NULL, OPT_DURATION},
-    {"events", required_argument, NULL, OPT_EVENTS}, {"model", required_argument, NULL, OPT_MODEL},
-    {"seed", required_argument, NULL, OPT_SEED},     {"h1", required_argument, NULL, OPT_H1},
-    {"h2", required_argument, NULL, OPT_H2},         {"input", required_argument, NULL, OPT_INPUT},
-    {"output", required_argument, NULL, OPT_OUTPUT}, {"print-config", no_argument, NULL, OPT_PRINT_CONFIG},
-    {"stats", no_argument, NULL, OPT_STATS},         {"help-config", no_argument, NULL, OPT_HELP_CONFIG},
-    {"help", no_argument, NULL, OPT_HELP},           {NULL, 0, NULL, 0},
+    {"config", required_argument, NULL, OPT_CONFIG},
+    {"set", required_argument, NULL, OPT_SET},
+    {"iface", required_argument, NULL, OPT_IFACE},
+    {"lcm-url", required_argument, NULL, OPT_LCM_URL},
+    {"time", required_argument, NULL, OPT_TIME},
+    {"scale", required_argument, NULL, OPT_SCALE},
+    {"period", required_argument, NULL, OPT_PERIOD},
+    {"duration", required_argument, NULL, OPT_DURATION},
+    {"events", required_argument, NULL, OPT_EVENTS},
+    {"model", required_argument, NULL, OPT_MODEL},
+    {"seed", required_argument, NULL, OPT_SEED},
+    {"h1", required_argument, NULL, OPT_H1},
+    {"h2", required_argument, NULL, OPT_H2},
+    {"input", required_argument, NULL, OPT_INPUT},
+    {"output", required_argument, NULL, OPT_OUTPUT},
+    {"print-config", no_argument, NULL, OPT_PRINT_CONFIG},
+    {"stats", no_argument, NULL, OPT_STATS},
+    {"help-config", optional_argument, NULL, OPT_HELP_CONFIG},
+    {"help", no_argument, NULL, OPT_HELP},
+    {NULL, 0, NULL, 0},
 };
 
 /* Options that are shortcuts for one key. */
@@ -170,8 +180,8 @@ static int plant_parse_args(int argc, char **argv, plant_args_t *args)
             fputs(plant_usage, stdout);
             return PLANT_EXIT_OK;
         case OPT_HELP_CONFIG:
-            return tank_config_print_markdown(plant_config_schema(), stdout) == 0 ? PLANT_EXIT_OK
-                                                                                  : PLANT_EXIT_RUNTIME;
+            /* 0, 1 (write error) or 2 (unknown format): the same codes as PLANT_EXIT_*. */
+            return tank_config_print_help(plant_config_schema(), optarg, stdout);
         case ':':
             fprintf(stderr, "tank-plant: option '%s' needs a value; see tank-plant --help\n",
                     argv[optind - 1]);

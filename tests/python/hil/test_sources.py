@@ -5,7 +5,6 @@ from __future__ import annotations
 
 import json
 import re
-import subprocess
 from pathlib import Path
 
 import pytest
@@ -65,38 +64,87 @@ def test_limits_and_choices_come_from_the_processes_key_tables() -> None:
         config_doc.default_number("plant", "model.type")
 
 
-@pytest.mark.parametrize("process, exe", [("plant", "tank-plant"), ("controller", "tank-controller")])
-def test_key_tables_read_are_what_the_binaries_print(
-    process: str, exe: str, build_dir: Path, monkeypatch: pytest.MonkeyPatch, tmp_path: Path
-) -> None:
-    binary = build_dir / "bin" / exe
-    if not binary.exists():
-        pytest.skip(f"{binary} not built")
-    printed = tmp_path / f"config-{process}.md"
-    printed.write_text(
-        subprocess.run([str(binary), "--help-config"], capture_output=True, text=True, check=True).stdout
-    )
-    from_docs = config_doc.keys(process)
-    monkeypatch.setitem(config_doc.DOCS, process, printed)
-    config_doc.keys.cache_clear()
-    try:
-        assert config_doc.keys(process) == from_docs
-    finally:
-        monkeypatch.undo()
-        config_doc.keys.cache_clear()
+# | `key` | type | `default` | allowed | unit | run-time | description |  (docs/config-*.md, for people)
+_MD_SECTION = re.compile(r"^## \[([a-z0-9_]+)\]\s*$")
+_MD_ROW = re.compile(r"^\| `([a-z0-9_]+)` \| ([a-z]+) \| `?([^`|]*)`? \| ([^|]*) \| ([^|]*) \| (yes|no) \| ")
 
 
-def test_a_key_table_in_another_format_is_an_error(monkeypatch: pytest.MonkeyPatch, tmp_path: Path) -> None:
-    bad = tmp_path / "config-plant.md"
-    bad.write_text("# keys\n\n- rim1: 30\n")
-    monkeypatch.setitem(config_doc.DOCS, "plant", bad)
+def _markdown_rows(path: Path) -> dict[str, tuple[str, str, str, bool]]:
+    rows: dict[str, tuple[str, str, str, bool]] = {}
+    section = None
+    for line in path.read_text().splitlines():
+        m = _MD_SECTION.match(line)
+        if m:
+            section = m.group(1)
+        m = _MD_ROW.match(line)
+        if m and section is not None:
+            rows[f"{section}.{m.group(1)}"] = (m.group(2), m.group(3).strip(), m.group(5).strip(), m.group(6) == "yes")
+    return rows
+
+
+@pytest.mark.parametrize("process", ["plant", "controller"])
+def test_key_tables_are_the_binaries_json_and_match_the_committed_docs(process: str) -> None:
+    if not config_doc.executable(process).exists():
+        pytest.skip(f"{config_doc.executable(process)} not built")
+    config_doc.keys.cache_clear()
+    table = config_doc.keys(process)
+    # Every key of the Markdown reference is in the JSON with the same type, default, unit and run-time flag.
+    md = _markdown_rows(REPO / "docs" / f"config-{process}.md")
+    assert md and list(md) == list(table)
+    for name, (type_, default, unit, runtime) in md.items():
+        k = table[name]
+        assert (k.type, k.default if k.default else "(empty)", k.unit, k.runtime) == (type_, default, unit, runtime)
+        if k.type == "enum":
+            assert k.choices is not None and ", ".join(k.choices) == k.allowed
+        if k.type in ("double", "int") and k.minimum is not None and k.maximum is not None:
+            assert k.minimum <= k.maximum
+
+
+def test_the_auto_keyword_of_a_double_key_is_in_the_table() -> None:
+    if not config_doc.executable("controller").exists():
+        pytest.skip("tank-controller not built")
+    tt = config_doc.key("controller", "pid.tt")
+    assert (tt.type, tt.default, tt.auto_word, tt.unit) == ("double", "auto", "auto", "s")
+    assert tt.minimum == 0.001 and tt.maximum == 1000.0
+    with pytest.raises(config_doc.ConfigDocError, match="defaults to 'auto', not a number"):
+        config_doc.default_number("controller", "pid.tt")
+
+
+def test_missing_executables_are_a_clear_error(monkeypatch: pytest.MonkeyPatch, tmp_path: Path) -> None:
+    monkeypatch.setenv("TANK_BUILD_DIR", str(tmp_path))
     config_doc.keys.cache_clear()
     try:
-        with pytest.raises(config_doc.ConfigDocError, match="no key rows found"):
+        with pytest.raises(config_doc.ConfigDocError, match=r"tank-plant: not built; .*scripts/setup"):
             config_doc.keys("plant")
     finally:
         monkeypatch.undo()
         config_doc.keys.cache_clear()
+
+
+def test_a_failing_or_changed_executable_is_an_error(monkeypatch: pytest.MonkeyPatch, tmp_path: Path) -> None:
+    bin_dir = tmp_path / "bin"
+    bin_dir.mkdir()
+    fake = bin_dir / "tank-plant"
+    monkeypatch.setenv("TANK_BUILD_DIR", str(tmp_path))
+    try:
+        fake.write_text("#!/bin/sh\necho 'tank-plant: unknown option' >&2\nexit 2\n")
+        fake.chmod(0o755)
+        config_doc.keys.cache_clear()
+        with pytest.raises(config_doc.ConfigDocError, match="exit status 2: tank-plant: unknown option"):
+            config_doc.keys("plant")
+        fake.write_text("#!/bin/sh\necho '# keys'\n")
+        config_doc.keys.cache_clear()
+        with pytest.raises(config_doc.ConfigDocError, match="not the JSON key table"):
+            config_doc.keys("plant")
+    finally:
+        monkeypatch.undo()
+        config_doc.keys.cache_clear()
+    with pytest.raises(config_doc.ConfigDocError, match="no keys found"):
+        config_doc.parse('{"program": "tank-plant", "keys": []}', "test")
+    with pytest.raises(config_doc.ConfigDocError, match="lacks one of"):
+        config_doc.parse('{"keys": [{"section": "model", "key": "rim1"}]}', "test")
+    with pytest.raises(ValueError, match="allowed: plant, controller"):
+        config_doc.executable("hmi")
 
 
 def test_telemetry_columns_are_derived_in_todays_order() -> None:
