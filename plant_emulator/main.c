@@ -58,7 +58,7 @@ static const char plant_usage[] =
     "  --seed N             seed of the sensors' noise (run.seed)\n"
     "  --h1 CM, --h2 CM     initial levels (model.h1_init, model.h2_init)\n"
     "  --print-config       print the effective configuration as INI and exit\n"
-    "  --help-config        print the key reference (Markdown) and exit\n"
+    "  --help-config[=json] print the key reference (Markdown, or JSON for tools) and exit\n"
     "  --help               this text\n"
     "Options (simulate): --input FILE, --output FILE ('-' = stdout), --h1, --h2, --config, --set, --model,\n"
     "  --period, --events (model keys only); the CSV formats are described in docs/plant.md.\n"
@@ -119,7 +119,7 @@ static const struct option plant_options[] = {
     {"seed", required_argument, NULL, OPT_SEED},     {"h1", required_argument, NULL, OPT_H1},
     {"h2", required_argument, NULL, OPT_H2},         {"input", required_argument, NULL, OPT_INPUT},
     {"output", required_argument, NULL, OPT_OUTPUT}, {"print-config", no_argument, NULL, OPT_PRINT_CONFIG},
-    {"stats", no_argument, NULL, OPT_STATS},         {"help-config", no_argument, NULL, OPT_HELP_CONFIG},
+    {"stats", no_argument, NULL, OPT_STATS},         {"help-config", optional_argument, NULL, OPT_HELP_CONFIG},
     {"help", no_argument, NULL, OPT_HELP},           {"json", no_argument, NULL, OPT_JSON},
     {NULL, 0, NULL, 0},
 };
@@ -190,8 +190,8 @@ static int plant_parse_args(int argc, char **argv, plant_args_t *args)
             fputs(plant_usage, stdout);
             return PLANT_EXIT_OK;
         case OPT_HELP_CONFIG:
-            return tank_config_print_markdown(plant_config_schema(), stdout) == 0 ? PLANT_EXIT_OK
-                                                                                  : PLANT_EXIT_RUNTIME;
+            /* 0, 1 (write error) or 2 (unknown format): the same codes as PLANT_EXIT_*. */
+            return tank_config_print_help(plant_config_schema(), optarg, stdout);
         case ':':
             fprintf(stderr, "tank-plant: option '%s' needs a value; see tank-plant --help\n",
                     argv[optind - 1]);
@@ -357,7 +357,8 @@ typedef struct {
 static plant_bus_result_t plant_io_send(void *user, const struct can_frame *frame)
 {
     plant_io_t *io = user;
-    switch (can_bus_send(&io->bus, frame)) {
+    /* A failure stops the runner, whose message names the frame. */
+    switch (can_bus_send(&io->bus, frame, NULL)) {
     case CAN_BUS_OK:
         return PLANT_BUS_SENT;
     case CAN_BUS_DROPPED:
@@ -408,11 +409,12 @@ static void plant_io_bus_stats(void *user, const tankhil_bus_stats_t *msg)
 }
 
 /* Receives every queued frame. Returns false when the bus failed (message printed). */
-static bool plant_drain_bus(plant_io_t *io, plant_runner_t *runner, plant_runner_status_t *st)
+static bool plant_drain_bus(plant_io_t *io, plant_runner_t *runner, plant_runner_status_t *st,
+                            tank_error_t *run_err)
 {
     for (;;) {
         struct can_frame frame;
-        const can_bus_status_t rs = can_bus_recv(&io->bus, &frame, NULL, 0);
+        const can_bus_status_t rs = can_bus_recv(&io->bus, &frame, NULL, 0, NULL);
         if (rs == CAN_BUS_TIMEOUT) {
             return true;
         }
@@ -423,7 +425,7 @@ static bool plant_drain_bus(plant_io_t *io, plant_runner_t *runner, plant_runner
             fprintf(stderr, "tank-plant: receiving on %s failed: %s\n", io->bus.ifname, can_bus_strerror(rs));
             return false;
         }
-        *st = plant_runner_on_frame(runner, &frame);
+        *st = plant_runner_on_frame(runner, &frame, run_err);
         if (*st != PLANT_RUNNER_OK || plant_runner_done(runner)) {
             return true;
         }
@@ -433,20 +435,19 @@ static bool plant_drain_bus(plant_io_t *io, plant_runner_t *runner, plant_runner
 static int plant_loop(plant_io_t *io, plant_runner_t *runner, bool lockstep)
 {
     int timer_fd = -1;
-    if (!lockstep) {
-        timer_fd = tank_clock_timerfd_open();
-        if (timer_fd < 0) {
-            fprintf(stderr, "tank-plant: timerfd_create failed: %s\n", strerror(-timer_fd));
-            return PLANT_EXIT_RUNTIME;
-        }
+    tank_error_t clock_err;
+    if (!lockstep && tank_clock_timerfd_open(&timer_fd, &clock_err) != TANK_CLOCK_OK) {
+        fprintf(stderr, "tank-plant: %s\n", clock_err.message);
+        return PLANT_EXIT_RUNTIME;
     }
     int exit_code = PLANT_EXIT_OK;
     plant_runner_status_t st = PLANT_RUNNER_OK;
+    tank_error_t run_err;
     while (!tank_cli_stop_requested() && st == PLANT_RUNNER_OK && !plant_runner_done(runner)) {
         if (timer_fd >= 0) {
-            const int rc = tank_clock_timerfd_arm(timer_fd, plant_runner_next_deadline_us(runner));
-            if (rc < 0) {
-                fprintf(stderr, "tank-plant: timerfd_settime failed: %s\n", strerror(-rc));
+            if (tank_clock_timerfd_arm(timer_fd, plant_runner_next_deadline_us(runner), &clock_err) !=
+                TANK_CLOCK_OK) {
+                fprintf(stderr, "tank-plant: %s\n", clock_err.message);
                 exit_code = PLANT_EXIT_RUNTIME;
                 break;
             }
@@ -469,22 +470,22 @@ static int plant_loop(plant_io_t *io, plant_runner_t *runner, bool lockstep)
             exit_code = PLANT_EXIT_RUNTIME;
             break;
         }
-        if ((fds[0].revents & POLLIN) && !plant_drain_bus(io, runner, &st)) {
+        if ((fds[0].revents & POLLIN) && !plant_drain_bus(io, runner, &st, &run_err)) {
             exit_code = PLANT_EXIT_RUNTIME;
             break;
         }
         if (st == PLANT_RUNNER_OK && timer_fd >= 0 && (fds[1].revents & POLLIN)) {
-            const int64_t acked = tank_clock_timerfd_ack(timer_fd);
-            if (acked < 0) {
-                fprintf(stderr, "tank-plant: reading the timerfd failed: %s\n", strerror((int)-acked));
+            uint64_t expirations = 0;
+            if (tank_clock_timerfd_ack(timer_fd, &expirations, &clock_err) != TANK_CLOCK_OK) {
+                fprintf(stderr, "tank-plant: %s\n", clock_err.message);
                 exit_code = PLANT_EXIT_RUNTIME;
                 break;
             }
-            st = plant_runner_poll(runner);
+            st = plant_runner_poll(runner, &run_err);
         }
     }
     if (st != PLANT_RUNNER_OK) {
-        fprintf(stderr, "tank-plant: %s\n", plant_runner_error(runner));
+        fprintf(stderr, "tank-plant: %s\n", run_err.message);
         exit_code = PLANT_EXIT_RUNTIME;
     }
     if (timer_fd >= 0) {
@@ -526,11 +527,12 @@ static int plant_run_main(const plant_args_t *args, const plant_config_t *cfg)
             .clock = tank_clock_monotonic(),
             .events = &events,
         };
-        if (plant_runner_init(runner, &rc) != PLANT_RUNNER_OK) {
-            fprintf(stderr, "tank-plant: %s\n", plant_runner_error(runner));
+        tank_error_t run_err;
+        if (plant_runner_init(runner, &rc, &run_err) != PLANT_RUNNER_OK) {
+            fprintf(stderr, "tank-plant: %s\n", run_err.message);
             exit_code = PLANT_EXIT_USAGE;
-        } else if (plant_runner_start(runner) != PLANT_RUNNER_OK) {
-            fprintf(stderr, "tank-plant: %s\n", plant_runner_error(runner));
+        } else if (plant_runner_start(runner, &run_err) != PLANT_RUNNER_OK) {
+            fprintf(stderr, "tank-plant: %s\n", run_err.message);
         } else {
             exit_code = plant_loop(&io, runner, cfg->time.mode == PLANT_TIME_LOCKSTEP);
         }

@@ -89,10 +89,10 @@ static void test_jacobian_matches_model_rhs(void **state)
     for (size_t k = 0; k < sizeof h2s / sizeof h2s[0]; k++) {
         const tank_linearization_t lin = linearize_ok(&cfg, h2s[k]);
         tank_model_t m;
-        assert_int_equal(tank_model_init(&m, &cfg), TANK_MODEL_OK);
+        assert_int_equal(tank_model_init(&m, &cfg, NULL), TANK_MODEL_OK);
         const double x0[3] = {lin.h1_cm, lin.h2_cm, lin.qp_cm3s};
         const double u0[3] = {lin.qp_cm3s, 0.0, 0.0};
-        assert_int_equal(tank_model_set_inputs(&m, u0[0], u0[1], u0[2]), TANK_MODEL_OK);
+        assert_int_equal(tank_model_set_inputs(&m, u0[0], u0[1], u0[2], NULL), TANK_MODEL_OK);
         /* The point is a steady state of the model: f(x0, u0) = 0. */
         double f0[3];
         assert_int_equal(tank_analysis_rhs(&m, x0, f0), TANK_MODEL_OK);
@@ -118,7 +118,7 @@ static void test_jacobian_matches_model_rhs(void **state)
         for (int j = 0; j < 3; j++) {
             double u[3] = {u0[0], u0[1], u0[2]};
             u[j] += 1.0;
-            assert_int_equal(tank_model_set_inputs(&m, u[0], u[1], u[2]), TANK_MODEL_OK);
+            assert_int_equal(tank_model_set_inputs(&m, u[0], u[1], u[2], NULL), TANK_MODEL_OK);
             double f1[3];
             assert_int_equal(tank_analysis_rhs(&m, x0, f1), TANK_MODEL_OK);
             for (int i = 0; i < 3; i++) {
