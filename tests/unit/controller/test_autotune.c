@@ -137,8 +137,8 @@ static loop_t *loop_new(bool paper, double h2_cm, const char *const *sets)
     l->pc.h1_init_cm = h1;
     l->pc.h2_init_cm = h2_cm;
     l->pc.qp_init_cm3s = qp;
-    if (tank_model_init(&l->plant, &l->pc) != TANK_MODEL_OK) {
-        fail_msg("tank_model_init: %s", tank_model_last_error(&l->plant));
+    if (tank_model_init(&l->plant, &l->pc, &err) != TANK_MODEL_OK) {
+        fail_msg("tank_model_init: %s", err.message);
     }
     l->plant_up = true;
     const controller_bus_t bus = {.send_pump_cmd = rec_pump_cmd,
@@ -180,9 +180,10 @@ static double loop_period(loop_t *l)
 {
     assert_int_equal(controller_step(&l->ctrl, l->now_us), CONTROLLER_OK);
     const double u = l->bus.enable ? l->bus.flow : 0.0;
-    if (tank_model_set_inputs(&l->plant, u, 0.0, 0.0) != TANK_MODEL_OK ||
-        tank_model_advance(&l->plant, PERIOD_S) != TANK_MODEL_OK) {
-        fail_msg("plant: %s", tank_model_last_error(&l->plant));
+    tank_error_t err;
+    if (tank_model_set_inputs(&l->plant, u, 0.0, 0.0, &err) != TANK_MODEL_OK ||
+        tank_model_advance(&l->plant, PERIOD_S, &err) != TANK_MODEL_OK) {
+        fail_msg("plant: %s", err.message);
     }
     l->now_us += PERIOD_US;
     nodes_report(l);
