@@ -103,6 +103,9 @@ string(APPEND tank_channels_h "\n#endif\n")
 set(TANK_CHANNELS_DIR ${CMAKE_BINARY_DIR}/protocol/channels)
 file(CONFIGURE OUTPUT ${TANK_CHANNELS_DIR}/tank_channels.h CONTENT "${tank_channels_h}" @ONLY)
 
+# Targets in other folders (the fuzz targets) that compile protocol sources wait for the generated headers.
+add_custom_target(tank_rig_generated DEPENDS ${TANK_RIG_GEN_DIR}/tank_rig.h ${TANK_RIG_GEN_DIR}/tank_rig_allowed.h)
+
 add_library(tank_protocol STATIC e2e.c rig.c rig_rx.c can_bus.c rig_telemetry.c rig_text.c candump_log.c
                               ${TANK_RIG_GEN_DIR}/tank_rig_allowed.h)
 target_include_directories(tank_protocol PUBLIC ${CMAKE_CURRENT_SOURCE_DIR} ${TANK_CHANNELS_DIR})
