@@ -71,6 +71,8 @@ const char *tank_config_type_name(tank_config_type_t type)
         return "enum";
     case TANK_CONFIG_STRING:
         return "string";
+    case TANK_CONFIG_DOUBLE_LIST:
+        return "list";
     }
     return "?";
 }
@@ -121,8 +123,64 @@ const char *tank_config_format_allowed(const tank_config_key_t *key, char *buf, 
     case TANK_CONFIG_STRING:
         tank_config_append(buf, size, "at most %zu characters", key->size - 1);
         break;
+    case TANK_CONFIG_DOUBLE_LIST:
+        tank_config_append(buf, size, "1 .. %d comma-separated numbers, each %.10g .. %.10g%s%s",
+                           TANK_CONFIG_LIST_MAX, key->min, key->max, sep, unit);
+        break;
     }
     return buf;
+}
+
+/* A DOUBLE_LIST value: "x1, x2, ..." or "[x1, x2, ...]", 1 .. TANK_CONFIG_LIST_MAX finite numbers in
+ * [min, max]. Into *out when out is not NULL; else only checked. */
+static tank_config_status_t parse_list(const tank_config_key_t *key, const char *text, tank_config_list_t *out,
+                                       char *problem, size_t problem_size)
+{
+    tank_config_list_t list = {.n = 0};
+    const char *p = text;
+    const size_t len = strlen(text);
+    const bool bracketed = len >= 2 && text[0] == '[' && text[len - 1] == ']';
+    const char *end_all = bracketed ? text + len - 1 : text + len;
+    if (bracketed) {
+        p++;
+    }
+    for (;;) {
+        while (p < end_all && isspace((unsigned char)*p)) {
+            p++;
+        }
+        char *end = NULL;
+        errno = 0;
+        const double v = strtod(p, &end);
+        if (end == p || end > end_all || !isfinite(v)) {
+            (void)snprintf(problem, problem_size, "element %zu is not a number", list.n + 1);
+            return TANK_CONFIG_ERR_BAD_VALUE;
+        }
+        if (list.n == TANK_CONFIG_LIST_MAX) {
+            (void)snprintf(problem, problem_size, "more than %d elements", TANK_CONFIG_LIST_MAX);
+            return TANK_CONFIG_ERR_BAD_VALUE;
+        }
+        if (v < key->min || v > key->max || errno == ERANGE) {
+            (void)snprintf(problem, problem_size, "element %zu out of range", list.n + 1);
+            return TANK_CONFIG_ERR_RANGE;
+        }
+        list.v[list.n++] = v;
+        p = end;
+        while (p < end_all && isspace((unsigned char)*p)) {
+            p++;
+        }
+        if (p == end_all) {
+            break;
+        }
+        if (*p != ',') {
+            (void)snprintf(problem, problem_size, "expected ',' after element %zu", list.n);
+            return TANK_CONFIG_ERR_BAD_VALUE;
+        }
+        p++;
+    }
+    if (out != NULL) {
+        *out = list;
+    }
+    return TANK_CONFIG_OK;
 }
 
 /* Parses text for key into *out (and checks it), or fills problem with "<problem>". */
@@ -186,6 +244,9 @@ static tank_config_status_t parse_value(const tank_config_key_t *key, const char
         }
         return TANK_CONFIG_OK;
     }
+    case TANK_CONFIG_DOUBLE_LIST:
+        /* Checked only: tank_config_store_value parses it into the field (the union has no list). */
+        return parse_list(key, text, NULL, problem, problem_size);
     }
     (void)snprintf(problem, problem_size, "bad type in key table");
     return TANK_CONFIG_ERR_SCHEMA;
@@ -212,6 +273,14 @@ void tank_config_store_value(const tank_config_key_t *key, void *cfg, const tank
         /* Length checked by parse_value against key->size. */
         const size_t len = strlen(text);
         memcpy(field, text, len + 1);
+        break;
+    }
+    case TANK_CONFIG_DOUBLE_LIST: {
+        /* Checked by parse_value already, so this parse succeeds. */
+        tank_config_list_t list = {.n = 0};
+        char problem[96];
+        (void)parse_list(key, text, &list, problem, sizeof problem);
+        memcpy(field, &list, sizeof list);
         break;
     }
     }
@@ -341,8 +410,12 @@ static tank_config_status_t check_key_entry(const tank_config_key_t *key, tank_e
     case TANK_CONFIG_STRING:
         want = key->size > 0 ? key->size : 1;
         break;
+    case TANK_CONFIG_DOUBLE_LIST:
+        want = sizeof(tank_config_list_t);
+        break;
     }
-    const bool numeric = key->type == TANK_CONFIG_DOUBLE || key->type == TANK_CONFIG_INT;
+    const bool list = key->type == TANK_CONFIG_DOUBLE_LIST;
+    const bool numeric = key->type == TANK_CONFIG_DOUBLE || key->type == TANK_CONFIG_INT || list;
     const char *problem = NULL;
     if (want == 0) {
         problem = "unknown type";
@@ -354,6 +427,8 @@ static tank_config_status_t check_key_entry(const tank_config_key_t *key, tank_e
         problem = "enum without names";
     } else if (numeric && !(key->min <= key->max)) {
         problem = "min > max";
+    } else if (list && key->runtime) {
+        problem = "a list key cannot be run-time";
     }
     if (problem != NULL) {
         tank_error_set(err, "key table: [%s] %s (%s): %s", key->section != NULL ? key->section : "?",
@@ -583,6 +658,15 @@ const char *tank_config_format_value(const tank_config_key_t *key, const void *c
     case TANK_CONFIG_STRING:
         (void)snprintf(buf, size, "%.*s", (int)(key->size - 1), (const char *)field);
         break;
+    case TANK_CONFIG_DOUBLE_LIST: {
+        tank_config_list_t v;
+        memcpy(&v, field, sizeof v);
+        buf[0] = '\0';
+        for (size_t i = 0; i < v.n && i < TANK_CONFIG_LIST_MAX; i++) {
+            tank_config_append(buf, size, "%s%.17g", i > 0 ? ", " : "", v.v[i]);
+        }
+        break;
+    }
     }
     return buf;
 }

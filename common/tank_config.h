@@ -15,6 +15,9 @@
  *   TANK_CONFIG_BOOL   -> bool        true|false|1|0|yes|no|on|off (case-insensitive)
  *   TANK_CONFIG_ENUM   -> int         index into names (a NULL-terminated list; exact, case-sensitive)
  *   TANK_CONFIG_STRING -> char[size]  at most size - 1 characters
+ *   TANK_CONFIG_DOUBLE_LIST -> tank_config_list_t  1 .. TANK_CONFIG_LIST_MAX numbers separated by commas,
+ *                      optionally in brackets ("5, 9, 15" or "[5, 9, 15]"), each in [min, max]; start-time
+ *                      only (a list key may not be run-time)
  *
  * Errors: each call returns a tank_config_status_t and fills the caller's tank_error_t (tank_error.h; may be
  * NULL) with the file and 1-based line (file "" for --set, shortcuts and defaults, whose origin starts the
@@ -44,7 +47,15 @@ typedef enum {
     TANK_CONFIG_BOOL = 2,
     TANK_CONFIG_ENUM = 3,
     TANK_CONFIG_STRING = 4,
+    TANK_CONFIG_DOUBLE_LIST = 5,
 } tank_config_type_t;
+
+/* Storage of a TANK_CONFIG_DOUBLE_LIST key: v[0 .. n-1] in the order written. */
+#define TANK_CONFIG_LIST_MAX 8
+typedef struct {
+    size_t n;
+    double v[TANK_CONFIG_LIST_MAX];
+} tank_config_list_t;
 
 typedef enum {
     TANK_CONFIG_OK = 0,
@@ -68,8 +79,8 @@ typedef struct {
     const char *section; /* e.g. "setpoint" */
     const char *key;     /* e.g. "h2" */
     tank_config_type_t type;
-    double min;               /* DOUBLE/INT: inclusive lower bound (-HUGE_VAL: none) */
-    double max;               /* DOUBLE/INT: inclusive upper bound (HUGE_VAL: none) */
+    double min;               /* DOUBLE/INT/DOUBLE_LIST (each element): inclusive lower bound (-HUGE_VAL: none) */
+    double max;               /* DOUBLE/INT/DOUBLE_LIST (each element): inclusive upper bound (HUGE_VAL: none) */
     const char *const *names; /* ENUM: NULL-terminated allowed names; the value stored is the index */
     const char *unit;         /* physical unit for docs and messages ("cm", "s", "cm^3/s"), "" if none */
     const char *default_text; /* default value, written as in a file */

@@ -36,7 +36,14 @@ int tank_config_print_markdown(const tank_config_schema_t *schema, FILE *out)
         }
         char allowed[TANK_ERROR_MESSAGE_MAX / 2];
         (void)tank_config_format_allowed(key, allowed, sizeof allowed);
-        if (key->type == TANK_CONFIG_DOUBLE || key->type == TANK_CONFIG_INT) {
+        if (key->type == TANK_CONFIG_DOUBLE_LIST) {
+            /* The unit ends the text ("... each 0 .. 30 cm"); a search could hit a letter of the words. */
+            const size_t n = strlen(allowed);
+            const size_t u = key->unit != NULL ? strlen(key->unit) : 0;
+            if (u > 0 && n > u && strcmp(allowed + n - u, key->unit) == 0) {
+                allowed[n - u - 1] = '\0';
+            }
+        } else if (key->type == TANK_CONFIG_DOUBLE || key->type == TANK_CONFIG_INT) {
             /* The unit has its own column. */
             char *unit_at = key->unit != NULL && key->unit[0] != '\0' ? strstr(allowed, key->unit) : NULL;
             if (unit_at != NULL && unit_at > allowed) {

@@ -504,6 +504,143 @@ static void test_events_file_missing(void **state)
     assert_string_equal(err_text(&err), "/nonexistent/ev.txt: cannot open: No such file or directory");
 }
 
+/* ---- TANK_CONFIG_DOUBLE_LIST (a gain schedule's columns) ---- */
+
+typedef struct {
+    tank_config_list_t h2;
+    double kp;
+} list_cfg_t;
+
+static const tank_config_key_t list_keys[] = {
+    {.section = "schedule",
+     .key = "h2",
+     .type = TANK_CONFIG_DOUBLE_LIST,
+     .min = 0.0,
+     .max = 30.0,
+     .unit = "cm",
+     .default_text = "5, 9, 15",
+     .help = "operating points",
+     TANK_CONFIG_FIELD(list_cfg_t, h2)},
+    {.section = "schedule",
+     .key = "kp",
+     .type = TANK_CONFIG_DOUBLE,
+     .min = 0.0,
+     .max = 10.0,
+     .unit = "s",
+     .default_text = "1",
+     .runtime = true,
+     .help = "a run-time key",
+     TANK_CONFIG_FIELD(list_cfg_t, kp)},
+};
+
+static const tank_config_schema_t list_schema = {
+    .program = "list-prog",
+    .intro = "",
+    .keys = list_keys,
+    .n_keys = sizeof list_keys / sizeof list_keys[0],
+};
+
+static void test_list_values(void **state)
+{
+    (void)state;
+    list_cfg_t cfg;
+    memset(&cfg, 0xA5, sizeof cfg);
+    tank_error_t err;
+    assert_int_equal(tank_config_defaults(&list_schema, &cfg, &err), TANK_CONFIG_OK);
+    assert_int_equal(cfg.h2.n, 3);
+    assert_double_near(cfg.h2.v[0], 5.0, 0.0);
+    assert_double_near(cfg.h2.v[2], 15.0, 0.0);
+    assert_int_equal(tank_config_load_string(&list_schema, &cfg, "l.ini", "[schedule]\nh2 = [3,4.5 , 30]\n", &err),
+                     TANK_CONFIG_OK);
+    assert_int_equal(cfg.h2.n, 3);
+    assert_double_near(cfg.h2.v[1], 4.5, 0.0);
+    assert_double_near(cfg.h2.v[2], 30.0, 0.0);
+    assert_int_equal(tank_config_set(&list_schema, &cfg, "schedule.h2=0,1,2,3,4,5,6,7", &err), TANK_CONFIG_OK);
+    assert_int_equal(cfg.h2.n, 8);
+    assert_int_equal(tank_config_set(&list_schema, &cfg, "schedule.h2=12", &err), TANK_CONFIG_OK);
+    assert_int_equal(cfg.h2.n, 1);
+    assert_double_near(cfg.h2.v[0], 12.0, 0.0);
+    /* Round trip through the text form. */
+    assert_int_equal(tank_config_set(&list_schema, &cfg, "schedule.h2=0.1, 9, 15", &err), TANK_CONFIG_OK);
+    char buf[TANK_CONFIG_LINE_MAX];
+    const tank_config_key_t *key = tank_config_find(&list_schema, "schedule", "h2");
+    assert_string_equal(tank_config_format_value(key, &cfg, buf, sizeof buf), "0.10000000000000001, 9, 15");
+    list_cfg_t again = cfg;
+    char assignment[TANK_CONFIG_LINE_MAX + 16];
+    (void)snprintf(assignment, sizeof assignment, "schedule.h2=%s", buf);
+    assert_int_equal(tank_config_set(&list_schema, &again, assignment, &err), TANK_CONFIG_OK);
+    assert_memory_equal(&again.h2, &cfg.h2, sizeof cfg.h2);
+    assert_string_equal(tank_config_format_allowed(key, buf, sizeof buf),
+                        "1 .. 8 comma-separated numbers, each 0 .. 30 cm");
+}
+
+static void test_list_errors(void **state)
+{
+    (void)state;
+    list_cfg_t cfg;
+    tank_error_t err;
+    assert_int_equal(tank_config_defaults(&list_schema, &cfg, &err), TANK_CONFIG_OK);
+    const struct {
+        const char *value;
+        tank_config_status_t st;
+        const char *problem;
+    } bad[] = {
+        {"", TANK_CONFIG_ERR_BAD_VALUE, "element 1 is not a number"},
+        {"[]", TANK_CONFIG_ERR_BAD_VALUE, "element 1 is not a number"},
+        {"5, x", TANK_CONFIG_ERR_BAD_VALUE, "element 2 is not a number"},
+        {"5,", TANK_CONFIG_ERR_BAD_VALUE, "element 2 is not a number"},
+        {"5 9", TANK_CONFIG_ERR_BAD_VALUE, "expected ',' after element 1"},
+        {"[5, 9", TANK_CONFIG_ERR_BAD_VALUE, "element 1 is not a number"},
+        {"5, 31", TANK_CONFIG_ERR_RANGE, "element 2 out of range"},
+        {"5, nan", TANK_CONFIG_ERR_BAD_VALUE, "element 2 is not a number"},
+        {"0,1,2,3,4,5,6,7,8", TANK_CONFIG_ERR_BAD_VALUE, "more than 8 elements"},
+    };
+    for (size_t i = 0; i < sizeof bad / sizeof bad[0]; i++) {
+        const list_cfg_t before = cfg;
+        char want[TANK_ERROR_MESSAGE_MAX];
+        (void)snprintf(want, sizeof want,
+                       "l.ini:2: [schedule] h2 = '%s': %s; allowed: 1 .. 8 comma-separated numbers, each 0 .. 30 "
+                       "cm",
+                       bad[i].value, bad[i].problem);
+        char text[128];
+        (void)snprintf(text, sizeof text, "[schedule]\nh2 = %s\n", bad[i].value);
+        assert_int_equal(tank_config_load_string(&list_schema, &cfg, "l.ini", text, &err), bad[i].st);
+        if (bad[i].value[0] != '\0') { /* inih passes an empty value too: same message */
+            assert_string_equal(err_text(&err), want);
+        }
+        assert_memory_equal(&cfg, &before, sizeof cfg);
+    }
+    /* Events: a list key is never run-time. */
+    tank_config_event_t storage[2];
+    tank_config_events_t events;
+    tank_config_events_init(&events, storage, 2);
+    assert_int_equal(tank_config_events_load_string(&events, &list_schema, "e.txt", "1 schedule.h2 5\n", &err),
+                     TANK_CONFIG_ERR_NOT_RUNTIME);
+}
+
+static void test_list_schema_and_markdown(void **state)
+{
+    (void)state;
+    tank_config_key_t keys[1] = {list_keys[0]};
+    keys[0].runtime = true;
+    const tank_config_schema_t s = {.program = "p", .intro = "", .keys = keys, .n_keys = 1};
+    list_cfg_t cfg;
+    tank_error_t err;
+    assert_int_equal(tank_config_defaults(&s, &cfg, &err), TANK_CONFIG_ERR_SCHEMA);
+    assert_string_equal(err_text(&err), "key table: [schedule] h2 (list): a list key cannot be run-time");
+    keys[0] = list_keys[0];
+    keys[0].size = sizeof(double);
+    assert_int_equal(tank_config_defaults(&s, &cfg, &err), TANK_CONFIG_ERR_SCHEMA);
+
+    char text[1024];
+    FILE *out = fmemopen(text, sizeof text, "w");
+    assert_non_null(out);
+    assert_int_equal(tank_config_print_markdown(&list_schema, out), 0);
+    assert_int_equal(fclose(out), 0);
+    assert_non_null(strstr(text, "| `h2` | list | `5, 9, 15` | 1 .. 8 comma-separated numbers, each 0 .. 30 | cm | no "
+                                 "| operating points |\n"));
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
@@ -520,6 +657,9 @@ int main(void)
         cmocka_unit_test(test_events_good),
         cmocka_unit_test(test_events_errors),
         cmocka_unit_test(test_events_file_missing),
+        cmocka_unit_test(test_list_values),
+        cmocka_unit_test(test_list_errors),
+        cmocka_unit_test(test_list_schema_and_markdown),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
 }
