@@ -102,6 +102,86 @@ static pid_config_t pid_config(const controller_config_t *cfg)
     return pc;
 }
 
+/* ---- scheduled PID and improved fuzzy PID: the [schedule] table ---- */
+
+/* The table from [schedule] and the scheduled PID: the [pid] structure with derivative on the measurement,
+ * setpoint weight schedule.b and the table's gains at the setpoint to start with. */
+static controller_status_t scheduled_init(controller_t *self, const controller_config_t *cfg, tank_error_t *err)
+{
+    const controller_schedule_config_t *s = &cfg->schedule;
+    tank_error_t why;
+    if (gain_schedule_init(&self->schedule, s->h2_cm.v, s->h2_cm.n, s->kp.v, s->kp.n, s->ki.v, s->ki.n, s->kd.v,
+                           s->kd.n, &why) != GAIN_SCHEDULE_OK) {
+        tank_error_set(err, "[schedule]: %s", why.message);
+        return CONTROLLER_ERR_CONFIG;
+    }
+    pid_config_t pc = pid_config(cfg);
+    const pid_gains_t g = gain_schedule_lookup(&self->schedule, cfg->setpoint.h2_cm);
+    pc.kp = g.kp;
+    pc.ki = g.ki;
+    pc.kd = g.kd;
+    pc.b = s->b;
+    pc.deriv = PID_DERIV_ON_MEASUREMENT;
+    const pid_status_t ps = pid_init(&self->sched_pid, &pc);
+    if (ps != PID_OK) {
+        tank_error_set(err, "[schedule]: %s", pid_strerror(ps));
+        return CONTROLLER_ERR_CONFIG;
+    }
+    return CONTROLLER_OK;
+}
+
+/* The improved rule base: the .fis gives factors on the [schedule] gains from normalised E and CE. */
+static void improved_fuzzy_config(const controller_t *self, const controller_config_t *cfg, fuzzy_pid_config_t *fc)
+{
+    const pid_gains_t g = gain_schedule_lookup(&self->schedule, cfg->setpoint.h2_cm);
+    fc->gains_mode = FUZZY_PID_GAINS_RELATIVE;
+    fc->e_scale_min_cm = cfg->fuzzy.e_scale_min_cm;
+    fc->ce_time_s = cfg->fuzzy.ce_time_s;
+    fc->pid.b = cfg->fuzzy.b;
+    fc->pid.kp = g.kp;
+    fc->pid.ki = g.ki;
+    fc->pid.kd = g.kd;
+}
+
+static bool improved_fuzzy(const controller_t *self)
+{
+    return self->cfg.fuzzy.rule_base == CONTROLLER_RULE_BASE_IMPROVED;
+}
+
+/* The scheduled gains at the measured level y into algorithm a (scheduled PID: retuned bumplessly; improved
+ * fuzzy PID: its base gains). Nothing for the other algorithms. */
+static bool schedule_apply(controller_t *self, controller_algorithm_t a, double y, pid_retune_t retune)
+{
+    if (a == CONTROLLER_ALGORITHM_SCHEDULED_PID) {
+        const pid_gains_t g = gain_schedule_lookup(&self->schedule, y);
+        return pid_set_gains(&self->sched_pid, &g, retune) == PID_OK;
+    }
+    if (a == CONTROLLER_ALGORITHM_FUZZY && improved_fuzzy(self)) {
+        const pid_gains_t g = gain_schedule_lookup(&self->schedule, y);
+        return fuzzy_pid_set_base(&self->fuzzy, &g) == FUZZY_PID_OK;
+    }
+    return true;
+}
+
+/* ---- feedforward (control.feedforward) ---- */
+
+/* The steady-state pump flow of setpoint r (limited to the pump), and algorithm a's output range shifted by
+ * it so that its anti-windup sees the limits of the sum. */
+static double feedforward_prepare(controller_t *self, controller_algorithm_t a, double r)
+{
+    const double qmax = self->cfg.pump.q_max_cm3s;
+    const double ff = fmin(controller_config_steady_flow_cm3s(&self->cfg.rig, r), qmax);
+    /* Finite limits with min < max (ff in [0, qmax], qmax >= 1): cannot fail. */
+    if (a == CONTROLLER_ALGORITHM_FUZZY) {
+        (void)fuzzy_pid_set_output_limits(&self->fuzzy, -ff, qmax - ff);
+    } else if (a == CONTROLLER_ALGORITHM_SCHEDULED_PID) {
+        (void)pid_set_output_limits(&self->sched_pid, -ff, qmax - ff);
+    } else {
+        (void)pid_set_output_limits(&self->pid, -ff, qmax - ff);
+    }
+    return ff;
+}
+
 controller_status_t controller_init(controller_t *self, const controller_config_t *cfg,
                                     const fuzzy_config_t *fis, const controller_bus_t *bus, tank_error_t *err)
 {
@@ -132,6 +212,9 @@ controller_status_t controller_init(controller_t *self, const controller_config_
         tank_error_set(err, "[pid]: %s", pid_strerror(ps));
         return CONTROLLER_ERR_CONFIG;
     }
+    if (scheduled_init(self, cfg, err) != CONTROLLER_OK) {
+        return CONTROLLER_ERR_CONFIG;
+    }
     fuzzy_pid_config_t fc;
     fuzzy_pid_default_config(&fc);
     fc.pid.dt_s = cfg->time.period_s;
@@ -142,6 +225,9 @@ controller_status_t controller_init(controller_t *self, const controller_config_
     fc.gce = cfg->fuzzy.gce;
     fc.ce_filter_tf_s = cfg->fuzzy.ce_filter_s;
     fc.ki_min = cfg->fuzzy.ki_min;
+    if (cfg->fuzzy.rule_base == CONTROLLER_RULE_BASE_IMPROVED) {
+        improved_fuzzy_config(self, cfg, &fc);
+    }
     tank_error_t fe;
     if (fuzzy_pid_init(&self->fuzzy, &fc, &fe) != FUZZY_PID_OK) {
         tank_error_set(err, "[fuzzy]: %s", fe.message);
@@ -202,14 +288,32 @@ controller_status_t controller_request_setpoint(controller_t *self, double h2_cm
 
 static const char *algorithm_name(controller_algorithm_t a)
 {
-    return a == CONTROLLER_ALGORITHM_FUZZY ? "fuzzy" : "pid";
+    switch (a) {
+    case CONTROLLER_ALGORITHM_PID:
+        return "pid";
+    case CONTROLLER_ALGORITHM_FUZZY:
+        return "fuzzy";
+    case CONTROLLER_ALGORITHM_SCHEDULED_PID:
+        return "scheduled_pid";
+    }
+    return "?";
 }
 
-/* Starts algorithm a so that its next update with (r, y) outputs u (bumpless start/switch). */
+/* Starts algorithm a so that its next update with (r, y) outputs u (bumpless start/switch); with the
+ * feedforward on, the algorithm starts at u minus the feedforward of r. */
 static bool algorithm_reset(controller_t *self, controller_algorithm_t a, double r, double y, double u)
 {
+    if (self->cfg.control.feedforward) {
+        u -= feedforward_prepare(self, a, r);
+    }
+    if (!schedule_apply(self, a, y, PID_RETUNE_KEEP_INTEGRAL)) {
+        return false;
+    }
     if (a == CONTROLLER_ALGORITHM_FUZZY) {
         return fuzzy_pid_reset(&self->fuzzy, r, y, u) == FUZZY_PID_OK;
+    }
+    if (a == CONTROLLER_ALGORITHM_SCHEDULED_PID) {
+        return pid_reset(&self->sched_pid, r, y, u) == PID_OK;
     }
     return pid_reset(&self->pid, r, y, u) == PID_OK;
 }
@@ -217,8 +321,9 @@ static bool algorithm_reset(controller_t *self, controller_algorithm_t a, double
 controller_status_t controller_request_algorithm(controller_t *self, int algorithm, controller_report_t *done,
                                                  tank_error_t *err)
 {
-    if (algorithm != CONTROLLER_ALGORITHM_PID && algorithm != CONTROLLER_ALGORITHM_FUZZY) {
-        tank_error_set(err, "unknown algorithm %d; allowed: 0 (pid), 1 (fuzzy)", algorithm);
+    if (algorithm != CONTROLLER_ALGORITHM_PID && algorithm != CONTROLLER_ALGORITHM_FUZZY &&
+        algorithm != CONTROLLER_ALGORITHM_SCHEDULED_PID) {
+        tank_error_set(err, "unknown algorithm %d; allowed: 0 (pid), 1 (fuzzy), 2 (scheduled_pid)", algorithm);
         return refuse(done, CONTROLLER_ERR_ALGORITHM);
     }
     const controller_algorithm_t next = (controller_algorithm_t)algorithm;
@@ -325,11 +430,27 @@ static void sent(controller_t *self, controller_status_t rc, controller_status_t
     }
 }
 
+/* The active algorithm's output with the feedforward of r added: the algorithm's range is shifted by it
+ * (feedforward_prepare), so the sum stays in 0 .. q_max; the clamp only removes round-off. */
+static bool algorithm_update_ff(controller_t *self, double r, double y, double *u);
+
 /* Output of the active algorithm for (r, y); false on an algorithm error. */
 static bool algorithm_update(controller_t *self, double r, double y, double *u)
 {
     controller_telemetry_t *t = &self->telemetry;
+    if (self->algorithm == CONTROLLER_ALGORITHM_SCHEDULED_PID) {
+        if (!schedule_apply(self, self->algorithm, y, PID_RETUNE_BUMPLESS) ||
+            pid_update(&self->sched_pid, r, y, u) != PID_OK) {
+            return false;
+        }
+        t->gains = pid_get_gains(&self->sched_pid);
+        t->terms = pid_last_terms(&self->sched_pid);
+        return true;
+    }
     if (self->algorithm == CONTROLLER_ALGORITHM_FUZZY) {
+        if (!schedule_apply(self, self->algorithm, y, PID_RETUNE_BUMPLESS)) {
+            return false;
+        }
         fuzzy_pid_info_t info;
         if (fuzzy_pid_update(&self->fuzzy, r, y, u, &info) != FUZZY_PID_OK) {
             return false;
@@ -346,11 +467,27 @@ static bool algorithm_update(controller_t *self, double r, double y, double *u)
     return true;
 }
 
+static bool algorithm_update_ff(controller_t *self, double r, double y, double *u)
+{
+    const double ff = feedforward_prepare(self, self->algorithm, r);
+    double u_fb = 0.0;
+    if (!algorithm_update(self, r, y, &u_fb)) {
+        return false;
+    }
+    *u = fmin(fmax(ff + u_fb, 0.0), self->cfg.pump.q_max_cm3s);
+    return true;
+}
+
 static void algorithm_track(controller_t *self, double u)
 {
+    if (self->cfg.control.feedforward) {
+        u -= feedforward_prepare(self, self->algorithm, self->setpoint_cm);
+    }
     /* Tracking a finite value in range cannot fail. */
     if (self->algorithm == CONTROLLER_ALGORITHM_FUZZY) {
         (void)fuzzy_pid_track(&self->fuzzy, u);
+    } else if (self->algorithm == CONTROLLER_ALGORITHM_SCHEDULED_PID) {
+        (void)pid_track(&self->sched_pid, u);
     } else {
         (void)pid_track(&self->pid, u);
     }
@@ -382,7 +519,7 @@ controller_status_t controller_step(controller_t *self, uint64_t now_us)
     double u = 0.0;
     bool enable = false;
     if (out.pump_allowed) {
-        if (algorithm_update(self, r, y, &u)) {
+        if (self->cfg.control.feedforward ? algorithm_update_ff(self, r, y, &u) : algorithm_update(self, r, y, &u)) {
             enable = true;
         } else {
             /* Shown at once; the supervisor goes to SAFE at the next step. */
@@ -427,8 +564,9 @@ controller_status_t controller_step(controller_t *self, uint64_t now_us)
     t->q_cmd_cm3s = u;
     t->q_pump_fb_cm3s = self->sup.pump_fb_cm3s;
     if (!enable) {
-        t->gains = self->algorithm == CONTROLLER_ALGORITHM_FUZZY ? self->fuzzy.last.gains
-                                                                 : pid_get_gains(&self->pid);
+        t->gains = self->algorithm == CONTROLLER_ALGORITHM_FUZZY           ? self->fuzzy.last.gains
+                   : self->algorithm == CONTROLLER_ALGORITHM_SCHEDULED_PID ? pid_get_gains(&self->sched_pid)
+                                                                           : pid_get_gains(&self->pid);
         memset(&t->terms, 0, sizeof t->terms);
     }
     t->state = out.state;

@@ -14,6 +14,13 @@
  * Outputs by state:  INIT/WAIT_FOR_NODES: flow 0, enable off, mode AUTO;  RUN: the algorithm's flow,
  * enable on (flow 0, enable off while the high-high interlock holds);  SAFE: flow 0, enable off, mode SAFE.
  *
+ * Algorithms: pid (fixed gains, [pid]), fuzzy (fuzzy PID; fuzzy.rule_base paper: the .fis gives the gains,
+ * improved: the .fis gives factors on the [schedule] gains at the measured H2), scheduled_pid (the [pid]
+ * structure with derivative on measurement, weight schedule.b and the [schedule] gains at the measured H2,
+ * changed every period with PID_RETUNE_BUMPLESS). control.feedforward adds the steady-state pump flow of the
+ * setpoint to whichever runs; the algorithm's output range is then shifted by it, so its integral holds only
+ * the correction (docs/controller.md).
+ *
  * Bumpless: entering RUN starts the active algorithm at the steady-state flow of the measured H2
  * (control.start = steady) or 0; switching algorithms in RUN starts the new one at the output applied
  * last period (its reset API), so the command is continuous. While the interlock holds the pump off, the
@@ -31,6 +38,7 @@
 #include "controller_config.h"
 #include "e2e.h"
 #include "fuzzy_pid.h"
+#include "gain_schedule.h"
 #include "pid.h"
 #include "supervisor.h"
 #include "tank_error.h"
@@ -130,6 +138,8 @@ typedef struct {
     supervisor_t sup;
     pid_controller_t pid;
     fuzzy_pid_t fuzzy;
+    pid_controller_t sched_pid;    /* scheduled_pid: gains from schedule at the measured H2 */
+    gain_schedule_t schedule;      /* [schedule]; also the improved fuzzy PID's base gains */
     controller_algorithm_t algorithm;
     double setpoint_cm;
     bool setpoint_rejected; /* CTRL_FAULT_SETPOINT_REJECTED until the next accepted setpoint */

@@ -6,9 +6,12 @@
 #ifndef TANK_DEFAULT_FIS
 #define TANK_DEFAULT_FIS "controller/fis/fuzzy_pid.fis"
 #endif
+#define TANK_DEFAULT_IMPROVED_FIS "controller/fis/fuzzy_pid_improved.fis"
 
 static const char *const time_modes[] = {"realtime", "scaled", "lockstep", NULL};
-static const char *const algorithms[] = {"pid", "fuzzy", NULL};
+/* In the order of the DBC's Algorithm value table (hiltools reads the names from there and from here). */
+static const char *const algorithms[] = {"pid", "fuzzy", "scheduled_pid", NULL};
+static const char *const rule_bases[] = {"paper", "improved", NULL};
 static const char *const starts[] = {"steady", "zero", NULL};
 static const char *const derivs[] = {"on_error", "on_measurement", NULL};
 static const char *const antiwindups[] = {"back_calculation", "clamping", "none", NULL};
@@ -128,7 +131,8 @@ static const tank_config_key_t keys[] = {
      .default_text = "pid",
      .runtime = true,
      .help =
-         "pid: fixed-gain PID; fuzzy: fuzzy self-tuning PID; switching at run time is bumpless (--algorithm)",
+         "pid: fixed-gain PID; fuzzy: fuzzy self-tuning PID; scheduled_pid: PID with the [schedule] gains at the "
+         "measured H2; switching at run time is bumpless (--algorithm)",
      F(control.algorithm)},
     {.section = "control",
      .key = "start",
@@ -139,6 +143,14 @@ static const tank_config_key_t keys[] = {
      .help =
          "output on entering RUN: steady = steady-state pump flow of the measured H2 (rig.a1..a3), zero = 0",
      F(control.start)},
+    {.section = "control",
+     .key = "feedforward",
+     .type = TANK_CONFIG_BOOL,
+     .unit = "",
+     .default_text = "false",
+     .help = "add the steady-state pump flow a1 sqrt(H1) + a2 sqrt(H2) of the setpoint (rig.a1..a3) to any "
+             "algorithm's output; its integral then carries only the correction (docs/controller.md)",
+     F(control.feedforward)},
     /* [pid] */
     {.section = "pid",
      .key = "kp",
@@ -264,6 +276,98 @@ static const tank_config_key_t keys[] = {
      .default_text = "1",
      .help = "floor of the scheduled Ki (integral never off)",
      F(fuzzy.ki_min)},
+    {.section = "fuzzy",
+     .key = "rule_base",
+     .type = TANK_CONFIG_ENUM,
+     .names = rule_bases,
+     .unit = "",
+     .default_text = "paper",
+     .help = "paper: fuzzy.fis gives the gains (the paper's design); improved: fuzzy.improved_fis gives factors "
+             "on the [schedule] gains from normalised E, CE (docs/fuzzy_pid.md)",
+     F(fuzzy.rule_base)},
+    {.section = "fuzzy",
+     .key = "improved_fis",
+     .type = TANK_CONFIG_STRING,
+     .unit = "",
+     .default_text = TANK_DEFAULT_IMPROVED_FIS,
+     .help = "Mamdani .fis of the improved rule base (inputs E/Es, CE Tce/Es; outputs factors on Kp, Ki, Kd); "
+             "relative paths as for fuzzy.fis",
+     F(fuzzy.improved_fis)},
+    {.section = "fuzzy",
+     .key = "e_scale_min",
+     .type = TANK_CONFIG_DOUBLE,
+     .min = 0.01,
+     .max = 30.0,
+     .unit = "cm",
+     .default_text = "1",
+     .help = "improved: the error scale Es is |E| at the last setpoint change, at least this",
+     F(fuzzy.e_scale_min_cm)},
+    {.section = "fuzzy",
+     .key = "ce_time",
+     .type = TANK_CONFIG_DOUBLE,
+     .min = 0.01,
+     .max = 1000.0,
+     .unit = "s",
+     .default_text = "10",
+     .help = "improved: CE enters the FIS as CE Tce/Es",
+     F(fuzzy.ce_time_s)},
+    {.section = "fuzzy",
+     .key = "b",
+     .type = TANK_CONFIG_DOUBLE,
+     .min = 0.0,
+     .max = 1.0,
+     .unit = "",
+     .default_text = "1",
+     .help = "improved: setpoint weight in P (the paper rule base keeps its 0.85)",
+     F(fuzzy.b)},
+    /* [schedule]: SIMC gains (Skogestad's half rule on the linearised rig, pump lag 1 s, h = 10 ms) with
+     * tau_c chosen at each point for Ms = 1.6 (tests/unit/controller/test_controller_design.c) */
+    {.section = "schedule",
+     .key = "h2",
+     .type = TANK_CONFIG_DOUBLE_LIST,
+     .min = 0.0,
+     .max = 30.0,
+     .unit = "cm",
+     .default_text = "3, 5, 9, 15, 18",
+     .help = "operating points of the gain table, strictly increasing; gains are interpolated linearly in the "
+             "measured H2 and held beyond the ends",
+     F(schedule.h2_cm)},
+    {.section = "schedule",
+     .key = "kp",
+     .type = TANK_CONFIG_DOUBLE_LIST,
+     .min = 0.0,
+     .max = 1e6,
+     .unit = "cm^3/s per cm",
+     .default_text = "83.19, 74.93, 68.18, 64.07, 62.91",
+     .help = "proportional gain at each point (default: SIMC at Ms = 1.6)",
+     F(schedule.kp)},
+    {.section = "schedule",
+     .key = "ki",
+     .type = TANK_CONFIG_DOUBLE_LIST,
+     .min = 0.0,
+     .max = 1e6,
+     .unit = "cm^3/s per cm s",
+     .default_text = "11.23, 8.724, 6.730, 5.486, 5.119",
+     .help = "integral gain at each point",
+     F(schedule.ki)},
+    {.section = "schedule",
+     .key = "kd",
+     .type = TANK_CONFIG_DOUBLE_LIST,
+     .min = 0.0,
+     .max = 1e6,
+     .unit = "cm^3/s per cm/s",
+     .default_text = "125.4, 135.1, 151.3, 170.3, 178.3",
+     .help = "derivative gain at each point (derivative on the measurement, filter pid.filter_n)",
+     F(schedule.kd)},
+    {.section = "schedule",
+     .key = "b",
+     .type = TANK_CONFIG_DOUBLE,
+     .min = 0.0,
+     .max = 1.0,
+     .unit = "",
+     .default_text = "1",
+     .help = "setpoint weight in P of scheduled_pid (its other settings are [pid]'s, derivative on measurement)",
+     F(schedule.b)},
     /* [pump] */
     {.section = "pump",
      .key = "q_max",
@@ -459,6 +563,11 @@ double controller_config_steady_flow_cm3s(const controller_rig_config_t *rig, do
 {
     const double h1 = controller_config_steady_h1_cm(rig, h2_cm);
     return rig->a1 * sqrt(h1 > 0.0 ? h1 : 0.0) + rig->a2 * sqrt(h2_cm > 0.0 ? h2_cm : 0.0);
+}
+
+const char *controller_config_fis_path(const controller_config_t *cfg)
+{
+    return cfg->fuzzy.rule_base == CONTROLLER_RULE_BASE_IMPROVED ? cfg->fuzzy.improved_fis : cfg->fuzzy.fis;
 }
 
 /* Highest H2 whose steady flow stays within q_max (flow grows monotonically with H2): bisection. */

@@ -27,7 +27,13 @@ typedef enum {
     /* the DBC's CTRL_STATUS Algorithm table (controller_status_t.algorithm carries the same values) */
     CONTROLLER_ALGORITHM_PID = RIG_ALGO_PID,
     CONTROLLER_ALGORITHM_FUZZY = RIG_ALGO_FUZZY_PID, /* fuzzy self-tuning PID */
+    CONTROLLER_ALGORITHM_SCHEDULED_PID = RIG_ALGO_SCHEDULED_PID, /* PID with gains scheduled on H2 */
 } controller_algorithm_t;
+
+typedef enum {
+    CONTROLLER_RULE_BASE_PAPER = 0,    /* fuzzy.fis read as absolute gains (the shipped fuzzy_pid.fis) */
+    CONTROLLER_RULE_BASE_IMPROVED = 1, /* fuzzy.improved_fis: factors on the [schedule] gains */
+} controller_rule_base_t;
 
 typedef enum {
     CONTROLLER_START_STEADY = 0, /* integrator starts at the steady-state pump flow of the measured H2 */
@@ -50,9 +56,20 @@ typedef struct {
 } controller_setpoint_config_t;
 
 typedef struct {
-    int algorithm; /* controller_algorithm_t */
-    int start;     /* controller_start_t */
+    int algorithm;    /* controller_algorithm_t */
+    int start;        /* controller_start_t */
+    bool feedforward; /* add the steady-state pump flow of the setpoint to the algorithm's output */
 } controller_control_config_t;
+
+/* The gain table of the scheduled PID (and the base gains of the improved fuzzy PID): operating points and
+ * parallel gains at each; all four lists have the same length (checked by controller_init). */
+typedef struct {
+    tank_config_list_t h2_cm; /* strictly increasing, cm */
+    tank_config_list_t kp;    /* cm^3/s per cm */
+    tank_config_list_t ki;    /* cm^3/s per (cm s) */
+    tank_config_list_t kd;    /* cm^3/s per (cm/s) */
+    double b;                 /* setpoint weight in P of the scheduled PID */
+} controller_schedule_config_t;
 
 typedef struct {
     double kp;       /* cm^3/s per cm */
@@ -72,6 +89,11 @@ typedef struct {
     double gce;         /* CE scaling */
     double ce_filter_s; /* CE low-pass time constant */
     double ki_min;      /* floor of the scheduled Ki, cm^3/s per (cm s) */
+    int rule_base;      /* controller_rule_base_t */
+    char improved_fis[256]; /* .fis of the improved rule base (factors on the [schedule] gains) */
+    double e_scale_min_cm;  /* improved: least error scale of the normalised E */
+    double ce_time_s;       /* improved: time scale of the normalised CE */
+    double b;               /* improved: setpoint weight in P */
 } controller_fuzzy_config_t;
 
 typedef struct {
@@ -117,6 +139,7 @@ typedef struct {
     controller_control_config_t control;
     controller_pid_config_t pid;
     controller_fuzzy_config_t fuzzy;
+    controller_schedule_config_t schedule;
     controller_pump_config_t pump;
     controller_rig_config_t rig;
     controller_supervisor_config_t supervisor;
@@ -151,6 +174,9 @@ controller_config_status_t controller_config_check(const controller_config_t *cf
  * a2 sqrt(H2) = a3 sqrt(H1 - H2)  =>  H1 = H2 (1 + (a2/a3)^2);  Qp = a1 sqrt(H1) + a2 sqrt(H2). */
 double controller_config_steady_h1_cm(const controller_rig_config_t *rig, double h2_cm);
 double controller_config_steady_flow_cm3s(const controller_rig_config_t *rig, double h2_cm);
+
+/* The .fis file the configured fuzzy rule base reads: fuzzy.fis (paper) or fuzzy.improved_fis. */
+const char *controller_config_fis_path(const controller_config_t *cfg);
 
 /* Whether a setpoint can be accepted: a number within [min, max], its steady H1 <= h1_max and its steady
  * flow <= q_max (CONTROLLER_CONFIG_ERR_SETPOINT_* for the first limit violated). On failure err (may be

@@ -72,7 +72,7 @@ static void usage(FILE *out)
         "  --duration S         stop after S s of controller time; 0 = until a signal (time.duration)\n"
         "  --events FILE        timed run-time changes: lines 'T_S KEY VALUE' (setpoint.h2,\n"
         "                       control.algorithm, supervisor.reset)\n"
-        "  --algorithm A        pid | fuzzy (control.algorithm)\n"
+        "  --algorithm A        pid | fuzzy | scheduled_pid (control.algorithm)\n"
         "  --fis FILE           fuzzy system of the fuzzy PID (fuzzy.fis)\n"
         "  --setpoint CM        H2 setpoint in cm (setpoint.h2)\n"
         "  --rt                 SCHED_FIFO priority 50 and mlockall (a warning, not a failure, without the\n"
@@ -85,7 +85,7 @@ static void usage(FILE *out)
         " about every second; listens on " TANK_CHANNEL_CONTROLLER_CMD "\n"
         "(SET_SETPOINT, RESET, SET_ALGORITHM).\n"
         "CAN: takes SETPOINT_CMD and CTRL_CMD (RESET, SET_ALGORITHM) from the HMI node; from the\n"
-        "command line: tank-bus send-setpoint CM | send-reset | send-algorithm pid|fuzzy --iface NAME.\n"
+        "command line: tank-bus send-setpoint CM | send-reset | send-algorithm pid|fuzzy|scheduled_pid --iface NAME.\n"
         "SAFE is left only by such a reset (CAN, LCM or an events file), never by itself.\n"
         "Exit status: 0 after SIGINT/SIGTERM or --duration, 1 runtime fault (bus gone, LCM failure), 2 bad\n"
         "usage, configuration, events or .fis file, or a CAN interface that cannot be opened.\n");
@@ -313,11 +313,13 @@ static int start(const controller_config_t *cfg, const char *events_path, bool r
         return 2;
     }
     char fis_buf[512];
-    const char *fis_path = resolve_fis(cfg->fuzzy.fis, fis_buf, sizeof fis_buf);
+    const char *fis_path = resolve_fis(controller_config_fis_path(cfg), fis_buf, sizeof fis_buf);
     tank_error_t fis_err;
     if (fis_load_file(fis_path, fis, &fis_err) != FIS_OK) {
         /* The key names the file; line 0 is the whole file (it cannot be opened or misses a section). */
-        fprintf(stderr, PROG ": fuzzy.fis = '%s': line %u: %s\n", fis_path, fis_err.line, fis_err.message);
+        fprintf(stderr, PROG ": %s = '%s': line %u: %s\n",
+                cfg->fuzzy.rule_base == CONTROLLER_RULE_BASE_IMPROVED ? "fuzzy.improved_fis" : "fuzzy.fis", fis_path,
+                fis_err.line, fis_err.message);
         return 2;
     }
     const controller_node_config_t node_cfg = {
@@ -362,9 +364,12 @@ static int start(const controller_config_t *cfg, const char *events_path, bool r
         set_rt();
     }
     static const char *const mode_names[] = {"realtime", "scaled", "lockstep"};
+    char alg_name[32];
     fprintf(stderr, PROG ": %s on %s, period %.4g s, algorithm %s, setpoint %.4g cm, %zu events\n",
             mode_names[cfg->time.mode], cfg->can.iface, cfg->time.period_s,
-            cfg->control.algorithm == CONTROLLER_ALGORITHM_FUZZY ? "fuzzy" : "pid", cfg->setpoint.h2_cm,
+            tank_config_format_value(tank_config_find(schema, "control", "algorithm"), cfg, alg_name,
+                                     sizeof alg_name),
+            cfg->setpoint.h2_cm,
             events.count);
     const int rc = run(app, cfg->time.mode == CONTROLLER_TIME_LOCKSTEP);
     if (tankhil_controller_command_t_unsubscribe(app->lcm, sub) != 0) {

@@ -185,7 +185,8 @@ typedef enum {
 /* CTRL_STATUS.Algorithm; CTRL_CMD.Algorithm has the same table (tests/python/protocol checks that). */
 typedef enum {
     RIG_ALGO_PID = TANK_RIG_CTRL_STATUS_ALGORITHM_PID_CHOICE,
-    RIG_ALGO_FUZZY_PID = TANK_RIG_CTRL_STATUS_ALGORITHM_FUZZY_PID_CHOICE
+    RIG_ALGO_FUZZY_PID = TANK_RIG_CTRL_STATUS_ALGORITHM_FUZZY_PID_CHOICE,
+    RIG_ALGO_SCHEDULED_PID = TANK_RIG_CTRL_STATUS_ALGORITHM_SCHEDULED_PID_CHOICE
 } rig_algorithm_t;
 
 /* CTRL_CMD.Command (the DBC's value table). */

@@ -97,6 +97,8 @@ static const char *algorithm_name(rig_algorithm_t algorithm)
         return "PID";
     case RIG_ALGO_FUZZY_PID:
         return "FUZZY_PID";
+    case RIG_ALGO_SCHEDULED_PID:
+        return "SCHEDULED_PID";
     }
     return "?";
 }

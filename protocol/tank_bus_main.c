@@ -3,7 +3,7 @@
  *   tank-bus decode --iface vcan0 | --log FILE    one line per frame: time, ID, name, signals, E2E verdict
  *   tank-bus send-setpoint --iface vcan0 H2_CM    an E2E-protected SETPOINT_CMD
  *   tank-bus send-reset --iface vcan0             CTRL_CMD RESET (leave SAFE)
- *   tank-bus send-algorithm --iface vcan0 pid|fuzzy   CTRL_CMD SET_ALGORITHM
+ *   tank-bus send-algorithm --iface vcan0 pid|fuzzy|scheduled_pid   CTRL_CMD SET_ALGORITHM
  *   tank-bus encode FRAME [KEY=VALUE ...]         a frame in cansend syntax (ID#DATA)
  *   tank-bus frames                               the frame table compiled in from tank_rig.dbc
  */
@@ -48,7 +48,7 @@ static void usage(FILE *out)
         "  tank-bus decode (--iface NAME | --log FILE) [--count N] [--duration S] [--timeout-ms MS]\n"
         "  tank-bus send-setpoint --iface NAME [--counter N] H2_CM\n"
         "  tank-bus send-reset --iface NAME [--counter N]\n"
-        "  tank-bus send-algorithm --iface NAME [--counter N] pid|fuzzy\n"
+        "  tank-bus send-algorithm --iface NAME [--counter N] pid|fuzzy|scheduled_pid\n"
         "  tank-bus encode FRAME [--repeat N] [KEY=VALUE ...]\n"
         "  tank-bus frames\n"
         "  tank-bus COMMAND --help\n"
@@ -126,7 +126,7 @@ static void usage_send_reset(FILE *out)
 static void usage_send_algorithm(FILE *out)
 {
     fprintf(out,
-            "Usage: tank-bus send-algorithm --iface NAME [--counter N] pid|fuzzy\n"
+            "Usage: tank-bus send-algorithm --iface NAME [--counter N] pid|fuzzy|scheduled_pid\n"
             "\n"
             "Sends one CTRL_CMD (0x%03X, E2E protected) with Command = SET_ALGORITHM: the controller\n"
             "switches to PID (pid) or the fuzzy PID (fuzzy), bumplessly while in RUN.\n"
@@ -827,8 +827,10 @@ static int build_algorithm(const char *tool, const char *value, rig_msg_t *msg)
         algorithm = RIG_ALGO_PID;
     } else if (strcasecmp(value, "fuzzy") == 0 || strcasecmp(value, "fuzzy_pid") == 0) {
         algorithm = RIG_ALGO_FUZZY_PID;
+    } else if (strcasecmp(value, "scheduled_pid") == 0) {
+        algorithm = RIG_ALGO_SCHEDULED_PID;
     } else {
-        fprintf(stderr, "%s: unknown algorithm '%s'; allowed: pid, fuzzy\n", tool, value);
+        fprintf(stderr, "%s: unknown algorithm '%s'; allowed: pid, fuzzy, scheduled_pid\n", tool, value);
         return EXIT_USAGE;
     }
     *msg = (rig_msg_t){.kind = RIG_MSG_CTRL_CMD,

@@ -26,6 +26,9 @@ void fuzzy_pid_default_config(fuzzy_pid_config_t *cfg)
     cfg->ce_filter_tf_s = 0.5;
     cfg->ki_min = 1.0;
     cfg->retune = PID_RETUNE_ERROR_POSITIONAL;
+    cfg->gains_mode = FUZZY_PID_GAINS_ABSOLUTE;
+    cfg->e_scale_min_cm = 1.0;
+    cfg->ce_time_s = 10.0;
 }
 
 const char *fuzzy_pid_strerror(fuzzy_pid_status_t status)
@@ -51,6 +54,10 @@ const char *fuzzy_pid_strerror(fuzzy_pid_status_t status)
         return "ki_min: the Ki floor must be finite and > 0 (integral action is never switched off)";
     case FUZZY_PID_ERR_INPUT:
         return "setpoint or measurement is not finite; output held";
+    case FUZZY_PID_ERR_RELATIVE:
+        return "gains_mode must be ABSOLUTE or RELATIVE; RELATIVE needs e_scale_min_cm > 0 cm and ce_time_s > 0 s";
+    case FUZZY_PID_ERR_BASE:
+        return "base gains must be finite and >= 0";
     }
     return "unknown fuzzy_pid status";
 }
@@ -75,6 +82,12 @@ fuzzy_pid_status_t fuzzy_pid_init(fuzzy_pid_t *self, const fuzzy_pid_config_t *c
     }
     if (!isfinite(cfg->ki_min) || cfg->ki_min <= 0.0) {
         return fail(err, FUZZY_PID_ERR_KI_MIN);
+    }
+    const bool relative = cfg->gains_mode == FUZZY_PID_GAINS_RELATIVE;
+    if ((!relative && cfg->gains_mode != FUZZY_PID_GAINS_ABSOLUTE) ||
+        (relative && (!(isfinite(cfg->e_scale_min_cm) && cfg->e_scale_min_cm > 0.0) ||
+                      !(isfinite(cfg->ce_time_s) && cfg->ce_time_s > 0.0)))) {
+        return fail(err, FUZZY_PID_ERR_RELATIVE);
     }
     if (cfg->retune != PID_RETUNE_KEEP_INTEGRAL && cfg->retune != PID_RETUNE_BUMPLESS &&
         cfg->retune != PID_RETUNE_ERROR_POSITIONAL) {
@@ -106,12 +119,40 @@ fuzzy_pid_status_t fuzzy_pid_init(fuzzy_pid_t *self, const fuzzy_pid_config_t *c
     self->ce_tf_s = cfg->ce_filter_tf_s;
     self->ki_min = cfg->ki_min;
     self->retune = cfg->retune;
+    self->relative = relative;
+    self->e_scale_min = cfg->e_scale_min_cm;
+    self->ce_time = cfg->ce_time_s;
+    self->e_scale = cfg->e_scale_min_cm;
+    self->r_prev = NAN;
+    self->base = (pid_gains_t){.kp = cfg->pid.kp, .ki = cfg->pid.ki, .kd = cfg->pid.kd};
     self->ce = 0.0;
     self->y_f = 0.0;
     self->have_y = false;
     self->last = (fuzzy_pid_info_t){0};
     self->stats = (fuzzy_pid_stats_t){0};
     return FUZZY_PID_OK;
+}
+
+/* RELATIVE mode: the error scale Es (set at a setpoint change from the error it leaves), the normalised
+ * inputs and the gains = factors x base. Does not commit Es (the caller does on success). */
+static double relative_scale(const fuzzy_pid_t *self, double r_cm, double e)
+{
+    const bool changed = isnan(self->r_prev) || islessgreater(r_cm, self->r_prev);
+    return changed ? fmax(fabs(e), self->e_scale_min) : self->e_scale;
+}
+
+static bool relative_gains(fuzzy_pid_t *self, double r_cm, double e, double ce, fuzzy_result_t *fr,
+                           pid_gains_t *g)
+{
+    const double es = relative_scale(self, r_cm, e);
+    const double x[2] = {self->ge * e / es, self->gce * ce * self->ce_time / es};
+    if (fuzzy_evaluate(&self->fis, x, 2, fr) != FUZZY_OK) {
+        return false;
+    }
+    *g = (pid_gains_t){.kp = fr->outputs[0] * self->base.kp,
+                       .ki = fr->outputs[1] * self->base.ki,
+                       .kd = fr->outputs[2] * self->base.kd};
+    return true;
 }
 
 fuzzy_pid_status_t fuzzy_pid_update(fuzzy_pid_t *self, double r_cm, double y_cm, double *u,
@@ -131,13 +172,21 @@ fuzzy_pid_status_t fuzzy_pid_update(fuzzy_pid_t *self, double r_cm, double y_cm,
     const double ce = tf / (tf + h) * self->ce - (y_f - y_prev) / (tf + h);
     const double e = r_cm - y_cm;
 
-    const double x[2] = {self->ge * e, self->gce * ce};
     fuzzy_result_t fr;
-    if (fuzzy_evaluate(&self->fis, x, 2, &fr) != FUZZY_OK) {
-        *u = self->last.terms.output;
-        return FUZZY_PID_ERR_INPUT;
+    pid_gains_t g;
+    if (self->relative) {
+        if (!relative_gains(self, r_cm, e, ce, &fr, &g)) {
+            *u = self->last.terms.output;
+            return FUZZY_PID_ERR_INPUT;
+        }
+    } else {
+        const double x[2] = {self->ge * e, self->gce * ce};
+        if (fuzzy_evaluate(&self->fis, x, 2, &fr) != FUZZY_OK) {
+            *u = self->last.terms.output;
+            return FUZZY_PID_ERR_INPUT;
+        }
+        g = (pid_gains_t){.kp = fr.outputs[0], .ki = fr.outputs[1], .kd = fr.outputs[2]};
     }
-    pid_gains_t g = {.kp = fr.outputs[0], .ki = fr.outputs[1], .kd = fr.outputs[2]};
     if (g.ki < self->ki_min) {
         g.ki = self->ki_min;
         self->stats.ki_floor_hits++;
@@ -152,6 +201,10 @@ fuzzy_pid_status_t fuzzy_pid_update(fuzzy_pid_t *self, double r_cm, double y_cm,
     if (pid_update(&self->pid, r_cm, y_cm, &out) != PID_OK) {
         *u = self->last.terms.output;
         return FUZZY_PID_ERR_INPUT;
+    }
+    if (self->relative) {
+        self->e_scale = relative_scale(self, r_cm, e);
+        self->r_prev = r_cm;
     }
     self->ce = ce;
     self->y_f = y_f;
@@ -182,12 +235,24 @@ fuzzy_pid_status_t fuzzy_pid_reset(fuzzy_pid_t *self, double r_cm, double y_cm, 
     }
     /* Start from the gains the next update will schedule for the same r, y (CE = 0), so that update
      * returns u_cm3s exactly. */
-    const double x[2] = {self->ge * (r_cm - y_cm), 0.0};
     fuzzy_result_t fr;
-    if (fuzzy_evaluate(&self->fis, x, 2, &fr) != FUZZY_OK) {
-        return FUZZY_PID_ERR_INPUT;
+    pid_gains_t g;
+    if (self->relative) {
+        /* A start is a setpoint change: Es from the error now, CE = 0, as the next update will see it. */
+        self->r_prev = NAN;
+        if (!relative_gains(self, r_cm, r_cm - y_cm, 0.0, &fr, &g)) {
+            return FUZZY_PID_ERR_INPUT;
+        }
+        self->e_scale = relative_scale(self, r_cm, r_cm - y_cm);
+        self->r_prev = r_cm;
+        g.ki = fmax(g.ki, self->ki_min);
+    } else {
+        const double x[2] = {self->ge * (r_cm - y_cm), 0.0};
+        if (fuzzy_evaluate(&self->fis, x, 2, &fr) != FUZZY_OK) {
+            return FUZZY_PID_ERR_INPUT;
+        }
+        g = (pid_gains_t){.kp = fr.outputs[0], .ki = fmax(fr.outputs[1], self->ki_min), .kd = fr.outputs[2]};
     }
-    const pid_gains_t g = {.kp = fr.outputs[0], .ki = fmax(fr.outputs[1], self->ki_min), .kd = fr.outputs[2]};
     if (pid_set_gains(&self->pid, &g, PID_RETUNE_KEEP_INTEGRAL) != PID_OK ||
         pid_reset(&self->pid, r_cm, y_cm, u_cm3s) != PID_OK) {
         return FUZZY_PID_ERR_INPUT;
@@ -209,4 +274,25 @@ fuzzy_pid_status_t fuzzy_pid_track(fuzzy_pid_t *self, double u_applied)
     }
     self->last.terms = pid_last_terms(&self->pid);
     return FUZZY_PID_OK;
+}
+
+fuzzy_pid_status_t fuzzy_pid_set_base(fuzzy_pid_t *self, const pid_gains_t *base)
+{
+    if (self == NULL || base == NULL) {
+        return FUZZY_PID_ERR_NULL;
+    }
+    if (!(isfinite(base->kp) && base->kp >= 0.0 && isfinite(base->ki) && base->ki >= 0.0 && isfinite(base->kd) &&
+          base->kd >= 0.0)) {
+        return FUZZY_PID_ERR_BASE;
+    }
+    self->base = *base;
+    return FUZZY_PID_OK;
+}
+
+fuzzy_pid_status_t fuzzy_pid_set_output_limits(fuzzy_pid_t *self, double out_min, double out_max)
+{
+    if (self == NULL) {
+        return FUZZY_PID_ERR_NULL;
+    }
+    return pid_set_output_limits(&self->pid, out_min, out_max) == PID_OK ? FUZZY_PID_OK : FUZZY_PID_ERR_PID;
 }

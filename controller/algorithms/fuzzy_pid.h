@@ -12,6 +12,15 @@
  *   [Kp Ki Kd] = FIS(ge*E, gce*CE);  Ki := max(Ki, ki_min)  (integral action never switched off)
  *   pid_set_gains(..., retune) then pid_update(r, y)
  *
+ * Two ways to read the FIS (fuzzy_pid_config_t.gains_mode):
+ *   FUZZY_PID_GAINS_ABSOLUTE (the paper's, the default): inputs in cm and cm/s as above, outputs are the
+ *     gains themselves;
+ *   FUZZY_PID_GAINS_RELATIVE (the improved fuzzy PID, docs/fuzzy_pid.md section "Improved"): normalised
+ *     inputs En = ge E / Es, CEn = gce CE Tce / Es with Es = max(|E| at the last setpoint change,
+ *     e_scale_min_cm), so a 1 cm and a 10 cm step see the same schedule; outputs are factors on base gains
+ *     that the caller sets every sample (fuzzy_pid_set_base, e.g. a gain_schedule_t's gains at the measured
+ *     H2): Kp = fKp Kp0, Ki = fKi Ki0, Kd = fKd Kd0.
+ *
  * CE uses the measurement only, so a setpoint step does not throw CE to a rim of its universe for one
  * sample. The default shipped system is controller/fis/fuzzy_pid.fis (docs/fuzzy_pid.md explains the
  * universes, the output ranges and the PID structure around it).
@@ -38,7 +47,14 @@ typedef enum {
     FUZZY_PID_ERR_CE_FILTER, /* ce_filter_tf_s not finite or < 0 */
     FUZZY_PID_ERR_KI_MIN,    /* ki_min not finite or <= 0 */
     FUZZY_PID_ERR_INPUT,     /* fuzzy_pid_update: setpoint or measurement not finite (output held) */
+    FUZZY_PID_ERR_RELATIVE,  /* gains_mode unknown, or RELATIVE with e_scale_min_cm or ce_time_s not > 0 */
+    FUZZY_PID_ERR_BASE,      /* fuzzy_pid_set_base: a base gain not finite or negative */
 } fuzzy_pid_status_t;
+
+typedef enum {
+    FUZZY_PID_GAINS_ABSOLUTE = 0, /* FIS outputs are Kp, Ki, Kd; inputs E cm, CE cm/s */
+    FUZZY_PID_GAINS_RELATIVE = 1, /* FIS outputs are factors on the base gains; inputs normalised */
+} fuzzy_pid_gains_mode_t;
 
 typedef struct {
     pid_config_t pid;          /* structure, limits, anti-windup; its gains are only the start values */
@@ -48,6 +64,9 @@ typedef struct {
     double ce_filter_tf_s;     /* time constant of each of the two CE low-pass stages, >= 0 s */
     double ki_min;             /* floor of the scheduled Ki, > 0 cm^3/s per (cm s) */
     pid_retune_t retune;       /* how the scheduled gains enter the PID every sample */
+    fuzzy_pid_gains_mode_t gains_mode;
+    double e_scale_min_cm; /* RELATIVE: least error scale Es, > 0 cm (the scale between setpoint changes) */
+    double ce_time_s;      /* RELATIVE: CE is normalised by Es / ce_time_s, > 0 s */
 } fuzzy_pid_config_t;
 
 typedef struct {
@@ -73,6 +92,12 @@ typedef struct {
     double ce_tf_s;
     double ki_min;
     pid_retune_t retune;
+    bool relative;        /* FUZZY_PID_GAINS_RELATIVE */
+    double e_scale_min;   /* cm */
+    double ce_time;       /* s */
+    double e_scale;       /* Es in use, cm */
+    double r_prev;        /* setpoint of the last update, cm (a change sets Es) */
+    pid_gains_t base;     /* RELATIVE: gains the factors multiply */
     double ce;  /* filtered CE, cm/s */
     double y_f; /* level after the first CE filter stage, cm */
     bool have_y;
@@ -109,6 +134,15 @@ fuzzy_pid_status_t fuzzy_pid_update(fuzzy_pid_t *self, double r_cm, double y_cm,
 
 /* Bumpless start / switch-over at an operating point: see pid_reset(); the CE filter restarts at 0. */
 fuzzy_pid_status_t fuzzy_pid_reset(fuzzy_pid_t *self, double r_cm, double y_cm, double u_cm3s);
+
+/* RELATIVE mode: the base gains the FIS factors multiply from the next update on (e.g. a gain schedule's
+ * gains at the measured H2; fuzzy_pid_reset uses them too). FUZZY_PID_ERR_BASE for a gain that is not
+ * finite and >= 0 (nothing changes). In ABSOLUTE mode they are stored and unused. */
+fuzzy_pid_status_t fuzzy_pid_set_base(fuzzy_pid_t *self, const pid_gains_t *base);
+
+/* Output limits of the PID underneath (pid_set_output_limits), e.g. [0 - ff, q_max - ff] under a
+ * feedforward ff added by the caller. */
+fuzzy_pid_status_t fuzzy_pid_set_output_limits(fuzzy_pid_t *self, double out_min, double out_max);
 
 /* Output applied by someone else (supervisor, other algorithm): see pid_track(). */
 fuzzy_pid_status_t fuzzy_pid_track(fuzzy_pid_t *self, double u_applied);

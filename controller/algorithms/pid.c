@@ -456,3 +456,20 @@ pid_status_t pid_reset(pid_controller_t *self, double r_cm, double y_cm, double 
     self->last = (pid_terms_t){.p = p, .i = self->integral, .d = 0.0, .unlimited = u_cm3s, .output = u_cm3s};
     return PID_OK;
 }
+
+pid_status_t pid_set_output_limits(pid_controller_t *self, double out_min, double out_max)
+{
+    if (self == NULL) {
+        return PID_ERR_NULL;
+    }
+    if (!isfinite(out_min) || !isfinite(out_max) || !(out_min < out_max)) {
+        return PID_ERR_OUT_LIMITS;
+    }
+    self->cfg.out_min = out_min;
+    self->cfg.out_max = out_max;
+    if (self->cfg.integral_auto) {
+        self->int_min = out_min;
+        self->int_max = out_max;
+    }
+    return PID_OK;
+}

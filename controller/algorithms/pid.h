@@ -215,6 +215,13 @@ pid_status_t pid_track(pid_controller_t *self, double u_applied);
  * H2 = 9 cm). The integral is clamped to its limits. */
 pid_status_t pid_reset(pid_controller_t *self, double r_cm, double y_cm, double u_cm3s);
 
+/* Moves the output limits at run time (cm^3/s, finite, out_min < out_max; else PID_ERR_OUT_LIMITS and
+ * nothing changes). Made for a feedforward ff added outside: the feedback part of u = ff + u_fb is limited
+ * to [q_min - ff, q_max - ff], so anti-windup acts on the limits of the sum. A window derived from the
+ * output limits (integral_auto) moves with them; the integral itself is limited by the next update, as
+ * after a setpoint step. */
+pid_status_t pid_set_output_limits(pid_controller_t *self, double out_min, double out_max);
+
 static inline pid_terms_t pid_last_terms(const pid_controller_t *self)
 {
     return self->last;

@@ -48,7 +48,7 @@ def test_states_and_algorithms_come_from_the_dbc_and_the_controller_config() -> 
     with pytest.raises(LookupError, match="no value 'PANIC'"):
         dbc.state_value("PANIC")
     assert dbc.algorithm_names() == {0: "pid", 1: "fuzzy"}
-    assert dbc.value_table("CTRL_STATUS", "Algorithm") == {0: "PID", 1: "FUZZY_PID"}
+    assert dbc.value_table("CTRL_STATUS", "Algorithm") == {0: "PID", 1: "FUZZY_PID", 2: "SCHEDULED_PID"}
 
 
 def test_limits_and_choices_come_from_the_processes_key_tables() -> None:

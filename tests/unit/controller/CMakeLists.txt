@@ -42,3 +42,16 @@ target_link_libraries(test_fault_bits PRIVATE tank_controller PkgConfig::CMOCKA)
 tank_strict(test_fault_bits)
 add_test(NAME controller.fault_bits COMMAND test_fault_bits)
 set_tests_properties(controller.fault_bits PROPERTIES LABELS unit)
+
+# Controller design (issue 10, sections 5 and 7): scheduled PID, feedforward and the improved fuzzy PID
+# against SIMC PIDs, with the real controller_t and the real plant model; loop_design computes the
+# linearisation, SIMC gains and Ms.
+add_executable(test_controller_design test_controller_design.c loop_design.c)
+target_link_libraries(test_controller_design PRIVATE tank_controller tank_plant_model tank_analysis
+                                                     PkgConfig::CMOCKA)
+target_compile_definitions(
+  test_controller_design PRIVATE TEST_FIS_PATH="${TANK_REPO_DIR}/controller/fis/fuzzy_pid.fis"
+                                 TEST_IMPROVED_FIS_PATH="${TANK_REPO_DIR}/controller/fis/fuzzy_pid_improved.fis")
+tank_strict(test_controller_design)
+add_test(NAME controller.design COMMAND test_controller_design)
+set_tests_properties(controller.design PROPERTIES LABELS unit TIMEOUT 600)
