@@ -122,6 +122,12 @@ static controller_status_t scheduled_init(controller_t *self, const controller_c
     pc.kd = g.kd;
     pc.b = s->b;
     pc.deriv = PID_DERIV_ON_MEASUREMENT;
+    /* A bumpless retune every period (the velocity form) moves P + D changes into the integral, which may
+     * then lie outside the output range (it is u - P - D): a window of the output range would clamp the
+     * retune and jump the output. Windup is the anti-windup's job ([pid] antiwindup). */
+    pc.integral_auto = false;
+    pc.integral_min = -CONTROLLER_SCHEDULE_INTEGRAL_LIMIT;
+    pc.integral_max = CONTROLLER_SCHEDULE_INTEGRAL_LIMIT;
     const pid_status_t ps = pid_init(&self->sched_pid, &pc);
     if (ps != PID_OK) {
         tank_error_set(err, "[schedule]: %s", pid_strerror(ps));
@@ -138,6 +144,14 @@ static void improved_fuzzy_config(const controller_t *self, const controller_con
     fc->e_scale_min_cm = cfg->fuzzy.e_scale_min_cm;
     fc->ce_time_s = cfg->fuzzy.ce_time_s;
     fc->pid.b = cfg->fuzzy.b;
+    /* Back-calculation (automatic Tt) rather than the paper rule base's clamping: the integral keeps
+     * charging while the pump saturates on a large step, which the normalised schedule relies on
+     * (docs/fuzzy_pid.md, "Improved"). */
+    fc->pid.antiwindup = PID_AW_BACK_CALCULATION;
+    fc->pid.tt_auto = true;
+    /* Derivative filter Td/N as the [schedule] design has it (its Ms = 1.6 holds with that filter). */
+    fc->pid.filter_tf_s = 0.0;
+    fc->pid.filter_n = cfg->pid.filter_n;
     fc->pid.kp = g.kp;
     fc->pid.ki = g.ki;
     fc->pid.kd = g.kd;

@@ -100,6 +100,9 @@ typedef struct {
     void *user;
 } controller_bus_t;
 
+/* |integral| limit of the scheduled PID, cm^3/s (controller.c, scheduled_init). */
+#define CONTROLLER_SCHEDULE_INTEGRAL_LIMIT 10000.0
+
 /* Controller heartbeat period (contracts.md: 100 ms) and its NMT state while running. */
 #define CONTROLLER_HEARTBEAT_US 100000u
 #define CONTROLLER_NMT_OPERATIONAL SUPERVISOR_NMT_OPERATIONAL

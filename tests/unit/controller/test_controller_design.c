@@ -339,6 +339,10 @@ static const scenario_t scenarios[] = {
 };
 #define N_SCENARIOS (sizeof scenarios / sizeof scenarios[0])
 
+/* tau_c for Ms = 1.6 at 9 cm, as a multiple of theta (the [schedule] point at 9 cm), and its b. */
+#define SIMC_MS16_MULT 2.3895
+#define SIMC_MS16_B 0.5
+
 #define MAX_SETS 12
 typedef struct {
     const char *name;
@@ -395,40 +399,312 @@ static void print_result(const char *ctrl, const scenario_t *s, const result_t *
     }
 }
 
+/* The controllers of the table (docs/controller.md): b of each SIMC PID is the largest in steps of 0.1
+ * that keeps every step of the table within 1 % overshoot. */
+#define SIMC_B_THETA 0.5
+#define SIMC_B_2THETA 0.4
+
+enum {
+    C_FUZZY_PAPER,
+    C_FUZZY_IMPROVED,
+    C_SIMC_THETA,
+    C_SIMC_2THETA,
+    C_SIMC_MS16,
+    C_SCHEDULED,
+    C_SIMC_2THETA_FF,
+    C_SCHEDULED_FF,
+    N_CONTROLLERS
+};
+
+static void make_defs(controller_def_t defs[N_CONTROLLERS])
+{
+    const pid_gains_t g1 = simc_at_9(1.0, NULL);
+    const pid_gains_t g2 = simc_at_9(2.0, NULL);
+    const pid_gains_t g16 = simc_at_9(SIMC_MS16_MULT, NULL);
+    memset(defs, 0, N_CONTROLLERS * sizeof defs[0]);
+    defs[C_FUZZY_PAPER].name = "fuzzy paper";
+    def_add(&defs[C_FUZZY_PAPER], "control.algorithm=fuzzy", NAN);
+    defs[C_FUZZY_IMPROVED].name = "fuzzy improved";
+    def_add(&defs[C_FUZZY_IMPROVED], "control.algorithm=fuzzy", NAN);
+    def_add(&defs[C_FUZZY_IMPROVED], "fuzzy.rule_base=improved", NAN);
+    defs[C_SIMC_THETA] = def_pid("SIMC tau_c = theta", &g1, SIMC_B_THETA);
+    defs[C_SIMC_2THETA] = def_pid("SIMC tau_c = 2 theta", &g2, SIMC_B_2THETA);
+    defs[C_SIMC_MS16] = def_pid("SIMC Ms = 1.6", &g16, SIMC_MS16_B);
+    defs[C_SCHEDULED].name = "scheduled PID";
+    def_add(&defs[C_SCHEDULED], "control.algorithm=scheduled_pid", NAN);
+    defs[C_SIMC_2THETA_FF] = def_pid("SIMC 2 theta + feedforward", &g2, SIMC_B_2THETA);
+    def_add(&defs[C_SIMC_2THETA_FF], "control.feedforward=true", NAN);
+    defs[C_SCHEDULED_FF].name = "scheduled PID + feedforward";
+    def_add(&defs[C_SCHEDULED_FF], "control.algorithm=scheduled_pid", NAN);
+    def_add(&defs[C_SCHEDULED_FF], "control.feedforward=true", NAN);
+}
+
+static result_t results[N_SCENARIOS][N_CONTROLLERS];
+
+/* Every controller on every scenario: the table of docs/controller.md, and the claims made there. */
 static void test_shootout(void **state)
 {
     (void)state;
-    const pid_gains_t g1 = simc_at_9(1.0, NULL);
-    const pid_gains_t g2 = simc_at_9(2.0, NULL);
-    const char *env_b = getenv("DESIGN_SIMC_B");
-    const double b_simc = env_b != NULL ? atof(env_b) : 0.5;
-    controller_def_t defs[8];
-    size_t n = 0;
-    defs[n++] = (controller_def_t){.name = "fuzzy paper", .text = {"control.algorithm=fuzzy"}};
-    defs[n++] = (controller_def_t){.name = "fuzzy improved",
-                                   .text = {"control.algorithm=fuzzy", "fuzzy.rule_base=improved"}};
-    defs[n++] = def_pid("SIMC tau_c = theta", &g1, b_simc);
-    defs[n++] = def_pid("SIMC tau_c = 2 theta", &g2, b_simc);
-    defs[n++] = (controller_def_t){.name = "scheduled PID", .text = {"control.algorithm=scheduled_pid"}};
-    defs[n] = def_pid("SIMC 2 theta + feedforward", &g2, b_simc);
-    def_add(&defs[n++], "control.feedforward=true", NAN);
-    const char *only = getenv("DESIGN_ONLY");
-    print_message("| Scenario | Controller | Overshoot | Settling | Recovery | TV(u) |\n");
+    controller_def_t defs[N_CONTROLLERS];
+    make_defs(defs);
+    print_message("| Scenario | Controller | Overshoot / largest deviation | Settling 2 %% | Recovery 0.05 cm | "
+                  "TV(u) cm^3/s |\n");
     for (size_t k = 0; k < N_SCENARIOS; k++) {
-        for (size_t i = 0; i < n; i++) {
-            if (only != NULL && strstr(defs[i].name, only) == NULL) {
-                continue;
-            }
-            const result_t r = run(def_sets(&defs[i]), &scenarios[k]);
-            print_result(defs[i].name, &scenarios[k], &r);
+        for (size_t i = 0; i < N_CONTROLLERS; i++) {
+            results[k][i] = run(def_sets(&defs[i]), &scenarios[k]);
+            print_result(defs[i].name, &scenarios[k], &results[k][i]);
+            assert_true(results[k][i].final_err_cm < 0.01);
         }
     }
+    for (size_t k = 0; k < N_SCENARIOS; k++) {
+        if (is_step(&scenarios[k])) {
+            /* The improved fuzzy PID never overshoots more than 1 %. */
+            assert_true(results[k][C_FUZZY_IMPROVED].overshoot_pct <= 1.0);
+        }
+    }
+    /* Where it is at least as fast as the SIMC PID of the same robustness (Ms 1.6): 9 -> 10, 9 -> 14,
+     * 10 -> 9, 14 -> 9, the drain and the linear 9 -> 10; on 5 -> 15 and the linear 9 -> 14 tank 1 reaches
+     * the high-high interlock and it is slower (docs/fuzzy_pid.md). */
+    const size_t wins[] = {0, 1, 3, 4, 6};
+    for (size_t w = 0; w < sizeof wins / sizeof wins[0]; w++) {
+        assert_true(results[wins[w]][C_FUZZY_IMPROVED].settle_s <= results[wins[w]][C_SIMC_MS16].settle_s);
+    }
+    assert_true(results[5][C_FUZZY_IMPROVED].settle_s <= results[5][C_SIMC_MS16].settle_s);
+    assert_true(results[2][C_FUZZY_IMPROVED].settle_s > results[2][C_SIMC_MS16].settle_s);
+    /* The paper rule base is the shipped one: its figures of docs/fuzzy_pid.md (0.35 %, 20.9 s in-process
+     * from the exact equilibrium; here the controller starts through WAIT_FOR_NODES). */
+    assert_double_near(results[0][C_FUZZY_PAPER].overshoot_pct, 0.36, 0.02);
+    assert_double_near(results[5][C_FUZZY_PAPER].settle_s, 26.9, 0.2);
 }
+
+/* ---- robustness of the tables ---- */
+
+/* A loop of the defaults (its schedule), not run. */
+static loop_t *loop_defaults(const char *const *sets)
+{
+    return loop_new(sets, 9.0, PLANT_NONLINEAR, 0.0);
+}
+
+/* The default [schedule] (SIMC at Ms = 1.6 per point) keeps Ms <= 1.6 at and between its points. */
+static void test_schedule_ms(void **state)
+{
+    (void)state;
+    loop_t *l = loop_defaults(NULL);
+    const double h2s[] = {3.0, 3.5, 4.0, 4.5, 5.0, 6.0, 7.0, 8.0, 9.0, 10.5, 12.0, 13.5, 15.0, 16.5, 18.0};
+    for (size_t i = 0; i < sizeof h2s / sizeof h2s[0]; i++) {
+        const loop_design_plant_t p = plant_at(h2s[i]);
+        const pid_gains_t g = gain_schedule_lookup(&l->ctrl.schedule, h2s[i]);
+        const double ms = loop_design_ms(&p, &g, g.kd / g.kp / l->cfg.pid.filter_n, H_S, 0.0);
+        print_message("schedule at %4.1f cm: Kp %.2f Ki %.3f Kd %.1f, Ms %.4f\n", h2s[i], g.kp, g.ki, g.kd, ms);
+        /* At the points Ms = 1.6 to the rounding of the table; between them the interpolated gains add a
+         * little. */
+        assert_true(ms <= MS_LIMIT + 0.002);
+    }
+    /* The 9 cm point is the SIMC PID of the comparison. */
+    const pid_gains_t g16 = simc_at_9(SIMC_MS16_MULT, NULL);
+    const pid_gains_t at9 = gain_schedule_lookup(&l->ctrl.schedule, 9.0);
+    assert_double_near(at9.kp, g16.kp, 0.01);
+    assert_double_near(at9.ki, g16.ki, 0.001);
+    assert_double_near(at9.kd, g16.kd, 0.1);
+    loop_free(l);
+}
+
+/* The improved fuzzy PID's equivalent of Ms: the largest Ms of the gains it can schedule, i.e. the factors
+ * its FIS gives over a 41 x 41 grid of (En, CEn) times the base gains at 5, 9 and 15 cm, with its derivative
+ * filter Td/N. */
+static void test_improved_ms(void **state)
+{
+    (void)state;
+    static const char *const sets[] = {"control.algorithm=fuzzy", "fuzzy.rule_base=improved", NULL};
+    loop_t *l = loop_defaults(sets);
+    fuzzy_t *f = &l->ctrl.fuzzy.fis;
+    double ms_max = 0.0;
+    double lo[3] = {1e9, 1e9, 1e9};
+    double hi[3] = {0.0, 0.0, 0.0};
+    const double h2s[] = {5.0, 9.0, 15.0};
+    loop_design_plant_t plants[3];
+    for (size_t h = 0; h < 3; h++) {
+        plants[h] = plant_at(h2s[h]);
+    }
+    for (int i = 0; i <= 40; i++) {
+        for (int j = 0; j <= 40; j++) {
+            const double x[2] = {-1.0 + i / 20.0, -1.0 + j / 20.0};
+            fuzzy_result_t fr;
+            assert_int_equal(fuzzy_evaluate(f, x, 2, &fr), FUZZY_OK);
+            for (size_t o = 0; o < 3; o++) {
+                lo[o] = fmin(lo[o], fr.outputs[o]);
+                hi[o] = fmax(hi[o], fr.outputs[o]);
+            }
+            for (size_t h = 0; h < 3; h++) {
+                const pid_gains_t b = gain_schedule_lookup(&l->ctrl.schedule, h2s[h]);
+                const pid_gains_t g = {.kp = fr.outputs[0] * b.kp, .ki = fr.outputs[1] * b.ki, .kd = fr.outputs[2] * b.kd};
+                ms_max = fmax(ms_max, loop_design_ms(&plants[h], &g, g.kd / g.kp / l->cfg.pid.filter_n, H_S, 0.0));
+            }
+        }
+    }
+    print_message("improved rule base: factors Kp %.3f..%.3f, Ki %.3f..%.3f, Kd %.3f..%.3f; largest Ms %.4f\n",
+                  lo[0], hi[0], lo[1], hi[1], lo[2], hi[2], ms_max);
+    assert_true(ms_max <= MS_LIMIT);
+    /* At rest (E = CE = 0): 0.98 Kp, Ki, 0.98 Kd of the scheduled SIMC PID (the 2 % leave room for the Ki
+     * boost within Ms 1.6). */
+    const double rest[2] = {0.0, 0.0};
+    fuzzy_result_t fr;
+    assert_int_equal(fuzzy_evaluate(f, rest, 2, &fr), FUZZY_OK);
+    assert_double_near(fr.outputs[0], 0.98, 1e-9);
+    assert_double_near(fr.outputs[1], 1.0, 1e-9);
+    assert_double_near(fr.outputs[2], 0.98, 1e-9);
+    loop_free(l);
+}
+
+/* ---- scheduled PID: gain changes are bumpless ---- */
+
+/* A table whose gains jump from Kp 50 to 200 between 8.99 and 9.01 cm, and the level moved across it by
+ * 0.02 cm with the error at 1 cm: a positional retune would jump the output by dKp e = 150 cm^3/s; the
+ * bumpless one moves it only by the increments Kp dP + Ki h e + Kd dD. */
+static void test_scheduled_bumpless(void **state)
+{
+    (void)state;
+    static const char *const sets[] = {"control.algorithm=scheduled_pid", "schedule.h2=8.99, 9.01",
+                                       "schedule.kp=50, 200",           "schedule.ki=5, 5",
+                                       "schedule.kd=0, 0",              "schedule.b=1",
+                                       NULL};
+    loop_t *l = loop_new(sets, 10.0, PLANT_NONLINEAR, 0.0);
+    /* The controller alone: levels fed by hand, H2 at 8.98 cm with the setpoint at 10 cm. */
+    double y = 8.98;
+    controller_on_heartbeat(&l->ctrl, SUPERVISOR_NODE_PUMP, 5, false, 0);
+    controller_on_heartbeat(&l->ctrl, SUPERVISOR_NODE_LEVEL1, 5, false, 0);
+    controller_on_heartbeat(&l->ctrl, SUPERVISOR_NODE_LEVEL2, 5, false, 0);
+    double u_prev = 0.0;
+    double jump = 0.0;
+    bool was_run = false;
+    for (int k = 0; k < 40; k++) {
+        const uint64_t t = (uint64_t)k * PERIOD_US;
+        if (k >= 20 && k < 24) {
+            y += 0.01; /* crosses the table's step */
+        }
+        if (t % 100000u == 0) {
+            controller_on_heartbeat(&l->ctrl, SUPERVISOR_NODE_PUMP, 5, false, t);
+            controller_on_heartbeat(&l->ctrl, SUPERVISOR_NODE_LEVEL1, 5, false, t);
+            controller_on_heartbeat(&l->ctrl, SUPERVISOR_NODE_LEVEL2, 5, false, t);
+        }
+        controller_on_level(&l->ctrl, 1, 13.6, 0, E2E_OK, t);
+        controller_on_level(&l->ctrl, 2, y, 0, E2E_OK, t);
+        controller_on_pump_fb(&l->ctrl, l->bus.flow, 1, 0, l->bus.sync_counter, E2E_OK, t);
+        assert_int_equal(controller_step(&l->ctrl, t), CONTROLLER_OK);
+        const controller_telemetry_t *tel = controller_telemetry(&l->ctrl);
+        if (was_run && tel->state == SUPERVISOR_RUN) {
+            jump = fmax(jump, fabs(tel->q_cmd_cm3s - u_prev));
+        }
+        was_run = tel->state == SUPERVISOR_RUN;
+        u_prev = tel->q_cmd_cm3s;
+    }
+    assert_int_equal(l->bus.state, SUPERVISOR_RUN);
+    assert_double_near(controller_telemetry(&l->ctrl)->gains.kp, 200.0, 1e-9);
+    /* Largest increment: Kp dy = 200 x 0.01 plus Ki h e; far below the 150 cm^3/s of a positional jump. */
+    print_message("scheduled PID across a gain step: largest |du| per period %.3f cm^3/s\n", jump);
+    assert_true(jump < 2.2);
+    loop_free(l);
+}
+
+/* ---- feedforward ---- */
+
+/* With control.feedforward the output at rest is the steady-state flow and the integral holds only the
+ * correction (0 on the nominal rig); a setpoint step moves the output by the new steady flow at once;
+ * the loop still ends at the setpoint; off, nothing changes (the same runs as without the key). */
+static void test_feedforward(void **state)
+{
+    (void)state;
+    static const char *const on[] = {"control.feedforward=true", "pid.b=0.4", "pid.deriv=on_measurement", NULL};
+    static const char *const off[] = {"control.feedforward=false", "pid.b=0.4", "pid.deriv=on_measurement", NULL};
+    static const char *const plain[] = {"pid.b=0.4", "pid.deriv=on_measurement", NULL};
+    loop_t *l = loop_new(on, 9.0, PLANT_NONLINEAR, 0.0);
+    loop_start(l);
+    for (int i = 0; i < 500; i++) {
+        (void)loop_period(l);
+    }
+    const controller_telemetry_t *t = controller_telemetry(&l->ctrl);
+    const double q9 = controller_config_steady_flow_cm3s(&l->cfg.rig, 9.0);
+    assert_double_near(t->q_cmd_cm3s, q9, 0.5);
+    /* The integral carries the correction only: J = I - Kp (1 - b) r is the flow beyond the feedforward. */
+    const double j = t->terms.i - t->gains.kp * (1.0 - 0.4) * 9.0;
+    print_message("feedforward at rest, 9 cm: q %.3f cm^3/s (steady flow %.3f), integral beyond the offset %.3f\n",
+                  t->q_cmd_cm3s, q9, j);
+    assert_true(fabs(j) < 1.0);
+    const double u_before = t->q_cmd_cm3s;
+    tank_error_t why;
+    assert_int_equal(controller_request_setpoint(&l->ctrl, 10.0, NULL, &why), CONTROLLER_OK);
+    (void)loop_period(l);
+    const double q10 = controller_config_steady_flow_cm3s(&l->cfg.rig, 10.0);
+    /* The step adds the feedforward's change and the weighted P kick Kp b dr, nothing from the integral. */
+    assert_double_near(t->q_cmd_cm3s - u_before, (q10 - q9) + t->gains.kp * 0.4 * 1.0, 0.5);
+    for (int i = 0; i < 10000; i++) {
+        (void)loop_period(l);
+    }
+    assert_double_near(t->h2_cm, 10.0, 0.005);
+    loop_free(l);
+
+    /* Off is the plain controller, sample for sample. */
+    const scenario_t s = {"9 -> 10", PLANT_NONLINEAR, 0.0, 9.0, 10.0, 0.0, 30.0};
+    const result_t a = run(off, &s);
+    const result_t b = run(plain, &s);
+    assert_true(!islessgreater(a.overshoot_pct, b.overshoot_pct) && !islessgreater(a.settle_s, b.settle_s) &&
+                !islessgreater(a.tv, b.tv) && !islessgreater(a.final_err_cm, b.final_err_cm));
+}
+
+/* ---- configuration errors ---- */
+
+static void expect_init_error(const char *const *sets, const char *message)
+{
+    controller_config_t cfg;
+    tank_error_t err;
+    assert_int_equal(controller_config_defaults(&cfg, &err), TANK_CONFIG_OK);
+    for (size_t i = 0; sets[i] != NULL; i++) {
+        set_key(&cfg, sets[i]);
+    }
+    static fuzzy_config_t fis;
+    assert_int_equal(fis_load_file(TEST_FIS_PATH, &fis, &err), FIS_OK);
+    static controller_t ctrl;
+    bus_record_t rec = {0};
+    const controller_bus_t bus = {.send_pump_cmd = rec_pump_cmd,
+                                  .send_sync = rec_sync,
+                                  .send_status = rec_status,
+                                  .send_emcy = rec_emcy,
+                                  .send_heartbeat = rec_heartbeat,
+                                  .user = &rec};
+    assert_int_equal(controller_init(&ctrl, &cfg, &fis, &bus, &err), CONTROLLER_ERR_CONFIG);
+    assert_string_equal(err.message, message);
+}
+
+static void test_schedule_config_errors(void **state)
+{
+    (void)state;
+    static const char *const short_kp[] = {"schedule.kp=1, 2", NULL};
+    expect_init_error(short_kp, "[schedule]: schedule.h2, kp, ki, kd must have the same number of points, 1 .. 8 "
+                                "(have 8, 2, 8, 8)");
+    static const char *const order[] = {"schedule.h2=3, 4, 5, 5, 9, 12, 15, 18", NULL};
+    expect_init_error(order, "[schedule]: schedule.h2 must increase strictly: point 4 (5 cm) is not above point 3 "
+                             "(5 cm)");
+    /* Through the file loader too: a list with a bad element names it. */
+    controller_config_t cfg;
+    tank_error_t err;
+    assert_int_equal(controller_config_defaults(&cfg, &err), TANK_CONFIG_OK);
+    assert_int_equal(tank_config_load_string(controller_config_schema(), &cfg, "c.ini", "[schedule]\nkd = 1, -2\n",
+                                             &err),
+                     TANK_CONFIG_ERR_RANGE);
+    assert_string_equal(err.message, "[schedule] kd = '1, -2': element 2 out of range; allowed: 1 .. 8 "
+                                     "comma-separated numbers, each 0 .. 1000000 cm^3/s per cm/s");
+}
+
 
 int main(void)
 {
     const struct CMUnitTest tests[] = {
         cmocka_unit_test(test_simc_from_linearisation),
+        cmocka_unit_test(test_schedule_ms),
+        cmocka_unit_test(test_improved_ms),
+        cmocka_unit_test(test_scheduled_bumpless),
+        cmocka_unit_test(test_feedforward),
+        cmocka_unit_test(test_schedule_config_errors),
         cmocka_unit_test(test_shootout),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
