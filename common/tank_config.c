@@ -133,8 +133,8 @@ const char *tank_config_format_allowed(const tank_config_key_t *key, char *buf, 
 
 /* A DOUBLE_LIST value: "x1, x2, ..." or "[x1, x2, ...]", 1 .. TANK_CONFIG_LIST_MAX finite numbers in
  * [min, max]. Into *out when out is not NULL; else only checked. */
-static tank_config_status_t parse_list(const tank_config_key_t *key, const char *text, tank_config_list_t *out,
-                                       char *problem, size_t problem_size)
+static tank_config_status_t parse_list(const tank_config_key_t *key, const char *text,
+                                       tank_config_list_t *out, char *problem, size_t problem_size)
 {
     tank_config_list_t list = {.n = 0};
     const char *p = text;

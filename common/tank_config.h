@@ -79,8 +79,8 @@ typedef struct {
     const char *section; /* e.g. "setpoint" */
     const char *key;     /* e.g. "h2" */
     tank_config_type_t type;
-    double min;               /* DOUBLE/INT/DOUBLE_LIST (each element): inclusive lower bound (-HUGE_VAL: none) */
-    double max;               /* DOUBLE/INT/DOUBLE_LIST (each element): inclusive upper bound (HUGE_VAL: none) */
+    double min; /* DOUBLE/INT/DOUBLE_LIST (each element): inclusive lower bound (-HUGE_VAL: none) */
+    double max; /* DOUBLE/INT/DOUBLE_LIST (each element): inclusive upper bound (HUGE_VAL: none) */
     const char *const *names; /* ENUM: NULL-terminated allowed names; the value stored is the index */
     const char *unit;         /* physical unit for docs and messages ("cm", "s", "cm^3/s"), "" if none */
     const char *default_text; /* default value, written as in a file */

@@ -106,12 +106,13 @@ static pid_config_t pid_config(const controller_config_t *cfg)
 
 /* The table from [schedule] and the scheduled PID: the [pid] structure with derivative on the measurement,
  * setpoint weight schedule.b and the table's gains at the setpoint to start with. */
-static controller_status_t scheduled_init(controller_t *self, const controller_config_t *cfg, tank_error_t *err)
+static controller_status_t scheduled_init(controller_t *self, const controller_config_t *cfg,
+                                          tank_error_t *err)
 {
     const controller_schedule_config_t *s = &cfg->schedule;
     tank_error_t why;
-    if (gain_schedule_init(&self->schedule, s->h2_cm.v, s->h2_cm.n, s->kp.v, s->kp.n, s->ki.v, s->ki.n, s->kd.v,
-                           s->kd.n, &why) != GAIN_SCHEDULE_OK) {
+    if (gain_schedule_init(&self->schedule, s->h2_cm.v, s->h2_cm.n, s->kp.v, s->kp.n, s->ki.v, s->ki.n,
+                           s->kd.v, s->kd.n, &why) != GAIN_SCHEDULE_OK) {
         tank_error_set(err, "[schedule]: %s", why.message);
         return CONTROLLER_ERR_CONFIG;
     }
@@ -137,7 +138,8 @@ static controller_status_t scheduled_init(controller_t *self, const controller_c
 }
 
 /* The improved rule base: the .fis gives factors on the [schedule] gains from normalised E and CE. */
-static void improved_fuzzy_config(const controller_t *self, const controller_config_t *cfg, fuzzy_pid_config_t *fc)
+static void improved_fuzzy_config(const controller_t *self, const controller_config_t *cfg,
+                                  fuzzy_pid_config_t *fc)
 {
     const pid_gains_t g = gain_schedule_lookup(&self->schedule, cfg->setpoint.h2_cm);
     fc->gains_mode = FUZZY_PID_GAINS_RELATIVE;
@@ -337,7 +339,8 @@ controller_status_t controller_request_algorithm(controller_t *self, int algorit
 {
     if (algorithm != CONTROLLER_ALGORITHM_PID && algorithm != CONTROLLER_ALGORITHM_FUZZY &&
         algorithm != CONTROLLER_ALGORITHM_SCHEDULED_PID) {
-        tank_error_set(err, "unknown algorithm %d; allowed: 0 (pid), 1 (fuzzy), 2 (scheduled_pid)", algorithm);
+        tank_error_set(err, "unknown algorithm %d; allowed: 0 (pid), 1 (fuzzy), 2 (scheduled_pid)",
+                       algorithm);
         return refuse(done, CONTROLLER_ERR_ALGORITHM);
     }
     const controller_algorithm_t next = (controller_algorithm_t)algorithm;
@@ -533,7 +536,8 @@ controller_status_t controller_step(controller_t *self, uint64_t now_us)
     double u = 0.0;
     bool enable = false;
     if (out.pump_allowed) {
-        if (self->cfg.control.feedforward ? algorithm_update_ff(self, r, y, &u) : algorithm_update(self, r, y, &u)) {
+        if (self->cfg.control.feedforward ? algorithm_update_ff(self, r, y, &u)
+                                          : algorithm_update(self, r, y, &u)) {
             enable = true;
         } else {
             /* Shown at once; the supervisor goes to SAFE at the next step. */

@@ -141,8 +141,8 @@ typedef struct {
     supervisor_t sup;
     pid_controller_t pid;
     fuzzy_pid_t fuzzy;
-    pid_controller_t sched_pid;    /* scheduled_pid: gains from schedule at the measured H2 */
-    gain_schedule_t schedule;      /* [schedule]; also the improved fuzzy PID's base gains */
+    pid_controller_t sched_pid; /* scheduled_pid: gains from schedule at the measured H2 */
+    gain_schedule_t schedule;   /* [schedule]; also the improved fuzzy PID's base gains */
     controller_algorithm_t algorithm;
     double setpoint_cm;
     bool setpoint_rejected; /* CTRL_FAULT_SETPOINT_REJECTED until the next accepted setpoint */

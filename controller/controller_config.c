@@ -130,9 +130,9 @@ static const tank_config_key_t keys[] = {
      .unit = "",
      .default_text = "pid",
      .runtime = true,
-     .help =
-         "pid: fixed-gain PID; fuzzy: fuzzy self-tuning PID; scheduled_pid: PID with the [schedule] gains at the "
-         "measured H2; switching at run time is bumpless (--algorithm)",
+     .help = "pid: fixed-gain PID; fuzzy: fuzzy self-tuning PID; scheduled_pid: PID with the [schedule] "
+             "gains at the "
+             "measured H2; switching at run time is bumpless (--algorithm)",
      F(control.algorithm)},
     {.section = "control",
      .key = "start",
@@ -282,16 +282,18 @@ static const tank_config_key_t keys[] = {
      .names = rule_bases,
      .unit = "",
      .default_text = "paper",
-     .help = "paper: fuzzy.fis gives the gains (the paper's design); improved: fuzzy.improved_fis gives factors "
-             "on the [schedule] gains from normalised E, CE (docs/fuzzy_pid.md)",
+     .help =
+         "paper: fuzzy.fis gives the gains (the paper's design); improved: fuzzy.improved_fis gives factors "
+         "on the [schedule] gains from normalised E, CE (docs/fuzzy_pid.md)",
      F(fuzzy.rule_base)},
     {.section = "fuzzy",
      .key = "improved_fis",
      .type = TANK_CONFIG_STRING,
      .unit = "",
      .default_text = TANK_DEFAULT_IMPROVED_FIS,
-     .help = "Mamdani .fis of the improved rule base (inputs E/Es, CE Tce/Es; outputs factors on Kp, Ki, Kd); "
-             "relative paths as for fuzzy.fis",
+     .help =
+         "Mamdani .fis of the improved rule base (inputs E/Es, CE Tce/Es; outputs factors on Kp, Ki, Kd); "
+         "relative paths as for fuzzy.fis",
      F(fuzzy.improved_fis)},
     {.section = "fuzzy",
      .key = "e_scale_min",
@@ -329,8 +331,9 @@ static const tank_config_key_t keys[] = {
      .max = 30.0,
      .unit = "cm",
      .default_text = "3, 4, 5, 7, 9, 12, 15, 18",
-     .help = "operating points of the gain table, strictly increasing; gains are interpolated linearly in the "
-             "measured H2 and held beyond the ends",
+     .help =
+         "operating points of the gain table, strictly increasing; gains are interpolated linearly in the "
+         "measured H2 and held beyond the ends",
      F(schedule.h2_cm)},
     {.section = "schedule",
      .key = "kp",
@@ -366,7 +369,8 @@ static const tank_config_key_t keys[] = {
      .max = 1.0,
      .unit = "",
      .default_text = "0.3",
-     .help = "setpoint weight in P of scheduled_pid (its other settings are [pid]'s, derivative on measurement)",
+     .help =
+         "setpoint weight in P of scheduled_pid (its other settings are [pid]'s, derivative on measurement)",
      F(schedule.b)},
     /* [pump] */
     {.section = "pump",

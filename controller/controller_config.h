@@ -26,7 +26,7 @@ typedef enum {
 typedef enum {
     /* the DBC's CTRL_STATUS Algorithm table (controller_status_t.algorithm carries the same values) */
     CONTROLLER_ALGORITHM_PID = RIG_ALGO_PID,
-    CONTROLLER_ALGORITHM_FUZZY = RIG_ALGO_FUZZY_PID, /* fuzzy self-tuning PID */
+    CONTROLLER_ALGORITHM_FUZZY = RIG_ALGO_FUZZY_PID,             /* fuzzy self-tuning PID */
     CONTROLLER_ALGORITHM_SCHEDULED_PID = RIG_ALGO_SCHEDULED_PID, /* PID with gains scheduled on H2 */
 } controller_algorithm_t;
 

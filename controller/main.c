@@ -85,7 +85,8 @@ static void usage(FILE *out)
         " about every second; listens on " TANK_CHANNEL_CONTROLLER_CMD "\n"
         "(SET_SETPOINT, RESET, SET_ALGORITHM).\n"
         "CAN: takes SETPOINT_CMD and CTRL_CMD (RESET, SET_ALGORITHM) from the HMI node; from the\n"
-        "command line: tank-bus send-setpoint CM | send-reset | send-algorithm pid|fuzzy|scheduled_pid --iface NAME.\n"
+        "command line: tank-bus send-setpoint CM | send-reset | send-algorithm pid|fuzzy|scheduled_pid "
+        "--iface NAME.\n"
         "SAFE is left only by such a reset (CAN, LCM or an events file), never by itself.\n"
         "Exit status: 0 after SIGINT/SIGTERM or --duration, 1 runtime fault (bus gone, LCM failure), 2 bad\n"
         "usage, configuration, events or .fis file, or a CAN interface that cannot be opened.\n");
@@ -318,8 +319,8 @@ static int start(const controller_config_t *cfg, const char *events_path, bool r
     if (fis_load_file(fis_path, fis, &fis_err) != FIS_OK) {
         /* The key names the file; line 0 is the whole file (it cannot be opened or misses a section). */
         fprintf(stderr, PROG ": %s = '%s': line %u: %s\n",
-                cfg->fuzzy.rule_base == CONTROLLER_RULE_BASE_IMPROVED ? "fuzzy.improved_fis" : "fuzzy.fis", fis_path,
-                fis_err.line, fis_err.message);
+                cfg->fuzzy.rule_base == CONTROLLER_RULE_BASE_IMPROVED ? "fuzzy.improved_fis" : "fuzzy.fis",
+                fis_path, fis_err.line, fis_err.message);
         return 2;
     }
     const controller_node_config_t node_cfg = {
@@ -369,8 +370,7 @@ static int start(const controller_config_t *cfg, const char *events_path, bool r
             mode_names[cfg->time.mode], cfg->can.iface, cfg->time.period_s,
             tank_config_format_value(tank_config_find(schema, "control", "algorithm"), cfg, alg_name,
                                      sizeof alg_name),
-            cfg->setpoint.h2_cm,
-            events.count);
+            cfg->setpoint.h2_cm, events.count);
     const int rc = run(app, cfg->time.mode == CONTROLLER_TIME_LOCKSTEP);
     if (tankhil_controller_command_t_unsubscribe(app->lcm, sub) != 0) {
         fprintf(stderr, PROG ": warning: LCM unsubscribe failed\n");

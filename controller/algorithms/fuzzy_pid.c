@@ -55,7 +55,8 @@ const char *fuzzy_pid_strerror(fuzzy_pid_status_t status)
     case FUZZY_PID_ERR_INPUT:
         return "setpoint or measurement is not finite; output held";
     case FUZZY_PID_ERR_RELATIVE:
-        return "gains_mode must be ABSOLUTE or RELATIVE; RELATIVE needs e_scale_min_cm > 0 cm and ce_time_s > 0 s";
+        return "gains_mode must be ABSOLUTE or RELATIVE; RELATIVE needs e_scale_min_cm > 0 cm and ce_time_s "
+               "> 0 s";
     case FUZZY_PID_ERR_BASE:
         return "base gains must be finite and >= 0";
     }
@@ -281,8 +282,8 @@ fuzzy_pid_status_t fuzzy_pid_set_base(fuzzy_pid_t *self, const pid_gains_t *base
     if (self == NULL || base == NULL) {
         return FUZZY_PID_ERR_NULL;
     }
-    if (!(isfinite(base->kp) && base->kp >= 0.0 && isfinite(base->ki) && base->ki >= 0.0 && isfinite(base->kd) &&
-          base->kd >= 0.0)) {
+    if (!(isfinite(base->kp) && base->kp >= 0.0 && isfinite(base->ki) && base->ki >= 0.0 &&
+          isfinite(base->kd) && base->kd >= 0.0)) {
         return FUZZY_PID_ERR_BASE;
     }
     self->base = *base;

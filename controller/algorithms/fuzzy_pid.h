@@ -92,12 +92,12 @@ typedef struct {
     double ce_tf_s;
     double ki_min;
     pid_retune_t retune;
-    bool relative;        /* FUZZY_PID_GAINS_RELATIVE */
-    double e_scale_min;   /* cm */
-    double ce_time;       /* s */
-    double e_scale;       /* Es in use, cm */
-    double r_prev;        /* setpoint of the last update, cm (a change sets Es) */
-    pid_gains_t base;     /* RELATIVE: gains the factors multiply */
+    bool relative;      /* FUZZY_PID_GAINS_RELATIVE */
+    double e_scale_min; /* cm */
+    double ce_time;     /* s */
+    double e_scale;     /* Es in use, cm */
+    double r_prev;      /* setpoint of the last update, cm (a change sets Es) */
+    pid_gains_t base;   /* RELATIVE: gains the factors multiply */
     double ce;  /* filtered CE, cm/s */
     double y_f; /* level after the first CE filter stage, cm */
     bool have_y;

@@ -20,10 +20,10 @@
 
 typedef enum {
     GAIN_SCHEDULE_OK = 0,
-    GAIN_SCHEDULE_ERR_NULL,   /* NULL argument */
-    GAIN_SCHEDULE_ERR_COUNT,  /* n is 0 or above GAIN_SCHEDULE_MAX_POINTS, or the columns differ in length */
-    GAIN_SCHEDULE_ERR_ORDER,  /* the operating points are not finite and strictly increasing */
-    GAIN_SCHEDULE_ERR_GAIN,   /* a gain is not finite or negative */
+    GAIN_SCHEDULE_ERR_NULL,  /* NULL argument */
+    GAIN_SCHEDULE_ERR_COUNT, /* n is 0 or above GAIN_SCHEDULE_MAX_POINTS, or the columns differ in length */
+    GAIN_SCHEDULE_ERR_ORDER, /* the operating points are not finite and strictly increasing */
+    GAIN_SCHEDULE_ERR_GAIN,  /* a gain is not finite or negative */
 } gain_schedule_status_t;
 
 typedef struct {
@@ -35,9 +35,9 @@ typedef struct {
 /* The table's columns: h2_cm[0..n_h2), kp[0..n_kp), ... ; all four lengths must be equal. On error self is
  * untouched and err (may be NULL) names the problem, the point and what is allowed, e.g.
  * "schedule.h2 must increase strictly: point 2 (9 cm) is not above point 1 (9 cm)". */
-gain_schedule_status_t gain_schedule_init(gain_schedule_t *self, const double *h2_cm, size_t n_h2, const double *kp,
-                                          size_t n_kp, const double *ki, size_t n_ki, const double *kd, size_t n_kd,
-                                          tank_error_t *err);
+gain_schedule_status_t gain_schedule_init(gain_schedule_t *self, const double *h2_cm, size_t n_h2,
+                                          const double *kp, size_t n_kp, const double *ki, size_t n_ki,
+                                          const double *kd, size_t n_kd, tank_error_t *err);
 
 /* Gains at operating point h2_cm: linear interpolation between the neighbouring points, the end point's
  * gains outside the table (and for a non-finite h2_cm, the first point's). */

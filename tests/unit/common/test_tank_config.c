@@ -550,12 +550,14 @@ static void test_list_values(void **state)
     assert_int_equal(cfg.h2.n, 3);
     assert_double_near(cfg.h2.v[0], 5.0, 0.0);
     assert_double_near(cfg.h2.v[2], 15.0, 0.0);
-    assert_int_equal(tank_config_load_string(&list_schema, &cfg, "l.ini", "[schedule]\nh2 = [3,4.5 , 30]\n", &err),
-                     TANK_CONFIG_OK);
+    assert_int_equal(
+        tank_config_load_string(&list_schema, &cfg, "l.ini", "[schedule]\nh2 = [3,4.5 , 30]\n", &err),
+        TANK_CONFIG_OK);
     assert_int_equal(cfg.h2.n, 3);
     assert_double_near(cfg.h2.v[1], 4.5, 0.0);
     assert_double_near(cfg.h2.v[2], 30.0, 0.0);
-    assert_int_equal(tank_config_set(&list_schema, &cfg, "schedule.h2=0,1,2,3,4,5,6,7", &err), TANK_CONFIG_OK);
+    assert_int_equal(tank_config_set(&list_schema, &cfg, "schedule.h2=0,1,2,3,4,5,6,7", &err),
+                     TANK_CONFIG_OK);
     assert_int_equal(cfg.h2.n, 8);
     assert_int_equal(tank_config_set(&list_schema, &cfg, "schedule.h2=12", &err), TANK_CONFIG_OK);
     assert_int_equal(cfg.h2.n, 1);
@@ -598,10 +600,11 @@ static void test_list_errors(void **state)
     for (size_t i = 0; i < sizeof bad / sizeof bad[0]; i++) {
         const list_cfg_t before = cfg;
         char want[TANK_ERROR_MESSAGE_MAX];
-        (void)snprintf(want, sizeof want,
-                       "l.ini:2: [schedule] h2 = '%s': %s; allowed: 1 .. 8 comma-separated numbers, each 0 .. 30 "
-                       "cm",
-                       bad[i].value, bad[i].problem);
+        (void)snprintf(
+            want, sizeof want,
+            "l.ini:2: [schedule] h2 = '%s': %s; allowed: 1 .. 8 comma-separated numbers, each 0 .. 30 "
+            "cm",
+            bad[i].value, bad[i].problem);
         char text[128];
         (void)snprintf(text, sizeof text, "[schedule]\nh2 = %s\n", bad[i].value);
         assert_int_equal(tank_config_load_string(&list_schema, &cfg, "l.ini", text, &err), bad[i].st);
@@ -614,8 +617,9 @@ static void test_list_errors(void **state)
     tank_config_event_t storage[2];
     tank_config_events_t events;
     tank_config_events_init(&events, storage, 2);
-    assert_int_equal(tank_config_events_load_string(&events, &list_schema, "e.txt", "1 schedule.h2 5\n", &err),
-                     TANK_CONFIG_ERR_NOT_RUNTIME);
+    assert_int_equal(
+        tank_config_events_load_string(&events, &list_schema, "e.txt", "1 schedule.h2 5\n", &err),
+        TANK_CONFIG_ERR_NOT_RUNTIME);
 }
 
 static void test_list_schema_and_markdown(void **state)
@@ -637,8 +641,9 @@ static void test_list_schema_and_markdown(void **state)
     assert_non_null(out);
     assert_int_equal(tank_config_print_markdown(&list_schema, out), 0);
     assert_int_equal(fclose(out), 0);
-    assert_non_null(strstr(text, "| `h2` | list | `5, 9, 15` | 1 .. 8 comma-separated numbers, each 0 .. 30 | cm | no "
-                                 "| operating points |\n"));
+    assert_non_null(
+        strstr(text, "| `h2` | list | `5, 9, 15` | 1 .. 8 comma-separated numbers, each 0 .. 30 | cm | no "
+                     "| operating points |\n"));
 }
 
 int main(void)

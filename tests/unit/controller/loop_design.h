@@ -16,18 +16,18 @@
  * command Qc (cm^3/s), output H2. */
 typedef struct {
     double h2_cm;
-    double a[3][3];   /* dx/dt = A x + B u */
-    double b[3];      /* B = (0, 0, 1/Tc) */
-    double gain;      /* DC gain H2/Qc, cm per cm^3/s */
-    double tau_a_s;   /* slow tank mode, s */
-    double tau_b_s;   /* fast tank mode, s */
-    double tc_s;      /* pump lag, s */
+    double a[3][3]; /* dx/dt = A x + B u */
+    double b[3];    /* B = (0, 0, 1/Tc) */
+    double gain;    /* DC gain H2/Qc, cm per cm^3/s */
+    double tau_a_s; /* slow tank mode, s */
+    double tau_b_s; /* fast tank mode, s */
+    double tc_s;    /* pump lag, s */
 } loop_design_plant_t;
 
 /* SOPDT by the half rule: k e^{-theta s}/((tau1 s + 1)(tau2 s + 1)); the pump lag Tc is the third time
  * constant, split half into tau2 and half into theta; the zero-order hold of period h adds h/2 to theta. */
 typedef struct {
-    double k;        /* cm per cm^3/s */
+    double k; /* cm per cm^3/s */
     double tau1_s;
     double tau2_s;
     double theta_s;

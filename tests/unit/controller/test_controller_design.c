@@ -61,7 +61,8 @@ static controller_status_t rec_sync(void *user, uint8_t counter)
     return CONTROLLER_OK;
 }
 
-static controller_status_t rec_status(void *user, uint8_t state, uint8_t algorithm, double setpoint, uint32_t faults)
+static controller_status_t rec_status(void *user, uint8_t state, uint8_t algorithm, double setpoint,
+                                      uint32_t faults)
 {
     (void)algorithm;
     (void)setpoint;
@@ -218,9 +219,9 @@ typedef struct {
     plant_kind_t plant;
     double lin_num;
     double from_cm;
-    double to_cm;      /* == from_cm: the drain scenario */
-    double qd2_cm3s;   /* disturbance from EVENT_AT_S on */
-    double run_s;      /* after the event */
+    double to_cm;    /* == from_cm: the drain scenario */
+    double qd2_cm3s; /* disturbance from EVENT_AT_S on */
+    double run_s;    /* after the event */
 } scenario_t;
 
 typedef struct {
@@ -311,9 +312,10 @@ static void test_simc_from_linearisation(void **state)
     double ms2 = 0.0;
     const pid_gains_t g1 = simc_at_9(1.0, &ms1);
     const pid_gains_t g2 = simc_at_9(2.0, &ms2);
-    print_message("SIMC tau_c = theta: Kp %.2f Ki %.3f Kd %.1f, Ms %.3f; tau_c = 2 theta: Kp %.2f Ki %.3f Kd %.1f, "
-                  "Ms %.3f\n",
-                  g1.kp, g1.ki, g1.kd, ms1, g2.kp, g2.ki, g2.kd, ms2);
+    print_message(
+        "SIMC tau_c = theta: Kp %.2f Ki %.3f Kd %.1f, Ms %.3f; tau_c = 2 theta: Kp %.2f Ki %.3f Kd %.1f, "
+        "Ms %.3f\n",
+        g1.kp, g1.ki, g1.kd, ms1, g2.kp, g2.ki, g2.kd, ms2);
     /* Kc = tau1/(k (tau_c + theta)), tau_I = 4 (tau_c + theta), tau_D = tau2, to parallel form. */
     const double kc = m.tau1_s / (m.k * 2.0 * m.theta_s);
     assert_double_near(g1.ki, kc / (8.0 * m.theta_s), 1e-9);
@@ -391,11 +393,11 @@ static controller_def_t def_pid(const char *name, const pid_gains_t *g, double b
 static void print_result(const char *ctrl, const scenario_t *s, const result_t *r)
 {
     if (is_step(s)) {
-        print_message("| %s | %s | %.2f %% | %.1f s | | %.0f |%s\n", s->name, ctrl, r->overshoot_pct, r->settle_s,
-                      r->tv, r->stayed_in_run ? "" : " left RUN");
+        print_message("| %s | %s | %.2f %% | %.1f s | | %.0f |%s\n", s->name, ctrl, r->overshoot_pct,
+                      r->settle_s, r->tv, r->stayed_in_run ? "" : " left RUN");
     } else {
-        print_message("| %s | %s | %.3f cm | | %.1f s | %.0f |%s\n", s->name, ctrl, r->overshoot_pct, r->settle_s,
-                      r->tv, r->stayed_in_run ? "" : " left RUN");
+        print_message("| %s | %s | %.3f cm | | %.1f s | %.0f |%s\n", s->name, ctrl, r->overshoot_pct,
+                      r->settle_s, r->tv, r->stayed_in_run ? "" : " left RUN");
     }
 }
 
@@ -447,8 +449,9 @@ static void test_shootout(void **state)
     (void)state;
     controller_def_t defs[N_CONTROLLERS];
     make_defs(defs);
-    print_message("| Scenario | Controller | Overshoot / largest deviation | Settling 2 %% | Recovery 0.05 cm | "
-                  "TV(u) cm^3/s |\n");
+    print_message(
+        "| Scenario | Controller | Overshoot / largest deviation | Settling 2 %% | Recovery 0.05 cm | "
+        "TV(u) cm^3/s |\n");
     for (size_t k = 0; k < N_SCENARIOS; k++) {
         for (size_t i = 0; i < N_CONTROLLERS; i++) {
             results[k][i] = run(def_sets(&defs[i]), &scenarios[k]);
@@ -495,7 +498,8 @@ static void test_schedule_ms(void **state)
         const loop_design_plant_t p = plant_at(h2s[i]);
         const pid_gains_t g = gain_schedule_lookup(&l->ctrl.schedule, h2s[i]);
         const double ms = loop_design_ms(&p, &g, g.kd / g.kp / l->cfg.pid.filter_n, H_S, 0.0);
-        print_message("schedule at %4.1f cm: Kp %.2f Ki %.3f Kd %.1f, Ms %.4f\n", h2s[i], g.kp, g.ki, g.kd, ms);
+        print_message("schedule at %4.1f cm: Kp %.2f Ki %.3f Kd %.1f, Ms %.4f\n", h2s[i], g.kp, g.ki, g.kd,
+                      ms);
         /* At the points Ms = 1.6 to the rounding of the table; between them the interpolated gains add a
          * little. */
         assert_true(ms <= MS_LIMIT + 0.002);
@@ -537,13 +541,16 @@ static void test_improved_ms(void **state)
             }
             for (size_t h = 0; h < 3; h++) {
                 const pid_gains_t b = gain_schedule_lookup(&l->ctrl.schedule, h2s[h]);
-                const pid_gains_t g = {.kp = fr.outputs[0] * b.kp, .ki = fr.outputs[1] * b.ki, .kd = fr.outputs[2] * b.kd};
-                ms_max = fmax(ms_max, loop_design_ms(&plants[h], &g, g.kd / g.kp / l->cfg.pid.filter_n, H_S, 0.0));
+                const pid_gains_t g = {
+                    .kp = fr.outputs[0] * b.kp, .ki = fr.outputs[1] * b.ki, .kd = fr.outputs[2] * b.kd};
+                ms_max =
+                    fmax(ms_max, loop_design_ms(&plants[h], &g, g.kd / g.kp / l->cfg.pid.filter_n, H_S, 0.0));
             }
         }
     }
-    print_message("improved rule base: factors Kp %.3f..%.3f, Ki %.3f..%.3f, Kd %.3f..%.3f; largest Ms %.4f\n",
-                  lo[0], hi[0], lo[1], hi[1], lo[2], hi[2], ms_max);
+    print_message(
+        "improved rule base: factors Kp %.3f..%.3f, Ki %.3f..%.3f, Kd %.3f..%.3f; largest Ms %.4f\n", lo[0],
+        hi[0], lo[1], hi[1], lo[2], hi[2], ms_max);
     assert_true(ms_max <= MS_LIMIT);
     /* At rest (E = CE = 0): 0.98 Kp, Ki, 0.98 Kd of the scheduled SIMC PID (the 2 % leave room for the Ki
      * boost within Ms 1.6). */
@@ -564,9 +571,12 @@ static void test_improved_ms(void **state)
 static void test_scheduled_bumpless(void **state)
 {
     (void)state;
-    static const char *const sets[] = {"control.algorithm=scheduled_pid", "schedule.h2=8.99, 9.01",
-                                       "schedule.kp=50, 200",           "schedule.ki=5, 5",
-                                       "schedule.kd=0, 0",              "schedule.b=1",
+    static const char *const sets[] = {"control.algorithm=scheduled_pid",
+                                       "schedule.h2=8.99, 9.01",
+                                       "schedule.kp=50, 200",
+                                       "schedule.ki=5, 5",
+                                       "schedule.kd=0, 0",
+                                       "schedule.b=1",
                                        NULL};
     loop_t *l = loop_new(sets, 10.0, PLANT_NONLINEAR, 0.0);
     /* The controller alone: levels fed by hand, H2 at 8.98 cm with the setpoint at 10 cm. */
@@ -614,8 +624,10 @@ static void test_scheduled_bumpless(void **state)
 static void test_feedforward(void **state)
 {
     (void)state;
-    static const char *const on[] = {"control.feedforward=true", "pid.b=0.4", "pid.deriv=on_measurement", NULL};
-    static const char *const off[] = {"control.feedforward=false", "pid.b=0.4", "pid.deriv=on_measurement", NULL};
+    static const char *const on[] = {"control.feedforward=true", "pid.b=0.4", "pid.deriv=on_measurement",
+                                     NULL};
+    static const char *const off[] = {"control.feedforward=false", "pid.b=0.4", "pid.deriv=on_measurement",
+                                      NULL};
     static const char *const plain[] = {"pid.b=0.4", "pid.deriv=on_measurement", NULL};
     loop_t *l = loop_new(on, 9.0, PLANT_NONLINEAR, 0.0);
     loop_start(l);
@@ -627,8 +639,9 @@ static void test_feedforward(void **state)
     assert_double_near(t->q_cmd_cm3s, q9, 0.5);
     /* The integral carries the correction only: J = I - Kp (1 - b) r is the flow beyond the feedforward. */
     const double j = t->terms.i - t->gains.kp * (1.0 - 0.4) * 9.0;
-    print_message("feedforward at rest, 9 cm: q %.3f cm^3/s (steady flow %.3f), integral beyond the offset %.3f\n",
-                  t->q_cmd_cm3s, q9, j);
+    print_message(
+        "feedforward at rest, 9 cm: q %.3f cm^3/s (steady flow %.3f), integral beyond the offset %.3f\n",
+        t->q_cmd_cm3s, q9, j);
     assert_true(fabs(j) < 1.0);
     const double u_before = t->q_cmd_cm3s;
     tank_error_t why;
@@ -679,22 +692,23 @@ static void test_schedule_config_errors(void **state)
 {
     (void)state;
     static const char *const short_kp[] = {"schedule.kp=1, 2", NULL};
-    expect_init_error(short_kp, "[schedule]: schedule.h2, kp, ki, kd must have the same number of points, 1 .. 8 "
-                                "(have 8, 2, 8, 8)");
+    expect_init_error(short_kp,
+                      "[schedule]: schedule.h2, kp, ki, kd must have the same number of points, 1 .. 8 "
+                      "(have 8, 2, 8, 8)");
     static const char *const order[] = {"schedule.h2=3, 4, 5, 5, 9, 12, 15, 18", NULL};
-    expect_init_error(order, "[schedule]: schedule.h2 must increase strictly: point 4 (5 cm) is not above point 3 "
-                             "(5 cm)");
+    expect_init_error(order,
+                      "[schedule]: schedule.h2 must increase strictly: point 4 (5 cm) is not above point 3 "
+                      "(5 cm)");
     /* Through the file loader too: a list with a bad element names it. */
     controller_config_t cfg;
     tank_error_t err;
     assert_int_equal(controller_config_defaults(&cfg, &err), TANK_CONFIG_OK);
-    assert_int_equal(tank_config_load_string(controller_config_schema(), &cfg, "c.ini", "[schedule]\nkd = 1, -2\n",
-                                             &err),
-                     TANK_CONFIG_ERR_RANGE);
+    assert_int_equal(
+        tank_config_load_string(controller_config_schema(), &cfg, "c.ini", "[schedule]\nkd = 1, -2\n", &err),
+        TANK_CONFIG_ERR_RANGE);
     assert_string_equal(err.message, "[schedule] kd = '1, -2': element 2 out of range; allowed: 1 .. 8 "
                                      "comma-separated numbers, each 0 .. 1000000 cm^3/s per cm/s");
 }
-
 
 int main(void)
 {
