@@ -21,7 +21,7 @@ from pathlib import Path
 from typing import Any
 
 from . import plots, report, runner
-from .scenario import ALGORITHMS, Scenario
+from .scenario import Scenario
 from .telemetry import read_csv
 
 LABEL = {"pid": "PID", "fuzzy": "fuzzy PID"}
@@ -30,6 +30,8 @@ PAPER = {
     "pid": {"overshoot_pct": 28.0, "rise_time_s": 3.72, "settling_time_s": 24.9, "steady_state_error": 0.0},
     "fuzzy": {"overshoot_pct": 0.0, "rise_time_s": 9.95, "settling_time_s": 16.0, "steady_state_error": 0.0},
 }
+# The comparison is the paper's: its two controllers (the controller has more algorithms, e.g. scheduled_pid).
+ALGORITHMS = tuple(PAPER)
 # docs/paper.md section 7: the paper's PID (Kp 83.5, Ki 14.5, Kd 120, parallel) on its eq. (26), unit step.
 NOTES_PID = {
     "no_lag": {"overshoot_pct": 35.1, "rise_time_s": 5.0, "settling_time_s": 45.2},

@@ -47,7 +47,7 @@ def test_states_and_algorithms_come_from_the_dbc_and_the_controller_config() -> 
     assert dbc.state_value("SAFE") == 3
     with pytest.raises(LookupError, match="no value 'PANIC'"):
         dbc.state_value("PANIC")
-    assert dbc.algorithm_names() == {0: "pid", 1: "fuzzy"}
+    assert dbc.algorithm_names() == {0: "pid", 1: "fuzzy", 2: "scheduled_pid"}
     assert dbc.value_table("CTRL_STATUS", "Algorithm") == {0: "PID", 1: "FUZZY_PID", 2: "SCHEDULED_PID"}
 
 
@@ -56,7 +56,7 @@ def test_limits_and_choices_come_from_the_processes_key_tables() -> None:
     assert config_doc.default_number("controller", "supervisor.high_high") == 28.0
     assert scenario.TIME_MODES == ("lockstep", "realtime", "scaled")
     assert scenario.PLANT_MODELS == ("nonlinear", "linear")
-    assert scenario.ALGORITHMS == ("pid", "fuzzy")
+    assert scenario.ALGORITHMS == ("pid", "fuzzy", "scheduled_pid")
     assert scenario.PUMP_FAULTS == ("none", "stuck", "dead")
     assert scenario.SENSOR_FAULTS == ("none", "stuck", "dropout", "spike", "drift", "bad_crc", "wrong_counter")
     with pytest.raises(config_doc.ConfigDocError, match="no key 'model.rim3'"):

@@ -471,7 +471,7 @@ static void test_ctrl_cmd_frame_reset_and_algorithm(void **state)
     const controller_command_t bad = {.kind = CONTROLLER_CMD_ALGORITHM, .algorithm = 5};
     assert_int_equal(controller_on_command_frame(&f->ctrl, &bad, E2E_OK, f->now_us, &done, &why),
                      CONTROLLER_ERR_ALGORITHM);
-    assert_string_equal(why.message, "unknown algorithm 5; allowed: 0 (pid), 1 (fuzzy)");
+    assert_string_equal(why.message, "unknown algorithm 5; allowed: 0 (pid), 1 (fuzzy), 2 (scheduled_pid)");
     assert_string_equal(done.text, "");
     const controller_command_t odd = {.kind = (controller_command_kind_t)9};
     assert_int_equal(controller_command(&f->ctrl, &odd, f->now_us, &done, &why), CONTROLLER_ERR_COMMAND);
@@ -512,7 +512,7 @@ static void test_algorithm_switch_is_bumpless(void **state)
     assert_true(fabs(f->bus.flow - prev) <= slope2 + 2.0);
     assert_int_equal(f->ctrl.stats.algorithm_switches, 2);
     assert_int_equal(controller_request_algorithm(&f->ctrl, 7, &done, &why), CONTROLLER_ERR_ALGORITHM);
-    assert_string_equal(why.message, "unknown algorithm 7; allowed: 0 (pid), 1 (fuzzy)");
+    assert_string_equal(why.message, "unknown algorithm 7; allowed: 0 (pid), 1 (fuzzy), 2 (scheduled_pid)");
     assert_int_equal(controller_request_algorithm(&f->ctrl, CONTROLLER_ALGORITHM_PID, &done, &why),
                      CONTROLLER_OK);
     assert_string_equal(done.text, "algorithm pid already active");

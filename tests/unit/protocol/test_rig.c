@@ -255,6 +255,10 @@ static void test_ctrl_cmd_edges(void **state)
     out = round_trip(&m);
     assert_int_equal(out.ctrl_cmd.command, RIG_CTRL_CMD_SET_ALGORITHM);
     assert_int_equal(out.ctrl_cmd.algorithm, RIG_ALGO_FUZZY_PID);
+    m.ctrl_cmd.algorithm = RIG_ALGO_SCHEDULED_PID;
+    out = round_trip(&m);
+    assert_int_equal(out.ctrl_cmd.algorithm, RIG_ALGO_SCHEDULED_PID);
+    m.ctrl_cmd.algorithm = RIG_ALGO_FUZZY_PID;
     /* The exact bytes: Command in byte 2, Algorithm in byte 3, E2E over data ID 0x151. */
     const struct can_frame g = encode_ok(&m);
     assert_int_equal(g.can_id, 0x151);
@@ -270,7 +274,7 @@ static void test_ctrl_cmd_edges(void **state)
     m.ctrl_cmd.command = (rig_ctrl_command_t)-1;
     expect_encode_range(&m, "Command");
     m.ctrl_cmd.command = RIG_CTRL_CMD_RESET;
-    m.ctrl_cmd.algorithm = (rig_algorithm_t)2;
+    m.ctrl_cmd.algorithm = (rig_algorithm_t)3; /* the DBC table ends at 2 SCHEDULED_PID */
     expect_encode_range(&m, "Algorithm");
 
     m.ctrl_cmd.algorithm = RIG_ALGO_PID;
@@ -282,7 +286,7 @@ static void test_ctrl_cmd_edges(void **state)
     fix_crc(&f);
     expect_decode_range(&f, "Command");
     f = encode_ok(&m);
-    f.data[3] = 2;
+    f.data[3] = 3;
     fix_crc(&f);
     expect_decode_range(&f, "Algorithm");
     f = encode_ok(&m);
@@ -326,7 +330,7 @@ static void test_ctrl_status_edges(void **state)
     m.ctrl_status.state = (rig_ctrl_state_t)4;
     expect_encode_range(&m, "State");
     m.ctrl_status.state = RIG_CTRL_RUN;
-    m.ctrl_status.algorithm = (rig_algorithm_t)2;
+    m.ctrl_status.algorithm = (rig_algorithm_t)3;
     expect_encode_range(&m, "Algorithm");
     m.ctrl_status.algorithm = RIG_ALGO_PID;
     m.ctrl_status.h2_setpoint_cm = 30.01;
@@ -337,7 +341,7 @@ static void test_ctrl_status_edges(void **state)
     f.data[0] = 4;
     expect_decode_range(&f, "State");
     f = encode_ok(&m);
-    f.data[1] = 2;
+    f.data[1] = 3;
     expect_decode_range(&f, "Algorithm");
 }
 
