@@ -6,6 +6,8 @@ foreach(name supervisor controller controller_node)
   set_tests_properties(controller.${name} PROPERTIES LABELS unit)
 endforeach()
 get_filename_component(TANK_REPO_DIR ${CMAKE_CURRENT_SOURCE_DIR}/../../.. ABSOLUTE)
+# The node's periods are proved allocation-free with counting allocators.
+target_link_libraries(test_controller_node PRIVATE alloc_counter)
 foreach(name controller controller_node)
   target_compile_definitions(test_${name} PRIVATE TEST_FIS_PATH="${TANK_REPO_DIR}/controller/fis/fuzzy_pid.fis")
 endforeach()
@@ -42,6 +44,15 @@ target_link_libraries(test_fault_bits PRIVATE tank_controller PkgConfig::CMOCKA)
 tank_strict(test_fault_bits)
 add_test(NAME controller.fault_bits COMMAND test_fault_bits)
 set_tests_properties(controller.fault_bits PROPERTIES LABELS unit)
+
+# Relay autotuning and manual mode: the real controller_t against the real plant model, Ku/Tu against the
+# describing-function prediction from the linearised plant (docs/autotune.md).
+add_executable(test_autotune test_autotune.c)
+target_link_libraries(test_autotune PRIVATE tank_controller tank_plant_model tank_analysis PkgConfig::CMOCKA)
+target_compile_definitions(test_autotune PRIVATE TEST_FIS_PATH="${TANK_REPO_DIR}/controller/fis/fuzzy_pid.fis")
+tank_strict(test_autotune)
+add_test(NAME controller.autotune COMMAND test_autotune)
+set_tests_properties(controller.autotune PROPERTIES LABELS unit TIMEOUT 300)
 
 # Controller design (issue 10, sections 5 and 7): scheduled PID, feedforward and the improved fuzzy PID
 # against SIMC PIDs, with the real controller_t and the real plant model; loop_design computes the
