@@ -229,6 +229,8 @@ typedef struct {
     double settle_s;      /* steps: last exit from the 2 % band; drain: last exit from BAND_CM (recovery) */
     double tv;            /* total variation of q_cmd after the event, cm^3/s */
     double final_err_cm;  /* |r - H2| at the end */
+    double h1_max_cm;     /* highest tank-1 level */
+    double pump_off_s;    /* time the pump was off in RUN (the high-high interlock) */
     bool stayed_in_run;
 } result_t;
 
@@ -270,6 +272,12 @@ static result_t run(const char *const *sets, const scenario_t *s)
         res.tv += fabs(u - u_prev);
         u_prev = u;
         res.stayed_in_run = res.stayed_in_run && l->bus.state == SUPERVISOR_RUN;
+        tank_model_state_t st;
+        assert_int_equal(tank_model_state(&l->plant, &st), TANK_MODEL_OK);
+        res.h1_max_cm = fmax(res.h1_max_cm, st.h1_cm);
+        if (!l->bus.enable) {
+            res.pump_off_s += PERIOD_S;
+        }
     }
     res.overshoot_pct = is_step(s) ? 100.0 * peak / fabs(step) : peak;
     res.final_err_cm = fabs(e);
@@ -393,11 +401,13 @@ static controller_def_t def_pid(const char *name, const pid_gains_t *g, double b
 static void print_result(const char *ctrl, const scenario_t *s, const result_t *r)
 {
     if (is_step(s)) {
-        print_message("| %s | %s | %.2f %% | %.1f s | | %.0f |%s\n", s->name, ctrl, r->overshoot_pct,
-                      r->settle_s, r->tv, r->stayed_in_run ? "" : " left RUN");
+        print_message("| %s | %s | %.2f %% | %.1f s | | %.0f | %.2f cm, %.2f s |%s\n", s->name, ctrl,
+                      r->overshoot_pct, r->settle_s, r->tv, r->h1_max_cm, r->pump_off_s,
+                      r->stayed_in_run ? "" : " left RUN");
     } else {
-        print_message("| %s | %s | %.3f cm | | %.1f s | %.0f |%s\n", s->name, ctrl, r->overshoot_pct,
-                      r->settle_s, r->tv, r->stayed_in_run ? "" : " left RUN");
+        print_message("| %s | %s | %.3f cm | | %.1f s | %.0f | %.2f cm, %.2f s |%s\n", s->name, ctrl,
+                      r->overshoot_pct, r->settle_s, r->tv, r->h1_max_cm, r->pump_off_s,
+                      r->stayed_in_run ? "" : " left RUN");
     }
 }
 
@@ -451,7 +461,7 @@ static void test_shootout(void **state)
     make_defs(defs);
     print_message(
         "| Scenario | Controller | Overshoot / largest deviation | Settling 2 %% | Recovery 0.05 cm | "
-        "TV(u) cm^3/s |\n");
+        "TV(u) cm^3/s | H1 peak, pump off (interlock) |\n");
     for (size_t k = 0; k < N_SCENARIOS; k++) {
         for (size_t i = 0; i < N_CONTROLLERS; i++) {
             results[k][i] = run(def_sets(&defs[i]), &scenarios[k]);
@@ -474,6 +484,9 @@ static void test_shootout(void **state)
     }
     assert_true(results[5][C_FUZZY_IMPROVED].settle_s <= results[5][C_SIMC_MS16].settle_s);
     assert_true(results[2][C_FUZZY_IMPROVED].settle_s > results[2][C_SIMC_MS16].settle_s);
+    /* ... where it drives tank 1 into the high-high interlock (28 cm), as on the linear 9 -> 14. */
+    assert_true(results[2][C_FUZZY_IMPROVED].pump_off_s > 0.5 && results[7][C_FUZZY_IMPROVED].pump_off_s > 0.5);
+    assert_true(results[2][C_SCHEDULED].pump_off_s < PERIOD_S / 2.0);
     /* The paper rule base is the shipped one: its figures of docs/fuzzy_pid.md (0.35 %, 20.9 s in-process
      * from the exact equilibrium; here the controller starts through WAIT_FOR_NODES). */
     assert_double_near(results[0][C_FUZZY_PAPER].overshoot_pct, 0.36, 0.02);
