@@ -485,7 +485,8 @@ static void test_shootout(void **state)
     assert_true(results[5][C_FUZZY_IMPROVED].settle_s <= results[5][C_SIMC_MS16].settle_s);
     assert_true(results[2][C_FUZZY_IMPROVED].settle_s > results[2][C_SIMC_MS16].settle_s);
     /* ... where it drives tank 1 into the high-high interlock (28 cm), as on the linear 9 -> 14. */
-    assert_true(results[2][C_FUZZY_IMPROVED].pump_off_s > 0.5 && results[7][C_FUZZY_IMPROVED].pump_off_s > 0.5);
+    assert_true(results[2][C_FUZZY_IMPROVED].pump_off_s > 0.5 &&
+                results[7][C_FUZZY_IMPROVED].pump_off_s > 0.5);
     assert_true(results[2][C_SCHEDULED].pump_off_s < PERIOD_S / 2.0);
     /* The paper rule base is the shipped one: its figures of docs/fuzzy_pid.md (0.35 %, 20.9 s in-process
      * from the exact equilibrium; here the controller starts through WAIT_FOR_NODES). */
