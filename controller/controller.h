@@ -14,6 +14,13 @@
  * Outputs by state:  INIT/WAIT_FOR_NODES: flow 0, enable off, mode AUTO;  RUN: the algorithm's flow,
  * enable on (flow 0, enable off while the high-high interlock holds);  SAFE: flow 0, enable off, mode SAFE.
  *
+ * Algorithms: pid (fixed gains, [pid]), fuzzy (fuzzy PID; fuzzy.rule_base paper: the .fis gives the gains,
+ * improved: the .fis gives factors on the [schedule] gains at the measured H2), scheduled_pid (the [pid]
+ * structure with derivative on measurement, weight schedule.b and the [schedule] gains at the measured H2,
+ * changed every period with PID_RETUNE_BUMPLESS). control.feedforward adds the steady-state pump flow of the
+ * setpoint to whichever runs; the algorithm's output range is then shifted by it, so its integral holds only
+ * the correction (docs/controller.md).
+ *
  * Bumpless: entering RUN starts the active algorithm at the steady-state flow of the measured H2
  * (control.start = steady) or 0; switching algorithms in RUN starts the new one at the output applied
  * last period (its reset API), so the command is continuous. While the interlock holds the pump off, the
@@ -39,6 +46,7 @@
 #include "controller_config.h"
 #include "e2e.h"
 #include "fuzzy_pid.h"
+#include "gain_schedule.h"
 #include "pid.h"
 #include "relay_tune.h"
 #include "supervisor.h"
@@ -105,6 +113,9 @@ typedef struct {
     void *user;
 } controller_bus_t;
 
+/* |integral| limit of the scheduled PID, cm^3/s (controller.c, scheduled_init). */
+#define CONTROLLER_SCHEDULE_INTEGRAL_LIMIT 10000.0
+
 /* Controller heartbeat period (contracts.md: 100 ms) and its NMT state while running. */
 #define CONTROLLER_HEARTBEAT_US 100000u
 #define CONTROLLER_NMT_OPERATIONAL SUPERVISOR_NMT_OPERATIONAL
@@ -146,6 +157,8 @@ typedef struct {
     supervisor_t sup;
     pid_controller_t pid;
     fuzzy_pid_t fuzzy;
+    pid_controller_t sched_pid; /* scheduled_pid: gains from schedule at the measured H2 */
+    gain_schedule_t schedule;   /* [schedule]; also the improved fuzzy PID's base gains */
     controller_algorithm_t algorithm;
     double setpoint_cm;
     bool setpoint_rejected; /* CTRL_FAULT_SETPOINT_REJECTED until the next accepted setpoint */
