@@ -10,3 +10,10 @@ tank_strict(tank_analysis)
 add_library(alloc_counter OBJECT alloc_counter.c)
 target_include_directories(alloc_counter PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 tank_strict(alloc_counter)
+
+# rig_loop: the controller-level closed loop (controller_t + tank_model in lockstep on a recording bus) of
+# the controller tests; fails through CMocka, so only CMocka tests link it.
+add_library(rig_loop STATIC rig_loop.c)
+target_include_directories(rig_loop PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
+target_link_libraries(rig_loop PUBLIC tank_controller tank_plant_model tank_analysis PkgConfig::CMOCKA)
+tank_strict(rig_loop)

@@ -14,10 +14,10 @@ endforeach()
 # The closed-loop tests run the controller against the plant emulator's model.
 target_link_libraries(test_controller PRIVATE tank_plant_model)
 
-# Setpoint weight b < 1: the real controller_t against the real nonlinear plant (tank_model, CVODE).
+# Setpoint weight b < 1: the real controller_t against the real nonlinear plant (tank_model, CVODE), in
+# the closed loop of tests/support/rig_loop (also used by test_autotune and test_controller_design).
 add_executable(test_pid_setpoint_weight test_pid_setpoint_weight.c)
-target_link_libraries(test_pid_setpoint_weight PRIVATE tank_controller tank_plant_model tank_analysis
-                                                       PkgConfig::CMOCKA)
+target_link_libraries(test_pid_setpoint_weight PRIVATE rig_loop PkgConfig::CMOCKA)
 target_compile_definitions(test_pid_setpoint_weight
                            PRIVATE TEST_FIS_PATH="${TANK_REPO_DIR}/controller/fis/fuzzy_pid.fis")
 tank_strict(test_pid_setpoint_weight)
@@ -48,7 +48,7 @@ set_tests_properties(controller.fault_bits PROPERTIES LABELS unit)
 # Relay autotuning and manual mode: the real controller_t against the real plant model, Ku/Tu against the
 # describing-function prediction from the linearised plant (docs/autotune.md).
 add_executable(test_autotune test_autotune.c)
-target_link_libraries(test_autotune PRIVATE tank_controller tank_plant_model tank_analysis PkgConfig::CMOCKA)
+target_link_libraries(test_autotune PRIVATE rig_loop tank_analysis PkgConfig::CMOCKA)
 target_compile_definitions(test_autotune PRIVATE TEST_FIS_PATH="${TANK_REPO_DIR}/controller/fis/fuzzy_pid.fis")
 tank_strict(test_autotune)
 add_test(NAME controller.autotune COMMAND test_autotune)
@@ -58,8 +58,7 @@ set_tests_properties(controller.autotune PROPERTIES LABELS unit TIMEOUT 300)
 # against SIMC PIDs, with the real controller_t and the real plant model; loop_design computes the
 # linearisation, SIMC gains and Ms.
 add_executable(test_controller_design test_controller_design.c loop_design.c)
-target_link_libraries(test_controller_design PRIVATE tank_controller tank_plant_model tank_analysis
-                                                     PkgConfig::CMOCKA)
+target_link_libraries(test_controller_design PRIVATE rig_loop PkgConfig::CMOCKA)
 target_compile_definitions(
   test_controller_design PRIVATE TEST_FIS_PATH="${TANK_REPO_DIR}/controller/fis/fuzzy_pid.fis"
                                  TEST_IMPROVED_FIS_PATH="${TANK_REPO_DIR}/controller/fis/fuzzy_pid_improved.fis")

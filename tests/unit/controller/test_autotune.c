@@ -14,10 +14,8 @@
  * A)^-1 B from the analytic Jacobian A (tank_analysis_jacobian) at the steady state, B = (0, 0, 1/Tc),
  * C = (0, 1, 0). Paper plant (linear.num = 0.1251): G = num / (den2 s^2 + den1 s + den0) / (Tc s + 1).
  * Measured and predicted must agree within 5 %. */
-#include "controller.h"
-#include "fis.h"
+#include "rig_loop.h"
 #include "tank_analysis.h"
-#include "tank_model.h"
 
 #include "../test_util.h"
 
@@ -33,189 +31,36 @@
 #define M_PI 3.14159265358979323846
 #endif
 
-#define PERIOD_US 10000u
-#define PERIOD_S 0.01
+#define PERIOD_S RIG_LOOP_PERIOD_S
 #define AGREE 0.05 /* measured vs predicted Ku and Tu */
 /* With eps/a = 0.025 the describing function itself is off by more (measured: Ku -5.4 %, Tu +2.8 %): the
  * harmonics of the square wave move the switching instants, and near phase -180 deg that shifts the
  * cycle more than with a larger hysteresis. */
 #define AGREE_SMALL_EPS 0.06
 
-typedef struct {
-    double flow;
-    bool enable;
-    uint8_t sync_counter;
-    uint8_t state;
-} bus_record_t;
-
-static controller_status_t rec_pump_cmd(void *user, double flow, bool enable, bool safe_mode)
+/* Plant at rest at H2 = h2_cm (nonlinear, or the paper plant with the consistent numerator around its
+ * default operating point), controller with the settings given. */
+static rig_loop_t *loop_new(bool paper, double h2_cm, const char *const *sets)
 {
-    bus_record_t *b = user;
-    (void)safe_mode;
-    b->flow = flow;
-    b->enable = enable;
-    return CONTROLLER_OK;
-}
-
-static controller_status_t rec_sync(void *user, uint8_t counter)
-{
-    bus_record_t *b = user;
-    b->sync_counter = counter;
-    return CONTROLLER_OK;
-}
-
-static controller_status_t rec_status(void *user, uint8_t state, uint8_t algorithm, double setpoint, uint32_t faults)
-{
-    bus_record_t *b = user;
-    (void)algorithm;
-    (void)setpoint;
-    (void)faults;
-    b->state = state;
-    return CONTROLLER_OK;
-}
-
-static controller_status_t rec_emcy(void *user, uint16_t code, uint8_t severity, uint32_t info)
-{
-    (void)user;
-    (void)code;
-    (void)severity;
-    (void)info;
-    return CONTROLLER_OK;
-}
-
-static controller_status_t rec_heartbeat(void *user, uint8_t nmt, bool fault)
-{
-    (void)user;
-    (void)nmt;
-    (void)fault;
-    return CONTROLLER_OK;
-}
-
-typedef struct {
-    controller_config_t cfg;
-    fuzzy_config_t fis;
-    controller_t ctrl;
-    bus_record_t bus;
-    tank_model_config_t pc;
-    tank_model_t plant;
-    bool plant_up;
-    uint64_t now_us;
-} loop_t;
-
-static void set_key(loop_t *l, const char *assignment)
-{
-    tank_error_t err;
-    if (tank_config_set(controller_config_schema(), &l->cfg, assignment, &err) != TANK_CONFIG_OK) {
-        fail_msg("--set %s: %s", assignment, err.message);
-    }
-}
-
-/* Plant at rest at H2 = h2_cm (nonlinear, or the paper plant with the consistent numerator), controller
- * with the settings given. */
-static loop_t *loop_new(bool paper, double h2_cm, const char *const *sets)
-{
-    loop_t *l = calloc(1, sizeof *l);
-    assert_non_null(l);
-    tank_error_t err;
-    assert_int_equal(controller_config_defaults(&l->cfg, &err), TANK_CONFIG_OK);
-    char kv[64];
-    (void)snprintf(kv, sizeof kv, "setpoint.h2=%.17g", h2_cm);
-    set_key(l, kv);
-    for (size_t i = 0; sets[i] != NULL; i++) {
-        set_key(l, sets[i]);
-    }
-    tank_error_t fe;
-    assert_int_equal(fis_load_file(TEST_FIS_PATH, &l->fis, &fe), FIS_OK);
-    tank_model_default_config(&l->pc);
-    if (paper) {
-        l->pc.kind = TANK_MODEL_LINEAR_PAPER;
-        l->pc.linear.num_cm_s_cm3 = 0.1251;
-    }
-    double h1 = 0.0;
-    double qp = 0.0;
-    assert_int_equal(tank_analysis_steady_state(&l->pc, h2_cm, &h1, &qp), TANK_MODEL_OK);
-    l->pc.h1_init_cm = h1;
-    l->pc.h2_init_cm = h2_cm;
-    l->pc.qp_init_cm3s = qp;
-    if (tank_model_init(&l->plant, &l->pc, &err) != TANK_MODEL_OK) {
-        fail_msg("tank_model_init: %s", err.message);
-    }
-    l->plant_up = true;
-    const controller_bus_t bus = {.send_pump_cmd = rec_pump_cmd,
-                                  .send_sync = rec_sync,
-                                  .send_status = rec_status,
-                                  .send_emcy = rec_emcy,
-                                  .send_heartbeat = rec_heartbeat,
-                                  .user = &l->bus};
-    tank_error_t why;
-    if (controller_init(&l->ctrl, &l->cfg, &l->fis, &bus, &why) != CONTROLLER_OK) {
-        fail_msg("controller_init: %s", why.message);
-    }
-    return l;
-}
-
-static void loop_free(loop_t *l)
-{
-    if (l != NULL && l->plant_up) {
-        tank_model_destroy(&l->plant);
-    }
-    free(l);
-}
-
-static void nodes_report(loop_t *l)
-{
-    tank_model_state_t st;
-    assert_int_equal(tank_model_state(&l->plant, &st), TANK_MODEL_OK);
-    if (l->now_us % 100000u == 0) {
-        controller_on_heartbeat(&l->ctrl, SUPERVISOR_NODE_PUMP, 5, false, l->now_us);
-        controller_on_heartbeat(&l->ctrl, SUPERVISOR_NODE_LEVEL1, 5, false, l->now_us);
-        controller_on_heartbeat(&l->ctrl, SUPERVISOR_NODE_LEVEL2, 5, false, l->now_us);
-    }
-    controller_on_level(&l->ctrl, 1, st.h1_cm, 0, E2E_OK, l->now_us);
-    controller_on_level(&l->ctrl, 2, st.h2_cm, 0, E2E_OK, l->now_us);
-    controller_on_pump_fb(&l->ctrl, st.qp_cm3s, 1, 0, l->bus.sync_counter, E2E_OK, l->now_us);
-}
-
-static double loop_period(loop_t *l)
-{
-    assert_int_equal(controller_step(&l->ctrl, l->now_us), CONTROLLER_OK);
-    const double u = l->bus.enable ? l->bus.flow : 0.0;
-    tank_error_t err;
-    if (tank_model_set_inputs(&l->plant, u, 0.0, 0.0, &err) != TANK_MODEL_OK ||
-        tank_model_advance(&l->plant, PERIOD_S, &err) != TANK_MODEL_OK) {
-        fail_msg("plant: %s", err.message);
-    }
-    l->now_us += PERIOD_US;
-    nodes_report(l);
-    tank_model_state_t st;
-    assert_int_equal(tank_model_state(&l->plant, &st), TANK_MODEL_OK);
-    return st.h2_cm;
-}
-
-static void loop_start(loop_t *l)
-{
-    controller_on_heartbeat(&l->ctrl, SUPERVISOR_NODE_PUMP, 5, false, l->now_us);
-    controller_on_heartbeat(&l->ctrl, SUPERVISOR_NODE_LEVEL1, 5, false, l->now_us);
-    controller_on_heartbeat(&l->ctrl, SUPERVISOR_NODE_LEVEL2, 5, false, l->now_us);
-    nodes_report(l);
-    for (int i = 0; i < 10 && l->bus.state != SUPERVISOR_RUN; i++) {
-        (void)loop_period(l);
-    }
-    assert_int_equal(l->bus.state, SUPERVISOR_RUN);
+    const rig_loop_config_t rig = {.kind = paper ? RIG_LOOP_LINEAR : RIG_LOOP_NONLINEAR,
+                                   .lin_num_cm_s_cm3 = 0.1251,
+                                   .lin_op = RIG_LOOP_OP_DEFAULT,
+                                   .fis_path = TEST_FIS_PATH};
+    return rig_loop_new(&rig, h2_cm, sets);
 }
 
 /* ---- the prediction ---- */
 
 /* G(jw) of the linearised plant, Qc -> H2, with the extra delay delay_s. */
-static double complex plant_response(loop_t *l, bool paper, double w, double delay_s)
+static double complex plant_response(rig_loop_t *l, bool paper, double w, double delay_s)
 {
     const double complex s = CMPLX(0.0, w);
     double complex g;
     if (paper) {
-        const tank_model_linear_config_t *c = &l->pc.linear;
-        g = c->num_cm_s_cm3 / (c->den2_s2 * s * s + c->den1_s * s + c->den0) / (l->pc.tc_s * s + 1.0);
+        const tank_model_linear_config_t *c = &l->plant_cfg.linear;
+        g = c->num_cm_s_cm3 / (c->den2_s2 * s * s + c->den1_s * s + c->den0) / (l->plant_cfg.tc_s * s + 1.0);
     } else {
-        const double x[3] = {l->pc.h1_init_cm, l->pc.h2_init_cm, l->pc.qp_init_cm3s};
+        const double x[3] = {l->plant_cfg.h1_init_cm, l->plant_cfg.h2_init_cm, l->plant_cfg.qp_init_cm3s};
         double a[3][3];
         assert_int_equal(tank_analysis_jacobian(&l->plant, x, a), TANK_MODEL_OK);
         /* (sI - A) v = B by Gaussian elimination (no pivoting needed: diagonally dominant enough for this
@@ -228,7 +73,7 @@ static double complex plant_response(loop_t *l, bool paper, double w, double del
         }
         m[0][3] = 0.0;
         m[1][3] = 0.0;
-        m[2][3] = 1.0 / l->pc.tc_s;
+        m[2][3] = 1.0 / l->plant_cfg.tc_s;
         for (int k = 0; k < 3; k++) {
             int p = k;
             for (int i = k + 1; i < 3; i++) {
@@ -268,7 +113,7 @@ typedef struct {
 
 /* Phase of G unwrapped from 0 at low frequency: the plant is 3 lags (and a delay), so the phase falls
  * monotonically; it is followed from w_lo in small steps. */
-static double phase_at(loop_t *l, bool paper, double w, double delay_s)
+static double phase_at(rig_loop_t *l, bool paper, double w, double delay_s)
 {
     const int n = 400;
     double ph = 0.0;
@@ -282,7 +127,7 @@ static double phase_at(loop_t *l, bool paper, double w, double delay_s)
     return ph + carg(plant_response(l, paper, 1e-4, delay_s));
 }
 
-static prediction_t predict(loop_t *l, bool paper, double d, double eps, double delay_s)
+static prediction_t predict(rig_loop_t *l, bool paper, double d, double eps, double delay_s)
 {
     prediction_t p = {0};
     /* Oscillation: f(w) = phase(w) + pi - asin(eps / a(w)), a = 4 d |G| / pi; f > 0 at low w. */
@@ -319,12 +164,12 @@ static prediction_t predict(loop_t *l, bool paper, double d, double eps, double 
 }
 
 /* Runs the autotune mode from rest at h2_cm and returns the finished test. */
-static const relay_tune_result_t *run_autotune(loop_t *l)
+static const relay_tune_result_t *run_autotune(rig_loop_t *l)
 {
-    loop_start(l);
+    rig_loop_start(l);
     assert_int_equal(controller_telemetry(&l->ctrl)->mode, CONTROLLER_MODE_AUTOTUNE);
     for (int i = 0; i < 200000 && controller_telemetry(&l->ctrl)->tune_ends == 0; i++) {
-        (void)loop_period(l);
+        (void)rig_loop_period(l);
         assert_int_equal(l->bus.state, SUPERVISOR_RUN);
     }
     if (relay_tune_phase(controller_autotune(&l->ctrl)) != RELAY_TUNE_DONE) {
@@ -335,7 +180,7 @@ static const relay_tune_result_t *run_autotune(loop_t *l)
 
 static void check_against_prediction(bool paper, double h2_cm, const char *const *sets, double agree)
 {
-    loop_t *l = loop_new(paper, h2_cm, sets);
+    rig_loop_t *l = loop_new(paper, h2_cm, sets);
     const relay_tune_result_t *r = run_autotune(l);
     const prediction_t p = predict(l, paper, r->d_cm3s, r->hysteresis_cm, PERIOD_S / 2.0);
     relay_tune_gains_t zn;
@@ -356,7 +201,7 @@ static void check_against_prediction(bool paper, double h2_cm, const char *const
     /* hand-over: manual at the bias, which holds the level */
     assert_int_equal(controller_telemetry(&l->ctrl)->mode, CONTROLLER_MODE_MANUAL);
     assert_double_near(controller_telemetry(&l->ctrl)->q_cmd_cm3s, r->bias_cm3s, 1e-9);
-    loop_free(l);
+    rig_loop_free(l);
 }
 
 static const char *const tune_sets[] = {"control.mode=autotune", NULL};
@@ -407,7 +252,7 @@ static void test_hand_over_to_pid(void **state)
 {
     (void)state;
     static const char *const sets[] = {"control.mode=autotune", "autotune.after=pid", "autotune.rule=zn", NULL};
-    loop_t *l = loop_new(false, 9.0, sets);
+    rig_loop_t *l = loop_new(false, 9.0, sets);
     const relay_tune_result_t *r = run_autotune(l);
     relay_tune_gains_t zn;
     assert_int_equal(relay_tune_gains(controller_autotune(&l->ctrl), RELAY_TUNE_RULE_ZN, &zn), RELAY_TUNE_OK);
@@ -417,11 +262,11 @@ static void test_hand_over_to_pid(void **state)
     assert_double_near(t->q_cmd_cm3s, r->bias_cm3s, 1e-9);
     double h2 = 0.0;
     for (int i = 0; i < 6000; i++) {
-        h2 = loop_period(l);
+        h2 = rig_loop_period(l).h2_cm;
     }
     assert_double_near(pid_get_gains(&l->ctrl.pid).kp, zn.kp, 1e-12);
     assert_double_near(h2, 9.0, 0.05);
-    loop_free(l);
+    rig_loop_free(l);
 }
 
 /* Manual mode: open loop at manual.q; a step of manual.q moves the level to the new steady state; the
@@ -430,10 +275,10 @@ static void test_manual_mode_bump(void **state)
 {
     (void)state;
     static const char *const sets[] = {"control.mode=manual", "manual.q=95.64", NULL};
-    loop_t *l = loop_new(false, 9.0, sets);
-    loop_start(l);
+    rig_loop_t *l = loop_new(false, 9.0, sets);
+    rig_loop_start(l);
     for (int i = 0; i < 100; i++) {
-        (void)loop_period(l);
+        (void)rig_loop_period(l);
         assert_double_near(controller_telemetry(&l->ctrl)->q_cmd_cm3s, 95.64, 0.0);
     }
     tank_error_t err;
@@ -443,18 +288,18 @@ static void test_manual_mode_bump(void **state)
     assert_non_null(strstr(err.message, "allowed 0 .. 300"));
     double h2 = 0.0;
     for (int i = 0; i < 40000; i++) {
-        h2 = loop_period(l);
+        h2 = rig_loop_period(l).h2_cm;
     }
     /* open loop: sqrt(H2) = Qp / (a2 + a1 sqrt(1 + (a2/a3)^2)) = 105 / 31.8805 -> H2 = 10.848 cm */
     assert_double_near(h2, pow(105.0 / (14.3 + 14.3 * sqrt(1.0 + (14.3 / 20.0) * (14.3 / 20.0))), 2.0), 0.01);
     assert_int_equal(controller_request_mode(&l->ctrl, CONTROLLER_MODE_AUTO, &done, &err), CONTROLLER_OK);
-    (void)loop_period(l);
+    (void)rig_loop_period(l);
     /* PID at rest after the switch: r = 9, y = 10.85 -> P pulls the flow down, but from 105 (I was set so
      * that P + I + D = 105 at the switch, with no D kick) */
     const double u1 = controller_telemetry(&l->ctrl)->q_cmd_cm3s;
     assert_double_near(u1, 105.0, 1.0);
     assert_int_equal(controller_request_mode(&l->ctrl, 7, &done, &err), CONTROLLER_ERR_MODE);
-    loop_free(l);
+    rig_loop_free(l);
 }
 
 /* The supervisor acts during a test: an interlock (the high-high level) or SAFE ends it without a result
@@ -464,18 +309,18 @@ static void test_interlock_ends_test(void **state)
     (void)state;
     static const char *const sets[] = {"control.mode=autotune", "supervisor.high_high=13.8",
                                        "supervisor.hh_hysteresis=0.1", "setpoint.h1_max=13.65", NULL};
-    loop_t *l = loop_new(false, 9.0, sets);
-    loop_start(l);
+    rig_loop_t *l = loop_new(false, 9.0, sets);
+    rig_loop_start(l);
     bool off = false;
     for (int i = 0; i < 20000 && controller_telemetry(&l->ctrl)->tune_ends == 0; i++) {
-        (void)loop_period(l);
+        (void)rig_loop_period(l);
         off = off || !l->bus.enable;
     }
     assert_true(off);
     assert_int_equal(relay_tune_phase(controller_autotune(&l->ctrl)), RELAY_TUNE_FAILED);
     assert_non_null(strstr(controller_autotune_why(&l->ctrl), "interlock"));
     assert_int_equal(controller_telemetry(&l->ctrl)->mode, CONTROLLER_MODE_MANUAL);
-    loop_free(l);
+    rig_loop_free(l);
 }
 
 int main(void)

@@ -12,11 +12,8 @@
  *
  * Figures are printed for the report (docs/controller.md, docs/fuzzy_pid.md); the assertions are the
  * claims those docs make. */
-#include "controller.h"
-#include "fis.h"
 #include "loop_design.h"
-#include "tank_analysis.h"
-#include "tank_model.h"
+#include "rig_loop.h"
 
 #include "../test_util.h"
 
@@ -30,187 +27,27 @@
 #error "TEST_IMPROVED_FIS_PATH must name controller/fis/fuzzy_pid_improved.fis"
 #endif
 
-#define PERIOD_US 10000u
-#define PERIOD_S 0.01
+#define PERIOD_US RIG_LOOP_PERIOD_US
+#define PERIOD_S RIG_LOOP_PERIOD_S
 #define H_S 0.01
 #define MS_LIMIT 1.6
 #define BAND_CM 0.05    /* disturbance recovery band */
 #define EVENT_AT_S 10.0 /* setpoint step or disturbance, after this long at rest in RUN */
 
-/* ---- the loop: controller_t + tank_model in lockstep ---- */
-
-typedef struct {
-    double flow;
-    bool enable;
-    uint8_t sync_counter;
-    uint8_t state;
-} bus_record_t;
-
-static controller_status_t rec_pump_cmd(void *user, double flow, bool enable, bool safe_mode)
-{
-    bus_record_t *b = user;
-    (void)safe_mode;
-    b->flow = flow;
-    b->enable = enable;
-    return CONTROLLER_OK;
-}
-
-static controller_status_t rec_sync(void *user, uint8_t counter)
-{
-    ((bus_record_t *)user)->sync_counter = counter;
-    return CONTROLLER_OK;
-}
-
-static controller_status_t rec_status(void *user, uint8_t state, uint8_t algorithm, double setpoint,
-                                      uint32_t faults)
-{
-    (void)algorithm;
-    (void)setpoint;
-    (void)faults;
-    ((bus_record_t *)user)->state = state;
-    return CONTROLLER_OK;
-}
-
-static controller_status_t rec_emcy(void *user, uint16_t code, uint8_t severity, uint32_t info)
-{
-    (void)user;
-    (void)code;
-    (void)severity;
-    (void)info;
-    return CONTROLLER_OK;
-}
-
-static controller_status_t rec_heartbeat(void *user, uint8_t nmt, bool fault)
-{
-    (void)user;
-    (void)nmt;
-    (void)fault;
-    return CONTROLLER_OK;
-}
+/* ---- the loop: controller_t + tank_model in lockstep (rig_loop.h) ---- */
 
 typedef enum { PLANT_NONLINEAR, PLANT_LINEAR } plant_kind_t;
 
-typedef struct {
-    controller_config_t cfg;
-    fuzzy_config_t fis;
-    controller_t ctrl;
-    bus_record_t bus;
-    tank_model_t plant; /* must not move after tank_model_init: the loop lives on the heap */
-    bool plant_up;
-    uint64_t now_us;
-    double qd2_cm3s;
-} loop_t;
-
-static void set_key(controller_config_t *cfg, const char *assignment)
-{
-    tank_error_t err;
-    if (tank_config_set(controller_config_schema(), cfg, assignment, &err) != TANK_CONFIG_OK) {
-        fail_msg("--set %s: %s", assignment, err.message);
-    }
-}
-
 /* A controller configured by the NULL-terminated assignments sets (after setpoint.h2 = h2_cm), the plant at
  * its steady state at h2_cm (linear: eq. (26) with numerator lin_num around that point). */
-static loop_t *loop_new(const char *const *sets, double h2_cm, plant_kind_t kind, double lin_num)
+static rig_loop_t *loop_new(const char *const *sets, double h2_cm, plant_kind_t kind, double lin_num)
 {
-    loop_t *l = calloc(1, sizeof *l);
-    assert_non_null(l);
-    tank_error_t err;
-    assert_int_equal(controller_config_defaults(&l->cfg, &err), TANK_CONFIG_OK);
-    char kv[64];
-    (void)snprintf(kv, sizeof kv, "setpoint.h2=%.17g", h2_cm);
-    set_key(&l->cfg, kv);
-    for (size_t i = 0; sets != NULL && sets[i] != NULL; i++) {
-        set_key(&l->cfg, sets[i]);
-    }
-    const char *fis_path =
-        l->cfg.fuzzy.rule_base == CONTROLLER_RULE_BASE_IMPROVED ? TEST_IMPROVED_FIS_PATH : TEST_FIS_PATH;
-    tank_error_t fe;
-    if (fis_load_file(fis_path, &l->fis, &fe) != FIS_OK) {
-        fail_msg("%s: %s", fis_path, fe.message);
-    }
-
-    tank_model_config_t pc;
-    tank_model_default_config(&pc);
-    double h1 = 0.0;
-    double qp = 0.0;
-    assert_int_equal(tank_analysis_steady_state(&pc, h2_cm, &h1, &qp), TANK_MODEL_OK);
-    if (kind == PLANT_LINEAR) {
-        pc.kind = TANK_MODEL_LINEAR_PAPER;
-        pc.linear.h1op_cm = h1;
-        pc.linear.h2op_cm = h2_cm;
-        pc.linear.qop_cm3s = qp;
-        pc.linear.num_cm_s_cm3 = lin_num;
-    }
-    pc.h1_init_cm = h1;
-    pc.h2_init_cm = h2_cm;
-    pc.qp_init_cm3s = qp;
-    if (tank_model_init(&l->plant, &pc, &err) != TANK_MODEL_OK) {
-        fail_msg("tank_model_init: %s", err.message);
-    }
-    l->plant_up = true;
-    const controller_bus_t bus = {.send_pump_cmd = rec_pump_cmd,
-                                  .send_sync = rec_sync,
-                                  .send_status = rec_status,
-                                  .send_emcy = rec_emcy,
-                                  .send_heartbeat = rec_heartbeat,
-                                  .user = &l->bus};
-    tank_error_t why;
-    if (controller_init(&l->ctrl, &l->cfg, &l->fis, &bus, &why) != CONTROLLER_OK) {
-        fail_msg("controller_init: %s", why.message);
-    }
-    return l;
-}
-
-static void loop_free(loop_t *l)
-{
-    if (l != NULL && l->plant_up) {
-        tank_model_destroy(&l->plant);
-    }
-    free(l);
-}
-
-static void nodes_report(loop_t *l)
-{
-    tank_model_state_t st;
-    assert_int_equal(tank_model_state(&l->plant, &st), TANK_MODEL_OK);
-    if (l->now_us % 100000u == 0) {
-        controller_on_heartbeat(&l->ctrl, SUPERVISOR_NODE_PUMP, 5, false, l->now_us);
-        controller_on_heartbeat(&l->ctrl, SUPERVISOR_NODE_LEVEL1, 5, false, l->now_us);
-        controller_on_heartbeat(&l->ctrl, SUPERVISOR_NODE_LEVEL2, 5, false, l->now_us);
-    }
-    controller_on_level(&l->ctrl, 1, st.h1_cm, 0, E2E_OK, l->now_us);
-    controller_on_level(&l->ctrl, 2, st.h2_cm, 0, E2E_OK, l->now_us);
-    controller_on_pump_fb(&l->ctrl, st.qp_cm3s, 1, 0, l->bus.sync_counter, E2E_OK, l->now_us);
-}
-
-/* One lockstep period; returns H2 after it. */
-static double loop_period(loop_t *l)
-{
-    assert_int_equal(controller_step(&l->ctrl, l->now_us), CONTROLLER_OK);
-    const double u = l->bus.enable ? l->bus.flow : 0.0;
-    tank_error_t err;
-    if (tank_model_set_inputs(&l->plant, u, 0.0, l->qd2_cm3s, &err) != TANK_MODEL_OK ||
-        tank_model_advance(&l->plant, PERIOD_S, &err) != TANK_MODEL_OK) {
-        fail_msg("plant: %s", err.message);
-    }
-    l->now_us += PERIOD_US;
-    nodes_report(l);
-    tank_model_state_t st;
-    assert_int_equal(tank_model_state(&l->plant, &st), TANK_MODEL_OK);
-    return st.h2_cm;
-}
-
-static void loop_start(loop_t *l)
-{
-    controller_on_heartbeat(&l->ctrl, SUPERVISOR_NODE_PUMP, 5, false, l->now_us);
-    controller_on_heartbeat(&l->ctrl, SUPERVISOR_NODE_LEVEL1, 5, false, l->now_us);
-    controller_on_heartbeat(&l->ctrl, SUPERVISOR_NODE_LEVEL2, 5, false, l->now_us);
-    nodes_report(l);
-    for (int i = 0; i < 10 && l->bus.state != SUPERVISOR_RUN; i++) {
-        (void)loop_period(l);
-    }
-    assert_int_equal(l->bus.state, SUPERVISOR_RUN);
+    const rig_loop_config_t rig = {.kind = kind == PLANT_LINEAR ? RIG_LOOP_LINEAR : RIG_LOOP_NONLINEAR,
+                                   .lin_num_cm_s_cm3 = lin_num,
+                                   .lin_op = RIG_LOOP_OP_AT_H2,
+                                   .fis_path = TEST_FIS_PATH,
+                                   .improved_fis_path = TEST_IMPROVED_FIS_PATH};
+    return rig_loop_new(&rig, h2_cm, sets);
 }
 
 /* ---- scenarios and their figures ---- */
@@ -242,10 +79,10 @@ static bool is_step(const scenario_t *s)
 
 static result_t run(const char *const *sets, const scenario_t *s)
 {
-    loop_t *l = loop_new(sets, s->from_cm, s->plant, s->lin_num);
-    loop_start(l);
+    rig_loop_t *l = loop_new(sets, s->from_cm, s->plant, s->lin_num);
+    rig_loop_start(l);
     for (int i = 0; i < (int)lround(EVENT_AT_S / PERIOD_S); i++) {
-        (void)loop_period(l);
+        (void)rig_loop_period(l);
     }
     if (is_step(s)) {
         tank_error_t why;
@@ -263,8 +100,8 @@ static result_t run(const char *const *sets, const scenario_t *s)
     double u_prev = controller_telemetry(&l->ctrl)->q_cmd_cm3s;
     double e = 0.0;
     for (int i = 1; i <= n; i++) {
-        const double h2 = loop_period(l);
-        e = s->to_cm - h2;
+        const tank_model_state_t st = rig_loop_period(l);
+        e = s->to_cm - st.h2_cm;
         peak = is_step(s) ? fmax(peak, -dir * e) : fmax(peak, fabs(e));
         if (fabs(e) >= band) {
             res.settle_s = i * PERIOD_S;
@@ -273,8 +110,6 @@ static result_t run(const char *const *sets, const scenario_t *s)
         res.tv += fabs(u - u_prev);
         u_prev = u;
         res.stayed_in_run = res.stayed_in_run && l->bus.state == SUPERVISOR_RUN;
-        tank_model_state_t st;
-        assert_int_equal(tank_model_state(&l->plant, &st), TANK_MODEL_OK);
         res.h1_max_cm = fmax(res.h1_max_cm, st.h1_cm);
         if (!l->bus.enable) {
             res.pump_off_s += PERIOD_S;
@@ -282,7 +117,7 @@ static result_t run(const char *const *sets, const scenario_t *s)
     }
     res.overshoot_pct = is_step(s) ? 100.0 * peak / fabs(step) : peak;
     res.final_err_cm = fabs(e);
-    loop_free(l);
+    rig_loop_free(l);
     return res;
 }
 
@@ -498,7 +333,7 @@ static void test_shootout(void **state)
 /* ---- robustness of the tables ---- */
 
 /* A loop of the defaults (its schedule), not run. */
-static loop_t *loop_defaults(const char *const *sets)
+static rig_loop_t *loop_defaults(const char *const *sets)
 {
     return loop_new(sets, 9.0, PLANT_NONLINEAR, 0.0);
 }
@@ -507,7 +342,7 @@ static loop_t *loop_defaults(const char *const *sets)
 static void test_schedule_ms(void **state)
 {
     (void)state;
-    loop_t *l = loop_defaults(NULL);
+    rig_loop_t *l = loop_defaults(NULL);
     const double h2s[] = {3.0, 3.5, 4.0, 4.5, 5.0, 6.0, 7.0, 8.0, 9.0, 10.5, 12.0, 13.5, 15.0, 16.5, 18.0};
     for (size_t i = 0; i < sizeof h2s / sizeof h2s[0]; i++) {
         const loop_design_plant_t p = plant_at(h2s[i]);
@@ -525,7 +360,7 @@ static void test_schedule_ms(void **state)
     assert_double_near(at9.kp, g16.kp, 0.01);
     assert_double_near(at9.ki, g16.ki, 0.001);
     assert_double_near(at9.kd, g16.kd, 0.1);
-    loop_free(l);
+    rig_loop_free(l);
 }
 
 /* The improved fuzzy PID's equivalent of Ms: the largest Ms of the gains it can schedule, i.e. the factors
@@ -535,7 +370,7 @@ static void test_improved_ms(void **state)
 {
     (void)state;
     static const char *const sets[] = {"control.algorithm=fuzzy", "fuzzy.rule_base=improved", NULL};
-    loop_t *l = loop_defaults(sets);
+    rig_loop_t *l = loop_defaults(sets);
     fuzzy_t *f = &l->ctrl.fuzzy.fis;
     double ms_max = 0.0;
     double lo[3] = {1e9, 1e9, 1e9};
@@ -575,7 +410,7 @@ static void test_improved_ms(void **state)
     assert_double_near(fr.outputs[0], 0.98, 1e-9);
     assert_double_near(fr.outputs[1], 1.0, 1e-9);
     assert_double_near(fr.outputs[2], 0.98, 1e-9);
-    loop_free(l);
+    rig_loop_free(l);
 }
 
 /* ---- scheduled PID: gain changes are bumpless ---- */
@@ -593,12 +428,10 @@ static void test_scheduled_bumpless(void **state)
                                        "schedule.kd=0, 0",
                                        "schedule.b=1",
                                        NULL};
-    loop_t *l = loop_new(sets, 10.0, PLANT_NONLINEAR, 0.0);
+    rig_loop_t *l = loop_new(sets, 10.0, PLANT_NONLINEAR, 0.0);
     /* The controller alone: levels fed by hand, H2 at 8.98 cm with the setpoint at 10 cm. */
     double y = 8.98;
-    controller_on_heartbeat(&l->ctrl, SUPERVISOR_NODE_PUMP, 5, false, 0);
-    controller_on_heartbeat(&l->ctrl, SUPERVISOR_NODE_LEVEL1, 5, false, 0);
-    controller_on_heartbeat(&l->ctrl, SUPERVISOR_NODE_LEVEL2, 5, false, 0);
+    rig_loop_heartbeats(l, 0);
     double u_prev = 0.0;
     double jump = 0.0;
     bool was_run = false;
@@ -608,9 +441,7 @@ static void test_scheduled_bumpless(void **state)
             y += 0.01; /* crosses the table's step */
         }
         if (t % 100000u == 0) {
-            controller_on_heartbeat(&l->ctrl, SUPERVISOR_NODE_PUMP, 5, false, t);
-            controller_on_heartbeat(&l->ctrl, SUPERVISOR_NODE_LEVEL1, 5, false, t);
-            controller_on_heartbeat(&l->ctrl, SUPERVISOR_NODE_LEVEL2, 5, false, t);
+            rig_loop_heartbeats(l, t);
         }
         controller_on_level(&l->ctrl, 1, 13.6, 0, E2E_OK, t);
         controller_on_level(&l->ctrl, 2, y, 0, E2E_OK, t);
@@ -628,7 +459,7 @@ static void test_scheduled_bumpless(void **state)
     /* Largest increment: Kp dy = 200 x 0.01 plus Ki h e; far below the 150 cm^3/s of a positional jump. */
     print_message("scheduled PID across a gain step: largest |du| per period %.3f cm^3/s\n", jump);
     assert_true(jump < 2.2);
-    loop_free(l);
+    rig_loop_free(l);
 }
 
 /* ---- feedforward ---- */
@@ -644,10 +475,10 @@ static void test_feedforward(void **state)
     static const char *const off[] = {"control.feedforward=false", "pid.b=0.4", "pid.deriv=on_measurement",
                                       NULL};
     static const char *const plain[] = {"pid.b=0.4", "pid.deriv=on_measurement", NULL};
-    loop_t *l = loop_new(on, 9.0, PLANT_NONLINEAR, 0.0);
-    loop_start(l);
+    rig_loop_t *l = loop_new(on, 9.0, PLANT_NONLINEAR, 0.0);
+    rig_loop_start(l);
     for (int i = 0; i < 500; i++) {
-        (void)loop_period(l);
+        (void)rig_loop_period(l);
     }
     const controller_telemetry_t *t = controller_telemetry(&l->ctrl);
     const double q9 = controller_config_steady_flow_cm3s(&l->cfg.rig, 9.0);
@@ -661,15 +492,15 @@ static void test_feedforward(void **state)
     const double u_before = t->q_cmd_cm3s;
     tank_error_t why;
     assert_int_equal(controller_request_setpoint(&l->ctrl, 10.0, NULL, &why), CONTROLLER_OK);
-    (void)loop_period(l);
+    (void)rig_loop_period(l);
     const double q10 = controller_config_steady_flow_cm3s(&l->cfg.rig, 10.0);
     /* The step adds the feedforward's change and the weighted P kick Kp b dr, nothing from the integral. */
     assert_double_near(t->q_cmd_cm3s - u_before, (q10 - q9) + t->gains.kp * 0.4 * 1.0, 0.5);
     for (int i = 0; i < 10000; i++) {
-        (void)loop_period(l);
+        (void)rig_loop_period(l);
     }
     assert_double_near(t->h2_cm, 10.0, 0.005);
-    loop_free(l);
+    rig_loop_free(l);
 
     /* Off is the plain controller, sample for sample. */
     const scenario_t s = {"9 -> 10", PLANT_NONLINEAR, 0.0, 9.0, 10.0, 0.0, 30.0};
@@ -687,18 +518,13 @@ static void expect_init_error(const char *const *sets, const char *message)
     tank_error_t err;
     assert_int_equal(controller_config_defaults(&cfg, &err), TANK_CONFIG_OK);
     for (size_t i = 0; sets[i] != NULL; i++) {
-        set_key(&cfg, sets[i]);
+        rig_loop_set(&cfg, sets[i]);
     }
     static fuzzy_config_t fis;
     assert_int_equal(fis_load_file(TEST_FIS_PATH, &fis, &err), FIS_OK);
     static controller_t ctrl;
-    bus_record_t rec = {0};
-    const controller_bus_t bus = {.send_pump_cmd = rec_pump_cmd,
-                                  .send_sync = rec_sync,
-                                  .send_status = rec_status,
-                                  .send_emcy = rec_emcy,
-                                  .send_heartbeat = rec_heartbeat,
-                                  .user = &rec};
+    rig_loop_bus_t rec = {0};
+    const controller_bus_t bus = rig_loop_bus(&rec);
     assert_int_equal(controller_init(&ctrl, &cfg, &fis, &bus, &err), CONTROLLER_ERR_CONFIG);
     assert_string_equal(err.message, message);
 }

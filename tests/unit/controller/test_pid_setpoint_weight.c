@@ -7,10 +7,7 @@
  * and H2 settles short of the setpoint (issue 10, section 1). These tests fail on that and check that the
  * fix keeps the integral from winding up: disturbance recovery through saturation is as fast as with
  * b = 1, and b < 1 never overshoots more than b = 1. */
-#include "controller.h"
-#include "fis.h"
-#include "tank_analysis.h"
-#include "tank_model.h"
+#include "rig_loop.h"
 
 #include "../test_util.h"
 
@@ -21,8 +18,7 @@
 #error "TEST_FIS_PATH must name controller/fis/fuzzy_pid.fis"
 #endif
 
-#define PERIOD_US 10000u
-#define PERIOD_S 0.01
+#define PERIOD_S RIG_LOOP_PERIOD_S
 
 /* Steady-state band: max |r - H2| over the last STEADY_WINDOW_S of a run (noise-free plant, so only the
  * integrator's convergence is left; the defect leaves 1 to 10 cm). */
@@ -33,168 +29,17 @@
 /* Allowed extra recovery time of b < 1 over b = 1 after the saturating disturbance. */
 #define RECOVERY_MARGIN_S 0.2
 
-typedef struct {
-    double flow;
-    bool enable;
-    uint8_t sync_counter;
-    uint8_t state;
-} bus_record_t;
-
-static controller_status_t rec_pump_cmd(void *user, double flow, bool enable, bool safe_mode)
+/* A loop at rest at H2 = h2_cm (nonlinear plant at its steady state, controller configured with pid.b = b
+ * and that setpoint), run until the supervisor is in RUN. */
+static rig_loop_t *loop_new(double b, double h2_cm)
 {
-    bus_record_t *b = user;
-    (void)safe_mode;
-    b->flow = flow;
-    b->enable = enable;
-    return CONTROLLER_OK;
-}
-
-static controller_status_t rec_sync(void *user, uint8_t counter)
-{
-    bus_record_t *b = user;
-    b->sync_counter = counter;
-    return CONTROLLER_OK;
-}
-
-static controller_status_t rec_status(void *user, uint8_t state, uint8_t algorithm, double setpoint,
-                                      uint32_t faults)
-{
-    bus_record_t *b = user;
-    (void)algorithm;
-    (void)setpoint;
-    (void)faults;
-    b->state = state;
-    return CONTROLLER_OK;
-}
-
-static controller_status_t rec_emcy(void *user, uint16_t code, uint8_t severity, uint32_t info)
-{
-    (void)user;
-    (void)code;
-    (void)severity;
-    (void)info;
-    return CONTROLLER_OK;
-}
-
-static controller_status_t rec_heartbeat(void *user, uint8_t nmt, bool fault)
-{
-    (void)user;
-    (void)nmt;
-    (void)fault;
-    return CONTROLLER_OK;
-}
-
-typedef struct {
-    controller_config_t cfg;
-    fuzzy_config_t fis;
-    controller_t ctrl;
-    bus_record_t bus;
-    tank_model_t plant; /* must not move after tank_model_init: the loop lives on the heap */
-    bool plant_up;
-    uint64_t now_us;
-    double qd2_cm3s; /* disturbance into tank 2 */
-} loop_t;
-
-static void set_key(loop_t *l, const char *assignment)
-{
-    tank_error_t err;
-    if (tank_config_set(controller_config_schema(), &l->cfg, assignment, &err) != TANK_CONFIG_OK) {
-        fail_msg("--set %s: %s", assignment, err.message);
-    }
-}
-
-/* A loop at rest at H2 = h2_cm (plant at its steady state, controller configured with pid.b = b and that
- * setpoint), run until the supervisor is in RUN. */
-static loop_t *loop_new(double b, double h2_cm)
-{
-    loop_t *l = calloc(1, sizeof *l);
-    assert_non_null(l);
-    tank_error_t err;
-    assert_int_equal(controller_config_defaults(&l->cfg, &err), TANK_CONFIG_OK);
+    static const rig_loop_config_t rig = {.kind = RIG_LOOP_NONLINEAR, .fis_path = TEST_FIS_PATH};
     char kv[64];
     (void)snprintf(kv, sizeof kv, "pid.b=%.17g", b);
-    set_key(l, kv);
-    (void)snprintf(kv, sizeof kv, "setpoint.h2=%.17g", h2_cm);
-    set_key(l, kv);
-    tank_error_t fe;
-    assert_int_equal(fis_load_file(TEST_FIS_PATH, &l->fis, &fe), FIS_OK);
-
-    tank_model_config_t pc;
-    tank_model_default_config(&pc);
-    double h1 = 0.0;
-    double qp = 0.0;
-    assert_int_equal(tank_analysis_steady_state(&pc, h2_cm, &h1, &qp), TANK_MODEL_OK);
-    pc.h1_init_cm = h1;
-    pc.h2_init_cm = h2_cm;
-    pc.qp_init_cm3s = qp;
-    if (tank_model_init(&l->plant, &pc, &err) != TANK_MODEL_OK) {
-        fail_msg("tank_model_init: %s", err.message);
-    }
-    l->plant_up = true;
-
-    const controller_bus_t bus = {.send_pump_cmd = rec_pump_cmd,
-                                  .send_sync = rec_sync,
-                                  .send_status = rec_status,
-                                  .send_emcy = rec_emcy,
-                                  .send_heartbeat = rec_heartbeat,
-                                  .user = &l->bus};
-    tank_error_t why;
-    if (controller_init(&l->ctrl, &l->cfg, &l->fis, &bus, &why) != CONTROLLER_OK) {
-        fail_msg("controller_init: %s", why.message);
-    }
+    const char *const sets[] = {kv, NULL};
+    rig_loop_t *l = rig_loop_new(&rig, h2_cm, sets);
+    rig_loop_start(l);
     return l;
-}
-
-static void loop_free(loop_t *l)
-{
-    if (l != NULL && l->plant_up) {
-        tank_model_destroy(&l->plant);
-    }
-    free(l);
-}
-
-static void nodes_report(loop_t *l)
-{
-    tank_model_state_t st;
-    assert_int_equal(tank_model_state(&l->plant, &st), TANK_MODEL_OK);
-    if (l->now_us % 100000u == 0) {
-        controller_on_heartbeat(&l->ctrl, SUPERVISOR_NODE_PUMP, 5, false, l->now_us);
-        controller_on_heartbeat(&l->ctrl, SUPERVISOR_NODE_LEVEL1, 5, false, l->now_us);
-        controller_on_heartbeat(&l->ctrl, SUPERVISOR_NODE_LEVEL2, 5, false, l->now_us);
-    }
-    controller_on_level(&l->ctrl, 1, st.h1_cm, 0, E2E_OK, l->now_us);
-    controller_on_level(&l->ctrl, 2, st.h2_cm, 0, E2E_OK, l->now_us);
-    controller_on_pump_fb(&l->ctrl, st.qp_cm3s, 1, 0, l->bus.sync_counter, E2E_OK, l->now_us);
-}
-
-/* One lockstep period: the controller steps, the plant advances 10 ms with the command just sent and the
- * nodes answer. Returns H2 after the period. */
-static double loop_period(loop_t *l)
-{
-    assert_int_equal(controller_step(&l->ctrl, l->now_us), CONTROLLER_OK);
-    const double u = l->bus.enable ? l->bus.flow : 0.0;
-    tank_error_t err;
-    if (tank_model_set_inputs(&l->plant, u, 0.0, l->qd2_cm3s, &err) != TANK_MODEL_OK ||
-        tank_model_advance(&l->plant, PERIOD_S, &err) != TANK_MODEL_OK) {
-        fail_msg("plant: %s", err.message);
-    }
-    l->now_us += PERIOD_US;
-    nodes_report(l);
-    tank_model_state_t st;
-    assert_int_equal(tank_model_state(&l->plant, &st), TANK_MODEL_OK);
-    return st.h2_cm;
-}
-
-static void loop_start(loop_t *l)
-{
-    controller_on_heartbeat(&l->ctrl, SUPERVISOR_NODE_PUMP, 5, false, l->now_us);
-    controller_on_heartbeat(&l->ctrl, SUPERVISOR_NODE_LEVEL1, 5, false, l->now_us);
-    controller_on_heartbeat(&l->ctrl, SUPERVISOR_NODE_LEVEL2, 5, false, l->now_us);
-    nodes_report(l);
-    for (int i = 0; i < 10 && l->bus.state != SUPERVISOR_RUN; i++) {
-        (void)loop_period(l);
-    }
-    assert_int_equal(l->bus.state, SUPERVISOR_RUN);
 }
 
 typedef struct {
@@ -209,10 +54,9 @@ typedef struct {
  * takes), then run_s seconds. */
 static step_result_t run_step(double b, double from_cm, double to_cm, double run_s)
 {
-    loop_t *l = loop_new(b, from_cm);
-    loop_start(l);
+    rig_loop_t *l = loop_new(b, from_cm);
     for (int i = 0; i < 1000; i++) {
-        (void)loop_period(l);
+        (void)rig_loop_period(l);
     }
     tank_error_t why;
     if (controller_request_setpoint(&l->ctrl, to_cm, NULL, &why) != CONTROLLER_OK) {
@@ -225,7 +69,7 @@ static step_result_t run_step(double b, double from_cm, double to_cm, double run
     step_result_t res = {0};
     double peak = 0.0;
     for (int i = 1; i <= n; i++) {
-        const double h2 = loop_period(l);
+        const double h2 = rig_loop_period(l).h2_cm;
         const double e = to_cm - h2;
         peak = fmax(peak, -dir * e);
         if (fabs(e) > 0.02 * fabs(step)) {
@@ -243,7 +87,7 @@ static step_result_t run_step(double b, double from_cm, double to_cm, double run
         }
     }
     res.overshoot_pct = 100.0 * peak / fabs(step);
-    loop_free(l);
+    rig_loop_free(l);
     return res;
 }
 
@@ -329,29 +173,28 @@ typedef struct {
  * needs recovers late. */
 static recovery_t run_saturating_disturbance(double b)
 {
-    loop_t *l = loop_new(b, 9.0);
-    loop_start(l);
+    rig_loop_t *l = loop_new(b, 9.0);
     for (int i = 0; i < 1000; i++) {
-        (void)loop_period(l);
+        (void)rig_loop_period(l);
     }
     recovery_t res = {0};
     l->qd2_cm3s = 120.0;
     for (int i = 0; i < 4000; i++) {
-        (void)loop_period(l);
+        (void)rig_loop_period(l);
         if (controller_telemetry(&l->ctrl)->q_cmd_cm3s <= 0.0) {
             res.q_zero_s += PERIOD_S;
         }
     }
     l->qd2_cm3s = 0.0;
     for (int i = 1; i <= 20000; i++) {
-        const double e = 9.0 - loop_period(l);
+        const double e = 9.0 - rig_loop_period(l).h2_cm;
         res.undershoot_cm = fmax(res.undershoot_cm, e);
         if (fabs(e) > 0.05) {
             res.recovery_s = i * PERIOD_S;
         }
     }
     assert_int_equal(l->bus.state, SUPERVISOR_RUN);
-    loop_free(l);
+    rig_loop_free(l);
     return res;
 }
 
