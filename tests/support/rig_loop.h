@@ -44,9 +44,9 @@ typedef enum {
 
 typedef struct {
     rig_loop_plant_kind_t kind;
-    double lin_num_cm_s_cm3;  /* linear only: the eq. (26) numerator, cm/s per cm^3/s */
-    rig_loop_op_t lin_op;     /* linear only */
-    const char *fis_path;     /* the paper rule base (controller/fis/fuzzy_pid.fis) */
+    double lin_num_cm_s_cm3;       /* linear only: the eq. (26) numerator, cm/s per cm^3/s */
+    rig_loop_op_t lin_op;          /* linear only */
+    const char *fis_path;          /* the paper rule base (controller/fis/fuzzy_pid.fis) */
     const char *improved_fis_path; /* loaded instead when fuzzy.rule_base = improved; may be NULL if unused */
 } rig_loop_config_t;
 
@@ -67,9 +67,9 @@ typedef struct {
     tank_model_config_t plant_cfg; /* the plant's configuration, its start state in h*_init/qp_init */
     tank_model_t plant;
     bool plant_up;
-    uint64_t now_us;   /* time of the next controller step */
-    double qd1_cm3s;   /* disturbance flow into tank 1 (negative: drained) */
-    double qd2_cm3s;   /* disturbance flow into tank 2 */
+    uint64_t now_us; /* time of the next controller step */
+    double qd1_cm3s; /* disturbance flow into tank 1 (negative: drained) */
+    double qd2_cm3s; /* disturbance flow into tank 2 */
 } rig_loop_t;
 
 /* The recording bus's callbacks on rec, for a controller_init outside a rig_loop_t. */

@@ -2,7 +2,7 @@
 
 #include <math.h>
 
-#include "tank_analysis.h"
+#include "tank_linearize.h"
 #include "tank_model.h"
 
 int loop_design_linearise(double h2_cm, double tc_s, loop_design_plant_t *out)
@@ -10,28 +10,17 @@ int loop_design_linearise(double h2_cm, double tc_s, loop_design_plant_t *out)
     tank_model_config_t cfg;
     tank_model_default_config(&cfg);
     cfg.tc_s = tc_s;
-    double h1 = 0.0;
-    double q0 = 0.0;
-    if (tank_analysis_steady_state(&cfg, h2_cm, &h1, &q0) != TANK_MODEL_OK) {
+    tank_linearization_t lin;
+    if (tank_linearize(&cfg, h2_cm, &lin, NULL) != TANK_LINEARIZE_OK) {
         return -1;
     }
-    cfg.h1_init_cm = h1;
-    cfg.h2_init_cm = h2_cm;
-    cfg.qp_init_cm3s = q0;
-    tank_model_t m;
-    if (tank_model_init(&m, &cfg, NULL) != TANK_MODEL_OK) {
-        return -1;
-    }
-    const double x[3] = {h1, h2_cm, q0};
-    const int rc = tank_analysis_jacobian(&m, x, out->a) == TANK_MODEL_OK ? 0 : -1;
-    tank_model_destroy(&m);
-    if (rc != 0) {
-        return rc;
+    for (int i = 0; i < 3; i++) {
+        for (int j = 0; j < 3; j++) {
+            out->a[i][j] = lin.a[i][j];
+        }
+        out->b[i] = lin.b[i][0]; /* the pump command's column */
     }
     out->h2_cm = h2_cm;
-    out->b[0] = 0.0;
-    out->b[1] = 0.0;
-    out->b[2] = 1.0 / tc_s;
     out->tc_s = tc_s;
     out->gain = creal(loop_design_plant_freq(out, 0.0));
     /* Tank modes: eigenvalues of the 2x2 tank block (real and negative for this plant). */

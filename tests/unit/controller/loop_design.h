@@ -1,9 +1,9 @@
 /*
  * loop_design: the linear-design figures the controller-design tests need, from the real plant model:
- * the analytic linearisation of the nonlinear rig (tank_model + tank_analysis_jacobian) at the steady
- * state of an H2, its frequency response, the SOPDT approximation by Skogestad's half rule, SIMC PID
- * gains from it, and the peak sensitivity Ms of a PID loop on the linearised plant.
- * Test support only; no allocation besides the model instance inside loop_design_linearise (freed there).
+ * the analytic linearisation of the nonlinear rig (the model library's tank_linearize, as
+ * `tank-plant linearize` reports it) at the steady state of an H2, its frequency response, the SOPDT
+ * approximation by Skogestad's half rule, SIMC PID gains from it, and the peak sensitivity Ms of a PID loop
+ * on the linearised plant. Test support only; no allocation, no global state.
  */
 #ifndef LOOP_DESIGN_H
 #define LOOP_DESIGN_H
@@ -34,7 +34,7 @@ typedef struct {
 } loop_design_sopdt_t;
 
 /* Linearises the nonlinear rig (tank_model defaults, pump lag tc_s) at the steady state of h2_cm. 0 on
- * success. */
+ * success, -1 where tank_linearize refuses the point (H2 unreachable or a bad tc_s). */
 int loop_design_linearise(double h2_cm, double tc_s, loop_design_plant_t *out);
 
 /* P(j w) = C (j w I - A)^-1 B. */
