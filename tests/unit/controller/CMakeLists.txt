@@ -47,8 +47,8 @@ set_tests_properties(controller.fault_bits PROPERTIES LABELS unit)
 
 # Relay autotuning and manual mode: the real controller_t against the real plant model, Ku/Tu against the
 # describing-function prediction from the linearised plant (docs/autotune.md).
-add_executable(test_autotune test_autotune.c)
-target_link_libraries(test_autotune PRIVATE rig_loop tank_analysis PkgConfig::CMOCKA)
+add_executable(test_autotune test_autotune.c loop_design.c)
+target_link_libraries(test_autotune PRIVATE rig_loop PkgConfig::CMOCKA)
 target_compile_definitions(test_autotune PRIVATE TEST_FIS_PATH="${TANK_REPO_DIR}/controller/fis/fuzzy_pid.fis")
 tank_strict(test_autotune)
 add_test(NAME controller.autotune COMMAND test_autotune)

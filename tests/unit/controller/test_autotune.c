@@ -11,11 +11,11 @@
  * N(a) = 4d/(pi a) (sqrt(1 - (eps/a)^2) - j eps/a), against the plant linearised at the operating point
  * with the pump lag, G(jw) exp(-jw h/2): the oscillation is where G(jw) exp(-jw h/2) = -1/N(a), i.e.
  * phase = -pi + asin(eps/a) with a = 4 d |G| / pi; Ku = 1/|G|, Tu = 2 pi/w. Nonlinear plant: G = C (jwI -
- * A)^-1 B from the analytic Jacobian A (tank_analysis_jacobian) at the steady state, B = (0, 0, 1/Tc),
- * C = (0, 1, 0). Paper plant (linear.num = 0.1251): G = num / (den2 s^2 + den1 s + den0) / (Tc s + 1).
- * Measured and predicted must agree within 5 %. */
+ * A)^-1 B from the analytic linearisation A (tank_linearize, through loop_design.h) at the steady state,
+ * B = (0, 0, 1/Tc), C = (0, 1, 0). Paper plant (linear.num = 0.1251): G = num / (den2 s^2 + den1 s + den0) /
+ * (Tc s + 1). Measured and predicted must agree within 5 %. */
+#include "loop_design.h"
 #include "rig_loop.h"
-#include "tank_analysis.h"
 
 #include "../test_util.h"
 
@@ -60,48 +60,9 @@ static double complex plant_response(rig_loop_t *l, bool paper, double w, double
         const tank_model_linear_config_t *c = &l->plant_cfg.linear;
         g = c->num_cm_s_cm3 / (c->den2_s2 * s * s + c->den1_s * s + c->den0) / (l->plant_cfg.tc_s * s + 1.0);
     } else {
-        const double x[3] = {l->plant_cfg.h1_init_cm, l->plant_cfg.h2_init_cm, l->plant_cfg.qp_init_cm3s};
-        double a[3][3];
-        assert_int_equal(tank_analysis_jacobian(&l->plant, x, a), TANK_MODEL_OK);
-        /* (sI - A) v = B by Gaussian elimination (no pivoting needed: diagonally dominant enough for this
-         * 3x3 with s imaginary; checked by the residual below). */
-        double complex m[3][4];
-        for (int i = 0; i < 3; i++) {
-            for (int j = 0; j < 3; j++) {
-                m[i][j] = (i == j ? s : 0.0) - a[i][j];
-            }
-        }
-        m[0][3] = 0.0;
-        m[1][3] = 0.0;
-        m[2][3] = 1.0 / l->plant_cfg.tc_s;
-        for (int k = 0; k < 3; k++) {
-            int p = k;
-            for (int i = k + 1; i < 3; i++) {
-                if (cabs(m[i][k]) > cabs(m[p][k])) {
-                    p = i;
-                }
-            }
-            for (int j = 0; j < 4; j++) {
-                const double complex tmp = m[k][j];
-                m[k][j] = m[p][j];
-                m[p][j] = tmp;
-            }
-            for (int i = k + 1; i < 3; i++) {
-                const double complex f = m[i][k] / m[k][k];
-                for (int j = k; j < 4; j++) {
-                    m[i][j] -= f * m[k][j];
-                }
-            }
-        }
-        double complex v[3];
-        for (int i = 2; i >= 0; i--) {
-            double complex acc = m[i][3];
-            for (int j = i + 1; j < 3; j++) {
-                acc -= m[i][j] * v[j];
-            }
-            v[i] = acc / m[i][i];
-        }
-        g = v[1];
+        loop_design_plant_t p;
+        assert_int_equal(loop_design_linearise(l->plant_cfg.h2_init_cm, l->plant_cfg.tc_s, &p), 0);
+        g = loop_design_plant_freq(&p, w);
     }
     return g * cexp(CMPLX(0.0, -w * delay_s));
 }
