@@ -63,7 +63,7 @@ double complex loop_design_plant_freq(const loop_design_plant_t *p, double w_rad
             }
         }
     }
-    double complex x[3];
+    double complex x[3] = {0.0, 0.0, 0.0}; /* every entry is set before it is read; cppcheck cannot tell */
     for (int r = 2; r >= 0; r--) {
         double complex s = m[r][3];
         for (int j = r + 1; j < 3; j++) {
