@@ -11,7 +11,7 @@ import sys
 from pathlib import Path
 from typing import TYPE_CHECKING
 
-from . import autotune, design_cli, lcmtypes
+from . import autotune, design_cli, lcmtypes, shootout
 from .scenario import ALGORITHMS, PLANT_MODELS, TIME_MODES, Scenario, ScenarioError, load, shipped
 
 if TYPE_CHECKING:
@@ -193,6 +193,7 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument("--quiet", action="store_true", help="only report errors")
     design_cli.add_parsers(sub)
     autotune.add_parser(sub, _add_run_options)
+    shootout.add_parser(sub, _add_run_options)
     return ap
 
 
@@ -274,6 +275,8 @@ def main(argv: list[str] | None = None) -> int:
         if args.cmd == "autotune":
             results = args.results or REPO / "results" / f"autotune-h2-{args.h2:g}-{_timestamp()}"
             return autotune.main(args, argv, results)
+        if args.cmd == "shootout":
+            return _shootout(args, argv)
         return _run_or_compare(args, argv)
     except ScenarioError as exc:
         print(f"hil: {exc}", file=sys.stderr)
@@ -403,6 +406,78 @@ def _compare_in_sandboxes(
             )
 
     return compare.compare(scenarios, out, base, jobs=jobs, start=start)
+
+
+def _shootout(args: argparse.Namespace, argv: list[str]) -> int:
+    """hil shootout: identification on the host, then the runs like hil compare, then shootout.md."""
+    from . import compare, identify, runner
+
+    try:
+        plants, specs, keys = shootout.parse_selection(args)
+    except ValueError as exc:
+        print(f"hil shootout: {exc}", file=sys.stderr)
+        return 2
+    if args.jobs is not None and not 1 <= args.jobs <= 64:
+        print(f"hil shootout: --jobs must be 1 to 64 (got {args.jobs})", file=sys.stderr)
+        return 2
+    out = args.out or REPO / "results" / f"shootout-{_timestamp()}"
+    jobs = args.jobs or compare.default_jobs()
+    if _needs_sandbox(args) and jobs == 1:
+        return _reexec_in_sandbox(_strip_out(argv), out)
+    build = (args.build_dir or lcmtypes.default_build_dir()).resolve()
+    try:
+        model = shootout.identify_rig(build, out / "identification")
+    except identify.IdentifyError as exc:
+        print(f"hil shootout: identification: {exc}", file=sys.stderr)
+        return 2
+    ctrls = [c for c in shootout.controllers(model) if c.key in keys]
+    plan = shootout.make_plan(out, plants, specs, ctrls)
+    todo = [compare.Job(sc, run_dir) for sc, run_dir in plan.runs.values()]
+    print(f"hil shootout: {shootout.model_summary(model)}", file=sys.stderr)
+    base = runner.RunOptions(
+        scenario=todo[0].scenario,
+        out_dir=out,
+        build_dir=build,
+        iface=args.iface,
+        lcm_url=args.lcm_url,
+        stall_timeout_s=args.stall_timeout,
+        grace_s=args.grace,
+        progress=not args.no_progress,
+        stop_file=args.stop_file,
+    )
+    if _needs_sandbox(args):
+        print(
+            f"hil shootout: no {args.iface} on this host: {len(todo)} runs, up to {jobs} at once, each inside a "
+            "scripts/vcan-sandbox of its own",
+            file=sys.stderr,
+        )
+
+        def start(job: compare.Job) -> subprocess.Popen[bytes]:
+            job.run_dir.mkdir(parents=True, exist_ok=True)
+            with (job.run_dir / compare.RUN_LOG_NAME).open("wb") as log:
+                return subprocess.Popen(
+                    run_command(job, args),
+                    stdout=log,
+                    stderr=subprocess.STDOUT,
+                    stdin=subprocess.DEVNULL,
+                    start_new_session=True,
+                )
+
+        status = compare.run_parallel(todo, jobs, start, args.stop_file)
+    else:
+        try:
+            status = compare.run_serial(todo, base)
+        except runner.RunError as exc:
+            print(f"hil: {exc}", file=sys.stderr)
+            return 2
+    rc = compare.summarise(status)
+    if rc == runner.EXIT_INTERRUPTED:
+        return rc
+    shootout.aggregate(plan, shootout.model_summary(model))
+    if args.docs_img is not None:
+        for png in shootout.copy_figures(out, args.docs_img):
+            print(f"hil shootout: figure {png}", file=sys.stderr)
+    return rc
 
 
 def _analyze(args: argparse.Namespace) -> int:

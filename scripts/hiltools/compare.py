@@ -414,7 +414,7 @@ def run_parallel(
 RUN_LOG_NAME = "hil.log"
 
 
-def _summarise(status: dict[str, int]) -> int:
+def summarise(status: dict[str, int]) -> int:
     if any(rc == runner.EXIT_INTERRUPTED for rc in status.values()):
         return runner.EXIT_INTERRUPTED
     if any(rc != runner.EXIT_OK for rc in status.values()):
@@ -436,7 +436,7 @@ def compare(
     out.mkdir(parents=True, exist_ok=True)
     todo = jobs_for(scenarios, out)
     status = run_serial(todo, base) if start is None else run_parallel(todo, jobs, start, base.stop_file)
-    rc = _summarise(status)
+    rc = summarise(status)
     if rc == runner.EXIT_INTERRUPTED:
         return rc
     aggregate(scenarios, out)
