@@ -417,6 +417,13 @@ def _shootout(args: argparse.Namespace, argv: list[str]) -> int:
     except ValueError as exc:
         print(f"hil shootout: {exc}", file=sys.stderr)
         return 2
+    if args.model is not None or args.time_mode is not None or args.duration is not None:
+        print(
+            "hil shootout: --model, --time and --duration do not apply (the shoot-out's scenarios fix them; "
+            "choose plants with --plant)",
+            file=sys.stderr,
+        )
+        return 2
     if args.jobs is not None and not 1 <= args.jobs <= 64:
         print(f"hil shootout: --jobs must be 1 to 64 (got {args.jobs})", file=sys.stderr)
         return 2

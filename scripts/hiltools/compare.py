@@ -35,6 +35,44 @@ NOTES_PID = {
     "no_lag": {"overshoot_pct": 35.1, "rise_time_s": 5.0, "settling_time_s": 45.2},
     "lag": {"overshoot_pct": 51.5, "rise_time_s": 4.6, "settling_time_s": 69.0},
 }
+# docs/paper.md section 7: Table II's PID recomputed on the paper's linear plant as printed (0.045) and with the
+# consistent numerator K1 K21 = 0.1251, each with and without the pump lag of eq. (25) (continuous time, ideal
+# derivative on the error, no output limit, unit step).
+CONSISTENT_NUM = 0.1251
+RECOMPUTED_PID = {
+    ("0.045", "lag"): {"overshoot_pct": 51.5, "rise_time_s": 4.59, "settling_time_s": 69.2},
+    ("0.045", "no_lag"): {"overshoot_pct": 35.1, "rise_time_s": 5.01, "settling_time_s": 45.2},
+    ("0.1251", "lag"): {"overshoot_pct": 53.7, "rise_time_s": 2.47, "settling_time_s": 32.8},
+    ("0.1251", "no_lag"): {"overshoot_pct": 27.8, "rise_time_s": 2.72, "settling_time_s": 19.9},
+}
+# The pump lag counts as off below this time constant (a tenth of the 10 ms control period and less).
+NO_LAG_TC_S = 0.002
+# Ziegler-Nichols figures on the consistent plant with the lag: the paper's (Table II), the P-only loop of the
+# linear model (docs/paper.md section 7) and our relay autotuner's (docs/autotune.md: over CAN with the default
+# hysteresis 0.1 cm, and in-process with 0.01 cm; measured there, not rerun by hil compare).
+ZN_CONSISTENT = (
+    ("paper (Table II)", 142.0, 11.5),
+    ("P-only ultimate point of the linear model (docs/paper.md)", 142.9, 11.29),
+    ("relay autotuner, hysteresis 0.01 cm (docs/autotune.md)", 126.47, 11.987),
+    ("relay autotuner over CAN, default hysteresis 0.1 cm (docs/autotune.md)", 94.94, 13.81),
+)
+
+
+def linear_variant(scenario: Scenario) -> tuple[str, str] | None:
+    """(numerator, "lag" | "no_lag") of a linear-plant scenario, the key of RECOMPUTED_PID; None otherwise."""
+    if scenario.model != "linear":
+        return None
+    try:
+        num = float(scenario.plant_set.get("linear.num", "0.045"))
+        tc = float(scenario.plant_set.get("model.tc", "1.0"))
+    except ValueError:
+        return None
+    name = "0.1251" if math.isclose(num, CONSISTENT_NUM, rel_tol=1e-3) else "0.045" if math.isclose(num, 0.045) else ""
+    if not name:
+        return None
+    return name, "no_lag" if tc < NO_LAG_TC_S else "lag"
+
+
 METRICS = (
     ("overshoot_pct", "Overshoot", "%", 1),
     ("rise_time_s", "Rise time (10-90 %)", "s", 2),
@@ -52,8 +90,9 @@ def _close(ours: float, paper: float, rel: float = 0.15, abs_tol: float = 0.5) -
     return abs(ours - paper) <= max(rel * abs(paper), abs_tol)
 
 
-def sentence(alg: str, key: str, ours: float | None, model: str) -> str:
-    """One sentence on the difference between our figure and the paper's, for alg and metric key."""
+def sentence(alg: str, key: str, ours: float | None, model: str, variant: tuple[str, str] | None = None) -> str:
+    """One sentence on the difference between our figure and the paper's, for alg and metric key; variant (of a
+    linear plant with the consistent numerator) adds the recomputed figure of Table II's PID on that plant."""
     paper = PAPER[alg][key]
     name = dict((k, n) for k, n, _, _ in METRICS)[key].lower()
     who = LABEL[alg]
@@ -77,6 +116,14 @@ def sentence(alg: str, key: str, ours: float | None, model: str) -> str:
     unit = "%" if key == "overshoot_pct" else "s"
     rel = "close to" if _close(ours, paper) else ("above" if ours > paper else "below")
     s = f"{who}: {name} {ours:.2f} {unit}, {rel} the paper's {paper:g} {unit}"
+    if alg == "pid" and variant is not None and variant[0] == "0.1251":
+        ref = RECOMPUTED_PID[variant][key]
+        close = "close to" if _close(ours, ref) else "not close to"
+        lagtext = "with the Tc = 1 s pump lag" if variant[1] == "lag" else "without the pump lag"
+        return (
+            s + f"; docs/paper.md recomputes {ref:g} {unit} for Table II's PID on this plant (consistent numerator "
+            f"0.1251, {lagtext}, unit step, no pump limit), and ours is {close} it."
+        )
     if alg == "pid":
         lag, nolag = NOTES_PID["lag"][key], NOTES_PID["no_lag"][key]
         s += (
@@ -227,7 +274,9 @@ def compare_text(
             if not r["step"]:
                 continue
             for key, _, _, _ in METRICS:
-                L.append("- " + sentence(r["controller"], key, r[f"{key}_ours"], scenario.model))
+                L.append(
+                    "- " + sentence(r["controller"], key, r[f"{key}_ours"], scenario.model, linear_variant(scenario))
+                )
         L.append("")
         if all(r["step"] for r in rows):
             L += [pid_note(scenario.model), "", fuzzy_note(rows), ""]
@@ -453,6 +502,7 @@ def aggregate(scenarios: list[Scenario], out: Path) -> None:
         "",
     ]
     summary: dict[str, Any] = {}
+    table3: list[tuple[Scenario, list[dict[str, Any]]]] = []
     for sc in scenarios:
         metrics: dict[str, dict[str, Any]] = {}
         cols = {}
@@ -477,6 +527,82 @@ def aggregate(scenarios: list[Scenario], out: Path) -> None:
             "plot": png,
         }
         print_table(sc.name, metrics)
+        if any(r["step"] for r in summary[sc.name]["table"]):
+            table3.append((sc, summary[sc.name]["table"]))
+    if table3:
+        lines = table3_lines(table3)
+        doc += lines + [""]
+        print("\n" + "\n".join(lines))
+    if any(linear_variant(sc) == ("0.1251", "lag") for sc, _ in table3):
+        zn = zn_lines()
+        doc += zn + [""]
+        print("\n" + "\n".join(zn))
     (out / "compare.md").write_text("\n".join(doc))
-    report.write_json(out / "compare.json", {"paper": PAPER, "notes_pid_recomputed": NOTES_PID, "scenarios": summary})
+    report.write_json(
+        out / "compare.json",
+        {
+            "paper": PAPER,
+            "notes_pid_recomputed": NOTES_PID,
+            "pid_recomputed": {f"{k[0]}_{k[1]}": v for k, v in RECOMPUTED_PID.items()},
+            "scenarios": summary,
+        },
+    )
     print(f"\nhil: comparison in {out / 'compare.md'}")
+
+
+def plant_text(sc: Scenario) -> str:
+    v = linear_variant(sc)
+    if sc.model != "linear":
+        return f"{sc.model} rig"
+    if v is None:
+        return "linear, other numerator"
+    return f"linear eq. (26), num {v[0]}, {'pump lag' if v[1] == 'lag' else 'no pump lag'}"
+
+
+def table3_lines(entries: list[tuple[Scenario, list[dict[str, Any]]]]) -> list[str]:
+    """The paper's Table III beside ours, one row per scenario and controller: paper / Table II's PID recomputed on
+    that linear plant (docs/paper.md section 7, where it applies) / ours."""
+    L = [
+        "Table III, paper / recomputed on that plant (docs/paper.md; PID on a linear plant only) / ours:",
+        "",
+        "| Scenario | Plant | Controller | Overshoot % | Rise 10-90 % (s) | Settling 2 % (s) |",
+        "|---|---|---|---|---|---|",
+    ]
+    for sc, rows in entries:
+        v = linear_variant(sc)
+        for r in rows:
+            if not r["step"]:
+                continue
+            ref = RECOMPUTED_PID.get(v) if v is not None and r["controller"] == "pid" else None
+            cells = []
+            for key, _, _, digits in METRICS[:3]:
+                rec = "-" if ref is None else f"{ref[key]:g}"
+                ours = r[f"{key}_ours"]
+                shown = "not settled" if ours is None and key == "settling_time_s" else _fmt(ours, digits)
+                cells.append(f"{r[f'{key}_paper']:g} / {rec} / {shown}")
+            L.append(f"| {sc.name} | {plant_text(sc)} | {LABEL[r['controller']]} | " + " | ".join(cells) + " |")
+    return L
+
+
+def zn_lines() -> list[str]:
+    """Ziegler-Nichols figures on the consistent plant with the lag (ZN_CONSISTENT) and the classic ZN PID gains
+    (Kp = 0.6 Ku, Ti = Tu/2, Td = Tu/8, parallel form) from each; the paper's own row is its Table II."""
+    L = [
+        "Ultimate gain and period on the consistent plant with the pump lag, and Ziegler-Nichols PID gains:",
+        "",
+        "| source | Ku | Tu (s) | Kp | Ki | Kd |",
+        "|---|---|---|---|---|---|",
+    ]
+    for name, ku, tu in ZN_CONSISTENT:
+        if name.startswith("paper"):
+            gains = "83.5 | 14.5 | 120 (Table II: Kp = Ku/1.7)"
+        else:
+            kp = 0.6 * ku
+            gains = f"{kp:.1f} | {kp / (tu / 2):.2f} | {kp * tu / 8:.1f}"
+        L.append(f"| {name} | {ku:g} | {tu:g} | {gains} |")
+    L += [
+        "",
+        "The relay test measures the relay's own point (phase -180 deg + asin(eps/a), not -180 deg): with a "
+        "hysteresis small against the amplitude it approaches the ultimate point (docs/autotune.md).",
+    ]
+    return L

@@ -989,7 +989,6 @@ def add_parser(sub: Any, add_run_options: Any) -> None:
     )
     p.add_argument("--docs-img", type=Path, default=None, help="also copy the figures into this folder")
     add_run_options(p)
-    p.set_defaults(model=None, time_mode=None, duration=None)
 
 
 def parse_selection(args: argparse.Namespace) -> tuple[list[str], list[Spec], list[str]]:
