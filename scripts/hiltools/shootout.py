@@ -651,6 +651,39 @@ def table_markdown(
     return out
 
 
+def cell(row: Row, v: dict[str, Any] | None) -> str:
+    """One controller's figures on one row of the compact matrix: overshoot / settling of a step, recovery / peak
+    of a load change, std / TV of q_cmd at rest."""
+    if v is None or not v.get("measured"):
+        return "no run"
+    if row.kind == "step":
+        st = "not settled" if _num(v["settling_time_s"]) is None else f"{v['settling_time_s']:.1f} s"
+        return f"{_f(v['overshoot_pct'], 1)} % / {st}"
+    if row.kind == "drain":
+        rec = "not recovered" if _num(v["recovery_time_s"]) is None else f"{v['recovery_time_s']:.1f} s"
+        return f"{rec} / {_f(v['peak_deviation_cm'], 2)} cm"
+    return f"{_f(v['q_std_cm3s'], 2)} / {_f(v['tv_cm3s'], 0)}"
+
+
+def matrix_markdown(
+    plant: str, rows: Sequence[Row], ctrls: Sequence[Controller], table: dict[str, dict[str, dict[str, Any]]]
+) -> list[str]:
+    """The compact table: one line per row, one column per controller (the README's)."""
+    out = [
+        f"| {plant} plant | " + " | ".join(c.label for c in ctrls) + " |",
+        "|---|" + "---|" * len(ctrls),
+    ]
+    units = {"step": "overshoot / settling 2 %", "drain": "recovery / peak", "rest": "q_cmd std / TV, cm³/s"}
+    for row in rows:
+        res = table.get(row.key)
+        if res is None:
+            continue
+        out.append(
+            f"| {row.title} ({units[row.kind]}) | " + " | ".join(cell(row, res.get(c.key)) for c in ctrls) + " |"
+        )
+    return out
+
+
 def _labelled(res: dict[str, dict[str, Any]], ctrls: Sequence[Controller]) -> dict[str, dict[str, Any]]:
     names = {c.key: c.label for c in ctrls}
     return {names.get(k, k): v for k, v in res.items()}
@@ -690,6 +723,7 @@ def report_markdown(
                 "corrected, pump lag Tc = 1 s on; docs/paper.md section 5).",
                 "",
             ]
+        L += matrix_markdown(plant, rows, ctrls, table) + ["", "All figures:", ""]
         L += table_markdown(plant, rows, ctrls, table) + [""]
         L += ["Per scenario (generated from the numbers above):", ""]
         for row in rows:

@@ -143,6 +143,18 @@ def test_table_markdown_says_not_settled() -> None:
     assert md[2].startswith("| step 9 -> 10 cm | paper PID | 2.00 | not settled | - |")
 
 
+def test_matrix_cells() -> None:
+    ctrls = [so.paper_pid(), so.other_controllers()[0]]
+    table = {
+        "s": {"paper_pid": step(23.04, 14.78)},
+        "d": {"paper_pid": drain(None, -0.84), "scheduled": drain(8.0, -0.5)},
+    }
+    md = so.matrix_markdown("nonlinear", [STEP, DRAIN], ctrls, table)
+    assert md[0] == "| nonlinear plant | paper PID | scheduled PID |"
+    assert md[2] == "| step 9 -> 10 cm (overshoot / settling 2 %) | 23.0 % / 14.8 s | no run |"
+    assert md[3] == "| drain (recovery / peak) | not recovered / -0.84 cm | 8.0 s / -0.50 cm |"
+
+
 class FakeModel:
     kind = "sopdt"
     gain_cm_per_cm3s = 0.193
