@@ -440,9 +440,12 @@ def _shootout(args: argparse.Namespace, argv: list[str]) -> int:
     ctrls = [c for c in shootout.controllers(model) if c.key in keys]
     plan = shootout.make_plan(out, plants, specs, ctrls)
     todo = [compare.Job(sc, run_dir) for sc, run_dir in plan.runs.values()]
+    if args.resume:
+        todo = [j for j in todo if not (j.run_dir / "metrics.json").exists()]
+        print(f"hil shootout: --resume: {len(todo)} of {len(plan.runs)} runs still to do", file=sys.stderr)
     print(f"hil shootout: {shootout.model_summary(model)}", file=sys.stderr)
     base = runner.RunOptions(
-        scenario=todo[0].scenario,
+        scenario=next(iter(plan.runs.values()))[0],
         out_dir=out,
         build_dir=build,
         iface=args.iface,

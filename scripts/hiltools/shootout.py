@@ -1021,6 +1021,11 @@ def add_parser(sub: Any, add_run_options: Any) -> None:
         help="runs at once, each in a scripts/vcan-sandbox of its own (default: the number of CPUs, at most 4); "
         "with vcan0 on the host they go one at a time",
     )
+    p.add_argument(
+        "--resume",
+        action="store_true",
+        help="with --out of an earlier shoot-out: rerun only the runs that have no metrics.json yet",
+    )
     p.add_argument("--docs-img", type=Path, default=None, help="also copy the figures into this folder")
     add_run_options(p)
 
