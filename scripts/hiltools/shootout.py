@@ -157,6 +157,10 @@ LINEAR_DEN0 = 0.65295
 LINEAR_K1, LINEAR_K12 = 0.23267, 0.6453
 H1_OP_CM, H2_OP_CM, Q_OP_CM3S = 13.60, 9.0, 95.64
 PLANTS = ("nonlinear", "linear")
+# A lockstep period waits time.lockstep_timeout of wall clock for the plant (default 0.2 s) before it goes on
+# without data; 84 runs on a loaded machine would meet that now and then and differ for reasons that are not the
+# controllers'. The shoot-out's runs wait 10 s, as the golden check's copies of the demo do.
+PATIENT_LOCKSTEP = {"time.lockstep_timeout": "10.0"}
 IDEAL_SENSORS = {"level1.noise_std": "0.0", "level2.noise_std": "0.0", "level1.quant": "0.0", "level2.quant": "0.0"}
 
 
@@ -298,8 +302,7 @@ def scenario_text(spec: Spec, plant: str, ctrl: Controller) -> str:
     if psets:
         lines.append(f"set = {_toml_table(psets)}")
     lines += ["", "[controller]", f'algorithm = "{ctrl.algorithm}"', f"setpoint_cm = {spec.h2_start_cm!r}"]
-    if ctrl.sets:
-        lines.append(f"set = {_toml_table(ctrl.sets)}")
+    lines.append(f"set = {_toml_table({**PATIENT_LOCKSTEP, **ctrl.sets})}")
     for t, fld, value in spec.timeline:
         lines += ["", "[[timeline]]", f"t = {t!r}", f"{fld} = {value!r}"]
     return "\n".join(lines) + "\n"

@@ -185,7 +185,7 @@ def test_generated_scenarios(tmp_path: Path) -> None:
     text = so.scenario_text(spec, "linear", ctrl)
     data = tomllib.loads(text)
     assert data["plant"]["set"]["linear.num"] == so.LINEAR_NUM
-    assert data["controller"]["set"] == {"fuzzy.rule_base": "improved"}
+    assert data["controller"]["set"] == {"time.lockstep_timeout": 10.0, "fuzzy.rule_base": "improved"}
     # At rest on the linear plant at 5 cm: Qp = Qop + (5 - 9) den0 / num.
     assert data["plant"]["qp_init_cm3s"] == pytest.approx(95.64 - 4 * 0.65295 / 0.1251, abs=1e-3)
     delay = next(s for s in so.SCENARIOS if s.name == "delay")
