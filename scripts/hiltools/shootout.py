@@ -360,20 +360,17 @@ def window_stats(cols: dict[str, np.ndarray], t0: float, t1: float) -> dict[str,
     }
 
 
+def unmeasured() -> dict[str, Any]:
+    """A row's figures before (or without) a run: all None, measured False."""
+    keys = ("overshoot_pct", "settling_time_s", "rise_time_s", "recovery_time_s", "peak_deviation_cm", "iae")
+    out: dict[str, Any] = dict.fromkeys(keys + ("tv_cm3s", "q_std_cm3s", "sat_s"))
+    out["measured"] = False
+    return out
+
+
 def measure(row: Row, spec: Spec, m: dict[str, Any], cols: dict[str, np.ndarray] | None) -> dict[str, Any]:
     """The table's figures of one row for one run (None where a figure does not apply or was not reached)."""
-    out: dict[str, Any] = {
-        "overshoot_pct": None,
-        "settling_time_s": None,
-        "rise_time_s": None,
-        "recovery_time_s": None,
-        "peak_deviation_cm": None,
-        "iae": None,
-        "tv_cm3s": None,
-        "q_std_cm3s": None,
-        "sat_s": None,
-        "measured": False,
-    }
+    out = unmeasured()
     if row.kind == "rest":
         if cols is not None and spec.rest_window_s is not None:
             out.update(window_stats(cols, *spec.rest_window_s))
@@ -780,7 +777,7 @@ def improved_vs_simc(
     for r in rows:
         res = table.get(r.key, {})
         f = res.get("fuzzy_improved")
-        if f is None:
+        if f is None or not f.get("measured"):
             continue
         if r.kind == "step":
             mine = f"{_f(f['overshoot_pct'], 2)} %, {_f(f['settling_time_s'], 1)} s"
@@ -880,7 +877,7 @@ def collect(plan: Plan) -> tuple[dict[str, dict[str, dict[str, dict[str, Any]]]]
         if cols is not None:
             cols_all.setdefault(f"{plant}_{spec_name}", {})[ckey] = cols
         for row in spec.rows:
-            v = measure(row, spec, m, cols) if m else {"measured": False}
+            v = measure(row, spec, m, cols) if m else unmeasured()
             tables.setdefault(plant, {}).setdefault(row.key, {})[ckey] = v
     return tables, cols_all
 
