@@ -340,6 +340,13 @@ def make_plan(out: Path, plants: Sequence[str], specs: Sequence[Spec], ctrls: Se
 SAT_TOL_CM3S = 0.01
 
 
+def high_high_bit() -> int:
+    """The controller's HIGH_HIGH fault bit (the interlock that forces the pump off), from the LCM types."""
+    from .lcmtypes import fault_names
+
+    return next((bit for bit, name in fault_names().items() if name == "HIGH_HIGH"), 0)
+
+
 def window_stats(cols: dict[str, np.ndarray], t0: float, t1: float) -> dict[str, float | None]:
     """q_cmd over [t0, t1): total variation (counting the change from the last sample before t0, so the jump an
     event causes at once is in it), std, and the time the pump command sat at 0 or its limit (s)."""
@@ -348,7 +355,7 @@ def window_stats(cols: dict[str, np.ndarray], t0: float, t1: float) -> dict[str,
     sel = (t >= t0) & (t < t1) & ok
     q = cols["q_cmd"][sel]
     if q.size < 2:
-        return {"tv_cm3s": None, "q_std_cm3s": None, "sat_s": None}
+        return {"tv_cm3s": None, "q_std_cm3s": None, "sat_s": None, "interlock_s": None}
     before = cols["q_cmd"][(t < t0) & ok]
     qtv = np.concatenate((before[-1:], q))
     h = float(np.median(np.diff(t[sel])))
@@ -357,13 +364,24 @@ def window_stats(cols: dict[str, np.ndarray], t0: float, t1: float) -> dict[str,
         "tv_cm3s": float(np.sum(np.abs(np.diff(qtv)))),
         "q_std_cm3s": float(np.std(q)),
         "sat_s": sat * h,
+        "interlock_s": interlock_time(cols, sel, h),
     }
+
+
+def interlock_time(cols: dict[str, np.ndarray], sel: np.ndarray, h: float) -> float | None:
+    """Time (s) the high-high interlock was active in the window: the pump forced off because H1 was too high."""
+    if "fault_bits" not in cols:
+        return None
+    bit = high_high_bit()
+    bits = cols["fault_bits"][sel]
+    bits = bits[np.isfinite(bits)].astype(np.int64)
+    return float(np.count_nonzero(bits & bit)) * h if bit else None
 
 
 def unmeasured() -> dict[str, Any]:
     """A row's figures before (or without) a run: all None, measured False."""
     keys = ("overshoot_pct", "settling_time_s", "rise_time_s", "recovery_time_s", "peak_deviation_cm", "iae")
-    out: dict[str, Any] = dict.fromkeys(keys + ("tv_cm3s", "q_std_cm3s", "sat_s"))
+    out: dict[str, Any] = dict.fromkeys(keys + ("tv_cm3s", "q_std_cm3s", "sat_s", "interlock_s"))
     out["measured"] = False
     return out
 
@@ -397,7 +415,7 @@ def measure(row: Row, spec: Spec, m: dict[str, Any], cols: dict[str, np.ndarray]
         )
     if cols is not None:
         w = window_stats(cols, t0, t1)
-        out.update(tv_cm3s=w["tv_cm3s"], sat_s=w["sat_s"])
+        out.update(tv_cm3s=w["tv_cm3s"], sat_s=w["sat_s"], interlock_s=w["interlock_s"])
     out["measured"] = True
     return out
 
@@ -453,6 +471,13 @@ def step_sentence(title: str, res: dict[str, dict[str, Any]]) -> str:
             parts.append(f"slowest is {slowest} ({settled[slowest]['settling_time_s']:.1f} s)")
     if unsettled:
         parts.append(f"{_names(unsettled)} did not settle within 2 % before the window ended")
+    tripped = sorted(k for k, v in got.items() if (_num(v.get("interlock_s")) or 0.0) > 0.0)
+    if tripped:
+        parts.append(
+            f"{_names(tripped)} drove tank 1 into the high-high interlock (pump forced off for "
+            + ", ".join(f"{got[k]['interlock_s']:.2f} s" for k in tripped)
+            + ")"
+        )
     worst_os = max(got, key=lambda k: _num(got[k]["overshoot_pct"]) or 0.0)
     w = got[worst_os]
     if (_num(w["overshoot_pct"]) or 0.0) > OVERSHOOT_OK_PCT and worst_os != best:
@@ -622,6 +647,7 @@ COLUMNS = (
     ("tv_cm3s", "TV(u) (cm³/s)", 0),
     ("q_std_cm3s", "q_cmd std at rest (cm³/s)", 2),
     ("sat_s", "Pump at a limit (s)", 2),
+    ("interlock_s", "High-high interlock (s)", 2),
 )
 
 
@@ -641,12 +667,12 @@ def table_markdown(
             for key, _, digits in COLUMNS:
                 if not v.get("measured"):
                     cells.append("no run")
-                elif key == "settling_time_s" and row.kind == "step" and v[key] is None:
+                elif key == "settling_time_s" and row.kind == "step" and v.get(key) is None:
                     cells.append("not settled")
-                elif key == "recovery_time_s" and row.kind == "drain" and v[key] is None:
+                elif key == "recovery_time_s" and row.kind == "drain" and v.get(key) is None:
                     cells.append("not recovered")
                 else:
-                    cells.append(_f(v[key], digits))
+                    cells.append(_f(v.get(key), digits))
             out.append(f"| {row.title} | {c.label} | " + " | ".join(cells) + " |")
     return out
 

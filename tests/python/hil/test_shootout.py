@@ -30,6 +30,7 @@ def step(os_: float, settle: float | None, tv: float = 100.0, sat: float = 0.0) 
         "tv_cm3s": tv,
         "q_std_cm3s": None,
         "sat_s": sat,
+        "interlock_s": 0.0,
         "measured": True,
     }
 
@@ -54,6 +55,13 @@ def test_step_sentence_prefers_the_fastest_within_one_percent_overshoot() -> Non
     assert "A settles sooner (8.0 s) but overshoots 12.00 %" in s
     assert "D did not settle" in s
     assert "largest overshoot: A (12.0 %, its pump command at a limit for 1.50 s)" in s
+
+
+def test_step_sentence_names_the_interlock() -> None:
+    a, b = step(0.2, 13.0), step(0.1, 20.0)
+    a["interlock_s"] = 1.27
+    s = so.step_sentence("5 -> 15", {"A": a, "B": b})
+    assert "best is A" in s and "A drove tank 1 into the high-high interlock (pump forced off for 1.27 s)" in s
 
 
 def test_step_sentence_when_every_controller_overshoots() -> None:
@@ -117,7 +125,8 @@ def test_versus() -> None:
 def test_measure_reads_the_windows_of_a_run() -> None:
     t = np.arange(0.0, 30.0, 0.01)
     q = np.where(t < 10.0, 95.0, np.where(t < 10.5, 300.0, 100.0))
-    cols = {"t": t, "q_cmd": q}
+    bits = np.where((t > 12.0) & (t < 12.5), 0x10000 | 0x2, 0x2).astype(float)
+    cols = {"t": t, "q_cmd": q, "fault_bits": bits}
     m = {
         "steps": [
             {"t_step": 10.0, "t_end": 30.0, "overshoot_pct": 3.0, "settling_time_s": 7.0, "rise_time_s": 2.0, "iae": 1}
@@ -129,9 +138,10 @@ def test_measure_reads_the_windows_of_a_run() -> None:
     assert v["measured"] and v["overshoot_pct"] == 3.0 and v["settling_time_s"] == 7.0
     assert v["tv_cm3s"] == pytest.approx(205.0 + 200.0)  # 95 -> 300 at the step (counted), then -> 100
     assert v["sat_s"] == pytest.approx(0.5, abs=0.011)
+    assert v["interlock_s"] == pytest.approx(0.5, abs=0.011)  # HIGH_HIGH is 0x10000 (controller_status_t)
     r = so.measure(REST, spec, m, cols)
     assert r["q_std_cm3s"] == pytest.approx(0.0) and r["tv_cm3s"] == pytest.approx(0.0)
-    noisy = {"t": t, "q_cmd": 95.0 + np.where(np.arange(t.size) % 2 == 0, 1.0, -1.0)}
+    noisy = {"t": t, "q_cmd": 95.0 + np.where(np.arange(t.size) % 2 == 0, 1.0, -1.0), "fault_bits": bits}
     r = so.measure(REST, spec, m, noisy)
     assert r["q_std_cm3s"] == pytest.approx(1.0) and r["tv_cm3s"] == pytest.approx(2.0 * 999)
     assert not so.measure(so.Row("s2", "second", "step", 1), spec, m, cols)["measured"]
