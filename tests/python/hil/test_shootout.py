@@ -87,7 +87,7 @@ def test_drain_sentence() -> None:
 def test_rest_sentence_ratio() -> None:
     s = so.rest_sentence("noise", {"A": rest(0.5, 300.0), "B": rest(2.0, 1500.0)})
     assert "quietest pump is A (q_cmd std 0.50 cm^3/s, TV 300" in s
-    assert "noisiest is B (std 2.00, TV 1500, 4.0 times the std)" in s
+    assert s.endswith("; noisiest is B (std 2.00, TV 1500, 4.0 times the std).")
 
 
 def test_losses_and_the_pareto_front() -> None:
