@@ -536,10 +536,7 @@ def rest_sentence(title: str, res: dict[str, dict[str, Any]]) -> str:
     )
     if loud != quiet:
         ratio = lo["q_std_cm3s"] / q["q_std_cm3s"] if q["q_std_cm3s"] > 0 else math.inf
-        s += (
-            f"; noisiest is {loud} (std {lo['q_std_cm3s']:.2f}, TV {_f(lo['tv_cm3s'], 0)}, {ratio:.1f} times the "
-            "std)"
-        )
+        s += f"; noisiest is {loud} (std {lo['q_std_cm3s']:.2f}, TV {_f(lo['tv_cm3s'], 0)}, {ratio:.1f} times the std)"
     return s + "."
 
 
