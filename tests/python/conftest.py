@@ -15,6 +15,7 @@ sys.path.insert(0, str(REPO / "scripts"))
 
 def pytest_configure(config: pytest.Config) -> None:
     config.addinivalue_line("markers", "vcan: needs a CAN bus; runs inside scripts/vcan-sandbox")
+    config.addinivalue_line("markers", "realtime: realtime runs; need vcan0 and two CPUs (scripts/vcan-sandbox --kernel qemu)")
 
 
 def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item]) -> None:
