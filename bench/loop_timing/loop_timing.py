@@ -31,6 +31,7 @@ delays, and a native machine has its own (other load, power management, interrup
 from __future__ import annotations
 
 import argparse
+import itertools
 import json
 import os
 import subprocess
@@ -120,7 +121,7 @@ def missing_syncs(frames: list[Frame]) -> int:
     """SYNC frames the log lacks: the counter counts the periods run, so any step but 1 is a frame candump lost
     (its socket buffer overflowed), which would also distort the latency."""
     counters = [fr.data[0] for fr in frames if fr.can_id == SYNC_ID and fr.data]
-    return sum((b - a) % 256 - 1 for a, b in zip(counters, counters[1:]) if (b - a) % 256 != 1)
+    return sum((b - a) % 256 - 1 for a, b in itertools.pairwise(counters) if (b - a) % 256 != 1)
 
 
 def percentiles(x: np.ndarray) -> dict[str, float]:
@@ -212,19 +213,19 @@ def main() -> int:
     ap.add_argument("--controller", choices=("pid", "fuzzy"), default="fuzzy")
     ap.add_argument("--duration", type=float, default=30.0, help="controller time of the run, s (default 30)")
     ap.add_argument("--out", type=Path, default=None, help="folder of the run (default: a temporary one)")
-    ap.add_argument("--label", default=None, help="name of the figures in the output (default: the environment)")
+    ap.add_argument("--label", default=None,
+                    help="name of the figures in the output (default: the environment of --run, else 'recorded')")
     ap.add_argument("--json", type=Path, default=None, help="also write the percentiles to this JSON file")
     args = ap.parse_args()
     if not args.run and not args.logs:
         ap.error("give BUS_LOG files, or --run")
-    label = args.label or environment()
     results = []
-    logs = list(args.logs)
     with tempfile.TemporaryDirectory() as tmp:
+        for log in args.logs:
+            results.append(analyse(log, args.label or "recorded"))
         if args.run:
-            logs.append(run_here(args.controller, args.duration, args.out or Path(tmp) / "run"))
-        for log in logs:
-            results.append(analyse(log, label))
+            log = run_here(args.controller, args.duration, args.out or Path(tmp) / "run")
+            results.append(analyse(log, args.label or environment()))
     if args.json is not None:
         args.json.write_text(json.dumps(results, indent=1) + "\n")
     return 0

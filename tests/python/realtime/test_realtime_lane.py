@@ -27,14 +27,13 @@ from typing import Any
 
 import numpy as np
 import pytest
-
 from hiltools import runner
 from hiltools.scenario import load
 from hiltools.telemetry import read_csv
 
 REPO = Path(__file__).resolve().parents[3]
 sys.path.insert(0, str(REPO / "bench" / "loop_timing"))
-import loop_timing  # noqa: E402  (bench/loop_timing: the bus log reader)
+import loop_timing  # bench/loop_timing: the bus log reader
 
 pytestmark = pytest.mark.realtime
 
@@ -129,31 +128,26 @@ def step_summary(m: dict[str, Any]) -> str:
             f"{'none' if settling is None else f'{settling:.2f} s'}, first SAFE {m['states']['first_safe_t']}")
 
 
-def test_hil_run_realtime_works_out_of_the_box(out_root: Path, build_dir: Path) -> None:
-    """The command of the issue, as a user types it: no warning, no SAFE, the run in real time."""
-    out = out_root / "cli-fuzzy"
-    start = time.monotonic()
-    r = subprocess.run([str(REPO / "scripts" / "hil"), "run", "paper_step", "--controller", "fuzzy", "--time",
-                        "realtime", "--duration", "15", "--out", str(out), "--build-dir", str(build_dir),
-                        "--no-progress"], capture_output=True, text=True, timeout=600, stdin=subprocess.DEVNULL)
-    wall_s = time.monotonic() - start
-    assert r.returncode == 0, r.stderr[-3000:]
-    assert LCM_BUFFER_WARNING not in r.stderr, r.stderr[-3000:]
-    no_lcm_warning(out)
-    m = json.loads((out / "metrics.json").read_text())
-    assert m["run"]["time_mode"] == "realtime"
-    assert m["states"]["first_safe_t"] is None, step_summary(m)
-    assert wall_s >= 15.0, f"15 s of realtime controller time took {wall_s:.1f} s of wall time"
-
-
 @pytest.mark.parametrize("controller", ["pid", "fuzzy"])
 def test_realtime_paper_step_matches_lockstep(controller: str, out_root: Path, build_dir: Path) -> None:
+    """`scripts/hil run paper_step --time realtime` as a user types it (it must work out of the box: no LCM
+    warning, no SAFE trip, in real time), against the lockstep run of the same scenario."""
     ref = lockstep_reference(controller, out_root, build_dir)
     out = out_root / f"paper_step-{controller}-realtime"
-    m = run_scenario("paper_step", controller, "realtime", PAPER_STEP_DURATION_S, out, build_dir)
-    no_lcm_warning(out)
+    start = time.monotonic()
+    r = subprocess.run([str(REPO / "scripts" / "hil"), "run", "paper_step", "--controller", controller, "--time",
+                        "realtime", "--duration", repr(PAPER_STEP_DURATION_S), "--out", str(out), "--build-dir",
+                        str(build_dir), "--no-progress"], capture_output=True, text=True, timeout=900,
+                       stdin=subprocess.DEVNULL, check=False)
+    wall_s = time.monotonic() - start
+    assert (out / "metrics.json").exists(), r.stderr[-3000:]
+    m = json.loads((out / "metrics.json").read_text())
     print(f"{controller}: realtime {step_summary(m)}; lockstep {step_summary(ref)}")
+    assert LCM_BUFFER_WARNING not in r.stderr, r.stderr[-3000:]
+    no_lcm_warning(out)
+    assert m["run"]["time_mode"] == "realtime" and wall_s >= PAPER_STEP_DURATION_S
     assert m["states"]["first_safe_t"] is None, f"SAFE trip in realtime: {m['states']}"
+    assert r.returncode == 0, r.stderr[-3000:]
     assert m["states"]["final_state"] == "RUN"
     (rt,) = m["steps"]
     (ls,) = ref["steps"]
@@ -164,7 +158,7 @@ def test_realtime_paper_step_matches_lockstep(controller: str, out_root: Path, b
 
 def test_realtime_plant_loss_is_safe_within_the_watchdog(out_root: Path, build_dir: Path) -> None:
     out = out_root / "plant_loss-realtime"
-    m = run_scenario("plant_loss", "pid", "realtime", 15.0, out, build_dir)
+    m = run_scenario("plant_loss", "pid", "realtime", 12.0, out, build_dir)
     frames = loop_timing.read_bus_log(out / "bus.log")
     t_gone = max(f.t_s for f in frames if f.can_id in PLANT_IDS)
     after = [f for f in frames if f.t_s > t_gone]
@@ -188,15 +182,18 @@ def test_realtime_plant_loss_is_safe_within_the_watchdog(out_root: Path, build_d
 
 def test_realtime_sensor_dropout_trips_the_level_watchdog(out_root: Path, build_dir: Path) -> None:
     out = out_root / "sensor_fault-realtime"
-    m = run_scenario("sensor_fault", "pid", "realtime", 13.0, out, build_dir)
+    m = run_scenario("sensor_fault", "pid", "realtime", 12.0, out, build_dir)
     frames = loop_timing.read_bus_log(out / "bus.log")
     t_last = max(f.t_s for f in frames if f.can_id == LEVEL2_ID)
     safe = [f for f in frames if f.can_id == CTRL_STATUS_ID and ctrl_state(f) == STATE_SAFE]
     assert safe, "no CTRL_STATUS with State SAFE"
+    # In realtime the plant's clock starts before the controller's, so its fault at plant time 10 s comes a
+    # little earlier in controller time: the bus tells whether the controller was running normally until then.
+    before = [f for f in frames if f.can_id == CTRL_STATUS_ID and f.t_s <= t_last]
+    assert before and ctrl_state(before[-1]) == STATE_RUN, "the controller must run until the dropout"
     print(f"LEVEL2 dropout: SAFE {1000 * (safe[0].t_s - t_last):.1f} ms after the last LEVEL2 frame (wall clock)")
     assert t_last < safe[0].t_s <= t_last + LEVEL_WATCHDOG_MAX_S, "SAFE must follow the dropout within the watchdog"
     assert m["states"]["safe_cause"] == 0x2, f"the LEVEL2 timeout must be the cause: {m['states']}"
-    assert m["states"]["first_safe_t"] >= 10.0
     commands = [pump_cmd(f) for f in frames if f.can_id == PUMP_CMD_ID and f.t_s > safe[0].t_s]
     assert commands and all(c == (0.0, False) for c in commands)
 
