@@ -3,9 +3,11 @@
 latency, as histograms and percentiles.
 
     loop_timing.py BUS_LOG [BUS_LOG ...]       analyse bus logs (candump -L / -l format, as `hil run` writes)
-    loop_timing.py --run [--controller fuzzy] [--duration 30] [--out DIR] [--label NAME]
+    loop_timing.py --run [--controller fuzzy] [--duration 30] [--repeat N] [--out DIR] [--label NAME]
                                                run `scripts/hil run paper_step --time realtime` here first
-                                               (needs vcan0: inside scripts/vcan-sandbox, or natively)
+                                               (needs vcan0: inside scripts/vcan-sandbox, or natively);
+                                               --repeat N runs it N times and counts the runs without a SAFE
+                                               trip (the robustness figure of docs/sandbox.md)
 
 Why the bus log and not the controller's telemetry: the kernel stamps every frame when it is sent on the
 interface (candump reads SO_TIMESTAMP, CLOCK_REALTIME), which is what the pump drive and the sensors see, with
@@ -185,6 +187,14 @@ def analyse(bus_log: Path, label: str) -> dict[str, object]:
             "level2_to_pump_cmd_us": percentiles(latency), "telemetry_period_jitter_us": percentiles(own)}
 
 
+def first_safe_t(run_dir: Path) -> float | None:
+    """Controller time of the run's first SAFE (None: no trip), from its metrics.json."""
+    path = run_dir / "metrics.json"
+    if not path.exists():
+        raise SystemExit(f"loop_timing: {path} is missing: the run did not produce results")
+    return json.loads(path.read_text())["states"]["first_safe_t"]
+
+
 def run_here(controller: str, duration_s: float, out: Path) -> Path:
     if not Path("/sys/class/net/vcan0").exists():
         raise SystemExit("loop_timing: no vcan0 here: run inside scripts/vcan-sandbox [--kernel qemu] (or natively)")
@@ -212,6 +222,7 @@ def main() -> int:
     ap.add_argument("--run", action="store_true", help="run a realtime paper_step here first and analyse it")
     ap.add_argument("--controller", choices=("pid", "fuzzy"), default="fuzzy")
     ap.add_argument("--duration", type=float, default=30.0, help="controller time of the run, s (default 30)")
+    ap.add_argument("--repeat", type=int, default=1, help="with --run: how many runs, one after another")
     ap.add_argument("--out", type=Path, default=None, help="folder of the run (default: a temporary one)")
     ap.add_argument("--label", default=None,
                     help="name of the figures in the output (default: the environment of --run, else 'recorded')")
@@ -223,9 +234,19 @@ def main() -> int:
     with tempfile.TemporaryDirectory() as tmp:
         for log in args.logs:
             results.append(analyse(log, args.label or "recorded"))
-        if args.run:
-            log = run_here(args.controller, args.duration, args.out or Path(tmp) / "run")
+        safe_trips = []
+        for k in range(args.repeat if args.run else 0):
+            run_dir = (args.out or Path(tmp)) / (f"run-{k:02d}" if args.repeat > 1 or args.out is None else "")
+            log = run_here(args.controller, args.duration, run_dir)
             results.append(analyse(log, args.label or environment()))
+            results[-1]["first_safe_t"] = first_safe_t(run_dir)
+            safe_trips.append(results[-1]["first_safe_t"])
+            print(f"run {k + 1}/{args.repeat}: " + ("no SAFE trip" if safe_trips[-1] is None
+                                                    else f"SAFE at controller time {safe_trips[-1]} s"))
+        if len(safe_trips) > 1:
+            ok = sum(t is None for t in safe_trips)
+            print(f"== {ok} of {len(safe_trips)} realtime paper_step runs ({args.controller}, {args.duration:g} s) "
+                  "without a SAFE trip")
     if args.json is not None:
         args.json.write_text(json.dumps(results, indent=1) + "\n")
     return 0
