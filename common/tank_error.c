@@ -15,7 +15,7 @@ void tank_error_clear(tank_error_t *err)
     err->message[0] = '\0';
 }
 
-static void set_message(tank_error_t *err, const char *fmt, va_list ap)
+__attribute__((format(printf, 2, 0))) static void set_message(tank_error_t *err, const char *fmt, va_list ap)
 {
     /* vsnprintf truncates and terminates; a negative result (an encoding error) leaves an empty text. */
     if (vsnprintf(err->message, sizeof err->message, fmt, ap) < 0) {
@@ -64,6 +64,18 @@ void tank_error_set_errno(tank_error_t *err, int sys_errno, const char *fmt, ...
     err->sys_errno = sys_errno;
     const size_t used = strlen(err->message);
     (void)snprintf(err->message + used, sizeof err->message - used, ": %s", strerror(sys_errno));
+}
+
+void tank_error_locate(tank_error_t *err, const char *file, unsigned line)
+{
+    if (err == NULL) {
+        return;
+    }
+    err->file[0] = '\0';
+    if (file != NULL) {
+        (void)snprintf(err->file, sizeof err->file, "%s", file);
+    }
+    err->line = line;
 }
 
 const char *tank_error_format(const tank_error_t *err, char *buf, size_t size)

@@ -6,12 +6,20 @@
 #ifndef TANK_DEFAULT_FIS
 #define TANK_DEFAULT_FIS "controller/fis/fuzzy_pid.fis"
 #endif
+#define TANK_DEFAULT_IMPROVED_FIS "controller/fis/fuzzy_pid_improved.fis"
 
 static const char *const time_modes[] = {"realtime", "scaled", "lockstep", NULL};
-static const char *const algorithms[] = {"pid", "fuzzy", NULL};
+/* In the order of the DBC's Algorithm value table (hiltools reads the names from there and from here). */
+static const char *const algorithms[] = {"pid", "fuzzy", "scheduled_pid", NULL};
+static const char *const rule_bases[] = {"paper", "improved", NULL};
 static const char *const starts[] = {"steady", "zero", NULL};
 static const char *const derivs[] = {"on_error", "on_measurement", NULL};
 static const char *const antiwindups[] = {"back_calculation", "clamping", "none", NULL};
+/* manual mode and relay autotuning */
+static const char *const modes[] = {"auto", "manual", "autotune", NULL};
+static const char *const tune_rules[] = {"zn", "tl", "simc", NULL};
+static const char *const tune_afters[] = {"hold", "pid", NULL};
+static const char *const tune_gains[] = {"bias", "given", NULL};
 
 #define F(member) TANK_CONFIG_FIELD(controller_config_t, member)
 #define INF HUGE_VAL
@@ -127,8 +135,9 @@ static const tank_config_key_t keys[] = {
      .unit = "",
      .default_text = "pid",
      .runtime = true,
-     .help =
-         "pid: fixed-gain PID; fuzzy: fuzzy self-tuning PID; switching at run time is bumpless (--algorithm)",
+     .help = "pid: fixed-gain PID; fuzzy: fuzzy self-tuning PID; scheduled_pid: PID with the [schedule] "
+             "gains at the "
+             "measured H2; switching at run time is bumpless (--algorithm)",
      F(control.algorithm)},
     {.section = "control",
      .key = "start",
@@ -139,6 +148,25 @@ static const tank_config_key_t keys[] = {
      .help =
          "output on entering RUN: steady = steady-state pump flow of the measured H2 (rig.a1..a3), zero = 0",
      F(control.start)},
+    /* [control] mode: manual (open loop) and relay autotuning (docs/autotune.md) */
+    {.section = "control",
+     .key = "mode",
+     .type = TANK_CONFIG_ENUM,
+     .names = modes,
+     .unit = "",
+     .default_text = "auto",
+     .runtime = true,
+     .help = "auto: closed loop with control.algorithm; manual: open loop at manual.q; autotune: relay test "
+             "around the setpoint, then autotune.after (docs/autotune.md); switching is bumpless",
+     F(control.mode)},
+    {.section = "control",
+     .key = "feedforward",
+     .type = TANK_CONFIG_BOOL,
+     .unit = "",
+     .default_text = "false",
+     .help = "add the steady-state pump flow a1 sqrt(H1) + a2 sqrt(H2) of the setpoint (rig.a1..a3) to any "
+             "algorithm's output; its integral then carries only the correction (docs/controller.md)",
+     F(control.feedforward)},
     /* [pid] */
     {.section = "pid",
      .key = "kp",
@@ -213,12 +241,16 @@ static const tank_config_key_t keys[] = {
     {.section = "pid",
      .key = "tt",
      .type = TANK_CONFIG_DOUBLE,
-     .min = 0.0,
+     .min = 0.001,
      .max = 1000.0,
      .unit = "s",
-     .default_text = "0",
-     .help = "back-calculation tracking time; 0 = sqrt(Ti Td)",
-     F(pid.tt_s)},
+     .default_text = "auto",
+     .help = "back-calculation tracking time, at least one period; auto = max(period, sqrt(Ti Td)) for the "
+             "gains in use (0 still means auto, with a deprecation warning)",
+     F(pid.tt_s),
+     .auto_word = "auto",
+     TANK_CONFIG_AUTO_FLAG(controller_config_t, pid.tt_auto),
+     .auto_legacy_zero = true},
     /* [fuzzy] */
     {.section = "fuzzy",
      .key = "fis",
@@ -264,6 +296,102 @@ static const tank_config_key_t keys[] = {
      .default_text = "1",
      .help = "floor of the scheduled Ki (integral never off)",
      F(fuzzy.ki_min)},
+    {.section = "fuzzy",
+     .key = "rule_base",
+     .type = TANK_CONFIG_ENUM,
+     .names = rule_bases,
+     .unit = "",
+     .default_text = "paper",
+     .help =
+         "paper: fuzzy.fis gives the gains (the paper's design); improved: fuzzy.improved_fis gives factors "
+         "on the [schedule] gains from normalised E, CE (docs/fuzzy_pid.md)",
+     F(fuzzy.rule_base)},
+    {.section = "fuzzy",
+     .key = "improved_fis",
+     .type = TANK_CONFIG_STRING,
+     .unit = "",
+     .default_text = TANK_DEFAULT_IMPROVED_FIS,
+     .help =
+         "Mamdani .fis of the improved rule base (inputs E/Es, CE Tce/Es; outputs factors on Kp, Ki, Kd); "
+         "relative paths as for fuzzy.fis",
+     F(fuzzy.improved_fis)},
+    {.section = "fuzzy",
+     .key = "e_scale_min",
+     .type = TANK_CONFIG_DOUBLE,
+     .min = 0.01,
+     .max = 30.0,
+     .unit = "cm",
+     .default_text = "1",
+     .help = "improved: the error scale Es is |E| at the last setpoint change, at least this",
+     F(fuzzy.e_scale_min_cm)},
+    {.section = "fuzzy",
+     .key = "ce_time",
+     .type = TANK_CONFIG_DOUBLE,
+     .min = 0.01,
+     .max = 1000.0,
+     .unit = "s",
+     .default_text = "10",
+     .help = "improved: CE enters the FIS as CE Tce/Es",
+     F(fuzzy.ce_time_s)},
+    {.section = "fuzzy",
+     .key = "b",
+     .type = TANK_CONFIG_DOUBLE,
+     .min = 0.0,
+     .max = 1.0,
+     .unit = "",
+     .default_text = "0.6",
+     .help = "improved: setpoint weight in P (the paper rule base keeps its 0.85)",
+     F(fuzzy.b)},
+    /* [schedule]: SIMC gains (Skogestad's half rule on the linearised rig, pump lag 1 s, h = 10 ms) with
+     * tau_c chosen at each point for Ms = 1.6 (tests/unit/controller/test_controller_design.c) */
+    {.section = "schedule",
+     .key = "h2",
+     .type = TANK_CONFIG_DOUBLE_LIST,
+     .min = 0.0,
+     .max = 30.0,
+     .unit = "cm",
+     .default_text = "3, 4, 5, 7, 9, 12, 15, 18",
+     .help =
+         "operating points of the gain table, strictly increasing; gains are interpolated linearly in the "
+         "measured H2 and held beyond the ends",
+     F(schedule.h2_cm)},
+    {.section = "schedule",
+     .key = "kp",
+     .type = TANK_CONFIG_DOUBLE_LIST,
+     .min = 0.0,
+     .max = 1e6,
+     .unit = "cm^3/s per cm",
+     .default_text = "83.18, 78.21, 74.93, 70.76, 68.18, 65.69, 64.06, 62.90",
+     .help = "proportional gain at each point (default: SIMC at Ms = 1.6)",
+     F(schedule.kp)},
+    {.section = "schedule",
+     .key = "ki",
+     .type = TANK_CONFIG_DOUBLE_LIST,
+     .min = 0.0,
+     .max = 1e6,
+     .unit = "cm^3/s per cm s",
+     .default_text = "11.228, 9.707, 8.724, 7.492, 6.729, 5.985, 5.485, 5.118",
+     .help = "integral gain at each point",
+     F(schedule.ki)},
+    {.section = "schedule",
+     .key = "kd",
+     .type = TANK_CONFIG_DOUBLE_LIST,
+     .min = 0.0,
+     .max = 1e6,
+     .unit = "cm^3/s per cm/s",
+     .default_text = "125.45, 130.41, 135.13, 143.72, 151.35, 161.46, 170.36, 178.36",
+     .help = "derivative gain at each point (derivative on the measurement, filter pid.filter_n)",
+     F(schedule.kd)},
+    {.section = "schedule",
+     .key = "b",
+     .type = TANK_CONFIG_DOUBLE,
+     .min = 0.0,
+     .max = 1.0,
+     .unit = "",
+     .default_text = "0.3",
+     .help =
+         "setpoint weight in P of scheduled_pid (its other settings are [pid]'s, derivative on measurement)",
+     F(schedule.b)},
     /* [pump] */
     {.section = "pump",
      .key = "q_max",
@@ -321,7 +449,8 @@ static const tank_config_key_t keys[] = {
      .max = 1000.0,
      .unit = "cm^(5/2)/s",
      .default_text = "14.3",
-     .help = "tank-1 outlet coefficient (paper Table I, whose unit cm^(3/2)/s is a slip), for the steady-state checks",
+     .help = "tank-1 outlet coefficient (paper Table I, whose unit cm^(3/2)/s is a slip), for the "
+             "steady-state checks",
      F(rig.a1)},
     {.section = "rig",
      .key = "a2",
@@ -413,6 +542,135 @@ static const tank_config_key_t keys[] = {
      .runtime = true,
      .help = "events file: '1' asks to leave SAFE (refused while a fault persists)",
      F(supervisor.reset)},
+    /* [manual], [autotune]: open-loop mode and the relay autotuner (docs/autotune.md) */
+    {.section = "manual",
+     .key = "q",
+     .type = TANK_CONFIG_DOUBLE,
+     .min = 0.0,
+     .max = 300.0,
+     .unit = "cm^3/s",
+     .default_text = "0",
+     .runtime = true,
+     .help = "manual mode's pump flow (limited to pump.q_max): a run that starts in manual starts here; a "
+             "switch to manual holds the flow applied last and a later manual.q sets a new one",
+     F(manual.q_cm3s)},
+    {.section = "autotune",
+     .key = "d",
+     .type = TANK_CONFIG_DOUBLE,
+     .min = 0.01,
+     .max = 300.0,
+     .unit = "cm^3/s",
+     .default_text = "40",
+     .help = "relay amplitude: pump = bias +- d (limited to 0 .. pump.q_max around the bias)",
+     F(autotune.d_cm3s)},
+    {.section = "autotune",
+     .key = "hysteresis",
+     .type = TANK_CONFIG_DOUBLE,
+     .min = 0.0,
+     .max = 10.0,
+     .unit = "cm",
+     .default_text = "0.1",
+     .help = "relay hysteresis eps (above the sensor noise: about 5 std)",
+     F(autotune.hysteresis_cm)},
+    {.section = "autotune",
+     .key = "amplitude_max",
+     .type = TANK_CONFIG_DOUBLE,
+     .min = 0.01,
+     .max = 20.0,
+     .unit = "cm",
+     .default_text = "2",
+     .help = "largest excursion of H2 from the setpoint: a larger cycle scales d down",
+     F(autotune.amplitude_max_cm)},
+    {.section = "autotune",
+     .key = "level_min",
+     .type = TANK_CONFIG_DOUBLE,
+     .min = 0.0,
+     .max = 30.0,
+     .unit = "cm",
+     .default_text = "1",
+     .help = "H2 below this ends the test (pump back to the bias)",
+     F(autotune.level_min_cm)},
+    {.section = "autotune",
+     .key = "level_max",
+     .type = TANK_CONFIG_DOUBLE,
+     .min = 0.0,
+     .max = 30.0,
+     .unit = "cm",
+     .default_text = "26",
+     .help = "H2 above this ends the test (the high-high interlock acts as always)",
+     F(autotune.level_max_cm)},
+    {.section = "autotune",
+     .key = "cycles",
+     .type = TANK_CONFIG_INT,
+     .min = 2,
+     .max = 20,
+     .unit = "",
+     .default_text = "3",
+     .help = "consecutive cycles whose period and amplitude must agree",
+     F(autotune.cycles)},
+    {.section = "autotune",
+     .key = "tolerance",
+     .type = TANK_CONFIG_DOUBLE,
+     .min = 0.001,
+     .max = 0.5,
+     .unit = "",
+     .default_text = "0.05",
+     .help = "relative agreement of the cycles' period and amplitude (sensor noise jitters each cycle by "
+             "1-3 %)",
+     F(autotune.tolerance)},
+    {.section = "autotune",
+     .key = "timeout",
+     .type = TANK_CONFIG_DOUBLE,
+     .min = 1.0,
+     .max = 1e5,
+     .unit = "s",
+     .default_text = "600",
+     .help = "no result by then: the test ends (pump back to the bias, manual mode)",
+     F(autotune.timeout_s)},
+    {.section = "autotune",
+     .key = "rule",
+     .type = TANK_CONFIG_ENUM,
+     .names = tune_rules,
+     .unit = "",
+     .default_text = "zn",
+     .help = "gains handed to the PID by after = pid: zn Ziegler-Nichols, tl Tyreus-Luyben, simc SIMC PI "
+             "(all three are logged)",
+     F(autotune.rule)},
+    {.section = "autotune",
+     .key = "after",
+     .type = TANK_CONFIG_ENUM,
+     .names = tune_afters,
+     .unit = "",
+     .default_text = "hold",
+     .help = "after a result: hold = manual mode at the measured bias; pid = PID with the rule's gains",
+     F(autotune.after)},
+    {.section = "autotune",
+     .key = "gain",
+     .type = TANK_CONFIG_ENUM,
+     .names = tune_gains,
+     .unit = "",
+     .default_text = "bias",
+     .help = "process gain of the FOPDT estimate: bias = 2 H2 / bias (square-root outflows), given = "
+             "autotune.process_gain",
+     F(autotune.gain)},
+    {.section = "autotune",
+     .key = "process_gain",
+     .type = TANK_CONFIG_DOUBLE,
+     .min = 1e-6,
+     .max = 1e3,
+     .unit = "cm per cm^3/s",
+     .default_text = "0.188",
+     .help = "process gain K for gain = given",
+     F(autotune.process_gain)},
+    {.section = "autotune",
+     .key = "tau_c",
+     .type = TANK_CONFIG_DOUBLE,
+     .min = 0.01,
+     .max = 100.0,
+     .unit = "",
+     .default_text = "1",
+     .help = "SIMC closed-loop time constant as a multiple of the estimated dead time",
+     F(autotune.tau_c_factor)},
 };
 
 /* The names of tank-controller before both processes used [can] iface and [lcm] url. */
@@ -430,7 +688,8 @@ static const tank_config_schema_t schema = {
         "`--set section.key=value` overrides one key after the file. Keys marked run-time may also change "
         "in an events file (`--events FILE`, lines `T_S section.key value`). Cross-key checks: "
         "`setpoint.min < setpoint.max`, `setpoint.h1_max < supervisor.high_high - supervisor.hh_hysteresis`, "
-        "the setpoint feasible at start, timeouts of at least one period. The former names `io.iface` and "
+        "the setpoint feasible at start, timeouts and a numeric `pid.tt` of at least one period. The former "
+        "names `io.iface` and "
         "`io.lcm_url` still work, with a deprecation warning: use `can.iface` and `lcm.url`.",
     .keys = keys,
     .n_keys = sizeof keys / sizeof keys[0],
@@ -443,9 +702,9 @@ const tank_config_schema_t *controller_config_schema(void)
     return &schema;
 }
 
-bool controller_config_defaults(controller_config_t *cfg, tank_config_error_t *err)
+tank_config_status_t controller_config_defaults(controller_config_t *cfg, tank_error_t *err)
 {
-    return tank_config_defaults(&schema, cfg, err) == TANK_CONFIG_OK;
+    return tank_config_defaults(&schema, cfg, err);
 }
 
 double controller_config_steady_h1_cm(const controller_rig_config_t *rig, double h2_cm)
@@ -458,6 +717,11 @@ double controller_config_steady_flow_cm3s(const controller_rig_config_t *rig, do
 {
     const double h1 = controller_config_steady_h1_cm(rig, h2_cm);
     return rig->a1 * sqrt(h1 > 0.0 ? h1 : 0.0) + rig->a2 * sqrt(h2_cm > 0.0 ? h2_cm : 0.0);
+}
+
+const char *controller_config_fis_path(const controller_config_t *cfg)
+{
+    return cfg->fuzzy.rule_base == CONTROLLER_RULE_BASE_IMPROVED ? cfg->fuzzy.improved_fis : cfg->fuzzy.fis;
 }
 
 /* Highest H2 whose steady flow stays within q_max (flow grows monotonically with H2): bisection. */
@@ -476,58 +740,84 @@ static double highest_h2_for_flow(const controller_config_t *cfg)
     return lo;
 }
 
-bool controller_setpoint_check(const controller_config_t *cfg, double h2_cm, char *why, size_t why_size)
+const char *controller_config_strerror(controller_config_status_t status)
+{
+    switch (status) {
+    case CONTROLLER_CONFIG_OK:
+        return "ok";
+    case CONTROLLER_CONFIG_ERR_LIMITS:
+        return "setpoint.min must be below setpoint.max";
+    case CONTROLLER_CONFIG_ERR_H1_MAX:
+        return "setpoint.h1_max must be below supervisor.high_high - supervisor.hh_hysteresis";
+    case CONTROLLER_CONFIG_ERR_TIMEOUT:
+        return "a timeout is shorter than time.period";
+    case CONTROLLER_CONFIG_ERR_SETPOINT_NAN:
+        return "the setpoint is not a number";
+    case CONTROLLER_CONFIG_ERR_SETPOINT_OUT:
+        return "the setpoint is outside setpoint.min .. setpoint.max";
+    case CONTROLLER_CONFIG_ERR_SETPOINT_H1:
+        return "the setpoint needs a steady tank-1 level above setpoint.h1_max";
+    case CONTROLLER_CONFIG_ERR_SETPOINT_FLOW:
+        return "the setpoint needs a steady pump flow above pump.q_max";
+    case CONTROLLER_CONFIG_ERR_TT:
+        return "pid.tt is shorter than time.period";
+    }
+    return "unknown controller_config status";
+}
+
+controller_config_status_t controller_setpoint_check(const controller_config_t *cfg, double h2_cm,
+                                                     tank_error_t *err)
 {
     if (!isfinite(h2_cm)) {
-        (void)snprintf(why, why_size, "setpoint is not a number; allowed: %.4g .. %.4g cm",
-                       cfg->setpoint.min_cm, cfg->setpoint.max_cm);
-        return false;
+        tank_error_set(err, "setpoint is not a number; allowed: %.4g .. %.4g cm", cfg->setpoint.min_cm,
+                       cfg->setpoint.max_cm);
+        return CONTROLLER_CONFIG_ERR_SETPOINT_NAN;
     }
     if (h2_cm < cfg->setpoint.min_cm || h2_cm > cfg->setpoint.max_cm) {
-        (void)snprintf(why, why_size,
+        tank_error_set(err,
                        "setpoint %.4g cm is outside the limits setpoint.min .. setpoint.max; allowed: "
                        "%.4g .. %.4g cm",
                        h2_cm, cfg->setpoint.min_cm, cfg->setpoint.max_cm);
-        return false;
+        return CONTROLLER_CONFIG_ERR_SETPOINT_OUT;
     }
     const double h1 = controller_config_steady_h1_cm(&cfg->rig, h2_cm);
     if (h1 > cfg->setpoint.h1_max_cm) {
         const double factor = controller_config_steady_h1_cm(&cfg->rig, 1.0);
-        (void)snprintf(why, why_size,
+        tank_error_set(err,
                        "setpoint %.4g cm needs a steady tank-1 level H1 = H2 (1 + (a2/a3)^2) = %.4g cm above "
                        "setpoint.h1_max = %.4g cm; allowed: H2 <= %.4g cm",
                        h2_cm, h1, cfg->setpoint.h1_max_cm, cfg->setpoint.h1_max_cm / factor);
-        return false;
+        return CONTROLLER_CONFIG_ERR_SETPOINT_H1;
     }
     const double q = controller_config_steady_flow_cm3s(&cfg->rig, h2_cm);
     if (q > cfg->pump.q_max_cm3s) {
-        (void)snprintf(
-            why, why_size,
+        tank_error_set(
+            err,
             "setpoint %.4g cm needs a steady pump flow a1 sqrt(H1) + a2 sqrt(H2) = %.4g cm^3/s above "
             "pump.q_max = %.4g cm^3/s; allowed: H2 <= %.4g cm",
             h2_cm, q, cfg->pump.q_max_cm3s, highest_h2_for_flow(cfg));
-        return false;
+        return CONTROLLER_CONFIG_ERR_SETPOINT_FLOW;
     }
-    return true;
+    tank_error_clear(err);
+    return CONTROLLER_CONFIG_OK;
 }
 
-bool controller_config_check(const controller_config_t *cfg, tank_config_error_t *err)
+controller_config_status_t controller_config_check(const controller_config_t *cfg, tank_error_t *err)
 {
     const double period = cfg->time.period_s;
     const double hh_release = cfg->supervisor.high_high_cm - cfg->supervisor.hh_hysteresis_cm;
     if (!(cfg->setpoint.min_cm < cfg->setpoint.max_cm)) {
-        (void)snprintf(err->msg, sizeof err->msg,
-                       "setpoint.min = %.4g cm must be below setpoint.max = %.4g cm", cfg->setpoint.min_cm,
-                       cfg->setpoint.max_cm);
-        return false;
+        tank_error_set(err, "setpoint.min = %.4g cm must be below setpoint.max = %.4g cm",
+                       cfg->setpoint.min_cm, cfg->setpoint.max_cm);
+        return CONTROLLER_CONFIG_ERR_LIMITS;
     }
     if (!(cfg->setpoint.h1_max_cm < hh_release)) {
-        (void)snprintf(
-            err->msg, sizeof err->msg,
+        tank_error_set(
+            err,
             "setpoint.h1_max = %.4g cm must be below supervisor.high_high - supervisor.hh_hysteresis = "
             "%.4g cm, or a reachable setpoint would run into the high-high interlock",
             cfg->setpoint.h1_max_cm, hh_release);
-        return false;
+        return CONTROLLER_CONFIG_ERR_H1_MAX;
     }
     const struct {
         const char *name;
@@ -539,17 +829,26 @@ bool controller_config_check(const controller_config_t *cfg, tank_config_error_t
     };
     for (size_t i = 0; i < sizeof timeouts / sizeof timeouts[0]; i++) {
         if (timeouts[i].value < period) {
-            (void)snprintf(err->msg, sizeof err->msg,
+            tank_error_set(err,
                            "%s = %.4g s is shorter than time.period = %.4g s; allowed: "
                            ">= one period",
                            timeouts[i].name, timeouts[i].value, period);
-            return false;
+            return CONTROLLER_CONFIG_ERR_TIMEOUT;
         }
     }
-    char why[TANK_CONFIG_ERROR_MAX - 32];
-    if (!controller_setpoint_check(cfg, cfg->setpoint.h2_cm, why, sizeof why)) {
-        (void)snprintf(err->msg, sizeof err->msg, "setpoint.h2: %s", why);
-        return false;
+    /* The PID's back-calculation cannot track faster than it samples (pid_init refuses it too). */
+    if (!cfg->pid.tt_auto && cfg->pid.tt_s < period) {
+        tank_error_set(err,
+                       "pid.tt = %.4g s is shorter than time.period = %.4g s; allowed: auto or >= one period",
+                       cfg->pid.tt_s, period);
+        return CONTROLLER_CONFIG_ERR_TT;
     }
-    return true;
+    tank_error_t why;
+    const controller_config_status_t st = controller_setpoint_check(cfg, cfg->setpoint.h2_cm, &why);
+    if (st != CONTROLLER_CONFIG_OK) {
+        tank_error_set(err, "setpoint.h2: %s", why.message);
+        return st;
+    }
+    tank_error_clear(err);
+    return CONTROLLER_CONFIG_OK;
 }

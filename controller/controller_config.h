@@ -15,6 +15,7 @@
 
 #include "rig.h"
 #include "tank_config.h"
+#include "tank_error.h"
 
 typedef enum {
     CONTROLLER_TIME_REALTIME = 0, /* the controller's own clock paces the periods */
@@ -25,8 +26,14 @@ typedef enum {
 typedef enum {
     /* the DBC's CTRL_STATUS Algorithm table (controller_status_t.algorithm carries the same values) */
     CONTROLLER_ALGORITHM_PID = RIG_ALGO_PID,
-    CONTROLLER_ALGORITHM_FUZZY = RIG_ALGO_FUZZY_PID, /* fuzzy self-tuning PID */
+    CONTROLLER_ALGORITHM_FUZZY = RIG_ALGO_FUZZY_PID,             /* fuzzy self-tuning PID */
+    CONTROLLER_ALGORITHM_SCHEDULED_PID = RIG_ALGO_SCHEDULED_PID, /* PID with gains scheduled on H2 */
 } controller_algorithm_t;
+
+typedef enum {
+    CONTROLLER_RULE_BASE_PAPER = 0,    /* fuzzy.fis read as absolute gains (the shipped fuzzy_pid.fis) */
+    CONTROLLER_RULE_BASE_IMPROVED = 1, /* fuzzy.improved_fis: factors on the [schedule] gains */
+} controller_rule_base_t;
 
 typedef enum {
     CONTROLLER_START_STEADY = 0, /* integrator starts at the steady-state pump flow of the measured H2 */
@@ -49,9 +56,58 @@ typedef struct {
 } controller_setpoint_config_t;
 
 typedef struct {
-    int algorithm; /* controller_algorithm_t */
-    int start;     /* controller_start_t */
+    int algorithm;    /* controller_algorithm_t */
+    int start;        /* controller_start_t */
+    int mode;         /* controller_mode_t */
+    bool feedforward; /* add the steady-state pump flow of the setpoint to the algorithm's output */
 } controller_control_config_t;
+
+/* The gain table of the scheduled PID (and the base gains of the improved fuzzy PID): operating points and
+ * parallel gains at each; all four lists have the same length (checked by controller_init). */
+typedef struct {
+    tank_config_list_t h2_cm; /* strictly increasing, cm */
+    tank_config_list_t kp;    /* cm^3/s per cm */
+    tank_config_list_t ki;    /* cm^3/s per (cm s) */
+    tank_config_list_t kd;    /* cm^3/s per (cm/s) */
+    double b;                 /* setpoint weight in P of the scheduled PID */
+} controller_schedule_config_t;
+
+/* ---- manual (open-loop) mode and relay autotuning (docs/autotune.md) ---- */
+typedef enum {
+    CONTROLLER_MODE_AUTO = 0,     /* closed loop with control.algorithm */
+    CONTROLLER_MODE_MANUAL = 1,   /* open loop: the pump flow manual.q */
+    CONTROLLER_MODE_AUTOTUNE = 2, /* relay test around the setpoint, then hand-over (autotune.after) */
+} controller_mode_t;
+
+typedef enum {
+    CONTROLLER_AUTOTUNE_AFTER_HOLD = 0, /* manual mode at the measured bias */
+    CONTROLLER_AUTOTUNE_AFTER_PID = 1,  /* the PID with the autotune.rule gains, bumpless from the bias */
+} controller_autotune_after_t;
+
+typedef enum {
+    CONTROLLER_AUTOTUNE_GAIN_BIAS = 0,  /* K = 2 H2 / bias (square-root outflows) */
+    CONTROLLER_AUTOTUNE_GAIN_GIVEN = 1, /* K = autotune.process_gain */
+} controller_autotune_gain_t;
+
+typedef struct {
+    double q_cm3s; /* manual mode's pump flow */
+} controller_manual_config_t;
+
+typedef struct {
+    double d_cm3s;           /* relay amplitude asked for */
+    double hysteresis_cm;    /* relay hysteresis eps */
+    double amplitude_max_cm; /* largest level excursion wanted */
+    double level_min_cm;     /* the test ends when H2 leaves [level_min, level_max] */
+    double level_max_cm;
+    int64_t cycles;      /* agreeing cycles */
+    double tolerance;    /* relative agreement */
+    double timeout_s;    /* no result by then: the test ends */
+    int rule;            /* relay_tune_rule_t (same order as the names) */
+    int after;           /* controller_autotune_after_t */
+    int gain;            /* controller_autotune_gain_t */
+    double process_gain; /* cm per cm^3/s, gain = given */
+    double tau_c_factor; /* SIMC tau_c / theta */
+} controller_autotune_config_t;
 
 typedef struct {
     double kp;       /* cm^3/s per cm */
@@ -62,7 +118,8 @@ typedef struct {
     double c;        /* setpoint weight in D */
     int deriv;       /* pid_deriv_t (the key's names are in the same order) */
     int antiwindup;  /* pid_antiwindup_t (same order) */
-    double tt_s;     /* back-calculation tracking time; 0 = automatic */
+    double tt_s;     /* back-calculation tracking time (>= time.period); unused while tt_auto */
+    bool tt_auto;    /* [pid] tt = auto: the PID derives the tracking time from its gains */
 } controller_pid_config_t;
 
 typedef struct {
@@ -71,6 +128,11 @@ typedef struct {
     double gce;         /* CE scaling */
     double ce_filter_s; /* CE low-pass time constant */
     double ki_min;      /* floor of the scheduled Ki, cm^3/s per (cm s) */
+    int rule_base;      /* controller_rule_base_t */
+    char improved_fis[256]; /* .fis of the improved rule base (factors on the [schedule] gains) */
+    double e_scale_min_cm;  /* improved: least error scale of the normalised E */
+    double ce_time_s;       /* improved: time scale of the normalised CE */
+    double b;               /* improved: setpoint weight in P */
 } controller_fuzzy_config_t;
 
 typedef struct {
@@ -116,30 +178,54 @@ typedef struct {
     controller_control_config_t control;
     controller_pid_config_t pid;
     controller_fuzzy_config_t fuzzy;
+    controller_schedule_config_t schedule;
     controller_pump_config_t pump;
     controller_rig_config_t rig;
     controller_supervisor_config_t supervisor;
+    controller_manual_config_t manual;
+    controller_autotune_config_t autotune;
 } controller_config_t;
+
+typedef enum {
+    CONTROLLER_CONFIG_OK = 0,
+    CONTROLLER_CONFIG_ERR_LIMITS,        /* setpoint.min is not below setpoint.max */
+    CONTROLLER_CONFIG_ERR_H1_MAX,        /* setpoint.h1_max not below high_high - hh_hysteresis */
+    CONTROLLER_CONFIG_ERR_TIMEOUT,       /* a timeout shorter than time.period */
+    CONTROLLER_CONFIG_ERR_SETPOINT_NAN,  /* the setpoint is not a number */
+    CONTROLLER_CONFIG_ERR_SETPOINT_OUT,  /* the setpoint is outside setpoint.min .. setpoint.max */
+    CONTROLLER_CONFIG_ERR_SETPOINT_H1,   /* its steady tank-1 level is above setpoint.h1_max */
+    CONTROLLER_CONFIG_ERR_SETPOINT_FLOW, /* its steady pump flow is above pump.q_max */
+    CONTROLLER_CONFIG_ERR_TT,            /* pid.tt is a number below time.period (not auto) */
+} controller_config_status_t;
+
+/* Fixed text of a status. Never NULL. */
+const char *controller_config_strerror(controller_config_status_t status);
 
 /* The key table of tank-controller (static, never NULL). */
 const tank_config_schema_t *controller_config_schema(void);
 
-/* Fills cfg with the table's defaults. Returns false only if the table itself is broken (err says how). */
-bool controller_config_defaults(controller_config_t *cfg, tank_config_error_t *err);
+/* Fills cfg with the table's defaults. Anything but TANK_CONFIG_OK means the table itself is broken (err says
+ * how). */
+tank_config_status_t controller_config_defaults(controller_config_t *cfg, tank_error_t *err);
 
-/* Cross-key checks after loading: setpoint.min < setpoint.max, h1_max below high_high, the setpoint
- * feasible (see controller_setpoint_check), timeouts of at least one period. Returns false with a
- * message naming the keys and the limit. */
-bool controller_config_check(const controller_config_t *cfg, tank_config_error_t *err);
+/* Cross-key checks after loading: setpoint.min < setpoint.max, h1_max below high_high, timeouts of at
+ * least one period, the setpoint feasible (controller_setpoint_check's status; its message prefixed with
+ * "setpoint.h2: "). On failure err (may be NULL; no file or line) names the keys and the limit. */
+controller_config_status_t controller_config_check(const controller_config_t *cfg, tank_error_t *err);
 
 /* Steady state of the rig for a tank-2 level h2_cm (corrected model, docs/paper.md, eq. (2)/(7)):
  * a2 sqrt(H2) = a3 sqrt(H1 - H2)  =>  H1 = H2 (1 + (a2/a3)^2);  Qp = a1 sqrt(H1) + a2 sqrt(H2). */
 double controller_config_steady_h1_cm(const controller_rig_config_t *rig, double h2_cm);
 double controller_config_steady_flow_cm3s(const controller_rig_config_t *rig, double h2_cm);
 
-/* Whether a setpoint can be accepted: within [min, max], its steady H1 <= h1_max and its steady flow
- * <= q_max. On false, why gets a message naming the violated limit, the key and the highest/lowest value
- * that would be accepted. */
-bool controller_setpoint_check(const controller_config_t *cfg, double h2_cm, char *why, size_t why_size);
+/* The .fis file the configured fuzzy rule base reads: fuzzy.fis (paper) or fuzzy.improved_fis. */
+const char *controller_config_fis_path(const controller_config_t *cfg);
+
+/* Whether a setpoint can be accepted: a number within [min, max], its steady H1 <= h1_max and its steady
+ * flow <= q_max (CONTROLLER_CONFIG_ERR_SETPOINT_* for the first limit violated). On failure err (may be
+ * NULL) gets a message naming the violated limit, the key and the highest/lowest value that would be
+ * accepted. */
+controller_config_status_t controller_setpoint_check(const controller_config_t *cfg, double h2_cm,
+                                                     tank_error_t *err);
 
 #endif

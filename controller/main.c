@@ -72,20 +72,21 @@ static void usage(FILE *out)
         "  --duration S         stop after S s of controller time; 0 = until a signal (time.duration)\n"
         "  --events FILE        timed run-time changes: lines 'T_S KEY VALUE' (setpoint.h2,\n"
         "                       control.algorithm, supervisor.reset)\n"
-        "  --algorithm A        pid | fuzzy (control.algorithm)\n"
+        "  --algorithm A        pid | fuzzy | scheduled_pid (control.algorithm)\n"
         "  --fis FILE           fuzzy system of the fuzzy PID (fuzzy.fis)\n"
         "  --setpoint CM        H2 setpoint in cm (setpoint.h2)\n"
         "  --rt                 SCHED_FIFO priority 50 and mlockall (a warning, not a failure, without the\n"
         "                       privilege)\n"
         "  --print-config       print the effective configuration as INI and exit\n"
-        "  --help-config        print the documented key table (Markdown) and exit\n"
+        "  --help-config[=json] print the documented key table (Markdown, or JSON for tools) and exit\n"
         "  --help               this text\n"
         "\n"
         "LCM: publishes " TANK_CHANNEL_CONTROLLER_STATUS " every period and " TANK_CHANNEL_BUS_STATS
         " about every second; listens on " TANK_CHANNEL_CONTROLLER_CMD "\n"
         "(SET_SETPOINT, RESET, SET_ALGORITHM).\n"
         "CAN: takes SETPOINT_CMD and CTRL_CMD (RESET, SET_ALGORITHM) from the HMI node; from the\n"
-        "command line: tank-bus send-setpoint CM | send-reset | send-algorithm pid|fuzzy --iface NAME.\n"
+        "command line: tank-bus send-setpoint CM | send-reset | send-algorithm pid|fuzzy|scheduled_pid "
+        "--iface NAME.\n"
         "SAFE is left only by such a reset (CAN, LCM or an events file), never by itself.\n"
         "Exit status: 0 after SIGINT/SIGTERM or --duration, 1 runtime fault (bus gone, LCM failure), 2 bad\n"
         "usage, configuration, events or .fis file, or a CAN interface that cannot be opened.\n");
@@ -96,7 +97,8 @@ static void usage(FILE *out)
 static controller_node_bus_result_t io_send(void *user, const struct can_frame *frame)
 {
     app_t *app = user;
-    const can_bus_status_t bs = can_bus_send(&app->bus, frame);
+    tank_error_t err;
+    const can_bus_status_t bs = can_bus_send(&app->bus, frame, &err);
     if (bs == CAN_BUS_OK) {
         return CONTROLLER_NODE_BUS_SENT;
     }
@@ -105,7 +107,7 @@ static controller_node_bus_result_t io_send(void *user, const struct can_frame *
     }
     if (!app->send_failed) {
         fprintf(stderr, PROG ": CAN send on %s failed: %s (%s)\n", app->bus.ifname, can_bus_strerror(bs),
-                strerror(errno));
+                strerror(err.sys_errno));
     }
     app->send_failed = true;
     return CONTROLLER_NODE_BUS_FAILED;
@@ -158,7 +160,8 @@ static bool drain_bus(app_t *app)
 {
     for (;;) {
         struct can_frame frame;
-        const can_bus_status_t st = can_bus_recv(&app->bus, &frame, NULL, 0);
+        tank_error_t err;
+        const can_bus_status_t st = can_bus_recv(&app->bus, &frame, NULL, 0, &err);
         if (st == CAN_BUS_TIMEOUT) {
             return true;
         }
@@ -173,7 +176,7 @@ static bool drain_bus(app_t *app)
             }
         } else {
             fprintf(stderr, PROG ": CAN receive on %s failed: %s (%s)\n", app->bus.ifname,
-                    can_bus_strerror(st), strerror(errno));
+                    can_bus_strerror(st), strerror(err.sys_errno));
             return false;
         }
     }
@@ -209,9 +212,10 @@ static bool poll_once(app_t *app, int timer_fd, int timeout_ms)
         return false;
     }
     if (timer_fd >= 0 && (fds[2].revents & POLLIN) != 0) {
-        const int64_t acked = tank_clock_timerfd_ack(timer_fd);
-        if (acked < 0) {
-            fprintf(stderr, PROG ": reading the period timer failed: %s\n", strerror((int)-acked));
+        uint64_t expirations = 0;
+        tank_error_t err;
+        if (tank_clock_timerfd_ack(timer_fd, &expirations, &err) != TANK_CLOCK_OK) {
+            fprintf(stderr, PROG ": reading the period timer failed: %s\n", strerror(err.sys_errno));
             return false;
         }
     }
@@ -222,12 +226,10 @@ static int run(app_t *app, bool lockstep)
 {
     int timer_fd = -1;
     controller_node_start(app->node);
-    if (!lockstep) {
-        timer_fd = tank_clock_timerfd_open();
-        if (timer_fd < 0) {
-            fprintf(stderr, PROG ": timerfd_create failed: %s\n", strerror(-timer_fd));
-            return 1;
-        }
+    tank_error_t clock_err;
+    if (!lockstep && tank_clock_timerfd_open(&timer_fd, &clock_err) != TANK_CLOCK_OK) {
+        fprintf(stderr, PROG ": %s\n", clock_err.message);
+        return 1;
     }
     int rc = 0;
     bool ready = true;
@@ -245,9 +247,8 @@ static int run(app_t *app, bool lockstep)
                 break;
             }
             if (w.timer) {
-                const int arm = tank_clock_timerfd_arm(timer_fd, w.deadline_us);
-                if (arm != 0) {
-                    fprintf(stderr, PROG ": timerfd_settime failed: %s\n", strerror(-arm));
+                if (tank_clock_timerfd_arm(timer_fd, w.deadline_us, &clock_err) != TANK_CLOCK_OK) {
+                    fprintf(stderr, PROG ": %s\n", clock_err.message);
                     rc = 1;
                     break;
                 }
@@ -298,25 +299,28 @@ static int start(const controller_config_t *cfg, const char *events_path, bool r
                  controller_node_t *node, fuzzy_config_t *fis, tank_config_event_t *event_storage)
 {
     const tank_config_schema_t *schema = controller_config_schema();
-    tank_config_error_t err = {{0}};
+    tank_error_t err;
+    char err_text[TANK_ERROR_MESSAGE_MAX + TANK_ERROR_FILE_MAX + 16];
     /* Before the bus opens: a signal always finds the pump-off path. */
-    const int sig = tank_cli_catch_stop_signals();
-    if (sig != 0) {
-        fprintf(stderr, PROG ": sigaction failed: %s\n", strerror(-sig));
+    if (tank_cli_catch_stop_signals(&err) != TANK_CLI_OK) {
+        fprintf(stderr, PROG ": %s\n", tank_error_format(&err, err_text, sizeof err_text));
         return 1;
     }
     tank_config_events_t events;
     tank_config_events_init(&events, event_storage, MAX_EVENTS);
     if (events_path != NULL &&
         tank_config_events_load_file(&events, schema, events_path, &err) != TANK_CONFIG_OK) {
-        fprintf(stderr, PROG ": %s\n", err.msg);
+        fprintf(stderr, PROG ": %s\n", tank_error_format(&err, err_text, sizeof err_text));
         return 2;
     }
     char fis_buf[512];
-    const char *fis_path = resolve_fis(cfg->fuzzy.fis, fis_buf, sizeof fis_buf);
-    fis_error_t fis_err;
+    const char *fis_path = resolve_fis(controller_config_fis_path(cfg), fis_buf, sizeof fis_buf);
+    tank_error_t fis_err;
     if (fis_load_file(fis_path, fis, &fis_err) != FIS_OK) {
-        fprintf(stderr, PROG ": fuzzy.fis = '%s': line %d: %s\n", fis_path, fis_err.line, fis_err.message);
+        /* The key names the file; line 0 is the whole file (it cannot be opened or misses a section). */
+        fprintf(stderr, PROG ": %s = '%s': line %u: %s\n",
+                cfg->fuzzy.rule_base == CONTROLLER_RULE_BASE_IMPROVED ? "fuzzy.improved_fis" : "fuzzy.fis",
+                fis_path, fis_err.line, fis_err.message);
         return 2;
     }
     const controller_node_config_t node_cfg = {
@@ -328,16 +332,16 @@ static int start(const controller_config_t *cfg, const char *events_path, bool r
         .events = &events,
         .iface = cfg->can.iface,
     };
-    char why[512];
-    if (!controller_node_init(node, &node_cfg, why, sizeof why)) {
-        fprintf(stderr, PROG ": %s\n", why);
+    tank_error_t node_err;
+    if (controller_node_init(node, &node_cfg, &node_err) != CONTROLLER_NODE_OK) {
+        fprintf(stderr, PROG ": %s\n", node_err.message);
         return 2;
     }
     app->node = node;
     /* The socket's filter passes exactly the streams the node receives. */
     canid_t rx_ids[CONTROLLER_NODE_RX_STREAMS];
     const size_t n_rx = controller_node_rx_ids(rx_ids, CONTROLLER_NODE_RX_STREAMS);
-    can_bus_error_t bus_err;
+    tank_error_t bus_err;
     if (can_bus_open(&app->bus, cfg->can.iface, rx_ids, n_rx, &bus_err) != CAN_BUS_OK) {
         fprintf(stderr, PROG ": %s\n", bus_err.message);
         return 2;
@@ -361,10 +365,12 @@ static int start(const controller_config_t *cfg, const char *events_path, bool r
         set_rt();
     }
     static const char *const mode_names[] = {"realtime", "scaled", "lockstep"};
+    char alg_name[32];
     fprintf(stderr, PROG ": %s on %s, period %.4g s, algorithm %s, setpoint %.4g cm, %zu events\n",
             mode_names[cfg->time.mode], cfg->can.iface, cfg->time.period_s,
-            cfg->control.algorithm == CONTROLLER_ALGORITHM_FUZZY ? "fuzzy" : "pid", cfg->setpoint.h2_cm,
-            events.count);
+            tank_config_format_value(tank_config_find(schema, "control", "algorithm"), cfg, alg_name,
+                                     sizeof alg_name),
+            cfg->setpoint.h2_cm, events.count);
     const int rc = run(app, cfg->time.mode == CONTROLLER_TIME_LOCKSTEP);
     if (tankhil_controller_command_t_unsubscribe(app->lcm, sub) != 0) {
         fprintf(stderr, PROG ": warning: LCM unsubscribe failed\n");
@@ -406,7 +412,7 @@ static const struct option options[] = {
     {"fis", required_argument, NULL, OPT_FIS},
     {"setpoint", required_argument, NULL, OPT_SETPOINT},
     {"rt", no_argument, NULL, OPT_RT},
-    {"help-config", no_argument, NULL, OPT_HELP_CONFIG},
+    {"help-config", optional_argument, NULL, OPT_HELP_CONFIG},
     {"print-config", no_argument, NULL, OPT_PRINT_CONFIG},
     {"help", no_argument, NULL, 'h'},
     {NULL, 0, NULL, 0},
@@ -441,10 +447,11 @@ int main(int argc, char **argv)
     bool rt = false;
     bool print_config = false;
     const tank_config_schema_t *schema = controller_config_schema();
-    tank_config_error_t err = {{0}};
+    tank_error_t err;
+    char err_text[TANK_ERROR_MESSAGE_MAX + TANK_ERROR_FILE_MAX + 16];
     int opt;
     while ((opt = getopt_long(argc, argv, "h", options, NULL)) != -1) {
-        bool full = false;
+        tank_cli_status_t added = TANK_CLI_OK;
         switch (opt) {
         case OPT_CONFIG:
             cli.config_path = optarg;
@@ -456,7 +463,7 @@ int main(int argc, char **argv)
             rt = true;
             break;
         case OPT_HELP_CONFIG:
-            return tank_config_print_markdown(schema, stdout) == 0 ? 0 : 1;
+            return tank_config_print_help(schema, optarg, stdout);
         case OPT_PRINT_CONFIG:
             print_config = true;
             break;
@@ -464,18 +471,21 @@ int main(int argc, char **argv)
             usage(stdout);
             return 0;
         case OPT_SET:
-            full = !tank_cli_add_set(&cli, optarg, &err);
+            added = tank_cli_add_set(&cli, optarg, &err);
             break;
-        default:
-            if (!tank_cli_add_shortcut(&cli, shortcuts, sizeof shortcuts / sizeof shortcuts[0], opt, optarg,
-                                       &full, &err)) {
+        default: {
+            bool is_shortcut = false;
+            added = tank_cli_add_shortcut(&cli, shortcuts, sizeof shortcuts / sizeof shortcuts[0], opt,
+                                          optarg, &is_shortcut, &err);
+            if (!is_shortcut) {
                 fprintf(stderr, "Try '" PROG " --help'.\n");
                 return 2;
             }
             break;
         }
-        if (full) {
-            fprintf(stderr, PROG ": %s\n", err.msg);
+        }
+        if (added != TANK_CLI_OK) {
+            fprintf(stderr, PROG ": %s\n", tank_error_format(&err, err_text, sizeof err_text));
             return 2;
         }
     }
@@ -486,13 +496,13 @@ int main(int argc, char **argv)
     }
 
     static controller_config_t cfg;
-    if (!controller_config_defaults(&cfg, &err)) {
-        fprintf(stderr, PROG ": internal error: %s\n", err.msg);
+    if (controller_config_defaults(&cfg, &err) != TANK_CONFIG_OK) {
+        fprintf(stderr, PROG ": internal error: %s\n", tank_error_format(&err, err_text, sizeof err_text));
         return 2;
     }
     if (tank_cli_configure(&cli, schema, &cfg, &err) != TANK_CONFIG_OK ||
-        !controller_config_check(&cfg, &err)) {
-        fprintf(stderr, PROG ": %s\n", err.msg);
+        controller_config_check(&cfg, &err) != CONTROLLER_CONFIG_OK) {
+        fprintf(stderr, PROG ": %s\n", tank_error_format(&err, err_text, sizeof err_text));
         return 2;
     }
     if (cfg.time.mode != CONTROLLER_TIME_SCALED && fabs(cfg.time.scale - 1.0) > 1e-12) {

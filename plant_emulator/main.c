@@ -16,6 +16,7 @@
 
 #include "can_bus.h"
 #include "plant_config.h"
+#include "plant_linearize.h"
 #include "plant_runner.h"
 #include "plant_simulate.h"
 #include "tank_channels.h"
@@ -36,6 +37,7 @@ static const char plant_usage[] =
     "Usage: tank-plant [run] [OPTIONS]\n"
     "       tank-plant simulate --input CMDS.csv --output STATES.csv [--h1 CM] [--h2 CM] [--config FILE]\n"
     "                           [--set SECTION.KEY=VALUE]... [--events FILE] [--stats]\n"
+    "       tank-plant linearize --h2 CM [--json] [--config FILE] [--set SECTION.KEY=VALUE]...\n"
     "\n"
     "Emulates the coupled-tank rig on a CAN bus: the pump drive (PUMP_CMD -> PUMP_FB, watchdog), the level\n"
     "sensors LEVEL1/LEVEL2 (noise, quantisation, offset, gain, delay, faults) and the water (CVODE).\n"
@@ -56,18 +58,25 @@ static const char plant_usage[] =
     "  --seed N             seed of the sensors' noise (run.seed)\n"
     "  --h1 CM, --h2 CM     initial levels (model.h1_init, model.h2_init)\n"
     "  --print-config       print the effective configuration as INI and exit\n"
-    "  --help-config        print the key reference (Markdown) and exit\n"
+    "  --help-config[=json] print the key reference (Markdown, or JSON for tools) and exit\n"
     "  --help               this text\n"
     "Options (simulate): --input FILE, --output FILE ('-' = stdout), --h1, --h2, --config, --set, --model,\n"
     "  --period, --events (model keys only); the CSV formats are described in docs/plant.md.\n"
     "  --stats              at the end print the CVODE statistics (steps, RHS/Jacobian evaluations,\n"
     "                       failures, restarts, events) as one line 'cvode key=value ...' on stderr\n"
+    "Options (linearize): the nonlinear model (model.* keys) linearised at the steady state of\n"
+    "  tank-2 level --h2 CM (H1 = H2 (1 + (a2/a3)^2), no disturbance flow): A, B, C, D, the transfer\n"
+    "  functions q_cmd -> H2, q_cmd -> H1 (with the pump lag) and qd2 -> H2, poles and gains;\n"
+    "  --json prints one JSON object instead (schema in docs/plant.md).\n"
     "\n"
     "Exit status: 0 finished or stopped by SIGINT/SIGTERM, 1 runtime fault (CVODE failure, bus gone, LCM),\n"
     "2 bad usage, configuration or events file, or a CAN interface that cannot be opened.\n";
 
 typedef struct {
     bool simulate;
+    bool linearize;
+    bool json;      /* linearize --json */
+    bool h2_given;  /* linearize needs --h2 */
     tank_cli_t cli; /* --config, --set and the shortcuts */
     const char *events_path;
     const char *input_path;
@@ -96,8 +105,11 @@ enum {
     OPT_STATS,
     OPT_HELP_CONFIG,
     OPT_HELP,
+    OPT_JSON,
 };
 
+/* Two per line; clang-format would put one per line above 20 entries. */
+/* clang-format off */
 static const struct option plant_options[] = {
     {"config", required_argument, NULL, OPT_CONFIG}, {"set", required_argument, NULL, OPT_SET},
     {"iface", required_argument, NULL, OPT_IFACE},   {"lcm-url", required_argument, NULL, OPT_LCM_URL},
@@ -107,11 +119,20 @@ static const struct option plant_options[] = {
     {"seed", required_argument, NULL, OPT_SEED},     {"h1", required_argument, NULL, OPT_H1},
     {"h2", required_argument, NULL, OPT_H2},         {"input", required_argument, NULL, OPT_INPUT},
     {"output", required_argument, NULL, OPT_OUTPUT}, {"print-config", no_argument, NULL, OPT_PRINT_CONFIG},
-    {"stats", no_argument, NULL, OPT_STATS},         {"help-config", no_argument, NULL, OPT_HELP_CONFIG},
-    {"help", no_argument, NULL, OPT_HELP},           {NULL, 0, NULL, 0},
+    {"stats", no_argument, NULL, OPT_STATS},         {"help-config", optional_argument, NULL, OPT_HELP_CONFIG},
+    {"help", no_argument, NULL, OPT_HELP},           {"json", no_argument, NULL, OPT_JSON},
+    {NULL, 0, NULL, 0},
 };
+/* clang-format on */
 
 /* Options that are shortcuts for one key. */
+/* One line on stderr: "PREFIX: FILE:LINE: message" (tank_error_format). */
+static void plant_report(const char *prefix, const tank_error_t *err)
+{
+    char text[TANK_ERROR_MESSAGE_MAX + TANK_ERROR_FILE_MAX + 16];
+    fprintf(stderr, "%s: %s\n", prefix, tank_error_format(err, text, sizeof(text)));
+}
+
 static const tank_cli_shortcut_t plant_shortcuts[] = {
     {OPT_IFACE, "--iface", "can", "iface"},     {OPT_LCM_URL, "--lcm-url", "lcm", "url"},
     {OPT_TIME, "--time", "time", "mode"},       {OPT_SCALE, "--scale", "time", "scale"},
@@ -129,6 +150,9 @@ static int plant_parse_args(int argc, char **argv, plant_args_t *args)
     if (argc > 1 && strcmp(argv[1], "simulate") == 0) {
         args->simulate = true;
         first = 2;
+    } else if (argc > 1 && strcmp(argv[1], "linearize") == 0) {
+        args->linearize = true;
+        first = 2;
     } else if (argc > 1 && strcmp(argv[1], "run") == 0) {
         first = 2;
     }
@@ -137,8 +161,9 @@ static int plant_parse_args(int argc, char **argv, plant_args_t *args)
     opterr = 0;
     int opt;
     while ((opt = getopt_long(argc, argv, ":", plant_options, NULL)) != -1) {
-        tank_config_error_t err;
-        bool full = false;
+        tank_error_t err;
+        tank_cli_status_t added = TANK_CLI_OK;
+        bool is_shortcut = false;
         switch (opt) {
         case OPT_CONFIG:
             args->cli.config_path = optarg;
@@ -158,12 +183,15 @@ static int plant_parse_args(int argc, char **argv, plant_args_t *args)
         case OPT_STATS:
             args->print_stats = true;
             break;
+        case OPT_JSON:
+            args->json = true;
+            break;
         case OPT_HELP:
             fputs(plant_usage, stdout);
             return PLANT_EXIT_OK;
         case OPT_HELP_CONFIG:
-            return tank_config_print_markdown(plant_config_schema(), stdout) == 0 ? PLANT_EXIT_OK
-                                                                                  : PLANT_EXIT_RUNTIME;
+            /* 0, 1 (write error) or 2 (unknown format): the same codes as PLANT_EXIT_*. */
+            return tank_config_print_help(plant_config_schema(), optarg, stdout);
         case ':':
             fprintf(stderr, "tank-plant: option '%s' needs a value; see tank-plant --help\n",
                     argv[optind - 1]);
@@ -172,16 +200,18 @@ static int plant_parse_args(int argc, char **argv, plant_args_t *args)
             fprintf(stderr, "tank-plant: unknown option '%s'; see tank-plant --help\n", argv[optind - 1]);
             return PLANT_EXIT_USAGE;
         case OPT_SET:
-            full = !tank_cli_add_set(&args->cli, optarg, &err);
+            added = tank_cli_add_set(&args->cli, optarg, &err);
             break;
         default:
-            (void)tank_cli_add_shortcut(&args->cli, plant_shortcuts,
-                                        sizeof(plant_shortcuts) / sizeof(plant_shortcuts[0]), opt, optarg,
-                                        &full, &err);
+            args->h2_given = args->h2_given || opt == OPT_H2;
+            /* getopt_long returns only the options of plant_options: every other value is a shortcut. */
+            added = tank_cli_add_shortcut(&args->cli, plant_shortcuts,
+                                          sizeof(plant_shortcuts) / sizeof(plant_shortcuts[0]), opt, optarg,
+                                          &is_shortcut, &err);
             break;
         }
-        if (full) {
-            fprintf(stderr, "tank-plant: %s\n", err.msg);
+        if (added != TANK_CLI_OK) {
+            plant_report("tank-plant", &err);
             return PLANT_EXIT_USAGE;
         }
     }
@@ -191,6 +221,15 @@ static int plant_parse_args(int argc, char **argv, plant_args_t *args)
     }
     if (args->simulate && (args->input_path == NULL || args->output_path == NULL)) {
         fprintf(stderr, "tank-plant simulate: --input CMDS.csv and --output STATES.csv are required\n");
+        return PLANT_EXIT_USAGE;
+    }
+    if (args->linearize && !args->h2_given) {
+        fprintf(stderr,
+                "tank-plant linearize: --h2 CM (the tank-2 level of the operating point) is required\n");
+        return PLANT_EXIT_USAGE;
+    }
+    if (!args->linearize && args->json) {
+        fprintf(stderr, "tank-plant: --json belongs to 'tank-plant linearize'\n");
         return PLANT_EXIT_USAGE;
     }
     if (!args->simulate && (args->input_path != NULL || args->output_path != NULL || args->print_stats)) {
@@ -204,14 +243,14 @@ static int plant_parse_args(int argc, char **argv, plant_args_t *args)
 static bool plant_load_config(const plant_args_t *args, plant_config_t *cfg)
 {
     const tank_config_schema_t *schema = plant_config_schema();
-    tank_config_error_t err;
-    if (!plant_config_defaults(cfg, &err)) {
-        fprintf(stderr, "tank-plant: internal key table error: %s\n", err.msg);
+    tank_error_t err;
+    if (plant_config_defaults(cfg, &err) != TANK_CONFIG_OK) {
+        plant_report("tank-plant: internal key table error", &err);
         return false;
     }
     if (tank_cli_configure(&args->cli, schema, cfg, &err) != TANK_CONFIG_OK ||
-        !plant_config_check(cfg, &err)) {
-        fprintf(stderr, "tank-plant: %s\n", err.msg);
+        plant_config_check(cfg, &err) != TANK_CONFIG_OK) {
+        plant_report("tank-plant", &err);
         return false;
     }
     return true;
@@ -226,10 +265,10 @@ static bool plant_load_events(const char *path, tank_config_events_t *events, ta
         return false;
     }
     tank_config_events_init(events, *storage, PLANT_MAX_EVENTS);
-    tank_config_error_t err;
+    tank_error_t err;
     if (path != NULL &&
         tank_config_events_load_file(events, plant_config_schema(), path, &err) != TANK_CONFIG_OK) {
-        fprintf(stderr, "tank-plant: %s\n", err.msg);
+        plant_report("tank-plant", &err);
         return false;
     }
     return true;
@@ -268,17 +307,17 @@ static int plant_simulate_file(const plant_args_t *args, const plant_config_t *c
         (void)fclose(in); /* read only: nothing to lose if it fails */
         return PLANT_EXIT_USAGE;
     }
-    char msg[512];
+    tank_error_t err;
     tank_model_stats_t stats;
-    const plant_simulate_status_t st = plant_simulate_run(cfg, events, in, args->input_path, out, &stats,
-                                                          tank_cli_stop_flag(), msg, sizeof(msg));
+    const plant_simulate_status_t st =
+        plant_simulate_run(cfg, events, in, args->input_path, out, &stats, tank_cli_stop_flag(), &err);
     (void)fclose(in); /* read only: nothing to lose if it fails */
     if (args->print_stats) {
         plant_print_stats(&stats);
     }
     const bool closed = to_stdout || fclose(out) == 0;
     if (st != PLANT_SIMULATE_OK) {
-        fprintf(stderr, "tank-plant simulate: %s\n", msg);
+        plant_report("tank-plant simulate", &err);
         if (st != PLANT_SIMULATE_STOPPED) {
             return st == PLANT_SIMULATE_ERR_INPUT || st == PLANT_SIMULATE_ERR_CONFIG ? PLANT_EXIT_USAGE
                                                                                      : PLANT_EXIT_RUNTIME;
@@ -318,7 +357,8 @@ typedef struct {
 static plant_bus_result_t plant_io_send(void *user, const struct can_frame *frame)
 {
     plant_io_t *io = user;
-    switch (can_bus_send(&io->bus, frame)) {
+    /* A failure stops the runner, whose message names the frame. */
+    switch (can_bus_send(&io->bus, frame, NULL)) {
     case CAN_BUS_OK:
         return PLANT_BUS_SENT;
     case CAN_BUS_DROPPED:
@@ -369,11 +409,12 @@ static void plant_io_bus_stats(void *user, const tankhil_bus_stats_t *msg)
 }
 
 /* Receives every queued frame. Returns false when the bus failed (message printed). */
-static bool plant_drain_bus(plant_io_t *io, plant_runner_t *runner, plant_runner_status_t *st)
+static bool plant_drain_bus(plant_io_t *io, plant_runner_t *runner, plant_runner_status_t *st,
+                            tank_error_t *run_err)
 {
     for (;;) {
         struct can_frame frame;
-        const can_bus_status_t rs = can_bus_recv(&io->bus, &frame, NULL, 0);
+        const can_bus_status_t rs = can_bus_recv(&io->bus, &frame, NULL, 0, NULL);
         if (rs == CAN_BUS_TIMEOUT) {
             return true;
         }
@@ -384,7 +425,7 @@ static bool plant_drain_bus(plant_io_t *io, plant_runner_t *runner, plant_runner
             fprintf(stderr, "tank-plant: receiving on %s failed: %s\n", io->bus.ifname, can_bus_strerror(rs));
             return false;
         }
-        *st = plant_runner_on_frame(runner, &frame);
+        *st = plant_runner_on_frame(runner, &frame, run_err);
         if (*st != PLANT_RUNNER_OK || plant_runner_done(runner)) {
             return true;
         }
@@ -394,20 +435,19 @@ static bool plant_drain_bus(plant_io_t *io, plant_runner_t *runner, plant_runner
 static int plant_loop(plant_io_t *io, plant_runner_t *runner, bool lockstep)
 {
     int timer_fd = -1;
-    if (!lockstep) {
-        timer_fd = tank_clock_timerfd_open();
-        if (timer_fd < 0) {
-            fprintf(stderr, "tank-plant: timerfd_create failed: %s\n", strerror(-timer_fd));
-            return PLANT_EXIT_RUNTIME;
-        }
+    tank_error_t clock_err;
+    if (!lockstep && tank_clock_timerfd_open(&timer_fd, &clock_err) != TANK_CLOCK_OK) {
+        fprintf(stderr, "tank-plant: %s\n", clock_err.message);
+        return PLANT_EXIT_RUNTIME;
     }
     int exit_code = PLANT_EXIT_OK;
     plant_runner_status_t st = PLANT_RUNNER_OK;
+    tank_error_t run_err;
     while (!tank_cli_stop_requested() && st == PLANT_RUNNER_OK && !plant_runner_done(runner)) {
         if (timer_fd >= 0) {
-            const int rc = tank_clock_timerfd_arm(timer_fd, plant_runner_next_deadline_us(runner));
-            if (rc < 0) {
-                fprintf(stderr, "tank-plant: timerfd_settime failed: %s\n", strerror(-rc));
+            if (tank_clock_timerfd_arm(timer_fd, plant_runner_next_deadline_us(runner), &clock_err) !=
+                TANK_CLOCK_OK) {
+                fprintf(stderr, "tank-plant: %s\n", clock_err.message);
                 exit_code = PLANT_EXIT_RUNTIME;
                 break;
             }
@@ -430,22 +470,22 @@ static int plant_loop(plant_io_t *io, plant_runner_t *runner, bool lockstep)
             exit_code = PLANT_EXIT_RUNTIME;
             break;
         }
-        if ((fds[0].revents & POLLIN) && !plant_drain_bus(io, runner, &st)) {
+        if ((fds[0].revents & POLLIN) && !plant_drain_bus(io, runner, &st, &run_err)) {
             exit_code = PLANT_EXIT_RUNTIME;
             break;
         }
         if (st == PLANT_RUNNER_OK && timer_fd >= 0 && (fds[1].revents & POLLIN)) {
-            const int64_t acked = tank_clock_timerfd_ack(timer_fd);
-            if (acked < 0) {
-                fprintf(stderr, "tank-plant: reading the timerfd failed: %s\n", strerror((int)-acked));
+            uint64_t expirations = 0;
+            if (tank_clock_timerfd_ack(timer_fd, &expirations, &clock_err) != TANK_CLOCK_OK) {
+                fprintf(stderr, "tank-plant: %s\n", clock_err.message);
                 exit_code = PLANT_EXIT_RUNTIME;
                 break;
             }
-            st = plant_runner_poll(runner);
+            st = plant_runner_poll(runner, &run_err);
         }
     }
     if (st != PLANT_RUNNER_OK) {
-        fprintf(stderr, "tank-plant: %s\n", plant_runner_error(runner));
+        fprintf(stderr, "tank-plant: %s\n", run_err.message);
         exit_code = PLANT_EXIT_RUNTIME;
     }
     if (timer_fd >= 0) {
@@ -468,7 +508,7 @@ static int plant_run_main(const plant_args_t *args, const plant_config_t *cfg)
     plant_runner_t *runner = calloc(1, sizeof(*runner));
     io.lcm = lcm_create(cfg->lcm.url);
     const canid_t rx_ids[] = {TANK_RIG_SYNC_FRAME_ID, TANK_RIG_PUMP_CMD_FRAME_ID};
-    can_bus_error_t bus_err;
+    tank_error_t bus_err;
     if (runner == NULL) {
         fprintf(stderr, "tank-plant: out of memory\n");
     } else if (io.lcm == NULL) {
@@ -487,11 +527,12 @@ static int plant_run_main(const plant_args_t *args, const plant_config_t *cfg)
             .clock = tank_clock_monotonic(),
             .events = &events,
         };
-        if (plant_runner_init(runner, &rc) != PLANT_RUNNER_OK) {
-            fprintf(stderr, "tank-plant: %s\n", plant_runner_error(runner));
+        tank_error_t run_err;
+        if (plant_runner_init(runner, &rc, &run_err) != PLANT_RUNNER_OK) {
+            fprintf(stderr, "tank-plant: %s\n", run_err.message);
             exit_code = PLANT_EXIT_USAGE;
-        } else if (plant_runner_start(runner) != PLANT_RUNNER_OK) {
-            fprintf(stderr, "tank-plant: %s\n", plant_runner_error(runner));
+        } else if (plant_runner_start(runner, &run_err) != PLANT_RUNNER_OK) {
+            fprintf(stderr, "tank-plant: %s\n", run_err.message);
         } else {
             exit_code = plant_loop(&io, runner, cfg->time.mode == PLANT_TIME_LOCKSTEP);
         }
@@ -525,9 +566,20 @@ int main(int argc, char **argv)
         return tank_config_print_values(plant_config_schema(), &cfg, stdout) == 0 ? PLANT_EXIT_OK
                                                                                   : PLANT_EXIT_RUNTIME;
     }
-    const int sig = tank_cli_catch_stop_signals();
-    if (sig != 0) {
-        fprintf(stderr, "tank-plant: sigaction failed: %s\n", strerror(-sig));
+    tank_error_t err;
+    if (args.linearize) {
+        /* --h2 is the model.h2_init shortcut: the operating point is the level the plant would start at. */
+        const plant_linearize_status_t st =
+            plant_linearize_report(&cfg, cfg.model.h2_init_cm, args.json, stdout, &err);
+        if (st != PLANT_LINEARIZE_OK) {
+            plant_report("tank-plant linearize", &err);
+        }
+        return st == PLANT_LINEARIZE_OK
+                   ? PLANT_EXIT_OK
+                   : (st == PLANT_LINEARIZE_ERR_IO ? PLANT_EXIT_RUNTIME : PLANT_EXIT_USAGE);
+    }
+    if (tank_cli_catch_stop_signals(&err) != TANK_CLI_OK) {
+        plant_report("tank-plant", &err);
         return PLANT_EXIT_RUNTIME;
     }
     return args.simulate ? plant_simulate_main(&args, &cfg) : plant_run_main(&args, &cfg);

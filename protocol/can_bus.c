@@ -16,16 +16,20 @@
 /* CAN_RAW_FILTER takes an array; a fixed bound keeps the open path allocation-free. */
 #define CAN_BUS_MAX_FILTERS 64u
 
-__attribute__((format(printf, 4, 5))) static can_bus_status_t
-fail(can_bus_error_t *err, can_bus_status_t status, int sys_errno, const char *fmt, ...)
+__attribute__((format(printf, 4, 5))) static can_bus_status_t fail(tank_error_t *err, can_bus_status_t status,
+                                                                   int sys_errno, const char *fmt, ...)
 {
     if (err != NULL) {
-        err->status = status;
-        err->sys_errno = sys_errno;
+        /* The messages name the failed call and carry its strerror text themselves. */
+        char text[TANK_ERROR_MESSAGE_MAX];
         va_list ap;
         va_start(ap, fmt);
-        (void)vsnprintf(err->message, sizeof err->message, fmt, ap);
+        if (vsnprintf(text, sizeof text, fmt, ap) < 0) {
+            text[0] = '\0';
+        }
         va_end(ap);
+        tank_error_set(err, "%s", text);
+        err->sys_errno = sys_errno;
     }
     return status;
 }
@@ -38,7 +42,7 @@ static void close_fd(can_bus_t *self)
     self->fd = -1;
 }
 
-static can_bus_status_t check_interface(int fd, const char *ifname, can_bus_error_t *err)
+static can_bus_status_t check_interface(int fd, const char *ifname, tank_error_t *err)
 {
     struct ifreq ifr;
     memset(&ifr, 0, sizeof ifr);
@@ -77,7 +81,7 @@ static can_bus_status_t check_interface(int fd, const char *ifname, can_bus_erro
 }
 
 static can_bus_status_t set_opt(int fd, int level, int name, const void *val, socklen_t len, const char *what,
-                                const char *ifname, can_bus_error_t *err)
+                                const char *ifname, tank_error_t *err)
 {
     if (setsockopt(fd, level, name, val, len) < 0) {
         const int e = errno;
@@ -88,7 +92,7 @@ static can_bus_status_t set_opt(int fd, int level, int name, const void *val, so
 }
 
 static can_bus_status_t configure(can_bus_t *self, const char *ifname, const canid_t *rx_ids, size_t n_rx_ids,
-                                  can_bus_error_t *err)
+                                  tank_error_t *err)
 {
     const int fd = self->fd;
     can_bus_status_t st = check_interface(fd, ifname, err);
@@ -135,11 +139,9 @@ static can_bus_status_t configure(can_bus_t *self, const char *ifname, const can
 }
 
 can_bus_status_t can_bus_open(can_bus_t *self, const char *ifname, const canid_t *rx_ids, size_t n_rx_ids,
-                              can_bus_error_t *err)
+                              tank_error_t *err)
 {
-    if (err != NULL) {
-        memset(err, 0, sizeof *err);
-    }
+    tank_error_clear(err);
     if (self == NULL || ifname == NULL) {
         return fail(err, CAN_BUS_ERR_ARG, 0, "can_bus_open: NULL bus or interface name");
     }
@@ -185,10 +187,12 @@ can_bus_status_t can_bus_open(can_bus_t *self, const char *ifname, const canid_t
     return st;
 }
 
-can_bus_status_t can_bus_send(can_bus_t *self, const struct can_frame *frame)
+can_bus_status_t can_bus_send(can_bus_t *self, const struct can_frame *frame, tank_error_t *err)
 {
     if (self == NULL || frame == NULL || self->fd < 0 || frame->can_dlc > CAN_MAX_DLEN) {
-        return CAN_BUS_ERR_ARG;
+        return fail(err, CAN_BUS_ERR_ARG, 0, "can_bus_send: %s",
+                    frame != NULL && frame->can_dlc > CAN_MAX_DLEN ? "DLC above 8"
+                                                                   : "NULL argument or bus not open");
     }
     int retries = 0;
     for (;;) {
@@ -198,14 +202,15 @@ can_bus_status_t can_bus_send(can_bus_t *self, const struct can_frame *frame)
             return CAN_BUS_OK;
         }
         if (n >= 0) {
-            return CAN_BUS_ERR_IO;
+            return fail(err, CAN_BUS_ERR_IO, EIO, "write on %s moved %zd of %d bytes", self->ifname, n,
+                        (int)CAN_MTU);
         }
         const int e = errno;
         if (e == EINTR) {
             continue;
         }
         if (e != ENOBUFS && e != EAGAIN) {
-            return CAN_BUS_ERR_IO;
+            return fail(err, CAN_BUS_ERR_IO, e, "write on %s failed: %s", self->ifname, strerror(e));
         }
         if (retries >= CAN_BUS_SEND_RETRIES) {
             self->stats.tx_drops++;
@@ -348,10 +353,10 @@ static void read_cmsgs(can_bus_t *self, struct msghdr *msg, uint64_t *ts_us)
 }
 
 can_bus_status_t can_bus_recv(can_bus_t *self, struct can_frame *frame, uint64_t *kernel_ts_us,
-                              int timeout_ms)
+                              int timeout_ms, tank_error_t *err)
 {
     if (self == NULL || frame == NULL || self->fd < 0) {
-        return CAN_BUS_ERR_ARG;
+        return fail(err, CAN_BUS_ERR_ARG, 0, "can_bus_recv: NULL argument or bus not open");
     }
     if (kernel_ts_us != NULL) {
         *kernel_ts_us = 0u;
@@ -362,13 +367,16 @@ can_bus_status_t can_bus_recv(can_bus_t *self, struct can_frame *frame, uint64_t
         r = poll(&pfd, 1, timeout_ms);
     } while (r < 0 && errno == EINTR);
     if (r < 0) {
-        return CAN_BUS_ERR_IO;
+        const int e = errno;
+        return fail(err, CAN_BUS_ERR_IO, e, "poll on %s failed: %s", self->ifname, strerror(e));
     }
     if (r == 0) {
         return CAN_BUS_TIMEOUT;
     }
     if ((pfd.revents & POLLIN) == 0) {
-        return CAN_BUS_ERR_IO;
+        /* POLLERR/POLLHUP/POLLNVAL without data: the socket is unusable (interface gone). */
+        return fail(err, CAN_BUS_ERR_IO, ENETDOWN, "socket on %s reported poll events 0x%x", self->ifname,
+                    (unsigned)pfd.revents);
     }
     /* Room for a timestamp and the drop counter. */
     union {
@@ -387,10 +395,15 @@ can_bus_status_t can_bus_recv(can_bus_t *self, struct can_frame *frame, uint64_t
         n = recvmsg(self->fd, &msg, MSG_DONTWAIT);
     } while (n < 0 && errno == EINTR);
     if (n < 0) {
-        return (errno == EAGAIN || errno == EWOULDBLOCK) ? CAN_BUS_TIMEOUT : CAN_BUS_ERR_IO;
+        const int e = errno;
+        if (e == EAGAIN || e == EWOULDBLOCK) {
+            return CAN_BUS_TIMEOUT;
+        }
+        return fail(err, CAN_BUS_ERR_IO, e, "recvmsg on %s failed: %s", self->ifname, strerror(e));
     }
     if (n != (ssize_t)CAN_MTU) {
-        return CAN_BUS_ERR_IO;
+        return fail(err, CAN_BUS_ERR_IO, EIO, "recvmsg on %s returned %zd of %d bytes", self->ifname, n,
+                    (int)CAN_MTU);
     }
     uint64_t ts_us = 0u;
     read_cmsgs(self, &msg, &ts_us);

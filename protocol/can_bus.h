@@ -18,6 +18,8 @@
 #include <stddef.h>
 #include <stdint.h>
 
+#include "tank_error.h"
+
 /* Retry budget of can_bus_send when the kernel's TX queue is full (ENOBUFS/EAGAIN): up to
  * CAN_BUS_SEND_RETRIES waits of at most CAN_BUS_SEND_WAIT_MS each (3 ms in all), then the frame is dropped
  * and counted: a control loop must not stall on a congested bus. */
@@ -34,16 +36,9 @@ typedef enum {
     CAN_BUS_ERR_NO_IFACE,   /* no interface of that name */
     CAN_BUS_ERR_IFACE_DOWN, /* interface exists but is not up */
     CAN_BUS_ERR_NOT_CAN,    /* interface exists but is not a CAN interface */
-    CAN_BUS_ERR_SYSCALL,    /* another system call failed (err->sys_errno, message names it) */
+    CAN_BUS_ERR_SYSCALL,    /* another system call failed (err->sys_errno, the message names it) */
     CAN_BUS_ERR_IO          /* read/write failed or moved other than CAN_MTU bytes (ENETDOWN, ...) */
 } can_bus_status_t;
-
-/* Filled by can_bus_open on failure: a message naming the interface, the problem and what to do. */
-typedef struct {
-    can_bus_status_t status;
-    int sys_errno; /* errno of the failed call, 0 if none */
-    char message[256];
-} can_bus_error_t;
 
 /* Kinds of bus trouble carried by error frames (bit set in can_bus_event_t.flags). */
 #define CAN_BUS_EV_BUS_OFF 0x01u            /* controller went bus-off: it no longer sends or receives */
@@ -90,22 +85,29 @@ typedef struct {
  * - error frames for bus-off, controller problems, TX timeouts, protocol and ACK errors, restarts;
  * - own frames not looped back to this socket (other sockets on the host still see them);
  * - nanosecond kernel receive timestamps and the drop counter; non-blocking.
- * On failure returns the status, fills err (may be NULL) and leaves self closed (fd -1). */
+ * On failure returns the status, fills err (may be NULL: a message naming the interface, the problem and
+ * what to do; sys_errno of the failed call, 0 if none) and leaves self closed (fd -1). */
 can_bus_status_t can_bus_open(can_bus_t *self, const char *ifname, const canid_t *rx_ids, size_t n_rx_ids,
-                              can_bus_error_t *err);
+                              tank_error_t *err);
 
 /* Sends one classic CAN frame without blocking. When the TX queue is full, waits (poll POLLOUT, at most
  * CAN_BUS_SEND_WAIT_MS) and retries up to CAN_BUS_SEND_RETRIES times, then returns CAN_BUS_DROPPED
- * (stats.tx_drops). CAN_BUS_ERR_IO for another write failure (errno kept) or a short write. EINTR-safe. */
-can_bus_status_t can_bus_send(can_bus_t *self, const struct can_frame *frame);
+ * (stats.tx_drops; not an error, err untouched). CAN_BUS_ERR_IO for another write failure or a short write,
+ * CAN_BUS_ERR_ARG for a NULL argument, a closed bus or a DLC above 8: err (caller-owned, may be NULL) names
+ * the call and the interface, with err->sys_errno the write's errno (EIO for a short write, 0 for ERR_ARG).
+ * EINTR-safe. */
+can_bus_status_t can_bus_send(can_bus_t *self, const struct can_frame *frame, tank_error_t *err);
 
 /* Waits up to timeout_ms (0: just check, -1: forever) for one frame. CAN_BUS_OK: a data frame in *frame and
  * its kernel receive time (CLOCK_REALTIME, us since the epoch; 0 if the kernel gave none) in *kernel_ts_us
  * (may be NULL). CAN_BUS_EVENT: *frame is an error frame (decode with can_bus_event_from_frame; counters are
- * already updated). CAN_BUS_TIMEOUT: nothing arrived. CAN_BUS_ERR_IO: the read failed or was not CAN_MTU
- * bytes (e.g. the interface went down). EINTR restarts the wait (with the full timeout). */
+ * already updated). CAN_BUS_TIMEOUT: nothing arrived. CAN_BUS_ERR_IO: poll or the read failed, the socket
+ * reported an error, or the read was not CAN_MTU bytes (e.g. the interface went down); CAN_BUS_ERR_ARG: a
+ * NULL argument or a closed bus. On an error err (caller-owned, may be NULL) names the call and the
+ * interface, err->sys_errno the system's errno (ENETDOWN for a socket error event, EIO for a short read).
+ * EINTR restarts the wait (with the full timeout). */
 can_bus_status_t can_bus_recv(can_bus_t *self, struct can_frame *frame, uint64_t *kernel_ts_us,
-                              int timeout_ms);
+                              int timeout_ms, tank_error_t *err);
 
 /* Decodes an error frame (can_id with CAN_ERR_FLAG) into event flags. Returns false for a non-error frame. */
 bool can_bus_event_from_frame(const struct can_frame *frame, can_bus_event_t *event);

@@ -3,7 +3,7 @@
  *   tank-bus decode --iface vcan0 | --log FILE    one line per frame: time, ID, name, signals, E2E verdict
  *   tank-bus send-setpoint --iface vcan0 H2_CM    an E2E-protected SETPOINT_CMD
  *   tank-bus send-reset --iface vcan0             CTRL_CMD RESET (leave SAFE)
- *   tank-bus send-algorithm --iface vcan0 pid|fuzzy   CTRL_CMD SET_ALGORITHM
+ *   tank-bus send-algorithm --iface vcan0 pid|fuzzy|scheduled_pid   CTRL_CMD SET_ALGORITHM
  *   tank-bus encode FRAME [KEY=VALUE ...]         a frame in cansend syntax (ID#DATA)
  *   tank-bus frames                               the frame table compiled in from tank_rig.dbc
  */
@@ -48,7 +48,7 @@ static void usage(FILE *out)
         "  tank-bus decode (--iface NAME | --log FILE) [--count N] [--duration S] [--timeout-ms MS]\n"
         "  tank-bus send-setpoint --iface NAME [--counter N] H2_CM\n"
         "  tank-bus send-reset --iface NAME [--counter N]\n"
-        "  tank-bus send-algorithm --iface NAME [--counter N] pid|fuzzy\n"
+        "  tank-bus send-algorithm --iface NAME [--counter N] pid|fuzzy|scheduled_pid\n"
         "  tank-bus encode FRAME [--repeat N] [KEY=VALUE ...]\n"
         "  tank-bus frames\n"
         "  tank-bus COMMAND --help\n"
@@ -126,7 +126,7 @@ static void usage_send_reset(FILE *out)
 static void usage_send_algorithm(FILE *out)
 {
     fprintf(out,
-            "Usage: tank-bus send-algorithm --iface NAME [--counter N] pid|fuzzy\n"
+            "Usage: tank-bus send-algorithm --iface NAME [--counter N] pid|fuzzy|scheduled_pid\n"
             "\n"
             "Sends one CTRL_CMD (0x%03X, E2E protected) with Command = SET_ALGORITHM: the controller\n"
             "switches to PID (pid) or the fuzzy PID (fuzzy), bumplessly while in RUN.\n"
@@ -318,7 +318,7 @@ static int decode_log(decoder_t *d, const char *path, unsigned long count)
     while (!stop_requested && (count == 0u || d->frames < count) && fgets(line, sizeof line, in) != NULL) {
         ++lineno;
         candump_log_entry_t e;
-        const char *why = NULL;
+        tank_error_t why;
         switch (candump_log_parse(line, &e, &why)) {
         case CANDUMP_LOG_OK:
             decoder_poll(d, e.ts_us, e.ts_us);
@@ -339,7 +339,7 @@ static int decode_log(decoder_t *d, const char *path, unsigned long count)
             printf("%s:%lu: CAN FD frame skipped (the rig uses classic CAN)\n", path, lineno);
             break;
         case CANDUMP_LOG_BAD:
-            printf("%s:%lu: not a candump -l line (%s)\n", path, lineno, why != NULL ? why : "?");
+            printf("%s:%lu: not a candump -l line (%s)\n", path, lineno, why.message);
             break;
         }
     }
@@ -356,7 +356,7 @@ static int decode_log(decoder_t *d, const char *path, unsigned long count)
 static int decode_live(decoder_t *d, const char *iface, unsigned long count, double duration_s)
 {
     can_bus_t bus;
-    can_bus_error_t err;
+    tank_error_t err;
     if (can_bus_open(&bus, iface, NULL, 0, &err) != CAN_BUS_OK) {
         fprintf(stderr, "tank-bus: %s\n", err.message);
         return EXIT_USAGE; /* as tank-controller and tank-plant: an unusable --iface is a usage error */
@@ -372,7 +372,7 @@ static int decode_live(decoder_t *d, const char *iface, unsigned long count, dou
         }
         struct can_frame f;
         uint64_t ts_us = 0;
-        const can_bus_status_t st = can_bus_recv(&bus, &f, &ts_us, RECV_SLICE_MS);
+        const can_bus_status_t st = can_bus_recv(&bus, &f, &ts_us, RECV_SLICE_MS, &err);
         if (st == CAN_BUS_OK) {
             decoder_frame(d, &f, ts_us, monotonic_us());
         } else if (st == CAN_BUS_EVENT) {
@@ -385,7 +385,7 @@ static int decode_live(decoder_t *d, const char *iface, unsigned long count, dou
                    (unsigned)ev.tx_errors, (unsigned)ev.rx_errors);
         } else if (st != CAN_BUS_TIMEOUT) {
             fprintf(stderr, "tank-bus: receiving on '%s' failed: %s (%s)\n", iface, can_bus_strerror(st),
-                    strerror(errno));
+                    strerror(err.sys_errno));
             rc = EXIT_RUNTIME;
             break;
         }
@@ -506,9 +506,18 @@ typedef struct {
 } key_row_t;
 
 #define KEY_FIELD(member) offsetof(rig_msg_t, member), sizeof(((rig_msg_t *)NULL)->member)
-#define KEY_NUM(kind, key, member) {kind, key, KEY_NUMBER, 0u, KEY_FIELD(member)}
-#define KEY_UINT(kind, key, max, member) {kind, key, KEY_WHOLE, max, KEY_FIELD(member)}
-#define KEY_BOOL(kind, key, member) {kind, key, KEY_FLAG, 1u, KEY_FIELD(member)}
+#define KEY_NUM(kind, key, member)                                                                           \
+    {                                                                                                        \
+        kind, key, KEY_NUMBER, 0u, KEY_FIELD(member)                                                         \
+    }
+#define KEY_UINT(kind, key, max, member)                                                                     \
+    {                                                                                                        \
+        kind, key, KEY_WHOLE, max, KEY_FIELD(member)                                                         \
+    }
+#define KEY_BOOL(kind, key, member)                                                                          \
+    {                                                                                                        \
+        kind, key, KEY_FLAG, 1u, KEY_FIELD(member)                                                           \
+    }
 
 static const key_row_t ENCODE_KEYS[] = {
     KEY_UINT(RIG_MSG_SYNC, "counter", 255u, sync.counter),
@@ -607,14 +616,13 @@ static void print_cansend(const struct can_frame *f)
     printf("\n");
 }
 
-static void report_encode_error(const char *tool, rig_status_t st, const rig_tx_state_t *tx,
-                                const char *frame)
+static void report_encode_error(const char *tool, rig_status_t st, const tank_error_t *err, const char *frame)
 {
     if (st == RIG_ERR_RANGE) {
-        fprintf(stderr, "%s: %s.%s: %s (see tank-bus encode --help or docs/protocol.md)\n", tool, frame,
-                tx->bad_signal != NULL ? tx->bad_signal : "?", rig_strerror(st));
+        /* The message names FRAME.Signal, the value and what the DBC allows. */
+        fprintf(stderr, "%s: %s (see tank-bus encode --help or docs/protocol.md)\n", tool, err->message);
     } else {
-        fprintf(stderr, "%s: %s: %s\n", tool, frame, rig_strerror(st));
+        fprintf(stderr, "%s: %s: %s\n", tool, frame, err->message);
     }
 }
 
@@ -655,9 +663,10 @@ static int cmd_encode(int argc, char **argv)
     rig_tx_init(&tx);
     for (unsigned long n = 0; n < repeat; ++n) {
         struct can_frame f;
-        const rig_status_t st = rig_encode(&msg, &tx, &f);
+        tank_error_t err;
+        const rig_status_t st = rig_encode(&msg, &tx, &f, &err);
         if (st != RIG_OK) {
-            report_encode_error("tank-bus encode", st, &tx, argv[1]);
+            report_encode_error("tank-bus encode", st, &err, argv[1]);
             return EXIT_USAGE;
         }
         print_cansend(&f);
@@ -751,19 +760,19 @@ static int send_frame(const send_spec_t *spec, const char *iface, unsigned long 
         return EXIT_RUNTIME;
     }
     struct can_frame f;
-    const rig_status_t st = rig_encode(msg, &tx, &f);
+    tank_error_t err;
+    const rig_status_t st = rig_encode(msg, &tx, &f, &err);
     if (st != RIG_OK) {
-        report_encode_error(spec->tool, st, &tx, info->name);
+        report_encode_error(spec->tool, st, &err, info->name);
         return st == RIG_ERR_RANGE ? EXIT_USAGE : EXIT_RUNTIME;
     }
     can_bus_t bus;
-    can_bus_error_t err;
     static const canid_t none[1] = {0};
     if (can_bus_open(&bus, iface, none, 0, &err) != CAN_BUS_OK) {
         fprintf(stderr, "%s: %s\n", spec->tool, err.message);
         return EXIT_USAGE;
     }
-    const can_bus_status_t sst = can_bus_send(&bus, &f);
+    const can_bus_status_t sst = can_bus_send(&bus, &f, &err);
     can_bus_close(&bus);
     if (sst != CAN_BUS_OK) {
         fprintf(stderr, "%s: sending on '%s' failed: %s\n", spec->tool, iface, can_bus_strerror(sst));
@@ -818,8 +827,10 @@ static int build_algorithm(const char *tool, const char *value, rig_msg_t *msg)
         algorithm = RIG_ALGO_PID;
     } else if (strcasecmp(value, "fuzzy") == 0 || strcasecmp(value, "fuzzy_pid") == 0) {
         algorithm = RIG_ALGO_FUZZY_PID;
+    } else if (strcasecmp(value, "scheduled_pid") == 0) {
+        algorithm = RIG_ALGO_SCHEDULED_PID;
     } else {
-        fprintf(stderr, "%s: unknown algorithm '%s'; allowed: pid, fuzzy\n", tool, value);
+        fprintf(stderr, "%s: unknown algorithm '%s'; allowed: pid, fuzzy, scheduled_pid\n", tool, value);
         return EXIT_USAGE;
     }
     *msg = (rig_msg_t){.kind = RIG_MSG_CTRL_CMD,

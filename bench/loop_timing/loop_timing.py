@@ -150,7 +150,7 @@ def format_histogram(x: np.ndarray, width: int = 50) -> str:
     counts, _ = np.histogram(x, bins=edges)
     peak = max(int(counts.max()), 1)
     lines = []
-    for lo, hi, c in zip(edges[:-1], edges[1:], counts):
+    for lo, hi, c in zip(edges[:-1], edges[1:], counts, strict=True):
         label = f"{lo / 1000:7.2f} - {hi / 1000:7.2f} ms" if hi != edges[-1] else f"{lo / 1000:7.2f} ms -          "
         bar = "#" * (round(width * int(c) / peak) if c else 0)
         lines.append(f"  {label} {int(c):7d} {100 * c / x.size:6.2f} % {bar}")
@@ -175,16 +175,23 @@ def analyse(bus_log: Path, label: str) -> dict[str, object]:
     print(f"== {label}: {bus_log}")
     lost = missing_syncs(frames)
     if lost:
-        print(f"warning: {lost} SYNC frames are missing from the log (candump fell behind): the figures are not "
-              "reliable")
+        print(
+            f"warning: {lost} SYNC frames are missing from the log (candump fell behind): the figures are not reliable"
+        )
     print(format_summary("period jitter (SYNC lateness on the bus)", jitter))
     print(format_histogram(jitter))
     print(format_summary("LEVEL2 -> PUMP_CMD latency", latency))
     print(format_histogram(latency))
     if own.size:
         print(format_summary("period jitter (controller telemetry, period_jitter_us)", own))
-    return {"label": label, "bus_log": str(bus_log), "missing_syncs": lost, "period_jitter_us": percentiles(jitter),
-            "level2_to_pump_cmd_us": percentiles(latency), "telemetry_period_jitter_us": percentiles(own)}
+    return {
+        "label": label,
+        "bus_log": str(bus_log),
+        "missing_syncs": lost,
+        "period_jitter_us": percentiles(jitter),
+        "level2_to_pump_cmd_us": percentiles(latency),
+        "telemetry_period_jitter_us": percentiles(own),
+    }
 
 
 def first_safe_t(run_dir: Path) -> float | None:
@@ -198,13 +205,25 @@ def first_safe_t(run_dir: Path) -> float | None:
 def run_here(controller: str, duration_s: float, out: Path) -> Path:
     if not Path("/sys/class/net/vcan0").exists():
         raise SystemExit("loop_timing: no vcan0 here: run inside scripts/vcan-sandbox [--kernel qemu] (or natively)")
-    cmd = [str(REPO / "scripts" / "hil"), "run", "paper_step", "--controller", controller, "--time", "realtime",
-           "--duration", repr(duration_s), "--out", str(out), "--no-progress", "--no-sandbox"]
+    cmd = [
+        str(REPO / "scripts" / "hil"),
+        "run",
+        "paper_step",
+        "--controller",
+        controller,
+        "--time",
+        "realtime",
+        "--duration",
+        repr(duration_s),
+        "--out",
+        str(out),
+        "--no-progress",
+        "--no-sandbox",
+    ]
     print("loop_timing: " + " ".join(cmd), file=sys.stderr)
     rc = subprocess.run(cmd, stdin=subprocess.DEVNULL, check=False).returncode
     if rc != 0:
-        print(f"loop_timing: hil run exited {rc} (a SAFE trip is reported, the timing still counts)",
-              file=sys.stderr)
+        print(f"loop_timing: hil run exited {rc} (a SAFE trip is reported, the timing still counts)", file=sys.stderr)
     return out / "bus.log"
 
 
@@ -224,8 +243,11 @@ def main() -> int:
     ap.add_argument("--duration", type=float, default=30.0, help="controller time of the run, s (default 30)")
     ap.add_argument("--repeat", type=int, default=1, help="with --run: how many runs, one after another")
     ap.add_argument("--out", type=Path, default=None, help="folder of the run (default: a temporary one)")
-    ap.add_argument("--label", default=None,
-                    help="name of the figures in the output (default: the environment of --run, else 'recorded')")
+    ap.add_argument(
+        "--label",
+        default=None,
+        help="name of the figures in the output (default: the environment of --run, else 'recorded')",
+    )
     ap.add_argument("--json", type=Path, default=None, help="also write the percentiles to this JSON file")
     args = ap.parse_args()
     if not args.run and not args.logs:
@@ -241,12 +263,16 @@ def main() -> int:
             results.append(analyse(log, args.label or environment()))
             results[-1]["first_safe_t"] = first_safe_t(run_dir)
             safe_trips.append(results[-1]["first_safe_t"])
-            print(f"run {k + 1}/{args.repeat}: " + ("no SAFE trip" if safe_trips[-1] is None
-                                                    else f"SAFE at controller time {safe_trips[-1]} s"))
+            print(
+                f"run {k + 1}/{args.repeat}: "
+                + ("no SAFE trip" if safe_trips[-1] is None else f"SAFE at controller time {safe_trips[-1]} s")
+            )
         if len(safe_trips) > 1:
             ok = sum(t is None for t in safe_trips)
-            print(f"== {ok} of {len(safe_trips)} realtime paper_step runs ({args.controller}, {args.duration:g} s) "
-                  "without a SAFE trip")
+            print(
+                f"== {ok} of {len(safe_trips)} realtime paper_step runs ({args.controller}, {args.duration:g} s) "
+                "without a SAFE trip"
+            )
     if args.json is not None:
         args.json.write_text(json.dumps(results, indent=1) + "\n")
     return 0

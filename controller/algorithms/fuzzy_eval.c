@@ -24,8 +24,19 @@ static void usage(FILE *f, const char *prog)
             prog, FUZZY_MIN_RESOLUTION, FUZZY_MAX_RESOLUTION, FUZZY_DEFAULT_RESOLUTION);
 }
 
-/* Parses the numbers of one line; returns false with a message in why. */
-static bool parse_vector_line(char *line, double *v, size_t want, size_t *got, char *why, size_t why_size)
+/* Outcome of parsing one input line. */
+typedef enum {
+    VECTOR_OK = 0,
+    VECTOR_ERR_NOT_A_NUMBER, /* a token strtod does not read completely */
+    VECTOR_ERR_NOT_FINITE,   /* inf, nan or out of double range */
+    VECTOR_ERR_COUNT,        /* not one number per FIS input */
+} vector_status_t;
+
+/* Parses the numbers of input line `lineno` (1-based) into v[0..want-1] and the count found into *got. On
+ * failure err (may be NULL) holds the line number and what is wrong with it (no file: the lines come from
+ * a stream). */
+static vector_status_t parse_vector_line(char *line, unsigned lineno, double *v, size_t want, size_t *got,
+                                         tank_error_t *err)
 {
     size_t n = 0;
     char *s = line;
@@ -45,12 +56,12 @@ static bool parse_vector_line(char *line, double *v, size_t want, size_t *got, c
                 tok_end++;
             }
             *tok_end = '\0';
-            snprintf(why, why_size, "'%s' is not a number", s);
-            return false;
+            tank_error_set_at(err, NULL, lineno, "'%s' is not a number", s);
+            return VECTOR_ERR_NOT_A_NUMBER;
         }
         if (!isfinite(x) || errno == ERANGE) {
-            snprintf(why, why_size, "value %zu is not a finite number", n + 1);
-            return false;
+            tank_error_set_at(err, NULL, lineno, "value %zu is not a finite number", n + 1);
+            return VECTOR_ERR_NOT_FINITE;
         }
         if (n < want) {
             v[n] = x;
@@ -60,10 +71,10 @@ static bool parse_vector_line(char *line, double *v, size_t want, size_t *got, c
     }
     *got = n;
     if (n != want) {
-        snprintf(why, why_size, "expected %zu numbers (one per FIS input), got %zu", want, n);
-        return false;
+        tank_error_set_at(err, NULL, lineno, "expected %zu numbers (one per FIS input), got %zu", want, n);
+        return VECTOR_ERR_COUNT;
     }
-    return true;
+    return VECTOR_OK;
 }
 
 int fuzzy_eval_main(int argc, char **argv, FILE *in, FILE *out, FILE *err)
@@ -102,21 +113,17 @@ int fuzzy_eval_main(int argc, char **argv, FILE *in, FILE *out, FILE *err)
     }
 
     fuzzy_config_t cfg;
-    fis_error_t ferr;
-    const fis_status_t fst = fis_load_file(fis_path, &cfg, &ferr);
-    if (fst != FIS_OK) {
-        if (ferr.line > 0) {
-            fprintf(err, "%s:%d: %s\n", fis_path, ferr.line, ferr.message);
-        } else {
-            fprintf(err, "%s: %s\n", fis_path, ferr.message);
-        }
+    tank_error_t ferr;
+    char text[TANK_ERROR_FILE_MAX + TANK_ERROR_MESSAGE_MAX + 16];
+    if (fis_load_file(fis_path, &cfg, &ferr) != FIS_OK) {
+        /* A NULL argument cannot happen here (fis_path is set), so err has the file and the message. */
+        fprintf(err, "%s\n", tank_error_format(&ferr, text, sizeof text));
         return 2;
     }
     cfg.resolution = resolution;
     fuzzy_t engine;
-    fuzzy_error_t zerr;
-    if (fuzzy_init(&engine, &cfg, &zerr) != FUZZY_OK) {
-        fprintf(err, "%s: %s\n", fis_path, zerr.message);
+    if (fuzzy_init(&engine, &cfg, &ferr) != FUZZY_OK) {
+        fprintf(err, "%s: %s\n", fis_path, ferr.message);
         return 2;
     }
 
@@ -147,9 +154,9 @@ int fuzzy_eval_main(int argc, char **argv, FILE *in, FILE *out, FILE *err)
         }
         double x[FUZZY_MAX_INPUTS];
         size_t got = 0;
-        char why[160];
-        if (!parse_vector_line(s, x, cfg.num_inputs, &got, why, sizeof why)) {
-            fprintf(err, "line %ld: %s\n", lineno, why);
+        tank_error_t line_err;
+        if (parse_vector_line(s, (unsigned)lineno, x, cfg.num_inputs, &got, &line_err) != VECTOR_OK) {
+            fprintf(err, "line %u: %s\n", line_err.line, line_err.message);
             bad = true;
             continue;
         }

@@ -6,6 +6,7 @@ actions only the runner can do (kill the plant, send an HMI command over LCM) at
 Every problem is reported as ``FILE: FIELD: PROBLEM``, e.g. ``scenarios/x.toml: timeline[2].t: must be a number
 >= 0``.
 """
+
 from __future__ import annotations
 
 import math
@@ -15,16 +16,23 @@ from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
+from . import config_doc
+
 REPO = Path(__file__).resolve().parents[2]
 SCENARIO_DIR = REPO / "scenarios"
 
-TIME_MODES = ("lockstep", "realtime", "scaled")
-PLANT_MODELS = ("nonlinear", "linear")
-ALGORITHMS = ("pid", "fuzzy")
-SENSOR_FAULTS = ("none", "stuck", "dropout", "spike", "drift", "bad_crc", "wrong_counter")
-PUMP_FAULTS = ("none", "stuck", "dead")
-RIM_CM = 30.0
-QMAX_CM3S = 300.0
+# Choices and limits are the processes' own (their key tables, hiltools.config_doc); a scenario's default time
+# mode, lockstep, comes first.
+TIME_MODES = ("lockstep",) + tuple(m for m in config_doc.choices("controller", "time.mode") if m != "lockstep")
+PLANT_MODELS = config_doc.choices("plant", "model.type")
+ALGORITHMS = config_doc.choices("controller", "control.algorithm")
+MODES = config_doc.choices("controller", "control.mode")
+SENSOR_FAULTS = config_doc.choices("plant", "level1.fault")
+PUMP_FAULTS = config_doc.choices("plant", "pump.fault")
+# Tank heights (cm): levels, setpoints and bands of a scenario stay below them.
+RIM1_CM = config_doc.default_number("plant", "model.rim1")
+RIM2_CM = config_doc.default_number("plant", "model.rim2")
+QMAX_CM3S = config_doc.default_number("plant", "model.qmax")
 _SET_KEY = re.compile(r"^[a-z][a-z0-9_]*\.[a-z][a-z0-9_.]*$")
 
 
@@ -80,7 +88,7 @@ class Scenario:
         model: str | None = None,
         time_mode: str | None = None,
         duration_s: float | None = None,
-    ) -> "Scenario":
+    ) -> Scenario:
         """A copy with command-line overrides applied (each checked like the file's field)."""
         out = self
         if algorithm is not None:
@@ -223,9 +231,9 @@ def _bound_text(lo: float | None, hi: float | None, lo_open: bool) -> str:
 def _set_table(path: Path, where: str, table: dict[str, Any]) -> dict[str, str]:
     out: dict[str, str] = {}
     for key, value in table.items():
-        name = f"{where}.\"{key}\""
+        name = f'{where}."{key}"'
         if not _SET_KEY.match(key):
-            raise ScenarioError(f"{path}: {name}: key must be SECTION.KEY in lower case, e.g. \"model.tc\"")
+            raise ScenarioError(f'{path}: {name}: key must be SECTION.KEY in lower case, e.g. "model.tc"')
         if isinstance(value, bool):
             out[key] = "true" if value else "false"
         elif isinstance(value, (int, float)):
@@ -256,14 +264,17 @@ _PLANT_MAGNITUDES = {
     "level1_fault_magnitude": "level1.fault_magnitude",
     "level2_fault_magnitude": "level2.fault_magnitude",
 }
-_ACTIONS = ("setpoint_cm", "algorithm", "reset", "kill_plant", "command_setpoint_cm", "command_reset")
-TIMELINE_FIELDS = (
-    ("t", "note")
-    + tuple(_PLANT_NUMBERS)
-    + tuple(_PLANT_FAULTS)
-    + tuple(_PLANT_MAGNITUDES)
-    + _ACTIONS
+_ACTIONS = (
+    "setpoint_cm",
+    "algorithm",
+    "mode",
+    "manual_q_cm3s",
+    "reset",
+    "kill_plant",
+    "command_setpoint_cm",
+    "command_reset",
 )
+TIMELINE_FIELDS = ("t", "note") + tuple(_PLANT_NUMBERS) + tuple(_PLANT_FAULTS) + tuple(_PLANT_MAGNITUDES) + _ACTIONS
 
 
 def _timeline_entry(path: Path, index: int, entry: Any, duration_s: float) -> tuple[list[Event], str | None]:
@@ -292,9 +303,14 @@ def _timeline_entry(path: Path, index: int, entry: Any, duration_s: float) -> tu
         if name in entry:
             add("plant", key, repr(r.number(name, lo=-1000.0, hi=1000.0)), "fault", name)
     if "setpoint_cm" in entry:
-        add("controller", "setpoint.h2", repr(r.number("setpoint_cm", lo=0.0, hi=RIM_CM)), "setpoint", "setpoint_cm")
+        add("controller", "setpoint.h2", repr(r.number("setpoint_cm", lo=0.0, hi=RIM2_CM)), "setpoint", "setpoint_cm")
     if "algorithm" in entry:
         add("controller", "control.algorithm", r.string("algorithm", choices=ALGORITHMS), "algorithm", "algorithm")
+    if "mode" in entry:
+        add("controller", "control.mode", r.string("mode", choices=MODES), "mode", "mode")
+    if "manual_q_cm3s" in entry:
+        q = r.number("manual_q_cm3s", lo=0.0, hi=QMAX_CM3S)
+        add("controller", "manual.q", repr(q), "manual", "manual_q_cm3s")
     if r.boolean("reset"):
         add("controller", "supervisor.reset", "1", "reset", "reset")
     if r.boolean("kill_plant"):
@@ -307,9 +323,7 @@ def _timeline_entry(path: Path, index: int, entry: Any, duration_s: float) -> tu
         add("runner", "command_reset", "1", "action", "command_reset")
     r.finish(allowed_extra=TIMELINE_FIELDS)
     if not events:
-        raise ScenarioError(
-            f"{path}: timeline[{index}]: no action; give one of: {', '.join(TIMELINE_FIELDS[2:])}"
-        )
+        raise ScenarioError(f"{path}: timeline[{index}]: no action; give one of: {', '.join(TIMELINE_FIELDS[2:])}")
     return events, note
 
 
@@ -353,8 +367,8 @@ def parse(data: dict[str, Any], path: Path) -> Scenario:
 
     plant = _Reader(path, top.table_of("plant"), "plant.")
     model = plant.string("model", default="nonlinear", choices=PLANT_MODELS)
-    h1 = plant.number("h1_init_cm", default=13.60, lo=0.0, hi=RIM_CM)
-    h2 = plant.number("h2_init_cm", default=9.0, lo=0.0, hi=RIM_CM)
+    h1 = plant.number("h1_init_cm", default=13.60, lo=0.0, hi=RIM1_CM)
+    h2 = plant.number("h2_init_cm", default=9.0, lo=0.0, hi=RIM2_CM)
     qp = plant.number("qp_init_cm3s", default=-1.0, lo=0.0, hi=QMAX_CM3S) if "qp_init_cm3s" in plant.table else None
     seed = plant.integer("seed")
     plant_set = _set_table(path, "plant.set", plant.table_of("set"))
@@ -362,13 +376,13 @@ def parse(data: dict[str, Any], path: Path) -> Scenario:
 
     ctrl = _Reader(path, top.table_of("controller"), "controller.")
     algorithm = ctrl.string("algorithm", default="pid", choices=ALGORITHMS)
-    setpoint = ctrl.number("setpoint_cm", default=9.0, lo=0.0, hi=RIM_CM)
+    setpoint = ctrl.number("setpoint_cm", default=9.0, lo=0.0, hi=RIM2_CM)
     ctrl_set = _set_table(path, "controller.set", ctrl.table_of("set"))
     ctrl.finish()
 
     m = _Reader(path, top.table_of("metrics"), "metrics.")
     settling = m.number("settling_threshold", default=0.02, lo=0.0, lo_open=True, hi=0.5)
-    band = m.number("recovery_band_cm", default=0.05, lo=0.0, lo_open=True, hi=RIM_CM)
+    band = m.number("recovery_band_cm", default=0.05, lo=0.0, lo_open=True, hi=RIM2_CM)
     final_window = m.number("final_window_s", default=2.0, lo=0.0, lo_open=True, hi=3600.0)
     limits_raw = m._get("rise_time_limits", False)
     limits = (0.1, 0.9)

@@ -2,10 +2,11 @@
 
 A python-can thread plays the rig nodes: on every SYNC it answers with LEVEL1, LEVEL2 and PUMP_FB (E2E
 protected, SyncEcho = the SYNC counter, a pump that follows the command through a 1 s lag) and sends the
-three heartbeats every 10th SYNC; each part can be switched off. A second socket records what the
-controller sends. Environment: TANK_CONTROLLER_BIN, TANK_BUS_BIN, TANK_BUILD_DIR (generated LCM Python
-types), TANK_DBC.
+three heartbeats every 10th SYNC; each part can be switched off (frames: tests/support/fake_rig.py). A second
+socket records what the controller sends. Environment: TANK_CONTROLLER_BIN, TANK_BUS_BIN, TANK_BUILD_DIR
+(generated LCM Python types), TANK_DBC.
 """
+
 from __future__ import annotations
 
 import os
@@ -14,69 +15,30 @@ import subprocess
 import sys
 import threading
 import time
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
+from itertools import pairwise
 from pathlib import Path
-from typing import Callable, Iterator
 
 import can
-import cantools
 import lcm
 import pytest
+from e2e_ref import e2e_ok, payload_crc
+from fake_rig import CH_CMD, CH_STATUS, DB, ID, IFACE, Sender, decode, value
 
 BIN = os.environ.get("TANK_CONTROLLER_BIN", "build/bin/tank-controller")
 TANK_BUS = os.environ.get("TANK_BUS_BIN", "build/bin/tank-bus")
 BUILD = Path(os.environ.get("TANK_BUILD_DIR", "build"))
-DBC = os.environ.get("TANK_DBC", str(Path(__file__).resolve().parents[3] / "protocol" / "tank_rig.dbc"))
 sys.path.insert(0, str(BUILD / "lcmtypes" / "python"))
 from tankhil import controller_command_t, controller_status_t  # noqa: E402  (generated at build time)
 
-IFACE = "vcan0"
 # A port of its own so that other LCM users (and other tests) cannot cross-talk.
 LCM_URL = "udpm://239.255.76.67:7753?ttl=0"
-DB = cantools.database.load_file(DBC)
-ID = {m.name: m.frame_id for m in DB.messages}
-STATE = {"INIT": 0, "WAIT_FOR_NODES": 1, "RUN": 2, "SAFE": 3}
-CTRL_FAULT_LEVEL1_TIMEOUT = 1 << 0
-CTRL_FAULT_SETPOINT_REJECTED = 1 << 18
-EMCY_E2E_FAILURE = 0x8200
-EMCY_NO_ERROR = 0
-
-
-def decode(frame_id: int, data: bytes) -> dict:
-    """Signals as raw numbers (value tables would turn states into names)."""
-    return DB.decode_message(frame_id, data, decode_choices=False)
-
-
-def crc8_j1850(data: bytes) -> int:
-    crc = 0xFF
-    for byte in data:
-        crc ^= byte
-        for _ in range(8):
-            crc = ((crc << 1) ^ 0x1D) & 0xFF if crc & 0x80 else (crc << 1) & 0xFF
-    return crc ^ 0xFF
-
-
-def e2e_ok(frame_id: int, data: bytes) -> bool:
-    return data[0] == crc8_j1850(bytes([frame_id & 0xFF, frame_id >> 8]) + bytes(data[1:]))
-
-
-class Sender:
-    """Encodes DBC frames with the E2E CRC and a per-stream alive counter."""
-
-    def __init__(self, bus: can.BusABC) -> None:
-        self.bus = bus
-        self.counters: dict[str, int] = {}
-
-    def send(self, name: str, signals: dict[str, float]) -> None:
-        msg = DB.get_message_by_name(name)
-        if "CRC" in [s.name for s in msg.signals]:
-            counter = self.counters.get(name, 0)
-            self.counters[name] = (counter + 1) % 15
-            data = bytearray(DB.encode_message(name, {"CRC": 0, "Counter": counter, **signals}))
-            data[0] = crc8_j1850(bytes([msg.frame_id & 0xFF, msg.frame_id >> 8]) + bytes(data[1:]))
-        else:
-            data = bytearray(DB.encode_message(name, signals))
-        self.bus.send(can.Message(arbitration_id=msg.frame_id, data=bytes(data), is_extended_id=False))
+STATE = {name: value("CTRL_STATUS", "State", name) for name in ("INIT", "WAIT_FOR_NODES", "RUN", "SAFE")}
+CTRL_FAULT_LEVEL1_TIMEOUT = controller_status_t.FAULT_LEVEL1_TIMEOUT
+CTRL_FAULT_SETPOINT_REJECTED = controller_status_t.FAULT_SETPOINT_REJECTED
+EMCY_E2E_FAILURE = value("EMCY_CONTROLLER", "ErrorCode", "E2E_FAILURE")
+EMCY_NO_ERROR = value("EMCY_CONTROLLER", "ErrorCode", "NO_ERROR")
 
 
 class FakeRig(threading.Thread):
@@ -115,11 +77,22 @@ class FakeRig(threading.Thread):
                 self.sender.send(f"HEARTBEAT_{node}", {"State": 5, "Fault": 0})
         if self.levels:
             for name, level in (("LEVEL1", self.h1_cm), ("LEVEL2", self.h2_cm)):
-                self.sender.send(name, {"UnderRange": 0, "OverRange": 0, "SensorFault": 0, "NotReady": 0,
-                                        "Level": level})
+                self.sender.send(
+                    name, {"UnderRange": 0, "OverRange": 0, "SensorFault": 0, "NotReady": 0, "Level": level}
+                )
             self.last_level_s = time.monotonic()
-        self.sender.send("PUMP_FB", {"State": 1, "FlowAct": round(self.flow_cm3s, 2), "FaultWatchdog": 0,
-                                     "FaultOverCurrent": 0, "FaultOverTemp": 0, "FaultDryRun": 0, "SyncEcho": n})
+        self.sender.send(
+            "PUMP_FB",
+            {
+                "State": 1,
+                "FlowAct": round(self.flow_cm3s, 2),
+                "FaultWatchdog": 0,
+                "FaultOverCurrent": 0,
+                "FaultOverTemp": 0,
+                "FaultDryRun": 0,
+                "SyncEcho": n,
+            },
+        )
         self.syncs += 1
 
     def stop(self) -> None:
@@ -141,9 +114,14 @@ class Recorder(threading.Thread):
 
     def __init__(self) -> None:
         super().__init__(daemon=True)
-        self.bus = can.Bus(interface="socketcan", channel=IFACE, can_filters=[
-            {"can_id": ID[n], "can_mask": 0x7FF} for n in ("SYNC", "PUMP_CMD", "CTRL_STATUS", "EMCY_CONTROLLER",
-                                                          "HEARTBEAT_CONTROLLER")])
+        self.bus = can.Bus(
+            interface="socketcan",
+            channel=IFACE,
+            can_filters=[
+                {"can_id": ID[n], "can_mask": 0x7FF}
+                for n in ("SYNC", "PUMP_CMD", "CTRL_STATUS", "EMCY_CONTROLLER", "HEARTBEAT_CONTROLLER")
+            ],
+        )
         self.frames: list[Frame] = []
         self.lock = threading.Lock()
         self.stop_event = threading.Event()
@@ -157,8 +135,7 @@ class Recorder(threading.Thread):
             if name in ("PUMP_CMD", "EMCY_CONTROLLER"):
                 assert e2e_ok(msg.arbitration_id, msg.data), f"bad E2E CRC in {name}: {msg.data.hex()}"
             with self.lock:
-                self.frames.append(Frame(time.monotonic(), name, bytes(msg.data), decode(msg.arbitration_id,
-                                                                                         msg.data)))
+                self.frames.append(Frame(time.monotonic(), name, bytes(msg.data), decode(msg.arbitration_id, msg.data)))
 
     def of(self, name: str) -> list[Frame]:
         with self.lock:
@@ -210,13 +187,22 @@ def rig() -> Iterator[FakeRig]:
 
 # The fake rig is a Python thread, inside User-Mode Linux on a shared machine: its answers can be tens of ms
 # late. Tests that are not about a watchdog give the watchdogs room; the SAFE test uses its own timeout.
-RELAXED = ["--set", "supervisor.level_timeout=1", "--set", "pump.fb_timeout=1", "--set",
-           "supervisor.heartbeat_timeout=2", "--set", "pump.fb_time=5"]
+RELAXED = [
+    "--set",
+    "supervisor.level_timeout=1",
+    "--set",
+    "pump.fb_timeout=1",
+    "--set",
+    "supervisor.heartbeat_timeout=2",
+    "--set",
+    "pump.fb_time=5",
+]
 
 
 def start_controller(*args: str) -> subprocess.Popen[str]:
-    return subprocess.Popen([BIN, "--iface", IFACE, "--lcm-url", LCM_URL, *args], stdout=subprocess.PIPE,
-                            stderr=subprocess.PIPE, text=True)
+    return subprocess.Popen(
+        [BIN, "--iface", IFACE, "--lcm-url", LCM_URL, *args], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True
+    )
 
 
 def stop_controller(proc: subprocess.Popen[str]) -> str:
@@ -232,7 +218,7 @@ def send_command(command: int, setpoint_cm: float = 0.0, algorithm: int = 0) -> 
     msg.command = command
     msg.setpoint_cm = setpoint_cm
     msg.algorithm = algorithm
-    lcm.LCM(LCM_URL).publish("TANK_CONTROLLER_CMD", msg.encode())
+    lcm.LCM(LCM_URL).publish(CH_CMD, msg.encode())
 
 
 def test_without_heartbeats_it_waits_with_the_pump_off(recorder: Recorder) -> None:
@@ -252,12 +238,12 @@ def test_without_heartbeats_it_waits_with_the_pump_off(recorder: Recorder) -> No
     assert cmds and all(f.signals["Enable"] == 0 and f.signals["FlowCmd"] == 0 for f in cmds)
     # The alive counter of PUMP_CMD runs 0..14 without gaps.
     counters = [f.signals["Counter"] for f in cmds]
-    assert all((b - a) % 15 == 1 for a, b in zip(counters, counters[1:])), counters
+    assert all((b - a) % 15 == 1 for a, b in pairwise(counters)), counters
     # One SYNC per 10 ms period, counters consecutive modulo 256.
     syncs = [f.data[0] for f in recorder.of("SYNC")]
     # Fewer under load: a period that starts a whole period late is an overrun and its deadlines are skipped.
     assert 50 <= len(syncs) <= 102, (len(syncs), err)
-    assert all((b - a) % 256 == 1 for a, b in zip(syncs, syncs[1:]))
+    assert all((b - a) % 256 == 1 for a, b in pairwise(syncs))
     assert "WAIT_FOR_NODES" in err or "INIT -> WAIT_FOR_NODES" in err
 
 
@@ -381,7 +367,7 @@ def test_two_send_setpoints_in_a_row_both_take_effect(recorder: Recorder, rig: F
 def test_setpoint_and_algorithm_commands_over_lcm_and_can(recorder: Recorder, rig: FakeRig) -> None:
     statuses: list[controller_status_t] = []
     lc = lcm.LCM(LCM_URL)
-    lc.subscribe("TANK_CONTROLLER_STATUS", lambda ch, data: statuses.append(controller_status_t.decode(data)))
+    lc.subscribe(CH_STATUS, lambda ch, data: statuses.append(controller_status_t.decode(data)))
     proc = start_controller(*RELAXED)
     try:
         recorder.wait_for("CTRL_STATUS", lambda s: s["State"] == STATE["RUN"], 5.0)
@@ -399,20 +385,21 @@ def test_setpoint_and_algorithm_commands_over_lcm_and_can(recorder: Recorder, ri
         assert not ok.signals["Faults"] & CTRL_FAULT_SETPOINT_REJECTED
         # A corrupted SETPOINT_CMD (bad CRC) is not carried out, and the controller says why.
         bad = bytearray(DB.encode_message("SETPOINT_CMD", {"CRC": 0, "Counter": 5, "H2Setpoint": 12.0}))
-        bad[0] = crc8_j1850(bytes([0x50, 0x01]) + bytes(bad[1:])) ^ 0xFF
+        bad[0] = payload_crc(ID["SETPOINT_CMD"], bytes(bad)) ^ 0xFF
         rig.bus.send(can.Message(arbitration_id=ID["SETPOINT_CMD"], data=bytes(bad), is_extended_id=False))
         time.sleep(0.3)
         assert abs(recorder.of("CTRL_STATUS")[-1].signals["H2Setpoint"] - 11.0) < 1e-6
         # The LCM status stream says the same (read until it caught up with the commands).
         deadline = time.monotonic() + 5.0
-        while time.monotonic() < deadline and not (statuses and statuses[-1].algorithm == 1
-                                                   and abs(statuses[-1].setpoint_cm - 11.0) < 1e-9):
+        while time.monotonic() < deadline and not (
+            statuses and statuses[-1].algorithm == 1 and abs(statuses[-1].setpoint_cm - 11.0) < 1e-9
+        ):
             lc.handle_timeout(100)
     finally:
         err = stop_controller(proc)
     assert len(statuses) >= 5, err
     cycles = [s.cycle for s in statuses]
-    assert all(b > a for a, b in zip(cycles, cycles[1:]))
+    assert all(b > a for a, b in pairwise(cycles))
     assert statuses[-1].state == STATE["RUN"] and statuses[-1].algorithm == 1
     assert abs(statuses[-1].setpoint_cm - 11.0) < 1e-9
     assert statuses[-1].pump_enable and statuses[-1].kp > 0.0
@@ -424,8 +411,9 @@ def test_lockstep_runs_exact_periods_and_events(recorder: Recorder, rig: FakeRig
     events = tmp_path / "scenario.ev"
     events.write_text("# lockstep scenario\n0.5 setpoint.h2 10\n")
     # A lockstep timeout far above the fake rig's worst answer time: every period is answered.
-    proc = start_controller(*RELAXED, "--time", "lockstep", "--duration", "1.0", "--events", str(events), "--set",
-                            "time.lockstep_timeout=5")
+    proc = start_controller(
+        *RELAXED, "--time", "lockstep", "--duration", "1.0", "--events", str(events), "--set", "time.lockstep_timeout=5"
+    )
     _, err = proc.communicate(timeout=60)
     assert proc.returncode == 0, err
     recorder.settle()
@@ -443,8 +431,9 @@ def test_lockstep_runs_exact_periods_and_events(recorder: Recorder, rig: FakeRig
 
 def test_lockstep_without_plant_advances_on_the_wall_clock_timeout(recorder: Recorder) -> None:
     start = time.monotonic()
-    proc = start_controller("--time", "lockstep", "--duration", "0.2", "--time", "lockstep",
-                            "--set", "time.lockstep_timeout=0.02")
+    proc = start_controller(
+        "--time", "lockstep", "--duration", "0.2", "--time", "lockstep", "--set", "time.lockstep_timeout=0.02"
+    )
     _, err = proc.communicate(timeout=30)
     elapsed = time.monotonic() - start
     assert proc.returncode == 0, err
@@ -455,8 +444,9 @@ def test_lockstep_without_plant_advances_on_the_wall_clock_timeout(recorder: Rec
 
 
 def test_missing_interface_is_a_clear_error() -> None:
-    proc = subprocess.run([BIN, "--iface", "nosuchcan0", "--lcm-url", LCM_URL], capture_output=True, text=True,
-                          timeout=20)
+    proc = subprocess.run(
+        [BIN, "--iface", "nosuchcan0", "--lcm-url", LCM_URL], capture_output=True, text=True, timeout=20
+    )
     assert proc.returncode == 2
     assert "nosuchcan0" in proc.stderr and "does not exist" in proc.stderr, proc.stderr
 
@@ -473,7 +463,7 @@ def test_scaled_mode_runs_k_times_faster(recorder: Recorder, rig: FakeRig) -> No
     recorder.settle()
     syncs = [f.data[0] for f in recorder.of("SYNC")]
     assert 60 <= len(syncs) <= 201, (len(syncs), err)
-    assert all((b - a) % 256 == 1 for a, b in zip(syncs, syncs[1:]))
+    assert all((b - a) % 256 == 1 for a, b in pairwise(syncs))
     assert "(duration reached)" in err, err
     assert STATE["RUN"] in {f.signals["State"] for f in recorder.of("CTRL_STATUS")}
 

@@ -1,5 +1,6 @@
 """End-to-end experiments over vcan0 with the real tank-plant and tank-controller (run inside scripts/vcan-sandbox:
 scripts/test does). The bands are documented in docs/experiments.md ("Acceptance bands")."""
+
 from __future__ import annotations
 
 import json
@@ -11,11 +12,11 @@ from typing import Any
 import numpy as np
 import pytest
 
+from hiltools.scenario import RIM1_CM, RIM2_CM
 from hiltools.telemetry import read_csv
 
 REPO = Path(__file__).resolve().parents[3]
 PERIOD_S = 0.01
-RIM_CM = 30.0
 SSE_MAX_CM = 0.01
 FUZZY_OVERSHOOT_MAX_PCT = 1.0
 # The paper's PID gains on the unit step: docs/paper.md gives 35.1 % (no lag) and 51.5 % (Tc = 1 s lag) on
@@ -29,7 +30,9 @@ _cache: dict[tuple[str, str], tuple[dict[str, Any], dict[str, np.ndarray]]] = {}
 pytestmark = pytest.mark.vcan
 
 
-def run(scenario: str, controller: str, tmp_root: Path, build_dir: Path) -> tuple[dict[str, Any], dict[str, np.ndarray]]:
+def run(
+    scenario: str, controller: str, tmp_root: Path, build_dir: Path
+) -> tuple[dict[str, Any], dict[str, np.ndarray]]:
     """Runs the scenario once per session and controller; returns metrics.json and the telemetry columns."""
     key = (scenario, controller)
     if key not in _cache:
@@ -37,9 +40,23 @@ def run(scenario: str, controller: str, tmp_root: Path, build_dir: Path) -> tupl
             if not os.access(build_dir / "bin" / exe, os.X_OK):
                 pytest.fail(f"{build_dir}/bin/{exe} is missing: build first (scripts/setup)")
         out = tmp_root / f"{Path(scenario).stem}-{controller}"
-        r = subprocess.run([str(REPO / "scripts" / "hil"), "run", scenario, "--controller", controller, "--out",
-                            str(out), "--build-dir", str(build_dir), "--no-progress"], capture_output=True,
-                           text=True, timeout=1200)
+        r = subprocess.run(
+            [
+                str(REPO / "scripts" / "hil"),
+                "run",
+                scenario,
+                "--controller",
+                controller,
+                "--out",
+                str(out),
+                "--build-dir",
+                str(build_dir),
+                "--no-progress",
+            ],
+            capture_output=True,
+            text=True,
+            timeout=1200,
+        )
         assert r.returncode == 0, f"hil run {scenario} --controller {controller} failed:\n{r.stderr[-4000:]}"
         _cache[key] = (json.loads((out / "metrics.json").read_text()), read_csv(out / "telemetry.csv"))
     return _cache[key]
@@ -115,9 +132,9 @@ def test_sensor_fault_is_detected(scenario: str, tmp_root: Path, build_dir: Path
 def test_overflow_attempt_never_lets_a_level_over_the_rim(tmp_root: Path, build_dir: Path) -> None:
     m, cols = run("overflow_attempt", "pid", tmp_root, build_dir)
     lv = m["levels"]
-    assert lv["max_true_h1_cm"] < RIM_CM and lv["max_true_h2_cm"] < RIM_CM
+    assert lv["max_true_h1_cm"] < RIM1_CM and lv["max_true_h2_cm"] < RIM2_CM
     assert lv["spilled1_cm3"] == 0.0 and lv["spilled2_cm3"] == 0.0
-    assert np.nanmax(cols["true_h1"]) < RIM_CM
+    assert np.nanmax(cols["true_h1"]) < RIM1_CM
     seen = {f["name"].split("(")[-1].rstrip(")"): f["t"] for f in m["states"]["fault_first_seen"]}
     assert "HIGH_HIGH" in seen  # the interlock did act
     # The infeasible HMI requests (25 cm, 19 cm; sent when the runner sees 60 s and 62 s) are rejected: the
@@ -131,11 +148,17 @@ def test_overflow_attempt_overflows_without_the_interlock(tmp_root: Path, build_
     # The same attempt with the high-high level moved to the rim: tank 1 spills, so the scenario is a real one.
     text = (REPO / "scenarios" / "overflow_attempt.toml").read_text()
     second = text.index("[[timeline]]", text.index("[[timeline]]") + 1)
-    text = text[:second].replace('name = "overflow_attempt"', 'name = "overflow_no_interlock"').replace(
-        "duration_s = 110.0", "duration_s = 40.0").replace(
-        "[controller]", '[controller]\nset = { "supervisor.high_high" = 30.0, "supervisor.hh_hysteresis" = 0.5 }')
+    text = (
+        text[:second]
+        .replace('name = "overflow_attempt"', 'name = "overflow_no_interlock"')
+        .replace("duration_s = 110.0", "duration_s = 40.0")
+        .replace(
+            "[controller]",
+            f'[controller]\nset = {{ "supervisor.high_high" = {RIM1_CM!r}, "supervisor.hh_hysteresis" = 0.5 }}',
+        )
+    )
     path = tmp_path / "overflow_no_interlock.toml"
     path.write_text(text)
     m, _ = run(str(path), "pid", tmp_root, build_dir)
-    assert m["levels"]["max_true_h1_cm"] == pytest.approx(RIM_CM)
+    assert m["levels"]["max_true_h1_cm"] == pytest.approx(RIM1_CM)
     assert m["levels"]["spilled1_cm3"] > 1.0

@@ -27,13 +27,14 @@ from typing import Any
 
 import numpy as np
 import pytest
+
 from hiltools import runner
 from hiltools.scenario import load
 from hiltools.telemetry import read_csv
 
 REPO = Path(__file__).resolve().parents[3]
 sys.path.insert(0, str(REPO / "bench" / "loop_timing"))
-import loop_timing  # bench/loop_timing: the bus log reader
+import loop_timing  # noqa: E402  (bench/loop_timing: the bus log reader, found through the path above)
 
 pytestmark = pytest.mark.realtime
 
@@ -90,8 +91,9 @@ def out_root(tmp_path_factory: pytest.TempPathFactory) -> Path:
     return tmp_path_factory.mktemp("realtime")
 
 
-def run_scenario(name: str, controller: str, time_mode: str, duration_s: float, out: Path,
-                 build_dir: Path) -> dict[str, Any]:
+def run_scenario(
+    name: str, controller: str, time_mode: str, duration_s: float, out: Path, build_dir: Path
+) -> dict[str, Any]:
     """One run through hiltools' runner in this process (its imports are paid once, which counts under TCG);
     returns metrics.json."""
     s = load(name).with_overrides(algorithm=controller, time_mode=time_mode, duration_s=duration_s)
@@ -113,19 +115,28 @@ def lockstep_reference(controller: str, out_root: Path, build_dir: Path) -> dict
     if given:
         m = json.loads((Path(given) / f"paper_step-{controller}" / "metrics.json").read_text())
     else:
-        m = run_scenario("paper_step", controller, "lockstep", PAPER_STEP_DURATION_S,
-                         out_root / f"paper_step-{controller}-lockstep", build_dir)
+        m = run_scenario(
+            "paper_step",
+            controller,
+            "lockstep",
+            PAPER_STEP_DURATION_S,
+            out_root / f"paper_step-{controller}-lockstep",
+            build_dir,
+        )
     assert m["run"]["time_mode"] == "lockstep", "the reference must be a lockstep run"
     assert m["steps"][0]["t_end"] == pytest.approx(PAPER_STEP_DURATION_S - PERIOD_S, abs=0.05), (
-        "the reference must have the same duration")
+        "the reference must have the same duration"
+    )
     return m
 
 
 def step_summary(m: dict[str, Any]) -> str:
     (step,) = m["steps"]
     settling = step["settling_time_s"]
-    return (f"overshoot {step['overshoot_pct']:.2f} %, settling "
-            f"{'none' if settling is None else f'{settling:.2f} s'}, first SAFE {m['states']['first_safe_t']}")
+    return (
+        f"overshoot {step['overshoot_pct']:.2f} %, settling "
+        f"{'none' if settling is None else f'{settling:.2f} s'}, first SAFE {m['states']['first_safe_t']}"
+    )
 
 
 @pytest.mark.parametrize("controller", ["pid", "fuzzy"])
@@ -135,10 +146,29 @@ def test_realtime_paper_step_matches_lockstep(controller: str, out_root: Path, b
     ref = lockstep_reference(controller, out_root, build_dir)
     out = out_root / f"paper_step-{controller}-realtime"
     start = time.monotonic()
-    r = subprocess.run([str(REPO / "scripts" / "hil"), "run", "paper_step", "--controller", controller, "--time",
-                        "realtime", "--duration", repr(PAPER_STEP_DURATION_S), "--out", str(out), "--build-dir",
-                        str(build_dir), "--no-progress"], capture_output=True, text=True, timeout=900,
-                       stdin=subprocess.DEVNULL, check=False)
+    r = subprocess.run(
+        [
+            str(REPO / "scripts" / "hil"),
+            "run",
+            "paper_step",
+            "--controller",
+            controller,
+            "--time",
+            "realtime",
+            "--duration",
+            repr(PAPER_STEP_DURATION_S),
+            "--out",
+            str(out),
+            "--build-dir",
+            str(build_dir),
+            "--no-progress",
+        ],
+        capture_output=True,
+        text=True,
+        timeout=900,
+        stdin=subprocess.DEVNULL,
+        check=False,
+    )
     wall_s = time.monotonic() - start
     assert (out / "metrics.json").exists(), r.stderr[-3000:]
     m = json.loads((out / "metrics.json").read_text())
@@ -201,7 +231,7 @@ def test_realtime_sensor_dropout_trips_the_level_watchdog(out_root: Path, build_
 def sched_policy(pid: int) -> tuple[int, int]:
     """(policy, rt_priority) from /proc/PID/stat (fields 41 and 40)."""
     stat = Path(f"/proc/{pid}/stat").read_text()
-    fields = stat[stat.rindex(")") + 2:].split()
+    fields = stat[stat.rindex(")") + 2 :].split()
     return int(fields[38]), int(fields[37])
 
 
@@ -216,14 +246,32 @@ def test_rt_flag_gives_sched_fifo_and_locked_memory(tmp_path: Path, build_dir: P
         pytest.skip("--rt needs root or an RLIMIT_RTPRIO of 50 (the QEMU guest runs as root)")
     url = runner.private_lcm_url()
     common = ["--iface", "vcan0", "--lcm-url", url, "--time", "realtime"]
-    plant_cmd = [str(build_dir / "bin" / "tank-plant"), "run", *common, "--h1", "13.6", "--h2", "9.0",
-                 "--set", "model.qp_init=95.64"]
-    ctrl_cmd = [str(build_dir / "bin" / "tank-controller"), "run", *common, "--duration", "8", "--setpoint",
-                "9.0", "--rt"]
+    plant_cmd = [
+        str(build_dir / "bin" / "tank-plant"),
+        "run",
+        *common,
+        "--h1",
+        "13.6",
+        "--h2",
+        "9.0",
+        "--set",
+        "model.qp_init=95.64",
+    ]
+    ctrl_cmd = [
+        str(build_dir / "bin" / "tank-controller"),
+        "run",
+        *common,
+        "--duration",
+        "8",
+        "--setpoint",
+        "9.0",
+        "--rt",
+    ]
     with (tmp_path / "bus.log").open("wb") as bus_log, (tmp_path / "controller.log").open("wb") as ctrl_log:
         dump = subprocess.Popen(["candump", "-L", "vcan0"], stdout=bus_log, stdin=subprocess.DEVNULL)
-        plant = subprocess.Popen(plant_cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
-                                 stdin=subprocess.DEVNULL)
+        plant = subprocess.Popen(
+            plant_cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, stdin=subprocess.DEVNULL
+        )
         try:
             time.sleep(0.5)
             ctrl = subprocess.Popen(ctrl_cmd, stdout=ctrl_log, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL)

@@ -6,11 +6,20 @@
 
 #include "../test_util.h"
 
+#include <errno.h>
 #include <math.h>
 #include <stdbool.h>
+#include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
 #include <unistd.h>
+
+/* The error as the user sees it ("file:line: message"); one buffer per call site is enough for a test. */
+static const char *err_text(const tank_error_t *err)
+{
+    static char buf[TANK_ERROR_MESSAGE_MAX + TANK_ERROR_FILE_MAX + 16];
+    return tank_error_format(err, buf, sizeof buf);
+}
 
 typedef struct {
     double h2_cm;
@@ -89,9 +98,9 @@ static test_cfg_t defaults(void)
 {
     test_cfg_t cfg;
     memset(&cfg, 0xA5, sizeof cfg);
-    tank_config_error_t err;
+    tank_error_t err;
     assert_int_equal(tank_config_defaults(&schema, &cfg, &err), TANK_CONFIG_OK);
-    assert_string_equal(err.msg, "");
+    assert_string_equal(err_text(&err), "");
     return cfg;
 }
 
@@ -111,7 +120,7 @@ static void test_good_file(void **state)
 {
     (void)state;
     test_cfg_t cfg = defaults();
-    tank_config_error_t err;
+    tank_error_t err;
     const char *text = "# comment\n"
                        "; another\n"
                        "[setpoint]\n"
@@ -127,7 +136,7 @@ static void test_good_file(void **state)
                        "[bus]\n"
                        "iface = can1\n";
     assert_int_equal(tank_config_load_string(&schema, &cfg, "t.ini", text, &err), TANK_CONFIG_OK);
-    assert_string_equal(err.msg, "");
+    assert_string_equal(err_text(&err), "");
     assert_double_near(cfg.h2_cm, 10.5, 0.0);
     assert_double_near(cfg.kp, 100.0, 0.0);
     assert_int_equal(cfg.count, 100);
@@ -146,17 +155,22 @@ static void test_file_on_disk_and_missing(void **state)
     assert_int_equal(write(fd, text, sizeof text - 1), (ssize_t)(sizeof text - 1));
     assert_int_equal(close(fd), 0);
     test_cfg_t cfg = defaults();
-    tank_config_error_t err;
+    tank_error_t err;
     assert_int_equal(tank_config_load_file(&schema, &cfg, path, &err), TANK_CONFIG_ERR_RANGE);
     char expected[256];
     (void)snprintf(expected, sizeof expected,
                    "%s:4: [pid] count = '0': out of range; allowed: integers 1 .. 100", path);
-    assert_string_equal(err.msg, expected);
+    assert_string_equal(err_text(&err), expected);
+    assert_string_equal(err.file, path);
+    assert_int_equal(err.line, 4);
+    assert_string_equal(err.message, "[pid] count = '0': out of range; allowed: integers 1 .. 100");
     assert_double_near(cfg.h2_cm, 4.0, 0.0);
     assert_int_equal(unlink(path), 0);
     assert_int_equal(tank_config_load_file(&schema, &cfg, path, &err), TANK_CONFIG_ERR_OPEN);
     (void)snprintf(expected, sizeof expected, "%s: cannot open: No such file or directory", path);
-    assert_string_equal(err.msg, expected);
+    assert_string_equal(err_text(&err), expected);
+    assert_int_equal(err.line, 0);
+    assert_int_equal(err.sys_errno, ENOENT);
 }
 
 typedef struct {
@@ -216,11 +230,12 @@ static void test_file_errors(void **state)
     };
     for (size_t i = 0; i < sizeof cases / sizeof cases[0]; i++) {
         test_cfg_t cfg = defaults();
-        tank_config_error_t err;
+        tank_error_t err;
         const tank_config_status_t st = tank_config_load_string(&schema, &cfg, "c.ini", cases[i].text, &err);
-        if (st != cases[i].status || strcmp(err.msg, cases[i].msg) != 0) {
+        if (st != cases[i].status || strcmp(err_text(&err), cases[i].msg) != 0 ||
+            strcmp(err.file, "c.ini") != 0) {
             fail_msg("case %zu: status %d (want %d), message\n  '%s'\nwant\n  '%s'", i, (int)st,
-                     (int)cases[i].status, err.msg, cases[i].msg);
+                     (int)cases[i].status, err_text(&err), cases[i].msg);
         }
     }
 }
@@ -231,10 +246,12 @@ static void test_long_line(void **state)
     char text[600];
     (void)snprintf(text, sizeof text, "[bus]\n# %0300d\niface = x\n", 7);
     test_cfg_t cfg = defaults();
-    tank_config_error_t err;
+    tank_error_t err;
     assert_int_equal(tank_config_load_string(&schema, &cfg, "l.ini", text, &err),
                      TANK_CONFIG_ERR_LINE_TOO_LONG);
-    assert_string_equal(err.msg, "l.ini:2: line too long; allowed: at most 197 characters");
+    assert_string_equal(err_text(&err), "l.ini:2: line too long; allowed: at most 197 characters");
+    assert_string_equal(err.file, "l.ini");
+    assert_int_equal(err.line, 2);
 }
 
 static void test_value_error_before_long_line_wins(void **state)
@@ -244,9 +261,9 @@ static void test_value_error_before_long_line_wins(void **state)
     char text[600];
     (void)snprintf(text, sizeof text, "[setpoint]\nh2 = 1\n\n\nh2 = 99\n# %0300d\n", 7);
     test_cfg_t cfg = defaults();
-    tank_config_error_t err;
+    tank_error_t err;
     assert_int_equal(tank_config_load_string(&schema, &cfg, "n.ini", text, &err), TANK_CONFIG_ERR_RANGE);
-    assert_string_equal(err.msg, "n.ini:5: [setpoint] h2 = '99': out of range; allowed: 0.5 .. 20 cm");
+    assert_string_equal(err_text(&err), "n.ini:5: [setpoint] h2 = '99': out of range; allowed: 0.5 .. 20 cm");
     assert_double_near(cfg.h2_cm, 1.0, 0.0);
 }
 
@@ -254,7 +271,7 @@ static void test_set_overrides(void **state)
 {
     (void)state;
     test_cfg_t cfg = defaults();
-    tank_config_error_t err;
+    tank_error_t err;
     assert_int_equal(tank_config_load_string(&schema, &cfg, "s.ini", "[setpoint]\nh2 = 5\n", &err),
                      TANK_CONFIG_OK);
     assert_int_equal(tank_config_set(&schema, &cfg, "setpoint.h2=12.25", &err), TANK_CONFIG_OK);
@@ -263,27 +280,34 @@ static void test_set_overrides(void **state)
     assert_int_equal(cfg.algorithm, 1);
 
     assert_int_equal(tank_config_set(&schema, &cfg, "setpoint.h2=25", &err), TANK_CONFIG_ERR_RANGE);
-    assert_string_equal(err.msg,
+    assert_string_equal(err_text(&err),
                         "--set setpoint.h2=25: [setpoint] h2 = '25': out of range; allowed: 0.5 .. 20 cm");
     assert_double_near(cfg.h2_cm, 12.25, 0.0);
     assert_int_equal(tank_config_set(&schema, &cfg, "setpoint.h3=1", &err), TANK_CONFIG_ERR_UNKNOWN_KEY);
-    assert_string_equal(err.msg,
+    assert_string_equal(err_text(&err),
                         "--set setpoint.h3=1: [setpoint] h3 = '1': unknown key in [setpoint]; allowed: h2");
     assert_int_equal(tank_config_set(&schema, &cfg, "h2=1", &err), TANK_CONFIG_ERR_SYNTAX);
-    assert_string_equal(err.msg, "--set h2=1: expected SECTION.KEY=VALUE (e.g. setpoint.h2=10)");
+    assert_string_equal(err_text(&err), "--set h2=1: expected SECTION.KEY=VALUE (e.g. setpoint.h2=10)");
     assert_int_equal(tank_config_set(&schema, &cfg, "setpoint.h2", &err), TANK_CONFIG_ERR_SYNTAX);
     assert_int_equal(tank_config_set(&schema, &cfg, ".h2=1", &err), TANK_CONFIG_ERR_SYNTAX);
 
     assert_int_equal(tank_config_set_key(&schema, &cfg, "--setpoint", "setpoint", "h2", "0", &err),
                      TANK_CONFIG_ERR_RANGE);
-    assert_string_equal(err.msg, "--setpoint: [setpoint] h2 = '0': out of range; allowed: 0.5 .. 20 cm");
+    assert_string_equal(err_text(&err),
+                        "--setpoint: [setpoint] h2 = '0': out of range; allowed: 0.5 .. 20 cm");
+    assert_string_equal(err.file, "");
+    assert_int_equal(err.line, 0);
+    /* A NULL error record is allowed when the caller wants only the status. */
+    assert_int_equal(tank_config_set(&schema, &cfg, "setpoint.h2=25", NULL), TANK_CONFIG_ERR_RANGE);
+    assert_int_equal(tank_config_load_string(&schema, &cfg, "x.ini", "[pid]\nki = 1\n", NULL),
+                     TANK_CONFIG_ERR_UNKNOWN_KEY);
 }
 
 static void test_find_format_and_print_values_round_trip(void **state)
 {
     (void)state;
     test_cfg_t cfg = defaults();
-    tank_config_error_t err;
+    tank_error_t err;
     assert_int_equal(tank_config_set(&schema, &cfg, "setpoint.h2=0.1e1", &err), TANK_CONFIG_OK);
     assert_int_equal(tank_config_set(&schema, &cfg, "supervisor.reset=on", &err), TANK_CONFIG_OK);
     const tank_config_key_t *k = tank_config_find(&schema, "setpoint", "h2");
@@ -350,24 +374,25 @@ static void test_schema_errors(void **state)
 {
     (void)state;
     test_cfg_t cfg;
-    tank_config_error_t err;
+    tank_error_t err;
     tank_config_key_t bad[1] = {test_keys[0]};
     tank_config_schema_t s = {.program = "p", .intro = "", .keys = bad, .n_keys = 1};
     bad[0].size = sizeof(int);
     assert_int_equal(tank_config_defaults(&s, &cfg, &err), TANK_CONFIG_ERR_SCHEMA);
-    assert_string_equal(err.msg, "key table: [setpoint] h2 (double): field size does not match the type");
+    assert_string_equal(err_text(&err),
+                        "key table: [setpoint] h2 (double): field size does not match the type");
     bad[0] = test_keys[0];
     bad[0].default_text = "50";
     assert_int_equal(tank_config_defaults(&s, &cfg, &err), TANK_CONFIG_ERR_RANGE);
-    assert_string_equal(err.msg, "default: [setpoint] h2 = '50': out of range; allowed: 0.5 .. 20 cm");
+    assert_string_equal(err_text(&err), "default: [setpoint] h2 = '50': out of range; allowed: 0.5 .. 20 cm");
     bad[0] = test_keys[4];
     bad[0].names = NULL;
     assert_int_equal(tank_config_defaults(&s, &cfg, &err), TANK_CONFIG_ERR_SCHEMA);
-    assert_string_equal(err.msg, "key table: [control] algorithm (enum): enum without names");
+    assert_string_equal(err_text(&err), "key table: [control] algorithm (enum): enum without names");
     bad[0] = test_keys[0];
     bad[0].min = 30.0;
     assert_int_equal(tank_config_defaults(&s, &cfg, &err), TANK_CONFIG_ERR_SCHEMA);
-    assert_string_equal(err.msg, "key table: [setpoint] h2 (double): min > max");
+    assert_string_equal(err_text(&err), "key table: [setpoint] h2 (double): min > max");
 }
 
 /* ---- events ---- */
@@ -378,7 +403,7 @@ static void test_events_good(void **state)
     tank_config_event_t storage[8];
     tank_config_events_t ev;
     tank_config_events_init(&ev, storage, 8);
-    tank_config_error_t err;
+    tank_error_t err;
     const char *text = "# scenario\n"
                        "\n"
                        "0      setpoint.h2 9   # start\n"
@@ -386,7 +411,7 @@ static void test_events_good(void **state)
                        "10.0   control.algorithm fuzzy\n"
                        "  25.5 supervisor.reset 1#no space before the comment\n";
     assert_int_equal(tank_config_events_load_string(&ev, &schema, "e.txt", text, &err), TANK_CONFIG_OK);
-    assert_string_equal(err.msg, "");
+    assert_string_equal(err_text(&err), "");
     assert_int_equal(ev.count, 4);
     assert_int_equal(tank_config_events_pending(&ev), 4);
     assert_int_equal(storage[1].t_us, 10000000u);
@@ -457,12 +482,13 @@ static void test_events_errors(void **state)
         tank_config_event_t storage[3];
         tank_config_events_t ev;
         tank_config_events_init(&ev, storage, 3);
-        tank_config_error_t err;
+        tank_error_t err;
         const tank_config_status_t st =
             tank_config_events_load_string(&ev, &schema, "ev", cases[i].text, &err);
-        if (st != cases[i].status || strcmp(err.msg, cases[i].msg) != 0) {
+        if (st != cases[i].status || strcmp(err_text(&err), cases[i].msg) != 0 ||
+            strcmp(err.file, "ev") != 0 || err.line == 0) {
             fail_msg("case %zu: status %d (want %d), message\n  '%s'\nwant\n  '%s'", i, (int)st,
-                     (int)cases[i].status, err.msg, cases[i].msg);
+                     (int)cases[i].status, err_text(&err), cases[i].msg);
         }
     }
 }
@@ -473,10 +499,267 @@ static void test_events_file_missing(void **state)
     tank_config_event_t storage[2];
     tank_config_events_t ev;
     tank_config_events_init(&ev, storage, 2);
-    tank_config_error_t err;
+    tank_error_t err;
     assert_int_equal(tank_config_events_load_file(&ev, &schema, "/nonexistent/ev.txt", &err),
                      TANK_CONFIG_ERR_OPEN);
-    assert_string_equal(err.msg, "/nonexistent/ev.txt: cannot open: No such file or directory");
+    assert_string_equal(err_text(&err), "/nonexistent/ev.txt: cannot open: No such file or directory");
+}
+
+/* A DOUBLE key with a word instead of a number ("auto"), and the deprecated 0 that meant the word. */
+typedef struct {
+    double tt_s;
+    bool tt_auto;
+} auto_cfg_t;
+
+static const tank_config_key_t auto_keys[] = {
+    {.section = "pid",
+     .key = "tt",
+     .type = TANK_CONFIG_DOUBLE,
+     .min = 0.001,
+     .max = 1000.0,
+     .unit = "s",
+     .default_text = "auto",
+     .help = "tracking time",
+     TANK_CONFIG_FIELD(auto_cfg_t, tt_s),
+     .auto_word = "auto",
+     TANK_CONFIG_AUTO_FLAG(auto_cfg_t, tt_auto),
+     .auto_legacy_zero = true},
+};
+
+static const tank_config_schema_t auto_schema = {
+    .program = "auto-prog",
+    .intro = "",
+    .keys = auto_keys,
+    .n_keys = 1,
+};
+
+/* Runs tank_config_set with stderr captured into buf. */
+static tank_config_status_t set_capturing_stderr(auto_cfg_t *cfg, const char *assignment, tank_error_t *err,
+                                                 char *buf, size_t size)
+{
+    fflush(stderr);
+    FILE *tmp = tmpfile();
+    assert_non_null(tmp);
+    const int saved = dup(STDERR_FILENO);
+    assert_true(saved >= 0);
+    assert_true(dup2(fileno(tmp), STDERR_FILENO) >= 0);
+    const tank_config_status_t st = tank_config_set(&auto_schema, cfg, assignment, err);
+    fflush(stderr);
+    assert_true(dup2(saved, STDERR_FILENO) >= 0);
+    assert_int_equal(close(saved), 0);
+    rewind(tmp);
+    const size_t n = fread(buf, 1, size - 1, tmp);
+    buf[n] = '\0';
+    assert_int_equal(fclose(tmp), 0);
+    return st;
+}
+
+static void test_auto_word(void **state)
+{
+    (void)state;
+    auto_cfg_t cfg;
+    memset(&cfg, 0xA5, sizeof cfg);
+    tank_error_t err;
+    assert_int_equal(tank_config_defaults(&auto_schema, &cfg, &err), TANK_CONFIG_OK);
+    assert_true(cfg.tt_auto);
+    assert_double_near(cfg.tt_s, 0.0, 0.0);
+    char text[64];
+    assert_string_equal(tank_config_format_value(&auto_keys[0], &cfg, text, sizeof text), "auto");
+    assert_string_equal(tank_config_format_allowed(&auto_keys[0], text, sizeof text),
+                        "auto, or 0.001 .. 1000 s");
+
+    char captured[256];
+    assert_int_equal(set_capturing_stderr(&cfg, "pid.tt=2.5", &err, captured, sizeof captured),
+                     TANK_CONFIG_OK);
+    assert_false(cfg.tt_auto);
+    assert_double_near(cfg.tt_s, 2.5, 0.0);
+    assert_string_equal(captured, "");
+    assert_string_equal(tank_config_format_value(&auto_keys[0], &cfg, text, sizeof text), "2.5");
+
+    /* The old spelling of "automatic" still works, says so, and sets the flag. */
+    assert_int_equal(set_capturing_stderr(&cfg, "pid.tt=0", &err, captured, sizeof captured), TANK_CONFIG_OK);
+    assert_true(cfg.tt_auto);
+    assert_double_near(cfg.tt_s, 0.0, 0.0);
+    assert_string_equal(
+        captured, "auto-prog: --set pid.tt=0: warning: [pid] tt = 0 is deprecated; use [pid] tt = auto\n");
+    assert_int_equal(set_capturing_stderr(&cfg, "pid.tt=-0.0", &err, captured, sizeof captured),
+                     TANK_CONFIG_OK);
+    assert_true(cfg.tt_auto);
+
+    assert_int_equal(tank_config_set(&auto_schema, &cfg, "pid.tt=0.0001", &err), TANK_CONFIG_ERR_RANGE);
+    assert_string_equal(
+        err_text(&err),
+        "--set pid.tt=0.0001: [pid] tt = '0.0001': out of range; allowed: auto, or 0.001 .. 1000 s");
+    assert_int_equal(tank_config_set(&auto_schema, &cfg, "pid.tt=automatic", &err),
+                     TANK_CONFIG_ERR_BAD_VALUE);
+    assert_string_equal(err_text(&err),
+                        "--set pid.tt=automatic: [pid] tt = 'automatic': neither a number nor "
+                        "'auto'; allowed: auto, or 0.001 .. 1000 s");
+    assert_true(cfg.tt_auto); /* refused values change nothing */
+
+    /* In a file, the warning names the file and line. */
+    const char *ini = "[pid]\ntt = 3\n";
+    assert_int_equal(tank_config_load_string(&auto_schema, &cfg, "a.ini", ini, &err), TANK_CONFIG_OK);
+    assert_false(cfg.tt_auto);
+    assert_double_near(cfg.tt_s, 3.0, 0.0);
+    assert_int_equal(tank_config_load_string(&auto_schema, &cfg, "a.ini", "[pid]\ntt = auto\n", &err),
+                     TANK_CONFIG_OK);
+    assert_true(cfg.tt_auto);
+
+    /* Without the legacy flag, 0 is an ordinary number (here out of range). */
+    tank_config_key_t strict = auto_keys[0];
+    strict.auto_legacy_zero = false;
+    const tank_config_schema_t strict_schema = {.program = "p", .intro = "", .keys = &strict, .n_keys = 1};
+    assert_int_equal(tank_config_set(&strict_schema, &cfg, "pid.tt=0", &err), TANK_CONFIG_ERR_RANGE);
+
+    /* A word on a key that is not DOUBLE, or a flag that is not a bool, is a table error. */
+    tank_config_key_t bad = auto_keys[0];
+    bad.auto_size = sizeof(int);
+    const tank_config_schema_t bad_schema = {.program = "p", .intro = "", .keys = &bad, .n_keys = 1};
+    assert_int_equal(tank_config_defaults(&bad_schema, &cfg, &err), TANK_CONFIG_ERR_SCHEMA);
+    assert_non_null(strstr(err.message, "auto_word needs a DOUBLE key and a bool flag"));
+}
+
+/* ---- TANK_CONFIG_DOUBLE_LIST (a gain schedule's columns) ---- */
+
+typedef struct {
+    tank_config_list_t h2;
+    double kp;
+} list_cfg_t;
+
+static const tank_config_key_t list_keys[] = {
+    {.section = "schedule",
+     .key = "h2",
+     .type = TANK_CONFIG_DOUBLE_LIST,
+     .min = 0.0,
+     .max = 30.0,
+     .unit = "cm",
+     .default_text = "5, 9, 15",
+     .help = "operating points",
+     TANK_CONFIG_FIELD(list_cfg_t, h2)},
+    {.section = "schedule",
+     .key = "kp",
+     .type = TANK_CONFIG_DOUBLE,
+     .min = 0.0,
+     .max = 10.0,
+     .unit = "s",
+     .default_text = "1",
+     .runtime = true,
+     .help = "a run-time key",
+     TANK_CONFIG_FIELD(list_cfg_t, kp)},
+};
+
+static const tank_config_schema_t list_schema = {
+    .program = "list-prog",
+    .intro = "",
+    .keys = list_keys,
+    .n_keys = sizeof list_keys / sizeof list_keys[0],
+};
+
+static void test_list_values(void **state)
+{
+    (void)state;
+    list_cfg_t cfg;
+    memset(&cfg, 0xA5, sizeof cfg);
+    tank_error_t err;
+    assert_int_equal(tank_config_defaults(&list_schema, &cfg, &err), TANK_CONFIG_OK);
+    assert_int_equal(cfg.h2.n, 3);
+    assert_double_near(cfg.h2.v[0], 5.0, 0.0);
+    assert_double_near(cfg.h2.v[2], 15.0, 0.0);
+    assert_int_equal(
+        tank_config_load_string(&list_schema, &cfg, "l.ini", "[schedule]\nh2 = [3,4.5 , 30]\n", &err),
+        TANK_CONFIG_OK);
+    assert_int_equal(cfg.h2.n, 3);
+    assert_double_near(cfg.h2.v[1], 4.5, 0.0);
+    assert_double_near(cfg.h2.v[2], 30.0, 0.0);
+    assert_int_equal(tank_config_set(&list_schema, &cfg, "schedule.h2=0,1,2,3,4,5,6,7", &err),
+                     TANK_CONFIG_OK);
+    assert_int_equal(cfg.h2.n, 8);
+    assert_int_equal(tank_config_set(&list_schema, &cfg, "schedule.h2=12", &err), TANK_CONFIG_OK);
+    assert_int_equal(cfg.h2.n, 1);
+    assert_double_near(cfg.h2.v[0], 12.0, 0.0);
+    /* Round trip through the text form. */
+    assert_int_equal(tank_config_set(&list_schema, &cfg, "schedule.h2=0.1, 9, 15", &err), TANK_CONFIG_OK);
+    char buf[TANK_CONFIG_LINE_MAX];
+    const tank_config_key_t *key = tank_config_find(&list_schema, "schedule", "h2");
+    assert_string_equal(tank_config_format_value(key, &cfg, buf, sizeof buf), "0.10000000000000001, 9, 15");
+    list_cfg_t again = cfg;
+    char assignment[TANK_CONFIG_LINE_MAX + 16];
+    (void)snprintf(assignment, sizeof assignment, "schedule.h2=%s", buf);
+    assert_int_equal(tank_config_set(&list_schema, &again, assignment, &err), TANK_CONFIG_OK);
+    assert_memory_equal(&again.h2, &cfg.h2, sizeof cfg.h2);
+    assert_string_equal(tank_config_format_allowed(key, buf, sizeof buf),
+                        "1 .. 8 comma-separated numbers, each 0 .. 30 cm");
+}
+
+static void test_list_errors(void **state)
+{
+    (void)state;
+    list_cfg_t cfg;
+    tank_error_t err;
+    assert_int_equal(tank_config_defaults(&list_schema, &cfg, &err), TANK_CONFIG_OK);
+    const struct {
+        const char *value;
+        tank_config_status_t st;
+        const char *problem;
+    } bad[] = {
+        {"", TANK_CONFIG_ERR_BAD_VALUE, "element 1 is not a number"},
+        {"[]", TANK_CONFIG_ERR_BAD_VALUE, "element 1 is not a number"},
+        {"5, x", TANK_CONFIG_ERR_BAD_VALUE, "element 2 is not a number"},
+        {"5,", TANK_CONFIG_ERR_BAD_VALUE, "element 2 is not a number"},
+        {"5 9", TANK_CONFIG_ERR_BAD_VALUE, "expected ',' after element 1"},
+        {"[5, 9", TANK_CONFIG_ERR_BAD_VALUE, "element 1 is not a number"},
+        {"5, 31", TANK_CONFIG_ERR_RANGE, "element 2 out of range"},
+        {"5, nan", TANK_CONFIG_ERR_BAD_VALUE, "element 2 is not a number"},
+        {"0,1,2,3,4,5,6,7,8", TANK_CONFIG_ERR_BAD_VALUE, "more than 8 elements"},
+    };
+    for (size_t i = 0; i < sizeof bad / sizeof bad[0]; i++) {
+        const list_cfg_t before = cfg;
+        char want[TANK_ERROR_MESSAGE_MAX];
+        (void)snprintf(
+            want, sizeof want,
+            "l.ini:2: [schedule] h2 = '%s': %s; allowed: 1 .. 8 comma-separated numbers, each 0 .. 30 "
+            "cm",
+            bad[i].value, bad[i].problem);
+        char text[128];
+        (void)snprintf(text, sizeof text, "[schedule]\nh2 = %s\n", bad[i].value);
+        assert_int_equal(tank_config_load_string(&list_schema, &cfg, "l.ini", text, &err), bad[i].st);
+        if (bad[i].value[0] != '\0') { /* inih passes an empty value too: same message */
+            assert_string_equal(err_text(&err), want);
+        }
+        assert_memory_equal(&cfg, &before, sizeof cfg);
+    }
+    /* Events: a list key is never run-time. */
+    tank_config_event_t storage[2];
+    tank_config_events_t events;
+    tank_config_events_init(&events, storage, 2);
+    assert_int_equal(
+        tank_config_events_load_string(&events, &list_schema, "e.txt", "1 schedule.h2 5\n", &err),
+        TANK_CONFIG_ERR_NOT_RUNTIME);
+}
+
+static void test_list_schema_and_markdown(void **state)
+{
+    (void)state;
+    tank_config_key_t keys[1] = {list_keys[0]};
+    keys[0].runtime = true;
+    const tank_config_schema_t s = {.program = "p", .intro = "", .keys = keys, .n_keys = 1};
+    list_cfg_t cfg;
+    tank_error_t err;
+    assert_int_equal(tank_config_defaults(&s, &cfg, &err), TANK_CONFIG_ERR_SCHEMA);
+    assert_string_equal(err_text(&err), "key table: [schedule] h2 (list): a list key cannot be run-time");
+    keys[0] = list_keys[0];
+    keys[0].size = sizeof(double);
+    assert_int_equal(tank_config_defaults(&s, &cfg, &err), TANK_CONFIG_ERR_SCHEMA);
+
+    char text[1024];
+    FILE *out = fmemopen(text, sizeof text, "w");
+    assert_non_null(out);
+    assert_int_equal(tank_config_print_markdown(&list_schema, out), 0);
+    assert_int_equal(fclose(out), 0);
+    assert_non_null(
+        strstr(text, "| `h2` | list | `5, 9, 15` | 1 .. 8 comma-separated numbers, each 0 .. 30 | cm | no "
+                     "| operating points |\n"));
 }
 
 int main(void)
@@ -495,6 +778,10 @@ int main(void)
         cmocka_unit_test(test_events_good),
         cmocka_unit_test(test_events_errors),
         cmocka_unit_test(test_events_file_missing),
+        cmocka_unit_test(test_auto_word),
+        cmocka_unit_test(test_list_values),
+        cmocka_unit_test(test_list_errors),
+        cmocka_unit_test(test_list_schema_and_markdown),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
 }

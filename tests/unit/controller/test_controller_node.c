@@ -12,27 +12,7 @@
 #include "fis.h"
 
 /* Counting allocator: after controller_node_init nothing may allocate. ASan brings its own malloc. */
-#if defined(__SANITIZE_ADDRESS__)
-#define TEST_COUNTS_ALLOCATIONS 0
-static long alloc_count;
-#else
-#define TEST_COUNTS_ALLOCATIONS 1
-extern void *__libc_malloc(size_t n);
-extern void *__libc_calloc(size_t n, size_t size);
-static volatile long alloc_count;
-
-void *malloc(size_t n)
-{
-    ++alloc_count;
-    return __libc_malloc(n);
-}
-
-void *calloc(size_t n, size_t size)
-{
-    ++alloc_count;
-    return __libc_calloc(n, size);
-}
-#endif
+#include "alloc_counter.h"
 
 #define MAX_SENT 8192u
 #define LOG_SIZE 65536u
@@ -111,10 +91,10 @@ static fx_t *fx_new(controller_time_mode_t mode)
 {
     fx_t *f = calloc(1, sizeof *f);
     assert_non_null(f);
-    tank_config_error_t err;
-    assert_true(controller_config_defaults(&f->cfg, &err));
+    tank_error_t err;
+    assert_int_equal(controller_config_defaults(&f->cfg, &err), TANK_CONFIG_OK);
     f->cfg.time.mode = (int)mode;
-    fis_error_t fe;
+    tank_error_t fe;
     assert_int_equal(fis_load_file(TEST_FIS_PATH, &f->fis, &fe), FIS_OK);
     tank_config_events_init(&f->events, f->event_storage, 8);
     rig_tx_init(&f->peer);
@@ -133,9 +113,9 @@ static void fx_init(fx_t *f)
         .events = &f->events,
         .iface = "vcanT",
     };
-    char why[512];
-    if (!controller_node_init(&f->node, &cfg, why, sizeof why)) {
-        fail_msg("controller_node_init: %s", why);
+    tank_error_t err;
+    if (controller_node_init(&f->node, &cfg, &err) != CONTROLLER_NODE_OK) {
+        fail_msg("controller_node_init: %s", err.message);
     }
     controller_node_start(&f->node);
 }
@@ -151,7 +131,7 @@ static int teardown(void **state)
 static struct can_frame encode(fx_t *f, const rig_msg_t *msg)
 {
     struct can_frame frame;
-    assert_int_equal(rig_encode(msg, &f->peer, &frame), RIG_OK);
+    assert_int_equal(rig_encode(msg, &f->peer, &frame, NULL), RIG_OK);
     return frame;
 }
 
@@ -645,7 +625,7 @@ static void test_lcm_commands_and_events(void **state)
 {
     fx_t *f = fx_new(CONTROLLER_TIME_LOCKSTEP);
     *state = f;
-    tank_config_error_t err;
+    tank_error_t err;
     assert_int_equal(tank_config_events_load_string(&f->events, controller_config_schema(), "ev",
                                                     "0.02 setpoint.h2 11\n0.02 control.algorithm fuzzy\n",
                                                     &err),
@@ -784,7 +764,7 @@ static void test_no_allocation_after_init(void **state)
     fx_t *f = fx_new(CONTROLLER_TIME_LOCKSTEP);
     *state = f;
     fx_init(f);
-    const long before = alloc_count;
+    const long before = test_alloc_count();
     run_to_run(f);
     for (int i = 0; i < 200; i++) {
         lockstep_period(f);
@@ -793,7 +773,7 @@ static void test_no_allocation_after_init(void **state)
     deliver(f, &m);
     controller_node_shutdown(&f->node, "duration reached");
     if (TEST_COUNTS_ALLOCATIONS) {
-        assert_int_equal(alloc_count, before);
+        assert_int_equal(test_alloc_count(), before);
     }
 }
 
@@ -803,13 +783,19 @@ static void test_init_errors(void **state)
     *state = f;
     controller_node_config_t cfg = {
         .config = &f->cfg, .fis = &f->fis, .clock = {.now_us = fake_now, .user = f}};
-    char why[256];
-    assert_false(controller_node_init(&f->node, &cfg, why, sizeof why));
-    assert_non_null(strstr(why, "send function"));
+    tank_error_t err;
+    assert_int_equal(controller_node_init(&f->node, &cfg, &err), CONTROLLER_NODE_ERR_CONFIG);
+    assert_non_null(strstr(err.message, "send function"));
     cfg.bus.send = fake_send;
     f->cfg.setpoint.h2_cm = 29.0;
-    assert_false(controller_node_init(&f->node, &cfg, why, sizeof why));
-    assert_non_null(strstr(why, "setpoint"));
+    assert_int_equal(controller_node_init(&f->node, &cfg, &err), CONTROLLER_NODE_ERR_CONFIG);
+    assert_non_null(strstr(err.message, "setpoint"));
+    f->cfg.setpoint.h2_cm = 9.0;
+    f->cfg.time.scale = -1.0; /* the time base refuses it */
+    f->cfg.time.mode = (int)CONTROLLER_TIME_SCALED;
+    assert_int_equal(controller_node_init(&f->node, &cfg, &err), CONTROLLER_NODE_ERR_CONFIG);
+    assert_string_not_equal(err.message, "");
+    assert_string_equal(controller_node_strerror(CONTROLLER_NODE_ERR_CONFIG), "configuration refused");
 }
 
 int main(void)

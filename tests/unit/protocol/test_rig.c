@@ -2,6 +2,7 @@
  * decode errors (unknown ID, wrong DLC, bad CRC, out-of-range raw values). */
 #include "test_util.h"
 
+#include <math.h>
 #include <string.h>
 
 #include "rig.h"
@@ -18,10 +19,11 @@ static int setup(void **state)
 static struct can_frame encode_ok(const rig_msg_t *msg)
 {
     struct can_frame f;
-    const rig_status_t st = rig_encode(msg, &tx_state, &f);
+    tank_error_t err;
+    const rig_status_t st = rig_encode(msg, &tx_state, &f, &err);
     if (st != RIG_OK) {
         fail_msg("encode of kind %d node %d: %s (%s)", (int)msg->kind, (int)msg->node, rig_strerror(st),
-                 tx_state.bad_signal != NULL ? tx_state.bad_signal : "-");
+                 err.message);
     }
     return f;
 }
@@ -44,10 +46,18 @@ static void expect_encode_range(const rig_msg_t *msg, const char *signal)
 {
     struct can_frame f;
     memset(&f, 0xAB, sizeof f);
-    assert_int_equal(rig_encode(msg, &tx_state, &f), RIG_ERR_RANGE);
-    assert_non_null(tx_state.bad_signal);
-    assert_string_equal(tx_state.bad_signal, signal);
-    assert_int_equal(f.can_id, 0xABABABABu); /* untouched */
+    tank_error_t err;
+    assert_int_equal(rig_encode(msg, &tx_state, &f, &err), RIG_ERR_RANGE);
+    /* "FRAME.Signal = value: ...; allowed: ..." */
+    char named[64];
+    snprintf(named, sizeof named, ".%s", signal);
+    if (strstr(err.message, named) == NULL || strstr(err.message, "; allowed: ") == NULL) {
+        fail_msg("encode error must name %s and what is allowed: %s", signal, err.message);
+    }
+    assert_string_equal(err.file, "");
+    assert_int_equal(err.sys_errno, 0);
+    assert_int_equal(f.can_id, 0xABABABABu);                               /* untouched */
+    assert_int_equal(rig_encode(msg, &tx_state, &f, NULL), RIG_ERR_RANGE); /* no detail wanted */
 }
 
 /* Rewrites the CRC of an E2E frame after it was tampered with, so only the signal check can fail. */
@@ -255,6 +265,10 @@ static void test_ctrl_cmd_edges(void **state)
     out = round_trip(&m);
     assert_int_equal(out.ctrl_cmd.command, RIG_CTRL_CMD_SET_ALGORITHM);
     assert_int_equal(out.ctrl_cmd.algorithm, RIG_ALGO_FUZZY_PID);
+    m.ctrl_cmd.algorithm = RIG_ALGO_SCHEDULED_PID;
+    out = round_trip(&m);
+    assert_int_equal(out.ctrl_cmd.algorithm, RIG_ALGO_SCHEDULED_PID);
+    m.ctrl_cmd.algorithm = RIG_ALGO_FUZZY_PID;
     /* The exact bytes: Command in byte 2, Algorithm in byte 3, E2E over data ID 0x151. */
     const struct can_frame g = encode_ok(&m);
     assert_int_equal(g.can_id, 0x151);
@@ -270,7 +284,7 @@ static void test_ctrl_cmd_edges(void **state)
     m.ctrl_cmd.command = (rig_ctrl_command_t)-1;
     expect_encode_range(&m, "Command");
     m.ctrl_cmd.command = RIG_CTRL_CMD_RESET;
-    m.ctrl_cmd.algorithm = (rig_algorithm_t)2;
+    m.ctrl_cmd.algorithm = (rig_algorithm_t)3; /* the DBC table ends at 2 SCHEDULED_PID */
     expect_encode_range(&m, "Algorithm");
 
     m.ctrl_cmd.algorithm = RIG_ALGO_PID;
@@ -282,7 +296,7 @@ static void test_ctrl_cmd_edges(void **state)
     fix_crc(&f);
     expect_decode_range(&f, "Command");
     f = encode_ok(&m);
-    f.data[3] = 2;
+    f.data[3] = 3;
     fix_crc(&f);
     expect_decode_range(&f, "Algorithm");
     f = encode_ok(&m);
@@ -326,7 +340,7 @@ static void test_ctrl_status_edges(void **state)
     m.ctrl_status.state = (rig_ctrl_state_t)4;
     expect_encode_range(&m, "State");
     m.ctrl_status.state = RIG_CTRL_RUN;
-    m.ctrl_status.algorithm = (rig_algorithm_t)2;
+    m.ctrl_status.algorithm = (rig_algorithm_t)3;
     expect_encode_range(&m, "Algorithm");
     m.ctrl_status.algorithm = RIG_ALGO_PID;
     m.ctrl_status.h2_setpoint_cm = 30.01;
@@ -337,7 +351,7 @@ static void test_ctrl_status_edges(void **state)
     f.data[0] = 4;
     expect_decode_range(&f, "State");
     f = encode_ok(&m);
-    f.data[1] = 2;
+    f.data[1] = 3;
     expect_decode_range(&f, "Algorithm");
 }
 
@@ -421,10 +435,44 @@ static void test_encode_rejects_unknown_kind(void **state)
     (void)state;
     struct can_frame f;
     rig_msg_t m = {.kind = RIG_MSG_LEVEL, .node = RIG_NODE_PUMP};
-    assert_int_equal(rig_encode(&m, &tx_state, &f), RIG_ERR_KIND);
+    tank_error_t err;
+    assert_int_equal(rig_encode(&m, &tx_state, &f, &err), RIG_ERR_KIND);
+    assert_string_equal(err.message,
+                        "no frame in tank_rig.dbc for this message kind and sender node (kind 4, node PUMP)");
     m.kind = RIG_MSG_NONE;
-    assert_int_equal(rig_encode(&m, &tx_state, &f), RIG_ERR_KIND);
-    assert_int_equal(rig_encode(NULL, &tx_state, &f), RIG_ERR_NULL);
+    assert_int_equal(rig_encode(&m, &tx_state, &f, NULL), RIG_ERR_KIND);
+    assert_int_equal(rig_encode(NULL, &tx_state, &f, &err), RIG_ERR_NULL);
+    assert_string_equal(err.message, rig_strerror(RIG_ERR_NULL));
+}
+
+/* The allowed values in encode's messages come from the DBC (the generated tank_rig_allowed.h). */
+static void test_encode_messages_name_signal_and_range(void **state)
+{
+    (void)state;
+    struct can_frame f;
+    tank_error_t err;
+    rig_msg_t m = {.kind = RIG_MSG_LEVEL, .node = RIG_NODE_LEVEL1};
+    m.level.level_cm = 55.0;
+    assert_int_equal(rig_encode(&m, &tx_state, &f, &err), RIG_ERR_RANGE);
+    assert_string_equal(
+        err.message,
+        "LEVEL1.Level = 55: outside its range or value table in tank_rig.dbc; allowed: 0 .. 50 cm");
+    m.level.level_cm = 1.0;
+    m.level.status = 0x30;
+    assert_int_equal(rig_encode(&m, &tx_state, &f, &err), RIG_ERR_RANGE);
+    assert_string_equal(err.message, "LEVEL1.SensorFault: flags 0x30 have bits that no signal of the frame "
+                                     "carries; allowed: bits of 0x0F");
+    rig_msg_t hb = {.kind = RIG_MSG_HEARTBEAT, .node = RIG_NODE_PUMP};
+    hb.heartbeat.state = (rig_nmt_state_t)3;
+    assert_int_equal(rig_encode(&hb, &tx_state, &f, &err), RIG_ERR_RANGE);
+    assert_string_equal(err.message,
+                        "HEARTBEAT_PUMP.State = 3: outside its range or value table in tank_rig.dbc; "
+                        "allowed: 0 BOOT, 4 STOPPED, 5 OPERATIONAL, 127 PRE_OPERATIONAL");
+    rig_msg_t cmd = {.kind = RIG_MSG_PUMP_CMD, .node = RIG_NODE_CONTROLLER};
+    cmd.pump_cmd.flow_cm3s = NAN;
+    assert_int_equal(rig_encode(&cmd, &tx_state, &f, &err), RIG_ERR_RANGE);
+    assert_non_null(strstr(err.message, "PUMP_CMD.FlowCmd = nan: "));
+    assert_non_null(strstr(err.message, "allowed: 0 .. 300 cm^3/s"));
 }
 
 static void test_decode_errors(void **state)
@@ -494,6 +542,7 @@ int main(void)
         cmocka_unit_test_setup(test_emcy_every_node, setup),
         cmocka_unit_test_setup(test_e2e_counter_advances_per_stream, setup),
         cmocka_unit_test_setup(test_encode_rejects_unknown_kind, setup),
+        cmocka_unit_test_setup(test_encode_messages_name_signal_and_range, setup),
         cmocka_unit_test_setup(test_decode_errors, setup),
         cmocka_unit_test_setup(test_strerror_distinct, setup),
     };
