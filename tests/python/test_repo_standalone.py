@@ -101,7 +101,7 @@ def test_checks_catch_what_they_are_for(tmp_path: Path) -> None:
     )
     good = tmp_path / "good.c"
     good.write_text(
-        "/* shared by both processes; https://example.org/work/page; build/work/x; docs/paper.md */\n",
+        "/* used by both processes; https://example.org/work/page; build/work/x; docs/paper.md */\n",
         encoding="utf-8",
     )
     hits = find_outside_references(tmp_path, [bad, good])
