@@ -8,8 +8,9 @@ import os
 import signal
 import subprocess
 import sys
+from collections.abc import Callable
 from pathlib import Path
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 from . import autotune, design_cli, lcmtypes, shootout
 from .scenario import ALGORITHMS, PLANT_MODELS, TIME_MODES, Scenario, ScenarioError, load, shipped
@@ -348,6 +349,25 @@ def _run_or_compare(args: argparse.Namespace, argv: list[str]) -> int:
         return 2
 
 
+def sandboxed_start(args: argparse.Namespace) -> Callable[[Any], subprocess.Popen[bytes]]:
+    """How a parallel run starts one job: a ``hil run`` in a sandbox of its own, its output in the run's log."""
+    from . import compare
+
+    def start(job: compare.Job) -> subprocess.Popen[bytes]:
+        job.run_dir.mkdir(parents=True, exist_ok=True)
+        with (job.run_dir / compare.RUN_LOG_NAME).open("wb") as log:
+            # A session of its own: Ctrl-C reaches only us, and run_parallel passes it on once per press.
+            return subprocess.Popen(
+                run_command(job, args),
+                stdout=log,
+                stderr=subprocess.STDOUT,
+                stdin=subprocess.DEVNULL,
+                start_new_session=True,
+            )
+
+    return start
+
+
 def run_command(job: compare.Job, args: argparse.Namespace) -> list[str]:
     """The ``hil run`` of one comparison run, with the comparison's options (it finds its sandbox itself)."""
     s = job.scenario
@@ -393,19 +413,7 @@ def _compare_in_sandboxes(
         file=sys.stderr,
     )
 
-    def start(job: compare.Job) -> subprocess.Popen[bytes]:
-        job.run_dir.mkdir(parents=True, exist_ok=True)
-        with (job.run_dir / compare.RUN_LOG_NAME).open("wb") as log:
-            # A session of its own: Ctrl-C reaches only us, and run_parallel passes it on once per press.
-            return subprocess.Popen(
-                run_command(job, args),
-                stdout=log,
-                stderr=subprocess.STDOUT,
-                stdin=subprocess.DEVNULL,
-                start_new_session=True,
-            )
-
-    return compare.compare(scenarios, out, base, jobs=jobs, start=start)
+    return compare.compare(scenarios, out, base, jobs=jobs, start=sandboxed_start(args))
 
 
 def _shootout(args: argparse.Namespace, argv: list[str]) -> int:
@@ -461,19 +469,7 @@ def _shootout(args: argparse.Namespace, argv: list[str]) -> int:
             "scripts/vcan-sandbox of its own",
             file=sys.stderr,
         )
-
-        def start(job: compare.Job) -> subprocess.Popen[bytes]:
-            job.run_dir.mkdir(parents=True, exist_ok=True)
-            with (job.run_dir / compare.RUN_LOG_NAME).open("wb") as log:
-                return subprocess.Popen(
-                    run_command(job, args),
-                    stdout=log,
-                    stderr=subprocess.STDOUT,
-                    stdin=subprocess.DEVNULL,
-                    start_new_session=True,
-                )
-
-        status = compare.run_parallel(todo, jobs, start, args.stop_file)
+        status = compare.run_parallel(todo, jobs, sandboxed_start(args), args.stop_file)
     else:
         try:
             status = compare.run_serial(todo, base)
