@@ -240,17 +240,7 @@ def main(args: argparse.Namespace, argv: list[str], results: Path) -> int:
     path.write_text(scenario_text(args.h2, duration, time_mode, model, sets))
     s = load(str(path))
     build = (args.build_dir or lcmtypes.default_build_dir()).resolve()
-    opts = runner.RunOptions(
-        scenario=s,
-        out_dir=results,
-        build_dir=build,
-        iface=args.iface,
-        lcm_url=args.lcm_url,
-        stall_timeout_s=args.stall_timeout,
-        grace_s=args.grace,
-        progress=not args.no_progress,
-        stop_file=args.stop_file,
-    )
+    opts = runner.RunOptions.from_args(args, s, results, build)
     try:
         rc = runner.run(opts)
     except runner.RunError as exc:

@@ -315,17 +315,7 @@ def _run_or_compare(args: argparse.Namespace, argv: list[str]) -> int:
 
         jobs = min(args.jobs or compare.default_jobs(), 2 * len(scenarios))
     build = (args.build_dir or lcmtypes.default_build_dir()).resolve()
-    opts = runner.RunOptions(
-        scenario=first,
-        out_dir=out,
-        build_dir=build,
-        iface=args.iface,
-        lcm_url=args.lcm_url,
-        stall_timeout_s=args.stall_timeout,
-        grace_s=args.grace,
-        progress=not args.no_progress,
-        stop_file=args.stop_file,
-    )
+    opts = runner.RunOptions.from_args(args, first, out, build)
     if _needs_sandbox(args):
         if jobs > 1:
             return _compare_in_sandboxes(args, scenarios, out, jobs, opts)
@@ -452,17 +442,7 @@ def _shootout(args: argparse.Namespace, argv: list[str]) -> int:
         todo = [j for j in todo if not (j.run_dir / "metrics.json").exists()]
         print(f"hil shootout: --resume: {len(todo)} of {len(plan.runs)} runs still to do", file=sys.stderr)
     print(f"hil shootout: {shootout.model_summary(model)}", file=sys.stderr)
-    base = runner.RunOptions(
-        scenario=next(iter(plan.runs.values()))[0],
-        out_dir=out,
-        build_dir=build,
-        iface=args.iface,
-        lcm_url=args.lcm_url,
-        stall_timeout_s=args.stall_timeout,
-        grace_s=args.grace,
-        progress=not args.no_progress,
-        stop_file=args.stop_file,
-    )
+    base = runner.RunOptions.from_args(args, next(iter(plan.runs.values()))[0], out, build)
     if _needs_sandbox(args):
         print(
             f"hil shootout: no {args.iface} on this host: {len(todo)} runs, up to {jobs} at once, each inside a "

@@ -7,6 +7,7 @@ from its stated model, they cite the recomputed figures of docs/paper.md (sectio
 from __future__ import annotations
 
 import concurrent.futures
+import dataclasses
 import json
 import math
 import os
@@ -344,17 +345,7 @@ def run_serial(jobs: list[Job], base: runner.RunOptions) -> dict[str, int]:
     Stops at the first interrupted run (its data is kept and analysed by runner.run)."""
     status: dict[str, int] = {}
     for job in jobs:
-        opts = runner.RunOptions(
-            scenario=job.scenario,
-            out_dir=job.run_dir,
-            build_dir=base.build_dir,
-            iface=base.iface,
-            lcm_url=base.lcm_url,
-            stall_timeout_s=base.stall_timeout_s,
-            grace_s=base.grace_s,
-            progress=base.progress,
-            stop_file=base.stop_file,
-        )
+        opts = dataclasses.replace(base, scenario=job.scenario, out_dir=job.run_dir)
         status[job.label] = runner.run(opts)
         if status[job.label] == runner.EXIT_INTERRUPTED:
             break

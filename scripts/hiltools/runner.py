@@ -10,6 +10,7 @@ file, a process that dies, a stall), every process is stopped, and what was reco
 
 from __future__ import annotations
 
+import argparse
 import os
 import random
 import shlex
@@ -52,6 +53,21 @@ class RunOptions:
     grace_s: float = 3.0
     progress: bool = True
     stop_file: Path | None = None
+
+    @classmethod
+    def from_args(cls, args: argparse.Namespace, scenario: Scenario, out_dir: Path, build_dir: Path) -> RunOptions:
+        """The options of the run-related command-line flags every run-starting subcommand shares."""
+        return cls(
+            scenario=scenario,
+            out_dir=out_dir,
+            build_dir=build_dir,
+            iface=args.iface,
+            lcm_url=args.lcm_url,
+            stall_timeout_s=args.stall_timeout,
+            grace_s=args.grace,
+            progress=not args.no_progress,
+            stop_file=args.stop_file,
+        )
 
 
 @dataclass
