@@ -123,12 +123,12 @@ typedef struct {
 } controller_pid_config_t;
 
 typedef struct {
-    char fis[256];      /* .fis file of the fuzzy gain scheduler */
-    double ge;          /* E scaling */
-    double gce;         /* CE scaling */
-    double ce_filter_s; /* CE low-pass time constant */
-    double ki_min;      /* floor of the scheduled Ki, cm^3/s per (cm s) */
-    int rule_base;      /* controller_rule_base_t */
+    char fis[256];          /* .fis file of the fuzzy gain scheduler */
+    double ge;              /* E scaling */
+    double gce;             /* CE scaling */
+    double ce_filter_s;     /* CE low-pass time constant */
+    double ki_min;          /* floor of the scheduled Ki, cm^3/s per (cm s) */
+    int rule_base;          /* controller_rule_base_t */
     char improved_fis[256]; /* .fis of the improved rule base (factors on the [schedule] gains) */
     double e_scale_min_cm;  /* improved: least error scale of the normalised E */
     double ce_time_s;       /* improved: time scale of the normalised CE */
@@ -184,6 +184,14 @@ typedef struct {
     controller_supervisor_config_t supervisor;
     controller_manual_config_t manual;
     controller_autotune_config_t autotune;
+    /* Events only (fault campaigns, docs/experiments.md): actions the process carries out in its own time. */
+    struct {
+        double setpoint_cm; /* hmi.setpoint: a TANK_CONTROLLER_CMD SET_SETPOINT, as if received over LCM */
+        bool reset;         /* hmi.reset: a TANK_CONTROLLER_CMD RESET */
+    } hmi;
+    struct {
+        double stall_s; /* inject.stall: the process stops for this long of wall clock */
+    } inject;
 } controller_config_t;
 
 typedef enum {

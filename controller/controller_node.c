@@ -333,7 +333,47 @@ void controller_node_lcm_command(controller_node_t *self, const tankhil_controll
                         controller_outcome(st, &done, &err));
 }
 
+void controller_node_on_bus_error(controller_node_t *self, const can_bus_event_t *event)
+{
+    supervisor_warn(&self->ctrl.sup, CTRL_FAULT_BUS_ERROR);
+    char text[128];
+    can_bus_event_describe(event, text, sizeof text);
+    controller_node_log(self, "t=%.3f s: CAN error frame: %s", controller_node_seconds(self->now_us), text);
+}
+
+double controller_node_take_stall(controller_node_t *self)
+{
+    const double s = self->stall_s;
+    self->stall_s = 0.0;
+    return s;
+}
+
 /* ---- the period ---- */
+
+/* hmi.* and inject.* events are actions of the process, not controller settings: an HMI command goes the
+ * way of one received over LCM, a stall is left for main.c. True when ev was one of them. */
+static bool controller_node_action_event(controller_node_t *self, const tank_config_event_t *ev)
+{
+    if (tank_config_key_is(ev->key, "hmi", "setpoint") || tank_config_key_is(ev->key, "hmi", "reset")) {
+        const bool reset = tank_config_key_is(ev->key, "hmi", "reset");
+        if (reset && !ev->value.b) {
+            return true;
+        }
+        const tankhil_controller_command_t msg = {
+            .command = reset ? TANKHIL_CONTROLLER_COMMAND_T_RESET : TANKHIL_CONTROLLER_COMMAND_T_SET_SETPOINT,
+            .setpoint_cm = reset ? 0.0 : ev->value.d,
+        };
+        controller_node_lcm_command(self, &msg);
+        return true;
+    }
+    if (tank_config_key_is(ev->key, "inject", "stall")) {
+        self->stall_s = ev->value.d;
+        controller_node_log(self, "t=%.3f s: event line %u: stalling %.3f s of wall clock",
+                            controller_node_seconds(self->now_us), ev->line, ev->value.d);
+        return true;
+    }
+    return false;
+}
 
 static void controller_node_apply_events(controller_node_t *self, uint64_t t_us)
 {
@@ -342,6 +382,9 @@ static void controller_node_apply_events(controller_node_t *self, uint64_t t_us)
     }
     const tank_config_event_t *ev;
     while ((ev = tank_config_events_due(self->events, t_us)) != NULL) {
+        if (controller_node_action_event(self, ev)) {
+            continue;
+        }
         /* Refused or not, the outcome is the log line. */
         controller_report_t done;
         tank_error_t err;

@@ -136,6 +136,7 @@ typedef struct {
     supervisor_state_t last_state; /* for the change log */
     uint32_t last_trips;
     uint32_t last_tune_ends; /* relay tests whose end was logged */
+    double stall_s;          /* inject.stall requested and not yet taken by main.c */
 } controller_node_t;
 
 /* Checks and copies the configuration, initialises the controller and the receiver. On
@@ -170,6 +171,14 @@ void controller_node_woke(controller_node_t *self);
  * (levels, pump feedback, heartbeats, bad frames of supervised streams) or carried out (SETPOINT_CMD,
  * CTRL_CMD: logged with the outcome; EMCY: logged when its verdict is INITIAL or OK). */
 void controller_node_on_frame(controller_node_t *self, const struct can_frame *frame);
+
+/* A CAN error frame was received (error class and details in event): warning CTRL_FAULT_BUS_ERROR in the
+ * next period's fault bits, and a log line. */
+void controller_node_on_bus_error(controller_node_t *self, const can_bus_event_t *event);
+
+/* The wall-clock stall an inject.stall event asked for (s, 0 if none), cleared by the call: main.c stops
+ * the process for that long right after the period. */
+double controller_node_take_stall(controller_node_t *self);
 
 /* One TANK_CONTROLLER_CMD message (SET_SETPOINT, RESET, SET_ALGORITHM; others are refused), logged. */
 void controller_node_lcm_command(controller_node_t *self, const tankhil_controller_command_t *msg);

@@ -18,6 +18,7 @@
 #include <stdlib.h>
 #include <string.h>
 #include <sys/mman.h>
+#include <time.h>
 #include <unistd.h>
 
 #include "can_bus.h"
@@ -170,9 +171,7 @@ static bool drain_bus(app_t *app)
         } else if (st == CAN_BUS_EVENT) {
             can_bus_event_t ev;
             if (can_bus_event_from_frame(&frame, &ev)) {
-                char text[128];
-                can_bus_event_describe(&ev, text, sizeof text);
-                fprintf(stderr, PROG ": CAN error on %s: %s\n", app->bus.ifname, text);
+                controller_node_on_bus_error(app->node, &ev);
             }
         } else {
             fprintf(stderr, PROG ": CAN receive on %s failed: %s (%s)\n", app->bus.ifname,
@@ -222,6 +221,15 @@ static bool poll_once(app_t *app, int timer_fd, int timeout_ms)
     return true;
 }
 
+/* inject.stall: the whole process stops for stall_s of wall clock, as SIGSTOP/SIGCONT would stop it, but
+ * at an exact controller time. A stop signal ends the stall early. */
+static void stall(double stall_s)
+{
+    struct timespec left = {.tv_sec = (time_t)stall_s, .tv_nsec = (long)((stall_s - floor(stall_s)) * 1e9)};
+    while (!tank_cli_stop_requested() && nanosleep(&left, &left) != 0 && errno == EINTR) {
+    }
+}
+
 static int run(app_t *app, bool lockstep)
 {
     int timer_fd = -1;
@@ -237,6 +245,10 @@ static int run(app_t *app, bool lockstep)
         if (controller_node_period(app->node) != CONTROLLER_NODE_OK) {
             rc = 1;
             break;
+        }
+        const double stall_s = controller_node_take_stall(app->node);
+        if (stall_s > 0.0) {
+            stall(stall_s);
         }
         ready = false;
         while (!tank_cli_stop_requested() && rc == 0) {

@@ -89,6 +89,8 @@ typedef enum {
 #define CTRL_FAULT_LOCKSTEP_TIMEOUT CTRL_FAULT_BIT_(LOCKSTEP_TIMEOUT)
 /* a frame could not be sent this period */
 #define CTRL_FAULT_TX_ERROR CTRL_FAULT_BIT_(TX_ERROR)
+/* a CAN error frame (bus error, error passive, bus-off, ...) was received this period */
+#define CTRL_FAULT_BUS_ERROR CTRL_FAULT_BIT_(BUS_ERROR)
 #define CTRL_FAULT_TRIP_MASK CTRL_FAULT_BIT_(TRIP_MASK)
 
 typedef enum {

@@ -47,19 +47,25 @@ static double level_sensor_uniform(level_sensor_rng_t *rng)
     return (double)(level_sensor_rng_next(rng) >> 11) * 0x1.0p-53;
 }
 
-static double level_sensor_gaussian(level_sensor_t *self)
+/* Box-Muller on one stream; the second normal of each pair waits in *spare. */
+static double level_sensor_normal(level_sensor_rng_t *rng, bool *have_spare, double *spare)
 {
-    if (self->have_spare) {
-        self->have_spare = false;
-        return self->spare;
+    if (*have_spare) {
+        *have_spare = false;
+        return *spare;
     }
     /* 1 - u is in (0, 1], so the logarithm is finite. */
-    const double u1 = 1.0 - level_sensor_uniform(&self->noise_rng);
-    const double u2 = level_sensor_uniform(&self->noise_rng);
+    const double u1 = 1.0 - level_sensor_uniform(rng);
+    const double u2 = level_sensor_uniform(rng);
     const double r = sqrt(-2.0 * log(u1));
-    self->spare = r * sin(level_sensor_two_pi * u2);
-    self->have_spare = true;
+    *spare = r * sin(level_sensor_two_pi * u2);
+    *have_spare = true;
     return r * cos(level_sensor_two_pi * u2);
+}
+
+static double level_sensor_gaussian(level_sensor_t *self)
+{
+    return level_sensor_normal(&self->noise_rng, &self->have_spare, &self->spare);
 }
 
 level_sensor_status_t level_sensor_init(level_sensor_t *self, const level_sensor_config_t *cfg)
@@ -99,6 +105,7 @@ level_sensor_status_t level_sensor_init(level_sensor_t *self, const level_sensor
     /* Two independent streams: the noise sequence does not depend on whether spikes are being drawn. */
     level_sensor_rng_seed(&self->noise_rng, cfg->seed);
     level_sensor_rng_seed(&self->spike_rng, cfg->seed ^ 0x5DEECE66DA3B1F27ull);
+    level_sensor_rng_seed(&self->burst_rng, cfg->seed ^ 0x2545F4914F6CDD1Dull);
     return LEVEL_SENSOR_OK;
 }
 
@@ -113,6 +120,12 @@ level_sensor_status_t level_sensor_set_fault(level_sensor_t *self, level_sensor_
     case LEVEL_SENSOR_FAULT_DRIFT:
     case LEVEL_SENSOR_FAULT_BAD_CRC:
     case LEVEL_SENSOR_FAULT_WRONG_COUNTER:
+    case LEVEL_SENSOR_FAULT_FAIL_LOW:
+    case LEVEL_SENSOR_FAULT_FAIL_HIGH:
+    case LEVEL_SENSOR_FAULT_NOISE:
+    case LEVEL_SENSOR_FAULT_DELAY:
+    case LEVEL_SENSOR_FAULT_OFFSET:
+    case LEVEL_SENSOR_FAULT_GAIN:
         break;
     default:
         return LEVEL_SENSOR_ERR_FAULT;
@@ -141,6 +154,12 @@ level_sensor_fault_t level_sensor_fault(const level_sensor_t *self)
     return self->fault;
 }
 
+bool level_sensor_reported(level_sensor_fault_t fault)
+{
+    return fault != LEVEL_SENSOR_FAULT_NONE && fault != LEVEL_SENSOR_FAULT_DROPOUT &&
+           fault != LEVEL_SENSOR_FAULT_FAIL_LOW && fault != LEVEL_SENSOR_FAULT_FAIL_HIGH;
+}
+
 static double level_sensor_history_at(const level_sensor_t *self, uint32_t back)
 {
     /* Before the history is long enough the oldest level stands in (the delay line starts full of it). */
@@ -150,10 +169,15 @@ static double level_sensor_history_at(const level_sensor_t *self, uint32_t back)
     return self->history[(self->head + LEVEL_SENSOR_HISTORY_LEN - back) % LEVEL_SENSOR_HISTORY_LEN];
 }
 
-static double level_sensor_delayed(const level_sensor_t *self)
+/* The true level delay_steps plant samples ago (at most the history's length). */
+static double level_sensor_delayed(const level_sensor_t *self, double delay_steps)
 {
-    const double whole = floor(self->delay_steps);
-    const double frac = self->delay_steps - whole;
+    const double longest = (double)(LEVEL_SENSOR_HISTORY_LEN - 2u);
+    if (delay_steps > longest) {
+        delay_steps = longest;
+    }
+    const double whole = floor(delay_steps);
+    const double frac = delay_steps - whole;
     const uint32_t back = (uint32_t)whole;
     const double newer = level_sensor_history_at(self, back);
     if (frac <= 0.0) { /* frac is in [0, 1): a whole number of steps needs no interpolation */
@@ -180,7 +204,14 @@ void level_sensor_step(level_sensor_t *self, uint64_t now_us, double true_level_
     }
 
     const level_sensor_config_t *cfg = &self->cfg;
-    double y = cfg->gain * level_sensor_delayed(self) + cfg->offset_cm +
+    double delay_steps = self->delay_steps;
+    double gain = cfg->gain;
+    if (self->fault == LEVEL_SENSOR_FAULT_DELAY && self->fault_magnitude > 0.0) {
+        delay_steps += self->fault_magnitude / cfg->step_s;
+    } else if (self->fault == LEVEL_SENSOR_FAULT_GAIN) {
+        gain *= self->fault_magnitude;
+    }
+    double y = gain * level_sensor_delayed(self, delay_steps) + cfg->offset_cm +
                cfg->noise_std_cm * level_sensor_gaussian(self);
     /* The spike stream is advanced on every sample so spikes stay where they were if faults are reordered. */
     const double spike_draw = level_sensor_uniform(&self->spike_rng);
@@ -213,6 +244,22 @@ void level_sensor_step(level_sensor_t *self, uint64_t now_us, double true_level_
             self->counter_jump_next ? LEVEL_SENSOR_COUNTER_JUMP_AHEAD : LEVEL_SENSOR_COUNTER_REPEAT;
         self->counter_jump_next = !self->counter_jump_next;
         break;
+    case LEVEL_SENSOR_FAULT_NOISE:
+        y += self->fault_magnitude *
+             level_sensor_normal(&self->burst_rng, &self->burst_have_spare, &self->burst_spare);
+        break;
+    case LEVEL_SENSOR_FAULT_OFFSET:
+        y += self->fault_magnitude;
+        break;
+    case LEVEL_SENSOR_FAULT_FAIL_LOW:
+        /* Below the span: the clamp below sets under_range, as for a real loop at 0 mA. */
+        y = cfg->range_min_cm - 1.0;
+        break;
+    case LEVEL_SENSOR_FAULT_FAIL_HIGH:
+        y = cfg->range_max_cm + 1.0;
+        break;
+    case LEVEL_SENSOR_FAULT_DELAY:
+    case LEVEL_SENSOR_FAULT_GAIN:
     case LEVEL_SENSOR_FAULT_NONE:
         break;
     }
@@ -251,6 +298,18 @@ const char *level_sensor_fault_name(level_sensor_fault_t fault)
         return "bad_crc";
     case LEVEL_SENSOR_FAULT_WRONG_COUNTER:
         return "wrong_counter";
+    case LEVEL_SENSOR_FAULT_FAIL_LOW:
+        return "fail_low";
+    case LEVEL_SENSOR_FAULT_FAIL_HIGH:
+        return "fail_high";
+    case LEVEL_SENSOR_FAULT_NOISE:
+        return "noise";
+    case LEVEL_SENSOR_FAULT_DELAY:
+        return "delay";
+    case LEVEL_SENSOR_FAULT_OFFSET:
+        return "offset";
+    case LEVEL_SENSOR_FAULT_GAIN:
+        return "gain";
     }
     return NULL;
 }

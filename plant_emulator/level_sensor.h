@@ -24,6 +24,16 @@
  *   BAD_CRC        readings are normal; every frame must be sent with a corrupted CRC byte.
  *   WRONG_COUNTER  readings are normal; the alive counter alternates between a repeat of the previous
  *                  counter and a jump (skipping LEVEL_SENSOR_COUNTER_JUMP - 1 values).
+ *   FAIL_LOW       the reading is range_min_cm with under_range set (a broken 4-20 mA loop reads 0 mA).
+ *   FAIL_HIGH      the reading is range_max_cm with over_range set (a loop shorted to the supply).
+ *   NOISE          extra Gaussian noise of standard deviation fault_magnitude cm (a noise burst; its own
+ *                  PRNG stream, so the nominal noise sequence does not depend on it).
+ *   DELAY          fault_magnitude s of extra transport delay (negative counts as 0; limited by the
+ *                  history like delay_s).
+ *   OFFSET         fault_magnitude cm is added (an offset error appearing at run time).
+ *   GAIN           the level term is multiplied by fault_magnitude (0.8: the sensor reads 20 % low).
+ * FAIL_LOW and FAIL_HIGH are failures of the loop, not of the sensor's electronics: level_sensor_reported()
+ * says which faults a self-diagnosing sensor can announce.
  * The sensor only flags what the node must do to the frame (corrupt_crc, counter); the node applies it.
  *
  * Pure and deterministic: no allocation, no I/O, no global state. Two sensors with the same configuration
@@ -48,6 +58,12 @@ typedef enum {
     LEVEL_SENSOR_FAULT_DRIFT = 4,
     LEVEL_SENSOR_FAULT_BAD_CRC = 5,
     LEVEL_SENSOR_FAULT_WRONG_COUNTER = 6,
+    LEVEL_SENSOR_FAULT_FAIL_LOW = 7,
+    LEVEL_SENSOR_FAULT_FAIL_HIGH = 8,
+    LEVEL_SENSOR_FAULT_NOISE = 9,
+    LEVEL_SENSOR_FAULT_DELAY = 10,
+    LEVEL_SENSOR_FAULT_OFFSET = 11,
+    LEVEL_SENSOR_FAULT_GAIN = 12,
 } level_sensor_fault_t;
 
 /* What the node does to the alive counter of this sample's frame. */
@@ -110,10 +126,13 @@ typedef struct {
     uint32_t filled;                          /* entries written, saturates at LEVEL_SENSOR_HISTORY_LEN */
     level_sensor_rng_t noise_rng;
     level_sensor_rng_t spike_rng;
+    level_sensor_rng_t burst_rng; /* NOISE fault only */
+    bool burst_have_spare;
+    double burst_spare;
     bool have_spare; /* Box-Muller yields two normals; the second is kept for the next sample */
     double spare;
     level_sensor_fault_t fault;
-    double fault_magnitude; /* cm (spike) or cm/s (drift) */
+    double fault_magnitude; /* cm (spike, noise, offset), cm/s (drift), s (delay) or a factor (gain) */
     uint64_t fault_start_us;
     bool spike_pending;     /* the first sample of a SPIKE fault always spikes */
     bool counter_jump_next; /* WRONG_COUNTER alternates repeat / jump */
@@ -131,10 +150,15 @@ level_sensor_status_t level_sensor_init(level_sensor_t *self, const level_sensor
 level_sensor_status_t level_sensor_set_fault(level_sensor_t *self, level_sensor_fault_t fault,
                                              uint64_t now_us);
 
-/* Fault magnitude: cm for SPIKE, cm/s for DRIFT (ignored by the others). Takes effect at the next sample. */
+/* Fault magnitude: cm for SPIKE, NOISE (standard deviation) and OFFSET, cm/s for DRIFT, s for DELAY, a
+ * factor for GAIN (ignored by the others). Takes effect at the next sample. */
 level_sensor_status_t level_sensor_set_fault_magnitude(level_sensor_t *self, double magnitude);
 
 level_sensor_fault_t level_sensor_fault(const level_sensor_t *self);
+
+/* True for the faults a self-diagnosing sensor announces (every one except DROPOUT, FAIL_LOW and
+ * FAIL_HIGH: a silent node and a broken loop are only seen from outside). */
+bool level_sensor_reported(level_sensor_fault_t fault);
 
 /* Records true_level_cm at plant time now_us and fills *out. Must be called once per plant step, at
  * now_us = k * step_s (the delay is counted in calls). */

@@ -30,6 +30,8 @@
 #define PLANT_EXIT_OK 0
 #define PLANT_EXIT_RUNTIME 1
 #define PLANT_EXIT_USAGE 2
+/* run.die: the status a shell reports for a process killed by SIGKILL (128 + 9). */
+#define PLANT_EXIT_DIED 137
 #define PLANT_MAX_EVENTS 4096
 /* LCM channels (docs/contracts.md). */
 
@@ -483,6 +485,13 @@ static int plant_loop(plant_io_t *io, plant_runner_t *runner, bool lockstep)
             }
             st = plant_runner_poll(runner, &run_err);
         }
+    }
+    if (st == PLANT_RUNNER_DIED) {
+        /* An emulated SIGKILL: no pump-off, no summary, no LCM flush, nothing closed; stderr is unbuffered,
+         * so this one line still reaches plant.log. */
+        fprintf(stderr, "tank-plant: %s: dying at once as if killed (exit status %d)\n", run_err.message,
+                PLANT_EXIT_DIED);
+        _exit(PLANT_EXIT_DIED);
     }
     if (st != PLANT_RUNNER_OK) {
         fprintf(stderr, "tank-plant: %s\n", run_err.message);

@@ -8,9 +8,12 @@
 
 static const char *const plant_config_model_names[] = {"nonlinear", "linear", NULL};
 static const char *const plant_config_integrator_names[] = {"bdf", "adams", NULL};
-static const char *const plant_config_sensor_fault_names[] = {"none",  "stuck",   "dropout",       "spike",
-                                                              "drift", "bad_crc", "wrong_counter", NULL};
-static const char *const plant_config_pump_fault_names[] = {"none", "stuck", "dead", NULL};
+/* In the order of level_sensor_fault_t and pump_node_fault_t (the index is the code). */
+static const char *const plant_config_sensor_fault_names[] = {
+    "none",     "stuck",     "dropout", "spike", "drift",  "bad_crc", "wrong_counter",
+    "fail_low", "fail_high", "noise",   "delay", "offset", "gain",    NULL};
+static const char *const plant_config_pump_fault_names[] = {"none",    "stuck",    "dead",
+                                                            "runaway", "reversed", NULL};
 static const char *const plant_config_time_names[] = {"realtime", "scaled", "lockstep", NULL};
 
 #define PC_DOUBLE(sec, k, member, lo, hi, u, def, rt, text)                                                  \
@@ -51,8 +54,10 @@ static const char *const plant_config_time_names[] = {"realtime", "scaled", "loc
                   "per-sample probability of a spike while fault = spike (the first sample always spikes)"), \
         PC_ENUM(sec, "fault", m.fault, plant_config_sensor_fault_names, "none", true,                        \
                 "injected fault (docs/plant.md)"),                                                           \
-        PC_DOUBLE(sec, "fault_magnitude", m.fault_magnitude, -50.0, 50.0, "cm or cm/s", "1", true,           \
-                  "spike height (cm) or drift rate (cm/s)"),                                                 \
+        PC_DOUBLE(sec, "fault_magnitude", m.fault_magnitude, -50.0, 50.0, "cm, cm/s, s or factor", "1",      \
+                  true,                                                                                      \
+                  "spike height, noise standard deviation or offset (cm), drift rate (cm/s), extra delay "   \
+                  "(s), gain factor"),                                                                       \
         PC_BOOL(                                                                                             \
             sec, "fault_reported", m.fault_reported, "true",                                                 \
             "true: the sensor's self-diagnosis announces an injected fault (SensorFault, heartbeat fault "   \
@@ -122,7 +127,10 @@ static const tank_config_key_t plant_config_keys[] = {
     PC_DOUBLE("pump", "watchdog", pump.watchdog_s, 0.001, 60.0, "s", "0.5", false,
               "drive watchdog: flow command 0 when no valid PUMP_CMD arrived for this long"),
     PC_ENUM("pump", "fault", pump.fault, plant_config_pump_fault_names, "none", true,
-            "injected fault: stuck holds the flow, dead gives 0 flow while reporting running"),
+            "injected fault: stuck holds the flow, dead gives 0 flow while reporting running, runaway "
+            "delivers pump.fault_magnitude above the command, reversed pumps the command out of tank 1"),
+    PC_DOUBLE("pump", "fault_magnitude", pump.fault_magnitude_cm3s, 0.0, 300.0, "cm^3/s", "50", true,
+              "runaway: flow delivered above the command (limited to model.qmax)"),
     PC_BOOL("pump", "fault_reported", pump.fault_reported, "false",
             "true: the drive announces an injected fault (State FAULT, heartbeat fault flag, EMCY); false "
             "(stuck and "
@@ -141,6 +149,14 @@ static const tank_config_key_t plant_config_keys[] = {
               "disturbance flow into tank 1 (negative: out)"),
     PC_DOUBLE("disturbance", "qd2", disturbance.qd2_cm3s, -300.0, 300.0, "cm^3/s", "0", true,
               "disturbance flow into tank 2 (negative: out)"),
+    PC_DOUBLE("leak", "a1", leak.a1, 0.0, 1000.0, "cm^(5/2)/s", "0", true,
+              "leak of tank 1: a hole at its bottom, outflow leak.a1 * sqrt(H1) to the reservoir (the "
+              "orifice law of the outlets; 0: none)"),
+    PC_DOUBLE("leak", "a2", leak.a2, 0.0, 1000.0, "cm^(5/2)/s", "0", true,
+              "leak of tank 2: outflow leak.a2 * sqrt(H2) to the reservoir"),
+    PC_DOUBLE("bus", "loss", bus.loss, 0.0, 1.0, "", "0", true,
+              "probability that a frame the plant sends is lost on the wire (each frame drawn on its own, "
+              "seeded by run.seed; the sender's E2E counter still advances)"),
 
     PC_ENUM("time", "mode", time.mode, plant_config_time_names, "realtime", false,
             "realtime: paced by the clock; scaled: time.scale times faster; lockstep: one period per SYNC"),
@@ -159,6 +175,15 @@ static const tank_config_key_t plant_config_keys[] = {
      .default_text = "1",
      .help = "seed of the sensors' noise and spike generators (same seed: same run)",
      TANK_CONFIG_FIELD(plant_config_t, run.seed)},
+    {.section = "run",
+     .key = "die",
+     .type = TANK_CONFIG_BOOL,
+     .unit = "",
+     .default_text = "false",
+     .runtime = true,
+     .help = "events file: 'true' kills the plant at that instant as SIGKILL would (no further frame, the "
+             "pump is not switched off, exit status 137), in the plant's own time",
+     TANK_CONFIG_FIELD(plant_config_t, run.die)},
 
     {.section = "lcm",
      .key = "url",

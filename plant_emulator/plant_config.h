@@ -38,7 +38,7 @@ typedef struct {
     double range_max_cm;
     double spike_probability;
     int fault;              /* level_sensor_fault_t */
-    double fault_magnitude; /* cm (spike) or cm/s (drift) */
+    double fault_magnitude; /* cm (spike, noise, offset), cm/s (drift), s (delay), factor (gain) */
     bool fault_reported;    /* self-diagnosis announces the fault (SensorFault bit, heartbeat, EMCY) */
 } plant_sensor_keys_t;
 
@@ -65,7 +65,8 @@ typedef struct {
     } linear;
     struct {
         double watchdog_s;
-        int fault; /* pump_node_fault_t */
+        int fault;                   /* pump_node_fault_t */
+        double fault_magnitude_cm3s; /* runaway: flow above the command */
         bool fault_reported;
     } pump;
     plant_sensor_keys_t level1;
@@ -78,6 +79,12 @@ typedef struct {
         double qd1_cm3s, qd2_cm3s;
     } disturbance;
     struct {
+        double a1, a2; /* leak coefficients, cm^(5/2)/s: outflow a * sqrt(H) */
+    } leak;
+    struct {
+        double loss; /* probability of losing each frame sent, [0, 1] */
+    } bus;
+    struct {
         int mode; /* plant_time_mode_t */
         double period_s;
         double scale;
@@ -85,6 +92,7 @@ typedef struct {
     } time;
     struct {
         int64_t seed;
+        bool die; /* events: the process dies at once (emulated SIGKILL) */
     } run;
     struct {
         char url[256];

@@ -27,6 +27,16 @@ static double plant_runner_clamp(double x, double lo, double hi)
     return fmin(fmax(x, lo), hi);
 }
 
+/* Uniform in [0, 1) from a splitmix64 sequence: enough for independent per-frame loss draws. */
+static double plant_runner_loss_draw(uint64_t *x)
+{
+    uint64_t z = (*x += 0x9E3779B97F4A7C15ull);
+    z = (z ^ (z >> 30)) * 0xBF58476D1CE4E5B9ull;
+    z = (z ^ (z >> 27)) * 0x94D049BB133111EBull;
+    z ^= z >> 31;
+    return (double)(z >> 11) * 0x1.0p-53;
+}
+
 static plant_runner_status_t plant_runner_stop(plant_runner_t *self, plant_runner_status_t status)
 {
     self->stopped = true;
@@ -68,6 +78,11 @@ static plant_runner_status_t plant_runner_send(plant_runner_t *self, const rig_m
     }
     if (corrupt_crc) {
         frame.data[0] ^= 0xA5u;
+    }
+    /* A frame lost on the wire: the sender's counter has advanced, the receivers see a gap. */
+    if (self->cfg.bus.loss > 0.0 && plant_runner_loss_draw(&self->loss_rng) < self->cfg.bus.loss) {
+        ++self->stats.frames_lost;
+        return PLANT_RUNNER_OK;
     }
     switch (self->bus.send(self->bus.user, &frame)) {
     case PLANT_BUS_SENT:
@@ -124,7 +139,7 @@ static uint16_t plant_runner_node_fault(const plant_runner_t *self, unsigned nod
     }
     const plant_sensor_keys_t *keys = plant_config_sensor_keys(&self->cfg, node - 1u);
     const level_sensor_fault_t fault = level_sensor_fault(&self->sensors[node - 1u]);
-    if (keys->fault_reported && fault != LEVEL_SENSOR_FAULT_NONE && fault != LEVEL_SENSOR_FAULT_DROPOUT) {
+    if (keys->fault_reported && level_sensor_reported(fault)) {
         *info = (uint32_t)fault;
         return RIG_EMCY_SENSOR;
     }
@@ -153,7 +168,9 @@ static plant_runner_status_t plant_runner_model_failed(plant_runner_t *self, tan
 /* Brings the libraries in line with the run-time keys of cfg after events changed them. */
 static plant_runner_status_t plant_runner_sync_runtime(plant_runner_t *self, tank_error_t *err)
 {
-    const double a[3] = {self->cfg.model.a1, self->cfg.model.a2, self->cfg.model.a3};
+    /* A leak is a second hole beside the outlet: the coefficients add (a + 0 is a, bit for bit). */
+    const double a[3] = {self->cfg.model.a1 + self->cfg.leak.a1, self->cfg.model.a2 + self->cfg.leak.a2,
+                         self->cfg.model.a3};
     if (memcmp(a, self->model_a, sizeof(a)) != 0) {
         tank_error_t model_err;
         const tank_model_status_t st =
@@ -177,8 +194,10 @@ static plant_runner_status_t plant_runner_sync_runtime(plant_runner_t *self, tan
             return plant_runner_stop(self, PLANT_RUNNER_ERR_CONFIG);
         }
     }
-    const pump_node_status_t pst =
-        pump_node_set_fault(&self->pump, (pump_node_fault_t)self->cfg.pump.fault, self->state.qp_cm3s);
+    pump_node_status_t pst = pump_node_set_fault_magnitude(&self->pump, self->cfg.pump.fault_magnitude_cm3s);
+    if (pst == PUMP_NODE_OK) {
+        pst = pump_node_set_fault(&self->pump, (pump_node_fault_t)self->cfg.pump.fault, self->state.qp_cm3s);
+    }
     if (pst != PUMP_NODE_OK) {
         tank_error_set(err, "pump: fault %d refused: %s", self->cfg.pump.fault, pump_node_strerror(pst));
         return plant_runner_stop(self, PLANT_RUNNER_ERR_CONFIG);
@@ -310,6 +329,11 @@ static plant_runner_status_t plant_runner_instant(plant_runner_t *self, tank_err
             ++self->stats.events_applied;
             any = true;
         }
+        if (self->cfg.run.die) {
+            /* As SIGKILL: nothing more goes out, not even this instant's frames or truth. */
+            tank_error_set(err, "run.die at t = %.6f s", (double)self->t_us * 1e-6);
+            return plant_runner_stop(self, PLANT_RUNNER_DIED);
+        }
         if (any) {
             const plant_runner_status_t st = plant_runner_sync_runtime(self, err);
             if (st != PLANT_RUNNER_OK) {
@@ -353,8 +377,12 @@ static plant_runner_status_t plant_runner_advance(plant_runner_t *self, tank_err
 {
     tank_error_t model_err;
     const double qc = pump_node_qc(&self->pump);
-    const double qd1 = self->cfg.disturbance.qd1_cm3s;
+    double qd1 = self->cfg.disturbance.qd1_cm3s;
     const double qd2 = self->cfg.disturbance.qd2_cm3s;
+    const double reverse = pump_node_reverse_cm3s(&self->pump);
+    if (reverse > 0.0) {
+        qd1 -= reverse;
+    }
     if (plant_runner_changed(qc, self->model_qc) || plant_runner_changed(qd1, self->model_qd1) ||
         plant_runner_changed(qd2, self->model_qd2)) {
         const tank_model_status_t st = tank_model_set_inputs(&self->model, qc, qd1, qd2, &model_err);
@@ -421,6 +449,7 @@ plant_runner_status_t plant_runner_init(plant_runner_t *self, const plant_runner
     self->clock = cfg->clock;
     self->events = cfg->events;
     snprintf(self->node_name, sizeof(self->node_name), "PLANT");
+    self->loss_rng = (uint64_t)self->cfg.run.seed ^ 0xD1B54A32D192ED03ull;
     if (self->bus.send == NULL) {
         return plant_runner_config_error(err, "bus", "no send function");
     }

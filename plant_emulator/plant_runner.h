@@ -23,6 +23,12 @@
  * repeats and counter jumps do not) and reach the drive only while it is OPERATIONAL. Frames are
  * timestamped with plant time, so E2E timeouts are in plant time too.
  *
+ * Injected faults beyond the libraries': leak.a1/a2 add a leak coefficient to the model's outlet a1/a2 (so
+ * a leak is an outflow leak * sqrt(H); 0 leaves the coefficients bit-identical); a REVERSED pump's flow is
+ * an extra outflow of tank 1 (entered with the tank-1 disturbance, so an empty tank gives nothing);
+ * bus.loss drops each frame sent with that probability; run.die stops the runner before the instant's
+ * frames (PLANT_RUNNER_DIED).
+ *
  * A CVODE failure stops the runner: EMCY_PUMP (SOFTWARE, CRITICAL, info = tank_model status) goes out, the
  * truth of the instant reached is published and every later call returns PLANT_RUNNER_ERR_MODEL;
  * the err of the call that failed says what happened (main exits 1).
@@ -97,6 +103,8 @@ typedef enum {
     PLANT_RUNNER_ERR_MODEL,  /* the model failed (CVODE): the runner has stopped */
     PLANT_RUNNER_ERR_BUS,    /* the bus failed to send: the runner has stopped */
     PLANT_RUNNER_ERR_STATE,  /* call not valid in this time mode or before plant_runner_start */
+    PLANT_RUNNER_DIED,       /* a run.die event: the runner stopped before sending anything at that instant;
+                                main.c exits at once as a killed process would */
 } plant_runner_status_t;
 
 typedef struct {
@@ -122,6 +130,7 @@ typedef struct {
     uint64_t commands_invalid; /* PUMP_CMD frames rejected (decode, E2E, not operational) */
     uint64_t frames_sent;
     uint64_t frames_dropped;
+    uint64_t frames_lost; /* bus.loss: encoded but never put on the bus */
     uint64_t events_applied;
     uint64_t overruns;    /* realtime/scaled: ticks at least one period late */
     uint64_t rx_rejected; /* frames rig_rx refused (unknown, unsubscribed, bad DLC, ...) */
@@ -152,6 +161,7 @@ typedef struct {
     /* Inputs and coefficients last given to the model, to call it only on change. */
     double model_qc, model_qd1, model_qd2;
     double model_a[3];
+    uint64_t loss_rng; /* splitmix64 state of the bus.loss draws (advanced only while bus.loss > 0) */
     uint64_t next_stats_us;
     plant_runner_stats_t stats;
     tankhil_bus_stream_t stream_msgs[PLANT_RUNNER_STATS_STREAMS];

@@ -58,6 +58,8 @@ pump_node_status_t pump_node_set_fault(pump_node_t *self, pump_node_fault_t faul
     case PUMP_NODE_FAULT_NONE:
     case PUMP_NODE_FAULT_STUCK:
     case PUMP_NODE_FAULT_DEAD:
+    case PUMP_NODE_FAULT_RUNAWAY:
+    case PUMP_NODE_FAULT_REVERSED:
         break;
     default:
         return PUMP_NODE_ERR_FAULT;
@@ -78,13 +80,32 @@ static bool pump_node_following(const pump_node_t *self)
     return self->cmd_enable && self->cmd_mode == PUMP_NODE_MODE_AUTO && !self->tripped;
 }
 
+pump_node_status_t pump_node_set_fault_magnitude(pump_node_t *self, double magnitude_cm3s)
+{
+    if (!(isfinite(magnitude_cm3s) && magnitude_cm3s >= 0.0)) {
+        return PUMP_NODE_ERR_FAULT;
+    }
+    self->fault_magnitude_cm3s = magnitude_cm3s;
+    return PUMP_NODE_OK;
+}
+
+double pump_node_reverse_cm3s(const pump_node_t *self)
+{
+    return self->fault == PUMP_NODE_FAULT_REVERSED && pump_node_following(self) ? self->cmd_flow_cm3s : 0.0;
+}
+
 double pump_node_qc(const pump_node_t *self)
 {
     switch (self->fault) {
     case PUMP_NODE_FAULT_STUCK:
         return self->stuck_flow_cm3s;
     case PUMP_NODE_FAULT_DEAD:
+    case PUMP_NODE_FAULT_REVERSED:
         return 0.0;
+    case PUMP_NODE_FAULT_RUNAWAY:
+        return pump_node_following(self)
+                   ? fmin(self->cmd_flow_cm3s + self->fault_magnitude_cm3s, self->cfg.qmax_cm3s)
+                   : 0.0;
     case PUMP_NODE_FAULT_NONE:
         break;
     }
@@ -103,6 +124,8 @@ void pump_node_feedback(const pump_node_t *self, double actual_flow_cm3s, pump_n
         out->running = self->stuck_flow_cm3s > 0.0;
         break;
     case PUMP_NODE_FAULT_DEAD:
+    case PUMP_NODE_FAULT_RUNAWAY:
+    case PUMP_NODE_FAULT_REVERSED:
     case PUMP_NODE_FAULT_NONE:
         out->running = out->enabled && self->cmd_flow_cm3s > 0.0;
         break;
@@ -118,6 +141,10 @@ const char *pump_node_fault_name(pump_node_fault_t fault)
         return "stuck";
     case PUMP_NODE_FAULT_DEAD:
         return "dead";
+    case PUMP_NODE_FAULT_RUNAWAY:
+        return "runaway";
+    case PUMP_NODE_FAULT_REVERSED:
+        return "reversed";
     }
     return NULL;
 }

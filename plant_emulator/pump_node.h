@@ -19,6 +19,13 @@
  *          commanded and even after a watchdog trip; it reports what the flow meter measures.
  *   DEAD   the motor delivers nothing (Qc = 0) while the status keeps reporting running/enabled as if it
  *          followed the command.
+ *   RUNAWAY  the drive delivers fault_magnitude cm^3/s more than commanded (Qc = min(cmd + X, qmax)) while it
+ *          follows; disabling it, mode SAFE and the watchdog still stop it (its enable is a safe torque off
+ *          input, not part of the faulty speed loop).
+ *   REVERSED the drive is wired the wrong way: the impeller turns backwards and pumps the commanded flow out
+ *          of tank 1 back to the reservoir. Qc = 0 for the actuator model and pump_node_reverse_cm3s() gives
+ *          the flow drawn from tank 1 (the caller enters it as an outflow of tank 1); the flow meter sees no
+ *          forward flow.
  * Whether the drive's self-diagnosis announces a fault (fault bit, heartbeat fault flag, EMCY) is the
  * caller's choice (pump.fault_reported); this module only keeps the fault.
  *
@@ -34,6 +41,8 @@ typedef enum {
     PUMP_NODE_FAULT_NONE = 0,
     PUMP_NODE_FAULT_STUCK = 1,
     PUMP_NODE_FAULT_DEAD = 2,
+    PUMP_NODE_FAULT_RUNAWAY = 3,
+    PUMP_NODE_FAULT_REVERSED = 4,
 } pump_node_fault_t;
 
 typedef enum {
@@ -77,8 +86,9 @@ typedef struct {
     bool clear_pending; /* a command after a trip: report WATCHDOG_CLEAR at the next update */
     pump_node_fault_t fault;
     double stuck_flow_cm3s;
-    uint64_t valid_commands; /* cumulative */
-    uint64_t watchdog_trips; /* cumulative */
+    double fault_magnitude_cm3s; /* RUNAWAY: flow above the command */
+    uint64_t valid_commands;     /* cumulative */
+    uint64_t watchdog_trips;     /* cumulative */
 } pump_node_t;
 
 pump_node_status_t pump_node_init(pump_node_t *self, const pump_node_config_t *cfg);
@@ -99,13 +109,19 @@ pump_node_event_t pump_node_update(pump_node_t *self, uint64_t now_us);
 /* Starts or ends a fault. actual_flow_cm3s is the flow being delivered now (what STUCK holds). */
 pump_node_status_t pump_node_set_fault(pump_node_t *self, pump_node_fault_t fault, double actual_flow_cm3s);
 
+/* RUNAWAY's excess flow (cm^3/s, finite, >= 0; PUMP_NODE_ERR_FAULT otherwise). Takes effect at once. */
+pump_node_status_t pump_node_set_fault_magnitude(pump_node_t *self, double magnitude_cm3s);
+
 /* The flow command for the actuator model now (cm^3/s). */
 double pump_node_qc(const pump_node_t *self);
+
+/* REVERSED: the flow the backwards-turning pump draws from tank 1 (cm^3/s, >= 0); 0 for every other fault. */
+double pump_node_reverse_cm3s(const pump_node_t *self);
 
 /* Fills the feedback for the flow actually delivered (cm^3/s, from the model). */
 void pump_node_feedback(const pump_node_t *self, double actual_flow_cm3s, pump_node_feedback_t *out);
 
-/* "none", "stuck", "dead"; NULL for an unknown code. */
+/* "none", "stuck", "dead", "runaway", "reversed"; NULL for an unknown code. */
 const char *pump_node_fault_name(pump_node_fault_t fault);
 
 const char *pump_node_strerror(pump_node_status_t status);

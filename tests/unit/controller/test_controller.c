@@ -616,8 +616,10 @@ static void test_events_drive_setpoint_and_algorithm(void **state)
         TANK_CONFIG_ERR_NOT_RUNTIME);
     assert_string_equal(err.file, "s.ev");
     assert_int_equal(err.line, 1);
-    assert_string_equal(err.message, "[pid] kp = '50': not a run-time key; allowed: setpoint.h2, "
-                                     "control.algorithm, control.mode, supervisor.reset, manual.q");
+    assert_string_equal(
+        err.message,
+        "[pid] kp = '50': not a run-time key; allowed: setpoint.h2, "
+        "control.algorithm, control.mode, supervisor.reset, hmi.setpoint, hmi.reset, inject.stall, manual.q");
 }
 
 static void test_lockstep_done_and_shutdown(void **state)

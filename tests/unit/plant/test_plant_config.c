@@ -80,7 +80,7 @@ static void test_malformed_files(void **state)
     expect_load_error(
         "[pumpp]\nx = 1\n", TANK_CONFIG_ERR_UNKNOWN_SECTION,
         "plant.ini:2: [pumpp] x = '1': unknown section; allowed: [model], [linear], [pump], [level1], "
-        "[level2], [nodes], [disturbance], [time], [run], [lcm], [can]");
+        "[level2], [nodes], [disturbance], [leak], [bus], [time], [run], [lcm], [can]");
     expect_load_error(
         "[level1]\nratee = 5\n", TANK_CONFIG_ERR_UNKNOWN_KEY,
         "plant.ini:2: [level1] ratee = '5': unknown key in [level1]; allowed: rate, noise_std, quant, "
@@ -91,7 +91,7 @@ static void test_malformed_files(void **state)
     expect_load_error(
         "[level1]\nfault = broken\n", TANK_CONFIG_ERR_BAD_VALUE,
         "plant.ini:2: [level1] fault = 'broken': unknown name; allowed: none, stuck, dropout, spike, "
-        "drift, bad_crc, wrong_counter");
+        "drift, bad_crc, wrong_counter, fail_low, fail_high, noise, delay, offset, gain");
     expect_load_error("[model]\na1 = abc\n", TANK_CONFIG_ERR_BAD_VALUE,
                       "plant.ini:2: [model] a1 = 'abc': not a number; allowed: 0 .. 1000 cm^(5/2)/s");
     expect_load_error("[time]\nmode = fast\n", TANK_CONFIG_ERR_BAD_VALUE,
@@ -172,10 +172,11 @@ static void test_events(void **state)
     expect_events_error(
         "0.5 model.tc 2\n", TANK_CONFIG_ERR_NOT_RUNTIME,
         "ev.txt:1: [model] tc = '2': not a run-time key; allowed: model.a1, model.a2, model.a3, "
-        "pump.fault, level1.fault, level1.fault_magnitude, level2.fault, level2.fault_magnitude, "
-        "disturbance.qd1, disturbance.qd2");
-    expect_events_error("1 pump.fault melted\n", TANK_CONFIG_ERR_BAD_VALUE,
-                        "ev.txt:1: [pump] fault = 'melted': unknown name; allowed: none, stuck, dead");
+        "pump.fault, pump.fault_magnitude, level1.fault, level1.fault_magnitude, level2.fault, "
+        "level2.fault_magnitude, disturbance.qd1, disturbance.qd2, leak.a1, leak.a2, bus.loss, run.die");
+    expect_events_error(
+        "1 pump.fault melted\n", TANK_CONFIG_ERR_BAD_VALUE,
+        "ev.txt:1: [pump] fault = 'melted': unknown name; allowed: none, stuck, dead, runaway, reversed");
     expect_events_error(
         "2 level1.fault stuck\n1 level1.fault none\n", TANK_CONFIG_ERR_EVENT_ORDER,
         "ev.txt:2: time 1 s is before the previous event's 2 s; allowed: non-decreasing times");

@@ -687,10 +687,10 @@ static void test_refused_fault_codes_stop(void **state)
     assert_int_equal(plant_runner_step(&runner_a, &run_err), PLANT_RUNNER_ERR_CONFIG);
     plant_runner_destroy(&runner_a);
     base_config(&cfg, PLANT_TIME_LOCKSTEP);
-    cfg.level2.fault = 12;
+    cfg.level2.fault = 42;
     assert_int_equal(plant_runner_init(&runner_a, &rc, &run_err), PLANT_RUNNER_OK);
     assert_int_equal(plant_runner_start(&runner_a, &run_err), PLANT_RUNNER_ERR_CONFIG);
-    assert_non_null(strstr(run_err.message, "level2: fault 12, magnitude 1 refused"));
+    assert_non_null(strstr(run_err.message, "level2: fault 42, magnitude 1 refused"));
     plant_runner_destroy(&runner_a);
 }
 
