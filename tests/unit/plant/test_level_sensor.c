@@ -95,7 +95,7 @@ static void test_noise_statistics_and_seed(void **state)
         sum2 += e * e;
         within1 += fabs(e) <= 0.5;
     }
-    const double mean = sum / n;
+    const double mean = sum / (double)n;
     const double std = sqrt(sum2 / n - mean * mean);
     /* 4 sigma of the estimators: mean sigma = 0.5/sqrt(n) = 0.0025, std sigma ~ 0.5/sqrt(2n) = 0.0018. */
     assert_double_near(mean, 0.0, 0.01);
@@ -345,15 +345,116 @@ static void test_fault_bad_crc_and_counter(void **state)
     assert_int_equal(s.counter, LEVEL_SENSOR_COUNTER_NORMAL);
 }
 
+/* Fail low / high: the loop's end of span with the range bit, whatever the level; not self-reported. */
+static void test_fault_fail_low_and_high(void **state)
+{
+    (void)state;
+    level_sensor_config_t cfg = ideal_config();
+    cfg.range_min_cm = 0.0;
+    cfg.range_max_cm = 40.0;
+    cfg.noise_std_cm = 0.05;
+    assert_int_equal(level_sensor_init(&sensor_a, &cfg), LEVEL_SENSOR_OK);
+    level_sensor_sample_t s;
+    level_sensor_step(&sensor_a, 0, 12.0, &s);
+    assert_false(s.under_range);
+    assert_int_equal(level_sensor_set_fault(&sensor_a, LEVEL_SENSOR_FAULT_FAIL_LOW, STEP_US),
+                     LEVEL_SENSOR_OK);
+    for (unsigned k = 1; k < 20; ++k) {
+        level_sensor_step(&sensor_a, k * STEP_US, 12.0 + k, &s);
+        assert_true(s.send);
+        assert_true(s.under_range);
+        assert_false(s.over_range);
+        assert_double_near(s.level_cm, 0.0, 0.0);
+    }
+    assert_int_equal(level_sensor_set_fault(&sensor_a, LEVEL_SENSOR_FAULT_FAIL_HIGH, 20 * STEP_US),
+                     LEVEL_SENSOR_OK);
+    level_sensor_step(&sensor_a, 20 * STEP_US, 12.0, &s);
+    assert_true(s.over_range);
+    assert_double_near(s.level_cm, 40.0, 0.0);
+    assert_false(level_sensor_reported(LEVEL_SENSOR_FAULT_FAIL_LOW));
+    assert_false(level_sensor_reported(LEVEL_SENSOR_FAULT_FAIL_HIGH));
+    assert_false(level_sensor_reported(LEVEL_SENSOR_FAULT_DROPOUT));
+    assert_true(level_sensor_reported(LEVEL_SENSOR_FAULT_NOISE));
+    assert_string_equal(level_sensor_fault_name(LEVEL_SENSOR_FAULT_FAIL_LOW), "fail_low");
+    assert_string_equal(level_sensor_fault_name(LEVEL_SENSOR_FAULT_GAIN), "gain");
+}
+
+/* Offset, gain and extra delay act on the reading exactly as stated; ending the fault restores it. */
+static void test_fault_offset_gain_delay(void **state)
+{
+    (void)state;
+    level_sensor_config_t cfg = ideal_config();
+    assert_int_equal(level_sensor_init(&sensor_a, &cfg), LEVEL_SENSOR_OK);
+    level_sensor_sample_t s;
+    /* A ramp: level = k * 0.01 cm at step k, so a delay of d s reads d cm low. */
+    for (unsigned k = 0; k < 300; ++k) {
+        level_sensor_step(&sensor_a, k * STEP_US, 0.01 * k, &s);
+    }
+    assert_int_equal(level_sensor_set_fault_magnitude(&sensor_a, 1.5), LEVEL_SENSOR_OK);
+    assert_int_equal(level_sensor_set_fault(&sensor_a, LEVEL_SENSOR_FAULT_OFFSET, 300 * STEP_US),
+                     LEVEL_SENSOR_OK);
+    level_sensor_step(&sensor_a, 300 * STEP_US, 3.0, &s);
+    assert_double_near(s.level_cm, 4.5, 1e-12);
+    assert_int_equal(level_sensor_set_fault_magnitude(&sensor_a, 0.8), LEVEL_SENSOR_OK);
+    assert_int_equal(level_sensor_set_fault(&sensor_a, LEVEL_SENSOR_FAULT_GAIN, 301 * STEP_US),
+                     LEVEL_SENSOR_OK);
+    level_sensor_step(&sensor_a, 301 * STEP_US, 3.01, &s);
+    assert_double_near(s.level_cm, 0.8 * 3.01, 1e-12);
+    assert_int_equal(level_sensor_set_fault_magnitude(&sensor_a, 1.0), LEVEL_SENSOR_OK);
+    assert_int_equal(level_sensor_set_fault(&sensor_a, LEVEL_SENSOR_FAULT_DELAY, 302 * STEP_US),
+                     LEVEL_SENSOR_OK);
+    level_sensor_step(&sensor_a, 302 * STEP_US, 3.02, &s);
+    assert_double_near(s.level_cm, 2.02, 1e-9);
+    assert_int_equal(level_sensor_set_fault(&sensor_a, LEVEL_SENSOR_FAULT_NONE, 303 * STEP_US),
+                     LEVEL_SENSOR_OK);
+    level_sensor_step(&sensor_a, 303 * STEP_US, 3.03, &s);
+    assert_double_near(s.level_cm, 3.03, 1e-12);
+}
+
+/* A noise burst has the standard deviation asked for, and leaves the nominal noise sequence alone. */
+static void test_fault_noise_burst(void **state)
+{
+    (void)state;
+    level_sensor_config_t cfg = ideal_config();
+    cfg.noise_std_cm = 0.02;
+    assert_int_equal(level_sensor_init(&sensor_a, &cfg), LEVEL_SENSOR_OK);
+    assert_int_equal(level_sensor_init(&sensor_b, &cfg), LEVEL_SENSOR_OK);
+    assert_int_equal(level_sensor_set_fault_magnitude(&sensor_a, 0.5), LEVEL_SENSOR_OK);
+    assert_int_equal(level_sensor_set_fault(&sensor_a, LEVEL_SENSOR_FAULT_NOISE, 0), LEVEL_SENSOR_OK);
+    double sum = 0.0, sum2 = 0.0;
+    const unsigned n = 4000;
+    level_sensor_sample_t a, b;
+    for (unsigned k = 0; k < n; ++k) {
+        level_sensor_step(&sensor_a, k * STEP_US, 20.0, &a);
+        level_sensor_step(&sensor_b, k * STEP_US, 20.0, &b);
+        const double burst = a.level_cm - b.level_cm; /* the same nominal noise in both */
+        sum += burst;
+        sum2 += burst * burst;
+    }
+    const double mean = sum / (double)n;
+    const double sd = sqrt(sum2 / (double)n - mean * mean);
+    assert_true(fabs(mean) < 0.05);
+    assert_true(sd > 0.46 && sd < 0.54);
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
-        cmocka_unit_test(test_config_errors),   cmocka_unit_test(test_noise_statistics_and_seed),
-        cmocka_unit_test(test_quantisation),    cmocka_unit_test(test_offset_and_gain),
-        cmocka_unit_test(test_range_clamp),     cmocka_unit_test(test_delay_exact),
-        cmocka_unit_test(test_rate_scheduling), cmocka_unit_test(test_fault_stuck),
-        cmocka_unit_test(test_fault_dropout),   cmocka_unit_test(test_fault_spike),
-        cmocka_unit_test(test_fault_drift),     cmocka_unit_test(test_fault_bad_crc_and_counter),
+        cmocka_unit_test(test_config_errors),
+        cmocka_unit_test(test_noise_statistics_and_seed),
+        cmocka_unit_test(test_quantisation),
+        cmocka_unit_test(test_offset_and_gain),
+        cmocka_unit_test(test_range_clamp),
+        cmocka_unit_test(test_delay_exact),
+        cmocka_unit_test(test_rate_scheduling),
+        cmocka_unit_test(test_fault_stuck),
+        cmocka_unit_test(test_fault_dropout),
+        cmocka_unit_test(test_fault_spike),
+        cmocka_unit_test(test_fault_drift),
+        cmocka_unit_test(test_fault_bad_crc_and_counter),
+        cmocka_unit_test(test_fault_fail_low_and_high),
+        cmocka_unit_test(test_fault_offset_gain_delay),
+        cmocka_unit_test(test_fault_noise_burst),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
 }

@@ -728,6 +728,106 @@ static void test_init_errors_name_the_problem(void **state)
     plant_runner_destroy(&runner_a);
 }
 
+/* Runs n lockstep periods with a PUMP_CMD of flow (enabled) before each SYNC; returns the last status. */
+static plant_runner_status_t commanded_run(plant_runner_t *r, unsigned n, double flow)
+{
+    rig_tx_state_t ctrl;
+    rig_tx_init(&ctrl);
+    plant_runner_status_t st = PLANT_RUNNER_OK;
+    for (unsigned k = 0; k < n && st == PLANT_RUNNER_OK; ++k) {
+        const struct can_frame c = cmd_frame(&ctrl, flow, true);
+        st = plant_runner_on_frame(r, &c, &run_err);
+        if (st == PLANT_RUNNER_OK) {
+            const struct can_frame s = sync_frame((uint8_t)k);
+            st = plant_runner_on_frame(r, &s, &run_err);
+        }
+    }
+    return st;
+}
+
+/* run.die: the plant stops at its own instant, before that instant's frames and truth (defect 8). */
+static void test_die_event_lands_at_its_instant(void **state)
+{
+    (void)state;
+    plant_config_t cfg;
+    base_config(&cfg, PLANT_TIME_LOCKSTEP);
+    tank_config_events_t events;
+    tank_config_events_init(&events, event_storage, 16);
+    assert_int_equal(
+        tank_config_events_load_string(&events, plant_config_schema(), "ev", "0.5 run.die true\n", &run_err),
+        TANK_CONFIG_OK);
+    start(&runner_a, &fake_a, &cfg, &events);
+    size_t frames_before = 0;
+    plant_runner_status_t st = PLANT_RUNNER_OK;
+    unsigned k = 0;
+    for (; k < 100 && st == PLANT_RUNNER_OK; ++k) {
+        frames_before = fake_a.n_frames;
+        const struct can_frame s = sync_frame((uint8_t)k);
+        st = plant_runner_on_frame(&runner_a, &s, &run_err);
+    }
+    assert_int_equal(st, PLANT_RUNNER_DIED);
+    assert_int_equal(k, 50);                          /* SYNC 49 advances to instant 50 = 0.5 s */
+    assert_int_equal(fake_a.n_truth, 50);             /* instants 0 .. 49 */
+    assert_int_equal(fake_a.n_frames, frames_before); /* not even PUMP_FB */
+    assert_string_equal(run_err.message, "run.die at t = 0.500000 s");
+    const struct can_frame s = sync_frame(50);
+    assert_int_equal(plant_runner_on_frame(&runner_a, &s, &run_err), PLANT_RUNNER_DIED);
+    plant_runner_destroy(&runner_a);
+}
+
+/* bus.loss: about that fraction of the frames never reaches the bus, the same ones for the same seed. */
+static void test_frame_loss_is_seeded(void **state)
+{
+    (void)state;
+    plant_config_t cfg;
+    base_config(&cfg, PLANT_TIME_LOCKSTEP);
+    cfg.bus.loss = 0.1;
+    start(&runner_a, &fake_a, &cfg, NULL);
+    start(&runner_b, &fake_b, &cfg, NULL);
+    for (unsigned k = 0; k < 500; ++k) {
+        const struct can_frame s = sync_frame((uint8_t)k);
+        assert_int_equal(plant_runner_on_frame(&runner_a, &s, &run_err), PLANT_RUNNER_OK);
+        assert_int_equal(plant_runner_on_frame(&runner_b, &s, &run_err), PLANT_RUNNER_OK);
+    }
+    const double lost = (double)runner_a.stats.frames_lost;
+    const double all = lost + (double)runner_a.stats.frames_sent;
+    assert_true(lost / all > 0.07 && lost / all < 0.13);
+    assert_int_equal(fake_a.n_frames, fake_b.n_frames);
+    assert_memory_equal(fake_a.frames, fake_b.frames, fake_a.n_frames * sizeof(struct can_frame));
+    plant_runner_destroy(&runner_a);
+    plant_runner_destroy(&runner_b);
+}
+
+/* A leak drains its tank faster than the outlet alone; a reversed pump drains tank 1 by the command. */
+static void test_leak_and_reversed_pump(void **state)
+{
+    (void)state;
+    plant_config_t cfg;
+    base_config(&cfg, PLANT_TIME_LOCKSTEP);
+    start(&runner_b, &fake_b, &cfg, NULL);
+    assert_int_equal(commanded_run(&runner_b, 200, 95.64), PLANT_RUNNER_OK);
+    const double h1_nominal = fake_b.last_truth.h1_cm;
+    const double h2_nominal = fake_b.last_truth.h2_cm;
+    plant_runner_destroy(&runner_b);
+
+    cfg.leak.a2 = 5.0;
+    start(&runner_a, &fake_a, &cfg, NULL);
+    assert_int_equal(commanded_run(&runner_a, 200, 95.64), PLANT_RUNNER_OK);
+    assert_true(fake_a.last_truth.h2_cm < h2_nominal - 0.1);
+    assert_double_near(fake_a.last_truth.a2, 14.3, 0.0); /* the outlet, not the leak */
+    plant_runner_destroy(&runner_a);
+
+    base_config(&cfg, PLANT_TIME_LOCKSTEP);
+    cfg.pump.fault = PUMP_NODE_FAULT_REVERSED;
+    cfg.model.qp_init_cm3s = 0.0;
+    start(&runner_a, &fake_a, &cfg, NULL);
+    assert_int_equal(commanded_run(&runner_a, 200, 95.64), PLANT_RUNNER_OK);
+    /* 2 s of -95.64 cm^3/s and no inflow: tank 1 falls by far more than the outlets alone drain it. */
+    assert_true(fake_a.last_truth.h1_cm < h1_nominal - 5.0);
+    assert_double_near(fake_a.last_truth.q_pump_cm3s, 0.0, 1e-9);
+    plant_runner_destroy(&runner_a);
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
@@ -747,6 +847,9 @@ int main(void)
         cmocka_unit_test(test_model_failure_with_bus_gone),
         cmocka_unit_test(test_refused_fault_codes_stop),
         cmocka_unit_test(test_bus_failure_and_drops),
+        cmocka_unit_test(test_die_event_lands_at_its_instant),
+        cmocka_unit_test(test_frame_loss_is_seeded),
+        cmocka_unit_test(test_leak_and_reversed_pump),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
 }

@@ -127,6 +127,47 @@ static void test_fault_dead(void **state)
     assert_string_equal(pump_node_fault_name(PUMP_NODE_FAULT_DEAD), "dead");
 }
 
+/* Runaway: the command plus the excess, up to qmax; disable, SAFE and the watchdog still stop it. */
+static void test_fault_runaway(void **state)
+{
+    (void)state;
+    pump_node_t p;
+    init_default(&p);
+    assert_int_equal(pump_node_set_fault_magnitude(&p, -1.0), PUMP_NODE_ERR_FAULT);
+    assert_int_equal(pump_node_set_fault_magnitude(&p, 60.0), PUMP_NODE_OK);
+    assert_int_equal(pump_node_command(&p, 0, 100.0, true, PUMP_NODE_MODE_AUTO), PUMP_NODE_OK);
+    assert_int_equal(pump_node_set_fault(&p, PUMP_NODE_FAULT_RUNAWAY, 100.0), PUMP_NODE_OK);
+    assert_double_near(pump_node_qc(&p), 160.0, 0.0);
+    assert_int_equal(pump_node_command(&p, 10 * MS, 280.0, true, PUMP_NODE_MODE_AUTO), PUMP_NODE_OK);
+    assert_double_near(pump_node_qc(&p), 300.0, 0.0);
+    assert_int_equal(pump_node_command(&p, 20 * MS, 280.0, true, PUMP_NODE_MODE_SAFE), PUMP_NODE_OK);
+    assert_double_near(pump_node_qc(&p), 0.0, 0.0);
+    assert_int_equal(pump_node_command(&p, 30 * MS, 50.0, true, PUMP_NODE_MODE_AUTO), PUMP_NODE_OK);
+    assert_int_equal(pump_node_update(&p, 600 * MS), PUMP_NODE_EVENT_WATCHDOG_TRIP);
+    assert_double_near(pump_node_qc(&p), 0.0, 0.0);
+    assert_double_near(pump_node_reverse_cm3s(&p), 0.0, 0.0);
+    assert_string_equal(pump_node_fault_name(PUMP_NODE_FAULT_RUNAWAY), "runaway");
+}
+
+/* Reversed: nothing forward, the command drawn out of tank 1 instead; only while the drive follows. */
+static void test_fault_reversed(void **state)
+{
+    (void)state;
+    pump_node_t p;
+    init_default(&p);
+    assert_int_equal(pump_node_command(&p, 0, 120.0, true, PUMP_NODE_MODE_AUTO), PUMP_NODE_OK);
+    assert_double_near(pump_node_reverse_cm3s(&p), 0.0, 0.0);
+    assert_int_equal(pump_node_set_fault(&p, PUMP_NODE_FAULT_REVERSED, 120.0), PUMP_NODE_OK);
+    assert_double_near(pump_node_qc(&p), 0.0, 0.0);
+    assert_double_near(pump_node_reverse_cm3s(&p), 120.0, 0.0);
+    pump_node_feedback_t fb;
+    pump_node_feedback(&p, 0.0, &fb);
+    assert_true(fb.running);
+    assert_int_equal(pump_node_command(&p, 10 * MS, 120.0, false, PUMP_NODE_MODE_AUTO), PUMP_NODE_OK);
+    assert_double_near(pump_node_reverse_cm3s(&p), 0.0, 0.0);
+    assert_string_equal(pump_node_fault_name(PUMP_NODE_FAULT_REVERSED), "reversed");
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
@@ -135,6 +176,8 @@ int main(void)
         cmocka_unit_test(test_watchdog_trip_and_recovery),
         cmocka_unit_test(test_fault_stuck),
         cmocka_unit_test(test_fault_dead),
+        cmocka_unit_test(test_fault_runaway),
+        cmocka_unit_test(test_fault_reversed),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
 }
