@@ -6,6 +6,11 @@
  *   tank-bus send-algorithm --iface vcan0 pid|fuzzy|scheduled_pid   CTRL_CMD SET_ALGORITHM
  *   tank-bus encode FRAME [KEY=VALUE ...]         a frame in cansend syntax (ID#DATA)
  *   tank-bus frames                               the frame table compiled in from tank_rig.dbc
+ *   tank-bus inject --iface vcan0 --fault KIND    bus-level faults in controller time (protocol/bus_inject.h)
+ *
+ * Why the injector is C here and not Python (python-can): it needs the project's E2E encoding for the
+ * forged and duplicate LEVEL2 frames (rig_encode), its reaction to a genuine LEVEL2 must come within the
+ * same period, and a flood of 41 frames per 10 ms period must not itself stall the one-CPU sandbox.
  */
 #include <errno.h>
 #include <stddef.h>
@@ -16,8 +21,11 @@
 #include <stdlib.h>
 #include <string.h>
 #include <strings.h>
+#include <sys/wait.h>
 #include <time.h>
+#include <unistd.h>
 
+#include "bus_inject.h"
 #include "can_bus.h"
 #include "candump_log.h"
 #include "rig.h"
@@ -51,6 +59,7 @@ static void usage(FILE *out)
         "  tank-bus send-algorithm --iface NAME [--counter N] pid|fuzzy|scheduled_pid\n"
         "  tank-bus encode FRAME [--repeat N] [KEY=VALUE ...]\n"
         "  tank-bus frames\n"
+        "  tank-bus inject --iface NAME --fault KIND [--at S] [--duration S] [options]\n"
         "  tank-bus COMMAND --help\n"
         "\n"
         "Decodes and sends the frames of protocol/tank_rig.dbc with the same generated code and E2E\n"
@@ -876,6 +885,247 @@ static int cmd_frames(void)
     return 0;
 }
 
+static void usage_inject(FILE *out)
+{
+    fprintf(out,
+            "Usage: tank-bus inject --iface NAME --fault KIND [options]\n"
+            "\n"
+            "A bus-level fault for the fault campaign, timed in controller time: the injector counts the\n"
+            "controller's SYNC frames (SYNC n = controller time n * --period) and is active from --at for\n"
+            "--duration seconds. Start it before the controller. KIND:\n"
+            "  flood         a babbling node: --rate frames/s (default %.0f, 90 %% of 500 kbit/s in 8-byte\n"
+            "                frames) on --id (default 0x%03X, below the level frames)\n"
+            "  garbage       --rate (default 200) random frames/s: protected IDs with a wrong DLC or CRC,\n"
+            "                random IDs with random data (never a valid protected frame, never SYNC)\n"
+            "  duplicate     a second LEVEL2 sender with its own alive counter after each genuine LEVEL2\n"
+            "                (--value CM, default: the genuine reading)\n"
+            "  forge         LEVEL2 = --value CM (default 0) with the next counter and a correct CRC after\n"
+            "                each genuine LEVEL2\n"
+            "  error_frames  --rate (default 100) CAN error frames/s (protocol violation, bit error)\n"
+            "  bus_off       a CAN_ERR_BUSOFF error frame, then `ip link set NAME down` for --duration\n"
+            "                WALL seconds, then up and a CAN_ERR_RESTARTED error frame (needs root)\n"
+            "\n"
+            "Options: --at S (default 10), --duration S (default 10), --period S (controller period,\n"
+            "default 0.01), --rate HZ, --id ID, --value CM, --seed N, --help.\n"
+            "Prints one line when the fault starts and a summary at the end. Exit status: 0 done (window\n"
+            "passed or SIGINT/SIGTERM), 1 bus failure, 2 bad usage or an interface that cannot be opened.\n",
+            BUS_INJECT_FLOOD_RATE_HZ, BUS_INJECT_FLOOD_ID);
+}
+
+/* `ip link set dev IFACE up|down`; false (message printed) when it cannot be run or fails. */
+static bool inject_link(const char *iface, const char *state)
+{
+    const pid_t pid = fork();
+    if (pid < 0) {
+        fprintf(stderr, "tank-bus inject: fork failed: %s\n", strerror(errno));
+        return false;
+    }
+    if (pid == 0) {
+        execlp("ip", "ip", "link", "set", "dev", iface, state, (char *)NULL);
+        _exit(127);
+    }
+    int status = 0;
+    while (waitpid(pid, &status, 0) < 0) {
+        if (errno != EINTR) {
+            fprintf(stderr, "tank-bus inject: waitpid failed: %s\n", strerror(errno));
+            return false;
+        }
+    }
+    if (!WIFEXITED(status) || WEXITSTATUS(status) != 0) {
+        fprintf(stderr, "tank-bus inject: 'ip link set dev %s %s' failed (status %d; root needed)\n", iface,
+                state, WIFEXITED(status) ? WEXITSTATUS(status) : -1);
+        return false;
+    }
+    return true;
+}
+
+/* Sleeps wall seconds (a signal ends it early). */
+static void inject_sleep(double seconds)
+{
+    struct timespec left = {.tv_sec = (time_t)seconds, .tv_nsec = (long)((seconds - floor(seconds)) * 1e9)};
+    while (!stop_requested && nanosleep(&left, &left) != 0 && errno == EINTR) {
+    }
+}
+
+static int inject_parse(int argc, char **argv, const char **iface, bus_inject_config_t *cfg)
+{
+    static const struct option opts[] = {
+        {"iface", required_argument, NULL, 'i'},
+        {"fault", required_argument, NULL, 'f'},
+        {"at", required_argument, NULL, 'a'},
+        {"duration", required_argument, NULL, 'd'},
+        {"period", required_argument, NULL, 'p'},
+        {"rate", required_argument, NULL, 'r'},
+        {"id", required_argument, NULL, 'I'},
+        {"value", required_argument, NULL, 'v'},
+        {"seed", required_argument, NULL, 's'},
+        {"help", no_argument, NULL, 'h'},
+        {NULL, 0, NULL, 0},
+    };
+    /* The fault first: its defaults come before the other options. */
+    const char *kind_name = NULL;
+    for (int i = 1; i + 1 < argc; ++i) {
+        if (strcmp(argv[i], "--fault") == 0) {
+            kind_name = argv[i + 1];
+        }
+    }
+    bus_inject_kind_t kind = BUS_INJECT_FLOOD;
+    if (kind_name != NULL && !bus_inject_kind_from_name(kind_name, &kind)) {
+        fprintf(stderr, "tank-bus inject: --fault '%s': %s\n", kind_name,
+                bus_inject_strerror(BUS_INJECT_ERR_KIND));
+        return EXIT_USAGE;
+    }
+    bus_inject_default_config(kind, cfg);
+    *iface = NULL;
+    optind = 1;
+    int c;
+    while ((c = getopt_long(argc, argv, "", opts, NULL)) != -1) {
+        double v = 0.0;
+        unsigned long u = 0;
+        bool ok = true;
+        switch (c) {
+        case 'i':
+            *iface = optarg;
+            break;
+        case 'f':
+            break;
+        case 'a':
+            ok = parse_number(optarg, &cfg->at_s);
+            break;
+        case 'd':
+            ok = parse_number(optarg, &cfg->duration_s);
+            break;
+        case 'p':
+            ok = parse_number(optarg, &cfg->period_s);
+            break;
+        case 'r':
+            ok = parse_number(optarg, &cfg->rate_hz);
+            break;
+        case 'I':
+            ok = parse_uint(optarg, CAN_SFF_MASK, &u);
+            cfg->flood_id = (canid_t)u;
+            break;
+        case 'v':
+            ok = parse_number(optarg, &v);
+            cfg->value_cm = v;
+            break;
+        case 's':
+            ok = parse_uint(optarg, 0xFFFFFFFFul, &u);
+            cfg->seed = u;
+            break;
+        case 'h':
+            usage_inject(stdout);
+            return 0;
+        default:
+            usage_inject(stderr);
+            return EXIT_USAGE;
+        }
+        if (!ok) {
+            fprintf(stderr, "tank-bus inject: '%s' is not a valid value for that option (--help)\n", optarg);
+            return EXIT_USAGE;
+        }
+    }
+    if (*iface == NULL || kind_name == NULL || optind < argc) {
+        fprintf(stderr, "tank-bus inject: need --iface NAME and --fault KIND (and no other arguments)\n");
+        usage_inject(stderr);
+        return EXIT_USAGE;
+    }
+    return -1;
+}
+
+static int cmd_inject(int argc, char **argv)
+{
+    const char *iface = NULL;
+    bus_inject_config_t cfg;
+    const int parsed = inject_parse(argc, argv, &iface, &cfg);
+    if (parsed >= 0) {
+        return parsed;
+    }
+    static bus_inject_t inj;
+    const bus_inject_status_t ist = bus_inject_init(&inj, &cfg);
+    if (ist != BUS_INJECT_OK) {
+        fprintf(stderr, "tank-bus inject: %s\n", bus_inject_strerror(ist));
+        return EXIT_USAGE;
+    }
+    can_bus_t bus;
+    tank_error_t err;
+    const canid_t rx[] = {TANK_RIG_SYNC_FRAME_ID, TANK_RIG_LEVEL2_FRAME_ID};
+    if (can_bus_open(&bus, iface, rx, sizeof rx / sizeof rx[0], &err) != CAN_BUS_OK) {
+        fprintf(stderr, "tank-bus inject: %s\n", err.message);
+        return EXIT_USAGE;
+    }
+    install_signals();
+    fprintf(stderr, "tank-bus inject: %s on %s from t = %.3f s for %.3f s (controller period %.4g s)\n",
+            bus_inject_kind_name(cfg.kind), iface, cfg.at_s, cfg.duration_s, cfg.period_s);
+    static struct can_frame out[BUS_INJECT_MAX_OUT];
+    uint64_t sent = 0, dropped = 0;
+    bool announced = false;
+    int rc = 0;
+    while (!stop_requested && !bus_inject_finished(&inj)) {
+        struct can_frame in;
+        const can_bus_status_t rs = can_bus_recv(&bus, &in, NULL, RECV_SLICE_MS, &err);
+        if (rs == CAN_BUS_TIMEOUT || rs == CAN_BUS_EVENT) {
+            continue;
+        }
+        if (rs != CAN_BUS_OK) {
+            fprintf(stderr, "tank-bus inject: receiving on %s failed: %s\n", iface, err.message);
+            rc = EXIT_RUNTIME;
+            break;
+        }
+        bus_inject_link_t link;
+        const size_t n = bus_inject_on_frame(&inj, &in, out, BUS_INJECT_MAX_OUT, &link);
+        if (n > 0 && !announced) {
+            announced = true;
+            fprintf(stderr, "tank-bus inject: first injected frame at controller time %.3f s\n",
+                    bus_inject_time_s(&inj));
+        }
+        for (size_t i = 0; i < n; ++i) {
+            const can_bus_status_t ss = can_bus_send(&bus, &out[i], &err);
+            if (ss == CAN_BUS_OK) {
+                ++sent;
+            } else if (ss == CAN_BUS_DROPPED) {
+                ++dropped;
+            } else {
+                fprintf(stderr, "tank-bus inject: sending on %s failed: %s\n", iface, err.message);
+                rc = EXIT_RUNTIME;
+                break;
+            }
+        }
+        if (rc == 0 && link == BUS_INJECT_LINK_DOWN) {
+            fprintf(stderr, "tank-bus inject: %s down for %.3f s of wall clock\n", iface, cfg.duration_s);
+            if (!inject_link(iface, "down")) {
+                rc = EXIT_RUNTIME;
+                break;
+            }
+            inject_sleep(cfg.duration_s);
+            if (!inject_link(iface, "up")) {
+                rc = EXIT_RUNTIME;
+                break;
+            }
+            /* The old socket saw the interface go down; a fresh one announces the restart. */
+            can_bus_close(&bus);
+            if (can_bus_open(&bus, iface, rx, sizeof rx / sizeof rx[0], &err) != CAN_BUS_OK) {
+                fprintf(stderr, "tank-bus inject: %s\n", err.message);
+                return EXIT_RUNTIME;
+            }
+            struct can_frame restarted;
+            bus_inject_restarted_frame(&restarted);
+            if (can_bus_send(&bus, &restarted, &err) == CAN_BUS_OK) {
+                ++sent;
+            }
+            fprintf(stderr, "tank-bus inject: %s up again\n", iface);
+        }
+        if (rc != 0) {
+            break;
+        }
+    }
+    can_bus_close(&bus);
+    fprintf(stderr, "tank-bus inject: %s: %llu frames sent, %llu dropped, ended at controller time %.3f s\n",
+            bus_inject_kind_name(cfg.kind), (unsigned long long)sent, (unsigned long long)dropped,
+            bus_inject_time_s(&inj));
+    return rc;
+}
+
 int main(int argc, char **argv)
 {
     if (argc < 2) {
@@ -897,6 +1147,9 @@ int main(int argc, char **argv)
     }
     if (strcmp(cmd, "encode") == 0) {
         return cmd_encode(argc - 1, argv + 1);
+    }
+    if (strcmp(cmd, "inject") == 0) {
+        return cmd_inject(argc - 1, argv + 1);
     }
     if (strcmp(cmd, "frames") == 0) {
         if (argc > 2) {
