@@ -507,6 +507,6 @@ def _check(args: argparse.Namespace) -> int:
         for process in ("plant", "controller"):
             if s.events_for(process):
                 print("  " + s.events_file_text(process).replace("\n", "\n  ").rstrip())
-        for e in s.events_for("runner"):
-            print(f"  runner at {e.t:g} s: {e.key} {e.value}")
+        if s.injection is not None:
+            print(f"  injector: tank-bus inject {' '.join(s.injection.args(s.period_s))}")
     return 1 if bad else 0

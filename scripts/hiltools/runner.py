@@ -1,9 +1,10 @@
 """``hil run``: one experiment on a CAN bus with tank-plant and tank-controller, recorded and analysed.
 
-Order of events: the recorder (LCM, every channel, into run.lcmlog) and candump (bus.log) start first, then the
-plant, then the controller. The runner follows the controller's telemetry (TANK_CONTROLLER_STATUS) to show
-progress, to do the scenario's runner actions at their controller time (kill the plant, HMI commands over LCM)
-and to notice a stall. The controller ends the run itself after --duration controller time; the plant is stopped
+Order of events: the recorder (LCM, every channel, into run.lcmlog), candump (bus.log) and, for a bus-level
+fault, ``tank-bus inject`` (inject.log) start first, then the plant, then the controller. Every timed action is
+done by a process in its own time (the plant's run.die, the controller's hmi.* and inject.stall events, the
+injector counting SYNC frames), so it lands on its period however far the recorder lags. The runner follows the
+controller's telemetry (TANK_CONTROLLER_STATUS) to show progress and to notice a stall. The controller ends the run itself after --duration controller time; the plant is stopped
 after it (SIGTERM, then SIGKILL after a grace period), then candump. Whatever happens (Ctrl-C, SIGTERM, a stop
 file, a process that dies, a stall), every process is stopped, and what was recorded is kept and analysed.
 """
@@ -28,8 +29,8 @@ from typing import IO, Any
 import lcm
 
 from . import dbc, lcmtypes, report, telemetry
-from .lcmtypes import CH_CMD, CH_STATUS
-from .scenario import Event, Scenario
+from .lcmtypes import CH_STATUS
+from .scenario import Scenario
 
 EXIT_OK = 0
 EXIT_FAILED = 1
@@ -115,6 +116,21 @@ class Proc:
                 self.popen.kill()
                 self.exit_status = self.popen.wait()
         self.log_file.close()
+
+
+def injector_command(build_dir: Path, s: Scenario, iface: str) -> list[str] | None:
+    """``tank-bus inject`` for the scenario's bus-level fault (None without one)."""
+    if s.injection is None:
+        return None
+    exe = build_dir / "bin" / "tank-bus"
+    if not os.access(exe, os.X_OK):
+        raise RunError(f"missing executable {exe} (the bus fault injector): build it with scripts/setup")
+    return [str(exe), "inject", "--iface", iface] + s.injection.args(s.period_s)
+
+
+def plant_dies_at(s: Scenario) -> float | None:
+    """Plant time of the scenario's run.die event (kill_plant), if any."""
+    return next((e.t for e in s.events_for("plant") if e.key == "run.die"), None)
 
 
 def executables(build_dir: Path) -> tuple[Path, Path]:
@@ -293,21 +309,11 @@ def _progress_bar(opts: RunOptions) -> Any:
     )
 
 
-def _send_command(rec: _Recorder, e: Event) -> None:
-    msg = rec.types.controller_command_t()
-    msg.utime = int(time.time() * 1e6)
-    if e.key == "command_setpoint":
-        msg.command = rec.types.controller_command_t.SET_SETPOINT
-        msg.setpoint_cm = float(e.value)
-    else:
-        msg.command = rec.types.controller_command_t.RESET
-    rec.lc.publish(CH_CMD, msg.encode())
-
-
 def run(opts: RunOptions) -> int:
     """Runs the scenario; returns the exit status of ``hil run`` (0, 1 failed, 130 interrupted)."""
     s = opts.scenario
     plant_exe, ctrl_exe = executables(opts.build_dir)
+    inject_cmd = injector_command(opts.build_dir, s, opts.iface)
     if not Path("/sys/class/net", opts.iface).exists():
         raise RunError(
             f"no CAN interface {opts.iface} here: run through scripts/vcan-sandbox (hil does that itself "
@@ -335,8 +341,9 @@ def run(opts: RunOptions) -> int:
     notes: list[str] = []
     procs: list[Proc] = []
     candump: Proc | None = None
+    injector: Proc | None = None
     interrupted = False
-    killed_plant_at: float | None = None
+    killed_plant_at = plant_dies_at(s)
     wall_start = time.monotonic()
     bar = None
     with _Stop() as stop:
@@ -354,9 +361,16 @@ def run(opts: RunOptions) -> int:
                 files[report.BUS_LOG_NAME] = True
             else:
                 notes.append("candump not found (Debian package can-utils): no bus.log recorded")
+            if inject_cmd is not None:
+                # Before the controller: the injector's clock is the count of its SYNC frames from SYNC 0.
+                injector = _start("tank-bus-inject", inject_cmd, out)
+                injector.expected_exit = True
+                files["bus-inject.log"] = True
             plant = _start("tank-plant", plant_command(plant_exe, s, opts.iface, url, events_paths["plant"]), out)
             procs.append(plant)
             files["plant.log"] = True
+            # A run.die event ends the plant on purpose (exit status 137, as SIGKILL would).
+            plant.expected_exit = killed_plant_at is not None
             # Give the plant its socket before the controller's first SYNC; a plant that fails at once is caught here.
             t_wait = time.monotonic() + 0.3
             while time.monotonic() < t_wait and plant.poll() is None:
@@ -370,21 +384,6 @@ def run(opts: RunOptions) -> int:
                 files["controller.log"] = True
             else:
                 problems.append(f"tank-plant stopped at start-up ({plant.describe_exit()}); its log:\n{plant.tail()}")
-            pending = [e for e in s.timeline if e.process == "runner"]
-
-            def act(utime: int) -> None:
-                nonlocal killed_plant_at
-                while pending and pending[0].t <= utime / 1e6 + 1e-9:
-                    e = pending.pop(0)
-                    if e.key == "kill_plant":
-                        if plant.poll() is None:
-                            plant.expected_exit = True
-                            plant.popen.send_signal(signal.SIGKILL)
-                            killed_plant_at = utime / 1e6
-                    else:
-                        _send_command(rec, e)
-
-            rec.on_status = act
             bar = _progress_bar(opts)
             last_utime = -1
             last_progress = time.monotonic()
@@ -453,12 +452,17 @@ def run(opts: RunOptions) -> int:
             grace = 0.2 if stop.requested > 1 else opts.grace_s
             for p in reversed(procs):  # controller first, then plant
                 p.stop(grace)
+            if injector is not None:
+                injector.stop(grace)
             if candump is not None:
                 candump.stop(grace)
             lc.unsubscribe(rec.subscription)
             rec.log.close()
     if killed_plant_at is not None:
-        notes.append(f"tank-plant killed with SIGKILL by the scenario at controller time {killed_plant_at:.2f} s")
+        notes.append(
+            f"tank-plant died by its run.die event at plant time {killed_plant_at:.2f} s "
+            f"({next((p.describe_exit() for p in procs if p.name == 'tank-plant'), 'not started')})"
+        )
     run_info: dict[str, Any] = {
         "controller": s.algorithm,
         "model": s.model,
@@ -470,7 +474,10 @@ def run(opts: RunOptions) -> int:
         "plant_killed_at_s": killed_plant_at,
         "problems": problems,
         "notes": notes,
-        "processes": [{"name": p.name, "exit": p.describe_exit(), "command": shlex.join(p.command)} for p in procs],
+        "processes": [
+            {"name": p.name, "exit": p.describe_exit(), "command": shlex.join(p.command)}
+            for p in procs + ([injector] if injector is not None else [])
+        ],
         "files": files,
         "messages_recorded": rec.messages,
     }

@@ -1,8 +1,10 @@
 """Experiment scenarios: TOML files in scenarios/ (format: docs/experiments.md), validated field by field.
 
 A scenario is translated into what the two processes take (docs/contracts.md section 4): command-line options,
-``--set SECTION.KEY=VALUE`` overrides and one events file per process (``T_S KEY VALUE`` lines), plus the
-actions only the runner can do (kill the plant, send an HMI command over LCM) at a controller time.
+``--set SECTION.KEY=VALUE`` overrides and one events file per process (``T_S KEY VALUE`` lines). Every timed
+action is carried out by a process in its own time (defect 8 of issue 11): the plant dies by its own run.die
+event, HMI commands and stalls are controller events, and a bus-level fault is a ``tank-bus inject`` process that
+counts the controller's SYNC frames. The optional ``[expect]`` table holds the bounds a fault campaign checks.
 Every problem is reported as ``FILE: FIELD: PROBLEM``, e.g. ``scenarios/x.toml: timeline[2].t: must be a number
 >= 0``.
 """
@@ -16,7 +18,7 @@ from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
-from . import config_doc
+from . import config_doc, lcmtypes
 
 REPO = Path(__file__).resolve().parents[2]
 SCENARIO_DIR = REPO / "scenarios"
@@ -36,6 +38,10 @@ QMAX_CM3S = config_doc.default_number("plant", "model.qmax")
 _SET_KEY = re.compile(r"^[a-z][a-z0-9_]*\.[a-z][a-z0-9_.]*$")
 
 
+BUS_FAULTS = ("flood", "garbage", "duplicate", "forge", "error_frames", "bus_off")
+REACTIONS = ("SAFE", "degraded", "warning", "none")
+
+
 class ScenarioError(ValueError):
     """A scenario file that cannot be used; the message names the file and the field."""
 
@@ -45,11 +51,48 @@ class Event:
     """One timed change; t in controller (= plant) time, s."""
 
     t: float
-    process: str  # "plant", "controller" or "runner"
-    key: str  # events-file key, or a runner action: kill_plant, command_setpoint, command_reset
+    process: str  # "plant" or "controller" (their events files), "injector" (tank-bus inject)
+    key: str  # events-file key, or the injector's fault
     value: str  # as written into the events file
     kind: str  # setpoint, disturbance, fault, algorithm, reset, action
     source: str  # the scenario field it came from, for messages
+
+
+@dataclass(frozen=True)
+class Injection:
+    """A bus-level fault: ``tank-bus inject --fault KIND`` from t for duration_s (controller time; bus_off: wall)."""
+
+    kind: str
+    t: float
+    duration_s: float
+    rate_hz: float | None = None
+    value_cm: float | None = None
+
+    def args(self, period_s: float) -> list[str]:
+        out = ["--fault", self.kind, "--at", repr(self.t), "--duration", repr(self.duration_s)]
+        out += ["--period", repr(period_s)]
+        if self.rate_hz is not None:
+            out += ["--rate", repr(self.rate_hz)]
+        if self.value_cm is not None:
+            out += ["--value", repr(self.value_cm)]
+        return out
+
+
+@dataclass(frozen=True)
+class Expect:
+    """The bounds of a fault-campaign row ([expect]; docs/experiments.md). None: not checked."""
+
+    fault: str  # what is injected, for the table
+    where: str  # where it is injected
+    fault_class: str  # FMEA class (docs/safety.md)
+    reaction: str  # SAFE, degraded, warning or none (no fault bit at all)
+    bits: tuple[str, ...]  # fault bits allowed as the detecting check (empty: any)
+    from_s: float | None  # the injection time (default: the first fault/action of the timeline)
+    detect_within_s: float | None
+    pump_off_within_s: float | None
+    max_h1_cm: float | None
+    max_h2_cm: float | None
+    max_spilled_cm3: float | None
 
 
 @dataclass(frozen=True)
@@ -81,6 +124,8 @@ class Scenario:
     metrics: MetricsConfig
     timeline: tuple[Event, ...]
     notes: tuple[str, ...] = field(default=())
+    injection: Injection | None = None
+    expect: Expect | None = None
 
     def with_overrides(
         self,
@@ -120,7 +165,10 @@ class Scenario:
         return sorted({e.t for e in self.timeline if e.kind == "disturbance"})
 
     def fault_times(self) -> list[float]:
-        return sorted({e.t for e in self.timeline if e.kind in ("fault", "action")})
+        times = {e.t for e in self.timeline if e.kind in ("fault", "action")}
+        if self.injection is not None:
+            times.add(self.injection.t)
+        return sorted(times)
 
 
 def _fmt(x: float) -> str:
@@ -261,8 +309,12 @@ _PLANT_FAULTS = {
     "pump_fault": ("pump.fault", PUMP_FAULTS),
 }
 _PLANT_MAGNITUDES = {
-    "level1_fault_magnitude": "level1.fault_magnitude",
-    "level2_fault_magnitude": "level2.fault_magnitude",
+    "level1_fault_magnitude": ("level1.fault_magnitude", -50.0, 50.0),
+    "level2_fault_magnitude": ("level2.fault_magnitude", -50.0, 50.0),
+    "pump_fault_magnitude": ("pump.fault_magnitude", 0.0, QMAX_CM3S),
+    "leak1": ("leak.a1", 0.0, 100.0),
+    "leak2": ("leak.a2", 0.0, 100.0),
+    "frame_loss": ("bus.loss", 0.0, 1.0),
 }
 _ACTIONS = (
     "setpoint_cm",
@@ -273,11 +325,20 @@ _ACTIONS = (
     "kill_plant",
     "command_setpoint_cm",
     "command_reset",
+    "stall_controller_s",
+    "bus_fault",
+    "bus_fault_duration_s",
+    "bus_fault_rate_hz",
+    "bus_fault_value_cm",
+    "plant_events",
+    "controller_events",
 )
 TIMELINE_FIELDS = ("t", "note") + tuple(_PLANT_NUMBERS) + tuple(_PLANT_FAULTS) + tuple(_PLANT_MAGNITUDES) + _ACTIONS
 
 
-def _timeline_entry(path: Path, index: int, entry: Any, duration_s: float) -> tuple[list[Event], str | None]:
+def _timeline_entry(
+    path: Path, index: int, entry: Any, duration_s: float
+) -> tuple[list[Event], str | None, Injection | None]:
     prefix = f"timeline[{index}]."
     if not isinstance(entry, dict):
         raise ScenarioError(f"{path}: timeline[{index}]: must be a table ([[timeline]] with t = ... and an action)")
@@ -299,9 +360,9 @@ def _timeline_entry(path: Path, index: int, entry: Any, duration_s: float) -> tu
     for name, (key, choices) in _PLANT_FAULTS.items():
         if name in entry:
             add("plant", key, r.string(name, choices=choices), "fault", name)
-    for name, key in _PLANT_MAGNITUDES.items():
+    for name, (key, lo, hi) in _PLANT_MAGNITUDES.items():
         if name in entry:
-            add("plant", key, repr(r.number(name, lo=-1000.0, hi=1000.0)), "fault", name)
+            add("plant", key, repr(r.number(name, lo=lo, hi=hi)), "fault", name)
     if "setpoint_cm" in entry:
         add("controller", "setpoint.h2", repr(r.number("setpoint_cm", lo=0.0, hi=RIM2_CM)), "setpoint", "setpoint_cm")
     if "algorithm" in entry:
@@ -314,17 +375,71 @@ def _timeline_entry(path: Path, index: int, entry: Any, duration_s: float) -> tu
     if r.boolean("reset"):
         add("controller", "supervisor.reset", "1", "reset", "reset")
     if r.boolean("kill_plant"):
-        add("runner", "kill_plant", "SIGKILL", "action", "kill_plant")
+        # The plant dies by itself at its own time t, as SIGKILL would kill it (no pump-off, no further frame).
+        add("plant", "run.die", "true", "action", "kill_plant")
     if "command_setpoint_cm" in entry:
-        # Sent over LCM as an HMI would; deliberately not range-limited here: rejecting it is the controller's job.
+        # An HMI's TANK_CONTROLLER_CMD, carried out by the controller at its time t through the LCM command path;
+        # deliberately not range-limited here: rejecting it is the controller's job.
         value = r.number("command_setpoint_cm", lo=-1000.0, hi=1000.0)
-        add("runner", "command_setpoint", repr(value), "action", "command_setpoint_cm")
+        add("controller", "hmi.setpoint", repr(value), "action", "command_setpoint_cm")
     if r.boolean("command_reset"):
-        add("runner", "command_reset", "1", "action", "command_reset")
+        add("controller", "hmi.reset", "1", "action", "command_reset")
+    if "stall_controller_s" in entry:
+        stall = r.number("stall_controller_s", lo=0.0, lo_open=True, hi=600.0)
+        add("controller", "inject.stall", repr(stall), "fault", "stall_controller_s")
+    for process in ("plant", "controller"):
+        name = f"{process}_events"
+        for key, value in _set_table(path, prefix + name, r.table_of(name)).items():
+            # Any other run-time key of that process (e.g. a node added later): the process validates it at start.
+            add(process, key, value, "fault", name)
+    injection = None
+    kind = r.string("bus_fault", choices=BUS_FAULTS) if "bus_fault" in entry else None
+    for extra in ("bus_fault_duration_s", "bus_fault_rate_hz", "bus_fault_value_cm"):
+        if extra in entry and kind is None:
+            raise r.fail(extra, "only with bus_fault")
+    if kind is not None:
+        injection = Injection(
+            kind=kind,
+            t=t,
+            duration_s=r.number("bus_fault_duration_s", default=10.0, lo=0.0, hi=3600.0),
+            rate_hz=r.number("bus_fault_rate_hz", lo=0.0, lo_open=True, hi=1e5) if "bus_fault_rate_hz" in entry else None,
+            value_cm=r.number("bus_fault_value_cm", lo=0.0, hi=50.0) if "bus_fault_value_cm" in entry else None,
+        )
     r.finish(allowed_extra=TIMELINE_FIELDS)
-    if not events:
+    if not events and injection is None:
         raise ScenarioError(f"{path}: timeline[{index}]: no action; give one of: {', '.join(TIMELINE_FIELDS[2:])}")
-    return events, note
+    return events, note, injection
+
+
+def _expect(path: Path, table: dict[str, Any]) -> Expect:
+    r = _Reader(path, table, "expect.")
+    reaction = r.string("reaction", choices=REACTIONS)
+    raw_bits = r._get("bits", False) or []
+    known = set(lcmtypes.fault_names().values())
+    if not isinstance(raw_bits, list) or not all(isinstance(b, str) for b in raw_bits):
+        raise r.fail("bits", f"must be a list of fault bit names (got {raw_bits!r})")
+    for b in raw_bits:
+        if b not in known:
+            raise r.fail("bits", f"'{b}' is not a fault bit; allowed: {', '.join(sorted(known))}")
+
+    def opt(key: str, hi: float) -> float | None:
+        return r.number(key, lo=0.0, hi=hi) if key in table else None
+
+    out = Expect(
+        fault=r.string("fault", default=path.stem),
+        where=r.string("where", default=""),
+        fault_class=r.string("class", default="other"),
+        reaction=reaction,
+        bits=tuple(raw_bits),
+        from_s=opt("from_s", 1e6),
+        detect_within_s=opt("detect_within_s", 1e6),
+        pump_off_within_s=opt("pump_off_within_s", 1e6),
+        max_h1_cm=opt("max_h1_cm", 50.0),
+        max_h2_cm=opt("max_h2_cm", 50.0),
+        max_spilled_cm3=opt("max_spilled_cm3", 1e9),
+    )
+    r.finish()
+    return out
 
 
 def resolve(name_or_path: str) -> Path:
@@ -403,11 +518,17 @@ def parse(data: dict[str, Any], path: Path) -> Scenario:
         raise ScenarioError(f"{path}: timeline: must be an array of tables ([[timeline]] entries)")
     events: list[Event] = []
     notes: list[str] = []
+    injection: Injection | None = None
     for i, entry in enumerate(raw_timeline):
-        evs, note = _timeline_entry(path, i, entry, duration)
+        evs, note, inj = _timeline_entry(path, i, entry, duration)
         events.extend(evs)
+        if inj is not None:
+            if injection is not None:
+                raise ScenarioError(f"{path}: timeline[{i}].bus_fault: one bus fault per scenario (one injector)")
+            injection = inj
         if note:
-            notes.append(f"t = {evs[0].t:g} s: {note}")
+            notes.append(f"t = {entry['t']:g} s: {note}")
+    expect = _expect(path, top.table_of("expect")) if "expect" in data else None
     top.finish()
     # Stable sort: entries at the same time keep their file order, as the events files require.
     events.sort(key=lambda e: e.t)
@@ -431,6 +552,8 @@ def parse(data: dict[str, Any], path: Path) -> Scenario:
         metrics=MetricsConfig(settling, limits, band, final_window),
         timeline=tuple(events),
         notes=tuple(notes),
+        injection=injection,
+        expect=expect,
     )
 
 

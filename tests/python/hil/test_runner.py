@@ -98,12 +98,14 @@ def test_run_records_drives_and_analyses(tmp_path: Path, fake_build: Path) -> No
     assert "controller time" in r.stderr  # the progress bar
 
 
-def test_kill_plant_at_controller_time(tmp_path: Path, fake_build: Path) -> None:
+def test_kill_plant_is_the_plants_own_event(tmp_path: Path, fake_build: Path) -> None:
     r, out = hil_run(tmp_path, fake_build, extra="[[timeline]]\nt = 3.0\nkill_plant = true\n")
     assert r.returncode == 0, r.stderr
+    assert "3.0 run.die true" in (out / "plant.events").read_text()
     m = json.loads((out / "metrics.json").read_text())
-    assert m["run"]["plant_killed_at_s"] == pytest.approx(3.0, abs=0.2)
-    assert "killed by SIGKILL" in {p["name"]: p["exit"] for p in m["run"]["processes"]}["tank-plant"]
+    assert m["run"]["plant_killed_at_s"] == 3.0
+    assert "exit status 137" in {p["name"]: p["exit"] for p in m["run"]["processes"]}["tank-plant"]
+    assert m["run"]["problems"] == []
     assert m["states"]["first_safe_t"] > 3.0
     assert m["states"]["max_abs_q_cmd_in_safe_cm3s"] == 0.0
 

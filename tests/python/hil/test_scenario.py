@@ -63,16 +63,48 @@ def test_load_by_name_and_translation() -> None:
     assert s.plant_set["level2.noise_std"] == "0.0"
 
 
-def test_runner_actions() -> None:
+def test_timed_actions_are_process_events() -> None:
+    """Defect 8: no action is left to the runner's clock; each is an event of the process that carries it out."""
     s = sc.load("plant_loss")
-    (kill,) = s.events_for("runner")
-    assert (kill.t, kill.key) == (10.0, "kill_plant")
+    (kill,) = s.events_for("plant")
+    assert (kill.t, kill.key, kill.value) == (10.0, "run.die", "true")
     assert s.controller_set == {"time.lockstep_timeout": "0.03"}
     o = sc.load("overflow_attempt")
-    assert [(e.key, e.value) for e in o.events_for("runner")] == [
-        ("command_setpoint", "25.0"),
-        ("command_setpoint", "19.0"),
+    assert [(e.key, e.value) for e in o.events_for("controller")] == [
+        ("setpoint.h2", "17.0"),
+        ("hmi.setpoint", "25.0"),
+        ("hmi.setpoint", "19.0"),
     ]
+    assert not [e for e in s.timeline + o.timeline if e.process not in ("plant", "controller")]
+
+
+def test_new_fault_fields_and_bus_fault(tmp_path: Path) -> None:
+    p = tmp_path / "f.toml"
+    p.write_text(
+        GOOD
+        + "[[timeline]]\nt = 2\nlevel2_fault = 'fail_low'\nleak1 = 3.5\nframe_loss = 0.1\npump_fault = 'runaway'\n"
+        + "pump_fault_magnitude = 40\nstall_controller_s = 2\nplant_events = { 'switch1.fault' = 'tripped' }\n"
+        + "[[timeline]]\nt = 3\nbus_fault = 'forge'\nbus_fault_duration_s = 4\nbus_fault_value_cm = 0\n"
+        + "[expect]\nreaction = 'SAFE'\nbits = ['LEVEL2_TIMEOUT']\ndetect_within_s = 2\nmax_h1_cm = 28.5\n"
+    )
+    s = sc.load(str(p))
+    assert s.events_file_text("plant").splitlines()[1:] == [
+        "2.0 level2.fault fail_low",
+        "2.0 pump.fault runaway",
+        "2.0 pump.fault_magnitude 40.0",
+        "2.0 leak.a1 3.5",
+        "2.0 bus.loss 0.1",
+        "2.0 switch1.fault tripped",
+    ]
+    assert s.events_file_text("controller").splitlines()[1:] == ["2.0 inject.stall 2.0"]
+    assert s.injection is not None
+    assert s.injection.args(0.01) == ["--fault", "forge", "--at", "3.0", "--duration", "4.0", "--period", "0.01"] + [
+        "--value",
+        "0.0",
+    ]
+    assert s.fault_times() == [2.0, 3.0]
+    assert s.expect is not None and s.expect.reaction == "SAFE" and s.expect.bits == ("LEVEL2_TIMEOUT",)
+    assert s.expect.max_h2_cm is None
 
 
 def test_overrides() -> None:
@@ -141,6 +173,16 @@ BAD = [
     ),
     ("timeline not array", GOOD.replace('name = "t"', 'name = "t"\ntimeline = 3'), "timeline: must be an array"),
     ("toml syntax", GOOD + "[[timeline]\n", "not valid TOML"),
+    ("expect reaction", GOOD + "[expect]\nreaction = 'panic'\n", "expect.reaction: 'panic' is not allowed; allowed: SAFE"),
+    ("expect bit", GOOD + "[expect]\nreaction = 'SAFE'\nbits = ['OOPS']\n", "expect.bits: 'OOPS' is not a fault bit"),
+    ("expect extra", GOOD + "[expect]\nreaction = 'SAFE'\nwithin = 2\n", "expect.within: unknown field"),
+    (
+        "two bus faults",
+        GOOD + "[[timeline]]\nt = 1\nbus_fault = 'flood'\n[[timeline]]\nt = 2\nbus_fault = 'forge'\n",
+        "timeline[1].bus_fault: one bus fault per scenario",
+    ),
+    ("rate alone", GOOD + "[[timeline]]\nt = 1\nbus_fault_rate_hz = 5\n", "timeline[0].bus_fault_rate_hz: only with"),
+    ("loss > 1", GOOD + "[[timeline]]\nt = 1\nframe_loss = 1.5\n", "timeline[0].frame_loss: must be a number in [0, 1]"),
 ]
 
 

@@ -56,8 +56,22 @@ def test_limits_and_choices_come_from_the_processes_key_tables() -> None:
     assert scenario.TIME_MODES == ("lockstep", "realtime", "scaled")
     assert scenario.PLANT_MODELS == ("nonlinear", "linear")
     assert scenario.ALGORITHMS == ("pid", "fuzzy", "scheduled_pid")
-    assert scenario.PUMP_FAULTS == ("none", "stuck", "dead")
-    assert scenario.SENSOR_FAULTS == ("none", "stuck", "dropout", "spike", "drift", "bad_crc", "wrong_counter")
+    assert scenario.PUMP_FAULTS == ("none", "stuck", "dead", "runaway", "reversed")
+    assert scenario.SENSOR_FAULTS == (
+        "none",
+        "stuck",
+        "dropout",
+        "spike",
+        "drift",
+        "bad_crc",
+        "wrong_counter",
+        "fail_low",
+        "fail_high",
+        "noise",
+        "delay",
+        "offset",
+        "gain",
+    )
     with pytest.raises(config_doc.ConfigDocError, match="no key 'model.rim3'"):
         config_doc.key("plant", "model.rim3")
     with pytest.raises(config_doc.ConfigDocError, match="not a number"):

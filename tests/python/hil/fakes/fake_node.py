@@ -6,11 +6,14 @@ takes setpoints from its events file and from TANK_CONTROLLER_CMD (rejecting > 2
 setpoint.max), and goes SAFE with the pump off when the fake plant's truth stops for 0.1 s controller time.
 Environment: FAKE_PLANT_EXIT_AFTER=S makes the plant exit with status 3 after S s of wall time;
 FAKE_CONTROLLER_HANG_AT=T makes the controller stop publishing (but keep running) at controller time T.
+Events: the plant's run.die ends it with status 137 at its time; the controller's hmi.setpoint is handled like an
+LCM SET_SETPOINT.
 """
 
 from __future__ import annotations
 
 import argparse
+import math
 import os
 import signal
 import sys
@@ -69,7 +72,20 @@ def plant(a: argparse.Namespace) -> int:
     print("fake plant: started", flush=True)
     t = 0.0
     period = float(a.period)
+    die_at = next((te for te, key, _ in events(a.events) if key == "run.die"), math.inf)
+    # Lockstep: plant time is the controller's; the fake follows the controller's status for it.
+    ctrl_t = [0.0]
+
+    def on_status(channel: str, data: bytes) -> None:
+        ctrl_t[0] = types.controller_status_t.decode(data).utime / 1e6
+
+    lc.subscribe(lcmtypes.CH_STATUS, on_status)
     while not stop:
+        while lc.handle_timeout(0) > 0:
+            pass
+        if ctrl_t[0] >= die_at - 1e-9:
+            print(f"fake plant: run.die at t = {ctrl_t[0]:.6f} s", flush=True)
+            os._exit(137)
         tr = types.plant_truth_t()
         tr.utime = int(round(t * 1e6))
         tr.h2_cm = 9.0
@@ -87,13 +103,16 @@ def controller(a: argparse.Namespace) -> int:
     lc = lcm.LCM(a.lcm_url)
     state = {"sp": float(a.setpoint), "last_truth": time.monotonic()}
 
+    def hmi_setpoint(setpoint_cm: float) -> None:
+        if setpoint_cm <= 20.0:
+            state["sp"] = setpoint_cm
+        else:
+            print(f"fake controller: setpoint {setpoint_cm} rejected", flush=True)
+
     def on_cmd(channel: str, data: bytes) -> None:
         msg = types.controller_command_t.decode(data)
         if msg.command == msg.SET_SETPOINT:
-            if msg.setpoint_cm <= 20.0:
-                state["sp"] = msg.setpoint_cm
-            else:
-                print(f"fake controller: setpoint {msg.setpoint_cm} rejected", flush=True)
+            hmi_setpoint(msg.setpoint_cm)
 
     def on_truth(channel: str, data: bytes) -> None:
         state["last_truth"] = time.monotonic()
@@ -115,6 +134,8 @@ def controller(a: argparse.Namespace) -> int:
             _, key, value = ev.pop(0)
             if key == "setpoint.h2":
                 state["sp"] = float(value)
+            elif key == "hmi.setpoint":
+                hmi_setpoint(float(value))
         while lc.handle_timeout(0) > 0:
             pass
         if time.monotonic() - state["last_truth"] > 0.1:
