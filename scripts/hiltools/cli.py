@@ -12,7 +12,7 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
-from . import autotune, design_cli, lcmtypes, shootout
+from . import autotune, campaign, design_cli, lcmtypes, shootout
 from .scenario import ALGORITHMS, PLANT_MODELS, TIME_MODES, Scenario, ScenarioError, load, shipped
 
 if TYPE_CHECKING:
@@ -195,6 +195,7 @@ def parser() -> argparse.ArgumentParser:
     design_cli.add_parsers(sub)
     autotune.add_parser(sub, _add_run_options)
     shootout.add_parser(sub, _add_run_options)
+    campaign.add_parser(sub, _add_run_options)
     return ap
 
 
@@ -278,6 +279,8 @@ def main(argv: list[str] | None = None) -> int:
             return autotune.main(args, argv, results)
         if args.cmd == "shootout":
             return _shootout(args, argv)
+        if args.cmd == "campaign":
+            return _campaign(args, argv)
         return _run_or_compare(args, argv)
     except ScenarioError as exc:
         print(f"hil: {exc}", file=sys.stderr)
@@ -464,6 +467,49 @@ def _shootout(args: argparse.Namespace, argv: list[str]) -> int:
         for png in shootout.copy_figures(out, args.docs_img):
             print(f"hil shootout: figure {png}", file=sys.stderr)
     return rc
+
+
+def _campaign(args: argparse.Namespace, argv: list[str]) -> int:
+    """hil campaign: the fault scenarios (in sandboxes where there is no vcan0), then the table."""
+    from . import compare, runner
+
+    if args.model is not None or args.time_mode is not None or args.duration is not None:
+        print(
+            "hil campaign: --model, --time and --duration do not apply (each row's scenario fixes them)",
+            file=sys.stderr,
+        )
+        return 2
+    if args.jobs is not None and not 1 <= args.jobs <= 64:
+        print(f"hil campaign: --jobs must be 1 to 64 (got {args.jobs})", file=sys.stderr)
+        return 2
+    out = args.out or REPO / "results" / f"campaign-{_timestamp()}"
+    try:
+        scenarios = campaign.plan(args, out)
+        if args.evaluate_only:
+            return campaign.finish(scenarios, out, args.write_docs)
+        jobs = min(args.jobs or compare.default_jobs(), len(scenarios))
+        if _needs_sandbox(args) and jobs == 1:
+            return _reexec_in_sandbox(_strip_out(argv), out)
+        todo = [compare.Job(s, out / s.name) for s in scenarios]
+        build = (args.build_dir or lcmtypes.default_build_dir()).resolve()
+        if _needs_sandbox(args):
+            print(
+                f"hil campaign: no {args.iface} on this host: {len(todo)} runs, up to {jobs} at once, each inside a "
+                "scripts/vcan-sandbox of its own",
+                file=sys.stderr,
+            )
+            status = compare.run_parallel(todo, jobs, sandboxed_start(args), args.stop_file)
+        else:
+            status = compare.run_serial(todo, runner.RunOptions.from_args(args, scenarios[0], out, build))
+        if compare.summarise(status) == runner.EXIT_INTERRUPTED:
+            return runner.EXIT_INTERRUPTED
+        return campaign.finish(scenarios, out, args.write_docs)
+    except campaign.CampaignError as exc:
+        print(f"hil campaign: {exc}", file=sys.stderr)
+        return 2
+    except runner.RunError as exc:
+        print(f"hil: {exc}", file=sys.stderr)
+        return 2
 
 
 def _analyze(args: argparse.Namespace) -> int:

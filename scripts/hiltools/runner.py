@@ -1,12 +1,13 @@
 """``hil run``: one experiment on a CAN bus with tank-plant and tank-controller, recorded and analysed.
 
 Order of events: the recorder (LCM, every channel, into run.lcmlog), candump (bus.log) and, for a bus-level
-fault, ``tank-bus inject`` (inject.log) start first, then the plant, then the controller. Every timed action is
-done by a process in its own time (the plant's run.die, the controller's hmi.* and inject.stall events, the
+fault, ``tank-bus inject`` (bus-inject.log) start first, then the plant, then the controller. Every timed action
+is done by a process in its own time (the plant's run.die, the controller's hmi.* and inject.stall events, the
 injector counting SYNC frames), so it lands on its period however far the recorder lags. The runner follows the
-controller's telemetry (TANK_CONTROLLER_STATUS) to show progress and to notice a stall. The controller ends the run itself after --duration controller time; the plant is stopped
-after it (SIGTERM, then SIGKILL after a grace period), then candump. Whatever happens (Ctrl-C, SIGTERM, a stop
-file, a process that dies, a stall), every process is stopped, and what was recorded is kept and analysed.
+controller's telemetry (TANK_CONTROLLER_STATUS) to show progress and to notice a stall. The controller ends the
+run itself after --duration controller time; the plant is stopped after it (SIGTERM, then SIGKILL after a grace
+period), then the injector and candump. Whatever happens (Ctrl-C, SIGTERM, a stop file, a process that dies, a
+stall), every process is stopped, and what was recorded is kept and analysed.
 """
 
 from __future__ import annotations

@@ -18,7 +18,7 @@ from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
-from . import config_doc, lcmtypes
+from . import config_doc
 
 REPO = Path(__file__).resolve().parents[2]
 SCENARIO_DIR = REPO / "scenarios"
@@ -40,6 +40,8 @@ _SET_KEY = re.compile(r"^[a-z][a-z0-9_]*\.[a-z][a-z0-9_.]*$")
 
 BUS_FAULTS = ("flood", "garbage", "duplicate", "forge", "error_frames", "bus_off")
 REACTIONS = ("SAFE", "degraded", "warning", "none")
+FAULT_CLASSES = ("sensor", "pump", "tank", "process", "bus", "switch", "none", "other")
+_BIT_NAME = re.compile(r"^[A-Z][A-Z0-9_]*$")
 
 
 class ScenarioError(ValueError):
@@ -67,6 +69,7 @@ class Injection:
     duration_s: float
     rate_hz: float | None = None
     value_cm: float | None = None
+    can_id: int | None = None
 
     def args(self, period_s: float) -> list[str]:
         out = ["--fault", self.kind, "--at", repr(self.t), "--duration", repr(self.duration_s)]
@@ -75,6 +78,8 @@ class Injection:
             out += ["--rate", repr(self.rate_hz)]
         if self.value_cm is not None:
             out += ["--value", repr(self.value_cm)]
+        if self.can_id is not None:
+            out += ["--id", str(self.can_id)]
         return out
 
 
@@ -84,7 +89,8 @@ class Expect:
 
     fault: str  # what is injected, for the table
     where: str  # where it is injected
-    fault_class: str  # FMEA class (docs/safety.md)
+    fault_class: str  # FMEA class (docs/safety.md): sensor, pump, tank, process, bus, none
+    ci: bool  # part of the CI subset (hil campaign --subset ci)
     reaction: str  # SAFE, degraded, warning or none (no fault bit at all)
     bits: tuple[str, ...]  # fault bits allowed as the detecting check (empty: any)
     from_s: float | None  # the injection time (default: the first fault/action of the timeline)
@@ -330,6 +336,7 @@ _ACTIONS = (
     "bus_fault_duration_s",
     "bus_fault_rate_hz",
     "bus_fault_value_cm",
+    "bus_fault_id",
     "plant_events",
     "controller_events",
 )
@@ -389,12 +396,12 @@ def _timeline_entry(
         add("controller", "inject.stall", repr(stall), "fault", "stall_controller_s")
     for process in ("plant", "controller"):
         name = f"{process}_events"
-        for key, value in _set_table(path, prefix + name, r.table_of(name)).items():
+        for key, text in _set_table(path, prefix + name, r.table_of(name)).items():
             # Any other run-time key of that process (e.g. a node added later): the process validates it at start.
-            add(process, key, value, "fault", name)
+            add(process, key, text, "fault", name)
     injection = None
     kind = r.string("bus_fault", choices=BUS_FAULTS) if "bus_fault" in entry else None
-    for extra in ("bus_fault_duration_s", "bus_fault_rate_hz", "bus_fault_value_cm"):
+    for extra in ("bus_fault_duration_s", "bus_fault_rate_hz", "bus_fault_value_cm", "bus_fault_id"):
         if extra in entry and kind is None:
             raise r.fail(extra, "only with bus_fault")
     if kind is not None:
@@ -402,8 +409,11 @@ def _timeline_entry(
             kind=kind,
             t=t,
             duration_s=r.number("bus_fault_duration_s", default=10.0, lo=0.0, hi=3600.0),
-            rate_hz=r.number("bus_fault_rate_hz", lo=0.0, lo_open=True, hi=1e5) if "bus_fault_rate_hz" in entry else None,
+            rate_hz=r.number("bus_fault_rate_hz", lo=0.0, lo_open=True, hi=1e5)
+            if "bus_fault_rate_hz" in entry
+            else None,
             value_cm=r.number("bus_fault_value_cm", lo=0.0, hi=50.0) if "bus_fault_value_cm" in entry else None,
+            can_id=int(r.number("bus_fault_id", lo=0.0, hi=0x7FF)) if "bus_fault_id" in entry else None,
         )
     r.finish(allowed_extra=TIMELINE_FIELDS)
     if not events and injection is None:
@@ -415,12 +425,9 @@ def _expect(path: Path, table: dict[str, Any]) -> Expect:
     r = _Reader(path, table, "expect.")
     reaction = r.string("reaction", choices=REACTIONS)
     raw_bits = r._get("bits", False) or []
-    known = set(lcmtypes.fault_names().values())
-    if not isinstance(raw_bits, list) or not all(isinstance(b, str) for b in raw_bits):
-        raise r.fail("bits", f"must be a list of fault bit names (got {raw_bits!r})")
-    for b in raw_bits:
-        if b not in known:
-            raise r.fail("bits", f"'{b}' is not a fault bit; allowed: {', '.join(sorted(known))}")
+    # Names only: a bit another branch adds may not be in this build's .lcm yet; the campaign reports it then.
+    if not isinstance(raw_bits, list) or not all(isinstance(b, str) and _BIT_NAME.match(b) for b in raw_bits):
+        raise r.fail("bits", f"must be a list of fault bit names like 'LEVEL2_TIMEOUT' (got {raw_bits!r})")
 
     def opt(key: str, hi: float) -> float | None:
         return r.number(key, lo=0.0, hi=hi) if key in table else None
@@ -428,7 +435,8 @@ def _expect(path: Path, table: dict[str, Any]) -> Expect:
     out = Expect(
         fault=r.string("fault", default=path.stem),
         where=r.string("where", default=""),
-        fault_class=r.string("class", default="other"),
+        fault_class=r.string("class", default="other", choices=FAULT_CLASSES),
+        ci=bool(r.boolean("ci")),
         reaction=reaction,
         bits=tuple(raw_bits),
         from_s=opt("from_s", 1e6),

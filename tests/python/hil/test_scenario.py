@@ -173,8 +173,12 @@ BAD = [
     ),
     ("timeline not array", GOOD.replace('name = "t"', 'name = "t"\ntimeline = 3'), "timeline: must be an array"),
     ("toml syntax", GOOD + "[[timeline]\n", "not valid TOML"),
-    ("expect reaction", GOOD + "[expect]\nreaction = 'panic'\n", "expect.reaction: 'panic' is not allowed; allowed: SAFE"),
-    ("expect bit", GOOD + "[expect]\nreaction = 'SAFE'\nbits = ['OOPS']\n", "expect.bits: 'OOPS' is not a fault bit"),
+    (
+        "expect reaction",
+        GOOD + "[expect]\nreaction = 'panic'\n",
+        "expect.reaction: 'panic' is not allowed; allowed: SAFE",
+    ),
+    ("expect bit", GOOD + "[expect]\nreaction = 'SAFE'\nbits = ['level2']\n", "expect.bits: must be a list of fault"),
     ("expect extra", GOOD + "[expect]\nreaction = 'SAFE'\nwithin = 2\n", "expect.within: unknown field"),
     (
         "two bus faults",
@@ -182,7 +186,11 @@ BAD = [
         "timeline[1].bus_fault: one bus fault per scenario",
     ),
     ("rate alone", GOOD + "[[timeline]]\nt = 1\nbus_fault_rate_hz = 5\n", "timeline[0].bus_fault_rate_hz: only with"),
-    ("loss > 1", GOOD + "[[timeline]]\nt = 1\nframe_loss = 1.5\n", "timeline[0].frame_loss: must be a number in [0, 1]"),
+    (
+        "loss > 1",
+        GOOD + "[[timeline]]\nt = 1\nframe_loss = 1.5\n",
+        "timeline[0].frame_loss: must be a number in [0, 1]",
+    ),
 ]
 
 
