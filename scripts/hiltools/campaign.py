@@ -9,8 +9,9 @@ campaign folder; ``--write-docs`` puts the table into docs/safety.md between its
 
 Definitions (the same in docs/safety.md):
 - injected: [expect] from_s, else the first fault or action of the scenario's timeline (controller time);
-- detected: the first period at or after the injection whose fault bits contain a bit that was not present in
-  the second before it; the check is that period's new bits (the SAFE cause when the run goes SAFE there);
+- detected: the first period at or after the injection whose fault bits contain a trip bit that was not present
+  in the second before it, and the check is those trip bits; without such a period, the same with any (warning)
+  bit;
 - reaction: SAFE if the controller entered SAFE after the injection; degraded if it stayed in RUN with the
   high-high interlock acting (HIGH_HIGH); warning if only other new bits appeared; none otherwise;
 - pump off: the first period from which the controller commands 0 cm^3/s with the drive disabled to the end;
@@ -198,12 +199,15 @@ def injection_time(s: Scenario) -> float:
     return times[0] if times else 0.0
 
 
-def evaluate(s: Scenario, cols: dict[str, list[float]], names: dict[int, str] | None = None) -> Row:
+def evaluate(
+    s: Scenario, cols: dict[str, list[float]], names: dict[int, str] | None = None, trip_mask: int | None = None
+) -> Row:
     """The row of scenario s from its telemetry columns (read_telemetry), checked against s.expect."""
     e = s.expect
     if e is None:
         raise CampaignError(f"{s.path}: no [expect] table")
     names = names if names is not None else lcmtypes.fault_names()
+    trips = trip_mask if trip_mask is not None else lcmtypes.trip_mask()
     t = cols["t"]
     t0 = injection_time(s)
     row = Row(scenario=s.name, fault=e.fault, where=e.where, fault_class=e.fault_class, injected_s=t0)
@@ -213,12 +217,11 @@ def evaluate(s: Scenario, cols: dict[str, list[float]], names: dict[int, str] | 
         if t0 - 1.0 <= ti < t0:
             baseline |= b
     safe_i = next((i for i, ti in enumerate(t) if ti >= t0 and cols["state"][i] == SAFE_STATE), None)
-    for i, ti in enumerate(t):
-        new = bits[i] & ~baseline
-        if ti >= t0 and new:
-            row.detected_s = ti - t0
-            cause = int(cols["safe_cause"][i]) if math.isfinite(cols["safe_cause"][i]) else 0
-            row.check = ", ".join(_names(cause if (safe_i == i and cause) else new, names))
+    for mask in (trips, ~0):
+        hit = next((i for i, ti in enumerate(t) if ti >= t0 and bits[i] & ~baseline & mask), None)
+        if hit is not None:
+            row.detected_s = t[hit] - t0
+            row.check = ", ".join(_names(bits[hit] & ~baseline & mask, names))
             break
     after = [b for ti, b in zip(t, bits, strict=True) if ti >= t0]
     seen = 0

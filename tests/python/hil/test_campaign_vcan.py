@@ -1,0 +1,75 @@
+"""The fault campaign over vcan0 with the real executables (inside scripts/vcan-sandbox; label vcan): the CI
+subset of scenarios/campaign/ must meet every [expect] bound, and timed actions land on their period under load
+(defect 8 of issue 11)."""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pytest
+
+from hiltools.telemetry import read_csv
+
+REPO = Path(__file__).resolve().parents[3]
+PERIOD_S = 0.01
+pytestmark = pytest.mark.vcan
+
+
+def _hil(args: list[str], timeout: float = 1200) -> subprocess.CompletedProcess[str]:
+    return subprocess.run(
+        [str(REPO / "scripts" / "hil"), *args, "--no-progress"], capture_output=True, text=True, timeout=timeout
+    )
+
+
+@pytest.fixture(scope="module")
+def ci_campaign(tmp_path_factory: pytest.TempPathFactory, build_dir: Path) -> dict[str, Any]:
+    keep = os.environ.get("TANK_E2E_OUT")
+    out = Path(keep) / "campaign-ci" if keep else tmp_path_factory.mktemp("campaign")
+    r = _hil(["campaign", "--subset", "ci", "--jobs", "1", "--out", str(out), "--build-dir", str(build_dir)])
+    assert r.returncode in (0, 1), f"hil campaign could not run:\n{r.stderr[-4000:]}"
+    data: dict[str, Any] = json.loads((out / "campaign.json").read_text())
+    return data
+
+
+CI_ROWS = ["level2_dropout", "level2_fail_low", "level2_forged", "nominal", "plant_killed", "pump_dead"]
+
+
+@pytest.mark.parametrize("name", CI_ROWS)
+def test_ci_row_meets_its_bounds(name: str, ci_campaign: dict[str, Any]) -> None:
+    row = next(r for r in ci_campaign["rows"] if r["scenario"] == name)
+    assert row["meets"], f"{name}: " + "; ".join(row["failures"])
+
+
+def _burn() -> list[subprocess.Popen[bytes]]:
+    """Two busy processes: the sandbox's one CPU is shared three ways, the recorder falls behind."""
+    return [subprocess.Popen(["sh", "-c", "while :; do :; done"]) for _ in range(2)]
+
+
+def test_timed_actions_land_on_their_period_under_load(tmp_path: Path, build_dir: Path) -> None:
+    scen = tmp_path / "timed.toml"
+    scen.write_text(
+        'name = "timed"\nduration_s = 6.0\n[plant]\nqp_init_cm3s = 95.64\n'
+        "[[timeline]]\nt = 2.0\ncommand_setpoint_cm = 10.0\n"
+        "[[timeline]]\nt = 4.0\nkill_plant = true\n"
+    )
+    hogs = _burn()
+    try:
+        r = _hil(["run", str(scen), "--out", str(tmp_path / "out"), "--build-dir", str(build_dir)], timeout=600)
+    finally:
+        for h in hogs:
+            h.kill()
+            h.wait()
+    assert r.returncode == 0, r.stderr[-4000:]
+    cols = read_csv(tmp_path / "out" / "telemetry.csv")
+    t, sp, h1 = cols["t"], cols["setpoint"], cols["true_h1"]
+    # The HMI setpoint is taken in the period of t = 2 s and in use from the next status on.
+    first = float(t[np.argmax(sp > 9.5)])
+    assert 2.0 - 1e-9 <= first <= 2.0 + PERIOD_S + 1e-9, first
+    # The plant's last truth is the instant before its death at 4 s.
+    last_truth = float(t[np.isfinite(h1)][-1])
+    assert 4.0 - PERIOD_S - 1e-9 <= last_truth < 4.0, last_truth
