@@ -216,7 +216,7 @@ def test_fault_check_reports_a_difference(lcm_faults: dict[str, int], doc_rows: 
     assert len(fault_problems(dict(lcm_faults, HB_PUMP=lcm_faults["HB_LEVEL1"]), doc_rows)) >= 1
     assert len(fault_problems(dict(lcm_faults, ALGORITHM=0x6000), doc_rows)) >= 1
     assert len(fault_problems(dict(lcm_faults, TRIP_MASK=0x3FFF), doc_rows)) == 1
-    assert len(fault_problems(dict(lcm_faults, NEW_WARNING=1 << 30), doc_rows)) == 1
+    assert len(fault_problems(dict(lcm_faults, NEW_WARNING=1 << 31), doc_rows)) == 1
 
 
 def test_lcm_gen_gives_c_and_python_the_same_constants(build_dir: Path, lcm_faults: dict[str, int]) -> None:
