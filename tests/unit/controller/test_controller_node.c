@@ -653,6 +653,40 @@ static void test_lcm_commands_and_events(void **state)
     assert_int_equal(f->node.ctrl.algorithm, CONTROLLER_ALGORITHM_PID);
 }
 
+/* Defect 8: HMI commands and a stall are events carried out in the period of their time; an error frame
+ * is the BUS_ERROR warning of the next period. */
+static void test_timed_actions_and_bus_error(void **state)
+{
+    fx_t *f = fx_new(CONTROLLER_TIME_LOCKSTEP);
+    *state = f;
+    tank_error_t err;
+    assert_int_equal(tank_config_events_load_string(&f->events, controller_config_schema(), "ev",
+                                                    "0.02 hmi.setpoint 10.5\n0.03 hmi.setpoint 40\n"
+                                                    "0.03 inject.stall 2.5\n",
+                                                    &err),
+                     TANK_CONFIG_OK);
+    fx_init(f);
+    lockstep_period(f);
+    lockstep_period(f);
+    assert_double_near(f->status.setpoint_cm, 9.0, 1e-9);
+    assert_double_near(controller_node_take_stall(&f->node), 0.0, 0.0);
+    lockstep_period(f); /* t = 0.02 s */
+    assert_double_near(f->status.setpoint_cm, 10.5, 1e-9);
+    assert_non_null(strstr(f->log, "t=0.020 s: LCM command: "));
+    lockstep_period(f); /* t = 0.03 s: 40 cm is refused by the controller, the stall is left for main.c */
+    assert_double_near(f->status.setpoint_cm, 10.5, 1e-9);
+    assert_double_near(controller_node_take_stall(&f->node), 2.5, 0.0);
+    assert_double_near(controller_node_take_stall(&f->node), 0.0, 0.0);
+    assert_int_equal(faults(f) & CTRL_FAULT_BUS_ERROR, 0);
+    const can_bus_event_t ev = {.flags = CAN_BUS_EV_BUS_OFF};
+    controller_node_on_bus_error(&f->node, &ev);
+    lockstep_period(f);
+    assert_true((faults(f) & CTRL_FAULT_BUS_ERROR) != 0);
+    assert_non_null(strstr(f->log, "CAN error frame: bus-off"));
+    lockstep_period(f);
+    assert_int_equal(faults(f) & CTRL_FAULT_BUS_ERROR, 0);
+}
+
 static void test_realtime_pacing(void **state)
 {
     fx_t *f = fx_new(CONTROLLER_TIME_REALTIME);
@@ -814,6 +848,7 @@ int main(void)
         cmocka_unit_test_teardown(test_ctrl_cmd_frames, teardown),
         cmocka_unit_test_teardown(test_emcy_of_each_node_is_logged, teardown),
         cmocka_unit_test_teardown(test_lcm_commands_and_events, teardown),
+        cmocka_unit_test_teardown(test_timed_actions_and_bus_error, teardown),
         cmocka_unit_test_teardown(test_realtime_pacing, teardown),
         cmocka_unit_test_teardown(test_scaled_pacing, teardown),
         cmocka_unit_test_teardown(test_bus_drop_and_failure, teardown),
