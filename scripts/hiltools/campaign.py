@@ -8,7 +8,8 @@ spilled, and whether the row meets its bounds. Output: campaign.md, campaign.csv
 campaign folder; ``--write-docs`` puts the table into docs/safety.md between its markers.
 
 Definitions (the same in docs/safety.md):
-- injected: [expect] from_s, else the first fault or action of the scenario's timeline (controller time);
+- injected: [expect] from_s, else the first fault or action of the scenario's timeline (controller time), else
+  its first entry (a coefficient change, a setpoint step);
 - detected: the first period at or after the injection whose fault bits contain a trip bit that was not present
   in the second before it, and the check is those trip bits; without such a period, the same with any (warning)
   bit;
@@ -195,7 +196,9 @@ def injection_time(s: Scenario) -> float:
     assert s.expect is not None
     if s.expect.from_s is not None:
         return s.expect.from_s
-    times = s.fault_times()
+    # A fault, an action or a bus fault first; a row whose fault is a coefficient change (a clog) or that has no
+    # fault at all (the no-fault rows) counts from its first timeline entry.
+    times = s.fault_times() or sorted(e.t for e in s.timeline)
     return times[0] if times else 0.0
 
 
@@ -256,10 +259,6 @@ def evaluate(
 def check(e: Expect, row: Row, names: dict[int, str]) -> list[str]:
     """What of the row breaks its bounds (empty: it meets them)."""
     out = []
-    known = set(names.values())
-    for b in e.bits:
-        if b not in known:
-            out.append(f"bit {b} is not defined in controller_status_t.lcm (not merged yet?)")
     if e.reaction == "none":
         if row.reaction == "SAFE":
             out.append(f"went SAFE ({row.check}) although no trip is expected")
@@ -280,6 +279,10 @@ def check(e: Expect, row: Row, names: dict[int, str]) -> list[str]:
     ):
         if bound is not None and not (value <= bound + 1e-9):
             out.append(f"{what} {value:.3f}, bound {bound:g}")
+    # Checks another branch adds: said only where the row fails, as the likely reason.
+    missing = [b for b in e.bits if b not in set(names.values())]
+    if out and missing:
+        out.append(f"not in this build's controller_status_t.lcm: {', '.join(missing)}")
     return out
 
 

@@ -133,7 +133,9 @@ def test_a_bit_of_another_branch_is_reported_not_crashed_on(tmp_path: Path) -> N
     p = tmp_path / "x.toml"
     p.write_text(ROW.format(name="x", reaction="SAFE").replace('["LEVEL2_TIMEOUT"]', '["LEVEL2_TIMEOUT", "NOT_YET"]'))
     row = campaign.evaluate(load(str(p)), columns(6.0, BIT["LEVEL2_TIMEOUT"]), NAMES, TRIPS)
-    assert row.failures == ["bit NOT_YET is not defined in controller_status_t.lcm (not merged yet?)"]
+    assert row.meets  # detected by a check this build has
+    late = campaign.evaluate(load(str(p)), columns(8.0, BIT["LEVEL2_TIMEOUT"]), NAMES, TRIPS)
+    assert late.failures[-1] == "not in this build's controller_status_t.lcm: NOT_YET"
 
 
 def test_table_outputs_and_docs_markers(tmp_path: Path) -> None:
