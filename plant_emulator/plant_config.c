@@ -129,6 +129,8 @@ static const tank_config_key_t plant_config_keys[] = {
     PC_ENUM("pump", "fault", pump.fault, plant_config_pump_fault_names, "none", true,
             "injected fault: stuck holds the flow, dead gives 0 flow while reporting running, runaway "
             "delivers pump.fault_magnitude above the command, reversed pumps the command out of tank 1"),
+    PC_DOUBLE("pump", "gain", pump.gain, 0.1, 10.0, "", "1", false,
+              "flow the drive delivers per unit commanded (an off-nominal drive; the flow meter shows it)"),
     PC_DOUBLE("pump", "fault_magnitude", pump.fault_magnitude_cm3s, 0.0, 300.0, "cm^3/s", "50", true,
               "runaway: flow delivered above the command (limited to model.qmax)"),
     PC_BOOL("pump", "fault_reported", pump.fault_reported, "false",
@@ -371,6 +373,7 @@ void plant_config_pump(const plant_config_t *cfg, pump_node_config_t *out)
 {
     out->watchdog_s = cfg->pump.watchdog_s;
     out->qmax_cm3s = cfg->model.qmax_cm3s;
+    out->gain = cfg->pump.gain;
 }
 
 void plant_config_nmt(const plant_config_t *cfg, plant_nmt_config_t *out)

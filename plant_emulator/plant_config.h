@@ -67,6 +67,7 @@ typedef struct {
         double watchdog_s;
         int fault;                   /* pump_node_fault_t */
         double fault_magnitude_cm3s; /* runaway: flow above the command */
+        double gain;                 /* flow delivered per unit commanded */
         bool fault_reported;
     } pump;
     plant_sensor_keys_t level1;

@@ -13,6 +13,9 @@ pump_node_status_t pump_node_init(pump_node_t *self, const pump_node_config_t *c
     if (!(cfg->qmax_cm3s > 0.0 && cfg->qmax_cm3s <= 1e6)) {
         return PUMP_NODE_ERR_QMAX;
     }
+    if (!(cfg->gain >= 0.1 && cfg->gain <= 10.0)) {
+        return PUMP_NODE_ERR_GAIN;
+    }
     self->cfg = *cfg;
     self->watchdog_us = (uint64_t)llround(cfg->watchdog_s * 1e6);
     return PUMP_NODE_OK;
@@ -109,7 +112,8 @@ double pump_node_qc(const pump_node_t *self)
     case PUMP_NODE_FAULT_NONE:
         break;
     }
-    return pump_node_following(self) ? self->cmd_flow_cm3s : 0.0;
+    /* gain * x is x bit for bit when gain is 1: the nominal drive is unchanged. */
+    return pump_node_following(self) ? fmin(self->cfg.gain * self->cmd_flow_cm3s, self->cfg.qmax_cm3s) : 0.0;
 }
 
 void pump_node_feedback(const pump_node_t *self, double actual_flow_cm3s, pump_node_feedback_t *out)
@@ -162,6 +166,8 @@ const char *pump_node_strerror(pump_node_status_t status)
         return "commanded flow is not a finite number or the mode is not AUTO (0) or SAFE (1)";
     case PUMP_NODE_ERR_FAULT:
         return "unknown pump fault or non-finite flow";
+    case PUMP_NODE_ERR_GAIN:
+        return "pump gain must be in [0.1, 10]";
     }
     return "unknown pump_node status";
 }

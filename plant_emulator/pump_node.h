@@ -6,7 +6,8 @@
  * invalid frames never reach pump_node_command). Its output is the flow command Qc (cm^3/s) for the
  * actuator eq. (25) of the plant model, whose state is the flow actually delivered.
  *
- *     Qc = clamp(flow_cm3s, 0, qmax_cm3s)   if enabled, in mode AUTO and the watchdog has not tripped
+ *     Qc = min(gain * clamp(flow_cm3s, 0, qmax_cm3s), qmax_cm3s)
+ *                                           if enabled, in mode AUTO and the watchdog has not tripped
  *        = 0                                 otherwise (mode SAFE: the controller's safe state; the drive
  *                                            ramps to 0 through the actuator lag and ignores the flow)
  *
@@ -51,6 +52,7 @@ typedef enum {
     PUMP_NODE_ERR_QMAX,     /* qmax_cm3s not in (0, 1e6] cm^3/s */
     PUMP_NODE_ERR_COMMAND,  /* flow not finite or unknown mode (command ignored) */
     PUMP_NODE_ERR_FAULT,    /* unknown fault code or non-finite flow */
+    PUMP_NODE_ERR_GAIN,     /* gain not in [0.1, 10] */
 } pump_node_status_t;
 
 /* What pump_node_update observed this step. */
@@ -63,6 +65,7 @@ typedef enum {
 typedef struct {
     double watchdog_s; /* command timeout, [0.001, 60] s */
     double qmax_cm3s;  /* drive limit, (0, 1e6] cm^3/s */
+    double gain;       /* flow delivered per unit commanded, [0.1, 10] (1: ideal; an off-nominal drive) */
 } pump_node_config_t;
 
 /* Content of the PUMP_FB frame apart from the SYNC echo. */

@@ -48,6 +48,7 @@ OFF_NOMINAL_KEYS = {
     "model.area1": 32.0,
     "model.area2": 32.0,
     "model.tc": 1.0,
+    "pump.gain": 1.0,
 }
 OFF_NOMINAL_FACTORS = (0.8, 1.2)
 COLUMNS = (
@@ -386,8 +387,8 @@ def add_parser(sub: Any, add_run_options: Any) -> None:
     p.add_argument(
         "--off-nominal",
         action="store_true",
-        help="also run the no-fault rows on plants with a1, a2, a3, A1, A2 and the pump lag each 20 %% off "
-        "(12 variants per row)",
+        help="also run the no-fault rows on plants with a1, a2, a3, A1, A2, the pump lag and the pump gain each "
+        "20 %% off (14 variants per row)",
     )
     p.add_argument("--out", type=Path, default=None, help="campaign folder (default: results/campaign-<timestamp>/)")
     p.add_argument(

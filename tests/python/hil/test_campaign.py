@@ -178,7 +178,7 @@ def test_shipped_catalogue_and_off_nominal_variants(tmp_path: Path) -> None:
     assert 4 <= len(ci) <= 8
     nominal = next(s for s in rows if s.name == "nominal")
     variants = campaign.off_nominal_variants(nominal, tmp_path)
-    assert len(variants) == 12
+    assert len(variants) == 14
     v = next(x for x in variants if x.name == "nominal-a1+20")
     assert v.plant_set["model.a1"] == repr(round(14.3 * 1.2, 6))
     assert v.timeline == nominal.timeline and v.expect is not None and v.expect.reaction == "none"

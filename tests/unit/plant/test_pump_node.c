@@ -7,7 +7,7 @@
 
 static void init_default(pump_node_t *p)
 {
-    const pump_node_config_t cfg = {.watchdog_s = 0.5, .qmax_cm3s = 300.0};
+    const pump_node_config_t cfg = {.watchdog_s = 0.5, .qmax_cm3s = 300.0, .gain = 1.0};
     assert_int_equal(pump_node_init(p, &cfg), PUMP_NODE_OK);
 }
 
@@ -15,11 +15,21 @@ static void test_config_errors(void **state)
 {
     (void)state;
     pump_node_t p;
-    pump_node_config_t cfg = {.watchdog_s = 0.0, .qmax_cm3s = 300.0};
+    pump_node_config_t cfg = {.watchdog_s = 0.0, .qmax_cm3s = 300.0, .gain = 1.0};
     assert_int_equal(pump_node_init(&p, &cfg), PUMP_NODE_ERR_WATCHDOG);
     cfg.watchdog_s = 0.5;
     cfg.qmax_cm3s = -1.0;
     assert_int_equal(pump_node_init(&p, &cfg), PUMP_NODE_ERR_QMAX);
+    cfg.qmax_cm3s = 300.0;
+    cfg.gain = 0.0;
+    assert_int_equal(pump_node_init(&p, &cfg), PUMP_NODE_ERR_GAIN);
+    /* An off-nominal drive delivers gain times the command, up to its limit. */
+    cfg.gain = 1.2;
+    assert_int_equal(pump_node_init(&p, &cfg), PUMP_NODE_OK);
+    assert_int_equal(pump_node_command(&p, 0, 100.0, true, PUMP_NODE_MODE_AUTO), PUMP_NODE_OK);
+    assert_double_near(pump_node_qc(&p), 120.0, 1e-12);
+    assert_int_equal(pump_node_command(&p, 0, 290.0, true, PUMP_NODE_MODE_AUTO), PUMP_NODE_OK);
+    assert_double_near(pump_node_qc(&p), 300.0, 0.0);
     assert_string_equal(pump_node_strerror(PUMP_NODE_ERR_WATCHDOG), "watchdog time must be in [0.001, 60] s");
 }
 
