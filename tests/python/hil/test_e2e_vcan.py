@@ -104,11 +104,11 @@ def test_paper_disturbance_is_rejected(controller: str, tmp_root: Path, build_di
 
 def test_plant_loss_puts_the_controller_in_safe_with_the_pump_off(tmp_root: Path, build_dir: Path) -> None:
     m, cols = run("plant_loss", "pid", tmp_root, build_dir)
-    # The runner kills the plant when it sees controller time 10 s (its recorder may lag the controller); the
-    # plant's last truth tells when it really stopped, and the run lasts to 20 s to leave room for SAFE.
-    assert m["run"]["plant_killed_at_s"] >= 10.0
+    # The plant dies by its own run.die event at plant time 10 s, before that instant's frames and truth
+    # (defect 8 of issue 11: it no longer waits for the runner's recorder to see the time).
+    assert m["run"]["plant_killed_at_s"] == 10.0
     t_gone = m["levels"]["last_truth_t"]
-    assert 10.0 <= t_gone <= 20.0 - 2 * WATCHDOG_MAX_S
+    assert 10.0 - PERIOD_S - 1e-9 <= t_gone < 10.0
     t_safe = m["states"]["first_safe_t"]
     assert t_safe is not None and t_gone < t_safe <= t_gone + WATCHDOG_MAX_S
     after = cols["t"] >= t_safe
@@ -137,9 +137,9 @@ def test_overflow_attempt_never_lets_a_level_over_the_rim(tmp_root: Path, build_
     assert np.nanmax(cols["true_h1"]) < RIM1_CM
     seen = {f["name"].split("(")[-1].rstrip(")"): f["t"] for f in m["states"]["fault_first_seen"]}
     assert "HIGH_HIGH" in seen  # the interlock did act
-    # The infeasible HMI requests (25 cm, 19 cm; sent when the runner sees 60 s and 62 s) are rejected: the
+    # The infeasible HMI requests (25 cm, 19 cm; controller events at 60 s and 62 s) are rejected: the
     # setpoint in use stays at 17 cm.
-    assert 60.0 <= seen["SETPOINT_REJECTED"] < 110.0
+    assert seen["SETPOINT_REJECTED"] == pytest.approx(60.01, abs=0.011)  # the status after the 60 s period
     assert np.nanmax(cols["setpoint"]) == pytest.approx(17.0)
     assert np.all(cols["setpoint"][cols["t"] >= 5.0] == 17.0)
 
