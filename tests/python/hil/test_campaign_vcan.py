@@ -66,10 +66,10 @@ def test_timed_actions_land_on_their_period_under_load(tmp_path: Path, build_dir
             h.wait()
     assert r.returncode == 0, r.stderr[-4000:]
     cols = read_csv(tmp_path / "out" / "telemetry.csv")
-    t, sp, h1 = cols["t"], cols["setpoint"], cols["true_h1"]
+    t, sp = cols["t"], cols["setpoint"]
     # The HMI setpoint is taken in the period of t = 2 s and in use from the next status on.
     first = float(t[np.argmax(sp > 9.5)])
     assert 2.0 - 1e-9 <= first <= 2.0 + PERIOD_S + 1e-9, first
-    # The plant's last truth is the instant before its death at 4 s.
-    last_truth = float(t[np.isfinite(h1)][-1])
+    # The plant's last truth (its own TANK_PLANT_TRUTH, not the joined column) is the instant before its death.
+    last_truth = json.loads((tmp_path / "out" / "metrics.json").read_text())["levels"]["last_truth_t"]
     assert 4.0 - PERIOD_S - 1e-9 <= last_truth < 4.0, last_truth
