@@ -67,9 +67,10 @@ def test_timed_actions_land_on_their_period_under_load(tmp_path: Path, build_dir
     assert r.returncode == 0, r.stderr[-4000:]
     cols = read_csv(tmp_path / "out" / "telemetry.csv")
     t, sp = cols["t"], cols["setpoint"]
-    # The HMI setpoint is taken in the period of t = 2 s and in use from the next status on.
+    # The HMI setpoint is an event of the period of t = 2 s (applied before its step): that status shows it.
+    # Sent by the runner over LCM when its recorder saw 2 s (before the fix) it came 1 to 100+ periods late.
     first = float(t[np.argmax(sp > 9.5)])
-    assert 2.0 - 1e-9 <= first <= 2.0 + PERIOD_S + 1e-9, first
+    assert abs(first - 2.0) < 1e-6, first
     # The plant's last truth (its own TANK_PLANT_TRUTH, not the joined column) is the instant before its death.
     last_truth = json.loads((tmp_path / "out" / "metrics.json").read_text())["levels"]["last_truth_t"]
     assert 4.0 - PERIOD_S - 1e-9 <= last_truth < 4.0, last_truth
