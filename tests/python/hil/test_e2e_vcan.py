@@ -62,6 +62,13 @@ def run(
     return _cache[key]
 
 
+def demo(scenario: str, controller: str, demo_runs: Path) -> tuple[dict[str, Any], dict[str, np.ndarray]]:
+    """metrics.json and the telemetry columns of one of the demo's runs (the session's `demo_runs`, which the
+    golden check reads too: the demo scenarios run once per session)."""
+    out = demo_runs / scenario / controller
+    return json.loads((out / "metrics.json").read_text()), read_csv(out / "telemetry.csv")
+
+
 @pytest.fixture(scope="module")
 def tmp_root(tmp_path_factory: pytest.TempPathFactory) -> Path:
     """Where the runs go: $TANK_E2E_OUT to keep them for a look (reports, plots), else a pytest temp folder."""
@@ -74,8 +81,8 @@ def tmp_root(tmp_path_factory: pytest.TempPathFactory) -> Path:
 
 @pytest.mark.parametrize("controller", ["pid", "fuzzy"])
 @pytest.mark.parametrize("scenario", ["paper_step", "paper_step_linear"])
-def test_paper_step_reaches_the_setpoint(scenario: str, controller: str, tmp_root: Path, build_dir: Path) -> None:
-    m, cols = run(scenario, controller, tmp_root, build_dir)
+def test_paper_step_reaches_the_setpoint(scenario: str, controller: str, demo_runs: Path) -> None:
+    m, cols = demo(scenario, controller, demo_runs)
     (step,) = m["steps"]
     assert (step["setpoint_from"], step["setpoint_to"]) == (9.0, 10.0)
     assert abs(step["steady_state_error"]) < SSE_MAX_CM
@@ -90,8 +97,8 @@ def test_paper_step_reaches_the_setpoint(scenario: str, controller: str, tmp_roo
 
 
 @pytest.mark.parametrize("controller", ["pid", "fuzzy"])
-def test_paper_disturbance_is_rejected(controller: str, tmp_root: Path, build_dir: Path) -> None:
-    m, _ = run("paper_disturbance", controller, tmp_root, build_dir)
+def test_paper_disturbance_is_rejected(controller: str, demo_runs: Path) -> None:
+    m, _ = demo("paper_disturbance", controller, demo_runs)
     applied, removed = m["disturbances"]
     assert applied["change"] == "disturbance.qd2 = -20.0"
     assert applied["peak_deviation_cm"] < 0  # drawing water from tank 2 lowers it
