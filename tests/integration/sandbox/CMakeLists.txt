@@ -18,12 +18,18 @@ endforeach()
 # through 9p, environment, closed stdin, boot and setup failures, nesting) and what the guest is for (guest: two
 # CPUs, Debian's kernel, vcan0 and LCM inside). The guest-side code (guest-init) is UML's, which the cases above
 # test in full. The first to run may fetch the kernel (~20 s). RUN_SERIAL: one QEMU guest at a time.
-foreach(case exit7 timeout output streaming cwd_env stdin_closed mode_line boot_failure setup_failure nested
-             guest)
+# Label "qemu": all of them run with the realtime lane (scripts/test --realtime-lane), which is where the guest is
+# used; the default run (CI) takes the slice not labelled "qemu_extra" (exit status, timeout, output, the guest),
+# about a minute instead of four.
+foreach(case exit7 timeout output guest streaming cwd_env stdin_closed mode_line boot_failure setup_failure
+             nested)
   add_test(NAME sandbox_qemu_${case}
            COMMAND ${Python3_EXECUTABLE} ${SANDBOX_SELFTEST} --kernel qemu ${TANK_SANDBOX} ${case}
            WORKING_DIRECTORY ${CMAKE_CURRENT_BINARY_DIR})
-  set_tests_properties(sandbox_qemu_${case} PROPERTIES LABELS sandbox TIMEOUT 300 RUN_SERIAL TRUE)
+  set_tests_properties(sandbox_qemu_${case} PROPERTIES LABELS "sandbox;qemu" TIMEOUT 300 RUN_SERIAL TRUE)
+endforeach()
+foreach(case streaming cwd_env stdin_closed mode_line boot_failure setup_failure nested)
+  set_tests_properties(sandbox_qemu_${case} PROPERTIES LABELS "sandbox;qemu;qemu_extra")
 endforeach()
 
 # Downloads Debian sid's user-mode-linux (~50 MB) into an empty cache twice at once: the one test of the cache
@@ -35,7 +41,7 @@ set_tests_properties(sandbox_fetch PROPERTIES LABELS sandbox TIMEOUT 600)
 add_test(NAME sandbox_qemu_fetch COMMAND ${Python3_EXECUTABLE} ${SANDBOX_SELFTEST} --kernel qemu ${TANK_SANDBOX}
                                          qemu_fetch
          WORKING_DIRECTORY ${CMAKE_CURRENT_BINARY_DIR})
-set_tests_properties(sandbox_qemu_fetch PROPERTIES LABELS sandbox TIMEOUT 600 RUN_SERIAL TRUE)
+set_tests_properties(sandbox_qemu_fetch PROPERTIES LABELS "sandbox;qemu;qemu_extra" TIMEOUT 600 RUN_SERIAL TRUE)
 
 add_test(NAME sandbox_vcan_candump COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/vcan_candump.sh
          WORKING_DIRECTORY ${CMAKE_SOURCE_DIR})
