@@ -17,7 +17,7 @@ static const struct {
     FAULT_NAME(SENSOR2_FAULT),     FAULT_NAME(HIGH_HIGH_PERSIST), FAULT_NAME(ALGORITHM),
     FAULT_NAME(HIGH_HIGH),         FAULT_NAME(LOW_LOW1),          FAULT_NAME(SETPOINT_REJECTED),
     FAULT_NAME(NODE_FLAG),         FAULT_NAME(E2E_ERRORS),        FAULT_NAME(LOCKSTEP_TIMEOUT),
-    FAULT_NAME(TX_ERROR),
+    FAULT_NAME(TX_ERROR),          FAULT_NAME(STALL),             FAULT_NAME(OUTPUT_INVALID),
 };
 #undef FAULT_NAME
 
@@ -263,7 +263,7 @@ static uint16_t emcy_code(uint32_t cause)
     if ((cause & CTRL_FAULT_HIGH_HIGH_PERSIST) != 0) {
         return SUPERVISOR_EMCY_LEVEL_HIGH_HIGH;
     }
-    if ((cause & CTRL_FAULT_ALGORITHM) != 0) {
+    if ((cause & (CTRL_FAULT_ALGORITHM | CTRL_FAULT_STALL | CTRL_FAULT_OUTPUT_INVALID)) != 0) {
         return SUPERVISOR_EMCY_SOFTWARE;
     }
     /* Timeouts and E2E errors of the level and feedback streams. */

@@ -48,7 +48,7 @@ typedef enum {
 #define CTRL_FAULT_LEVEL1_TIMEOUT CTRL_FAULT_BIT_(LEVEL1_TIMEOUT)
 /* no valid LEVEL2 frame within level_timeout */
 #define CTRL_FAULT_LEVEL2_TIMEOUT CTRL_FAULT_BIT_(LEVEL2_TIMEOUT)
-/* > pump_fb_max_periods periods without valid PUMP_FB */
+/* no valid PUMP_FB for more than pump.fb_timeout after a SYNC */
 #define CTRL_FAULT_PUMP_FB_TIMEOUT CTRL_FAULT_BIT_(PUMP_FB_TIMEOUT)
 /* e2e_error_limit consecutive E2E errors on LEVEL1 */
 #define CTRL_FAULT_E2E_LEVEL1 CTRL_FAULT_BIT_(E2E_LEVEL1)
@@ -74,6 +74,10 @@ typedef enum {
 #define CTRL_FAULT_HIGH_HIGH_PERSIST CTRL_FAULT_BIT_(HIGH_HIGH_PERSIST)
 /* the control algorithm reported an error */
 #define CTRL_FAULT_ALGORITHM CTRL_FAULT_BIT_(ALGORITHM)
+/* realtime/scaled: more than time.stall_timeout between two periods; cleared by a reset */
+#define CTRL_FAULT_STALL CTRL_FAULT_BIT_(STALL)
+/* the pump command was not finite in 0 .. pump.q_max or not encodable; cleared by a reset */
+#define CTRL_FAULT_OUTPUT_INVALID CTRL_FAULT_BIT_(OUTPUT_INVALID)
 /* Warnings: shown in fault_bits, never a trip. */
 /* high-high interlock active, pump forced off */
 #define CTRL_FAULT_HIGH_HIGH CTRL_FAULT_BIT_(HIGH_HIGH)
