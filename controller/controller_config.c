@@ -64,6 +64,19 @@ static const tank_config_key_t keys[] = {
      .help = "lockstep: wall-clock wait for PUMP_FB before the period advances without data",
      F(time.lockstep_timeout_s)},
     {.section = "time",
+     .key = "stall_timeout",
+     .type = TANK_CONFIG_DOUBLE,
+     .min = 0.002,
+     .max = 60.0,
+     .unit = "s",
+     .default_text = "auto",
+     .help = "realtime/scaled: more controller time than this between the starts of two periods is the STALL "
+             "trip (not checked in lockstep); at least 2 periods; auto = the shorter of "
+             "supervisor.level_timeout and pump.fb_timeout",
+     F(time.stall_timeout_s),
+     .auto_word = "auto",
+     TANK_CONFIG_AUTO_FLAG(controller_config_t, time.stall_timeout_auto)},
+    {.section = "time",
      .key = "duration",
      .type = TANK_CONFIG_DOUBLE,
      .min = 0.0,
@@ -437,9 +450,8 @@ static const tank_config_key_t keys[] = {
      .max = 60.0,
      .unit = "s",
      .default_text = "0.1",
-     .help =
-         "more than fb_timeout/period periods without a valid PUMP_FB is PUMP_FB_TIMEOUT (counted in SYNC "
-         "periods: the drive answers every SYNC)",
+     .help = "no valid PUMP_FB for longer than this (controller time) after a SYNC it should answer is "
+             "PUMP_FB_TIMEOUT",
      F(pump.fb_timeout_s)},
     /* [rig] */
     {.section = "rig",
@@ -740,6 +752,12 @@ static double highest_h2_for_flow(const controller_config_t *cfg)
     return lo;
 }
 
+double controller_config_stall_timeout_s(const controller_config_t *cfg)
+{
+    return cfg->time.stall_timeout_auto ? fmin(cfg->supervisor.level_timeout_s, cfg->pump.fb_timeout_s)
+                                        : cfg->time.stall_timeout_s;
+}
+
 const char *controller_config_strerror(controller_config_status_t status)
 {
     switch (status) {
@@ -835,6 +853,14 @@ controller_config_status_t controller_config_check(const controller_config_t *cf
                            timeouts[i].name, timeouts[i].value, period);
             return CONTROLLER_CONFIG_ERR_TIMEOUT;
         }
+    }
+    /* One period between two period starts is nominal; a bound below two would trip on any jitter. */
+    if (!cfg->time.stall_timeout_auto && cfg->time.stall_timeout_s < 2.0 * period) {
+        tank_error_set(err,
+                       "time.stall_timeout = %.4g s is shorter than 2 * time.period = %.4g s; allowed: auto or "
+                       ">= two periods",
+                       cfg->time.stall_timeout_s, 2.0 * period);
+        return CONTROLLER_CONFIG_ERR_TIMEOUT;
     }
     /* The PID's back-calculation cannot track faster than it samples (pid_init refuses it too). */
     if (!cfg->pid.tt_auto && cfg->pid.tt_s < period) {

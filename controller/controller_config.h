@@ -45,6 +45,8 @@ typedef struct {
     double period_s;           /* control period (controller time) */
     double scale;              /* scaled mode: controller time runs scale times faster than the wall clock */
     double lockstep_timeout_s; /* wall-clock time to wait for PUMP_FB before advancing without data */
+    double stall_timeout_s;    /* realtime/scaled: longest gap between period starts, controller time */
+    bool stall_timeout_auto;   /* stall_timeout = auto: controller_config_stall_timeout_s decides */
     double duration_s;         /* 0 = until SIGINT/SIGTERM */
 } controller_time_config_t;
 
@@ -216,6 +218,11 @@ controller_config_status_t controller_config_check(const controller_config_t *cf
 /* Steady state of the rig for a tank-2 level h2_cm (corrected model, docs/paper.md, eq. (2)/(7)):
  * a2 sqrt(H2) = a3 sqrt(H1 - H2)  =>  H1 = H2 (1 + (a2/a3)^2);  Qp = a1 sqrt(H1) + a2 sqrt(H2). */
 double controller_config_steady_h1_cm(const controller_rig_config_t *rig, double h2_cm);
+/* time.stall_timeout in s: the configured value, or for auto the shorter of supervisor.level_timeout and
+ * pump.fb_timeout (a controller blind for longer than it lets its inputs be silent could not notice their
+ * timeouts in time). */
+double controller_config_stall_timeout_s(const controller_config_t *cfg);
+
 double controller_config_steady_flow_cm3s(const controller_rig_config_t *rig, double h2_cm);
 
 /* The .fis file the configured fuzzy rule base reads: fuzzy.fis (paper) or fuzzy.improved_fis. */

@@ -38,7 +38,7 @@ static bool positive(double x)
 
 supervisor_status_t supervisor_init(supervisor_t *self, const supervisor_config_t *cfg)
 {
-    if (cfg->level_timeout_us == 0 || cfg->pump_fb_max_periods == 0 || cfg->heartbeat_timeout_us == 0 ||
+    if (cfg->level_timeout_us == 0 || cfg->pump_fb_timeout_us == 0 || cfg->heartbeat_timeout_us == 0 ||
         cfg->e2e_error_limit == 0 || !positive(cfg->high_high_cm) || !isfinite(cfg->hh_hysteresis_cm) ||
         cfg->hh_hysteresis_cm < 0.0 || cfg->hh_hysteresis_cm >= cfg->high_high_cm ||
         !isfinite(cfg->low_low1_cm) || cfg->low_low1_cm < 0.0 || !positive(cfg->fb_tolerance_cm3s) ||
@@ -127,7 +127,7 @@ bool supervisor_on_pump_fb(supervisor_t *self, double flow_cm3s, uint8_t state, 
     supervisor_stream_state_t *s = &self->streams[SUPERVISOR_STREAM_PUMP_FB];
     s->have_valid = true;
     s->last_valid_us = now_us;
-    self->periods_without_fb = 0;
+    self->fb_due = false;
     self->pump_fb_cm3s = flow_cm3s;
     self->pump_state = state;
     self->pump_faults = faults;
@@ -185,7 +185,8 @@ uint32_t supervisor_conditions(const supervisor_t *self, uint64_t now_us)
     for (int i = 0; i < SUPERVISOR_STREAM_COUNT; i++) {
         const supervisor_stream_state_t *s = &self->streams[i];
         const bool stale = i == SUPERVISOR_STREAM_PUMP_FB
-                               ? !s->have_valid || self->periods_without_fb > c->pump_fb_max_periods
+                               ? !s->have_valid || (self->fb_due && expired(true, self->fb_due_since_us,
+                                                                            c->pump_fb_timeout_us, now_us))
                                : expired(s->have_valid, s->last_valid_us, c->level_timeout_us, now_us);
         if (stale) {
             bits |= timeout_bits[i];
@@ -317,9 +318,10 @@ void supervisor_step(supervisor_t *self, uint64_t now_us, supervisor_output_t *o
     out->fault_bits = bits | out->safe_cause;
     out->emcy = self->emcy;
     self->emcy.pending = false;
-    /* This period's SYNC goes out after the step: its answer is due before the next one. */
-    if (self->periods_without_fb < UINT32_MAX) {
-        self->periods_without_fb++;
+    /* This period's SYNC goes out after the step: from now on an answer is due. */
+    if (!self->fb_due) {
+        self->fb_due = true;
+        self->fb_due_since_us = now_us;
     }
 }
 

@@ -139,9 +139,10 @@ typedef enum {
 
 typedef struct {
     uint64_t level_timeout_us; /* > 0 */
-    /* PUMP_FB answers every SYNC, so its watchdog counts periods (steps, each sending one SYNC) without a
-     * valid PUMP_FB rather than time: a controller that stalled and sent no SYNC does not blame the pump. */
-    uint32_t pump_fb_max_periods;  /* >= 1 */
+    /* PUMP_FB answers every SYNC, so its watchdog runs from the oldest SYNC not answered yet (each step sends
+     * one): no valid PUMP_FB for more than this much controller time after it trips. A controller that
+     * stalled and sent no SYNC does not blame the pump (the node's STALL check catches the stall). */
+    uint64_t pump_fb_timeout_us;   /* > 0 */
     uint64_t heartbeat_timeout_us; /* > 0 */
     uint32_t e2e_error_limit;      /* >= 1 */
     double high_high_cm;           /* > 0 */
@@ -224,7 +225,8 @@ typedef struct {
     uint64_t mismatch_since_us;
     bool interlock;
     uint64_t interlock_since_us;
-    uint32_t periods_without_fb; /* steps since the last valid PUMP_FB */
+    bool fb_due;                 /* a SYNC was sent after the last valid PUMP_FB */
+    uint64_t fb_due_since_us;    /* the step time of the oldest such SYNC */
     uint32_t forced;             /* trip bits forced by supervisor_trip until the next reset */
     supervisor_emcy_t emcy;
     supervisor_stats_t stats;

@@ -12,7 +12,7 @@ static supervisor_config_t config(void)
 {
     supervisor_config_t c = {
         .level_timeout_us = 100000u,
-        .pump_fb_max_periods = 10,
+        .pump_fb_timeout_us = 100000,
         .heartbeat_timeout_us = 350000u,
         .e2e_error_limit = 3,
         .high_high_cm = 28.0,
