@@ -32,6 +32,8 @@ const char *controller_strerror(controller_status_t status)
         return "mode refused";
     case CONTROLLER_ERR_MANUAL_Q:
         return "manual flow refused";
+    case CONTROLLER_ERR_OUTPUT:
+        return "the pump command could not be encoded; pump-off sent instead";
     }
     return "unknown controller status";
 }
@@ -624,7 +626,8 @@ controller_status_t controller_request_manual_flow(controller_t *self, double fl
                                                    controller_report_t *done, tank_error_t *err)
 {
     if (!(isfinite(flow_cm3s) && flow_cm3s >= 0.0 && flow_cm3s <= self->cfg.pump.q_max_cm3s)) {
-        tank_error_set(err, "manual flow %.4g cm^3/s refused, keeping %.4g: allowed 0 .. %.4g cm^3/s (pump.q_max)",
+        tank_error_set(err,
+                       "manual flow %.4g cm^3/s refused, keeping %.4g: allowed 0 .. %.4g cm^3/s (pump.q_max)",
                        flow_cm3s, self->manual_q, self->cfg.pump.q_max_cm3s);
         return refuse(done, CONTROLLER_ERR_MANUAL_Q);
     }
@@ -633,6 +636,11 @@ controller_status_t controller_request_manual_flow(controller_t *self, double fl
     self->manual_q = flow_cm3s;
     tank_error_clear(err);
     return CONTROLLER_OK;
+}
+
+void controller_note_stall(controller_t *self)
+{
+    supervisor_trip(&self->sup, CTRL_FAULT_STALL);
 }
 
 void controller_note_lockstep_timeout(controller_t *self)
@@ -744,8 +752,8 @@ controller_status_t controller_step(controller_t *self, uint64_t now_us)
     bool enable = false;
     if (out.pump_allowed) {
         const bool ok = self->mode != CONTROLLER_MODE_AUTO ? mode_update(self, r, y, &u)
-                        : self->cfg.control.feedforward ? algorithm_update_ff(self, r, y, &u)
-                                                        : algorithm_update(self, r, y, &u);
+                        : self->cfg.control.feedforward    ? algorithm_update_ff(self, r, y, &u)
+                                                           : algorithm_update(self, r, y, &u);
         if (ok) {
             enable = true;
         } else {
@@ -761,10 +769,26 @@ controller_status_t controller_step(controller_t *self, uint64_t now_us)
     } else {
         tune_interrupt(self, "relay test ended: the supervisor left RUN");
     }
+    /* The algorithms clamp with comparisons a NaN passes: nothing but a finite flow in range goes out. */
+    if (!(isfinite(u) && u >= 0.0 && u <= self->cfg.pump.q_max_cm3s)) {
+        supervisor_trip(&self->sup, CTRL_FAULT_OUTPUT_INVALID);
+        out.fault_bits |= CTRL_FAULT_OUTPUT_INVALID;
+        u = 0.0;
+        enable = false;
+    }
     self->u_applied = u;
     supervisor_commanded(&self->sup, u);
     const bool safe_mode = out.state == SUPERVISOR_SAFE;
-    sent(self, self->bus.send_pump_cmd(self->bus.user, u, enable, safe_mode), &result);
+    const controller_status_t pump_sent = self->bus.send_pump_cmd(self->bus.user, u, enable, safe_mode);
+    if (pump_sent == CONTROLLER_ERR_OUTPUT) {
+        /* The bus sent pump-off instead of a command it could not encode. */
+        supervisor_trip(&self->sup, CTRL_FAULT_OUTPUT_INVALID);
+        out.fault_bits |= CTRL_FAULT_OUTPUT_INVALID;
+        self->u_applied = 0.0;
+        u = 0.0;
+        enable = false;
+    }
+    sent(self, pump_sent == CONTROLLER_ERR_OUTPUT ? CONTROLLER_OK : pump_sent, &result);
     if (out.emcy.pending) {
         sent(self, self->bus.send_emcy(self->bus.user, out.emcy.code, out.emcy.severity, out.emcy.info),
              &result);

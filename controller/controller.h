@@ -82,6 +82,9 @@ typedef enum {
     CONTROLLER_ERR_MODE,
     /* the manual flow is not a number in 0 .. pump.q_max */
     CONTROLLER_ERR_MANUAL_Q,
+    /* bus: the PUMP_CMD could not be encoded and a pump-off one (flow 0, enable off) went out instead;
+     * controller_step trips OUTPUT_INVALID */
+    CONTROLLER_ERR_OUTPUT,
 } controller_status_t;
 
 /* Fixed text of a status. Never NULL. */
@@ -174,8 +177,8 @@ typedef struct {
     controller_stats_t stats;
     /* manual mode and relay autotuning */
     controller_mode_t mode;
-    double manual_q;    /* cm^3/s */
-    relay_tune_t tune;  /* the last test */
+    double manual_q;   /* cm^3/s */
+    relay_tune_t tune; /* the last test */
     bool tune_running;
     uint32_t tune_ends;
     tank_error_t tune_why; /* why the last test ended without a result ("" after a result) */
@@ -281,11 +284,16 @@ static inline const char *controller_autotune_why(const controller_t *self)
 controller_status_t controller_request_reset(controller_t *self, uint64_t now_us, controller_report_t *done,
                                              tank_error_t *err);
 
-/* An event from an events file (setpoint.h2, control.algorithm, control.mode, manual.q, supervisor.reset), carried out by
- * controller_command(). Returns the request's result; other run-time keys are not controller keys
- * (CONTROLLER_ERR_COMMAND, err says so). supervisor.reset 0 does nothing and is accepted. */
+/* An event from an events file (setpoint.h2, control.algorithm, control.mode, manual.q, supervisor.reset),
+ * carried out by controller_command(). Returns the request's result; other run-time keys are not controller
+ * keys (CONTROLLER_ERR_COMMAND, err says so). supervisor.reset 0 does nothing and is accepted. */
 controller_status_t controller_apply_event(controller_t *self, const tank_config_event_t *event,
                                            uint64_t now_us, controller_report_t *done, tank_error_t *err);
+
+/* Realtime/scaled: the process did not run for longer than time.stall_timeout (the node measured the gap):
+ * the STALL trip, so the next controller_step goes to SAFE and computes no output from the data of before
+ * the gap. Cleared by a reset. */
+void controller_note_stall(controller_t *self);
 
 /* Lockstep: the period advanced without PUMP_FB (shown as CTRL_FAULT_LOCKSTEP_TIMEOUT next step). */
 void controller_note_lockstep_timeout(controller_t *self);

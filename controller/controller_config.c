@@ -856,10 +856,11 @@ controller_config_status_t controller_config_check(const controller_config_t *cf
     }
     /* One period between two period starts is nominal; a bound below two would trip on any jitter. */
     if (!cfg->time.stall_timeout_auto && cfg->time.stall_timeout_s < 2.0 * period) {
-        tank_error_set(err,
-                       "time.stall_timeout = %.4g s is shorter than 2 * time.period = %.4g s; allowed: auto or "
-                       ">= two periods",
-                       cfg->time.stall_timeout_s, 2.0 * period);
+        tank_error_set(
+            err,
+            "time.stall_timeout = %.4g s is shorter than 2 * time.period = %.4g s; allowed: auto or "
+            ">= two periods",
+            cfg->time.stall_timeout_s, 2.0 * period);
         return CONTROLLER_CONFIG_ERR_TIMEOUT;
     }
     /* The PID's back-calculation cannot track faster than it samples (pid_init refuses it too). */

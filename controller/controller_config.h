@@ -125,12 +125,12 @@ typedef struct {
 } controller_pid_config_t;
 
 typedef struct {
-    char fis[256];      /* .fis file of the fuzzy gain scheduler */
-    double ge;          /* E scaling */
-    double gce;         /* CE scaling */
-    double ce_filter_s; /* CE low-pass time constant */
-    double ki_min;      /* floor of the scheduled Ki, cm^3/s per (cm s) */
-    int rule_base;      /* controller_rule_base_t */
+    char fis[256];          /* .fis file of the fuzzy gain scheduler */
+    double ge;              /* E scaling */
+    double gce;             /* CE scaling */
+    double ce_filter_s;     /* CE low-pass time constant */
+    double ki_min;          /* floor of the scheduled Ki, cm^3/s per (cm s) */
+    int rule_base;          /* controller_rule_base_t */
     char improved_fis[256]; /* .fis of the improved rule base (factors on the [schedule] gains) */
     double e_scale_min_cm;  /* improved: least error scale of the normalised E */
     double ce_time_s;       /* improved: time scale of the normalised CE */

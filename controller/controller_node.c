@@ -68,20 +68,48 @@ const char *controller_node_strerror(controller_node_status_t status)
 
 /* ---- the controller's bus: rig_encode + controller_node_bus_t ---- */
 
-static controller_status_t controller_node_send(controller_node_t *self, const rig_msg_t *msg)
+/* Encodes msg into *frame; false (logged) if the encoder refuses it. */
+static bool controller_node_encode(controller_node_t *self, const rig_msg_t *msg, struct can_frame *frame)
 {
-    struct can_frame frame;
     tank_error_t err;
-    const rig_status_t st = rig_encode(msg, &self->tx, &frame, &err);
-    if (st != RIG_OK) {
+    if (rig_encode(msg, &self->tx, frame, &err) != RIG_OK) {
         controller_node_log(self, "cannot encode %s frame: %s", rig_node_name(msg->node), err.message);
-        return CONTROLLER_ERR_SEND;
+        return false;
     }
-    switch (self->bus.send(self->bus.user, &frame)) {
+    return true;
+}
+
+/* Sends an encoded frame within the period's TX budget (the file comment of controller_node.h). */
+static controller_status_t controller_node_transmit(controller_node_t *self, rig_msg_kind_t kind,
+                                                    const struct can_frame *frame)
+{
+    unsigned max_waits = CAN_BUS_SEND_RETRIES;
+    if (kind == RIG_MSG_PUMP_CMD) {
+        if (self->shutting_down) {
+            max_waits = CONTROLLER_NODE_SHUTDOWN_WAITS;
+        }
+    } else {
+        if (self->tx_congested && (kind == RIG_MSG_CTRL_STATUS || kind == RIG_MSG_HEARTBEAT)) {
+            /* Telemetry waits for the next period: what is left of the budget is for EMCY and SYNC. */
+            self->stats.tx_deferred++;
+            rig_tx_record_drop(&self->tx, frame->can_id);
+            return CONTROLLER_ERR_SEND;
+        }
+        if (self->tx_waits_left < max_waits) {
+            max_waits = self->tx_waits_left;
+        }
+    }
+    unsigned waits = 0;
+    const controller_node_bus_result_t r = self->bus.send(self->bus.user, frame, max_waits, &waits);
+    self->tx_waits_left = waits >= self->tx_waits_left ? 0u : self->tx_waits_left - waits;
+    if (waits > 0u || r != CONTROLLER_NODE_BUS_SENT) {
+        self->tx_congested = true;
+    }
+    switch (r) {
     case CONTROLLER_NODE_BUS_SENT:
         return CONTROLLER_OK;
     case CONTROLLER_NODE_BUS_DROPPED:
-        rig_tx_record_drop(&self->tx, frame.can_id);
+        rig_tx_record_drop(&self->tx, frame->can_id);
         return CONTROLLER_ERR_SEND;
     case CONTROLLER_NODE_BUS_FAILED:
         break;
@@ -89,13 +117,36 @@ static controller_status_t controller_node_send(controller_node_t *self, const r
     return CONTROLLER_ERR_BUS;
 }
 
+static controller_status_t controller_node_send(controller_node_t *self, const rig_msg_t *msg)
+{
+    struct can_frame frame;
+    if (!controller_node_encode(self, msg, &frame)) {
+        return CONTROLLER_ERR_SEND;
+    }
+    return controller_node_transmit(self, msg->kind, &frame);
+}
+
 static controller_status_t controller_node_pump_cmd(void *user, double flow_cm3s, bool enable, bool safe_mode)
 {
+    controller_node_t *self = user;
     rig_msg_t m = {.kind = RIG_MSG_PUMP_CMD, .node = RIG_NODE_CONTROLLER};
     m.pump_cmd.flow_cm3s = flow_cm3s;
     m.pump_cmd.enable = enable;
     m.pump_cmd.mode = safe_mode ? RIG_PUMP_MODE_SAFE : RIG_PUMP_MODE_AUTO;
-    return controller_node_send(user, &m);
+    struct can_frame frame;
+    if (controller_node_encode(self, &m, &frame)) {
+        return controller_node_transmit(self, RIG_MSG_PUMP_CMD, &frame);
+    }
+    /* A command the drive cannot be told is no command: pump-off goes out instead, and the controller trips.
+     */
+    m.pump_cmd.flow_cm3s = 0.0;
+    m.pump_cmd.enable = false;
+    m.pump_cmd.mode = RIG_PUMP_MODE_SAFE;
+    if (!controller_node_encode(self, &m, &frame)) {
+        return CONTROLLER_ERR_BUS;
+    }
+    const controller_status_t st = controller_node_transmit(self, RIG_MSG_PUMP_CMD, &frame);
+    return st == CONTROLLER_ERR_BUS ? st : CONTROLLER_ERR_OUTPUT;
 }
 
 static controller_status_t controller_node_sync(void *user, uint8_t counter)
@@ -176,6 +227,9 @@ controller_node_status_t controller_node_init(controller_node_t *self, const con
         return CONTROLLER_NODE_ERR_CONFIG;
     }
     self->duration_us = (uint64_t)llround(time->duration_s * 1e6);
+    self->stall_timeout_us = (uint64_t)llround(controller_config_stall_timeout_s(cfg->config) * 1e6);
+    self->rx_left = CONTROLLER_NODE_RX_PER_PERIOD;
+    self->tx_waits_left = CONTROLLER_NODE_TX_WAITS_PER_PERIOD;
     self->lockstep_timeout_us = (uint64_t)llround(time->lockstep_timeout_s * 1e6);
     const rig_rx_config_t rx_cfg = {.streams = controller_node_streams,
                                     .n_streams = CONTROLLER_NODE_RX_STREAMS};
@@ -222,14 +276,16 @@ static double controller_node_seconds(uint64_t t_us)
     return (double)t_us * 1e-6;
 }
 
-void controller_node_on_frame(controller_node_t *self, const struct can_frame *frame)
+/* One frame at controller time rx_us (its reception). */
+static void controller_node_on_frame_at(controller_node_t *self, const struct can_frame *frame,
+                                        uint64_t rx_us)
 {
     rig_msg_t msg;
     e2e_verdict_t verdict = E2E_NONE;
-    const rig_status_t st = rig_rx_process(&self->rx, frame, self->now_us, &msg, &verdict);
+    const rig_status_t st = rig_rx_process(&self->rx, frame, rx_us, &msg, &verdict);
     bool supervised = false;
     const supervisor_stream_t stream = controller_node_stream_of(frame->can_id, &supervised);
-    const double t_s = controller_node_seconds(self->now_us);
+    const double t_s = controller_node_seconds(rx_us);
     if (st != RIG_OK) {
         if (supervised) {
             controller_on_bad_frame(&self->ctrl, stream);
@@ -245,11 +301,11 @@ void controller_node_on_frame(controller_node_t *self, const struct can_frame *f
     switch (msg.kind) {
     case RIG_MSG_LEVEL:
         controller_on_level(&self->ctrl, msg.node == RIG_NODE_LEVEL1 ? 1 : 2, msg.level.level_cm,
-                            msg.level.status, verdict, self->now_us);
+                            msg.level.status, verdict, rx_us);
         break;
     case RIG_MSG_PUMP_FB:
         controller_on_pump_fb(&self->ctrl, msg.pump_fb.flow_cm3s, (uint8_t)msg.pump_fb.status,
-                              msg.pump_fb.faults, msg.pump_fb.sync_echo, verdict, self->now_us);
+                              msg.pump_fb.faults, msg.pump_fb.sync_echo, verdict, rx_us);
         break;
     case RIG_MSG_HEARTBEAT: {
         supervisor_node_t node = SUPERVISOR_NODE_COUNT;
@@ -262,7 +318,7 @@ void controller_node_on_frame(controller_node_t *self, const struct can_frame *f
         }
         if (node != SUPERVISOR_NODE_COUNT) {
             controller_on_heartbeat(&self->ctrl, node, (uint8_t)msg.heartbeat.state, msg.heartbeat.fault,
-                                    self->now_us);
+                                    rx_us);
         }
         break;
     }
@@ -279,7 +335,7 @@ void controller_node_on_frame(controller_node_t *self, const struct can_frame *f
         controller_report_t done;
         tank_error_t err;
         const controller_status_t cst =
-            controller_on_command_frame(&self->ctrl, &cmd, verdict, self->now_us, &done, &err);
+            controller_on_command_frame(&self->ctrl, &cmd, verdict, rx_us, &done, &err);
         controller_node_log(self, "t=%.3f s: CAN %s: %s", t_s, rig_frame_info(frame->can_id)->name,
                             controller_outcome(cst, &done, &err));
         break;
@@ -297,6 +353,61 @@ void controller_node_on_frame(controller_node_t *self, const struct can_frame *f
     case RIG_MSG_CTRL_STATUS:
         break;
     }
+}
+
+void controller_node_on_frame(controller_node_t *self, const struct can_frame *frame)
+{
+    controller_node_on_frame_at(self, frame, self->now_us);
+}
+
+/* Controller time of a frame the kernel received age_us of wall clock ago (realtime/scaled); the node's
+ * time when the age is unknown or in lockstep (simulated time: the kernel's wall clock means nothing). */
+static uint64_t controller_node_rx_time_us(controller_node_t *self, uint64_t age_us)
+{
+    if (self->timebase.mode == TANK_TIMEBASE_LOCKSTEP || age_us == 0u) {
+        return self->now_us;
+    }
+    const uint64_t wall_us = tank_clock_now_us(&self->clock);
+    uint64_t rx_wall_us = wall_us > age_us ? wall_us - age_us : 0u;
+    if (rx_wall_us < self->timebase.start_wall_us) {
+        rx_wall_us = self->timebase.start_wall_us; /* queued before the run started */
+    }
+    return tank_timebase_at_wall_us(&self->timebase, rx_wall_us);
+}
+
+controller_node_status_t controller_node_drain(controller_node_t *self)
+{
+    if (self->bus.recv == NULL) {
+        return CONTROLLER_NODE_OK;
+    }
+    while (self->rx_left > 0u) {
+        struct can_frame frame;
+        uint64_t age_us = 0;
+        switch (self->bus.recv(self->bus.user, &frame, &age_us)) {
+        case CONTROLLER_NODE_RX_FRAME:
+            self->rx_left--;
+            controller_node_on_frame_at(self, &frame, controller_node_rx_time_us(self, age_us));
+            break;
+        case CONTROLLER_NODE_RX_OTHER:
+            self->rx_left--;
+            break;
+        case CONTROLLER_NODE_RX_EMPTY:
+            return CONTROLLER_NODE_OK;
+        case CONTROLLER_NODE_RX_FAILED:
+            return CONTROLLER_NODE_ERR_BUS;
+        }
+    }
+    /* Budget spent: what is still queued waits for the next period (or is dropped by the kernel). */
+    self->stats.rx_capped_periods++;
+    if (self->now_us >= self->next_cap_log_us) {
+        controller_node_log(self,
+                            "t=%.3f s: warning: %u frames read this period, the rest waits for the next one "
+                            "(receive budget; %llu such periods so far: a flood on a subscribed ID?)",
+                            controller_node_seconds(self->now_us), CONTROLLER_NODE_RX_PER_PERIOD,
+                            (unsigned long long)self->stats.rx_capped_periods);
+        self->next_cap_log_us = self->now_us + CONTROLLER_NODE_BUS_STATS_PERIOD_US;
+    }
+    return CONTROLLER_NODE_OK;
 }
 
 void controller_node_lcm_command(controller_node_t *self, const tankhil_controller_command_t *msg)
@@ -469,12 +580,43 @@ static void controller_node_log_autotune(controller_node_t *self)
                         r->tu_180_s, rules);
 }
 
+/* Realtime/scaled: a gap of more than time.stall_timeout (controller time) since the last period start is
+ * the STALL trip, taken by this period's step. */
+static void controller_node_check_gap(controller_node_t *self, uint64_t wall_us)
+{
+    if (self->timebase.mode == TANK_TIMEBASE_LOCKSTEP) {
+        return;
+    }
+    if (self->have_period && wall_us > self->last_period_wall_us) {
+        const uint64_t gap_us = tank_timebase_at_wall_us(&self->timebase, wall_us) -
+                                tank_timebase_at_wall_us(&self->timebase, self->last_period_wall_us);
+        if (gap_us > self->stats.max_gap_us) {
+            self->stats.max_gap_us = gap_us;
+        }
+        if (gap_us > self->stall_timeout_us) {
+            self->stats.stalls++;
+            controller_note_stall(&self->ctrl);
+            controller_node_log(
+                self,
+                "t=%.3f s: the controller stalled: %.3f s since the last period (time.stall_timeout "
+                "%.3f s): STALL, the data of before the gap is not used",
+                controller_node_seconds(self->t_us), controller_node_seconds(gap_us),
+                controller_node_seconds(self->stall_timeout_us));
+        }
+    }
+    self->last_period_wall_us = wall_us;
+    self->have_period = true;
+}
+
 controller_node_status_t controller_node_period(controller_node_t *self)
 {
     const uint64_t t_us = self->t_us;
     self->now_us = t_us;
+    self->tx_waits_left = CONTROLLER_NODE_TX_WAITS_PER_PERIOD;
+    self->tx_congested = false;
     controller_node_apply_events(self, t_us);
     const uint64_t w0 = tank_clock_now_us(&self->clock);
+    controller_node_check_gap(self, w0);
     const controller_status_t step = controller_step(&self->ctrl, t_us);
     const uint64_t w1 = tank_clock_now_us(&self->clock);
     controller_node_publish_status(self, (int64_t)w0, (double)(w1 - w0));
@@ -489,6 +631,7 @@ controller_node_status_t controller_node_period(controller_node_t *self)
     }
     const uint64_t lockstep_next_us = tank_timebase_advance(&self->timebase);
     self->woke = false;
+    self->rx_left = CONTROLLER_NODE_RX_PER_PERIOD;
     if (self->timebase.mode == TANK_TIMEBASE_LOCKSTEP) {
         /* Frames answering this SYNC describe the plant at the end of the period. */
         self->now_us = lockstep_next_us;
@@ -501,6 +644,7 @@ controller_node_status_t controller_node_period(controller_node_t *self)
 void controller_node_wait(controller_node_t *self, controller_node_wait_t *out)
 {
     memset(out, 0, sizeof *out);
+    out->skip_bus = self->rx_left == 0u;
     if (self->timebase.mode == TANK_TIMEBASE_LOCKSTEP) {
         if (controller_lockstep_done(&self->ctrl)) {
             out->ready = true;
@@ -539,19 +683,24 @@ void controller_node_woke(controller_node_t *self)
 
 void controller_node_shutdown(controller_node_t *self, const char *reason)
 {
+    self->shutting_down = true;
+    self->tx_waits_left = CONTROLLER_NODE_SHUTDOWN_WAITS;
     if (controller_shutdown(&self->ctrl) != CONTROLLER_OK) {
         controller_node_log(self, "warning: the final PUMP_CMD (flow 0, enable off) could not be sent");
     }
     const controller_stats_t *s = &self->ctrl.stats;
-    controller_node_log(self,
-                        "stopped at t=%.3f s after %llu periods (%s); overruns %llu, worst lateness %llu us, "
-                        "setpoints accepted %llu rejected %llu, tx errors %llu, lockstep timeouts %llu",
-                        controller_node_seconds(self->t_us),
-                        (unsigned long long)tank_timebase_periods(&self->timebase), reason,
-                        (unsigned long long)tank_timebase_overruns(&self->timebase),
-                        (unsigned long long)tank_timebase_max_late_us(&self->timebase),
-                        (unsigned long long)s->setpoints_accepted, (unsigned long long)s->setpoints_rejected,
-                        (unsigned long long)s->tx_errors, (unsigned long long)s->lockstep_timeouts);
+    controller_node_log(
+        self,
+        "stopped at t=%.3f s after %llu periods (%s); overruns %llu, worst lateness %llu us, "
+        "setpoints accepted %llu rejected %llu, tx errors %llu, lockstep timeouts %llu, "
+        "stalls %llu (longest gap %llu us), receive-budget periods %llu, telemetry deferred %llu",
+        controller_node_seconds(self->t_us), (unsigned long long)tank_timebase_periods(&self->timebase),
+        reason, (unsigned long long)tank_timebase_overruns(&self->timebase),
+        (unsigned long long)tank_timebase_max_late_us(&self->timebase),
+        (unsigned long long)s->setpoints_accepted, (unsigned long long)s->setpoints_rejected,
+        (unsigned long long)s->tx_errors, (unsigned long long)s->lockstep_timeouts,
+        (unsigned long long)self->stats.stalls, (unsigned long long)self->stats.max_gap_us,
+        (unsigned long long)self->stats.rx_capped_periods, (unsigned long long)self->stats.tx_deferred);
     static const canid_t supervised[] = {TANK_RIG_LEVEL1_FRAME_ID, TANK_RIG_LEVEL2_FRAME_ID,
                                          TANK_RIG_PUMP_FB_FRAME_ID};
     for (size_t i = 0; i < sizeof supervised / sizeof supervised[0]; i++) {

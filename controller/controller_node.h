@@ -17,8 +17,28 @@
  *             t = n * time.period exactly; frames answering the SYNC get the next period's time.
  *   realtime  until the tank_timebase deadline; scaled: the same, time.scale times faster. t is the
  *             controller time of the deadline reached; a late tick skips the missed periods (an overrun)
- *             instead of running them back to back. Frames are stamped with the controller time at which
- *             the process woke (controller_node_woke), so data that queued during a stall counts as fresh.
+ *             instead of running them back to back. A frame read from the bus (controller_node_drain)
+ *             gets the controller time of its kernel receive time (the bus gives its age; the wall-clock
+ *             instant now - age is mapped through the time base), so data that queued while the process
+ *             did not run is as old as it really is. More than time.stall_timeout of controller time
+ *             between the starts of two periods is a stall: the STALL trip in that very period, so SAFE,
+ *             pump off and no control output computed from the data of before the gap.
+ *   lockstep  controller time is simulated and the plant advances only on SYNC, so a stalled controller
+ *             stalls the simulated rig with it: there is no STALL check, and a frame's time is the time
+ *             of the period whose SYNC it answers (it is fresh if it arrived during this period's wait);
+ *             kernel times are not used.
+ *
+ * Receive budget (bounded loops): at most CONTROLLER_NODE_RX_PER_PERIOD frames are read per period; the
+ * rest stays in the socket (the kernel drops what does not fit, counted in rx_overflow) and the loop stops
+ * polling the bus until the next period (controller_node_wait_t.skip_bus), so a flood on a subscribed ID
+ * cannot starve the control step. Periods that hit the budget are counted (stats) and logged.
+ *
+ * Send priority: PUMP_CMD goes first and may wait for room in a full TX queue (CAN_BUS_SEND_RETRIES waits
+ * of CAN_BUS_SEND_WAIT_MS); the other frames share what is left of CONTROLLER_NODE_TX_WAITS_PER_PERIOD
+ * waits, and once the queue was full in a period the telemetry frames (CTRL_STATUS, HEARTBEAT) are not
+ * tried (counted as dropped), so one period blocks at most CONTROLLER_NODE_TX_WAITS_PER_PERIOD waits. A
+ * dropped pump-off is sent again first in the next period (every period sends PUMP_CMD); the final one
+ * at shutdown may wait CONTROLLER_NODE_SHUTDOWN_WAITS.
  *
  * Receive streams (controller_node_rx_ids, the socket filter): LEVEL1, LEVEL2, PUMP_FB (cyclic, counter
  * step <= 2), SETPOINT_CMD, CTRL_CMD and the EMCY of PUMP, LEVEL1, LEVEL2, HMI (on demand: after
@@ -60,6 +80,13 @@
 #define CONTROLLER_NODE_RX_STREAMS 12u
 /* Longest log line handed to controller_node_telemetry_t.log, including the NUL. */
 #define CONTROLLER_NODE_LOG_MAX 640u
+/* Frames read per period at most (nominal: about 4 per 10 ms period; a backlog drains over a few periods). */
+#define CONTROLLER_NODE_RX_PER_PERIOD 64u
+/* TX-queue waits (of CAN_BUS_SEND_WAIT_MS) one period may spend in all, PUMP_CMD's included: 5 ms at the
+ * defaults, half the default period. */
+#define CONTROLLER_NODE_TX_WAITS_PER_PERIOD 5u
+/* Waits the final pump-off PUMP_CMD of controller_node_shutdown may spend. */
+#define CONTROLLER_NODE_SHUTDOWN_WAITS 50u
 
 /* Result of sending one frame through controller_node_bus_t.send. */
 typedef enum {
@@ -68,10 +95,26 @@ typedef enum {
     CONTROLLER_NODE_BUS_FAILED = 2,  /* the bus is gone: the period ends with CONTROLLER_NODE_ERR_BUS */
 } controller_node_bus_result_t;
 
+/* Result of reading one frame through controller_node_bus_t.recv. */
+typedef enum {
+    CONTROLLER_NODE_RX_FRAME = 0, /* a data frame and its age */
+    CONTROLLER_NODE_RX_EMPTY = 1, /* nothing queued */
+    CONTROLLER_NODE_RX_OTHER = 2, /* something that is not a data frame (an error frame: the bus logs it) */
+    CONTROLLER_NODE_RX_FAILED =
+        3, /* the bus is gone: controller_node_drain returns CONTROLLER_NODE_ERR_BUS */
+} controller_node_rx_result_t;
+
 /* The bus as the node sees it. main.c wraps can_bus (and reports a failure's errno itself, once); tests
  * pass a fake that records the frames. */
 typedef struct {
-    controller_node_bus_result_t (*send)(void *user, const struct can_frame *frame);
+    /* Sends one frame, waiting at most max_waits times CAN_BUS_SEND_WAIT_MS for room in a full TX queue;
+     * *waits (never NULL) is set to the waits it spent. */
+    controller_node_bus_result_t (*send)(void *user, const struct can_frame *frame, unsigned max_waits,
+                                         unsigned *waits);
+    /* Reads one frame without waiting; *age_us: wall-clock time since the kernel received it, us (0 when
+     * unknown: then it counts as received now). May be NULL: frames then come only through
+     * controller_node_on_frame. */
+    controller_node_rx_result_t (*recv)(void *user, struct can_frame *frame, uint64_t *age_us);
     void (*counters)(void *user, can_bus_stats_t *out); /* for TANK_BUS_STATS; may be NULL (all zero) */
     void *user;
 } controller_node_bus_t;
@@ -111,7 +154,16 @@ typedef struct {
     bool timer;           /* realtime/scaled: wait until the wall-clock time deadline_us (a timerfd) */
     uint64_t deadline_us; /* clock base of controller_node_config_t.clock */
     int timeout_ms;       /* lockstep: wait at most this long for frames (>= 1) */
+    bool skip_bus;        /* this period's receive budget is spent: do not poll the bus until the next one */
 } controller_node_wait_t;
+
+/* Counters of the bounds (they only grow). */
+typedef struct {
+    uint64_t rx_capped_periods; /* periods whose receive budget was spent with frames still queued */
+    uint64_t stalls;            /* STALL trips */
+    uint64_t max_gap_us;        /* longest controller time between two period starts (realtime/scaled) */
+    uint64_t tx_deferred;       /* telemetry frames not tried because the TX queue was full */
+} controller_node_stats_t;
 
 typedef struct {
     controller_t ctrl;
@@ -131,8 +183,17 @@ typedef struct {
     uint64_t lockstep_timeout_us;  /* wall clock */
     uint64_t lockstep_deadline_us; /* wall clock: end of this period's wait for PUMP_FB */
     uint64_t next_stats_us;
-    double jitter_us; /* lateness of the tick that started this period (realtime/scaled) */
-    bool woke;        /* realtime/scaled: the process woke since the last period (a tick may be taken) */
+    double jitter_us;             /* lateness of the tick that started this period (realtime/scaled) */
+    uint64_t stall_timeout_us;    /* controller time; realtime/scaled only */
+    uint64_t last_period_wall_us; /* wall clock at the start of the last period */
+    bool have_period;             /* a period ran (last_period_wall_us is set) */
+    uint32_t rx_left;             /* frames this period may still read */
+    uint64_t next_cap_log_us;     /* controller time from which a capped period is logged again */
+    unsigned tx_waits_left;       /* TX-queue waits this period may still spend */
+    bool tx_congested;            /* the TX queue was full in this period */
+    bool shutting_down;           /* controller_node_shutdown: the final PUMP_CMD may wait longer */
+    controller_node_stats_t stats;
+    bool woke; /* realtime/scaled: the process woke since the last period (a tick may be taken) */
     supervisor_state_t last_state; /* for the change log */
     uint32_t last_trips;
     uint32_t last_tune_ends; /* relay tests whose end was logged */
@@ -166,6 +227,11 @@ void controller_node_wait(controller_node_t *self, controller_node_wait_t *out);
  * the next wake get the controller time of now. */
 void controller_node_woke(controller_node_t *self);
 
+/* Reads the frames queued on the bus (bus.recv) until it is empty or this period's receive budget is spent,
+ * and hands each to controller_node_on_frame at the controller time of its kernel receive time (lockstep:
+ * the node's time). CONTROLLER_NODE_ERR_BUS when the bus reported it is gone; OK without bus.recv. */
+controller_node_status_t controller_node_drain(controller_node_t *self);
+
 /* One received frame: decoded and checked by rig_rx at the node's time, then handed to the supervisor
  * (levels, pump feedback, heartbeats, bad frames of supervised streams) or carried out (SETPOINT_CMD,
  * CTRL_CMD: logged with the outcome; EMCY: logged when its verdict is INITIAL or OK). */
@@ -182,6 +248,11 @@ void controller_node_shutdown(controller_node_t *self, const char *reason);
 static inline uint64_t controller_node_time_us(const controller_node_t *self)
 {
     return self->now_us;
+}
+
+static inline const controller_node_stats_t *controller_node_stats(const controller_node_t *self)
+{
+    return &self->stats;
 }
 
 static inline const controller_t *controller_node_controller(const controller_node_t *self)

@@ -94,11 +94,12 @@ static void usage(FILE *out)
 
 /* ---- the node's bus, telemetry and log: can_bus and LCM ---- */
 
-static controller_node_bus_result_t io_send(void *user, const struct can_frame *frame)
+static controller_node_bus_result_t io_send(void *user, const struct can_frame *frame, unsigned max_waits,
+                                            unsigned *waits)
 {
     app_t *app = user;
     tank_error_t err;
-    const can_bus_status_t bs = can_bus_send(&app->bus, frame, &err);
+    const can_bus_status_t bs = can_bus_send_wait(&app->bus, frame, max_waits, waits, &err);
     if (bs == CAN_BUS_OK) {
         return CONTROLLER_NODE_BUS_SENT;
     }
@@ -155,39 +156,41 @@ static void on_command(const lcm_recv_buf_t *rbuf, const char *channel,
 
 /* ---- the poll loop ---- */
 
-/* Reads every pending frame; false when the bus is gone. */
-static bool drain_bus(app_t *app)
+static controller_node_rx_result_t io_recv(void *user, struct can_frame *frame, uint64_t *age_us)
 {
-    for (;;) {
-        struct can_frame frame;
-        tank_error_t err;
-        const can_bus_status_t st = can_bus_recv(&app->bus, &frame, NULL, 0, &err);
-        if (st == CAN_BUS_TIMEOUT) {
-            return true;
-        }
-        if (st == CAN_BUS_OK) {
-            controller_node_on_frame(app->node, &frame);
-        } else if (st == CAN_BUS_EVENT) {
-            can_bus_event_t ev;
-            if (can_bus_event_from_frame(&frame, &ev)) {
-                char text[128];
-                can_bus_event_describe(&ev, text, sizeof text);
-                fprintf(stderr, PROG ": CAN error on %s: %s\n", app->bus.ifname, text);
-            }
-        } else {
-            fprintf(stderr, PROG ": CAN receive on %s failed: %s (%s)\n", app->bus.ifname,
-                    can_bus_strerror(st), strerror(err.sys_errno));
-            return false;
-        }
+    app_t *app = user;
+    tank_error_t err;
+    uint64_t ts_us = 0;
+    const can_bus_status_t st = can_bus_recv(&app->bus, frame, &ts_us, 0, &err);
+    if (st == CAN_BUS_OK) {
+        *age_us = can_bus_age_us(ts_us);
+        return CONTROLLER_NODE_RX_FRAME;
     }
+    if (st == CAN_BUS_TIMEOUT) {
+        return CONTROLLER_NODE_RX_EMPTY;
+    }
+    if (st == CAN_BUS_EVENT) {
+        can_bus_event_t ev;
+        if (can_bus_event_from_frame(frame, &ev)) {
+            char text[128];
+            can_bus_event_describe(&ev, text, sizeof text);
+            fprintf(stderr, PROG ": CAN error on %s: %s\n", app->bus.ifname, text);
+        }
+        return CONTROLLER_NODE_RX_OTHER;
+    }
+    fprintf(stderr, PROG ": CAN receive on %s failed: %s (%s)\n", app->bus.ifname, can_bus_strerror(st),
+            strerror(err.sys_errno));
+    return CONTROLLER_NODE_RX_FAILED;
 }
 
-/* Polls CAN and LCM for at most timeout_ms (-1: forever), plus the timer fd if >= 0, and hands what came
- * to the node. Returns false when the bus, LCM or the timer failed. */
-static bool poll_once(app_t *app, int timer_fd, int timeout_ms)
+/* Polls CAN (unless skip_bus: the node's receive budget for this period is spent) and LCM for at most
+ * timeout_ms (-1: forever), plus the timer fd if >= 0, and hands what came to the node. Returns false when
+ * the bus, LCM or the timer failed. */
+static bool poll_once(app_t *app, int timer_fd, int timeout_ms, bool skip_bus)
 {
+    /* poll ignores a negative fd. */
     struct pollfd fds[3] = {
-        {.fd = can_bus_fd(&app->bus), .events = POLLIN},
+        {.fd = skip_bus ? -1 : can_bus_fd(&app->bus), .events = POLLIN},
         {.fd = lcm_get_fileno(app->lcm), .events = POLLIN},
         {.fd = timer_fd, .events = POLLIN},
     };
@@ -204,7 +207,7 @@ static bool poll_once(app_t *app, int timer_fd, int timeout_ms)
         fprintf(stderr, PROG ": CAN socket on %s failed (interface gone?)\n", app->bus.ifname);
         return false;
     }
-    if ((fds[0].revents & POLLIN) != 0 && !drain_bus(app)) {
+    if ((fds[0].revents & POLLIN) != 0 && controller_node_drain(app->node) != CONTROLLER_NODE_OK) {
         return false;
     }
     if ((fds[1].revents & POLLIN) != 0 && lcm_handle_timeout(app->lcm, 0) < 0) {
@@ -253,7 +256,7 @@ static int run(app_t *app, bool lockstep)
                     break;
                 }
             }
-            if (!poll_once(app, w.timer ? timer_fd : -1, w.timer ? -1 : w.timeout_ms)) {
+            if (!poll_once(app, w.timer ? timer_fd : -1, w.timer ? -1 : w.timeout_ms, w.skip_bus)) {
                 rc = 1;
             }
         }
@@ -326,7 +329,7 @@ static int start(const controller_config_t *cfg, const char *events_path, bool r
     const controller_node_config_t node_cfg = {
         .config = cfg,
         .fis = fis,
-        .bus = {.send = io_send, .counters = io_counters, .user = app},
+        .bus = {.send = io_send, .recv = io_recv, .counters = io_counters, .user = app},
         .telemetry = {.status = io_status, .bus_stats = io_bus_stats, .log = io_log, .user = app},
         .clock = tank_clock_monotonic(),
         .events = &events,

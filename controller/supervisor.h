@@ -225,9 +225,9 @@ typedef struct {
     uint64_t mismatch_since_us;
     bool interlock;
     uint64_t interlock_since_us;
-    bool fb_due;                 /* a SYNC was sent after the last valid PUMP_FB */
-    uint64_t fb_due_since_us;    /* the step time of the oldest such SYNC */
-    uint32_t forced;             /* trip bits forced by supervisor_trip until the next reset */
+    bool fb_due;              /* a SYNC was sent after the last valid PUMP_FB */
+    uint64_t fb_due_since_us; /* the step time of the oldest such SYNC */
+    uint32_t forced;          /* trip bits forced by supervisor_trip until the next reset */
     supervisor_emcy_t emcy;
     supervisor_stats_t stats;
 } supervisor_t;

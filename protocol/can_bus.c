@@ -11,6 +11,7 @@
 #include <sys/ioctl.h>
 #include <sys/socket.h>
 #include <sys/uio.h>
+#include <time.h>
 #include <unistd.h>
 
 /* CAN_RAW_FILTER takes an array; a fixed bound keeps the open path allocation-free. */
@@ -189,12 +190,21 @@ can_bus_status_t can_bus_open(can_bus_t *self, const char *ifname, const canid_t
 
 can_bus_status_t can_bus_send(can_bus_t *self, const struct can_frame *frame, tank_error_t *err)
 {
+    return can_bus_send_wait(self, frame, CAN_BUS_SEND_RETRIES, NULL, err);
+}
+
+can_bus_status_t can_bus_send_wait(can_bus_t *self, const struct can_frame *frame, unsigned max_waits,
+                                   unsigned *waits, tank_error_t *err)
+{
+    if (waits != NULL) {
+        *waits = 0u;
+    }
     if (self == NULL || frame == NULL || self->fd < 0 || frame->can_dlc > CAN_MAX_DLEN) {
         return fail(err, CAN_BUS_ERR_ARG, 0, "can_bus_send: %s",
                     frame != NULL && frame->can_dlc > CAN_MAX_DLEN ? "DLC above 8"
                                                                    : "NULL argument or bus not open");
     }
-    int retries = 0;
+    unsigned retries = 0;
     for (;;) {
         const ssize_t n = write(self->fd, frame, CAN_MTU);
         if (n == (ssize_t)CAN_MTU) {
@@ -212,11 +222,14 @@ can_bus_status_t can_bus_send(can_bus_t *self, const struct can_frame *frame, ta
         if (e != ENOBUFS && e != EAGAIN) {
             return fail(err, CAN_BUS_ERR_IO, e, "write on %s failed: %s", self->ifname, strerror(e));
         }
-        if (retries >= CAN_BUS_SEND_RETRIES) {
+        if (retries >= max_waits) {
             self->stats.tx_drops++;
             return CAN_BUS_DROPPED;
         }
         ++retries;
+        if (waits != NULL) {
+            *waits = retries;
+        }
         self->stats.tx_retries++;
         /* EAGAIN: the socket buffer is full and POLLOUT says when it drains. ENOBUFS: the device queue is
          * full while the socket stays writable, so POLLOUT returns at once; wait the slot out instead. */
@@ -419,6 +432,16 @@ can_bus_status_t can_bus_recv(can_bus_t *self, struct can_frame *frame, uint64_t
     }
     self->stats.rx_frames++;
     return CAN_BUS_OK;
+}
+
+uint64_t can_bus_age_us(uint64_t kernel_ts_us)
+{
+    struct timespec now;
+    if (kernel_ts_us == 0u || clock_gettime(CLOCK_REALTIME, &now) != 0) {
+        return 0u;
+    }
+    const uint64_t now_us = (uint64_t)now.tv_sec * 1000000u + (uint64_t)now.tv_nsec / 1000u;
+    return now_us > kernel_ts_us ? now_us - kernel_ts_us : 0u;
 }
 
 int can_bus_fd(const can_bus_t *self)

@@ -98,6 +98,12 @@ can_bus_status_t can_bus_open(can_bus_t *self, const char *ifname, const canid_t
  * EINTR-safe. */
 can_bus_status_t can_bus_send(can_bus_t *self, const struct can_frame *frame, tank_error_t *err);
 
+/* can_bus_send with a retry budget of the caller's: up to max_waits waits (0: one try, no wait) before
+ * CAN_BUS_DROPPED, so a caller can give a pump-off frame the waits and a telemetry frame none. *waits
+ * (may be NULL) is set to the waits spent (each at most CAN_BUS_SEND_WAIT_MS), whatever the result. */
+can_bus_status_t can_bus_send_wait(can_bus_t *self, const struct can_frame *frame, unsigned max_waits,
+                                   unsigned *waits, tank_error_t *err);
+
 /* Waits up to timeout_ms (0: just check, -1: forever) for one frame. CAN_BUS_OK: a data frame in *frame and
  * its kernel receive time (CLOCK_REALTIME, us since the epoch; 0 if the kernel gave none) in *kernel_ts_us
  * (may be NULL). CAN_BUS_EVENT: *frame is an error frame (decode with can_bus_event_from_frame; counters are
@@ -108,6 +114,13 @@ can_bus_status_t can_bus_send(can_bus_t *self, const struct can_frame *frame, ta
  * EINTR restarts the wait (with the full timeout). */
 can_bus_status_t can_bus_recv(can_bus_t *self, struct can_frame *frame, uint64_t *kernel_ts_us,
                               int timeout_ms, tank_error_t *err);
+
+/* How long ago the kernel received a frame whose can_bus_recv time is kernel_ts_us: CLOCK_REALTIME now minus
+ * it, us. 0 when kernel_ts_us is 0 (no timestamp) or in the future (the realtime clock was stepped back).
+ * A process maps it onto its own monotonic clock as now - age: the kernel stamps on CLOCK_REALTIME only, so
+ * a step of the realtime clock between reception and this call shifts the age by the step (NTP slews and
+ * does not step a running system). */
+uint64_t can_bus_age_us(uint64_t kernel_ts_us);
 
 /* Decodes an error frame (can_id with CAN_ERR_FLAG) into event flags. Returns false for a non-error frame. */
 bool can_bus_event_from_frame(const struct can_frame *frame, can_bus_event_t *event);

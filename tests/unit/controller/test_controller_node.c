@@ -5,6 +5,7 @@
  * overruns), bus failures, shutdown, and no allocation after init. */
 #include "../test_util.h"
 
+#include <math.h>
 #include <stdlib.h>
 #include <string.h>
 
@@ -33,18 +34,58 @@ typedef struct {
     int64_t bus_stats_utime;
     char log[LOG_SIZE]; /* every log line, '\n'-terminated */
     size_t log_len;
+    /* every send attempt (sent or not): its ID and the waits it was allowed */
+    canid_t tried[MAX_SENT];
+    unsigned tried_waits[MAX_SENT];
+    size_t n_tried;
+    /* the receive queue of bus.recv: frames and their ages; flood: it never empties */
+    struct can_frame rxq[64];
+    uint64_t rxq_age_us[64];
+    size_t rxq_len;
+    size_t rxq_pos;
+    bool flood;
+    struct can_frame flood_frame;
+    size_t n_recv;
     rig_tx_state_t peer; /* the other nodes' senders */
     tank_config_events_t events;
     tank_config_event_t event_storage[8];
 } fx_t;
 
-static controller_node_bus_result_t fake_send(void *user, const struct can_frame *frame)
+/* A full TX queue (ENOBUFS) spends every wait it is allowed and drops the frame. */
+static controller_node_bus_result_t fake_send(void *user, const struct can_frame *frame, unsigned max_waits,
+                                              unsigned *waits)
 {
     fx_t *f = user;
+    if (f->n_tried < MAX_SENT) {
+        f->tried[f->n_tried] = frame->can_id;
+        f->tried_waits[f->n_tried++] = max_waits;
+    }
+    *waits = f->result == CONTROLLER_NODE_BUS_DROPPED ? max_waits : 0u;
     if (f->result == CONTROLLER_NODE_BUS_SENT && f->n_sent < MAX_SENT) {
         f->sent[f->n_sent++] = *frame;
     }
     return f->result;
+}
+
+/* Bounded even when flooding, so that a drain without a bound fails its test instead of hanging. */
+#define FLOOD_GIVE_UP 100000u
+
+static controller_node_rx_result_t fake_recv(void *user, struct can_frame *frame, uint64_t *age_us)
+{
+    fx_t *f = user;
+    f->n_recv++;
+    if (f->flood && f->n_recv < FLOOD_GIVE_UP) {
+        *frame = f->flood_frame;
+        *age_us = 0;
+        return CONTROLLER_NODE_RX_FRAME;
+    }
+    if (f->rxq_pos >= f->rxq_len) {
+        f->rxq_pos = f->rxq_len = 0;
+        return CONTROLLER_NODE_RX_EMPTY;
+    }
+    *frame = f->rxq[f->rxq_pos];
+    *age_us = f->rxq_age_us[f->rxq_pos++];
+    return CONTROLLER_NODE_RX_FRAME;
 }
 
 static void fake_counters(void *user, can_bus_stats_t *out)
@@ -107,7 +148,7 @@ static void fx_init(fx_t *f)
     const controller_node_config_t cfg = {
         .config = &f->cfg,
         .fis = &f->fis,
-        .bus = {.send = fake_send, .counters = fake_counters, .user = f},
+        .bus = {.send = fake_send, .recv = fake_recv, .counters = fake_counters, .user = f},
         .telemetry = {.status = fake_status, .bus_stats = fake_bus_stats, .log = fake_log, .user = f},
         .clock = {.now_us = fake_now, .user = f},
         .events = &f->events,
@@ -139,6 +180,21 @@ static void deliver(fx_t *f, const rig_msg_t *msg)
 {
     const struct can_frame frame = encode(f, msg);
     controller_node_on_frame(&f->node, &frame);
+}
+
+/* Queues a frame for bus.recv, received by the kernel age_us ago. */
+static void queue(fx_t *f, const rig_msg_t *msg, uint64_t age_us)
+{
+    assert_true(f->rxq_len < 64);
+    f->rxq[f->rxq_len] = encode(f, msg);
+    f->rxq_age_us[f->rxq_len++] = age_us;
+}
+
+static rig_msg_t level_msg(rig_node_t node, double level_cm)
+{
+    rig_msg_t m = {.kind = RIG_MSG_LEVEL, .node = node};
+    m.level.level_cm = level_cm;
+    return m;
 }
 
 static void send_level(fx_t *f, rig_node_t node, double level_cm)
@@ -777,6 +833,296 @@ static void test_no_allocation_after_init(void **state)
     }
 }
 
+/* ---- issue 11: stalls, kernel receive times, the PUMP_FB watchdog in time, output check, TX priority,
+ * receive budget ---- */
+
+/* One realtime period with a healthy plant: the process wakes 5 ms after the period, the plant's frames
+ * come in (stamped with the wake), then the deadline. */
+static void rt_period(fx_t *f, bool plant)
+{
+    assert_int_equal(controller_node_period(&f->node), CONTROLLER_NODE_OK);
+    controller_node_wait_t w;
+    controller_node_wait(&f->node, &w);
+    assert_true(w.timer);
+    f->clock_us = w.deadline_us - 5000u;
+    controller_node_woke(&f->node);
+    if (plant) {
+        send_heartbeats(f);
+        send_level(f, RIG_NODE_LEVEL1, 13.6);
+        send_level(f, RIG_NODE_LEVEL2, 9.0);
+        /* The drive delivers what the supervisor's lag model expects: no PUMP_FEEDBACK disagreement. */
+        send_pump_fb(f, f->node.ctrl.sup.q_lagged_cm3s, last_sync(f));
+    }
+    f->clock_us = w.deadline_us;
+    controller_node_woke(&f->node);
+    controller_node_wait(&f->node, &w);
+    assert_true(w.ready);
+}
+
+static void rt_to_run(fx_t *f)
+{
+    for (int i = 0; i < 50 && f->status.state != SUPERVISOR_RUN; i++) {
+        rt_period(f, true);
+    }
+    assert_int_equal(f->status.state, SUPERVISOR_RUN);
+}
+
+/* The process stops for 10 s (SIGSTOP, a blocked call). What queued meanwhile is fresh by its kernel time,
+ * and the pump answered the last SYNC: only the gap itself tells. The first period after it is SAFE with
+ * STALL and pump-off, and the algorithm is not run on the data of before the gap. */
+static void test_stall_trips_at_the_first_period_after_the_gap(void **state)
+{
+    fx_t *f = fx_new(CONTROLLER_TIME_REALTIME);
+    *state = f;
+    fx_init(f);
+    rt_to_run(f);
+    for (int i = 0; i < 5; i++) {
+        rt_period(f, true);
+    }
+    assert_int_equal(f->status.state, SUPERVISOR_RUN);
+    assert_int_equal(controller_node_period(&f->node), CONTROLLER_NODE_OK);
+    assert_true(f->status.pump_enable);
+    const pid_terms_t last = f->node.ctrl.pid.last; /* the PID's last update, before the gap */
+    const double integral = f->node.ctrl.pid.integral;
+    const uint8_t sync = last_sync(f);
+    const int64_t cycle = f->status.cycle;
+    f->clock_us += 10000000u; /* the stall */
+    rig_msg_t m = {.kind = RIG_MSG_PUMP_FB, .node = RIG_NODE_PUMP};
+    m.pump_fb.status = RIG_PUMP_RUNNING;
+    m.pump_fb.flow_cm3s = f->node.ctrl.sup.q_lagged_cm3s;
+    m.pump_fb.sync_echo = sync;
+    queue(f, &m, 9999000u); /* the answer to the last SYNC, 1 ms after it */
+    for (rig_node_t n = RIG_NODE_PUMP; n <= RIG_NODE_LEVEL2; n++) {
+        rig_msg_t hb = {.kind = RIG_MSG_HEARTBEAT, .node = n};
+        hb.heartbeat.state = RIG_NMT_OPERATIONAL;
+        queue(f, &hb, 3000u);
+    }
+    rig_msg_t l1 = level_msg(RIG_NODE_LEVEL1, 13.6);
+    rig_msg_t l2 = level_msg(RIG_NODE_LEVEL2, 9.0);
+    queue(f, &l1, 2000u);
+    queue(f, &l2, 2000u);
+    controller_node_woke(&f->node);
+    assert_int_equal(controller_node_drain(&f->node), CONTROLLER_NODE_OK);
+    controller_node_wait_t w;
+    controller_node_wait(&f->node, &w);
+    assert_true(w.ready);
+    f->n_sent = 0;
+    assert_int_equal(controller_node_period(&f->node), CONTROLLER_NODE_OK);
+    assert_int_equal(f->status.cycle, cycle + 1);
+    assert_int_equal(f->status.state, SUPERVISOR_SAFE);
+    assert_int_equal(safe_cause(f), CTRL_FAULT_STALL);
+    assert_true((faults(f) & CTRL_FAULT_STALL) != 0);
+    assert_false(f->status.pump_enable);
+    assert_double_near(f->status.q_cmd_cm3s, 0.0, 0.0);
+    assert_int_equal(f->sent[0].can_id, rig_can_id(RIG_MSG_PUMP_CMD, RIG_NODE_CONTROLLER));
+    rig_msg_t cmd;
+    assert_int_equal(rig_decode(&f->sent[0], &cmd), RIG_OK);
+    assert_false(cmd.pump_cmd.enable);
+    assert_int_equal(cmd.pump_cmd.mode, RIG_PUMP_MODE_SAFE);
+    assert_double_near(cmd.pump_cmd.flow_cm3s, 0.0, 0.0);
+    /* The period before the gap was the last the PID computed. */
+    assert_memory_equal(&f->node.ctrl.pid.last, &last, sizeof last);
+    assert_double_near(f->node.ctrl.pid.integral, integral, 0.0);
+    assert_int_equal(controller_node_stats(&f->node)->stalls, 1);
+    assert_non_null(strstr(f->log, "the controller stalled: 10.000 s since the last period"));
+    /* SAFE holds; a reset is needed (the trip is an event, cleared by it). */
+    rt_period(f, true);
+    assert_int_equal(f->status.state, SUPERVISOR_SAFE);
+    assert_memory_equal(&f->node.ctrl.pid.last, &last, sizeof last);
+}
+
+/* Frames read late carry their kernel receive time: levels that queued 0.5 s ago are 0.5 s old, so the level
+ * watchdog trips although they are read just before the period. */
+static void test_queued_frames_are_as_old_as_their_kernel_time(void **state)
+{
+    fx_t *f = fx_new(CONTROLLER_TIME_REALTIME);
+    *state = f;
+    fx_init(f);
+    rt_to_run(f);
+    assert_int_equal(controller_node_period(&f->node), CONTROLLER_NODE_OK);
+    controller_node_wait_t w;
+    controller_node_wait(&f->node, &w);
+    f->clock_us = w.deadline_us - 1000u;
+    const uint64_t t_read = tank_timebase_at_wall_us(&f->node.timebase, f->clock_us);
+    rig_msg_t l1 = level_msg(RIG_NODE_LEVEL1, 13.6);
+    queue(f, &l1, 4000u);
+    controller_node_woke(&f->node);
+    assert_int_equal(controller_node_drain(&f->node), CONTROLLER_NODE_OK);
+    assert_int_equal(f->node.ctrl.sup.streams[SUPERVISOR_STREAM_LEVEL1].last_valid_us, t_read - 4000u);
+    /* The stall case without a stall: 0.5 s old levels, read now. */
+    for (int i = 0; i < 60; i++) {
+        rt_period(f, true);
+    }
+    assert_int_equal(f->status.state, SUPERVISOR_RUN);
+    assert_int_equal(controller_node_period(&f->node), CONTROLLER_NODE_OK);
+    controller_node_wait(&f->node, &w);
+    f->clock_us = w.deadline_us - 1000u;
+    rig_msg_t l2 = level_msg(RIG_NODE_LEVEL2, 9.0);
+    l1 = level_msg(RIG_NODE_LEVEL1, 13.6);
+    queue(f, &l1, 500000u);
+    queue(f, &l2, 500000u);
+    controller_node_woke(&f->node);
+    assert_int_equal(controller_node_drain(&f->node), CONTROLLER_NODE_OK);
+    f->clock_us = w.deadline_us;
+    controller_node_woke(&f->node);
+    controller_node_wait(&f->node, &w);
+    assert_true(w.ready);
+    assert_int_equal(controller_node_period(&f->node), CONTROLLER_NODE_OK);
+    assert_int_equal(f->status.state, SUPERVISOR_SAFE);
+    assert_true((faults(f) & (CTRL_FAULT_LEVEL1_TIMEOUT | CTRL_FAULT_LEVEL2_TIMEOUT)) != 0);
+    /* Lockstep: the node's (simulated) time, whatever the age. */
+    fx_t *g = fx_new(CONTROLLER_TIME_LOCKSTEP);
+    fx_init(g);
+    assert_int_equal(controller_node_period(&g->node), CONTROLLER_NODE_OK);
+    rig_msg_t l = level_msg(RIG_NODE_LEVEL1, 13.6);
+    queue(g, &l, 500000u);
+    assert_int_equal(controller_node_drain(&g->node), CONTROLLER_NODE_OK);
+    assert_int_equal(g->node.ctrl.sup.streams[SUPERVISOR_STREAM_LEVEL1].last_valid_us, PERIOD_US);
+    free(g);
+}
+
+/* The PUMP_FB watchdog runs in controller time: a controller that overruns (a period every 50 ms of wall
+ * clock, the missed ones skipped) and gets no PUMP_FB trips once 0.1 s passed since the unanswered SYNC, not
+ * after 10 of its periods (0.5 s). */
+static void test_pump_fb_watchdog_counts_time_not_periods(void **state)
+{
+    fx_t *f = fx_new(CONTROLLER_TIME_REALTIME);
+    *state = f;
+    fx_init(f);
+    rt_to_run(f);
+    const uint64_t t0 = (uint64_t)f->status.utime;
+    for (int i = 0; i < 10 && f->status.state == SUPERVISOR_RUN; i++) {
+        controller_node_wait_t w;
+        controller_node_wait(&f->node, &w);
+        f->clock_us = w.deadline_us + 40000u;
+        controller_node_woke(&f->node);
+        send_heartbeats(f);
+        send_level(f, RIG_NODE_LEVEL1, 13.6);
+        send_level(f, RIG_NODE_LEVEL2, 9.0);
+        controller_node_wait(&f->node, &w);
+        assert_true(w.ready);
+        assert_int_equal(controller_node_period(&f->node), CONTROLLER_NODE_OK);
+    }
+    assert_int_equal(f->status.state, SUPERVISOR_SAFE);
+    assert_int_equal(safe_cause(f), CTRL_FAULT_PUMP_FB_TIMEOUT);
+    /* Oldest unanswered SYNC about 50 ms after t0; the first period more than 0.1 s later: about 4 periods
+     * (counting 10 periods would take over 0.5 s). */
+    assert_true((uint64_t)f->status.utime - t0 <= 210000u);
+    assert_int_equal(controller_node_stats(&f->node)->stalls, 0);
+}
+
+/* A NaN from the algorithm is not sent: flow 0, enable off, OUTPUT_INVALID, and SAFE at the next period. */
+static void test_nan_output_is_not_sent(void **state)
+{
+    fx_t *f = fx_new(CONTROLLER_TIME_LOCKSTEP);
+    *state = f;
+    f->cfg.control.feedforward = false;
+    fx_init(f);
+    run_to_run(f);
+    f->node.ctrl.pid.integral = NAN; /* what an overflowing gain or a broken state gives */
+    f->n_sent = 0;
+    lockstep_period(f);
+    rig_msg_t m;
+    assert_true(last_sent(f, rig_can_id(RIG_MSG_PUMP_CMD, RIG_NODE_CONTROLLER), &m));
+    assert_false(m.pump_cmd.enable);
+    assert_double_near(m.pump_cmd.flow_cm3s, 0.0, 0.0);
+    assert_true((faults(f) & CTRL_FAULT_OUTPUT_INVALID) != 0);
+    assert_double_near(f->status.q_cmd_cm3s, 0.0, 0.0);
+    lockstep_period(f);
+    assert_int_equal(f->status.state, SUPERVISOR_SAFE);
+    assert_int_equal(safe_cause(f), CTRL_FAULT_OUTPUT_INVALID);
+}
+
+/* ENOBUFS (the TX queue stays full): PUMP_CMD goes first with its waits, the period blocks at most
+ * CONTROLLER_NODE_TX_WAITS_PER_PERIOD waits instead of 3 per frame, CTRL_STATUS and HEARTBEAT are not
+ * tried, and every period tries the pump-off first again. */
+static void test_enobufs_pump_off_first_and_bounded(void **state)
+{
+    fx_t *f = fx_new(CONTROLLER_TIME_LOCKSTEP);
+    *state = f;
+    fx_init(f);
+    run_to_run(f);
+    f->result = CONTROLLER_NODE_BUS_DROPPED;
+    const canid_t pump = rig_can_id(RIG_MSG_PUMP_CMD, RIG_NODE_CONTROLLER);
+    for (int period = 0; period < 3; period++) {
+        f->n_tried = 0;
+        assert_int_equal(controller_node_period(&f->node), CONTROLLER_NODE_OK);
+        f->clock_us += 300000u; /* the lockstep timeout: nothing answers */
+        controller_node_wait_t w;
+        controller_node_wait(&f->node, &w);
+        assert_true(w.ready);
+        assert_true(f->n_tried >= 2);
+        assert_int_equal(f->tried[0], pump);
+        assert_int_equal(f->tried_waits[0], CAN_BUS_SEND_RETRIES);
+        unsigned waits = 0;
+        for (size_t i = 0; i < f->n_tried; i++) {
+            waits += f->tried_waits[i];
+            assert_int_not_equal(f->tried[i], rig_can_id(RIG_MSG_CTRL_STATUS, RIG_NODE_CONTROLLER));
+            assert_int_not_equal(f->tried[i], rig_can_id(RIG_MSG_HEARTBEAT, RIG_NODE_CONTROLLER));
+        }
+        assert_true(waits <= CONTROLLER_NODE_TX_WAITS_PER_PERIOD);
+        assert_int_equal(f->tried[f->n_tried - 1], rig_can_id(RIG_MSG_SYNC, RIG_NODE_CONTROLLER));
+    }
+    /* The PUMP_FB watchdog and the lockstep timeouts send it to SAFE; pump-off is still tried first. */
+    for (int i = 0; i < 20 && f->status.state != SUPERVISOR_SAFE; i++) {
+        assert_int_equal(controller_node_period(&f->node), CONTROLLER_NODE_OK);
+        f->clock_us += 300000u;
+        controller_node_wait_t w;
+        controller_node_wait(&f->node, &w);
+    }
+    assert_int_equal(f->status.state, SUPERVISOR_SAFE);
+    f->n_tried = 0;
+    assert_int_equal(controller_node_period(&f->node), CONTROLLER_NODE_OK);
+    assert_int_equal(f->tried[0], pump);
+    assert_true(controller_node_stats(&f->node)->tx_deferred > 0);
+    /* The final pump-off may wait longer. */
+    f->n_tried = 0;
+    controller_node_shutdown(&f->node, "signal");
+    assert_int_equal(f->n_tried, 1);
+    assert_int_equal(f->tried_waits[0], CONTROLLER_NODE_SHUTDOWN_WAITS);
+}
+
+/* A node floods a subscribed ID: the drain stops after its budget, the loop stops polling the bus until the
+ * next period, and the control step runs every period. */
+static void test_flood_does_not_starve_the_control_step(void **state)
+{
+    fx_t *f = fx_new(CONTROLLER_TIME_REALTIME);
+    *state = f;
+    fx_init(f);
+    rt_to_run(f);
+    rig_msg_t emcy = {.kind = RIG_MSG_EMCY, .node = RIG_NODE_HMI};
+    f->flood_frame = encode(f, &emcy);
+    f->flood = true;
+    const int64_t cycle = f->status.cycle;
+    for (int i = 0; i < 20; i++) {
+        assert_int_equal(controller_node_period(&f->node), CONTROLLER_NODE_OK);
+        controller_node_wait_t w;
+        controller_node_wait(&f->node, &w);
+        assert_false(w.skip_bus);
+        f->clock_us = w.deadline_us - 5000u;
+        controller_node_woke(&f->node);
+        f->n_recv = 0;
+        assert_int_equal(controller_node_drain(&f->node), CONTROLLER_NODE_OK);
+        assert_int_equal(f->n_recv, CONTROLLER_NODE_RX_PER_PERIOD);
+        send_heartbeats(f);
+        send_level(f, RIG_NODE_LEVEL1, 13.6);
+        send_level(f, RIG_NODE_LEVEL2, 9.0);
+        send_pump_fb(f, f->node.ctrl.telemetry.q_cmd_cm3s, last_sync(f));
+        controller_node_wait(&f->node, &w);
+        assert_true(w.skip_bus);
+        assert_false(w.ready);
+        f->clock_us = w.deadline_us;
+        controller_node_woke(&f->node);
+        controller_node_wait(&f->node, &w);
+        assert_true(w.ready);
+    }
+    assert_int_equal(controller_node_period(&f->node), CONTROLLER_NODE_OK);
+    assert_int_equal(f->status.cycle, cycle + 21);
+    assert_int_equal(f->status.state, SUPERVISOR_RUN);
+    assert_int_equal(controller_node_stats(&f->node)->rx_capped_periods, 20);
+    assert_non_null(strstr(f->log, "64 frames read this period, the rest waits for the next one"));
+}
+
 static void test_init_errors(void **state)
 {
     fx_t *f = fx_new(CONTROLLER_TIME_LOCKSTEP);
@@ -819,6 +1165,12 @@ int main(void)
         cmocka_unit_test_teardown(test_bus_drop_and_failure, teardown),
         cmocka_unit_test_teardown(test_no_allocation_after_init, teardown),
         cmocka_unit_test_teardown(test_init_errors, teardown),
+        cmocka_unit_test_teardown(test_stall_trips_at_the_first_period_after_the_gap, teardown),
+        cmocka_unit_test_teardown(test_queued_frames_are_as_old_as_their_kernel_time, teardown),
+        cmocka_unit_test_teardown(test_pump_fb_watchdog_counts_time_not_periods, teardown),
+        cmocka_unit_test_teardown(test_nan_output_is_not_sent, teardown),
+        cmocka_unit_test_teardown(test_enobufs_pump_off_first_and_bounded, teardown),
+        cmocka_unit_test_teardown(test_flood_does_not_starve_the_control_step, teardown),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
 }
