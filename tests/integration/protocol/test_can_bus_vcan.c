@@ -90,6 +90,39 @@ static void test_cansend_frame_has_kernel_timestamp(void **state)
     can_bus_close(&bus);
 }
 
+/* A frame read 200 ms after it was sent carries the kernel's receive time, not the read's: its age
+ * (can_bus_age_us, what tank-controller maps into controller time) is the delay, within scheduling slack. */
+static void test_kernel_timestamp_precedes_the_dequeue_by_the_delay(void **state)
+{
+    (void)state;
+    can_bus_t rx;
+    can_bus_t tx;
+    const canid_t ids[] = {0x112};
+    open_ok(&rx, ids, 1);
+    open_ok(&tx, ids, 0);
+    drain(&rx);
+    const struct can_frame out = {.can_id = 0x112, .can_dlc = 1, .data = {0x5A}};
+    const uint64_t sent_us = realtime_us();
+    assert_int_equal(can_bus_send(&tx, &out, NULL), CAN_BUS_OK);
+    const struct timespec delay = {.tv_sec = 0, .tv_nsec = 200000000};
+    assert_int_equal(nanosleep(&delay, NULL), 0);
+    struct can_frame f;
+    uint64_t ts_us = 0;
+    assert_int_equal(can_bus_recv(&rx, &f, &ts_us, 0, NULL), CAN_BUS_OK);
+    const uint64_t age_us = can_bus_age_us(ts_us);
+    const uint64_t read_us = realtime_us();
+    assert_int_equal(f.can_id, 0x112);
+    if (ts_us < sent_us || read_us - ts_us < 200000u || age_us < 200000u || age_us > 1200000u) {
+        fail_msg("sent at %llu us, kernel time %llu us, read at %llu us, age %llu us: the kernel time must "
+                 "precede "
+                 "the read by the 200 ms delay",
+                 (unsigned long long)sent_us, (unsigned long long)ts_us, (unsigned long long)read_us,
+                 (unsigned long long)age_us);
+    }
+    can_bus_close(&rx);
+    can_bus_close(&tx);
+}
+
 static void test_filter_and_loopback(void **state)
 {
     (void)state;
@@ -208,6 +241,7 @@ int main(void)
     const struct CMUnitTest tests[] = {
         cmocka_unit_test(test_c_frame_reaches_candump),
         cmocka_unit_test(test_cansend_frame_has_kernel_timestamp),
+        cmocka_unit_test(test_kernel_timestamp_precedes_the_dequeue_by_the_delay),
         cmocka_unit_test(test_filter_and_loopback),
         cmocka_unit_test(test_send_only_receives_nothing),
         cmocka_unit_test(test_missing_interface_is_named),

@@ -9,6 +9,7 @@
 #include <string.h>
 #include <sys/socket.h>
 #include <sys/uio.h>
+#include <time.h>
 
 #include "can_bus.h"
 
@@ -152,6 +153,47 @@ static void test_send_drops_after_budget(void **state)
     assert_int_equal(bus.stats.tx_drops, 1);
     assert_int_equal(bus.stats.tx_retries, CAN_BUS_SEND_RETRIES);
     assert_int_equal(bus.stats.tx_frames, 0);
+}
+
+/* The caller's budget: 0 waits is one try (a telemetry frame on a full queue costs no time); the waits
+ * spent are reported whatever the result. */
+static void test_send_wait_budget_of_the_caller(void **state)
+{
+    (void)state;
+    can_bus_t bus = fake_bus();
+    unsigned waits = 99;
+    write_returns(-1, ENOBUFS);
+    assert_int_equal(can_bus_send_wait(&bus, &FRAME, 0, &waits, NULL), CAN_BUS_DROPPED);
+    assert_int_equal(waits, 0);
+    assert_int_equal(bus.stats.tx_retries, 0);
+    assert_int_equal(bus.stats.tx_drops, 1);
+    write_returns(-1, ENOBUFS);
+    expect_sleep_poll();
+    write_returns(-1, ENOBUFS);
+    assert_int_equal(can_bus_send_wait(&bus, &FRAME, 1, &waits, NULL), CAN_BUS_DROPPED);
+    assert_int_equal(waits, 1);
+    write_returns(-1, ENOBUFS);
+    expect_sleep_poll();
+    write_returns((int)CAN_MTU, 0);
+    assert_int_equal(can_bus_send_wait(&bus, &FRAME, 5, &waits, NULL), CAN_BUS_OK);
+    assert_int_equal(waits, 1);
+    write_returns((int)CAN_MTU, 0);
+    assert_int_equal(can_bus_send_wait(&bus, &FRAME, 5, &waits, NULL), CAN_BUS_OK);
+    assert_int_equal(waits, 0);
+    assert_int_equal(bus.stats.tx_frames, 2);
+}
+
+/* The age of a kernel timestamp against CLOCK_REALTIME; none or one in the future is 0 (received now). */
+static void test_age_of_a_kernel_timestamp(void **state)
+{
+    (void)state;
+    struct timespec now;
+    assert_int_equal(clock_gettime(CLOCK_REALTIME, &now), 0);
+    const uint64_t now_us = (uint64_t)now.tv_sec * 1000000u + (uint64_t)now.tv_nsec / 1000u;
+    const uint64_t age = can_bus_age_us(now_us - 250000u);
+    assert_true(age >= 250000u && age < 250000u + 1000000u);
+    assert_int_equal(can_bus_age_us(0), 0);
+    assert_int_equal(can_bus_age_us(now_us + 60000000u), 0);
 }
 
 static void test_send_eagain_waits_for_pollout(void **state)
@@ -316,6 +358,8 @@ int main(void)
         cmocka_unit_test(test_send_first_try),
         cmocka_unit_test(test_send_retries_on_enobufs_then_succeeds),
         cmocka_unit_test(test_send_drops_after_budget),
+        cmocka_unit_test(test_send_wait_budget_of_the_caller),
+        cmocka_unit_test(test_age_of_a_kernel_timestamp),
         cmocka_unit_test(test_send_eagain_waits_for_pollout),
         cmocka_unit_test(test_send_eintr_short_and_other_errors),
         cmocka_unit_test(test_recv_timestamp_and_drop_count),
