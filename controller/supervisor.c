@@ -5,19 +5,38 @@
 #include <string.h>
 
 /* The name of every CTRL_FAULT_* bit (its name in controller_status_t.lcm without FAULT_). */
-#define FAULT_NAME(name) {CTRL_FAULT_##name, #name}
+#define FAULT_NAME(name)                                                                                     \
+    {                                                                                                        \
+        CTRL_FAULT_##name, #name                                                                             \
+    }
 static const struct {
     uint32_t bit;
     const char *name;
 } fault_names[] = {
-    FAULT_NAME(LEVEL1_TIMEOUT),    FAULT_NAME(LEVEL2_TIMEOUT),    FAULT_NAME(PUMP_FB_TIMEOUT),
-    FAULT_NAME(E2E_LEVEL1),        FAULT_NAME(E2E_LEVEL2),        FAULT_NAME(E2E_PUMP_FB),
-    FAULT_NAME(HB_PUMP),           FAULT_NAME(HB_LEVEL1),         FAULT_NAME(HB_LEVEL2),
-    FAULT_NAME(PUMP_FEEDBACK),     FAULT_NAME(PUMP_FAULT),        FAULT_NAME(SENSOR1_FAULT),
-    FAULT_NAME(SENSOR2_FAULT),     FAULT_NAME(HIGH_HIGH_PERSIST), FAULT_NAME(ALGORITHM),
-    FAULT_NAME(HIGH_HIGH),         FAULT_NAME(LOW_LOW1),          FAULT_NAME(SETPOINT_REJECTED),
-    FAULT_NAME(NODE_FLAG),         FAULT_NAME(E2E_ERRORS),        FAULT_NAME(LOCKSTEP_TIMEOUT),
+    FAULT_NAME(LEVEL1_TIMEOUT),
+    FAULT_NAME(LEVEL2_TIMEOUT),
+    FAULT_NAME(PUMP_FB_TIMEOUT),
+    FAULT_NAME(E2E_LEVEL1),
+    FAULT_NAME(E2E_LEVEL2),
+    FAULT_NAME(E2E_PUMP_FB),
+    FAULT_NAME(HB_PUMP),
+    FAULT_NAME(HB_LEVEL1),
+    FAULT_NAME(HB_LEVEL2),
+    FAULT_NAME(PUMP_FEEDBACK),
+    FAULT_NAME(PUMP_FAULT),
+    FAULT_NAME(SENSOR1_FAULT),
+    FAULT_NAME(SENSOR2_FAULT),
+    FAULT_NAME(HIGH_HIGH_PERSIST),
+    FAULT_NAME(ALGORITHM),
+    FAULT_NAME(HIGH_HIGH),
+    FAULT_NAME(LOW_LOW1),
+    FAULT_NAME(SETPOINT_REJECTED),
+    FAULT_NAME(NODE_FLAG),
+    FAULT_NAME(E2E_ERRORS),
+    FAULT_NAME(LOCKSTEP_TIMEOUT),
     FAULT_NAME(TX_ERROR),
+    FAULT_NAME(STALL),
+    FAULT_NAME(OUTPUT_INVALID),
 };
 #undef FAULT_NAME
 
@@ -38,7 +57,7 @@ static bool positive(double x)
 
 supervisor_status_t supervisor_init(supervisor_t *self, const supervisor_config_t *cfg)
 {
-    if (cfg->level_timeout_us == 0 || cfg->pump_fb_max_periods == 0 || cfg->heartbeat_timeout_us == 0 ||
+    if (cfg->level_timeout_us == 0 || cfg->pump_fb_timeout_us == 0 || cfg->heartbeat_timeout_us == 0 ||
         cfg->e2e_error_limit == 0 || !positive(cfg->high_high_cm) || !isfinite(cfg->hh_hysteresis_cm) ||
         cfg->hh_hysteresis_cm < 0.0 || cfg->hh_hysteresis_cm >= cfg->high_high_cm ||
         !isfinite(cfg->low_low1_cm) || cfg->low_low1_cm < 0.0 || !positive(cfg->fb_tolerance_cm3s) ||
@@ -127,7 +146,7 @@ bool supervisor_on_pump_fb(supervisor_t *self, double flow_cm3s, uint8_t state, 
     supervisor_stream_state_t *s = &self->streams[SUPERVISOR_STREAM_PUMP_FB];
     s->have_valid = true;
     s->last_valid_us = now_us;
-    self->periods_without_fb = 0;
+    self->fb_due = false;
     self->pump_fb_cm3s = flow_cm3s;
     self->pump_state = state;
     self->pump_faults = faults;
@@ -185,7 +204,8 @@ uint32_t supervisor_conditions(const supervisor_t *self, uint64_t now_us)
     for (int i = 0; i < SUPERVISOR_STREAM_COUNT; i++) {
         const supervisor_stream_state_t *s = &self->streams[i];
         const bool stale = i == SUPERVISOR_STREAM_PUMP_FB
-                               ? !s->have_valid || self->periods_without_fb > c->pump_fb_max_periods
+                               ? !s->have_valid || (self->fb_due && expired(true, self->fb_due_since_us,
+                                                                            c->pump_fb_timeout_us, now_us))
                                : expired(s->have_valid, s->last_valid_us, c->level_timeout_us, now_us);
         if (stale) {
             bits |= timeout_bits[i];
@@ -263,7 +283,7 @@ static uint16_t emcy_code(uint32_t cause)
     if ((cause & CTRL_FAULT_HIGH_HIGH_PERSIST) != 0) {
         return SUPERVISOR_EMCY_LEVEL_HIGH_HIGH;
     }
-    if ((cause & CTRL_FAULT_ALGORITHM) != 0) {
+    if ((cause & (CTRL_FAULT_ALGORITHM | CTRL_FAULT_STALL | CTRL_FAULT_OUTPUT_INVALID)) != 0) {
         return SUPERVISOR_EMCY_SOFTWARE;
     }
     /* Timeouts and E2E errors of the level and feedback streams. */
@@ -317,9 +337,10 @@ void supervisor_step(supervisor_t *self, uint64_t now_us, supervisor_output_t *o
     out->fault_bits = bits | out->safe_cause;
     out->emcy = self->emcy;
     self->emcy.pending = false;
-    /* This period's SYNC goes out after the step: its answer is due before the next one. */
-    if (self->periods_without_fb < UINT32_MAX) {
-        self->periods_without_fb++;
+    /* This period's SYNC goes out after the step: from now on an answer is due. */
+    if (!self->fb_due) {
+        self->fb_due = true;
+        self->fb_due_since_us = now_us;
     }
 }
 

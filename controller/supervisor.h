@@ -48,7 +48,7 @@ typedef enum {
 #define CTRL_FAULT_LEVEL1_TIMEOUT CTRL_FAULT_BIT_(LEVEL1_TIMEOUT)
 /* no valid LEVEL2 frame within level_timeout */
 #define CTRL_FAULT_LEVEL2_TIMEOUT CTRL_FAULT_BIT_(LEVEL2_TIMEOUT)
-/* > pump_fb_max_periods periods without valid PUMP_FB */
+/* no valid PUMP_FB for more than pump.fb_timeout after a SYNC */
 #define CTRL_FAULT_PUMP_FB_TIMEOUT CTRL_FAULT_BIT_(PUMP_FB_TIMEOUT)
 /* e2e_error_limit consecutive E2E errors on LEVEL1 */
 #define CTRL_FAULT_E2E_LEVEL1 CTRL_FAULT_BIT_(E2E_LEVEL1)
@@ -74,6 +74,10 @@ typedef enum {
 #define CTRL_FAULT_HIGH_HIGH_PERSIST CTRL_FAULT_BIT_(HIGH_HIGH_PERSIST)
 /* the control algorithm reported an error */
 #define CTRL_FAULT_ALGORITHM CTRL_FAULT_BIT_(ALGORITHM)
+/* realtime/scaled: more than time.stall_timeout between two periods; cleared by a reset */
+#define CTRL_FAULT_STALL CTRL_FAULT_BIT_(STALL)
+/* the pump command was not finite in 0 .. pump.q_max or not encodable; cleared by a reset */
+#define CTRL_FAULT_OUTPUT_INVALID CTRL_FAULT_BIT_(OUTPUT_INVALID)
 /* Warnings: shown in fault_bits, never a trip. */
 /* high-high interlock active, pump forced off */
 #define CTRL_FAULT_HIGH_HIGH CTRL_FAULT_BIT_(HIGH_HIGH)
@@ -135,9 +139,10 @@ typedef enum {
 
 typedef struct {
     uint64_t level_timeout_us; /* > 0 */
-    /* PUMP_FB answers every SYNC, so its watchdog counts periods (steps, each sending one SYNC) without a
-     * valid PUMP_FB rather than time: a controller that stalled and sent no SYNC does not blame the pump. */
-    uint32_t pump_fb_max_periods;  /* >= 1 */
+    /* PUMP_FB answers every SYNC, so its watchdog runs from the oldest SYNC not answered yet (each step sends
+     * one): no valid PUMP_FB for more than this much controller time after it trips. A controller that
+     * stalled and sent no SYNC does not blame the pump (the node's STALL check catches the stall). */
+    uint64_t pump_fb_timeout_us;   /* > 0 */
     uint64_t heartbeat_timeout_us; /* > 0 */
     uint32_t e2e_error_limit;      /* >= 1 */
     double high_high_cm;           /* > 0 */
@@ -220,8 +225,9 @@ typedef struct {
     uint64_t mismatch_since_us;
     bool interlock;
     uint64_t interlock_since_us;
-    uint32_t periods_without_fb; /* steps since the last valid PUMP_FB */
-    uint32_t forced;             /* trip bits forced by supervisor_trip until the next reset */
+    bool fb_due;              /* a SYNC was sent after the last valid PUMP_FB */
+    uint64_t fb_due_since_us; /* the step time of the oldest such SYNC */
+    uint32_t forced;          /* trip bits forced by supervisor_trip until the next reset */
     supervisor_emcy_t emcy;
     supervisor_stats_t stats;
 } supervisor_t;
