@@ -80,6 +80,11 @@ static void steady_state(const tank_model_config_t *pc, double h2_cm, double *h1
     }
 }
 
+static double factor(double f)
+{
+    return f > 0.0 ? f : 1.0;
+}
+
 rig_loop_t *rig_loop_new(const rig_loop_config_t *c, double h2_cm, const char *const *sets)
 {
     rig_loop_t *l = calloc(1, sizeof *l);
@@ -105,6 +110,16 @@ rig_loop_t *rig_loop_new(const rig_loop_config_t *c, double h2_cm, const char *c
 
     tank_model_config_t *pc = &l->plant_cfg;
     tank_model_default_config(pc);
+    const rig_loop_plant_factors_t *f = &c->off;
+    pc->a1 *= factor(f->a1);
+    pc->a2 *= factor(f->a2);
+    pc->a3 *= factor(f->a3);
+    pc->area1_cm2 *= factor(f->area1);
+    pc->area2_cm2 *= factor(f->area2);
+    pc->tc_s *= factor(f->tc);
+    l->pump_gain = factor(f->pump_gain);
+    /* The drive's 0 .. q_max maps to 0 .. gain q_max of delivered flow. */
+    pc->qmax_cm3s *= l->pump_gain;
     double h1 = 0.0;
     double qp = 0.0;
     if (c->kind == RIG_LOOP_LINEAR) {
@@ -164,9 +179,15 @@ static void nodes_report(rig_loop_t *l)
     if (l->now_us % HEARTBEAT_US == 0) {
         rig_loop_heartbeats(l, l->now_us);
     }
-    controller_on_level(&l->ctrl, 1, st.h1_cm, 0, E2E_OK, l->now_us);
-    controller_on_level(&l->ctrl, 2, st.h2_cm, 0, E2E_OK, l->now_us);
-    controller_on_pump_fb(&l->ctrl, st.qp_cm3s, 1, 0, l->bus.sync_counter, E2E_OK, l->now_us);
+    const double truth[2] = {st.h1_cm, st.h2_cm};
+    for (int tank = 1; tank <= 2; tank++) {
+        uint8_t flags = 0;
+        const double y = l->sensor != NULL ? l->sensor(l->sensor_user, tank, truth[tank - 1], l->now_us, &flags)
+                                           : truth[tank - 1];
+        l->reading_cm[tank - 1] = y;
+        controller_on_level(&l->ctrl, tank, y, flags, E2E_OK, l->now_us);
+    }
+    controller_on_pump_fb(&l->ctrl, st.qp_cm3s / l->pump_gain, 1, 0, l->bus.sync_counter, E2E_OK, l->now_us);
 }
 
 tank_model_state_t rig_loop_period(rig_loop_t *l)
@@ -174,7 +195,7 @@ tank_model_state_t rig_loop_period(rig_loop_t *l)
     assert_int_equal(controller_step(&l->ctrl, l->now_us), CONTROLLER_OK);
     const double u = l->bus.enable ? l->bus.flow : 0.0;
     tank_error_t err;
-    if (tank_model_set_inputs(&l->plant, u, l->qd1_cm3s, l->qd2_cm3s, &err) != TANK_MODEL_OK ||
+    if (tank_model_set_inputs(&l->plant, u * l->pump_gain, l->qd1_cm3s, l->qd2_cm3s, &err) != TANK_MODEL_OK ||
         tank_model_advance(&l->plant, RIG_LOOP_PERIOD_S, &err) != TANK_MODEL_OK) {
         fail_msg("plant: %s", err.message);
     }

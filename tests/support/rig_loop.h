@@ -42,8 +42,20 @@ typedef enum {
     RIG_LOOP_OP_AT_H2,   /* the nonlinear rig's steady state at the start level h2_cm */
 } rig_loop_op_t;
 
+/* An off-nominal plant: factors on the plant model's Table I values (0 means 1, the nominal plant). The
+ * controller keeps its nominal configuration, so these are the model errors its checks must tolerate.
+ * pump_gain: the drive follows the command through its lag and reports that flow (its flow meter agrees with
+ * the command), but the water delivered is pump_gain times it (a worn impeller, a different head). */
+typedef struct {
+    double a1, a2, a3;    /* outlet coefficients */
+    double area1, area2;  /* cross sections A1, A2 */
+    double tc;            /* pump lag Tc */
+    double pump_gain;     /* delivered / reported flow */
+} rig_loop_plant_factors_t;
+
 typedef struct {
     rig_loop_plant_kind_t kind;
+    rig_loop_plant_factors_t off; /* zero-initialised: the nominal plant */
     double lin_num_cm_s_cm3;       /* linear only: the eq. (26) numerator, cm/s per cm^3/s */
     rig_loop_op_t lin_op;          /* linear only */
     const char *fis_path;          /* the paper rule base (controller/fis/fuzzy_pid.fis) */
@@ -58,7 +70,12 @@ typedef struct {
     uint8_t state;        /* supervisor state of the last status frame (supervisor_state_t) */
 } rig_loop_bus_t;
 
-/* Read the fields freely; write only qd1_cm3s/qd2_cm3s (applied from the next period on). */
+/* A level sensor between the plant and the controller: turns the true level of tank (1 or 2) at t_us into the
+ * reported reading, and may set RIG_LEVEL_* status bits in *flags (0 on entry). NULL: the ideal sensor. */
+typedef double (*rig_loop_sensor_fn)(void *user, int tank, double truth_cm, uint64_t t_us, uint8_t *flags);
+
+/* Read the fields freely; write only qd1_cm3s/qd2_cm3s and sensor/sensor_user (applied from the next period
+ * on). */
 typedef struct {
     controller_config_t cfg; /* as configured; the controller was initialised from it */
     fuzzy_config_t fis;
@@ -70,6 +87,10 @@ typedef struct {
     uint64_t now_us; /* time of the next controller step */
     double qd1_cm3s; /* disturbance flow into tank 1 (negative: drained) */
     double qd2_cm3s; /* disturbance flow into tank 2 */
+    double pump_gain;  /* rig_loop_config_t off.pump_gain (1 when nominal) */
+    rig_loop_sensor_fn sensor;
+    void *sensor_user;
+    double reading_cm[2]; /* the last readings reported (after sensor) */
 } rig_loop_t;
 
 /* The recording bus's callbacks on rec, for a controller_init outside a rig_loop_t. */
