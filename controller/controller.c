@@ -73,6 +73,7 @@ static supervisor_config_t supervisor_config(const controller_config_t *cfg)
         .high_high_cm = s->high_high_cm,
         .hh_hysteresis_cm = s->hh_hysteresis_cm,
         .hh_trip_us = (uint64_t)llround(s->hh_trip_s * 1e6),
+        .hh_window_us = (uint64_t)llround(s->hh_window_s * 1e6),
         .low_low1_cm = s->low_low1_cm,
         .fb_tolerance_cm3s = cfg->pump.fb_tolerance_cm3s,
         .fb_time_us = (uint64_t)llround(cfg->pump.fb_time_s * 1e6),
@@ -80,6 +81,36 @@ static supervisor_config_t supervisor_config(const controller_config_t *cfg)
         .period_s = cfg->time.period_s,
     };
     return sc;
+}
+
+static level_monitor_config_t monitor_config(const controller_config_t *cfg)
+{
+    const controller_plausibility_config_t *p = &cfg->plausibility;
+    return (level_monitor_config_t){
+        .period_s = cfg->time.period_s,
+        .area1_cm2 = p->area1_cm2,
+        .area2_cm2 = p->area2_cm2,
+        .a1 = cfg->rig.a1,
+        .a2 = cfg->rig.a2,
+        .a3 = cfg->rig.a3,
+        .q_max_cm3s = cfg->pump.q_max_cm3s,
+        .pump_lag_s = cfg->pump.lag_s,
+        .uncertainty = p->uncertainty,
+        .disturbance1_cm3s = p->disturbance1_cm3s,
+        .disturbance2_cm3s = p->disturbance2_cm3s,
+        .rate = p->rate,
+        .rate_window_s = p->rate_window_s,
+        .rate_noise_cm = p->rate_noise_cm,
+        .frozen = p->frozen,
+        .frozen_time_s = p->frozen_time_s,
+        .frozen_flow_cm3s = p->frozen_flow_cm3s,
+        .consistency = p->consistency,
+        .consistency_time_s = p->consistency_time_s,
+        .residual = p->residual,
+        .residual_tau_s = p->residual_tau_s,
+        .residual_time_s = p->residual_time_s,
+        .coupling_disturbance_cm3s = p->coupling_disturbance_cm3s,
+    };
 }
 
 static pid_config_t pid_config(const controller_config_t *cfg)
@@ -225,6 +256,14 @@ controller_status_t controller_init(controller_t *self, const controller_config_
         tank_error_set(err, "%s", supervisor_strerror(ss));
         return CONTROLLER_ERR_CONFIG;
     }
+    const level_monitor_config_t mc = monitor_config(cfg);
+    tank_error_t why;
+    if (level_monitor_init(&self->monitor, &mc, &why) != LEVEL_MONITOR_OK) {
+        tank_error_set(err, "[plausibility]: %s", why.message);
+        return CONTROLLER_ERR_CONFIG;
+    }
+    self->reading_cm[0] = NAN;
+    self->reading_cm[1] = NAN;
     const pid_config_t pc = pid_config(cfg);
     const pid_status_t ps = pid_init(&self->pid, &pc);
     if (ps != PID_OK) {
@@ -273,6 +312,14 @@ void controller_on_level(controller_t *self, int tank, double level_cm, uint8_t 
                          uint64_t now_us)
 {
     (void)supervisor_on_level(&self->sup, tank, level_cm, flags, verdict, now_us);
+    /* The monitor sees every reading that passed E2E, as received (the supervisor keeps only the usable). */
+    if ((tank == 1 || tank == 2) && (verdict == E2E_OK || verdict == E2E_INITIAL)) {
+        self->reading_cm[tank - 1] = level_cm;
+        self->reading_usable[tank - 1] =
+            (flags & (SUPERVISOR_LEVEL_SENSOR_FAULT | SUPERVISOR_LEVEL_NOT_READY |
+                      SUPERVISOR_LEVEL_UNDER_RANGE)) == 0 &&
+            isfinite(level_cm);
+    }
 }
 
 void controller_on_pump_fb(controller_t *self, double flow_cm3s, uint8_t state, uint8_t faults,
@@ -624,7 +671,8 @@ controller_status_t controller_request_manual_flow(controller_t *self, double fl
                                                    controller_report_t *done, tank_error_t *err)
 {
     if (!(isfinite(flow_cm3s) && flow_cm3s >= 0.0 && flow_cm3s <= self->cfg.pump.q_max_cm3s)) {
-        tank_error_set(err, "manual flow %.4g cm^3/s refused, keeping %.4g: allowed 0 .. %.4g cm^3/s (pump.q_max)",
+        tank_error_set(err,
+                       "manual flow %.4g cm^3/s refused, keeping %.4g: allowed 0 .. %.4g cm^3/s (pump.q_max)",
                        flow_cm3s, self->manual_q, self->cfg.pump.q_max_cm3s);
         return refuse(done, CONTROLLER_ERR_MANUAL_Q);
     }
@@ -716,6 +764,27 @@ static void algorithm_track(controller_t *self, double u)
     }
 }
 
+/* The level monitor on this period's readings and last period's command: in RUN its findings trip (latched
+ * until a reset, so a reading that comes and goes still ends in SAFE); outside RUN it starts again, so that a
+ * reset or a start never meets a residual of the time before. */
+static void monitor_step(controller_t *self)
+{
+    if (supervisor_state(&self->sup) != SUPERVISOR_RUN) {
+        level_monitor_restart(&self->monitor);
+        return;
+    }
+    const level_monitor_input_t in = {
+        .level_cm = {self->reading_cm[0], self->reading_cm[1]},
+        .usable = {self->reading_usable[0], self->reading_usable[1]},
+        .q_cmd_cm3s = self->u_applied,
+        .q_fb_cm3s = self->sup.pump_fb_cm3s,
+    };
+    const uint32_t bits = level_monitor_step(&self->monitor, &in);
+    if (bits != 0) {
+        supervisor_trip(&self->sup, bits);
+    }
+}
+
 controller_status_t controller_step(controller_t *self, uint64_t now_us)
 {
     controller_status_t result = CONTROLLER_OK;
@@ -726,6 +795,7 @@ controller_status_t controller_step(controller_t *self, uint64_t now_us)
         supervisor_warn(&self->sup, CTRL_FAULT_TX_ERROR);
         self->tx_error = false;
     }
+    monitor_step(self);
     supervisor_output_t out;
     supervisor_step(&self->sup, now_us, &out);
     const double r = self->setpoint_cm;
@@ -744,8 +814,8 @@ controller_status_t controller_step(controller_t *self, uint64_t now_us)
     bool enable = false;
     if (out.pump_allowed) {
         const bool ok = self->mode != CONTROLLER_MODE_AUTO ? mode_update(self, r, y, &u)
-                        : self->cfg.control.feedforward ? algorithm_update_ff(self, r, y, &u)
-                                                        : algorithm_update(self, r, y, &u);
+                        : self->cfg.control.feedforward    ? algorithm_update_ff(self, r, y, &u)
+                                                           : algorithm_update(self, r, y, &u);
         if (ok) {
             enable = true;
         } else {

@@ -6,7 +6,8 @@
  * calls controller_step() once per period with the controller time; the frames it sends go out through
  * a controller_bus_t, so tests drive it with a fake bus and fake time.
  *
- * Each step: supervisor step -> algorithm (only when the supervisor allows the pump) -> PUMP_CMD ->
+ * Each step: level monitor (controller/level_monitor.h; in RUN its findings are supervisor trips) ->
+ * supervisor step -> algorithm (only when the supervisor allows the pump) -> PUMP_CMD ->
  * EMCY (on a transition to/from SAFE) -> CTRL_STATUS -> HEARTBEAT (every 100 ms) -> SYNC(cycle mod 256).
  * The SYNC ends the period: in lockstep the plant advances one period on it with the PUMP_CMD just sent,
  * and its PUMP_FB echoing this counter completes the period (controller_lockstep_done()).
@@ -47,6 +48,7 @@
 #include "e2e.h"
 #include "fuzzy_pid.h"
 #include "gain_schedule.h"
+#include "level_monitor.h"
 #include "pid.h"
 #include "relay_tune.h"
 #include "supervisor.h"
@@ -155,6 +157,9 @@ typedef struct {
     controller_config_t cfg;
     controller_bus_t bus;
     supervisor_t sup;
+    level_monitor_t monitor; /* [plausibility] checks; their findings trip the supervisor in RUN */
+    double reading_cm[2];    /* last E2E-valid level readings as received (NaN before the first) */
+    bool reading_usable[2];  /* that reading had no SensorFault, NotReady or UnderRange */
     pid_controller_t pid;
     fuzzy_pid_t fuzzy;
     pid_controller_t sched_pid; /* scheduled_pid: gains from schedule at the measured H2 */
@@ -174,8 +179,8 @@ typedef struct {
     controller_stats_t stats;
     /* manual mode and relay autotuning */
     controller_mode_t mode;
-    double manual_q;    /* cm^3/s */
-    relay_tune_t tune;  /* the last test */
+    double manual_q;   /* cm^3/s */
+    relay_tune_t tune; /* the last test */
     bool tune_running;
     uint32_t tune_ends;
     tank_error_t tune_why; /* why the last test ended without a result ("" after a result) */
@@ -281,9 +286,9 @@ static inline const char *controller_autotune_why(const controller_t *self)
 controller_status_t controller_request_reset(controller_t *self, uint64_t now_us, controller_report_t *done,
                                              tank_error_t *err);
 
-/* An event from an events file (setpoint.h2, control.algorithm, control.mode, manual.q, supervisor.reset), carried out by
- * controller_command(). Returns the request's result; other run-time keys are not controller keys
- * (CONTROLLER_ERR_COMMAND, err says so). supervisor.reset 0 does nothing and is accepted. */
+/* An event from an events file (setpoint.h2, control.algorithm, control.mode, manual.q, supervisor.reset),
+ * carried out by controller_command(). Returns the request's result; other run-time keys are not controller
+ * keys (CONTROLLER_ERR_COMMAND, err says so). supervisor.reset 0 does nothing and is accepted. */
 controller_status_t controller_apply_event(controller_t *self, const tank_config_event_t *event,
                                            uint64_t now_us, controller_report_t *done, tank_error_t *err);
 

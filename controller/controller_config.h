@@ -123,12 +123,12 @@ typedef struct {
 } controller_pid_config_t;
 
 typedef struct {
-    char fis[256];      /* .fis file of the fuzzy gain scheduler */
-    double ge;          /* E scaling */
-    double gce;         /* CE scaling */
-    double ce_filter_s; /* CE low-pass time constant */
-    double ki_min;      /* floor of the scheduled Ki, cm^3/s per (cm s) */
-    int rule_base;      /* controller_rule_base_t */
+    char fis[256];          /* .fis file of the fuzzy gain scheduler */
+    double ge;              /* E scaling */
+    double gce;             /* CE scaling */
+    double ce_filter_s;     /* CE low-pass time constant */
+    double ki_min;          /* floor of the scheduled Ki, cm^3/s per (cm s) */
+    int rule_base;          /* controller_rule_base_t */
     char improved_fis[256]; /* .fis of the improved rule base (factors on the [schedule] gains) */
     double e_scale_min_cm;  /* improved: least error scale of the normalised E */
     double ce_time_s;       /* improved: time scale of the normalised CE */
@@ -157,10 +157,31 @@ typedef struct {
     int64_t e2e_error_limit;    /* consecutive E2E errors on one stream that are a fault */
     double high_high_cm;        /* high-high level of either tank: pump off */
     double hh_hysteresis_cm;    /* the interlock releases below high_high - hysteresis */
-    double hh_trip_s;           /* interlock active this long: SAFE */
+    double hh_trip_s;           /* interlock active this long within hh_window: SAFE */
+    double hh_window_s;         /* sliding window of hh_trip (>= hh_trip) */
     double low_low1_cm;         /* tank-1 low level warning */
     bool reset;                 /* run-time trigger: leave SAFE (events file) */
 } controller_supervisor_config_t;
+
+/* [plausibility]: the level monitor (controller/level_monitor.h, docs/controller.md "Plausibility"). */
+typedef struct {
+    double area1_cm2, area2_cm2; /* tank cross sections A1, A2 */
+    double uncertainty;          /* relative error allowed on a1..a3, A1, A2, pump gain and lag */
+    double disturbance1_cm3s;    /* unmeasured flow allowed into/out of tank 1 */
+    double disturbance2_cm3s;    /* same, tank 2 */
+    bool rate;
+    double rate_window_s;
+    double rate_noise_cm;
+    bool frozen;
+    double frozen_time_s;
+    double frozen_flow_cm3s;
+    bool consistency;
+    double consistency_time_s;
+    bool residual;
+    double residual_tau_s;
+    double residual_time_s;
+    double coupling_disturbance_cm3s;
+} controller_plausibility_config_t;
 
 typedef struct {
     char iface[16]; /* CAN interface (at most IFNAMSIZ - 1 characters) */
@@ -182,6 +203,7 @@ typedef struct {
     controller_pump_config_t pump;
     controller_rig_config_t rig;
     controller_supervisor_config_t supervisor;
+    controller_plausibility_config_t plausibility;
     controller_manual_config_t manual;
     controller_autotune_config_t autotune;
 } controller_config_t;
@@ -196,6 +218,8 @@ typedef enum {
     CONTROLLER_CONFIG_ERR_SETPOINT_H1,   /* its steady tank-1 level is above setpoint.h1_max */
     CONTROLLER_CONFIG_ERR_SETPOINT_FLOW, /* its steady pump flow is above pump.q_max */
     CONTROLLER_CONFIG_ERR_TT,            /* pid.tt is a number below time.period (not auto) */
+    CONTROLLER_CONFIG_ERR_HH_WINDOW,     /* supervisor.hh_window below supervisor.hh_trip */
+    CONTROLLER_CONFIG_ERR_RATE_WINDOW,   /* plausibility.rate_window not 1 .. 128 periods */
 } controller_config_status_t;
 
 /* Fixed text of a status. Never NULL. */

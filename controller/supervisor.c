@@ -5,19 +5,23 @@
 #include <string.h>
 
 /* The name of every CTRL_FAULT_* bit (its name in controller_status_t.lcm without FAULT_). */
-#define FAULT_NAME(name) {CTRL_FAULT_##name, #name}
+#define FAULT_NAME(name)                                                                                     \
+    {                                                                                                        \
+        CTRL_FAULT_##name, #name                                                                             \
+    }
 static const struct {
     uint32_t bit;
     const char *name;
 } fault_names[] = {
-    FAULT_NAME(LEVEL1_TIMEOUT),    FAULT_NAME(LEVEL2_TIMEOUT),    FAULT_NAME(PUMP_FB_TIMEOUT),
-    FAULT_NAME(E2E_LEVEL1),        FAULT_NAME(E2E_LEVEL2),        FAULT_NAME(E2E_PUMP_FB),
-    FAULT_NAME(HB_PUMP),           FAULT_NAME(HB_LEVEL1),         FAULT_NAME(HB_LEVEL2),
-    FAULT_NAME(PUMP_FEEDBACK),     FAULT_NAME(PUMP_FAULT),        FAULT_NAME(SENSOR1_FAULT),
-    FAULT_NAME(SENSOR2_FAULT),     FAULT_NAME(HIGH_HIGH_PERSIST), FAULT_NAME(ALGORITHM),
-    FAULT_NAME(HIGH_HIGH),         FAULT_NAME(LOW_LOW1),          FAULT_NAME(SETPOINT_REJECTED),
-    FAULT_NAME(NODE_FLAG),         FAULT_NAME(E2E_ERRORS),        FAULT_NAME(LOCKSTEP_TIMEOUT),
-    FAULT_NAME(TX_ERROR),
+    FAULT_NAME(LEVEL1_TIMEOUT), FAULT_NAME(LEVEL2_TIMEOUT),     FAULT_NAME(PUMP_FB_TIMEOUT),
+    FAULT_NAME(E2E_LEVEL1),     FAULT_NAME(E2E_LEVEL2),         FAULT_NAME(E2E_PUMP_FB),
+    FAULT_NAME(HB_PUMP),        FAULT_NAME(HB_LEVEL1),          FAULT_NAME(HB_LEVEL2),
+    FAULT_NAME(PUMP_FEEDBACK),  FAULT_NAME(PUMP_FAULT),         FAULT_NAME(SENSOR1_FAULT),
+    FAULT_NAME(SENSOR2_FAULT),  FAULT_NAME(HIGH_HIGH_PERSIST),  FAULT_NAME(ALGORITHM),
+    FAULT_NAME(HIGH_HIGH),      FAULT_NAME(LOW_LOW1),           FAULT_NAME(SETPOINT_REJECTED),
+    FAULT_NAME(NODE_FLAG),      FAULT_NAME(E2E_ERRORS),         FAULT_NAME(LOCKSTEP_TIMEOUT),
+    FAULT_NAME(TX_ERROR),       FAULT_NAME(LEVEL1_IMPLAUSIBLE), FAULT_NAME(LEVEL2_IMPLAUSIBLE),
+    FAULT_NAME(MODEL_RESIDUAL),
 };
 #undef FAULT_NAME
 
@@ -42,7 +46,8 @@ supervisor_status_t supervisor_init(supervisor_t *self, const supervisor_config_
         cfg->e2e_error_limit == 0 || !positive(cfg->high_high_cm) || !isfinite(cfg->hh_hysteresis_cm) ||
         cfg->hh_hysteresis_cm < 0.0 || cfg->hh_hysteresis_cm >= cfg->high_high_cm ||
         !isfinite(cfg->low_low1_cm) || cfg->low_low1_cm < 0.0 || !positive(cfg->fb_tolerance_cm3s) ||
-        !isfinite(cfg->pump_lag_s) || cfg->pump_lag_s < 0.0 || !positive(cfg->period_s)) {
+        !isfinite(cfg->pump_lag_s) || cfg->pump_lag_s < 0.0 || !positive(cfg->period_s) ||
+        cfg->hh_window_us == 0 || cfg->hh_window_us < cfg->hh_trip_us) {
         return SUPERVISOR_ERR_CONFIG;
     }
     memset(self, 0, sizeof *self);
@@ -109,7 +114,9 @@ bool supervisor_on_level(supervisor_t *self, int tank, double level_cm, uint8_t 
         return false;
     }
     self->level_flags[tank - 1] = flags;
-    if ((flags & (SUPERVISOR_LEVEL_SENSOR_FAULT | SUPERVISOR_LEVEL_NOT_READY)) != 0 || !isfinite(level_cm)) {
+    if ((flags &
+         (SUPERVISOR_LEVEL_SENSOR_FAULT | SUPERVISOR_LEVEL_NOT_READY | SUPERVISOR_LEVEL_UNDER_RANGE)) != 0 ||
+        !isfinite(level_cm)) {
         return false;
     }
     self->level_cm[tank - 1] = level_cm;
@@ -172,6 +179,41 @@ static bool expired(bool have, uint64_t last_us, uint64_t timeout_us, uint64_t n
     return !have || (now_us > last_us && now_us - last_us > timeout_us);
 }
 
+static uint64_t hh_slot_us(const supervisor_t *self)
+{
+    const uint64_t slot = self->cfg.hh_window_us / SUPERVISOR_HH_SLOTS;
+    return slot > 0 ? slot : 1;
+}
+
+/* Interlock time within the window ending at now_us (slots whose number is within the last window). */
+static uint64_t hh_active_in_window(const supervisor_t *self, uint64_t now_us)
+{
+    const uint64_t current = now_us / hh_slot_us(self);
+    uint64_t sum = 0;
+    for (unsigned i = 0; i < SUPERVISOR_HH_SLOTS; i++) {
+        if (self->hh_slot_index[i] + SUPERVISOR_HH_SLOTS > current && self->hh_slot_index[i] <= current) {
+            sum += self->hh_active_us[i];
+        }
+    }
+    return sum;
+}
+
+/* Books the time since the last step to the slot of now_us when the interlock held over it. */
+static void hh_account(supervisor_t *self, uint64_t now_us)
+{
+    if (self->hh_have_last && self->interlock && now_us > self->hh_last_us) {
+        const uint64_t current = now_us / hh_slot_us(self);
+        const unsigned k = (unsigned)(current % SUPERVISOR_HH_SLOTS);
+        if (self->hh_slot_index[k] != current) {
+            self->hh_slot_index[k] = current;
+            self->hh_active_us[k] = 0;
+        }
+        self->hh_active_us[k] += now_us - self->hh_last_us;
+    }
+    self->hh_last_us = now_us;
+    self->hh_have_last = true;
+}
+
 uint32_t supervisor_conditions(const supervisor_t *self, uint64_t now_us)
 {
     const supervisor_config_t *c = &self->cfg;
@@ -209,6 +251,14 @@ uint32_t supervisor_conditions(const supervisor_t *self, uint64_t now_us)
     if ((self->level_flags[1] & SUPERVISOR_LEVEL_SENSOR_FAULT) != 0) {
         bits |= CTRL_FAULT_SENSOR2_FAULT;
     }
+    /* Clamped to 0: a broken wire reads like an empty tank, so the reading is refused and the sensor is
+     * implausible (a real empty tank reads 0 without the flag). */
+    if ((self->level_flags[0] & SUPERVISOR_LEVEL_UNDER_RANGE) != 0) {
+        bits |= CTRL_FAULT_LEVEL1_IMPLAUSIBLE;
+    }
+    if ((self->level_flags[1] & SUPERVISOR_LEVEL_UNDER_RANGE) != 0) {
+        bits |= CTRL_FAULT_LEVEL2_IMPLAUSIBLE;
+    }
     if (self->streams[SUPERVISOR_STREAM_PUMP_FB].have_valid &&
         (self->pump_faults != 0 || self->pump_state == SUPERVISOR_PUMP_STATE_FAULT)) {
         bits |= CTRL_FAULT_PUMP_FAULT;
@@ -219,9 +269,12 @@ uint32_t supervisor_conditions(const supervisor_t *self, uint64_t now_us)
     }
     if (self->interlock) {
         bits |= CTRL_FAULT_HIGH_HIGH;
-        if (now_us >= self->interlock_since_us && now_us - self->interlock_since_us >= c->hh_trip_us) {
+        if (c->hh_trip_us == 0) {
             bits |= CTRL_FAULT_HIGH_HIGH_PERSIST;
         }
+    }
+    if (c->hh_trip_us > 0 && hh_active_in_window(self, now_us) >= c->hh_trip_us) {
+        bits |= CTRL_FAULT_HIGH_HIGH_PERSIST;
     }
     if (isfinite(self->level_cm[0]) && self->level_cm[0] < c->low_low1_cm) {
         bits |= CTRL_FAULT_LOW_LOW1;
@@ -239,10 +292,11 @@ static void update_interlock(supervisor_t *self, uint64_t now_us)
 {
     const double hh = self->cfg.high_high_cm;
     const double release = hh - self->cfg.hh_hysteresis_cm;
+    /* The period that just ended counts with the interlock state it had. */
+    hh_account(self, now_us);
     if (!self->interlock) {
         if (level_high(self, 0, hh) || level_high(self, 1, hh)) {
             self->interlock = true;
-            self->interlock_since_us = now_us;
         }
     } else if (!level_high(self, 0, release) && !level_high(self, 1, release)) {
         self->interlock = false;
@@ -265,6 +319,10 @@ static uint16_t emcy_code(uint32_t cause)
     }
     if ((cause & CTRL_FAULT_ALGORITHM) != 0) {
         return SUPERVISOR_EMCY_SOFTWARE;
+    }
+    if ((cause &
+         (CTRL_FAULT_LEVEL1_IMPLAUSIBLE | CTRL_FAULT_LEVEL2_IMPLAUSIBLE | CTRL_FAULT_MODEL_RESIDUAL)) != 0) {
+        return SUPERVISOR_EMCY_SENSOR;
     }
     /* Timeouts and E2E errors of the level and feedback streams. */
     return SUPERVISOR_EMCY_E2E_FAILURE;

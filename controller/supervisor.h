@@ -74,6 +74,12 @@ typedef enum {
 #define CTRL_FAULT_HIGH_HIGH_PERSIST CTRL_FAULT_BIT_(HIGH_HIGH_PERSIST)
 /* the control algorithm reported an error */
 #define CTRL_FAULT_ALGORITHM CTRL_FAULT_BIT_(ALGORITHM)
+/* LEVEL1 reading UnderRange, or implausible to the level monitor (rate, frozen, consistency) */
+#define CTRL_FAULT_LEVEL1_IMPLAUSIBLE CTRL_FAULT_BIT_(LEVEL1_IMPLAUSIBLE)
+/* LEVEL2 reading UnderRange, or implausible to the level monitor */
+#define CTRL_FAULT_LEVEL2_IMPLAUSIBLE CTRL_FAULT_BIT_(LEVEL2_IMPLAUSIBLE)
+/* the level monitor's tank model cannot explain the readings (controller/level_monitor.h) */
+#define CTRL_FAULT_MODEL_RESIDUAL CTRL_FAULT_BIT_(MODEL_RESIDUAL)
 /* Warnings: shown in fault_bits, never a trip. */
 /* high-high interlock active, pump forced off */
 #define CTRL_FAULT_HIGH_HIGH CTRL_FAULT_BIT_(HIGH_HIGH)
@@ -106,7 +112,8 @@ typedef enum {
 } supervisor_node_t;
 
 /* Status bits of a level frame, as rig_decode gives them (rig_level_t.status). */
-#define SUPERVISOR_LEVEL_UNDER_RANGE RIG_LEVEL_UNDER_RANGE   /* level clamped to 0: usable */
+/* level clamped to 0: refused (on a 4-20 mA loop the sign of a broken wire), LEVELn_IMPLAUSIBLE */
+#define SUPERVISOR_LEVEL_UNDER_RANGE RIG_LEVEL_UNDER_RANGE
 #define SUPERVISOR_LEVEL_OVER_RANGE RIG_LEVEL_OVER_RANGE     /* clamped to the span: usable, is high-high */
 #define SUPERVISOR_LEVEL_SENSOR_FAULT RIG_LEVEL_SENSOR_FAULT /* must not be used: SENSORn_FAULT */
 #define SUPERVISOR_LEVEL_NOT_READY RIG_LEVEL_NOT_READY       /* must not be used (start-up): no refresh */
@@ -133,6 +140,10 @@ typedef enum {
 #define SUPERVISOR_EMCY_SEVERITY_INFO TANK_RIG_EMCY_CONTROLLER_SEVERITY_INFO_CHOICE
 #define SUPERVISOR_EMCY_SEVERITY_CRITICAL TANK_RIG_EMCY_CONTROLLER_SEVERITY_CRITICAL_CHOICE
 
+/* Resolution of the high-high window: its active time is summed in this many slots (one slot's worth of
+ * interlock time, hh_window / 60, may fall out of the window early). */
+#define SUPERVISOR_HH_SLOTS 60u
+
 typedef struct {
     uint64_t level_timeout_us; /* > 0 */
     /* PUMP_FB answers every SYNC, so its watchdog counts periods (steps, each sending one SYNC) without a
@@ -142,12 +153,15 @@ typedef struct {
     uint32_t e2e_error_limit;      /* >= 1 */
     double high_high_cm;           /* > 0 */
     double hh_hysteresis_cm;       /* >= 0, < high_high_cm */
-    uint64_t hh_trip_us;           /* interlock duration that trips; 0 = at once */
-    double low_low1_cm;            /* >= 0 */
-    double fb_tolerance_cm3s;      /* > 0 */
-    uint64_t fb_time_us;           /* disagreement duration that trips */
-    double pump_lag_s;             /* >= 0; 0 = compare with the command itself */
-    double period_s;               /* > 0, step period for the lag filter */
+    uint64_t hh_trip_us;           /* interlock time within hh_window_us that trips; 0 = at once */
+    /* sliding window of the high-high trip, >= hh_trip_us, > 0: the interlock's active time is summed over
+     * it, so an interlock that releases and re-engages (a pump cycling against it) still trips */
+    uint64_t hh_window_us;
+    double low_low1_cm;       /* >= 0 */
+    double fb_tolerance_cm3s; /* > 0 */
+    uint64_t fb_time_us;      /* disagreement duration that trips */
+    double pump_lag_s;        /* >= 0; 0 = compare with the command itself */
+    double period_s;          /* > 0, step period for the lag filter */
 } supervisor_config_t;
 
 typedef enum {
@@ -219,7 +233,12 @@ typedef struct {
     bool mismatch;
     uint64_t mismatch_since_us;
     bool interlock;
-    uint64_t interlock_since_us;
+    /* interlock active time per slot of hh_window_us / SUPERVISOR_HH_SLOTS, the slot of time t at
+     * (t / slot) % SUPERVISOR_HH_SLOTS; hh_slot_index says which slot number each holds */
+    uint64_t hh_active_us[SUPERVISOR_HH_SLOTS];
+    uint64_t hh_slot_index[SUPERVISOR_HH_SLOTS];
+    uint64_t hh_last_us;
+    bool hh_have_last;
     uint32_t periods_without_fb; /* steps since the last valid PUMP_FB */
     uint32_t forced;             /* trip bits forced by supervisor_trip until the next reset */
     supervisor_emcy_t emcy;
@@ -234,7 +253,8 @@ void supervisor_on_heartbeat(supervisor_t *self, supervisor_node_t node, uint8_t
                              uint64_t now_us);
 
 /* A level frame (tank 1: LEVEL1, tank 2: LEVEL2) with the receiver's E2E verdict. INITIAL and OK with a
- * usable status (not SENSOR_FAULT, not NOT_READY) refresh the stream's timeout and update the level;
+ * usable status (not SENSOR_FAULT, not NOT_READY, not UNDER_RANGE) refresh the stream's timeout and update
+ * the level (an UNDER_RANGE frame is refused and LEVELn_IMPLAUSIBLE is a condition while it lasts);
  * REPEATED, WRONG_SEQUENCE and CRC_ERROR count as consecutive E2E errors (NONE and TIMEOUT are ignored).
  * Returns true when level_cm was taken as the new valid level. */
 bool supervisor_on_level(supervisor_t *self, int tank, double level_cm, uint8_t flags, e2e_verdict_t verdict,

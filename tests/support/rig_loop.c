@@ -182,8 +182,9 @@ static void nodes_report(rig_loop_t *l)
     const double truth[2] = {st.h1_cm, st.h2_cm};
     for (int tank = 1; tank <= 2; tank++) {
         uint8_t flags = 0;
-        const double y = l->sensor != NULL ? l->sensor(l->sensor_user, tank, truth[tank - 1], l->now_us, &flags)
-                                           : truth[tank - 1];
+        const double y = l->sensor != NULL
+                             ? l->sensor(l->sensor_user, tank, truth[tank - 1], l->now_us, &flags)
+                             : truth[tank - 1];
         l->reading_cm[tank - 1] = y;
         controller_on_level(&l->ctrl, tank, y, flags, E2E_OK, l->now_us);
     }

@@ -47,15 +47,15 @@ typedef enum {
  * pump_gain: the drive follows the command through its lag and reports that flow (its flow meter agrees with
  * the command), but the water delivered is pump_gain times it (a worn impeller, a different head). */
 typedef struct {
-    double a1, a2, a3;    /* outlet coefficients */
-    double area1, area2;  /* cross sections A1, A2 */
-    double tc;            /* pump lag Tc */
-    double pump_gain;     /* delivered / reported flow */
+    double a1, a2, a3;   /* outlet coefficients */
+    double area1, area2; /* cross sections A1, A2 */
+    double tc;           /* pump lag Tc */
+    double pump_gain;    /* delivered / reported flow */
 } rig_loop_plant_factors_t;
 
 typedef struct {
     rig_loop_plant_kind_t kind;
-    rig_loop_plant_factors_t off; /* zero-initialised: the nominal plant */
+    rig_loop_plant_factors_t off;  /* zero-initialised: the nominal plant */
     double lin_num_cm_s_cm3;       /* linear only: the eq. (26) numerator, cm/s per cm^3/s */
     rig_loop_op_t lin_op;          /* linear only */
     const char *fis_path;          /* the paper rule base (controller/fis/fuzzy_pid.fis) */
@@ -84,10 +84,10 @@ typedef struct {
     tank_model_config_t plant_cfg; /* the plant's configuration, its start state in h*_init/qp_init */
     tank_model_t plant;
     bool plant_up;
-    uint64_t now_us; /* time of the next controller step */
-    double qd1_cm3s; /* disturbance flow into tank 1 (negative: drained) */
-    double qd2_cm3s; /* disturbance flow into tank 2 */
-    double pump_gain;  /* rig_loop_config_t off.pump_gain (1 when nominal) */
+    uint64_t now_us;  /* time of the next controller step */
+    double qd1_cm3s;  /* disturbance flow into tank 1 (negative: drained) */
+    double qd2_cm3s;  /* disturbance flow into tank 2 */
+    double pump_gain; /* rig_loop_config_t off.pump_gain (1 when nominal) */
     rig_loop_sensor_fn sensor;
     void *sensor_user;
     double reading_cm[2]; /* the last readings reported (after sensor) */

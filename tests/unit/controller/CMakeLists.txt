@@ -65,3 +65,12 @@ target_compile_definitions(
 tank_strict(test_controller_design)
 add_test(NAME controller.design COMMAND test_controller_design)
 set_tests_properties(controller.design PROPERTIES LABELS unit TIMEOUT 600)
+
+# Issue 11, defect 1: sensors failing low, and no false trip of the plausibility checks, in the closed loop of
+# tests/support/rig_loop (the real controller_t against the real plant model, nominal and off-nominal).
+add_executable(test_fail_low test_fail_low.c)
+target_link_libraries(test_fail_low PRIVATE rig_loop PkgConfig::CMOCKA)
+target_compile_definitions(test_fail_low PRIVATE TEST_FIS_PATH="${TANK_REPO_DIR}/controller/fis/fuzzy_pid.fis")
+tank_strict(test_fail_low)
+add_test(NAME controller.fail_low COMMAND test_fail_low)
+set_tests_properties(controller.fail_low PROPERTIES LABELS unit TIMEOUT 600)

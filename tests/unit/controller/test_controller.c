@@ -546,7 +546,10 @@ static void test_high_high_interlock_forces_pump_off(void **state)
     heartbeat_now(f);
     periods(f, 10);
     assert_true(f->bus.enable);
-    /* A level sensor says tank 1 is at 28.5 cm: the next period's command is off whatever the PID wants. */
+    /* A level sensor says tank 1 is at 28.5 cm: the next period's command is off whatever the PID wants. The
+     * jump from 13.6 cm in one period is what the rate check of the level monitor exists for; this test is
+     * about the interlock alone. */
+    f->ctrl.monitor.cfg.rate = false;
     f->levels_on = false;
     controller_on_level(&f->ctrl, 1, 28.5, 0, E2E_OK, f->now_us);
     controller_on_level(&f->ctrl, 2, 9.0, 0, E2E_OK, f->now_us);

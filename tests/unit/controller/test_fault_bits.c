@@ -21,12 +21,15 @@ typedef struct {
         CTRL_FAULT_##name, #name, false                                                                      \
     }
 static const fault_row_t FAULTS[] = {
-    TRIP(LEVEL1_TIMEOUT),   TRIP(LEVEL2_TIMEOUT),    TRIP(PUMP_FB_TIMEOUT), TRIP(E2E_LEVEL1),
-    TRIP(E2E_LEVEL2),       TRIP(E2E_PUMP_FB),       TRIP(HB_PUMP),         TRIP(HB_LEVEL1),
-    TRIP(HB_LEVEL2),        TRIP(PUMP_FEEDBACK),     TRIP(PUMP_FAULT),      TRIP(SENSOR1_FAULT),
-    TRIP(SENSOR2_FAULT),    TRIP(HIGH_HIGH_PERSIST), TRIP(ALGORITHM),       WARN(HIGH_HIGH),
-    WARN(LOW_LOW1),         WARN(SETPOINT_REJECTED), WARN(NODE_FLAG),       WARN(E2E_ERRORS),
-    WARN(LOCKSTEP_TIMEOUT), WARN(TX_ERROR),
+    TRIP(LEVEL1_TIMEOUT), TRIP(LEVEL2_TIMEOUT),     TRIP(PUMP_FB_TIMEOUT),
+    TRIP(E2E_LEVEL1),     TRIP(E2E_LEVEL2),         TRIP(E2E_PUMP_FB),
+    TRIP(HB_PUMP),        TRIP(HB_LEVEL1),          TRIP(HB_LEVEL2),
+    TRIP(PUMP_FEEDBACK),  TRIP(PUMP_FAULT),         TRIP(SENSOR1_FAULT),
+    TRIP(SENSOR2_FAULT),  TRIP(HIGH_HIGH_PERSIST),  TRIP(ALGORITHM),
+    WARN(HIGH_HIGH),      WARN(LOW_LOW1),           WARN(SETPOINT_REJECTED),
+    WARN(NODE_FLAG),      WARN(E2E_ERRORS),         WARN(LOCKSTEP_TIMEOUT),
+    WARN(TX_ERROR),       TRIP(LEVEL1_IMPLAUSIBLE), TRIP(LEVEL2_IMPLAUSIBLE),
+    TRIP(MODEL_RESIDUAL),
 };
 #define N_FAULTS (sizeof FAULTS / sizeof FAULTS[0])
 
@@ -68,7 +71,7 @@ static void test_every_bit_has_its_lcm_name(void **state)
         assert_string_equal(supervisor_fault_names(FAULTS[i].bit, buf, sizeof buf), FAULTS[i].name);
     }
     /* A bit without a constant is reported, not dropped. */
-    assert_string_equal(supervisor_fault_names(1u << 15, buf, sizeof buf), "UNKNOWN");
+    assert_string_equal(supervisor_fault_names(1u << 31, buf, sizeof buf), "UNKNOWN");
     const uint32_t two = CTRL_FAULT_LEVEL1_TIMEOUT | CTRL_FAULT_HB_PUMP;
     assert_string_equal(supervisor_fault_names(two, buf, sizeof buf), "LEVEL1_TIMEOUT, HB_PUMP");
 }

@@ -36,7 +36,10 @@ static rig_loop_t *loop_new(double b, double h2_cm)
     static const rig_loop_config_t rig = {.kind = RIG_LOOP_NONLINEAR, .fis_path = TEST_FIS_PATH};
     char kv[64];
     (void)snprintf(kv, sizeof kv, "pid.b=%.17g", b);
-    const char *const sets[] = {kv, NULL};
+    /* The saturating disturbance below (120 cm^3/s into tank 2) is far beyond the plausibility allowance
+     * (plausibility.disturbance2, 30 cm^3/s) and trips MODEL_RESIDUAL, as it should; this file is about the
+     * PID's windup, so the residual check is off here. */
+    const char *const sets[] = {kv, "plausibility.residual=false", NULL};
     rig_loop_t *l = rig_loop_new(&rig, h2_cm, sets);
     rig_loop_start(l);
     return l;

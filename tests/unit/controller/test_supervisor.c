@@ -18,6 +18,7 @@ static supervisor_config_t config(void)
         .high_high_cm = 28.0,
         .hh_hysteresis_cm = 1.0,
         .hh_trip_us = 2000000u,
+        .hh_window_us = 30000000u,
         .low_low1_cm = 1.0,
         .fb_tolerance_cm3s = 10.0,
         .fb_time_us = 1000000u,
