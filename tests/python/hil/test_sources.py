@@ -38,7 +38,7 @@ def test_fault_bits_are_the_lcm_constants() -> None:
     assert lcmtypes.fault_names() == {v: n for n, v in consts.items()}
     assert lcmtypes.trip_mask() == trip
     assert lcmtypes.describe_faults(0x6) == "0x6 (LEVEL2_TIMEOUT, PUMP_FB_TIMEOUT)"
-    assert lcmtypes.describe_faults(0x8000) == "0x8000 (bit15)"
+    assert lcmtypes.describe_faults(0x80000000) == "0x80000000 (bit31)"
 
 
 def test_states_and_algorithms_come_from_the_dbc_and_the_controller_config() -> None:
