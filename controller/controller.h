@@ -6,7 +6,8 @@
  * calls controller_step() once per period with the controller time; the frames it sends go out through
  * a controller_bus_t, so tests drive it with a fake bus and fake time.
  *
- * Each step: supervisor step -> algorithm (only when the supervisor allows the pump) -> PUMP_CMD ->
+ * Each step: level monitor (controller/level_monitor.h; in RUN its findings are supervisor trips) ->
+ * supervisor step -> algorithm (only when the supervisor allows the pump) -> PUMP_CMD ->
  * EMCY (on a transition to/from SAFE) -> CTRL_STATUS -> HEARTBEAT (every 100 ms) -> SYNC(cycle mod 256).
  * The SYNC ends the period: in lockstep the plant advances one period on it with the PUMP_CMD just sent,
  * and its PUMP_FB echoing this counter completes the period (controller_lockstep_done()).
@@ -47,6 +48,7 @@
 #include "e2e.h"
 #include "fuzzy_pid.h"
 #include "gain_schedule.h"
+#include "level_monitor.h"
 #include "pid.h"
 #include "relay_tune.h"
 #include "supervisor.h"
@@ -158,6 +160,9 @@ typedef struct {
     controller_config_t cfg;
     controller_bus_t bus;
     supervisor_t sup;
+    level_monitor_t monitor; /* [plausibility] checks; their findings trip the supervisor in RUN */
+    double reading_cm[2];    /* last E2E-valid level readings as received (NaN before the first) */
+    bool reading_usable[2];  /* that reading had no SensorFault, NotReady or UnderRange */
     pid_controller_t pid;
     fuzzy_pid_t fuzzy;
     pid_controller_t sched_pid; /* scheduled_pid: gains from schedule at the measured H2 */
