@@ -136,6 +136,12 @@ def parser() -> argparse.ArgumentParser:
         metavar="FILE",
         help="tank-controller INI (e.g. written by hil autotune) applied over the scenario's [controller] set",
     )
+    p.add_argument(
+        "--sil",
+        action="store_true",
+        help="software in the loop: run build/bin/tank-sil (controller and plant in one process, in-memory bus, "
+        "lockstep) instead of the two processes on CAN; no sandbox needed (docs/sil.md)",
+    )
     _add_run_options(p)
 
     p = sub.add_parser(
@@ -157,6 +163,12 @@ def parser() -> argparse.ArgumentParser:
         help="runs at once, each in a scripts/vcan-sandbox of its own (default: the number of CPUs, "
         "at most 4); where the host has the CAN interface itself, runs go one at a time, since "
         "concurrent runs would hear each other on it",
+    )
+    p.add_argument(
+        "--sil",
+        action="store_true",
+        help="software in the loop: run build/bin/tank-sil (controller and plant in one process, in-memory bus, "
+        "lockstep) instead of the two processes on CAN; no sandbox needed (docs/sil.md)",
     )
     _add_run_options(p)
 
@@ -200,7 +212,8 @@ def parser() -> argparse.ArgumentParser:
 
 def _needs_sandbox(args: argparse.Namespace) -> bool:
     return (
-        not args.no_sandbox
+        not getattr(args, "sil", False)
+        and not args.no_sandbox
         and os.environ.get("TANK_IN_SANDBOX") != "1"
         and not Path("/sys/class/net", args.iface).exists()
     )
@@ -313,7 +326,8 @@ def _run_or_compare(args: argparse.Namespace, argv: list[str]) -> int:
     if args.cmd == "compare":
         from . import compare
 
-        jobs = min(args.jobs or compare.default_jobs(), 2 * len(scenarios))
+        # SIL runs take a fraction of a second each: one after another, in this process.
+        jobs = 1 if args.sil else min(args.jobs or compare.default_jobs(), 2 * len(scenarios))
     build = (args.build_dir or lcmtypes.default_build_dir()).resolve()
     opts = runner.RunOptions.from_args(args, first, out, build)
     if _needs_sandbox(args):

@@ -53,6 +53,7 @@ class RunOptions:
     grace_s: float = 3.0
     progress: bool = True
     stop_file: Path | None = None
+    sil: bool = False  # tank-sil in one process instead of both processes on the bus (hiltools.sil)
 
     @classmethod
     def from_args(cls, args: argparse.Namespace, scenario: Scenario, out_dir: Path, build_dir: Path) -> RunOptions:
@@ -67,6 +68,7 @@ class RunOptions:
             grace_s=args.grace,
             progress=not args.no_progress,
             stop_file=args.stop_file,
+            sil=getattr(args, "sil", False),
         )
 
 
@@ -306,6 +308,10 @@ def _send_command(rec: _Recorder, e: Event) -> None:
 
 def run(opts: RunOptions) -> int:
     """Runs the scenario; returns the exit status of ``hil run`` (0, 1 failed, 130 interrupted)."""
+    if opts.sil:
+        from . import sil
+
+        return sil.run(opts)
     s = opts.scenario
     plant_exe, ctrl_exe = executables(opts.build_dir)
     if not Path("/sys/class/net", opts.iface).exists():
