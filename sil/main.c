@@ -469,6 +469,16 @@ static int sil_parse_args(int argc, char **argv, sil_args_t *a)
         fprintf(stderr, PROG ": unexpected argument '%s'; see " PROG " --help\n", argv[optind]);
         return EXIT_USAGE;
     }
+    /* In time order; actions at the same time keep their command-line order (insertion sort is stable). */
+    for (size_t i = 1; i < a->n_actions; i++) {
+        const action_t x = a->actions[i];
+        size_t j = i;
+        while (j > 0 && a->actions[j - 1].t_s > x.t_s) {
+            a->actions[j] = a->actions[j - 1];
+            j--;
+        }
+        a->actions[j] = x;
+    }
     return -1;
 }
 
