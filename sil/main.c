@@ -166,9 +166,13 @@ static bool sil_send(sil_app_t *app, size_t port, const struct can_frame *frame)
     return false;
 }
 
-static controller_node_bus_result_t sil_ctrl_send(void *user, const struct can_frame *frame)
+/* The in-memory queue never makes a sender wait: a full queue is an overflow that ends the run. */
+static controller_node_bus_result_t sil_ctrl_send(void *user, const struct can_frame *frame, unsigned max_waits,
+                                                  unsigned *waits)
 {
     sil_app_t *app = user;
+    (void)max_waits;
+    *waits = 0;
     return sil_send(app, app->ctrl_port, frame) ? CONTROLLER_NODE_BUS_SENT : CONTROLLER_NODE_BUS_DROPPED;
 }
 
