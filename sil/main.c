@@ -167,8 +167,8 @@ static bool sil_send(sil_app_t *app, size_t port, const struct can_frame *frame)
 }
 
 /* The in-memory queue never makes a sender wait: a full queue is an overflow that ends the run. */
-static controller_node_bus_result_t sil_ctrl_send(void *user, const struct can_frame *frame, unsigned max_waits,
-                                                  unsigned *waits)
+static controller_node_bus_result_t sil_ctrl_send(void *user, const struct can_frame *frame,
+                                                  unsigned max_waits, unsigned *waits)
 {
     sil_app_t *app = user;
     (void)max_waits;
