@@ -5,19 +5,22 @@
 #include <string.h>
 
 /* The name of every CTRL_FAULT_* bit (its name in controller_status_t.lcm without FAULT_). */
-#define FAULT_NAME(name) {CTRL_FAULT_##name, #name}
+#define FAULT_NAME(name)                                                                                     \
+    {                                                                                                        \
+        CTRL_FAULT_##name, #name                                                                             \
+    }
 static const struct {
     uint32_t bit;
     const char *name;
 } fault_names[] = {
-    FAULT_NAME(LEVEL1_TIMEOUT),    FAULT_NAME(LEVEL2_TIMEOUT),    FAULT_NAME(PUMP_FB_TIMEOUT),
-    FAULT_NAME(E2E_LEVEL1),        FAULT_NAME(E2E_LEVEL2),        FAULT_NAME(E2E_PUMP_FB),
-    FAULT_NAME(HB_PUMP),           FAULT_NAME(HB_LEVEL1),         FAULT_NAME(HB_LEVEL2),
-    FAULT_NAME(PUMP_FEEDBACK),     FAULT_NAME(PUMP_FAULT),        FAULT_NAME(SENSOR1_FAULT),
-    FAULT_NAME(SENSOR2_FAULT),     FAULT_NAME(HIGH_HIGH_PERSIST), FAULT_NAME(ALGORITHM),
-    FAULT_NAME(HIGH_HIGH),         FAULT_NAME(LOW_LOW1),          FAULT_NAME(SETPOINT_REJECTED),
-    FAULT_NAME(NODE_FLAG),         FAULT_NAME(E2E_ERRORS),        FAULT_NAME(LOCKSTEP_TIMEOUT),
-    FAULT_NAME(TX_ERROR),
+    FAULT_NAME(LEVEL1_TIMEOUT), FAULT_NAME(LEVEL2_TIMEOUT),    FAULT_NAME(PUMP_FB_TIMEOUT),
+    FAULT_NAME(E2E_LEVEL1),     FAULT_NAME(E2E_LEVEL2),        FAULT_NAME(E2E_PUMP_FB),
+    FAULT_NAME(HB_PUMP),        FAULT_NAME(HB_LEVEL1),         FAULT_NAME(HB_LEVEL2),
+    FAULT_NAME(PUMP_FEEDBACK),  FAULT_NAME(PUMP_FAULT),        FAULT_NAME(SENSOR1_FAULT),
+    FAULT_NAME(SENSOR2_FAULT),  FAULT_NAME(HIGH_HIGH_PERSIST), FAULT_NAME(ALGORITHM),
+    FAULT_NAME(HIGH_HIGH),      FAULT_NAME(LOW_LOW1),          FAULT_NAME(SETPOINT_REJECTED),
+    FAULT_NAME(NODE_FLAG),      FAULT_NAME(E2E_ERRORS),        FAULT_NAME(LOCKSTEP_TIMEOUT),
+    FAULT_NAME(TX_ERROR),       FAULT_NAME(DUPLICATE_NODE),    FAULT_NAME(REMOTE_REFUSED),
 };
 #undef FAULT_NAME
 
@@ -39,10 +42,13 @@ static bool positive(double x)
 supervisor_status_t supervisor_init(supervisor_t *self, const supervisor_config_t *cfg)
 {
     if (cfg->level_timeout_us == 0 || cfg->pump_fb_max_periods == 0 || cfg->heartbeat_timeout_us == 0 ||
-        cfg->e2e_error_limit == 0 || !positive(cfg->high_high_cm) || !isfinite(cfg->hh_hysteresis_cm) ||
-        cfg->hh_hysteresis_cm < 0.0 || cfg->hh_hysteresis_cm >= cfg->high_high_cm ||
-        !isfinite(cfg->low_low1_cm) || cfg->low_low1_cm < 0.0 || !positive(cfg->fb_tolerance_cm3s) ||
-        !isfinite(cfg->pump_lag_s) || cfg->pump_lag_s < 0.0 || !positive(cfg->period_s)) {
+        cfg->e2e_error_limit == 0 || cfg->e2e_error_budget == 0 || !isfinite(cfg->e2e_leak_per_s) ||
+        cfg->e2e_leak_per_s < 0.0 || cfg->duplicate_limit == 0 || cfg->rate_window_us == 0 ||
+        !positive(cfg->max_frames_per_period) || !positive(cfg->high_high_cm) ||
+        !isfinite(cfg->hh_hysteresis_cm) || cfg->hh_hysteresis_cm < 0.0 ||
+        cfg->hh_hysteresis_cm >= cfg->high_high_cm || !isfinite(cfg->low_low1_cm) || cfg->low_low1_cm < 0.0 ||
+        !positive(cfg->fb_tolerance_cm3s) || !isfinite(cfg->pump_lag_s) || cfg->pump_lag_s < 0.0 ||
+        !positive(cfg->period_s)) {
         return SUPERVISOR_ERR_CONFIG;
     }
     memset(self, 0, sizeof *self);
@@ -75,11 +81,18 @@ static bool stream_verdict(supervisor_t *self, supervisor_stream_t stream, e2e_v
     case E2E_INITIAL:
     case E2E_OK:
         s->consecutive_errors = 0;
+        s->period_frames++;
         return true;
     case E2E_REPEATED:
     case E2E_WRONG_SEQUENCE:
     case E2E_CRC_ERROR:
+        if (verdict != E2E_CRC_ERROR) {
+            /* A good CRC: some sender made this frame, so it counts for the duplicate and rate checks. */
+            s->period_frames++;
+            s->period_seq_error = true;
+        }
         s->consecutive_errors++;
+        s->error_level += 1.0;
         s->error_this_period = true;
         self->stats.e2e_errors[stream]++;
         return false;
@@ -190,8 +203,11 @@ uint32_t supervisor_conditions(const supervisor_t *self, uint64_t now_us)
         if (stale) {
             bits |= timeout_bits[i];
         }
-        if (s->consecutive_errors >= c->e2e_error_limit) {
+        if (s->consecutive_errors >= c->e2e_error_limit || s->error_level >= (double)c->e2e_error_budget) {
             bits |= e2e_bits[i];
+        }
+        if (s->duplicate_level >= (double)c->duplicate_limit || s->rate_high) {
+            bits |= CTRL_FAULT_DUPLICATE_NODE;
         }
     }
     for (int i = 0; i < SUPERVISOR_NODE_COUNT; i++) {
@@ -270,9 +286,57 @@ static uint16_t emcy_code(uint32_t cause)
     return SUPERVISOR_EMCY_E2E_FAILURE;
 }
 
+/* The frames of the period just ended: two sources on one ID, and the stream's rate over the window. */
+static void count_stream_frames(supervisor_t *self, uint64_t now_us)
+{
+    const supervisor_config_t *c = &self->cfg;
+    if (!self->stepped) {
+        self->window_start_us = now_us;
+    }
+    const bool window_done =
+        now_us > self->window_start_us && now_us - self->window_start_us >= c->rate_window_us;
+    /* Frames allowed in the window: its length in periods times the allowed frames per period. */
+    const double allowed =
+        window_done ? (double)(now_us - self->window_start_us) * 1e-6 / c->period_s * c->max_frames_per_period
+                    : 0.0;
+    for (int i = 0; i < SUPERVISOR_STREAM_COUNT; i++) {
+        supervisor_stream_state_t *s = &self->streams[i];
+        if (s->period_frames >= 2 && s->period_seq_error) {
+            s->duplicate_level += 1.0;
+        }
+        s->window_frames += s->period_frames;
+        s->period_frames = 0;
+        s->period_seq_error = false;
+        if (window_done) {
+            s->rate_high = (double)s->window_frames > allowed;
+            s->window_frames = 0;
+        }
+    }
+    if (window_done) {
+        self->window_start_us = now_us;
+    }
+}
+
+/* Drains the E2E and duplicate buckets by the controller time since the previous step. After the
+ * conditions were evaluated, so errors of the period just ended count in full. */
+static void leak_buckets(supervisor_t *self, uint64_t now_us)
+{
+    const double dt_s =
+        self->stepped && now_us > self->last_step_us ? (double)(now_us - self->last_step_us) * 1e-6 : 0.0;
+    const double leak = self->cfg.e2e_leak_per_s * dt_s;
+    for (int i = 0; i < SUPERVISOR_STREAM_COUNT; i++) {
+        supervisor_stream_state_t *s = &self->streams[i];
+        s->error_level = fmax(s->error_level - leak, 0.0);
+        s->duplicate_level = fmax(s->duplicate_level - leak, 0.0);
+    }
+    self->stepped = true;
+    self->last_step_us = now_us;
+}
+
 void supervisor_step(supervisor_t *self, uint64_t now_us, supervisor_output_t *out)
 {
     self->stats.steps++;
+    count_stream_frames(self, now_us);
     update_interlock(self, now_us);
     uint32_t bits = supervisor_conditions(self, now_us) | self->warnings;
     for (int i = 0; i < SUPERVISOR_STREAM_COUNT; i++) {
@@ -317,6 +381,7 @@ void supervisor_step(supervisor_t *self, uint64_t now_us, supervisor_output_t *o
     out->fault_bits = bits | out->safe_cause;
     out->emcy = self->emcy;
     self->emcy.pending = false;
+    leak_buckets(self, now_us);
     /* This period's SYNC goes out after the step: its answer is due before the next one. */
     if (self->periods_without_fb < UINT32_MAX) {
         self->periods_without_fb++;

@@ -50,11 +50,11 @@ typedef enum {
 #define CTRL_FAULT_LEVEL2_TIMEOUT CTRL_FAULT_BIT_(LEVEL2_TIMEOUT)
 /* > pump_fb_max_periods periods without valid PUMP_FB */
 #define CTRL_FAULT_PUMP_FB_TIMEOUT CTRL_FAULT_BIT_(PUMP_FB_TIMEOUT)
-/* e2e_error_limit consecutive E2E errors on LEVEL1 */
+/* E2E errors on LEVEL1: e2e_error_limit in a row, or the leaky bucket at e2e_error_budget */
 #define CTRL_FAULT_E2E_LEVEL1 CTRL_FAULT_BIT_(E2E_LEVEL1)
-/* e2e_error_limit consecutive E2E errors on LEVEL2 */
+/* E2E errors on LEVEL2: e2e_error_limit in a row, or the leaky bucket at e2e_error_budget */
 #define CTRL_FAULT_E2E_LEVEL2 CTRL_FAULT_BIT_(E2E_LEVEL2)
-/* e2e_error_limit consecutive E2E errors on PUMP_FB */
+/* E2E errors on PUMP_FB: e2e_error_limit in a row, or the leaky bucket at e2e_error_budget */
 #define CTRL_FAULT_E2E_PUMP_FB CTRL_FAULT_BIT_(E2E_PUMP_FB)
 /* PUMP heartbeat missing/late or not OPERATIONAL */
 #define CTRL_FAULT_HB_PUMP CTRL_FAULT_BIT_(HB_PUMP)
@@ -74,6 +74,8 @@ typedef enum {
 #define CTRL_FAULT_HIGH_HIGH_PERSIST CTRL_FAULT_BIT_(HIGH_HIGH_PERSIST)
 /* the control algorithm reported an error */
 #define CTRL_FAULT_ALGORITHM CTRL_FAULT_BIT_(ALGORITHM)
+/* two sources on one supervised ID: interleaved sequence errors, or more frames than the node sends */
+#define CTRL_FAULT_DUPLICATE_NODE CTRL_FAULT_BIT_(DUPLICATE_NODE)
 /* Warnings: shown in fault_bits, never a trip. */
 /* high-high interlock active, pump forced off */
 #define CTRL_FAULT_HIGH_HIGH CTRL_FAULT_BIT_(HIGH_HIGH)
@@ -89,6 +91,8 @@ typedef enum {
 #define CTRL_FAULT_LOCKSTEP_TIMEOUT CTRL_FAULT_BIT_(LOCKSTEP_TIMEOUT)
 /* a frame could not be sent this period */
 #define CTRL_FAULT_TX_ERROR CTRL_FAULT_BIT_(TX_ERROR)
+/* a remote command (LCM, events file) was refused by remote.* (set by the caller) */
+#define CTRL_FAULT_REMOTE_REFUSED CTRL_FAULT_BIT_(REMOTE_REFUSED)
 #define CTRL_FAULT_TRIP_MASK CTRL_FAULT_BIT_(TRIP_MASK)
 
 typedef enum {
@@ -139,15 +143,29 @@ typedef struct {
      * valid PUMP_FB rather than time: a controller that stalled and sent no SYNC does not blame the pump. */
     uint32_t pump_fb_max_periods;  /* >= 1 */
     uint64_t heartbeat_timeout_us; /* > 0 */
-    uint32_t e2e_error_limit;      /* >= 1 */
-    double high_high_cm;           /* > 0 */
-    double hh_hysteresis_cm;       /* >= 0, < high_high_cm */
-    uint64_t hh_trip_us;           /* interlock duration that trips; 0 = at once */
-    double low_low1_cm;            /* >= 0 */
-    double fb_tolerance_cm3s;      /* > 0 */
-    uint64_t fb_time_us;           /* disagreement duration that trips */
-    double pump_lag_s;             /* >= 0; 0 = compare with the command itself */
-    double period_s;               /* > 0, step period for the lag filter */
+    uint32_t e2e_error_limit;      /* >= 1: E2E errors in a row on one stream that trip (a burst) */
+    /* Leaky bucket per stream: every E2E error adds 1, the bucket drains e2e_leak_per_s per second of
+     * controller time, and a level of e2e_error_budget trips, so a sustained error rate above the leak
+     * trips within budget / (rate - leak) however the errors interleave with good frames. */
+    uint32_t e2e_error_budget; /* >= 1 */
+    double e2e_leak_per_s;     /* >= 0, finite */
+    /* Two sources on one ID (a duplicate node, a forger): a period in which a stream brought two or more
+     * frames with a good CRC, one of them REPEATED or WRONG_SEQUENCE, adds 1 to a second bucket (same
+     * leak); duplicate_limit trips DUPLICATE_NODE. A single sender sends at most one frame per period, so
+     * loss never fills it. */
+    uint32_t duplicate_limit; /* >= 1 */
+    /* Rate check: more than max_frames_per_period frames with a good CRC per period, averaged over a window
+     * of rate_window_us of controller time, is a second sender even if every counter is right. */
+    uint64_t rate_window_us;      /* > 0 */
+    double max_frames_per_period; /* > 0, finite */
+    double high_high_cm;          /* > 0 */
+    double hh_hysteresis_cm;      /* >= 0, < high_high_cm */
+    uint64_t hh_trip_us;          /* interlock duration that trips; 0 = at once */
+    double low_low1_cm;           /* >= 0 */
+    double fb_tolerance_cm3s;     /* > 0 */
+    uint64_t fb_time_us;          /* disagreement duration that trips */
+    double pump_lag_s;            /* >= 0; 0 = compare with the command itself */
+    double period_s;              /* > 0, step period for the lag filter */
 } supervisor_config_t;
 
 typedef enum {
@@ -185,6 +203,12 @@ typedef struct {
     bool have_valid;
     uint32_t consecutive_errors;
     bool error_this_period;
+    double error_level;     /* E2E leaky bucket, errors */
+    double duplicate_level; /* periods with two sources, leaky */
+    uint32_t period_frames; /* frames with a good CRC since the last step */
+    bool period_seq_error;  /* one of them REPEATED or WRONG_SEQUENCE */
+    uint32_t window_frames; /* frames with a good CRC in the current rate window */
+    bool rate_high;         /* the last complete rate window was above max_frames_per_period */
 } supervisor_stream_state_t;
 
 typedef struct {
@@ -222,6 +246,9 @@ typedef struct {
     uint64_t interlock_since_us;
     uint32_t periods_without_fb; /* steps since the last valid PUMP_FB */
     uint32_t forced;             /* trip bits forced by supervisor_trip until the next reset */
+    bool stepped;                /* a step ran: last_step_us is set */
+    uint64_t last_step_us;       /* for the leak of the E2E buckets */
+    uint64_t window_start_us;    /* start of the current rate window */
     supervisor_emcy_t emcy;
     supervisor_stats_t stats;
 } supervisor_t;
@@ -235,7 +262,8 @@ void supervisor_on_heartbeat(supervisor_t *self, supervisor_node_t node, uint8_t
 
 /* A level frame (tank 1: LEVEL1, tank 2: LEVEL2) with the receiver's E2E verdict. INITIAL and OK with a
  * usable status (not SENSOR_FAULT, not NOT_READY) refresh the stream's timeout and update the level;
- * REPEATED, WRONG_SEQUENCE and CRC_ERROR count as consecutive E2E errors (NONE and TIMEOUT are ignored).
+ * REPEATED, WRONG_SEQUENCE and CRC_ERROR are E2E errors (consecutive count and leaky bucket; NONE and
+ * TIMEOUT are ignored); INITIAL, OK, REPEATED and WRONG_SEQUENCE count for the duplicate and rate checks.
  * Returns true when level_cm was taken as the new valid level. */
 bool supervisor_on_level(supervisor_t *self, int tank, double level_cm, uint8_t flags, e2e_verdict_t verdict,
                          uint64_t now_us);

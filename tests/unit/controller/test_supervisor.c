@@ -15,6 +15,11 @@ static supervisor_config_t config(void)
         .pump_fb_max_periods = 10,
         .heartbeat_timeout_us = 350000u,
         .e2e_error_limit = 3,
+        .e2e_error_budget = 10,
+        .e2e_leak_per_s = 2.0,
+        .duplicate_limit = 3,
+        .rate_window_us = 1000000u,
+        .max_frames_per_period = 1.5,
         .high_high_cm = 28.0,
         .hh_hysteresis_cm = 1.0,
         .hh_trip_us = 2000000u,
@@ -115,6 +120,21 @@ static void test_init_rejects_bad_config(void **state)
     assert_int_equal(supervisor_init(&s, &c), SUPERVISOR_ERR_CONFIG);
     c = config();
     c.hh_hysteresis_cm = 28.0;
+    assert_int_equal(supervisor_init(&s, &c), SUPERVISOR_ERR_CONFIG);
+    c = config();
+    c.e2e_error_budget = 0;
+    assert_int_equal(supervisor_init(&s, &c), SUPERVISOR_ERR_CONFIG);
+    c = config();
+    c.e2e_leak_per_s = -1.0;
+    assert_int_equal(supervisor_init(&s, &c), SUPERVISOR_ERR_CONFIG);
+    c = config();
+    c.duplicate_limit = 0;
+    assert_int_equal(supervisor_init(&s, &c), SUPERVISOR_ERR_CONFIG);
+    c = config();
+    c.rate_window_us = 0;
+    assert_int_equal(supervisor_init(&s, &c), SUPERVISOR_ERR_CONFIG);
+    c = config();
+    c.max_frames_per_period = 0.0;
     assert_int_equal(supervisor_init(&s, &c), SUPERVISOR_ERR_CONFIG);
     c = config();
     c.pump_lag_s = -1.0;
@@ -263,6 +283,141 @@ static void test_consecutive_e2e_errors_trip(void **state)
     assert_int_equal(r->out.safe_cause, CTRL_FAULT_E2E_LEVEL1);
     assert_int_equal(r->out.emcy.code, SUPERVISOR_EMCY_E2E_FAILURE);
     assert_int_equal(r->sup.stats.e2e_errors[SUPERVISOR_STREAM_LEVEL1], 5);
+}
+
+/* Defect 3 of issue 11: every second LEVEL2 frame corrupted used to give RUN with a warning only, because a
+ * good frame reset the consecutive count. The leaky bucket (budget 10, leak 2 errors/s) trips it: 50
+ * errors/s against a leak of 2/s reach the budget after about 11 errors, 0.21 s at 100 Hz. */
+static void test_every_second_frame_corrupted_trips(void **state)
+{
+    rig_t *r = *state;
+    to_run(r);
+    r->send_level2 = false;
+    int n = 0;
+    for (; n < 1000 && r->out.state == SUPERVISOR_RUN; n++) {
+        if (n % 2 == 0) {
+            assert_true(supervisor_on_level(&r->sup, 2, 9.0, 0, E2E_OK, r->now_us));
+        } else {
+            assert_false(supervisor_on_level(&r->sup, 2, 9.0, 0, E2E_CRC_ERROR, r->now_us));
+        }
+        period(r, 0.0);
+    }
+    assert_int_equal(r->out.state, SUPERVISOR_SAFE);
+    assert_int_equal(r->out.safe_cause, CTRL_FAULT_E2E_LEVEL2);
+    assert_in_range(n, 20, 24);
+    /* The cause is still present just after: the bucket drains at 2 errors/s, so a reset is refused... */
+    r->send_level2 = true;
+    tank_error_t err;
+    assert_int_equal(supervisor_request_reset(&r->sup, r->now_us, &err), SUPERVISOR_ERR_FAULTS_PERSIST);
+    assert_non_null(strstr(err.message, "E2E_LEVEL2"));
+    /* ... and accepted once the errors stopped long enough. */
+    periods(r, 100, 0.0);
+    assert_int_equal(supervisor_request_reset(&r->sup, r->now_us, &err), SUPERVISOR_OK);
+}
+
+/* A rare error (1 in 100 frames, like CAN noise) drains faster than it fills: never a trip. */
+static void test_rare_e2e_errors_never_trip(void **state)
+{
+    rig_t *r = *state;
+    to_run(r);
+    r->send_level1 = false;
+    for (int n = 0; n < 60000; n++) {
+        const e2e_verdict_t v = n % 100 == 50 ? E2E_CRC_ERROR : E2E_OK;
+        (void)supervisor_on_level(&r->sup, 1, 13.6, 0, v, r->now_us);
+        period(r, 0.0);
+        assert_int_equal(r->out.state, SUPERVISOR_RUN);
+    }
+    assert_int_equal(r->sup.stats.e2e_errors[SUPERVISOR_STREAM_LEVEL1], 600);
+}
+
+/* A second sender on LEVEL2 (a duplicate node, or a forger computing our public CRC) sending right after
+ * each genuine frame with the next counter: its frame is OK, the genuine one REPEATED. Two frames in one
+ * period, one of them a sequence error: DUPLICATE_NODE after duplicate_limit such periods. */
+static void test_forger_after_each_frame_is_a_duplicate_node(void **state)
+{
+    rig_t *r = *state;
+    to_run(r);
+    r->send_level2 = false;
+    int n = 0;
+    for (; n < 100 && r->out.state == SUPERVISOR_RUN; n++) {
+        const bool genuine =
+            supervisor_on_level(&r->sup, 2, 9.0, 0, n == 0 ? E2E_OK : E2E_REPEATED, r->now_us);
+        assert_true(genuine == (n == 0));
+        assert_true(supervisor_on_level(&r->sup, 2, 0.0, 0, E2E_OK, r->now_us)); /* the forger's */
+        period(r, 0.0);
+    }
+    assert_int_equal(r->out.state, SUPERVISOR_SAFE);
+    assert_true((r->out.fault_bits & CTRL_FAULT_DUPLICATE_NODE) != 0);
+    /* The first period has no error; the buckets leak after each step, so the limit of 3 is reached in
+     * the fourth interleaved period (40 ms). */
+    assert_int_equal(n, 5);
+}
+
+/* Two senders with independent counters (a duplicate node): WRONG_SEQUENCE interleaved with OK. */
+static void test_interleaved_wrong_sequence_is_a_duplicate_node(void **state)
+{
+    rig_t *r = *state;
+    to_run(r);
+    r->send_pump_fb = false;
+    for (int n = 0; n < 4; n++) {
+        assert_int_equal(r->out.state, SUPERVISOR_RUN);
+        (void)supervisor_on_pump_fb(&r->sup, 0.0, 1, 0, E2E_OK, r->now_us);
+        (void)supervisor_on_pump_fb(&r->sup, 0.0, 1, 0, E2E_WRONG_SEQUENCE, r->now_us);
+        period(r, 0.0);
+    }
+    assert_int_equal(r->out.state, SUPERVISOR_SAFE);
+    assert_int_equal(r->out.safe_cause, CTRL_FAULT_DUPLICATE_NODE);
+}
+
+/* Frame loss (one frame per period or fewer, a WRONG_SEQUENCE after two lost ones) is no duplicate. */
+static void test_frame_loss_is_no_duplicate_node(void **state)
+{
+    rig_t *r = *state;
+    to_run(r);
+    r->send_level1 = false;
+    for (int n = 0; n < 6000; n++) {
+        /* 10 of 100 periods without a frame (10 % loss), the frame after two lost ones a WRONG_SEQUENCE
+         * once a second (random 10 % loss gives about 0.9 per second; below the leak: no E2E trip). */
+        const int k = n % 100;
+        if (k % 10 != 5 && k != 24) {
+            const e2e_verdict_t v = k == 26 ? E2E_WRONG_SEQUENCE : E2E_OK;
+            (void)supervisor_on_level(&r->sup, 1, 13.6, 0, v, r->now_us);
+        }
+        period(r, 0.0);
+        if (r->out.state != SUPERVISOR_RUN) {
+            char names[128];
+            fail_msg("period %d: %s", n, supervisor_fault_names(r->out.fault_bits, names, sizeof names));
+        }
+        assert_false((r->out.fault_bits & CTRL_FAULT_DUPLICATE_NODE) != 0);
+    }
+}
+
+/* A forger that gets every counter right still adds frames: a stream with more than
+ * max_frames_per_period frames per period over the rate window is a duplicate, even with no E2E error. */
+static void test_stream_above_its_rate_is_a_duplicate_node(void **state)
+{
+    rig_t *r = *state;
+    to_run(r);
+    r->send_level1 = false;
+    /* Nominal: 1.4 frames per period on average (a sensor slightly faster than the controller) passes. */
+    for (int n = 0; n < 300; n++) {
+        (void)supervisor_on_level(&r->sup, 1, 13.6, 0, E2E_OK, r->now_us);
+        if (n % 5 < 2) {
+            (void)supervisor_on_level(&r->sup, 1, 13.6, 0, E2E_OK, r->now_us);
+        }
+        period(r, 0.0);
+        assert_int_equal(r->out.state, SUPERVISOR_RUN);
+    }
+    /* Two frames every period: tripped at the end of the next full window (at most two windows). */
+    int n = 0;
+    for (; n < 300 && r->out.state == SUPERVISOR_RUN; n++) {
+        (void)supervisor_on_level(&r->sup, 1, 13.6, 0, E2E_OK, r->now_us);
+        (void)supervisor_on_level(&r->sup, 1, 13.6, 0, E2E_OK, r->now_us);
+        period(r, 0.0);
+    }
+    assert_int_equal(r->out.state, SUPERVISOR_SAFE);
+    assert_int_equal(r->out.safe_cause, CTRL_FAULT_DUPLICATE_NODE);
+    assert_in_range(n, 90, 201);
 }
 
 static void test_heartbeat_loss_trips(void **state)
@@ -490,6 +645,12 @@ int main(void)
         cmocka_unit_test_setup(test_pump_fb_timeout_trips, setup),
         cmocka_unit_test_setup(test_stalled_controller_does_not_blame_the_pump, setup),
         cmocka_unit_test_setup(test_consecutive_e2e_errors_trip, setup),
+        cmocka_unit_test_setup(test_every_second_frame_corrupted_trips, setup),
+        cmocka_unit_test_setup(test_rare_e2e_errors_never_trip, setup),
+        cmocka_unit_test_setup(test_forger_after_each_frame_is_a_duplicate_node, setup),
+        cmocka_unit_test_setup(test_interleaved_wrong_sequence_is_a_duplicate_node, setup),
+        cmocka_unit_test_setup(test_frame_loss_is_no_duplicate_node, setup),
+        cmocka_unit_test_setup(test_stream_above_its_rate_is_a_duplicate_node, setup),
         cmocka_unit_test_setup(test_heartbeat_loss_trips, setup),
         cmocka_unit_test_setup(test_node_leaving_operational_trips, setup),
         cmocka_unit_test_setup(test_pump_following_its_lag_is_no_fault, setup),
