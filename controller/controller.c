@@ -74,7 +74,7 @@ static supervisor_config_t supervisor_config(const controller_config_t *cfg)
         .e2e_leak_per_s = s->e2e_leak_per_s,
         .duplicate_limit = (uint32_t)s->duplicate_limit,
         .rate_window_us = (uint64_t)llround(s->rate_window_s * 1e6),
-        .max_frames_per_period = s->max_frames_per_period,
+        .max_frames_per_period = s->max_frames,
         .high_high_cm = s->high_high_cm,
         .hh_hysteresis_cm = s->hh_hysteresis_cm,
         .hh_trip_us = (uint64_t)llround(s->hh_trip_s * 1e6),
@@ -629,8 +629,7 @@ controller_status_t controller_request_manual_flow(controller_t *self, double fl
                                                    controller_report_t *done, tank_error_t *err)
 {
     if (!(isfinite(flow_cm3s) && flow_cm3s >= 0.0 && flow_cm3s <= self->cfg.pump.q_max_cm3s)) {
-        tank_error_set(err,
-                       "manual flow %.4g cm^3/s refused, keeping %.4g: allowed 0 .. %.4g cm^3/s (pump.q_max)",
+        tank_error_set(err, "manual flow %.4g cm^3/s refused, keeping %.4g: allowed 0 .. %.4g cm^3/s (pump.q_max)",
                        flow_cm3s, self->manual_q, self->cfg.pump.q_max_cm3s);
         return refuse(done, CONTROLLER_ERR_MANUAL_Q);
     }
@@ -750,8 +749,8 @@ controller_status_t controller_step(controller_t *self, uint64_t now_us)
     bool enable = false;
     if (out.pump_allowed) {
         const bool ok = self->mode != CONTROLLER_MODE_AUTO ? mode_update(self, r, y, &u)
-                        : self->cfg.control.feedforward    ? algorithm_update_ff(self, r, y, &u)
-                                                           : algorithm_update(self, r, y, &u);
+                        : self->cfg.control.feedforward ? algorithm_update_ff(self, r, y, &u)
+                                                        : algorithm_update(self, r, y, &u);
         if (ok) {
             enable = true;
         } else {

@@ -545,7 +545,7 @@ static const tank_config_key_t keys[] = {
      .default_text = "1.5",
      .help = "more frames of one stream per time.period over rate_window (the nodes send 1): DUPLICATE_NODE; "
              "raise it for level sensors faster than the control rate",
-     F(supervisor.max_frames_per_period)},
+     F(supervisor.max_frames)},
     {.section = "supervisor",
      .key = "high_high",
      .type = TANK_CONFIG_DOUBLE,

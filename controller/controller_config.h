@@ -123,12 +123,12 @@ typedef struct {
 } controller_pid_config_t;
 
 typedef struct {
-    char fis[256];          /* .fis file of the fuzzy gain scheduler */
-    double ge;              /* E scaling */
-    double gce;             /* CE scaling */
-    double ce_filter_s;     /* CE low-pass time constant */
-    double ki_min;          /* floor of the scheduled Ki, cm^3/s per (cm s) */
-    int rule_base;          /* controller_rule_base_t */
+    char fis[256];      /* .fis file of the fuzzy gain scheduler */
+    double ge;          /* E scaling */
+    double gce;         /* CE scaling */
+    double ce_filter_s; /* CE low-pass time constant */
+    double ki_min;      /* floor of the scheduled Ki, cm^3/s per (cm s) */
+    int rule_base;      /* controller_rule_base_t */
     char improved_fis[256]; /* .fis of the improved rule base (factors on the [schedule] gains) */
     double e_scale_min_cm;  /* improved: least error scale of the normalised E */
     double ce_time_s;       /* improved: time scale of the normalised CE */
@@ -152,19 +152,19 @@ typedef struct {
 } controller_rig_config_t;
 
 typedef struct {
-    double level_timeout_s;       /* no valid level frame for this long: fault */
-    double heartbeat_timeout_s;   /* no heartbeat of a node for this long: fault */
-    int64_t e2e_error_limit;      /* consecutive E2E errors on one stream that are a fault */
-    int64_t e2e_error_budget;     /* leaky-bucket level of E2E errors on one stream that is a fault */
-    double e2e_leak_per_s;        /* errors per second the bucket forgets */
-    int64_t duplicate_limit;      /* periods with two sources on one stream (leaky) that are DUPLICATE_NODE */
-    double rate_window_s;         /* window of the frame-rate check */
-    double max_frames_per_period; /* frames of one stream per period, averaged over the window */
-    double high_high_cm;          /* high-high level of either tank: pump off */
-    double hh_hysteresis_cm;      /* the interlock releases below high_high - hysteresis */
-    double hh_trip_s;             /* interlock active this long: SAFE */
-    double low_low1_cm;           /* tank-1 low level warning */
-    bool reset;                   /* run-time trigger: leave SAFE (events file) */
+    double level_timeout_s;     /* no valid level frame for this long: fault */
+    double heartbeat_timeout_s; /* no heartbeat of a node for this long: fault */
+    int64_t e2e_error_limit;    /* consecutive E2E errors on one stream that are a fault */
+    int64_t e2e_error_budget;   /* leaky-bucket level of E2E errors on one stream that is a fault */
+    double e2e_leak_per_s;      /* errors per second the buckets forget */
+    int64_t duplicate_limit;    /* periods with two sources on one stream (leaky): DUPLICATE_NODE */
+    double rate_window_s;       /* window of the frame-rate check */
+    double max_frames;          /* frames of one stream per period over the window: DUPLICATE_NODE */
+    double high_high_cm;        /* high-high level of either tank: pump off */
+    double hh_hysteresis_cm;    /* the interlock releases below high_high - hysteresis */
+    double hh_trip_s;           /* interlock active this long: SAFE */
+    double low_low1_cm;         /* tank-1 low level warning */
+    bool reset;                 /* run-time trigger: leave SAFE (events file) */
 } controller_supervisor_config_t;
 
 typedef struct {
