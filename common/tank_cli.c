@@ -76,8 +76,10 @@ tank_cli_status_t tank_cli_catch_stop_signals(tank_error_t *err)
     memset(&sa, 0, sizeof sa);
     sa.sa_handler = tank_cli_on_signal;
     (void)sigemptyset(&sa.sa_mask);
-    if (sigaction(SIGINT, &sa, NULL) != 0 || sigaction(SIGTERM, &sa, NULL) != 0) {
-        tank_error_set_errno(err, errno, "sigaction(SIGINT/SIGTERM)");
+    /* SIGHUP too: a closed terminal or ssh session must end in pump-off, not in a killed process. */
+    if (sigaction(SIGINT, &sa, NULL) != 0 || sigaction(SIGTERM, &sa, NULL) != 0 ||
+        sigaction(SIGHUP, &sa, NULL) != 0) {
+        tank_error_set_errno(err, errno, "sigaction(SIGINT/SIGTERM/SIGHUP)");
         return TANK_CLI_ERR_SIGNAL;
     }
     return TANK_CLI_OK;

@@ -1,7 +1,7 @@
 /*
  * tank_cli: the command-line pieces tank-controller and tank-plant share: --config FILE, --set
  * SECTION.KEY=VALUE and option shortcuts for one key (--iface = can.iface, ...), applied in one order, and
- * the SIGINT/SIGTERM stop flag of the poll loops.
+ * the SIGINT/SIGTERM/SIGHUP stop flag of the poll loops.
  *
  * Order of a configuration (docs/contracts.md): the key table's defaults (the process's own function),
  * then the --config file, then every --set and shortcut in command-line order, then the process's
@@ -68,14 +68,15 @@ tank_cli_status_t tank_cli_add_shortcut(tank_cli_t *self, const tank_cli_shortcu
 tank_config_status_t tank_cli_configure(const tank_cli_t *self, const tank_config_schema_t *schema, void *cfg,
                                         tank_error_t *err);
 
-/* Installs the SIGINT/SIGTERM handler that sets the stop flag. TANK_CLI_ERR_SIGNAL (err has errno) if
- * sigaction fails. */
+/* Installs the SIGINT/SIGTERM/SIGHUP handler that sets the stop flag (each ends the run the same way: the
+ * process sends its pump-off/final frames and exits 0). TANK_CLI_ERR_SIGNAL (err has errno) if sigaction
+ * fails. */
 tank_cli_status_t tank_cli_catch_stop_signals(tank_error_t *err);
 
 /* Fixed text of a status. Never NULL. */
 const char *tank_cli_strerror(tank_cli_status_t status);
 
-/* The stop flag: 0 until SIGINT or SIGTERM arrives, then the signal's number. */
+/* The stop flag: 0 until SIGINT, SIGTERM or SIGHUP arrives, then the (last) signal's number. */
 const volatile sig_atomic_t *tank_cli_stop_flag(void);
 
 static inline bool tank_cli_stop_requested(void)

@@ -1,9 +1,9 @@
 /*
  * tank-plant: the emulated rig (pump drive, two level sensors, the water between them) on a CAN bus, or
  * the model alone (`simulate`). Wiring only: options -> plant_config, SocketCAN -> plant_runner, LCM,
- * one poll loop, clean shutdown on SIGINT/SIGTERM. Exit status: 0 done or stopped by a signal, 1 runtime
- * fault (CVODE failure, bus gone, LCM unusable), 2 bad usage, configuration, events file or a CAN interface
- * that cannot be opened.
+ * one poll loop, clean shutdown on SIGINT/SIGTERM/SIGHUP (tank_cli). Exit status: 0 done or stopped by a
+ * signal, 1 runtime fault (CVODE failure, bus gone, LCM unusable), 2 bad usage, configuration, events file
+ * or a CAN interface that cannot be opened.
  */
 #include <errno.h>
 #include <getopt.h>
@@ -69,8 +69,8 @@ static const char plant_usage[] =
     "  functions q_cmd -> H2, q_cmd -> H1 (with the pump lag) and qd2 -> H2, poles and gains;\n"
     "  --json prints one JSON object instead (schema in docs/plant.md).\n"
     "\n"
-    "Exit status: 0 finished or stopped by SIGINT/SIGTERM, 1 runtime fault (CVODE failure, bus gone, LCM),\n"
-    "2 bad usage, configuration or events file, or a CAN interface that cannot be opened.\n";
+    "Exit status: 0 finished or stopped by SIGINT/SIGTERM/SIGHUP, 1 runtime fault (CVODE failure, bus gone,\n"
+    "LCM), 2 bad usage, configuration or events file, or a CAN interface that cannot be opened.\n";
 
 typedef struct {
     bool simulate;

@@ -108,6 +108,12 @@ static void test_stop_flag(void **state)
     assert_int_equal(raise(SIGTERM), 0);
     assert_true(tank_cli_stop_requested());
     assert_int_equal(*tank_cli_stop_flag(), SIGTERM);
+    /* SIGHUP (the terminal or the ssh session went away) stops the same way: pump-off, clean exit. Before
+     * issue 11 it was not caught and killed the process without pump-off (this test died with it). */
+    assert_int_equal(raise(SIGHUP), 0);
+    assert_int_equal(*tank_cli_stop_flag(), SIGHUP);
+    assert_int_equal(raise(SIGINT), 0);
+    assert_int_equal(*tank_cli_stop_flag(), SIGINT);
 }
 
 int main(void)
