@@ -20,6 +20,8 @@ static const char *const modes[] = {"auto", "manual", "autotune", NULL};
 static const char *const tune_rules[] = {"zn", "tl", "simc", NULL};
 static const char *const tune_afters[] = {"hold", "pid", NULL};
 static const char *const tune_gains[] = {"bias", "given", NULL};
+/* controller_remote_t order */
+static const char *const remote_modes[] = {"auto", "on", "off", NULL};
 
 #define F(member) TANK_CONFIG_FIELD(controller_config_t, member)
 #define INF HUGE_VAL
@@ -70,8 +72,17 @@ static const tank_config_key_t keys[] = {
      .max = 1e7,
      .unit = "s",
      .default_text = "0",
-     .help = "run time in controller time; 0 = until SIGINT/SIGTERM (--duration)",
+     .help = "run time in controller time; 0 = until SIGINT/SIGTERM/SIGHUP (--duration)",
      F(time.duration_s)},
+    {.section = "time",
+     .key = "allow_simulated_on_real_bus",
+     .type = TANK_CONFIG_BOOL,
+     .unit = "",
+     .default_text = "false",
+     .help =
+         "allow lockstep/scaled on a CAN interface that is not vcan/vxcan (watchdogs then run in simulated "
+         "time next to a real tank); refused otherwise",
+     F(time.allow_simulated_on_real_bus)},
     /* [can], [lcm]: the names tank-plant uses (the old [io] names are deprecated aliases) */
     {.section = "can",
      .key = "iface",
@@ -87,6 +98,27 @@ static const tank_config_key_t keys[] = {
      .default_text = "",
      .help = "LCM URL; empty = LCM's default udpm://239.255.76.67:7667?ttl=0 (--lcm-url)",
      F(lcm.url)},
+    /* [remote]: sources of commands that have no authentication */
+    {.section = "remote",
+     .key = "lcm_commands",
+     .type = TANK_CONFIG_ENUM,
+     .names = remote_modes,
+     .unit = "",
+     .default_text = "auto",
+     .help =
+         "TANK_CONTROLLER_CMD (SET_SETPOINT, RESET, SET_ALGORITHM, SET_MODE, SET_MANUAL_FLOW): on, off, or "
+         "auto = on only on a virtual CAN interface (vcan/vxcan); refused ones: REMOTE_REFUSED",
+     F(remote.lcm_commands)},
+    {.section = "remote",
+     .key = "events_commands",
+     .type = TANK_CONFIG_ENUM,
+     .names = remote_modes,
+     .unit = "",
+     .default_text = "auto",
+     .help =
+         "events-file lines (setpoint.h2, control.algorithm, control.mode, manual.q, supervisor.reset): on, "
+         "off, or auto = on only on a virtual CAN interface; refused ones: REMOTE_REFUSED",
+     F(remote.events_commands)},
     /* [setpoint] */
     {.section = "setpoint",
      .key = "h2",
@@ -809,6 +841,8 @@ const char *controller_config_strerror(controller_config_status_t status)
         return "the setpoint needs a steady pump flow above pump.q_max";
     case CONTROLLER_CONFIG_ERR_TT:
         return "pid.tt is shorter than time.period";
+    case CONTROLLER_CONFIG_ERR_REAL_BUS:
+        return "lockstep/scaled time on a CAN interface that is not virtual";
     }
     return "unknown controller_config status";
 }
@@ -899,4 +933,31 @@ controller_config_status_t controller_config_check(const controller_config_t *cf
     }
     tank_error_clear(err);
     return CONTROLLER_CONFIG_OK;
+}
+
+controller_config_status_t controller_config_check_bus(const controller_config_t *cfg, bool virtual_bus,
+                                                       tank_error_t *err)
+{
+    if (!virtual_bus && cfg->time.mode != CONTROLLER_TIME_REALTIME &&
+        !cfg->time.allow_simulated_on_real_bus) {
+        tank_error_set(err,
+                       "time.mode = %s on can.iface = %s, which is not a virtual CAN interface (vcan/vxcan): "
+                       "the watchdogs would run in simulated time next to a real tank; use realtime, or set "
+                       "time.allow_simulated_on_real_bus = true",
+                       time_modes[cfg->time.mode], cfg->can.iface);
+        return CONTROLLER_CONFIG_ERR_REAL_BUS;
+    }
+    tank_error_clear(err);
+    return CONTROLLER_CONFIG_OK;
+}
+
+bool controller_config_remote_allowed(int setting, bool virtual_bus)
+{
+    return setting == CONTROLLER_REMOTE_ON || (setting == CONTROLLER_REMOTE_AUTO && virtual_bus);
+}
+
+const char *controller_config_remote_name(int setting)
+{
+    return setting >= CONTROLLER_REMOTE_AUTO && setting <= CONTROLLER_REMOTE_OFF ? remote_modes[setting]
+                                                                                 : "?";
 }

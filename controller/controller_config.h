@@ -45,7 +45,10 @@ typedef struct {
     double period_s;           /* control period (controller time) */
     double scale;              /* scaled mode: controller time runs scale times faster than the wall clock */
     double lockstep_timeout_s; /* wall-clock time to wait for PUMP_FB before advancing without data */
-    double duration_s;         /* 0 = until SIGINT/SIGTERM */
+    double duration_s;         /* 0 = until SIGINT/SIGTERM/SIGHUP */
+    /* lockstep/scaled on an interface that is not a virtual CAN bus: watchdogs would run in simulated time
+     * on a real rig, so it is refused unless this is set (controller_config_check_bus) */
+    bool allow_simulated_on_real_bus;
 } controller_time_config_t;
 
 typedef struct {
@@ -175,10 +178,23 @@ typedef struct {
     char url[160]; /* "" = LCM's default */
 } controller_lcm_config_t;
 
+/* Whether commands from a source that has no authentication are carried out (remote.*). */
+typedef enum {
+    CONTROLLER_REMOTE_AUTO = 0, /* on on a virtual CAN interface (a bench), off on a real one */
+    CONTROLLER_REMOTE_ON = 1,
+    CONTROLLER_REMOTE_OFF = 2,
+} controller_remote_t;
+
+typedef struct {
+    int lcm_commands;    /* controller_remote_t: TANK_CONTROLLER_CMD (every command) */
+    int events_commands; /* controller_remote_t: events-file lines (every run-time key) */
+} controller_remote_config_t;
+
 typedef struct {
     controller_time_config_t time;
     controller_can_config_t can;
     controller_lcm_config_t lcm;
+    controller_remote_config_t remote;
     controller_setpoint_config_t setpoint;
     controller_control_config_t control;
     controller_pid_config_t pid;
@@ -201,6 +217,7 @@ typedef enum {
     CONTROLLER_CONFIG_ERR_SETPOINT_H1,   /* its steady tank-1 level is above setpoint.h1_max */
     CONTROLLER_CONFIG_ERR_SETPOINT_FLOW, /* its steady pump flow is above pump.q_max */
     CONTROLLER_CONFIG_ERR_TT,            /* pid.tt is a number below time.period (not auto) */
+    CONTROLLER_CONFIG_ERR_REAL_BUS,      /* lockstep/scaled time on a CAN interface that is not virtual */
 } controller_config_status_t;
 
 /* Fixed text of a status. Never NULL. */
@@ -217,6 +234,20 @@ tank_config_status_t controller_config_defaults(controller_config_t *cfg, tank_e
  * least one period, the setpoint feasible (controller_setpoint_check's status; its message prefixed with
  * "setpoint.h2: "). On failure err (may be NULL; no file or line) names the keys and the limit. */
 controller_config_status_t controller_config_check(const controller_config_t *cfg, tank_error_t *err);
+
+/* Checks that depend on the CAN interface, once its kind is known (virtual_bus: a vcan/vxcan interface,
+ * tank_netif): time.mode lockstep or scaled on a bus that is not virtual is CONTROLLER_CONFIG_ERR_REAL_BUS
+ * unless time.allow_simulated_on_real_bus (the watchdogs would run in simulated time next to a real tank).
+ * On failure err (may be NULL) names the interface, the mode and the key that allows it. */
+controller_config_status_t controller_config_check_bus(const controller_config_t *cfg, bool virtual_bus,
+                                                       tank_error_t *err);
+
+/* Whether a remote.* setting (controller_remote_t) lets commands through on this bus: on, off, or auto =
+ * only on a virtual interface. */
+bool controller_config_remote_allowed(int setting, bool virtual_bus);
+
+/* "on", "off", "auto" of a remote.* setting. Never NULL. */
+const char *controller_config_remote_name(int setting);
 
 /* Steady state of the rig for a tank-2 level h2_cm (corrected model, docs/paper.md, eq. (2)/(7)):
  * a2 sqrt(H2) = a3 sqrt(H1 - H2)  =>  H1 = H2 (1 + (a2/a3)^2);  Qp = a1 sqrt(H1) + a2 sqrt(H2). */

@@ -164,9 +164,16 @@ controller_node_status_t controller_node_init(controller_node_t *self, const con
         .send_heartbeat = controller_node_heartbeat,
         .user = self,
     };
+    if (controller_config_check_bus(cfg->config, cfg->virtual_bus, err) != CONTROLLER_CONFIG_OK) {
+        return CONTROLLER_NODE_ERR_CONFIG;
+    }
     if (controller_init(&self->ctrl, cfg->config, cfg->fis, &bus, err) != CONTROLLER_OK) {
         return CONTROLLER_NODE_ERR_CONFIG;
     }
+    self->virtual_bus = cfg->virtual_bus;
+    self->lcm_commands = controller_config_remote_allowed(cfg->config->remote.lcm_commands, cfg->virtual_bus);
+    self->events_commands =
+        controller_config_remote_allowed(cfg->config->remote.events_commands, cfg->virtual_bus);
     const controller_time_config_t *time = &cfg->config->time;
     const tank_timebase_status_t tst =
         tank_timebase_init(&self->timebase, (tank_timebase_mode_t)time->mode,
@@ -299,8 +306,72 @@ void controller_node_on_frame(controller_node_t *self, const struct can_frame *f
     }
 }
 
+/* Why a remote.* setting refuses: "remote.lcm_commands = off" or "... = auto and can.iface is not ...". */
+static const char *controller_node_refusal(const controller_node_t *self, int setting, const char *key,
+                                           char *buf, size_t size)
+{
+    (void)snprintf(buf, size, "remote.%s = %s%s", key, controller_config_remote_name(setting),
+                   setting == CONTROLLER_REMOTE_AUTO && !self->virtual_bus
+                       ? " and can.iface is not a virtual CAN interface (vcan/vxcan)"
+                       : "");
+    return buf;
+}
+
+static void controller_node_count_refusal(controller_node_t *self)
+{
+    self->remote_refused++;
+    self->remote_refused_us = self->now_us;
+}
+
+static const char *controller_node_lcm_command_name(int32_t command)
+{
+    switch (command) {
+    case TANKHIL_CONTROLLER_COMMAND_T_SET_SETPOINT:
+        return "SET_SETPOINT";
+    case TANKHIL_CONTROLLER_COMMAND_T_RESET:
+        return "RESET";
+    case TANKHIL_CONTROLLER_COMMAND_T_SET_ALGORITHM:
+        return "SET_ALGORITHM";
+    case TANKHIL_CONTROLLER_COMMAND_T_SET_MODE:
+        return "SET_MODE";
+    case TANKHIL_CONTROLLER_COMMAND_T_SET_MANUAL_FLOW:
+        return "SET_MANUAL_FLOW";
+    default:
+        return "(unknown)";
+    }
+}
+
+/* An LCM command that remote.lcm_commands refuses: counted; logged at most once per
+ * CONTROLLER_NODE_REMOTE_LOG_US, so a flood of them does not flood stderr. */
+static void controller_node_refuse_lcm(controller_node_t *self, const tankhil_controller_command_t *msg)
+{
+    const bool first = self->remote_refused == 0;
+    controller_node_count_refusal(self);
+    if (!first && self->now_us - self->lcm_refused_log_us < CONTROLLER_NODE_REMOTE_LOG_US) {
+        self->lcm_refused_quiet++;
+        return;
+    }
+    char why[128];
+    char more[64] = "";
+    if (self->lcm_refused_quiet > 0) {
+        (void)snprintf(more, sizeof more, " (%llu more refused since the last message)",
+                       (unsigned long long)self->lcm_refused_quiet);
+    }
+    controller_node_log(
+        self, "t=%.3f s: LCM command %s refused: %s%s", controller_node_seconds(self->now_us),
+        controller_node_lcm_command_name(msg->command),
+        controller_node_refusal(self, self->ctrl.cfg.remote.lcm_commands, "lcm_commands", why, sizeof why),
+        more);
+    self->lcm_refused_log_us = self->now_us;
+    self->lcm_refused_quiet = 0;
+}
+
 void controller_node_lcm_command(controller_node_t *self, const tankhil_controller_command_t *msg)
 {
+    if (!self->lcm_commands) {
+        controller_node_refuse_lcm(self, msg);
+        return;
+    }
     controller_command_t cmd = {.kind = CONTROLLER_CMD_SETPOINT, .setpoint_cm = msg->setpoint_cm};
     switch (msg->command) {
     case TANKHIL_CONTROLLER_COMMAND_T_SET_SETPOINT:
@@ -342,6 +413,16 @@ static void controller_node_apply_events(controller_node_t *self, uint64_t t_us)
     }
     const tank_config_event_t *ev;
     while ((ev = tank_config_events_due(self->events, t_us)) != NULL) {
+        if (!self->events_commands) {
+            char why[128];
+            controller_node_count_refusal(self);
+            controller_node_log(self, "t=%.3f s: event line %u (%s.%s %s) refused: %s",
+                                controller_node_seconds(t_us), ev->line, ev->key->section, ev->key->key,
+                                ev->text,
+                                controller_node_refusal(self, self->ctrl.cfg.remote.events_commands,
+                                                        "events_commands", why, sizeof why));
+            continue;
+        }
         /* Refused or not, the outcome is the log line. */
         controller_report_t done;
         tank_error_t err;
@@ -474,6 +555,10 @@ controller_node_status_t controller_node_period(controller_node_t *self)
     const uint64_t t_us = self->t_us;
     self->now_us = t_us;
     controller_node_apply_events(self, t_us);
+    if (self->remote_refused > 0 && t_us >= self->remote_refused_us &&
+        t_us - self->remote_refused_us < CONTROLLER_NODE_REMOTE_REFUSED_HOLD_US) {
+        supervisor_warn(&self->ctrl.sup, CTRL_FAULT_REMOTE_REFUSED);
+    }
     const uint64_t w0 = tank_clock_now_us(&self->clock);
     const controller_status_t step = controller_step(&self->ctrl, t_us);
     const uint64_t w1 = tank_clock_now_us(&self->clock);
@@ -552,6 +637,14 @@ void controller_node_shutdown(controller_node_t *self, const char *reason)
                         (unsigned long long)tank_timebase_max_late_us(&self->timebase),
                         (unsigned long long)s->setpoints_accepted, (unsigned long long)s->setpoints_rejected,
                         (unsigned long long)s->tx_errors, (unsigned long long)s->lockstep_timeouts);
+    if (self->remote_refused > 0 || self->lcm_failures_total > 0) {
+        controller_node_log(
+            self,
+            "remote commands refused %llu (remote.lcm_commands %s, remote.events_commands %s), "
+            "LCM failures %llu",
+            (unsigned long long)self->remote_refused, self->lcm_commands ? "on" : "off",
+            self->events_commands ? "on" : "off", (unsigned long long)self->lcm_failures_total);
+    }
     static const canid_t supervised[] = {TANK_RIG_LEVEL1_FRAME_ID, TANK_RIG_LEVEL2_FRAME_ID,
                                          TANK_RIG_PUMP_FB_FRAME_ID};
     for (size_t i = 0; i < sizeof supervised / sizeof supervised[0]; i++) {
@@ -569,4 +662,58 @@ void controller_node_shutdown(controller_node_t *self, const char *reason)
                                 (unsigned long long)st->lost_frames, (unsigned long long)st->decode_errors);
         }
     }
+}
+
+/* ---- LCM health: telemetry never takes control down ---- */
+
+void controller_node_lcm_failed(controller_node_t *self, const char *what)
+{
+    const uint64_t now = tank_clock_now_us(&self->clock);
+    self->lcm_failures_total++;
+    self->lcm_failures++;
+    if (!self->lcm_down) {
+        self->lcm_down = true;
+        self->lcm_retry_us = now;
+        self->lcm_failures_quiet = 0;
+        self->lcm_warn_us = now;
+        controller_node_log(self, "t=%.3f s: warning: LCM %s; control goes on without LCM",
+                            controller_node_seconds(self->now_us), what);
+        return;
+    }
+    self->lcm_failures_quiet++;
+    if (now - self->lcm_warn_us < CONTROLLER_NODE_LCM_WARN_US) {
+        return;
+    }
+    controller_node_log(
+        self,
+        "t=%.3f s: warning: LCM %s (%llu LCM failures since the last warning); control goes on "
+        "without LCM",
+        controller_node_seconds(self->now_us), what, (unsigned long long)self->lcm_failures_quiet);
+    self->lcm_failures_quiet = 0;
+    self->lcm_warn_us = now;
+}
+
+bool controller_node_lcm_retry_due(controller_node_t *self)
+{
+    if (!self->lcm_down) {
+        return false;
+    }
+    const uint64_t now = tank_clock_now_us(&self->clock);
+    if (now < self->lcm_retry_us) {
+        return false;
+    }
+    self->lcm_retry_us = now + CONTROLLER_NODE_LCM_RETRY_US;
+    return true;
+}
+
+void controller_node_lcm_restored(controller_node_t *self)
+{
+    if (!self->lcm_down) {
+        return;
+    }
+    controller_node_log(self, "t=%.3f s: LCM reconnected after %llu failures",
+                        controller_node_seconds(self->now_us), (unsigned long long)self->lcm_failures);
+    self->lcm_down = false;
+    self->lcm_failures = 0;
+    self->lcm_failures_quiet = 0;
 }

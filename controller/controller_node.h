@@ -58,6 +58,14 @@
 #define CONTROLLER_NODE_EVENT_GAP_US 500000u
 /* Number of receive streams (controller_node_rx_ids). */
 #define CONTROLLER_NODE_RX_STREAMS 12u
+/* REMOTE_REFUSED is shown this long after the last refused remote command, controller time. */
+#define CONTROLLER_NODE_REMOTE_REFUSED_HOLD_US 1000000u
+/* Refused LCM commands are logged at most this often (with the number refused since), controller time. */
+#define CONTROLLER_NODE_REMOTE_LOG_US 1000000u
+/* LCM failures are logged at most this often (with the number since the last warning), wall clock. */
+#define CONTROLLER_NODE_LCM_WARN_US 5000000u
+/* A lost LCM connection is re-created at most this often, wall clock. */
+#define CONTROLLER_NODE_LCM_RETRY_US 1000000u
 /* Longest log line handed to controller_node_telemetry_t.log, including the NUL. */
 #define CONTROLLER_NODE_LOG_MAX 640u
 
@@ -92,6 +100,9 @@ typedef struct {
     tank_clock_t clock;           /* wall clock (pacing, lockstep timeout, compute time); every mode */
     tank_config_events_t *events; /* run-time events (may be NULL); the node advances it */
     const char *iface;            /* interface name for TANK_BUS_STATS (may be NULL: "") */
+    /* The CAN interface is a virtual one (vcan/vxcan; main.c asks tank_netif): decides remote.* = auto and
+     * whether lockstep/scaled time is allowed (controller_config_check_bus). */
+    bool virtual_bus;
 } controller_node_config_t;
 
 typedef enum {
@@ -136,6 +147,21 @@ typedef struct {
     supervisor_state_t last_state; /* for the change log */
     uint32_t last_trips;
     uint32_t last_tune_ends; /* relay tests whose end was logged */
+    /* Remote commands (remote.*, resolved for this bus at init). */
+    bool lcm_commands;
+    bool events_commands;
+    bool virtual_bus;
+    uint64_t remote_refused;     /* commands refused by remote.* (LCM and events), lifetime */
+    uint64_t remote_refused_us;  /* controller time of the last refusal (valid if remote_refused > 0) */
+    uint64_t lcm_refused_log_us; /* controller time of the last logged LCM refusal */
+    uint64_t lcm_refused_quiet;  /* LCM refusals not logged since then */
+    /* LCM health, wall clock (controller_node_lcm_failed). */
+    bool lcm_down;               /* a failure was reported and LCM was not restored since */
+    uint64_t lcm_failures;       /* since LCM was last working */
+    uint64_t lcm_failures_quiet; /* not logged since the last warning */
+    uint64_t lcm_warn_us;        /* last warning */
+    uint64_t lcm_retry_us;       /* next reconnect allowed */
+    uint64_t lcm_failures_total; /* lifetime */
 } controller_node_t;
 
 /* Checks and copies the configuration, initialises the controller and the receiver. On
@@ -171,8 +197,24 @@ void controller_node_woke(controller_node_t *self);
  * CTRL_CMD: logged with the outcome; EMCY: logged when its verdict is INITIAL or OK). */
 void controller_node_on_frame(controller_node_t *self, const struct can_frame *frame);
 
-/* One TANK_CONTROLLER_CMD message (SET_SETPOINT, RESET, SET_ALGORITHM; others are refused), logged. */
+/* One TANK_CONTROLLER_CMD message (SET_SETPOINT, RESET, SET_ALGORITHM, SET_MODE, SET_MANUAL_FLOW; others
+ * are refused), logged. With remote.lcm_commands off for this bus every command is refused unexecuted:
+ * counted, shown as CTRL_FAULT_REMOTE_REFUSED for CONTROLLER_NODE_REMOTE_REFUSED_HOLD_US, logged at most
+ * once per CONTROLLER_NODE_REMOTE_LOG_US (a flood does not flood the log). Events-file lines are gated
+ * the same way by remote.events_commands (each refused line is logged). */
 void controller_node_lcm_command(controller_node_t *self, const tankhil_controller_command_t *msg);
+
+/* LCM failed (what: e.g. "receive failed", "publish on TANK_CONTROLLER_STATUS failed", "reconnect
+ * failed"). Telemetry never stops control: this only counts and warns, at once for the first failure,
+ * then at most once per CONTROLLER_NODE_LCM_WARN_US of wall clock with the number of failures since. */
+void controller_node_lcm_failed(controller_node_t *self, const char *what);
+
+/* After a failure: true when a reconnect may be tried now (the first at once, then at most one per
+ * CONTROLLER_NODE_LCM_RETRY_US of wall clock); each true answer takes that slot. False while LCM works. */
+bool controller_node_lcm_retry_due(controller_node_t *self);
+
+/* The LCM connection works again (reconnected): logged with the number of failures. */
+void controller_node_lcm_restored(controller_node_t *self);
 
 /* Sends the final PUMP_CMD (flow 0, enable off, SAFE) and logs the run's summary; reason says why the run
  * ended ("signal", "fault", "duration reached"). */

@@ -2,11 +2,15 @@
  * tank-controller: wiring only. Parses the configuration (controller_config, tank_cli), loads the fuzzy
  * system, opens the CAN bus (protocol/can_bus.h) and LCM, and runs one poll loop over the CAN socket, the
  * LCM socket and a timerfd; controller_node decides what each frame, command and period does, and when the
- * next period begins (controller_node.h). Clean shutdown on SIGINT/SIGTERM.
+ * next period begins (controller_node.h). Clean shutdown (pump-off) on SIGINT/SIGTERM/SIGHUP.
  *
- * Exit status (contracts.md section 4): 0 after SIGINT/SIGTERM or --duration; 1 on a runtime fault that
- * stops the process (the CAN interface went away, LCM failed); 2 on bad usage or configuration, including
- * a CAN interface that cannot be opened (missing, down, not CAN, no AF_CAN): nothing starts.
+ * LCM is telemetry and an optional command source: when it fails the control loop goes on (rate-limited
+ * warnings, a reconnect at most once a second), it never ends the process.
+ *
+ * Exit status (contracts.md section 4): 0 after SIGINT/SIGTERM/SIGHUP or --duration; 1 on a runtime fault
+ * that stops the process (the CAN interface went away); 2 on bad usage or configuration, including a CAN
+ * interface that cannot be opened (missing, down, not CAN, no AF_CAN) and lockstep/scaled time on an
+ * interface that is not a virtual CAN bus: nothing starts.
  */
 #include <errno.h>
 #include <getopt.h>
@@ -31,6 +35,7 @@
 #include "tank_config.h"
 #include "tank_config_events.h"
 #include "tank_config_print.h"
+#include "tank_netif.h"
 
 #ifndef TANK_SOURCE_DIR
 #define TANK_SOURCE_DIR "."
@@ -44,7 +49,8 @@
 typedef struct {
     can_bus_t bus;
     bool send_failed; /* reported once */
-    lcm_t *lcm;
+    lcm_t *lcm;       /* NULL while LCM is down (after a receive failure, until a reconnect works) */
+    const char *lcm_url;
     controller_node_t *node;
     /* Encoded into our own buffer: the generated _publish() would malloc on every call. */
     unsigned char lcm_buf[LCM_BUF_SIZE];
@@ -87,9 +93,16 @@ static void usage(FILE *out)
         "CAN: takes SETPOINT_CMD and CTRL_CMD (RESET, SET_ALGORITHM) from the HMI node; from the\n"
         "command line: tank-bus send-setpoint CM | send-reset | send-algorithm pid|fuzzy|scheduled_pid "
         "--iface NAME.\n"
-        "SAFE is left only by such a reset (CAN, LCM or an events file), never by itself.\n"
-        "Exit status: 0 after SIGINT/SIGTERM or --duration, 1 runtime fault (bus gone, LCM failure), 2 bad\n"
-        "usage, configuration, events or .fis file, or a CAN interface that cannot be opened.\n");
+        "SAFE is left only by such a reset (CAN, LCM or an events file), never by itself. LCM and "
+        "events-file\n"
+        "commands are refused unless remote.lcm_commands / remote.events_commands allow them (default auto: "
+        "on\n"
+        "only on a virtual CAN interface, vcan/vxcan). On a real interface --time lockstep|scaled is "
+        "refused\n"
+        "unless time.allow_simulated_on_real_bus = true. A failing LCM never stops the control loop.\n"
+        "Exit status: 0 after SIGINT/SIGTERM/SIGHUP or --duration, 1 runtime fault (bus gone), 2 bad usage,\n"
+        "configuration, events or .fis file, a CAN interface that cannot be opened, or simulated time on a\n"
+        "real bus.\n");
 }
 
 /* ---- the node's bus, telemetry and log: can_bus and LCM ---- */
@@ -118,11 +131,20 @@ static void io_counters(void *user, can_bus_stats_t *out)
     *out = *can_bus_stats(&((app_t *)user)->bus);
 }
 
+/* While LCM is down nothing is published (the outage was reported once by the node). */
 static void io_publish(app_t *app, const char *channel, int n)
 {
-    if (n <= 0 || lcm_publish(app->lcm, channel, app->lcm_buf, (unsigned)n) != 0) {
-        fprintf(stderr, PROG ": warning: LCM publish on %s failed%s\n", channel,
-                n <= 0 ? " (encoding into the fixed buffer failed)" : "");
+    if (app->lcm == NULL) {
+        return;
+    }
+    if (n <= 0) {
+        char what[96];
+        (void)snprintf(what, sizeof what, "encoding on %s failed (fixed buffer)", channel);
+        controller_node_lcm_failed(app->node, what);
+    } else if (lcm_publish(app->lcm, channel, app->lcm_buf, (unsigned)n) != 0) {
+        char what[96];
+        (void)snprintf(what, sizeof what, "publish on %s failed", channel);
+        controller_node_lcm_failed(app->node, what);
     }
 }
 
@@ -151,6 +173,43 @@ static void on_command(const lcm_recv_buf_t *rbuf, const char *channel,
     (void)rbuf;
     (void)channel;
     controller_node_lcm_command(((app_t *)user)->node, msg);
+}
+
+/* Creates LCM and subscribes to the command channel; false (nothing left open) if either fails. */
+static bool lcm_connect(app_t *app)
+{
+    app->lcm = lcm_create(app->lcm_url[0] != '\0' ? app->lcm_url : NULL);
+    if (app->lcm == NULL) {
+        return false;
+    }
+    if (tankhil_controller_command_t_subscribe(app->lcm, TANK_CHANNEL_CONTROLLER_CMD, on_command, app) ==
+        NULL) {
+        lcm_destroy(app->lcm);
+        app->lcm = NULL;
+        return false;
+    }
+    return true;
+}
+
+/* LCM stopped receiving: drop it (its socket may stay readable and spin the loop) and go on without it. */
+static void lcm_lost(app_t *app)
+{
+    controller_node_lcm_failed(app->node, "receive failed");
+    lcm_destroy(app->lcm);
+    app->lcm = NULL;
+}
+
+/* While LCM is down: a reconnect at most once a second (the node paces it). */
+static void lcm_maybe_reconnect(app_t *app)
+{
+    if (app->lcm != NULL || !controller_node_lcm_retry_due(app->node)) {
+        return;
+    }
+    if (lcm_connect(app)) {
+        controller_node_lcm_restored(app->node);
+    } else {
+        controller_node_lcm_failed(app->node, "reconnect failed");
+    }
 }
 
 /* ---- the poll loop ---- */
@@ -182,16 +241,20 @@ static bool drain_bus(app_t *app)
     }
 }
 
-/* Polls CAN and LCM for at most timeout_ms (-1: forever), plus the timer fd if >= 0, and hands what came
- * to the node. Returns false when the bus, LCM or the timer failed. */
+/* Polls CAN and LCM (if up) for at most timeout_ms (-1: forever), plus the timer fd if >= 0, and hands
+ * what came to the node. Returns false when the bus or the timer failed; an LCM failure only drops LCM. */
 static bool poll_once(app_t *app, int timer_fd, int timeout_ms)
 {
+    lcm_maybe_reconnect(app);
+    /* A negative fd is ignored by poll: LCM down, or no timer. */
     struct pollfd fds[3] = {
         {.fd = can_bus_fd(&app->bus), .events = POLLIN},
-        {.fd = lcm_get_fileno(app->lcm), .events = POLLIN},
         {.fd = timer_fd, .events = POLLIN},
+        {.fd = app->lcm != NULL ? lcm_get_fileno(app->lcm) : -1, .events = POLLIN},
     };
-    const int n = poll(fds, timer_fd >= 0 ? 3 : 2, timeout_ms);
+    /* While LCM is down, wake at least once a second to retry it. */
+    const int wait_ms = app->lcm == NULL && (timeout_ms < 0 || timeout_ms > 1000) ? 1000 : timeout_ms;
+    const int n = poll(fds, 3, wait_ms);
     controller_node_woke(app->node);
     if (n < 0) {
         if (errno == EINTR) {
@@ -207,11 +270,11 @@ static bool poll_once(app_t *app, int timer_fd, int timeout_ms)
     if ((fds[0].revents & POLLIN) != 0 && !drain_bus(app)) {
         return false;
     }
-    if ((fds[1].revents & POLLIN) != 0 && lcm_handle_timeout(app->lcm, 0) < 0) {
-        fprintf(stderr, PROG ": LCM receive failed\n");
-        return false;
+    if (app->lcm != NULL && (fds[2].revents & (POLLIN | POLLERR | POLLHUP | POLLNVAL)) != 0 &&
+        lcm_handle_timeout(app->lcm, 0) < 0) {
+        lcm_lost(app);
     }
-    if (timer_fd >= 0 && (fds[2].revents & POLLIN) != 0) {
+    if (timer_fd >= 0 && (fds[1].revents & POLLIN) != 0) {
         uint64_t expirations = 0;
         tank_error_t err;
         if (tank_clock_timerfd_ack(timer_fd, &expirations, &err) != TANK_CLOCK_OK) {
@@ -323,6 +386,18 @@ static int start(const controller_config_t *cfg, const char *events_path, bool r
                 fis_path, fis_err.line, fis_err.message);
         return 2;
     }
+    /* A virtual CAN bus (vcan/vxcan) is a bench: simulated time and remote commands are allowed there
+     * (controller_config_check_bus, remote.* = auto). A missing interface is left to can_bus_open to report;
+     * an interface whose kind cannot be read counts as real. */
+    char kind[TANK_NETIF_KIND_MAX];
+    tank_error_t if_err;
+    const tank_netif_status_t ist = tank_netif_kind(cfg->can.iface, kind, sizeof kind, &if_err);
+    if (ist == TANK_NETIF_ERR_SYS) {
+        fprintf(stderr, PROG ": warning: %s; treating can.iface = %s as a real CAN interface\n",
+                if_err.message, cfg->can.iface);
+    }
+    const bool virtual_bus =
+        ist == TANK_NETIF_OK ? tank_netif_kind_is_virtual_can(kind) : ist == TANK_NETIF_ERR_NO_SUCH;
     const controller_node_config_t node_cfg = {
         .config = cfg,
         .fis = fis,
@@ -331,6 +406,7 @@ static int start(const controller_config_t *cfg, const char *events_path, bool r
         .clock = tank_clock_monotonic(),
         .events = &events,
         .iface = cfg->can.iface,
+        .virtual_bus = virtual_bus,
     };
     tank_error_t node_err;
     if (controller_node_init(node, &node_cfg, &node_err) != CONTROLLER_NODE_OK) {
@@ -346,20 +422,20 @@ static int start(const controller_config_t *cfg, const char *events_path, bool r
         fprintf(stderr, PROG ": %s\n", bus_err.message);
         return 2;
     }
-    app->lcm = lcm_create(cfg->lcm.url[0] != '\0' ? cfg->lcm.url : NULL);
-    if (app->lcm == NULL) {
+    app->lcm_url = cfg->lcm.url;
+    /* A URL LCM refuses is a configuration error; a network that fails later is only an outage. */
+    if (!lcm_connect(app)) {
         fprintf(stderr, PROG ": cannot create LCM with lcm.url = '%s' (bad URL or no network)\n",
                 cfg->lcm.url);
         can_bus_close(&app->bus);
         return 2;
     }
-    tankhil_controller_command_t_subscription_t *sub =
-        tankhil_controller_command_t_subscribe(app->lcm, TANK_CHANNEL_CONTROLLER_CMD, on_command, app);
-    if (sub == NULL) {
-        fprintf(stderr, PROG ": cannot subscribe to " TANK_CHANNEL_CONTROLLER_CMD "\n");
-        lcm_destroy(app->lcm);
-        can_bus_close(&app->bus);
-        return 1;
+    if (events.count > 0 && !node->events_commands) {
+        fprintf(stderr,
+                PROG
+                ": warning: remote.events_commands = %s on can.iface = %s: the %zu lines of the events file "
+                "will be refused\n",
+                controller_config_remote_name(cfg->remote.events_commands), cfg->can.iface, events.count);
     }
     if (rt) {
         set_rt();
@@ -372,10 +448,10 @@ static int start(const controller_config_t *cfg, const char *events_path, bool r
                                      sizeof alg_name),
             cfg->setpoint.h2_cm, events.count);
     const int rc = run(app, cfg->time.mode == CONTROLLER_TIME_LOCKSTEP);
-    if (tankhil_controller_command_t_unsubscribe(app->lcm, sub) != 0) {
-        fprintf(stderr, PROG ": warning: LCM unsubscribe failed\n");
+    /* lcm_destroy also removes the subscription. */
+    if (app->lcm != NULL) {
+        lcm_destroy(app->lcm);
     }
-    lcm_destroy(app->lcm);
     can_bus_close(&app->bus);
     return rc;
 }

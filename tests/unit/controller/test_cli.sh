@@ -63,6 +63,23 @@ expect 2 "$TMP/rt.ev:1: \[time\] period = '0.02': not a run-time key" --events "
 expect 2 "fuzzy.fis = '$TMP/none.fis': line 0:" --fis "$TMP/none.fis"
 # A CAN interface that does not exist (or no AF_CAN on this kernel): the protocol layer's message, status 2.
 expect 2 "nosuchcan0\|no SocketCAN" --iface nosuchcan0 --fis "$FIS"
+# Simulated time on an interface that is not a virtual CAN bus (issue 11, defect 7a): the loopback
+# interface is a real, non-vcan interface on every host; the refusal comes before the bus is opened.
+expect 2 "^tank-controller: time.mode = lockstep on can.iface = lo, which is not a virtual CAN interface (vcan/vxcan).*time.allow_simulated_on_real_bus = true$" --iface lo --time lockstep --fis "$FIS"
+expect 2 "^tank-controller: time.mode = scaled on can.iface = lo" --iface lo --time scaled --fis "$FIS"
+# Forced, or realtime: the check passes and the bus is opened (which then fails: lo is not CAN).
+for args in "--time lockstep --set time.allow_simulated_on_real_bus=true" "--time realtime"; do
+    # shellcheck disable=SC2086
+    "$EXE" --iface lo $args --fis "$FIS" >"$TMP/out" 2>&1
+    if [ $? -ne 2 ] || grep -q "not a virtual CAN" "$TMP/out"; then
+        echo "FAIL: --iface lo $args must pass the simulated-time check:"
+        cat "$TMP/out"
+        fail=1
+    fi
+done
+expect 0 "^lcm_commands = auto$" --print-config
+expect 0 "^events_commands = off$" --print-config --set remote.events_commands=off
+expect 2 "\[remote\] lcm_commands = 'maybe': unknown name; allowed: auto, on, off" --set remote.lcm_commands=maybe
 # fuzzy-eval dispatches to the algorithms' tool.
 printf '0 0\n' | "$EXE" fuzzy-eval --fis "$FIS" >"$TMP/eval" 2>&1 || { echo "FAIL: fuzzy-eval"; cat "$TMP/eval"; fail=1; }
 [ "$(wc -w <"$TMP/eval")" -eq 3 ] || { echo "FAIL: fuzzy-eval should print 3 outputs"; cat "$TMP/eval"; fail=1; }

@@ -34,6 +34,7 @@ typedef struct {
     char log[LOG_SIZE]; /* every log line, '\n'-terminated */
     size_t log_len;
     rig_tx_state_t peer; /* the other nodes' senders */
+    bool virtual_bus;    /* what the interface probe would say (controller_node_config_t.virtual_bus) */
     tank_config_events_t events;
     tank_config_event_t event_storage[8];
 } fx_t;
@@ -99,6 +100,7 @@ static fx_t *fx_new(controller_time_mode_t mode)
     tank_config_events_init(&f->events, f->event_storage, 8);
     rig_tx_init(&f->peer);
     f->clock_us = 1000000;
+    f->virtual_bus = true;
     return f;
 }
 
@@ -112,6 +114,7 @@ static void fx_init(fx_t *f)
         .clock = {.now_us = fake_now, .user = f},
         .events = &f->events,
         .iface = "vcanT",
+        .virtual_bus = f->virtual_bus,
     };
     tank_error_t err;
     if (controller_node_init(&f->node, &cfg, &err) != CONTROLLER_NODE_OK) {
@@ -653,6 +656,145 @@ static void test_lcm_commands_and_events(void **state)
     assert_int_equal(f->node.ctrl.algorithm, CONTROLLER_ALGORITHM_PID);
 }
 
+/* Issue 11 defect 7d: LCM and the events file reset the supervisor and changed setpoints unauthenticated.
+ * On an interface that is not virtual, remote.* = auto refuses them: counted, logged, REMOTE_REFUSED. */
+static void test_remote_commands_refused_on_a_real_bus(void **state)
+{
+    fx_t *f = fx_new(CONTROLLER_TIME_REALTIME);
+    *state = f;
+    f->virtual_bus = false;
+    tank_error_t err;
+    assert_int_equal(tank_config_events_load_string(&f->events, controller_config_schema(), "ev",
+                                                    "0 setpoint.h2 11\n0 supervisor.reset 1\n", &err),
+                     TANK_CONFIG_OK);
+    fx_init(f);
+    for (int i = 0; i < 5; i++) {
+        tankhil_controller_command_t cmd = {.command = TANKHIL_CONTROLLER_COMMAND_T_SET_SETPOINT,
+                                            .setpoint_cm = 10.0};
+        controller_node_lcm_command(&f->node, &cmd);
+    }
+    tankhil_controller_command_t reset = {.command = TANKHIL_CONTROLLER_COMMAND_T_RESET};
+    controller_node_lcm_command(&f->node, &reset);
+    assert_double_near(f->node.ctrl.setpoint_cm, 9.0, 1e-9);
+    assert_int_equal(controller_node_period(&f->node), CONTROLLER_NODE_OK);
+    assert_double_near(f->status.setpoint_cm, 9.0, 1e-9);
+    assert_true((faults(f) & CTRL_FAULT_REMOTE_REFUSED) != 0);
+    assert_int_equal(f->node.remote_refused, 8);
+    /* The first refusal of each source is logged at once; the LCM flood is not logged line by line. */
+    assert_non_null(strstr(f->log, "t=0.000 s: LCM command SET_SETPOINT refused: remote.lcm_commands = auto "
+                                   "and can.iface is not a virtual CAN interface"));
+    assert_non_null(
+        strstr(f->log, "t=0.000 s: event line 1 (setpoint.h2 11) refused: remote.events_commands"));
+    assert_non_null(strstr(f->log, "t=0.000 s: event line 2 (supervisor.reset 1) refused"));
+    assert_null(
+        strstr(strstr(f->log, "LCM command SET_SETPOINT refused") + 1, "LCM command SET_SETPOINT refused"));
+    controller_node_shutdown(&f->node, "test");
+    assert_non_null(strstr(f->log, "remote commands refused 8"));
+}
+
+static void test_remote_settings(void **state)
+{
+    fx_t *f = fx_new(CONTROLLER_TIME_LOCKSTEP);
+    *state = f;
+    /* off refuses even on a virtual bus; on accepts on any bus. */
+    f->cfg.remote.lcm_commands = CONTROLLER_REMOTE_OFF;
+    fx_init(f);
+    tankhil_controller_command_t cmd = {.command = TANKHIL_CONTROLLER_COMMAND_T_SET_SETPOINT,
+                                        .setpoint_cm = 10.0};
+    controller_node_lcm_command(&f->node, &cmd);
+    assert_double_near(f->node.ctrl.setpoint_cm, 9.0, 1e-9);
+    assert_non_null(strstr(f->log, "refused: remote.lcm_commands = off"));
+    lockstep_period(f);
+    assert_true((faults(f) & CTRL_FAULT_REMOTE_REFUSED) != 0);
+    for (int i = 0; i < 101; i++) {
+        lockstep_period(f);
+    }
+    assert_false((faults(f) & CTRL_FAULT_REMOTE_REFUSED) != 0);
+
+    fx_t *g = fx_new(CONTROLLER_TIME_REALTIME);
+    g->virtual_bus = false;
+    g->cfg.remote.lcm_commands = CONTROLLER_REMOTE_ON;
+    fx_init(g);
+    controller_node_lcm_command(&g->node, &cmd);
+    assert_double_near(g->node.ctrl.setpoint_cm, 10.0, 1e-9);
+    assert_int_equal(g->node.remote_refused, 0);
+    free(g);
+}
+
+/* Issue 11 defect 7a: lockstep (and scaled) time on a real interface ran the watchdogs in simulated time.
+ * The node refuses it unless time.allow_simulated_on_real_bus; the interface's kind is injected here
+ * (main.c asks tank_netif). */
+static void test_simulated_time_refused_on_a_real_bus(void **state)
+{
+    fx_t *f = fx_new(CONTROLLER_TIME_LOCKSTEP);
+    *state = f;
+    controller_node_config_t cfg = {.config = &f->cfg,
+                                    .fis = &f->fis,
+                                    .bus = {.send = fake_send, .user = f},
+                                    .clock = {.now_us = fake_now, .user = f},
+                                    .iface = "can0",
+                                    .virtual_bus = false};
+    snprintf(f->cfg.can.iface, sizeof f->cfg.can.iface, "can0");
+    tank_error_t err;
+    assert_int_equal(controller_node_init(&f->node, &cfg, &err), CONTROLLER_NODE_ERR_CONFIG);
+    assert_non_null(strstr(err.message,
+                           "time.mode = lockstep on can.iface = can0, which is not a virtual CAN "
+                           "interface"));
+    assert_non_null(strstr(err.message, "time.allow_simulated_on_real_bus = true"));
+    f->cfg.time.mode = (int)CONTROLLER_TIME_SCALED;
+    assert_int_equal(controller_node_init(&f->node, &cfg, &err), CONTROLLER_NODE_ERR_CONFIG);
+    f->cfg.time.allow_simulated_on_real_bus = true;
+    assert_int_equal(controller_node_init(&f->node, &cfg, &err), CONTROLLER_NODE_OK);
+    f->cfg.time.allow_simulated_on_real_bus = false;
+    f->cfg.time.mode = (int)CONTROLLER_TIME_REALTIME;
+    assert_int_equal(controller_node_init(&f->node, &cfg, &err), CONTROLLER_NODE_OK);
+    f->cfg.time.mode = (int)CONTROLLER_TIME_LOCKSTEP;
+    cfg.virtual_bus = true;
+    assert_int_equal(controller_node_init(&f->node, &cfg, &err), CONTROLLER_NODE_OK);
+}
+
+/* Issue 11 defect 7c: a failed LCM receive ended the control process. The node keeps controlling: LCM
+ * failures are logged at once, then at most every CONTROLLER_NODE_LCM_WARN_US with a count, and a
+ * reconnect is due at most every CONTROLLER_NODE_LCM_RETRY_US of wall clock. */
+static void test_lcm_failure_does_not_stop_control(void **state)
+{
+    fx_t *f = fx_new(CONTROLLER_TIME_LOCKSTEP);
+    *state = f;
+    fx_init(f);
+    run_to_run(f);
+    assert_false(controller_node_lcm_retry_due(&f->node));
+    const size_t before = f->log_len;
+    controller_node_lcm_failed(&f->node, "receive failed");
+    assert_non_null(strstr(f->log + before, "warning: LCM receive failed; control goes on without LCM"));
+    assert_true(controller_node_lcm_retry_due(&f->node)); /* the first retry at once */
+    const size_t after_first = f->log_len;
+    for (int i = 0; i < 50; i++) {
+        for (int k = 0; k < 10; k++) {
+            controller_node_lcm_failed(&f->node, "publish on TANK_CONTROLLER_STATUS failed");
+        }
+        lockstep_period(f);
+        f->clock_us += 10000; /* 10 ms of wall clock per period */
+    }
+    if (f->status.state != SUPERVISOR_RUN) {
+        char names[128];
+        fail_msg("SAFE: %s", supervisor_fault_names((uint32_t)f->status.safe_cause, names, sizeof names));
+    }
+    /* 0.5 s of wall clock: no new warning yet, and one reconnect due after 1 s. */
+    assert_null(strstr(f->log + after_first, "LCM"));
+    assert_false(controller_node_lcm_retry_due(&f->node));
+    f->clock_us += CONTROLLER_NODE_LCM_RETRY_US;
+    assert_true(controller_node_lcm_retry_due(&f->node));
+    assert_false(controller_node_lcm_retry_due(&f->node));
+    f->clock_us += CONTROLLER_NODE_LCM_WARN_US;
+    controller_node_lcm_failed(&f->node, "reconnect failed");
+    assert_non_null(strstr(f->log + after_first,
+                           "warning: LCM reconnect failed (501 LCM failures since the last "
+                           "warning); control goes on without LCM"));
+    controller_node_lcm_restored(&f->node);
+    assert_non_null(strstr(f->log + after_first, "LCM reconnected after 502 failures"));
+    assert_false(controller_node_lcm_retry_due(&f->node));
+}
+
 static void test_realtime_pacing(void **state)
 {
     fx_t *f = fx_new(CONTROLLER_TIME_REALTIME);
@@ -782,7 +924,7 @@ static void test_init_errors(void **state)
     fx_t *f = fx_new(CONTROLLER_TIME_LOCKSTEP);
     *state = f;
     controller_node_config_t cfg = {
-        .config = &f->cfg, .fis = &f->fis, .clock = {.now_us = fake_now, .user = f}};
+        .config = &f->cfg, .fis = &f->fis, .clock = {.now_us = fake_now, .user = f}, .virtual_bus = true};
     tank_error_t err;
     assert_int_equal(controller_node_init(&f->node, &cfg, &err), CONTROLLER_NODE_ERR_CONFIG);
     assert_non_null(strstr(err.message, "send function"));
@@ -814,6 +956,10 @@ int main(void)
         cmocka_unit_test_teardown(test_ctrl_cmd_frames, teardown),
         cmocka_unit_test_teardown(test_emcy_of_each_node_is_logged, teardown),
         cmocka_unit_test_teardown(test_lcm_commands_and_events, teardown),
+        cmocka_unit_test_teardown(test_remote_commands_refused_on_a_real_bus, teardown),
+        cmocka_unit_test_teardown(test_remote_settings, teardown),
+        cmocka_unit_test_teardown(test_simulated_time_refused_on_a_real_bus, teardown),
+        cmocka_unit_test_teardown(test_lcm_failure_does_not_stop_control, teardown),
         cmocka_unit_test_teardown(test_realtime_pacing, teardown),
         cmocka_unit_test_teardown(test_scaled_pacing, teardown),
         cmocka_unit_test_teardown(test_bus_drop_and_failure, teardown),
