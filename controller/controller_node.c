@@ -404,6 +404,8 @@ void controller_node_lcm_command(controller_node_t *self, const tankhil_controll
                         controller_outcome(st, &done, &err));
 }
 
+static void controller_node_lcm_log_restore(controller_node_t *self);
+
 /* ---- the period ---- */
 
 static void controller_node_apply_events(controller_node_t *self, uint64_t t_us)
@@ -569,6 +571,7 @@ controller_node_status_t controller_node_period(controller_node_t *self)
     }
     controller_node_log_changes(self);
     controller_node_log_autotune(self);
+    controller_node_lcm_log_restore(self);
     if (step == CONTROLLER_ERR_BUS) {
         return CONTROLLER_NODE_ERR_BUS;
     }
@@ -666,31 +669,46 @@ void controller_node_shutdown(controller_node_t *self, const char *reason)
 
 /* ---- LCM health: telemetry never takes control down ---- */
 
+/* Every LCM message shares one rate limit: the first at once, then at most one per
+ * CONTROLLER_NODE_LCM_WARN_US, so a connection that fails again after each reconnect does not flood. */
+static bool controller_node_lcm_may_log(controller_node_t *self, uint64_t now)
+{
+    if (self->lcm_logged && now - self->lcm_warn_us < CONTROLLER_NODE_LCM_WARN_US) {
+        return false;
+    }
+    self->lcm_logged = true;
+    self->lcm_warn_us = now;
+    return true;
+}
+
 void controller_node_lcm_failed(controller_node_t *self, const char *what)
 {
     const uint64_t now = tank_clock_now_us(&self->clock);
     self->lcm_failures_total++;
     self->lcm_failures++;
+    self->lcm_failures_quiet++;
+    self->lcm_restore_unlogged = false;
     if (!self->lcm_down) {
         self->lcm_down = true;
-        self->lcm_retry_us = now;
-        self->lcm_failures_quiet = 0;
-        self->lcm_warn_us = now;
+        /* The reconnect slot survives a reconnect that failed again: at most one per RETRY_US. */
+        if (self->lcm_retry_us < now) {
+            self->lcm_retry_us = now;
+        }
+    }
+    if (!controller_node_lcm_may_log(self, now)) {
+        return;
+    }
+    if (self->lcm_failures_quiet > 1) {
+        controller_node_log(self,
+                            "t=%.3f s: warning: LCM %s (%llu LCM failures since the last message); control "
+                            "goes on without LCM",
+                            controller_node_seconds(self->now_us), what,
+                            (unsigned long long)self->lcm_failures_quiet);
+    } else {
         controller_node_log(self, "t=%.3f s: warning: LCM %s; control goes on without LCM",
                             controller_node_seconds(self->now_us), what);
-        return;
     }
-    self->lcm_failures_quiet++;
-    if (now - self->lcm_warn_us < CONTROLLER_NODE_LCM_WARN_US) {
-        return;
-    }
-    controller_node_log(
-        self,
-        "t=%.3f s: warning: LCM %s (%llu LCM failures since the last warning); control goes on "
-        "without LCM",
-        controller_node_seconds(self->now_us), what, (unsigned long long)self->lcm_failures_quiet);
     self->lcm_failures_quiet = 0;
-    self->lcm_warn_us = now;
 }
 
 bool controller_node_lcm_retry_due(controller_node_t *self)
@@ -706,14 +724,25 @@ bool controller_node_lcm_retry_due(controller_node_t *self)
     return true;
 }
 
+/* "LCM reconnected", once the rate limit allows it and no failure came since. */
+static void controller_node_lcm_log_restore(controller_node_t *self)
+{
+    if (!self->lcm_restore_unlogged || !controller_node_lcm_may_log(self, tank_clock_now_us(&self->clock))) {
+        return;
+    }
+    controller_node_log(self, "t=%.3f s: LCM reconnected after %llu failures",
+                        controller_node_seconds(self->now_us), (unsigned long long)self->lcm_failures);
+    self->lcm_restore_unlogged = false;
+    self->lcm_failures = 0;
+    self->lcm_failures_quiet = 0;
+}
+
 void controller_node_lcm_restored(controller_node_t *self)
 {
     if (!self->lcm_down) {
         return;
     }
-    controller_node_log(self, "t=%.3f s: LCM reconnected after %llu failures",
-                        controller_node_seconds(self->now_us), (unsigned long long)self->lcm_failures);
     self->lcm_down = false;
-    self->lcm_failures = 0;
-    self->lcm_failures_quiet = 0;
+    self->lcm_restore_unlogged = true;
+    controller_node_lcm_log_restore(self);
 }

@@ -157,9 +157,11 @@ typedef struct {
     uint64_t lcm_refused_quiet;  /* LCM refusals not logged since then */
     /* LCM health, wall clock (controller_node_lcm_failed). */
     bool lcm_down;               /* a failure was reported and LCM was not restored since */
-    uint64_t lcm_failures;       /* since LCM was last working */
-    uint64_t lcm_failures_quiet; /* not logged since the last warning */
-    uint64_t lcm_warn_us;        /* last warning */
+    bool lcm_logged;             /* an LCM message was logged (lcm_warn_us is set) */
+    bool lcm_restore_unlogged;   /* reconnected, not logged yet (rate limit) */
+    uint64_t lcm_failures;       /* since LCM was last reported working */
+    uint64_t lcm_failures_quiet; /* not logged since the last LCM message */
+    uint64_t lcm_warn_us;        /* last LCM message */
     uint64_t lcm_retry_us;       /* next reconnect allowed */
     uint64_t lcm_failures_total; /* lifetime */
 } controller_node_t;
@@ -205,15 +207,17 @@ void controller_node_on_frame(controller_node_t *self, const struct can_frame *f
 void controller_node_lcm_command(controller_node_t *self, const tankhil_controller_command_t *msg);
 
 /* LCM failed (what: e.g. "receive failed", "publish on TANK_CONTROLLER_STATUS failed", "reconnect
- * failed"). Telemetry never stops control: this only counts and warns, at once for the first failure,
- * then at most once per CONTROLLER_NODE_LCM_WARN_US of wall clock with the number of failures since. */
+ * failed"). Telemetry never stops control: this only counts and warns. LCM messages (these warnings and
+ * "LCM reconnected") share one rate limit: the first at once, then at most one per
+ * CONTROLLER_NODE_LCM_WARN_US of wall clock, with the number of failures since the last one. */
 void controller_node_lcm_failed(controller_node_t *self, const char *what);
 
 /* After a failure: true when a reconnect may be tried now (the first at once, then at most one per
  * CONTROLLER_NODE_LCM_RETRY_US of wall clock); each true answer takes that slot. False while LCM works. */
 bool controller_node_lcm_retry_due(controller_node_t *self);
 
-/* The LCM connection works again (reconnected): logged with the number of failures. */
+/* The LCM connection works again (reconnected): "LCM reconnected after N failures" is logged when the
+ * rate limit allows (at the latest in a later period) unless it failed again meanwhile. */
 void controller_node_lcm_restored(controller_node_t *self);
 
 /* Sends the final PUMP_CMD (flow 0, enable off, SAFE) and logs the run's summary; reason says why the run

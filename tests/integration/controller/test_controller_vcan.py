@@ -37,6 +37,7 @@ LCM_URL = "udpm://239.255.76.67:7753?ttl=0"
 STATE = {name: value("CTRL_STATUS", "State", name) for name in ("INIT", "WAIT_FOR_NODES", "RUN", "SAFE")}
 CTRL_FAULT_LEVEL1_TIMEOUT = controller_status_t.FAULT_LEVEL1_TIMEOUT
 CTRL_FAULT_SETPOINT_REJECTED = controller_status_t.FAULT_SETPOINT_REJECTED
+CTRL_FAULT_REMOTE_REFUSED = controller_status_t.FAULT_REMOTE_REFUSED
 EMCY_E2E_FAILURE = value("EMCY_CONTROLLER", "ErrorCode", "E2E_FAILURE")
 EMCY_NO_ERROR = value("EMCY_CONTROLLER", "ErrorCode", "NO_ERROR")
 
@@ -493,3 +494,56 @@ def test_bus_going_down_is_a_runtime_fault() -> None:
     assert proc.returncode == 1, err
     assert "CAN socket on vcan0 failed" in err or "CAN send on vcan0 failed" in err, err
     assert "(fault)" in err, err
+
+
+def test_sighup_sends_pump_off_and_exits_0(recorder: Recorder, rig: FakeRig) -> None:
+    # Issue 11 defect 7b: SIGHUP (terminal or ssh session gone) used to kill the process without pump-off.
+    proc = start_controller(*RELAXED)
+    recorder.wait_for("CTRL_STATUS", lambda s: s["State"] == STATE["RUN"], 5.0)
+    recorder.wait_for("PUMP_CMD", lambda s: s["Enable"] == 1, 2.0)
+    proc.send_signal(signal.SIGHUP)
+    _, err = proc.communicate(timeout=10)
+    assert proc.returncode == 0, err
+    assert "(signal)" in err, err
+    recorder.settle()
+    last = recorder.of("PUMP_CMD")[-1].signals
+    assert last["Enable"] == 0 and last["FlowCmd"] == 0 and last["Mode"] == 1
+
+
+def test_lcm_receive_failure_does_not_stop_control(recorder: Recorder, rig: FakeRig, tmp_path: Path) -> None:
+    # Issue 11 defect 7c: a failed LCM receive ended the control process. LCM's log-file provider in read
+    # mode delivers the log's one event, then every receive fails (and every publish): control goes on.
+    log = tmp_path / "one.lcmlog"
+    ev = lcm.EventLog(str(log), "w", overwrite=True)
+    ev.write_event(0, "UNRELATED", b"x")
+    ev.close()
+    proc = subprocess.Popen(
+        [BIN, "--iface", IFACE, "--lcm-url", f"file://{log}?mode=r", *RELAXED, "--duration", "2.5"],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+    _, err = proc.communicate(timeout=30)
+    assert proc.returncode == 0, err
+    assert "(duration reached)" in err, err
+    assert "warning: LCM receive failed; control goes on without LCM" in err, err
+    # Rate-limited: a few lines, not one per period.
+    assert sum("LCM" in line for line in err.splitlines()) < 10, err
+    recorder.settle()
+    assert STATE["RUN"] in {f.signals["State"] for f in recorder.of("CTRL_STATUS")}
+    assert len(recorder.of("SYNC")) >= 100, err
+
+
+def test_lcm_commands_can_be_switched_off(recorder: Recorder, rig: FakeRig) -> None:
+    # Issue 11 defect 7d: remote.lcm_commands = off refuses TANK_CONTROLLER_CMD even on vcan (auto would
+    # accept it here: vcan0 is a virtual interface); the refusal is shown as REMOTE_REFUSED.
+    proc = start_controller(*RELAXED, "--set", "remote.lcm_commands=off")
+    try:
+        recorder.wait_for("CTRL_STATUS", lambda s: s["State"] == STATE["RUN"], 5.0)
+        send_command(controller_command_t.SET_SETPOINT, setpoint_cm=10.0)
+        refused = recorder.wait_for("CTRL_STATUS", lambda s: s["Faults"] & CTRL_FAULT_REMOTE_REFUSED, 2.0)
+        assert abs(refused.signals["H2Setpoint"] - 9.0) < 1e-6
+    finally:
+        err = stop_controller(proc)
+    assert "LCM command SET_SETPOINT refused: remote.lcm_commands = off" in err, err
+    assert "remote commands refused 1" in err, err

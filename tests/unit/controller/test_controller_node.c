@@ -787,12 +787,37 @@ static void test_lcm_failure_does_not_stop_control(void **state)
     assert_false(controller_node_lcm_retry_due(&f->node));
     f->clock_us += CONTROLLER_NODE_LCM_WARN_US;
     controller_node_lcm_failed(&f->node, "reconnect failed");
-    assert_non_null(strstr(f->log + after_first,
-                           "warning: LCM reconnect failed (501 LCM failures since the last "
-                           "warning); control goes on without LCM"));
+    assert_non_null(strstr(f->log + after_first, "warning: LCM reconnect failed (501 LCM failures since the "
+                                                 "last message); control goes on without LCM"));
+    /* Reconnected: said once the rate limit allows, in a later period. */
     controller_node_lcm_restored(&f->node);
-    assert_non_null(strstr(f->log + after_first, "LCM reconnected after 502 failures"));
     assert_false(controller_node_lcm_retry_due(&f->node));
+    lockstep_period(f);
+    assert_null(strstr(f->log + after_first, "LCM reconnected"));
+    f->clock_us += CONTROLLER_NODE_LCM_WARN_US;
+    lockstep_period(f);
+    assert_non_null(strstr(f->log + after_first, "LCM reconnected after 502 failures"));
+    /* A connection that fails again right after each reconnect: no flood, one reconnect per second. */
+    const size_t flapping = f->log_len;
+    int reconnects = 0;
+    for (int i = 0; i < 600; i++) { /* 6 s of wall clock */
+        controller_node_lcm_failed(&f->node, "receive failed");
+        if (controller_node_lcm_retry_due(&f->node)) {
+            reconnects++;
+            controller_node_lcm_restored(&f->node);
+        }
+        lockstep_period(f);
+        f->clock_us += 10000;
+    }
+    assert_in_range(reconnects, 6, 7);
+    size_t lines = 0;
+    for (const char *p = f->log + flapping; (p = strstr(p, " s: warning: LCM ")) != NULL; p++) {
+        lines++;
+    }
+    for (const char *p = f->log + flapping; (p = strstr(p, " s: LCM reconnected")) != NULL; p++) {
+        lines++;
+    }
+    assert_in_range(lines, 1, 2);
 }
 
 static void test_realtime_pacing(void **state)
