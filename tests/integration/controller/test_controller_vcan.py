@@ -526,7 +526,10 @@ def test_lcm_receive_failure_does_not_stop_control(recorder: Recorder, rig: Fake
     _, err = proc.communicate(timeout=30)
     assert proc.returncode == 0, err
     assert "(duration reached)" in err, err
-    assert "warning: LCM receive failed; control goes on without LCM" in err, err
+    # The first LCM failure is reported (a publish or the receive, whichever comes first), the rest counted.
+    assert "control goes on without LCM" in err, err
+    failures = [line for line in err.splitlines() if "LCM failures" in line]
+    assert failures and int(failures[-1].rsplit(" ", 1)[1]) >= 2, err
     # Rate-limited: a few lines, not one per period.
     assert sum("LCM" in line for line in err.splitlines()) < 10, err
     recorder.settle()
