@@ -5,22 +5,19 @@
 #include <string.h>
 
 /* The name of every CTRL_FAULT_* bit (its name in controller_status_t.lcm without FAULT_). */
-#define FAULT_NAME(name)                                                                                     \
-    {                                                                                                        \
-        CTRL_FAULT_##name, #name                                                                             \
-    }
+#define FAULT_NAME(name) {CTRL_FAULT_##name, #name}
 static const struct {
     uint32_t bit;
     const char *name;
 } fault_names[] = {
-    FAULT_NAME(LEVEL1_TIMEOUT), FAULT_NAME(LEVEL2_TIMEOUT),    FAULT_NAME(PUMP_FB_TIMEOUT),
-    FAULT_NAME(E2E_LEVEL1),     FAULT_NAME(E2E_LEVEL2),        FAULT_NAME(E2E_PUMP_FB),
-    FAULT_NAME(HB_PUMP),        FAULT_NAME(HB_LEVEL1),         FAULT_NAME(HB_LEVEL2),
-    FAULT_NAME(PUMP_FEEDBACK),  FAULT_NAME(PUMP_FAULT),        FAULT_NAME(SENSOR1_FAULT),
-    FAULT_NAME(SENSOR2_FAULT),  FAULT_NAME(HIGH_HIGH_PERSIST), FAULT_NAME(ALGORITHM),
-    FAULT_NAME(HIGH_HIGH),      FAULT_NAME(LOW_LOW1),          FAULT_NAME(SETPOINT_REJECTED),
-    FAULT_NAME(NODE_FLAG),      FAULT_NAME(E2E_ERRORS),        FAULT_NAME(LOCKSTEP_TIMEOUT),
-    FAULT_NAME(TX_ERROR),       FAULT_NAME(DUPLICATE_NODE),    FAULT_NAME(REMOTE_REFUSED),
+    FAULT_NAME(LEVEL1_TIMEOUT),    FAULT_NAME(LEVEL2_TIMEOUT),    FAULT_NAME(PUMP_FB_TIMEOUT),
+    FAULT_NAME(E2E_LEVEL1),        FAULT_NAME(E2E_LEVEL2),        FAULT_NAME(E2E_PUMP_FB),
+    FAULT_NAME(HB_PUMP),           FAULT_NAME(HB_LEVEL1),         FAULT_NAME(HB_LEVEL2),
+    FAULT_NAME(PUMP_FEEDBACK),     FAULT_NAME(PUMP_FAULT),        FAULT_NAME(SENSOR1_FAULT),
+    FAULT_NAME(SENSOR2_FAULT),     FAULT_NAME(HIGH_HIGH_PERSIST), FAULT_NAME(ALGORITHM),
+    FAULT_NAME(HIGH_HIGH),         FAULT_NAME(LOW_LOW1),          FAULT_NAME(SETPOINT_REJECTED),
+    FAULT_NAME(NODE_FLAG),         FAULT_NAME(E2E_ERRORS),        FAULT_NAME(LOCKSTEP_TIMEOUT),
+    FAULT_NAME(TX_ERROR),          FAULT_NAME(DUPLICATE_NODE),    FAULT_NAME(REMOTE_REFUSED),
 };
 #undef FAULT_NAME
 
@@ -41,14 +38,15 @@ static bool positive(double x)
 
 supervisor_status_t supervisor_init(supervisor_t *self, const supervisor_config_t *cfg)
 {
+    if (cfg->e2e_error_budget == 0 || !isfinite(cfg->e2e_leak_per_s) || cfg->e2e_leak_per_s < 0.0 ||
+        cfg->duplicate_limit == 0 || cfg->rate_window_us == 0 || !positive(cfg->max_frames_per_period)) {
+        return SUPERVISOR_ERR_CONFIG;
+    }
     if (cfg->level_timeout_us == 0 || cfg->pump_fb_max_periods == 0 || cfg->heartbeat_timeout_us == 0 ||
-        cfg->e2e_error_limit == 0 || cfg->e2e_error_budget == 0 || !isfinite(cfg->e2e_leak_per_s) ||
-        cfg->e2e_leak_per_s < 0.0 || cfg->duplicate_limit == 0 || cfg->rate_window_us == 0 ||
-        !positive(cfg->max_frames_per_period) || !positive(cfg->high_high_cm) ||
-        !isfinite(cfg->hh_hysteresis_cm) || cfg->hh_hysteresis_cm < 0.0 ||
-        cfg->hh_hysteresis_cm >= cfg->high_high_cm || !isfinite(cfg->low_low1_cm) || cfg->low_low1_cm < 0.0 ||
-        !positive(cfg->fb_tolerance_cm3s) || !isfinite(cfg->pump_lag_s) || cfg->pump_lag_s < 0.0 ||
-        !positive(cfg->period_s)) {
+        cfg->e2e_error_limit == 0 || !positive(cfg->high_high_cm) || !isfinite(cfg->hh_hysteresis_cm) ||
+        cfg->hh_hysteresis_cm < 0.0 || cfg->hh_hysteresis_cm >= cfg->high_high_cm ||
+        !isfinite(cfg->low_low1_cm) || cfg->low_low1_cm < 0.0 || !positive(cfg->fb_tolerance_cm3s) ||
+        !isfinite(cfg->pump_lag_s) || cfg->pump_lag_s < 0.0 || !positive(cfg->period_s)) {
         return SUPERVISOR_ERR_CONFIG;
     }
     memset(self, 0, sizeof *self);

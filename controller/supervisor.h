@@ -144,6 +144,14 @@ typedef struct {
     uint32_t pump_fb_max_periods;  /* >= 1 */
     uint64_t heartbeat_timeout_us; /* > 0 */
     uint32_t e2e_error_limit;      /* >= 1: E2E errors in a row on one stream that trip (a burst) */
+    double high_high_cm;           /* > 0 */
+    double hh_hysteresis_cm;       /* >= 0, < high_high_cm */
+    uint64_t hh_trip_us;           /* interlock duration that trips; 0 = at once */
+    double low_low1_cm;            /* >= 0 */
+    double fb_tolerance_cm3s;      /* > 0 */
+    uint64_t fb_time_us;           /* disagreement duration that trips */
+    double pump_lag_s;             /* >= 0; 0 = compare with the command itself */
+    double period_s;               /* > 0, step period for the lag filter */
     /* Leaky bucket per stream: every E2E error adds 1, the bucket drains e2e_leak_per_s per second of
      * controller time, and a level of e2e_error_budget trips, so a sustained error rate above the leak
      * trips within budget / (rate - leak) however the errors interleave with good frames. */
@@ -158,14 +166,6 @@ typedef struct {
      * of rate_window_us of controller time, is a second sender even if every counter is right. */
     uint64_t rate_window_us;      /* > 0 */
     double max_frames_per_period; /* > 0, finite */
-    double high_high_cm;          /* > 0 */
-    double hh_hysteresis_cm;      /* >= 0, < high_high_cm */
-    uint64_t hh_trip_us;          /* interlock duration that trips; 0 = at once */
-    double low_low1_cm;           /* >= 0 */
-    double fb_tolerance_cm3s;     /* > 0 */
-    uint64_t fb_time_us;          /* disagreement duration that trips */
-    double pump_lag_s;            /* >= 0; 0 = compare with the command itself */
-    double period_s;              /* > 0, step period for the lag filter */
 } supervisor_config_t;
 
 typedef enum {
