@@ -79,8 +79,8 @@ typedef struct {
     bool consistency;
     double consistency_time_s; /* > 0 */
     bool residual;
-    double residual_tau_s;  /* > 0 */
-    double residual_time_s; /* >= 0 */
+    double residual_tau_s;            /* > 0 */
+    double residual_time_s;           /* >= 0 */
     double coupling_disturbance_cm3s; /* >= 0: allowance of the coupling residual */
 } level_monitor_config_t;
 

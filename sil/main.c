@@ -715,6 +715,9 @@ static int sil_start(sil_app_t *app, const sil_args_t *a, const controller_confi
         .clock = {.now_us = sil_clock_now_us, .user = app},
         .events = cev,
         .iface = "sil0",
+        /* The in-memory bus is a virtual one: simulated time is what SIL is, and remote commands (the runner's
+         * timed setpoints and resets) follow remote.* = auto as on vcan. */
+        .virtual_bus = true,
     };
     if (controller_node_init(app->node, &ncfg, &err) != CONTROLLER_NODE_OK) {
         sil_report("controller", &err);
