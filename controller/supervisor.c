@@ -439,7 +439,11 @@ void supervisor_step(supervisor_t *self, uint64_t now_us, supervisor_output_t *o
     case SUPERVISOR_RUN:
         if (trips != 0) {
             self->state = SUPERVISOR_SAFE;
-            self->safe_cause = trips & (~trips + 1u); /* lowest set bit */
+            /* A forced trip (STALL, OUTPUT_INVALID, a plausibility verdict...) is a diagnosis; the timeouts
+             * that often appear with it (frames queued during a stall) are its symptoms. */
+            const uint32_t forced = trips & self->forced;
+            const uint32_t pick = forced != 0 ? forced : trips;
+            self->safe_cause = pick & (~pick + 1u); /* lowest set bit */
             self->stats.safe_entries++;
             out->entered_safe = true;
             self->emcy.pending = true;

@@ -10,7 +10,8 @@
  * LEVEL2 within heartbeat_timeout and OPERATIONAL, a valid (E2E OK/INITIAL, usable status) frame of
  * LEVEL1, LEVEL2 and PUMP_FB within their timeouts, no sensor or pump fault, pump feedback agreeing with
  * the lagged command. In RUN, any trip condition sends the supervisor to SAFE and its bit becomes
- * safe_cause (the lowest bit if several appear in the same period). SAFE is left only by an explicit
+ * safe_cause (if several appear in the same period: the lowest of those forced by supervisor_trip, else the
+ * lowest). SAFE is left only by an explicit
  * reset, refused while any trip condition is still present; it leads to WAIT_FOR_NODES, which returns to
  * RUN at the next step if everything is healthy.
  *

@@ -623,6 +623,22 @@ static void test_lowest_bit_is_the_cause(void **state)
     assert_int_equal(r->out.fault_bits, CTRL_FAULT_PUMP_FAULT | CTRL_FAULT_SENSOR2_FAULT);
 }
 
+/* A stall leaves the level frames stale: the timeouts appear in the same period as the STALL the node forces,
+ * and the diagnosis, not its symptom, must be the cause (the lowest bit would be LEVEL1_TIMEOUT). */
+static void test_forced_trip_is_the_cause_before_its_symptoms(void **state)
+{
+    rig_t *r = *state;
+    to_run(r);
+    r->send_level1 = r->send_level2 = false;
+    r->now_us += 10u * 1000000u;
+    supervisor_trip(&r->sup, CTRL_FAULT_STALL);
+    period(r, 0.0);
+    assert_int_equal(r->out.state, SUPERVISOR_SAFE);
+    assert_true((r->out.fault_bits & CTRL_FAULT_LEVEL1_TIMEOUT) != 0);
+    assert_int_equal(r->out.safe_cause, CTRL_FAULT_STALL);
+    assert_int_equal(r->out.emcy.info, CTRL_FAULT_STALL);
+}
+
 static void test_names(void **state)
 {
     (void)state;
@@ -664,6 +680,7 @@ int main(void)
         cmocka_unit_test_setup(test_reset_refused_while_cause_persists_then_accepted, setup),
         cmocka_unit_test_setup(test_forced_trip_is_cleared_by_reset, setup),
         cmocka_unit_test_setup(test_lowest_bit_is_the_cause, setup),
+        cmocka_unit_test_setup(test_forced_trip_is_the_cause_before_its_symptoms, setup),
         cmocka_unit_test(test_names),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
