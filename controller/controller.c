@@ -880,6 +880,9 @@ controller_status_t controller_step(controller_t *self, uint64_t now_us)
     const uint8_t counter = (uint8_t)(self->cycle & 0xFFu);
     self->have_sync = true;
     self->sync_sent = counter;
+    /* Only a PUMP_FB received after this SYNC answers it: an old echo matches the 8-bit counter again 256
+     * periods later. */
+    self->have_echo = false;
     sent(self, self->bus.send_sync(self->bus.user, counter), &result);
 
     controller_telemetry_t *t = &self->telemetry;

@@ -644,6 +644,21 @@ static void test_lockstep_done_and_shutdown(void **state)
     assert_true(f->bus.safe_mode);
 }
 
+/* The SYNC counter has 8 bits: with the plant gone, the last echo (counter 0) matches the counter again 256
+ * periods later, which must not count as an answer to a SYNC sent after it. */
+static void test_stale_echo_does_not_complete_a_period_after_the_counter_wraps(void **state)
+{
+    fixture_t *f = *state;
+    assert_int_equal(controller_step(&f->ctrl, 0), CONTROLLER_OK);
+    controller_on_pump_fb(&f->ctrl, 0.0, 0, 0, 0, E2E_OK, 0);
+    assert_true(controller_lockstep_done(&f->ctrl));
+    for (uint64_t k = 1; k <= 256; k++) {
+        controller_note_lockstep_timeout(&f->ctrl);
+        assert_int_equal(controller_step(&f->ctrl, k * 10000u), CONTROLLER_OK);
+        assert_false(controller_lockstep_done(&f->ctrl));
+    }
+}
+
 static void test_tx_errors_are_counted_and_shown(void **state)
 {
     fixture_t *f = *state;
@@ -743,6 +758,8 @@ int main(void)
         cmocka_unit_test_setup_teardown(test_dead_pump_goes_safe, setup, teardown),
         cmocka_unit_test_setup_teardown(test_events_drive_setpoint_and_algorithm, setup, teardown),
         cmocka_unit_test_setup_teardown(test_lockstep_done_and_shutdown, setup, teardown),
+        cmocka_unit_test_setup_teardown(test_stale_echo_does_not_complete_a_period_after_the_counter_wraps,
+                                        setup, teardown),
         cmocka_unit_test_setup_teardown(test_tx_errors_are_counted_and_shown, setup, teardown),
         cmocka_unit_test(test_config_cross_checks),
     };
