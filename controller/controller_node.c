@@ -29,12 +29,22 @@ _Static_assert((int)CONTROLLER_TIME_REALTIME == (int)TANK_TIMEBASE_REALTIME &&
     }
 
 static const rig_rx_stream_config_t controller_node_streams[CONTROLLER_NODE_RX_STREAMS] = {
-    CYCLIC(TANK_RIG_LEVEL1_FRAME_ID),           CYCLIC(TANK_RIG_LEVEL2_FRAME_ID),
-    CYCLIC(TANK_RIG_PUMP_FB_FRAME_ID),          ON_DEMAND(TANK_RIG_SETPOINT_CMD_FRAME_ID),
-    ON_DEMAND(TANK_RIG_CTRL_CMD_FRAME_ID),      ON_DEMAND(TANK_RIG_EMCY_PUMP_FRAME_ID),
-    ON_DEMAND(TANK_RIG_EMCY_LEVEL1_FRAME_ID),   ON_DEMAND(TANK_RIG_EMCY_LEVEL2_FRAME_ID),
-    ON_DEMAND(TANK_RIG_EMCY_HMI_FRAME_ID),      {.id = TANK_RIG_HEARTBEAT_PUMP_FRAME_ID},
-    {.id = TANK_RIG_HEARTBEAT_LEVEL1_FRAME_ID}, {.id = TANK_RIG_HEARTBEAT_LEVEL2_FRAME_ID},
+    CYCLIC(TANK_RIG_LEVEL1_FRAME_ID),
+    CYCLIC(TANK_RIG_LEVEL2_FRAME_ID),
+    CYCLIC(TANK_RIG_PUMP_FB_FRAME_ID),
+    ON_DEMAND(TANK_RIG_SETPOINT_CMD_FRAME_ID),
+    ON_DEMAND(TANK_RIG_CTRL_CMD_FRAME_ID),
+    ON_DEMAND(TANK_RIG_EMCY_PUMP_FRAME_ID),
+    ON_DEMAND(TANK_RIG_EMCY_LEVEL1_FRAME_ID),
+    ON_DEMAND(TANK_RIG_EMCY_LEVEL2_FRAME_ID),
+    ON_DEMAND(TANK_RIG_EMCY_HMI_FRAME_ID),
+    {.id = TANK_RIG_HEARTBEAT_PUMP_FRAME_ID},
+    {.id = TANK_RIG_HEARTBEAT_LEVEL1_FRAME_ID},
+    {.id = TANK_RIG_HEARTBEAT_LEVEL2_FRAME_ID},
+    /* The independent high-high switches: the loop does not run without them (HH_SWITCH). */
+    CYCLIC(TANK_RIG_LEVEL_SWITCH_FRAME_ID),
+    ON_DEMAND(TANK_RIG_EMCY_SWITCH_FRAME_ID),
+    {.id = TANK_RIG_HEARTBEAT_SWITCH_FRAME_ID},
 };
 
 static void controller_node_log(controller_node_t *self, const char *fmt, ...)
@@ -211,6 +221,8 @@ static supervisor_stream_t controller_node_stream_of(canid_t id, bool *supervise
         return SUPERVISOR_STREAM_LEVEL2;
     case TANK_RIG_PUMP_FB_FRAME_ID:
         return SUPERVISOR_STREAM_PUMP_FB;
+    case TANK_RIG_LEVEL_SWITCH_FRAME_ID:
+        return SUPERVISOR_STREAM_SWITCH;
     default:
         *supervised = false;
         return SUPERVISOR_STREAM_COUNT;
@@ -259,6 +271,8 @@ void controller_node_on_frame(controller_node_t *self, const struct can_frame *f
             node = SUPERVISOR_NODE_LEVEL1;
         } else if (msg.node == RIG_NODE_LEVEL2) {
             node = SUPERVISOR_NODE_LEVEL2;
+        } else if (msg.node == RIG_NODE_SWITCH) {
+            node = SUPERVISOR_NODE_SWITCH;
         }
         if (node != SUPERVISOR_NODE_COUNT) {
             controller_on_heartbeat(&self->ctrl, node, (uint8_t)msg.heartbeat.state, msg.heartbeat.fault,
@@ -290,6 +304,11 @@ void controller_node_on_frame(controller_node_t *self, const struct can_frame *f
                                 rig_node_name(msg.node), (unsigned)msg.emcy.code, (int)msg.emcy.severity,
                                 (unsigned)msg.emcy.info);
         }
+        break;
+    case RIG_MSG_LEVEL_SWITCH:
+        (void)supervisor_on_level_switch(&self->ctrl.sup, (uint8_t)msg.level_switch.tank[0],
+                                         (uint8_t)msg.level_switch.tank[1], msg.level_switch.not_ready,
+                                         verdict, self->now_us);
         break;
     case RIG_MSG_NONE:
     case RIG_MSG_SYNC:
@@ -553,7 +572,7 @@ void controller_node_shutdown(controller_node_t *self, const char *reason)
                         (unsigned long long)s->setpoints_accepted, (unsigned long long)s->setpoints_rejected,
                         (unsigned long long)s->tx_errors, (unsigned long long)s->lockstep_timeouts);
     static const canid_t supervised[] = {TANK_RIG_LEVEL1_FRAME_ID, TANK_RIG_LEVEL2_FRAME_ID,
-                                         TANK_RIG_PUMP_FB_FRAME_ID};
+                                         TANK_RIG_PUMP_FB_FRAME_ID, TANK_RIG_LEVEL_SWITCH_FRAME_ID};
     for (size_t i = 0; i < sizeof supervised / sizeof supervised[0]; i++) {
         const rig_stream_stats_t *st = rig_rx_stats(&self->rx, supervised[i]);
         if (st != NULL) {

@@ -57,7 +57,7 @@
  * sequence, controller time (docs/protocol.md): each `tank-bus send-*` is a new sender starting at 0. */
 #define CONTROLLER_NODE_EVENT_GAP_US 500000u
 /* Number of receive streams (controller_node_rx_ids). */
-#define CONTROLLER_NODE_RX_STREAMS 12u
+#define CONTROLLER_NODE_RX_STREAMS 15u
 /* Longest log line handed to controller_node_telemetry_t.log, including the NUL. */
 #define CONTROLLER_NODE_LOG_MAX 640u
 

@@ -5,19 +5,22 @@
 #include <string.h>
 
 /* The name of every CTRL_FAULT_* bit (its name in controller_status_t.lcm without FAULT_). */
-#define FAULT_NAME(name) {CTRL_FAULT_##name, #name}
+#define FAULT_NAME(name)                                                                                     \
+    {                                                                                                        \
+        CTRL_FAULT_##name, #name                                                                             \
+    }
 static const struct {
     uint32_t bit;
     const char *name;
 } fault_names[] = {
-    FAULT_NAME(LEVEL1_TIMEOUT),    FAULT_NAME(LEVEL2_TIMEOUT),    FAULT_NAME(PUMP_FB_TIMEOUT),
-    FAULT_NAME(E2E_LEVEL1),        FAULT_NAME(E2E_LEVEL2),        FAULT_NAME(E2E_PUMP_FB),
-    FAULT_NAME(HB_PUMP),           FAULT_NAME(HB_LEVEL1),         FAULT_NAME(HB_LEVEL2),
-    FAULT_NAME(PUMP_FEEDBACK),     FAULT_NAME(PUMP_FAULT),        FAULT_NAME(SENSOR1_FAULT),
-    FAULT_NAME(SENSOR2_FAULT),     FAULT_NAME(HIGH_HIGH_PERSIST), FAULT_NAME(ALGORITHM),
-    FAULT_NAME(HIGH_HIGH),         FAULT_NAME(LOW_LOW1),          FAULT_NAME(SETPOINT_REJECTED),
-    FAULT_NAME(NODE_FLAG),         FAULT_NAME(E2E_ERRORS),        FAULT_NAME(LOCKSTEP_TIMEOUT),
-    FAULT_NAME(TX_ERROR),
+    FAULT_NAME(LEVEL1_TIMEOUT), FAULT_NAME(LEVEL2_TIMEOUT),    FAULT_NAME(PUMP_FB_TIMEOUT),
+    FAULT_NAME(E2E_LEVEL1),     FAULT_NAME(E2E_LEVEL2),        FAULT_NAME(E2E_PUMP_FB),
+    FAULT_NAME(HB_PUMP),        FAULT_NAME(HB_LEVEL1),         FAULT_NAME(HB_LEVEL2),
+    FAULT_NAME(PUMP_FEEDBACK),  FAULT_NAME(PUMP_FAULT),        FAULT_NAME(SENSOR1_FAULT),
+    FAULT_NAME(SENSOR2_FAULT),  FAULT_NAME(HIGH_HIGH_PERSIST), FAULT_NAME(ALGORITHM),
+    FAULT_NAME(HIGH_HIGH),      FAULT_NAME(LOW_LOW1),          FAULT_NAME(SETPOINT_REJECTED),
+    FAULT_NAME(NODE_FLAG),      FAULT_NAME(E2E_ERRORS),        FAULT_NAME(LOCKSTEP_TIMEOUT),
+    FAULT_NAME(TX_ERROR),       FAULT_NAME(HH_SWITCH),
 };
 #undef FAULT_NAME
 
@@ -118,6 +121,27 @@ bool supervisor_on_level(supervisor_t *self, int tank, double level_cm, uint8_t 
     return true;
 }
 
+bool supervisor_on_level_switch(supervisor_t *self, uint8_t tank1, uint8_t tank2, bool not_ready,
+                                e2e_verdict_t verdict, uint64_t now_us)
+{
+    if (!stream_verdict(self, SUPERVISOR_STREAM_SWITCH, verdict) || not_ready) {
+        return false;
+    }
+    self->switch_state[0] = tank1;
+    self->switch_state[1] = tank2;
+    self->streams[SUPERVISOR_STREAM_SWITCH].have_valid = true;
+    self->streams[SUPERVISOR_STREAM_SWITCH].last_valid_us = now_us;
+    return true;
+}
+
+/* A switch that is not HEALTHY (tripped, in fault, or a state the decoder would have refused). */
+static bool switch_not_healthy(const supervisor_t *self)
+{
+    return self->streams[SUPERVISOR_STREAM_SWITCH].have_valid &&
+           (self->switch_state[0] != SUPERVISOR_SWITCH_HEALTHY ||
+            self->switch_state[1] != SUPERVISOR_SWITCH_HEALTHY);
+}
+
 bool supervisor_on_pump_fb(supervisor_t *self, double flow_cm3s, uint8_t state, uint8_t faults,
                            e2e_verdict_t verdict, uint64_t now_us)
 {
@@ -176,11 +200,12 @@ uint32_t supervisor_conditions(const supervisor_t *self, uint64_t now_us)
 {
     const supervisor_config_t *c = &self->cfg;
     static const uint32_t timeout_bits[SUPERVISOR_STREAM_COUNT] = {
-        CTRL_FAULT_LEVEL1_TIMEOUT, CTRL_FAULT_LEVEL2_TIMEOUT, CTRL_FAULT_PUMP_FB_TIMEOUT};
+        CTRL_FAULT_LEVEL1_TIMEOUT, CTRL_FAULT_LEVEL2_TIMEOUT, CTRL_FAULT_PUMP_FB_TIMEOUT,
+        CTRL_FAULT_HH_SWITCH};
     static const uint32_t e2e_bits[SUPERVISOR_STREAM_COUNT] = {CTRL_FAULT_E2E_LEVEL1, CTRL_FAULT_E2E_LEVEL2,
-                                                               CTRL_FAULT_E2E_PUMP_FB};
+                                                               CTRL_FAULT_E2E_PUMP_FB, CTRL_FAULT_HH_SWITCH};
     static const uint32_t hb_bits[SUPERVISOR_NODE_COUNT] = {CTRL_FAULT_HB_PUMP, CTRL_FAULT_HB_LEVEL1,
-                                                            CTRL_FAULT_HB_LEVEL2};
+                                                            CTRL_FAULT_HB_LEVEL2, CTRL_FAULT_HH_SWITCH};
     uint32_t bits = self->forced;
     for (int i = 0; i < SUPERVISOR_STREAM_COUNT; i++) {
         const supervisor_stream_state_t *s = &self->streams[i];
@@ -208,6 +233,9 @@ uint32_t supervisor_conditions(const supervisor_t *self, uint64_t now_us)
     }
     if ((self->level_flags[1] & SUPERVISOR_LEVEL_SENSOR_FAULT) != 0) {
         bits |= CTRL_FAULT_SENSOR2_FAULT;
+    }
+    if (switch_not_healthy(self)) {
+        bits |= CTRL_FAULT_HH_SWITCH;
     }
     if (self->streams[SUPERVISOR_STREAM_PUMP_FB].have_valid &&
         (self->pump_faults != 0 || self->pump_state == SUPERVISOR_PUMP_STATE_FAULT)) {
@@ -249,8 +277,28 @@ static void update_interlock(supervisor_t *self, uint64_t now_us)
     }
 }
 
-static uint16_t emcy_code(uint32_t cause)
+/* HH_SWITCH: a tripped switch is a high-high level, a switch fault a sensor fault, a silent node a
+ * heartbeat timeout, anything else (stale or corrupted LEVEL_SWITCH frames) an E2E failure. */
+static uint16_t switch_emcy_code(const supervisor_t *self, uint64_t now_us)
 {
+    if (switch_not_healthy(self)) {
+        const bool tripped = self->switch_state[0] == SUPERVISOR_SWITCH_TRIPPED ||
+                             self->switch_state[1] == SUPERVISOR_SWITCH_TRIPPED;
+        return tripped ? SUPERVISOR_EMCY_LEVEL_HIGH_HIGH : SUPERVISOR_EMCY_SENSOR;
+    }
+    const supervisor_node_state_t *n = &self->nodes[SUPERVISOR_NODE_SWITCH];
+    if (expired(n->seen, n->last_us, self->cfg.heartbeat_timeout_us, now_us) ||
+        n->nmt_state != SUPERVISOR_NMT_OPERATIONAL) {
+        return SUPERVISOR_EMCY_HEARTBEAT_TIMEOUT;
+    }
+    return SUPERVISOR_EMCY_E2E_FAILURE;
+}
+
+static uint16_t emcy_code(const supervisor_t *self, uint32_t cause, uint64_t now_us)
+{
+    if ((cause & CTRL_FAULT_HH_SWITCH) != 0) {
+        return switch_emcy_code(self, now_us);
+    }
     if ((cause & (CTRL_FAULT_HB_PUMP | CTRL_FAULT_HB_LEVEL1 | CTRL_FAULT_HB_LEVEL2)) != 0) {
         return SUPERVISOR_EMCY_HEARTBEAT_TIMEOUT;
     }
@@ -302,7 +350,7 @@ void supervisor_step(supervisor_t *self, uint64_t now_us, supervisor_output_t *o
             self->stats.safe_entries++;
             out->entered_safe = true;
             self->emcy.pending = true;
-            self->emcy.code = emcy_code(self->safe_cause);
+            self->emcy.code = emcy_code(self, self->safe_cause, now_us);
             self->emcy.severity = SUPERVISOR_EMCY_SEVERITY_CRITICAL;
             self->emcy.info = self->safe_cause;
         }

@@ -6,10 +6,12 @@
  *                              ^                                                          |
  *                              +----------- supervisor_request_reset(), accepted ---------+
  *
- * WAIT_FOR_NODES -> RUN needs every trip condition clear, which means: heartbeats of PUMP, LEVEL1 and
- * LEVEL2 within heartbeat_timeout and OPERATIONAL, a valid (E2E OK/INITIAL, usable status) frame of
- * LEVEL1, LEVEL2 and PUMP_FB within their timeouts, no sensor or pump fault, pump feedback agreeing with
- * the lagged command. In RUN, any trip condition sends the supervisor to SAFE and its bit becomes
+ * WAIT_FOR_NODES -> RUN needs every trip condition clear, which means: heartbeats of PUMP, LEVEL1,
+ * LEVEL2 and SWITCH within heartbeat_timeout and OPERATIONAL, a valid (E2E OK/INITIAL, usable status) frame
+ * of LEVEL1, LEVEL2, LEVEL_SWITCH and PUMP_FB within their timeouts, both high-high switches HEALTHY, no
+ * sensor or pump fault, pump feedback agreeing with the lagged command. The loop does not run without its
+ * independent overfill protection: a switch that is tripped, in fault, silent or not OPERATIONAL is the
+ * trip HH_SWITCH. In RUN, any trip condition sends the supervisor to SAFE and its bit becomes
  * safe_cause (the lowest bit if several appear in the same period). SAFE is left only by an explicit
  * reset, refused while any trip condition is still present; it leads to WAIT_FOR_NODES, which returns to
  * RUN at the next step if everything is healthy.
@@ -89,12 +91,16 @@ typedef enum {
 #define CTRL_FAULT_LOCKSTEP_TIMEOUT CTRL_FAULT_BIT_(LOCKSTEP_TIMEOUT)
 /* a frame could not be sent this period */
 #define CTRL_FAULT_TX_ERROR CTRL_FAULT_BIT_(TX_ERROR)
+/* trip: a high-high switch TRIPPED or FAULT, no valid LEVEL_SWITCH frame within level_timeout (or
+ * e2e_error_limit E2E errors in a row on it), or the SWITCH heartbeat missing/late or not OPERATIONAL */
+#define CTRL_FAULT_HH_SWITCH CTRL_FAULT_BIT_(HH_SWITCH)
 #define CTRL_FAULT_TRIP_MASK CTRL_FAULT_BIT_(TRIP_MASK)
 
 typedef enum {
     SUPERVISOR_STREAM_LEVEL1 = 0,
     SUPERVISOR_STREAM_LEVEL2 = 1,
     SUPERVISOR_STREAM_PUMP_FB = 2,
+    SUPERVISOR_STREAM_SWITCH = 3, /* LEVEL_SWITCH, supervised with level_timeout */
     SUPERVISOR_STREAM_COUNT
 } supervisor_stream_t;
 
@@ -102,6 +108,7 @@ typedef enum {
     SUPERVISOR_NODE_PUMP = 0,
     SUPERVISOR_NODE_LEVEL1 = 1,
     SUPERVISOR_NODE_LEVEL2 = 2,
+    SUPERVISOR_NODE_SWITCH = 3, /* the high-high level switch node */
     SUPERVISOR_NODE_COUNT
 } supervisor_node_t;
 
@@ -117,6 +124,11 @@ typedef enum {
 #define SUPERVISOR_PUMP_FAULT_OVER_TEMP RIG_PUMP_FAULT_OVER_TEMP
 #define SUPERVISOR_PUMP_FAULT_DRY_RUN RIG_PUMP_FAULT_DRY_RUN
 #define SUPERVISOR_PUMP_STATE_FAULT TANK_RIG_PUMP_FB_STATE_FAULT_CHOICE
+
+/* LEVEL_SWITCH.Tank1/Tank2 states (the DBC's SwitchState table). */
+#define SUPERVISOR_SWITCH_HEALTHY RIG_SWITCH_HEALTHY
+#define SUPERVISOR_SWITCH_TRIPPED RIG_SWITCH_TRIPPED
+#define SUPERVISOR_SWITCH_FAULT RIG_SWITCH_FAULT
 
 /* CANopen NMT state OPERATIONAL (the DBC's NmtState table, HEARTBEAT State signal). */
 #define SUPERVISOR_NMT_OPERATIONAL TANK_RIG_HEARTBEAT_PUMP_STATE_OPERATIONAL_CHOICE
@@ -211,6 +223,7 @@ typedef struct {
     supervisor_node_state_t nodes[SUPERVISOR_NODE_COUNT];
     double level_cm[2];
     uint8_t level_flags[2];
+    uint8_t switch_state[2]; /* last valid LEVEL_SWITCH.Tank1/Tank2 (SUPERVISOR_SWITCH_*) */
     double pump_fb_cm3s;
     uint8_t pump_state;
     uint8_t pump_faults;
@@ -239,6 +252,12 @@ void supervisor_on_heartbeat(supervisor_t *self, supervisor_node_t node, uint8_t
  * Returns true when level_cm was taken as the new valid level. */
 bool supervisor_on_level(supervisor_t *self, int tank, double level_cm, uint8_t flags, e2e_verdict_t verdict,
                          uint64_t now_us);
+
+/* A LEVEL_SWITCH frame: the states of the tank-1 and tank-2 switches (SUPERVISOR_SWITCH_*), its NotReady
+ * bit and the receiver's verdict. Same verdict rules as levels: INITIAL and OK without NotReady refresh
+ * the stream and update the states. Returns true when the states were taken. */
+bool supervisor_on_level_switch(supervisor_t *self, uint8_t tank1, uint8_t tank2, bool not_ready,
+                                e2e_verdict_t verdict, uint64_t now_us);
 
 /* A PUMP_FB frame (state 0 stopped, 1 running, 2 fault; faults SUPERVISOR_PUMP_FAULT_*). Same verdict
  * rules as levels. Returns true when it was taken. */

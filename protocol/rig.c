@@ -45,6 +45,8 @@ const char *rig_node_name(rig_node_t node)
         return "LEVEL2";
     case RIG_NODE_HMI:
         return "HMI";
+    case RIG_NODE_SWITCH:
+        return "SWITCH";
     case RIG_NODE_NONE:
         break;
     }
@@ -204,11 +206,13 @@ DEFINE_EMCY_CODEC(emcy_pump, EMCY_PUMP)
 DEFINE_EMCY_CODEC(emcy_level1, EMCY_LEVEL1)
 DEFINE_EMCY_CODEC(emcy_level2, EMCY_LEVEL2)
 DEFINE_EMCY_CODEC(emcy_hmi, EMCY_HMI)
+DEFINE_EMCY_CODEC(emcy_switch, EMCY_SWITCH)
 DEFINE_HEARTBEAT_CODEC(heartbeat_controller, HEARTBEAT_CONTROLLER)
 DEFINE_HEARTBEAT_CODEC(heartbeat_pump, HEARTBEAT_PUMP)
 DEFINE_HEARTBEAT_CODEC(heartbeat_level1, HEARTBEAT_LEVEL1)
 DEFINE_HEARTBEAT_CODEC(heartbeat_level2, HEARTBEAT_LEVEL2)
 DEFINE_HEARTBEAT_CODEC(heartbeat_hmi, HEARTBEAT_HMI)
+DEFINE_HEARTBEAT_CODEC(heartbeat_switch, HEARTBEAT_SWITCH)
 DEFINE_LEVEL_CODEC(level1, LEVEL1)
 DEFINE_LEVEL_CODEC(level2, LEVEL2)
 
@@ -227,6 +231,33 @@ static rig_status_t unpack_sync(const uint8_t *data, rig_msg_t *out)
         return RIG_ERR_DLC;
     }
     out->sync.counter = s.counter;
+    return RIG_OK;
+}
+
+static rig_status_t pack_level_switch(const rig_msg_t *msg, uint8_t *data, tank_error_t *err)
+{
+    struct tank_rig_level_switch_t s;
+    memset(&s, 0, sizeof s);
+    ENC_INT(level_switch, tank1, TANK_RIG_LEVEL_SWITCH_TANK1_NAME, s.tank1, msg->level_switch.tank[0],
+            uint8_t);
+    ENC_INT(level_switch, tank2, TANK_RIG_LEVEL_SWITCH_TANK2_NAME, s.tank2, msg->level_switch.tank[1],
+            uint8_t);
+    s.not_ready = msg->level_switch.not_ready ? 1u : 0u;
+    return PACK(level_switch, LEVEL_SWITCH, data, &s);
+}
+
+static rig_status_t unpack_level_switch(const uint8_t *data, rig_msg_t *out)
+{
+    struct tank_rig_level_switch_t s;
+    if (tank_rig_level_switch_unpack(&s, data, TANK_RIG_LEVEL_SWITCH_LENGTH) != 0) {
+        return RIG_ERR_DLC;
+    }
+    DEC_CHECK(tank_rig_level_switch_counter_is_in_range(s.counter), TANK_RIG_LEVEL_SWITCH_COUNTER_NAME);
+    DEC_CHECK(tank_rig_level_switch_tank1_is_in_range(s.tank1), TANK_RIG_LEVEL_SWITCH_TANK1_NAME);
+    DEC_CHECK(tank_rig_level_switch_tank2_is_in_range(s.tank2), TANK_RIG_LEVEL_SWITCH_TANK2_NAME);
+    out->level_switch.tank[0] = (rig_switch_state_t)s.tank1;
+    out->level_switch.tank[1] = (rig_switch_state_t)s.tank2;
+    out->level_switch.not_ready = s.not_ready != 0u;
     return RIG_OK;
 }
 
@@ -392,6 +423,9 @@ static const frame_row_t FRAMES[RIG_NUM_FRAMES] = {
     FRAME(EMCY_LEVEL1, emcy_level1, RIG_MSG_EMCY, RIG_NODE_LEVEL1, true, 0u),
     FRAME(EMCY_LEVEL2, emcy_level2, RIG_MSG_EMCY, RIG_NODE_LEVEL2, true, 0u),
     FRAME(EMCY_HMI, emcy_hmi, RIG_MSG_EMCY, RIG_NODE_HMI, true, 0u),
+    FRAME(EMCY_SWITCH, emcy_switch, RIG_MSG_EMCY, RIG_NODE_SWITCH, true, 0u),
+    FRAME(LEVEL_SWITCH, level_switch, RIG_MSG_LEVEL_SWITCH, RIG_NODE_SWITCH, true,
+          TANK_RIG_LEVEL_SWITCH_CYCLE_TIME_MS),
     FRAME(PUMP_CMD, pump_cmd, RIG_MSG_PUMP_CMD, RIG_NODE_CONTROLLER, true, TANK_RIG_PUMP_CMD_CYCLE_TIME_MS),
     FRAME(LEVEL1, level1, RIG_MSG_LEVEL, RIG_NODE_LEVEL1, true, TANK_RIG_LEVEL1_CYCLE_TIME_MS),
     FRAME(LEVEL2, level2, RIG_MSG_LEVEL, RIG_NODE_LEVEL2, true, TANK_RIG_LEVEL2_CYCLE_TIME_MS),
@@ -410,6 +444,8 @@ static const frame_row_t FRAMES[RIG_NUM_FRAMES] = {
           TANK_RIG_HEARTBEAT_LEVEL2_CYCLE_TIME_MS),
     FRAME(HEARTBEAT_HMI, heartbeat_hmi, RIG_MSG_HEARTBEAT, RIG_NODE_HMI, false,
           TANK_RIG_HEARTBEAT_HMI_CYCLE_TIME_MS),
+    FRAME(HEARTBEAT_SWITCH, heartbeat_switch, RIG_MSG_HEARTBEAT, RIG_NODE_SWITCH, false,
+          TANK_RIG_HEARTBEAT_SWITCH_CYCLE_TIME_MS),
 };
 
 size_t rig_frame_count(void)

@@ -31,9 +31,9 @@
 #define RIG_SETPOINT_MAX_CM 30.0     /* SETPOINT_CMD.H2Setpoint, CTRL_STATUS.H2Setpoint: 0..30 cm, 0.01 */
 #define RIG_EMCY_INFO_MAX 0xFFFFFFu  /* EMCY_x.Info is 24 bits */
 
-/* Number of frames in the DBC (SYNC, 5 EMCY, PUMP_CMD, 2 LEVEL, PUMP_FB, SETPOINT_CMD, CTRL_CMD,
- * CTRL_STATUS, 5 HB). */
-#define RIG_NUM_FRAMES 18u
+/* Number of frames in the DBC (SYNC, 6 EMCY, LEVEL_SWITCH, PUMP_CMD, 2 LEVEL, PUMP_FB, SETPOINT_CMD,
+ * CTRL_CMD, CTRL_STATUS, 6 HB). */
+#define RIG_NUM_FRAMES 21u
 
 typedef enum {
     RIG_OK = 0,
@@ -56,7 +56,9 @@ typedef enum {
     RIG_NODE_PUMP = TANK_RIG_EMCY_CONTROLLER_NODE_PUMP_CHOICE,
     RIG_NODE_LEVEL1 = TANK_RIG_EMCY_CONTROLLER_NODE_LEVEL1_CHOICE,
     RIG_NODE_LEVEL2 = TANK_RIG_EMCY_CONTROLLER_NODE_LEVEL2_CHOICE,
-    RIG_NODE_HMI = TANK_RIG_EMCY_CONTROLLER_NODE_HMI_CHOICE
+    RIG_NODE_HMI = TANK_RIG_EMCY_CONTROLLER_NODE_HMI_CHOICE,
+    /* the independent high-high level switches of both tanks (one discrete I/O node) */
+    RIG_NODE_SWITCH = TANK_RIG_EMCY_CONTROLLER_NODE_SWITCH_CHOICE
 } rig_node_t;
 
 typedef enum {
@@ -69,7 +71,8 @@ typedef enum {
     RIG_MSG_SETPOINT,    /* node: HMI */
     RIG_MSG_CTRL_CMD,    /* node: HMI */
     RIG_MSG_CTRL_STATUS, /* node: CONTROLLER */
-    RIG_MSG_HEARTBEAT    /* node: the sender, any */
+    RIG_MSG_HEARTBEAT,   /* node: the sender, any */
+    RIG_MSG_LEVEL_SWITCH /* node: SWITCH */
 } rig_msg_kind_t;
 
 /* SYNC: starts control period `counter` (wraps 255 -> 0). */
@@ -120,6 +123,19 @@ typedef struct {
     uint8_t faults;    /* RIG_PUMP_FAULT_* bits */
     uint8_t sync_echo; /* counter of the SYNC this frame answers */
 } rig_pump_fb_t;
+
+/* LEVEL_SWITCH.Tank1 / Tank2: the DBC's SwitchState table. */
+typedef enum {
+    RIG_SWITCH_HEALTHY = TANK_RIG_LEVEL_SWITCH_TANK1_HEALTHY_CHOICE, /* level below the switch point */
+    RIG_SWITCH_TRIPPED = TANK_RIG_LEVEL_SWITCH_TANK1_TRIPPED_CHOICE, /* at or above it: drive disabled */
+    RIG_SWITCH_FAULT = TANK_RIG_LEVEL_SWITCH_TANK1_FAULT_CHOICE /* self-diagnosis failed: drive disabled */
+} rig_switch_state_t;
+
+/* LEVEL_SWITCH: the high-high switches of tank 1 (tank[0]) and tank 2 (tank[1]). */
+typedef struct {
+    rig_switch_state_t tank[2];
+    bool not_ready; /* node starting up: do not use tank[] */
+} rig_level_switch_t;
 
 /* The DBC's NmtState table (the State signal of every HEARTBEAT_<node>). */
 typedef enum {
@@ -230,6 +246,7 @@ typedef struct {
         rig_ctrl_cmd_t ctrl_cmd;
         rig_ctrl_status_t ctrl_status;
         rig_heartbeat_t heartbeat;
+        rig_level_switch_t level_switch;
     };
 } rig_msg_t;
 

@@ -60,6 +60,19 @@ static const char *nmt_name(rig_nmt_state_t state)
     return "?";
 }
 
+static const char *switch_state_name(rig_switch_state_t state)
+{
+    switch (state) {
+    case RIG_SWITCH_HEALTHY:
+        return "HEALTHY";
+    case RIG_SWITCH_TRIPPED:
+        return "TRIPPED";
+    case RIG_SWITCH_FAULT:
+        return "FAULT";
+    }
+    return "?";
+}
+
 static const char *severity_name(rig_severity_t severity)
 {
     switch (severity) {
@@ -208,6 +221,10 @@ size_t rig_text_signals(const rig_msg_t *msg, char *buf, size_t cap)
     case RIG_MSG_HEARTBEAT:
         append(buf, cap, &used, "state=%s fault=%s", nmt_name(msg->heartbeat.state),
                msg->heartbeat.fault ? "YES" : "no");
+        break;
+    case RIG_MSG_LEVEL_SWITCH:
+        append(buf, cap, &used, "tank1=%s tank2=%s%s", switch_state_name(msg->level_switch.tank[0]),
+               switch_state_name(msg->level_switch.tank[1]), msg->level_switch.not_ready ? " NOT_READY" : "");
         break;
     case RIG_MSG_NONE:
         append(buf, cap, &used, "-");

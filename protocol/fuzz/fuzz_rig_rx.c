@@ -101,6 +101,11 @@ static void fuzz_encode(const uint8_t *rec, rig_tx_state_t *tx)
     case RIG_MSG_HEARTBEAT:
         m.heartbeat = (rig_heartbeat_t){.state = (rig_nmt_state_t)e, .fault = (rec[2] & 1u) != 0u};
         break;
+    case RIG_MSG_LEVEL_SWITCH:
+        m.level_switch =
+            (rig_level_switch_t){.tank = {(rig_switch_state_t)e, (rig_switch_state_t)(int8_t)rec[2]},
+                                 .not_ready = (rec[3] & 1u) != 0u};
+        break;
     case RIG_MSG_NONE:
         abort();
     }

@@ -149,6 +149,7 @@ void rig_loop_heartbeats(rig_loop_t *l, uint64_t t_us)
     controller_on_heartbeat(&l->ctrl, SUPERVISOR_NODE_PUMP, 5, false, t_us);
     controller_on_heartbeat(&l->ctrl, SUPERVISOR_NODE_LEVEL1, 5, false, t_us);
     controller_on_heartbeat(&l->ctrl, SUPERVISOR_NODE_LEVEL2, 5, false, t_us);
+    controller_on_heartbeat(&l->ctrl, SUPERVISOR_NODE_SWITCH, 5, false, t_us);
 }
 
 static tank_model_state_t plant_state(const rig_loop_t *l)
@@ -164,6 +165,9 @@ static void nodes_report(rig_loop_t *l)
     if (l->now_us % HEARTBEAT_US == 0) {
         rig_loop_heartbeats(l, l->now_us);
     }
+    /* The independent high-high switches stay healthy: these loops test control, not overfill. */
+    (void)supervisor_on_level_switch(&l->ctrl.sup, SUPERVISOR_SWITCH_HEALTHY, SUPERVISOR_SWITCH_HEALTHY,
+                                     false, E2E_OK, l->now_us);
     controller_on_level(&l->ctrl, 1, st.h1_cm, 0, E2E_OK, l->now_us);
     controller_on_level(&l->ctrl, 2, st.h2_cm, 0, E2E_OK, l->now_us);
     controller_on_pump_fb(&l->ctrl, st.qp_cm3s, 1, 0, l->bus.sync_counter, E2E_OK, l->now_us);

@@ -216,6 +216,11 @@ static void period(fixture_t *f)
         controller_on_heartbeat(&f->ctrl, SUPERVISOR_NODE_PUMP, 5, false, f->now_us);
         controller_on_heartbeat(&f->ctrl, SUPERVISOR_NODE_LEVEL1, 5, false, f->now_us);
         controller_on_heartbeat(&f->ctrl, SUPERVISOR_NODE_LEVEL2, 5, false, f->now_us);
+        controller_on_heartbeat(&f->ctrl, SUPERVISOR_NODE_SWITCH, 5, false, f->now_us);
+    }
+    if (f->nodes_up) {
+        (void)supervisor_on_level_switch(&f->ctrl.sup, SUPERVISOR_SWITCH_HEALTHY, SUPERVISOR_SWITCH_HEALTHY,
+                                         false, E2E_OK, f->now_us);
     }
     if (f->nodes_up && f->levels_on) {
         controller_on_level(&f->ctrl, 1, f->plant.st.h1_cm, 0, E2E_OK, f->now_us);
@@ -239,6 +244,7 @@ static void heartbeat_now(fixture_t *f)
     controller_on_heartbeat(&f->ctrl, SUPERVISOR_NODE_PUMP, 5, false, f->now_us);
     controller_on_heartbeat(&f->ctrl, SUPERVISOR_NODE_LEVEL1, 5, false, f->now_us);
     controller_on_heartbeat(&f->ctrl, SUPERVISOR_NODE_LEVEL2, 5, false, f->now_us);
+    controller_on_heartbeat(&f->ctrl, SUPERVISOR_NODE_SWITCH, 5, false, f->now_us);
 }
 
 static void test_wait_outputs_and_frame_order(void **state)

@@ -443,6 +443,8 @@ static void test_scheduled_bumpless(void **state)
         if (t % 100000u == 0) {
             rig_loop_heartbeats(l, t);
         }
+        (void)supervisor_on_level_switch(&l->ctrl.sup, SUPERVISOR_SWITCH_HEALTHY, SUPERVISOR_SWITCH_HEALTHY,
+                                         false, E2E_OK, t);
         controller_on_level(&l->ctrl, 1, 13.6, 0, E2E_OK, t);
         controller_on_level(&l->ctrl, 2, y, 0, E2E_OK, t);
         controller_on_pump_fb(&l->ctrl, l->bus.flow, 1, 0, l->bus.sync_counter, E2E_OK, t);

@@ -169,6 +169,15 @@ static void send_heartbeats(fx_t *f)
     send_heartbeat(f, RIG_NODE_PUMP);
     send_heartbeat(f, RIG_NODE_LEVEL1);
     send_heartbeat(f, RIG_NODE_LEVEL2);
+    send_heartbeat(f, RIG_NODE_SWITCH);
+}
+
+static void send_switch(fx_t *f, rig_switch_state_t tank1, rig_switch_state_t tank2)
+{
+    rig_msg_t m = {.kind = RIG_MSG_LEVEL_SWITCH, .node = RIG_NODE_SWITCH};
+    m.level_switch.tank[0] = tank1;
+    m.level_switch.tank[1] = tank2;
+    deliver(f, &m);
 }
 
 static rig_msg_t setpoint_msg(double h2_cm)
@@ -225,6 +234,7 @@ static void lockstep_period(fx_t *f)
     if (controller_node_time_us(&f->node) % 100000u == 0) {
         send_heartbeats(f);
     }
+    send_switch(f, RIG_SWITCH_HEALTHY, RIG_SWITCH_HEALTHY);
     send_level(f, RIG_NODE_LEVEL1, 13.6);
     send_level(f, RIG_NODE_LEVEL2, 9.0);
     send_pump_fb(f, f->node.ctrl.telemetry.q_cmd_cm3s, last_sync(f));
@@ -249,12 +259,21 @@ static void test_rx_ids_are_the_subscribed_frames(void **state)
     canid_t ids[CONTROLLER_NODE_RX_STREAMS];
     assert_int_equal(controller_node_rx_ids(ids, CONTROLLER_NODE_RX_STREAMS), CONTROLLER_NODE_RX_STREAMS);
     const canid_t want[] = {
-        rig_can_id(RIG_MSG_LEVEL, RIG_NODE_LEVEL1),     rig_can_id(RIG_MSG_LEVEL, RIG_NODE_LEVEL2),
-        rig_can_id(RIG_MSG_PUMP_FB, RIG_NODE_PUMP),     rig_can_id(RIG_MSG_SETPOINT, RIG_NODE_HMI),
-        rig_can_id(RIG_MSG_CTRL_CMD, RIG_NODE_HMI),     rig_can_id(RIG_MSG_EMCY, RIG_NODE_PUMP),
-        rig_can_id(RIG_MSG_EMCY, RIG_NODE_LEVEL1),      rig_can_id(RIG_MSG_EMCY, RIG_NODE_LEVEL2),
-        rig_can_id(RIG_MSG_EMCY, RIG_NODE_HMI),         rig_can_id(RIG_MSG_HEARTBEAT, RIG_NODE_PUMP),
-        rig_can_id(RIG_MSG_HEARTBEAT, RIG_NODE_LEVEL1), rig_can_id(RIG_MSG_HEARTBEAT, RIG_NODE_LEVEL2),
+        rig_can_id(RIG_MSG_LEVEL, RIG_NODE_LEVEL1),
+        rig_can_id(RIG_MSG_LEVEL, RIG_NODE_LEVEL2),
+        rig_can_id(RIG_MSG_PUMP_FB, RIG_NODE_PUMP),
+        rig_can_id(RIG_MSG_SETPOINT, RIG_NODE_HMI),
+        rig_can_id(RIG_MSG_CTRL_CMD, RIG_NODE_HMI),
+        rig_can_id(RIG_MSG_EMCY, RIG_NODE_PUMP),
+        rig_can_id(RIG_MSG_EMCY, RIG_NODE_LEVEL1),
+        rig_can_id(RIG_MSG_EMCY, RIG_NODE_LEVEL2),
+        rig_can_id(RIG_MSG_EMCY, RIG_NODE_HMI),
+        rig_can_id(RIG_MSG_HEARTBEAT, RIG_NODE_PUMP),
+        rig_can_id(RIG_MSG_HEARTBEAT, RIG_NODE_LEVEL1),
+        rig_can_id(RIG_MSG_HEARTBEAT, RIG_NODE_LEVEL2),
+        rig_can_id(RIG_MSG_LEVEL_SWITCH, RIG_NODE_SWITCH),
+        rig_can_id(RIG_MSG_EMCY, RIG_NODE_SWITCH),
+        rig_can_id(RIG_MSG_HEARTBEAT, RIG_NODE_SWITCH),
     };
     for (size_t i = 0; i < CONTROLLER_NODE_RX_STREAMS; i++) {
         assert_int_equal(ids[i], want[i]);
@@ -451,6 +470,65 @@ static void test_level_timeout(void **state)
     }
     assert_int_equal(f->status.state, SUPERVISOR_SAFE);
     assert_true((safe_cause(f) & CTRL_FAULT_LEVEL1_TIMEOUT) != 0);
+}
+
+/* The independent high-high switch: a TRIPPED state in LEVEL_SWITCH is the trip HH_SWITCH with EMCY
+ * LEVEL_HIGH_HIGH, whatever the level sensors say (here a healthy 9 cm). */
+static void test_switch_trip_from_frame(void **state)
+{
+    fx_t *f = fx_new(CONTROLLER_TIME_LOCKSTEP);
+    *state = f;
+    fx_init(f);
+    run_to_run(f);
+    assert_false((faults(f) & CTRL_FAULT_HH_SWITCH) != 0);
+    assert_int_equal(controller_node_period(&f->node), CONTROLLER_NODE_OK);
+    send_switch(f, RIG_SWITCH_HEALTHY, RIG_SWITCH_TRIPPED);
+    send_level(f, RIG_NODE_LEVEL1, 13.6);
+    send_level(f, RIG_NODE_LEVEL2, 9.0);
+    send_pump_fb(f, f->node.ctrl.telemetry.q_cmd_cm3s, last_sync(f));
+    assert_int_equal(controller_node_period(&f->node), CONTROLLER_NODE_OK);
+    assert_int_equal(f->status.state, SUPERVISOR_SAFE);
+    assert_int_equal(safe_cause(f), CTRL_FAULT_HH_SWITCH);
+    assert_non_null(strstr(f->log, "RUN -> SAFE (cause HH_SWITCH"));
+    rig_msg_t m;
+    assert_true(last_sent(f, rig_can_id(RIG_MSG_EMCY, RIG_NODE_CONTROLLER), &m));
+    assert_int_equal(m.emcy.code, RIG_EMCY_LEVEL_HIGH_HIGH);
+    assert_true(last_sent(f, rig_can_id(RIG_MSG_PUMP_CMD, RIG_NODE_CONTROLLER), &m));
+    assert_false(m.pump_cmd.enable);
+}
+
+/* The switch node's heartbeat stops while its frames go on: the loop must not run without its independent
+ * protection, HH_SWITCH with EMCY HEARTBEAT_TIMEOUT after supervisor.heartbeat_timeout (0.35 s). A
+ * corrupted switch frame is counted as an E2E error on the way. */
+static void test_switch_missing_heartbeat(void **state)
+{
+    fx_t *f = fx_new(CONTROLLER_TIME_LOCKSTEP);
+    *state = f;
+    fx_init(f);
+    run_to_run(f);
+    rig_msg_t m = {.kind = RIG_MSG_LEVEL_SWITCH, .node = RIG_NODE_SWITCH};
+    struct can_frame bad = encode(f, &m);
+    bad.data[2] ^= 0x01u;
+    controller_node_on_frame(&f->node, &bad);
+    assert_int_equal(rx_stats(f, RIG_MSG_LEVEL_SWITCH, RIG_NODE_SWITCH)->e2e[E2E_CRC_ERROR], 1);
+    const uint64_t t0 = controller_node_time_us(&f->node);
+    for (int i = 0; i < 60 && f->status.state == SUPERVISOR_RUN; i++) {
+        assert_int_equal(controller_node_period(&f->node), CONTROLLER_NODE_OK);
+        if (controller_node_time_us(&f->node) % 100000u == 0) {
+            send_heartbeat(f, RIG_NODE_PUMP);
+            send_heartbeat(f, RIG_NODE_LEVEL1);
+            send_heartbeat(f, RIG_NODE_LEVEL2);
+        }
+        send_switch(f, RIG_SWITCH_HEALTHY, RIG_SWITCH_HEALTHY);
+        send_level(f, RIG_NODE_LEVEL1, 13.6);
+        send_level(f, RIG_NODE_LEVEL2, 9.0);
+        send_pump_fb(f, f->node.ctrl.telemetry.q_cmd_cm3s, last_sync(f));
+    }
+    assert_int_equal(f->status.state, SUPERVISOR_SAFE);
+    assert_int_equal(safe_cause(f), CTRL_FAULT_HH_SWITCH);
+    assert_true((uint64_t)f->status.utime - t0 >= 250000u && (uint64_t)f->status.utime - t0 <= 460000u);
+    assert_true(last_sent(f, rig_can_id(RIG_MSG_EMCY, RIG_NODE_CONTROLLER), &m));
+    assert_int_equal(m.emcy.code, RIG_EMCY_HEARTBEAT_TIMEOUT);
 }
 
 static void test_bad_frames(void **state)
@@ -819,6 +897,8 @@ int main(void)
         cmocka_unit_test_teardown(test_bus_drop_and_failure, teardown),
         cmocka_unit_test_teardown(test_no_allocation_after_init, teardown),
         cmocka_unit_test_teardown(test_init_errors, teardown),
+        cmocka_unit_test_teardown(test_switch_trip_from_frame, teardown),
+        cmocka_unit_test_teardown(test_switch_missing_heartbeat, teardown),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
 }

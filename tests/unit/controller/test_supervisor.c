@@ -36,6 +36,9 @@ typedef struct {
     bool send_level1;
     bool send_level2;
     bool send_pump_fb;
+    bool send_switch;
+    uint8_t switch_state[2]; /* SUPERVISOR_SWITCH_* of tank 1 and 2 */
+    bool switch_not_ready;
     bool send_hb[SUPERVISOR_NODE_COUNT];
     uint8_t nmt[SUPERVISOR_NODE_COUNT];
     uint8_t level_flags[2];
@@ -51,7 +54,7 @@ static int setup(void **state)
     assert_int_equal(supervisor_init(&rig.sup, &c), SUPERVISOR_OK);
     rig.h1_cm = 13.6;
     rig.h2_cm = 9.0;
-    rig.send_level1 = rig.send_level2 = rig.send_pump_fb = true;
+    rig.send_level1 = rig.send_level2 = rig.send_pump_fb = rig.send_switch = true;
     for (int i = 0; i < SUPERVISOR_NODE_COUNT; i++) {
         rig.send_hb[i] = true;
         rig.nmt[i] = SUPERVISOR_NMT_OPERATIONAL;
@@ -76,6 +79,10 @@ static void period(rig_t *r, double q_cmd)
     }
     if (r->send_level2) {
         (void)supervisor_on_level(&r->sup, 2, r->h2_cm, r->level_flags[1], E2E_OK, r->now_us);
+    }
+    if (r->send_switch) {
+        (void)supervisor_on_level_switch(&r->sup, r->switch_state[0], r->switch_state[1], r->switch_not_ready,
+                                         E2E_OK, r->now_us);
     }
     if (r->send_pump_fb) {
         (void)supervisor_on_pump_fb(&r->sup, r->pump_flow_cm3s, 1, r->pump_faults, E2E_OK, r->now_us);
@@ -124,7 +131,7 @@ static void test_init_rejects_bad_config(void **state)
 static void test_stays_waiting_without_nodes(void **state)
 {
     rig_t *r = *state;
-    r->send_level1 = r->send_level2 = r->send_pump_fb = false;
+    r->send_level1 = r->send_level2 = r->send_pump_fb = r->send_switch = false;
     for (int i = 0; i < SUPERVISOR_NODE_COUNT; i++) {
         r->send_hb[i] = false;
     }
@@ -136,7 +143,7 @@ static void test_stays_waiting_without_nodes(void **state)
     assert_false(r->out.pump_allowed);
     const uint32_t expect = CTRL_FAULT_LEVEL1_TIMEOUT | CTRL_FAULT_LEVEL2_TIMEOUT |
                             CTRL_FAULT_PUMP_FB_TIMEOUT | CTRL_FAULT_HB_PUMP | CTRL_FAULT_HB_LEVEL1 |
-                            CTRL_FAULT_HB_LEVEL2;
+                            CTRL_FAULT_HB_LEVEL2 | CTRL_FAULT_HH_SWITCH;
     assert_int_equal(r->out.fault_bits, expect);
     assert_int_equal(r->out.safe_cause, 0);
 }
@@ -228,6 +235,7 @@ static void test_stalled_controller_does_not_blame_the_pump(void **state)
     supervisor_on_heartbeat(&r->sup, SUPERVISOR_NODE_PUMP, 5, false, r->now_us);
     supervisor_on_heartbeat(&r->sup, SUPERVISOR_NODE_LEVEL1, 5, false, r->now_us);
     supervisor_on_heartbeat(&r->sup, SUPERVISOR_NODE_LEVEL2, 5, false, r->now_us);
+    supervisor_on_heartbeat(&r->sup, SUPERVISOR_NODE_SWITCH, 5, false, r->now_us);
     period(r, 0.0);
     assert_int_equal(r->out.state, SUPERVISOR_RUN);
     assert_int_equal(r->out.fault_bits, 0);
@@ -479,6 +487,91 @@ static void test_names(void **state)
     assert_string_equal(supervisor_state_name((supervisor_state_t)9), "INVALID");
 }
 
+/* The independent high-high switch: TRIPPED in RUN is the trip HH_SWITCH with EMCY LEVEL_HIGH_HIGH, though
+ * the level sensors read a normal 13.6 / 9 cm; the reset is refused while the switch is tripped. */
+static void test_switch_trip_is_hh_switch(void **state)
+{
+    rig_t *r = *state;
+    to_run(r);
+    r->switch_state[0] = SUPERVISOR_SWITCH_TRIPPED;
+    period(r, 50.0);
+    assert_int_equal(r->out.state, SUPERVISOR_SAFE);
+    assert_int_equal(r->out.safe_cause, CTRL_FAULT_HH_SWITCH);
+    assert_false(r->out.pump_allowed);
+    assert_true(r->out.emcy.pending);
+    assert_int_equal(r->out.emcy.code, SUPERVISOR_EMCY_LEVEL_HIGH_HIGH);
+    tank_error_t err;
+    assert_int_equal(supervisor_request_reset(&r->sup, r->now_us, &err), SUPERVISOR_ERR_FAULTS_PERSIST);
+    assert_non_null(strstr(err.message, "HH_SWITCH"));
+    /* Released: the reset is accepted and RUN comes back. */
+    r->switch_state[0] = SUPERVISOR_SWITCH_HEALTHY;
+    period(r, 0.0);
+    assert_int_equal(supervisor_request_reset(&r->sup, r->now_us, &err), SUPERVISOR_OK);
+    period(r, 0.0);
+    assert_int_equal(r->out.state, SUPERVISOR_RUN);
+}
+
+/* A switch FAULT (wire break) is HH_SWITCH too, with EMCY SENSOR; a NotReady frame is not used. */
+static void test_switch_fault_and_not_ready(void **state)
+{
+    rig_t *r = *state;
+    r->switch_not_ready = true;
+    periods(r, 20, 0.0);
+    assert_int_equal(r->out.state, SUPERVISOR_WAIT_FOR_NODES);
+    assert_int_equal(r->out.fault_bits, CTRL_FAULT_HH_SWITCH);
+    r->switch_not_ready = false;
+    period(r, 0.0);
+    assert_int_equal(r->out.state, SUPERVISOR_RUN);
+    r->switch_state[1] = SUPERVISOR_SWITCH_FAULT;
+    period(r, 0.0);
+    assert_int_equal(r->out.state, SUPERVISOR_SAFE);
+    assert_int_equal(r->out.safe_cause, CTRL_FAULT_HH_SWITCH);
+    assert_int_equal(r->out.emcy.code, SUPERVISOR_EMCY_SENSOR);
+}
+
+/* The switch node falls silent: its frame stream times out after level_timeout (E2E_FAILURE); only its
+ * heartbeat missing is HH_SWITCH after heartbeat_timeout (HEARTBEAT_TIMEOUT); a not-OPERATIONAL heartbeat
+ * keeps the supervisor waiting. */
+static void test_switch_silent_or_not_operational(void **state)
+{
+    rig_t *r = *state;
+    to_run(r);
+    r->send_switch = false;
+    r->send_hb[SUPERVISOR_NODE_SWITCH] = false;
+    const uint64_t t0 = r->now_us;
+    while (r->out.state == SUPERVISOR_RUN) {
+        period(r, 0.0);
+    }
+    assert_int_equal(r->out.safe_cause, CTRL_FAULT_HH_SWITCH);
+    assert_int_equal(r->out.emcy.code, SUPERVISOR_EMCY_E2E_FAILURE);
+    assert_true(r->now_us - t0 <= 100000u + 2u * PERIOD_US);
+
+    rig_t fresh;
+    memcpy(&fresh, r, sizeof fresh);
+    const supervisor_config_t c = config();
+    assert_int_equal(supervisor_init(&fresh.sup, &c), SUPERVISOR_OK);
+    fresh.now_us = 0;
+    fresh.send_switch = true;
+    fresh.send_hb[SUPERVISOR_NODE_SWITCH] = true;
+    to_run(&fresh);
+    fresh.send_hb[SUPERVISOR_NODE_SWITCH] = false;
+    while (fresh.out.state == SUPERVISOR_RUN) {
+        period(&fresh, 0.0);
+    }
+    assert_int_equal(fresh.out.safe_cause, CTRL_FAULT_HH_SWITCH);
+    assert_int_equal(fresh.out.emcy.code, SUPERVISOR_EMCY_HEARTBEAT_TIMEOUT);
+    /* The last switch heartbeat was at t = 0: SAFE in the first period more than 0.35 s later. */
+    assert_true(fresh.now_us > 350000u && fresh.now_us <= 350000u + 2u * PERIOD_US);
+
+    assert_int_equal(supervisor_init(&fresh.sup, &c), SUPERVISOR_OK);
+    fresh.now_us = 0;
+    fresh.send_hb[SUPERVISOR_NODE_SWITCH] = true;
+    fresh.nmt[SUPERVISOR_NODE_SWITCH] = 127; /* pre-operational */
+    periods(&fresh, 30, 0.0);
+    assert_int_equal(fresh.out.state, SUPERVISOR_WAIT_FOR_NODES);
+    assert_int_equal(fresh.out.fault_bits, CTRL_FAULT_HH_SWITCH);
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
@@ -502,6 +595,9 @@ int main(void)
         cmocka_unit_test_setup(test_reset_refused_while_cause_persists_then_accepted, setup),
         cmocka_unit_test_setup(test_forced_trip_is_cleared_by_reset, setup),
         cmocka_unit_test_setup(test_lowest_bit_is_the_cause, setup),
+        cmocka_unit_test_setup(test_switch_trip_is_hh_switch, setup),
+        cmocka_unit_test_setup(test_switch_fault_and_not_ready, setup),
+        cmocka_unit_test_setup(test_switch_silent_or_not_operational, setup),
         cmocka_unit_test(test_names),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
