@@ -142,6 +142,12 @@ static bool switch_not_healthy(const supervisor_t *self)
             self->switch_state[1] != SUPERVISOR_SWITCH_HEALTHY);
 }
 
+static bool drive_interlocked(const supervisor_t *self)
+{
+    return self->streams[SUPERVISOR_STREAM_PUMP_FB].have_valid &&
+           self->pump_state == SUPERVISOR_PUMP_STATE_INTERLOCK;
+}
+
 bool supervisor_on_pump_fb(supervisor_t *self, double flow_cm3s, uint8_t state, uint8_t faults,
                            e2e_verdict_t verdict, uint64_t now_us)
 {
@@ -234,7 +240,7 @@ uint32_t supervisor_conditions(const supervisor_t *self, uint64_t now_us)
     if ((self->level_flags[1] & SUPERVISOR_LEVEL_SENSOR_FAULT) != 0) {
         bits |= CTRL_FAULT_SENSOR2_FAULT;
     }
-    if (switch_not_healthy(self)) {
+    if (switch_not_healthy(self) || drive_interlocked(self)) {
         bits |= CTRL_FAULT_HH_SWITCH;
     }
     if (self->streams[SUPERVISOR_STREAM_PUMP_FB].have_valid &&
@@ -277,7 +283,7 @@ static void update_interlock(supervisor_t *self, uint64_t now_us)
     }
 }
 
-/* HH_SWITCH: a tripped switch is a high-high level, a switch fault a sensor fault, a silent node a
+/* HH_SWITCH: a tripped switch (or the drive's interlock) is a high-high level, a switch fault a sensor fault, a silent node a
  * heartbeat timeout, anything else (stale or corrupted LEVEL_SWITCH frames) an E2E failure. */
 static uint16_t switch_emcy_code(const supervisor_t *self, uint64_t now_us)
 {
@@ -285,6 +291,9 @@ static uint16_t switch_emcy_code(const supervisor_t *self, uint64_t now_us)
         const bool tripped = self->switch_state[0] == SUPERVISOR_SWITCH_TRIPPED ||
                              self->switch_state[1] == SUPERVISOR_SWITCH_TRIPPED;
         return tripped ? SUPERVISOR_EMCY_LEVEL_HIGH_HIGH : SUPERVISOR_EMCY_SENSOR;
+    }
+    if (drive_interlocked(self)) {
+        return SUPERVISOR_EMCY_LEVEL_HIGH_HIGH;
     }
     const supervisor_node_state_t *n = &self->nodes[SUPERVISOR_NODE_SWITCH];
     if (expired(n->seen, n->last_us, self->cfg.heartbeat_timeout_us, now_us) ||

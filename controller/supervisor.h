@@ -91,8 +91,9 @@ typedef enum {
 #define CTRL_FAULT_LOCKSTEP_TIMEOUT CTRL_FAULT_BIT_(LOCKSTEP_TIMEOUT)
 /* a frame could not be sent this period */
 #define CTRL_FAULT_TX_ERROR CTRL_FAULT_BIT_(TX_ERROR)
-/* trip: a high-high switch TRIPPED or FAULT, no valid LEVEL_SWITCH frame within level_timeout (or
- * e2e_error_limit E2E errors in a row on it), or the SWITCH heartbeat missing/late or not OPERATIONAL */
+/* trip: a high-high switch TRIPPED or FAULT, the drive reporting its hard-wired trip (PUMP_FB State
+ * INTERLOCK), no valid LEVEL_SWITCH frame within level_timeout (or e2e_error_limit E2E errors in a row on
+ * it), or the SWITCH heartbeat missing/late or not OPERATIONAL */
 #define CTRL_FAULT_HH_SWITCH CTRL_FAULT_BIT_(HH_SWITCH)
 #define CTRL_FAULT_TRIP_MASK CTRL_FAULT_BIT_(TRIP_MASK)
 
@@ -124,6 +125,8 @@ typedef enum {
 #define SUPERVISOR_PUMP_FAULT_OVER_TEMP RIG_PUMP_FAULT_OVER_TEMP
 #define SUPERVISOR_PUMP_FAULT_DRY_RUN RIG_PUMP_FAULT_DRY_RUN
 #define SUPERVISOR_PUMP_STATE_FAULT TANK_RIG_PUMP_FB_STATE_FAULT_CHOICE
+/* the drive reports its hard-wired high-high trip: HH_SWITCH, even when the switch node is silent */
+#define SUPERVISOR_PUMP_STATE_INTERLOCK TANK_RIG_PUMP_FB_STATE_INTERLOCK_CHOICE
 
 /* LEVEL_SWITCH.Tank1/Tank2 states (the DBC's SwitchState table). */
 #define SUPERVISOR_SWITCH_HEALTHY RIG_SWITCH_HEALTHY

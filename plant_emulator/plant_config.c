@@ -11,6 +11,10 @@ static const char *const plant_config_integrator_names[] = {"bdf", "adams", NULL
 static const char *const plant_config_sensor_fault_names[] = {"none",  "stuck",   "dropout",       "spike",
                                                               "drift", "bad_crc", "wrong_counter", NULL};
 static const char *const plant_config_pump_fault_names[] = {"none", "stuck", "dead", NULL};
+/* In level_switch_fault_t order. */
+static const char *const plant_config_switch_fault_names[] = {"none", "stuck_healthy", "spurious_trip",
+                                                              "wire_break", NULL};
+static const char *const plant_config_switch_node_names[] = {"none", "dead", NULL};
 static const char *const plant_config_time_names[] = {"realtime", "scaled", "lockstep", NULL};
 
 #define PC_DOUBLE(sec, k, member, lo, hi, u, def, rt, text)                                                  \
@@ -131,8 +135,26 @@ static const tank_config_key_t plant_config_keys[] = {
     PC_SENSOR("level1", level1),
     PC_SENSOR("level2", level2),
 
+    PC_DOUBLE(
+        "switch", "trip1", level_switch.trip1_cm, 0.1, 50.0, "cm", "28.5", false,
+        "switch point of the independent high-high switch of tank 1 (true level; docs/level_switch.md)"),
+    PC_DOUBLE("switch", "trip2", level_switch.trip2_cm, 0.1, 50.0, "cm", "28.5", false,
+              "switch point of the high-high switch of tank 2"),
+    PC_DOUBLE("switch", "hysteresis", level_switch.hysteresis_cm, 0.0, 10.0, "cm", "0.5", false,
+              "a tripped switch releases below its switch point minus this (below both switch points)"),
+    PC_DOUBLE("switch", "debounce", level_switch.debounce_s, 0.0, 10.0, "s", "0.02", false,
+              "the level must stay at/above the point (below the release point) this long to trip (release)"),
+    PC_ENUM("switch", "fault1", level_switch.fault1, plant_config_switch_fault_names, "none", true,
+            "injected fault of switch 1: stuck_healthy never trips, spurious_trip trips whatever the level, "
+            "wire_break reports FAULT and opens the drive's enable"),
+    PC_ENUM("switch", "fault2", level_switch.fault2, plant_config_switch_fault_names, "none", true,
+            "injected fault of switch 2 (as switch.fault1)"),
+    PC_ENUM("switch", "node_fault", level_switch.node_fault, plant_config_switch_node_names, "none", true,
+            "dead: the SWITCH node sends nothing on CAN (no LEVEL_SWITCH, no heartbeat); the hard-wired trip "
+            "to the drive still works"),
+
     PC_DOUBLE("nodes", "heartbeat", nodes.heartbeat_s, 0.001, 60.0, "s", "0.1", false,
-              "heartbeat period of PUMP, LEVEL1, LEVEL2"),
+              "heartbeat period of PUMP, LEVEL1, LEVEL2, SWITCH"),
     PC_DOUBLE(
         "nodes", "preop", nodes.preop_s, 0.0, 60.0, "s", "0.05", false,
         "time the nodes stay PRE_OPERATIONAL after boot (sensors say NotReady, the drive ignores commands)"),
@@ -252,6 +274,15 @@ tank_config_status_t plant_config_check(const plant_config_t *cfg, tank_error_t 
             return TANK_CONFIG_ERR_CONFLICT;
         }
     }
+    const double lowest_trip_cm = fmin(cfg->level_switch.trip1_cm, cfg->level_switch.trip2_cm);
+    if (!(cfg->level_switch.hysteresis_cm < lowest_trip_cm)) {
+        tank_error_set(
+            err,
+            "configuration: [switch] hysteresis = '%g': not below the switch points; allowed: 0 .. "
+            "below %g cm (min of switch.trip1, switch.trip2)",
+            cfg->level_switch.hysteresis_cm, lowest_trip_cm);
+        return TANK_CONFIG_ERR_CONFLICT;
+    }
     /* Keys whose upper end is another key's value (the key table can only hold constants). */
     const bool linear = cfg->model.type == 1;
     const struct {
@@ -346,6 +377,14 @@ void plant_config_pump(const plant_config_t *cfg, pump_node_config_t *out)
 {
     out->watchdog_s = cfg->pump.watchdog_s;
     out->qmax_cm3s = cfg->model.qmax_cm3s;
+}
+
+void plant_config_level_switch(const plant_config_t *cfg, level_switch_config_t *out)
+{
+    out->trip_cm[0] = cfg->level_switch.trip1_cm;
+    out->trip_cm[1] = cfg->level_switch.trip2_cm;
+    out->hysteresis_cm = cfg->level_switch.hysteresis_cm;
+    out->debounce_s = cfg->level_switch.debounce_s;
 }
 
 void plant_config_nmt(const plant_config_t *cfg, plant_nmt_config_t *out)

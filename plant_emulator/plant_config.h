@@ -1,7 +1,7 @@
 /*
  * plant_config: every configuration key of tank-plant (one tank_config table), the cross-key checks the
  * table cannot express, and the translation into the configurations of the libraries it feeds
- * (tank_model, level_sensor, pump_node, plant_nmt).
+ * (tank_model, level_sensor, level_switch, pump_node, plant_nmt).
  *
  * docs/config-plant.md is generated from this table (`tank-plant --help-config`); a CTest test fails when
  * the committed file is stale.
@@ -14,6 +14,7 @@
 #include <stdint.h>
 
 #include "level_sensor.h"
+#include "level_switch.h"
 #include "plant_nmt.h"
 #include "pump_node.h"
 #include "tank_config.h"
@@ -71,6 +72,13 @@ typedef struct {
     plant_sensor_keys_t level1;
     plant_sensor_keys_t level2;
     struct {
+        double trip1_cm, trip2_cm; /* switch points of the high-high switches */
+        double hysteresis_cm;
+        double debounce_s;
+        int fault1, fault2; /* level_switch_fault_t */
+        int node_fault;     /* 0 none, 1 dead (PLANT_SWITCH_NODE_*) */
+    } level_switch;
+    struct {
         double heartbeat_s;
         double preop_s;
     } nodes;
@@ -117,6 +125,12 @@ void plant_config_sensor(const plant_config_t *cfg, unsigned index, level_sensor
 const plant_sensor_keys_t *plant_config_sensor_keys(const plant_config_t *cfg, unsigned index);
 
 void plant_config_pump(const plant_config_t *cfg, pump_node_config_t *out);
+
+/* Values of switch.node_fault. */
+#define PLANT_SWITCH_NODE_OK 0
+#define PLANT_SWITCH_NODE_DEAD 1
+
+void plant_config_level_switch(const plant_config_t *cfg, level_switch_config_t *out);
 
 void plant_config_nmt(const plant_config_t *cfg, plant_nmt_config_t *out);
 

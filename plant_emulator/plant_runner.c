@@ -5,9 +5,17 @@
 #include <string.h>
 
 static const rig_node_t plant_runner_rig_node[PLANT_NODE_COUNT] = {RIG_NODE_PUMP, RIG_NODE_LEVEL1,
-                                                                   RIG_NODE_LEVEL2};
+                                                                   RIG_NODE_LEVEL2, RIG_NODE_SWITCH};
 
-/* The frames of TANK_BUS_STATS: the two streams received, then the nine sent. */
+_Static_assert((int)LEVEL_SWITCH_HEALTHY == (int)RIG_SWITCH_HEALTHY &&
+                   (int)LEVEL_SWITCH_TRIPPED == (int)RIG_SWITCH_TRIPPED &&
+                   (int)LEVEL_SWITCH_FAULT == (int)RIG_SWITCH_FAULT,
+               "level_switch states are the DBC's SwitchState table");
+
+/* Period of LEVEL_SWITCH (the DBC cycle); a change of what it says goes out at once as well. */
+#define PLANT_RUNNER_SWITCH_PERIOD_US ((uint64_t)TANK_RIG_LEVEL_SWITCH_CYCLE_TIME_MS * 1000u)
+
+/* The frames of TANK_BUS_STATS: the two streams received, then the twelve sent. */
 static const canid_t plant_runner_stats_ids[PLANT_RUNNER_STATS_STREAMS] = {
     TANK_RIG_SYNC_FRAME_ID,
     TANK_RIG_PUMP_CMD_FRAME_ID,
@@ -20,6 +28,9 @@ static const canid_t plant_runner_stats_ids[PLANT_RUNNER_STATS_STREAMS] = {
     TANK_RIG_HEARTBEAT_PUMP_FRAME_ID,
     TANK_RIG_HEARTBEAT_LEVEL1_FRAME_ID,
     TANK_RIG_HEARTBEAT_LEVEL2_FRAME_ID,
+    TANK_RIG_EMCY_SWITCH_FRAME_ID,
+    TANK_RIG_LEVEL_SWITCH_FRAME_ID,
+    TANK_RIG_HEARTBEAT_SWITCH_FRAME_ID,
 };
 
 static double plant_runner_clamp(double x, double lo, double hi)
@@ -104,6 +115,9 @@ static bool plant_runner_sensor_silent(const plant_runner_t *self, unsigned sens
 
 static bool plant_runner_node_silent(const plant_runner_t *self, unsigned node)
 {
+    if (node == PLANT_NODE_SWITCH) {
+        return level_switch_dead(&self->level_switch);
+    }
     return node != PLANT_NODE_PUMP && plant_runner_sensor_silent(self, node - 1u);
 }
 
@@ -121,6 +135,15 @@ static uint16_t plant_runner_node_fault(const plant_runner_t *self, unsigned nod
             return RIG_EMCY_HARDWARE;
         }
         return RIG_EMCY_NO_ERROR;
+    }
+    if (node == PLANT_NODE_SWITCH) {
+        /* Line monitoring finds a broken wire; a stuck or spurious switch looks healthy to the node. */
+        for (unsigned i = 0; i < 2u; ++i) {
+            if (level_switch_state(&self->level_switch, i) == LEVEL_SWITCH_FAULT) {
+                *info |= 1u << i; /* bit 0: tank 1, bit 1: tank 2 */
+            }
+        }
+        return *info != 0 ? RIG_EMCY_SENSOR : RIG_EMCY_NO_ERROR;
     }
     const plant_sensor_keys_t *keys = plant_config_sensor_keys(&self->cfg, node - 1u);
     const level_sensor_fault_t fault = level_sensor_fault(&self->sensors[node - 1u]);
@@ -177,6 +200,17 @@ static plant_runner_status_t plant_runner_sync_runtime(plant_runner_t *self, tan
             return plant_runner_stop(self, PLANT_RUNNER_ERR_CONFIG);
         }
     }
+    const int switch_faults[2] = {self->cfg.level_switch.fault1, self->cfg.level_switch.fault2};
+    for (unsigned i = 0; i < 2u; ++i) {
+        const level_switch_status_t sst =
+            level_switch_set_fault(&self->level_switch, i, (level_switch_fault_t)switch_faults[i]);
+        if (sst != LEVEL_SWITCH_OK) {
+            tank_error_set(err, "switch%u: fault %d refused: %s", i + 1u, switch_faults[i],
+                           level_switch_strerror(sst));
+            return plant_runner_stop(self, PLANT_RUNNER_ERR_CONFIG);
+        }
+    }
+    level_switch_set_dead(&self->level_switch, self->cfg.level_switch.node_fault == PLANT_SWITCH_NODE_DEAD);
     const pump_node_status_t pst =
         pump_node_set_fault(&self->pump, (pump_node_fault_t)self->cfg.pump.fault, self->state.qp_cm3s);
     if (pst != PUMP_NODE_OK) {
@@ -299,6 +333,37 @@ static plant_runner_status_t plant_runner_sensors(plant_runner_t *self, tank_err
     return PLANT_RUNNER_OK;
 }
 
+/* LEVEL_SWITCH on its 20 ms grid, and at once when what it says changed (a trip must not wait). */
+static plant_runner_status_t plant_runner_switch_frame(plant_runner_t *self, tank_error_t *err)
+{
+    if (level_switch_dead(&self->level_switch)) {
+        return PLANT_RUNNER_OK;
+    }
+    rig_msg_t msg;
+    memset(&msg, 0, sizeof(msg));
+    msg.kind = RIG_MSG_LEVEL_SWITCH;
+    msg.node = RIG_NODE_SWITCH;
+    for (unsigned i = 0; i < 2u; ++i) {
+        msg.level_switch.tank[i] = (rig_switch_state_t)level_switch_state(&self->level_switch, i);
+    }
+    msg.level_switch.not_ready =
+        plant_nmt_state(&self->nmt[PLANT_NODE_SWITCH], self->t_us) != PLANT_NMT_OPERATIONAL;
+    const bool due = self->t_us >= self->next_switch_us;
+    const bool changed = !self->switch_sent || msg.level_switch.tank[0] != self->switch_last.tank[0] ||
+                         msg.level_switch.tank[1] != self->switch_last.tank[1] ||
+                         msg.level_switch.not_ready != self->switch_last.not_ready;
+    /* Stay on the grid whatever the plant period: skip the slots a long period stepped over. */
+    while (self->next_switch_us <= self->t_us) {
+        self->next_switch_us += PLANT_RUNNER_SWITCH_PERIOD_US;
+    }
+    if (!due && !changed) {
+        return PLANT_RUNNER_OK;
+    }
+    self->switch_sent = true;
+    self->switch_last = msg.level_switch;
+    return plant_runner_send(self, &msg, LEVEL_SENSOR_COUNTER_NORMAL, false, err);
+}
+
 /* Everything that happens at the current instant t_us (see the header). */
 static plant_runner_status_t plant_runner_instant(plant_runner_t *self, tank_error_t *err)
 {
@@ -317,6 +382,10 @@ static plant_runner_status_t plant_runner_instant(plant_runner_t *self, tank_err
             }
         }
     }
+    /* The switches see the true levels; their trip output is wired to the drive's enable, not sent on CAN. */
+    const double levels[2] = {self->state.h1_cm, self->state.h2_cm};
+    level_switch_step(&self->level_switch, self->t_us, levels);
+    pump_node_set_interlock(&self->pump, level_switch_trip_output(&self->level_switch));
     /* The trip and its clearing reach the bus through the announced fault state (EMCY, heartbeat, PUMP_FB).
      */
     (void)pump_node_update(&self->pump, self->t_us);
@@ -327,6 +396,10 @@ static plant_runner_status_t plant_runner_instant(plant_runner_t *self, tank_err
         return st;
     }
     st = plant_runner_sensors(self, err);
+    if (st != PLANT_RUNNER_OK) {
+        return st;
+    }
+    st = plant_runner_switch_frame(self, err);
     if (st != PLANT_RUNNER_OK) {
         return st;
     }
@@ -459,6 +532,12 @@ plant_runner_status_t plant_runner_init(plant_runner_t *self, const plant_runner
             return plant_runner_config_error(err, i == 0 ? "level1" : "level2", level_sensor_strerror(st));
         }
     }
+    level_switch_config_t swcfg;
+    plant_config_level_switch(&self->cfg, &swcfg);
+    const level_switch_status_t swst = level_switch_init(&self->level_switch, &swcfg);
+    if (swst != LEVEL_SWITCH_OK) {
+        return plant_runner_config_error(err, "switch", level_switch_strerror(swst));
+    }
     pump_node_config_t pcfg;
     plant_config_pump(&self->cfg, &pcfg);
     const pump_node_status_t pst = pump_node_init(&self->pump, &pcfg);
@@ -526,6 +605,8 @@ static plant_runner_status_t plant_runner_pump_fb(plant_runner_t *self, tank_err
     msg.pump_fb.flow_cm3s = plant_runner_clamp(fb.flow_cm3s, 0.0, RIG_PUMP_FLOW_MAX_CM3S);
     if (self->fault_code[PLANT_NODE_PUMP] != 0) {
         msg.pump_fb.status = RIG_PUMP_FAULT;
+    } else if (fb.interlocked) {
+        msg.pump_fb.status = RIG_PUMP_INTERLOCK;
     } else {
         msg.pump_fb.status = fb.running ? RIG_PUMP_RUNNING : RIG_PUMP_STOPPED;
     }

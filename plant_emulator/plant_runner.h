@@ -1,12 +1,15 @@
 /*
- * plant_runner: the emulated rig. Ties the tank model, the pump drive, the two level sensors and their NMT
- * state machines to the bus, the clock and the telemetry, in one of three time modes.
+ * plant_runner: the emulated rig. Ties the tank model, the pump drive, the two level sensors, the high-high
+ * level switch node and their NMT state machines to the bus, the clock and the telemetry, in one of three
+ * time modes.
  *
  * Plant time t_n = n * time.period (us, exact integers). What happens at an instant t_n, in this order:
  *   1. events due at t_n are applied (tank_config events: the first period whose start is >= T);
- *   2. the pump drive's watchdog runs (EMCY on a trip or its clearing);
+ *   2. the level switches look at the true levels at t_n; their hard-wired trip output sets the drive's
+ *      interlock input (not over CAN); the pump drive's watchdog runs (EMCY on a trip or its clearing);
  *   3. EMCY frames of nodes whose announced fault state changed, then the heartbeats due at t_n;
- *   4. each sensor samples the true levels at t_n; the LEVEL frames that are due go out (LEVEL1, LEVEL2);
+ *   4. each sensor samples the true levels at t_n; the LEVEL frames that are due go out (LEVEL1, LEVEL2),
+ *      then LEVEL_SWITCH when due (every 20 ms, the DBC cycle) or when what it says changed;
  *   5. TANK_PLANT_TRUTH is published for t_n;
  * then the model integrates t_n -> t_n+1 with the drive's flow command Qc and the disturbances in force.
  * plant_runner_start() handles instant 0 (boot-up heartbeats, first samples).
@@ -44,6 +47,7 @@
 #include <stdint.h>
 
 #include "level_sensor.h"
+#include "level_switch.h"
 #include "plant_config.h"
 #include "plant_nmt.h"
 #include "pump_node.h"
@@ -59,8 +63,8 @@
 
 /* Largest E2E counter step of PUMP_CMD that still counts as a valid command (one lost frame tolerated). */
 #define PLANT_RUNNER_CMD_MAX_DELTA 2u
-/* Streams in TANK_BUS_STATS: 2 received (SYNC, PUMP_CMD) and 9 sent. */
-#define PLANT_RUNNER_STATS_STREAMS 11u
+/* Streams in TANK_BUS_STATS: 2 received (SYNC, PUMP_CMD) and 12 sent. */
+#define PLANT_RUNNER_STATS_STREAMS 14u
 
 /* Result of sending one frame through plant_bus_t.send. */
 typedef enum {
@@ -107,12 +111,13 @@ typedef struct {
     tank_config_events_t *events; /* run-time events (may be NULL); the runner advances it */
 } plant_runner_config_t;
 
-/* Node indices of the runner's three nodes. */
+/* Node indices of the runner's four nodes. */
 typedef enum {
     PLANT_NODE_PUMP = 0,
     PLANT_NODE_LEVEL1 = 1,
     PLANT_NODE_LEVEL2 = 2,
-    PLANT_NODE_COUNT = 3
+    PLANT_NODE_SWITCH = 3,
+    PLANT_NODE_COUNT = 4
 } plant_node_index_t;
 
 /* Counters that only grow (beyond those of the libraries). */
@@ -143,6 +148,10 @@ typedef struct {
     tank_model_state_t state; /* at t_us */
     level_sensor_t sensors[2];
     pump_node_t pump;
+    level_switch_t level_switch;
+    uint64_t next_switch_us;        /* next periodic LEVEL_SWITCH */
+    bool switch_sent;               /* a LEVEL_SWITCH went out (switch_last is what it said) */
+    rig_level_switch_t switch_last; /* content of the last LEVEL_SWITCH sent */
     plant_nmt_t nmt[PLANT_NODE_COUNT];
     bool fault_announced[PLANT_NODE_COUNT]; /* last fault state sent by EMCY (and in heartbeats) */
     uint16_t fault_code[PLANT_NODE_COUNT];  /* EMCY code of the announced fault */

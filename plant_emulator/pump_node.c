@@ -30,6 +30,10 @@ pump_node_status_t pump_node_command(pump_node_t *self, uint64_t now_us, double 
     self->have_command = true;
     self->last_command_us = now_us;
     ++self->valid_commands;
+    if (self->interlock_latched && !self->interlock_open &&
+        (!enable || mode == PUMP_NODE_MODE_SAFE || !(self->cmd_flow_cm3s > 0.0))) {
+        self->interlock_latched = false;
+    }
     if (self->tripped) {
         self->tripped = false;
         self->clear_pending = true;
@@ -73,13 +77,33 @@ pump_node_status_t pump_node_set_fault(pump_node_t *self, pump_node_fault_t faul
     return PUMP_NODE_OK;
 }
 
+void pump_node_set_interlock(pump_node_t *self, bool open)
+{
+    if (open && !self->interlock_open) {
+        ++self->interlock_trips;
+    }
+    self->interlock_open = open;
+    if (open) {
+        self->interlock_latched = true;
+    }
+}
+
+bool pump_node_interlocked(const pump_node_t *self)
+{
+    return self->interlock_open || self->interlock_latched;
+}
+
 static bool pump_node_following(const pump_node_t *self)
 {
-    return self->cmd_enable && self->cmd_mode == PUMP_NODE_MODE_AUTO && !self->tripped;
+    return self->cmd_enable && self->cmd_mode == PUMP_NODE_MODE_AUTO && !self->tripped &&
+           !pump_node_interlocked(self);
 }
 
 double pump_node_qc(const pump_node_t *self)
 {
+    if (pump_node_interlocked(self)) {
+        return 0.0;
+    }
     switch (self->fault) {
     case PUMP_NODE_FAULT_STUCK:
         return self->stuck_flow_cm3s;
@@ -97,10 +121,11 @@ void pump_node_feedback(const pump_node_t *self, double actual_flow_cm3s, pump_n
     out->flow_cm3s = actual_flow_cm3s;
     out->enabled = pump_node_following(self);
     out->watchdog_tripped = self->tripped;
+    out->interlocked = pump_node_interlocked(self);
     out->fault = self->fault;
     switch (self->fault) {
     case PUMP_NODE_FAULT_STUCK:
-        out->running = self->stuck_flow_cm3s > 0.0;
+        out->running = self->stuck_flow_cm3s > 0.0 && !out->interlocked;
         break;
     case PUMP_NODE_FAULT_DEAD:
     case PUMP_NODE_FAULT_NONE:

@@ -14,6 +14,13 @@
  * arrived for watchdog_s, it trips: Qc = 0 and the status says WATCHDOG. It clears at the next valid
  * command (the drive follows commands again). Time is the plant's (us), so lockstep runs are exact.
  *
+ * Hard-wired high-high trip (pump_node_set_interlock: the input of the drive's enable that the level
+ * switches open, not a CAN signal): while it is open, Qc = 0 whatever the controller commands and whatever
+ * fault is injected (the enable removes the motor's torque, below the speed control that the faults break).
+ * The drive then stays off (latched) until the input has closed AND a valid command asks for no flow
+ * (enable off, mode SAFE or flow 0) arriving after that: no automatic restart at the commanded flow when
+ * the level falls back below the release point. The feedback says interlocked all the while.
+ *
  * Injected faults (pump_node_set_fault):
  *   STUCK  the drive keeps delivering the flow it had when the fault started (Qc = that flow), whatever is
  *          commanded and even after a watchdog trip; it reports what the flow meter measures.
@@ -62,6 +69,7 @@ typedef struct {
     bool enabled;            /* drive enabled by the last valid command and not tripped */
     bool running;            /* motor running (enabled with a flow command > 0; DEAD still says so) */
     bool watchdog_tripped;   /* the watchdog has tripped and no valid command came since */
+    bool interlocked;        /* the hard-wired high-high trip holds the drive off (open or latched) */
     pump_node_fault_t fault; /* injected fault in force */
 } pump_node_feedback_t;
 
@@ -77,8 +85,11 @@ typedef struct {
     bool clear_pending; /* a command after a trip: report WATCHDOG_CLEAR at the next update */
     pump_node_fault_t fault;
     double stuck_flow_cm3s;
-    uint64_t valid_commands; /* cumulative */
-    uint64_t watchdog_trips; /* cumulative */
+    bool interlock_open;      /* the high-high trip input is open now */
+    bool interlock_latched;   /* held off since the input opened, until closed + a no-flow command */
+    uint64_t interlock_trips; /* cumulative openings of the input */
+    uint64_t valid_commands;  /* cumulative */
+    uint64_t watchdog_trips;  /* cumulative */
 } pump_node_t;
 
 pump_node_status_t pump_node_init(pump_node_t *self, const pump_node_config_t *cfg);
@@ -98,6 +109,12 @@ pump_node_event_t pump_node_update(pump_node_t *self, uint64_t now_us);
 
 /* Starts or ends a fault. actual_flow_cm3s is the flow being delivered now (what STUCK holds). */
 pump_node_status_t pump_node_set_fault(pump_node_t *self, pump_node_fault_t fault, double actual_flow_cm3s);
+
+/* The hard-wired high-high trip input at this plant step: true while the switches' loop is open. */
+void pump_node_set_interlock(pump_node_t *self, bool open);
+
+/* The trip holds the drive off now (input open, or latched until a no-flow command). */
+bool pump_node_interlocked(const pump_node_t *self);
 
 /* The flow command for the actuator model now (cm^3/s). */
 double pump_node_qc(const pump_node_t *self);

@@ -107,7 +107,9 @@ typedef struct {
 typedef enum {
     RIG_PUMP_STOPPED = TANK_RIG_PUMP_FB_STATE_STOPPED_CHOICE,
     RIG_PUMP_RUNNING = TANK_RIG_PUMP_FB_STATE_RUNNING_CHOICE,
-    RIG_PUMP_FAULT = TANK_RIG_PUMP_FB_STATE_FAULT_CHOICE
+    RIG_PUMP_FAULT = TANK_RIG_PUMP_FB_STATE_FAULT_CHOICE,
+    /* the hard-wired high-high trip holds the drive off (docs/level_switch.md) */
+    RIG_PUMP_INTERLOCK = TANK_RIG_PUMP_FB_STATE_INTERLOCK_CHOICE
 } rig_pump_state_t;
 
 /* PUMP_FB fault bits. */

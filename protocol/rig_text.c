@@ -41,6 +41,8 @@ static const char *pump_state_name(rig_pump_state_t state)
         return "RUNNING";
     case RIG_PUMP_FAULT:
         return "FAULT";
+    case RIG_PUMP_INTERLOCK:
+        return "INTERLOCK";
     }
     return "?";
 }

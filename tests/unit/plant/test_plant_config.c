@@ -80,7 +80,7 @@ static void test_malformed_files(void **state)
     expect_load_error(
         "[pumpp]\nx = 1\n", TANK_CONFIG_ERR_UNKNOWN_SECTION,
         "plant.ini:2: [pumpp] x = '1': unknown section; allowed: [model], [linear], [pump], [level1], "
-        "[level2], [nodes], [disturbance], [time], [run], [lcm], [can]");
+        "[level2], [switch], [nodes], [disturbance], [time], [run], [lcm], [can]");
     expect_load_error(
         "[level1]\nratee = 5\n", TANK_CONFIG_ERR_UNKNOWN_KEY,
         "plant.ini:2: [level1] ratee = '5': unknown key in [level1]; allowed: rate, noise_std, quant, "
@@ -173,7 +173,7 @@ static void test_events(void **state)
         "0.5 model.tc 2\n", TANK_CONFIG_ERR_NOT_RUNTIME,
         "ev.txt:1: [model] tc = '2': not a run-time key; allowed: model.a1, model.a2, model.a3, "
         "pump.fault, level1.fault, level1.fault_magnitude, level2.fault, level2.fault_magnitude, "
-        "disturbance.qd1, disturbance.qd2");
+        "switch.fault1, switch.fault2, switch.node_fault, disturbance.qd1, disturbance.qd2");
     expect_events_error("1 pump.fault melted\n", TANK_CONFIG_ERR_BAD_VALUE,
                         "ev.txt:1: [pump] fault = 'melted': unknown name; allowed: none, stuck, dead");
     expect_events_error(

@@ -137,23 +137,29 @@ static void test_lockstep_handshake(void **state)
     plant_config_t cfg;
     base_config(&cfg, PLANT_TIME_LOCKSTEP);
     start(&runner_a, &fake_a, &cfg, NULL);
-    /* Instant 0: boot-up heartbeats of the three nodes, then the first samples (not ready yet). */
-    assert_int_equal(fake_a.n_frames, 5);
-    const canid_t boot_ids[5] = {0x702, 0x703, 0x704, 0x110, 0x111};
-    for (unsigned i = 0; i < 5; ++i) {
+    /* Instant 0: boot-up heartbeats of the four nodes, then the first samples and switch states (not ready
+     * yet). */
+    assert_int_equal(fake_a.n_frames, 7);
+    const canid_t boot_ids[7] = {0x702, 0x703, 0x704, 0x706, 0x110, 0x111, 0x090};
+    for (unsigned i = 0; i < 7; ++i) {
         assert_int_equal(fake_a.frames[i].can_id, boot_ids[i]);
         const rig_msg_t m = decode(&fake_a.frames[i]);
-        if (i < 3) {
+        if (i < 4) {
             assert_int_equal(m.heartbeat.state, RIG_NMT_BOOT);
             assert_false(m.heartbeat.fault);
-        } else {
+        } else if (i < 6) {
             assert_true(m.level.status & RIG_LEVEL_NOT_READY);
+        } else {
+            assert_true(m.level_switch.not_ready);
+            assert_int_equal(m.level_switch.tank[0], RIG_SWITCH_HEALTHY);
+            assert_int_equal(m.level_switch.tank[1], RIG_SWITCH_HEALTHY);
         }
     }
     assert_int_equal(fake_a.n_truth, 1);
     assert_int_equal(plant_runner_time_us(&runner_a), 0);
 
-    /* Each SYNC: exactly one period, then LEVEL1, LEVEL2 and PUMP_FB with the echo, in that order. */
+    /* Each SYNC: exactly one period, then LEVEL1, LEVEL2, LEVEL_SWITCH (every 20 ms and when its NotReady
+     * clears at 50 ms) and PUMP_FB with the echo, in that order. */
     for (unsigned k = 0; k < 30; ++k) {
         const size_t before = fake_a.n_frames;
         const struct can_frame s = sync_frame((uint8_t)(250 + k));
@@ -165,19 +171,25 @@ static void test_lockstep_handshake(void **state)
         const size_t n = fake_a.n_frames - before;
         const struct can_frame *fr = &fake_a.frames[before];
         size_t i = 0;
-        if ((k + 1) % 10 == 0) { /* heartbeats every 100 ms, before the process data */
-            assert_int_equal(n, 6);
-            for (unsigned h = 0; h < 3; ++h) {
-                const rig_msg_t hb = decode(&fr[i++]);
-                assert_int_equal(hb.kind, RIG_MSG_HEARTBEAT);
-                assert_int_equal(hb.heartbeat.state, RIG_NMT_OPERATIONAL);
-            }
-        } else {
-            assert_int_equal(n, 3);
+        const uint64_t t_us = (k + 1) * 10000u;
+        const bool switch_due = t_us % 20000u == 0 || t_us == 50000u;
+        const size_t n_hb =
+            (k + 1) % 10 == 0 ? 4u : 0u; /* heartbeats every 100 ms, before the process data */
+        assert_int_equal(n, n_hb + 3u + (switch_due ? 1u : 0u));
+        for (unsigned h = 0; h < n_hb; ++h) {
+            const rig_msg_t hb = decode(&fr[i++]);
+            assert_int_equal(hb.kind, RIG_MSG_HEARTBEAT);
+            assert_int_equal(hb.heartbeat.state, RIG_NMT_OPERATIONAL);
         }
         assert_int_equal(fr[i].can_id, 0x110);
         const rig_msg_t l1 = decode(&fr[i]);
         assert_int_equal(fr[i + 1].can_id, 0x111);
+        if (switch_due) {
+            assert_int_equal(fr[i + 2].can_id, 0x090);
+            const rig_msg_t sw = decode(&fr[i + 2]);
+            assert_int_equal(sw.level_switch.not_ready, t_us < 50000u);
+            i++;
+        }
         assert_int_equal(fr[i + 2].can_id, 0x120);
         const rig_msg_t fb = decode(&fr[i + 2]);
         assert_int_equal(fb.pump_fb.sync_echo, (uint8_t)(250 + k));

@@ -214,7 +214,7 @@ static void test_pump_fb_edges(void **state)
     m.pump_fb.flow_cm3s = 300.01;
     expect_encode_range(&m, "FlowAct");
     m.pump_fb.flow_cm3s = 1.0;
-    m.pump_fb.status = (rig_pump_state_t)3;
+    m.pump_fb.status = (rig_pump_state_t)4;
     expect_encode_range(&m, "State");
     m.pump_fb.status = RIG_PUMP_RUNNING;
     m.pump_fb.faults = 0x10;
@@ -222,9 +222,11 @@ static void test_pump_fb_edges(void **state)
 
     m.pump_fb.faults = 0;
     struct can_frame f = encode_ok(&m);
-    f.data[1] = (uint8_t)(f.data[1] | 0x30u); /* State raw 3 */
+    f.data[1] = (uint8_t)(f.data[1] | 0x30u); /* State raw 3: the 2-bit signal has no invalid value left */
     fix_crc(&f);
-    expect_decode_range(&f, "State");
+    rig_msg_t back;
+    assert_int_equal(rig_decode(&f, &back), RIG_OK);
+    assert_int_equal(back.pump_fb.status, RIG_PUMP_INTERLOCK);
     f = encode_ok(&m);
     f.data[2] = 0xFF;
     f.data[3] = 0xFF;
