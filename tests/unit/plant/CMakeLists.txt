@@ -9,6 +9,7 @@ function(tank_plant_unit_test name)
 endfunction()
 
 tank_plant_unit_test(test_level_sensor)
+tank_plant_unit_test(test_level_switch)
 tank_plant_unit_test(test_pump_node)
 tank_plant_unit_test(test_plant_nmt)
 tank_plant_unit_test(test_plant_csv)

@@ -724,6 +724,148 @@ static void test_bus_failure_and_drops(void **state)
 }
 
 /* init refuses what the libraries refuse, with "what: problem" in the caller's record. */
+/* What a run of the overfill test saw. */
+typedef struct {
+    double h1_max_cm, h2_max_cm;
+    double spilled_cm3;
+    bool switch_tripped_seen; /* a LEVEL_SWITCH frame said TRIPPED for tank 1 */
+    bool interlock_seen;      /* a PUMP_FB frame said State INTERLOCK */
+    uint64_t trip_us;         /* plant time of the first TRIPPED frame */
+} overfill_t;
+
+/* A controller that commands `flow` with enable on at every SYNC for `periods` periods (the fake's frame and
+ * truth stores are emptied every period, the maxima kept). */
+static void command_forever(plant_runner_t *r, fake_t *f, rig_tx_state_t *tx, double flow, unsigned periods,
+                            overfill_t *o)
+{
+    for (unsigned k = 0; k < periods; ++k) {
+        f->n_frames = 0;
+        f->n_truth = 0;
+        const struct can_frame c = cmd_frame(tx, flow, true);
+        assert_int_equal(plant_runner_on_frame(r, &c, &run_err), PLANT_RUNNER_OK);
+        const struct can_frame s = sync_frame((uint8_t)k);
+        assert_int_equal(plant_runner_on_frame(r, &s, &run_err), PLANT_RUNNER_OK);
+        o->h1_max_cm = fmax(o->h1_max_cm, f->last_truth.h1_cm);
+        o->h2_max_cm = fmax(o->h2_max_cm, f->last_truth.h2_cm);
+        o->spilled_cm3 = f->last_truth.spilled1_cm3 + f->last_truth.spilled2_cm3;
+        for (size_t i = 0; i < f->n_frames; ++i) {
+            const rig_msg_t m = decode(&f->frames[i]);
+            if (m.kind == RIG_MSG_LEVEL_SWITCH && m.level_switch.tank[0] == RIG_SWITCH_TRIPPED &&
+                !o->switch_tripped_seen) {
+                o->switch_tripped_seen = true;
+                o->trip_us = plant_runner_time_us(r);
+            }
+            if (m.kind == RIG_MSG_PUMP_FB && m.pump_fb.status == RIG_PUMP_INTERLOCK) {
+                o->interlock_seen = true;
+            }
+        }
+    }
+}
+
+/* The independent protection: a controller commanding 300 cm^3/s forever (its level sensors may say
+ * anything: the switch looks at the true level). Tank 1 trips its switch at 28.5 cm, the drive stops on the
+ * hard-wired trip and PUMP_FB says INTERLOCK; the pump's run-down (Tc 1 s) lifts H1 to about 29.7 cm, below
+ * the 30 cm rim, and nothing spills. The drive stays off though the switch releases, until one command of
+ * 0; then it follows again. With the switch stuck healthy the same controller overfills tank 1. */
+static void test_switch_stops_overfill(void **state)
+{
+    (void)state;
+    plant_config_t cfg;
+    base_config(&cfg, PLANT_TIME_LOCKSTEP);
+    start(&runner_a, &fake_a, &cfg, NULL);
+    rig_tx_state_t tx;
+    rig_tx_init(&tx);
+    overfill_t o;
+    memset(&o, 0, sizeof(o));
+    command_forever(&runner_a, &fake_a, &tx, 300.0, 3000u, &o);
+    print_message("300 cm^3/s forever: switch tripped at t = %.2f s, H1 max %.3f cm, H2 max %.3f cm\n",
+                  (double)o.trip_us * 1e-6, o.h1_max_cm, o.h2_max_cm);
+    assert_true(o.switch_tripped_seen);
+    assert_true(o.interlock_seen);
+    assert_true(o.h1_max_cm >= 28.5 && o.h1_max_cm < cfg.model.rim1_cm);
+    assert_true(o.h2_max_cm < cfg.model.rim2_cm);
+    assert_double_near(o.spilled_cm3, 0.0, 0.0);
+    /* 30 s on: the level fell far below the release point (28 cm), the drive is still held off. */
+    assert_true(fake_a.last_truth.h1_cm < 27.0);
+    assert_double_near(fake_a.last_truth.q_cmd_cm3s, 0.0, 0.0);
+    assert_true(pump_node_interlocked(&runner_a.pump));
+    /* One command of 0, then the drive follows the controller again. */
+    command_forever(&runner_a, &fake_a, &tx, 0.0, 1u, &o);
+    command_forever(&runner_a, &fake_a, &tx, 120.0, 1u, &o);
+    assert_false(pump_node_interlocked(&runner_a.pump));
+    assert_double_near(fake_a.last_truth.q_cmd_cm3s, 120.0, 0.0);
+    plant_runner_destroy(&runner_a);
+
+    /* Without the protection (switch 1 stuck healthy) the same controller spills tank 1. */
+    cfg.level_switch.fault1 = LEVEL_SWITCH_FAULT_STUCK_HEALTHY;
+    start(&runner_a, &fake_a, &cfg, NULL);
+    rig_tx_init(&tx);
+    memset(&o, 0, sizeof(o));
+    command_forever(&runner_a, &fake_a, &tx, 300.0, 1000u, &o);
+    assert_false(o.interlock_seen);
+    assert_true(o.spilled_cm3 > 0.0);
+    plant_runner_destroy(&runner_a);
+}
+
+/* Switch faults by events: a wire break reports FAULT (EMCY SENSOR, heartbeat fault flag) and opens the
+ * drive's enable; a dead node sends no LEVEL_SWITCH and no heartbeat, and its trip output still works. */
+static void test_switch_faults_by_events(void **state)
+{
+    (void)state;
+    plant_config_t cfg;
+    base_config(&cfg, PLANT_TIME_LOCKSTEP);
+    tank_config_events_t events;
+    tank_config_events_init(&events, event_storage, 16);
+    tank_error_t err;
+    assert_int_equal(tank_config_events_load_string(&events, plant_config_schema(), "ev",
+                                                    "0.5 switch.fault2 wire_break\n"
+                                                    "1.0 switch.fault2 none\n"
+                                                    "1.0 switch.node_fault dead\n"
+                                                    "1.0 switch.fault1 spurious_trip\n",
+                                                    &err),
+                     TANK_CONFIG_OK);
+    start(&runner_a, &fake_a, &cfg, &events);
+    rig_tx_state_t tx;
+    rig_tx_init(&tx);
+    overfill_t o;
+    memset(&o, 0, sizeof(o));
+    command_forever(&runner_a, &fake_a, &tx, 50.0, 49u, &o);
+    assert_false(pump_node_interlocked(&runner_a.pump));
+    /* t = 0.5 s: the wire break. */
+    command_forever(&runner_a, &fake_a, &tx, 50.0, 1u, &o);
+    bool fault_frame = false, emcy = false, fb_interlock = false;
+    for (size_t i = 0; i < fake_a.n_frames; ++i) {
+        const rig_msg_t m = decode(&fake_a.frames[i]);
+        fault_frame |= m.kind == RIG_MSG_LEVEL_SWITCH && m.level_switch.tank[1] == RIG_SWITCH_FAULT;
+        emcy |= m.kind == RIG_MSG_EMCY && m.node == RIG_NODE_SWITCH && m.emcy.code == RIG_EMCY_SENSOR &&
+                m.emcy.info == 2u;
+        fb_interlock |= m.kind == RIG_MSG_PUMP_FB && m.pump_fb.status == RIG_PUMP_INTERLOCK;
+    }
+    assert_true(fault_frame);
+    assert_true(emcy);
+    assert_true(fb_interlock);
+    assert_double_near(fake_a.last_truth.q_cmd_cm3s, 0.0, 0.0);
+    /* t = 1.0 s: dead node, spurious trip of switch 1: nothing from the node for 1 s, the drive stays off. */
+    command_forever(&runner_a, &fake_a, &tx, 50.0, 50u, &o);
+    fake_a.n_frames = 0;
+    size_t from_switch = 0;
+    for (unsigned k = 0; k < 100; ++k) {
+        const size_t before = fake_a.n_frames;
+        const struct can_frame c = cmd_frame(&tx, 50.0, true);
+        assert_int_equal(plant_runner_on_frame(&runner_a, &c, &run_err), PLANT_RUNNER_OK);
+        const struct can_frame s = sync_frame((uint8_t)k);
+        assert_int_equal(plant_runner_on_frame(&runner_a, &s, &run_err), PLANT_RUNNER_OK);
+        for (size_t i = before; i < fake_a.n_frames; ++i) {
+            const canid_t id = fake_a.frames[i].can_id;
+            from_switch += id == 0x090 || id == 0x086 || id == 0x706;
+        }
+    }
+    assert_int_equal(from_switch, 0);
+    assert_true(pump_node_interlocked(&runner_a.pump));
+    assert_double_near(fake_a.last_truth.q_cmd_cm3s, 0.0, 0.0);
+    plant_runner_destroy(&runner_a);
+}
+
 static void test_init_errors_name_the_problem(void **state)
 {
     (void)state;
@@ -759,6 +901,8 @@ int main(void)
         cmocka_unit_test(test_model_failure_with_bus_gone),
         cmocka_unit_test(test_refused_fault_codes_stop),
         cmocka_unit_test(test_bus_failure_and_drops),
+        cmocka_unit_test(test_switch_stops_overfill),
+        cmocka_unit_test(test_switch_faults_by_events),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
 }

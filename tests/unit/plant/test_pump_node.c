@@ -127,6 +127,80 @@ static void test_fault_dead(void **state)
     assert_string_equal(pump_node_fault_name(PUMP_NODE_FAULT_DEAD), "dead");
 }
 
+/* The hard-wired high-high trip: while the input is open the flow command is 0 whatever is commanded,
+ * even with a stuck drive; the feedback says interlocked and not running. */
+static void test_interlock_forces_off(void **state)
+{
+    (void)state;
+    pump_node_t p;
+    init_default(&p);
+    assert_int_equal(pump_node_command(&p, 0, 300.0, true, PUMP_NODE_MODE_AUTO), PUMP_NODE_OK);
+    assert_double_near(pump_node_qc(&p), 300.0, 0.0);
+    pump_node_set_interlock(&p, true);
+    assert_true(pump_node_interlocked(&p));
+    assert_double_near(pump_node_qc(&p), 0.0, 0.0);
+    assert_int_equal(pump_node_command(&p, 10 * MS, 300.0, true, PUMP_NODE_MODE_AUTO), PUMP_NODE_OK);
+    assert_double_near(pump_node_qc(&p), 0.0, 0.0);
+    pump_node_feedback_t fb;
+    pump_node_feedback(&p, 120.0, &fb);
+    assert_true(fb.interlocked);
+    assert_false(fb.running);
+    assert_false(fb.enabled);
+    assert_double_near(fb.flow_cm3s, 120.0, 0.0); /* the flow meter still sees the run-down */
+    /* A stuck drive (speed control broken) is still stopped: the enable is below it. */
+    assert_int_equal(pump_node_set_fault(&p, PUMP_NODE_FAULT_STUCK, 250.0), PUMP_NODE_OK);
+    assert_double_near(pump_node_qc(&p), 0.0, 0.0);
+    pump_node_feedback(&p, 0.0, &fb);
+    assert_false(fb.running);
+    assert_int_equal(pump_node_set_fault(&p, PUMP_NODE_FAULT_NONE, 0.0), PUMP_NODE_OK);
+    /* Opening an open input is one trip. */
+    pump_node_set_interlock(&p, true);
+    assert_int_equal(p.interlock_trips, 1);
+}
+
+/* Restart rule: released, the drive stays off under a flow command; only a no-flow command after the
+ * release (flow 0, enable off or mode SAFE) re-arms it; a no-flow command while still tripped does not. */
+static void test_interlock_restart_rule(void **state)
+{
+    (void)state;
+    const struct {
+        double flow;
+        bool enable;
+        uint8_t mode;
+    } zero[] = {{0.0, true, PUMP_NODE_MODE_AUTO},
+                {50.0, false, PUMP_NODE_MODE_AUTO},
+                {50.0, true, PUMP_NODE_MODE_SAFE}};
+    for (size_t z = 0; z < sizeof zero / sizeof zero[0]; ++z) {
+        pump_node_t p;
+        init_default(&p);
+        assert_int_equal(pump_node_command(&p, 0, 300.0, true, PUMP_NODE_MODE_AUTO), PUMP_NODE_OK);
+        pump_node_set_interlock(&p, true);
+        /* A no-flow command while tripped does not count. */
+        assert_int_equal(pump_node_command(&p, 10 * MS, zero[z].flow, zero[z].enable, zero[z].mode),
+                         PUMP_NODE_OK);
+        pump_node_set_interlock(&p, false);
+        assert_true(pump_node_interlocked(&p));
+        /* Released, commanded 300 forever: stays off. */
+        for (unsigned k = 0; k < 100; ++k) {
+            assert_int_equal(pump_node_command(&p, (20 + k) * MS, 300.0, true, PUMP_NODE_MODE_AUTO),
+                             PUMP_NODE_OK);
+            assert_double_near(pump_node_qc(&p), 0.0, 0.0);
+        }
+        pump_node_feedback_t fb;
+        pump_node_feedback(&p, 0.0, &fb);
+        assert_true(fb.interlocked);
+        /* One no-flow command after the release: the drive follows again. */
+        assert_int_equal(pump_node_command(&p, 200 * MS, zero[z].flow, zero[z].enable, zero[z].mode),
+                         PUMP_NODE_OK);
+        assert_false(pump_node_interlocked(&p));
+        assert_int_equal(pump_node_command(&p, 210 * MS, 120.0, true, PUMP_NODE_MODE_AUTO), PUMP_NODE_OK);
+        assert_double_near(pump_node_qc(&p), 120.0, 0.0);
+        pump_node_feedback(&p, 0.0, &fb);
+        assert_false(fb.interlocked);
+        assert_true(fb.running);
+    }
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
@@ -135,6 +209,8 @@ int main(void)
         cmocka_unit_test(test_watchdog_trip_and_recovery),
         cmocka_unit_test(test_fault_stuck),
         cmocka_unit_test(test_fault_dead),
+        cmocka_unit_test(test_interlock_forces_off),
+        cmocka_unit_test(test_interlock_restart_rule),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
 }
