@@ -1,8 +1,8 @@
 """tank-controller on a real SocketCAN bus (CTest label "vcan"; run inside scripts/vcan-sandbox).
 
-A python-can thread plays the rig nodes: on every SYNC it answers with LEVEL1, LEVEL2 and PUMP_FB (E2E
-protected, SyncEcho = the SYNC counter, a pump that follows the command through a 1 s lag) and sends the
-three heartbeats every 10th SYNC; each part can be switched off (frames: tests/support/fake_rig.py). A second
+A python-can thread plays the rig nodes: on every SYNC it answers with LEVEL1, LEVEL2, LEVEL_SWITCH (both
+switches healthy) and PUMP_FB (E2E protected, SyncEcho = the SYNC counter, a pump that follows the command
+through a 1 s lag) and sends the four heartbeats every 10th SYNC; each part can be switched off (frames: tests/support/fake_rig.py). A second
 socket records what the controller sends. Environment: TANK_CONTROLLER_BIN, TANK_BUS_BIN, TANK_BUILD_DIR
 (generated LCM Python types), TANK_DBC.
 """
@@ -42,7 +42,7 @@ EMCY_NO_ERROR = value("EMCY_CONTROLLER", "ErrorCode", "NO_ERROR")
 
 
 class FakeRig(threading.Thread):
-    """PUMP, LEVEL1 and LEVEL2 answering SYNC; flags switch parts off while running."""
+    """PUMP, LEVEL1, LEVEL2 and SWITCH answering SYNC; flags switch parts off while running."""
 
     def __init__(self, heartbeats: bool = True, levels: bool = True, h1_cm: float = 13.6, h2_cm: float = 9.0) -> None:
         super().__init__(daemon=True)
@@ -73,7 +73,7 @@ class FakeRig(threading.Thread):
         # The drive's actuator, eq. (25) with Tc = 1 s, advanced one 10 ms period (backward Euler).
         self.flow_cm3s += 0.01 / 1.01 * (self.command_cm3s - self.flow_cm3s)
         if self.heartbeats and self.syncs % 10 == 0:
-            for node in ("PUMP", "LEVEL1", "LEVEL2"):
+            for node in ("PUMP", "LEVEL1", "LEVEL2", "SWITCH"):
                 self.sender.send(f"HEARTBEAT_{node}", {"State": 5, "Fault": 0})
         if self.levels:
             for name, level in (("LEVEL1", self.h1_cm), ("LEVEL2", self.h2_cm)):
@@ -81,6 +81,7 @@ class FakeRig(threading.Thread):
                     name, {"UnderRange": 0, "OverRange": 0, "SensorFault": 0, "NotReady": 0, "Level": level}
                 )
             self.last_level_s = time.monotonic()
+        self.sender.send("LEVEL_SWITCH", {"NotReady": 0, "Tank1": 0, "Tank2": 0})
         self.sender.send(
             "PUMP_FB",
             {

@@ -10,7 +10,7 @@ import pytest
 from cantools.database.can import Database
 from e2e_ref import payload_crc
 
-NODES = {"CONTROLLER": 1, "PUMP": 2, "LEVEL1": 3, "LEVEL2": 4, "HMI": 5}
+NODES = {"CONTROLLER": 1, "PUMP": 2, "LEVEL1": 3, "LEVEL2": 4, "HMI": 5, "SWITCH": 6}
 
 # (frame, tank-bus encode keys, cantools signals expected); range edges and typical values.
 CASES: list[tuple[str, dict[str, str], dict[str, float]]] = [
@@ -42,6 +42,10 @@ CASES: list[tuple[str, dict[str, str], dict[str, float]]] = [
         {"flow": "95.6", "state": "1", "faults": "8", "sync_echo": "17"},
         {"FlowAct": 95.6, "State": 1, "FaultWatchdog": 0, "FaultDryRun": 1, "SyncEcho": 17},
     ),
+    ("PUMP_FB", {"flow": "12.5", "state": "3"}, {"FlowAct": 12.5, "State": 3, "FaultWatchdog": 0}),
+    ("LEVEL_SWITCH", {}, {"Tank1": 0, "Tank2": 0, "NotReady": 0}),
+    ("LEVEL_SWITCH", {"tank1": "1", "tank2": "2", "not_ready": "1"}, {"Tank1": 1, "Tank2": 2, "NotReady": 1}),
+    ("LEVEL_SWITCH", {"tank1": "2", "tank2": "1"}, {"Tank1": 2, "Tank2": 1, "NotReady": 0}),
     ("SETPOINT_CMD", {"h2": "0"}, {"H2Setpoint": 0.0}),
     ("SETPOINT_CMD", {"h2": "30"}, {"H2Setpoint": 30.0}),
     ("SETPOINT_CMD", {"h2": "9.99"}, {"H2Setpoint": 9.99}),
@@ -124,7 +128,9 @@ def test_alive_counter_sequence_and_crc(db: Database, tank_bus: Path) -> None:
         ("SETPOINT_CMD", "h2", "30.01", "H2Setpoint"),
         ("CTRL_CMD", "command", "0", "Command"),
         ("CTRL_CMD", "command", "3", "Command"),
-        ("PUMP_FB", "state", "3", "State"),
+        ("PUMP_FB", "state", "4", "State"),
+        ("LEVEL_SWITCH", "tank1", "3", "Tank1"),
+        ("LEVEL_SWITCH", "tank2", "3", "Tank2"),
         ("HEARTBEAT_PUMP", "state", "1", "State"),
         ("EMCY_PUMP", "info", "16777216", "Info"),
     ],

@@ -9,7 +9,7 @@ from pathlib import Path
 from cantools.database.can import Database
 from e2e_ref import crc8_j1850
 
-NODES = {"CONTROLLER": 1, "PUMP": 2, "LEVEL1": 3, "LEVEL2": 4, "HMI": 5}
+NODES = {"CONTROLLER": 1, "PUMP": 2, "LEVEL1": 3, "LEVEL2": 4, "HMI": 5, "SWITCH": 6}
 
 
 def _e2e(message) -> bool:
@@ -59,10 +59,13 @@ def test_node_numbered_ids(db: Database) -> None:
 
 
 def test_priority_order(db: Database) -> None:
-    """Lower ID wins arbitration: SYNC/EMCY < PUMP_CMD < levels < PUMP_FB < setpoint < status < heartbeats."""
+    """Lower ID wins arbitration: SYNC/EMCY < switch states < PUMP_CMD < levels < PUMP_FB < setpoint < status <
+    heartbeats."""
     order = [
         "SYNC",
         "EMCY_HMI",
+        "EMCY_SWITCH",
+        "LEVEL_SWITCH",
         "PUMP_CMD",
         "LEVEL1",
         "LEVEL2",

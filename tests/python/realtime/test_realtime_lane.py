@@ -51,8 +51,9 @@ WATCHDOG_MAX_S = 0.35 + 2 * PERIOD_S
 LEVEL_WATCHDOG_MAX_S = 0.1 + 2 * PERIOD_S
 STATE_SAFE = 3
 STATE_RUN = 2
-# CAN IDs (protocol/tank_rig.dbc) of the frames the plant process sends: levels, pump feedback, heartbeats, EMCY.
-PLANT_IDS = {0x110, 0x111, 0x120, 0x702, 0x703, 0x704, 0x082, 0x083, 0x084}
+# CAN IDs (protocol/tank_rig.dbc) of the frames the plant process sends: levels, pump feedback, switch states,
+# heartbeats, EMCY.
+PLANT_IDS = {0x110, 0x111, 0x120, 0x702, 0x703, 0x704, 0x082, 0x083, 0x084, 0x090, 0x706, 0x086}
 CTRL_STATUS_ID = 0x180
 PUMP_CMD_ID = 0x100
 LEVEL2_ID = 0x111
