@@ -90,6 +90,17 @@ static void test_frame_table(void **state)
     assert_int_equal(rig_can_id(RIG_MSG_CTRL_STATUS, RIG_NODE_CONTROLLER), 0x180);
     assert_int_equal(rig_can_id(RIG_MSG_HEARTBEAT, RIG_NODE_HMI), 0x705);
     assert_int_equal(rig_can_id(RIG_MSG_LEVEL, RIG_NODE_PUMP), 0);
+    assert_int_equal(rig_can_id(RIG_MSG_LEVEL_SWITCH, RIG_NODE_SWITCH), 0x090);
+    assert_int_equal(rig_can_id(RIG_MSG_EMCY, RIG_NODE_SWITCH), 0x086);
+    assert_int_equal(rig_can_id(RIG_MSG_HEARTBEAT, RIG_NODE_SWITCH), 0x706);
+    assert_int_equal(rig_can_id(RIG_MSG_LEVEL_SWITCH, RIG_NODE_LEVEL1), 0);
+    assert_string_equal(rig_node_name(RIG_NODE_SWITCH), "SWITCH");
+    /* The switch states win arbitration over the pump command and the level frames. */
+    assert_true(rig_can_id(RIG_MSG_LEVEL_SWITCH, RIG_NODE_SWITCH) <
+                rig_can_id(RIG_MSG_PUMP_CMD, RIG_NODE_CONTROLLER));
+    assert_true(rig_frame_info(0x090)->e2e);
+    assert_int_equal(rig_frame_info(0x090)->dlc, 3);
+    assert_int_equal(rig_frame_info(0x090)->cycle_ms, 20);
     assert_null(rig_frame_info(0x123));
     assert_string_equal(rig_frame_info(0x120)->name, "PUMP_FB");
     assert_true(rig_frame_info(0x120)->e2e);
@@ -357,12 +368,49 @@ static void test_ctrl_status_edges(void **state)
     expect_decode_range(&f, "Algorithm");
 }
 
+/* LEVEL_SWITCH: every state of both switches and NotReady round-trip; a state outside the table is refused
+ * on encode and on decode (raw 3); E2E with data ID 0x090 (a frame moved to another ID fails its CRC). */
+static void test_level_switch_edges(void **state)
+{
+    (void)state;
+    const rig_switch_state_t states[] = {RIG_SWITCH_HEALTHY, RIG_SWITCH_TRIPPED, RIG_SWITCH_FAULT};
+    for (size_t a = 0; a < 3; ++a) {
+        for (size_t b = 0; b < 3; ++b) {
+            rig_msg_t m = {.kind = RIG_MSG_LEVEL_SWITCH, .node = RIG_NODE_SWITCH};
+            m.level_switch.tank[0] = states[a];
+            m.level_switch.tank[1] = states[b];
+            m.level_switch.not_ready = a == b;
+            const rig_msg_t out = round_trip(&m);
+            assert_int_equal(out.level_switch.tank[0], states[a]);
+            assert_int_equal(out.level_switch.tank[1], states[b]);
+            assert_int_equal(out.level_switch.not_ready, a == b);
+        }
+    }
+    rig_msg_t m = {.kind = RIG_MSG_LEVEL_SWITCH, .node = RIG_NODE_SWITCH};
+    m.level_switch.tank[1] = (rig_switch_state_t)3;
+    expect_encode_range(&m, "Tank2");
+    m.level_switch.tank[1] = RIG_SWITCH_HEALTHY;
+    m.level_switch.tank[0] = (rig_switch_state_t)3;
+    expect_encode_range(&m, "Tank1");
+    m.level_switch.tank[0] = RIG_SWITCH_TRIPPED;
+    struct can_frame f = encode_ok(&m);
+    assert_int_equal(f.can_dlc, 3);
+    f.data[2] = 0x03u; /* Tank1 raw 3 */
+    fix_crc(&f);
+    expect_decode_range(&f, "Tank1");
+    f = encode_ok(&m);
+    f.can_id = 0x111;
+    f.can_dlc = 8;
+    rig_msg_t out;
+    assert_int_equal(rig_decode(&f, &out), RIG_ERR_CRC);
+}
+
 static void test_heartbeat_every_node_and_state(void **state)
 {
     (void)state;
     const rig_nmt_state_t states[] = {RIG_NMT_BOOT, RIG_NMT_STOPPED, RIG_NMT_OPERATIONAL,
                                       RIG_NMT_PRE_OPERATIONAL};
-    for (int node = RIG_NODE_CONTROLLER; node <= RIG_NODE_HMI; ++node) {
+    for (int node = RIG_NODE_CONTROLLER; node <= RIG_NODE_SWITCH; ++node) {
         for (size_t i = 0; i < sizeof states / sizeof states[0]; ++i) {
             rig_msg_t m = {.kind = RIG_MSG_HEARTBEAT,
                            .node = (rig_node_t)node,
@@ -383,7 +431,7 @@ static void test_heartbeat_every_node_and_state(void **state)
 static void test_emcy_every_node(void **state)
 {
     (void)state;
-    for (int node = RIG_NODE_CONTROLLER; node <= RIG_NODE_HMI; ++node) {
+    for (int node = RIG_NODE_CONTROLLER; node <= RIG_NODE_SWITCH; ++node) {
         rig_msg_t m = {.kind = RIG_MSG_EMCY,
                        .node = (rig_node_t)node,
                        .emcy = {.code = RIG_EMCY_NO_ERROR, .severity = RIG_SEVERITY_INFO, .info = 0}};
@@ -403,7 +451,7 @@ static void test_emcy_every_node(void **state)
 
         m.emcy.severity = RIG_SEVERITY_ERROR;
         struct can_frame f = encode_ok(&m);
-        f.data[2] = (uint8_t)(node == RIG_NODE_HMI ? 1 : node + 1); /* another node's number */
+        f.data[2] = (uint8_t)(node == RIG_NODE_SWITCH ? 1 : node + 1); /* another node's number */
         fix_crc(&f);
         expect_decode_range(&f, "Node");
         f = encode_ok(&m);
@@ -540,6 +588,7 @@ int main(void)
         cmocka_unit_test_setup(test_setpoint_edges, setup),
         cmocka_unit_test_setup(test_ctrl_cmd_edges, setup),
         cmocka_unit_test_setup(test_ctrl_status_edges, setup),
+        cmocka_unit_test_setup(test_level_switch_edges, setup),
         cmocka_unit_test_setup(test_heartbeat_every_node_and_state, setup),
         cmocka_unit_test_setup(test_emcy_every_node, setup),
         cmocka_unit_test_setup(test_e2e_counter_advances_per_stream, setup),

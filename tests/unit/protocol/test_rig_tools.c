@@ -68,6 +68,19 @@ static void test_text_signals_of_every_kind(void **state)
     m = (rig_msg_t){.kind = RIG_MSG_SETPOINT, .node = RIG_NODE_HMI, .setpoint = {12.5}};
     (void)rig_text_signals(&m, buf, sizeof buf);
     assert_string_equal(buf, "h2=12.50 cm");
+    m = (rig_msg_t){.kind = RIG_MSG_LEVEL_SWITCH, .node = RIG_NODE_SWITCH};
+    m.level_switch.tank[0] = RIG_SWITCH_TRIPPED;
+    m.level_switch.tank[1] = RIG_SWITCH_FAULT;
+    (void)rig_text_signals(&m, buf, sizeof buf);
+    assert_string_equal(buf, "tank1=TRIPPED tank2=FAULT");
+    m.level_switch.tank[0] = RIG_SWITCH_HEALTHY;
+    m.level_switch.not_ready = true;
+    (void)rig_text_signals(&m, buf, sizeof buf);
+    assert_string_equal(buf, "tank1=HEALTHY tank2=FAULT NOT_READY");
+    m = (rig_msg_t){
+        .kind = RIG_MSG_PUMP_FB, .node = RIG_NODE_PUMP, .pump_fb = {12.5, RIG_PUMP_INTERLOCK, 0, 3}};
+    (void)rig_text_signals(&m, buf, sizeof buf);
+    assert_string_equal(buf, "flow=12.50 cm^3/s state=INTERLOCK faults=none sync_echo=3");
     m = (rig_msg_t){.kind = RIG_MSG_SYNC, .node = RIG_NODE_CONTROLLER, .sync = {200}};
     (void)rig_text_signals(&m, buf, sizeof buf);
     assert_string_equal(buf, "counter=200");
