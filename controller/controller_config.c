@@ -478,7 +478,7 @@ static const tank_config_key_t keys[] = {
      .max = 60.0,
      .unit = "s",
      .default_text = "0.1",
-     .help = "no valid LEVEL1/LEVEL2 frame for this long: LEVELn_TIMEOUT",
+     .help = "no valid LEVEL1/LEVEL2 frame for this long: LEVELn_TIMEOUT (LEVEL_SWITCH: HH_SWITCH)",
      F(supervisor.level_timeout_s)},
     {.section = "supervisor",
      .key = "heartbeat_timeout",
@@ -487,7 +487,8 @@ static const tank_config_key_t keys[] = {
      .max = 60.0,
      .unit = "s",
      .default_text = "0.35",
-     .help = "no heartbeat of PUMP/LEVEL1/LEVEL2 for this long (3.5 heartbeat periods): HB_<node>",
+     .help = "no heartbeat of PUMP/LEVEL1/LEVEL2/SWITCH for this long (3.5 heartbeat periods): HB_<node> "
+             "(SWITCH: HH_SWITCH)",
      F(supervisor.heartbeat_timeout_s)},
     {.section = "supervisor",
      .key = "e2e_error_limit",

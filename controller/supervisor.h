@@ -149,7 +149,7 @@ typedef enum {
 #define SUPERVISOR_EMCY_SEVERITY_CRITICAL TANK_RIG_EMCY_CONTROLLER_SEVERITY_CRITICAL_CHOICE
 
 typedef struct {
-    uint64_t level_timeout_us; /* > 0 */
+    uint64_t level_timeout_us; /* > 0; LEVEL1, LEVEL2 and LEVEL_SWITCH */
     /* PUMP_FB answers every SYNC, so its watchdog counts periods (steps, each sending one SYNC) without a
      * valid PUMP_FB rather than time: a controller that stalled and sent no SYNC does not blame the pump. */
     uint32_t pump_fb_max_periods;  /* >= 1 */
