@@ -5,22 +5,19 @@
 #include <string.h>
 
 /* The name of every CTRL_FAULT_* bit (its name in controller_status_t.lcm without FAULT_). */
-#define FAULT_NAME(name)                                                                                     \
-    {                                                                                                        \
-        CTRL_FAULT_##name, #name                                                                             \
-    }
+#define FAULT_NAME(name) {CTRL_FAULT_##name, #name}
 static const struct {
     uint32_t bit;
     const char *name;
 } fault_names[] = {
-    FAULT_NAME(LEVEL1_TIMEOUT), FAULT_NAME(LEVEL2_TIMEOUT),    FAULT_NAME(PUMP_FB_TIMEOUT),
-    FAULT_NAME(E2E_LEVEL1),     FAULT_NAME(E2E_LEVEL2),        FAULT_NAME(E2E_PUMP_FB),
-    FAULT_NAME(HB_PUMP),        FAULT_NAME(HB_LEVEL1),         FAULT_NAME(HB_LEVEL2),
-    FAULT_NAME(PUMP_FEEDBACK),  FAULT_NAME(PUMP_FAULT),        FAULT_NAME(SENSOR1_FAULT),
-    FAULT_NAME(SENSOR2_FAULT),  FAULT_NAME(HIGH_HIGH_PERSIST), FAULT_NAME(ALGORITHM),
-    FAULT_NAME(HIGH_HIGH),      FAULT_NAME(LOW_LOW1),          FAULT_NAME(SETPOINT_REJECTED),
-    FAULT_NAME(NODE_FLAG),      FAULT_NAME(E2E_ERRORS),        FAULT_NAME(LOCKSTEP_TIMEOUT),
-    FAULT_NAME(TX_ERROR),       FAULT_NAME(HH_SWITCH),
+    FAULT_NAME(LEVEL1_TIMEOUT),    FAULT_NAME(LEVEL2_TIMEOUT),    FAULT_NAME(PUMP_FB_TIMEOUT),
+    FAULT_NAME(E2E_LEVEL1),        FAULT_NAME(E2E_LEVEL2),        FAULT_NAME(E2E_PUMP_FB),
+    FAULT_NAME(HB_PUMP),           FAULT_NAME(HB_LEVEL1),         FAULT_NAME(HB_LEVEL2),
+    FAULT_NAME(PUMP_FEEDBACK),     FAULT_NAME(PUMP_FAULT),        FAULT_NAME(SENSOR1_FAULT),
+    FAULT_NAME(SENSOR2_FAULT),     FAULT_NAME(HIGH_HIGH_PERSIST), FAULT_NAME(ALGORITHM),
+    FAULT_NAME(HIGH_HIGH),         FAULT_NAME(LOW_LOW1),          FAULT_NAME(SETPOINT_REJECTED),
+    FAULT_NAME(NODE_FLAG),         FAULT_NAME(E2E_ERRORS),        FAULT_NAME(LOCKSTEP_TIMEOUT),
+    FAULT_NAME(TX_ERROR),          FAULT_NAME(HH_SWITCH),
 };
 #undef FAULT_NAME
 
@@ -283,8 +280,8 @@ static void update_interlock(supervisor_t *self, uint64_t now_us)
     }
 }
 
-/* HH_SWITCH: a tripped switch (or the drive's interlock) is a high-high level, a switch fault a sensor fault, a silent node a
- * heartbeat timeout, anything else (stale or corrupted LEVEL_SWITCH frames) an E2E failure. */
+/* HH_SWITCH: a tripped switch (or the drive's interlock) is a high-high level, a switch fault a sensor fault,
+ * a silent node a heartbeat timeout, anything else (stale or corrupted LEVEL_SWITCH frames) an E2E failure. */
 static uint16_t switch_emcy_code(const supervisor_t *self, uint64_t now_us)
 {
     if (switch_not_healthy(self)) {

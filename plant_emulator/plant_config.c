@@ -125,6 +125,10 @@ static const tank_config_key_t plant_config_keys[] = {
 
     PC_DOUBLE("pump", "watchdog", pump.watchdog_s, 0.001, 60.0, "s", "0.5", false,
               "drive watchdog: flow command 0 when no valid PUMP_CMD arrived for this long"),
+    PC_DOUBLE(
+        "pump", "coast_down", pump.coast_down_s, 0.001, 100.0, "s", "0.2", false,
+        "time constant of the flow after the high-high switch cut the drive's enable (safe torque off: the "
+        "motor coasts, no speed ramp); model.tc when that is shorter"),
     PC_ENUM("pump", "fault", pump.fault, plant_config_pump_fault_names, "none", true,
             "injected fault: stuck holds the flow, dead gives 0 flow while reporting running"),
     PC_BOOL("pump", "fault_reported", pump.fault_reported, "false",
@@ -136,9 +140,9 @@ static const tank_config_key_t plant_config_keys[] = {
     PC_SENSOR("level2", level2),
 
     PC_DOUBLE(
-        "switch", "trip1", level_switch.trip1_cm, 0.1, 50.0, "cm", "28.5", false,
+        "switch", "trip1", level_switch.trip1_cm, 0.1, 50.0, "cm", "29.3", false,
         "switch point of the independent high-high switch of tank 1 (true level; docs/level_switch.md)"),
-    PC_DOUBLE("switch", "trip2", level_switch.trip2_cm, 0.1, 50.0, "cm", "28.5", false,
+    PC_DOUBLE("switch", "trip2", level_switch.trip2_cm, 0.1, 50.0, "cm", "29.3", false,
               "switch point of the high-high switch of tank 2"),
     PC_DOUBLE("switch", "hysteresis", level_switch.hysteresis_cm, 0.0, 10.0, "cm", "0.5", false,
               "a tripped switch releases below its switch point minus this (below both switch points)"),

@@ -66,7 +66,8 @@ typedef struct {
     } linear;
     struct {
         double watchdog_s;
-        int fault; /* pump_node_fault_t */
+        double coast_down_s; /* flow time constant after the hard-wired trip (at most model.tc is used) */
+        int fault;           /* pump_node_fault_t */
         bool fault_reported;
     } pump;
     plant_sensor_keys_t level1;

@@ -428,6 +428,17 @@ static plant_runner_status_t plant_runner_advance(plant_runner_t *self, tank_err
     const double qc = pump_node_qc(&self->pump);
     const double qd1 = self->cfg.disturbance.qd1_cm3s;
     const double qd2 = self->cfg.disturbance.qd2_cm3s;
+    /* The hard-wired trip cuts the drive's enable: the pump coasts down instead of following its ramp. */
+    const double tc_s = pump_node_interlocked(&self->pump)
+                            ? fmin(self->cfg.pump.coast_down_s, self->cfg.model.tc_s)
+                            : self->cfg.model.tc_s;
+    if (plant_runner_changed(tc_s, self->model_tc_s)) {
+        const tank_model_status_t st = tank_model_set_pump_tc(&self->model, tc_s, &model_err);
+        if (st != TANK_MODEL_OK) {
+            return plant_runner_model_failed(self, st, "pump coast-down", &model_err, err);
+        }
+        self->model_tc_s = tc_s;
+    }
     if (plant_runner_changed(qc, self->model_qc) || plant_runner_changed(qd1, self->model_qd1) ||
         plant_runner_changed(qd2, self->model_qd2)) {
         const tank_model_status_t st = tank_model_set_inputs(&self->model, qc, qd1, qd2, &model_err);
@@ -521,6 +532,7 @@ plant_runner_status_t plant_runner_init(plant_runner_t *self, const plant_runner
         return plant_runner_config_error(err, "model", tank_model_strerror(mst));
     }
     self->model_qc = model_cfg.qp_init_cm3s;
+    self->model_tc_s = model_cfg.tc_s;
     self->model_a[0] = model_cfg.a1;
     self->model_a[1] = model_cfg.a2;
     self->model_a[2] = model_cfg.a3;

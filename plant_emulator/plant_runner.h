@@ -161,6 +161,7 @@ typedef struct {
     /* Inputs and coefficients last given to the model, to call it only on change. */
     double model_qc, model_qd1, model_qd2;
     double model_a[3];
+    double model_tc_s; /* pump time constant in the model: model.tc, or the coast-down while interlocked */
     uint64_t next_stats_us;
     plant_runner_stats_t stats;
     tankhil_bus_stream_t stream_msgs[PLANT_RUNNER_STATS_STREAMS];

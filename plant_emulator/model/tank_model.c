@@ -639,6 +639,23 @@ tank_model_status_t tank_model_set_coefficients(tank_model_t *self, double a1, d
     return TANK_MODEL_OK;
 }
 
+tank_model_status_t tank_model_set_pump_tc(tank_model_t *self, double tc_s, tank_error_t *err)
+{
+    if (self == NULL || !self->initialised) {
+        return refuse(err, "set_pump_tc", TANK_MODEL_ERR_NOT_INIT);
+    }
+    if (!isfinite(tc_s) || tc_s <= 0.0 || tc_s > 1e4) {
+        tank_error_set(err, "set_pump_tc: tc = %g: allowed (0, 1e4] s", tc_s);
+        self->stats.input_rejects++;
+        return TANK_MODEL_ERR_INPUT;
+    }
+    if (changed(tc_s, self->cfg.tc_s)) {
+        self->cfg.tc_s = tc_s;
+        self->need_reinit = true;
+    }
+    return TANK_MODEL_OK;
+}
+
 static tank_model_status_t fault(tank_model_t *self, tank_model_status_t st)
 {
     self->faulted = true;

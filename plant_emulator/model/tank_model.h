@@ -163,7 +163,7 @@ typedef struct {
     uint64_t dry_events[2];      /* tank i ran empty */
     uint64_t mode_leave_events;  /* a tank left its rim or empty mode */
     uint64_t qc_clamps;          /* commands clamped to [0, Qmax] */
-    uint64_t input_rejects;      /* set_inputs/set_coefficients/advance calls refused with ERR_INPUT */
+    uint64_t input_rejects; /* set_inputs/set_coefficients/set_pump_tc/advance calls refused (ERR_INPUT) */
 } tank_model_stats_t;
 
 /* Instance. Fields are private to the model library (visible so the caller can own the storage). */
@@ -227,6 +227,11 @@ tank_model_status_t tank_model_set_inputs(tank_model_t *self, double qc_cm3s, do
  * ERR_INPUT (err names the coefficient) changes nothing. */
 tank_model_status_t tank_model_set_coefficients(tank_model_t *self, double a1, double a2, double a3,
                                                 tank_error_t *err);
+
+/* Pump drive time constant Tc of eq. (25) from now on (s, finite, in (0, 1e4]): a drive whose enable is cut
+ * (safe torque off) coasts down faster than its speed ramp. ERR_INPUT (err names the range) changes nothing;
+ * a changed value restarts CVODE at the next advance. */
+tank_model_status_t tank_model_set_pump_tc(tank_model_t *self, double tc_s, tank_error_t *err);
 
 /* Integrates from t to exactly t + dt_s (0 < dt_s <= 1e6 s) with the inputs held, handling overflow and
  * dry-out events inside the interval. ERR_SOLVER/ERR_EVENTS fault the instance (state stays at the time

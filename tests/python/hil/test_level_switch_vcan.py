@@ -1,7 +1,7 @@
 """The independent high-high switch over vcan0 with the real tank-plant and tank-controller (run inside
 scripts/vcan-sandbox). scenarios/level_switch_trip.toml: both level sensors freeze silently at t = 5 s and the
 setpoint steps to 15 cm, so the controller commands the pump limit while its own interlock sees nothing; the
-switch of tank 1 (true level, 28.5 cm) must stop the pump through the drive's hard-wired input and both levels
+switch of tank 1 (true level, 29.3 cm) must stop the pump through the drive's hard-wired input and both levels
 must stay below the rim. docs/level_switch.md."""
 
 from __future__ import annotations
@@ -19,7 +19,7 @@ from hiltools.scenario import RIM1_CM, RIM2_CM
 from hiltools.telemetry import read_csv
 
 REPO = Path(__file__).resolve().parents[3]
-TRIP1_CM = 28.5  # switch.trip1 default (docs/config-plant.md)
+TRIP1_CM = 29.3  # switch.trip1 default (docs/config-plant.md)
 # The switch debounce (20 ms), the LEVEL_SWITCH frame going out on the change, the controller's next period and
 # the alignment of the plant truth with the controller rows.
 REPORT_MAX_S = 0.1

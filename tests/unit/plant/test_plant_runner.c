@@ -763,10 +763,11 @@ static void command_forever(plant_runner_t *r, fake_t *f, rig_tx_state_t *tx, do
 }
 
 /* The independent protection: a controller commanding 300 cm^3/s forever (its level sensors may say
- * anything: the switch looks at the true level). Tank 1 trips its switch at 28.5 cm, the drive stops on the
- * hard-wired trip and PUMP_FB says INTERLOCK; the pump's run-down (Tc 1 s) lifts H1 to about 29.7 cm, below
- * the 30 cm rim, and nothing spills. The drive stays off though the switch releases, until one command of
- * 0; then it follows again. With the switch stuck healthy the same controller overfills tank 1. */
+ * anything: the switch looks at the true level). Tank 1 trips its switch at 29.3 cm, the drive stops on the
+ * hard-wired trip and PUMP_FB says INTERLOCK; the pump coasts down (pump.coast_down, 0.2 s) and H1 peaks at
+ * about 29.65 cm, below the 30 cm rim; nothing spills. The drive stays off though the switch releases, until
+ * one command of 0; then it follows again. With the switch stuck healthy the same controller overfills
+ * tank 1, and so does a drive that stops only through its 1 s ramp (coast_down = model.tc). */
 static void test_switch_stops_overfill(void **state)
 {
     (void)state;
@@ -782,7 +783,7 @@ static void test_switch_stops_overfill(void **state)
                   (double)o.trip_us * 1e-6, o.h1_max_cm, o.h2_max_cm);
     assert_true(o.switch_tripped_seen);
     assert_true(o.interlock_seen);
-    assert_true(o.h1_max_cm >= 28.5 && o.h1_max_cm < cfg.model.rim1_cm);
+    assert_true(o.h1_max_cm >= cfg.level_switch.trip1_cm && o.h1_max_cm < cfg.model.rim1_cm);
     assert_true(o.h2_max_cm < cfg.model.rim2_cm);
     assert_double_near(o.spilled_cm3, 0.0, 0.0);
     /* 30 s on: the level fell far below the release point (28 cm), the drive is still held off. */
@@ -795,6 +796,17 @@ static void test_switch_stops_overfill(void **state)
     assert_false(pump_node_interlocked(&runner_a.pump));
     assert_double_near(fake_a.last_truth.q_cmd_cm3s, 120.0, 0.0);
     plant_runner_destroy(&runner_a);
+
+    /* A trip that only removes the command (the drive ramps down with Tc = 1 s) comes too late. */
+    cfg.pump.coast_down_s = cfg.model.tc_s;
+    start(&runner_a, &fake_a, &cfg, NULL);
+    rig_tx_init(&tx);
+    memset(&o, 0, sizeof(o));
+    command_forever(&runner_a, &fake_a, &tx, 300.0, 1000u, &o);
+    assert_true(o.interlock_seen);
+    assert_true(o.spilled_cm3 > 0.0);
+    plant_runner_destroy(&runner_a);
+    cfg.pump.coast_down_s = 0.2;
 
     /* Without the protection (switch 1 stuck healthy) the same controller spills tank 1. */
     cfg.level_switch.fault1 = LEVEL_SWITCH_FAULT_STUCK_HEALTHY;

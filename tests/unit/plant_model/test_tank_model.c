@@ -662,6 +662,34 @@ static void test_runtime_coefficient_change(void **state)
     tank_model_destroy(&m);
 }
 
+/* The pump time constant changed at run time (a drive whose enable is cut coasts faster than its ramp): with
+ * qc = 0 the flow decays as qp0 exp(-t / Tc) with the new Tc, on both models; bad values are refused. */
+static void test_runtime_pump_tc_change(void **state)
+{
+    (void)state;
+    for (int linear = 0; linear < 2; ++linear) {
+        tank_model_config_t cfg = base_config();
+        cfg.kind = linear ? TANK_MODEL_LINEAR_PAPER : TANK_MODEL_NONLINEAR;
+        cfg.h1_init_cm = 13.6;
+        cfg.h2_init_cm = 9.0;
+        cfg.qp_init_cm3s = 200.0;
+        tank_model_t m;
+        init_ok(&m, &cfg);
+        assert_int_equal(tank_model_set_inputs(&m, 0.0, 0.0, 0.0, NULL), TANK_MODEL_OK);
+        assert_int_equal(tank_model_set_pump_tc(&m, 0.2, NULL), TANK_MODEL_OK);
+        advance_ok(&m, 0.2);
+        assert_double_near(state_of(&m).qp_cm3s, 200.0 * exp(-1.0), 1e-4);
+        assert_int_equal(tank_model_set_pump_tc(&m, 1.0, NULL), TANK_MODEL_OK);
+        advance_ok(&m, 1.0);
+        assert_double_near(state_of(&m).qp_cm3s, 200.0 * exp(-2.0), 1e-4);
+        tank_error_t err;
+        assert_int_equal(tank_model_set_pump_tc(&m, 0.0, &err), TANK_MODEL_ERR_INPUT);
+        assert_string_equal(err.message, "set_pump_tc: tc = 0: allowed (0, 1e4] s");
+        assert_int_equal(tank_model_set_pump_tc(&m, NAN, NULL), TANK_MODEL_ERR_INPUT);
+        tank_model_destroy(&m);
+    }
+}
+
 /* Linear plant: h2(s) = num / ((Tc s + 1)(den2 s^2 + den1 s + den0)) * dQ / s, by partial fractions. */
 static void test_linear_step_response(void **state)
 {
@@ -1189,6 +1217,7 @@ int main(void)
 {
     const struct CMUnitTest tests[] = {
         cmocka_unit_test(test_steady_state_constant_pump),
+        cmocka_unit_test(test_runtime_pump_tc_change),
         cmocka_unit_test(test_steady_state_helper),
         cmocka_unit_test(test_linearisation_matches_paper),
         cmocka_unit_test(test_analytic_jacobian_matches_fd),
