@@ -2,9 +2,9 @@
 
 A python-can thread plays the rig nodes: on every SYNC it answers with LEVEL1, LEVEL2, LEVEL_SWITCH (both
 switches healthy) and PUMP_FB (E2E protected, SyncEcho = the SYNC counter, a pump that follows the command
-through a 1 s lag) and sends the four heartbeats every 10th SYNC; each part can be switched off (frames: tests/support/fake_rig.py). A second
-socket records what the controller sends. Environment: TANK_CONTROLLER_BIN, TANK_BUS_BIN, TANK_BUILD_DIR
-(generated LCM Python types), TANK_DBC.
+through a 1 s lag) and sends the four heartbeats every 10th SYNC; each part can be switched off (frames:
+tests/support/fake_rig.py). A second socket records what the controller sends. Environment:
+TANK_CONTROLLER_BIN, TANK_BUS_BIN, TANK_BUILD_DIR (generated LCM Python types), TANK_DBC.
 """
 
 from __future__ import annotations
