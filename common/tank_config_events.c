@@ -104,7 +104,7 @@ static tank_config_status_t parse_event_line(tank_config_events_t *self, const t
         return st;
     }
     if (!key->runtime) {
-        char allowed[TANK_ERROR_MESSAGE_MAX / 2];
+        char allowed[TANK_ERROR_MESSAGE_MAX];
         runtime_keys(schema, allowed, sizeof allowed);
         tank_error_set_at(err, name, line_no, "[%s] %s = '%.*s': not a run-time key; allowed: %s",
                           key->section, key->key, TANK_CONFIG_NAME_SHOWN_MAX, value, allowed);

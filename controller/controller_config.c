@@ -20,6 +20,8 @@ static const char *const modes[] = {"auto", "manual", "autotune", NULL};
 static const char *const tune_rules[] = {"zn", "tl", "simc", NULL};
 static const char *const tune_afters[] = {"hold", "pid", NULL};
 static const char *const tune_gains[] = {"bias", "given", NULL};
+/* controller_remote_t order */
+static const char *const remote_modes[] = {"auto", "on", "off", NULL};
 
 #define F(member) TANK_CONFIG_FIELD(controller_config_t, member)
 #define INF HUGE_VAL
@@ -64,14 +66,36 @@ static const tank_config_key_t keys[] = {
      .help = "lockstep: wall-clock wait for PUMP_FB before the period advances without data",
      F(time.lockstep_timeout_s)},
     {.section = "time",
+     .key = "stall_timeout",
+     .type = TANK_CONFIG_DOUBLE,
+     .min = 0.002,
+     .max = 60.0,
+     .unit = "s",
+     .default_text = "auto",
+     .help = "realtime/scaled: more controller time than this between the starts of two periods is the STALL "
+             "trip (not checked in lockstep); at least 2 periods; auto = the shorter of "
+             "supervisor.level_timeout and pump.fb_timeout",
+     F(time.stall_timeout_s),
+     .auto_word = "auto",
+     TANK_CONFIG_AUTO_FLAG(controller_config_t, time.stall_timeout_auto)},
+    {.section = "time",
      .key = "duration",
      .type = TANK_CONFIG_DOUBLE,
      .min = 0.0,
      .max = 1e7,
      .unit = "s",
      .default_text = "0",
-     .help = "run time in controller time; 0 = until SIGINT/SIGTERM (--duration)",
+     .help = "run time in controller time; 0 = until SIGINT/SIGTERM/SIGHUP (--duration)",
      F(time.duration_s)},
+    {.section = "time",
+     .key = "allow_simulated_on_real_bus",
+     .type = TANK_CONFIG_BOOL,
+     .unit = "",
+     .default_text = "false",
+     .help =
+         "allow lockstep/scaled on a CAN interface that is not vcan/vxcan (watchdogs then run in simulated "
+         "time next to a real tank); refused otherwise",
+     F(time.allow_simulated_on_real_bus)},
     /* [can], [lcm]: the names tank-plant uses (the old [io] names are deprecated aliases) */
     {.section = "can",
      .key = "iface",
@@ -87,6 +111,27 @@ static const tank_config_key_t keys[] = {
      .default_text = "",
      .help = "LCM URL; empty = LCM's default udpm://239.255.76.67:7667?ttl=0 (--lcm-url)",
      F(lcm.url)},
+    /* [remote]: sources of commands that have no authentication */
+    {.section = "remote",
+     .key = "lcm_commands",
+     .type = TANK_CONFIG_ENUM,
+     .names = remote_modes,
+     .unit = "",
+     .default_text = "auto",
+     .help =
+         "TANK_CONTROLLER_CMD (SET_SETPOINT, RESET, SET_ALGORITHM, SET_MODE, SET_MANUAL_FLOW): on, off, or "
+         "auto = on only on a virtual CAN interface (vcan/vxcan); refused ones: REMOTE_REFUSED",
+     F(remote.lcm_commands)},
+    {.section = "remote",
+     .key = "events_commands",
+     .type = TANK_CONFIG_ENUM,
+     .names = remote_modes,
+     .unit = "",
+     .default_text = "auto",
+     .help =
+         "events-file lines (setpoint.h2, control.algorithm, control.mode, manual.q, supervisor.reset): on, "
+         "off, or auto = on only on a virtual CAN interface; refused ones: REMOTE_REFUSED",
+     F(remote.events_commands)},
     /* [setpoint] */
     {.section = "setpoint",
      .key = "h2",
@@ -437,9 +482,8 @@ static const tank_config_key_t keys[] = {
      .max = 60.0,
      .unit = "s",
      .default_text = "0.1",
-     .help =
-         "more than fb_timeout/period periods without a valid PUMP_FB is PUMP_FB_TIMEOUT (counted in SYNC "
-         "periods: the drive answers every SYNC)",
+     .help = "no valid PUMP_FB for longer than this (controller time) after a SYNC it should answer is "
+             "PUMP_FB_TIMEOUT",
      F(pump.fb_timeout_s)},
     /* [rig] */
     {.section = "rig",
@@ -478,7 +522,7 @@ static const tank_config_key_t keys[] = {
      .max = 60.0,
      .unit = "s",
      .default_text = "0.1",
-     .help = "no valid LEVEL1/LEVEL2 frame for this long: LEVELn_TIMEOUT",
+     .help = "no valid LEVEL1/LEVEL2 frame for this long: LEVELn_TIMEOUT (LEVEL_SWITCH: HH_SWITCH)",
      F(supervisor.level_timeout_s)},
     {.section = "supervisor",
      .key = "heartbeat_timeout",
@@ -487,7 +531,8 @@ static const tank_config_key_t keys[] = {
      .max = 60.0,
      .unit = "s",
      .default_text = "0.35",
-     .help = "no heartbeat of PUMP/LEVEL1/LEVEL2 for this long (3.5 heartbeat periods): HB_<node>",
+     .help = "no heartbeat of PUMP/LEVEL1/LEVEL2/SWITCH for this long (3.5 heartbeat periods): HB_<node> "
+             "(SWITCH: HH_SWITCH)",
      F(supervisor.heartbeat_timeout_s)},
     {.section = "supervisor",
      .key = "e2e_error_limit",
@@ -496,8 +541,56 @@ static const tank_config_key_t keys[] = {
      .max = 1000,
      .unit = "",
      .default_text = "3",
-     .help = "consecutive E2E errors (CRC, sequence, repeated) on one stream: E2E_<stream>",
+     .help = "consecutive E2E errors (CRC, sequence, repeated) on one stream: E2E_<stream> (a burst)",
      F(supervisor.e2e_error_limit)},
+    {.section = "supervisor",
+     .key = "e2e_error_budget",
+     .type = TANK_CONFIG_INT,
+     .min = 1,
+     .max = 10000,
+     .unit = "",
+     .default_text = "10",
+     .help = "leaky bucket per stream: each E2E error adds 1, e2e_leak drains it; this level is E2E_<stream> "
+             "(every 2nd frame bad at 100 Hz: 0.21 s)",
+     F(supervisor.e2e_error_budget)},
+    {.section = "supervisor",
+     .key = "e2e_leak",
+     .type = TANK_CONFIG_DOUBLE,
+     .min = 0.0,
+     .max = 1000.0,
+     .unit = "1/s",
+     .default_text = "2",
+     .help = "E2E errors per second the buckets forget: a sustained error rate above it trips",
+     F(supervisor.e2e_leak_per_s)},
+    {.section = "supervisor",
+     .key = "duplicate_limit",
+     .type = TANK_CONFIG_INT,
+     .min = 1,
+     .max = 1000,
+     .unit = "",
+     .default_text = "3",
+     .help = "periods in which one stream brought 2+ frames, one REPEATED or WRONG_SEQUENCE (two senders on "
+             "one ID), leaking at e2e_leak: DUPLICATE_NODE",
+     F(supervisor.duplicate_limit)},
+    {.section = "supervisor",
+     .key = "rate_window",
+     .type = TANK_CONFIG_DOUBLE,
+     .min = 0.01,
+     .max = 60.0,
+     .unit = "s",
+     .default_text = "1",
+     .help = "window of the frame-rate check of LEVEL1, LEVEL2 and PUMP_FB",
+     F(supervisor.rate_window_s)},
+    {.section = "supervisor",
+     .key = "max_frames_per_period",
+     .type = TANK_CONFIG_DOUBLE,
+     .min = 0.1,
+     .max = 100.0,
+     .unit = "",
+     .default_text = "1.5",
+     .help = "more frames of one stream per time.period over rate_window (the nodes send 1): DUPLICATE_NODE; "
+             "raise it for level sensors faster than the control rate",
+     F(supervisor.max_frames)},
     {.section = "supervisor",
      .key = "high_high",
      .type = TANK_CONFIG_DOUBLE,
@@ -523,8 +616,19 @@ static const tank_config_key_t keys[] = {
      .max = 3600.0,
      .unit = "s",
      .default_text = "10",
-     .help = "interlock active longer than this: SAFE (HIGH_HIGH_PERSIST)",
+     .help = "interlock active this long in total within supervisor.hh_window: SAFE (HIGH_HIGH_PERSIST); "
+             "0 = at once",
      F(supervisor.hh_trip_s)},
+    {.section = "supervisor",
+     .key = "hh_window",
+     .type = TANK_CONFIG_DOUBLE,
+     .min = 0.01,
+     .max = 36000.0,
+     .unit = "s",
+     .default_text = "30",
+     .help = "sliding window of hh_trip, >= hh_trip: an interlock that releases and re-engages (a pump "
+             "cycling against it) adds up its active time",
+     F(supervisor.hh_window_s)},
     {.section = "supervisor",
      .key = "low_low1",
      .type = TANK_CONFIG_DOUBLE,
@@ -573,6 +677,156 @@ static const tank_config_key_t keys[] = {
      .help = "events file: the process stops for this much wall-clock time right after that period's frames "
              "went out, as SIGSTOP/SIGCONT would stop it (fault injection)",
      F(inject.stall_s)},
+    /* [plausibility]: the level monitor (controller/level_monitor.h, docs/controller.md) */
+    {.section = "plausibility",
+     .key = "area1",
+     .type = TANK_CONFIG_DOUBLE,
+     .min = 0.01,
+     .max = 1e6,
+     .unit = "cm^2",
+     .default_text = "32",
+     .help = "tank-1 cross section A1 (paper Table I)",
+     F(plausibility.area1_cm2)},
+    {.section = "plausibility",
+     .key = "area2",
+     .type = TANK_CONFIG_DOUBLE,
+     .min = 0.01,
+     .max = 1e6,
+     .unit = "cm^2",
+     .default_text = "32",
+     .help = "tank-2 cross section A2 (paper Table I)",
+     F(plausibility.area2_cm2)},
+    {.section = "plausibility",
+     .key = "uncertainty",
+     .type = TANK_CONFIG_DOUBLE,
+     .min = 0,
+     .max = 0.8,
+     .unit = "",
+     .default_text = "0.25",
+     .help = "relative error allowed on rig.a1..a3, area1/2, the pump gain and pump.lag (every flow term of "
+             "a bound is inflated by it)",
+     F(plausibility.uncertainty)},
+    {.section = "plausibility",
+     .key = "disturbance1",
+     .type = TANK_CONFIG_DOUBLE,
+     .min = 0,
+     .max = 1000,
+     .unit = "cm^3/s",
+     .default_text = "30",
+     .help = "unmeasured inflow or outflow allowed on tank 1 (the paper's load is 20 cm^3/s)",
+     F(plausibility.disturbance1_cm3s)},
+    {.section = "plausibility",
+     .key = "disturbance2",
+     .type = TANK_CONFIG_DOUBLE,
+     .min = 0,
+     .max = 1000,
+     .unit = "cm^3/s",
+     .default_text = "30",
+     .help = "unmeasured inflow or outflow allowed on tank 2",
+     F(plausibility.disturbance2_cm3s)},
+    {.section = "plausibility",
+     .key = "rate",
+     .type = TANK_CONFIG_BOOL,
+     .unit = "",
+     .default_text = "true",
+     .help = "rate check: a reading that moves faster than the tank can is LEVELn_IMPLAUSIBLE",
+     F(plausibility.rate)},
+    {.section = "plausibility",
+     .key = "rate_window",
+     .type = TANK_CONFIG_DOUBLE,
+     .min = 0.001,
+     .max = 10,
+     .unit = "s",
+     .default_text = "0.1",
+     .help = "time over which the rate check compares readings (1 .. 128 periods)",
+     F(plausibility.rate_window_s)},
+    {.section = "plausibility",
+     .key = "rate_noise",
+     .type = TANK_CONFIG_DOUBLE,
+     .min = 0,
+     .max = 10,
+     .unit = "cm",
+     .default_text = "0.25",
+     .help = "sensor noise allowed on top of the physical change (rate and consistency checks)",
+     F(plausibility.rate_noise_cm)},
+    {.section = "plausibility",
+     .key = "frozen",
+     .type = TANK_CONFIG_BOOL,
+     .unit = "",
+     .default_text = "true",
+     .help = "frozen check: a reading unchanged while the flow into its tank changed is LEVELn_IMPLAUSIBLE",
+     F(plausibility.frozen)},
+    {.section = "plausibility",
+     .key = "frozen_time",
+     .type = TANK_CONFIG_DOUBLE,
+     .min = 0.01,
+     .max = 600,
+     .unit = "s",
+     .default_text = "3",
+     .help = "how long a reading may stay unchanged after its inflow changed by frozen_flow",
+     F(plausibility.frozen_time_s)},
+    {.section = "plausibility",
+     .key = "frozen_flow",
+     .type = TANK_CONFIG_DOUBLE,
+     .min = 0.1,
+     .max = 1000,
+     .unit = "cm^3/s",
+     .default_text = "20",
+     .help = "change of the inflow that must move the level",
+     F(plausibility.frozen_flow_cm3s)},
+    {.section = "plausibility",
+     .key = "consistency",
+     .type = TANK_CONFIG_BOOL,
+     .unit = "",
+     .default_text = "true",
+     .help = "consistency check: more inflow than the tank can drain at its reading while the reading does "
+             "not rise is LEVELn_IMPLAUSIBLE",
+     F(plausibility.consistency)},
+    {.section = "plausibility",
+     .key = "consistency_time",
+     .type = TANK_CONFIG_DOUBLE,
+     .min = 0.01,
+     .max = 600,
+     .unit = "s",
+     .default_text = "1",
+     .help = "how long the inconsistency may last",
+     F(plausibility.consistency_time_s)},
+    {.section = "plausibility",
+     .key = "residual",
+     .type = TANK_CONFIG_BOOL,
+     .unit = "",
+     .default_text = "true",
+     .help = "model residual: the tank observer cannot explain the readings within disturbance + "
+             "uncertainty: MODEL_RESIDUAL",
+     F(plausibility.residual)},
+    {.section = "plausibility",
+     .key = "residual_tau",
+     .type = TANK_CONFIG_DOUBLE,
+     .min = 0.01,
+     .max = 100,
+     .unit = "s",
+     .default_text = "0.5",
+     .help = "time constant of the observer (both poles at -1/tau)",
+     F(plausibility.residual_tau_s)},
+    {.section = "plausibility",
+     .key = "residual_time",
+     .type = TANK_CONFIG_DOUBLE,
+     .min = 0,
+     .max = 600,
+     .unit = "s",
+     .default_text = "0.3",
+     .help = "how long the residual may exceed its bound",
+     F(plausibility.residual_time_s)},
+    {.section = "plausibility",
+     .key = "coupling_disturbance",
+     .type = TANK_CONFIG_DOUBLE,
+     .min = 0,
+     .max = 1000,
+     .unit = "cm^3/s",
+     .default_text = "10",
+     .help = "allowance of the coupling residual (both tanks see the connection flow from the readings too "
+             "large: H1 - H2 read too large, e.g. H2 failing low)",
+     F(plausibility.coupling_disturbance_cm3s)},
     /* [manual], [autotune]: open-loop mode and the relay autotuner (docs/autotune.md) */
     {.section = "manual",
      .key = "q",
@@ -771,6 +1025,12 @@ static double highest_h2_for_flow(const controller_config_t *cfg)
     return lo;
 }
 
+double controller_config_stall_timeout_s(const controller_config_t *cfg)
+{
+    return cfg->time.stall_timeout_auto ? fmin(cfg->supervisor.level_timeout_s, cfg->pump.fb_timeout_s)
+                                        : cfg->time.stall_timeout_s;
+}
+
 const char *controller_config_strerror(controller_config_status_t status)
 {
     switch (status) {
@@ -792,6 +1052,12 @@ const char *controller_config_strerror(controller_config_status_t status)
         return "the setpoint needs a steady pump flow above pump.q_max";
     case CONTROLLER_CONFIG_ERR_TT:
         return "pid.tt is shorter than time.period";
+    case CONTROLLER_CONFIG_ERR_HH_WINDOW:
+        return "supervisor.hh_window is shorter than supervisor.hh_trip";
+    case CONTROLLER_CONFIG_ERR_RATE_WINDOW:
+        return "plausibility.rate_window is not 1 .. 128 periods";
+    case CONTROLLER_CONFIG_ERR_REAL_BUS:
+        return "lockstep/scaled time on a CAN interface that is not virtual";
     }
     return "unknown controller_config status";
 }
@@ -867,12 +1133,36 @@ controller_config_status_t controller_config_check(const controller_config_t *cf
             return CONTROLLER_CONFIG_ERR_TIMEOUT;
         }
     }
+    /* One period between two period starts is nominal; a bound below two would trip on any jitter. */
+    if (!cfg->time.stall_timeout_auto && cfg->time.stall_timeout_s < 2.0 * period) {
+        tank_error_set(
+            err,
+            "time.stall_timeout = %.4g s is shorter than 2 * time.period = %.4g s; allowed: auto or "
+            ">= two periods",
+            cfg->time.stall_timeout_s, 2.0 * period);
+        return CONTROLLER_CONFIG_ERR_TIMEOUT;
+    }
     /* The PID's back-calculation cannot track faster than it samples (pid_init refuses it too). */
     if (!cfg->pid.tt_auto && cfg->pid.tt_s < period) {
         tank_error_set(err,
                        "pid.tt = %.4g s is shorter than time.period = %.4g s; allowed: auto or >= one period",
                        cfg->pid.tt_s, period);
         return CONTROLLER_CONFIG_ERR_TT;
+    }
+    if (cfg->supervisor.hh_window_s < cfg->supervisor.hh_trip_s) {
+        tank_error_set(
+            err,
+            "supervisor.hh_window = %.4g s is shorter than supervisor.hh_trip = %.4g s; allowed: >= hh_trip",
+            cfg->supervisor.hh_window_s, cfg->supervisor.hh_trip_s);
+        return CONTROLLER_CONFIG_ERR_HH_WINDOW;
+    }
+    if (cfg->plausibility.rate_window_s < period || cfg->plausibility.rate_window_s > 128.0 * period) {
+        tank_error_set(
+            err,
+            "plausibility.rate_window = %.4g s is not within 1 .. 128 periods of time.period = %.4g s; "
+            "allowed: %.4g .. %.4g s",
+            cfg->plausibility.rate_window_s, period, period, 128.0 * period);
+        return CONTROLLER_CONFIG_ERR_RATE_WINDOW;
     }
     tank_error_t why;
     const controller_config_status_t st = controller_setpoint_check(cfg, cfg->setpoint.h2_cm, &why);
@@ -882,4 +1172,31 @@ controller_config_status_t controller_config_check(const controller_config_t *cf
     }
     tank_error_clear(err);
     return CONTROLLER_CONFIG_OK;
+}
+
+controller_config_status_t controller_config_check_bus(const controller_config_t *cfg, bool virtual_bus,
+                                                       tank_error_t *err)
+{
+    if (!virtual_bus && cfg->time.mode != CONTROLLER_TIME_REALTIME &&
+        !cfg->time.allow_simulated_on_real_bus) {
+        tank_error_set(err,
+                       "time.mode = %s on can.iface = %s, which is not a virtual CAN interface (vcan/vxcan): "
+                       "the watchdogs would run in simulated time next to a real tank; use realtime, or set "
+                       "time.allow_simulated_on_real_bus = true",
+                       time_modes[cfg->time.mode], cfg->can.iface);
+        return CONTROLLER_CONFIG_ERR_REAL_BUS;
+    }
+    tank_error_clear(err);
+    return CONTROLLER_CONFIG_OK;
+}
+
+bool controller_config_remote_allowed(int setting, bool virtual_bus)
+{
+    return setting == CONTROLLER_REMOTE_ON || (setting == CONTROLLER_REMOTE_AUTO && virtual_bus);
+}
+
+const char *controller_config_remote_name(int setting)
+{
+    return setting >= CONTROLLER_REMOTE_AUTO && setting <= CONTROLLER_REMOTE_OFF ? remote_modes[setting]
+                                                                                 : "?";
 }

@@ -29,12 +29,22 @@ _Static_assert((int)CONTROLLER_TIME_REALTIME == (int)TANK_TIMEBASE_REALTIME &&
     }
 
 static const rig_rx_stream_config_t controller_node_streams[CONTROLLER_NODE_RX_STREAMS] = {
-    CYCLIC(TANK_RIG_LEVEL1_FRAME_ID),           CYCLIC(TANK_RIG_LEVEL2_FRAME_ID),
-    CYCLIC(TANK_RIG_PUMP_FB_FRAME_ID),          ON_DEMAND(TANK_RIG_SETPOINT_CMD_FRAME_ID),
-    ON_DEMAND(TANK_RIG_CTRL_CMD_FRAME_ID),      ON_DEMAND(TANK_RIG_EMCY_PUMP_FRAME_ID),
-    ON_DEMAND(TANK_RIG_EMCY_LEVEL1_FRAME_ID),   ON_DEMAND(TANK_RIG_EMCY_LEVEL2_FRAME_ID),
-    ON_DEMAND(TANK_RIG_EMCY_HMI_FRAME_ID),      {.id = TANK_RIG_HEARTBEAT_PUMP_FRAME_ID},
-    {.id = TANK_RIG_HEARTBEAT_LEVEL1_FRAME_ID}, {.id = TANK_RIG_HEARTBEAT_LEVEL2_FRAME_ID},
+    CYCLIC(TANK_RIG_LEVEL1_FRAME_ID),
+    CYCLIC(TANK_RIG_LEVEL2_FRAME_ID),
+    CYCLIC(TANK_RIG_PUMP_FB_FRAME_ID),
+    ON_DEMAND(TANK_RIG_SETPOINT_CMD_FRAME_ID),
+    ON_DEMAND(TANK_RIG_CTRL_CMD_FRAME_ID),
+    ON_DEMAND(TANK_RIG_EMCY_PUMP_FRAME_ID),
+    ON_DEMAND(TANK_RIG_EMCY_LEVEL1_FRAME_ID),
+    ON_DEMAND(TANK_RIG_EMCY_LEVEL2_FRAME_ID),
+    ON_DEMAND(TANK_RIG_EMCY_HMI_FRAME_ID),
+    {.id = TANK_RIG_HEARTBEAT_PUMP_FRAME_ID},
+    {.id = TANK_RIG_HEARTBEAT_LEVEL1_FRAME_ID},
+    {.id = TANK_RIG_HEARTBEAT_LEVEL2_FRAME_ID},
+    /* The independent high-high switches: the loop does not run without them (HH_SWITCH). */
+    CYCLIC(TANK_RIG_LEVEL_SWITCH_FRAME_ID),
+    ON_DEMAND(TANK_RIG_EMCY_SWITCH_FRAME_ID),
+    {.id = TANK_RIG_HEARTBEAT_SWITCH_FRAME_ID},
 };
 
 static void controller_node_log(controller_node_t *self, const char *fmt, ...)
@@ -68,20 +78,48 @@ const char *controller_node_strerror(controller_node_status_t status)
 
 /* ---- the controller's bus: rig_encode + controller_node_bus_t ---- */
 
-static controller_status_t controller_node_send(controller_node_t *self, const rig_msg_t *msg)
+/* Encodes msg into *frame; false (logged) if the encoder refuses it. */
+static bool controller_node_encode(controller_node_t *self, const rig_msg_t *msg, struct can_frame *frame)
 {
-    struct can_frame frame;
     tank_error_t err;
-    const rig_status_t st = rig_encode(msg, &self->tx, &frame, &err);
-    if (st != RIG_OK) {
+    if (rig_encode(msg, &self->tx, frame, &err) != RIG_OK) {
         controller_node_log(self, "cannot encode %s frame: %s", rig_node_name(msg->node), err.message);
-        return CONTROLLER_ERR_SEND;
+        return false;
     }
-    switch (self->bus.send(self->bus.user, &frame)) {
+    return true;
+}
+
+/* Sends an encoded frame within the period's TX budget (the file comment of controller_node.h). */
+static controller_status_t controller_node_transmit(controller_node_t *self, rig_msg_kind_t kind,
+                                                    const struct can_frame *frame)
+{
+    unsigned max_waits = CAN_BUS_SEND_RETRIES;
+    if (kind == RIG_MSG_PUMP_CMD) {
+        if (self->shutting_down) {
+            max_waits = CONTROLLER_NODE_SHUTDOWN_WAITS;
+        }
+    } else {
+        if (self->tx_congested && (kind == RIG_MSG_CTRL_STATUS || kind == RIG_MSG_HEARTBEAT)) {
+            /* Telemetry waits for the next period: what is left of the budget is for EMCY and SYNC. */
+            self->stats.tx_deferred++;
+            rig_tx_record_drop(&self->tx, frame->can_id);
+            return CONTROLLER_ERR_SEND;
+        }
+        if (self->tx_waits_left < max_waits) {
+            max_waits = self->tx_waits_left;
+        }
+    }
+    unsigned waits = 0;
+    const controller_node_bus_result_t r = self->bus.send(self->bus.user, frame, max_waits, &waits);
+    self->tx_waits_left = waits >= self->tx_waits_left ? 0u : self->tx_waits_left - waits;
+    if (waits > 0u || r != CONTROLLER_NODE_BUS_SENT) {
+        self->tx_congested = true;
+    }
+    switch (r) {
     case CONTROLLER_NODE_BUS_SENT:
         return CONTROLLER_OK;
     case CONTROLLER_NODE_BUS_DROPPED:
-        rig_tx_record_drop(&self->tx, frame.can_id);
+        rig_tx_record_drop(&self->tx, frame->can_id);
         return CONTROLLER_ERR_SEND;
     case CONTROLLER_NODE_BUS_FAILED:
         break;
@@ -89,13 +127,36 @@ static controller_status_t controller_node_send(controller_node_t *self, const r
     return CONTROLLER_ERR_BUS;
 }
 
+static controller_status_t controller_node_send(controller_node_t *self, const rig_msg_t *msg)
+{
+    struct can_frame frame;
+    if (!controller_node_encode(self, msg, &frame)) {
+        return CONTROLLER_ERR_SEND;
+    }
+    return controller_node_transmit(self, msg->kind, &frame);
+}
+
 static controller_status_t controller_node_pump_cmd(void *user, double flow_cm3s, bool enable, bool safe_mode)
 {
+    controller_node_t *self = user;
     rig_msg_t m = {.kind = RIG_MSG_PUMP_CMD, .node = RIG_NODE_CONTROLLER};
     m.pump_cmd.flow_cm3s = flow_cm3s;
     m.pump_cmd.enable = enable;
     m.pump_cmd.mode = safe_mode ? RIG_PUMP_MODE_SAFE : RIG_PUMP_MODE_AUTO;
-    return controller_node_send(user, &m);
+    struct can_frame frame;
+    if (controller_node_encode(self, &m, &frame)) {
+        return controller_node_transmit(self, RIG_MSG_PUMP_CMD, &frame);
+    }
+    /* A command the drive cannot be told is no command: pump-off goes out instead, and the controller trips.
+     */
+    m.pump_cmd.flow_cm3s = 0.0;
+    m.pump_cmd.enable = false;
+    m.pump_cmd.mode = RIG_PUMP_MODE_SAFE;
+    if (!controller_node_encode(self, &m, &frame)) {
+        return CONTROLLER_ERR_BUS;
+    }
+    const controller_status_t st = controller_node_transmit(self, RIG_MSG_PUMP_CMD, &frame);
+    return st == CONTROLLER_ERR_BUS ? st : CONTROLLER_ERR_OUTPUT;
 }
 
 static controller_status_t controller_node_sync(void *user, uint8_t counter)
@@ -116,12 +177,24 @@ static controller_status_t controller_node_ctrl_status(void *user, uint8_t state
     return controller_node_send(user, &m);
 }
 
+/* EMCY_CONTROLLER Info is 24 bits wide and the fault bits go up to bit 30, so the frame carries the cause's
+ * bit number + 1 (1 = LEVEL1_TIMEOUT, 29 = HH_SWITCH; 0 = none, the error reset) rather than the bit. */
+static uint32_t controller_node_emcy_info(uint32_t cause_bit)
+{
+    uint32_t number = 0;
+    while (cause_bit != 0u && (cause_bit & 1u) == 0u) {
+        cause_bit >>= 1;
+        number++;
+    }
+    return cause_bit != 0u ? number + 1u : 0u;
+}
+
 static controller_status_t controller_node_emcy(void *user, uint16_t code, uint8_t severity, uint32_t info)
 {
     rig_msg_t m = {.kind = RIG_MSG_EMCY, .node = RIG_NODE_CONTROLLER};
     m.emcy.code = code;
     m.emcy.severity = (rig_severity_t)severity;
-    m.emcy.info = info & RIG_EMCY_INFO_MAX;
+    m.emcy.info = controller_node_emcy_info(info);
     return controller_node_send(user, &m);
 }
 
@@ -164,9 +237,16 @@ controller_node_status_t controller_node_init(controller_node_t *self, const con
         .send_heartbeat = controller_node_heartbeat,
         .user = self,
     };
+    if (controller_config_check_bus(cfg->config, cfg->virtual_bus, err) != CONTROLLER_CONFIG_OK) {
+        return CONTROLLER_NODE_ERR_CONFIG;
+    }
     if (controller_init(&self->ctrl, cfg->config, cfg->fis, &bus, err) != CONTROLLER_OK) {
         return CONTROLLER_NODE_ERR_CONFIG;
     }
+    self->virtual_bus = cfg->virtual_bus;
+    self->lcm_commands = controller_config_remote_allowed(cfg->config->remote.lcm_commands, cfg->virtual_bus);
+    self->events_commands =
+        controller_config_remote_allowed(cfg->config->remote.events_commands, cfg->virtual_bus);
     const controller_time_config_t *time = &cfg->config->time;
     const tank_timebase_status_t tst =
         tank_timebase_init(&self->timebase, (tank_timebase_mode_t)time->mode,
@@ -176,6 +256,9 @@ controller_node_status_t controller_node_init(controller_node_t *self, const con
         return CONTROLLER_NODE_ERR_CONFIG;
     }
     self->duration_us = (uint64_t)llround(time->duration_s * 1e6);
+    self->stall_timeout_us = (uint64_t)llround(controller_config_stall_timeout_s(cfg->config) * 1e6);
+    self->rx_left = CONTROLLER_NODE_RX_PER_PERIOD;
+    self->tx_waits_left = CONTROLLER_NODE_TX_WAITS_PER_PERIOD;
     self->lockstep_timeout_us = (uint64_t)llround(time->lockstep_timeout_s * 1e6);
     const rig_rx_config_t rx_cfg = {.streams = controller_node_streams,
                                     .n_streams = CONTROLLER_NODE_RX_STREAMS};
@@ -211,6 +294,8 @@ static supervisor_stream_t controller_node_stream_of(canid_t id, bool *supervise
         return SUPERVISOR_STREAM_LEVEL2;
     case TANK_RIG_PUMP_FB_FRAME_ID:
         return SUPERVISOR_STREAM_PUMP_FB;
+    case TANK_RIG_LEVEL_SWITCH_FRAME_ID:
+        return SUPERVISOR_STREAM_SWITCH;
     default:
         *supervised = false;
         return SUPERVISOR_STREAM_COUNT;
@@ -222,14 +307,16 @@ static double controller_node_seconds(uint64_t t_us)
     return (double)t_us * 1e-6;
 }
 
-void controller_node_on_frame(controller_node_t *self, const struct can_frame *frame)
+/* One frame at controller time rx_us (its reception). */
+static void controller_node_on_frame_at(controller_node_t *self, const struct can_frame *frame,
+                                        uint64_t rx_us)
 {
     rig_msg_t msg;
     e2e_verdict_t verdict = E2E_NONE;
-    const rig_status_t st = rig_rx_process(&self->rx, frame, self->now_us, &msg, &verdict);
+    const rig_status_t st = rig_rx_process(&self->rx, frame, rx_us, &msg, &verdict);
     bool supervised = false;
     const supervisor_stream_t stream = controller_node_stream_of(frame->can_id, &supervised);
-    const double t_s = controller_node_seconds(self->now_us);
+    const double t_s = controller_node_seconds(rx_us);
     if (st != RIG_OK) {
         if (supervised) {
             controller_on_bad_frame(&self->ctrl, stream);
@@ -245,11 +332,11 @@ void controller_node_on_frame(controller_node_t *self, const struct can_frame *f
     switch (msg.kind) {
     case RIG_MSG_LEVEL:
         controller_on_level(&self->ctrl, msg.node == RIG_NODE_LEVEL1 ? 1 : 2, msg.level.level_cm,
-                            msg.level.status, verdict, self->now_us);
+                            msg.level.status, verdict, rx_us);
         break;
     case RIG_MSG_PUMP_FB:
         controller_on_pump_fb(&self->ctrl, msg.pump_fb.flow_cm3s, (uint8_t)msg.pump_fb.status,
-                              msg.pump_fb.faults, msg.pump_fb.sync_echo, verdict, self->now_us);
+                              msg.pump_fb.faults, msg.pump_fb.sync_echo, verdict, rx_us);
         break;
     case RIG_MSG_HEARTBEAT: {
         supervisor_node_t node = SUPERVISOR_NODE_COUNT;
@@ -259,10 +346,12 @@ void controller_node_on_frame(controller_node_t *self, const struct can_frame *f
             node = SUPERVISOR_NODE_LEVEL1;
         } else if (msg.node == RIG_NODE_LEVEL2) {
             node = SUPERVISOR_NODE_LEVEL2;
+        } else if (msg.node == RIG_NODE_SWITCH) {
+            node = SUPERVISOR_NODE_SWITCH;
         }
         if (node != SUPERVISOR_NODE_COUNT) {
             controller_on_heartbeat(&self->ctrl, node, (uint8_t)msg.heartbeat.state, msg.heartbeat.fault,
-                                    self->now_us);
+                                    rx_us);
         }
         break;
     }
@@ -279,7 +368,7 @@ void controller_node_on_frame(controller_node_t *self, const struct can_frame *f
         controller_report_t done;
         tank_error_t err;
         const controller_status_t cst =
-            controller_on_command_frame(&self->ctrl, &cmd, verdict, self->now_us, &done, &err);
+            controller_on_command_frame(&self->ctrl, &cmd, verdict, rx_us, &done, &err);
         controller_node_log(self, "t=%.3f s: CAN %s: %s", t_s, rig_frame_info(frame->can_id)->name,
                             controller_outcome(cst, &done, &err));
         break;
@@ -291,6 +380,11 @@ void controller_node_on_frame(controller_node_t *self, const struct can_frame *f
                                 (unsigned)msg.emcy.info);
         }
         break;
+    case RIG_MSG_LEVEL_SWITCH:
+        (void)supervisor_on_level_switch(&self->ctrl.sup, (uint8_t)msg.level_switch.tank[0],
+                                         (uint8_t)msg.level_switch.tank[1], msg.level_switch.not_ready,
+                                         verdict, self->now_us);
+        break;
     case RIG_MSG_NONE:
     case RIG_MSG_SYNC:
     case RIG_MSG_PUMP_CMD:
@@ -299,8 +393,127 @@ void controller_node_on_frame(controller_node_t *self, const struct can_frame *f
     }
 }
 
+void controller_node_on_frame(controller_node_t *self, const struct can_frame *frame)
+{
+    controller_node_on_frame_at(self, frame, self->now_us);
+}
+
+/* Controller time of a frame the kernel received age_us of wall clock ago (realtime/scaled); the node's
+ * time when the age is unknown or in lockstep (simulated time: the kernel's wall clock means nothing). */
+static uint64_t controller_node_rx_time_us(controller_node_t *self, uint64_t age_us)
+{
+    if (self->timebase.mode == TANK_TIMEBASE_LOCKSTEP || age_us == 0u) {
+        return self->now_us;
+    }
+    const uint64_t wall_us = tank_clock_now_us(&self->clock);
+    uint64_t rx_wall_us = wall_us > age_us ? wall_us - age_us : 0u;
+    if (rx_wall_us < self->timebase.start_wall_us) {
+        rx_wall_us = self->timebase.start_wall_us; /* queued before the run started */
+    }
+    return tank_timebase_at_wall_us(&self->timebase, rx_wall_us);
+}
+
+controller_node_status_t controller_node_drain(controller_node_t *self)
+{
+    if (self->bus.recv == NULL) {
+        return CONTROLLER_NODE_OK;
+    }
+    while (self->rx_left > 0u) {
+        struct can_frame frame;
+        uint64_t age_us = 0;
+        switch (self->bus.recv(self->bus.user, &frame, &age_us)) {
+        case CONTROLLER_NODE_RX_FRAME:
+            self->rx_left--;
+            controller_node_on_frame_at(self, &frame, controller_node_rx_time_us(self, age_us));
+            break;
+        case CONTROLLER_NODE_RX_OTHER:
+            self->rx_left--;
+            break;
+        case CONTROLLER_NODE_RX_EMPTY:
+            return CONTROLLER_NODE_OK;
+        case CONTROLLER_NODE_RX_FAILED:
+            return CONTROLLER_NODE_ERR_BUS;
+        }
+    }
+    /* Budget spent: what is still queued waits for the next period (or is dropped by the kernel). */
+    self->stats.rx_capped_periods++;
+    if (self->now_us >= self->next_cap_log_us) {
+        controller_node_log(self,
+                            "t=%.3f s: warning: %u frames read this period, the rest waits for the next one "
+                            "(receive budget; %llu such periods so far: a flood on a subscribed ID?)",
+                            controller_node_seconds(self->now_us), CONTROLLER_NODE_RX_PER_PERIOD,
+                            (unsigned long long)self->stats.rx_capped_periods);
+        self->next_cap_log_us = self->now_us + CONTROLLER_NODE_BUS_STATS_PERIOD_US;
+    }
+    return CONTROLLER_NODE_OK;
+}
+
+/* Why a remote.* setting refuses: "remote.lcm_commands = off" or "... = auto and can.iface is not ...". */
+static const char *controller_node_refusal(const controller_node_t *self, int setting, const char *key,
+                                           char *buf, size_t size)
+{
+    (void)snprintf(buf, size, "remote.%s = %s%s", key, controller_config_remote_name(setting),
+                   setting == CONTROLLER_REMOTE_AUTO && !self->virtual_bus
+                       ? " and can.iface is not a virtual CAN interface (vcan/vxcan)"
+                       : "");
+    return buf;
+}
+
+static void controller_node_count_refusal(controller_node_t *self)
+{
+    self->remote_refused++;
+    self->remote_refused_us = self->now_us;
+}
+
+static const char *controller_node_lcm_command_name(int32_t command)
+{
+    switch (command) {
+    case TANKHIL_CONTROLLER_COMMAND_T_SET_SETPOINT:
+        return "SET_SETPOINT";
+    case TANKHIL_CONTROLLER_COMMAND_T_RESET:
+        return "RESET";
+    case TANKHIL_CONTROLLER_COMMAND_T_SET_ALGORITHM:
+        return "SET_ALGORITHM";
+    case TANKHIL_CONTROLLER_COMMAND_T_SET_MODE:
+        return "SET_MODE";
+    case TANKHIL_CONTROLLER_COMMAND_T_SET_MANUAL_FLOW:
+        return "SET_MANUAL_FLOW";
+    default:
+        return "(unknown)";
+    }
+}
+
+/* An LCM command that remote.lcm_commands refuses: counted; logged at most once per
+ * CONTROLLER_NODE_REMOTE_LOG_US, so a flood of them does not flood stderr. */
+static void controller_node_refuse_lcm(controller_node_t *self, const tankhil_controller_command_t *msg)
+{
+    const bool first = self->remote_refused == 0;
+    controller_node_count_refusal(self);
+    if (!first && self->now_us - self->lcm_refused_log_us < CONTROLLER_NODE_REMOTE_LOG_US) {
+        self->lcm_refused_quiet++;
+        return;
+    }
+    char why[128];
+    char more[64] = "";
+    if (self->lcm_refused_quiet > 0) {
+        (void)snprintf(more, sizeof more, " (%llu more refused since the last message)",
+                       (unsigned long long)self->lcm_refused_quiet);
+    }
+    controller_node_log(
+        self, "t=%.3f s: LCM command %s refused: %s%s", controller_node_seconds(self->now_us),
+        controller_node_lcm_command_name(msg->command),
+        controller_node_refusal(self, self->ctrl.cfg.remote.lcm_commands, "lcm_commands", why, sizeof why),
+        more);
+    self->lcm_refused_log_us = self->now_us;
+    self->lcm_refused_quiet = 0;
+}
+
 void controller_node_lcm_command(controller_node_t *self, const tankhil_controller_command_t *msg)
 {
+    if (!self->lcm_commands) {
+        controller_node_refuse_lcm(self, msg);
+        return;
+    }
     controller_command_t cmd = {.kind = CONTROLLER_CMD_SETPOINT, .setpoint_cm = msg->setpoint_cm};
     switch (msg->command) {
     case TANKHIL_CONTROLLER_COMMAND_T_SET_SETPOINT:
@@ -348,6 +561,8 @@ double controller_node_take_stall(controller_node_t *self)
     return s;
 }
 
+static void controller_node_lcm_log_restore(controller_node_t *self);
+
 /* ---- the period ---- */
 
 /* hmi.* and inject.* events are actions of the process, not controller settings: an HMI command goes the
@@ -382,6 +597,16 @@ static void controller_node_apply_events(controller_node_t *self, uint64_t t_us)
     }
     const tank_config_event_t *ev;
     while ((ev = tank_config_events_due(self->events, t_us)) != NULL) {
+        if (!self->events_commands) {
+            char why[128];
+            controller_node_count_refusal(self);
+            controller_node_log(self, "t=%.3f s: event line %u (%s.%s %s) refused: %s",
+                                controller_node_seconds(t_us), ev->line, ev->key->section, ev->key->key,
+                                ev->text,
+                                controller_node_refusal(self, self->ctrl.cfg.remote.events_commands,
+                                                        "events_commands", why, sizeof why));
+            continue;
+        }
         if (controller_node_action_event(self, ev)) {
             continue;
         }
@@ -512,12 +737,47 @@ static void controller_node_log_autotune(controller_node_t *self)
                         r->tu_180_s, rules);
 }
 
+/* Realtime/scaled: a gap of more than time.stall_timeout (controller time) since the last period start is
+ * the STALL trip, taken by this period's step. */
+static void controller_node_check_gap(controller_node_t *self, uint64_t wall_us)
+{
+    if (self->timebase.mode == TANK_TIMEBASE_LOCKSTEP) {
+        return;
+    }
+    if (self->have_period && wall_us > self->last_period_wall_us) {
+        const uint64_t gap_us = tank_timebase_at_wall_us(&self->timebase, wall_us) -
+                                tank_timebase_at_wall_us(&self->timebase, self->last_period_wall_us);
+        if (gap_us > self->stats.max_gap_us) {
+            self->stats.max_gap_us = gap_us;
+        }
+        if (gap_us > self->stall_timeout_us) {
+            self->stats.stalls++;
+            controller_note_stall(&self->ctrl);
+            controller_node_log(
+                self,
+                "t=%.3f s: the controller stalled: %.3f s since the last period (time.stall_timeout "
+                "%.3f s): STALL, the data of before the gap is not used",
+                controller_node_seconds(self->t_us), controller_node_seconds(gap_us),
+                controller_node_seconds(self->stall_timeout_us));
+        }
+    }
+    self->last_period_wall_us = wall_us;
+    self->have_period = true;
+}
+
 controller_node_status_t controller_node_period(controller_node_t *self)
 {
     const uint64_t t_us = self->t_us;
     self->now_us = t_us;
+    self->tx_waits_left = CONTROLLER_NODE_TX_WAITS_PER_PERIOD;
+    self->tx_congested = false;
     controller_node_apply_events(self, t_us);
+    if (self->remote_refused > 0 && t_us >= self->remote_refused_us &&
+        t_us - self->remote_refused_us < CONTROLLER_NODE_REMOTE_REFUSED_HOLD_US) {
+        supervisor_warn(&self->ctrl.sup, CTRL_FAULT_REMOTE_REFUSED);
+    }
     const uint64_t w0 = tank_clock_now_us(&self->clock);
+    controller_node_check_gap(self, w0);
     const controller_status_t step = controller_step(&self->ctrl, t_us);
     const uint64_t w1 = tank_clock_now_us(&self->clock);
     controller_node_publish_status(self, (int64_t)w0, (double)(w1 - w0));
@@ -527,11 +787,13 @@ controller_node_status_t controller_node_period(controller_node_t *self)
     }
     controller_node_log_changes(self);
     controller_node_log_autotune(self);
+    controller_node_lcm_log_restore(self);
     if (step == CONTROLLER_ERR_BUS) {
         return CONTROLLER_NODE_ERR_BUS;
     }
     const uint64_t lockstep_next_us = tank_timebase_advance(&self->timebase);
     self->woke = false;
+    self->rx_left = CONTROLLER_NODE_RX_PER_PERIOD;
     if (self->timebase.mode == TANK_TIMEBASE_LOCKSTEP) {
         /* Frames answering this SYNC describe the plant at the end of the period. */
         self->now_us = lockstep_next_us;
@@ -544,6 +806,7 @@ controller_node_status_t controller_node_period(controller_node_t *self)
 void controller_node_wait(controller_node_t *self, controller_node_wait_t *out)
 {
     memset(out, 0, sizeof *out);
+    out->skip_bus = self->rx_left == 0u;
     if (self->timebase.mode == TANK_TIMEBASE_LOCKSTEP) {
         if (controller_lockstep_done(&self->ctrl)) {
             out->ready = true;
@@ -582,21 +845,34 @@ void controller_node_woke(controller_node_t *self)
 
 void controller_node_shutdown(controller_node_t *self, const char *reason)
 {
+    self->shutting_down = true;
+    self->tx_waits_left = CONTROLLER_NODE_SHUTDOWN_WAITS;
     if (controller_shutdown(&self->ctrl) != CONTROLLER_OK) {
         controller_node_log(self, "warning: the final PUMP_CMD (flow 0, enable off) could not be sent");
     }
     const controller_stats_t *s = &self->ctrl.stats;
-    controller_node_log(self,
-                        "stopped at t=%.3f s after %llu periods (%s); overruns %llu, worst lateness %llu us, "
-                        "setpoints accepted %llu rejected %llu, tx errors %llu, lockstep timeouts %llu",
-                        controller_node_seconds(self->t_us),
-                        (unsigned long long)tank_timebase_periods(&self->timebase), reason,
-                        (unsigned long long)tank_timebase_overruns(&self->timebase),
-                        (unsigned long long)tank_timebase_max_late_us(&self->timebase),
-                        (unsigned long long)s->setpoints_accepted, (unsigned long long)s->setpoints_rejected,
-                        (unsigned long long)s->tx_errors, (unsigned long long)s->lockstep_timeouts);
+    controller_node_log(
+        self,
+        "stopped at t=%.3f s after %llu periods (%s); overruns %llu, worst lateness %llu us, "
+        "setpoints accepted %llu rejected %llu, tx errors %llu, lockstep timeouts %llu, "
+        "stalls %llu (longest gap %llu us), receive-budget periods %llu, telemetry deferred %llu",
+        controller_node_seconds(self->t_us), (unsigned long long)tank_timebase_periods(&self->timebase),
+        reason, (unsigned long long)tank_timebase_overruns(&self->timebase),
+        (unsigned long long)tank_timebase_max_late_us(&self->timebase),
+        (unsigned long long)s->setpoints_accepted, (unsigned long long)s->setpoints_rejected,
+        (unsigned long long)s->tx_errors, (unsigned long long)s->lockstep_timeouts,
+        (unsigned long long)self->stats.stalls, (unsigned long long)self->stats.max_gap_us,
+        (unsigned long long)self->stats.rx_capped_periods, (unsigned long long)self->stats.tx_deferred);
+    if (self->remote_refused > 0 || self->lcm_failures_total > 0) {
+        controller_node_log(
+            self,
+            "remote commands refused %llu (remote.lcm_commands %s, remote.events_commands %s), "
+            "LCM failures %llu",
+            (unsigned long long)self->remote_refused, self->lcm_commands ? "on" : "off",
+            self->events_commands ? "on" : "off", (unsigned long long)self->lcm_failures_total);
+    }
     static const canid_t supervised[] = {TANK_RIG_LEVEL1_FRAME_ID, TANK_RIG_LEVEL2_FRAME_ID,
-                                         TANK_RIG_PUMP_FB_FRAME_ID};
+                                         TANK_RIG_PUMP_FB_FRAME_ID, TANK_RIG_LEVEL_SWITCH_FRAME_ID};
     for (size_t i = 0; i < sizeof supervised / sizeof supervised[0]; i++) {
         const rig_stream_stats_t *st = rig_rx_stats(&self->rx, supervised[i]);
         if (st != NULL) {
@@ -612,4 +888,84 @@ void controller_node_shutdown(controller_node_t *self, const char *reason)
                                 (unsigned long long)st->lost_frames, (unsigned long long)st->decode_errors);
         }
     }
+}
+
+/* ---- LCM health: telemetry never takes control down ---- */
+
+/* Every LCM message shares one rate limit: the first at once, then at most one per
+ * CONTROLLER_NODE_LCM_WARN_US, so a connection that fails again after each reconnect does not flood. */
+static bool controller_node_lcm_may_log(controller_node_t *self, uint64_t now)
+{
+    if (self->lcm_logged && now - self->lcm_warn_us < CONTROLLER_NODE_LCM_WARN_US) {
+        return false;
+    }
+    self->lcm_logged = true;
+    self->lcm_warn_us = now;
+    return true;
+}
+
+void controller_node_lcm_failed(controller_node_t *self, const char *what)
+{
+    const uint64_t now = tank_clock_now_us(&self->clock);
+    self->lcm_failures_total++;
+    self->lcm_failures++;
+    self->lcm_failures_quiet++;
+    self->lcm_restore_unlogged = false;
+    if (!self->lcm_down) {
+        self->lcm_down = true;
+        /* The reconnect slot survives a reconnect that failed again: at most one per RETRY_US. */
+        if (self->lcm_retry_us < now) {
+            self->lcm_retry_us = now;
+        }
+    }
+    if (!controller_node_lcm_may_log(self, now)) {
+        return;
+    }
+    if (self->lcm_failures_quiet > 1) {
+        controller_node_log(self,
+                            "t=%.3f s: warning: LCM %s (%llu LCM failures since the last message); control "
+                            "goes on without LCM",
+                            controller_node_seconds(self->now_us), what,
+                            (unsigned long long)self->lcm_failures_quiet);
+    } else {
+        controller_node_log(self, "t=%.3f s: warning: LCM %s; control goes on without LCM",
+                            controller_node_seconds(self->now_us), what);
+    }
+    self->lcm_failures_quiet = 0;
+}
+
+bool controller_node_lcm_retry_due(controller_node_t *self)
+{
+    if (!self->lcm_down) {
+        return false;
+    }
+    const uint64_t now = tank_clock_now_us(&self->clock);
+    if (now < self->lcm_retry_us) {
+        return false;
+    }
+    self->lcm_retry_us = now + CONTROLLER_NODE_LCM_RETRY_US;
+    return true;
+}
+
+/* "LCM reconnected", once the rate limit allows it and no failure came since. */
+static void controller_node_lcm_log_restore(controller_node_t *self)
+{
+    if (!self->lcm_restore_unlogged || !controller_node_lcm_may_log(self, tank_clock_now_us(&self->clock))) {
+        return;
+    }
+    controller_node_log(self, "t=%.3f s: LCM reconnected after %llu failures",
+                        controller_node_seconds(self->now_us), (unsigned long long)self->lcm_failures);
+    self->lcm_restore_unlogged = false;
+    self->lcm_failures = 0;
+    self->lcm_failures_quiet = 0;
+}
+
+void controller_node_lcm_restored(controller_node_t *self)
+{
+    if (!self->lcm_down) {
+        return;
+    }
+    self->lcm_down = false;
+    self->lcm_restore_unlogged = true;
+    controller_node_lcm_log_restore(self);
 }

@@ -5,19 +5,45 @@
 #include <string.h>
 
 /* The name of every CTRL_FAULT_* bit (its name in controller_status_t.lcm without FAULT_). */
-#define FAULT_NAME(name) {CTRL_FAULT_##name, #name}
+#define FAULT_NAME(name)                                                                                     \
+    {                                                                                                        \
+        CTRL_FAULT_##name, #name                                                                             \
+    }
 static const struct {
     uint32_t bit;
     const char *name;
 } fault_names[] = {
-    FAULT_NAME(LEVEL1_TIMEOUT),    FAULT_NAME(LEVEL2_TIMEOUT),    FAULT_NAME(PUMP_FB_TIMEOUT),
-    FAULT_NAME(E2E_LEVEL1),        FAULT_NAME(E2E_LEVEL2),        FAULT_NAME(E2E_PUMP_FB),
-    FAULT_NAME(HB_PUMP),           FAULT_NAME(HB_LEVEL1),         FAULT_NAME(HB_LEVEL2),
-    FAULT_NAME(PUMP_FEEDBACK),     FAULT_NAME(PUMP_FAULT),        FAULT_NAME(SENSOR1_FAULT),
-    FAULT_NAME(SENSOR2_FAULT),     FAULT_NAME(HIGH_HIGH_PERSIST), FAULT_NAME(ALGORITHM),
-    FAULT_NAME(HIGH_HIGH),         FAULT_NAME(LOW_LOW1),          FAULT_NAME(SETPOINT_REJECTED),
-    FAULT_NAME(NODE_FLAG),         FAULT_NAME(E2E_ERRORS),        FAULT_NAME(LOCKSTEP_TIMEOUT),
-    FAULT_NAME(TX_ERROR),          FAULT_NAME(BUS_ERROR),
+    FAULT_NAME(LEVEL1_TIMEOUT),
+    FAULT_NAME(LEVEL2_TIMEOUT),
+    FAULT_NAME(PUMP_FB_TIMEOUT),
+    FAULT_NAME(E2E_LEVEL1),
+    FAULT_NAME(E2E_LEVEL2),
+    FAULT_NAME(E2E_PUMP_FB),
+    FAULT_NAME(HB_PUMP),
+    FAULT_NAME(HB_LEVEL1),
+    FAULT_NAME(HB_LEVEL2),
+    FAULT_NAME(PUMP_FEEDBACK),
+    FAULT_NAME(PUMP_FAULT),
+    FAULT_NAME(SENSOR1_FAULT),
+    FAULT_NAME(SENSOR2_FAULT),
+    FAULT_NAME(HIGH_HIGH_PERSIST),
+    FAULT_NAME(ALGORITHM),
+    FAULT_NAME(HIGH_HIGH),
+    FAULT_NAME(LOW_LOW1),
+    FAULT_NAME(SETPOINT_REJECTED),
+    FAULT_NAME(NODE_FLAG),
+    FAULT_NAME(E2E_ERRORS),
+    FAULT_NAME(LOCKSTEP_TIMEOUT),
+    FAULT_NAME(TX_ERROR),
+    FAULT_NAME(STALL),
+    FAULT_NAME(OUTPUT_INVALID),
+    FAULT_NAME(LEVEL1_IMPLAUSIBLE),
+    FAULT_NAME(LEVEL2_IMPLAUSIBLE),
+    FAULT_NAME(MODEL_RESIDUAL),
+    FAULT_NAME(DUPLICATE_NODE),
+    FAULT_NAME(REMOTE_REFUSED),
+    FAULT_NAME(HH_SWITCH),
+    FAULT_NAME(BUS_ERROR),
 };
 #undef FAULT_NAME
 
@@ -38,11 +64,16 @@ static bool positive(double x)
 
 supervisor_status_t supervisor_init(supervisor_t *self, const supervisor_config_t *cfg)
 {
-    if (cfg->level_timeout_us == 0 || cfg->pump_fb_max_periods == 0 || cfg->heartbeat_timeout_us == 0 ||
+    if (cfg->e2e_error_budget == 0 || !isfinite(cfg->e2e_leak_per_s) || cfg->e2e_leak_per_s < 0.0 ||
+        cfg->duplicate_limit == 0 || cfg->rate_window_us == 0 || !positive(cfg->max_frames_per_period)) {
+        return SUPERVISOR_ERR_CONFIG;
+    }
+    if (cfg->level_timeout_us == 0 || cfg->pump_fb_timeout_us == 0 || cfg->heartbeat_timeout_us == 0 ||
         cfg->e2e_error_limit == 0 || !positive(cfg->high_high_cm) || !isfinite(cfg->hh_hysteresis_cm) ||
         cfg->hh_hysteresis_cm < 0.0 || cfg->hh_hysteresis_cm >= cfg->high_high_cm ||
         !isfinite(cfg->low_low1_cm) || cfg->low_low1_cm < 0.0 || !positive(cfg->fb_tolerance_cm3s) ||
-        !isfinite(cfg->pump_lag_s) || cfg->pump_lag_s < 0.0 || !positive(cfg->period_s)) {
+        !isfinite(cfg->pump_lag_s) || cfg->pump_lag_s < 0.0 || !positive(cfg->period_s) ||
+        cfg->hh_window_us == 0 || cfg->hh_window_us < cfg->hh_trip_us) {
         return SUPERVISOR_ERR_CONFIG;
     }
     memset(self, 0, sizeof *self);
@@ -75,11 +106,18 @@ static bool stream_verdict(supervisor_t *self, supervisor_stream_t stream, e2e_v
     case E2E_INITIAL:
     case E2E_OK:
         s->consecutive_errors = 0;
+        s->period_frames++;
         return true;
     case E2E_REPEATED:
     case E2E_WRONG_SEQUENCE:
     case E2E_CRC_ERROR:
+        if (verdict != E2E_CRC_ERROR) {
+            /* A good CRC: some sender made this frame, so it counts for the duplicate and rate checks. */
+            s->period_frames++;
+            s->period_seq_error = true;
+        }
         s->consecutive_errors++;
+        s->error_level += 1.0;
         s->error_this_period = true;
         self->stats.e2e_errors[stream]++;
         return false;
@@ -109,13 +147,42 @@ bool supervisor_on_level(supervisor_t *self, int tank, double level_cm, uint8_t 
         return false;
     }
     self->level_flags[tank - 1] = flags;
-    if ((flags & (SUPERVISOR_LEVEL_SENSOR_FAULT | SUPERVISOR_LEVEL_NOT_READY)) != 0 || !isfinite(level_cm)) {
+    if ((flags &
+         (SUPERVISOR_LEVEL_SENSOR_FAULT | SUPERVISOR_LEVEL_NOT_READY | SUPERVISOR_LEVEL_UNDER_RANGE)) != 0 ||
+        !isfinite(level_cm)) {
         return false;
     }
     self->level_cm[tank - 1] = level_cm;
     self->streams[stream].have_valid = true;
     self->streams[stream].last_valid_us = now_us;
     return true;
+}
+
+bool supervisor_on_level_switch(supervisor_t *self, uint8_t tank1, uint8_t tank2, bool not_ready,
+                                e2e_verdict_t verdict, uint64_t now_us)
+{
+    if (!stream_verdict(self, SUPERVISOR_STREAM_SWITCH, verdict) || not_ready) {
+        return false;
+    }
+    self->switch_state[0] = tank1;
+    self->switch_state[1] = tank2;
+    self->streams[SUPERVISOR_STREAM_SWITCH].have_valid = true;
+    self->streams[SUPERVISOR_STREAM_SWITCH].last_valid_us = now_us;
+    return true;
+}
+
+/* A switch that is not HEALTHY (tripped, in fault, or a state the decoder would have refused). */
+static bool switch_not_healthy(const supervisor_t *self)
+{
+    return self->streams[SUPERVISOR_STREAM_SWITCH].have_valid &&
+           (self->switch_state[0] != SUPERVISOR_SWITCH_HEALTHY ||
+            self->switch_state[1] != SUPERVISOR_SWITCH_HEALTHY);
+}
+
+static bool drive_interlocked(const supervisor_t *self)
+{
+    return self->streams[SUPERVISOR_STREAM_PUMP_FB].have_valid &&
+           self->pump_state == SUPERVISOR_PUMP_STATE_INTERLOCK;
 }
 
 bool supervisor_on_pump_fb(supervisor_t *self, double flow_cm3s, uint8_t state, uint8_t faults,
@@ -127,7 +194,7 @@ bool supervisor_on_pump_fb(supervisor_t *self, double flow_cm3s, uint8_t state, 
     supervisor_stream_state_t *s = &self->streams[SUPERVISOR_STREAM_PUMP_FB];
     s->have_valid = true;
     s->last_valid_us = now_us;
-    self->periods_without_fb = 0;
+    self->fb_due = false;
     self->pump_fb_cm3s = flow_cm3s;
     self->pump_state = state;
     self->pump_faults = faults;
@@ -172,26 +239,66 @@ static bool expired(bool have, uint64_t last_us, uint64_t timeout_us, uint64_t n
     return !have || (now_us > last_us && now_us - last_us > timeout_us);
 }
 
+static uint64_t hh_slot_us(const supervisor_t *self)
+{
+    const uint64_t slot = self->cfg.hh_window_us / SUPERVISOR_HH_SLOTS;
+    return slot > 0 ? slot : 1;
+}
+
+/* Interlock time within the window ending at now_us (slots whose number is within the last window). */
+static uint64_t hh_active_in_window(const supervisor_t *self, uint64_t now_us)
+{
+    const uint64_t current = now_us / hh_slot_us(self);
+    uint64_t sum = 0;
+    for (unsigned i = 0; i < SUPERVISOR_HH_SLOTS; i++) {
+        if (self->hh_slot_index[i] + SUPERVISOR_HH_SLOTS > current && self->hh_slot_index[i] <= current) {
+            sum += self->hh_active_us[i];
+        }
+    }
+    return sum;
+}
+
+/* Books the time since the last step to the slot of now_us when the interlock held over it. */
+static void hh_account(supervisor_t *self, uint64_t now_us)
+{
+    if (self->hh_have_last && self->interlock && now_us > self->hh_last_us) {
+        const uint64_t current = now_us / hh_slot_us(self);
+        const unsigned k = (unsigned)(current % SUPERVISOR_HH_SLOTS);
+        if (self->hh_slot_index[k] != current) {
+            self->hh_slot_index[k] = current;
+            self->hh_active_us[k] = 0;
+        }
+        self->hh_active_us[k] += now_us - self->hh_last_us;
+    }
+    self->hh_last_us = now_us;
+    self->hh_have_last = true;
+}
+
 uint32_t supervisor_conditions(const supervisor_t *self, uint64_t now_us)
 {
     const supervisor_config_t *c = &self->cfg;
     static const uint32_t timeout_bits[SUPERVISOR_STREAM_COUNT] = {
-        CTRL_FAULT_LEVEL1_TIMEOUT, CTRL_FAULT_LEVEL2_TIMEOUT, CTRL_FAULT_PUMP_FB_TIMEOUT};
+        CTRL_FAULT_LEVEL1_TIMEOUT, CTRL_FAULT_LEVEL2_TIMEOUT, CTRL_FAULT_PUMP_FB_TIMEOUT,
+        CTRL_FAULT_HH_SWITCH};
     static const uint32_t e2e_bits[SUPERVISOR_STREAM_COUNT] = {CTRL_FAULT_E2E_LEVEL1, CTRL_FAULT_E2E_LEVEL2,
-                                                               CTRL_FAULT_E2E_PUMP_FB};
+                                                               CTRL_FAULT_E2E_PUMP_FB, CTRL_FAULT_HH_SWITCH};
     static const uint32_t hb_bits[SUPERVISOR_NODE_COUNT] = {CTRL_FAULT_HB_PUMP, CTRL_FAULT_HB_LEVEL1,
-                                                            CTRL_FAULT_HB_LEVEL2};
+                                                            CTRL_FAULT_HB_LEVEL2, CTRL_FAULT_HH_SWITCH};
     uint32_t bits = self->forced;
     for (int i = 0; i < SUPERVISOR_STREAM_COUNT; i++) {
         const supervisor_stream_state_t *s = &self->streams[i];
         const bool stale = i == SUPERVISOR_STREAM_PUMP_FB
-                               ? !s->have_valid || self->periods_without_fb > c->pump_fb_max_periods
+                               ? !s->have_valid || (self->fb_due && expired(true, self->fb_due_since_us,
+                                                                            c->pump_fb_timeout_us, now_us))
                                : expired(s->have_valid, s->last_valid_us, c->level_timeout_us, now_us);
         if (stale) {
             bits |= timeout_bits[i];
         }
-        if (s->consecutive_errors >= c->e2e_error_limit) {
+        if (s->consecutive_errors >= c->e2e_error_limit || s->error_level >= (double)c->e2e_error_budget) {
             bits |= e2e_bits[i];
+        }
+        if (s->duplicate_level >= (double)c->duplicate_limit || s->rate_high) {
+            bits |= CTRL_FAULT_DUPLICATE_NODE;
         }
     }
     for (int i = 0; i < SUPERVISOR_NODE_COUNT; i++) {
@@ -209,6 +316,17 @@ uint32_t supervisor_conditions(const supervisor_t *self, uint64_t now_us)
     if ((self->level_flags[1] & SUPERVISOR_LEVEL_SENSOR_FAULT) != 0) {
         bits |= CTRL_FAULT_SENSOR2_FAULT;
     }
+    /* Clamped to 0: a broken wire reads like an empty tank, so the reading is refused and the sensor is
+     * implausible (a real empty tank reads 0 without the flag). */
+    if ((self->level_flags[0] & SUPERVISOR_LEVEL_UNDER_RANGE) != 0) {
+        bits |= CTRL_FAULT_LEVEL1_IMPLAUSIBLE;
+    }
+    if ((self->level_flags[1] & SUPERVISOR_LEVEL_UNDER_RANGE) != 0) {
+        bits |= CTRL_FAULT_LEVEL2_IMPLAUSIBLE;
+    }
+    if (switch_not_healthy(self) || drive_interlocked(self)) {
+        bits |= CTRL_FAULT_HH_SWITCH;
+    }
     if (self->streams[SUPERVISOR_STREAM_PUMP_FB].have_valid &&
         (self->pump_faults != 0 || self->pump_state == SUPERVISOR_PUMP_STATE_FAULT)) {
         bits |= CTRL_FAULT_PUMP_FAULT;
@@ -219,9 +337,12 @@ uint32_t supervisor_conditions(const supervisor_t *self, uint64_t now_us)
     }
     if (self->interlock) {
         bits |= CTRL_FAULT_HIGH_HIGH;
-        if (now_us >= self->interlock_since_us && now_us - self->interlock_since_us >= c->hh_trip_us) {
+        if (c->hh_trip_us == 0) {
             bits |= CTRL_FAULT_HIGH_HIGH_PERSIST;
         }
+    }
+    if (c->hh_trip_us > 0 && hh_active_in_window(self, now_us) >= c->hh_trip_us) {
+        bits |= CTRL_FAULT_HIGH_HIGH_PERSIST;
     }
     if (isfinite(self->level_cm[0]) && self->level_cm[0] < c->low_low1_cm) {
         bits |= CTRL_FAULT_LOW_LOW1;
@@ -239,18 +360,43 @@ static void update_interlock(supervisor_t *self, uint64_t now_us)
 {
     const double hh = self->cfg.high_high_cm;
     const double release = hh - self->cfg.hh_hysteresis_cm;
+    /* The period that just ended counts with the interlock state it had. */
+    hh_account(self, now_us);
     if (!self->interlock) {
         if (level_high(self, 0, hh) || level_high(self, 1, hh)) {
             self->interlock = true;
-            self->interlock_since_us = now_us;
         }
     } else if (!level_high(self, 0, release) && !level_high(self, 1, release)) {
         self->interlock = false;
     }
 }
 
-static uint16_t emcy_code(uint32_t cause)
+/* HH_SWITCH: a tripped switch (or the drive's interlock) is a high-high level, a switch fault a sensor fault,
+ * a silent node a heartbeat timeout, anything else (stale or corrupted LEVEL_SWITCH frames) an E2E failure.
+ */
+static uint16_t switch_emcy_code(const supervisor_t *self, uint64_t now_us)
 {
+    if (switch_not_healthy(self)) {
+        const bool tripped = self->switch_state[0] == SUPERVISOR_SWITCH_TRIPPED ||
+                             self->switch_state[1] == SUPERVISOR_SWITCH_TRIPPED;
+        return tripped ? SUPERVISOR_EMCY_LEVEL_HIGH_HIGH : SUPERVISOR_EMCY_SENSOR;
+    }
+    if (drive_interlocked(self)) {
+        return SUPERVISOR_EMCY_LEVEL_HIGH_HIGH;
+    }
+    const supervisor_node_state_t *n = &self->nodes[SUPERVISOR_NODE_SWITCH];
+    if (expired(n->seen, n->last_us, self->cfg.heartbeat_timeout_us, now_us) ||
+        n->nmt_state != SUPERVISOR_NMT_OPERATIONAL) {
+        return SUPERVISOR_EMCY_HEARTBEAT_TIMEOUT;
+    }
+    return SUPERVISOR_EMCY_E2E_FAILURE;
+}
+
+static uint16_t emcy_code(const supervisor_t *self, uint32_t cause, uint64_t now_us)
+{
+    if ((cause & CTRL_FAULT_HH_SWITCH) != 0) {
+        return switch_emcy_code(self, now_us);
+    }
     if ((cause & (CTRL_FAULT_HB_PUMP | CTRL_FAULT_HB_LEVEL1 | CTRL_FAULT_HB_LEVEL2)) != 0) {
         return SUPERVISOR_EMCY_HEARTBEAT_TIMEOUT;
     }
@@ -263,16 +409,68 @@ static uint16_t emcy_code(uint32_t cause)
     if ((cause & CTRL_FAULT_HIGH_HIGH_PERSIST) != 0) {
         return SUPERVISOR_EMCY_LEVEL_HIGH_HIGH;
     }
-    if ((cause & CTRL_FAULT_ALGORITHM) != 0) {
+    if ((cause & (CTRL_FAULT_ALGORITHM | CTRL_FAULT_STALL | CTRL_FAULT_OUTPUT_INVALID)) != 0) {
         return SUPERVISOR_EMCY_SOFTWARE;
+    }
+    if ((cause &
+         (CTRL_FAULT_LEVEL1_IMPLAUSIBLE | CTRL_FAULT_LEVEL2_IMPLAUSIBLE | CTRL_FAULT_MODEL_RESIDUAL)) != 0) {
+        return SUPERVISOR_EMCY_SENSOR;
     }
     /* Timeouts and E2E errors of the level and feedback streams. */
     return SUPERVISOR_EMCY_E2E_FAILURE;
 }
 
+/* The frames of the period just ended: two sources on one ID, and the stream's rate over the window. */
+static void count_stream_frames(supervisor_t *self, uint64_t now_us)
+{
+    const supervisor_config_t *c = &self->cfg;
+    if (!self->stepped) {
+        self->window_start_us = now_us;
+    }
+    const bool window_done =
+        now_us > self->window_start_us && now_us - self->window_start_us >= c->rate_window_us;
+    /* Frames allowed in the window: its length in periods times the allowed frames per period. */
+    const double allowed =
+        window_done ? (double)(now_us - self->window_start_us) * 1e-6 / c->period_s * c->max_frames_per_period
+                    : 0.0;
+    for (int i = 0; i < SUPERVISOR_STREAM_COUNT; i++) {
+        supervisor_stream_state_t *s = &self->streams[i];
+        if (s->period_frames >= 2 && s->period_seq_error) {
+            s->duplicate_level += 1.0;
+        }
+        s->window_frames += s->period_frames;
+        s->period_frames = 0;
+        s->period_seq_error = false;
+        if (window_done) {
+            s->rate_high = (double)s->window_frames > allowed;
+            s->window_frames = 0;
+        }
+    }
+    if (window_done) {
+        self->window_start_us = now_us;
+    }
+}
+
+/* Drains the E2E and duplicate buckets by the controller time since the previous step. After the
+ * conditions were evaluated, so errors of the period just ended count in full. */
+static void leak_buckets(supervisor_t *self, uint64_t now_us)
+{
+    const double dt_s =
+        self->stepped && now_us > self->last_step_us ? (double)(now_us - self->last_step_us) * 1e-6 : 0.0;
+    const double leak = self->cfg.e2e_leak_per_s * dt_s;
+    for (int i = 0; i < SUPERVISOR_STREAM_COUNT; i++) {
+        supervisor_stream_state_t *s = &self->streams[i];
+        s->error_level = fmax(s->error_level - leak, 0.0);
+        s->duplicate_level = fmax(s->duplicate_level - leak, 0.0);
+    }
+    self->stepped = true;
+    self->last_step_us = now_us;
+}
+
 void supervisor_step(supervisor_t *self, uint64_t now_us, supervisor_output_t *out)
 {
     self->stats.steps++;
+    count_stream_frames(self, now_us);
     update_interlock(self, now_us);
     uint32_t bits = supervisor_conditions(self, now_us) | self->warnings;
     for (int i = 0; i < SUPERVISOR_STREAM_COUNT; i++) {
@@ -298,11 +496,15 @@ void supervisor_step(supervisor_t *self, uint64_t now_us, supervisor_output_t *o
     case SUPERVISOR_RUN:
         if (trips != 0) {
             self->state = SUPERVISOR_SAFE;
-            self->safe_cause = trips & (~trips + 1u); /* lowest set bit */
+            /* A forced trip (STALL, OUTPUT_INVALID, a plausibility verdict...) is a diagnosis; the timeouts
+             * that often appear with it (frames queued during a stall) are its symptoms. */
+            const uint32_t forced = trips & self->forced;
+            const uint32_t pick = forced != 0 ? forced : trips;
+            self->safe_cause = pick & (~pick + 1u); /* lowest set bit */
             self->stats.safe_entries++;
             out->entered_safe = true;
             self->emcy.pending = true;
-            self->emcy.code = emcy_code(self->safe_cause);
+            self->emcy.code = emcy_code(self, self->safe_cause, now_us);
             self->emcy.severity = SUPERVISOR_EMCY_SEVERITY_CRITICAL;
             self->emcy.info = self->safe_cause;
         }
@@ -317,9 +519,11 @@ void supervisor_step(supervisor_t *self, uint64_t now_us, supervisor_output_t *o
     out->fault_bits = bits | out->safe_cause;
     out->emcy = self->emcy;
     self->emcy.pending = false;
-    /* This period's SYNC goes out after the step: its answer is due before the next one. */
-    if (self->periods_without_fb < UINT32_MAX) {
-        self->periods_without_fb++;
+    leak_buckets(self, now_us);
+    /* This period's SYNC goes out after the step: from now on an answer is due. */
+    if (!self->fb_due) {
+        self->fb_due = true;
+        self->fb_due_since_us = now_us;
     }
 }
 

@@ -6,11 +6,14 @@
  *                              ^                                                          |
  *                              +----------- supervisor_request_reset(), accepted ---------+
  *
- * WAIT_FOR_NODES -> RUN needs every trip condition clear, which means: heartbeats of PUMP, LEVEL1 and
- * LEVEL2 within heartbeat_timeout and OPERATIONAL, a valid (E2E OK/INITIAL, usable status) frame of
- * LEVEL1, LEVEL2 and PUMP_FB within their timeouts, no sensor or pump fault, pump feedback agreeing with
- * the lagged command. In RUN, any trip condition sends the supervisor to SAFE and its bit becomes
- * safe_cause (the lowest bit if several appear in the same period). SAFE is left only by an explicit
+ * WAIT_FOR_NODES -> RUN needs every trip condition clear, which means: heartbeats of PUMP, LEVEL1,
+ * LEVEL2 and SWITCH within heartbeat_timeout and OPERATIONAL, a valid (E2E OK/INITIAL, usable status) frame
+ * of LEVEL1, LEVEL2, LEVEL_SWITCH and PUMP_FB within their timeouts, both high-high switches HEALTHY, no
+ * sensor or pump fault, pump feedback agreeing with the lagged command. The loop does not run without its
+ * independent overfill protection: a switch that is tripped, in fault, silent or not OPERATIONAL is the
+ * trip HH_SWITCH. In RUN, any trip condition sends the supervisor to SAFE and its bit becomes
+ * safe_cause (if several appear in the same period: the lowest of those forced by supervisor_trip, else the
+ * lowest). SAFE is left only by an explicit
  * reset, refused while any trip condition is still present; it leads to WAIT_FOR_NODES, which returns to
  * RUN at the next step if everything is healthy.
  *
@@ -48,13 +51,13 @@ typedef enum {
 #define CTRL_FAULT_LEVEL1_TIMEOUT CTRL_FAULT_BIT_(LEVEL1_TIMEOUT)
 /* no valid LEVEL2 frame within level_timeout */
 #define CTRL_FAULT_LEVEL2_TIMEOUT CTRL_FAULT_BIT_(LEVEL2_TIMEOUT)
-/* > pump_fb_max_periods periods without valid PUMP_FB */
+/* no valid PUMP_FB for more than pump.fb_timeout after a SYNC */
 #define CTRL_FAULT_PUMP_FB_TIMEOUT CTRL_FAULT_BIT_(PUMP_FB_TIMEOUT)
-/* e2e_error_limit consecutive E2E errors on LEVEL1 */
+/* E2E errors on LEVEL1: e2e_error_limit in a row, or the leaky bucket at e2e_error_budget */
 #define CTRL_FAULT_E2E_LEVEL1 CTRL_FAULT_BIT_(E2E_LEVEL1)
-/* e2e_error_limit consecutive E2E errors on LEVEL2 */
+/* E2E errors on LEVEL2: e2e_error_limit in a row, or the leaky bucket at e2e_error_budget */
 #define CTRL_FAULT_E2E_LEVEL2 CTRL_FAULT_BIT_(E2E_LEVEL2)
-/* e2e_error_limit consecutive E2E errors on PUMP_FB */
+/* E2E errors on PUMP_FB: e2e_error_limit in a row, or the leaky bucket at e2e_error_budget */
 #define CTRL_FAULT_E2E_PUMP_FB CTRL_FAULT_BIT_(E2E_PUMP_FB)
 /* PUMP heartbeat missing/late or not OPERATIONAL */
 #define CTRL_FAULT_HB_PUMP CTRL_FAULT_BIT_(HB_PUMP)
@@ -74,6 +77,18 @@ typedef enum {
 #define CTRL_FAULT_HIGH_HIGH_PERSIST CTRL_FAULT_BIT_(HIGH_HIGH_PERSIST)
 /* the control algorithm reported an error */
 #define CTRL_FAULT_ALGORITHM CTRL_FAULT_BIT_(ALGORITHM)
+/* realtime/scaled: more than time.stall_timeout between two periods; cleared by a reset */
+#define CTRL_FAULT_STALL CTRL_FAULT_BIT_(STALL)
+/* the pump command was not finite in 0 .. pump.q_max or not encodable; cleared by a reset */
+#define CTRL_FAULT_OUTPUT_INVALID CTRL_FAULT_BIT_(OUTPUT_INVALID)
+/* LEVEL1 reading UnderRange, or implausible to the level monitor (rate, frozen, consistency) */
+#define CTRL_FAULT_LEVEL1_IMPLAUSIBLE CTRL_FAULT_BIT_(LEVEL1_IMPLAUSIBLE)
+/* LEVEL2 reading UnderRange, or implausible to the level monitor */
+#define CTRL_FAULT_LEVEL2_IMPLAUSIBLE CTRL_FAULT_BIT_(LEVEL2_IMPLAUSIBLE)
+/* the level monitor's tank model cannot explain the readings (controller/level_monitor.h) */
+#define CTRL_FAULT_MODEL_RESIDUAL CTRL_FAULT_BIT_(MODEL_RESIDUAL)
+/* two sources on one supervised ID: interleaved sequence errors, or more frames than the node sends */
+#define CTRL_FAULT_DUPLICATE_NODE CTRL_FAULT_BIT_(DUPLICATE_NODE)
 /* Warnings: shown in fault_bits, never a trip. */
 /* high-high interlock active, pump forced off */
 #define CTRL_FAULT_HIGH_HIGH CTRL_FAULT_BIT_(HIGH_HIGH)
@@ -91,12 +106,19 @@ typedef enum {
 #define CTRL_FAULT_TX_ERROR CTRL_FAULT_BIT_(TX_ERROR)
 /* a CAN error frame (bus error, error passive, bus-off, ...) was received this period */
 #define CTRL_FAULT_BUS_ERROR CTRL_FAULT_BIT_(BUS_ERROR)
+/* a remote command (LCM, events file) was refused by remote.* (set by the caller) */
+#define CTRL_FAULT_REMOTE_REFUSED CTRL_FAULT_BIT_(REMOTE_REFUSED)
+/* trip: a high-high switch TRIPPED or FAULT, the drive reporting its hard-wired trip (PUMP_FB State
+ * INTERLOCK), no valid LEVEL_SWITCH frame within level_timeout (or e2e_error_limit E2E errors in a row on
+ * it), or the SWITCH heartbeat missing/late or not OPERATIONAL */
+#define CTRL_FAULT_HH_SWITCH CTRL_FAULT_BIT_(HH_SWITCH)
 #define CTRL_FAULT_TRIP_MASK CTRL_FAULT_BIT_(TRIP_MASK)
 
 typedef enum {
     SUPERVISOR_STREAM_LEVEL1 = 0,
     SUPERVISOR_STREAM_LEVEL2 = 1,
     SUPERVISOR_STREAM_PUMP_FB = 2,
+    SUPERVISOR_STREAM_SWITCH = 3, /* LEVEL_SWITCH, supervised with level_timeout */
     SUPERVISOR_STREAM_COUNT
 } supervisor_stream_t;
 
@@ -104,11 +126,13 @@ typedef enum {
     SUPERVISOR_NODE_PUMP = 0,
     SUPERVISOR_NODE_LEVEL1 = 1,
     SUPERVISOR_NODE_LEVEL2 = 2,
+    SUPERVISOR_NODE_SWITCH = 3, /* the high-high level switch node */
     SUPERVISOR_NODE_COUNT
 } supervisor_node_t;
 
 /* Status bits of a level frame, as rig_decode gives them (rig_level_t.status). */
-#define SUPERVISOR_LEVEL_UNDER_RANGE RIG_LEVEL_UNDER_RANGE   /* level clamped to 0: usable */
+/* level clamped to 0: refused (on a 4-20 mA loop the sign of a broken wire), LEVELn_IMPLAUSIBLE */
+#define SUPERVISOR_LEVEL_UNDER_RANGE RIG_LEVEL_UNDER_RANGE
 #define SUPERVISOR_LEVEL_OVER_RANGE RIG_LEVEL_OVER_RANGE     /* clamped to the span: usable, is high-high */
 #define SUPERVISOR_LEVEL_SENSOR_FAULT RIG_LEVEL_SENSOR_FAULT /* must not be used: SENSORn_FAULT */
 #define SUPERVISOR_LEVEL_NOT_READY RIG_LEVEL_NOT_READY       /* must not be used (start-up): no refresh */
@@ -119,6 +143,13 @@ typedef enum {
 #define SUPERVISOR_PUMP_FAULT_OVER_TEMP RIG_PUMP_FAULT_OVER_TEMP
 #define SUPERVISOR_PUMP_FAULT_DRY_RUN RIG_PUMP_FAULT_DRY_RUN
 #define SUPERVISOR_PUMP_STATE_FAULT TANK_RIG_PUMP_FB_STATE_FAULT_CHOICE
+/* the drive reports its hard-wired high-high trip: HH_SWITCH, even when the switch node is silent */
+#define SUPERVISOR_PUMP_STATE_INTERLOCK TANK_RIG_PUMP_FB_STATE_INTERLOCK_CHOICE
+
+/* LEVEL_SWITCH.Tank1/Tank2 states (the DBC's SwitchState table). */
+#define SUPERVISOR_SWITCH_HEALTHY RIG_SWITCH_HEALTHY
+#define SUPERVISOR_SWITCH_TRIPPED RIG_SWITCH_TRIPPED
+#define SUPERVISOR_SWITCH_FAULT RIG_SWITCH_FAULT
 
 /* CANopen NMT state OPERATIONAL (the DBC's NmtState table, HEARTBEAT State signal). */
 #define SUPERVISOR_NMT_OPERATIONAL TANK_RIG_HEARTBEAT_PUMP_STATE_OPERATIONAL_CHOICE
@@ -135,21 +166,43 @@ typedef enum {
 #define SUPERVISOR_EMCY_SEVERITY_INFO TANK_RIG_EMCY_CONTROLLER_SEVERITY_INFO_CHOICE
 #define SUPERVISOR_EMCY_SEVERITY_CRITICAL TANK_RIG_EMCY_CONTROLLER_SEVERITY_CRITICAL_CHOICE
 
+/* Resolution of the high-high window: its active time is summed in this many slots (one slot's worth of
+ * interlock time, hh_window / 60, may fall out of the window early). */
+#define SUPERVISOR_HH_SLOTS 60u
+
 typedef struct {
-    uint64_t level_timeout_us; /* > 0 */
-    /* PUMP_FB answers every SYNC, so its watchdog counts periods (steps, each sending one SYNC) without a
-     * valid PUMP_FB rather than time: a controller that stalled and sent no SYNC does not blame the pump. */
-    uint32_t pump_fb_max_periods;  /* >= 1 */
+    uint64_t level_timeout_us; /* > 0; LEVEL1, LEVEL2 and LEVEL_SWITCH */
+    /* PUMP_FB answers every SYNC, so its watchdog runs from the oldest SYNC not answered yet (each step sends
+     * one): no valid PUMP_FB for more than this much controller time after it trips. A controller that
+     * stalled and sent no SYNC does not blame the pump (the node's STALL check catches the stall). */
+    uint64_t pump_fb_timeout_us;   /* > 0 */
     uint64_t heartbeat_timeout_us; /* > 0 */
-    uint32_t e2e_error_limit;      /* >= 1 */
+    uint32_t e2e_error_limit;      /* >= 1: E2E errors in a row on one stream that trip (a burst) */
     double high_high_cm;           /* > 0 */
     double hh_hysteresis_cm;       /* >= 0, < high_high_cm */
-    uint64_t hh_trip_us;           /* interlock duration that trips; 0 = at once */
-    double low_low1_cm;            /* >= 0 */
-    double fb_tolerance_cm3s;      /* > 0 */
-    uint64_t fb_time_us;           /* disagreement duration that trips */
-    double pump_lag_s;             /* >= 0; 0 = compare with the command itself */
-    double period_s;               /* > 0, step period for the lag filter */
+    uint64_t hh_trip_us;           /* interlock time within hh_window_us that trips; 0 = at once */
+    /* sliding window of the high-high trip, >= hh_trip_us, > 0: the interlock's active time is summed over
+     * it, so an interlock that releases and re-engages (a pump cycling against it) still trips */
+    uint64_t hh_window_us;
+    double low_low1_cm;       /* >= 0 */
+    double fb_tolerance_cm3s; /* > 0 */
+    uint64_t fb_time_us;      /* disagreement duration that trips */
+    double pump_lag_s;        /* >= 0; 0 = compare with the command itself */
+    double period_s;          /* > 0, step period for the lag filter */
+    /* Leaky bucket per stream: every E2E error adds 1, the bucket drains e2e_leak_per_s per second of
+     * controller time, and a level of e2e_error_budget trips, so a sustained error rate above the leak
+     * trips within budget / (rate - leak) however the errors interleave with good frames. */
+    uint32_t e2e_error_budget; /* >= 1 */
+    double e2e_leak_per_s;     /* >= 0, finite */
+    /* Two sources on one ID (a duplicate node, a forger): a period in which a stream brought two or more
+     * frames with a good CRC, one of them REPEATED or WRONG_SEQUENCE, adds 1 to a second bucket (same
+     * leak); duplicate_limit trips DUPLICATE_NODE. A single sender sends at most one frame per period, so
+     * loss never fills it. */
+    uint32_t duplicate_limit; /* >= 1 */
+    /* Rate check: more than max_frames_per_period frames with a good CRC per period, averaged over a window
+     * of rate_window_us of controller time, is a second sender even if every counter is right. */
+    uint64_t rate_window_us;      /* > 0 */
+    double max_frames_per_period; /* > 0, finite */
 } supervisor_config_t;
 
 typedef enum {
@@ -187,6 +240,12 @@ typedef struct {
     bool have_valid;
     uint32_t consecutive_errors;
     bool error_this_period;
+    double error_level;     /* E2E leaky bucket, errors */
+    double duplicate_level; /* periods with two sources, leaky */
+    uint32_t period_frames; /* frames with a good CRC since the last step */
+    bool period_seq_error;  /* one of them REPEATED or WRONG_SEQUENCE */
+    uint32_t window_frames; /* frames with a good CRC in the current rate window */
+    bool rate_high;         /* the last complete rate window was above max_frames_per_period */
 } supervisor_stream_state_t;
 
 typedef struct {
@@ -213,6 +272,7 @@ typedef struct {
     supervisor_node_state_t nodes[SUPERVISOR_NODE_COUNT];
     double level_cm[2];
     uint8_t level_flags[2];
+    uint8_t switch_state[2]; /* last valid LEVEL_SWITCH.Tank1/Tank2 (SUPERVISOR_SWITCH_*) */
     double pump_fb_cm3s;
     uint8_t pump_state;
     uint8_t pump_faults;
@@ -222,8 +282,18 @@ typedef struct {
     uint64_t mismatch_since_us;
     bool interlock;
     uint64_t interlock_since_us;
-    uint32_t periods_without_fb; /* steps since the last valid PUMP_FB */
-    uint32_t forced;             /* trip bits forced by supervisor_trip until the next reset */
+    /* interlock active time per slot of hh_window_us / SUPERVISOR_HH_SLOTS, the slot of time t at
+     * (t / slot) % SUPERVISOR_HH_SLOTS; hh_slot_index says which slot number each holds */
+    uint64_t hh_active_us[SUPERVISOR_HH_SLOTS];
+    uint64_t hh_slot_index[SUPERVISOR_HH_SLOTS];
+    uint64_t hh_last_us;
+    bool hh_have_last;
+    bool fb_due;              /* a SYNC was sent after the last valid PUMP_FB */
+    uint64_t fb_due_since_us; /* the step time of the oldest such SYNC */
+    uint32_t forced;          /* trip bits forced by supervisor_trip until the next reset */
+    bool stepped;             /* a step ran: last_step_us is set */
+    uint64_t last_step_us;    /* for the leak of the E2E buckets */
+    uint64_t window_start_us; /* start of the current rate window */
     supervisor_emcy_t emcy;
     supervisor_stats_t stats;
 } supervisor_t;
@@ -236,11 +306,19 @@ void supervisor_on_heartbeat(supervisor_t *self, supervisor_node_t node, uint8_t
                              uint64_t now_us);
 
 /* A level frame (tank 1: LEVEL1, tank 2: LEVEL2) with the receiver's E2E verdict. INITIAL and OK with a
- * usable status (not SENSOR_FAULT, not NOT_READY) refresh the stream's timeout and update the level;
- * REPEATED, WRONG_SEQUENCE and CRC_ERROR count as consecutive E2E errors (NONE and TIMEOUT are ignored).
+ * usable status (not SENSOR_FAULT, not NOT_READY, not UNDER_RANGE) refresh the stream's timeout and update
+ * the level (an UNDER_RANGE frame is refused and LEVELn_IMPLAUSIBLE is a condition while it lasts);
+ * REPEATED, WRONG_SEQUENCE and CRC_ERROR are E2E errors (consecutive count and leaky bucket; NONE and
+ * TIMEOUT are ignored); INITIAL, OK, REPEATED and WRONG_SEQUENCE count for the duplicate and rate checks.
  * Returns true when level_cm was taken as the new valid level. */
 bool supervisor_on_level(supervisor_t *self, int tank, double level_cm, uint8_t flags, e2e_verdict_t verdict,
                          uint64_t now_us);
+
+/* A LEVEL_SWITCH frame: the states of the tank-1 and tank-2 switches (SUPERVISOR_SWITCH_*), its NotReady
+ * bit and the receiver's verdict. Same verdict rules as levels: INITIAL and OK without NotReady refresh
+ * the stream and update the states. Returns true when the states were taken. */
+bool supervisor_on_level_switch(supervisor_t *self, uint8_t tank1, uint8_t tank2, bool not_ready,
+                                e2e_verdict_t verdict, uint64_t now_us);
 
 /* A PUMP_FB frame (state 0 stopped, 1 running, 2 fault; faults SUPERVISOR_PUMP_FAULT_*). Same verdict
  * rules as levels. Returns true when it was taken. */

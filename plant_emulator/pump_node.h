@@ -15,6 +15,13 @@
  * arrived for watchdog_s, it trips: Qc = 0 and the status says WATCHDOG. It clears at the next valid
  * command (the drive follows commands again). Time is the plant's (us), so lockstep runs are exact.
  *
+ * Hard-wired high-high trip (pump_node_set_interlock: the input of the drive's enable that the level
+ * switches open, not a CAN signal): while it is open, Qc = 0 whatever the controller commands and whatever
+ * fault is injected (the enable removes the motor's torque, below the speed control that the faults break).
+ * The drive then stays off (latched) until the input has closed AND a valid command asks for no flow
+ * (enable off, mode SAFE or flow 0) arriving after that: no automatic restart at the commanded flow when
+ * the level falls back below the release point. The feedback says interlocked all the while.
+ *
  * Injected faults (pump_node_set_fault):
  *   STUCK  the drive keeps delivering the flow it had when the fault started (Qc = that flow), whatever is
  *          commanded and even after a watchdog trip; it reports what the flow meter measures.
@@ -74,6 +81,7 @@ typedef struct {
     bool enabled;            /* drive enabled by the last valid command and not tripped */
     bool running;            /* motor running (enabled with a flow command > 0; DEAD still says so) */
     bool watchdog_tripped;   /* the watchdog has tripped and no valid command came since */
+    bool interlocked;        /* the hard-wired high-high trip holds the drive off (open or latched) */
     pump_node_fault_t fault; /* injected fault in force */
 } pump_node_feedback_t;
 
@@ -90,6 +98,9 @@ typedef struct {
     pump_node_fault_t fault;
     double stuck_flow_cm3s;
     double fault_magnitude_cm3s; /* RUNAWAY: flow above the command */
+    bool interlock_open;         /* the high-high trip input is open now */
+    bool interlock_latched;      /* held off since the input opened, until closed + a no-flow command */
+    uint64_t interlock_trips;    /* cumulative openings of the input */
     uint64_t valid_commands;     /* cumulative */
     uint64_t watchdog_trips;     /* cumulative */
 } pump_node_t;
@@ -114,6 +125,12 @@ pump_node_status_t pump_node_set_fault(pump_node_t *self, pump_node_fault_t faul
 
 /* RUNAWAY's excess flow (cm^3/s, finite, >= 0; PUMP_NODE_ERR_FAULT otherwise). Takes effect at once. */
 pump_node_status_t pump_node_set_fault_magnitude(pump_node_t *self, double magnitude_cm3s);
+
+/* The hard-wired high-high trip input at this plant step: true while the switches' loop is open. */
+void pump_node_set_interlock(pump_node_t *self, bool open);
+
+/* The trip holds the drive off now (input open, or latched until a no-flow command). */
+bool pump_node_interlocked(const pump_node_t *self);
 
 /* The flow command for the actuator model now (cm^3/s). */
 double pump_node_qc(const pump_node_t *self);

@@ -55,6 +55,7 @@ class RunOptions:
     grace_s: float = 3.0
     progress: bool = True
     stop_file: Path | None = None
+    sil: bool = False  # tank-sil in one process instead of both processes on the bus (hiltools.sil)
 
     @classmethod
     def from_args(cls, args: argparse.Namespace, scenario: Scenario, out_dir: Path, build_dir: Path) -> RunOptions:
@@ -69,6 +70,7 @@ class RunOptions:
             grace_s=args.grace,
             progress=not args.no_progress,
             stop_file=args.stop_file,
+            sil=getattr(args, "sil", False),
         )
 
 
@@ -312,6 +314,10 @@ def _progress_bar(opts: RunOptions) -> Any:
 
 def run(opts: RunOptions) -> int:
     """Runs the scenario; returns the exit status of ``hil run`` (0, 1 failed, 130 interrupted)."""
+    if opts.sil:
+        from . import sil
+
+        return sil.run(opts)
     s = opts.scenario
     plant_exe, ctrl_exe = executables(opts.build_dir)
     inject_cmd = injector_command(opts.build_dir, s, opts.iface)

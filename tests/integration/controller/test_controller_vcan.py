@@ -1,10 +1,10 @@
 """tank-controller on a real SocketCAN bus (CTest label "vcan"; run inside scripts/vcan-sandbox).
 
-A python-can thread plays the rig nodes: on every SYNC it answers with LEVEL1, LEVEL2 and PUMP_FB (E2E
-protected, SyncEcho = the SYNC counter, a pump that follows the command through a 1 s lag) and sends the
-three heartbeats every 10th SYNC; each part can be switched off (frames: tests/support/fake_rig.py). A second
-socket records what the controller sends. Environment: TANK_CONTROLLER_BIN, TANK_BUS_BIN, TANK_BUILD_DIR
-(generated LCM Python types), TANK_DBC.
+A python-can thread plays the rig nodes: on every SYNC it answers with LEVEL1, LEVEL2, LEVEL_SWITCH (both
+switches healthy) and PUMP_FB (E2E protected, SyncEcho = the SYNC counter, a pump that follows the command
+through a 1 s lag) and sends the four heartbeats every 10th SYNC; each part can be switched off (frames:
+tests/support/fake_rig.py). A second socket records what the controller sends. Environment:
+TANK_CONTROLLER_BIN, TANK_BUS_BIN, TANK_BUILD_DIR (generated LCM Python types), TANK_DBC.
 """
 
 from __future__ import annotations
@@ -37,12 +37,13 @@ LCM_URL = "udpm://239.255.76.67:7753?ttl=0"
 STATE = {name: value("CTRL_STATUS", "State", name) for name in ("INIT", "WAIT_FOR_NODES", "RUN", "SAFE")}
 CTRL_FAULT_LEVEL1_TIMEOUT = controller_status_t.FAULT_LEVEL1_TIMEOUT
 CTRL_FAULT_SETPOINT_REJECTED = controller_status_t.FAULT_SETPOINT_REJECTED
+CTRL_FAULT_REMOTE_REFUSED = controller_status_t.FAULT_REMOTE_REFUSED
 EMCY_E2E_FAILURE = value("EMCY_CONTROLLER", "ErrorCode", "E2E_FAILURE")
 EMCY_NO_ERROR = value("EMCY_CONTROLLER", "ErrorCode", "NO_ERROR")
 
 
 class FakeRig(threading.Thread):
-    """PUMP, LEVEL1 and LEVEL2 answering SYNC; flags switch parts off while running."""
+    """PUMP, LEVEL1, LEVEL2 and SWITCH answering SYNC; flags switch parts off while running."""
 
     def __init__(self, heartbeats: bool = True, levels: bool = True, h1_cm: float = 13.6, h2_cm: float = 9.0) -> None:
         super().__init__(daemon=True)
@@ -73,7 +74,7 @@ class FakeRig(threading.Thread):
         # The drive's actuator, eq. (25) with Tc = 1 s, advanced one 10 ms period (backward Euler).
         self.flow_cm3s += 0.01 / 1.01 * (self.command_cm3s - self.flow_cm3s)
         if self.heartbeats and self.syncs % 10 == 0:
-            for node in ("PUMP", "LEVEL1", "LEVEL2"):
+            for node in ("PUMP", "LEVEL1", "LEVEL2", "SWITCH"):
                 self.sender.send(f"HEARTBEAT_{node}", {"State": 5, "Fault": 0})
         if self.levels:
             for name, level in (("LEVEL1", self.h1_cm), ("LEVEL2", self.h2_cm)):
@@ -81,6 +82,7 @@ class FakeRig(threading.Thread):
                     name, {"UnderRange": 0, "OverRange": 0, "SensorFault": 0, "NotReady": 0, "Level": level}
                 )
             self.last_level_s = time.monotonic()
+        self.sender.send("LEVEL_SWITCH", {"NotReady": 0, "Tank1": 0, "Tank2": 0})
         self.sender.send(
             "PUMP_FB",
             {
@@ -267,7 +269,7 @@ def test_runs_then_goes_safe_when_levels_stop_and_resets_by_command(recorder: Re
         emcys = [f.signals for f in recorder.of("EMCY_CONTROLLER") if f.t >= safe.t - 0.1]
         assert len(emcys) == 1, emcys
         emcy = emcys[0]
-        assert emcy["ErrorCode"] == EMCY_E2E_FAILURE and emcy["Info"] == CTRL_FAULT_LEVEL1_TIMEOUT, emcy
+        assert emcy["ErrorCode"] == EMCY_E2E_FAILURE and emcy["Info"] == CTRL_FAULT_LEVEL1_TIMEOUT.bit_length(), emcy
         assert emcy["Severity"] == 3 and emcy["Node"] == 1
         time.sleep(0.1)
         after = [f.signals for f in recorder.of("PUMP_CMD") if f.t > safe.t + 0.02]
@@ -493,3 +495,59 @@ def test_bus_going_down_is_a_runtime_fault() -> None:
     assert proc.returncode == 1, err
     assert "CAN socket on vcan0 failed" in err or "CAN send on vcan0 failed" in err, err
     assert "(fault)" in err, err
+
+
+def test_sighup_sends_pump_off_and_exits_0(recorder: Recorder, rig: FakeRig) -> None:
+    # Issue 11 defect 7b: SIGHUP (terminal or ssh session gone) used to kill the process without pump-off.
+    proc = start_controller(*RELAXED)
+    recorder.wait_for("CTRL_STATUS", lambda s: s["State"] == STATE["RUN"], 5.0)
+    recorder.wait_for("PUMP_CMD", lambda s: s["Enable"] == 1, 2.0)
+    proc.send_signal(signal.SIGHUP)
+    _, err = proc.communicate(timeout=10)
+    assert proc.returncode == 0, err
+    assert "(signal)" in err, err
+    recorder.settle()
+    last = recorder.of("PUMP_CMD")[-1].signals
+    assert last["Enable"] == 0 and last["FlowCmd"] == 0 and last["Mode"] == 1
+
+
+def test_lcm_receive_failure_does_not_stop_control(recorder: Recorder, rig: FakeRig, tmp_path: Path) -> None:
+    # Issue 11 defect 7c: a failed LCM receive ended the control process. LCM's log-file provider in read
+    # mode delivers the log's one event, then every receive fails (and every publish): control goes on.
+    log = tmp_path / "one.lcmlog"
+    ev = lcm.EventLog(str(log), "w", overwrite=True)
+    ev.write_event(0, "UNRELATED", b"x")
+    ev.close()
+    proc = subprocess.Popen(
+        [BIN, "--iface", IFACE, "--lcm-url", f"file://{log}?mode=r", *RELAXED, "--duration", "2.5"],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+    _, err = proc.communicate(timeout=30)
+    assert proc.returncode == 0, err
+    assert "(duration reached)" in err, err
+    # The first LCM failure is reported (a publish or the receive, whichever comes first), the rest counted.
+    assert "control goes on without LCM" in err, err
+    failures = [line for line in err.splitlines() if "LCM failures" in line]
+    assert failures and int(failures[-1].rsplit(" ", 1)[1]) >= 2, err
+    # Rate-limited: a few lines, not one per period.
+    assert sum("LCM" in line for line in err.splitlines()) < 10, err
+    recorder.settle()
+    assert STATE["RUN"] in {f.signals["State"] for f in recorder.of("CTRL_STATUS")}
+    assert len(recorder.of("SYNC")) >= 100, err
+
+
+def test_lcm_commands_can_be_switched_off(recorder: Recorder, rig: FakeRig) -> None:
+    # Issue 11 defect 7d: remote.lcm_commands = off refuses TANK_CONTROLLER_CMD even on vcan (auto would
+    # accept it here: vcan0 is a virtual interface); the refusal is shown as REMOTE_REFUSED.
+    proc = start_controller(*RELAXED, "--set", "remote.lcm_commands=off")
+    try:
+        recorder.wait_for("CTRL_STATUS", lambda s: s["State"] == STATE["RUN"], 5.0)
+        send_command(controller_command_t.SET_SETPOINT, setpoint_cm=10.0)
+        refused = recorder.wait_for("CTRL_STATUS", lambda s: s["Faults"] & CTRL_FAULT_REMOTE_REFUSED, 2.0)
+        assert abs(refused.signals["H2Setpoint"] - 9.0) < 1e-6
+    finally:
+        err = stop_controller(proc)
+    assert "LCM command SET_SETPOINT refused: remote.lcm_commands = off" in err, err
+    assert "remote commands refused 1" in err, err

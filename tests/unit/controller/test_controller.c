@@ -216,6 +216,11 @@ static void period(fixture_t *f)
         controller_on_heartbeat(&f->ctrl, SUPERVISOR_NODE_PUMP, 5, false, f->now_us);
         controller_on_heartbeat(&f->ctrl, SUPERVISOR_NODE_LEVEL1, 5, false, f->now_us);
         controller_on_heartbeat(&f->ctrl, SUPERVISOR_NODE_LEVEL2, 5, false, f->now_us);
+        controller_on_heartbeat(&f->ctrl, SUPERVISOR_NODE_SWITCH, 5, false, f->now_us);
+    }
+    if (f->nodes_up) {
+        (void)supervisor_on_level_switch(&f->ctrl.sup, SUPERVISOR_SWITCH_HEALTHY, SUPERVISOR_SWITCH_HEALTHY,
+                                         false, E2E_OK, f->now_us);
     }
     if (f->nodes_up && f->levels_on) {
         controller_on_level(&f->ctrl, 1, f->plant.st.h1_cm, 0, E2E_OK, f->now_us);
@@ -239,6 +244,7 @@ static void heartbeat_now(fixture_t *f)
     controller_on_heartbeat(&f->ctrl, SUPERVISOR_NODE_PUMP, 5, false, f->now_us);
     controller_on_heartbeat(&f->ctrl, SUPERVISOR_NODE_LEVEL1, 5, false, f->now_us);
     controller_on_heartbeat(&f->ctrl, SUPERVISOR_NODE_LEVEL2, 5, false, f->now_us);
+    controller_on_heartbeat(&f->ctrl, SUPERVISOR_NODE_SWITCH, 5, false, f->now_us);
 }
 
 static void test_wait_outputs_and_frame_order(void **state)
@@ -546,7 +552,10 @@ static void test_high_high_interlock_forces_pump_off(void **state)
     heartbeat_now(f);
     periods(f, 10);
     assert_true(f->bus.enable);
-    /* A level sensor says tank 1 is at 28.5 cm: the next period's command is off whatever the PID wants. */
+    /* A level sensor says tank 1 is at 28.5 cm: the next period's command is off whatever the PID wants. The
+     * jump from 13.6 cm in one period is what the rate check of the level monitor exists for; this test is
+     * about the interlock alone. */
+    f->ctrl.monitor.cfg.rate = false;
     f->levels_on = false;
     controller_on_level(&f->ctrl, 1, 28.5, 0, E2E_OK, f->now_us);
     controller_on_level(&f->ctrl, 2, 9.0, 0, E2E_OK, f->now_us);
@@ -641,6 +650,21 @@ static void test_lockstep_done_and_shutdown(void **state)
     assert_double_near(f->bus.flow, 0.0, 0.0);
     assert_false(f->bus.enable);
     assert_true(f->bus.safe_mode);
+}
+
+/* The SYNC counter has 8 bits: with the plant gone, the last echo (counter 0) matches the counter again 256
+ * periods later, which must not count as an answer to a SYNC sent after it. */
+static void test_stale_echo_does_not_complete_a_period_after_the_counter_wraps(void **state)
+{
+    fixture_t *f = *state;
+    assert_int_equal(controller_step(&f->ctrl, 0), CONTROLLER_OK);
+    controller_on_pump_fb(&f->ctrl, 0.0, 0, 0, 0, E2E_OK, 0);
+    assert_true(controller_lockstep_done(&f->ctrl));
+    for (uint64_t k = 1; k <= 256; k++) {
+        controller_note_lockstep_timeout(&f->ctrl);
+        assert_int_equal(controller_step(&f->ctrl, k * 10000u), CONTROLLER_OK);
+        assert_false(controller_lockstep_done(&f->ctrl));
+    }
 }
 
 static void test_tx_errors_are_counted_and_shown(void **state)
@@ -742,6 +766,8 @@ int main(void)
         cmocka_unit_test_setup_teardown(test_dead_pump_goes_safe, setup, teardown),
         cmocka_unit_test_setup_teardown(test_events_drive_setpoint_and_algorithm, setup, teardown),
         cmocka_unit_test_setup_teardown(test_lockstep_done_and_shutdown, setup, teardown),
+        cmocka_unit_test_setup_teardown(test_stale_echo_does_not_complete_a_period_after_the_counter_wraps,
+                                        setup, teardown),
         cmocka_unit_test_setup_teardown(test_tx_errors_are_counted_and_shown, setup, teardown),
         cmocka_unit_test(test_config_cross_checks),
     };
