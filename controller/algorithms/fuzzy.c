@@ -85,6 +85,9 @@ const char *fuzzy_strerror(fuzzy_status_t status)
         return "rule refers to a missing MF, has no antecedent, or has a bad weight/connective";
     case FUZZY_ERR_INPUT:
         return "wrong number of inputs or an input is not finite";
+    case FUZZY_ERR_EXACT:
+        return "exact defuzzification needs trimf/trapmf outputs, max or sum aggregation and centroid or "
+               "bisector";
     }
     return "unknown fuzzy status";
 }
@@ -168,6 +171,20 @@ fuzzy_status_t fuzzy_validate(const fuzzy_config_t *cfg, tank_error_t *err)
                  FUZZY_MAX_RESOLUTION);
         return fail(err, FUZZY_ERR_RESOLUTION, msg);
     }
+    if (cfg->defuzz_mode != FUZZY_DEFUZZ_MODE_SAMPLED && cfg->defuzz_mode != FUZZY_DEFUZZ_MODE_EXACT) {
+        return fail(err, FUZZY_ERR_EXACT, "unknown defuzzification mode, allowed sampled (0) or exact (1)");
+    }
+    if (cfg->defuzz_mode == FUZZY_DEFUZZ_MODE_EXACT) {
+        if (cfg->agg_method == FUZZY_AGG_PROBOR) {
+            return fail(err, FUZZY_ERR_EXACT,
+                        "exact defuzzification: AggMethod probor makes the set curved; allowed max or sum");
+        }
+        if (cfg->defuzz_method != FUZZY_DEFUZZ_CENTROID && cfg->defuzz_method != FUZZY_DEFUZZ_BISECTOR) {
+            return fail(err, FUZZY_ERR_EXACT,
+                        "exact defuzzification: DefuzzMethod must be centroid or bisector (mom/som/lom: use "
+                        "the sampled mode)");
+        }
+    }
     for (size_t i = 0; i < cfg->num_inputs; i++) {
         const fuzzy_status_t st = check_variable(&cfg->inputs[i], (int)i, 0, err);
         if (st != FUZZY_OK) {
@@ -178,6 +195,16 @@ fuzzy_status_t fuzzy_validate(const fuzzy_config_t *cfg, tank_error_t *err)
         const fuzzy_status_t st = check_variable(&cfg->outputs[o], (int)o, 1, err);
         if (st != FUZZY_OK) {
             return st;
+        }
+        for (size_t m = 0; m < cfg->outputs[o].num_mfs && cfg->defuzz_mode == FUZZY_DEFUZZ_MODE_EXACT; m++) {
+            if (cfg->outputs[o].mfs[m].kind == FUZZY_MF_GAUSSIAN) {
+                snprintf(
+                    msg, sizeof msg,
+                    "output %zu MF %zu: gaussmf is curved; exact defuzzification allows trimf and trapmf "
+                    "output MFs",
+                    o + 1, m + 1);
+                return fail(err, FUZZY_ERR_EXACT, msg);
+            }
         }
     }
     for (size_t r = 0; r < cfg->num_rules; r++) {
@@ -220,6 +247,53 @@ fuzzy_status_t fuzzy_validate(const fuzzy_config_t *cfg, tank_error_t *err)
     return FUZZY_OK;
 }
 
+/* The grid point j of output v, written once so that tables, sums and the fallback agree bit for bit. */
+static inline double grid_x(const fuzzy_variable_t *v, double dx, size_t j)
+{
+    return v->min + (double)j * dx;
+}
+
+static inline double grid_dx(const fuzzy_variable_t *v, size_t n)
+{
+    return (v->max - v->min) / (double)(n - 1);
+}
+
+static void build_tables(fuzzy_t *self)
+{
+    const fuzzy_config_t *cfg = &self->cfg;
+    const size_t n = cfg->resolution;
+    size_t need = 0;
+    for (size_t o = 0; o < cfg->num_outputs; o++) {
+        need += cfg->outputs[o].num_mfs * n;
+    }
+    self->tabled = cfg->defuzz_mode == FUZZY_DEFUZZ_MODE_SAMPLED && n <= FUZZY_TABLE_MAX_RESOLUTION &&
+                   need <= FUZZY_TABLE_CAPACITY;
+    if (!self->tabled) {
+        return;
+    }
+    size_t base = 0;
+    for (size_t o = 0; o < cfg->num_outputs; o++) {
+        const fuzzy_variable_t *v = &cfg->outputs[o];
+        const double dx = grid_dx(v, n);
+        self->table_base[o] = base;
+        for (size_t m = 0; m < v->num_mfs; m++) {
+            double *row = &self->table[base + m * n];
+            size_t lo = n;
+            size_t hi = 0;
+            for (size_t j = 0; j < n; j++) {
+                row[j] = fuzzy_mf_eval(&v->mfs[m], grid_x(v, dx, j));
+                if (row[j] > 0.0) {
+                    lo = j < lo ? j : lo;
+                    hi = j + 1;
+                }
+            }
+            self->support_lo[o][m] = lo < hi ? lo : 0;
+            self->support_hi[o][m] = hi;
+        }
+        base += v->num_mfs * n;
+    }
+}
+
 fuzzy_status_t fuzzy_init(fuzzy_t *self, const fuzzy_config_t *cfg, tank_error_t *err)
 {
     if (self == NULL) {
@@ -231,18 +305,32 @@ fuzzy_status_t fuzzy_init(fuzzy_t *self, const fuzzy_config_t *cfg, tank_error_t
     }
     self->cfg = *cfg;
     self->stats = (fuzzy_stats_t){0};
+    build_tables(self);
     return FUZZY_OK;
 }
 
-static double degree(const fuzzy_variable_t *v, int k, double x)
+static inline double implication(const fuzzy_config_t *cfg, double strength, double mu)
 {
-    const double mu = fuzzy_mf_eval(&v->mfs[abs(k) - 1], x);
-    return k > 0 ? mu : 1.0 - mu;
+    return cfg->imp_method == FUZZY_IMP_MIN ? dmin(strength, mu) : strength * mu;
+}
+
+static inline double aggregation(const fuzzy_config_t *cfg, double acc, double imp)
+{
+    switch (cfg->agg_method) {
+    case FUZZY_AGG_MAX:
+        return dmax(acc, imp);
+    case FUZZY_AGG_SUM:
+        return acc + imp;
+    case FUZZY_AGG_PROBOR:
+        return acc + imp - acc * imp;
+    }
+    return acc;
 }
 
 /* One fired output set: implication of `strength` with MF mf (or its complement). */
 typedef struct {
     const fuzzy_mf_t *mf;
+    size_t index; /* of mf in its variable (0-based) */
     double strength;
     int negated;
 } fired_t;
@@ -267,10 +355,10 @@ static size_t fired_sets(const fuzzy_config_t *cfg, size_t o, const double *stre
         }
         for (size_t m = 0; m < v->num_mfs; m++) {
             if (pos[m] > 0.0) {
-                out[n++] = (fired_t){.mf = &v->mfs[m], .strength = pos[m], .negated = 0};
+                out[n++] = (fired_t){.mf = &v->mfs[m], .index = m, .strength = pos[m], .negated = 0};
             }
             if (neg[m] > 0.0) {
-                out[n++] = (fired_t){.mf = &v->mfs[m], .strength = neg[m], .negated = 1};
+                out[n++] = (fired_t){.mf = &v->mfs[m], .index = m, .strength = neg[m], .negated = 1};
             }
         }
         return n;
@@ -278,7 +366,8 @@ static size_t fired_sets(const fuzzy_config_t *cfg, size_t o, const double *stre
     for (size_t r = 0; r < cfg->num_rules; r++) {
         const int k = cfg->rules[r].consequent[o];
         if (k != 0 && strength[r] > 0.0) {
-            out[n++] = (fired_t){.mf = &v->mfs[abs(k) - 1], .strength = strength[r], .negated = k < 0};
+            const size_t m = (size_t)abs(k) - 1;
+            out[n++] = (fired_t){.mf = &v->mfs[m], .index = m, .strength = strength[r], .negated = k < 0};
         }
     }
     return n;
@@ -292,33 +381,23 @@ static double aggregated_mu(const fuzzy_config_t *cfg, const fired_t *fired, siz
         if (fired[i].negated) {
             mu = 1.0 - mu;
         }
-        const double imp =
-            cfg->imp_method == FUZZY_IMP_MIN ? dmin(fired[i].strength, mu) : fired[i].strength * mu;
-        switch (cfg->agg_method) {
-        case FUZZY_AGG_MAX:
-            acc = dmax(acc, imp);
-            break;
-        case FUZZY_AGG_SUM:
-            acc += imp;
-            break;
-        case FUZZY_AGG_PROBOR:
-            acc = acc + imp - acc * imp;
-            break;
-        }
+        acc = aggregation(cfg, acc, implication(cfg, fired[i].strength, mu));
     }
     return acc;
 }
 
-static double defuzzify(const fuzzy_config_t *cfg, size_t o, const fired_t *fired, size_t n_fired, int *empty)
+/* Samples the fired sets afresh on the grid: systems too large for the tables. */
+static double defuzzify_sampled(const fuzzy_config_t *cfg, size_t o, const fired_t *fired, size_t n_fired,
+                                int *empty)
 {
     const fuzzy_variable_t *v = &cfg->outputs[o];
     const size_t n = cfg->resolution;
-    const double dx = (v->max - v->min) / (double)(n - 1);
+    const double dx = grid_dx(v, n);
     double sum_mu = 0.0;
     double sum_xmu = 0.0;
     double mu_max = 0.0;
     for (size_t j = 0; j < n; j++) {
-        const double x = v->min + (double)j * dx;
+        const double x = grid_x(v, dx, j);
         const double mu = aggregated_mu(cfg, fired, n_fired, x);
         sum_mu += mu;
         sum_xmu += x * mu;
@@ -335,7 +414,7 @@ static double defuzzify(const fuzzy_config_t *cfg, size_t o, const fired_t *fire
     case FUZZY_DEFUZZ_BISECTOR: {
         double run = 0.0;
         for (size_t j = 0; j < n; j++) {
-            const double x = v->min + (double)j * dx;
+            const double x = grid_x(v, dx, j);
             run += aggregated_mu(cfg, fired, n_fired, x);
             if (run >= 0.5 * sum_mu) {
                 return x;
@@ -351,7 +430,7 @@ static double defuzzify(const fuzzy_config_t *cfg, size_t o, const fired_t *fire
         double sum_x = 0.0;
         size_t count = 0;
         for (size_t j = 0; j < n; j++) {
-            const double x = v->min + (double)j * dx;
+            const double x = grid_x(v, dx, j);
             if (aggregated_mu(cfg, fired, n_fired, x) >= mu_max) {
                 first = dmin(first, x);
                 last = dmax(last, x);
@@ -371,6 +450,319 @@ static double defuzzify(const fuzzy_config_t *cfg, size_t o, const fired_t *fire
     return sum_xmu / sum_mu;
 }
 
+/* The sampled quadrature from the precomputed tables. Bit for bit defuzzify_sampled: per grid point the
+ * aggregation sees the same implied values in the same fired-set order; outside every fired set's support
+ * the implied values are +0, which leave max/sum/probor and the sums unchanged, so those points are
+ * skipped. */
+static double defuzzify_tabled(fuzzy_t *self, size_t o, const fired_t *fired, size_t n_fired, int *empty)
+{
+    const fuzzy_config_t *cfg = &self->cfg;
+    const fuzzy_variable_t *v = &cfg->outputs[o];
+    const size_t n = cfg->resolution;
+    const double dx = grid_dx(v, n);
+    size_t jlo = n;
+    size_t jhi = 0;
+    for (size_t i = 0; i < n_fired; i++) {
+        const size_t lo = fired[i].negated ? 0 : self->support_lo[o][fired[i].index];
+        const size_t hi = fired[i].negated ? n : self->support_hi[o][fired[i].index];
+        if (lo < hi) {
+            jlo = lo < jlo ? lo : jlo;
+            jhi = hi > jhi ? hi : jhi;
+        }
+    }
+    *empty = 1;
+    if (jlo >= jhi) {
+        return 0.5 * (v->min + v->max);
+    }
+    double *agg = self->agg;
+    for (size_t j = jlo; j < jhi; j++) {
+        agg[j] = 0.0;
+    }
+    const int min_max = cfg->imp_method == FUZZY_IMP_MIN && cfg->agg_method == FUZZY_AGG_MAX;
+    for (size_t i = 0; i < n_fired; i++) {
+        const double *mu = &self->table[self->table_base[o] + fired[i].index * n];
+        const double s = fired[i].strength;
+        if (fired[i].negated) {
+            for (size_t j = 0; j < n; j++) {
+                agg[j] = aggregation(cfg, agg[j], implication(cfg, s, 1.0 - mu[j]));
+            }
+            continue;
+        }
+        const size_t lo = self->support_lo[o][fired[i].index];
+        const size_t hi = self->support_hi[o][fired[i].index];
+        if (min_max) {
+            for (size_t j = lo; j < hi; j++) {
+                agg[j] = dmax(agg[j], dmin(s, mu[j]));
+            }
+        } else {
+            for (size_t j = lo; j < hi; j++) {
+                agg[j] = aggregation(cfg, agg[j], implication(cfg, s, mu[j]));
+            }
+        }
+    }
+    double sum_mu = 0.0;
+    double sum_xmu = 0.0;
+    double mu_max = 0.0;
+    for (size_t j = jlo; j < jhi; j++) {
+        const double mu = agg[j];
+        sum_mu += mu;
+        sum_xmu += grid_x(v, dx, j) * mu;
+        mu_max = dmax(mu_max, mu);
+    }
+    if (!(sum_mu > 0.0)) {
+        return 0.5 * (v->min + v->max);
+    }
+    *empty = 0;
+    switch (cfg->defuzz_method) {
+    case FUZZY_DEFUZZ_CENTROID:
+        return sum_xmu / sum_mu;
+    case FUZZY_DEFUZZ_BISECTOR: {
+        double run = 0.0;
+        for (size_t j = jlo; j < jhi; j++) {
+            run += agg[j];
+            if (run >= 0.5 * sum_mu) {
+                return grid_x(v, dx, j);
+            }
+        }
+        return v->max;
+    }
+    case FUZZY_DEFUZZ_MOM:
+    case FUZZY_DEFUZZ_SOM:
+    case FUZZY_DEFUZZ_LOM: {
+        double first = v->max;
+        double last = v->min;
+        double sum_x = 0.0;
+        size_t count = 0;
+        for (size_t j = jlo; j < jhi; j++) {
+            if (agg[j] >= mu_max) {
+                const double x = grid_x(v, dx, j);
+                first = dmin(first, x);
+                last = dmax(last, x);
+                sum_x += x;
+                count++;
+            }
+        }
+        if (cfg->defuzz_method == FUZZY_DEFUZZ_SOM) {
+            return first;
+        }
+        if (cfg->defuzz_method == FUZZY_DEFUZZ_LOM) {
+            return last;
+        }
+        return sum_x / (double)count;
+    }
+    }
+    return sum_xmu / sum_mu;
+}
+
+/* ---- exact mode ---- */
+
+/* Breakpoints per fired set: 4 corners and, for min implication, 2 heights on each of the 2 edges. */
+#define EXACT_POINTS_PER_SET 8
+#define EXACT_MAX_POINTS (FUZZY_MAX_RULES * EXACT_POINTS_PER_SET + 2)
+
+/* Corners of a triangle or trapezoid as a trapezoid a <= b <= c <= d. */
+static void corners(const fuzzy_mf_t *mf, double q[4])
+{
+    const double *p = mf->params;
+    q[0] = p[0];
+    q[1] = p[1];
+    q[2] = mf->kind == FUZZY_MF_TRAPEZOID ? p[2] : p[1];
+    q[3] = mf->kind == FUZZY_MF_TRAPEZOID ? p[3] : p[2];
+}
+
+/* The linear piece of a trapezoid q on [a, b], an interval without a corner inside, as its values at a
+ * and b. The piece is chosen at the midpoint, so a vertical edge (a == b shoulder) at a or b takes the
+ * one-sided value of the interval's side. */
+static void mf_piece(const double q[4], double a, double b, double *ya, double *yb)
+{
+    const double xm = 0.5 * (a + b);
+    if (xm < q[0] || xm > q[3]) {
+        *ya = 0.0;
+        *yb = 0.0;
+    } else if (xm < q[1]) {
+        *ya = (a - q[0]) / (q[1] - q[0]);
+        *yb = (b - q[0]) / (q[1] - q[0]);
+    } else if (xm > q[2]) {
+        *ya = (q[3] - a) / (q[3] - q[2]);
+        *yb = (q[3] - b) / (q[3] - q[2]);
+    } else {
+        *ya = 1.0;
+        *yb = 1.0;
+    }
+}
+
+/* Running integrals of the aggregated polygon; with half >= 0 also finds where int mu reaches half. */
+typedef struct {
+    double area;   /* int mu dx */
+    double moment; /* int x mu dx */
+    double half;   /* target area of the bisector search, < 0: no search */
+    double x_half; /* the bisector, once found */
+    int found;
+} exact_acc_t;
+
+/* Adds the linear piece from (a, ya) to (b, yb), b > a. */
+static void exact_piece(exact_acc_t *acc, double a, double b, double ya, double yb)
+{
+    const double w = b - a;
+    const double piece = 0.5 * w * (ya + yb);
+    if (acc->half >= 0.0 && !acc->found && acc->area + piece >= acc->half) {
+        /* Area from a to a + u is ya u + k u^2 / 2 with k = (yb - ya) / w; the root in the form that
+         * does not cancel for either sign of k. */
+        const double rem = acc->half - acc->area;
+        const double k = (yb - ya) / w;
+        const double disc = dmax(ya * ya + 2.0 * k * rem, 0.0);
+        const double den = ya + sqrt(disc);
+        const double u = den > 0.0 ? 2.0 * rem / den : 0.0;
+        acc->x_half = a + dmin(dmax(u, 0.0), w);
+        acc->found = 1;
+    }
+    acc->area += piece;
+    acc->moment += w / 6.0 * (ya * (2.0 * a + b) + yb * (a + 2.0 * b));
+}
+
+static void insertion_sort(double *x, size_t n)
+{
+    for (size_t i = 1; i < n; i++) {
+        const double v = x[i];
+        size_t j = i;
+        while (j > 0 && x[j - 1] > v) {
+            x[j] = x[j - 1];
+            j--;
+        }
+        x[j] = v;
+    }
+}
+
+static size_t add_point(double *pts, size_t n, double x, double lo, double hi)
+{
+    if (x > lo && x < hi) {
+        pts[n++] = x;
+    }
+    return n;
+}
+
+/* Walks the aggregated polygon of output o over [min, max] piece by piece into acc. */
+static void exact_walk(const fuzzy_config_t *cfg, size_t o, const fired_t *fired, size_t n_fired,
+                       exact_acc_t *acc)
+{
+    const fuzzy_variable_t *v = &cfg->outputs[o];
+    double pts[EXACT_MAX_POINTS];
+    double q[FUZZY_MAX_RULES][4];
+    double sup_lo[FUZZY_MAX_RULES];
+    double sup_hi[FUZZY_MAX_RULES];
+    size_t np = 0;
+    pts[np++] = v->min;
+    pts[np++] = v->max;
+    for (size_t i = 0; i < n_fired; i++) {
+        corners(fired[i].mf, q[i]);
+        sup_lo[i] = fired[i].negated ? v->min : dmax(q[i][0], v->min);
+        sup_hi[i] = fired[i].negated ? v->max : dmin(q[i][3], v->max);
+        for (size_t c = 0; c < 4; c++) {
+            np = add_point(pts, np, q[i][c], v->min, v->max);
+        }
+        if (cfg->imp_method == FUZZY_IMP_MIN) {
+            /* The membership (or its complement) meets the strength s at mu = s (or 1 - s). */
+            const double t[2] = {fired[i].strength, 1.0 - fired[i].strength};
+            for (size_t h = 0; h < 2; h++) {
+                np = add_point(pts, np, q[i][0] + t[h] * (q[i][1] - q[i][0]), v->min, v->max);
+                np = add_point(pts, np, q[i][3] - t[h] * (q[i][3] - q[i][2]), v->min, v->max);
+            }
+        }
+    }
+    insertion_sort(pts, np);
+    for (size_t k = 0; k + 1 < np; k++) {
+        const double a = pts[k];
+        const double b = pts[k + 1];
+        if (!(b > a)) {
+            continue;
+        }
+        double ya[FUZZY_MAX_RULES];
+        double yb[FUZZY_MAX_RULES];
+        size_t nl = 0;
+        for (size_t i = 0; i < n_fired; i++) {
+            if (a < sup_lo[i] || b > sup_hi[i]) {
+                continue; /* a support end is a breakpoint: the set is zero on all of [a, b] */
+            }
+            double la;
+            double lb;
+            mf_piece(q[i], a, b, &la, &lb);
+            if (fired[i].negated) {
+                la = 1.0 - la;
+                lb = 1.0 - lb;
+            }
+            /* Where the edge meets the strength is a breakpoint, so min(s, line) is linear here too. */
+            ya[nl] = implication(cfg, fired[i].strength, la);
+            yb[nl] = implication(cfg, fired[i].strength, lb);
+            nl++;
+        }
+        if (nl == 0) {
+            continue;
+        }
+        if (cfg->agg_method == FUZZY_AGG_SUM || nl == 1) {
+            double sa = 0.0;
+            double sb = 0.0;
+            for (size_t i = 0; i < nl; i++) {
+                sa += ya[i];
+                sb += yb[i];
+            }
+            exact_piece(acc, a, b, sa, sb);
+            continue;
+        }
+        /* Max of nl lines: linear between the points where two of them cross. */
+        double t[FUZZY_MAX_RULES * 2 + 2];
+        size_t nt = 0;
+        t[nt++] = 0.0;
+        for (size_t i = 0; i < nl; i++) {
+            for (size_t j = i + 1; j < nl && nt + 1 < sizeof t / sizeof t[0]; j++) {
+                const double da = ya[i] - ya[j];
+                const double db = yb[i] - yb[j];
+                if ((da < 0.0 && db > 0.0) || (da > 0.0 && db < 0.0)) {
+                    t[nt++] = da / (da - db);
+                }
+            }
+        }
+        t[nt++] = 1.0;
+        insertion_sort(t, nt);
+        double x0 = a;
+        double y0 = 0.0;
+        for (size_t i = 0; i < nl; i++) {
+            y0 = dmax(y0, ya[i]);
+        }
+        for (size_t c = 1; c < nt; c++) {
+            const double x1 = c + 1 == nt ? b : a + t[c] * (b - a);
+            double y1 = 0.0;
+            for (size_t i = 0; i < nl; i++) {
+                y1 = dmax(y1, c + 1 == nt ? yb[i] : ya[i] + t[c] * (yb[i] - ya[i]));
+            }
+            if (x1 > x0) {
+                exact_piece(acc, x0, x1, y0, y1);
+            }
+            x0 = x1;
+            y0 = y1;
+        }
+    }
+}
+
+static double defuzzify_exact(const fuzzy_config_t *cfg, size_t o, const fired_t *fired, size_t n_fired,
+                              int *empty)
+{
+    const fuzzy_variable_t *v = &cfg->outputs[o];
+    exact_acc_t acc = {.half = -1.0};
+    exact_walk(cfg, o, fired, n_fired, &acc);
+    if (!(acc.area > 0.0)) {
+        *empty = 1;
+        return 0.5 * (v->min + v->max);
+    }
+    *empty = 0;
+    if (cfg->defuzz_method == FUZZY_DEFUZZ_BISECTOR) {
+        exact_acc_t second = {.half = 0.5 * acc.area};
+        exact_walk(cfg, o, fired, n_fired, &second);
+        return second.found ? second.x_half : v->max;
+    }
+    /* Rounding can put the ratio a hair outside the range; the centroid of a set on [min, max] is not. */
+    return dmin(dmax(acc.moment / acc.area, v->min), v->max);
+}
+
 fuzzy_status_t fuzzy_evaluate(fuzzy_t *self, const double *inputs, size_t n_inputs, fuzzy_result_t *result)
 {
     if (self == NULL || inputs == NULL || result == NULL) {
@@ -388,13 +780,17 @@ fuzzy_status_t fuzzy_evaluate(fuzzy_t *self, const double *inputs, size_t n_inpu
         }
     }
     *result = (fuzzy_result_t){0};
-    double x[FUZZY_MAX_INPUTS];
+    /* Membership of each input in each of its MFs, once: the rules only index into it. */
+    double mu_in[FUZZY_MAX_INPUTS][FUZZY_MAX_MFS];
     for (size_t i = 0; i < n_inputs; i++) {
         const fuzzy_variable_t *v = &cfg->inputs[i];
-        x[i] = inputs[i];
-        if (x[i] < v->min || x[i] > v->max) {
-            x[i] = dmin(dmax(x[i], v->min), v->max);
+        double x = inputs[i];
+        if (x < v->min || x > v->max) {
+            x = dmin(dmax(x, v->min), v->max);
             result->clamped_mask |= 1u << i;
+        }
+        for (size_t m = 0; m < v->num_mfs; m++) {
+            mu_in[i][m] = fuzzy_mf_eval(&v->mfs[m], x);
         }
     }
 
@@ -408,7 +804,8 @@ fuzzy_status_t fuzzy_evaluate(fuzzy_t *self, const double *inputs, size_t n_inpu
             if (k == 0) {
                 continue;
             }
-            const double mu = degree(&cfg->inputs[i], k, x[i]);
+            const double m = mu_in[i][abs(k) - 1];
+            const double mu = k > 0 ? m : 1.0 - m;
             if (is_and) {
                 s = cfg->and_method == FUZZY_AND_MIN ? dmin(s, mu) : s * mu;
             } else {
@@ -422,7 +819,13 @@ fuzzy_status_t fuzzy_evaluate(fuzzy_t *self, const double *inputs, size_t n_inpu
         fired_t fired[FUZZY_MAX_RULES];
         const size_t n_fired = fired_sets(cfg, o, strength, fired);
         int empty = 0;
-        result->outputs[o] = defuzzify(cfg, o, fired, n_fired, &empty);
+        if (cfg->defuzz_mode == FUZZY_DEFUZZ_MODE_EXACT) {
+            result->outputs[o] = defuzzify_exact(cfg, o, fired, n_fired, &empty);
+        } else if (self->tabled) {
+            result->outputs[o] = defuzzify_tabled(self, o, fired, n_fired, &empty);
+        } else {
+            result->outputs[o] = defuzzify_sampled(cfg, o, fired, n_fired, &empty);
+        }
         if (empty) {
             result->no_rule_mask |= 1u << o;
         }

@@ -17,6 +17,17 @@
  *     end (both ends get full weight) and as 1/(resolution - 1)^2 otherwise; on the paper's rule base with
  *     an output range of 1 it is at most 0.0047 at 101 points and 4.7e-6 at 100001 points
  *     (tests/unit/algorithms/test_fuzzy.c measures it against a fine midpoint integration).
+ *     The sampled mode precomputes the output MFs on that grid at init (FUZZY_TABLE_CAPACITY) and per
+ *     evaluation takes min/max (or the product, sum, probor) over those arrays inside each fired set's
+ *     support only: the same floating-point operations on the same values in the same order as sampling
+ *     the sets afresh, so the results are bit for bit those of the plain quadrature;
+ *   - exact defuzzification (defuzz_mode FUZZY_DEFUZZ_MODE_EXACT, .fis key DefuzzMode='exact', fis.h): for
+ *     triangle and trapezoid output sets with min or prod implication and max or sum aggregation the
+ *     aggregated set is a polygon; its breakpoints (MF corners, the heights where an edge meets a firing
+ *     strength, crossings of two fired sets) are found and centroid = int x mu / int mu, bisector = the x
+ *     halving int mu, are integrated in closed form over [min, max] (no resolution involved; rounding
+ *     only, about 1e-15 of the range). MOM, SOM, LOM, gaussmf outputs and probor aggregation are refused
+ *     in this mode (FUZZY_ERR_EXACT).
  *
  * Inputs outside [min, max] of their variable are clamped to the range (MATLAB does the same); the result
  * says which inputs were clamped and fuzzy_stats_t counts it. If, for an output, no rule fires (the
@@ -58,6 +69,16 @@ typedef enum {
     FUZZY_DEFUZZ_LOM = 4,
 } fuzzy_defuzz_t;
 typedef enum { FUZZY_CONN_AND = 0, FUZZY_CONN_OR = 1 } fuzzy_connective_t;
+typedef enum {
+    FUZZY_DEFUZZ_MODE_SAMPLED = 0, /* MATLAB's quadrature on `resolution` points (the default) */
+    FUZZY_DEFUZZ_MODE_EXACT = 1,   /* closed-form integral of the aggregated polygon (see above) */
+} fuzzy_defuzz_mode_t;
+
+/* Doubles of precomputed output MF samples per engine (sampled mode): used when the sum over outputs of
+ * num_mfs * resolution fits and resolution <= FUZZY_TABLE_MAX_RESOLUTION; larger systems sample the sets
+ * afresh every evaluation (same results, slower). */
+#define FUZZY_TABLE_CAPACITY 8192
+#define FUZZY_TABLE_MAX_RESOLUTION 2049
 
 typedef struct {
     char name[FUZZY_NAME_SIZE];
@@ -87,7 +108,9 @@ typedef struct {
     fuzzy_imp_t imp_method;
     fuzzy_agg_t agg_method;
     fuzzy_defuzz_t defuzz_method;
-    size_t resolution;  /* defuzzification sample points, FUZZY_MIN_RESOLUTION..FUZZY_MAX_RESOLUTION */
+    fuzzy_defuzz_mode_t defuzz_mode; /* sampled (0, the default) or exact */
+    size_t
+        resolution; /* defuzzification sample points, FUZZY_MIN_RESOLUTION..FUZZY_MAX_RESOLUTION (sampled) */
     size_t num_inputs;  /* 1..FUZZY_MAX_INPUTS */
     size_t num_outputs; /* 1..FUZZY_MAX_OUTPUTS */
     size_t num_rules;   /* 1..FUZZY_MAX_RULES */
@@ -106,6 +129,8 @@ typedef enum {
     FUZZY_ERR_MF,         /* an MF kind is unknown or its parameters are not finite / not ordered */
     FUZZY_ERR_RULE,  /* a rule index outside -num_mfs..num_mfs, no antecedent, bad weight or connective */
     FUZZY_ERR_INPUT, /* fuzzy_evaluate: wrong number of inputs or a non-finite input */
+    FUZZY_ERR_EXACT, /* exact mode with a gaussmf output MF, probor aggregation, or MOM/SOM/LOM; or an
+                        unknown defuzz_mode */
 } fuzzy_status_t;
 
 typedef struct {
@@ -124,6 +149,14 @@ typedef struct {
 typedef struct {
     fuzzy_config_t cfg; /* validated copy */
     fuzzy_stats_t stats;
+    /* Sampled mode, filled by fuzzy_init: table[table_base[o] + m * resolution + j] = MF m of output o at
+     * grid point j; its samples are non-zero only for j in [support_lo, support_hi). */
+    int tabled; /* 1 if the tables are in use */
+    size_t table_base[FUZZY_MAX_OUTPUTS];
+    size_t support_lo[FUZZY_MAX_OUTPUTS][FUZZY_MAX_MFS];
+    size_t support_hi[FUZZY_MAX_OUTPUTS][FUZZY_MAX_MFS];
+    double table[FUZZY_TABLE_CAPACITY];
+    double agg[FUZZY_TABLE_MAX_RESOLUTION]; /* scratch: the aggregated set of one output */
 } fuzzy_t;
 
 /* Checks cfg. On error fills err (if not NULL; file and line stay empty) with a message naming the
@@ -131,12 +164,14 @@ typedef struct {
  * uses MF -6, allowed -5..5") and what is allowed; on success clears it. */
 fuzzy_status_t fuzzy_validate(const fuzzy_config_t *cfg, tank_error_t *err);
 
-/* Validates and copies cfg into self (about 30 kB; the caller owns the storage). err as fuzzy_validate,
- * may be NULL. */
+/* Validates and copies cfg into self and precomputes the sampled mode's tables (about 100 kB; the caller
+ * owns the storage). err as fuzzy_validate, may be NULL. */
 fuzzy_status_t fuzzy_init(fuzzy_t *self, const fuzzy_config_t *cfg, tank_error_t *err);
 
 /* Evaluates the system for n_inputs (must equal num_inputs) crisp inputs. Allocates nothing; cost about
- * num_rules * num_inputs + num_outputs * resolution * (active output MFs) membership evaluations. */
+ * num_inputs * num_mfs membership evaluations, num_rules * num_inputs min/max, and per output either
+ * (sampled) a min and a max per grid point inside each fired set's support, or (exact) a few operations
+ * per breakpoint and pair of fired sets. */
 fuzzy_status_t fuzzy_evaluate(fuzzy_t *self, const double *inputs, size_t n_inputs, fuzzy_result_t *result);
 
 /* Membership degree of x in mf, in [0, 1]. */

@@ -23,6 +23,60 @@ static void test_crc_check_value(void **state)
     assert_int_equal(e2e_crc8_j1850(NULL, 0), 0x00);
 }
 
+/* Independent bitwise reference (MSB first, poly 0x1D) for the table-driven implementation. */
+static uint8_t ref_crc8(const uint8_t *data, size_t len)
+{
+    uint8_t crc = 0xFFu;
+    for (size_t i = 0; i < len; i++) {
+        crc = (uint8_t)(crc ^ data[i]);
+        for (int bit = 0; bit < 8; bit++) {
+            crc = (crc & 0x80u) != 0u ? (uint8_t)((uint8_t)(crc << 1) ^ 0x1Du) : (uint8_t)(crc << 1);
+        }
+    }
+    return (uint8_t)(crc ^ 0xFFu);
+}
+
+static void test_crc_autosar_check_values(void **state)
+{
+    (void)state;
+    /* The full AUTOSAR SWS CRC Library table for CRC-8 SAE J1850. */
+    const uint8_t a[4] = {0x0F, 0xAA, 0x00, 0x55};
+    assert_int_equal(e2e_crc8_j1850(a, sizeof a), 0x79);
+    const uint8_t b[4] = {0x00, 0xFF, 0x55, 0x11};
+    assert_int_equal(e2e_crc8_j1850(b, sizeof b), 0xB8);
+    const uint8_t c[9] = {0x33, 0x22, 0x55, 0xAA, 0xBB, 0xCC, 0xDD, 0xEE, 0xFF};
+    assert_int_equal(e2e_crc8_j1850(c, sizeof c), 0xCB);
+    const uint8_t d[3] = {0x92, 0x6B, 0x55};
+    assert_int_equal(e2e_crc8_j1850(d, sizeof d), 0x8C);
+}
+
+static void test_crc_matches_bitwise_reference_on_all_short_messages(void **state)
+{
+    (void)state;
+    for (unsigned x = 0; x < 65536u; x++) {
+        const uint8_t m[2] = {(uint8_t)(x & 0xFFu), (uint8_t)(x >> 8)};
+        assert_int_equal(e2e_crc8_j1850(m, 2), ref_crc8(m, 2));
+        if (x < 256u) {
+            assert_int_equal(e2e_crc8_j1850(m, 1), ref_crc8(m, 1));
+        }
+    }
+    /* Every frame length with a pseudo-random fill, through the payload CRC as the frames use it. */
+    uint32_t seed = 12345u;
+    for (int n = 0; n < 2000; n++) {
+        uint8_t payload[8];
+        for (size_t i = 0; i < sizeof payload; i++) {
+            seed = seed * 1103515245u + 12345u;
+            payload[i] = (uint8_t)(seed >> 16);
+        }
+        const uint16_t id = (uint16_t)(seed >> 8);
+        for (size_t len = 1; len <= 8; len++) {
+            uint8_t manual[9] = {(uint8_t)(id & 0xFFu), (uint8_t)(id >> 8)};
+            memcpy(manual + 2, payload + 1, len - 1);
+            assert_int_equal(e2e_payload_crc(id, payload, len), ref_crc8(manual, len + 1));
+        }
+    }
+}
+
 static void test_payload_crc_covers_data_id_then_bytes(void **state)
 {
     (void)state;
@@ -296,6 +350,8 @@ int main(void)
 {
     const struct CMUnitTest tests[] = {
         cmocka_unit_test(test_crc_check_value),
+        cmocka_unit_test(test_crc_autosar_check_values),
+        cmocka_unit_test(test_crc_matches_bitwise_reference_on_all_short_messages),
         cmocka_unit_test(test_payload_crc_covers_data_id_then_bytes),
         cmocka_unit_test(test_protect_writes_counter_and_crc_and_keeps_high_nibble),
         cmocka_unit_test(test_protect_counter_wraps_14_to_0),
