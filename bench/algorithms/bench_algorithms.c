@@ -2,10 +2,10 @@
  * bench_algorithms: prints timing figures of the algorithm libraries (not a test; run_bench.py drives it and
  * compares with fuzzylite and scikit-fuzzy).
  *
- *   bench_algorithms steps --fis FILE [--n N]
+ *   bench_algorithms steps --fis FILE [--n N] [--exact 0|1]
  *       ns per pid_update and per fuzzy_pid_update (gain scheduling + PID) on a recorded-like trajectory.
- *   bench_algorithms eval --fis FILE --inputs FILE [--repeat R] [--resolution N] [--outputs FILE]
- *       ns per fuzzy_evaluate over the input vectors (one per line), repeated R times; writes the outputs
+ *   bench_algorithms eval --fis FILE --inputs FILE [--repeat R] [--resolution N] [--outputs FILE] [--exact
+ * 0|1] ns per fuzzy_evaluate over the input vectors (one per line), repeated R times; writes the outputs
  *       (%.17g, one vector per line) for the engine comparison.
  * Output: "key value" lines on stdout.
  */
@@ -85,6 +85,8 @@ static int run_steps(int argc, char **argv)
     static fuzzy_config_t fis;
     load(opt(argc, argv, "--fis", NULL), &fis);
     const long n = opt_long(argc, argv, "--n", 200000, 1000, 100000000);
+    fis.defuzz_mode =
+        opt_long(argc, argv, "--exact", 0, 0, 1) != 0 ? FUZZY_DEFUZZ_MODE_EXACT : FUZZY_DEFUZZ_MODE_SAMPLED;
 
     pid_config_t pc;
     pid_default_config(&pc);
@@ -141,6 +143,8 @@ static int run_eval(int argc, char **argv)
     load(opt(argc, argv, "--fis", NULL), &cfg);
     cfg.resolution = (size_t)opt_long(argc, argv, "--resolution", FUZZY_DEFAULT_RESOLUTION,
                                       FUZZY_MIN_RESOLUTION, FUZZY_MAX_RESOLUTION);
+    cfg.defuzz_mode =
+        opt_long(argc, argv, "--exact", 0, 0, 1) != 0 ? FUZZY_DEFUZZ_MODE_EXACT : FUZZY_DEFUZZ_MODE_SAMPLED;
     const long repeat = opt_long(argc, argv, "--repeat", 10, 1, 1000000);
     static fuzzy_t f;
     tank_error_t ferr;
@@ -222,8 +226,9 @@ int main(int argc, char **argv)
         return run_eval(argc, argv);
     }
     fprintf(stderr,
-            "usage: %s steps --fis FILE [--n N]\n"
-            "       %s eval --fis FILE --inputs FILE [--repeat R] [--resolution N] [--outputs FILE]\n",
+            "usage: %s steps --fis FILE [--n N] [--exact 0|1]\n"
+            "       %s eval --fis FILE --inputs FILE [--repeat R] [--resolution N] [--outputs FILE] "
+            "[--exact 0|1]\n",
             argv[0], argv[0]);
     return 2;
 }

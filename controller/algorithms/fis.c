@@ -246,10 +246,14 @@ static fis_status_t system_key(parser_t *p, const char *key, const char *value)
         static const char *const names[] = {"centroid", "bisector", "mom", "som", "lom"};
         st = parse_method(p, key, value, names, 5, &m);
         cfg->defuzz_method = (fuzzy_defuzz_t)m;
+    } else if (strcmp(key, "DefuzzMode") == 0) {
+        static const char *const names[] = {"sampled", "exact"};
+        st = parse_method(p, key, value, names, 2, &m);
+        cfg->defuzz_mode = (fuzzy_defuzz_mode_t)m;
     } else {
         return perr(p, p->line,
                     "unknown key '%s' in [System]; expected Name, Type, Version, NumInputs, NumOutputs, "
-                    "NumRules, AndMethod, OrMethod, ImpMethod, AggMethod or DefuzzMethod",
+                    "NumRules, AndMethod, OrMethod, ImpMethod, AggMethod, DefuzzMethod or DefuzzMode",
                     key);
     }
     return st;

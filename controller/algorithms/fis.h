@@ -5,6 +5,8 @@
  *   [System]  Name='..'  Type='mamdani'  Version=..(ignored)  NumInputs=n  NumOutputs=n  NumRules=n
  *             AndMethod='min'|'prod'  OrMethod='max'|'probor'  ImpMethod='min'|'prod'
  *             AggMethod='max'|'sum'|'probor'  DefuzzMethod='centroid'|'bisector'|'mom'|'som'|'lom'
+ *             DefuzzMode='sampled'|'exact' (optional, tankhil's extension, not MATLAB's: sampled, the
+ *             default, is MATLAB's quadrature; exact integrates the aggregated polygon, fuzzy.h)
  *   [InputN] / [OutputN]  Name='..'  Range=[min max]  NumMFs=n
  *             MFk='name':'trimf',[a b c]  |  'trapmf',[a b c d]  |  'gaussmf',[sigma c]
  *   [Rules]   one rule a line: "i1 i2 ... , o1 o2 ... (weight) : connective" with MF indices (0 = not used,

@@ -556,8 +556,8 @@ static double defuzzify_tabled(fuzzy_t *self, size_t o, const fired_t *fired, si
 
 /* ---- exact mode ---- */
 
-/* Breakpoints per fired set: 4 corners and, for min implication, 2 heights on each of the 2 edges. */
-#define EXACT_POINTS_PER_SET 8
+/* Breakpoints per fired set: 4 corners and, for min implication, where each of the 2 edges meets s. */
+#define EXACT_POINTS_PER_SET 6
 #define EXACT_MAX_POINTS (FUZZY_MAX_RULES * EXACT_POINTS_PER_SET + 2)
 
 /* Corners of a triangle or trapezoid as a trapezoid a <= b <= c <= d. */
@@ -661,12 +661,10 @@ static void exact_walk(const fuzzy_config_t *cfg, size_t o, const fired_t *fired
             np = add_point(pts, np, q[i][c], v->min, v->max);
         }
         if (cfg->imp_method == FUZZY_IMP_MIN) {
-            /* The membership (or its complement) meets the strength s at mu = s (or 1 - s). */
-            const double t[2] = {fired[i].strength, 1.0 - fired[i].strength};
-            for (size_t h = 0; h < 2; h++) {
-                np = add_point(pts, np, q[i][0] + t[h] * (q[i][1] - q[i][0]), v->min, v->max);
-                np = add_point(pts, np, q[i][3] - t[h] * (q[i][3] - q[i][2]), v->min, v->max);
-            }
+            /* The edges meet the strength s where mu = s (mu = 1 - s for a complement). */
+            const double t = fired[i].negated ? 1.0 - fired[i].strength : fired[i].strength;
+            np = add_point(pts, np, q[i][0] + t * (q[i][1] - q[i][0]), v->min, v->max);
+            np = add_point(pts, np, q[i][3] - t * (q[i][3] - q[i][2]), v->min, v->max);
         }
     }
     insertion_sort(pts, np);

@@ -12,16 +12,19 @@
 
 static void usage(FILE *f, const char *prog)
 {
-    fprintf(f,
-            "usage: %s --fis FILE [--resolution N]\n"
-            "Evaluates a Mamdani .fis file on input vectors read from stdin.\n"
-            "  --fis FILE        MATLAB .fis file to load (required)\n"
-            "  --resolution N    defuzzification sample points, %d..%d (default %d, as MATLAB)\n"
-            "  --help            this text\n"
-            "Input: one vector per line, numbers separated by spaces or commas, in FIS input order.\n"
-            "Output: the crisp outputs, space-separated, in FIS output order, one line per vector.\n"
-            "Bad lines are reported on stderr with their number and skipped; exit status 1 if any.\n",
-            prog, FUZZY_MIN_RESOLUTION, FUZZY_MAX_RESOLUTION, FUZZY_DEFAULT_RESOLUTION);
+    fprintf(
+        f,
+        "usage: %s --fis FILE [--resolution N] [--exact]\n"
+        "Evaluates a Mamdani .fis file on input vectors read from stdin.\n"
+        "  --fis FILE        MATLAB .fis file to load (required)\n"
+        "  --resolution N    defuzzification sample points, %d..%d (default %d, as MATLAB)\n"
+        "  --exact           integrate the aggregated polygon exactly instead of sampling it (trimf/trapmf\n"
+        "                    outputs, max or sum aggregation, centroid or bisector; as DefuzzMode='exact')\n"
+        "  --help            this text\n"
+        "Input: one vector per line, numbers separated by spaces or commas, in FIS input order.\n"
+        "Output: the crisp outputs, space-separated, in FIS output order, one line per vector.\n"
+        "Bad lines are reported on stderr with their number and skipped; exit status 1 if any.\n",
+        prog, FUZZY_MIN_RESOLUTION, FUZZY_MAX_RESOLUTION, FUZZY_DEFAULT_RESOLUTION);
 }
 
 /* Outcome of parsing one input line. */
@@ -82,6 +85,7 @@ int fuzzy_eval_main(int argc, char **argv, FILE *in, FILE *out, FILE *err)
     const char *prog = argc > 0 && argv[0] != NULL ? argv[0] : "fuzzy-eval";
     const char *fis_path = NULL;
     size_t resolution = FUZZY_DEFAULT_RESOLUTION;
+    bool exact = false;
     for (int i = 1; i < argc; i++) {
         if (strcmp(argv[i], "--help") == 0 || strcmp(argv[i], "-h") == 0) {
             usage(out, prog);
@@ -89,6 +93,8 @@ int fuzzy_eval_main(int argc, char **argv, FILE *in, FILE *out, FILE *err)
         }
         if (strcmp(argv[i], "--fis") == 0 && i + 1 < argc) {
             fis_path = argv[++i];
+        } else if (strcmp(argv[i], "--exact") == 0) {
+            exact = true;
         } else if (strcmp(argv[i], "--resolution") == 0 && i + 1 < argc) {
             char *end = NULL;
             errno = 0;
@@ -121,7 +127,10 @@ int fuzzy_eval_main(int argc, char **argv, FILE *in, FILE *out, FILE *err)
         return 2;
     }
     cfg.resolution = resolution;
-    fuzzy_t engine;
+    if (exact) {
+        cfg.defuzz_mode = FUZZY_DEFUZZ_MODE_EXACT;
+    }
+    fuzzy_t engine; /* about 100 kB with its tables: a command's stack has room */
     if (fuzzy_init(&engine, &cfg, &ferr) != FUZZY_OK) {
         fprintf(err, "%s: %s\n", fis_path, ferr.message);
         return 2;

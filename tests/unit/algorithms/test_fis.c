@@ -256,6 +256,23 @@ static void test_minimal_good_and_long_line(void **state)
     }
 }
 
+static void test_defuzz_mode_key(void **state)
+{
+    (void)state;
+    static fuzzy_config_t c;
+    tank_error_t err;
+    assert_int_equal(fis_parse_string(SYS IN1 OUT1 RULES, &c, &err), FIS_OK);
+    assert_int_equal(c.defuzz_mode, FUZZY_DEFUZZ_MODE_SAMPLED);
+    assert_int_equal(fis_parse_string(SYS "DefuzzMode='exact'\n" IN1 OUT1 RULES, &c, &err), FIS_OK);
+    assert_int_equal(c.defuzz_mode, FUZZY_DEFUZZ_MODE_EXACT);
+    assert_int_equal(fis_parse_string(SYS "DefuzzMode='sampled'\n" IN1 OUT1 RULES, &c, &err), FIS_OK);
+    assert_int_equal(c.defuzz_mode, FUZZY_DEFUZZ_MODE_SAMPLED);
+    assert_int_equal(fis_parse_string(SYS "DefuzzMode='fast'\n" IN1 OUT1 RULES, &c, &err), FIS_ERR_PARSE);
+    assert_int_equal(err.line, 12);
+    assert_non_null(strstr(err.message, "DefuzzMode"));
+    assert_non_null(strstr(err.message, "exact"));
+}
+
 static void test_io_errors(void **state)
 {
     (void)state;
@@ -295,11 +312,9 @@ static void test_io_errors(void **state)
 int main(void)
 {
     const struct CMUnitTest tests[] = {
-        cmocka_unit_test(test_good_file_every_feature),
-        cmocka_unit_test(test_shipped_fuzzy_pid_file),
-        cmocka_unit_test(test_malformed_files),
-        cmocka_unit_test(test_minimal_good_and_long_line),
-        cmocka_unit_test(test_io_errors),
+        cmocka_unit_test(test_good_file_every_feature), cmocka_unit_test(test_shipped_fuzzy_pid_file),
+        cmocka_unit_test(test_malformed_files),         cmocka_unit_test(test_minimal_good_and_long_line),
+        cmocka_unit_test(test_defuzz_mode_key),         cmocka_unit_test(test_io_errors),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
 }

@@ -475,6 +475,166 @@ static void test_validation(void **state)
     assert_non_null(strstr(fuzzy_strerror(FUZZY_ERR_RULE), "rule"));
 }
 
+/* ---- exact mode ---- */
+
+/* One input whose only MF is 1 everywhere, one rule of weight `s` firing `mf` (negated if neg): the
+ * aggregated set is exactly imp(s, mf) on [lo, hi]. */
+static void one_set_config(fuzzy_config_t *c, double lo, double hi, fuzzy_mf_t mf, double s, int neg)
+{
+    memset(c, 0, sizeof *c);
+    c->resolution = FUZZY_DEFAULT_RESOLUTION;
+    c->defuzz_mode = FUZZY_DEFUZZ_MODE_EXACT;
+    c->num_inputs = 1;
+    c->num_outputs = 1;
+    c->num_rules = 1;
+    c->inputs[0] = (fuzzy_variable_t){.name = "x", .min = 0.0, .max = 1.0, .num_mfs = 1};
+    c->inputs[0].mfs[0] = (fuzzy_mf_t){.name = "all", .kind = FUZZY_MF_TRAPEZOID, .params = {-1, -1, 2, 2}};
+    c->outputs[0] = (fuzzy_variable_t){.name = "y", .min = lo, .max = hi, .num_mfs = 1};
+    c->outputs[0].mfs[0] = mf;
+    c->rules[0] = (fuzzy_rule_t){.antecedent = {1}, .consequent = {neg ? -1 : 1}, .weight = s};
+}
+
+static double exact1(const fuzzy_config_t *c)
+{
+    static fuzzy_t f;
+    assert_int_equal(fuzzy_init(&f, c, NULL), FUZZY_OK);
+    const double x = 0.5;
+    fuzzy_result_t r;
+    assert_int_equal(fuzzy_evaluate(&f, &x, 1, &r), FUZZY_OK);
+    return r.outputs[0];
+}
+
+static void test_exact_hand_computed(void **state)
+{
+    (void)state;
+    static fuzzy_config_t c;
+    const fuzzy_mf_t trap = {.kind = FUZZY_MF_TRAPEZOID, .params = {0, 1, 2, 4}};
+    /* int mu = 1/2 + 1 + 1 = 5/2, int x mu = 1/3 + 3/2 + 8/3 = 9/2: centroid 9/5. */
+    one_set_config(&c, 0.0, 4.0, trap, 1.0, 0);
+    assert_double_near(exact1(&c), 1.8, 1e-14);
+    /* Left shoulder [0 0 1] (a jump at 0): the triangle's centroid 1/3; a product scales but keeps it. */
+    one_set_config(&c, 0.0, 1.0, tri("t", 0.0, 0.0, 1.0), 1.0, 0);
+    assert_double_near(exact1(&c), 1.0 / 3.0, 1e-15);
+    c.imp_method = FUZZY_IMP_PROD;
+    c.rules[0].weight = 0.3;
+    assert_double_near(exact1(&c), 1.0 / 3.0, 1e-15);
+    /* Clipped at 1/2: int mu = 1/4 + 1/8 = 3/8, int x mu = 1/16 + 1/12 = 7/48: centroid 7/18. */
+    one_set_config(&c, 0.0, 1.0, tri("t", 0.0, 0.0, 1.0), 0.5, 0);
+    assert_double_near(exact1(&c), 7.0 / 18.0, 1e-15);
+    /* An MF reaching past the range: only [min, max] counts ([-1 0 1] on [0, 1] is [0 0 1] there). */
+    one_set_config(&c, 0.0, 1.0, tri("t", -1.0, 0.0, 1.0), 1.0, 0);
+    assert_double_near(exact1(&c), 1.0 / 3.0, 1e-15);
+    /* NOT [0 0 1] is x on [0, 1]: centroid 2/3. */
+    one_set_config(&c, 0.0, 1.0, tri("t", 0.0, 0.0, 1.0), 1.0, 1);
+    assert_double_near(exact1(&c), 2.0 / 3.0, 1e-15);
+    /* Bisector of [0 0 1]: b - b^2/2 = 1/4, b = 1 - sqrt(1/2). */
+    one_set_config(&c, 0.0, 1.0, tri("t", 0.0, 0.0, 1.0), 1.0, 0);
+    c.defuzz_method = FUZZY_DEFUZZ_BISECTOR;
+    assert_double_near(exact1(&c), 1.0 - sqrt(0.5), 1e-15);
+    /* Two sets crossing under max: [0 1 2] at 1 and [1 2 3] at 1/2 on [0, 3]. By hand: the first
+     * alone up to 1.5 (where 2 - x = 1/2), then 1/2 up to 2.5, then 3 - x. int mu = 1/2 + (1/2)(1 + 1/2)/2
+     * + 1/2 + 1/8 = 1.5; int x mu = 1/3 + int_1^1.5 x (2 - x) + 1/2 (2.5^2 - 1.5^2)/2 + int_2.5^3 x (3 - x).
+     */
+    memset(&c, 0, sizeof c);
+    one_set_config(&c, 0.0, 3.0, tri("a", 0.0, 1.0, 2.0), 1.0, 0);
+    c.outputs[0].num_mfs = 2;
+    c.outputs[0].mfs[1] = tri("b", 1.0, 2.0, 3.0);
+    c.num_rules = 2;
+    c.rules[1] = (fuzzy_rule_t){.antecedent = {1}, .consequent = {2}, .weight = 0.5};
+    const double area = 0.5 + 0.5 * (1.0 + 0.5) * 0.5 + 0.5 + 0.125;
+    const double m2 = (1.5 * 1.5 - 1.5 * 1.5 * 1.5 / 3.0) - (1.0 - 1.0 / 3.0);
+    const double m4 = (1.5 * 9.0 - 9.0) - (1.5 * 6.25 - 2.5 * 6.25 / 3.0);
+    const double moment = 1.0 / 3.0 + m2 + 0.25 * (6.25 - 2.25) + m4;
+    assert_double_near(exact1(&c), moment / area, 1e-14);
+}
+
+static void test_exact_against_fine_integration(void **state)
+{
+    (void)state;
+    static fuzzy_config_t cfg;
+    static fuzzy_t f;
+    paper_config(&cfg);
+    cfg.defuzz_mode = FUZZY_DEFUZZ_MODE_EXACT;
+    assert_int_equal(fuzzy_init(&f, &cfg, NULL), FUZZY_OK);
+    srand(11);
+    double worst = 0.0;
+    for (int n = 0; n < 10; n++) {
+        const double x[2] = {2.0 * rand() / RAND_MAX - 1.0, 2.0 * rand() / RAND_MAX - 1.0};
+        /* Midpoint rule on 2*10^5 cells of a continuous polygon: error about h^2 = 2.5e-11. */
+        const double ref = ref_eval(&cfg, x, 0, 200000, 1);
+        fuzzy_result_t r;
+        assert_int_equal(fuzzy_evaluate(&f, x, 2, &r), FUZZY_OK);
+        worst = fmax(worst, fabs(r.outputs[0] - ref));
+    }
+    print_message("exact centroid vs midpoint integration (range 1): worst |diff| %.3g\n", worst);
+    assert_true(worst < 1e-9);
+}
+
+static void test_exact_refuses_curved_sets(void **state)
+{
+    (void)state;
+    static fuzzy_config_t c;
+    tank_error_t err;
+    one_set_config(&c, 0.0, 1.0, (fuzzy_mf_t){.kind = FUZZY_MF_GAUSSIAN, .params = {0.2, 0.5}}, 1.0, 0);
+    assert_int_equal(fuzzy_validate(&c, &err), FUZZY_ERR_EXACT);
+    assert_non_null(strstr(err.message, "gaussmf"));
+    one_set_config(&c, 0.0, 1.0, tri("t", 0.0, 0.5, 1.0), 1.0, 0);
+    c.agg_method = FUZZY_AGG_PROBOR;
+    assert_int_equal(fuzzy_validate(&c, &err), FUZZY_ERR_EXACT);
+    assert_non_null(strstr(err.message, "probor"));
+    c.agg_method = FUZZY_AGG_MAX;
+    c.defuzz_method = FUZZY_DEFUZZ_MOM;
+    assert_int_equal(fuzzy_validate(&c, &err), FUZZY_ERR_EXACT);
+    c.defuzz_method = FUZZY_DEFUZZ_CENTROID;
+    c.defuzz_mode = (fuzzy_defuzz_mode_t)7;
+    assert_int_equal(fuzzy_validate(&c, &err), FUZZY_ERR_EXACT);
+}
+
+/* The precomputed tables must give the plain quadrature bit for bit: the same system with and without
+ * tables (extra outputs push the second past FUZZY_TABLE_CAPACITY), every method, negated consequents. */
+static void test_tables_bit_identical_to_plain_sampling(void **state)
+{
+    (void)state;
+    static fuzzy_config_t c;
+    static fuzzy_t small;
+    static fuzzy_t big;
+    paper_config(&c);
+    c.resolution = 1601; /* 5 x 1601 fits the tables; 3 outputs of 5 MFs do not */
+    for (size_t r = 0; r < c.num_rules; r += 4) {
+        c.rules[r].consequent[0] = -c.rules[r].consequent[0];
+        c.rules[r].weight = 0.7;
+    }
+    for (int imp = 0; imp < 2; imp++) {
+        for (int agg = 0; agg < 3; agg++) {
+            for (int dm = 0; dm < 5; dm++) {
+                c.imp_method = (fuzzy_imp_t)imp;
+                c.agg_method = (fuzzy_agg_t)agg;
+                c.defuzz_method = (fuzzy_defuzz_t)dm;
+                c.num_outputs = 1;
+                assert_int_equal(fuzzy_init(&small, &c, NULL), FUZZY_OK);
+                assert_int_equal(small.tabled, 1);
+                static fuzzy_config_t c3;
+                c3 = c;
+                c3.num_outputs = 3;
+                c3.outputs[1] = c.outputs[0];
+                c3.outputs[2] = c.outputs[0];
+                assert_int_equal(fuzzy_init(&big, &c3, NULL), FUZZY_OK);
+                assert_int_equal(big.tabled, 0);
+                srand(3);
+                for (int n = 0; n < 200; n++) {
+                    const double x[2] = {2.4 * rand() / RAND_MAX - 1.2, 2.4 * rand() / RAND_MAX - 1.2};
+                    fuzzy_result_t a;
+                    fuzzy_result_t b;
+                    assert_int_equal(fuzzy_evaluate(&small, x, 2, &a), FUZZY_OK);
+                    assert_int_equal(fuzzy_evaluate(&big, x, 2, &b), FUZZY_OK);
+                    assert_memory_equal(&a.outputs[0], &b.outputs[0], sizeof(double));
+                    assert_int_equal(a.no_rule_mask & 1u, b.no_rule_mask & 1u);
+                }
+            }
+        }
+    }
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
@@ -487,6 +647,10 @@ int main(void)
         cmocka_unit_test(test_defuzzifiers),
         cmocka_unit_test(test_no_rule_active_and_clamping),
         cmocka_unit_test(test_validation),
+        cmocka_unit_test(test_exact_hand_computed),
+        cmocka_unit_test(test_exact_against_fine_integration),
+        cmocka_unit_test(test_exact_refuses_curved_sets),
+        cmocka_unit_test(test_tables_bit_identical_to_plain_sampling),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
 }

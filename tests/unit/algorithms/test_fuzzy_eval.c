@@ -126,6 +126,39 @@ static void test_no_rule_warning(void **state)
     assert_int_equal(unlink(path), 0);
 }
 
+static void test_exact_option(void **state)
+{
+    (void)state;
+    char path[] = "/tmp/test_alg_fuzzy_eval_XXXXXX";
+    write_file(path, "[System]\nName='tri'\nType='mamdani'\nNumInputs=1\nNumOutputs=1\nNumRules=1\n"
+                     "[Input1]\nName='x'\nRange=[0 1]\nNumMFs=1\nMF1='all':'trapmf',[-1 -1 2 2]\n"
+                     "[Output1]\nName='y'\nRange=[0 10]\nNumMFs=1\nMF1='a':'trimf',[0 0 3]\n"
+                     "[Rules]\n1, 1 (1) : 1\n");
+    /* The triangle's centroid is exactly 1; MATLAB's 101-point grid gives 1.0303... */
+    const char *exact[] = {"fuzzy-eval", "--fis", path, "--exact"};
+    run_t r = run("0.5\n", 4, exact);
+    assert_int_equal(r.rc, 0);
+    assert_string_equal(r.out, "1\n");
+    run_free(&r);
+    const char *sampled[] = {"fuzzy-eval", "--fis", path};
+    r = run("0.5\n", 3, sampled);
+    assert_int_equal(r.rc, 0);
+    assert_true(strcmp(r.out, "1\n") != 0);
+    run_free(&r);
+    assert_int_equal(unlink(path), 0);
+    char gpath[] = "/tmp/test_alg_fuzzy_eval_XXXXXX";
+    write_file(gpath, "[System]\nName='g'\nType='mamdani'\nNumInputs=1\nNumOutputs=1\nNumRules=1\n"
+                      "[Input1]\nName='x'\nRange=[0 1]\nNumMFs=1\nMF1='all':'trapmf',[-1 -1 2 2]\n"
+                      "[Output1]\nName='y'\nRange=[0 10]\nNumMFs=1\nMF1='a':'gaussmf',[1 5]\n"
+                      "[Rules]\n1, 1 (1) : 1\n");
+    const char *gauss[] = {"fuzzy-eval", "--fis", gpath, "--exact"};
+    r = run("0.5\n", 4, gauss);
+    assert_int_equal(r.rc, 2);
+    assert_non_null(strstr(r.err, "gaussmf"));
+    run_free(&r);
+    assert_int_equal(unlink(gpath), 0);
+}
+
 static void test_options_and_bad_fis(void **state)
 {
     (void)state;
@@ -190,9 +223,8 @@ static void test_overlong_line(void **state)
 int main(void)
 {
     const struct CMUnitTest tests[] = {
-        cmocka_unit_test(test_good_and_bad_lines),
-        cmocka_unit_test(test_no_rule_warning),
-        cmocka_unit_test(test_options_and_bad_fis),
+        cmocka_unit_test(test_good_and_bad_lines), cmocka_unit_test(test_no_rule_warning),
+        cmocka_unit_test(test_exact_option),       cmocka_unit_test(test_options_and_bad_fis),
         cmocka_unit_test(test_overlong_line),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
