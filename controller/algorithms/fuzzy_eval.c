@@ -86,6 +86,7 @@ int fuzzy_eval_main(int argc, char **argv, FILE *in, FILE *out, FILE *err)
     const char *fis_path = NULL;
     size_t resolution = FUZZY_DEFAULT_RESOLUTION;
     bool exact = false;
+    int digits = 9;
     for (int i = 1; i < argc; i++) {
         if (strcmp(argv[i], "--help") == 0 || strcmp(argv[i], "-h") == 0) {
             usage(out, prog);
@@ -95,6 +96,15 @@ int fuzzy_eval_main(int argc, char **argv, FILE *in, FILE *out, FILE *err)
             fis_path = argv[++i];
         } else if (strcmp(argv[i], "--exact") == 0) {
             exact = true;
+        } else if (strcmp(argv[i], "--digits") == 0 && i + 1 < argc) {
+            char *end = NULL;
+            errno = 0;
+            const long d = strtol(argv[++i], &end, 10);
+            if (end == argv[i] || *end != '\0' || errno != 0 || d < 1 || d > 17) {
+                fprintf(err, "%s: --digits %s: expected an integer 1..17\n", prog, argv[i]);
+                return 2;
+            }
+            digits = (int)d;
         } else if (strcmp(argv[i], "--resolution") == 0 && i + 1 < argc) {
             char *end = NULL;
             errno = 0;
@@ -186,7 +196,7 @@ int fuzzy_eval_main(int argc, char **argv, FILE *in, FILE *out, FILE *err)
                 fprintf(err, "line %ld: warning: no rule fired for output %zu (%s); output is mid-range %g\n",
                         lineno, o + 1, cfg.outputs[o].name, res.outputs[o]);
             }
-            fprintf(out, o == 0 ? "%.9g" : " %.9g", res.outputs[o]);
+            fprintf(out, o == 0 ? "%.*g" : " %.*g", digits, res.outputs[o]);
         }
         fputc('\n', out);
     }

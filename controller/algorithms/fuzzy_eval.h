@@ -17,7 +17,7 @@
 #define FUZZY_EVAL_MAX_LINE 4096
 
 /* argv[0] is the command name (e.g. "fuzzy-eval"); options: --fis FILE (required), --resolution N,
- * --help. Writes only to out and err. */
+ * --exact, --digits N, --help. Writes only to out and err. */
 int fuzzy_eval_main(int argc, char **argv, FILE *in, FILE *out, FILE *err);
 
 #endif
