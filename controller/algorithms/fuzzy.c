@@ -337,15 +337,22 @@ typedef struct {
 
 /* With max aggregation, rules sharing a consequent collapse into one fired set with the largest strength:
  * exact, because min and prod implications are monotone in the strength. The other aggregations keep one
- * fired set per rule, in rule order. Returns the number of fired sets. */
-static size_t fired_sets(const fuzzy_config_t *cfg, size_t o, const double *strength, fired_t *out)
+ * fired set per rule, in rule order. active[0..n_active) are the rules with strength > 0 in rule order (a
+ * zero strength adds nothing to either). Returns the number of fired sets. */
+static size_t fired_sets(const fuzzy_config_t *cfg, size_t o, const double *strength, const size_t *active,
+                         size_t n_active, fired_t *out)
 {
     const fuzzy_variable_t *v = &cfg->outputs[o];
     size_t n = 0;
     if (cfg->agg_method == FUZZY_AGG_MAX) {
-        double pos[FUZZY_MAX_MFS] = {0};
-        double neg[FUZZY_MAX_MFS] = {0};
-        for (size_t r = 0; r < cfg->num_rules; r++) {
+        double pos[FUZZY_MAX_MFS];
+        double neg[FUZZY_MAX_MFS];
+        for (size_t m = 0; m < v->num_mfs; m++) {
+            pos[m] = 0.0;
+            neg[m] = 0.0;
+        }
+        for (size_t a = 0; a < n_active; a++) {
+            const size_t r = active[a];
             const int k = cfg->rules[r].consequent[o];
             if (k > 0) {
                 pos[k - 1] = dmax(pos[k - 1], strength[r]);
@@ -363,9 +370,10 @@ static size_t fired_sets(const fuzzy_config_t *cfg, size_t o, const double *stre
         }
         return n;
     }
-    for (size_t r = 0; r < cfg->num_rules; r++) {
+    for (size_t a = 0; a < n_active; a++) {
+        const size_t r = active[a];
         const int k = cfg->rules[r].consequent[o];
-        if (k != 0 && strength[r] > 0.0) {
+        if (k != 0) {
             const size_t m = (size_t)abs(k) - 1;
             out[n++] = (fired_t){.mf = &v->mfs[m], .index = m, .strength = strength[r], .negated = k < 0};
         }
@@ -793,6 +801,8 @@ fuzzy_status_t fuzzy_evaluate(fuzzy_t *self, const double *inputs, size_t n_inpu
     }
 
     double strength[FUZZY_MAX_RULES];
+    size_t active[FUZZY_MAX_RULES];
+    size_t n_active = 0;
     for (size_t r = 0; r < cfg->num_rules; r++) {
         const fuzzy_rule_t *rule = &cfg->rules[r];
         const bool is_and = rule->connective == FUZZY_CONN_AND;
@@ -811,11 +821,14 @@ fuzzy_status_t fuzzy_evaluate(fuzzy_t *self, const double *inputs, size_t n_inpu
             }
         }
         strength[r] = rule->weight * s;
+        if (strength[r] > 0.0) {
+            active[n_active++] = r;
+        }
     }
 
     for (size_t o = 0; o < cfg->num_outputs; o++) {
         fired_t fired[FUZZY_MAX_RULES];
-        const size_t n_fired = fired_sets(cfg, o, strength, fired);
+        const size_t n_fired = fired_sets(cfg, o, strength, active, n_active, fired);
         int empty = 0;
         if (cfg->defuzz_mode == FUZZY_DEFUZZ_MODE_EXACT) {
             result->outputs[o] = defuzzify_exact(cfg, o, fired, n_fired, &empty);

@@ -159,6 +159,53 @@ static void test_exact_option(void **state)
     assert_int_equal(unlink(gpath), 0);
 }
 
+/* The fast output formatting must print what printf's %.*g prints: each --digits D output against
+ * snprintf of the same value read back from the --digits 17 run (which printf formats itself). */
+static void test_digits_match_printf(void **state)
+{
+    (void)state;
+    enum { N = 3000 };
+    static char input[N * 40];
+    size_t pos = 0;
+    srand(5);
+    for (int i = 0; i < N; i++) {
+        const double e = 1.2 * rand() / RAND_MAX - 0.6;
+        const double ce = 0.24 * rand() / RAND_MAX - 0.12;
+        pos += (size_t)snprintf(input + pos, sizeof input - pos, "%.6f %.6f\n", e, ce);
+    }
+    const char *full[] = {"fuzzy-eval", "--fis", FIS_PATH, "--digits", "17"};
+    run_t ref = run(input, 5, full);
+    assert_int_equal(ref.rc, 0);
+    static const char *const digit_args[] = {"1", "3", "6", "9", "12", "15"};
+    for (size_t d = 0; d < sizeof digit_args / sizeof digit_args[0]; d++) {
+        const char *argv[] = {"fuzzy-eval", "--fis", FIS_PATH, "--digits", digit_args[d]};
+        run_t r = run(input, 5, argv);
+        assert_int_equal(r.rc, 0);
+        const int digits = atoi(digit_args[d]);
+        const char *a = ref.out;
+        const char *b = r.out;
+        for (int k = 0; k < 3 * N; k++) {
+            char *end = NULL;
+            const double v = strtod(a, &end);
+            assert_true(end != a);
+            a = end;
+            char want[64];
+            snprintf(want, sizeof want, "%.*g", digits, v);
+            while (*b == ' ' || *b == '\n') {
+                b++;
+            }
+            const size_t len = strcspn(b, " \n");
+            if (len != strlen(want) || strncmp(b, want, len) != 0) {
+                fail_msg("--digits %d: value %.17g printed as '%.*s', printf gives '%s'", digits, v, (int)len,
+                         b, want);
+            }
+            b += len;
+        }
+        run_free(&r);
+    }
+    run_free(&ref);
+}
+
 static void test_options_and_bad_fis(void **state)
 {
     (void)state;
@@ -223,9 +270,9 @@ static void test_overlong_line(void **state)
 int main(void)
 {
     const struct CMUnitTest tests[] = {
-        cmocka_unit_test(test_good_and_bad_lines), cmocka_unit_test(test_no_rule_warning),
-        cmocka_unit_test(test_exact_option),       cmocka_unit_test(test_options_and_bad_fis),
-        cmocka_unit_test(test_overlong_line),
+        cmocka_unit_test(test_good_and_bad_lines),  cmocka_unit_test(test_no_rule_warning),
+        cmocka_unit_test(test_exact_option),        cmocka_unit_test(test_digits_match_printf),
+        cmocka_unit_test(test_options_and_bad_fis), cmocka_unit_test(test_overlong_line),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
 }
