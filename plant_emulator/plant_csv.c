@@ -1,5 +1,7 @@
 #include "plant_csv.h"
 
+#include "tank_fmt.h"
+
 #include <ctype.h>
 #include <errno.h>
 #include <math.h>
@@ -162,9 +164,24 @@ plant_csv_status_t plant_csv_write_header(FILE *out)
 
 plant_csv_status_t plant_csv_write_state(FILE *out, const plant_csv_state_t *s)
 {
-    const int n =
-        fprintf(out, "%.12g,%.17g,%.17g,%.17g,%.17g,%.17g,%.17g,%.17g,%.17g,%.17g,%d,%d,%d,%d\n", s->t_s,
-                s->h1_cm, s->h2_cm, s->q_pump_cm3s, s->q12_cm3s, s->spilled1_cm3, s->spilled2_cm3,
-                s->q_cmd_cm3s, s->qd1_cm3s, s->qd2_cm3s, s->overflow1, s->overflow2, s->dry1, s->dry2);
-    return n < 0 ? PLANT_CSV_ERR_IO : PLANT_CSV_OK;
+    /* tank_fmt_g writes what "%.12g" and "%.17g" would (the same bytes as a single fprintf of the row),
+     * at a fraction of printf's cost: a one-hour simulate writes 360 001 rows of ten numbers. */
+    const double values[10] = {s->t_s,          s->h1_cm,        s->h2_cm,      s->q_pump_cm3s, s->q12_cm3s,
+                               s->spilled1_cm3, s->spilled2_cm3, s->q_cmd_cm3s, s->qd1_cm3s,    s->qd2_cm3s};
+    char row[10 * TANK_FMT_G_MIN + 32];
+    size_t n = 0;
+    for (size_t i = 0; i < 10; i++) {
+        const int len = tank_fmt_g(row + n, sizeof row - n, values[i], i == 0 ? 12 : 17);
+        if (len < 0) {
+            return PLANT_CSV_ERR_IO;
+        }
+        n += (size_t)len;
+        row[n++] = ',';
+    }
+    const bool flags[4] = {s->overflow1, s->overflow2, s->dry1, s->dry2};
+    for (size_t i = 0; i < 4; i++) {
+        row[n++] = flags[i] ? '1' : '0';
+        row[n++] = i == 3 ? '\n' : ',';
+    }
+    return fwrite(row, 1, n, out) == n ? PLANT_CSV_OK : PLANT_CSV_ERR_IO;
 }

@@ -9,6 +9,7 @@
 
 #include "fis.h"
 #include "fuzzy.h"
+#include "tank_fmt.h"
 
 static void usage(FILE *f, const char *prog)
 {
@@ -78,87 +79,6 @@ static vector_status_t parse_vector_line(char *line, unsigned lineno, double *v,
         return VECTOR_ERR_COUNT;
     }
     return VECTOR_OK;
-}
-
-/* Exact powers of ten in long double (64-bit mantissa: exact up to 10^27). */
-static long double pow10l_exact(int k)
-{
-    long double p = 1.0L;
-    for (int i = 0; i < k; i++) {
-        p *= 10.0L;
-    }
-    return p;
-}
-
-/* Writes v into buf exactly as snprintf(buf, size, "%.*g", digits, v) does, faster for the common case
- * (fixed notation, up to 15 digits): v scaled to a digits-digit integer in long double is off by at most
- * about 1e-4 of a unit there, so the rounded integer is printf's unless the fraction is within 1e-3 of a
- * tie, which goes to snprintf like every other case (zero, tiny, huge, scientific notation). size >= 40. */
-static int format_g(char *buf, size_t size, double v, int digits)
-{
-    const double a = fabs(v);
-    if (digits > 15 || !(a >= 1e-4) || !(a < 1e15)) {
-        return snprintf(buf, size, "%.*g", digits, v);
-    }
-    int e = (int)floor(log10(a));
-    long double scaled = 0.0L;
-    for (int tries = 0; tries < 3; tries++) {
-        const int k = digits - 1 - e;
-        scaled = k >= 0 ? (long double)a * pow10l_exact(k) : (long double)a / pow10l_exact(-k);
-        if (scaled < pow10l_exact(digits - 1)) {
-            e--;
-        } else if (scaled >= pow10l_exact(digits)) {
-            e++;
-        } else {
-            break;
-        }
-    }
-    const long double fl = floorl(scaled);
-    const long double frac = scaled - fl;
-    if (fabsl(frac - 0.5L) < 1e-3L || scaled < pow10l_exact(digits - 1) || scaled >= pow10l_exact(digits)) {
-        return snprintf(buf, size, "%.*g", digits, v);
-    }
-    unsigned long long d = (unsigned long long)fl + (frac > 0.5L ? 1u : 0u);
-    if ((long double)d >= pow10l_exact(digits)) {
-        d /= 10u; /* 999..9.6 rounds up to 10^digits: one more integer digit, a trailing zero less */
-        e++;
-    }
-    if (e < -4 || e >= digits) {
-        return snprintf(buf, size, "%.*g", digits, v);
-    }
-    char dig[20];
-    for (int i = digits - 1; i >= 0; i--) {
-        dig[i] = (char)('0' + (int)(d % 10u));
-        d /= 10u;
-    }
-    size_t n = 0;
-    if (v < 0.0) {
-        buf[n++] = '-';
-    }
-    int i = 0;
-    if (e >= 0) {
-        for (; i <= e; i++) {
-            buf[n++] = dig[i];
-        }
-    } else {
-        buf[n++] = '0';
-    }
-    /* The fraction: leading zeros for e < 0, then the remaining digits without trailing zeros. */
-    int last = digits - 1;
-    while (last >= i && dig[last] == '0') {
-        last--;
-    }
-    if (last >= i) {
-        buf[n++] = '.';
-        for (int z = 0; z < -e - 1; z++) {
-            buf[n++] = '0';
-        }
-        for (; i <= last; i++) {
-            buf[n++] = dig[i];
-        }
-    }
-    buf[n] = '\0';
-    return (int)n;
 }
 
 int fuzzy_eval_main(int argc, char **argv, FILE *in, FILE *out, FILE *err)
@@ -277,8 +197,9 @@ int fuzzy_eval_main(int argc, char **argv, FILE *in, FILE *out, FILE *err)
                 fprintf(err, "line %ld: warning: no rule fired for output %zu (%s); output is mid-range %g\n",
                         lineno, o + 1, cfg.outputs[o].name, res.outputs[o]);
             }
-            char num[64];
-            const int num_len = format_g(num, sizeof num, res.outputs[o], digits);
+            char num[TANK_FMT_G_MIN];
+            /* printf's %.*g, byte for byte, without its exact decimal conversion in the common case. */
+            const int num_len = tank_fmt_g(num, sizeof num, res.outputs[o], digits);
             if (o > 0) {
                 fputc(' ', out);
             }

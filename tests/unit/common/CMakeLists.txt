@@ -1,4 +1,4 @@
-foreach(name tank_config tank_clock tank_error tank_lines tank_timebase tank_cli)
+foreach(name tank_config tank_clock tank_error tank_lines tank_timebase tank_cli tank_fmt)
   add_executable(test_${name} test_${name}.c)
   target_link_libraries(test_${name} PRIVATE tank_common PkgConfig::CMOCKA)
   tank_strict(test_${name})
