@@ -48,7 +48,17 @@ int tank_fmt_g(char *buf, size_t size, double v, int digits)
         return -1;
     }
     const double a = fabs(v);
-    if (LDBL_MANT_DIG < 64 || !isfinite(v) || !(a > 0.0)) {
+    if (!(a > 0.0) && !isnan(v)) {
+        /* Zero is common in the outputs (flows that are off): "0", or "-0" for negative zero. */
+        size_t n = 0;
+        if (signbit(v)) {
+            buf[n++] = '-';
+        }
+        buf[n++] = '0';
+        buf[n] = '\0';
+        return (int)n;
+    }
+    if (LDBL_MANT_DIG < 64 || !isfinite(v)) {
         return slow(buf, size, v, digits);
     }
     int e = 0;

@@ -4,7 +4,7 @@
  * Writers of large text outputs (STATES.csv rows, fuzzy-eval lines) spend most of their time in printf's
  * exact decimal conversion. tank_fmt_g scales |v| to a digits-digit integer in long double (64-bit
  * mantissa: one rounding of relative size 2^-64, at most about 0.006 of a unit in the last digit at 17
- * digits) and rounds it; when the scaled value lies within 0.01 of a rounding tie, or v is zero, not
+ * digits) and rounds it; when the scaled value lies within 0.01 of a rounding tie, or v is not
  * finite, or outside about 1e-11..1e27 (where powers of ten are not exact in long double), it calls
  * snprintf itself. Either way the text is what snprintf(buf, size, "%.*g", digits, v) writes, so with 17
  * digits it reads back to the same double. Pure, no state; needs x86's 80-bit long double (or wider) for

@@ -107,12 +107,15 @@ static plant_simulate_status_t plant_simulate_events(plant_simulate_t *sim, uint
     return plant_simulate_command(sim, sim->q_cmd_cm3s);
 }
 
-static plant_simulate_status_t plant_simulate_advance_to(plant_simulate_t *sim, double t_s)
+/* Advances the model to t_s. stop_t_s is the time of the next input change (command row or event):
+ * the integrator steps freely up to it and the samples before it are interpolated (tank_model.h). */
+static plant_simulate_status_t plant_simulate_advance_to(plant_simulate_t *sim, double t_s, double stop_t_s)
 {
     /* Command times that coincide with the model's time to round-off need no step. */
     if (t_s - sim->t_s > 1e-12) {
         tank_error_t model_err;
-        const tank_model_status_t st = tank_model_advance(&sim->model, t_s - sim->t_s, &model_err);
+        const tank_model_status_t st =
+            tank_model_advance_within(&sim->model, t_s - sim->t_s, stop_t_s, &model_err);
         if (st != TANK_MODEL_OK) {
             return plant_simulate_failed(sim, st, "advance", model_err.message);
         }
@@ -152,6 +155,19 @@ static plant_simulate_status_t plant_simulate_write(plant_simulate_t *sim, FILE 
     return PLANT_SIMULATE_OK;
 }
 
+/* The time of the next input change after the current sample: the next command row, or the sample at
+ * which the next configuration event is applied (events are applied at sample instants), or the end. */
+static double next_change_s(const plant_simulate_t *sim, const plant_simulate_rows_t *rows, size_t next,
+                            double t_end, double period_s)
+{
+    double t = next < rows->n ? rows->rows[next].t_s : t_end;
+    if (sim->events != NULL && tank_config_events_pending(sim->events) > 0) {
+        const double t_ev = (double)sim->events->items[sim->events->next].t_us / 1e6;
+        t = fmin(t, ceil(t_ev / period_s - 1e-9) * period_s);
+    }
+    return t;
+}
+
 static plant_simulate_status_t plant_simulate_loop(plant_simulate_t *sim, const plant_simulate_rows_t *rows,
                                                    FILE *out)
 {
@@ -159,6 +175,7 @@ static plant_simulate_status_t plant_simulate_loop(plant_simulate_t *sim, const 
     const double t_end = rows->rows[rows->n - 1].t_s;
     const uint64_t n_samples = (uint64_t)floor(t_end * 1e6 / (double)period_us + 1e-9);
     size_t next = 1; /* first row not applied yet */
+    const double period_s = (double)period_us / 1e6;
     plant_simulate_status_t st = plant_simulate_command(sim, rows->rows[0].q_cm3s);
     if (plant_csv_write_header(out) != PLANT_CSV_OK) {
         tank_error_set(sim->err, "cannot write the output header");
@@ -186,13 +203,13 @@ static plant_simulate_status_t plant_simulate_loop(plant_simulate_t *sim, const 
         const double t_next = (double)((k + 1) * period_us) / 1e6;
         /* Commands that change between two sample instants take effect at their own time. */
         while (st == PLANT_SIMULATE_OK && next < rows->n && rows->rows[next].t_s < t_next - 1e-12) {
-            st = plant_simulate_advance_to(sim, rows->rows[next].t_s);
+            st = plant_simulate_advance_to(sim, rows->rows[next].t_s, 0.0);
             if (st == PLANT_SIMULATE_OK) {
                 st = plant_simulate_command(sim, rows->rows[next++].q_cm3s);
             }
         }
         if (st == PLANT_SIMULATE_OK) {
-            st = plant_simulate_advance_to(sim, t_next);
+            st = plant_simulate_advance_to(sim, t_next, next_change_s(sim, rows, next, t_end, period_s));
         }
     }
     return st;

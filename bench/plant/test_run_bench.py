@@ -122,7 +122,8 @@ def test_offline_path_matches_scipy(tmp_path: Path) -> None:
     sim = run_bench.run_simulate(
         Path(os.environ["TANK_PLANT_BIN"]), cmds, tmp_path / "s.csv", "adams", 1e-10, 1e-12, 0.01, 1, "t"
     )
-    assert sim.stats["advances"] == 18000 and sim.stats["steps"] >= 18000
+    # Samples between the 5 s steps are interpolated: far fewer CVODE steps than the 18,000 samples.
+    assert sim.stats["advances"] == 18000 and 0 < sim.stats["steps"] < 18000
     assert sim.stats["overflow_events"] > 0
     res = run_bench.run_scipy("LSODA", 1e-10, 1e-12, hours, 5.0, 42)
     assert run_bench.max_diff(sim.h1, sim.h2, res.h1, res.h2) < 1e-5

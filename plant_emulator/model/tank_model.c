@@ -658,7 +658,7 @@ static tank_model_status_t handle_roots(tank_model_t *self)
     return TANK_MODEL_OK;
 }
 
-static tank_model_status_t integrate(tank_model_t *self, double dt_s);
+static tank_model_status_t integrate(tank_model_t *self, double dt_s, double stop_t_s);
 
 tank_model_status_t tank_model_advance(tank_model_t *self, double dt_s, tank_error_t *err)
 {
@@ -674,14 +674,46 @@ tank_model_status_t tank_model_advance(tank_model_t *self, double dt_s, tank_err
         return TANK_MODEL_ERR_INPUT;
     }
     begin_call(self, err);
-    return end_call(self, integrate(self, dt_s));
+    return end_call(self, integrate(self, dt_s, 0.0));
 }
 
-/* Integrates t -> t + dt_s (dt_s checked) through every mode switch on the way. */
-static tank_model_status_t integrate(tank_model_t *self, double dt_s)
+tank_model_status_t tank_model_advance_within(tank_model_t *self, double dt_s, double stop_t_s,
+                                              tank_error_t *err)
+{
+    if (self == NULL || !self->initialised) {
+        return refuse(err, "advance", TANK_MODEL_ERR_NOT_INIT);
+    }
+    if (self->faulted) {
+        return refuse(err, "advance", TANK_MODEL_ERR_FAULTED);
+    }
+    if (!(dt_s > 0.0 && dt_s <= 1e6) || !isfinite(stop_t_s)) {
+        tank_error_set(err, "advance(dt = %g s, stop at %g s): allowed 0 < dt <= 1e6 s, a finite stop time",
+                       dt_s, stop_t_s);
+        self->stats.input_rejects++;
+        return TANK_MODEL_ERR_INPUT;
+    }
+    begin_call(self, err);
+    /* The first call that really steps past t + dt_s tightens the tolerances; until then this is
+     * tank_model_advance (an input changing at every sample never gets here). */
+    if (!self->dense_tolerances && stop_t_s > self->t_s + dt_s) {
+        fill_abstol(self);
+        N_VScale(0.1, (N_Vector)self->abstol, (N_Vector)self->abstol);
+        const int flag = CVodeSVtolerances(self->cvode_mem, 0.1 * self->cfg.rtol, (N_Vector)self->abstol);
+        if (flag != CV_SUCCESS) {
+            return end_call(self, fault(self, cv_fail(self, "CVodeSVtolerances", flag)));
+        }
+        self->dense_tolerances = true;
+    }
+    return end_call(self, integrate(self, dt_s, stop_t_s));
+}
+
+/* Integrates t -> t + dt_s (dt_s checked) through every mode switch on the way, stepping no further than
+ * the model time stop_t_s, or exactly to t + dt_s if stop_t_s is not beyond it. */
+static tank_model_status_t integrate(tank_model_t *self, double dt_s, double stop_t_s)
 {
     self->stats.advances++;
     const double t_end = self->t_s + dt_s;
+    const double t_stop = stop_t_s > t_end ? stop_t_s : t_end;
     /* Closer than this to t_end counts as there: CVODE cannot take a step of round-off size. */
     const double t_eps = 1e-12 * fmax(1.0, fabs(t_end));
     if (self->need_reinit) {
@@ -695,7 +727,7 @@ static tank_model_status_t integrate(tank_model_t *self, double dt_s)
                 return fault(self, st);
             }
         }
-        int flag = CVodeSetStopTime(self->cvode_mem, t_end);
+        int flag = CVodeSetStopTime(self->cvode_mem, t_stop);
         if (flag != CV_SUCCESS) {
             return fault(self, cv_fail(self, "CVodeSetStopTime", flag));
         }

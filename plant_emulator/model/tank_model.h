@@ -170,7 +170,9 @@ typedef struct {
 typedef struct tank_model {
     tank_model_config_t cfg;
     bool initialised, faulted, need_reinit;
-    int mode[2]; /* per tank: 0 normal, 1 held at rim, 2 held empty */
+    bool dense_tolerances; /* tank_model_advance_within has tightened the tolerances
+                              (tank_model_advance_within) */
+    int mode[2];           /* per tank: 0 normal, 1 held at rim, 2 held empty */
     double t_s;
     double qc, qd[2]; /* inputs, cm^3/s (qc already clamped) */
     double a[3];      /* current outlet coefficients */
@@ -233,6 +235,21 @@ tank_model_status_t tank_model_set_coefficients(tank_model_t *self, double a1, d
  * reached; err has the CVODE flag name and CVODE's message, or the event count); ERR_INPUT leaves it
  * untouched. err (may be NULL) is emptied at the start of the call. */
 tank_model_status_t tank_model_advance(tank_model_t *self, double dt_s, tank_error_t *err);
+
+/* As tank_model_advance, but the integrator may step past t + dt_s up to the model time stop_t_s and the
+ * state at t + dt_s is interpolated from its polynomial (CVODE's dense output: CV_NORMAL with the stop
+ * time at stop_t_s) instead of being stopped at. For a caller that samples the state between input
+ * changes (tank-plant simulate): stop_t_s is the time of the next input change (pass the same value on
+ * every call up to it), which is then reached exactly. Inputs changed before it restart the integrator
+ * from the interpolated state (correct, only slower). Stopping at every sample forces short steps, which
+ * makes those states more accurate than rtol asks; free steps do not, and a crossing of the heads (the
+ * regularised square root's kinks at |H1 - H2| = h_eps) then costs several times more, so the first call
+ * that steps past t + dt_s tightens the instance's tolerances to rtol/10 and atol/10 for good: the sampled
+ * states are then at least as close to the exact solution as tank_model_advance's (docs/plant_model.md), not
+ * bit for bit the same. An instance that is never given this call (the emulator's) is unchanged. Errors as
+ * tank_model_advance; ERR_INPUT also for a stop_t_s that is not finite. */
+tank_model_status_t tank_model_advance_within(tank_model_t *self, double dt_s, double stop_t_s,
+                                              tank_error_t *err);
 
 /* Copies the current state. Returns ERR_NOT_INIT if the instance is not initialised. */
 tank_model_status_t tank_model_state(const tank_model_t *self, tank_model_state_t *out);

@@ -262,7 +262,9 @@ def test_stats_line(tmp_path: Path) -> None:
     line = next(ln for ln in r.stderr.splitlines() if ln.startswith("cvode "))
     stats = {k: int(v) for k, v in (kv.split("=", 1) for kv in line.split()[1:])}
     assert stats["advances"] == 200  # one per 10 ms sample period
-    assert stats["steps"] >= stats["advances"]
+    # No bound against the sample count: between command changes the samples are interpolated
+    # (tank_model_advance_within), so a step may cover several samples or a sample several steps.
+    assert stats["steps"] > 0
     assert stats["rhs_evals"] > stats["steps"]
     assert stats["overflow_events"] == 1 and stats["mode_leave_events"] == 1
     assert stats["reinits"] >= 3  # the command steps and the two mode switches

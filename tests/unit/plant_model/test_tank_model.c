@@ -1185,9 +1185,66 @@ static void test_init_allocation_failures(void **state)
 #endif
 }
 
+/* Dense output (tank-plant simulate's path): samples interpolated between input changes agree with
+ * stopping at every sample to well inside the tolerances, the change times are hit exactly, a stop time
+ * not beyond the sample is tank_model_advance bit for bit, and a bad stop time is refused. */
+static void test_advance_within_interpolates(void **state)
+{
+    (void)state;
+    const tank_model_config_t cfg = base_config();
+    static tank_model_t stopped;
+    static tank_model_t dense;
+    static tank_model_t plain;
+    init_ok(&stopped, &cfg);
+    init_ok(&dense, &cfg);
+    init_ok(&plain, &cfg);
+    /* Commands every 2 s, including a head crossing and tank 1 overflowing (300 cm^3/s). */
+    const double q[5] = {120.0, 300.0, 0.0, 60.0, 200.0};
+    double worst = 0.0;
+    size_t dense_steps = 0;
+    for (int seg = 0; seg < 5; seg++) {
+        tank_model_t *const all[3] = {&stopped, &dense, &plain};
+        for (size_t i = 0; i < 3; i++) {
+            assert_int_equal(tank_model_set_inputs(all[i], q[seg], 0.0, 0.0, NULL), TANK_MODEL_OK);
+        }
+        const double stop = 2.0 * (seg + 1);
+        for (int k = 0; k < 200; k++) {
+            tank_error_t err;
+            advance_ok(&stopped, 0.01);
+            assert_int_equal(tank_model_advance_within(&dense, 0.01, stop, &err), TANK_MODEL_OK);
+            /* A stop time at or before the sample end: plain tank_model_advance. */
+            assert_int_equal(tank_model_advance_within(&plain, 0.01, 0.0, &err), TANK_MODEL_OK);
+            const tank_model_state_t a = state_of(&stopped);
+            const tank_model_state_t b = state_of(&dense);
+            const tank_model_state_t c = state_of(&plain);
+            worst = fmax(worst, fmax(fabs(a.h1_cm - b.h1_cm), fabs(a.h2_cm - b.h2_cm)));
+            assert_memory_equal(&a.h1_cm, &c.h1_cm, sizeof(double));
+            assert_memory_equal(&a.h2_cm, &c.h2_cm, sizeof(double));
+            assert_memory_equal(&a.qp_cm3s, &c.qp_cm3s, sizeof(double));
+        }
+        assert_double_near(state_of(&dense).t_s, stop, 1e-9);
+    }
+    tank_model_stats_t sd;
+    tank_model_stats_t ss;
+    assert_int_equal(tank_model_stats(&dense, &sd), TANK_MODEL_OK);
+    assert_int_equal(tank_model_stats(&stopped, &ss), TANK_MODEL_OK);
+    dense_steps = (size_t)sd.steps;
+    print_message("dense vs stopped: worst |dH| %.3g cm, steps %zu vs %lld\n", worst, dense_steps,
+                  (long long)ss.steps);
+    assert_true(worst < 1e-6);
+    assert_true(sd.steps < ss.steps); /* the point of it */
+    tank_error_t err;
+    assert_int_equal(tank_model_advance_within(&dense, 0.01, NAN, &err), TANK_MODEL_ERR_INPUT);
+    assert_non_null(strstr(err.message, "stop"));
+    tank_model_destroy(&stopped);
+    tank_model_destroy(&dense);
+    tank_model_destroy(&plain);
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
+        cmocka_unit_test(test_advance_within_interpolates),
         cmocka_unit_test(test_steady_state_constant_pump),
         cmocka_unit_test(test_steady_state_helper),
         cmocka_unit_test(test_linearisation_matches_paper),
