@@ -133,6 +133,7 @@ static int run_steps(int argc, char **argv)
     printf("fuzzy_pid_step_ns %.1f\n", fz_ns);
     printf("fuzzy_pid_over_pid %.1f\n", fz_ns / pid_ns);
     printf("resolution %zu\n", fis.resolution);
+    printf("exact %d\n", fis.defuzz_mode == FUZZY_DEFUZZ_MODE_EXACT ? 1 : 0);
     printf("checksum %.6g\n", sink);
     return 0;
 }
