@@ -191,7 +191,7 @@ def fuzzy_eval_section(args: argparse.Namespace, tmp: Path) -> None:
             print(f"  {label:<11} fuzzy-eval {mode:<12} {fmt(t)}{ratio}")
 
 
-def python_loop(cmds: Path, plant_s: float, period_s: float) -> float:
+def python_loop(cmds: Path, plant_s: float, period_s: float) -> Timing:
     """Wall time of the per-sample solve_ivp loop over the first plant_s seconds of cmds (same equations as
     the C model in its normal mode, rtol 1e-8, atol 1e-10 cm as the emulator)."""
     from scipy.integrate import solve_ivp
@@ -207,6 +207,7 @@ def python_loop(cmds: Path, plant_s: float, period_s: float) -> float:
     y = np.array([0.0, 0.0, 0.0])
     n = int(round(plant_s / period_s))
     t0 = time.perf_counter()
+    c0 = time.process_time()
     for k in range(n):
         t = k * period_s
         while nxt < len(rows) and rows[nxt][0] <= t + 1e-12:
@@ -214,7 +215,7 @@ def python_loop(cmds: Path, plant_s: float, period_s: float) -> float:
             nxt += 1
         sol = solve_ivp(rhs, (t, t + period_s), y, method="LSODA", rtol=1e-8, atol=1e-10)
         y = np.minimum(sol.y[:, -1], [plant_bench.RIM[0], plant_bench.RIM[1], math.inf])
-    return time.perf_counter() - t0
+    return Timing(time.perf_counter() - t0, time.process_time() - c0)
 
 
 def plant_section(args: argparse.Namespace, tmp: Path) -> None:
@@ -223,9 +224,11 @@ def plant_section(args: argparse.Namespace, tmp: Path) -> None:
     every = tmp / "cmds_every_sample.csv"
     plant_bench.write_cmds(stair, 1.0, 5.0, 42)
     plant_bench.write_cmds(every, 1.0, 5.0, 42, dither_period_s=0.01)
-    py_wall = python_loop(stair, args.python_plant_s, 0.01) * 3600.0 / args.python_plant_s
+    scale = 3600.0 / args.python_plant_s
+    py = python_loop(stair, args.python_plant_s, 0.01)
+    py = Timing(py.wall_s * scale, py.cpu_s * scale)
     print(
-        f"  Python per-sample solve_ivp loop (LSODA): {py_wall:8.1f} s for 1 h "
+        f"  Python per-sample solve_ivp loop (LSODA): {fmt(py)} for 1 h "
         f"(measured over {args.python_plant_s:g} s of plant time, scaled)"
     )
     for label, build in builds(args):
@@ -236,8 +239,8 @@ def plant_section(args: argparse.Namespace, tmp: Path) -> None:
                 repeat=args.repeat,
             )
             print(
-                f"  {label:<11} simulate, {name} {fmt(t)}  Python/C: {py_wall / t.wall_s:6.1f}x wall, "
-                f"{py_wall / t.cpu_s:6.1f}x vs cpu"
+                f"  {label:<11} simulate, {name} {fmt(t)}  Python/C: {py.wall_s / t.wall_s:6.1f}x wall, "
+                f"{py.cpu_s / t.cpu_s:6.1f}x cpu"
             )
 
 
