@@ -55,7 +55,8 @@ static void usage(FILE *out)
     fprintf(
         out,
         "Usage: " PROG " [run] [OPTIONS]\n"
-        "       " PROG " fuzzy-eval --fis FILE [--resolution N] [--exact] [--digits N] (evaluate a .fis on stdin)\n"
+        "       " PROG
+        " fuzzy-eval --fis FILE [--resolution N] [--exact] [--digits N] (evaluate a .fis on stdin)\n"
         "\n"
         "PLC-side level controller of the coupled-tank rig: PID or fuzzy PID on H2 over CAN, with a "
         "supervisor\n"
