@@ -164,7 +164,7 @@ typedef struct {
  * uses MF -6, allowed -5..5") and what is allowed; on success clears it. */
 fuzzy_status_t fuzzy_validate(const fuzzy_config_t *cfg, tank_error_t *err);
 
-/* Validates and copies cfg into self and precomputes the sampled mode's tables (about 100 kB; the caller
+/* Validates and copies cfg into self and precomputes the sampled mode's tables (about 125 kB; the caller
  * owns the storage). err as fuzzy_validate, may be NULL. */
 fuzzy_status_t fuzzy_init(fuzzy_t *self, const fuzzy_config_t *cfg, tank_error_t *err);
 

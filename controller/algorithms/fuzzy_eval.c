@@ -141,7 +141,7 @@ int fuzzy_eval_main(int argc, char **argv, FILE *in, FILE *out, FILE *err)
     if (exact) {
         cfg.defuzz_mode = FUZZY_DEFUZZ_MODE_EXACT;
     }
-    fuzzy_t engine; /* about 100 kB with its tables: a command's stack has room */
+    fuzzy_t engine; /* about 125 kB with its tables: a command's stack has room */
     if (fuzzy_init(&engine, &cfg, &ferr) != FUZZY_OK) {
         fprintf(err, "%s: %s\n", fis_path, ferr.message);
         return 2;
