@@ -159,8 +159,7 @@ static relay_tune_status_t check(const relay_tune_config_t *c, tank_error_t *err
         return RELAY_TUNE_ERR_GAIN;
     }
     if (!finite_positive(c->simc_tau_c_factor)) {
-        tank_error_set(err, "relay_tune simc_tau_c_factor = %g: must be finite and > 0",
-                       c->simc_tau_c_factor);
+        tank_error_set(err, "relay_tune simc_tau_c_factor = %g: must be finite and > 0", c->simc_tau_c_factor);
         return RELAY_TUNE_ERR_TAU_C;
     }
     tank_error_clear(err);
@@ -404,21 +403,19 @@ relay_tune_status_t relay_tune_update(relay_tune_t *self, double y_cm, double *u
     if (y_cm < c->level_min_cm || y_cm > c->level_max_cm) {
         end_failed(self, RELAY_TUNE_ERR_LEVEL_LIMIT);
         *u = self->u;
-        tank_error_set(
-            err,
-            "relay test ended at t = %.2f s: level %.3f cm left the band %g .. %g cm; pump back to "
-            "the bias %.4g cm^3/s",
-            self->t_s, y_cm, c->level_min_cm, c->level_max_cm, self->bias);
+        tank_error_set(err,
+                       "relay test ended at t = %.2f s: level %.3f cm left the band %g .. %g cm; pump back to "
+                       "the bias %.4g cm^3/s",
+                       self->t_s, y_cm, c->level_min_cm, c->level_max_cm, self->bias);
         return RELAY_TUNE_ERR_LEVEL_LIMIT;
     }
     if (self->t_s >= c->timeout_s) {
         end_failed(self, RELAY_TUNE_ERR_TIMEOUT);
         *u = self->u;
-        tank_error_set(
-            err,
-            "relay test ended at t = %.2f s without a limit cycle: %d cycles seen, %d needed agreeing "
-            "within %g %%; pump back to the bias %.4g cm^3/s",
-            self->t_s, self->result.cycles_seen, c->cycles, 100.0 * c->tolerance, self->bias);
+        tank_error_set(err,
+                       "relay test ended at t = %.2f s without a limit cycle: %d cycles seen, %d needed agreeing "
+                       "within %g %%; pump back to the bias %.4g cm^3/s",
+                       self->t_s, self->result.cycles_seen, c->cycles, 100.0 * c->tolerance, self->bias);
         return RELAY_TUNE_ERR_TIMEOUT;
     }
     const double e = c->y0_cm - y_cm;
@@ -466,9 +463,8 @@ relay_tune_status_t relay_tune_stop(relay_tune_t *self)
     return RELAY_TUNE_OK;
 }
 
-relay_tune_status_t relay_tune_rule_gains(relay_tune_rule_t rule, double ku, double tu_s, double k,
-                                          double tau_s, double theta_s, double tau_c_s,
-                                          relay_tune_gains_t *out)
+relay_tune_status_t relay_tune_rule_gains(relay_tune_rule_t rule, double ku, double tu_s, double k, double tau_s,
+                                          double theta_s, double tau_c_s, relay_tune_gains_t *out)
 {
     if (out == NULL) {
         return RELAY_TUNE_ERR_NULL;
@@ -508,8 +504,7 @@ relay_tune_status_t relay_tune_rule_gains(relay_tune_rule_t rule, double ku, dou
     return RELAY_TUNE_OK;
 }
 
-relay_tune_status_t relay_tune_gains(const relay_tune_t *self, relay_tune_rule_t rule,
-                                     relay_tune_gains_t *out)
+relay_tune_status_t relay_tune_gains(const relay_tune_t *self, relay_tune_rule_t rule, relay_tune_gains_t *out)
 {
     if (self == NULL || out == NULL) {
         return RELAY_TUNE_ERR_NULL;

@@ -68,25 +68,25 @@
 
 typedef enum {
     RELAY_TUNE_OK = 0,
-    RELAY_TUNE_ERR_NULL,           /* a NULL pointer was passed */
-    RELAY_TUNE_ERR_DT,             /* dt_s not in (0, 10] s */
-    RELAY_TUNE_ERR_AMPLITUDE,      /* d_cm3s not finite or <= 0 */
-    RELAY_TUNE_ERR_HYSTERESIS,     /* hysteresis_cm not finite, < 0 or >= amplitude_max_cm */
-    RELAY_TUNE_ERR_OUT_LIMITS,     /* out_min >= out_max or not finite (cm^3/s) */
-    RELAY_TUNE_ERR_BIAS,           /* bias not strictly inside (out_min, out_max): no room for a relay */
-    RELAY_TUNE_ERR_LEVELS,         /* y0 not strictly inside (level_min_cm, level_max_cm), or not finite */
-    RELAY_TUNE_ERR_AMPLITUDE_MAX,  /* amplitude_max_cm not finite or <= 0 */
-    RELAY_TUNE_ERR_CYCLES,         /* cycles not in 2 .. RELAY_TUNE_MAX_CYCLES */
-    RELAY_TUNE_ERR_TOLERANCE,      /* tolerance not in (0, 0.5] */
-    RELAY_TUNE_ERR_TIMEOUT_CONFIG, /* timeout_s not finite or <= 0 */
-    RELAY_TUNE_ERR_GAIN,           /* gain_from_bias false and process_gain not finite or <= 0 */
-    RELAY_TUNE_ERR_TAU_C,          /* simc_tau_c_factor not finite or <= 0 */
-    RELAY_TUNE_ERR_INPUT,          /* relay_tune_update: y not finite (output held, test goes on) */
-    RELAY_TUNE_ERR_TIMEOUT,        /* the test ended: no `cycles` agreeing cycles within timeout_s */
-    RELAY_TUNE_ERR_LEVEL_LIMIT,    /* the test ended: the level left [level_min_cm, level_max_cm] */
-    RELAY_TUNE_ERR_STOPPED,        /* the test ended: relay_tune_stop before a result */
-    RELAY_TUNE_ERR_RULE,           /* relay_tune_gains: not a relay_tune_rule_t, or SIMC without FOPDT */
-    RELAY_TUNE_ERR_NO_RESULT,      /* relay_tune_gains: the test has no result (not done) */
+    RELAY_TUNE_ERR_NULL,            /* a NULL pointer was passed */
+    RELAY_TUNE_ERR_DT,              /* dt_s not in (0, 10] s */
+    RELAY_TUNE_ERR_AMPLITUDE,       /* d_cm3s not finite or <= 0 */
+    RELAY_TUNE_ERR_HYSTERESIS,      /* hysteresis_cm not finite, < 0 or >= amplitude_max_cm */
+    RELAY_TUNE_ERR_OUT_LIMITS,      /* out_min >= out_max or not finite (cm^3/s) */
+    RELAY_TUNE_ERR_BIAS,            /* bias not strictly inside (out_min, out_max): no room for a relay */
+    RELAY_TUNE_ERR_LEVELS,          /* y0 not strictly inside (level_min_cm, level_max_cm), or not finite */
+    RELAY_TUNE_ERR_AMPLITUDE_MAX,   /* amplitude_max_cm not finite or <= 0 */
+    RELAY_TUNE_ERR_CYCLES,          /* cycles not in 2 .. RELAY_TUNE_MAX_CYCLES */
+    RELAY_TUNE_ERR_TOLERANCE,       /* tolerance not in (0, 0.5] */
+    RELAY_TUNE_ERR_TIMEOUT_CONFIG,  /* timeout_s not finite or <= 0 */
+    RELAY_TUNE_ERR_GAIN,            /* gain_from_bias false and process_gain not finite or <= 0 */
+    RELAY_TUNE_ERR_TAU_C,           /* simc_tau_c_factor not finite or <= 0 */
+    RELAY_TUNE_ERR_INPUT,           /* relay_tune_update: y not finite (output held, test goes on) */
+    RELAY_TUNE_ERR_TIMEOUT,         /* the test ended: no `cycles` agreeing cycles within timeout_s */
+    RELAY_TUNE_ERR_LEVEL_LIMIT,     /* the test ended: the level left [level_min_cm, level_max_cm] */
+    RELAY_TUNE_ERR_STOPPED,         /* the test ended: relay_tune_stop before a result */
+    RELAY_TUNE_ERR_RULE,            /* relay_tune_gains: not a relay_tune_rule_t, or SIMC without FOPDT */
+    RELAY_TUNE_ERR_NO_RESULT,       /* relay_tune_gains: the test has no result (not done) */
 } relay_tune_status_t;
 
 typedef enum {
@@ -102,22 +102,22 @@ typedef enum {
 } relay_tune_rule_t;
 
 typedef struct {
-    double dt_s;              /* sample period, (0, 10] s */
-    double y0_cm;             /* relay centre (operating point), inside (level_min_cm, level_max_cm) */
-    double bias_cm3s;         /* initial bias: the flow believed to hold y0, inside (out_min, out_max) */
-    double d_cm3s;            /* requested relay amplitude, > 0 (limited by the pump range, see above) */
-    double hysteresis_cm;     /* eps, >= 0, below amplitude_max_cm */
-    double out_min_cm3s;      /* pump range */
-    double out_max_cm3s;      /* > out_min */
-    double level_min_cm;      /* the test ends when the level leaves [level_min, level_max] */
-    double level_max_cm;      /* > level_min */
-    double amplitude_max_cm;  /* largest peak excursion |y - y0| wanted, > 0 */
-    int cycles;               /* N consecutive agreeing cycles, 2 .. RELAY_TUNE_MAX_CYCLES */
-    double tolerance;         /* relative agreement of T and a, (0, 0.5] */
-    double timeout_s;         /* > 0 */
-    bool adapt_bias;          /* bias := mean flow of the last cycle */
-    bool gain_from_bias;      /* K = 2 y0 / b (square-root outflows); false: process_gain */
-    double process_gain;      /* cm per cm^3/s, > 0, when gain_from_bias is false */
+    double dt_s;             /* sample period, (0, 10] s */
+    double y0_cm;            /* relay centre (operating point), inside (level_min_cm, level_max_cm) */
+    double bias_cm3s;        /* initial bias: the flow believed to hold y0, inside (out_min, out_max) */
+    double d_cm3s;           /* requested relay amplitude, > 0 (limited by the pump range, see above) */
+    double hysteresis_cm;    /* eps, >= 0, below amplitude_max_cm */
+    double out_min_cm3s;     /* pump range */
+    double out_max_cm3s;     /* > out_min */
+    double level_min_cm;     /* the test ends when the level leaves [level_min, level_max] */
+    double level_max_cm;     /* > level_min */
+    double amplitude_max_cm; /* largest peak excursion |y - y0| wanted, > 0 */
+    int cycles;              /* N consecutive agreeing cycles, 2 .. RELAY_TUNE_MAX_CYCLES */
+    double tolerance;        /* relative agreement of T and a, (0, 0.5] */
+    double timeout_s;        /* > 0 */
+    bool adapt_bias;         /* bias := mean flow of the last cycle */
+    bool gain_from_bias;     /* K = 2 y0 / b (square-root outflows); false: process_gain */
+    double process_gain;     /* cm per cm^3/s, > 0, when gain_from_bias is false */
     double simc_tau_c_factor; /* SIMC tau_c = factor * theta, > 0 */
 } relay_tune_config_t;
 
@@ -141,14 +141,14 @@ typedef struct {
     double phi_rad;             /* asin(eps / a): the relay point's phase is -pi + phi */
     double bias_cm3s;           /* flow holding y0 (mean flow of the agreeing cycles) */
     double y0_cm;
-    int cycles_seen;   /* complete cycles measured */
-    double duration_s; /* test time until the end */
-    bool fopdt_valid;  /* K Ku > 1 */
-    double gain_k;     /* process gain K, cm per cm^3/s */
-    double tau_s;      /* FOPDT time constant */
-    double theta_s;    /* FOPDT dead time */
-    double ku_180;     /* ultimate gain of the FOPDT (phase -180 deg), cm^3/s per cm */
-    double tu_180_s;   /* its period */
+    int cycles_seen;            /* complete cycles measured */
+    double duration_s;          /* test time until the end */
+    bool fopdt_valid;           /* K Ku > 1 */
+    double gain_k;              /* process gain K, cm per cm^3/s */
+    double tau_s;               /* FOPDT time constant */
+    double theta_s;             /* FOPDT dead time */
+    double ku_180;              /* ultimate gain of the FOPDT (phase -180 deg), cm^3/s per cm */
+    double tu_180_s;            /* its period */
 } relay_tune_result_t;
 
 typedef struct {
@@ -160,21 +160,21 @@ typedef struct {
 typedef struct {
     relay_tune_config_t cfg; /* validated copy */
     relay_tune_phase_t phase;
-    double bias;              /* cm^3/s in use */
-    double d;                 /* cm^3/s in use (limited) */
-    double a_max;             /* cm, amplitude_max limited by the level limits */
-    int s;                    /* relay state, +1 / -1 */
-    double u;                 /* last output */
-    double t_s;               /* test time of the next sample, steps * dt */
+    double bias;      /* cm^3/s in use */
+    double d;         /* cm^3/s in use (limited) */
+    double a_max;     /* cm, amplitude_max limited by the level limits */
+    int s;            /* relay state, +1 / -1 */
+    double u;         /* last output */
+    double t_s;       /* test time of the next sample, steps * dt */
     unsigned long long steps; /* samples since the start */
-    bool in_cycle;            /* a switch to +1 has been seen: samples belong to a cycle */
-    double cycle_t0;          /* test time of the cycle's start */
+    bool in_cycle;    /* a switch to +1 has been seen: samples belong to a cycle */
+    double cycle_t0;  /* test time of the cycle's start */
     double y_max, y_min, exc_max, u_sum;
-    unsigned n_samples;                             /* samples of the cycle in the buffer */
-    unsigned stride;                                /* keep every stride-th sample */
-    unsigned n_steps;                               /* samples of the cycle (all, for the mean flow) */
-    double e_buf[RELAY_TUNE_MAX_SAMPLES];           /* e at kept samples, cm */
-    double t_buf[RELAY_TUNE_MAX_SAMPLES];           /* their time from the cycle start, s */
+    unsigned n_samples; /* samples of the cycle in the buffer */
+    unsigned stride;    /* keep every stride-th sample */
+    unsigned n_steps;   /* samples of the cycle (all, for the mean flow) */
+    double e_buf[RELAY_TUNE_MAX_SAMPLES]; /* e at kept samples, cm */
+    double t_buf[RELAY_TUNE_MAX_SAMPLES]; /* their time from the cycle start, s */
     relay_tune_cycle_t hist[RELAY_TUNE_MAX_CYCLES]; /* recent cycles with the current d, newest last */
     int n_hist;
     bool settling; /* d just changed: the next cycle is not measured */
@@ -204,15 +204,13 @@ relay_tune_status_t relay_tune_update(relay_tune_t *self, double y_cm, double *u
 relay_tune_status_t relay_tune_stop(relay_tune_t *self);
 
 /* Gains of a rule from the result (RELAY_TUNE_ERR_NO_RESULT unless done). */
-relay_tune_status_t relay_tune_gains(const relay_tune_t *self, relay_tune_rule_t rule,
-                                     relay_tune_gains_t *out);
+relay_tune_status_t relay_tune_gains(const relay_tune_t *self, relay_tune_rule_t rule, relay_tune_gains_t *out);
 
 /* The same rules from explicit numbers (ku cm^3/s per cm, tu_s s; k, tau_s, theta_s the FOPDT, used by
  * SIMC only, tau_c_s its tau_c). RELAY_TUNE_ERR_RULE for a bad rule or values that are not finite and > 0
  * (theta_s and tau_c_s may be >= 0 for SIMC as long as tau_c + theta > 0). */
-relay_tune_status_t relay_tune_rule_gains(relay_tune_rule_t rule, double ku, double tu_s, double k,
-                                          double tau_s, double theta_s, double tau_c_s,
-                                          relay_tune_gains_t *out);
+relay_tune_status_t relay_tune_rule_gains(relay_tune_rule_t rule, double ku, double tu_s, double k, double tau_s,
+                                          double theta_s, double tau_c_s, relay_tune_gains_t *out);
 
 /* Short rule name: "zn", "tl", "simc" ("?" otherwise). */
 const char *relay_tune_rule_name(relay_tune_rule_t rule);
