@@ -98,8 +98,8 @@ typedef struct {
     double e_scale;     /* Es in use, cm */
     double r_prev;      /* setpoint of the last update, cm (a change sets Es) */
     pid_gains_t base;   /* RELATIVE: gains the factors multiply */
-    double ce;          /* filtered CE, cm/s */
-    double y_f;         /* level after the first CE filter stage, cm */
+    double ce;  /* filtered CE, cm/s */
+    double y_f; /* level after the first CE filter stage, cm */
     bool have_y;
     fuzzy_pid_info_t last;
     fuzzy_pid_stats_t stats;
