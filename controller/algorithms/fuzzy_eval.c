@@ -9,19 +9,23 @@
 
 #include "fis.h"
 #include "fuzzy.h"
+#include "tank_fmt.h"
 
 static void usage(FILE *f, const char *prog)
 {
-    fprintf(f,
-            "usage: %s --fis FILE [--resolution N]\n"
-            "Evaluates a Mamdani .fis file on input vectors read from stdin.\n"
-            "  --fis FILE        MATLAB .fis file to load (required)\n"
-            "  --resolution N    defuzzification sample points, %d..%d (default %d, as MATLAB)\n"
-            "  --help            this text\n"
-            "Input: one vector per line, numbers separated by spaces or commas, in FIS input order.\n"
-            "Output: the crisp outputs, space-separated, in FIS output order, one line per vector.\n"
-            "Bad lines are reported on stderr with their number and skipped; exit status 1 if any.\n",
-            prog, FUZZY_MIN_RESOLUTION, FUZZY_MAX_RESOLUTION, FUZZY_DEFAULT_RESOLUTION);
+    fprintf(
+        f,
+        "usage: %s --fis FILE [--resolution N] [--exact]\n"
+        "Evaluates a Mamdani .fis file on input vectors read from stdin.\n"
+        "  --fis FILE        MATLAB .fis file to load (required)\n"
+        "  --resolution N    defuzzification sample points, %d..%d (default %d, as MATLAB)\n"
+        "  --exact           integrate the aggregated polygon exactly instead of sampling it (trimf/trapmf\n"
+        "                    outputs, max or sum aggregation, centroid or bisector; as DefuzzMode='exact')\n"
+        "  --help            this text\n"
+        "Input: one vector per line, numbers separated by spaces or commas, in FIS input order.\n"
+        "Output: the crisp outputs, space-separated, in FIS output order, one line per vector.\n"
+        "Bad lines are reported on stderr with their number and skipped; exit status 1 if any.\n",
+        prog, FUZZY_MIN_RESOLUTION, FUZZY_MAX_RESOLUTION, FUZZY_DEFAULT_RESOLUTION);
 }
 
 /* Outcome of parsing one input line. */
@@ -82,6 +86,8 @@ int fuzzy_eval_main(int argc, char **argv, FILE *in, FILE *out, FILE *err)
     const char *prog = argc > 0 && argv[0] != NULL ? argv[0] : "fuzzy-eval";
     const char *fis_path = NULL;
     size_t resolution = FUZZY_DEFAULT_RESOLUTION;
+    bool exact = false;
+    int digits = 9;
     for (int i = 1; i < argc; i++) {
         if (strcmp(argv[i], "--help") == 0 || strcmp(argv[i], "-h") == 0) {
             usage(out, prog);
@@ -89,6 +95,17 @@ int fuzzy_eval_main(int argc, char **argv, FILE *in, FILE *out, FILE *err)
         }
         if (strcmp(argv[i], "--fis") == 0 && i + 1 < argc) {
             fis_path = argv[++i];
+        } else if (strcmp(argv[i], "--exact") == 0) {
+            exact = true;
+        } else if (strcmp(argv[i], "--digits") == 0 && i + 1 < argc) {
+            char *end = NULL;
+            errno = 0;
+            const long d = strtol(argv[++i], &end, 10);
+            if (end == argv[i] || *end != '\0' || errno != 0 || d < 1 || d > 17) {
+                fprintf(err, "%s: --digits %s: expected an integer 1..17\n", prog, argv[i]);
+                return 2;
+            }
+            digits = (int)d;
         } else if (strcmp(argv[i], "--resolution") == 0 && i + 1 < argc) {
             char *end = NULL;
             errno = 0;
@@ -121,7 +138,10 @@ int fuzzy_eval_main(int argc, char **argv, FILE *in, FILE *out, FILE *err)
         return 2;
     }
     cfg.resolution = resolution;
-    fuzzy_t engine;
+    if (exact) {
+        cfg.defuzz_mode = FUZZY_DEFUZZ_MODE_EXACT;
+    }
+    fuzzy_t engine; /* about 125 kB with its tables: a command's stack has room */
     if (fuzzy_init(&engine, &cfg, &ferr) != FUZZY_OK) {
         fprintf(err, "%s: %s\n", fis_path, ferr.message);
         return 2;
@@ -177,7 +197,13 @@ int fuzzy_eval_main(int argc, char **argv, FILE *in, FILE *out, FILE *err)
                 fprintf(err, "line %ld: warning: no rule fired for output %zu (%s); output is mid-range %g\n",
                         lineno, o + 1, cfg.outputs[o].name, res.outputs[o]);
             }
-            fprintf(out, o == 0 ? "%.9g" : " %.9g", res.outputs[o]);
+            char num[TANK_FMT_G_MIN];
+            /* printf's %.*g, byte for byte, without its exact decimal conversion in the common case. */
+            const int num_len = tank_fmt_g(num, sizeof num, res.outputs[o], digits);
+            if (o > 0) {
+                fputc(' ', out);
+            }
+            fwrite(num, 1, (size_t)num_len, out);
         }
         fputc('\n', out);
     }

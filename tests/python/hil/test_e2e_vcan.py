@@ -152,7 +152,8 @@ def test_overflow_attempt_never_lets_a_level_over_the_rim(tmp_root: Path, build_
 
 
 def test_overflow_attempt_overflows_without_the_interlock(tmp_root: Path, build_dir: Path, tmp_path: Path) -> None:
-    # The same attempt with the high-high level moved to the rim: tank 1 spills, so the scenario is a real one.
+    # The same attempt with the high-high level moved to the rim and the independent switches failed (stuck
+    # healthy: they never trip): tank 1 spills, so the scenario is a real one.
     text = (REPO / "scenarios" / "overflow_attempt.toml").read_text()
     second = text.index("[[timeline]]", text.index("[[timeline]]") + 1)
     text = (
@@ -162,6 +163,9 @@ def test_overflow_attempt_overflows_without_the_interlock(tmp_root: Path, build_
         .replace(
             "[controller]",
             f'[controller]\nset = {{ "supervisor.high_high" = {RIM1_CM!r}, "supervisor.hh_hysteresis" = 0.5 }}',
+        )
+        .replace(
+            "[plant]\n", '[plant]\nset = { "switch.fault1" = "stuck_healthy", "switch.fault2" = "stuck_healthy" }\n', 1
         )
     )
     path = tmp_path / "overflow_no_interlock.toml"
