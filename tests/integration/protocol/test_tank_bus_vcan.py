@@ -124,7 +124,14 @@ def test_candump_log_of_live_traffic_decodes() -> None:
     log.wait(timeout=5)
     logs = sorted(BUILD.glob("candump-*.log"), key=lambda p: p.stat().st_mtime)
     assert logs, "candump -l wrote no log"
-    res = subprocess.run([str(TANK_BUS), "decode", "--log", str(logs[-1])], capture_output=True, text=True, check=True)
+    # Two cansend processes can be more than the stream's 3 cycle times (30 ms) apart on a loaded machine: that
+    # is a TIMEOUT by the E2E rules, not what this test is about.
+    res = subprocess.run(
+        [str(TANK_BUS), "decode", "--log", str(logs[-1]), "--timeout-ms", "5000"],
+        capture_output=True,
+        text=True,
+        check=True,
+    )
     logs[-1].unlink()
     lines = res.stdout.splitlines()
     assert [line.rsplit("E2E=", 1)[1] for line in lines] == ["INITIAL", "OK"]
