@@ -102,6 +102,8 @@ static level_monitor_config_t monitor_config(const controller_config_t *cfg)
         .disturbance2_cm3s = p->disturbance2_cm3s,
         .rate = p->rate,
         .rate_window_s = p->rate_window_s,
+        .rate_window2_s = p->rate_window2_s,
+        .rate_window3_s = p->rate_window3_s,
         .rate_noise_cm = p->rate_noise_cm,
         .frozen = p->frozen,
         .frozen_time_s = p->frozen_time_s,

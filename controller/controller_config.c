@@ -626,8 +626,27 @@ static const tank_config_key_t keys[] = {
      .max = 10,
      .unit = "s",
      .default_text = "0.1",
-     .help = "time over which the rate check compares readings (1 .. 128 periods)",
+     .help = "shortest time over which the rate check compares readings (1 .. 511 periods)",
      F(plausibility.rate_window_s)},
+    {.section = "plausibility",
+     .key = "rate_window2",
+     .type = TANK_CONFIG_DOUBLE,
+     .min = 0,
+     .max = 10,
+     .unit = "s",
+     .default_text = "1",
+     .help =
+         "second rate-check window (0 or 1 .. 511 periods; 0: unused): slower falls than rate_window sees",
+     F(plausibility.rate_window2_s)},
+    {.section = "plausibility",
+     .key = "rate_window3",
+     .type = TANK_CONFIG_DOUBLE,
+     .min = 0,
+     .max = 10,
+     .unit = "s",
+     .default_text = "3",
+     .help = "third rate-check window (0 or 1 .. 511 periods; 0: unused)",
+     F(plausibility.rate_window3_s)},
     {.section = "plausibility",
      .key = "rate_noise",
      .type = TANK_CONFIG_DOUBLE,
@@ -943,7 +962,7 @@ const char *controller_config_strerror(controller_config_status_t status)
     case CONTROLLER_CONFIG_ERR_HH_WINDOW:
         return "supervisor.hh_window is shorter than supervisor.hh_trip";
     case CONTROLLER_CONFIG_ERR_RATE_WINDOW:
-        return "plausibility.rate_window is not 1 .. 128 periods";
+        return "a plausibility.rate_window* is not 1 .. 511 periods (rate_window2/3: or 0)";
     }
     return "unknown controller_config status";
 }
@@ -1042,13 +1061,24 @@ controller_config_status_t controller_config_check(const controller_config_t *cf
             cfg->supervisor.hh_window_s, cfg->supervisor.hh_trip_s);
         return CONTROLLER_CONFIG_ERR_HH_WINDOW;
     }
-    if (cfg->plausibility.rate_window_s < period || cfg->plausibility.rate_window_s > 128.0 * period) {
-        tank_error_set(
-            err,
-            "plausibility.rate_window = %.4g s is not within 1 .. 128 periods of time.period = %.4g s; "
-            "allowed: %.4g .. %.4g s",
-            cfg->plausibility.rate_window_s, period, period, 128.0 * period);
-        return CONTROLLER_CONFIG_ERR_RATE_WINDOW;
+    const struct {
+        const char *key;
+        double s;
+        bool may_be_off;
+    } windows[] = {{"rate_window", cfg->plausibility.rate_window_s, false},
+                   {"rate_window2", cfg->plausibility.rate_window2_s, true},
+                   {"rate_window3", cfg->plausibility.rate_window3_s, true}};
+    for (size_t i = 0; i < sizeof windows / sizeof windows[0]; i++) {
+        const double w = windows[i].s;
+        const bool off = windows[i].may_be_off && !(w > 0.0);
+        if (!off && (w < period || w > 511.0 * period)) {
+            tank_error_set(err,
+                           "plausibility.%s = %.4g s is not within 1 .. 511 periods of time.period = %.4g s; "
+                           "allowed: %s%.4g .. %.4g s",
+                           windows[i].key, w, period, windows[i].may_be_off ? "0 or " : "", period,
+                           511.0 * period);
+            return CONTROLLER_CONFIG_ERR_RATE_WINDOW;
+        }
     }
     tank_error_t why;
     const controller_config_status_t st = controller_setpoint_check(cfg, cfg->setpoint.h2_cm, &why);

@@ -173,6 +173,8 @@ typedef struct {
     double disturbance2_cm3s;    /* same, tank 2 */
     bool rate;
     double rate_window_s;
+    double rate_window2_s; /* 0: unused */
+    double rate_window3_s; /* 0: unused */
     double rate_noise_cm;
     bool frozen;
     double frozen_time_s;
@@ -221,7 +223,7 @@ typedef enum {
     CONTROLLER_CONFIG_ERR_SETPOINT_FLOW, /* its steady pump flow is above pump.q_max */
     CONTROLLER_CONFIG_ERR_TT,            /* pid.tt is a number below time.period (not auto) */
     CONTROLLER_CONFIG_ERR_HH_WINDOW,     /* supervisor.hh_window below supervisor.hh_trip */
-    CONTROLLER_CONFIG_ERR_RATE_WINDOW,   /* plausibility.rate_window not 1 .. 128 periods */
+    CONTROLLER_CONFIG_ERR_RATE_WINDOW,   /* a plausibility.rate_window* not 1 .. 511 periods (2, 3: or 0) */
 } controller_config_status_t;
 
 /* Fixed text of a status. Never NULL. */

@@ -18,6 +18,15 @@ static bool finite_in(double x, double lo, double hi)
     return isfinite(x) && x >= lo && x <= hi;
 }
 
+/* A rate window: one period .. LEVEL_MONITOR_HISTORY - 1 periods (or 0 when it may be unused). */
+static bool window_ok(const level_monitor_config_t *cfg, double w_s, bool may_be_off)
+{
+    if (may_be_off && isfinite(w_s) && w_s >= 0.0 && w_s <= 0.0) {
+        return true;
+    }
+    return finite_in(w_s, cfg->period_s, cfg->period_s * (double)(LEVEL_MONITOR_HISTORY - 1u) + 1e-9);
+}
+
 level_monitor_status_t level_monitor_init(level_monitor_t *self, const level_monitor_config_t *cfg,
                                           tank_error_t *err)
 {
@@ -37,9 +46,9 @@ level_monitor_status_t level_monitor_init(level_monitor_t *self, const level_mon
         {"uncertainty", finite_in(cfg->uncertainty, 0.0, 0.9) && cfg->uncertainty < 0.9, "0 .. < 0.9"},
         {"disturbance1", finite_in(cfg->disturbance1_cm3s, 0.0, 1e9), ">= 0 cm^3/s"},
         {"disturbance2", finite_in(cfg->disturbance2_cm3s, 0.0, 1e9), ">= 0 cm^3/s"},
-        {"rate_window",
-         finite_in(cfg->rate_window_s, cfg->period_s, cfg->period_s * (double)LEVEL_MONITOR_HISTORY),
-         "one period .. 128 periods"},
+        {"rate_window", window_ok(cfg, cfg->rate_window_s, false), "one period .. 511 periods"},
+        {"rate_window2", window_ok(cfg, cfg->rate_window2_s, true), "0 or one period .. 511 periods"},
+        {"rate_window3", window_ok(cfg, cfg->rate_window3_s, true), "0 or one period .. 511 periods"},
         {"rate_noise", finite_in(cfg->rate_noise_cm, 0.0, 1e3), ">= 0 cm"},
         {"frozen_time", finite_in(cfg->frozen_time_s, 1e-6, 1e6), "> 0 s"},
         {"frozen_flow", finite_in(cfg->frozen_flow_cm3s, 1e-6, 1e9), "> 0 cm^3/s"},
@@ -57,10 +66,15 @@ level_monitor_status_t level_monitor_init(level_monitor_t *self, const level_mon
     }
     memset(self, 0, sizeof *self);
     self->cfg = *cfg;
-    const double n = round(cfg->rate_window_s / cfg->period_s);
-    self->rate_n = n < 1.0                                    ? 1u
-                   : n > (double)(LEVEL_MONITOR_HISTORY - 1u) ? LEVEL_MONITOR_HISTORY - 1u
-                                                              : (unsigned)n;
+    const double windows[LEVEL_MONITOR_RATE_WINDOWS] = {cfg->rate_window_s, cfg->rate_window2_s,
+                                                        cfg->rate_window3_s};
+    for (int w = 0; w < LEVEL_MONITOR_RATE_WINDOWS; w++) {
+        const double n = round(windows[w] / cfg->period_s);
+        self->rate_n[w] = windows[w] <= 0.0                          ? 0u
+                          : n < 1.0                                  ? 1u
+                          : n > (double)(LEVEL_MONITOR_HISTORY - 1u) ? LEVEL_MONITOR_HISTORY - 1u
+                                                                     : (unsigned)n;
+    }
     tank_error_clear(err);
     return LEVEL_MONITOR_OK;
 }
@@ -114,49 +128,66 @@ static void start(level_monitor_t *self, const level_monitor_input_t *in)
     self->coupling_max_cm3s = 0.0;
 }
 
-static void history_push(level_monitor_t *self, double h1, double h2)
+static void rate_bounds(const level_monitor_config_t *c, int i, double h1, double h2, double q_fb,
+                        double *rise_cm_s, double *fall_cm_s);
+
+static void history_push(level_monitor_t *self, double h1, double h2, double q_fb)
 {
-    self->hist_head = (self->hist_head + 1u) % LEVEL_MONITOR_HISTORY;
-    self->hist[0][self->hist_head] = h1;
-    self->hist[1][self->hist_head] = h2;
-    if (self->hist_len < self->rate_n + 1u) {
+    const unsigned k = (self->hist_head + 1u) % LEVEL_MONITOR_HISTORY;
+    self->hist_head = k;
+    self->hist[0][k] = h1;
+    self->hist[1][k] = h2;
+    for (int i = 0; i < 2; i++) {
+        rate_bounds(&self->cfg, i, h1, h2, q_fb, &self->rise[i][k], &self->fall[i][k]);
+    }
+    if (self->hist_len < LEVEL_MONITOR_HISTORY) {
         self->hist_len++;
     }
 }
 
-/* Rate check of tank i (0, 1): the reading rate_n periods ago against now, with the largest physical
- * rate over the window's range of readings. */
-static bool rate_implausible(const level_monitor_t *self, int i)
+/* The largest rise and fall rates (cm/s, fall >= 0) of tank i (0, 1) the tank equations allow at the
+ * readings h1, h2 and the pump feedback q_fb: a rise at most the largest inflow (tank 1: q_max) and the
+ * disturbance; a fall at most the outflows and the disturbance less what must still flow in (tank 1: the
+ * measured pump flow and any flow back from tank 2; tank 2: the flow from tank 1); outflows and rise inflows
+ * inflated, fall inflows shrunk, the area shrunk by the uncertainty. */
+static void rate_bounds(const level_monitor_config_t *c, int i, double h1, double h2, double q_fb,
+                        double *rise_cm_s, double *fall_cm_s)
+{
+    const double up = 1.0 + c->uncertainty;
+    const double down = 1.0 - c->uncertainty;
+    if (i == 0) {
+        *rise_cm_s = up * (c->q_max_cm3s + c->a3 * r(pos(h2 - h1))) + c->disturbance1_cm3s;
+        *fall_cm_s = pos(up * (c->a1 * r(pos(h1)) + c->a3 * r(pos(h1 - h2))) + c->disturbance1_cm3s -
+                         down * (pos(q_fb) + c->a3 * r(pos(h2 - h1))));
+    } else {
+        *rise_cm_s = up * c->a3 * r(pos(h1 - h2)) + c->disturbance2_cm3s;
+        *fall_cm_s = pos(up * (c->a2 * r(pos(h2)) + c->a3 * r(pos(h2 - h1))) + c->disturbance2_cm3s -
+                         down * c->a3 * r(pos(h1 - h2)));
+    }
+    const double area = down * (i == 0 ? c->area1_cm2 : c->area2_cm2);
+    *rise_cm_s /= area;
+    *fall_cm_s /= area;
+}
+
+/* Rate check of tank i (0, 1) over a window of n periods: the reading n periods ago against now, against
+ * the sum over the window's periods of the larger of the bounds at each period's two ends. */
+static bool rate_implausible(const level_monitor_t *self, int i, unsigned n)
 {
     const level_monitor_config_t *c = &self->cfg;
-    if (self->hist_len < self->rate_n + 1u) {
+    if (n == 0 || self->hist_len < n + 1u) {
         return false;
     }
-    double lo[2] = {INFINITY, INFINITY};
-    double hi[2] = {-INFINITY, -INFINITY};
-    for (unsigned k = 0; k <= self->rate_n; k++) {
-        const unsigned idx = (self->hist_head + LEVEL_MONITOR_HISTORY - k) % LEVEL_MONITOR_HISTORY;
-        for (int t = 0; t < 2; t++) {
-            lo[t] = fmin(lo[t], self->hist[t][idx]);
-            hi[t] = fmax(hi[t], self->hist[t][idx]);
-        }
-    }
-    const double up = 1.0 + c->uncertainty;
-    const double area = (1.0 - c->uncertainty) * (i == 0 ? c->area1_cm2 : c->area2_cm2);
     double rise = 0.0;
     double fall = 0.0;
-    if (i == 0) {
-        rise = up * (c->q_max_cm3s + c->a3 * r(pos(hi[1] - lo[0]))) + c->disturbance1_cm3s;
-        fall = up * (c->a1 * r(pos(hi[0])) + c->a3 * r(pos(hi[0] - lo[1]))) + c->disturbance1_cm3s;
-    } else {
-        rise = up * c->a3 * r(pos(hi[0] - lo[1])) + c->disturbance2_cm3s;
-        fall = up * (c->a2 * r(pos(hi[1])) + c->a3 * r(pos(hi[1] - lo[0]))) + c->disturbance2_cm3s;
+    for (unsigned k = 0; k < n; k++) {
+        const unsigned now = (self->hist_head + LEVEL_MONITOR_HISTORY - k) % LEVEL_MONITOR_HISTORY;
+        const unsigned before = (now + LEVEL_MONITOR_HISTORY - 1u) % LEVEL_MONITOR_HISTORY;
+        rise += fmax(self->rise[i][now], self->rise[i][before]);
+        fall += fmax(self->fall[i][now], self->fall[i][before]);
     }
-    const unsigned then = (self->hist_head + LEVEL_MONITOR_HISTORY - self->rate_n) % LEVEL_MONITOR_HISTORY;
+    const unsigned then = (self->hist_head + LEVEL_MONITOR_HISTORY - n) % LEVEL_MONITOR_HISTORY;
     const double change = self->hist[i][self->hist_head] - self->hist[i][then];
-    const double window = (double)self->rate_n * c->period_s;
-    return change > rise / area * window + c->rate_noise_cm ||
-           -change > fall / area * window + c->rate_noise_cm;
+    return change > rise * c->period_s + c->rate_noise_cm || -change > fall * c->period_s + c->rate_noise_cm;
 }
 
 /* Frozen check of tank i with the inflow q_in into it now. */
@@ -289,7 +320,7 @@ uint32_t level_monitor_step(level_monitor_t *self, const level_monitor_input_t *
     }
     self->periods++;
     uint32_t bits = 0;
-    history_push(self, h1, h2);
+    history_push(self, h1, h2, isfinite(in->q_fb_cm3s) ? in->q_fb_cm3s : 0.0);
     const double h[2] = {h1, h2};
     const double q_in[2] = {self->q_hat, c->a3 * r(h1 - h2)};
     const double up = 1.0 + c->uncertainty;
@@ -300,8 +331,11 @@ uint32_t level_monitor_step(level_monitor_t *self, const level_monitor_input_t *
         down * c->a3 * r(pos(h1 - h2)) - c->disturbance2_cm3s - up * c->a2 * r(pos(h2)),
     };
     for (int i = 0; i < 2; i++) {
-        if (c->rate && rate_implausible(self, i)) {
-            blame(self, i, LEVEL_MONITOR_CHECK_RATE, &bits);
+        for (int w = 0; w < LEVEL_MONITOR_RATE_WINDOWS && c->rate; w++) {
+            if (rate_implausible(self, i, self->rate_n[w])) {
+                blame(self, i, LEVEL_MONITOR_CHECK_RATE, &bits);
+                break;
+            }
         }
         if (c->frozen && frozen_implausible(self, i, h[i], q_in[i])) {
             blame(self, i, LEVEL_MONITOR_CHECK_FROZEN, &bits);

@@ -7,9 +7,16 @@
  * the pump flow feedback) and the pump command it sent in the previous period; returns CTRL_FAULT_* bits:
  *
  *   CTRL_FAULT_LEVEL1_IMPLAUSIBLE / CTRL_FAULT_LEVEL2_IMPLAUSIBLE, each from
- *     rate         the reading moved over rate_window by more than the tank can: |dH/dt| <= (inflow max +
- *                  disturbance + outflow max) / A, every flow term inflated by (1 + uncertainty), the area
- *                  shrunk by (1 - uncertainty), plus rate_noise (cm) for sensor noise;
+ *     rate         the reading moved over one of up to three windows (rate_window, rate_window2,
+ *                  rate_window3) by more than the tank can over it plus rate_noise (cm) for sensor noise:
+ *                  by more than the sum over the window's periods of the period times the larger of the
+ *                  rate bounds at its two ends. At each reading a rise is bounded by (inflow max +
+ *                  disturbance) / A (tank 1's inflow max: q_max); a fall by (outflows + disturbance - the
+ *                  inflow that must still come) / A (at least 0; tank 1: the pump feedback, tank 2: the
+ *                  flow from tank 1), outflows and rise inflows inflated, fall inflows shrunk, the area
+ *                  shrunk by the uncertainty. This model-based fall bound lets a long window see a slow
+ *                  fall: at rest tank 2 can fall only about (disturbance2 + 2 u a2 sqrt(H2)) / A2, not its
+ *                  whole outflow;
  *     frozen       the reading has not changed (by half a frame step, 0.0005 cm) while the flow into that
  *                  tank changed by frozen_flow and then frozen_time passed (no real sensor holds still
  *                  then: the level must move by about frozen_flow frozen_time / A);
@@ -55,8 +62,10 @@
 
 #include "tank_error.h"
 
-/* Readings kept for the rate check: rate_window / period must not exceed it. */
-#define LEVEL_MONITOR_HISTORY 128u
+/* Readings kept for the rate check: a rate window / period must be below it. */
+#define LEVEL_MONITOR_HISTORY 512u
+/* Rate windows: rate_window, rate_window2, rate_window3. */
+#define LEVEL_MONITOR_RATE_WINDOWS 3
 
 typedef struct {
     /* the rig and the controller, as the controller is configured */
@@ -71,16 +80,18 @@ typedef struct {
     double disturbance2_cm3s; /* >= 0: same for tank 2 */
     /* the checks; each off when its bool is false */
     bool rate;
-    double rate_window_s; /* >= period, <= LEVEL_MONITOR_HISTORY periods */
-    double rate_noise_cm; /* >= 0 */
+    double rate_window_s;  /* >= period, < LEVEL_MONITOR_HISTORY periods */
+    double rate_window2_s; /* 0 (unused) or as rate_window */
+    double rate_window3_s; /* 0 (unused) or as rate_window */
+    double rate_noise_cm;  /* >= 0 */
     bool frozen;
     double frozen_time_s;    /* > 0 */
     double frozen_flow_cm3s; /* > 0 */
     bool consistency;
     double consistency_time_s; /* > 0 */
     bool residual;
-    double residual_tau_s;  /* > 0 */
-    double residual_time_s; /* >= 0 */
+    double residual_tau_s;            /* > 0 */
+    double residual_time_s;           /* >= 0 */
     double coupling_disturbance_cm3s; /* >= 0: allowance of the coupling residual */
 } level_monitor_config_t;
 
@@ -117,10 +128,12 @@ typedef struct {
     level_monitor_config_t cfg;
     bool started;
     uint64_t periods;
-    unsigned rate_n;    /* readings in the rate window */
-    unsigned hist_len;  /* readings kept so far (<= rate_n + 1) */
-    unsigned hist_head; /* index of the newest */
-    double hist[2][LEVEL_MONITOR_HISTORY];
+    unsigned rate_n[LEVEL_MONITOR_RATE_WINDOWS]; /* periods of each rate window (0: unused) */
+    unsigned hist_len;                           /* readings kept so far (<= the longest window + 1) */
+    unsigned hist_head;                          /* index of the newest */
+    double hist[2][LEVEL_MONITOR_HISTORY];       /* H1, H2 readings (cm) */
+    double rise[2][LEVEL_MONITOR_HISTORY];       /* largest rise rate of tank 1, 2 at each reading, cm/s */
+    double fall[2][LEVEL_MONITOR_HISTORY];       /* largest fall rate (>= 0), cm/s */
     /* frozen */
     double frozen_ref_cm[2];
     double frozen_ref_q[2];

@@ -23,7 +23,8 @@
 
 #define PERIOD_S RIG_LOOP_PERIOD_S
 #define FAULT_T_S 20.0
-#define FAST_DETECT_S 2.0
+/* The issue's 2 s, with a margin (the first round took up to 1.96 s). */
+#define FAST_DETECT_S 1.5
 #define SLOW_OFFSET_CM 13.0
 #define MAX_LEVEL_CM 28.5
 
@@ -59,7 +60,71 @@ static double fail_low_sensor(void *user, int tank, double truth_cm, uint64_t t_
     return y;
 }
 
+/* "The reading leaves what the physics allows" (issue 11's 2 s target runs from there): the first instant t
+ * at which the faulty reading's fall over [t - PHYS_WINDOW_S, t] exceeds PHYS_WINDOW_S times the largest fall
+ * rate the tank equations allow over that window: the outflows at the tank's highest reading in the window,
+ * the inflows (tank 1: the lowest pump feedback; tank 2: from tank 1 at the lowest H1 reading) subtracted,
+ * every coefficient PHYS_UNCERTAINTY off in the worst direction, the area that much smaller, plus the
+ * disturbance allowance plausibility.disturbance1/2 as configured. No noise band: the readings of this test
+ * are exact. The rate check must then find it within FAST_DETECT_S with its own margins (uncertainty 0.25,
+ * the noise band). */
+#define PHYS_WINDOW_S 0.1
+#define PHYS_UNCERTAINTY 0.2
+#define PHYS_N 10
+
 typedef struct {
+    double h[2][PHYS_N + 1]; /* readings, newest at index k % (PHYS_N + 1) */
+    double q[PHYS_N + 1];    /* pump feedback */
+    int k;
+    double t_leave_s; /* NAN until it left */
+} physics_t;
+
+static double sq(double x)
+{
+    return x > 0.0 ? sqrt(x) : 0.0;
+}
+
+static void physics_step(physics_t *p, const rig_loop_t *l, int tank, double t_s)
+{
+    const int slot = p->k % (PHYS_N + 1);
+    p->h[0][slot] = l->reading_cm[0];
+    p->h[1][slot] = l->reading_cm[1];
+    p->q[slot] = isfinite(l->ctrl.sup.pump_fb_cm3s) ? l->ctrl.sup.pump_fb_cm3s : 0.0;
+    p->k++;
+    if (p->k <= PHYS_N || tank == 0 || !isnan(p->t_leave_s)) {
+        return;
+    }
+    double hi[2] = {-INFINITY, -INFINITY};
+    double lo[2] = {INFINITY, INFINITY};
+    double qlo = INFINITY;
+    for (int j = 0; j <= PHYS_N; j++) {
+        for (int i = 0; i < 2; i++) {
+            hi[i] = fmax(hi[i], p->h[i][j]);
+            lo[i] = fmin(lo[i], p->h[i][j]);
+        }
+        qlo = fmin(qlo, p->q[j]);
+    }
+    const controller_config_t *c = &l->cfg;
+    const double up = 1.0 + PHYS_UNCERTAINTY;
+    const double down = 1.0 - PHYS_UNCERTAINTY;
+    double fall = 0.0;
+    if (tank == 1) {
+        fall = up * (c->rig.a1 * sq(hi[0]) + c->rig.a3 * sq(hi[0] - lo[1])) +
+               c->plausibility.disturbance1_cm3s - down * (qlo + c->rig.a3 * sq(lo[1] - hi[0]));
+    } else {
+        fall = up * (c->rig.a2 * sq(hi[1]) + c->rig.a3 * sq(hi[1] - lo[0])) +
+               c->plausibility.disturbance2_cm3s - down * c->rig.a3 * sq(lo[0] - hi[1]);
+    }
+    const double area = down * (tank == 1 ? c->plausibility.area1_cm2 : c->plausibility.area2_cm2);
+    const int i = tank - 1;
+    const double change = p->h[i][slot] - p->h[i][(slot + 1) % (PHYS_N + 1)];
+    if (-change > fmax(fall, 0.0) / area * PHYS_WINDOW_S) {
+        p->t_leave_s = t_s;
+    }
+}
+
+typedef struct {
+    double t_leave_s; /* the reading left what the physics allows (NAN if never) */
     double t_safe_s;  /* first SAFE (NAN if never) */
     uint32_t cause;   /* safe_cause */
     double offset_cm; /* |reading - truth| of the faulty sensor when SAFE came */
@@ -75,11 +140,15 @@ static const rig_loop_config_t NOMINAL = {.kind = RIG_LOOP_NONLINEAR, .fis_path 
 static run_result_t run(rig_loop_t *l, double run_s, const fail_low_t *f)
 {
     run_result_t r = {.t_safe_s = NAN};
+    physics_t phys = {.t_leave_s = NAN};
     const int n = (int)lround(run_s / PERIOD_S);
     bool interlock = false;
     for (int i = 0; i < n; i++) {
         const tank_model_state_t st = rig_loop_period(l);
         const controller_telemetry_t *t = controller_telemetry(&l->ctrl);
+        if (isnan(r.t_safe_s)) {
+            physics_step(&phys, l, f != NULL ? f->tank : 0, (double)t->t_us * 1e-6);
+        }
         r.max_h1_cm = fmax(r.max_h1_cm, st.h1_cm);
         r.max_h2_cm = fmax(r.max_h2_cm, st.h2_cm);
         const bool hh = (t->fault_bits & CTRL_FAULT_HIGH_HIGH) != 0;
@@ -99,6 +168,7 @@ static run_result_t run(rig_loop_t *l, double run_s, const fail_low_t *f)
             r.offset_cm = f != NULL ? f->offset_cm : 0.0;
         }
     }
+    r.t_leave_s = phys.t_leave_s;
     return r;
 }
 
@@ -121,11 +191,13 @@ static run_result_t fault_run(fail_low_t *f, const char *algorithm)
     const double len = f->rate_cm_s > 0.0 ? fmax(180.0, (SLOW_OFFSET_CM + 2.0) / f->rate_cm_s) : 180.0;
     const run_result_t r = run(l, FAULT_T_S + len, f);
     rig_loop_free(l);
-    print_message("fail-low LEVEL%d %s rate %.3g cm/s%s: SAFE at %.2f s (%.2f s after the fault, offset "
-                  "%.2f cm, cause %s), RUN %.1f s, max H1 %.2f H2 %.2f cm, %d interlock engagements\n",
-                  f->tank, algorithm, f->rate_cm_s, f->under_range ? " +UnderRange" : "", r.t_safe_s,
-                  r.t_safe_s - f->t0_s, r.offset_cm, cause_name(r.cause), r.run_s, r.max_h1_cm, r.max_h2_cm,
-                  r.hh_engagements);
+    print_message(
+        "fail-low LEVEL%d %s rate %.3g cm/s%s: SAFE at %.2f s (%.2f s after the fault, %.2f s after "
+        "leaving the physics, offset %.2f cm, cause %s), RUN %.1f s, max H1 %.2f H2 %.2f cm, %d "
+        "interlock engagements\n",
+        f->tank, algorithm, f->rate_cm_s, f->under_range ? " +UnderRange" : "", r.t_safe_s,
+        r.t_safe_s - f->t0_s, r.t_safe_s - r.t_leave_s, r.offset_cm, cause_name(r.cause), r.run_s,
+        r.max_h1_cm, r.max_h2_cm, r.hh_engagements);
     return r;
 }
 
@@ -183,16 +255,36 @@ static void test_jumps_to_zero_trip_at_once(void **state)
     check_fault(1, 0.0, false, "fuzzy", at_once);
 }
 
-/* Drifts of 1 cm/s and faster: within FAST_DETECT_S of the fault from 3 cm/s on; 1 cm/s within 6 s. */
+/* Jumps and drifts of 1 cm/s and faster: SAFE within FAST_DETECT_S of the reading leaving the physics
+ * (physics_t). */
+static void check_fast(int tank, double rate_cm_s, const char *algorithm)
+{
+    fail_low_t f = {.tank = tank, .rate_cm_s = rate_cm_s, .t0_s = FAULT_T_S};
+    const run_result_t r = fault_run(&f, algorithm);
+    if (isnan(r.t_leave_s) || isnan(r.t_safe_s)) {
+        fail_msg("LEVEL%d failing low at %.3g cm/s: left the physics at %.2f s, SAFE at %.2f s", tank,
+                 rate_cm_s, r.t_leave_s, r.t_safe_s);
+    }
+    if (r.t_safe_s - r.t_leave_s > FAST_DETECT_S) {
+        fail_msg("LEVEL%d failing low at %.3g cm/s (%s): SAFE %.2f s after the reading left the physics (at "
+                 "%.2f s), allowed %.1f s",
+                 tank, rate_cm_s, algorithm, r.t_safe_s - r.t_leave_s, r.t_leave_s, FAST_DETECT_S);
+    }
+    if (r.max_h1_cm > MAX_LEVEL_CM || r.max_h2_cm > MAX_LEVEL_CM) {
+        fail_msg("LEVEL%d failing low at %.3g cm/s: H1 reached %.2f cm, H2 %.2f cm (allowed %.1f)", tank,
+                 rate_cm_s, r.max_h1_cm, r.max_h2_cm, MAX_LEVEL_CM);
+    }
+}
+
 static void test_fast_drifts_trip(void **state)
 {
     (void)state;
-    const double rates[] = {1.0, 3.0, 10.0};
+    const double rates[] = {1.0, 1.3, 1.6, 2.0, 2.5, 3.0, 5.0, 10.0};
     for (size_t i = 0; i < sizeof rates / sizeof rates[0]; i++) {
-        const limits_t lim = {rates[i] < 2.0 ? 6.0 : FAST_DETECT_S, ANY_OFFSET, MAX_LEVEL_CM};
-        check_fault(1, rates[i], false, "pid", lim);
-        check_fault(2, rates[i], false, "pid", lim);
-        check_fault(2, rates[i], false, "fuzzy", lim);
+        check_fast(1, rates[i], "pid");
+        check_fast(1, rates[i], "fuzzy");
+        check_fast(2, rates[i], "pid");
+        check_fast(2, rates[i], "fuzzy");
     }
 }
 
@@ -238,10 +330,37 @@ static double residual_ratio(const rig_loop_t *l)
     return fmax(worst, fmin(m->obs[0].d_cm3s, -m->obs[1].d_cm3s) / cb);
 }
 
+/* The plant's level sensor defaults (plant_emulator/plant_config.c): Gaussian noise of 0.02 cm, readings
+ * quantised to 0.01 cm; seeded, so every run is the same. */
+#define NOISE_STD_CM 0.02
+#define NOISE_QUANT_CM 0.01
+
+typedef struct {
+    uint64_t state;
+} noise_t;
+
+static double noise_uniform(noise_t *n)
+{
+    n->state ^= n->state << 13;
+    n->state ^= n->state >> 7;
+    n->state ^= n->state << 17;
+    return ((double)(n->state >> 11) + 0.5) / 9007199254740992.0;
+}
+
+static double noisy_sensor(void *user, int tank, double truth_cm, uint64_t t_us, uint8_t *flags)
+{
+    (void)tank;
+    (void)t_us;
+    (void)flags;
+    noise_t *n = user;
+    const double g = sqrt(-2.0 * log(noise_uniform(n))) * cos(6.283185307179586 * noise_uniform(n));
+    return NOISE_QUANT_CM * round((truth_cm + NOISE_STD_CM * g) / NOISE_QUANT_CM);
+}
+
 /* A scenario from rest at 9 cm: 10 s, the change, 120 s. Fails on any SAFE. Returns the worst residual
  * ratio. */
 static double no_trip_run(const rig_loop_config_t *rig, scenario_t sc, const char *algorithm,
-                          const char *what)
+                          const char *what, bool noisy)
 {
     char kv[64];
     (void)snprintf(kv, sizeof kv, "control.algorithm=%s", algorithm);
@@ -249,6 +368,11 @@ static double no_trip_run(const rig_loop_config_t *rig, scenario_t sc, const cha
      * exceeds its 10 cm^3/s on the fuzzy PID's fast moves, so it gets room here. */
     const char *const sets[] = {kv, rig->off.tc > 0.0 ? "pump.fb_tolerance=150" : NULL, NULL};
     rig_loop_t *l = rig_loop_new(rig, 9.0, sets);
+    noise_t noise = {.state = 0x9e3779b97f4a7c15u};
+    if (noisy) {
+        l->sensor = noisy_sensor;
+        l->sensor_user = &noise;
+    }
     rig_loop_start(l);
     double worst = 0.0;
     for (int i = 0; i < 13000; i++) {
@@ -279,16 +403,18 @@ static double no_trip_run(const rig_loop_config_t *rig, scenario_t sc, const cha
         }
     }
     rig_loop_free(l);
-    print_message("no trip: %s, %s, %s: worst residual %.2f of its bound\n", what, SCENARIO_NAMES[sc],
-                  algorithm, worst);
+    print_message("no trip: %s, %s, %s%s: worst residual %.2f of its bound\n", what, SCENARIO_NAMES[sc],
+                  algorithm, noisy ? ", sensor noise" : "", worst);
     return worst;
 }
 
 static void all_scenarios(const rig_loop_config_t *rig, const char *what)
 {
     for (int sc = SC_STEP; sc <= SC_BIG_STEP; sc++) {
-        (void)no_trip_run(rig, (scenario_t)sc, "pid", what);
-        (void)no_trip_run(rig, (scenario_t)sc, "fuzzy", what);
+        (void)no_trip_run(rig, (scenario_t)sc, "pid", what, false);
+        (void)no_trip_run(rig, (scenario_t)sc, "fuzzy", what, false);
+        (void)no_trip_run(rig, (scenario_t)sc, "pid", what, true);
+        (void)no_trip_run(rig, (scenario_t)sc, "fuzzy", what, true);
     }
 }
 
@@ -305,10 +431,10 @@ static void test_paper_linear_plant_does_not_trip(void **state)
     (void)state;
     const rig_loop_config_t rig = {
         .kind = RIG_LOOP_LINEAR, .lin_num_cm_s_cm3 = 0.045, .fis_path = TEST_FIS_PATH};
-    (void)no_trip_run(&rig, SC_STEP, "pid", "paper linear");
-    (void)no_trip_run(&rig, SC_STEP, "fuzzy", "paper linear");
-    (void)no_trip_run(&rig, SC_DISTURBANCE, "pid", "paper linear");
-    (void)no_trip_run(&rig, SC_DISTURBANCE, "fuzzy", "paper linear");
+    (void)no_trip_run(&rig, SC_STEP, "pid", "paper linear", false);
+    (void)no_trip_run(&rig, SC_STEP, "fuzzy", "paper linear", false);
+    (void)no_trip_run(&rig, SC_DISTURBANCE, "pid", "paper linear", false);
+    (void)no_trip_run(&rig, SC_DISTURBANCE, "fuzzy", "paper linear", false);
 }
 
 static void off_nominal(double factor)
