@@ -138,11 +138,12 @@ typedef struct {
 } controller_fuzzy_config_t;
 
 typedef struct {
-    double q_max_cm3s;        /* drive limit: controller output range is 0 .. q_max */
-    double lag_s;             /* pump actuator time constant Tc (paper eq. (25)) */
-    double fb_tolerance_cm3s; /* |feedback - lagged command| allowed */
-    double fb_time_s;         /* how long the disagreement may last before it is a fault */
-    double fb_timeout_s;      /* no valid PUMP_FB for this long: fault */
+    double q_max_cm3s;         /* drive limit: controller output range is 0 .. q_max */
+    double lag_s;              /* pump actuator time constant Tc (paper eq. (25)) */
+    double fb_tolerance_cm3s;  /* |feedback - lagged command| allowed */
+    double fb_lag_uncertainty; /* relative error of lag_s the feedback check allows */
+    double fb_time_s;          /* how long the disagreement may last before it is a fault */
+    double fb_timeout_s;       /* no valid PUMP_FB for this long: fault */
 } controller_pump_config_t;
 
 typedef struct {
@@ -161,6 +162,7 @@ typedef struct {
     double hh_hysteresis_cm;    /* the interlock releases below high_high - hysteresis */
     double hh_trip_s;           /* interlock active this long within hh_window: SAFE */
     double hh_window_s;         /* sliding window of hh_trip (>= hh_trip) */
+    bool hh_predict;            /* interlock also on H1 + the rise the lagged pump flow can still cause */
     double low_low1_cm;         /* tank-1 low level warning */
     bool reset;                 /* run-time trigger: leave SAFE (events file) */
 } controller_supervisor_config_t;

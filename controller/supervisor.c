@@ -65,7 +65,11 @@ supervisor_status_t supervisor_init(supervisor_t *self, const supervisor_config_
         cfg->hh_hysteresis_cm < 0.0 || cfg->hh_hysteresis_cm >= cfg->high_high_cm ||
         !isfinite(cfg->low_low1_cm) || cfg->low_low1_cm < 0.0 || !positive(cfg->fb_tolerance_cm3s) ||
         !isfinite(cfg->pump_lag_s) || cfg->pump_lag_s < 0.0 || !positive(cfg->period_s) ||
-        cfg->hh_window_us == 0 || cfg->hh_window_us < cfg->hh_trip_us) {
+        cfg->hh_window_us == 0 || cfg->hh_window_us < cfg->hh_trip_us || !isfinite(cfg->fb_lag_uncertainty) ||
+        cfg->fb_lag_uncertainty < 0.0 || cfg->fb_lag_uncertainty >= 0.9 ||
+        (cfg->hh_predict && (!positive(cfg->area1_cm2) || !isfinite(cfg->a1) || cfg->a1 < 0.0 ||
+                             !isfinite(cfg->a3) || cfg->a3 < 0.0 || !isfinite(cfg->hh_uncertainty) ||
+                             cfg->hh_uncertainty < 0.0 || cfg->hh_uncertainty >= 0.9))) {
         return SUPERVISOR_ERR_CONFIG;
     }
     memset(self, 0, sizeof *self);
@@ -159,9 +163,13 @@ bool supervisor_on_pump_fb(supervisor_t *self, double flow_cm3s, uint8_t state, 
     if (!self->have_lagged) {
         /* The drive may already deliver flow when supervision starts: follow it from there. */
         self->q_lagged_cm3s = flow_cm3s;
+        self->q_fast_cm3s = flow_cm3s;
+        self->q_slow_cm3s = flow_cm3s;
         self->have_lagged = true;
     }
-    if (fabs(flow_cm3s - self->q_lagged_cm3s) > self->cfg.fb_tolerance_cm3s) {
+    const double lo = fmin(self->q_fast_cm3s, self->q_slow_cm3s) - self->cfg.fb_tolerance_cm3s;
+    const double hi = fmax(self->q_fast_cm3s, self->q_slow_cm3s) + self->cfg.fb_tolerance_cm3s;
+    if (flow_cm3s < lo || flow_cm3s > hi) {
         if (!self->mismatch) {
             self->mismatch = true;
             self->mismatch_since_us = now_us;
@@ -179,7 +187,11 @@ void supervisor_commanded(supervisor_t *self, double q_cmd_cm3s)
     }
     /* Backward Euler of Tc dq/dt = q_cmd - q (the pump model, eq. (25)): stable for every period. */
     const double h = self->cfg.period_s;
-    self->q_lagged_cm3s += h / (self->cfg.pump_lag_s + h) * (q_cmd_cm3s - self->q_lagged_cm3s);
+    const double tc = self->cfg.pump_lag_s;
+    const double du = self->cfg.fb_lag_uncertainty;
+    self->q_lagged_cm3s += h / (tc + h) * (q_cmd_cm3s - self->q_lagged_cm3s);
+    self->q_fast_cm3s += h / (tc * (1.0 - du) + h) * (q_cmd_cm3s - self->q_fast_cm3s);
+    self->q_slow_cm3s += h / (tc * (1.0 + du) + h) * (q_cmd_cm3s - self->q_slow_cm3s);
 }
 
 void supervisor_trip(supervisor_t *self, uint32_t fault_bit)
@@ -307,17 +319,48 @@ static bool level_high(const supervisor_t *self, int i, double limit_cm)
            (self->level_flags[i] & SUPERVISOR_LEVEL_OVER_RANGE) != 0;
 }
 
+static double sqrt_pos(double x)
+{
+    return x > 0.0 ? sqrt(x) : 0.0;
+}
+
+/* How far H1 can still rise on the flow in the pump lag once the command is cut (cm, >= 0; 0 without a
+ * prediction or a tank-1 reading). */
+double supervisor_hh_rise_cm(const supervisor_t *self)
+{
+    const supervisor_config_t *c = &self->cfg;
+    const double h1 = self->level_cm[0];
+    if (!c->hh_predict || !isfinite(h1) || !self->have_lagged) {
+        return 0.0;
+    }
+    const double q =
+        isfinite(self->pump_fb_cm3s) ? fmax(self->q_lagged_cm3s, self->pump_fb_cm3s) : self->q_lagged_cm3s;
+    const double h2 = isfinite(self->level_cm[1]) ? self->level_cm[1] : 0.0;
+    const double u = c->hh_uncertainty;
+    const double q0 = (1.0 + u) * q;
+    const double out = (1.0 - u) * (c->a1 * sqrt_pos(h1) + c->a3 * sqrt_pos(h1 - h2));
+    if (!(q0 > out)) {
+        return 0.0;
+    }
+    /* With the command cut at q0 the flow decays as q0 exp(-t / Tc) and fills until it meets the outflow
+     * (held at its present value: it only grows as the level rises) after Tc ln(q0 / out): the volume
+     * Tc (q0 - out - out ln(q0 / out)). */
+    const double volume = (1.0 + u) * c->pump_lag_s * (q0 - out - (out > 0.0 ? out * log(q0 / out) : 0.0));
+    return volume / ((1.0 - u) * c->area1_cm2);
+}
+
 static void update_interlock(supervisor_t *self, uint64_t now_us)
 {
     const double hh = self->cfg.high_high_cm;
     const double release = hh - self->cfg.hh_hysteresis_cm;
+    const double rise = supervisor_hh_rise_cm(self);
     /* The period that just ended counts with the interlock state it had. */
     hh_account(self, now_us);
     if (!self->interlock) {
-        if (level_high(self, 0, hh) || level_high(self, 1, hh)) {
+        if (level_high(self, 0, hh - rise) || level_high(self, 1, hh)) {
             self->interlock = true;
         }
-    } else if (!level_high(self, 0, release) && !level_high(self, 1, release)) {
+    } else if (!level_high(self, 0, release - rise) && !level_high(self, 1, release)) {
         self->interlock = false;
     }
 }

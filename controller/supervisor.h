@@ -162,11 +162,23 @@ typedef struct {
     /* sliding window of the high-high trip, >= hh_trip_us, > 0: the interlock's active time is summed over
      * it, so an interlock that releases and re-engages (a pump cycling against it) still trips */
     uint64_t hh_window_us;
+    /* Predictive high-high (hh_predict): the interlock also engages when H1 plus the rise the pump flow
+     * still in the lag can cause, pos((1 + u) q - (1 - u) (a1 sqrt(H1) + a3 sqrt(H1 - H2))) (1 + u) Tc /
+     * ((1 - u) A1), reaches high_high (q the larger of the lagged command and the feedback, u =
+     * hh_uncertainty): with the command cut, the lagged flow fills for about Tc more and would carry the
+     * level past high_high. Tank 2 needs no prediction: it fills only from tank 1 and stays below it. */
+    bool hh_predict;
+    double hh_uncertainty;    /* [0, 0.9) */
+    double area1_cm2;         /* > 0 (used when hh_predict) */
+    double a1, a3;            /* >= 0, cm^(5/2)/s */
     double low_low1_cm;       /* >= 0 */
     double fb_tolerance_cm3s; /* > 0 */
     uint64_t fb_time_us;      /* disagreement duration that trips */
     double pump_lag_s;        /* >= 0; 0 = compare with the command itself */
-    double period_s;          /* > 0, step period for the lag filter */
+    /* [0, 0.9): the feedback is compared with the envelope of the command through the lags pump_lag_s
+     * (1 -+ fb_lag_uncertainty): a drive whose lag is off by that much is not a PUMP_FEEDBACK fault */
+    double fb_lag_uncertainty;
+    double period_s; /* > 0, step period for the lag filter */
 } supervisor_config_t;
 
 typedef enum {
@@ -234,6 +246,8 @@ typedef struct {
     uint8_t pump_state;
     uint8_t pump_faults;
     double q_lagged_cm3s; /* command through the pump lag */
+    double q_fast_cm3s;   /* command through the lag pump_lag_s (1 - fb_lag_uncertainty) */
+    double q_slow_cm3s;   /* command through the lag pump_lag_s (1 + fb_lag_uncertainty) */
     bool have_lagged;
     bool mismatch;
     uint64_t mismatch_since_us;
@@ -313,5 +327,9 @@ static inline supervisor_state_t supervisor_state(const supervisor_t *self)
 
 /* Last valid level of tank 1 or 2 in cm (NaN before the first). */
 double supervisor_level_cm(const supervisor_t *self, int tank);
+
+/* The rise of H1 the predictive high-high allows for (cm, >= 0; 0 when hh_predict is off or H1 unknown):
+ * the interlock engages at H1 >= high_high - this. */
+double supervisor_hh_rise_cm(const supervisor_t *self);
 
 #endif
