@@ -241,7 +241,7 @@ static void check_fault(int tank, double rate_cm_s, bool under_range, const char
 static void test_level2_slow_drift_to_zero_trips(void **state)
 {
     (void)state;
-    check_fault(2, 0.1, false, "pid", (limits_t){ANY_TIME, 13.0, 29.2});
+    check_fault(2, 0.1, false, "pid", (limits_t){ANY_TIME, 13.0, MAX_LEVEL_CM});
 }
 
 /* Jumps: the rate check, at the first faulty sample. */
@@ -296,7 +296,8 @@ static void test_slow_drifts_trip(void **state)
     const double rates[] = {0.01, 0.03, 0.1, 0.3};
     for (size_t i = 0; i < sizeof rates / sizeof rates[0]; i++) {
         check_fault(1, rates[i], false, "pid", (limits_t){ANY_TIME, 4.5, MAX_LEVEL_CM});
-        check_fault(2, rates[i], false, "pid", (limits_t){ANY_TIME, 13.0, 29.2});
+        check_fault(2, rates[i], false, "pid", (limits_t){ANY_TIME, 13.0, MAX_LEVEL_CM});
+        check_fault(2, rates[i], false, "fuzzy", (limits_t){ANY_TIME, 13.0, MAX_LEVEL_CM});
     }
 }
 
@@ -364,9 +365,9 @@ static double no_trip_run(const rig_loop_config_t *rig, scenario_t sc, const cha
 {
     char kv[64];
     (void)snprintf(kv, sizeof kv, "control.algorithm=%s", algorithm);
-    /* PUMP_FEEDBACK (not a plausibility check) compares the feedback with the nominal lag: a 20 % lag error
-     * exceeds its 10 cm^3/s on the fuzzy PID's fast moves, so it gets room here. */
-    const char *const sets[] = {kv, rig->off.tc > 0.0 ? "pump.fb_tolerance=150" : NULL, NULL};
+    /* The paper's linear plant runs with the paper's interlock, as its golden scenarios do. */
+    const char *const sets[] = {kv, rig->kind == RIG_LOOP_LINEAR ? "supervisor.hh_predict=false" : NULL,
+                                NULL};
     rig_loop_t *l = rig_loop_new(rig, 9.0, sets);
     noise_t noise = {.state = 0x9e3779b97f4a7c15u};
     if (noisy) {
@@ -431,6 +432,7 @@ static void test_paper_linear_plant_does_not_trip(void **state)
     (void)state;
     const rig_loop_config_t rig = {
         .kind = RIG_LOOP_LINEAR, .lin_num_cm_s_cm3 = 0.045, .fis_path = TEST_FIS_PATH};
+    /* as scenarios/paper_disturbance_linear.toml: the paper's interlock (no prediction) */
     (void)no_trip_run(&rig, SC_STEP, "pid", "paper linear", false);
     (void)no_trip_run(&rig, SC_STEP, "fuzzy", "paper linear", false);
     (void)no_trip_run(&rig, SC_DISTURBANCE, "pid", "paper linear", false);

@@ -480,10 +480,124 @@ static void test_names(void **state)
     assert_string_equal(supervisor_state_name((supervisor_state_t)9), "INVALID");
 }
 
+/* A drive whose lag is 20 % longer than pump.lag, under fast command changes (the fuzzy PID's): no
+ * PUMP_FEEDBACK with the lag envelope (fb_lag_uncertainty 0.25); compared with the nominal lag alone it
+ * trips (the first round's finding: the test of a 20 % lag error needed fb_tolerance = 150). */
+static bool slow_pump_trips(double fb_lag_uncertainty)
+{
+    rig_t r;
+    memset(&r, 0, sizeof r);
+    supervisor_config_t c = config();
+    c.fb_lag_uncertainty = fb_lag_uncertainty;
+    assert_int_equal(supervisor_init(&r.sup, &c), SUPERVISOR_OK);
+    r.h1_cm = 13.6;
+    r.h2_cm = 9.0;
+    r.send_level1 = r.send_level2 = r.send_pump_fb = true;
+    for (int i = 0; i < SUPERVISOR_NODE_COUNT; i++) {
+        r.send_hb[i] = true;
+        r.nmt[i] = SUPERVISOR_NMT_OPERATIONAL;
+    }
+    to_run(&r);
+    double q = 0.0;
+    for (int k = 0; k < 2000; k++) {
+        const double u = (k / 300) % 2 == 0 ? 250.0 : 0.0;
+        r.pump_flow_cm3s = q;
+        period(&r, u);
+        q += 0.01 / (1.2 + 0.01) * (u - q);
+        if (r.out.state != SUPERVISOR_RUN) {
+            assert_int_equal(r.out.safe_cause, CTRL_FAULT_PUMP_FEEDBACK);
+            return true;
+        }
+    }
+    return false;
+}
+
+static void test_pump_lag_within_its_uncertainty_is_no_fault(void **state)
+{
+    (void)state;
+    assert_true(slow_pump_trips(0.0));
+    assert_false(slow_pump_trips(0.25));
+}
+
+/* The envelope keeps the pump faults the check is for: a dead drive and one stuck at its flow. */
+static void test_dead_and_stuck_pump_trip_with_the_lag_envelope(void **state)
+{
+    rig_t *r = *state;
+    r->sup.cfg.fb_lag_uncertainty = 0.25;
+    to_run(r);
+    r->pump_flow_cm3s = 0.0; /* dead */
+    int n = 0;
+    while (r->out.state == SUPERVISOR_RUN && n < 1000) {
+        period(r, 100.0);
+        n++;
+    }
+    assert_int_equal(r->out.safe_cause, CTRL_FAULT_PUMP_FEEDBACK);
+    assert_true(n <= 120);
+
+    rig_t s;
+    memset(&s, 0, sizeof s);
+    s = *r;
+    supervisor_config_t c = config();
+    c.fb_lag_uncertainty = 0.25;
+    assert_int_equal(supervisor_init(&s.sup, &c), SUPERVISOR_OK);
+    s.now_us = 0;
+    s.pump_flow_cm3s = 95.64; /* stuck at the steady flow while the command goes to 200 */
+    period(&s, 95.64);
+    period(&s, 95.64);
+    assert_int_equal(s.out.state, SUPERVISOR_RUN);
+    n = 0;
+    while (s.out.state == SUPERVISOR_RUN && n < 1000) {
+        period(&s, 200.0);
+        n++;
+    }
+    assert_int_equal(s.out.safe_cause, CTRL_FAULT_PUMP_FEEDBACK);
+    assert_true(n <= 120);
+}
+
+/* Predictive high-high: H1 = 26.5 cm, below the 28 cm level, but 280 cm^3/s in the pump lag would carry it
+ * past: the interlock engages now. The same level with the flow that holds it (q = outflow) does not, nor
+ * with the prediction off (before: the interlock waited for 28 cm and H1 overshot by up to 1.1 cm). */
+static bool interlock_at(bool predict, double h1_cm, double q_cm3s)
+{
+    rig_t r;
+    memset(&r, 0, sizeof r);
+    supervisor_config_t c = config();
+    c.hh_predict = predict;
+    c.hh_uncertainty = 0.25;
+    c.area1_cm2 = 32.0;
+    c.a1 = 14.3;
+    c.a3 = 20.0;
+    assert_int_equal(supervisor_init(&r.sup, &c), SUPERVISOR_OK);
+    r.h1_cm = h1_cm;
+    r.h2_cm = 9.0;
+    r.pump_flow_cm3s = q_cm3s;
+    r.send_level1 = r.send_level2 = r.send_pump_fb = true;
+    for (int i = 0; i < SUPERVISOR_NODE_COUNT; i++) {
+        r.send_hb[i] = true;
+        r.nmt[i] = SUPERVISOR_NMT_OPERATIONAL;
+    }
+    periods(&r, 3, q_cm3s);
+    return r.out.interlock;
+}
+
+static void test_predictive_high_high(void **state)
+{
+    (void)state;
+    assert_true(interlock_at(true, 26.5, 280.0));
+    assert_false(interlock_at(false, 26.5, 280.0));
+    /* a1 sqrt(26.5) + a3 sqrt(17.5) = 157.3 cm^3/s holds H1: nothing left to fill with */
+    assert_false(interlock_at(true, 26.5, 100.0));
+    assert_false(interlock_at(true, 20.0, 280.0));
+    assert_true(interlock_at(true, 28.0, 0.0));
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
         cmocka_unit_test(test_init_rejects_bad_config),
+        cmocka_unit_test(test_pump_lag_within_its_uncertainty_is_no_fault),
+        cmocka_unit_test_setup(test_dead_and_stuck_pump_trip_with_the_lag_envelope, setup),
+        cmocka_unit_test(test_predictive_high_high),
         cmocka_unit_test_setup(test_stays_waiting_without_nodes, setup),
         cmocka_unit_test_setup(test_wait_needs_every_node_and_stream, setup),
         cmocka_unit_test_setup(test_not_ready_sensor_blocks_run, setup),
