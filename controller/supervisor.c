@@ -337,8 +337,10 @@ double supervisor_hh_rise_cm(const supervisor_t *self)
         isfinite(self->pump_fb_cm3s) ? fmax(self->q_lagged_cm3s, self->pump_fb_cm3s) : self->q_lagged_cm3s;
     const double h2 = isfinite(self->level_cm[1]) ? self->level_cm[1] : 0.0;
     const double u = c->hh_uncertainty;
-    const double q0 = (1.0 + u) * q;
-    const double out = (1.0 - u) * (c->a1 * sqrt_pos(h1) + c->a3 * sqrt_pos(h1 - h2));
+    /* Flow and outflow nominal: at rest (q = outflow) the prediction is 0 and the interlock level is
+     * high_high as before; the margin is on the time the lagged flow lasts and the area it fills. */
+    const double q0 = q;
+    const double out = c->a1 * sqrt_pos(h1) + c->a3 * sqrt_pos(h1 - h2);
     if (!(q0 > out)) {
         return 0.0;
     }

@@ -163,10 +163,11 @@ typedef struct {
      * it, so an interlock that releases and re-engages (a pump cycling against it) still trips */
     uint64_t hh_window_us;
     /* Predictive high-high (hh_predict): the interlock also engages when H1 plus the rise the pump flow
-     * still in the lag can cause, pos((1 + u) q - (1 - u) (a1 sqrt(H1) + a3 sqrt(H1 - H2))) (1 + u) Tc /
-     * ((1 - u) A1), reaches high_high (q the larger of the lagged command and the feedback, u =
-     * hh_uncertainty): with the command cut, the lagged flow fills for about Tc more and would carry the
-     * level past high_high. Tank 2 needs no prediction: it fills only from tank 1 and stays below it. */
+     * still in the lag can cause reaches high_high: with the command cut the flow q decays as
+     * q exp(-t / Tc) and fills until it meets the outflow o = a1 sqrt(H1) + a3 sqrt(H1 - H2), a rise of
+     * (1 + u) Tc (q - o - o ln(q / o)) / ((1 - u) A1) when q > o, else 0 (q the larger of the lagged
+     * command and the feedback, u = hh_uncertainty on the lag and the area). At rest (q = o) it is 0.
+     * Tank 2 needs no prediction: it fills only from tank 1 and stays below it. */
     bool hh_predict;
     double hh_uncertainty;    /* [0, 0.9) */
     double area1_cm2;         /* > 0 (used when hh_predict) */

@@ -36,6 +36,7 @@ typedef struct {
     double start_cm;  /* reading at t0 (taken from the truth at the first faulty sample) */
     bool started;
     double offset_cm; /* largest |reading - truth| so far */
+    double t_1cm_s;   /* the reading first 1 cm off the truth (0: not yet) */
 } fail_low_t;
 
 static double fail_low_sensor(void *user, int tank, double truth_cm, uint64_t t_us, uint8_t *flags)
@@ -57,6 +58,9 @@ static double fail_low_sensor(void *user, int tank, double truth_cm, uint64_t t_
         }
     }
     f->offset_cm = fmax(f->offset_cm, fabs(truth_cm - y));
+    if (f->offset_cm >= 1.0 && !(f->t_1cm_s > 0.0)) {
+        f->t_1cm_s = t;
+    }
     return y;
 }
 
@@ -193,11 +197,12 @@ static run_result_t fault_run(fail_low_t *f, const char *algorithm)
     rig_loop_free(l);
     print_message(
         "fail-low LEVEL%d %s rate %.3g cm/s%s: SAFE at %.2f s (%.2f s after the fault, %.2f s after "
-        "leaving the physics, offset %.2f cm, cause %s), RUN %.1f s, max H1 %.2f H2 %.2f cm, %d "
+        "leaving the physics, %.2f s after 1 cm off, offset %.2f cm, cause %s), RUN %.1f s, max H1 %.2f H2 "
+        "%.2f cm, %d "
         "interlock engagements\n",
         f->tank, algorithm, f->rate_cm_s, f->under_range ? " +UnderRange" : "", r.t_safe_s,
-        r.t_safe_s - f->t0_s, r.t_safe_s - r.t_leave_s, r.offset_cm, cause_name(r.cause), r.run_s,
-        r.max_h1_cm, r.max_h2_cm, r.hh_engagements);
+        r.t_safe_s - f->t0_s, r.t_safe_s - r.t_leave_s, r.t_safe_s - f->t_1cm_s, r.offset_cm,
+        cause_name(r.cause), r.run_s, r.max_h1_cm, r.max_h2_cm, r.hh_engagements);
     return r;
 }
 

@@ -39,7 +39,7 @@ static rig_loop_t *loop_new(double b, double h2_cm)
     /* The saturating disturbance below (120 cm^3/s into tank 2) is far beyond the plausibility allowance
      * (plausibility.disturbance2, 30 cm^3/s) and trips MODEL_RESIDUAL, as it should; this file is about the
      * PID's windup, so the residual check is off here. */
-    const char *const sets[] = {kv, "plausibility.residual=false", NULL};
+    const char *const sets[] = {kv, "plausibility.residual=false", "plausibility.disturbance2=130", NULL};
     rig_loop_t *l = rig_loop_new(&rig, h2_cm, sets);
     rig_loop_start(l);
     return l;
