@@ -21,7 +21,7 @@ static bool finite_in(double x, double lo, double hi)
 /* A rate window: one period .. LEVEL_MONITOR_HISTORY - 1 periods (or 0 when it may be unused). */
 static bool window_ok(const level_monitor_config_t *cfg, double w_s, bool may_be_off)
 {
-    if (may_be_off && isfinite(w_s) && w_s >= 0.0 && w_s <= 0.0) {
+    if (may_be_off && isfinite(w_s) && !(fabs(w_s) > 0.0)) {
         return true;
     }
     return finite_in(w_s, cfg->period_s, cfg->period_s * (double)(LEVEL_MONITOR_HISTORY - 1u) + 1e-9);
@@ -128,23 +128,6 @@ static void start(level_monitor_t *self, const level_monitor_input_t *in)
     self->coupling_max_cm3s = 0.0;
 }
 
-static void rate_bounds(const level_monitor_config_t *c, int i, double h1, double h2, double q_fb,
-                        double *rise_cm_s, double *fall_cm_s);
-
-static void history_push(level_monitor_t *self, double h1, double h2, double q_fb)
-{
-    const unsigned k = (self->hist_head + 1u) % LEVEL_MONITOR_HISTORY;
-    self->hist_head = k;
-    self->hist[0][k] = h1;
-    self->hist[1][k] = h2;
-    for (int i = 0; i < 2; i++) {
-        rate_bounds(&self->cfg, i, h1, h2, q_fb, &self->rise[i][k], &self->fall[i][k]);
-    }
-    if (self->hist_len < LEVEL_MONITOR_HISTORY) {
-        self->hist_len++;
-    }
-}
-
 /* The largest rise and fall rates (cm/s, fall >= 0) of tank i (0, 1) the tank equations allow at the
  * readings h1, h2 and the pump feedback q_fb: a rise at most the largest inflow (tank 1: q_max) and the
  * disturbance; a fall at most the outflows and the disturbance less what must still flow in (tank 1: the
@@ -167,6 +150,20 @@ static void rate_bounds(const level_monitor_config_t *c, int i, double h1, doubl
     const double area = down * (i == 0 ? c->area1_cm2 : c->area2_cm2);
     *rise_cm_s /= area;
     *fall_cm_s /= area;
+}
+
+static void history_push(level_monitor_t *self, double h1, double h2, double q_fb)
+{
+    const unsigned k = (self->hist_head + 1u) % LEVEL_MONITOR_HISTORY;
+    self->hist_head = k;
+    self->hist[0][k] = h1;
+    self->hist[1][k] = h2;
+    for (int i = 0; i < 2; i++) {
+        rate_bounds(&self->cfg, i, h1, h2, q_fb, &self->rise[i][k], &self->fall[i][k]);
+    }
+    if (self->hist_len < LEVEL_MONITOR_HISTORY) {
+        self->hist_len++;
+    }
 }
 
 /* Rate check of tank i (0, 1) over a window of n periods: the reading n periods ago against now, against

@@ -61,6 +61,17 @@ def golden() -> ModuleType:
 PATIENT_LOCKSTEP = '\n[controller]\nset = { "time.lockstep_timeout" = 10.0 }\n'
 
 
+def _patient(text: str) -> str:
+    """text with time.lockstep_timeout = 10 s in its [controller] set table (added to one it already has)."""
+    start = text.index("\n[controller]\n")
+    end = text.find("\n[", start + 1)
+    section = text[start : end if end >= 0 else len(text)]
+    if "\nset = { " in section:
+        patched = section.replace("\nset = { ", '\nset = { "time.lockstep_timeout" = 10.0, ', 1)
+        return text[:start] + patched + text[start + len(section) :]
+    return text.replace("\n[controller]\n", PATIENT_LOCKSTEP, 1)
+
+
 @pytest.fixture(scope="session")
 def demo_runs(golden: ModuleType, build_dir: Path, tmp_path_factory: pytest.TempPathFactory) -> Path:
     """The demo's 8 lockstep runs (golden.SCENARIOS x pid, fuzzy), made once per session by `hil compare`:
@@ -70,7 +81,7 @@ def demo_runs(golden: ModuleType, build_dir: Path, tmp_path_factory: pytest.Temp
     for name in golden.SCENARIOS:
         text = (REPO / "scenarios" / f"{name}.toml").read_text()
         assert "\n[controller]\n" in text and "time.lockstep_timeout" not in text, name
-        (folder / f"{name}.toml").write_text(text.replace("\n[controller]\n", PATIENT_LOCKSTEP, 1))
+        (folder / f"{name}.toml").write_text(_patient(text))
         paths.append(str(folder / f"{name}.toml"))
     out = folder / "runs"
     r = subprocess.run(
