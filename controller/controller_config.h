@@ -141,11 +141,12 @@ typedef struct {
 } controller_fuzzy_config_t;
 
 typedef struct {
-    double q_max_cm3s;        /* drive limit: controller output range is 0 .. q_max */
-    double lag_s;             /* pump actuator time constant Tc (paper eq. (25)) */
-    double fb_tolerance_cm3s; /* |feedback - lagged command| allowed */
-    double fb_time_s;         /* how long the disagreement may last before it is a fault */
-    double fb_timeout_s;      /* no valid PUMP_FB for this long: fault */
+    double q_max_cm3s;         /* drive limit: controller output range is 0 .. q_max */
+    double lag_s;              /* pump actuator time constant Tc (paper eq. (25)) */
+    double fb_tolerance_cm3s;  /* |feedback - lagged command| allowed */
+    double fb_lag_uncertainty; /* relative error of lag_s the feedback check allows */
+    double fb_time_s;          /* how long the disagreement may last before it is a fault */
+    double fb_timeout_s;       /* no valid PUMP_FB for this long: fault */
 } controller_pump_config_t;
 
 typedef struct {
@@ -169,6 +170,7 @@ typedef struct {
     double hh_hysteresis_cm;    /* the interlock releases below high_high - hysteresis */
     double hh_trip_s;           /* interlock active this long within hh_window: SAFE */
     double hh_window_s;         /* sliding window of hh_trip (>= hh_trip) */
+    bool hh_predict;            /* interlock also on H1 + the rise the lagged pump flow can still cause */
     double low_low1_cm;         /* tank-1 low level warning */
     bool reset;                 /* run-time trigger: leave SAFE (events file) */
 } controller_supervisor_config_t;
@@ -181,6 +183,8 @@ typedef struct {
     double disturbance2_cm3s;    /* same, tank 2 */
     bool rate;
     double rate_window_s;
+    double rate_window2_s; /* 0: unused */
+    double rate_window3_s; /* 0: unused */
     double rate_noise_cm;
     bool frozen;
     double frozen_time_s;
@@ -250,7 +254,7 @@ typedef enum {
     CONTROLLER_CONFIG_ERR_SETPOINT_FLOW, /* its steady pump flow is above pump.q_max */
     CONTROLLER_CONFIG_ERR_TT,            /* pid.tt is a number below time.period (not auto) */
     CONTROLLER_CONFIG_ERR_HH_WINDOW,     /* supervisor.hh_window below supervisor.hh_trip */
-    CONTROLLER_CONFIG_ERR_RATE_WINDOW,   /* plausibility.rate_window not 1 .. 128 periods */
+    CONTROLLER_CONFIG_ERR_RATE_WINDOW,   /* a plausibility.rate_window* not 1 .. 511 periods (2, 3: or 0) */
     CONTROLLER_CONFIG_ERR_REAL_BUS,      /* lockstep/scaled time on a CAN interface that is not virtual */
 } controller_config_status_t;
 
