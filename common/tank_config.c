@@ -12,6 +12,7 @@
 #include <stdlib.h>
 #include <string.h>
 #include <strings.h>
+#include <sys/stat.h>
 
 /* Accepted spellings of booleans, true ones at even indices. */
 static const char *const bool_names[] = {"true", "false", "1", "0", "yes", "no", "on", "off"};
@@ -503,21 +504,106 @@ tank_config_status_t tank_config_defaults(const tank_config_schema_t *schema, vo
 
 /* ---- INI loading through inih ---- */
 
-/* inih reads through tank_lines, whose count names the line the handler is called for. */
-static char *ini_reader_cb(char *str, int num, void *stream)
-{
-    return tank_lines_read((tank_lines_t *)stream, str, num);
-}
-
 typedef struct {
     const tank_config_schema_t *schema;
     void *cfg;
     const char *name;
     tank_lines_t *src;
     tank_error_t *err;
-    tank_config_status_t status; /* first handler error */
+    tank_config_status_t status; /* first error of ours (handler or line check) */
     unsigned error_line;         /* its line, 0 if none */
+    /* Line at which this file set keys[i] (0: not yet), and opened the section whose first key is
+     * keys[i]: a key or section given twice is refused rather than letting the last one win unseen. */
+    unsigned key_line[TANK_CONFIG_KEYS_MAX];
+    unsigned section_line[TANK_CONFIG_KEYS_MAX];
 } ini_ctx_t;
+
+static void ini_fail(ini_ctx_t *ctx, tank_config_status_t st, const char *fmt, ...)
+    __attribute__((format(printf, 3, 4)));
+
+/* The first error of ours at the line just read. */
+static void ini_fail(ini_ctx_t *ctx, tank_config_status_t st, const char *fmt, ...)
+{
+    if (ctx->error_line != 0) {
+        return;
+    }
+    char text[TANK_ERROR_MESSAGE_MAX];
+    va_list ap;
+    va_start(ap, fmt);
+    if (vsnprintf(text, sizeof text, fmt, ap) < 0) {
+        text[0] = '\0';
+    }
+    va_end(ap);
+    tank_error_set_at(ctx->err, ctx->name, ctx->src->line, "%s", text);
+    ctx->status = st;
+    ctx->error_line = ctx->src->line;
+}
+
+/* Index of the first key of section in the table, or n_keys if there is none. */
+static size_t section_index(const tank_config_schema_t *schema, const char *section)
+{
+    size_t i = 0;
+    while (i < schema->n_keys && strcmp(schema->keys[i].section, section) != 0) {
+        i++;
+    }
+    return i;
+}
+
+/* Checks a raw line before inih sees it: inih reads an indented line as the continuation of the previous
+ * value (a stray "  70" after "kp = 60" would set kp to 70), so indentation is refused; and a section
+ * header that repeats one of this file is refused. */
+static void ini_check_line(ini_ctx_t *ctx, const char *line)
+{
+    const char *s = line;
+    if (ctx->src->line == 1 && strncmp(s, "\xEF\xBB\xBF", 3) == 0) {
+        s += 3; /* UTF-8 byte order mark, which inih skips */
+    }
+    const char *start = s;
+    while (*s != '\0' && isspace((unsigned char)*s)) {
+        s++;
+    }
+    if (*s == '\0' || *s == ';' || *s == '#') {
+        return;
+    }
+    if (s != start) {
+        ini_fail(ctx, TANK_CONFIG_ERR_SYNTAX,
+                 "indented line (inih would read it as a continuation of the value before); allowed: "
+                 "'[section]', 'key = value' or a comment, starting in the first column");
+        return;
+    }
+    if (*s != '[') {
+        return;
+    }
+    const char *close = strchr(s, ']');
+    if (close == NULL || (size_t)(close - s - 1) >= TANK_CONFIG_NAME_SHOWN_MAX) {
+        return; /* inih reports the syntax error, or the unknown section comes with its first key */
+    }
+    char section[TANK_CONFIG_NAME_SHOWN_MAX];
+    memcpy(section, s + 1, (size_t)(close - s - 1));
+    section[close - s - 1] = '\0';
+    const size_t idx = section_index(ctx->schema, section);
+    if (idx >= ctx->schema->n_keys) {
+        return;
+    }
+    if (ctx->section_line[idx] != 0) {
+        ini_fail(ctx, TANK_CONFIG_ERR_SYNTAX,
+                 "[%s] given twice (first at line %u); allowed: each section once per file", section,
+                 ctx->section_line[idx]);
+        return;
+    }
+    ctx->section_line[idx] = ctx->src->line;
+}
+
+/* inih reads through tank_lines, whose count names the line the handler is called for. */
+static char *ini_reader_cb(char *str, int num, void *stream)
+{
+    ini_ctx_t *ctx = (ini_ctx_t *)stream;
+    char *line = tank_lines_read(ctx->src, str, num);
+    if (line != NULL) {
+        ini_check_line(ctx, line);
+    }
+    return line;
+}
 
 static int ini_handler_cb(void *user, const char *section, const char *name, const char *value)
 {
@@ -530,6 +616,14 @@ static int ini_handler_cb(void *user, const char *section, const char *name, con
     const tank_config_key_t *key = NULL;
     tank_config_status_t st = tank_config_lookup(ctx->schema, &where, section, name, value, &key, ctx->err);
     if (st == TANK_CONFIG_OK) {
+        const size_t idx = (size_t)(key - ctx->schema->keys);
+        if (ctx->key_line[idx] != 0) {
+            ini_fail(ctx, TANK_CONFIG_ERR_SYNTAX,
+                     "[%s] %s = '%.*s': given twice (first at line %u); allowed: each key once per file",
+                     key->section, key->key, TANK_CONFIG_NAME_SHOWN_MAX, value, ctx->key_line[idx]);
+            return 0;
+        }
+        ctx->key_line[idx] = ctx->src->line;
         st = apply_value(key, ctx->cfg, &where, value, ctx->err);
     }
     if (st != TANK_CONFIG_OK) {
@@ -543,11 +637,15 @@ static int ini_handler_cb(void *user, const char *section, const char *name, con
 static tank_config_status_t load_source(const tank_config_schema_t *schema, void *cfg, const char *name,
                                         tank_lines_t *src, tank_error_t *err)
 {
-    ini_ctx_t ctx = {.schema = schema, .cfg = cfg, .name = name, .src = src, .err = err};
     tank_error_clear(err);
-    const int rc = ini_parse_stream(ini_reader_cb, src, ini_handler_cb, &ctx);
+    if (schema->n_keys > TANK_CONFIG_KEYS_MAX) {
+        tank_error_set(err, "key table: %zu keys; allowed: at most %d", schema->n_keys, TANK_CONFIG_KEYS_MAX);
+        return TANK_CONFIG_ERR_SCHEMA;
+    }
+    ini_ctx_t ctx = {.schema = schema, .cfg = cfg, .name = name, .src = src, .err = err};
+    const int rc = ini_parse_stream(ini_reader_cb, &ctx, ini_handler_cb, &ctx);
     /* Report whichever problem comes first in the file: a too-long line, a syntax error (inih's own line
-     * number when our handler had no error there) or a value error. */
+     * number when we had no error there), a value error, or a limit that stopped the reading. */
     unsigned first = ctx.error_line;
     tank_config_status_t st = ctx.status;
     if (rc > 0 && (first == 0 || (unsigned)rc < first)) {
@@ -557,9 +655,20 @@ static tank_config_status_t load_source(const tank_config_schema_t *schema, void
                           "syntax error; allowed: '[section]', 'key = value', '; comment' or '# comment'");
     }
     if (src->long_line != 0 && (first == 0 || src->long_line <= first)) {
+        first = src->long_line;
         st = TANK_CONFIG_ERR_LINE_TOO_LONG;
         tank_error_set_at(err, name, src->long_line, "line too long; allowed: at most %d characters",
                           TANK_CONFIG_LINE_MAX - 3);
+    }
+    const tank_lines_stop_t stop = tank_lines_stop(src);
+    if (stop == TANK_LINES_READ_ERROR && st == TANK_CONFIG_OK) {
+        st = TANK_CONFIG_ERR_OPEN;
+        tank_error_set_errno(err, errno, "read error");
+        tank_error_locate(err, name, 0);
+    } else if (stop != TANK_LINES_END && (first == 0 || src->stop_line < first)) {
+        char text[TANK_ERROR_MESSAGE_MAX / 2];
+        st = TANK_CONFIG_ERR_OPEN;
+        tank_error_set_at(err, name, src->stop_line, "%s", tank_lines_stop_text(src, text, sizeof text));
     }
     if (rc < 0 && st == TANK_CONFIG_OK) {
         st = TANK_CONFIG_ERR_OPEN;
@@ -575,6 +684,14 @@ tank_config_status_t tank_config_load_path(const char *path, tank_config_lines_f
     if (f == NULL) {
         tank_error_set_errno(err, errno, "cannot open");
         tank_error_locate(err, path, 0);
+        return TANK_CONFIG_ERR_OPEN;
+    }
+    /* A directory opens but cannot be read; other files that are not regular (a device, a pipe) are read
+     * within the bounds of tank_lines. */
+    struct stat info;
+    if (fstat(fileno(f), &info) == 0 && S_ISDIR(info.st_mode)) {
+        (void)fclose(f);
+        tank_error_set_at(err, path, 0, "is a directory; allowed: a text file");
         return TANK_CONFIG_ERR_OPEN;
     }
     tank_lines_t src;

@@ -26,8 +26,11 @@
  * tank_error_format writes it:
  *   FILE:LINE: [section] key = 'value': <problem>; allowed: <range or names>
  * Problems: unknown section, unknown key in [section], not a number, not an integer, out of range,
- * unknown name, not a boolean, too long, not a run-time key (events), and for whole lines: syntax error,
- * line too long, cannot open.
+ * unknown name, not a boolean, too long, not a run-time key (events), given twice (a key or [section]
+ * repeated in one file: the last one would win unseen), and for whole lines: syntax error, indented line
+ * (inih reads it as a continuation of the value before), line too long, cannot open, is a directory,
+ * NUL byte (not a text file), more than TANK_LINES_MAX_BYTES bytes (tank_lines.h: no input can hang a
+ * loader, /dev/zero included).
  *
  * No global mutable state, no allocation: the caller owns the config struct, the error record and the
  * storage of the events array. inih reads the file on the stack.
@@ -60,8 +63,10 @@ typedef struct {
 
 typedef enum {
     TANK_CONFIG_OK = 0,
-    TANK_CONFIG_ERR_OPEN,            /* file cannot be opened, read or closed (err->sys_errno) */
-    TANK_CONFIG_ERR_SYNTAX,          /* a line that is neither [section], key = value nor a comment */
+    TANK_CONFIG_ERR_OPEN,            /* file cannot be opened, read or closed (err->sys_errno), is a
+                                      * directory, holds a NUL byte or more than TANK_LINES_MAX_BYTES */
+    TANK_CONFIG_ERR_SYNTAX,          /* a line that is neither [section], key = value nor a comment; an
+                                      * indented line; a key or section given twice in one file */
     TANK_CONFIG_ERR_LINE_TOO_LONG,   /* a line longer than TANK_CONFIG_LINE_MAX - 2 characters */
     TANK_CONFIG_ERR_UNKNOWN_SECTION, /* section not in the table */
     TANK_CONFIG_ERR_UNKNOWN_KEY,     /* key not in the table for that section */
@@ -128,6 +133,9 @@ typedef struct {
 
 /* Longest accepted line (config and events files), including newline and NUL. */
 #define TANK_CONFIG_LINE_MAX 200
+
+/* Most keys a schema may have (the INI loader keeps a line number per key to refuse repeated keys). */
+#define TANK_CONFIG_KEYS_MAX 512
 
 /* Checks the table (types, sizes, names, ranges) and stores every default into cfg. An error here is a
  * bug in the table (TANK_CONFIG_ERR_SCHEMA or the value error of the default). */

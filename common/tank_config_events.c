@@ -110,6 +110,18 @@ static tank_config_status_t parse_event_line(tank_config_events_t *self, const t
                           key->section, key->key, TANK_CONFIG_NAME_SHOWN_MAX, value, allowed);
         return TANK_CONFIG_ERR_NOT_RUNTIME;
     }
+    /* Two values for one key at one time: which one holds would depend on the order of the lines. */
+    for (size_t i = self->count; i > 0 && self->items[i - 1].t_us == t_us; i--) {
+        if (self->items[i - 1].key == key) {
+            tank_error_set_at(
+                err, name, line_no,
+                "[%s] %s = '%.*s': given twice at %.*s s (first at line %u); allowed: one value "
+                "per key and time",
+                key->section, key->key, TANK_CONFIG_NAME_SHOWN_MAX, value, TANK_CONFIG_NAME_SHOWN_MAX, t_text,
+                self->items[i - 1].line);
+            return TANK_CONFIG_ERR_EVENT_ORDER;
+        }
+    }
     if (self->count >= self->capacity) {
         tank_error_set_at(err, name, line_no, "too many events; allowed: at most %zu", self->capacity);
         return TANK_CONFIG_ERR_EVENTS_FULL;
@@ -150,9 +162,15 @@ static tank_config_status_t load_events(tank_config_events_t *self, const tank_c
             return st;
         }
     }
-    if (tank_lines_failed(src)) {
+    const tank_lines_stop_t stop = tank_lines_stop(src);
+    if (stop == TANK_LINES_READ_ERROR) {
         tank_error_set_errno(err, errno, "read error");
         tank_error_locate(err, name, 0);
+        return TANK_CONFIG_ERR_OPEN;
+    }
+    if (stop != TANK_LINES_END) {
+        char text[TANK_ERROR_MESSAGE_MAX / 2];
+        tank_error_set_at(err, name, src->stop_line, "%s", tank_lines_stop_text(src, text, sizeof text));
         return TANK_CONFIG_ERR_OPEN;
     }
     return TANK_CONFIG_OK;

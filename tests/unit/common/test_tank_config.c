@@ -3,6 +3,7 @@
 #include "tank_config.h"
 #include "tank_config_events.h"
 #include "tank_config_print.h"
+#include "tank_lines.h"
 
 #include "../test_util.h"
 
@@ -227,6 +228,26 @@ static void test_file_errors(void **state)
          "c.ini:2: [pid] ki = '1': unknown key in [pid]; allowed: kp, count"},
         {"[pid]\nkp 10\nki = 1\n", TANK_CONFIG_ERR_SYNTAX,
          "c.ini:2: syntax error; allowed: '[section]', 'key = value', '; comment' or '# comment'"},
+        /* inih reads an indented line as a continuation: "  70" after "kp = 60" would give kp = 70. */
+        {"[pid]\nkp = 60\n  70\n", TANK_CONFIG_ERR_SYNTAX,
+         "c.ini:3: indented line (inih would read it as a continuation of the value before); allowed: "
+         "'[section]', 'key = value' or a comment, starting in the first column"},
+        {"[pid]\n\tkp = 60\n", TANK_CONFIG_ERR_SYNTAX,
+         "c.ini:2: indented line (inih would read it as a continuation of the value before); allowed: "
+         "'[section]', 'key = value' or a comment, starting in the first column"},
+        /* Repeats: the last one would win unseen. */
+        {"[pid]\nkp = 60\ncount = 2\nkp = 70\n", TANK_CONFIG_ERR_SYNTAX,
+         "c.ini:4: [pid] kp = '70': given twice (first at line 2); allowed: each key once per file"},
+        {"[pid]\nkp = 60\n[setpoint]\nh2 = 5\n[pid]\ncount = 3\n", TANK_CONFIG_ERR_SYNTAX,
+         "c.ini:5: [pid] given twice (first at line 1); allowed: each section once per file"},
+        {"[setpoint]\nh2 = inf\n", TANK_CONFIG_ERR_BAD_VALUE,
+         "c.ini:2: [setpoint] h2 = 'inf': not a number; allowed: 0.5 .. 20 cm"},
+        {"[pid]\nkp = -nan\n", TANK_CONFIG_ERR_BAD_VALUE,
+         "c.ini:2: [pid] kp = '-nan': not a number; allowed: >= 0 cm^3/s per cm"},
+        {"[pid]\nkp = 1e999\n", TANK_CONFIG_ERR_BAD_VALUE,
+         "c.ini:2: [pid] kp = '1e999': not a number; allowed: >= 0 cm^3/s per cm"},
+        {"[pid]\nkp = 6\x1b[0m\n", TANK_CONFIG_ERR_OPEN,
+         "c.ini:2: control character 0x1b (not a text file); allowed: text, tabs and line ends"},
     };
     for (size_t i = 0; i < sizeof cases / sizeof cases[0]; i++) {
         test_cfg_t cfg = defaults();
@@ -254,16 +275,79 @@ static void test_long_line(void **state)
     assert_int_equal(err.line, 2);
 }
 
+/* A file with its path on disk; returns the path in path (a mkstemp template). */
+static void write_temp(char *path, const char *text, size_t len)
+{
+    const int fd = mkstemp(path);
+    assert_true(fd >= 0);
+    assert_int_equal(write(fd, text, len), (ssize_t)len);
+    assert_int_equal(close(fd), 0);
+}
+
+/* No input hangs the loaders: /dev/zero (defect: it used to be read for ever), a file too big, a line that
+ * never ends, a directory; each is an error naming the file, the line and the limit. */
+static void test_bounded_reading(void **state)
+{
+    (void)state;
+    test_cfg_t cfg = defaults();
+    tank_error_t err;
+    assert_int_equal(tank_config_load_file(&schema, &cfg, "/dev/zero", &err), TANK_CONFIG_ERR_OPEN);
+    assert_string_equal(
+        err_text(&err),
+        "/dev/zero:1: control character 0x00 (not a text file); allowed: text, tabs and line ends");
+    tank_config_event_t storage[2];
+    tank_config_events_t ev;
+    tank_config_events_init(&ev, storage, 2);
+    assert_int_equal(tank_config_events_load_file(&ev, &schema, "/dev/zero", &err), TANK_CONFIG_ERR_OPEN);
+    assert_string_equal(
+        err_text(&err),
+        "/dev/zero:1: control character 0x00 (not a text file); allowed: text, tabs and line ends");
+    assert_int_equal(tank_config_load_file(&schema, &cfg, "/", &err), TANK_CONFIG_ERR_OPEN);
+    assert_string_equal(err_text(&err), "/: is a directory; allowed: a text file");
+
+    /* Comment lines beyond the byte bound: the line at which reading stopped is named. */
+    const size_t line_len = 10; /* "# 4567890\n" is 10 bytes */
+    const size_t n_lines = TANK_LINES_MAX_BYTES / line_len + 2u;
+    char *big = malloc(n_lines * line_len + 1u);
+    assert_non_null(big);
+    for (size_t i = 0; i < n_lines; i++) {
+        memcpy(big + i * line_len, "# 4567890\n", line_len);
+    }
+    big[n_lines * line_len] = '\0';
+    char path[] = "/tmp/test_tank_config_big_XXXXXX";
+    write_temp(path, big, n_lines * line_len);
+    assert_int_equal(tank_config_load_file(&schema, &cfg, path, &err), TANK_CONFIG_ERR_OPEN);
+    char expected[256];
+    (void)snprintf(expected, sizeof expected, "%s:%zu: more than %u bytes; allowed: at most %u bytes", path,
+                   TANK_LINES_MAX_BYTES / line_len + 1u, TANK_LINES_MAX_BYTES, TANK_LINES_MAX_BYTES);
+    assert_string_equal(err_text(&err), expected);
+    assert_int_equal(tank_config_events_load_file(&ev, &schema, path, &err), TANK_CONFIG_ERR_OPEN);
+    assert_string_equal(err_text(&err), expected);
+    assert_int_equal(unlink(path), 0);
+
+    /* One line that never ends within the bound: the same limit, at line 2. */
+    memset(big, 'x', n_lines * line_len);
+    memcpy(big, "[pid]\n", 6);
+    char path2[] = "/tmp/test_tank_config_long_XXXXXX";
+    write_temp(path2, big, n_lines * line_len);
+    assert_int_equal(tank_config_load_file(&schema, &cfg, path2, &err), TANK_CONFIG_ERR_LINE_TOO_LONG);
+    (void)snprintf(expected, sizeof expected, "%s:2: line too long; allowed: at most 197 characters", path2);
+    assert_string_equal(err_text(&err), expected);
+    assert_int_equal(unlink(path2), 0);
+    free(big);
+}
+
 static void test_value_error_before_long_line_wins(void **state)
 {
     (void)state;
     /* The first problem in the file is reported: a value error on line 5 comes before the long line 6. */
     char text[600];
-    (void)snprintf(text, sizeof text, "[setpoint]\nh2 = 1\n\n\nh2 = 99\n# %0300d\n", 7);
+    (void)snprintf(text, sizeof text, "[setpoint]\nh2 = 1\n\n[pid]\ncount = 0\n# %0300d\n", 7);
     test_cfg_t cfg = defaults();
     tank_error_t err;
     assert_int_equal(tank_config_load_string(&schema, &cfg, "n.ini", text, &err), TANK_CONFIG_ERR_RANGE);
-    assert_string_equal(err_text(&err), "n.ini:5: [setpoint] h2 = '99': out of range; allowed: 0.5 .. 20 cm");
+    assert_string_equal(err_text(&err),
+                        "n.ini:5: [pid] count = '0': out of range; allowed: integers 1 .. 100");
     assert_double_near(cfg.h2_cm, 1.0, 0.0);
 }
 
@@ -475,8 +559,18 @@ static void test_events_errors(void **state)
          "ev:1: [setpoint] h2 = '21': out of range; allowed: 0.5 .. 20 cm"},
         {"1 control.algorithm lqr\n", TANK_CONFIG_ERR_BAD_VALUE,
          "ev:1: [control] algorithm = 'lqr': unknown name; allowed: pid, fuzzy"},
-        {"0 setpoint.h2 1\n0 setpoint.h2 2\n0 setpoint.h2 3\n0 setpoint.h2 4\n", TANK_CONFIG_ERR_EVENTS_FULL,
-         "ev:4: too many events; allowed: at most 3"},
+        {"0 setpoint.h2 1\n0 control.algorithm pid\n1 setpoint.h2 3\n2 setpoint.h2 4\n",
+         TANK_CONFIG_ERR_EVENTS_FULL, "ev:4: too many events; allowed: at most 3"},
+        /* Two values of one key at one time: the line order would decide. */
+        {"1 setpoint.h2 5\n1 control.algorithm pid\n1 setpoint.h2 6\n", TANK_CONFIG_ERR_EVENT_ORDER,
+         "ev:3: [setpoint] h2 = '6': given twice at 1 s (first at line 1); allowed: one value per key and "
+         "time"},
+        {"1 setpoint.h2 inf\n", TANK_CONFIG_ERR_BAD_VALUE,
+         "ev:1: [setpoint] h2 = 'inf': not a number; allowed: 0.5 .. 20 cm"},
+        {"nan setpoint.h2 5\n", TANK_CONFIG_ERR_EVENT_SYNTAX,
+         "ev:1: time 'nan': not a time; allowed: seconds 0 .. 1e9"},
+        {"1 setpoint.h2 5\n\x7f\n", TANK_CONFIG_ERR_OPEN,
+         "ev:2: control character 0x7f (not a text file); allowed: text, tabs and line ends"},
     };
     for (size_t i = 0; i < sizeof cases / sizeof cases[0]; i++) {
         tank_config_event_t storage[3];
@@ -770,6 +864,7 @@ int main(void)
         cmocka_unit_test(test_file_on_disk_and_missing),
         cmocka_unit_test(test_file_errors),
         cmocka_unit_test(test_long_line),
+        cmocka_unit_test(test_bounded_reading),
         cmocka_unit_test(test_value_error_before_long_line_wins),
         cmocka_unit_test(test_set_overrides),
         cmocka_unit_test(test_find_format_and_print_values_round_trip),

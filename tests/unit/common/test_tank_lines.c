@@ -84,12 +84,98 @@ static void test_too_small_buffer(void **state)
     assert_int_equal(src.line, 0);
 }
 
+/* Reading stops at the byte bound, also in the middle of a too-long line and for input that never ends
+ * (the defect: a line without '\n' was skipped for ever, so /dev/zero hung every loader). */
+static void test_byte_bound(void **state)
+{
+    (void)state;
+    char buf[8];
+    tank_lines_t src;
+    tank_lines_init_text(&src, "ab\ncd\nef\n");
+    src.max_bytes = 6;
+    assert_non_null(tank_lines_read(&src, buf, (int)sizeof buf));
+    assert_non_null(tank_lines_read(&src, buf, (int)sizeof buf));
+    assert_string_equal(buf, "cd\n");
+    assert_null(tank_lines_read(&src, buf, (int)sizeof buf));
+    assert_int_equal(tank_lines_stop(&src), TANK_LINES_TOO_BIG);
+    assert_int_equal(src.stop_line, 3);
+    char text[96];
+    assert_string_equal(tank_lines_stop_text(&src, text, sizeof text),
+                        "more than 6 bytes; allowed: at most 6 bytes");
+    /* Exactly max_bytes bytes is the end, not a stop. */
+    tank_lines_init_text(&src, "ab\ncd\n");
+    src.max_bytes = 6;
+    assert_non_null(tank_lines_read(&src, buf, (int)sizeof buf));
+    assert_non_null(tank_lines_read(&src, buf, (int)sizeof buf));
+    assert_null(tank_lines_read(&src, buf, (int)sizeof buf));
+    assert_int_equal(tank_lines_stop(&src), TANK_LINES_END);
+    assert_string_equal(tank_lines_stop_text(&src, text, sizeof text), "");
+    /* A long line whose rest passes the bound: the line is returned cut, then the stop. */
+    tank_lines_init_text(&src, "0123456789abcdef\nnext\n");
+    src.max_bytes = 12;
+    assert_non_null(tank_lines_read(&src, buf, (int)sizeof buf));
+    assert_int_equal(src.long_line, 1);
+    assert_int_equal(tank_lines_stop(&src), TANK_LINES_TOO_BIG);
+    assert_int_equal(src.stop_line, 1);
+    assert_null(tank_lines_read(&src, buf, (int)sizeof buf));
+
+    /* /dev/zero: stops at the first byte, within the default bound. */
+    FILE *f = fopen("/dev/zero", "r");
+    assert_non_null(f);
+    tank_lines_init_stream(&src, f);
+    assert_int_equal(src.max_bytes, TANK_LINES_MAX_BYTES);
+    assert_null(tank_lines_read(&src, buf, (int)sizeof buf));
+    assert_int_equal(tank_lines_stop(&src), TANK_LINES_BINARY);
+    assert_int_equal(src.stop_line, 1);
+    assert_int_equal(src.bytes, 0);
+    assert_int_equal(fclose(f), 0);
+}
+
+/* Control characters but tab, CR and LF are not text: reading stops at them and says which one. */
+static void test_binary_stops(void **state)
+{
+    (void)state;
+    static const struct {
+        const char *text;
+        unsigned lines_read;
+        unsigned char byte;
+    } cases[] = {
+        {"ok\n\x01x\n", 1, 0x01}, {"a\x1b[31m\n", 0, 0x1b}, {"\t\r\n\x7f", 1, 0x7f}, {"\x0c\n", 0, 0x0c}};
+    for (size_t i = 0; i < sizeof cases / sizeof cases[0]; i++) {
+        char buf[16];
+        tank_lines_t src;
+        tank_lines_init_text(&src, cases[i].text);
+        unsigned n = 0;
+        while (tank_lines_read(&src, buf, (int)sizeof buf) != NULL) {
+            n++;
+        }
+        assert_int_equal(n, cases[i].lines_read);
+        assert_int_equal(tank_lines_stop(&src), TANK_LINES_BINARY);
+        assert_int_equal(src.stop_line, cases[i].lines_read + 1u);
+        char text[96];
+        char want[96];
+        (void)snprintf(want, sizeof want,
+                       "control character 0x%02x (not a text file); allowed: text, tabs and line ends",
+                       cases[i].byte);
+        assert_string_equal(tank_lines_stop_text(&src, text, sizeof text), want);
+    }
+    /* UTF-8 is text. */
+    char buf[16];
+    tank_lines_t src;
+    tank_lines_init_text(&src, "# \xc2\xb0" "C\n");
+    assert_non_null(tank_lines_read(&src, buf, (int)sizeof buf));
+    assert_null(tank_lines_read(&src, buf, (int)sizeof buf));
+    assert_int_equal(tank_lines_stop(&src), TANK_LINES_END);
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
         cmocka_unit_test(test_lines_counted_with_newlines_kept),
         cmocka_unit_test(test_length_limit_and_skip),
         cmocka_unit_test(test_too_small_buffer),
+        cmocka_unit_test(test_byte_bound),
+        cmocka_unit_test(test_binary_stops),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
 }
