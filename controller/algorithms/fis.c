@@ -8,6 +8,7 @@
 #include <stdbool.h>
 #include <stdlib.h>
 #include <string.h>
+#include <sys/stat.h>
 
 #include "tank_lines.h"
 
@@ -21,7 +22,17 @@ typedef struct {
     bool have_range;
     bool have_num_mfs;
     uint32_t mf_defined; /* bit k-1: MFk given */
+    int key_line[3];     /* line of Name, Range, NumMFs (0: not given): each once */
+    int range_line;
+    int mf_line[FUZZY_MAX_MFS];
 } var_info_t;
+
+/* The keys of [System], in the order of system_key's checks; each may be given once. */
+static const char *const system_keys[] = {"Name",       "Type",      "Version",     "NumInputs",
+                                          "NumOutputs", "NumRules",  "AndMethod",   "OrMethod",
+                                          "ImpMethod",  "AggMethod", "DefuzzMethod"};
+#define N_SYSTEM_KEYS (sizeof system_keys / sizeof system_keys[0])
+static const char *const variable_keys[] = {"Name", "Range", "NumMFs"};
 
 typedef struct {
     fuzzy_config_t *cfg;
@@ -39,6 +50,8 @@ typedef struct {
     bool have_num_rules;
     size_t declared_rules;
     size_t rules_read;
+    int system_key_line[N_SYSTEM_KEYS];
+    int rule_line[FUZZY_MAX_RULES];
     var_info_t inputs[FUZZY_MAX_INPUTS];
     var_info_t outputs[FUZZY_MAX_OUTPUTS];
 } parser_t;
@@ -195,8 +208,28 @@ static fis_status_t parse_count(parser_t *p, const char *key, const char *value,
     return FIS_OK;
 }
 
+/* A key given twice in one section: the second would silently replace the first (e.g. a NumMFs
+ * redefined after the MFs were counted). lines[i] is the line of names[i] so far (0: not yet). */
+static fis_status_t once(parser_t *p, const char *key, const char *const *names, size_t n, int *lines)
+{
+    for (size_t i = 0; i < n; i++) {
+        if (strcmp(key, names[i]) == 0) {
+            if (lines[i] != 0) {
+                return perr(p, p->line,
+                            "%s given twice (first at line %d); allowed: each key once per section", key,
+                            lines[i]);
+            }
+            lines[i] = p->line;
+        }
+    }
+    return FIS_OK;
+}
+
 static fis_status_t system_key(parser_t *p, const char *key, const char *value)
 {
+    if (once(p, key, system_keys, N_SYSTEM_KEYS, p->system_key_line) != FIS_OK) {
+        return FIS_ERR_PARSE;
+    }
     fuzzy_config_t *cfg = p->cfg;
     int m = 0;
     fis_status_t st = FIS_OK;
@@ -314,13 +347,21 @@ static fis_status_t mf_key(parser_t *p, const char *key, const char *value)
             }
         }
     }
+    if (!fuzzy_mf_params_valid(mf)) {
+        return perr(p, p->line, "%s: '%s' parameters: allowed: each within +-%g%s", key, type,
+                    FUZZY_MAX_MAGNITUDE, mf->kind != FUZZY_MF_GAUSSIAN ? ", first < last (a width > 0)" : "");
+    }
     p->info->mf_defined |= bit;
+    p->info->mf_line[k - 1] = p->line;
     return FIS_OK;
 }
 
 static fis_status_t variable_key(parser_t *p, const char *key, const char *value)
 {
     fuzzy_variable_t *v = p->var;
+    if (once(p, key, variable_keys, 3, p->info->key_line) != FIS_OK) {
+        return FIS_ERR_PARSE;
+    }
     if (strcmp(key, "Name") == 0) {
         if (!parse_whole_quoted(value, v->name, sizeof v->name)) {
             return perr(p, p->line, "Name=%s: expected a quoted name of 1..%d characters", value,
@@ -331,11 +372,14 @@ static fis_status_t variable_key(parser_t *p, const char *key, const char *value
         double r[2];
         size_t got = 0;
         const char *s = value;
-        if (!parse_vector(&s, r, 2, &got) || *skip_ws(s) != '\0' || got != 2 || !(r[0] < r[1])) {
-            return perr(p, p->line, "Range=%s: expected [min max] with min < max", value);
+        if (!parse_vector(&s, r, 2, &got) || *skip_ws(s) != '\0' || got != 2 ||
+            !fuzzy_range_valid(r[0], r[1])) {
+            return perr(p, p->line, "Range=%s: expected [min max] with min < max, both within +-%g", value,
+                        FUZZY_MAX_MAGNITUDE);
         }
         v->min = r[0];
         v->max = r[1];
+        p->info->range_line = p->line;
         p->info->have_range = true;
     } else if (strcmp(key, "NumMFs") == 0) {
         fis_status_t st = parse_count(p, key, value, FUZZY_MAX_MFS, &v->num_mfs);
@@ -457,6 +501,14 @@ static fis_status_t rule_line(parser_t *p, const char *line)
     }
     rule->weight = w;
     rule->connective = conn == 1 ? FUZZY_CONN_AND : FUZZY_CONN_OR;
+    for (size_t q = 0; q < p->rules_read; q++) {
+        if (fuzzy_rules_same_antecedent(&cfg->rules[q], rule, cfg->num_inputs)) {
+            return perr(p, p->line,
+                        "rule '%s': same antecedent as rule %zu (line %d); allowed: one rule per antecedent",
+                        line, q + 1, p->rule_line[q]);
+        }
+    }
+    p->rule_line[p->rules_read] = p->line;
     p->rules_read++;
     return FIS_OK;
 }
@@ -485,6 +537,14 @@ static fis_status_t check_variable_done(parser_t *p, const var_info_t *info, con
         if (!(info->mf_defined & (1u << k))) {
             return perr(p, info->header_line, "[%s%zu] has NumMFs=%zu but MF%zu is missing", what, idx + 1,
                         v->num_mfs, k + 1);
+        }
+    }
+    for (size_t k = 0; k < v->num_mfs; k++) {
+        if (!fuzzy_mf_reaches(&v->mfs[k], v->min, v->max)) {
+            return perr(p, info->mf_line[k],
+                        "[%s%zu] MF%zu is zero everywhere in Range=[%g %g] (line %d); allowed: an MF that is "
+                        "non-zero somewhere inside the range",
+                        what, idx + 1, k + 1, v->min, v->max, info->range_line);
         }
     }
     return FIS_OK;
@@ -626,8 +686,11 @@ static fis_status_t parse(tank_lines_t *src, const char *file, fuzzy_config_t *c
             return st;
         }
     }
-    if (tank_lines_failed(src)) {
-        return perr(&p, p.line, "read error");
+    if (tank_lines_stop(src) != TANK_LINES_END) {
+        char text[TANK_ERROR_MESSAGE_MAX / 2];
+        const bool limit = tank_lines_stop(src) != TANK_LINES_READ_ERROR;
+        return perr(&p, limit ? (int)src->stop_line : p.line, "%s",
+                    tank_lines_stop_text(src, text, sizeof text));
     }
     if (p.system_line == 0) {
         return perr(&p, 0, "no [System] section: not a .fis file");
@@ -648,6 +711,19 @@ static fis_status_t parse(tank_lines_t *src, const char *file, fuzzy_config_t *c
                     p.declared_rules);
     }
     cfg->num_rules = p.rules_read;
+    for (size_t o = 0; o < cfg->num_outputs; o++) {
+        bool set = false;
+        for (size_t r = 0; r < cfg->num_rules && !set; r++) {
+            set = cfg->rules[r].consequent[o] != 0 && cfg->rules[r].weight > 0.0;
+        }
+        if (!set) {
+            return perr(
+                &p, p.rules_line,
+                "no rule of weight > 0 sets [Output%zu] '%s' (it would stay at mid-range); allowed: at "
+                "least one such rule per output",
+                o + 1, cfg->outputs[o].name);
+        }
+    }
     tank_error_t ferr;
     if (fuzzy_validate(cfg, &ferr) != FUZZY_OK) {
         return perr(&p, 0, "%s", ferr.message);
@@ -708,6 +784,14 @@ fis_status_t fis_load_file(const char *path, fuzzy_config_t *cfg, tank_error_t *
     FILE *f = fopen(path, "r");
     if (f == NULL) {
         io_error(err, path, errno, "cannot open");
+        return FIS_ERR_IO;
+    }
+    /* A directory opens but cannot be read; other files that are not regular (a device, a pipe) are read
+     * within the bounds of tank_lines. */
+    struct stat info;
+    if (fstat(fileno(f), &info) == 0 && S_ISDIR(info.st_mode)) {
+        (void)fclose(f);
+        io_error(err, path, EISDIR, "cannot read");
         return FIS_ERR_IO;
     }
     tank_lines_t src;

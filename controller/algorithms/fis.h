@@ -18,7 +18,12 @@
  * the 1-based line of the problem (0 for whole-file problems such as a missing section, reported with the
  * line of the section it concerns when there is one), file is the path given to fis_load_file ("" for a
  * string or stream), sys_errno is set when the file cannot be opened or closed. On success err is cleared.
- * The parser allocates nothing; lines longer than FIS_MAX_LINE bytes are an error.
+ * The parser allocates nothing; lines longer than FIS_MAX_LINE bytes are an error, and so are a file of
+ * more than TANK_LINES_MAX_BYTES bytes and a control character (tank_lines.h: /dev/zero cannot hang it).
+ * Refused as well, each at its line: a key given twice in a section (a redefined NumMFs), a Range or MF
+ * parameter beyond +-FUZZY_MAX_MAGNITUDE (so no width overflows to inf), an MF of zero width or zero
+ * everywhere in its variable's range, two rules with one antecedent, and an output that no rule of
+ * weight > 0 sets (all weights 0).
  */
 #ifndef TANK_FIS_H
 #define TANK_FIS_H
@@ -33,7 +38,8 @@
 typedef enum {
     FIS_OK = 0,
     FIS_ERR_NULL,  /* NULL text, stream, path or cfg (err gets no message) */
-    FIS_ERR_IO,    /* the file cannot be opened or closed (err: "PATH: cannot open: <strerror>", sys_errno) */
+    FIS_ERR_IO,    /* the file cannot be opened or closed, or is a directory (err: "PATH: cannot open:
+                    * <strerror>", sys_errno) */
     FIS_ERR_PARSE, /* malformed or unsupported content, or a read error (err: line and message) */
 } fis_status_t;
 

@@ -95,14 +95,24 @@ static fuzzy_status_t fail(tank_error_t *err, fuzzy_status_t st, const char *msg
     return st;
 }
 
-static bool mf_params_ok(const fuzzy_mf_t *mf)
+static bool magnitude_ok(double v)
+{
+    return isfinite(v) && fabs(v) <= FUZZY_MAX_MAGNITUDE;
+}
+
+bool fuzzy_range_valid(double min, double max)
+{
+    return magnitude_ok(min) && magnitude_ok(max) && min < max;
+}
+
+bool fuzzy_mf_params_valid(const fuzzy_mf_t *mf)
 {
     const size_t n = fuzzy_mf_num_params(mf->kind);
     if (n == 0) {
         return false;
     }
     for (size_t i = 0; i < n; i++) {
-        if (!isfinite(mf->params[i])) {
+        if (!magnitude_ok(mf->params[i])) {
             return false;
         }
     }
@@ -114,16 +124,42 @@ static bool mf_params_ok(const fuzzy_mf_t *mf)
             return false;
         }
     }
-    return true;
+    return mf->params[0] < mf->params[n - 1];
+}
+
+bool fuzzy_mf_reaches(const fuzzy_mf_t *mf, double min, double max)
+{
+    const double *p = mf->params;
+    switch (mf->kind) {
+    case FUZZY_MF_TRIANGLE:
+        return p[0] < max && p[2] > min;
+    case FUZZY_MF_TRAPEZOID:
+        return p[0] < max && p[3] > min;
+    case FUZZY_MF_GAUSSIAN:
+        return p[1] + 3.0 * p[0] > min && p[1] - 3.0 * p[0] < max;
+    }
+    return false;
+}
+
+bool fuzzy_rules_same_antecedent(const fuzzy_rule_t *a, const fuzzy_rule_t *b, size_t n_inputs)
+{
+    size_t used = 0;
+    for (size_t i = 0; i < n_inputs; i++) {
+        if (a->antecedent[i] != b->antecedent[i]) {
+            return false;
+        }
+        used += a->antecedent[i] != 0 ? 1u : 0u;
+    }
+    return used <= 1 || a->connective == b->connective;
 }
 
 static fuzzy_status_t check_variable(const fuzzy_variable_t *v, int idx, int is_out, tank_error_t *err)
 {
     char msg[160];
     const char *what = is_out ? "output" : "input";
-    if (!isfinite(v->min) || !isfinite(v->max) || !(v->min < v->max)) {
-        snprintf(msg, sizeof msg, "%s %d: range [%g %g] must be finite with min < max", what, idx + 1, v->min,
-                 v->max);
+    if (!fuzzy_range_valid(v->min, v->max)) {
+        snprintf(msg, sizeof msg, "%s %d: range [%g %g]; allowed: min < max, both within +-%g", what, idx + 1,
+                 v->min, v->max, FUZZY_MAX_MAGNITUDE);
         return fail(err, FUZZY_ERR_RANGE, msg);
     }
     if (v->num_mfs < 1 || v->num_mfs > FUZZY_MAX_MFS) {
@@ -131,11 +167,16 @@ static fuzzy_status_t check_variable(const fuzzy_variable_t *v, int idx, int is_
         return fail(err, FUZZY_ERR_COUNT, msg);
     }
     for (size_t m = 0; m < v->num_mfs; m++) {
-        if (!mf_params_ok(&v->mfs[m])) {
+        if (!fuzzy_mf_params_valid(&v->mfs[m])) {
             snprintf(msg, sizeof msg,
-                     "%s %d MF %zu: bad parameters (trimf a<=b<=c, trapmf a<=b<=c<=d, gaussmf sigma>0, all "
-                     "finite)",
-                     what, idx + 1, m + 1);
+                     "%s %d MF %zu: bad parameters (trimf a<=b<=c with a<c, trapmf a<=b<=c<=d with a<d, "
+                     "gaussmf sigma>0, all within +-%g)",
+                     what, idx + 1, m + 1, FUZZY_MAX_MAGNITUDE);
+            return fail(err, FUZZY_ERR_MF, msg);
+        }
+        if (!fuzzy_mf_reaches(&v->mfs[m], v->min, v->max)) {
+            snprintf(msg, sizeof msg, "%s %d MF %zu: zero everywhere in the range [%g %g]", what, idx + 1,
+                     m + 1, v->min, v->max);
             return fail(err, FUZZY_ERR_MF, msg);
         }
     }
@@ -213,6 +254,26 @@ fuzzy_status_t fuzzy_validate(const fuzzy_config_t *cfg, tank_error_t *err)
         }
         if (rule->connective != FUZZY_CONN_AND && rule->connective != FUZZY_CONN_OR) {
             snprintf(msg, sizeof msg, "rule %zu: connective must be AND (1) or OR (2)", r + 1);
+            return fail(err, FUZZY_ERR_RULE, msg);
+        }
+        for (size_t q = 0; q < r; q++) {
+            if (fuzzy_rules_same_antecedent(&cfg->rules[q], rule, cfg->num_inputs)) {
+                snprintf(msg, sizeof msg,
+                         "rule %zu: same antecedent as rule %zu; allowed: one rule per antecedent", r + 1,
+                         q + 1);
+                return fail(err, FUZZY_ERR_RULE, msg);
+            }
+        }
+    }
+    /* An output that no rule of positive weight sets is the mid-range for ever (e.g. every weight 0). */
+    for (size_t o = 0; o < cfg->num_outputs; o++) {
+        bool set = false;
+        for (size_t r = 0; r < cfg->num_rules && !set; r++) {
+            set = cfg->rules[r].consequent[o] != 0 && cfg->rules[r].weight > 0.0;
+        }
+        if (!set) {
+            snprintf(msg, sizeof msg, "output %zu: no rule of weight > 0 sets it; allowed: at least one",
+                     o + 1);
             return fail(err, FUZZY_ERR_RULE, msg);
         }
     }

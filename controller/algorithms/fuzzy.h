@@ -26,6 +26,7 @@
 #ifndef TANK_FUZZY_H
 #define TANK_FUZZY_H
 
+#include <stdbool.h>
 #include <stddef.h>
 #include <stdint.h>
 
@@ -40,9 +41,14 @@
 #define FUZZY_MIN_RESOLUTION 3
 #define FUZZY_MAX_RESOLUTION 1000001
 
+/* Largest |value| of a range end or an MF parameter. Far beyond any physical universe here (cm, cm/s,
+ * gains of a few hundred), and small enough that the range width, x - a in an MF and the centroid sums
+ * over FUZZY_MAX_RESOLUTION points stay finite: a range of [-1.7e308 1.7e308] would make them inf/NaN. */
+#define FUZZY_MAX_MAGNITUDE 1e12
+
 typedef enum {
-    FUZZY_MF_TRIANGLE = 0,  /* params a <= b <= c */
-    FUZZY_MF_TRAPEZOID = 1, /* params a <= b <= c <= d */
+    FUZZY_MF_TRIANGLE = 0,  /* params a <= b <= c, a < c */
+    FUZZY_MF_TRAPEZOID = 1, /* params a <= b <= c <= d, a < d */
     FUZZY_MF_GAUSSIAN = 2,  /* params sigma > 0, c */
 } fuzzy_mf_kind_t;
 
@@ -102,9 +108,11 @@ typedef enum {
     FUZZY_ERR_COUNT,      /* num_inputs/num_outputs/num_rules/num_mfs outside 1..capacity */
     FUZZY_ERR_METHOD,     /* and/or/imp/agg/defuzz method not one of the enums */
     FUZZY_ERR_RESOLUTION, /* resolution outside FUZZY_MIN_RESOLUTION..FUZZY_MAX_RESOLUTION */
-    FUZZY_ERR_RANGE,      /* a variable's min >= max or not finite */
-    FUZZY_ERR_MF,         /* an MF kind is unknown or its parameters are not finite / not ordered */
-    FUZZY_ERR_RULE,  /* a rule index outside -num_mfs..num_mfs, no antecedent, bad weight or connective */
+    FUZZY_ERR_RANGE,      /* a variable's range is not valid (fuzzy_range_valid) */
+    FUZZY_ERR_MF,    /* an MF kind is unknown, its parameters are not finite / beyond FUZZY_MAX_MAGNITUDE /
+                      * not ordered / of zero width, or it is zero everywhere in its variable's range */
+    FUZZY_ERR_RULE,  /* a rule index outside -num_mfs..num_mfs, no antecedent, bad weight or connective, two
+                      * rules with one antecedent, or an output that no rule of weight > 0 sets */
     FUZZY_ERR_INPUT, /* fuzzy_evaluate: wrong number of inputs or a non-finite input */
 } fuzzy_status_t;
 
@@ -144,6 +152,24 @@ double fuzzy_mf_eval(const fuzzy_mf_t *mf, double x);
 
 /* Number of parameters an MF kind takes (3, 4, 2), 0 for an unknown kind. */
 size_t fuzzy_mf_num_params(fuzzy_mf_kind_t kind);
+
+/* True if [min max] can be a variable's range: both finite, min < max, |min|, |max| <= FUZZY_MAX_MAGNITUDE.
+ */
+bool fuzzy_range_valid(double min, double max);
+
+/* True if mf's parameters are valid for its kind (all finite with |p| <= FUZZY_MAX_MAGNITUDE; trimf and
+ * trapmf non-decreasing with a positive width; gaussmf sigma > 0). */
+bool fuzzy_mf_params_valid(const fuzzy_mf_t *mf);
+
+/* True if mf (valid) is non-zero somewhere inside (min, max): an MF wholly outside its variable's range
+ * never fires (inputs are clamped to the range) or never shapes an output (only the range is sampled).
+ * A gaussmf counts as outside when its centre is more than 3 sigma (membership 0.011) beyond the range. */
+bool fuzzy_mf_reaches(const fuzzy_mf_t *mf, double min, double max);
+
+/* True if rules a and b have the same antecedent for n_inputs inputs (same MF indices, and the same
+ * connective when more than one input is used): they fire together, so a second one only duplicates or
+ * contradicts the first. */
+bool fuzzy_rules_same_antecedent(const fuzzy_rule_t *a, const fuzzy_rule_t *b, size_t n_inputs);
 
 /* Static messages / names. Never NULL. */
 const char *fuzzy_strerror(fuzzy_status_t status);

@@ -133,7 +133,10 @@ typedef struct {
 #define SYS                                                                                                  \
     "[System]\nName='x'\nType='mamdani'\nNumInputs=1\nNumOutputs=1\nNumRules=1\nAndMethod='min'\n"           \
     "OrMethod='max'\nImpMethod='min'\nAggMethod='max'\nDefuzzMethod='centroid'\n"
-/* SYS is lines 1-11. */
+/* SYS is lines 1-11; SYS2 the same with NumRules=2. */
+#define SYS2                                                                                                 \
+    "[System]\nName='x'\nType='mamdani'\nNumInputs=1\nNumOutputs=1\nNumRules=2\nAndMethod='min'\n"           \
+    "OrMethod='max'\nImpMethod='min'\nAggMethod='max'\nDefuzzMethod='centroid'\n"
 #define IN1 "[Input1]\nName='a'\nRange=[0 1]\nNumMFs=1\nMF1='m':'trimf',[0 0.5 1]\n" /* 5 lines */
 #define OUT1 "[Output1]\nName='b'\nRange=[0 1]\nNumMFs=1\nMF1='n':'trimf',[0 0.5 1]\n"
 #define RULES "[Rules]\n1, 1 (1) : 1\n"
@@ -203,6 +206,37 @@ static const bad_case_t BAD[] = {
     {"rule bad connective", SYS IN1 OUT1 "[Rules]\n1, 1 (1) : 3\n", 23, "1 (AND) or 2 (OR)"},
     {"rule all zero", SYS IN1 OUT1 "[Rules]\n0, 1 (1) : 1\n", 23, "at least one antecedent"},
     {"second System", SYS "[System]\n", 12, "second [System]"},
+    /* Bad files that used to load (issue 11, defect 6). */
+    {"range width overflows", SYS "[Input1]\nName='a'\nRange=[-1.7e308 1.7e308]\n", 14,
+     "Range=[-1.7e308 1.7e308]: expected [min max] with min < max, both within +-1e+12"},
+    {"range nan", SYS "[Input1]\nName='a'\nRange=[nan 1]\n", 14, "expected [min max]"},
+    {"range inf", SYS "[Input1]\nName='a'\nRange=[0 inf]\n", 14, "expected [min max]"},
+    {"MF parameter huge", SYS "[Input1]\nNumMFs=1\nMF1='m':'trimf',[-1e300 0 1e300]\n", 14,
+     "MF1: 'trimf' parameters: allowed: each within +-1e+12, first < last (a width > 0)"},
+    {"MF parameter inf", SYS "[Input1]\nNumMFs=1\nMF1='m':'gaussmf',[1 -inf]\n", 14, "[2 numbers]"},
+    {"MF zero width", SYS "[Input1]\nNumMFs=1\nMF1='m':'trapmf',[0.5 0.5 0.5 0.5]\n", 14, "a width > 0"},
+    {"gaussmf sigma huge", SYS "[Input1]\nNumMFs=1\nMF1='m':'gaussmf',[1e13 0]\n", 14, "within +-1e+12"},
+    {"output MF outside its range",
+     SYS IN1 "[Output1]\nName='b'\nRange=[0 1]\nNumMFs=1\nMF1='n':'trimf',[1 2 3]\n" RULES, 21,
+     "[Output1] MF1 is zero everywhere in Range=[0 1] (line 19)"},
+    {"input MF outside its range",
+     SYS "[Input1]\nName='a'\nRange=[0 1]\nNumMFs=1\nMF1='m':'trimf',[-2 -1 0]\n" OUT1 RULES, 16,
+     "[Input1] MF1 is zero everywhere in Range=[0 1]"},
+    {"gaussmf far outside",
+     SYS IN1 "[Output1]\nName='b'\nRange=[0 1]\nNumMFs=1\nMF1='n':'gaussmf',[0.1 1.5]\n" RULES, 21,
+     "zero everywhere"},
+    {"all rule weights 0", SYS IN1 OUT1 "[Rules]\n1, 1 (0) : 1\n", 22,
+     "no rule of weight > 0 sets [Output1] 'b'"},
+    {"NumMFs redefined",
+     SYS "[Input1]\nName='a'\nRange=[0 1]\nNumMFs=2\nMF1='m':'trimf',[0 0.5 1]\nNumMFs=1\n", 17,
+     "NumMFs given twice (first at line 15); allowed: each key once per section"},
+    {"Range redefined", SYS "[Input1]\nRange=[0 1]\nRange=[0 2]\n", 14,
+     "Range given twice (first at line 13)"},
+    {"NumInputs redefined", SYS "NumInputs=2\n", 12, "NumInputs given twice (first at line 4)"},
+    {"duplicate rule", SYS2 IN1 OUT1 "[Rules]\n1, 1 (1) : 1\n1, 1 (0.5) : 2\n", 24,
+     "same antecedent as rule 1 (line 23)"},
+    {"weight nan", SYS IN1 OUT1 "[Rules]\n1, 1 (nan) : 1\n", 23, "weight in [0, 1]"},
+    {"control character", SYS "\x1b[2J\n", 12, "control character 0x1b (not a text file)"},
     {"name too long", "[System]\nName='abcdefghijklmnopqrstuvwxyz0123456789'\n", 2, "quoted name"},
 };
 
@@ -286,6 +320,13 @@ static void test_io_errors(void **state)
     assert_string_equal(fis_strerror((fis_status_t)99), "unknown fis status");
     assert_int_equal(fis_parse_string(NULL, &c, &err), FIS_ERR_NULL);
     assert_int_equal(fis_load_file(NULL, &c, &err), FIS_ERR_NULL);
+    /* Reading is bounded: /dev/zero (it used to hang), a directory. */
+    assert_int_equal(fis_load_file("/dev/zero", &c, &err), FIS_ERR_PARSE);
+    assert_string_equal(
+        tank_error_format(&err, text, sizeof text),
+        "/dev/zero:1: control character 0x00 (not a text file); allowed: text, tabs and line ends");
+    assert_int_equal(fis_load_file("/", &c, &err), FIS_ERR_IO);
+    assert_string_equal(tank_error_format(&err, text, sizeof text), "/: cannot read: Is a directory");
     FILE *f = fmemopen((void *)(uintptr_t)GOOD, sizeof GOOD - 1, "r");
     assert_non_null(f);
     assert_int_equal(fis_parse_stream(f, &c, &err), FIS_OK);
