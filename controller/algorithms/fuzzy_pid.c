@@ -45,7 +45,9 @@ const char *fuzzy_pid_strerror(fuzzy_pid_status_t status)
     case FUZZY_PID_ERR_SHAPE:
         return "the fuzzy system must have 2 inputs (E cm, CE cm/s) and 3 outputs (Kp, Ki, Kd)";
     case FUZZY_PID_ERR_GAINS:
-        return "the Kp, Ki and Kd output ranges must not include negative gains";
+        return "the Kp, Ki and Kd output ranges must not include negative gains nor gains above the bounds "
+               "of "
+               "the pump range";
     case FUZZY_PID_ERR_SCALING:
         return "ge and gce: input scaling gains must be finite and > 0";
     case FUZZY_PID_ERR_CE_FILTER:
@@ -111,6 +113,35 @@ fuzzy_pid_status_t fuzzy_pid_init(fuzzy_pid_t *self, const fuzzy_pid_config_t *c
     if (pst != PID_OK) {
         tank_error_set(err, "%s", pid_strerror(pst));
         return FUZZY_PID_ERR_PID;
+    }
+    /* Gains beyond what the pump range can use make the loop bang-bang (fuzzy_pid.h, "Gain bounds"). The
+     * output limits are valid here (pid_init checked them). */
+    const double span = cfg->pid.out_max - cfg->pid.out_min;
+    const double bound[3] = {
+        relative ? FUZZY_PID_FACTOR_MAX : span / FUZZY_PID_GAIN_ERROR_CM,
+        relative ? FUZZY_PID_FACTOR_MAX : span / (FUZZY_PID_GAIN_ERROR_CM * FUZZY_PID_GAIN_TIME_S),
+        relative ? FUZZY_PID_FACTOR_MAX : span * FUZZY_PID_GAIN_TIME_S / FUZZY_PID_GAIN_ERROR_CM,
+    };
+    for (size_t o = 0; o < 3; o++) {
+        const fuzzy_variable_t *v = &cfg->fis->outputs[o];
+        if (!(v->max <= bound[o])) {
+            if (relative) {
+                tank_error_set(
+                    err,
+                    "[Output%zu] '%s' Range=[%g %g]: a factor on the base gain above %g; allowed: max "
+                    "<= %g",
+                    o + 1, v->name, v->min, v->max, bound[o], bound[o]);
+            } else {
+                tank_error_set(
+                    err,
+                    "[Output%zu] '%s' Range=[%g %g]: above %g, the most the pump range (%g .. %g "
+                    "cm^3/s) can use (it would swing the whole range on a %g cm error); allowed: max "
+                    "<= %g",
+                    o + 1, v->name, v->min, v->max, bound[o], cfg->pid.out_min, cfg->pid.out_max,
+                    FUZZY_PID_GAIN_ERROR_CM, bound[o]);
+            }
+            return FUZZY_PID_ERR_GAINS;
+        }
     }
     if (fuzzy_init(&self->fis, cfg->fis, err) != FUZZY_OK) {
         return FUZZY_PID_ERR_FIS;

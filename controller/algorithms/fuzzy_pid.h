@@ -21,6 +21,12 @@
  *     that the caller sets every sample (fuzzy_pid_set_base, e.g. a gain_schedule_t's gains at the measured
  *     H2): Kp = fKp Kp0, Ki = fKi Ki0, Kd = fKd Kd0.
  *
+ * Gain bounds: a gain that swings the whole pump range (pid.out_min .. pid.out_max, span S cm^3/s) on an
+ * error of FUZZY_PID_GAIN_ERROR_CM (about the level sensors' noise and resolution) makes the loop a relay
+ * (bang-bang): no .fis may schedule one. ABSOLUTE: the Kp range max <= S / 0.1 cm, Ki max <= S / (0.1 cm
+ * 1 s), Kd max <= S 1 s / 0.1 cm (3000 each for the rig's 300 cm^3/s; the shipped file uses 140, 10.5,
+ * 420). RELATIVE: each factor's max <= FUZZY_PID_FACTOR_MAX (the shipped improved file uses 1.75).
+ *
  * CE uses the measurement only, so a setpoint step does not throw CE to a rim of its universe for one
  * sample. The default shipped system is controller/fis/fuzzy_pid.fis (docs/fuzzy_pid.md explains the
  * universes, the output ranges and the PID structure around it).
@@ -42,7 +48,8 @@ typedef enum {
     FUZZY_PID_ERR_PID,       /* the PID config or retune mode is invalid (err: pid_strerror's text) */
     FUZZY_PID_ERR_FIS,       /* the fuzzy system is invalid (err: fuzzy_validate's message) */
     FUZZY_PID_ERR_SHAPE,     /* the FIS does not have 2 inputs (E, CE) and 3 outputs (Kp, Ki, Kd) */
-    FUZZY_PID_ERR_GAINS,     /* an output range admits negative gains (min < 0) */
+    FUZZY_PID_ERR_GAINS,     /* an output range admits negative gains (min < 0) or gains above the bounds
+                              * (see "Gain bounds"; err names the output, its range and the bound) */
     FUZZY_PID_ERR_SCALING,   /* ge or gce not finite or <= 0 */
     FUZZY_PID_ERR_CE_FILTER, /* ce_filter_tf_s not finite or < 0 */
     FUZZY_PID_ERR_KI_MIN,    /* ki_min not finite or <= 0 */
@@ -98,12 +105,18 @@ typedef struct {
     double e_scale;     /* Es in use, cm */
     double r_prev;      /* setpoint of the last update, cm (a change sets Es) */
     pid_gains_t base;   /* RELATIVE: gains the factors multiply */
-    double ce;  /* filtered CE, cm/s */
-    double y_f; /* level after the first CE filter stage, cm */
+    double ce;          /* filtered CE, cm/s */
+    double y_f;         /* level after the first CE filter stage, cm */
     bool have_y;
     fuzzy_pid_info_t last;
     fuzzy_pid_stats_t stats;
 } fuzzy_pid_t;
+
+/* Gain bounds (see above): the error, cm, and the time, s, over which the largest gain swings the whole
+ * pump range; the largest RELATIVE factor. */
+#define FUZZY_PID_GAIN_ERROR_CM 0.1
+#define FUZZY_PID_GAIN_TIME_S 1.0
+#define FUZZY_PID_FACTOR_MAX 10.0
 
 /* Derivative filter time constant of the default config, s: fixed rather than Kd/(Kp N), which the
  * scheduled gains would move between 0.30 and 0.35 s. */

@@ -77,6 +77,33 @@ static void test_validation(void **state)
     bad = g_fis;
     bad.outputs[1].min = -1.0; /* Ki range admitting negative gains */
     expect_init(&c, FUZZY_PID_ERR_GAINS);
+    /* Gains the pump range cannot use (issue 11: a Kp range up to 1.7e308 loaded and ran bang-bang). */
+    bad = g_fis;
+    bad.outputs[0].max = 1e6;
+    assert_int_equal(fuzzy_pid_init(&f, &c, &err), FUZZY_PID_ERR_GAINS);
+    assert_string_equal(err.message,
+                        "[Output1] 'Kp' Range=[28 1e+06]: above 3000, the most the pump range (0 .. 300 "
+                        "cm^3/s) can use (it would swing the whole range on a 0.1 cm error); allowed: "
+                        "max <= 3000");
+    bad.outputs[0].max = 3000.0; /* the bound itself is allowed */
+    expect_init(&c, FUZZY_PID_OK);
+    bad = g_fis;
+    bad.outputs[2].max = 3001.0;
+    assert_int_equal(fuzzy_pid_init(&f, &c, &err), FUZZY_PID_ERR_GAINS);
+    assert_non_null(strstr(err.message, "[Output3] 'Kd'"));
+    /* A narrower pump range lowers the bounds: Ki 10.5 is the most 1.05 cm^3/s can use. */
+    bad = g_fis;
+    c.pid.out_max = 1.0;
+    assert_int_equal(fuzzy_pid_init(&f, &c, &err), FUZZY_PID_ERR_GAINS);
+    assert_non_null(strstr(err.message, "[Output1] 'Kp' Range=[28 140]: above 10,"));
+    c = default_cfg();
+    c.fis = &bad;
+    c.gains_mode = FUZZY_PID_GAINS_RELATIVE; /* factors: at most FUZZY_PID_FACTOR_MAX */
+    assert_int_equal(fuzzy_pid_init(&f, &c, &err), FUZZY_PID_ERR_GAINS);
+    assert_string_equal(
+        err.message, "[Output1] 'Kp' Range=[28 140]: a factor on the base gain above 10; allowed: max <= 10");
+    c = default_cfg();
+    c.fis = &bad;
     bad = g_fis;
     bad.rules[3].consequent[2] = 9;
     assert_int_equal(fuzzy_pid_init(&f, &c, &err), FUZZY_PID_ERR_FIS);
