@@ -66,4 +66,39 @@ expect 2 "nosuchcan0\|no SocketCAN" --iface nosuchcan0 --fis "$FIS"
 # fuzzy-eval dispatches to the algorithms' tool.
 printf '0 0\n' | "$EXE" fuzzy-eval --fis "$FIS" >"$TMP/eval" 2>&1 || { echo "FAIL: fuzzy-eval"; cat "$TMP/eval"; fail=1; }
 [ "$(wc -w <"$TMP/eval")" -eq 3 ] || { echo "FAIL: fuzzy-eval should print 3 outputs"; cat "$TMP/eval"; fail=1; }
+# Bounded reading (issue 11, defect 5): /dev/zero used to hang --config, --events and fuzzy-eval --fis.
+# timeout(1) turns a hang back into a failure (status 124).
+expect_bounded() {
+    want=$1
+    pattern=$2
+    shift 2
+    timeout 10 "$EXE" "$@" >"$TMP/out" 2>&1
+    got=$?
+    if [ "$got" -ne "$want" ] || ! grep -q -- "$pattern" "$TMP/out"; then
+        echo "FAIL: $EXE $* -> status $got (want $want; 124 = hung), output:"
+        cat "$TMP/out"
+        echo "(wanted pattern: $pattern)"
+        fail=1
+    fi
+}
+expect_bounded 2 "^tank-controller: /dev/zero:1: control character 0x00 (not a text file)" --config /dev/zero
+expect_bounded 2 "^tank-controller: /dev/zero:1: control character 0x00 (not a text file)" --events /dev/zero
+expect_bounded 2 "^/dev/zero:1: control character 0x00 (not a text file)" fuzzy-eval --fis /dev/zero
+expect_bounded 2 "fuzzy.fis = '/dev/zero': line 1: control character 0x00" --fis /dev/zero
+expect_bounded 2 "^tank-controller: $TMP: is a directory; allowed: a text file" --config "$TMP"
+# Bad files accepted (defect 6): an indented line continued the value before (kp = 60 became 70), a
+# repeated key or section let the last one win unseen.
+printf '[pid]\nkp = 60\n  70\n' >"$TMP/cont.ini"
+expect 2 "$TMP/cont.ini:3: indented line (inih would read it as a continuation of the value before)" --config "$TMP/cont.ini"
+printf '[pid]\nkp = 60\nki = 1\nkp = 70\n' >"$TMP/dup.ini"
+expect 2 "$TMP/dup.ini:4: \[pid\] kp = '70': given twice (first at line 2); allowed: each key once per file" --config "$TMP/dup.ini"
+printf '[pid]\nkp = 60\n[setpoint]\nh2 = 9\n[pid]\nki = 1\n' >"$TMP/dupsec.ini"
+expect 2 "$TMP/dupsec.ini:5: \[pid\] given twice (first at line 1)" --config "$TMP/dupsec.ini"
+sed 's/^Range=\[28 140\]$/Range=[-1.7e308 1.7e308]/' "$FIS" >"$TMP/wide.fis"
+expect 2 "fuzzy.fis = '$TMP/wide.fis': line 36: Range=\[-1.7e308 1.7e308\]: expected \[min max\] with min < max, both within +-1e+12" --fis "$TMP/wide.fis"
+printf '0 0\n' | timeout 10 "$EXE" fuzzy-eval --fis "$TMP/wide.fis" >"$TMP/eval" 2>&1 && { echo "FAIL: fuzzy-eval accepted $TMP/wide.fis"; cat "$TMP/eval"; fail=1; }
+sed 's/^NumMFs=5$/NumMFs=5\nNumMFs=4/' "$FIS" >"$TMP/nummfs.fis"
+expect 2 "line 18: NumMFs given twice (first at line 17)" --fis "$TMP/nummfs.fis"
+sed 's/(1) : 1$/(0) : 1/' "$FIS" >"$TMP/zero.fis"
+expect 2 "no rule of weight > 0 sets \[Output1\] 'Kp'" --fis "$TMP/zero.fis"
 exit $fail
