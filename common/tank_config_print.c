@@ -1,5 +1,7 @@
 #include "tank_config_print.h"
 
+#include "tank_lines.h"
+
 #include <math.h>
 #include <string.h>
 
@@ -23,6 +25,20 @@ int tank_config_print_markdown(const tank_config_schema_t *schema, FILE *out)
         return -1;
     }
     if (schema->intro != NULL && schema->intro[0] != '\0' && fprintf(out, "%s\n\n", schema->intro) < 0) {
+        return -1;
+    }
+    /* The file rules of tank_config and tank_lines, the same for every process. */
+    if (fprintf(
+            out,
+            "File rules (config and events files; each refusal names the file and the line): every line "
+            "starts in the first column (an indented line is refused: INI would read it as a continuation of "
+            "the value before); each `[section]` and each key at most once per config file, and each key at "
+            "most once per time in an events file (the last one would win unseen); at most %d characters "
+            "a line and %u bytes a file; text only (a control character other than tab, CR or LF, e.g. the "
+            "NUL bytes of `/dev/zero`, ends the reading with an error); numbers finite (`nan`, `inf`, "
+            "`1e999` are not numbers); a directory is refused, other files that are not regular (a pipe, a "
+            "device) are read within the same bounds.\n\n",
+            TANK_CONFIG_LINE_MAX - 3, TANK_LINES_MAX_BYTES) < 0) {
         return -1;
     }
     for (size_t i = 0; i < schema->n_keys && rc == 0; i++) {

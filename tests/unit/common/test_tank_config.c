@@ -422,7 +422,7 @@ static void test_find_format_and_print_values_round_trip(void **state)
 static void test_markdown(void **state)
 {
     (void)state;
-    char text[2048];
+    char text[4096];
     FILE *mem = fmemopen(text, sizeof text, "w");
     assert_non_null(mem);
     assert_int_equal(tank_config_print_markdown(&schema, mem), 0);
@@ -430,6 +430,17 @@ static void test_markdown(void **state)
     const char *expected =
         "# test-prog configuration keys\n\n"
         "Test keys.\n\n"
+        "File rules (config and events files; each refusal names the file and the line): every line starts "
+        "in "
+        "the first column (an indented line is refused: INI would read it as a continuation of the value "
+        "before); each `[section]` and each key at most once per config file, and each key at most once per "
+        "time in an events file (the last one would win unseen); at most 197 characters a line and 1048576 "
+        "bytes a file; text only (a control character other than tab, CR or LF, e.g. the NUL bytes of "
+        "`/dev/zero`, ends the reading with an error); numbers finite (`nan`, `inf`, `1e999` are not "
+        "numbers); "
+        "a directory is refused, other files that are not regular (a pipe, a device) are read within the "
+        "same "
+        "bounds.\n\n"
         "## [setpoint]\n\n"
         "| Key | Type | Default | Allowed | Unit | Run-time | Description |\n"
         "|---|---|---|---|---|---|---|\n"
