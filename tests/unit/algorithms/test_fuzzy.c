@@ -463,6 +463,37 @@ static void test_validation(void **state)
     c = good;
     c.inputs[0].num_mfs = 17;
     expect_invalid(&c, FUZZY_ERR_COUNT, "MFs");
+    /* Configurations that used to pass (issue 11, defect 6). */
+    c = good;
+    c.outputs[0].min = -1.7e308; /* the width overflows to inf: every output was NaN */
+    c.outputs[0].max = 1.7e308;
+    expect_invalid(&c, FUZZY_ERR_RANGE,
+                   "output 1: range [-1.7e+308 1.7e+308]; allowed: min < max, both within +-1e+12");
+    c = good;
+    c.inputs[0].mfs[2].params[0] = -1e300;
+    expect_invalid(&c, FUZZY_ERR_MF, "input 1 MF 3: bad parameters");
+    c = good;
+    c.inputs[0].mfs[2] = tri("Z", 0.5, 0.5, 0.5); /* zero width */
+    expect_invalid(&c, FUZZY_ERR_MF, "input 1 MF 3: bad parameters");
+    c = good;
+    c.outputs[0].mfs[4] = tri("B", 1.0, 1.5, 2.0); /* wholly above the range [0 1] */
+    expect_invalid(&c, FUZZY_ERR_MF, "output 1 MF 5: zero everywhere in the range [0 1]");
+    c = good;
+    c.outputs[0].mfs[0] = (fuzzy_mf_t){.kind = FUZZY_MF_GAUSSIAN, .params = {0.1, -0.31}};
+    expect_invalid(&c, FUZZY_ERR_MF, "output 1 MF 1: zero everywhere");
+    c.outputs[0].mfs[0].params[1] = -0.29; /* within 3 sigma of the range */
+    expect_invalid(&c, FUZZY_OK, "");
+    c = good;
+    for (size_t r = 0; r < c.num_rules; r++) {
+        c.rules[r].weight = 0.0;
+    }
+    expect_invalid(&c, FUZZY_ERR_RULE, "output 1: no rule of weight > 0 sets it");
+    c = good;
+    c.rules[7] = c.rules[2];
+    c.rules[7].consequent[0] = 5;
+    expect_invalid(&c, FUZZY_ERR_RULE, "rule 8: same antecedent as rule 3");
+    c.rules[7].connective = FUZZY_CONN_OR; /* two inputs: AND and OR are different antecedents */
+    expect_invalid(&c, FUZZY_OK, "");
     assert_int_equal(fuzzy_validate(NULL, NULL), FUZZY_ERR_NULL);
     /* The message names the item as the .fis file counts it, with what is allowed. */
     tank_error_t err;
