@@ -187,6 +187,26 @@ static tank_config_status_t parse_list(const tank_config_key_t *key, const char 
     return TANK_CONFIG_OK;
 }
 
+/* True if text, written as "key = text", reads back as text: inih strips blanks around a value and cuts
+ * it at a ';' after a blank (an inline comment); "fis =;x" gives ";x", which prints as "fis = ;x" and
+ * would read back as "" (a finding of fuzz_config_ini). */
+static bool ini_safe(const char *text)
+{
+    const size_t len = strlen(text);
+    if (len == 0) {
+        return true;
+    }
+    if (text[0] == ';' || isspace((unsigned char)text[0]) || isspace((unsigned char)text[len - 1])) {
+        return false;
+    }
+    for (size_t i = 1; i < len; i++) {
+        if (text[i] == ';' && isspace((unsigned char)text[i - 1])) {
+            return false;
+        }
+    }
+    return true;
+}
+
 /* Parses text for key into *out (and checks it), or fills problem with "<problem>". *legacy_zero: a
  * deprecated 0 was read as the key's auto_word. */
 static tank_config_status_t parse_value(const tank_config_key_t *key, const char *text,
@@ -263,6 +283,12 @@ static tank_config_status_t parse_value(const tank_config_key_t *key, const char
         const size_t len = strlen(text);
         if (len + 1 > key->size) {
             (void)snprintf(problem, problem_size, "too long (%zu characters)", len);
+            return TANK_CONFIG_ERR_BAD_VALUE;
+        }
+        if (!ini_safe(text)) {
+            (void)snprintf(
+                problem, problem_size,
+                "INI would read it back otherwise (a leading ';', a blank before ';', outer blanks)");
             return TANK_CONFIG_ERR_BAD_VALUE;
         }
         return TANK_CONFIG_OK;

@@ -244,6 +244,10 @@ static void test_file_errors(void **state)
          "c.ini:2: [setpoint] h2 = 'inf': not a number; allowed: 0.5 .. 20 cm"},
         {"[pid]\nkp = -nan\n", TANK_CONFIG_ERR_BAD_VALUE,
          "c.ini:2: [pid] kp = '-nan': not a number; allowed: >= 0 cm^3/s per cm"},
+        /* fuzz_config_ini: "iface =;x" gave ";x", printed "iface = ;x", which reads back as "". */
+        {"[bus]\niface =;x\n", TANK_CONFIG_ERR_BAD_VALUE,
+         "c.ini:2: [bus] iface = ';x': INI would read it back otherwise (a leading ';', a blank before ';', "
+         "outer blanks); allowed: at most 15 characters"},
         {"[pid]\nkp = 1e999\n", TANK_CONFIG_ERR_BAD_VALUE,
          "c.ini:2: [pid] kp = '1e999': not a number; allowed: >= 0 cm^3/s per cm"},
         {"[pid]\nkp = 6\x1b[0m\n", TANK_CONFIG_ERR_OPEN,
@@ -363,6 +367,11 @@ static void test_set_overrides(void **state)
     assert_int_equal(tank_config_set(&schema, &cfg, "control.algorithm=fuzzy", &err), TANK_CONFIG_OK);
     assert_int_equal(cfg.algorithm, 1);
 
+    /* A string --set could give that no file reads back (blanks around it, an inline comment). */
+    assert_int_equal(tank_config_set(&schema, &cfg, "bus.iface=can ;x", &err), TANK_CONFIG_ERR_BAD_VALUE);
+    assert_int_equal(tank_config_set(&schema, &cfg, "bus.iface= can", &err), TANK_CONFIG_ERR_BAD_VALUE);
+    assert_int_equal(tank_config_set(&schema, &cfg, "bus.iface=can;x", &err), TANK_CONFIG_OK);
+    assert_string_equal(cfg.iface, "can;x");
     assert_int_equal(tank_config_set(&schema, &cfg, "setpoint.h2=25", &err), TANK_CONFIG_ERR_RANGE);
     assert_string_equal(err_text(&err),
                         "--set setpoint.h2=25: [setpoint] h2 = '25': out of range; allowed: 0.5 .. 20 cm");
