@@ -162,7 +162,8 @@ static void test_binary_stops(void **state)
     /* UTF-8 is text. */
     char buf[16];
     tank_lines_t src;
-    tank_lines_init_text(&src, "# \xc2\xb0" "C\n");
+    tank_lines_init_text(&src, "# \xc2\xb0"
+                               "C\n");
     assert_non_null(tank_lines_read(&src, buf, (int)sizeof buf));
     assert_null(tank_lines_read(&src, buf, (int)sizeof buf));
     assert_int_equal(tank_lines_stop(&src), TANK_LINES_END);
