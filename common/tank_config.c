@@ -87,6 +87,17 @@ static size_t count_names(const char *const *names)
     return n;
 }
 
+/* Longest value of a STRING key: its field, and one line of a config file as tank_config_print_values
+ * writes it ("key = value"), so that every value loaded prints as a file that loads again (a 194-character
+ * [lcm] url read from "url =VALUE" printed as a line too long: a finding of fuzz_config_ini). */
+static size_t string_max(const tank_config_key_t *key)
+{
+    const size_t line = (size_t)TANK_CONFIG_LINE_MAX - 3u; /* characters before the '\n' */
+    const size_t overhead = strlen(key->key) + 3u;         /* "key = " */
+    const size_t by_line = line > overhead ? line - overhead : 0u;
+    return key->size - 1u < by_line ? key->size - 1u : by_line;
+}
+
 const char *tank_config_format_allowed(const tank_config_key_t *key, char *buf, size_t size)
 {
     buf[0] = '\0';
@@ -125,7 +136,7 @@ const char *tank_config_format_allowed(const tank_config_key_t *key, char *buf, 
         }
         break;
     case TANK_CONFIG_STRING:
-        tank_config_append(buf, size, "at most %zu characters", key->size - 1);
+        tank_config_append(buf, size, "at most %zu characters", string_max(key));
         break;
     case TANK_CONFIG_DOUBLE_LIST:
         tank_config_append(buf, size, "1 .. %d comma-separated numbers, each %.10g .. %.10g%s%s",
@@ -281,7 +292,7 @@ static tank_config_status_t parse_value(const tank_config_key_t *key, const char
         return TANK_CONFIG_ERR_BAD_VALUE;
     case TANK_CONFIG_STRING: {
         const size_t len = strlen(text);
-        if (len + 1 > key->size) {
+        if (len > string_max(key)) {
             (void)snprintf(problem, problem_size, "too long (%zu characters)", len);
             return TANK_CONFIG_ERR_BAD_VALUE;
         }

@@ -876,6 +876,54 @@ static void test_list_schema_and_markdown(void **state)
                      "| operating points |\n"));
 }
 
+/* A string key whose field is longer than a line: values are bounded by the line that prints them, so
+ * what loads prints as a file that loads again (fuzz_config_ini: a 194-character [lcm] url read from
+ * "url =VALUE" printed as "url = VALUE", a line too long). */
+typedef struct {
+    char path[256];
+} path_cfg_t;
+
+static void test_string_bounded_by_line(void **state)
+{
+    (void)state;
+    static const tank_config_key_t key = {.section = "files",
+                                          .key = "path",
+                                          .type = TANK_CONFIG_STRING,
+                                          .default_text = "",
+                                          .help = "a path",
+                                          TANK_CONFIG_FIELD(path_cfg_t, path)};
+    const tank_config_schema_t s = {.program = "p", .intro = "", .keys = &key, .n_keys = 1};
+    static path_cfg_t cfg;
+    tank_error_t err;
+    assert_int_equal(tank_config_defaults(&s, &cfg, &err), TANK_CONFIG_OK);
+    char allowed[64];
+    assert_string_equal(tank_config_format_allowed(&key, allowed, sizeof allowed), "at most 190 characters");
+    char text[256];
+    for (size_t len = 190; len <= 191; len++) {
+        memcpy(text, "[files]\npath =", 14);
+        memset(text + 14, 'x', len);
+        (void)snprintf(text + 14 + len, sizeof text - 14 - len, "\n");
+        const tank_config_status_t st = tank_config_load_string(&s, &cfg, "f.ini", text, &err);
+        if (len == 190) {
+            assert_int_equal(st, TANK_CONFIG_OK);
+            /* It prints as a line that loads again. */
+            char printed[512];
+            FILE *mem = fmemopen(printed, sizeof printed, "w");
+            assert_non_null(mem);
+            assert_int_equal(tank_config_print_values(&s, &cfg, mem), 0);
+            assert_int_equal(fclose(mem), 0);
+            static path_cfg_t back;
+            assert_int_equal(tank_config_defaults(&s, &back, &err), TANK_CONFIG_OK);
+            assert_int_equal(tank_config_load_string(&s, &back, "printed", printed, &err), TANK_CONFIG_OK);
+            assert_string_equal(back.path, cfg.path);
+        } else {
+            assert_int_equal(st, TANK_CONFIG_ERR_BAD_VALUE);
+            assert_non_null(
+                strstr(err.message, "too long (191 characters); allowed: at most 190 characters"));
+        }
+    }
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
@@ -885,6 +933,7 @@ int main(void)
         cmocka_unit_test(test_file_errors),
         cmocka_unit_test(test_long_line),
         cmocka_unit_test(test_bounded_reading),
+        cmocka_unit_test(test_string_bounded_by_line),
         cmocka_unit_test(test_value_error_before_long_line_wins),
         cmocka_unit_test(test_set_overrides),
         cmocka_unit_test(test_find_format_and_print_values_round_trip),
