@@ -3,6 +3,7 @@
 #include "tank_config.h"
 #include "tank_config_events.h"
 #include "tank_config_print.h"
+#include "tank_lines.h"
 
 #include "../test_util.h"
 
@@ -227,6 +228,30 @@ static void test_file_errors(void **state)
          "c.ini:2: [pid] ki = '1': unknown key in [pid]; allowed: kp, count"},
         {"[pid]\nkp 10\nki = 1\n", TANK_CONFIG_ERR_SYNTAX,
          "c.ini:2: syntax error; allowed: '[section]', 'key = value', '; comment' or '# comment'"},
+        /* inih reads an indented line as a continuation: "  70" after "kp = 60" would give kp = 70. */
+        {"[pid]\nkp = 60\n  70\n", TANK_CONFIG_ERR_SYNTAX,
+         "c.ini:3: indented line (inih would read it as a continuation of the value before); allowed: "
+         "'[section]', 'key = value' or a comment, starting in the first column"},
+        {"[pid]\n\tkp = 60\n", TANK_CONFIG_ERR_SYNTAX,
+         "c.ini:2: indented line (inih would read it as a continuation of the value before); allowed: "
+         "'[section]', 'key = value' or a comment, starting in the first column"},
+        /* Repeats: the last one would win unseen. */
+        {"[pid]\nkp = 60\ncount = 2\nkp = 70\n", TANK_CONFIG_ERR_SYNTAX,
+         "c.ini:4: [pid] kp = '70': given twice (first at line 2); allowed: each key once per file"},
+        {"[pid]\nkp = 60\n[setpoint]\nh2 = 5\n[pid]\ncount = 3\n", TANK_CONFIG_ERR_SYNTAX,
+         "c.ini:5: [pid] given twice (first at line 1); allowed: each section once per file"},
+        {"[setpoint]\nh2 = inf\n", TANK_CONFIG_ERR_BAD_VALUE,
+         "c.ini:2: [setpoint] h2 = 'inf': not a number; allowed: 0.5 .. 20 cm"},
+        {"[pid]\nkp = -nan\n", TANK_CONFIG_ERR_BAD_VALUE,
+         "c.ini:2: [pid] kp = '-nan': not a number; allowed: >= 0 cm^3/s per cm"},
+        /* fuzz_config_ini: "iface =;x" gave ";x", printed "iface = ;x", which reads back as "". */
+        {"[bus]\niface =;x\n", TANK_CONFIG_ERR_BAD_VALUE,
+         "c.ini:2: [bus] iface = ';x': INI would read it back otherwise (a leading ';', a blank before ';', "
+         "outer blanks); allowed: at most 15 characters"},
+        {"[pid]\nkp = 1e999\n", TANK_CONFIG_ERR_BAD_VALUE,
+         "c.ini:2: [pid] kp = '1e999': not a number; allowed: >= 0 cm^3/s per cm"},
+        {"[pid]\nkp = 6\x1b[0m\n", TANK_CONFIG_ERR_OPEN,
+         "c.ini:2: control character 0x1b (not a text file); allowed: text, tabs and line ends"},
     };
     for (size_t i = 0; i < sizeof cases / sizeof cases[0]; i++) {
         test_cfg_t cfg = defaults();
@@ -254,16 +279,79 @@ static void test_long_line(void **state)
     assert_int_equal(err.line, 2);
 }
 
+/* A file with its path on disk; returns the path in path (a mkstemp template). */
+static void write_temp(char *path, const char *text, size_t len)
+{
+    const int fd = mkstemp(path);
+    assert_true(fd >= 0);
+    assert_int_equal(write(fd, text, len), (ssize_t)len);
+    assert_int_equal(close(fd), 0);
+}
+
+/* No input hangs the loaders: /dev/zero (defect: it used to be read for ever), a file too big, a line that
+ * never ends, a directory; each is an error naming the file, the line and the limit. */
+static void test_bounded_reading(void **state)
+{
+    (void)state;
+    test_cfg_t cfg = defaults();
+    tank_error_t err;
+    assert_int_equal(tank_config_load_file(&schema, &cfg, "/dev/zero", &err), TANK_CONFIG_ERR_OPEN);
+    assert_string_equal(
+        err_text(&err),
+        "/dev/zero:1: control character 0x00 (not a text file); allowed: text, tabs and line ends");
+    tank_config_event_t storage[2];
+    tank_config_events_t ev;
+    tank_config_events_init(&ev, storage, 2);
+    assert_int_equal(tank_config_events_load_file(&ev, &schema, "/dev/zero", &err), TANK_CONFIG_ERR_OPEN);
+    assert_string_equal(
+        err_text(&err),
+        "/dev/zero:1: control character 0x00 (not a text file); allowed: text, tabs and line ends");
+    assert_int_equal(tank_config_load_file(&schema, &cfg, "/", &err), TANK_CONFIG_ERR_OPEN);
+    assert_string_equal(err_text(&err), "/: is a directory; allowed: a text file");
+
+    /* Comment lines beyond the byte bound: the line at which reading stopped is named. */
+    const size_t line_len = 10; /* "# 4567890\n" is 10 bytes */
+    const size_t n_lines = TANK_LINES_MAX_BYTES / line_len + 2u;
+    char *big = malloc(n_lines * line_len + 1u);
+    assert_non_null(big);
+    for (size_t i = 0; i < n_lines; i++) {
+        memcpy(big + i * line_len, "# 4567890\n", line_len);
+    }
+    big[n_lines * line_len] = '\0';
+    char path[] = "/tmp/test_tank_config_big_XXXXXX";
+    write_temp(path, big, n_lines * line_len);
+    assert_int_equal(tank_config_load_file(&schema, &cfg, path, &err), TANK_CONFIG_ERR_OPEN);
+    char expected[256];
+    (void)snprintf(expected, sizeof expected, "%s:%zu: more than %u bytes; allowed: at most %u bytes", path,
+                   TANK_LINES_MAX_BYTES / line_len + 1u, TANK_LINES_MAX_BYTES, TANK_LINES_MAX_BYTES);
+    assert_string_equal(err_text(&err), expected);
+    assert_int_equal(tank_config_events_load_file(&ev, &schema, path, &err), TANK_CONFIG_ERR_OPEN);
+    assert_string_equal(err_text(&err), expected);
+    assert_int_equal(unlink(path), 0);
+
+    /* One line that never ends within the bound: the same limit, at line 2. */
+    memset(big, 'x', n_lines * line_len);
+    memcpy(big, "[pid]\n", 6);
+    char path2[] = "/tmp/test_tank_config_long_XXXXXX";
+    write_temp(path2, big, n_lines * line_len);
+    assert_int_equal(tank_config_load_file(&schema, &cfg, path2, &err), TANK_CONFIG_ERR_LINE_TOO_LONG);
+    (void)snprintf(expected, sizeof expected, "%s:2: line too long; allowed: at most 197 characters", path2);
+    assert_string_equal(err_text(&err), expected);
+    assert_int_equal(unlink(path2), 0);
+    free(big);
+}
+
 static void test_value_error_before_long_line_wins(void **state)
 {
     (void)state;
     /* The first problem in the file is reported: a value error on line 5 comes before the long line 6. */
     char text[600];
-    (void)snprintf(text, sizeof text, "[setpoint]\nh2 = 1\n\n\nh2 = 99\n# %0300d\n", 7);
+    (void)snprintf(text, sizeof text, "[setpoint]\nh2 = 1\n\n[pid]\ncount = 0\n# %0300d\n", 7);
     test_cfg_t cfg = defaults();
     tank_error_t err;
     assert_int_equal(tank_config_load_string(&schema, &cfg, "n.ini", text, &err), TANK_CONFIG_ERR_RANGE);
-    assert_string_equal(err_text(&err), "n.ini:5: [setpoint] h2 = '99': out of range; allowed: 0.5 .. 20 cm");
+    assert_string_equal(err_text(&err),
+                        "n.ini:5: [pid] count = '0': out of range; allowed: integers 1 .. 100");
     assert_double_near(cfg.h2_cm, 1.0, 0.0);
 }
 
@@ -279,6 +367,11 @@ static void test_set_overrides(void **state)
     assert_int_equal(tank_config_set(&schema, &cfg, "control.algorithm=fuzzy", &err), TANK_CONFIG_OK);
     assert_int_equal(cfg.algorithm, 1);
 
+    /* A string --set could give that no file reads back (blanks around it, an inline comment). */
+    assert_int_equal(tank_config_set(&schema, &cfg, "bus.iface=can ;x", &err), TANK_CONFIG_ERR_BAD_VALUE);
+    assert_int_equal(tank_config_set(&schema, &cfg, "bus.iface= can", &err), TANK_CONFIG_ERR_BAD_VALUE);
+    assert_int_equal(tank_config_set(&schema, &cfg, "bus.iface=can;x", &err), TANK_CONFIG_OK);
+    assert_string_equal(cfg.iface, "can;x");
     assert_int_equal(tank_config_set(&schema, &cfg, "setpoint.h2=25", &err), TANK_CONFIG_ERR_RANGE);
     assert_string_equal(err_text(&err),
                         "--set setpoint.h2=25: [setpoint] h2 = '25': out of range; allowed: 0.5 .. 20 cm");
@@ -338,7 +431,7 @@ static void test_find_format_and_print_values_round_trip(void **state)
 static void test_markdown(void **state)
 {
     (void)state;
-    char text[2048];
+    char text[4096];
     FILE *mem = fmemopen(text, sizeof text, "w");
     assert_non_null(mem);
     assert_int_equal(tank_config_print_markdown(&schema, mem), 0);
@@ -346,6 +439,17 @@ static void test_markdown(void **state)
     const char *expected =
         "# test-prog configuration keys\n\n"
         "Test keys.\n\n"
+        "File rules (config and events files; each refusal names the file and the line): every line starts "
+        "in "
+        "the first column (an indented line is refused: INI would read it as a continuation of the value "
+        "before); each `[section]` and each key at most once per config file, and each key at most once per "
+        "time in an events file (the last one would win unseen); at most 197 characters a line and 1048576 "
+        "bytes a file; text only (a control character other than tab, CR or LF, e.g. the NUL bytes of "
+        "`/dev/zero`, ends the reading with an error); numbers finite (`nan`, `inf`, `1e999` are not "
+        "numbers); "
+        "a directory is refused, other files that are not regular (a pipe, a device) are read within the "
+        "same "
+        "bounds.\n\n"
         "## [setpoint]\n\n"
         "| Key | Type | Default | Allowed | Unit | Run-time | Description |\n"
         "|---|---|---|---|---|---|---|\n"
@@ -475,8 +579,18 @@ static void test_events_errors(void **state)
          "ev:1: [setpoint] h2 = '21': out of range; allowed: 0.5 .. 20 cm"},
         {"1 control.algorithm lqr\n", TANK_CONFIG_ERR_BAD_VALUE,
          "ev:1: [control] algorithm = 'lqr': unknown name; allowed: pid, fuzzy"},
-        {"0 setpoint.h2 1\n0 setpoint.h2 2\n0 setpoint.h2 3\n0 setpoint.h2 4\n", TANK_CONFIG_ERR_EVENTS_FULL,
-         "ev:4: too many events; allowed: at most 3"},
+        {"0 setpoint.h2 1\n0 control.algorithm pid\n1 setpoint.h2 3\n2 setpoint.h2 4\n",
+         TANK_CONFIG_ERR_EVENTS_FULL, "ev:4: too many events; allowed: at most 3"},
+        /* Two values of one key at one time: the line order would decide. */
+        {"1 setpoint.h2 5\n1 control.algorithm pid\n1 setpoint.h2 6\n", TANK_CONFIG_ERR_EVENT_ORDER,
+         "ev:3: [setpoint] h2 = '6': given twice at 1 s (first at line 1); allowed: one value per key and "
+         "time"},
+        {"1 setpoint.h2 inf\n", TANK_CONFIG_ERR_BAD_VALUE,
+         "ev:1: [setpoint] h2 = 'inf': not a number; allowed: 0.5 .. 20 cm"},
+        {"nan setpoint.h2 5\n", TANK_CONFIG_ERR_EVENT_SYNTAX,
+         "ev:1: time 'nan': not a time; allowed: seconds 0 .. 1e9"},
+        {"1 setpoint.h2 5\n\x7f\n", TANK_CONFIG_ERR_OPEN,
+         "ev:2: control character 0x7f (not a text file); allowed: text, tabs and line ends"},
     };
     for (size_t i = 0; i < sizeof cases / sizeof cases[0]; i++) {
         tank_config_event_t storage[3];
@@ -762,6 +876,54 @@ static void test_list_schema_and_markdown(void **state)
                      "| operating points |\n"));
 }
 
+/* A string key whose field is longer than a line: values are bounded by the line that prints them, so
+ * what loads prints as a file that loads again (fuzz_config_ini: a 194-character [lcm] url read from
+ * "url =VALUE" printed as "url = VALUE", a line too long). */
+typedef struct {
+    char path[256];
+} path_cfg_t;
+
+static void test_string_bounded_by_line(void **state)
+{
+    (void)state;
+    static const tank_config_key_t key = {.section = "files",
+                                          .key = "path",
+                                          .type = TANK_CONFIG_STRING,
+                                          .default_text = "",
+                                          .help = "a path",
+                                          TANK_CONFIG_FIELD(path_cfg_t, path)};
+    const tank_config_schema_t s = {.program = "p", .intro = "", .keys = &key, .n_keys = 1};
+    static path_cfg_t cfg;
+    tank_error_t err;
+    assert_int_equal(tank_config_defaults(&s, &cfg, &err), TANK_CONFIG_OK);
+    char allowed[64];
+    assert_string_equal(tank_config_format_allowed(&key, allowed, sizeof allowed), "at most 190 characters");
+    char text[256];
+    for (size_t len = 190; len <= 191; len++) {
+        memcpy(text, "[files]\npath =", 14);
+        memset(text + 14, 'x', len);
+        (void)snprintf(text + 14 + len, sizeof text - 14 - len, "\n");
+        const tank_config_status_t st = tank_config_load_string(&s, &cfg, "f.ini", text, &err);
+        if (len == 190) {
+            assert_int_equal(st, TANK_CONFIG_OK);
+            /* It prints as a line that loads again. */
+            char printed[512];
+            FILE *mem = fmemopen(printed, sizeof printed, "w");
+            assert_non_null(mem);
+            assert_int_equal(tank_config_print_values(&s, &cfg, mem), 0);
+            assert_int_equal(fclose(mem), 0);
+            static path_cfg_t back;
+            assert_int_equal(tank_config_defaults(&s, &back, &err), TANK_CONFIG_OK);
+            assert_int_equal(tank_config_load_string(&s, &back, "printed", printed, &err), TANK_CONFIG_OK);
+            assert_string_equal(back.path, cfg.path);
+        } else {
+            assert_int_equal(st, TANK_CONFIG_ERR_BAD_VALUE);
+            assert_non_null(
+                strstr(err.message, "too long (191 characters); allowed: at most 190 characters"));
+        }
+    }
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
@@ -770,6 +932,8 @@ int main(void)
         cmocka_unit_test(test_file_on_disk_and_missing),
         cmocka_unit_test(test_file_errors),
         cmocka_unit_test(test_long_line),
+        cmocka_unit_test(test_bounded_reading),
+        cmocka_unit_test(test_string_bounded_by_line),
         cmocka_unit_test(test_value_error_before_long_line_wins),
         cmocka_unit_test(test_set_overrides),
         cmocka_unit_test(test_find_format_and_print_values_round_trip),
