@@ -522,13 +522,19 @@ static void one_set_config(fuzzy_config_t *c, double lo, double hi, fuzzy_mf_t m
     c->inputs[0].mfs[0] = (fuzzy_mf_t){.name = "all", .kind = FUZZY_MF_TRAPEZOID, .params = {-1, -1, 2, 2}};
     c->outputs[0] = (fuzzy_variable_t){.name = "y", .min = lo, .max = hi, .num_mfs = 1};
     c->outputs[0].mfs[0] = mf;
-    c->rules[0] = (fuzzy_rule_t){.antecedent = {1}, .consequent = {neg ? -1 : 1}, .weight = s};
+    c->rules[0] = (fuzzy_rule_t){
+        .antecedent = {1}, .consequent = {neg ? -1 : 1}, .weight = s, .connective = FUZZY_CONN_AND};
 }
 
 static double exact1(const fuzzy_config_t *c)
 {
     static fuzzy_t f;
-    assert_int_equal(fuzzy_init(&f, c, NULL), FUZZY_OK);
+    tank_error_t e;
+    const fuzzy_status_t st = fuzzy_init(&f, c, &e);
+    if (st != FUZZY_OK) {
+        print_message("%s\n", e.message);
+    }
+    assert_int_equal(st, FUZZY_OK);
     const double x = 0.5;
     fuzzy_result_t r;
     assert_int_equal(fuzzy_evaluate(&f, &x, 1, &r), FUZZY_OK);
@@ -571,7 +577,11 @@ static void test_exact_hand_computed(void **state)
     c.outputs[0].num_mfs = 2;
     c.outputs[0].mfs[1] = tri("b", 1.0, 2.0, 3.0);
     c.num_rules = 2;
-    c.rules[1] = (fuzzy_rule_t){.antecedent = {1}, .consequent = {2}, .weight = 0.5};
+    /* A second input MF, also 1 everywhere: one rule per antecedent is the rule of a .fis. */
+    c.inputs[0].num_mfs = 2;
+    c.inputs[0].mfs[1] = (fuzzy_mf_t){.name = "all2", .kind = FUZZY_MF_TRAPEZOID, .params = {-1, -1, 2, 2}};
+    c.rules[1] =
+        (fuzzy_rule_t){.antecedent = {2}, .consequent = {2}, .weight = 0.5, .connective = FUZZY_CONN_AND};
     const double area = 0.5 + 0.5 * (1.0 + 0.5) * 0.5 + 0.5 + 0.125;
     const double m2 = (1.5 * 1.5 - 1.5 * 1.5 * 1.5 / 3.0) - (1.0 - 1.0 / 3.0);
     const double m4 = (1.5 * 9.0 - 9.0) - (1.5 * 6.25 - 2.5 * 6.25 / 3.0);
@@ -649,6 +659,10 @@ static void test_tables_bit_identical_to_plain_sampling(void **state)
                 c3.num_outputs = 3;
                 c3.outputs[1] = c.outputs[0];
                 c3.outputs[2] = c.outputs[0];
+                for (size_t r = 0; r < c3.num_rules; r++) { /* every output must be set by a rule */
+                    c3.rules[r].consequent[1] = c3.rules[r].consequent[0];
+                    c3.rules[r].consequent[2] = c3.rules[r].consequent[0];
+                }
                 assert_int_equal(fuzzy_init(&big, &c3, NULL), FUZZY_OK);
                 assert_int_equal(big.tabled, 0);
                 srand(3);
