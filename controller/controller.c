@@ -69,6 +69,7 @@ static supervisor_config_t supervisor_config(const controller_config_t *cfg)
     const controller_supervisor_config_t *s = &cfg->supervisor;
     supervisor_config_t sc = {
         .level_timeout_us = (uint64_t)llround(s->level_timeout_s * 1e6),
+        .switch_timeout_us = (uint64_t)llround(s->switch_timeout_s * 1e6),
         .pump_fb_timeout_us = (uint64_t)llround(cfg->pump.fb_timeout_s * 1e6),
         .heartbeat_timeout_us = (uint64_t)llround(s->heartbeat_timeout_s * 1e6),
         .e2e_error_limit = (uint32_t)s->e2e_error_limit,

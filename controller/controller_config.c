@@ -533,8 +533,19 @@ static const tank_config_key_t keys[] = {
      .max = 60.0,
      .unit = "s",
      .default_text = "0.1",
-     .help = "no valid LEVEL1/LEVEL2 frame for this long: LEVELn_TIMEOUT (LEVEL_SWITCH: HH_SWITCH)",
+     .help = "no valid LEVEL1/LEVEL2 frame for this long: LEVELn_TIMEOUT",
      F(supervisor.level_timeout_s)},
+    {.section = "supervisor",
+     .key = "switch_timeout",
+     .type = TANK_CONFIG_DOUBLE,
+     .min = 0.001,
+     .max = 60.0,
+     .unit = "s",
+     .default_text = "0.2",
+     .help =
+         "no valid LEVEL_SWITCH frame for this long: HH_SWITCH (ten of its 20 ms cycles, as level_timeout "
+         "is ten level cycles: a random loss of a few frames in a row is not a lost node)",
+     F(supervisor.switch_timeout_s)},
     {.section = "supervisor",
      .key = "heartbeat_timeout",
      .type = TANK_CONFIG_DOUBLE,
@@ -1159,6 +1170,7 @@ controller_config_status_t controller_config_check(const controller_config_t *cf
         double value;
     } timeouts[] = {
         {"supervisor.level_timeout", cfg->supervisor.level_timeout_s},
+        {"supervisor.switch_timeout", cfg->supervisor.switch_timeout_s},
         {"supervisor.heartbeat_timeout", cfg->supervisor.heartbeat_timeout_s},
         {"pump.fb_timeout", cfg->pump.fb_timeout_s},
     };

@@ -159,6 +159,7 @@ typedef struct {
 
 typedef struct {
     double level_timeout_s;     /* no valid level frame for this long: fault */
+    double switch_timeout_s;    /* no valid LEVEL_SWITCH frame for this long: HH_SWITCH */
     double heartbeat_timeout_s; /* no heartbeat of a node for this long: fault */
     int64_t e2e_error_limit;    /* consecutive E2E errors on one stream that are a fault */
     int64_t e2e_error_budget;   /* leaky-bucket level of E2E errors on one stream that is a fault */

@@ -68,13 +68,14 @@ supervisor_status_t supervisor_init(supervisor_t *self, const supervisor_config_
         cfg->duplicate_limit == 0 || cfg->rate_window_us == 0 || !positive(cfg->max_frames_per_period)) {
         return SUPERVISOR_ERR_CONFIG;
     }
-    if (cfg->level_timeout_us == 0 || cfg->pump_fb_timeout_us == 0 || cfg->heartbeat_timeout_us == 0 ||
-        cfg->e2e_error_limit == 0 || !positive(cfg->high_high_cm) || !isfinite(cfg->hh_hysteresis_cm) ||
-        cfg->hh_hysteresis_cm < 0.0 || cfg->hh_hysteresis_cm >= cfg->high_high_cm ||
-        !isfinite(cfg->low_low1_cm) || cfg->low_low1_cm < 0.0 || !positive(cfg->fb_tolerance_cm3s) ||
-        !isfinite(cfg->pump_lag_s) || cfg->pump_lag_s < 0.0 || !positive(cfg->period_s) ||
-        cfg->hh_window_us == 0 || cfg->hh_window_us < cfg->hh_trip_us || !isfinite(cfg->fb_lag_uncertainty) ||
-        cfg->fb_lag_uncertainty < 0.0 || cfg->fb_lag_uncertainty >= 0.9 ||
+    if (cfg->level_timeout_us == 0 || cfg->switch_timeout_us == 0 || cfg->pump_fb_timeout_us == 0 ||
+        cfg->heartbeat_timeout_us == 0 || cfg->e2e_error_limit == 0 || !positive(cfg->high_high_cm) ||
+        !isfinite(cfg->hh_hysteresis_cm) || cfg->hh_hysteresis_cm < 0.0 ||
+        cfg->hh_hysteresis_cm >= cfg->high_high_cm || !isfinite(cfg->low_low1_cm) || cfg->low_low1_cm < 0.0 ||
+        !positive(cfg->fb_tolerance_cm3s) || !isfinite(cfg->pump_lag_s) || cfg->pump_lag_s < 0.0 ||
+        !positive(cfg->period_s) || cfg->hh_window_us == 0 || cfg->hh_window_us < cfg->hh_trip_us ||
+        !isfinite(cfg->fb_lag_uncertainty) || cfg->fb_lag_uncertainty < 0.0 ||
+        cfg->fb_lag_uncertainty >= 0.9 ||
         (cfg->hh_predict && (!positive(cfg->area1_cm2) || !isfinite(cfg->a1) || cfg->a1 < 0.0 ||
                              !isfinite(cfg->a3) || cfg->a3 < 0.0 || !isfinite(cfg->hh_uncertainty) ||
                              cfg->hh_uncertainty < 0.0 || cfg->hh_uncertainty >= 0.9))) {
@@ -299,10 +300,12 @@ uint32_t supervisor_conditions(const supervisor_t *self, uint64_t now_us)
     uint32_t bits = self->forced;
     for (int i = 0; i < SUPERVISOR_STREAM_COUNT; i++) {
         const supervisor_stream_state_t *s = &self->streams[i];
-        const bool stale = i == SUPERVISOR_STREAM_PUMP_FB
-                               ? !s->have_valid || (self->fb_due && expired(true, self->fb_due_since_us,
-                                                                            c->pump_fb_timeout_us, now_us))
-                               : expired(s->have_valid, s->last_valid_us, c->level_timeout_us, now_us);
+        const bool stale =
+            i == SUPERVISOR_STREAM_PUMP_FB
+                ? !s->have_valid ||
+                      (self->fb_due && expired(true, self->fb_due_since_us, c->pump_fb_timeout_us, now_us))
+                : expired(s->have_valid, s->last_valid_us,
+                          i == SUPERVISOR_STREAM_SWITCH ? c->switch_timeout_us : c->level_timeout_us, now_us);
         if (stale) {
             bits |= timeout_bits[i];
         }

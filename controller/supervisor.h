@@ -171,7 +171,8 @@ typedef enum {
 #define SUPERVISOR_HH_SLOTS 60u
 
 typedef struct {
-    uint64_t level_timeout_us; /* > 0; LEVEL1, LEVEL2 and LEVEL_SWITCH */
+    uint64_t level_timeout_us;  /* > 0; LEVEL1, LEVEL2 */
+    uint64_t switch_timeout_us; /* > 0; LEVEL_SWITCH (sent every 20 ms, half as often as the levels) */
     /* PUMP_FB answers every SYNC, so its watchdog runs from the oldest SYNC not answered yet (each step sends
      * one): no valid PUMP_FB for more than this much controller time after it trips. A controller that
      * stalled and sent no SYNC does not blame the pump (the node's STALL check catches the stall). */

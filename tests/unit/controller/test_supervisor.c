@@ -12,6 +12,7 @@ static supervisor_config_t config(void)
 {
     supervisor_config_t c = {
         .level_timeout_us = 100000u,
+        .switch_timeout_us = 200000u,
         .pump_fb_timeout_us = 100000,
         .heartbeat_timeout_us = 350000u,
         .e2e_error_limit = 3,
@@ -716,7 +717,7 @@ static void test_switch_silent_or_not_operational(void **state)
     }
     assert_int_equal(r->out.safe_cause, CTRL_FAULT_HH_SWITCH);
     assert_int_equal(r->out.emcy.code, SUPERVISOR_EMCY_E2E_FAILURE);
-    assert_true(r->now_us - t0 <= 100000u + 2u * PERIOD_US);
+    assert_true(r->now_us - t0 <= 200000u + 2u * PERIOD_US);
 
     rig_t fresh;
     memcpy(&fresh, r, sizeof fresh);
