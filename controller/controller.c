@@ -90,6 +90,7 @@ static supervisor_config_t supervisor_config(const controller_config_t *cfg)
         .low_low1_cm = s->low_low1_cm,
         .fb_tolerance_cm3s = cfg->pump.fb_tolerance_cm3s,
         .fb_lag_uncertainty = cfg->pump.fb_lag_uncertainty,
+        .fb_gain_uncertainty = cfg->pump.fb_gain_uncertainty,
         .fb_time_us = (uint64_t)llround(cfg->pump.fb_time_s * 1e6),
         .pump_lag_s = cfg->pump.lag_s,
         .period_s = cfg->time.period_s,

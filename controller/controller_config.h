@@ -141,12 +141,13 @@ typedef struct {
 } controller_fuzzy_config_t;
 
 typedef struct {
-    double q_max_cm3s;         /* drive limit: controller output range is 0 .. q_max */
-    double lag_s;              /* pump actuator time constant Tc (paper eq. (25)) */
-    double fb_tolerance_cm3s;  /* |feedback - lagged command| allowed */
-    double fb_lag_uncertainty; /* relative error of lag_s the feedback check allows */
-    double fb_time_s;          /* how long the disagreement may last before it is a fault */
-    double fb_timeout_s;       /* no valid PUMP_FB for this long: fault */
+    double q_max_cm3s;          /* drive limit: controller output range is 0 .. q_max */
+    double lag_s;               /* pump actuator time constant Tc (paper eq. (25)) */
+    double fb_tolerance_cm3s;   /* |feedback - lagged command| allowed */
+    double fb_lag_uncertainty;  /* relative error of lag_s the feedback check allows */
+    double fb_gain_uncertainty; /* relative error of the drive's flow per command the feedback check allows */
+    double fb_time_s;           /* how long the disagreement may last before it is a fault */
+    double fb_timeout_s;        /* no valid PUMP_FB for this long: fault */
 } controller_pump_config_t;
 
 typedef struct {

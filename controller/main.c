@@ -50,6 +50,7 @@
 typedef struct {
     can_bus_t bus;
     bool send_failed; /* reported once */
+    bool bus_down;    /* the interface is down (ENETDOWN, e.g. bus-off handling): ridden through, reported */
     lcm_t *lcm;       /* NULL while LCM is down (after a receive failure, until a reconnect works) */
     const char *lcm_url;
     controller_node_t *node;
@@ -109,6 +110,18 @@ static void usage(FILE *out)
 
 /* ---- the node's bus, telemetry and log: can_bus and LCM ---- */
 
+/* A CAN interface that goes down (bus-off recovery, `ip link set down`) is not a reason to stop controlling:
+ * frames are dropped (counted, TX_ERROR), the watchdogs see the silence and go SAFE, and the pump-off goes
+ * out as soon as the interface is up again. The drive's own command watchdog stops the pump meanwhile. */
+static void io_bus_down(app_t *app)
+{
+    if (!app->bus_down) {
+        fprintf(stderr, PROG ": %s is down (ENETDOWN): frames are dropped until it is up again\n",
+                app->bus.ifname);
+    }
+    app->bus_down = true;
+}
+
 static controller_node_bus_result_t io_send(void *user, const struct can_frame *frame, unsigned max_waits,
                                             unsigned *waits)
 {
@@ -116,9 +129,17 @@ static controller_node_bus_result_t io_send(void *user, const struct can_frame *
     tank_error_t err;
     const can_bus_status_t bs = can_bus_send_wait(&app->bus, frame, max_waits, waits, &err);
     if (bs == CAN_BUS_OK) {
+        if (app->bus_down) {
+            app->bus_down = false;
+            fprintf(stderr, PROG ": %s is up again: frames go out\n", app->bus.ifname);
+        }
         return CONTROLLER_NODE_BUS_SENT;
     }
     if (bs == CAN_BUS_DROPPED) {
+        return CONTROLLER_NODE_BUS_DROPPED;
+    }
+    if (err.sys_errno == ENETDOWN) {
+        io_bus_down(app);
         return CONTROLLER_NODE_BUS_DROPPED;
     }
     if (!app->send_failed) {
@@ -237,6 +258,10 @@ static controller_node_rx_result_t io_recv(void *user, struct can_frame *frame, 
         }
         return CONTROLLER_NODE_RX_OTHER;
     }
+    if (err.sys_errno == ENETDOWN) { /* the socket's notice that the interface went down: nothing to read */
+        io_bus_down(app);
+        return CONTROLLER_NODE_RX_EMPTY;
+    }
     fprintf(stderr, PROG ": CAN receive on %s failed: %s (%s)\n", app->bus.ifname, can_bus_strerror(st),
             strerror(err.sys_errno));
     return CONTROLLER_NODE_RX_FAILED;
@@ -266,8 +291,12 @@ static bool poll_once(app_t *app, int timer_fd, int timeout_ms, bool skip_bus)
         return false;
     }
     if ((fds[0].revents & (POLLERR | POLLHUP | POLLNVAL)) != 0 && (fds[0].revents & POLLIN) == 0) {
-        fprintf(stderr, PROG ": CAN socket on %s failed (interface gone?)\n", app->bus.ifname);
-        return false;
+        /* A pending socket error: reading it tells a bus that went down (ridden through, io_recv) from one
+         * that is gone (the run ends). */
+        if ((fds[0].revents & POLLNVAL) != 0 || controller_node_drain(app->node) != CONTROLLER_NODE_OK) {
+            fprintf(stderr, PROG ": CAN socket on %s failed (interface gone?)\n", app->bus.ifname);
+            return false;
+        }
     }
     if ((fds[0].revents & POLLIN) != 0 && controller_node_drain(app->node) != CONTROLLER_NODE_OK) {
         return false;

@@ -75,7 +75,8 @@ supervisor_status_t supervisor_init(supervisor_t *self, const supervisor_config_
         !positive(cfg->fb_tolerance_cm3s) || !isfinite(cfg->pump_lag_s) || cfg->pump_lag_s < 0.0 ||
         !positive(cfg->period_s) || cfg->hh_window_us == 0 || cfg->hh_window_us < cfg->hh_trip_us ||
         !isfinite(cfg->fb_lag_uncertainty) || cfg->fb_lag_uncertainty < 0.0 ||
-        cfg->fb_lag_uncertainty >= 0.9 ||
+        !isfinite(cfg->fb_gain_uncertainty) || cfg->fb_gain_uncertainty < 0.0 ||
+        cfg->fb_gain_uncertainty >= 0.9 || cfg->fb_lag_uncertainty >= 0.9 ||
         (cfg->hh_predict && (!positive(cfg->area1_cm2) || !isfinite(cfg->a1) || cfg->a1 < 0.0 ||
                              !isfinite(cfg->a3) || cfg->a3 < 0.0 || !isfinite(cfg->hh_uncertainty) ||
                              cfg->hh_uncertainty < 0.0 || cfg->hh_uncertainty >= 0.9))) {
@@ -210,8 +211,10 @@ bool supervisor_on_pump_fb(supervisor_t *self, double flow_cm3s, uint8_t state, 
         self->q_slow_cm3s = flow_cm3s;
         self->have_lagged = true;
     }
-    const double lo = fmin(self->q_fast_cm3s, self->q_slow_cm3s) - self->cfg.fb_tolerance_cm3s;
-    const double hi = fmax(self->q_fast_cm3s, self->q_slow_cm3s) + self->cfg.fb_tolerance_cm3s;
+    /* A drive that delivers (1 -+ fb_gain_uncertainty) times its command is off-nominal, not faulty. */
+    const double g = self->cfg.fb_gain_uncertainty;
+    const double lo = (1.0 - g) * fmin(self->q_fast_cm3s, self->q_slow_cm3s) - self->cfg.fb_tolerance_cm3s;
+    const double hi = (1.0 + g) * fmax(self->q_fast_cm3s, self->q_slow_cm3s) + self->cfg.fb_tolerance_cm3s;
     if (flow_cm3s < lo || flow_cm3s > hi) {
         if (!self->mismatch) {
             self->mismatch = true;

@@ -202,6 +202,9 @@ typedef struct {
     /* [0, 0.9): the feedback is compared with the envelope of the command through the lags pump_lag_s
      * (1 -+ fb_lag_uncertainty): a drive whose lag is off by that much is not a PUMP_FEEDBACK fault */
     double fb_lag_uncertainty;
+    /* [0, 0.9): and that envelope is widened to (1 -+ fb_gain_uncertainty) times itself: a drive whose flow
+     * per unit of command is off by that much is not a PUMP_FEEDBACK fault */
+    double fb_gain_uncertainty;
     double period_s; /* > 0, step period for the lag filter */
     /* Leaky bucket per stream: every E2E error adds 1, the bucket drains e2e_leak_per_s per second of
      * controller time, and a level of e2e_error_budget trips, so a sustained error rate above the leak

@@ -354,14 +354,35 @@ typedef struct {
     /* The generated *_publish functions malloc a buffer per message; encoding here keeps the loop
      * allocation free. */
     uint8_t lcm_buffer[PLANT_LCM_BUFFER];
+    bool bus_down; /* the interface reported ENETDOWN and no frame went out since */
 } plant_io_t;
+
+/* An interface that is down (bus-off recovery, `ip link set down`) is ridden through like a lost frame: the
+ * rig's nodes stay powered on a real bus too; they resume when it is up. Reported once per outage. */
+static void plant_io_bus_down(plant_io_t *io, bool down)
+{
+    if (down != io->bus_down) {
+        fprintf(stderr,
+                down ? "tank-plant: %s is down (ENETDOWN): frames are dropped until it is up again\n"
+                     : "tank-plant: %s is up again\n",
+                io->bus.ifname);
+    }
+    io->bus_down = down;
+}
 
 static plant_bus_result_t plant_io_send(void *user, const struct can_frame *frame)
 {
     plant_io_t *io = user;
+    tank_error_t err;
     /* A failure stops the runner, whose message names the frame. */
-    switch (can_bus_send(&io->bus, frame, NULL)) {
+    const can_bus_status_t bs = can_bus_send(&io->bus, frame, &err);
+    if (bs != CAN_BUS_OK && bs != CAN_BUS_DROPPED && err.sys_errno == ENETDOWN) {
+        plant_io_bus_down(io, true);
+        return PLANT_BUS_DROPPED;
+    }
+    switch (bs) {
     case CAN_BUS_OK:
+        plant_io_bus_down(io, false);
         return PLANT_BUS_SENT;
     case CAN_BUS_DROPPED:
         return PLANT_BUS_DROPPED;
@@ -416,8 +437,13 @@ static bool plant_drain_bus(plant_io_t *io, plant_runner_t *runner, plant_runner
 {
     for (;;) {
         struct can_frame frame;
-        const can_bus_status_t rs = can_bus_recv(&io->bus, &frame, NULL, 0, NULL);
+        tank_error_t err;
+        const can_bus_status_t rs = can_bus_recv(&io->bus, &frame, NULL, 0, &err);
         if (rs == CAN_BUS_TIMEOUT) {
+            return true;
+        }
+        if (rs != CAN_BUS_OK && rs != CAN_BUS_EVENT && err.sys_errno == ENETDOWN) {
+            plant_io_bus_down(io, true); /* the socket's notice that the interface went down */
             return true;
         }
         if (rs == CAN_BUS_EVENT) {
@@ -466,7 +492,11 @@ static int plant_loop(plant_io_t *io, plant_runner_t *runner, bool lockstep)
             exit_code = PLANT_EXIT_RUNTIME;
             break;
         }
-        if (fds[0].revents & (POLLERR | POLLHUP | POLLNVAL)) {
+        /* A pending socket error: reading it tells an interface that went down (ridden through) from one
+         * that is gone. */
+        if ((fds[0].revents & (POLLERR | POLLHUP | POLLNVAL)) != 0 && (fds[0].revents & POLLIN) == 0 &&
+            ((fds[0].revents & POLLNVAL) != 0 || !plant_drain_bus(io, runner, &st, &run_err) ||
+             !io->bus_down)) {
             fprintf(stderr, "tank-plant: CAN socket on %s reported an error (interface gone?)\n",
                     io->bus.ifname);
             exit_code = PLANT_EXIT_RUNTIME;

@@ -404,7 +404,19 @@ def add_parser(sub: Any, add_run_options: Any) -> None:
         help="run nothing: evaluate the run folders already in --out (e.g. after merging other fixes)",
     )
     p.add_argument("--write-docs", action="store_true", help="put the table into docs/safety.md between its markers")
+    p.add_argument(
+        "--sil",
+        action="store_true",
+        help="run the rows SIL can run (lockstep, no bus-level injector) in build/bin/tank-sil, in this process's "
+        "machine without a sandbox (seconds per row; SIL telemetry equals the HIL run's, docs/sil.md); the other "
+        "rows are left out and named",
+    )
     add_run_options(p)
+
+
+def sil_capable(s: Scenario) -> bool:
+    """SIL runs lockstep scenarios whose faults are the processes' own events (no tank-bus inject process)."""
+    return s.time_mode == "lockstep" and s.injection is None
 
 
 def plan(args: Any, out: Path) -> list[Scenario]:
@@ -414,6 +426,11 @@ def plan(args: Any, out: Path) -> list[Scenario]:
         if unknown:
             raise CampaignError(f"--only: no campaign scenario {', '.join(sorted(unknown))}")
         scenarios = [s for s in scenarios if s.name in args.only]
+    if getattr(args, "sil", False):
+        left = [s.name for s in scenarios if not sil_capable(s)]
+        if left:
+            print(f"hil campaign: --sil leaves out (bus injector or realtime): {', '.join(left)}", file=sys.stderr)
+        scenarios = [s for s in scenarios if sil_capable(s)]
     if args.off_nominal:
         for s in list(scenarios):
             if s.expect is not None and s.expect.fault_class == "none":

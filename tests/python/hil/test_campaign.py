@@ -4,6 +4,7 @@ test_campaign_vcan.py runs the real rows."""
 from __future__ import annotations
 
 import json
+import subprocess
 import math
 from pathlib import Path
 
@@ -182,3 +183,20 @@ def test_shipped_catalogue_and_off_nominal_variants(tmp_path: Path) -> None:
     v = next(x for x in variants if x.name == "nominal-a1+20")
     assert v.plant_set["model.a1"] == repr(round(14.3 * 1.2, 6))
     assert v.timeline == nominal.timeline and v.expect is not None and v.expect.reaction == "none"
+
+
+def test_every_sil_row_meets_its_bounds_also_off_nominal(tmp_path: Path, build_dir: Path) -> None:
+    """The campaign's rows that SIL can run (every fault that is not a bus-level injection or realtime), and the
+    no-fault rows on the 14 off-nominal plants, each against its [expect] bounds: about a minute, no bus."""
+    out = tmp_path / "campaign"
+    r = subprocess.run(
+        [str(REPO / "scripts" / "hil"), "campaign", "--sil", "--off-nominal", "--out", str(out)]
+        + ["--build-dir", str(build_dir), "--no-progress"],
+        capture_output=True,
+        text=True,
+        timeout=900,
+    )
+    assert r.returncode == 0, r.stderr[-4000:]
+    assert "meet their bounds" in r.stderr
+    rows = (out / "campaign.csv").read_text().splitlines()
+    assert len(rows) - 1 >= 60  # 38 SIL-capable rows + 28 off-nominal variants

@@ -784,11 +784,52 @@ static void test_pump_lag_within_its_uncertainty_is_no_fault(void **state)
     assert_false(slow_pump_trips(0.25));
 }
 
+/* A drive that delivers 0.8 times its command (a pump-gain error of the off-nominal plants): compared with
+ * the lagged command alone it trips PUMP_FEEDBACK (the campaign's off-nominal rows went SAFE at 1.8 s),
+ * within fb_gain_uncertainty 0.25 it does not; a dead drive still trips (below). */
+static bool weak_pump_trips(double fb_gain_uncertainty)
+{
+    rig_t r;
+    memset(&r, 0, sizeof r);
+    supervisor_config_t c = config();
+    c.fb_lag_uncertainty = 0.25;
+    c.fb_gain_uncertainty = fb_gain_uncertainty;
+    assert_int_equal(supervisor_init(&r.sup, &c), SUPERVISOR_OK);
+    r.h1_cm = 13.6;
+    r.h2_cm = 9.0;
+    r.send_level1 = r.send_level2 = r.send_pump_fb = r.send_switch = true;
+    for (int i = 0; i < SUPERVISOR_NODE_COUNT; i++) {
+        r.send_hb[i] = true;
+        r.nmt[i] = SUPERVISOR_NMT_OPERATIONAL;
+    }
+    to_run(&r);
+    double q = 0.0;
+    for (int k = 0; k < 2000; k++) {
+        const double u = (k / 500) % 2 == 0 ? 120.0 : 60.0;
+        r.pump_flow_cm3s = q;
+        period(&r, u);
+        q += 0.01 / (1.0 + 0.01) * (0.8 * u - q);
+        if (r.out.state != SUPERVISOR_RUN) {
+            assert_int_equal(r.out.safe_cause, CTRL_FAULT_PUMP_FEEDBACK);
+            return true;
+        }
+    }
+    return false;
+}
+
+static void test_pump_gain_within_its_uncertainty_is_no_fault(void **state)
+{
+    (void)state;
+    assert_true(weak_pump_trips(0.0));
+    assert_false(weak_pump_trips(0.25));
+}
+
 /* The envelope keeps the pump faults the check is for: a dead drive and one stuck at its flow. */
 static void test_dead_and_stuck_pump_trip_with_the_lag_envelope(void **state)
 {
     rig_t *r = *state;
     r->sup.cfg.fb_lag_uncertainty = 0.25;
+    r->sup.cfg.fb_gain_uncertainty = 0.25;
     to_run(r);
     r->pump_flow_cm3s = 0.0; /* dead */
     int n = 0;
@@ -861,6 +902,7 @@ int main(void)
     const struct CMUnitTest tests[] = {
         cmocka_unit_test(test_init_rejects_bad_config),
         cmocka_unit_test(test_pump_lag_within_its_uncertainty_is_no_fault),
+        cmocka_unit_test(test_pump_gain_within_its_uncertainty_is_no_fault),
         cmocka_unit_test_setup(test_dead_and_stuck_pump_trip_with_the_lag_envelope, setup),
         cmocka_unit_test(test_predictive_high_high),
         cmocka_unit_test_setup(test_stays_waiting_without_nodes, setup),
