@@ -4,8 +4,8 @@ test_campaign_vcan.py runs the real rows."""
 from __future__ import annotations
 
 import json
-import subprocess
 import math
+import subprocess
 from pathlib import Path
 
 import pytest
