@@ -13,6 +13,8 @@ import pytest
 from hiltools import campaign, lcmtypes
 from hiltools.scenario import load
 
+REPO = Path(__file__).resolve().parents[3]
+
 NAMES = lcmtypes.fault_names()
 TRIPS = lcmtypes.trip_mask()
 BIT = {name: bit for bit, name in NAMES.items()}
