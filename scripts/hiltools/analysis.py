@@ -33,16 +33,12 @@ class Boundary:
 
 
 def _changes(t: np.ndarray, x: np.ndarray, tol: float) -> list[int]:
-    ok = np.isfinite(x)
-    idx = []
-    last = None
-    for i in range(t.size):
-        if not ok[i]:
-            continue
-        if last is not None and abs(x[i] - last) > tol:
-            idx.append(i)
-        last = x[i]
-    return idx
+    """Indices of the finite samples that differ by more than tol from the finite sample before them."""
+    ok = np.nonzero(np.isfinite(x))[0]
+    if ok.size < 2:
+        return []
+    xs = x[ok]
+    return [int(i) for i in ok[1:][np.abs(np.diff(xs)) > tol]]
 
 
 def find_steps(t: np.ndarray, sp: np.ndarray) -> list[tuple[int, float, float]]:
@@ -233,7 +229,7 @@ def _algorithm_name(tel: Telemetry) -> str | None:
     if alg.size == 0:
         return None
     names = dbc.algorithm_names()
-    vals = sorted({names.get(int(a), str(int(a))) for a in alg if math.isfinite(a)})
+    vals = sorted({names.get(int(a), str(int(a))) for a in np.unique(alg[np.isfinite(alg)])})
     return "+".join(vals)
 
 
@@ -241,29 +237,28 @@ def state_summary(tel: Telemetry) -> dict[str, Any]:
     t = tel["t"]
     st = tel["state"]
     names = dbc.state_names()
-    transitions = []
-    last = None
-    for i in range(t.size):
-        s = int(st[i])
-        if s != last:
-            transitions.append({"t": float(t[i]), "state": names.get(s, str(s))})
-            last = s
+    codes = st.astype(np.int64)
+    change = np.ones(codes.size, dtype=bool)
+    change[1:] = codes[1:] != codes[:-1]
+    transitions = [
+        {"t": float(t[i]), "state": names.get(int(codes[i]), str(int(codes[i])))} for i in np.nonzero(change)[0]
+    ]
     safe = np.nonzero(st == dbc.state_value("SAFE"))[0]
     first_safe = float(t[safe[0]]) if safe.size else None
     run_idx = np.nonzero(st == dbc.state_value("RUN"))[0]
     first_run = int(run_idx[0]) if run_idx.size else t.size
-    bits = startup = 0
+    fb = tel["fault_bits"]
+    ok = np.isfinite(fb)
+    word = np.where(ok, fb, 0.0).astype(np.int64)
+    bits = int(np.bitwise_or.reduce(word)) if word.size else 0
+    startup = int(np.bitwise_or.reduce(word[:first_run])) if first_run > 0 else 0
+    # From the first RUN on: the first period each bit is seen (ties in time in bit order, as before).
     first_seen: dict[int, float] = {}
-    for i, b in enumerate(tel["fault_bits"]):
-        if not math.isfinite(b):
-            continue
-        bits |= int(b)
-        if i < first_run:
-            startup |= int(b)
-            continue
-        for k in range(32):
-            if int(b) & (1 << k) and (1 << k) not in first_seen:
-                first_seen[1 << k] = float(t[i])
+    later = word[first_run:]
+    for k in range(32):
+        hit = np.nonzero((later >> k) & 1)[0]
+        if hit.size:
+            first_seen[1 << k] = float(t[first_run + int(hit[0])])
     operation = 0
     for bit in first_seen:
         operation |= bit
