@@ -12,7 +12,7 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
-from . import autotune, design_cli, lcmtypes, shootout
+from . import autotune, design_cli, lcmtypes, shootout, study_exec
 from .scenario import ALGORITHMS, PLANT_MODELS, TIME_MODES, Scenario, ScenarioError, load, shipped
 
 if TYPE_CHECKING:
@@ -207,6 +207,7 @@ def parser() -> argparse.ArgumentParser:
     design_cli.add_parsers(sub)
     autotune.add_parser(sub, _add_run_options)
     shootout.add_parser(sub, _add_run_options)
+    study_exec.add_parser(sub)
     return ap
 
 
@@ -291,6 +292,8 @@ def main(argv: list[str] | None = None) -> int:
             return autotune.main(args, argv, results)
         if args.cmd == "shootout":
             return _shootout(args, argv)
+        if args.cmd == "sweep":
+            return study_exec.main(args)
         return _run_or_compare(args, argv)
     except ScenarioError as exc:
         print(f"hil: {exc}", file=sys.stderr)
