@@ -18,6 +18,7 @@ same key, which is what makes a study resumable.
 from __future__ import annotations
 
 import copy
+import difflib
 import hashlib
 import itertools
 import json
@@ -146,7 +147,7 @@ def check_name(path: Path, name: str) -> None:
     if head in ("plant", "controller"):
         table = _keys_of(head)
         if rest not in table:
-            close = [k for k in table if k.split(".")[-1] == rest.split(".")[-1]]
+            close = difflib.get_close_matches(rest, list(table), n=3, cutoff=0.6)
             hint = f" (did you mean {', '.join(head + '.' + c for c in close)}?)" if close else ""
             raise _fail(
                 path,

@@ -147,9 +147,8 @@ def _events(buf: bytes) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]
         empty = np.zeros(0, np.int64)
         return empty, empty, empty, empty
     # Candidates: every offset holding the sync word; the chain from offset 0 picks the real ones.
-    sync = (a[: n - 3] == 0xED) & (a[1 : n - 2] == 0xA1) & (a[2 : n - 1] == 0xDA) & (a[3:n] == 0x01)
-    cand = np.nonzero(sync)[0].astype(np.int64)
-    cand = cand[cand + _HEADER <= n]
+    cand = np.nonzero(a[: n - _HEADER + 1] == 0xED)[0].astype(np.int64)
+    cand = cand[(a[cand + 1] == 0xA1) & (a[cand + 2] == 0xDA) & (a[cand + 3] == 0x01)]
 
     def be32(off: np.ndarray) -> np.ndarray:
         out: np.ndarray = a[off].astype(np.int64) << 24
@@ -182,12 +181,17 @@ def _events(buf: bytes) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]
     return cand[sel], chlen[sel], dlen[sel], be64(cand[sel] + 12)
 
 
+def _windows(buf: bytes, size: int) -> np.ndarray:
+    """Every size-byte window of buf as a row (a view: indexing it with offsets copies just those rows)."""
+    a = np.frombuffer(buf, dtype=np.uint8)
+    return np.lib.stride_tricks.as_strided(a, shape=(a.size - size + 1, size), strides=(1, 1), writeable=False)
+
+
 def _records(buf: bytes, data_off: np.ndarray, size: int, type_name: str) -> np.ndarray:
     dt = _dtype(type_name)
     if size != dt.itemsize:
         raise ValueError(f"LCM log: {type_name} of {size} bytes, expected {dt.itemsize} (another type version?)")
-    view = memoryview(buf)
-    rec = np.frombuffer(b"".join([view[o : o + size] for o in data_off.tolist()]), dtype=dt)
+    rec = _windows(buf, size)[data_off].view(dt).reshape(-1)
     if rec.size and np.any(rec["_fingerprint"] != np.uint64(_fingerprint(type_name))):
         raise ValueError(f"LCM log: {type_name} with a wrong fingerprint (another type version?)")
     return rec
@@ -204,7 +208,7 @@ def decode_log(buf: bytes) -> telemetry.Telemetry:
     counts: dict[str, int] = {}
     for c in np.unique(chlen).tolist():  # the channel names, one length at a time
         group = np.nonzero(chlen == c)[0]
-        raw = a[(off[group] + _HEADER)[:, None] + np.arange(c)]
+        raw = _windows(buf, c)[off[group] + _HEADER]
         left = np.ones(group.size, dtype=bool)
         while np.any(left):  # one pass per distinct name: the first undecided event's name, matched in bulk
             first = int(np.argmax(left))
@@ -230,11 +234,12 @@ def decode_log(buf: bytes) -> telemetry.Telemetry:
 def build_table(st: np.ndarray, tr: np.ndarray, counts: dict[str, int]) -> telemetry.Telemetry:
     """telemetry.build's table (join by utime) from structured arrays of status and truth records."""
     # Sorted by utime; a period logged twice keeps its last record (as telemetry.build).
-    order = np.argsort(st["utime"], kind="stable")
-    st = st[order]
+    if np.any(np.diff(st["utime"]) < 0):
+        st = st[np.argsort(st["utime"], kind="stable")]
     last = np.ones(st.size, dtype=bool)
     last[:-1] = st["utime"][1:] != st["utime"][:-1]
-    st = st[last]
+    if not np.all(last):
+        st = st[last]
     n = st.size
     layout = telemetry.columns()
     cols: dict[str, np.ndarray] = {"t": st["utime"].astype(float) / 1e6}
@@ -244,7 +249,8 @@ def build_table(st: np.ndarray, tr: np.ndarray, counts: dict[str, int]) -> telem
     truth_t = np.zeros(0)
     max_h1 = max_h2 = float("nan")
     if tr.size:
-        tr = tr[np.argsort(tr["utime"], kind="stable")]
+        if np.any(np.diff(tr["utime"]) < 0):
+            tr = tr[np.argsort(tr["utime"], kind="stable")]
         key_truth = tr["utime"].astype(float)
         key_status = st["utime"].astype(float)
         period_us = float(np.median(np.diff(cols["t"]))) * 1e6 if n > 1 else 10000.0
