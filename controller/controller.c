@@ -72,6 +72,11 @@ static supervisor_config_t supervisor_config(const controller_config_t *cfg)
         .pump_fb_timeout_us = (uint64_t)llround(cfg->pump.fb_timeout_s * 1e6),
         .heartbeat_timeout_us = (uint64_t)llround(s->heartbeat_timeout_s * 1e6),
         .e2e_error_limit = (uint32_t)s->e2e_error_limit,
+        .e2e_error_budget = (uint32_t)s->e2e_error_budget,
+        .e2e_leak_per_s = s->e2e_leak_per_s,
+        .duplicate_limit = (uint32_t)s->duplicate_limit,
+        .rate_window_us = (uint64_t)llround(s->rate_window_s * 1e6),
+        .max_frames_per_period = s->max_frames,
         .high_high_cm = s->high_high_cm,
         .hh_hysteresis_cm = s->hh_hysteresis_cm,
         .hh_trip_us = (uint64_t)llround(s->hh_trip_s * 1e6),
@@ -875,6 +880,9 @@ controller_status_t controller_step(controller_t *self, uint64_t now_us)
     const uint8_t counter = (uint8_t)(self->cycle & 0xFFu);
     self->have_sync = true;
     self->sync_sent = counter;
+    /* Only a PUMP_FB received after this SYNC answers it: an old echo matches the 8-bit counter again 256
+     * periods later. */
+    self->have_echo = false;
     sent(self, self->bus.send_sync(self->bus.user, counter), &result);
 
     controller_telemetry_t *t = &self->telemetry;
