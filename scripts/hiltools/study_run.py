@@ -191,7 +191,7 @@ def _records(buf: bytes, data_off: np.ndarray, size: int, type_name: str) -> np.
     dt = _dtype(type_name)
     if size != dt.itemsize:
         raise ValueError(f"LCM log: {type_name} of {size} bytes, expected {dt.itemsize} (another type version?)")
-    rec = _windows(buf, size)[data_off].view(dt).reshape(-1)
+    rec: np.ndarray = _windows(buf, size)[data_off].view(dt).reshape(-1)
     if rec.size and np.any(rec["_fingerprint"] != np.uint64(_fingerprint(type_name))):
         raise ValueError(f"LCM log: {type_name} with a wrong fingerprint (another type version?)")
     return rec
@@ -202,8 +202,7 @@ def decode_log(buf: bytes) -> telemetry.Telemetry:
 
     Only the controller's status and the plant's truth are decoded (the analysis needs no bus statistics).
     """
-    off, chlen, dlen, stamp = _events(buf)
-    a = np.frombuffer(buf, dtype=np.uint8)
+    off, chlen, dlen, _ = _events(buf)
     channel = np.empty(off.size, dtype=object)
     counts: dict[str, int] = {}
     for c in np.unique(chlen).tolist():  # the channel names, one length at a time

@@ -20,6 +20,8 @@ import pytest
 from hiltools import lcmtypes, study, study_exec, study_report, study_run, telemetry
 
 REPO = Path(__file__).resolve().parents[3]
+# A study head with 4 samples, for the bad-distribution cases.
+SR = 'scenario = "paper_step"\n[sampling]\nruns = 4\n[parameters]\n"plant.model.a1" = '
 HIL = REPO / "scripts" / "hil"
 
 
@@ -83,7 +85,6 @@ scenario = "paper_step"
     assert r.scenario.h2_init_cm == 4.0 and r.scenario.setpoint_cm == 4.0
     assert math.isclose(r.scenario.h1_init_cm, 4.0 * (1 + (14.3 / 20.0) ** 2), rel_tol=1e-9)
     assert [e.value for e in r.scenario.timeline if e.key == "setpoint.h2"] == ["5.0"]
-    assert "--set" in " ".join(["--set"])  # the scenario parses (scenario.parse ran in plan)
 
 
 def _study(tmp: Path, spec: str, runs: int = 256, method: str = "lhs", seed: int = 1) -> study.Study:
@@ -106,7 +107,8 @@ runs = {runs}
 def test_uniform_rel_and_bounds(tmp_path: Path) -> None:
     st = _study(
         tmp_path,
-        '"plant.model.a1" = { dist = "uniform", rel = 0.2 }\n"plant.model.a2" = { dist = "uniform", low = 10, high = 12 }',
+        '"plant.model.a1" = { dist = "uniform", rel = 0.2 }\n'
+        '"plant.model.a2" = { dist = "uniform", low = 10, high = 12 }',
     )
     pts = study.points(st)
     a1 = np.array([p["plant.model.a1"] for p in pts])
@@ -151,7 +153,10 @@ def test_sobol_needs_a_power_of_two(tmp_path: Path) -> None:
 
 
 def test_the_seed_makes_the_samples(tmp_path: Path) -> None:
-    spec = '"plant.model.a1" = { dist = "uniform", rel = 0.2 }\n"plant.model.tc" = { dist = "normal", mean = 1, std = 0.1 }'
+    spec = (
+        '"plant.model.a1" = { dist = "uniform", rel = 0.2 }\n'
+        '"plant.model.tc" = { dist = "normal", mean = 1, std = 0.1 }'
+    )
     a = study.points(_study(tmp_path, spec, runs=16, seed=5))
     b = study.points(_study(tmp_path, spec, runs=16, seed=5))
     c = study.points(_study(tmp_path, spec, runs=16, seed=6))
@@ -187,23 +192,23 @@ def test_pump_gain_scales_the_plant_flows(tmp_path: Path) -> None:
         ),
         ('scenario = "paper_step"\n[parameters]\n"plant.time.period" = 0.02\n', r"belong to the runner"),
         (
-            'scenario = "paper_step"\n[sampling]\nruns = 4\n[parameters]\n"plant.model.a1" = { dist = "uniform", low = 5, high = 2 }\n',
+            SR + '{ dist = "uniform", low = 5, high = 2 }\n',
             r'parameters."plant.model.a1": needs high > low \(got low = 5, high = 2\)',
         ),
         (
-            'scenario = "paper_step"\n[sampling]\nruns = 4\n[parameters]\n"plant.model.a1" = { dist = "normal", mean = 5, std = -1 }\n',
+            SR + '{ dist = "normal", mean = 5, std = -1 }\n',
             r"needs a standard deviation > 0",
         ),
         (
-            'scenario = "paper_step"\n[sampling]\nruns = 4\n[parameters]\n"plant.model.a1" = { dist = "gamma", k = 1 }\n',
+            SR + '{ dist = "gamma", k = 1 }\n',
             r"dist: 'gamma' is not allowed; allowed: uniform, normal, lognormal, choice, grid",
         ),
         (
-            'scenario = "paper_step"\n[sampling]\nruns = 4\n[parameters]\n"plant.model.a1" = { dist = "uniform", lo = 1, high = 2 }\n',
+            SR + '{ dist = "uniform", lo = 1, high = 2 }\n',
             r"a1\".lo: unknown field for dist = uniform; allowed: low, high, rel",
         ),
         (
-            'scenario = "paper_step"\n[sampling]\nruns = 4\n[parameters]\n"plant.model.a1" = { dist = "uniform", low = -5, high = 2 }\n',
+            SR + '{ dist = "uniform", low = -5, high = 2 }\n',
             r"outside the key's range 0 .. 1000",
         ),
         (
