@@ -446,8 +446,14 @@ def parse(data: dict[str, Any], path: Path, text_sha256: str = "") -> Study:
     if not isinstance(report, dict):
         raise _fail(path, "report", "must be a table (metrics = [...])")
     for k in report:
-        if k != "metrics":
-            raise _fail(path, f"report.{k}", "unknown field; allowed: metrics")
+        if k not in ("metrics", "group_by"):
+            raise _fail(path, f"report.{k}", "unknown field; allowed: metrics, group_by")
+    grid_names = [p.name for p in params if p.kind == "grid"]
+    group_by = report.get("group_by", grid_names)
+    if not isinstance(group_by, list) or any(g not in grid_names for g in group_by):
+        raise _fail(
+            path, "report.group_by", f"must be a list of grid parameters (here: {', '.join(grid_names) or 'none'})"
+        )
     metrics = report.get("metrics", [])
     if not isinstance(metrics, list) or not all(isinstance(m, str) for m in metrics):
         raise _fail(path, "report.metrics", "must be a list of table column names, e.g. step1_overshoot_pct")
@@ -463,7 +469,7 @@ def parse(data: dict[str, Any], path: Path, text_sha256: str = "") -> Study:
         params=tuple(params),
         variants=variants,
         report_metrics=tuple(metrics),
-        group_by=tuple(p.name for p in params if p.kind == "grid"),
+        group_by=tuple(group_by),
         text_sha256=text_sha256,
     )
 

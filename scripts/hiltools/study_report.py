@@ -252,7 +252,7 @@ def versus(
                     if isinstance(x, (int, float)) and isinstance(y, (int, float)) and y is not None:
                         xs.append(float(x))
                         ys.append(float(y))
-                if p in study.group_by:
+                if p in {q.name for q in study.grid}:
                     order = np.argsort(xs)
                     ax.plot(np.array(xs)[order], np.array(ys)[order], marker="o", markersize=3, label=_short(g))
                 else:
