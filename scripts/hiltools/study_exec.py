@@ -352,6 +352,7 @@ def sweep(
     failed = sum(1 for v in done.values() if v["row"].get("error"))
     t0 = time.monotonic()
     n = 0
+    interrupted = False
     try:
         with rows_path.open("a") as f:
             for batch_results in results:
@@ -362,14 +363,18 @@ def sweep(
                 f.flush()
                 n += len(batch_results)
                 bar.update(len(batch_results), failed)
+    except KeyboardInterrupt:
+        interrupted = True  # what finished is in runs.jsonl; the table below holds it too
     finally:
         bar.close()
     wall = time.monotonic() - t0
     if n:
         _say(f"{n} runs in {wall:.1f} s ({n / wall:.1f} runs/s)")
-    finish(p, done, out, plots)
+    finish(p, done, out, plots and not interrupted)
     if len(done) < len(p.runs):
         _say(f"{len(p.runs) - len(done)} runs still to do: rerun to resume")
+    if interrupted:
+        raise KeyboardInterrupt
     return out
 
 
