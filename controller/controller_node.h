@@ -77,7 +77,7 @@
  * sequence, controller time (docs/protocol.md): each `tank-bus send-*` is a new sender starting at 0. */
 #define CONTROLLER_NODE_EVENT_GAP_US 500000u
 /* Number of receive streams (controller_node_rx_ids). */
-#define CONTROLLER_NODE_RX_STREAMS 12u
+#define CONTROLLER_NODE_RX_STREAMS 15u
 /* REMOTE_REFUSED is shown this long after the last refused remote command, controller time. */
 #define CONTROLLER_NODE_REMOTE_REFUSED_HOLD_US 1000000u
 /* Refused LCM commands are logged at most this often (with the number refused since), controller time. */

@@ -68,7 +68,7 @@ static double complex plant_response(rig_loop_t *l, bool paper, double w, double
 }
 
 typedef struct {
-    double ku, tu_s, a_cm; /* the relay's oscillation */
+    double ku, tu_s, a_cm;   /* the relay's oscillation */
     double ku_180, tu_180_s; /* P-only ultimate point of the same linear loop */
 } prediction_t;
 
@@ -146,15 +146,16 @@ static void check_against_prediction(bool paper, double h2_cm, const char *const
     const prediction_t p = predict(l, paper, r->d_cm3s, r->hysteresis_cm, PERIOD_S / 2.0);
     relay_tune_gains_t zn;
     assert_int_equal(relay_tune_gains(controller_autotune(&l->ctrl), RELAY_TUNE_RULE_ZN, &zn), RELAY_TUNE_OK);
-    print_message("%s H2 = %.0f cm, d = %.4g cm^3/s, eps = %.3g cm (eps/a = %.3f): relay Ku %.2f (predicted "
-                  "%.2f, %+.2f %%), Tu %.3f s (%.3f, %+.2f %%), a %.4f cm (peak %.4f; predicted %.4f); "
-                  "bias %.3f cm^3/s; P-only ultimate of the linear loop Ku %.2f, Tu %.3f s; FOPDT K %.4f tau "
-                  "%.2f s theta %.2f s -> its ultimate Ku %.2f Tu %.3f s; ZN Kp %.2f Ki %.2f Kd %.1f; %.0f s\n",
-                  paper ? "paper plant (num 0.1251)," : "nonlinear rig,", h2_cm, r->d_cm3s, r->hysteresis_cm,
-                  r->hysteresis_cm / r->amplitude_cm, r->ku, p.ku, 100.0 * (r->ku / p.ku - 1.0), r->tu_s,
-                  p.tu_s, 100.0 * (r->tu_s / p.tu_s - 1.0), r->amplitude_cm, r->peak_cm, p.a_cm, r->bias_cm3s,
-                  p.ku_180, p.tu_180_s, r->gain_k, r->tau_s, r->theta_s, r->ku_180, r->tu_180_s, zn.kp, zn.ki,
-                  zn.kd, r->duration_s);
+    print_message(
+        "%s H2 = %.0f cm, d = %.4g cm^3/s, eps = %.3g cm (eps/a = %.3f): relay Ku %.2f (predicted "
+        "%.2f, %+.2f %%), Tu %.3f s (%.3f, %+.2f %%), a %.4f cm (peak %.4f; predicted %.4f); "
+        "bias %.3f cm^3/s; P-only ultimate of the linear loop Ku %.2f, Tu %.3f s; FOPDT K %.4f tau "
+        "%.2f s theta %.2f s -> its ultimate Ku %.2f Tu %.3f s; ZN Kp %.2f Ki %.2f Kd %.1f; %.0f s\n",
+        paper ? "paper plant (num 0.1251)," : "nonlinear rig,", h2_cm, r->d_cm3s, r->hysteresis_cm,
+        r->hysteresis_cm / r->amplitude_cm, r->ku, p.ku, 100.0 * (r->ku / p.ku - 1.0), r->tu_s, p.tu_s,
+        100.0 * (r->tu_s / p.tu_s - 1.0), r->amplitude_cm, r->peak_cm, p.a_cm, r->bias_cm3s, p.ku_180,
+        p.tu_180_s, r->gain_k, r->tau_s, r->theta_s, r->ku_180, r->tu_180_s, zn.kp, zn.ki, zn.kd,
+        r->duration_s);
     if (!(fabs(r->ku / p.ku - 1.0) <= agree && fabs(r->tu_s / p.tu_s - 1.0) <= agree)) {
         fail_msg("H2 = %.1f: Ku %.3f / Tu %.3f s measured, %.3f / %.3f s predicted: more than %.0f %% apart",
                  h2_cm, r->ku, r->tu_s, p.ku, p.tu_s, 100.0 * agree);
@@ -212,7 +213,8 @@ static void test_paper_plant_small_hysteresis(void **state)
 static void test_hand_over_to_pid(void **state)
 {
     (void)state;
-    static const char *const sets[] = {"control.mode=autotune", "autotune.after=pid", "autotune.rule=zn", NULL};
+    static const char *const sets[] = {"control.mode=autotune", "autotune.after=pid", "autotune.rule=zn",
+                                       NULL};
     rig_loop_t *l = loop_new(false, 9.0, sets);
     const relay_tune_result_t *r = run_autotune(l);
     relay_tune_gains_t zn;
@@ -287,10 +289,13 @@ static void test_interlock_ends_test(void **state)
 int main(void)
 {
     const struct CMUnitTest tests[] = {
-        cmocka_unit_test(test_rig_h2_9),         cmocka_unit_test(test_rig_h2_5),
-        cmocka_unit_test(test_rig_h2_15),        cmocka_unit_test(test_paper_plant),
+        cmocka_unit_test(test_rig_h2_9),
+        cmocka_unit_test(test_rig_h2_5),
+        cmocka_unit_test(test_rig_h2_15),
+        cmocka_unit_test(test_paper_plant),
         cmocka_unit_test(test_paper_plant_small_hysteresis),
-        cmocka_unit_test(test_hand_over_to_pid), cmocka_unit_test(test_manual_mode_bump),
+        cmocka_unit_test(test_hand_over_to_pid),
+        cmocka_unit_test(test_manual_mode_bump),
         cmocka_unit_test(test_interlock_ends_test),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
