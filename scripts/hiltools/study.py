@@ -55,6 +55,8 @@ _RUNNER_SECTIONS = ("time", "can", "lcm")
 _FLOW_KEYS = ("model.area1", "model.area2", "model.a1", "model.a2", "model.a3", "disturbance.qd1", "disturbance.qd2")
 _TIMELINE_FLOWS = ("qd1", "qd2", "a1", "a2", "a3")
 _PATH_PART = re.compile(r"^([a-z_][a-z0-9_]*)(?:\[(\d+)\])?$")
+# Wall-clock wait for the plant in a lockstep HIL run of a study (the default 0.2 s lets load change a run).
+HIL_LOCKSTEP_TIMEOUT_S = 10.0
 TOP_FIELDS = ("name", "description", "scenario", "seed", "sampling", "parameters", "variants", "report")
 
 
@@ -662,6 +664,10 @@ def plan(study: Study, hil: bool = False) -> Plan:
                 _check_value(study.path, name, _plain(v))
             try:
                 data, gain = apply(study.base_data, values)
+                if hil:
+                    # As the golden and shoot-out runs: a loaded machine must not change a lockstep HIL run.
+                    sets = data.setdefault("controller", {}).setdefault("set", {})
+                    sets.setdefault("time.lockstep_timeout", HIL_LOCKSTEP_TIMEOUT_S)
                 text = toml_text(data)
                 sc = scenario.parse(tomllib.loads(text), study.base)
             except (scenario.ScenarioError, KeyError, TypeError, StudyError) as exc:

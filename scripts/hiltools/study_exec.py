@@ -331,7 +331,13 @@ def sweep(
         _say(f"{len(done)} of {len(p.runs)} runs already in {rows_path}: skipped")
     if limit is not None:
         todo = todo[: max(limit, 0)]
-    workers = dask_local or jobs or os.cpu_count() or 1
+    if hil:
+        from . import compare
+
+        # Each HIL run is a sandbox with one CPU, as hil compare runs them.
+        workers = dask_local or jobs or compare.default_jobs()
+    else:
+        workers = dask_local or jobs or os.cpu_count() or 1
     if batch is None:
         # Enough batches to keep every worker busy to the end, few enough to keep the round trips cheap.
         batch = max(1, min(16, len(todo) // (8 * workers) if todo else 1))

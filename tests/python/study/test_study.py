@@ -368,3 +368,11 @@ def test_sweep_help() -> None:
         env={**os.environ, "PYTHONPATH": str(REPO / "scripts")},
     )
     assert proc.returncode == 0 and "--dask-local" in proc.stdout and "--scheduler" in proc.stdout
+
+
+def test_hil_runs_have_their_own_keys_and_a_patient_lockstep(small_study: Path) -> None:
+    st = study.load(small_study)
+    sil_runs, hil_runs = study.plan(st).runs, study.plan(st, hil=True).runs
+    assert {r.key for r in sil_runs}.isdisjoint({r.key for r in hil_runs})
+    assert all(r.scenario.controller_set["time.lockstep_timeout"] == "10.0" for r in hil_runs)
+    assert all("time.lockstep_timeout" not in r.scenario.controller_set for r in sil_runs)
