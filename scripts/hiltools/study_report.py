@@ -284,6 +284,7 @@ def envelope(
     cols = min(4, n)
     nrows = math.ceil(n / cols)
     fig, axes = plt.subplots(nrows, cols, figsize=(4.2 * cols, 3.0 * nrows), squeeze=False, sharey=True)
+    relative = False
     for ax, (g, idx) in zip(axes.flat, gs.items(), strict=False):
         trs = [trajectories[i] for i in idx if trajectories[i].get("t")]
         if not trs:
@@ -292,6 +293,9 @@ def envelope(
         m = min(len(tr["t"]) for tr in trs)
         t = np.array(trs[0]["t"][:m])
         h = np.array([tr["h2"][:m] for tr in trs], dtype=float)
+        if np.ptp(h[:, 0]) > 1e-3:  # runs from different levels (an operating-point sweep): from where each began
+            h = h - h[:, :1]
+            relative = True
         ax.fill_between(t, np.nanmin(h, axis=0), np.nanmax(h, axis=0), color="C0", alpha=0.15, label="min-max")
         ax.fill_between(
             t, np.nanpercentile(h, 5, axis=0), np.nanpercentile(h, 95, axis=0), color="C0", alpha=0.35, label="5-95 %"
@@ -303,7 +307,7 @@ def envelope(
     for ax in list(axes.flat)[n:]:
         ax.set_visible(False)
     axes.flat[0].legend(fontsize=7)
-    axes.flat[0].set_ylabel("H2 (truth), cm")
+    axes.flat[0].set_ylabel("H2 - H2(0) (truth), cm" if relative else "H2 (truth), cm")
     fig.suptitle(f"{study.name}: envelope of H2 over the runs", fontsize=11)
     fig.tight_layout()
     fig.savefig(path, dpi=80)
