@@ -52,8 +52,11 @@ def mc_tables(mc: list[dict[str, Any]], nominal: dict[str, dict[str, Any]]) -> l
         if not rs:
             continue
         cells = []
+        kept = [r for r in rs if not r.get("tripped")]
         for col, _, d in METRICS:
-            x = vals(rs, col)
+            # The step is over before any trip (the first is after the drain opens); the drain's figures and max
+            # H1 are of the runs that did not trip (a tripped run's pump is off: its tank 2 just drains).
+            x = vals(rs if col.startswith("step") else kept, col)
             nom = nominal.get(v, {}).get(col)
             nom_s = f(float(nom), d) if isinstance(nom, (int, float)) else "-"
             if x.size == 0:
@@ -106,7 +109,7 @@ def op_tables(op: list[dict[str, Any]]) -> list[str]:
     key = "scenario.operating_point_cm"
     L = [
         "| controller | overshoot, % (OP 2 / 10 / 16 cm) | settling, s (2 / 10 / 16) | drain recovery, s (2 / 10) "
-        "| SAFE trips at start H2 (cm) | setpoint refused at start H2 (cm) | drain never recovered at start H2 (cm) |",
+        "| SAFE trips at OP (cm) | setpoint refused at OP (cm) | drain not recovered at OP (cm) |",
         "|---|---|---|---|---|---|---|",
     ]
     for v in ORDER:
@@ -119,9 +122,9 @@ def op_tables(op: list[dict[str, Any]]) -> list[str]:
             x = at.get(h, {}).get(col)
             return f(float(x), d) if isinstance(x, (int, float)) else "-"
 
-        trips = [f"{r[key]:g}" for r in rs if r.get("tripped")]
-        refused = [f"{r[key]:g}" for r in rs if "SETPOINT_REJECTED" in str(r.get("faults_in_operation"))]
-        nrec = [f"{r[key]:g}" for r in rs if r.get("dist1_recovered") is False]
+        trips = [f"{r[key] + 1:g}" for r in rs if r.get("tripped")]
+        refused = [f"{r[key] + 1:g}" for r in rs if "SETPOINT_REJECTED" in str(r.get("faults_in_operation"))]
+        nrec = [f"{r[key] + 1:g}" for r in rs if r.get("dist1_recovered") is False]
 
         def span(xs: list[str]) -> str:
             return "none" if not xs else (xs[0] if len(xs) == 1 else f"{xs[0]} .. {xs[-1]} ({len(xs)})")
