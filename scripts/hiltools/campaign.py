@@ -263,6 +263,8 @@ def check(e: Expect, row: Row, names: dict[int, str]) -> list[str]:
     if e.reaction == "none":
         if row.reaction == "SAFE":
             out.append(f"went SAFE ({row.check}) although no trip is expected")
+    elif e.reaction == "any":
+        pass  # riding through and SAFE are both safe here: the row's bounds are its levels and bits
     elif row.reaction != e.reaction:
         out.append(f"reaction {row.reaction}, expected {e.reaction}")
     if e.reaction != "none" and e.bits and row.check and not set(row.check.split(", ")) & set(e.bits):

@@ -39,7 +39,7 @@ _SET_KEY = re.compile(r"^[a-z][a-z0-9_]*\.[a-z][a-z0-9_.]*$")
 
 
 BUS_FAULTS = ("flood", "garbage", "duplicate", "forge", "error_frames", "bus_off")
-REACTIONS = ("SAFE", "degraded", "warning", "none")
+REACTIONS = ("SAFE", "degraded", "warning", "none", "any")
 FAULT_CLASSES = ("sensor", "pump", "tank", "process", "bus", "switch", "none", "other")
 _BIT_NAME = re.compile(r"^[A-Z][A-Z0-9_]*$")
 
@@ -91,7 +91,7 @@ class Expect:
     where: str  # where it is injected
     fault_class: str  # FMEA class (docs/safety.md): sensor, pump, tank, process, bus, none
     ci: bool  # part of the CI subset (hil campaign --subset ci)
-    reaction: str  # SAFE, degraded, warning or none (no fault bit at all)
+    reaction: str  # SAFE, degraded, warning, none (no trip) or any (either: only the bounds count)
     bits: tuple[str, ...]  # fault bits allowed as the detecting check (empty: any)
     from_s: float | None  # the injection time (default: the first fault/action of the timeline)
     detect_within_s: float | None
