@@ -76,7 +76,7 @@ int tank_fmt_g(char *buf, size_t size, double v, int digits)
         d /= 10u; /* 99..9.6 rounds to 10^digits: the exponent grows by one, the digits are 10..0 */
         e++;
     }
-    char dig[17];
+    char dig[17] = {0}; /* digits is 1..17: every used slot is written below */
     for (int i = digits - 1; i >= 0; i--) {
         dig[i] = (char)('0' + (int)(d % 10u));
         d /= 10u;

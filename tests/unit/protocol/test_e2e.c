@@ -30,7 +30,8 @@ static uint8_t ref_crc8(const uint8_t *data, size_t len)
     for (size_t i = 0; i < len; i++) {
         crc = (uint8_t)(crc ^ data[i]);
         for (int bit = 0; bit < 8; bit++) {
-            crc = (crc & 0x80u) != 0u ? (uint8_t)((uint8_t)(crc << 1) ^ 0x1Du) : (uint8_t)(crc << 1);
+            const unsigned shifted = ((unsigned)crc << 1) & 0xFFu;
+            crc = (uint8_t)((crc & 0x80u) != 0u ? shifted ^ 0x1Du : shifted);
         }
     }
     return (uint8_t)(crc ^ 0xFFu);
