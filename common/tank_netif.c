@@ -103,7 +103,9 @@ tank_netif_status_t tank_netif_kind(const char *ifname, char *kind, size_t size,
             break;
         }
         if (msg->nlmsg_type == NLMSG_ERROR && msg->nlmsg_len >= NLMSG_LENGTH(sizeof(struct nlmsgerr))) {
-            const struct nlmsgerr *e = NLMSG_DATA(msg);
+            /* NLMSG_DATA casts the const away: the same offset, const kept. */
+            const struct nlmsgerr *e =
+                (const struct nlmsgerr *)(const void *)((const unsigned char *)msg + NLMSG_HDRLEN);
             if (e->error == -ENODEV) {
                 tank_error_set(err, "no network interface '%s'", ifname);
                 return TANK_NETIF_ERR_NO_SUCH;
