@@ -482,19 +482,26 @@ def test_rt_option_never_fails(recorder: Recorder, rig: FakeRig) -> None:
     assert "(duration reached)" in err, err
 
 
-def test_bus_going_down_is_a_runtime_fault() -> None:
+def test_bus_going_down_is_ridden_through() -> None:
+    # Issue 11 (campaign, bus-off): an interface that goes down (bus-off handling, `ip link set down`) used to end
+    # the process without its final pump-off. Now frames are dropped while it is down, the watchdogs judge the
+    # silence, and the controller goes on once the interface is up again; it still stops cleanly on a signal.
     proc = start_controller(*RELAXED)
     try:
         time.sleep(0.5)
         subprocess.run(["ip", "link", "set", IFACE, "down"], check=True)
-        _, err = proc.communicate(timeout=10)
+        time.sleep(1.0)
+        assert proc.poll() is None, "the controller exited while the interface was down"
     finally:
         subprocess.run(["ip", "link", "set", IFACE, "up"], check=True)
-        if proc.poll() is None:
-            proc.kill()
-    assert proc.returncode == 1, err
-    assert "CAN socket on vcan0 failed" in err or "CAN send on vcan0 failed" in err, err
-    assert "(fault)" in err, err
+    time.sleep(1.0)
+    assert proc.poll() is None, "the controller exited after the interface came back"
+    proc.send_signal(signal.SIGTERM)
+    _, err = proc.communicate(timeout=10)
+    assert proc.returncode == 0, err
+    assert "vcan0 is down (ENETDOWN): frames are dropped until it is up again" in err, err
+    assert "vcan0 is up again: frames go out" in err, err
+    assert "(signal)" in err, err
 
 
 def test_sighup_sends_pump_off_and_exits_0(recorder: Recorder, rig: FakeRig) -> None:
