@@ -152,8 +152,9 @@ def test_overflow_attempt_never_lets_a_level_over_the_rim(tmp_root: Path, build_
 
 
 def test_overflow_attempt_overflows_without_the_interlock(tmp_root: Path, build_dir: Path, tmp_path: Path) -> None:
-    # The same attempt with the high-high level moved to the rim and the independent switches failed (stuck
-    # healthy: they never trip): tank 1 spills, so the scenario is a real one.
+    # The same attempt with every layer taken away: the high-high level moved to the rim and not predictive, the
+    # plausibility checks off (the residual sees the unmeasured 100 cm^3/s inflow) and the independent switches
+    # failed (stuck healthy: they never trip): tank 1 spills, so the scenario is a real one.
     text = (REPO / "scenarios" / "overflow_attempt.toml").read_text()
     second = text.index("[[timeline]]", text.index("[[timeline]]") + 1)
     text = (
@@ -162,7 +163,9 @@ def test_overflow_attempt_overflows_without_the_interlock(tmp_root: Path, build_
         .replace("duration_s = 110.0", "duration_s = 40.0")
         .replace(
             "[controller]",
-            f'[controller]\nset = {{ "supervisor.high_high" = {RIM1_CM!r}, "supervisor.hh_hysteresis" = 0.5 }}',
+            f'[controller]\nset = {{ "supervisor.high_high" = {RIM1_CM!r}, "supervisor.hh_hysteresis" = 0.5, '
+            '"supervisor.hh_predict" = false, "plausibility.residual" = false, "plausibility.rate" = false, '
+            '"plausibility.frozen" = false, "plausibility.consistency" = false }',
         )
         .replace(
             "[plant]\n", '[plant]\nset = { "switch.fault1" = "stuck_healthy", "switch.fault2" = "stuck_healthy" }\n', 1
