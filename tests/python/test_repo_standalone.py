@@ -14,6 +14,7 @@ from pathlib import Path
 import pytest
 
 _SHARED = "shared"
+_WORK = "wo" + "rk"
 # What a clone lacks: the sibling folder beside the repository, its paper and notes, and the build machine's
 # absolute work tree, which counts only as the start of a path, not inside a URL or a longer path.
 FORBIDDEN = [
@@ -95,13 +96,15 @@ def test_checks_catch_what_they_are_for(tmp_path: Path) -> None:
         "ok line\n"
         "see ../" + _SHARED + "/paper/NOTES.md\n"
         "facts in " + _SHARED + "/notes/design-facts.md\n"
-        "at /" + "work/main/README.md\n"
+        "at /" + _WORK + "/main/README.md\n"
         "[notes](../" + _SHARED + "/x.md) and [gone](missing.md) and [here](bad.md#top)\n",
         encoding="utf-8",
     )
     good = tmp_path / "good.c"
     good.write_text(
-        "/* used by both processes; https://example.org/work/page; build/work/x; docs/paper.md */\n",
+        # A URL and a relative path that merely contain the folder's name are no reference outside the repo
+        # (the name is spliced so that this file itself holds no such text).
+        "/* used by both processes; https://example.org/" + _WORK + "/page; build/" + _WORK + "/x; docs/paper.md */\n",
         encoding="utf-8",
     )
     hits = find_outside_references(tmp_path, [bad, good])
