@@ -33,7 +33,7 @@ from pathlib import Path
 from typing import Any
 
 from . import lcmtypes
-from .scenario import Expect, Scenario, ScenarioError, load
+from .scenario import Expect, Scenario, ScenarioError, load, toml_value
 
 CAMPAIGN_DIR = lcmtypes.REPO / "scenarios" / "campaign"
 SAFETY_MD = lcmtypes.REPO / "docs" / "safety.md"
@@ -113,30 +113,16 @@ def catalogue(subset: str | None = None, directory: Path = CAMPAIGN_DIR) -> list
 # ---- off-nominal variants: the scenario file with one more plant key, written as TOML ----
 
 
-def _toml_value(v: Any) -> str:
-    if isinstance(v, bool):
-        return "true" if v else "false"
-    if isinstance(v, (int, float)):
-        return repr(v)
-    if isinstance(v, str):
-        return json.dumps(v)
-    if isinstance(v, list):
-        return "[" + ", ".join(_toml_value(x) for x in v) + "]"
-    if isinstance(v, dict):
-        return "{ " + ", ".join(f"{json.dumps(k)} = {_toml_value(x)}" for k, x in v.items()) + " }"
-    raise CampaignError(f"cannot write {v!r} as TOML")
-
-
 def dump_toml(data: dict[str, Any]) -> str:
     """TOML for a scenario's structure: scalars, then tables, then arrays of tables (inline tables inside)."""
-    lines = [f"{k} = {_toml_value(v)}" for k, v in data.items() if not isinstance(v, (dict, list))]
+    lines = [f"{k} = {toml_value(v)}" for k, v in data.items() if not isinstance(v, (dict, list))]
     for k, v in data.items():
         if isinstance(v, dict):
-            lines += ["", f"[{k}]"] + [f"{json.dumps(kk)} = {_toml_value(vv)}" for kk, vv in v.items()]
+            lines += ["", f"[{k}]"] + [f"{json.dumps(kk)} = {toml_value(vv)}" for kk, vv in v.items()]
     for k, v in data.items():
         if isinstance(v, list) and v and all(isinstance(x, dict) for x in v):
             for entry in v:
-                lines += ["", f"[[{k}]]"] + [f"{json.dumps(kk)} = {_toml_value(vv)}" for kk, vv in entry.items()]
+                lines += ["", f"[[{k}]]"] + [f"{json.dumps(kk)} = {toml_value(vv)}" for kk, vv in entry.items()]
     return "\n".join(lines) + "\n"
 
 

@@ -11,6 +11,7 @@ Every problem is reported as ``FILE: FIELD: PROBLEM``, e.g. ``scenarios/x.toml: 
 
 from __future__ import annotations
 
+import json
 import math
 import re
 import tomllib
@@ -462,6 +463,22 @@ def resolve(name_or_path: str) -> Path:
         return p
     known = ", ".join(sorted(x.stem for x in SCENARIO_DIR.glob("*.toml")))
     raise ScenarioError(f"{name_or_path}: no such scenario file, nor a name in {SCENARIO_DIR} (known: {known})")
+
+
+def toml_value(v: Any) -> str:
+    """One value of a scenario file as TOML (bool, number, string, array, inline table); TypeError otherwise.
+    The scenario writers of the campaign's variants and of the studies lay out the file around it."""
+    if isinstance(v, bool):
+        return "true" if v else "false"
+    if isinstance(v, (int, float)):
+        return repr(v)
+    if isinstance(v, str):
+        return json.dumps(v)
+    if isinstance(v, list):
+        return "[" + ", ".join(toml_value(x) for x in v) + "]"
+    if isinstance(v, dict):
+        return "{ " + ", ".join(f"{json.dumps(k)} = {toml_value(x)}" for k, x in v.items()) + " }"
+    raise TypeError(f"cannot write {v!r} as TOML")
 
 
 def load(name_or_path: str) -> Scenario:

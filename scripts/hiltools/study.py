@@ -21,7 +21,6 @@ import copy
 import difflib
 import hashlib
 import itertools
-import json
 import math
 import re
 import tomllib
@@ -609,19 +608,6 @@ def apply(base: dict[str, Any], values: dict[str, Any]) -> tuple[dict[str, Any],
 def toml_text(data: dict[str, Any]) -> str:
     """A scenario's data as TOML (what the run's scenario file holds; stable, so it also keys the run)."""
 
-    def val(v: Any) -> str:
-        if isinstance(v, bool):
-            return "true" if v else "false"
-        if isinstance(v, (int, float)):
-            return repr(v)
-        if isinstance(v, str):
-            return json.dumps(v)
-        if isinstance(v, list):
-            return "[" + ", ".join(val(x) for x in v) + "]"
-        if isinstance(v, dict):
-            return "{ " + ", ".join(f"{json.dumps(k)} = {val(x)}" for k, x in v.items()) + " }"
-        raise TypeError(f"cannot write {v!r} into TOML")
-
     lines: list[str] = []
     tables = []
     for k, v in data.items():
@@ -630,11 +616,11 @@ def toml_text(data: dict[str, Any]) -> str:
         elif k == "timeline":
             continue
         else:
-            lines.append(f"{k} = {val(v)}")
+            lines.append(f"{k} = {scenario.toml_value(v)}")
     for k, v in tables:
-        lines += ["", f"[{k}]"] + [f"{kk} = {val(vv)}" for kk, vv in v.items()]
+        lines += ["", f"[{k}]"] + [f"{kk} = {scenario.toml_value(vv)}" for kk, vv in v.items()]
     for entry in data.get("timeline", []):
-        lines += ["", "[[timeline]]"] + [f"{kk} = {val(vv)}" for kk, vv in entry.items()]
+        lines += ["", "[[timeline]]"] + [f"{kk} = {scenario.toml_value(vv)}" for kk, vv in entry.items()]
     return "\n".join(lines) + "\n"
 
 
