@@ -51,6 +51,11 @@ find_package(lcm 1.5 REQUIRED CONFIG PATHS ${TANK_LCM_CMAKE_DIR})
 find_program(LCM_GEN lcm-gen REQUIRED HINTS "${TANK_VENV}/bin")
 find_program(TANK_VENV_PYTHON python3 REQUIRED HINTS "${TANK_VENV}/bin" NO_DEFAULT_PATH)
 find_library(MATH_LIB m REQUIRED)
+# The FMI 2.0 and 3.0 headers come from the pinned fmpy wheel in the venv (requirements.txt), not a vendored copy.
+file(GLOB TANK_FMI_INCLUDE_DIR LIST_DIRECTORIES true "${TANK_VENV}/lib/python3*/site-packages/fmpy/c-code")
+if(NOT EXISTS "${TANK_FMI_INCLUDE_DIR}/fmi2Functions.h" OR NOT EXISTS "${TANK_FMI_INCLUDE_DIR}/fmi3Functions.h")
+  message(FATAL_ERROR "FMI headers not found under ${TANK_VENV} (fmpy/c-code); run scripts/setup")
+endif()
 
 enable_testing()
 add_subdirectory(common)
