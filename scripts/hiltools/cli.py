@@ -446,7 +446,7 @@ def _shootout(args: argparse.Namespace, argv: list[str]) -> int:
         print(f"hil shootout: --jobs must be 1 to 64 (got {args.jobs})", file=sys.stderr)
         return 2
     out = args.out or REPO / "results" / f"shootout-{_timestamp()}"
-    jobs = args.jobs or compare.default_jobs()
+    jobs = 1 if args.sil else args.jobs or compare.default_jobs()
     if _needs_sandbox(args) and jobs == 1:
         return _reexec_in_sandbox(_strip_out(argv), out)
     build = (args.build_dir or lcmtypes.default_build_dir()).resolve()

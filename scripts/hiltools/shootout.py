@@ -1050,6 +1050,12 @@ def add_parser(sub: Any, add_run_options: Any) -> None:
         help="with --out of an earlier shoot-out: rerun only the runs that have no metrics.json yet",
     )
     p.add_argument("--docs-img", type=Path, default=None, help="also copy the figures into this folder")
+    p.add_argument(
+        "--sil",
+        action="store_true",
+        help="software in the loop: every run in build/bin/tank-sil (same frames, bit for bit the lockstep HIL "
+        "telemetry), one after another in this process; no sandbox needed (docs/sil.md)",
+    )
     add_run_options(p)
 
 

@@ -36,7 +36,10 @@ def ci_campaign(tmp_path_factory: pytest.TempPathFactory, build_dir: Path) -> di
     return data
 
 
-CI_ROWS = ["level2_dropout", "level2_fail_low", "level2_forged", "nominal", "plant_killed", "pump_dead"]
+# The rows that need the bus or the processes: a forger on the bus (tank-bus inject) and the plant process
+# dying. Every row tank-sil can run (the rest of this slice too) runs on the host with --off-nominal
+# (test_campaign.py): the same frames, and bit for bit the lockstep HIL telemetry (tests/python/sil).
+CI_ROWS = ["level2_forged", "plant_killed"]
 
 
 @pytest.mark.parametrize("name", CI_ROWS)
@@ -53,9 +56,9 @@ def _burn() -> list[subprocess.Popen[bytes]]:
 def test_timed_actions_land_on_their_period_under_load(tmp_path: Path, build_dir: Path) -> None:
     scen = tmp_path / "timed.toml"
     scen.write_text(
-        'name = "timed"\nduration_s = 6.0\n[plant]\nqp_init_cm3s = 95.64\n'
-        "[[timeline]]\nt = 2.0\ncommand_setpoint_cm = 10.0\n"
-        "[[timeline]]\nt = 4.0\nkill_plant = true\n"
+        'name = "timed"\nduration_s = 3.0\n[plant]\nqp_init_cm3s = 95.64\n'
+        "[[timeline]]\nt = 1.0\ncommand_setpoint_cm = 10.0\n"
+        "[[timeline]]\nt = 2.0\nkill_plant = true\n"
     )
     hogs = _burn()
     try:
@@ -67,10 +70,10 @@ def test_timed_actions_land_on_their_period_under_load(tmp_path: Path, build_dir
     assert r.returncode == 0, r.stderr[-4000:]
     cols = read_csv(tmp_path / "out" / "telemetry.csv")
     t, sp = cols["t"], cols["setpoint"]
-    # The HMI setpoint is an event of the period of t = 2 s (applied before its step): that status shows it.
-    # Sent by the runner over LCM when its recorder saw 2 s (before the fix) it came 1 to 100+ periods late.
+    # The HMI setpoint is an event of the period of t = 1 s (applied before its step): that status shows it.
+    # Sent by the runner over LCM when its recorder saw 1 s (before the fix) it came 1 to 100+ periods late.
     first = float(t[np.argmax(sp > 9.5)])
-    assert abs(first - 2.0) < 1e-6, first
+    assert abs(first - 1.0) < 1e-6, first
     # The plant's last truth (its own TANK_PLANT_TRUTH, not the joined column) is the instant before its death.
     last_truth = json.loads((tmp_path / "out" / "metrics.json").read_text())["levels"]["last_truth_t"]
-    assert 4.0 - PERIOD_S - 1e-9 <= last_truth < 4.0, last_truth
+    assert 2.0 - PERIOD_S - 1e-9 <= last_truth < 2.0, last_truth

@@ -1,5 +1,7 @@
-"""End-to-end experiments over vcan0 with the real tank-plant and tank-controller (run inside scripts/vcan-sandbox:
-scripts/test does). The bands are documented in docs/experiments.md ("Acceptance bands")."""
+"""End-to-end experiments over vcan0 with the real tank-plant and tank-controller (marker vcan: run inside
+scripts/vcan-sandbox, scripts/test does), and, where the bus itself adds nothing the test could see, the same
+scenario through tank-sil on the host (the same frames and, bit for bit, the lockstep HIL telemetry:
+tests/python/sil). The bands are documented in docs/experiments.md ("Acceptance bands")."""
 
 from __future__ import annotations
 
@@ -25,21 +27,20 @@ PID_OVERSHOOT_BAND_PCT = (15.0, 60.0)
 DISTURBANCE_RECOVERY_MAX_S = 60.0
 # The slowest controller watchdog (heartbeats, supervisor.heartbeat_timeout) plus two periods.
 WATCHDOG_MAX_S = 0.35 + 2 * PERIOD_S
-_cache: dict[tuple[str, str], tuple[dict[str, Any], dict[str, np.ndarray]]] = {}
-
-pytestmark = pytest.mark.vcan
+_cache: dict[tuple[str, str, bool], tuple[dict[str, Any], dict[str, np.ndarray]]] = {}
 
 
 def run(
-    scenario: str, controller: str, tmp_root: Path, build_dir: Path
+    scenario: str, controller: str, tmp_root: Path, build_dir: Path, sil: bool = False
 ) -> tuple[dict[str, Any], dict[str, np.ndarray]]:
-    """Runs the scenario once per session and controller; returns metrics.json and the telemetry columns."""
-    key = (scenario, controller)
+    """Runs the scenario once per session and controller (over the bus, or through tank-sil with sil); returns
+    metrics.json and the telemetry columns."""
+    key = (scenario, controller, sil)
     if key not in _cache:
-        for exe in ("tank-plant", "tank-controller"):
+        for exe in ("tank-sil",) if sil else ("tank-plant", "tank-controller"):
             if not os.access(build_dir / "bin" / exe, os.X_OK):
                 pytest.fail(f"{build_dir}/bin/{exe} is missing: build first (scripts/setup)")
-        out = tmp_root / f"{Path(scenario).stem}-{controller}"
+        out = tmp_root / f"{Path(scenario).stem}-{controller}{'-sil' if sil else ''}"
         r = subprocess.run(
             [
                 str(REPO / "scripts" / "hil"),
@@ -52,6 +53,7 @@ def run(
                 "--build-dir",
                 str(build_dir),
                 "--no-progress",
+                *(["--sil"] if sil else []),
             ],
             capture_output=True,
             text=True,
@@ -79,6 +81,7 @@ def tmp_root(tmp_path_factory: pytest.TempPathFactory) -> Path:
     return tmp_path_factory.mktemp("e2e")
 
 
+@pytest.mark.vcan
 @pytest.mark.parametrize("controller", ["pid", "fuzzy"])
 @pytest.mark.parametrize("scenario", ["paper_step", "paper_step_linear"])
 def test_paper_step_reaches_the_setpoint(scenario: str, controller: str, demo_runs: Path) -> None:
@@ -96,6 +99,7 @@ def test_paper_step_reaches_the_setpoint(scenario: str, controller: str, demo_ru
     assert set(cols["algorithm"]) == {0.0 if controller == "pid" else 1.0}
 
 
+@pytest.mark.vcan
 @pytest.mark.parametrize("controller", ["pid", "fuzzy"])
 def test_paper_disturbance_is_rejected(controller: str, demo_runs: Path) -> None:
     m, _ = demo("paper_disturbance", controller, demo_runs)
@@ -109,6 +113,7 @@ def test_paper_disturbance_is_rejected(controller: str, demo_runs: Path) -> None
         assert d["recovery_time_s"] <= DISTURBANCE_RECOVERY_MAX_S
 
 
+@pytest.mark.vcan
 def test_plant_loss_puts_the_controller_in_safe_with_the_pump_off(tmp_root: Path, build_dir: Path) -> None:
     m, cols = run("plant_loss", "pid", tmp_root, build_dir)
     # The plant dies by its own run.die event at plant time 10 s, before that instant's frames and truth
@@ -125,9 +130,11 @@ def test_plant_loss_puts_the_controller_in_safe_with_the_pump_off(tmp_root: Path
     assert m["states"]["safe_cause"] != 0
 
 
-@pytest.mark.parametrize("scenario", ["sensor_fault", "sensor_fault_crc"])
-def test_sensor_fault_is_detected(scenario: str, tmp_root: Path, build_dir: Path) -> None:
-    m, cols = run(scenario, "pid", tmp_root, build_dir)
+@pytest.mark.parametrize(
+    ("scenario", "sil"), [("sensor_fault", True), pytest.param("sensor_fault_crc", False, marks=pytest.mark.vcan)]
+)
+def test_sensor_fault_is_detected(scenario: str, sil: bool, tmp_root: Path, build_dir: Path) -> None:
+    m, cols = run(scenario, "pid", tmp_root, build_dir, sil)
     before = cols["t"] < 10.0
     assert np.all(cols["state"][before & (cols["t"] > 5.0)] == 2.0)  # running normally until the fault
     t_safe = m["states"]["first_safe_t"]
@@ -136,6 +143,7 @@ def test_sensor_fault_is_detected(scenario: str, tmp_root: Path, build_dir: Path
     assert np.all(cols["q_cmd"][cols["t"] >= t_safe] == 0.0)
 
 
+@pytest.mark.vcan
 def test_overflow_attempt_never_lets_a_level_over_the_rim(tmp_root: Path, build_dir: Path) -> None:
     m, cols = run("overflow_attempt", "pid", tmp_root, build_dir)
     lv = m["levels"]
@@ -173,6 +181,6 @@ def test_overflow_attempt_overflows_without_the_interlock(tmp_root: Path, build_
     )
     path = tmp_path / "overflow_no_interlock.toml"
     path.write_text(text)
-    m, _ = run(str(path), "pid", tmp_root, build_dir)
+    m, _ = run(str(path), "pid", tmp_root, build_dir, sil=True)
     assert m["levels"]["max_true_h1_cm"] == pytest.approx(RIM1_CM)
     assert m["levels"]["spilled1_cm3"] > 1.0

@@ -218,11 +218,21 @@ def test_selection_errors() -> None:
         so.select(["nope"], [s.name for s in so.SCENARIOS], "scenario")
 
 
-@pytest.mark.vcan
-def test_shootout_slice_over_vcan(tmp_path: Path, build_dir: Path) -> None:
+def test_shootout_slice_in_sil(tmp_path: Path, build_dir: Path) -> None:
+    """The CI slice through tank-sil: the same frames and, bit for bit, the lockstep HIL telemetry
+    (tests/python/sil), so the bus adds nothing this test could see; the bus path has its own tests."""
     out = tmp_path / "shoot"
     r = subprocess.run(
-        [str(REPO / "scripts" / "hil"), "shootout", "--slice", "--out", str(out), "--build-dir", str(build_dir)],
+        [
+            str(REPO / "scripts" / "hil"),
+            "shootout",
+            "--slice",
+            "--sil",
+            "--out",
+            str(out),
+            "--build-dir",
+            str(build_dir),
+        ],
         capture_output=True,
         text=True,
         timeout=1500,
