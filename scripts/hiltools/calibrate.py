@@ -26,8 +26,8 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-from scipy.optimize import least_squares
-from scipy.stats import qmc
+from scipy.optimize import least_squares  # type: ignore[import-untyped]
+from scipy.stats import qmc  # type: ignore[import-untyped]
 
 from . import lcmtypes
 from .calibrate_data import DataError, Record, load
@@ -239,24 +239,26 @@ def setup(records: list[Record], opts: Options) -> Problem:
         lo.append(spec.lo)
         hi.append(hi_n)
         scale.append(spec.scale)
-        x0.append(float(np.clip(opts.init.get(n, spec.default if not n.startswith("pump_q") else spec.default), spec.lo, hi_n)))
+        x0.append(
+            float(
+                np.clip(opts.init.get(n, spec.default if not n.startswith("pump_q") else spec.default), spec.lo, hi_n)
+            )
+        )
     for s in series:
         # The first measured levels (a few samples' mean) and the pump at rest at the first command.
         y1 = s.record.y1[np.isfinite(s.record.y1)][:20]
         y2 = s.record.y2[np.isfinite(s.record.y2)][:20]
         g = opts.init.get("pump_gain", opts.pump_gain)
-        for v, (l, h, sc) in zip(
+        for v, (lo_v, hi_v, sc) in zip(
             (float(np.mean(y1)), float(np.mean(y2)), float(np.clip(g * s.record.u[0], 0.0, opts.qmax))),
             ((0.0, 50.0, 5.0), (0.0, 50.0, 5.0), (0.0, opts.qmax, 50.0)),
             strict=True,
         ):
-            lo.append(l)
-            hi.append(h)
+            lo.append(lo_v)
+            hi.append(hi_v)
             scale.append(sc)
-            x0.append(float(np.clip(v, l, h)))
-    return Problem(
-        series, curve, free, fixed, np.array(lo), np.array(hi), np.array(scale), np.array(x0), opts.qmax
-    )
+            x0.append(float(np.clip(v, lo_v, hi_v)))
+    return Problem(series, curve, free, fixed, np.array(lo), np.array(hi), np.array(scale), np.array(x0), opts.qmax)
 
 
 @dataclass
@@ -367,11 +369,16 @@ def fit(problem: Problem, opts: Options) -> Fit:
     theta = best.x * problem.scale
     resid, jac = _batch(problem, theta, True)
     assert jac is not None
+    g = problem.n_global
     starts = [
-        {"cost": float(r.cost), "status": int(r.status), "nfev": int(r.nfev),
-         "values": {n: float(v) for n, v in zip(problem.free, r.x[: problem.n_global] * problem.scale[: problem.n_global], strict=True)}}
+        {
+            "cost": float(r.cost),
+            "status": int(r.status),
+            "nfev": int(r.nfev),
+            "values": {n: float(v) for n, v in zip(problem.free, r.x[:g] * problem.scale[:g], strict=True)},
+        }
         for r in results
-    ]  # fmt: skip
+    ]
     return Fit(problem, theta, resid, jac, float(best.cost), int(sum(r.nfev for r in results)), starts, best.message)
 
 
@@ -471,7 +478,9 @@ def identifiability(f: Fit, st: Stats) -> list[str]:
         elif rel > 0.05:
             out.append(f"{n} is poorly determined (+-{100 * Z95 * rel:.1f} % at 95 %, AR(1)-corrected)")
         span = pr.hi[i] - pr.lo[i]
-        if (v - pr.lo[i] < 1e-6 * span and not n.startswith("delay") and n != "dead_band") or pr.hi[i] - v < 1e-6 * span:
+        if (v - pr.lo[i] < 1e-6 * span and not n.startswith("delay") and n != "dead_band") or pr.hi[
+            i
+        ] - v < 1e-6 * span:
             out.append(f"{n} = {v:.4g} is at its bound [{pr.lo[i]:g}, {pr.hi[i]:g}]: the optimum may lie beyond it")
     for s in pr.series:
         rec = s.record
@@ -488,14 +497,15 @@ def identifiability(f: Fit, st: Stats) -> list[str]:
         if float(np.max(s.y2)) < 1.0:
             out.append(f"{name}: tank 2 stays below 1 cm: a2 and a3 are hardly seen")
     if st.condition > 1e10:
-        out.append(f"the normalised J^T J has condition number {st.condition:.2g}: some combination is not identifiable")
-    costs = sorted(s["cost"] for s in f.starts)
-    if len(costs) > 1:
-        best = min(f.starts, key=lambda s: s["cost"])
-        for s in f.starts:
-            if s is best or s["cost"] > 1.001 * best["cost"] + 1e-12:
+        out.append(
+            f"the normalised J^T J has condition number {st.condition:.2g}: some combination is not identifiable"
+        )
+    if len(f.starts) > 1:
+        best = min(f.starts, key=lambda e: float(e["cost"]))
+        for other in f.starts:
+            if other is best or other["cost"] > 1.001 * best["cost"] + 1e-12:
                 continue
-            diff = max(abs(s["values"][n] - best["values"][n]) / max(abs(best["values"][n]), 1e-9) for n in pr.free)
+            diff = max(abs(other["values"][n] - best["values"][n]) / max(abs(best["values"][n]), 1e-9) for n in pr.free)
             if diff > 0.01:
                 out.append(f"two starts reached equal costs with values {100 * diff:.1f} % apart: a flat valley")
                 break
@@ -600,8 +610,14 @@ def summary(f: Fit, st: Stats, warnings: list[str]) -> dict[str, Any]:
         "starts": f.starts,
         "warnings": warnings,
         "records": [
-            {"name": s.record.name, "path": str(s.record.path), "samples": s.record.n, "dt_s": s.record.dt_s,
-             "compared": int(s.t.size), "truth": s.record.truth}
+            {
+                "name": s.record.name,
+                "path": str(s.record.path),
+                "samples": s.record.n,
+                "dt_s": s.record.dt_s,
+                "compared": int(s.t.size),
+                "truth": s.record.truth,
+            }
             for s in pr.series
         ],  # fmt: skip
         "assumptions": "white, normal residuals of equal variance on both sensors; the model structure exact; "
@@ -612,12 +628,20 @@ def summary(f: Fit, st: Stats, warnings: list[str]) -> dict[str, Any]:
 
 def report_md(f: Fit, st: Stats, warnings: list[str], truth: dict[str, float] | None = None) -> str:
     pr = f.problem
-    lines = ["# Calibration", "", "| parameter | value | 95 % CI (white) | 95 % CI (AR(1)) | unit |" + (" true |" if truth else ""),
-             "|---|---|---|---|---|" + ("---|" if truth else "")]  # fmt: skip
+    head = "| parameter | value | 95 % CI (white) | 95 % CI (AR(1)) | unit |"
+    lines = [
+        "# Calibration",
+        "",
+        head + (" true |" if truth else ""),
+        "|---|---|---|---|---|" + ("---|" if truth else ""),
+    ]
     for i, n in enumerate(pr.free):
         unit = SPECS[n].unit if n in SPECS else "cm^3/s"
+        label = f"{n} (command {pr.curve.knots[int(n[6:])]:g})" if n.startswith("pump_q") else n
         v, s, s2 = f.theta[i], st.std[i], st.std_ar1[i]
-        row = f"| {n} | {v:.5g} | {v - Z95 * s:.5g} .. {v + Z95 * s:.5g} | {v - Z95 * s2:.5g} .. {v + Z95 * s2:.5g} | {unit} |"
+        white = f"{v - Z95 * s:.5g} .. {v + Z95 * s:.5g}"
+        ar1 = f"{v - Z95 * s2:.5g} .. {v + Z95 * s2:.5g}"
+        row = f"| {label} | {v:.5g} | {white} | {ar1} | {unit} |"
         if truth:
             t = truth.get(n)
             row += f" {t:.5g} ({100 * (v - t) / t:+.2f} %) |" if t else " |"
@@ -794,9 +818,7 @@ def calibrate(records: list[Record], opts: Options) -> tuple[Fit, Stats, list[st
 def main(args: argparse.Namespace) -> int:
     opts = options(args)
     try:
-        records = [
-            load(p, args.period, args.time_base).trimmed().crop(args.t_from, args.t_to) for p in args.logs
-        ]
+        records = [load(p, args.period, args.time_base).trimmed().crop(args.t_from, args.t_to) for p in args.logs]
         names = [r.name for r in records]
         for i, r in enumerate(records):
             if names.count(r.name) > 1:

@@ -169,8 +169,9 @@ def load_candump(path: Path, period_s: float, time_base: str = "sync") -> Record
             syncs += 1
             continue
         try:
-            sig = msgs[name].decode(bytes.fromhex(m.group(4)), decode_choices=False)
-        except (ValueError, KeyError):
+            decoded = msgs[name].decode(bytes.fromhex(m.group(4)), decode_choices=False)
+            sig = {k: float(v) for k, v in dict(decoded).items()}  # type: ignore[arg-type]
+        except (ValueError, KeyError, TypeError):
             bad += 1
             continue
         when = syncs * period_s if time_base == "sync" else stamp - stamp0

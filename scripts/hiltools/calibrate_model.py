@@ -31,7 +31,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.signal import lfilter
+from scipy.signal import lfilter  # type: ignore[import-untyped]
 
 EPS_CM = 1e-3  # regularisation head of r(x), cm (the emulator's model.h_eps default)
 
@@ -175,7 +175,7 @@ def simulate(grid: Grid, p: dict[str, np.ndarray], curve: PumpCurve, qmax: float
         qp[i, 1:] = q_end
         # Exact volume over each sample: v dt + (Qp_start - v) Tc (1 - a).
         vol[i, 1:] = np.cumsum(v[i] * dt + (qp[i, :-1] - v[i]) * tc[i] * (1.0 - a))
-    qmean = (vol[:, m::m] - vol[:, : -1 : m][:, :j_steps]) / (m * dt)
+    qmean = (vol[:, m::m] - vol[:, :-1:m][:, :j_steps]) / (m * dt)
     # Pump flow at each step's start, middle and end; the stages see it, shifted by the step's difference between
     # Simpson's rule and the exact volume, so that each step pumps exactly the right volume.
     mid = m // 2
@@ -238,9 +238,8 @@ def simulate(grid: Grid, p: dict[str, np.ndarray], curve: PumpCurve, qmax: float
     e1 -= qp[:, nodes] * inv1[:, None]
     return Trajectory(hh, np.stack([e1, e2]), vol, qp, inv1, dt, h_step)
 
-def readings(
-    traj: Trajectory, t: np.ndarray, delay1: np.ndarray, delay2: np.ndarray
-) -> tuple[np.ndarray, np.ndarray]:
+
+def readings(traj: Trajectory, t: np.ndarray, delay1: np.ndarray, delay2: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """The two sensors' readings at sample times t (N,) for K sets of delays (K,): H(t - d), (K, N) each.
 
     Times before t = 0 read the initial level (the caller leaves those samples out of the fit)."""
