@@ -688,6 +688,31 @@ def plot(f: Fit, out: Path) -> list[Path]:
     return paths
 
 
+def plot_truth(f: Fit, st: Stats, truth: dict[str, float], path: Path) -> None:
+    """Relative error of each fitted parameter with a known value, with its 95 % interval (AR(1)-corrected)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    pr = f.problem
+    rows = [(i, n) for i, n in enumerate(pr.free) if n in truth and abs(truth[n]) > 0]
+    fig, ax = plt.subplots(figsize=(8, 0.45 * len(rows) + 1.5))
+    for y, (i, n) in enumerate(rows):
+        err = 100 * (f.theta[i] - truth[n]) / truth[n]
+        half = 100 * Z95 * st.std_ar1[i] / abs(truth[n])
+        ax.errorbar(err, y, xerr=half, fmt="o", color="C0", capsize=3)
+    ax.axvline(0, color="0.3", lw=0.8)
+    for x in (-2, 2):
+        ax.axvline(x, color="C3", lw=0.8, ls="--")
+    ax.set_yticks(range(len(rows)), [n for _, n in rows])
+    ax.set_xlabel("recovered - true, % of true (bars: 95 % interval); dashed: the 2 % test bound")
+    ax.invert_yaxis()
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
 def _kv(text: str) -> tuple[str, float]:
     name, sep, value = text.partition("=")
     try:
@@ -774,6 +799,11 @@ def add_parser(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None
         "--time", choices=("sync", "stamp"), default="sync", dest="time_base",
         help="candump logs: sample times from the SYNC count (default; lockstep and real time) or the time stamps",
     )  # fmt: skip
+    p.add_argument(
+        "--truth", type=_kv, action="append", default=[], metavar="NAME=VALUE",
+        help="known value of a parameter (an emulator run): a column in the report and recovered_vs_true.png "
+        "(repeatable; a1..a3 come from the log's plant truth when it has one)",
+    )  # fmt: skip
     p.add_argument("--no-plots", action="store_true", help="skip the PNG figures")
 
 
@@ -830,6 +860,7 @@ def main(args: argparse.Namespace) -> int:
     out = args.out or lcmtypes.REPO / "results" / f"calibrate-{_dt.datetime.now().strftime('%Y%m%d-%H%M%S')}"
     out.mkdir(parents=True, exist_ok=True)
     truth = {k: v for r in records for k, v in r.truth.items()}
+    truth.update(dict(args.truth))
     source = ", ".join(str(p) for p in args.logs)
     (out / "plant.ini").write_text(plant_ini(f, source, _plant_keys()))
     (out / "study_ranges.toml").write_text(study_ranges(f, st))
@@ -838,6 +869,8 @@ def main(args: argparse.Namespace) -> int:
     (out / "calibration.md").write_text(md)
     if not args.no_plots:
         plot(f, out)
+        if truth:
+            plot_truth(f, st, truth, out / "recovered_vs_true.png")
     print(md, end="")
     print(f"hil calibrate: results in {out}")
     return 0

@@ -13,8 +13,11 @@ Time: sample k is at k dt from the record's first sample. The command of sample 
 and the levels of sample k were measured at k dt: in a period the controller reads the levels the plant
 sampled at that instant and sends the command the plant follows until the next (docs/sil.md, "One period").
 In a candump log the controller's SYNC frames are the clock (``time="sync"``): a frame belongs to the sample
-whose number is the count of SYNC frames before it, which holds for lockstep logs (whose timestamps are wall
-clock, not plant time) and for real-time ones; ``time="stamp"`` uses the timestamps instead (a bus without SYNC).
+whose number is the number of periods before it, counted by the SYNC frames' 8-bit counter, so that frames candump
+lost (under load) leave gaps instead of shifting the time; frames between two SYNC frames whose counters are not
+consecutive are left out (their period is unknown), and more than 255 periods lost in a row cannot be seen. This
+holds for lockstep logs (whose timestamps are wall clock, not plant time) and for real-time ones; ``time="stamp"``
+uses the timestamps instead (a bus without SYNC).
 """
 
 from __future__ import annotations
@@ -147,7 +150,10 @@ def load_candump(path: Path, period_s: float, time_base: str = "sync") -> Record
         lines = path.read_text(errors="replace").splitlines()
     except OSError as exc:
         raise DataError(f"{path}: cannot read: {exc.strerror}") from exc
-    syncs = 0
+    syncs = 0  # the sample a frame belongs to: periods since the first SYNC, plus 1 after it
+    last_counter: int | None = None
+    pending: list[tuple[str, float]] = []
+    lost = 0  # frames left out because SYNC frames around them were lost
     stamp0: float | None = None
     rows: dict[str, list[tuple[float, float]]] = {"u": [], "y1": [], "y2": [], "qfb": []}
     bad = 0
@@ -166,7 +172,22 @@ def load_candump(path: Path, period_s: float, time_base: str = "sync") -> Record
         if name is None:
             continue
         if name == "SYNC":
-            syncs += 1
+            # The SYNC counter (the period's low 8 bits), not the count of SYNC frames: a candump that drops frames
+            # under load (seen in the sandbox: 8 % of them) loses samples, not time.
+            payload = bytes.fromhex(m.group(4))
+            if not payload:
+                bad += 1
+                continue
+            counter = payload[0]
+            gap = 1 if last_counter is None else (counter - last_counter) % 256
+            if gap == 1:
+                for key, value in pending:
+                    rows[key].append((syncs * period_s, value))
+            else:
+                lost += len(pending)  # SYNC frames lost before this one: which period these belong to is unknown
+            pending.clear()
+            syncs += gap
+            last_counter = counter
             continue
         try:
             decoded = msgs[name].decode(bytes.fromhex(m.group(4)), decode_choices=False)
@@ -174,14 +195,22 @@ def load_candump(path: Path, period_s: float, time_base: str = "sync") -> Record
         except (ValueError, KeyError, TypeError):
             bad += 1
             continue
-        when = syncs * period_s if time_base == "sync" else stamp - stamp0
+        item: tuple[str, float] | None = None
         if name == "PUMP_CMD":
             on = int(sig["Enable"]) == 1 and int(sig["Mode"]) == 0
-            rows["u"].append((when, float(sig["FlowCmd"]) if on else 0.0))
+            item = ("u", float(sig["FlowCmd"]) if on else 0.0)
         elif name == "PUMP_FB":
-            rows["qfb"].append((when, float(sig["FlowAct"])))
+            item = ("qfb", float(sig["FlowAct"]))
         elif not (sig["NotReady"] or sig["SensorFault"] or sig["UnderRange"] or sig["OverRange"]):
-            rows["y1" if name == "LEVEL1" else "y2"].append((when, float(sig["Level"])))
+            item = ("y1" if name == "LEVEL1" else "y2", float(sig["Level"]))
+        if item is None:
+            continue
+        if time_base == "sync":
+            pending.append(item)  # kept when the next SYNC follows the last one without a gap
+        else:
+            rows[item[0]].append((stamp - stamp0, item[1]))
+    for key, value in pending:
+        rows[key].append((syncs * period_s, value))
     if parsed == 0:
         raise DataError(f"{path}: no candump lines ('(TIME) IFACE ID#DATA'): not a candump -l/-L log")
     if time_base == "sync" and syncs == 0:

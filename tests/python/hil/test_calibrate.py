@@ -247,3 +247,19 @@ def test_fit_areas_recovers_areas_and_coefficients(tmp_path: Path) -> None:
     for name, want in RIG_AREAS.items():
         assert _close(got[name], want), (name, got[name], want)
     assert any("correlated" in w for w in warnings)  # A and a trade against each other: said, not hidden
+
+
+def test_candump_frames_lost_leave_gaps_not_a_shifted_clock(rig_run: Path, tmp_path: Path) -> None:
+    """candump in a loaded sandbox lost 8 % of the frames (SYNC included); the SYNC counter keeps the clock."""
+    lines = (rig_run / "bus.log").read_text().splitlines()
+    kept = [x for i, x in enumerate(lines) if i % 23 != 5]  # every 23rd frame, whatever it is
+    lossy = tmp_path / "lossy.log"
+    lossy.write_text("\n".join(kept) + "\n")
+    full = cdata.load(rig_run / "bus.log")
+    part = cdata.load(lossy)
+    n = min(full.n, part.n)
+    assert n > 0.99 * full.n
+    for x, y in ((full.y1, part.y1), (full.y2, part.y2)):
+        both = np.isfinite(x[:n]) & np.isfinite(y[:n])
+        assert np.count_nonzero(both) > 0.8 * n  # a period between two lost SYNC frames is left out
+        assert np.max(np.abs(x[:n][both] - y[:n][both])) < 1e-9
