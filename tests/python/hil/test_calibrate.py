@@ -237,6 +237,16 @@ def test_cli_writes_a_plant_config_that_tank_sil_loads(rig_run: Path, tmp_path: 
     ranges = tomllib.loads((out / "study_ranges.toml").read_text())["parameters"]
     assert set(ranges) >= {"plant.model.a1", "plant.model.tc", "plant.level2.delay"}
     assert ranges["plant.model.a1"]["dist"] == "normal" and _close(ranges["plant.model.a1"]["mean"], RIG["a1"])
+    # A study takes the table as it is (every key and bound checked by the study parser).
+    from hiltools import study
+
+    table = (out / "study_ranges.toml").read_text().split("\n[parameters]\n", 1)[1]
+    study_file = tmp_path / "rig_study.toml"
+    study_file.write_text(
+        f'name = "rig"\nscenario = "{REPO / "scenarios" / "paper_step.toml"}"\n[sampling]\nruns = 4\n'
+        f"[parameters]\n{table}"
+    )
+    assert len(study.points(study.load(study_file))) == 4
 
 
 def test_fit_areas_recovers_areas_and_coefficients(tmp_path: Path) -> None:
