@@ -473,7 +473,7 @@ def identifiability(f: Fit, st: Stats) -> list[str]:
         v = f.theta[i]
         rel = st.std_ar1[i] / abs(v) if abs(v) > 1e-9 else float("inf")
         if n.startswith("delay") or n == "dead_band":
-            if st.std_ar1[i] > 0.05 * pr.scale[i] * 10:
+            if st.std_ar1[i] > 0.5 * pr.scale[i]:  # 0.05 s of delay, 2.5 cm^3/s of dead band
                 out.append(f"{n} is poorly determined (+-{Z95 * st.std_ar1[i]:.3g} {SPECS[n].unit})")
         elif rel > 0.05:
             out.append(f"{n} is poorly determined (+-{100 * Z95 * rel:.1f} % at 95 %, AR(1)-corrected)")
