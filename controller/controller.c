@@ -329,8 +329,10 @@ void controller_on_level(controller_t *self, int tank, double level_cm, uint8_t 
                          uint64_t now_us)
 {
     (void)supervisor_on_level(&self->sup, tank, level_cm, flags, verdict, now_us);
-    /* The monitor sees every reading that passed E2E, as received (the supervisor keeps only the usable). */
-    if ((tank == 1 || tank == 2) && (verdict == E2E_OK || verdict == E2E_INITIAL)) {
+    /* The monitor sees every reading that passed E2E (or has none: UNPROTECTED), as received (the supervisor
+     * keeps only the usable). */
+    if ((tank == 1 || tank == 2) &&
+        (verdict == E2E_OK || verdict == E2E_INITIAL || verdict == E2E_UNPROTECTED)) {
         self->reading_cm[tank - 1] = level_cm;
         self->reading_usable[tank - 1] =
             (flags & (SUPERVISOR_LEVEL_SENSOR_FAULT | SUPERVISOR_LEVEL_NOT_READY |

@@ -3,6 +3,8 @@
 #include <math.h>
 #include <stdio.h>
 
+#include "canopen_master.h"
+
 #ifndef TANK_DEFAULT_FIS
 #define TANK_DEFAULT_FIS "controller/fis/fuzzy_pid.fis"
 #endif
@@ -22,6 +24,8 @@ static const char *const tune_afters[] = {"hold", "pid", NULL};
 static const char *const tune_gains[] = {"bias", "given", NULL};
 /* controller_remote_t order */
 static const char *const remote_modes[] = {"auto", "on", "off", NULL};
+/* controller_profile_t order */
+static const char *const profiles[] = {"native", "cia401", NULL};
 
 #define F(member) TANK_CONFIG_FIELD(controller_config_t, member)
 #define INF HUGE_VAL
@@ -535,6 +539,192 @@ static const tank_config_key_t keys[] = {
      .default_text = "20",
      .help = "coefficient of the tank 1 -> tank 2 connection (paper Table I)",
      F(rig.a3)},
+    {.section = "rig",
+     .key = "profile",
+     .type = TANK_CONFIG_ENUM,
+     .names = profiles,
+     .unit = "",
+     .default_text = "native",
+     .help =
+         "what is on the bus: native = our nodes and DBC frames with E2E; cia401 = one CANopen CiA 401 I/O "
+         "module ([cia401], docs/real-rig.md; no E2E: UNPROTECTED)",
+     F(rig.profile)},
+    /* [cia401]: the CANopen CiA 401 I/O module (rig.profile = cia401) */
+    {.section = "cia401",
+     .key = "node_id",
+     .type = TANK_CONFIG_INT,
+     .min = 1,
+     .max = 127,
+     .unit = "",
+     .default_text = "32",
+     .help = "CANopen node id of the module; its COB-IDs (0x080/0x180/0x200/0x580/0x600/0x700 + id) must be "
+             "free in the DBC (so not 1..6 or 16)",
+     F(cia401.node_id)},
+    {.section = "cia401",
+     .key = "heartbeat",
+     .type = TANK_CONFIG_INT,
+     .min = 1,
+     .max = 65535,
+     .unit = "ms",
+     .default_text = "100",
+     .help = "heartbeat producer time written to the module (0x1017); below supervisor.heartbeat_timeout",
+     F(cia401.heartbeat_ms)},
+    {.section = "cia401",
+     .key = "consumer",
+     .type = TANK_CONFIG_INT,
+     .min = 0,
+     .max = 65535,
+     .unit = "ms",
+     .default_text = "300",
+     .help = "module's consumer time of our heartbeat (0x1016 sub 1): silent that long, the module sets its "
+             "output to 0 flow (0x6443/0x6444); 0: not written",
+     F(cia401.consumer_ms)},
+    {.section = "cia401",
+     .key = "sdo_timeout",
+     .type = TANK_CONFIG_DOUBLE,
+     .min = 0.001,
+     .max = 10.0,
+     .unit = "s",
+     .default_text = "0.1",
+     .help = "no answer to one start-up SDO write for this long (controller time): the configuration failed, "
+             "retried after retry",
+     F(cia401.sdo_timeout_s)},
+    {.section = "cia401",
+     .key = "boot_wait",
+     .type = TANK_CONFIG_DOUBLE,
+     .min = 0.001,
+     .max = 10.0,
+     .unit = "s",
+     .default_text = "0.1",
+     .help = "after the NMT reset, configuration starts at the boot-up message or after this long",
+     F(cia401.boot_wait_s)},
+    {.section = "cia401",
+     .key = "retry",
+     .type = TANK_CONFIG_DOUBLE,
+     .min = 0.01,
+     .max = 60.0,
+     .unit = "s",
+     .default_text = "1",
+     .help = "a failed configuration, or a module whose heartbeat stays lost, is reset and configured again "
+             "after this long",
+     F(cia401.retry_s)},
+    {.section = "cia401",
+     .key = "ai_raw_4ma",
+     .type = TANK_CONFIG_DOUBLE,
+     .min = -32768.0,
+     .max = 32767.0,
+     .unit = "",
+     .default_text = "4000",
+     .help = "raw analogue input value (0x6401) at 4 mA (the default: 1 count = 1 uA)",
+     F(cia401.ai_raw_4ma)},
+    {.section = "cia401",
+     .key = "ai_raw_20ma",
+     .type = TANK_CONFIG_DOUBLE,
+     .min = -32768.0,
+     .max = 32767.0,
+     .unit = "",
+     .default_text = "20000",
+     .help = "raw analogue input value at 20 mA",
+     F(cia401.ai_raw_20ma)},
+    {.section = "cia401",
+     .key = "level1_ma1",
+     .type = TANK_CONFIG_DOUBLE,
+     .min = 0.0,
+     .max = 25.0,
+     .unit = "mA",
+     .default_text = "4",
+     .help = "level 1 calibration, first point: current",
+     F(cia401.level_ma1[0])},
+    {.section = "cia401",
+     .key = "level1_cm1",
+     .type = TANK_CONFIG_DOUBLE,
+     .min = -100.0,
+     .max = 100.0,
+     .unit = "cm",
+     .default_text = "0",
+     .help = "level 1 calibration, first point: level at level1_ma1",
+     F(cia401.level_cm1[0])},
+    {.section = "cia401",
+     .key = "level1_ma2",
+     .type = TANK_CONFIG_DOUBLE,
+     .min = 0.0,
+     .max = 25.0,
+     .unit = "mA",
+     .default_text = "20",
+     .help = "level 1 calibration, second point: current (not level1_ma1)",
+     F(cia401.level_ma2[0])},
+    {.section = "cia401",
+     .key = "level1_cm2",
+     .type = TANK_CONFIG_DOUBLE,
+     .min = -100.0,
+     .max = 100.0,
+     .unit = "cm",
+     .default_text = "50",
+     .help = "level 1 calibration, second point: level at level1_ma2",
+     F(cia401.level_cm2[0])},
+    {.section = "cia401",
+     .key = "level2_ma1",
+     .type = TANK_CONFIG_DOUBLE,
+     .min = 0.0,
+     .max = 25.0,
+     .unit = "mA",
+     .default_text = "4",
+     .help = "level 2 calibration, first point: current",
+     F(cia401.level_ma1[1])},
+    {.section = "cia401",
+     .key = "level2_cm1",
+     .type = TANK_CONFIG_DOUBLE,
+     .min = -100.0,
+     .max = 100.0,
+     .unit = "cm",
+     .default_text = "0",
+     .help = "level 2 calibration, first point: level at level2_ma1",
+     F(cia401.level_cm1[1])},
+    {.section = "cia401",
+     .key = "level2_ma2",
+     .type = TANK_CONFIG_DOUBLE,
+     .min = 0.0,
+     .max = 25.0,
+     .unit = "mA",
+     .default_text = "20",
+     .help = "level 2 calibration, second point: current (not level2_ma1)",
+     F(cia401.level_ma2[1])},
+    {.section = "cia401",
+     .key = "level2_cm2",
+     .type = TANK_CONFIG_DOUBLE,
+     .min = -100.0,
+     .max = 100.0,
+     .unit = "cm",
+     .default_text = "50",
+     .help = "level 2 calibration, second point: level at level2_ma2",
+     F(cia401.level_cm2[1])},
+    {.section = "cia401",
+     .key = "ao_raw_zero",
+     .type = TANK_CONFIG_DOUBLE,
+     .min = -32768.0,
+     .max = 32767.0,
+     .unit = "",
+     .default_text = "0",
+     .help = "raw analogue output value (0x6411) for 0 cm^3/s",
+     F(cia401.ao_raw_zero)},
+    {.section = "cia401",
+     .key = "ao_raw_full",
+     .type = TANK_CONFIG_DOUBLE,
+     .min = -32768.0,
+     .max = 32767.0,
+     .unit = "",
+     .default_text = "30000",
+     .help = "raw analogue output value for ao_flow_full (not ao_raw_zero)",
+     F(cia401.ao_raw_full)},
+    {.section = "cia401",
+     .key = "ao_flow_full",
+     .type = TANK_CONFIG_DOUBLE,
+     .min = 0.01,
+     .max = 10000.0,
+     .unit = "cm^3/s",
+     .default_text = "300",
+     .help = "pump flow at ao_raw_full",
+     F(cia401.ao_flow_full_cm3s)},
     /* [supervisor] */
     {.section = "supervisor",
      .key = "level_timeout",
@@ -1117,6 +1307,8 @@ const char *controller_config_strerror(controller_config_status_t status)
         return "a plausibility.rate_window* is not 1 .. 511 periods (rate_window2/3: or 0)";
     case CONTROLLER_CONFIG_ERR_REAL_BUS:
         return "lockstep/scaled time on a CAN interface that is not virtual";
+    case CONTROLLER_CONFIG_ERR_CIA401:
+        return "a [cia401] value the CANopen master refuses";
     }
     return "unknown controller_config status";
 }
@@ -1235,6 +1427,13 @@ controller_config_status_t controller_config_check(const controller_config_t *cf
             return CONTROLLER_CONFIG_ERR_RATE_WINDOW;
         }
     }
+    if (cfg->rig.profile == CONTROLLER_PROFILE_CIA401) {
+        canopen_master_config_t master;
+        controller_config_cia401(cfg, &master);
+        if (canopen_master_check_config(&master, err) != CANOPEN_MASTER_OK) {
+            return CONTROLLER_CONFIG_ERR_CIA401;
+        }
+    }
     tank_error_t why;
     const controller_config_status_t st = controller_setpoint_check(cfg, cfg->setpoint.h2_cm, &why);
     if (st != CONTROLLER_CONFIG_OK) {
@@ -1270,4 +1469,30 @@ const char *controller_config_remote_name(int setting)
 {
     return setting >= CONTROLLER_REMOTE_AUTO && setting <= CONTROLLER_REMOTE_OFF ? remote_modes[setting]
                                                                                  : "?";
+}
+
+void controller_config_cia401(const controller_config_t *cfg, canopen_master_config_t *out)
+{
+    const controller_cia401_config_t *c = &cfg->cia401;
+    *out = (canopen_master_config_t){
+        .node_id = (uint8_t)c->node_id,
+        .master_node_id = (uint8_t)RIG_NODE_CONTROLLER,
+        .heartbeat_ms = (uint16_t)c->heartbeat_ms,
+        .consumer_ms = (uint16_t)c->consumer_ms,
+        .heartbeat_timeout_us = (uint64_t)llround(cfg->supervisor.heartbeat_timeout_s * 1e6),
+        .sdo_timeout_us = (uint64_t)llround(c->sdo_timeout_s * 1e6),
+        .boot_wait_us = (uint64_t)llround(c->boot_wait_s * 1e6),
+        .retry_us = (uint64_t)llround(c->retry_s * 1e6),
+        .ai_raw_4ma = c->ai_raw_4ma,
+        .ai_raw_20ma = c->ai_raw_20ma,
+        .ao_raw_zero = c->ao_raw_zero,
+        .ao_raw_full = c->ao_raw_full,
+        .ao_flow_full_cm3s = c->ao_flow_full_cm3s,
+        .pump_lag_s = cfg->pump.lag_s,
+        .period_s = cfg->time.period_s,
+    };
+    for (int i = 0; i < 2; i++) {
+        out->level[i] =
+            (canopen_two_point_t){c->level_ma1[i], c->level_cm1[i], c->level_ma2[i], c->level_cm2[i]};
+    }
 }

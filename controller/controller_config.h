@@ -150,13 +150,36 @@ typedef struct {
     double fb_timeout_s;        /* no valid PUMP_FB for this long: fault */
 } controller_pump_config_t;
 
+/* rig.profile: what the controller talks to on the bus. Add a profile here, to the key's names and to
+ * controller_node's dispatch (controller_node.c, "profiles"). */
+typedef enum {
+    CONTROLLER_PROFILE_NATIVE = 0, /* our own nodes and DBC frames with E2E (contracts.md) */
+    CONTROLLER_PROFILE_CIA401 = 1, /* one CANopen CiA 401 I/O module (canopen_master.h, [cia401]) */
+} controller_profile_t;
+
 typedef struct {
     /* Outlet coefficients, cm^(5/2)/s: a sqrt(H) with H in cm is a flow in cm^3/s (the paper's Table I
      * prints cm^(3/2)/s, which does not give a flow). */
-    double a1; /* outlet of tank 1, cm^(5/2)/s */
-    double a2; /* outlet of tank 2, cm^(5/2)/s */
-    double a3; /* connection tank 1 -> tank 2, cm^(5/2)/s */
+    double a1;   /* outlet of tank 1, cm^(5/2)/s */
+    double a2;   /* outlet of tank 2, cm^(5/2)/s */
+    double a3;   /* connection tank 1 -> tank 2, cm^(5/2)/s */
+    int profile; /* controller_profile_t */
 } controller_rig_config_t;
+
+/* [cia401]: the CiA 401 I/O module of rig.profile = cia401 (docs/real-rig.md). */
+typedef struct {
+    int64_t node_id;      /* 1..127, its COB-IDs free in the DBC */
+    int64_t heartbeat_ms; /* module heartbeat producer time (0x1017) */
+    int64_t consumer_ms;  /* module's consumer time of our heartbeat (0x1016); 0: not written */
+    double sdo_timeout_s;
+    double boot_wait_s;
+    double retry_s;
+    double ai_raw_4ma, ai_raw_20ma;    /* raw AI values at 4 and 20 mA */
+    double level_ma1[2], level_cm1[2]; /* per sensor: two-point calibration mA -> cm */
+    double level_ma2[2], level_cm2[2];
+    double ao_raw_zero, ao_raw_full; /* raw AO values at 0 flow and at ao_flow_full */
+    double ao_flow_full_cm3s;
+} controller_cia401_config_t;
 
 typedef struct {
     double level_timeout_s;     /* no valid level frame for this long: fault */
@@ -231,6 +254,7 @@ typedef struct {
     controller_schedule_config_t schedule;
     controller_pump_config_t pump;
     controller_rig_config_t rig;
+    controller_cia401_config_t cia401;
     controller_supervisor_config_t supervisor;
     controller_plausibility_config_t plausibility;
     controller_manual_config_t manual;
@@ -258,6 +282,7 @@ typedef enum {
     CONTROLLER_CONFIG_ERR_HH_WINDOW,     /* supervisor.hh_window below supervisor.hh_trip */
     CONTROLLER_CONFIG_ERR_RATE_WINDOW,   /* a plausibility.rate_window* not 1 .. 511 periods (2, 3: or 0) */
     CONTROLLER_CONFIG_ERR_REAL_BUS,      /* lockstep/scaled time on a CAN interface that is not virtual */
+    CONTROLLER_CONFIG_ERR_CIA401,        /* rig.profile = cia401 and a [cia401] value the master refuses */
 } controller_config_status_t;
 
 /* Fixed text of a status. Never NULL. */
@@ -298,6 +323,11 @@ double controller_config_steady_h1_cm(const controller_rig_config_t *rig, double
 double controller_config_stall_timeout_s(const controller_config_t *cfg);
 
 double controller_config_steady_flow_cm3s(const controller_rig_config_t *rig, double h2_cm);
+
+struct canopen_master_config_s;
+/* The CANopen master's configuration of rig.profile = cia401 ([cia401], supervisor.heartbeat_timeout,
+ * pump.lag, time.period; the log sink is left NULL). */
+void controller_config_cia401(const controller_config_t *cfg, struct canopen_master_config_s *out);
 
 /* The .fis file the configured fuzzy rule base reads: fuzzy.fis (paper) or fuzzy.improved_fis. */
 const char *controller_config_fis_path(const controller_config_t *cfg);

@@ -136,9 +136,98 @@ static controller_status_t controller_node_send(controller_node_t *self, const r
     return controller_node_transmit(self, msg->kind, &frame);
 }
 
+/* ---- profiles: rig.profile = cia401 (canopen_master.h); native needs nothing here ---- */
+
+/* Sends what the CANopen master queued (RPDO, SDO, NMT), with PUMP_CMD's priority: each is part of
+ * driving the module. */
+static controller_status_t controller_node_canopen_flush(controller_node_t *self)
+{
+    controller_status_t result = CONTROLLER_OK;
+    struct can_frame frame;
+    while (canopen_master_pop(&self->canopen, &frame)) {
+        const controller_status_t st = controller_node_transmit(self, RIG_MSG_PUMP_CMD, &frame);
+        if (st != CONTROLLER_OK && result != CONTROLLER_ERR_BUS) {
+            result = st;
+        }
+    }
+    return result;
+}
+
+/* The period's command as the module's analogue output; a command PUMP_CMD could not carry either goes
+ * out as 0 flow and trips OUTPUT_INVALID as in the native profile. */
+static controller_status_t controller_node_canopen_output(controller_node_t *self, double flow_cm3s,
+                                                          bool enable, bool safe_mode)
+{
+    const bool valid = isfinite(flow_cm3s) && flow_cm3s >= 0.0 && flow_cm3s <= RIG_PUMP_FLOW_MAX_CM3S;
+    canopen_master_output(&self->canopen, valid ? flow_cm3s : 0.0, valid && enable && !safe_mode);
+    const controller_status_t st = controller_node_canopen_flush(self);
+    return st == CONTROLLER_OK && !valid ? CONTROLLER_ERR_OUTPUT : st;
+}
+
+static void controller_node_canopen_log(void *user, const char *line)
+{
+    controller_node_t *self = user;
+    controller_node_log(self, "t=%.3f s: %s", (double)self->now_us * 1e-6, line);
+}
+
+/* A frame in the cia401 profile: the module's go to the master and its inputs to the controller (no E2E:
+ * E2E_UNPROTECTED); frames of the native supervised streams are not ours in this profile and are dropped.
+ * False for the rest (HMI commands), which take the native path. */
+static bool controller_node_canopen_frame(controller_node_t *self, const struct can_frame *frame,
+                                          uint64_t rx_us)
+{
+    const canid_t id = frame->can_id & CAN_EFF_MASK;
+    if (!canopen_master_owns(&self->canopen, id)) {
+        const rig_frame_info_t *info = rig_frame_info(id);
+        return info != NULL && id != TANK_RIG_SETPOINT_CMD_FRAME_ID && id != TANK_RIG_CTRL_CMD_FRAME_ID &&
+               id != TANK_RIG_EMCY_HMI_FRAME_ID;
+    }
+    canopen_input_t in;
+    canopen_master_on_frame(&self->canopen, frame, rx_us, &in);
+    static const supervisor_node_t nodes[] = {SUPERVISOR_NODE_PUMP, SUPERVISOR_NODE_LEVEL1,
+                                              SUPERVISOR_NODE_LEVEL2, SUPERVISOR_NODE_SWITCH};
+    static const supervisor_stream_t streams[] = {SUPERVISOR_STREAM_LEVEL1, SUPERVISOR_STREAM_LEVEL2,
+                                                  SUPERVISOR_STREAM_PUMP_FB, SUPERVISOR_STREAM_SWITCH};
+    switch (in.kind) {
+    case CANOPEN_INPUT_PDO:
+        for (int i = 0; i < 2; i++) {
+            controller_on_level(&self->ctrl, i + 1, in.level_cm[i], in.level_flags[i], E2E_UNPROTECTED,
+                                rx_us);
+        }
+        (void)supervisor_on_level_switch(&self->ctrl.sup, in.switch_state[0], in.switch_state[1], false,
+                                         E2E_UNPROTECTED, rx_us);
+        controller_on_pump_fb(&self->ctrl, in.flow_cm3s, in.pump_state, 0u, in.sync_echo, E2E_UNPROTECTED,
+                              rx_us);
+        break;
+    case CANOPEN_INPUT_BAD_PDO:
+        for (size_t i = 0; i < sizeof streams / sizeof streams[0]; i++) {
+            controller_on_bad_frame(&self->ctrl, streams[i]);
+        }
+        break;
+    case CANOPEN_INPUT_HEARTBEAT:
+        /* The one module is every supervised node: its loss is HB_PUMP, HB_LEVEL1, HB_LEVEL2 and HH_SWITCH.
+         */
+        for (size_t i = 0; i < sizeof nodes / sizeof nodes[0]; i++) {
+            controller_on_heartbeat(&self->ctrl, nodes[i], in.nmt_state, in.fault, rx_us);
+        }
+        break;
+    case CANOPEN_INPUT_EMCY:
+    case CANOPEN_INPUT_NONE:
+        break;
+    }
+    if (controller_node_canopen_flush(self) == CONTROLLER_ERR_BUS) {
+        controller_node_log(self, "t=%.3f s: the CAN bus failed while answering the CiA 401 module",
+                            (double)rx_us * 1e-6);
+    }
+    return true;
+}
+
 static controller_status_t controller_node_pump_cmd(void *user, double flow_cm3s, bool enable, bool safe_mode)
 {
     controller_node_t *self = user;
+    if (self->cia401) {
+        return controller_node_canopen_output(self, flow_cm3s, enable, safe_mode);
+    }
     rig_msg_t m = {.kind = RIG_MSG_PUMP_CMD, .node = RIG_NODE_CONTROLLER};
     m.pump_cmd.flow_cm3s = flow_cm3s;
     m.pump_cmd.enable = enable;
@@ -161,6 +250,10 @@ static controller_status_t controller_node_pump_cmd(void *user, double flow_cm3s
 
 static controller_status_t controller_node_sync(void *user, uint8_t counter)
 {
+    controller_node_t *self = user;
+    if (self->cia401) {
+        canopen_master_on_sync(&self->canopen, counter);
+    }
     rig_msg_t m = {.kind = RIG_MSG_SYNC, .node = RIG_NODE_CONTROLLER};
     m.sync.counter = counter;
     return controller_node_send(user, &m);
@@ -216,6 +309,23 @@ size_t controller_node_rx_ids(canid_t *ids, size_t cap)
     return CONTROLLER_NODE_RX_STREAMS;
 }
 
+size_t controller_node_rx_ids_for(const controller_config_t *cfg, canid_t *ids, size_t cap)
+{
+    if (cfg->rig.profile != CONTROLLER_PROFILE_CIA401) {
+        return controller_node_rx_ids(ids, cap);
+    }
+    const canid_t node = (canid_t)cfg->cia401.node_id;
+    const canid_t all[] = {TANK_RIG_SETPOINT_CMD_FRAME_ID, TANK_RIG_CTRL_CMD_FRAME_ID,
+                           TANK_RIG_EMCY_HMI_FRAME_ID,     CANOPEN_EMCY_BASE + node,
+                           CANOPEN_TPDO1_BASE + node,      CANOPEN_SDO_TX_BASE + node,
+                           CANOPEN_HEARTBEAT_BASE + node};
+    const size_t n = sizeof all / sizeof all[0];
+    for (size_t i = 0; i < n && i < cap; i++) {
+        ids[i] = all[i];
+    }
+    return n;
+}
+
 controller_node_status_t controller_node_init(controller_node_t *self, const controller_node_config_t *cfg,
                                               tank_error_t *err)
 {
@@ -267,6 +377,16 @@ controller_node_status_t controller_node_init(controller_node_t *self, const con
         return CONTROLLER_NODE_ERR_CONFIG;
     }
     rig_tx_init(&self->tx);
+    if (cfg->config->rig.profile == CONTROLLER_PROFILE_CIA401) {
+        canopen_master_config_t master;
+        controller_config_cia401(cfg->config, &master);
+        master.log = controller_node_canopen_log;
+        master.log_user = self;
+        if (canopen_master_init(&self->canopen, &master, 0u, err) != CANOPEN_MASTER_OK) {
+            return CONTROLLER_NODE_ERR_CONFIG;
+        }
+        self->cia401 = true;
+    }
     self->last_state = SUPERVISOR_INIT;
     tank_error_clear(err);
     return CONTROLLER_NODE_OK;
@@ -311,6 +431,9 @@ static double controller_node_seconds(uint64_t t_us)
 static void controller_node_on_frame_at(controller_node_t *self, const struct can_frame *frame,
                                         uint64_t rx_us)
 {
+    if (self->cia401 && controller_node_canopen_frame(self, frame, rx_us)) {
+        return;
+    }
     rig_msg_t msg;
     e2e_verdict_t verdict = E2E_NONE;
     const rig_status_t st = rig_rx_process(&self->rx, frame, rx_us, &msg, &verdict);
@@ -775,6 +898,9 @@ controller_node_status_t controller_node_period(controller_node_t *self)
     if (self->remote_refused > 0 && t_us >= self->remote_refused_us &&
         t_us - self->remote_refused_us < CONTROLLER_NODE_REMOTE_REFUSED_HOLD_US) {
         supervisor_warn(&self->ctrl.sup, CTRL_FAULT_REMOTE_REFUSED);
+    }
+    if (self->cia401) {
+        canopen_master_tick(&self->canopen, t_us); /* its frames go out with this period's output */
     }
     const uint64_t w0 = tank_clock_now_us(&self->clock);
     controller_node_check_gap(self, w0);

@@ -58,6 +58,7 @@
 #include <stdint.h>
 
 #include "can_bus.h"
+#include "canopen_master.h"
 #include "controller.h"
 #include "controller_config.h"
 #include "fuzzy.h"
@@ -78,6 +79,8 @@
 #define CONTROLLER_NODE_EVENT_GAP_US 500000u
 /* Number of receive streams (controller_node_rx_ids). */
 #define CONTROLLER_NODE_RX_STREAMS 15u
+/* Most CAN IDs controller_node_rx_ids_for gives, whatever rig.profile. */
+#define CONTROLLER_NODE_RX_IDS_MAX CONTROLLER_NODE_RX_STREAMS
 /* REMOTE_REFUSED is shown this long after the last refused remote command, controller time. */
 #define CONTROLLER_NODE_REMOTE_REFUSED_HOLD_US 1000000u
 /* Refused LCM commands are logged at most this often (with the number refused since), controller time. */
@@ -204,6 +207,9 @@ typedef struct {
     bool tx_congested;            /* the TX queue was full in this period */
     bool shutting_down;           /* controller_node_shutdown: the final PUMP_CMD may wait longer */
     controller_node_stats_t stats;
+    /* rig.profile = cia401: the module's master; its inputs feed the controller as the native frames do. */
+    bool cia401;
+    canopen_master_t canopen;
     bool woke; /* realtime/scaled: the process woke since the last period (a tick may be taken) */
     supervisor_state_t last_state; /* for the change log */
     uint32_t last_trips;
@@ -237,6 +243,11 @@ controller_node_status_t controller_node_init(controller_node_t *self, const con
 /* The CAN IDs the node receives (the socket's filter): writes up to cap IDs and returns their number
  * (CONTROLLER_NODE_RX_STREAMS). */
 size_t controller_node_rx_ids(canid_t *ids, size_t cap);
+
+/* The CAN IDs to receive for cfg's rig.profile (the socket's filter): native as controller_node_rx_ids;
+ * cia401 the HMI's SETPOINT_CMD, CTRL_CMD and EMCY and the module's EMCY, TPDO1, SDO answer and heartbeat.
+ * Writes up to cap IDs (CONTROLLER_NODE_RX_IDS_MAX is enough) and returns their number. */
+size_t controller_node_rx_ids_for(const controller_config_t *cfg, canid_t *ids, size_t cap);
 
 /* Period 0 begins: realtime/scaled read the clock once for the first deadline. */
 void controller_node_start(controller_node_t *self);

@@ -459,8 +459,8 @@ static int start(const controller_config_t *cfg, const char *events_path, bool r
     }
     app->node = node;
     /* The socket's filter passes exactly the streams the node receives. */
-    canid_t rx_ids[CONTROLLER_NODE_RX_STREAMS];
-    const size_t n_rx = controller_node_rx_ids(rx_ids, CONTROLLER_NODE_RX_STREAMS);
+    canid_t rx_ids[CONTROLLER_NODE_RX_IDS_MAX];
+    const size_t n_rx = controller_node_rx_ids_for(cfg, rx_ids, CONTROLLER_NODE_RX_IDS_MAX);
     tank_error_t bus_err;
     if (can_bus_open(&app->bus, cfg->can.iface, rx_ids, n_rx, &bus_err) != CAN_BUS_OK) {
         fprintf(stderr, PROG ": %s\n", bus_err.message);

@@ -111,6 +111,8 @@ static bool stream_verdict(supervisor_t *self, supervisor_stream_t stream, e2e_v
     switch (verdict) {
     case E2E_INITIAL:
     case E2E_OK:
+    case E2E_UNPROTECTED: /* no E2E on this stream (a CiA 401 module): only timeouts and plausibility guard it
+                           */
         s->consecutive_errors = 0;
         s->period_frames++;
         return true;

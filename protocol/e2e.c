@@ -197,6 +197,8 @@ const char *e2e_verdict_name(e2e_verdict_t verdict)
         return "CRC_ERROR";
     case E2E_TIMEOUT:
         return "TIMEOUT";
+    case E2E_UNPROTECTED:
+        return "UNPROTECTED";
     case E2E_VERDICT_COUNT:
         break;
     }

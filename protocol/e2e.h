@@ -41,6 +41,10 @@ typedef enum {
     E2E_CRC_ERROR,
     /* No new data (INITIAL, OK or WRONG_SEQUENCE) for longer than the configured timeout. */
     E2E_TIMEOUT,
+    /* The stream has no E2E at all (a CiA 401 module's PDO, a vendor's frame): never produced by e2e_check.
+     * The data are usable, but nothing proves they are fresh, in sequence or uncorrupted beyond the CAN CRC:
+     * only the receiver's timeouts and plausibility checks guard them (docs/protocol.md). */
+    E2E_UNPROTECTED,
     E2E_VERDICT_COUNT
 } e2e_verdict_t;
 
