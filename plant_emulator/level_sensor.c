@@ -126,6 +126,7 @@ level_sensor_status_t level_sensor_set_fault(level_sensor_t *self, level_sensor_
     case LEVEL_SENSOR_FAULT_DELAY:
     case LEVEL_SENSOR_FAULT_OFFSET:
     case LEVEL_SENSOR_FAULT_GAIN:
+    case LEVEL_SENSOR_FAULT_WIRE_BREAK:
         break;
     default:
         return LEVEL_SENSOR_ERR_FAULT;
@@ -157,7 +158,8 @@ level_sensor_fault_t level_sensor_fault(const level_sensor_t *self)
 bool level_sensor_reported(level_sensor_fault_t fault)
 {
     return fault != LEVEL_SENSOR_FAULT_NONE && fault != LEVEL_SENSOR_FAULT_DROPOUT &&
-           fault != LEVEL_SENSOR_FAULT_FAIL_LOW && fault != LEVEL_SENSOR_FAULT_FAIL_HIGH;
+           fault != LEVEL_SENSOR_FAULT_FAIL_LOW && fault != LEVEL_SENSOR_FAULT_FAIL_HIGH &&
+           fault != LEVEL_SENSOR_FAULT_WIRE_BREAK;
 }
 
 static double level_sensor_history_at(const level_sensor_t *self, uint32_t back)
@@ -215,6 +217,7 @@ void level_sensor_step(level_sensor_t *self, uint64_t now_us, double true_level_
                cfg->noise_std_cm * level_sensor_gaussian(self);
     /* The spike stream is advanced on every sample so spikes stay where they were if faults are reordered. */
     const double spike_draw = level_sensor_uniform(&self->spike_rng);
+    double failure_ma = -1.0; /* >= 0: the loop carries this failure current instead of the level's */
 
     switch (self->fault) {
     case LEVEL_SENSOR_FAULT_DROPOUT:
@@ -223,6 +226,7 @@ void level_sensor_step(level_sensor_t *self, uint64_t now_us, double true_level_
         if (self->have_last) {
             out->send = true;
             out->level_cm = self->last_level_cm;
+            out->current_ma = self->last_current_ma;
             ++self->samples;
             return;
         }
@@ -252,11 +256,14 @@ void level_sensor_step(level_sensor_t *self, uint64_t now_us, double true_level_
         y += self->fault_magnitude;
         break;
     case LEVEL_SENSOR_FAULT_FAIL_LOW:
-        /* Below the span: the clamp below sets under_range, as for a real loop at 0 mA. */
+    case LEVEL_SENSOR_FAULT_WIRE_BREAK:
+        /* Below the span: the clamp below sets under_range. */
         y = cfg->range_min_cm - 1.0;
+        failure_ma = self->fault == LEVEL_SENSOR_FAULT_WIRE_BREAK ? 0.0 : LEVEL_SENSOR_NE43_FAIL_LOW_MA;
         break;
     case LEVEL_SENSOR_FAULT_FAIL_HIGH:
         y = cfg->range_max_cm + 1.0;
+        failure_ma = LEVEL_SENSOR_NE43_FAIL_HIGH_MA;
         break;
     case LEVEL_SENSOR_FAULT_DELAY:
     case LEVEL_SENSOR_FAULT_GAIN:
@@ -267,6 +274,13 @@ void level_sensor_step(level_sensor_t *self, uint64_t now_us, double true_level_
     if (cfg->quant_cm > 0.0) {
         y = cfg->quant_cm * round(y / cfg->quant_cm);
     }
+    if (failure_ma >= 0.0) {
+        out->current_ma = failure_ma;
+    } else {
+        const double ma = 4.0 + 16.0 * (y - cfg->range_min_cm) / (cfg->range_max_cm - cfg->range_min_cm);
+        out->current_ma = fmin(fmax(ma, LEVEL_SENSOR_NE43_SAT_LOW_MA), LEVEL_SENSOR_NE43_SAT_HIGH_MA);
+    }
+    self->last_current_ma = out->current_ma;
     if (y < cfg->range_min_cm) {
         y = cfg->range_min_cm;
         out->under_range = true;
@@ -310,6 +324,8 @@ const char *level_sensor_fault_name(level_sensor_fault_t fault)
         return "offset";
     case LEVEL_SENSOR_FAULT_GAIN:
         return "gain";
+    case LEVEL_SENSOR_FAULT_WIRE_BREAK:
+        return "wire_break";
     }
     return NULL;
 }

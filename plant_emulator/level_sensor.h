@@ -24,17 +24,27 @@
  *   BAD_CRC        readings are normal; every frame must be sent with a corrupted CRC byte.
  *   WRONG_COUNTER  readings are normal; the alive counter alternates between a repeat of the previous
  *                  counter and a jump (skipping LEVEL_SENSOR_COUNTER_JUMP - 1 values).
- *   FAIL_LOW       the reading is range_min_cm with under_range set (a broken 4-20 mA loop reads 0 mA).
- *   FAIL_HIGH      the reading is range_max_cm with over_range set (a loop shorted to the supply).
+ *   FAIL_LOW       the transmitter signals a failure low (NAMUR NE 43: LEVEL_SENSOR_NE43_FAIL_LOW_MA): the
+ *                  reading is range_min_cm with under_range set.
+ *   FAIL_HIGH      the transmitter signals a failure high (LEVEL_SENSOR_NE43_FAIL_HIGH_MA, or a loop shorted
+ *                  to the supply): the reading is range_max_cm with over_range set.
+ *   WIRE_BREAK     the loop is open: 0 mA; the reading is that of FAIL_LOW.
  *   NOISE          extra Gaussian noise of standard deviation fault_magnitude cm (a noise burst; its own
  *                  PRNG stream, so the nominal noise sequence does not depend on it).
  *   DELAY          fault_magnitude s of extra transport delay (negative counts as 0; limited by the
  *                  history like delay_s).
  *   OFFSET         fault_magnitude cm is added (an offset error appearing at run time).
  *   GAIN           the level term is multiplied by fault_magnitude (0.8: the sensor reads 20 % low).
- * FAIL_LOW and FAIL_HIGH are failures of the loop, not of the sensor's electronics: level_sensor_reported()
- * says which faults a self-diagnosing sensor can announce.
- * The sensor only flags what the node must do to the frame (corrupt_crc, counter); the node applies it.
+ *
+ * The 4-20 mA loop (NAMUR NE 43): every sample also gives the loop current, current_ma = 4 + 16 (y -
+ * range_min) / (range_max - range_min) of the reading y before the clamp, held to the transmitter's
+ * saturation LEVEL_SENSOR_NE43_SAT_LOW_MA .. LEVEL_SENSOR_NE43_SAT_HIGH_MA (3.8 .. 20.5 mA: below 4 / above
+ * 20 mA the level is out of the span); FAIL_LOW, FAIL_HIGH and WIRE_BREAK give the failure currents (< 3.6, >
+ * 21 mA). So under_range is "below 4 mA" and over_range "above 20 mA" of the same current; the cm reading
+ * itself is what it always was (the native LEVEL frame carries cm, a CiA 401 module the current as a raw
+ * value). FAIL_LOW, FAIL_HIGH and WIRE_BREAK are failures of the loop, not of the sensor's electronics:
+ * level_sensor_reported() says which faults a self-diagnosing sensor can announce. The sensor only flags what
+ * the node must do to the frame (corrupt_crc, counter); the node applies it.
  *
  * Pure and deterministic: no allocation, no I/O, no global state. Two sensors with the same configuration
  * and seed fed the same levels produce bit-identical readings. The caller owns every level_sensor_t.
@@ -64,7 +74,15 @@ typedef enum {
     LEVEL_SENSOR_FAULT_DELAY = 10,
     LEVEL_SENSOR_FAULT_OFFSET = 11,
     LEVEL_SENSOR_FAULT_GAIN = 12,
+    LEVEL_SENSOR_FAULT_WIRE_BREAK = 13,
 } level_sensor_fault_t;
+
+/* NAMUR NE 43 loop currents, mA. */
+#define LEVEL_SENSOR_NE43_SAT_LOW_MA 3.8   /* lowest current of a working transmitter (level below the span) \
+                                            */
+#define LEVEL_SENSOR_NE43_SAT_HIGH_MA 20.5 /* highest (level above the span) */
+#define LEVEL_SENSOR_NE43_FAIL_LOW_MA 3.5  /* failure signal low (NE 43: <= 3.6 mA) */
+#define LEVEL_SENSOR_NE43_FAIL_HIGH_MA 21.5 /* failure signal high (NE 43: >= 21 mA) */
 
 /* What the node does to the alive counter of this sample's frame. */
 typedef enum {
@@ -109,6 +127,7 @@ typedef struct {
     bool over_range;                /* the reading was clamped down to range_max_cm */
     bool corrupt_crc;               /* the node must corrupt the frame's CRC after encoding */
     level_sensor_counter_t counter; /* what the node does to the alive counter */
+    double current_ma;              /* the 4-20 mA loop current of this reading (NAMUR NE 43) */
 } level_sensor_sample_t;
 
 /* xoshiro256** state: small, fast and with a well-known, seed-reproducible sequence. */
@@ -137,8 +156,9 @@ typedef struct {
     bool spike_pending;     /* the first sample of a SPIKE fault always spikes */
     bool counter_jump_next; /* WRONG_COUNTER alternates repeat / jump */
     bool have_last;
-    double last_level_cm; /* last reading produced (what STUCK holds) */
-    uint64_t samples;     /* readings produced (including stuck ones), excluding dropouts */
+    double last_level_cm;   /* last reading produced (what STUCK holds) */
+    double last_current_ma; /* its loop current */
+    uint64_t samples;       /* readings produced (including stuck ones), excluding dropouts */
 } level_sensor_t;
 
 /* Validates cfg (see level_sensor_status_t) and resets the sensor: no fault, magnitude 0, history empty.
@@ -156,8 +176,8 @@ level_sensor_status_t level_sensor_set_fault_magnitude(level_sensor_t *self, dou
 
 level_sensor_fault_t level_sensor_fault(const level_sensor_t *self);
 
-/* True for the faults a self-diagnosing sensor announces (every one except DROPOUT, FAIL_LOW and
- * FAIL_HIGH: a silent node and a broken loop are only seen from outside). */
+/* True for the faults a self-diagnosing sensor announces (every one except DROPOUT, FAIL_LOW, FAIL_HIGH
+ * and WIRE_BREAK: a silent node and a broken loop are only seen from outside). */
 bool level_sensor_reported(level_sensor_fault_t fault);
 
 /* Records true_level_cm at plant time now_us and fills *out. Must be called once per plant step, at

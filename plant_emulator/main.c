@@ -546,14 +546,14 @@ static int plant_run_main(const plant_args_t *args, const plant_config_t *cfg)
     int exit_code = PLANT_EXIT_RUNTIME;
     plant_runner_t *runner = calloc(1, sizeof(*runner));
     io.lcm = lcm_create(cfg->lcm.url);
-    const canid_t rx_ids[] = {TANK_RIG_SYNC_FRAME_ID, TANK_RIG_PUMP_CMD_FRAME_ID};
+    canid_t rx_ids[PLANT_RUNNER_RX_IDS_MAX];
+    const size_t n_rx = plant_runner_rx_ids(cfg, rx_ids, PLANT_RUNNER_RX_IDS_MAX);
     tank_error_t bus_err;
     if (runner == NULL) {
         fprintf(stderr, "tank-plant: out of memory\n");
     } else if (io.lcm == NULL) {
         fprintf(stderr, "tank-plant: cannot open LCM with URL '%s' (lcm.url)\n", cfg->lcm.url);
-    } else if (can_bus_open(&io.bus, cfg->can.iface, rx_ids, sizeof(rx_ids) / sizeof(rx_ids[0]), &bus_err) !=
-               CAN_BUS_OK) {
+    } else if (can_bus_open(&io.bus, cfg->can.iface, rx_ids, n_rx, &bus_err) != CAN_BUS_OK) {
         /* A missing or down interface is a wrong --iface (or a host without CAN): bad usage, like
          * tank-controller. */
         fprintf(stderr, "tank-plant: %s\n", bus_err.message);

@@ -10,8 +10,8 @@ static const char *const plant_config_model_names[] = {"nonlinear", "linear", NU
 static const char *const plant_config_integrator_names[] = {"bdf", "adams", NULL};
 /* In the order of level_sensor_fault_t and pump_node_fault_t (the index is the code). */
 static const char *const plant_config_sensor_fault_names[] = {
-    "none",     "stuck",     "dropout", "spike", "drift",  "bad_crc", "wrong_counter",
-    "fail_low", "fail_high", "noise",   "delay", "offset", "gain",    NULL};
+    "none",  "stuck", "dropout", "spike", "drift",      "bad_crc", "wrong_counter", "fail_low", "fail_high",
+    "noise", "delay", "offset",  "gain",  "wire_break", NULL};
 static const char *const plant_config_pump_fault_names[] = {"none",    "stuck",    "dead",
                                                             "runaway", "reversed", NULL};
 /* In level_switch_fault_t order. */
@@ -19,6 +19,8 @@ static const char *const plant_config_switch_fault_names[] = {"none", "stuck_hea
                                                               "wire_break", NULL};
 static const char *const plant_config_switch_node_names[] = {"none", "dead", NULL};
 static const char *const plant_config_time_names[] = {"realtime", "scaled", "lockstep", NULL};
+/* plant_profile_t order */
+static const char *const plant_config_profile_names[] = {"native", "cia401", NULL};
 
 #define PC_DOUBLE(sec, k, member, lo, hi, u, def, rt, text)                                                  \
     {                                                                                                        \
@@ -173,6 +175,30 @@ static const tank_config_key_t plant_config_keys[] = {
         "nodes", "preop", nodes.preop_s, 0.0, 60.0, "s", "0.05", false,
         "time the nodes stay PRE_OPERATIONAL after boot (sensors say NotReady, the drive ignores commands)"),
 
+    PC_ENUM("rig", "profile", rig.profile, plant_config_profile_names, "native", false,
+            "how the rig appears on the bus: native = our nodes (DBC frames, E2E); cia401 = one CANopen CiA "
+            "401 I/O module with the levels as 4-20 mA inputs and the pump reference as output ([cia401], "
+            "docs/real-rig.md)"),
+    {.section = "cia401",
+     .key = "node_id",
+     .type = TANK_CONFIG_INT,
+     .min = 1.0,
+     .max = 127.0,
+     .unit = "",
+     .default_text = "32",
+     .help = "CANopen node id of the emulated module (the controller's cia401.node_id)",
+     TANK_CONFIG_FIELD(plant_config_t, cia401.node_id)},
+    PC_DOUBLE("cia401", "ai_raw_4ma", cia401.ai_raw_4ma, -32768.0, 32767.0, "", "4000", false,
+              "raw analogue input value (0x6401) the module gives at 4 mA (default: 1 count = 1 uA)"),
+    PC_DOUBLE("cia401", "ai_raw_20ma", cia401.ai_raw_20ma, -32768.0, 32767.0, "", "20000", false,
+              "raw analogue input value at 20 mA (not ai_raw_4ma)"),
+    PC_DOUBLE("cia401", "ao_raw_zero", cia401.ao_raw_zero, -32768.0, 32767.0, "", "0", false,
+              "raw analogue output value (0x6411) at which the drive delivers 0 cm^3/s"),
+    PC_DOUBLE("cia401", "ao_raw_full", cia401.ao_raw_full, -32768.0, 32767.0, "", "30000", false,
+              "raw analogue output value at which it delivers ao_flow_full (not ao_raw_zero)"),
+    PC_DOUBLE("cia401", "ao_flow_full", cia401.ao_flow_full_cm3s, 0.01, 10000.0, "cm^3/s", "300", false,
+              "flow reference at ao_raw_full (the drive's own gain and limit still apply)"),
+
     PC_DOUBLE("disturbance", "qd1", disturbance.qd1_cm3s, -300.0, 300.0, "cm^3/s", "0", true,
               "disturbance flow into tank 1 (negative: out)"),
     PC_DOUBLE("disturbance", "qd2", disturbance.qd2_cm3s, -300.0, 300.0, "cm^3/s", "0", true,
@@ -300,6 +326,18 @@ static bool plant_config_check_sensor(const plant_config_t *cfg, unsigned index,
 tank_config_status_t plant_config_check(const plant_config_t *cfg, tank_error_t *err)
 {
     tank_error_clear(err);
+    if (cfg->rig.profile == PLANT_PROFILE_CIA401) {
+        if (fabs(cfg->cia401.ai_raw_20ma - cfg->cia401.ai_raw_4ma) < 1.0 ||
+            fabs(cfg->cia401.ao_raw_full - cfg->cia401.ao_raw_zero) < 1.0) {
+            tank_error_set(
+                err,
+                "configuration: [cia401] ai_raw_4ma = %g, ai_raw_20ma = %g, ao_raw_zero = %g, "
+                "ao_raw_full = %g: each pair must differ; allowed: two distinct raw values per line",
+                cfg->cia401.ai_raw_4ma, cfg->cia401.ai_raw_20ma, cfg->cia401.ao_raw_zero,
+                cfg->cia401.ao_raw_full);
+            return TANK_CONFIG_ERR_CONFLICT;
+        }
+    }
     for (unsigned i = 0; i < 2u; ++i) {
         if (!plant_config_check_sensor(cfg, i, err)) {
             return TANK_CONFIG_ERR_CONFLICT;
@@ -428,4 +466,16 @@ void plant_config_nmt(const plant_config_t *cfg, plant_nmt_config_t *out)
 uint64_t plant_config_period_us(const plant_config_t *cfg)
 {
     return (uint64_t)llround(cfg->time.period_s * 1e6);
+}
+
+void plant_config_cia401(const plant_config_t *cfg, cia401_node_config_t *out)
+{
+    *out = (cia401_node_config_t){
+        .node_id = (uint8_t)cfg->cia401.node_id,
+        .ai_raw_4ma = cfg->cia401.ai_raw_4ma,
+        .ai_raw_20ma = cfg->cia401.ai_raw_20ma,
+        .ao_raw_zero = cfg->cia401.ao_raw_zero,
+        .ao_raw_full = cfg->cia401.ao_raw_full,
+        .ao_flow_full_cm3s = cfg->cia401.ao_flow_full_cm3s,
+    };
 }

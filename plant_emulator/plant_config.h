@@ -13,6 +13,7 @@
 #include <stddef.h>
 #include <stdint.h>
 
+#include "cia401_node.h"
 #include "level_sensor.h"
 #include "level_switch.h"
 #include "plant_nmt.h"
@@ -86,6 +87,14 @@ typedef struct {
         double preop_s;
     } nodes;
     struct {
+        int profile; /* plant_profile_t */
+    } rig;
+    struct {
+        int64_t node_id;
+        double ai_raw_4ma, ai_raw_20ma;
+        double ao_raw_zero, ao_raw_full, ao_flow_full_cm3s;
+    } cia401;
+    struct {
         double qd1_cm3s, qd2_cm3s;
     } disturbance;
     struct {
@@ -112,6 +121,12 @@ typedef struct {
         char iface[16];
     } can;
 } plant_config_t;
+
+/* rig.profile: how the emulated rig appears on the bus. */
+typedef enum {
+    PLANT_PROFILE_NATIVE = 0, /* our nodes with the DBC's frames and E2E (docs/contracts.md) */
+    PLANT_PROFILE_CIA401 = 1, /* one CANopen CiA 401 I/O module (cia401_node.h, [cia401]) */
+} plant_profile_t;
 
 /* The key table of tank-plant. */
 const tank_config_schema_t *plant_config_schema(void);
@@ -143,6 +158,9 @@ void plant_config_pump(const plant_config_t *cfg, pump_node_config_t *out);
 void plant_config_level_switch(const plant_config_t *cfg, level_switch_config_t *out);
 
 void plant_config_nmt(const plant_config_t *cfg, plant_nmt_config_t *out);
+
+/* The CiA 401 module of rig.profile = cia401. */
+void plant_config_cia401(const plant_config_t *cfg, cia401_node_config_t *out);
 
 /* Sample period in us (time.period rounded). */
 uint64_t plant_config_period_us(const plant_config_t *cfg);

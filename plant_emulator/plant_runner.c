@@ -110,6 +110,75 @@ static plant_runner_status_t plant_runner_send(plant_runner_t *self, const rig_m
     return plant_runner_stop(self, PLANT_RUNNER_ERR_BUS);
 }
 
+/* Sends the frames the CiA 401 module queued, with bus.loss as for every frame. */
+static plant_runner_status_t plant_runner_module_flush(plant_runner_t *self, tank_error_t *err)
+{
+    struct can_frame frame;
+    while (cia401_node_pop(&self->module, &frame)) {
+        if (self->cfg.bus.loss > 0.0 && plant_runner_loss_draw(&self->loss_rng) < self->cfg.bus.loss) {
+            ++self->stats.frames_lost;
+            continue;
+        }
+        switch (self->bus.send(self->bus.user, &frame)) {
+        case PLANT_BUS_SENT:
+            ++self->stats.frames_sent;
+            continue;
+        case PLANT_BUS_DROPPED:
+            ++self->stats.frames_dropped;
+            continue;
+        case PLANT_BUS_FAILED:
+            break;
+        }
+        tank_error_set(err, "CAN bus failed while sending frame 0x%03X", (unsigned)frame.can_id);
+        return plant_runner_stop(self, PLANT_RUNNER_ERR_BUS);
+    }
+    return PLANT_RUNNER_OK;
+}
+
+/* The drive follows the module's analogue output (a reference signal: no frames, no watchdog of its own). */
+static void plant_runner_module_drive(plant_runner_t *self)
+{
+    const double q = cia401_node_flow_cm3s(&self->module);
+    (void)pump_node_command(&self->pump, self->t_us, q, q > 0.0, PUMP_NODE_MODE_AUTO);
+}
+
+/* Steps 3 and 4 of an instant in the cia401 profile (the header). */
+static plant_runner_status_t plant_runner_module_instant(plant_runner_t *self, tank_error_t *err)
+{
+    const double levels[2] = {self->state.h1_cm, self->state.h2_cm};
+    for (unsigned i = 0; i < 2u; ++i) {
+        level_sensor_sample_t sample;
+        level_sensor_step(&self->sensors[i], self->t_us, levels[i], &sample);
+        if (level_sensor_fault(&self->sensors[i]) == LEVEL_SENSOR_FAULT_DROPOUT) {
+            self->module_ma[i] = 0.0; /* a dead transmitter: nothing flows in its loop */
+        } else if (sample.send) {
+            self->module_ma[i] = sample.current_ma;
+        }
+    }
+    uint8_t di = 0;
+    for (unsigned i = 0; i < 2u; ++i) {
+        if (level_switch_state(&self->level_switch, i) == LEVEL_SWITCH_HEALTHY) {
+            di |= (uint8_t)(1u << i);
+        }
+    }
+    cia401_node_set_inputs(&self->module, self->module_ma, di);
+    cia401_node_tick(&self->module, self->t_us);
+    plant_runner_module_drive(self);
+    return plant_runner_module_flush(self, err);
+}
+
+size_t plant_runner_rx_ids(const plant_config_t *cfg, canid_t *ids, size_t cap)
+{
+    if (cfg->rig.profile == PLANT_PROFILE_CIA401) {
+        return cia401_node_rx_ids((uint8_t)cfg->cia401.node_id, (uint8_t)RIG_NODE_CONTROLLER, ids, cap);
+    }
+    const canid_t native[] = {TANK_RIG_SYNC_FRAME_ID, TANK_RIG_PUMP_CMD_FRAME_ID};
+    for (size_t i = 0; i < 2u && i < cap; i++) {
+        ids[i] = native[i];
+    }
+    return 2u;
+}
+
 static plant_runner_status_t plant_runner_send_emcy(plant_runner_t *self, unsigned node, uint16_t code,
                                                     rig_severity_t severity, uint32_t info, tank_error_t *err)
 {
@@ -383,6 +452,20 @@ static plant_runner_status_t plant_runner_switch_frame(plant_runner_t *self, tan
     return plant_runner_send(self, &msg, LEVEL_SENSOR_COUNTER_NORMAL, false, err);
 }
 
+/* Step 5 of an instant: the truth, and the bus statistics when due. */
+static void plant_runner_publish(plant_runner_t *self)
+{
+    if (self->telemetry.truth != NULL) {
+        tankhil_plant_truth_t truth;
+        plant_runner_truth(self, &truth);
+        self->telemetry.truth(self->telemetry.user, &truth);
+    }
+    if (self->t_us >= self->next_stats_us) {
+        plant_runner_publish_stats(self);
+        self->next_stats_us += (uint64_t)llround(self->cfg.lcm.stats_period_s * 1e6);
+    }
+}
+
 /* Everything that happens at the current instant t_us (see the header). */
 static plant_runner_status_t plant_runner_instant(plant_runner_t *self, tank_error_t *err)
 {
@@ -415,7 +498,16 @@ static plant_runner_status_t plant_runner_instant(plant_runner_t *self, tank_err
     (void)pump_node_update(&self->pump, self->t_us);
     /* Timeout supervision only feeds the E2E statistics; the drive has its own watchdog. */
     (void)rig_rx_poll_timeouts(&self->rx, self->t_us, NULL, 0);
-    plant_runner_status_t st = plant_runner_nodes(self, err);
+    plant_runner_status_t st = PLANT_RUNNER_OK;
+    if (self->cia401) {
+        st = plant_runner_module_instant(self, err);
+        if (st != PLANT_RUNNER_OK) {
+            return st;
+        }
+        plant_runner_publish(self);
+        return PLANT_RUNNER_OK;
+    }
+    st = plant_runner_nodes(self, err);
     if (st != PLANT_RUNNER_OK) {
         return st;
     }
@@ -427,15 +519,7 @@ static plant_runner_status_t plant_runner_instant(plant_runner_t *self, tank_err
     if (st != PLANT_RUNNER_OK) {
         return st;
     }
-    if (self->telemetry.truth != NULL) {
-        tankhil_plant_truth_t truth;
-        plant_runner_truth(self, &truth);
-        self->telemetry.truth(self->telemetry.user, &truth);
-    }
-    if (self->t_us >= self->next_stats_us) {
-        plant_runner_publish_stats(self);
-        self->next_stats_us += (uint64_t)llround(self->cfg.lcm.stats_period_s * 1e6);
-    }
+    plant_runner_publish(self);
     return PLANT_RUNNER_OK;
 }
 
@@ -593,6 +677,14 @@ plant_runner_status_t plant_runner_init(plant_runner_t *self, const plant_runner
             return plant_runner_config_error(err, "nodes", plant_nmt_strerror(nst));
         }
     }
+    if (self->cfg.rig.profile == PLANT_PROFILE_CIA401) {
+        cia401_node_config_t mcfg;
+        plant_config_cia401(&self->cfg, &mcfg);
+        if (cia401_node_init(&self->module, &mcfg) != CIA401_NODE_OK) {
+            return plant_runner_config_error(err, "cia401", "module configuration refused");
+        }
+        self->cia401 = true;
+    }
     rig_tx_init(&self->tx);
     const rig_rx_stream_config_t streams[] = {
         {.id = TANK_RIG_SYNC_FRAME_ID, .timeout_us = 0, .max_delta = 1},
@@ -631,6 +723,9 @@ plant_runner_status_t plant_runner_start(plant_runner_t *self, tank_error_t *err
         return st;
     }
     tank_timebase_start(&self->timebase);
+    if (self->cia401) {
+        cia401_node_boot(&self->module, self->t_us);
+    }
     st = plant_runner_instant(self, err);
     return st;
 }
@@ -666,6 +761,10 @@ plant_runner_status_t plant_runner_on_frame(plant_runner_t *self, const struct c
         tank_error_set(err, "frame received before plant_runner_start");
         return PLANT_RUNNER_ERR_STATE;
     }
+    if (self->cia401 && (frame->can_id & CAN_EFF_MASK) != TANK_RIG_SYNC_FRAME_ID) {
+        (void)cia401_node_on_frame(&self->module, frame, self->t_us);
+        return plant_runner_module_flush(self, err);
+    }
     rig_msg_t msg;
     e2e_verdict_t verdict = E2E_NONE;
     const rig_status_t st = rig_rx_process(&self->rx, frame, self->t_us, &msg, &verdict);
@@ -681,11 +780,19 @@ plant_runner_status_t plant_runner_on_frame(plant_runner_t *self, const struct c
     if (msg.kind == RIG_MSG_SYNC) {
         ++self->stats.syncs;
         self->last_sync = msg.sync.counter;
+        if (self->cia401) {
+            cia401_node_apply_sync_output(&self->module);
+            plant_runner_module_drive(self);
+        }
         if (self->cfg.time.mode == PLANT_TIME_LOCKSTEP) {
             const plant_runner_status_t rst = plant_runner_step(self, err);
             if (rst != PLANT_RUNNER_OK) {
                 return rst;
             }
+        }
+        if (self->cia401) {
+            cia401_node_sync(&self->module);
+            return plant_runner_module_flush(self, err);
         }
         return plant_runner_pump_fb(self, err);
     }

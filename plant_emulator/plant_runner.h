@@ -26,6 +26,12 @@
  * repeats and counter jumps do not) and reach the drive only while it is OPERATIONAL. Frames are
  * timestamped with plant time, so E2E timeouts are in plant time too.
  *
+ * rig.profile = cia401 (cia401_node.h): steps 3 and 4 are the module's instead: the sensors' loop currents
+ * (NAMUR NE 43, level_sensor.h; a DROPOUT transmitter carries 0 mA, BAD_CRC and WRONG_COUNTER change nothing:
+ * there is no E2E) and the switches (DI bit set = HEALTHY) are its inputs, its heartbeat and EMCY go out, and
+ * its analogue output is the drive's command at every instant. A SYNC applies a synchronous RPDO, advances
+ * (lockstep) and is answered by TPDO1 instead of PUMP_FB.
+ *
  * Injected faults beyond the libraries': leak.a1/a2 add a leak coefficient to the model's outlet a1/a2 (so
  * a leak is an outflow leak * sqrt(H); 0 leaves the coefficients bit-identical); a REVERSED pump's flow is
  * an extra outflow of tank 1 (entered with the tank-1 disturbance, so an empty tank gives nothing);
@@ -52,6 +58,7 @@
 #include <stddef.h>
 #include <stdint.h>
 
+#include "cia401_node.h"
 #include "level_sensor.h"
 #include "level_switch.h"
 #include "plant_config.h"
@@ -69,6 +76,8 @@
 
 /* Largest E2E counter step of PUMP_CMD that still counts as a valid command (one lost frame tolerated). */
 #define PLANT_RUNNER_CMD_MAX_DELTA 2u
+/* Most CAN IDs plant_runner_rx_ids gives. */
+#define PLANT_RUNNER_RX_IDS_MAX 5u
 /* Streams in TANK_BUS_STATS: 2 received (SYNC, PUMP_CMD) and 12 sent. */
 #define PLANT_RUNNER_STATS_STREAMS 14u
 
@@ -177,6 +186,10 @@ typedef struct {
     tankhil_bus_stream_t stream_msgs[PLANT_RUNNER_STATS_STREAMS];
     char stream_names[PLANT_RUNNER_STATS_STREAMS][24];
     char node_name[8];
+    /* rig.profile = cia401: the rig is one CiA 401 module instead of the four nodes' frames. */
+    bool cia401;
+    cia401_node_t module;
+    double module_ma[2]; /* loop currents the module's inputs see (the sensors' last samples) */
 } plant_runner_t;
 
 /* Initialises the model, the nodes and the receiver from cfg->config. On PLANT_RUNNER_ERR_CONFIG err
@@ -184,6 +197,10 @@ typedef struct {
  * is still safe to call. */
 plant_runner_status_t plant_runner_init(plant_runner_t *self, const plant_runner_config_t *cfg,
                                         tank_error_t *err);
+
+/* The CAN IDs the plant receives for cfg's rig.profile (the socket's filter): native SYNC and PUMP_CMD;
+ * cia401 the module's (cia401_node_rx_ids). Writes up to cap and returns their number. */
+size_t plant_runner_rx_ids(const plant_config_t *cfg, canid_t *ids, size_t cap);
 
 /* Frees the model's memory. Safe on a failed or destroyed runner. */
 void plant_runner_destroy(plant_runner_t *self);

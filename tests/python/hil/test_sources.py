@@ -71,6 +71,7 @@ def test_limits_and_choices_come_from_the_processes_key_tables() -> None:
         "delay",
         "offset",
         "gain",
+        "wire_break",
     )
     with pytest.raises(config_doc.ConfigDocError, match="no key 'model.rim3'"):
         config_doc.key("plant", "model.rim3")
