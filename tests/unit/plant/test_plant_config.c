@@ -92,7 +92,7 @@ static void test_malformed_files(void **state)
     expect_load_error(
         "[level1]\nfault = broken\n", TANK_CONFIG_ERR_BAD_VALUE,
         "plant.ini:2: [level1] fault = 'broken': unknown name; allowed: none, stuck, dropout, spike, "
-        "drift, bad_crc, wrong_counter, fail_low, fail_high, noise, delay, offset, gain");
+        "drift, bad_crc, wrong_counter, fail_low, fail_high, noise, delay, offset, gain, wire_break");
     expect_load_error("[model]\na1 = abc\n", TANK_CONFIG_ERR_BAD_VALUE,
                       "plant.ini:2: [model] a1 = 'abc': not a number; allowed: 0 .. 1000 cm^(5/2)/s");
     expect_load_error("[time]\nmode = fast\n", TANK_CONFIG_ERR_BAD_VALUE,
