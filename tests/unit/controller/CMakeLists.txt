@@ -74,3 +74,11 @@ target_compile_definitions(test_fail_low PRIVATE TEST_FIS_PATH="${TANK_REPO_DIR}
 tank_strict(test_fail_low)
 add_test(NAME controller.fail_low COMMAND test_fail_low)
 set_tests_properties(controller.fail_low PROPERTIES LABELS unit TIMEOUT 600)
+
+# The CANopen CiA 401 master, alone and against the emulator's module (tank_plant's cia401_node).
+add_executable(test_canopen_master test_canopen_master.c)
+target_link_libraries(test_canopen_master PRIVATE tank_controller tank_plant PkgConfig::CMOCKA)
+target_include_directories(test_canopen_master PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/..)
+tank_strict(test_canopen_master)
+add_test(NAME controller.canopen_master COMMAND test_canopen_master)
+set_tests_properties(controller.canopen_master PROPERTIES LABELS unit)

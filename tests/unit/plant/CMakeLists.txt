@@ -15,6 +15,7 @@ tank_plant_unit_test(test_plant_nmt)
 tank_plant_unit_test(test_plant_csv)
 tank_plant_unit_test(test_plant_runner)
 tank_plant_unit_test(test_plant_config)
+tank_plant_unit_test(test_cia401_node)
 
 # `tank-plant simulate` against scipy's solve_ivp, and its CSV errors (pytest in the project venv).
 add_test(NAME test_plant_simulate_scipy

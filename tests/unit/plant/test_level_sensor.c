@@ -437,6 +437,53 @@ static void test_fault_noise_burst(void **state)
     assert_true(sd > 0.46 && sd < 0.54);
 }
 
+/* NAMUR NE 43: the loop current of a reading over the span, its saturation, and the failure currents. */
+static void test_ne43_loop_current(void **state)
+{
+    (void)state;
+    level_sensor_config_t cfg = ideal_config(); /* span 0 .. 40 cm */
+    assert_int_equal(level_sensor_init(&sensor_a, &cfg), LEVEL_SENSOR_OK);
+    level_sensor_sample_t out;
+    const struct {
+        double level_cm, ma;
+        bool under, over;
+    } cases[] = {{0.0, 4.0, false, false},  {10.0, 8.0, false, false}, {40.0, 20.0, false, false},
+                 {-0.2, 3.92, true, false}, {-5.0, 3.8, true, false},  {41.0, 20.4, false, true},
+                 {45.0, 20.5, false, true}};
+    uint64_t t = 0;
+    for (size_t i = 0; i < sizeof cases / sizeof cases[0]; i++, t += STEP_US) {
+        level_sensor_step(&sensor_a, t, cases[i].level_cm, &out);
+        assert_true(out.send);
+        assert_double_near(out.current_ma, cases[i].ma, 1e-9);
+        assert_int_equal(out.under_range, cases[i].under);
+        assert_int_equal(out.over_range, cases[i].over);
+    }
+    const struct {
+        level_sensor_fault_t fault;
+        double ma;
+        double level_cm;
+    } failures[] = {{LEVEL_SENSOR_FAULT_FAIL_LOW, LEVEL_SENSOR_NE43_FAIL_LOW_MA, 0.0},
+                    {LEVEL_SENSOR_FAULT_FAIL_HIGH, LEVEL_SENSOR_NE43_FAIL_HIGH_MA, 40.0},
+                    {LEVEL_SENSOR_FAULT_WIRE_BREAK, 0.0, 0.0}};
+    for (size_t i = 0; i < sizeof failures / sizeof failures[0]; i++, t += STEP_US) {
+        assert_int_equal(level_sensor_set_fault(&sensor_a, failures[i].fault, t), LEVEL_SENSOR_OK);
+        level_sensor_step(&sensor_a, t, 20.0, &out);
+        assert_double_near(out.current_ma, failures[i].ma, 1e-12);
+        assert_double_near(out.level_cm, failures[i].level_cm, 1e-12);
+        /* NE 43: outside 3.6 .. 21 mA is a failed transmitter. */
+        assert_true(out.current_ma < 3.6 || out.current_ma > 21.0);
+    }
+    assert_false(level_sensor_reported(LEVEL_SENSOR_FAULT_WIRE_BREAK));
+    assert_string_equal(level_sensor_fault_name(LEVEL_SENSOR_FAULT_WIRE_BREAK), "wire_break");
+    /* STUCK holds the current of the reading it holds. */
+    assert_int_equal(level_sensor_set_fault(&sensor_a, LEVEL_SENSOR_FAULT_NONE, t), LEVEL_SENSOR_OK);
+    level_sensor_step(&sensor_a, t, 10.0, &out);
+    t += STEP_US;
+    assert_int_equal(level_sensor_set_fault(&sensor_a, LEVEL_SENSOR_FAULT_STUCK, t), LEVEL_SENSOR_OK);
+    level_sensor_step(&sensor_a, t, 30.0, &out);
+    assert_double_near(out.current_ma, 8.0, 1e-12);
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
@@ -453,6 +500,7 @@ int main(void)
         cmocka_unit_test(test_fault_drift),
         cmocka_unit_test(test_fault_bad_crc_and_counter),
         cmocka_unit_test(test_fault_fail_low_and_high),
+        cmocka_unit_test(test_ne43_loop_current),
         cmocka_unit_test(test_fault_offset_gain_delay),
         cmocka_unit_test(test_fault_noise_burst),
     };
