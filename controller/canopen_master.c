@@ -645,7 +645,8 @@ void canopen_master_output(canopen_master_t *self, double flow_cm3s, bool enable
     self->q_cmd_cm3s = q;
     const double h = self->cfg.period_s;
     self->q_est_cm3s += h / (self->cfg.pump_lag_s + h) * (q - self->q_est_cm3s);
-    if (!running) {
+    /* A lost module may still hear us: it gets 0 flow, not the last command, until it is reset. */
+    if (!running && self->state != CANOPEN_MASTER_LOST) {
         return;
     }
     const int16_t raw = canopen_master_flow_to_raw(&self->cfg, q);

@@ -248,7 +248,7 @@ void canopen_master_on_frame(canopen_master_t *self, const struct can_frame *fra
 void canopen_master_tick(canopen_master_t *self, uint64_t now_us);
 
 /* The period's pump command (cm^3/s; enable off or a non-finite value sends 0): queues RPDO1 while the
- * module is OPERATIONAL and advances the flow estimate. */
+ * module is OPERATIONAL (0 flow while it is LOST) and advances the flow estimate. */
 void canopen_master_output(canopen_master_t *self, double flow_cm3s, bool enable);
 
 /* The SYNC just sent (its counter is the echo of the next TPDO). */

@@ -282,8 +282,13 @@ static void test_heartbeat_loss_and_reset_on_fault(void **state)
     assert_int_equal(canopen_master_state(&master), CANOPEN_MASTER_LOST);
     assert_int_equal(canopen_master_stats(&master)->heartbeat_losses, 1);
     assert_non_null(strstr(last_log, "heartbeat lost"));
-    /* TPDOs are not used while the module is lost. */
+    /* TPDOs are not used while the module is lost, and it is told 0 flow. */
     assert_int_equal(tpdo(12000, 12000, 3).kind, CANOPEN_INPUT_NONE);
+    struct can_frame out;
+    canopen_master_output(&master, 200.0, true);
+    assert_true(canopen_master_pop(&master, &out));
+    assert_int_equal(out.can_id, 0x200u + NODE);
+    assert_int_equal(out.data[0] | (out.data[1] << 8), 0);
     const uint8_t op = 0x05;
     const struct can_frame hb = frame_of(0x700u + NODE, 1u, &op);
     canopen_input_t in;
