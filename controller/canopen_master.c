@@ -270,6 +270,13 @@ canopen_master_status_t canopen_master_check_config(const canopen_master_config_
     return CANOPEN_MASTER_OK;
 }
 
+/* now - since, 0 when since is later: a frame's receive time can be after the start of the period that
+ * ticks (realtime: kernel timestamps), and an unsigned difference must not wrap into a timeout. */
+static uint64_t canopen_elapsed(uint64_t now_us, uint64_t since_us)
+{
+    return now_us > since_us ? now_us - since_us : 0u;
+}
+
 static void canopen_master_queue(canopen_master_t *self, canid_t id, const uint8_t *data, uint8_t dlc)
 {
     if (self->tx_len == CANOPEN_MASTER_TXQ) {
@@ -513,7 +520,8 @@ static void canopen_master_on_heartbeat(canopen_master_t *self, const struct can
                                    (unsigned)self->cfg.node_id);
                 canopen_master_enter(self, CANOPEN_MASTER_OPERATIONAL);
             }
-        } else if (self->now_us - self->state_since_us > 2u * 1000u * (uint64_t)self->cfg.heartbeat_ms) {
+        } else if (canopen_elapsed(self->now_us, self->state_since_us) >
+                   2u * 1000u * (uint64_t)self->cfg.heartbeat_ms) {
             /* (A heartbeat sent before the module took our NMT start may still say PRE-OPERATIONAL.) */
             canopen_master_log(self, "CiA 401 node %u: heartbeat says %s, expected OPERATIONAL: reset",
                                (unsigned)self->cfg.node_id, canopen_nmt_state_name(state));
@@ -596,7 +604,7 @@ void canopen_master_on_frame(canopen_master_t *self, const struct can_frame *fra
 void canopen_master_tick(canopen_master_t *self, uint64_t now_us)
 {
     self->now_us = now_us;
-    const uint64_t in_state = now_us - self->state_since_us;
+    const uint64_t in_state = canopen_elapsed(now_us, self->state_since_us);
     switch (self->state) {
     case CANOPEN_MASTER_RESETTING:
         if (in_state >= self->cfg.boot_wait_us) {
@@ -606,7 +614,7 @@ void canopen_master_tick(canopen_master_t *self, uint64_t now_us)
         }
         break;
     case CANOPEN_MASTER_CONFIGURING:
-        if (self->sdo_pending && now_us - self->sdo_sent_us >= self->cfg.sdo_timeout_us) {
+        if (self->sdo_pending && canopen_elapsed(now_us, self->sdo_sent_us) >= self->cfg.sdo_timeout_us) {
             const canopen_sdo_write_t *w = &self->sdo[self->sdo_next];
             self->stats.sdo_timeouts++;
             canopen_master_log(self,
@@ -618,7 +626,7 @@ void canopen_master_tick(canopen_master_t *self, uint64_t now_us)
         }
         break;
     case CANOPEN_MASTER_OPERATIONAL:
-        if (now_us - self->heartbeat_us > self->cfg.heartbeat_timeout_us) {
+        if (canopen_elapsed(now_us, self->heartbeat_us) > self->cfg.heartbeat_timeout_us) {
             self->stats.heartbeat_losses++;
             canopen_master_enter(self, CANOPEN_MASTER_LOST);
             canopen_master_log(

@@ -585,7 +585,7 @@ static const tank_config_key_t keys[] = {
      .min = 0.001,
      .max = 10.0,
      .unit = "s",
-     .default_text = "0.1",
+     .default_text = "0.5",
      .help = "no answer to one start-up SDO write for this long (controller time): the configuration failed, "
              "retried after retry",
      F(cia401.sdo_timeout_s)},

@@ -58,6 +58,18 @@ RELAXED = [
     "--set",
     "pump.fb_time=5",
 ]
+# No plant behind this module: its levels stay where the test puts them while the pump command moves, which the
+# level monitor rightly calls implausible. The checks run against the emulator's plant in the cia401 `hil run`.
+NO_PLANT = [
+    "--set",
+    "plausibility.frozen=false",
+    "--set",
+    "plausibility.consistency=false",
+    "--set",
+    "plausibility.residual=false",
+    "--set",
+    "plausibility.rate=false",
+]
 
 pytestmark = pytest.mark.vcan
 
@@ -75,13 +87,13 @@ class Module:
         self.rpdos: list[tuple[float, int]] = []
         self.tpdos = 0
         self.lock = threading.Lock()
+        self.node.sdo[0x6401][1].raw = RAW_H1
+        self.node.sdo[0x6401][2].raw = RAW_H2
+        self.node.sdo[0x6000][1].raw = 0x03  # both float switches closed: healthy
         self.node.add_write_callback(self._on_write)
         self.network.subscribe(0x000, self._on_nmt)
         self.network.subscribe(0x080, self._on_sync)
         self.network.subscribe(0x200 + NODE, self._on_rpdo)
-        self.node.sdo[0x6401][1].raw = RAW_H1
-        self.node.sdo[0x6401][2].raw = RAW_H2
-        self.node.sdo[0x6000][1].raw = 0x03  # both float switches closed: healthy
         self.node.nmt.send_command(0x80)  # power-on: boot-up, then PRE-OPERATIONAL
 
     def _on_write(self, index: int, subindex: int, od: object, data: bytes) -> None:
@@ -180,7 +192,19 @@ def status() -> Iterator[Status]:
 
 def test_cia401_module_start_up_pdos_and_heartbeat_loss(module: Module, status: Status) -> None:
     proc = subprocess.Popen(
-        [BIN, "--iface", IFACE, "--lcm-url", LCM_URL, "--set", "rig.profile=cia401", "--setpoint", "9", *RELAXED],
+        [
+            BIN,
+            "--iface",
+            IFACE,
+            "--lcm-url",
+            LCM_URL,
+            "--set",
+            "rig.profile=cia401",
+            "--setpoint",
+            "9",
+            *RELAXED,
+            *NO_PLANT,
+        ],
         stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,
         text=True,
@@ -207,7 +231,10 @@ def test_cia401_module_start_up_pdos_and_heartbeat_loss(module: Module, status: 
         assert od[0x1400][1].raw == 0x200 + NODE and od[0x1400][2].raw == 1
         assert [od[0x1600][i].raw for i in range(2)] == [1, 0x64110110]
         assert od[0x6443][1].raw == 1 and od[0x6444][1].raw == 0
-        assert len(writes) == 18, writes
+        # The last configuration's 18 writes, in the master's order (a slow answer may have made it retry).
+        order = [(index, sub) for index, sub, _ in writes if index != 0x6411][-18:]  # 0x6411: the RPDOs
+        assert order[0] == (0x1017, 0) and order[-1] == (0x1016, 1), order
+        assert order[1:3] == [(0x1800, 1), (0x1A00, 0)], order
         # PDO exchange: TPDOs on SYNC, and in RUN the controller drives the output near the steady 95.64 cm^3/s
         # (raw 100 per cm^3/s).
         time.sleep(2.0)
@@ -230,5 +257,6 @@ def test_cia401_module_start_up_pdos_and_heartbeat_loss(module: Module, status: 
         if proc.poll() is None:
             proc.send_signal(signal.SIGTERM)
             _, err = proc.communicate(timeout=10)
+        print(err[-4000:])  # shown by pytest when the test fails
     assert proc.returncode == 0, err
     assert "heartbeat lost" in err, err[-3000:]

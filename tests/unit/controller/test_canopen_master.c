@@ -276,9 +276,16 @@ static void test_heartbeat_loss_and_reset_on_fault(void **state)
 {
     (void)state;
     operational();
-    canopen_master_tick(&master, 350000u);
+    /* A heartbeat stamped after the period start that ticks (realtime) is no timeout. */
+    const uint8_t op0 = 0x05;
+    const struct can_frame hb0 = frame_of(0x700u + NODE, 1u, &op0);
+    canopen_input_t in0;
+    canopen_master_on_frame(&master, &hb0, 5000u, &in0);
+    canopen_master_tick(&master, 4000u);
     assert_int_equal(canopen_master_state(&master), CANOPEN_MASTER_OPERATIONAL);
-    canopen_master_tick(&master, 350001u);
+    canopen_master_tick(&master, 355000u);
+    assert_int_equal(canopen_master_state(&master), CANOPEN_MASTER_OPERATIONAL);
+    canopen_master_tick(&master, 355001u);
     assert_int_equal(canopen_master_state(&master), CANOPEN_MASTER_LOST);
     assert_int_equal(canopen_master_stats(&master)->heartbeat_losses, 1);
     assert_non_null(strstr(last_log, "heartbeat lost"));
