@@ -32,6 +32,10 @@ ALGORITHMS = config_doc.choices("controller", "control.algorithm")
 MODES = config_doc.choices("controller", "control.mode")
 SENSOR_FAULTS = config_doc.choices("plant", "level1.fault")
 PUMP_FAULTS = config_doc.choices("plant", "pump.fault")
+# What the rig is on the bus (rig.profile of both processes): native nodes, or a CiA 401 module (docs/real-rig.md).
+PROFILES = tuple(
+    p for p in config_doc.choices("controller", "rig.profile") if p in config_doc.choices("plant", "rig.profile")
+)
 # Tank heights (cm): levels, setpoints and bands of a scenario stay below them.
 RIM1_CM = config_doc.default_number("plant", "model.rim1")
 RIM2_CM = config_doc.default_number("plant", "model.rim2")
@@ -498,6 +502,7 @@ def parse(data: dict[str, Any], path: Path) -> Scenario:
     name = top.string("name", default=path.stem)
     description = top.string("description", default="")
     duration = top.number("duration_s", lo=0.0, lo_open=True, required=True)
+    profile = top.string("profile", default="native", choices=PROFILES)
 
     time = _Reader(path, top.table_of("time"), "time.")
     time_mode = time.string("mode", default="lockstep", choices=TIME_MODES)
@@ -519,6 +524,15 @@ def parse(data: dict[str, Any], path: Path) -> Scenario:
     setpoint = ctrl.number("setpoint_cm", default=9.0, lo=0.0, hi=RIM2_CM)
     ctrl_set = _set_table(path, "controller.set", ctrl.table_of("set"))
     ctrl.finish()
+    # profile starts both processes in it: their rig.profile keys, which a set table must not contradict.
+    for where, table in (("plant.set", plant_set), ("controller.set", ctrl_set)):
+        if profile != "native":
+            table.setdefault("rig.profile", profile)
+        if table.get("rig.profile", profile) != profile:
+            raise ScenarioError(
+                f"{path}: {where}: rig.profile = {table['rig.profile']!r} contradicts profile = {profile!r}; "
+                "allowed: set the profile once, with the top-level profile key"
+            )
 
     m = _Reader(path, top.table_of("metrics"), "metrics.")
     settling = m.number("settling_threshold", default=0.02, lo=0.0, lo_open=True, hi=0.5)
