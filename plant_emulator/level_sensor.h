@@ -78,7 +78,8 @@ typedef enum {
 } level_sensor_fault_t;
 
 /* NAMUR NE 43 loop currents, mA. */
-#define LEVEL_SENSOR_NE43_SAT_LOW_MA 3.8   /* lowest current of a working transmitter (level below the span) \
+#define LEVEL_SENSOR_NE43_SAT_LOW_MA                                                                         \
+    3.8                                    /* lowest current of a working transmitter (level below the span) \
                                             */
 #define LEVEL_SENSOR_NE43_SAT_HIGH_MA 20.5 /* highest (level above the span) */
 #define LEVEL_SENSOR_NE43_FAIL_LOW_MA 3.5  /* failure signal low (NE 43: <= 3.6 mA) */
