@@ -80,7 +80,8 @@ static void test_malformed_files(void **state)
     expect_load_error(
         "[pumpp]\nx = 1\n", TANK_CONFIG_ERR_UNKNOWN_SECTION,
         "plant.ini:2: [pumpp] x = '1': unknown section; allowed: [model], [linear], [pump], [level1], "
-        "[level2], [switch], [nodes], [disturbance], [leak], [bus], [time], [run], [lcm], [can]");
+        "[level2], [switch], [nodes], [rig], [cia401], [disturbance], [leak], [bus], [time], [run], [lcm], "
+        "[can]");
     expect_load_error(
         "[level1]\nratee = 5\n", TANK_CONFIG_ERR_UNKNOWN_KEY,
         "plant.ini:2: [level1] ratee = '5': unknown key in [level1]; allowed: rate, noise_std, quant, "
@@ -91,7 +92,7 @@ static void test_malformed_files(void **state)
     expect_load_error(
         "[level1]\nfault = broken\n", TANK_CONFIG_ERR_BAD_VALUE,
         "plant.ini:2: [level1] fault = 'broken': unknown name; allowed: none, stuck, dropout, spike, "
-        "drift, bad_crc, wrong_counter, fail_low, fail_high, noise, delay, offset, gain");
+        "drift, bad_crc, wrong_counter, fail_low, fail_high, noise, delay, offset, gain, wire_break");
     expect_load_error("[model]\na1 = abc\n", TANK_CONFIG_ERR_BAD_VALUE,
                       "plant.ini:2: [model] a1 = 'abc': not a number; allowed: 0 .. 1000 cm^(5/2)/s");
     expect_load_error("[time]\nmode = fast\n", TANK_CONFIG_ERR_BAD_VALUE,
