@@ -535,6 +535,47 @@ static const tank_config_key_t keys[] = {
      .default_text = "20",
      .help = "coefficient of the tank 1 -> tank 2 connection (paper Table I)",
      F(rig.a3)},
+    /* [level1], [level2]: sensor calibration (docs/real-rig.md) */
+    {.section = "level1",
+     .key = "offset",
+     .type = TANK_CONFIG_DOUBLE,
+     .min = -50.0,
+     .max = 50.0,
+     .unit = "cm",
+     .default_text = "0",
+     .help =
+         "calibration of the tank-1 level sensor: its reading at level 0 (the sensor reads gain * level + "
+         "offset; the controller uses (reading - offset) / gain; hil commission measures it)",
+     F(level1.offset_cm)},
+    {.section = "level1",
+     .key = "gain",
+     .type = TANK_CONFIG_DOUBLE,
+     .min = 0.1,
+     .max = 10.0,
+     .unit = "",
+     .default_text = "1",
+     .help = "calibration of the tank-1 level sensor: reading change per cm of level (see level1.offset)",
+     F(level1.gain)},
+    {.section = "level2",
+     .key = "offset",
+     .type = TANK_CONFIG_DOUBLE,
+     .min = -50.0,
+     .max = 50.0,
+     .unit = "cm",
+     .default_text = "0",
+     .help =
+         "calibration of the tank-2 level sensor: its reading at level 0 (the sensor reads gain * level + "
+         "offset; the controller uses (reading - offset) / gain; hil commission measures it)",
+     F(level2.offset_cm)},
+    {.section = "level2",
+     .key = "gain",
+     .type = TANK_CONFIG_DOUBLE,
+     .min = 0.1,
+     .max = 10.0,
+     .unit = "",
+     .default_text = "1",
+     .help = "calibration of the tank-2 level sensor: reading change per cm of level (see level2.offset)",
+     F(level2.gain)},
     /* [supervisor] */
     {.section = "supervisor",
      .key = "level_timeout",
@@ -1270,4 +1311,14 @@ const char *controller_config_remote_name(int setting)
 {
     return setting >= CONTROLLER_REMOTE_AUTO && setting <= CONTROLLER_REMOTE_OFF ? remote_modes[setting]
                                                                                  : "?";
+}
+
+double controller_config_level_cm(const controller_config_t *cfg, int tank, double reading_cm)
+{
+    if (tank != 1 && tank != 2) {
+        return reading_cm;
+    }
+    const controller_level_cal_t *cal = tank == 1 ? &cfg->level1 : &cfg->level2;
+    /* x - 0 and x / 1 are x bit for bit: an uncalibrated controller sees the readings unchanged. */
+    return (reading_cm - cal->offset_cm) / cal->gain;
 }

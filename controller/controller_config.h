@@ -158,6 +158,15 @@ typedef struct {
     double a3; /* connection tank 1 -> tank 2, cm^(5/2)/s */
 } controller_rig_config_t;
 
+/* Calibration of one level sensor ([level1], [level2]; written by `hil commission`, docs/real-rig.md): the
+ * sensor reads gain * level + offset, the controller uses (reading - offset) / gain as the level, in its
+ * frame handling before the supervisor sees it. offset 0 and gain 1 leave the reading as it is, bit for bit.
+ */
+typedef struct {
+    double offset_cm; /* [-50, 50] cm */
+    double gain;      /* [0.1, 10] */
+} controller_level_cal_t;
+
 typedef struct {
     double level_timeout_s;     /* no valid level frame for this long: fault */
     double switch_timeout_s;    /* no valid LEVEL_SWITCH frame for this long: HH_SWITCH */
@@ -231,6 +240,8 @@ typedef struct {
     controller_schedule_config_t schedule;
     controller_pump_config_t pump;
     controller_rig_config_t rig;
+    controller_level_cal_t level1;
+    controller_level_cal_t level2;
     controller_supervisor_config_t supervisor;
     controller_plausibility_config_t plausibility;
     controller_manual_config_t manual;
@@ -298,6 +309,10 @@ double controller_config_steady_h1_cm(const controller_rig_config_t *rig, double
 double controller_config_stall_timeout_s(const controller_config_t *cfg);
 
 double controller_config_steady_flow_cm3s(const controller_rig_config_t *rig, double h2_cm);
+
+/* The level of tank 1 or 2 (cm) for a sensor reading (cm) under the [level1]/[level2] calibration:
+ * (reading - offset) / gain. A tank other than 1 or 2 returns the reading. */
+double controller_config_level_cm(const controller_config_t *cfg, int tank, double reading_cm);
 
 /* The .fis file the configured fuzzy rule base reads: fuzzy.fis (paper) or fuzzy.improved_fis. */
 const char *controller_config_fis_path(const controller_config_t *cfg);

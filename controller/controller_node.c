@@ -330,10 +330,14 @@ static void controller_node_on_frame_at(controller_node_t *self, const struct ca
         return;
     }
     switch (msg.kind) {
-    case RIG_MSG_LEVEL:
-        controller_on_level(&self->ctrl, msg.node == RIG_NODE_LEVEL1 ? 1 : 2, msg.level.level_cm,
+    case RIG_MSG_LEVEL: {
+        /* Calibrated here, before the supervisor: every check and the algorithm see levels, not readings. */
+        const int tank = msg.node == RIG_NODE_LEVEL1 ? 1 : 2;
+        controller_on_level(&self->ctrl, tank,
+                            controller_config_level_cm(&self->ctrl.cfg, tank, msg.level.level_cm),
                             msg.level.status, verdict, rx_us);
         break;
+    }
     case RIG_MSG_PUMP_FB:
         controller_on_pump_fb(&self->ctrl, msg.pump_fb.flow_cm3s, (uint8_t)msg.pump_fb.status,
                               msg.pump_fb.faults, msg.pump_fb.sync_echo, verdict, rx_us);

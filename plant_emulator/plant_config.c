@@ -139,6 +139,29 @@ static const tank_config_key_t plant_config_keys[] = {
             "delivers pump.fault_magnitude above the command, reversed pumps the command out of tank 1"),
     PC_DOUBLE("pump", "gain", pump.gain, 0.1, 10.0, "", "1", false,
               "flow the drive delivers per unit commanded (an off-nominal drive; the flow meter shows it)"),
+    PC_DOUBLE("pump", "dead_band", pump.dead_band_cm3s, 0.0, 300.0, "cm^3/s", "0", false,
+              "commands below this give no flow (the drive does not start; docs/plant.md); at and above it "
+              "the drive delivers pump.gain times the pump curve"),
+    {.section = "pump",
+     .key = "curve_cmd",
+     .type = TANK_CONFIG_DOUBLE_LIST,
+     .min = 0.0,
+     .max = 300.0,
+     .unit = "cm^3/s",
+     .default_text = "0, 300",
+     .help = "pump curve, commanded flows of its points (2 .. 8, strictly increasing); delivered flow = "
+             "linear interpolation of pump.curve_flow, end values held beyond the ends; the default is the "
+             "ideal drive",
+     TANK_CONFIG_FIELD(plant_config_t, pump.curve_cmd_cm3s)},
+    {.section = "pump",
+     .key = "curve_flow",
+     .type = TANK_CONFIG_DOUBLE_LIST,
+     .min = 0.0,
+     .max = 300.0,
+     .unit = "cm^3/s",
+     .default_text = "0, 300",
+     .help = "pump curve, flow delivered at each pump.curve_cmd point (as many points, non-decreasing)",
+     TANK_CONFIG_FIELD(plant_config_t, pump.curve_flow_cm3s)},
     PC_DOUBLE("pump", "fault_magnitude", pump.fault_magnitude_cm3s, 0.0, 300.0, "cm^3/s", "50", true,
               "runaway: flow delivered above the command (limited to model.qmax)"),
     PC_BOOL("pump", "fault_reported", pump.fault_reported, "false",
@@ -297,9 +320,43 @@ static bool plant_config_check_sensor(const plant_config_t *cfg, unsigned index,
     return true;
 }
 
+static bool plant_config_check_curve(const plant_config_t *cfg, tank_error_t *err)
+{
+    const tank_config_list_t *c = &cfg->pump.curve_cmd_cm3s;
+    const tank_config_list_t *f = &cfg->pump.curve_flow_cm3s;
+    if (c->n != f->n || c->n < 2u) {
+        tank_error_set(err,
+                       "configuration: [pump] curve_cmd has %zu points, curve_flow %zu; allowed: the same "
+                       "number of points, 2 .. %d",
+                       c->n, f->n, TANK_CONFIG_LIST_MAX);
+        return false;
+    }
+    for (size_t i = 1; i < c->n; ++i) {
+        if (!(c->v[i] > c->v[i - 1])) {
+            tank_error_set(err,
+                           "configuration: [pump] curve_cmd point %zu = '%g': not above point %zu = %g; "
+                           "allowed: strictly increasing commands",
+                           i + 1u, c->v[i], i, c->v[i - 1]);
+            return false;
+        }
+        if (!(f->v[i] >= f->v[i - 1])) {
+            tank_error_set(
+                err,
+                "configuration: [pump] curve_flow point %zu = '%g': below point %zu = %g; allowed: "
+                "non-decreasing flows (a monotonic pump curve)",
+                i + 1u, f->v[i], i, f->v[i - 1]);
+            return false;
+        }
+    }
+    return true;
+}
+
 tank_config_status_t plant_config_check(const plant_config_t *cfg, tank_error_t *err)
 {
     tank_error_clear(err);
+    if (!plant_config_check_curve(cfg, err)) {
+        return TANK_CONFIG_ERR_CONFLICT;
+    }
     for (unsigned i = 0; i < 2u; ++i) {
         if (!plant_config_check_sensor(cfg, i, err)) {
             return TANK_CONFIG_ERR_CONFLICT;
@@ -409,6 +466,15 @@ void plant_config_pump(const plant_config_t *cfg, pump_node_config_t *out)
     out->watchdog_s = cfg->pump.watchdog_s;
     out->qmax_cm3s = cfg->model.qmax_cm3s;
     out->gain = cfg->pump.gain;
+    out->dead_band_cm3s = cfg->pump.dead_band_cm3s;
+    /* plant_config_check keeps both lists of one length within PUMP_NODE_CURVE_MAX (= TANK_CONFIG_LIST_MAX).
+     */
+    const size_t n = cfg->pump.curve_cmd_cm3s.n;
+    out->curve_n = n <= PUMP_NODE_CURVE_MAX && n == cfg->pump.curve_flow_cm3s.n ? n : 0u;
+    for (size_t i = 0; i < out->curve_n; ++i) {
+        out->curve_cmd_cm3s[i] = cfg->pump.curve_cmd_cm3s.v[i];
+        out->curve_flow_cm3s[i] = cfg->pump.curve_flow_cm3s.v[i];
+    }
 }
 
 void plant_config_level_switch(const plant_config_t *cfg, level_switch_config_t *out)

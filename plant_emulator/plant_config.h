@@ -68,8 +68,11 @@ typedef struct {
         double watchdog_s;
         double coast_down_s; /* flow time constant after the hard-wired trip (at most model.tc is used) */
         int fault;           /* pump_node_fault_t */
-        double fault_magnitude_cm3s; /* runaway: flow above the command */
-        double gain;                 /* flow delivered per unit commanded */
+        double fault_magnitude_cm3s;        /* runaway: flow above the command */
+        double gain;                        /* flow delivered per unit commanded */
+        double dead_band_cm3s;              /* commands below it give no flow */
+        tank_config_list_t curve_cmd_cm3s;  /* pump curve: commanded flows, strictly increasing */
+        tank_config_list_t curve_flow_cm3s; /* pump curve: flows delivered there, non-decreasing */
         bool fault_reported;
     } pump;
     plant_sensor_keys_t level1;
@@ -120,7 +123,9 @@ const tank_config_schema_t *plant_config_schema(void);
  * says what. */
 tank_config_status_t plant_config_defaults(plant_config_t *cfg, tank_error_t *err);
 
-/* Checks what single keys cannot: sensor rates against the sample period, measuring ranges, initial
+/* Checks what single keys cannot: sensor rates against the sample period, measuring ranges, the pump curve
+ * (pump.curve_cmd and pump.curve_flow of one length, at least 2 points, commands strictly increasing, flows
+ * non-decreasing), initial
  * levels against the rims, delays against the history, and the model as tank_model_config_check sees
  * it. On a problem returns TANK_CONFIG_ERR_CONFLICT and err's message names the key(s), the value and what
  * is allowed. */

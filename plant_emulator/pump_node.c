@@ -16,6 +16,22 @@ pump_node_status_t pump_node_init(pump_node_t *self, const pump_node_config_t *c
     if (!(cfg->gain >= 0.1 && cfg->gain <= 10.0)) {
         return PUMP_NODE_ERR_GAIN;
     }
+    if (!(cfg->dead_band_cm3s >= 0.0 && cfg->dead_band_cm3s <= PUMP_NODE_CURVE_LIMIT_CM3S)) {
+        return PUMP_NODE_ERR_DEAD_BAND;
+    }
+    if (cfg->curve_n == 1u || cfg->curve_n > PUMP_NODE_CURVE_MAX) {
+        return PUMP_NODE_ERR_CURVE;
+    }
+    for (size_t i = 0; i < cfg->curve_n; ++i) {
+        const double c = cfg->curve_cmd_cm3s[i];
+        const double f = cfg->curve_flow_cm3s[i];
+        if (!(c >= 0.0 && c <= PUMP_NODE_CURVE_LIMIT_CM3S && f >= 0.0 && f <= PUMP_NODE_CURVE_LIMIT_CM3S)) {
+            return PUMP_NODE_ERR_CURVE;
+        }
+        if (i > 0 && !(c > cfg->curve_cmd_cm3s[i - 1] && f >= cfg->curve_flow_cm3s[i - 1])) {
+            return PUMP_NODE_ERR_CURVE;
+        }
+    }
     self->cfg = *cfg;
     self->watchdog_us = (uint64_t)llround(cfg->watchdog_s * 1e6);
     return PUMP_NODE_OK;
@@ -118,6 +134,37 @@ double pump_node_reverse_cm3s(const pump_node_t *self)
     return self->fault == PUMP_NODE_FAULT_REVERSED && pump_node_following(self) ? self->cmd_flow_cm3s : 0.0;
 }
 
+static double pump_node_curve(const pump_node_config_t *cfg, double c)
+{
+    if (cfg->curve_n == 0u) {
+        return c;
+    }
+    if (!(c > cfg->curve_cmd_cm3s[0])) {
+        return cfg->curve_flow_cm3s[0];
+    }
+    for (size_t i = 1; i < cfg->curve_n; ++i) {
+        if (!(c > cfg->curve_cmd_cm3s[i])) {
+            const double c0 = cfg->curve_cmd_cm3s[i - 1];
+            const double f0 = cfg->curve_flow_cm3s[i - 1];
+            /* The slope first: the ideal segment (0, 0)-(300, 300) has slope 1.0 exactly, so c comes out bit
+             * for bit (c * 300 / 300 would round). */
+            const double slope = (cfg->curve_flow_cm3s[i] - f0) / (cfg->curve_cmd_cm3s[i] - c0);
+            return f0 + (c - c0) * slope;
+        }
+    }
+    return cfg->curve_flow_cm3s[cfg->curve_n - 1u];
+}
+
+double pump_node_delivered_cm3s(const pump_node_config_t *cfg, double flow_cm3s)
+{
+    const double c = fmin(fmax(flow_cm3s, 0.0), cfg->qmax_cm3s);
+    if (c < cfg->dead_band_cm3s) {
+        return 0.0;
+    }
+    /* gain * x is x bit for bit when gain is 1, and so is the ideal curve: the nominal drive is unchanged. */
+    return fmin(cfg->gain * pump_node_curve(cfg, c), cfg->qmax_cm3s);
+}
+
 double pump_node_qc(const pump_node_t *self)
 {
     if (pump_node_interlocked(self)) {
@@ -136,8 +183,7 @@ double pump_node_qc(const pump_node_t *self)
     case PUMP_NODE_FAULT_NONE:
         break;
     }
-    /* gain * x is x bit for bit when gain is 1: the nominal drive is unchanged. */
-    return pump_node_following(self) ? fmin(self->cfg.gain * self->cmd_flow_cm3s, self->cfg.qmax_cm3s) : 0.0;
+    return pump_node_following(self) ? pump_node_delivered_cm3s(&self->cfg, self->cmd_flow_cm3s) : 0.0;
 }
 
 void pump_node_feedback(const pump_node_t *self, double actual_flow_cm3s, pump_node_feedback_t *out)
@@ -193,6 +239,11 @@ const char *pump_node_strerror(pump_node_status_t status)
         return "unknown pump fault or non-finite flow";
     case PUMP_NODE_ERR_GAIN:
         return "pump gain must be in [0.1, 10]";
+    case PUMP_NODE_ERR_CURVE:
+        return "pump curve must have 0 or 2 .. 8 points in [0, 300] cm^3/s, commands strictly increasing and "
+               "flows non-decreasing";
+    case PUMP_NODE_ERR_DEAD_BAND:
+        return "pump dead band must be in [0, 300] cm^3/s";
     }
     return "unknown pump_node status";
 }

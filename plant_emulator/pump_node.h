@@ -6,10 +6,18 @@
  * invalid frames never reach pump_node_command). Its output is the flow command Qc (cm^3/s) for the
  * actuator eq. (25) of the plant model, whose state is the flow actually delivered.
  *
- *     Qc = min(gain * clamp(flow_cm3s, 0, qmax_cm3s), qmax_cm3s)
- *                                           if enabled, in mode AUTO and the watchdog has not tripped
- *        = 0                                 otherwise (mode SAFE: the controller's safe state; the drive
- *                                            ramps to 0 through the actuator lag and ignores the flow)
+ *     c  = clamp(flow_cm3s, 0, qmax_cm3s)
+ *     Qc = min(gain * curve(c), qmax_cm3s)  if enabled, in mode AUTO, the watchdog has not tripped and
+ *                                           c >= dead_band_cm3s
+ *        = 0                                 c below the dead band (the drive does not start: a real pump's
+ *                                            minimum speed, or the static head it cannot lift), or otherwise
+ *                                            (mode SAFE: the controller's safe state; the drive ramps to 0
+ *                                            through the actuator lag and ignores the flow)
+ *
+ * curve is the drive's pump curve, delivered flow against commanded flow: linear interpolation through the
+ * curve_n points (curve_cmd_cm3s[i], curve_flow_cm3s[i]), the end values held beyond the first and the last
+ * point. curve_n = 0 is the ideal drive, curve(c) = c (the emulator's default, so nominal runs stay what they
+ * were; the points (0, 0) and (300, 300) give the same flows bit for bit).
  *
  * Watchdog (a real drive's command timeout): armed by the first valid command; when no valid command has
  * arrived for watchdog_s, it trips: Qc = 0 and the status says WATCHDOG. It clears at the next valid
@@ -43,6 +51,7 @@
 #define TANK_PUMP_NODE_H
 
 #include <stdbool.h>
+#include <stddef.h>
 #include <stdint.h>
 
 typedef enum {
@@ -55,12 +64,20 @@ typedef enum {
 
 typedef enum {
     PUMP_NODE_OK = 0,
-    PUMP_NODE_ERR_WATCHDOG, /* watchdog_s not in [0.001, 60] s */
-    PUMP_NODE_ERR_QMAX,     /* qmax_cm3s not in (0, 1e6] cm^3/s */
-    PUMP_NODE_ERR_COMMAND,  /* flow not finite or unknown mode (command ignored) */
-    PUMP_NODE_ERR_FAULT,    /* unknown fault code or non-finite flow */
-    PUMP_NODE_ERR_GAIN,     /* gain not in [0.1, 10] */
+    PUMP_NODE_ERR_WATCHDOG,  /* watchdog_s not in [0.001, 60] s */
+    PUMP_NODE_ERR_QMAX,      /* qmax_cm3s not in (0, 1e6] cm^3/s */
+    PUMP_NODE_ERR_COMMAND,   /* flow not finite or unknown mode (command ignored) */
+    PUMP_NODE_ERR_FAULT,     /* unknown fault code or non-finite flow */
+    PUMP_NODE_ERR_GAIN,      /* gain not in [0.1, 10] */
+    PUMP_NODE_ERR_CURVE,     /* curve_n is 1 or above PUMP_NODE_CURVE_MAX; a point outside [0, 300] cm^3/s or
+                              * not finite; commands not strictly increasing; flows decreasing */
+    PUMP_NODE_ERR_DEAD_BAND, /* dead_band_cm3s not in [0, 300] cm^3/s */
 } pump_node_status_t;
+
+/* Most points of a pump curve. */
+#define PUMP_NODE_CURVE_MAX 8u
+/* Commands and flows of a curve lie in [0, PUMP_NODE_CURVE_LIMIT_CM3S] (the PUMP_CMD/PUMP_FB range). */
+#define PUMP_NODE_CURVE_LIMIT_CM3S 300.0
 
 /* What pump_node_update observed this step. */
 typedef enum {
@@ -70,9 +87,13 @@ typedef enum {
 } pump_node_event_t;
 
 typedef struct {
-    double watchdog_s; /* command timeout, [0.001, 60] s */
-    double qmax_cm3s;  /* drive limit, (0, 1e6] cm^3/s */
-    double gain;       /* flow delivered per unit commanded, [0.1, 10] (1: ideal; an off-nominal drive) */
+    double watchdog_s;     /* command timeout, [0.001, 60] s */
+    double qmax_cm3s;      /* drive limit, (0, 1e6] cm^3/s */
+    double gain;           /* flow delivered per unit commanded, [0.1, 10] (1: ideal; an off-nominal drive) */
+    double dead_band_cm3s; /* commands below it give no flow, [0, 300] cm^3/s (0: none) */
+    size_t curve_n;        /* points of the pump curve: 0 (ideal, curve(c) = c) or 2 .. PUMP_NODE_CURVE_MAX */
+    double curve_cmd_cm3s[PUMP_NODE_CURVE_MAX];  /* commanded flow, strictly increasing, [0, 300] cm^3/s */
+    double curve_flow_cm3s[PUMP_NODE_CURVE_MAX]; /* flow delivered there, non-decreasing, [0, 300] cm^3/s */
 } pump_node_config_t;
 
 /* Content of the PUMP_FB frame apart from the SYNC echo. */
@@ -131,6 +152,10 @@ void pump_node_set_interlock(pump_node_t *self, bool open);
 
 /* The trip holds the drive off now (input open, or latched until a no-flow command). */
 bool pump_node_interlocked(const pump_node_t *self);
+
+/* The drive's steady flow for a command c (cm^3/s, clamped to [0, qmax]) while it follows, without faults:
+ * 0 below the dead band, else min(gain * curve(c), qmax). What pump_node_qc gives for a followed command. */
+double pump_node_delivered_cm3s(const pump_node_config_t *cfg, double flow_cm3s);
 
 /* The flow command for the actuator model now (cm^3/s). */
 double pump_node_qc(const pump_node_t *self);

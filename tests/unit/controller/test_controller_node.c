@@ -456,6 +456,25 @@ static void test_heartbeats_levels_pump_fb_bring_run(void **state)
                      rx_stats(f, RIG_MSG_HEARTBEAT, RIG_NODE_PUMP)->frames - 1);
 }
 
+/* [level1]/[level2] calibration: the supervisor and the telemetry see (reading - offset) / gain. */
+static void test_level_calibration_applied_before_the_supervisor(void **state)
+{
+    fx_t *f = fx_new(CONTROLLER_TIME_LOCKSTEP);
+    *state = f;
+    f->cfg.level1.offset_cm = 2.0;
+    f->cfg.level1.gain = 1.25;
+    f->cfg.level2.offset_cm = -0.5;
+    f->cfg.level2.gain = 0.95;
+    fx_init(f);
+    send_heartbeats(f);
+    for (int i = 0; i < 3; i++) {
+        lockstep_period(f); /* the sensors read 13.6 and 9.0 cm */
+    }
+    assert_double_near(f->status.h1_cm, (13.6 - 2.0) / 1.25, 1e-9);
+    assert_double_near(f->status.h2_cm, (9.0 + 0.5) / 0.95, 1e-9);
+    assert_double_near(controller_config_level_cm(&f->cfg, 3, 7.0), 7.0, 0.0);
+}
+
 /* Every E2E verdict on a supervised stream (LEVEL2) and what the supervisor does with it. */
 static void test_e2e_verdicts_on_levels(void **state)
 {
@@ -1438,6 +1457,7 @@ int main(void)
         cmocka_unit_test_teardown(test_lockstep_handshake, teardown),
         cmocka_unit_test_teardown(test_lockstep_timeout, teardown),
         cmocka_unit_test_teardown(test_heartbeats_levels_pump_fb_bring_run, teardown),
+        cmocka_unit_test_teardown(test_level_calibration_applied_before_the_supervisor, teardown),
         cmocka_unit_test_teardown(test_e2e_verdicts_on_levels, teardown),
         cmocka_unit_test_teardown(test_level_timeout, teardown),
         cmocka_unit_test_teardown(test_bad_frames, teardown),

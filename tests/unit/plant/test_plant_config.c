@@ -43,6 +43,11 @@ static void test_defaults_and_translation(void **state)
     plant_config_pump(&cfg, &p);
     assert_double_near(p.watchdog_s, 0.5, 0.0);
     assert_double_near(p.qmax_cm3s, 300.0, 0.0);
+    /* The default pump curve is the ideal drive's line, no dead band. */
+    assert_int_equal(p.curve_n, 2);
+    assert_double_near(p.curve_cmd_cm3s[1], 300.0, 0.0);
+    assert_double_near(p.curve_flow_cm3s[1], 300.0, 0.0);
+    assert_double_near(p.dead_band_cm3s, 0.0, 0.0);
     assert_int_equal(plant_config_period_us(&cfg), 10000);
     assert_string_equal(cfg.lcm.url, "udpm://239.255.76.67:7667?ttl=0");
     assert_string_equal(cfg.can.iface, "vcan0");
@@ -139,6 +144,18 @@ static void test_cross_key_errors(void **state)
     expect_check_error(
         "[model]\ntype = linear\n[linear]\nh2op = 40\n",
         "configuration: [linear] h2op = '40': above the rim; allowed: 0 .. 30 cm (model.rim2)");
+    expect_check_error("[pump]\ncurve_cmd = 0, 100, 300\n",
+                       "configuration: [pump] curve_cmd has 3 points, curve_flow 2; allowed: the same number "
+                       "of points, 2 .. 8");
+    expect_check_error("[pump]\ncurve_cmd = 300\ncurve_flow = 300\n",
+                       "configuration: [pump] curve_cmd has 1 points, curve_flow 1; allowed: the same number "
+                       "of points, 2 .. 8");
+    expect_check_error("[pump]\ncurve_cmd = 0, 150, 150\ncurve_flow = 0, 100, 200\n",
+                       "configuration: [pump] curve_cmd point 3 = '150': not above point 2 = 150; allowed: "
+                       "strictly increasing commands");
+    expect_check_error("[pump]\ncurve_cmd = 0, 150, 300\ncurve_flow = 0, 160, 150\n",
+                       "configuration: [pump] curve_flow point 3 = '150': below point 2 = 160; allowed: "
+                       "non-decreasing flows (a monotonic pump curve)");
     expect_check_error(
         "[level1]\ndelay = 60\n[time]\nperiod = 0.001\n",
         "configuration: [level1] delay = '60': longer than the sensor's history; allowed: 0 .. 8.19 s "

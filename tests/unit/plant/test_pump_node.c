@@ -252,10 +252,82 @@ static void test_interlock_restart_rule(void **state)
     }
 }
 
+/* A pump curve and a dead band: no flow below the band, the curve interpolated above, the ends held. */
+static void test_curve_and_dead_band(void **state)
+{
+    (void)state;
+    pump_node_config_t cfg = {.watchdog_s = 0.5,
+                              .qmax_cm3s = 300.0,
+                              .gain = 1.0,
+                              .dead_band_cm3s = 20.0,
+                              .curve_n = 3,
+                              .curve_cmd_cm3s = {10.0, 100.0, 250.0},
+                              .curve_flow_cm3s = {0.0, 80.0, 230.0}};
+    pump_node_t p;
+    assert_int_equal(pump_node_init(&p, &cfg), PUMP_NODE_OK);
+    const struct {
+        double cmd, flow;
+    } cases[] = {{0.0, 0.0},    {19.99, 0.0},   {20.0, 80.0 / 9.0}, {55.0, 40.0},
+                 {100.0, 80.0}, {175.0, 155.0}, {250.0, 230.0},     {300.0, 230.0}};
+    for (size_t i = 0; i < sizeof(cases) / sizeof(cases[0]); ++i) {
+        assert_int_equal(pump_node_command(&p, i * 10u * MS, cases[i].cmd, true, PUMP_NODE_MODE_AUTO),
+                         PUMP_NODE_OK);
+        assert_double_near(pump_node_qc(&p), cases[i].flow, 1e-12);
+        assert_double_near(pump_node_delivered_cm3s(&cfg, cases[i].cmd), cases[i].flow, 1e-12);
+    }
+    /* The gain scales the curve; the drive limit still caps it. */
+    cfg.gain = 1.5;
+    assert_int_equal(pump_node_init(&p, &cfg), PUMP_NODE_OK);
+    assert_double_near(pump_node_delivered_cm3s(&cfg, 100.0), 120.0, 1e-12);
+    assert_double_near(pump_node_delivered_cm3s(&cfg, 250.0), 300.0, 0.0);
+    /* The ideal curve through (0, 0) and (300, 300) gives the command bit for bit (nominal runs). */
+    const pump_node_config_t ideal = {.watchdog_s = 0.5,
+                                      .qmax_cm3s = 300.0,
+                                      .gain = 1.0,
+                                      .curve_n = 2,
+                                      .curve_cmd_cm3s = {0.0, 300.0},
+                                      .curve_flow_cm3s = {0.0, 300.0}};
+    for (double q = 0.0; q <= 300.0; q += 0.37) {
+        const double got = pump_node_delivered_cm3s(&ideal, q);
+        assert_memory_equal(&got, &q, sizeof q);
+    }
+}
+
+static void test_curve_errors(void **state)
+{
+    (void)state;
+    pump_node_t p;
+    pump_node_config_t cfg = {.watchdog_s = 0.5, .qmax_cm3s = 300.0, .gain = 1.0, .curve_n = 1};
+    assert_int_equal(pump_node_init(&p, &cfg), PUMP_NODE_ERR_CURVE);
+    cfg.curve_n = PUMP_NODE_CURVE_MAX + 1u;
+    assert_int_equal(pump_node_init(&p, &cfg), PUMP_NODE_ERR_CURVE);
+    cfg.curve_n = 2;
+    cfg.curve_cmd_cm3s[0] = 100.0;
+    cfg.curve_cmd_cm3s[1] = 100.0; /* not increasing */
+    cfg.curve_flow_cm3s[1] = 100.0;
+    assert_int_equal(pump_node_init(&p, &cfg), PUMP_NODE_ERR_CURVE);
+    cfg.curve_cmd_cm3s[1] = 200.0;
+    cfg.curve_flow_cm3s[0] = 150.0; /* decreasing flow */
+    assert_int_equal(pump_node_init(&p, &cfg), PUMP_NODE_ERR_CURVE);
+    cfg.curve_flow_cm3s[0] = 0.0;
+    cfg.curve_flow_cm3s[1] = 301.0; /* above the frame's range */
+    assert_int_equal(pump_node_init(&p, &cfg), PUMP_NODE_ERR_CURVE);
+    cfg.curve_flow_cm3s[1] = NAN;
+    assert_int_equal(pump_node_init(&p, &cfg), PUMP_NODE_ERR_CURVE);
+    cfg.curve_flow_cm3s[1] = 190.0;
+    assert_int_equal(pump_node_init(&p, &cfg), PUMP_NODE_OK);
+    cfg.dead_band_cm3s = -1.0;
+    assert_int_equal(pump_node_init(&p, &cfg), PUMP_NODE_ERR_DEAD_BAND);
+    assert_string_equal(pump_node_strerror(PUMP_NODE_ERR_DEAD_BAND),
+                        "pump dead band must be in [0, 300] cm^3/s");
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
         cmocka_unit_test(test_config_errors),
+        cmocka_unit_test(test_curve_and_dead_band),
+        cmocka_unit_test(test_curve_errors),
         cmocka_unit_test(test_follows_valid_commands),
         cmocka_unit_test(test_watchdog_trip_and_recovery),
         cmocka_unit_test(test_fault_stuck),
