@@ -1,0 +1,180 @@
+"""The estimation maths of hil commission on synthetic data (no bus): two-point calibration, the volume balance
+and the lag fit of a pump step, the interface details, the curve written for the emulator and the rig config
+tank-controller loads."""
+
+from __future__ import annotations
+
+import configparser
+import json
+import os
+import subprocess
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from hiltools import commission as cm
+
+REPO = Path(__file__).resolve().parents[3]
+A1 = A2 = 32.0
+a1, a2, a3 = 14.3, 14.3, 20.0
+
+
+def simulate(q_cmd: float, q0: float, tc: float, h1: float, h2: float, seconds: float, dt: float = 0.01):
+    """The rig (docs/plant_model.md) with a first-order drive, integrated finely (RK4 at dt / 10)."""
+
+    def f(x: np.ndarray) -> np.ndarray:
+        h1, h2, q = x
+        q12 = a3 * np.sign(h1 - h2) * np.sqrt(abs(h1 - h2))
+        return np.array(
+            [(q - a1 * np.sqrt(max(h1, 0)) - q12) / A1, (q12 - a2 * np.sqrt(max(h2, 0))) / A2, (q_cmd - q) / tc]
+        )
+
+    x = np.array([h1, h2, q0])
+    h = dt / 10
+    rows = []
+    for _ in range(round(seconds / dt)):
+        for _ in range(10):
+            k1 = f(x)
+            k2 = f(x + h / 2 * k1)
+            k3 = f(x + h / 2 * k2)
+            k4 = f(x + h * k3)
+            x = x + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+        rows.append(x.copy())
+    a = np.array(rows)
+    return np.arange(1, len(a) + 1) * dt, a[:, 0], a[:, 1]
+
+
+def test_two_point_recovers_offset_and_gain() -> None:
+    levels = (4.1, 18.3)
+    readings = tuple(1.04 * h + 1.2 for h in levels)
+    off, gain = cm.two_point((readings[0], readings[1]), levels)
+    assert off == pytest.approx(1.2, abs=1e-12)
+    assert gain == pytest.approx(1.04, abs=1e-12)
+    with pytest.raises(ValueError, match="differ by at least 1 cm"):
+        cm.two_point((5.0, 5.2), (5.0, 5.5))
+    with pytest.raises(ValueError, match="outside 0.1 .. 10"):
+        cm.two_point((5.0, 5.0), (5.0, 15.0))
+
+
+@pytest.mark.parametrize(
+    ("q_cmd", "q0", "h1", "h2", "seconds"),
+    [
+        (88.0, 0.0, 8.0, 5.0, 8.0),
+        (280.0, 3.0, 6.0, 4.0, 3.0),
+        (26.4, 100.0, 15.0, 10.0, 4.0),
+        (0.0, 60.0, 14.0, 9.0, 4.0),
+    ],
+)
+def test_fit_step_recovers_the_delivered_flow(q_cmd: float, q0: float, h1: float, h2: float, seconds: float) -> None:
+    t, H1, H2 = simulate(q_cmd, q0, 1.0, h1, h2, seconds)
+    rng = np.random.default_rng(7)
+    # The sensors' noise (0.02 cm) and quantisation (0.01 cm), as the emulator's defaults.
+    n1 = np.round((H1 + rng.normal(0, 0.02, len(t))) / 0.01) * 0.01
+    n2 = np.round((H2 + rng.normal(0, 0.02, len(t))) / 0.01) * 0.01
+    tau = t - (t[0] - 0.01)
+    fit = cm.fit_step(tau, cm.balance(t, n1, n2, A1, A2, a1, a2))
+    assert fit.q_cm3s == pytest.approx(q_cmd, abs=max(0.01 * q_cmd, 1.0))
+    assert fit.tc_s == pytest.approx(1.0, rel=0.15) or q_cmd == q0
+
+
+def test_fit_step_is_not_fooled_by_a_wrong_outlet() -> None:
+    """The outlet coefficient enters the flow: a 10 % wrong a1 must show (the fit is no curve-fitting trick)."""
+    t, H1, H2 = simulate(88.0, 0.0, 1.0, 10.0, 6.0, 8.0)
+    tau = t - (t[0] - 0.01)
+    good = cm.fit_step(tau, cm.balance(t, H1, H2, A1, A2, a1, a2)).q_cm3s
+    bad = cm.fit_step(tau, cm.balance(t, H1, H2, A1, A2, 1.1 * a1, a2)).q_cm3s
+    assert good == pytest.approx(88.0, rel=1e-3)
+    assert bad > good + 0.05 * 88.0 * 0.5
+
+
+def test_monotonic_curve() -> None:
+    pts = cm.monotonic_curve([(60, 52.0), (30, 26.0), (90, 51.5), (120, 100.0)])
+    assert pts == [(30, 26.0), (60, 52.0), (90, 52.0), (120, 100.0)]
+    many = cm.monotonic_curve([(float(c), float(c)) for c in range(10, 130, 10)])
+    assert len(many) == 8 and many[0] == (10.0, 10.0) and many[-1] == (120.0, 120.0)
+
+
+CAN0 = {
+    "ifname": "can0",
+    "operstate": "UP",
+    "linkinfo": {
+        "info_kind": "can",
+        "info_data": {
+            "state": "ERROR-ACTIVE",
+            "berr_counter": {"tx": 3, "rx": 0},
+            "bittiming": {"bitrate": 500000, "sample_point": "0.875"},
+        },
+        "info_xstats": {"restarts": 0, "bus_error": 2, "error_warning": 0, "error_passive": 0, "bus_off": 0},
+    },
+    "stats64": {"rx": {"errors": 1, "dropped": 0}, "tx": {"errors": 0}},
+}
+
+
+def test_parse_ip_details() -> None:
+    b = cm.parse_ip_details("can0", json.dumps([CAN0]))
+    assert (b.kind, b.virtual, b.state, b.bitrate, b.berr_tx, b.bus_off) == ("can", False, "ERROR-ACTIVE", 500000, 3, 0)
+    assert b.healthy() and "500000 bit/s" in b.summary() and "tx 3" in b.summary()
+    off = json.loads(json.dumps([CAN0]))
+    off[0]["linkinfo"]["info_data"]["state"] = "BUS-OFF"
+    assert not cm.parse_ip_details("can0", json.dumps(off)).healthy()
+    v = cm.parse_ip_details(
+        "vcan0", json.dumps([{"ifname": "vcan0", "operstate": "UNKNOWN", "linkinfo": {"info_kind": "vcan"}}])
+    )
+    assert v.virtual and "virtual, no bit rate" in v.summary()
+    with pytest.raises(ValueError, match="not a CAN interface"):
+        cm.parse_ip_details("eth0", json.dumps([{"ifname": "eth0", "linkinfo": {"info_kind": "veth"}}]))
+    with pytest.raises(ValueError, match="no JSON"):
+        cm.parse_ip_details("can0", "Device not found")
+
+
+def test_layout_hash_is_stable_and_e2e_matches_the_reference() -> None:
+    assert cm.dbc_layout_hash() == cm.dbc_layout_hash() and len(cm.dbc_layout_hash()) == 16
+    # docs/protocol.md's check value of CRC-8 SAE J1850 ("123456789" -> 0x4B).
+    assert cm.crc8_j1850(b"123456789") == 0x4B
+
+
+REPORT = {
+    "when": "2026-12-17T10:00:00",
+    "iface": "vcan0",
+    "calibration": {"level1": {"offset_cm": 1.2, "gain": 1.04}, "level2": {"offset_cm": -0.6, "gain": 0.97}},
+    "pump": {
+        "steps": [
+            {"cmd_cm3s": c, "flow_cm3s": 0.88 * c} for c in (30.0, 60.0, 90.0, 120.0, 160.0, 200.0, 250.0, 300.0)
+        ],
+        "dead_band_cm3s": 25.0,
+        "tc_s": 1.02,
+    },
+}
+
+
+@pytest.mark.skipif(not os.access(REPO / "build" / "bin" / "tank-controller", os.X_OK), reason="no build")
+def test_rig_config_loads_into_tank_controller(tmp_path: Path) -> None:
+    ini = tmp_path / "rig.ini"
+    ini.write_text(cm.rig_config_text(REPORT))
+    r = subprocess.run(
+        [str(REPO / "build" / "bin" / "tank-controller"), "--config", str(ini), "--print-config"],
+        capture_output=True,
+        text=True,
+        timeout=30,
+    )
+    assert r.returncode == 0, r.stderr
+    cfg = configparser.ConfigParser()
+    cfg.read_string(r.stdout)
+    assert float(cfg["level1"]["offset"]) == pytest.approx(1.2)
+    assert float(cfg["level2"]["gain"]) == pytest.approx(0.97)
+    assert float(cfg["pump"]["lag"]) == pytest.approx(1.02)
+
+
+@pytest.mark.skipif(not os.access(REPO / "build" / "bin" / "tank-plant", os.X_OK), reason="no build")
+def test_plant_config_loads_into_tank_plant(tmp_path: Path) -> None:
+    ini = tmp_path / "rig-plant.ini"
+    ini.write_text(cm.plant_config_text(REPORT))
+    r = subprocess.run(
+        [str(REPO / "build" / "bin" / "tank-plant"), "--config", str(ini), "--print-config"],
+        capture_output=True,
+        text=True,
+        timeout=30,
+    )
+    assert r.returncode == 0, r.stderr
+    assert "dead_band = 25" in r.stdout and "curve_cmd = 0, 30, 60" in r.stdout
