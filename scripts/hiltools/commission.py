@@ -337,6 +337,9 @@ class Rig:
             self.lc = lcm.LCM(lcm_url) if lcm_url else lcm.LCM()
             self.lc.subscribe(lcmtypes.CH_TRUTH, self._on_truth)
         self.t0_wall = time.monotonic()
+        self._id_sync = self.db.get_message_by_name("SYNC").frame_id
+        self._id_cmd = self.db.get_message_by_name("PUMP_CMD").frame_id
+        self._id_fb = self.db.get_message_by_name("PUMP_FB").frame_id
 
     def _node_names(self) -> dict[int, str]:
         for m in self.db.messages:
@@ -447,13 +450,35 @@ class Rig:
             self.foreign_cmd_wall = time.monotonic()
         return False
 
-    def listen(self, wall_s: float) -> None:
-        """Receives without sending for wall_s of wall clock (another SYNC master would show up here)."""
+    def listen(self, wall_s: float, light: bool = False) -> None:
+        """Receives without sending for wall_s of wall clock (another SYNC master would show up here). light:
+        only SYNC, PUMP_CMD and PUMP_FB are looked at, so that a lockstep pair of C processes does not outrun
+        us (their frames would queue up and we would see the past)."""
         end = time.monotonic() + wall_s
         while (left := end - time.monotonic()) > 0:
             frame = self.bus.recv(timeout=left)
             if frame is not None:
-                self._handle(frame)
+                self._handle_light(frame) if light else self._handle(frame)
+
+    def _handle_light(self, frame: Any) -> None:
+        fid = int(frame.arbitration_id)
+        if fid == self._id_sync and len(frame.data) >= 1:
+            self.last_foreign_sync = int(frame.data[0])
+        elif fid == self._id_cmd:
+            self.foreign_cmd_s = self.t_s
+            self.foreign_cmd_wall = time.monotonic()
+        elif fid == self._id_fb:
+            self._handle(frame)
+
+    def drain(self, quiet_s: float, max_s: float) -> None:
+        """Light listening until nothing came for quiet_s (at most max_s): the queue holds only the present."""
+        end = time.monotonic() + max_s
+        while time.monotonic() < end:
+            frame = self.bus.recv(timeout=quiet_s)
+            if frame is None:
+                return
+            self._handle_light(frame)
+        raise CommissionError(f"the bus did not fall silent within {max_s:g} s after the controller was killed")
 
     def period(self, flow_cm3s: float | None, enable: bool = True) -> None:
         """One period: PUMP_CMD (unless flow is None), SYNC, then the frames until the PUMP_FB that answers it
@@ -804,6 +829,9 @@ class Commissioning:
         probes = []
         while hi - lo > o.dead_band_resolution:
             mid = 0.5 * (lo + hi)
+            # Water to drain while the probe may deliver nothing, room to rise if it delivers.
+            if (self._level(1) or 0.0) > 16.0:
+                self._drain_to(16.0)
             if (self._level(1) or 0.0) < 10.0:
                 self._fill_to(12.0, refill)
             fit, _ = self._step(mid, 4.0)
@@ -837,33 +865,33 @@ class Commissioning:
         if o.lcm_url:
             cmd += ["--lcm-url", o.lcm_url]
         o.say(f"drive watchdog: tank-controller runs the pump at {o.kill_flow:g} cm^3/s, then it is killed (SIGKILL)")
-        proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+        log_path = rig_config.parent / "controller.log"
+        log = log_path.open("w")
+        proc = subprocess.Popen(cmd, stdout=log, stderr=subprocess.STDOUT)
         rig = self.rig
         try:
-            running_since: float | None = None
             end = time.monotonic() + 120.0
-            syncs = 0
             while time.monotonic() < end:
-                prev_sync = rig.last_foreign_sync
-                rig.listen(0.05)
-                if rig.last_foreign_sync != prev_sync:
-                    syncs += 1
+                rig.listen(0.05, light=True)
                 if proc.poll() is not None:
-                    err = proc.stderr.read().decode(errors="replace") if proc.stderr else ""
+                    log.flush()
                     raise CommissionError(
-                        f"tank-controller ended before the test (status {proc.returncode}): {err[-800:]}"
+                        f"tank-controller ended before the test (status {proc.returncode}): "
+                        f"{log_path.read_text(errors='replace')[-800:]}"
                     )
-                flowing = rig.fb.get("FlowAct", 0.0) > 0.5 * o.kill_flow and rig.fb.get("State", 0.0) == 1.0
-                if flowing and running_since is None:
-                    running_since = time.monotonic()
-                if running_since is not None and time.monotonic() - running_since > 1.0:
+                if rig.fb.get("FlowAct", 0.0) > 0.5 * o.kill_flow and rig.fb.get("State", 0.0) == 1.0:
                     break
             else:
                 raise CommissionError("the pump did not run under tank-controller (RUN, manual mode) within 120 s")
-            pre_flow = rig.fb.get("FlowAct", 0.0)
             proc.send_signal(signal.SIGKILL)
             proc.wait(timeout=10)
-            rig.listen(0.1)  # the last frames of the dead controller's period
+            # Everything the controller's last periods caused, up to its last PUMP_FB. In lockstep the plant
+            # stops with its SYNC and the bus falls silent; in realtime the sensors go on, nothing is queued.
+            if o.lockstep:
+                rig.drain(0.3, 120.0)
+            else:
+                rig.listen(0.02, light=True)
+            pre_flow = rig.fb.get("FlowAct", 0.0)
             rig.sync = rig.last_foreign_sync if rig.last_foreign_sync is not None else rig.sync
             # From here commission sends SYNC only (the drive answers SYNC with PUMP_FB). Time 0 is the last
             # PUMP_CMD: in lockstep the plant stood still since (one period per SYNC from now on), in realtime
@@ -886,6 +914,7 @@ class Commissioning:
             if proc.poll() is None:
                 proc.kill()
                 proc.wait(timeout=10)
+            log.close()
         a = np.array([(t, f) for t, f, _ in rows])
         below = [t for t, f in a if f < 0.05 * pre_flow]
         zero = [t for t, f in a if f <= 0.01]
@@ -1168,13 +1197,21 @@ def main(args: argparse.Namespace) -> int:
     )
     com = Commissioning(opts)
     status = 0
+    wall: dict[str, float] = {}
+    com.report["wall_s"] = wall
+
+    def timed(name: str, step: Callable[[], None]) -> None:
+        t0 = time.monotonic()
+        step()
+        wall[name] = round(time.monotonic() - t0, 1)
+
     try:
-        com.bus_and_nodes()
-        com.calibrate()
-        com.pump_curve()
+        timed("bus_nodes_handshake", com.bus_and_nodes)
+        timed("calibration", com.calibrate)
+        timed("pump_curve", com.pump_curve)
         (out / "rig.ini").write_text(rig_config_text(com.report))
         if not opts.skip_watchdog:
-            com.watchdog(out / "rig.ini")
+            timed("watchdog", lambda: com.watchdog(out / "rig.ini"))
             status = 0 if com.report["watchdog"]["ok"] else 1
     except CommissionError as exc:
         print(f"hil commission: {exc}", file=sys.stderr)

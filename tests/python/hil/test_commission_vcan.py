@@ -1,0 +1,124 @@
+"""hil commission against the emulator over vcan0 (run inside scripts/vcan-sandbox): tank-plant in lockstep with
+sensor offsets and gains, a non-linear pump curve and a dead band injected; commissioning must recover each within
+2 % and prove that the drive's watchdog stops the pump when tank-controller is killed (docs/real-rig.md)."""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+from pathlib import Path
+from typing import Any
+
+import pytest
+
+from hiltools.runner import private_lcm_url
+
+REPO = Path(__file__).resolve().parents[3]
+INJECTED = {
+    "level1": {"offset_cm": 1.2, "gain": 1.04},
+    "level2": {"offset_cm": -0.6, "gain": 0.97},
+}
+DEAD_BAND = 25.0
+CURVE_CMD = [0.0, 100.0, 200.0, 300.0]
+CURVE_FLOW = [0.0, 88.0, 190.0, 280.0]
+WATCHDOG_S = 0.5  # pump.watchdog default (docs/config-plant.md)
+
+pytestmark = pytest.mark.vcan
+
+
+def delivered(cmd: float) -> float:
+    """The injected drive: no flow below the dead band, the curve interpolated above (pump.gain 1)."""
+    if cmd < DEAD_BAND:
+        return 0.0
+    for i in range(1, len(CURVE_CMD)):
+        if cmd <= CURVE_CMD[i]:
+            c0, f0 = CURVE_CMD[i - 1], CURVE_FLOW[i - 1]
+            return f0 + (cmd - c0) * (CURVE_FLOW[i] - f0) / (CURVE_CMD[i] - c0)
+    return CURVE_FLOW[-1]
+
+
+@pytest.fixture(scope="module")
+def commissioned(tmp_path_factory: pytest.TempPathFactory, build_dir: Path) -> tuple[dict[str, Any], Path]:
+    for exe in ("tank-plant", "tank-controller"):
+        if not os.access(build_dir / "bin" / exe, os.X_OK):
+            pytest.fail(f"{build_dir}/bin/{exe} is missing: build first (scripts/setup)")
+    out = tmp_path_factory.mktemp("commission")
+    plant_ini = out / "injected.ini"
+    plant_ini.write_text(
+        "[pump]\n"
+        f"dead_band = {DEAD_BAND}\n"
+        f"curve_cmd = {', '.join(map(str, CURVE_CMD))}\n"
+        f"curve_flow = {', '.join(map(str, CURVE_FLOW))}\n"
+        + "".join(f"[{s}]\noffset = {v['offset_cm']}\ngain = {v['gain']}\n" for s, v in INJECTED.items())
+    )
+    url = private_lcm_url()
+    plant_log = (out / "plant.log").open("w")
+    plant = subprocess.Popen(
+        [str(build_dir / "bin" / "tank-plant"), "run", "--iface", "vcan0", "--time", "lockstep", "--lcm-url", url]
+        + ["--duration", "0", "--config", str(plant_ini)],
+        stdout=plant_log,
+        stderr=subprocess.STDOUT,
+    )
+    try:
+        r = subprocess.run(
+            [str(REPO / "scripts" / "hil"), "commission", "--iface", "vcan0", "--time", "lockstep"]
+            + ["--reference", "emulator", "--lcm-url", url, "--out", str(out / "result")]
+            + ["--controller", str(build_dir / "bin" / "tank-controller")],
+            capture_output=True,
+            text=True,
+            timeout=1500,
+        )
+    finally:
+        plant.terminate()
+        plant.wait(timeout=30)
+        plant_log.close()
+    (out / "commission.out").write_text(r.stdout + r.stderr)
+    assert r.returncode == 0, f"hil commission failed:\n{r.stdout[-3000:]}\n{r.stderr[-3000:]}"
+    return json.loads((out / "result" / "commission.json").read_text()), out / "result"
+
+
+def test_bus_nodes_and_handshake(commissioned: tuple[dict[str, Any], Path]) -> None:
+    rep, _ = commissioned
+    assert rep["bus"]["virtual"] and "virtual, no bit rate" in rep["bus"]["summary"]
+    present = {n["name"]: n for n in rep["nodes"] if n["present"]}
+    assert {"PUMP", "LEVEL1", "LEVEL2", "SWITCH"} <= set(present)
+    assert all(n["nmt_state"] == "OPERATIONAL" for n in present.values())
+    assert present["PUMP"]["heartbeat_period_s"] == pytest.approx(0.1, abs=0.011)
+    assert rep["handshake"]["ok"] and {s["name"] for s in rep["handshake"]["streams"]} >= {"LEVEL1", "PUMP_FB"}
+
+
+def test_sensor_calibration_within_2_percent(commissioned: tuple[dict[str, Any], Path]) -> None:
+    rep, _ = commissioned
+    for sensor, want in INJECTED.items():
+        got = rep["calibration"][sensor]
+        assert got["offset_cm"] == pytest.approx(want["offset_cm"], rel=0.02), sensor
+        assert got["gain"] == pytest.approx(want["gain"], rel=0.02), sensor
+
+
+def test_pump_curve_and_dead_band_within_2_percent(commissioned: tuple[dict[str, Any], Path]) -> None:
+    rep, _ = commissioned
+    for step in rep["pump"]["steps"]:
+        assert step["flow_cm3s"] == pytest.approx(delivered(step["cmd_cm3s"]), rel=0.02), step
+    assert rep["pump"]["dead_band_cm3s"] == pytest.approx(DEAD_BAND, rel=0.02)
+
+
+def test_drive_watchdog_stops_the_pump(commissioned: tuple[dict[str, Any], Path]) -> None:
+    rep, _ = commissioned
+    wd = rep["watchdog"]
+    assert wd["ok"] and wd["flow_before_cm3s"] > 50.0
+    assert WATCHDOG_S - 0.011 <= wd["watchdog_reported_after_s"] <= WATCHDOG_S + 0.021
+    # After the trip the flow follows the drive's lag (model.tc = 1 s) down: 5 % within the trip + 3.5 Tc.
+    assert wd["flow_below_5pct_after_s"] <= WATCHDOG_S + 3.5
+
+
+def test_rig_config_is_what_the_controller_loads(commissioned: tuple[dict[str, Any], Path], build_dir: Path) -> None:
+    _, out = commissioned
+    r = subprocess.run(
+        [str(build_dir / "bin" / "tank-controller"), "--config", str(out / "rig.ini"), "--print-config"],
+        capture_output=True,
+        text=True,
+        timeout=30,
+    )
+    assert r.returncode == 0, r.stderr
+    assert (out / "commission.md").read_text().count("## ") >= 5
