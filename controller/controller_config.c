@@ -725,6 +725,47 @@ static const tank_config_key_t keys[] = {
      .default_text = "300",
      .help = "pump flow at ao_raw_full",
      F(cia401.ao_flow_full_cm3s)},
+    /* [level1], [level2]: sensor calibration (docs/real-rig.md) */
+    {.section = "level1",
+     .key = "offset",
+     .type = TANK_CONFIG_DOUBLE,
+     .min = -50.0,
+     .max = 50.0,
+     .unit = "cm",
+     .default_text = "0",
+     .help =
+         "calibration of the tank-1 level sensor: its reading at level 0 (the sensor reads gain * level + "
+         "offset; the controller uses (reading - offset) / gain; hil commission measures it)",
+     F(level1.offset_cm)},
+    {.section = "level1",
+     .key = "gain",
+     .type = TANK_CONFIG_DOUBLE,
+     .min = 0.1,
+     .max = 10.0,
+     .unit = "",
+     .default_text = "1",
+     .help = "calibration of the tank-1 level sensor: reading change per cm of level (see level1.offset)",
+     F(level1.gain)},
+    {.section = "level2",
+     .key = "offset",
+     .type = TANK_CONFIG_DOUBLE,
+     .min = -50.0,
+     .max = 50.0,
+     .unit = "cm",
+     .default_text = "0",
+     .help =
+         "calibration of the tank-2 level sensor: its reading at level 0 (the sensor reads gain * level + "
+         "offset; the controller uses (reading - offset) / gain; hil commission measures it)",
+     F(level2.offset_cm)},
+    {.section = "level2",
+     .key = "gain",
+     .type = TANK_CONFIG_DOUBLE,
+     .min = 0.1,
+     .max = 10.0,
+     .unit = "",
+     .default_text = "1",
+     .help = "calibration of the tank-2 level sensor: reading change per cm of level (see level2.offset)",
+     F(level2.gain)},
     /* [supervisor] */
     {.section = "supervisor",
      .key = "level_timeout",
@@ -1495,4 +1536,14 @@ void controller_config_cia401(const controller_config_t *cfg, canopen_master_con
         out->level[i] =
             (canopen_two_point_t){c->level_ma1[i], c->level_cm1[i], c->level_ma2[i], c->level_cm2[i]};
     }
+}
+
+double controller_config_level_cm(const controller_config_t *cfg, int tank, double reading_cm)
+{
+    if (tank != 1 && tank != 2) {
+        return reading_cm;
+    }
+    const controller_level_cal_t *cal = tank == 1 ? &cfg->level1 : &cfg->level2;
+    /* x - 0 and x / 1 are x bit for bit: an uncalibrated controller sees the readings unchanged. */
+    return (reading_cm - cal->offset_cm) / cal->gain;
 }

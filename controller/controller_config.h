@@ -180,6 +180,14 @@ typedef struct {
     double ao_raw_zero, ao_raw_full; /* raw AO values at 0 flow and at ao_flow_full */
     double ao_flow_full_cm3s;
 } controller_cia401_config_t;
+/* Calibration of one level sensor ([level1], [level2]; written by `hil commission`, docs/real-rig.md): the
+ * sensor reads gain * level + offset, the controller uses (reading - offset) / gain as the level, in its
+ * frame handling before the supervisor sees it. offset 0 and gain 1 leave the reading as it is, bit for bit.
+ */
+typedef struct {
+    double offset_cm; /* [-50, 50] cm */
+    double gain;      /* [0.1, 10] */
+} controller_level_cal_t;
 
 typedef struct {
     double level_timeout_s;     /* no valid level frame for this long: fault */
@@ -255,6 +263,8 @@ typedef struct {
     controller_pump_config_t pump;
     controller_rig_config_t rig;
     controller_cia401_config_t cia401;
+    controller_level_cal_t level1;
+    controller_level_cal_t level2;
     controller_supervisor_config_t supervisor;
     controller_plausibility_config_t plausibility;
     controller_manual_config_t manual;
@@ -328,6 +338,9 @@ struct canopen_master_config_s;
 /* The CANopen master's configuration of rig.profile = cia401 ([cia401], supervisor.heartbeat_timeout,
  * pump.lag, time.period; the log sink is left NULL). */
 void controller_config_cia401(const controller_config_t *cfg, struct canopen_master_config_s *out);
+/* The level of tank 1 or 2 (cm) for a sensor reading (cm) under the [level1]/[level2] calibration:
+ * (reading - offset) / gain. A tank other than 1 or 2 returns the reading. */
+double controller_config_level_cm(const controller_config_t *cfg, int tank, double reading_cm);
 
 /* The .fis file the configured fuzzy rule base reads: fuzzy.fis (paper) or fuzzy.improved_fis. */
 const char *controller_config_fis_path(const controller_config_t *cfg);

@@ -61,9 +61,9 @@ def test_kill_plant_goes_safe(build_dir: Path, tmp_path: Path) -> None:
     assert states[-1] == "SAFE"
     safe_t = metrics["states"]["first_safe_t"]
     assert 10.0 < safe_t < 10.5
-    # run.die at 10 s: the plant never answers the SYNC of 9.99 s nor any later one, 1001 periods to 20 s,
+    # run.die at 10 s: the plant never answers the SYNC of 9.99 s nor any later one, 201 periods to 12 s,
     # each one a lockstep timeout (the 8-bit SYNC echo no longer completes a period after it wraps).
-    assert "lockstep timeouts 1001," in (tmp_path / "sil.log").read_text()
+    assert "lockstep timeouts 201," in (tmp_path / "sil.log").read_text()
 
 
 def test_realtime_scenario_is_refused(build_dir: Path, tmp_path: Path) -> None:
