@@ -1,0 +1,19 @@
+# CMocka tests of the coupled-tank FMU (fmu/), and the FMU's dynamic section.
+add_executable(test_fmu test_fmu.c)
+target_include_directories(test_fmu PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/..)
+target_link_libraries(test_fmu PRIVATE tank_fmu PkgConfig::CMOCKA)
+tank_strict(test_fmu)
+add_test(NAME fmu_api COMMAND test_fmu)
+set_tests_properties(fmu_api PROPERTIES LABELS "unit" TIMEOUT 300)
+
+# A sanitizer build links libasan into every shared object, so only the normal build can show the FMU needs
+# nothing beyond libc and libm.
+if(NOT TANK_SANITIZE)
+  find_program(READELF readelf REQUIRED)
+  foreach(v 2 3)
+    add_test(NAME fmu_needed_fmi${v}
+             COMMAND ${CMAKE_COMMAND} -DREADELF=${READELF} -DSO=$<TARGET_FILE:coupled_tanks_fmi${v}>
+                     -P ${CMAKE_CURRENT_SOURCE_DIR}/check_needed.cmake)
+    set_tests_properties(fmu_needed_fmi${v} PROPERTIES LABELS "unit")
+  endforeach()
+endif()

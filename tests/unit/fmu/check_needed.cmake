@@ -1,0 +1,23 @@
+# Fails unless the FMU's shared object needs nothing beyond libc and libm (its dynamic section's NEEDED
+# entries): SUNDIALS must be linked in statically.
+#   cmake -DREADELF=readelf -DSO=path/to/coupled_tanks.so -P check_needed.cmake
+execute_process(COMMAND ${READELF} -d ${SO} OUTPUT_VARIABLE dyn RESULT_VARIABLE rc)
+cmake_minimum_required(VERSION 3.25)
+if(NOT rc EQUAL 0)
+  message(FATAL_ERROR "readelf -d ${SO} failed (${rc})")
+endif()
+string(REGEX MATCHALL "\\(NEEDED\\)[^\n]*\\[[^]]*\\]" needed "${dyn}")
+set(libs)
+foreach(line IN LISTS needed)
+  string(REGEX REPLACE ".*\\[([^]]*)\\]" "\\1" lib "${line}")
+  list(APPEND libs ${lib})
+endforeach()
+message(STATUS "${SO} NEEDED: ${libs}")
+foreach(lib IN LISTS libs)
+  if(NOT lib MATCHES "^lib(c|m)\\.so\\.[0-9]+$")
+    message(FATAL_ERROR "${SO} needs ${lib}; allowed only libc and libm (NEEDED: ${libs})")
+  endif()
+endforeach()
+if(NOT "libc.so.6" IN_LIST libs)
+  message(FATAL_ERROR "${SO}: no NEEDED libc.so.6 found in the dynamic section (readelf output changed?)")
+endif()
