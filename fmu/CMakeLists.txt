@@ -87,3 +87,11 @@ endfunction()
 
 tank_fmu_package(2 linux64 coupled_tanks.fmu ${CMAKE_CURRENT_SOURCE_DIR}/fmi2_functions.c)
 tank_fmu_package(3 x86_64-linux coupled_tanks_fmi3.fmu ${CMAKE_CURRENT_SOURCE_DIR}/fmi3_functions.c)
+
+# The importer (model.kind = fmu): unzip (zlib), modelDescription.xml, dlopen, FMI 2.0/3.0 co-simulation.
+find_package(ZLIB REQUIRED)
+add_library(tank_fmu_host STATIC fmu_zip.c fmu_md.c fmu_host.c)
+target_include_directories(tank_fmu_host PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
+target_include_directories(tank_fmu_host SYSTEM PRIVATE ${TANK_FMI_INCLUDE_DIR})
+target_link_libraries(tank_fmu_host PUBLIC tank_common PRIVATE ZLIB::ZLIB ${CMAKE_DL_LIBS} ${MATH_LIB})
+tank_strict(tank_fmu_host)

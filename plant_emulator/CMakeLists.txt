@@ -13,7 +13,7 @@ add_library(tank_plant STATIC
   plant_linearize.c
 )
 target_include_directories(tank_plant PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
-target_link_libraries(tank_plant PUBLIC tank_plant_model tank_common tank_protocol ${MATH_LIB})
+target_link_libraries(tank_plant PUBLIC tank_plant_model tank_fmu_host tank_common tank_protocol ${MATH_LIB})
 tank_strict(tank_plant)
 
 add_executable(tank-plant main.c)

@@ -19,6 +19,7 @@ static const char *const plant_config_switch_fault_names[] = {"none", "stuck_hea
                                                               "wire_break", NULL};
 static const char *const plant_config_switch_node_names[] = {"none", "dead", NULL};
 static const char *const plant_config_time_names[] = {"realtime", "scaled", "lockstep", NULL};
+static const char *const plant_config_kind_names[] = {"builtin", "fmu", NULL};
 
 #define PC_DOUBLE(sec, k, member, lo, hi, u, def, rt, text)                                                  \
     {                                                                                                        \
@@ -33,6 +34,12 @@ static const char *const plant_config_time_names[] = {"realtime", "scaled", "loc
 #define PC_BOOL(sec, k, member, def, text)                                                                   \
     {                                                                                                        \
         .section = sec, .key = k, .type = TANK_CONFIG_BOOL, .unit = "", .default_text = def, .help = text,   \
+        TANK_CONFIG_FIELD(plant_config_t, member)                                                            \
+    }
+
+#define PC_STRING(sec, k, member, def, text)                                                                 \
+    {                                                                                                        \
+        .section = sec, .key = k, .type = TANK_CONFIG_STRING, .unit = "", .default_text = def, .help = text, \
         TANK_CONFIG_FIELD(plant_config_t, member)                                                            \
     }
 
@@ -111,6 +118,30 @@ static const tank_config_key_t plant_config_keys[] = {
      .default_text = "100000",
      .help = "CVODE steps allowed in one sample period (more: the run stops with a solver failure)",
      TANK_CONFIG_FIELD(plant_config_t, model.max_steps)},
+    PC_ENUM(
+        "model", "kind", model.kind, plant_config_kind_names, "builtin", false,
+        "builtin: the emulator's own model (model.type); fmu: an FMI 2.0/3.0 co-simulation FMU (model.fmu, "
+        "docs/fmi.md)"),
+    PC_STRING("model", "fmu", model.fmu, "",
+              "path of the FMU when model.kind = fmu (unpacked into a temporary directory at start-up; "
+              "binaries/linux64 or binaries/x86_64-linux)"),
+    PC_STRING("model", "fmu_qc", model.fmu_qc, "q_cmd",
+              "FMU input (Real/Float64) that receives the pump flow command, cm^3/s (required)"),
+    PC_STRING("model", "fmu_qd1", model.fmu_qd1, "qd1",
+              "FMU input that receives disturbance.qd1, cm^3/s (empty: none; disturbance.qd1 must stay 0)"),
+    PC_STRING("model", "fmu_qd2", model.fmu_qd2, "qd2",
+              "FMU input that receives disturbance.qd2, cm^3/s (empty: none; disturbance.qd2 must stay 0)"),
+    PC_STRING("model", "fmu_h1", model.fmu_h1, "H1",
+              "FMU output (Real/Float64) the LEVEL1 sensor measures, cm"),
+    PC_STRING("model", "fmu_h2", model.fmu_h2, "H2", "FMU output the LEVEL2 sensor measures, cm"),
+    PC_STRING("model", "fmu_qp", model.fmu_qp, "Qp",
+              "FMU output of the pump flow delivered, cm^3/s, for PUMP_FB (empty: the command is reported)"),
+    PC_STRING("model", "fmu_h1_init", model.fmu_h1_init, "H1_start",
+              "FMU variable set to model.h1_init before initialisation (empty: the FMU's own start value)"),
+    PC_STRING("model", "fmu_h2_init", model.fmu_h2_init, "H2_start",
+              "FMU variable set to model.h2_init before initialisation (empty: none)"),
+    PC_STRING("model", "fmu_qp_init", model.fmu_qp_init, "Qp_start",
+              "FMU variable set to model.qp_init before initialisation (empty: none)"),
 
     PC_DOUBLE("linear", "h1op", linear.h1op_cm, 0.0, 50.0, "cm", "13.6", false,
               "operating point H1 of the linear model"),
@@ -297,6 +328,56 @@ static bool plant_config_check_sensor(const plant_config_t *cfg, unsigned index,
     return true;
 }
 
+/* model.kind = fmu: the keys the FMU needs, and the builtin model's run-time faults that have no FMU
+ * equivalent (refused rather than silently ignored). */
+static bool plant_config_check_fmu(const plant_config_t *cfg, tank_error_t *err)
+{
+    const struct {
+        const char *key, *value;
+        const char *what;
+    } required[] = {
+        {"fmu", cfg->model.fmu, "path of an FMI 2.0/3.0 co-simulation .fmu"},
+        {"fmu_qc", cfg->model.fmu_qc, "the name of the FMU's pump flow input"},
+        {"fmu_h1", cfg->model.fmu_h1, "the name of the FMU's output for LEVEL1"},
+        {"fmu_h2", cfg->model.fmu_h2, "the name of the FMU's output for LEVEL2"},
+    };
+    for (size_t i = 0; i < sizeof(required) / sizeof(required[0]); ++i) {
+        if (required[i].value[0] == '\0') {
+            tank_error_set(err, "configuration: [model] %s = '': required when model.kind = fmu; allowed: %s",
+                           required[i].key, required[i].what);
+            return false;
+        }
+    }
+    const struct {
+        const char *key, *connect;
+        double value;
+        bool connected;
+    } flows[] = {
+        {"[disturbance] qd1", "model.fmu_qd1", cfg->disturbance.qd1_cm3s, cfg->model.fmu_qd1[0] != '\0'},
+        {"[disturbance] qd2", "model.fmu_qd2", cfg->disturbance.qd2_cm3s, cfg->model.fmu_qd2[0] != '\0'},
+        {"[leak] a1", NULL, cfg->leak.a1, false},
+        {"[leak] a2", NULL, cfg->leak.a2, false},
+    };
+    for (size_t i = 0; i < sizeof(flows) / sizeof(flows[0]); ++i) {
+        if (!flows[i].connected && fabs(flows[i].value) > 0.0) {
+            if (flows[i].connect != NULL) {
+                tank_error_set(
+                    err,
+                    "configuration: %s = '%g': the FMU has no input for it (%s is empty); allowed: 0, "
+                    "or name the FMU's input in %s",
+                    flows[i].key, flows[i].value, flows[i].connect, flows[i].connect);
+            } else {
+                tank_error_set(err,
+                               "configuration: %s = '%g': a leak acts on the builtin model's outlets only; "
+                               "allowed with model.kind = fmu: 0",
+                               flows[i].key, flows[i].value);
+            }
+            return false;
+        }
+    }
+    return true;
+}
+
 tank_config_status_t plant_config_check(const plant_config_t *cfg, tank_error_t *err)
 {
     tank_error_clear(err);
@@ -342,6 +423,11 @@ tank_config_status_t plant_config_check(const plant_config_t *cfg, tank_error_t 
             return TANK_CONFIG_ERR_CONFLICT;
         }
     }
+    if (cfg->model.kind == PLANT_MODEL_FMU) {
+        if (!plant_config_check_fmu(cfg, err)) {
+            return TANK_CONFIG_ERR_CONFLICT;
+        }
+    }
     tank_model_config_t model;
     plant_config_model(cfg, &model);
     tank_error_t model_err;
@@ -384,6 +470,26 @@ void plant_config_model(const plant_config_t *cfg, tank_model_config_t *out)
     out->linear.k1_s_cm2 = cfg->linear.k1;
     out->linear.k12 = cfg->linear.k12;
     out->linear.k2_s_cm2 = cfg->linear.k2;
+}
+
+void plant_config_fmu(const plant_config_t *cfg, fmu_host_config_t *out)
+{
+    memset(out, 0, sizeof(*out));
+    out->path = cfg->model.fmu;
+    out->qc = cfg->model.fmu_qc;
+    out->qd1 = cfg->model.fmu_qd1;
+    out->qd2 = cfg->model.fmu_qd2;
+    out->h1 = cfg->model.fmu_h1;
+    out->h2 = cfg->model.fmu_h2;
+    out->qp = cfg->model.fmu_qp;
+    out->h1_init = cfg->model.fmu_h1_init;
+    out->h2_init = cfg->model.fmu_h2_init;
+    out->qp_init = cfg->model.fmu_qp_init;
+    out->h1_init_cm = cfg->model.h1_init_cm;
+    out->h2_init_cm = cfg->model.h2_init_cm;
+    out->qp_init_cm3s = cfg->model.qp_init_cm3s;
+    out->step_s = (double)plant_config_period_us(cfg) * 1e-6;
+    out->key_prefix = "model.fmu_";
 }
 
 void plant_config_sensor(const plant_config_t *cfg, unsigned index, level_sensor_config_t *out)

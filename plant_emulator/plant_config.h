@@ -14,6 +14,7 @@
 #include <stdint.h>
 
 #include "level_sensor.h"
+#include "fmu_host.h"
 #include "level_switch.h"
 #include "plant_nmt.h"
 #include "pump_node.h"
@@ -26,6 +27,15 @@ typedef enum {
     PLANT_TIME_SCALED = 1,
     PLANT_TIME_LOCKSTEP = 2,
 } plant_time_mode_t;
+
+/* Values of model.kind: the plant the runner integrates. */
+typedef enum {
+    PLANT_MODEL_BUILTIN = 0, /* tank_model (model.type nonlinear or linear) */
+    PLANT_MODEL_FMU = 1,     /* an FMI 2.0/3.0 co-simulation FMU (model.fmu, fmu_host, docs/fmi.md) */
+} plant_model_kind_t;
+
+/* Length of the FMU variable-name keys (model.fmu_*). */
+#define PLANT_CONFIG_FMU_NAME_MAX 96
 
 /* One level sensor's keys ([level1], [level2]). */
 typedef struct {
@@ -58,6 +68,16 @@ typedef struct {
         double rtol;
         double atol_cm;
         int64_t max_steps;
+        int kind;      /* plant_model_kind_t */
+        char fmu[256]; /* path of the .fmu (model.kind = fmu) */
+        /* Names of the FMU's variables: inputs, outputs, and the parameters that receive the initial state
+         * ("" = not connected, allowed for qd1, qd2, qp and the three init names). */
+        char fmu_qc[PLANT_CONFIG_FMU_NAME_MAX], fmu_qd1[PLANT_CONFIG_FMU_NAME_MAX],
+            fmu_qd2[PLANT_CONFIG_FMU_NAME_MAX];
+        char fmu_h1[PLANT_CONFIG_FMU_NAME_MAX], fmu_h2[PLANT_CONFIG_FMU_NAME_MAX],
+            fmu_qp[PLANT_CONFIG_FMU_NAME_MAX];
+        char fmu_h1_init[PLANT_CONFIG_FMU_NAME_MAX], fmu_h2_init[PLANT_CONFIG_FMU_NAME_MAX],
+            fmu_qp_init[PLANT_CONFIG_FMU_NAME_MAX];
     } model;
     struct {
         double h1op_cm, h2op_cm, qop_cm3s;
@@ -128,6 +148,10 @@ tank_config_status_t plant_config_check(const plant_config_t *cfg, tank_error_t 
 
 /* The model configuration the keys describe. */
 void plant_config_model(const plant_config_t *cfg, tank_model_config_t *out);
+
+/* The FMU importer's configuration the model.fmu* keys describe (model.kind = fmu): names and path point
+ * into cfg, the initial state is model.h1_init/h2_init/qp_init, the step time.period. */
+void plant_config_fmu(const plant_config_t *cfg, fmu_host_config_t *out);
 
 /* Sensor index 0 (LEVEL1) or 1 (LEVEL2). The seed is derived from run.seed and the index. */
 void plant_config_sensor(const plant_config_t *cfg, unsigned index, level_sensor_config_t *out);

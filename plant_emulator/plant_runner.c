@@ -169,9 +169,9 @@ static uint16_t plant_runner_node_fault(const plant_runner_t *self, unsigned nod
     return RIG_EMCY_NO_ERROR;
 }
 
-static plant_runner_status_t plant_runner_model_failed(plant_runner_t *self, tank_model_status_t st,
-                                                       const char *what, const tank_error_t *model_err,
-                                                       tank_error_t *err)
+static plant_runner_status_t plant_runner_plant_failed(plant_runner_t *self, tank_model_status_t st,
+                                                       const char *status_text, const char *what,
+                                                       const tank_error_t *model_err, tank_error_t *err)
 {
     self->model_status = st;
     /* Tell the bus before stopping. The model's failure is what stops the plant, so a bus error now is
@@ -179,7 +179,7 @@ static plant_runner_status_t plant_runner_model_failed(plant_runner_t *self, tan
     (void)plant_runner_send_emcy(self, PLANT_NODE_PUMP, RIG_EMCY_SOFTWARE, RIG_SEVERITY_CRITICAL,
                                  (uint32_t)st, err);
     tank_error_set(err, "plant model failed at t = %.6f s (%s): %s: %s", (double)self->t_us * 1e-6, what,
-                   tank_model_strerror(st), model_err->message);
+                   status_text, model_err->message);
     if (self->telemetry.truth != NULL) {
         tankhil_plant_truth_t truth;
         plant_runner_truth(self, &truth);
@@ -188,13 +188,55 @@ static plant_runner_status_t plant_runner_model_failed(plant_runner_t *self, tan
     return plant_runner_stop(self, PLANT_RUNNER_ERR_MODEL);
 }
 
+static plant_runner_status_t plant_runner_model_failed(plant_runner_t *self, tank_model_status_t st,
+                                                       const char *what, const tank_error_t *model_err,
+                                                       tank_error_t *err)
+{
+    return plant_runner_plant_failed(self, st, tank_model_strerror(st), what, model_err, err);
+}
+
+/* model.kind = fmu: the state the nodes see, from the FMU's outputs: the levels, and the pump flow when the
+ * FMU has that output (else the command in force). The builtin model's flows, volumes and flags have no
+ * counterpart in an arbitrary FMU and stay 0. */
+static void plant_runner_fmu_state(plant_runner_t *self, double qc_cm3s)
+{
+    fmu_host_outputs_t o;
+    fmu_host_outputs(self->fmu, &o);
+    memset(&self->state, 0, sizeof(self->state));
+    self->state.t_s = o.t_s;
+    self->state.h1_cm = o.h1_cm;
+    self->state.h2_cm = o.h2_cm;
+    self->state.qc_cm3s = qc_cm3s;
+    self->state.qp_cm3s = o.has_qp ? o.qp_cm3s : qc_cm3s;
+    self->state.last_event_t_s = -1.0;
+}
+
+/* One period of the FMU plant. A failed step stops the runner as a CVODE failure does (EMCY, the last truth,
+ * ERR_MODEL): the nodes go silent and the controller's timeouts take it to SAFE. */
+static plant_runner_status_t plant_runner_advance_fmu(plant_runner_t *self, double qc, double qd1, double qd2,
+                                                      tank_error_t *err)
+{
+    tank_error_t fmu_err;
+    fmu_host_status_t st = fmu_host_set_inputs(self->fmu, qc, qd1, qd2, &fmu_err);
+    if (st == FMU_HOST_OK) {
+        st = fmu_host_step(self->fmu, (double)self->timebase.period_us * 1e-6, &fmu_err);
+    }
+    plant_runner_fmu_state(self, qc);
+    if (st != FMU_HOST_OK) {
+        return plant_runner_plant_failed(self, TANK_MODEL_ERR_SOLVER, fmu_host_strerror(st), "FMU step",
+                                         &fmu_err, err);
+    }
+    self->t_us = tank_timebase_advance(&self->timebase);
+    return PLANT_RUNNER_OK;
+}
+
 /* Brings the libraries in line with the run-time keys of cfg after events changed them. */
 static plant_runner_status_t plant_runner_sync_runtime(plant_runner_t *self, tank_error_t *err)
 {
     /* A leak is a second hole beside the outlet: the coefficients add (a + 0 is a, bit for bit). */
     const double a[3] = {self->cfg.model.a1 + self->cfg.leak.a1, self->cfg.model.a2 + self->cfg.leak.a2,
                          self->cfg.model.a3};
-    if (memcmp(a, self->model_a, sizeof(a)) != 0) {
+    if (self->fmu == NULL && memcmp(a, self->model_a, sizeof(a)) != 0) {
         tank_error_t model_err;
         const tank_model_status_t st =
             tank_model_set_coefficients(&self->model, a[0], a[1], a[2], &model_err);
@@ -456,6 +498,9 @@ static plant_runner_status_t plant_runner_advance(plant_runner_t *self, tank_err
     if (reverse > 0.0) {
         qd1 -= reverse;
     }
+    if (self->fmu != NULL) {
+        return plant_runner_advance_fmu(self, qc, qd1, qd2, err);
+    }
     /* The hard-wired trip cuts the drive's enable: the pump coasts down instead of following its ramp. */
     const double tc_s = pump_node_interlocked(&self->pump)
                             ? fmin(self->cfg.pump.coast_down_s, self->cfg.model.tc_s)
@@ -553,12 +598,21 @@ plant_runner_status_t plant_runner_init(plant_runner_t *self, const plant_runner
     tank_model_config_t model_cfg;
     plant_config_model(&self->cfg, &model_cfg);
     tank_error_t model_err;
-    if (tank_model_init(&self->model, &model_cfg, &model_err) != TANK_MODEL_OK) {
-        return plant_runner_config_error(err, "model", model_err.message);
-    }
-    const tank_model_status_t mst = tank_model_state(&self->model, &self->state);
-    if (mst != TANK_MODEL_OK) {
-        return plant_runner_config_error(err, "model", tank_model_strerror(mst));
+    if (self->cfg.model.kind == PLANT_MODEL_FMU) {
+        fmu_host_config_t fcfg;
+        plant_config_fmu(&self->cfg, &fcfg);
+        if (fmu_host_open(&self->fmu, &fcfg, &model_err) != FMU_HOST_OK) {
+            return plant_runner_config_error(err, "model.fmu", model_err.message);
+        }
+        plant_runner_fmu_state(self, model_cfg.qp_init_cm3s);
+    } else {
+        if (tank_model_init(&self->model, &model_cfg, &model_err) != TANK_MODEL_OK) {
+            return plant_runner_config_error(err, "model", model_err.message);
+        }
+        const tank_model_status_t mst = tank_model_state(&self->model, &self->state);
+        if (mst != TANK_MODEL_OK) {
+            return plant_runner_config_error(err, "model", tank_model_strerror(mst));
+        }
     }
     self->model_qc = model_cfg.qp_init_cm3s;
     self->model_tc_s = model_cfg.tc_s;
@@ -617,6 +671,8 @@ plant_runner_status_t plant_runner_init(plant_runner_t *self, const plant_runner
 void plant_runner_destroy(plant_runner_t *self)
 {
     tank_model_destroy(&self->model);
+    fmu_host_close(self->fmu);
+    self->fmu = NULL;
 }
 
 plant_runner_status_t plant_runner_start(plant_runner_t *self, tank_error_t *err)

@@ -52,6 +52,7 @@
 #include <stddef.h>
 #include <stdint.h>
 
+#include "fmu_host.h"
 #include "level_sensor.h"
 #include "level_switch.h"
 #include "plant_config.h"
@@ -153,7 +154,8 @@ typedef struct {
     bool stopped; /* model or bus failure */
     plant_runner_status_t stop_status;
     tank_model_status_t model_status; /* TANK_MODEL_OK, or the status of the failure that stopped the run */
-    tank_model_t model;
+    tank_model_t model;               /* model.kind = builtin */
+    fmu_host_t *fmu; /* model.kind = fmu: the FMU plant (opened by init, closed by destroy), else NULL */
     tank_model_state_t state; /* at t_us */
     level_sensor_t sensors[2];
     pump_node_t pump;

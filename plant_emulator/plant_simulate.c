@@ -4,6 +4,7 @@
 #include <stdlib.h>
 #include <string.h>
 
+#include "fmu_host.h"
 #include "plant_csv.h"
 #include "tank_model.h"
 
@@ -57,6 +58,7 @@ static plant_simulate_status_t plant_simulate_read(FILE *in, const char *in_name
 
 typedef struct {
     tank_model_t model;
+    fmu_host_t *fmu;    /* model.kind = fmu: the plant instead of model */
     plant_config_t cfg; /* run-time keys change here when events are applied */
     tank_config_events_t *events;
     const volatile sig_atomic_t *stop;
@@ -73,10 +75,26 @@ static plant_simulate_status_t plant_simulate_failed(plant_simulate_t *sim, tank
     return PLANT_SIMULATE_ERR_MODEL;
 }
 
+static plant_simulate_status_t plant_simulate_fmu_failed(plant_simulate_t *sim, fmu_host_status_t st,
+                                                         const char *what, const char *detail)
+{
+    tank_error_set(sim->err, "plant FMU failed at t = %.6f s (%s): %s: %s", sim->t_s, what,
+                   fmu_host_strerror(st), detail);
+    return PLANT_SIMULATE_ERR_MODEL;
+}
+
 static plant_simulate_status_t plant_simulate_command(plant_simulate_t *sim, double q_cm3s)
 {
     sim->q_cmd_cm3s = q_cm3s;
     tank_error_t model_err;
+    if (sim->fmu != NULL) {
+        /* The builtin model's clamp to [0, model.qmax], so that both kinds see the same command. */
+        const double qc = fmin(fmax(q_cm3s, 0.0), sim->cfg.model.qmax_cm3s);
+        const fmu_host_status_t fst = fmu_host_set_inputs(sim->fmu, qc, sim->cfg.disturbance.qd1_cm3s,
+                                                          sim->cfg.disturbance.qd2_cm3s, &model_err);
+        return fst == FMU_HOST_OK ? PLANT_SIMULATE_OK
+                                  : plant_simulate_fmu_failed(sim, fst, "new command", model_err.message);
+    }
     const tank_model_status_t st = tank_model_set_inputs(&sim->model, q_cm3s, sim->cfg.disturbance.qd1_cm3s,
                                                          sim->cfg.disturbance.qd2_cm3s, &model_err);
     return st == TANK_MODEL_OK ? PLANT_SIMULATE_OK
@@ -98,6 +116,10 @@ static plant_simulate_status_t plant_simulate_events(plant_simulate_t *sim, uint
     if (!any) {
         return PLANT_SIMULATE_OK;
     }
+    if (sim->fmu != NULL) {
+        /* Outlet coefficients belong to the builtin model; an FMU gets the new disturbances only. */
+        return plant_simulate_command(sim, sim->q_cmd_cm3s);
+    }
     tank_error_t model_err;
     const tank_model_status_t st = tank_model_set_coefficients(
         &sim->model, sim->cfg.model.a1, sim->cfg.model.a2, sim->cfg.model.a3, &model_err);
@@ -112,7 +134,13 @@ static plant_simulate_status_t plant_simulate_events(plant_simulate_t *sim, uint
 static plant_simulate_status_t plant_simulate_advance_to(plant_simulate_t *sim, double t_s, double stop_t_s)
 {
     /* Command times that coincide with the model's time to round-off need no step. */
-    if (t_s - sim->t_s > 1e-12) {
+    if (t_s - sim->t_s > 1e-12 && sim->fmu != NULL) {
+        tank_error_t fmu_err;
+        const fmu_host_status_t fst = fmu_host_step(sim->fmu, t_s - sim->t_s, &fmu_err);
+        if (fst != FMU_HOST_OK) {
+            return plant_simulate_fmu_failed(sim, fst, "step", fmu_err.message);
+        }
+    } else if (t_s - sim->t_s > 1e-12) {
         tank_error_t model_err;
         const tank_model_status_t st =
             tank_model_advance_within(&sim->model, t_s - sim->t_s, stop_t_s, &model_err);
@@ -127,7 +155,18 @@ static plant_simulate_status_t plant_simulate_advance_to(plant_simulate_t *sim, 
 static plant_simulate_status_t plant_simulate_write(plant_simulate_t *sim, FILE *out, double t_s)
 {
     tank_model_state_t s;
-    const tank_model_status_t st = tank_model_state(&sim->model, &s);
+    tank_model_status_t st = TANK_MODEL_OK;
+    if (sim->fmu != NULL) {
+        fmu_host_outputs_t o;
+        fmu_host_outputs(sim->fmu, &o);
+        memset(&s, 0, sizeof(s));
+        s.h1_cm = o.h1_cm;
+        s.h2_cm = o.h2_cm;
+        s.qc_cm3s = fmin(fmax(sim->q_cmd_cm3s, 0.0), sim->cfg.model.qmax_cm3s);
+        s.qp_cm3s = o.has_qp ? o.qp_cm3s : s.qc_cm3s;
+    } else {
+        st = tank_model_state(&sim->model, &s);
+    }
     if (st != TANK_MODEL_OK) {
         /* Only an uninitialised model has no state, and the status says all there is. */
         return plant_simulate_failed(sim, st, "state", "");
@@ -215,6 +254,36 @@ static plant_simulate_status_t plant_simulate_loop(plant_simulate_t *sim, const 
     return st;
 }
 
+/* model.kind = fmu: opens the FMU; one that cannot vary its step size takes only command times on the
+ * time.period grid (the integration stops at every command change). */
+static plant_simulate_status_t plant_simulate_open_fmu(plant_simulate_t *sim,
+                                                       const plant_simulate_rows_t *rows)
+{
+    fmu_host_config_t fcfg;
+    plant_config_fmu(&sim->cfg, &fcfg);
+    tank_error_t fmu_err;
+    if (fmu_host_open(&sim->fmu, &fcfg, &fmu_err) != FMU_HOST_OK) {
+        tank_error_set(sim->err, "model.fmu: %s", fmu_err.message);
+        return PLANT_SIMULATE_ERR_CONFIG;
+    }
+    if (fmu_host_variable_step(sim->fmu)) {
+        return PLANT_SIMULATE_OK;
+    }
+    for (size_t i = 0; i < rows->n; ++i) {
+        const double k = rows->rows[i].t_s / fcfg.step_s;
+        if (fabs(k - round(k)) > 1e-6) {
+            tank_error_set(
+                sim->err,
+                "command at t = %g s: between two samples, but %s cannot vary its communication step "
+                "size (canHandleVariableCommunicationStepSize = false); allowed: multiples of "
+                "time.period = %g s",
+                rows->rows[i].t_s, fmu_host_describe(sim->fmu), fcfg.step_s);
+            return PLANT_SIMULATE_ERR_CONFIG;
+        }
+    }
+    return PLANT_SIMULATE_OK;
+}
+
 plant_simulate_status_t plant_simulate_run(const plant_config_t *cfg, tank_config_events_t *events, FILE *in,
                                            const char *in_name, FILE *out, tank_model_stats_t *stats,
                                            const volatile sig_atomic_t *stop, tank_error_t *err)
@@ -244,7 +313,12 @@ plant_simulate_status_t plant_simulate_run(const plant_config_t *cfg, tank_confi
     tank_model_config_t model_cfg;
     plant_config_model(&sim->cfg, &model_cfg);
     tank_error_t model_err;
-    if (tank_model_init(&sim->model, &model_cfg, &model_err) != TANK_MODEL_OK) {
+    if (sim->cfg.model.kind == PLANT_MODEL_FMU) {
+        st = plant_simulate_open_fmu(sim, &rows);
+        if (st == PLANT_SIMULATE_OK) {
+            st = plant_simulate_loop(sim, &rows, out);
+        }
+    } else if (tank_model_init(&sim->model, &model_cfg, &model_err) != TANK_MODEL_OK) {
         tank_error_set(err, "model: %s", model_err.message);
         st = PLANT_SIMULATE_ERR_CONFIG;
     } else {
@@ -258,6 +332,7 @@ plant_simulate_status_t plant_simulate_run(const plant_config_t *cfg, tank_confi
         st = PLANT_SIMULATE_ERR_IO;
     }
     tank_model_destroy(&sim->model);
+    fmu_host_close(sim->fmu);
     free(sim);
     free(rows.rows);
     return st;
