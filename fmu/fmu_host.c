@@ -458,6 +458,54 @@ static fmu_host_status_t fmu_host_read_outputs(fmu_host_t *self, const char *whe
     return FMU_HOST_OK;
 }
 
+/* "NAME=VALUE,NAME=VALUE": each name a settable Real of the FMU, each value a finite number. */
+static fmu_host_status_t fmu_host_set_starts(fmu_host_t *self, const char *starts, tank_error_t *err)
+{
+    const char *p = starts != NULL ? starts : "";
+    while (*p != '\0') {
+        while (*p == ' ' || *p == ',') {
+            ++p;
+        }
+        if (*p == '\0') {
+            break;
+        }
+        const char *eq = strchr(p, '=');
+        const char *comma = strchr(p, ',');
+        const size_t len = comma != NULL ? (size_t)(comma - p) : strlen(p);
+        char item[FMU_MD_NAME_MAX + 64];
+        (void)snprintf(item, sizeof item, "%.*s", (int)(len < sizeof item ? len : sizeof item - 1), p);
+        char *end = NULL;
+        const double value = eq != NULL && (size_t)(eq - p) < len ? strtod(eq + 1, &end) : (double)NAN;
+        if (eq == NULL || (size_t)(eq - p) >= len || eq == p || end == eq + 1 || !isfinite(value) ||
+            (end != NULL && end < p + len && *end != ' ')) {
+            tank_error_set(err,
+                           "%sstart = '%s': item '%s' is not NAME=VALUE with a finite number; allowed: "
+                           "comma-separated NAME=VALUE",
+                           self->key_prefix, starts, item);
+            return FMU_HOST_ERR_VARIABLE;
+        }
+        char name[FMU_MD_NAME_MAX];
+        size_t n = (size_t)(eq - p);
+        while (n > 0 && p[n - 1] == ' ') {
+            --n;
+        }
+        (void)snprintf(name, sizeof name, "%.*s", (int)(n < sizeof name ? n : sizeof name - 1), p);
+        uint32_t vr = 0;
+        const fmu_host_status_t mst = fmu_host_map(self, "start", name, FMU_MD_LOCAL, &vr, err);
+        if (mst != FMU_HOST_OK) {
+            return mst;
+        }
+        const int st = fmu_host_set_real(self, &vr, 1, &value);
+        if (!fmu_host_good(self, st)) {
+            char call[300];
+            (void)snprintf(call, sizeof call, "setting %s = %g (%sstart)", name, value, self->key_prefix);
+            return fmu_host_start_failed(self, call, st, err);
+        }
+        p += len;
+    }
+    return FMU_HOST_OK;
+}
+
 static fmu_host_status_t fmu_host_start(fmu_host_t *self, const fmu_host_config_t *cfg, tank_error_t *err)
 {
     if (self->major == 2) {
@@ -499,6 +547,10 @@ static fmu_host_status_t fmu_host_start(fmu_host_t *self, const fmu_host_config_
                            self->key_prefix, init_keys[i]);
             return fmu_host_start_failed(self, call, st, err);
         }
+    }
+    fmu_host_status_t sst = fmu_host_set_starts(self, cfg->starts, err);
+    if (sst != FMU_HOST_OK) {
+        return sst;
     }
     int st;
     if (self->major == 2) {

@@ -50,6 +50,9 @@ typedef struct {
     const char *qp;                          /* optional output: pump flow delivered, cm^3/s */
     const char *h1_init, *h2_init, *qp_init; /* optional Real variables set before initialisation */
     double h1_init_cm, h2_init_cm, qp_init_cm3s;
+    /* More start values, "NAME=VALUE,NAME=VALUE" ("" or NULL: none): parameters of the FMU set before
+     * initialisation, after the three init values. */
+    const char *starts;
     double step_s; /* communication step the caller will use, > 0 */
     /* Names the keys in messages, e.g. "model.fmu_" gives "model.fmu_h1 = 'x'". */
     const char *key_prefix;

@@ -142,6 +142,9 @@ static const tank_config_key_t plant_config_keys[] = {
               "FMU variable set to model.h2_init before initialisation (empty: none)"),
     PC_STRING("model", "fmu_qp_init", model.fmu_qp_init, "Qp_start",
               "FMU variable set to model.qp_init before initialisation (empty: none)"),
+    PC_STRING("model", "fmu_start", model.fmu_start, "",
+              "more FMU start values, set before initialisation: comma-separated NAME=VALUE (e.g. "
+              "'A1=30,a2=12'; parameters of the FMU, not checked against the builtin model's keys)"),
 
     PC_DOUBLE("linear", "h1op", linear.h1op_cm, 0.0, 50.0, "cm", "13.6", false,
               "operating point H1 of the linear model"),
@@ -488,6 +491,7 @@ void plant_config_fmu(const plant_config_t *cfg, fmu_host_config_t *out)
     out->h1_init_cm = cfg->model.h1_init_cm;
     out->h2_init_cm = cfg->model.h2_init_cm;
     out->qp_init_cm3s = cfg->model.qp_init_cm3s;
+    out->starts = cfg->model.fmu_start;
     out->step_s = (double)plant_config_period_us(cfg) * 1e-6;
     out->key_prefix = "model.fmu_";
 }

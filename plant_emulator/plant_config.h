@@ -78,6 +78,7 @@ typedef struct {
             fmu_qp[PLANT_CONFIG_FMU_NAME_MAX];
         char fmu_h1_init[PLANT_CONFIG_FMU_NAME_MAX], fmu_h2_init[PLANT_CONFIG_FMU_NAME_MAX],
             fmu_qp_init[PLANT_CONFIG_FMU_NAME_MAX];
+        char fmu_start[512]; /* more start values of the FMU: "NAME=VALUE,NAME=VALUE" */
     } model;
     struct {
         double h1op_cm, h2op_cm, qop_cm3s;
