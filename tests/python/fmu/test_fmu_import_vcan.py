@@ -73,10 +73,12 @@ def test_our_fmu_on_the_bus_equals_the_builtin_model(build_dir: Path, tmp_path: 
 
 
 def test_a_failing_fmu_step_stops_the_plant_cleanly(build_dir: Path, tmp_path: Path) -> None:
-    """The step the FMU fails at 15 s: the plant sends EMCY_PUMP and then nothing (the nodes fall silent) and
-    exits 1 with the FMU's own message. The controller's way to SAFE from there (sensor and feedback timeouts)
-    is its own tested behaviour; hil run stops it as soon as the plant has gone, so whether the run still records
-    the SAFE transition (0.1 s of controller time later) depends on the wall clock: checked when it does."""
+    """The step the FMU fails at 15 s: the plant publishes its last truth at 15 s and exits 1 with the FMU's own
+    message (that EMCY_PUMP goes out last and nothing after it: tests/unit/fmu/test_fmu_runner.c, deterministic;
+    candump's last lines can be lost when hil run stops it). The controller's way to SAFE from there (sensor and
+    feedback timeouts) is its own tested behaviour; hil run stops it as soon as the plant has gone, so whether
+    the run still records the SAFE transition (0.1 s of controller time later) depends on the wall clock:
+    checked when it does."""
     rest = THREE_TANKS_REST
     keys = {**three_tanks_keys(build_dir), "model.fmu_start": "fail.at=15"}
     scenario = write_step_scenario(tmp_path / "fail.toml", "fmu_fails", keys, rest["h1"], rest["h2"], rest["qp"], 25.0)
@@ -86,11 +88,6 @@ def test_a_failing_fmu_step_stops_the_plant_cleanly(build_dir: Path, tmp_path: P
     assert "tank-plant stopped unexpectedly" in problems and "(exit status 1)" in problems, problems
     assert "fmi3DoStep: injected failure at t = 15 s" in problems, problems
     assert abs(m["levels"]["last_truth_t"] - 15.0) < 0.015
-    frames = [line.split()[2].split("#")[0] for line in (tmp_path / "run" / "bus.log").read_text().splitlines()]
-    assert frames.count("082") == 1, "one EMCY_PUMP (SOFTWARE, CRITICAL) when the FMU fails"
-    after = frames[frames.index("082") + 1 :]
-    plant_frames = {"110", "111", "120", "090", "702", "703", "704", "706"}
-    assert not plant_frames & set(after), f"the plant sent {sorted(plant_frames & set(after))} after its EMCY"
     first_safe = m["states"]["first_safe_t"]
     print(f"failing FMU: first SAFE at {first_safe} s")
     assert first_safe is None or 15.0 < first_safe < 15.6, m["states"]
