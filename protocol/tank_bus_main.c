@@ -6,6 +6,7 @@
  *   tank-bus send-algorithm --iface vcan0 pid|fuzzy|scheduled_pid   CTRL_CMD SET_ALGORITHM
  *   tank-bus encode FRAME [KEY=VALUE ...]         a frame in cansend syntax (ID#DATA)
  *   tank-bus frames                               the frame table compiled in from tank_rig.dbc
+ *   tank-bus budget [--bitrate B] [--period S]    worst-case bus load of those frames (bus_budget.h)
  *   tank-bus inject --iface vcan0 --fault KIND    bus-level faults in controller time (protocol/bus_inject.h)
  *
  * Why the injector is C here and not Python (python-can): it needs the project's E2E encoding for the
@@ -25,6 +26,7 @@
 #include <time.h>
 #include <unistd.h>
 
+#include "bus_budget.h"
 #include "bus_inject.h"
 #include "can_bus.h"
 #include "candump_log.h"
@@ -59,6 +61,7 @@ static void usage(FILE *out)
         "  tank-bus send-algorithm --iface NAME [--counter N] pid|fuzzy|scheduled_pid\n"
         "  tank-bus encode FRAME [--repeat N] [KEY=VALUE ...]\n"
         "  tank-bus frames\n"
+        "  tank-bus budget [--bitrate B] [--period S] [--limit PCT] [--check]\n"
         "  tank-bus inject --iface NAME --fault KIND [--at S] [--duration S] [options]\n"
         "  tank-bus COMMAND --help\n"
         "\n"
@@ -889,6 +892,154 @@ static int cmd_frames(void)
     return 0;
 }
 
+/* Defaults of tank-bus budget: the bus of docs/controller.md and the limit of docs/real-rig.md. */
+#define BUDGET_DEFAULT_BITRATE 500000.0
+#define BUDGET_DEFAULT_PERIOD_S 0.01
+#define BUDGET_DEFAULT_LIMIT_PCT 10.0
+/* The other common CAN bit rate, for the line on what it allows. */
+#define BUDGET_SLOW_BITRATE 250000.0
+
+static void usage_budget(FILE *out)
+{
+    fprintf(
+        out,
+        "Usage: tank-bus budget [--bitrate B] [--period S] [--limit PCT] [--check]\n"
+        "\n"
+        "Worst-case load of the frames of protocol/tank_rig.dbc (as compiled in) on a classic CAN bus\n"
+        "with 11-bit IDs: per frame 47 + 8 DLC bits (intermission included) plus the worst-case stuff\n"
+        "bits floor((34 + 8 DLC - 1) / 4). The frames whose DBC cycle is SYNC's (%u ms: sent once per\n"
+        "control period) scale with --period; the others keep their GenMsgCycleTime; event frames\n"
+        "(EMCY, SETPOINT_CMD, CTRL_CMD) are listed but not in the cyclic load. Prints one row per frame,\n"
+        "the total, and the shortest control period that keeps the worst case within the limit at this\n"
+        "bit rate and at 250 kbit/s.\n"
+        "\n"
+        "Options:\n"
+        "  --bitrate B   bus bit rate in bit/s (default %.0f)\n"
+        "  --period S    control period in s (default %.3g)\n"
+        "  --limit PCT   load limit in percent of the bit rate, (0, 100] (default %.3g)\n"
+        "  --check       exit 1 when the worst-case load is above the limit\n"
+        "  --help        this text\n",
+        (unsigned)TANK_RIG_SYNC_CYCLE_TIME_MS, BUDGET_DEFAULT_BITRATE, BUDGET_DEFAULT_PERIOD_S,
+        BUDGET_DEFAULT_LIMIT_PCT);
+}
+
+/* The compiled-in frame table as budget input: frames on SYNC's cycle are sent once per control period. */
+static void budget_frames(bus_budget_frame_t *frames)
+{
+    for (size_t i = 0; i < rig_frame_count(); ++i) {
+        const rig_frame_info_t *info = rig_frame_at(i);
+        frames[i] = (bus_budget_frame_t){.name = info->name,
+                                         .dlc = info->dlc,
+                                         .cycle_ms = info->cycle_ms,
+                                         .per_period = info->cycle_ms == TANK_RIG_SYNC_CYCLE_TIME_MS};
+    }
+}
+
+static void budget_print_min_period(const bus_budget_frame_t *frames, size_t n, double bitrate, double limit)
+{
+    double min_s = 0.0;
+    tank_error_t err;
+    if (bus_budget_min_period(frames, n, bitrate, limit, &min_s, &err) == BUS_BUDGET_OK) {
+        printf("at %.0f kbit/s: worst case <= %.3g %% for a period of %.2f ms or more\n", bitrate / 1000.0,
+               100.0 * limit, 1000.0 * min_s);
+    } else {
+        printf("at %.0f kbit/s: %s\n", bitrate / 1000.0, err.message);
+    }
+}
+
+static int cmd_budget(int argc, char **argv)
+{
+    static const struct option opts[] = {
+        {"bitrate", required_argument, NULL, 'b'}, {"period", required_argument, NULL, 'p'},
+        {"limit", required_argument, NULL, 'l'},   {"check", no_argument, NULL, 'c'},
+        {"help", no_argument, NULL, 'h'},          {NULL, 0, NULL, 0}};
+    double bitrate = BUDGET_DEFAULT_BITRATE;
+    double period_s = BUDGET_DEFAULT_PERIOD_S;
+    double limit_pct = BUDGET_DEFAULT_LIMIT_PCT;
+    bool check = false;
+    optind = 1;
+    opterr = 0;
+    for (;;) {
+        const int c = getopt_long(argc, argv, "", opts, NULL);
+        if (c == -1) {
+            break;
+        }
+        switch (c) {
+        case 'b':
+            if (!parse_number(optarg, &bitrate) || !(bitrate >= 1000.0 && bitrate <= 1000000.0)) {
+                fprintf(stderr, "tank-bus budget: --bitrate '%s': allowed: 1000 .. 1000000 bit/s\n", optarg);
+                return EXIT_USAGE;
+            }
+            break;
+        case 'p':
+            if (!parse_number(optarg, &period_s) || !(period_s >= 0.0001 && period_s <= 10.0)) {
+                fprintf(stderr, "tank-bus budget: --period '%s': allowed: 0.0001 .. 10 s\n", optarg);
+                return EXIT_USAGE;
+            }
+            break;
+        case 'l':
+            if (!parse_number(optarg, &limit_pct) || !(limit_pct > 0.0 && limit_pct <= 100.0)) {
+                fprintf(stderr, "tank-bus budget: --limit '%s': allowed: a percentage in (0, 100]\n", optarg);
+                return EXIT_USAGE;
+            }
+            break;
+        case 'c':
+            check = true;
+            break;
+        case 'h':
+            usage_budget(stdout);
+            return 0;
+        default:
+            fprintf(stderr, "tank-bus budget: unknown or incomplete option '%s'\n", argv[optind - 1]);
+            usage_budget(stderr);
+            return EXIT_USAGE;
+        }
+    }
+    if (optind < argc) {
+        fprintf(stderr, "tank-bus budget: unexpected argument '%s'\n", argv[optind]);
+        return EXIT_USAGE;
+    }
+    bus_budget_frame_t frames[RIG_NUM_FRAMES];
+    bus_budget_row_t rows[RIG_NUM_FRAMES];
+    budget_frames(frames);
+    bus_budget_total_t total;
+    tank_error_t err;
+    if (bus_budget_compute(frames, RIG_NUM_FRAMES, period_s, bitrate, rows, &total, &err) != BUS_BUDGET_OK) {
+        fprintf(stderr, "tank-bus budget: %s\n", err.message);
+        return EXIT_USAGE;
+    }
+    printf("%-5s %-20s %3s %-9s %8s %9s %11s %9s\n", "ID", "name", "DLC", "cycle", "frames/s", "bits",
+           "bit/s worst", "% worst");
+    for (size_t i = 0; i < RIG_NUM_FRAMES; ++i) {
+        const rig_frame_info_t *info = rig_frame_at(i);
+        char cycle[16];
+        if (frames[i].per_period) {
+            (void)snprintf(cycle, sizeof cycle, "period");
+        } else if (info->cycle_ms == 0u) {
+            (void)snprintf(cycle, sizeof cycle, "event");
+        } else {
+            (void)snprintf(cycle, sizeof cycle, "%u ms", (unsigned)info->cycle_ms);
+        }
+        char bits[16];
+        (void)snprintf(bits, sizeof bits, "%u..%u", rows[i].bits_nominal, rows[i].bits_worst);
+        printf("0x%03X %-20s %3u %-9s %8.1f %9s %11.0f %8.2f%%\n", (unsigned)info->id, info->name,
+               (unsigned)info->dlc, cycle, rows[i].rate_hz, bits, rows[i].bps_worst,
+               100.0 * rows[i].bps_worst / bitrate);
+    }
+    const double limit = limit_pct / 100.0;
+    const bool within = total.load_worst <= limit;
+    printf("total at %.0f kbit/s, period %.4g ms: %.0f bit/s nominal (%.2f %%), %.0f bit/s worst case (%.2f "
+           "%%): "
+           "%s the %.3g %% limit\n",
+           bitrate / 1000.0, 1000.0 * period_s, total.bps_nominal, 100.0 * total.load_nominal,
+           total.bps_worst, 100.0 * total.load_worst, within ? "within" : "ABOVE", limit_pct);
+    budget_print_min_period(frames, RIG_NUM_FRAMES, bitrate, limit);
+    if (bitrate > BUDGET_SLOW_BITRATE || bitrate < BUDGET_SLOW_BITRATE) {
+        budget_print_min_period(frames, RIG_NUM_FRAMES, BUDGET_SLOW_BITRATE, limit);
+    }
+    return check && !within ? EXIT_RUNTIME : 0;
+}
+
 static void usage_inject(FILE *out)
 {
     fprintf(out,
@@ -1154,6 +1305,9 @@ int main(int argc, char **argv)
     }
     if (strcmp(cmd, "inject") == 0) {
         return cmd_inject(argc - 1, argv + 1);
+    }
+    if (strcmp(cmd, "budget") == 0) {
+        return cmd_budget(argc - 1, argv + 1);
     }
     if (strcmp(cmd, "frames") == 0) {
         if (argc > 2) {
