@@ -12,7 +12,7 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
-from . import autotune, campaign, design_cli, lcmtypes, shootout, study_exec
+from . import autotune, campaign, design_cli, lcmtypes, shootout, study_exec, vendor
 from .scenario import ALGORITHMS, PLANT_MODELS, TIME_MODES, Scenario, ScenarioError, load, shipped
 
 if TYPE_CHECKING:
@@ -209,6 +209,7 @@ def parser() -> argparse.ArgumentParser:
     shootout.add_parser(sub, _add_run_options)
     campaign.add_parser(sub, _add_run_options)
     study_exec.add_parser(sub)
+    vendor.add_parser(sub)
     return ap
 
 
@@ -297,6 +298,8 @@ def main(argv: list[str] | None = None) -> int:
             return _campaign(args, argv)
         if args.cmd == "sweep":
             return study_exec.main(args)
+        if args.cmd == "vendor-map":
+            return vendor.main(args)
         return _run_or_compare(args, argv)
     except ScenarioError as exc:
         print(f"hil: {exc}", file=sys.stderr)
