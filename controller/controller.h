@@ -121,8 +121,9 @@ typedef struct {
 /* |integral| limit of the scheduled PID, cm^3/s (controller.c, scheduled_init). */
 #define CONTROLLER_SCHEDULE_INTEGRAL_LIMIT 10000.0
 
-/* Controller heartbeat period (contracts.md: 100 ms) and its NMT state while running. */
-#define CONTROLLER_HEARTBEAT_US 100000u
+/* Controller heartbeat period (the DBC's GenMsgCycleTime, 500 ms; controller_node.c checks it) and its NMT
+ * state while running. */
+#define CONTROLLER_HEARTBEAT_US 500000u
 #define CONTROLLER_NMT_OPERATIONAL SUPERVISOR_NMT_OPERATIONAL
 
 /* What the last step did (telemetry: controller_status_t without the timing fields). */

@@ -551,10 +551,9 @@ static const tank_config_key_t keys[] = {
      .min = 0.001,
      .max = 60.0,
      .unit = "s",
-     .default_text = "0.2",
-     .help =
-         "no valid LEVEL_SWITCH frame for this long: HH_SWITCH (ten of its 20 ms cycles, as level_timeout "
-         "is ten level cycles: a random loss of a few frames in a row is not a lost node)",
+     .default_text = "0.5",
+     .help = "no valid LEVEL_SWITCH frame for this long: HH_SWITCH (five of its 100 ms cycles: a random loss "
+             "of a few frames in a row is not a lost node; a trip itself is sent at once, not on the cycle)",
      F(supervisor.switch_timeout_s)},
     {.section = "supervisor",
      .key = "heartbeat_timeout",
@@ -562,9 +561,10 @@ static const tank_config_key_t keys[] = {
      .min = 0.001,
      .max = 60.0,
      .unit = "s",
-     .default_text = "0.35",
-     .help = "no heartbeat of PUMP/LEVEL1/LEVEL2/SWITCH for this long (3.5 heartbeat periods): HB_<node> "
-             "(SWITCH: HH_SWITCH)",
+     .default_text = "1.75",
+     .help =
+         "no heartbeat of PUMP/LEVEL1/LEVEL2/SWITCH for this long (3.5 of their 500 ms periods): "
+         "HB_<node> (SWITCH: HH_SWITCH); a silent PUMP, LEVEL1 or LEVEL2 trips sooner on its data timeout",
      F(supervisor.heartbeat_timeout_s)},
     {.section = "supervisor",
      .key = "e2e_error_limit",

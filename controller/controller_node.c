@@ -12,6 +12,8 @@ _Static_assert((int)CONTROLLER_TIME_REALTIME == (int)TANK_TIMEBASE_REALTIME &&
                    (int)CONTROLLER_TIME_SCALED == (int)TANK_TIMEBASE_SCALED &&
                    (int)CONTROLLER_TIME_LOCKSTEP == (int)TANK_TIMEBASE_LOCKSTEP,
                "time.mode values are tank_timebase_mode_t");
+_Static_assert(CONTROLLER_HEARTBEAT_US == TANK_RIG_HEARTBEAT_CONTROLLER_CYCLE_TIME_MS * 1000u,
+               "the controller's heartbeat follows the DBC's cycle time");
 
 /* Cyclic streams: one lost frame is tolerated (counter step 2). */
 #define CONTROLLER_NODE_CYCLIC_MAX_DELTA 2u
@@ -169,12 +171,28 @@ static controller_status_t controller_node_sync(void *user, uint8_t counter)
 static controller_status_t controller_node_ctrl_status(void *user, uint8_t state, uint8_t algorithm,
                                                        double setpoint_cm, uint32_t faults)
 {
+    controller_node_t *self = user;
     rig_msg_t m = {.kind = RIG_MSG_CTRL_STATUS, .node = RIG_NODE_CONTROLLER};
     m.ctrl_status.state = (rig_ctrl_state_t)state;
     m.ctrl_status.algorithm = (rig_algorithm_t)algorithm;
     m.ctrl_status.h2_setpoint_cm = setpoint_cm;
     m.ctrl_status.faults = faults;
-    return controller_node_send(user, &m);
+    /* The setpoint compares in the frame's resolution, 0.01 cm. */
+    const rig_ctrl_status_t *last = &self->status_last;
+    const bool changed = !self->status_sent || last->state != m.ctrl_status.state ||
+                         last->algorithm != m.ctrl_status.algorithm || last->faults != faults ||
+                         llround(last->h2_setpoint_cm * 100.0) != llround(setpoint_cm * 100.0);
+    if (!changed && self->t_us < self->status_next_us) {
+        return CONTROLLER_OK;
+    }
+    const controller_status_t st = controller_node_send(self, &m);
+    if (st == CONTROLLER_OK) {
+        /* A dropped one is tried again next period: status_last is what an HMI has seen. */
+        self->status_sent = true;
+        self->status_last = m.ctrl_status;
+        self->status_next_us = self->t_us + (uint64_t)TANK_RIG_CTRL_STATUS_CYCLE_TIME_MS * 1000u;
+    }
+    return st;
 }
 
 /* EMCY_CONTROLLER Info is 24 bits wide and the fault bits go up to bit 30, so the frame carries the cause's

@@ -203,6 +203,10 @@ typedef struct {
     unsigned tx_waits_left;       /* TX-queue waits this period may still spend */
     bool tx_congested;            /* the TX queue was full in this period */
     bool shutting_down;           /* controller_node_shutdown: the final PUMP_CMD may wait longer */
+    /* CTRL_STATUS goes out on its DBC cycle and at once on a change (docs/protocol.md, bus budget). */
+    bool status_sent;              /* a CTRL_STATUS went out */
+    uint64_t status_next_us;       /* controller time from which the cyclic CTRL_STATUS is due again */
+    rig_ctrl_status_t status_last; /* the one that went out */
     controller_node_stats_t stats;
     bool woke; /* realtime/scaled: the process woke since the last period (a tick may be taken) */
     supervisor_state_t last_state; /* for the change log */

@@ -167,10 +167,12 @@ static const tank_config_key_t plant_config_keys[] = {
             "dead: the SWITCH node sends nothing on CAN (no LEVEL_SWITCH, no heartbeat); the hard-wired trip "
             "to the drive still works"),
 
-    PC_DOUBLE("nodes", "heartbeat", nodes.heartbeat_s, 0.001, 60.0, "s", "0.1", false,
-              "heartbeat period of PUMP, LEVEL1, LEVEL2, SWITCH"),
     PC_DOUBLE(
-        "nodes", "preop", nodes.preop_s, 0.0, 60.0, "s", "0.05", false,
+        "nodes", "heartbeat", nodes.heartbeat_s, 0.001, 60.0, "s", "0.5", false,
+        "heartbeat period of PUMP, LEVEL1, LEVEL2, SWITCH (the DBC's cycle; a heartbeat also goes out at "
+        "once on every NMT state change)"),
+    PC_DOUBLE(
+        "nodes", "preop", nodes.preop_s, 0.0, 60.0, "s", "0.1", false,
         "time the nodes stay PRE_OPERATIONAL after boot (sensors say NotReady, the drive ignores commands)"),
 
     PC_DOUBLE("disturbance", "qd1", disturbance.qd1_cm3s, -300.0, 300.0, "cm^3/s", "0", true,

@@ -28,16 +28,19 @@ plant_nmt_state_t plant_nmt_state(const plant_nmt_t *self, uint64_t now_us)
 
 bool plant_nmt_heartbeat_due(plant_nmt_t *self, uint64_t now_us, bool silent, plant_nmt_state_t *state)
 {
-    if (now_us < self->next_heartbeat_us) {
+    const plant_nmt_state_t now_state = plant_nmt_state(self, now_us);
+    const bool changed = self->booted && now_state != self->last_sent;
+    if (now_us < self->next_heartbeat_us && !changed) {
         return false;
     }
     while (self->next_heartbeat_us <= now_us) {
         self->next_heartbeat_us += self->heartbeat_us;
     }
+    self->last_sent = now_state;
     if (silent) {
         return false;
     }
-    *state = plant_nmt_state(self, now_us);
+    *state = now_state;
     self->booted = true;
     return true;
 }

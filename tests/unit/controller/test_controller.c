@@ -262,7 +262,7 @@ static void test_wait_outputs_and_frame_order(void **state)
     assert_int_equal(f->bus.syncs, 200);
     assert_int_equal(f->bus.sync_counter, 199);
     assert_int_equal(f->bus.pump_cmds, 200);
-    assert_int_equal(f->bus.heartbeats, 20); /* every 100 ms */
+    assert_int_equal(f->bus.heartbeats, 4); /* every 500 ms, the DBC cycle */
     assert_int_equal(f->bus.emcys, 0);
     periods(f, 100);
     assert_int_equal(f->bus.sync_counter, (299 & 0xFF)); /* wraps like CANopen SYNC */

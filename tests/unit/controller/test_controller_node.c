@@ -560,7 +560,7 @@ static void test_switch_trip_from_frame(void **state)
 }
 
 /* The switch node's heartbeat stops while its frames go on: the loop must not run without its independent
- * protection, HH_SWITCH with EMCY HEARTBEAT_TIMEOUT after supervisor.heartbeat_timeout (0.35 s). A
+ * protection, HH_SWITCH with EMCY HEARTBEAT_TIMEOUT after supervisor.heartbeat_timeout (1.75 s). A
  * corrupted switch frame is counted as an E2E error on the way. */
 static void test_switch_missing_heartbeat(void **state)
 {
@@ -574,14 +574,14 @@ static void test_switch_missing_heartbeat(void **state)
     controller_node_on_frame(&f->node, &bad);
     assert_int_equal(rx_stats(f, RIG_MSG_LEVEL_SWITCH, RIG_NODE_SWITCH)->e2e[E2E_CRC_ERROR], 1);
     const uint64_t t0 = controller_node_time_us(&f->node);
-    for (int i = 0; i < 60 && f->status.state == SUPERVISOR_RUN; i++) {
+    for (int i = 0; i < 250 && f->status.state == SUPERVISOR_RUN; i++) {
         assert_int_equal(controller_node_period(&f->node), CONTROLLER_NODE_OK);
         if (controller_node_time_us(&f->node) % 100000u == 0) {
             send_heartbeat(f, RIG_NODE_PUMP);
             send_heartbeat(f, RIG_NODE_LEVEL1);
             send_heartbeat(f, RIG_NODE_LEVEL2);
         }
-        send_switch(f, RIG_SWITCH_HEALTHY, RIG_SWITCH_HEALTHY);
+        /* One switch frame per period: two would trip the rate check (DUPLICATE_NODE) within 1.75 s. */
         send_level(f, RIG_NODE_LEVEL1, 13.6);
         send_level(f, RIG_NODE_LEVEL2, 9.0);
         send_switch(f, RIG_SWITCH_HEALTHY, RIG_SWITCH_HEALTHY);
@@ -589,7 +589,8 @@ static void test_switch_missing_heartbeat(void **state)
     }
     assert_int_equal(f->status.state, SUPERVISOR_SAFE);
     assert_int_equal(safe_cause(f), CTRL_FAULT_HH_SWITCH);
-    assert_true((uint64_t)f->status.utime - t0 >= 250000u && (uint64_t)f->status.utime - t0 <= 460000u);
+    /* supervisor.heartbeat_timeout 1.75 s (3.5 of the DBC's 500 ms heartbeat cycles). */
+    assert_true((uint64_t)f->status.utime - t0 >= 1650000u && (uint64_t)f->status.utime - t0 <= 1860000u);
     assert_true(last_sent(f, rig_can_id(RIG_MSG_EMCY, RIG_NODE_CONTROLLER), &m));
     assert_int_equal(m.emcy.code, RIG_EMCY_HEARTBEAT_TIMEOUT);
 }

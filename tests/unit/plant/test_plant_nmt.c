@@ -21,11 +21,13 @@ static void test_boot_sequence(void **state)
         const uint64_t t = (uint64_t)k * 10u * MS;
         if (plant_nmt_heartbeat_due(&n, t, false, &s)) {
             ++beats;
-            assert_int_equal(t % (100 * MS), 0);
+            /* On the 100 ms grid, and at once on each NMT change: PRE_OPERATIONAL at the first step after
+             * the boot-up, OPERATIONAL at 250 ms. */
+            assert_true(t % (100 * MS) == 0 || t == 10 * MS || t == 250 * MS);
             assert_int_equal(s, t < 250 * MS ? PLANT_NMT_PRE_OPERATIONAL : PLANT_NMT_OPERATIONAL);
         }
     }
-    assert_int_equal(beats, 9);
+    assert_int_equal(beats, 11);
 }
 
 static void test_silent_node_skips_heartbeats(void **state)

@@ -158,8 +158,9 @@ static void test_lockstep_handshake(void **state)
     assert_int_equal(fake_a.n_truth, 1);
     assert_int_equal(plant_runner_time_us(&runner_a), 0);
 
-    /* Each SYNC: exactly one period, then LEVEL1, LEVEL2, LEVEL_SWITCH (every 20 ms and when its NotReady
-     * clears at 50 ms) and PUMP_FB with the echo, in that order. */
+    /* Each SYNC: exactly one period, then LEVEL1, LEVEL2, LEVEL_SWITCH (every 100 ms; its NotReady clears at
+     * 100 ms, on that grid) and PUMP_FB with the echo, in that order. The heartbeats (500 ms cycle) go out at
+     * once on the NMT changes: PRE_OPERATIONAL at 10 ms, OPERATIONAL at 100 ms (nodes.preop). */
     for (unsigned k = 0; k < 30; ++k) {
         const size_t before = fake_a.n_frames;
         const struct can_frame s = sync_frame((uint8_t)(250 + k));
@@ -172,14 +173,14 @@ static void test_lockstep_handshake(void **state)
         const struct can_frame *fr = &fake_a.frames[before];
         size_t i = 0;
         const uint64_t t_us = (k + 1) * 10000u;
-        const bool switch_due = t_us % 20000u == 0 || t_us == 50000u;
-        const size_t n_hb =
-            (k + 1) % 10 == 0 ? 4u : 0u; /* heartbeats every 100 ms, before the process data */
+        const bool switch_due = t_us % 100000u == 0;
+        const size_t n_hb = t_us == 10000u || t_us == 100000u ? 4u : 0u; /* before the process data */
         assert_int_equal(n, n_hb + 3u + (switch_due ? 1u : 0u));
         for (unsigned h = 0; h < n_hb; ++h) {
             const rig_msg_t hb = decode(&fr[i++]);
             assert_int_equal(hb.kind, RIG_MSG_HEARTBEAT);
-            assert_int_equal(hb.heartbeat.state, RIG_NMT_OPERATIONAL);
+            assert_int_equal(hb.heartbeat.state,
+                             t_us < 100000u ? RIG_NMT_PRE_OPERATIONAL : RIG_NMT_OPERATIONAL);
         }
         assert_int_equal(fr[i].can_id, 0x110);
         const rig_msg_t l1 = decode(&fr[i]);
@@ -187,15 +188,15 @@ static void test_lockstep_handshake(void **state)
         if (switch_due) {
             assert_int_equal(fr[i + 2].can_id, 0x090);
             const rig_msg_t sw = decode(&fr[i + 2]);
-            assert_int_equal(sw.level_switch.not_ready, t_us < 50000u);
+            assert_int_equal(sw.level_switch.not_ready, t_us < 100000u);
             i++;
         }
         assert_int_equal(fr[i + 2].can_id, 0x120);
         const rig_msg_t fb = decode(&fr[i + 2]);
         assert_int_equal(fb.pump_fb.sync_echo, (uint8_t)(250 + k));
         assert_int_equal(fb.pump_fb.status, RIG_PUMP_STOPPED);
-        /* Ready once the 50 ms pre-operational time is over. */
-        assert_int_equal((l1.level.status & RIG_LEVEL_NOT_READY) != 0, (k + 1) * 10000u < 50000u);
+        /* Ready once the 100 ms pre-operational time is over. */
+        assert_int_equal((l1.level.status & RIG_LEVEL_NOT_READY) != 0, (k + 1) * 10000u < 100000u);
         assert_double_near(l1.level.level_cm, fake_a.last_truth.h1_cm, 0.0005);
     }
     plant_runner_destroy(&runner_a);
@@ -264,7 +265,7 @@ static void test_lockstep_determinism(void **state)
     assert_double_near(fake_a.last_truth.q_cmd_cm3s, 120.0, 0.0);
     assert_true(fake_a.last_truth.q_pump_cm3s > 100.0);
     assert_int_equal(fake_a.n_stats, 4);                  /* t = 0, 1, 2, 3 s */
-    assert_int_equal(runner_a.stats.commands_valid, 295); /* not the 5 while pre-operational */
+    assert_int_equal(runner_a.stats.commands_valid, 290); /* not the 10 while pre-operational */
     plant_runner_destroy(&runner_a);
     plant_runner_destroy(&runner_b);
 }
@@ -295,10 +296,11 @@ static void test_watchdog_and_invalid_commands(void **state)
     (void)state;
     plant_config_t cfg;
     base_config(&cfg, PLANT_TIME_LOCKSTEP);
+    cfg.nodes.preop_s = 0.05;
     start(&runner_a, &fake_a, &cfg, NULL);
     rig_tx_state_t ctrl;
     rig_tx_init(&ctrl);
-    /* Commands during pre-operational (first 50 ms) are not followed. */
+    /* Commands during pre-operational (first 50 ms here) are not followed. */
     for (unsigned k = 0; k < 5; ++k) {
         const struct can_frame c = cmd_frame(&ctrl, 100.0, true);
         assert_int_equal(plant_runner_on_frame(&runner_a, &c, &run_err), PLANT_RUNNER_OK);
@@ -559,7 +561,7 @@ static void test_dropout_silences_node(void **state)
         hb_pump += fake_a.frames[i].can_id == 0x702;
     }
     assert_int_equal(level2, 51);
-    assert_int_equal(hb_pump, 6);
+    assert_int_equal(hb_pump, 4); /* boot-up, PRE_OPERATIONAL, OPERATIONAL, the 500 ms cycle */
     plant_runner_destroy(&runner_a);
 }
 
@@ -715,7 +717,8 @@ static void test_bus_failure_and_drops(void **state)
     fake_a.result = PLANT_BUS_DROPPED;
     const struct can_frame s = sync_frame(0);
     assert_int_equal(plant_runner_on_frame(&runner_a, &s, &run_err), PLANT_RUNNER_OK);
-    assert_int_equal(runner_a.stats.frames_dropped, 3);
+    /* LEVEL1, LEVEL2, PUMP_FB and the four PRE_OPERATIONAL heartbeats of the first step. */
+    assert_int_equal(runner_a.stats.frames_dropped, 7);
     assert_int_equal(rig_tx_stats(&runner_a.tx, 0x120)->drops, 1);
     fake_a.result = PLANT_BUS_FAILED;
     assert_int_equal(plant_runner_on_frame(&runner_a, &s, &run_err), PLANT_RUNNER_ERR_BUS);

@@ -100,7 +100,7 @@ static void test_frame_table(void **state)
                 rig_can_id(RIG_MSG_PUMP_CMD, RIG_NODE_CONTROLLER));
     assert_true(rig_frame_info(0x090)->e2e);
     assert_int_equal(rig_frame_info(0x090)->dlc, 3);
-    assert_int_equal(rig_frame_info(0x090)->cycle_ms, 20);
+    assert_int_equal(rig_frame_info(0x090)->cycle_ms, 100);
     assert_null(rig_frame_info(0x123));
     assert_string_equal(rig_frame_info(0x120)->name, "PUMP_FB");
     assert_true(rig_frame_info(0x120)->e2e);
@@ -400,7 +400,7 @@ static void test_level_switch_edges(void **state)
     expect_decode_range(&f, "Tank1");
     f = encode_ok(&m);
     f.can_id = 0x111;
-    f.can_dlc = 8;
+    f.can_dlc = TANK_RIG_LEVEL2_LENGTH;
     rig_msg_t out;
     assert_int_equal(rig_decode(&f, &out), RIG_ERR_CRC);
 }
@@ -475,7 +475,7 @@ static void test_e2e_counter_advances_per_stream(void **state)
     }
     assert_int_equal(encode_ok(&fb).data[1] & 0x0F, 0);
     assert_int_equal(rig_tx_stats(&tx_state, 0x110)->frames, 20);
-    assert_int_equal(rig_tx_stats(&tx_state, 0x110)->bytes, 160);
+    assert_int_equal(rig_tx_stats(&tx_state, 0x110)->bytes, 20u * TANK_RIG_LEVEL1_LENGTH);
     rig_tx_record_drop(&tx_state, 0x110);
     assert_int_equal(rig_tx_stats(&tx_state, 0x110)->drops, 1);
 }

@@ -83,14 +83,14 @@ static void test_sequence_of_verdicts(void **state)
     assert_int_equal(v, E2E_WRONG_SEQUENCE);
 
     struct can_frame bad = level_frame(fx, RIG_NODE_LEVEL1, 12.5);
-    bad.data[4] ^= 0x01;
+    bad.data[3] ^= 0x01; /* Level high byte, inside the 4-byte frame */
     assert_int_equal(rig_rx_process(&fx->rx, &bad, 40000, &out, &v), RIG_ERR_CRC);
     assert_int_equal(v, E2E_CRC_ERROR);
 
     const rig_stream_stats_t *s = rig_rx_stats(&fx->rx, 0x110);
     assert_non_null(s);
     assert_int_equal(s->frames, 5);
-    assert_int_equal(s->bytes, 40);
+    assert_int_equal(s->bytes, 5u * TANK_RIG_LEVEL1_LENGTH);
     assert_int_equal(s->e2e[E2E_INITIAL], 1);
     assert_int_equal(s->e2e[E2E_OK], 1);
     assert_int_equal(s->e2e[E2E_REPEATED], 1);
@@ -127,7 +127,7 @@ static void test_decode_errors_are_counted(void **state)
     f = level_frame(fx, RIG_NODE_LEVEL1, 5.0);
     f.data[2] = 0xFF;
     f.data[3] = 0xFF;
-    f.data[0] = e2e_payload_crc(0x110, f.data, 8);
+    f.data[0] = e2e_payload_crc(0x110, f.data, TANK_RIG_LEVEL1_LENGTH);
     assert_int_equal(rig_rx_process(&fx->rx, &f, 0, &out, &v), RIG_ERR_RANGE);
     assert_string_equal(out.bad_signal, "Level");
     assert_int_equal(v, E2E_INITIAL); /* the transport was fine */

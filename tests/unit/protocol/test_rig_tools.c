@@ -228,7 +228,7 @@ static void test_telemetry_fill(void **state)
     assert_int_equal(r->can_id, 0x110);
     assert_int_equal(r->rx, 1);
     assert_int_equal(r->frames, 2);
-    assert_int_equal(r->bytes, 16);
+    assert_int_equal(r->bytes, 2u * TANK_RIG_LEVEL1_LENGTH);
     assert_int_equal(r->e2e_ok, 1); /* INITIAL counts as OK */
     assert_int_equal(r->e2e_wrong_sequence, 1);
     assert_int_equal(r->e2e_lost_frames, 1);
