@@ -234,7 +234,8 @@ def test_without_heartbeats_it_waits_with_the_pump_off(recorder: Recorder) -> No
     assert proc.returncode == 0, err
     recorder.settle()
     statuses = recorder.of("CTRL_STATUS")
-    assert len(statuses) >= 50, err
+    # Every 100 ms (the DBC's cycle) and on changes: about 10 in 1 s, fewer under load.
+    assert 5 <= len(statuses) <= 40, (len(statuses), err)
     assert {f.signals["State"] for f in statuses} == {STATE["WAIT_FOR_NODES"]}
     cmds = recorder.of("PUMP_CMD")
     assert cmds and all(f.signals["Enable"] == 0 and f.signals["FlowCmd"] == 0 for f in cmds)
