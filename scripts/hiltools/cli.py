@@ -12,7 +12,7 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
-from . import autotune, calibrate, campaign, commission, design_cli, lcmtypes, shootout, study_exec
+from . import autotune, calibrate, campaign, commission, design_cli, lcmtypes, shootout, study_exec, vendor
 from .scenario import ALGORITHMS, PLANT_MODELS, TIME_MODES, Scenario, ScenarioError, load, shipped
 
 if TYPE_CHECKING:
@@ -211,6 +211,7 @@ def parser() -> argparse.ArgumentParser:
     study_exec.add_parser(sub)
     calibrate.add_parser(sub)
     commission.add_parser(sub)
+    vendor.add_parser(sub)
     return ap
 
 
@@ -303,6 +304,8 @@ def main(argv: list[str] | None = None) -> int:
             return calibrate.main(args)
         if args.cmd == "commission":
             return commission.main(args)
+        if args.cmd == "vendor-map":
+            return vendor.main(args)
         return _run_or_compare(args, argv)
     except ScenarioError as exc:
         print(f"hil: {exc}", file=sys.stderr)
