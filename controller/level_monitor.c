@@ -152,18 +152,49 @@ static void rate_bounds(const level_monitor_config_t *c, int i, double h1, doubl
     *fall_cm_s /= area;
 }
 
+/* Fixed point of the running bound sums: 2^-32 cm/s. A period's bound is clamped to BOUND_FIX_MAX_CM_S
+ * first, so LEVEL_MONITOR_HISTORY of them stay below 2^61. */
+#define BOUND_FIX_SCALE 4294967296.0
+#define BOUND_FIX_MAX_CM_S 1048576.0
+
+/* floor(x 2^32) of a bound x >= 0 (clamped; NaN counts as 0): at most x, so the sums are lower bounds. */
+static uint64_t bound_fix(double x)
+{
+    if (!(x > 0.0)) {
+        return 0u;
+    }
+    return (uint64_t)((x < BOUND_FIX_MAX_CM_S ? x : BOUND_FIX_MAX_CM_S) * BOUND_FIX_SCALE);
+}
+
 static void history_push(level_monitor_t *self, double h1, double h2, double q_fb)
 {
-    const unsigned k = (self->hist_head + 1u) % LEVEL_MONITOR_HISTORY;
+    const unsigned before = self->hist_head;
+    const unsigned k = (before + 1u) % LEVEL_MONITOR_HISTORY;
     self->hist_head = k;
     self->hist[0][k] = h1;
     self->hist[1][k] = h2;
     for (int i = 0; i < 2; i++) {
         rate_bounds(&self->cfg, i, h1, h2, q_fb, &self->rise[i][k], &self->fall[i][k]);
+        /* The entry after a restart pairs with a stale `before`: no window that needs its history reaches
+         * that pair (rate_implausible wants n + 1 readings), nor the stale sum below it. */
+        self->bound_sum[i][0][k] =
+            self->bound_sum[i][0][before] + bound_fix(fmax(self->rise[i][k], self->rise[i][before]));
+        self->bound_sum[i][1][k] =
+            self->bound_sum[i][1][before] + bound_fix(fmax(self->fall[i][k], self->fall[i][before]));
     }
     if (self->hist_len < LEVEL_MONITOR_HISTORY) {
         self->hist_len++;
     }
+}
+
+/* A lower bound of the floating-point sum over the window's n periods of the bound `which` (0 rise, 1 fall)
+ * of tank i: the fixed-point sum is at most the exact sum, and the floating-point sum of n <= 511
+ * non-negative terms is within (n - 1) 2^-53 < 1e-13 of it relatively; 1e-12 covers that and the two
+ * roundings here. */
+static double bound_sum_below(const level_monitor_t *self, int i, int which, unsigned then)
+{
+    const uint64_t fix = self->bound_sum[i][which][self->hist_head] - self->bound_sum[i][which][then];
+    return (double)fix / BOUND_FIX_SCALE * (1.0 - 1e-12);
 }
 
 /* Rate check of tank i (0, 1) over a window of n periods: the reading n periods ago against now, against
@@ -174,6 +205,15 @@ static bool rate_implausible(const level_monitor_t *self, int i, unsigned n)
     if (n == 0 || self->hist_len < n + 1u) {
         return false;
     }
+    const unsigned then = (self->hist_head + LEVEL_MONITOR_HISTORY - n) % LEVEL_MONITOR_HISTORY;
+    const double change = self->hist[i][self->hist_head] - self->hist[i][then];
+    /* A reading well inside the bounds (every period of a healthy run) is decided on the lower bounds of
+     * the sums: x * period + noise is non-decreasing in x, so a change within it is within the exact sum's
+     * too. Only a change near or beyond them pays for the exact sums, whose result is the check's. */
+    if (change <= bound_sum_below(self, i, 0, then) * c->period_s + c->rate_noise_cm &&
+        -change <= bound_sum_below(self, i, 1, then) * c->period_s + c->rate_noise_cm) {
+        return false;
+    }
     double rise = 0.0;
     double fall = 0.0;
     for (unsigned k = 0; k < n; k++) {
@@ -182,8 +222,6 @@ static bool rate_implausible(const level_monitor_t *self, int i, unsigned n)
         rise += fmax(self->rise[i][now], self->rise[i][before]);
         fall += fmax(self->fall[i][now], self->fall[i][before]);
     }
-    const unsigned then = (self->hist_head + LEVEL_MONITOR_HISTORY - n) % LEVEL_MONITOR_HISTORY;
-    const double change = self->hist[i][self->hist_head] - self->hist[i][then];
     return change > rise * c->period_s + c->rate_noise_cm || -change > fall * c->period_s + c->rate_noise_cm;
 }
 

@@ -134,6 +134,10 @@ typedef struct {
     double hist[2][LEVEL_MONITOR_HISTORY];       /* H1, H2 readings (cm) */
     double rise[2][LEVEL_MONITOR_HISTORY];       /* largest rise rate of tank 1, 2 at each reading, cm/s */
     double fall[2][LEVEL_MONITOR_HISTORY];       /* largest fall rate (>= 0), cm/s */
+    /* Running sums, in fixed point rounded down, of each period's larger bound at its two ends (rise and
+     * fall of tank 1, 2): the sum over a window is a difference of two entries, a lower bound of the
+     * window's exact sum that lets the rate check skip that sum when the reading is far from it. */
+    uint64_t bound_sum[2][2][LEVEL_MONITOR_HISTORY];
     /* frozen */
     double frozen_ref_cm[2];
     double frozen_ref_q[2];
