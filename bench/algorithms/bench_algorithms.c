@@ -2,14 +2,19 @@
  * bench_algorithms: prints timing figures of the algorithm libraries (not a test; run_bench.py drives it and
  * compares with fuzzylite and scikit-fuzzy).
  *
- *   bench_algorithms steps --fis FILE [--n N] [--exact 0|1]
- *       ns per pid_update and per fuzzy_pid_update (gain scheduling + PID) on a recorded-like trajectory.
+ *   bench_algorithms steps --fis FILE [--n N] [--exact 0|1] [--settled 0|1]
+ *       ns per pid_update and per fuzzy_pid_update (gain scheduling + PID) on a recorded-like trajectory:
+ *       a step response (the default; the error often beyond E's range, one or two rules fire) or, with
+ *       --settled 1, a level held at the setpoint within a few hundredths of a mm (E and CE near 0: four
+ *       rules fire, as in most periods of a long run). fuzzy_pid_step_best_ns: the best of chunks of 500
+ *       steps (the cost without preemption on a loaded machine); fuzzy_pid_step_ns: the mean.
  *   bench_algorithms eval --fis FILE --inputs FILE [--repeat R] [--resolution N] [--outputs FILE] [--exact
  * 0|1] ns per fuzzy_evaluate over the input vectors (one per line), repeated R times; writes the outputs
  *       (%.17g, one vector per line) for the engine comparison.
  * Output: "key value" lines on stdout.
  */
 #include <errno.h>
+#include <math.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
@@ -72,6 +77,13 @@ static void load(const char *path, fuzzy_config_t *cfg)
     }
 }
 
+/* A level at the setpoint 10 cm, wandering by +-0.03 mm with frame-step-sized noise. */
+static double settled_level_at(long k)
+{
+    const double noise = (double)((k * 7919) % 11 - 5) * 1e-5;
+    return 10.0 + 0.003 * sin(0.01 * (double)k) + noise;
+}
+
 /* A level trajectory like a step response with sensor noise, so branches are not all predicted. */
 static double level_at(long k)
 {
@@ -87,6 +99,7 @@ static int run_steps(int argc, char **argv)
     const long n = opt_long(argc, argv, "--n", 200000, 1000, 100000000);
     fis.defuzz_mode =
         opt_long(argc, argv, "--exact", 0, 0, 1) != 0 ? FUZZY_DEFUZZ_MODE_EXACT : FUZZY_DEFUZZ_MODE_SAMPLED;
+    double (*level)(long) = opt_long(argc, argv, "--settled", 0, 0, 1) != 0 ? settled_level_at : level_at;
 
     pid_config_t pc;
     pid_default_config(&pc);
@@ -99,7 +112,7 @@ static int run_steps(int argc, char **argv)
     double u = 0.0;
     double t0 = now_ns();
     for (long k = 0; k < n; k++) {
-        if (pid_update(&pid, 10.0, level_at(k), &u) != PID_OK) {
+        if (pid_update(&pid, 10.0, level(k), &u) != PID_OK) {
             return 2;
         }
         sink += u;
@@ -121,19 +134,30 @@ static int run_steps(int argc, char **argv)
         return 2;
     }
     const long nf = n / 10 > 1000 ? n / 10 : 1000;
+    /* Timed in chunks too: on a shared machine the best chunk is the step's cost without preemption. */
+    const long chunk = 500;
+    double best_ns = 1e300;
     t0 = now_ns();
+    double tc = t0;
     for (long k = 0; k < nf; k++) {
-        if (fuzzy_pid_update(&fz, 10.0, level_at(k), &u, NULL) != FUZZY_PID_OK) {
+        if (fuzzy_pid_update(&fz, 10.0, level(k), &u, NULL) != FUZZY_PID_OK) {
             return 2;
         }
         sink += u;
+        if ((k + 1) % chunk == 0) {
+            const double t = now_ns();
+            best_ns = (t - tc) / (double)chunk < best_ns ? (t - tc) / (double)chunk : best_ns;
+            tc = t;
+        }
     }
     const double fz_ns = (now_ns() - t0) / (double)nf;
     printf("pid_step_ns %.1f\n", pid_ns);
     printf("fuzzy_pid_step_ns %.1f\n", fz_ns);
+    printf("fuzzy_pid_step_best_ns %.1f\n", best_ns);
     printf("fuzzy_pid_over_pid %.1f\n", fz_ns / pid_ns);
     printf("resolution %zu\n", fis.resolution);
     printf("exact %d\n", fis.defuzz_mode == FUZZY_DEFUZZ_MODE_EXACT ? 1 : 0);
+    printf("settled %d\n", level == settled_level_at ? 1 : 0);
     printf("checksum %.6g\n", sink);
     return 0;
 }
@@ -227,7 +251,7 @@ int main(int argc, char **argv)
         return run_eval(argc, argv);
     }
     fprintf(stderr,
-            "usage: %s steps --fis FILE [--n N] [--exact 0|1]\n"
+            "usage: %s steps --fis FILE [--n N] [--exact 0|1] [--settled 0|1]\n"
             "       %s eval --fis FILE --inputs FILE [--repeat R] [--resolution N] [--outputs FILE] "
             "[--exact 0|1]\n",
             argv[0], argv[0]);

@@ -4,6 +4,7 @@
 #include <stdbool.h>
 #include <stdio.h>
 #include <stdlib.h>
+#include <string.h>
 
 /* Inputs are validated finite, so plain comparisons replace fmin/fmax (libm calls in the inner loops). */
 static inline double dmin(double a, double b)
@@ -323,9 +324,11 @@ static void build_tables(fuzzy_t *self)
 {
     const fuzzy_config_t *cfg = &self->cfg;
     const size_t n = cfg->resolution;
+    const size_t stride = n + (n & 1u);
+    self->stride = stride;
     size_t need = 0;
     for (size_t o = 0; o < cfg->num_outputs; o++) {
-        need += cfg->outputs[o].num_mfs * n;
+        need += cfg->outputs[o].num_mfs * stride;
     }
     self->tabled = cfg->defuzz_mode == FUZZY_DEFUZZ_MODE_SAMPLED && n <= FUZZY_TABLE_MAX_RESOLUTION &&
                    need <= FUZZY_TABLE_CAPACITY;
@@ -338,7 +341,8 @@ static void build_tables(fuzzy_t *self)
         const double dx = grid_dx(v, n);
         self->table_base[o] = base;
         for (size_t m = 0; m < v->num_mfs; m++) {
-            double *row = &self->table[base + m * n];
+            double *row = &self->table[base + m * stride];
+            row[stride - 1u] = 0.0; /* the padding, if any (overwritten below otherwise) */
             size_t lo = n;
             size_t hi = 0;
             for (size_t j = 0; j < n; j++) {
@@ -351,7 +355,39 @@ static void build_tables(fuzzy_t *self)
             self->support_lo[o][m] = lo < hi ? lo : 0;
             self->support_hi[o][m] = hi;
         }
-        base += v->num_mfs * n;
+        base += v->num_mfs * stride;
+    }
+}
+
+static void rule_set_add(uint64_t *set, size_t r)
+{
+    set[r / 64u] |= UINT64_C(1) << (r % 64u);
+}
+
+/* The rule sets of fuzzy_t (see there). */
+static void build_rule_sets(fuzzy_t *self)
+{
+    const fuzzy_config_t *cfg = &self->cfg;
+    memset(self->free_rules, 0, sizeof self->free_rules);
+    memset(self->rules_pos, 0, sizeof self->rules_pos);
+    memset(self->rules_neg, 0, sizeof self->rules_neg);
+    memset(self->weighted_rules, 0, sizeof self->weighted_rules);
+    for (size_t r = 0; r < cfg->num_rules; r++) {
+        const fuzzy_rule_t *rule = &cfg->rules[r];
+        if (rule->weight > 0.0) {
+            rule_set_add(self->weighted_rules, r);
+        }
+        for (size_t i = 0; i < cfg->num_inputs; i++) {
+            const int k = rule->antecedent[i];
+            if (k == 0 || rule->connective == FUZZY_CONN_OR) {
+                /* An OR rule fires on any one of its inputs: no single input rules it out. */
+                rule_set_add(self->free_rules[i], r);
+            } else if (k > 0) {
+                rule_set_add(self->rules_pos[i][k - 1], r);
+            } else {
+                rule_set_add(self->rules_neg[i][-k - 1], r);
+            }
+        }
     }
 }
 
@@ -367,6 +403,7 @@ fuzzy_status_t fuzzy_init(fuzzy_t *self, const fuzzy_config_t *cfg, tank_error_t
     self->cfg = *cfg;
     self->stats = (fuzzy_stats_t){0};
     build_tables(self);
+    build_rule_sets(self);
     return FUZZY_OK;
 }
 
@@ -519,19 +556,48 @@ static double defuzzify_sampled(const fuzzy_config_t *cfg, size_t o, const fired
     return sum_xmu / sum_mu;
 }
 
-/* The sampled quadrature from the precomputed tables. Bit for bit defuzzify_sampled: per grid point the
- * aggregation sees the same implied values in the same fired-set order; outside every fired set's support
- * the implied values are +0, which leave max/sum/probor and the sums unchanged, so those points are
- * skipped. */
-static double defuzzify_tabled(fuzzy_t *self, size_t o, const fired_t *fired, size_t n_fired, int *empty)
+/* The sampled quadrature from the precomputed tables, in three steps over all outputs (tabled_aggregate,
+ * tabled_sums, tabled_defuzzify). Bit for bit defuzzify_sampled: per grid point the aggregation sees the
+ * same implied values in the same fired-set order; outside every fired set's support the implied values are
+ * +0, which leave max/sum/probor and the sums unchanged, so those points are skipped. */
+
+/* max(min(s_i, mu_i)) over the fired sets (none negated) on the point pairs of [plo, phi) (plo, phi even):
+ * one pass, two points at a time (packed min/max where the compiler can). Outside a set's support its
+ * samples are +0 and min(s, +0) = +0 changes no maximum, so every set is taken on the whole range. */
+static void aggregate_min_max(const fuzzy_t *self, size_t o, const fired_t *fired, size_t n_fired,
+                              double *restrict agg, size_t plo, size_t phi)
+{
+    const double *row[FUZZY_MAX_MFS];
+    double s[FUZZY_MAX_MFS];
+    for (size_t i = 0; i < n_fired; i++) {
+        row[i] = &self->table[self->table_base[o] + fired[i].index * self->stride];
+        s[i] = fired[i].strength;
+    }
+    for (size_t j = plo; j < phi; j += 2) {
+        double a0 = 0.0;
+        double a1 = 0.0;
+        for (size_t i = 0; i < n_fired; i++) {
+            a0 = dmax(a0, dmin(s[i], row[i][j]));
+            a1 = dmax(a1, dmin(s[i], row[i][j + 1]));
+        }
+        agg[j] = a0;
+        agg[j + 1] = a1;
+    }
+}
+
+/* The aggregated set of output o into agg (indexed by grid point), zero outside the fired sets: on
+ * [*jlo, *jhi), the union of their supports, and on the padded [*plo, *phi) (even ends, up to the row's
+ * stride) around it. False if no fired set reaches the grid (then the output is empty). */
+static bool tabled_aggregate(const fuzzy_t *self, size_t o, const fired_t *fired, size_t n_fired, double *agg,
+                             size_t span[4])
 {
     const fuzzy_config_t *cfg = &self->cfg;
-    const fuzzy_variable_t *v = &cfg->outputs[o];
     const size_t n = cfg->resolution;
-    const double dx = grid_dx(v, n);
     size_t jlo = n;
     size_t jhi = 0;
+    bool negated = false;
     for (size_t i = 0; i < n_fired; i++) {
+        negated = negated || fired[i].negated;
         const size_t lo = fired[i].negated ? 0 : self->support_lo[o][fired[i].index];
         const size_t hi = fired[i].negated ? n : self->support_hi[o][fired[i].index];
         if (lo < hi) {
@@ -539,17 +605,26 @@ static double defuzzify_tabled(fuzzy_t *self, size_t o, const fired_t *fired, si
             jhi = hi > jhi ? hi : jhi;
         }
     }
-    *empty = 1;
     if (jlo >= jhi) {
-        return 0.5 * (v->min + v->max);
+        span[0] = span[1] = span[2] = span[3] = 0;
+        return false;
     }
-    double *agg = self->agg;
-    for (size_t j = jlo; j < jhi; j++) {
+    const size_t plo = jlo & ~(size_t)1u;
+    const size_t phi = jhi + (jhi & 1u);
+    span[0] = jlo;
+    span[1] = jhi;
+    span[2] = plo;
+    span[3] = phi;
+    /* Distinct MFs with max aggregation: fired_sets merged the rules, so n_fired <= num_mfs. */
+    if (cfg->imp_method == FUZZY_IMP_MIN && cfg->agg_method == FUZZY_AGG_MAX && !negated) {
+        aggregate_min_max(self, o, fired, n_fired, agg, plo, phi);
+        return true;
+    }
+    for (size_t j = plo; j < phi; j++) {
         agg[j] = 0.0;
     }
-    const int min_max = cfg->imp_method == FUZZY_IMP_MIN && cfg->agg_method == FUZZY_AGG_MAX;
     for (size_t i = 0; i < n_fired; i++) {
-        const double *mu = &self->table[self->table_base[o] + fired[i].index * n];
+        const double *mu = &self->table[self->table_base[o] + fired[i].index * self->stride];
         const double s = fired[i].strength;
         if (fired[i].negated) {
             for (size_t j = 0; j < n; j++) {
@@ -559,26 +634,83 @@ static double defuzzify_tabled(fuzzy_t *self, size_t o, const fired_t *fired, si
         }
         const size_t lo = self->support_lo[o][fired[i].index];
         const size_t hi = self->support_hi[o][fired[i].index];
-        if (min_max) {
-            for (size_t j = lo; j < hi; j++) {
-                agg[j] = dmax(agg[j], dmin(s, mu[j]));
-            }
-        } else {
-            for (size_t j = lo; j < hi; j++) {
-                agg[j] = aggregation(cfg, agg[j], implication(cfg, s, mu[j]));
-            }
+        for (size_t j = lo; j < hi; j++) {
+            agg[j] = aggregation(cfg, agg[j], implication(cfg, s, mu[j]));
         }
     }
-    double sum_mu = 0.0;
-    double sum_xmu = 0.0;
-    double mu_max = 0.0;
-    for (size_t j = jlo; j < jhi; j++) {
-        const double mu = agg[j];
-        sum_mu += mu;
-        sum_xmu += grid_x(v, dx, j) * mu;
-        mu_max = dmax(mu_max, mu);
+    return true;
+}
+
+/* Outputs whose sums run side by side. */
+#define SUM_LANES 3
+
+/* One output's aggregated set on the grid points lo + k, k in [k0, len): its two sums go on. */
+typedef struct {
+    const double *agg;
+    size_t lo, len;
+    double x0, dx; /* grid_x(j) = x0 + j dx */
+    double sum_mu, sum_xmu;
+} sum_lane_t;
+
+static void lane_sums(sum_lane_t *l, size_t k0)
+{
+    double sm = l->sum_mu;
+    double sx = l->sum_xmu;
+    for (size_t k = k0; k < l->len; k++) {
+        const size_t j = l->lo + k;
+        const double mu = l->agg[j];
+        sm += mu;
+        sx += (l->x0 + (double)(int64_t)j * l->dx) * mu; /* grid_x: j < 2^53 converts exactly either way */
     }
-    if (!(sum_mu > 0.0)) {
+    l->sum_mu = sm;
+    l->sum_xmu = sx;
+}
+
+/* sum mu and sum x mu of SUM_LANES outputs, each in grid order (the same additions, bit for bit, as one
+ * output at a time): every sum is a chain of dependent additions, and three outputs' chains overlap where
+ * one would wait for each addition. The points all lanes have run in one loop, the rest lane by lane. A
+ * lane that only repeats lane 0 (fewer outputs than lanes) is computed and not used. */
+static void tabled_sums(sum_lane_t lane[SUM_LANES])
+{
+    size_t common = lane[0].len;
+    for (int g = 1; g < SUM_LANES; g++) {
+        common = lane[g].len < common ? lane[g].len : common;
+    }
+    const double *a0 = lane[0].agg;
+    const double *a1 = lane[1].agg;
+    const double *a2 = lane[2].agg;
+    double m0 = 0.0, m1 = 0.0, m2 = 0.0;
+    double s0 = 0.0, s1 = 0.0, s2 = 0.0;
+    for (size_t k = 0; k < common; k++) {
+        const size_t j0 = lane[0].lo + k;
+        const size_t j1 = lane[1].lo + k;
+        const size_t j2 = lane[2].lo + k;
+        m0 += a0[j0];
+        m1 += a1[j1];
+        m2 += a2[j2];
+        s0 += (lane[0].x0 + (double)(int64_t)j0 * lane[0].dx) * a0[j0];
+        s1 += (lane[1].x0 + (double)(int64_t)j1 * lane[1].dx) * a1[j1];
+        s2 += (lane[2].x0 + (double)(int64_t)j2 * lane[2].dx) * a2[j2];
+    }
+    lane[0].sum_mu = m0;
+    lane[1].sum_mu = m1;
+    lane[2].sum_mu = m2;
+    lane[0].sum_xmu = s0;
+    lane[1].sum_xmu = s1;
+    lane[2].sum_xmu = s2;
+    for (int g = 0; g < SUM_LANES; g++) {
+        lane_sums(&lane[g], common);
+    }
+}
+
+/* The crisp output o from its aggregated set on [jlo, jhi) and its sums. */
+static double tabled_defuzzify(const fuzzy_config_t *cfg, size_t o, const double *agg, size_t jlo, size_t jhi,
+                               double sum_mu, double sum_xmu, int *empty)
+{
+    const fuzzy_variable_t *v = &cfg->outputs[o];
+    const double dx = grid_dx(v, cfg->resolution);
+    *empty = 1;
+    if (jlo >= jhi || !(sum_mu > 0.0)) {
         return 0.5 * (v->min + v->max);
     }
     *empty = 0;
@@ -598,6 +730,10 @@ static double defuzzify_tabled(fuzzy_t *self, size_t o, const fired_t *fired, si
     case FUZZY_DEFUZZ_MOM:
     case FUZZY_DEFUZZ_SOM:
     case FUZZY_DEFUZZ_LOM: {
+        double mu_max = 0.0;
+        for (size_t j = jlo; j < jhi; j++) {
+            mu_max = dmax(mu_max, agg[j]);
+        }
         double first = v->max;
         double last = v->min;
         double sum_x = 0.0;
@@ -621,6 +757,44 @@ static double defuzzify_tabled(fuzzy_t *self, size_t o, const fired_t *fired, si
     }
     }
     return sum_xmu / sum_mu;
+}
+
+/* Every output of the tabled sampled mode; the aggregated set of output o goes to agg + o * stride (the
+ * tables hold num_mfs >= 1 rows of stride per output, so that fits the scratch). */
+static void defuzzify_tabled_all(fuzzy_t *self, const double *strength, const size_t *active, size_t n_active,
+                                 fuzzy_result_t *result)
+{
+    const fuzzy_config_t *cfg = &self->cfg;
+    const size_t n = cfg->resolution;
+    const size_t stride = self->stride;
+    size_t span[FUZZY_MAX_OUTPUTS][4];
+    for (size_t o = 0; o < cfg->num_outputs; o++) {
+        fired_t fired[FUZZY_MAX_RULES];
+        const size_t n_fired = fired_sets(cfg, o, strength, active, n_active, fired);
+        (void)tabled_aggregate(self, o, fired, n_fired, self->agg + o * stride, span[o]);
+    }
+    for (size_t o0 = 0; o0 < cfg->num_outputs; o0 += SUM_LANES) {
+        sum_lane_t lane[SUM_LANES];
+        for (size_t g = 0; g < SUM_LANES; g++) {
+            /* The padded span: its extra points are zeros, which leave both sums as they are. */
+            const size_t o = o0 + g < cfg->num_outputs ? o0 + g : o0;
+            lane[g] = (sum_lane_t){.agg = self->agg + o * stride,
+                                   .lo = span[o][2],
+                                   .len = span[o][3] - span[o][2],
+                                   .x0 = cfg->outputs[o].min,
+                                   .dx = grid_dx(&cfg->outputs[o], n)};
+        }
+        tabled_sums(lane);
+        for (size_t g = 0; g < SUM_LANES && o0 + g < cfg->num_outputs; g++) {
+            const size_t o = o0 + g;
+            int empty = 0;
+            result->outputs[o] = tabled_defuzzify(cfg, o, self->agg + o * stride, span[o][0], span[o][1],
+                                                  lane[g].sum_mu, lane[g].sum_xmu, &empty);
+            if (empty) {
+                result->no_rule_mask |= 1u << o;
+            }
+        }
+    }
 }
 
 /* ---- exact mode ---- */
@@ -861,40 +1035,66 @@ fuzzy_status_t fuzzy_evaluate(fuzzy_t *self, const double *inputs, size_t n_inpu
         }
     }
 
+    /* The rules that can fire: an AND rule with an input outside its MF's support has strength 0 exactly
+     * (min or product with 0), so only the others are computed, in rule order as before. */
+    uint64_t can_fire[FUZZY_RULE_WORDS];
+    for (size_t w = 0; w < FUZZY_RULE_WORDS; w++) {
+        can_fire[w] = self->weighted_rules[w];
+    }
+    for (size_t i = 0; i < n_inputs; i++) {
+        uint64_t allowed[FUZZY_RULE_WORDS];
+        for (size_t w = 0; w < FUZZY_RULE_WORDS; w++) {
+            allowed[w] = self->free_rules[i][w];
+        }
+        for (size_t m = 0; m < cfg->inputs[i].num_mfs; m++) {
+            const double mu = mu_in[i][m];
+            for (size_t w = 0; w < FUZZY_RULE_WORDS; w++) {
+                allowed[w] |=
+                    (mu > 0.0 ? self->rules_pos[i][m][w] : 0u) | (mu < 1.0 ? self->rules_neg[i][m][w] : 0u);
+            }
+        }
+        for (size_t w = 0; w < FUZZY_RULE_WORDS; w++) {
+            can_fire[w] &= allowed[w];
+        }
+    }
     double strength[FUZZY_MAX_RULES];
     size_t active[FUZZY_MAX_RULES];
     size_t n_active = 0;
-    for (size_t r = 0; r < cfg->num_rules; r++) {
-        const fuzzy_rule_t *rule = &cfg->rules[r];
-        const bool is_and = rule->connective == FUZZY_CONN_AND;
-        double s = is_and ? 1.0 : 0.0;
-        for (size_t i = 0; i < n_inputs; i++) {
-            const int k = rule->antecedent[i];
-            if (k == 0) {
-                continue;
+    for (size_t w = 0; w < FUZZY_RULE_WORDS; w++) {
+        for (uint64_t bits = can_fire[w]; bits != 0u; bits &= bits - 1u) {
+            const size_t r = w * 64u + (size_t)__builtin_ctzll(bits);
+            const fuzzy_rule_t *rule = &cfg->rules[r];
+            const bool is_and = rule->connective == FUZZY_CONN_AND;
+            double s = is_and ? 1.0 : 0.0;
+            for (size_t i = 0; i < n_inputs; i++) {
+                const int k = rule->antecedent[i];
+                if (k == 0) {
+                    continue;
+                }
+                const double m = mu_in[i][abs(k) - 1];
+                const double mu = k > 0 ? m : 1.0 - m;
+                if (is_and) {
+                    s = cfg->and_method == FUZZY_AND_MIN ? dmin(s, mu) : s * mu;
+                } else {
+                    s = cfg->or_method == FUZZY_OR_MAX ? dmax(s, mu) : s + mu - s * mu;
+                }
             }
-            const double m = mu_in[i][abs(k) - 1];
-            const double mu = k > 0 ? m : 1.0 - m;
-            if (is_and) {
-                s = cfg->and_method == FUZZY_AND_MIN ? dmin(s, mu) : s * mu;
-            } else {
-                s = cfg->or_method == FUZZY_OR_MAX ? dmax(s, mu) : s + mu - s * mu;
+            strength[r] = rule->weight * s;
+            if (strength[r] > 0.0) {
+                active[n_active++] = r;
             }
-        }
-        strength[r] = rule->weight * s;
-        if (strength[r] > 0.0) {
-            active[n_active++] = r;
         }
     }
 
-    for (size_t o = 0; o < cfg->num_outputs; o++) {
+    if (self->tabled) {
+        defuzzify_tabled_all(self, strength, active, n_active, result);
+    }
+    for (size_t o = 0; o < cfg->num_outputs && !self->tabled; o++) {
         fired_t fired[FUZZY_MAX_RULES];
         const size_t n_fired = fired_sets(cfg, o, strength, active, n_active, fired);
         int empty = 0;
         if (cfg->defuzz_mode == FUZZY_DEFUZZ_MODE_EXACT) {
             result->outputs[o] = defuzzify_exact(cfg, o, fired, n_fired, &empty);
-        } else if (self->tabled) {
-            result->outputs[o] = defuzzify_tabled(self, o, fired, n_fired, &empty);
         } else {
             result->outputs[o] = defuzzify_sampled(cfg, o, fired, n_fired, &empty);
         }

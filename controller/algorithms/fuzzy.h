@@ -81,10 +81,12 @@ typedef enum {
 } fuzzy_defuzz_mode_t;
 
 /* Doubles of precomputed output MF samples per engine (sampled mode): used when the sum over outputs of
- * num_mfs * resolution fits and resolution <= FUZZY_TABLE_MAX_RESOLUTION; larger systems sample the sets
- * afresh every evaluation (same results, slower). */
+ * num_mfs * resolution (rounded up to even) fits and resolution <= FUZZY_TABLE_MAX_RESOLUTION; larger
+ * systems sample the sets afresh every evaluation (same results, slower). */
 #define FUZZY_TABLE_CAPACITY 8192
 #define FUZZY_TABLE_MAX_RESOLUTION 2049
+/* 64-bit words of a set of rules. */
+#define FUZZY_RULE_WORDS ((FUZZY_MAX_RULES + 63) / 64)
 
 typedef struct {
     char name[FUZZY_NAME_SIZE];
@@ -157,14 +159,24 @@ typedef struct {
 typedef struct {
     fuzzy_config_t cfg; /* validated copy */
     fuzzy_stats_t stats;
-    /* Sampled mode, filled by fuzzy_init: table[table_base[o] + m * resolution + j] = MF m of output o at
-     * grid point j; its samples are non-zero only for j in [support_lo, support_hi). */
+    /* Sampled mode, filled by fuzzy_init: table[table_base[o] + m * stride + j] = MF m of output o at
+     * grid point j; its samples are non-zero only for j in [support_lo, support_hi). Rows are padded with
+     * zeros to an even stride (resolution rounded up), so that pairs of points can be taken together. */
     int tabled; /* 1 if the tables are in use */
+    size_t stride;
     size_t table_base[FUZZY_MAX_OUTPUTS];
     size_t support_lo[FUZZY_MAX_OUTPUTS][FUZZY_MAX_MFS];
     size_t support_hi[FUZZY_MAX_OUTPUTS][FUZZY_MAX_MFS];
     double table[FUZZY_TABLE_CAPACITY];
-    double agg[FUZZY_TABLE_MAX_RESOLUTION]; /* scratch: the aggregated set of one output */
+    double agg[FUZZY_TABLE_CAPACITY]; /* scratch: the aggregated sets, stride doubles per output */
+    /* Rules that can fire, filled by fuzzy_init (bit r of word r / 64 = rule r): an AND rule fires only
+     * if each input it uses is non-zero in its MF (1 - mu non-zero for a NOT), so an evaluation takes
+     * free_rules[i] | (rules_pos[i][m] for MFs m with mu > 0) | (rules_neg[i][m] for mu < 1) per input i,
+     * intersects them and computes the strengths of those rules only (the others are exactly 0). */
+    uint64_t free_rules[FUZZY_MAX_INPUTS][FUZZY_RULE_WORDS]; /* not using input i, OR rules */
+    uint64_t rules_pos[FUZZY_MAX_INPUTS][FUZZY_MAX_MFS][FUZZY_RULE_WORDS];
+    uint64_t rules_neg[FUZZY_MAX_INPUTS][FUZZY_MAX_MFS][FUZZY_RULE_WORDS];
+    uint64_t weighted_rules[FUZZY_RULE_WORDS]; /* weight > 0 */
 } fuzzy_t;
 
 /* Checks cfg. On error fills err (if not NULL; file and line stay empty) with a message naming the
@@ -172,12 +184,13 @@ typedef struct {
  * uses MF -6, allowed -5..5") and what is allowed; on success clears it. */
 fuzzy_status_t fuzzy_validate(const fuzzy_config_t *cfg, tank_error_t *err);
 
-/* Validates and copies cfg into self and precomputes the sampled mode's tables (about 125 kB; the caller
+/* Validates and copies cfg into self and precomputes the sampled mode's tables (about 140 kB; the caller
  * owns the storage). err as fuzzy_validate, may be NULL. */
 fuzzy_status_t fuzzy_init(fuzzy_t *self, const fuzzy_config_t *cfg, tank_error_t *err);
 
 /* Evaluates the system for n_inputs (must equal num_inputs) crisp inputs. Allocates nothing; cost about
- * num_inputs * num_mfs membership evaluations, num_rules * num_inputs min/max, and per output either
+ * num_inputs * num_mfs membership evaluations, num_inputs min/max per rule that can fire (whose inputs
+ * are all inside its MFs' supports; num_rules / 64 word operations find them), and per output either
  * (sampled) a min and a max per grid point inside each fired set's support, or (exact) a few operations
  * per breakpoint and pair of fired sets. */
 fuzzy_status_t fuzzy_evaluate(fuzzy_t *self, const double *inputs, size_t n_inputs, fuzzy_result_t *result);

@@ -30,7 +30,7 @@
  * CE uses the measurement only, so a setpoint step does not throw CE to a rim of its universe for one
  * sample. The default shipped system is controller/fis/fuzzy_pid.fis (docs/fuzzy_pid.md explains the
  * universes, the output ranges and the PID structure around it).
- * Pure: no allocation, no I/O; about 125 kB per instance (the fuzzy engine's tables), owned by the caller.
+ * Pure: no allocation, no I/O; about 140 kB per instance (the fuzzy engine's tables), owned by the caller.
  */
 #ifndef TANK_FUZZY_PID_H
 #define TANK_FUZZY_PID_H
