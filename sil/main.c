@@ -48,6 +48,7 @@
 /* Frames queued per port: a lockstep period puts about 6 on either side. */
 #define QUEUE_FRAMES 64u
 #define LCM_BUF_SIZE 8192
+#define RECORDS_BUF_SIZE (1u << 20)
 /* Largest number of virtual lockstep timeouts one period may need (one is enough; more is a bug). */
 #define MAX_WAITS 4
 
@@ -77,6 +78,10 @@ static const char usage_text[] =
     "  --lcm-log FILE             LCM event log of TANK_CONTROLLER_STATUS, TANK_PLANT_TRUTH, TANK_BUS_STATS\n"
     "                             (event time stamps are plant time in us, not wall clock)\n"
     "  --bus-log FILE             every frame in candump -L format, plant time as the time stamp\n"
+    "  --status-records FILE      every TANK_CONTROLLER_STATUS, LCM-encoded (fingerprint first), back to "
+    "back\n"
+    "  --truth-records FILE       every TANK_PLANT_TRUTH likewise (what a study decodes: no event headers,\n"
+    "                             channel names or bus statistics)\n"
     "  --quiet                    no controller log lines on stderr (the summary line stays)\n"
     "  --help                     this text\n"
     "\n"
@@ -100,6 +105,8 @@ typedef struct {
     const char *plant_events;
     const char *lcm_log;
     const char *bus_log;
+    const char *status_records;
+    const char *truth_records;
     bool quiet;
     action_t actions[MAX_ACTIONS];
     size_t n_actions;
@@ -118,9 +125,14 @@ typedef struct {
     uint64_t clock_skip_us; /* wall time skipped by virtual lockstep timeouts */
     lcm_eventlog_t *lcm_log;
     FILE *bus_log;
+    FILE *status_records; /* fully buffered: one write per RECORDS_BUF_SIZE */
+    FILE *truth_records;
     uint64_t log_failures;
     bool quiet;
     unsigned char lcm_buf[LCM_BUF_SIZE];
+    char lcm_log_buf[RECORDS_BUF_SIZE];
+    char status_buf[RECORDS_BUF_SIZE];
+    char truth_buf[RECORDS_BUF_SIZE];
 } sil_app_t;
 
 /* ---- the controller's clock: monotonic, moved on by the lockstep timeouts SIL does not wait for ---- */
@@ -198,10 +210,18 @@ static void sil_ctrl_counters(void *user, can_bus_stats_t *out)
 
 /* ---- telemetry: the LCM event log ---- */
 
-static void sil_log_event(sil_app_t *app, const char *channel, int n, uint64_t t_us)
+/* The encoded message in lcm_buf (n bytes, n <= 0: the encoding failed) into the event log and, when
+ * records is not NULL, appended to it. */
+static void sil_log_event(sil_app_t *app, const char *channel, int n, uint64_t t_us, FILE *records)
 {
     if (n <= 0) {
         app->log_failures++;
+        return;
+    }
+    if (records != NULL && fwrite(app->lcm_buf, 1, (size_t)n, records) != (size_t)n) {
+        app->log_failures++;
+    }
+    if (app->lcm_log == NULL) {
         return;
     }
     lcm_eventlog_event_t ev = {
@@ -221,14 +241,14 @@ static void sil_ctrl_status(void *user, const tankhil_controller_status_t *msg)
     sil_app_t *app = user;
     sil_log_event(app, TANK_CHANNEL_CONTROLLER_STATUS,
                   tankhil_controller_status_t_encode(app->lcm_buf, 0, LCM_BUF_SIZE, msg),
-                  (uint64_t)msg->utime);
+                  (uint64_t)msg->utime, app->status_records);
 }
 
 static void sil_ctrl_bus_stats(void *user, const tankhil_bus_stats_t *msg)
 {
     sil_app_t *app = user;
     sil_log_event(app, TANK_CHANNEL_BUS_STATS, tankhil_bus_stats_t_encode(app->lcm_buf, 0, LCM_BUF_SIZE, msg),
-                  app->node->now_us);
+                  app->node->now_us, NULL);
 }
 
 static void sil_ctrl_log(void *user, const char *line)
@@ -243,14 +263,15 @@ static void sil_plant_truth(void *user, const tankhil_plant_truth_t *msg)
 {
     sil_app_t *app = user;
     sil_log_event(app, TANK_CHANNEL_PLANT_TRUTH,
-                  tankhil_plant_truth_t_encode(app->lcm_buf, 0, LCM_BUF_SIZE, msg), (uint64_t)msg->utime);
+                  tankhil_plant_truth_t_encode(app->lcm_buf, 0, LCM_BUF_SIZE, msg), (uint64_t)msg->utime,
+                  app->truth_records);
 }
 
 static void sil_plant_bus_stats(void *user, const tankhil_bus_stats_t *msg)
 {
     sil_app_t *app = user;
     sil_log_event(app, TANK_CHANNEL_BUS_STATS, tankhil_bus_stats_t_encode(app->lcm_buf, 0, LCM_BUF_SIZE, msg),
-                  plant_runner_time_us(app->runner));
+                  plant_runner_time_us(app->runner), NULL);
 }
 
 /* ---- command line ---- */
@@ -277,6 +298,8 @@ enum {
     OPT_COMMAND_RESET,
     OPT_LCM_LOG,
     OPT_BUS_LOG,
+    OPT_STATUS_RECORDS,
+    OPT_TRUTH_RECORDS,
     OPT_QUIET,
     OPT_HELP,
 };
@@ -304,6 +327,8 @@ static const struct option sil_options[] = {
     {"command-reset", required_argument, NULL, OPT_COMMAND_RESET},
     {"lcm-log", required_argument, NULL, OPT_LCM_LOG},
     {"bus-log", required_argument, NULL, OPT_BUS_LOG},
+    {"status-records", required_argument, NULL, OPT_STATUS_RECORDS},
+    {"truth-records", required_argument, NULL, OPT_TRUTH_RECORDS},
     {"quiet", no_argument, NULL, OPT_QUIET},
     {"help", no_argument, NULL, OPT_HELP},
     {NULL, 0, NULL, 0},
@@ -435,6 +460,12 @@ static int sil_parse_args(int argc, char **argv, sil_args_t *a)
             continue;
         case OPT_BUS_LOG:
             a->bus_log = optarg;
+            continue;
+        case OPT_STATUS_RECORDS:
+            a->status_records = optarg;
+            continue;
+        case OPT_TRUTH_RECORDS:
+            a->truth_records = optarg;
             continue;
         case OPT_QUIET:
             a->quiet = true;
@@ -701,7 +732,7 @@ static int sil_start(sil_app_t *app, const sil_args_t *a, const controller_confi
     const plant_runner_config_t prc = {
         .config = pcfg,
         .bus = {.send = sil_plant_send, .counters = sil_plant_counters, .user = app},
-        .telemetry = {.truth = logging ? sil_plant_truth : NULL,
+        .telemetry = {.truth = logging || app->truth_records != NULL ? sil_plant_truth : NULL,
                       .bus_stats = logging ? sil_plant_bus_stats : NULL,
                       .user = app},
         .clock = {.now_us = sil_clock_now_us, .user = app},
@@ -715,15 +746,15 @@ static int sil_start(sil_app_t *app, const sil_args_t *a, const controller_confi
         .config = ccfg,
         .fis = fis,
         .bus = {.send = sil_ctrl_send, .counters = sil_ctrl_counters, .user = app},
-        .telemetry = {.status = logging ? sil_ctrl_status : NULL,
+        .telemetry = {.status = logging || app->status_records != NULL ? sil_ctrl_status : NULL,
                       .bus_stats = logging ? sil_ctrl_bus_stats : NULL,
                       .log = sil_ctrl_log,
                       .user = app},
         .clock = {.now_us = sil_clock_now_us, .user = app},
         .events = cev,
         .iface = "sil0",
-        /* The in-memory bus is a virtual one: simulated time is what SIL is, and remote commands (the runner's
-         * timed setpoints and resets) follow remote.* = auto as on vcan. */
+        /* The in-memory bus is a virtual one: simulated time is what SIL is, and remote commands (the
+         * runner's timed setpoints and resets) follow remote.* = auto as on vcan. */
         .virtual_bus = true,
     };
     if (controller_node_init(app->node, &ncfg, &err) != CONTROLLER_NODE_OK) {
@@ -758,6 +789,34 @@ static int sil_start(sil_app_t *app, const sil_args_t *a, const controller_confi
     return rc != 0 ? rc : (run.plant_failed ? EXIT_RUNTIME : 0);
 }
 
+/* Opens a records file (path NULL: none) with buf as its stdio buffer; false with a message if it cannot. */
+static bool sil_open_records(const char *opt, const char *path, FILE **out, char *buf)
+{
+    *out = NULL;
+    if (path == NULL) {
+        return true;
+    }
+    if ((*out = fopen(path, "wb")) == NULL) {
+        fprintf(stderr, PROG ": %s '%s': cannot create: %s\n", opt, path, strerror(errno));
+        return false;
+    }
+    if (setvbuf(*out, buf, _IOFBF, RECORDS_BUF_SIZE) != 0) {
+        fprintf(stderr, PROG ": %s '%s': cannot set its buffer\n", opt, path);
+        return false;
+    }
+    return true;
+}
+
+static bool sil_close_records(const char *opt, const char *path, FILE **f)
+{
+    const bool ok = *f == NULL || fclose(*f) == 0;
+    if (!ok) {
+        fprintf(stderr, PROG ": %s '%s': write failed: %s\n", opt, path, strerror(errno));
+    }
+    *f = NULL;
+    return ok;
+}
+
 static int sil_main(const sil_args_t *a, const controller_config_t *ccfg, const plant_config_t *pcfg,
                     sil_app_t *app, fuzzy_config_t *fis, tank_config_event_t *cstore,
                     tank_config_event_t *pstore)
@@ -785,8 +844,17 @@ static int sil_main(const sil_args_t *a, const controller_config_t *ccfg, const 
         fprintf(stderr, PROG ": --lcm-log '%s': cannot create: %s\n", a->lcm_log, strerror(errno));
         return EXIT_USAGE;
     }
+    /* The event log's stream (a public member): a large buffer, few writes (nothing is written yet). */
+    if (app->lcm_log != NULL && setvbuf(app->lcm_log->f, app->lcm_log_buf, _IOFBF, RECORDS_BUF_SIZE) != 0) {
+        fprintf(stderr, PROG ": --lcm-log '%s': cannot set its buffer\n", a->lcm_log);
+        return EXIT_USAGE;
+    }
     if (a->bus_log != NULL && (app->bus_log = fopen(a->bus_log, "w")) == NULL) {
         fprintf(stderr, PROG ": --bus-log '%s': cannot create: %s\n", a->bus_log, strerror(errno));
+        return EXIT_USAGE;
+    }
+    if (!sil_open_records("--status-records", a->status_records, &app->status_records, app->status_buf) ||
+        !sil_open_records("--truth-records", a->truth_records, &app->truth_records, app->truth_buf)) {
         return EXIT_USAGE;
     }
     int rc = sil_start(app, a, ccfg, pcfg, fis, &cev, &pev);
@@ -796,6 +864,10 @@ static int sil_main(const sil_args_t *a, const controller_config_t *ccfg, const 
         rc = EXIT_RUNTIME;
     }
     app->bus_log = NULL;
+    if (!sil_close_records("--status-records", a->status_records, &app->status_records) ||
+        !sil_close_records("--truth-records", a->truth_records, &app->truth_records)) {
+        rc = EXIT_RUNTIME;
+    }
     return rc;
 }
 

@@ -4,8 +4,8 @@
 The study: paper_step (the PID, nonlinear rig, ideal sensors) for 100 s, with a1, a2, a3, A1, A2, the pump gain
 and Tc each uniform within +-20 % (Latin hypercube, seed 1). It runs with a fresh results folder in a temporary
 directory, so nothing is resumed. Before it, the cost of one run's parts is measured in this process (best of
-5): tank-sil alone (its own wall time, from its summary line, and the child's CPU time), decoding the LCM log,
-the analysis and the row. Usage:
+5): tank-sil alone (its own wall time, from its summary line, and the child's CPU time), reading and decoding its
+status and truth records, the analysis and the row. Usage:
 
     .venv/bin/python bench/study/study_speed.py [--runs 1024] [--jobs N] [--algorithm pid|fuzzy]
 """
@@ -51,17 +51,19 @@ def parts(task: study_run.RunTask) -> dict[str, float]:
     """Seconds of each part of one run, best of 5."""
     best: dict[str, float] = {}
     for _ in range(5):
-        with tempfile.TemporaryDirectory() as tmp:
+        with tempfile.TemporaryDirectory(dir="/dev/shm" if os.path.isdir("/dev/shm") else None) as tmp:
             cmd = study_run.sil_command(task, Path(tmp))
             before = resource.getrusage(resource.RUSAGE_CHILDREN)
             t0 = time.perf_counter()
             proc = subprocess.run(cmd, capture_output=True, check=True)
             t1 = time.perf_counter()
             after = resource.getrusage(resource.RUSAGE_CHILDREN)
+            t2 = time.perf_counter()
+            status = (Path(tmp) / study_run.STATUS_RECORDS).read_bytes()
+            truth = (Path(tmp) / study_run.TRUTH_RECORDS).read_bytes()
+            tel = study_run.decode_records(status, truth)
+            t3 = time.perf_counter()
         m = re.search(r"wall_s=([0-9.]+)", proc.stderr.decode())
-        t2 = time.perf_counter()
-        tel = study_run.decode_log(proc.stdout)
-        t3 = time.perf_counter()
         metrics = analysis.analyse(tel, task.scenario)
         t4 = time.perf_counter()
         study_run.flatten(metrics, 1.0)
@@ -71,7 +73,7 @@ def parts(task: study_run.RunTask) -> dict[str, float]:
             "tank-sil process (wall)": t1 - t0,
             "tank-sil loop (its wall_s)": float(m.group(1)) if m else float("nan"),
             "tank-sil CPU (user+sys)": (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime),
-            "decode LCM log": t3 - t2,
+            "read + decode records": t3 - t2,
             "analysis (metrics.json)": t4 - t3,
             "row + trajectory": t5 - t4,
         }
@@ -98,7 +100,7 @@ def main() -> int:
         print(f"one run of 100 s ({args.algorithm}), best of 5:")
         for k, v in costs.items():
             print(f"  {k:28s} {v * 1e3:8.1f} ms")
-        python = costs["decode LCM log"] + costs["analysis (metrics.json)"] + costs["row + trajectory"]
+        python = costs["read + decode records"] + costs["analysis (metrics.json)"] + costs["row + trajectory"]
         print(f"  {'Python per run':28s} {python * 1e3:8.1f} ms")
         jobs = args.jobs or os.cpu_count() or 1
         t0 = time.perf_counter()

@@ -5,6 +5,7 @@
 #include "tank_nonlinear.h"
 
 #include <math.h>
+#include <stdbool.h>
 
 /* A level more than this many h_eps below zero means the trial step overshot a dry-out root by far. */
 #define NEG_LEVEL_FACTOR 10.0
@@ -40,19 +41,28 @@ typedef struct {
     double net1, net2;     /* net inflow of each tank with the raw disturbances, cm^3/s */
 } flows_t;
 
-static flows_t flows(const tank_model_t *self, double h1, double h2, double qp)
+/* The flows and net inflows; the slopes only for the Jacobian (the right-hand side, called most, skips
+ * their square roots and divisions; the flows are the same either way). */
+static flows_t flows_of(const tank_model_t *self, double h1, double h2, double qp, bool slopes)
 {
     const double he = self->cfg.h_eps_cm;
-    flows_t f;
+    flows_t f = {0};
     f.q1 = self->a[0] * tank_nonlinear_rsqrt(h1, he);
     f.q2 = self->a[1] * tank_nonlinear_rsqrt(h2, he);
     f.q12 = self->a[2] * tank_nonlinear_rsqrt(h1 - h2, he);
-    f.dq1 = self->a[0] * tank_nonlinear_rsqrt_slope(h1, he);
-    f.dq2 = self->a[1] * tank_nonlinear_rsqrt_slope(h2, he);
-    f.dq12 = self->a[2] * tank_nonlinear_rsqrt_slope(h1 - h2, he);
+    if (slopes) {
+        f.dq1 = self->a[0] * tank_nonlinear_rsqrt_slope(h1, he);
+        f.dq2 = self->a[1] * tank_nonlinear_rsqrt_slope(h2, he);
+        f.dq12 = self->a[2] * tank_nonlinear_rsqrt_slope(h1 - h2, he);
+    }
     f.net1 = qp - f.q1 - f.q12 + self->qd[0];
     f.net2 = f.q12 - f.q2 + self->qd[1];
     return f;
+}
+
+static flows_t flows(const tank_model_t *self, double h1, double h2, double qp)
+{
+    return flows_of(self, h1, h2, qp, false);
 }
 
 /* ---- right-hand side and Jacobian -------------------------------------------------------------- */
@@ -92,7 +102,7 @@ void tank_nonlinear_rhs(const tank_model_t *self, const double *y, double *dy)
 void tank_nonlinear_jacobian(const tank_model_t *self, const double *y, tank_nonlinear_jac_set_fn set,
                              void *m)
 {
-    const flows_t f = flows(self, y[TANK_NONLINEAR_H1], y[TANK_NONLINEAR_H2], y[TANK_NONLINEAR_QP]);
+    const flows_t f = flows_of(self, y[TANK_NONLINEAR_H1], y[TANK_NONLINEAR_H2], y[TANK_NONLINEAR_QP], true);
     const double area[2] = {self->cfg.area1_cm2, self->cfg.area2_cm2};
     /* d net_i / d(H1, H2, Qp) */
     const double dnet[2][3] = {{-f.dq1 - f.dq12, f.dq12, 1.0}, {f.dq12, -f.dq12 - f.dq2, 0.0}};
@@ -118,8 +128,14 @@ void tank_nonlinear_jacobian(const tank_model_t *self, const double *y, tank_non
 
 void tank_nonlinear_roots(const tank_model_t *self, const double *y, double *g)
 {
-    const flows_t f = flows(self, y[TANK_NONLINEAR_H1], y[TANK_NONLINEAR_H2], y[TANK_NONLINEAR_QP]);
-    const double net[2] = {f.net1, f.net2};
+    /* The net inflows matter only to a tank at its rim or empty (in NORMAL mode, most of the time, the roots
+     * are the level against its bounds and no square root is needed). */
+    double net[2] = {0.0, 0.0};
+    if (self->mode[0] != TANK_NONLINEAR_NORMAL || self->mode[1] != TANK_NONLINEAR_NORMAL) {
+        const flows_t f = flows(self, y[TANK_NONLINEAR_H1], y[TANK_NONLINEAR_H2], y[TANK_NONLINEAR_QP]);
+        net[0] = f.net1;
+        net[1] = f.net2;
+    }
     const double rim[2] = {self->cfg.rim1_cm, self->cfg.rim2_cm};
     for (int i = 0; i < 2; i++) {
         if (self->mode[i] == TANK_NONLINEAR_NORMAL) {

@@ -1,9 +1,11 @@
 """One run of a study (``hil sweep``): tank-sil (or a sandboxed HIL run), the metrics, one flat table row.
 
 Per-run cost matters (a study has thousands of runs, docs/studies.md "Speed"), so a SIL run here does less than
-``hil run --sil``: tank-sil writes its LCM event log to a pipe (no file, no bus log), the log is decoded in bulk
-with NumPy structured arrays (``decode_log``; the same table as telemetry.read_log, which a test checks), the
-metrics are analysis.analyse's (the very metrics.json object) and nothing is plotted. A HIL run (``--hil``) goes
+``hil run --sil``: tank-sil writes no LCM event log and no bus log, only the encoded status and truth messages back
+to back (``--status-records``, ``--truth-records``, in memory under /dev/shm), which NumPy reads as structured
+arrays in one step (``decode_records``; the same table as telemetry.read_log, which a test checks), the metrics are
+analysis.analyse's (the very metrics.json object) and nothing is plotted. A HIL run's LCM event log is decoded in
+bulk likewise (``decode_log``). A HIL run (``--hil``) goes
 through ``hil run`` in its sandbox and reads the run folder's metrics.json and run.lcmlog.
 
 Everything a worker needs travels in a ``RunTask`` (the scenario as an object, the build folder), so the same
@@ -187,14 +189,35 @@ def _windows(buf: bytes, size: int) -> np.ndarray:
     return np.lib.stride_tricks.as_strided(a, shape=(a.size - size + 1, size), strides=(1, 1), writeable=False)
 
 
+def _check_fingerprints(rec: np.ndarray, type_name: str, what: str) -> np.ndarray:
+    if rec.size and np.any(rec["_fingerprint"] != np.uint64(_fingerprint(type_name))):
+        raise ValueError(f"{what}: {type_name} with a wrong fingerprint (another type version?)")
+    return rec
+
+
 def _records(buf: bytes, data_off: np.ndarray, size: int, type_name: str) -> np.ndarray:
     dt = _dtype(type_name)
     if size != dt.itemsize:
         raise ValueError(f"LCM log: {type_name} of {size} bytes, expected {dt.itemsize} (another type version?)")
-    rec: np.ndarray = _windows(buf, size)[data_off].view(dt).reshape(-1)
-    if rec.size and np.any(rec["_fingerprint"] != np.uint64(_fingerprint(type_name))):
-        raise ValueError(f"LCM log: {type_name} with a wrong fingerprint (another type version?)")
-    return rec
+    return _check_fingerprints(_windows(buf, size)[data_off].view(dt).reshape(-1), type_name, "LCM log")
+
+
+def _record_array(buf: bytes, type_name: str, what: str) -> np.ndarray:
+    dt = _dtype(type_name)
+    if len(buf) % dt.itemsize:
+        raise ValueError(f"{what}: {len(buf)} bytes, not a whole number of {dt.itemsize}-byte {type_name} (truncated?)")
+    return _check_fingerprints(np.frombuffer(buf, dtype=dt), type_name, what)
+
+
+def decode_records(status: bytes, truth: bytes) -> telemetry.Telemetry:
+    """The Telemetry of tank-sil's --status-records and --truth-records (encoded messages back to back), as
+    decode_log gives it for the LCM event log of the same run (counts: those two channels only)."""
+    st = _record_array(status, "controller_status_t", "status records")
+    if not st.size:
+        raise ValueError(f"no {CH_STATUS} messages: nothing to analyse")
+    tr = _record_array(truth, "plant_truth_t", "truth records")
+    counts = {CH_STATUS: int(st.size), **({CH_TRUTH: int(tr.size)} if tr.size else {})}
+    return build_table(st, tr, counts)
 
 
 def decode_log(buf: bytes) -> telemetry.Telemetry:
@@ -280,8 +303,13 @@ def build_table(st: np.ndarray, tr: np.ndarray, counts: dict[str, int]) -> telem
 # ---- a run ----------------------------------------------------------------------------------------------------
 
 
+STATUS_RECORDS = "status.rec"
+TRUTH_RECORDS = "truth.rec"
+
+
 def sil_command(task: RunTask, events_dir: Path) -> list[str]:
-    """tank-sil's command line for the task (hil run --sil's), its LCM log on stdout and no bus log."""
+    """tank-sil's command line for the task (hil run --sil's) writing the status and truth records into
+    events_dir (STATUS_RECORDS, TRUTH_RECORDS), no LCM log and no bus log."""
     s = task.scenario
     events: dict[str, Path | None] = {}
     for process in ("plant", "controller"):
@@ -294,7 +322,8 @@ def sil_command(task: RunTask, events_dir: Path) -> list[str]:
     cmd = sil.command(task.build_dir / "bin" / "tank-sil", s, events_dir, events)
     i = cmd.index("--lcm-log")
     del cmd[i : i + 4]  # --lcm-log FILE --bus-log FILE (sil.command puts them last)
-    return cmd + ["--lcm-log", "/dev/stdout", "--quiet"]
+    status, truth = events_dir / STATUS_RECORDS, events_dir / TRUTH_RECORDS
+    return cmd + ["--status-records", str(status), "--truth-records", str(truth), "--quiet"]
 
 
 def _tail(text: str, lines: int = 6) -> str:
@@ -311,6 +340,8 @@ def run_sil(task: RunTask) -> tuple[telemetry.Telemetry, dict[str, Any]]:
             raise RunFailed(f"tank-sil did not finish within {SIL_TIMEOUT_S:g} s") from exc
         except OSError as exc:
             raise RunFailed(f"cannot start {cmd[0]}: {exc.strerror}") from exc
+        status = (tmp / STATUS_RECORDS).read_bytes() if (tmp / STATUS_RECORDS).exists() else b""
+        truth = (tmp / TRUTH_RECORDS).read_bytes() if (tmp / TRUTH_RECORDS).exists() else b""
     finally:
         shutil.rmtree(tmp, ignore_errors=True)
     err = proc.stderr.decode(errors="replace")
@@ -319,10 +350,10 @@ def run_sil(task: RunTask) -> tuple[telemetry.Telemetry, dict[str, Any]]:
     info: dict[str, Any] = {"exit_status": proc.returncode}
     if proc.returncode != 0:
         info["problem"] = f"tank-sil exit status {proc.returncode}: {_tail(err)}"
-    if not proc.stdout:
+    if not status:
         raise RunFailed(f"tank-sil wrote no telemetry (exit status {proc.returncode}): {_tail(err)}")
     try:
-        tel = decode_log(proc.stdout)
+        tel = decode_records(status, truth)
     except ValueError as exc:
         raise RunFailed(f"telemetry: {exc}") from exc
     return tel, info

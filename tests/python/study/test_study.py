@@ -243,23 +243,29 @@ def test_bad_study_file_on_the_command_line(tmp_path: Path) -> None:
 # ---- runs -----------------------------------------------------------------------------------------------------
 
 
-def test_decode_log_equals_read_log(tmp_path: Path, build_dir: Path) -> None:
-    """The bulk decoder gives telemetry.read_log's table, truth join and counts, column for column."""
+def test_decoders_equal_read_log(tmp_path: Path, build_dir: Path) -> None:
+    """The bulk decoders of one run's LCM log and of its records give telemetry.read_log's table and truth
+    join, column for column (and the log's counts; the records count their two channels)."""
     st = study.load(write(tmp_path, SMALL.format(runs=1)))
     task = study_exec.make_tasks(study.plan(st), build_dir, study_run.binary_hashes(build_dir), False, tmp_path)[0]
-    cmd = study_run.sil_command(task, tmp_path)
-    i = cmd.index("--lcm-log")
-    cmd[i + 1] = str(tmp_path / "run.lcmlog")
+    cmd = study_run.sil_command(task, tmp_path) + ["--lcm-log", str(tmp_path / "run.lcmlog")]
     subprocess.run(cmd, check=True, capture_output=True)
     lcmtypes.load_types(build_dir)
     ref = telemetry.read_log(tmp_path / "run.lcmlog", build_dir, join="utime")
-    got = study_run.decode_log((tmp_path / "run.lcmlog").read_bytes())
-    assert set(got.columns) == set(ref.columns) and got.counts == ref.counts and got.join == ref.join
-    for c in ref.columns:
-        assert np.array_equal(got[c], ref[c], equal_nan=True), c
-    assert got.truth_max_h1 == ref.truth_max_h1 and np.array_equal(got.truth_t, ref.truth_t)
+    status = (tmp_path / study_run.STATUS_RECORDS).read_bytes()
+    truth = (tmp_path / study_run.TRUTH_RECORDS).read_bytes()
+    for got in (study_run.decode_log((tmp_path / "run.lcmlog").read_bytes()), study_run.decode_records(status, truth)):
+        assert set(got.columns) == set(ref.columns) and got.join == ref.join
+        for c in ref.columns:
+            assert np.array_equal(got[c], ref[c], equal_nan=True), c
+        assert got.truth_max_h1 == ref.truth_max_h1 and np.array_equal(got.truth_t, ref.truth_t)
+    assert study_run.decode_log((tmp_path / "run.lcmlog").read_bytes()).counts == ref.counts
+    channels = {k: v for k, v in ref.counts.items() if k != lcmtypes.CH_BUS}
+    assert study_run.decode_records(status, truth).counts == channels
     with pytest.raises(ValueError, match="truncated"):
         study_run.decode_log((tmp_path / "run.lcmlog").read_bytes()[:-7])
+    with pytest.raises(ValueError, match="truncated"):
+        study_run.decode_records(status[:-7], truth)
 
 
 def test_a_worker_with_other_binaries_is_refused(tmp_path: Path, build_dir: Path, small_study: Path) -> None:
