@@ -89,21 +89,36 @@ def builds(args: argparse.Namespace) -> list[tuple[str, Path]]:
     return out
 
 
+def sil_run(cmd: list[str]) -> tuple[int, float, Timing]:
+    """periods, plant seconds and (tank-sil's own loop wall time, the child's CPU time) of one run."""
+    before = resource.getrusage(resource.RUSAGE_CHILDREN)
+    periods, plant_s, wall_s = sil_speed.one_run(cmd)
+    after = resource.getrusage(resource.RUSAGE_CHILDREN)
+    cpu = (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
+    return periods, plant_s, Timing(wall_s, cpu)
+
+
 def sil_section(args: argparse.Namespace, tmp: Path) -> None:
     print("== 1. SIL: 1 h of plant time, paper_step, fuzzy PID, nonlinear rig, 10 ms (target <= 1 s wall)")
+    print("  (best of --repeat by CPU time; on a loaded machine the wall time is mostly waiting for a core)")
+    got: dict[str, Timing] = {}
     for label, build in builds(args):
         exe = build / "bin" / "tank-sil"
         if not exe.exists():
             print(f"  {label}: {exe} missing, skipped")
             continue
         cmd = sil_speed.sil_command(build, 3600.0, tmp, logs=False)
-        best = min((sil_speed.one_run(cmd) for _ in range(args.repeat)), key=lambda x: x[2])
-        periods, plant_s, wall_s = best
-        verdict = "met" if wall_s <= sil_speed.TARGET_S_PER_HOUR else "not met"
+        periods, plant_s, best = min((sil_run(cmd) for _ in range(args.repeat)), key=lambda x: x[2].cpu_s)
+        got[label] = best
+        verdict = "met" if best.wall_s <= sil_speed.TARGET_S_PER_HOUR else "not met"
         print(
-            f"  {label:<11} {periods} periods, {wall_s:7.3f} s wall ({plant_s / wall_s:6.0f} x real time, "
-            f"{wall_s / periods * 1e6:.2f} us/period): {verdict}"
+            f"  {label:<11} {periods} periods, {best.wall_s:7.3f} s wall, {best.cpu_s:7.3f} s cpu "
+            f"({plant_s / best.cpu_s:6.0f} x real time on the cpu, {best.cpu_s / periods * 1e6:.2f} us/period): "
+            f"wall {verdict}, cpu {'met' if best.cpu_s <= sil_speed.TARGET_S_PER_HOUR else 'not met'}"
         )
+    if len(got) == 2:
+        a, b = got["base build"], got["this build"]
+        print(f"  base/this: {a.cpu_s / b.cpu_s:5.2f}x cpu, {a.wall_s / b.wall_s:5.2f}x wall")
 
 
 def key_values(text: str) -> dict[str, float]:
@@ -120,29 +135,42 @@ def key_values(text: str) -> dict[str, float]:
 
 def step_section(args: argparse.Namespace) -> None:
     print("\n== 2. fuzzy PID step in-process (target <= 0.5 us at the selected mode's accuracy)")
+    print("  step: the bench's step response (E often clamped, 1-2 rules fire); settled: E, CE near 0 (4 rules,")
+    print("  most periods of a long run); best: the best chunk of 500 steps (no preemption), mean: all steps")
+    got: dict[tuple[str, str, str], float] = {}
     for label, build in builds(args):
         exe = build / "bin" / "bench_algorithms"
         if not exe.exists():
             print(f"  {label}: {exe} missing, skipped")
             continue
-        for exact in (0, 1):
-            r = subprocess.run(
-                [str(exe), "steps", "--fis", str(FIS), "--n", str(args.steps), "--exact", str(exact)],
-                capture_output=True,
-                text=True,
-                check=False,
-            )
-            if r.returncode != 0:
-                print(f"  {label:<11} {'exact' if exact else 'sampled'}: not available ({r.stderr.strip()[:80]})")
-                continue
-            kv = key_values(r.stdout)
-            if exact and kv.get("exact") != 1.0:
-                continue  # a build without the exact mode ignores --exact
-            mode = "exact  " if exact else "sampled"
-            print(
-                f"  {label:<11} {mode} {kv['fuzzy_pid_step_ns'] / 1000.0:7.3f} us/step "
-                f"(PID alone {kv['pid_step_ns']:.1f} ns: load indicator)"
-            )
+        for settled in (0, 1):
+            for exact in (0, 1):
+                r = subprocess.run(
+                    [str(exe), "steps", "--fis", str(FIS), "--n", str(args.steps), "--exact", str(exact)]
+                    + ["--settled", str(settled)],
+                    capture_output=True,
+                    text=True,
+                    check=False,
+                )
+                traj = "settled" if settled else "step"
+                if r.returncode != 0:
+                    print(f"  {label:<11} {traj}: not available ({r.stderr.strip()[:80]})")
+                    continue
+                kv = key_values(r.stdout)
+                if (exact and kv.get("exact") != 1.0) or (settled and kv.get("settled") != 1.0):
+                    continue  # a build without the exact mode or the settled trajectory ignores the option
+                mode = "exact  " if exact else "sampled"
+                best = kv.get("fuzzy_pid_step_best_ns")
+                got[(label, traj, mode)] = best if best is not None else kv["fuzzy_pid_step_ns"]
+                best_text = "   -   " if best is None else f"{best / 1000.0:7.3f}"
+                print(
+                    f"  {label:<11} {traj:<7} {mode} best {best_text} us/step, mean "
+                    f"{kv['fuzzy_pid_step_ns'] / 1000.0:7.3f} us/step (PID alone {kv['pid_step_ns']:.1f} ns)"
+                )
+    for (label, traj, mode), v in got.items():
+        base = got.get(("base build", traj, mode))
+        if label == "this build" and base is not None:
+            print(f"  base/this {traj:<7} {mode}: {base / v:5.2f}x")
 
 
 def vectors(path_txt: Path, path_fld: Path, n: int) -> None:

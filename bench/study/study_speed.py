@@ -4,8 +4,10 @@
 The study: paper_step (the PID, nonlinear rig, ideal sensors) for 100 s, with a1, a2, a3, A1, A2, the pump gain
 and Tc each uniform within +-20 % (Latin hypercube, seed 1). It runs with a fresh results folder in a temporary
 directory, so nothing is resumed. Before it, the cost of one run's parts is measured in this process (best of
-5): tank-sil alone (its own wall time, from its summary line, and the child's CPU time), reading and decoding its
-status and truth records, the analysis and the row. Usage:
+5): tank-sil alone (its own wall time, from its summary line, and the child's CPU time; this run also writes the
+LCM log), reading and decoding its status and truth records (and, for comparison, the same run's LCM log, which
+studies decoded before), the analysis and the row. The study's time is printed against the last recorded one
+(docs/studies.md, measured on a loaded machine too). Usage:
 
     .venv/bin/python bench/study/study_speed.py [--runs 1024] [--jobs N] [--algorithm pid|fuzzy]
 """
@@ -26,6 +28,8 @@ REPO = Path(__file__).resolve().parents[2]
 sys.path.insert(0, str(REPO / "scripts"))
 
 from hiltools import analysis, lcmtypes, study, study_exec, study_run  # noqa: E402
+
+BEFORE_1024_S = 96.5  # the recorded 1,024-run figure before the records (docs/studies.md)
 
 STUDY = """
 name = "speed"
@@ -52,7 +56,8 @@ def parts(task: study_run.RunTask) -> dict[str, float]:
     best: dict[str, float] = {}
     for _ in range(5):
         with tempfile.TemporaryDirectory(dir="/dev/shm" if os.path.isdir("/dev/shm") else None) as tmp:
-            cmd = study_run.sil_command(task, Path(tmp))
+            # The records (what a study reads) and, for the before/after figure, the LCM log of the same run.
+            cmd = study_run.sil_command(task, Path(tmp)) + ["--lcm-log", str(Path(tmp) / "run.lcmlog")]
             before = resource.getrusage(resource.RUSAGE_CHILDREN)
             t0 = time.perf_counter()
             proc = subprocess.run(cmd, capture_output=True, check=True)
@@ -63,6 +68,8 @@ def parts(task: study_run.RunTask) -> dict[str, float]:
             truth = (Path(tmp) / study_run.TRUTH_RECORDS).read_bytes()
             tel = study_run.decode_records(status, truth)
             t3 = time.perf_counter()
+            study_run.decode_log((Path(tmp) / "run.lcmlog").read_bytes())
+            t3_log = time.perf_counter()
         m = re.search(r"wall_s=([0-9.]+)", proc.stderr.decode())
         metrics = analysis.analyse(tel, task.scenario)
         t4 = time.perf_counter()
@@ -74,6 +81,7 @@ def parts(task: study_run.RunTask) -> dict[str, float]:
             "tank-sil loop (its wall_s)": float(m.group(1)) if m else float("nan"),
             "tank-sil CPU (user+sys)": (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime),
             "read + decode records": t3 - t2,
+            "(before: read + decode LCM log)": t3_log - t3,
             "analysis (metrics.json)": t4 - t3,
             "row + trajectory": t5 - t4,
         }
@@ -107,6 +115,7 @@ def main() -> int:
         study_exec.sweep(path, out=Path(tmp) / "out", jobs=jobs, progress=False, plots=False)
         wall = time.perf_counter() - t0
     load = os.getloadavg()
+    print(f"before (docs/studies.md, 16 Dec 2026): 1024 runs in {BEFORE_1024_S:.1f} s wall")
     print(
         f"study: {args.runs} runs of 100 s on a local pool of {jobs} processes: {wall:.1f} s wall, "
         f"{args.runs / wall:.1f} runs/s (target: 1024 runs in <= 60 s, {1024 / 60:.1f} runs/s); "
