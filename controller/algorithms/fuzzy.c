@@ -5,6 +5,9 @@
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
+#ifdef __SSE2__
+#include <emmintrin.h>
+#endif
 
 /* Inputs are validated finite, so plain comparisons replace fmin/fmax (libm calls in the inner loops). */
 static inline double dmin(double a, double b)
@@ -573,6 +576,20 @@ static void aggregate_min_max(const fuzzy_t *self, size_t o, const fired_t *fire
         row[i] = &self->table[self->table_base[o] + fired[i].index * self->stride];
         s[i] = fired[i].strength;
     }
+#ifdef __SSE2__
+    /* minpd(a, b) is a < b ? a : b and maxpd(a, b) a > b ? a : b per lane: dmin and dmax exactly. */
+    __m128d sv[FUZZY_MAX_MFS];
+    for (size_t i = 0; i < n_fired; i++) {
+        sv[i] = _mm_set1_pd(s[i]);
+    }
+    for (size_t j = plo; j < phi; j += 2) {
+        __m128d acc = _mm_setzero_pd();
+        for (size_t i = 0; i < n_fired; i++) {
+            acc = _mm_max_pd(acc, _mm_min_pd(sv[i], _mm_loadu_pd(row[i] + j)));
+        }
+        _mm_storeu_pd(agg + j, acc);
+    }
+#else
     for (size_t j = plo; j < phi; j += 2) {
         double a0 = 0.0;
         double a1 = 0.0;
@@ -583,6 +600,7 @@ static void aggregate_min_max(const fuzzy_t *self, size_t o, const fired_t *fire
         agg[j] = a0;
         agg[j + 1] = a1;
     }
+#endif
 }
 
 /* The aggregated set of output o into agg (indexed by grid point), zero outside the fired sets: on
