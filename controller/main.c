@@ -54,6 +54,9 @@ typedef struct {
     lcm_t *lcm;       /* NULL while LCM is down (after a receive failure, until a reconnect works) */
     const char *lcm_url;
     controller_node_t *node;
+    /* time.mode = lockstep: frame times are the period's (controller_node.h), so io_recv does not read the
+     * realtime clock for each frame's age (a system call per frame; slow in the User-Mode Linux sandbox). */
+    bool lockstep;
     /* Encoded into our own buffer: the generated _publish() would malloc on every call. */
     unsigned char lcm_buf[LCM_BUF_SIZE];
 } app_t;
@@ -245,7 +248,7 @@ static controller_node_rx_result_t io_recv(void *user, struct can_frame *frame, 
     uint64_t ts_us = 0;
     const can_bus_status_t st = can_bus_recv(&app->bus, frame, &ts_us, 0, &err);
     if (st == CAN_BUS_OK) {
-        *age_us = can_bus_age_us(ts_us);
+        *age_us = app->lockstep ? 0u : can_bus_age_us(ts_us);
         return CONTROLLER_NODE_RX_FRAME;
     }
     if (st == CAN_BUS_TIMEOUT) {
@@ -458,6 +461,7 @@ static int start(const controller_config_t *cfg, const char *events_path, bool r
         return 2;
     }
     app->node = node;
+    app->lockstep = cfg->time.mode == CONTROLLER_TIME_LOCKSTEP;
     /* The socket's filter passes exactly the streams the node receives. */
     canid_t rx_ids[CONTROLLER_NODE_RX_STREAMS];
     const size_t n_rx = controller_node_rx_ids(rx_ids, CONTROLLER_NODE_RX_STREAMS);

@@ -374,22 +374,27 @@ can_bus_status_t can_bus_recv(can_bus_t *self, struct can_frame *frame, uint64_t
     if (kernel_ts_us != NULL) {
         *kernel_ts_us = 0u;
     }
-    struct pollfd pfd = {.fd = self->fd, .events = POLLIN, .revents = 0};
-    int r;
-    do {
-        r = poll(&pfd, 1, timeout_ms);
-    } while (r < 0 && errno == EINTR);
-    if (r < 0) {
-        const int e = errno;
-        return fail(err, CAN_BUS_ERR_IO, e, "poll on %s failed: %s", self->ifname, strerror(e));
-    }
-    if (r == 0) {
-        return CAN_BUS_TIMEOUT;
-    }
-    if ((pfd.revents & POLLIN) == 0) {
-        /* POLLERR/POLLHUP/POLLNVAL without data: the socket is unusable (interface gone). */
-        return fail(err, CAN_BUS_ERR_IO, ENETDOWN, "socket on %s reported poll events 0x%x", self->ifname,
-                    (unsigned)pfd.revents);
+    /* timeout 0 reads at once: the non-blocking read says EAGAIN when nothing is queued and returns a
+     * pending socket error (ENETDOWN) itself, so a poll first would only cost a system call per frame (the
+     * drain loops of both processes, each period; slow in the User-Mode Linux sandbox). */
+    if (timeout_ms != 0) {
+        struct pollfd pfd = {.fd = self->fd, .events = POLLIN, .revents = 0};
+        int r;
+        do {
+            r = poll(&pfd, 1, timeout_ms);
+        } while (r < 0 && errno == EINTR);
+        if (r < 0) {
+            const int e = errno;
+            return fail(err, CAN_BUS_ERR_IO, e, "poll on %s failed: %s", self->ifname, strerror(e));
+        }
+        if (r == 0) {
+            return CAN_BUS_TIMEOUT;
+        }
+        if ((pfd.revents & POLLIN) == 0) {
+            /* POLLERR/POLLHUP/POLLNVAL without data: the socket is unusable (interface gone). */
+            return fail(err, CAN_BUS_ERR_IO, ENETDOWN, "socket on %s reported poll events 0x%x", self->ifname,
+                        (unsigned)pfd.revents);
+        }
     }
     /* Room for a timestamp and the drop counter. */
     union {

@@ -111,7 +111,9 @@ can_bus_status_t can_bus_send_wait(can_bus_t *self, const struct can_frame *fram
  * reported an error, or the read was not CAN_MTU bytes (e.g. the interface went down); CAN_BUS_ERR_ARG: a
  * NULL argument or a closed bus. On an error err (caller-owned, may be NULL) names the call and the
  * interface, err->sys_errno the system's errno (ENETDOWN for a socket error event, EIO for a short read).
- * EINTR restarts the wait (with the full timeout). */
+ * EINTR restarts the wait (with the full timeout). timeout_ms 0 makes no poll at all, only the non-blocking
+ * read (one system call per frame, and one for the empty queue); a pending socket error then comes from the
+ * read with its own errno (ENETDOWN for an interface that went down). */
 can_bus_status_t can_bus_recv(can_bus_t *self, struct can_frame *frame, uint64_t *kernel_ts_us,
                               int timeout_ms, tank_error_t *err);
 

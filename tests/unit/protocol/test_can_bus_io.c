@@ -56,6 +56,7 @@ typedef struct {
     struct timespec ts;
     bool with_ovfl;
     uint32_t ovfl;
+    int fail_errno; /* rv <= 0: errno of the failure (0: EIO) */
 } fake_rx_t;
 
 ssize_t __wrap_recvmsg(int fd, struct msghdr *msg, int flags)
@@ -64,7 +65,7 @@ ssize_t __wrap_recvmsg(int fd, struct msghdr *msg, int flags)
     (void)flags;
     const fake_rx_t *rx = mock_ptr_type(const fake_rx_t *);
     if (rx->rv <= 0) {
-        errno = EIO;
+        errno = rx->fail_errno != 0 ? rx->fail_errno : EIO;
         return -1;
     }
     memcpy(msg->msg_iov[0].iov_base, &rx->frame, sizeof rx->frame);
@@ -352,6 +353,31 @@ static void test_recv_eintr_timeout_and_hangup(void **state)
     assert_string_equal(err.message, "socket on fake0 reported poll events 0x8");
 }
 
+/* timeout 0 (the drain loops): no poll before the read (the poll mock has nothing queued, so a call fails
+ * the test); an empty queue is a timeout, a pending socket error comes from the read with its errno. */
+static void test_recv_without_wait_reads_at_once(void **state)
+{
+    (void)state;
+    can_bus_t bus = fake_bus();
+    static fake_rx_t rx;
+    rx = (fake_rx_t){.rv = (ssize_t)CAN_MTU, .frame = FRAME};
+    will_return(__wrap_recvmsg, &rx);
+    struct can_frame f;
+    assert_int_equal(can_bus_recv(&bus, &f, NULL, 0, NULL), CAN_BUS_OK);
+    assert_int_equal(f.can_id, 0x100);
+    static fake_rx_t empty;
+    empty = (fake_rx_t){.rv = -1, .fail_errno = EAGAIN};
+    will_return(__wrap_recvmsg, &empty);
+    assert_int_equal(can_bus_recv(&bus, &f, NULL, 0, NULL), CAN_BUS_TIMEOUT);
+    static fake_rx_t down;
+    down = (fake_rx_t){.rv = -1, .fail_errno = ENETDOWN};
+    will_return(__wrap_recvmsg, &down);
+    tank_error_t err;
+    assert_int_equal(can_bus_recv(&bus, &f, NULL, 0, &err), CAN_BUS_ERR_IO);
+    assert_int_equal(err.sys_errno, ENETDOWN);
+    assert_int_equal(bus.stats.rx_frames, 1);
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
@@ -367,6 +393,7 @@ int main(void)
         cmocka_unit_test(test_recv_short_read_and_error),
         cmocka_unit_test(test_recv_error_frame_is_event),
         cmocka_unit_test(test_recv_eintr_timeout_and_hangup),
+        cmocka_unit_test(test_recv_without_wait_reads_at_once),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
 }
