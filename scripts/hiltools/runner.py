@@ -15,6 +15,7 @@ from __future__ import annotations
 import argparse
 import os
 import random
+import select
 import shlex
 import shutil
 import signal
@@ -233,6 +234,122 @@ class _Recorder:
         return self._decoded
 
 
+# The LCM event log's record header (LCM's log format): sync word, event number, timestamp (us), channel length,
+# data length, all big-endian.
+_EVENT_HEADER = struct.Struct(">IqqII")
+_EVENT_SYNC = 0xEDA1DA01
+# Wall seconds between the run loop's looks at the log tank-record writes (it flushes every 20 ms batch).
+FOLLOW_S = 0.05
+# Environment switch: TANK_HIL_RECORDER=python records with the Python LCM handler and candump (the recorder of
+# before tank-record; bench/hil_lockstep.py compares both). Default: build/bin/tank-record.
+RECORDER_ENV = "TANK_HIL_RECORDER"
+READY_TIMEOUT_S = 10.0
+
+
+@dataclass
+class _LogFollower:
+    """Follows the LCM event log that tank-record writes: counts its messages and keeps the controller's latest
+    status, as _Recorder does for messages it handles itself (the same attributes, read by the run loop)."""
+
+    path: Path
+    types: Any
+    messages: int = 0
+    status_count: int = 0
+    last_utime: int = -1
+    _offset: int = 0
+    _pending: bytes = b""
+    _last_data: bytes = b""
+    _decoded: Any = None
+    _fingerprint: bytes = b""
+
+    def __post_init__(self) -> None:
+        self._fingerprint = self.types.controller_status_t._get_packed_fingerprint()
+
+    def poll(self) -> None:
+        """Reads what was appended since the last call (whole events; a partial one waits for the next)."""
+        try:
+            with self.path.open("rb") as f:
+                f.seek(self._offset)
+                new = f.read()
+        except OSError:
+            return
+        if not new:
+            return
+        self._offset += len(new)
+        buf = self._pending + new
+        pos = 0
+        channel_status = CH_STATUS.encode()
+        while len(buf) - pos >= _EVENT_HEADER.size:
+            sync, _, _, chan_len, data_len = _EVENT_HEADER.unpack_from(buf, pos)
+            end = pos + _EVENT_HEADER.size + chan_len + data_len
+            if sync != _EVENT_SYNC or end > len(buf):
+                break
+            chan_at = pos + _EVENT_HEADER.size
+            self.messages += 1
+            if buf[chan_at : chan_at + chan_len] == channel_status:
+                data = buf[chan_at + chan_len : end]
+                if data[:8] == self._fingerprint:
+                    self.last_utime = struct.unpack_from(">q", data, 8)[0]
+                    self._last_data = data
+                    self._decoded = None
+                    self.status_count += 1
+            pos = end
+        self._pending = buf[pos:]
+
+    @property
+    def last_status(self) -> Any:
+        """The latest controller_status_t, decoded on demand (None before the first)."""
+        if self._decoded is None and self._last_data:
+            self._decoded = self.types.controller_status_t.decode(self._last_data)
+        return self._decoded
+
+
+def _recorder_summary(text: str) -> dict[str, int]:
+    """The counters of tank-record's last line ("tank-record: summary key=N ..."), {} without one."""
+    for line in reversed(text.splitlines()):
+        if line.startswith("tank-record: summary "):
+            return {k: int(v) for k, v in (w.split("=", 1) for w in line.split()[2:] if "=" in w)}
+    return {}
+
+
+def use_c_recorder(build_dir: Path, url: str) -> bool:
+    """tank-record records the run unless RECORDER_ENV says python, it is not built (an older build tree) or the
+    URL is not udpm (what it reads)."""
+    if os.environ.get(RECORDER_ENV, "c") == "python":
+        return False
+    return os.access(build_dir / "bin" / "tank-record", os.X_OK) and url.startswith("udpm://")
+
+
+def _start_c_recorder(build_dir: Path, iface: str, url: str, out: Path) -> Proc:
+    """Starts tank-record and waits for its 'ready' (both sockets listen); RunError with its output if it fails."""
+    cmd = [
+        str(build_dir / "bin" / "tank-record"),
+        "--iface",
+        iface,
+        "--bus-log",
+        str(out / report.BUS_LOG_NAME),
+        "--lcm-url",
+        url,
+        "--lcm-log",
+        str(out / report.LOG_NAME),
+    ]
+    popen = subprocess.Popen(
+        cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL, start_new_session=True
+    )
+    assert popen.stdout is not None
+    ready, _, _ = select.select([popen.stdout], [], [], READY_TIMEOUT_S)
+    line = popen.stdout.readline() if ready else b""
+    if line.strip() != b"ready":
+        if popen.poll() is None:
+            popen.kill()
+        rest = popen.stdout.read().decode(errors="replace")
+        popen.wait()
+        raise RunError(
+            f"tank-record did not start ({shlex.join(cmd)}): {(line.decode() + rest).strip() or 'no answer'}"
+        )
+    return Proc("tank-record", cmd, out / report.BUS_LOG_NAME, popen, popen.stdout)
+
+
 class _Stop:
     """SIGINT/SIGTERM set a flag that the run loop polls; a second one makes the stop immediate."""
 
@@ -278,6 +395,21 @@ def _handle(lc: lcm.LCM, timeout_ms: int, stop: _Stop | None = None) -> None:
         time.sleep(0)
         if stop is None or not stop.requested:
             raise
+
+
+def _stop_c_recorder(proc: Proc, grace_s: float) -> dict[str, int]:
+    """SIGTERM (tank-record then writes what is queued), SIGKILL after grace_s; its summary counters."""
+    if proc.poll() is None:
+        proc.expected_exit = True
+        proc.popen.send_signal(signal.SIGTERM)
+        try:
+            proc.exit_status = proc.popen.wait(timeout=grace_s)
+        except subprocess.TimeoutExpired:
+            proc.popen.kill()
+            proc.exit_status = proc.popen.wait()
+    text = proc.log_file.read().decode(errors="replace")
+    proc.log_file.close()
+    return _recorder_summary(text)
 
 
 def _start(name: str, cmd: list[str], out_dir: Path) -> Proc:
@@ -338,12 +470,31 @@ def run(opts: RunOptions) -> int:
         files[path.name] = True
         events_paths[process] = path if s.events_for(process) else None
 
-    lc = lcm.LCM(url)
-    rec = _Recorder(lc, lcm.EventLog(str(out / report.LOG_NAME), "w", overwrite=True), types)
-    rec.subscription = lc.subscribe(".*", rec.handler)
-    # LCM drops messages beyond a subscription's queue capacity (default 30) when the handler falls behind.
-    rec.subscription.set_queue_capacity(QUEUE_CAPACITY)
+    # tank-record writes run.lcmlog and bus.log and the loop follows the log; without it (RECORDER_ENV) a Python
+    # LCM handler writes run.lcmlog and candump bus.log.
+    c_recorder = use_c_recorder(opts.build_dir, url)
+    lc: lcm.LCM | None = None
+    rec: _Recorder | _LogFollower
+    recorder: Proc | None = None
+    if c_recorder:
+        rec = _LogFollower(out / report.LOG_NAME, types)
+    else:
+        lc = lcm.LCM(url)
+        rec = _Recorder(lc, lcm.EventLog(str(out / report.LOG_NAME), "w", overwrite=True), types)
+        rec.subscription = lc.subscribe(".*", rec.handler)
+        # LCM drops messages beyond a subscription's queue capacity (default 30) when the handler falls behind.
+        rec.subscription.set_queue_capacity(QUEUE_CAPACITY)
     files[report.LOG_NAME] = True
+
+    def wait(timeout_ms: int) -> None:
+        """Takes in what was recorded meanwhile: LCM messages (Python handler), or the log tank-record wrote."""
+        if lc is not None:
+            _handle(lc, timeout_ms, stop)
+        else:
+            time.sleep(max(timeout_ms / 1000.0, FOLLOW_S))
+            assert isinstance(rec, _LogFollower)
+            rec.poll()
+
     problems: list[str] = []
     notes: list[str] = []
     procs: list[Proc] = []
@@ -355,7 +506,10 @@ def run(opts: RunOptions) -> int:
     bar = None
     with _Stop() as stop:
         try:
-            if shutil.which("candump"):
+            if c_recorder:
+                recorder = _start_c_recorder(opts.build_dir, opts.iface, url, out)
+                files[report.BUS_LOG_NAME] = True
+            elif shutil.which("candump"):
                 candump_log = (out / report.BUS_LOG_NAME).open("wb")
                 cd = subprocess.Popen(
                     ["candump", "-L", opts.iface],
@@ -381,7 +535,7 @@ def run(opts: RunOptions) -> int:
             # Give the plant its socket before the controller's first SYNC; a plant that fails at once is caught here.
             t_wait = time.monotonic() + 0.3
             while time.monotonic() < t_wait and plant.poll() is None:
-                _handle(lc, 20, stop)
+                wait(20)
             ctrl = None
             if plant.poll() is None:
                 ctrl = _start(
@@ -404,7 +558,7 @@ def run(opts: RunOptions) -> int:
                         "stopped both processes, kept what was recorded"
                     )
                     break
-                _handle(lc, 50, stop)
+                wait(50)
                 now = time.monotonic()
                 if rec.last_utime > last_utime:
                     last_utime = rec.last_utime
@@ -449,7 +603,7 @@ def run(opts: RunOptions) -> int:
             quiet_since = time.monotonic()
             finished = ctrl is not None and ctrl.poll() is not None
             while finished and time.monotonic() < t_drain and time.monotonic() - quiet_since < DRAIN_QUIET_S:
-                _handle(lc, 20, stop)
+                wait(20)
                 if rec.messages != seen:
                     seen = rec.messages
                     quiet_since = time.monotonic()
@@ -463,8 +617,23 @@ def run(opts: RunOptions) -> int:
                 injector.stop(grace)
             if candump is not None:
                 candump.stop(grace)
-            lc.unsubscribe(rec.subscription)
-            rec.log.close()
+            if recorder is not None:
+                summary = _stop_c_recorder(recorder, grace)
+                assert isinstance(rec, _LogFollower)
+                rec.poll()
+                lost = summary.get("can_dropped", 0) + summary.get("lcm_dropped", 0)
+                if not summary:
+                    notes.append(f"tank-record ended without its summary ({recorder.describe_exit()})")
+                elif lost or summary.get("lcm_unrecorded", 0):
+                    notes.append(
+                        f"tank-record: the kernel dropped {summary.get('can_dropped', 0)} CAN frames and "
+                        f"{summary.get('lcm_dropped', 0)} LCM datagrams; {summary.get('lcm_unrecorded', 0)} "
+                        "LCM messages (fragmented or not LCM) were not recorded"
+                    )
+            if lc is not None:
+                assert isinstance(rec, _Recorder)
+                lc.unsubscribe(rec.subscription)
+                rec.log.close()
     if killed_plant_at is not None:
         notes.append(
             f"tank-plant died by its run.die event at plant time {killed_plant_at:.2f} s "
