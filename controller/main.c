@@ -46,6 +46,8 @@
 #define MAX_EVENTS 4096
 /* LCM channels (docs/contracts.md). */
 #define LCM_BUF_SIZE 8192
+/* Frames read per system call (a lockstep period brings about 4). */
+#define RX_BATCH 16u
 
 typedef struct {
     can_bus_t bus;
@@ -57,6 +59,12 @@ typedef struct {
     /* time.mode = lockstep: frame times are the period's (controller_node.h), so io_recv does not read the
      * realtime clock for each frame's age (a system call per frame; slow in the User-Mode Linux sandbox). */
     bool lockstep;
+    /* Frames read by one can_bus_recv_batch and not yet handed to the node (rx_next .. rx_count - 1): the
+     * queue is read in one system call instead of one per frame and one more to find it empty. */
+    can_bus_rx_t rx[RX_BATCH];
+    size_t rx_count;
+    size_t rx_next;
+    bool rx_emptied; /* this drain's batch was not full: the queue was empty then, the drain ends there */
     /* Encoded into our own buffer: the generated _publish() would malloc on every call. */
     unsigned char lcm_buf[LCM_BUF_SIZE];
 } app_t;
@@ -241,18 +249,47 @@ static void lcm_maybe_reconnect(app_t *app)
 
 /* ---- the poll loop ---- */
 
+/* Frames read and not yet handed to the node (they count as queued: the loop polls without waiting). */
+static bool io_buffered(const app_t *app)
+{
+    return app->rx_next < app->rx_count;
+}
+
 static controller_node_rx_result_t io_recv(void *user, struct can_frame *frame, uint64_t *age_us)
 {
     app_t *app = user;
     tank_error_t err;
-    uint64_t ts_us = 0;
-    const can_bus_status_t st = can_bus_recv(&app->bus, frame, &ts_us, 0, &err);
-    if (st == CAN_BUS_OK) {
-        *age_us = app->lockstep ? 0u : can_bus_age_us(ts_us);
-        return CONTROLLER_NODE_RX_FRAME;
+    can_bus_status_t st;
+    if (!io_buffered(app)) {
+        if (app->rx_emptied) {
+            /* This drain's batch found the queue empty: it is done; a frame that came since wakes the next
+             * poll at once. */
+            return CONTROLLER_NODE_RX_EMPTY;
+        }
+        size_t n = 0;
+        st = can_bus_recv_batch(&app->bus, app->rx, RX_BATCH, &n, &err);
+        app->rx_count = n;
+        app->rx_next = 0;
+        app->rx_emptied = st == CAN_BUS_OK && n < RX_BATCH;
+        if (st == CAN_BUS_TIMEOUT) {
+            return CONTROLLER_NODE_RX_EMPTY;
+        }
+    } else {
+        st = CAN_BUS_OK;
     }
-    if (st == CAN_BUS_TIMEOUT) {
-        return CONTROLLER_NODE_RX_EMPTY;
+    if (st == CAN_BUS_OK) {
+        const can_bus_rx_t *rx = &app->rx[app->rx_next++];
+        *frame = rx->frame;
+        st = rx->status;
+        if (st == CAN_BUS_OK) {
+            *age_us = app->lockstep ? 0u : can_bus_age_us(rx->kernel_ts_us);
+            return CONTROLLER_NODE_RX_FRAME;
+        }
+        if (st == CAN_BUS_ERR_IO) {
+            fprintf(stderr, PROG ": CAN receive on %s failed: a read of another size than a CAN frame\n",
+                    app->bus.ifname);
+            return CONTROLLER_NODE_RX_FAILED;
+        }
     }
     if (st == CAN_BUS_EVENT) {
         can_bus_event_t ev;
@@ -284,8 +321,11 @@ static bool poll_once(app_t *app, int timer_fd, int timeout_ms, bool skip_bus)
     };
     /* While LCM is down, wake at least once a second to retry it. */
     const int wait_ms = app->lcm == NULL && (timeout_ms < 0 || timeout_ms > 1000) ? 1000 : timeout_ms;
-    const int n = poll(fds, 3, wait_ms);
+    /* Frames already read wait for the node: poll only for what else is ready, without waiting. */
+    const bool buffered = !skip_bus && io_buffered(app);
+    const int n = poll(fds, 3, buffered ? 0 : wait_ms);
     controller_node_woke(app->node);
+    app->rx_emptied = false; /* each drain below reads the queue at least once */
     if (n < 0) {
         if (errno == EINTR) {
             return true;
@@ -301,7 +341,8 @@ static bool poll_once(app_t *app, int timer_fd, int timeout_ms, bool skip_bus)
             return false;
         }
     }
-    if ((fds[0].revents & POLLIN) != 0 && controller_node_drain(app->node) != CONTROLLER_NODE_OK) {
+    if (((fds[0].revents & POLLIN) != 0 || buffered) &&
+        controller_node_drain(app->node) != CONTROLLER_NODE_OK) {
         return false;
     }
     if (app->lcm != NULL && (fds[2].revents & (POLLIN | POLLERR | POLLHUP | POLLNVAL)) != 0 &&

@@ -346,6 +346,8 @@ static int plant_simulate_main(const plant_args_t *args, const plant_config_t *c
 
 /* Encoded LCM messages: plant_truth_t is about 250 bytes, bus_stats_t with 11 streams about 1.5 KiB. */
 #define PLANT_LCM_BUFFER 8192
+/* Frames read per system call (a lockstep period brings PUMP_CMD and SYNC). */
+#define PLANT_RX_BATCH 16u
 
 typedef struct {
     can_bus_t bus;
@@ -355,6 +357,9 @@ typedef struct {
      * allocation free. */
     uint8_t lcm_buffer[PLANT_LCM_BUFFER];
     bool bus_down; /* the interface reported ENETDOWN and no frame went out since */
+    /* The queue is read in one system call (can_bus_recv_batch) instead of one per frame and one more to
+     * find it empty. */
+    can_bus_rx_t rx[PLANT_RX_BATCH];
 } plant_io_t;
 
 /* An interface that is down (bus-off recovery, `ip link set down`) is ridden through like a lost frame: the
@@ -431,31 +436,42 @@ static void plant_io_bus_stats(void *user, const tankhil_bus_stats_t *msg)
                      tankhil_bus_stats_t_encode(io->lcm_buffer, 0, PLANT_LCM_BUFFER, msg));
 }
 
-/* Receives every queued frame. Returns false when the bus failed (message printed). */
+/* Receives every queued frame (the frames of one batch that follow a stop of the runner are not used: the
+ * loop ends with it). Returns false when the bus failed (message printed). */
 static bool plant_drain_bus(plant_io_t *io, plant_runner_t *runner, plant_runner_status_t *st,
                             tank_error_t *run_err)
 {
     for (;;) {
-        struct can_frame frame;
+        size_t n = 0;
         tank_error_t err;
-        const can_bus_status_t rs = can_bus_recv(&io->bus, &frame, NULL, 0, &err);
+        const can_bus_status_t rs = can_bus_recv_batch(&io->bus, io->rx, PLANT_RX_BATCH, &n, &err);
         if (rs == CAN_BUS_TIMEOUT) {
             return true;
         }
-        if (rs != CAN_BUS_OK && rs != CAN_BUS_EVENT && err.sys_errno == ENETDOWN) {
+        if (rs != CAN_BUS_OK && err.sys_errno == ENETDOWN) {
             plant_io_bus_down(io, true); /* the socket's notice that the interface went down */
             return true;
-        }
-        if (rs == CAN_BUS_EVENT) {
-            continue; /* counted by can_bus, published in TANK_BUS_STATS */
         }
         if (rs != CAN_BUS_OK) {
             fprintf(stderr, "tank-plant: receiving on %s failed: %s\n", io->bus.ifname, can_bus_strerror(rs));
             return false;
         }
-        *st = plant_runner_on_frame(runner, &frame, run_err);
-        if (*st != PLANT_RUNNER_OK || plant_runner_done(runner)) {
-            return true;
+        for (size_t i = 0; i < n; ++i) {
+            if (io->rx[i].status == CAN_BUS_EVENT) {
+                continue; /* counted by can_bus, published in TANK_BUS_STATS */
+            }
+            if (io->rx[i].status != CAN_BUS_OK) {
+                fprintf(stderr, "tank-plant: receiving on %s failed: %s\n", io->bus.ifname,
+                        can_bus_strerror(io->rx[i].status));
+                return false;
+            }
+            *st = plant_runner_on_frame(runner, &io->rx[i].frame, run_err);
+            if (*st != PLANT_RUNNER_OK || plant_runner_done(runner)) {
+                return true;
+            }
+        }
+        if (n < PLANT_RX_BATCH) {
+            return true; /* the queue was empty: a frame that came since wakes the next poll at once */
         }
     }
 }

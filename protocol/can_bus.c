@@ -1,3 +1,4 @@
+#define _GNU_SOURCE /* recvmmsg */
 #include "can_bus.h"
 
 #include <errno.h>
@@ -436,6 +437,69 @@ can_bus_status_t can_bus_recv(can_bus_t *self, struct can_frame *frame, uint64_t
         return CAN_BUS_EVENT;
     }
     self->stats.rx_frames++;
+    return CAN_BUS_OK;
+}
+
+can_bus_status_t can_bus_recv_batch(can_bus_t *self, can_bus_rx_t *out, size_t cap, size_t *n,
+                                    tank_error_t *err)
+{
+    if (n != NULL) {
+        *n = 0u;
+    }
+    if (self == NULL || out == NULL || n == NULL || self->fd < 0 || cap == 0u || cap > CAN_BUS_RX_BATCH_MAX) {
+        return fail(err, CAN_BUS_ERR_ARG, 0,
+                    "can_bus_recv_batch: NULL argument, closed bus or %zu entries "
+                    "(allowed 1..%u)",
+                    cap, CAN_BUS_RX_BATCH_MAX);
+    }
+    struct mmsghdr msgs[CAN_BUS_RX_BATCH_MAX];
+    struct iovec iov[CAN_BUS_RX_BATCH_MAX];
+    struct {
+        _Alignas(struct cmsghdr) char buf[CMSG_SPACE(sizeof(struct timespec)) + CMSG_SPACE(sizeof(uint32_t))];
+    } control[CAN_BUS_RX_BATCH_MAX];
+    memset(msgs, 0, cap * sizeof msgs[0]);
+    for (size_t i = 0; i < cap; ++i) {
+        iov[i].iov_base = &out[i].frame;
+        iov[i].iov_len = sizeof out[i].frame;
+        msgs[i].msg_hdr.msg_iov = &iov[i];
+        msgs[i].msg_hdr.msg_iovlen = 1;
+        msgs[i].msg_hdr.msg_control = control[i].buf;
+        msgs[i].msg_hdr.msg_controllen = sizeof control[i].buf;
+    }
+    int got;
+    do {
+        got = recvmmsg(self->fd, msgs, (unsigned)cap, MSG_DONTWAIT, NULL);
+    } while (got < 0 && errno == EINTR);
+    if (got < 0) {
+        const int e = errno;
+        if (e == EAGAIN || e == EWOULDBLOCK) {
+            return CAN_BUS_TIMEOUT;
+        }
+        return fail(err, CAN_BUS_ERR_IO, e, "recvmmsg on %s failed: %s", self->ifname, strerror(e));
+    }
+    if (got == 0) {
+        return CAN_BUS_TIMEOUT;
+    }
+    for (size_t i = 0; i < (size_t)got; ++i) {
+        can_bus_rx_t *rx = &out[i];
+        rx->kernel_ts_us = 0u;
+        if (msgs[i].msg_len != CAN_MTU) {
+            rx->status = CAN_BUS_ERR_IO;
+            continue;
+        }
+        read_cmsgs(self, &msgs[i].msg_hdr, &rx->kernel_ts_us);
+        if ((rx->frame.can_id & CAN_ERR_FLAG) != 0u) {
+            can_bus_event_t ev;
+            if (can_bus_event_from_frame(&rx->frame, &ev)) {
+                count_event(self, &ev);
+            }
+            rx->status = CAN_BUS_EVENT;
+        } else {
+            self->stats.rx_frames++;
+            rx->status = CAN_BUS_OK;
+        }
+    }
+    *n = (size_t)got;
     return CAN_BUS_OK;
 }
 

@@ -117,6 +117,25 @@ can_bus_status_t can_bus_send_wait(can_bus_t *self, const struct can_frame *fram
 can_bus_status_t can_bus_recv(can_bus_t *self, struct can_frame *frame, uint64_t *kernel_ts_us,
                               int timeout_ms, tank_error_t *err);
 
+/* One entry of can_bus_recv_batch. */
+typedef struct {
+    struct can_frame frame;
+    uint64_t kernel_ts_us;   /* as can_bus_recv's (0 if the kernel gave none) */
+    can_bus_status_t status; /* CAN_BUS_OK (data frame), CAN_BUS_EVENT (error frame, counted), CAN_BUS_ERR_IO
+                                (not CAN_MTU bytes: a frame of another size, e.g. CAN FD) */
+} can_bus_rx_t;
+
+/* Reads up to cap queued frames in one system call (recvmmsg), without waiting: what can_bus_recv with
+ * timeout 0 does for each, for the price of one read. CAN_BUS_OK with *n >= 1 entries in out (each with
+ * its own status; counters updated as can_bus_recv updates them); CAN_BUS_TIMEOUT with *n = 0 when nothing
+ * is queued; CAN_BUS_ERR_IO (*n = 0) when the read failed, with err naming it and err->sys_errno the errno
+ * (ENETDOWN for an interface that went down; a failure after some frames comes with the next call);
+ * CAN_BUS_ERR_ARG for a NULL argument, cap 0 or above CAN_BUS_RX_BATCH_MAX, or a closed bus. Fewer than
+ * cap entries mean the queue was empty when the call returned. */
+#define CAN_BUS_RX_BATCH_MAX 64u
+can_bus_status_t can_bus_recv_batch(can_bus_t *self, can_bus_rx_t *out, size_t cap, size_t *n,
+                                    tank_error_t *err);
+
 /* How long ago the kernel received a frame whose can_bus_recv time is kernel_ts_us: CLOCK_REALTIME now minus
  * it, us. 0 when kernel_ts_us is 0 (no timestamp) or in the future (the realtime clock was stepped back).
  * A process maps it onto its own monotonic clock as now - age: the kernel stamps on CLOCK_REALTIME only, so

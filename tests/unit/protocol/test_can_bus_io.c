@@ -1,6 +1,8 @@
-/* can_bus_send / can_bus_recv against mocked system calls (-Wl,--wrap=write,poll,recvmsg): the ENOBUFS retry
- * budget and the counted drop, EINTR, short reads and writes, kernel timestamps and the drop counter from the
- * control messages, error frames. No CAN bus needed. */
+/* can_bus_send / can_bus_recv / can_bus_recv_batch against mocked system calls
+ * (-Wl,--wrap=write,poll,recvmsg, recvmmsg): the ENOBUFS retry budget and the counted drop, EINTR, short
+ * reads and writes, kernel timestamps and the drop counter from the control messages, error frames. No CAN
+ * bus needed. */
+#define _GNU_SOURCE /* recvmmsg */
 #include "test_util.h"
 
 #include <errno.h>
@@ -18,6 +20,7 @@
 ssize_t __wrap_write(int fd, const void *buf, size_t count);
 int __wrap_poll(struct pollfd *fds, nfds_t nfds, int timeout);
 ssize_t __wrap_recvmsg(int fd, struct msghdr *msg, int flags);
+int __wrap_recvmmsg(int fd, struct mmsghdr *msgs, unsigned vlen, int flags, struct timespec *timeout);
 
 /* write: returns mock() and sets errno to the next mock() when negative. */
 ssize_t __wrap_write(int fd, const void *buf, size_t count)
@@ -89,6 +92,28 @@ ssize_t __wrap_recvmsg(int fd, struct msghdr *msg, int flags)
     }
     msg->msg_controllen = used;
     return rx->rv;
+}
+
+/* recvmmsg: mock() is the number of fake_rx_t entries (a pointer to them follows), or -errno. Each entry is
+ * delivered as __wrap_recvmsg delivers one. */
+int __wrap_recvmmsg(int fd, struct mmsghdr *msgs, unsigned vlen, int flags, struct timespec *timeout)
+{
+    assert_int_equal(fd, FAKE_FD);
+    assert_true((flags & MSG_DONTWAIT) != 0);
+    assert_null(timeout);
+    const int count = mock_type(int);
+    if (count < 0) {
+        errno = -count;
+        return -1;
+    }
+    const fake_rx_t *rx = mock_ptr_type(const fake_rx_t *);
+    assert_true((unsigned)count <= vlen);
+    for (int i = 0; i < count; i++) {
+        will_return(__wrap_recvmsg, &rx[i]);
+        const ssize_t got = __wrap_recvmsg(fd, &msgs[i].msg_hdr, flags);
+        msgs[i].msg_len = (unsigned)got;
+    }
+    return count;
 }
 
 static can_bus_t fake_bus(void)
@@ -378,6 +403,53 @@ static void test_recv_without_wait_reads_at_once(void **state)
     assert_int_equal(bus.stats.rx_frames, 1);
 }
 
+/* One recvmmsg for the whole queue: data frames with their timestamps, an error frame as an event, a read of
+ * another size as an I/O error of that entry; an empty queue is a timeout, a failed read an I/O error. */
+static void test_recv_batch_reads_the_queue_in_one_call(void **state)
+{
+    (void)state;
+    can_bus_t bus = fake_bus();
+    static fake_rx_t rx[4];
+    rx[0] = (fake_rx_t){.rv = (ssize_t)CAN_MTU,
+                        .frame = FRAME,
+                        .with_ts = true,
+                        .ts = {.tv_sec = 1734148800, .tv_nsec = 5000},
+                        .with_ovfl = true,
+                        .ovfl = 3};
+    rx[1] = (fake_rx_t){.rv = (ssize_t)CAN_MTU,
+                        .frame = {.can_id = CAN_ERR_FLAG | CAN_ERR_BUSOFF, .can_dlc = CAN_ERR_DLC}};
+    rx[2] = (fake_rx_t){.rv = 72, .frame = FRAME}; /* CANFD_MTU */
+    rx[3] = (fake_rx_t){.rv = (ssize_t)CAN_MTU, .frame = {.can_id = 0x181, .can_dlc = 1, .data = {9}}};
+    will_return(__wrap_recvmmsg, 4);
+    will_return(__wrap_recvmmsg, rx);
+    can_bus_rx_t out[8];
+    size_t n = 99;
+    assert_int_equal(can_bus_recv_batch(&bus, out, 8, &n, NULL), CAN_BUS_OK);
+    assert_int_equal(n, 4);
+    assert_int_equal(out[0].status, CAN_BUS_OK);
+    assert_int_equal(out[0].frame.can_id, 0x100);
+    assert_int_equal(out[0].kernel_ts_us, 1734148800000005u);
+    assert_int_equal(out[1].status, CAN_BUS_EVENT);
+    assert_int_equal(out[2].status, CAN_BUS_ERR_IO);
+    assert_int_equal(out[3].status, CAN_BUS_OK);
+    assert_int_equal(out[3].frame.data[0], 9);
+    assert_int_equal(out[3].kernel_ts_us, 0);
+    assert_int_equal(bus.stats.rx_frames, 2);
+    assert_int_equal(bus.stats.error_frames, 1);
+    assert_int_equal(bus.stats.bus_off, 1);
+    assert_int_equal(bus.stats.rx_overflow, 3);
+    will_return(__wrap_recvmmsg, -EAGAIN);
+    assert_int_equal(can_bus_recv_batch(&bus, out, 8, &n, NULL), CAN_BUS_TIMEOUT);
+    assert_int_equal(n, 0);
+    will_return(__wrap_recvmmsg, -ENETDOWN);
+    tank_error_t err;
+    assert_int_equal(can_bus_recv_batch(&bus, out, 8, &n, &err), CAN_BUS_ERR_IO);
+    assert_int_equal(err.sys_errno, ENETDOWN);
+    assert_non_null(strstr(err.message, "recvmmsg on fake0 failed: "));
+    assert_int_equal(can_bus_recv_batch(&bus, out, 0, &n, &err), CAN_BUS_ERR_ARG);
+    assert_int_equal(can_bus_recv_batch(&bus, out, CAN_BUS_RX_BATCH_MAX + 1u, &n, &err), CAN_BUS_ERR_ARG);
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
@@ -394,6 +466,7 @@ int main(void)
         cmocka_unit_test(test_recv_error_frame_is_event),
         cmocka_unit_test(test_recv_eintr_timeout_and_hangup),
         cmocka_unit_test(test_recv_without_wait_reads_at_once),
+        cmocka_unit_test(test_recv_batch_reads_the_queue_in_one_call),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
 }
