@@ -8,7 +8,6 @@ from __future__ import annotations
 
 import csv
 import functools
-import math
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -116,12 +115,57 @@ class Telemetry:
         return self.columns[name]
 
 
+# numpy dtypes of LCM's fixed-size primitive fields (big-endian on the wire; a boolean is one byte, 0 or 1).
+_LCM_DTYPES = {
+    "int8_t": "i1",
+    "int16_t": ">i2",
+    "int32_t": ">i4",
+    "int64_t": ">i8",
+    "float": ">f4",
+    "double": ">f8",
+    "boolean": "?",
+    "byte": "u1",
+}
+
+
+def _record_dtype(lcm_type: Any) -> np.dtype[Any]:
+    """The wire layout of an LCM type of fixed-size primitive fields as a numpy structured dtype."""
+    fields = _fields(lcm_type)
+    dims = getattr(lcm_type, "__dimensions__", [None] * len(fields))
+    if any(t not in _LCM_DTYPES for _, t in fields) or any(d is not None for d in dims):
+        raise RuntimeError(f"{lcm_type.__name__} has fields that are not fixed-size primitives: not decodable in bulk")
+    return np.dtype([(f, _LCM_DTYPES[t]) for f, t in fields])
+
+
+def _decode_all(lcm_type: Any, events: list[tuple[int, bytes]]) -> tuple[np.ndarray, np.ndarray, int]:
+    """(receive times, records, errors): the payloads decoded in one call instead of one Python decode per message
+    (a 100 s run holds 20,000); a payload without the type's fingerprint and size is an error (another type version
+    on that channel), as LCM's decode refuses it."""
+    dtype = _record_dtype(lcm_type)
+    fingerprint = lcm_type._get_packed_fingerprint()
+    size = 8 + dtype.itemsize
+    good = [len(d) == size and d[:8] == fingerprint for _, d in events]
+    body = b"".join(d[8:] for (_, d), ok in zip(events, good, strict=True) if ok)
+    recv = np.array([t for (t, _), ok in zip(events, good, strict=True) if ok], dtype=np.int64)
+    return recv, np.frombuffer(body, dtype=dtype), good.count(False)
+
+
+def _records(messages: list[tuple[int, Any]]) -> tuple[np.ndarray, np.ndarray] | None:
+    """Decoded messages as (receive times, records); None for none."""
+    if not messages:
+        return None
+    dtype = _record_dtype(type(messages[0][1]))
+    names = dtype.names or ()
+    rows = [tuple(getattr(m, f) for f in names) for _, m in messages]
+    return np.array([r for r, _ in messages], dtype=np.int64), np.array(rows, dtype=dtype)
+
+
 def read_log(path: Path, build_dir: Path | None = None, join: str | None = None) -> Telemetry:
     """Decodes an .lcmlog (LCM's own log format) into a Telemetry table. join: how truth meets the controller's
     periods ("utime" or "receive"); None guesses it from the log (see _choose_join)."""
     types = lcmtypes.load_types(build_dir)
-    status: list[tuple[int, Any]] = []
-    truth: list[tuple[int, Any]] = []
+    status: list[tuple[int, bytes]] = []
+    truth: list[tuple[int, bytes]] = []
     counts: dict[str, int] = {}
     bus: dict[str, Any] = {}
     errors = 0
@@ -129,32 +173,36 @@ def read_log(path: Path, build_dir: Path | None = None, join: str | None = None)
     try:
         for ev in log:
             counts[ev.channel] = counts.get(ev.channel, 0) + 1
-            try:
-                if ev.channel == CH_STATUS:
-                    status.append((ev.timestamp, types.controller_status_t.decode(ev.data)))
-                elif ev.channel == CH_TRUTH:
-                    truth.append((ev.timestamp, types.plant_truth_t.decode(ev.data)))
-                elif ev.channel == CH_BUS:
+            if ev.channel == CH_STATUS:
+                status.append((ev.timestamp, ev.data))
+            elif ev.channel == CH_TRUTH:
+                truth.append((ev.timestamp, ev.data))
+            elif ev.channel == CH_BUS:
+                try:
                     msg = types.bus_stats_t.decode(ev.data)
                     bus[msg.node] = msg
-            except ValueError:
-                errors += 1  # wrong fingerprint or truncated: another type version on that channel
+                except ValueError:
+                    errors += 1  # wrong fingerprint or truncated: another type version on that channel
     finally:
         log.close()
-    return build(status, truth, counts=counts, decode_errors=errors, bus_stats=bus, join=join)
+    s_recv, s_rec, s_errors = _decode_all(types.controller_status_t, status)
+    t_recv, t_rec, t_errors = _decode_all(types.plant_truth_t, truth)
+    return _table(
+        (s_recv, s_rec) if s_rec.size else None,
+        (t_recv, t_rec) if t_rec.size else None,
+        counts=counts,
+        decode_errors=errors + s_errors + t_errors,
+        bus_stats=bus,
+        join=join,
+    )
 
 
-def _choose_join(status: list[tuple[int, Any]], truth: list[tuple[int, Any]]) -> str:
+def _choose_join(s_recv: np.ndarray, s_ut: np.ndarray, t_recv: np.ndarray, t_ut: np.ndarray) -> str:
     """'utime' when the plant's and the controller's clocks agree (lockstep, or started together), else 'receive'.
 
     A guess from receive times, for logs of unknown origin: in a loaded sandbox a lockstep run's receive times
     can lag by more than 1.5 periods of plant time, so a caller that knows the time mode passes join instead."""
-    if not truth:
-        return "none"
-    s_recv = np.array([r for r, _ in status], dtype=float)
-    s_ut = np.array([m.utime for _, m in status], dtype=float)
-    t_recv = np.array([r for r, _ in truth], dtype=float)
-    t_ut = np.array([m.utime for _, m in truth], dtype=float)
+    s_recv, s_ut, t_recv, t_ut = (a.astype(float) for a in (s_recv, s_ut, t_recv, t_ut))
     idx = np.clip(np.searchsorted(t_recv, s_recv), 0, t_recv.size - 1)
     offset = np.median(t_ut[idx] - s_ut)
     period = np.median(np.diff(s_ut)) if s_ut.size > 1 else 10000.0
@@ -170,48 +218,70 @@ def build(
     join: str | None = None,
 ) -> Telemetry:
     """Table from (receive time us, message) pairs of controller_status_t and plant_truth_t."""
-    if not status:
+    return _table(_records(status), _records(truth), counts, decode_errors, bus_stats, join)
+
+
+def _column(records: np.ndarray, fld: str) -> np.ndarray:
+    """One field as floats, exactly as float(message.field) gives it (a boolean 0 or 1)."""
+    return np.asarray(records[fld]).astype(float)
+
+
+def _table(
+    status: tuple[np.ndarray, np.ndarray] | None,
+    truth: tuple[np.ndarray, np.ndarray] | None,
+    counts: dict[str, int] | None = None,
+    decode_errors: int = 0,
+    bus_stats: dict[str, Any] | None = None,
+    join: str | None = None,
+) -> Telemetry:
+    """build()'s table from (receive times, records) of controller_status_t and plant_truth_t."""
+    if status is None:
         raise ValueError(f"the log holds no {CH_STATUS} messages: nothing to analyse")
-    status = sorted(status, key=lambda x: x[1].utime)
-    # A controller period can appear twice if a log was concatenated; keep the last.
-    dedup: dict[int, tuple[int, Any]] = {}
-    for item in status:
-        dedup[item[1].utime] = item
-    status = [dedup[k] for k in sorted(dedup)]
-    n = len(status)
+    s_recv, s_rec = status
+    # Ordered by controller time (stable: log order among equals); a period that appears twice (a concatenated
+    # log) keeps its last record.
+    order = np.argsort(s_rec["utime"], kind="stable")
+    s_recv, s_rec = s_recv[order], s_rec[order]
+    ut = s_rec["utime"]
+    last = np.append(ut[1:] != ut[:-1], True) if ut.size else np.zeros(0, dtype=bool)
+    s_recv, s_rec = s_recv[last], s_rec[last]
+    n = int(s_rec.size)
     layout = columns()
-    cols: dict[str, np.ndarray] = {"t": np.array([m.utime for _, m in status], dtype=float) / 1e6}
+    cols: dict[str, np.ndarray] = {"t": s_rec["utime"].astype(float) / 1e6}
     for col, fld in layout.status:
-        cols[col] = np.array([float(getattr(m, fld)) for _, m in status], dtype=float)
+        cols[col] = _column(s_rec, fld)
     if join is None:
-        join = _choose_join(status, truth)
+        join = "none" if truth is None else _choose_join(s_recv, s_rec["utime"], truth[0], truth[1]["utime"])
     elif join not in ("utime", "receive"):
         raise ValueError(f"join = {join!r}: must be 'utime' or 'receive'")
-    if not truth:
+    if truth is None:
         join = "none"
     for col, _ in layout.truth:
         cols[col] = np.full(n, np.nan)
     truth_t = np.zeros(0)
     max_h1 = max_h2 = float("nan")
-    if truth:
-        truth = sorted(truth, key=lambda x: x[0] if join == "receive" else x[1].utime)
-        key_truth = np.array([(r if join == "receive" else m.utime) for r, m in truth], dtype=float)
-        key_status = np.array([(r if join == "receive" else m.utime) for r, m in status], dtype=float)
+    if truth is not None:
+        t_recv, t_rec = truth
+        key = t_recv if join == "receive" else t_rec["utime"]
+        order = np.argsort(key, kind="stable")
+        t_recv, t_rec = t_recv[order], t_rec[order]
+        key_truth = (t_recv if join == "receive" else t_rec["utime"]).astype(float)
+        key_status = (s_recv if join == "receive" else s_rec["utime"]).astype(float)
         period_us = float(np.median(np.diff(cols["t"]))) * 1e6 if n > 1 else 10000.0
         # The truth of the plant sample at or just before the period; none once the plant has stopped.
         idx = np.searchsorted(key_truth, key_status, side="right") - 1
         fresh = (idx >= 0) & (key_status - key_truth[np.clip(idx, 0, None)] <= 2.5 * period_us + 20000.0)
         for col, fld in layout.truth:
-            values = np.array([float(getattr(m, fld)) for _, m in truth], dtype=float)
+            values = _column(t_rec, fld)
             out = np.full(n, np.nan)
             out[fresh] = values[idx[fresh]]
             cols[col] = out
-        truth_t = np.array([m.utime for _, m in truth], dtype=float) / 1e6
-        max_h1 = float(max(m.h1_cm for _, m in truth))
-        max_h2 = float(max(m.h2_cm for _, m in truth))
+        truth_t = t_rec["utime"].astype(float) / 1e6
+        max_h1 = float(max(t_rec["h1_cm"].tolist()))
+        max_h2 = float(max(t_rec["h2_cm"].tolist()))
     return Telemetry(
         columns=cols,
-        has_truth=bool(truth),
+        has_truth=truth is not None,
         join=join,
         counts=dict(counts or {}),
         decode_errors=decode_errors,
@@ -222,32 +292,30 @@ def build(
     )
 
 
-def _cell(integer: bool, value: float) -> str:
-    if not math.isfinite(value):
-        return "nan"
+def _cells(integer: bool, values: np.ndarray) -> list[str]:
+    """One column's cells: 'nan' where not finite, integers as integers, floats with repr's round trip."""
+    finite = np.isfinite(values).tolist()
     if integer:
-        return str(int(value))
-    return repr(float(value))
+        return [str(int(v)) if ok else "nan" for v, ok in zip(values.tolist(), finite, strict=True)]
+    return [repr(v) if ok else "nan" for v, ok in zip(values.tolist(), finite, strict=True)]
 
 
 def write_csv(tel: Telemetry, path: Path) -> None:
-    """telemetry.csv: header row of columns().csv, one row per controller period, 'nan' where unknown."""
-    n = len(tel)
+    """telemetry.csv: header row of columns().csv, one row per controller period, 'nan' where unknown.
+
+    Formatted column by column (one list comprehension per column, not a Python call per cell)."""
     layout = columns()
     names = dbc.state_names()
-    cells = [(col, col in layout.integers) for col in layout.csv]
+    cells: list[list[str]] = []
+    for col in layout.csv:
+        if col == STATE_NAME:
+            cells.append([names.get(int(v), f"UNKNOWN_{int(v)}") for v in tel["state"].tolist()])
+        else:
+            cells.append(_cells(col in layout.integers, np.asarray(tel[col], dtype=float)))
     with path.open("w", newline="") as f:
         w = csv.writer(f)
         w.writerow(layout.csv)
-        state = tel["state"]
-        for i in range(n):
-            row = []
-            for col, integer in cells:
-                if col == STATE_NAME:
-                    row.append(names.get(int(state[i]), f"UNKNOWN_{int(state[i])}"))
-                else:
-                    row.append(_cell(integer, float(tel[col][i])))
-            w.writerow(row)
+        w.writerows(zip(*cells, strict=True))
 
 
 def read_csv(path: Path) -> dict[str, np.ndarray]:
