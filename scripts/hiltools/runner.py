@@ -234,10 +234,6 @@ class _Recorder:
         return self._decoded
 
 
-# The LCM event log's record header (LCM's log format): sync word, event number, timestamp (us), channel length,
-# data length, all big-endian.
-_EVENT_HEADER = struct.Struct(">IqqII")
-_EVENT_SYNC = 0xEDA1DA01
 # Wall seconds between the run loop's looks at the log tank-record writes (it flushes every 20 ms batch).
 FOLLOW_S = 0.05
 # Environment switch: TANK_HIL_RECORDER=python records with the Python LCM handler and candump (the recorder of
@@ -277,23 +273,15 @@ class _LogFollower:
             return
         self._offset += len(new)
         buf = self._pending + new
-        pos = 0
-        channel_status = CH_STATUS.encode()
-        while len(buf) - pos >= _EVENT_HEADER.size:
-            sync, _, _, chan_len, data_len = _EVENT_HEADER.unpack_from(buf, pos)
-            end = pos + _EVENT_HEADER.size + chan_len + data_len
-            if sync != _EVENT_SYNC or end > len(buf):
-                break
-            chan_at = pos + _EVENT_HEADER.size
-            self.messages += 1
-            if buf[chan_at : chan_at + chan_len] == channel_status:
-                data = buf[chan_at + chan_len : end]
-                if data[:8] == self._fingerprint:
-                    self.last_utime = struct.unpack_from(">q", data, 8)[0]
-                    self._last_data = data
-                    self._decoded = None
-                    self.status_count += 1
-            pos = end
+        events, pos = telemetry.parse_events(buf)
+        self.messages += len(events)
+        for _, channel, data in events:
+            if channel == CH_STATUS and data[:8] == self._fingerprint:
+                # controller_status_t starts with int64 utime after the 8-byte fingerprint (LCM: big-endian).
+                self.last_utime = struct.unpack_from(">q", data, 8)[0]
+                self._last_data = data
+                self._decoded = None
+                self.status_count += 1
         self._pending = buf[pos:]
 
     @property

@@ -8,11 +8,11 @@ from __future__ import annotations
 
 import csv
 import functools
+import struct
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-import lcm
 import numpy as np
 
 from . import dbc, lcmtypes
@@ -160,6 +160,39 @@ def _records(messages: list[tuple[int, Any]]) -> tuple[np.ndarray, np.ndarray] |
     return np.array([r for r, _ in messages], dtype=np.int64), np.array(rows, dtype=dtype)
 
 
+# The record header of LCM's log format: sync word, event number, timestamp (us), channel length, data length
+# (big-endian).
+EVENT_HEADER = struct.Struct(">IqqII")
+EVENT_SYNC = 0xEDA1DA01
+_SYNC_BYTES = EVENT_SYNC.to_bytes(4, "big")
+
+
+def parse_events(buf: bytes, pos: int = 0) -> tuple[list[tuple[int, str, bytes]], int]:
+    """The whole events of an LCM log held in buf from pos: ([(timestamp us, channel, data)], where parsing
+    stopped: at the end, or at an event that is not complete yet). Bytes that are not an event are skipped up to
+    the next sync word, as LCM's own reader does. One read of the file and this loop replace LCM's reader, which
+    makes two system calls per event (slow in the User-Mode Linux sandbox)."""
+    events: list[tuple[int, str, bytes]] = []
+    size = len(buf)
+    while size - pos >= EVENT_HEADER.size:
+        sync, _, stamp, chan_len, data_len = EVENT_HEADER.unpack_from(buf, pos)
+        if sync != EVENT_SYNC:
+            nxt = buf.find(_SYNC_BYTES, pos + 1)
+            if nxt < 0:
+                return events, max(pos, size - 3)  # a sync word may still be arriving
+            pos = nxt
+            continue
+        chan_at = pos + EVENT_HEADER.size
+        end = chan_at + chan_len + data_len
+        if end > size:
+            break
+        events.append(
+            (stamp, buf[chan_at : chan_at + chan_len].decode(errors="replace"), buf[chan_at + chan_len : end])
+        )
+        pos = end
+    return events, pos
+
+
 def read_log(path: Path, build_dir: Path | None = None, join: str | None = None) -> Telemetry:
     """Decodes an .lcmlog (LCM's own log format) into a Telemetry table. join: how truth meets the controller's
     periods ("utime" or "receive"); None guesses it from the log (see _choose_join)."""
@@ -169,22 +202,19 @@ def read_log(path: Path, build_dir: Path | None = None, join: str | None = None)
     counts: dict[str, int] = {}
     bus: dict[str, Any] = {}
     errors = 0
-    log = lcm.EventLog(str(path), "r")
-    try:
-        for ev in log:
-            counts[ev.channel] = counts.get(ev.channel, 0) + 1
-            if ev.channel == CH_STATUS:
-                status.append((ev.timestamp, ev.data))
-            elif ev.channel == CH_TRUTH:
-                truth.append((ev.timestamp, ev.data))
-            elif ev.channel == CH_BUS:
-                try:
-                    msg = types.bus_stats_t.decode(ev.data)
-                    bus[msg.node] = msg
-                except ValueError:
-                    errors += 1  # wrong fingerprint or truncated: another type version on that channel
-    finally:
-        log.close()
+    events, _ = parse_events(path.read_bytes())
+    for stamp, channel, data in events:
+        counts[channel] = counts.get(channel, 0) + 1
+        if channel == CH_STATUS:
+            status.append((stamp, data))
+        elif channel == CH_TRUTH:
+            truth.append((stamp, data))
+        elif channel == CH_BUS:
+            try:
+                msg = types.bus_stats_t.decode(data)
+                bus[msg.node] = msg
+            except ValueError:
+                errors += 1  # wrong fingerprint or truncated: another type version on that channel
     s_recv, s_rec, s_errors = _decode_all(types.controller_status_t, status)
     t_recv, t_rec, t_errors = _decode_all(types.plant_truth_t, truth)
     return _table(

@@ -113,3 +113,23 @@ def test_tank_record_writes_what_candump_and_an_lcm_logger_write(tmp_path: Path,
     assert events[300].channel == "BIG" and len(events[300].data) == 30000
     stamps = [e.timestamp for e in events]
     assert stamps == sorted(stamps) and abs(stamps[-1] / 1e6 - time.time()) < 60
+
+
+def test_log_parser_matches_lcms_reader_and_resyncs(tmp_path: Path) -> None:
+    from hiltools import telemetry
+
+    path = tmp_path / "x.lcmlog"
+    log = lcm.EventLog(str(path), "w", overwrite=True)
+    for k in range(50):
+        log.write_event(1000 + k, f"CH{k % 4}", bytes([k]) * k)
+    log.close()
+    data = path.read_bytes()
+    want = [(e.timestamp, e.channel, e.data) for e in lcm.EventLog(str(path), "r")]
+    events, pos = telemetry.parse_events(data)
+    assert events == want and pos == len(data)
+    # Garbage between events is skipped up to the next sync word; a cut event waits for its rest.
+    cut = data.index(b"\xed\xa1\xda\x01", data.index(b"CH3"))  # where event 4 starts
+    events, pos = telemetry.parse_events(data[:cut] + b"\x00\x01garbage\xed" + data[cut:])
+    assert events == want and pos == len(data) + 10
+    events, pos = telemetry.parse_events(data[: len(data) - 5])
+    assert events == want[:-1] and data[pos:].startswith(b"\xed\xa1\xda\x01")
