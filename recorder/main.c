@@ -448,11 +448,14 @@ int main(int argc, char **argv)
                 (unsigned long)r.can.dropped, (unsigned long)r.lcm.dropped,
                 (unsigned long long)r.lcm_unrecorded);
     }
+    /* A log that cannot be completed is a failed write (exit 1), whatever ended the recording. */
     if (r.can.out != NULL && fclose(r.can.out) != 0 && rc == 0) {
-        rc = fail_errno("closing ", bus_log) - 1;
+        (void)fail_errno("closing ", bus_log);
+        rc = 1;
     }
     if (r.lcm.out != NULL && fclose(r.lcm.out) != 0 && rc == 0) {
-        rc = fail_errno("closing ", lcm_log) - 1;
+        (void)fail_errno("closing ", lcm_log);
+        rc = 1;
     }
     if (r.can.fd >= 0) {
         (void)close(r.can.fd);
