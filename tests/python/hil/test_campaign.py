@@ -177,8 +177,8 @@ def test_missing_telemetry_is_a_failed_row(tmp_path: Path) -> None:
 def test_shipped_catalogue_and_off_nominal_variants(tmp_path: Path) -> None:
     rows = campaign.catalogue()
     assert len([s for s in rows if s.expect and s.expect.fault_class != "none"]) >= 25
-    ci = campaign.catalogue("ci")
-    assert 4 <= len(ci) <= 8
+    # The CI slice over the bus: the rows only the bus or the processes can show (test_campaign_vcan.py).
+    assert {s.name for s in campaign.catalogue("ci")} == {"level2_forged", "plant_killed"}
     nominal = next(s for s in rows if s.name == "nominal")
     variants = campaign.off_nominal_variants(nominal, tmp_path)
     assert len(variants) == 14

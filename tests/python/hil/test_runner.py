@@ -224,7 +224,7 @@ def test_commands_follow_the_contract(tmp_path: Path) -> None:
         assert " ".join(pair) in " ".join(p)
     c = runner.controller_command(Path("/b/tank-controller"), s, "vcan0", "udpm://x", None)
     for pair in (
-        ["--duration", "20.0"],
+        ["--duration", "12.0"],
         ["--algorithm", "pid"],
         ["--setpoint", "9.0"],
         ["--set", "time.lockstep_timeout=0.03"],
