@@ -422,11 +422,21 @@ def test_lockstep_runs_exact_periods_and_events(recorder: Recorder, rig: FakeRig
     recorder.settle()
     syncs = [f.data[0] for f in recorder.of("SYNC")]
     assert syncs == list(range(100)), syncs
-    statuses = [f.signals for f in recorder.of("CTRL_STATUS")]
-    assert len(statuses) == 100
+    # CTRL_STATUS goes out every 100 ms (the DBC's cycle) and at once on a change; a period sends it before its
+    # SYNC, so the SYNCs before a status are its period number.
+    with recorder.lock:
+        frames = list(recorder.frames)
+    statuses, n_sync = [], 0
+    for f in frames:
+        if f.name == "SYNC":
+            n_sync += 1
+        elif f.name == "CTRL_STATUS":
+            statuses.append((n_sync, f.signals))
+    assert 10 <= len(statuses) <= 20, statuses
     # The event takes effect in the first period starting at or after 0.5 s: period 50.
-    assert [s["H2Setpoint"] for s in statuses[49:51]] == [9.0, 10.0]
-    assert statuses[-1]["State"] == STATE["RUN"]
+    assert min(k for k, s in statuses if s["H2Setpoint"] == 10.0) == 50, statuses
+    assert all(s["H2Setpoint"] == 9.0 for k, s in statuses if k < 50), statuses
+    assert statuses[-1][1]["State"] == STATE["RUN"]
     assert "lockstep timeouts 0" in err, err
     last = recorder.of("PUMP_CMD")[-1].signals
     assert last["Enable"] == 0 and last["Mode"] == 1

@@ -98,20 +98,22 @@ def test_lockstep_answers_sync_in_order(bus: can.BusABC) -> None:
             frames = ctl.sync(n)
             ids = [f.arbitration_id for f in frames]
             names = [DB.get_message_by_frame_id(i).name for i in ids]
-            # Heartbeats (every 100 ms of plant time) come first, then LEVEL1, LEVEL2, LEVEL_SWITCH (every 20 ms
-            # and when its NotReady clears at 50 ms) and PUMP_FB last.
+            # Heartbeats (every 500 ms of plant time and at once on an NMT state change: the boot-up in the first
+            # period, OPERATIONAL when nodes.preop ends at 100 ms) come first, then LEVEL1, LEVEL2, LEVEL_SWITCH
+            # (every 100 ms and on a change) and PUMP_FB last.
             t_ms = (n + 1) * 10
-            switch = ["LEVEL_SWITCH"] if t_ms % 20 == 0 or t_ms == 50 else []
+            switch = ["LEVEL_SWITCH"] if t_ms % 100 == 0 else []
             process = [x for x in names if not x.startswith("HEARTBEAT")]
             assert process == ["LEVEL1", "LEVEL2", *switch, "PUMP_FB"], names
-            if (n + 1) % 10 == 0:
+            if t_ms in (10, 100):
                 assert names[:4] == ["HEARTBEAT_PUMP", "HEARTBEAT_LEVEL1", "HEARTBEAT_LEVEL2", "HEARTBEAT_SWITCH"]
-                assert decode(ids[0], frames[0].data)["State"] == 5  # OPERATIONAL
+                # PRE_OPERATIONAL at boot, then OPERATIONAL
+                assert decode(ids[0], frames[0].data)["State"] == (5 if t_ms == 100 else 127)
             else:
                 assert len(names) == 3 + len(switch), names
             level1 = decode(ID["LEVEL1"], frames[-3 - len(switch)].data)
             assert 12.0 < level1["Level"] < 14.2  # draining: nothing is commanded
-            assert level1["NotReady"] == (1 if (n + 1) * 10 < 50 else 0)
+            assert level1["NotReady"] == (1 if (n + 1) * 10 < 100 else 0)
             fb = decode(ID["PUMP_FB"], frames[-1].data)
             assert fb["SyncEcho"] == n
     finally:

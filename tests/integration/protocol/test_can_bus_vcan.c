@@ -58,7 +58,7 @@ static void test_c_frame_reaches_candump(void **state)
     assert_int_equal(pclose(dump), 0);
     char expected[64];
     int n = snprintf(expected, sizeof expected, IFACE " 110#");
-    for (int i = 0; i < 8; ++i) {
+    for (int i = 0; i < f.can_dlc; ++i) {
         n += snprintf(expected + n, sizeof expected - (size_t)n, "%02X", f.data[i]);
     }
     if (strstr(line, expected) == NULL) {
