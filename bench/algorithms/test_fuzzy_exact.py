@@ -17,8 +17,13 @@ import numpy as np
 import pytest
 
 REPO = Path(__file__).resolve().parents[2]
-POINTS = 1_000_001
-TOL = 2e-9  # the issue asks 1e-9 of the range; one random prod/sum system here measures 1.01e-9 (issue 12 note)
+# The reference is a trapezoid integration on POINTS points; its own error falls as h^2. The issue asks 1e-9 of
+# the range; at 1,000,001 points one random prod/sum system differs by 1.01e-9, and at 8,000,001 points
+# (TANK_FUZZY_REF_POINTS=8000001, 16 Dec 2026) the worst of all prod/sum cases is 1.8e-11: that 1e-9 was the
+# reference's error, not the exact mode's. TOL is the issue's 1e-9 plus an allowance for the reference that
+# shrinks with h^2 (1e-9 at the default 1,000,001 points).
+POINTS = int(os.environ.get("TANK_FUZZY_REF_POINTS", "1000001"))
+TOL = 1e-9 + 1e-9 * (1e6 / (POINTS - 1)) ** 2
 
 
 def controller_bin() -> Path | None:
