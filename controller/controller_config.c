@@ -2,6 +2,7 @@
 
 #include <math.h>
 #include <stdio.h>
+#include <unistd.h>
 
 #include "canopen_master.h"
 
@@ -1297,6 +1298,29 @@ double controller_config_steady_flow_cm3s(const controller_rig_config_t *rig, do
 const char *controller_config_fis_path(const controller_config_t *cfg)
 {
     return cfg->fuzzy.rule_base == CONTROLLER_RULE_BASE_IMPROVED ? cfg->fuzzy.improved_fis : cfg->fuzzy.fis;
+}
+
+fis_status_t controller_config_load_fis(const controller_config_t *cfg, const char *source_dir,
+                                        fuzzy_config_t *out, tank_error_t *err)
+{
+    const char *path = controller_config_fis_path(cfg);
+    char in_tree[TANK_ERROR_FILE_MAX];
+    if (source_dir != NULL && path[0] != '/' && access(path, R_OK) != 0) {
+        const int n = snprintf(in_tree, sizeof in_tree, "%s/%s", source_dir, path);
+        if (n > 0 && (size_t)n < sizeof in_tree && access(in_tree, R_OK) == 0) {
+            path = in_tree;
+        }
+    }
+    tank_error_t load_err;
+    const fis_status_t st = fis_load_file(path, out, &load_err);
+    if (st != FIS_OK) {
+        tank_error_set(err, "%s = '%s': line %u: %s",
+                       cfg->fuzzy.rule_base == CONTROLLER_RULE_BASE_IMPROVED ? "fuzzy.improved_fis"
+                                                                             : "fuzzy.fis",
+                       path, load_err.line, load_err.message);
+        err->line = load_err.line;
+    }
+    return st;
 }
 
 /* Highest H2 whose steady flow stays within q_max (flow grows monotonically with H2): bisection. */

@@ -13,6 +13,7 @@
 #include <stddef.h>
 #include <stdint.h>
 
+#include "fis.h"
 #include "rig.h"
 #include "tank_config.h"
 #include "tank_error.h"
@@ -344,6 +345,14 @@ double controller_config_level_cm(const controller_config_t *cfg, int tank, doub
 
 /* The .fis file the configured fuzzy rule base reads: fuzzy.fis (paper) or fuzzy.improved_fis. */
 const char *controller_config_fis_path(const controller_config_t *cfg);
+
+/* Loads that .fis file into *out (caller-owned; unchanged on failure). A relative path that does not exist
+ * from the working directory is tried under source_dir (the source tree, so that the shipped files are found
+ * from anywhere; NULL: not tried). On failure returns the loader's status and err (never NULL) says
+ * "KEY = 'PATH': line N: problem", KEY being fuzzy.fis or fuzzy.improved_fis and line 0 the whole file (it
+ * cannot be opened or misses a section); err->line keeps the line. */
+fis_status_t controller_config_load_fis(const controller_config_t *cfg, const char *source_dir,
+                                        fuzzy_config_t *out, tank_error_t *err);
 
 /* Whether a setpoint can be accepted: a number within [min, max], its steady H1 <= h1_max and its steady
  * flow <= q_max (CONTROLLER_CONFIG_ERR_SETPOINT_* for the first limit violated). On failure err (may be

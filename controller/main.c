@@ -422,16 +422,6 @@ static int run(app_t *app, bool lockstep)
 
 /* ---- start-up ---- */
 
-/* A relative .fis path that does not exist from the working directory is tried in the source tree. */
-static const char *resolve_fis(const char *path, char *buf, size_t size)
-{
-    if (path[0] == '/' || access(path, R_OK) == 0) {
-        return path;
-    }
-    (void)snprintf(buf, size, "%s/%s", TANK_SOURCE_DIR, path);
-    return access(buf, R_OK) == 0 ? buf : path;
-}
-
 static void set_rt(void)
 {
     struct sched_param sp = {.sched_priority = 50};
@@ -464,14 +454,8 @@ static int start(const controller_config_t *cfg, const char *events_path, bool r
         fprintf(stderr, PROG ": %s\n", tank_error_format(&err, err_text, sizeof err_text));
         return 2;
     }
-    char fis_buf[512];
-    const char *fis_path = resolve_fis(controller_config_fis_path(cfg), fis_buf, sizeof fis_buf);
-    tank_error_t fis_err;
-    if (fis_load_file(fis_path, fis, &fis_err) != FIS_OK) {
-        /* The key names the file; line 0 is the whole file (it cannot be opened or misses a section). */
-        fprintf(stderr, PROG ": %s = '%s': line %u: %s\n",
-                cfg->fuzzy.rule_base == CONTROLLER_RULE_BASE_IMPROVED ? "fuzzy.improved_fis" : "fuzzy.fis",
-                fis_path, fis_err.line, fis_err.message);
+    if (controller_config_load_fis(cfg, TANK_SOURCE_DIR, fis, &err) != FIS_OK) {
+        fprintf(stderr, PROG ": %s\n", err.message);
         return 2;
     }
     /* A virtual CAN bus (vcan/vxcan) is a bench: simulated time and remote commands are allowed there

@@ -555,17 +555,6 @@ static bool sil_configure(const sil_args_t *a, controller_config_t *ccfg, plant_
     return true;
 }
 
-/* A relative .fis path that does not exist from the working directory is tried in the source tree, as
- * tank-controller does. */
-static const char *sil_resolve_fis(const char *path, char *buf, size_t size)
-{
-    if (path[0] == '/' || access(path, R_OK) == 0) {
-        return path;
-    }
-    (void)snprintf(buf, size, "%s/%s", TANK_SOURCE_DIR, path);
-    return access(buf, R_OK) == 0 ? buf : path;
-}
-
 static bool sil_load_events(const char *path, const tank_config_schema_t *schema,
                             tank_config_events_t *events, tank_config_event_t *storage, const char *who)
 {
@@ -828,12 +817,8 @@ static int sil_main(const sil_args_t *a, const controller_config_t *ccfg, const 
         !sil_load_events(a->plant_events, plant_config_schema(), &pev, pstore, "plant")) {
         return EXIT_USAGE;
     }
-    char fis_buf[512];
-    const char *fis_path = sil_resolve_fis(controller_config_fis_path(ccfg), fis_buf, sizeof fis_buf);
-    if (fis_load_file(fis_path, fis, &err) != FIS_OK) {
-        fprintf(stderr, PROG ": controller: %s = '%s': line %u: %s\n",
-                ccfg->fuzzy.rule_base == CONTROLLER_RULE_BASE_IMPROVED ? "fuzzy.improved_fis" : "fuzzy.fis",
-                fis_path, err.line, err.message);
+    if (controller_config_load_fis(ccfg, TANK_SOURCE_DIR, fis, &err) != FIS_OK) {
+        fprintf(stderr, PROG ": controller: %s\n", err.message);
         return EXIT_USAGE;
     }
     if (tank_cli_catch_stop_signals(&err) != TANK_CLI_OK) {

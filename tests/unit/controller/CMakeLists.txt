@@ -11,6 +11,7 @@ target_link_libraries(test_controller_node PRIVATE alloc_counter)
 foreach(name controller controller_node)
   target_compile_definitions(test_${name} PRIVATE TEST_FIS_PATH="${TANK_REPO_DIR}/controller/fis/fuzzy_pid.fis")
 endforeach()
+target_compile_definitions(test_controller PRIVATE TEST_REPO_DIR="${TANK_REPO_DIR}")
 # The closed-loop tests run the controller against the plant emulator's model.
 target_link_libraries(test_controller PRIVATE tank_plant_model)
 

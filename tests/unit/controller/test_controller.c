@@ -10,6 +10,7 @@
 
 #include <stdlib.h>
 #include <string.h>
+#include <unistd.h>
 
 #ifndef TEST_FIS_PATH
 #error "TEST_FIS_PATH must name controller/fis/fuzzy_pid.fis"
@@ -749,6 +750,27 @@ static void test_config_cross_checks(void **state)
     fixture_free(f);
 }
 
+/* The shipped .fis files are found from any directory through the source tree, and a file that cannot be
+ * read is reported with the key that names it and the path tried. */
+static void test_load_fis_through_the_source_tree(void **state)
+{
+    (void)state;
+    controller_config_t cfg;
+    tank_error_t err;
+    assert_int_equal(controller_config_defaults(&cfg, &err), TANK_CONFIG_OK);
+    static fuzzy_config_t fis;
+    assert_int_equal(chdir("/"), 0);
+    assert_int_not_equal(controller_config_load_fis(&cfg, NULL, &fis, &err), FIS_OK);
+    assert_non_null(strstr(err.message, "fuzzy.fis = 'controller/fis/fuzzy_pid.fis': line 0: "));
+    assert_int_equal(err.line, 0);
+    assert_int_equal(controller_config_load_fis(&cfg, TEST_REPO_DIR, &fis, &err), FIS_OK);
+    cfg.fuzzy.rule_base = CONTROLLER_RULE_BASE_IMPROVED;
+    assert_int_equal(controller_config_load_fis(&cfg, TEST_REPO_DIR, &fis, &err), FIS_OK);
+    (void)snprintf(cfg.fuzzy.improved_fis, sizeof cfg.fuzzy.improved_fis, "%s", "missing.fis");
+    assert_int_not_equal(controller_config_load_fis(&cfg, TEST_REPO_DIR, &fis, &err), FIS_OK);
+    assert_non_null(strstr(err.message, "fuzzy.improved_fis = 'missing.fis': line 0: "));
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
@@ -770,6 +792,7 @@ int main(void)
                                         setup, teardown),
         cmocka_unit_test_setup_teardown(test_tx_errors_are_counted_and_shown, setup, teardown),
         cmocka_unit_test(test_config_cross_checks),
+        cmocka_unit_test(test_load_fis_through_the_source_tree), /* last: it leaves the process in / */
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
 }
