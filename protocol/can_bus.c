@@ -458,6 +458,8 @@ can_bus_status_t can_bus_recv_batch(can_bus_t *self, can_bus_rx_t *out, size_t c
         _Alignas(struct cmsghdr) char buf[CMSG_SPACE(sizeof(struct timespec)) + CMSG_SPACE(sizeof(uint32_t))];
     } control[CAN_BUS_RX_BATCH_MAX];
     memset(msgs, 0, cap * sizeof msgs[0]);
+    /* The kernel fills the control buffers; zeroed, no analyser sees an uninitialised one handed out. */
+    memset(control, 0, cap * sizeof control[0]);
     for (size_t i = 0; i < cap; ++i) {
         iov[i].iov_base = &out[i].frame;
         iov[i].iov_len = sizeof out[i].frame;
