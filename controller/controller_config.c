@@ -25,7 +25,7 @@ static const char *const tune_gains[] = {"bias", "given", NULL};
 /* controller_remote_t order */
 static const char *const remote_modes[] = {"auto", "on", "off", NULL};
 /* controller_profile_t order */
-static const char *const profiles[] = {"native", "cia401", NULL};
+static const char *const profiles[] = {"native", "cia401", "vendor", NULL};
 
 #define F(member) TANK_CONFIG_FIELD(controller_config_t, member)
 #define INF HUGE_VAL
@@ -547,7 +547,9 @@ static const tank_config_key_t keys[] = {
      .default_text = "native",
      .help =
          "what is on the bus: native = our nodes and DBC frames with E2E; cia401 = one CANopen CiA 401 I/O "
-         "module ([cia401], docs/real-rig.md; no E2E: UNPROTECTED)",
+         "module ([cia401], docs/real-rig.md; no E2E: UNPROTECTED); vendor = a drive and transmitters with "
+         "frames of their own by the vendor's DBC ([vendor], from `scripts/hil vendor-map`; no E2E: "
+         "UNPROTECTED; our LEVEL_SWITCH node stays on the bus)",
      F(rig.profile)},
     /* [cia401]: the CANopen CiA 401 I/O module (rig.profile = cia401) */
     {.section = "cia401",
@@ -725,6 +727,106 @@ static const tank_config_key_t keys[] = {
      .default_text = "300",
      .help = "pump flow at ao_raw_full",
      F(cia401.ao_flow_full_cm3s)},
+    /* [vendor]: rig signals on the vendor's DBC (rig.profile = vendor; protocol/vendor_map.h) */
+    {.section = "vendor",
+     .key = "h1",
+     .type = TANK_CONFIG_STRING,
+     .unit = "",
+     .default_text = "",
+     .help = "level of tank 1, cm: its place in the vendor's frame (required); \"id=0x631 dlc=4 start=15 "
+             "length=16 order=big|little signed=0|1 factor=F offset=O min=A "
+             "max=B cycle_ms=C\" as `scripts/hil vendor-map` writes it; empty: not mapped",
+     F(vendor.text[0])},
+    {.section = "vendor",
+     .key = "h2",
+     .type = TANK_CONFIG_STRING,
+     .unit = "",
+     .default_text = "",
+     .help = "level of tank 2 (the controlled level), cm (required); \"id=0x631 dlc=4 start=15 length=16 "
+             "order=big|little signed=0|1 factor=F offset=O min=A "
+             "max=B cycle_ms=C\" as `scripts/hil vendor-map` writes it; empty: not mapped",
+     F(vendor.text[1])},
+    {.section = "vendor",
+     .key = "flow_fb",
+     .type = TANK_CONFIG_STRING,
+     .unit = "",
+     .default_text = "",
+     .help = "pump flow feedback, cm^3/s, in a message of its own (required); \"id=0x631 dlc=4 start=15 "
+             "length=16 order=big|little signed=0|1 factor=F offset=O min=A "
+             "max=B cycle_ms=C\" as `scripts/hil vendor-map` writes it; empty: not mapped",
+     F(vendor.text[2])},
+    {.section = "vendor",
+     .key = "flow_cmd",
+     .type = TANK_CONFIG_STRING,
+     .unit = "",
+     .default_text = "",
+     .help = "pump flow command, cm^3/s, sent by the controller each period (required); \"id=0x631 dlc=4 "
+             "start=15 length=16 order=big|little signed=0|1 factor=F offset=O min=A "
+             "max=B cycle_ms=C\" as `scripts/hil vendor-map` writes it; empty: not mapped",
+     F(vendor.text[3])},
+    {.section = "vendor",
+     .key = "enable",
+     .type = TANK_CONFIG_STRING,
+     .unit = "",
+     .default_text = "",
+     .help = "pump enable, 1 = run, in flow_cmd's message (required); \"id=0x631 dlc=4 start=15 length=16 "
+             "order=big|little signed=0|1 factor=F offset=O min=A "
+             "max=B cycle_ms=C\" as `scripts/hil vendor-map` writes it; empty: not mapped",
+     F(vendor.text[4])},
+    {.section = "vendor",
+     .key = "h1_status",
+     .type = TANK_CONFIG_STRING,
+     .unit = "",
+     .default_text = "",
+     .help = "transmitter 1's diagnosis in h1's message; not h1_status_ok: SENSOR1_FAULT (optional); "
+             "\"id=0x631 dlc=4 start=15 length=16 order=big|little signed=0|1 factor=F offset=O min=A "
+             "max=B cycle_ms=C\" as `scripts/hil vendor-map` writes it; empty: not mapped",
+     F(vendor.text[5])},
+    {.section = "vendor",
+     .key = "h2_status",
+     .type = TANK_CONFIG_STRING,
+     .unit = "",
+     .default_text = "",
+     .help = "transmitter 2's diagnosis in h2's message; not h2_status_ok: SENSOR2_FAULT (optional); "
+             "\"id=0x631 dlc=4 start=15 length=16 order=big|little signed=0|1 factor=F offset=O min=A "
+             "max=B cycle_ms=C\" as `scripts/hil vendor-map` writes it; empty: not mapped",
+     F(vendor.text[6])},
+    {.section = "vendor",
+     .key = "pump_fault",
+     .type = TANK_CONFIG_STRING,
+     .unit = "",
+     .default_text = "",
+     .help = "the drive's fault indication in flow_fb's message; not pump_fault_ok: PUMP_FAULT (optional); "
+             "\"id=0x631 dlc=4 start=15 length=16 order=big|little signed=0|1 factor=F offset=O min=A "
+             "max=B cycle_ms=C\" as `scripts/hil vendor-map` writes it; empty: not mapped",
+     F(vendor.text[7])},
+    {.section = "vendor",
+     .key = "h1_status_ok",
+     .type = TANK_CONFIG_INT,
+     .min = -2147483648.0,
+     .max = 4294967295.0,
+     .unit = "",
+     .default_text = "0",
+     .help = "raw value of vendor.h1_status that means healthy (any other: the fault)",
+     F(vendor.ok[5])},
+    {.section = "vendor",
+     .key = "h2_status_ok",
+     .type = TANK_CONFIG_INT,
+     .min = -2147483648.0,
+     .max = 4294967295.0,
+     .unit = "",
+     .default_text = "0",
+     .help = "raw value of vendor.h2_status that means healthy (any other: the fault)",
+     F(vendor.ok[6])},
+    {.section = "vendor",
+     .key = "pump_fault_ok",
+     .type = TANK_CONFIG_INT,
+     .min = -2147483648.0,
+     .max = 4294967295.0,
+     .unit = "",
+     .default_text = "0",
+     .help = "raw value of vendor.pump_fault that means healthy (any other: the fault)",
+     F(vendor.ok[7])},
     /* [level1], [level2]: sensor calibration (docs/real-rig.md) */
     {.section = "level1",
      .key = "offset",
@@ -1350,6 +1452,8 @@ const char *controller_config_strerror(controller_config_status_t status)
         return "lockstep/scaled time on a CAN interface that is not virtual";
     case CONTROLLER_CONFIG_ERR_CIA401:
         return "a [cia401] value the CANopen master refuses";
+    case CONTROLLER_CONFIG_ERR_VENDOR:
+        return "a [vendor] mapping refused";
     }
     return "unknown controller_config status";
 }
@@ -1475,6 +1579,32 @@ controller_config_status_t controller_config_check(const controller_config_t *cf
             return CONTROLLER_CONFIG_ERR_CIA401;
         }
     }
+    if (cfg->rig.profile == CONTROLLER_PROFILE_VENDOR) {
+        vendor_map_t map;
+        if (controller_config_vendor(cfg, &map, err) != VENDOR_MAP_OK) {
+            return CONTROLLER_CONFIG_ERR_VENDOR;
+        }
+        /* A watchdog shorter than two of the cycles it watches trips on one late frame. */
+        const struct {
+            const char *key;
+            double timeout_s;
+            vendor_map_signal_t sig;
+        } watched[] = {{"supervisor.level_timeout", cfg->supervisor.level_timeout_s, VENDOR_MAP_H1},
+                       {"supervisor.level_timeout", cfg->supervisor.level_timeout_s, VENDOR_MAP_H2},
+                       {"pump.fb_timeout", cfg->pump.fb_timeout_s, VENDOR_MAP_FLOW_FB}};
+        for (size_t i = 0; i < sizeof watched / sizeof watched[0]; i++) {
+            const double cycle_s = (double)map.sig[watched[i].sig].cycle_ms * 1e-3;
+            if (watched[i].timeout_s < 2.0 * cycle_s) {
+                tank_error_set(
+                    err,
+                    "%s = %.4g s is shorter than two cycles of vendor.%s (cycle_ms = %u); allowed: "
+                    ">= %.4g s",
+                    watched[i].key, watched[i].timeout_s, vendor_map_key(watched[i].sig),
+                    (unsigned)map.sig[watched[i].sig].cycle_ms, 2.0 * cycle_s);
+                return CONTROLLER_CONFIG_ERR_VENDOR;
+            }
+        }
+    }
     tank_error_t why;
     const controller_config_status_t st = controller_setpoint_check(cfg, cfg->setpoint.h2_cm, &why);
     if (st != CONTROLLER_CONFIG_OK) {
@@ -1536,6 +1666,16 @@ void controller_config_cia401(const controller_config_t *cfg, canopen_master_con
         out->level[i] =
             (canopen_two_point_t){c->level_ma1[i], c->level_cm1[i], c->level_ma2[i], c->level_cm2[i]};
     }
+}
+
+vendor_map_status_t controller_config_vendor(const controller_config_t *cfg, vendor_map_t *out,
+                                             tank_error_t *err)
+{
+    const char *text[VENDOR_MAP_COUNT];
+    for (size_t i = 0; i < VENDOR_MAP_COUNT; i++) {
+        text[i] = cfg->vendor.text[i];
+    }
+    return vendor_map_parse(text, cfg->vendor.ok, out, err);
 }
 
 double controller_config_level_cm(const controller_config_t *cfg, int tank, double reading_cm)

@@ -16,6 +16,7 @@
 #include "rig.h"
 #include "tank_config.h"
 #include "tank_error.h"
+#include "vendor_map.h"
 
 typedef enum {
     CONTROLLER_TIME_REALTIME = 0, /* the controller's own clock paces the periods */
@@ -155,6 +156,7 @@ typedef struct {
 typedef enum {
     CONTROLLER_PROFILE_NATIVE = 0, /* our own nodes and DBC frames with E2E (contracts.md) */
     CONTROLLER_PROFILE_CIA401 = 1, /* one CANopen CiA 401 I/O module (canopen_master.h, [cia401]) */
+    CONTROLLER_PROFILE_VENDOR = 2, /* a vendor's own frames, by its DBC ([vendor], vendor_io.h) */
 } controller_profile_t;
 
 typedef struct {
@@ -180,6 +182,13 @@ typedef struct {
     double ao_raw_zero, ao_raw_full; /* raw AO values at 0 flow and at ao_flow_full */
     double ao_flow_full_cm3s;
 } controller_cia401_config_t;
+
+/* [vendor]: rig.profile = vendor, the rig signals on a vendor's DBC (protocol/vendor_map.h; written by
+ * `scripts/hil vendor-map`). Texts in signal_codec_parse's format, "" = not mapped. */
+typedef struct {
+    char text[VENDOR_MAP_COUNT][SIGNAL_CODEC_TEXT_MAX]; /* vendor_map_signal_t order */
+    int64_t ok[VENDOR_MAP_COUNT];                       /* <status>_ok: healthy raw value */
+} controller_vendor_config_t;
 /* Calibration of one level sensor ([level1], [level2]; written by `hil commission`, docs/real-rig.md): the
  * sensor reads gain * level + offset, the controller uses (reading - offset) / gain as the level, in its
  * frame handling before the supervisor sees it. offset 0 and gain 1 leave the reading as it is, bit for bit.
@@ -263,6 +272,7 @@ typedef struct {
     controller_pump_config_t pump;
     controller_rig_config_t rig;
     controller_cia401_config_t cia401;
+    controller_vendor_config_t vendor;
     controller_level_cal_t level1;
     controller_level_cal_t level2;
     controller_supervisor_config_t supervisor;
@@ -293,6 +303,8 @@ typedef enum {
     CONTROLLER_CONFIG_ERR_RATE_WINDOW,   /* a plausibility.rate_window* not 1 .. 511 periods (2, 3: or 0) */
     CONTROLLER_CONFIG_ERR_REAL_BUS,      /* lockstep/scaled time on a CAN interface that is not virtual */
     CONTROLLER_CONFIG_ERR_CIA401,        /* rig.profile = cia401 and a [cia401] value the master refuses */
+    CONTROLLER_CONFIG_ERR_VENDOR,        /* rig.profile = vendor and a [vendor] map vendor_map refuses, or a
+                                            timeout shorter than two cycles of the message it watches */
 } controller_config_status_t;
 
 /* Fixed text of a status. Never NULL. */
@@ -338,6 +350,9 @@ struct canopen_master_config_s;
 /* The CANopen master's configuration of rig.profile = cia401 ([cia401], supervisor.heartbeat_timeout,
  * pump.lag, time.period; the log sink is left NULL). */
 void controller_config_cia401(const controller_config_t *cfg, struct canopen_master_config_s *out);
+/* The map of rig.profile = vendor from [vendor] (vendor_map_parse's status; err names the key). */
+vendor_map_status_t controller_config_vendor(const controller_config_t *cfg, vendor_map_t *out,
+                                             tank_error_t *err);
 /* The level of tank 1 or 2 (cm) for a sensor reading (cm) under the [level1]/[level2] calibration:
  * (reading - offset) / gain. A tank other than 1 or 2 returns the reading. */
 double controller_config_level_cm(const controller_config_t *cfg, int tank, double reading_cm);

@@ -224,11 +224,67 @@ static bool controller_node_canopen_frame(controller_node_t *self, const struct 
     return true;
 }
 
+/* ---- rig.profile = vendor (vendor_io.h) ---- */
+
+/* A frame in the vendor profile: the vendor's go through the map to the controller (E2E_UNPROTECTED; each
+ * decoded frame of a node stands for its heartbeat), the native frames of the nodes the vendor's replace are
+ * dropped. False for the rest (HMI commands, our LEVEL_SWITCH node), which take the native path. */
+static bool controller_node_vendor_frame(controller_node_t *self, const struct can_frame *frame,
+                                         uint64_t rx_us)
+{
+    const canid_t id = frame->can_id & CAN_EFF_MASK;
+    if (!vendor_io_owns(&self->vendor_io, id)) {
+        return id == TANK_RIG_LEVEL1_FRAME_ID || id == TANK_RIG_LEVEL2_FRAME_ID ||
+               id == TANK_RIG_PUMP_FB_FRAME_ID || id == TANK_RIG_HEARTBEAT_PUMP_FRAME_ID ||
+               id == TANK_RIG_HEARTBEAT_LEVEL1_FRAME_ID || id == TANK_RIG_HEARTBEAT_LEVEL2_FRAME_ID ||
+               id == TANK_RIG_EMCY_PUMP_FRAME_ID || id == TANK_RIG_EMCY_LEVEL1_FRAME_ID ||
+               id == TANK_RIG_EMCY_LEVEL2_FRAME_ID;
+    }
+    vendor_io_input_t in;
+    vendor_io_on_frame(&self->vendor_io, frame, &in);
+    static const supervisor_stream_t level_streams[2] = {SUPERVISOR_STREAM_LEVEL1, SUPERVISOR_STREAM_LEVEL2};
+    static const supervisor_node_t level_nodes[2] = {SUPERVISOR_NODE_LEVEL1, SUPERVISOR_NODE_LEVEL2};
+    for (int i = 0; i < 2; i++) {
+        if (in.bad_level[i]) {
+            controller_on_bad_frame(&self->ctrl, level_streams[i]);
+        } else if (in.level[i]) {
+            controller_on_heartbeat(&self->ctrl, level_nodes[i], RIG_NMT_OPERATIONAL, false, rx_us);
+            controller_on_level(&self->ctrl, i + 1,
+                                controller_config_level_cm(&self->ctrl.cfg, i + 1, in.level_cm[i]),
+                                in.level_flags[i], E2E_UNPROTECTED, rx_us);
+        }
+    }
+    if (in.bad_pump_fb) {
+        controller_on_bad_frame(&self->ctrl, SUPERVISOR_STREAM_PUMP_FB);
+    } else if (in.pump_fb) {
+        controller_on_heartbeat(&self->ctrl, SUPERVISOR_NODE_PUMP, RIG_NMT_OPERATIONAL, false, rx_us);
+        controller_on_pump_fb(&self->ctrl, in.flow_cm3s, in.pump_state, 0u, in.sync_echo, E2E_UNPROTECTED,
+                              rx_us);
+    }
+    return true;
+}
+
+/* The period's command as the vendor's command message; a command it cannot carry goes out as 0 flow,
+ * enable off, and trips OUTPUT_INVALID as in the native profile. */
+static controller_status_t controller_node_vendor_output(controller_node_t *self, double flow_cm3s,
+                                                         bool enable, bool safe_mode)
+{
+    const bool valid = isfinite(flow_cm3s) && flow_cm3s >= 0.0 && flow_cm3s <= RIG_PUMP_FLOW_MAX_CM3S;
+    struct can_frame frame;
+    const vendor_io_status_t vst = vendor_io_encode_cmd(
+        &self->vendor_io, valid && !safe_mode ? flow_cm3s : 0.0, valid && enable && !safe_mode, &frame);
+    const controller_status_t st = controller_node_transmit(self, RIG_MSG_PUMP_CMD, &frame);
+    return st == CONTROLLER_OK && (!valid || vst != VENDOR_IO_OK) ? CONTROLLER_ERR_OUTPUT : st;
+}
+
 static controller_status_t controller_node_pump_cmd(void *user, double flow_cm3s, bool enable, bool safe_mode)
 {
     controller_node_t *self = user;
     if (self->cia401) {
         return controller_node_canopen_output(self, flow_cm3s, enable, safe_mode);
+    }
+    if (self->vendor) {
+        return controller_node_vendor_output(self, flow_cm3s, enable, safe_mode);
     }
     rig_msg_t m = {.kind = RIG_MSG_PUMP_CMD, .node = RIG_NODE_CONTROLLER};
     m.pump_cmd.flow_cm3s = flow_cm3s;
@@ -255,6 +311,9 @@ static controller_status_t controller_node_sync(void *user, uint8_t counter)
     controller_node_t *self = user;
     if (self->cia401) {
         canopen_master_on_sync(&self->canopen, counter);
+    }
+    if (self->vendor) {
+        vendor_io_on_sync(&self->vendor_io, counter);
     }
     rig_msg_t m = {.kind = RIG_MSG_SYNC, .node = RIG_NODE_CONTROLLER};
     m.sync.counter = counter;
@@ -327,8 +386,30 @@ size_t controller_node_rx_ids(canid_t *ids, size_t cap)
     return CONTROLLER_NODE_RX_STREAMS;
 }
 
+/* rig.profile = vendor: the HMI's frames, our switch node's and the vendor's. */
+static size_t controller_node_vendor_rx_ids(const controller_config_t *cfg, canid_t *ids, size_t cap)
+{
+    const canid_t ours[] = {TANK_RIG_SETPOINT_CMD_FRAME_ID, TANK_RIG_CTRL_CMD_FRAME_ID,
+                            TANK_RIG_EMCY_HMI_FRAME_ID,     TANK_RIG_LEVEL_SWITCH_FRAME_ID,
+                            TANK_RIG_EMCY_SWITCH_FRAME_ID,  TANK_RIG_HEARTBEAT_SWITCH_FRAME_ID};
+    const size_t n = sizeof ours / sizeof ours[0];
+    for (size_t i = 0; i < n && i < cap; i++) {
+        ids[i] = ours[i];
+    }
+    vendor_map_t map;
+    if (controller_config_vendor(cfg, &map, NULL) != VENDOR_MAP_OK) {
+        return n;
+    }
+    vendor_io_t io;
+    vendor_io_init(&io, &map);
+    return n + vendor_io_rx_ids(&io, cap > n ? ids + n : ids, cap > n ? cap - n : 0u);
+}
+
 size_t controller_node_rx_ids_for(const controller_config_t *cfg, canid_t *ids, size_t cap)
 {
+    if (cfg->rig.profile == CONTROLLER_PROFILE_VENDOR) {
+        return controller_node_vendor_rx_ids(cfg, ids, cap);
+    }
     if (cfg->rig.profile != CONTROLLER_PROFILE_CIA401) {
         return controller_node_rx_ids(ids, cap);
     }
@@ -405,6 +486,14 @@ controller_node_status_t controller_node_init(controller_node_t *self, const con
         }
         self->cia401 = true;
     }
+    if (cfg->config->rig.profile == CONTROLLER_PROFILE_VENDOR) {
+        vendor_map_t map;
+        if (controller_config_vendor(cfg->config, &map, err) != VENDOR_MAP_OK) {
+            return CONTROLLER_NODE_ERR_CONFIG;
+        }
+        vendor_io_init(&self->vendor_io, &map);
+        self->vendor = true;
+    }
     self->last_state = SUPERVISOR_INIT;
     tank_error_clear(err);
     return CONTROLLER_NODE_OK;
@@ -450,6 +539,9 @@ static void controller_node_on_frame_at(controller_node_t *self, const struct ca
                                         uint64_t rx_us)
 {
     if (self->cia401 && controller_node_canopen_frame(self, frame, rx_us)) {
+        return;
+    }
+    if (self->vendor && controller_node_vendor_frame(self, frame, rx_us)) {
         return;
     }
     rig_msg_t msg;

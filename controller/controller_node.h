@@ -59,6 +59,7 @@
 
 #include "can_bus.h"
 #include "canopen_master.h"
+#include "vendor_io.h"
 #include "controller.h"
 #include "controller_config.h"
 #include "fuzzy.h"
@@ -214,6 +215,9 @@ typedef struct {
     /* rig.profile = cia401: the module's master; its inputs feed the controller as the native frames do. */
     bool cia401;
     canopen_master_t canopen;
+    /* rig.profile = vendor: the vendor's frames through [vendor]'s map (vendor_io.h). */
+    bool vendor;
+    vendor_io_t vendor_io;
     bool woke; /* realtime/scaled: the process woke since the last period (a tick may be taken) */
     supervisor_state_t last_state; /* for the change log */
     uint32_t last_trips;
@@ -249,8 +253,10 @@ controller_node_status_t controller_node_init(controller_node_t *self, const con
 size_t controller_node_rx_ids(canid_t *ids, size_t cap);
 
 /* The CAN IDs to receive for cfg's rig.profile (the socket's filter): native as controller_node_rx_ids;
- * cia401 the HMI's SETPOINT_CMD, CTRL_CMD and EMCY and the module's EMCY, TPDO1, SDO answer and heartbeat.
- * Writes up to cap IDs (CONTROLLER_NODE_RX_IDS_MAX is enough) and returns their number. */
+ * cia401 the HMI's SETPOINT_CMD, CTRL_CMD and EMCY and the module's EMCY, TPDO1, SDO answer and heartbeat;
+ * vendor the HMI's three, our LEVEL_SWITCH node's (frame, EMCY, heartbeat) and the vendor's level and
+ * pump feedback messages (a [vendor] map that does not parse gives the HMI's and the switch's only). Writes
+ * up to cap IDs (CONTROLLER_NODE_RX_IDS_MAX is enough) and returns their number. */
 size_t controller_node_rx_ids_for(const controller_config_t *cfg, canid_t *ids, size_t cap);
 
 /* Period 0 begins: realtime/scaled read the clock once for the first deadline. */
