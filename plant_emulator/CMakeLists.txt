@@ -3,6 +3,7 @@ add_subdirectory(model)
 # The emulated rig nodes and the runner that ties them to the model, the bus and the clock.
 add_library(tank_plant STATIC
   cia401_node.c
+  vendor_node.c
   level_sensor.c
   level_switch.c
   pump_node.c

@@ -20,7 +20,7 @@ static const char *const plant_config_switch_fault_names[] = {"none", "stuck_hea
 static const char *const plant_config_switch_node_names[] = {"none", "dead", NULL};
 static const char *const plant_config_time_names[] = {"realtime", "scaled", "lockstep", NULL};
 /* plant_profile_t order */
-static const char *const plant_config_profile_names[] = {"native", "cia401", NULL};
+static const char *const plant_config_profile_names[] = {"native", "cia401", "vendor", NULL};
 static const char *const plant_config_kind_names[] = {"builtin", "fmu", NULL};
 
 #define PC_DOUBLE(sec, k, member, lo, hi, u, def, rt, text)                                                  \
@@ -234,10 +234,12 @@ static const tank_config_key_t plant_config_keys[] = {
         "nodes", "preop", nodes.preop_s, 0.0, 60.0, "s", "0.1", false,
         "time the nodes stay PRE_OPERATIONAL after boot (sensors say NotReady, the drive ignores commands)"),
 
-    PC_ENUM("rig", "profile", rig.profile, plant_config_profile_names, "native", false,
-            "how the rig appears on the bus: native = our nodes (DBC frames, E2E); cia401 = one CANopen CiA "
-            "401 I/O module with the levels as 4-20 mA inputs and the pump reference as output ([cia401], "
-            "docs/real-rig.md)"),
+    PC_ENUM(
+        "rig", "profile", rig.profile, plant_config_profile_names, "native", false,
+        "how the rig appears on the bus: native = our nodes (DBC frames, E2E); cia401 = one CANopen CiA "
+        "401 I/O module with the levels as 4-20 mA inputs and the pump reference as output ([cia401], "
+        "docs/real-rig.md); vendor = a vendor's drive and transmitters with frames of their own by its DBC "
+        "([vendor], the controller's keys; our LEVEL_SWITCH node stays)"),
     {.section = "cia401",
      .key = "node_id",
      .type = TANK_CONFIG_INT,
@@ -257,6 +259,104 @@ static const tank_config_key_t plant_config_keys[] = {
               "raw analogue output value at which it delivers ao_flow_full (not ao_raw_zero)"),
     PC_DOUBLE("cia401", "ao_flow_full", cia401.ao_flow_full_cm3s, 0.01, 10000.0, "cm^3/s", "300", false,
               "flow reference at ao_raw_full (the drive's own gain and limit still apply)"),
+
+    {.section = "vendor",
+     .key = "h1",
+     .type = TANK_CONFIG_STRING,
+     .unit = "",
+     .default_text = "",
+     .help = "rig.profile = vendor: the place of h1 in the vendor's frame, the same text as the controller's "
+             "vendor.h1 (`scripts/hil vendor-map` writes one section for both); empty: not mapped",
+     TANK_CONFIG_FIELD(plant_config_t, vendor.text[0])},
+    {.section = "vendor",
+     .key = "h2",
+     .type = TANK_CONFIG_STRING,
+     .unit = "",
+     .default_text = "",
+     .help = "rig.profile = vendor: the place of h2 in the vendor's frame, the same text as the controller's "
+             "vendor.h2 (`scripts/hil vendor-map` writes one section for both); empty: not mapped",
+     TANK_CONFIG_FIELD(plant_config_t, vendor.text[1])},
+    {.section = "vendor",
+     .key = "flow_fb",
+     .type = TANK_CONFIG_STRING,
+     .unit = "",
+     .default_text = "",
+     .help = "rig.profile = vendor: the place of flow_fb in the vendor's frame, the same text as the "
+             "controller's "
+             "vendor.flow_fb (`scripts/hil vendor-map` writes one section for both); empty: not mapped",
+     TANK_CONFIG_FIELD(plant_config_t, vendor.text[2])},
+    {.section = "vendor",
+     .key = "flow_cmd",
+     .type = TANK_CONFIG_STRING,
+     .unit = "",
+     .default_text = "",
+     .help = "rig.profile = vendor: the place of flow_cmd in the vendor's frame, the same text as the "
+             "controller's "
+             "vendor.flow_cmd (`scripts/hil vendor-map` writes one section for both); empty: not mapped",
+     TANK_CONFIG_FIELD(plant_config_t, vendor.text[3])},
+    {.section = "vendor",
+     .key = "enable",
+     .type = TANK_CONFIG_STRING,
+     .unit = "",
+     .default_text = "",
+     .help =
+         "rig.profile = vendor: the place of enable in the vendor's frame, the same text as the controller's "
+         "vendor.enable (`scripts/hil vendor-map` writes one section for both); empty: not mapped",
+     TANK_CONFIG_FIELD(plant_config_t, vendor.text[4])},
+    {.section = "vendor",
+     .key = "h1_status",
+     .type = TANK_CONFIG_STRING,
+     .unit = "",
+     .default_text = "",
+     .help = "rig.profile = vendor: the place of h1_status in the vendor's frame, the same text as the "
+             "controller's "
+             "vendor.h1_status (`scripts/hil vendor-map` writes one section for both); empty: not mapped",
+     TANK_CONFIG_FIELD(plant_config_t, vendor.text[5])},
+    {.section = "vendor",
+     .key = "h2_status",
+     .type = TANK_CONFIG_STRING,
+     .unit = "",
+     .default_text = "",
+     .help = "rig.profile = vendor: the place of h2_status in the vendor's frame, the same text as the "
+             "controller's "
+             "vendor.h2_status (`scripts/hil vendor-map` writes one section for both); empty: not mapped",
+     TANK_CONFIG_FIELD(plant_config_t, vendor.text[6])},
+    {.section = "vendor",
+     .key = "pump_fault",
+     .type = TANK_CONFIG_STRING,
+     .unit = "",
+     .default_text = "",
+     .help = "rig.profile = vendor: the place of pump_fault in the vendor's frame, the same text as the "
+             "controller's "
+             "vendor.pump_fault (`scripts/hil vendor-map` writes one section for both); empty: not mapped",
+     TANK_CONFIG_FIELD(plant_config_t, vendor.text[7])},
+    {.section = "vendor",
+     .key = "h1_status_ok",
+     .type = TANK_CONFIG_INT,
+     .min = -2147483648.0,
+     .max = 4294967295.0,
+     .unit = "",
+     .default_text = "0",
+     .help = "raw value of vendor.h1_status that means healthy (sent while no fault is announced)",
+     TANK_CONFIG_FIELD(plant_config_t, vendor.ok[5])},
+    {.section = "vendor",
+     .key = "h2_status_ok",
+     .type = TANK_CONFIG_INT,
+     .min = -2147483648.0,
+     .max = 4294967295.0,
+     .unit = "",
+     .default_text = "0",
+     .help = "raw value of vendor.h2_status that means healthy (sent while no fault is announced)",
+     TANK_CONFIG_FIELD(plant_config_t, vendor.ok[6])},
+    {.section = "vendor",
+     .key = "pump_fault_ok",
+     .type = TANK_CONFIG_INT,
+     .min = -2147483648.0,
+     .max = 4294967295.0,
+     .unit = "",
+     .default_text = "0",
+     .help = "raw value of vendor.pump_fault that means healthy (sent while no fault is announced)",
+     TANK_CONFIG_FIELD(plant_config_t, vendor.ok[7])},
 
     PC_DOUBLE("disturbance", "qd1", disturbance.qd1_cm3s, -300.0, 300.0, "cm^3/s", "0", true,
               "disturbance flow into tank 1 (negative: out)"),
@@ -466,6 +566,14 @@ static bool plant_config_check_fmu(const plant_config_t *cfg, tank_error_t *err)
 tank_config_status_t plant_config_check(const plant_config_t *cfg, tank_error_t *err)
 {
     tank_error_clear(err);
+    if (cfg->rig.profile == PLANT_PROFILE_VENDOR) {
+        vendor_map_t map;
+        tank_error_t why;
+        if (plant_config_vendor(cfg, &map, &why) != VENDOR_MAP_OK) {
+            tank_error_set(err, "configuration: %s", why.message);
+            return TANK_CONFIG_ERR_CONFLICT;
+        }
+    }
     if (cfg->rig.profile == PLANT_PROFILE_CIA401) {
         if (fabs(cfg->cia401.ai_raw_20ma - cfg->cia401.ai_raw_4ma) < 1.0 ||
             fabs(cfg->cia401.ao_raw_full - cfg->cia401.ao_raw_zero) < 1.0) {
@@ -656,4 +764,13 @@ void plant_config_cia401(const plant_config_t *cfg, cia401_node_config_t *out)
         .ao_raw_full = cfg->cia401.ao_raw_full,
         .ao_flow_full_cm3s = cfg->cia401.ao_flow_full_cm3s,
     };
+}
+
+vendor_map_status_t plant_config_vendor(const plant_config_t *cfg, vendor_map_t *out, tank_error_t *err)
+{
+    const char *text[VENDOR_MAP_COUNT];
+    for (size_t i = 0; i < VENDOR_MAP_COUNT; i++) {
+        text[i] = cfg->vendor.text[i];
+    }
+    return vendor_map_parse(text, cfg->vendor.ok, out, err);
 }

@@ -14,6 +14,7 @@
 #include <stdint.h>
 
 #include "cia401_node.h"
+#include "vendor_map.h"
 #include "level_sensor.h"
 #include "fmu_host.h"
 #include "level_switch.h"
@@ -119,6 +120,10 @@ typedef struct {
         double ao_raw_zero, ao_raw_full, ao_flow_full_cm3s;
     } cia401;
     struct {
+        char text[VENDOR_MAP_COUNT][SIGNAL_CODEC_TEXT_MAX]; /* [vendor], vendor_map_signal_t order */
+        int64_t ok[VENDOR_MAP_COUNT];
+    } vendor;
+    struct {
         double qd1_cm3s, qd2_cm3s;
     } disturbance;
     struct {
@@ -150,6 +155,7 @@ typedef struct {
 typedef enum {
     PLANT_PROFILE_NATIVE = 0, /* our nodes with the DBC's frames and E2E (docs/contracts.md) */
     PLANT_PROFILE_CIA401 = 1, /* one CANopen CiA 401 I/O module (cia401_node.h, [cia401]) */
+    PLANT_PROFILE_VENDOR = 2, /* a vendor's drive and transmitters by its DBC (vendor_node.h, [vendor]) */
 } plant_profile_t;
 
 /* The key table of tank-plant. */
@@ -191,6 +197,8 @@ void plant_config_nmt(const plant_config_t *cfg, plant_nmt_config_t *out);
 
 /* The CiA 401 module of rig.profile = cia401. */
 void plant_config_cia401(const plant_config_t *cfg, cia401_node_config_t *out);
+/* The map of rig.profile = vendor from [vendor] (the controller's keys; err names the key). */
+vendor_map_status_t plant_config_vendor(const plant_config_t *cfg, vendor_map_t *out, tank_error_t *err);
 
 /* Sample period in us (time.period rounded). */
 uint64_t plant_config_period_us(const plant_config_t *cfg);

@@ -135,6 +135,28 @@ static plant_runner_status_t plant_runner_module_flush(plant_runner_t *self, tan
     return PLANT_RUNNER_OK;
 }
 
+/* One frame of the vendor's nodes, with bus.loss as for every frame. */
+static plant_runner_status_t plant_runner_send_raw(plant_runner_t *self, const struct can_frame *frame,
+                                                   tank_error_t *err)
+{
+    if (self->cfg.bus.loss > 0.0 && plant_runner_loss_draw(&self->loss_rng) < self->cfg.bus.loss) {
+        ++self->stats.frames_lost;
+        return PLANT_RUNNER_OK;
+    }
+    switch (self->bus.send(self->bus.user, frame)) {
+    case PLANT_BUS_SENT:
+        ++self->stats.frames_sent;
+        return PLANT_RUNNER_OK;
+    case PLANT_BUS_DROPPED:
+        ++self->stats.frames_dropped;
+        return PLANT_RUNNER_OK;
+    case PLANT_BUS_FAILED:
+        break;
+    }
+    tank_error_set(err, "CAN bus failed while sending frame 0x%03X", (unsigned)frame->can_id);
+    return plant_runner_stop(self, PLANT_RUNNER_ERR_BUS);
+}
+
 /* The drive follows the module's analogue output (a reference signal: no frames, no watchdog of its own). */
 static void plant_runner_module_drive(plant_runner_t *self)
 {
@@ -169,6 +191,14 @@ static plant_runner_status_t plant_runner_module_instant(plant_runner_t *self, t
 
 size_t plant_runner_rx_ids(const plant_config_t *cfg, canid_t *ids, size_t cap)
 {
+    vendor_map_t map;
+    if (cfg->rig.profile == PLANT_PROFILE_VENDOR && plant_config_vendor(cfg, &map, NULL) == VENDOR_MAP_OK) {
+        const canid_t vendor[] = {TANK_RIG_SYNC_FRAME_ID, (canid_t)map.sig[VENDOR_MAP_FLOW_CMD].can_id};
+        for (size_t i = 0; i < 2u && i < cap; i++) {
+            ids[i] = vendor[i];
+        }
+        return 2u;
+    }
     if (cfg->rig.profile == PLANT_PROFILE_CIA401) {
         return cia401_node_rx_ids((uint8_t)cfg->cia401.node_id, (uint8_t)RIG_NODE_CONTROLLER, ids, cap);
     }
@@ -402,6 +432,9 @@ static void plant_runner_publish_stats(plant_runner_t *self)
 static plant_runner_status_t plant_runner_nodes(plant_runner_t *self, tank_error_t *err)
 {
     for (unsigned node = 0; node < PLANT_NODE_COUNT; ++node) {
+        if (self->vendor && node != PLANT_NODE_SWITCH) {
+            continue; /* the vendor's nodes have no NMT and no EMCY */
+        }
         const bool silent = plant_runner_node_silent(self, node);
         uint32_t info = 0;
         const uint16_t code = plant_runner_node_fault(self, node, &info);
@@ -432,8 +465,38 @@ static plant_runner_status_t plant_runner_nodes(plant_runner_t *self, tank_error
     return PLANT_RUNNER_OK;
 }
 
+/* Step 4's levels in the vendor profile: each sample in the vendor's message, the announced fault as its
+ * status. */
+static plant_runner_status_t plant_runner_vendor_sensors(plant_runner_t *self, tank_error_t *err)
+{
+    const double levels[2] = {self->state.h1_cm, self->state.h2_cm};
+    bool sampled[2] = {false, false};
+    double reading[2] = {0.0, 0.0};
+    bool fault[2] = {false, false};
+    for (unsigned i = 0; i < 2u; ++i) {
+        level_sensor_sample_t sample;
+        level_sensor_step(&self->sensors[i], self->t_us, levels[i], &sample);
+        sampled[i] = sample.send && !plant_runner_sensor_silent(self, i);
+        reading[i] = sample.level_cm;
+        uint32_t info = 0;
+        fault[i] = plant_runner_node_fault(self, PLANT_NODE_LEVEL1 + i, &info) != RIG_EMCY_NO_ERROR;
+    }
+    struct can_frame frames[VENDOR_NODE_LEVEL_FRAMES];
+    const size_t n = vendor_node_levels(&self->vnode, sampled, reading, fault, frames);
+    for (size_t k = 0; k < n; ++k) {
+        const plant_runner_status_t st = plant_runner_send_raw(self, &frames[k], err);
+        if (st != PLANT_RUNNER_OK) {
+            return st;
+        }
+    }
+    return PLANT_RUNNER_OK;
+}
+
 static plant_runner_status_t plant_runner_sensors(plant_runner_t *self, tank_error_t *err)
 {
+    if (self->vendor) {
+        return plant_runner_vendor_sensors(self, err);
+    }
     const double levels[2] = {self->state.h1_cm, self->state.h2_cm};
     for (unsigned i = 0; i < 2u; ++i) {
         level_sensor_sample_t sample;
@@ -739,6 +802,15 @@ plant_runner_status_t plant_runner_init(plant_runner_t *self, const plant_runner
         }
         self->cia401 = true;
     }
+    if (self->cfg.rig.profile == PLANT_PROFILE_VENDOR) {
+        vendor_map_t map;
+        tank_error_t why;
+        if (plant_config_vendor(&self->cfg, &map, &why) != VENDOR_MAP_OK) {
+            return plant_runner_config_error(err, "vendor", why.message);
+        }
+        vendor_node_init(&self->vnode, &map);
+        self->vendor = true;
+    }
     rig_tx_init(&self->tx);
     const rig_rx_stream_config_t streams[] = {
         {.id = TANK_RIG_SYNC_FRAME_ID, .timeout_us = 0, .max_delta = 1},
@@ -790,6 +862,13 @@ static plant_runner_status_t plant_runner_pump_fb(plant_runner_t *self, tank_err
 {
     pump_node_feedback_t fb;
     pump_node_feedback(&self->pump, self->state.qp_cm3s, &fb);
+    if (self->vendor) {
+        uint32_t info = 0;
+        struct can_frame frame;
+        vendor_node_drive(&self->vnode, fb.flow_cm3s,
+                          plant_runner_node_fault(self, PLANT_NODE_PUMP, &info) != RIG_EMCY_NO_ERROR, &frame);
+        return plant_runner_send_raw(self, &frame, err);
+    }
     rig_msg_t msg;
     memset(&msg, 0, sizeof(msg));
     msg.kind = RIG_MSG_PUMP_FB;
@@ -820,6 +899,17 @@ plant_runner_status_t plant_runner_on_frame(plant_runner_t *self, const struct c
     if (self->cia401 && (frame->can_id & CAN_EFF_MASK) != TANK_RIG_SYNC_FRAME_ID) {
         (void)cia401_node_on_frame(&self->module, frame, self->t_us);
         return plant_runner_module_flush(self, err);
+    }
+    if (self->vendor && (frame->can_id & CAN_EFF_MASK) != TANK_RIG_SYNC_FRAME_ID) {
+        double flow = 0.0;
+        bool enable = false;
+        if (vendor_node_decode_cmd(&self->vnode, frame, &flow, &enable) &&
+            pump_node_command(&self->pump, self->t_us, flow, enable, PUMP_NODE_MODE_AUTO) == PUMP_NODE_OK) {
+            ++self->stats.commands_valid;
+        } else {
+            ++self->stats.commands_invalid;
+        }
+        return PLANT_RUNNER_OK;
     }
     rig_msg_t msg;
     e2e_verdict_t verdict = E2E_NONE;

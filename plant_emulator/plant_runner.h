@@ -32,6 +32,13 @@
  * its analogue output is the drive's command at every instant. A SYNC applies a synchronous RPDO, advances
  * (lockstep) and is answered by TPDO1 instead of PUMP_FB.
  *
+ * rig.profile = vendor (vendor_node.h): the drive and the transmitters are a vendor's, without NMT, EMCY or
+ * E2E: step 3 is the LEVEL_SWITCH node's alone (ours stays on the bus), step 4 sends each sample in the
+ * vendor's level message (a DROPOUT transmitter sends nothing; BAD_CRC and WRONG_COUNTER change nothing),
+ * and the vendor's command message is the drive's command (no NMT: taken at once; the drive's watchdog as
+ * for PUMP_CMD). A SYNC advances (lockstep) and is answered by the drive's feedback message instead of
+ * PUMP_FB: the vendor's drive has no echo, its frame after the SYNC is the answer.
+ *
  * Injected faults beyond the libraries': leak.a1/a2 add a leak coefficient to the model's outlet a1/a2 (so
  * a leak is an outflow leak * sqrt(H); 0 leaves the coefficients bit-identical); a REVERSED pump's flow is
  * an extra outflow of tank 1 (entered with the tank-1 disturbance, so an empty tank gives nothing);
@@ -59,6 +66,7 @@
 #include <stdint.h>
 
 #include "cia401_node.h"
+#include "vendor_node.h"
 #include "fmu_host.h"
 #include "level_sensor.h"
 #include "level_switch.h"
@@ -192,6 +200,10 @@ typedef struct {
     bool cia401;
     cia401_node_t module;
     double module_ma[2]; /* loop currents the module's inputs see (the sensors' last samples) */
+    /* rig.profile = vendor: the drive and the transmitters send the vendor's frames; the switch node is ours.
+     */
+    bool vendor;
+    vendor_node_t vnode;
 } plant_runner_t;
 
 /* Initialises the model, the nodes and the receiver from cfg->config. On PLANT_RUNNER_ERR_CONFIG err
@@ -201,7 +213,8 @@ plant_runner_status_t plant_runner_init(plant_runner_t *self, const plant_runner
                                         tank_error_t *err);
 
 /* The CAN IDs the plant receives for cfg's rig.profile (the socket's filter): native SYNC and PUMP_CMD;
- * cia401 the module's (cia401_node_rx_ids). Writes up to cap and returns their number. */
+ * cia401 the module's (cia401_node_rx_ids); vendor SYNC and the vendor's command message. Writes up to cap
+ * and returns their number. */
 size_t plant_runner_rx_ids(const plant_config_t *cfg, canid_t *ids, size_t cap);
 
 /* Frees the model's memory. Safe on a failed or destroyed runner. */

@@ -165,8 +165,13 @@ def _time_args(s: Scenario) -> list[str]:
     return args
 
 
+def _rig_config_args(s: Scenario) -> list[str]:
+    """The scenario's rig_config for both processes (applied first, before every other option)."""
+    return ["--config", str(s.rig_config)] if s.rig_config is not None else []
+
+
 def plant_command(exe: Path, s: Scenario, iface: str, url: str, events: Path | None) -> list[str]:
-    cmd = [str(exe), "run", "--iface", iface, "--lcm-url", url] + _time_args(s)
+    cmd = [str(exe), "run", "--iface", iface, "--lcm-url", url] + _rig_config_args(s) + _time_args(s)
     cmd += ["--duration", "0", "--model", s.model, "--h1", repr(s.h1_init_cm), "--h2", repr(s.h2_init_cm)]
     if s.seed is not None:
         cmd += ["--seed", str(s.seed)]
@@ -180,7 +185,7 @@ def plant_command(exe: Path, s: Scenario, iface: str, url: str, events: Path | N
 
 
 def controller_command(exe: Path, s: Scenario, iface: str, url: str, events: Path | None) -> list[str]:
-    cmd = [str(exe), "run", "--iface", iface, "--lcm-url", url] + _time_args(s)
+    cmd = [str(exe), "run", "--iface", iface, "--lcm-url", url] + _rig_config_args(s) + _time_args(s)
     cmd += ["--duration", repr(s.duration_s), "--algorithm", s.algorithm, "--setpoint", repr(s.setpoint_cm)]
     if events is not None:
         cmd += ["--events", str(events)]

@@ -11,6 +11,7 @@ Every problem is reported as ``FILE: FIELD: PROBLEM``, e.g. ``scenarios/x.toml: 
 
 from __future__ import annotations
 
+import configparser
 import json
 import math
 import re
@@ -137,6 +138,8 @@ class Scenario:
     notes: tuple[str, ...] = field(default=())
     injection: Injection | None = None
     expect: Expect | None = None
+    # A config file both processes load first (--config), e.g. the [vendor] map `hil vendor-map` writes.
+    rig_config: Path | None = None
 
     def with_overrides(
         self,
@@ -534,6 +537,8 @@ def parse(data: dict[str, Any], path: Path) -> Scenario:
                 "allowed: set the profile once, with the top-level profile key"
             )
 
+    rig_config = _rig_config(path, top.string("rig_config", default=""), profile)
+
     m = _Reader(path, top.table_of("metrics"), "metrics.")
     settling = m.number("settling_threshold", default=0.02, lo=0.0, lo_open=True, hi=0.5)
     band = m.number("recovery_band_cm", default=0.05, lo=0.0, lo_open=True, hi=RIM2_CM)
@@ -593,7 +598,36 @@ def parse(data: dict[str, Any], path: Path) -> Scenario:
         notes=tuple(notes),
         injection=injection,
         expect=expect,
+        rig_config=rig_config,
     )
+
+
+def _rig_config(path: Path, text: str, profile: str) -> Path | None:
+    """rig_config = "FILE" (relative to the scenario file): a config both processes load; required by the
+    vendor profile (its [vendor] map), and its [rig] profile must be the scenario's."""
+    if not text:
+        if profile == "vendor":
+            raise ScenarioError(
+                f'{path}: profile = "vendor" needs rig_config = "FILE": the config `scripts/hil vendor-map` '
+                "writes (its [vendor] map), relative to the scenario file"
+            )
+        return None
+    cfg = Path(text) if Path(text).is_absolute() else (path.parent / text)
+    parser = configparser.ConfigParser(inline_comment_prefixes=None, interpolation=None)
+    try:
+        with cfg.open(encoding="utf-8") as f:
+            parser.read_file(f)
+    except OSError as exc:
+        raise ScenarioError(f"{path}: rig_config = {text!r}: cannot read {cfg}: {exc.strerror}") from exc
+    except configparser.Error as exc:
+        raise ScenarioError(f"{path}: rig_config = {text!r}: not an INI file: {exc}") from exc
+    in_file = parser.get("rig", "profile", fallback="native").strip()
+    if in_file != profile:
+        raise ScenarioError(
+            f"{path}: rig_config = {text!r} says rig.profile = {in_file!r} but the scenario's profile is "
+            f"{profile!r}; allowed: the same profile in both"
+        )
+    return cfg.resolve()
 
 
 def shipped() -> list[Path]:
