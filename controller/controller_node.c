@@ -1111,6 +1111,15 @@ void controller_node_shutdown(controller_node_t *self, const char *reason)
             (unsigned long long)self->remote_refused, self->lcm_commands ? "on" : "off",
             self->events_commands ? "on" : "off", (unsigned long long)self->lcm_failures_total);
     }
+    if (self->vendor) {
+        const vendor_io_stats_t *v = vendor_io_stats(&self->vendor_io);
+        controller_node_log(
+            self,
+            "vendor frames used %llu (no E2E: UNPROTECTED), shorter than their DLC %llu, value "
+            "outside the DBC's range %llu, commands the command signal refused %llu",
+            (unsigned long long)v->frames, (unsigned long long)v->bad_dlc,
+            (unsigned long long)v->out_of_range, (unsigned long long)v->cmd_refused);
+    }
     static const canid_t supervised[] = {TANK_RIG_LEVEL1_FRAME_ID, TANK_RIG_LEVEL2_FRAME_ID,
                                          TANK_RIG_PUMP_FB_FRAME_ID, TANK_RIG_LEVEL_SWITCH_FRAME_ID};
     for (size_t i = 0; i < sizeof supervised / sizeof supervised[0]; i++) {

@@ -81,6 +81,31 @@ def test_cli_writes_the_profile_and_section(tmp_path: Path) -> None:
     assert "h2_status_ok = 0" in text
 
 
+def test_the_shipped_rig_config_is_what_vendor_map_writes(tmp_path: Path, build_dir: Path) -> None:
+    """protocol/vendor/example_rig.ini (scenarios/paper_step_vendor.toml's rig_config) is vendor-map's output for
+    the example DBC and map, byte for byte, and both processes load it."""
+    out = tmp_path / "example_rig.ini"
+    r = subprocess.run(
+        [sys.executable, "-m", "hiltools", "vendor-map", str(DBC), "--map", str(MAP), "--out", str(out)],
+        capture_output=True,
+        text=True,
+        check=False,
+    )
+    assert r.returncode == 0, r.stderr
+    shipped = REPO / "protocol" / "vendor" / "example_rig.ini"
+    assert out.read_bytes() == shipped.read_bytes(), "regenerate it: scripts/hil vendor-map ... --out " + str(shipped)
+    for exe in ("tank-controller", "tank-plant"):
+        p = subprocess.run(
+            [str(build_dir / "bin" / exe), "run", "--config", str(shipped), "--print-config"],
+            capture_output=True,
+            text=True,
+            check=False,
+        )
+        assert p.returncode == 0, f"{exe}: {p.stderr}"
+        assert "profile = vendor" in p.stdout
+        assert "flow_cmd = id=0x200 dlc=8 start=23 length=16 order=big" in p.stdout
+
+
 def _refused(mapping: dict[str, Any], *words: str) -> None:
     with pytest.raises(vendor.VendorMapError) as exc:
         vendor.build(_db(), mapping)

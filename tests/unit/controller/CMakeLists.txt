@@ -82,3 +82,10 @@ target_include_directories(test_canopen_master PRIVATE ${CMAKE_CURRENT_SOURCE_DI
 tank_strict(test_canopen_master)
 add_test(NAME controller.canopen_master COMMAND test_canopen_master)
 set_tests_properties(controller.canopen_master PROPERTIES LABELS unit)
+
+add_executable(test_vendor_io test_vendor_io.c)
+target_link_libraries(test_vendor_io PRIVATE tank_controller tank_plant PkgConfig::CMOCKA)
+target_include_directories(test_vendor_io PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/..)
+tank_strict(test_vendor_io)
+add_test(NAME controller.vendor_io COMMAND test_vendor_io)
+set_tests_properties(controller.vendor_io PROPERTIES LABELS unit)
