@@ -42,6 +42,7 @@ _PLANT_OPTIONS: dict[str, str | None] = {
     "--seed": "--seed",
     "--set": "--plant-set",
     "--events": "--plant-events",
+    "--config": "--plant-config",
 }
 _CONTROLLER_OPTIONS: dict[str, str | None] = {
     "--iface": None,
@@ -53,6 +54,7 @@ _CONTROLLER_OPTIONS: dict[str, str | None] = {
     "--setpoint": "--setpoint",
     "--set": "--controller-set",
     "--events": "--controller-events",
+    "--config": "--controller-config",
 }
 
 
@@ -87,6 +89,11 @@ def unsupported(s: Scenario) -> list[str]:
         problems.append(
             f"time.mode = {s.time_mode}: SIL runs in lockstep only (the wall-clock pacing of two processes has no "
             "in-process equivalent); run it without --sil or with --time lockstep"
+        )
+    if s.controller_set.get("rig.profile") == "vendor":
+        problems.append(
+            "profile = vendor: tank-sil's in-process bus carries our own frames only, not a vendor's; run it "
+            "over vcan (without --sil)"
         )
     return problems
 

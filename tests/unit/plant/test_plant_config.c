@@ -85,7 +85,7 @@ static void test_malformed_files(void **state)
     expect_load_error(
         "[pumpp]\nx = 1\n", TANK_CONFIG_ERR_UNKNOWN_SECTION,
         "plant.ini:2: [pumpp] x = '1': unknown section; allowed: [model], [linear], [pump], [level1], "
-        "[level2], [switch], [nodes], [rig], [cia401], [disturbance], [leak], [bus], [time], [run], [lcm], "
+        "[level2], [switch], [nodes], [rig], [cia401], [vendor], [disturbance], [leak], [bus], [time], [run], [lcm], "
         "[can]");
     expect_load_error(
         "[level1]\nratee = 5\n", TANK_CONFIG_ERR_UNKNOWN_KEY,
