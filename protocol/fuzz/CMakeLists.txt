@@ -47,19 +47,23 @@ set(TANK_FUZZ_CONFIG_SOURCES
     ${TANK_SRC}/common/tank_config.c ${TANK_SRC}/common/tank_config_events.c
     ${TANK_SRC}/common/tank_config_print.c ${TANK_SRC}/common/tank_lines.c ${TANK_SRC}/common/tank_error.c
     ${TANK_SRC}/controller/controller_config.c ${TANK_SRC}/plant_emulator/plant_config.c
+    ${TANK_SRC}/protocol/signal_codec.c ${TANK_SRC}/protocol/vendor_map.c ${TANK_SRC}/protocol/rig.c
+    ${TANK_SRC}/protocol/e2e.c ${TANK_RIG_GEN_DIR}/tank_rig.c ${TANK_SRC}/controller/canopen_master.c
+    ${TANK_SRC}/controller/algorithms/fis.c ${TANK_SRC}/controller/algorithms/fuzzy.c
     ${TANK_RIG_GEN_DIR}/tank_rig_allowed.h)
 set(TANK_FUZZ_CONFIG_INCLUDES
-    ${TANK_SRC}/common ${TANK_SRC}/controller ${TANK_SRC}/plant_emulator ${TANK_SRC}/plant_emulator/model
-    ${TANK_SRC}/protocol
+    ${TANK_SRC}/common ${TANK_SRC}/controller ${TANK_SRC}/controller/algorithms ${TANK_SRC}/plant_emulator
+    ${TANK_SRC}/plant_emulator/model ${TANK_SRC}/protocol ${TANK_SRC}/fmu ${TANK_FMI_INCLUDE_DIR}
     ${TANK_RIG_GEN_DIR} ${TANK_CHANNELS_DIR})
+set(TANK_FUZZ_CONFIG_LIBS PkgConfig::INIH tank_plant_model)
 tank_fuzz_target(fuzz_config_ini
   SOURCES fuzz_config_ini.c ${TANK_FUZZ_CONFIG_SOURCES}
   INCLUDES ${TANK_FUZZ_CONFIG_INCLUDES}
-  LIBS PkgConfig::INIH tank_plant_model)
+  LIBS ${TANK_FUZZ_CONFIG_LIBS})
 tank_fuzz_target(fuzz_config_events
   SOURCES fuzz_config_events.c ${TANK_FUZZ_CONFIG_SOURCES}
   INCLUDES ${TANK_FUZZ_CONFIG_INCLUDES}
-  LIBS PkgConfig::INIH tank_plant_model)
+  LIBS ${TANK_FUZZ_CONFIG_LIBS})
 
 # The cantools output is not ours: no strict warnings for it, here as in tank_rig_gen.
 set_source_files_properties(${TANK_RIG_GEN_DIR}/tank_rig.c PROPERTIES COMPILE_OPTIONS -w)
