@@ -228,9 +228,20 @@ canopen_master_status_t canopen_master_check_config(const canopen_master_config_
         return CANOPEN_MASTER_ERR_CONFIG;
     }
     if (cfg->heartbeat_ms == 0u || cfg->heartbeat_timeout_us == 0u || cfg->sdo_timeout_us == 0u ||
-        cfg->boot_wait_us == 0u || cfg->retry_us == 0u) {
-        tank_error_set(err,
-                       "cia401: heartbeat, heartbeat timeout, SDO timeout, boot wait and retry must be > 0");
+        cfg->boot_wait_us == 0u || cfg->retry_us == 0u || cfg->master_heartbeat_us == 0u) {
+        tank_error_set(err, "cia401: heartbeat, heartbeat timeout, SDO timeout, boot wait, retry and our own "
+                            "heartbeat period must be > 0");
+        return CANOPEN_MASTER_ERR_CONFIG;
+    }
+    const uint64_t consumer_min_us = CANOPEN_CONSUMER_PERIODS * cfg->master_heartbeat_us;
+    if (cfg->consumer_ms > 0u && (uint64_t)cfg->consumer_ms * 1000u < consumer_min_us) {
+        tank_error_set(
+            err,
+            "cia401.consumer = %u ms: shorter than %u periods of our heartbeat (%.0f ms); the module "
+            "would time out between heartbeats sent on time (EMCY 0x8130, output to 0 flow); "
+            "allowed: 0 (not written) or %.0f .. 65535 ms",
+            (unsigned)cfg->consumer_ms, CANOPEN_CONSUMER_PERIODS, (double)cfg->master_heartbeat_us * 1e-3,
+            (double)consumer_min_us * 1e-3);
         return CANOPEN_MASTER_ERR_CONFIG;
     }
     if ((uint64_t)cfg->heartbeat_ms * 1000u >= cfg->heartbeat_timeout_us) {

@@ -87,6 +87,11 @@
 #define CANOPEN_NE43_RANGE_LOW_MA 4.0
 #define CANOPEN_NE43_RANGE_HIGH_MA 20.0
 
+/* The module's consumer time of our heartbeat must span this many of our heartbeat periods: one period
+ * of scheduling and bus jitter on top of the period itself. Shorter, the module times out between two
+ * heartbeats that are on time, raises EMCY 0x8130 and sets its output to 0 flow. */
+#define CANOPEN_CONSUMER_PERIODS 2u
+
 /* Start-up SDO writes at most (canopen_master_sdo_sequence). */
 #define CANOPEN_MASTER_SDO_MAX 24u
 /* Frames the queue holds; more are dropped (counted): a period queues at most a few. */
@@ -103,7 +108,9 @@ typedef struct canopen_master_config_s {
     uint8_t node_id;        /* module, 1..127, its COB-IDs free in the DBC (canopen_master_check_node_id) */
     uint8_t master_node_id; /* our own node (its heartbeat 0x700 + id is what the module consumes) */
     uint16_t heartbeat_ms;  /* module heartbeat producer time written to 0x1017, 1..65535 ms */
-    uint16_t consumer_ms;   /* module's consumer time of our heartbeat (0x1016 sub 1); 0: not written */
+    uint16_t consumer_ms;   /* module's consumer time of our heartbeat (0x1016 sub 1); 0: not written,
+                             * else at least CANOPEN_CONSUMER_PERIODS master_heartbeat_us */
+    uint64_t master_heartbeat_us;  /* > 0: period of our own heartbeat, the one the module consumes */
     uint64_t heartbeat_timeout_us; /* > 0: the master's own loss detection (the supervisor has its own) */
     uint64_t sdo_timeout_us;       /* > 0: one SDO request without an answer */
     uint64_t boot_wait_us; /* > 0: after the reset, configuration starts at the boot-up or after this */
@@ -221,8 +228,9 @@ const char *canopen_master_state_name(canopen_master_state_t state);
  * cia401.node_id, the colliding COB-ID and frame (e.g. EMCY 0x090 = LEVEL_SWITCH for node 16). */
 canopen_master_status_t canopen_master_check_node_id(unsigned node_id, tank_error_t *err);
 
-/* Checks every value of cfg (node id as canopen_master_check_node_id, heartbeat below its timeout,
- * calibrations with two distinct points, times > 0); err names the [cia401] key. */
+/* Checks every value of cfg (node id as canopen_master_check_node_id, heartbeat below its timeout, a
+ * consumer time of 0 or at least CANOPEN_CONSUMER_PERIODS of our heartbeat periods, calibrations with two
+ * distinct points, times > 0); err names the [cia401] key. */
 canopen_master_status_t canopen_master_check_config(const canopen_master_config_t *cfg, tank_error_t *err);
 
 /* The start-up SDO writes for cfg (heartbeat producer, TPDO1/RPDO1 communication and mapping,

@@ -4,6 +4,7 @@
 #include <stdio.h>
 
 #include "canopen_master.h"
+#include "controller.h"
 
 #ifndef TANK_DEFAULT_FIS
 #define TANK_DEFAULT_FIS "controller/fis/fuzzy_pid.fis"
@@ -575,9 +576,10 @@ static const tank_config_key_t keys[] = {
      .min = 0,
      .max = 65535,
      .unit = "ms",
-     .default_text = "300",
+     .default_text = "1250",
      .help = "module's consumer time of our heartbeat (0x1016 sub 1): silent that long, the module sets its "
-             "output to 0 flow (0x6443/0x6444); 0: not written",
+             "output to 0 flow (0x6443/0x6444); 0: not written, else at least 2 periods of our heartbeat "
+             "(HEARTBEAT_CONTROLLER, 500 ms): 1000 ms",
      F(cia401.consumer_ms)},
     {.section = "cia401",
      .key = "sdo_timeout",
@@ -1520,6 +1522,7 @@ void controller_config_cia401(const controller_config_t *cfg, canopen_master_con
         .master_node_id = (uint8_t)RIG_NODE_CONTROLLER,
         .heartbeat_ms = (uint16_t)c->heartbeat_ms,
         .consumer_ms = (uint16_t)c->consumer_ms,
+        .master_heartbeat_us = CONTROLLER_HEARTBEAT_US,
         .heartbeat_timeout_us = (uint64_t)llround(cfg->supervisor.heartbeat_timeout_s * 1e6),
         .sdo_timeout_us = (uint64_t)llround(c->sdo_timeout_s * 1e6),
         .boot_wait_us = (uint64_t)llround(c->boot_wait_s * 1e6),

@@ -6,6 +6,8 @@
 
 #include "canopen_master.h"
 #include "cia401_node.h"
+#include "controller.h"
+#include "controller_config.h"
 #include "rig.h"
 
 #define NODE 32u
@@ -31,7 +33,8 @@ static canopen_master_config_t config(void)
         .node_id = NODE,
         .master_node_id = 1,
         .heartbeat_ms = 100,
-        .consumer_ms = 300,
+        .consumer_ms = 1250,
+        .master_heartbeat_us = CONTROLLER_HEARTBEAT_US,
         .heartbeat_timeout_us = 350000u,
         .sdo_timeout_us = 100000u,
         .boot_wait_us = 100000u,
@@ -395,6 +398,81 @@ static void test_master_against_the_emulated_module(void **state)
     assert_int_equal(canopen_master_state(&master), CANOPEN_MASTER_OPERATIONAL);
 }
 
+/* The module's consumer time must span two of our heartbeat periods: shorter, it times out between two
+ * heartbeats sent on time. */
+static void test_consumer_time_against_our_heartbeat(void **state)
+{
+    (void)state;
+    tank_error_t err;
+    canopen_master_config_t c = config();
+    c.consumer_ms = 300; /* the old default, against our 500 ms heartbeat */
+    assert_int_equal(canopen_master_check_config(&c, &err), CANOPEN_MASTER_ERR_CONFIG);
+    assert_non_null(strstr(err.message, "cia401.consumer = 300 ms"));
+    assert_non_null(strstr(err.message, "allowed: 0 (not written) or 1000 .. 65535 ms"));
+    c.consumer_ms = 999;
+    assert_int_equal(canopen_master_check_config(&c, &err), CANOPEN_MASTER_ERR_CONFIG);
+    c.consumer_ms = 1000;
+    assert_int_equal(canopen_master_check_config(&c, &err), CANOPEN_MASTER_OK);
+    c.consumer_ms = 0;
+    assert_int_equal(canopen_master_check_config(&c, &err), CANOPEN_MASTER_OK);
+    c.master_heartbeat_us = 0;
+    assert_int_equal(canopen_master_check_config(&c, &err), CANOPEN_MASTER_ERR_CONFIG);
+}
+
+/* tank-controller's defaults with rig.profile = cia401, against the emulated module fed our heartbeat at
+ * its DBC period: the module's consumer never times out (no EMCY 0x8130, no fault flag, the output is
+ * never forced to 0 flow). The old default consumer time (300 ms) timed out 200 ms after every heartbeat. */
+static void test_default_consumer_survives_our_heartbeat(void **state)
+{
+    (void)state;
+    controller_config_t cc;
+    tank_error_t err;
+    assert_int_equal(controller_config_defaults(&cc, &err), TANK_CONFIG_OK);
+    cc.rig.profile = CONTROLLER_PROFILE_CIA401;
+    assert_int_equal(controller_config_check(&cc, &err), CONTROLLER_CONFIG_OK);
+    canopen_master_config_t c;
+    controller_config_cia401(&cc, &c);
+    const cia401_node_config_t mc = {.node_id = c.node_id,
+                                     .ai_raw_4ma = c.ai_raw_4ma,
+                                     .ai_raw_20ma = c.ai_raw_20ma,
+                                     .ao_raw_zero = c.ao_raw_zero,
+                                     .ao_raw_full = c.ao_raw_full,
+                                     .ao_flow_full_cm3s = c.ao_flow_full_cm3s};
+    assert_int_equal(cia401_node_init(&module, &mc), CIA401_NODE_OK);
+    assert_int_equal(canopen_master_init(&master, &c, 0, &err), CANOPEN_MASTER_OK);
+    cia401_node_boot(&module, 0);
+    const uint8_t op = CONTROLLER_NMT_OPERATIONAL;
+    const struct can_frame our_hb = frame_of(CANOPEN_HEARTBEAT_BASE + c.master_node_id, 1u, &op);
+    const double ma[2] = {8.0, 8.0};
+    cia401_node_set_inputs(&module, ma, 0x03);
+    const uint64_t period_us = (uint64_t)llround(c.period_s * 1e6);
+    uint64_t next_hb_us = 0;
+    bool fault = false;
+    for (uint64_t t = 0; t <= 10000000u; t += period_us) {
+        canopen_master_tick(&master, t);
+        canopen_master_output(&master, 100.0, true);
+        if (t >= next_hb_us) {
+            (void)cia401_node_on_frame(&module, &our_hb, t);
+            next_hb_us += CONTROLLER_HEARTBEAT_US;
+        }
+        cia401_node_tick(&module, t);
+        struct can_frame f;
+        while (canopen_master_pop(&master, &f)) {
+            (void)cia401_node_on_frame(&module, &f, t);
+        }
+        while (cia401_node_pop(&module, &f)) {
+            canopen_input_t in;
+            canopen_master_on_frame(&master, &f, t, &in);
+            fault = fault || (in.kind == CANOPEN_INPUT_HEARTBEAT && in.fault) ||
+                    (in.kind == CANOPEN_INPUT_EMCY && in.error_register != 0u);
+        }
+    }
+    assert_int_equal(canopen_master_state(&master), CANOPEN_MASTER_OPERATIONAL);
+    assert_true(module.consumer != 0u);
+    assert_int_equal(module.stats.consumer_timeouts, 0);
+    assert_false(fault);
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
@@ -405,6 +483,8 @@ int main(void)
         cmocka_unit_test(test_output_and_estimate),
         cmocka_unit_test(test_heartbeat_loss_and_reset_on_fault),
         cmocka_unit_test(test_master_against_the_emulated_module),
+        cmocka_unit_test(test_consumer_time_against_our_heartbeat),
+        cmocka_unit_test(test_default_consumer_survives_our_heartbeat),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
 }
