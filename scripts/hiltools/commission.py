@@ -139,6 +139,27 @@ def fit_step(tau_s: np.ndarray, volume_cm3: np.ndarray) -> StepFit:
     return StepFit(float(coef[2]), float(coef[1]), tc, math.sqrt(s / len(tau_s)), len(tau_s))
 
 
+def cyclic_heartbeat_period(beats: Sequence[tuple[float, str]]) -> float | None:
+    """The cyclic heartbeat period (s) of one node from its heartbeats (arrival time s, NMT state) in order.
+
+    A node sends a heartbeat every cycle and one at once on boot-up and on every NMT state change, off the
+    cycle's grid (plant_nmt.c, CiA 301). A heartbeat whose state differs from the one before (and the first
+    one, whose predecessor is unknown) is such an on-change one: an interval that starts or ends at one is no
+    cycle. The period is the median of the remaining intervals (one lost frame does not move it); None with
+    no such interval."""
+    cyclic = [i > 0 and beats[i][1] == beats[i - 1][1] for i in range(len(beats))]
+    gaps = [beats[i][0] - beats[i - 1][0] for i in range(2, len(beats)) if cyclic[i] and cyclic[i - 1]]
+    return float(np.median(gaps)) if gaps else None
+
+
+def heartbeat_listen_s(cycles_s: Sequence[float], preop_s: float = 0.5) -> float:
+    """How long to listen for the nodes' heartbeats: boot-up and PRE-OPERATIONAL (preop_s), then four cycles of
+    the slowest node, so that cyclic_heartbeat_period has at least two intervals between cyclic heartbeats
+    (the first cyclic one may come up to a cycle after the last state change). 1 s without a DBC cycle."""
+    slowest = max((c for c in cycles_s if c > 0.0), default=0.0)
+    return preop_s + 4.0 * slowest if slowest > 0.0 else 1.0
+
+
 def monotonic_curve(points: Sequence[tuple[float, float]]) -> list[tuple[float, float]]:
     """Measured (command, flow) points sorted by command, with the flow made non-decreasing (a pump curve is
     monotonic; a measured dip is noise) and at most 8 points (the emulator's pump.curve_* limit)."""
@@ -290,9 +311,8 @@ class StreamCheck:
 class NodeSeen:
     node: int
     name: str
-    heartbeats: int = 0
-    first_s: float | None = None
-    last_s: float | None = None
+    cycle_s: float = 0.0  # the DBC's GenMsgCycleTime of its heartbeat (0: none given)
+    beats: list[tuple[float, str]] = field(default_factory=list)  # (period's time s, NMT state)
     nmt_state: str = "-"
     fault: bool = False
     emcy: list[str] = field(default_factory=list)
@@ -317,7 +337,11 @@ class Rig:
         for m in self.db.messages:
             if m.name.startswith("HEARTBEAT_"):
                 nid = m.frame_id - 0x700
-                self.nodes[nid] = NodeSeen(nid, node_names.get(nid, m.name.removeprefix("HEARTBEAT_")))
+                self.nodes[nid] = NodeSeen(
+                    nid,
+                    node_names.get(nid, m.name.removeprefix("HEARTBEAT_")),
+                    cycle_s=(m.cycle_time or 0) / 1000.0,
+                )
         self.level: dict[int, tuple[float, bool]] = {}
         self.fb: dict[str, float] = {}
         self.fb_time_s = -1.0
@@ -424,11 +448,9 @@ class Rig:
         name = self.streams[fid].name
         if name.startswith("HEARTBEAT_"):
             node = self.nodes[fid - 0x700]
-            node.heartbeats += 1
-            node.first_s = now_s if node.first_s is None else node.first_s
-            node.last_s = now_s
             states = _dbc.value_table(name, "State")
             node.nmt_state = states.get(int(sig["State"]), str(sig["State"]))
+            node.beats.append((now_s, node.nmt_state))
             node.fault = bool(sig["Fault"])
         elif name.startswith("EMCY_"):
             sender = self.nodes.get(int(sig["Node"]))
@@ -598,35 +620,34 @@ class Commissioning:
             raise CommissionError(
                 "another node sends SYNC or PUMP_CMD (a controller is running): stop it, commissioning drives the pump"
             )
-        # Nodes boot and announce themselves; a second of heartbeats (10 periods of 100 ms).
-        for _ in range(round(1.0 / PERIOD_S)):
+        # Nodes boot and announce themselves (boot-up and state-change heartbeats at once), then a few cycles of
+        # the slowest node's heartbeat (the DBC's GenMsgCycleTime) for its cyclic period.
+        ours = [n for n in self.rig.nodes.values() if n.name not in ("CONTROLLER", "HMI")]
+        for _ in range(round(heartbeat_listen_s([n.cycle_s for n in ours]) / PERIOD_S)):
             self.rig.period(None)
         nodes = []
-        for node in sorted(self.rig.nodes.values(), key=lambda x: x.node):
-            if node.name in ("CONTROLLER", "HMI"):
-                continue
-            period = (
-                (node.last_s - node.first_s) / (node.heartbeats - 1)
-                if node.heartbeats > 1 and node.last_s is not None and node.first_s is not None
-                else None
-            )
+        for node in sorted(ours, key=lambda x: x.node):
+            period = cyclic_heartbeat_period(node.beats)
             nodes.append(
                 {
                     "node": node.node,
                     "name": node.name,
-                    "present": node.heartbeats > 0,
+                    "present": bool(node.beats),
                     "nmt_state": node.nmt_state,
                     "fault": node.fault,
+                    "heartbeats": len(node.beats),
                     "heartbeat_period_s": period,
+                    "heartbeat_cycle_dbc_s": node.cycle_s or None,
                     "emcy": node.emcy,
                     "identity": "none: our protocol has no identity object (docs/real-rig.md)",
                 }
             )
-            if not node.heartbeats:
+            if not node.beats:
                 o.say(f"node {node.node} {node.name}: not heard")
             else:
                 every = f", heartbeat every {period:.3f} s" if period else ""
-                o.say(f"node {node.node} {node.name}: {node.nmt_state}{every}{', FAULT' if node.fault else ''}")
+                dbc = f" (DBC {node.cycle_s:.3f} s)" if period and node.cycle_s else ""
+                o.say(f"node {node.node} {node.name}: {node.nmt_state}{every}{dbc}{', FAULT' if node.fault else ''}")
         self.report["nodes"] = nodes
         missing = [n["name"] for n in nodes if not n["present"] and n["name"] in ("PUMP", "LEVEL1", "LEVEL2")]
         if missing:
@@ -1026,6 +1047,8 @@ def report_markdown(report: dict[str, Any]) -> str:
         ]
         for n in report["nodes"]:
             hb = f"{n['heartbeat_period_s']:.3f} s" if n["heartbeat_period_s"] else "-"
+            if n.get("heartbeat_cycle_dbc_s"):
+                hb += f" (DBC {n['heartbeat_cycle_dbc_s']:.3f} s)"
             out.append(
                 f"| {n['node']} | {n['name']} | {'yes' if n['present'] else 'NO'} | {n['nmt_state']} | "
                 f"{'yes' if n['fault'] else 'no'} | {hb} | none in our protocol |"

@@ -178,3 +178,31 @@ def test_plant_config_loads_into_tank_plant(tmp_path: Path) -> None:
     )
     assert r.returncode == 0, r.stderr
     assert "dead_band = 25" in r.stdout and "curve_cmd = 0, 30, 60" in r.stdout
+
+
+def test_cyclic_heartbeat_period_leaves_out_the_on_change_heartbeats() -> None:
+    # A node as plant_nmt.c sends them at a 0.5 s cycle: boot-up at 0, OPERATIONAL at once at 0.1 s (off the
+    # cycle's grid), then every 0.5 s. Averaging every interval gave 0.33 s over 1 s.
+    beats = [(0.0, "BOOTUP"), (0.01, "PRE_OPERATIONAL"), (0.1, "OPERATIONAL")]
+    beats += [(0.5 * k, "OPERATIONAL") for k in range(1, 6)]
+    assert cm.cyclic_heartbeat_period(beats) == pytest.approx(0.5)
+    # A state change later on and one lost heartbeat do not move it either.
+    beats += [(2.7, "STOPPED"), (3.0, "STOPPED"), (3.5, "STOPPED"), (4.5, "STOPPED"), (5.0, "STOPPED")]
+    assert cm.cyclic_heartbeat_period(beats) == pytest.approx(0.5)
+    # Nothing but on-change heartbeats, or too few: no period.
+    assert cm.cyclic_heartbeat_period([(0.0, "BOOTUP"), (0.1, "OPERATIONAL")]) is None
+    assert cm.cyclic_heartbeat_period([(0.1, "OPERATIONAL"), (0.6, "OPERATIONAL")]) is None
+    assert cm.cyclic_heartbeat_period([]) is None
+
+
+def test_heartbeat_listen_spans_the_slowest_cycle() -> None:
+    assert cm.heartbeat_listen_s([0.5, 0.5, 0.1, 0.0]) == pytest.approx(2.5)
+    assert cm.heartbeat_listen_s([0.0]) == pytest.approx(1.0)
+    # The window holds at least two intervals between cyclic heartbeats whatever the phase of the cycle.
+    for phase in np.linspace(0.0, 0.49, 8):
+        beats = [(0.0, "BOOTUP"), (0.1, "OPERATIONAL")]
+        t = 0.5 + phase
+        while t <= cm.heartbeat_listen_s([0.5]):
+            beats.append((t, "OPERATIONAL"))
+            t += 0.5
+        assert cm.cyclic_heartbeat_period(beats) == pytest.approx(0.5)

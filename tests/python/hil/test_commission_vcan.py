@@ -84,7 +84,11 @@ def test_bus_nodes_and_handshake(commissioned: tuple[dict[str, Any], Path]) -> N
     present = {n["name"]: n for n in rep["nodes"] if n["present"]}
     assert {"PUMP", "LEVEL1", "LEVEL2", "SWITCH"} <= set(present)
     assert all(n["nmt_state"] == "OPERATIONAL" for n in present.values())
-    assert present["PUMP"]["heartbeat_period_s"] == pytest.approx(0.1, abs=0.011)
+    # The cyclic heartbeat (the DBC's GenMsgCycleTime, the plant's nodes.heartbeat), not the boot-up and
+    # state-change ones in between: within one period of SYNC.
+    for name in ("PUMP", "LEVEL1", "LEVEL2", "SWITCH"):
+        assert present[name]["heartbeat_cycle_dbc_s"] == pytest.approx(0.5), name
+        assert present[name]["heartbeat_period_s"] == pytest.approx(0.5, abs=0.011), name
     assert rep["handshake"]["ok"] and {s["name"] for s in rep["handshake"]["streams"]} >= {"LEVEL1", "PUMP_FB"}
 
 
