@@ -225,7 +225,7 @@ def test_cia401_module_start_up_pdos_and_heartbeat_loss(module: Module, status: 
         od = module.node.sdo
         # The SDO start-up writes arrived in the object dictionary.
         assert od[0x1017].raw == 100
-        assert od[0x1016][1].raw == (1 << 16) | 300
+        assert od[0x1016][1].raw == (1 << 16) | 1250  # cia401.consumer: 2.5 periods of our 500 ms heartbeat
         assert od[0x1800][1].raw == 0x180 + NODE and od[0x1800][2].raw == 1
         assert [od[0x1A00][i].raw for i in range(4)] == [3, 0x64010110, 0x64010210, 0x60000108]
         assert od[0x1400][1].raw == 0x200 + NODE and od[0x1400][2].raw == 1
