@@ -55,7 +55,8 @@ set(TANK_FUZZ_CONFIG_INCLUDES
     ${TANK_SRC}/common ${TANK_SRC}/controller ${TANK_SRC}/controller/algorithms ${TANK_SRC}/plant_emulator
     ${TANK_SRC}/plant_emulator/model ${TANK_SRC}/protocol ${TANK_SRC}/fmu ${TANK_FMI_INCLUDE_DIR}
     ${TANK_RIG_GEN_DIR} ${TANK_CHANNELS_DIR})
-set(TANK_FUZZ_CONFIG_LIBS PkgConfig::INIH tank_plant_model)
+# tank_lcmtypes for its headers (controller.h reaches the LCM status type through supervisor.h).
+set(TANK_FUZZ_CONFIG_LIBS PkgConfig::INIH tank_plant_model tank_lcmtypes)
 tank_fuzz_target(fuzz_config_ini
   SOURCES fuzz_config_ini.c ${TANK_FUZZ_CONFIG_SOURCES}
   INCLUDES ${TANK_FUZZ_CONFIG_INCLUDES}
