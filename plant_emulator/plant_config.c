@@ -19,6 +19,7 @@ static const char *const plant_config_switch_fault_names[] = {"none", "stuck_hea
                                                               "wire_break", NULL};
 static const char *const plant_config_switch_node_names[] = {"none", "dead", NULL};
 static const char *const plant_config_time_names[] = {"realtime", "scaled", "lockstep", NULL};
+static const char *const plant_config_start_names[] = {"immediate", "first_sync", NULL};
 /* plant_profile_t order */
 static const char *const plant_config_profile_names[] = {"native", "cia401", "vendor", NULL};
 static const char *const plant_config_kind_names[] = {"builtin", "fmu", NULL};
@@ -373,6 +374,12 @@ static const tank_config_key_t plant_config_keys[] = {
 
     PC_ENUM("time", "mode", time.mode, plant_config_time_names, "realtime", false,
             "realtime: paced by the clock; scaled: time.scale times faster; lockstep: one period per SYNC"),
+    PC_ENUM(
+        "time", "start", time.start, plant_config_start_names, "immediate", false,
+        "realtime/scaled: when plant time starts. immediate: at start-up, as a rig that is already running "
+        "(the initial state drifts while the controller starts); first_sync: instant 0 (boot-up, first "
+        "samples) goes out at start-up, then the rig holds that state until the controller's first SYNC, "
+        "so a run starts from the scenario's initial state as a lockstep run does (hil run uses it)"),
     PC_DOUBLE("time", "period", time.period_s, 0.0005, 1.0, "s", "0.01", false, "plant sample period"),
     PC_DOUBLE("time", "scale", time.scale, 0.01, 1000.0, "", "10", false,
               "speed-up factor of the scaled mode"),

@@ -30,6 +30,14 @@ typedef enum {
     PLANT_TIME_LOCKSTEP = 2,
 } plant_time_mode_t;
 
+/* Values of time.start: when plant time starts running in realtime/scaled (lockstep waits for SYNC anyway).
+ */
+typedef enum {
+    PLANT_START_IMMEDIATE = 0, /* at plant_runner_start, like a rig that is already running */
+    PLANT_START_FIRST_SYNC =
+        1, /* at the first SYNC: the rig holds its initial state until the controller runs */
+} plant_time_start_t;
+
 /* Values of model.kind: the plant the runner integrates. */
 typedef enum {
     PLANT_MODEL_BUILTIN = 0, /* tank_model (model.type nonlinear or linear) */
@@ -133,7 +141,8 @@ typedef struct {
         double loss; /* probability of losing each frame sent, [0, 1] */
     } bus;
     struct {
-        int mode; /* plant_time_mode_t */
+        int mode;  /* plant_time_mode_t */
+        int start; /* plant_time_start_t */
         double period_s;
         double scale;
         double duration_s;

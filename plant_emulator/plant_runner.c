@@ -850,7 +850,11 @@ plant_runner_status_t plant_runner_start(plant_runner_t *self, tank_error_t *err
     if (st != PLANT_RUNNER_OK) {
         return st;
     }
-    tank_timebase_start(&self->timebase);
+    self->awaiting_sync =
+        self->cfg.time.mode != PLANT_TIME_LOCKSTEP && self->cfg.time.start == PLANT_START_FIRST_SYNC;
+    if (!self->awaiting_sync) {
+        tank_timebase_start(&self->timebase);
+    }
     if (self->cia401) {
         cia401_node_boot(&self->module, self->t_us);
     }
@@ -926,6 +930,13 @@ plant_runner_status_t plant_runner_on_frame(plant_runner_t *self, const struct c
     if (msg.kind == RIG_MSG_SYNC) {
         ++self->stats.syncs;
         self->last_sync = msg.sync.counter;
+        if (self->awaiting_sync) {
+            /* Instant 0 was sent at start-up; the pacer counts from here, so plant time 0 is the controller's
+             * first period, as in lockstep, instead of the state having drifted while the controller booted.
+             */
+            tank_timebase_start(&self->timebase);
+            self->awaiting_sync = false;
+        }
         if (self->cia401) {
             cia401_node_apply_sync_output(&self->module);
             plant_runner_module_drive(self);
@@ -966,6 +977,9 @@ plant_runner_status_t plant_runner_poll(plant_runner_t *self, tank_error_t *err)
         tank_error_set(err, "plant_runner_poll is for started realtime/scaled runs");
         return PLANT_RUNNER_ERR_STATE;
     }
+    if (self->awaiting_sync) {
+        return PLANT_RUNNER_OK;
+    }
     /* Missed periods run back to back: plant time stays n * period, locked to the (scaled) wall clock. */
     tank_timebase_tick_t tick;
     while (!plant_runner_done(self) && tank_timebase_tick(&self->timebase, &tick)) {
@@ -982,6 +996,9 @@ plant_runner_status_t plant_runner_poll(plant_runner_t *self, tank_error_t *err)
 
 uint64_t plant_runner_next_deadline_us(const plant_runner_t *self)
 {
+    if (self->awaiting_sync) {
+        return self->clock.now_us(self->clock.user) + plant_config_period_us(&self->cfg);
+    }
     return tank_timebase_next_deadline_us(&self->timebase);
 }
 

@@ -168,7 +168,8 @@ typedef struct {
     tank_timebase_t timebase; /* current instant n = tank_timebase_periods: plant time n * period */
     uint64_t t_us;
     bool started;
-    bool stopped; /* model or bus failure */
+    bool awaiting_sync; /* time.start = first_sync: realtime/scaled plant time waits for the first SYNC */
+    bool stopped;       /* model or bus failure */
     plant_runner_status_t stop_status;
     tank_model_status_t model_status; /* TANK_MODEL_OK, or the status of the failure that stopped the run */
     tank_model_t model;               /* model.kind = builtin */
@@ -221,8 +222,9 @@ size_t plant_runner_rx_ids(const plant_config_t *cfg, canid_t *ids, size_t cap);
 void plant_runner_destroy(plant_runner_t *self);
 
 /* Runs instant 0 (boot-up heartbeats, first samples, first truth). In realtime/scaled the pacer starts at
- * the clock's current time. ERR_STATE when called twice; ERR_CONFIG for a fault code the sensors or the
- * pump refuse; ERR_BUS (err names the frame). */
+ * the clock's current time, or with time.start = first_sync at the first SYNC received (until then plant
+ * time stays at instant 0: poll runs nothing and the first SYNC is answered for instant 0). ERR_STATE when
+ * called twice; ERR_CONFIG for a fault code the sensors or the pump refuse; ERR_BUS (err names the frame). */
 plant_runner_status_t plant_runner_start(plant_runner_t *self, tank_error_t *err);
 
 /* Processes one received frame (SYNC, PUMP_CMD; anything else is counted and ignored). In lockstep a SYNC
@@ -235,7 +237,8 @@ plant_runner_status_t plant_runner_on_frame(plant_runner_t *self, const struct c
  */
 plant_runner_status_t plant_runner_poll(plant_runner_t *self, tank_error_t *err);
 
-/* Realtime/scaled: the wall-clock time (us, the clock's base) of the next deadline. */
+/* Realtime/scaled: the wall-clock time (us, the clock's base) of the next deadline; while waiting for the
+ * first SYNC, one period from now (a wake-up that runs nothing). */
 uint64_t plant_runner_next_deadline_us(const plant_runner_t *self);
 
 /* Advances one period and runs the next instant, exactly as a lockstep SYNC does but without PUMP_FB.

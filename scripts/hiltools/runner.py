@@ -174,6 +174,10 @@ def _rig_config_args(s: Scenario) -> list[str]:
 def plant_command(exe: Path, s: Scenario, iface: str, url: str, events: Path | None) -> list[str]:
     cmd = [str(exe), "run", "--iface", iface, "--lcm-url", url] + _rig_config_args(s) + _time_args(s)
     cmd += ["--duration", "0", "--model", s.model, "--h1", repr(s.h1_init_cm), "--h2", repr(s.h2_init_cm)]
+    if s.time_mode != "lockstep":
+        # The scenario's initial state is the state at the controller's first period, as in lockstep: the
+        # emulated rig holds it until the first SYNC instead of drifting while the controller starts.
+        cmd += ["--set", "time.start=first_sync"]
     if s.seed is not None:
         cmd += ["--seed", str(s.seed)]
     if s.qp_init_cm3s is not None:

@@ -222,6 +222,9 @@ def test_commands_follow_the_contract(tmp_path: Path) -> None:
         ["--lcm-url", "udpm://x"],
     ):
         assert " ".join(pair) in " ".join(p)
+    assert "time.start=first_sync" not in p  # lockstep waits for SYNC anyway
+    rt = runner.plant_command(Path("/b/tank-plant"), s.with_overrides(time_mode="realtime"), "vcan0", "u", None)
+    assert "--set time.start=first_sync" in " ".join(rt)  # the rig holds its initial state until the first SYNC
     c = runner.controller_command(Path("/b/tank-controller"), s, "vcan0", "udpm://x", None)
     for pair in (
         ["--duration", "12.0"],

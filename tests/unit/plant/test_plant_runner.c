@@ -565,6 +565,61 @@ static void test_dropout_silences_node(void **state)
     plant_runner_destroy(&runner_a);
 }
 
+/* time.start = first_sync: instant 0 goes out at start, then plant time waits for the controller's first SYNC
+ * however late it comes (here 2 s of wall time), and the pacer counts from that SYNC. */
+static void test_realtime_first_sync_start_holds_the_initial_state(void **state)
+{
+    (void)state;
+    plant_config_t cfg;
+    base_config(&cfg, PLANT_TIME_REALTIME);
+    cfg.time.start = PLANT_START_FIRST_SYNC;
+    cfg.model.qp_init_cm3s = 95.64;
+    memset(&fake_a, 0, sizeof(fake_a));
+    fake_a.now_us = 1000000;
+    const plant_runner_config_t rc = {
+        .config = &cfg,
+        .bus = {.send = fake_send, .user = &fake_a},
+        .telemetry = {.truth = fake_truth, .user = &fake_a},
+        .clock = {.now_us = fake_now, .user = &fake_a},
+    };
+    assert_int_equal(plant_runner_init(&runner_a, &rc, &run_err), PLANT_RUNNER_OK);
+    assert_int_equal(plant_runner_start(&runner_a, &run_err), PLANT_RUNNER_OK);
+    const size_t boot_frames = fake_a.n_frames;
+    assert_true(boot_frames > 0); /* boot-up heartbeats and the first samples */
+    assert_int_equal(fake_a.n_truth, 1);
+    fake_a.now_us = 3000000;
+    assert_int_equal(plant_runner_next_deadline_us(&runner_a), 3010000);
+    assert_int_equal(plant_runner_poll(&runner_a, &run_err), PLANT_RUNNER_OK);
+    assert_int_equal(plant_runner_time_us(&runner_a), 0);
+    assert_int_equal(fake_a.n_frames, boot_frames);
+    assert_int_equal(fake_a.n_truth, 1);
+    assert_double_near(fake_a.last_truth.q_pump_cm3s, 95.64, 1e-12); /* held, not decayed */
+
+    const struct can_frame s = sync_frame(0);
+    assert_int_equal(plant_runner_on_frame(&runner_a, &s, &run_err), PLANT_RUNNER_OK);
+    assert_int_equal(fake_a.n_frames, boot_frames + 1);
+    assert_int_equal(decode(&fake_a.frames[boot_frames]).pump_fb.sync_echo, 0);
+    assert_int_equal(plant_runner_time_us(&runner_a), 0);
+    assert_int_equal(plant_runner_next_deadline_us(&runner_a), 3010000);
+    fake_a.now_us = 3010000;
+    assert_int_equal(plant_runner_poll(&runner_a, &run_err), PLANT_RUNNER_OK);
+    assert_int_equal(plant_runner_time_us(&runner_a), 10000);
+    assert_int_equal(runner_a.stats.overruns, 0);
+    plant_runner_destroy(&runner_a);
+
+    /* The default starts the pacer at start-up: the same 2 s is 200 periods of drift, caught up as overruns.
+     */
+    cfg.time.start = PLANT_START_IMMEDIATE;
+    memset(&fake_a, 0, sizeof(fake_a));
+    fake_a.now_us = 1000000;
+    assert_int_equal(plant_runner_init(&runner_a, &rc, &run_err), PLANT_RUNNER_OK);
+    assert_int_equal(plant_runner_start(&runner_a, &run_err), PLANT_RUNNER_OK);
+    fake_a.now_us = 3000000;
+    assert_int_equal(plant_runner_poll(&runner_a, &run_err), PLANT_RUNNER_OK);
+    assert_int_equal(plant_runner_time_us(&runner_a), 2000000);
+    plant_runner_destroy(&runner_a);
+}
+
 static void test_realtime_pacing_with_fake_clock(void **state)
 {
     (void)state;
@@ -1011,6 +1066,7 @@ int main(void)
         cmocka_unit_test(test_sensor_communication_faults),
         cmocka_unit_test(test_dropout_silences_node),
         cmocka_unit_test(test_realtime_pacing_with_fake_clock),
+        cmocka_unit_test(test_realtime_first_sync_start_holds_the_initial_state),
         cmocka_unit_test(test_duration),
         cmocka_unit_test(test_model_failure_stops),
         cmocka_unit_test(test_model_failure_with_bus_gone),
