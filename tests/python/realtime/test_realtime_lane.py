@@ -22,15 +22,16 @@ import signal
 import subprocess
 import sys
 import time
+from itertools import pairwise
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 import pytest
 
-from hiltools import runner
+from hiltools import campaign, lcmtypes, runner
 from hiltools.scenario import load
-from hiltools.telemetry import read_csv
+from hiltools.telemetry import parse_events, read_csv
 
 REPO = Path(__file__).resolve().parents[3]
 sys.path.insert(0, str(REPO / "bench" / "loop_timing"))
@@ -55,9 +56,13 @@ STATE_RUN = 2
 # heartbeats, EMCY.
 PLANT_IDS = {0x110, 0x111, 0x120, 0x702, 0x703, 0x704, 0x082, 0x083, 0x084, 0x090, 0x706, 0x086}
 CTRL_STATUS_ID = 0x180
+EMCY_PUMP_ID = 0x082
 PUMP_CMD_ID = 0x100
 LEVEL2_ID = 0x111
 LCM_BUFFER_WARNING = "receive buffer size"
+# The drive's own command watchdog (pump.watchdog, docs/config-plant.md) and what a stalled controller leaves.
+DRIVE_WATCHDOG_S = 0.5
+STALL_S = 3.0
 
 
 def ctrl_state(frame: loop_timing.Frame) -> int:
@@ -218,8 +223,7 @@ def test_realtime_sensor_dropout_trips_the_level_watchdog(out_root: Path, build_
     t_last = max(f.t_s for f in frames if f.can_id == LEVEL2_ID)
     safe = [f for f in frames if f.can_id == CTRL_STATUS_ID and ctrl_state(f) == STATE_SAFE]
     assert safe, "no CTRL_STATUS with State SAFE"
-    # In realtime the plant's clock starts before the controller's, so its fault at plant time 10 s comes a
-    # little earlier in controller time: the bus tells whether the controller was running normally until then.
+    # The bus, not the telemetry, tells whether the controller was running normally until the dropout.
     before = [f for f in frames if f.can_id == CTRL_STATUS_ID and f.t_s <= t_last]
     assert before and ctrl_state(before[-1]) == STATE_RUN, "the controller must run until the dropout"
     print(f"LEVEL2 dropout: SAFE {1000 * (safe[0].t_s - t_last):.1f} ms after the last LEVEL2 frame (wall clock)")
@@ -227,6 +231,41 @@ def test_realtime_sensor_dropout_trips_the_level_watchdog(out_root: Path, build_
     assert m["states"]["safe_cause"] == 0x2, f"the LEVEL2 timeout must be the cause: {m['states']}"
     commands = [pump_cmd(f) for f in frames if f.can_id == PUMP_CMD_ID and f.t_s > safe[0].t_s]
     assert commands and all(c == (0.0, False) for c in commands)
+
+
+def test_realtime_controller_stall_is_caught_by_the_drive_and_then_the_controller(
+    out_root: Path, build_dir: Path
+) -> None:
+    """The campaign's controller_stalled row (tank-controller stops for 3 s of wall clock at 5 s), in realtime
+    as it is meant: the row meets its bounds (STALL, SAFE, pump off, levels), and on the bus and in the plant's
+    truth the drive stopped the pump on its own within its watchdog while the controller was silent."""
+    (s,) = [c for c in campaign.catalogue() if c.name == "controller_stalled"]
+    assert s.time_mode == "realtime"
+    out = out_root / "controller_stalled-realtime"
+    rc = runner.run(runner.RunOptions(scenario=s, out_dir=out, build_dir=build_dir, progress=False))
+    assert rc == 0, (out / "controller.log").read_text(errors="replace")[-2000:]
+    no_lcm_warning(out)
+    row = campaign.evaluate_run(s, out)
+    assert row.meets, "; ".join(row.failures)
+
+    frames = loop_timing.read_bus_log(out / "bus.log")
+    commands = [f for f in frames if f.can_id == PUMP_CMD_ID]
+    gap_s, last_cmd, first_after = max(((b.t_s - a.t_s, a, b) for a, b in pairwise(commands)), key=lambda g: g[0])
+    print(f"controller stall: no PUMP_CMD for {gap_s:.3f} s of wall clock")
+    assert STALL_S - 0.1 <= gap_s <= STALL_S + 0.5, "the stall must show as one gap of about 3 s on the bus"
+    # The drive announces its watchdog trip with EMCY_PUMP (kernel timestamps, the plant's own clock).
+    emcy = [f for f in frames if f.can_id == EMCY_PUMP_ID and last_cmd.t_s < f.t_s < first_after.t_s]
+    assert emcy, "no EMCY_PUMP while the controller was stalled: the drive did not stop on its own"
+    delay_s = emcy[0].t_s - last_cmd.t_s
+    print(f"controller stall: the drive stopped {1000 * delay_s:.1f} ms after the last PUMP_CMD (watchdog 0.5 s)")
+    assert DRIVE_WATCHDOG_S - 2 * PERIOD_S <= delay_s <= DRIVE_WATCHDOG_S + 5 * PERIOD_S
+
+    # The plant's truth: from the trip to the controller's return, the drive follows a command of 0.
+    types = lcmtypes.load_types(build_dir)
+    events, _ = parse_events((out / "run.lcmlog").read_bytes())
+    truth = [types.plant_truth_t.decode(data) for _, ch, data in events if ch == lcmtypes.CH_TRUTH]
+    held = [m for m in truth if m.pump_watchdog_tripped]
+    assert held and all(m.q_cmd_cm3s == 0.0 for m in held), "a tripped drive must follow a command of 0"
 
 
 def sched_policy(pid: int) -> tuple[int, int]:
