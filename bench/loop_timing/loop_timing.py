@@ -218,6 +218,7 @@ def run_here(controller: str, duration_s: float, out: Path) -> Path:
         "--out",
         str(out),
         "--no-progress",
+        "--no-plots",
         "--no-sandbox",
     ]
     print("loop_timing: " + " ".join(cmd), file=sys.stderr)

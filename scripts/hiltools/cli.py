@@ -91,6 +91,12 @@ def _add_run_options(p: argparse.ArgumentParser) -> None:
     )
     p.add_argument("--no-progress", action="store_true", help="no progress bar on stderr")
     p.add_argument(
+        "--no-plots",
+        action="store_true",
+        help="write telemetry.csv, metrics.json and report.md but no PNG plots (batch runs: matplotlib's "
+        "import and the drawing are most of a short run's analysis time)",
+    )
+    p.add_argument(
         "--stop-file",
         type=Path,
         default=None,

@@ -7,7 +7,7 @@ import math
 from pathlib import Path
 from typing import Any
 
-from . import analysis, plots
+from . import analysis
 from .lcmtypes import describe_faults
 from .scenario import Scenario
 from .telemetry import Telemetry, write_csv
@@ -88,21 +88,11 @@ def disturbances_table(dists: list[dict[str, Any]]) -> list[str]:
     return lines
 
 
-def write_outputs(
-    tel: Telemetry,
-    scenario: Scenario | None,
-    out_dir: Path,
-    run_info: dict[str, Any],
-    title: str,
-    signal: str = "auto",
-) -> dict[str, Any]:
-    """Writes telemetry.csv, metrics.json, the plots and report.md; returns the metrics object."""
-    out_dir.mkdir(parents=True, exist_ok=True)
-    write_csv(tel, out_dir / "telemetry.csv")
-    result = analysis.analyse(tel, scenario, signal=signal)
-    result["run"] = run_info
-    cols = tel.columns
-    pngs: list[tuple[str, str]] = []
+def _draw(cols: Any, result: dict[str, Any], title: str, out_dir: Path, pngs: list[tuple[str, str]]) -> None:
+    """The run's PNG plots, appended to pngs as (caption, file name). matplotlib is imported here, not at the
+    module's import, so a run without plots does not pay for it."""
+    from . import plots
+
     plots.overview(cols, title, out_dir / "overview.png")
     pngs.append(("Levels, pump flow, gains and state", "overview.png"))
     thr = result["definitions"]["settling_threshold"]
@@ -117,6 +107,27 @@ def write_outputs(
         name = f"disturbance_{k}.png"
         plots.disturbance_zoom(cols, d, f"{title}: {d['change']} at {d['t_start']:g} s", out_dir / name, ycol)
         pngs.append((f"Disturbance {k}", name))
+
+
+def write_outputs(
+    tel: Telemetry,
+    scenario: Scenario | None,
+    out_dir: Path,
+    run_info: dict[str, Any],
+    title: str,
+    signal: str = "auto",
+    with_plots: bool = True,
+) -> dict[str, Any]:
+    """Writes telemetry.csv, metrics.json, the plots (unless with_plots is False) and report.md; returns the
+    metrics object."""
+    out_dir.mkdir(parents=True, exist_ok=True)
+    write_csv(tel, out_dir / "telemetry.csv")
+    result = analysis.analyse(tel, scenario, signal=signal)
+    result["run"] = run_info
+    cols = tel.columns
+    pngs: list[tuple[str, str]] = []
+    if with_plots:
+        _draw(cols, result, title, out_dir, pngs)
     result["plots"] = [p for _, p in pngs]
     write_json(out_dir / "metrics.json", result)
     (out_dir / "report.md").write_text(report_text(result, scenario, run_info, title, pngs))

@@ -55,6 +55,7 @@ class RunOptions:
     stall_timeout_s: float = 20.0
     grace_s: float = 3.0
     progress: bool = True
+    plots: bool = True
     stop_file: Path | None = None
     sil: bool = False  # tank-sil in one process instead of both processes on the bus (hiltools.sil)
 
@@ -70,6 +71,7 @@ class RunOptions:
             stall_timeout_s=args.stall_timeout,
             grace_s=args.grace,
             progress=not args.no_progress,
+            plots=not getattr(args, "no_plots", False),
             stop_file=args.stop_file,
             sil=getattr(args, "sil", False),
         )
@@ -664,7 +666,7 @@ def run(opts: RunOptions) -> int:
     # Lockstep: both processes stamp their messages with the same plant time, so truth joins on it exactly.
     tel = telemetry.read_log(out / report.LOG_NAME, opts.build_dir, join="utime" if s.time_mode == "lockstep" else None)
     title = f"{s.name}: {'PID' if s.algorithm == 'pid' else 'fuzzy PID'}, {s.model} plant"
-    result = report.write_outputs(tel, s, out, run_info, title)
+    result = report.write_outputs(tel, s, out, run_info, title, with_plots=opts.plots)
     missing = result["states"]["missing_periods"]
     if missing:
         print(

@@ -199,7 +199,7 @@ def run(opts: RunOptions) -> int:
     lcmtypes.load_types(opts.build_dir)
     tel = telemetry.read_log(out / report.LOG_NAME, opts.build_dir, join="utime")
     title = f"{s.name}: {'PID' if s.algorithm == 'pid' else 'fuzzy PID'}, {s.model} plant (SIL)"
-    report.write_outputs(tel, s, out, run_info, title)
+    report.write_outputs(tel, s, out, run_info, title, with_plots=opts.plots)
     if interrupted:
         return EXIT_INTERRUPTED
     return EXIT_OK if not problems else EXIT_FAILED

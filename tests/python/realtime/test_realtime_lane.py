@@ -100,10 +100,10 @@ def out_root(tmp_path_factory: pytest.TempPathFactory) -> Path:
 def run_scenario(
     name: str, controller: str, time_mode: str, duration_s: float, out: Path, build_dir: Path
 ) -> dict[str, Any]:
-    """One run through hiltools' runner in this process (its imports are paid once, which counts under TCG);
-    returns metrics.json."""
+    """One run through hiltools' runner in this process (its imports are paid once, which counts under TCG),
+    without plots (matplotlib under TCG costs more than the run's analysis); returns metrics.json."""
     s = load(name).with_overrides(algorithm=controller, time_mode=time_mode, duration_s=duration_s)
-    opts = runner.RunOptions(scenario=s, out_dir=out, build_dir=build_dir, progress=False)
+    opts = runner.RunOptions(scenario=s, out_dir=out, build_dir=build_dir, progress=False, plots=False)
     rc = runner.run(opts)
     metrics = json.loads((out / "metrics.json").read_text())
     assert rc == 0, f"hil run {name} --controller {controller} --time {time_mode} failed: {metrics['run']['problems']}"
@@ -168,6 +168,8 @@ def test_realtime_paper_step_matches_lockstep(controller: str, out_root: Path, b
             "--build-dir",
             str(build_dir),
             "--no-progress",
+            # The PID run draws its plots as a user's run does; the fuzzy one saves their ~20 s under TCG.
+            *(["--no-plots"] if controller == "fuzzy" else []),
         ],
         capture_output=True,
         text=True,
@@ -242,7 +244,7 @@ def test_realtime_controller_stall_is_caught_by_the_drive_and_then_the_controlle
     (s,) = [c for c in campaign.catalogue() if c.name == "controller_stalled"]
     assert s.time_mode == "realtime"
     out = out_root / "controller_stalled-realtime"
-    rc = runner.run(runner.RunOptions(scenario=s, out_dir=out, build_dir=build_dir, progress=False))
+    rc = runner.run(runner.RunOptions(scenario=s, out_dir=out, build_dir=build_dir, progress=False, plots=False))
     assert rc == 0, (out / "controller.log").read_text(errors="replace")[-2000:]
     no_lcm_warning(out)
     row = campaign.evaluate_run(s, out)

@@ -47,6 +47,17 @@ def test_outputs_of_a_sil_run(build_dir: Path, tmp_path: Path) -> None:
     assert first.startswith("(0.000000) sil0 ")
 
 
+def test_no_plots_writes_the_same_metrics_without_pngs(build_dir: Path, tmp_path: Path) -> None:
+    hil_run("paper_step", tmp_path / "with", build_dir, "--sil", "--duration", "12")
+    hil_run("paper_step", tmp_path / "without", build_dir, "--sil", "--duration", "12", "--no-plots")
+    assert not list((tmp_path / "without").glob("*.png"))
+    with_m = json.loads((tmp_path / "with" / "metrics.json").read_text())
+    without_m = json.loads((tmp_path / "without" / "metrics.json").read_text())
+    assert with_m["plots"] == ["overview.png", "step_1.png"] and without_m["plots"] == []
+    assert with_m["steps"] == without_m["steps"] and with_m["states"] == without_m["states"]
+    assert "overview.png" not in (tmp_path / "without" / "report.md").read_text()
+
+
 def test_sil_is_deterministic(golden: ModuleType, build_dir: Path, tmp_path: Path) -> None:
     a, b = tmp_path / "a", tmp_path / "b"
     for out in (a, b):
