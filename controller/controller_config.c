@@ -30,6 +30,11 @@ static const char *const remote_modes[] = {"auto", "on", "off", NULL};
 static const char *const profiles[] = {"native", "cia401", "vendor", NULL};
 
 #define F(member) TANK_CONFIG_FIELD(controller_config_t, member)
+/* Help of the [vendor] keys (VENDOR_MAP_CONFIG_KEYS): the signal's role and the layout's format. */
+#define CC_VENDOR_HELP(key, role)                                                                            \
+    role "; \"id=0x631 dlc=4 start=15 length=16 order=big|little signed=0|1 factor=F offset=O min=A "        \
+         "max=B cycle_ms=C\" as `scripts/hil vendor-map` writes it; empty: not mapped"
+#define CC_VENDOR_OK_HELP(key) "raw value of vendor." key " that means healthy (any other: the fault)"
 #define INF HUGE_VAL
 
 static const tank_config_key_t keys[] = {
@@ -731,105 +736,7 @@ static const tank_config_key_t keys[] = {
      .help = "pump flow at ao_raw_full",
      F(cia401.ao_flow_full_cm3s)},
     /* [vendor]: rig signals on the vendor's DBC (rig.profile = vendor; protocol/vendor_map.h) */
-    {.section = "vendor",
-     .key = "h1",
-     .type = TANK_CONFIG_STRING,
-     .unit = "",
-     .default_text = "",
-     .help = "level of tank 1, cm: its place in the vendor's frame (required); \"id=0x631 dlc=4 start=15 "
-             "length=16 order=big|little signed=0|1 factor=F offset=O min=A "
-             "max=B cycle_ms=C\" as `scripts/hil vendor-map` writes it; empty: not mapped",
-     F(vendor.text[0])},
-    {.section = "vendor",
-     .key = "h2",
-     .type = TANK_CONFIG_STRING,
-     .unit = "",
-     .default_text = "",
-     .help = "level of tank 2 (the controlled level), cm (required); \"id=0x631 dlc=4 start=15 length=16 "
-             "order=big|little signed=0|1 factor=F offset=O min=A "
-             "max=B cycle_ms=C\" as `scripts/hil vendor-map` writes it; empty: not mapped",
-     F(vendor.text[1])},
-    {.section = "vendor",
-     .key = "flow_fb",
-     .type = TANK_CONFIG_STRING,
-     .unit = "",
-     .default_text = "",
-     .help = "pump flow feedback, cm^3/s, in a message of its own (required); \"id=0x631 dlc=4 start=15 "
-             "length=16 order=big|little signed=0|1 factor=F offset=O min=A "
-             "max=B cycle_ms=C\" as `scripts/hil vendor-map` writes it; empty: not mapped",
-     F(vendor.text[2])},
-    {.section = "vendor",
-     .key = "flow_cmd",
-     .type = TANK_CONFIG_STRING,
-     .unit = "",
-     .default_text = "",
-     .help = "pump flow command, cm^3/s, sent by the controller each period (required); \"id=0x631 dlc=4 "
-             "start=15 length=16 order=big|little signed=0|1 factor=F offset=O min=A "
-             "max=B cycle_ms=C\" as `scripts/hil vendor-map` writes it; empty: not mapped",
-     F(vendor.text[3])},
-    {.section = "vendor",
-     .key = "enable",
-     .type = TANK_CONFIG_STRING,
-     .unit = "",
-     .default_text = "",
-     .help = "pump enable, 1 = run, in flow_cmd's message (required); \"id=0x631 dlc=4 start=15 length=16 "
-             "order=big|little signed=0|1 factor=F offset=O min=A "
-             "max=B cycle_ms=C\" as `scripts/hil vendor-map` writes it; empty: not mapped",
-     F(vendor.text[4])},
-    {.section = "vendor",
-     .key = "h1_status",
-     .type = TANK_CONFIG_STRING,
-     .unit = "",
-     .default_text = "",
-     .help = "transmitter 1's diagnosis in h1's message; not h1_status_ok: SENSOR1_FAULT (optional); "
-             "\"id=0x631 dlc=4 start=15 length=16 order=big|little signed=0|1 factor=F offset=O min=A "
-             "max=B cycle_ms=C\" as `scripts/hil vendor-map` writes it; empty: not mapped",
-     F(vendor.text[5])},
-    {.section = "vendor",
-     .key = "h2_status",
-     .type = TANK_CONFIG_STRING,
-     .unit = "",
-     .default_text = "",
-     .help = "transmitter 2's diagnosis in h2's message; not h2_status_ok: SENSOR2_FAULT (optional); "
-             "\"id=0x631 dlc=4 start=15 length=16 order=big|little signed=0|1 factor=F offset=O min=A "
-             "max=B cycle_ms=C\" as `scripts/hil vendor-map` writes it; empty: not mapped",
-     F(vendor.text[6])},
-    {.section = "vendor",
-     .key = "pump_fault",
-     .type = TANK_CONFIG_STRING,
-     .unit = "",
-     .default_text = "",
-     .help = "the drive's fault indication in flow_fb's message; not pump_fault_ok: PUMP_FAULT (optional); "
-             "\"id=0x631 dlc=4 start=15 length=16 order=big|little signed=0|1 factor=F offset=O min=A "
-             "max=B cycle_ms=C\" as `scripts/hil vendor-map` writes it; empty: not mapped",
-     F(vendor.text[7])},
-    {.section = "vendor",
-     .key = "h1_status_ok",
-     .type = TANK_CONFIG_INT,
-     .min = -2147483648.0,
-     .max = 4294967295.0,
-     .unit = "",
-     .default_text = "0",
-     .help = "raw value of vendor.h1_status that means healthy (any other: the fault)",
-     F(vendor.ok[5])},
-    {.section = "vendor",
-     .key = "h2_status_ok",
-     .type = TANK_CONFIG_INT,
-     .min = -2147483648.0,
-     .max = 4294967295.0,
-     .unit = "",
-     .default_text = "0",
-     .help = "raw value of vendor.h2_status that means healthy (any other: the fault)",
-     F(vendor.ok[6])},
-    {.section = "vendor",
-     .key = "pump_fault_ok",
-     .type = TANK_CONFIG_INT,
-     .min = -2147483648.0,
-     .max = 4294967295.0,
-     .unit = "",
-     .default_text = "0",
-     .help = "raw value of vendor.pump_fault that means healthy (any other: the fault)",
-     F(vendor.ok[7])},
+    VENDOR_MAP_CONFIG_KEYS(controller_config_t, CC_VENDOR_HELP, CC_VENDOR_OK_HELP),
     /* [level1], [level2]: sensor calibration (docs/real-rig.md) */
     {.section = "level1",
      .key = "offset",

@@ -45,6 +45,13 @@ static const char *const plant_config_kind_names[] = {"builtin", "fmu", NULL};
         TANK_CONFIG_FIELD(plant_config_t, member)                                                            \
     }
 
+/* Help of the [vendor] keys (VENDOR_MAP_CONFIG_KEYS): the controller's keys, read again here. */
+#define PC_VENDOR_HELP(key, role)                                                                            \
+    "rig.profile = vendor: the place of " key " in the vendor's frame, the same text as the controller's "   \
+    "vendor." key " (`scripts/hil vendor-map` writes one section for both); empty: not mapped"
+#define PC_VENDOR_OK_HELP(key)                                                                               \
+    "raw value of vendor." key " that means healthy (sent while no fault is announced)"
+
 /* One sensor's keys; the two sensors differ only in the section and the member. */
 #define PC_SENSOR(sec, m)                                                                                    \
     PC_DOUBLE(sec, "rate", m.rate_hz, 0.01, 1000.0, "Hz", "100", false,                                      \
@@ -260,103 +267,7 @@ static const tank_config_key_t plant_config_keys[] = {
     PC_DOUBLE("cia401", "ao_flow_full", cia401.ao_flow_full_cm3s, 0.01, 10000.0, "cm^3/s", "300", false,
               "flow reference at ao_raw_full (the drive's own gain and limit still apply)"),
 
-    {.section = "vendor",
-     .key = "h1",
-     .type = TANK_CONFIG_STRING,
-     .unit = "",
-     .default_text = "",
-     .help = "rig.profile = vendor: the place of h1 in the vendor's frame, the same text as the controller's "
-             "vendor.h1 (`scripts/hil vendor-map` writes one section for both); empty: not mapped",
-     TANK_CONFIG_FIELD(plant_config_t, vendor.text[0])},
-    {.section = "vendor",
-     .key = "h2",
-     .type = TANK_CONFIG_STRING,
-     .unit = "",
-     .default_text = "",
-     .help = "rig.profile = vendor: the place of h2 in the vendor's frame, the same text as the controller's "
-             "vendor.h2 (`scripts/hil vendor-map` writes one section for both); empty: not mapped",
-     TANK_CONFIG_FIELD(plant_config_t, vendor.text[1])},
-    {.section = "vendor",
-     .key = "flow_fb",
-     .type = TANK_CONFIG_STRING,
-     .unit = "",
-     .default_text = "",
-     .help = "rig.profile = vendor: the place of flow_fb in the vendor's frame, the same text as the "
-             "controller's "
-             "vendor.flow_fb (`scripts/hil vendor-map` writes one section for both); empty: not mapped",
-     TANK_CONFIG_FIELD(plant_config_t, vendor.text[2])},
-    {.section = "vendor",
-     .key = "flow_cmd",
-     .type = TANK_CONFIG_STRING,
-     .unit = "",
-     .default_text = "",
-     .help = "rig.profile = vendor: the place of flow_cmd in the vendor's frame, the same text as the "
-             "controller's "
-             "vendor.flow_cmd (`scripts/hil vendor-map` writes one section for both); empty: not mapped",
-     TANK_CONFIG_FIELD(plant_config_t, vendor.text[3])},
-    {.section = "vendor",
-     .key = "enable",
-     .type = TANK_CONFIG_STRING,
-     .unit = "",
-     .default_text = "",
-     .help =
-         "rig.profile = vendor: the place of enable in the vendor's frame, the same text as the controller's "
-         "vendor.enable (`scripts/hil vendor-map` writes one section for both); empty: not mapped",
-     TANK_CONFIG_FIELD(plant_config_t, vendor.text[4])},
-    {.section = "vendor",
-     .key = "h1_status",
-     .type = TANK_CONFIG_STRING,
-     .unit = "",
-     .default_text = "",
-     .help = "rig.profile = vendor: the place of h1_status in the vendor's frame, the same text as the "
-             "controller's "
-             "vendor.h1_status (`scripts/hil vendor-map` writes one section for both); empty: not mapped",
-     TANK_CONFIG_FIELD(plant_config_t, vendor.text[5])},
-    {.section = "vendor",
-     .key = "h2_status",
-     .type = TANK_CONFIG_STRING,
-     .unit = "",
-     .default_text = "",
-     .help = "rig.profile = vendor: the place of h2_status in the vendor's frame, the same text as the "
-             "controller's "
-             "vendor.h2_status (`scripts/hil vendor-map` writes one section for both); empty: not mapped",
-     TANK_CONFIG_FIELD(plant_config_t, vendor.text[6])},
-    {.section = "vendor",
-     .key = "pump_fault",
-     .type = TANK_CONFIG_STRING,
-     .unit = "",
-     .default_text = "",
-     .help = "rig.profile = vendor: the place of pump_fault in the vendor's frame, the same text as the "
-             "controller's "
-             "vendor.pump_fault (`scripts/hil vendor-map` writes one section for both); empty: not mapped",
-     TANK_CONFIG_FIELD(plant_config_t, vendor.text[7])},
-    {.section = "vendor",
-     .key = "h1_status_ok",
-     .type = TANK_CONFIG_INT,
-     .min = -2147483648.0,
-     .max = 4294967295.0,
-     .unit = "",
-     .default_text = "0",
-     .help = "raw value of vendor.h1_status that means healthy (sent while no fault is announced)",
-     TANK_CONFIG_FIELD(plant_config_t, vendor.ok[5])},
-    {.section = "vendor",
-     .key = "h2_status_ok",
-     .type = TANK_CONFIG_INT,
-     .min = -2147483648.0,
-     .max = 4294967295.0,
-     .unit = "",
-     .default_text = "0",
-     .help = "raw value of vendor.h2_status that means healthy (sent while no fault is announced)",
-     TANK_CONFIG_FIELD(plant_config_t, vendor.ok[6])},
-    {.section = "vendor",
-     .key = "pump_fault_ok",
-     .type = TANK_CONFIG_INT,
-     .min = -2147483648.0,
-     .max = 4294967295.0,
-     .unit = "",
-     .default_text = "0",
-     .help = "raw value of vendor.pump_fault that means healthy (sent while no fault is announced)",
-     TANK_CONFIG_FIELD(plant_config_t, vendor.ok[7])},
+    VENDOR_MAP_CONFIG_KEYS(plant_config_t, PC_VENDOR_HELP, PC_VENDOR_OK_HELP),
 
     PC_DOUBLE("disturbance", "qd1", disturbance.qd1_cm3s, -300.0, 300.0, "cm^3/s", "0", true,
               "disturbance flow into tank 1 (negative: out)"),

@@ -48,6 +48,52 @@ typedef struct {
     int64_t ok[VENDOR_MAP_COUNT]; /* healthy raw value of the status signals; 0 for the others */
 } vendor_map_t;
 
+/* The 11 [vendor] keys of a process's tank_config table (common/tank_config.h, which the includer brings):
+ * one generator for the controller's and the emulator's tables, so both read the same keys into the same
+ * places. cfg_type is the process's config struct, with a member `vendor` holding
+ * char text[VENDOR_MAP_COUNT][SIGNAL_CODEC_TEXT_MAX] and int64_t ok[VENDOR_MAP_COUNT] (vendor_map_signal_t
+ * order, the arguments of vendor_map_parse). HELP(key, role) makes a layout key's help text (a string
+ * literal) from its key and the signal's role; OK_HELP(key) that of a status's healthy raw value `<key>_ok`.
+ * Expands to comma-separated initialisers, no trailing comma. */
+#define VENDOR_MAP_TEXT_KEY(cfg_type, signal, name, help_text)                                               \
+    {                                                                                                        \
+        .section = "vendor", .key = name, .type = TANK_CONFIG_STRING, .unit = "", .default_text = "",        \
+        .help = help_text, TANK_CONFIG_FIELD(cfg_type, vendor.text[signal])                                  \
+    }
+#define VENDOR_MAP_OK_KEY(cfg_type, signal, name, help_text)                                                 \
+    {                                                                                                        \
+        .section = "vendor", .key = name "_ok", .type = TANK_CONFIG_INT, .min = -2147483648.0,               \
+        .max = 4294967295.0, .unit = "", .default_text = "0", .help = help_text,                             \
+        TANK_CONFIG_FIELD(cfg_type, vendor.ok[signal])                                                       \
+    }
+#define VENDOR_MAP_CONFIG_KEYS(cfg_type, HELP, OK_HELP)                                                      \
+    VENDOR_MAP_TEXT_KEY(cfg_type, VENDOR_MAP_H1, "h1",                                                       \
+                        HELP("h1", "level of tank 1, cm: its place in the vendor's frame (required)")),      \
+        VENDOR_MAP_TEXT_KEY(cfg_type, VENDOR_MAP_H2, "h2",                                                   \
+                            HELP("h2", "level of tank 2 (the controlled level), cm (required)")),            \
+        VENDOR_MAP_TEXT_KEY(                                                                                 \
+            cfg_type, VENDOR_MAP_FLOW_FB, "flow_fb",                                                         \
+            HELP("flow_fb", "pump flow feedback, cm^3/s, in a message of its own (required)")),              \
+        VENDOR_MAP_TEXT_KEY(                                                                                 \
+            cfg_type, VENDOR_MAP_FLOW_CMD, "flow_cmd",                                                       \
+            HELP("flow_cmd", "pump flow command, cm^3/s, sent by the controller each period (required)")),   \
+        VENDOR_MAP_TEXT_KEY(cfg_type, VENDOR_MAP_ENABLE, "enable",                                           \
+                            HELP("enable", "pump enable, 1 = run, in flow_cmd's message (required)")),       \
+        VENDOR_MAP_TEXT_KEY(cfg_type, VENDOR_MAP_H1_STATUS, "h1_status",                                     \
+                            HELP("h1_status",                                                                \
+                                 "transmitter 1's diagnosis in h1's message; not h1_status_ok: "             \
+                                 "SENSOR1_FAULT (optional)")),                                               \
+        VENDOR_MAP_TEXT_KEY(cfg_type, VENDOR_MAP_H2_STATUS, "h2_status",                                     \
+                            HELP("h2_status",                                                                \
+                                 "transmitter 2's diagnosis in h2's message; not h2_status_ok: "             \
+                                 "SENSOR2_FAULT (optional)")),                                               \
+        VENDOR_MAP_TEXT_KEY(cfg_type, VENDOR_MAP_PUMP_FAULT, "pump_fault",                                   \
+                            HELP("pump_fault", "the drive's fault indication in flow_fb's message; not "     \
+                                               "pump_fault_ok: PUMP_FAULT (optional)")),                     \
+        VENDOR_MAP_OK_KEY(cfg_type, VENDOR_MAP_H1_STATUS, "h1_status", OK_HELP("h1_status")),                \
+        VENDOR_MAP_OK_KEY(cfg_type, VENDOR_MAP_H2_STATUS, "h2_status", OK_HELP("h2_status")),                \
+        VENDOR_MAP_OK_KEY(cfg_type, VENDOR_MAP_PUMP_FAULT, "pump_fault", OK_HELP("pump_fault"))
+
 /* Config key of a rig signal ("h1", ..., "pump_fault"); NULL outside the enum. */
 const char *vendor_map_key(vendor_map_signal_t signal);
 
