@@ -5,6 +5,7 @@
 #include <stdio.h>
 #include <string.h>
 
+#include "cia401_scaling.h"
 #include "rig.h"
 
 /* SDO command specifiers (CiA 301 7.2.4.3): expedited, size indicated, 4 - n unused bytes in bits 2..3. */
@@ -251,11 +252,8 @@ canopen_master_status_t canopen_master_check_config(const canopen_master_config_
                        (unsigned)cfg->heartbeat_ms, (double)cfg->heartbeat_timeout_us * 1e-6);
         return CANOPEN_MASTER_ERR_CONFIG;
     }
-    const canopen_two_point_t ai = {cfg->ai_raw_4ma, CANOPEN_NE43_RANGE_LOW_MA, cfg->ai_raw_20ma,
-                                    CANOPEN_NE43_RANGE_HIGH_MA};
-    if (!canopen_two_point_ok(&ai)) {
-        tank_error_set(err, "cia401.ai_raw_4ma = %g, ai_raw_20ma = %g: must differ", cfg->ai_raw_4ma,
-                       cfg->ai_raw_20ma);
+    if (cia401_scaling_check(cfg->ai_raw_4ma, cfg->ai_raw_20ma, cfg->ao_raw_zero, cfg->ao_raw_full, err) !=
+        CIA401_SCALING_OK) {
         return CANOPEN_MASTER_ERR_CONFIG;
     }
     for (int i = 0; i < 2; i++) {
@@ -266,12 +264,9 @@ canopen_master_status_t canopen_master_check_config(const canopen_master_config_
             return CANOPEN_MASTER_ERR_CONFIG;
         }
     }
-    if (!(cfg->ao_flow_full_cm3s > 0.0) || !canopen_finite(cfg->ao_raw_zero) ||
-        !canopen_finite(cfg->ao_raw_full) || fabs(cfg->ao_raw_full - cfg->ao_raw_zero) < 1.0) {
-        tank_error_set(err,
-                       "cia401.ao_raw_zero = %g, ao_raw_full = %g, ao_flow_full = %g: the raw values must "
-                       "differ and the flow must be > 0",
-                       cfg->ao_raw_zero, cfg->ao_raw_full, cfg->ao_flow_full_cm3s);
+    if (!(cfg->ao_flow_full_cm3s > 0.0)) {
+        tank_error_set(err, "cia401.ao_flow_full = %g cm^3/s is not > 0; allowed: > 0 cm^3/s",
+                       cfg->ao_flow_full_cm3s);
         return CANOPEN_MASTER_ERR_CONFIG;
     }
     if (!(cfg->period_s > 0.0) || !(cfg->pump_lag_s >= 0.0)) {

@@ -3,6 +3,8 @@
 #include <math.h>
 #include <string.h>
 
+#include "cia401_scaling.h"
+
 /* CiA 301 values (the emulator does not include the controller's master). */
 #define NMT_ID 0x000u
 #define SYNC_ID 0x080u
@@ -52,8 +54,10 @@ static int16_t cia401_int16(double x)
 cia401_node_status_t cia401_node_init(cia401_node_t *self, const cia401_node_config_t *cfg)
 {
     memset(self, 0, sizeof *self);
-    if (cfg->node_id < 1u || cfg->node_id > 127u || !(fabs(cfg->ai_raw_20ma - cfg->ai_raw_4ma) >= 1.0) ||
-        !(fabs(cfg->ao_raw_full - cfg->ao_raw_zero) >= 1.0) || !(cfg->ao_flow_full_cm3s > 0.0)) {
+    if (cfg->node_id < 1u || cfg->node_id > 127u ||
+        cia401_scaling_check(cfg->ai_raw_4ma, cfg->ai_raw_20ma, cfg->ao_raw_zero, cfg->ao_raw_full, NULL) !=
+            CIA401_SCALING_OK ||
+        !(cfg->ao_flow_full_cm3s > 0.0)) {
         return CIA401_NODE_ERR_CONFIG;
     }
     self->cfg = *cfg;

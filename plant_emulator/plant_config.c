@@ -4,6 +4,7 @@
 #include <stdio.h>
 #include <string.h>
 
+#include "cia401_scaling.h"
 #include "tank_channels.h"
 
 static const char *const plant_config_model_names[] = {"nonlinear", "linear", NULL};
@@ -486,14 +487,10 @@ tank_config_status_t plant_config_check(const plant_config_t *cfg, tank_error_t 
         }
     }
     if (cfg->rig.profile == PLANT_PROFILE_CIA401) {
-        if (fabs(cfg->cia401.ai_raw_20ma - cfg->cia401.ai_raw_4ma) < 1.0 ||
-            fabs(cfg->cia401.ao_raw_full - cfg->cia401.ao_raw_zero) < 1.0) {
-            tank_error_set(
-                err,
-                "configuration: [cia401] ai_raw_4ma = %g, ai_raw_20ma = %g, ao_raw_zero = %g, "
-                "ao_raw_full = %g: each pair must differ; allowed: two distinct raw values per line",
-                cfg->cia401.ai_raw_4ma, cfg->cia401.ai_raw_20ma, cfg->cia401.ao_raw_zero,
-                cfg->cia401.ao_raw_full);
+        tank_error_t why;
+        if (cia401_scaling_check(cfg->cia401.ai_raw_4ma, cfg->cia401.ai_raw_20ma, cfg->cia401.ao_raw_zero,
+                                 cfg->cia401.ao_raw_full, &why) != CIA401_SCALING_OK) {
+            tank_error_set(err, "configuration: %s", why.message);
             return TANK_CONFIG_ERR_CONFLICT;
         }
     }

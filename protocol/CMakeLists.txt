@@ -106,7 +106,7 @@ file(CONFIGURE OUTPUT ${TANK_CHANNELS_DIR}/tank_channels.h CONTENT "${tank_chann
 # Targets in other folders (the fuzz targets) that compile protocol sources wait for the generated headers.
 add_custom_target(tank_rig_generated DEPENDS ${TANK_RIG_GEN_DIR}/tank_rig.h ${TANK_RIG_GEN_DIR}/tank_rig_allowed.h)
 
-add_library(tank_protocol STATIC e2e.c rig.c bus_budget.c signal_codec.c vendor_map.c rig_rx.c can_bus.c rig_telemetry.c rig_text.c candump_log.c bus_inject.c
+add_library(tank_protocol STATIC e2e.c rig.c bus_budget.c signal_codec.c vendor_map.c cia401_scaling.c rig_rx.c can_bus.c rig_telemetry.c rig_text.c candump_log.c bus_inject.c
                               ${TANK_RIG_GEN_DIR}/tank_rig_allowed.h)
 target_include_directories(tank_protocol PUBLIC ${CMAKE_CURRENT_SOURCE_DIR} ${TANK_CHANNELS_DIR})
 target_link_libraries(tank_protocol PUBLIC tank_common tank_rig_gen tank_lcmtypes)
