@@ -419,6 +419,30 @@ static void test_consumer_time_against_our_heartbeat(void **state)
     assert_int_equal(canopen_master_check_config(&c, &err), CANOPEN_MASTER_ERR_CONFIG);
 }
 
+/* rig.profile = cia401 with an equal raw-scaling pair: tank-controller refuses it with the message the
+ * emulator gives too (protocol/cia401_scaling.h; tests/unit/plant/test_plant_config.c). */
+static void test_config_refuses_equal_pairs(void **state)
+{
+    (void)state;
+    controller_config_t cc;
+    tank_error_t err;
+    assert_int_equal(controller_config_defaults(&cc, &err), TANK_CONFIG_OK);
+    cc.rig.profile = CONTROLLER_PROFILE_CIA401;
+    controller_config_t bad = cc;
+    bad.cia401.ai_raw_20ma = bad.cia401.ai_raw_4ma;
+    assert_int_equal(controller_config_check(&bad, &err), CONTROLLER_CONFIG_ERR_CIA401);
+    assert_string_equal(err.message,
+                        "cia401.ai_raw_4ma = 4000 and cia401.ai_raw_20ma = 4000: the two raw values "
+                        "of a scaling pair must differ; allowed: finite values at least 1 count apart");
+    bad = cc;
+    bad.cia401.ao_raw_zero = bad.cia401.ao_raw_full;
+    assert_int_equal(controller_config_check(&bad, &err), CONTROLLER_CONFIG_ERR_CIA401);
+    assert_string_equal(err.message,
+                        "cia401.ao_raw_zero = 30000 and cia401.ao_raw_full = 30000: the two raw "
+                        "values of a scaling pair must differ; allowed: finite values at least 1 "
+                        "count apart");
+}
+
 /* tank-controller's defaults with rig.profile = cia401, against the emulated module fed our heartbeat at
  * its DBC period: the module's consumer never times out (no EMCY 0x8130, no fault flag, the output is
  * never forced to 0 flow). The old default consumer time (300 ms) timed out 200 ms after every heartbeat. */
@@ -484,6 +508,7 @@ int main(void)
         cmocka_unit_test(test_heartbeat_loss_and_reset_on_fault),
         cmocka_unit_test(test_master_against_the_emulated_module),
         cmocka_unit_test(test_consumer_time_against_our_heartbeat),
+        cmocka_unit_test(test_config_refuses_equal_pairs),
         cmocka_unit_test(test_default_consumer_survives_our_heartbeat),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);

@@ -118,6 +118,20 @@ static void expect_check_error(const char *text, const char *msg)
     assert_string_equal(err_text(&err), msg);
 }
 
+/* rig.profile = cia401 with an equal raw-scaling pair: refused with the message the controller gives too
+ * (protocol/cia401_scaling.h; tests/unit/controller/test_canopen_master.c). */
+static void test_cia401_equal_pairs(void **state)
+{
+    (void)state;
+    expect_check_error("[rig]\nprofile = cia401\n[cia401]\nai_raw_20ma = 4000\n",
+                       "configuration: cia401.ai_raw_4ma = 4000 and cia401.ai_raw_20ma = 4000: the two raw "
+                       "values of a scaling pair must differ; allowed: finite values at least 1 count apart");
+    expect_check_error(
+        "[rig]\nprofile = cia401\n[cia401]\nao_raw_zero = 30000\n",
+        "configuration: cia401.ao_raw_zero = 30000 and cia401.ao_raw_full = 30000: the two raw "
+        "values of a scaling pair must differ; allowed: finite values at least 1 count apart");
+}
+
 static void test_cross_key_errors(void **state)
 {
     (void)state;
@@ -222,6 +236,7 @@ int main(void)
         cmocka_unit_test(test_file_values),
         cmocka_unit_test(test_malformed_files),
         cmocka_unit_test(test_cross_key_errors),
+        cmocka_unit_test(test_cia401_equal_pairs),
         cmocka_unit_test(test_events),
         cmocka_unit_test(test_markdown_reference),
     };

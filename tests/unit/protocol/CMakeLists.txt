@@ -1,5 +1,5 @@
 # CMocka unit tests of protocol/ (label "unit": no CAN bus needed).
-foreach(name e2e rig rig_rx can_bus_event rig_tools bus_inject bus_budget signal_codec)
+foreach(name e2e rig rig_rx can_bus_event rig_tools bus_inject bus_budget signal_codec cia401_scaling)
   add_executable(test_protocol_${name} test_${name}.c)
   target_include_directories(test_protocol_${name} PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/..)
   target_link_libraries(test_protocol_${name} PRIVATE tank_protocol PkgConfig::CMOCKA)
