@@ -17,3 +17,10 @@ add_library(rig_loop STATIC rig_loop.c)
 target_include_directories(rig_loop PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(rig_loop PUBLIC tank_controller tank_plant_model tank_analysis PkgConfig::CMOCKA)
 tank_strict(rig_loop)
+
+# plant_fake: the fake bus, telemetry and clock of the in-process plant_runner tests (plant and FMU); fails
+# through CMocka, so only CMocka tests link it.
+add_library(plant_fake STATIC plant_fake.c)
+target_include_directories(plant_fake PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
+target_link_libraries(plant_fake PUBLIC tank_plant PkgConfig::CMOCKA)
+tank_strict(plant_fake)

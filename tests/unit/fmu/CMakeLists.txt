@@ -21,7 +21,7 @@ endif()
 # plant_runner with model.kind = fmu: our FMI 2.0 FMU and the three-tank FMI 3.0 test plant (tests/fmu).
 add_executable(test_fmu_runner test_fmu_runner.c)
 target_include_directories(test_fmu_runner PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/..)
-target_link_libraries(test_fmu_runner PRIVATE tank_plant PkgConfig::CMOCKA ${MATH_LIB})
+target_link_libraries(test_fmu_runner PRIVATE tank_plant plant_fake PkgConfig::CMOCKA ${MATH_LIB})
 target_compile_definitions(test_fmu_runner PRIVATE TANK_TEST_OUR_FMU="${CMAKE_BINARY_DIR}/fmu/coupled_tanks.fmu"
                            TANK_TEST_THREE_TANKS_FMU="${CMAKE_BINARY_DIR}/tests/fmu/three_tanks.fmu")
 add_dependencies(test_fmu_runner coupled_tanks_fmi2_fmu three_tanks_fmu)

@@ -1,45 +1,17 @@
-/* plant_runner with model.kind = fmu, in-process with a fake bus and a fake clock (as
- * tests/unit/plant/test_plant_runner.c): our exported FMU gives the frames and truth of the builtin model bit
- * for bit in lockstep; the three-tank test plant (FMI 3.0, fixed step) is stepped in realtime and scaled
- * time; a step the FMU fails sends EMCY_PUMP, stops the runner, and nothing more goes out. */
+/* plant_runner with model.kind = fmu, in-process with a fake bus and a fake clock
+ * (tests/support/plant_fake.h, as tests/unit/plant/test_plant_runner.c): our exported FMU gives the frames
+ * and truth of the builtin model bit for bit in lockstep; the three-tank test plant (FMI 3.0, fixed step) is
+ * stepped in realtime and scaled time; a step the FMU fails sends EMCY_PUMP, stops the runner, and nothing
+ * more goes out. */
 #include "test_util.h"
 
 #include <string.h>
 
+#include "plant_fake.h"
 #include "plant_runner.h"
 
-#define MAX_FRAMES 20000u
-
-typedef struct {
-    struct can_frame frames[MAX_FRAMES];
-    size_t n_frames;
-    tankhil_plant_truth_t last_truth;
-    size_t n_truth;
-    uint64_t now_us;
-} fake_t;
-
-static plant_bus_result_t fake_send(void *user, const struct can_frame *frame)
-{
-    fake_t *f = user;
-    assert_true(f->n_frames < MAX_FRAMES);
-    f->frames[f->n_frames++] = *frame;
-    return PLANT_BUS_SENT;
-}
-
-static void fake_truth(void *user, const tankhil_plant_truth_t *msg)
-{
-    fake_t *f = user;
-    f->last_truth = *msg;
-    ++f->n_truth;
-}
-
-static uint64_t fake_now(void *user)
-{
-    return ((fake_t *)user)->now_us;
-}
-
-static fake_t fake_a;
-static fake_t fake_b;
+static plant_fake_t fake_a;
+static plant_fake_t fake_b;
 static plant_runner_t runner_a;
 static plant_runner_t runner_b;
 static tank_error_t run_err;
@@ -74,56 +46,16 @@ static void three_tanks(plant_config_t *cfg, const char *starts)
     cfg->model.qp_init_cm3s = 94.97;
 }
 
-static void start(plant_runner_t *r, fake_t *f, const plant_config_t *cfg)
-{
-    memset(f, 0, sizeof(*f));
-    const plant_runner_config_t rc = {
-        .config = cfg,
-        .bus = {.send = fake_send, .counters = NULL, .user = f},
-        .telemetry = {.truth = fake_truth, .bus_stats = NULL, .user = f},
-        .clock = {.now_us = fake_now, .user = f},
-        .events = NULL,
-    };
-    if (plant_runner_init(r, &rc, &run_err) != PLANT_RUNNER_OK) {
-        fail_msg("plant_runner_init: %s", run_err.message);
-    }
-    assert_int_equal(plant_runner_start(r, &run_err), PLANT_RUNNER_OK);
-}
-
-static struct can_frame sync_frame(uint8_t n)
-{
-    struct can_frame fr;
-    memset(&fr, 0, sizeof(fr));
-    fr.can_id = 0x080;
-    fr.can_dlc = 1;
-    fr.data[0] = n;
-    return fr;
-}
-
-static struct can_frame cmd_frame(rig_tx_state_t *tx, double flow)
-{
-    rig_msg_t m;
-    memset(&m, 0, sizeof(m));
-    m.kind = RIG_MSG_PUMP_CMD;
-    m.node = RIG_NODE_CONTROLLER;
-    m.pump_cmd.flow_cm3s = flow;
-    m.pump_cmd.enable = true;
-    m.pump_cmd.mode = RIG_PUMP_MODE_AUTO;
-    struct can_frame fr;
-    assert_int_equal(rig_encode(&m, tx, &fr, NULL), RIG_OK);
-    return fr;
-}
-
 /* Commands and SYNCs for `periods` lockstep periods: a pump step at 1 s. */
 static plant_runner_status_t drive(plant_runner_t *r, unsigned periods)
 {
     rig_tx_state_t ctrl;
     rig_tx_init(&ctrl);
     for (unsigned k = 0; k < periods; ++k) {
-        const struct can_frame c = cmd_frame(&ctrl, k < 100 ? 95.64 : 130.0);
+        const struct can_frame c = plant_fake_cmd(&ctrl, k < 100 ? 95.64 : 130.0, true);
         plant_runner_status_t st = plant_runner_on_frame(r, &c, &run_err);
         if (st == PLANT_RUNNER_OK) {
-            const struct can_frame s = sync_frame((uint8_t)k);
+            const struct can_frame s = plant_fake_sync((uint8_t)k);
             st = plant_runner_on_frame(r, &s, &run_err);
         }
         if (st != PLANT_RUNNER_OK) {
@@ -138,11 +70,11 @@ static void test_our_fmu_equals_the_builtin_model(void **state)
     (void)state;
     plant_config_t cfg;
     base_config(&cfg, PLANT_TIME_LOCKSTEP);
-    start(&runner_a, &fake_a, &cfg);
+    plant_fake_start(&runner_a, &fake_a, &cfg, NULL, &run_err);
     assert_int_equal(drive(&runner_a, 500), PLANT_RUNNER_OK);
     cfg.model.kind = PLANT_MODEL_FMU;
     (void)snprintf(cfg.model.fmu, sizeof cfg.model.fmu, "%s", TANK_TEST_OUR_FMU);
-    start(&runner_b, &fake_b, &cfg);
+    plant_fake_start(&runner_b, &fake_b, &cfg, NULL, &run_err);
     assert_non_null(runner_b.fmu);
     assert_int_equal(drive(&runner_b, 500), PLANT_RUNNER_OK);
     assert_int_equal(fake_a.n_frames, fake_b.n_frames);
@@ -164,7 +96,7 @@ static void test_three_tanks_in_realtime_and_scaled_time(void **state)
         base_config(&cfg, modes[i]);
         three_tanks(&cfg, "");
         cfg.time.scale = 10.0;
-        start(&runner_a, &fake_a, &cfg);
+        plant_fake_start(&runner_a, &fake_a, &cfg, NULL, &run_err);
         /* One second of wall clock: 100 periods in realtime, 1000 scaled ten times. */
         for (int ms = 1; ms <= 1000; ++ms) {
             fake_a.now_us = (uint64_t)ms * 1000u;
@@ -190,7 +122,7 @@ static void test_failing_fmu_stops_with_emcy_and_silence(void **state)
     plant_config_t cfg;
     base_config(&cfg, PLANT_TIME_LOCKSTEP);
     three_tanks(&cfg, "fail.at=0.5");
-    start(&runner_a, &fake_a, &cfg);
+    plant_fake_start(&runner_a, &fake_a, &cfg, NULL, &run_err);
     assert_int_equal(drive(&runner_a, 100), PLANT_RUNNER_ERR_MODEL);
     if (strstr(run_err.message, "injected failure at t = 0.5 s") == NULL ||
         strstr(run_err.message, "FMU step") == NULL) {
@@ -204,7 +136,7 @@ static void test_failing_fmu_stops_with_emcy_and_silence(void **state)
     assert_int_equal(m.emcy.severity, RIG_SEVERITY_CRITICAL);
     assert_int_equal(m.emcy.code, RIG_EMCY_SOFTWARE);
     const size_t n = fake_a.n_frames;
-    const struct can_frame s = sync_frame(200);
+    const struct can_frame s = plant_fake_sync(200);
     assert_int_equal(plant_runner_on_frame(&runner_a, &s, &run_err), PLANT_RUNNER_ERR_MODEL);
     assert_int_equal(fake_a.n_frames, n);
     assert_int_equal(fake_a.last_truth.model_status, (int8_t)TANK_MODEL_ERR_SOLVER);

@@ -30,4 +30,4 @@ add_test(NAME test_plant_config_doc
                  ${PROJECT_SOURCE_DIR}/cmake/check_config_doc.cmake)
 set_tests_properties(test_plant_config_doc PROPERTIES LABELS unit)
 # The runner's loop is proved allocation-free with counting allocators.
-target_link_libraries(test_plant_runner PRIVATE alloc_counter)
+target_link_libraries(test_plant_runner PRIVATE alloc_counter plant_fake)

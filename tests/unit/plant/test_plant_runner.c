@@ -1,10 +1,12 @@
-/* plant_runner driven in-process with a fake bus and a fake clock: lockstep handshake and determinism,
- * commands and the drive watchdog, events, sensor communication faults, pacing, model failure. */
+/* plant_runner driven in-process with a fake bus and a fake clock (tests/support/plant_fake.h): lockstep
+ * handshake and determinism, commands and the drive watchdog, events, sensor communication faults, pacing,
+ * model failure. */
 #include "test_util.h"
 
 #include <stdlib.h>
 #include <string.h>
 
+#include "plant_fake.h"
 #include "plant_runner.h"
 
 /* Counting allocator: after plant_runner_start nothing may allocate (docs: no allocation in the loop).
@@ -13,60 +15,9 @@
 /* Allocations between the end of plant_runner_start and the end of the last scripted_run loop. */
 static long allocs_in_loop;
 
-#define MAX_FRAMES 40000u
-#define MAX_TRUTH 4000u
-#define TRUTH_BYTES 512u
-
-typedef struct {
-    struct can_frame frames[MAX_FRAMES];
-    size_t n_frames;
-    unsigned char truth[MAX_TRUTH][TRUTH_BYTES];
-    int truth_len[MAX_TRUTH];
-    tankhil_plant_truth_t last_truth;
-    size_t n_truth;
-    size_t n_stats;
-    plant_bus_result_t result; /* what send answers */
-    uint64_t now_us;           /* fake clock */
-} fake_t;
-
-static plant_bus_result_t fake_send(void *user, const struct can_frame *frame)
-{
-    fake_t *f = user;
-    if (f->result == PLANT_BUS_SENT) {
-        assert_true(f->n_frames < MAX_FRAMES);
-        f->frames[f->n_frames++] = *frame;
-    }
-    return f->result;
-}
-
-static void fake_truth(void *user, const tankhil_plant_truth_t *msg)
-{
-    fake_t *f = user;
-    assert_true(f->n_truth < MAX_TRUTH);
-    const int len = tankhil_plant_truth_t_encode(f->truth[f->n_truth], 0, TRUTH_BYTES, msg);
-    assert_true(len > 0);
-    f->truth_len[f->n_truth] = len;
-    f->last_truth = *msg;
-    ++f->n_truth;
-}
-
-static void fake_stats(void *user, const tankhil_bus_stats_t *msg)
-{
-    fake_t *f = user;
-    assert_int_equal(msg->num_streams, PLANT_RUNNER_STATS_STREAMS);
-    assert_string_equal(msg->node, "PLANT");
-    assert_string_equal(msg->streams[1].name, "PUMP_CMD");
-    ++f->n_stats;
-}
-
-static uint64_t fake_now(void *user)
-{
-    return ((fake_t *)user)->now_us;
-}
-
 /* Large: static storage instead of the test's stack. */
-static fake_t fake_a;
-static fake_t fake_b;
+static plant_fake_t fake_a;
+static plant_fake_t fake_b;
 static plant_runner_t runner_a;
 static plant_runner_t runner_b;
 /* The caller-owned error record every runner call of these tests fills. */
@@ -86,44 +37,6 @@ static void base_config(plant_config_t *cfg, plant_time_mode_t mode)
     cfg->level2.quant_cm = 0.0;
 }
 
-static void start(plant_runner_t *r, fake_t *f, const plant_config_t *cfg, tank_config_events_t *events)
-{
-    memset(f, 0, sizeof(*f));
-    const plant_runner_config_t rc = {
-        .config = cfg,
-        .bus = {.send = fake_send, .counters = NULL, .user = f},
-        .telemetry = {.truth = fake_truth, .bus_stats = fake_stats, .user = f},
-        .clock = {.now_us = fake_now, .user = f},
-        .events = events,
-    };
-    assert_int_equal(plant_runner_init(r, &rc, &run_err), PLANT_RUNNER_OK);
-    assert_int_equal(plant_runner_start(r, &run_err), PLANT_RUNNER_OK);
-}
-
-static struct can_frame sync_frame(uint8_t n)
-{
-    struct can_frame fr;
-    memset(&fr, 0, sizeof(fr));
-    fr.can_id = 0x080;
-    fr.can_dlc = 1;
-    fr.data[0] = n;
-    return fr;
-}
-
-static struct can_frame cmd_frame(rig_tx_state_t *tx, double flow, bool enable)
-{
-    rig_msg_t m;
-    memset(&m, 0, sizeof(m));
-    m.kind = RIG_MSG_PUMP_CMD;
-    m.node = RIG_NODE_CONTROLLER;
-    m.pump_cmd.flow_cm3s = flow;
-    m.pump_cmd.enable = enable;
-    m.pump_cmd.mode = RIG_PUMP_MODE_AUTO;
-    struct can_frame fr;
-    assert_int_equal(rig_encode(&m, tx, &fr, NULL), RIG_OK);
-    return fr;
-}
-
 static rig_msg_t decode(const struct can_frame *fr)
 {
     rig_msg_t m;
@@ -136,7 +49,7 @@ static void test_lockstep_handshake(void **state)
     (void)state;
     plant_config_t cfg;
     base_config(&cfg, PLANT_TIME_LOCKSTEP);
-    start(&runner_a, &fake_a, &cfg, NULL);
+    plant_fake_start(&runner_a, &fake_a, &cfg, NULL, &run_err);
     /* Instant 0: boot-up heartbeats of the four nodes, then the first samples and switch states (not ready
      * yet). */
     assert_int_equal(fake_a.n_frames, 7);
@@ -163,7 +76,7 @@ static void test_lockstep_handshake(void **state)
      * once on the NMT changes: PRE_OPERATIONAL at 10 ms, OPERATIONAL at 100 ms (nodes.preop). */
     for (unsigned k = 0; k < 30; ++k) {
         const size_t before = fake_a.n_frames;
-        const struct can_frame s = sync_frame((uint8_t)(250 + k));
+        const struct can_frame s = plant_fake_sync((uint8_t)(250 + k));
         assert_int_equal(plant_runner_on_frame(&runner_a, &s, &run_err), PLANT_RUNNER_OK);
         assert_int_equal(plant_runner_time_us(&runner_a), (k + 1) * 10000u);
         assert_int_equal(fake_a.n_truth, k + 2);
@@ -203,7 +116,7 @@ static void test_lockstep_handshake(void **state)
 }
 
 /* A scripted lockstep session: commands with a step, noise, faults by events. */
-static void scripted_run(plant_runner_t *r, fake_t *f, unsigned periods)
+static void scripted_run(plant_runner_t *r, plant_fake_t *f, unsigned periods)
 {
     plant_config_t cfg;
     base_config(&cfg, PLANT_TIME_LOCKSTEP);
@@ -219,14 +132,14 @@ static void scripted_run(plant_runner_t *r, fake_t *f, unsigned periods)
                                                     "1.0 level1.fault_magnitude 3\n1.5 model.a2 18\n",
                                                     &err),
                      TANK_CONFIG_OK);
-    start(r, f, &cfg, &events);
+    plant_fake_start(r, f, &cfg, &events, &run_err);
     rig_tx_state_t ctrl;
     rig_tx_init(&ctrl);
     const long allocs_before = test_alloc_count();
     for (unsigned k = 0; k < periods; ++k) {
-        const struct can_frame c = cmd_frame(&ctrl, k < 100 ? 95.64 : 120.0, true);
+        const struct can_frame c = plant_fake_cmd(&ctrl, k < 100 ? 95.64 : 120.0, true);
         assert_int_equal(plant_runner_on_frame(r, &c, &run_err), PLANT_RUNNER_OK);
-        const struct can_frame s = sync_frame((uint8_t)k);
+        const struct can_frame s = plant_fake_sync((uint8_t)k);
         assert_int_equal(plant_runner_on_frame(r, &s, &run_err), PLANT_RUNNER_OK);
     }
     allocs_in_loop = test_alloc_count() - allocs_before;
@@ -297,31 +210,31 @@ static void test_watchdog_and_invalid_commands(void **state)
     plant_config_t cfg;
     base_config(&cfg, PLANT_TIME_LOCKSTEP);
     cfg.nodes.preop_s = 0.05;
-    start(&runner_a, &fake_a, &cfg, NULL);
+    plant_fake_start(&runner_a, &fake_a, &cfg, NULL, &run_err);
     rig_tx_state_t ctrl;
     rig_tx_init(&ctrl);
     /* Commands during pre-operational (first 50 ms here) are not followed. */
     for (unsigned k = 0; k < 5; ++k) {
-        const struct can_frame c = cmd_frame(&ctrl, 100.0, true);
+        const struct can_frame c = plant_fake_cmd(&ctrl, 100.0, true);
         assert_int_equal(plant_runner_on_frame(&runner_a, &c, &run_err), PLANT_RUNNER_OK);
-        const struct can_frame s = sync_frame((uint8_t)k);
+        const struct can_frame s = plant_fake_sync((uint8_t)k);
         assert_int_equal(plant_runner_on_frame(&runner_a, &s, &run_err), PLANT_RUNNER_OK);
     }
     assert_int_equal(runner_a.stats.commands_valid, 0);
     assert_double_near(fake_a.last_truth.q_cmd_cm3s, 0.0, 0.0);
     for (unsigned k = 5; k < 20; ++k) {
-        const struct can_frame c = cmd_frame(&ctrl, 100.0, true);
+        const struct can_frame c = plant_fake_cmd(&ctrl, 100.0, true);
         assert_int_equal(plant_runner_on_frame(&runner_a, &c, &run_err), PLANT_RUNNER_OK);
-        const struct can_frame s = sync_frame((uint8_t)k);
+        const struct can_frame s = plant_fake_sync((uint8_t)k);
         assert_int_equal(plant_runner_on_frame(&runner_a, &s, &run_err), PLANT_RUNNER_OK);
     }
     assert_int_equal(runner_a.stats.commands_valid, 15);
     assert_double_near(fake_a.last_truth.q_cmd_cm3s, 100.0, 0.0);
     /* A corrupted CRC and a repeated counter are not valid commands. */
-    struct can_frame bad = cmd_frame(&ctrl, 10.0, true);
+    struct can_frame bad = plant_fake_cmd(&ctrl, 10.0, true);
     bad.data[0] ^= 0xFFu;
     assert_int_equal(plant_runner_on_frame(&runner_a, &bad, &run_err), PLANT_RUNNER_OK);
-    struct can_frame good = cmd_frame(&ctrl, 50.0, true);
+    struct can_frame good = plant_fake_cmd(&ctrl, 50.0, true);
     assert_int_equal(plant_runner_on_frame(&runner_a, &good, &run_err), PLANT_RUNNER_OK);
     assert_int_equal(plant_runner_on_frame(&runner_a, &good, &run_err), PLANT_RUNNER_OK);
     assert_int_equal(runner_a.stats.commands_valid, 16);
@@ -331,7 +244,7 @@ static void test_watchdog_and_invalid_commands(void **state)
     unsigned trip_period = 0;
     for (unsigned k = 20; k < 80; ++k) {
         const size_t before = fake_a.n_frames;
-        const struct can_frame s = sync_frame((uint8_t)k);
+        const struct can_frame s = plant_fake_sync((uint8_t)k);
         assert_int_equal(plant_runner_on_frame(&runner_a, &s, &run_err), PLANT_RUNNER_OK);
         for (size_t i = before; i < fake_a.n_frames; ++i) {
             if (fake_a.frames[i].can_id == 0x082 && emcy_at == 0) {
@@ -356,10 +269,10 @@ static void test_watchdog_and_invalid_commands(void **state)
     assert_int_equal(fb.pump_fb.faults, RIG_PUMP_FAULT_WATCHDOG);
     assert_true(fake_a.last_truth.q_pump_cm3s < 60.0);
     /* Recovery: the next valid command clears the trip, an EMCY error reset goes out. */
-    const struct can_frame c = cmd_frame(&ctrl, 80.0, true);
+    const struct can_frame c = plant_fake_cmd(&ctrl, 80.0, true);
     assert_int_equal(plant_runner_on_frame(&runner_a, &c, &run_err), PLANT_RUNNER_OK);
     const size_t before = fake_a.n_frames;
-    const struct can_frame s = sync_frame(80);
+    const struct can_frame s = plant_fake_sync(80);
     assert_int_equal(plant_runner_on_frame(&runner_a, &s, &run_err), PLANT_RUNNER_OK);
     assert_int_equal(fake_a.frames[before].can_id, 0x082);
     assert_int_equal(decode(&fake_a.frames[before]).emcy.code, RIG_EMCY_NO_ERROR);
@@ -376,9 +289,9 @@ static rig_msg_t run_commanded(rig_tx_state_t *ctrl, unsigned first, unsigned pe
     rig_msg_t fb;
     memset(&fb, 0, sizeof(fb));
     for (unsigned k = first; k < first + periods; ++k) {
-        const struct can_frame c = cmd_frame(ctrl, flow, true);
+        const struct can_frame c = plant_fake_cmd(ctrl, flow, true);
         assert_int_equal(plant_runner_on_frame(&runner_a, &c, &run_err), PLANT_RUNNER_OK);
-        const struct can_frame s = sync_frame((uint8_t)k);
+        const struct can_frame s = plant_fake_sync((uint8_t)k);
         assert_int_equal(plant_runner_on_frame(&runner_a, &s, &run_err), PLANT_RUNNER_OK);
         fb = decode(&fake_a.frames[fake_a.n_frames - 1]);
         assert_int_equal(fb.kind, RIG_MSG_PUMP_FB);
@@ -397,7 +310,7 @@ static void test_pump_faults_by_events(void **state)
     assert_int_equal(tank_config_events_load_string(&events, plant_config_schema(), "ev",
                                                     "3 pump.fault dead\n6 pump.fault stuck\n", &err),
                      TANK_CONFIG_OK);
-    start(&runner_a, &fake_a, &cfg, &events);
+    plant_fake_start(&runner_a, &fake_a, &cfg, &events, &run_err);
     rig_tx_state_t ctrl;
     rig_tx_init(&ctrl);
     rig_msg_t fb = run_commanded(&ctrl, 0, 300, 100.0);
@@ -425,7 +338,7 @@ static void test_pump_faults_by_events(void **state)
     /* Announced: State FAULT, EMCY HARDWARE with the fault code, heartbeat fault flag. */
     cfg.pump.fault_reported = true;
     cfg.pump.fault = PUMP_NODE_FAULT_DEAD;
-    start(&runner_a, &fake_a, &cfg, NULL);
+    plant_fake_start(&runner_a, &fake_a, &cfg, NULL, &run_err);
     rig_tx_init(&ctrl);
     fb = run_commanded(&ctrl, 0, 20, 100.0);
     assert_int_equal(fb.pump_fb.status, RIG_PUMP_FAULT);
@@ -460,12 +373,12 @@ static void test_sensor_faults_on_the_wire(void **state)
                                                     "0.2 level2.fault_magnitude 2\n0.4 level2.fault none\n",
                                                     &err),
                      TANK_CONFIG_OK);
-    start(&runner_a, &fake_a, &cfg, &events);
+    plant_fake_start(&runner_a, &fake_a, &cfg, &events, &run_err);
     double stuck_value = NAN;
     unsigned emcy2 = 0;
     for (unsigned k = 0; k < 60; ++k) {
         const size_t before = fake_a.n_frames;
-        const struct can_frame s = sync_frame((uint8_t)k);
+        const struct can_frame s = plant_fake_sync((uint8_t)k);
         assert_int_equal(plant_runner_on_frame(&runner_a, &s, &run_err), PLANT_RUNNER_OK);
         const double t = (k + 1) * 0.01;
         for (size_t i = before; i < fake_a.n_frames; ++i) {
@@ -503,14 +416,14 @@ static void test_sensor_communication_faults(void **state)
     cfg.level1.fault = LEVEL_SENSOR_FAULT_BAD_CRC;
     cfg.level2.fault = LEVEL_SENSOR_FAULT_WRONG_COUNTER;
     cfg.level2.fault_reported = true;
-    start(&runner_a, &fake_a, &cfg, NULL);
+    plant_fake_start(&runner_a, &fake_a, &cfg, NULL, &run_err);
     unsigned crc_errors = 0;
     int last_counter = -1;
     unsigned repeats = 0;
     unsigned jumps = 0;
     unsigned level2_emcy = 0;
     for (unsigned k = 0; k < 10; ++k) {
-        const struct can_frame s = sync_frame((uint8_t)k);
+        const struct can_frame s = plant_fake_sync((uint8_t)k);
         assert_int_equal(plant_runner_on_frame(&runner_a, &s, &run_err), PLANT_RUNNER_OK);
     }
     for (size_t i = 0; i < fake_a.n_frames; ++i) {
@@ -547,9 +460,9 @@ static void test_dropout_silences_node(void **state)
     plant_config_t cfg;
     base_config(&cfg, PLANT_TIME_LOCKSTEP);
     cfg.level1.fault = LEVEL_SENSOR_FAULT_DROPOUT;
-    start(&runner_a, &fake_a, &cfg, NULL);
+    plant_fake_start(&runner_a, &fake_a, &cfg, NULL, &run_err);
     for (unsigned k = 0; k < 50; ++k) {
-        const struct can_frame s = sync_frame((uint8_t)k);
+        const struct can_frame s = plant_fake_sync((uint8_t)k);
         assert_int_equal(plant_runner_on_frame(&runner_a, &s, &run_err), PLANT_RUNNER_OK);
     }
     unsigned level2 = 0;
@@ -573,12 +486,8 @@ static void test_realtime_pacing_with_fake_clock(void **state)
     cfg.time.scale = 4.0; /* 10 ms of plant time every 2.5 ms of wall time */
     memset(&fake_a, 0, sizeof(fake_a));
     fake_a.now_us = 1000000;
-    const plant_runner_config_t rc = {
-        .config = &cfg,
-        .bus = {.send = fake_send, .user = &fake_a},
-        .telemetry = {.truth = fake_truth, .user = &fake_a},
-        .clock = {.now_us = fake_now, .user = &fake_a},
-    };
+    plant_runner_config_t rc = plant_fake_runner_config(&fake_a, &cfg, NULL);
+    rc.telemetry.bus_stats = NULL;
     assert_int_equal(plant_runner_init(&runner_a, &rc, &run_err), PLANT_RUNNER_OK);
     assert_int_equal(plant_runner_start(&runner_a, &run_err), PLANT_RUNNER_OK);
     assert_int_equal(plant_runner_next_deadline_us(&runner_a), 1002500);
@@ -596,7 +505,7 @@ static void test_realtime_pacing_with_fake_clock(void **state)
     assert_int_equal(fake_a.last_truth.overruns, 1);
     assert_int_equal(runner_a.stats.overruns, 1);
     /* A SYNC is answered at once and does not advance time. */
-    const struct can_frame s = sync_frame(9);
+    const struct can_frame s = plant_fake_sync(9);
     const size_t before = fake_a.n_frames;
     assert_int_equal(plant_runner_on_frame(&runner_a, &s, &run_err), PLANT_RUNNER_OK);
     assert_int_equal(fake_a.n_frames, before + 1);
@@ -605,7 +514,7 @@ static void test_realtime_pacing_with_fake_clock(void **state)
     plant_runner_destroy(&runner_a);
 
     cfg.time.mode = PLANT_TIME_LOCKSTEP;
-    start(&runner_a, &fake_a, &cfg, NULL);
+    plant_fake_start(&runner_a, &fake_a, &cfg, NULL, &run_err);
     assert_int_equal(plant_runner_poll(&runner_a, &run_err), PLANT_RUNNER_ERR_STATE);
     assert_string_equal(run_err.message, "plant_runner_poll is for started realtime/scaled runs");
     assert_int_equal(plant_runner_start(&runner_a, &run_err), PLANT_RUNNER_ERR_STATE);
@@ -620,7 +529,7 @@ static void test_duration(void **state)
     plant_config_t cfg;
     base_config(&cfg, PLANT_TIME_LOCKSTEP);
     cfg.time.duration_s = 0.05;
-    start(&runner_a, &fake_a, &cfg, NULL);
+    plant_fake_start(&runner_a, &fake_a, &cfg, NULL, &run_err);
     for (unsigned k = 0; k < 5; ++k) {
         assert_false(plant_runner_done(&runner_a));
         assert_int_equal(plant_runner_step(&runner_a, &run_err), PLANT_RUNNER_OK);
@@ -635,11 +544,11 @@ static void test_model_failure_stops(void **state)
     plant_config_t cfg;
     base_config(&cfg, PLANT_TIME_LOCKSTEP);
     cfg.model.max_steps = 1;
-    start(&runner_a, &fake_a, &cfg, NULL);
+    plant_fake_start(&runner_a, &fake_a, &cfg, NULL, &run_err);
     const size_t before = fake_a.n_frames;
     const size_t truths = fake_a.n_truth;
     assert_int_equal(fake_a.last_truth.model_status, TANK_MODEL_OK);
-    const struct can_frame s = sync_frame(0);
+    const struct can_frame s = plant_fake_sync(0);
     assert_int_equal(plant_runner_on_frame(&runner_a, &s, &run_err), PLANT_RUNNER_ERR_MODEL);
     assert_int_equal(fake_a.n_frames, before + 1);
     const rig_msg_t e = decode(&fake_a.frames[before]);
@@ -671,7 +580,7 @@ static void test_model_failure_with_bus_gone(void **state)
     plant_config_t cfg;
     base_config(&cfg, PLANT_TIME_LOCKSTEP);
     cfg.model.max_steps = 1;
-    start(&runner_a, &fake_a, &cfg, NULL);
+    plant_fake_start(&runner_a, &fake_a, &cfg, NULL, &run_err);
     fake_a.result = PLANT_BUS_FAILED;
     assert_int_equal(plant_runner_step(&runner_a, &run_err), PLANT_RUNNER_ERR_MODEL);
     assert_int_equal(runner_a.model_status, TANK_MODEL_ERR_SOLVER);
@@ -690,11 +599,9 @@ static void test_refused_fault_codes_stop(void **state)
     base_config(&cfg, PLANT_TIME_LOCKSTEP);
     cfg.pump.fault = 9;
     memset(&fake_a, 0, sizeof(fake_a));
-    const plant_runner_config_t rc = {
-        .config = &cfg,
-        .bus = {.send = fake_send, .user = &fake_a},
-        .telemetry = {.truth = fake_truth, .user = &fake_a},
-    };
+    plant_runner_config_t rc = plant_fake_runner_config(&fake_a, &cfg, NULL);
+    rc.telemetry.bus_stats = NULL;
+    rc.clock = (tank_clock_t){0};
     assert_int_equal(plant_runner_init(&runner_a, &rc, &run_err), PLANT_RUNNER_OK);
     assert_int_equal(plant_runner_start(&runner_a, &run_err), PLANT_RUNNER_ERR_CONFIG);
     assert_string_equal(run_err.message, "pump: fault 9 refused: unknown pump fault or non-finite flow");
@@ -713,9 +620,9 @@ static void test_bus_failure_and_drops(void **state)
     (void)state;
     plant_config_t cfg;
     base_config(&cfg, PLANT_TIME_LOCKSTEP);
-    start(&runner_a, &fake_a, &cfg, NULL);
+    plant_fake_start(&runner_a, &fake_a, &cfg, NULL, &run_err);
     fake_a.result = PLANT_BUS_DROPPED;
-    const struct can_frame s = sync_frame(0);
+    const struct can_frame s = plant_fake_sync(0);
     assert_int_equal(plant_runner_on_frame(&runner_a, &s, &run_err), PLANT_RUNNER_OK);
     /* LEVEL1, LEVEL2, PUMP_FB and the four PRE_OPERATIONAL heartbeats of the first step. */
     assert_int_equal(runner_a.stats.frames_dropped, 7);
@@ -738,15 +645,15 @@ typedef struct {
 
 /* A controller that commands `flow` with enable on at every SYNC for `periods` periods (the fake's frame and
  * truth stores are emptied every period, the maxima kept). */
-static void command_forever(plant_runner_t *r, fake_t *f, rig_tx_state_t *tx, double flow, unsigned periods,
-                            overfill_t *o)
+static void command_forever(plant_runner_t *r, plant_fake_t *f, rig_tx_state_t *tx, double flow,
+                            unsigned periods, overfill_t *o)
 {
     for (unsigned k = 0; k < periods; ++k) {
         f->n_frames = 0;
         f->n_truth = 0;
-        const struct can_frame c = cmd_frame(tx, flow, true);
+        const struct can_frame c = plant_fake_cmd(tx, flow, true);
         assert_int_equal(plant_runner_on_frame(r, &c, &run_err), PLANT_RUNNER_OK);
-        const struct can_frame s = sync_frame((uint8_t)k);
+        const struct can_frame s = plant_fake_sync((uint8_t)k);
         assert_int_equal(plant_runner_on_frame(r, &s, &run_err), PLANT_RUNNER_OK);
         o->h1_max_cm = fmax(o->h1_max_cm, f->last_truth.h1_cm);
         o->h2_max_cm = fmax(o->h2_max_cm, f->last_truth.h2_cm);
@@ -776,7 +683,7 @@ static void test_switch_stops_overfill(void **state)
     (void)state;
     plant_config_t cfg;
     base_config(&cfg, PLANT_TIME_LOCKSTEP);
-    start(&runner_a, &fake_a, &cfg, NULL);
+    plant_fake_start(&runner_a, &fake_a, &cfg, NULL, &run_err);
     rig_tx_state_t tx;
     rig_tx_init(&tx);
     overfill_t o;
@@ -802,7 +709,7 @@ static void test_switch_stops_overfill(void **state)
 
     /* A trip that only removes the command (the drive ramps down with Tc = 1 s) comes too late. */
     cfg.pump.coast_down_s = cfg.model.tc_s;
-    start(&runner_a, &fake_a, &cfg, NULL);
+    plant_fake_start(&runner_a, &fake_a, &cfg, NULL, &run_err);
     rig_tx_init(&tx);
     memset(&o, 0, sizeof(o));
     command_forever(&runner_a, &fake_a, &tx, 300.0, 1000u, &o);
@@ -813,7 +720,7 @@ static void test_switch_stops_overfill(void **state)
 
     /* Without the protection (switch 1 stuck healthy) the same controller spills tank 1. */
     cfg.level_switch.fault1 = LEVEL_SWITCH_FAULT_STUCK_HEALTHY;
-    start(&runner_a, &fake_a, &cfg, NULL);
+    plant_fake_start(&runner_a, &fake_a, &cfg, NULL, &run_err);
     rig_tx_init(&tx);
     memset(&o, 0, sizeof(o));
     command_forever(&runner_a, &fake_a, &tx, 300.0, 1000u, &o);
@@ -839,7 +746,7 @@ static void test_switch_faults_by_events(void **state)
                                                     "1.0 switch.fault1 spurious_trip\n",
                                                     &err),
                      TANK_CONFIG_OK);
-    start(&runner_a, &fake_a, &cfg, &events);
+    plant_fake_start(&runner_a, &fake_a, &cfg, &events, &run_err);
     rig_tx_state_t tx;
     rig_tx_init(&tx);
     overfill_t o;
@@ -866,9 +773,9 @@ static void test_switch_faults_by_events(void **state)
     size_t from_switch = 0;
     for (unsigned k = 0; k < 100; ++k) {
         const size_t before = fake_a.n_frames;
-        const struct can_frame c = cmd_frame(&tx, 50.0, true);
+        const struct can_frame c = plant_fake_cmd(&tx, 50.0, true);
         assert_int_equal(plant_runner_on_frame(&runner_a, &c, &run_err), PLANT_RUNNER_OK);
-        const struct can_frame s = sync_frame((uint8_t)k);
+        const struct can_frame s = plant_fake_sync((uint8_t)k);
         assert_int_equal(plant_runner_on_frame(&runner_a, &s, &run_err), PLANT_RUNNER_OK);
         for (size_t i = before; i < fake_a.n_frames; ++i) {
             const canid_t id = fake_a.frames[i].can_id;
@@ -890,8 +797,7 @@ static void test_init_errors_name_the_problem(void **state)
     assert_int_equal(plant_runner_init(&runner_a, &rc, &run_err), PLANT_RUNNER_ERR_CONFIG);
     assert_string_equal(run_err.message, "bus: no send function");
     plant_runner_destroy(&runner_a);
-    rc.bus.send = fake_send;
-    rc.bus.user = &fake_a;
+    rc.bus = plant_fake_runner_config(&fake_a, &cfg, NULL).bus;
     assert_int_equal(plant_runner_init(&runner_a, &rc, &run_err), PLANT_RUNNER_ERR_CONFIG);
     assert_string_equal(run_err.message, "time.mode: realtime and scaled need a clock");
     plant_runner_destroy(&runner_a);
@@ -904,10 +810,10 @@ static plant_runner_status_t commanded_run(plant_runner_t *r, unsigned n, double
     rig_tx_init(&ctrl);
     plant_runner_status_t st = PLANT_RUNNER_OK;
     for (unsigned k = 0; k < n && st == PLANT_RUNNER_OK; ++k) {
-        const struct can_frame c = cmd_frame(&ctrl, flow, true);
+        const struct can_frame c = plant_fake_cmd(&ctrl, flow, true);
         st = plant_runner_on_frame(r, &c, &run_err);
         if (st == PLANT_RUNNER_OK) {
-            const struct can_frame s = sync_frame((uint8_t)k);
+            const struct can_frame s = plant_fake_sync((uint8_t)k);
             st = plant_runner_on_frame(r, &s, &run_err);
         }
     }
@@ -925,13 +831,13 @@ static void test_die_event_lands_at_its_instant(void **state)
     assert_int_equal(
         tank_config_events_load_string(&events, plant_config_schema(), "ev", "0.5 run.die true\n", &run_err),
         TANK_CONFIG_OK);
-    start(&runner_a, &fake_a, &cfg, &events);
+    plant_fake_start(&runner_a, &fake_a, &cfg, &events, &run_err);
     size_t frames_before = 0;
     plant_runner_status_t st = PLANT_RUNNER_OK;
     unsigned k = 0;
     for (; k < 100 && st == PLANT_RUNNER_OK; ++k) {
         frames_before = fake_a.n_frames;
-        const struct can_frame s = sync_frame((uint8_t)k);
+        const struct can_frame s = plant_fake_sync((uint8_t)k);
         st = plant_runner_on_frame(&runner_a, &s, &run_err);
     }
     assert_int_equal(st, PLANT_RUNNER_DIED);
@@ -939,7 +845,7 @@ static void test_die_event_lands_at_its_instant(void **state)
     assert_int_equal(fake_a.n_truth, 50);             /* instants 0 .. 49 */
     assert_int_equal(fake_a.n_frames, frames_before); /* not even PUMP_FB */
     assert_string_equal(run_err.message, "run.die at t = 0.500000 s");
-    const struct can_frame s = sync_frame(50);
+    const struct can_frame s = plant_fake_sync(50);
     assert_int_equal(plant_runner_on_frame(&runner_a, &s, &run_err), PLANT_RUNNER_DIED);
     plant_runner_destroy(&runner_a);
 }
@@ -951,10 +857,10 @@ static void test_frame_loss_is_seeded(void **state)
     plant_config_t cfg;
     base_config(&cfg, PLANT_TIME_LOCKSTEP);
     cfg.bus.loss = 0.1;
-    start(&runner_a, &fake_a, &cfg, NULL);
-    start(&runner_b, &fake_b, &cfg, NULL);
+    plant_fake_start(&runner_a, &fake_a, &cfg, NULL, &run_err);
+    plant_fake_start(&runner_b, &fake_b, &cfg, NULL, &run_err);
     for (unsigned k = 0; k < 500; ++k) {
-        const struct can_frame s = sync_frame((uint8_t)k);
+        const struct can_frame s = plant_fake_sync((uint8_t)k);
         assert_int_equal(plant_runner_on_frame(&runner_a, &s, &run_err), PLANT_RUNNER_OK);
         assert_int_equal(plant_runner_on_frame(&runner_b, &s, &run_err), PLANT_RUNNER_OK);
     }
@@ -973,14 +879,14 @@ static void test_leak_and_reversed_pump(void **state)
     (void)state;
     plant_config_t cfg;
     base_config(&cfg, PLANT_TIME_LOCKSTEP);
-    start(&runner_b, &fake_b, &cfg, NULL);
+    plant_fake_start(&runner_b, &fake_b, &cfg, NULL, &run_err);
     assert_int_equal(commanded_run(&runner_b, 200, 95.64), PLANT_RUNNER_OK);
     const double h1_nominal = fake_b.last_truth.h1_cm;
     const double h2_nominal = fake_b.last_truth.h2_cm;
     plant_runner_destroy(&runner_b);
 
     cfg.leak.a2 = 5.0;
-    start(&runner_a, &fake_a, &cfg, NULL);
+    plant_fake_start(&runner_a, &fake_a, &cfg, NULL, &run_err);
     assert_int_equal(commanded_run(&runner_a, 200, 95.64), PLANT_RUNNER_OK);
     assert_true(fake_a.last_truth.h2_cm < h2_nominal - 0.1);
     assert_double_near(fake_a.last_truth.a2, 14.3, 0.0); /* the outlet, not the leak */
@@ -989,7 +895,7 @@ static void test_leak_and_reversed_pump(void **state)
     base_config(&cfg, PLANT_TIME_LOCKSTEP);
     cfg.pump.fault = PUMP_NODE_FAULT_REVERSED;
     cfg.model.qp_init_cm3s = 0.0;
-    start(&runner_a, &fake_a, &cfg, NULL);
+    plant_fake_start(&runner_a, &fake_a, &cfg, NULL, &run_err);
     assert_int_equal(commanded_run(&runner_a, 200, 95.64), PLANT_RUNNER_OK);
     /* 2 s of -95.64 cm^3/s and no inflow: tank 1 falls by far more than the outlets alone drain it. */
     assert_true(fake_a.last_truth.h1_cm < h1_nominal - 5.0);
