@@ -24,3 +24,9 @@ add_library(plant_fake STATIC plant_fake.c)
 target_include_directories(plant_fake PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(plant_fake PUBLIC tank_plant PkgConfig::CMOCKA)
 tank_strict(plant_fake)
+
+# supervisor_fixture: the supervisor configuration shared by test_supervisor and test_vendor_io.
+add_library(supervisor_fixture STATIC supervisor_fixture.c)
+target_include_directories(supervisor_fixture PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
+target_link_libraries(supervisor_fixture PUBLIC tank_controller)
+tank_strict(supervisor_fixture)

@@ -6,33 +6,9 @@
 
 #include <string.h>
 
-#define PERIOD_US 10000u
+#include "supervisor_fixture.h"
 
-static supervisor_config_t config(void)
-{
-    supervisor_config_t c = {
-        .level_timeout_us = 100000u,
-        .switch_timeout_us = 200000u,
-        .pump_fb_timeout_us = 100000,
-        .heartbeat_timeout_us = 350000u,
-        .e2e_error_limit = 3,
-        .e2e_error_budget = 10,
-        .e2e_leak_per_s = 2.0,
-        .duplicate_limit = 3,
-        .rate_window_us = 1000000u,
-        .max_frames_per_period = 1.5,
-        .high_high_cm = 28.0,
-        .hh_hysteresis_cm = 1.0,
-        .hh_trip_us = 2000000u,
-        .hh_window_us = 30000000u,
-        .low_low1_cm = 1.0,
-        .fb_tolerance_cm3s = 10.0,
-        .fb_time_us = 1000000u,
-        .pump_lag_s = 1.0,
-        .period_s = 0.01,
-    };
-    return c;
-}
+#define PERIOD_US 10000u
 
 typedef struct {
     supervisor_t sup;
@@ -53,19 +29,26 @@ typedef struct {
     supervisor_output_t out;
 } rig_t;
 
+/* A rig at the operating point (13.6 cm, 9 cm) whose nodes all send and are OPERATIONAL, at time 0, its
+ * supervisor on c. */
+static void rig_start(rig_t *r, const supervisor_config_t *c)
+{
+    memset(r, 0, sizeof *r);
+    assert_int_equal(supervisor_init(&r->sup, c), SUPERVISOR_OK);
+    r->h1_cm = 13.6;
+    r->h2_cm = 9.0;
+    r->send_level1 = r->send_level2 = r->send_pump_fb = r->send_switch = true;
+    for (int i = 0; i < SUPERVISOR_NODE_COUNT; i++) {
+        r->send_hb[i] = true;
+        r->nmt[i] = SUPERVISOR_NMT_OPERATIONAL;
+    }
+}
+
 static int setup(void **state)
 {
     static rig_t rig;
-    memset(&rig, 0, sizeof rig);
-    const supervisor_config_t c = config();
-    assert_int_equal(supervisor_init(&rig.sup, &c), SUPERVISOR_OK);
-    rig.h1_cm = 13.6;
-    rig.h2_cm = 9.0;
-    rig.send_level1 = rig.send_level2 = rig.send_pump_fb = rig.send_switch = true;
-    for (int i = 0; i < SUPERVISOR_NODE_COUNT; i++) {
-        rig.send_hb[i] = true;
-        rig.nmt[i] = SUPERVISOR_NMT_OPERATIONAL;
-    }
+    const supervisor_config_t c = supervisor_fixture_config();
+    rig_start(&rig, &c);
     *state = &rig;
     return 0;
 }
@@ -120,32 +103,32 @@ static void test_init_rejects_bad_config(void **state)
 {
     (void)state;
     supervisor_t s;
-    supervisor_config_t c = config();
+    supervisor_config_t c = supervisor_fixture_config();
     c.level_timeout_us = 0;
     assert_int_equal(supervisor_init(&s, &c), SUPERVISOR_ERR_CONFIG);
     assert_non_null(strstr(supervisor_strerror(SUPERVISOR_ERR_CONFIG), "configuration"));
-    c = config();
+    c = supervisor_fixture_config();
     c.e2e_error_limit = 0;
     assert_int_equal(supervisor_init(&s, &c), SUPERVISOR_ERR_CONFIG);
-    c = config();
+    c = supervisor_fixture_config();
     c.hh_hysteresis_cm = 28.0;
     assert_int_equal(supervisor_init(&s, &c), SUPERVISOR_ERR_CONFIG);
-    c = config();
+    c = supervisor_fixture_config();
     c.e2e_error_budget = 0;
     assert_int_equal(supervisor_init(&s, &c), SUPERVISOR_ERR_CONFIG);
-    c = config();
+    c = supervisor_fixture_config();
     c.e2e_leak_per_s = -1.0;
     assert_int_equal(supervisor_init(&s, &c), SUPERVISOR_ERR_CONFIG);
-    c = config();
+    c = supervisor_fixture_config();
     c.duplicate_limit = 0;
     assert_int_equal(supervisor_init(&s, &c), SUPERVISOR_ERR_CONFIG);
-    c = config();
+    c = supervisor_fixture_config();
     c.rate_window_us = 0;
     assert_int_equal(supervisor_init(&s, &c), SUPERVISOR_ERR_CONFIG);
-    c = config();
+    c = supervisor_fixture_config();
     c.max_frames_per_period = 0.0;
     assert_int_equal(supervisor_init(&s, &c), SUPERVISOR_ERR_CONFIG);
-    c = config();
+    c = supervisor_fixture_config();
     c.pump_lag_s = -1.0;
     assert_int_equal(supervisor_init(&s, &c), SUPERVISOR_ERR_CONFIG);
 }
@@ -721,7 +704,7 @@ static void test_switch_silent_or_not_operational(void **state)
 
     rig_t fresh;
     memcpy(&fresh, r, sizeof fresh);
-    const supervisor_config_t c = config();
+    const supervisor_config_t c = supervisor_fixture_config();
     assert_int_equal(supervisor_init(&fresh.sup, &c), SUPERVISOR_OK);
     fresh.now_us = 0;
     fresh.send_switch = true;
@@ -745,30 +728,30 @@ static void test_switch_silent_or_not_operational(void **state)
     assert_int_equal(fresh.out.fault_bits, CTRL_FAULT_HH_SWITCH);
 }
 
-/* A drive whose lag is 20 % longer than pump.lag, under fast command changes (the fuzzy PID's): no
- * PUMP_FEEDBACK with the lag envelope (fb_lag_uncertainty 0.25); compared with the nominal lag alone it
- * trips (the first round's finding: the test of a 20 % lag error needed fb_tolerance = 150). */
-static bool slow_pump_trips(double fb_lag_uncertainty)
+/* A drive off its nominal model under a square-wave command: it delivers gain times the command through a
+ * first-order lag of tc_s (the supervisor's filter is pump_lag_s = 1 s, gain 1), and reports that flow. */
+typedef struct {
+    double fb_lag_uncertainty, fb_gain_uncertainty; /* the supervisor's envelope */
+    double tc_s, gain;                              /* the drive */
+    double u_high_cm3s, u_low_cm3s;                 /* the command's two levels */
+    int half_periods;                               /* periods at each level */
+} off_drive_t;
+
+/* Whether PUMP_FEEDBACK trips within 20 s of running the drive d (nothing else may trip). */
+static bool off_drive_trips(const off_drive_t *d)
 {
     rig_t r;
-    memset(&r, 0, sizeof r);
-    supervisor_config_t c = config();
-    c.fb_lag_uncertainty = fb_lag_uncertainty;
-    assert_int_equal(supervisor_init(&r.sup, &c), SUPERVISOR_OK);
-    r.h1_cm = 13.6;
-    r.h2_cm = 9.0;
-    r.send_level1 = r.send_level2 = r.send_pump_fb = r.send_switch = true;
-    for (int i = 0; i < SUPERVISOR_NODE_COUNT; i++) {
-        r.send_hb[i] = true;
-        r.nmt[i] = SUPERVISOR_NMT_OPERATIONAL;
-    }
+    supervisor_config_t c = supervisor_fixture_config();
+    c.fb_lag_uncertainty = d->fb_lag_uncertainty;
+    c.fb_gain_uncertainty = d->fb_gain_uncertainty;
+    rig_start(&r, &c);
     to_run(&r);
     double q = 0.0;
     for (int k = 0; k < 2000; k++) {
-        const double u = (k / 300) % 2 == 0 ? 250.0 : 0.0;
+        const double u = (k / d->half_periods) % 2 == 0 ? d->u_high_cm3s : d->u_low_cm3s;
         r.pump_flow_cm3s = q;
         period(&r, u);
-        q += 0.01 / (1.2 + 0.01) * (u - q);
+        q += 0.01 / (d->tc_s + 0.01) * (d->gain * u - q);
         if (r.out.state != SUPERVISOR_RUN) {
             assert_int_equal(r.out.safe_cause, CTRL_FAULT_PUMP_FEEDBACK);
             return true;
@@ -777,51 +760,34 @@ static bool slow_pump_trips(double fb_lag_uncertainty)
     return false;
 }
 
+/* A drive whose lag is 20 % longer than pump.lag, under fast command changes (the fuzzy PID's): no
+ * PUMP_FEEDBACK with the lag envelope (fb_lag_uncertainty 0.25); compared with the nominal lag alone it
+ * trips (the first round's finding: the test of a 20 % lag error needed fb_tolerance = 150). */
 static void test_pump_lag_within_its_uncertainty_is_no_fault(void **state)
 {
     (void)state;
-    assert_true(slow_pump_trips(0.0));
-    assert_false(slow_pump_trips(0.25));
+    off_drive_t slow = {
+        .tc_s = 1.2, .gain = 1.0, .u_high_cm3s = 250.0, .u_low_cm3s = 0.0, .half_periods = 300};
+    assert_true(off_drive_trips(&slow));
+    slow.fb_lag_uncertainty = 0.25;
+    assert_false(off_drive_trips(&slow));
 }
 
 /* A drive that delivers 0.8 times its command (a pump-gain error of the off-nominal plants): compared with
  * the lagged command alone it trips PUMP_FEEDBACK (the campaign's off-nominal rows went SAFE at 1.8 s),
  * within fb_gain_uncertainty 0.25 it does not; a dead drive still trips (below). */
-static bool weak_pump_trips(double fb_gain_uncertainty)
-{
-    rig_t r;
-    memset(&r, 0, sizeof r);
-    supervisor_config_t c = config();
-    c.fb_lag_uncertainty = 0.25;
-    c.fb_gain_uncertainty = fb_gain_uncertainty;
-    assert_int_equal(supervisor_init(&r.sup, &c), SUPERVISOR_OK);
-    r.h1_cm = 13.6;
-    r.h2_cm = 9.0;
-    r.send_level1 = r.send_level2 = r.send_pump_fb = r.send_switch = true;
-    for (int i = 0; i < SUPERVISOR_NODE_COUNT; i++) {
-        r.send_hb[i] = true;
-        r.nmt[i] = SUPERVISOR_NMT_OPERATIONAL;
-    }
-    to_run(&r);
-    double q = 0.0;
-    for (int k = 0; k < 2000; k++) {
-        const double u = (k / 500) % 2 == 0 ? 120.0 : 60.0;
-        r.pump_flow_cm3s = q;
-        period(&r, u);
-        q += 0.01 / (1.0 + 0.01) * (0.8 * u - q);
-        if (r.out.state != SUPERVISOR_RUN) {
-            assert_int_equal(r.out.safe_cause, CTRL_FAULT_PUMP_FEEDBACK);
-            return true;
-        }
-    }
-    return false;
-}
-
 static void test_pump_gain_within_its_uncertainty_is_no_fault(void **state)
 {
     (void)state;
-    assert_true(weak_pump_trips(0.0));
-    assert_false(weak_pump_trips(0.25));
+    off_drive_t weak = {.fb_lag_uncertainty = 0.25,
+                        .tc_s = 1.0,
+                        .gain = 0.8,
+                        .u_high_cm3s = 120.0,
+                        .u_low_cm3s = 60.0,
+                        .half_periods = 500};
+    assert_true(off_drive_trips(&weak));
+    weak.fb_gain_uncertainty = 0.25;
+    assert_false(off_drive_trips(&weak));
 }
 
 /* The envelope keeps the pump faults the check is for: a dead drive and one stuck at its flow. */
@@ -843,7 +809,7 @@ static void test_dead_and_stuck_pump_trip_with_the_lag_envelope(void **state)
     rig_t s;
     memset(&s, 0, sizeof s);
     s = *r;
-    supervisor_config_t c = config();
+    supervisor_config_t c = supervisor_fixture_config();
     c.fb_lag_uncertainty = 0.25;
     assert_int_equal(supervisor_init(&s.sup, &c), SUPERVISOR_OK);
     s.now_us = 0;
@@ -866,22 +832,15 @@ static void test_dead_and_stuck_pump_trip_with_the_lag_envelope(void **state)
 static bool interlock_at(bool predict, double h1_cm, double q_cm3s)
 {
     rig_t r;
-    memset(&r, 0, sizeof r);
-    supervisor_config_t c = config();
+    supervisor_config_t c = supervisor_fixture_config();
     c.hh_predict = predict;
     c.hh_uncertainty = 0.25;
     c.area1_cm2 = 32.0;
     c.a1 = 14.3;
     c.a3 = 20.0;
-    assert_int_equal(supervisor_init(&r.sup, &c), SUPERVISOR_OK);
+    rig_start(&r, &c);
     r.h1_cm = h1_cm;
-    r.h2_cm = 9.0;
     r.pump_flow_cm3s = q_cm3s;
-    r.send_level1 = r.send_level2 = r.send_pump_fb = r.send_switch = true;
-    for (int i = 0; i < SUPERVISOR_NODE_COUNT; i++) {
-        r.send_hb[i] = true;
-        r.nmt[i] = SUPERVISOR_NMT_OPERATIONAL;
-    }
     periods(&r, 3, q_cm3s);
     return r.out.interlock;
 }

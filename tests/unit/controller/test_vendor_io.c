@@ -8,6 +8,7 @@
 
 #include "rig.h"
 #include "supervisor.h"
+#include "supervisor_fixture.h"
 #include "vendor_io.h"
 #include "vendor_node.h"
 
@@ -237,27 +238,12 @@ static loop_t *loop_new(void)
 {
     static loop_t l;
     memset(&l, 0, sizeof l);
-    const supervisor_config_t c = {
-        .level_timeout_us = 100000u,
-        .switch_timeout_us = 500000u,
-        .pump_fb_timeout_us = 100000u,
-        .heartbeat_timeout_us = 1750000u,
-        .e2e_error_limit = 3,
-        .e2e_error_budget = 10,
-        .e2e_leak_per_s = 2.0,
-        .duplicate_limit = 3,
-        .rate_window_us = 1000000u,
-        .max_frames_per_period = 1.5,
-        .high_high_cm = 28.0,
-        .hh_hysteresis_cm = 1.0,
-        .hh_trip_us = 2000000u,
-        .hh_window_us = 30000000u,
-        .low_low1_cm = 1.0,
-        .fb_tolerance_cm3s = 10.0,
-        .fb_time_us = 1000000u,
-        .pump_lag_s = 1.0,
-        .period_s = 0.01,
-    };
+    /* test_supervisor's limits, but the controller's default switch and heartbeat timeouts
+     * (supervisor.switch_timeout 0.5 s, supervisor.heartbeat_timeout 1.75 s): the LEVEL_SWITCH node here is
+     * our native one beside the vendor's */
+    supervisor_config_t c = supervisor_fixture_config();
+    c.switch_timeout_us = 500000u;
+    c.heartbeat_timeout_us = 1750000u;
     assert_int_equal(supervisor_init(&l.sup, &c), SUPERVISOR_OK);
     const vendor_map_t map = example_map();
     vendor_node_init(&l.plant, &map);
