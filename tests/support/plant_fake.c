@@ -42,6 +42,17 @@ static uint64_t plant_fake_now(void *user)
     return ((const plant_fake_t *)user)->now_us;
 }
 
+void plant_fake_config(plant_config_t *cfg, plant_time_mode_t mode)
+{
+    tank_error_t err;
+    assert_int_equal(plant_config_defaults(cfg, &err), TANK_CONFIG_OK);
+    cfg->time.mode = (int)mode;
+    cfg->model.h1_init_cm = 13.6;
+    cfg->model.h2_init_cm = 9.0;
+    cfg->level1.noise_std_cm = 0.0;
+    cfg->level2.noise_std_cm = 0.0;
+}
+
 plant_runner_config_t plant_fake_runner_config(plant_fake_t *f, const plant_config_t *cfg,
                                                tank_config_events_t *events)
 {

@@ -36,6 +36,10 @@ typedef struct {
     uint64_t now_us;           /* fake clock */
 } plant_fake_t;
 
+/* tank-plant's defaults in time mode `mode`, started at the operating point (13.6 cm, 9 cm) with sensors
+ * without noise: the base of the runner tests' configurations. */
+void plant_fake_config(plant_config_t *cfg, plant_time_mode_t mode);
+
 /* The runner configuration with f as bus (no counters), telemetry (truth and stats) and clock, on cfg and
  * events (NULL for none); f is not emptied. A test that leaves a part out clears it in the copy. */
 plant_runner_config_t plant_fake_runner_config(plant_fake_t *f, const plant_config_t *cfg,

@@ -18,14 +18,8 @@ static tank_error_t run_err;
 
 static void base_config(plant_config_t *cfg, plant_time_mode_t mode)
 {
-    tank_error_t err;
-    assert_int_equal(plant_config_defaults(cfg, &err), TANK_CONFIG_OK);
-    cfg->time.mode = (int)mode;
-    cfg->model.h1_init_cm = 13.6;
-    cfg->model.h2_init_cm = 9.0;
+    plant_fake_config(cfg, mode);
     cfg->model.qp_init_cm3s = 95.64;
-    cfg->level1.noise_std_cm = 0.0;
-    cfg->level2.noise_std_cm = 0.0;
 }
 
 static void three_tanks(plant_config_t *cfg, const char *starts)

@@ -26,13 +26,7 @@ static tank_config_event_t event_storage[16];
 
 static void base_config(plant_config_t *cfg, plant_time_mode_t mode)
 {
-    tank_error_t err;
-    assert_int_equal(plant_config_defaults(cfg, &err), TANK_CONFIG_OK);
-    cfg->time.mode = (int)mode;
-    cfg->model.h1_init_cm = 13.6;
-    cfg->model.h2_init_cm = 9.0;
-    cfg->level1.noise_std_cm = 0.0;
-    cfg->level2.noise_std_cm = 0.0;
+    plant_fake_config(cfg, mode);
     cfg->level1.quant_cm = 0.0;
     cfg->level2.quant_cm = 0.0;
 }
