@@ -4,6 +4,7 @@
 #include <stdio.h>
 #include <string.h>
 
+#include "cia401_scaling.h"
 #include "tank_channels.h"
 
 static const char *const plant_config_model_names[] = {"nonlinear", "linear", NULL};
@@ -45,6 +46,13 @@ static const char *const plant_config_kind_names[] = {"builtin", "fmu", NULL};
         .section = sec, .key = k, .type = TANK_CONFIG_STRING, .unit = "", .default_text = def, .help = text, \
         TANK_CONFIG_FIELD(plant_config_t, member)                                                            \
     }
+
+/* Help of the [vendor] keys (VENDOR_MAP_CONFIG_KEYS): the controller's keys, read again here. */
+#define PC_VENDOR_HELP(key, role)                                                                            \
+    "rig.profile = vendor: the place of " key " in the vendor's frame, the same text as the controller's "   \
+    "vendor." key " (`scripts/hil vendor-map` writes one section for both); empty: not mapped"
+#define PC_VENDOR_OK_HELP(key)                                                                               \
+    "raw value of vendor." key " that means healthy (sent while no fault is announced)"
 
 /* One sensor's keys; the two sensors differ only in the section and the member. */
 #define PC_SENSOR(sec, m)                                                                                    \
@@ -261,103 +269,7 @@ static const tank_config_key_t plant_config_keys[] = {
     PC_DOUBLE("cia401", "ao_flow_full", cia401.ao_flow_full_cm3s, 0.01, 10000.0, "cm^3/s", "300", false,
               "flow reference at ao_raw_full (the drive's own gain and limit still apply)"),
 
-    {.section = "vendor",
-     .key = "h1",
-     .type = TANK_CONFIG_STRING,
-     .unit = "",
-     .default_text = "",
-     .help = "rig.profile = vendor: the place of h1 in the vendor's frame, the same text as the controller's "
-             "vendor.h1 (`scripts/hil vendor-map` writes one section for both); empty: not mapped",
-     TANK_CONFIG_FIELD(plant_config_t, vendor.text[0])},
-    {.section = "vendor",
-     .key = "h2",
-     .type = TANK_CONFIG_STRING,
-     .unit = "",
-     .default_text = "",
-     .help = "rig.profile = vendor: the place of h2 in the vendor's frame, the same text as the controller's "
-             "vendor.h2 (`scripts/hil vendor-map` writes one section for both); empty: not mapped",
-     TANK_CONFIG_FIELD(plant_config_t, vendor.text[1])},
-    {.section = "vendor",
-     .key = "flow_fb",
-     .type = TANK_CONFIG_STRING,
-     .unit = "",
-     .default_text = "",
-     .help = "rig.profile = vendor: the place of flow_fb in the vendor's frame, the same text as the "
-             "controller's "
-             "vendor.flow_fb (`scripts/hil vendor-map` writes one section for both); empty: not mapped",
-     TANK_CONFIG_FIELD(plant_config_t, vendor.text[2])},
-    {.section = "vendor",
-     .key = "flow_cmd",
-     .type = TANK_CONFIG_STRING,
-     .unit = "",
-     .default_text = "",
-     .help = "rig.profile = vendor: the place of flow_cmd in the vendor's frame, the same text as the "
-             "controller's "
-             "vendor.flow_cmd (`scripts/hil vendor-map` writes one section for both); empty: not mapped",
-     TANK_CONFIG_FIELD(plant_config_t, vendor.text[3])},
-    {.section = "vendor",
-     .key = "enable",
-     .type = TANK_CONFIG_STRING,
-     .unit = "",
-     .default_text = "",
-     .help =
-         "rig.profile = vendor: the place of enable in the vendor's frame, the same text as the controller's "
-         "vendor.enable (`scripts/hil vendor-map` writes one section for both); empty: not mapped",
-     TANK_CONFIG_FIELD(plant_config_t, vendor.text[4])},
-    {.section = "vendor",
-     .key = "h1_status",
-     .type = TANK_CONFIG_STRING,
-     .unit = "",
-     .default_text = "",
-     .help = "rig.profile = vendor: the place of h1_status in the vendor's frame, the same text as the "
-             "controller's "
-             "vendor.h1_status (`scripts/hil vendor-map` writes one section for both); empty: not mapped",
-     TANK_CONFIG_FIELD(plant_config_t, vendor.text[5])},
-    {.section = "vendor",
-     .key = "h2_status",
-     .type = TANK_CONFIG_STRING,
-     .unit = "",
-     .default_text = "",
-     .help = "rig.profile = vendor: the place of h2_status in the vendor's frame, the same text as the "
-             "controller's "
-             "vendor.h2_status (`scripts/hil vendor-map` writes one section for both); empty: not mapped",
-     TANK_CONFIG_FIELD(plant_config_t, vendor.text[6])},
-    {.section = "vendor",
-     .key = "pump_fault",
-     .type = TANK_CONFIG_STRING,
-     .unit = "",
-     .default_text = "",
-     .help = "rig.profile = vendor: the place of pump_fault in the vendor's frame, the same text as the "
-             "controller's "
-             "vendor.pump_fault (`scripts/hil vendor-map` writes one section for both); empty: not mapped",
-     TANK_CONFIG_FIELD(plant_config_t, vendor.text[7])},
-    {.section = "vendor",
-     .key = "h1_status_ok",
-     .type = TANK_CONFIG_INT,
-     .min = -2147483648.0,
-     .max = 4294967295.0,
-     .unit = "",
-     .default_text = "0",
-     .help = "raw value of vendor.h1_status that means healthy (sent while no fault is announced)",
-     TANK_CONFIG_FIELD(plant_config_t, vendor.ok[5])},
-    {.section = "vendor",
-     .key = "h2_status_ok",
-     .type = TANK_CONFIG_INT,
-     .min = -2147483648.0,
-     .max = 4294967295.0,
-     .unit = "",
-     .default_text = "0",
-     .help = "raw value of vendor.h2_status that means healthy (sent while no fault is announced)",
-     TANK_CONFIG_FIELD(plant_config_t, vendor.ok[6])},
-    {.section = "vendor",
-     .key = "pump_fault_ok",
-     .type = TANK_CONFIG_INT,
-     .min = -2147483648.0,
-     .max = 4294967295.0,
-     .unit = "",
-     .default_text = "0",
-     .help = "raw value of vendor.pump_fault that means healthy (sent while no fault is announced)",
-     TANK_CONFIG_FIELD(plant_config_t, vendor.ok[7])},
+    VENDOR_MAP_CONFIG_KEYS(plant_config_t, PC_VENDOR_HELP, PC_VENDOR_OK_HELP),
 
     PC_DOUBLE("disturbance", "qd1", disturbance.qd1_cm3s, -300.0, 300.0, "cm^3/s", "0", true,
               "disturbance flow into tank 1 (negative: out)"),
@@ -582,14 +494,10 @@ tank_config_status_t plant_config_check(const plant_config_t *cfg, tank_error_t 
         }
     }
     if (cfg->rig.profile == PLANT_PROFILE_CIA401) {
-        if (fabs(cfg->cia401.ai_raw_20ma - cfg->cia401.ai_raw_4ma) < 1.0 ||
-            fabs(cfg->cia401.ao_raw_full - cfg->cia401.ao_raw_zero) < 1.0) {
-            tank_error_set(
-                err,
-                "configuration: [cia401] ai_raw_4ma = %g, ai_raw_20ma = %g, ao_raw_zero = %g, "
-                "ao_raw_full = %g: each pair must differ; allowed: two distinct raw values per line",
-                cfg->cia401.ai_raw_4ma, cfg->cia401.ai_raw_20ma, cfg->cia401.ao_raw_zero,
-                cfg->cia401.ao_raw_full);
+        tank_error_t why;
+        if (cia401_scaling_check(cfg->cia401.ai_raw_4ma, cfg->cia401.ai_raw_20ma, cfg->cia401.ao_raw_zero,
+                                 cfg->cia401.ao_raw_full, &why) != CIA401_SCALING_OK) {
+            tank_error_set(err, "configuration: %s", why.message);
             return TANK_CONFIG_ERR_CONFLICT;
         }
     }
