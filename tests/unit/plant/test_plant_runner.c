@@ -483,12 +483,8 @@ static void test_realtime_first_sync_start_holds_the_initial_state(void **state)
     cfg.model.qp_init_cm3s = 95.64;
     memset(&fake_a, 0, sizeof(fake_a));
     fake_a.now_us = 1000000;
-    const plant_runner_config_t rc = {
-        .config = &cfg,
-        .bus = {.send = fake_send, .user = &fake_a},
-        .telemetry = {.truth = fake_truth, .user = &fake_a},
-        .clock = {.now_us = fake_now, .user = &fake_a},
-    };
+    plant_runner_config_t rc = plant_fake_runner_config(&fake_a, &cfg, NULL);
+    rc.telemetry.bus_stats = NULL;
     assert_int_equal(plant_runner_init(&runner_a, &rc, &run_err), PLANT_RUNNER_OK);
     assert_int_equal(plant_runner_start(&runner_a, &run_err), PLANT_RUNNER_OK);
     const size_t boot_frames = fake_a.n_frames;
@@ -502,7 +498,7 @@ static void test_realtime_first_sync_start_holds_the_initial_state(void **state)
     assert_int_equal(fake_a.n_truth, 1);
     assert_double_near(fake_a.last_truth.q_pump_cm3s, 95.64, 1e-12); /* held, not decayed */
 
-    const struct can_frame s = sync_frame(0);
+    const struct can_frame s = plant_fake_sync(0);
     assert_int_equal(plant_runner_on_frame(&runner_a, &s, &run_err), PLANT_RUNNER_OK);
     assert_int_equal(fake_a.n_frames, boot_frames + 1);
     assert_int_equal(decode(&fake_a.frames[boot_frames]).pump_fb.sync_echo, 0);
