@@ -22,6 +22,7 @@
 
 #include "tank_linear.h"
 #include "tank_nonlinear.h"
+#include "tank_nvector.h"
 
 enum {
     N_STATE_MAX = (int)TANK_NONLINEAR_N_STATE > (int)TANK_LINEAR_N_STATE ? (int)TANK_NONLINEAR_N_STATE
@@ -475,6 +476,10 @@ static tank_model_status_t init_instance(tank_model_t *self, const tank_model_co
     self->y = N_VNew_Serial(self->n_state, ctx);
     if (self->y == NULL) {
         return alloc_fail(self, "N_VNew_Serial(y)");
+    }
+    /* Before CVodeInit: CVODE's and the nonlinear solver's work vectors are clones of y and inherit it. */
+    if (tank_nvector_use_fast_ops((N_Vector)self->y) != 0) {
+        return alloc_fail(self, "tank_nvector_use_fast_ops(y)");
     }
     self->abstol = N_VNew_Serial(self->n_state, ctx);
     if (self->abstol == NULL) {
