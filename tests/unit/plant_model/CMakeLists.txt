@@ -12,3 +12,9 @@ target_link_libraries(test_tank_linearize PRIVATE tank_plant_model tank_analysis
 tank_strict(test_tank_linearize)
 add_test(NAME tank_linearize COMMAND test_tank_linearize)
 set_tests_properties(tank_linearize PROPERTIES LABELS "unit")
+
+add_executable(test_tank_nvector test_tank_nvector.c)
+target_link_libraries(test_tank_nvector PRIVATE tank_plant_model PkgConfig::CMOCKA)
+tank_strict(test_tank_nvector)
+add_test(NAME tank_nvector COMMAND test_tank_nvector)
+set_tests_properties(tank_nvector PROPERTIES LABELS "unit")
