@@ -343,6 +343,9 @@ static void build_tables(fuzzy_t *self)
         const fuzzy_variable_t *v = &cfg->outputs[o];
         const double dx = grid_dx(v, n);
         self->table_base[o] = base;
+        for (size_t j = 0; j < stride; j++) {
+            self->grid[o * stride + j] = grid_x(v, dx, j);
+        }
         for (size_t m = 0; m < v->num_mfs; m++) {
             double *row = &self->table[base + m * stride];
             row[stride - 1u] = 0.0; /* the padding, if any (overwritten below otherwise) */
@@ -564,43 +567,90 @@ static double defuzzify_sampled(const fuzzy_config_t *cfg, size_t o, const fired
  * same implied values in the same fired-set order; outside every fired set's support the implied values are
  * +0, which leave max/sum/probor and the sums unchanged, so those points are skipped. */
 
-/* max(min(s_i, mu_i)) over the fired sets (none negated) on the point pairs of [plo, phi) (plo, phi even):
- * one pass, two points at a time (packed min/max where the compiler can). Outside a set's support its
- * samples are +0 and min(s, +0) = +0 changes no maximum, so every set is taken on the whole range. */
+/* Sorts the n (<= 2 FUZZY_MAX_MFS + 2) segment ends in place, ascending. */
+static void sort_ends(size_t *x, size_t n)
+{
+    for (size_t i = 1; i < n; i++) {
+        const size_t v = x[i];
+        size_t k = i;
+        for (; k > 0 && x[k - 1] > v; k--) {
+            x[k] = x[k - 1];
+        }
+        x[k] = v;
+    }
+}
+
+/* max(min(s_i, mu_i)) over the fired sets (none negated) on the point pairs of [plo, phi) (plo, phi even),
+ * two points at a time (packed min/max where the compiler can). Outside a set's support its samples are +0
+ * and max(acc, min(s, +0)) = acc for acc >= +0, so the range is cut into segments at the sets' (pair
+ * aligned) support ends and each segment takes only the sets that cover it, in fired order: bit for bit
+ * taking every set on the whole range (an accumulator can at most differ in the sign of a zero, which
+ * neither sum nor any comparison of the defuzzification sees), with about half the work when neighbouring
+ * triangles fire. */
 static void aggregate_min_max(const fuzzy_t *self, size_t o, const fired_t *fired, size_t n_fired,
                               double *restrict agg, size_t plo, size_t phi)
 {
     const double *row[FUZZY_MAX_MFS];
     double s[FUZZY_MAX_MFS];
+    size_t lo[FUZZY_MAX_MFS];
+    size_t hi[FUZZY_MAX_MFS];
+    size_t ends[2 * FUZZY_MAX_MFS + 2];
+    size_t n_ends = 0;
+    ends[n_ends++] = plo;
+    ends[n_ends++] = phi;
     for (size_t i = 0; i < n_fired; i++) {
         row[i] = &self->table[self->table_base[o] + fired[i].index * self->stride];
         s[i] = fired[i].strength;
+        const size_t l = self->support_lo[o][fired[i].index] & ~(size_t)1u;
+        const size_t h = self->support_hi[o][fired[i].index];
+        lo[i] = l;
+        hi[i] = h + (h & 1u);
+        if (l < hi[i]) {
+            ends[n_ends++] = l;
+            ends[n_ends++] = hi[i];
+        }
     }
+    sort_ends(ends, n_ends);
+    for (size_t e = 0; e + 1 < n_ends; e++) {
+        const size_t a = ends[e];
+        const size_t b = ends[e + 1];
+        if (a >= b || a < plo || b > phi) {
+            continue;
+        }
+        size_t cover[FUZZY_MAX_MFS];
+        size_t n_cover = 0;
+        for (size_t i = 0; i < n_fired; i++) {
+            if (lo[i] <= a && hi[i] >= b) {
+                cover[n_cover++] = i;
+            }
+        }
 #ifdef __SSE2__
-    /* minpd(a, b) is a < b ? a : b and maxpd(a, b) a > b ? a : b per lane: dmin and dmax exactly. */
-    __m128d sv[FUZZY_MAX_MFS];
-    for (size_t i = 0; i < n_fired; i++) {
-        sv[i] = _mm_set1_pd(s[i]);
-    }
-    for (size_t j = plo; j < phi; j += 2) {
-        __m128d acc = _mm_setzero_pd();
-        for (size_t i = 0; i < n_fired; i++) {
-            acc = _mm_max_pd(acc, _mm_min_pd(sv[i], _mm_loadu_pd(row[i] + j)));
+        /* minpd(a, b) is a < b ? a : b and maxpd(a, b) a > b ? a : b per lane: dmin and dmax exactly. */
+        __m128d sv[FUZZY_MAX_MFS];
+        for (size_t c = 0; c < n_cover; c++) {
+            sv[c] = _mm_set1_pd(s[cover[c]]);
         }
-        _mm_storeu_pd(agg + j, acc);
-    }
+        for (size_t j = a; j < b; j += 2) {
+            __m128d acc = _mm_setzero_pd();
+            for (size_t c = 0; c < n_cover; c++) {
+                acc = _mm_max_pd(acc, _mm_min_pd(sv[c], _mm_loadu_pd(row[cover[c]] + j)));
+            }
+            _mm_storeu_pd(agg + j, acc);
+        }
 #else
-    for (size_t j = plo; j < phi; j += 2) {
-        double a0 = 0.0;
-        double a1 = 0.0;
-        for (size_t i = 0; i < n_fired; i++) {
-            a0 = dmax(a0, dmin(s[i], row[i][j]));
-            a1 = dmax(a1, dmin(s[i], row[i][j + 1]));
+        for (size_t j = a; j < b; j += 2) {
+            double a0 = 0.0;
+            double a1 = 0.0;
+            for (size_t c = 0; c < n_cover; c++) {
+                const size_t i = cover[c];
+                a0 = dmax(a0, dmin(s[i], row[i][j]));
+                a1 = dmax(a1, dmin(s[i], row[i][j + 1]));
+            }
+            agg[j] = a0;
+            agg[j + 1] = a1;
         }
-        agg[j] = a0;
-        agg[j + 1] = a1;
-    }
 #endif
+    }
 }
 
 /* The aggregated set of output o into agg (indexed by grid point), zero outside the fired sets: on
@@ -665,8 +715,8 @@ static bool tabled_aggregate(const fuzzy_t *self, size_t o, const fired_t *fired
 /* One output's aggregated set on the grid points lo + k, k in [k0, len): its two sums go on. */
 typedef struct {
     const double *agg;
+    const double *x; /* the output's grid (fuzzy_t.grid) */
     size_t lo, len;
-    double x0, dx; /* grid_x(j) = x0 + j dx */
     double sum_mu, sum_xmu;
 } sum_lane_t;
 
@@ -678,7 +728,7 @@ static void lane_sums(sum_lane_t *l, size_t k0)
         const size_t j = l->lo + k;
         const double mu = l->agg[j];
         sm += mu;
-        sx += (l->x0 + (double)(int64_t)j * l->dx) * mu; /* grid_x: j < 2^53 converts exactly either way */
+        sx += l->x[j] * mu;
     }
     l->sum_mu = sm;
     l->sum_xmu = sx;
@@ -697,6 +747,9 @@ static void tabled_sums(sum_lane_t lane[SUM_LANES])
     const double *a0 = lane[0].agg;
     const double *a1 = lane[1].agg;
     const double *a2 = lane[2].agg;
+    const double *x0 = lane[0].x;
+    const double *x1 = lane[1].x;
+    const double *x2 = lane[2].x;
     double m0 = 0.0, m1 = 0.0, m2 = 0.0;
     double s0 = 0.0, s1 = 0.0, s2 = 0.0;
     for (size_t k = 0; k < common; k++) {
@@ -706,9 +759,9 @@ static void tabled_sums(sum_lane_t lane[SUM_LANES])
         m0 += a0[j0];
         m1 += a1[j1];
         m2 += a2[j2];
-        s0 += (lane[0].x0 + (double)(int64_t)j0 * lane[0].dx) * a0[j0];
-        s1 += (lane[1].x0 + (double)(int64_t)j1 * lane[1].dx) * a1[j1];
-        s2 += (lane[2].x0 + (double)(int64_t)j2 * lane[2].dx) * a2[j2];
+        s0 += x0[j0] * a0[j0];
+        s1 += x1[j1] * a1[j1];
+        s2 += x2[j2] * a2[j2];
     }
     lane[0].sum_mu = m0;
     lane[1].sum_mu = m1;
@@ -783,7 +836,6 @@ static void defuzzify_tabled_all(fuzzy_t *self, const double *strength, const si
                                  fuzzy_result_t *result)
 {
     const fuzzy_config_t *cfg = &self->cfg;
-    const size_t n = cfg->resolution;
     const size_t stride = self->stride;
     size_t span[FUZZY_MAX_OUTPUTS][4];
     for (size_t o = 0; o < cfg->num_outputs; o++) {
@@ -797,10 +849,9 @@ static void defuzzify_tabled_all(fuzzy_t *self, const double *strength, const si
             /* The padded span: its extra points are zeros, which leave both sums as they are. */
             const size_t o = o0 + g < cfg->num_outputs ? o0 + g : o0;
             lane[g] = (sum_lane_t){.agg = self->agg + o * stride,
+                                   .x = self->grid + o * stride,
                                    .lo = span[o][2],
-                                   .len = span[o][3] - span[o][2],
-                                   .x0 = cfg->outputs[o].min,
-                                   .dx = grid_dx(&cfg->outputs[o], n)};
+                                   .len = span[o][3] - span[o][2]};
         }
         tabled_sums(lane);
         for (size_t g = 0; g < SUM_LANES && o0 + g < cfg->num_outputs; g++) {

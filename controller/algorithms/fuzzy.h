@@ -169,6 +169,8 @@ typedef struct {
     size_t support_hi[FUZZY_MAX_OUTPUTS][FUZZY_MAX_MFS];
     double table[FUZZY_TABLE_CAPACITY];
     double agg[FUZZY_TABLE_CAPACITY]; /* scratch: the aggregated sets, stride doubles per output */
+    /* grid[o * stride + j]: grid point j of output o, the same double as computing it per evaluation */
+    double grid[FUZZY_TABLE_CAPACITY];
     /* Rules that can fire, filled by fuzzy_init (bit r of word r / 64 = rule r): an AND rule fires only
      * if each input it uses is non-zero in its MF (1 - mu non-zero for a NOT), so an evaluation takes
      * free_rules[i] | (rules_pos[i][m] for MFs m with mu > 0) | (rules_neg[i][m] for mu < 1) per input i,
@@ -184,7 +186,7 @@ typedef struct {
  * uses MF -6, allowed -5..5") and what is allowed; on success clears it. */
 fuzzy_status_t fuzzy_validate(const fuzzy_config_t *cfg, tank_error_t *err);
 
-/* Validates and copies cfg into self and precomputes the sampled mode's tables (about 140 kB; the caller
+/* Validates and copies cfg into self and precomputes the sampled mode's tables (about 200 kB; the caller
  * owns the storage). err as fuzzy_validate, may be NULL. */
 fuzzy_status_t fuzzy_init(fuzzy_t *self, const fuzzy_config_t *cfg, tank_error_t *err);
 

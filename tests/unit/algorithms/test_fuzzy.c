@@ -680,6 +680,62 @@ static void test_tables_bit_identical_to_plain_sampling(void **state)
     }
 }
 
+/* The max-min aggregation of the tables takes each fired set only where its support is (segments between
+ * the supports' ends): bit for bit the plain quadrature, for the paper's system (max-min, no negation) at
+ * even and odd resolutions, on inputs near the set point (neighbouring sets fire) and across the ranges. */
+static void test_tabled_max_min_segments_bit_identical(void **state)
+{
+    (void)state;
+    static fuzzy_config_t c;
+    static fuzzy_config_t c3;
+    static fuzzy_t small;
+    static fuzzy_t big;
+    static const size_t RES[] = {101, 100, 7, 1601};
+    for (size_t ri = 0; ri < sizeof RES / sizeof RES[0]; ri++) {
+        for (int dm = 0; dm < 5; dm++) {
+            paper_config(&c);
+            c.resolution = RES[ri];
+            c.defuzz_method = (fuzzy_defuzz_t)dm;
+            c.num_outputs = 1;
+            assert_int_equal(fuzzy_init(&small, &c, NULL), FUZZY_OK);
+            assert_int_equal(small.tabled, 1);
+            c3 = c;
+            c3.num_outputs = 3;
+            c3.outputs[1] = c.outputs[0];
+            c3.outputs[2] = c.outputs[0];
+            for (size_t r = 0; r < c3.num_rules; r++) {
+                c3.rules[r].consequent[1] = c3.rules[r].consequent[0];
+                c3.rules[r].consequent[2] = c3.rules[r].consequent[0];
+            }
+            if (RES[ri] < 1601) {
+                c3.resolution =
+                    1601; /* the tables are per system: make the twin untabled, then sample alike */
+                assert_int_equal(fuzzy_init(&big, &c3, NULL), FUZZY_OK);
+                assert_int_equal(big.tabled, 0);
+                big.cfg.resolution = RES[ri];
+            } else {
+                assert_int_equal(fuzzy_init(&big, &c3, NULL), FUZZY_OK);
+                assert_int_equal(big.tabled, 0);
+            }
+            srand(5);
+            for (int n = 0; n < 2000; n++) {
+                const double scale = n % 2 ? 0.1 : 1.2;
+                const double x[2] = {2.0 * scale * rand() / RAND_MAX - scale,
+                                     2.0 * scale * rand() / RAND_MAX - scale};
+                fuzzy_result_t a;
+                fuzzy_result_t b;
+                assert_int_equal(fuzzy_evaluate(&small, x, 2, &a), FUZZY_OK);
+                assert_int_equal(fuzzy_evaluate(&big, x, 2, &b), FUZZY_OK);
+                if (memcmp(&a.outputs[0], &b.outputs[0], sizeof(double)) != 0) {
+                    fail_msg("resolution %zu method %d at (%.17g, %.17g): tabled %.17g, plain %.17g", RES[ri],
+                             dm, x[0], x[1], a.outputs[0], b.outputs[0]);
+                }
+                assert_int_equal(a.no_rule_mask & 1u, b.no_rule_mask & 1u);
+            }
+        }
+    }
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
@@ -696,6 +752,7 @@ int main(void)
         cmocka_unit_test(test_exact_against_fine_integration),
         cmocka_unit_test(test_exact_refuses_curved_sets),
         cmocka_unit_test(test_tables_bit_identical_to_plain_sampling),
+        cmocka_unit_test(test_tabled_max_min_segments_bit_identical),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
 }
