@@ -630,6 +630,23 @@ static void aggregate_min_max(const fuzzy_t *self, size_t o, const fired_t *fire
         for (size_t c = 0; c < n_cover; c++) {
             sv[c] = _mm_set1_pd(s[cover[c]]);
         }
+        /* One or two covering sets (triangles that partition the range) without the loop over sets. */
+        if (n_cover == 1) {
+            const double *r0 = row[cover[0]];
+            for (size_t j = a; j < b; j += 2) {
+                _mm_storeu_pd(agg + j, _mm_max_pd(_mm_setzero_pd(), _mm_min_pd(sv[0], _mm_loadu_pd(r0 + j))));
+            }
+            continue;
+        }
+        if (n_cover == 2) {
+            const double *r0 = row[cover[0]];
+            const double *r1 = row[cover[1]];
+            for (size_t j = a; j < b; j += 2) {
+                const __m128d acc = _mm_max_pd(_mm_setzero_pd(), _mm_min_pd(sv[0], _mm_loadu_pd(r0 + j)));
+                _mm_storeu_pd(agg + j, _mm_max_pd(acc, _mm_min_pd(sv[1], _mm_loadu_pd(r1 + j))));
+            }
+            continue;
+        }
         for (size_t j = a; j < b; j += 2) {
             __m128d acc = _mm_setzero_pd();
             for (size_t c = 0; c < n_cover; c++) {
