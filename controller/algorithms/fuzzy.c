@@ -1,5 +1,6 @@
 #include "fuzzy.h"
 
+#include <float.h>
 #include <math.h>
 #include <stdbool.h>
 #include <stdio.h>
@@ -441,8 +442,8 @@ typedef struct {
 
 /* With max aggregation, rules sharing a consequent collapse into one fired set with the largest strength:
  * exact, because min and prod implications are monotone in the strength. The other aggregations keep one
- * fired set per rule, in rule order. active[0..n_active) are the rules with strength > 0 in rule order (a
- * zero strength adds nothing to either). Returns the number of fired sets. */
+ * fired set per rule, in rule order. active[0..n_active) are the rules with a normal strength (>= DBL_MIN) in
+ * rule order (a zero strength adds nothing to either). Returns the number of fired sets. */
 static size_t fired_sets(const fuzzy_config_t *cfg, size_t o, const double *strength, const size_t *active,
                          size_t n_active, fired_t *out)
 {
@@ -1166,7 +1167,12 @@ fuzzy_status_t fuzzy_evaluate(fuzzy_t *self, const double *inputs, size_t n_inpu
                 }
             }
             strength[r] = rule->weight * s;
-            if (strength[r] > 0.0) {
+            /* A subnormal strength (below DBL_MIN, 2.2e-308) counts as not firing: its contributions fall
+             * below half an ulp of any sum a normal-strength set makes, but every operation on a subnormal
+             * takes a microcode assist (about 100 cycles). A filtered input that decays geometrically to 0
+             * (the fuzzy PID's CE in a settled run) gets there after a few hundred seconds and then made
+             * the sampled mode several times slower. */
+            if (strength[r] >= DBL_MIN) {
                 active[n_active++] = r;
             }
         }

@@ -194,7 +194,8 @@ fuzzy_status_t fuzzy_init(fuzzy_t *self, const fuzzy_config_t *cfg, tank_error_t
  * num_inputs * num_mfs membership evaluations, num_inputs min/max per rule that can fire (whose inputs
  * are all inside its MFs' supports; num_rules / 64 word operations find them), and per output either
  * (sampled) a min and a max per grid point inside each fired set's support, or (exact) a few operations
- * per breakpoint and pair of fired sets. */
+ * per breakpoint and pair of fired sets. A rule whose strength is subnormal (< DBL_MIN) does not fire
+ * (fuzzy.c says why): the result is the one without it, in practice bit for bit. */
 fuzzy_status_t fuzzy_evaluate(fuzzy_t *self, const double *inputs, size_t n_inputs, fuzzy_result_t *result);
 
 /* Membership degree of x in mf, in [0, 1]. */

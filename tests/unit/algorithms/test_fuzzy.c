@@ -736,6 +736,39 @@ static void test_tabled_max_min_segments_bit_identical(void **state)
     }
 }
 
+/* A subnormal input membership (the fuzzy PID's filtered CE decays geometrically to 0 in a settled run)
+ * must not put subnormals into the sampled mode's aggregated sets, where each operation takes a microcode
+ * assist: seen as half the CPU time of a one-hour SIL run. The crisp output is the one of CE = 0. */
+static void test_subnormal_input_fires_no_rule(void **state)
+{
+    (void)state;
+    static fuzzy_config_t c;
+    static fuzzy_t f;
+    paper_config(&c);
+    assert_int_equal(fuzzy_init(&f, &c, NULL), FUZZY_OK);
+    assert_int_equal(f.tabled, 1);
+    const double zero[2] = {0.0, 0.0};
+    fuzzy_result_t r0;
+    assert_int_equal(fuzzy_evaluate(&f, zero, 2, &r0), FUZZY_OK);
+    static const double TINY[] = {4e-310, -4e-310, 1e-320, 2.2e-308};
+    for (size_t t = 0; t < sizeof TINY / sizeof TINY[0]; t++) {
+        for (int which = 0; which < 2; which++) {
+            double x[2] = {0.0, 0.0};
+            x[which] = TINY[t];
+            fuzzy_result_t r;
+            memset(f.agg, 0, sizeof f.agg);
+            assert_int_equal(fuzzy_evaluate(&f, x, 2, &r), FUZZY_OK);
+            for (size_t j = 0; j < FUZZY_TABLE_CAPACITY; j++) {
+                if (fpclassify(f.agg[j]) == FP_SUBNORMAL) {
+                    fail_msg("input %d = %g: aggregated sample %zu is subnormal (%g)", which + 1, TINY[t], j,
+                             f.agg[j]);
+                }
+            }
+            assert_memory_equal(r.outputs, r0.outputs, sizeof r.outputs);
+        }
+    }
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
@@ -753,6 +786,7 @@ int main(void)
         cmocka_unit_test(test_exact_refuses_curved_sets),
         cmocka_unit_test(test_tables_bit_identical_to_plain_sampling),
         cmocka_unit_test(test_tabled_max_min_segments_bit_identical),
+        cmocka_unit_test(test_subnormal_input_fires_no_rule),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
 }
