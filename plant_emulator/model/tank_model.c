@@ -479,7 +479,9 @@ static tank_model_status_t init_instance(tank_model_t *self, const tank_model_co
     }
     /* Before CVodeInit: CVODE's and the nonlinear solver's work vectors are clones of y and inherit it. */
     if (tank_nvector_use_fast_ops((N_Vector)self->y) != 0) {
-        return alloc_fail(self, "tank_nvector_use_fast_ops(y)");
+        set_error(self, "tank_nvector_use_fast_ops: N_VNew_Serial gave no serial vector");
+        tank_model_destroy(self);
+        return TANK_MODEL_ERR_SOLVER;
     }
     self->abstol = N_VNew_Serial(self->n_state, ctx);
     if (self->abstol == NULL) {

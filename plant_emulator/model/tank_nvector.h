@@ -7,7 +7,7 @@
  * do the same floating-point operations, element by element and in the same order, including the serial
  * library's special cases of N_VLinearSum (c(x + y) when a = b, c(x - y) when a = -b, ...), so every
  * result is bit for bit the library's: integration, golden telemetry and the SIL = HIL identity do not
- * change (tests/unit/plant/test_tank_nvector.c compares them with the library's on edge values).
+ * change (tests/unit/plant_model/test_tank_nvector.c compares them with the library's on edge values).
  *
  * The vector stays a serial vector (N_VGetVectorID, NV_DATA_S, the dense linear solver and N_VClone keep
  * working; clones inherit the table). Operations not replaced stay the library's.
