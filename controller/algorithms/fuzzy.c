@@ -987,15 +987,21 @@ static void exact_walk(const fuzzy_config_t *cfg, size_t o, const fired_t *fired
         corners(fired[i].mf, q[i]);
         sup_lo[i] = fired[i].negated ? v->min : dmax(q[i][0], v->min);
         sup_hi[i] = fired[i].negated ? v->max : dmin(q[i][3], v->max);
-        for (size_t c = 0; c < 4; c++) {
-            np = add_point(pts, np, q[i][c], v->min, v->max);
-        }
-        if (cfg->imp_method == FUZZY_IMP_MIN) {
-            /* The edges meet the strength s where mu = s (mu = 1 - s for a complement). */
-            const double t = fired[i].negated ? 1.0 - fired[i].strength : fired[i].strength;
+        /* In ascending order per set (the edge points lie on their edges), so that the sort below mostly
+         * only merges neighbouring sets. */
+        np = add_point(pts, np, q[i][0], v->min, v->max);
+        /* The edges meet the strength s where mu = s (mu = 1 - s for a complement). */
+        const double t = fired[i].negated ? 1.0 - fired[i].strength : fired[i].strength;
+        const bool at_s = cfg->imp_method == FUZZY_IMP_MIN;
+        if (at_s) {
             np = add_point(pts, np, q[i][0] + t * (q[i][1] - q[i][0]), v->min, v->max);
+        }
+        np = add_point(pts, np, q[i][1], v->min, v->max);
+        np = add_point(pts, np, q[i][2], v->min, v->max);
+        if (at_s) {
             np = add_point(pts, np, q[i][3] - t * (q[i][3] - q[i][2]), v->min, v->max);
         }
+        np = add_point(pts, np, q[i][3], v->min, v->max);
     }
     insertion_sort(pts, np);
     for (size_t k = 0; k + 1 < np; k++) {
