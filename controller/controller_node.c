@@ -47,6 +47,12 @@ static const rig_rx_stream_config_t controller_node_streams[CONTROLLER_NODE_RX_S
     CYCLIC(TANK_RIG_LEVEL_SWITCH_FRAME_ID),
     ON_DEMAND(TANK_RIG_EMCY_SWITCH_FRAME_ID),
     {.id = TANK_RIG_HEARTBEAT_SWITCH_FRAME_ID},
+    /* The version handshake: each node's NODE_INFO after its boot and on our request. */
+    ON_DEMAND(TANK_RIG_NODE_INFO_PUMP_FRAME_ID),
+    ON_DEMAND(TANK_RIG_NODE_INFO_LEVEL1_FRAME_ID),
+    ON_DEMAND(TANK_RIG_NODE_INFO_LEVEL2_FRAME_ID),
+    ON_DEMAND(TANK_RIG_NODE_INFO_SWITCH_FRAME_ID),
+    ON_DEMAND(TANK_RIG_NODE_INFO_HMI_FRAME_ID),
 };
 
 static void controller_node_log(controller_node_t *self, const char *fmt, ...)
@@ -389,9 +395,10 @@ size_t controller_node_rx_ids(canid_t *ids, size_t cap)
 /* rig.profile = vendor: the HMI's frames, our switch node's and the vendor's. */
 static size_t controller_node_vendor_rx_ids(const controller_config_t *cfg, canid_t *ids, size_t cap)
 {
-    const canid_t ours[] = {TANK_RIG_SETPOINT_CMD_FRAME_ID, TANK_RIG_CTRL_CMD_FRAME_ID,
-                            TANK_RIG_EMCY_HMI_FRAME_ID,     TANK_RIG_LEVEL_SWITCH_FRAME_ID,
-                            TANK_RIG_EMCY_SWITCH_FRAME_ID,  TANK_RIG_HEARTBEAT_SWITCH_FRAME_ID};
+    const canid_t ours[] = {TANK_RIG_SETPOINT_CMD_FRAME_ID,     TANK_RIG_CTRL_CMD_FRAME_ID,
+                            TANK_RIG_EMCY_HMI_FRAME_ID,         TANK_RIG_LEVEL_SWITCH_FRAME_ID,
+                            TANK_RIG_EMCY_SWITCH_FRAME_ID,      TANK_RIG_HEARTBEAT_SWITCH_FRAME_ID,
+                            TANK_RIG_NODE_INFO_SWITCH_FRAME_ID, TANK_RIG_NODE_INFO_HMI_FRAME_ID};
     const size_t n = sizeof ours / sizeof ours[0];
     for (size_t i = 0; i < n && i < cap; i++) {
         ids[i] = ours[i];
@@ -534,6 +541,78 @@ static double controller_node_seconds(uint64_t t_us)
     return (double)t_us * 1e-6;
 }
 
+static supervisor_node_t controller_node_supervised(rig_node_t node)
+{
+    switch (node) {
+    case RIG_NODE_PUMP:
+        return SUPERVISOR_NODE_PUMP;
+    case RIG_NODE_LEVEL1:
+        return SUPERVISOR_NODE_LEVEL1;
+    case RIG_NODE_LEVEL2:
+        return SUPERVISOR_NODE_LEVEL2;
+    case RIG_NODE_SWITCH:
+        return SUPERVISOR_NODE_SWITCH;
+    case RIG_NODE_NONE:
+    case RIG_NODE_CONTROLLER:
+    case RIG_NODE_HMI:
+        break;
+    }
+    return SUPERVISOR_NODE_COUNT;
+}
+
+/* The version handshake: a node built from another DBC (another major or layout hash; a minor differs for
+ * compatible additions only) must not be trusted with the loop. */
+static void controller_node_on_node_info(controller_node_t *self, const rig_msg_t *msg, double t_s)
+{
+    const rig_node_info_t *info = &msg->node_info;
+    const bool compatible =
+        info->protocol_major == RIG_PROTOCOL_MAJOR && info->layout_hash == RIG_LAYOUT_HASH;
+    const bool was_seen = self->node_info_seen[msg->node];
+    self->node_info_seen[msg->node] = true;
+    const supervisor_node_t node = controller_node_supervised(msg->node);
+    if (node != SUPERVISOR_NODE_COUNT) {
+        supervisor_on_node_info(&self->ctrl.sup, node, compatible);
+    } else if (msg->node == RIG_NODE_HMI) {
+        self->hmi_foreign = !compatible;
+    }
+    if (!compatible) {
+        controller_node_log(
+            self,
+            "t=%.3f s: NODE_INFO from %s: protocol %u.%u layout %08X, this controller %u.%u "
+            "layout %08X: a node built from another tank_rig.dbc; %s",
+            t_s, rig_node_name(msg->node), (unsigned)info->protocol_major, (unsigned)info->protocol_minor,
+            (unsigned)info->layout_hash, (unsigned)RIG_PROTOCOL_MAJOR, (unsigned)RIG_PROTOCOL_MINOR,
+            (unsigned)RIG_LAYOUT_HASH,
+            node != SUPERVISOR_NODE_COUNT ? "kept out of RUN as not OPERATIONAL (docs/controller.md)"
+                                          : "its commands are refused");
+    } else if (!was_seen) {
+        controller_node_log(self, "t=%.3f s: NODE_INFO from %s: protocol %u.%u layout %08X, compatible", t_s,
+                            rig_node_name(msg->node), (unsigned)info->protocol_major,
+                            (unsigned)info->protocol_minor, (unsigned)info->layout_hash);
+    }
+}
+
+/* Once per node that sends heartbeats but no NODE_INFO (a third-party node, or one that does not answer the
+ * request): its protocol is not checked, and that is no fault. */
+static void controller_node_log_absent_info(controller_node_t *self)
+{
+    if (self->t_us < CONTROLLER_NODE_INFO_WAIT_US) {
+        return;
+    }
+    static const rig_node_t nodes[] = {RIG_NODE_PUMP, RIG_NODE_LEVEL1, RIG_NODE_LEVEL2, RIG_NODE_SWITCH};
+    for (size_t i = 0; i < sizeof nodes / sizeof nodes[0]; i++) {
+        const rig_node_t n = nodes[i];
+        const supervisor_node_t s = controller_node_supervised(n);
+        if (self->ctrl.sup.nodes[s].seen && !self->node_info_seen[n] && !self->node_info_absent_logged[n]) {
+            self->node_info_absent_logged[n] = true;
+            controller_node_log(self,
+                                "t=%.3f s: no NODE_INFO from %s (a third-party node?): its protocol version "
+                                "is not checked",
+                                controller_node_seconds(self->t_us), rig_node_name(n));
+        }
+    }
+}
+
 /* One frame at controller time rx_us (its reception). */
 static void controller_node_on_frame_at(controller_node_t *self, const struct can_frame *frame,
                                         uint64_t rx_us)
@@ -592,8 +671,19 @@ static void controller_node_on_frame_at(controller_node_t *self, const struct ca
         }
         break;
     }
+    case RIG_MSG_NODE_INFO:
+        if (verdict == E2E_INITIAL || verdict == E2E_OK) {
+            controller_node_on_node_info(self, &msg, t_s);
+        }
+        break;
     case RIG_MSG_SETPOINT:
     case RIG_MSG_CTRL_CMD: {
+        if (self->hmi_foreign) {
+            controller_node_log(self,
+                                "t=%.3f s: CAN %s refused: the HMI announced another protocol (NODE_INFO)",
+                                t_s, rig_frame_info(frame->can_id)->name);
+            break;
+        }
         controller_command_t cmd = {.kind = CONTROLLER_CMD_SETPOINT, .setpoint_cm = msg.setpoint.h2_cm};
         if (msg.kind == RIG_MSG_CTRL_CMD) {
             cmd = (controller_command_t){.kind = msg.ctrl_cmd.command == RIG_CTRL_CMD_RESET
@@ -1016,6 +1106,12 @@ controller_node_status_t controller_node_period(controller_node_t *self)
     if (self->cia401) {
         canopen_master_tick(&self->canopen, t_us); /* its frames go out with this period's output */
     }
+    if (!self->node_info_sent) {
+        /* Our protocol, and the request for every node's (a node that booted before us answers it). */
+        const rig_msg_t info = rig_node_info_ours(RIG_NODE_CONTROLLER);
+        self->node_info_sent = controller_node_send(self, &info) == CONTROLLER_OK;
+    }
+    controller_node_log_absent_info(self);
     const uint64_t w0 = tank_clock_now_us(&self->clock);
     controller_node_check_gap(self, w0);
     const controller_status_t step = controller_step(&self->ctrl, t_us);

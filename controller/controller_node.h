@@ -79,7 +79,11 @@
  * sequence, controller time (docs/protocol.md): each `tank-bus send-*` is a new sender starting at 0. */
 #define CONTROLLER_NODE_EVENT_GAP_US 500000u
 /* Number of receive streams (controller_node_rx_ids). */
-#define CONTROLLER_NODE_RX_STREAMS 15u
+#define CONTROLLER_NODE_RX_STREAMS 20u
+/* Controller time after its NODE_INFO request (its own NODE_INFO, sent in the first period) from which a
+ * node that sent heartbeats but no NODE_INFO is logged once as unchecked: the answers come within a period
+ * or two, the slowest heartbeat after 0.5 s. */
+#define CONTROLLER_NODE_INFO_WAIT_US 1000000u
 /* Most CAN IDs controller_node_rx_ids_for gives, whatever rig.profile. */
 #define CONTROLLER_NODE_RX_IDS_MAX CONTROLLER_NODE_RX_STREAMS
 /* REMOTE_REFUSED is shown this long after the last refused remote command, controller time. */
@@ -218,7 +222,12 @@ typedef struct {
     /* rig.profile = vendor: the vendor's frames through [vendor]'s map (vendor_io.h). */
     bool vendor;
     vendor_io_t vendor_io;
-    bool woke; /* realtime/scaled: the process woke since the last period (a tick may be taken) */
+    /* Version handshake (docs/controller.md): the NODE_INFO received per node (index rig_node_t). */
+    bool node_info_sent;                               /* our NODE_INFO (the request) went out */
+    bool node_info_seen[RIG_NODE_SWITCH + 1];          /* a NODE_INFO came from the node */
+    bool node_info_absent_logged[RIG_NODE_SWITCH + 1]; /* "no NODE_INFO" was logged */
+    bool hmi_foreign; /* the HMI announced another protocol: its commands are refused */
+    bool woke;        /* realtime/scaled: the process woke since the last period (a tick may be taken) */
     supervisor_state_t last_state; /* for the change log */
     uint32_t last_trips;
     uint32_t last_tune_ends; /* relay tests whose end was logged */

@@ -104,6 +104,13 @@ void supervisor_on_heartbeat(supervisor_t *self, supervisor_node_t node, uint8_t
     n->fault_flag = fault_flag;
 }
 
+void supervisor_on_node_info(supervisor_t *self, supervisor_node_t node, bool compatible)
+{
+    if ((unsigned)node < SUPERVISOR_NODE_COUNT) {
+        self->nodes[node].foreign = !compatible;
+    }
+}
+
 /* Applies the verdict rules to one stream; returns true if the data may be used. */
 static bool stream_verdict(supervisor_t *self, supervisor_stream_t stream, e2e_verdict_t verdict)
 {
@@ -324,7 +331,7 @@ uint32_t supervisor_conditions(const supervisor_t *self, uint64_t now_us)
     for (int i = 0; i < SUPERVISOR_NODE_COUNT; i++) {
         const supervisor_node_state_t *n = &self->nodes[i];
         if (expired(n->seen, n->last_us, c->heartbeat_timeout_us, now_us) ||
-            n->nmt_state != SUPERVISOR_NMT_OPERATIONAL) {
+            n->nmt_state != SUPERVISOR_NMT_OPERATIONAL || n->foreign) {
             bits |= hb_bits[i];
         } else if (n->fault_flag) {
             bits |= CTRL_FAULT_NODE_FLAG;
@@ -439,7 +446,7 @@ static uint16_t switch_emcy_code(const supervisor_t *self, uint64_t now_us)
     }
     const supervisor_node_state_t *n = &self->nodes[SUPERVISOR_NODE_SWITCH];
     if (expired(n->seen, n->last_us, self->cfg.heartbeat_timeout_us, now_us) ||
-        n->nmt_state != SUPERVISOR_NMT_OPERATIONAL) {
+        n->nmt_state != SUPERVISOR_NMT_OPERATIONAL || n->foreign) {
         return SUPERVISOR_EMCY_HEARTBEAT_TIMEOUT;
     }
     return SUPERVISOR_EMCY_E2E_FAILURE;

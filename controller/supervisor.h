@@ -59,7 +59,8 @@ typedef enum {
 #define CTRL_FAULT_E2E_LEVEL2 CTRL_FAULT_BIT_(E2E_LEVEL2)
 /* E2E errors on PUMP_FB: e2e_error_limit in a row, or the leaky bucket at e2e_error_budget */
 #define CTRL_FAULT_E2E_PUMP_FB CTRL_FAULT_BIT_(E2E_PUMP_FB)
-/* PUMP heartbeat missing/late or not OPERATIONAL */
+/* PUMP heartbeat missing/late or not OPERATIONAL, or its NODE_INFO announced another protocol (so for every
+ * HB bit and HH_SWITCH) */
 #define CTRL_FAULT_HB_PUMP CTRL_FAULT_BIT_(HB_PUMP)
 /* LEVEL1 heartbeat missing/late or not OPERATIONAL */
 #define CTRL_FAULT_HB_LEVEL1 CTRL_FAULT_BIT_(HB_LEVEL1)
@@ -270,6 +271,7 @@ typedef struct {
     bool seen;
     uint8_t nmt_state;
     bool fault_flag;
+    bool foreign; /* its last NODE_INFO announced another protocol (supervisor_on_node_info) */
 } supervisor_node_state_t;
 
 typedef struct {
@@ -323,6 +325,12 @@ supervisor_status_t supervisor_init(supervisor_t *self, const supervisor_config_
 /* A heartbeat of a node at controller time now_us. */
 void supervisor_on_heartbeat(supervisor_t *self, supervisor_node_t node, uint8_t nmt_state, bool fault_flag,
                              uint64_t now_us);
+
+/* A node's NODE_INFO: compatible false when it announced another protocol major or frame-layout hash than
+ * this build's. Until a compatible one comes (the node rebooted with the right firmware) the node counts as
+ * not OPERATIONAL: its heartbeat bit (HB_PUMP, HB_LEVEL1, HB_LEVEL2; HH_SWITCH for the switch node) is a trip
+ * condition. A node that never sends NODE_INFO is not affected. */
+void supervisor_on_node_info(supervisor_t *self, supervisor_node_t node, bool compatible);
 
 /* A level frame (tank 1: LEVEL1, tank 2: LEVEL2) with the receiver's E2E verdict. INITIAL and OK with a
  * usable status (not SENSOR_FAULT, not NOT_READY, not UNDER_RANGE) refresh the stream's timeout and update

@@ -18,6 +18,9 @@ static const char *const plant_config_pump_fault_names[] = {"none",    "stuck", 
 static const char *const plant_config_switch_fault_names[] = {"none", "stuck_healthy", "spurious_trip",
                                                               "wire_break", NULL};
 static const char *const plant_config_switch_node_names[] = {"none", "dead", NULL};
+/* PLANT_NODE_* order after "none" */
+static const char *const plant_config_foreign_info_names[] = {"none",   "pump",   "level1",
+                                                              "level2", "switch", NULL};
 static const char *const plant_config_time_names[] = {"realtime", "scaled", "lockstep", NULL};
 /* plant_profile_t order */
 static const char *const plant_config_profile_names[] = {"native", "cia401", "vendor", NULL};
@@ -233,6 +236,11 @@ static const tank_config_key_t plant_config_keys[] = {
     PC_DOUBLE(
         "nodes", "preop", nodes.preop_s, 0.0, 60.0, "s", "0.1", false,
         "time the nodes stay PRE_OPERATIONAL after boot (sensors say NotReady, the drive ignores commands)"),
+    PC_ENUM(
+        "nodes", "foreign_info", nodes.foreign_info, plant_config_foreign_info_names, "none", false,
+        "for tests of the version handshake only: this node's NODE_INFO announces protocol major + 1 and "
+        "another layout hash, as a node built from another DBC would (the controller keeps it out of RUN, "
+        "hil commission names it)"),
 
     PC_ENUM(
         "rig", "profile", rig.profile, plant_config_profile_names, "native", false,

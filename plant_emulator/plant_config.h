@@ -110,6 +110,7 @@ typedef struct {
     struct {
         double heartbeat_s;
         double preop_s;
+        int foreign_info; /* tests only: 0 none, else PLANT_NODE_* + 1 announces another protocol */
     } nodes;
     struct {
         int profile; /* plant_profile_t */

@@ -202,11 +202,13 @@ size_t plant_runner_rx_ids(const plant_config_t *cfg, canid_t *ids, size_t cap)
     if (cfg->rig.profile == PLANT_PROFILE_CIA401) {
         return cia401_node_rx_ids((uint8_t)cfg->cia401.node_id, (uint8_t)RIG_NODE_CONTROLLER, ids, cap);
     }
-    const canid_t native[] = {TANK_RIG_SYNC_FRAME_ID, TANK_RIG_PUMP_CMD_FRAME_ID};
-    for (size_t i = 0; i < 2u && i < cap; i++) {
+    const canid_t native[] = {TANK_RIG_SYNC_FRAME_ID, TANK_RIG_PUMP_CMD_FRAME_ID,
+                              TANK_RIG_NODE_INFO_CONTROLLER_FRAME_ID};
+    const size_t n = sizeof native / sizeof native[0];
+    for (size_t i = 0; i < n && i < cap; i++) {
         ids[i] = native[i];
     }
-    return 2u;
+    return n;
 }
 
 static plant_runner_status_t plant_runner_send_emcy(plant_runner_t *self, unsigned node, uint16_t code,
@@ -428,7 +430,36 @@ static void plant_runner_publish_stats(plant_runner_t *self)
     self->telemetry.bus_stats(self->telemetry.user, &msg);
 }
 
-/* EMCY for every node whose announced fault changed, then the heartbeats due. */
+/* NODE_INFO of a node after its boot-up heartbeat: the protocol it was built from (nodes.foreign_info: one
+ * built from another DBC, for the handshake's tests). */
+static plant_runner_status_t plant_runner_node_info(plant_runner_t *self, unsigned node, tank_error_t *err)
+{
+    rig_msg_t msg = rig_node_info_ours(plant_runner_rig_node[node]);
+    if (self->cfg.nodes.foreign_info == (int)node + 1) {
+        msg.node_info.protocol_major = (uint8_t)(msg.node_info.protocol_major + 1u);
+        msg.node_info.layout_hash = ~msg.node_info.layout_hash;
+    }
+    return plant_runner_send(self, &msg, LEVEL_SENSOR_COUNTER_NORMAL, false, err);
+}
+
+/* The controller's NODE_INFO (sent at its start, or by hil commission) asks every node for its own: a
+ * controller started after the nodes booted would not see them otherwise. Silent nodes stay silent. */
+static plant_runner_status_t plant_runner_node_info_all(plant_runner_t *self, tank_error_t *err)
+{
+    for (unsigned node = 0; node < PLANT_NODE_COUNT; ++node) {
+        if (plant_runner_node_silent(self, node)) {
+            continue;
+        }
+        const plant_runner_status_t st = plant_runner_node_info(self, node, err);
+        if (st != PLANT_RUNNER_OK) {
+            return st;
+        }
+    }
+    return PLANT_RUNNER_OK;
+}
+
+/* EMCY for every node whose announced fault changed, then the heartbeats due (NODE_INFO after a boot-up
+ * heartbeat). */
 static plant_runner_status_t plant_runner_nodes(plant_runner_t *self, tank_error_t *err)
 {
     for (unsigned node = 0; node < PLANT_NODE_COUNT; ++node) {
@@ -455,8 +486,10 @@ static plant_runner_status_t plant_runner_nodes(plant_runner_t *self, tank_error
             msg.node = plant_runner_rig_node[node];
             msg.heartbeat.state = (rig_nmt_state_t)state;
             msg.heartbeat.fault = self->fault_announced[node];
-            const plant_runner_status_t st =
-                plant_runner_send(self, &msg, LEVEL_SENSOR_COUNTER_NORMAL, false, err);
+            plant_runner_status_t st = plant_runner_send(self, &msg, LEVEL_SENSOR_COUNTER_NORMAL, false, err);
+            if (st == PLANT_RUNNER_OK && state == PLANT_NMT_BOOT) {
+                st = plant_runner_node_info(self, node, err);
+            }
             if (st != PLANT_RUNNER_OK) {
                 return st;
             }
@@ -817,8 +850,10 @@ plant_runner_status_t plant_runner_init(plant_runner_t *self, const plant_runner
         {.id = TANK_RIG_PUMP_CMD_FRAME_ID,
          .timeout_us = self->pump.watchdog_us,
          .max_delta = PLANT_RUNNER_CMD_MAX_DELTA},
+        /* a request for the nodes' NODE_INFO, whenever the controller (or hil commission) starts */
+        {.id = TANK_RIG_NODE_INFO_CONTROLLER_FRAME_ID, .max_delta = E2E_COUNTER_MAX, .event_driven = true},
     };
-    const rig_rx_config_t rx_cfg = {.streams = streams, .n_streams = 2};
+    const rig_rx_config_t rx_cfg = {.streams = streams, .n_streams = sizeof streams / sizeof streams[0]};
     const rig_status_t rst = rig_rx_init(&self->rx, &rx_cfg);
     if (rst != RIG_OK) {
         return plant_runner_config_error(err, "receiver", rig_strerror(rst));
@@ -941,6 +976,10 @@ plant_runner_status_t plant_runner_on_frame(plant_runner_t *self, const struct c
             return plant_runner_module_flush(self, err);
         }
         return plant_runner_pump_fb(self, err);
+    }
+    if (msg.kind == RIG_MSG_NODE_INFO) {
+        return verdict == E2E_INITIAL || verdict == E2E_OK ? plant_runner_node_info_all(self, err)
+                                                           : PLANT_RUNNER_OK;
     }
     if (msg.kind == RIG_MSG_PUMP_CMD) {
         const bool fresh = verdict == E2E_INITIAL || verdict == E2E_OK;

@@ -7,7 +7,8 @@
  *   1. events due at t_n are applied (tank_config events: the first period whose start is >= T);
  *   2. the level switches look at the true levels at t_n; their hard-wired trip output sets the drive's
  *      interlock input (not over CAN); the pump drive's watchdog runs (EMCY on a trip or its clearing);
- *   3. EMCY frames of nodes whose announced fault state changed, then the heartbeats due at t_n;
+ *   3. EMCY frames of nodes whose announced fault state changed, then the heartbeats due at t_n (a node's
+ *      boot-up heartbeat is followed by its NODE_INFO: protocol version and layout hash, rig.h);
  *   4. each sensor samples the true levels at t_n; the LEVEL frames that are due go out (LEVEL1, LEVEL2),
  *      then LEVEL_SWITCH when due (every 20 ms, the DBC cycle) or when what it says changed;
  *   5. TANK_PLANT_TRUTH is published for t_n;
@@ -212,7 +213,8 @@ typedef struct {
 plant_runner_status_t plant_runner_init(plant_runner_t *self, const plant_runner_config_t *cfg,
                                         tank_error_t *err);
 
-/* The CAN IDs the plant receives for cfg's rig.profile (the socket's filter): native SYNC and PUMP_CMD;
+/* The CAN IDs the plant receives for cfg's rig.profile (the socket's filter): native SYNC, PUMP_CMD and
+ * NODE_INFO_CONTROLLER (a request: every node that is not silent answers with its NODE_INFO);
  * cia401 the module's (cia401_node_rx_ids); vendor SYNC and the vendor's command message. Writes up to cap
  * and returns their number. */
 size_t plant_runner_rx_ids(const plant_config_t *cfg, canid_t *ids, size_t cap);

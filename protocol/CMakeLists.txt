@@ -3,6 +3,7 @@
 # Generated at build time, never committed:
 #   ${CMAKE_BINARY_DIR}/protocol/gen/tank_rig.{h,c}   cantools generate_c_source from tank_rig.dbc
 #   ${CMAKE_BINARY_DIR}/protocol/gen/tank_rig_allowed.h   tools/dbc_allowed.py: allowed values, for messages
+#   ${CMAKE_BINARY_DIR}/protocol/gen/tank_rig_layout.h    tools/dbc_layout.py: VERSION and layout hash (NODE_INFO)
 #   ${CMAKE_BINARY_DIR}/lcmtypes/c/tankhil_*.{h,c}    lcm-gen -c from lcm/*.lcm
 #   ${CMAKE_BINARY_DIR}/lcmtypes/python/tankhil/      lcm-gen -p from lcm/*.lcm
 #   ${CMAKE_BINARY_DIR}/protocol/channels/tank_channels.h   at configure time from lcm/channels.json
@@ -28,6 +29,16 @@ add_custom_command(
           ${TANK_RIG_GEN_DIR}/tank_rig_allowed.h
   DEPENDS ${TANK_DBC} ${CMAKE_CURRENT_SOURCE_DIR}/tools/dbc_allowed.py
   COMMENT "dbc_allowed.py: allowed values of every signal of tank_rig.dbc"
+  VERBATIM)
+
+# What every node announces in NODE_INFO: the DBC's VERSION and a hash of its frame layout.
+add_custom_command(
+  OUTPUT ${TANK_RIG_GEN_DIR}/tank_rig_layout.h
+  COMMAND ${CMAKE_COMMAND} -E make_directory ${TANK_RIG_GEN_DIR}
+  COMMAND ${TANK_VENV_PYTHON} ${CMAKE_CURRENT_SOURCE_DIR}/tools/dbc_layout.py ${TANK_DBC}
+          ${TANK_RIG_GEN_DIR}/tank_rig_layout.h
+  DEPENDS ${TANK_DBC} ${CMAKE_CURRENT_SOURCE_DIR}/tools/dbc_layout.py
+  COMMENT "dbc_layout.py: VERSION and frame-layout hash of tank_rig.dbc"
   VERBATIM)
 
 # Not our code: built without the strict warning set.
@@ -104,10 +115,11 @@ set(TANK_CHANNELS_DIR ${CMAKE_BINARY_DIR}/protocol/channels)
 file(CONFIGURE OUTPUT ${TANK_CHANNELS_DIR}/tank_channels.h CONTENT "${tank_channels_h}" @ONLY)
 
 # Targets in other folders (the fuzz targets) that compile protocol sources wait for the generated headers.
-add_custom_target(tank_rig_generated DEPENDS ${TANK_RIG_GEN_DIR}/tank_rig.h ${TANK_RIG_GEN_DIR}/tank_rig_allowed.h)
+add_custom_target(tank_rig_generated DEPENDS ${TANK_RIG_GEN_DIR}/tank_rig.h ${TANK_RIG_GEN_DIR}/tank_rig_allowed.h
+                                                   ${TANK_RIG_GEN_DIR}/tank_rig_layout.h)
 
 add_library(tank_protocol STATIC e2e.c rig.c bus_budget.c signal_codec.c vendor_map.c rig_rx.c can_bus.c rig_telemetry.c rig_text.c candump_log.c bus_inject.c
-                              ${TANK_RIG_GEN_DIR}/tank_rig_allowed.h)
+                              ${TANK_RIG_GEN_DIR}/tank_rig_allowed.h ${TANK_RIG_GEN_DIR}/tank_rig_layout.h)
 target_include_directories(tank_protocol PUBLIC ${CMAKE_CURRENT_SOURCE_DIR} ${TANK_CHANNELS_DIR})
 target_link_libraries(tank_protocol PUBLIC tank_common tank_rig_gen tank_lcmtypes)
 tank_strict(tank_protocol)

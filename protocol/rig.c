@@ -201,6 +201,31 @@ static bool nmt_state_valid(long long state)
         return RIG_OK;                                                                                       \
     }
 
+#define DEFINE_NODE_INFO_CODEC(M, U)                                                                         \
+    static rig_status_t pack_##M(const rig_msg_t *msg, uint8_t *data, tank_error_t *err)                     \
+    {                                                                                                        \
+        struct tank_rig_##M##_t s;                                                                           \
+        memset(&s, 0, sizeof s);                                                                             \
+        ENC_INT(M, node, TANK_RIG_##U##_NODE_NAME, s.node, msg->node, uint8_t);                              \
+        s.protocol_major = msg->node_info.protocol_major;                                                    \
+        s.protocol_minor = msg->node_info.protocol_minor;                                                    \
+        s.layout_hash = msg->node_info.layout_hash;                                                          \
+        return PACK(M, U, data, &s);                                                                         \
+    }                                                                                                        \
+    static rig_status_t unpack_##M(const uint8_t *data, rig_msg_t *out)                                      \
+    {                                                                                                        \
+        struct tank_rig_##M##_t s;                                                                           \
+        if (tank_rig_##M##_unpack(&s, data, TANK_RIG_##U##_LENGTH) != 0) {                                   \
+            return RIG_ERR_DLC;                                                                              \
+        }                                                                                                    \
+        DEC_CHECK(tank_rig_##M##_counter_is_in_range(s.counter), TANK_RIG_##U##_COUNTER_NAME);               \
+        DEC_CHECK(s.node == (uint8_t)out->node, TANK_RIG_##U##_NODE_NAME);                                   \
+        out->node_info.protocol_major = s.protocol_major;                                                    \
+        out->node_info.protocol_minor = s.protocol_minor;                                                    \
+        out->node_info.layout_hash = s.layout_hash;                                                          \
+        return RIG_OK;                                                                                       \
+    }
+
 DEFINE_EMCY_CODEC(emcy_controller, EMCY_CONTROLLER)
 DEFINE_EMCY_CODEC(emcy_pump, EMCY_PUMP)
 DEFINE_EMCY_CODEC(emcy_level1, EMCY_LEVEL1)
@@ -213,6 +238,12 @@ DEFINE_HEARTBEAT_CODEC(heartbeat_level1, HEARTBEAT_LEVEL1)
 DEFINE_HEARTBEAT_CODEC(heartbeat_level2, HEARTBEAT_LEVEL2)
 DEFINE_HEARTBEAT_CODEC(heartbeat_hmi, HEARTBEAT_HMI)
 DEFINE_HEARTBEAT_CODEC(heartbeat_switch, HEARTBEAT_SWITCH)
+DEFINE_NODE_INFO_CODEC(node_info_controller, NODE_INFO_CONTROLLER)
+DEFINE_NODE_INFO_CODEC(node_info_pump, NODE_INFO_PUMP)
+DEFINE_NODE_INFO_CODEC(node_info_level1, NODE_INFO_LEVEL1)
+DEFINE_NODE_INFO_CODEC(node_info_level2, NODE_INFO_LEVEL2)
+DEFINE_NODE_INFO_CODEC(node_info_hmi, NODE_INFO_HMI)
+DEFINE_NODE_INFO_CODEC(node_info_switch, NODE_INFO_SWITCH)
 DEFINE_LEVEL_CODEC(level1, LEVEL1)
 DEFINE_LEVEL_CODEC(level2, LEVEL2)
 
@@ -434,6 +465,12 @@ static const frame_row_t FRAMES[RIG_NUM_FRAMES] = {
     FRAME(CTRL_CMD, ctrl_cmd, RIG_MSG_CTRL_CMD, RIG_NODE_HMI, true, 0u),
     FRAME(CTRL_STATUS, ctrl_status, RIG_MSG_CTRL_STATUS, RIG_NODE_CONTROLLER, false,
           TANK_RIG_CTRL_STATUS_CYCLE_TIME_MS),
+    FRAME(NODE_INFO_CONTROLLER, node_info_controller, RIG_MSG_NODE_INFO, RIG_NODE_CONTROLLER, true, 0u),
+    FRAME(NODE_INFO_PUMP, node_info_pump, RIG_MSG_NODE_INFO, RIG_NODE_PUMP, true, 0u),
+    FRAME(NODE_INFO_LEVEL1, node_info_level1, RIG_MSG_NODE_INFO, RIG_NODE_LEVEL1, true, 0u),
+    FRAME(NODE_INFO_LEVEL2, node_info_level2, RIG_MSG_NODE_INFO, RIG_NODE_LEVEL2, true, 0u),
+    FRAME(NODE_INFO_HMI, node_info_hmi, RIG_MSG_NODE_INFO, RIG_NODE_HMI, true, 0u),
+    FRAME(NODE_INFO_SWITCH, node_info_switch, RIG_MSG_NODE_INFO, RIG_NODE_SWITCH, true, 0u),
     FRAME(HEARTBEAT_CONTROLLER, heartbeat_controller, RIG_MSG_HEARTBEAT, RIG_NODE_CONTROLLER, false,
           TANK_RIG_HEARTBEAT_CONTROLLER_CYCLE_TIME_MS),
     FRAME(HEARTBEAT_PUMP, heartbeat_pump, RIG_MSG_HEARTBEAT, RIG_NODE_PUMP, false,
@@ -490,6 +527,18 @@ void rig_tx_init(rig_tx_state_t *tx)
     for (size_t i = 0; i < RIG_NUM_FRAMES; ++i) {
         e2e_tx_init(&tx->e2e[i]);
     }
+}
+
+rig_msg_t rig_node_info_ours(rig_node_t node)
+{
+    rig_msg_t m;
+    memset(&m, 0, sizeof m);
+    m.kind = RIG_MSG_NODE_INFO;
+    m.node = node;
+    m.node_info.protocol_major = RIG_PROTOCOL_MAJOR;
+    m.node_info.protocol_minor = RIG_PROTOCOL_MINOR;
+    m.node_info.layout_hash = RIG_LAYOUT_HASH;
+    return m;
 }
 
 rig_status_t rig_encode(const rig_msg_t *msg, rig_tx_state_t *tx, struct can_frame *out, tank_error_t *err)

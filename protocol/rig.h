@@ -24,6 +24,7 @@
 #include "e2e.h"
 #include "tank_error.h"
 #include "tank_rig.h"
+#include "tank_rig_layout.h"
 
 /* Physical ranges of the DBC (unit test checks them against the generated range checks). */
 #define RIG_PUMP_FLOW_MAX_CM3S 300.0 /* PUMP_CMD.FlowCmd and PUMP_FB.FlowAct: 0..300 cm^3/s, 0.01 */
@@ -32,8 +33,15 @@
 #define RIG_EMCY_INFO_MAX 0xFFFFFFu  /* EMCY_x.Info is 24 bits */
 
 /* Number of frames in the DBC (SYNC, 6 EMCY, LEVEL_SWITCH, PUMP_CMD, 2 LEVEL, PUMP_FB, SETPOINT_CMD,
- * CTRL_CMD, CTRL_STATUS, 6 HB). */
-#define RIG_NUM_FRAMES 21u
+ * CTRL_CMD, CTRL_STATUS, 6 NODE_INFO, 6 HB). */
+#define RIG_NUM_FRAMES 27u
+
+/* The protocol this build speaks, as every node of ours announces it in NODE_INFO_<node>: the DBC's VERSION
+ * "major.minor" and the first 32 bits of the hash of its frame layout, both generated from tank_rig.dbc at
+ * build time (protocol/tools/dbc_layout.py). Another major or hash: another, incompatible DBC. */
+#define RIG_PROTOCOL_MAJOR ((uint8_t)TANK_RIG_PROTOCOL_MAJOR)
+#define RIG_PROTOCOL_MINOR ((uint8_t)TANK_RIG_PROTOCOL_MINOR)
+#define RIG_LAYOUT_HASH ((uint32_t)TANK_RIG_LAYOUT_HASH)
 
 typedef enum {
     RIG_OK = 0,
@@ -63,16 +71,17 @@ typedef enum {
 
 typedef enum {
     RIG_MSG_NONE = 0,
-    RIG_MSG_SYNC,        /* node: CONTROLLER */
-    RIG_MSG_EMCY,        /* node: the sender, any */
-    RIG_MSG_PUMP_CMD,    /* node: CONTROLLER */
-    RIG_MSG_LEVEL,       /* node: LEVEL1 or LEVEL2 */
-    RIG_MSG_PUMP_FB,     /* node: PUMP */
-    RIG_MSG_SETPOINT,    /* node: HMI */
-    RIG_MSG_CTRL_CMD,    /* node: HMI */
-    RIG_MSG_CTRL_STATUS, /* node: CONTROLLER */
-    RIG_MSG_HEARTBEAT,   /* node: the sender, any */
-    RIG_MSG_LEVEL_SWITCH /* node: SWITCH */
+    RIG_MSG_SYNC,         /* node: CONTROLLER */
+    RIG_MSG_EMCY,         /* node: the sender, any */
+    RIG_MSG_PUMP_CMD,     /* node: CONTROLLER */
+    RIG_MSG_LEVEL,        /* node: LEVEL1 or LEVEL2 */
+    RIG_MSG_PUMP_FB,      /* node: PUMP */
+    RIG_MSG_SETPOINT,     /* node: HMI */
+    RIG_MSG_CTRL_CMD,     /* node: HMI */
+    RIG_MSG_CTRL_STATUS,  /* node: CONTROLLER */
+    RIG_MSG_HEARTBEAT,    /* node: the sender, any */
+    RIG_MSG_LEVEL_SWITCH, /* node: SWITCH */
+    RIG_MSG_NODE_INFO     /* node: the sender, any */
 } rig_msg_kind_t;
 
 /* SYNC: starts control period `counter` (wraps 255 -> 0). */
@@ -191,6 +200,14 @@ typedef struct {
     uint32_t info; /* 0..0xFFFFFF, meaning depends on code */
 } rig_emcy_t;
 
+/* NODE_INFO_<node> (0x690 + node, E2E, sent once after boot): the protocol the sender was built from. The
+ * node is rig_msg_t.node (the frame's Node signal is written from it and checked on decode). */
+typedef struct {
+    uint8_t protocol_major; /* the DBC VERSION's major number, 0..255 */
+    uint8_t protocol_minor; /* its minor number, 0..255 */
+    uint32_t layout_hash;   /* first 32 bits of the frame-layout hash (RIG_LAYOUT_HASH for this build) */
+} rig_node_info_t;
+
 typedef struct {
     double h2_cm; /* requested H2 level, 0..30 cm, resolution 0.01 */
 } rig_setpoint_t;
@@ -249,6 +266,7 @@ typedef struct {
         rig_ctrl_status_t ctrl_status;
         rig_heartbeat_t heartbeat;
         rig_level_switch_t level_switch;
+        rig_node_info_t node_info;
     };
 } rig_msg_t;
 
@@ -295,6 +313,9 @@ canid_t rig_can_id(rig_msg_kind_t kind, rig_node_t node);
 const char *rig_node_name(rig_node_t node);
 
 void rig_tx_init(rig_tx_state_t *tx);
+
+/* The NODE_INFO_<node> message of this build (RIG_PROTOCOL_MAJOR/MINOR, RIG_LAYOUT_HASH) for node. */
+rig_msg_t rig_node_info_ours(rig_node_t node);
 
 /* Encodes msg (kind and node select the frame) into out (can_id, can_dlc, data; unused bytes zero).
  * Checks every signal first: RIG_ERR_RANGE for a value outside the DBC range or value table, or NaN (out

@@ -228,6 +228,10 @@ size_t rig_text_signals(const rig_msg_t *msg, char *buf, size_t cap)
         append(buf, cap, &used, "tank1=%s tank2=%s%s", switch_state_name(msg->level_switch.tank[0]),
                switch_state_name(msg->level_switch.tank[1]), msg->level_switch.not_ready ? " NOT_READY" : "");
         break;
+    case RIG_MSG_NODE_INFO:
+        append(buf, cap, &used, "protocol=%u.%u layout=%08X", (unsigned)msg->node_info.protocol_major,
+               (unsigned)msg->node_info.protocol_minor, (unsigned)msg->node_info.layout_hash);
+        break;
     case RIG_MSG_NONE:
         append(buf, cap, &used, "-");
         break;

@@ -163,6 +163,7 @@ static void usage_encode(FILE *out)
             "  CTRL_CMD             command(1 RESET, 2 SET_ALGORITHM) algorithm(0 PID, 1 FUZZY_PID)\n"
             "  CTRL_STATUS          state(0..3) algorithm(0 PID, 1 FUZZY_PID) h2_setpoint(cm) faults\n"
             "  LEVEL_SWITCH         tank1 tank2(0 HEALTHY, 1 TRIPPED, 2 FAULT) not_ready(0/1)\n"
+            "  NODE_INFO_<node>     major minor layout(32-bit layout hash, as hil commission reports it)\n"
             "  HEARTBEAT_<node>     state(0, 4, 5, 127) fault(0/1)\n"
             "<node>: CONTROLLER, PUMP, LEVEL1, LEVEL2, HMI, SWITCH.\n");
 }
@@ -558,6 +559,9 @@ static const key_row_t ENCODE_KEYS[] = {
     KEY_UINT(RIG_MSG_LEVEL_SWITCH, "tank1", 255u, level_switch.tank[0]),
     KEY_UINT(RIG_MSG_LEVEL_SWITCH, "tank2", 255u, level_switch.tank[1]),
     KEY_BOOL(RIG_MSG_LEVEL_SWITCH, "not_ready", level_switch.not_ready),
+    KEY_UINT(RIG_MSG_NODE_INFO, "major", 255u, node_info.protocol_major),
+    KEY_UINT(RIG_MSG_NODE_INFO, "minor", 255u, node_info.protocol_minor),
+    KEY_UINT(RIG_MSG_NODE_INFO, "layout", 0xFFFFFFFFul, node_info.layout_hash),
 };
 
 /* The enums of rig_msg_t are stored as the unsigned integer of their size (all their values are >= 0). */

@@ -106,6 +106,10 @@ static void fuzz_encode(const uint8_t *rec, rig_tx_state_t *tx)
             (rig_level_switch_t){.tank = {(rig_switch_state_t)e, (rig_switch_state_t)(int8_t)rec[2]},
                                  .not_ready = (rec[3] & 1u) != 0u};
         break;
+    case RIG_MSG_NODE_INFO:
+        m.node_info = (rig_node_info_t){
+            .protocol_major = (uint8_t)e, .protocol_minor = rec[2], .layout_hash = as_u32(rec + 4)};
+        break;
     case RIG_MSG_NONE:
         abort();
     }

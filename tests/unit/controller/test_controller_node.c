@@ -333,6 +333,11 @@ static void test_rx_ids_are_the_subscribed_frames(void **state)
         rig_can_id(RIG_MSG_LEVEL_SWITCH, RIG_NODE_SWITCH),
         rig_can_id(RIG_MSG_EMCY, RIG_NODE_SWITCH),
         rig_can_id(RIG_MSG_HEARTBEAT, RIG_NODE_SWITCH),
+        rig_can_id(RIG_MSG_NODE_INFO, RIG_NODE_PUMP),
+        rig_can_id(RIG_MSG_NODE_INFO, RIG_NODE_LEVEL1),
+        rig_can_id(RIG_MSG_NODE_INFO, RIG_NODE_LEVEL2),
+        rig_can_id(RIG_MSG_NODE_INFO, RIG_NODE_SWITCH),
+        rig_can_id(RIG_MSG_NODE_INFO, RIG_NODE_HMI),
     };
     for (size_t i = 0; i < CONTROLLER_NODE_RX_STREAMS; i++) {
         assert_int_equal(ids[i], want[i]);
@@ -349,12 +354,18 @@ static void test_period_frames_order_and_telemetry(void **state)
     f->clock_step_us = 3;
     fx_init(f);
     assert_int_equal(controller_node_period(&f->node), CONTROLLER_NODE_OK);
-    /* PUMP_CMD, CTRL_STATUS, HEARTBEAT, SYNC: in that order, and nothing else. */
-    assert_int_equal(f->n_sent, 4);
-    assert_int_equal(f->sent[0].can_id, rig_can_id(RIG_MSG_PUMP_CMD, RIG_NODE_CONTROLLER));
-    assert_int_equal(f->sent[1].can_id, rig_can_id(RIG_MSG_CTRL_STATUS, RIG_NODE_CONTROLLER));
-    assert_int_equal(f->sent[2].can_id, rig_can_id(RIG_MSG_HEARTBEAT, RIG_NODE_CONTROLLER));
-    assert_int_equal(f->sent[3].can_id, rig_can_id(RIG_MSG_SYNC, RIG_NODE_CONTROLLER));
+    /* NODE_INFO (first period only), PUMP_CMD, CTRL_STATUS, HEARTBEAT, SYNC: in that order, and nothing else.
+     */
+    assert_int_equal(f->n_sent, 5);
+    assert_int_equal(f->sent[0].can_id, rig_can_id(RIG_MSG_NODE_INFO, RIG_NODE_CONTROLLER));
+    assert_int_equal(f->sent[1].can_id, rig_can_id(RIG_MSG_PUMP_CMD, RIG_NODE_CONTROLLER));
+    assert_int_equal(f->sent[2].can_id, rig_can_id(RIG_MSG_CTRL_STATUS, RIG_NODE_CONTROLLER));
+    assert_int_equal(f->sent[3].can_id, rig_can_id(RIG_MSG_HEARTBEAT, RIG_NODE_CONTROLLER));
+    assert_int_equal(f->sent[4].can_id, rig_can_id(RIG_MSG_SYNC, RIG_NODE_CONTROLLER));
+    rig_msg_t info;
+    assert_int_equal(rig_decode(&f->sent[0], &info), RIG_OK);
+    assert_int_equal(info.node_info.protocol_major, RIG_PROTOCOL_MAJOR);
+    assert_int_equal(info.node_info.layout_hash, RIG_LAYOUT_HASH);
     rig_msg_t m;
     assert_true(last_sent(f, rig_can_id(RIG_MSG_PUMP_CMD, RIG_NODE_CONTROLLER), &m));
     assert_false(m.pump_cmd.enable);
@@ -612,6 +623,97 @@ static void test_switch_missing_heartbeat(void **state)
     assert_true((uint64_t)f->status.utime - t0 >= 1650000u && (uint64_t)f->status.utime - t0 <= 1860000u);
     assert_true(last_sent(f, rig_can_id(RIG_MSG_EMCY, RIG_NODE_CONTROLLER), &m));
     assert_int_equal(m.emcy.code, RIG_EMCY_HEARTBEAT_TIMEOUT);
+}
+
+static void send_node_info(fx_t *f, rig_node_t node, uint8_t major, uint32_t layout_hash)
+{
+    rig_msg_t m = rig_node_info_ours(node);
+    m.node_info.protocol_major = major;
+    m.node_info.layout_hash = layout_hash;
+    deliver(f, &m);
+}
+
+/* The version handshake: nodes that announce this build's protocol (or none at all: a third-party node)
+ * change nothing; one with another major or layout hash is not OPERATIONAL for the supervisor: SAFE with its
+ * heartbeat bit, no reset while it lasts, and back to normal once it announces the right protocol. */
+static void test_node_info_mismatch_keeps_out_of_run(void **state)
+{
+    fx_t *f = fx_new(CONTROLLER_TIME_LOCKSTEP);
+    *state = f;
+    fx_init(f);
+    send_node_info(f, RIG_NODE_PUMP, RIG_PROTOCOL_MAJOR, RIG_LAYOUT_HASH);
+    send_node_info(f, RIG_NODE_LEVEL1, RIG_PROTOCOL_MAJOR, RIG_LAYOUT_HASH);
+    /* LEVEL2 and SWITCH send none. */
+    run_to_run(f);
+    for (int i = 0; i < 150; i++) {
+        lockstep_period(f);
+    }
+    assert_int_equal(f->status.state, SUPERVISOR_RUN);
+    assert_int_equal(faults(f) & CTRL_FAULT_TRIP_MASK, 0u);
+    assert_non_null(strstr(f->log, "NODE_INFO from PUMP: protocol"));
+    assert_non_null(strstr(f->log, "no NODE_INFO from LEVEL2"));
+    assert_non_null(strstr(f->log, "no NODE_INFO from SWITCH"));
+    assert_null(strstr(f->log, "no NODE_INFO from PUMP"));
+    /* Logged once. */
+    const char *first = strstr(f->log, "no NODE_INFO from LEVEL2");
+    assert_null(strstr(first + 1, "no NODE_INFO from LEVEL2"));
+
+    /* A minor version alone is a compatible addition. */
+    send_node_info(f, RIG_NODE_LEVEL2, RIG_PROTOCOL_MAJOR, RIG_LAYOUT_HASH);
+    rig_msg_t minor = rig_node_info_ours(RIG_NODE_SWITCH);
+    minor.node_info.protocol_minor = (uint8_t)(RIG_PROTOCOL_MINOR + 1u);
+    deliver(f, &minor);
+    lockstep_period(f);
+    assert_int_equal(f->status.state, SUPERVISOR_RUN);
+
+    /* LEVEL1 restarts with firmware from another DBC: another layout hash. */
+    send_node_info(f, RIG_NODE_LEVEL1, RIG_PROTOCOL_MAJOR, RIG_LAYOUT_HASH ^ 0x1u);
+    lockstep_period(f);
+    assert_int_equal(f->status.state, SUPERVISOR_SAFE);
+    assert_int_equal(safe_cause(f), CTRL_FAULT_HB_LEVEL1);
+    assert_non_null(strstr(f->log, "NODE_INFO from LEVEL1: protocol"));
+    assert_non_null(strstr(f->log, "a node built from another tank_rig.dbc"));
+    rig_msg_t m;
+    assert_true(last_sent(f, rig_can_id(RIG_MSG_EMCY, RIG_NODE_CONTROLLER), &m));
+    assert_int_equal(m.emcy.code, RIG_EMCY_HEARTBEAT_TIMEOUT);
+    /* Another major on the pump: its bit too, and a reset is refused while they last. */
+    send_node_info(f, RIG_NODE_PUMP, (uint8_t)(RIG_PROTOCOL_MAJOR + 1u), RIG_LAYOUT_HASH);
+    lockstep_period(f);
+    assert_true((faults(f) & CTRL_FAULT_HB_PUMP) != 0);
+    rig_msg_t reset = {.kind = RIG_MSG_CTRL_CMD, .node = RIG_NODE_HMI};
+    reset.ctrl_cmd.command = RIG_CTRL_CMD_RESET;
+    deliver(f, &reset);
+    lockstep_period(f);
+    lockstep_period(f);
+    assert_int_equal(f->status.state, SUPERVISOR_SAFE);
+    /* Both come back with this build's protocol: the reset is accepted and the loop runs again. */
+    send_node_info(f, RIG_NODE_LEVEL1, RIG_PROTOCOL_MAJOR, RIG_LAYOUT_HASH);
+    send_node_info(f, RIG_NODE_PUMP, RIG_PROTOCOL_MAJOR, RIG_LAYOUT_HASH);
+    lockstep_period(f);
+    /* fault_bits still carries safe_cause (HB_LEVEL1) while in SAFE; the pump's bit is gone. */
+    assert_int_equal(faults(f) & CTRL_FAULT_HB_PUMP, 0u);
+    reset.ctrl_cmd.command = RIG_CTRL_CMD_RESET;
+    deliver(f, &reset);
+    for (int i = 0; i < 5; i++) {
+        lockstep_period(f);
+    }
+    assert_int_equal(f->status.state, SUPERVISOR_RUN);
+}
+
+/* An HMI built from another DBC: its commands are refused (it may mean something else by them). */
+static void test_node_info_foreign_hmi_is_refused(void **state)
+{
+    fx_t *f = fx_new(CONTROLLER_TIME_LOCKSTEP);
+    *state = f;
+    fx_init(f);
+    run_to_run(f);
+    send_node_info(f, RIG_NODE_HMI, (uint8_t)(RIG_PROTOCOL_MAJOR + 1u), RIG_LAYOUT_HASH);
+    rig_msg_t sp = setpoint_msg(12.0);
+    deliver(f, &sp);
+    lockstep_period(f);
+    assert_int_equal(f->status.state, SUPERVISOR_RUN);
+    assert_non_null(strstr(f->log, "SETPOINT_CMD refused: the HMI announced another protocol"));
+    assert_true(fabs(f->node.ctrl.setpoint_cm - 12.0) > 0.5);
 }
 
 static void test_bad_frames(void **state)
@@ -1456,6 +1558,8 @@ int main(void)
         cmocka_unit_test(test_rx_ids_are_the_subscribed_frames),
         cmocka_unit_test_teardown(test_period_frames_order_and_telemetry, teardown),
         cmocka_unit_test_teardown(test_lockstep_handshake, teardown),
+        cmocka_unit_test_teardown(test_node_info_mismatch_keeps_out_of_run, teardown),
+        cmocka_unit_test_teardown(test_node_info_foreign_hmi_is_refused, teardown),
         cmocka_unit_test_teardown(test_lockstep_timeout, teardown),
         cmocka_unit_test_teardown(test_heartbeats_levels_pump_fb_bring_run, teardown),
         cmocka_unit_test_teardown(test_level_calibration_applied_before_the_supervisor, teardown),

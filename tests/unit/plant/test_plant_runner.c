@@ -137,17 +137,23 @@ static void test_lockstep_handshake(void **state)
     plant_config_t cfg;
     base_config(&cfg, PLANT_TIME_LOCKSTEP);
     start(&runner_a, &fake_a, &cfg, NULL);
-    /* Instant 0: boot-up heartbeats of the four nodes, then the first samples and switch states (not ready
-     * yet). */
-    assert_int_equal(fake_a.n_frames, 7);
-    const canid_t boot_ids[7] = {0x702, 0x703, 0x704, 0x706, 0x110, 0x111, 0x090};
-    for (unsigned i = 0; i < 7; ++i) {
+    /* Instant 0: boot-up heartbeats of the four nodes, each followed by its NODE_INFO, then the first samples
+     * and switch states (not ready yet). */
+    assert_int_equal(fake_a.n_frames, 11);
+    const canid_t boot_ids[11] = {0x702, 0x692, 0x703, 0x693, 0x704, 0x694,
+                                  0x706, 0x696, 0x110, 0x111, 0x090};
+    for (unsigned i = 0; i < 11; ++i) {
         assert_int_equal(fake_a.frames[i].can_id, boot_ids[i]);
         const rig_msg_t m = decode(&fake_a.frames[i]);
-        if (i < 4) {
+        if (i < 8 && i % 2u == 0u) {
             assert_int_equal(m.heartbeat.state, RIG_NMT_BOOT);
             assert_false(m.heartbeat.fault);
-        } else if (i < 6) {
+        } else if (i < 8) {
+            assert_int_equal(m.kind, RIG_MSG_NODE_INFO);
+            assert_int_equal(m.node_info.protocol_major, RIG_PROTOCOL_MAJOR);
+            assert_int_equal(m.node_info.protocol_minor, RIG_PROTOCOL_MINOR);
+            assert_int_equal(m.node_info.layout_hash, RIG_LAYOUT_HASH);
+        } else if (i < 10) {
             assert_true(m.level.status & RIG_LEVEL_NOT_READY);
         } else {
             assert_true(m.level_switch.not_ready);
@@ -234,6 +240,45 @@ static void scripted_run(plant_runner_t *r, fake_t *f, unsigned periods)
 
 /* Commands, SYNC, events (disturbance, sensor fault, outlet coefficient: CVODE restarts), sensor frames,
  * heartbeats, EMCY, truth and bus statistics: none of it allocates once the runner has started. */
+/* The version handshake: the controller's NODE_INFO is a request every node answers with its own; a node
+ * named by nodes.foreign_info announces another protocol; a dead node stays silent. */
+static void test_node_info_on_request(void **state)
+{
+    (void)state;
+    plant_config_t cfg;
+    base_config(&cfg, PLANT_TIME_LOCKSTEP);
+    cfg.nodes.foreign_info = (int)PLANT_NODE_LEVEL2 + 1;
+    cfg.level_switch.node_fault = 1; /* dead */
+    start(&runner_a, &fake_a, &cfg, NULL);
+    rig_tx_state_t ctl;
+    rig_tx_init(&ctl);
+    const rig_msg_t req = rig_node_info_ours(RIG_NODE_CONTROLLER);
+    struct can_frame fr;
+    assert_int_equal(rig_encode(&req, &ctl, &fr, NULL), RIG_OK);
+    const size_t before = fake_a.n_frames;
+    assert_int_equal(plant_runner_on_frame(&runner_a, &fr, &run_err), PLANT_RUNNER_OK);
+    assert_int_equal(fake_a.n_frames - before, 3u);
+    const rig_node_t want[3] = {RIG_NODE_PUMP, RIG_NODE_LEVEL1, RIG_NODE_LEVEL2};
+    for (unsigned i = 0; i < 3u; ++i) {
+        const rig_msg_t m = decode(&fake_a.frames[before + i]);
+        assert_int_equal(m.kind, RIG_MSG_NODE_INFO);
+        assert_int_equal(m.node, want[i]);
+        const bool foreign = want[i] == RIG_NODE_LEVEL2;
+        assert_int_equal(m.node_info.protocol_major, foreign ? RIG_PROTOCOL_MAJOR + 1u : RIG_PROTOCOL_MAJOR);
+        assert_int_equal(m.node_info.layout_hash, foreign ? ~RIG_LAYOUT_HASH : RIG_LAYOUT_HASH);
+    }
+    /* A corrupted request is no request. */
+    assert_int_equal(rig_encode(&req, &ctl, &fr, NULL), RIG_OK);
+    fr.data[0] ^= 0x5Au;
+    const size_t after = fake_a.n_frames;
+    assert_int_equal(plant_runner_on_frame(&runner_a, &fr, &run_err), PLANT_RUNNER_OK);
+    assert_int_equal(fake_a.n_frames, after);
+    canid_t ids[PLANT_RUNNER_RX_IDS_MAX];
+    assert_int_equal(plant_runner_rx_ids(&cfg, ids, PLANT_RUNNER_RX_IDS_MAX), 3u);
+    assert_int_equal(ids[2], rig_can_id(RIG_MSG_NODE_INFO, RIG_NODE_CONTROLLER));
+    plant_runner_destroy(&runner_a);
+}
+
 static void test_no_allocation_after_start(void **state)
 {
     (void)state;
@@ -1002,6 +1047,7 @@ int main(void)
     const struct CMUnitTest tests[] = {
         cmocka_unit_test(test_init_errors_name_the_problem),
         cmocka_unit_test(test_lockstep_handshake),
+        cmocka_unit_test(test_node_info_on_request),
         cmocka_unit_test(test_lockstep_determinism),
         cmocka_unit_test(test_no_allocation_after_start),
         cmocka_unit_test(test_events_at_exact_time),

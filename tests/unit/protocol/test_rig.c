@@ -428,6 +428,44 @@ static void test_heartbeat_every_node_and_state(void **state)
     }
 }
 
+/* NODE_INFO_<node>: 0x690 + node, DLC 8, E2E; this build's version and layout hash round-trip exactly, at
+ * the DBC's byte positions (byte 1 high nibble node, 2 major, 3 minor, 4..7 hash little-endian). */
+static void test_node_info_every_node(void **state)
+{
+    (void)state;
+    for (int node = RIG_NODE_CONTROLLER; node <= RIG_NODE_SWITCH; ++node) {
+        const canid_t id = rig_can_id(RIG_MSG_NODE_INFO, (rig_node_t)node);
+        assert_int_equal(id, 0x690u + (canid_t)node);
+        assert_int_equal(rig_frame_info(id)->dlc, 8);
+        assert_true(rig_frame_info(id)->e2e);
+        assert_int_equal(rig_frame_info(id)->cycle_ms, 0);
+        rig_msg_t m = rig_node_info_ours((rig_node_t)node);
+        assert_int_equal(m.kind, RIG_MSG_NODE_INFO);
+        assert_int_equal(m.node_info.protocol_major, TANK_RIG_PROTOCOL_MAJOR);
+        assert_int_equal(m.node_info.layout_hash, TANK_RIG_LAYOUT_HASH);
+        const struct can_frame f = encode_ok(&m);
+        assert_int_equal(f.data[1] >> 4, node);
+        assert_int_equal(f.data[2], RIG_PROTOCOL_MAJOR);
+        assert_int_equal(f.data[3], RIG_PROTOCOL_MINOR);
+        assert_int_equal((uint32_t)f.data[4] | (uint32_t)f.data[5] << 8 | (uint32_t)f.data[6] << 16 |
+                             (uint32_t)f.data[7] << 24,
+                         RIG_LAYOUT_HASH);
+        m.node_info =
+            (rig_node_info_t){.protocol_major = 255, .protocol_minor = 7, .layout_hash = 0xFFFFFFFFu};
+        const rig_msg_t out = round_trip(&m);
+        assert_int_equal(out.node, node);
+        assert_int_equal(out.node_info.protocol_major, 255);
+        assert_int_equal(out.node_info.protocol_minor, 7);
+        assert_int_equal(out.node_info.layout_hash, 0xFFFFFFFFu);
+    }
+    /* A Node signal that does not match the frame ID is refused. */
+    rig_msg_t m = rig_node_info_ours(RIG_NODE_PUMP);
+    struct can_frame f = encode_ok(&m);
+    f.data[1] = (uint8_t)((f.data[1] & 0x0Fu) | (RIG_NODE_LEVEL1 << 4));
+    f.data[0] = e2e_payload_crc((uint16_t)f.can_id, f.data, f.can_dlc);
+    expect_decode_range(&f, "Node");
+}
+
 static void test_emcy_every_node(void **state)
 {
     (void)state;
@@ -591,6 +629,7 @@ int main(void)
         cmocka_unit_test_setup(test_level_switch_edges, setup),
         cmocka_unit_test_setup(test_heartbeat_every_node_and_state, setup),
         cmocka_unit_test_setup(test_emcy_every_node, setup),
+        cmocka_unit_test_setup(test_node_info_every_node, setup),
         cmocka_unit_test_setup(test_e2e_counter_advances_per_stream, setup),
         cmocka_unit_test_setup(test_encode_rejects_unknown_kind, setup),
         cmocka_unit_test_setup(test_encode_messages_name_signal_and_range, setup),
