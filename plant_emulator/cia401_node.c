@@ -343,10 +343,16 @@ static uint32_t cia401_read(const cia401_node_t *self, uint16_t index, uint8_t s
         *value = self->heartbeat_ms;
         *size = 2u;
         return sub == 0u ? 0u : ABORT_NO_SUB;
-    case 0x1018:
-        *value = sub == 0u ? 4u : 0u;
+    case 0x1018: {
+        const uint32_t identity[5] = {4u, CIA401_NODE_VENDOR_ID, CIA401_NODE_PRODUCT_CODE,
+                                      CIA401_NODE_REVISION, CIA401_NODE_SERIAL_BASE + self->cfg.node_id};
+        if (sub > 4u) {
+            return ABORT_NO_SUB;
+        }
+        *value = identity[sub];
         *size = sub == 0u ? 1u : 4u;
-        return sub <= 4u ? 0u : ABORT_NO_SUB;
+        return 0;
+    }
     case 0x6401:
         if (sub < 1u || sub > 2u) {
             return ABORT_NO_SUB;

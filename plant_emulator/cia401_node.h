@@ -23,7 +23,9 @@
  *   EMCY       0x8130 (heartbeat consumer), 0x5000 with the channel bits in byte 3 for an input whose
  *              current is a NAMUR NE 43 failure (< 3.6 or > 21 mA), 0x0000 when all clear.
  * Objects (power-on values): 0x1000 device type 0x000D0191 (CiA 401: DI, AI, AO), 0x1001 error register,
- * 0x1016 sub 1 = 0, 0x1017 = 0, 0x1018 sub 1..4 = 0, 0x1400/0x1800 sub 1 = 0x200/0x180 + node (valid), sub 2
+ * 0x1016 sub 1 = 0, 0x1017 = 0, 0x1018 identity (read only) sub 1 vendor id CIA401_NODE_VENDOR_ID, sub 2
+ * product code CIA401_NODE_PRODUCT_CODE, sub 3 revision CIA401_NODE_REVISION, sub 4 serial number
+ * CIA401_NODE_SERIAL_BASE + node id, 0x1400/0x1800 sub 1 = 0x200/0x180 + node (valid), sub 2
  * = 255, 0x1600/0x1A00 empty, 0x6000 sub 1, 0x6401 sub 1/2, 0x6411 sub 1 = raw of 0 flow, 0x6443 sub 1 = 1,
  * 0x6444 sub 1 = raw of 0 flow.
  *
@@ -37,6 +39,13 @@
 #include <stdbool.h>
 #include <stddef.h>
 #include <stdint.h>
+
+/* The emulated module's identity object 0x1018 (what `hil commission` reads with an SDO upload). The vendor
+ * id is not one CiA assigned: an emulator must not pretend to be a real vendor's product. */
+#define CIA401_NODE_VENDOR_ID 0x00000000u
+#define CIA401_NODE_PRODUCT_CODE 0x00000191u /* 401 */
+#define CIA401_NODE_REVISION 0x00010000u     /* major 1, minor 0 */
+#define CIA401_NODE_SERIAL_BASE 0x54480000u  /* "TH" followed by the node id */
 
 #define CIA401_NODE_MAP_MAX 8u
 #define CIA401_NODE_TXQ 16u

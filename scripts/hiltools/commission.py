@@ -3,11 +3,13 @@
 Steps, each a section of the report:
 
 a. bus: state, bit rate and error counters from ``ip -details -statistics -json link show IFACE``;
-b. nodes: heartbeats (NMT state, fault flag, period) of every node of the DBC; our protocol has no identity
-   object, so the report says so;
-c. handshake: every frame a node sends must be what protocol/tank_rig.dbc says (DLC, E2E CRC with the DBC's
-   data ID, alive counter, signal ranges); the DBC's VERSION and a hash of its frame layout go into the report
-   (no node announces a version today: docs/real-rig.md proposes the smallest addition);
+b. nodes: heartbeats (NMT state, fault flag, period) of every node of the DBC, and what each announces in its
+   NODE_INFO (protocol version and layout hash; asked for with our own NODE_INFO_CONTROLLER);
+c. handshake: every NODE_INFO must carry the DBC's VERSION major and the hash of its frame layout (a node that
+   sends none, e.g. a third-party one, is reported, not failed), and every frame a node sends must be what
+   protocol/tank_rig.dbc says (DLC, E2E CRC with the DBC's data ID, alive counter, signal ranges). With
+   ``--profile cia401`` the module's CiA 301 identity object 0x1018 is read by SDO upload instead; with
+   ``--profile vendor`` there is no handshake (the vendor's DBC has no version frame), and both stop after c;
 d. a guided two-point calibration of both level sensors at two steady pump flows (the user reads the
    tanks' scales; ``--reference emulator`` takes the emulator's true levels from TANK_PLANT_TRUTH instead,
    ``--reference FILE`` the answers from a JSON file);
@@ -30,7 +32,6 @@ from __future__ import annotations
 
 import argparse
 import datetime as _dt
-import hashlib
 import json
 import math
 import os
@@ -275,17 +276,47 @@ def bus_info(iface: str) -> BusInfo:
 
 
 def dbc_layout_hash() -> str:
-    """16 hex digits over every frame's ID, name, DLC and signals (start, length, order, sign, scale, offset,
-    range): what a node must agree with, and nothing the comments or attributes change."""
-    h = hashlib.sha256()
-    for m in sorted(_dbc.database().messages, key=lambda m: m.frame_id):
-        h.update(f"{m.frame_id:x} {m.name} {m.length};".encode())
-        for s in sorted(m.signals, key=lambda s: s.start):
-            h.update(
-                f"{s.name} {s.start} {s.length} {s.byte_order} {s.is_signed} {s.scale!r} {s.offset!r} "
-                f"{s.minimum!r} {s.maximum!r};".encode()
-            )
-    return h.hexdigest()[:16]
+    """The 8 hex digits (32 bits) of the frame-layout hash that NODE_INFO carries: every frame's ID, name, DLC
+    and signals (start, length, order, sign, scale, offset, range), nothing the comments or attributes change
+    (protocol/tools/dbc_layout.py, which also generates it into the nodes' C)."""
+    return f"{_dbc.layout_hash32():08x}"
+
+
+def node_info_verdict(announced: tuple[int, int, int] | None) -> tuple[str, bool]:
+    """(text, ok) for what a node announced in NODE_INFO, (major, minor, hash) or None: another major or hash
+    fails (a node built from another DBC), another minor does not (compatible additions), none is a
+    third-party node whose protocol cannot be checked."""
+    if announced is None:
+        return "no NODE_INFO (a third-party node? its protocol is not checked)", True
+    major, minor, lhash = announced
+    ours_major, ours_minor = _dbc.protocol_version()
+    text = f"protocol {major}.{minor}, layout {lhash:08x}"
+    if major != ours_major or lhash != _dbc.layout_hash32():
+        return (
+            f"{text}: tank_rig.dbc here is {ours_major}.{ours_minor}, layout {dbc_layout_hash()}: "
+            "built from another DBC (update the node's firmware or this checkout)",
+            False,
+        )
+    return text + (" (a newer minor: compatible)" if minor != ours_minor else ""), True
+
+
+def sdo_upload_request(node_id: int, index: int, sub: int) -> tuple[int, bytes]:
+    """(COB-ID, data) of a CiA 301 expedited SDO upload request (initiate upload, command 0x40)."""
+    return 0x600 + node_id, bytes([0x40, index & 0xFF, index >> 8, sub, 0, 0, 0, 0])
+
+
+def sdo_upload_answer(index: int, sub: int, data: bytes) -> int:
+    """The value of an expedited upload answer to (index, sub); CommissionError for an abort, a segmented
+    answer or an answer to another object."""
+    if len(data) != 8 or data[1] | (data[2] << 8) != index or data[3] != sub:
+        raise CommissionError(f"SDO answer {data.hex()} is not for 0x{index:04X} sub {sub}")
+    value = int.from_bytes(data[4:8], "little")
+    if data[0] == 0x80:
+        raise CommissionError(f"SDO upload of 0x{index:04X} sub {sub} aborted: code 0x{value:08X}")
+    if data[0] & 0xE2 != 0x42:
+        raise CommissionError(f"SDO upload of 0x{index:04X} sub {sub}: not an expedited answer ({data[0]:#04x})")
+    size = 4 - ((data[0] >> 2) & 0x3) if data[0] & 0x1 else 4
+    return value & ((1 << (8 * size)) - 1)
 
 
 # --------------------------------------------------------------------------------------------------------------
@@ -294,6 +325,10 @@ def dbc_layout_hash() -> str:
 
 class CommissionError(RuntimeError):
     """A step cannot go on; the message says why and what to do."""
+
+
+class StopAfterHandshake(Exception):
+    """Not an error: the profile has no further steps (the message says why)."""
 
 
 @dataclass
@@ -316,6 +351,7 @@ class NodeSeen:
     nmt_state: str = "-"
     fault: bool = False
     emcy: list[str] = field(default_factory=list)
+    info: tuple[int, int, int] | None = None  # NODE_INFO: (major, minor, layout hash)
 
 
 class Rig:
@@ -383,7 +419,7 @@ class Rig:
         msg = self.truth_type.decode(data)
         self.truth.append((self.t_s, float(msg.h1_cm), float(msg.h2_cm)))
 
-    def _send(self, name: str, signals: dict[str, float]) -> None:
+    def send(self, name: str, signals: dict[str, float]) -> None:
         m = self.db.get_message_by_name(name)
         names = [s.name for s in m.signals]
         if "CRC" in names:
@@ -452,6 +488,10 @@ class Rig:
             node.nmt_state = states.get(int(sig["State"]), str(sig["State"]))
             node.beats.append((now_s, node.nmt_state))
             node.fault = bool(sig["Fault"])
+        elif name.startswith("NODE_INFO_"):
+            seen = self.nodes.get(int(sig["Node"]))
+            if seen is not None:
+                seen.info = (int(sig["ProtocolMajor"]), int(sig["ProtocolMinor"]), int(sig["LayoutHash"]))
         elif name.startswith("EMCY_"):
             sender = self.nodes.get(int(sig["Node"]))
             if sender is not None:
@@ -502,13 +542,31 @@ class Rig:
             self._handle_light(frame)
         raise CommissionError(f"the bus did not fall silent within {max_s:g} s after the controller was killed")
 
+    def sdo_upload(self, node_id: int, index: int, sub: int, timeout_s: float = 1.0) -> int:
+        """An expedited SDO upload from CANopen node node_id (frames of the DBC that come meanwhile are
+        booked); CommissionError for an abort or no answer within timeout_s of wall clock."""
+        cob, data = sdo_upload_request(node_id, index, sub)
+        self.bus.send(self.can.Message(arbitration_id=cob, data=data, is_extended_id=False))
+        end = time.monotonic() + timeout_s
+        while (left := end - time.monotonic()) > 0:
+            frame = self.bus.recv(timeout=left)
+            if frame is None:
+                break
+            if int(frame.arbitration_id) == 0x580 + node_id:
+                return sdo_upload_answer(index, sub, bytes(frame.data))
+            self._handle(frame)
+        raise CommissionError(
+            f"CiA 401 node {node_id}: no answer to the SDO upload of 0x{index:04X} sub {sub} within {timeout_s:g} s "
+            "(module absent, wrong node id or bit rate?)"
+        )
+
     def period(self, flow_cm3s: float | None, enable: bool = True) -> None:
         """One period: PUMP_CMD (unless flow is None), SYNC, then the frames until the PUMP_FB that answers it
         (lockstep) or until the period's end (realtime)."""
         if flow_cm3s is not None:
-            self._send("PUMP_CMD", {"Enable": int(enable), "Mode": 0, "FlowCmd": round(max(flow_cm3s, 0.0), 2)})
+            self.send("PUMP_CMD", {"Enable": int(enable), "Mode": 0, "FlowCmd": round(max(flow_cm3s, 0.0), 2)})
         self.sync = (self.sync + 1) % 256
-        self._send("SYNC", {"Counter": self.sync})
+        self.send("SYNC", {"Counter": self.sync})
         self.n += 1
         if self.lockstep:
             end = time.monotonic() + 2.0
@@ -558,6 +616,8 @@ class Options:
     controller: Path | None = None
     controller_config: Path | None = None
     skip_watchdog: bool = False
+    profile: str = "native"  # rig.profile: native, cia401 or vendor (cia401 and vendor: steps a..c only)
+    node_id: int = 32  # cia401: the module's node id (cia401.node_id)
     say: Callable[[str], None] = print
 
 
@@ -620,11 +680,23 @@ class Commissioning:
             raise CommissionError(
                 "another node sends SYNC or PUMP_CMD (a controller is running): stop it, commissioning drives the pump"
             )
+        if o.profile == "native":
+            # Our NODE_INFO is the request for every node's (a node that booted before us answers it).
+            major, minor = _dbc.protocol_version()
+            self.rig.send(
+                "NODE_INFO_CONTROLLER",
+                {"Node": 1, "ProtocolMajor": major, "ProtocolMinor": minor, "LayoutHash": _dbc.layout_hash32()},
+            )
         # Nodes boot and announce themselves (boot-up and state-change heartbeats at once), then a few cycles of
         # the slowest node's heartbeat (the DBC's GenMsgCycleTime) for its cyclic period.
         ours = [n for n in self.rig.nodes.values() if n.name not in ("CONTROLLER", "HMI")]
-        for _ in range(round(heartbeat_listen_s([n.cycle_s for n in ours]) / PERIOD_S)):
-            self.rig.period(None)
+        if o.profile == "native":
+            for _ in range(round(heartbeat_listen_s([n.cycle_s for n in ours]) / PERIOD_S)):
+                self.rig.period(None)
+        else:
+            # No SYNC: a CiA 401 module or a vendor's drive answers it with frames of its own, and the identity
+            # object needs none. What our remaining nodes (the switch, an HMI) say meanwhile is reported.
+            self.rig.listen(heartbeat_listen_s([n.cycle_s for n in ours]))
         nodes = []
         for node in sorted(ours, key=lambda x: x.node):
             period = cyclic_heartbeat_period(node.beats)
@@ -639,7 +711,12 @@ class Commissioning:
                     "heartbeat_period_s": period,
                     "heartbeat_cycle_dbc_s": node.cycle_s or None,
                     "emcy": node.emcy,
-                    "identity": "none: our protocol has no identity object (docs/real-rig.md)",
+                    "node_info": None
+                    if node.info is None
+                    else {"major": node.info[0], "minor": node.info[1], "layout_hash": f"{node.info[2]:08x}"},
+                    "identity": node_info_verdict(node.info)[0]
+                    if o.profile == "native"
+                    else "not ours (rig.profile): see the handshake",
                 }
             )
             if not node.beats:
@@ -649,13 +726,42 @@ class Commissioning:
                 dbc = f" (DBC {node.cycle_s:.3f} s)" if period and node.cycle_s else ""
                 o.say(f"node {node.node} {node.name}: {node.nmt_state}{every}{dbc}{', FAULT' if node.fault else ''}")
         self.report["nodes"] = nodes
-        missing = [n["name"] for n in nodes if not n["present"] and n["name"] in ("PUMP", "LEVEL1", "LEVEL2")]
+        required = ("PUMP", "LEVEL1", "LEVEL2") if o.profile == "native" else ()
+        missing = [str(n["name"]) for n in nodes if not n["present"] and n["name"] in required]
         if missing:
             raise CommissionError(f"no heartbeat from {', '.join(missing)}: power, wiring, node numbers?")
         self._handshake()
 
+    def _identity(self) -> None:
+        """rig.profile = cia401: the module's CiA 301 identity object 0x1018, sub 1..4, by SDO upload."""
+        assert self.rig is not None
+        names = ("vendor_id", "product_code", "revision", "serial")
+        ident: dict[str, str] = {}
+        for sub, key in enumerate(names, start=1):
+            ident[key] = f"0x{self.rig.sdo_upload(self.o.node_id, 0x1018, sub):08X}"
+        self.report["handshake"] = {"profile": "cia401", "node_id": self.o.node_id, "identity": ident, "ok": True}
+        self.o.say(
+            f"handshake: CiA 401 node {self.o.node_id} identity 0x1018: vendor {ident['vendor_id']}, product "
+            f"{ident['product_code']}, revision {ident['revision']}, serial {ident['serial']}"
+        )
+
     def _handshake(self) -> None:
         assert self.rig is not None
+        if self.o.profile == "cia401":
+            self._identity()
+            return
+        if self.o.profile == "vendor":
+            self.report["handshake"] = {"profile": "vendor", "ok": True, "note": "no handshake on a vendor DBC"}
+            self.o.say("handshake: no handshake on a vendor DBC (its frames carry no version)")
+            return
+        foreign = []
+        for node in sorted(self.rig.nodes.values(), key=lambda n: n.node):
+            if node.name == "CONTROLLER" or (node.info is None and not node.beats):
+                continue
+            text, ok = node_info_verdict(node.info)
+            self.o.say(f"handshake: {node.name}: {text}")
+            if not ok:
+                foreign.append(f"{node.name} ({text})")
         streams = []
         bad = []
         for fid, st in sorted(self.rig.streams.items()):
@@ -668,19 +774,27 @@ class Commissioning:
                 )
         db = self.rig.db
         self.report["handshake"] = {
+            "profile": "native",
             "dbc_version": db.version,
             "dbc_layout_hash": dbc_layout_hash(),
-            "announced_by_nodes": None,
+            "announced_by_nodes": {
+                n.name: None if n.info is None else f"{n.info[0]}.{n.info[1]} {n.info[2]:08x}"
+                for n in self.rig.nodes.values()
+                if n.name != "CONTROLLER" and (n.beats or n.info is not None)
+            },
+            "foreign_nodes": foreign,
             "streams": streams,
-            "ok": not bad,
+            "ok": not bad and not foreign,
         }
+        if foreign:
+            raise CommissionError("protocol handshake failed: " + "; ".join(foreign))
         if bad:
             raise CommissionError(
                 "frames that do not match protocol/tank_rig.dbc: " + "; ".join(bad) + " (wrong DBC version or E2E?)"
             )
         self.o.say(
             f"handshake: {len(streams)} streams match tank_rig.dbc VERSION {db.version} (layout {dbc_layout_hash()}) "
-            "in DLC, E2E CRC, counter and ranges; no node announces a version (docs/real-rig.md)"
+            "in DLC, E2E CRC, counter and ranges"
         )
 
     # -- d ----------------------------------------------------------------------------------------------------
@@ -1051,16 +1165,30 @@ def report_markdown(report: dict[str, Any]) -> str:
                 hb += f" (DBC {n['heartbeat_cycle_dbc_s']:.3f} s)"
             out.append(
                 f"| {n['node']} | {n['name']} | {'yes' if n['present'] else 'NO'} | {n['nmt_state']} | "
-                f"{'yes' if n['fault'] else 'no'} | {hb} | none in our protocol |"
+                f"{'yes' if n['fault'] else 'no'} | {hb} | {n.get('identity', '-')} |"
             )
         out.append("")
     hs = report.get("handshake")
-    if hs:
+    if hs and hs.get("profile") == "cia401":
+        ident = hs["identity"]
+        out += [
+            "## Identity (CiA 301 0x1018)",
+            "",
+            f"CiA 401 node {hs['node_id']}: vendor id {ident['vendor_id']}, product code {ident['product_code']}, "
+            f"revision {ident['revision']}, serial number {ident['serial']}.",
+            "",
+        ]
+    elif hs and hs.get("profile") == "vendor":
+        out += ["## Protocol handshake", "", "No handshake on a vendor DBC: its frames carry no version.", ""]
+    elif hs:
+        announced = hs.get("announced_by_nodes") or {}
         out += [
             "## Protocol handshake",
             "",
-            f"DBC VERSION {hs['dbc_version']}, layout hash {hs['dbc_layout_hash']}; no node announces a version "
-            f"(docs/real-rig.md). Every stream checked against the DBC: {'OK' if hs['ok'] else 'MISMATCH'}.",
+            f"DBC VERSION {hs['dbc_version']}, layout hash {hs['dbc_layout_hash']}. NODE_INFO: "
+            + (", ".join(f"{k} {v or 'none'}" for k, v in announced.items()) or "none")
+            + (f"; **built from another DBC: {'; '.join(hs['foreign_nodes'])}**" if hs.get("foreign_nodes") else "")
+            + f". Every stream checked against the DBC: {'OK' if hs['ok'] else 'MISMATCH'}.",
             "",
             "| ID | frame | frames | DLC errors | CRC errors | counter errors | range errors |",
             "|---|---|---|---|---|---|---|",
@@ -1192,6 +1320,21 @@ def add_parser(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None
     p.add_argument("--kill-flow", type=_pos, default=100.0, help="manual flow of the watchdog test, cm^3/s")
     p.add_argument("--controller", type=Path, default=None, help="tank-controller (default: build/bin/tank-controller)")
     p.add_argument("--skip-watchdog", action="store_true", help="leave out the watchdog test (f)")
+    p.add_argument(
+        "--profile",
+        choices=("native", "cia401", "vendor"),
+        default="native",
+        help="rig.profile of the rig: native (our nodes; default), cia401 (read the module's identity object "
+        "0x1018 by SDO) or vendor (no handshake); cia401 and vendor stop after the handshake (c)",
+    )
+    p.add_argument(
+        "--node-id",
+        type=int,
+        choices=range(1, 128),
+        metavar="1..127",
+        default=32,
+        help="--profile cia401: the module's CANopen node id (cia401.node_id, default 32)",
+    )
 
 
 def main(args: argparse.Namespace) -> int:
@@ -1217,6 +1360,8 @@ def main(args: argparse.Namespace) -> int:
         kill_flow=args.kill_flow,
         controller=args.controller or _dbc.REPO / "build" / "bin" / "tank-controller",
         skip_watchdog=args.skip_watchdog,
+        profile=args.profile,
+        node_id=args.node_id,
     )
     com = Commissioning(opts)
     status = 0
@@ -1230,12 +1375,20 @@ def main(args: argparse.Namespace) -> int:
 
     try:
         timed("bus_nodes_handshake", com.bus_and_nodes)
+        if opts.profile != "native":
+            raise StopAfterHandshake(
+                f"--profile {opts.profile}: the calibration, the pump curve and the watchdog test (d..f) drive our "
+                "own PUMP_CMD and LEVEL frames and are not done on this profile; the report has steps a..c"
+            )
         timed("calibration", com.calibrate)
         timed("pump_curve", com.pump_curve)
         (out / "rig.ini").write_text(rig_config_text(com.report))
         if not opts.skip_watchdog:
             timed("watchdog", lambda: com.watchdog(out / "rig.ini"))
             status = 0 if com.report["watchdog"]["ok"] else 1
+    except StopAfterHandshake as exc:
+        print(f"hil commission: {exc}")
+        com.report["stopped"] = str(exc)
     except CommissionError as exc:
         print(f"hil commission: {exc}", file=sys.stderr)
         com.report["error"] = str(exc)

@@ -7,6 +7,8 @@ carries the same numbers (docs/contracts.md).
 from __future__ import annotations
 
 import functools
+import importlib.util
+import re
 from pathlib import Path
 
 import cantools
@@ -24,6 +26,32 @@ def database() -> Database:
     if not isinstance(db, Database):
         raise TypeError(f"{DBC_PATH}: not a CAN database")
     return db
+
+
+@functools.cache
+def layout_hash() -> str:
+    """SHA-256 (hex) of the DBC's frame layout, by protocol/tools/dbc_layout.py: the one definition, which also
+    generates the first 32 bits into the C (TANK_RIG_LAYOUT_HASH) that every node announces in NODE_INFO."""
+    path = REPO / "protocol" / "tools" / "dbc_layout.py"
+    spec = importlib.util.spec_from_file_location("tank_dbc_layout", path)
+    if spec is None or spec.loader is None:
+        raise ImportError(f"{path}: cannot load")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return str(module.layout_hash(database()))
+
+
+def layout_hash32() -> int:
+    """The 32 bits of layout_hash() a node announces (NODE_INFO LayoutHash)."""
+    return int(layout_hash()[:8], 16)
+
+
+def protocol_version() -> tuple[int, int]:
+    """(major, minor) of the DBC's VERSION "major.minor" (NODE_INFO ProtocolMajor/ProtocolMinor)."""
+    m = re.fullmatch(r"(\d+)\.(\d+)", database().version or "")
+    if m is None:
+        raise LookupError(f'{DBC_PATH}: VERSION "{database().version}" is not "major.minor"')
+    return int(m.group(1)), int(m.group(2))
 
 
 @functools.cache

@@ -7,6 +7,7 @@ from __future__ import annotations
 import configparser
 import json
 import os
+import re
 import subprocess
 from pathlib import Path
 
@@ -14,6 +15,7 @@ import numpy as np
 import pytest
 
 from hiltools import commission as cm
+from hiltools import dbc as _dbc
 
 REPO = Path(__file__).resolve().parents[3]
 A1 = A2 = 32.0
@@ -128,8 +130,44 @@ def test_parse_ip_details() -> None:
         cm.parse_ip_details("can0", "Device not found")
 
 
-def test_layout_hash_is_stable_and_e2e_matches_the_reference() -> None:
-    assert cm.dbc_layout_hash() == cm.dbc_layout_hash() and len(cm.dbc_layout_hash()) == 16
+def test_layout_hash_is_the_one_generated_into_the_c(build_dir: Path) -> None:
+    header = build_dir / "protocol" / "gen" / "tank_rig_layout.h"
+    if not header.exists():
+        pytest.fail(f"{header} is missing: build first (scripts/setup)")
+    text = header.read_text()
+    m = re.search(r"TANK_RIG_LAYOUT_HASH 0x([0-9a-f]{8})u", text)
+    assert m is not None, text
+    assert cm.dbc_layout_hash() == m.group(1)
+    major, minor = _dbc.protocol_version()
+    assert f"TANK_RIG_PROTOCOL_MAJOR {major}u" in text and f"TANK_RIG_PROTOCOL_MINOR {minor}u" in text
+
+
+def test_node_info_verdict() -> None:
+    major, minor = _dbc.protocol_version()
+    ours = _dbc.layout_hash32()
+    assert cm.node_info_verdict((major, minor, ours))[1]
+    assert cm.node_info_verdict((major, minor + 1, ours)) == (
+        f"protocol {major}.{minor + 1}, layout {ours:08x} (a newer minor: compatible)",
+        True,
+    )
+    text, ok = cm.node_info_verdict((major + 1, minor, ours))
+    assert not ok and "built from another DBC" in text
+    assert not cm.node_info_verdict((major, minor, ours ^ 1))[1]
+    text, ok = cm.node_info_verdict(None)
+    assert ok and "no NODE_INFO" in text
+
+
+def test_sdo_upload_frames() -> None:
+    assert cm.sdo_upload_request(32, 0x1018, 2) == (0x620, bytes([0x40, 0x18, 0x10, 2, 0, 0, 0, 0]))
+    assert cm.sdo_upload_answer(0x1018, 2, bytes([0x43, 0x18, 0x10, 2, 0x91, 0x01, 0, 0])) == 0x191
+    assert cm.sdo_upload_answer(0x1018, 0, bytes([0x4F, 0x18, 0x10, 0, 4, 0xAA, 0xBB, 0xCC])) == 4
+    with pytest.raises(cm.CommissionError, match="aborted: code 0x06090011"):
+        cm.sdo_upload_answer(0x1018, 5, bytes([0x80, 0x18, 0x10, 5, 0x11, 0x00, 0x09, 0x06]))
+    with pytest.raises(cm.CommissionError, match="not for 0x1018 sub 1"):
+        cm.sdo_upload_answer(0x1018, 1, bytes([0x43, 0x17, 0x10, 1, 0, 0, 0, 0]))
+
+
+def test_e2e_matches_the_reference() -> None:
     # docs/protocol.md's check value of CRC-8 SAE J1850 ("123456789" -> 0x4B).
     assert cm.crc8_j1850(b"123456789") == 0x4B
 

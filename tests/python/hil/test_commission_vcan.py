@@ -12,6 +12,7 @@ from typing import Any
 
 import pytest
 
+from hiltools import dbc as _dbc
 from hiltools.runner import private_lcm_url
 
 REPO = Path(__file__).resolve().parents[3]
@@ -90,6 +91,63 @@ def test_bus_nodes_and_handshake(commissioned: tuple[dict[str, Any], Path]) -> N
         assert present[name]["heartbeat_cycle_dbc_s"] == pytest.approx(0.5), name
         assert present[name]["heartbeat_period_s"] == pytest.approx(0.5, abs=0.011), name
     assert rep["handshake"]["ok"] and {s["name"] for s in rep["handshake"]["streams"]} >= {"LEVEL1", "PUMP_FB"}
+    # Every emulated node answered commission's NODE_INFO request with this checkout's protocol.
+    major, minor = _dbc.protocol_version()
+    ours = f"{major}.{minor} {_dbc.layout_hash32():08x}"
+    announced = rep["handshake"]["announced_by_nodes"]
+    assert {announced[n] for n in ("PUMP", "LEVEL1", "LEVEL2", "SWITCH")} == {ours}, announced
+    assert not rep["handshake"]["foreign_nodes"]
+
+
+def _plant_and_commission(
+    build_dir: Path, out: Path, plant_sets: list[str], commission_args: list[str]
+) -> subprocess.CompletedProcess[str]:
+    """tank-plant in lockstep with plant_sets (--set), then hil commission with commission_args."""
+    url = private_lcm_url()
+    sets = [a for s in plant_sets for a in ("--set", s)]
+    with (out / "plant.log").open("w") as plant_log:
+        plant = subprocess.Popen(
+            [str(build_dir / "bin" / "tank-plant"), "run", "--iface", "vcan0", "--time", "lockstep", "--lcm-url", url]
+            + ["--duration", "0", *sets],
+            stdout=plant_log,
+            stderr=subprocess.STDOUT,
+        )
+        try:
+            return subprocess.run(
+                [str(REPO / "scripts" / "hil"), "commission", "--iface", "vcan0", "--time", "lockstep"]
+                + ["--reference", "emulator", "--lcm-url", url, "--out", str(out / "result"), "--skip-watchdog"]
+                + commission_args,
+                capture_output=True,
+                text=True,
+                timeout=300,
+            )
+        finally:
+            plant.terminate()
+            plant.wait(timeout=30)
+
+
+def test_handshake_names_a_node_built_from_another_dbc(tmp_path: Path, build_dir: Path) -> None:
+    r = _plant_and_commission(build_dir, tmp_path, ["nodes.foreign_info=level2"], [])
+    assert r.returncode == 1, r.stdout + r.stderr
+    assert "protocol handshake failed: LEVEL2 (protocol" in r.stderr and "built from another DBC" in r.stderr
+    rep = json.loads((tmp_path / "result" / "commission.json").read_text())
+    assert not rep["handshake"]["ok"] and "calibration" not in rep
+    assert [f.split(" ")[0] for f in rep["handshake"]["foreign_nodes"]] == ["LEVEL2"]
+    assert "built from another DBC: LEVEL2" in (tmp_path / "result" / "commission.md").read_text()
+
+
+def test_cia401_identity_by_sdo_upload(tmp_path: Path, build_dir: Path) -> None:
+    r = _plant_and_commission(build_dir, tmp_path, ["rig.profile=cia401"], ["--profile", "cia401"])
+    assert r.returncode == 0, r.stdout + r.stderr
+    rep = json.loads((tmp_path / "result" / "commission.json").read_text())
+    # plant_emulator/cia401_node.h: CIA401_NODE_PRODUCT_CODE, _REVISION, _SERIAL_BASE + node id 32.
+    assert rep["handshake"]["identity"] == {
+        "vendor_id": "0x00000000",
+        "product_code": "0x00000191",
+        "revision": "0x00010000",
+        "serial": "0x54480020",
+    }
+    assert "not done on this profile" in r.stdout and "calibration" not in rep
 
 
 def test_sensor_calibration_within_2_percent(commissioned: tuple[dict[str, Any], Path]) -> None:

@@ -96,6 +96,42 @@ static void test_boot_and_sdo_aborts(void **state)
     assert_int_equal(node.stats.sdo_aborts, 7);
 }
 
+/* An expedited upload; returns the answer's command byte and the value (or the abort code). */
+static uint8_t sdo_read(uint16_t index, uint8_t sub, uint32_t *value)
+{
+    const uint8_t d[8] = {0x40u, (uint8_t)index, (uint8_t)(index >> 8), sub, 0, 0, 0, 0};
+    const struct can_frame req = frame_of(0x600u + NODE, 8u, d);
+    assert_int_equal(cia401_node_on_frame(&node, &req, 0), CIA401_NODE_FRAME_OTHER);
+    struct can_frame ans;
+    assert_true(pop(&ans));
+    assert_int_equal(ans.can_id, 0x580u + NODE);
+    assert_int_equal(ans.data[1] | (ans.data[2] << 8), index);
+    assert_int_equal(ans.data[3], sub);
+    *value = (uint32_t)ans.data[4] | ((uint32_t)ans.data[5] << 8) | ((uint32_t)ans.data[6] << 16) |
+             ((uint32_t)ans.data[7] << 24);
+    return ans.data[0];
+}
+
+/* The identity object 0x1018 answers an expedited upload of each sub-index (hil commission reads it). */
+static void test_identity_upload(void **state)
+{
+    (void)state;
+    setup_node();
+    struct can_frame f;
+    assert_true(pop(&f)); /* boot-up */
+    uint32_t v = 0;
+    assert_int_equal(sdo_read(0x1018, 0, &v), 0x4F); /* 1 byte */
+    assert_int_equal(v, 4);
+    const uint32_t want[4] = {CIA401_NODE_VENDOR_ID, CIA401_NODE_PRODUCT_CODE, CIA401_NODE_REVISION,
+                              CIA401_NODE_SERIAL_BASE + NODE};
+    for (uint8_t sub = 1; sub <= 4u; sub++) {
+        assert_int_equal(sdo_read(0x1018, sub, &v), 0x43); /* 4 bytes */
+        assert_int_equal(v, want[sub - 1u]);
+    }
+    assert_int_equal(sdo_read(0x1018, 5, &v), 0x80);
+    assert_int_equal(v, 0x06090011u); /* sub-index does not exist */
+}
+
 /* Maps TPDO1 = AI1, AI2, DI and RPDO1 = AO, both synchronous, and starts the node. */
 static void configure(void)
 {
@@ -192,6 +228,7 @@ int main(void)
 {
     const struct CMUnitTest tests[] = {
         cmocka_unit_test(test_boot_and_sdo_aborts),
+        cmocka_unit_test(test_identity_upload),
         cmocka_unit_test(test_pdos_on_sync),
         cmocka_unit_test(test_consumer_timeout_stops_the_output),
     };
