@@ -3,6 +3,7 @@ add_subdirectory(algorithms)
 # The controller logic: supervisor (state machine, watchdogs, interlocks), the control period and the
 # key table. No sockets, no clocks: main.c wires those.
 add_library(tank_controller STATIC controller.c controller_config.c controller_node.c supervisor.c canopen_master.c vendor_io.c
+                                  pump_curve.c
                                   level_monitor.c)
 target_include_directories(tank_controller PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 target_compile_definitions(tank_controller PRIVATE TANK_DEFAULT_FIS="controller/fis/fuzzy_pid.fis")

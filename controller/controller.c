@@ -279,6 +279,9 @@ controller_status_t controller_init(controller_t *self, const controller_config_
         tank_error_set(err, "[plausibility]: %s", why.message);
         return CONTROLLER_ERR_CONFIG;
     }
+    if (controller_config_pump_curve(cfg, &self->curve, err) != PUMP_CURVE_OK) {
+        return CONTROLLER_ERR_CONFIG;
+    }
     self->reading_cm[0] = NAN;
     self->reading_cm[1] = NAN;
     const pid_config_t pc = pid_config(cfg);
@@ -800,7 +803,7 @@ static void monitor_step(controller_t *self)
     const level_monitor_input_t in = {
         .level_cm = {self->reading_cm[0], self->reading_cm[1]},
         .usable = {self->reading_usable[0], self->reading_usable[1]},
-        .q_cmd_cm3s = self->u_applied,
+        .q_cmd_cm3s = self->q_expected,
         .q_fb_cm3s = self->sup.pump_fb_cm3s,
     };
     const uint32_t bits = level_monitor_step(&self->monitor, &in);
@@ -863,14 +866,19 @@ controller_status_t controller_step(controller_t *self, uint64_t now_us)
         enable = false;
     }
     self->u_applied = u;
-    supervisor_commanded(&self->sup, u);
+    /* The algorithm's flow is what the drive must deliver: its command comes from the inverse pump curve,
+     * and the checks expect what the curve delivers for that command (identical without a curve). */
+    const double cmd = pump_curve_command(&self->curve, u);
+    self->q_expected = pump_curve_flow(&self->curve, cmd);
+    supervisor_commanded(&self->sup, self->q_expected);
     const bool safe_mode = out.state == SUPERVISOR_SAFE;
-    const controller_status_t pump_sent = self->bus.send_pump_cmd(self->bus.user, u, enable, safe_mode);
+    const controller_status_t pump_sent = self->bus.send_pump_cmd(self->bus.user, cmd, enable, safe_mode);
     if (pump_sent == CONTROLLER_ERR_OUTPUT) {
         /* The bus sent pump-off instead of a command it could not encode. */
         supervisor_trip(&self->sup, CTRL_FAULT_OUTPUT_INVALID);
         out.fault_bits |= CTRL_FAULT_OUTPUT_INVALID;
         self->u_applied = 0.0;
+        self->q_expected = 0.0;
         u = 0.0;
         enable = false;
     }
@@ -928,6 +936,7 @@ controller_status_t controller_step(controller_t *self, uint64_t now_us)
 controller_status_t controller_shutdown(controller_t *self)
 {
     self->u_applied = 0.0;
+    self->q_expected = 0.0;
     return self->bus.send_pump_cmd(self->bus.user, 0.0, false, true);
 }
 

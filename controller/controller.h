@@ -173,6 +173,8 @@ typedef struct {
     bool setpoint_rejected; /* CTRL_FAULT_SETPOINT_REJECTED until the next accepted setpoint */
     bool tx_error;          /* a send failed this period */
     double u_applied;       /* flow sent last period, cm^3/s (0 when the pump was off) */
+    pump_curve_t curve;     /* [pump] dead band and curve: flow -> the drive's command and back */
+    double q_expected;      /* flow the drive should deliver for last period's command, cm^3/s */
     uint64_t cycle;
     uint8_t sync_sent;
     bool have_sync;

@@ -512,6 +512,37 @@ static const tank_config_key_t keys[] = {
      .help = "no valid PUMP_FB for longer than this (controller time) after a SYNC it should answer is "
              "PUMP_FB_TIMEOUT",
      F(pump.fb_timeout_s)},
+    {.section = "pump",
+     .key = "dead_band",
+     .type = TANK_CONFIG_DOUBLE,
+     .min = 0.0,
+     .max = 300.0,
+     .unit = "cm^3/s",
+     .default_text = "0",
+     .help = "the drive's dead band (hil commission measures it): commands below it deliver no flow. The "
+             "controller commands 0 or at least this, and expects 0 below it (docs/real-rig.md)",
+     F(pump.dead_band_cm3s)},
+    {.section = "pump",
+     .key = "curve_cmd",
+     .type = TANK_CONFIG_DOUBLE_LIST,
+     .min = 0.0,
+     .max = 300.0,
+     .unit = "cm^3/s",
+     .default_text = "0, 300",
+     .help = "the drive's pump curve, commands of its points (2 .. 8, strictly increasing; hil commission "
+             "writes it): the algorithm's flow goes out as the command the inverse curve gives, and the "
+             "feedback check expects the curve's flow. The default is the ideal drive (no change)",
+     F(pump.curve_cmd_cm3s)},
+    {.section = "pump",
+     .key = "curve_flow",
+     .type = TANK_CONFIG_DOUBLE_LIST,
+     .min = 0.0,
+     .max = 300.0,
+     .unit = "cm^3/s",
+     .default_text = "0, 300",
+     .help = "the flows the drive delivers at the pump.curve_cmd points (as many points, non-decreasing, the "
+             "last above the first: the curve must be invertible)",
+     F(pump.curve_flow_cm3s)},
     /* [rig] */
     {.section = "rig",
      .key = "a1",
@@ -1449,6 +1480,14 @@ double controller_config_stall_timeout_s(const controller_config_t *cfg)
                                         : cfg->time.stall_timeout_s;
 }
 
+pump_curve_status_t controller_config_pump_curve(const controller_config_t *cfg, pump_curve_t *out,
+                                                 tank_error_t *err)
+{
+    const controller_pump_config_t *p = &cfg->pump;
+    return pump_curve_init(out, p->dead_band_cm3s, p->curve_cmd_cm3s.v, p->curve_cmd_cm3s.n,
+                           p->curve_flow_cm3s.v, p->curve_flow_cm3s.n, err);
+}
+
 const char *controller_config_strerror(controller_config_status_t status)
 {
     switch (status) {
@@ -1480,6 +1519,8 @@ const char *controller_config_strerror(controller_config_status_t status)
         return "a [cia401] value the CANopen master refuses";
     case CONTROLLER_CONFIG_ERR_VENDOR:
         return "a [vendor] mapping refused";
+    case CONTROLLER_CONFIG_ERR_PUMP_CURVE:
+        return "pump.dead_band, curve_cmd, curve_flow: not a monotonic pump curve";
     }
     return "unknown controller_config status";
 }
@@ -1537,6 +1578,10 @@ controller_config_status_t controller_config_check(const controller_config_t *cf
             "%.4g cm, or a reachable setpoint would run into the high-high interlock",
             cfg->setpoint.h1_max_cm, hh_release);
         return CONTROLLER_CONFIG_ERR_H1_MAX;
+    }
+    pump_curve_t curve;
+    if (controller_config_pump_curve(cfg, &curve, err) != PUMP_CURVE_OK) {
+        return CONTROLLER_CONFIG_ERR_PUMP_CURVE;
     }
     const struct {
         const char *name;

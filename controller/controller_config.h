@@ -14,6 +14,7 @@
 #include <stdint.h>
 
 #include "fis.h"
+#include "pump_curve.h"
 #include "rig.h"
 #include "tank_config.h"
 #include "tank_error.h"
@@ -150,6 +151,10 @@ typedef struct {
     double fb_gain_uncertainty; /* relative error of the drive's flow per command the feedback check allows */
     double fb_time_s;           /* how long the disagreement may last before it is a fault */
     double fb_timeout_s;        /* no valid PUMP_FB for this long: fault */
+    /* The drive's measured behaviour (pump_curve.h): no flow below dead_band, the curve above it. */
+    double dead_band_cm3s;
+    tank_config_list_t curve_cmd_cm3s;  /* commands, strictly increasing */
+    tank_config_list_t curve_flow_cm3s; /* flows delivered there, non-decreasing */
 } controller_pump_config_t;
 
 /* rig.profile: what the controller talks to on the bus. Add a profile here, to the key's names and to
@@ -306,6 +311,7 @@ typedef enum {
     CONTROLLER_CONFIG_ERR_CIA401,        /* rig.profile = cia401 and a [cia401] value the master refuses */
     CONTROLLER_CONFIG_ERR_VENDOR,        /* rig.profile = vendor and a [vendor] map vendor_map refuses, or a
                                             timeout shorter than two cycles of the message it watches */
+    CONTROLLER_CONFIG_ERR_PUMP_CURVE, /* pump.dead_band / curve_cmd / curve_flow refused by pump_curve_init */
 } controller_config_status_t;
 
 /* Fixed text of a status. Never NULL. */
@@ -354,6 +360,10 @@ void controller_config_cia401(const controller_config_t *cfg, struct canopen_mas
 /* The map of rig.profile = vendor from [vendor] (vendor_map_parse's status; err names the key). */
 vendor_map_status_t controller_config_vendor(const controller_config_t *cfg, vendor_map_t *out,
                                              tank_error_t *err);
+/* The drive's pump curve of [pump] dead_band, curve_cmd, curve_flow (pump_curve_init's status; err names the
+ * key and the point). */
+pump_curve_status_t controller_config_pump_curve(const controller_config_t *cfg, pump_curve_t *out,
+                                                 tank_error_t *err);
 /* The level of tank 1 or 2 (cm) for a sensor reading (cm) under the [level1]/[level2] calibration:
  * (reading - offset) / gain. A tank other than 1 or 2 returns the reading. */
 double controller_config_level_cm(const controller_config_t *cfg, int tank, double reading_cm);

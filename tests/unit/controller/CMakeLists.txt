@@ -1,4 +1,4 @@
-foreach(name supervisor controller controller_node level_monitor)
+foreach(name supervisor controller controller_node level_monitor pump_curve)
   add_executable(test_${name} test_${name}.c)
   target_link_libraries(test_${name} PRIVATE tank_controller PkgConfig::CMOCKA)
   tank_strict(test_${name})
