@@ -1102,9 +1102,20 @@ def _ask_number(prompt: str) -> float:
 # Output
 
 
+def measured_curve(pump: dict[str, Any]) -> list[tuple[float, float]]:
+    """The pump curve of the report as config points: (0, 0), then the measured steps (command, delivered
+    flow), monotonic, at most 8 points, flows within the DBC's 300 cm^3/s. tank-plant's and tank-controller's
+    pump.curve_cmd / curve_flow take the same points (with pump.dead_band, below which nothing flows)."""
+    # Reduced to 8 points with (0, 0) and the highest step kept: the top of the curve is the drive's authority
+    # (cutting it would cap the controller's command below what the drive can deliver).
+    steps = [(s["cmd_cm3s"], max(s["flow_cm3s"], 0.0)) for s in pump["steps"] if s["cmd_cm3s"] > 0.0]
+    return [(c, min(q, 300.0)) for c, q in monotonic_curve([(0.0, 0.0), *steps])]
+
+
 def rig_config_text(report: dict[str, Any]) -> str:
-    """The tank-controller INI: the sensor calibration (the controller's [level1]/[level2] keys) and the pump
-    curve as comments (the controller does not use one)."""
+    """The tank-controller INI: the sensor calibration (the controller's [level1]/[level2] keys) and the drive
+    as measured: [pump] lag, dead_band, curve_cmd, curve_flow (the controller commands through the inverse
+    curve and expects the curve's flow back)."""
     lines = [
         f"; tank-controller rig configuration written by `hil commission` ({report['when']}, {report['iface']}).",
         "; Load it with tank-controller --config FILE (or copy its sections into your own file: each section may",
@@ -1117,11 +1128,23 @@ def rig_config_text(report: dict[str, Any]) -> str:
             lines += ["", f"[level{tank}]", f"offset = {c['offset_cm']:.4f}", f"gain = {c['gain']:.5f}"]
     pump = report.get("pump")
     if pump:
-        lines += ["", "; Pump curve measured (command -> delivered cm^3/s); the controller does not use it:"]
+        lines += ["", "; Pump curve measured (command -> delivered cm^3/s):"]
         lines += [f";   {s['cmd_cm3s']:g} -> {s['flow_cm3s']:.2f}" for s in pump["steps"]]
-        lines += [f"; dead band {pump['dead_band_cm3s']:.2f} cm^3/s"]
-        if pump.get("tc_s"):
-            lines += ["", "[pump]", f"lag = {pump['tc_s']:.3f}"]
+        keys = [f"lag = {pump['tc_s']:.3f}"] if pump.get("tc_s") else []
+        pts = measured_curve(pump)
+        if pts[-1][1] > pts[0][1] and pump["dead_band_cm3s"] < pts[-1][0]:
+            keys += [
+                f"dead_band = {pump['dead_band_cm3s']:.2f}",
+                "curve_cmd = " + ", ".join(f"{c:g}" for c, _ in pts),
+                "curve_flow = " + ", ".join(f"{q:.2f}" for _, q in pts),
+            ]
+        else:
+            lines += [
+                f"; dead band {pump['dead_band_cm3s']:.2f} cm^3/s; not written as pump.curve_*: the drive "
+                "delivered no rising flow (a curve the controller cannot invert)"
+            ]
+        if keys:
+            lines += ["", "[pump]", *keys]
     return "\n".join(lines) + "\n"
 
 
@@ -1130,14 +1153,12 @@ def plant_config_text(report: dict[str, Any]) -> str:
     lines = [f"; tank-plant configuration matching the rig commissioned on {report['when']} (hil commission)."]
     pump = report.get("pump")
     if pump:
-        pts = monotonic_curve([(s["cmd_cm3s"], max(s["flow_cm3s"], 0.0)) for s in pump["steps"]])
-        pts = [(0.0, 0.0)] + [p for p in pts if p[0] > 0.0][:7]
-        pts = monotonic_curve(pts)
+        pts = measured_curve(pump)
         lines += [
             "[pump]",
             f"dead_band = {pump['dead_band_cm3s']:.2f}",
             "curve_cmd = " + ", ".join(f"{c:g}" for c, _ in pts),
-            "curve_flow = " + ", ".join(f"{min(q, 300.0):.2f}" for _, q in pts),
+            "curve_flow = " + ", ".join(f"{q:.2f}" for _, q in pts),
         ]
     cal = report.get("calibration", {})
     for tank in (1, 2):

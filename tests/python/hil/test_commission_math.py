@@ -202,6 +202,19 @@ def test_rig_config_loads_into_tank_controller(tmp_path: Path) -> None:
     assert float(cfg["level1"]["offset"]) == pytest.approx(1.2)
     assert float(cfg["level2"]["gain"]) == pytest.approx(0.97)
     assert float(cfg["pump"]["lag"]) == pytest.approx(1.02)
+    # The drive as measured: the controller commands through it (docs/real-rig.md).
+    assert float(cfg["pump"]["dead_band"]) == pytest.approx(25.0)
+    cmds = [float(x) for x in cfg["pump"]["curve_cmd"].split(",")]
+    flows = [float(x) for x in cfg["pump"]["curve_flow"].split(",")]
+    # 9 points (0, 0 and the 8 steps) reduced to 8; both ends kept.
+    assert len(cmds) == 8 and cmds[0] == 0.0 and cmds[-1] == 300.0
+    assert flows == pytest.approx([0.88 * c for c in cmds])
+
+
+def test_rig_config_leaves_out_a_curve_that_cannot_be_inverted() -> None:
+    dead = {**REPORT, "pump": {**REPORT["pump"], "steps": [{"cmd_cm3s": 30.0 * k, "flow_cm3s": 0.0} for k in (1, 2)]}}
+    text = cm.rig_config_text(dead)
+    assert "curve_cmd" not in text and "no rising flow" in text and "lag = 1.020" in text
 
 
 @pytest.mark.skipif(not os.access(REPO / "build" / "bin" / "tank-plant", os.X_OK), reason="no build")
@@ -215,7 +228,7 @@ def test_plant_config_loads_into_tank_plant(tmp_path: Path) -> None:
         timeout=30,
     )
     assert r.returncode == 0, r.stderr
-    assert "dead_band = 25" in r.stdout and "curve_cmd = 0, 30, 60" in r.stdout
+    assert "dead_band = 25" in r.stdout and "curve_cmd = 0, " in r.stdout and ", 300\n" in r.stdout
 
 
 def test_cyclic_heartbeat_period_leaves_out_the_on_change_heartbeats() -> None:
