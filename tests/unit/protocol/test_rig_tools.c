@@ -77,6 +77,11 @@ static void test_text_signals_of_every_kind(void **state)
     m.level_switch.not_ready = true;
     (void)rig_text_signals(&m, buf, sizeof buf);
     assert_string_equal(buf, "tank1=HEALTHY tank2=FAULT NOT_READY");
+    m = (rig_msg_t){.kind = RIG_MSG_NODE_INFO,
+                    .node = RIG_NODE_LEVEL2,
+                    .node_info = {.protocol_major = 2, .protocol_minor = 13, .layout_hash = 0x0BADF00Du}};
+    (void)rig_text_signals(&m, buf, sizeof buf);
+    assert_string_equal(buf, "protocol=2.13 layout=0BADF00D");
     m = (rig_msg_t){
         .kind = RIG_MSG_PUMP_FB, .node = RIG_NODE_PUMP, .pump_fb = {12.5, RIG_PUMP_INTERLOCK, 0, 3}};
     (void)rig_text_signals(&m, buf, sizeof buf);
