@@ -257,3 +257,36 @@ def test_heartbeat_listen_spans_the_slowest_cycle() -> None:
             beats.append((t, "OPERATIONAL"))
             t += 0.5
         assert cm.cyclic_heartbeat_period(beats) == pytest.approx(0.5)
+
+
+def test_vendor_profile_says_there_is_no_handshake() -> None:
+    said: list[str] = []
+    com = cm.Commissioning(
+        cm.Options(iface="can0", lockstep=False, reference="ask", lcm_url=None, profile="vendor", say=said.append)
+    )
+    com.rig = object()  # type: ignore[assignment]  # the vendor handshake reads nothing from the bus
+    com._handshake()
+    assert com.report["handshake"] == {"profile": "vendor", "ok": True, "note": "no handshake on a vendor DBC"}
+    assert said == ["handshake: no handshake on a vendor DBC (its frames carry no version)"]
+    md = cm.report_markdown({"iface": "can0", "when": "now", "handshake": com.report["handshake"]})
+    assert "No handshake on a vendor DBC" in md
+
+
+def test_report_of_a_cia401_identity_and_of_a_foreign_node() -> None:
+    ident = {"vendor_id": "0x00000000", "product_code": "0x00000191", "revision": "0x00010000", "serial": "0x54480020"}
+    md = cm.report_markdown(
+        {"iface": "vcan0", "when": "now", "handshake": {"profile": "cia401", "node_id": 32, "identity": ident}}
+    )
+    assert "CiA 401 node 32: vendor id 0x00000000, product code 0x00000191" in md
+    hs = {
+        "profile": "native",
+        "dbc_version": "1.0",
+        "dbc_layout_hash": cm.dbc_layout_hash(),
+        "announced_by_nodes": {"PUMP": "1.0 " + cm.dbc_layout_hash(), "LEVEL2": "2.0 00000000", "SWITCH": None},
+        "foreign_nodes": ["LEVEL2 (protocol 2.0, layout 00000000: built from another DBC)"],
+        "streams": [],
+        "ok": False,
+    }
+    md = cm.report_markdown({"iface": "vcan0", "when": "now", "handshake": hs})
+    assert "NODE_INFO: PUMP 1.0" in md and "SWITCH none" in md
+    assert "**built from another DBC: LEVEL2 (protocol 2.0" in md and "MISMATCH" in md
