@@ -7,6 +7,7 @@ from __future__ import annotations
 import configparser
 import json
 import os
+import re
 import subprocess
 from pathlib import Path
 
@@ -14,6 +15,7 @@ import numpy as np
 import pytest
 
 from hiltools import commission as cm
+from hiltools import dbc as _dbc
 
 REPO = Path(__file__).resolve().parents[3]
 A1 = A2 = 32.0
@@ -128,8 +130,44 @@ def test_parse_ip_details() -> None:
         cm.parse_ip_details("can0", "Device not found")
 
 
-def test_layout_hash_is_stable_and_e2e_matches_the_reference() -> None:
-    assert cm.dbc_layout_hash() == cm.dbc_layout_hash() and len(cm.dbc_layout_hash()) == 16
+def test_layout_hash_is_the_one_generated_into_the_c(build_dir: Path) -> None:
+    header = build_dir / "protocol" / "gen" / "tank_rig_layout.h"
+    if not header.exists():
+        pytest.fail(f"{header} is missing: build first (scripts/setup)")
+    text = header.read_text()
+    m = re.search(r"TANK_RIG_LAYOUT_HASH 0x([0-9a-f]{8})u", text)
+    assert m is not None, text
+    assert cm.dbc_layout_hash() == m.group(1)
+    major, minor = _dbc.protocol_version()
+    assert f"TANK_RIG_PROTOCOL_MAJOR {major}u" in text and f"TANK_RIG_PROTOCOL_MINOR {minor}u" in text
+
+
+def test_node_info_verdict() -> None:
+    major, minor = _dbc.protocol_version()
+    ours = _dbc.layout_hash32()
+    assert cm.node_info_verdict((major, minor, ours))[1]
+    assert cm.node_info_verdict((major, minor + 1, ours)) == (
+        f"protocol {major}.{minor + 1}, layout {ours:08x} (a newer minor: compatible)",
+        True,
+    )
+    text, ok = cm.node_info_verdict((major + 1, minor, ours))
+    assert not ok and "built from another DBC" in text
+    assert not cm.node_info_verdict((major, minor, ours ^ 1))[1]
+    text, ok = cm.node_info_verdict(None)
+    assert ok and "no NODE_INFO" in text
+
+
+def test_sdo_upload_frames() -> None:
+    assert cm.sdo_upload_request(32, 0x1018, 2) == (0x620, bytes([0x40, 0x18, 0x10, 2, 0, 0, 0, 0]))
+    assert cm.sdo_upload_answer(0x1018, 2, bytes([0x43, 0x18, 0x10, 2, 0x91, 0x01, 0, 0])) == 0x191
+    assert cm.sdo_upload_answer(0x1018, 0, bytes([0x4F, 0x18, 0x10, 0, 4, 0xAA, 0xBB, 0xCC])) == 4
+    with pytest.raises(cm.CommissionError, match="aborted: code 0x06090011"):
+        cm.sdo_upload_answer(0x1018, 5, bytes([0x80, 0x18, 0x10, 5, 0x11, 0x00, 0x09, 0x06]))
+    with pytest.raises(cm.CommissionError, match="not for 0x1018 sub 1"):
+        cm.sdo_upload_answer(0x1018, 1, bytes([0x43, 0x17, 0x10, 1, 0, 0, 0, 0]))
+
+
+def test_e2e_matches_the_reference() -> None:
     # docs/protocol.md's check value of CRC-8 SAE J1850 ("123456789" -> 0x4B).
     assert cm.crc8_j1850(b"123456789") == 0x4B
 
@@ -164,6 +202,19 @@ def test_rig_config_loads_into_tank_controller(tmp_path: Path) -> None:
     assert float(cfg["level1"]["offset"]) == pytest.approx(1.2)
     assert float(cfg["level2"]["gain"]) == pytest.approx(0.97)
     assert float(cfg["pump"]["lag"]) == pytest.approx(1.02)
+    # The drive as measured: the controller commands through it (docs/real-rig.md).
+    assert float(cfg["pump"]["dead_band"]) == pytest.approx(25.0)
+    cmds = [float(x) for x in cfg["pump"]["curve_cmd"].split(",")]
+    flows = [float(x) for x in cfg["pump"]["curve_flow"].split(",")]
+    # 9 points (0, 0 and the 8 steps) reduced to 8; both ends kept.
+    assert len(cmds) == 8 and cmds[0] == 0.0 and cmds[-1] == 300.0
+    assert flows == pytest.approx([0.88 * c for c in cmds])
+
+
+def test_rig_config_leaves_out_a_curve_that_cannot_be_inverted() -> None:
+    dead = {**REPORT, "pump": {**REPORT["pump"], "steps": [{"cmd_cm3s": 30.0 * k, "flow_cm3s": 0.0} for k in (1, 2)]}}
+    text = cm.rig_config_text(dead)
+    assert "curve_cmd" not in text and "no rising flow" in text and "lag = 1.020" in text
 
 
 @pytest.mark.skipif(not os.access(REPO / "build" / "bin" / "tank-plant", os.X_OK), reason="no build")
@@ -177,7 +228,7 @@ def test_plant_config_loads_into_tank_plant(tmp_path: Path) -> None:
         timeout=30,
     )
     assert r.returncode == 0, r.stderr
-    assert "dead_band = 25" in r.stdout and "curve_cmd = 0, 30, 60" in r.stdout
+    assert "dead_band = 25" in r.stdout and "curve_cmd = 0, " in r.stdout and ", 300\n" in r.stdout
 
 
 def test_cyclic_heartbeat_period_leaves_out_the_on_change_heartbeats() -> None:
@@ -206,3 +257,36 @@ def test_heartbeat_listen_spans_the_slowest_cycle() -> None:
             beats.append((t, "OPERATIONAL"))
             t += 0.5
         assert cm.cyclic_heartbeat_period(beats) == pytest.approx(0.5)
+
+
+def test_vendor_profile_says_there_is_no_handshake() -> None:
+    said: list[str] = []
+    com = cm.Commissioning(
+        cm.Options(iface="can0", lockstep=False, reference="ask", lcm_url=None, profile="vendor", say=said.append)
+    )
+    com.rig = object()  # type: ignore[assignment]  # the vendor handshake reads nothing from the bus
+    com._handshake()
+    assert com.report["handshake"] == {"profile": "vendor", "ok": True, "note": "no handshake on a vendor DBC"}
+    assert said == ["handshake: no handshake on a vendor DBC (its frames carry no version)"]
+    md = cm.report_markdown({"iface": "can0", "when": "now", "handshake": com.report["handshake"]})
+    assert "No handshake on a vendor DBC" in md
+
+
+def test_report_of_a_cia401_identity_and_of_a_foreign_node() -> None:
+    ident = {"vendor_id": "0x00000000", "product_code": "0x00000191", "revision": "0x00010000", "serial": "0x54480020"}
+    md = cm.report_markdown(
+        {"iface": "vcan0", "when": "now", "handshake": {"profile": "cia401", "node_id": 32, "identity": ident}}
+    )
+    assert "CiA 401 node 32: vendor id 0x00000000, product code 0x00000191" in md
+    hs = {
+        "profile": "native",
+        "dbc_version": "1.0",
+        "dbc_layout_hash": cm.dbc_layout_hash(),
+        "announced_by_nodes": {"PUMP": "1.0 " + cm.dbc_layout_hash(), "LEVEL2": "2.0 00000000", "SWITCH": None},
+        "foreign_nodes": ["LEVEL2 (protocol 2.0, layout 00000000: built from another DBC)"],
+        "streams": [],
+        "ok": False,
+    }
+    md = cm.report_markdown({"iface": "vcan0", "when": "now", "handshake": hs})
+    assert "NODE_INFO: PUMP 1.0" in md and "SWITCH none" in md
+    assert "**built from another DBC: LEVEL2 (protocol 2.0" in md and "MISMATCH" in md
