@@ -49,7 +49,7 @@ set(TANK_FUZZ_CONFIG_SOURCES
     ${TANK_SRC}/controller/controller_config.c ${TANK_SRC}/plant_emulator/plant_config.c
     ${TANK_SRC}/protocol/signal_codec.c ${TANK_SRC}/protocol/vendor_map.c ${TANK_SRC}/protocol/cia401_scaling.c
     ${TANK_SRC}/protocol/rig.c ${TANK_SRC}/protocol/e2e.c ${TANK_RIG_GEN_DIR}/tank_rig.c ${TANK_SRC}/controller/canopen_master.c
-    ${TANK_SRC}/controller/algorithms/fis.c ${TANK_SRC}/controller/algorithms/fuzzy.c
+    ${TANK_SRC}/controller/algorithms/fis.c ${TANK_SRC}/controller/algorithms/fuzzy.c ${TANK_SRC}/controller/pump_curve.c
     ${TANK_RIG_GEN_DIR}/tank_rig_allowed.h)
 set(TANK_FUZZ_CONFIG_INCLUDES
     ${TANK_SRC}/common ${TANK_SRC}/controller ${TANK_SRC}/controller/algorithms ${TANK_SRC}/plant_emulator
