@@ -48,8 +48,10 @@ PAPER_STEP_DURATION_S = 40.0
 # The slowest controller watchdog that a lost plant trips (heartbeats, supervisor.heartbeat_timeout = 0.35 s)
 # plus two periods, as in the lockstep tests (tests/python/hil/test_e2e_vcan.py); here in wall-clock time.
 WATCHDOG_MAX_S = 0.35 + 2 * PERIOD_S
-# A silent LEVEL2 trips supervisor.level_timeout (0.1 s), checked once per period.
-LEVEL_WATCHDOG_MAX_S = 0.1 + 2 * PERIOD_S
+# A silent LEVEL2 trips supervisor.level_timeout (0.1 s), checked once per period; the third period is the
+# emulator's: under TCG a period starts up to ~10 ms late (p99.9 of the period jitter on an idle machine), and
+# on an idle run here SAFE came 103-112 ms after the last frame.
+LEVEL_WATCHDOG_MAX_S = 0.1 + 3 * PERIOD_S
 STATE_SAFE = 3
 STATE_RUN = 2
 # CAN IDs (protocol/tank_rig.dbc) of the frames the plant process sends: levels, pump feedback, switch states,
