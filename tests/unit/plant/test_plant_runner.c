@@ -517,6 +517,17 @@ static void test_dropout_silences_node(void **state)
     plant_runner_destroy(&runner_a);
 }
 
+/* Starts runner_a on cfg with fake_a as bus, truth and clock (no bus statistics), the clock at now_us. */
+static void start_clocked(const plant_config_t *cfg, uint64_t now_us)
+{
+    memset(&fake_a, 0, sizeof(fake_a));
+    fake_a.now_us = now_us;
+    plant_runner_config_t rc = plant_fake_runner_config(&fake_a, cfg, NULL);
+    rc.telemetry.bus_stats = NULL;
+    assert_int_equal(plant_runner_init(&runner_a, &rc, &run_err), PLANT_RUNNER_OK);
+    assert_int_equal(plant_runner_start(&runner_a, &run_err), PLANT_RUNNER_OK);
+}
+
 /* time.start = first_sync: instant 0 goes out at start, then plant time waits for the controller's first SYNC
  * however late it comes (here 2 s of wall time), and the pacer counts from that SYNC. */
 static void test_realtime_first_sync_start_holds_the_initial_state(void **state)
@@ -526,12 +537,7 @@ static void test_realtime_first_sync_start_holds_the_initial_state(void **state)
     base_config(&cfg, PLANT_TIME_REALTIME);
     cfg.time.start = PLANT_START_FIRST_SYNC;
     cfg.model.qp_init_cm3s = 95.64;
-    memset(&fake_a, 0, sizeof(fake_a));
-    fake_a.now_us = 1000000;
-    plant_runner_config_t rc = plant_fake_runner_config(&fake_a, &cfg, NULL);
-    rc.telemetry.bus_stats = NULL;
-    assert_int_equal(plant_runner_init(&runner_a, &rc, &run_err), PLANT_RUNNER_OK);
-    assert_int_equal(plant_runner_start(&runner_a, &run_err), PLANT_RUNNER_OK);
+    start_clocked(&cfg, 1000000);
     const size_t boot_frames = fake_a.n_frames;
     assert_true(boot_frames > 0); /* boot-up heartbeats and the first samples */
     assert_int_equal(fake_a.n_truth, 1);
@@ -558,10 +564,7 @@ static void test_realtime_first_sync_start_holds_the_initial_state(void **state)
     /* The default starts the pacer at start-up: the same 2 s is 200 periods of drift, caught up as overruns.
      */
     cfg.time.start = PLANT_START_IMMEDIATE;
-    memset(&fake_a, 0, sizeof(fake_a));
-    fake_a.now_us = 1000000;
-    assert_int_equal(plant_runner_init(&runner_a, &rc, &run_err), PLANT_RUNNER_OK);
-    assert_int_equal(plant_runner_start(&runner_a, &run_err), PLANT_RUNNER_OK);
+    start_clocked(&cfg, 1000000);
     fake_a.now_us = 3000000;
     assert_int_equal(plant_runner_poll(&runner_a, &run_err), PLANT_RUNNER_OK);
     assert_int_equal(plant_runner_time_us(&runner_a), 2000000);
@@ -574,12 +577,7 @@ static void test_realtime_pacing_with_fake_clock(void **state)
     plant_config_t cfg;
     base_config(&cfg, PLANT_TIME_SCALED);
     cfg.time.scale = 4.0; /* 10 ms of plant time every 2.5 ms of wall time */
-    memset(&fake_a, 0, sizeof(fake_a));
-    fake_a.now_us = 1000000;
-    plant_runner_config_t rc = plant_fake_runner_config(&fake_a, &cfg, NULL);
-    rc.telemetry.bus_stats = NULL;
-    assert_int_equal(plant_runner_init(&runner_a, &rc, &run_err), PLANT_RUNNER_OK);
-    assert_int_equal(plant_runner_start(&runner_a, &run_err), PLANT_RUNNER_OK);
+    start_clocked(&cfg, 1000000);
     assert_int_equal(plant_runner_next_deadline_us(&runner_a), 1002500);
     fake_a.now_us = 1002499;
     assert_int_equal(plant_runner_poll(&runner_a, &run_err), PLANT_RUNNER_OK);
